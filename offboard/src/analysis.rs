@@ -1,0 +1,1 @@
+//! NI / passivity checks, loci, beta* (owned by the analysis work).

@@ -1,0 +1,7 @@
+//! offboard: the tiltswarm swarm controller and the theory tools — the distributed "mixed"
+//! negative-imaginary + strictly-passive formation protocol (paper eq. (19), corrected), NI /
+//! passivity checks, characteristic loci and beta*, and the scenario runner.
+
+pub mod analysis;
+pub mod lti;
+pub mod scenario;

@@ -1,0 +1,1 @@
+//! LTI toolkit (owned by the analysis work).

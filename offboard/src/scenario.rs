@@ -1,0 +1,1 @@
+//! Scenario files (owned by the run work).

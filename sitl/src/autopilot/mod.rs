@@ -1,0 +1,1 @@
+//! The pure autopilot (owned by the autopilot work).

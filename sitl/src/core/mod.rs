@@ -1,0 +1,1 @@
+//! The pure vehicle core (owned by the core work).

@@ -1,0 +1,1 @@
+//! The runtime: sockets, clocks, speed-up (owned by the autopilot work).

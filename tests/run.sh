@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The one test command (README "Tests"): builds everything, makes a local Python venv from
+# tests/requirements.txt, runs every Rust test and then the pytest suite against the real binaries.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
+
+# One profile for everything: the cross-process tests fly real-time vehicles, so they want
+# optimised binaries, and building a second profile would double the build on 2 cores.
+cargo build --release --workspace --bins
+cargo test --release --workspace
+
+export TILTSWARM_BIN_DIR="$PWD/target/release"
+set +e
+.venv/bin/python -m pytest tests/python -q -p no:cacheprovider "$@"
+rc=$?
+set -e
+# pytest exits 5 when it collected nothing; that is a failure of this command, not a pass.
+exit $rc
