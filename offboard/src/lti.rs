@@ -1,1 +1,0 @@
-//! LTI toolkit (owned by the analysis work).
