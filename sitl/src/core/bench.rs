@@ -1,0 +1,70 @@
+//! Single-thread throughput benchmark of the full vehicle step (SMC, allocation, actuators,
+//! RK4, ground contact) over a fleet stepped together. Not pure: it reads the clock.
+
+use super::smc::Setpoint;
+use super::vehicle::Vehicle;
+use super::{SmcGains, VehicleParams, DEFAULT_DT};
+use std::time::Instant;
+
+/// Medians over `repeats`; `samples` are vehicle-steps per second of each repeat.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchReport {
+    pub vehicles: usize,
+    pub steps: usize,
+    pub steps_per_s_median: f64,
+    pub ns_per_step_median: f64,
+    pub samples: Vec<f64>,
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// Steps `vehicles` hovering tricopters `steps` times at 1 kHz, `repeats` times, each vehicle
+/// chasing a setpoint 0.5 m away (so the SMC, allocation and actuators do real work). Fleet and
+/// setpoints are built before timing; the timed loop allocates nothing.
+pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
+    let vehicles = vehicles.max(1);
+    let steps = steps.max(1);
+    let repeats = repeats.max(1);
+    let mut samples = Vec::with_capacity(repeats);
+    let mut checksum = 0.0;
+    for _ in 0..repeats {
+        let mut fleet: Vec<Vehicle> = (0..vehicles)
+            .map(|i| {
+                let p = [2.0 * (i % 100) as f64, 2.0 * (i / 100) as f64, -2.0];
+                Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
+                    .expect("default parameters are valid")
+            })
+            .collect();
+        let sps: Vec<Setpoint> = fleet
+            .iter()
+            .map(|v| {
+                let p = v.state().p_n;
+                Setpoint::hold([p[0] + 0.5, p[1] - 0.3, p[2] - 0.2], 0.1)
+            })
+            .collect();
+        let start = Instant::now();
+        for _ in 0..steps {
+            for (v, sp) in fleet.iter_mut().zip(sps.iter()) {
+                v.step(DEFAULT_DT, std::hint::black_box(sp));
+            }
+        }
+        let el = start.elapsed().as_secs_f64();
+        checksum += fleet.iter().map(|v| v.state().p_n[0]).sum::<f64>();
+        samples.push((vehicles * steps) as f64 / el.max(1e-12));
+    }
+    std::hint::black_box(checksum);
+    let mut s = samples.clone();
+    let med = median(&mut s);
+    BenchReport { vehicles, steps, steps_per_s_median: med, ns_per_step_median: 1e9 / med, samples }
+}

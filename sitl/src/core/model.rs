@@ -1,0 +1,334 @@
+//! Small fixed-size vector math, the rotation (1), Euler kinematics (2), quaternion attitude,
+//! the 6-DOF rigid-body right-hand side (5) with actuator states, and the RK4 step.
+
+/// 3-vector.
+pub type Vec3 = [f64; 3];
+/// 3x3 matrix, row-major: `m[row][col]`.
+pub type Mat3 = [[f64; 3]; 3];
+/// Unit quaternion `[w, x, y, z]` rotating body (FRD) vectors into NED: q_nb.
+pub type Quat = [f64; 4];
+
+#[inline(always)]
+pub fn add(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+#[inline(always)]
+pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline(always)]
+pub fn scale(a: Vec3, s: f64) -> Vec3 {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+#[inline(always)]
+pub fn dot(a: Vec3, b: Vec3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline(always)]
+pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+#[inline(always)]
+pub fn norm(a: Vec3) -> f64 {
+    dot(a, a).sqrt()
+}
+#[inline(always)]
+pub fn mat_vec(m: &Mat3, v: Vec3) -> Vec3 {
+    [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
+}
+/// m^T v without forming the transpose.
+#[inline(always)]
+pub fn mat_t_vec(m: &Mat3, v: Vec3) -> Vec3 {
+    [
+        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
+        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
+        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
+    ]
+}
+pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut r = [[0.0; 3]; 3];
+    for (i, row) in r.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+        }
+    }
+    r
+}
+pub fn transpose(a: &Mat3) -> Mat3 {
+    [[a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], [a[0][2], a[1][2], a[2][2]]]
+}
+
+/// Wraps an angle into (-pi, pi].
+#[inline]
+pub fn wrap_pi(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let r = (a + PI).rem_euclid(TAU) - PI;
+    if r <= -PI {
+        r + TAU
+    } else {
+        r
+    }
+}
+
+/// R_e^b(eta) of (1): earth (NED) -> body (FRD), ZYX Euler sequence, eta = [phi, theta, psi].
+///
+/// erratum (NI_THEORY §5.1): the printed (2,2) entry `s_phi s_theta s_psi + c_phi s_psi` is not
+/// orthogonal; the correct entry is `s_phi s_theta s_psi + c_phi c_psi`.
+pub fn rotation_eb(eta: Vec3) -> Mat3 {
+    let (sf, cf) = eta[0].sin_cos();
+    let (st, ct) = eta[1].sin_cos();
+    let (sp, cp) = eta[2].sin_cos();
+    rotation_eb_sc(sf, cf, st, ct, sp, cp)
+}
+
+/// (1) from precomputed sines and cosines (the SMC already has them).
+#[inline(always)]
+pub fn rotation_eb_sc(sf: f64, cf: f64, st: f64, ct: f64, sp: f64, cp: f64) -> Mat3 {
+    [
+        [ct * cp, ct * sp, -st],
+        [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+        [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct],
+    ]
+}
+
+/// Gamma of (2): eta' = Gamma(eta) w_b (6). Singular at theta = +-pi/2.
+pub fn euler_rate_matrix(eta: Vec3) -> Mat3 {
+    let (sf, cf) = eta[0].sin_cos();
+    let (st, ct) = eta[1].sin_cos();
+    let tt = st / ct;
+    [[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]]
+}
+
+/// Quaternion q_nb from ZYX Euler angles.
+pub fn quat_from_euler(eta: Vec3) -> Quat {
+    let (sf, cf) = (0.5 * eta[0]).sin_cos();
+    let (st, ct) = (0.5 * eta[1]).sin_cos();
+    let (sp, cp) = (0.5 * eta[2]).sin_cos();
+    [
+        cf * ct * cp + sf * st * sp,
+        sf * ct * cp - cf * st * sp,
+        cf * st * cp + sf * ct * sp,
+        cf * ct * sp - sf * st * cp,
+    ]
+}
+
+/// ZYX Euler angles [phi, theta, psi] of q_nb.
+pub fn euler_from_quat(q: &Quat) -> Vec3 {
+    let [w, x, y, z] = *q;
+    let phi = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let theta = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let psi = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [phi, theta, psi]
+}
+
+/// R_b^e = (R_e^b)^T from a unit quaternion (body -> NED), trig-free.
+#[inline(always)]
+pub fn rotation_be_quat(q: &Quat) -> Mat3 {
+    let [w, x, y, z] = *q;
+    let (xx, yy, zz) = (x * x, y * y, z * z);
+    let (xy, xz, yz) = (x * y, x * z, y * z);
+    let (wx, wy, wz) = (w * x, w * y, w * z);
+    [
+        [1.0 - 2.0 * (yy + zz), 2.0 * (xy - wz), 2.0 * (xz + wy)],
+        [2.0 * (xy + wz), 1.0 - 2.0 * (xx + zz), 2.0 * (yz - wx)],
+        [2.0 * (xz - wy), 2.0 * (yz + wx), 1.0 - 2.0 * (xx + yy)],
+    ]
+}
+
+#[inline(always)]
+fn quat_normalize(q: Quat) -> Quat {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let s = if n > 0.0 { 1.0 / n } else { 1.0 };
+    [q[0] * s, q[1] * s, q[2] * s, q[3] * s]
+}
+
+/// The integrated plant state: rigid body plus the six actuator states.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    pub p_n: Vec3,
+    pub v_n: Vec3,
+    pub q_nb: Quat,
+    pub w_b: Vec3,
+    /// Motor speeds omega_i (rad/s).
+    pub omega: Vec3,
+    /// Tilt angles alpha_i (rad).
+    pub alpha: Vec3,
+}
+
+/// Constants of the plant RHS, derived once from the (possibly mismatched) parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantConsts {
+    /// Effectiveness M of (4), U = M Omega.
+    pub m_eff: [[f64; 6]; 6],
+    pub mass: f64,
+    pub inv_mass: f64,
+    pub inertia: Vec3,
+    pub inv_inertia: Vec3,
+    pub gravity: f64,
+    /// 1/tau of motor and servo; 0 marks an ideal actuator (state set directly, no lag).
+    pub inv_motor_tau: f64,
+    pub inv_servo_tau: f64,
+    pub tilt_rate_max: f64,
+}
+
+/// Actuator commands held constant over one step (zero-order hold from the allocation).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ActuatorCmd {
+    pub omega: Vec3,
+    pub alpha: Vec3,
+}
+
+/// External force on the body in NED (wind), linear in velocity: f = base + gain * (-v).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ExtForce {
+    /// drag_coeff * wind velocity at the stage time (N).
+    pub base_n: Vec3,
+    /// drag coefficient (N per m/s), multiplies -v.
+    pub drag: f64,
+}
+
+/// Body wrench U = [F^b; T^b] = M Omega (4) from the actuator states, with
+/// Omega = [w_i^2 sin a_i ; w_i^2 cos a_i]. The drag torque is (k_d/k_t) times each rotor's
+/// thrust vector in the body frame, erratum (NI_THEORY §5.4), which is what M's lower-left
+/// k_d Psi_t block encodes.
+#[inline(always)]
+pub fn wrench(m: &[[f64; 6]; 6], omega: &Vec3, alpha: &Vec3) -> [f64; 6] {
+    let mut big = [0.0; 6];
+    for i in 0..3 {
+        let w2 = omega[i] * omega[i];
+        let (s, c) = alpha[i].sin_cos();
+        big[i] = w2 * s;
+        big[i + 3] = w2 * c;
+    }
+    mat6_vec(m, &big)
+}
+
+#[inline(always)]
+pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
+    let mut r = [0.0; 6];
+    for (ri, row) in r.iter_mut().zip(m.iter()) {
+        *ri = row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3] + row[4] * v[4] + row[5] * v[5];
+    }
+    r
+}
+
+/// d/dt of the plant state: m xi'' = R_b^e F^b + m g e3 + f_ext (5, NED), I w' = T - w x I w,
+/// q' = q (x) (0, w)/2, first-order motors, rate-limited first-order servos.
+#[inline(always)]
+pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce) -> PlantState {
+    let u = wrench(&k.m_eff, &x.omega, &x.alpha);
+    let r = rotation_be_quat(&x.q_nb);
+    let f_n = mat_vec(&r, [u[0], u[1], u[2]]);
+    let a_n = [
+        (f_n[0] + ext.base_n[0] - ext.drag * x.v_n[0]) * k.inv_mass,
+        (f_n[1] + ext.base_n[1] - ext.drag * x.v_n[1]) * k.inv_mass,
+        (f_n[2] + ext.base_n[2] - ext.drag * x.v_n[2]) * k.inv_mass + k.gravity,
+    ];
+    let w = x.w_b;
+    let iw = [k.inertia[0] * w[0], k.inertia[1] * w[1], k.inertia[2] * w[2]];
+    let gyro = cross(w, iw);
+    let dw = [
+        (u[3] - gyro[0]) * k.inv_inertia[0],
+        (u[4] - gyro[1]) * k.inv_inertia[1],
+        (u[5] - gyro[2]) * k.inv_inertia[2],
+    ];
+    let [qw, qx, qy, qz] = x.q_nb;
+    let dq = [
+        0.5 * (-qx * w[0] - qy * w[1] - qz * w[2]),
+        0.5 * (qw * w[0] + qy * w[2] - qz * w[1]),
+        0.5 * (qw * w[1] + qz * w[0] - qx * w[2]),
+        0.5 * (qw * w[2] + qx * w[1] - qy * w[0]),
+    ];
+    let mut dom = [0.0; 3];
+    let mut dal = [0.0; 3];
+    for i in 0..3 {
+        dom[i] = (cmd.omega[i] - x.omega[i]) * k.inv_motor_tau;
+        if k.inv_servo_tau > 0.0 {
+            dal[i] = ((cmd.alpha[i] - x.alpha[i]) * k.inv_servo_tau).clamp(-k.tilt_rate_max, k.tilt_rate_max);
+        }
+    }
+    PlantState { p_n: x.v_n, v_n: a_n, q_nb: dq, w_b: dw, omega: dom, alpha: dal }
+}
+
+#[inline(always)]
+fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
+    let v3 = |a: Vec3, b: Vec3| [a[0] + h * b[0], a[1] + h * b[1], a[2] + h * b[2]];
+    PlantState {
+        p_n: v3(x.p_n, d.p_n),
+        v_n: v3(x.v_n, d.v_n),
+        q_nb: [
+            x.q_nb[0] + h * d.q_nb[0],
+            x.q_nb[1] + h * d.q_nb[1],
+            x.q_nb[2] + h * d.q_nb[2],
+            x.q_nb[3] + h * d.q_nb[3],
+        ],
+        w_b: v3(x.w_b, d.w_b),
+        omega: v3(x.omega, d.omega),
+        alpha: v3(x.alpha, d.alpha),
+    }
+}
+
+/// One classical RK4 step of length `dt`. `ext` gives the external force at t, t+dt/2, t+dt.
+/// The quaternion is renormalised afterwards (keeps R orthonormal, deterministic).
+#[inline]
+pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
+    let h2 = 0.5 * dt;
+    let k1 = derivative(x, k, cmd, &ext[0]);
+    let k2 = derivative(&axpy(x, &k1, h2), k, cmd, &ext[1]);
+    let k3 = derivative(&axpy(x, &k2, h2), k, cmd, &ext[1]);
+    let k4 = derivative(&axpy(x, &k3, dt), k, cmd, &ext[2]);
+    let s = dt / 6.0;
+    let comb = |a: f64, b: f64, c: f64, d: f64| s * (a + 2.0 * (b + c) + d);
+    let c3 = |x0: Vec3, a: Vec3, b: Vec3, c: Vec3, d: Vec3| {
+        [
+            x0[0] + comb(a[0], b[0], c[0], d[0]),
+            x0[1] + comb(a[1], b[1], c[1], d[1]),
+            x0[2] + comb(a[2], b[2], c[2], d[2]),
+        ]
+    };
+    let mut q = [0.0; 4];
+    for (i, qi) in q.iter_mut().enumerate() {
+        *qi = x.q_nb[i] + comb(k1.q_nb[i], k2.q_nb[i], k3.q_nb[i], k4.q_nb[i]);
+    }
+    PlantState {
+        p_n: c3(x.p_n, k1.p_n, k2.p_n, k3.p_n, k4.p_n),
+        v_n: c3(x.v_n, k1.v_n, k2.v_n, k3.v_n, k4.v_n),
+        q_nb: quat_normalize(q),
+        w_b: c3(x.w_b, k1.w_b, k2.w_b, k3.w_b, k4.w_b),
+        omega: c3(x.omega, k1.omega, k2.omega, k3.omega, k4.omega),
+        alpha: c3(x.alpha, k1.alpha, k2.alpha, k3.alpha, k4.alpha),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quat_matches_rotation_1() {
+        let eta = [0.3, -0.2, 0.7];
+        let r_be = rotation_be_quat(&quat_from_euler(eta));
+        let r_eb = rotation_eb(eta);
+        for i in 0..3 {
+            for j in 0..3 {
+                assert!((r_be[i][j] - r_eb[j][i]).abs() < 1e-15, "{i}{j}");
+            }
+        }
+        let back = euler_from_quat(&quat_from_euler(eta));
+        for i in 0..3 {
+            assert!((back[i] - eta[i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn wrap() {
+        use std::f64::consts::PI;
+        assert!((wrap_pi(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-15);
+        assert_eq!(wrap_pi(PI), PI);
+        assert!((wrap_pi(-PI) - PI).abs() < 1e-15);
+        assert_eq!(wrap_pi(0.1), 0.1);
+    }
+}

@@ -1,0 +1,218 @@
+//! The sliding-mode inner loop of Section III-C (corrected, NI_THEORY §5.2-5.3): position and
+//! attitude surfaces s = e' + lambda e with a boundary-layer reaching law, giving the body wrench U.
+
+use super::model::{mat_vec, rotation_eb_sc, wrap_pi, Vec3};
+use super::params::{SmcGains, SmcLaw};
+
+/// The reference x_d..psi_d with optional feed-forward, NED (z down), radians.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Setpoint {
+    pub p_n: [f64; 3],
+    pub v_ff_n: [f64; 3],
+    pub a_ff_n: [f64; 3],
+    /// [roll, pitch, yaw] (rad).
+    pub euler: [f64; 3],
+    pub euler_rate_ff: [f64; 3],
+    pub euler_acc_ff: [f64; 3],
+}
+
+impl Setpoint {
+    /// Hold position `p_n` at yaw `yaw`, level.
+    pub fn hold(p_n: [f64; 3], yaw: f64) -> Setpoint {
+        Setpoint { p_n, euler: [0.0, 0.0, yaw], ..Setpoint::default() }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        [self.p_n, self.v_ff_n, self.a_ff_n, self.euler, self.euler_rate_ff, self.euler_acc_ff]
+            .iter()
+            .flatten()
+            .all(|x| x.is_finite())
+    }
+}
+
+/// The nominal model the controller believes in (it may differ from the plant).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmcModel {
+    pub mass: f64,
+    pub inertia: Vec3,
+    pub gravity: f64,
+}
+
+/// Measured state the controller uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmcInput {
+    pub p_n: Vec3,
+    pub v_n: Vec3,
+    pub euler: Vec3,
+    pub w_b: Vec3,
+}
+
+/// Below this |denominator| the Literal force laws are treated as singular (|c_theta c_psi| or
+/// |s_phi s_theta s_psi + c_phi c_psi| < 0.2, i.e. yaw beyond about +-78 deg at level attitude);
+/// the force then comes from the Rotated law, which has no singularity.
+pub const LITERAL_MIN_DENOMINATOR: f64 = 0.2;
+
+/// Controller output.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SmcOutput {
+    /// [f_x, f_y, f_z, tau_phi, tau_theta, tau_psi], body FRD.
+    pub u: [f64; 6],
+    /// The Literal law hit its singularity guard this step and used the Rotated force.
+    pub literal_fallback: bool,
+}
+
+/// Boundary-layer saturation sat(s/phi); phi = 0 is the literal sgn (with sgn(0) = 0).
+#[inline(always)]
+pub fn sat(s: f64, phi: f64) -> f64 {
+    if phi > 0.0 {
+        (s / phi).clamp(-1.0, 1.0)
+    } else if s > 0.0 {
+        1.0
+    } else if s < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// The reaching-law target of one axis: e'' = ff - lambda e' - k sat(s/phi), s = e' + lambda e.
+#[inline(always)]
+fn reach(e: f64, ed: f64, ff_acc: f64, g: &SmcGains, i: usize) -> f64 {
+    let s = ed + g.lambda[i] * e;
+    ff_acc - g.lambda[i] * ed - g.k[i] * sat(s, g.phi[i])
+}
+
+/// One evaluation of the SMC. Pure function of its inputs.
+pub fn control(model: &SmcModel, g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> SmcOutput {
+    let (sf, cf) = x.euler[0].sin_cos();
+    let (st, ct) = x.euler[1].sin_cos();
+    let (sp_, cp) = x.euler[2].sin_cos();
+    let r_eb = rotation_eb_sc(sf, cf, st, ct, sp_, cp); // (1), corrected (2,2)
+
+    // Translational sliding surfaces, e = xi - xi_d (NED).
+    let mut acc = [0.0; 3];
+    for i in 0..3 {
+        let e = x.p_n[i] - sp.p_n[i];
+        let ed = x.v_n[i] - sp.v_ff_n[i];
+        acc[i] = reach(e, ed, sp.a_ff_n[i], g, i);
+    }
+    let m = model.mass;
+    let rotated_force = || {
+        // m xi'' = R_b^e F^b + m g e3  =>  F^b = R_e^b m (xi''_des - g e3).
+        mat_vec(&r_eb, [m * acc[0], m * acc[1], m * (acc[2] - model.gravity)])
+    };
+    let mut out = SmcOutput::default();
+    let f = match g.law {
+        SmcLaw::Rotated => rotated_force(),
+        SmcLaw::Literal => {
+            // (10)-(12): x'' = [r13 f_z + c_t c_p f_x]/m etc. with rows of R_b^e = (R_e^b)^T.
+            let den_z = cf * ct;
+            let den_x = ct * cp; // erratum (NI_THEORY §5.2): printed c_psi c_phi
+            let den_y = sf * st * sp_ + cf * cp; // erratum (NI_THEORY §5.1) entry (2,2)
+            if den_z.abs() < LITERAL_MIN_DENOMINATOR
+                || den_x.abs() < LITERAL_MIN_DENOMINATOR
+                || den_y.abs() < LITERAL_MIN_DENOMINATOR
+            {
+                out.literal_fallback = true;
+                rotated_force()
+            } else {
+                // f_z first; acc[i] = xi''_d - lambda e' - k sat(s) is the same bracket.
+                let f_z = m * (acc[2] - model.gravity) / den_z;
+                // erratum (NI_THEORY §5.2): the f_z term enters with + inside the bracket.
+                let f_x = -(-m * acc[0] + f_z * (cf * st * cp + sf * sp_)) / den_x;
+                let f_y = -(-m * acc[1] + f_z * (cf * st * sp_ - sf * cp)) / den_y;
+                [f_x, f_y, f_z]
+            }
+        }
+    };
+
+    // Attitude surfaces: e_eta = eta - eta_d (yaw wrapped), eta' = Gamma w (2).
+    let tt = st / ct;
+    let w = x.w_b;
+    let eta_d = [
+        w[0] + sf * tt * w[1] + cf * tt * w[2],
+        cf * w[1] - sf * w[2],
+        (sf * w[1] + cf * w[2]) / ct,
+    ];
+    let mut eta_dd = [0.0; 3];
+    for i in 0..3 {
+        let e = if i == 2 { wrap_pi(x.euler[2] - sp.euler[2]) } else { x.euler[i] - sp.euler[i] };
+        let ed = eta_d[i] - sp.euler_rate_ff[i];
+        eta_dd[i] = reach(e, ed, sp.euler_acc_ff[i], g, 3 + i);
+    }
+    let [ix, iy, iz] = model.inertia;
+    let tau = match g.law {
+        SmcLaw::Literal => {
+            // (7)-(9) small-angle laws, tau = I eta''_des minus the gyroscopic term, with body rates.
+            // erratum (NI_THEORY §5.3): tau_phi cancels (I_y - I_z) q r (printed phi' psi'),
+            // tau_theta cancels (I_z - I_x) p r (printed theta' psi').
+            [
+                ix * eta_dd[0] - (iy - iz) * w[1] * w[2],
+                iy * eta_dd[1] - (iz - ix) * w[0] * w[2],
+                iz * eta_dd[2] - (ix - iy) * w[0] * w[1],
+            ]
+        }
+        SmcLaw::Rotated => {
+            // Exact: w = W eta', w' = W eta'' + W' eta', tau = I w' + w x I w (cancels gyro, 5).
+            let (fd, td) = (eta_d[0], eta_d[1]);
+            let wd = [
+                eta_dd[0] - st * eta_dd[2] - ct * td * eta_d[2],
+                cf * eta_dd[1] + sf * ct * eta_dd[2] - sf * fd * eta_d[1]
+                    + (cf * ct * fd - sf * st * td) * eta_d[2],
+                -sf * eta_dd[1] + cf * ct * eta_dd[2] - cf * fd * eta_d[1]
+                    - (sf * ct * fd + cf * st * td) * eta_d[2],
+            ];
+            let iw = [ix * w[0], iy * w[1], iz * w[2]];
+            [
+                ix * wd[0] + (w[1] * iw[2] - w[2] * iw[1]),
+                iy * wd[1] + (w[2] * iw[0] - w[0] * iw[2]),
+                iz * wd[2] + (w[0] * iw[1] - w[1] * iw[0]),
+            ]
+        }
+    };
+    out.u = [f[0], f[1], f[2], tau[0], tau[1], tau[2]];
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::core::model::{mat_t_vec, rotation_eb};
+
+    /// The Literal law reproduces the target accelerations of (10)-(12) exactly (residual 0),
+    /// which the printed f_x / f_y do not (NI_THEORY §5.2: -4.23 and 0.72 m/s^2).
+    #[test]
+    fn literal_force_matches_10_to_12() {
+        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
+        let g = SmcGains { law: SmcLaw::Literal, ..SmcGains::default() };
+        let x = SmcInput { p_n: [0.3, -0.2, -1.0], v_n: [0.1, 0.2, -0.1], euler: [0.3, -0.2, 0.7], w_b: [0.0; 3] };
+        let sp = Setpoint::default();
+        let out = control(&model, &g, &x, &sp);
+        assert!(!out.literal_fallback);
+        let r_be = {
+            let r = rotation_eb(x.euler);
+            crate::core::model::transpose(&r)
+        };
+        let (fx, fy, fz) = (out.u[0], out.u[1], out.u[2]);
+        // (10), (11), (12): only the f_x (f_y) and f_z columns.
+        let xdd = (r_be[0][2] * fz + r_be[0][0] * fx) / model.mass;
+        let ydd = (r_be[1][2] * fz + r_be[1][1] * fy) / model.mass;
+        let zdd = r_be[2][2] * fz / model.mass + model.gravity;
+        let target = |i: usize| {
+            let e = x.p_n[i] - sp.p_n[i];
+            let ed = x.v_n[i];
+            -g.lambda[i] * ed - g.k[i] * sat(ed + g.lambda[i] * e, g.phi[i])
+        };
+        assert!((xdd - target(0)).abs() < 1e-12);
+        assert!((ydd - target(1)).abs() < 1e-12);
+        assert!((zdd - target(2)).abs() < 1e-12);
+        // Rotated law: full R, exact world acceleration.
+        let g2 = SmcGains::default();
+        let o2 = control(&model, &g2, &x, &sp);
+        let f_n = mat_t_vec(&rotation_eb(x.euler), [o2.u[0], o2.u[1], o2.u[2]]);
+        for i in 0..3 {
+            let a = f_n[i] / model.mass + if i == 2 { model.gravity } else { 0.0 };
+            assert!((a - target(i)).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,418 @@
+//! One simulated tricopter: SMC -> allocation -> actuator lag/limits -> RK4 of the 6-DOF body
+//! -> ground contact, stepped by the caller with its own dt (pure, deterministic).
+
+use super::mixer::{Allocation, Mixer};
+use super::model::{
+    self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
+};
+use super::params::{ParamError, SmcGains, VehicleParams, Wind};
+use super::smc::{self, Setpoint, SmcInput, SmcModel};
+
+/// Observable state after the last step (NED, body FRD, SI).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VehicleState {
+    /// Simulation time (s).
+    pub t: f64,
+    pub p_n: [f64; 3],
+    pub v_n: [f64; 3],
+    /// NED acceleration over the last step, (v(t) - v(t - dt)) / dt (0 at rest on the ground).
+    pub a_n: [f64; 3],
+    /// [roll, pitch, yaw] ZYX (rad).
+    pub euler: [f64; 3],
+    pub w_b: [f64; 3],
+    /// Motor speeds (rad/s).
+    pub omega: [f64; 3],
+    /// Tilt angles (rad).
+    pub alpha: [f64; 3],
+    pub on_ground: bool,
+}
+
+/// Precomputed gust: three sinusoids with seeded directions and phases.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct GustModel {
+    dirs: [Vec3; 3],
+    phase: [f64; 3],
+    omega: [f64; 3],
+    amp: f64,
+}
+
+/// splitmix64: a tiny deterministic PRNG for the gust (no rand crate in a pure core).
+fn splitmix64(state: &mut u64) -> u64 {
+    *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+fn unit_f64(state: &mut u64) -> f64 {
+    (splitmix64(state) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+impl GustModel {
+    fn new(w: &Wind) -> GustModel {
+        let mut st = w.seed;
+        let mut g = GustModel { amp: w.gust_amplitude, ..GustModel::default() };
+        let periods = [w.gust_period_s, w.gust_period_s / 2.3, w.gust_period_s / 5.1];
+        for i in 0..3 {
+            // Mostly horizontal directions, some vertical content.
+            let az = std::f64::consts::TAU * unit_f64(&mut st);
+            let el = 0.3 * (unit_f64(&mut st) - 0.5);
+            g.dirs[i] = [az.cos() * el.cos(), az.sin() * el.cos(), el.sin()];
+            g.phase[i] = std::f64::consts::TAU * unit_f64(&mut st);
+            g.omega[i] = std::f64::consts::TAU / periods[i];
+        }
+        g
+    }
+
+    /// Gust velocity at time t; the three components have weights 1, 1/2, 1/4 (sum normalised).
+    fn at(&self, t: f64) -> Vec3 {
+        const W: [f64; 3] = [4.0 / 7.0, 2.0 / 7.0, 1.0 / 7.0];
+        let mut v = [0.0; 3];
+        for i in 0..3 {
+            let s = self.amp * W[i] * (self.omega[i] * t + self.phase[i]).sin();
+            v = model::add(v, model::scale(self.dirs[i], s));
+        }
+        v
+    }
+}
+
+/// A tricopter vehicle. See the module doc for the step pipeline.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    params: VehicleParams,
+    gains: SmcGains,
+    wind: Wind,
+    gust: GustModel,
+    wind_active: bool,
+    mixer: Mixer,
+    smc_model: SmcModel,
+    plant: PlantConsts,
+    mass_scale: f64,
+    inertia_scale: f64,
+    armed: bool,
+    ground_z: f64,
+    x: PlantState,
+    state: VehicleState,
+    alloc: Allocation,
+    last_sp: Setpoint,
+    literal_fallback: bool,
+    rejected_setpoints: u64,
+}
+
+fn plant_consts(p: &VehicleParams, mixer: &Mixer, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
+    let mass = p.mass * mass_scale;
+    let inertia = [p.ix * inertia_scale, p.iy * inertia_scale, p.iz * inertia_scale];
+    let inv = |t: f64| if t > 0.0 { 1.0 / t } else { 0.0 };
+    PlantConsts {
+        m_eff: mixer.m,
+        mass,
+        inv_mass: 1.0 / mass,
+        inertia,
+        inv_inertia: [1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]],
+        gravity: p.gravity,
+        inv_motor_tau: inv(p.motor_tau),
+        inv_servo_tau: inv(p.servo_tau),
+        tilt_rate_max: p.tilt_rate_max,
+    }
+}
+
+fn singular_m(p: &VehicleParams) -> ParamError {
+    ParamError { field: "k_t", value: p.k_t, reason: "effectiveness matrix M is singular" }
+}
+
+impl Vehicle {
+    /// A disarmed vehicle at `p0_n` with yaw `yaw0`, motors stopped, tilts zero. The ground plane
+    /// is NED z = 0 (see [`Vehicle::set_ground_z`]); spawn with p0_n[2] = 0 to stand on it.
+    ///
+    /// # Errors
+    /// Invalid parameters or gains, or a non-finite spawn pose.
+    pub fn new(params: VehicleParams, gains: SmcGains, p0_n: [f64; 3], yaw0: f64) -> Result<Vehicle, ParamError> {
+        params.validate()?;
+        gains.validate()?;
+        for (f, v) in ["p0_n.x", "p0_n.y", "p0_n.z", "yaw0"].iter().zip([p0_n[0], p0_n[1], p0_n[2], yaw0]) {
+            if !v.is_finite() {
+                return Err(ParamError { field: f, value: v, reason: "must be finite" });
+            }
+        }
+        let mixer = Mixer::new(&params).ok_or_else(|| singular_m(&params))?;
+        let plant = plant_consts(&params, &mixer, 1.0, 1.0);
+        let smc_model = SmcModel { mass: params.mass, inertia: [params.ix, params.iy, params.iz], gravity: params.gravity };
+        let yaw0 = model::wrap_pi(yaw0);
+        let x = PlantState {
+            p_n: p0_n,
+            v_n: [0.0; 3],
+            q_nb: quat_from_euler([0.0, 0.0, yaw0]),
+            w_b: [0.0; 3],
+            omega: [0.0; 3],
+            alpha: [0.0; 3],
+        };
+        let wind = Wind::default();
+        let mut v = Vehicle {
+            gust: GustModel::new(&wind),
+            wind,
+            wind_active: false,
+            params,
+            gains,
+            mixer,
+            smc_model,
+            plant,
+            mass_scale: 1.0,
+            inertia_scale: 1.0,
+            armed: false,
+            ground_z: 0.0,
+            x,
+            state: VehicleState::default(),
+            alloc: Allocation::default(),
+            last_sp: Setpoint::hold(p0_n, yaw0),
+            literal_fallback: false,
+            rejected_setpoints: 0,
+        };
+        v.state.on_ground = v.params.ground_contact && p0_n[2] >= v.ground_z;
+        v.publish(0.0, [0.0; 3]);
+        Ok(v)
+    }
+
+    /// An armed vehicle hovering at `p_n` (yaw `yaw`), actuators at the exact hover trim, so a
+    /// hold setpoint at the same place is an equilibrium.
+    ///
+    /// # Errors
+    /// As [`Vehicle::new`].
+    pub fn new_hovering(params: VehicleParams, gains: SmcGains, p_n: [f64; 3], yaw: f64) -> Result<Vehicle, ParamError> {
+        let mut v = Vehicle::new(params, gains, p_n, yaw)?;
+        v.armed = true;
+        let g = v.smc_model.mass * v.params.gravity;
+        let a = v.mixer.allocate(&[0.0, 0.0, -g, 0.0, 0.0, 0.0]);
+        v.x.omega = a.omega_cmd;
+        v.x.alpha = a.alpha_cmd;
+        v.alloc = a;
+        v.state.on_ground = false;
+        v.publish(0.0, [0.0; 3]);
+        Ok(v)
+    }
+
+    /// Armed: the SMC flies the setpoint. Disarmed: zero commands, the motors spin down with
+    /// their lag, tilts return to 0.
+    pub fn set_armed(&mut self, armed: bool) {
+        self.armed = armed;
+    }
+
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    /// Ground plane height (NED z, default 0).
+    pub fn set_ground_z(&mut self, z: f64) {
+        if z.is_finite() {
+            self.ground_z = z;
+        }
+    }
+
+    pub fn state(&self) -> &VehicleState {
+        &self.state
+    }
+
+    pub fn allocation(&self) -> &Allocation {
+        &self.alloc
+    }
+
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
+    pub fn gains(&self) -> &SmcGains {
+        &self.gains
+    }
+
+    pub fn wind(&self) -> &Wind {
+        &self.wind
+    }
+
+    /// Whether the Literal law fell back to the Rotated force at the last step (singularity guard).
+    pub fn literal_fallback(&self) -> bool {
+        self.literal_fallback
+    }
+
+    /// Steps whose setpoint had a non-finite value (the previous setpoint was kept instead).
+    pub fn rejected_setpoints(&self) -> u64 {
+        self.rejected_setpoints
+    }
+
+    /// New parameters, used from the next step on (M^-1 recomputed here, not per step).
+    ///
+    /// # Errors
+    /// Invalid parameters; the old ones stay in force.
+    pub fn set_params(&mut self, p: VehicleParams) -> Result<(), ParamError> {
+        p.validate()?;
+        let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
+        self.plant = plant_consts(&p, &mixer, self.mass_scale, self.inertia_scale);
+        self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
+        self.mixer = mixer;
+        self.params = p;
+        Ok(())
+    }
+
+    /// # Errors
+    /// Invalid gains; the old ones stay in force.
+    pub fn set_gains(&mut self, g: SmcGains) -> Result<(), ParamError> {
+        g.validate()?;
+        self.gains = g;
+        Ok(())
+    }
+
+    /// Wind disturbance from the next step on. An invalid wind is ignored (the previous one stays);
+    /// use [`Vehicle::try_set_wind`] to see why.
+    pub fn set_wind(&mut self, w: Wind) {
+        let _ = self.try_set_wind(w);
+    }
+
+    /// As [`Vehicle::set_wind`], reporting an invalid wind.
+    ///
+    /// # Errors
+    /// The validation error of [`Wind::validate`]; the previous wind stays.
+    pub fn try_set_wind(&mut self, w: Wind) -> Result<(), ParamError> {
+        w.validate()?;
+        self.gust = GustModel::new(&w);
+        self.wind_active = w.drag_coeff > 0.0;
+        self.wind = w;
+        Ok(())
+    }
+
+    /// The plant's mass and inertia become nominal x scale while the SMC keeps the nominal
+    /// values (robustness studies).
+    ///
+    /// # Errors
+    /// A scale that is not finite and > 0.
+    pub fn set_plant_mismatch(&mut self, mass_scale: f64, inertia_scale: f64) -> Result<(), ParamError> {
+        for (f, v) in [("mass_scale", mass_scale), ("inertia_scale", inertia_scale)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
+            }
+        }
+        self.mass_scale = mass_scale;
+        self.inertia_scale = inertia_scale;
+        self.plant = plant_consts(&self.params, &self.mixer, mass_scale, inertia_scale);
+        Ok(())
+    }
+
+    /// Overwrite the kinematic and actuator state (tests, resets). `t` and `on_ground` are taken
+    /// as given; `a_n` is cleared. Non-finite entries are rejected.
+    ///
+    /// # Errors
+    /// The first non-finite field.
+    pub fn set_state(&mut self, s: &VehicleState) -> Result<(), ParamError> {
+        let fields: [(&'static str, [f64; 3]); 6] =
+            [("p_n", s.p_n), ("v_n", s.v_n), ("euler", s.euler), ("w_b", s.w_b), ("omega", s.omega), ("alpha", s.alpha)];
+        for (f, v) in fields {
+            if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+                return Err(ParamError { field: f, value: *bad, reason: "must be finite" });
+            }
+        }
+        if !s.t.is_finite() {
+            return Err(ParamError { field: "t", value: s.t, reason: "must be finite" });
+        }
+        self.x = PlantState {
+            p_n: s.p_n,
+            v_n: s.v_n,
+            q_nb: quat_from_euler(s.euler),
+            w_b: s.w_b,
+            omega: s.omega,
+            alpha: s.alpha,
+        };
+        self.state.on_ground = s.on_ground;
+        self.publish(s.t, [0.0; 3]);
+        Ok(())
+    }
+
+    /// The attitude quaternion q_nb (body -> NED) the plant integrates.
+    pub fn quaternion(&self) -> [f64; 4] {
+        self.x.q_nb
+    }
+
+    fn publish(&mut self, t: f64, a_n: Vec3) {
+        let on_ground = self.state.on_ground;
+        self.state = VehicleState {
+            t,
+            p_n: self.x.p_n,
+            v_n: self.x.v_n,
+            a_n,
+            euler: euler_from_quat(&self.x.q_nb),
+            w_b: self.x.w_b,
+            omega: self.x.omega,
+            alpha: self.x.alpha,
+            on_ground,
+        };
+    }
+
+    fn ext_force(&self, t: f64) -> ExtForce {
+        if !self.wind_active {
+            return ExtForce::default();
+        }
+        let c = self.wind.drag_coeff;
+        let w = model::add(self.wind.mean_n, self.gust.at(t));
+        ExtForce { base_n: model::scale(w, c), drag: c }
+    }
+
+    /// One full step of length `dt` (s): SMC -> allocation -> actuators -> RK4 -> ground.
+    /// A non-positive or non-finite dt does nothing; a non-finite setpoint is replaced by the
+    /// last valid one (and counted). Intended for dt of about 1 ms (the default physics rate).
+    pub fn step(&mut self, dt: f64, sp: &Setpoint) {
+        if !(dt.is_finite() && dt > 0.0) {
+            return;
+        }
+        if sp.is_finite() {
+            self.last_sp = *sp;
+        } else {
+            self.rejected_setpoints += 1;
+        }
+        let t0 = self.state.t;
+        let cmd = if self.armed {
+            let input = SmcInput { p_n: self.x.p_n, v_n: self.x.v_n, euler: self.state.euler, w_b: self.x.w_b };
+            let out = smc::control(&self.smc_model, &self.gains, &input, &self.last_sp);
+            self.literal_fallback = out.literal_fallback;
+            self.alloc = self.mixer.allocate(&out.u);
+            ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
+        } else {
+            self.literal_fallback = false;
+            self.alloc = Allocation { achieved_fraction: 1.0, ..Allocation::default() };
+            ActuatorCmd::default()
+        };
+
+        // Ideal actuators (tau = 0) jump to the command, the servo still obeys its rate limit.
+        if self.plant.inv_motor_tau == 0.0 {
+            self.x.omega = cmd.omega;
+        }
+        if self.plant.inv_servo_tau == 0.0 {
+            let max = self.plant.tilt_rate_max * dt;
+            for i in 0..3 {
+                self.x.alpha[i] += (cmd.alpha[i] - self.x.alpha[i]).clamp(-max, max);
+            }
+        }
+
+        let ext = [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)];
+        let v_prev = self.x.v_n;
+        let mut next = rk4_step(&self.x, &self.plant, &cmd, &ext, dt);
+
+        // Ground contact: a rigid, perfectly inelastic plane with sticking friction. Penetration
+        // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
+        // vehicle neither sinks nor bounces; it lifts off as soon as thrust exceeds weight.
+        let mut on_ground = false;
+        if self.params.ground_contact && next.p_n[2] >= self.ground_z {
+            on_ground = true;
+            next.p_n[2] = self.ground_z;
+            next.v_n = [0.0; 3];
+            next.w_b = [0.0; 3];
+            let yaw = euler_from_quat(&next.q_nb)[2];
+            next.q_nb = quat_from_euler([0.0, 0.0, yaw]);
+        }
+        self.x = next;
+        self.state.on_ground = on_ground;
+        let inv_dt = 1.0 / dt;
+        let a_n = [
+            (self.x.v_n[0] - v_prev[0]) * inv_dt,
+            (self.x.v_n[1] - v_prev[1]) * inv_dt,
+            (self.x.v_n[2] - v_prev[2]) * inv_dt,
+        ];
+        self.publish(t0 + dt, if on_ground { [0.0; 3] } else { a_n });
+    }
+}
