@@ -1,1 +1,203 @@
-//! The pure autopilot (owned by the autopilot work).
+//! The pure PX4-like autopilot: flight modes, arming, offboard rules, command handling,
+//! parameters and telemetry rates. No sockets or clocks: every call takes sim time `now`.
+//!
+//! [`Autopilot`] is one vehicle's autopilot. The runtime feeds it translated inbound messages and
+//! the vehicle state ([`NavInput`]), steps it with [`Autopilot::update`] (which yields the
+//! [`Target`] for the inner loop), and sends what it asks for (ACKs, [`OneShot`] replies,
+//! [`Event`]s as STATUSTEXT, streams from each link's [`RateScheduler`]).
+//!
+//! ```
+//! use sitl::autopilot::{Autopilot, Config, Home, NavInput};
+//! use proto::types::{Command, CommandResult};
+//! let home = Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.0, lon_deg: 8.0, alt_amsl_m: 488.0 };
+//! let nav = NavInput { on_ground: true, ..NavInput::default() };
+//! let mut ap = Autopilot::new(Config::default(), home, &nav, 2, 0.0);
+//! for k in 0..400 { ap.update(k as f64 * 1e-3, &nav); } // landing detector settles
+//! let r = ap.handle_command(0.4, 0, &Command::ArmDisarm { arm: true, force: false }, &nav);
+//! assert_eq!(r.result, CommandResult::Accepted);
+//! assert!(ap.commander().armed());
+//! ```
+
+pub mod commander;
+pub mod params;
+pub mod telemetry;
+
+pub use commander::{euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target};
+pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
+pub use telemetry::{IntervalError, RateScheduler, Stream};
+
+use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget};
+
+/// AUTOPILOT_VERSION message id (REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES).
+pub const MSG_AUTOPILOT_VERSION: u32 = 148;
+/// MESSAGE_INTERVAL message id.
+pub const MSG_MESSAGE_INTERVAL: u32 = 244;
+
+/// A message to send once, on the link the request came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OneShot {
+    Stream(Stream),
+    AutopilotVersion,
+    MessageInterval { message_id: u32, interval_us: i64 },
+}
+
+/// The answer to one command: the COMMAND_ACK result and what to send after it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandReply {
+    pub result: CommandResult,
+    pub then: Option<OneShot>,
+}
+
+impl CommandReply {
+    fn just(result: CommandResult) -> Self {
+        CommandReply { result, then: None }
+    }
+}
+
+/// One vehicle's autopilot: commander + parameter table + one rate scheduler per link.
+#[derive(Debug, Clone)]
+pub struct Autopilot {
+    commander: Commander,
+    params: ParamTable,
+    links: Vec<RateScheduler>,
+    extra_events: Vec<Event>,
+}
+
+impl Autopilot {
+    /// `n_links` rate schedulers (API and GCS), default rates, first due at `now`.
+    pub fn new(config: Config, home: Home, nav: &NavInput, n_links: usize, now: f64) -> Self {
+        Autopilot {
+            commander: Commander::new(home, nav),
+            params: ParamTable::new(config),
+            links: (0..n_links).map(|_| RateScheduler::new(now)).collect(),
+            extra_events: Vec::new(),
+        }
+    }
+
+    pub fn commander(&self) -> &Commander {
+        &self.commander
+    }
+
+    pub fn params(&self) -> &ParamTable {
+        &self.params
+    }
+
+    pub fn config(&self) -> &Config {
+        self.params.config()
+    }
+
+    pub fn scheduler_mut(&mut self, link: usize) -> Option<&mut RateScheduler> {
+        self.links.get_mut(link)
+    }
+
+    /// The pre-arm verdict on the vehicle parameters.
+    fn vehicle_check(&self) -> Result<(), String> {
+        ParamTable::validate_config(self.params.config()).map_err(|e| format!("PreArm: {e}"))?;
+        if !self.params.config().vehicle.can_hover() {
+            return Err("PreArm: motors cannot lift the vehicle (ACT_OMEGA_MAX too low)".to_string());
+        }
+        Ok(())
+    }
+
+    /// Handles one COMMAND_LONG/INT received on `link`. Every call yields exactly one result
+    /// (one COMMAND_ACK); handlers are idempotent, so a resent command changes nothing more.
+    pub fn handle_command(&mut self, now: f64, link: usize, cmd: &Command, nav: &NavInput) -> CommandReply {
+        let ap = self.params.config().ap.clone();
+        match *cmd {
+            Command::ArmDisarm { arm, force } => {
+                let check = self.vehicle_check();
+                CommandReply::just(self.commander.arm_disarm(now, arm, force, nav, &ap, check))
+            }
+            Command::SetMode { main, sub } => match FlightMode::from_px4(main, sub) {
+                Some(mode) => CommandReply::just(self.commander.set_mode(now, mode, nav, &ap)),
+                None => {
+                    self.commander_say(Severity::Warning, format!("Mode {main}.{sub} not supported"));
+                    CommandReply::just(CommandResult::Denied)
+                }
+            },
+            Command::Takeoff { alt_amsl_m } => CommandReply::just(self.commander.takeoff(now, alt_amsl_m, nav, &ap)),
+            Command::Land => CommandReply::just(self.commander.land(now, nav, &ap)),
+            Command::SetMessageInterval { message_id, interval_us } => match self.links.get_mut(link) {
+                Some(s) => match s.set_interval_us(now, message_id, interval_us) {
+                    Ok(()) => CommandReply::just(CommandResult::Accepted),
+                    Err(_) => CommandReply::just(CommandResult::Denied),
+                },
+                None => CommandReply::just(CommandResult::Failed),
+            },
+            Command::GetMessageInterval { message_id } => {
+                let interval_us = self.links.get(link).map_or(0, |s| s.interval_us(message_id));
+                CommandReply { result: CommandResult::Accepted, then: Some(OneShot::MessageInterval { message_id, interval_us }) }
+            }
+            Command::RequestMessage { message_id, .. } => {
+                let then = if message_id == MSG_AUTOPILOT_VERSION {
+                    Some(OneShot::AutopilotVersion)
+                } else if let Some(s) = Stream::from_message_id(message_id) {
+                    Some(OneShot::Stream(s))
+                } else {
+                    None
+                };
+                match then {
+                    Some(t) => CommandReply { result: CommandResult::Accepted, then: Some(t) },
+                    None => CommandReply::just(CommandResult::Denied),
+                }
+            }
+            Command::Unsupported => CommandReply::just(CommandResult::Unsupported),
+        }
+    }
+
+    fn commander_say(&mut self, severity: Severity, text: String) {
+        self.extra_events.push(Event::StatusText { severity, text });
+    }
+
+    /// SET_MODE (#11): the full PX4 custom_mode, no ACK (QGC's PX4 path).
+    pub fn set_mode_message(&mut self, now: f64, custom_mode: u32, nav: &NavInput) -> CommandResult {
+        let ap = self.params.config().ap.clone();
+        match FlightMode::from_custom_mode(custom_mode) {
+            Some(mode) => self.commander.set_mode(now, mode, nav, &ap),
+            None => CommandResult::Denied,
+        }
+    }
+
+    /// SET_POSITION_TARGET_LOCAL_NED.
+    ///
+    /// # Errors
+    /// [`SetpointReject`] when not applied (counted, announced once).
+    pub fn on_position_target(&mut self, now: f64, sp: &PositionTarget) -> Result<(), SetpointReject> {
+        let ap = self.params.config().ap.clone();
+        self.commander.on_position_target(now, sp, &ap)
+    }
+
+    /// SET_ATTITUDE_TARGET.
+    ///
+    /// # Errors
+    /// [`SetpointReject`] when not applied.
+    pub fn on_attitude_target(&mut self, now: f64, sp: &AttitudeTarget) -> Result<(), SetpointReject> {
+        self.commander.on_attitude_target(now, sp)
+    }
+
+    /// PARAM_SET. Returns the index to echo in PARAM_VALUE (the new value on success, the old
+    /// one on a refused write; `None` for an unknown name, which gets only a STATUSTEXT) and the
+    /// change, if any, that the runtime must apply to the vehicle.
+    pub fn param_set(&mut self, name: &str, value: ParamValue) -> (Option<usize>, Option<ParamChange>) {
+        match self.params.set(name, value) {
+            Ok(change) => (Some(change.index), Some(change)),
+            Err(e) => {
+                self.extra_events.push(Event::StatusText { severity: Severity::Warning, text: format!("Param set refused: {e}") });
+                (self.params.index_of(name), None)
+            }
+        }
+    }
+
+    /// One physics tick of the autopilot: yields the inner loop's setpoint.
+    pub fn update(&mut self, now: f64, nav: &NavInput) -> Target {
+        let ap = &self.params.config().ap;
+        self.commander.update(now, nav, ap)
+    }
+
+    /// STATUSTEXT events since the last call.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        let mut e = self.commander.take_events();
+        e.append(&mut self.extra_events);
+        e
+    }
+}

@@ -1,0 +1,681 @@
+//! The flight-mode state machine: arming and pre-arm checks, PX4 modes, offboard rules
+//! (MAVLINK_CLIENTS.md §3), takeoff/land/hold setpoint generation, landing detection with
+//! COM_DISARM_LAND auto-disarm, the offboard-loss failsafe (COM_OBL_RC_ACT) and the geofence.
+//!
+//! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
+
+use super::params::ApConfig;
+use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget};
+
+/// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavInput {
+    pub p_n: [f64; 3],
+    pub v_n: [f64; 3],
+    /// Roll, pitch, yaw (ZYX Euler).
+    pub euler: [f64; 3],
+    pub on_ground: bool,
+}
+
+/// The active x_d..psi_d with feed-forward terms, as the core's `Setpoint` wants them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Target {
+    pub p_n: [f64; 3],
+    pub v_ff_n: [f64; 3],
+    pub a_ff_n: [f64; 3],
+    pub euler: [f64; 3],
+    pub euler_rate_ff: [f64; 3],
+    pub euler_acc_ff: [f64; 3],
+}
+
+/// Home: the NED origin of the local frame is where the vehicle's `home.p_n` is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Home {
+    pub p_n: [f64; 3],
+    pub yaw: f64,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_amsl_m: f64,
+}
+
+/// MAV_LANDED_STATE as EXTENDED_SYS_STATE reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LandedState {
+    OnGround = 1,
+    InAir = 2,
+    Takeoff = 3,
+    Landing = 4,
+}
+
+/// MAV_SEVERITY subset used in STATUSTEXT.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Severity {
+    Critical = 2,
+    Warning = 4,
+    Notice = 5,
+    Info = 6,
+}
+
+/// Something to announce on every link.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    StatusText { severity: Severity, text: String },
+}
+
+/// Why a setpoint was not applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetpointReject {
+    /// A field the type_mask marks as used is NaN or infinite.
+    NonFinite,
+    /// Nothing usable (everything ignored, or a zero quaternion).
+    Empty,
+    /// The position lies outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home.
+    Geofence,
+}
+
+impl std::fmt::Display for SetpointReject {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            SetpointReject::NonFinite => "non-finite value",
+            SetpointReject::Empty => "no usable field",
+            SetpointReject::Geofence => "outside geofence",
+        })
+    }
+}
+
+impl std::error::Error for SetpointReject {}
+
+#[derive(Debug, Clone, Copy)]
+struct PosSp {
+    t: f64,
+    sp: PositionTarget,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct AttSp {
+    t: f64,
+    euler: Option<[f64; 3]>,
+    rates_b: Option<[f64; 3]>,
+}
+
+/// AUTO.TAKEOFF climb: ramps z from `z0` to `z_target` at MPC_TKO_SPEED from `t0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Climb {
+    xy: [f64; 2],
+    yaw: f64,
+    z0: f64,
+    z_target: f64,
+    /// None until armed (the climb starts at arming).
+    t0: Option<f64>,
+}
+
+/// Time the landed conditions must hold before the vehicle counts as landed (s).
+const LAND_DEBOUNCE_S: f64 = 0.3;
+/// Speed below which a vehicle on the ground counts as still (m/s).
+const LAND_STILL_SPEED: f64 = 0.3;
+/// Takeoff is complete within this distance of the target altitude (m).
+const TAKEOFF_DONE_M: f64 = 0.1;
+/// AUTO.LAND pushes the setpoint this far below the ground so the vehicle settles on it (m).
+const LAND_BELOW_GROUND_M: f64 = 0.3;
+/// PX4's force codes for COMPONENT_ARM_DISARM p2.
+pub const FORCE_MAGIC: [f64; 2] = [21196.0, 2989.0];
+
+/// The commander: mode, arming, and the setpoint it feeds the inner loop.
+#[derive(Debug, Clone)]
+pub struct Commander {
+    mode: FlightMode,
+    armed: bool,
+    home: Home,
+    hold: Target,
+    climb: Option<Climb>,
+    land_xy_yaw: ([f64; 2], f64),
+    land_z_sp: f64,
+    pos_sp: Option<PosSp>,
+    att_sp: Option<AttSp>,
+    /// Offboard position integrated from velocity-only setpoints, and the held yaw.
+    of_p: [f64; 3],
+    of_yaw: f64,
+    landed: bool,
+    landed_cond_since: Option<f64>,
+    landed_since: Option<f64>,
+    taken_off_since_arming: bool,
+    rejected_setpoints: u64,
+    reject_reported: bool,
+    events: Vec<Event>,
+    target: Target,
+    last_t: f64,
+}
+
+fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
+    Target { p_n, euler: [0.0, 0.0, yaw], ..Target::default() }
+}
+
+fn finite(v: &[f64]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// ZYX Euler angles of a body->NED quaternion (w, x, y, z); `None` for a zero quaternion.
+pub fn euler_from_quat(q: [f64; 4]) -> Option<[f64; 3]> {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    if !(n > 1e-6) {
+        return None;
+    }
+    let [w, x, y, z] = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    Some([roll, pitch, yaw])
+}
+
+/// Body rates (p, q, r) to Euler-angle rates at attitude `euler`: the inverse of (2)'s W.
+fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
+    let (sf, cf) = euler[0].sin_cos();
+    let ct = euler[1].cos().max(1e-3);
+    let tt = euler[1].sin() / ct;
+    [
+        w_b[0] + sf * tt * w_b[1] + cf * tt * w_b[2],
+        cf * w_b[1] - sf * w_b[2],
+        (sf * w_b[1] + cf * w_b[2]) / ct,
+    ]
+}
+
+impl Commander {
+    /// Disarmed, in POSCTL, holding the current position.
+    pub fn new(home: Home, nav: &NavInput) -> Self {
+        let hold = hold_at(nav.p_n, nav.euler[2]);
+        Commander {
+            mode: FlightMode::Posctl,
+            armed: false,
+            home,
+            hold,
+            climb: None,
+            land_xy_yaw: ([nav.p_n[0], nav.p_n[1]], nav.euler[2]),
+            land_z_sp: nav.p_n[2],
+            pos_sp: None,
+            att_sp: None,
+            of_p: nav.p_n,
+            of_yaw: nav.euler[2],
+            landed: nav.on_ground,
+            landed_cond_since: None,
+            landed_since: None,
+            taken_off_since_arming: false,
+            rejected_setpoints: 0,
+            reject_reported: false,
+            events: Vec::new(),
+            target: hold,
+            last_t: 0.0,
+        }
+    }
+
+    pub fn mode(&self) -> FlightMode {
+        self.mode
+    }
+
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+
+    pub fn home(&self) -> &Home {
+        &self.home
+    }
+
+    /// The setpoint computed by the last [`Commander::update`].
+    pub fn target(&self) -> &Target {
+        &self.target
+    }
+
+    pub fn landed(&self) -> bool {
+        self.landed
+    }
+
+    /// Setpoints rejected so far (non-finite, empty, outside the geofence).
+    pub fn rejected_setpoints(&self) -> u64 {
+        self.rejected_setpoints
+    }
+
+    pub fn landed_state(&self) -> LandedState {
+        match (self.landed, self.mode, self.armed) {
+            (true, FlightMode::AutoTakeoff, true) => LandedState::Takeoff,
+            (true, _, _) => LandedState::OnGround,
+            (false, FlightMode::AutoTakeoff, true) => LandedState::Takeoff,
+            (false, FlightMode::AutoLand, true) => LandedState::Landing,
+            (false, _, _) => LandedState::InAir,
+        }
+    }
+
+    /// Events (STATUSTEXT) since the last call.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
+    fn say(&mut self, severity: Severity, text: impl Into<String>) {
+        self.events.push(Event::StatusText { severity, text: text.into() });
+    }
+
+    /// True when a valid setpoint (position or attitude) arrived within COM_OF_LOSS_T.
+    pub fn offboard_signal(&self, now: f64, cfg: &ApConfig) -> bool {
+        let last = self.last_setpoint_time();
+        last.is_some_and(|t| now - t <= cfg.of_loss_t)
+    }
+
+    fn last_setpoint_time(&self) -> Option<f64> {
+        match (self.pos_sp.map(|p| p.t), self.att_sp.map(|a| a.t)) {
+            (Some(a), Some(b)) => Some(a.max(b)),
+            (a, b) => a.or(b),
+        }
+    }
+
+    fn reject(&mut self, why: SetpointReject) -> Result<(), SetpointReject> {
+        self.rejected_setpoints += 1;
+        if !self.reject_reported {
+            self.reject_reported = true;
+            self.say(Severity::Warning, format!("Offboard: setpoint rejected ({why})"));
+        }
+        Err(why)
+    }
+
+    fn in_geofence(&self, p: [f64; 3], cfg: &ApConfig) -> bool {
+        let dn = p[0] - self.home.p_n[0];
+        let de = p[1] - self.home.p_n[1];
+        let up = self.home.p_n[2] - p[2];
+        (cfg.gf_max_hor <= 0.0 || dn.hypot(de) <= cfg.gf_max_hor) && (cfg.gf_max_ver <= 0.0 || up <= cfg.gf_max_ver)
+    }
+
+    /// SET_POSITION_TARGET_LOCAL_NED (already translated; frame checked by the receiver).
+    ///
+    /// # Errors
+    /// [`SetpointReject`]: the setpoint is not applied and the last valid one stays.
+    pub fn on_position_target(&mut self, now: f64, sp: &PositionTarget, cfg: &ApConfig) -> Result<(), SetpointReject> {
+        let used_finite = sp.position.is_none_or(|v| finite(&v))
+            && sp.velocity.is_none_or(|v| finite(&v))
+            && sp.acceleration.is_none_or(|v| finite(&v))
+            && sp.yaw.is_none_or(f64::is_finite)
+            && sp.yaw_rate.is_none_or(f64::is_finite);
+        if !used_finite {
+            return self.reject(SetpointReject::NonFinite);
+        }
+        if sp.position.is_none() && sp.velocity.is_none() && sp.acceleration.is_none() && sp.yaw.is_none() && sp.yaw_rate.is_none()
+        {
+            return self.reject(SetpointReject::Empty);
+        }
+        if let Some(p) = sp.position {
+            if !self.in_geofence(p, cfg) {
+                return self.reject(SetpointReject::Geofence);
+            }
+        }
+        self.reject_reported = false;
+        if self.mode != FlightMode::Offboard || self.pos_sp.is_none() {
+            // Velocity-only streams integrate from where the vehicle is when they start.
+            if sp.position.is_none() {
+                self.of_p = self.target.p_n;
+            }
+        }
+        if let Some(p) = sp.position {
+            self.of_p = p;
+        }
+        if let Some(y) = sp.yaw {
+            self.of_yaw = y;
+        }
+        self.pos_sp = Some(PosSp { t: now, sp: *sp });
+        Ok(())
+    }
+
+    /// SET_ATTITUDE_TARGET. The thrust fields are ignored: this vehicle is fully actuated and
+    /// takes its force from the position loop.
+    ///
+    /// # Errors
+    /// [`SetpointReject`]: not applied.
+    pub fn on_attitude_target(&mut self, now: f64, sp: &AttitudeTarget) -> Result<(), SetpointReject> {
+        if !sp.q.is_none_or(|q| finite(&q)) || !sp.body_rates.is_none_or(|r| finite(&r)) {
+            return self.reject(SetpointReject::NonFinite);
+        }
+        let euler = match sp.q {
+            Some(q) => match euler_from_quat(q) {
+                Some(e) => Some(e),
+                None => return self.reject(SetpointReject::Empty),
+            },
+            None => None,
+        };
+        if euler.is_none() && sp.body_rates.is_none() {
+            return self.reject(SetpointReject::Empty);
+        }
+        self.reject_reported = false;
+        self.att_sp = Some(AttSp { t: now, euler, rates_b: sp.body_rates });
+        Ok(())
+    }
+
+    fn capture_hold(&mut self, nav: &NavInput) {
+        self.hold = hold_at(nav.p_n, nav.euler[2]);
+    }
+
+    fn enter(&mut self, now: f64, mode: FlightMode, nav: &NavInput, cfg: &ApConfig) {
+        match mode {
+            FlightMode::Posctl | FlightMode::AutoLoiter => self.capture_hold(nav),
+            FlightMode::Offboard => {
+                if self.pos_sp.is_none_or(|p| p.sp.position.is_none()) {
+                    self.of_p = nav.p_n;
+                }
+                if self.pos_sp.is_none_or(|p| p.sp.yaw.is_none()) {
+                    self.of_yaw = nav.euler[2];
+                }
+            }
+            FlightMode::AutoTakeoff => {
+                // Only reached through `takeoff`, which sets the climb first.
+                if self.climb.is_none() {
+                    self.climb = Some(self.plan_climb(nav, self.home.p_n[2] - cfg.takeoff_alt));
+                }
+                if self.armed {
+                    if let Some(c) = self.climb.as_mut() {
+                        c.t0 = Some(now);
+                        c.z0 = nav.p_n[2];
+                    }
+                }
+            }
+            FlightMode::AutoLand => {
+                self.land_xy_yaw = ([nav.p_n[0], nav.p_n[1]], nav.euler[2]);
+                self.land_z_sp = nav.p_n[2];
+            }
+        }
+        if mode != FlightMode::AutoTakeoff {
+            self.climb = None;
+        }
+        if self.mode != mode {
+            self.mode = mode;
+            self.say(Severity::Info, format!("Mode: {}", mode.name()));
+        }
+    }
+
+    fn plan_climb(&self, nav: &NavInput, z_target: f64) -> Climb {
+        Climb { xy: [nav.p_n[0], nav.p_n[1]], yaw: nav.euler[2], z0: nav.p_n[2], z_target, t0: None }
+    }
+
+    /// DO_SET_MODE / SET_MODE. Setting the current mode again is a no-op (idempotent resends).
+    pub fn set_mode(&mut self, now: f64, mode: FlightMode, nav: &NavInput, cfg: &ApConfig) -> CommandResult {
+        if mode == self.mode {
+            return CommandResult::Accepted;
+        }
+        match mode {
+            FlightMode::Offboard if !self.offboard_signal(now, cfg) => {
+                self.say(Severity::Critical, "Switching to Offboard is currently not available: no setpoint stream");
+                CommandResult::TemporarilyRejected
+            }
+            FlightMode::AutoTakeoff => self.takeoff(now, None, nav, cfg),
+            FlightMode::AutoLand if !self.armed => {
+                self.say(Severity::Warning, "Land denied: disarmed");
+                CommandResult::TemporarilyRejected
+            }
+            _ => {
+                self.enter(now, mode, nav, cfg);
+                CommandResult::Accepted
+            }
+        }
+    }
+
+    /// COMPONENT_ARM_DISARM. `vehicle_check` is the caller's verdict on the vehicle parameters
+    /// (pre-arm "PreArm: ..." text on failure). Re-arming an armed vehicle is a no-op.
+    pub fn arm_disarm(
+        &mut self,
+        now: f64,
+        arm: bool,
+        force: bool,
+        nav: &NavInput,
+        cfg: &ApConfig,
+        vehicle_check: Result<(), String>,
+    ) -> CommandResult {
+        if arm == self.armed {
+            return CommandResult::Accepted;
+        }
+        if !arm {
+            if !self.landed && !force {
+                self.say(Severity::Critical, "Disarming denied: not landed");
+                return CommandResult::Denied;
+            }
+            self.disarm("Disarmed");
+            return CommandResult::Accepted;
+        }
+        if !force {
+            let state_ok = finite(&nav.p_n) && finite(&nav.v_n) && finite(&nav.euler);
+            let why = if let Err(e) = vehicle_check {
+                Some(e)
+            } else if !state_ok {
+                Some("PreArm: vehicle state not valid".to_string())
+            } else if !self.landed {
+                Some("PreArm: vehicle not landed".to_string())
+            } else if self.mode == FlightMode::AutoLand {
+                Some("PreArm: not in an armable mode (LAND)".to_string())
+            } else if self.mode == FlightMode::Offboard && !self.offboard_signal(now, cfg) {
+                Some("PreArm: no offboard setpoint stream".to_string())
+            } else {
+                None
+            };
+            if let Some(text) = why {
+                self.say(Severity::Critical, text);
+                return CommandResult::TemporarilyRejected;
+            }
+        }
+        self.armed = true;
+        self.taken_off_since_arming = false;
+        self.landed_since = None;
+        match self.mode {
+            FlightMode::AutoTakeoff => {
+                if let Some(c) = self.climb.as_mut() {
+                    c.t0 = Some(now);
+                    c.z0 = nav.p_n[2];
+                }
+            }
+            FlightMode::Posctl | FlightMode::AutoLoiter => self.capture_hold(nav),
+            _ => {}
+        }
+        self.say(Severity::Info, "Armed");
+        CommandResult::Accepted
+    }
+
+    fn disarm(&mut self, why: &str) {
+        self.armed = false;
+        self.taken_off_since_arming = false;
+        self.landed_since = None;
+        self.say(Severity::Info, why.to_string());
+    }
+
+    /// NAV_TAKEOFF: `alt_amsl_m` None (NaN) means MIS_TAKEOFF_ALT above home; a finite value is
+    /// AMSL as in PX4. A requested altitude less than 0.1 m above home (e.g. the 0 that
+    /// pymavlink sends in unused params) falls back to MIS_TAKEOFF_ALT, as PX4 clamps it.
+    /// Resending the same takeoff does not restart the climb.
+    pub fn takeoff(&mut self, now: f64, alt_amsl_m: Option<f64>, nav: &NavInput, cfg: &ApConfig) -> CommandResult {
+        let mut height = alt_amsl_m.map_or(cfg.takeoff_alt, |a| a - self.home.alt_amsl_m);
+        if height < 0.1 {
+            height = cfg.takeoff_alt;
+        }
+        if cfg.gf_max_ver > 0.0 && height > cfg.gf_max_ver {
+            self.say(Severity::Critical, "Takeoff denied: altitude outside geofence");
+            return CommandResult::Denied;
+        }
+        let z_target = self.home.p_n[2] - height;
+        if self.mode == FlightMode::AutoTakeoff {
+            if let Some(c) = self.climb.as_mut() {
+                if (c.z_target - z_target).abs() < 1e-6 {
+                    return CommandResult::Accepted;
+                }
+                c.z_target = z_target;
+                return CommandResult::Accepted;
+            }
+        }
+        if self.mode == FlightMode::AutoLoiter && (self.hold.p_n[2] - z_target).abs() < TAKEOFF_DONE_M {
+            // Already up there (a resent takeoff after completion).
+            return CommandResult::Accepted;
+        }
+        self.climb = Some(self.plan_climb(nav, z_target));
+        self.enter(now, FlightMode::AutoTakeoff, nav, cfg);
+        CommandResult::Accepted
+    }
+
+    /// NAV_LAND: AUTO.LAND at the current horizontal position.
+    pub fn land(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) -> CommandResult {
+        if self.mode == FlightMode::AutoLand {
+            return CommandResult::Accepted;
+        }
+        if !self.armed {
+            self.say(Severity::Warning, "Land denied: disarmed");
+            return CommandResult::TemporarilyRejected;
+        }
+        self.enter(now, FlightMode::AutoLand, nav, cfg);
+        CommandResult::Accepted
+    }
+
+    fn detect_landing(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
+        let speed = (nav.v_n[0].powi(2) + nav.v_n[1].powi(2) + nav.v_n[2].powi(2)).sqrt();
+        let cond = nav.on_ground && speed < LAND_STILL_SPEED;
+        if cond {
+            let since = *self.landed_cond_since.get_or_insert(now);
+            if !self.landed && now - since >= LAND_DEBOUNCE_S {
+                self.landed = true;
+                self.landed_since = Some(now);
+                if self.armed && self.taken_off_since_arming {
+                    self.say(Severity::Info, "Landing detected");
+                }
+            }
+        } else {
+            self.landed_cond_since = None;
+            if !nav.on_ground && self.landed {
+                self.landed = false;
+                self.landed_since = None;
+                if self.armed {
+                    self.taken_off_since_arming = true;
+                }
+            }
+        }
+        if !self.landed && self.armed {
+            self.taken_off_since_arming = true;
+        }
+        // COM_DISARM_LAND: only after a flight, as PX4 (arming on the ground does not time out here).
+        if self.armed && self.landed && self.taken_off_since_arming && cfg.disarm_land > 0.0 {
+            if let Some(t) = self.landed_since {
+                if now - t >= cfg.disarm_land {
+                    self.disarm("Disarmed by landing (COM_DISARM_LAND)");
+                }
+            }
+        }
+    }
+
+    fn offboard_failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
+        let (mode, what) = match cfg.obl_rc_act {
+            4 | 3 | 6 | 7 => (FlightMode::AutoLand, "land"),
+            5 => (FlightMode::AutoLoiter, "hold"),
+            _ => (FlightMode::Posctl, "position hold"),
+        };
+        self.say(Severity::Critical, format!("Failsafe: offboard lost, activating {what}"));
+        if mode == FlightMode::AutoLand && !self.armed {
+            self.enter(now, FlightMode::Posctl, nav, cfg);
+        } else {
+            self.enter(now, mode, nav, cfg);
+        }
+    }
+
+    /// One physics tick: failsafe, takeoff/landing progress, landing detection, and the setpoint.
+    pub fn update(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) -> Target {
+        let dt = (now - self.last_t).clamp(0.0, 0.1);
+        self.last_t = now;
+        self.detect_landing(now, nav, cfg);
+        if self.mode == FlightMode::Offboard && !self.offboard_signal(now, cfg) {
+            self.offboard_failsafe(now, nav, cfg);
+        }
+        let target = match self.mode {
+            FlightMode::Posctl | FlightMode::AutoLoiter => self.hold,
+            FlightMode::AutoTakeoff => self.takeoff_target(now, nav, cfg),
+            FlightMode::AutoLand => self.land_target(dt, cfg),
+            FlightMode::Offboard => self.offboard_target(now, dt, cfg),
+        };
+        self.target = target;
+        target
+    }
+
+    fn takeoff_target(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) -> Target {
+        let Some(c) = self.climb else { return self.hold };
+        let Some(t0) = c.t0.filter(|_| self.armed) else {
+            return hold_at([c.xy[0], c.xy[1], c.z0], c.yaw);
+        };
+        let dir = (c.z_target - c.z0).signum();
+        let travelled = cfg.takeoff_speed * (now - t0);
+        let ramp_done = travelled >= (c.z_target - c.z0).abs();
+        let (z, vz) = if ramp_done { (c.z_target, 0.0) } else { (c.z0 + dir * travelled, dir * cfg.takeoff_speed) };
+        if ramp_done && (nav.p_n[2] - c.z_target).abs() < TAKEOFF_DONE_M {
+            self.hold = hold_at([c.xy[0], c.xy[1], c.z_target], c.yaw);
+            self.say(Severity::Info, "Takeoff complete");
+            self.climb = None;
+            self.mode = FlightMode::AutoLoiter;
+            self.say(Severity::Info, format!("Mode: {}", FlightMode::AutoLoiter.name()));
+            return self.hold;
+        }
+        Target { p_n: [c.xy[0], c.xy[1], z], v_ff_n: [0.0, 0.0, vz], euler: [0.0, 0.0, c.yaw], ..Target::default() }
+    }
+
+    fn land_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {
+        let (xy, yaw) = self.land_xy_yaw;
+        let floor = self.home.p_n[2].max(0.0) + LAND_BELOW_GROUND_M;
+        let mut vz = 0.0;
+        if self.armed && !self.landed && self.land_z_sp < floor {
+            self.land_z_sp = (self.land_z_sp + cfg.land_speed * dt).min(floor);
+            vz = cfg.land_speed;
+        }
+        Target { p_n: [xy[0], xy[1], self.land_z_sp], v_ff_n: [0.0, 0.0, vz], euler: [0.0, 0.0, yaw], ..Target::default() }
+    }
+
+    fn offboard_target(&mut self, now: f64, dt: f64, cfg: &ApConfig) -> Target {
+        let mut t = Target { p_n: self.of_p, ..Target::default() };
+        let mut yaw_rate = 0.0;
+        if let Some(ps) = self.pos_sp {
+            if let Some(v) = ps.sp.velocity {
+                t.v_ff_n = v;
+                if ps.sp.position.is_none() {
+                    for (p, vi) in self.of_p.iter_mut().zip(v) {
+                        *p += vi * dt;
+                    }
+                    t.p_n = self.of_p;
+                }
+            }
+            if let Some(a) = ps.sp.acceleration {
+                t.a_ff_n = a;
+            }
+            if ps.sp.yaw.is_none() {
+                if let Some(r) = ps.sp.yaw_rate {
+                    self.of_yaw += r * dt;
+                    yaw_rate = r;
+                }
+            }
+        }
+        t.euler = [0.0, 0.0, self.of_yaw];
+        t.euler_rate_ff = [0.0, 0.0, yaw_rate];
+        if let Some(a) = self.att_sp.filter(|a| now - a.t <= cfg.of_loss_t) {
+            if let Some(e) = a.euler {
+                t.euler = e;
+                t.euler_rate_ff = [0.0; 3];
+            }
+            if let Some(w) = a.rates_b {
+                t.euler_rate_ff = euler_rates(t.euler, w);
+            }
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn quaternion_round_trip() {
+        let (r, p, y) = (0.1f64, -0.1f64, 0.5f64);
+        let (sr, cr) = (r / 2.0).sin_cos();
+        let (sp, cp) = (p / 2.0).sin_cos();
+        let (sy, cy) = (y / 2.0).sin_cos();
+        let q = [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ];
+        let e = euler_from_quat(q).unwrap();
+        assert!((e[0] - r).abs() < 1e-12 && (e[1] - p).abs() < 1e-12 && (e[2] - y).abs() < 1e-12);
+        assert_eq!(euler_from_quat([0.0; 4]), None);
+    }
+}

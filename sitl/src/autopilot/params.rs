@@ -1,0 +1,442 @@
+//! The parameter table: every tunable of the vehicle and the autopilot under a stable PX4-style
+//! name (<= 16 chars, UPPER_SNAKE), with its type, range and a getter/setter into [`Config`].
+//!
+//! The table is static (same names, order and count for the life of the process), which is what
+//! the PARAM protocol needs (MAVLINK_CLIENTS.md §9.1: the set must not change after it was read).
+
+use crate::core::{SmcGains, SmcLaw, VehicleParams, Wind};
+use proto::types::{ParamType, ParamValue};
+use std::fmt;
+
+/// Autopilot settings (PX4 commander / navigator parameters with PX4's names and defaults).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ApConfig {
+    /// MAV_SYS_ID: this vehicle's MAVLink system id (read-only at run time).
+    pub sys_id: u8,
+    /// COM_RC_IN_MODE: 4 = no RC (the only mode here; kept for PX4 clients).
+    pub rc_in_mode: i32,
+    /// COM_OF_LOSS_T (s): offboard setpoint silence before the failsafe; also the freshness window.
+    pub of_loss_t: f64,
+    /// COM_OBL_RC_ACT: offboard-loss action (0..2 position hold, 3/4/6/7 land, 5 loiter).
+    pub obl_rc_act: i32,
+    /// COM_DISARM_LAND (s): auto-disarm delay after landing; <= 0 disables.
+    pub disarm_land: f64,
+    /// MIS_TAKEOFF_ALT (m above home) for NAV_TAKEOFF with a NaN altitude.
+    pub takeoff_alt: f64,
+    /// MPC_TKO_SPEED (m/s): climb speed of AUTO.TAKEOFF.
+    pub takeoff_speed: f64,
+    /// MPC_LAND_SPEED (m/s): descent speed of AUTO.LAND.
+    pub land_speed: f64,
+    /// MPC_XY_CRUISE (m/s): exposed for MAVSDK; unused by this vehicle.
+    pub xy_cruise: f64,
+    /// RTL_RETURN_ALT (m): exposed for MAVSDK; unused (no RTL mode).
+    pub rtl_return_alt: f64,
+    /// GF_MAX_HOR_DIST (m from home); 0 disables.
+    pub gf_max_hor: f64,
+    /// GF_MAX_VER_DIST (m above home); 0 disables.
+    pub gf_max_ver: f64,
+}
+
+impl Default for ApConfig {
+    fn default() -> Self {
+        ApConfig {
+            sys_id: 1,
+            rc_in_mode: 4,
+            of_loss_t: 1.0,
+            obl_rc_act: 0,
+            disarm_land: 2.0,
+            takeoff_alt: 2.5,
+            takeoff_speed: 1.5,
+            land_speed: 0.7,
+            xy_cruise: 5.0,
+            rtl_return_alt: 30.0,
+            gf_max_hor: 500.0,
+            gf_max_ver: 120.0,
+        }
+    }
+}
+
+/// Everything the parameter table reads and writes.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Config {
+    pub vehicle: VehicleParams,
+    pub gains: SmcGains,
+    pub wind: Wind,
+    pub ap: ApConfig,
+}
+
+/// Which part of [`Config`] a parameter lives in: tells the runtime what to re-apply.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamGroup {
+    Autopilot,
+    Vehicle,
+    Gains,
+    Wind,
+}
+
+/// One entry of the table.
+#[derive(Clone, Copy)]
+pub struct ParamDef {
+    pub name: &'static str,
+    pub ty: ParamType,
+    /// Inclusive range; values outside are refused.
+    pub min: f64,
+    pub max: f64,
+    /// Read-only identity params (MAV_SYS_ID, MAV_TYPE, SYS_AUTOSTART): a set to another value is refused.
+    pub read_only: bool,
+    pub group: ParamGroup,
+    get: fn(&Config) -> f64,
+    set: fn(&mut Config, f64),
+}
+
+impl fmt::Debug for ParamDef {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("ParamDef").field("name", &self.name).field("ty", &self.ty).finish()
+    }
+}
+
+/// Why a PARAM_SET (or a params-file entry) was refused. The old value stays.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ParamSetError {
+    UnknownName(String),
+    NotFinite { name: &'static str },
+    OutOfRange { name: &'static str, value: f64, min: f64, max: f64 },
+    NotInteger { name: &'static str, value: f64 },
+    ReadOnly { name: &'static str },
+    /// The value is in range but the resulting configuration is not valid (e.g. omega_max <= omega_min).
+    Invalid { name: &'static str, reason: String },
+}
+
+impl fmt::Display for ParamSetError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ParamSetError::UnknownName(n) => write!(f, "unknown parameter {n}"),
+            ParamSetError::NotFinite { name } => write!(f, "{name}: value not finite"),
+            ParamSetError::OutOfRange { name, value, min, max } => {
+                write!(f, "{name}: {value} outside [{min}, {max}]")
+            }
+            ParamSetError::NotInteger { name, value } => write!(f, "{name}: {value} is not an integer"),
+            ParamSetError::ReadOnly { name } => write!(f, "{name} is read-only"),
+            ParamSetError::Invalid { name, reason } => write!(f, "{name}: {reason}"),
+        }
+    }
+}
+
+impl std::error::Error for ParamSetError {}
+
+/// A successful set: the index (for the PARAM_VALUE echo) and what must be re-applied.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamChange {
+    pub index: usize,
+    pub group: ParamGroup,
+}
+
+macro_rules! real {
+    ($name:expr, $min:expr, $max:expr, $group:ident, |$c:ident| $field:expr) => {
+        ParamDef {
+            name: $name,
+            ty: ParamType::Real32,
+            min: $min,
+            max: $max,
+            read_only: false,
+            group: ParamGroup::$group,
+            get: |$c: &Config| $field,
+            set: |$c: &mut Config, v: f64| $field = v,
+        }
+    };
+}
+
+const AXES: [&str; 6] = ["X", "Y", "Z", "ROLL", "PITCH", "YAW"];
+
+/// MAV_TYPE_TRICOPTER, reported as the MAV_TYPE parameter.
+pub const MAV_TYPE_TRICOPTER: i32 = 15;
+/// SYS_AUTOSTART value reported so QGC finds an "airframe" (generic multicopter id).
+pub const SYS_AUTOSTART: i32 = 4001;
+
+fn gain_defs() -> Vec<ParamDef> {
+    // fn pointers cannot capture the axis index, so each (axis, field) pair is spelled out by a
+    // small table of non-capturing closures.
+    type G = fn(&Config) -> f64;
+    type S = fn(&mut Config, f64);
+    let lam_get: [G; 6] = [
+        |c| c.gains.lambda[0],
+        |c| c.gains.lambda[1],
+        |c| c.gains.lambda[2],
+        |c| c.gains.lambda[3],
+        |c| c.gains.lambda[4],
+        |c| c.gains.lambda[5],
+    ];
+    let lam_set: [S; 6] = [
+        |c, v| c.gains.lambda[0] = v,
+        |c, v| c.gains.lambda[1] = v,
+        |c, v| c.gains.lambda[2] = v,
+        |c, v| c.gains.lambda[3] = v,
+        |c, v| c.gains.lambda[4] = v,
+        |c, v| c.gains.lambda[5] = v,
+    ];
+    let k_get: [G; 6] = [
+        |c| c.gains.k[0],
+        |c| c.gains.k[1],
+        |c| c.gains.k[2],
+        |c| c.gains.k[3],
+        |c| c.gains.k[4],
+        |c| c.gains.k[5],
+    ];
+    let k_set: [S; 6] = [
+        |c, v| c.gains.k[0] = v,
+        |c, v| c.gains.k[1] = v,
+        |c, v| c.gains.k[2] = v,
+        |c, v| c.gains.k[3] = v,
+        |c, v| c.gains.k[4] = v,
+        |c, v| c.gains.k[5] = v,
+    ];
+    let phi_get: [G; 6] = [
+        |c| c.gains.phi[0],
+        |c| c.gains.phi[1],
+        |c| c.gains.phi[2],
+        |c| c.gains.phi[3],
+        |c| c.gains.phi[4],
+        |c| c.gains.phi[5],
+    ];
+    let phi_set: [S; 6] = [
+        |c, v| c.gains.phi[0] = v,
+        |c, v| c.gains.phi[1] = v,
+        |c, v| c.gains.phi[2] = v,
+        |c, v| c.gains.phi[3] = v,
+        |c, v| c.gains.phi[4] = v,
+        |c, v| c.gains.phi[5] = v,
+    ];
+    const LAM_NAMES: [&str; 6] =
+        ["SMC_X_LAMBDA", "SMC_Y_LAMBDA", "SMC_Z_LAMBDA", "SMC_ROLL_LAMBDA", "SMC_PITCH_LAMBDA", "SMC_YAW_LAMBDA"];
+    const K_NAMES: [&str; 6] = ["SMC_X_K", "SMC_Y_K", "SMC_Z_K", "SMC_ROLL_K", "SMC_PITCH_K", "SMC_YAW_K"];
+    const PHI_NAMES: [&str; 6] =
+        ["SMC_X_PHI", "SMC_Y_PHI", "SMC_Z_PHI", "SMC_ROLL_PHI", "SMC_PITCH_PHI", "SMC_YAW_PHI"];
+    debug_assert_eq!(AXES.len(), 6);
+    let mut defs = Vec::with_capacity(18);
+    for i in 0..6 {
+        let d = |name, min, max, get, set| ParamDef {
+            name,
+            ty: ParamType::Real32,
+            min,
+            max,
+            read_only: false,
+            group: ParamGroup::Gains,
+            get,
+            set,
+        };
+        defs.push(d(LAM_NAMES[i], 1e-3, 1e3, lam_get[i], lam_set[i]));
+        defs.push(d(K_NAMES[i], 1e-3, 1e4, k_get[i], k_set[i]));
+        defs.push(d(PHI_NAMES[i], 0.0, 1e3, phi_get[i], phi_set[i]));
+    }
+    defs
+}
+
+fn all_defs() -> Vec<ParamDef> {
+    let int = |name, min, max, read_only, group, get, set| ParamDef {
+        name,
+        ty: ParamType::Int32,
+        min,
+        max,
+        read_only,
+        group,
+        get,
+        set,
+    };
+    let mut d = vec![
+        int("MAV_SYS_ID", 1.0, 255.0, true, ParamGroup::Autopilot, |c| f64::from(c.ap.sys_id), |c, v| {
+            c.ap.sys_id = v as u8
+        }),
+        int("MAV_TYPE", 15.0, 15.0, true, ParamGroup::Autopilot, |_| f64::from(MAV_TYPE_TRICOPTER), |_, _| {}),
+        int("SYS_AUTOSTART", 0.0, 1e6, true, ParamGroup::Autopilot, |_| f64::from(SYS_AUTOSTART), |_, _| {}),
+        int("COM_RC_IN_MODE", 0.0, 4.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.rc_in_mode), |c, v| {
+            c.ap.rc_in_mode = v as i32
+        }),
+        real!("COM_OF_LOSS_T", 0.05, 60.0, Autopilot, |c| c.ap.of_loss_t),
+        int("COM_OBL_RC_ACT", 0.0, 7.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.obl_rc_act), |c, v| {
+            c.ap.obl_rc_act = v as i32
+        }),
+        real!("COM_DISARM_LAND", -1.0, 20.0, Autopilot, |c| c.ap.disarm_land),
+        real!("MIS_TAKEOFF_ALT", 0.2, 1000.0, Autopilot, |c| c.ap.takeoff_alt),
+        real!("MPC_TKO_SPEED", 0.1, 10.0, Autopilot, |c| c.ap.takeoff_speed),
+        real!("MPC_LAND_SPEED", 0.1, 10.0, Autopilot, |c| c.ap.land_speed),
+        real!("MPC_XY_CRUISE", 0.0, 50.0, Autopilot, |c| c.ap.xy_cruise),
+        real!("RTL_RETURN_ALT", 0.0, 1000.0, Autopilot, |c| c.ap.rtl_return_alt),
+        real!("GF_MAX_HOR_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_hor),
+        real!("GF_MAX_VER_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_ver),
+        // Vehicle (paper Table I and actuator limits).
+        real!("VEH_MASS", 1e-3, 1e3, Vehicle, |c| c.vehicle.mass),
+        real!("VEH_ARM_L", 1e-3, 10.0, Vehicle, |c| c.vehicle.l0),
+        real!("VEH_K_T", 1e-12, 1.0, Vehicle, |c| c.vehicle.k_t),
+        real!("VEH_K_D", 0.0, 1.0, Vehicle, |c| c.vehicle.k_d),
+        real!("VEH_IXX", 1e-6, 1e3, Vehicle, |c| c.vehicle.ix),
+        real!("VEH_IYY", 1e-6, 1e3, Vehicle, |c| c.vehicle.iy),
+        real!("VEH_IZZ", 1e-6, 1e3, Vehicle, |c| c.vehicle.iz),
+        real!("VEH_GRAVITY", 0.0, 100.0, Vehicle, |c| c.vehicle.gravity),
+        int("VEH_GND_CONTACT", 0.0, 1.0, false, ParamGroup::Vehicle, |c| f64::from(u8::from(c.vehicle.ground_contact)), |c, v| {
+            c.vehicle.ground_contact = v != 0.0
+        }),
+        real!("ACT_OMEGA_MIN", 0.0, 1e5, Vehicle, |c| c.vehicle.omega_min),
+        real!("ACT_OMEGA_MAX", 1.0, 1e5, Vehicle, |c| c.vehicle.omega_max),
+        real!("ACT_MOTOR_TAU", 0.0, 10.0, Vehicle, |c| c.vehicle.motor_tau),
+        real!("ACT_TILT_MAX", 1e-3, 1.57, Vehicle, |c| c.vehicle.tilt_max),
+        real!("ACT_TILT_RATE", 1e-3, 1e3, Vehicle, |c| c.vehicle.tilt_rate_max),
+        real!("ACT_SERVO_TAU", 0.0, 10.0, Vehicle, |c| c.vehicle.servo_tau),
+    ];
+    d.extend(gain_defs());
+    d.push(int("SMC_LAW", 0.0, 1.0, false, ParamGroup::Gains, |c| match c.gains.law {
+        SmcLaw::Literal => 0.0,
+        SmcLaw::Rotated => 1.0,
+    }, |c, v| {
+        c.gains.law = if v == 0.0 { SmcLaw::Literal } else { SmcLaw::Rotated }
+    }));
+    d.extend([
+        real!("WIND_N", -100.0, 100.0, Wind, |c| c.wind.mean_n[0]),
+        real!("WIND_E", -100.0, 100.0, Wind, |c| c.wind.mean_n[1]),
+        real!("WIND_D", -100.0, 100.0, Wind, |c| c.wind.mean_n[2]),
+        real!("WIND_GUST", 0.0, 100.0, Wind, |c| c.wind.gust_amplitude),
+        real!("WIND_GUST_T", 1e-2, 1e4, Wind, |c| c.wind.gust_period_s),
+        real!("WIND_DRAG", 0.0, 100.0, Wind, |c| c.wind.drag_coeff),
+        int("WIND_SEED", 0.0, f64::from(i32::MAX), false, ParamGroup::Wind, |c| c.wind.seed as f64, |c, v| {
+            c.wind.seed = v as u64
+        }),
+    ]);
+    d
+}
+
+/// The parameter table over a [`Config`]. Index order is the order of [`ParamTable::defs`].
+#[derive(Debug, Clone)]
+pub struct ParamTable {
+    defs: Vec<ParamDef>,
+    config: Config,
+}
+
+impl ParamTable {
+    /// A table over `config` (which should already be valid; see [`ParamTable::validate_config`]).
+    pub fn new(config: Config) -> Self {
+        ParamTable { defs: all_defs(), config }
+    }
+
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    pub fn defs(&self) -> &[ParamDef] {
+        &self.defs
+    }
+
+    pub fn len(&self) -> usize {
+        self.defs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.defs.is_empty()
+    }
+
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.defs.iter().position(|d| d.name == name)
+    }
+
+    /// Name and typed value of entry `index`.
+    pub fn get(&self, index: usize) -> Option<(&'static str, ParamValue)> {
+        let d = self.defs.get(index)?;
+        Some((d.name, typed(d.ty, (d.get)(&self.config))))
+    }
+
+    /// Value as f64 by name.
+    pub fn value(&self, name: &str) -> Option<f64> {
+        let i = self.index_of(name)?;
+        Some((self.defs[i].get)(&self.config))
+    }
+
+    /// Sets `name` to `value` if it is finite, in range, integral for INT32 params, and leaves the
+    /// whole configuration valid. On error nothing changes.
+    ///
+    /// A REAL32 value sent for an INT32 param (a C-cast client) is accepted when integral; an
+    /// INT32 sent for a REAL32 param is converted.
+    ///
+    /// # Errors
+    /// [`ParamSetError`] saying why; the caller echoes the old value.
+    pub fn set(&mut self, name: &str, value: ParamValue) -> Result<ParamChange, ParamSetError> {
+        let index = self.index_of(name).ok_or_else(|| ParamSetError::UnknownName(name.to_string()))?;
+        let v = match value {
+            ParamValue::Int32(i) => f64::from(i),
+            ParamValue::Real32(f) => f64::from(f),
+        };
+        self.set_f64(index, v)
+    }
+
+    /// As [`ParamTable::set`], by index and with an f64 value (the params file path).
+    ///
+    /// # Errors
+    /// [`ParamSetError`] saying why.
+    pub fn set_f64(&mut self, index: usize, v: f64) -> Result<ParamChange, ParamSetError> {
+        let Some(d) = self.defs.get(index).copied() else {
+            return Err(ParamSetError::UnknownName(format!("#{index}")));
+        };
+        if !v.is_finite() {
+            return Err(ParamSetError::NotFinite { name: d.name });
+        }
+        if d.ty == ParamType::Int32 && v.fract() != 0.0 {
+            return Err(ParamSetError::NotInteger { name: d.name, value: v });
+        }
+        let old = (d.get)(&self.config);
+        if d.read_only {
+            if v == old {
+                return Ok(ParamChange { index, group: d.group });
+            }
+            return Err(ParamSetError::ReadOnly { name: d.name });
+        }
+        if v < d.min || v > d.max {
+            return Err(ParamSetError::OutOfRange { name: d.name, value: v, min: d.min, max: d.max });
+        }
+        let mut candidate = self.config.clone();
+        (d.set)(&mut candidate, v);
+        Self::validate_config(&candidate).map_err(|reason| ParamSetError::Invalid { name: d.name, reason })?;
+        self.config = candidate;
+        Ok(ParamChange { index, group: d.group })
+    }
+
+    /// The cross-field checks of the core (e.g. omega_max > omega_min, inertia triangle).
+    ///
+    /// # Errors
+    /// The core's reason as text.
+    pub fn validate_config(c: &Config) -> Result<(), String> {
+        c.vehicle.validate().map_err(|e| e.to_string())?;
+        c.gains.validate().map_err(|e| e.to_string())?;
+        c.wind.validate().map_err(|e| e.to_string())?;
+        Ok(())
+    }
+}
+
+/// The typed wire value of a param given as f64.
+fn typed(ty: ParamType, v: f64) -> ParamValue {
+    match ty {
+        ParamType::Int32 => ParamValue::Int32(v as i32),
+        ParamType::Real32 => ParamValue::Real32(v as f32),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_short_upper_snake_and_unique() {
+        let t = ParamTable::new(Config::default());
+        let mut seen = std::collections::HashSet::new();
+        for d in t.defs() {
+            assert!(d.name.len() <= 16, "{}", d.name);
+            assert!(d.name.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'));
+            assert!(seen.insert(d.name), "duplicate {}", d.name);
+        }
+    }
+
+    #[test]
+    fn defaults_are_inside_their_ranges() {
+        let t = ParamTable::new(Config::default());
+        for d in t.defs() {
+            let v = (d.get)(t.config());
+            assert!(v >= d.min && v <= d.max, "{} = {v} outside [{}, {}]", d.name, d.min, d.max);
+        }
+    }
+}
