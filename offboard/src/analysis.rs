@@ -1,1 +1,0 @@
-//! NI / passivity checks, loci, beta* (owned by the analysis work).

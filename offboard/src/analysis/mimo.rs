@@ -1,0 +1,186 @@
+//! MIMO property tests by a Hermitian eigenvalue sweep (NI_THEORY §1.3 item 2): λ_min of
+//! j(G − G*) (NI/SNI) and of G + G* (passivity) on an adaptive log grid from 1e-3·ω_min(poles)
+//! to 1e3·ω_max(poles), refined by golden-section search around every local minimum, judged
+//! with a tolerance RELATIVE to ‖G(jω)‖ (j(G − G*) ~ 1/ω³ is tiny at high ω).
+//!
+//! The NI-lemma LMI (Clarabel) is not available in this build (no BLAS/LAPACK); the strict LMI
+//! would be the wrong SNI test anyway (§1.2), so the sweep is the MIMO method here.
+
+use super::{Method, NiReport, Property};
+use crate::lti::StateSpace;
+use nalgebra::{Complex, DMatrix, SymmetricEigen};
+
+/// Sweep settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepOptions {
+    pub points_per_decade: usize,
+    pub decades_below: f64,
+    pub decades_above: f64,
+    /// Relative tolerance on λ_min / ‖G‖_F.
+    pub rel_tol: f64,
+}
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions { points_per_decade: 40, decades_below: 3.0, decades_above: 3.0, rel_tol: 1e-9 }
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Which {
+    Ni,
+    Pr,
+}
+
+/// (λ_min raw, λ_min / ‖G‖_F) of j(G − G*) or G + G* at ω.
+fn lambda_min(sys: &StateSpace, w: f64, which: Which) -> (f64, f64) {
+    let g = sys.freq_response(w);
+    let gh = g.adjoint();
+    let h: DMatrix<Complex<f64>> = match which {
+        Which::Ni => (&g - &gh) * Complex::new(0.0, 1.0),
+        Which::Pr => &g + &gh,
+    };
+    // Force exact Hermitian symmetry against rounding before the Hermitian EVD.
+    let h = (&h + h.adjoint()) * Complex::new(0.5, 0.0);
+    let ev = SymmetricEigen::new(h).eigenvalues;
+    let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
+    let scale = g.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt().max(1e-300);
+    (lmin, lmin / scale)
+}
+
+/// Frequency band from the poles of A.
+pub fn pole_band(sys: &StateSpace, opts: &SweepOptions) -> (f64, f64) {
+    let mags: Vec<f64> = sys.poles().iter().map(|p| p.norm()).filter(|&m| m > 0.0).collect();
+    let lo = mags.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = mags.iter().copied().fold(0.0, f64::max);
+    let (lo, hi) = if lo.is_finite() && hi > 0.0 { (lo, hi) } else { (1.0, 1.0) };
+    (lo * 10f64.powf(-opts.decades_below), hi * 10f64.powf(opts.decades_above))
+}
+
+struct SweepMin {
+    w: f64,
+    raw: f64,
+    rel: f64,
+    evaluations: usize,
+}
+
+fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
+    let (lo, hi) = pole_band(sys, opts);
+    let decades = (hi / lo).log10().max(1.0);
+    let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(16);
+    let (l0, l1) = (lo.ln(), hi.ln());
+    let ws: Vec<f64> = (0..n).map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp()).collect();
+    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(sys, w, which)).collect();
+    let mut evaluations = n;
+    let mut best = SweepMin { w: ws[0], raw: vals[0].0, rel: vals[0].1, evaluations: 0 };
+    for (k, (&w, &(raw, rel))) in ws.iter().zip(vals.iter()).enumerate() {
+        if rel < best.rel {
+            best = SweepMin { w, raw, rel, evaluations: 0 };
+        }
+        // Refine every interior local minimum of the relative measure.
+        let interior = k > 0 && k + 1 < n;
+        if interior && rel <= vals[k - 1].1 && rel <= vals[k + 1].1 {
+            let (mut a, mut b) = (ws[k - 1].ln(), ws[k + 1].ln());
+            let gr = 0.5 * (5f64.sqrt() - 1.0);
+            let mut x1 = b - gr * (b - a);
+            let mut x2 = a + gr * (b - a);
+            let mut f1 = lambda_min(sys, x1.exp(), which).1;
+            let mut f2 = lambda_min(sys, x2.exp(), which).1;
+            evaluations += 2;
+            for _ in 0..50 {
+                if f1 < f2 {
+                    b = x2;
+                    x2 = x1;
+                    f2 = f1;
+                    x1 = b - gr * (b - a);
+                    f1 = lambda_min(sys, x1.exp(), which).1;
+                } else {
+                    a = x1;
+                    x1 = x2;
+                    f1 = f2;
+                    x2 = a + gr * (b - a);
+                    f2 = lambda_min(sys, x2.exp(), which).1;
+                }
+                evaluations += 1;
+            }
+            let wm = if f1 < f2 { x1.exp() } else { x2.exp() };
+            let (raw_m, rel_m) = lambda_min(sys, wm, which);
+            evaluations += 1;
+            if rel_m < best.rel {
+                best = SweepMin { w: wm, raw: raw_m, rel: rel_m, evaluations: 0 };
+            }
+        }
+    }
+    best.evaluations = evaluations;
+    best
+}
+
+/// NI and SNI of a square MIMO system by the sweep. Requires a stable A (RH∞); for systems
+/// with imaginary-axis poles use the SISO test per channel.
+pub fn sweep_ni(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
+    let square = sys.n_inputs() == sys.n_outputs();
+    let stable = sys.is_stable();
+    let dsym = (&sys.d - sys.d.transpose()).abs().max() <= 1e-12 * sys.d.abs().max().max(1.0);
+    let m = sweep_min(sys, Which::Ni, opts);
+    let ni = square && stable && dsym && m.rel >= -opts.rel_tol;
+    let sni = ni && m.rel > opts.rel_tol;
+    let mut why = Vec::new();
+    if !square {
+        why.push("not square".to_string());
+    }
+    if !stable {
+        why.push("not stable: sweep needs RH∞".into());
+    }
+    if !dsym {
+        why.push("D ≠ Dᵀ".into());
+    }
+    let detail = format!(
+        "{}min λ(j(G−G*))/‖G‖ = {:.3e} at ω = {:.4e} ({} evaluations, rel tol {:.0e})",
+        if why.is_empty() { String::new() } else { why.join("; ") + "; " },
+        m.rel,
+        m.w,
+        m.evaluations,
+        opts.rel_tol
+    );
+    let mk = |p, v| NiReport {
+        property: p,
+        verdict: v,
+        worst_omega: m.w,
+        min_eig: m.raw,
+        min_rel: m.rel,
+        method: Method::FrequencySweep,
+        closed_form: None,
+        detail: detail.clone(),
+    };
+    (mk(Property::NegativeImaginary, ni), mk(Property::StrictlyNegativeImaginary, sni))
+}
+
+/// Passive (G + G* ≥ 0) and strictly passive (> 0 on the band) by the sweep.
+pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
+    let square = sys.n_inputs() == sys.n_outputs();
+    let stable = sys.is_stable();
+    let m = sweep_min(sys, Which::Pr, opts);
+    // λ_min(G(0) + G(0)*) as well: the paper's strict passivity includes ω = 0.
+    let (raw0, rel0) = lambda_min(sys, 0.0, Which::Pr);
+    let (w, raw, rel) = if rel0 < m.rel { (0.0, raw0, rel0) } else { (m.w, m.raw, m.rel) };
+    let pr = square && stable && rel >= -opts.rel_tol;
+    let sp = pr && rel > opts.rel_tol;
+    let detail = format!(
+        "{}min λ(G+G*)/‖G‖ = {:.3e} at ω = {:.4e} ({} evaluations)",
+        if stable { "" } else { "not stable; " },
+        rel,
+        w,
+        m.evaluations + 1
+    );
+    let mk = |p, v| NiReport {
+        property: p,
+        verdict: v,
+        worst_omega: w,
+        min_eig: raw,
+        min_rel: rel,
+        method: Method::FrequencySweep,
+        closed_form: None,
+        detail: detail.clone(),
+    };
+    (mk(Property::Passive, pr), mk(Property::StrictlyPassive, sp))
+}

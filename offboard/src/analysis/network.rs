@@ -1,0 +1,566 @@
+//! Network analysis (NI_THEORY §1.3 item 5, §3): spectrum of K = L + P_G, Property 1,
+//! characteristic loci of β K ⊗ Σc Σ(jω) by the Kronecker property, the encirclement count by the
+//! winding number of det(I + β L(jω)) = Π_i det(I + β λ_i M(jω)) with adaptive bisection,
+//! β* from exact real-axis crossings (diagonal loops) or the multivariable gain margin (full
+//! matrices), and the closed-loop state space of the network for cross-checks.
+
+use super::siso::imag_poly;
+use super::AnalysisError;
+use crate::lti::{eigenvalues_complex, eigenvalues_real, StateSpace, TransferFunction};
+use nalgebra::{Complex, DMatrix, SymmetricEigen};
+use serde::Serialize;
+
+/// Spectrum of K = L + P_G and Property 1.
+#[derive(Debug, Clone, Serialize)]
+pub struct KSpectrum {
+    /// Eigenvalues ascending.
+    pub eigenvalues: Vec<f64>,
+    /// Property 1: L + P_G > 0.
+    pub property1: bool,
+}
+
+/// eig(K) of a symmetric K (checked: ‖K − Kᵀ‖ ≤ 1e-12‖K‖).
+pub fn k_spectrum(k: &DMatrix<f64>) -> Result<KSpectrum, AnalysisError> {
+    if k.nrows() != k.ncols() || k.nrows() == 0 {
+        return Err(AnalysisError::KMatrix(format!("K is {}x{}, must be square and non-empty", k.nrows(), k.ncols())));
+    }
+    if !k.iter().all(|x| x.is_finite()) {
+        return Err(AnalysisError::KMatrix("K has a non-finite entry".into()));
+    }
+    let asym = (k - k.transpose()).abs().max();
+    if asym > 1e-12 * k.abs().max().max(1.0) {
+        return Err(AnalysisError::KMatrix(format!("K is not symmetric (max |K - Kᵀ| = {asym:.3e})")));
+    }
+    let mut ev: Vec<f64> = SymmetricEigen::new(k.clone()).eigenvalues.iter().copied().collect();
+    ev.sort_by(|a, b| a.total_cmp(b));
+    let scale = ev.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    let property1 = ev[0] > 1e-12 * scale;
+    Ok(KSpectrum { eigenvalues: ev, property1 })
+}
+
+/// L(jω) for finite ω, the feedthrough for ω = ∞.
+pub fn tf_at(g: &TransferFunction, w: f64) -> Complex<f64> {
+    if w.is_infinite() {
+        Complex::new(g.high_frequency_gain(), 0.0)
+    } else {
+        g.freq_response(w)
+    }
+}
+
+// ------------------------------------------------------------------------------------------------
+// Exact crossings and β*
+// ------------------------------------------------------------------------------------------------
+
+/// A real-axis crossing of a SISO loop L(jω), ω > 0.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Crossing {
+    pub omega: f64,
+    pub re: f64,
+}
+
+/// Real-axis crossings of L(jω) for ω ∈ (0, ∞): positive real roots x of the polynomial
+/// Im[N_L(jω)D_L(−jω)] / ω (in x = ω²); exact up to root-finding rounding, no grid.
+pub fn real_axis_crossings(l: &TransferFunction) -> Vec<Crossing> {
+    let q = imag_poly(l);
+    let mut out: Vec<Crossing> = q
+        .positive_roots()
+        .into_iter()
+        .map(|x| {
+            let w = x.sqrt();
+            Crossing { omega: w, re: l.freq_response(w).re }
+        })
+        .collect();
+    out.sort_by(|a, b| a.omega.total_cmp(&b.omega));
+    out
+}
+
+/// Per-channel stability margin of a SISO loop.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelMargin {
+    pub channel: String,
+    /// L(0).
+    pub loop_dc: f64,
+    /// Negative-real-axis crossings (Re L < 0), ascending ω.
+    pub negative_crossings: Vec<Crossing>,
+    /// The most negative crossing (sets the gain margin).
+    pub critical: Option<Crossing>,
+    /// 1/|Re L| at the critical crossing; None = infinite.
+    pub gain_margin: Option<f64>,
+    /// Range of the unwrapped phase of L(jω) over the evidence band, degrees.
+    pub phase_min_deg: f64,
+    pub phase_max_deg: f64,
+}
+
+/// Gain margin of one loop from its exact crossings.
+pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
+    let neg: Vec<Crossing> = real_axis_crossings(l).into_iter().filter(|c| c.re < 0.0).collect();
+    let critical = neg.iter().copied().min_by(|a, b| a.re.total_cmp(&b.re));
+    let (pmin, pmax) = phase_range(l);
+    ChannelMargin {
+        channel: name.to_string(),
+        loop_dc: l.dc_gain(),
+        negative_crossings: neg,
+        critical,
+        gain_margin: critical.map(|c| 1.0 / c.re.abs()),
+        phase_min_deg: pmin,
+        phase_max_deg: pmax,
+    }
+}
+
+/// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only).
+fn phase_range(l: &TransferFunction) -> (f64, f64) {
+    let (lo, hi) = super::siso::evidence_band(l);
+    let (lo, hi) = (lo * 0.1, hi * 10.0);
+    let n = 4000;
+    let mut prev = l.freq_response(lo).arg();
+    let (mut mn, mut mx) = (prev, prev);
+    let mut acc = prev;
+    for k in 1..n {
+        let w = lo * (hi / lo).powf(k as f64 / (n - 1) as f64);
+        let a = l.freq_response(w).arg();
+        let mut d = a - prev;
+        while d > std::f64::consts::PI {
+            d -= 2.0 * std::f64::consts::PI;
+        }
+        while d < -std::f64::consts::PI {
+            d += 2.0 * std::f64::consts::PI;
+        }
+        acc += d;
+        prev = a;
+        mn = mn.min(acc);
+        mx = mx.max(acc);
+    }
+    (mn.to_degrees(), mx.to_degrees())
+}
+
+/// β* for diagonal loops: 1/(λ_max(K) · max_k |most negative crossing|) (NI_THEORY §3.2).
+/// Returns (β*, index of the critical channel) or None if no loop crosses the negative axis.
+pub fn beta_star_diagonal(margins: &[ChannelMargin], lambda_max: f64) -> Option<(f64, usize)> {
+    margins
+        .iter()
+        .enumerate()
+        .filter_map(|(i, m)| m.gain_margin.map(|g| (g / lambda_max, i)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+}
+
+// ------------------------------------------------------------------------------------------------
+// Characteristic loci
+// ------------------------------------------------------------------------------------------------
+
+/// Characteristic loci β λ_i(K) μ_j(jω): stored unscaled as the per-frequency eigenvalues
+/// μ_j(M(jω)) (tracked across frequency) and λ_i(K); multiply by β to plot.
+#[derive(Debug, Clone)]
+pub struct Loci {
+    pub omega: Vec<f64>,
+    pub k_eigenvalues: Vec<f64>,
+    /// Names of the μ-curves (channels for diagonal loops).
+    pub names: Vec<String>,
+    /// mu[j][k] = μ_j(M(jω_k)).
+    pub mu: Vec<Vec<Complex<f64>>>,
+}
+
+impl Loci {
+    /// The locus β λ_i μ_j(jω_k).
+    pub fn point(&self, beta: f64, i: usize, j: usize, k: usize) -> Complex<f64> {
+        self.mu[j][k] * (beta * self.k_eigenvalues[i])
+    }
+}
+
+/// Log-spaced frequencies.
+pub fn logspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let n = n.max(2);
+    (0..n).map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64)).collect()
+}
+
+/// Loci of diagonal loops L_k = n_k g_k: μ_k(jω) = L_k(jω) (no eigen-solver needed).
+pub fn loci_diagonal(names: &[String], loops: &[TransferFunction], k_eigs: &[f64], omega: &[f64]) -> Loci {
+    let mu = loops.iter().map(|l| omega.iter().map(|&w| l.freq_response(w)).collect()).collect();
+    Loci { omega: omega.to_vec(), k_eigenvalues: k_eigs.to_vec(), names: names.to_vec(), mu }
+}
+
+/// Loci of a full square loop M(jω) (StateSpace): m×m eigenvalues per frequency, tracked by
+/// greedy nearest-neighbour assignment (for plotting only — the verdict comes from the winding
+/// number).
+pub fn loci_matrix(m: &StateSpace, k_eigs: &[f64], omega: &[f64]) -> Result<Loci, AnalysisError> {
+    let p = m.n_outputs();
+    let mut mu: Vec<Vec<Complex<f64>>> = vec![Vec::with_capacity(omega.len()); p];
+    let mut prev: Option<Vec<Complex<f64>>> = None;
+    for &w in omega {
+        let ev = eigenvalues_complex(&m.freq_response(w)).map_err(AnalysisError::Lti)?;
+        let ordered = match &prev {
+            None => ev,
+            Some(pv) => {
+                let mut used = vec![false; ev.len()];
+                let mut out = vec![Complex::new(0.0, 0.0); ev.len()];
+                for (j, old) in pv.iter().enumerate() {
+                    let best = (0..ev.len())
+                        .filter(|&i| !used[i])
+                        .min_by(|&a, &b| (ev[a] - old).norm().total_cmp(&(ev[b] - old).norm()));
+                    if let Some(b) = best {
+                        used[b] = true;
+                        out[j] = ev[b];
+                    }
+                }
+                out
+            }
+        };
+        for (j, v) in ordered.iter().enumerate() {
+            mu[j].push(*v);
+        }
+        prev = Some(ordered);
+    }
+    Ok(Loci {
+        omega: omega.to_vec(),
+        k_eigenvalues: k_eigs.to_vec(),
+        names: (0..p).map(|j| format!("mu{}", j + 1)).collect(),
+        mu,
+    })
+}
+
+/// Kronecker eigenvalues of β K ⊗ M for a given M: {β λ_i μ_j} (λ_i from one symmetric EVD).
+pub fn kron_eigenvalues(k_eigs: &[f64], m: &DMatrix<Complex<f64>>, beta: f64) -> Result<Vec<Complex<f64>>, AnalysisError> {
+    let mu = if is_diagonal(m) {
+        (0..m.nrows()).map(|i| m[(i, i)]).collect()
+    } else {
+        eigenvalues_complex(m).map_err(AnalysisError::Lti)?
+    };
+    let mut out = Vec::with_capacity(k_eigs.len() * mu.len());
+    for &l in k_eigs {
+        for &u in &mu {
+            out.push(u * (beta * l));
+        }
+    }
+    Ok(out)
+}
+
+fn is_diagonal(m: &DMatrix<Complex<f64>>) -> bool {
+    (0..m.nrows()).all(|i| (0..m.ncols()).all(|j| i == j || m[(i, j)].norm() == 0.0))
+}
+
+/// Brute force: eigenvalues of the full (Nm)×(Nm) complex matrix β K ⊗ M.
+pub fn brute_force_eigenvalues(k: &DMatrix<f64>, m: &DMatrix<Complex<f64>>, beta: f64) -> Result<Vec<Complex<f64>>, AnalysisError> {
+    let kc = k.map(|x| Complex::new(beta * x, 0.0));
+    eigenvalues_complex(&kc.kronecker(m)).map_err(AnalysisError::Lti)
+}
+
+// ------------------------------------------------------------------------------------------------
+// Winding number
+// ------------------------------------------------------------------------------------------------
+
+/// Settings for the winding-number count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindingOptions {
+    pub points_per_decade: usize,
+    pub decades_below: f64,
+    pub decades_above: f64,
+    /// Bisect an interval while some factor's phase increment exceeds this (π/16).
+    pub max_phase_step: f64,
+    pub max_depth: usize,
+}
+
+impl Default for WindingOptions {
+    fn default() -> Self {
+        WindingOptions {
+            points_per_decade: 10,
+            decades_below: 3.0,
+            decades_above: 3.0,
+            max_phase_step: std::f64::consts::PI / 16.0,
+            max_depth: 60,
+        }
+    }
+}
+
+/// Result of the encirclement count.
+#[derive(Debug, Clone, Serialize)]
+pub struct WindingReport {
+    pub beta: f64,
+    /// Phase change of det(I + βL(jω)) over ω ∈ (−∞, ∞), radians (twice that over (0, ∞)).
+    pub delta_arg: f64,
+    /// Counter-clockwise encirclements of the origin by det(I + βL) (of −1 by the loci).
+    pub n_ccw: i64,
+    /// Open-loop RHP poles.
+    pub p_open: usize,
+    /// Closed-loop RHP poles Z = P_open − N_ccw.
+    pub z_closed: i64,
+    pub stable: bool,
+    /// |Δarg/2π − N_ccw| (should be ~0).
+    pub non_integer: f64,
+    pub evaluations: usize,
+    /// Smallest |factor| met (a factor near 0 means β sits on a locus).
+    pub min_factor_abs: f64,
+}
+
+fn wrap(d: f64) -> f64 {
+    let tp = 2.0 * std::f64::consts::PI;
+    let mut d = d % tp;
+    if d > std::f64::consts::PI {
+        d -= tp;
+    } else if d < -std::f64::consts::PI {
+        d += tp;
+    }
+    d
+}
+
+fn midpoint(a: f64, b: f64) -> f64 {
+    if a == 0.0 {
+        b / 2.0
+    } else if b.is_infinite() {
+        2.0 * a
+    } else {
+        (a * b).sqrt()
+    }
+}
+
+/// Total phase change over [0, ∞] of Π_f factor_f(ω), where `factors(ω)` returns the factors
+/// at ω (ω = ∞ allowed). Adaptive: an interval is bisected while any single factor turns by
+/// more than `max_phase_step`; the increment is the sum of the factors' principal increments.
+/// Returns (Δarg over (0, ∞), evaluations, min |factor|).
+pub fn winding_phase(
+    factors: &mut dyn FnMut(f64) -> Vec<Complex<f64>>,
+    grid: &[f64],
+    opts: &WindingOptions,
+) -> (f64, usize, f64) {
+    let mut total = 0.0;
+    let mut evals = 0;
+    let mut min_abs = f64::INFINITY;
+    let track = |v: &Vec<Complex<f64>>, m: &mut f64| {
+        for z in v {
+            *m = m.min(z.norm());
+        }
+    };
+    let mut fa = factors(grid[0]);
+    evals += 1;
+    track(&fa, &mut min_abs);
+    for win in grid.windows(2) {
+        let fb = factors(win[1]);
+        evals += 1;
+        track(&fb, &mut min_abs);
+        // Explicit stack of (a, b, f(a), f(b), depth).
+        let mut stack = vec![(win[0], win[1], fa.clone(), fb.clone(), 0usize)];
+        while let Some((a, b, va, vb, depth)) = stack.pop() {
+            let incs: Vec<f64> = va.iter().zip(vb.iter()).map(|(x, y)| wrap((y / x).arg())).collect();
+            let worst = incs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            if worst > opts.max_phase_step && depth < opts.max_depth {
+                let m = midpoint(a, b);
+                let vm = factors(m);
+                evals += 1;
+                track(&vm, &mut min_abs);
+                // Push the right half first so the left half is summed first (order is
+                // irrelevant for the sum, but keeps the traversal monotone).
+                stack.push((m, b, vm.clone(), vb, depth + 1));
+                stack.push((a, m, va, vm, depth + 1));
+            } else {
+                total += incs.iter().sum::<f64>();
+            }
+        }
+        fa = fb;
+    }
+    (total, evals, min_abs)
+}
+
+/// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.
+pub fn winding_grid(loops: &[TransferFunction], opts: &WindingOptions) -> Vec<f64> {
+    let mut lo = f64::INFINITY;
+    let mut hi: f64 = 0.0;
+    for l in loops {
+        for z in l.poles().iter().chain(l.zeros().iter()) {
+            let m = z.norm();
+            if m > 0.0 {
+                lo = lo.min(m);
+                hi = hi.max(m);
+            }
+        }
+    }
+    if !lo.is_finite() {
+        lo = 1.0;
+        hi = 1.0;
+    }
+    let lo = lo * 10f64.powf(-opts.decades_below);
+    let hi = hi * 10f64.powf(opts.decades_above);
+    let n = (((hi / lo).log10() * opts.points_per_decade as f64).ceil() as usize).max(4);
+    let mut g = vec![0.0];
+    g.extend(logspace(lo, hi, n));
+    g.push(f64::INFINITY);
+    g
+}
+
+fn finish(beta: f64, delta_half: f64, p_open: usize, evals: usize, min_abs: f64) -> WindingReport {
+    let delta = 2.0 * delta_half; // real system: (−∞, 0) mirrors (0, ∞)
+    let turns = delta / (2.0 * std::f64::consts::PI);
+    let n_ccw = turns.round() as i64;
+    let z = p_open as i64 - n_ccw;
+    WindingReport {
+        beta,
+        delta_arg: delta,
+        n_ccw,
+        p_open,
+        z_closed: z,
+        stable: z == 0 && min_abs > 0.0,
+        non_integer: (turns - n_ccw as f64).abs(),
+        evaluations: evals,
+        min_factor_abs: min_abs,
+    }
+}
+
+/// Count the RHP poles of the network loop with diagonal channels L_k = n_k g_k:
+/// det(I + β K ⊗ diag L) = Π_i Π_k (1 + β λ_i L_k(jω)).
+pub fn winding_diagonal(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+    let grid = winding_grid(loops, opts);
+    let p_open: usize = k_eigs.len() * loops.iter().map(|l| l.poles().iter().filter(|p| p.re > 0.0).count()).sum::<usize>();
+    let mut f = |w: f64| {
+        let lk: Vec<Complex<f64>> = loops.iter().map(|l| tf_at(l, w)).collect();
+        let mut v = Vec::with_capacity(lk.len() * k_eigs.len());
+        for &lam in k_eigs {
+            for &x in &lk {
+                v.push(Complex::new(1.0, 0.0) + x * (beta * lam));
+            }
+        }
+        v
+    };
+    let (d, evals, min_abs) = winding_phase(&mut f, &grid, opts);
+    finish(beta, d, p_open, evals, min_abs)
+}
+
+/// The same count for a full square loop M(jω) (StateSpace): factors det(I + β λ_i M(jω)).
+pub fn winding_matrix(m: &StateSpace, k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+    let poles = m.poles();
+    let p_open = k_eigs.len() * poles.iter().filter(|p| p.re > 0.0).count();
+    let mut lo = poles.iter().map(|p| p.norm()).filter(|&x| x > 0.0).fold(f64::INFINITY, f64::min);
+    let mut hi = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    if !lo.is_finite() {
+        lo = 1.0;
+        hi = 1.0;
+    }
+    let lo = lo * 10f64.powf(-opts.decades_below);
+    let hi = hi * 10f64.powf(opts.decades_above);
+    let n = (((hi / lo).log10() * opts.points_per_decade as f64).ceil() as usize).max(4);
+    let mut grid = vec![0.0];
+    grid.extend(logspace(lo, hi, n));
+    grid.push(f64::INFINITY);
+    let p = m.n_outputs();
+    let mut f = |w: f64| {
+        let mw = if w.is_infinite() { m.d.map(|x| Complex::new(x, 0.0)) } else { m.freq_response(w) };
+        k_eigs
+            .iter()
+            .map(|&lam| {
+                let mut a = mw.clone() * Complex::new(beta * lam, 0.0);
+                for i in 0..p {
+                    a[(i, i)] += Complex::new(1.0, 0.0);
+                }
+                a.determinant()
+            })
+            .collect()
+    };
+    let (d, evals, min_abs) = winding_phase(&mut f, &grid, opts);
+    finish(beta, d, p_open, evals, min_abs)
+}
+
+// ------------------------------------------------------------------------------------------------
+// Multivariable gain margin
+// ------------------------------------------------------------------------------------------------
+
+/// Multivariable gain margin κ* of a full square loop M: the smallest κ > 0 for which some
+/// eigenvalue of κ M(jω) equals −1, i.e. 1/max|x| over negative-real-axis eigenvalue crossings
+/// x. Crossings are located as sign changes of Im μ_j along tracked loci and refined by
+/// bisection on ω. Returns (κ*, ω at the crossing) or None if no eigenvalue crosses.
+pub fn multivariable_gain_margin(m: &StateSpace, omega: &[f64]) -> Result<Option<(f64, f64)>, AnalysisError> {
+    let loci = loci_matrix(m, &[1.0], omega)?;
+    let mut best: Option<(f64, f64)> = None; // (|x|, ω)
+    let consider = |x: Complex<f64>, w: f64, best: &mut Option<(f64, f64)>| {
+        if x.re < 0.0 && best.is_none_or(|(bx, _)| x.re.abs() > bx) {
+            *best = Some((x.re.abs(), w));
+        }
+    };
+    for curve in &loci.mu {
+        for k in 1..omega.len() {
+            let (a, b) = (curve[k - 1], curve[k]);
+            if a.im == 0.0 && a.re < 0.0 {
+                consider(a, omega[k - 1], &mut best);
+            }
+            if a.im.signum() != b.im.signum() && (a.re < 0.0 || b.re < 0.0) {
+                // Bisection on ω, following the eigenvalue nearest to the previous estimate.
+                let (mut wl, mut wr) = (omega[k - 1], omega[k]);
+                let (mut zl, mut zr) = (a, b);
+                for _ in 0..80 {
+                    let wm = (wl * wr).sqrt();
+                    let ev = eigenvalues_complex(&m.freq_response(wm)).map_err(AnalysisError::Lti)?;
+                    let guess = (zl + zr) * 0.5;
+                    let zm = ev.iter().copied().min_by(|p, q| (p - guess).norm().total_cmp(&(q - guess).norm())).unwrap_or(guess);
+                    if zm.im.signum() == zl.im.signum() {
+                        wl = wm;
+                        zl = zm;
+                    } else {
+                        wr = wm;
+                        zr = zm;
+                    }
+                    if (wr - wl) <= 1e-14 * wr {
+                        break;
+                    }
+                }
+                let z = if zl.im.abs() < zr.im.abs() { zl } else { zr };
+                consider(Complex::new(z.re, 0.0), (wl * wr).sqrt(), &mut best);
+            }
+        }
+    }
+    Ok(best.map(|(x, w)| (1.0 / x, w)))
+}
+
+// ------------------------------------------------------------------------------------------------
+// Closed-loop state space of the network
+// ------------------------------------------------------------------------------------------------
+
+/// Closed-loop A of one channel of the network: N plants g in negative feedback with β K ⊗ n
+/// (corrected (19), erratum (NI_THEORY §5.5): u = −β (K ⊗ Σc) y for zero reference).
+/// States: [N plant realisations; N controller realisations].
+pub fn channel_closed_loop(plant: &TransferFunction, ctrl: &TransferFunction, k: &DMatrix<f64>, beta: f64) -> Result<DMatrix<f64>, AnalysisError> {
+    let n = k.nrows();
+    let p = plant.to_state_space();
+    let c = ctrl.to_state_space();
+    let (np, nc) = (p.n_states(), c.n_states());
+    let eye = DMatrix::<f64>::identity(n, n);
+    let dp = p.d[(0, 0)];
+    let dc = c.d[(0, 0)];
+    // u = W [β (I⊗c_c) x_c − β d_c K (I⊗c_p) x_p],  W = (I + β d_c d_p K)^-1.
+    let w = (&eye + k * (beta * dc * dp)).try_inverse().ok_or(AnalysisError::IllPosed)?;
+    let icp = eye.kronecker(&p.c); // N × N np
+    let icc = eye.kronecker(&c.c); // N × N nc
+    let u_p = &w * (k * &icp) * (-beta * dc);
+    let u_c = &w * &icc * beta;
+    // y = (I⊗c_p) x_p + d_p u
+    let y_p = &icp + &u_p * dp;
+    let y_c = &u_c * dp;
+    let iap = eye.kronecker(&p.a);
+    let ibp = eye.kronecker(&p.b);
+    let iac = eye.kronecker(&c.a);
+    let ibc = eye.kronecker(&c.b);
+    let dim = n * (np + nc);
+    let mut a = DMatrix::<f64>::zeros(dim, dim);
+    let (sp, sc) = (n * np, n * nc);
+    // ẋ_p = (I⊗a_p) x_p + (I⊗b_p) u
+    a.view_mut((0, 0), (sp, sp)).copy_from(&(&iap + &ibp * &u_p));
+    a.view_mut((0, sp), (sp, sc)).copy_from(&(&ibp * &u_c));
+    // ẋ_c = (I⊗a_c) x_c − (I⊗b_c) K y
+    a.view_mut((sp, 0), (sc, sp)).copy_from(&(-(&ibc * k * &y_p)));
+    a.view_mut((sp, sp), (sc, sc)).copy_from(&(&iac - &ibc * k * &y_c));
+    Ok(a)
+}
+
+/// Closed-loop eigenvalue summary per channel: max Re λ.
+#[derive(Debug, Clone, Serialize)]
+pub struct ClosedLoopCheck {
+    pub beta: f64,
+    pub max_real_per_channel: Vec<f64>,
+    pub stable: bool,
+}
+
+/// Max real part of the closed-loop eigenvalues of each channel at β.
+pub fn closed_loop_check(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &DMatrix<f64>, beta: f64) -> Result<ClosedLoopCheck, AnalysisError> {
+    let mut mx = Vec::with_capacity(plant.len());
+    for (g, n) in plant.iter().zip(ctrl.iter()) {
+        let a = channel_closed_loop(g, n, k, beta)?;
+        let ev = eigenvalues_real(&a).map_err(AnalysisError::Lti)?;
+        mx.push(ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max));
+    }
+    let stable = mx.iter().all(|&x| x < 0.0);
+    Ok(ClosedLoopCheck { beta, max_real_per_channel: mx, stable })
+}
