@@ -1,4 +1,38 @@
 //! proto: the only crate that names MAVLink wire types (pinned `mavlink`, common dialect,
 //! MAVLink 2). `sitl` and `offboard` see the domain types of [`types`].
+//!
+//! - [`wire`] (pure): datagram parsing with counted errors ([`FrameParser`], [`parse_datagram`]),
+//!   vehicle-side translation ([`translate`] -> [`Inbound`] or [`Rejected`]), encoding
+//!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
+//! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
+//! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//!
+//! ```
+//! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
+//! let mut enc = Encoder::new(1, 1);
+//! let mut bytes = Vec::new();
+//! enc.encode(&Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Offboard, armed: true,
+//!     system_status: SystemStatus::Active }), &mut bytes);
+//! let mut parser = FrameParser::new();
+//! let mut frames = Vec::new();
+//! parser.parse(&bytes, &mut frames);
+//! match translate(&frames[0], 2) {
+//!     Ok(Inbound::Heartbeat { custom_mode, base_mode, .. }) => {
+//!         assert_eq!(custom_mode, 393216);
+//!         assert_eq!(base_mode, 157);
+//!     }
+//!     other => panic!("{other:?}"),
+//! }
+//! ```
 
+pub mod link;
+pub mod signing;
+pub mod tlog;
 pub mod types;
+pub mod wire;
+
+pub use link::{UdpLink, PEER_TIMEOUT};
+pub use signing::{signing_timestamp, KeyError, Signer, SigningKey, Verifier};
+pub use tlog::TlogWriter;
+pub use types::*;
+pub use wire::*;

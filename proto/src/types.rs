@@ -181,3 +181,389 @@ pub enum ParamValue {
     Int32(i32),
     Real32(f32),
 }
+
+impl CommandResult {
+    /// Decode a MAV_RESULT; `None` for values this crate does not model (6..=10).
+    pub fn from_u8(v: u8) -> Option<CommandResult> {
+        Some(match v {
+            0 => CommandResult::Accepted,
+            1 => CommandResult::TemporarilyRejected,
+            2 => CommandResult::Denied,
+            3 => CommandResult::Unsupported,
+            4 => CommandResult::Failed,
+            5 => CommandResult::InProgress,
+            _ => return None,
+        })
+    }
+}
+
+impl ParamValue {
+    /// The MAV_PARAM_TYPE of this value.
+    pub fn param_type(self) -> ParamType {
+        match self {
+            ParamValue::Int32(_) => ParamType::Int32,
+            ParamValue::Real32(_) => ParamType::Real32,
+        }
+    }
+
+    /// Wire form: the float field and MAV_PARAM_TYPE number. INT32 is bytewise: its four bytes are
+    /// reinterpreted as the float (MAVLINK_CLIENTS §9.1), never converted.
+    pub fn to_wire(self) -> (f32, u8) {
+        match self {
+            ParamValue::Int32(i) => (f32::from_bits(i as u32), 6),
+            ParamValue::Real32(f) => (f, 9),
+        }
+    }
+
+    /// Inverse of [`ParamValue::to_wire`]; `None` for a type other than INT32 (6) or REAL32 (9).
+    pub fn from_wire(value: f32, param_type: u8) -> Option<ParamValue> {
+        match param_type {
+            6 => Some(ParamValue::Int32(value.to_bits() as i32)),
+            9 => Some(ParamValue::Real32(value)),
+            _ => None,
+        }
+    }
+
+    /// The value as f64 (either type), for display and for code that does not care.
+    pub fn as_f64(self) -> f64 {
+        match self {
+            ParamValue::Int32(i) => f64::from(i),
+            ParamValue::Real32(f) => f64::from(f),
+        }
+    }
+}
+
+/// Frame a SET_POSITION_TARGET_LOCAL_NED is expressed in. Only these two are accepted (as PX4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SetpointFrame {
+    /// MAV_FRAME_LOCAL_NED (1).
+    #[default]
+    LocalNed,
+    /// MAV_FRAME_BODY_NED (8): position is ignored; velocity/acceleration are in the body-yaw
+    /// frame and the vehicle rotates them into NED by its current attitude.
+    BodyNed,
+}
+
+impl SetpointFrame {
+    /// MAV_FRAME number.
+    pub fn mav_frame(self) -> u8 {
+        match self {
+            SetpointFrame::LocalNed => 1,
+            SetpointFrame::BodyNed => 8,
+        }
+    }
+}
+
+/// MAV_LANDED_STATE.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub enum LandedState {
+    #[default]
+    Undefined = 0,
+    OnGround = 1,
+    InAir = 2,
+    Takeoff = 3,
+    Landing = 4,
+}
+
+impl LandedState {
+    pub fn from_u8(v: u8) -> LandedState {
+        match v {
+            1 => LandedState::OnGround,
+            2 => LandedState::InAir,
+            3 => LandedState::Takeoff,
+            4 => LandedState::Landing,
+            _ => LandedState::Undefined,
+        }
+    }
+}
+
+/// MAV_STATE (HEARTBEAT.system_status).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub enum SystemStatus {
+    #[default]
+    Uninit = 0,
+    Boot = 1,
+    Calibrating = 2,
+    Standby = 3,
+    Active = 4,
+    Critical = 5,
+    Emergency = 6,
+    Poweroff = 7,
+    FlightTermination = 8,
+}
+
+impl SystemStatus {
+    pub fn from_u8(v: u8) -> SystemStatus {
+        match v {
+            1 => SystemStatus::Boot,
+            2 => SystemStatus::Calibrating,
+            3 => SystemStatus::Standby,
+            4 => SystemStatus::Active,
+            5 => SystemStatus::Critical,
+            6 => SystemStatus::Emergency,
+            7 => SystemStatus::Poweroff,
+            8 => SystemStatus::FlightTermination,
+            _ => SystemStatus::Uninit,
+        }
+    }
+}
+
+/// MAV_SEVERITY for STATUSTEXT (syslog order: 0 most severe).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Hash)]
+pub enum Severity {
+    Emergency = 0,
+    Alert = 1,
+    Critical = 2,
+    Error = 3,
+    Warning = 4,
+    Notice = 5,
+    #[default]
+    Info = 6,
+    Debug = 7,
+}
+
+impl Severity {
+    pub fn from_u8(v: u8) -> Severity {
+        match v {
+            0 => Severity::Emergency,
+            1 => Severity::Alert,
+            2 => Severity::Critical,
+            3 => Severity::Error,
+            4 => Severity::Warning,
+            5 => Severity::Notice,
+            6 => Severity::Info,
+            _ => Severity::Debug,
+        }
+    }
+}
+
+/// SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR) the vehicle reports.
+pub mod sensor_bits {
+    pub const GYRO: u32 = 0x01;
+    pub const ACCEL: u32 = 0x02;
+    pub const MAG: u32 = 0x04;
+    pub const ABS_PRESSURE: u32 = 0x08;
+    pub const GPS: u32 = 0x20;
+    pub const ANGULAR_RATE_CONTROL: u32 = 0x400;
+    pub const ATTITUDE_STABILIZATION: u32 = 0x800;
+    pub const YAW_POSITION: u32 = 0x1000;
+    pub const Z_ALTITUDE_CONTROL: u32 = 0x2000;
+    pub const XY_POSITION_CONTROL: u32 = 0x4000;
+    pub const MOTOR_OUTPUTS: u32 = 0x8000;
+    pub const BATTERY: u32 = 0x0200_0000;
+    pub const PREARM_CHECK: u32 = 0x1000_0000;
+    /// What MAVSDK's health and QGC's "Ready to fly" need (MAVLINK_CLIENTS §0.6).
+    pub const HEALTH_MIN: u32 = GYRO | ACCEL | MAG | GPS | PREARM_CHECK;
+}
+
+/// Vehicle HEARTBEAT content. type TRICOPTER (15), autopilot PX4 (12) are fixed by the encoder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct VehicleHeartbeat {
+    pub mode: FlightMode,
+    pub armed: bool,
+    pub system_status: SystemStatus,
+}
+
+/// A decoded HEARTBEAT from anyone (vehicle or GCS).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HeartbeatInfo {
+    /// PX4 mode, when base_mode bit 0 is set and the custom_mode is one we implement.
+    pub mode: Option<FlightMode>,
+    pub armed: bool,
+    pub custom_mode: u32,
+    pub base_mode: u8,
+    pub system_status: SystemStatus,
+    pub mav_type: u8,
+    pub autopilot: u8,
+}
+
+/// Role of a non-vehicle sender of HEARTBEAT (autopilot is MAV_AUTOPILOT_INVALID, 8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControllerKind {
+    /// MAV_TYPE_GCS (6).
+    Gcs,
+    /// MAV_TYPE_ONBOARD_CONTROLLER (18).
+    OnboardController,
+}
+
+/// SYS_STATUS. Bits are MAV_SYS_STATUS_SENSOR (see [`sensor_bits`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SysStatus {
+    pub sensors_present: u32,
+    pub sensors_enabled: u32,
+    pub sensors_health: u32,
+    /// CPU load, 0..1000 (permille).
+    pub load_permille: u16,
+    /// Battery voltage, V (wire: mV, u16::MAX unknown).
+    pub voltage_v: f64,
+    /// Battery current, A (wire: cA, -1 unknown).
+    pub current_a: f64,
+    /// Remaining battery 0..100 %, -1 unknown.
+    pub battery_remaining_pct: i8,
+    /// Communication drop rate, 0..10000 (centi-percent).
+    pub drop_rate_comm: u16,
+    pub errors_comm: u16,
+}
+
+/// ATTITUDE: Euler angles (rad) and body rates (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttitudeEuler {
+    pub time_boot_ms: u32,
+    /// roll, pitch, yaw (rad).
+    pub euler: [f64; 3],
+    /// body rates p, q, r (rad/s).
+    pub w_b: [f64; 3],
+}
+
+/// ATTITUDE_QUATERNION: q_nb (w, x, y, z) and body rates.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AttitudeQuaternion {
+    pub time_boot_ms: u32,
+    pub q_nb: [f64; 4],
+    pub w_b: [f64; 3],
+}
+
+/// LOCAL_POSITION_NED.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LocalPosition {
+    pub time_boot_ms: u32,
+    pub p_n: [f64; 3],
+    pub v_n: [f64; 3],
+}
+
+/// GLOBAL_POSITION_INT in SI units (wire: degE7, mm, cm/s, cdeg).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GlobalPosition {
+    pub time_boot_ms: u32,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    /// Altitude AMSL, m.
+    pub alt_m: f64,
+    /// Altitude above home, m.
+    pub relative_alt_m: f64,
+    pub v_n: [f64; 3],
+    /// Heading 0..360 deg, `None` unknown.
+    pub heading_deg: Option<f64>,
+}
+
+/// GPS_RAW_INT in SI units.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GpsRaw {
+    pub time_usec: u64,
+    /// GPS_FIX_TYPE: 3 = 3D fix.
+    pub fix_type: u8,
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    /// HDOP, VDOP (wire: x100).
+    pub eph: f64,
+    pub epv: f64,
+    /// Ground speed m/s.
+    pub vel_ms: f64,
+    /// Course over ground deg.
+    pub cog_deg: f64,
+    pub satellites_visible: u8,
+}
+
+/// VFR_HUD.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VfrHud {
+    pub airspeed: f64,
+    pub groundspeed: f64,
+    /// Altitude AMSL, m.
+    pub alt_m: f64,
+    /// Climb rate m/s (up positive).
+    pub climb: f64,
+    /// Heading deg 0..360.
+    pub heading_deg: i16,
+    /// Throttle 0..100 %.
+    pub throttle_pct: u16,
+}
+
+/// HOME_POSITION: geodetic origin and local position of home.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HomePosition {
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    pub p_n: [f64; 3],
+}
+
+/// BATTERY_STATUS (one cell group reported as the total voltage).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BatteryStatus {
+    pub voltage_v: f64,
+    pub current_a: f64,
+    pub consumed_mah: f64,
+    pub remaining_pct: i8,
+}
+
+/// The six actuator states: motor speeds (rad/s) and tilt angles (rad). Sent as
+/// ACTUATOR_OUTPUT_STATUS with actuator[0..3] = omega, actuator[3..6] = alpha, active = 6.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ActuatorOutputs {
+    pub time_usec: u64,
+    pub omega: [f64; 3],
+    pub alpha: [f64; 3],
+}
+
+/// STATUSTEXT (text up to 50 bytes per frame; longer texts are chunked on the wire).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StatusText {
+    pub severity: Severity,
+    pub text: String,
+}
+
+/// COMMAND_ACK as received.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CommandAck {
+    pub command: u16,
+    /// Raw MAV_RESULT; [`CommandResult::from_u8`] decodes the common ones.
+    pub result: u8,
+    pub progress: u8,
+    pub target_system: u8,
+    pub target_component: u8,
+}
+
+/// AUTOPILOT_VERSION content.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AutopilotVersion {
+    pub capabilities: u64,
+    /// PX4 encoding: major << 24 | minor << 16 | patch << 8 | type (255 official).
+    pub flight_sw_version: u32,
+    pub uid: u64,
+}
+
+/// MAV_PROTOCOL_CAPABILITY bits.
+pub mod capability {
+    pub const MISSION_INT: u64 = 4;
+    pub const COMMAND_INT: u64 = 8;
+    pub const PARAM_ENCODE_BYTEWISE: u64 = 16;
+    pub const SET_ATTITUDE_TARGET: u64 = 64;
+    pub const SET_POSITION_TARGET_LOCAL_NED: u64 = 128;
+    pub const MAVLINK2: u64 = 8192;
+}
+
+impl AutopilotVersion {
+    /// What this vehicle advertises: MAVLINK2 | MISSION_INT | COMMAND_INT | PARAM_ENCODE_BYTEWISE |
+    /// SET_ATTITUDE_TARGET | SET_POSITION_TARGET_LOCAL_NED, flight software "1.15.0 official".
+    pub fn tiltswarm(uid: u64) -> AutopilotVersion {
+        AutopilotVersion {
+            capabilities: capability::MAVLINK2
+                | capability::MISSION_INT
+                | capability::COMMAND_INT
+                | capability::PARAM_ENCODE_BYTEWISE
+                | capability::SET_ATTITUDE_TARGET
+                | capability::SET_POSITION_TARGET_LOCAL_NED,
+            flight_sw_version: (1 << 24) | (15 << 16) | 255,
+            uid,
+        }
+    }
+}
+
+/// Who a message is addressed to (target_system, target_component); 0 means "all".
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
+pub struct Target {
+    pub system: u8,
+    pub component: u8,
+}

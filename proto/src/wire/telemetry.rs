@@ -1,0 +1,239 @@
+//! Offboard-side translation of vehicle telemetry frames into typed domain structs (the reverse
+//! of the vehicle's [`crate::Outbound`] encoding). The sender is the frame's header.
+
+use super::frame::Frame;
+use super::ids;
+use super::inbound::{attitude_fields, param_id, position_target};
+use crate::types::{
+    ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    CommandAck, FlightMode, GlobalPosition, GpsRaw, HeartbeatInfo, HomePosition, LandedState, LocalPosition,
+    ParamValue, PositionTarget, SetpointFrame, Severity, StatusText, SysStatus, SystemStatus, VfrHud,
+};
+
+/// A telemetry message as the offboard side (or a monitor) sees it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TelemetryMsg {
+    Heartbeat(HeartbeatInfo),
+    SysStatus(SysStatus),
+    ExtendedSysState { landed_state: LandedState },
+    Attitude(AttitudeEuler),
+    AttitudeQuaternion(AttitudeQuaternion),
+    LocalPosition(LocalPosition),
+    GlobalPosition(GlobalPosition),
+    GpsRaw(GpsRaw),
+    VfrHud(VfrHud),
+    HomePosition(HomePosition),
+    BatteryStatus(BatteryStatus),
+    ActuatorOutputs(ActuatorOutputs),
+    ServoOutputRaw { time_usec: u32, pwm: [u16; 8] },
+    /// POSITION_TARGET_LOCAL_NED echo (`None` if its mask/frame is one we do not model).
+    PositionTarget { time_boot_ms: u32, frame: SetpointFrame, target: PositionTarget },
+    /// ATTITUDE_TARGET echo (scalar thrust only: the message has no thrust_body).
+    AttitudeTarget { time_boot_ms: u32, target: AttitudeTarget },
+    /// One STATUSTEXT frame; `id`/`chunk_seq` non-zero for a chunk of a longer text.
+    StatusText { text: StatusText, id: u16, chunk_seq: u8 },
+    CommandAck(CommandAck),
+    ParamValue { name: String, value: ParamValue, count: u16, index: u16 },
+    MissionCount { count: u16, mission_type: u8 },
+    MissionAck { result: u8, mission_type: u8 },
+    Ping { time_usec: u64, seq: u32, target_system: u8, target_component: u8 },
+    Timesync { tc1: i64, ts1: i64 },
+    AutopilotVersion(AutopilotVersion),
+    MessageInterval { message_id: u16, interval_us: i32 },
+}
+
+fn hb(r: &super::frame::Rd<'_>) -> HeartbeatInfo {
+    let custom_mode = r.u32(0);
+    let base_mode = r.u8(6);
+    // Clients decode custom_mode only when base_mode bit 0 says it is valid (MAVSDK does).
+    let mode = if base_mode & 1 != 0 { FlightMode::from_custom_mode(custom_mode) } else { None };
+    HeartbeatInfo {
+        mode,
+        armed: base_mode & 128 != 0,
+        custom_mode,
+        base_mode,
+        system_status: SystemStatus::from_u8(r.u8(7)),
+        mav_type: r.u8(4),
+        autopilot: r.u8(5),
+    }
+}
+
+fn f3(r: &super::frame::Rd<'_>, off: usize) -> [f64; 3] {
+    [r.f32(off), r.f32(off + 4), r.f32(off + 8)].map(f64::from)
+}
+
+/// Translate a vehicle telemetry frame; `None` for messages not modelled here (or malformed).
+pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
+    use TelemetryMsg as T;
+    let r = frame.rd();
+    Some(match frame.msg_id() {
+        ids::HEARTBEAT => T::Heartbeat(hb(&r)),
+        ids::SYS_STATUS => {
+            let mv = r.u16(14);
+            let ca = r.i16(16);
+            T::SysStatus(SysStatus {
+                sensors_present: r.u32(0),
+                sensors_enabled: r.u32(4),
+                sensors_health: r.u32(8),
+                load_permille: r.u16(12),
+                voltage_v: if mv == u16::MAX { f64::NAN } else { f64::from(mv) / 1000.0 },
+                current_a: if ca == -1 { f64::NAN } else { f64::from(ca) / 100.0 },
+                drop_rate_comm: r.u16(18),
+                errors_comm: r.u16(20),
+                battery_remaining_pct: r.i8(30),
+            })
+        }
+        ids::EXTENDED_SYS_STATE => T::ExtendedSysState { landed_state: LandedState::from_u8(r.u8(1)) },
+        ids::ATTITUDE => T::Attitude(AttitudeEuler { time_boot_ms: r.u32(0), euler: f3(&r, 4), w_b: f3(&r, 16) }),
+        ids::ATTITUDE_QUATERNION => T::AttitudeQuaternion(AttitudeQuaternion {
+            time_boot_ms: r.u32(0),
+            q_nb: [r.f32(4), r.f32(8), r.f32(12), r.f32(16)].map(f64::from),
+            w_b: f3(&r, 20),
+        }),
+        ids::LOCAL_POSITION_NED => T::LocalPosition(LocalPosition { time_boot_ms: r.u32(0), p_n: f3(&r, 4), v_n: f3(&r, 16) }),
+        ids::GLOBAL_POSITION_INT => {
+            let hdg = r.u16(26);
+            T::GlobalPosition(GlobalPosition {
+                time_boot_ms: r.u32(0),
+                lat_deg: f64::from(r.i32(4)) * 1e-7,
+                lon_deg: f64::from(r.i32(8)) * 1e-7,
+                alt_m: f64::from(r.i32(12)) * 1e-3,
+                relative_alt_m: f64::from(r.i32(16)) * 1e-3,
+                v_n: [r.i16(20), r.i16(22), r.i16(24)].map(|v| f64::from(v) * 0.01),
+                heading_deg: if hdg == u16::MAX { None } else { Some(f64::from(hdg) * 0.01) },
+            })
+        }
+        ids::GPS_RAW_INT => T::GpsRaw(GpsRaw {
+            time_usec: r.u64(0),
+            lat_deg: f64::from(r.i32(8)) * 1e-7,
+            lon_deg: f64::from(r.i32(12)) * 1e-7,
+            alt_m: f64::from(r.i32(16)) * 1e-3,
+            eph: f64::from(r.u16(20)) * 0.01,
+            epv: f64::from(r.u16(22)) * 0.01,
+            vel_ms: f64::from(r.u16(24)) * 0.01,
+            cog_deg: f64::from(r.u16(26)) * 0.01,
+            fix_type: r.u8(28),
+            satellites_visible: r.u8(29),
+        }),
+        ids::VFR_HUD => T::VfrHud(VfrHud {
+            airspeed: f64::from(r.f32(0)),
+            groundspeed: f64::from(r.f32(4)),
+            alt_m: f64::from(r.f32(8)),
+            climb: f64::from(r.f32(12)),
+            heading_deg: r.i16(16),
+            throttle_pct: r.u16(18),
+        }),
+        ids::HOME_POSITION => T::HomePosition(HomePosition {
+            lat_deg: f64::from(r.i32(0)) * 1e-7,
+            lon_deg: f64::from(r.i32(4)) * 1e-7,
+            alt_m: f64::from(r.i32(8)) * 1e-3,
+            p_n: f3(&r, 12),
+        }),
+        ids::BATTERY_STATUS => {
+            let mv = r.u16(10);
+            let ca = r.i16(30);
+            let consumed = r.i32(0);
+            T::BatteryStatus(BatteryStatus {
+                voltage_v: if mv == u16::MAX { f64::NAN } else { f64::from(mv) / 1000.0 },
+                current_a: if ca == -1 { f64::NAN } else { f64::from(ca) / 100.0 },
+                consumed_mah: if consumed == -1 { f64::NAN } else { f64::from(consumed) },
+                remaining_pct: r.i8(35),
+            })
+        }
+        ids::ACTUATOR_OUTPUT_STATUS => T::ActuatorOutputs(ActuatorOutputs { time_usec: r.u64(0), omega: f3(&r, 12), alpha: f3(&r, 24) }),
+        ids::SERVO_OUTPUT_RAW => {
+            let mut pwm = [0u16; 8];
+            for (k, p) in pwm.iter_mut().enumerate() {
+                *p = r.u16(4 + 2 * k);
+            }
+            T::ServoOutputRaw { time_usec: r.u32(0), pwm }
+        }
+        ids::POSITION_TARGET_LOCAL_NED => {
+            let (frame, target) = position_target(&r, 50).ok()?;
+            T::PositionTarget { time_boot_ms: r.u32(0), frame, target }
+        }
+        ids::ATTITUDE_TARGET => T::AttitudeTarget { time_boot_ms: r.u32(0), target: attitude_fields(&r, r.u8(36), None).ok()? },
+        ids::STATUSTEXT => {
+            let raw = r.bytes::<50>(1);
+            let n = raw.iter().position(|&c| c == 0).unwrap_or(50);
+            let text = String::from_utf8_lossy(&raw[..n]).into_owned();
+            T::StatusText { text: StatusText { severity: Severity::from_u8(r.u8(0)), text }, id: r.u16(51), chunk_seq: r.u8(53) }
+        }
+        ids::COMMAND_ACK => T::CommandAck(CommandAck {
+            command: r.u16(0),
+            result: r.u8(2),
+            progress: r.u8(3),
+            target_system: r.u8(8),
+            target_component: r.u8(9),
+        }),
+        ids::PARAM_VALUE => T::ParamValue {
+            name: param_id(&r.bytes::<16>(8)).ok()?,
+            value: ParamValue::from_wire(r.f32(0), r.u8(24))?,
+            count: r.u16(4),
+            index: r.u16(6),
+        },
+        ids::MISSION_COUNT => T::MissionCount { count: r.u16(0), mission_type: r.u8(4) },
+        ids::MISSION_ACK => T::MissionAck { result: r.u8(2), mission_type: r.u8(3) },
+        ids::PING => T::Ping { time_usec: r.u64(0), seq: r.u32(8), target_system: r.u8(12), target_component: r.u8(13) },
+        ids::TIMESYNC => T::Timesync { tc1: r.i64(0), ts1: r.i64(8) },
+        ids::AUTOPILOT_VERSION => T::AutopilotVersion(AutopilotVersion {
+            capabilities: r.u64(0),
+            uid: r.u64(8),
+            flight_sw_version: r.u32(16),
+        }),
+        ids::MESSAGE_INTERVAL => T::MessageInterval { interval_us: r.i32(0), message_id: r.u16(4) },
+        _ => return None,
+    })
+}
+
+/// Reassembles chunked STATUSTEXT (same sender and id, chunk_seq 0, 1, ...; a chunk shorter than
+/// 50 bytes ends it). Unchunked texts (id 0) come out at once.
+#[derive(Debug, Default)]
+pub struct StatusTextAssembler {
+    pending: Vec<((u8, u8, u16), Severity, String, u8)>,
+}
+
+impl StatusTextAssembler {
+    pub fn new() -> StatusTextAssembler {
+        StatusTextAssembler::default()
+    }
+
+    /// Feed one STATUSTEXT frame's content from sender (sysid, compid); returns a complete text.
+    pub fn push(&mut self, sender: (u8, u8), text: StatusText, id: u16, chunk_seq: u8) -> Option<StatusText> {
+        if id == 0 {
+            return Some(text);
+        }
+        let key = (sender.0, sender.1, id);
+        let last = text.text.len() < super::outbound::STATUSTEXT_LEN;
+        let pos = self.pending.iter().position(|p| p.0 == key);
+        match pos {
+            None if chunk_seq == 0 => {
+                if last {
+                    return Some(text);
+                }
+                // Bound the memory a misbehaving sender can take.
+                if self.pending.len() >= 16 {
+                    self.pending.remove(0);
+                }
+                self.pending.push((key, text.severity, text.text, 1));
+                None
+            }
+            None => None,
+            Some(i) => {
+                if self.pending[i].3 != chunk_seq {
+                    // A lost chunk: give up on this text.
+                    self.pending.remove(i);
+                    return None;
+                }
+                self.pending[i].2.push_str(&text.text);
+                self.pending[i].3 = chunk_seq.wrapping_add(1);
+                if last {
+                    let (_, severity, text, _) = self.pending.remove(i);
+                    Some(StatusText { severity, text })
+                } else {
+                    None
+                }
+            }
+        }
+    }
+}
