@@ -5,6 +5,7 @@
 //! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
 
 use super::params::ApConfig;
+pub use proto::types::{LandedState, Severity};
 use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget};
 
 /// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
@@ -36,24 +37,6 @@ pub struct Home {
     pub lat_deg: f64,
     pub lon_deg: f64,
     pub alt_amsl_m: f64,
-}
-
-/// MAV_LANDED_STATE as EXTENDED_SYS_STATE reports it.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LandedState {
-    OnGround = 1,
-    InAir = 2,
-    Takeoff = 3,
-    Landing = 4,
-}
-
-/// MAV_SEVERITY subset used in STATUSTEXT.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Severity {
-    Critical = 2,
-    Warning = 4,
-    Notice = 5,
-    Info = 6,
 }
 
 /// Something to announce on every link.
@@ -263,6 +246,12 @@ impl Commander {
             (Some(a), Some(b)) => Some(a.max(b)),
             (a, b) => a.or(b),
         }
+    }
+
+    /// Counts a setpoint the receiver already refused (e.g. a NaN in a used field), and
+    /// announces it once, like the ones refused here.
+    pub fn note_rejected(&mut self, why: SetpointReject) {
+        let _ = self.reject(why);
     }
 
     fn reject(&mut self, why: SetpointReject) -> Result<(), SetpointReject> {

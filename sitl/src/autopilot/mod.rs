@@ -26,7 +26,7 @@ pub use commander::{euler_from_quat, Commander, Event, Home, LandedState, NavInp
 pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
-use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget};
+use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};
 
 /// AUTOPILOT_VERSION message id (REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES).
 pub const MSG_AUTOPILOT_VERSION: u32 = 148;
@@ -162,9 +162,30 @@ impl Autopilot {
     ///
     /// # Errors
     /// [`SetpointReject`] when not applied (counted, announced once).
-    pub fn on_position_target(&mut self, now: f64, sp: &PositionTarget) -> Result<(), SetpointReject> {
+    pub fn on_position_target(
+        &mut self,
+        now: f64,
+        frame: SetpointFrame,
+        sp: &PositionTarget,
+        nav: &NavInput,
+    ) -> Result<(), SetpointReject> {
         let ap = self.params.config().ap.clone();
-        self.commander.on_position_target(now, sp, &ap)
+        let mut sp = *sp;
+        if frame == SetpointFrame::BodyNed {
+            // BODY_NED: velocity/acceleration are in the body-yaw frame; position is ignored
+            // (MAVLINK_CLIENTS.md §3.3).
+            let (s, c) = nav.euler[2].sin_cos();
+            let rot = |v: [f64; 3]| [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]];
+            sp.position = None;
+            sp.velocity = sp.velocity.map(rot);
+            sp.acceleration = sp.acceleration.map(rot);
+        }
+        self.commander.on_position_target(now, &sp, &ap)
+    }
+
+    /// Counts and announces a setpoint the receiver refused.
+    pub fn note_rejected_setpoint(&mut self, why: SetpointReject) {
+        self.commander.note_rejected(why);
     }
 
     /// SET_ATTITUDE_TARGET.

@@ -1,1 +1,421 @@
-//! The runtime: sockets, clocks, speed-up (owned by the autopilot work).
+//! The runtime of the `sitl` binary: sockets, clocks, speed-up, many vehicles per process.
+//!
+//! Shape (for 500+ vehicles on 2 cores): a small tokio reactor only *receives* (one task per
+//! socket, woken by epoll, forwarding datagrams into a channel per stepping thread); a few
+//! stepping threads each own a batch of vehicles and advance them all per physics tick, sim time
+//! = K x wall time, draining their channel between ticks and sending the coalesced telemetry of
+//! each tick with non-blocking `send_to`. No per-vehicle timers.
+
+pub mod cli;
+pub mod link;
+pub mod vehicle;
+
+use anyhow::Context;
+use clap::Parser;
+use cli::{Cli, Cmd, FleetConfig};
+use link::{Link, Tlog};
+use std::net::{SocketAddr, UdpSocket};
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc;
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use vehicle::{Slot, LINK_API, LINK_GCS};
+
+/// A datagram received for one vehicle's link.
+#[derive(Debug)]
+struct Datagram {
+    slot: usize,
+    link: usize,
+    from: SocketAddr,
+    data: Vec<u8>,
+}
+
+/// Most physics steps one vehicle advances per loop iteration (keeps inbound handling, and so
+/// COMMAND_ACK, within a few ms of wall time even at high speed-up).
+const MAX_STEPS_PER_ITER: usize = 64;
+
+/// Progress shared by the stepping threads (for the fleet benchmark and the exit line).
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// Slowest thread's sim time, µs.
+    pub sim_us: AtomicU64,
+    pub steps: AtomicU64,
+}
+
+/// Entry point of the binary: parses `args` and runs the fleet or a subcommand.
+///
+/// # Errors
+/// I/O failures while binding sockets or creating tlogs (bad flags return exit code 2).
+pub fn run(args: Vec<std::ffi::OsString>) -> anyhow::Result<ExitCode> {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return Ok(ExitCode::from(code));
+        }
+    };
+    match cli.command {
+        Some(Cmd::Bench(b)) => bench(&b),
+        Some(Cmd::BenchFleet(b)) => bench_fleet(&b),
+        None => {
+            let cfg = match cli.run.validate() {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("sitl: {e}");
+                    return Ok(ExitCode::from(2));
+                }
+            };
+            run_fleet(&cfg)
+        }
+    }
+}
+
+fn bind(host: &str, port: u16) -> anyhow::Result<UdpSocket> {
+    let s = UdpSocket::bind((host, port)).with_context(|| format!("binding UDP {host}:{port}"))?;
+    s.set_nonblocking(true)?;
+    Ok(s)
+}
+
+fn with_port(a: SocketAddr, offset: usize) -> SocketAddr {
+    let mut a = a;
+    a.set_port((usize::from(a.port()) + offset) as u16);
+    a
+}
+
+fn auto_threads(requested: usize, n: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
+    let t = if requested == 0 { n.div_ceil(128).min(cores) } else { requested };
+    t.clamp(1, n.max(1))
+}
+
+/// Binds every vehicle's sockets and builds its slot; returns the slots and the receive halves.
+fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slot>, Vec<[UdpSocket; 2]>)> {
+    if let Some(dir) = &cfg.tlog_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating tlog dir {}", dir.display()))?;
+    }
+    let mut slots = Vec::with_capacity(cfg.instances);
+    let mut rx = Vec::with_capacity(cfg.instances);
+    for i in 0..cfg.instances {
+        let api = bind(&cfg.bind_host, (usize::from(cfg.bind_base) + i) as u16)?;
+        let gcs = bind(&cfg.bind_host, (usize::from(cfg.gcs_bind_base) + i) as u16)?;
+        rx.push([api.try_clone()?, gcs.try_clone()?]);
+        let sysid = ((i % 254) + 1) as u8;
+        let links = [
+            Link::new(api, with_port(cfg.api_base, i), sysid)?,
+            Link::new(gcs, cfg.gcs, sysid)?,
+        ];
+        let tlog = match &cfg.tlog_dir {
+            Some(d) => {
+                let p = d.join(format!("vehicle-{i}.tlog"));
+                Some(Tlog::create(&p).with_context(|| format!("creating {}", p.display()))?)
+            }
+            None => None,
+        };
+        let mut config = cfg.config.clone();
+        config.ap.sys_id = sysid;
+        let slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
+            .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        slots.push(slot);
+    }
+    Ok((slots, rx))
+}
+
+fn unix_now_us() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as u64)
+}
+
+/// Spawns one receive task per socket on the current tokio runtime.
+fn spawn_receivers(rx: Vec<[UdpSocket; 2]>, senders: &[mpsc::Sender<Datagram>], per_thread: usize) -> anyhow::Result<()> {
+    for (i, pair) in rx.into_iter().enumerate() {
+        let thread = i / per_thread;
+        let local = i % per_thread;
+        for (link, s) in pair.into_iter().enumerate() {
+            let sock = tokio::net::UdpSocket::from_std(s)?;
+            let tx = senders[thread].clone();
+            tokio::spawn(async move {
+                let mut buf = vec![0u8; 65536];
+                loop {
+                    match sock.recv_from(&mut buf).await {
+                        Ok((n, from)) => {
+                            let d = Datagram { slot: local, link, from, data: buf[..n].to_vec() };
+                            if tx.send(d).is_err() {
+                                break;
+                            }
+                        }
+                        // e.g. ECONNREFUSED from an earlier send: keep listening.
+                        Err(_) => tokio::task::yield_now().await,
+                    }
+                }
+            });
+        }
+    }
+    Ok(())
+}
+
+/// The stepping loop of one thread: sim time follows K x wall time from `start`.
+fn step_loop(
+    mut slots: Vec<Slot>,
+    inbox: mpsc::Receiver<Datagram>,
+    dt: f64,
+    speedup: f64,
+    start: Instant,
+    stop: Arc<AtomicBool>,
+    progress: Arc<Progress>,
+) -> Vec<Slot> {
+    let mut t = 0.0f64;
+    let mut k: u64 = 0;
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        while let Ok(d) = inbox.try_recv() {
+            if let Some(s) = slots.get_mut(d.slot) {
+                s.on_datagram(d.link, d.from, &d.data, t, now);
+            }
+        }
+        let target = speedup * now.duration_since(start).as_secs_f64();
+        let behind = ((target - t) / dt).floor();
+        let n = if behind >= 1.0 { (behind as usize).min(MAX_STEPS_PER_ITER) } else { 0 };
+        if n == 0 {
+            for s in &mut slots {
+                s.flush(now);
+            }
+            let wait = ((t + dt) / speedup) - now.duration_since(start).as_secs_f64();
+            std::thread::sleep(Duration::from_secs_f64(wait.clamp(50e-6, 2e-3)));
+            continue;
+        }
+        for s in &mut slots {
+            for j in 0..n {
+                // Sim time from the step count, so it does not drift with float sums.
+                let tj = (k + j as u64) as f64 * dt;
+                s.step(tj, dt, now);
+            }
+            s.flush(now);
+        }
+        k += n as u64;
+        t = k as f64 * dt;
+        progress.steps.fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
+        progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
+    }
+    for s in &mut slots {
+        s.flush(Instant::now());
+        if let Some(tl) = s.tlog.as_mut() {
+            tl.flush();
+        }
+    }
+    slots
+}
+
+/// Starts the fleet's threads; returns their join handles.
+fn start_threads(
+    slots: Vec<Slot>,
+    rx: Vec<[UdpSocket; 2]>,
+    cfg: &FleetConfig,
+    stop: &Arc<AtomicBool>,
+    progress: &[Arc<Progress>],
+) -> anyhow::Result<Vec<std::thread::JoinHandle<Vec<Slot>>>> {
+    let threads = progress.len();
+    let per_thread = slots.len().div_ceil(threads);
+    let mut senders = Vec::new();
+    let mut inboxes = Vec::new();
+    for _ in 0..threads {
+        let (tx, rx) = mpsc::channel();
+        senders.push(tx);
+        inboxes.push(rx);
+    }
+    spawn_receivers(rx, &senders, per_thread)?;
+    let start = Instant::now();
+    let mut handles = Vec::new();
+    let mut slots = slots;
+    for (ti, inbox) in inboxes.into_iter().enumerate() {
+        let rest = slots.split_off(per_thread.min(slots.len()));
+        let mine = std::mem::replace(&mut slots, rest);
+        let (stop, prog) = (stop.clone(), progress[ti].clone());
+        let (dt, k) = (cfg.dt, cfg.speedup);
+        handles.push(
+            std::thread::Builder::new()
+                .name(format!("step-{ti}"))
+                .spawn(move || step_loop(mine, inbox, dt, k, start, stop, prog))?,
+        );
+    }
+    Ok(handles)
+}
+
+async fn wait_for_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{signal, SignalKind};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
+
+fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
+    use std::io::Write;
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let _guard = rt.enter();
+    let (slots, rx) = build_fleet(cfg, unix_now_us())?;
+    let mut out = std::io::stdout().lock();
+    for s in &slots {
+        writeln!(
+            out,
+            "READY vehicle={} sysid={} api_bind={} api_remote={} gcs_bind={} gcs_remote={}",
+            s.index,
+            s.sysid,
+            s.links[LINK_API].bind,
+            s.links[LINK_API].default_remote,
+            s.links[LINK_GCS].bind,
+            s.links[LINK_GCS].default_remote
+        )?;
+    }
+    out.flush()?;
+    drop(out);
+    let threads = auto_threads(cfg.threads, slots.len());
+    let stop = Arc::new(AtomicBool::new(false));
+    let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
+    let handles = start_threads(slots, rx, cfg, &stop, &progress)?;
+    let wall0 = Instant::now();
+    rt.block_on(wait_for_signal());
+    stop.store(true, Ordering::Relaxed);
+    for h in handles {
+        let _ = h.join();
+    }
+    let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
+    let wall = wall0.elapsed().as_secs_f64();
+    eprintln!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
+    let counts = match cli::parse_counts("vehicles", &b.vehicles) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sitl bench: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    println!("vehicles  steps  repeats  steps_per_s_median  ns_per_step_median");
+    for n in counts {
+        let r = crate::core::bench::run(n, b.steps.max(1), b.repeats.max(1));
+        println!(
+            "{:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}",
+            r.vehicles,
+            r.steps,
+            b.repeats.max(1),
+            r.steps_per_s_median,
+            r.ns_per_step_median
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Fleet benchmark: for each N, run the fleet over loopback UDP with only LOCAL_POSITION_NED and
+/// ATTITUDE at 50 Hz on the API link (received and counted by a sink socket), and report the
+/// achieved speed-up; the answer is the largest N with speed-up >= 0.99.
+fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
+    let counts = match cli::parse_counts("vehicles", &b.vehicles) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("sitl bench-fleet: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let _guard = rt.enter();
+    println!("vehicles  threads  wall_s  sim_s  speed_up  api_msgs_per_s  held");
+    let mut best = 0;
+    for n in counts {
+        let bind_base = b.port_base;
+        let sink_base = usize::from(b.port_base) + n;
+        let gcs_sink = (usize::from(b.port_base) + 2 * n + n) as u16;
+        if usize::from(gcs_sink) + n > 65535 {
+            eprintln!("sitl bench-fleet: --port-base too high for {n} vehicles");
+            return Ok(ExitCode::from(2));
+        }
+        let sinks: Vec<UdpSocket> = (0..n).map(|i| bind("127.0.0.1", (sink_base + i) as u16)).collect::<Result<_, _>>()?;
+        let args = cli::RunArgs {
+            instances: n,
+            speedup: 1.0,
+            rate_hz: 1000.0,
+            spawn: "grid".into(),
+            params: None,
+            tlog: None,
+            gcs: format!("127.0.0.1:{gcs_sink}"),
+            api_base: format!("127.0.0.1:{sink_base}"),
+            bind_base,
+            gcs_bind_base: (usize::from(b.port_base) + 2 * n) as u16,
+            home: "47.397742,8.545594,488.0".into(),
+            threads: b.threads,
+            bind_host: "127.0.0.1".into(),
+        };
+        let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;
+        for s in &mut slots {
+            // Only the two 50 Hz streams on the API link, nothing on the GCS link.
+            for link in [LINK_API, LINK_GCS] {
+                if let Some(sch) = s.ap.scheduler_mut(link) {
+                    *sch = crate::autopilot::RateScheduler::silent(0.0);
+                    if link == LINK_API {
+                        let _ = sch.set_interval_us(0.0, 32, 20_000);
+                        let _ = sch.set_interval_us(0.0, 30, 20_000);
+                    }
+                }
+            }
+        }
+        let threads = auto_threads(b.threads, n);
+        let stop = Arc::new(AtomicBool::new(false));
+        let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
+        let handles = start_threads(slots, rx, &cfg, &stop, &progress)?;
+        let wall0 = Instant::now();
+        let mut received = 0u64;
+        let mut buf = vec![0u8; 65536];
+        while wall0.elapsed().as_secs_f64() < b.seconds {
+            let mut any = false;
+            for s in &sinks {
+                while let Ok((len, _)) = s.recv_from(&mut buf) {
+                    // Count frames (each starts with 0xFD; payloads may contain 0xFD, so walk lengths).
+                    let mut off = 0;
+                    while off + 2 <= len && buf[off] == 0xFD {
+                        received += 1;
+                        off += usize::from(buf[off + 1]) + 12;
+                    }
+                    any = true;
+                }
+            }
+            if !any {
+                std::thread::sleep(Duration::from_millis(2));
+            }
+        }
+        let wall = wall0.elapsed().as_secs_f64();
+        stop.store(true, Ordering::Relaxed);
+        for h in handles {
+            let _ = h.join();
+        }
+        let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
+        let k = sim / wall;
+        let held = k >= 0.99;
+        if held {
+            best = n;
+        }
+        println!(
+            "{n:>8}  {threads:>7}  {wall:>6.2}  {sim:>5.2}  {k:>8.3}  {:>14.0}  {}",
+            received as f64 / wall,
+            if held { "yes" } else { "no" }
+        );
+    }
+    println!("largest fleet held at real time: {best}");
+    Ok(ExitCode::SUCCESS)
+}

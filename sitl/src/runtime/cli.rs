@@ -1,0 +1,277 @@
+//! Command line of the `sitl` binary (DESIGN.md §5) and its validation into a [`FleetConfig`].
+
+use crate::autopilot::{Config, ParamTable};
+use clap::{Args, Parser, Subcommand};
+use std::net::{SocketAddr, ToSocketAddrs};
+use std::path::PathBuf;
+
+/// Default geodetic origin of the local NED frame (PX4 SITL's Zurich default).
+pub const DEFAULT_HOME: [f64; 3] = [47.397742, 8.545594, 488.0];
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "sitl",
+    version,
+    about = "tiltswarm SITL: N multi-tilt tricopters with a PX4-like MAVLink autopilot in one process",
+    long_about = "Runs N simulated multi-tilt tricopters, each with its own MAVLink sockets and sysid \
+(vehicle i: sysid i+1, compid 1). Vehicle i binds the API port BIND_BASE+i and sends to API_BASE+i, \
+and binds the GCS port GCS_BIND_BASE+i and sends to --gcs; each link also answers every peer heard \
+from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=.. gcs_bind=.. \
+gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
+(tlogs flushed)."
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Cmd>,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Cmd {
+    /// Physics benchmark: vehicle steps per second (no sockets), medians over repeats.
+    Bench(BenchArgs),
+    /// Fleet benchmark: the largest fleet held at real time over UDP (speed-up >= 0.99) with
+    /// LOCAL_POSITION_NED and ATTITUDE at 50 Hz on the API link of every vehicle.
+    BenchFleet(BenchFleetArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Number of vehicles in this process.
+    #[arg(long, default_value_t = 1)]
+    pub instances: usize,
+    /// Sim time runs at K x wall time (telemetry timestamps are sim time; COMMAND_ACK is still
+    /// sent within 0.5 s wall).
+    #[arg(long, default_value_t = 1.0)]
+    pub speedup: f64,
+    /// Physics (and inner-loop) rate in Hz.
+    #[arg(long = "rate-hz", default_value_t = 1000.0)]
+    pub rate_hz: f64,
+    /// Spawn points, NED metres: `grid` (3 m spacing, rows of ceil(sqrt(N))) or `x,y,z;x,y,z;...`
+    /// (one per vehicle; z = 0 is the ground).
+    #[arg(long, default_value = "grid")]
+    pub spawn: String,
+    /// TOML file of parameter overrides, `NAME = value` (names as in the PARAM protocol).
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Write one `vehicle-<i>.tlog` per vehicle into this directory (every frame sent and
+    /// received; timestamps are the start wall time + sim time).
+    #[arg(long)]
+    pub tlog: Option<PathBuf>,
+    /// Ground station address every vehicle's GCS link sends to.
+    #[arg(long, default_value = "127.0.0.1:14550")]
+    pub gcs: String,
+    /// API/offboard link: vehicle i sends to HOST:PORT+i.
+    #[arg(long = "api-base", default_value = "127.0.0.1:14540")]
+    pub api_base: String,
+    /// API/offboard link: vehicle i binds 127.0.0.1:PORT+i.
+    #[arg(long = "bind-base", default_value_t = 14580)]
+    pub bind_base: u16,
+    /// GCS link: vehicle i binds 127.0.0.1:PORT+i.
+    #[arg(long = "gcs-bind-base", default_value_t = 18570)]
+    pub gcs_bind_base: u16,
+    /// Geodetic origin of the local NED frame: LAT,LON,ALT (deg, deg, m AMSL).
+    #[arg(long, default_value = "47.397742,8.545594,488.0")]
+    pub home: String,
+    /// Stepping threads (0 = automatic: one per 128 vehicles, at most the number of cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Address the sockets bind to.
+    #[arg(long = "bind-host", default_value = "127.0.0.1")]
+    pub bind_host: String,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Fleet sizes to time, comma separated.
+    #[arg(long, default_value = "1,1000,10000")]
+    pub vehicles: String,
+    /// Steps per vehicle per repeat.
+    #[arg(long, default_value_t = 1000)]
+    pub steps: usize,
+    /// Repeats (the median is reported).
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchFleetArgs {
+    /// Fleet sizes to try, comma separated, ascending.
+    #[arg(long, default_value = "50,100,200,300,400,500,700,1000")]
+    pub vehicles: String,
+    /// Wall seconds per fleet size.
+    #[arg(long, default_value_t = 5.0)]
+    pub seconds: f64,
+    /// Stepping threads (0 = automatic).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// First port of the bench's sockets (vehicles bind PORT.., receivers PORT+2N..).
+    #[arg(long = "port-base", default_value_t = 30000)]
+    pub port_base: u16,
+}
+
+/// Validated settings of a fleet run.
+#[derive(Debug, Clone)]
+pub struct FleetConfig {
+    pub instances: usize,
+    pub speedup: f64,
+    pub dt: f64,
+    pub spawn: Vec<[f64; 3]>,
+    pub config: Config,
+    pub tlog_dir: Option<PathBuf>,
+    pub gcs: SocketAddr,
+    pub api_base: SocketAddr,
+    pub bind_host: String,
+    pub bind_base: u16,
+    pub gcs_bind_base: u16,
+    pub home: [f64; 3],
+    pub threads: usize,
+}
+
+/// A bad command-line value or params file: the message names the flag/file, the field and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CliError(pub String);
+
+impl std::fmt::Display for CliError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for CliError {}
+
+fn err(s: impl Into<String>) -> CliError {
+    CliError(s.into())
+}
+
+fn resolve(flag: &str, s: &str) -> Result<SocketAddr, CliError> {
+    s.to_socket_addrs()
+        .map_err(|e| err(format!("--{flag} {s}: {e}")))?
+        .next()
+        .ok_or_else(|| err(format!("--{flag} {s}: no address")))
+}
+
+fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    let v = v.map_err(|e| err(format!("--{flag} {s}: {e}")))?;
+    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
+        return Err(err(format!("--{flag} {s}: expected {n} finite comma-separated numbers")));
+    }
+    Ok(v)
+}
+
+/// Spawn points for `n` vehicles from `grid` or `x,y,z;x,y,z;...`.
+///
+/// # Errors
+/// [`CliError`] for a malformed point, a count that does not match, or a point below ground.
+pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
+    if s.trim() == "grid" {
+        let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
+        return Ok((0..n).map(|i| [(i / cols) as f64 * 3.0, (i % cols) as f64 * 3.0, 0.0]).collect());
+    }
+    let pts: Result<Vec<[f64; 3]>, CliError> = s
+        .split(';')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| floats("spawn", p, 3).map(|v| [v[0], v[1], v[2]]))
+        .collect();
+    let pts = pts?;
+    if pts.len() != n {
+        return Err(err(format!("--spawn: {} points given for --instances {n}", pts.len())));
+    }
+    if let Some(p) = pts.iter().find(|p| p[2] > 0.0) {
+        return Err(err(format!("--spawn: point {p:?} is below the ground (NED z > 0)")));
+    }
+    Ok(pts)
+}
+
+/// Applies a TOML file of `NAME = value` overrides to `config`.
+///
+/// # Errors
+/// [`CliError`] naming the file, the parameter and the reason.
+pub fn load_params_file(path: &std::path::Path, config: Config) -> Result<Config, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    let table: toml::Table = text.parse().map_err(|e| err(format!("{}: {e}", path.display())))?;
+    let mut params = ParamTable::new(config);
+    for (name, value) in &table {
+        let v = match value {
+            toml::Value::Integer(i) => *i as f64,
+            toml::Value::Float(f) => *f,
+            toml::Value::Boolean(b) => f64::from(u8::from(*b)),
+            other => {
+                return Err(err(format!("{}: {name}: expected a number, found {}", path.display(), other.type_str())))
+            }
+        };
+        let index = params
+            .index_of(name)
+            .ok_or_else(|| err(format!("{}: {name}: unknown parameter", path.display())))?;
+        params.set_f64(index, v).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    }
+    Ok(params.config().clone())
+}
+
+impl RunArgs {
+    /// Validates the flags into a [`FleetConfig`].
+    ///
+    /// # Errors
+    /// [`CliError`] naming the flag and the problem.
+    pub fn validate(&self) -> Result<FleetConfig, CliError> {
+        if self.instances == 0 {
+            return Err(err("--instances must be >= 1"));
+        }
+        if !(self.speedup.is_finite() && self.speedup > 0.0 && self.speedup <= 1000.0) {
+            return Err(err(format!("--speedup {}: must be in (0, 1000]", self.speedup)));
+        }
+        if !(self.rate_hz.is_finite() && (50.0..=100_000.0).contains(&self.rate_hz)) {
+            return Err(err(format!("--rate-hz {}: must be in [50, 100000]", self.rate_hz)));
+        }
+        let last = |base: u16, flag: &str| {
+            usize::from(base)
+                .checked_add(self.instances - 1)
+                .filter(|p| *p <= 65535)
+                .map(|_| ())
+                .ok_or_else(|| err(format!("--{flag} {base} + {} instances exceeds port 65535", self.instances)))
+        };
+        last(self.bind_base, "bind-base")?;
+        last(self.gcs_bind_base, "gcs-bind-base")?;
+        let api_base = resolve("api-base", &self.api_base)?;
+        last(api_base.port(), "api-base")?;
+        let gcs = resolve("gcs", &self.gcs)?;
+        let h = floats("home", &self.home, 3)?;
+        if h[0].abs() > 90.0 || h[1].abs() > 180.0 {
+            return Err(err(format!("--home {}: latitude/longitude out of range", self.home)));
+        }
+        let mut config = Config::default();
+        if let Some(p) = &self.params {
+            config = load_params_file(p, config)?;
+        }
+        Ok(FleetConfig {
+            instances: self.instances,
+            speedup: self.speedup,
+            dt: 1.0 / self.rate_hz,
+            spawn: parse_spawn(&self.spawn, self.instances)?,
+            config,
+            tlog_dir: self.tlog.clone(),
+            gcs,
+            api_base,
+            bind_host: self.bind_host.clone(),
+            bind_base: self.bind_base,
+            gcs_bind_base: self.gcs_bind_base,
+            home: [h[0], h[1], h[2]],
+            threads: self.threads,
+        })
+    }
+}
+
+/// Comma-separated positive integers (`--vehicles 1,1000`).
+///
+/// # Errors
+/// [`CliError`] for anything else.
+pub fn parse_counts(flag: &str, s: &str) -> Result<Vec<usize>, CliError> {
+    let v: Result<Vec<usize>, _> = s.split(',').map(|x| x.trim().parse::<usize>()).collect();
+    let v = v.map_err(|e| err(format!("--{flag} {s}: {e}")))?;
+    if v.is_empty() || v.contains(&0) {
+        return Err(err(format!("--{flag} {s}: expected positive integers")));
+    }
+    Ok(v)
+}

@@ -1,0 +1,148 @@
+//! One MAVLink UDP link of one vehicle: a bound socket, its default remote, the peers heard in
+//! the last 5 s, a per-link encoder (own sequence numbers), and a send buffer that coalesces the
+//! frames of one stepping iteration into datagrams of at most [`MAX_DATAGRAM`] bytes (MAVSDK reads
+//! 2 KiB per datagram; pymavlink and QGC parse several frames per datagram).
+
+use proto::wire::{Encoder, Outbound};
+use std::io::Write;
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+/// Largest datagram sent (bytes).
+pub const MAX_DATAGRAM: usize = 1400;
+/// A peer gets the link's stream while it was heard within this window (DESIGN.md §2).
+pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Append-only `.tlog` writer: 8-byte big-endian µs timestamp + one raw frame per record.
+#[derive(Debug)]
+pub struct Tlog {
+    w: std::io::BufWriter<std::fs::File>,
+    pub errors: u64,
+}
+
+impl Tlog {
+    /// # Errors
+    /// The file cannot be created.
+    pub fn create(path: &std::path::Path) -> std::io::Result<Tlog> {
+        Ok(Tlog { w: std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?), errors: 0 })
+    }
+
+    /// Writes each MAVLink frame in `bytes` as its own record.
+    pub fn write_frames(&mut self, unix_us: u64, bytes: &[u8]) {
+        let mut rest = bytes;
+        while let Some(len) = frame_len(rest) {
+            let (frame, tail) = rest.split_at(len);
+            if self.w.write_all(&unix_us.to_be_bytes()).and_then(|_| self.w.write_all(frame)).is_err() {
+                self.errors += 1;
+            }
+            rest = tail;
+        }
+    }
+
+    pub fn flush(&mut self) {
+        if self.w.flush().is_err() {
+            self.errors += 1;
+        }
+    }
+}
+
+/// Length of the complete frame at the start of `b` (v1 or v2, signature included).
+fn frame_len(b: &[u8]) -> Option<usize> {
+    let len = match *b.first()? {
+        0xFD => usize::from(*b.get(1)?) + 12 + if b.get(2)? & 1 != 0 { 13 } else { 0 },
+        0xFE => usize::from(*b.get(1)?) + 8,
+        _ => return None,
+    };
+    (len <= b.len()).then_some(len)
+}
+
+/// A vehicle's link.
+#[derive(Debug)]
+pub struct Link {
+    sock: UdpSocket,
+    pub bind: SocketAddr,
+    pub default_remote: SocketAddr,
+    peers: Vec<(SocketAddr, Instant)>,
+    out: Vec<u8>,
+    pub encoder: Encoder,
+    pub rx: proto::wire::RxStats,
+    pub send_errors: u64,
+    pub datagrams_sent: u64,
+}
+
+impl Link {
+    pub fn new(sock: UdpSocket, default_remote: SocketAddr, sysid: u8) -> std::io::Result<Link> {
+        let bind = sock.local_addr()?;
+        Ok(Link {
+            sock,
+            bind,
+            default_remote,
+            peers: Vec::new(),
+            out: Vec::with_capacity(2 * MAX_DATAGRAM),
+            encoder: Encoder::new(sysid, proto::wire::AUTOPILOT_COMPID),
+            rx: proto::wire::RxStats::default(),
+            send_errors: 0,
+            datagrams_sent: 0,
+        })
+    }
+
+    /// Records that `from` sent us something (it joins the destinations for 5 s).
+    pub fn heard(&mut self, from: SocketAddr, now: Instant) {
+        if from == self.default_remote {
+            return;
+        }
+        match self.peers.iter_mut().find(|(a, _)| *a == from) {
+            Some(p) => p.1 = now,
+            None => self.peers.push((from, now)),
+        }
+    }
+
+    /// Encodes `msg` into the pending datagram (and the tlog), sending first if it would overflow.
+    pub fn push(&mut self, msg: &Outbound, tlog: Option<&mut Tlog>, unix_us: u64, now: Instant) {
+        let start = self.out.len();
+        self.encoder.encode(msg, &mut self.out);
+        if let Some(t) = tlog {
+            t.write_frames(unix_us, &self.out[start..]);
+        }
+        if self.out.len() > MAX_DATAGRAM {
+            // Send what was there before this frame, keep the frame for the next datagram.
+            let tail = self.out.split_off(start);
+            self.flush(now);
+            self.out = tail;
+            if self.out.len() > MAX_DATAGRAM {
+                self.flush(now);
+            }
+        }
+    }
+
+    /// Sends the pending datagram to the default remote and every live peer.
+    pub fn flush(&mut self, now: Instant) {
+        if self.out.is_empty() {
+            return;
+        }
+        self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
+        if self.sock.send_to(&self.out, self.default_remote).is_err() {
+            // Nobody listening yet (or a full buffer): telemetry is best effort.
+            self.send_errors += 1;
+        }
+        for (peer, _) in &self.peers {
+            if self.sock.send_to(&self.out, peer).is_err() {
+                self.send_errors += 1;
+            }
+        }
+        self.datagrams_sent += 1;
+        self.out.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::frame_len;
+
+    #[test]
+    fn frame_lengths() {
+        assert_eq!(frame_len(&[0xFD, 9, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]), Some(21));
+        assert_eq!(frame_len(&[0xFD, 9, 0]), None);
+        assert_eq!(frame_len(&[0x00]), None);
+    }
+}

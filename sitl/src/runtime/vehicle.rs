@@ -1,0 +1,515 @@
+//! One simulated vehicle in the runtime: the core [`Vehicle`], its [`Autopilot`], two links
+//! (API, GCS) and an optional tlog. Moves data between the wire and the pure parts: inbound
+//! frames are translated and handed to the autopilot; telemetry is built from the state.
+
+use super::link::{Link, Tlog};
+use crate::autopilot::{
+    Autopilot, Config, Event, Home, NavInput, OneShot, ParamGroup, SetpointReject, Stream, Target,
+};
+use crate::core::{Setpoint, Vehicle};
+use proto::types::{
+    sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus, SystemStatus,
+    Target as MavTarget, VehicleHeartbeat, VfrHud,
+};
+use proto::wire::{parse_datagram, translate, Frame, Inbound, Outbound, Rejected};
+use std::net::SocketAddr;
+use std::time::Instant;
+
+/// Index of the API/offboard link.
+pub const LINK_API: usize = 0;
+/// Index of the GCS link.
+pub const LINK_GCS: usize = 1;
+
+const EARTH_RADIUS_M: f64 = 6_378_137.0;
+/// Simulated battery: 4S pack, constant current model.
+const BATTERY_CAPACITY_MAH: f64 = 5000.0;
+const BATTERY_FULL_V: f64 = 16.8;
+const BATTERY_EMPTY_V: f64 = 14.0;
+/// Interval between STATUSTEXT reports of malformed input (sim s).
+const MALFORMED_REPORT_S: f64 = 5.0;
+
+/// Everything of one vehicle the stepping loop owns.
+#[derive(Debug)]
+pub struct Slot {
+    pub index: usize,
+    pub sysid: u8,
+    pub vehicle: Vehicle,
+    pub ap: Autopilot,
+    pub links: [Link; 2],
+    pub tlog: Option<Tlog>,
+    /// Geodetic origin of the shared NED frame (lat, lon, alt AMSL at z = 0).
+    pub origin: [f64; 3],
+    consumed_mah: f64,
+    frames: Vec<Frame>,
+    due: Vec<Stream>,
+    malformed_reported: u64,
+    malformed_report_t: f64,
+    /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
+    pub unix_start_us: u64,
+}
+
+fn nav_of(v: &Vehicle) -> NavInput {
+    let s = v.state();
+    NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
+}
+
+fn setpoint_of(t: &Target) -> Setpoint {
+    Setpoint {
+        p_n: t.p_n,
+        v_ff_n: t.v_ff_n,
+        a_ff_n: t.a_ff_n,
+        euler: t.euler,
+        euler_rate_ff: t.euler_rate_ff,
+        euler_acc_ff: t.euler_acc_ff,
+    }
+}
+
+fn ms(t: f64) -> u32 {
+    (t * 1e3).max(0.0) as u64 as u32
+}
+
+fn us(t: f64) -> u64 {
+    (t * 1e6).max(0.0) as u64
+}
+
+/// Sensor bits present/enabled/healthy in SYS_STATUS (MAVSDK health, QGC ready-to-fly).
+fn sensors() -> u32 {
+    sensor_bits::GYRO | sensor_bits::ACCEL | sensor_bits::MAG | sensor_bits::ABS_PRESSURE | sensor_bits::GPS
+}
+
+impl Slot {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        index: usize,
+        config: Config,
+        spawn: [f64; 3],
+        origin: [f64; 3],
+        links: [Link; 2],
+        tlog: Option<Tlog>,
+        unix_start_us: u64,
+    ) -> Result<Slot, crate::core::ParamError> {
+        let sysid = config.ap.sys_id;
+        let vehicle = Vehicle::new(config.vehicle.clone(), config.gains.clone(), spawn, 0.0)?;
+        let mut vehicle = vehicle;
+        vehicle.set_wind(config.wind.clone());
+        let nav = nav_of(&vehicle);
+        let (lat, lon) = geodetic(origin, spawn);
+        let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
+        let ap = Autopilot::new(config, home, &nav, 2, 0.0);
+        Ok(Slot {
+            index,
+            sysid,
+            vehicle,
+            ap,
+            links,
+            tlog,
+            origin,
+            consumed_mah: 0.0,
+            frames: Vec::new(),
+            due: Vec::new(),
+            malformed_reported: 0,
+            malformed_report_t: 0.0,
+            unix_start_us,
+        })
+    }
+
+    fn unix_us(&self, t: f64) -> u64 {
+        self.unix_start_us + us(t)
+    }
+
+    fn send(&mut self, link: usize, msg: &Outbound, t: f64, now: Instant) {
+        let u = self.unix_us(t);
+        self.links[link].push(msg, self.tlog.as_mut(), u, now);
+    }
+
+    fn send_all(&mut self, msg: &Outbound, t: f64, now: Instant) {
+        for l in 0..self.links.len() {
+            self.send(l, msg, t, now);
+        }
+    }
+
+    /// Handles one datagram received on `link` at sim time `t`.
+    pub fn on_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
+        self.links[link].heard(from, now);
+        let mut frames = std::mem::take(&mut self.frames);
+        frames.clear();
+        parse_datagram(data, &mut frames, &mut self.links[link].rx);
+        for f in &frames {
+            if let Some(tl) = self.tlog.as_mut() {
+                tl.write_frames(self.unix_start_us + us(t), f.raw());
+            }
+            match translate(f, self.sysid) {
+                Ok(msg) => self.on_inbound(link, msg, t, now),
+                Err(r) => {
+                    self.links[link].rx.count_rejection(&r);
+                    self.on_rejected(link, &r, t, now);
+                }
+            }
+        }
+        self.frames = frames;
+    }
+
+    fn on_rejected(&mut self, link: usize, r: &Rejected, t: f64, now: Instant) {
+        if let Some((to, command, result)) = r.command_ack() {
+            let ack = Outbound::CommandAck { command, result, target_system: to.sysid, target_component: to.compid };
+            self.send(link, &ack, t, now);
+            return;
+        }
+        match r {
+            Rejected::NonFinite { .. } => self.ap.note_rejected_setpoint(SetpointReject::NonFinite),
+            Rejected::OutOfRange { .. } => self.ap.note_rejected_setpoint(SetpointReject::Geofence),
+            _ => {}
+        }
+    }
+
+    fn on_inbound(&mut self, link: usize, msg: Inbound, t: f64, now: Instant) {
+        let nav = nav_of(&self.vehicle);
+        match msg {
+            Inbound::Command(req) => {
+                let reply = self.ap.handle_command(t, link, &req.command, &nav);
+                let ack = Outbound::CommandAck {
+                    command: req.command_id,
+                    result: reply.result,
+                    target_system: req.source.sysid,
+                    target_component: req.source.compid,
+                };
+                self.send(link, &ack, t, now);
+                if let Some(one) = reply.then {
+                    let msg = match one {
+                        OneShot::Stream(s) => self.build(s, t),
+                        OneShot::AutopilotVersion => {
+                            Outbound::AutopilotVersion(AutopilotVersion::tiltswarm(0x7417_0000_0000_0000 | self.index as u64))
+                        }
+                        OneShot::MessageInterval { message_id, interval_us } => Outbound::MessageInterval {
+                            message_id: message_id.min(u32::from(u16::MAX)) as u16,
+                            interval_us: interval_us.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+                        },
+                    };
+                    self.send(link, &msg, t, now);
+                }
+                self.sync_armed();
+            }
+            Inbound::SetMode { custom_mode, .. } => {
+                self.ap.set_mode_message(t, custom_mode, &nav);
+            }
+            Inbound::PositionTarget { frame, target, .. } => {
+                let _ = self.ap.on_position_target(t, frame, &target, &nav);
+            }
+            Inbound::AttitudeTarget { target, .. } => {
+                let _ = self.ap.on_attitude_target(t, &target);
+            }
+            Inbound::ParamRequestList { .. } => {
+                for i in 0..self.ap.params().len() {
+                    self.send_param(Some(link), i, t, now);
+                }
+            }
+            Inbound::ParamRequestRead { name, index, .. } => {
+                let i = if index < 0 {
+                    name.as_deref().and_then(|n| self.ap.params().index_of(n))
+                } else {
+                    Some(index as usize).filter(|i| *i < self.ap.params().len())
+                };
+                match i {
+                    Some(i) => self.send_param(Some(link), i, t, now),
+                    None => {
+                        let text = format!("Param not found: {}", name.as_deref().unwrap_or("?"));
+                        self.send(link, &Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
+                    }
+                }
+            }
+            Inbound::ParamSet { name, value, .. } => {
+                let (index, change) = self.ap.param_set(&name, value);
+                if let Some(c) = change {
+                    self.apply(c.group);
+                }
+                if let Some(i) = index {
+                    // A change is announced on every link (devguide: PARAM_VALUE on any change).
+                    self.send_param(None, i, t, now);
+                }
+                self.flush_events(t, now);
+            }
+            Inbound::MissionRequestList { source, mission_type } => {
+                let target = MavTarget { system: source.sysid, component: source.compid };
+                self.send(link, &Outbound::MissionCount { count: 0, mission_type, target }, t, now);
+            }
+            Inbound::MissionClearAll { source, mission_type } => {
+                let target = MavTarget { system: source.sysid, component: source.compid };
+                self.send(link, &Outbound::MissionAck { result: 0, mission_type, target }, t, now);
+            }
+            Inbound::Ping { source, seq, time_usec, target_system, .. } => {
+                if target_system == 0 {
+                    let target = MavTarget { system: source.sysid, component: source.compid };
+                    self.send(link, &Outbound::Ping { time_usec, seq, target }, t, now);
+                }
+            }
+            Inbound::Timesync { source, tc1, ts1 } => {
+                if tc1 == 0 {
+                    let target = MavTarget { system: source.sysid, component: source.compid };
+                    let tc1 = (t * 1e9) as i64;
+                    self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
+                }
+            }
+            Inbound::Heartbeat { .. }
+            | Inbound::MissionAck { .. }
+            | Inbound::SetupSigning { .. }
+            | Inbound::Other(_) => {}
+        }
+    }
+
+    fn send_param(&mut self, link: Option<usize>, index: usize, t: f64, now: Instant) {
+        let count = self.ap.params().len() as u16;
+        if let Some((name, value)) = self.ap.params().get(index) {
+            let msg = Outbound::ParamValue { name: name.to_string(), value, count, index: index as u16 };
+            match link {
+                Some(l) => self.send(l, &msg, t, now),
+                None => self.send_all(&msg, t, now),
+            }
+        }
+    }
+
+    /// Re-applies the part of the configuration a PARAM_SET changed (takes effect next step).
+    fn apply(&mut self, group: ParamGroup) {
+        let c = self.ap.config().clone();
+        match group {
+            ParamGroup::Vehicle => {
+                let _ = self.vehicle.set_params(c.vehicle);
+            }
+            ParamGroup::Gains => {
+                let _ = self.vehicle.set_gains(c.gains);
+            }
+            ParamGroup::Wind => self.vehicle.set_wind(c.wind),
+            ParamGroup::Autopilot => {}
+        }
+    }
+
+    fn sync_armed(&mut self) {
+        let armed = self.ap.commander().armed();
+        if self.vehicle.armed() != armed {
+            self.vehicle.set_armed(armed);
+        }
+    }
+
+    fn flush_events(&mut self, t: f64, now: Instant) {
+        for e in self.ap.take_events() {
+            let Event::StatusText { severity, text } = e;
+            self.send_all(&Outbound::StatusText { severity, text }, t, now);
+        }
+    }
+
+    /// Advances the vehicle by one physics step from sim time `t` and emits what is due.
+    pub fn step(&mut self, t: f64, dt: f64, now: Instant) {
+        let nav = nav_of(&self.vehicle);
+        let target = self.ap.update(t, &nav);
+        self.sync_armed();
+        self.vehicle.step(dt, &setpoint_of(&target));
+        let t1 = t + dt;
+        let current = if self.vehicle.armed() { 10.0 } else { 0.3 };
+        self.consumed_mah += current * dt / 3.6;
+        self.flush_events(t1, now);
+        for link in 0..self.links.len() {
+            let mut due = std::mem::take(&mut self.due);
+            due.clear();
+            if let Some(s) = self.ap.scheduler_mut(link) {
+                s.poll(t1, &mut due);
+            }
+            for s in &due {
+                let msg = self.build(*s, t1);
+                self.send(link, &msg, t1, now);
+            }
+            self.due = due;
+        }
+        self.report_malformed(t1, now);
+    }
+
+    /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
+    fn rx_total(&self) -> (u16, u16) {
+        let (a, b) = (&self.links[0].rx, &self.links[1].rx);
+        (a.errors_comm().saturating_add(b.errors_comm()), a.drop_rate_comm().max(b.drop_rate_comm()))
+    }
+
+    fn report_malformed(&mut self, t: f64, now: Instant) {
+        if t - self.malformed_report_t < MALFORMED_REPORT_S {
+            return;
+        }
+        self.malformed_report_t = t;
+        let a = self.links[0].rx;
+        let b = self.links[1].rx;
+        let bad = a.bad_crc + a.truncated + a.unknown_msg + a.bad_flags + a.bad_payload + a.garbage_bytes
+            + b.bad_crc + b.truncated + b.unknown_msg + b.bad_flags + b.bad_payload + b.garbage_bytes;
+        if bad > self.malformed_reported {
+            self.malformed_reported = bad;
+            let text = format!(
+                "Link: malformed input dropped: crc {} trunc {} unknown {} garbage {}B",
+                a.bad_crc + b.bad_crc,
+                a.truncated + b.truncated,
+                a.unknown_msg + b.unknown_msg,
+                a.garbage_bytes + b.garbage_bytes
+            );
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Notice, text }, t, now);
+        }
+    }
+
+    /// Builds telemetry message `s` at sim time `t`.
+    pub fn build(&self, s: Stream, t: f64) -> Outbound {
+        let st = self.vehicle.state();
+        let c = self.ap.commander();
+        let (lat, lon) = geodetic(self.origin, st.p_n);
+        let alt = self.origin[2] - st.p_n[2];
+        let home = c.home();
+        let yaw_deg = st.euler[2].to_degrees().rem_euclid(360.0);
+        match s {
+            Stream::Heartbeat => Outbound::Heartbeat(VehicleHeartbeat {
+                mode: c.mode(),
+                armed: c.armed(),
+                system_status: if c.armed() { SystemStatus::Active } else { SystemStatus::Standby },
+            }),
+            Stream::SysStatus => {
+                let (errors_comm, drop_rate_comm) = self.rx_total();
+                let prearm = if crate::autopilot::ParamTable::validate_config(self.ap.config()).is_ok()
+                    && self.ap.config().vehicle.can_hover()
+                {
+                    sensor_bits::PREARM_CHECK
+                } else {
+                    0
+                };
+                let remaining = 1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH;
+                SysStatus {
+                    sensors_present: sensors() | sensor_bits::PREARM_CHECK,
+                    sensors_enabled: sensors() | sensor_bits::PREARM_CHECK,
+                    sensors_health: sensors() | prearm,
+                    load_permille: 100,
+                    voltage_v: self.battery_v(),
+                    current_a: if c.armed() { 10.0 } else { 0.3 },
+                    battery_remaining_pct: (remaining * 100.0).clamp(0.0, 100.0) as i8,
+                    drop_rate_comm,
+                    errors_comm,
+                }
+                .into_outbound()
+            }
+            Stream::ExtendedSysState => Outbound::ExtendedSysState { landed_state: c.landed_state() },
+            Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
+            Stream::AttitudeQuaternion => Outbound::AttitudeQuaternion(AttitudeQuaternion {
+                time_boot_ms: ms(t),
+                q_nb: self.vehicle.quaternion(),
+                w_b: st.w_b,
+            }),
+            Stream::LocalPositionNed => {
+                Outbound::LocalPositionNed(LocalPosition { time_boot_ms: ms(t), p_n: st.p_n, v_n: st.v_n })
+            }
+            Stream::GlobalPositionInt => Outbound::GlobalPositionInt(GlobalPosition {
+                time_boot_ms: ms(t),
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: alt,
+                relative_alt_m: home.p_n[2] - st.p_n[2],
+                v_n: st.v_n,
+                heading_deg: Some(yaw_deg),
+            }),
+            Stream::GpsRawInt => Outbound::GpsRawInt(GpsRaw {
+                time_usec: us(t),
+                fix_type: 3,
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: alt,
+                eph: 0.8,
+                epv: 1.2,
+                vel_ms: st.v_n[0].hypot(st.v_n[1]),
+                cog_deg: st.v_n[1].atan2(st.v_n[0]).to_degrees().rem_euclid(360.0),
+                satellites_visible: 12,
+            }),
+            Stream::VfrHud => {
+                let omax = self.ap.config().vehicle.omega_max.max(1.0);
+                let mean = (st.omega[0] + st.omega[1] + st.omega[2]) / 3.0;
+                Outbound::VfrHud(VfrHud {
+                    airspeed: st.v_n[0].hypot(st.v_n[1]),
+                    groundspeed: st.v_n[0].hypot(st.v_n[1]),
+                    alt_m: alt,
+                    climb: -st.v_n[2],
+                    heading_deg: yaw_deg as i16,
+                    throttle_pct: (mean / omax * 100.0).clamp(0.0, 100.0) as u16,
+                })
+            }
+            Stream::HomePosition => Outbound::HomePosition(HomePosition {
+                lat_deg: home.lat_deg,
+                lon_deg: home.lon_deg,
+                alt_m: home.alt_amsl_m,
+                p_n: home.p_n,
+            }),
+            Stream::BatteryStatus => Outbound::BatteryStatus(BatteryStatus {
+                voltage_v: self.battery_v(),
+                current_a: if c.armed() { 10.0 } else { 0.3 },
+                consumed_mah: self.consumed_mah,
+                remaining_pct: ((1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH) * 100.0).clamp(0.0, 100.0) as i8,
+            }),
+            Stream::ActuatorOutputStatus => {
+                Outbound::ActuatorOutputStatus(ActuatorOutputs { time_usec: us(t), omega: st.omega, alpha: st.alpha })
+            }
+            Stream::ServoOutputRaw => {
+                let v = &self.ap.config().vehicle;
+                let mut pwm = [0u16; 8];
+                for i in 0..3 {
+                    pwm[i] = (1000.0 + st.omega[i] / v.omega_max.max(1.0) * 1000.0).clamp(1000.0, 2000.0) as u16;
+                    pwm[i + 3] = (1500.0 + st.alpha[i] / v.tilt_max.max(1e-3) * 500.0).clamp(1000.0, 2000.0) as u16;
+                }
+                Outbound::ServoOutputRaw { time_usec: us(t) as u32, pwm }
+            }
+            Stream::PositionTargetLocalNed => {
+                let tg = c.target();
+                Outbound::PositionTargetLocalNed {
+                    time_boot_ms: ms(t),
+                    frame: SetpointFrame::LocalNed,
+                    target: PositionTarget {
+                        position: Some(tg.p_n),
+                        velocity: Some(tg.v_ff_n),
+                        acceleration: Some(tg.a_ff_n),
+                        yaw: Some(tg.euler[2]),
+                        yaw_rate: Some(tg.euler_rate_ff[2]),
+                    },
+                }
+            }
+            Stream::AttitudeTarget => {
+                let tg = c.target();
+                Outbound::AttitudeTarget {
+                    time_boot_ms: ms(t),
+                    target: AttitudeTarget {
+                        q: Some(crate::core::model::quat_from_euler(tg.euler)),
+                        body_rates: Some(tg.euler_rate_ff),
+                        thrust: None,
+                        thrust_body: None,
+                    },
+                }
+            }
+        }
+    }
+
+    fn battery_v(&self) -> f64 {
+        let frac = (1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH).clamp(0.0, 1.0);
+        BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * frac
+    }
+
+    /// Sends pending datagrams of both links.
+    pub fn flush(&mut self, now: Instant) {
+        for l in &mut self.links {
+            l.flush(now);
+        }
+    }
+}
+
+trait IntoOutbound {
+    fn into_outbound(self) -> Outbound;
+}
+
+impl IntoOutbound for SysStatus {
+    fn into_outbound(self) -> Outbound {
+        Outbound::SysStatus(self)
+    }
+}
+
+/// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
+pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
+    let lat0 = origin[0].to_radians();
+    let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();
+    let lon = origin[1] + (p_n[1] / (EARTH_RADIUS_M * lat0.cos().max(1e-6))).to_degrees();
+    (lat, lon)
+}
