@@ -500,8 +500,38 @@ pub fn eigenvalues_real(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError>
     }
     let mut m = a.clone();
     poly::balance_in_place(&mut m);
-    let schur = Schur::try_new(m, f64::EPSILON, 100_000).ok_or(LtiError::NoConvergence)?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    // nalgebra's Schur iteration deflates only when a subdiagonal entry falls below `eps`
+    // relative to its neighbours; with eps = f64::EPSILON it can stall on the network
+    // closed loops (measured: about half of the x/y/z channel matrices of the star graph), so
+    // relax the deflation tolerance step by step (1e-14 relative is far below the eigenvalue
+    // condition numbers involved).
+    for eps in SCHUR_EPS_LADDER {
+        if let Some(schur) = Schur::try_new(m.clone(), eps, 10_000) {
+            return Ok(schur.complex_eigenvalues().iter().copied().collect());
+        }
+    }
+    // Last resort: a deterministic pseudo-random orthogonal similarity (a product of Householder
+    // reflectors) leaves the spectrum unchanged but breaks the structure that stalls the shifts.
+    let n = m.nrows();
+    let mut seed: u64 = 0x9E37_79B9_7F4A_7C15;
+    for _attempt in 0..4 {
+        let mut q = DMatrix::<f64>::identity(n, n);
+        for _ in 0..3 {
+            let v = DVector::from_fn(n, |_, _| {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            });
+            let h = DMatrix::<f64>::identity(n, n) - (&v * v.transpose()) * (2.0 / v.norm_squared());
+            q = h * q;
+        }
+        let rotated = &q * &m * q.transpose();
+        if let Some(schur) = Schur::try_new(rotated, 1e-13, 10_000) {
+            return Ok(schur.complex_eigenvalues().iter().copied().collect());
+        }
+    }
+    Err(LtiError::NoConvergence)
 }
 
 /// Eigenvalues of a complex square matrix (complex Schur form).
@@ -509,10 +539,17 @@ pub fn eigenvalues_complex(m: &DMatrix<Complex<f64>>) -> Result<Vec<Complex<f64>
     if m.nrows() == 0 {
         return Ok(Vec::new());
     }
-    let schur = Schur::try_new(m.clone(), f64::EPSILON, 100_000).ok_or(LtiError::NoConvergence)?;
-    let (_, t) = schur.unpack();
-    Ok((0..t.nrows()).map(|i| t[(i, i)]).collect())
+    for eps in SCHUR_EPS_LADDER {
+        if let Some(schur) = Schur::try_new(m.clone(), eps, 10_000) {
+            let (_, t) = schur.unpack();
+            return Ok((0..t.nrows()).map(|i| t[(i, i)]).collect());
+        }
+    }
+    Err(LtiError::NoConvergence)
 }
+
+/// Deflation tolerances tried in turn by the eigenvalue routines.
+const SCHUR_EPS_LADDER: [f64; 4] = [f64::EPSILON, 1e-14, 1e-13, 1e-12];
 
 /// Frequency response indexed `[output][input][k]` (python-control layout) at `omega` rad/s.
 pub fn frequency_response(sys: &StateSpace, omega: &[f64]) -> Vec<Vec<Vec<Complex<f64>>>> {

@@ -1,0 +1,72 @@
+//! The winding-number verdict agrees with the eigenvalues of the closed-loop network state
+//! space (N plants in negative feedback with β K ⊗ Σc, corrected (19)) at 0.99 β* (stable) and
+//! 1.01 β* (unstable), for path, ring and star; and Z equals the count of RHP eigenvalues.
+
+use offboard::analysis::{self, network, paper, AnalysisInput};
+use offboard::lti::eigenvalues_real;
+
+fn rhp_count(a: &nalgebra::DMatrix<f64>) -> i64 {
+    eigenvalues_real(a).unwrap().iter().filter(|z| z.re > 0.0).count() as i64
+}
+
+#[test]
+fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
+    let plant = paper::plant();
+    let ctrl = paper::controller();
+    let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
+    for (name, k) in [("path", paper::path_k()), ("ring", paper::ring_k()), ("star", paper::star_k())] {
+        let r = analysis::analyze(&AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), 1.0)).unwrap();
+        let bs = r.beta_star.unwrap();
+        let ks = network::k_spectrum(&k).unwrap();
+        for (factor, stable) in [(0.99, true), (1.01, false), (0.5, true)] {
+            let beta = factor * bs;
+            let cl = network::closed_loop_check(&plant, &ctrl, &k, beta).unwrap();
+            let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
+            println!("{name} β = {factor}·β*: max Re λ per channel {:?}, Z = {}", cl.max_real_per_channel, w.z_closed);
+            assert_eq!(cl.stable, stable, "{name} state space at {factor} β*");
+            assert_eq!(w.stable, stable, "{name} winding at {factor} β*");
+            assert!(w.non_integer < 1e-6, "winding not integral: {}", w.non_integer);
+            // Z equals the number of RHP closed-loop eigenvalues, channel by channel summed.
+            let mut z = 0;
+            for (g, n) in plant.iter().zip(&ctrl) {
+                z += rhp_count(&network::channel_closed_loop(g, n, &k, beta).unwrap());
+            }
+            assert_eq!(w.z_closed, z, "{name} at {factor} β*");
+            if !stable {
+                // Only yaw goes unstable just past β*.
+                let worst = cl.max_real_per_channel.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+                assert_eq!(worst, 5);
+            }
+        }
+        // Far past β*: more locus pairs cross (path, ring), still counted right.
+        let beta = 3.0 * bs;
+        let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
+        let mut z = 0;
+        for (g, n) in plant.iter().zip(&ctrl) {
+            z += rhp_count(&network::channel_closed_loop(g, n, &k, beta).unwrap());
+        }
+        assert!(z >= 2);
+        assert_eq!(w.z_closed, z, "{name} at 3 β*");
+    }
+}
+
+#[test]
+fn winding_matrix_path_agrees_with_diagonal_path() {
+    // The generic det(I + β λ_i M(jω)) path on the block-diagonal loop realisation.
+    let loops: Vec<_> = paper::plant().iter().zip(paper::controller().iter()).map(|(g, n)| n.series(g)).collect();
+    // Attitude channels only (their crossings set β*); x, y, z are covered by the test above.
+    let att: Vec<_> = loops[3..].to_vec();
+    let ss = offboard::lti::StateSpace::block_diag(&att.iter().map(|l| l.to_state_space()).collect::<Vec<_>>()).unwrap();
+    let ks = network::k_spectrum(&paper::path_k()).unwrap();
+    for beta in [1.0, 29.0, 32.0, 200.0] {
+        let a = network::winding_diagonal(&att, &ks.eigenvalues, beta, &Default::default());
+        let b = network::winding_matrix(&ss, &ks.eigenvalues, beta, &Default::default());
+        assert_eq!(a.z_closed, b.z_closed, "β = {beta}");
+    }
+    // Multivariable gain margin of the 3×3 loop equals the smallest SISO margin (yaw, 114.76).
+    let omega = network::logspace(1e-3, 10.0, 4000);
+    let (kappa, w) = network::multivariable_gain_margin(&ss, &omega).unwrap().unwrap();
+    let gm = network::channel_margin("yaw", &att[2]).gain_margin.unwrap();
+    assert!((kappa - gm).abs() < 1e-6 * gm, "κ* {kappa} vs {gm}");
+    assert!((w - 0.1175).abs() < 1e-3);
+}
