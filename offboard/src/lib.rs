@@ -3,5 +3,10 @@
 //! passivity checks, characteristic loci and beta*, and the scenario runner.
 
 pub mod analysis;
+pub mod controller;
+pub mod graph;
+pub mod linear;
 pub mod lti;
+pub mod report;
+pub mod runner;
 pub mod scenario;

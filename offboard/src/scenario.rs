@@ -1,1 +1,950 @@
-//! Scenario files (owned by the run work).
+//! Scenario files: the serde mirror of the TOML file (stage 1, unknown fields rejected) and the
+//! validated [`Scenario`] with derived values (Laplacian, K = L + P_G, discretised controller,
+//! ports) (stage 2). Every error names the file, the field (dotted path) and the value.
+//!
+//! Frames: positions NED (x north, y east, z down) in m, attitude roll/pitch/yaw in rad, time in
+//! s. Agents are numbered 1..=N in files (agent k is MAVLink sysid k); 0-based in code.
+//! `scenarios/README.md` documents every field.
+
+use crate::controller::{Discretisation, FormationController};
+use crate::graph::{Edge, Graph, GraphError, Topology};
+use crate::linear::{from_zpk, is_strictly_proper, Channels};
+use crate::lti::TransferFunction;
+use crate::runner::CHANNELS;
+use nalgebra::DMatrix;
+use serde::Deserialize;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Channel names in file order: n1..n6 of the controller, (13)-(18) of the plant.
+pub const CHANNEL_NAMES: [&str; CHANNELS] = ["x", "y", "z", "roll", "pitch", "yaw"];
+
+/// A scenario that cannot be used, with where and why.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    Io { file: PathBuf, reason: String },
+    /// TOML syntax or a field of the wrong type / unknown name (stage 1).
+    Parse { file: PathBuf, line: usize, column: usize, field: String, reason: String },
+    /// A well-formed file with a value that does not make sense (stage 2).
+    Invalid { file: PathBuf, field: String, value: String, reason: String },
+}
+
+impl ScenarioError {
+    /// The dotted path of the offending field (empty for I/O errors).
+    pub fn field(&self) -> &str {
+        match self {
+            ScenarioError::Io { .. } => "",
+            ScenarioError::Parse { field, .. } | ScenarioError::Invalid { field, .. } => field,
+        }
+    }
+}
+
+impl fmt::Display for ScenarioError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ScenarioError::Io { file, reason } => write!(f, "{}: cannot read scenario: {reason}", file.display()),
+            ScenarioError::Parse { file, line, column, field, reason } => {
+                write!(f, "{}:{line}:{column}: ", file.display())?;
+                if !field.is_empty() {
+                    write!(f, "field `{field}`: ")?;
+                }
+                write!(f, "{reason}")
+            }
+            ScenarioError::Invalid { file, field, value, reason } => {
+                write!(f, "{}: field `{field}` = {value}: {reason}", file.display())
+            }
+        }
+    }
+}
+
+impl std::error::Error for ScenarioError {}
+
+// ---------------------------------------------------------------------------------------------
+// Stage 1: the file as written.
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: String,
+    #[serde(default)]
+    description: Option<String>,
+    #[serde(default)]
+    seed: u64,
+    #[serde(default)]
+    speedup: Option<f64>,
+    duration_s: f64,
+    #[serde(default)]
+    log_hz: Option<f64>,
+    agents: RawAgents,
+    graph: RawGraph,
+    plant: RawPlant,
+    controller: RawController,
+    phases: Vec<RawPhase>,
+    #[serde(default)]
+    checks: Option<RawChecks>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawChecks {
+    #[serde(default)]
+    final_max_error_m: Option<f64>,
+    #[serde(default)]
+    min_separation_m: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAgents {
+    count: usize,
+    #[serde(default)]
+    spawn: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    spacing_m: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGraph {
+    #[serde(default)]
+    kind: Option<String>,
+    #[serde(default)]
+    weight: Option<f64>,
+    #[serde(default)]
+    edges: Option<Vec<Vec<f64>>>,
+    pinning: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RawTf {
+    #[serde(default)]
+    num: Option<Vec<f64>>,
+    #[serde(default)]
+    den: Option<Vec<f64>>,
+    #[serde(default)]
+    gain: Option<f64>,
+    #[serde(default)]
+    zeros: Option<Vec<f64>>,
+    #[serde(default)]
+    poles: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPlant {
+    kind: String,
+    #[serde(default)]
+    simulation: Option<String>,
+    #[serde(default)]
+    model: Option<String>,
+    #[serde(default)]
+    x: Option<RawTf>,
+    #[serde(default)]
+    y: Option<RawTf>,
+    #[serde(default)]
+    z: Option<RawTf>,
+    #[serde(default)]
+    roll: Option<RawTf>,
+    #[serde(default)]
+    pitch: Option<RawTf>,
+    #[serde(default)]
+    yaw: Option<RawTf>,
+    #[serde(default)]
+    sitl: Option<RawSitl>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawModelFile {
+    #[serde(default)]
+    description: Option<String>,
+    x: RawTf,
+    y: RawTf,
+    z: RawTf,
+    roll: RawTf,
+    pitch: RawTf,
+    yaw: RawTf,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSitl {
+    #[serde(default)]
+    binary: Option<String>,
+    #[serde(default)]
+    api_base_port: Option<u16>,
+    #[serde(default)]
+    bind_base_port: Option<u16>,
+    #[serde(default)]
+    takeoff_alt_m: Option<f64>,
+    #[serde(default)]
+    wind_ned_mps: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    beta: f64,
+    rate_hz: f64,
+    #[serde(default)]
+    feedforward: bool,
+    #[serde(default)]
+    discretisation: Option<String>,
+    #[serde(default)]
+    prewarp_hz: Option<f64>,
+    #[serde(default, alias = "n1")]
+    x: Option<RawTf>,
+    #[serde(default, alias = "n2")]
+    y: Option<RawTf>,
+    #[serde(default, alias = "n3")]
+    z: Option<RawTf>,
+    #[serde(default, alias = "n4")]
+    roll: Option<RawTf>,
+    #[serde(default, alias = "n5")]
+    pitch: Option<RawTf>,
+    #[serde(default, alias = "n6")]
+    yaw: Option<RawTf>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPhase {
+    start_s: f64,
+    #[serde(default)]
+    name: Option<String>,
+    reference: Vec<f64>,
+    #[serde(default)]
+    velocity: Option<Vec<f64>>,
+    #[serde(default)]
+    offsets: Option<toml::Value>,
+}
+
+// ---------------------------------------------------------------------------------------------
+// Stage 2: validated scenario.
+
+/// How the linear plant is simulated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Simulation {
+    /// Continuous closed loop (continuous controller), matrix exponential per output sample.
+    Exact,
+    /// Discrete controller at `rate_hz`, plant ZOH-discretised at the same step.
+    Sampled,
+}
+
+/// SITL fleet settings (the runner for these comes with the fleet link).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SitlSpec {
+    /// `sitl` executable; `None` means "beside the offboard executable".
+    pub binary: Option<PathBuf>,
+    /// Vehicle i sends its API link to api_base_port + i (PX4: 14540).
+    pub api_base_port: u16,
+    /// Vehicle i binds bind_base_port + i (PX4: 14580).
+    pub bind_base_port: u16,
+    /// Take-off altitude above home, m (positive up; NED z = -takeoff_alt_m).
+    pub takeoff_alt_m: f64,
+    /// Steady wind, NED, m/s.
+    pub wind_ned_mps: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantKind {
+    Linear { simulation: Simulation },
+    Sitl(SitlSpec),
+}
+
+#[derive(Debug, Clone)]
+pub struct PlantSpec {
+    pub kind: PlantKind,
+    /// Plant channel models: the simulated plant for `linear`, the nominal model used by the
+    /// analysis for `sitl` (may be absent there).
+    pub model: Option<Channels>,
+}
+
+impl PlantSpec {
+    pub fn kind_name(&self) -> &'static str {
+        match self.kind {
+            PlantKind::Linear { .. } => "linear",
+            PlantKind::Sitl(_) => "sitl",
+        }
+    }
+}
+
+#[derive(Debug, Clone)]
+pub struct ControllerSpec {
+    pub beta: f64,
+    pub rate_hz: f64,
+    pub feedforward: bool,
+    pub discretisation: Discretisation,
+    /// n1..n6 (x, y, z, roll, pitch, yaw).
+    pub channels: Channels,
+}
+
+/// One phase: reference r(t) = reference + velocity (t - start_s), offsets h_i, all NED.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Phase {
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub reference: [f64; CHANNELS],
+    pub velocity: [f64; CHANNELS],
+    pub offsets: Vec<[f64; CHANNELS]>,
+}
+
+impl Phase {
+    /// r(t) within this phase.
+    pub fn reference_at(&self, t: f64) -> [f64; CHANNELS] {
+        let mut r = self.reference;
+        for (rc, vc) in r.iter_mut().zip(&self.velocity) {
+            *rc += vc * (t - self.start_s);
+        }
+        r
+    }
+}
+
+/// The run's own pass/fail criteria (exit code 1 when one fails).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checks {
+    /// Every phase's max position error over its last second must be at most this, m.
+    pub final_max_error_m: f64,
+    /// Agents must keep at least this distance, m (None: not checked).
+    pub min_separation_m: Option<f64>,
+}
+
+/// Default for [`Checks::final_max_error_m`], m.
+pub const DEFAULT_FINAL_MAX_ERROR_M: f64 = 0.25;
+
+/// A validated scenario with its derived values.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub file: PathBuf,
+    pub name: String,
+    pub description: String,
+    pub seed: u64,
+    pub speedup: f64,
+    pub duration_s: f64,
+    pub log_hz: f64,
+    /// Spawn points, NED, m.
+    pub spawn: Vec<[f64; 3]>,
+    pub graph: Graph,
+    pub laplacian: DMatrix<f64>,
+    /// K = L + P_G (Property 1: K > 0, checked).
+    pub k_matrix: DMatrix<f64>,
+    pub plant: PlantSpec,
+    pub controller: ControllerSpec,
+    /// The controller discretised at rate_hz, one agent controller per vehicle.
+    pub discrete_controller: FormationController,
+    pub phases: Vec<Phase>,
+    pub checks: Checks,
+}
+
+impl Scenario {
+    pub fn agents(&self) -> usize {
+        self.spawn.len()
+    }
+
+    /// Index of the phase active at t.
+    pub fn phase_at(&self, t: f64) -> usize {
+        self.phases.iter().rposition(|p| p.start_s <= t).unwrap_or(0)
+    }
+}
+
+/// Read and validate a scenario file.
+///
+/// # Errors
+/// [`ScenarioError`] naming the file, the field and the value.
+pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+    let src = std::fs::read_to_string(path)
+        .map_err(|e| ScenarioError::Io { file: path.to_path_buf(), reason: e.to_string() })?;
+    parse(&src, path)
+}
+
+/// Validate scenario text; `file` names it in errors and anchors relative paths.
+///
+/// # Errors
+/// [`ScenarioError`] naming the file, the field and the value.
+pub fn parse(src: &str, file: &Path) -> Result<Scenario, ScenarioError> {
+    let raw: RawScenario = toml::from_str(src).map_err(|e| toml_error(src, file, &e))?;
+    Validator { file }.scenario(raw)
+}
+
+/// Turn a toml error into file:line:col, the dotted field path and the message.
+fn toml_error(src: &str, file: &Path, e: &toml::de::Error) -> ScenarioError {
+    let start = e.span().map(|s| s.start).unwrap_or(0).min(src.len());
+    let (line, column) = line_col(src, start);
+    ScenarioError::Parse {
+        file: file.to_path_buf(),
+        line,
+        column,
+        field: field_path_at(src, start),
+        reason: e.message().trim().to_string(),
+    }
+}
+
+fn line_col(src: &str, offset: usize) -> (usize, usize) {
+    let before = &src[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// Best-effort dotted path of the key at `offset`: the enclosing `[table]` / `[[array]]`
+/// header (array-of-tables entries indexed from 0) plus the key of the line.
+fn field_path_at(src: &str, offset: usize) -> String {
+    let mut header = String::new();
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    let mut pos = 0;
+    let mut key = String::new();
+    for line in src.split_inclusive('\n') {
+        let end = pos + line.len();
+        let t = line.trim();
+        if let Some(name) = t.strip_prefix("[[").and_then(|r| r.split("]]").next()) {
+            let name = name.trim().to_string();
+            let k = match counts.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, c)) => {
+                    *c += 1;
+                    *c
+                }
+                None => {
+                    counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            header = format!("{name}[{k}]");
+        } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split(']').next()) {
+            let name = name.trim();
+            // A sub-table of the latest array entry keeps its index: [phases.offsets].
+            header = match counts.iter().find(|(n, _)| name.starts_with(&format!("{n}."))) {
+                Some((n, c)) => format!("{n}[{c}]{}", &name[n.len()..]),
+                None => name.to_string(),
+            };
+        }
+        if offset < end || end == src.len() {
+            if !t.starts_with('[') {
+                if let Some((k, _)) = t.split_once('=') {
+                    key = k.trim().to_string();
+                }
+            }
+            break;
+        }
+        pos = end;
+    }
+    match (header.is_empty(), key.is_empty()) {
+        (true, _) => key,
+        (false, true) => header,
+        (false, false) => format!("{header}.{key}"),
+    }
+}
+
+struct Validator<'a> {
+    file: &'a Path,
+}
+
+fn show(v: &[f64]) -> String {
+    format!("{v:?}")
+}
+
+impl Validator<'_> {
+    fn invalid(&self, field: impl Into<String>, value: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid {
+            file: self.file.to_path_buf(),
+            field: field.into(),
+            value: value.into(),
+            reason: reason.into(),
+        }
+    }
+
+    fn positive(&self, field: &str, v: f64) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, v.to_string(), "must be a finite number > 0"))
+        }
+    }
+
+    fn finite_vec(&self, field: &str, v: &[f64]) -> Result<(), ScenarioError> {
+        match v.iter().position(|c| !c.is_finite()) {
+            Some(k) => Err(self.invalid(format!("{field}[{k}]"), v[k].to_string(), "must be finite")),
+            None => Ok(()),
+        }
+    }
+
+    fn vec6(&self, field: &str, v: &[f64]) -> Result<[f64; CHANNELS], ScenarioError> {
+        self.finite_vec(field, v)?;
+        if v.len() != CHANNELS {
+            return Err(self.invalid(
+                field,
+                show(v),
+                format!("needs 6 entries [x, y, z, roll, pitch, yaw] (NED m, rad), got {}", v.len()),
+            ));
+        }
+        let mut a = [0.0; CHANNELS];
+        a.copy_from_slice(v);
+        Ok(a)
+    }
+
+    fn scenario(&self, raw: RawScenario) -> Result<Scenario, ScenarioError> {
+        if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
+            return Err(self.invalid("name", format!("{:?}", raw.name), "must be non-empty and contain no path separator"));
+        }
+        let duration_s = self.positive("duration_s", raw.duration_s)?;
+        let speedup = match raw.speedup {
+            Some(s) => self.positive("speedup", s)?,
+            None => 1.0,
+        };
+        let log_hz = match raw.log_hz {
+            Some(h) => self.positive("log_hz", h)?,
+            None => 100.0,
+        };
+        let spawn = self.agents(&raw.agents)?;
+        let n = spawn.len();
+        let graph = self.graph(&raw.graph, n)?;
+        let plant = self.plant(&raw.plant)?;
+        let controller = self.controller(&raw.controller)?;
+        let phases = self.phases(&raw.phases, n, duration_s)?;
+        let checks = self.checks(raw.checks.as_ref())?;
+        let dt = 1.0 / controller.rate_hz;
+        let discrete_controller = FormationController::new(
+            &graph,
+            &controller.channels,
+            controller.beta,
+            controller.feedforward,
+            dt,
+            controller.discretisation,
+        )
+        .map_err(|e| self.invalid("controller.rate_hz", controller.rate_hz.to_string(), e.to_string()))?;
+        Ok(Scenario {
+            file: self.file.to_path_buf(),
+            name: raw.name,
+            description: raw.description.unwrap_or_default(),
+            seed: raw.seed,
+            speedup,
+            duration_s,
+            log_hz,
+            spawn,
+            laplacian: graph.laplacian(),
+            k_matrix: graph.k_matrix(),
+            graph,
+            plant,
+            controller,
+            discrete_controller,
+            phases,
+            checks,
+        })
+    }
+
+    fn checks(&self, c: Option<&RawChecks>) -> Result<Checks, ScenarioError> {
+        let final_max_error_m = match c.and_then(|c| c.final_max_error_m) {
+            Some(v) => self.positive("checks.final_max_error_m", v)?,
+            None => DEFAULT_FINAL_MAX_ERROR_M,
+        };
+        let min_separation_m = match c.and_then(|c| c.min_separation_m) {
+            Some(v) if v.is_finite() && v >= 0.0 => Some(v),
+            Some(v) => return Err(self.invalid("checks.min_separation_m", v.to_string(), "must be finite and >= 0")),
+            None => None,
+        };
+        Ok(Checks { final_max_error_m, min_separation_m })
+    }
+
+    fn agents(&self, a: &RawAgents) -> Result<Vec<[f64; 3]>, ScenarioError> {
+        if a.count == 0 {
+            return Err(self.invalid("agents.count", "0", "need at least one agent"));
+        }
+        if a.count > 1000 {
+            return Err(self.invalid("agents.count", a.count.to_string(), "at most 1000 agents"));
+        }
+        match (&a.spawn, a.spacing_m) {
+            (Some(_), Some(_)) => Err(self.invalid("agents.spacing_m", "given with agents.spawn", "give spawn points or a spacing, not both")),
+            (Some(list), None) => {
+                if list.len() != a.count {
+                    return Err(self.invalid(
+                        "agents.spawn",
+                        format!("{} points", list.len()),
+                        format!("needs one [x, y, z] point per agent (agents.count = {})", a.count),
+                    ));
+                }
+                let mut out = Vec::with_capacity(list.len());
+                for (k, p) in list.iter().enumerate() {
+                    let field = format!("agents.spawn[{k}]");
+                    self.finite_vec(&field, p)?;
+                    if p.len() != 3 {
+                        return Err(self.invalid(field, show(p), format!("needs 3 entries [x, y, z] (NED m), got {}", p.len())));
+                    }
+                    out.push([p[0], p[1], p[2]]);
+                }
+                Ok(out)
+            }
+            (None, spacing) => {
+                // A row along east at the origin height; all at the origin when spacing is 0.
+                let s = spacing.unwrap_or(0.0);
+                if !(s.is_finite() && s >= 0.0) {
+                    return Err(self.invalid("agents.spacing_m", s.to_string(), "must be finite and >= 0"));
+                }
+                Ok((0..a.count).map(|i| [0.0, s * i as f64, 0.0]).collect())
+            }
+        }
+    }
+
+    fn graph(&self, g: &RawGraph, n: usize) -> Result<Graph, ScenarioError> {
+        let edges = match (&g.kind, &g.edges) {
+            (Some(_), Some(_)) => {
+                return Err(self.invalid("graph.edges", "given with graph.kind", "give `kind` or `edges`, not both"))
+            }
+            (None, None) => return Err(self.invalid("graph", "{}", "needs `kind` (path, ring, star, complete) or `edges`")),
+            (Some(kind), None) => {
+                let topo = match kind.as_str() {
+                    "path" => Topology::Path,
+                    "ring" => Topology::Ring,
+                    "star" => Topology::Star,
+                    "complete" => Topology::Complete,
+                    other => {
+                        return Err(self.invalid("graph.kind", format!("{other:?}"), "expected one of \"path\", \"ring\", \"star\", \"complete\""))
+                    }
+                };
+                let w = g.weight.unwrap_or(1.0);
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(self.invalid("graph.weight", w.to_string(), "must be finite and > 0"));
+                }
+                topo.edges(n, w)
+            }
+            (None, Some(list)) => {
+                if g.weight.is_some() {
+                    return Err(self.invalid("graph.weight", "given with graph.edges", "weights go in each edge [i, j, w]"));
+                }
+                let mut out = Vec::with_capacity(list.len());
+                for (k, e) in list.iter().enumerate() {
+                    let field = format!("graph.edges[{k}]");
+                    if e.len() != 3 {
+                        return Err(self.invalid(field, show(e), "an edge is [i, j, w] (agents numbered from 1, weight > 0)"));
+                    }
+                    let agent = |v: f64| -> Result<usize, ScenarioError> {
+                        if v.fract() == 0.0 && v >= 1.0 && v <= n as f64 {
+                            Ok(v as usize - 1)
+                        } else {
+                            Err(self.invalid(field.clone(), show(e), format!("agent {v} is not one of 1..={n}")))
+                        }
+                    };
+                    out.push(Edge { i: agent(e[0])?, j: agent(e[1])?, w: e[2] });
+                }
+                out
+            }
+        };
+        Graph::new(n, edges, g.pinning.clone()).map_err(|err| {
+            let field = match &err {
+                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } | GraphError::Unreachable { .. } => {
+                    "graph.pinning".to_string()
+                }
+                GraphError::AgentOutOfRange { edge, .. }
+                | GraphError::SelfLoop { edge, .. }
+                | GraphError::BadWeight { edge, .. }
+                | GraphError::DuplicateEdge { edge, .. } => format!("graph.edges[{edge}]"),
+            };
+            let value = match &err {
+                GraphError::Unreachable { agents } => {
+                    let names: Vec<String> = agents.iter().map(|a| (a + 1).to_string()).collect();
+                    format!("{} with unreachable agent(s) {}", show(&g.pinning), names.join(", "))
+                }
+                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } => show(&g.pinning),
+                _ => match &g.edges {
+                    Some(list) => match &err {
+                        GraphError::SelfLoop { edge, .. }
+                        | GraphError::BadWeight { edge, .. }
+                        | GraphError::DuplicateEdge { edge, .. }
+                        | GraphError::AgentOutOfRange { edge, .. } => list.get(*edge).map(|e| show(e)).unwrap_or_default(),
+                        _ => String::new(),
+                    },
+                    None => format!("kind = {:?}", g.kind.clone().unwrap_or_default()),
+                },
+            };
+            self.invalid(field, value, err.to_string())
+        })
+    }
+
+    fn tf(&self, field: &str, t: &RawTf) -> Result<TransferFunction, ScenarioError> {
+        let result = match (&t.num, &t.den, t.gain, &t.zeros, &t.poles) {
+            (Some(num), Some(den), None, None, None) => TransferFunction::new(num.clone(), den.clone()),
+            (None, None, Some(gain), zeros, poles) => {
+                from_zpk(gain, zeros.as_deref().unwrap_or(&[]), poles.as_deref().unwrap_or(&[]))
+            }
+            _ => {
+                return Err(self.invalid(
+                    field,
+                    "{..}",
+                    "give either `num` and `den` (highest power first) or `gain` with optional `zeros`/`poles`",
+                ))
+            }
+        };
+        result.map_err(|e| {
+            let value = match (&t.num, &t.den) {
+                (Some(n), Some(d)) => format!("num = {}, den = {}", show(n), show(d)),
+                _ => format!(
+                    "gain = {:?}, zeros = {:?}, poles = {:?}",
+                    t.gain,
+                    t.zeros.clone().unwrap_or_default(),
+                    t.poles.clone().unwrap_or_default()
+                ),
+            };
+            self.invalid(field, value, e.to_string())
+        })
+    }
+
+    fn channels(&self, prefix: &str, chans: [&Option<RawTf>; CHANNELS]) -> Result<Option<Channels>, ScenarioError> {
+        let given = chans.iter().filter(|c| c.is_some()).count();
+        if given == 0 {
+            return Ok(None);
+        }
+        let mut out = Vec::with_capacity(CHANNELS);
+        for (c, raw) in chans.iter().enumerate() {
+            let field = format!("{prefix}.{}", CHANNEL_NAMES[c]);
+            match raw {
+                Some(t) => out.push(self.tf(&field, t)?),
+                None => return Err(self.invalid(field, "missing", "all six channels x, y, z, roll, pitch, yaw are needed")),
+            }
+        }
+        Ok(Some(out.try_into().map_err(|_| self.invalid(prefix, "", "six channels"))?))
+    }
+
+    fn plant(&self, p: &RawPlant) -> Result<PlantSpec, ScenarioError> {
+        let inline = self.channels("plant", [&p.x, &p.y, &p.z, &p.roll, &p.pitch, &p.yaw])?;
+        let model = match (&p.model, inline) {
+            (Some(_), Some(_)) => {
+                return Err(self.invalid("plant.model", "given with plant.x..yaw", "give a model file or inline channels, not both"))
+            }
+            (Some(m), None) => Some(self.model_file(m)?),
+            (None, inline) => inline,
+        };
+        if let Some(chs) = &model {
+            for (c, tf) in chs.iter().enumerate() {
+                if !is_strictly_proper(tf) {
+                    return Err(self.invalid(
+                        format!("plant.{}", CHANNEL_NAMES[c]),
+                        format!("num = {}, den = {}", show(&tf.num), show(&tf.den)),
+                        "the plant must be strictly proper (no feed-through), or the loop is algebraic",
+                    ));
+                }
+            }
+        }
+        let kind = match p.kind.as_str() {
+            "linear" => {
+                if p.sitl.is_some() {
+                    return Err(self.invalid("plant.sitl", "{..}", "only for kind = \"sitl\""));
+                }
+                if model.is_none() {
+                    return Err(self.invalid("plant", "no channels", "a linear plant needs plant.x..yaw or plant.model"));
+                }
+                let simulation = match p.simulation.as_deref().unwrap_or("exact") {
+                    "exact" => Simulation::Exact,
+                    "sampled" => Simulation::Sampled,
+                    other => return Err(self.invalid("plant.simulation", format!("{other:?}"), "expected \"exact\" or \"sampled\"")),
+                };
+                PlantKind::Linear { simulation }
+            }
+            "sitl" => {
+                if let Some(s) = &p.simulation {
+                    return Err(self.invalid("plant.simulation", format!("{s:?}"), "only for kind = \"linear\""));
+                }
+                PlantKind::Sitl(self.sitl(p.sitl.as_ref())?)
+            }
+            other => return Err(self.invalid("plant.kind", format!("{other:?}"), "expected \"linear\" or \"sitl\"")),
+        };
+        Ok(PlantSpec { kind, model })
+    }
+
+    fn model_file(&self, m: &str) -> Result<Channels, ScenarioError> {
+        let path = match self.file.parent() {
+            Some(dir) if Path::new(m).is_relative() => dir.join(m),
+            _ => PathBuf::from(m),
+        };
+        let src = std::fs::read_to_string(&path)
+            .map_err(|e| self.invalid("plant.model", format!("{m:?}"), format!("cannot read {}: {e}", path.display())))?;
+        let raw: RawModelFile = toml::from_str(&src).map_err(|e| toml_error(&src, &path, &e))?;
+        let _ = raw.description;
+        let inner = Validator { file: &path };
+        let chans = [&raw.x, &raw.y, &raw.z, &raw.roll, &raw.pitch, &raw.yaw];
+        let mut out = Vec::with_capacity(CHANNELS);
+        for (c, t) in chans.iter().enumerate() {
+            out.push(inner.tf(CHANNEL_NAMES[c], t)?);
+        }
+        out.try_into().map_err(|_| self.invalid("plant.model", format!("{m:?}"), "six channels"))
+    }
+
+    fn sitl(&self, s: Option<&RawSitl>) -> Result<SitlSpec, ScenarioError> {
+        let default = RawSitl { binary: None, api_base_port: None, bind_base_port: None, takeoff_alt_m: None, wind_ned_mps: None };
+        let s = s.unwrap_or(&default);
+        let takeoff_alt_m = match s.takeoff_alt_m {
+            Some(h) => self.positive("plant.sitl.takeoff_alt_m", h)?,
+            None => 2.5,
+        };
+        let wind = match &s.wind_ned_mps {
+            Some(w) => {
+                self.finite_vec("plant.sitl.wind_ned_mps", w)?;
+                if w.len() != 3 {
+                    return Err(self.invalid("plant.sitl.wind_ned_mps", show(w), "needs 3 entries [north, east, down] m/s"));
+                }
+                [w[0], w[1], w[2]]
+            }
+            None => [0.0; 3],
+        };
+        Ok(SitlSpec {
+            binary: s.binary.as_ref().map(PathBuf::from),
+            api_base_port: s.api_base_port.unwrap_or(14540),
+            bind_base_port: s.bind_base_port.unwrap_or(14580),
+            takeoff_alt_m,
+            wind_ned_mps: wind,
+        })
+    }
+
+    fn controller(&self, c: &RawController) -> Result<ControllerSpec, ScenarioError> {
+        let beta = self.positive("controller.beta", c.beta)?;
+        let rate_hz = self.positive("controller.rate_hz", c.rate_hz)?;
+        let discretisation = match c.discretisation.as_deref().unwrap_or("zoh") {
+            "zoh" => {
+                if let Some(p) = c.prewarp_hz {
+                    return Err(self.invalid("controller.prewarp_hz", p.to_string(), "only for discretisation = \"tustin\""));
+                }
+                Discretisation::Zoh
+            }
+            "tustin" => {
+                let prewarp_rad_s = match c.prewarp_hz {
+                    Some(p) => {
+                        let p = self.positive("controller.prewarp_hz", p)?;
+                        if p >= rate_hz / 2.0 {
+                            return Err(self.invalid("controller.prewarp_hz", p.to_string(), format!("must be below the Nyquist frequency {} Hz", rate_hz / 2.0)));
+                        }
+                        Some(2.0 * std::f64::consts::PI * p)
+                    }
+                    None => None,
+                };
+                Discretisation::Tustin { prewarp_rad_s }
+            }
+            other => return Err(self.invalid("controller.discretisation", format!("{other:?}"), "expected \"zoh\" or \"tustin\"")),
+        };
+        let channels = self
+            .channels("controller", [&c.x, &c.y, &c.z, &c.roll, &c.pitch, &c.yaw])?
+            .ok_or_else(|| self.invalid("controller", "no channels", "needs controller.x..yaw (alias n1..n6)"))?;
+        Ok(ControllerSpec { beta, rate_hz, feedforward: c.feedforward, discretisation, channels })
+    }
+
+    fn offsets(&self, field: &str, v: &Option<toml::Value>, n: usize) -> Result<Vec<[f64; CHANNELS]>, ScenarioError> {
+        let Some(v) = v else {
+            return Ok(vec![[0.0; CHANNELS]; n]);
+        };
+        let num = |field: &str, x: &toml::Value| -> Result<f64, ScenarioError> {
+            match x {
+                toml::Value::Float(f) if f.is_finite() => Ok(*f),
+                toml::Value::Integer(i) => Ok(*i as f64),
+                other => Err(self.invalid(field, other.to_string(), "must be a finite number")),
+            }
+        };
+        let list = |field: &str, x: &toml::Value| -> Result<Vec<f64>, ScenarioError> {
+            match x {
+                toml::Value::Array(a) => a.iter().enumerate().map(|(k, e)| num(&format!("{field}[{k}]"), e)).collect(),
+                other => Err(self.invalid(field, other.to_string(), "must be an array of numbers")),
+            }
+        };
+        match v {
+            toml::Value::Array(rows) => {
+                if rows.len() != n {
+                    return Err(self.invalid(field, format!("{} entries", rows.len()), format!("needs one offset per agent ({n})")));
+                }
+                let mut out = Vec::with_capacity(n);
+                for (k, row) in rows.iter().enumerate() {
+                    let f = format!("{field}[{k}]");
+                    let r = list(&f, row)?;
+                    if r.len() != 3 && r.len() != CHANNELS {
+                        return Err(self.invalid(f, show(&r), format!("needs 3 entries [x, y, z] or 6 [x, y, z, roll, pitch, yaw], got {}", r.len())));
+                    }
+                    let mut h = [0.0; CHANNELS];
+                    h[..r.len()].copy_from_slice(&r);
+                    out.push(h);
+                }
+                Ok(out)
+            }
+            toml::Value::Table(t) => {
+                // Polar form of Section V: h_i = [radius_i cos(angle_i), radius_i sin(angle_i), z_i].
+                for key in t.keys() {
+                    if !["radius", "angle_rad", "z"].contains(&key.as_str()) {
+                        return Err(self.invalid(format!("{field}.{key}"), t[key].to_string(), "unknown field; polar offsets take radius, angle_rad and optional z"));
+                    }
+                }
+                let get = |key: &str| -> Result<Option<Vec<f64>>, ScenarioError> {
+                    match t.get(key) {
+                        Some(x) => {
+                            let f = format!("{field}.{key}");
+                            let v = list(&f, x)?;
+                            if v.len() != n {
+                                return Err(self.invalid(f, show(&v), format!("needs one entry per agent ({n}), got {}", v.len())));
+                            }
+                            Ok(Some(v))
+                        }
+                        None => Ok(None),
+                    }
+                };
+                let radius = get("radius")?.ok_or_else(|| self.invalid(format!("{field}.radius"), "missing", "polar offsets need radius (m)"))?;
+                let angle = get("angle_rad")?.ok_or_else(|| self.invalid(format!("{field}.angle_rad"), "missing", "polar offsets need angle_rad (rad from north towards east)"))?;
+                let z = get("z")?.unwrap_or_else(|| vec![0.0; n]);
+                Ok((0..n)
+                    .map(|i| [radius[i] * angle[i].cos(), radius[i] * angle[i].sin(), z[i], 0.0, 0.0, 0.0])
+                    .collect())
+            }
+            other => Err(self.invalid(field, other.to_string(), "offsets are a list of [x, y, z(, roll, pitch, yaw)] or a polar table { radius, angle_rad }")),
+        }
+    }
+
+    fn phases(&self, raw: &[RawPhase], n: usize, duration_s: f64) -> Result<Vec<Phase>, ScenarioError> {
+        if raw.is_empty() {
+            return Err(self.invalid("phases", "[]", "need at least one phase"));
+        }
+        let mut out: Vec<Phase> = Vec::with_capacity(raw.len());
+        for (k, p) in raw.iter().enumerate() {
+            let f = |s: &str| format!("phases[{k}].{s}");
+            if !p.start_s.is_finite() {
+                return Err(self.invalid(f("start_s"), p.start_s.to_string(), "must be finite"));
+            }
+            if k == 0 && p.start_s != 0.0 {
+                return Err(self.invalid(f("start_s"), p.start_s.to_string(), "the first phase starts at 0 s"));
+            }
+            if let Some(prev) = out.last() {
+                if p.start_s <= prev.start_s {
+                    return Err(self.invalid(f("start_s"), p.start_s.to_string(), format!("must be after the previous phase's start ({} s)", prev.start_s)));
+                }
+            }
+            if p.start_s >= duration_s {
+                return Err(self.invalid(f("start_s"), p.start_s.to_string(), format!("must be before duration_s ({duration_s} s)")));
+            }
+            let reference = self.vec6(&f("reference"), &p.reference)?;
+            let velocity = match &p.velocity {
+                Some(v) => self.vec6(&f("velocity"), v)?,
+                None => [0.0; CHANNELS],
+            };
+            let offsets = self.offsets(&f("offsets"), &p.offsets, n)?;
+            out.push(Phase {
+                name: p.name.clone().unwrap_or_else(|| format!("phase {}", k + 1)),
+                start_s: p.start_s,
+                end_s: duration_s,
+                reference,
+                velocity,
+                offsets,
+            });
+        }
+        for k in 1..out.len() {
+            out[k - 1].end_s = out[k].start_s;
+        }
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn field_path_follows_array_of_tables() {
+        let src = "name = \"a\"\n[[phases]]\nstart_s = 0\n[[phases]]\nstart_s = 1\nofsets = 3\n";
+        let at = src.find("ofsets").unwrap();
+        assert_eq!(field_path_at(src, at), "phases[1].ofsets");
+        let src = "[graph]\nkind = \"path\"\nfoo = 1\n";
+        assert_eq!(field_path_at(src, src.find("foo").unwrap()), "graph.foo");
+    }
+}

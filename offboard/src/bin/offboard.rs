@@ -1,1 +1,229 @@
-fn main() {}
+//! `offboard`: the command line (thin: parse, call the library, map outcomes to exit codes
+//! 0 ok, 1 the run failed its own checks, 2 bad input).
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use offboard::analysis::{self, AnalysisInput};
+use offboard::report;
+use offboard::runner::{self, RunError};
+use offboard::scenario::{self, Scenario};
+use std::io::IsTerminal as _;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+#[derive(Parser, Debug)]
+#[command(name = "offboard", version, about = "tiltswarm swarm controller: run scenarios, analyse NI loops")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Fly (plant = "sitl") or simulate (plant = "linear") a scenario; writes summary.json,
+    /// telemetry.csv, trajectories.svg and errors.svg into --out.
+    Run {
+        /// Scenario TOML file (see scenarios/README.md).
+        scenario: PathBuf,
+        /// Output directory [default: runs/<scenario name>/].
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Simulation speed-up for the SITL fleet (overrides the file's `speedup`; the linear
+        /// plant always runs as fast as it can).
+        #[arg(long)]
+        speedup: Option<f64>,
+        /// Connect to vehicles already running (e.g. udpin:0.0.0.0:14540), one per agent,
+        /// instead of starting `sitl`.
+        #[arg(long, num_args = 1..)]
+        connect: Vec<String>,
+        /// Path of the `sitl` executable [default: beside this executable].
+        #[arg(long)]
+        sitl: Option<PathBuf>,
+    },
+    /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
+    /// verdict at the scenario's beta; writes loci.svg into --out.
+    Analyze {
+        scenario: PathBuf,
+        /// Print the report as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+        /// Output directory for loci.svg [default: runs/<scenario name>/].
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// NI-constrained identification of a live vehicle (not implemented yet).
+    Identify {
+        #[arg(long)]
+        connect: Option<String>,
+        #[arg(long)]
+        spawn: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Live terminal view of every vehicle seen (not implemented yet).
+    Monitor {
+        #[arg(long)]
+        listen: Option<String>,
+    },
+}
+
+fn main() -> ExitCode {
+    match run(std::env::args_os()) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("offboard: error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<ExitCode> {
+    let cli = match Cli::try_parse_from(args) {
+        Ok(c) => c,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return Ok(ExitCode::from(code));
+        }
+    };
+    match cli.command {
+        Command::Run { scenario, out, speedup, connect, sitl } => cmd_run(scenario, out, speedup, connect, sitl),
+        Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
+        Command::Identify { .. } => not_implemented("identify"),
+        Command::Monitor { .. } => not_implemented("monitor"),
+    }
+}
+
+fn not_implemented(what: &str) -> anyhow::Result<ExitCode> {
+    eprintln!("offboard {what}: not implemented yet");
+    Ok(ExitCode::from(2))
+}
+
+/// Load a scenario or report why not (exit code 2).
+fn load(path: &std::path::Path) -> Result<Scenario, ExitCode> {
+    scenario::load(path).map_err(|e| {
+        eprintln!("offboard: bad scenario: {e}");
+        ExitCode::from(2)
+    })
+}
+
+fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
+    let model = scn.plant.model.as_ref()?;
+    Some(AnalysisInput::new(
+        model.to_vec(),
+        scn.controller.channels.to_vec(),
+        scn.k_matrix.clone(),
+        scn.controller.beta,
+    ))
+}
+
+fn cmd_run(
+    path: PathBuf,
+    out: Option<PathBuf>,
+    speedup: Option<f64>,
+    connect: Vec<String>,
+    sitl: Option<PathBuf>,
+) -> anyhow::Result<ExitCode> {
+    let mut scn = match load(&path) {
+        Ok(s) => s,
+        Err(code) => return Ok(code),
+    };
+    if let Some(k) = speedup {
+        if !(k.is_finite() && k > 0.0) {
+            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
+            return Ok(ExitCode::from(2));
+        }
+        scn.speedup = k;
+    }
+    if (!connect.is_empty() || sitl.is_some()) && scn.plant.kind_name() != "sitl" {
+        eprintln!("offboard: --connect / --sitl apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
+        return Ok(ExitCode::from(2));
+    }
+    let beta_star = analysis_input(&scn).and_then(|input| match analysis::analyze(&input) {
+        Ok(r) => r.beta_star,
+        Err(e) => {
+            eprintln!("offboard: warning: analysis failed, beta* unknown: {e}");
+            None
+        }
+    });
+    let bar = if std::io::stdout().is_terminal() {
+        let b = indicatif::ProgressBar::new(1000);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} [{bar:40}] {percent}%")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        b.set_message(format!("{} (t = 0.0 s)", scn.name));
+        Some(b)
+    } else {
+        None
+    };
+    let started = Instant::now();
+    let mut progress = |t: f64, total: f64| {
+        if let Some(b) = &bar {
+            b.set_position(((t / total).clamp(0.0, 1.0) * 1000.0) as u64);
+            b.set_message(format!("{} (t = {t:.1} s)", scn.name));
+        }
+    };
+    let trace = match runner::run(&scn, &mut progress) {
+        Ok(t) => t,
+        Err(RunError::NotImplemented(msg)) => {
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            eprintln!("offboard: {msg}");
+            return Ok(ExitCode::from(2));
+        }
+        Err(e) => {
+            if let Some(b) = &bar {
+                b.finish_and_clear();
+            }
+            eprintln!("offboard: run failed: {e}");
+            return Ok(ExitCode::from(1));
+        }
+    };
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let wall = started.elapsed().as_secs_f64();
+    let summary = report::summarise(&scn, &trace, beta_star, wall);
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
+    report::write_all(&scn, &trace, &summary, &dir).with_context(|| format!("writing results into {}", dir.display()))?;
+    print!("{}", report::render_summary(&summary));
+    println!("results in {}", dir.display());
+    Ok(if summary.checks_passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+fn cmd_analyze(path: PathBuf, json: bool, out: Option<PathBuf>) -> anyhow::Result<ExitCode> {
+    let scn = match load(&path) {
+        Ok(s) => s,
+        Err(code) => return Ok(code),
+    };
+    let Some(input) = analysis_input(&scn) else {
+        eprintln!(
+            "offboard: {}: field `plant`: no channel model to analyse (give plant.x..yaw or plant.model)",
+            path.display()
+        );
+        return Ok(ExitCode::from(2));
+    };
+    let rep = match analysis::analyze(&input) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("offboard: {}: analysis failed: {e}", path.display());
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let loci = dir.join("loci.svg");
+    analysis::plot::plot_loci_svg(&rep.loci, &loci, scn.controller.beta)
+        .with_context(|| format!("writing {}", loci.display()))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+    } else {
+        println!("scenario {} ({}), {} agents", scn.name, path.display(), scn.agents());
+        print!("{}", analysis::render_table(&rep));
+        println!("loci: {}", loci.display());
+    }
+    Ok(if rep.stable_at_beta { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}

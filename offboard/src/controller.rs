@@ -1,0 +1,162 @@
+//! The distributed formation controller: the corrected law (19), one [`AgentController`] per
+//! vehicle holding only its own channel filter states and its neighbour list, stepped at the
+//! control rate with discretised channels n1..n6.
+//!
+//! erratum (NI_THEORY §5.5: sign and parenthesisation): the paper prints the neighbour term as
+//! sum_j w_ij((y_i - h_i) - (y_j - h_j)) (positive feedback) and leaves the pinning term outside
+//! beta Sigma_c. Taken literally the loop is unstable. The law implemented is
+//!   u_i = beta Sigma_c(s) [ sum_j w_ij ((y_j - h_j) - (y_i - h_i)) + w_0i (r_i + h_i - y_i) ]
+//! (+ the optional feed-forward r_i + h_i).
+
+use crate::graph::Graph;
+use crate::linear::Channels;
+use crate::lti::{LtiError, SisoDiscrete, SisoState, SISO_MAX_ORDER};
+use crate::runner::CHANNELS;
+
+/// How the continuous channels n1..n6 become discrete ones at the control rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Discretisation {
+    /// Exact for an error signal held between ticks (matrix exponential).
+    Zoh,
+    /// Bilinear, optionally pre-warped to match at this frequency (rad/s).
+    Tustin { prewarp_rad_s: Option<f64> },
+}
+
+/// One vehicle's share of the protocol: its neighbours (index, w_ij), its pinning gain w_0i,
+/// and its six discretised controller channels (persistent state, reset by [`reset`]).
+///
+/// [`reset`]: AgentController::reset
+#[derive(Debug, Clone)]
+pub struct AgentController {
+    index: usize,
+    neighbours: Vec<(usize, f64)>,
+    pin: f64,
+    /// The discretised n1..n6 (shared coefficients, copied per agent: they are small arrays).
+    channels: [SisoDiscrete; CHANNELS],
+    /// This agent's filter memory.
+    state: [SisoState; CHANNELS],
+}
+
+impl AgentController {
+    /// The agent this controller belongs to (0-based).
+    pub fn index(&self) -> usize {
+        self.index
+    }
+
+    pub fn neighbours(&self) -> &[(usize, f64)] {
+        &self.neighbours
+    }
+
+    /// Zero every channel state.
+    pub fn reset(&mut self) {
+        self.state = [[0.0; SISO_MAX_ORDER]; CHANNELS];
+    }
+
+    /// The bracket of (19) for this agent and channel c:
+    /// sum_j w_ij ((y_j - h_j) - (y_i - h_i)) + w_0i (r + h_i - y_i).
+    /// Reads only this agent's and its neighbours' outputs.
+    pub fn error(&self, c: usize, y: &[[f64; CHANNELS]], h: &[[f64; CHANNELS]], r: &[f64; CHANNELS]) -> f64 {
+        let i = self.index;
+        let own = y[i][c] - h[i][c];
+        let mut e = 0.0;
+        for &(j, w) in &self.neighbours {
+            e += w * ((y[j][c] - h[j][c]) - own);
+        }
+        e + self.pin * (r[c] + h[i][c] - y[i][c])
+    }
+
+    /// One control tick: u_i = beta n_c[e] (+ r + h_i). O(degree), no allocation.
+    pub fn step(
+        &mut self,
+        beta: f64,
+        feedforward: bool,
+        y: &[[f64; CHANNELS]],
+        h: &[[f64; CHANNELS]],
+        r: &[f64; CHANNELS],
+        u: &mut [f64; CHANNELS],
+    ) {
+        for c in 0..CHANNELS {
+            let e = self.error(c, y, h, r);
+            let mut uc = beta * self.channels[c].step(&mut self.state[c], e);
+            if feedforward {
+                uc += r[c] + h[self.index][c];
+            }
+            u[c] = uc;
+        }
+    }
+}
+
+/// The fleet's controllers (one per agent) plus the shared gain beta and feed-forward flag.
+#[derive(Debug, Clone)]
+pub struct FormationController {
+    beta: f64,
+    feedforward: bool,
+    dt: f64,
+    agents: Vec<AgentController>,
+}
+
+impl FormationController {
+    /// Discretise the channels at `dt` and give every agent its neighbour list from `graph`.
+    ///
+    /// # Errors
+    /// [`LtiError`] when a channel cannot be discretised at this step.
+    pub fn new(
+        graph: &Graph,
+        channels: &Channels,
+        beta: f64,
+        feedforward: bool,
+        dt: f64,
+        method: Discretisation,
+    ) -> Result<FormationController, LtiError> {
+        let mut template = Vec::with_capacity(CHANNELS);
+        for g in channels {
+            template.push(match method {
+                Discretisation::Zoh => g.discretize_zoh(dt)?,
+                Discretisation::Tustin { prewarp_rad_s } => g.discretize_tustin(dt, prewarp_rad_s)?,
+            });
+        }
+        let template: [SisoDiscrete; CHANNELS] =
+            template.try_into().map_err(|_| LtiError::Dimension("six controller channels".into()))?;
+        let agents = (0..graph.len())
+            .map(|i| AgentController {
+                index: i,
+                neighbours: graph.neighbours(i).to_vec(),
+                pin: graph.pinning()[i],
+                channels: template,
+                state: [[0.0; SISO_MAX_ORDER]; CHANNELS],
+            })
+            .collect();
+        Ok(FormationController { beta, feedforward, dt, agents })
+    }
+
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    pub fn agents(&self) -> &[AgentController] {
+        &self.agents
+    }
+
+    pub fn reset(&mut self) {
+        self.agents.iter_mut().for_each(AgentController::reset);
+    }
+
+    /// One tick for the whole fleet: outputs y (all agents, as each agent's neighbours report
+    /// them), offsets h, reference r -> setpoints u. O(agents + edges), no allocation.
+    pub fn step(
+        &mut self,
+        y: &[[f64; CHANNELS]],
+        h: &[[f64; CHANNELS]],
+        r: &[f64; CHANNELS],
+        u: &mut [[f64; CHANNELS]],
+    ) {
+        let (beta, ff) = (self.beta, self.feedforward);
+        for (agent, ui) in self.agents.iter_mut().zip(u.iter_mut()) {
+            agent.step(beta, ff, y, h, r, ui);
+        }
+    }
+}

@@ -1,0 +1,559 @@
+//! Run reports: the per-phase figures (settling, final and steady-state errors, separation),
+//! `summary.json`, `telemetry.csv`, `trajectories.svg` (the paper's Fig. 5), `errors.svg` and
+//! the summary table printed at the end of `offboard run`.
+//!
+//! Computing ([`summarise`], [`steady_state_errors`]) is separate from writing and plotting.
+
+use crate::runner::{Sample, Trace, CHANNELS};
+use crate::scenario::{PlantKind, Scenario, Simulation};
+use nalgebra::{DMatrix, DVector};
+use plotters::prelude::*;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::Path;
+
+/// The 2 % band of the settling time (of each channel's largest initial error in the phase).
+pub const SETTLING_BAND: f64 = 0.02;
+
+/// Per-channel settling times (s after the phase start), worst agent.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ChannelSettling {
+    pub x: Option<f64>,
+    pub y: Option<f64>,
+    pub z: Option<f64>,
+}
+
+/// Figures of one phase.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PhaseSummary {
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    /// Worst over agents and x, y, z of the time after which |target - y| stays within 2 % of
+    /// the channel's largest error over the fleet at the phase start; None if some channel is
+    /// still outside at the phase end.
+    pub settling_time_s: Option<f64>,
+    pub settling_by_channel_s: ChannelSettling,
+    /// RMS and max over agents and samples of |p_i - (r + h_i)| in the last second of the phase.
+    pub final_rms_error_m: f64,
+    pub final_max_error_m: f64,
+    /// max_i |p_i - (r + h_i)| at the end of the phase (the paper's e(10-)).
+    pub end_error_max_m: f64,
+    /// Closed-form steady-state position error max_i |E_ss,i| of the corrected law
+    /// (NI_THEORY §4): E_ss = (I + beta Sigma_c(0) Sigma(0) K)^-1 (1 r + h) per channel
+    /// (without feed-forward). None for a moving reference or without a plant model.
+    pub steady_state_error_m: Option<f64>,
+}
+
+/// What `summary.json` holds (DESIGN.md §5).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub file: String,
+    pub plant: String,
+    pub simulation: String,
+    pub agents: usize,
+    pub seed: u64,
+    pub beta: f64,
+    /// From `analysis::analyze` on the scenario's plant model; None without a model or without
+    /// a finite gain margin.
+    pub beta_star: Option<f64>,
+    pub k_eigenvalues: Vec<f64>,
+    pub phases: Vec<PhaseSummary>,
+    pub min_separation_m: f64,
+    pub setpoints_sent: u64,
+    pub telemetry_received: u64,
+    pub sim_time_s: f64,
+    pub wall_time_s: f64,
+    pub checks_passed: bool,
+    pub check_failures: Vec<String>,
+}
+
+fn pos_err(a: &[f64; CHANNELS], b: &[f64; CHANNELS]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Position error |p_i - (r + h_i)| of every agent at a sample.
+pub fn errors_at(scn: &Scenario, s: &Sample) -> Vec<f64> {
+    (0..s.y.len()).map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i))).collect()
+}
+
+/// Steady-state error vectors e_i = r + h_i - y_i of every agent for a phase held forever, in
+/// closed form from the DC gains: per channel, (I + beta n(0) g(0) K) y = beta n(0) g(0)
+/// (K h + P 1 r) (+ g(0)(1 r + h) with feed-forward). Equals NI_THEORY §4's
+/// E_ss = (I + beta Sigma_c(0) Sigma(0) K)^-1 (1 r + h) without feed-forward. None for a moving
+/// reference, without a plant model, or for a singular system.
+pub fn steady_state_errors(scn: &Scenario, phase: usize) -> Option<Vec<[f64; CHANNELS]>> {
+    let p = &scn.phases[phase];
+    let model = scn.plant.model.as_ref()?;
+    if p.velocity.iter().any(|&v| v != 0.0) {
+        return None;
+    }
+    let n = scn.agents();
+    let k = &scn.k_matrix;
+    let pin = scn.graph.pinning();
+    let beta = scn.controller.beta;
+    let mut e = vec![[0.0; CHANNELS]; n];
+    for c in 0..CHANNELS {
+        let g = model[c].dc_gain();
+        let nc = scn.controller.channels[c].dc_gain();
+        let gain = beta * nc * g;
+        if !gain.is_finite() {
+            return None;
+        }
+        let m = DMatrix::<f64>::identity(n, n) + k * gain;
+        let h = DVector::from_fn(n, |i, _| p.offsets[i][c]);
+        let r1 = DVector::from_fn(n, |i, _| pin[i] * p.reference[c]);
+        let mut rhs = (k * &h + r1) * gain;
+        if scn.controller.feedforward {
+            rhs += DVector::from_fn(n, |i, _| g * (p.reference[c] + p.offsets[i][c]));
+        }
+        let y = m.lu().solve(&rhs)?;
+        for i in 0..n {
+            e[i][c] = p.reference[c] + p.offsets[i][c] - y[i];
+        }
+    }
+    Some(e)
+}
+
+/// Time (s after the phase start) after which |e| stays within `band`; None if the last
+/// sample is still outside.
+fn settling(samples: &[(f64, f64)], start: f64, band: f64) -> Option<f64> {
+    match samples.iter().rposition(|&(_, e)| e.abs() > band) {
+        None => Some(0.0),
+        Some(k) if k + 1 == samples.len() => None,
+        Some(k) => Some(samples[k + 1].0 - start),
+    }
+}
+
+fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
+    let p = &scn.phases[k];
+    let samples: Vec<&Sample> = trace.samples.iter().filter(|s| s.phase == k).collect();
+    let n = scn.agents();
+    let mut by_channel = [Some(0.0f64); 3];
+    for (c, slot) in by_channel.iter_mut().enumerate() {
+        let series: Vec<Vec<(f64, f64)>> = (0..n)
+            .map(|i| samples.iter().map(|s| (s.t, Trace::target(scn, s, i)[c] - s.y[i][c])).collect())
+            .collect();
+        // One band per channel for the whole fleet: 2 % of the largest initial error of that
+        // channel (an agent whose own target barely moves still has to follow its neighbours).
+        let e0 = series.iter().filter_map(|v| v.first()).map(|p| p.1.abs()).fold(0.0, f64::max);
+        if e0 < 1e-9 {
+            continue; // this channel does not move in this phase
+        }
+        for v in &series {
+            let t = settling(v, p.start_s, SETTLING_BAND * e0);
+            *slot = match (*slot, t) {
+                (Some(a), Some(b)) => Some(a.max(b)),
+                _ => None,
+            };
+        }
+    }
+    let settling_time_s = by_channel.iter().try_fold(0.0f64, |acc, t| t.map(|t| acc.max(t)));
+    let window: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.t >= p.end_s - 1.0 - 1e-9)
+        .flat_map(|s| errors_at(scn, s))
+        .collect();
+    let rms = if window.is_empty() { f64::NAN } else { (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt() };
+    let max = window.iter().copied().fold(0.0, f64::max);
+    let end = samples.last().map(|s| errors_at(scn, s).into_iter().fold(0.0, f64::max)).unwrap_or(f64::NAN);
+    let ess = steady_state_errors(scn, k).map(|e| {
+        e.iter().map(|ei| (ei[0] * ei[0] + ei[1] * ei[1] + ei[2] * ei[2]).sqrt()).fold(0.0, f64::max)
+    });
+    PhaseSummary {
+        name: p.name.clone(),
+        start_s: p.start_s,
+        end_s: p.end_s,
+        settling_time_s,
+        settling_by_channel_s: ChannelSettling { x: by_channel[0], y: by_channel[1], z: by_channel[2] },
+        final_rms_error_m: rms,
+        final_max_error_m: max,
+        end_error_max_m: end,
+        steady_state_error_m: ess,
+    }
+}
+
+/// Smallest distance between two agents over the whole run (0 when they start stacked).
+pub fn min_separation(trace: &Trace) -> f64 {
+    let mut best = f64::INFINITY;
+    for s in &trace.samples {
+        for i in 0..s.y.len() {
+            for j in i + 1..s.y.len() {
+                best = best.min(pos_err(&s.y[i], &s.y[j]));
+            }
+        }
+    }
+    best
+}
+
+/// Every figure of the run, and the run's own checks: each phase settles, its final max error
+/// is within `checks.final_max_error_m`, and agents keep `checks.min_separation_m` apart.
+pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_time_s: f64) -> Summary {
+    let phases: Vec<PhaseSummary> = (0..scn.phases.len()).map(|k| phase_summary(scn, trace, k)).collect();
+    let min_sep = min_separation(trace);
+    let mut failures = Vec::new();
+    for p in &phases {
+        if p.settling_time_s.is_none() {
+            failures.push(format!("{}: not settled within 2 % by {} s", p.name, p.end_s));
+        }
+        if !(p.final_max_error_m <= scn.checks.final_max_error_m) {
+            failures.push(format!(
+                "{}: final max error {:.3e} m exceeds checks.final_max_error_m = {} m",
+                p.name, p.final_max_error_m, scn.checks.final_max_error_m
+            ));
+        }
+    }
+    if let Some(limit) = scn.checks.min_separation_m {
+        if min_sep < limit {
+            failures.push(format!("min separation {min_sep:.3} m below checks.min_separation_m = {limit} m"));
+        }
+    }
+    let simulation = match scn.plant.kind {
+        PlantKind::Linear { simulation: Simulation::Exact } => "exact",
+        PlantKind::Linear { simulation: Simulation::Sampled } => "sampled",
+        PlantKind::Sitl(_) => "sitl",
+    };
+    Summary {
+        scenario: scn.name.clone(),
+        file: scn.file.display().to_string(),
+        plant: scn.plant.kind_name().to_string(),
+        simulation: simulation.to_string(),
+        agents: scn.agents(),
+        seed: scn.seed,
+        beta: scn.controller.beta,
+        beta_star,
+        k_eigenvalues: scn.graph.k_eigenvalues(),
+        phases,
+        min_separation_m: min_sep,
+        setpoints_sent: trace.setpoints_sent,
+        telemetry_received: trace.telemetry_received,
+        sim_time_s: trace.sim_time_s,
+        wall_time_s,
+        checks_passed: failures.is_empty(),
+        check_failures: failures,
+    }
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.prec$}"))
+}
+
+/// The table printed at the end of a run.
+pub fn render_summary(s: &Summary) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "scenario {}  plant {} ({})  agents {}  beta {}  beta* {}",
+        s.scenario,
+        s.plant,
+        s.simulation,
+        s.agents,
+        s.beta,
+        opt(s.beta_star, 2)
+    );
+    let _ = writeln!(
+        out,
+        "{:<10} {:>7} {:>7} {:>9} {:>20} {:>11} {:>11} {:>11} {:>11}",
+        "phase", "start_s", "end_s", "settle_s", "settle x/y/z s", "rms_err_m", "max_err_m", "end_err_m", "e_ss_m"
+    );
+    for p in &s.phases {
+        let c = &p.settling_by_channel_s;
+        let _ = writeln!(
+            out,
+            "{:<10} {:>7.2} {:>7.2} {:>9} {:>20} {:>11.3e} {:>11.3e} {:>11.3e} {:>11}",
+            p.name,
+            p.start_s,
+            p.end_s,
+            opt(p.settling_time_s, 2),
+            format!("{}/{}/{}", opt(c.x, 2), opt(c.y, 2), opt(c.z, 2)),
+            p.final_rms_error_m,
+            p.final_max_error_m,
+            p.end_error_max_m,
+            p.steady_state_error_m.map_or("-".into(), |e| format!("{e:.3e}")),
+        );
+    }
+    let _ = writeln!(
+        out,
+        "min separation {:.3} m  setpoints sent {}  telemetry received {}  sim {:.1} s  wall {:.2} s",
+        s.min_separation_m, s.setpoints_sent, s.telemetry_received, s.sim_time_s, s.wall_time_s
+    );
+    if s.checks_passed {
+        let _ = writeln!(out, "checks: passed");
+    } else {
+        for f in &s.check_failures {
+            let _ = writeln!(out, "check FAILED: {f}");
+        }
+    }
+    out
+}
+
+/// Write `telemetry.csv`: t, agent (1-based), x..psi, x_d..psi_d, error, then phase and the
+/// target x_t, y_t, z_t (NED m, rad).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t")?;
+    for s in &trace.samples {
+        let errs = errors_at(scn, s);
+        for i in 0..s.y.len() {
+            let tgt = Trace::target(scn, s, i);
+            write!(w, "{:.6},{}", s.t, i + 1)?;
+            for v in s.y[i].iter().chain(&s.u[i]) {
+                write!(w, ",{v:.9e}")?;
+            }
+            writeln!(w, ",{:.9e},{},{:.6},{:.6},{:.6}", errs[i], s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+        }
+    }
+    w.flush()
+}
+
+/// Write `summary.json`.
+///
+/// # Errors
+/// I/O or serialisation errors.
+pub fn write_summary_json(s: &Summary, path: &Path) -> std::io::Result<()> {
+    let text = serde_json::to_string_pretty(s).map_err(std::io::Error::other)?;
+    std::fs::write(path, text + "\n")
+}
+
+// ---------------------------------------------------------------------------------------------
+// Plots. plotters draws the data; fonts are not compiled in (no `ttf`), so the few labels are
+// hand-written SVG <text> elements placed with the chart's own coordinate mapping.
+
+const W: u32 = 900;
+const H: u32 = 700;
+const MARGIN: i32 = 60;
+
+fn agent_colour(i: usize) -> RGBColor {
+    let c = Palette99::pick(i).to_rgba();
+    RGBColor(c.0, c.1, c.2)
+}
+
+fn svg_text(x: i32, y: i32, size: u32, anchor: &str, text: &str) -> String {
+    let esc = text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    format!(
+        "<text x=\"{x}\" y=\"{y}\" font-family=\"sans-serif\" font-size=\"{size}\" text-anchor=\"{anchor}\">{esc}</text>\n"
+    )
+}
+
+fn insert_texts(svg: String, texts: &str) -> String {
+    match svg.rfind("</svg>") {
+        Some(k) => format!("{}{}{}", &svg[..k], texts, &svg[k..]),
+        None => svg + texts,
+    }
+}
+
+fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let span = (hi - lo).abs().max(1e-12);
+    let raw = span / n as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= n as f64).unwrap_or(mag * 10.0);
+    let mut t = (lo / step).ceil() * step;
+    let mut out = Vec::new();
+    while t <= hi + 1e-9 * step {
+        out.push(if t.abs() < 1e-12 * step { 0.0 } else { t });
+        t += step;
+    }
+    out
+}
+
+fn plot_error(e: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::other(e.to_string())
+}
+
+/// The paper's Fig. 5: x-y paths of every agent, the reference and targets r + h_i, and the
+/// formation at the end of each phase. Axes as in the paper: x (north) right, y (east) up.
+pub fn trajectories_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
+    let mut svg = String::new();
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let mut grow = |x: f64, y: f64| {
+        xmin = xmin.min(x);
+        xmax = xmax.max(x);
+        ymin = ymin.min(y);
+        ymax = ymax.max(y);
+    };
+    for s in &trace.samples {
+        for (i, y) in s.y.iter().enumerate() {
+            grow(y[0], y[1]);
+            let t = Trace::target(scn, s, i);
+            grow(t[0], t[1]);
+        }
+    }
+    if !xmin.is_finite() {
+        (xmin, xmax, ymin, ymax) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    // Equal scales on both axes so the formation shapes are not distorted.
+    let (cx, cy) = ((xmin + xmax) / 2.0, (ymin + ymax) / 2.0);
+    let plot_w = (W as i32 - 2 * MARGIN) as f64;
+    let plot_h = (H as i32 - 2 * MARGIN) as f64;
+    let scale = ((xmax - xmin).max(1e-3) / plot_w).max((ymax - ymin).max(1e-3) / plot_h) * 1.1;
+    let (hx, hy) = (scale * plot_w / 2.0, scale * plot_h / 2.0);
+    let (x0, x1, y0, y1) = (cx - hx, cx + hx, cy - hy, cy + hy);
+    let mut texts = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(MARGIN as u32)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_error)?;
+        let grey = RGBColor(200, 200, 200);
+        for t in nice_ticks(x0, x1, 8) {
+            chart.draw_series(LineSeries::new(vec![(t, y0), (t, y1)], grey.stroke_width(1))).map_err(plot_error)?;
+            let (px, py) = chart.backend_coord(&(t, y0));
+            texts.push_str(&svg_text(px, py + 18, 12, "middle", &format!("{t}")));
+        }
+        for t in nice_ticks(y0, y1, 8) {
+            chart.draw_series(LineSeries::new(vec![(x0, t), (x1, t)], grey.stroke_width(1))).map_err(plot_error)?;
+            let (px, py) = chart.backend_coord(&(x0, t));
+            texts.push_str(&svg_text(px - 6, py + 4, 12, "end", &format!("{t}")));
+        }
+        chart
+            .draw_series(LineSeries::new(vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], BLACK.stroke_width(1)))
+            .map_err(plot_error)?;
+        let n = scn.agents();
+        for i in 0..n {
+            let col = agent_colour(i);
+            chart
+                .draw_series(LineSeries::new(trace.samples.iter().map(|s| (s.y[i][0], s.y[i][1])), col.stroke_width(2)))
+                .map_err(plot_error)?;
+        }
+        // End of each phase: formation polygon (agent order), agents (dots), targets (crosses),
+        // reference (large circle).
+        for k in 0..scn.phases.len() {
+            let Some(last) = trace.samples.iter().filter(|s| s.phase == k).next_back() else { continue };
+            let mut poly: Vec<(f64, f64)> = last.y.iter().map(|y| (y[0], y[1])).collect();
+            if let Some(&first) = poly.first() {
+                poly.push(first);
+            }
+            chart.draw_series(LineSeries::new(poly, BLACK.mix(0.5).stroke_width(1))).map_err(plot_error)?;
+            for i in 0..n {
+                let t = Trace::target(scn, last, i);
+                chart
+                    .draw_series(PointSeries::of_element(vec![(t[0], t[1])], 7, BLACK.stroke_width(2), &|c, s, st| {
+                        Cross::new(c, s, st)
+                    }))
+                    .map_err(plot_error)?;
+                chart
+                    .draw_series(PointSeries::of_element(vec![(last.y[i][0], last.y[i][1])], 4, agent_colour(i).filled(), &|c, s, st| {
+                        Circle::new(c, s, st)
+                    }))
+                    .map_err(plot_error)?;
+                let (px, py) = chart.backend_coord(&(last.y[i][0], last.y[i][1]));
+                texts.push_str(&svg_text(px + 7, py - 7, 11, "start", &format!("{}", i + 1)));
+            }
+            let r = scn.phases[k].reference_at(last.t);
+            chart
+                .draw_series(PointSeries::of_element(vec![(r[0], r[1])], 9, RED.stroke_width(2), &|c, s, st| Circle::new(c, s, st)))
+                .map_err(plot_error)?;
+            let (px, py) = chart.backend_coord(&(r[0], r[1]));
+            texts.push_str(&svg_text(px + 12, py + 16, 12, "start", &format!("r, {} (t = {:.1} s)", scn.phases[k].name, last.t)));
+        }
+        root.present().map_err(plot_error)?;
+    }
+    texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &format!("{}: x-y paths, targets r + h_i (x), formation at each phase end", scn.name)));
+    texts.push_str(&svg_text(W as i32 / 2, H as i32 - 15, 13, "middle", "x (north) [m]"));
+    texts.push_str(&format!(
+        "<text x=\"18\" y=\"{}\" font-family=\"sans-serif\" font-size=\"13\" text-anchor=\"middle\" transform=\"rotate(-90 18 {})\">y (east) [m]</text>\n",
+        H / 2,
+        H / 2
+    ));
+    Ok(insert_texts(svg, &texts))
+}
+
+/// Position error |p_i - (r + h_i)| against time per agent, log scale.
+pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
+    let floor = 1e-6;
+    let series: Vec<Vec<(f64, f64)>> = (0..scn.agents())
+        .map(|i| {
+            trace
+                .samples
+                .iter()
+                .map(|s| (s.t, pos_err(&s.y[i], &Trace::target(scn, s, i)).max(floor)))
+                .collect()
+        })
+        .collect();
+    let emax = series.iter().flatten().map(|p| p.1).fold(floor * 10.0, f64::max) * 2.0;
+    let t1 = scn.duration_s;
+    let mut svg = String::new();
+    let mut texts = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (W, H / 2 + 100)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(MARGIN as u32)
+            .build_cartesian_2d(0.0..t1, (floor..emax).log_scale())
+            .map_err(plot_error)?;
+        let grey = RGBColor(210, 210, 210);
+        let mut decade = 10f64.powf(floor.log10().ceil());
+        while decade <= emax {
+            chart.draw_series(LineSeries::new(vec![(0.0, decade), (t1, decade)], grey.stroke_width(1))).map_err(plot_error)?;
+            let (px, py) = chart.backend_coord(&(0.0, decade));
+            texts.push_str(&svg_text(px - 6, py + 4, 12, "end", &format!("1e{}", decade.log10().round())));
+            decade *= 10.0;
+        }
+        for t in nice_ticks(0.0, t1, 10) {
+            let (px, py) = chart.backend_coord(&(t, floor));
+            texts.push_str(&svg_text(px, py + 18, 12, "middle", &format!("{t}")));
+        }
+        for p in &scn.phases[1..] {
+            chart
+                .draw_series(LineSeries::new(vec![(p.start_s, floor), (p.start_s, emax)], BLACK.mix(0.4).stroke_width(1)))
+                .map_err(plot_error)?;
+        }
+        chart
+            .draw_series(LineSeries::new(vec![(0.0, floor), (t1, floor), (t1, emax), (0.0, emax), (0.0, floor)], BLACK.stroke_width(1)))
+            .map_err(plot_error)?;
+        for (i, s) in series.into_iter().enumerate() {
+            chart.draw_series(LineSeries::new(s, agent_colour(i).stroke_width(2))).map_err(plot_error)?;
+            let (px, py) = chart.backend_coord(&(t1, emax));
+            texts.push_str(&format!(
+                "<text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"12\" fill=\"#{:02x}{:02x}{:02x}\">agent {}</text>\n",
+                px + 6,
+                py + 14 + 16 * i as i32,
+                agent_colour(i).0,
+                agent_colour(i).1,
+                agent_colour(i).2,
+                i + 1
+            ));
+        }
+        root.present().map_err(plot_error)?;
+    }
+    texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &format!("{}: position error |p_i - (r + h_i)| [m]", scn.name)));
+    texts.push_str(&svg_text(W as i32 / 2, (H / 2 + 100) as i32 - 15, 13, "middle", "t [s]"));
+    Ok(insert_texts(svg, &texts))
+}
+
+/// Write every output file into `dir` (created if needed).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_all(scn: &Scenario, trace: &Trace, summary: &Summary, dir: &Path) -> std::io::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    write_summary_json(summary, &dir.join("summary.json"))?;
+    write_telemetry_csv(scn, trace, &dir.join("telemetry.csv"))?;
+    std::fs::write(dir.join("trajectories.svg"), trajectories_svg(scn, trace)?)?;
+    std::fs::write(dir.join("errors.svg"), errors_svg(scn, trace)?)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settling_finds_last_exit_from_band() {
+        let s = [(0.0, 1.0), (1.0, 0.5), (2.0, 0.01), (3.0, 0.03), (4.0, 0.01), (5.0, 0.0)];
+        assert_eq!(settling(&s, 0.0, 0.02), Some(4.0));
+        assert_eq!(settling(&s[..4], 0.0, 0.02), None);
+    }
+
+    #[test]
+    fn ticks_are_round() {
+        assert_eq!(nice_ticks(0.0, 20.0, 10), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0]);
+    }
+}
