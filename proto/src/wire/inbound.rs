@@ -272,10 +272,12 @@ fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandReques
     let bad = |field: &'static str, value: f64| Rejected::BadCommand { source, command_id, field, value };
     let c = match command_id {
         cmd::COMPONENT_ARM_DISARM => {
-            let arm = match p[0] {
-                v if v == 1.0 => true,
-                v if v == 0.0 => false,
-                v => return Err(bad("param1", v)),
+            let arm = if p[0] == 1.0 {
+                true
+            } else if p[0] == 0.0 {
+                false
+            } else {
+                return Err(bad("param1", p[0]));
             };
             // 21196 is PX4's (and MAVSDK's) force; 2989 the ArduPilot value QGC/MAVProxy send.
             let force = p[1] == 21196.0 || p[1] == 2989.0;

@@ -531,7 +531,7 @@ impl Encoder {
         self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
         let id = self.statustext_id;
         let mut chunks: Vec<&[u8]> = bytes.chunks(STATUSTEXT_LEN).collect();
-        if bytes.len() % STATUSTEXT_LEN == 0 {
+        if bytes.len().is_multiple_of(STATUSTEXT_LEN) {
             chunks.push(&[]);
         }
         for (k, c) in chunks.iter().enumerate().take(256) {

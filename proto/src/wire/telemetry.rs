@@ -190,8 +190,11 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
 /// 50 bytes ends it). Unchunked texts (id 0) come out at once.
 #[derive(Debug, Default)]
 pub struct StatusTextAssembler {
-    pending: Vec<((u8, u8, u16), Severity, String, u8)>,
+    pending: Vec<Pending>,
 }
+
+/// A text being reassembled: (sysid, compid, id), severity, text so far, next chunk_seq.
+type Pending = ((u8, u8, u16), Severity, String, u8);
 
 impl StatusTextAssembler {
     pub fn new() -> StatusTextAssembler {

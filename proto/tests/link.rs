@@ -1,0 +1,73 @@
+//! UdpLink answers every peer: `send_to_all` reaches the default remote and every address heard
+//! from (each once), `try_recv` polls without blocking. Loopback only, free ports, every wait
+//! under a timeout.
+
+use std::net::{Ipv4Addr, SocketAddr, UdpSocket};
+use std::time::Duration;
+
+use proto::UdpLink;
+
+fn any() -> SocketAddr {
+    SocketAddr::from((Ipv4Addr::LOCALHOST, 0))
+}
+
+fn recv(s: &UdpSocket) -> Vec<u8> {
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    let mut b = [0u8; 64];
+    let n = s.recv(&mut b).expect("datagram within 5 s");
+    b[..n].to_vec()
+}
+
+#[tokio::test]
+async fn send_to_all_reaches_default_remote_and_peers() {
+    let remote = UdpSocket::bind(any()).unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    let addr = link.local_addr().unwrap();
+    let a = UdpSocket::bind(any()).unwrap();
+    let b = UdpSocket::bind(any()).unwrap();
+    let mut buf = [0u8; 64];
+    for (s, msg) in [(&a, b"from a"), (&b, b"from b")] {
+        s.send_to(msg, addr).unwrap();
+        let (n, from) = tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+        assert_eq!((&buf[..n], from), (&msg[..], s.local_addr().unwrap()));
+    }
+    // A peer heard twice is still one peer.
+    a.send_to(b"again", addr).unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+    let mut peers = link.peers();
+    peers.sort();
+    let mut expect = vec![a.local_addr().unwrap(), b.local_addr().unwrap()];
+    expect.sort();
+    assert_eq!(peers, expect);
+
+    assert_eq!(link.send_to_all(b"telemetry"), 3);
+    for s in [&remote, &a, &b] {
+        assert_eq!(recv(s), b"telemetry");
+    }
+    link.send_to(a.local_addr().unwrap(), b"only a").unwrap();
+    assert_eq!(recv(&a), b"only a");
+}
+
+#[tokio::test]
+async fn default_remote_that_is_also_a_peer_gets_one_copy() {
+    let remote = UdpSocket::bind(any()).unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    remote.send_to(b"hi", link.local_addr().unwrap()).unwrap();
+    let mut buf = [0u8; 16];
+    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+    assert_eq!(link.send_to_all(b"x"), 1);
+    assert_eq!(recv(&remote), b"x");
+}
+
+#[tokio::test]
+async fn try_recv_polls() {
+    let link = UdpLink::bind(any(), None).await.unwrap();
+    let mut buf = [0u8; 16];
+    assert!(link.try_recv(&mut buf).unwrap().is_none());
+    assert_eq!(link.send_to_all(b"nobody"), 0);
+    let s = UdpSocket::bind(any()).unwrap();
+    s.send_to(b"poll", link.local_addr().unwrap()).unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.socket().readable()).await.unwrap().unwrap();
+    let got = link.try_recv(&mut buf).unwrap().expect("readable");
+    assert_eq!(&buf[..got.0], b"poll");
+}
