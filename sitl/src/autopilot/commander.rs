@@ -98,6 +98,8 @@ const LAND_DEBOUNCE_S: f64 = 0.3;
 const LAND_STILL_SPEED: f64 = 0.3;
 /// Takeoff is complete within this distance of the target altitude (m).
 const TAKEOFF_DONE_M: f64 = 0.1;
+/// ... and slower than this vertically (m/s).
+const TAKEOFF_DONE_SPEED: f64 = 0.2;
 /// AUTO.LAND pushes the setpoint this far below the ground so the vehicle settles on it (m).
 const LAND_BELOW_GROUND_M: f64 = 0.3;
 /// PX4's force codes for COMPONENT_ARM_DISARM p2.
@@ -583,11 +585,17 @@ impl Commander {
         let Some(t0) = c.t0.filter(|_| self.armed) else {
             return hold_at([c.xy[0], c.xy[1], c.z0], c.yaw);
         };
-        let dir = (c.z_target - c.z0).signum();
-        let travelled = cfg.takeoff_speed * (now - t0);
-        let ramp_done = travelled >= (c.z_target - c.z0).abs();
-        let (z, vz) = if ramp_done { (c.z_target, 0.0) } else { (c.z0 + dir * travelled, dir * cfg.takeoff_speed) };
-        if ramp_done && (nav.p_n[2] - c.z_target).abs() < TAKEOFF_DONE_M {
+        // Cosine climb profile z0 -> z_target with peak speed MPC_TKO_SPEED: position, velocity
+        // and acceleration feed-forward are consistent and zero at both ends, so the vehicle
+        // arrives without overshoot. Duration T = pi |dz| / (2 v_max).
+        let dz = c.z_target - c.z0;
+        let dur = (std::f64::consts::PI * dz.abs() / (2.0 * cfg.takeoff_speed)).max(1e-3);
+        let tau = (now - t0).clamp(0.0, dur);
+        let w = std::f64::consts::PI / dur;
+        let z = c.z0 + dz * 0.5 * (1.0 - (w * tau).cos());
+        let vz = dz * 0.5 * w * (w * tau).sin();
+        let az = if tau < dur { dz * 0.5 * w * w * (w * tau).cos() } else { 0.0 };
+        if tau >= dur && (nav.p_n[2] - c.z_target).abs() < TAKEOFF_DONE_M && nav.v_n[2].abs() < TAKEOFF_DONE_SPEED {
             self.hold = hold_at([c.xy[0], c.xy[1], c.z_target], c.yaw);
             self.say(Severity::Info, "Takeoff complete");
             self.climb = None;
@@ -595,7 +603,13 @@ impl Commander {
             self.say(Severity::Info, format!("Mode: {}", FlightMode::AutoLoiter.name()));
             return self.hold;
         }
-        Target { p_n: [c.xy[0], c.xy[1], z], v_ff_n: [0.0, 0.0, vz], euler: [0.0, 0.0, c.yaw], ..Target::default() }
+        Target {
+            p_n: [c.xy[0], c.xy[1], z],
+            v_ff_n: [0.0, 0.0, vz],
+            a_ff_n: [0.0, 0.0, az],
+            euler: [0.0, 0.0, c.yaw],
+            ..Target::default()
+        }
     }
 
     fn land_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {
