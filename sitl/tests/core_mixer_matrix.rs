@@ -1,7 +1,9 @@
 //! M of (4) equals [k_t Psi_t; k_t Psi_d + k_d Psi_t], agrees with the rotor geometry of
-//! NI_THEORY §5.4, has det M = 27 k_t^6 l0^3 / 4 (independent of k_d), and M M^-1 = I.
+//! NI_THEORY §5.4, has det M = 27 k_t^6 l0^3 / 4 (independent of k_d), and M M^-1 = I; the
+//! allocation's closed-form M^-1 U equals elimination's.
 
 use sitl::core::mixer::{det6, effectiveness, invert6, mat6_mul};
+use sitl::core::{Mixer, VehicleParams};
 
 fn psi_t() -> [[f64; 6]; 3] {
     let s = 3f64.sqrt() / 2.0;
@@ -94,4 +96,21 @@ fn inverse_is_inverse() {
     }
     // Remark 1 at the boundary: l0 = 0 makes M singular.
     assert!(invert6(&effectiveness(1e-5, 1e-7, 0.0)).is_none());
+}
+
+#[test]
+fn closed_form_inverse_matches_elimination() {
+    for (kt, kd, l0) in CASES {
+        let p = VehicleParams { k_t: kt, k_d: kd, l0, ..VehicleParams::default() };
+        let mx = Mixer::new(&p).unwrap();
+        let mi = invert6(&effectiveness(kt, kd, l0)).unwrap();
+        for u in [[0.0, 0.0, -14.2, 0.0, 0.0, 0.0], [3.0, -2.0, -20.0, 0.4, -0.3, 0.2], [-1.0, 5.0, 4.0, -0.1, 0.0, 1.0]] {
+            let a = mx.omega_of(&u);
+            let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            for i in 0..6 {
+                let b: f64 = (0..6).map(|j| mi[i][j] * u[j]).sum();
+                assert!((a[i] - b).abs() < 1e-12 * scale, "{i}: {} vs {b}", a[i]);
+            }
+        }
+    }
 }

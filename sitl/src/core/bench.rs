@@ -6,7 +6,7 @@ use super::vehicle::Vehicle;
 use super::{SmcGains, VehicleParams, DEFAULT_DT};
 use std::time::Instant;
 
-/// Medians over `repeats`; `samples` are vehicle-steps per second of each repeat.
+/// Medians over `repeats`; `samples` are vehicle-steps per second (wall clock) of each repeat.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchReport {
     pub vehicles: usize,
@@ -14,6 +14,15 @@ pub struct BenchReport {
     pub steps_per_s_median: f64,
     pub ns_per_step_median: f64,
     pub samples: Vec<f64>,
+    /// Median on-CPU time per vehicle-step (ns) from Linux's per-thread schedstat, which is not
+    /// inflated when other processes share the core; None where unavailable.
+    pub cpu_ns_per_step_median: Option<f64>,
+}
+
+/// On-CPU nanoseconds of the calling thread (Linux `/proc/thread-self/schedstat`).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -37,6 +46,7 @@ pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
     let steps = steps.max(1);
     let repeats = repeats.max(1);
     let mut samples = Vec::with_capacity(repeats);
+    let mut cpu_samples = Vec::with_capacity(repeats);
     let mut checksum = 0.0;
     for _ in 0..repeats {
         let mut fleet: Vec<Vehicle> = (0..vehicles)
@@ -53,6 +63,7 @@ pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
                 Setpoint::hold([p[0] + 0.5, p[1] - 0.3, p[2] - 0.2], 0.1)
             })
             .collect();
+        let cpu0 = thread_cpu_ns();
         let start = Instant::now();
         for _ in 0..steps {
             for (v, sp) in fleet.iter_mut().zip(sps.iter()) {
@@ -60,11 +71,15 @@ pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
             }
         }
         let el = start.elapsed().as_secs_f64();
+        if let (Some(a), Some(b)) = (cpu0, thread_cpu_ns()) {
+            cpu_samples.push(b.saturating_sub(a) as f64 / (vehicles * steps) as f64);
+        }
         checksum += fleet.iter().map(|v| v.state().p_n[0]).sum::<f64>();
         samples.push((vehicles * steps) as f64 / el.max(1e-12));
     }
     std::hint::black_box(checksum);
     let mut s = samples.clone();
     let med = median(&mut s);
-    BenchReport { vehicles, steps, steps_per_s_median: med, ns_per_step_median: 1e9 / med, samples }
+    let cpu_ns_per_step_median = if cpu_samples.len() == repeats { Some(median(&mut cpu_samples)) } else { None };
+    BenchReport { vehicles, steps, steps_per_s_median: med, ns_per_step_median: 1e9 / med, samples, cpu_ns_per_step_median }
 }

@@ -1,7 +1,7 @@
 //! The effectiveness matrix M of (4), its inverse, and the saturating allocation
 //! U -> (omega_i, alpha_i) with a report of what was achieved and what saturated.
 
-use super::model::mat6_vec;
+use super::model::{omega_from_wrench, wrench_structured, Geometry};
 use super::params::VehicleParams;
 
 /// 6x6 matrix, row-major.
@@ -126,11 +126,15 @@ impl Allocation {
     }
 }
 
-/// M, M^-1 and the actuator limits, precomputed whenever the parameters change.
+/// The rotor geometry and actuator limits, precomputed whenever the parameters change.
+///
+/// M Omega and M^-1 U are evaluated in closed form from the geometry (see
+/// `model::omega_from_wrench`), which is exact, cheaper than a dense 6x6 product and keeps the
+/// per-vehicle memory the step touches small; [`Mixer::m`] and [`Mixer::m_inv`] give the
+/// matrices themselves.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mixer {
-    pub m: Mat6,
-    pub m_inv: Mat6,
+    geometry: Geometry,
     omega_min: f64,
     omega_max: f64,
     /// omega_max^4: the bound on hypot(Omega_i, Omega_{i+3}) = omega_i^2, squared.
@@ -142,11 +146,11 @@ pub struct Mixer {
 impl Mixer {
     /// None only if M is singular, which `VehicleParams::validate` rules out (Remark 1).
     pub fn new(p: &VehicleParams) -> Option<Mixer> {
-        let m = effectiveness(p.k_t, p.k_d, p.l0);
-        let m_inv = invert6(&m)?;
+        if !(p.k_t.is_finite() && p.k_t > 0.0 && p.l0.is_finite() && p.l0 > 0.0 && p.k_d.is_finite()) {
+            return None;
+        }
         Some(Mixer {
-            m,
-            m_inv,
+            geometry: Geometry::new(p.k_t, p.k_d, p.l0),
             omega_min: p.omega_min,
             omega_max: p.omega_max,
             omega_max4: p.omega_max.powi(4),
@@ -158,6 +162,26 @@ impl Mixer {
     /// See [`allocate`].
     pub fn allocate(&self, u: &[f64; 6]) -> Allocation {
         allocate(self, u)
+    }
+
+    /// M of (4) for these parameters.
+    pub fn m(&self) -> Mat6 {
+        effectiveness(self.geometry.k_t, self.geometry.k_d, self.geometry.l0)
+    }
+
+    /// M^-1 by elimination (the allocation itself uses the closed form).
+    pub fn m_inv(&self) -> Option<Mat6> {
+        invert6(&self.m())
+    }
+
+    /// Omega = M^-1 U (closed form).
+    pub fn omega_of(&self, u: &[f64; 6]) -> [f64; 6] {
+        omega_from_wrench(&self.geometry, u)
+    }
+
+    /// U = M Omega (structured product).
+    pub fn wrench_of(&self, omega: &[f64; 6]) -> [f64; 6] {
+        wrench_structured(&self.geometry, omega)
     }
 }
 
@@ -212,19 +236,19 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         out.saturated = [true; 6];
         return out;
     }
-    let full = mat6_vec(&mx.m_inv, u);
+    let full = mx.omega_of(u);
     let omega_min2 = mx.omega_min * mx.omega_min;
     for i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
-        let w2 = a.hypot(b);
-        out.saturated[i] = w2 > mx.omega_max4.sqrt() || w2 < omega_min2;
+        let w2sq = a * a + b * b; // omega_i^4
+        out.saturated[i] = w2sq > mx.omega_max4 || w2sq < omega_min2 * omega_min2;
         out.saturated[i + 3] = a.abs() > mx.tan_tilt_max * b;
     }
     let mut omega_vec = full;
     if out.saturated.iter().any(|&s| s) && !feasible(mx, &full) {
         // Omega is linear in U: Omega(s) = Omega(U with f_x, f_y scaled by s).
         let u0 = [0.0, 0.0, u[2], u[3], u[4], u[5]];
-        let o0 = mat6_vec(&mx.m_inv, &u0);
+        let o0 = mx.omega_of(&u0);
         if feasible(mx, &o0) {
             let d: [f64; 6] = std::array::from_fn(|i| full[i] - o0[i]);
             let s = max_feasible_scale(mx, &o0, &d);
@@ -232,7 +256,7 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
             omega_vec = std::array::from_fn(|i| o0[i] + s * d[i]);
         } else {
             // Torques and f_z alone are out of range: keep f_z (with f_x = f_y = 0), scale torques.
-            let o00 = mat6_vec(&mx.m_inv, &[0.0, 0.0, u[2], 0.0, 0.0, 0.0]);
+            let o00 = mx.omega_of(&[0.0, 0.0, u[2], 0.0, 0.0, 0.0]);
             out.achieved_fraction = 0.0;
             if feasible(mx, &o00) {
                 let d: [f64; 6] = std::array::from_fn(|i| o0[i] - o00[i]);
@@ -244,18 +268,26 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         }
     }
     let mut big = [0.0; 6];
+    let mut clamped = false;
     for i in 0..3 {
         let (a, b) = (omega_vec[i], omega_vec[i + 3]);
-        let w = a.hypot(b).sqrt().clamp(mx.omega_min, mx.omega_max);
+        // |Omega| ~ 1e5..1e6 here, so a plain sqrt of the squares cannot overflow (cheaper than hypot).
+        let r = (a * a + b * b).sqrt();
+        let w = r.sqrt().clamp(mx.omega_min, mx.omega_max);
         // atan2 keeps the sign; a rotor asked to push "up" (b < 0) ends at the tilt limit.
-        let al = a.atan2(b).clamp(-mx.tilt_max, mx.tilt_max);
+        let al_raw = a.atan2(b);
+        let al = al_raw.clamp(-mx.tilt_max, mx.tilt_max);
         out.omega_cmd[i] = w;
         out.alpha_cmd[i] = al;
-        let (s, c) = al.sin_cos();
+        // sin/cos of an unclamped atan2 are the ratios themselves.
+        let w_raw = r.sqrt();
+        clamped |= w != w_raw || al != al_raw;
+        let (s, c) = if al == al_raw && r > 0.0 { (a / r, b / r) } else { al.sin_cos() };
         big[i] = w * w * s;
         big[i + 3] = w * w * c;
     }
-    out.u_achieved = mat6_vec(&mx.m, &big);
+    // Nothing clamped and nothing scaled: M Omega(cmd) = M M^-1 U = U up to rounding.
+    out.u_achieved = if clamped || out.achieved_fraction < 1.0 { mx.wrench_of(&big) } else { *u };
     out
 }
 

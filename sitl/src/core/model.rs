@@ -161,8 +161,8 @@ pub struct PlantState {
 /// Constants of the plant RHS, derived once from the (possibly mismatched) parameters.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantConsts {
-    /// Effectiveness M of (4), U = M Omega.
-    pub m_eff: [[f64; 6]; 6],
+    /// Rotor geometry and coefficients: U = M Omega of (4).
+    pub geometry: Geometry,
     pub mass: f64,
     pub inv_mass: f64,
     pub inertia: Vec3,
@@ -196,14 +196,114 @@ pub struct ExtForce {
 /// k_d Psi_t block encodes.
 #[inline(always)]
 pub fn wrench(m: &[[f64; 6]; 6], omega: &Vec3, alpha: &Vec3) -> [f64; 6] {
+    let sc = [alpha[0].sin_cos(), alpha[1].sin_cos(), alpha[2].sin_cos()];
+    wrench_sc(m, omega, &sc)
+}
+
+#[inline(always)]
+fn wrench_sc(m: &[[f64; 6]; 6], omega: &Vec3, sc: &[(f64, f64); 3]) -> [f64; 6] {
+    mat6_vec(m, &omega_vec(omega, sc))
+}
+
+#[inline(always)]
+fn omega_vec(omega: &Vec3, sc: &[(f64, f64); 3]) -> [f64; 6] {
     let mut big = [0.0; 6];
     for i in 0..3 {
         let w2 = omega[i] * omega[i];
-        let (s, c) = alpha[i].sin_cos();
-        big[i] = w2 * s;
-        big[i + 3] = w2 * c;
+        big[i] = w2 * sc[i].0;
+        big[i + 3] = w2 * sc[i].1;
     }
-    mat6_vec(m, &big)
+    big
+}
+
+/// M Omega exploiting M's sparsity (24 of 36 entries non-zero, see (3)-(4)): about a third of
+/// the flops of the dense product, evaluated four times per RK4 step. Same M as
+/// `mixer::effectiveness` (unit test `structured_wrench_is_m_omega`).
+#[inline(always)]
+pub fn wrench_structured(g: &Geometry, o: &[f64; 6]) -> [f64; 6] {
+    let (kt, kd) = (g.k_t, g.k_d);
+    // Psi_t Omega and Psi_d Omega of (3).
+    let pt = [g.s3_2 * (o[1] - o[0]), 0.5 * (o[0] + o[1]) - o[2], -(o[3] + o[4] + o[5])];
+    let pd = [g.l1 * (o[4] - o[3]), g.l2 * (o[3] + o[4]) - g.l0 * o[5], g.l0 * (o[0] + o[1] + o[2])];
+    [kt * pt[0], kt * pt[1], kt * pt[2], kt * pd[0] + kd * pt[0], kt * pd[1] + kd * pt[1], kt * pd[2] + kd * pt[2]]
+}
+
+/// Omega = M^-1 U in closed form. With T' = T - (k_d/k_t) F the system splits into
+/// k_t Psi_t Omega = F and k_t Psi_d Omega = T' (3), and those decouple into the sine parts
+/// S_i (f_x, f_y, tau'_z) and the cosine parts C_i (f_z, tau'_x, tau'_y), each a 3x3 system with
+/// an explicit solution. Exact (no pivoting), about 30 flops, no stored inverse.
+#[inline(always)]
+pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
+    let ikt = 1.0 / g.k_t;
+    let r = g.k_d * ikt;
+    let (fx, fy, fz) = (u[0] * ikt, u[1] * ikt, u[2] * ikt);
+    let (tx, ty, tz) = ((u[3] - r * u[0]) * ikt, (u[4] - r * u[1]) * ikt, (u[5] - r * u[2]) * ikt);
+    // S: s3/2 (S2 - S1) = fx, (S1 + S2)/2 - S3 = fy, l0 (S1 + S2 + S3) = tz.
+    let a = fx / g.s3_2;
+    let d = tz / g.l0;
+    let p = (2.0 / 3.0) * (fy + d);
+    let s3 = d - p;
+    // C: l1 (C2 - C1) = tx, l2 (C1 + C2) - l0 C3 = ty, -(C1 + C2 + C3) = fz.
+    let e = tx / g.l1;
+    let h = -fz;
+    let q = (2.0 / 3.0) * (ty / g.l0 + h);
+    let c3 = h - q;
+    [0.5 * (p - a), 0.5 * (p + a), s3, 0.5 * (q - e), 0.5 * (q + e), c3]
+}
+
+/// Rotor geometry and coefficients for [`wrench_structured`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Geometry {
+    pub k_t: f64,
+    pub k_d: f64,
+    pub l0: f64,
+    l1: f64,
+    l2: f64,
+    s3_2: f64,
+}
+
+impl Geometry {
+    pub fn new(k_t: f64, k_d: f64, l0: f64) -> Geometry {
+        let s3_2 = 3f64.sqrt() / 2.0;
+        Geometry { k_t, k_d, l0, l1: s3_2 * l0, l2: 0.5 * l0, s3_2 }
+    }
+}
+
+/// sin/cos of the tilts at the start of a step. The RK4 stages move a tilt by at most
+/// tilt_rate_max * dt (a few mrad), so their sin/cos follow from the angle-addition formula
+/// with a short Taylor series of the increment (truncation < 1e-19 for |d| < 0.02 rad) instead
+/// of four libm calls per tilt per step. Larger increments use libm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TiltTrig {
+    alpha0: Vec3,
+    sc0: [(f64, f64); 3],
+}
+
+impl TiltTrig {
+    pub fn new(alpha: &Vec3) -> TiltTrig {
+        TiltTrig { alpha0: *alpha, sc0: [alpha[0].sin_cos(), alpha[1].sin_cos(), alpha[2].sin_cos()] }
+    }
+
+    #[inline(always)]
+    fn at(&self, alpha: &Vec3) -> [(f64, f64); 3] {
+        let mut out = self.sc0;
+        for i in 0..3 {
+            let d = alpha[i] - self.alpha0[i];
+            if d == 0.0 {
+                continue;
+            }
+            if d.abs() < 0.02 {
+                let d2 = d * d;
+                let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+                let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+                let (s0, c0) = self.sc0[i];
+                out[i] = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+            } else {
+                out[i] = alpha[i].sin_cos();
+            }
+        }
+        out
+    }
 }
 
 #[inline(always)]
@@ -218,8 +318,8 @@ pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
 /// d/dt of the plant state: m xi'' = R_b^e F^b + m g e3 + f_ext (5, NED), I w' = T - w x I w,
 /// q' = q (x) (0, w)/2, first-order motors, rate-limited first-order servos.
 #[inline(always)]
-pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce) -> PlantState {
-    let u = wrench(&k.m_eff, &x.omega, &x.alpha);
+pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, trig: &TiltTrig) -> PlantState {
+    let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, &trig.at(&x.alpha)));
     let r = rotation_be_quat(&x.q_nb);
     let f_n = mat_vec(&r, [u[0], u[1], u[2]]);
     let a_n = [
@@ -276,10 +376,11 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 #[inline]
 pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
     let h2 = 0.5 * dt;
-    let k1 = derivative(x, k, cmd, &ext[0]);
-    let k2 = derivative(&axpy(x, &k1, h2), k, cmd, &ext[1]);
-    let k3 = derivative(&axpy(x, &k2, h2), k, cmd, &ext[1]);
-    let k4 = derivative(&axpy(x, &k3, dt), k, cmd, &ext[2]);
+    let trig = TiltTrig::new(&x.alpha);
+    let k1 = derivative(x, k, cmd, &ext[0], &trig);
+    let k2 = derivative(&axpy(x, &k1, h2), k, cmd, &ext[1], &trig);
+    let k3 = derivative(&axpy(x, &k2, h2), k, cmd, &ext[1], &trig);
+    let k4 = derivative(&axpy(x, &k3, dt), k, cmd, &ext[2], &trig);
     let s = dt / 6.0;
     let comb = |a: f64, b: f64, c: f64, d: f64| s * (a + 2.0 * (b + c) + d);
     let c3 = |x0: Vec3, a: Vec3, b: Vec3, c: Vec3, d: Vec3| {
@@ -320,6 +421,43 @@ mod tests {
         let back = euler_from_quat(&quat_from_euler(eta));
         for i in 0..3 {
             assert!((back[i] - eta[i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn tilt_trig_matches_libm() {
+        let a0 = [0.3, -0.55, 0.0];
+        let t = TiltTrig::new(&a0);
+        for d in [0.0, 1e-6, -3e-3, 0.0199, -0.0199, 0.05, -0.4] {
+            let a = [a0[0] + d, a0[1] - d, a0[2] + 0.5 * d];
+            let got = t.at(&a);
+            for i in 0..3 {
+                let (s, c) = a[i].sin_cos();
+                assert!((got[i].0 - s).abs() < 4e-16 && (got[i].1 - c).abs() < 4e-16, "d {d}: {:?} vs {s} {c}", got[i]);
+            }
+        }
+    }
+
+    #[test]
+    fn structured_wrench_is_m_omega() {
+        let (kt, kd, l0) = (1.081e-5, 1.729e-7, 0.33);
+        let m = crate::core::mixer::effectiveness(kt, kd, l0);
+        let o = [1.3e4, -2.2e4, 0.7e4, 4.1e5, 3.9e5, 4.4e5];
+        let a = mat6_vec(&m, &o);
+        let b = wrench_structured(&Geometry::new(kt, kd, l0), &o);
+        for i in 0..6 {
+            assert!((a[i] - b[i]).abs() < 1e-12 * (1.0 + a[i].abs()), "{i}: {} vs {}", a[i], b[i]);
+        }
+    }
+
+    #[test]
+    fn structured_inverse_is_m_inverse() {
+        let g = Geometry::new(1.081e-5, 1.729e-7, 0.33);
+        let u = [1.2, -0.7, -14.2, 0.05, -0.08, 0.02];
+        let o = omega_from_wrench(&g, &u);
+        let back = wrench_structured(&g, &o);
+        for i in 0..6 {
+            assert!((back[i] - u[i]).abs() < 1e-12, "{i}: {} vs {}", back[i], u[i]);
         }
     }
 

@@ -47,6 +47,22 @@ pub struct SmcInput {
     pub w_b: Vec3,
 }
 
+/// Sines and cosines of [phi, theta, psi] as (s, c) pairs.
+pub type EulerTrig = [(f64, f64); 3];
+
+/// sin/cos of the Euler angles from the rotation matrix R_b^e, without libm: R_b^e[2][0] =
+/// -s_theta, c_theta = sqrt(1 - s_theta^2) >= 0, the rest are ratios of entries of (1).
+/// Falls back to libm within 1e-6 of gimbal lock.
+pub fn euler_trig_from_rotation(r_be: &[[f64; 3]; 3], euler: &Vec3) -> EulerTrig {
+    let st = (-r_be[2][0]).clamp(-1.0, 1.0);
+    let ct = (1.0 - st * st).sqrt();
+    if ct < 1e-6 {
+        return [euler[0].sin_cos(), euler[1].sin_cos(), euler[2].sin_cos()];
+    }
+    let ic = 1.0 / ct;
+    [(r_be[2][1] * ic, r_be[2][2] * ic), (st, ct), (r_be[1][0] * ic, r_be[0][0] * ic)]
+}
+
 /// Below this |denominator| the Literal force laws are treated as singular (|c_theta c_psi| or
 /// |s_phi s_theta s_psi + c_phi c_psi| < 0.2, i.e. yaw beyond about +-78 deg at level attitude);
 /// the force then comes from the Rotated law, which has no singularity.
@@ -84,9 +100,13 @@ fn reach(e: f64, ed: f64, ff_acc: f64, g: &SmcGains, i: usize) -> f64 {
 
 /// One evaluation of the SMC. Pure function of its inputs.
 pub fn control(model: &SmcModel, g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> SmcOutput {
-    let (sf, cf) = x.euler[0].sin_cos();
-    let (st, ct) = x.euler[1].sin_cos();
-    let (sp_, cp) = x.euler[2].sin_cos();
+    let trig = [x.euler[0].sin_cos(), x.euler[1].sin_cos(), x.euler[2].sin_cos()];
+    control_with_trig(model, g, x, &trig, sp)
+}
+
+/// [`control`] with the Euler sines/cosines supplied (the vehicle gets them from its quaternion).
+pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &EulerTrig, sp: &Setpoint) -> SmcOutput {
+    let [(sf, cf), (st, ct), (sp_, cp)] = *trig;
     let r_eb = rotation_eb_sc(sf, cf, st, ct, sp_, cp); // (1), corrected (2,2)
 
     // Translational sliding surfaces, e = xi - xi_d (NED).
@@ -206,6 +226,13 @@ mod tests {
         assert!((xdd - target(0)).abs() < 1e-12);
         assert!((ydd - target(1)).abs() < 1e-12);
         assert!((zdd - target(2)).abs() < 1e-12);
+        // Trig from the quaternion's R equals libm's.
+        let q = crate::core::model::quat_from_euler(x.euler);
+        let tr = euler_trig_from_rotation(&crate::core::model::rotation_be_quat(&q), &x.euler);
+        for i in 0..3 {
+            let (s, c) = x.euler[i].sin_cos();
+            assert!((tr[i].0 - s).abs() < 1e-15 && (tr[i].1 - c).abs() < 1e-15);
+        }
         // Rotated law: full R, exact world acceleration.
         let g2 = SmcGains::default();
         let o2 = control(&model, &g2, &x, &sp);

@@ -100,12 +100,12 @@ pub struct Vehicle {
     rejected_setpoints: u64,
 }
 
-fn plant_consts(p: &VehicleParams, mixer: &Mixer, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
+fn plant_consts(p: &VehicleParams, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
     let mass = p.mass * mass_scale;
     let inertia = [p.ix * inertia_scale, p.iy * inertia_scale, p.iz * inertia_scale];
     let inv = |t: f64| if t > 0.0 { 1.0 / t } else { 0.0 };
     PlantConsts {
-        m_eff: mixer.m,
+        geometry: model::Geometry::new(p.k_t, p.k_d, p.l0),
         mass,
         inv_mass: 1.0 / mass,
         inertia,
@@ -136,7 +136,7 @@ impl Vehicle {
             }
         }
         let mixer = Mixer::new(&params).ok_or_else(|| singular_m(&params))?;
-        let plant = plant_consts(&params, &mixer, 1.0, 1.0);
+        let plant = plant_consts(&params, 1.0, 1.0);
         let smc_model = SmcModel { mass: params.mass, inertia: [params.ix, params.iy, params.iz], gravity: params.gravity };
         let yaw0 = model::wrap_pi(yaw0);
         let x = PlantState {
@@ -245,7 +245,7 @@ impl Vehicle {
     pub fn set_params(&mut self, p: VehicleParams) -> Result<(), ParamError> {
         p.validate()?;
         let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
-        self.plant = plant_consts(&p, &mixer, self.mass_scale, self.inertia_scale);
+        self.plant = plant_consts(&p, self.mass_scale, self.inertia_scale);
         self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
         self.mixer = mixer;
         self.params = p;
@@ -291,7 +291,7 @@ impl Vehicle {
         }
         self.mass_scale = mass_scale;
         self.inertia_scale = inertia_scale;
-        self.plant = plant_consts(&self.params, &self.mixer, mass_scale, inertia_scale);
+        self.plant = plant_consts(&self.params, mass_scale, inertia_scale);
         Ok(())
     }
 
@@ -368,7 +368,9 @@ impl Vehicle {
         let t0 = self.state.t;
         let cmd = if self.armed {
             let input = SmcInput { p_n: self.x.p_n, v_n: self.x.v_n, euler: self.state.euler, w_b: self.x.w_b };
-            let out = smc::control(&self.smc_model, &self.gains, &input, &self.last_sp);
+            let r_be = model::rotation_be_quat(&self.x.q_nb);
+            let trig = smc::euler_trig_from_rotation(&r_be, &self.state.euler);
+            let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
             self.alloc = self.mixer.allocate(&out.u);
             ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
@@ -389,7 +391,11 @@ impl Vehicle {
             }
         }
 
-        let ext = [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)];
+        let ext = if self.wind_active {
+            [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)]
+        } else {
+            [ExtForce::default(); 3]
+        };
         let v_prev = self.x.v_n;
         let mut next = rk4_step(&self.x, &self.plant, &cmd, &ext, dt);
 
