@@ -25,8 +25,10 @@ fn errors_name_field_and_value() {
     assert_eq!(e.field, "omega_max");
     let e = err_of(VehicleParams { ix: 0.1, iy: 0.1, iz: 0.5, ..VehicleParams::default() });
     assert_eq!(e.field, "iz");
-    // Boundary: tilt just below pi/2 is accepted, k_d = 0 is accepted.
-    VehicleParams { tilt_max: 1.5707, k_d: 0.0, ..VehicleParams::default() }.validate().unwrap();
+    // Boundary: tilt just below pi/2 is accepted, pi/2 itself is not; k_d = 0 is accepted.
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    VehicleParams { tilt_max: half_pi - 1e-9, k_d: 0.0, ..VehicleParams::default() }.validate().unwrap();
+    assert_eq!(err_of(VehicleParams { tilt_max: half_pi, ..VehicleParams::default() }).field, "tilt_max");
 
     let e = SmcGains { k: [3.0, 3.0, 3.0, 3.0, 3.0, -2.0], ..SmcGains::default() }.validate().unwrap_err();
     assert_eq!((e.field, e.value), ("k.yaw", -2.0));

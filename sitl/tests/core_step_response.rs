@@ -1,6 +1,7 @@
 //! From hover, 1 m steps in x, y, z and 0.2 rad steps in roll, pitch, yaw settle within 2 % in
 //! < 3 s with < 10 % overshoot and no steady-state error; roll and pitch stay within 0.01 rad
 //! during the x step. Both SMC laws are checked.
+#![allow(clippy::needless_range_loop)] // matrix indices read like the math
 
 mod core_common;
 use core_common::*;
@@ -28,8 +29,8 @@ fn check_axis(law: SmcLaw, axis: usize) {
     assert!(m.final_error < 1e-3, "{law:?} axis {axis}: steady-state {m:?}");
     // The other five channels stay put. The Literal law drops the f_y (f_x) terms of (10)-(12)
     // by the paper's assumption, so at a non-zero roll/pitch reference its position holds only
-    // to a few cm (measured 2.9 cm in z at roll 0.2 rad); the Rotated law is exact.
-    let tol = if law == SmcLaw::Literal && axis >= 3 { 0.05 } else { 1e-3 };
+    // to a few cm (measured 1.2 cm in z at roll or pitch 0.2 rad); the Rotated law is exact.
+    let tol = if law == SmcLaw::Literal && axis >= 3 { 0.02 } else { 1e-3 };
     let last = traj.last().unwrap();
     for j in 0..6 {
         if j == axis {

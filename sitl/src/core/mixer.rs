@@ -1,6 +1,9 @@
 //! The effectiveness matrix M of (4), its inverse, and the saturating allocation
 //! U -> (omega_i, alpha_i) with a report of what was achieved and what saturated.
 
+// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
+#![allow(clippy::needless_range_loop)]
+
 use super::model::{omega_from_wrench, wrench_structured, Geometry};
 use super::params::VehicleParams;
 

@@ -176,13 +176,15 @@ pub struct SmcGains {
 
 impl Default for SmcGains {
     fn default() -> Self {
-        // Position: lambda 2.2 /s, k/phi 6 /s; attitude: lambda 3 /s, k/phi 10 /s.
-        // Tuned so that 1 m / 0.2 rad steps settle in < 3 s without overshoot and the
-        // boundary-layer poles stay an order below the 50 rad/s actuator bandwidth (no chatter).
+        // Boundary-layer poles at -lambda and -k/phi: position 2.2 and 15 rad/s, attitude 3 and
+        // 15 rad/s. k = 3 m/s^2 keeps the reaching phase of a 1 m step inside the ~3.9 m/s^2
+        // lateral authority of the tilt limits (no overshoot, 2 % settling 2.2 s); k/phi = 15 is
+        // well below the 50 rad/s actuator bandwidth, so no chattering at 1 kHz, and keeps the
+        // steady offset under a constant disturbance d at phi d / (k lambda) = d / 33 m.
         SmcGains {
             lambda: [2.2, 2.2, 2.2, 3.0, 3.0, 3.0],
             k: [3.0, 3.0, 3.0, 3.0, 3.0, 3.0],
-            phi: [0.5, 0.5, 0.5, 0.3, 0.3, 0.3],
+            phi: [0.2, 0.2, 0.2, 0.2, 0.2, 0.2],
             law: SmcLaw::Rotated,
         }
     }

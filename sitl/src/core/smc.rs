@@ -1,6 +1,9 @@
 //! The sliding-mode inner loop of Section III-C (corrected, NI_THEORY §5.2-5.3): position and
 //! attitude surfaces s = e' + lambda e with a boundary-layer reaching law, giving the body wrench U.
 
+// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
+#![allow(clippy::needless_range_loop)]
+
 use super::model::{mat_vec, rotation_eb_sc, wrap_pi, Vec3};
 use super::params::{SmcGains, SmcLaw};
 
@@ -146,13 +149,16 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
         }
     };
 
-    // Attitude surfaces: e_eta = eta - eta_d (yaw wrapped), eta' = Gamma w (2).
-    let tt = st / ct;
+    // Attitude surfaces: e_eta = eta - eta_d (yaw wrapped), eta' = Gamma w (2). Gamma is singular
+    // at theta = +-90 deg; c_theta is floored there so a tumbling vehicle gets huge but finite
+    // commands (which saturate) instead of NaN.
+    let ct_g = ct.max(1e-6);
+    let tt = st / ct_g;
     let w = x.w_b;
     let eta_d = [
         w[0] + sf * tt * w[1] + cf * tt * w[2],
         cf * w[1] - sf * w[2],
-        (sf * w[1] + cf * w[2]) / ct,
+        (sf * w[1] + cf * w[2]) / ct_g,
     ];
     let mut eta_dd = [0.0; 3];
     for i in 0..3 {

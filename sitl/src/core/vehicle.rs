@@ -1,6 +1,9 @@
 //! One simulated tricopter: SMC -> allocation -> actuator lag/limits -> RK4 of the 6-DOF body
 //! -> ground contact, stepped by the caller with its own dt (pure, deterministic).
 
+// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
+#![allow(clippy::needless_range_loop)]
+
 use super::mixer::{Allocation, Mixer};
 use super::model::{
     self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
