@@ -66,8 +66,14 @@ fn main() {
 
     let r = fast();
     let b = brute();
-    println!("fast path: beta* = {:?} (critical channel index), Z(beta=1) = {}", r.1, r.2);
-    println!("brute force: beta* ~ {:.4} (grid crossings), winding phase {:.3} rad", b.1, b.0);
+    match r.1 {
+        Some((bs, k)) => println!("fast path: beta* = {bs:.4} (critical channel {}), Z(beta = 1) = {}", names[k], r.2),
+        None => println!("fast path: no finite beta*, Z(beta = 1) = {}", r.2),
+    }
+    println!(
+        "brute force: beta* ~ {:.4} (from sampled crossings, grid-limited), det(I + L) phase change {:.3} rad",
+        b.1, b.0
+    );
 
     let mut tf = Vec::new();
     for _ in 0..21 {

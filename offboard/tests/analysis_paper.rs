@@ -132,3 +132,18 @@ fn report_renders_and_serialises() {
     let svg = analysis::plot::loci_svg(&r.loci, r.beta);
     assert!(svg.starts_with("<svg") && svg.contains("polyline"));
 }
+
+#[test]
+fn print_table_and_write_loci_svg() {
+    // Writes the report and the loci plot for inspection (target dir, not the source tree).
+    let r = report(paper::path_k());
+    println!("{}", analysis::render_table(&r));
+    let dir = std::env::temp_dir().join("tiltswarm-analysis-test");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("loci.svg");
+    analysis::plot::plot_loci_svg(&r.loci, &path, r.beta).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("critical point -1/beta"));
+    // 6 channels × 6 eigenvalues × 2 (mirror) polylines per panel, 2 panels.
+    assert_eq!(text.matches("<polyline").count(), 2 * 2 * 36);
+}

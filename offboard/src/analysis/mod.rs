@@ -231,7 +231,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
     let loops: Vec<TransferFunction> = input.plant.iter().zip(&input.controller).map(|(g, n)| n.series(g)).collect();
 
     let mut channels = Vec::with_capacity(nch);
-    for k in 0..nch {
+    for (k, l) in loops.iter().enumerate() {
         let (g, n) = (&input.plant[k], &input.controller[k]);
         channels.push(ChannelReport {
             name: input.names[k].clone(),
@@ -241,7 +241,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
             controller: properties(n),
             plant_dc: g.dc_gain(),
             controller_dc: n.dc_gain(),
-            margin: channel_margin(&input.names[k], &loops[k]),
+            margin: channel_margin(&input.names[k], l),
         });
     }
 
@@ -322,17 +322,21 @@ pub fn render_table(r: &AnalysisReport) -> String {
         s.push_str(&t);
         s.push('\n');
     };
-    line(&mut s, "Channel properties (exact polynomial test; evidence: worst ω [rad/s], λ_min)".into());
+    line(&mut s, "Channel properties (exact polynomial test). Evidence for NI: ω where -sin(arg G) is".into());
+    line(&mut s, "smallest (or, if NI fails, where j(G-G*) is most negative) and λ_min/|G| there.".into());
     line(
         &mut s,
-        format!("{:<6} {:<10} {:>6} {:>4} {:>4} {:>4} {:>4}  {:>12} {:>12}  {}", "chan", "part", "stable", "NI", "SNI", "PR", "SP", "Σ(0)", "worst ω(NI)", "closed form (NI,SNI)"),
+        format!(
+            "{:<6} {:<10} {:>6} {:>4} {:>4} {:>4} {:>4}  {:>11} {:>11} {:>10}  {}",
+            "chan", "part", "stable", "NI", "SNI", "PR", "SP", "DC gain", "NI worst ω", "λ_min/|G|", "2nd-order form (NI,SNI)"
+        ),
     );
     for c in &r.channels {
         for (part, p, dc) in [("plant", &c.plant, c.plant_dc), ("controller", &c.controller, c.controller_dc)] {
             line(
                 &mut s,
                 format!(
-                    "{:<6} {:<10} {:>6} {:>4} {:>4} {:>4} {:>4}  {:>12.4e} {:>12.4e}  {}",
+                    "{:<6} {:<10} {:>6} {:>4} {:>4} {:>4} {:>4}  {:>11.4e} {:>11.4e} {:>10.2e}  {}",
                     c.name,
                     part,
                     yn(p.stable.verdict),
@@ -342,6 +346,7 @@ pub fn render_table(r: &AnalysisReport) -> String {
                     yn(p.strictly_passive.verdict),
                     dc,
                     p.ni.worst_omega,
+                    p.ni.min_rel,
                     match (p.ni.closed_form, p.sni.closed_form) {
                         (Some(a), Some(b)) => format!("{},{}", yn(a), yn(b)),
                         _ => "-".into(),

@@ -1,8 +1,9 @@
-//! SVG plot of the characteristic loci β λ_i(K) μ_j(jω), written by hand (the workspace's
-//! plotters build has no font feature, and hand-written SVG keeps text labels).
+//! SVG plot of the characteristic loci λ_i(K) μ_j(jω) (μ_j = eigenvalues of Σc Σ(jω)) with the
+//! critical point −1/β, written by hand (the workspace's plotters build has no font feature,
+//! and hand-written SVG keeps text labels).
 //!
-//! Two panels: a radially compressed global view (|z| -> log10(1 + |z|/r0), the argument kept)
-//! and a linear zoom around the critical point −1/β. Both mark −1/β·... in the same way.
+//! Two panels: a radially compressed global view (|z| -> log10(1 + |z|/r0), argument kept; the
+//! loci span 1e-3 .. 1e6) and a linear zoom around −1/β. Dashed: the mirror image (ω < 0).
 
 use super::network::Loci;
 use std::fmt::Write as _;
@@ -10,15 +11,18 @@ use std::path::Path;
 
 const COLOURS: [&str; 8] = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 
-/// The SVG text of the loci at gain β (pure).
+/// The SVG text of the loci with the critical point −1/β (pure).
 pub fn loci_svg(loci: &Loci, beta: f64) -> String {
     let (w, h) = (1200.0, 600.0);
     let mut s = String::new();
     let _ = writeln!(s, r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#);
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-    let crit = -1.0; // the loci include β, so the critical point is −1
-    // Panel 1: compressed global view.
-    let r0 = 1.0;
+    // A non-positive or non-finite β has no critical point; draw as for β = 1.
+    let beta = if beta.is_finite() && beta > 0.0 { beta } else { 1.0 };
+    let crit = -1.0 / beta;
+    // Panel 1: compressed global view, unit radius at |−1/β| so the critical point sits at
+    // log10(2) from the origin.
+    let r0 = 1.0 / beta;
     let compress = |re: f64, im: f64| {
         let r = (re * re + im * im).sqrt();
         if r == 0.0 {
@@ -29,21 +33,20 @@ pub fn loci_svg(loci: &Loci, beta: f64) -> String {
         }
     };
     let mut rmax: f64 = 1.0;
-    for (j, mu) in loci.mu.iter().enumerate() {
-        let _ = j;
+    for mu in &loci.mu {
         for z in mu {
             for &l in &loci.k_eigenvalues {
-                let (x, y) = compress(z.re * beta * l, z.im * beta * l);
+                let (x, y) = compress(z.re * l, z.im * l);
                 rmax = rmax.max(x.abs()).max(y.abs());
             }
         }
     }
     let rmax = rmax * 1.05;
-    panel(&mut s, 0.0, loci, beta, &|re, im| compress(re, im), (-rmax, rmax, -rmax, rmax), crit, "loci, radius compressed: log10(1+|z|)");
-    // Panel 2: linear zoom around −1.
-    let span = 2.0;
-    panel(&mut s, 600.0, loci, beta, &|re, im| (re, im), (crit - span, crit + span, -span, span), crit, "zoom around -1 (linear)");
-    let _ = writeln!(s, r#"<text x="600" y="590" text-anchor="middle">characteristic loci of beta (L+P) x Sc S(jw), beta = {beta}; red cross: critical point -1; colour: channel</text>"#);
+    panel(&mut s, 0.0, loci, &|re, im| compress(re, im), (-rmax, rmax, -rmax, rmax), crit, "loci, radius compressed: log10(1 + beta |z|)");
+    // Panel 2: linear zoom around −1/β.
+    let span = 2.0 / beta;
+    panel(&mut s, 600.0, loci, &|re, im| (re, im), (crit - span, crit + span, -span, span), crit, "zoom around -1/beta (linear)");
+    let _ = writeln!(s, r#"<text x="600" y="590" text-anchor="middle">characteristic loci lambda_i(L+P) mu_j(Sc S(jw)); red cross: critical point -1/beta, beta = {beta}; colour: channel</text>"#);
     let _ = writeln!(s, "</svg>");
     s
 }
@@ -51,7 +54,7 @@ pub fn loci_svg(loci: &Loci, beta: f64) -> String {
 type Map<'a> = &'a dyn Fn(f64, f64) -> (f64, f64);
 
 #[allow(clippy::too_many_arguments)]
-fn panel(s: &mut String, x0: f64, loci: &Loci, beta: f64, map: Map, bounds: (f64, f64, f64, f64), crit: f64, title: &str) {
+fn panel(s: &mut String, x0: f64, loci: &Loci, map: Map, bounds: (f64, f64, f64, f64), crit: f64, title: &str) {
     let (xmin, xmax, ymin, ymax) = bounds;
     let (pw, ph, pad) = (560.0, 520.0, 20.0);
     let px = |x: f64| x0 + pad + (x - xmin) / (xmax - xmin) * pw;
@@ -73,7 +76,7 @@ fn panel(s: &mut String, x0: f64, loci: &Loci, beta: f64, map: Map, bounds: (f64
             for sign in [1.0, -1.0] {
                 let mut pts = String::new();
                 for z in mu {
-                    let (x, y) = map(z.re * beta * l, sign * z.im * beta * l);
+                    let (x, y) = map(z.re * l, sign * z.im * l);
                     if x.is_finite() && y.is_finite() {
                         let _ = write!(pts, "{:.2},{:.2} ", px(x).clamp(-1e5, 1e5), py(y).clamp(-1e5, 1e5));
                     }

@@ -676,11 +676,8 @@ impl SisoDiscrete {
         let mut xn = [0.0; SISO_MAX_ORDER];
         for i in 0..n {
             y += self.c[i] * x[i];
-            let mut acc = self.bd[i] * u;
-            for j in 0..n {
-                acc += self.ad[i][j] * x[j];
-            }
-            xn[i] = acc;
+            let row = &self.ad[i][..n];
+            xn[i] = row.iter().zip(&x[..n]).fold(self.bd[i] * u, |acc, (a, xj)| acc + a * xj);
         }
         *x = xn;
         y
