@@ -54,6 +54,8 @@ pub enum SetpointReject {
     Empty,
     /// The position lies outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST from home.
     Geofence,
+    /// A value outside what the message allows (e.g. a thrust beyond [-1, 1]).
+    OutOfRange,
 }
 
 impl std::fmt::Display for SetpointReject {
@@ -62,6 +64,7 @@ impl std::fmt::Display for SetpointReject {
             SetpointReject::NonFinite => "non-finite value",
             SetpointReject::Empty => "no usable field",
             SetpointReject::Geofence => "outside geofence",
+            SetpointReject::OutOfRange => "value out of range",
         })
     }
 }
@@ -142,7 +145,7 @@ fn finite(v: &[f64]) -> bool {
 /// ZYX Euler angles of a body->NED quaternion (w, x, y, z); `None` for a zero quaternion.
 pub fn euler_from_quat(q: [f64; 4]) -> Option<[f64; 3]> {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if !(n > 1e-6) {
+    if n.is_nan() || n <= 1e-6 {
         return None;
     }
     let [w, x, y, z] = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
@@ -260,7 +263,8 @@ impl Commander {
         self.rejected_setpoints += 1;
         if !self.reject_reported {
             self.reject_reported = true;
-            self.say(Severity::Warning, format!("Offboard: setpoint rejected ({why})"));
+            let n = self.rejected_setpoints;
+            self.say(Severity::Warning, format!("Offboard: setpoint rejected ({why}), {n} so far"));
         }
         Err(why)
     }

@@ -131,10 +131,8 @@ impl Autopilot {
             Command::RequestMessage { message_id, .. } => {
                 let then = if message_id == MSG_AUTOPILOT_VERSION {
                     Some(OneShot::AutopilotVersion)
-                } else if let Some(s) = Stream::from_message_id(message_id) {
-                    Some(OneShot::Stream(s))
                 } else {
-                    None
+                    Stream::from_message_id(message_id).map(OneShot::Stream)
                 };
                 match then {
                     Some(t) => CommandReply { result: CommandResult::Accepted, then: Some(t) },

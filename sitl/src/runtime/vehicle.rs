@@ -158,7 +158,7 @@ impl Slot {
         }
         match r {
             Rejected::NonFinite { .. } => self.ap.note_rejected_setpoint(SetpointReject::NonFinite),
-            Rejected::OutOfRange { .. } => self.ap.note_rejected_setpoint(SetpointReject::Geofence),
+            Rejected::OutOfRange { .. } => self.ap.note_rejected_setpoint(SetpointReject::OutOfRange),
             _ => {}
         }
     }

@@ -31,8 +31,8 @@ impl Harness {
         let target = self.ap.update(self.t, &self.nav);
         let prev = self.nav.p_n;
         self.nav.p_n = [target.p_n[0], target.p_n[1], target.p_n[2].min(0.0)];
-        for i in 0..3 {
-            self.nav.v_n[i] = (self.nav.p_n[i] - prev[i]) / DT;
+        for ((v, p), p0) in self.nav.v_n.iter_mut().zip(self.nav.p_n).zip(prev) {
+            *v = (p - p0) / DT;
         }
         self.nav.euler = target.euler;
         self.nav.on_ground = self.nav.p_n[2] >= 0.0;
