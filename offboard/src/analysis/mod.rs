@@ -37,6 +37,9 @@ pub enum AnalysisError {
     KMatrix(String),
     /// β not finite and > 0.
     BadBeta(f64),
+    /// A loop has a pole on the imaginary axis: the Nyquist contour would need an
+    /// indentation, which is not implemented.
+    ImaginaryAxisPole { channel: String },
     /// The closed loop has an algebraic loop with no solution (I + β d_c d_p K singular).
     IllPosed,
     /// An LTI computation failed.
@@ -52,6 +55,10 @@ impl fmt::Display for AnalysisError {
             ),
             AnalysisError::KMatrix(s) => write!(f, "L + P_G: {s}"),
             AnalysisError::BadBeta(b) => write!(f, "beta must be finite and > 0, got {b}"),
+            AnalysisError::ImaginaryAxisPole { channel } => write!(
+                f,
+                "channel {channel}: the loop has a pole on the imaginary axis (Nyquist indentation not supported)"
+            ),
             AnalysisError::IllPosed => write!(f, "closed loop is ill-posed (I + beta d_c d_p K singular)"),
             AnalysisError::Lti(e) => write!(f, "{e}"),
         }
@@ -229,6 +236,12 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
     let ks = k_spectrum(&input.k_matrix)?;
     let lambda_max = *ks.eigenvalues.last().unwrap_or(&0.0);
     let loops: Vec<TransferFunction> = input.plant.iter().zip(&input.controller).map(|(g, n)| n.series(g)).collect();
+
+    for (name, l) in input.names.iter().zip(&loops) {
+        if !siso::classify_poles(l).axis.is_empty() {
+            return Err(AnalysisError::ImaginaryAxisPole { channel: name.clone() });
+        }
+    }
 
     let mut channels = Vec::with_capacity(nch);
     for (k, l) in loops.iter().enumerate() {

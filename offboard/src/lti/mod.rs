@@ -140,8 +140,10 @@ impl TransferFunction {
     }
 
     /// Numerator padded with leading zeros to the denominator's length.
+    /// (Fields are public, so a hand-built value may be empty: it then reads as 0.)
     pub fn num_padded(&self) -> Vec<f64> {
-        let mut v = vec![0.0; self.den.len().saturating_sub(self.num.len())];
+        let len = self.den.len().max(self.num.len()).max(1);
+        let mut v = vec![0.0; len - self.num.len()];
         v.extend_from_slice(&self.num);
         v
     }
@@ -175,7 +177,7 @@ impl TransferFunction {
 
     /// Gain at s -> infinity (the feedthrough D).
     pub fn high_frequency_gain(&self) -> f64 {
-        if self.num.len() == self.den.len() {
+        if self.num.len() == self.den.len() && !self.num.is_empty() {
             self.num[0] / self.den[0]
         } else {
             0.0
@@ -216,7 +218,8 @@ impl TransferFunction {
     pub fn to_state_space(&self) -> StateSpace {
         let n = self.order();
         let np = self.num_padded();
-        let d = if n == 0 { np[0] } else { np[0] / self.den[0] };
+        let lead = self.den.first().copied().unwrap_or(1.0);
+        let d = np[0] / lead;
         if n == 0 {
             return StateSpace {
                 a: DMatrix::zeros(0, 0),
