@@ -7,9 +7,9 @@ use sitl::core::bench;
 
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
-    // Keep every fleet at about the same total work (~2e7 vehicle-steps) per repeat.
-    let total: usize = if quick { 2_000_000 } else { 20_000_000 };
-    let repeats = if quick { 3 } else { 7 };
+    // Keep every fleet at about the same total work (5e6 vehicle-steps) per repeat.
+    let total: usize = if quick { 1_000_000 } else { 5_000_000 };
+    let repeats = if quick { 3 } else { 5 };
     println!(
         "{:>9} {:>8} {:>8} {:>16} {:>12} {:>16} {:>22}",
         "vehicles", "steps", "repeats", "veh-steps/s", "ns/step", "cpu ns/step", "veh-steps/s (cpu)"

@@ -1,5 +1,6 @@
 //! Ground contact: a disarmed vehicle rests on z = 0 without sinking or bouncing, a dropped one
-//! lands and stays, and an armed one lifts off to its setpoint and lands again.
+//! lands and stays, an armed one trimmed at ground level does not flicker between landed and
+//! airborne, and an armed one lifts off to its setpoint and lands again.
 
 mod core_common;
 use core_common::DT;
@@ -63,4 +64,16 @@ fn takeoff_and_land() {
     }
     let s: VehicleState = *v.state();
     assert!(s.on_ground && s.omega.iter().all(|w| *w < 1.0), "motors still at {:?}", s.omega);
+}
+
+#[test]
+fn armed_at_ground_level_does_not_flicker() {
+    let mut v = Vehicle::new(VehicleParams::default(), SmcGains::default(), [0.0; 3], 0.0).unwrap();
+    v.set_armed(true);
+    let sp = Setpoint::hold([0.0; 3], 0.0); // hover trim exactly at z = 0
+    for k in 0..5000 {
+        v.step(DT, &sp);
+        assert!(v.state().on_ground, "reported airborne at step {k}: z = {}", v.state().p_n[2]);
+        assert!(v.state().p_n[2].abs() < 1e-6);
+    }
 }

@@ -27,8 +27,13 @@ pub struct VehicleState {
     pub omega: [f64; 3],
     /// Tilt angles (rad).
     pub alpha: [f64; 3],
+    /// In contact with the ground plane (sticky within `GROUND_HYSTERESIS_M` above it).
     pub on_ground: bool,
 }
+
+/// Height above the ground plane within which a vehicle that was on the ground is still
+/// reported `on_ground` (m).
+pub const GROUND_HYSTERESIS_M: f64 = 0.01;
 
 /// Precomputed gust: three sinusoids with seeded directions and phases.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -414,6 +419,11 @@ impl Vehicle {
             let yaw = euler_from_quat(&next.q_nb)[2];
             next.q_nb = quat_from_euler([0.0, 0.0, yaw]);
         }
+        // Reported contact has a 1 cm hysteresis: a vehicle trimmed to hover exactly at ground
+        // level would otherwise toggle every few steps on rounding, and "landed" would flicker.
+        let was = self.state.on_ground;
+        let on_ground = on_ground
+            || (self.params.ground_contact && was && next.p_n[2] >= self.ground_z - GROUND_HYSTERESIS_M);
         self.x = next;
         self.state.on_ground = on_ground;
         let inv_dt = 1.0 / dt;
