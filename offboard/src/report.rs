@@ -30,9 +30,9 @@ pub struct PhaseSummary {
     pub name: String,
     pub start_s: f64,
     pub end_s: f64,
-    /// Worst over agents and x, y, z of the time after which |target - y| stays within 2 % of
-    /// the channel's largest error over the fleet at the phase start; None if some channel is
-    /// still outside at the phase end.
+    /// Worst over agents and x, y, z of the time after which |target - y| stays within the band
+    /// max(2 % of the channel's largest error over the fleet at the phase start,
+    /// checks.settling_floor_m); None if some channel is still outside at the phase end.
     pub settling_time_s: Option<f64>,
     pub settling_by_channel_s: ChannelSettling,
     /// RMS and max over agents and samples of |p_i - (r + h_i)| in the last second of the phase.
@@ -139,11 +139,12 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
         // One band per channel for the whole fleet: 2 % of the largest initial error of that
         // channel (an agent whose own target barely moves still has to follow its neighbours).
         let e0 = series.iter().filter_map(|v| v.first()).map(|p| p.1.abs()).fold(0.0, f64::max);
-        if e0 < 1e-9 {
-            continue; // this channel does not move in this phase
+        let band = (SETTLING_BAND * e0).max(scn.checks.settling_floor_m);
+        if band <= 0.0 {
+            continue; // no floor and this channel does not move in this phase
         }
         for v in &series {
-            let t = settling(v, p.start_s, SETTLING_BAND * e0);
+            let t = settling(v, p.start_s, band);
             *slot = match (*slot, t) {
                 (Some(a), Some(b)) => Some(a.max(b)),
                 _ => None,

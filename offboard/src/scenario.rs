@@ -92,6 +92,8 @@ struct RawChecks {
     final_max_error_m: Option<f64>,
     #[serde(default)]
     min_separation_m: Option<f64>,
+    #[serde(default)]
+    settling_floor_m: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -310,7 +312,14 @@ pub struct Checks {
     pub final_max_error_m: f64,
     /// Agents must keep at least this distance, m (None: not checked).
     pub min_separation_m: Option<f64>,
+    /// The settling band is max(2 % of the phase's largest initial error, this), m: a phase
+    /// that starts already in formation (only the velocity changes) counts as settled while
+    /// its errors stay below this floor.
+    pub settling_floor_m: f64,
 }
+
+/// Default for [`Checks::settling_floor_m`], m.
+pub const DEFAULT_SETTLING_FLOOR_M: f64 = 0.01;
 
 /// Default for [`Checks::final_max_error_m`], m.
 pub const DEFAULT_FINAL_MAX_ERROR_M: f64 = 0.25;
@@ -544,7 +553,12 @@ impl Validator<'_> {
             Some(v) => return Err(self.invalid("checks.min_separation_m", v.to_string(), "must be finite and >= 0")),
             None => None,
         };
-        Ok(Checks { final_max_error_m, min_separation_m })
+        let settling_floor_m = match c.and_then(|c| c.settling_floor_m) {
+            Some(v) if v.is_finite() && v >= 0.0 => v,
+            Some(v) => return Err(self.invalid("checks.settling_floor_m", v.to_string(), "must be finite and >= 0")),
+            None => DEFAULT_SETTLING_FLOOR_M,
+        };
+        Ok(Checks { final_max_error_m, min_separation_m, settling_floor_m })
     }
 
     fn agents(&self, a: &RawAgents) -> Result<Vec<[f64; 3]>, ScenarioError> {
