@@ -98,7 +98,7 @@ pub struct BenchArgs {
 #[derive(Debug, Args)]
 pub struct BenchFleetArgs {
     /// Fleet sizes to try, comma separated, ascending.
-    #[arg(long, default_value = "50,100,200,300,400,500,700,1000")]
+    #[arg(long, default_value = "100,250,500,750,1000,1250,1500")]
     pub vehicles: String,
     /// Wall seconds per fleet size.
     #[arg(long, default_value_t = 5.0)]

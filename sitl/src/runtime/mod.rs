@@ -127,14 +127,19 @@ fn unix_now_us() -> u64 {
 }
 
 /// Spawns one receive task per socket on the current tokio runtime.
-fn spawn_receivers(rx: Vec<[UdpSocket; 2]>, senders: &[mpsc::Sender<Datagram>], per_thread: usize) -> anyhow::Result<()> {
+fn spawn_receivers(
+    rx: Vec<[UdpSocket; 2]>,
+    senders: &[mpsc::Sender<Datagram>],
+    per_thread: usize,
+) -> anyhow::Result<Vec<tokio::task::JoinHandle<()>>> {
+    let mut tasks = Vec::new();
     for (i, pair) in rx.into_iter().enumerate() {
         let thread = i / per_thread;
         let local = i % per_thread;
         for (link, s) in pair.into_iter().enumerate() {
             let sock = tokio::net::UdpSocket::from_std(s)?;
             let tx = senders[thread].clone();
-            tokio::spawn(async move {
+            tasks.push(tokio::spawn(async move {
                 let mut buf = vec![0u8; 65536];
                 loop {
                     match sock.recv_from(&mut buf).await {
@@ -148,10 +153,28 @@ fn spawn_receivers(rx: Vec<[UdpSocket; 2]>, senders: &[mpsc::Sender<Datagram>], 
                         Err(_) => tokio::task::yield_now().await,
                     }
                 }
-            });
+            }));
         }
     }
-    Ok(())
+    Ok(tasks)
+}
+
+/// A running fleet: stepping threads and the receive tasks feeding them.
+struct Running {
+    threads: Vec<std::thread::JoinHandle<Vec<Slot>>>,
+    receivers: Vec<tokio::task::JoinHandle<()>>,
+}
+
+impl Running {
+    /// Joins the stepping threads (they flush tlogs) and stops the receivers (closing sockets).
+    fn join(self) {
+        for h in self.threads {
+            let _ = h.join();
+        }
+        for r in self.receivers {
+            r.abort();
+        }
+    }
 }
 
 /// The stepping loop of one thread: sim time follows K x wall time from `start`.
@@ -213,7 +236,7 @@ fn start_threads(
     cfg: &FleetConfig,
     stop: &Arc<AtomicBool>,
     progress: &[Arc<Progress>],
-) -> anyhow::Result<Vec<std::thread::JoinHandle<Vec<Slot>>>> {
+) -> anyhow::Result<Running> {
     let threads = progress.len();
     let per_thread = slots.len().div_ceil(threads);
     let mut senders = Vec::new();
@@ -223,7 +246,7 @@ fn start_threads(
         senders.push(tx);
         inboxes.push(rx);
     }
-    spawn_receivers(rx, &senders, per_thread)?;
+    let receivers = spawn_receivers(rx, &senders, per_thread)?;
     let start = Instant::now();
     let mut handles = Vec::new();
     let mut slots = slots;
@@ -238,7 +261,7 @@ fn start_threads(
                 .spawn(move || step_loop(mine, inbox, dt, k, start, stop, prog))?,
         );
     }
-    Ok(handles)
+    Ok(Running { threads: handles, receivers })
 }
 
 async fn wait_for_signal() {
@@ -286,13 +309,11 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     let threads = auto_threads(cfg.threads, slots.len());
     let stop = Arc::new(AtomicBool::new(false));
     let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
-    let handles = start_threads(slots, rx, cfg, &stop, &progress)?;
+    let running = start_threads(slots, rx, cfg, &stop, &progress)?;
     let wall0 = Instant::now();
     rt.block_on(wait_for_signal());
     stop.store(true, Ordering::Relaxed);
-    for h in handles {
-        let _ = h.join();
-    }
+    running.join();
     let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
     eprintln!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
@@ -337,11 +358,15 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
     let _guard = rt.enter();
     println!("vehicles  threads  wall_s  sim_s  speed_up  api_msgs_per_s  held");
     let mut best = 0;
+    // Each size gets its own port range: sockets of the previous size may still be closing.
+    let mut base = usize::from(b.port_base);
     for n in counts {
-        let bind_base = b.port_base;
-        let sink_base = usize::from(b.port_base) + n;
-        let gcs_sink = (usize::from(b.port_base) + 2 * n + n) as u16;
-        if usize::from(gcs_sink) + n > 65535 {
+        let bind_base = base as u16;
+        let sink_base = base + n;
+        let gcs_sink = (base + 3 * n) as u16;
+        let gcs_bind = (base + 2 * n) as u16;
+        base += 3 * n + 1;
+        if base > 65535 {
             eprintln!("sitl bench-fleet: --port-base too high for {n} vehicles");
             return Ok(ExitCode::from(2));
         }
@@ -356,7 +381,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             gcs: format!("127.0.0.1:{gcs_sink}"),
             api_base: format!("127.0.0.1:{sink_base}"),
             bind_base,
-            gcs_bind_base: (usize::from(b.port_base) + 2 * n) as u16,
+            gcs_bind_base: gcs_bind,
             home: "47.397742,8.545594,488.0".into(),
             threads: b.threads,
             bind_host: "127.0.0.1".into(),
@@ -378,7 +403,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         let threads = auto_threads(b.threads, n);
         let stop = Arc::new(AtomicBool::new(false));
         let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
-        let handles = start_threads(slots, rx, &cfg, &stop, &progress)?;
+        let running = start_threads(slots, rx, &cfg, &stop, &progress)?;
         let wall0 = Instant::now();
         let mut received = 0u64;
         let mut buf = vec![0u8; 65536];
@@ -401,9 +426,9 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         }
         let wall = wall0.elapsed().as_secs_f64();
         stop.store(true, Ordering::Relaxed);
-        for h in handles {
-            let _ = h.join();
-        }
+        running.join();
+        // Let the runtime drop the aborted receive tasks (and close their sockets).
+        rt.block_on(tokio::time::sleep(Duration::from_millis(20)));
         let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
         let k = sim / wall;
         let held = k >= 0.99;
