@@ -2,7 +2,25 @@
 //! the SMC inner loop and the stepped vehicle, plus a single-thread benchmark.
 //!
 //! Everything here takes `dt` as an argument, owns no clock or socket, and is bitwise
-//! deterministic for the same inputs (except [`bench`], which times itself).
+//! deterministic for the same inputs (except [`mod@bench`], which times itself).
+//!
+//! One [`Vehicle::step`] is: SMC ([`smc`], Section III-C corrected) -> allocation
+//! ([`mixer`], Omega = M^-1 U (4), saturation reported in [`Allocation`]) -> zero-order-hold
+//! actuator commands -> RK4 ([`model`]) of the 6-DOF body plus the six actuator states (motor
+//! lag, rate-limited tilt servo lag) -> ground contact. Frames: NED world, FRD body, z down;
+//! attitude is integrated as a quaternion and reported as ZYX Euler angles (1).
+//!
+//! Behaviour worth knowing (default [`SmcGains`]):
+//! - Inside the boundary layer each axis is linear with real poles at -lambda and -k/phi
+//!   (2.2 and 15 rad/s for position, 3 and 15 rad/s for attitude): 1 m steps settle in 2.2 s,
+//!   0.2 rad steps in 1.5 s, no overshoot.
+//! - Far from the setpoint the reaching law limits the approach speed to k/lambda
+//!   (1.4 m/s, 1 rad/s): large steps are slow and safe rather than saturating.
+//! - A constant disturbance acceleration d leaves an offset phi d / (k lambda) (no integrator,
+//!   as in the paper); set phi = 0 for the literal sgn law (chatters with actuator lag).
+//! - The `Literal` law drops the cross terms of (10)-(12) as the paper assumes; it is exact only
+//!   at zero roll/pitch/yaw and falls back to `Rotated` near its singularity (|c_theta c_psi|,
+//!   |s_phi s_theta s_psi + c_phi c_psi| or |c_phi c_theta| < 0.2).
 //!
 //! ```
 //! use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams};

@@ -53,7 +53,7 @@ pub struct SmcInput {
 /// Sines and cosines of [phi, theta, psi] as (s, c) pairs.
 pub type EulerTrig = [(f64, f64); 3];
 
-/// sin/cos of the Euler angles from the rotation matrix R_b^e, without libm: R_b^e[2][0] =
+/// sin/cos of the Euler angles from the rotation matrix R_b^e, without libm: `R_b^e[2][0]` =
 /// -s_theta, c_theta = sqrt(1 - s_theta^2) >= 0, the rest are ratios of entries of (1).
 /// Falls back to libm within 1e-6 of gimbal lock.
 pub fn euler_trig_from_rotation(r_be: &[[f64; 3]; 3], euler: &Vec3) -> EulerTrig {

@@ -131,7 +131,7 @@ fn singular_m(p: &VehicleParams) -> ParamError {
 
 impl Vehicle {
     /// A disarmed vehicle at `p0_n` with yaw `yaw0`, motors stopped, tilts zero. The ground plane
-    /// is NED z = 0 (see [`Vehicle::set_ground_z`]); spawn with p0_n[2] = 0 to stand on it.
+    /// is NED z = 0 (see [`Vehicle::set_ground_z`]); spawn with `p0_n[2] = 0` to stand on it.
     ///
     /// # Errors
     /// Invalid parameters or gains, or a non-finite spawn pose.
