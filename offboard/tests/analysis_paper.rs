@@ -118,6 +118,7 @@ fn beta_star_on_the_paper_graphs() {
         assert!(r.network.k_kron_plant_ni && r.network.k_kron_plant_sni);
         assert!(r.network.plant_mimo_ni.verdict && r.network.plant_mimo_sni.verdict);
         assert!(!r.network.controller_mimo_passive.verdict, "roll..yaw controllers are not PR");
+        assert!(r.network.plant_hamiltonian_sni.as_ref().is_some_and(|h| h.verdict));
     }
 }
 

@@ -3,9 +3,10 @@
 //! §1, §3, §6). Pure computation; `render_table` and `plot` only format results.
 //!
 //! Methods: SISO channels by the exact polynomial test ([`siso`]), MIMO models by the Hermitian
-//! sweep ([`mimo`]). The NI-lemma LMI is not offered: Clarabel needs BLAS/LAPACK, which this
+//! sweep ([`mimo`]) and the grid-free Hamiltonian test ([`hamiltonian`]). The NI-lemma LMI is not offered: Clarabel needs BLAS/LAPACK, which this
 //! build lacks, and the strict LMI is not an SNI test for relative-degree-2 channels (§1.2).
 
+pub mod hamiltonian;
 pub mod mimo;
 pub mod network;
 pub mod paper;
@@ -42,6 +43,8 @@ pub enum AnalysisError {
     ImaginaryAxisPole { channel: String },
     /// The closed loop has an algebraic loop with no solution (I + β d_c d_p K singular).
     IllPosed,
+    /// A test's preconditions do not hold (e.g. the Hamiltonian test with singular R).
+    NotApplicable(&'static str),
     /// An LTI computation failed.
     Lti(LtiError),
 }
@@ -60,6 +63,7 @@ impl fmt::Display for AnalysisError {
                 "channel {channel}: the loop has a pole on the imaginary axis (Nyquist indentation not supported)"
             ),
             AnalysisError::IllPosed => write!(f, "closed loop is ill-posed (I + beta d_c d_p K singular)"),
+            AnalysisError::NotApplicable(why) => write!(f, "test not applicable: {why}"),
             AnalysisError::Lti(e) => write!(f, "{e}"),
         }
     }
@@ -94,6 +98,8 @@ pub enum Method {
     ExactPolynomial,
     /// Hermitian eigenvalue sweep on an adaptive log grid.
     FrequencySweep,
+    /// Imaginary-axis eigenvalues of a Hamiltonian plus one sign test per interval (no grid).
+    Hamiltonian,
     /// Inherited from the channel property (K ⊗ G with K > 0, NI_THEORY §1.3 item 5).
     Inherited,
 }
@@ -201,6 +207,8 @@ pub struct NetworkReport {
     pub plant_mimo_ni: NiReport,
     pub plant_mimo_sni: NiReport,
     pub controller_mimo_passive: NiReport,
+    /// Grid-free Hamiltonian test of the 6×6 Σ (None when not applicable).
+    pub plant_hamiltonian_sni: Option<NiReport>,
 }
 
 /// Everything `offboard analyze` prints.
@@ -274,6 +282,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         plant_mimo_ni: pm_ni,
         plant_mimo_sni: pm_sni,
         controller_mimo_passive: cm_pr,
+        plant_hamiltonian_sni: hamiltonian::hamiltonian_ni(&plant_ss, input.omega.sweep.rel_tol).ok().map(|h| h.sni),
     };
 
     let margins: Vec<ChannelMargin> = channels.iter().map(|c| c.margin.clone()).collect();
@@ -404,6 +413,9 @@ pub fn render_table(r: &AnalysisReport) -> String {
             yn(n.controller_mimo_passive.verdict)
         ),
     );
+    if let Some(h) = &n.plant_hamiltonian_sni {
+        line(&mut s, format!("Hamiltonian test Σ: SNI {}  ({})", yn(h.verdict), h.detail));
+    }
     line(&mut s, String::new());
     line(
         &mut s,
