@@ -20,6 +20,10 @@ const MAX_PEERS: usize = 64;
 #[derive(Debug)]
 pub struct UdpLink {
     socket: UdpSocket,
+    /// Same socket, used for sends: a plain non-blocking syscall, so a send right after bind is
+    /// not dropped (tokio's `try_send_to` reports WouldBlock until the reactor has seen the
+    /// socket writable once).
+    tx: std::net::UdpSocket,
     default_remote: Option<SocketAddr>,
     peers: Mutex<Vec<(SocketAddr, Instant)>>,
 }
@@ -30,8 +34,7 @@ impl UdpLink {
     /// # Errors
     /// The bind error.
     pub async fn bind(bind: SocketAddr, default_remote: Option<SocketAddr>) -> io::Result<UdpLink> {
-        let socket = UdpSocket::bind(bind).await?;
-        Ok(UdpLink { socket, default_remote, peers: Mutex::new(Vec::new()) })
+        UdpLink::bind_std(bind, default_remote)
     }
 
     /// Bind synchronously (must run inside a tokio runtime).
@@ -41,8 +44,9 @@ impl UdpLink {
     pub fn bind_std(bind: SocketAddr, default_remote: Option<SocketAddr>) -> io::Result<UdpLink> {
         let std_socket = std::net::UdpSocket::bind(bind)?;
         std_socket.set_nonblocking(true)?;
+        let tx = std_socket.try_clone()?;
         let socket = UdpSocket::from_std(std_socket)?;
-        Ok(UdpLink { socket, default_remote, peers: Mutex::new(Vec::new()) })
+        Ok(UdpLink { socket, tx, default_remote, peers: Mutex::new(Vec::new()) })
     }
 
     /// The bound address (useful after binding port 0).
@@ -109,7 +113,7 @@ impl UdpLink {
     /// # Errors
     /// The socket error other than `WouldBlock`.
     pub fn send_to(&self, peer: SocketAddr, bytes: &[u8]) -> io::Result<()> {
-        match self.socket.try_send_to(bytes, peer) {
+        match self.tx.send_to(bytes, peer) {
             Ok(_) => Ok(()),
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(()),
             Err(e) => Err(e),

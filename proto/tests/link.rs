@@ -71,3 +71,13 @@ async fn try_recv_polls() {
     let got = link.try_recv(&mut buf).unwrap().expect("readable");
     assert_eq!(&buf[..got.0], b"poll");
 }
+
+#[tokio::test]
+async fn first_send_right_after_bind_is_not_dropped() {
+    // tokio's try_send_to answers WouldBlock until the reactor has polled the new socket; the
+    // link must not lose a command sent at once.
+    let remote = UdpSocket::bind(any()).unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    assert_eq!(link.send_to_all(b"first"), 1);
+    assert_eq!(recv(&remote), b"first");
+}
