@@ -35,6 +35,12 @@ fn takeoff_hold_land_auto_disarm() {
     assert!(!h.ap.commander().armed());
     assert_eq!(h.ap.commander().landed_state(), LandedState::OnGround);
     assert!(h.events.iter().any(|e| e.contains("COM_DISARM_LAND")));
+    // Arming again after the landing re-arms in Hold, ready for the next takeoff.
+    assert_eq!(h.cmd(arm()), CommandResult::Accepted);
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: None }), CommandResult::Accepted);
+    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    assert!((h.nav.p_n[2] + 2.5).abs() < 0.1);
 }
 
 #[test]

@@ -49,7 +49,8 @@ def free_port_block(count):
     """A block of `count` consecutive free UDP ports on 127.0.0.1."""
     rng = random.Random(os.getpid() ^ time.monotonic_ns())
     for _ in range(200):
-        base = rng.randrange(20000, 60000 - count)
+        # Below Linux's ephemeral range (32768+), so no client socket grabs a port meanwhile.
+        base = rng.randrange(20000, 32000 - count)
         if _ports_free(base, count):
             return base
     raise RuntimeError("no free UDP port block")

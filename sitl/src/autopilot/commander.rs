@@ -428,6 +428,11 @@ impl Commander {
             self.disarm("Disarmed");
             return CommandResult::Accepted;
         }
+        if self.mode == FlightMode::AutoLand && self.landed {
+            // After an auto-disarm the vehicle sits in AUTO.LAND; arming again means "fly from
+            // here", so it re-arms in Hold (MAVSDK/QGC scripts arm again without a mode change).
+            self.enter(now, FlightMode::AutoLoiter, nav, cfg);
+        }
         if !force {
             let state_ok = finite(&nav.p_n) && finite(&nav.v_n) && finite(&nav.euler);
             let why = if let Err(e) = vehicle_check {
