@@ -70,3 +70,24 @@ fn winding_matrix_path_agrees_with_diagonal_path() {
     assert!((kappa - gm).abs() < 1e-6 * gm, "κ* {kappa} vs {gm}");
     assert!((w - 0.1175).abs() < 1e-3);
 }
+
+#[test]
+fn full_network_state_space_flips_at_beta_star() {
+    // All six channels in one (6·N·4-ish)-state matrix, eigenvalues computed together.
+    let plant = paper::plant();
+    let ctrl = paper::controller();
+    let k = paper::path_k();
+    let r = analysis::analyze(&AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), 1.0)).unwrap();
+    let bs = r.beta_star.unwrap();
+    let max_re = |beta: f64| {
+        let a = network::network_closed_loop(&plant, &ctrl, &k, beta).unwrap();
+        assert_eq!(a.nrows(), 6 * (3 * 3 + 3 * 4));
+        eigenvalues_real(&a).unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+    };
+    let below = max_re(0.99 * bs);
+    let above = max_re(1.01 * bs);
+    println!("full network: max Re λ at 0.99 β* = {below:e}, at 1.01 β* = {above:e}");
+    assert!(below < 0.0 && above > 0.0);
+    // NI_THEORY §6: +1.6e-5 in the ψ channel at 1.01 β*.
+    assert!((above - 1.6e-5).abs() < 0.1e-5, "{above}");
+}

@@ -139,6 +139,36 @@ pub fn properties(g: &TransferFunction) -> PropertySet {
     PropertySet { stable: check_stable(g), ni, sni, passive, strictly_passive }
 }
 
+/// NI (Def. 3) of a SISO channel by the exact polynomial test (python-control style name).
+pub fn is_negative_imaginary(g: &TransferFunction) -> NiReport {
+    check_ni(g).0
+}
+
+/// SNI (Def. 4) of a SISO channel by the exact polynomial test.
+pub fn is_strictly_negative_imaginary(g: &TransferFunction) -> NiReport {
+    check_ni(g).1
+}
+
+/// Passivity / PR (Def. 1) of a SISO channel by the exact polynomial test.
+pub fn is_passive(g: &TransferFunction) -> NiReport {
+    check_passive(g).0
+}
+
+/// Strict passivity (Def. 2: Re G(jω) > 0 at every finite ω) by the exact polynomial test.
+pub fn is_strictly_passive(g: &TransferFunction) -> NiReport {
+    check_passive(g).1
+}
+
+/// Characteristic loci of β K ⊗ diag(L_k) (alias of [`loci_diagonal`]).
+pub fn characteristic_loci(names: &[String], loops: &[TransferFunction], k_eigs: &[f64], omega: &[f64]) -> Loci {
+    loci_diagonal(names, loops, k_eigs, omega)
+}
+
+/// Encirclement count of det(I + β K ⊗ diag(L_k)) (alias of [`winding_diagonal`]).
+pub fn encirclements(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+    winding_diagonal(loops, k_eigs, beta, opts)
+}
+
 /// Frequency-grid settings of [`analyze`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OmegaOptions {

@@ -60,6 +60,8 @@ pub struct Crossing {
 
 /// Real-axis crossings of L(jω) for ω ∈ (0, ∞): positive real roots x of the polynomial
 /// Im[N_L(jω)D_L(−jω)] / ω (in x = ω²); exact up to root-finding rounding, no grid.
+/// All of (0, ∞) is searched, without assuming the loci phase stays in [−2π, 0]: a strictly
+/// passive controller adds up to +π/2, erratum (NI_THEORY §5.6).
 pub fn real_axis_crossings(l: &TransferFunction) -> Vec<Crossing> {
     let q = imag_poly(l);
     let mut out: Vec<Crossing> = q
@@ -542,6 +544,20 @@ pub fn channel_closed_loop(plant: &TransferFunction, ctrl: &TransferFunction, k:
     // ẋ_c = (I⊗a_c) x_c − (I⊗b_c) K y
     a.view_mut((sp, 0), (sc, sp)).copy_from(&(-(&ibc * k * &y_p)));
     a.view_mut((sp, sp), (sc, sc)).copy_from(&(&iac - &ibc * k * &y_c));
+    Ok(a)
+}
+
+/// Closed-loop A of the whole network: the six (or m) channel loops decouple, so it is the
+/// block diagonal of [`channel_closed_loop`] (N(n_p + n_c) states per channel).
+pub fn network_closed_loop(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &DMatrix<f64>, beta: f64) -> Result<DMatrix<f64>, AnalysisError> {
+    let blocks: Vec<DMatrix<f64>> = plant.iter().zip(ctrl).map(|(g, n)| channel_closed_loop(g, n, k, beta)).collect::<Result<_, _>>()?;
+    let dim: usize = blocks.iter().map(|b| b.nrows()).sum();
+    let mut a = DMatrix::zeros(dim, dim);
+    let mut o = 0;
+    for b in &blocks {
+        a.view_mut((o, o), (b.nrows(), b.nrows())).copy_from(b);
+        o += b.nrows();
+    }
     Ok(a)
 }
 

@@ -331,7 +331,8 @@ pub fn check_ni(g: &TransferFunction) -> (NiReport, NiReport) {
         why.push(format!("{} pole(s) in Re s > 0", pc.rhp));
     }
     // Imaginary-axis poles: simple with Hermitian ≥ 0 residue of jG (ω0 > 0); at 0, order ≤ 2
-    // and lim s²G ≥ 0.
+    // and lim s²G ≥ 0 — "≥", which the paper's Def. 3 prints without the "=", erratum
+    // (NI_THEORY §1.1).
     let dden = poly::polyder(&g.den);
     let mut axis_ok = true;
     let mut counted: Vec<(Complex<f64>, usize)> = Vec::new();
