@@ -4,6 +4,7 @@
 
 pub mod analysis;
 pub mod controller;
+pub mod fleet;
 pub mod graph;
 pub mod linear;
 pub mod lti;

@@ -1,0 +1,847 @@
+//! The offboard side's MAVLink link to N vehicles (tokio): one UDP socket per vehicle, latest
+//! telemetry per vehicle ([`VehicleView`]), commands resent until their COMMAND_ACK, setpoint
+//! streaming, a 1 Hz ONBOARD_CONTROLLER heartbeat, optional per-vehicle `.tlog`.
+//!
+//! Vehicle i of a PX4-style SITL fleet sends its API link to 127.0.0.1:14540+i ([`Endpoint::Listen`],
+//! "udpin"); the fleet answers whoever it heard from there. [`Endpoint::Connect`] ("udpout")
+//! sends first to a known vehicle address instead.
+//!
+//! Background tasks run on the tokio runtime that called [`Fleet::connect`]; with a
+//! multi-thread runtime the synchronous calls ([`Fleet::view`], [`Fleet::send_pose_setpoint`])
+//! can be used from plain code (e.g. the runner's `Plant`), and the async ones via `block_on`.
+//!
+//! ```no_run
+//! # async fn demo() -> Result<(), offboard::fleet::FleetError> {
+//! use offboard::fleet::{Fleet, FleetConfig};
+//! use proto::FlightMode;
+//! let fleet = Fleet::connect(FleetConfig::local(3, 14540)).await?;
+//! fleet.wait_connected(std::time::Duration::from_secs(10)).await?;
+//! for i in 0..fleet.len() {
+//!     fleet.send_pose_setpoint(i, [0.0, 0.0, -2.0, 0.0, 0.0, 0.0])?;
+//!     fleet.set_mode(i, FlightMode::Offboard).await?;
+//!     fleet.arm(i, true).await?;
+//! }
+//! println!("{:?}", fleet.view(0).p_n);
+//! # Ok(()) }
+//! ```
+
+use std::collections::VecDeque;
+use std::fmt;
+use std::net::{SocketAddr, ToSocketAddrs};
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use proto::{
+    ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
+    FrameParser, GlobalPosition, HomePosition, LandedState, Outbound, ParamValue, PositionTarget, RxStats,
+    SetpointFrame, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter, UdpLink,
+};
+use tokio::sync::watch;
+use tokio::task::JoinHandle;
+
+/// MAV_CMD numbers the fleet sends.
+pub mod cmd {
+    pub const NAV_LAND: u16 = 21;
+    pub const NAV_TAKEOFF: u16 = 22;
+    pub const DO_SET_MODE: u16 = 176;
+    pub const COMPONENT_ARM_DISARM: u16 = 400;
+    pub const SET_MESSAGE_INTERVAL: u16 = 511;
+    pub const REQUEST_MESSAGE: u16 = 512;
+}
+
+/// How to reach one vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Endpoint {
+    /// Bind this address and answer whoever sends to it ("udpin"; PX4 SITL API link 14540+i).
+    Listen(SocketAddr),
+    /// Bind an ephemeral port and send to this vehicle address first ("udpout").
+    Connect(SocketAddr),
+}
+
+/// A malformed endpoint string.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct EndpointError {
+    pub input: String,
+    pub reason: &'static str,
+}
+
+impl fmt::Display for EndpointError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "endpoint {:?}: {} (expected udpin:HOST:PORT, udpout:HOST:PORT, udp://:PORT or HOST:PORT)",
+            self.input, self.reason
+        )
+    }
+}
+
+impl std::error::Error for EndpointError {}
+
+impl FromStr for Endpoint {
+    type Err = EndpointError;
+
+    /// `udpin:0.0.0.0:14540`, `udpin://…`, `udp://:14540` (MAVSDK style, listen), `udpout:HOST:PORT`
+    /// or a bare `HOST:PORT` (listen). An empty host means all interfaces for listening.
+    fn from_str(s: &str) -> Result<Endpoint, EndpointError> {
+        let err = |reason| EndpointError { input: s.to_string(), reason };
+        let (listen, rest) = if let Some(r) = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")) {
+            (false, r)
+        } else if let Some(r) =
+            s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udpin:")).or_else(|| s.strip_prefix("udp://"))
+        {
+            (true, r)
+        } else {
+            (true, s)
+        };
+        let rest = if rest.starts_with(':') {
+            if !listen {
+                return Err(err("udpout needs a host"));
+            }
+            format!("0.0.0.0{rest}")
+        } else {
+            rest.to_string()
+        };
+        let addr = rest
+            .to_socket_addrs()
+            .map_err(|_| err("not a HOST:PORT address"))?
+            .find(|a| a.is_ipv4())
+            .ok_or_else(|| err("no IPv4 address"))?;
+        Ok(if listen { Endpoint::Listen(addr) } else { Endpoint::Connect(addr) })
+    }
+}
+
+/// One vehicle of the fleet.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct VehicleEndpoint {
+    pub endpoint: Endpoint,
+    /// Expected sysid; `None` adopts the first autopilot heartbeat heard.
+    pub sysid: Option<u8>,
+}
+
+/// Fleet settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FleetConfig {
+    pub vehicles: Vec<VehicleEndpoint>,
+    /// Our identity: (sysid, compid) and MAV_TYPE (ONBOARD_CONTROLLER by default).
+    pub own_sysid: u8,
+    pub own_compid: u8,
+    pub kind: ControllerKind,
+    /// Wait for a COMMAND_ACK this long before resending (MAVSDK: 0.5 s, 4 sends).
+    pub command_timeout: Duration,
+    pub command_tries: u32,
+    pub heartbeat_period: Duration,
+    /// Write `vehicle-<i+1>.tlog` (both directions) here.
+    pub tlog_dir: Option<PathBuf>,
+}
+
+impl FleetConfig {
+    /// Vehicles listened for on 127.0.0.1:`api_base_port`+i, sysid i+1 (DESIGN §2).
+    pub fn local(n: usize, api_base_port: u16) -> FleetConfig {
+        let vehicles = (0..n)
+            .map(|i| VehicleEndpoint {
+                endpoint: Endpoint::Listen(SocketAddr::from(([127, 0, 0, 1], api_base_port.saturating_add(i as u16)))),
+                sysid: Some(((i % 254) + 1) as u8),
+            })
+            .collect();
+        FleetConfig::with_vehicles(vehicles)
+    }
+
+    pub fn with_vehicles(vehicles: Vec<VehicleEndpoint>) -> FleetConfig {
+        FleetConfig {
+            vehicles,
+            own_sysid: 250,
+            own_compid: 191,
+            kind: ControllerKind::OnboardController,
+            command_timeout: Duration::from_millis(500),
+            command_tries: 5,
+            heartbeat_period: Duration::from_secs(1),
+            tlog_dir: None,
+        }
+    }
+}
+
+/// Latest known state of one vehicle. Times are seconds since [`Fleet::connect`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleView {
+    pub index: usize,
+    /// 0 until known.
+    pub sysid: u8,
+    pub connected: bool,
+    pub mode: Option<FlightMode>,
+    pub custom_mode: u32,
+    pub armed: bool,
+    pub system_status: SystemStatus,
+    pub landed_state: LandedState,
+    /// From LOCAL_POSITION_NED (`position_valid` once one arrived); vehicle time in `time_boot_ms`.
+    pub p_n: [f64; 3],
+    pub v_n: [f64; 3],
+    pub position_valid: bool,
+    pub time_boot_ms: u32,
+    /// roll, pitch, yaw (rad) and body rates (rad/s) from ATTITUDE.
+    pub euler: [f64; 3],
+    pub w_b: [f64; 3],
+    pub q_nb: Option<[f64; 4]>,
+    pub actuators: Option<ActuatorOutputs>,
+    pub global: Option<GlobalPosition>,
+    pub home: Option<HomePosition>,
+    pub battery_remaining_pct: Option<i8>,
+    /// The vehicle's echo of the setpoint it is tracking.
+    pub position_target: Option<PositionTarget>,
+    pub attitude_target: Option<AttitudeTarget>,
+    pub last_rx: Option<f64>,
+    pub last_heartbeat: Option<f64>,
+    pub rx_count: u64,
+    /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
+    pub statustext: Vec<StatusText>,
+    pub rx_stats: RxStats,
+    /// Setpoint and command frames sent.
+    pub tx_count: u64,
+}
+
+/// STATUSTEXTs kept per vehicle.
+pub const STATUSTEXT_KEEP: usize = 32;
+
+impl VehicleView {
+    fn new(index: usize, sysid: Option<u8>) -> VehicleView {
+        VehicleView {
+            index,
+            sysid: sysid.unwrap_or(0),
+            connected: false,
+            mode: None,
+            custom_mode: 0,
+            armed: false,
+            system_status: SystemStatus::Uninit,
+            landed_state: LandedState::Undefined,
+            p_n: [0.0; 3],
+            v_n: [0.0; 3],
+            position_valid: false,
+            time_boot_ms: 0,
+            euler: [0.0; 3],
+            w_b: [0.0; 3],
+            q_nb: None,
+            actuators: None,
+            global: None,
+            home: None,
+            battery_remaining_pct: None,
+            position_target: None,
+            attitude_target: None,
+            last_rx: None,
+            last_heartbeat: None,
+            rx_count: 0,
+            statustext: Vec::new(),
+            rx_stats: RxStats::default(),
+            tx_count: 0,
+        }
+    }
+
+    /// The six outputs y_i = [x, y, z, roll, pitch, yaw] (NED m, rad) the controller uses.
+    pub fn pose(&self) -> [f64; 6] {
+        [self.p_n[0], self.p_n[1], self.p_n[2], self.euler[0], self.euler[1], self.euler[2]]
+    }
+}
+
+/// Fleet failures. Each names the vehicle (0-based index; Display shows "vehicle i+1").
+#[derive(Debug)]
+pub enum FleetError {
+    Bind { vehicle: usize, addr: SocketAddr, source: std::io::Error },
+    Tlog { vehicle: usize, path: PathBuf, source: std::io::Error },
+    NoSuchVehicle(usize),
+    /// Nothing heard from the vehicle yet, so there is nowhere to send (Listen endpoints).
+    NotConnected { vehicle: usize },
+    /// The vehicle answered with a MAV_RESULT other than ACCEPTED.
+    CommandRejected { vehicle: usize, command: u16, result: u8 },
+    /// No COMMAND_ACK after every try.
+    NoAck { vehicle: usize, command: u16, tries: u32 },
+    /// A wait ran out (what it waited for is named).
+    Timeout { vehicle: usize, what: String },
+    /// The fleet's receive task ended (socket error).
+    Closed { vehicle: usize },
+}
+
+impl fmt::Display for FleetError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FleetError::Bind { vehicle, addr, source } => write!(f, "vehicle {}: cannot bind {addr}: {source}", vehicle + 1),
+            FleetError::Tlog { vehicle, path, source } => write!(f, "vehicle {}: tlog {}: {source}", vehicle + 1, path.display()),
+            FleetError::NoSuchVehicle(i) => write!(f, "no vehicle {}", i + 1),
+            FleetError::NotConnected { vehicle } => write!(f, "vehicle {}: nothing heard yet, nowhere to send", vehicle + 1),
+            FleetError::CommandRejected { vehicle, command, result } => {
+                let name = match CommandResult::from_u8(*result) {
+                    Some(r) => format!("{r:?}"),
+                    None => format!("MAV_RESULT {result}"),
+                };
+                write!(f, "vehicle {}: command {command} refused: {name}", vehicle + 1)
+            }
+            FleetError::NoAck { vehicle, command, tries } => {
+                write!(f, "vehicle {}: no COMMAND_ACK for command {command} after {tries} tries", vehicle + 1)
+            }
+            FleetError::Timeout { vehicle, what } => write!(f, "vehicle {}: timed out waiting for {what}", vehicle + 1),
+            FleetError::Closed { vehicle } => write!(f, "vehicle {}: link closed", vehicle + 1),
+        }
+    }
+}
+
+impl std::error::Error for FleetError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            FleetError::Bind { source, .. } | FleetError::Tlog { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// What the receive side keeps besides the view: ACKs and PARAM_VALUEs with arrival serials.
+struct RxState {
+    view: VehicleView,
+    serial: u64,
+    acks: VecDeque<(u64, CommandAck)>,
+    params: VecDeque<(u64, String, ParamValue)>,
+    texts: StatusTextAssembler,
+}
+
+struct TxState {
+    encoder: Encoder,
+    buf: Vec<u8>,
+}
+
+struct Slot {
+    index: usize,
+    link: UdpLink,
+    expected_sysid: Option<u8>,
+    rx: Mutex<RxState>,
+    tx: Mutex<TxState>,
+    tlog: Option<Mutex<TlogWriter>>,
+    updates: watch::Sender<u64>,
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic while holding the lock cannot leave these plain-data states inconsistent.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn unix_usec() -> u64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0)
+}
+
+/// ZYX Euler angles (roll, pitch, yaw) to the body->NED quaternion (w, x, y, z).
+pub fn quaternion_from_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    let (sr, cr) = (roll / 2.0).sin_cos();
+    let (sp, cp) = (pitch / 2.0).sin_cos();
+    let (sy, cy) = (yaw / 2.0).sin_cos();
+    [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ]
+}
+
+const KEEP_ACKS: usize = 32;
+
+impl Slot {
+    fn handle(&self, frame: &Frame, now_s: f64) {
+        let h = frame.header;
+        let Some(msg) = proto::translate_telemetry(frame) else { return };
+        let mut st = lock(&self.rx);
+        if h.compid != 1 {
+            return;
+        }
+        if let TelemetryMsg::Heartbeat(hb) = &msg {
+            // Adopt the first autopilot's sysid when none was configured.
+            if st.view.sysid == 0 && self.expected_sysid.is_none() && hb.autopilot != proto::MAV_AUTOPILOT_INVALID {
+                st.view.sysid = h.sysid;
+            }
+        }
+        if st.view.sysid == 0 || h.sysid != st.view.sysid {
+            return;
+        }
+        st.serial += 1;
+        let serial = st.serial;
+        let v = &mut st.view;
+        v.last_rx = Some(now_s);
+        v.rx_count += 1;
+        match msg {
+            TelemetryMsg::Heartbeat(hb) => {
+                v.connected = true;
+                v.last_heartbeat = Some(now_s);
+                v.mode = hb.mode;
+                v.custom_mode = hb.custom_mode;
+                v.armed = hb.armed;
+                v.system_status = hb.system_status;
+            }
+            TelemetryMsg::ExtendedSysState { landed_state } => v.landed_state = landed_state,
+            TelemetryMsg::LocalPosition(p) => {
+                v.p_n = p.p_n;
+                v.v_n = p.v_n;
+                v.time_boot_ms = p.time_boot_ms;
+                v.position_valid = true;
+            }
+            TelemetryMsg::Attitude(a) => {
+                v.euler = a.euler;
+                v.w_b = a.w_b;
+            }
+            TelemetryMsg::AttitudeQuaternion(q) => v.q_nb = Some(q.q_nb),
+            TelemetryMsg::ActuatorOutputs(a) => v.actuators = Some(a),
+            TelemetryMsg::GlobalPosition(g) => v.global = Some(g),
+            TelemetryMsg::HomePosition(hp) => v.home = Some(hp),
+            TelemetryMsg::SysStatus(s) => v.battery_remaining_pct = Some(s.battery_remaining_pct),
+            TelemetryMsg::BatteryStatus(b) => v.battery_remaining_pct = Some(b.remaining_pct),
+            TelemetryMsg::PositionTarget { target, .. } => v.position_target = Some(target),
+            TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
+            TelemetryMsg::StatusText { text, id, chunk_seq } => {
+                if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
+                    tracing::info!(vehicle = self.index + 1, severity = ?t.severity, "{}", t.text);
+                    let texts = &mut st.view.statustext;
+                    if texts.len() >= STATUSTEXT_KEEP {
+                        texts.remove(0);
+                    }
+                    texts.push(t);
+                }
+            }
+            TelemetryMsg::CommandAck(a) => {
+                if st.acks.len() >= KEEP_ACKS {
+                    st.acks.pop_front();
+                }
+                st.acks.push_back((serial, a));
+            }
+            TelemetryMsg::ParamValue { name, value, .. } => {
+                if st.params.len() >= KEEP_ACKS {
+                    st.params.pop_front();
+                }
+                st.params.push_back((serial, name, value));
+            }
+            _ => {}
+        }
+    }
+
+    fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
+        let mut tx = lock(&self.tx);
+        let TxState { encoder, buf } = &mut *tx;
+        buf.clear();
+        encoder.encode(msg, buf);
+        if self.link.send_to_all(buf) == 0 {
+            return Err(FleetError::NotConnected { vehicle: self.index });
+        }
+        if let Some(t) = &self.tlog {
+            let _ = lock(t).write_frames(unix_usec(), buf);
+        }
+        drop(tx);
+        lock(&self.rx).view.tx_count += 1;
+        Ok(())
+    }
+
+    fn target(&self) -> Target {
+        Target { system: lock(&self.rx).view.sysid, component: 1 }
+    }
+}
+
+async fn rx_task(slot: Arc<Slot>, start: Instant) {
+    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+    let mut parser = FrameParser::new();
+    let mut frames = Vec::new();
+    loop {
+        let n = match slot.link.recv(&mut buf).await {
+            Ok((n, _)) => n,
+            // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+            Err(e) => {
+                tracing::warn!(vehicle = slot.index + 1, "receive failed: {e}");
+                break;
+            }
+        };
+        frames.clear();
+        parser.parse(&buf[..n], &mut frames);
+        let now_s = start.elapsed().as_secs_f64();
+        if let Some(t) = &slot.tlog {
+            let mut t = lock(t);
+            let usec = unix_usec();
+            for f in &frames {
+                let _ = t.write(usec, f.raw());
+            }
+        }
+        for f in &frames {
+            slot.handle(f, now_s);
+        }
+        lock(&slot.rx).view.rx_stats = parser.stats;
+        slot.updates.send_modify(|c| *c += 1);
+    }
+    // Dropping the watch sender's last update wakes waiters with an error.
+    slot.updates.send_modify(|c| *c += 1);
+}
+
+async fn heartbeat_task(slots: Vec<Arc<Slot>>, kind: ControllerKind, period: Duration) {
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        for s in &slots {
+            // Before a Listen endpoint has heard its vehicle there is nobody to tell.
+            let _ = s.send(&Outbound::ControllerHeartbeat(kind));
+        }
+    }
+}
+
+/// The fleet link. Dropping it stops its tasks and flushes the tlogs.
+pub struct Fleet {
+    slots: Vec<Arc<Slot>>,
+    start: Instant,
+    config: FleetConfig,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl fmt::Debug for Fleet {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Fleet").field("vehicles", &self.slots.len()).finish()
+    }
+}
+
+impl Drop for Fleet {
+    fn drop(&mut self) {
+        for t in &self.tasks {
+            t.abort();
+        }
+        for s in &self.slots {
+            if let Some(t) = &s.tlog {
+                let _ = lock(t).flush();
+            }
+        }
+    }
+}
+
+impl Fleet {
+    /// Bind one socket per vehicle and start receiving and heart-beating.
+    ///
+    /// # Errors
+    /// [`FleetError::Bind`] (e.g. the port is taken) or [`FleetError::Tlog`].
+    pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
+        let start = Instant::now();
+        let mut slots = Vec::with_capacity(config.vehicles.len());
+        for (index, v) in config.vehicles.iter().enumerate() {
+            let (bind, remote) = match v.endpoint {
+                Endpoint::Listen(a) => (a, None),
+                Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
+            };
+            let link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            let tlog = match &config.tlog_dir {
+                Some(dir) => {
+                    let path = dir.join(format!("vehicle-{}.tlog", index + 1));
+                    let w = TlogWriter::create(&path).map_err(|source| FleetError::Tlog { vehicle: index, path, source })?;
+                    Some(Mutex::new(w))
+                }
+                None => None,
+            };
+            slots.push(Arc::new(Slot {
+                index,
+                link,
+                expected_sysid: v.sysid,
+                rx: Mutex::new(RxState {
+                    view: VehicleView::new(index, v.sysid),
+                    serial: 0,
+                    acks: VecDeque::new(),
+                    params: VecDeque::new(),
+                    texts: StatusTextAssembler::new(),
+                }),
+                tx: Mutex::new(TxState { encoder: Encoder::new(config.own_sysid, config.own_compid), buf: Vec::with_capacity(512) }),
+                tlog,
+                updates: watch::channel(0).0,
+            }));
+        }
+        let mut tasks: Vec<JoinHandle<()>> = slots.iter().map(|s| tokio::spawn(rx_task(s.clone(), start))).collect();
+        tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
+        Ok(Fleet { slots, start, config, tasks })
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// Seconds since [`Fleet::connect`] (the time base of [`VehicleView`]).
+    pub fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    fn slot(&self, i: usize) -> Result<&Arc<Slot>, FleetError> {
+        self.slots.get(i).ok_or(FleetError::NoSuchVehicle(i))
+    }
+
+    /// The local address of vehicle i's socket (useful after binding port 0).
+    ///
+    /// # Errors
+    /// [`FleetError::NoSuchVehicle`].
+    pub fn local_addr(&self, i: usize) -> Result<SocketAddr, FleetError> {
+        let s = self.slot(i)?;
+        s.link.local_addr().map_err(|_| FleetError::Closed { vehicle: i })
+    }
+
+    /// Snapshot of vehicle i (panics on a bad index; see [`Fleet::try_view`]).
+    pub fn view(&self, i: usize) -> VehicleView {
+        lock(&self.slots[i].rx).view.clone()
+    }
+
+    /// Snapshot of vehicle i.
+    pub fn try_view(&self, i: usize) -> Option<VehicleView> {
+        self.slots.get(i).map(|s| lock(&s.rx).view.clone())
+    }
+
+    pub fn views(&self) -> Vec<VehicleView> {
+        self.slots.iter().map(|s| lock(&s.rx).view.clone()).collect()
+    }
+
+    /// Wait until `pred` holds for vehicle i (checked at every received datagram).
+    ///
+    /// # Errors
+    /// [`FleetError::Timeout`] naming `what`, [`FleetError::NoSuchVehicle`].
+    pub async fn wait_for(&self, i: usize, what: &str, timeout: Duration, pred: impl Fn(&VehicleView) -> bool) -> Result<VehicleView, FleetError> {
+        let slot = self.slot(i)?;
+        let mut rx = slot.updates.subscribe();
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            {
+                let st = lock(&slot.rx);
+                if pred(&st.view) {
+                    return Ok(st.view.clone());
+                }
+            }
+            match tokio::time::timeout_at(deadline, rx.changed()).await {
+                Ok(Ok(())) => {}
+                Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
+                Err(_) => return Err(FleetError::Timeout { vehicle: i, what: what.to_string() }),
+            }
+        }
+    }
+
+    /// Wait until every vehicle has sent a heartbeat and a local position.
+    ///
+    /// # Errors
+    /// [`FleetError::Timeout`] for the first vehicle still silent.
+    pub async fn wait_connected(&self, timeout: Duration) -> Result<(), FleetError> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        for i in 0..self.len() {
+            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+            self.wait_for(i, "heartbeat and local position", left, |v| v.connected && v.position_valid).await?;
+        }
+        Ok(())
+    }
+
+    /// Send any message to vehicle i (and its tlog).
+    ///
+    /// # Errors
+    /// [`FleetError::NotConnected`] before a Listen endpoint heard its vehicle.
+    pub fn send(&self, i: usize, msg: &Outbound) -> Result<(), FleetError> {
+        self.slot(i)?.send(msg)
+    }
+
+    fn time_boot_ms(&self) -> u32 {
+        (self.start.elapsed().as_millis() % u128::from(u32::MAX)) as u32
+    }
+
+    /// Stream one SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED).
+    ///
+    /// # Errors
+    /// As [`Fleet::send`].
+    pub fn send_position_target(&self, i: usize, sp: &PositionTarget) -> Result<(), FleetError> {
+        let s = self.slot(i)?;
+        s.send(&Outbound::SetPositionTargetLocalNed { time_boot_ms: self.time_boot_ms(), target: s.target(), frame: SetpointFrame::LocalNed, setpoint: *sp })
+    }
+
+    /// Stream one SET_ATTITUDE_TARGET.
+    ///
+    /// # Errors
+    /// As [`Fleet::send`].
+    pub fn send_attitude_target(&self, i: usize, sp: &AttitudeTarget) -> Result<(), FleetError> {
+        let s = self.slot(i)?;
+        s.send(&Outbound::SetAttitudeTarget { time_boot_ms: self.time_boot_ms(), target: s.target(), setpoint: *sp })
+    }
+
+    /// The controller output u_i = [x_d, y_d, z_d, phi_d, theta_d, psi_d] (NED m, rad) as the two
+    /// setpoints of DESIGN §2: position + yaw, and the attitude quaternion (no thrust, no rates).
+    ///
+    /// # Errors
+    /// As [`Fleet::send`].
+    pub fn send_pose_setpoint(&self, i: usize, u: [f64; 6]) -> Result<(), FleetError> {
+        let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
+        self.send_position_target(i, &pos)?;
+        let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
+        self.send_attitude_target(i, &att)
+    }
+
+    /// COMMAND_LONG resent every `command_timeout` until a COMMAND_ACK for it arrives
+    /// (IN_PROGRESS extends the wait). `before_each` (e.g. a setpoint) is sent ahead of every try.
+    ///
+    /// # Errors
+    /// [`FleetError::CommandRejected`] for a final result other than ACCEPTED,
+    /// [`FleetError::NoAck`] after `command_tries` sends.
+    pub async fn command_long_with(&self, i: usize, command: u16, params: [f32; 7], before_each: Option<&Outbound>) -> Result<CommandAck, FleetError> {
+        let slot = self.slot(i)?;
+        let mut rx = slot.updates.subscribe();
+        let start_serial = lock(&slot.rx).serial;
+        let own = self.config.own_sysid;
+        for attempt in 0..self.config.command_tries {
+            if let Some(m) = before_each {
+                let _ = slot.send(m);
+            }
+            let msg = Outbound::CommandLong { target: slot.target(), command, confirmation: attempt.min(255) as u8, params };
+            match slot.send(&msg) {
+                Ok(()) | Err(FleetError::NotConnected { .. }) => {}
+                Err(e) => return Err(e),
+            }
+            let mut deadline = tokio::time::Instant::now() + self.config.command_timeout;
+            loop {
+                let ack = {
+                    let st = lock(&slot.rx);
+                    st.acks
+                        .iter()
+                        .rev()
+                        .find(|(s, a)| *s > start_serial && a.command == command && (a.target_system == own || a.target_system == 0))
+                        .map(|(_, a)| *a)
+                };
+                if let Some(a) = ack {
+                    match CommandResult::from_u8(a.result) {
+                        Some(CommandResult::Accepted) => return Ok(a),
+                        Some(CommandResult::InProgress) => deadline = tokio::time::Instant::now() + self.config.command_timeout,
+                        _ => return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result }),
+                    }
+                }
+                match tokio::time::timeout_at(deadline, rx.changed()).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
+                    Err(_) => break,
+                }
+            }
+        }
+        Err(FleetError::NoAck { vehicle: i, command, tries: self.config.command_tries })
+    }
+
+    /// [`Fleet::command_long_with`] without a preceding message.
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long_with`].
+    pub async fn command_long(&self, i: usize, command: u16, params: [f32; 7]) -> Result<CommandAck, FleetError> {
+        self.command_long_with(i, command, params, None).await
+    }
+
+    /// Arm or disarm (COMPONENT_ARM_DISARM, not forced).
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long`].
+    pub async fn arm(&self, i: usize, arm: bool) -> Result<(), FleetError> {
+        let p1 = if arm { 1.0 } else { 0.0 };
+        self.command_long(i, cmd::COMPONENT_ARM_DISARM, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await.map(|_| ())
+    }
+
+    /// Change mode (DO_SET_MODE, p2 main / p3 sub) and wait until the heartbeat shows it.
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long`], or [`FleetError::Timeout`] if the heartbeat never shows it.
+    pub async fn set_mode(&self, i: usize, mode: FlightMode) -> Result<(), FleetError> {
+        self.set_mode_with(i, mode, None).await
+    }
+
+    async fn set_mode_with(&self, i: usize, mode: FlightMode, before_each: Option<&Outbound>) -> Result<(), FleetError> {
+        let (main, sub) = mode.px4_main_sub();
+        let params = [1.0, f32::from(main), f32::from(sub), 0.0, 0.0, 0.0, 0.0];
+        self.command_long_with(i, cmd::DO_SET_MODE, params, before_each).await?;
+        // Heartbeats come at 1 Hz: allow three of them.
+        self.wait_for(i, &format!("mode {}", mode.name()), Duration::from_secs(3), |v| v.mode == Some(mode)).await.map(|_| ())
+    }
+
+    /// Enter OFFBOARD: `setpoint` goes out right before each DO_SET_MODE so the vehicle has a
+    /// fresh setpoint (PX4 refuses OFFBOARD without one). Keep streaming afterwards.
+    ///
+    /// # Errors
+    /// As [`Fleet::set_mode`].
+    pub async fn enter_offboard(&self, i: usize, setpoint: &PositionTarget) -> Result<(), FleetError> {
+        let slot = self.slot(i)?;
+        let sp = Outbound::SetPositionTargetLocalNed { time_boot_ms: self.time_boot_ms(), target: slot.target(), frame: SetpointFrame::LocalNed, setpoint: *setpoint };
+        self.set_mode_with(i, FlightMode::Offboard, Some(&sp)).await
+    }
+
+    /// NAV_TAKEOFF; `alt_amsl_m = None` sends NaN (the vehicle's MIS_TAKEOFF_ALT above home).
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long`].
+    pub async fn takeoff(&self, i: usize, alt_amsl_m: Option<f64>) -> Result<(), FleetError> {
+        let n = f32::NAN;
+        let p7 = alt_amsl_m.map_or(n, |a| a as f32);
+        self.command_long(i, cmd::NAV_TAKEOFF, [0.0, 0.0, 0.0, n, n, n, p7]).await.map(|_| ())
+    }
+
+    /// NAV_LAND.
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long`].
+    pub async fn land(&self, i: usize) -> Result<(), FleetError> {
+        let n = f32::NAN;
+        self.command_long(i, cmd::NAV_LAND, [0.0, 0.0, 0.0, n, n, n, n]).await.map(|_| ())
+    }
+
+    /// SET_MESSAGE_INTERVAL for one message id (`rate_hz <= 0` disables it).
+    ///
+    /// # Errors
+    /// As [`Fleet::command_long`].
+    pub async fn set_message_rate(&self, i: usize, message_id: u32, rate_hz: f64) -> Result<(), FleetError> {
+        let us = if rate_hz > 0.0 { (1e6 / rate_hz).round() as f32 } else { -1.0 };
+        self.command_long(i, cmd::SET_MESSAGE_INTERVAL, [message_id as f32, us, 0.0, 0.0, 0.0, 0.0, 0.0]).await.map(|_| ())
+    }
+
+    /// PARAM_SET resent until the PARAM_VALUE echo; returns the echoed (current) value, which
+    /// differs from `value` when the vehicle refused it.
+    ///
+    /// # Errors
+    /// [`FleetError::Timeout`] when no echo came after every try.
+    pub async fn set_param(&self, i: usize, name: &str, value: ParamValue) -> Result<ParamValue, FleetError> {
+        let slot = self.slot(i)?;
+        let msg = Outbound::ParamSet { target: slot.target(), name: name.to_string(), value };
+        self.param_exchange(i, name, &msg).await
+    }
+
+    /// PARAM_REQUEST_READ by name.
+    ///
+    /// # Errors
+    /// [`FleetError::Timeout`] when no PARAM_VALUE came after every try.
+    pub async fn get_param(&self, i: usize, name: &str) -> Result<ParamValue, FleetError> {
+        let slot = self.slot(i)?;
+        let msg = Outbound::ParamRequestRead { target: slot.target(), name: Some(name.to_string()), index: -1 };
+        self.param_exchange(i, name, &msg).await
+    }
+
+    async fn param_exchange(&self, i: usize, name: &str, msg: &Outbound) -> Result<ParamValue, FleetError> {
+        let slot = self.slot(i)?;
+        let mut rx = slot.updates.subscribe();
+        let start_serial = lock(&slot.rx).serial;
+        for _ in 0..self.config.command_tries {
+            match slot.send(msg) {
+                Ok(()) | Err(FleetError::NotConnected { .. }) => {}
+                Err(e) => return Err(e),
+            }
+            let deadline = tokio::time::Instant::now() + self.config.command_timeout;
+            loop {
+                let found = lock(&slot.rx).params.iter().rev().find(|(s, n, _)| *s > start_serial && n == name).map(|p| p.2);
+                if let Some(v) = found {
+                    return Ok(v);
+                }
+                match tokio::time::timeout_at(deadline, rx.changed()).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
+                    Err(_) => break,
+                }
+            }
+        }
+        Err(FleetError::Timeout { vehicle: i, what: format!("PARAM_VALUE {name}") })
+    }
+
+    /// Flush every vehicle's tlog.
+    pub fn flush_tlogs(&self) {
+        for s in &self.slots {
+            if let Some(t) = &s.tlog {
+                let _ = lock(t).flush();
+            }
+        }
+    }
+}
