@@ -1,17 +1,23 @@
 //! The Kronecker path (one symmetric EVD of K times per-channel loop values) gives the same
 //! eigenvalues as a brute-force complex eigendecomposition of the full (Nm)×(Nm) matrix
-//! β K ⊗ Σc Σ(jω), at sample frequencies across the band (1e-9 relative to the spectral radius).
+//! β K ⊗ Σc Σ(jω), at sample frequencies across the band: 1e-9 relative to the spectral radius
+//! is asked (measured ~1e-14). Element by element the brute-force values of the smallest
+//! eigenvalues are the less accurate ones (|λ|/ρ down to 1e-8 for the diagonal loops), so the
+//! elementwise 1e-9 bound is checked on the coupled 2×2 case, whose spread is small.
 
 use nalgebra::{Complex, DMatrix};
 use offboard::analysis::{network, paper};
 use offboard::lti::StateSpace;
 
-fn match_sets(a: &[Complex<f64>], b: &[Complex<f64>]) -> f64 {
-    // Greedy nearest matching; returns the largest distance.
+/// Greedy nearest matching, largest eigenvalues first; returns (largest distance, largest
+/// distance / |eigenvalue|).
+fn match_sets(a: &[Complex<f64>], b: &[Complex<f64>]) -> (f64, f64) {
     assert_eq!(a.len(), b.len());
+    let mut a = a.to_vec();
+    a.sort_by(|x, y| y.norm().total_cmp(&x.norm()));
     let mut used = vec![false; b.len()];
-    let mut worst: f64 = 0.0;
-    for x in a {
+    let (mut worst, mut worst_rel) = (0.0f64, 0.0f64);
+    for x in &a {
         let (j, d) = b
             .iter()
             .enumerate()
@@ -21,8 +27,9 @@ fn match_sets(a: &[Complex<f64>], b: &[Complex<f64>]) -> f64 {
             .unwrap();
         used[j] = true;
         worst = worst.max(d);
+        worst_rel = worst_rel.max(d / x.norm());
     }
-    worst
+    (worst, worst_rel)
 }
 
 #[test]
@@ -35,7 +42,8 @@ fn kronecker_equals_brute_force_diagonal_loops() {
             let fast = network::kron_eigenvalues(&ks.eigenvalues, &m, 1.3).unwrap();
             let brute = network::brute_force_eigenvalues(&k, &m, 1.3).unwrap();
             let rho = brute.iter().map(|z| z.norm()).fold(0.0, f64::max);
-            let err = match_sets(&fast, &brute);
+            let (err, rel) = match_sets(&fast, &brute);
+            println!("{name} ω={w}: max abs err / ρ = {:.1e}, max elementwise rel err = {rel:.1e}", err / rho);
             assert!(err <= 1e-9 * rho, "{name} ω={w}: err {err:e}, ρ {rho:e}");
         }
     }
@@ -56,7 +64,8 @@ fn kronecker_equals_brute_force_full_matrix() {
         let fast = network::kron_eigenvalues(&ks.eigenvalues, &mw, 0.7).unwrap();
         let brute = network::brute_force_eigenvalues(&k, &mw, 0.7).unwrap();
         let rho = brute.iter().map(|z| z.norm()).fold(0.0, f64::max);
-        let err = match_sets(&fast, &brute);
+        let (err, rel) = match_sets(&fast, &brute);
         assert!(err <= 1e-9 * rho, "ω={w}: err {err:e}");
+        assert!(rel <= 1e-9, "ω={w}: elementwise {rel:e}");
     }
 }
