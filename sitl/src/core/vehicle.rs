@@ -100,7 +100,8 @@ pub struct Vehicle {
     inertia_scale: f64,
     armed: bool,
     ground_z: f64,
-    x: PlantState,
+    /// Attitude truth (body -> NED); the rest of the plant state lives in `state`.
+    q_nb: model::Quat,
     state: VehicleState,
     alloc: Allocation,
     last_sp: Setpoint,
@@ -155,6 +156,7 @@ impl Vehicle {
             omega: [0.0; 3],
             alpha: [0.0; 3],
         };
+        let q_nb = x.q_nb;
         let wind = Wind::default();
         let mut v = Vehicle {
             gust: GustModel::new(&wind),
@@ -169,7 +171,7 @@ impl Vehicle {
             inertia_scale: 1.0,
             armed: false,
             ground_z: 0.0,
-            x,
+            q_nb,
             state: VehicleState::default(),
             alloc: Allocation::default(),
             last_sp: Setpoint::hold(p0_n, yaw0),
@@ -177,7 +179,7 @@ impl Vehicle {
             rejected_setpoints: 0,
         };
         v.state.on_ground = v.params.ground_contact && p0_n[2] >= v.ground_z;
-        v.publish(0.0, [0.0; 3]);
+        v.publish(&x, 0.0, [0.0; 3]);
         Ok(v)
     }
 
@@ -191,11 +193,12 @@ impl Vehicle {
         v.armed = true;
         let g = v.smc_model.mass * v.params.gravity;
         let a = v.mixer.allocate(&[0.0, 0.0, -g, 0.0, 0.0, 0.0]);
-        v.x.omega = a.omega_cmd;
-        v.x.alpha = a.alpha_cmd;
+        let mut x = v.plant_state();
+        x.omega = a.omega_cmd;
+        x.alpha = a.alpha_cmd;
         v.alloc = a;
         v.state.on_ground = false;
-        v.publish(0.0, [0.0; 3]);
+        v.publish(&x, 0.0, [0.0; 3]);
         Ok(v)
     }
 
@@ -319,7 +322,7 @@ impl Vehicle {
         if !s.t.is_finite() {
             return Err(ParamError { field: "t", value: s.t, reason: "must be finite" });
         }
-        self.x = PlantState {
+        let x = PlantState {
             p_n: s.p_n,
             v_n: s.v_n,
             q_nb: quat_from_euler(s.euler),
@@ -328,26 +331,34 @@ impl Vehicle {
             alpha: s.alpha,
         };
         self.state.on_ground = s.on_ground;
-        self.publish(s.t, [0.0; 3]);
+        self.publish(&x, s.t, [0.0; 3]);
         Ok(())
     }
 
     /// The attitude quaternion q_nb (body -> NED) the plant integrates.
     pub fn quaternion(&self) -> [f64; 4] {
-        self.x.q_nb
+        self.q_nb
     }
 
-    fn publish(&mut self, t: f64, a_n: Vec3) {
+    /// The integrated state, assembled from `state` and the quaternion.
+    #[inline(always)]
+    fn plant_state(&self) -> PlantState {
+        let s = &self.state;
+        PlantState { p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, w_b: s.w_b, omega: s.omega, alpha: s.alpha }
+    }
+
+    fn publish(&mut self, x: &PlantState, t: f64, a_n: Vec3) {
         let on_ground = self.state.on_ground;
+        self.q_nb = x.q_nb;
         self.state = VehicleState {
             t,
-            p_n: self.x.p_n,
-            v_n: self.x.v_n,
+            p_n: x.p_n,
+            v_n: x.v_n,
             a_n,
-            euler: euler_from_quat(&self.x.q_nb),
-            w_b: self.x.w_b,
-            omega: self.x.omega,
-            alpha: self.x.alpha,
+            euler: euler_from_quat(&x.q_nb),
+            w_b: x.w_b,
+            omega: x.omega,
+            alpha: x.alpha,
             on_ground,
         };
     }
@@ -375,8 +386,9 @@ impl Vehicle {
         }
         let t0 = self.state.t;
         let cmd = if self.armed {
-            let input = SmcInput { p_n: self.x.p_n, v_n: self.x.v_n, euler: self.state.euler, w_b: self.x.w_b };
-            let r_be = model::rotation_be_quat(&self.x.q_nb);
+            let s = &self.state;
+            let input = SmcInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, w_b: s.w_b };
+            let r_be = model::rotation_be_quat(&self.q_nb);
             let trig = smc::euler_trig_from_rotation(&r_be, &self.state.euler);
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
@@ -389,13 +401,14 @@ impl Vehicle {
         };
 
         // Ideal actuators (tau = 0) jump to the command, the servo still obeys its rate limit.
+        let mut x = self.plant_state();
         if self.plant.inv_motor_tau == 0.0 {
-            self.x.omega = cmd.omega;
+            x.omega = cmd.omega;
         }
         if self.plant.inv_servo_tau == 0.0 {
             let max = self.plant.tilt_rate_max * dt;
             for i in 0..3 {
-                self.x.alpha[i] += (cmd.alpha[i] - self.x.alpha[i]).clamp(-max, max);
+                x.alpha[i] += (cmd.alpha[i] - x.alpha[i]).clamp(-max, max);
             }
         }
 
@@ -404,8 +417,8 @@ impl Vehicle {
         } else {
             [ExtForce::default(); 3]
         };
-        let v_prev = self.x.v_n;
-        let mut next = rk4_step(&self.x, &self.plant, &cmd, &ext, dt);
+        let v_prev = x.v_n;
+        let mut next = rk4_step(&x, &self.plant, &cmd, &ext, dt);
 
         // Ground contact: a rigid, perfectly inelastic plane with sticking friction. Penetration
         // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
@@ -424,14 +437,13 @@ impl Vehicle {
         let was = self.state.on_ground;
         let on_ground = on_ground
             || (self.params.ground_contact && was && next.p_n[2] >= self.ground_z - GROUND_HYSTERESIS_M);
-        self.x = next;
         self.state.on_ground = on_ground;
         let inv_dt = 1.0 / dt;
         let a_n = [
-            (self.x.v_n[0] - v_prev[0]) * inv_dt,
-            (self.x.v_n[1] - v_prev[1]) * inv_dt,
-            (self.x.v_n[2] - v_prev[2]) * inv_dt,
+            (next.v_n[0] - v_prev[0]) * inv_dt,
+            (next.v_n[1] - v_prev[1]) * inv_dt,
+            (next.v_n[2] - v_prev[2]) * inv_dt,
         ];
-        self.publish(t0 + dt, if on_ground { [0.0; 3] } else { a_n });
+        self.publish(&next, t0 + dt, if on_ground { [0.0; 3] } else { a_n });
     }
 }
