@@ -40,13 +40,13 @@ def errors(v, target):
 
 
 def settled(v, target, tol_m=0.05, tol_rad=math.radians(1.0), hold_s=1.0):
-    """True once the errors stayed inside tolerance for hold_s of sim time."""
+    """True once the errors stayed inside tolerance for hold_s of sim time (state kept on `v`)."""
     dp, da = errors(v, target)
     if dp < tol_m and da < tol_rad:
-        if v.__dict__.setdefault("_in_tol_since", v.sim_s) is None:
-            v._in_tol_since = v.sim_s
-        return v.sim_s - v._in_tol_since >= hold_s
-    v._in_tol_since = None
+        if getattr(v, "in_tol_since", None) is None:
+            v.in_tol_since = v.sim_s
+        return v.sim_s - v.in_tol_since >= hold_s
+    v.in_tol_since = None
     return False
 
 
@@ -66,7 +66,7 @@ def test_offboard_tracking_and_failsafe(sitl_factory, speedup):
     takeoff(v, timeout=wall)
     st = Streamer(v, TARGET)
     enter_offboard(v, st)
-    v._in_tol_since = None
+    v.in_tol_since = None
     assert v.pump_until(lambda v: settled(v, TARGET), timeout=wall, every=st), errors(v, TARGET)
     # The echoed active setpoint is the target.
     pt = v.wait("POSITION_TARGET_LOCAL_NED", timeout=5)
@@ -75,7 +75,7 @@ def test_offboard_tracking_and_failsafe(sitl_factory, speedup):
     # Targets that change: a second pose, reached too.
     second = (-0.5, 0.5, -2.0, -0.05, 0.05, -0.3)
     st.target = second
-    v._in_tol_since = None
+    v.in_tol_since = None
     assert v.pump_until(lambda v: settled(v, second), timeout=wall, every=st), errors(v, second)
 
     # Stop streaming: failsafe (COM_OBL_RC_ACT 0 = position hold) within COM_OF_LOSS_T + 0.2 s.

@@ -275,3 +275,33 @@ pub fn parse_counts(flag: &str, s: &str) -> Result<Vec<usize>, CliError> {
     }
     Ok(v)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_spawn_rows_of_ceil_sqrt() {
+        let p = parse_spawn("grid", 5).unwrap();
+        assert_eq!(p.len(), 5);
+        assert_eq!(p[0], [0.0, 0.0, 0.0]);
+        assert_eq!(p[2], [0.0, 6.0, 0.0]);
+        assert_eq!(p[3], [3.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn explicit_spawn_checked() {
+        assert_eq!(parse_spawn("1,2,0;3,4,-1", 2).unwrap(), vec![[1.0, 2.0, 0.0], [3.0, 4.0, -1.0]]);
+        assert!(parse_spawn("1,2,0", 2).is_err());
+        assert!(parse_spawn("1,2", 1).is_err());
+        assert!(parse_spawn("0,0,0.1", 1).unwrap_err().0.contains("below the ground"));
+        assert!(parse_spawn("0,0,nan", 1).is_err());
+    }
+
+    #[test]
+    fn counts() {
+        assert_eq!(parse_counts("vehicles", "1, 1000").unwrap(), vec![1, 1000]);
+        assert!(parse_counts("vehicles", "0").is_err());
+        assert!(parse_counts("vehicles", "x").is_err());
+    }
+}

@@ -34,6 +34,8 @@ struct Datagram {
 /// Most physics steps one vehicle advances per loop iteration (keeps inbound handling, and so
 /// COMMAND_ACK, within a few ms of wall time even at high speed-up).
 const MAX_STEPS_PER_ITER: usize = 64;
+/// Minimum wall time between two "behind real time" warnings on stderr.
+const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 
 /// Progress shared by the stepping threads (for the fleet benchmark and the exit line).
 #[derive(Debug, Default)]
@@ -189,8 +191,20 @@ fn step_loop(
 ) -> Vec<Slot> {
     let mut t = 0.0f64;
     let mut k: u64 = 0;
+    let mut last_lag_report = start;
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
+        let lag = speedup * now.duration_since(start).as_secs_f64() - t;
+        if lag > 0.5 * speedup.max(1.0) && now.duration_since(last_lag_report) > LAG_REPORT_EVERY {
+            // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
+            last_lag_report = now;
+            let wall = now.duration_since(start).as_secs_f64();
+            eprintln!(
+                "sitl: {} vehicles behind real time by {lag:.2} s sim (achieved speed-up {:.3} of {speedup})",
+                slots.len(),
+                t / wall.max(1e-9)
+            );
+        }
         while let Ok(d) = inbox.try_recv() {
             if let Some(s) = slots.get_mut(d.slot) {
                 s.on_datagram(d.link, d.from, &d.data, t, now);
