@@ -1,5 +1,6 @@
 //! A 20 m/s^2 lateral acceleration demand exceeds the tilt limits: the allocation reports the
-//! saturated actuators and the fraction achieved, keeps the torques, and the vehicle stays upright.
+//! saturated actuators and the fraction achieved, keeps the torques, and the vehicle stays upright;
+//! a downward demand beyond g idles the rotors (never lifts) and the vehicle recovers.
 
 mod core_common;
 use core_common::*;
@@ -38,4 +39,27 @@ fn lateral_20_mps2_saturates_and_stays_upright() {
     }
     assert!(saw_saturation);
     assert!(min_fraction < 0.5, "{min_fraction}");
+}
+
+#[test]
+fn downward_demand_beyond_g_idles_rotors() {
+    let mut v = hovering(SmcGains::default());
+    let mut sp = Setpoint::hold(HOVER, 0.0);
+    sp.a_ff_n = [0.0, 0.0, 30.0]; // down, much faster than gravity: f_z demand > 0
+    for k in 0..300 {
+        v.step(DT, &sp);
+        let a = v.allocation();
+        assert!(a.u_demanded[2] > 0.0, "step {k}: {a:?}");
+        assert!(a.saturated[0] && a.saturated[1] && a.saturated[2], "{a:?}");
+        assert!(a.u_achieved[2] >= 0.0, "asked down, got lift: {a:?}");
+        assert_eq!(a.omega_cmd, [0.0; 3]);
+    }
+    let s = *v.state();
+    assert!(s.v_n[2] > 2.0, "should be falling: {s:?}");
+    assert!(s.euler[0].abs() < 1e-6 && s.euler[1].abs() < 1e-6);
+    // Released: it brakes, climbs back and holds.
+    let traj = fly(&mut v, &Setpoint::hold(HOVER, 0.0), 8.0);
+    let last = traj.last().unwrap();
+    assert!((last.p_n[2] - HOVER[2]).abs() < 1e-3, "{last:?}");
+    assert!(traj.iter().all(|s| s.euler[0].abs() < 0.01 && s.euler[1].abs() < 0.01));
 }

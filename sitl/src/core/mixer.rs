@@ -244,7 +244,8 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
     for i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
         let w2sq = a * a + b * b; // omega_i^4
-        out.saturated[i] = w2sq > mx.omega_max4 || w2sq < omega_min2 * omega_min2;
+        // b < 0 asks the rotor to push downwards, which a propeller cannot do.
+        out.saturated[i] = w2sq > mx.omega_max4 || w2sq < omega_min2 * omega_min2 || b < 0.0;
         out.saturated[i + 3] = a.abs() > mx.tan_tilt_max * b;
     }
     let mut omega_vec = full;
@@ -276,10 +277,14 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         let (a, b) = (omega_vec[i], omega_vec[i + 3]);
         // |Omega| ~ 1e5..1e6 here, so a plain sqrt of the squares cannot overflow (cheaper than hypot).
         let r = (a * a + b * b).sqrt();
-        let w = r.sqrt().clamp(mx.omega_min, mx.omega_max);
-        // atan2 keeps the sign; a rotor asked to push "up" (b < 0) ends at the tilt limit.
         let al_raw = a.atan2(b);
-        let al = al_raw.clamp(-mx.tilt_max, mx.tilt_max);
+        let (w, al) = if b > 0.0 {
+            (r.sqrt().clamp(mx.omega_min, mx.omega_max), al_raw.clamp(-mx.tilt_max, mx.tilt_max))
+        } else {
+            // Downward thrust (b <= 0) is beyond any tilt within +-pi/2: the closest the rotor
+            // gets is no thrust. Clamping atan2 instead would spin it up and lift.
+            (mx.omega_min, 0.0)
+        };
         out.omega_cmd[i] = w;
         out.alpha_cmd[i] = al;
         // sin/cos of an unclamped atan2 are the ratios themselves.
@@ -307,6 +312,18 @@ mod tests {
         assert_eq!(a.achieved_fraction, 1.0);
         for i in 0..6 {
             assert!((a.u_achieved[i] - a.u_demanded[i]).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn push_down_demand_never_lifts() {
+        let p = VehicleParams::default();
+        let mx = Mixer::new(&p).unwrap();
+        for fz in [5.0, 20.0, 1e3] {
+            let a = mx.allocate(&[0.0, 0.0, fz, 0.0, 0.0, 0.0]);
+            assert_eq!(a.omega_cmd, [p.omega_min; 3]);
+            assert!(a.u_achieved[2] >= -1e-12, "{a:?}");
+            assert!(a.any_saturated());
         }
     }
 
