@@ -358,9 +358,8 @@ impl ExactNetwork {
             self.z[self.v0 + c] = ex.v[c];
         }
         for (i, h) in ex.h.iter().enumerate().take(self.n_agents) {
-            for c in 0..CHANNELS {
-                self.z[self.h0 + i * CHANNELS + c] = h[c];
-            }
+            let at = self.h0 + i * CHANNELS;
+            self.z.rows_mut(at, CHANNELS).copy_from_slice(h);
         }
     }
 

@@ -199,7 +199,8 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         if p.settling_time_s.is_none() {
             failures.push(format!("{}: not settled within 2 % by {} s", p.name, p.end_s));
         }
-        if !(p.final_max_error_m <= scn.checks.final_max_error_m) {
+        // NaN (no sample in the last second) fails too.
+        if p.final_max_error_m.is_nan() || p.final_max_error_m > scn.checks.final_max_error_m {
             failures.push(format!(
                 "{}: final max error {:.3e} m exceeds checks.final_max_error_m = {} m",
                 p.name, p.final_max_error_m, scn.checks.final_max_error_m
@@ -300,13 +301,13 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
     writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t")?;
     for s in &trace.samples {
         let errs = errors_at(scn, s);
-        for i in 0..s.y.len() {
+        for (i, err) in errs.iter().enumerate() {
             let tgt = Trace::target(scn, s, i);
             write!(w, "{:.6},{}", s.t, i + 1)?;
             for v in s.y[i].iter().chain(&s.u[i]) {
                 write!(w, ",{v:.9e}")?;
             }
-            writeln!(w, ",{:.9e},{},{:.6},{:.6},{:.6}", errs[i], s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+            writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
         }
     }
     w.flush()
@@ -426,7 +427,7 @@ pub fn trajectories_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String
         // End of each phase: formation polygon (agent order), agents (dots), targets (crosses),
         // reference (large circle).
         for k in 0..scn.phases.len() {
-            let Some(last) = trace.samples.iter().filter(|s| s.phase == k).next_back() else { continue };
+            let Some(last) = trace.samples.iter().rfind(|s| s.phase == k) else { continue };
             let mut poly: Vec<(f64, f64)> = last.y.iter().map(|y| (y[0], y[1])).collect();
             if let Some(&first) = poly.first() {
                 poly.push(first);

@@ -655,11 +655,9 @@ impl Validator<'_> {
                 | GraphError::DuplicateEdge { edge, .. } => format!("graph.edges[{edge}]"),
             };
             let value = match &err {
-                GraphError::Unreachable { agents } => {
-                    let names: Vec<String> = agents.iter().map(|a| (a + 1).to_string()).collect();
-                    format!("{} with unreachable agent(s) {}", show(&g.pinning), names.join(", "))
+                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } | GraphError::Unreachable { .. } => {
+                    show(&g.pinning)
                 }
-                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } => show(&g.pinning),
                 _ => match &g.edges {
                     Some(list) => match &err {
                         GraphError::SelfLoop { edge, .. }

@@ -33,7 +33,7 @@ fn settling_times_and_final_errors_match_ni_theory() {
     close(p2.settling_by_channel_s.z, 6.1, 0.06, "phase 2 z");
 
     // |e(t = 10-)| per channel (the last sample of phase 1 is t = 10 with phase-1 targets).
-    let end1 = trace.samples.iter().filter(|x| x.phase == 0).next_back().unwrap();
+    let end1 = trace.samples.iter().rfind(|x| x.phase == 0).unwrap();
     assert!((end1.t - 10.0).abs() < 1e-12);
     let worst = (0..6)
         .flat_map(|i| {
@@ -45,7 +45,7 @@ fn settling_times_and_final_errors_match_ni_theory() {
 
     // The formation is reached: every agent within 5 cm of r + h_i at the end of each phase.
     for k in 0..2 {
-        let last = trace.samples.iter().filter(|x| x.phase == k).next_back().unwrap();
+        let last = trace.samples.iter().rfind(|x| x.phase == k).unwrap();
         for (i, e) in errors_at(&scn, last).iter().enumerate() {
             assert!(*e < 0.05, "phase {} agent {}: error {e} m", k + 1, i + 1);
         }

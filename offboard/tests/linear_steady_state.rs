@@ -44,11 +44,12 @@ fn x_channel_closed_form_matches_ni_theory_numbers() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)] // agent and channel indices mirror the formula
 fn simulation_converges_to_the_closed_form() {
     let scn = long_paper();
     let trace = run(&scn, &mut |_, _| {}).unwrap();
     for k in 0..2 {
-        let last = trace.samples.iter().filter(|s| s.phase == k).next_back().unwrap();
+        let last = trace.samples.iter().rfind(|s| s.phase == k).unwrap();
         let lib = steady_state_errors(&scn, k).unwrap();
         for c in 0..3 {
             let want = e_ss(&scn, k, c);
