@@ -17,7 +17,8 @@
 //! let fleet = Fleet::connect(FleetConfig::local(3, 14540)).await?;
 //! fleet.wait_connected(std::time::Duration::from_secs(10)).await?;
 //! for i in 0..fleet.len() {
-//!     fleet.send_pose_setpoint(i, [0.0, 0.0, -2.0, 0.0, 0.0, 0.0])?;
+//!     // Streamed in the background, so vehicle 0 keeps OFFBOARD while 1, 2 are set up.
+//!     fleet.stream_pose(i, Some([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]))?;
 //!     fleet.set_mode(i, FlightMode::Offboard).await?;
 //!     fleet.arm(i, true).await?;
 //! }
@@ -132,6 +133,8 @@ pub struct FleetConfig {
     pub command_timeout: Duration,
     pub command_tries: u32,
     pub heartbeat_period: Duration,
+    /// Rate of the background pose-setpoint stream ([`Fleet::stream_pose`]); PX4 wants >= 2 Hz.
+    pub stream_rate_hz: f64,
     /// Write `vehicle-<i+1>.tlog` (both directions) here.
     pub tlog_dir: Option<PathBuf>,
 }
@@ -157,6 +160,7 @@ impl FleetConfig {
             command_timeout: Duration::from_millis(500),
             command_tries: 5,
             heartbeat_period: Duration::from_secs(1),
+            stream_rate_hz: 20.0,
             tlog_dir: None,
         }
     }
@@ -314,6 +318,8 @@ struct Slot {
     tx: Mutex<TxState>,
     tlog: Option<Mutex<TlogWriter>>,
     updates: watch::Sender<u64>,
+    /// Pose setpoint re-sent by the stream task (None: not streaming).
+    stream: Mutex<Option<[f64; 6]>>,
 }
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
@@ -432,6 +438,14 @@ impl Slot {
         Ok(())
     }
 
+    fn send_pose(&self, u: [f64; 6], time_boot_ms: u32) -> Result<(), FleetError> {
+        let target = self.target();
+        let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
+        self.send(&Outbound::SetPositionTargetLocalNed { time_boot_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos })?;
+        let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
+        self.send(&Outbound::SetAttitudeTarget { time_boot_ms, target, setpoint: att })
+    }
+
     fn target(&self) -> Target {
         Target { system: lock(&self.rx).view.sysid, component: 1 }
     }
@@ -479,6 +493,22 @@ async fn heartbeat_task(slots: Vec<Arc<Slot>>, kind: ControllerKind, period: Dur
         for s in &slots {
             // Before a Listen endpoint has heard its vehicle there is nobody to tell.
             let _ = s.send(&Outbound::ControllerHeartbeat(kind));
+        }
+    }
+}
+
+async fn stream_task(slots: Vec<Arc<Slot>>, rate_hz: f64, start: Instant) {
+    let period = Duration::from_secs_f64(1.0 / rate_hz.clamp(0.1, 1000.0));
+    let mut tick = tokio::time::interval(period);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        let t_ms = (start.elapsed().as_millis() % u128::from(u32::MAX)) as u32;
+        for s in &slots {
+            let u = *lock(&s.stream);
+            if let Some(u) = u {
+                let _ = s.send_pose(u, t_ms);
+            }
         }
     }
 }
@@ -546,10 +576,12 @@ impl Fleet {
                 tx: Mutex::new(TxState { encoder: Encoder::new(config.own_sysid, config.own_compid), buf: Vec::with_capacity(512) }),
                 tlog,
                 updates: watch::channel(0).0,
+                stream: Mutex::new(None),
             }));
         }
         let mut tasks: Vec<JoinHandle<()>> = slots.iter().map(|s| tokio::spawn(rx_task(s.clone(), start))).collect();
         tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
+        tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
         Ok(Fleet { slots, start, config, tasks })
     }
 
@@ -665,10 +697,25 @@ impl Fleet {
     /// # Errors
     /// As [`Fleet::send`].
     pub fn send_pose_setpoint(&self, i: usize, u: [f64; 6]) -> Result<(), FleetError> {
-        let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
-        self.send_position_target(i, &pos)?;
-        let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
-        self.send_attitude_target(i, &att)
+        self.slot(i)?.send_pose(u, self.time_boot_ms())
+    }
+
+    /// Keep sending pose setpoint `u` (as [`Fleet::send_pose_setpoint`]) at `stream_rate_hz` in
+    /// the background until replaced or stopped with `None`, so OFFBOARD survives pauses of the
+    /// caller (e.g. while other vehicles are being armed). Sends once at once when connected.
+    ///
+    /// # Errors
+    /// [`FleetError::NoSuchVehicle`].
+    pub fn stream_pose(&self, i: usize, u: Option<[f64; 6]>) -> Result<(), FleetError> {
+        let s = self.slot(i)?;
+        *lock(&s.stream) = u;
+        if let Some(u) = u {
+            match s.send_pose(u, self.time_boot_ms()) {
+                Ok(()) | Err(FleetError::NotConnected { .. }) => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(())
     }
 
     /// COMMAND_LONG resent every `command_timeout` until a COMMAND_ACK for it arrives

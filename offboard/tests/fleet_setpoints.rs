@@ -76,3 +76,28 @@ async fn listen_endpoint_cannot_send_before_hearing() {
     assert!(matches!(fleet.send_pose_setpoint(0, [0.0; 6]), Err(FleetError::NotConnected { vehicle: 0 })));
     assert!(matches!(fleet.send_pose_setpoint(3, [0.0; 6]), Err(FleetError::NoSuchVehicle(3))));
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stream_pose_keeps_sending_until_stopped() {
+    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Listen("127.0.0.1:0".parse().unwrap()), sysid: Some(2) }]);
+    cfg.stream_rate_hz = 50.0;
+    let fleet = Fleet::connect(cfg).await.unwrap();
+    let mock = spawn(2, fleet.local_addr(0).unwrap(), MockState { mode: Some(FlightMode::Posctl), ..Default::default() }).await;
+    fleet.wait_connected(T).await.unwrap();
+    fleet.stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0])).unwrap();
+    // Many setpoints arrive with no further call from us.
+    tokio::time::timeout(T, async {
+        while mock.state.lock().unwrap().position_targets.len() < 10 {
+            tokio::time::sleep(Duration::from_millis(10)).await;
+        }
+    })
+    .await
+    .unwrap();
+    assert!(mock.state.lock().unwrap().position_targets.iter().all(|p| p.position == Some([0.0, 0.0, -1.5])));
+    fleet.stream_pose(0, None).unwrap();
+    // After stopping, at most one setpoint already in flight arrives over ten stream periods
+    // (an absence can only be observed over some time; the bound is generous, not a timing test).
+    let n = mock.state.lock().unwrap().position_targets.len();
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert!(mock.state.lock().unwrap().position_targets.len() <= n + 1);
+}
