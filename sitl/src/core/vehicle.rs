@@ -423,9 +423,9 @@ impl Vehicle {
         // Ground contact: a rigid, perfectly inelastic plane with sticking friction. Penetration
         // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
         // vehicle neither sinks nor bounces; it lifts off as soon as thrust exceeds weight.
-        let mut on_ground = false;
+        let mut contact = false;
         if self.params.ground_contact && next.p_n[2] >= self.ground_z {
-            on_ground = true;
+            contact = true;
             next.p_n[2] = self.ground_z;
             next.v_n = [0.0; 3];
             next.w_b = [0.0; 3];
@@ -435,7 +435,7 @@ impl Vehicle {
         // Reported contact has a 1 cm hysteresis: a vehicle trimmed to hover exactly at ground
         // level would otherwise toggle every few steps on rounding, and "landed" would flicker.
         let was = self.state.on_ground;
-        let on_ground = on_ground
+        let on_ground = contact
             || (self.params.ground_contact && was && next.p_n[2] >= self.ground_z - GROUND_HYSTERESIS_M);
         self.state.on_ground = on_ground;
         let inv_dt = 1.0 / dt;
@@ -444,6 +444,6 @@ impl Vehicle {
             (next.v_n[1] - v_prev[1]) * inv_dt,
             (next.v_n[2] - v_prev[2]) * inv_dt,
         ];
-        self.publish(&next, t0 + dt, if on_ground { [0.0; 3] } else { a_n });
+        self.publish(&next, t0 + dt, if contact { [0.0; 3] } else { a_n });
     }
 }
