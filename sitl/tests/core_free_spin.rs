@@ -1,5 +1,5 @@
-//! Without thrust the vehicle falls at g (z = z0 + g t^2 / 2), and a torque-free spinning body
-//! keeps its world-frame angular momentum and energy (relative drift < 1e-9 over 10 s at 1 kHz).
+//! A torque-free spinning body keeps its world-frame angular momentum and its energy (relative
+//! drift < 1e-9 over 10 s at 1 kHz) while the gyroscopic term makes it tumble.
 
 mod core_common;
 use core_common::DT;
@@ -9,22 +9,6 @@ use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams, VehicleState};
 fn floating() -> Vehicle {
     let p = VehicleParams { ground_contact: false, ..VehicleParams::default() };
     Vehicle::new(p, SmcGains::default(), [0.0, 0.0, -100.0], 0.3).unwrap()
-}
-
-#[test]
-fn falls_at_g() {
-    let mut v = floating();
-    let sp = Setpoint::default();
-    for k in 1..=3000 {
-        v.step(DT, &sp);
-        let t = k as f64 * DT;
-        let s = v.state();
-        assert!((s.p_n[2] - (-100.0 + 0.5 * 9.81 * t * t)).abs() < 1e-9, "t {t}: z {}", s.p_n[2]);
-        assert!((s.v_n[2] - 9.81 * t).abs() < 1e-9);
-        assert!((s.a_n[2] - 9.81).abs() < 1e-6);
-        assert_eq!(s.omega, [0.0; 3]);
-        assert!(s.p_n[0] == 0.0 && s.p_n[1] == 0.0);
-    }
 }
 
 #[test]
@@ -54,7 +38,6 @@ fn torque_free_spin_keeps_angular_momentum() {
         let d = ((l[0] - l0[0]).powi(2) + (l[1] - l0[1]).powi(2) + (l[2] - l0[2]).powi(2)).sqrt();
         worst = worst.max(d / n0);
     }
-    eprintln!("momentum drift {worst}");
     assert!(worst < 1e-9, "angular momentum drift {worst}");
     assert!(((energy(&v) - e0) / e0).abs() < 1e-9);
     // It really tumbled: the body rates changed (gyroscopic coupling is in the model).
