@@ -104,3 +104,15 @@ fn com_of_loss_t_param_moves_the_bound() {
     h.run(0.1);
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
 }
+
+#[test]
+fn stale_position_target_is_not_flown_to() {
+    let mut h = Harness::new(Config::default());
+    assert!(h.position_sp([5.0, 5.0, -3.0], 0.0));
+    h.run(2.0);
+    let att = AttitudeTarget { q: Some([1.0, 0.0, 0.0, 0.0]), ..AttitudeTarget::default() };
+    assert!(h.ap.on_attitude_target(h.t, &att).is_ok());
+    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    h.step();
+    assert_eq!(h.ap.commander().target().p_n, [0.0, 0.0, 0.0]);
+}

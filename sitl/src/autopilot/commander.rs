@@ -347,10 +347,12 @@ impl Commander {
         match mode {
             FlightMode::Posctl | FlightMode::AutoLoiter => self.capture_hold(nav),
             FlightMode::Offboard => {
-                if self.pos_sp.is_none_or(|p| p.sp.position.is_none()) {
+                // A stale position target (older than COM_OF_LOSS_T) does not count: start from here.
+                let fresh = self.pos_sp.filter(|p| now - p.t <= cfg.of_loss_t);
+                if fresh.is_none_or(|p| p.sp.position.is_none()) {
                     self.of_p = nav.p_n;
                 }
-                if self.pos_sp.is_none_or(|p| p.sp.yaw.is_none()) {
+                if fresh.is_none_or(|p| p.sp.yaw.is_none()) {
                     self.of_yaw = nav.euler[2];
                 }
             }
@@ -635,7 +637,8 @@ impl Commander {
     fn offboard_target(&mut self, now: f64, dt: f64, cfg: &ApConfig) -> Target {
         let mut t = Target { p_n: self.of_p, ..Target::default() };
         let mut yaw_rate = 0.0;
-        if let Some(ps) = self.pos_sp {
+        // Feed-forward only from a fresh position target; a stale one just holds its position.
+        if let Some(ps) = self.pos_sp.filter(|p| now - p.t <= cfg.of_loss_t) {
             if let Some(v) = ps.sp.velocity {
                 t.v_ff_n = v;
                 if ps.sp.position.is_none() {
