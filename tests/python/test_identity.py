@@ -33,6 +33,16 @@ def test_gcs_port_sees_every_vehicle(sitl_factory):
         assert hb.get_srcComponent() == 1
     assert m.mavlink20()
     assert bad == 0
+    # A command addressed to sysid 2 on the shared GCS port is answered by vehicle 2 only.
+    m.mav.command_long_send(2, 0, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+    acks = {}
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not acks:
+        msg = m.recv_match(type=["COMMAND_ACK"], blocking=True, timeout=0.2)
+        if msg is not None:
+            acks[msg.get_srcSystem()] = msg
+    assert list(acks) == [2], acks
+    assert acks[2].result == mavlink.MAV_RESULT_ACCEPTED and acks[2].target_system == 255
     m.close()
 
 
