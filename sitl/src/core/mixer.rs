@@ -4,6 +4,7 @@
 // Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
 #![allow(clippy::needless_range_loop)]
 
+use super::fmath;
 use super::model::{omega_from_wrench, wrench_structured, Geometry};
 use super::params::VehicleParams;
 
@@ -277,7 +278,7 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         let (a, b) = (omega_vec[i], omega_vec[i + 3]);
         // |Omega| ~ 1e5..1e6 here, so a plain sqrt of the squares cannot overflow (cheaper than hypot).
         let r = (a * a + b * b).sqrt();
-        let al_raw = a.atan2(b);
+        let al_raw = fmath::atan2(a, b);
         let (w, al) = if b > 0.0 {
             (r.sqrt().clamp(mx.omega_min, mx.omega_max), al_raw.clamp(-mx.tilt_max, mx.tilt_max))
         } else {

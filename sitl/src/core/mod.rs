@@ -31,6 +31,7 @@
 //! ```
 
 pub mod bench;
+pub mod fmath;
 pub mod mixer;
 pub mod model;
 pub mod params;

@@ -1,6 +1,8 @@
 //! Small fixed-size vector math, the rotation (1), Euler kinematics (2), quaternion attitude,
 //! the 6-DOF rigid-body right-hand side (5) with actuator states, and the RK4 step.
 
+use super::fmath;
+
 /// 3-vector.
 pub type Vec3 = [f64; 3];
 /// 3x3 matrix, row-major: `m[row][col]`.
@@ -118,9 +120,11 @@ pub fn quat_from_euler(eta: Vec3) -> Quat {
 /// ZYX Euler angles [phi, theta, psi] of q_nb.
 pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
-    let phi = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let theta = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let psi = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    // fmath::atan2 instead of libm: deterministic and ~3x cheaper; asin(s) = atan2(s, sqrt(1-s^2)).
+    let phi = fmath::atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    let st = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0);
+    let theta = fmath::atan2(st, ((1.0 - st) * (1.0 + st)).sqrt());
+    let psi = fmath::atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
     [phi, theta, psi]
 }
 
