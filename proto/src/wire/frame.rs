@@ -243,16 +243,18 @@ pub fn parse_datagram(buf: &[u8], out: &mut Vec<Frame>, stats: &mut RxStats) {
             continue;
         }
         match parse_one(&buf[i..]) {
-            One::Frame(frame, len) => {
+            One::Frame { header, hlen, plen, flen } => {
                 stats.frames_ok += 1;
-                if frame.header.version == WireVersion::V1 {
+                if header.version == WireVersion::V1 {
                     stats.v1_frames += 1;
                 }
-                if frame.header.signed() {
+                if header.signed() {
                     stats.signed_frames += 1;
                 }
-                out.push(*frame);
-                i += len;
+                let mut raw = [0u8; MAX_FRAME_LEN];
+                raw[..flen].copy_from_slice(&buf[i..i + flen]);
+                out.push(Frame { header, raw, raw_len: flen as u16, payload_off: hlen as u8, payload_len: plen as u8 });
+                i += flen;
             }
             One::Truncated => {
                 stats.truncated += 1;
@@ -275,9 +277,9 @@ pub fn parse_datagram(buf: &[u8], out: &mut Vec<Frame>, stats: &mut RxStats) {
     }
 }
 
-// `Box` keeps the enum small; the frame is moved into the caller's Vec at once.
+/// Outcome of looking at one start byte; a good frame is copied straight into the caller's Vec.
 enum One {
-    Frame(Box<Frame>, usize),
+    Frame { header: FrameHeader, hlen: usize, plen: usize, flen: usize },
     Truncated,
     Unknown(usize),
     BadFlags(usize),
@@ -311,8 +313,6 @@ fn parse_one(b: &[u8]) -> One {
     if incompat & !IFLAG_SIGNED != 0 {
         return One::BadFlags(flen);
     }
-    let mut raw = [0u8; MAX_FRAME_LEN];
-    raw[..flen].copy_from_slice(&b[..flen]);
     let header = FrameHeader {
         version: if v2 { WireVersion::V2 } else { WireVersion::V1 },
         seq,
@@ -322,10 +322,7 @@ fn parse_one(b: &[u8]) -> One {
         incompat_flags: incompat,
         compat_flags: compat,
     };
-    One::Frame(
-        Box::new(Frame { header, raw, raw_len: flen as u16, payload_off: hlen as u8, payload_len: plen as u8 }),
-        flen,
-    )
+    One::Frame { header, hlen, plen, flen }
 }
 
 /// Stateful receiver for one link: [`parse_datagram`] plus per-sender sequence-gap counting and,

@@ -42,7 +42,7 @@ pub enum Outbound {
     /// POSITION_TARGET_LOCAL_NED echo of the active setpoint (type_mask from the `None`s).
     PositionTargetLocalNed { time_boot_ms: u32, frame: SetpointFrame, target: PositionTarget },
     /// ATTITUDE_TARGET echo. It has no thrust_body field: `thrust` carries the scalar, or with a
-    /// 3D body thrust its upward component -thrust_body[2] (PX4 sends thrust_body[0], issue 16465).
+    /// 3D body thrust its upward component `-thrust_body[2]` (PX4 sends `thrust_body[0]`, issue 16465).
     AttitudeTarget { time_boot_ms: u32, target: AttitudeTarget },
     /// STATUSTEXT; longer than 50 bytes is chunked (id, chunk_seq), non-ASCII replaced by '?'.
     StatusText { severity: Severity, text: String },
