@@ -2,11 +2,14 @@
 //! space (N plants in negative feedback with β K ⊗ Σc, corrected (19)) at 0.99 β* (stable) and
 //! 1.01 β* (unstable), for path, ring and star; and Z equals the count of RHP eigenvalues.
 
-use offboard::analysis::{self, network, paper, AnalysisInput};
-use offboard::lti::eigenvalues_real;
+use offboard::analysis::{network, paper};
+use offboard::lti::{eigenvalues_real, TransferFunction};
 
-fn rhp_count(a: &nalgebra::DMatrix<f64>) -> i64 {
-    eigenvalues_real(a).unwrap().iter().filter(|z| z.re > 0.0).count() as i64
+/// β* from the exact per-channel crossings (what `analyze` reports, without its sweeps).
+fn beta_star(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &nalgebra::DMatrix<f64>) -> f64 {
+    let margins: Vec<_> = plant.iter().zip(ctrl).map(|(g, n)| network::channel_margin("", &n.series(g))).collect();
+    let lmax = *network::k_spectrum(k).unwrap().eigenvalues.last().unwrap();
+    network::beta_star_diagonal(&margins, lmax).unwrap().0
 }
 
 #[test]
@@ -15,8 +18,7 @@ fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
     let ctrl = paper::controller();
     let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
     for (name, k) in [("path", paper::path_k()), ("ring", paper::ring_k()), ("star", paper::star_k())] {
-        let r = analysis::analyze(&AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), 1.0)).unwrap();
-        let bs = r.beta_star.unwrap();
+        let bs = beta_star(&plant, &ctrl, &k);
         let ks = network::k_spectrum(&k).unwrap();
         for (factor, stable) in [(0.99, true), (1.01, false), (0.5, true)] {
             let beta = factor * bs;
@@ -27,11 +29,7 @@ fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
             assert_eq!(w.stable, stable, "{name} winding at {factor} β*");
             assert!(w.non_integer < 1e-6, "winding not integral: {}", w.non_integer);
             // Z equals the number of RHP closed-loop eigenvalues, channel by channel summed.
-            let mut z = 0;
-            for (g, n) in plant.iter().zip(&ctrl) {
-                z += rhp_count(&network::channel_closed_loop(g, n, &k, beta).unwrap());
-            }
-            assert_eq!(w.z_closed, z, "{name} at {factor} β*");
+            assert_eq!(w.z_closed, cl.rhp_count as i64, "{name} at {factor} β*");
             if !stable {
                 // Only yaw goes unstable just past β*.
                 let worst = cl.max_real_per_channel.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
@@ -41,10 +39,7 @@ fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
         // Far past β*: more locus pairs cross (path, ring), still counted right.
         let beta = 3.0 * bs;
         let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
-        let mut z = 0;
-        for (g, n) in plant.iter().zip(&ctrl) {
-            z += rhp_count(&network::channel_closed_loop(g, n, &k, beta).unwrap());
-        }
+        let z = network::closed_loop_check(&plant, &ctrl, &k, beta).unwrap().rhp_count as i64;
         assert!(z >= 2);
         assert_eq!(w.z_closed, z, "{name} at 3 β*");
     }
@@ -77,8 +72,7 @@ fn full_network_state_space_flips_at_beta_star() {
     let plant = paper::plant();
     let ctrl = paper::controller();
     let k = paper::path_k();
-    let r = analysis::analyze(&AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), 1.0)).unwrap();
-    let bs = r.beta_star.unwrap();
+    let bs = beta_star(&plant, &ctrl, &k);
     let max_re = |beta: f64| {
         let a = network::network_closed_loop(&plant, &ctrl, &k, beta).unwrap();
         assert_eq!(a.nrows(), 6 * (3 * 3 + 3 * 4));

@@ -566,17 +566,21 @@ pub fn network_closed_loop(plant: &[TransferFunction], ctrl: &[TransferFunction]
 pub struct ClosedLoopCheck {
     pub beta: f64,
     pub max_real_per_channel: Vec<f64>,
+    /// Number of closed-loop eigenvalues with Re λ > 0, all channels (compare with Z).
+    pub rhp_count: usize,
     pub stable: bool,
 }
 
 /// Max real part of the closed-loop eigenvalues of each channel at β.
 pub fn closed_loop_check(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &DMatrix<f64>, beta: f64) -> Result<ClosedLoopCheck, AnalysisError> {
     let mut mx = Vec::with_capacity(plant.len());
+    let mut rhp = 0;
     for (g, n) in plant.iter().zip(ctrl.iter()) {
         let a = channel_closed_loop(g, n, k, beta)?;
         let ev = eigenvalues_real(&a).map_err(AnalysisError::Lti)?;
         mx.push(ev.iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max));
+        rhp += ev.iter().filter(|z| z.re > 0.0).count();
     }
     let stable = mx.iter().all(|&x| x < 0.0);
-    Ok(ClosedLoopCheck { beta, max_real_per_channel: mx, stable })
+    Ok(ClosedLoopCheck { beta, max_real_per_channel: mx, rhp_count: rhp, stable })
 }
