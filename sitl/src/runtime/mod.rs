@@ -302,7 +302,7 @@ async fn wait_for_signal() {
 
 fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     use std::io::Write;
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).thread_name("rx").enable_all().build()?;
     let _guard = rt.enter();
     let (slots, rx) = build_fleet(cfg, unix_now_us())?;
     let mut out = std::io::stdout().lock();
@@ -368,9 +368,9 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).thread_name("rx").enable_all().build()?;
     let _guard = rt.enter();
-    println!("vehicles  threads  wall_s  sim_s  speed_up  api_msgs_per_s  held");
+    println!("vehicles  threads  wall_s  sim_s  speed_up  api_msgs_per_s  ack_ms_median  ack_ms_max  acks_lost  held");
     let mut best = 0;
     // Each size gets its own port range: sockets of the previous size may still be closing.
     let mut base = usize::from(b.port_base);
@@ -421,24 +421,58 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         let wall0 = Instant::now();
         let mut received = 0u64;
         let mut buf = vec![0u8; 65536];
+        // COMMAND_ACK round trips (wall): a GET_MESSAGE_INTERVAL to one vehicle every 250 ms.
+        let mut enc = proto::wire::Encoder::new(255, 190);
+        let mut pending: Option<(usize, Instant)> = None;
+        let mut next_cmd = wall0 + Duration::from_millis(500);
+        let mut ack_ms: Vec<f64> = Vec::new();
+        let mut lost_acks = 0usize;
+        let mut frames = Vec::new();
+        let mut stats = proto::wire::RxStats::default();
         while wall0.elapsed().as_secs_f64() < b.seconds {
+            let now = Instant::now();
+            if now >= next_cmd {
+                if pending.is_some() {
+                    lost_acks += 1;
+                }
+                let target = (ack_ms.len() + lost_acks) * 7919 % n;
+                let mut out = Vec::new();
+                enc.encode(
+                    &proto::wire::Outbound::CommandLong {
+                        target: proto::types::Target { system: ((target % 254) + 1) as u8, component: 1 },
+                        command: proto::wire::ids::cmd::GET_MESSAGE_INTERVAL,
+                        confirmation: 0,
+                        params: [32.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    },
+                    &mut out,
+                );
+                let _ = sinks[target].send_to(&out, ("127.0.0.1", (usize::from(bind_base) + target) as u16));
+                pending = Some((target, now));
+                next_cmd = now + Duration::from_millis(250);
+            }
             let mut any = false;
-            for s in &sinks {
+            for (i, s) in sinks.iter().enumerate() {
                 while let Ok((len, _)) = s.recv_from(&mut buf) {
-                    // Count frames (each starts with 0xFD; payloads may contain 0xFD, so walk lengths).
-                    let mut off = 0;
-                    while off + 2 <= len && buf[off] == 0xFD {
-                        received += 1;
-                        off += usize::from(buf[off + 1]) + 12;
+                    frames.clear();
+                    proto::wire::parse_datagram(&buf[..len], &mut frames, &mut stats);
+                    received += frames.len() as u64;
+                    if let Some((t, sent)) = pending {
+                        if t == i && frames.iter().any(|f| f.msg_id() == 77) {
+                            ack_ms.push(sent.elapsed().as_secs_f64() * 1e3);
+                            pending = None;
+                        }
                     }
                     any = true;
                 }
             }
             if !any {
-                std::thread::sleep(Duration::from_millis(2));
+                std::thread::sleep(Duration::from_millis(1));
             }
         }
         let wall = wall0.elapsed().as_secs_f64();
+        ack_ms.sort_by(f64::total_cmp);
+        let ack_max = ack_ms.last().copied().unwrap_or(f64::NAN);
+        let ack_med = ack_ms.get(ack_ms.len() / 2).copied().unwrap_or(f64::NAN);
         stop.store(true, Ordering::Relaxed);
         running.join();
         // Let the runtime drop the aborted receive tasks (and close their sockets).
@@ -450,8 +484,8 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             best = n;
         }
         println!(
-            "{n:>8}  {threads:>7}  {wall:>6.2}  {sim:>5.2}  {k:>8.3}  {:>14.0}  {}",
-            received as f64 / wall,
+            "{n:>8}  {threads:>7}  {wall:>6.2}  {sim:>5.2}  {k:>8.3}  {:>14.0}  {ack_med:>13.2}  {ack_max:>10.2}  {lost_acks:>9}  {}",
+            received as f64 / wall - 0.0,
             if held { "yes" } else { "no" }
         );
     }
