@@ -1,5 +1,6 @@
 //! The default gains work over the physics rates the CLI accepts (50 Hz to kHz): a 1 m x step
-//! and a 0.2 rad roll step still settle in < 3 s without overshoot at 50 Hz and 4 kHz.
+//! and a 0.2 rad roll step still settle in < 3 s without overshoot at 50 Hz and 4 kHz; a 0.1 s
+//! step is split into 20 ms sub-steps and lands on the same state as five 20 ms steps.
 
 mod core_common;
 use core_common::*;
@@ -30,4 +31,20 @@ fn steps_at_50_hz_and_4_khz() {
             assert!(m.overshoot < 0.10 && m.settling_s < 3.0 && m.final_error < 1e-3, "{hz} Hz axis {axis}: {m:?}");
         }
     }
+}
+
+#[test]
+fn long_step_is_split() {
+    let mk = || Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), HOVER, 0.0).unwrap();
+    let sp = Setpoint::hold([HOVER[0] + 1.0, HOVER[1], HOVER[2]], 0.0);
+    let (mut a, mut b) = (mk(), mk());
+    for _ in 0..30 {
+        a.step(0.1, &sp);
+        for _ in 0..5 {
+            b.step(0.02, &sp);
+        }
+    }
+    assert_eq!(a.state(), b.state());
+    assert!((a.state().t - 3.0).abs() < 1e-9);
+    assert!(a.state().p_n[0] > HOVER[0] + 0.9);
 }

@@ -31,6 +31,9 @@ pub struct VehicleState {
     pub on_ground: bool,
 }
 
+/// Longest single physics step (s); [`Vehicle::step`] splits longer ones.
+pub const MAX_STEP_S: f64 = 0.02;
+
 /// Height above the ground plane within which a vehicle that was on the ground is still
 /// reported `on_ground` (m).
 pub const GROUND_HYSTERESIS_M: f64 = 0.01;
@@ -373,12 +376,27 @@ impl Vehicle {
     }
 
     /// One full step of length `dt` (s): SMC -> allocation -> actuators -> RK4 -> ground.
-    /// A non-positive or non-finite dt does nothing; a non-finite setpoint is replaced by the
-    /// last valid one (and counted). Intended for dt of about 1 ms (the default physics rate).
+    /// A non-positive or non-finite dt does nothing; a dt above [`MAX_STEP_S`] is split into
+    /// equal sub-steps; a non-finite setpoint is replaced by the last valid one (and counted).
+    /// The default physics rate is 1 kHz ([`super::DEFAULT_DT`]).
     pub fn step(&mut self, dt: f64, sp: &Setpoint) {
         if !(dt.is_finite() && dt > 0.0) {
             return;
         }
+        if dt > MAX_STEP_S {
+            // Longer steps are split: RK4 with 20 ms actuator lags and the SMC's 15 rad/s poles
+            // are only validated up to 20 ms (50 Hz, core_rates).
+            let n = (dt / MAX_STEP_S).ceil();
+            let h = dt / n;
+            for _ in 0..n as u64 {
+                self.step_once(h, sp);
+            }
+        } else {
+            self.step_once(dt, sp);
+        }
+    }
+
+    fn step_once(&mut self, dt: f64, sp: &Setpoint) {
         if sp.is_finite() {
             self.last_sp = *sp;
         } else {
