@@ -37,7 +37,8 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use proto::{
     ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
     FrameParser, GlobalPosition, HomePosition, LandedState, Outbound, ParamValue, PositionTarget, RxStats,
-    SetpointFrame, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter, UdpLink,
+    SetpointFrame, Signer, SigningKey, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter,
+    UdpLink, Verifier,
 };
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
@@ -137,6 +138,17 @@ pub struct FleetConfig {
     pub stream_rate_hz: f64,
     /// Write `vehicle-<i+1>.tlog` (both directions) here.
     pub tlog_dir: Option<PathBuf>,
+    /// MAVLink 2 signing for every vehicle link (sign outgoing, verify incoming).
+    pub signing: Option<FleetSigning>,
+}
+
+/// Signing settings of the fleet's links.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FleetSigning {
+    pub key: SigningKey,
+    pub link_id: u8,
+    /// Accept unsigned telemetry too (HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE and COLLISION always are).
+    pub accept_unsigned: bool,
 }
 
 impl FleetConfig {
@@ -162,6 +174,7 @@ impl FleetConfig {
             heartbeat_period: Duration::from_secs(1),
             stream_rate_hz: 20.0,
             tlog_dir: None,
+            signing: None,
         }
     }
 }
@@ -426,6 +439,9 @@ impl Slot {
         let mut tx = lock(&self.tx);
         let TxState { encoder, buf } = &mut *tx;
         buf.clear();
+        if encoder.signer().is_some() {
+            encoder.set_time_unix_usec(unix_usec());
+        }
         encoder.encode(msg, buf);
         if self.link.send_to_all(buf) == 0 {
             return Err(FleetError::NotConnected { vehicle: self.index });
@@ -451,9 +467,11 @@ impl Slot {
     }
 }
 
-async fn rx_task(slot: Arc<Slot>, start: Instant) {
+async fn rx_task(slot: Arc<Slot>, start: Instant, verifier: Option<Verifier>) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut parser = FrameParser::new();
+    let signing = verifier.is_some();
+    parser.set_verifier(verifier);
     let mut frames = Vec::new();
     loop {
         let n = match slot.link.recv(&mut buf).await {
@@ -466,6 +484,9 @@ async fn rx_task(slot: Arc<Slot>, start: Instant) {
             }
         };
         frames.clear();
+        if signing {
+            parser.set_time_unix_usec(unix_usec());
+        }
         parser.parse(&buf[..n], &mut frames);
         let now_s = start.elapsed().as_secs_f64();
         if let Some(t) = &slot.tlog {
@@ -573,13 +594,24 @@ impl Fleet {
                     params: VecDeque::new(),
                     texts: StatusTextAssembler::new(),
                 }),
-                tx: Mutex::new(TxState { encoder: Encoder::new(config.own_sysid, config.own_compid), buf: Vec::with_capacity(512) }),
+                tx: Mutex::new(TxState {
+                    encoder: {
+                        let mut e = Encoder::new(config.own_sysid, config.own_compid);
+                        if let Some(sg) = &config.signing {
+                            e.set_signer(Some(Signer::new(sg.key.clone(), sg.link_id, proto::signing_timestamp(unix_usec()))));
+                        }
+                        e
+                    },
+                    buf: Vec::with_capacity(512),
+                }),
                 tlog,
                 updates: watch::channel(0).0,
                 stream: Mutex::new(None),
             }));
         }
-        let mut tasks: Vec<JoinHandle<()>> = slots.iter().map(|s| tokio::spawn(rx_task(s.clone(), start))).collect();
+        let verifier = |sg: &FleetSigning| Verifier::new(sg.key.clone(), sg.accept_unsigned);
+        let mut tasks: Vec<JoinHandle<()>> =
+            slots.iter().map(|s| tokio::spawn(rx_task(s.clone(), start, config.signing.as_ref().map(verifier)))).collect();
         tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
         tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
         Ok(Fleet { slots, start, config, tasks })

@@ -28,6 +28,12 @@ pub struct MockState {
     /// Send IN_PROGRESS once before the final ACK.
     pub in_progress_first: bool,
     pub statustext: Option<String>,
+    /// Sign outgoing frames and require signed incoming ones (except PX4's allow-list).
+    pub signing_key: Option<[u8; 32]>,
+    /// Incoming frames refused by the signing check.
+    pub rejected_signing: usize,
+    /// Incoming frames that carried a valid signature.
+    pub signed_rx: usize,
 }
 
 pub struct Mock {
@@ -49,6 +55,12 @@ pub async fn spawn(sysid: u8, fleet_addr: SocketAddr, init: MockState) -> Mock {
     let st = state.clone();
     let task = tokio::spawn(async move {
         let mut enc = Encoder::new(sysid, 1);
+        let key = st.lock().unwrap().signing_key;
+        let mut verifier = key.map(|k| Verifier::new(SigningKey::from_bytes(k), false));
+        if let Some(k) = key {
+            enc.set_signer(Some(Signer::new(SigningKey::from_bytes(k), 0, 0)));
+        }
+        let now_us = || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as u64;
         let mut tick = tokio::time::interval(Duration::from_millis(20));
         let mut buf = vec![0u8; 2048];
         let mut t_ms = 0u32;
@@ -56,6 +68,7 @@ pub async fn spawn(sysid: u8, fleet_addr: SocketAddr, init: MockState) -> Mock {
             tokio::select! {
                 _ = tick.tick() => {
                     t_ms += 20;
+                    enc.set_time_unix_usec(now_us());
                     let mut out = Vec::new();
                     let (mode, armed, p_n, text) = {
                         let mut s = st.lock().unwrap();
@@ -78,7 +91,17 @@ pub async fn spawn(sysid: u8, fleet_addr: SocketAddr, init: MockState) -> Mock {
                     let mut stats = RxStats::default();
                     parse_datagram(&buf[..n], &mut frames, &mut stats);
                     let mut out = Vec::new();
+                    enc.set_time_unix_usec(now_us());
                     for f in &frames {
+                        if let Some(v) = verifier.as_mut() {
+                            if v.check(f, now_us()).is_err() {
+                                st.lock().unwrap().rejected_signing += 1;
+                                continue;
+                            }
+                            if f.header.signed() {
+                                st.lock().unwrap().signed_rx += 1;
+                            }
+                        }
                         handle(&st, &mut enc, f, sysid, &mut out);
                     }
                     if !out.is_empty() {

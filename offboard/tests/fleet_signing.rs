@@ -1,0 +1,49 @@
+//! With `FleetConfig::signing` the fleet signs what it sends and drops unsigned or wrongly signed
+//! telemetry (only an *unsigned* HEARTBEAT & co. pass, as PX4 does): a vehicle with the same key
+//! flies commands; a vehicle signing with another key is refused frame by frame (no position, no
+//! ACK) and refuses our commands in turn.
+
+mod fleet_mock;
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use fleet_mock::{spawn, MockState};
+use offboard::fleet::{Endpoint, Fleet, FleetConfig, FleetError, FleetSigning, VehicleEndpoint};
+use proto::{FlightMode, SigningKey};
+
+const T: Duration = Duration::from_secs(10);
+const KEY: [u8; 32] = [0x5A; 32];
+
+async fn fleet() -> Fleet {
+    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Listen(SocketAddr::from(([127, 0, 0, 1], 0))), sysid: Some(4) }]);
+    cfg.command_timeout = Duration::from_millis(200);
+    cfg.command_tries = 3;
+    cfg.signing = Some(FleetSigning { key: SigningKey::from_bytes(KEY), link_id: 1, accept_unsigned: false });
+    Fleet::connect(cfg).await.unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn same_key_works() {
+    let fleet = fleet().await;
+    let mock = spawn(4, fleet.local_addr(0).unwrap(), MockState { mode: Some(FlightMode::Posctl), signing_key: Some(KEY), ..Default::default() }).await;
+    fleet.wait_connected(T).await.unwrap();
+    tokio::time::timeout(T, fleet.arm(0, true)).await.unwrap().unwrap();
+    let s = mock.state.lock().unwrap();
+    assert!(s.signed_rx >= 1 && s.rejected_signing == 0, "signed {} rejected {}", s.signed_rx, s.rejected_signing);
+    drop(s);
+    let v = fleet.view(0);
+    assert_eq!(v.rx_stats.rejected_signing, 0);
+    assert!(v.rx_stats.signed_frames > 0);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn other_key_is_refused_both_ways() {
+    let fleet = fleet().await;
+    let mock = spawn(4, fleet.local_addr(0).unwrap(), MockState { mode: Some(FlightMode::Posctl), signing_key: Some([0x11; 32]), ..Default::default() }).await;
+    // Its frames are signed, so the unsigned allow-list does not apply: all are refused.
+    let v = fleet.wait_for(0, "rejections", T, |v| v.rx_stats.rejected_signing > 20).await.unwrap();
+    assert!(!v.position_valid && !v.connected);
+    assert!(matches!(tokio::time::timeout(T, fleet.arm(0, true)).await.unwrap(), Err(FleetError::NoAck { .. })));
+    assert!(mock.state.lock().unwrap().rejected_signing >= 3);
+}
