@@ -16,6 +16,9 @@ def test_takeoff_hold_land_disarm(sitl_factory):
     s = sitl_factory(instances=1, speedup=2.0)
     v = Vehicle(s.api_remote)
     assert v.pump_until(lambda v: landed_state(v) == ON_GROUND, timeout=10)
+    # 20 Hz HEARTBEAT and EXTENDED_SYS_STATE, so state changes are timed to 50 ms of sim time.
+    for msg_id in (mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE):
+        assert v.set_interval(msg_id, 20).result == mavlink.MAV_RESULT_ACCEPTED
     ack = v.arm()
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     assert v.pump_until(lambda v: v.armed(), timeout=5)
@@ -42,9 +45,9 @@ def test_takeoff_hold_land_disarm(sitl_factory):
     assert v.pump_until(lambda v: landed_state(v) == ON_GROUND, timeout=30)
     t_land = v.sim_s
     assert v.armed()
-    # Auto-disarm after COM_DISARM_LAND = 2 s (sim); heartbeat at 1 Hz adds up to 1 s.
+    # Auto-disarm COM_DISARM_LAND = 2 s (sim) after touchdown; both reports are 20 Hz.
     assert v.pump_until(lambda v: not v.armed(), timeout=30)
-    assert 1.9 <= v.sim_s - t_land <= 3.5, v.sim_s - t_land
+    assert 1.9 <= v.sim_s - t_land <= 2.2, v.sim_s - t_land
     assert abs(v.pos()[2]) < 0.05
     assert any("Disarmed" in t for t in v.statustexts)
     v.close()

@@ -402,6 +402,9 @@ impl ParamTable {
     /// The core's reason as text.
     pub fn validate_config(c: &Config) -> Result<(), String> {
         c.vehicle.validate().map_err(|e| e.to_string())?;
+        if crate::core::Mixer::new(&c.vehicle).is_none() {
+            return Err("effectiveness matrix M is singular for these k_t, k_d, l0".to_string());
+        }
         c.gains.validate().map_err(|e| e.to_string())?;
         c.wind.validate().map_err(|e| e.to_string())?;
         Ok(())
