@@ -243,11 +243,10 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             Ok(Inbound::Timesync { source, tc1: r.i64(0), ts1: r.i64(8) })
         }
         ids::SETUP_SIGNING => {
-            // Only an explicit address: a broadcast key change is refused.
-            if r.u8(8) != own_sysid {
+            // Only an explicit system address: a broadcast key change is refused.
+            if r.u8(8) != own_sysid || !addressed_to(r.u8(8), r.u8(9), own_sysid) {
                 return Err(Rejected::NotForUs);
             }
-            check_target(r.u8(8), r.u8(9), own_sysid)?;
             Ok(Inbound::SetupSigning { source, initial_timestamp: r.u64(0), key: SigningKey::from_bytes(r.bytes::<32>(10)) })
         }
         other => Ok(Inbound::Other(other)),
