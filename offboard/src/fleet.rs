@@ -1,6 +1,7 @@
 //! The offboard side's MAVLink link to N vehicles (tokio): one UDP socket per vehicle, latest
 //! telemetry per vehicle ([`VehicleView`]), commands resent until their COMMAND_ACK, setpoint
-//! streaming, a 1 Hz ONBOARD_CONTROLLER heartbeat, optional per-vehicle `.tlog`.
+//! streaming, a 1 Hz ONBOARD_CONTROLLER heartbeat, optional per-vehicle `.tlog` and signing.
+//! [`Monitor`] is the passive variant: every vehicle heard on one socket, by sysid.
 //!
 //! Vehicle i of a PX4-style SITL fleet sends its API link to 127.0.0.1:14540+i ([`Endpoint::Listen`],
 //! "udpin"); the fleet answers whoever it heard from there. [`Endpoint::Connect`] ("udpout")
@@ -359,23 +360,20 @@ pub fn quaternion_from_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
 
 const KEEP_ACKS: usize = 32;
 
-impl Slot {
-    fn handle(&self, frame: &Frame, now_s: f64) {
-        let h = frame.header;
-        let Some(msg) = proto::translate_telemetry(frame) else { return };
-        let mut st = lock(&self.rx);
-        if h.compid != 1 {
-            return;
+impl RxState {
+    fn new(index: usize, sysid: Option<u8>) -> RxState {
+        RxState {
+            view: VehicleView::new(index, sysid),
+            serial: 0,
+            acks: VecDeque::new(),
+            params: VecDeque::new(),
+            texts: StatusTextAssembler::new(),
         }
-        if let TelemetryMsg::Heartbeat(hb) = &msg {
-            // Adopt the first autopilot's sysid when none was configured.
-            if st.view.sysid == 0 && self.expected_sysid.is_none() && hb.autopilot != proto::MAV_AUTOPILOT_INVALID {
-                st.view.sysid = h.sysid;
-            }
-        }
-        if st.view.sysid == 0 || h.sysid != st.view.sysid {
-            return;
-        }
+    }
+
+    /// Fold one telemetry message from this vehicle into the view.
+    fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) {
+        let st = self;
         st.serial += 1;
         let serial = st.serial;
         let v = &mut st.view;
@@ -411,7 +409,7 @@ impl Slot {
             TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
             TelemetryMsg::StatusText { text, id, chunk_seq } => {
                 if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
-                    tracing::info!(vehicle = self.index + 1, severity = ?t.severity, "{}", t.text);
+                    tracing::info!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
                     let texts = &mut st.view.statustext;
                     if texts.len() >= STATUSTEXT_KEEP {
                         texts.remove(0);
@@ -433,6 +431,27 @@ impl Slot {
             }
             _ => {}
         }
+    }
+}
+
+impl Slot {
+    fn handle(&self, frame: &Frame, now_s: f64) {
+        let h = frame.header;
+        if h.compid != 1 {
+            return;
+        }
+        let Some(msg) = proto::translate_telemetry(frame) else { return };
+        let mut st = lock(&self.rx);
+        if let TelemetryMsg::Heartbeat(hb) = &msg {
+            // Adopt the first autopilot's sysid when none was configured.
+            if st.view.sysid == 0 && self.expected_sysid.is_none() && hb.autopilot != proto::MAV_AUTOPILOT_INVALID {
+                st.view.sysid = h.sysid;
+            }
+        }
+        if st.view.sysid == 0 || h.sysid != st.view.sysid {
+            return;
+        }
+        st.apply(&h, msg, now_s);
     }
 
     fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
@@ -562,7 +581,8 @@ impl Drop for Fleet {
 }
 
 impl Fleet {
-    /// Bind one socket per vehicle and start receiving and heart-beating.
+    /// Bind one socket per vehicle and start receiving, heart-beating and streaming. Must run
+    /// inside a tokio runtime (it spawns tasks there).
     ///
     /// # Errors
     /// [`FleetError::Bind`] (e.g. the port is taken) or [`FleetError::Tlog`].
@@ -587,13 +607,7 @@ impl Fleet {
                 index,
                 link,
                 expected_sysid: v.sysid,
-                rx: Mutex::new(RxState {
-                    view: VehicleView::new(index, v.sysid),
-                    serial: 0,
-                    acks: VecDeque::new(),
-                    params: VecDeque::new(),
-                    texts: StatusTextAssembler::new(),
-                }),
+                rx: Mutex::new(RxState::new(index, v.sysid)),
                 tx: Mutex::new(TxState {
                     encoder: {
                         let mut e = Encoder::new(config.own_sysid, config.own_compid);
@@ -922,5 +936,125 @@ impl Fleet {
                 let _ = lock(t).flush();
             }
         }
+    }
+}
+
+/// A passive view of every vehicle heard on one socket (e.g. the GCS port 14550 all vehicles
+/// send to, told apart by sysid): what `offboard monitor` shows. It sends a 1 Hz GCS heartbeat
+/// to the peers it heard and nothing else.
+pub struct Monitor {
+    link: Arc<UdpLink>,
+    vehicles: Arc<Mutex<std::collections::BTreeMap<u8, RxState>>>,
+    stats: Arc<Mutex<RxStats>>,
+    start: Instant,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl fmt::Debug for Monitor {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Monitor").field("vehicles", &lock(&self.vehicles).len()).finish()
+    }
+}
+
+impl Drop for Monitor {
+    fn drop(&mut self) {
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+/// Most vehicles a monitor tracks (one per sysid, 1..=255).
+const MONITOR_MAX: usize = 255;
+
+impl Monitor {
+    /// Listen on `endpoint` (usually `Endpoint::Listen(0.0.0.0:14550)`). Must run inside a tokio
+    /// runtime.
+    ///
+    /// # Errors
+    /// [`FleetError::Bind`] (reported as vehicle 1).
+    pub async fn bind(endpoint: Endpoint) -> Result<Monitor, FleetError> {
+        let (bind, remote) = match endpoint {
+            Endpoint::Listen(a) => (a, None),
+            Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
+        };
+        let link = Arc::new(UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: 0, addr: bind, source })?);
+        let vehicles: Arc<Mutex<std::collections::BTreeMap<u8, RxState>>> = Arc::default();
+        let stats: Arc<Mutex<RxStats>> = Arc::default();
+        let start = Instant::now();
+        let rx = {
+            let (link, vehicles, stats) = (link.clone(), vehicles.clone(), stats.clone());
+            tokio::spawn(async move {
+                let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+                let mut parser = FrameParser::new();
+                let mut frames = Vec::new();
+                loop {
+                    let n = match link.recv(&mut buf).await {
+                        Ok((n, _)) => n,
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                        Err(_) => break,
+                    };
+                    frames.clear();
+                    parser.parse(&buf[..n], &mut frames);
+                    let now_s = start.elapsed().as_secs_f64();
+                    let mut vs = lock(&vehicles);
+                    for f in &frames {
+                        let h = f.header;
+                        if h.compid != 1 {
+                            continue;
+                        }
+                        let Some(msg) = proto::translate_telemetry(f) else { continue };
+                        let known = vs.contains_key(&h.sysid);
+                        // A vehicle appears with its first autopilot heartbeat.
+                        let is_autopilot = matches!(&msg, TelemetryMsg::Heartbeat(hb) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
+                        if !known && !(is_autopilot && vs.len() < MONITOR_MAX) {
+                            continue;
+                        }
+                        let index = vs.len();
+                        vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
+                    }
+                    drop(vs);
+                    *lock(&stats) = parser.stats;
+                }
+            })
+        };
+        let hb = {
+            let link = link.clone();
+            tokio::spawn(async move {
+                let mut enc = Encoder::new(255, 190);
+                let mut tick = tokio::time::interval(Duration::from_secs(1));
+                let mut out = Vec::new();
+                loop {
+                    tick.tick().await;
+                    out.clear();
+                    enc.encode(&Outbound::ControllerHeartbeat(ControllerKind::Gcs), &mut out);
+                    link.send_to_all(&out);
+                }
+            })
+        };
+        Ok(Monitor { link, vehicles, stats, start, tasks: vec![rx, hb] })
+    }
+
+    /// Bound address.
+    ///
+    /// # Errors
+    /// [`FleetError::Closed`] if the socket is gone.
+    pub fn local_addr(&self) -> Result<SocketAddr, FleetError> {
+        self.link.local_addr().map_err(|_| FleetError::Closed { vehicle: 0 })
+    }
+
+    /// Seconds since [`Monitor::bind`] (the time base of the views).
+    pub fn now_s(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Every vehicle heard so far, by sysid.
+    pub fn views(&self) -> Vec<VehicleView> {
+        lock(&self.vehicles).values().map(|s| s.view.clone()).collect()
+    }
+
+    /// Receive counters of the socket (all vehicles together).
+    pub fn rx_stats(&self) -> RxStats {
+        *lock(&self.stats)
     }
 }
