@@ -80,6 +80,14 @@ pub struct RunArgs {
     /// Address the sockets bind to.
     #[arg(long = "bind-host", default_value = "127.0.0.1")]
     pub bind_host: String,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex characters): every link signs what it
+    /// sends and drops unsigned or badly signed input (HEARTBEAT, RADIO_STATUS excepted). Off by
+    /// default (MAVSDK cannot sign).
+    #[arg(long = "signing-key")]
+    pub signing_key: Option<PathBuf>,
+    /// With --signing-key: still accept unsigned input (sign outgoing only).
+    #[arg(long = "signing-accept-unsigned", requires = "signing_key")]
+    pub signing_accept_unsigned: bool,
 }
 
 #[derive(Debug, Args)]
@@ -127,6 +135,8 @@ pub struct FleetConfig {
     pub gcs_bind_base: u16,
     pub home: [f64; 3],
     pub threads: usize,
+    /// Signing key and whether unsigned input is still accepted.
+    pub signing: Option<(proto::SigningKey, bool)>,
 }
 
 /// A bad command-line value or params file: the message names the flag/file, the field and why.
@@ -245,7 +255,15 @@ impl RunArgs {
         if let Some(p) = &self.params {
             config = load_params_file(p, config)?;
         }
+        let signing = match &self.signing_key {
+            Some(p) => Some((
+                proto::SigningKey::from_file(p).map_err(|e| err(format!("--signing-key: {e}")))?,
+                self.signing_accept_unsigned,
+            )),
+            None => None,
+        };
         Ok(FleetConfig {
+            signing,
             instances: self.instances,
             speedup: self.speedup,
             dt: 1.0 / self.rate_hz,

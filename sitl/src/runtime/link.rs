@@ -13,10 +13,12 @@ pub const MAX_DATAGRAM: usize = 1400;
 /// A peer gets the link's stream while it was heard within this window (DESIGN.md §2).
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Append-only `.tlog` writer: 8-byte big-endian µs timestamp + one raw frame per record.
+/// Append-only `.tlog` writer: 8-byte big-endian µs timestamp + one raw frame per record,
+/// signatures stripped (devguide message_signing.md "Logging").
 #[derive(Debug)]
 pub struct Tlog {
     w: std::io::BufWriter<std::fs::File>,
+    scratch: Vec<u8>,
     pub errors: u64,
 }
 
@@ -24,7 +26,8 @@ impl Tlog {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &std::path::Path) -> std::io::Result<Tlog> {
-        Ok(Tlog { w: std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?), errors: 0 })
+        let w = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?);
+        Ok(Tlog { w, scratch: Vec::new(), errors: 0 })
     }
 
     /// Writes each MAVLink frame in `bytes` as its own record.
@@ -32,7 +35,9 @@ impl Tlog {
         let mut rest = bytes;
         while let Some(len) = frame_len(rest) {
             let (frame, tail) = rest.split_at(len);
-            if self.w.write_all(&unix_us.to_be_bytes()).and_then(|_| self.w.write_all(frame)).is_err() {
+            self.scratch.clear();
+            proto::wire::strip_signature(frame, &mut self.scratch);
+            if self.w.write_all(&unix_us.to_be_bytes()).and_then(|_| self.w.write_all(&self.scratch)).is_err() {
                 self.errors += 1;
             }
             rest = tail;
@@ -65,7 +70,8 @@ pub struct Link {
     peers: Vec<(SocketAddr, Instant)>,
     out: Vec<u8>,
     pub encoder: Encoder,
-    pub rx: proto::wire::RxStats,
+    /// Receiver: framing, per-sender sequence gaps (drop_rate_comm), optional signing policy.
+    pub parser: proto::wire::FrameParser,
     pub send_errors: u64,
     pub datagrams_sent: u64,
 }
@@ -80,10 +86,27 @@ impl Link {
             peers: Vec::new(),
             out: Vec::with_capacity(2 * MAX_DATAGRAM),
             encoder: Encoder::new(sysid, proto::wire::AUTOPILOT_COMPID),
-            rx: proto::wire::RxStats::default(),
+            parser: proto::wire::FrameParser::new(),
             send_errors: 0,
             datagrams_sent: 0,
         })
+    }
+
+    /// MAVLink 2 signing on this link: sign every outgoing frame with `link_id`, and verify
+    /// incoming frames (unsigned ones accepted only with `accept_unsigned`, besides PX4's list).
+    pub fn enable_signing(&mut self, key: proto::SigningKey, link_id: u8, accept_unsigned: bool, unix_us: u64) {
+        let ts = proto::signing_timestamp(unix_us);
+        self.encoder.set_signer(Some(proto::Signer::new(key.clone(), link_id, ts)));
+        self.parser.set_verifier(Some(proto::Verifier::new(key, accept_unsigned)));
+        self.set_wall_clock(unix_us);
+    }
+
+    /// Wall clock for signature timestamps and replay checks (only used when signing).
+    pub fn set_wall_clock(&mut self, unix_us: u64) {
+        if self.encoder.signer().is_some() {
+            self.encoder.set_time_unix_usec(unix_us);
+            self.parser.set_time_unix_usec(unix_us);
+        }
     }
 
     /// Records that `from` sent us something (it joins the destinations for 5 s).

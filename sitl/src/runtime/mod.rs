@@ -104,10 +104,15 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         let gcs = bind(&cfg.bind_host, (usize::from(cfg.gcs_bind_base) + i) as u16)?;
         rx.push([api.try_clone()?, gcs.try_clone()?]);
         let sysid = ((i % 254) + 1) as u8;
-        let links = [
+        let mut links = [
             Link::new(api, with_port(cfg.api_base, i), sysid)?,
             Link::new(gcs, cfg.gcs, sysid)?,
         ];
+        if let Some((key, accept_unsigned)) = &cfg.signing {
+            for (id, l) in links.iter_mut().enumerate() {
+                l.enable_signing(key.clone(), id as u8, *accept_unsigned, unix_start_us);
+            }
+        }
         let tlog = match &cfg.tlog_dir {
             Some(d) => {
                 let p = d.join(format!("vehicle-{i}.tlog"));
@@ -192,8 +197,15 @@ fn step_loop(
     let mut t = 0.0f64;
     let mut k: u64 = 0;
     let mut last_lag_report = start;
+    let signing = slots.iter().any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
+        if signing {
+            let unix = unix_now_us();
+            for s in &mut slots {
+                s.set_wall_clock(unix);
+            }
+        }
         let lag = speedup * now.duration_since(start).as_secs_f64() - t;
         if lag > 0.5 * speedup.max(1.0) && now.duration_since(last_lag_report) > LAG_REPORT_EVERY {
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
@@ -399,6 +411,8 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             home: "47.397742,8.545594,488.0".into(),
             threads: b.threads,
             bind_host: "127.0.0.1".into(),
+            signing_key: None,
+            signing_accept_unsigned: false,
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;

@@ -12,7 +12,7 @@ use proto::types::{
     GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus, SystemStatus,
     Target as MavTarget, VehicleHeartbeat, VfrHud,
 };
-use proto::wire::{parse_datagram, translate, Frame, Inbound, Outbound, Rejected};
+use proto::wire::{translate, Frame, Inbound, Outbound, Rejected};
 use std::net::SocketAddr;
 use std::time::Instant;
 
@@ -136,7 +136,7 @@ impl Slot {
         self.links[link].heard(from, now);
         let mut frames = std::mem::take(&mut self.frames);
         frames.clear();
-        parse_datagram(data, &mut frames, &mut self.links[link].rx);
+        self.links[link].parser.parse(data, &mut frames);
         for f in &frames {
             // Log what we received, without signatures and never a SETUP_SIGNING key
             // (devguide message_signing.md "Logging").
@@ -150,7 +150,7 @@ impl Slot {
             match translate(f, self.sysid) {
                 Ok(msg) => self.on_inbound(link, msg, t, now),
                 Err(r) => {
-                    self.links[link].rx.count_rejection(&r);
+                    self.links[link].parser.stats.count_rejection(&r);
                     self.on_rejected(link, &r, t, now);
                 }
             }
@@ -332,7 +332,7 @@ impl Slot {
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
     fn rx_total(&self) -> (u16, u16) {
-        let (a, b) = (&self.links[0].rx, &self.links[1].rx);
+        let (a, b) = (&self.links[0].parser.stats, &self.links[1].parser.stats);
         (a.errors_comm().saturating_add(b.errors_comm()), a.drop_rate_comm().max(b.drop_rate_comm()))
     }
 
@@ -341,8 +341,8 @@ impl Slot {
             return;
         }
         self.malformed_report_t = t;
-        let a = self.links[0].rx;
-        let b = self.links[1].rx;
+        let a = self.links[0].parser.stats;
+        let b = self.links[1].parser.stats;
         let bad = a.bad_crc + a.truncated + a.unknown_msg + a.bad_flags + a.bad_payload + a.garbage_bytes
             + b.bad_crc + b.truncated + b.unknown_msg + b.bad_flags + b.bad_payload + b.garbage_bytes;
         if bad > self.malformed_reported {
@@ -494,6 +494,13 @@ impl Slot {
     fn battery_v(&self) -> f64 {
         let frac = (1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH).clamp(0.0, 1.0);
         BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * frac
+    }
+
+    /// Wall clock (Unix µs) for signing on both links.
+    pub fn set_wall_clock(&mut self, unix_us: u64) {
+        for l in &mut self.links {
+            l.set_wall_clock(unix_us);
+        }
     }
 
     /// Sends pending datagrams of both links.
