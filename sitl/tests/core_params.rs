@@ -1,7 +1,7 @@
 //! Parameter, gain and wind validation errors name the field and the offending value; invalid
 //! updates leave the vehicle's previous settings in force.
 
-use sitl::core::{ParamError, SmcGains, Vehicle, VehicleParams, Wind};
+use sitl::core::{ParamError, SensorNoise, SmcGains, Vehicle, VehicleParams, Wind};
 
 fn err_of(p: VehicleParams) -> ParamError {
     p.validate().expect_err("should be invalid")
@@ -37,6 +37,8 @@ fn errors_name_field_and_value() {
 
     let e = Wind { drag_coeff: -0.5, ..Wind::default() }.validate().unwrap_err();
     assert_eq!((e.field, e.value), ("drag_coeff", -0.5));
+    let e = SensorNoise { att_std_rad: -1e-3, ..SensorNoise::default() }.validate().unwrap_err();
+    assert_eq!((e.field, e.value), ("att_std_rad", -1e-3));
 }
 
 #[test]
@@ -54,6 +56,8 @@ fn vehicle_rejects_and_keeps_old() {
     assert!(v.try_set_wind(Wind { gust_period_s: 0.0, ..Wind::default() }).is_err());
     assert_eq!(v.wind(), &Wind::default());
     assert!(v.set_plant_mismatch(0.0, 1.0).is_err());
+    assert!(v.set_sensor_noise(SensorNoise { pos_std_m: f64::NAN, ..SensorNoise::default() }).is_err());
+    assert_eq!(v.sensor_noise(), &SensorNoise::default());
 }
 
 #[test]

@@ -40,7 +40,7 @@ pub mod vehicle;
 
 pub use bench::BenchReport;
 pub use mixer::{allocate, effectiveness, Allocation, Mixer};
-pub use params::{ParamError, SmcGains, SmcLaw, VehicleParams, Wind};
+pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind};
 pub use smc::Setpoint;
 pub use vehicle::{Vehicle, VehicleState};
 

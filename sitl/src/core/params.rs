@@ -251,6 +251,34 @@ impl Wind {
     }
 }
 
+/// Gaussian noise on the state the SMC measures (the plant and [`crate::core::Vehicle::state`]
+/// stay exact). Standard deviations per component; all zero (the default) means no noise.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorNoise {
+    pub pos_std_m: f64,
+    pub vel_std_mps: f64,
+    pub att_std_rad: f64,
+    pub rate_std_radps: f64,
+    pub seed: u64,
+}
+
+impl SensorNoise {
+    /// # Errors
+    /// A [`ParamError`] for a negative or non-finite standard deviation.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        non_negative("pos_std_m", self.pos_std_m)?;
+        non_negative("vel_std_mps", self.vel_std_mps)?;
+        non_negative("att_std_rad", self.att_std_rad)?;
+        non_negative("rate_std_radps", self.rate_std_radps)?;
+        Ok(())
+    }
+
+    pub fn is_active(&self) -> bool {
+        self.pos_std_m > 0.0 || self.vel_std_mps > 0.0 || self.att_std_rad > 0.0 || self.rate_std_radps > 0.0
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -8,7 +8,7 @@ use super::mixer::{Allocation, Mixer};
 use super::model::{
     self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
 };
-use super::params::{ParamError, SmcGains, VehicleParams, Wind};
+use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 
 /// Observable state after the last step (NED, body FRD, SI).
@@ -60,6 +60,15 @@ fn unit_f64(state: &mut u64) -> f64 {
     (splitmix64(state) >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// Two independent standard normal samples (Box-Muller).
+fn gauss_pair(state: &mut u64) -> (f64, f64) {
+    let u1 = 1.0 - unit_f64(state); // (0, 1]
+    let u2 = unit_f64(state);
+    let r = (-2.0 * u1.ln()).sqrt();
+    let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+    (r * c, r * s)
+}
+
 impl GustModel {
     fn new(w: &Wind) -> GustModel {
         let mut st = w.seed;
@@ -89,27 +98,38 @@ impl GustModel {
 }
 
 /// A tricopter vehicle. See the module doc for the step pipeline.
+///
+/// Fields are grouped hot (what every step reads and writes) and cold (configuration); the
+/// step reads only copies of the flags it needs (`ground_contact`, `wind_active`, ...).
 #[derive(Debug, Clone)]
 pub struct Vehicle {
-    params: VehicleParams,
-    gains: SmcGains,
-    wind: Wind,
-    gust: GustModel,
-    wind_active: bool,
-    mixer: Mixer,
-    smc_model: SmcModel,
-    plant: PlantConsts,
-    mass_scale: f64,
-    inertia_scale: f64,
-    armed: bool,
-    ground_z: f64,
+    // Hot: the plant, the outputs, the controller inputs.
+    state: VehicleState,
     /// Attitude truth (body -> NED); the rest of the plant state lives in `state`.
     q_nb: model::Quat,
-    state: VehicleState,
     alloc: Allocation,
     last_sp: Setpoint,
-    literal_fallback: bool,
+    gains: SmcGains,
+    plant: PlantConsts,
+    mixer: Mixer,
+    smc_model: SmcModel,
+    ground_z: f64,
     rejected_setpoints: u64,
+    armed: bool,
+    ground_contact: bool,
+    wind_active: bool,
+    noise_active: bool,
+    literal_fallback: bool,
+    // Cold: configuration and optional models.
+    params: VehicleParams,
+    mass_scale: f64,
+    inertia_scale: f64,
+    wind: Wind,
+    gust: GustModel,
+    noise: SensorNoise,
+    noise_rng: u64,
+    /// state + sensor noise, when noise is active.
+    measured: VehicleState,
 }
 
 fn plant_consts(p: &VehicleParams, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
@@ -180,7 +200,13 @@ impl Vehicle {
             last_sp: Setpoint::hold(p0_n, yaw0),
             literal_fallback: false,
             rejected_setpoints: 0,
+            noise: SensorNoise::default(),
+            noise_active: false,
+            ground_contact: false,
+            noise_rng: 0,
+            measured: VehicleState::default(),
         };
+        v.ground_contact = v.params.ground_contact;
         v.state.on_ground = v.params.ground_contact && p0_n[2] >= v.ground_z;
         v.publish(&x, 0.0, [0.0; 3]);
         Ok(v)
@@ -247,6 +273,36 @@ impl Vehicle {
         self.literal_fallback
     }
 
+    /// Noise on the SMC's measurements from the next step on (the PRNG restarts from the seed).
+    ///
+    /// # Errors
+    /// A negative or non-finite standard deviation; the previous noise stays.
+    pub fn set_sensor_noise(&mut self, n: SensorNoise) -> Result<(), ParamError> {
+        n.validate()?;
+        self.noise_rng = n.seed;
+        self.noise = n;
+        self.noise_active = self.noise.is_active();
+        if self.noise_active {
+            self.measure_noisy();
+        }
+        Ok(())
+    }
+
+    pub fn sensor_noise(&self) -> &SensorNoise {
+        &self.noise
+    }
+
+    /// [`Vehicle::state`] plus the sensor noise, drawn once per step; the next step's SMC
+    /// works from it. Without noise it is the state itself. Telemetry can report it as the
+    /// estimate.
+    pub fn measured(&self) -> &VehicleState {
+        if self.noise_active {
+            &self.measured
+        } else {
+            &self.state
+        }
+    }
+
     /// Steps whose setpoint had a non-finite value (the previous setpoint was kept instead).
     pub fn rejected_setpoints(&self) -> u64 {
         self.rejected_setpoints
@@ -262,6 +318,7 @@ impl Vehicle {
         self.plant = plant_consts(&p, self.mass_scale, self.inertia_scale);
         self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
         self.mixer = mixer;
+        self.ground_contact = p.ground_contact;
         self.params = p;
         Ok(())
     }
@@ -335,6 +392,9 @@ impl Vehicle {
         };
         self.state.on_ground = s.on_ground;
         self.publish(&x, s.t, [0.0; 3]);
+        if self.noise_active {
+            self.measure_noisy();
+        }
         Ok(())
     }
 
@@ -364,6 +424,28 @@ impl Vehicle {
             alpha: x.alpha,
             on_ground,
         };
+    }
+
+    /// measured = state + N(0, std^2) per component (12 normals, 6 Box-Muller pairs).
+    fn measure_noisy(&mut self) {
+        let mut m = self.state;
+        let n = &self.noise;
+        let stds = [n.pos_std_m, n.vel_std_mps, n.att_std_rad, n.rate_std_radps];
+        let mut fields = [m.p_n, m.v_n, m.euler, m.w_b];
+        let mut draws = [0.0; 12];
+        for k in 0..6 {
+            let (a, b) = gauss_pair(&mut self.noise_rng);
+            draws[2 * k] = a;
+            draws[2 * k + 1] = b;
+        }
+        for (f, (field, std)) in fields.iter_mut().zip(stds).enumerate() {
+            for i in 0..3 {
+                field[i] += std * draws[3 * f + i];
+            }
+        }
+        [m.p_n, m.v_n, m.euler, m.w_b] = fields;
+        m.euler[2] = model::wrap_pi(m.euler[2]);
+        self.measured = m;
     }
 
     fn ext_force(&self, t: f64) -> ExtForce {
@@ -404,10 +486,16 @@ impl Vehicle {
         }
         let t0 = self.state.t;
         let cmd = if self.armed {
-            let s = &self.state;
-            let input = SmcInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, w_b: s.w_b };
-            let r_be = model::rotation_be_quat(&self.q_nb);
-            let trig = smc::euler_trig_from_rotation(&r_be, &self.state.euler);
+            let (input, trig) = if self.noise_active {
+                let m = &self.measured;
+                let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
+                (input, [m.euler[0].sin_cos(), m.euler[1].sin_cos(), m.euler[2].sin_cos()])
+            } else {
+                let s = &self.state;
+                let input = SmcInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, w_b: s.w_b };
+                let r_be = model::rotation_be_quat(&self.q_nb);
+                (input, smc::euler_trig_from_rotation(&r_be, &self.state.euler))
+            };
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
             self.alloc = self.mixer.allocate(&out.u);
@@ -442,7 +530,7 @@ impl Vehicle {
         // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
         // vehicle neither sinks nor bounces; it lifts off as soon as thrust exceeds weight.
         let mut contact = false;
-        if self.params.ground_contact && next.p_n[2] >= self.ground_z {
+        if self.ground_contact && next.p_n[2] >= self.ground_z {
             contact = true;
             next.p_n[2] = self.ground_z;
             next.v_n = [0.0; 3];
@@ -454,7 +542,7 @@ impl Vehicle {
         // level would otherwise toggle every few steps on rounding, and "landed" would flicker.
         let was = self.state.on_ground;
         let on_ground = contact
-            || (self.params.ground_contact && was && next.p_n[2] >= self.ground_z - GROUND_HYSTERESIS_M);
+            || (self.ground_contact && was && next.p_n[2] >= self.ground_z - GROUND_HYSTERESIS_M);
         self.state.on_ground = on_ground;
         let inv_dt = 1.0 / dt;
         let a_n = [
@@ -463,5 +551,8 @@ impl Vehicle {
             (next.v_n[2] - v_prev[2]) * inv_dt,
         ];
         self.publish(&next, t0 + dt, if contact { [0.0; 3] } else { a_n });
+        if self.noise_active {
+            self.measure_noisy();
+        }
     }
 }
