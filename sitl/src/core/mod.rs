@@ -10,6 +10,10 @@
 //! lag, rate-limited tilt servo lag) -> ground contact. Frames: NED world, FRD body, z down;
 //! attitude is integrated as a quaternion and reported as ZYX Euler angles (1).
 //!
+//! Optional models, all off by default: [`Wind`] (mean + seeded gusts, as a drag force),
+//! [`SensorNoise`] (Gaussian noise on what the SMC measures), plant mass/inertia mismatch
+//! ([`Vehicle::set_plant_mismatch`]). Steps longer than [`vehicle::MAX_STEP_S`] are split.
+//!
 //! Behaviour worth knowing (default [`SmcGains`]):
 //! - Inside the boundary layer each axis is linear with real poles at -lambda and -k/phi
 //!   (2.2 and 15 rad/s for position, 3 and 15 rad/s for attitude): 1 m steps settle in 2.2 s,

@@ -203,7 +203,41 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::core::model::{mat_t_vec, rotation_eb};
+    use crate::core::model::{euler_rate_matrix, mat_t_vec, rotation_eb};
+
+    /// The Rotated torque law makes the rigid body (5) realise the demanded Euler acceleration
+    /// exactly: eta'' = d/dt (Gamma(eta) w), by central difference, equals the reaching target.
+    #[test]
+    fn rotated_torque_realises_euler_acceleration() {
+        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
+        let g = SmcGains::default();
+        let eta = [0.25, -0.35, 1.1];
+        let w = [0.4, -0.7, 0.9];
+        let x = SmcInput { p_n: [0.0; 3], v_n: [0.0; 3], euler: eta, w_b: w };
+        let sp = Setpoint { euler: [0.1, 0.05, 0.8], euler_rate_ff: [0.2, -0.1, 0.3], euler_acc_ff: [0.5, 0.2, -0.4], ..Setpoint::default() };
+        let tau = &control(&model, &g, &x, &sp).u[3..];
+        let [ix, iy, iz] = model.inertia;
+        let iw = [ix * w[0], iy * w[1], iz * w[2]];
+        let wd = [
+            (tau[0] - (w[1] * iw[2] - w[2] * iw[1])) / ix,
+            (tau[1] - (w[2] * iw[0] - w[0] * iw[2])) / iy,
+            (tau[2] - (w[0] * iw[1] - w[1] * iw[0])) / iz,
+        ];
+        let eta_dot = mat_vec(&euler_rate_matrix(eta), w);
+        let h = 1e-6;
+        let at = |sgn: f64| {
+            let e: Vec3 = std::array::from_fn(|i| eta[i] + sgn * h * eta_dot[i]);
+            let ww: Vec3 = std::array::from_fn(|i| w[i] + sgn * h * wd[i]);
+            mat_vec(&euler_rate_matrix(e), ww)
+        };
+        let (p, m) = (at(1.0), at(-1.0));
+        for i in 0..3 {
+            let fd = (p[i] - m[i]) / (2.0 * h);
+            let e = if i == 2 { wrap_pi(eta[2] - sp.euler[2]) } else { eta[i] - sp.euler[i] };
+            let want = reach(e, eta_dot[i] - sp.euler_rate_ff[i], sp.euler_acc_ff[i], &g, 3 + i);
+            assert!((fd - want).abs() < 1e-6, "axis {i}: {fd} vs {want}");
+        }
+    }
 
     /// The Literal law reproduces the target accelerations of (10)-(12) exactly (residual 0),
     /// which the printed f_x / f_y do not (NI_THEORY §5.2: -4.23 and 0.72 m/s^2).
