@@ -31,6 +31,37 @@ fn rotated_tracks_x_at_yaw_90() {
     }
 }
 
+/// Turning from 0 to 90 deg while stepping 1 m in x: the Rotated law's x response is unchanged
+/// by the turn (the world-frame force is rotated exactly), the Literal law passes through its
+/// singularity on the guard.
+#[test]
+fn x_step_while_turning_to_90() {
+    for law in [SmcLaw::Rotated, SmcLaw::Literal] {
+        let mut v = Vehicle::new_hovering(VehicleParams::default(), SmcGains { law, ..SmcGains::default() }, HOVER, 0.0).unwrap();
+        let sp = Setpoint::hold([HOVER[0] + 1.0, HOVER[1], HOVER[2]], FRAC_PI_2);
+        let mut fell_back = false;
+        let mut traj = Vec::new();
+        for _ in 0..8000 {
+            v.step(DT, &sp);
+            fell_back |= v.literal_fallback();
+            traj.push(*v.state());
+        }
+        let t: Vec<f64> = traj.iter().map(|s| s.t).collect();
+        let x: Vec<f64> = traj.iter().map(|s| s.p_n[0]).collect();
+        let psi: Vec<f64> = traj.iter().map(|s| s.euler[2]).collect();
+        let mx = step_metrics(&t, &x, HOVER[0], HOVER[0] + 1.0);
+        let mp = step_metrics(&t, &psi, 0.0, FRAC_PI_2);
+        assert!(mx.overshoot < 0.10 && mx.settling_s < 3.0 && mx.final_error < 1e-3, "{law:?} x: {mx:?}");
+        assert!(mp.overshoot < 0.10 && mp.final_error < 1e-3, "{law:?} yaw: {mp:?}");
+        let drift = traj.iter().map(|s| (s.p_n[1] - HOVER[1]).abs()).fold(0.0, f64::max);
+        // The Literal law neglects the f_y term of (10) and f_x of (11), exact only at psi = 0:
+        // mid-turn it couples x into y (about 1 cm here); the Rotated law does not.
+        let tol = if law == SmcLaw::Rotated { 1e-3 } else { 0.03 };
+        assert!(drift < tol, "{law:?}: y drifted {drift} m during the turn");
+        assert_eq!(fell_back, law == SmcLaw::Literal, "{law:?}");
+    }
+}
+
 #[test]
 fn literal_is_guarded_at_yaw_90() {
     let (v, traj) = fly_x_at_yaw90(SmcLaw::Literal);
