@@ -21,8 +21,17 @@ def test_garbage_then_command(sitl_factory):
         elif i % 3 == 1:
             data[0] = 0xFE
         sock.sendto(bytes(data), ("127.0.0.1", s.api_bind))
+        if i % 50 == 49:
+            # Pace the flood by the vehicle's own telemetry so the kernel's receive buffer does
+            # not simply drop most of it (we want the parser to see the garbage).
+            v.recv(timeout=0.01)
     sock.close()
-    ack = v.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=5)
+    # Like MAVSDK: up to 4 sends, 0.5 s each (the last garbage may still fill the socket buffer).
+    ack = None
+    for _ in range(4):
+        ack = v.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=0.5)
+        if ack is not None:
+            break
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
     t0 = v.sim_s
     assert v.pump_until(lambda v: v.sim_s > t0 + 1.5, timeout=10)
@@ -30,6 +39,8 @@ def test_garbage_then_command(sitl_factory):
     assert abs(v.pos()[2] + 2.5) < 0.15
     st = v.wait("SYS_STATUS", cond=lambda m: m.errors_comm > 0, timeout=5)
     assert st is not None
+    print(f"SYS_STATUS errors_comm after 10000 garbage datagrams: {st.errors_comm}")
+    assert st.errors_comm > 1000
     assert v.pump_until(lambda v: any("malformed" in t for t in v.statustexts), timeout=15)
     assert v.bad == 0
     v.close()
