@@ -68,11 +68,19 @@ class Vehicle:
                 every(self)
         return cond(self)
 
-    def command(self, cmd, *params, timeout=3.0):
-        """COMMAND_LONG (unused params 0, like pymavlink users); returns the COMMAND_ACK."""
+    def command(self, cmd, *params, timeout=3.0, tries=3):
+        """COMMAND_LONG (unused params 0, like pymavlink users); returns the COMMAND_ACK.
+
+        Resent on timeout like MAVSDK (handlers are idempotent), so a datagram lost while the
+        test process is busy does not fail a test.
+        """
         p = list(params) + [0.0] * (7 - len(params))
-        self.m.mav.command_long_send(self.sysid, 1, cmd, 0, *p)
-        return self.wait("COMMAND_ACK", cond=lambda a: a.command == cmd, timeout=timeout)
+        for _ in range(tries):
+            self.m.mav.command_long_send(self.sysid, 1, cmd, 0, *p)
+            ack = self.wait("COMMAND_ACK", cond=lambda a: a.command == cmd, timeout=timeout / tries)
+            if ack is not None:
+                return ack
+        return None
 
     def heartbeat(self):
         return self.last.get("HEARTBEAT")

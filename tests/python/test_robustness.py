@@ -27,11 +27,7 @@ def test_garbage_then_command(sitl_factory):
             v.recv(timeout=0.01)
     sock.close()
     # Like MAVSDK: up to 4 sends, 0.5 s each (the last garbage may still fill the socket buffer).
-    ack = None
-    for _ in range(4):
-        ack = v.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=0.5)
-        if ack is not None:
-            break
+    ack = v.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=2.0, tries=4)
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
     t0 = v.sim_s
     assert v.pump_until(lambda v: v.sim_s > t0 + 1.5, timeout=10)
