@@ -156,7 +156,7 @@ pub fn euler_from_quat(q: [f64; 4]) -> Option<[f64; 3]> {
 }
 
 /// Body rates (p, q, r) to Euler-angle rates at attitude `euler`: the inverse of (2)'s W.
-fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
+pub fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
     let (sf, cf) = euler[0].sin_cos();
     let ct = euler[1].cos().max(1e-3);
     let tt = euler[1].sin() / ct;

@@ -120,7 +120,13 @@ pub struct Vehicle {
     wind_active: bool,
     noise_active: bool,
     literal_fallback: bool,
-    // Cold: configuration and optional models.
+    // Cold: configuration and optional models, boxed so the fleet's stride stays small.
+    cold: Box<Cold>,
+}
+
+/// Configuration and optional-model state the plain step does not touch.
+#[derive(Debug, Clone)]
+struct Cold {
     params: VehicleParams,
     mass_scale: f64,
     inertia_scale: f64,
@@ -181,17 +187,23 @@ impl Vehicle {
         };
         let q_nb = x.q_nb;
         let wind = Wind::default();
+        let ground_contact = params.ground_contact;
         let mut v = Vehicle {
-            gust: GustModel::new(&wind),
-            wind,
+            cold: Box::new(Cold {
+                gust: GustModel::new(&wind),
+                wind,
+                params,
+                mass_scale: 1.0,
+                inertia_scale: 1.0,
+                noise: SensorNoise::default(),
+                noise_rng: 0,
+                measured: VehicleState::default(),
+            }),
             wind_active: false,
-            params,
             gains,
             mixer,
             smc_model,
             plant,
-            mass_scale: 1.0,
-            inertia_scale: 1.0,
             armed: false,
             ground_z: 0.0,
             q_nb,
@@ -200,14 +212,10 @@ impl Vehicle {
             last_sp: Setpoint::hold(p0_n, yaw0),
             literal_fallback: false,
             rejected_setpoints: 0,
-            noise: SensorNoise::default(),
             noise_active: false,
-            ground_contact: false,
-            noise_rng: 0,
-            measured: VehicleState::default(),
+            ground_contact,
         };
-        v.ground_contact = v.params.ground_contact;
-        v.state.on_ground = v.params.ground_contact && p0_n[2] >= v.ground_z;
+        v.state.on_ground = ground_contact && p0_n[2] >= v.ground_z;
         v.publish(&x, 0.0, [0.0; 3]);
         Ok(v)
     }
@@ -220,7 +228,7 @@ impl Vehicle {
     pub fn new_hovering(params: VehicleParams, gains: SmcGains, p_n: [f64; 3], yaw: f64) -> Result<Vehicle, ParamError> {
         let mut v = Vehicle::new(params, gains, p_n, yaw)?;
         v.armed = true;
-        let g = v.smc_model.mass * v.params.gravity;
+        let g = v.smc_model.mass * v.cold.params.gravity;
         let a = v.mixer.allocate(&[0.0, 0.0, -g, 0.0, 0.0, 0.0]);
         let mut x = v.plant_state();
         x.omega = a.omega_cmd;
@@ -257,7 +265,7 @@ impl Vehicle {
     }
 
     pub fn params(&self) -> &VehicleParams {
-        &self.params
+        &self.cold.params
     }
 
     pub fn gains(&self) -> &SmcGains {
@@ -265,7 +273,7 @@ impl Vehicle {
     }
 
     pub fn wind(&self) -> &Wind {
-        &self.wind
+        &self.cold.wind
     }
 
     /// Whether the Literal law fell back to the Rotated force at the last step (singularity guard).
@@ -279,9 +287,9 @@ impl Vehicle {
     /// A negative or non-finite standard deviation; the previous noise stays.
     pub fn set_sensor_noise(&mut self, n: SensorNoise) -> Result<(), ParamError> {
         n.validate()?;
-        self.noise_rng = n.seed;
-        self.noise = n;
-        self.noise_active = self.noise.is_active();
+        self.cold.noise_rng = n.seed;
+        self.cold.noise = n;
+        self.noise_active = self.cold.noise.is_active();
         if self.noise_active {
             self.measure_noisy();
         }
@@ -289,7 +297,7 @@ impl Vehicle {
     }
 
     pub fn sensor_noise(&self) -> &SensorNoise {
-        &self.noise
+        &self.cold.noise
     }
 
     /// [`Vehicle::state`] plus the sensor noise, drawn once per step; the next step's SMC
@@ -297,7 +305,7 @@ impl Vehicle {
     /// estimate.
     pub fn measured(&self) -> &VehicleState {
         if self.noise_active {
-            &self.measured
+            &self.cold.measured
         } else {
             &self.state
         }
@@ -315,11 +323,11 @@ impl Vehicle {
     pub fn set_params(&mut self, p: VehicleParams) -> Result<(), ParamError> {
         p.validate()?;
         let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
-        self.plant = plant_consts(&p, self.mass_scale, self.inertia_scale);
+        self.plant = plant_consts(&p, self.cold.mass_scale, self.cold.inertia_scale);
         self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
         self.mixer = mixer;
         self.ground_contact = p.ground_contact;
-        self.params = p;
+        self.cold.params = p;
         Ok(())
     }
 
@@ -343,9 +351,9 @@ impl Vehicle {
     /// The validation error of [`Wind::validate`]; the previous wind stays.
     pub fn try_set_wind(&mut self, w: Wind) -> Result<(), ParamError> {
         w.validate()?;
-        self.gust = GustModel::new(&w);
+        self.cold.gust = GustModel::new(&w);
         self.wind_active = w.drag_coeff > 0.0;
-        self.wind = w;
+        self.cold.wind = w;
         Ok(())
     }
 
@@ -360,9 +368,9 @@ impl Vehicle {
                 return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
             }
         }
-        self.mass_scale = mass_scale;
-        self.inertia_scale = inertia_scale;
-        self.plant = plant_consts(&self.params, mass_scale, inertia_scale);
+        self.cold.mass_scale = mass_scale;
+        self.cold.inertia_scale = inertia_scale;
+        self.plant = plant_consts(&self.cold.params, mass_scale, inertia_scale);
         Ok(())
     }
 
@@ -429,12 +437,12 @@ impl Vehicle {
     /// measured = state + N(0, std^2) per component (12 normals, 6 Box-Muller pairs).
     fn measure_noisy(&mut self) {
         let mut m = self.state;
-        let n = &self.noise;
+        let n = &self.cold.noise;
         let stds = [n.pos_std_m, n.vel_std_mps, n.att_std_rad, n.rate_std_radps];
         let mut fields = [m.p_n, m.v_n, m.euler, m.w_b];
         let mut draws = [0.0; 12];
         for k in 0..6 {
-            let (a, b) = gauss_pair(&mut self.noise_rng);
+            let (a, b) = gauss_pair(&mut self.cold.noise_rng);
             draws[2 * k] = a;
             draws[2 * k + 1] = b;
         }
@@ -445,15 +453,15 @@ impl Vehicle {
         }
         [m.p_n, m.v_n, m.euler, m.w_b] = fields;
         m.euler[2] = model::wrap_pi(m.euler[2]);
-        self.measured = m;
+        self.cold.measured = m;
     }
 
     fn ext_force(&self, t: f64) -> ExtForce {
         if !self.wind_active {
             return ExtForce::default();
         }
-        let c = self.wind.drag_coeff;
-        let w = model::add(self.wind.mean_n, self.gust.at(t));
+        let c = self.cold.wind.drag_coeff;
+        let w = model::add(self.cold.wind.mean_n, self.cold.gust.at(t));
         ExtForce { base_n: model::scale(w, c), drag: c }
     }
 
@@ -487,7 +495,7 @@ impl Vehicle {
         let t0 = self.state.t;
         let cmd = if self.armed {
             let (input, trig) = if self.noise_active {
-                let m = &self.measured;
+                let m = &self.cold.measured;
                 let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
                 (input, [m.euler[0].sin_cos(), m.euler[1].sin_cos(), m.euler[2].sin_cos()])
             } else {

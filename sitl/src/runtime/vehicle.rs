@@ -382,7 +382,7 @@ impl Slot {
                     0
                 };
                 let remaining = 1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH;
-                SysStatus {
+                let status = SysStatus {
                     sensors_present: sensors() | sensor_bits::PREARM_CHECK,
                     sensors_enabled: sensors() | sensor_bits::PREARM_CHECK,
                     sensors_health: sensors() | prearm,
@@ -392,8 +392,8 @@ impl Slot {
                     battery_remaining_pct: (remaining * 100.0).clamp(0.0, 100.0) as i8,
                     drop_rate_comm,
                     errors_comm,
-                }
-                .into_outbound()
+                };
+                Outbound::SysStatus(status)
             }
             Stream::ExtendedSysState => Outbound::ExtendedSysState { landed_state: c.landed_state() },
             Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
@@ -478,12 +478,17 @@ impl Slot {
             }
             Stream::AttitudeTarget => {
                 let tg = c.target();
+                let v = &self.ap.config().vehicle;
+                // Collective thrust as a fraction of the maximum (PX4 reports 0 for multicopters,
+                // PX4 issue #16465; this reports the real value).
+                let thrust: f64 = st.omega.iter().map(|w| v.k_t * w * w).sum::<f64>()
+                    / (3.0 * v.k_t * v.omega_max * v.omega_max).max(1e-9);
                 Outbound::AttitudeTarget {
                     time_boot_ms: ms(t),
                     target: AttitudeTarget {
                         q: Some(crate::core::model::quat_from_euler(tg.euler)),
-                        body_rates: Some(tg.euler_rate_ff),
-                        thrust: None,
+                        body_rates: Some(body_rates(tg.euler, tg.euler_rate_ff)),
+                        thrust: Some(thrust.clamp(0.0, 1.0)),
                         thrust_body: None,
                     },
                 }
@@ -511,14 +516,15 @@ impl Slot {
     }
 }
 
-trait IntoOutbound {
-    fn into_outbound(self) -> Outbound;
-}
-
-impl IntoOutbound for SysStatus {
-    fn into_outbound(self) -> Outbound {
-        Outbound::SysStatus(self)
-    }
+/// Body rates (p, q, r) from Euler angles and their rates: w_b = W(phi, theta) eta' of (2).
+fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
+    let (sf, cf) = euler[0].sin_cos();
+    let (st, ct) = euler[1].sin_cos();
+    [
+        eta_dot[0] - st * eta_dot[2],
+        cf * eta_dot[1] + sf * ct * eta_dot[2],
+        -sf * eta_dot[1] + cf * ct * eta_dot[2],
+    ]
 }
 
 /// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
@@ -527,4 +533,29 @@ pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
     let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();
     let lon = origin[1] + (p_n[1] / (EARTH_RADIUS_M * lat0.cos().max(1e-6))).to_degrees();
     (lat, lon)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn body_rates_invert_euler_rates() {
+        let euler = [0.3, -0.2, 1.0];
+        let w = [0.1, -0.4, 0.25];
+        let back = body_rates(euler, crate::autopilot::commander::euler_rates(euler, w));
+        for (a, b) in back.iter().zip(w) {
+            assert!((a - b).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn geodetic_offsets() {
+        let o = [47.0, 8.0, 488.0];
+        let (lat, lon) = geodetic(o, [0.0, 0.0, 0.0]);
+        assert_eq!((lat, lon), (47.0, 8.0));
+        // 1 km north is 1000 / R rad of latitude.
+        let (lat, _) = geodetic(o, [1000.0, 0.0, 0.0]);
+        assert!((lat - 47.0 - (1000.0 / EARTH_RADIUS_M).to_degrees()).abs() < 1e-12);
+    }
 }
