@@ -160,7 +160,37 @@ impl Link {
 
 #[cfg(test)]
 mod tests {
-    use super::frame_len;
+    use super::*;
+    use proto::types::{FlightMode, SystemStatus, VehicleHeartbeat};
+
+    #[test]
+    fn coalesces_into_bounded_datagrams_and_loses_no_frame() {
+        let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        rx.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut link = Link::new(tx, rx.local_addr().unwrap(), 7).unwrap();
+        let hb = Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Offboard,
+            armed: true,
+            system_status: SystemStatus::Active,
+        });
+        let now = Instant::now();
+        for _ in 0..200 {
+            link.push(&hb, None, 0, now);
+        }
+        link.flush(now);
+        let (mut frames, mut seen, mut buf) = (Vec::new(), 0, [0u8; 65536]);
+        let mut stats = proto::wire::RxStats::default();
+        while seen < 200 {
+            let (n, _) = rx.recv_from(&mut buf).unwrap();
+            assert!(n <= MAX_DATAGRAM, "datagram of {n} bytes");
+            frames.clear();
+            proto::wire::parse_datagram(&buf[..n], &mut frames, &mut stats);
+            seen += frames.len();
+        }
+        assert_eq!(seen, 200);
+        assert_eq!(stats.bad_crc + stats.truncated + stats.garbage_bytes, 0);
+    }
 
     #[test]
     fn frame_lengths() {
