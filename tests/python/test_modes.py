@@ -61,3 +61,9 @@ def test_params_file_applies(sitl_factory, tmp_path):
     pv = v.wait("PARAM_VALUE", cond=lambda p: p.param_id == "MIS_TAKEOFF_ALT", timeout=3)
     assert pv is not None and abs(pv.param_value - 3.5) < 1e-6
     v.close()
+
+
+def test_sigterm_exits_cleanly(sitl_factory):
+    s = sitl_factory(instances=2)
+    s.proc.terminate()
+    assert s.proc.wait(timeout=20) == 0
