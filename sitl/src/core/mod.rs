@@ -34,6 +34,7 @@
 //! assert!((v.state().p_n[0] - 1.0).abs() < 0.02);
 //! ```
 
+pub mod actuators;
 pub mod bench;
 pub mod fmath;
 pub mod mixer;

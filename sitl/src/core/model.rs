@@ -1,7 +1,10 @@
 //! Small fixed-size vector math, the rotation (1), Euler kinematics (2), quaternion attitude,
 //! the 6-DOF rigid-body right-hand side (5) with actuator states, and the RK4 step.
 
+pub use super::actuators::ActuatorCmd;
+use super::actuators::ActuatorDynamics;
 use super::fmath;
+use super::params::VehicleParams;
 
 /// 3-vector.
 pub type Vec3 = [f64; 3];
@@ -172,17 +175,24 @@ pub struct PlantConsts {
     pub inertia: Vec3,
     pub inv_inertia: Vec3,
     pub gravity: f64,
-    /// 1/tau of motor and servo; 0 marks an ideal actuator (state set directly, no lag).
-    pub inv_motor_tau: f64,
-    pub inv_servo_tau: f64,
-    pub tilt_rate_max: f64,
+    pub actuators: ActuatorDynamics,
 }
 
-/// Actuator commands held constant over one step (zero-order hold from the allocation).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct ActuatorCmd {
-    pub omega: Vec3,
-    pub alpha: Vec3,
+impl PlantConsts {
+    /// The plant as `p` with mass and inertia scaled (plant mismatch; 1.0 = nominal).
+    pub fn new(p: &VehicleParams, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
+        let mass = p.mass * mass_scale;
+        let inertia = [p.ix * inertia_scale, p.iy * inertia_scale, p.iz * inertia_scale];
+        PlantConsts {
+            geometry: Geometry::new(p.k_t, p.k_d, p.l0),
+            mass,
+            inv_mass: 1.0 / mass,
+            inertia,
+            inv_inertia: [1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]],
+            gravity: p.gravity,
+            actuators: ActuatorDynamics::new(p),
+        }
+    }
 }
 
 /// External force on the body in NED (wind), linear in velocity: f = base + gain * (-v).
@@ -320,7 +330,7 @@ pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
 }
 
 /// d/dt of the plant state: m xi'' = R_b^e F^b + m g e3 + f_ext (5, NED), I w' = T - w x I w,
-/// q' = q (x) (0, w)/2, first-order motors, rate-limited first-order servos.
+/// q' = q (x) (0, w)/2, and the actuator states ([`super::actuators`]).
 #[inline(always)]
 pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, trig: &TiltTrig) -> PlantState {
     let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, &trig.at(&x.alpha)));
@@ -346,14 +356,7 @@ pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtF
         0.5 * (qw * w[1] + qz * w[0] - qx * w[2]),
         0.5 * (qw * w[2] + qx * w[1] - qy * w[0]),
     ];
-    let mut dom = [0.0; 3];
-    let mut dal = [0.0; 3];
-    for i in 0..3 {
-        dom[i] = (cmd.omega[i] - x.omega[i]) * k.inv_motor_tau;
-        if k.inv_servo_tau > 0.0 {
-            dal[i] = ((cmd.alpha[i] - x.alpha[i]) * k.inv_servo_tau).clamp(-k.tilt_rate_max, k.tilt_rate_max);
-        }
-    }
+    let (dom, dal) = k.actuators.rates(&x.omega, &x.alpha, cmd);
     PlantState { p_n: x.v_n, v_n: a_n, q_nb: dq, w_b: dw, omega: dom, alpha: dal }
 }
 

@@ -138,23 +138,6 @@ struct Cold {
     measured: VehicleState,
 }
 
-fn plant_consts(p: &VehicleParams, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
-    let mass = p.mass * mass_scale;
-    let inertia = [p.ix * inertia_scale, p.iy * inertia_scale, p.iz * inertia_scale];
-    let inv = |t: f64| if t > 0.0 { 1.0 / t } else { 0.0 };
-    PlantConsts {
-        geometry: model::Geometry::new(p.k_t, p.k_d, p.l0),
-        mass,
-        inv_mass: 1.0 / mass,
-        inertia,
-        inv_inertia: [1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]],
-        gravity: p.gravity,
-        inv_motor_tau: inv(p.motor_tau),
-        inv_servo_tau: inv(p.servo_tau),
-        tilt_rate_max: p.tilt_rate_max,
-    }
-}
-
 fn singular_m(p: &VehicleParams) -> ParamError {
     ParamError { field: "k_t", value: p.k_t, reason: "effectiveness matrix M is singular" }
 }
@@ -174,7 +157,7 @@ impl Vehicle {
             }
         }
         let mixer = Mixer::new(&params).ok_or_else(|| singular_m(&params))?;
-        let plant = plant_consts(&params, 1.0, 1.0);
+        let plant = PlantConsts::new(&params, 1.0, 1.0);
         let smc_model = SmcModel { mass: params.mass, inertia: [params.ix, params.iy, params.iz], gravity: params.gravity };
         let yaw0 = model::wrap_pi(yaw0);
         let x = PlantState {
@@ -323,7 +306,7 @@ impl Vehicle {
     pub fn set_params(&mut self, p: VehicleParams) -> Result<(), ParamError> {
         p.validate()?;
         let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
-        self.plant = plant_consts(&p, self.cold.mass_scale, self.cold.inertia_scale);
+        self.plant = PlantConsts::new(&p, self.cold.mass_scale, self.cold.inertia_scale);
         self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
         self.mixer = mixer;
         self.ground_contact = p.ground_contact;
@@ -370,7 +353,7 @@ impl Vehicle {
         }
         self.cold.mass_scale = mass_scale;
         self.cold.inertia_scale = inertia_scale;
-        self.plant = plant_consts(&self.cold.params, mass_scale, inertia_scale);
+        self.plant = PlantConsts::new(&self.cold.params, mass_scale, inertia_scale);
         Ok(())
     }
 
@@ -514,17 +497,8 @@ impl Vehicle {
             ActuatorCmd::default()
         };
 
-        // Ideal actuators (tau = 0) jump to the command, the servo still obeys its rate limit.
         let mut x = self.plant_state();
-        if self.plant.inv_motor_tau == 0.0 {
-            x.omega = cmd.omega;
-        }
-        if self.plant.inv_servo_tau == 0.0 {
-            let max = self.plant.tilt_rate_max * dt;
-            for i in 0..3 {
-                x.alpha[i] += (cmd.alpha[i] - x.alpha[i]).clamp(-max, max);
-            }
-        }
+        self.plant.actuators.apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
 
         let ext = if self.wind_active {
             [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)]
