@@ -290,25 +290,40 @@ fn start_threads(
     Ok(Running { threads: handles, receivers })
 }
 
-async fn wait_for_signal() {
+/// SIGINT/SIGTERM, installed before the READY lines (so a signal right after READY is handled).
+struct Signals {
     #[cfg(unix)]
-    {
-        use tokio::signal::unix::{signal, SignalKind};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-            }
+    int: tokio::signal::unix::Signal,
+    #[cfg(unix)]
+    term: tokio::signal::unix::Signal,
+}
+
+impl Signals {
+    /// Must run inside the tokio runtime.
+    fn install() -> std::io::Result<Signals> {
+        #[cfg(unix)]
+        {
+            use tokio::signal::unix::{signal, SignalKind};
+            Ok(Signals { int: signal(SignalKind::interrupt())?, term: signal(SignalKind::terminate())? })
+        }
+        #[cfg(not(unix))]
+        {
+            Ok(Signals {})
         }
     }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
+
+    async fn wait(mut self) {
+        #[cfg(unix)]
+        {
+            tokio::select! {
+                _ = self.int.recv() => {}
+                _ = self.term.recv() => {}
+            }
+        }
+        #[cfg(not(unix))]
+        {
+            let _ = tokio::signal::ctrl_c().await;
+        }
     }
 }
 
@@ -316,6 +331,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     use std::io::Write;
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).thread_name("rx").enable_all().build()?;
     let _guard = rt.enter();
+    let signals = Signals::install()?;
     let (slots, rx) = build_fleet(cfg, unix_now_us())?;
     let mut out = std::io::stdout().lock();
     for s in &slots {
@@ -337,7 +353,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
     let running = start_threads(slots, rx, cfg, &stop, &progress)?;
     let wall0 = Instant::now();
-    rt.block_on(wait_for_signal());
+    rt.block_on(signals.wait());
     stop.store(true, Ordering::Relaxed);
     running.join();
     let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
