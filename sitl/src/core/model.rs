@@ -232,7 +232,9 @@ fn omega_vec(omega: &Vec3, sc: &[(f64, f64); 3]) -> [f64; 6] {
 
 /// M Omega exploiting M's sparsity (24 of 36 entries non-zero, see (3)-(4)): about a third of
 /// the flops of the dense product, evaluated four times per RK4 step. Same M as
-/// `mixer::effectiveness` (unit test `structured_wrench_is_m_omega`).
+/// `mixer::effectiveness` (unit test `structured_wrench_is_m_omega`). The torque includes each
+/// rotor's drag torque as (k_d/k_t) times its body-frame thrust vector (the k_d Psi_t term),
+/// erratum (NI_THEORY §5.4), not a rotation by R_e^b(eta) as printed.
 #[inline(always)]
 pub fn wrench_structured(g: &Geometry, o: &[f64; 6]) -> [f64; 6] {
     let (kt, kd) = (g.k_t, g.k_d);

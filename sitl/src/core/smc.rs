@@ -179,7 +179,8 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
             ]
         }
         SmcLaw::Rotated => {
-            // Exact: w = W eta', w' = W eta'' + W' eta', tau = I w' + w x I w (cancels gyro, 5).
+            // Exact: w = W eta', w' = W eta'' + W' eta', tau = I w' + w x I w (5). The full
+            // w x I w cancels the gyroscopic coupling of every axis, erratum (NI_THEORY §5.3).
             let (fd, td) = (eta_d[0], eta_d[1]);
             let wd = [
                 eta_dd[0] - st * eta_dd[2] - ct * td * eta_d[2],
