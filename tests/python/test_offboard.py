@@ -68,6 +68,8 @@ def test_offboard_tracking_and_failsafe(sitl_factory, speedup):
     enter_offboard(v, st)
     v.in_tol_since = None
     assert v.pump_until(lambda v: settled(v, TARGET), timeout=wall, every=st), errors(v, TARGET)
+    dp, da = errors(v, TARGET)
+    print(f"speed-up {speedup}: settled at sim {v.sim_s:.2f} s, |dp| = {dp * 100:.2f} cm, max |d angle| = {math.degrees(da):.3f} deg")
     # The echoed active setpoint is the target.
     pt = v.wait("POSITION_TARGET_LOCAL_NED", timeout=5)
     assert abs(pt.x - 1.0) < 1e-4 and abs(pt.y + 2.0) < 1e-4 and abs(pt.z + 3.0) < 1e-4 and abs(pt.yaw - 0.5) < 1e-4
