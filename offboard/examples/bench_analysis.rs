@@ -87,6 +87,16 @@ fn main() {
         black_box(brute());
         tb.push(t.elapsed().as_secs_f64());
     }
+    // The whole `analyze` (what `offboard analyze` runs): exact channel tests, MIMO sweep,
+    // Hamiltonian test, β*, three winding counts, 2000-point loci.
+    let input = offboard::analysis::AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), beta);
+    let mut ta = Vec::new();
+    for _ in 0..11 {
+        let t = Instant::now();
+        black_box(offboard::analysis::analyze(&input).expect("analyze"));
+        ta.push(t.elapsed().as_secs_f64());
+    }
+    println!("analyze() end to end: median {:.3} ms over 11 runs", median(ta) * 1e3);
     let (mf, mb) = (median(tf), median(tb));
     println!("fast (Kronecker + exact crossings + adaptive winding): median {:.3} ms over 21 runs", mf * 1e3);
     println!("brute force (36x36 complex EVD per frequency):         median {:.3} ms over 5 runs", mb * 1e3);
