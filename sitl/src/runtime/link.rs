@@ -4,7 +4,6 @@
 //! 2 KiB per datagram; pymavlink and QGC parse several frames per datagram).
 
 use proto::wire::{Encoder, Outbound};
-use std::io::Write;
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
@@ -13,12 +12,11 @@ pub const MAX_DATAGRAM: usize = 1400;
 /// A peer gets the link's stream while it was heard within this window (DESIGN.md §2).
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 
-/// Append-only `.tlog` writer: 8-byte big-endian µs timestamp + one raw frame per record,
-/// signatures stripped (devguide message_signing.md "Logging").
+/// A vehicle's `.tlog` ([`proto::TlogWriter`]: one record per frame, signatures stripped,
+/// SETUP_SIGNING never written), counting write errors instead of stopping the flight.
 #[derive(Debug)]
 pub struct Tlog {
-    w: std::io::BufWriter<std::fs::File>,
-    scratch: Vec<u8>,
+    w: proto::TlogWriter,
     pub errors: u64,
 }
 
@@ -26,21 +24,13 @@ impl Tlog {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &std::path::Path) -> std::io::Result<Tlog> {
-        let w = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(path)?);
-        Ok(Tlog { w, scratch: Vec::new(), errors: 0 })
+        Ok(Tlog { w: proto::TlogWriter::create(path)?, errors: 0 })
     }
 
     /// Writes each MAVLink frame in `bytes` as its own record.
     pub fn write_frames(&mut self, unix_us: u64, bytes: &[u8]) {
-        let mut rest = bytes;
-        while let Some(len) = frame_len(rest) {
-            let (frame, tail) = rest.split_at(len);
-            self.scratch.clear();
-            proto::wire::strip_signature(frame, &mut self.scratch);
-            if self.w.write_all(&unix_us.to_be_bytes()).and_then(|_| self.w.write_all(&self.scratch)).is_err() {
-                self.errors += 1;
-            }
-            rest = tail;
+        if self.w.write_frames(unix_us, bytes).is_err() {
+            self.errors += 1;
         }
     }
 
@@ -49,16 +39,6 @@ impl Tlog {
             self.errors += 1;
         }
     }
-}
-
-/// Length of the complete frame at the start of `b` (v1 or v2, signature included).
-fn frame_len(b: &[u8]) -> Option<usize> {
-    let len = match *b.first()? {
-        0xFD => usize::from(*b.get(1)?) + 12 + if b.get(2)? & 1 != 0 { 13 } else { 0 },
-        0xFE => usize::from(*b.get(1)?) + 8,
-        _ => return None,
-    };
-    (len <= b.len()).then_some(len)
 }
 
 /// A vehicle's link.
@@ -190,12 +170,5 @@ mod tests {
         }
         assert_eq!(seen, 200);
         assert_eq!(stats.bad_crc + stats.truncated + stats.garbage_bytes, 0);
-    }
-
-    #[test]
-    fn frame_lengths() {
-        assert_eq!(frame_len(&[0xFD, 9, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0]), Some(21));
-        assert_eq!(frame_len(&[0xFD, 9, 0]), None);
-        assert_eq!(frame_len(&[0x00]), None);
     }
 }

@@ -42,7 +42,6 @@ pub struct Slot {
     pub origin: [f64; 3],
     consumed_mah: f64,
     frames: Vec<Frame>,
-    scratch: Vec<u8>,
     due: Vec<Stream>,
     malformed_reported: u64,
     malformed_report_t: f64,
@@ -108,7 +107,6 @@ impl Slot {
             origin,
             consumed_mah: 0.0,
             frames: Vec::new(),
-            scratch: Vec::new(),
             due: Vec::new(),
             malformed_reported: 0,
             malformed_report_t: 0.0,
@@ -138,14 +136,9 @@ impl Slot {
         frames.clear();
         self.links[link].parser.parse(data, &mut frames);
         for f in &frames {
-            // Log what we received, without signatures and never a SETUP_SIGNING key
-            // (devguide message_signing.md "Logging").
-            if f.msg_id() != proto::wire::ids::SETUP_SIGNING {
-                if let Some(tl) = self.tlog.as_mut() {
-                    self.scratch.clear();
-                    f.unsigned_raw(&mut self.scratch);
-                    tl.write_frames(self.unix_start_us + us(t), &self.scratch);
-                }
+            // Logged without signatures and never a SETUP_SIGNING key (the writer sees to both).
+            if let Some(tl) = self.tlog.as_mut() {
+                tl.write_frames(self.unix_start_us + us(t), f.raw());
             }
             match translate(f, self.sysid) {
                 Ok(msg) => self.on_inbound(link, msg, t, now),
