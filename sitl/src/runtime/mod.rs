@@ -499,12 +499,13 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
-        let wall = wall0.elapsed().as_secs_f64();
         ack_ms.sort_by(f64::total_cmp);
         let ack_max = ack_ms.last().copied().unwrap_or(f64::NAN);
         let ack_med = ack_ms.get(ack_ms.len() / 2).copied().unwrap_or(f64::NAN);
         stop.store(true, Ordering::Relaxed);
         running.join();
+        // Sim time is read after the threads stopped, so wall time is taken at the same point.
+        let wall = wall0.elapsed().as_secs_f64();
         // Let the runtime drop the aborted receive tasks (and close their sockets).
         rt.block_on(tokio::time::sleep(Duration::from_millis(20)));
         let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
@@ -515,7 +516,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         }
         println!(
             "{n:>8}  {threads:>7}  {wall:>6.2}  {sim:>5.2}  {k:>8.3}  {:>14.0}  {ack_med:>13.2}  {ack_max:>10.2}  {lost_acks:>9}  {}",
-            received as f64 / wall - 0.0,
+            received as f64 / wall,
             if held { "yes" } else { "no" }
         );
     }
