@@ -349,6 +349,13 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
+    eprintln!(
+        "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, speed-up {}{}",
+        slots.len(),
+        1.0 / cfg.dt,
+        cfg.speedup,
+        if cfg.signing.is_some() { ", MAVLink 2 signing on" } else { "" }
+    );
     let stop = Arc::new(AtomicBool::new(false));
     let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
     let running = start_threads(slots, rx, cfg, &stop, &progress)?;
