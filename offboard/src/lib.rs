@@ -8,6 +8,7 @@ pub mod fleet;
 pub mod graph;
 pub mod linear;
 pub mod lti;
+pub mod monitor;
 pub mod report;
 pub mod runner;
 pub mod scenario;

@@ -61,11 +61,9 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// Live terminal view of every vehicle seen (not implemented yet).
-    Monitor {
-        #[arg(long)]
-        listen: Option<String>,
-    },
+    /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
+    /// setpoint error, link rate/loss, last STATUSTEXT).
+    Monitor(offboard::monitor::MonitorOptions),
 }
 
 fn main() -> ExitCode {
@@ -91,7 +89,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         Command::Run { scenario, out, speedup, connect, sitl } => cmd_run(scenario, out, speedup, connect, sitl),
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify { .. } => not_implemented("identify"),
-        Command::Monitor { .. } => not_implemented("monitor"),
+        Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
     }
 }
 
