@@ -38,8 +38,8 @@ fn dc_gains_survive_discretisation() {
             for _ in 0..(60.0 * rate) as usize {
                 c.step(&y, &h, &[1.0; 6], &mut u);
             }
-            for ch in 0..6 {
-                let want = scn.controller.channels[ch].dc_gain();
+            for (ch, g) in scn.controller.channels.iter().enumerate() {
+                let want = g.dc_gain();
                 assert!(u[0][ch].is_finite());
                 assert!((u[0][ch] / want - 1.0).abs() < 1e-9, "{method:?} {rate} Hz ch {ch}: {} vs {want}", u[0][ch]);
                 // Unpinned agents see e = 0 here.

@@ -20,7 +20,7 @@ fn close(got: Option<f64>, want: f64, tol: f64, what: &str) {
 #[test]
 fn settling_times_and_final_errors_match_ni_theory() {
     let scn = paper();
-    let trace = run(&scn, &mut |_, _| {}).unwrap();
+    let trace = run(&scn, &Default::default(), &mut |_, _| {}).unwrap();
     let s = summarise(&scn, &trace, None, 0.0);
     assert!(s.checks_passed, "{:?}", s.check_failures);
     let (p1, p2) = (&s.phases[0], &s.phases[1]);

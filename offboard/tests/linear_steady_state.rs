@@ -47,7 +47,7 @@ fn x_channel_closed_form_matches_ni_theory_numbers() {
 #[allow(clippy::needless_range_loop)] // agent and channel indices mirror the formula
 fn simulation_converges_to_the_closed_form() {
     let scn = long_paper();
-    let trace = run(&scn, &mut |_, _| {}).unwrap();
+    let trace = run(&scn, &Default::default(), &mut |_, _| {}).unwrap();
     for k in 0..2 {
         let last = trace.samples.iter().rfind(|s| s.phase == k).unwrap();
         let lib = steady_state_errors(&scn, k).unwrap();

@@ -1,6 +1,7 @@
 //! The `offboard` binary's exit codes and messages: 2 and a file/field/value message for bad
 //! input (no panic, no backtrace), 2 and "not implemented yet" for the placeholder
-//! subcommands and the SITL plant, 0 for a passing linear run with its output files.
+//! subcommands, 2 and a hint for a missing `sitl` executable, 0 for a passing linear run with
+//! its output files.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -48,15 +49,19 @@ fn placeholders_do_not_pretend() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
     }
+    // A SITL scenario without a `sitl` executable: exit 2 and say what to do.
     let out = offboard()
         .arg("run")
         .arg(scenarios().join("paper-case-study.toml"))
+        .arg("--sitl")
+        .arg("/nonexistent/sitl")
         .arg("--out")
         .arg(tmp("sitl"))
         .output()
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("sitl plant: not implemented yet"));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/sitl") && err.contains("cargo build --release -p sitl"), "{err}");
 }
 
 #[test]

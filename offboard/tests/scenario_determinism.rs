@@ -13,8 +13,8 @@ fn repeated_runs_are_identical() {
             .replace("simulation = \"exact\"", &format!("simulation = \"{sim}\""))
             .replace("duration_s = 20.0", "duration_s = 12.0");
         let scn = parse(&src, Path::new("det.toml")).unwrap();
-        let a = run(&scn, &mut |_, _| {}).unwrap();
-        let b = run(&scn, &mut |_, _| {}).unwrap();
+        let a = run(&scn, &Default::default(), &mut |_, _| {}).unwrap();
+        let b = run(&scn, &Default::default(), &mut |_, _| {}).unwrap();
         assert_eq!(a, b, "{sim} run not reproducible");
         assert!(a.samples.len() > 1000);
     }

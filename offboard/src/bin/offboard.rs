@@ -5,7 +5,7 @@ use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use offboard::analysis::{self, AnalysisInput};
 use offboard::report;
-use offboard::runner::{self, RunError};
+use offboard::runner::{self, sitl::SitlOptions, RunError};
 use offboard::scenario::{self, Scenario};
 use std::io::IsTerminal as _;
 use std::path::PathBuf;
@@ -156,6 +156,9 @@ fn cmd_run(
     } else {
         None
     };
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let opts = SitlOptions { binary: sitl, connect, tlog_dir: Some(dir.clone()) };
     let started = Instant::now();
     let mut progress = |t: f64, total: f64| {
         if let Some(b) = &bar {
@@ -163,13 +166,13 @@ fn cmd_run(
             b.set_message(format!("{} (t = {t:.1} s)", scn.name));
         }
     };
-    let trace = match runner::run(&scn, &mut progress) {
+    let trace = match runner::run(&scn, &opts, &mut progress) {
         Ok(t) => t,
-        Err(RunError::NotImplemented(msg)) => {
+        Err(e @ RunError::Setup(_)) => {
             if let Some(b) = &bar {
                 b.finish_and_clear();
             }
-            eprintln!("offboard: {msg}");
+            eprintln!("offboard: {e}");
             return Ok(ExitCode::from(2));
         }
         Err(e) => {
@@ -185,7 +188,6 @@ fn cmd_run(
     }
     let wall = started.elapsed().as_secs_f64();
     let summary = report::summarise(&scn, &trace, beta_star, wall);
-    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
     report::write_all(&scn, &trace, &summary, &dir).with_context(|| format!("writing results into {}", dir.display()))?;
     print!("{}", report::render_summary(&summary));
     println!("results in {}", dir.display());

@@ -2,7 +2,10 @@
 //! control loop that steps the discrete controller against a plant, and the exact
 //! continuous-time simulation of the linear network. Produces a [`Trace`] for the report.
 //!
-//! Time is simulation time passed in; nothing here reads a clock.
+//! Time is simulation time passed in; nothing here reads a clock. The SITL fleet (sockets,
+//! child process, wall clock) lives in the runtime module [`sitl`].
+
+pub mod sitl;
 
 use crate::linear::{Exogenous, ExactNetwork, LinearPlant};
 use crate::scenario::{PlantKind, Scenario, Simulation};
@@ -51,18 +54,22 @@ pub trait Plant {
 /// Why a run could not be carried out (as opposed to a run that failed its checks).
 #[derive(Debug, Clone, PartialEq)]
 pub enum RunError {
-    /// The scenario asks for something this build cannot do yet.
-    NotImplemented(String),
     /// The model could not be built (bad transfer function, step).
     Model(String),
+    /// The run could not start: missing `sitl` executable, bad --connect address, ports in
+    /// use (the caller's input or environment; exit code 2).
+    Setup(String),
+    /// The fleet failed while flying (a vehicle refused a command, timed out, was lost).
+    Fleet(String),
     Plant(PlantError),
 }
 
 impl fmt::Display for RunError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            RunError::NotImplemented(s) => write!(f, "{s}"),
             RunError::Model(s) => write!(f, "model: {s}"),
+            RunError::Setup(s) => write!(f, "cannot start: {s}"),
+            RunError::Fleet(s) => write!(f, "fleet: {s}"),
             RunError::Plant(e) => write!(f, "{e}"),
         }
     }
@@ -109,12 +116,13 @@ impl Trace {
     }
 }
 
-/// Run a scenario with its own plant. `progress(t, duration)` is called now and then.
+/// Run a scenario with its own plant (`opts` only matter for `plant = "sitl"`).
+/// `progress(t, duration)` is called now and then.
 ///
 /// # Errors
-/// [`RunError::NotImplemented`] for `plant = "sitl"` until the fleet link lands;
-/// [`RunError::Model`] / [`RunError::Plant`] otherwise.
-pub fn run(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
+/// [`RunError::Model`] / [`RunError::Plant`] for the linear plant; for SITL also
+/// [`RunError::Setup`] and [`RunError::Fleet`].
+pub fn run(scn: &Scenario, opts: &sitl::SitlOptions, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
     let model = scn.plant.model.as_ref();
     match (&scn.plant.kind, model) {
         (PlantKind::Linear { simulation: Simulation::Exact }, Some(_)) => run_exact(scn, progress),
@@ -124,11 +132,7 @@ pub fn run(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, 
             run_with_plant(scn, &mut plant, "sampled", progress)
         }
         (PlantKind::Linear { .. }, None) => Err(RunError::Model("linear plant without channels".into())),
-        (PlantKind::Sitl(_), _) => Err(RunError::NotImplemented(
-            "sitl plant: not implemented yet (the fleet link that flies `sitl` vehicles over MAVLink \
-             is not wired into the runner); use plant.kind = \"linear\", or `offboard analyze` for this file"
-                .into(),
-        )),
+        (PlantKind::Sitl(spec), _) => sitl::run_sitl(scn, spec, opts, progress),
     }
 }
 
