@@ -1,6 +1,6 @@
 //! The `offboard` binary's exit codes and messages: 2 and a file/field/value message for bad
 //! input (no panic, no backtrace), 2 and "not implemented yet" for the placeholder
-//! subcommands, 2 and a hint for a missing `sitl` executable, 0 for a passing linear run with
+//! `identify`, 2 and a hint for a missing `sitl` executable, 0 for a passing linear run with
 //! its output files.
 
 use std::path::PathBuf;
@@ -44,11 +44,10 @@ fn missing_file_exits_2() {
 
 #[test]
 fn placeholders_do_not_pretend() {
-    for args in [vec!["identify"], vec!["monitor"]] {
-        let out = offboard().args(&args).output().unwrap();
-        assert_eq!(out.status.code(), Some(2), "{args:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
-    }
+    // `identify` is still a placeholder (update this when it lands; `monitor` has).
+    let out = offboard().arg("identify").output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
     // A SITL scenario without a `sitl` executable: exit 2 and say what to do.
     let out = offboard()
         .arg("run")
