@@ -188,8 +188,15 @@ pub struct RxStats {
     pub wrong_target: u64,
     /// Setpoints or commands rejected for their values (non-finite, out of range, frame).
     pub rejected_values: u64,
-    /// Frames refused by the signing policy (unsigned, bad signature, replay).
+    /// Frames refused by the signing policy (unsigned, bad signature, replay): the sum of the
+    /// three per-reason counters below.
     pub rejected_signing: u64,
+    /// Of those: unsigned frames on a link that requires signing.
+    pub rejected_unsigned: u64,
+    /// Of those: a signature that does not match the key (no key, wrong key, tampered frame).
+    pub rejected_bad_signature: u64,
+    /// Of those: a timestamp not newer than its stream's last, or a new stream over 1 min old.
+    pub rejected_replay: u64,
     /// Frames missing according to per-sender sequence numbers.
     pub seq_lost: u64,
 }
@@ -201,7 +208,7 @@ impl RxStats {
         match r {
             R::NotForUs => self.wrong_target += 1,
             R::BadPayload(_) => self.bad_payload += 1,
-            R::Unsigned | R::BadSignature | R::Replay => self.rejected_signing += 1,
+            R::Unsigned | R::BadSignature | R::Replay => self.count_signing(r),
             R::NonFinite { .. }
             | R::UnsupportedFrame(_)
             | R::OutOfRange { .. }
@@ -209,6 +216,18 @@ impl RxStats {
             | R::BadCommand { .. } => {
                 self.rejected_values += 1
             }
+        }
+    }
+
+    /// Count a signing refusal in `rejected_signing` and its per-reason counter.
+    pub fn count_signing(&mut self, r: &crate::wire::Rejected) {
+        use crate::wire::Rejected as R;
+        self.rejected_signing += 1;
+        match r {
+            R::Unsigned => self.rejected_unsigned += 1,
+            R::BadSignature => self.rejected_bad_signature += 1,
+            R::Replay => self.rejected_replay += 1,
+            _ => {}
         }
     }
 
@@ -363,8 +382,8 @@ impl FrameParser {
         parse_datagram(buf, &mut scratch, &mut self.stats);
         for frame in scratch.drain(..) {
             if let Some(v) = self.verifier.as_mut() {
-                if v.check(&frame, self.now_unix_usec).is_err() {
-                    self.stats.rejected_signing += 1;
+                if let Err(r) = v.check(&frame, self.now_unix_usec) {
+                    self.stats.count_signing(&r);
                     self.stats.frames_ok -= 1;
                     continue;
                 }

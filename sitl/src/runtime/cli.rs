@@ -86,8 +86,14 @@ pub struct RunArgs {
     #[arg(long = "signing-key")]
     pub signing_key: Option<PathBuf>,
     /// With --signing-key: still accept unsigned input (sign outgoing only).
-    #[arg(long = "signing-accept-unsigned", requires = "signing_key")]
+    #[arg(long = "signing-accept-unsigned", requires = "signing_key", conflicts_with = "require_signing")]
     pub signing_accept_unsigned: bool,
+    /// With --signing-key: refuse unsigned, badly signed and replayed input (HEARTBEAT,
+    /// RADIO_STATUS, ADSB_VEHICLE, COLLISION excepted). This is already what --signing-key alone
+    /// does; the flag states it explicitly (issue 7) and cannot be combined with
+    /// --signing-accept-unsigned. Refusals are counted per reason and reported by STATUSTEXT.
+    #[arg(long = "require-signing", requires = "signing_key")]
+    pub require_signing: bool,
 }
 
 #[derive(Debug, Args)]

@@ -436,6 +436,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             bind_host: "127.0.0.1".into(),
             signing_key: None,
             signing_accept_unsigned: false,
+            require_signing: false,
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;

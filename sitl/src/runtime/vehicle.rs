@@ -45,6 +45,8 @@ pub struct Slot {
     due: Vec<Stream>,
     malformed_reported: u64,
     malformed_report_t: f64,
+    /// Signing refusals already announced by STATUSTEXT (both links).
+    signing_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
 }
@@ -110,6 +112,7 @@ impl Slot {
             due: Vec::new(),
             malformed_reported: 0,
             malformed_report_t: 0.0,
+            signing_reported: 0,
             unix_start_us,
         })
     }
@@ -251,6 +254,9 @@ impl Slot {
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
                 }
             }
+            // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
+            // --signing-key (a key sent over UDP would travel in clear text; §8.1 wants a secure
+            // link, and the tlog never records it).
             Inbound::Heartbeat { .. }
             | Inbound::MissionAck { .. }
             | Inbound::SetupSigning { .. }
@@ -348,6 +354,24 @@ impl Slot {
                 a.garbage_bytes + b.garbage_bytes
             );
             self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Notice, text }, t, now);
+        }
+        self.report_signing(t, now);
+    }
+
+    /// Signing refusals per reason (both links), by STATUSTEXT when they grew: the only place
+    /// they are visible to a client (SYS_STATUS errors_comm counts malformed input only).
+    fn report_signing(&mut self, t: f64, now: Instant) {
+        let (a, b) = (self.links[0].parser.stats, self.links[1].parser.stats);
+        let total = a.rejected_signing + b.rejected_signing;
+        if total > self.signing_reported {
+            self.signing_reported = total;
+            let text = format!(
+                "Sign rej: unsigned {} badsig {} replay {}",
+                a.rejected_unsigned + b.rejected_unsigned,
+                a.rejected_bad_signature + b.rejected_bad_signature,
+                a.rejected_replay + b.rejected_replay
+            );
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
         }
     }
 
