@@ -6,6 +6,7 @@ pub mod analysis;
 pub mod controller;
 pub mod fleet;
 pub mod graph;
+pub mod ident;
 pub mod linear;
 pub mod lti;
 pub mod monitor;
