@@ -30,7 +30,8 @@ def test_mavlogdump_reads_our_tlog(sitl_factory, tmp_path):
 
     s = sitl_factory(instances=1, extra=["--tlog", str(tmp_path)])
     v = Vehicle(s.api_remote)
-    assert v.pump_until(lambda v: {"LOCAL_POSITION_NED", "SYS_STATUS", "ATTITUDE"} <= v.types, timeout=10)
+    # One second of vehicle time: about 50 LOCAL_POSITION_NED at the default rate.
+    assert v.pump_until(lambda v: v.sim_s >= 1.0 and {"LOCAL_POSITION_NED", "SYS_STATUS", "ATTITUDE"} <= v.types, timeout=10)
     v.close()
     assert s.interrupt() == 0
     logs = sorted(tmp_path.glob("*.tlog"))
