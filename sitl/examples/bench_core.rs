@@ -1,4 +1,4 @@
-//! Prints single-thread vehicle-steps per second of the full core step for fleets of 1, 1000
+//! Prints single-thread vehicle-steps per second of the full core step for fleets of 1, 100
 //! and 10000 vehicles: `cargo run --release -p sitl --example bench_core [-- --quick]`.
 //! Wall-clock figures are medians over repeats; the cpu columns count only the time the thread
 //! was on a core (Linux schedstat), which is what matters on a shared machine.
@@ -15,7 +15,7 @@ fn main() {
         "{:>9} {:>8} {:>8} {:>16} {:>12} {:>16} {:>22}",
         "vehicles", "steps", "repeats", "veh-steps/s", "ns/step", "cpu ns/step", "veh-steps/s (cpu)"
     );
-    for vehicles in [1usize, 1000, 10_000] {
+    for vehicles in [1usize, 100, 10_000] {
         let steps = (total / vehicles).max(1);
         let r = bench::run(vehicles, steps, repeats);
         let cpu = r.cpu_ns_per_step_median;

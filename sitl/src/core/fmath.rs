@@ -1,7 +1,8 @@
-//! Deterministic, libm-free atan/atan2 (fdlibm's s_atan.c kernel, < 1 ulp for atan): the step
-//! calls atan2 five times, and glibc's correctly-rounded version was a fifth of its time.
+//! Deterministic, libm-free atan/atan2 (fdlibm's s_atan.c kernel, < 1 ulp for atan) and
+//! sin/cos on [-pi/4, pi/4] (fdlibm's k_sin.c/k_cos.c kernels): the step calls atan2 six times
+//! and sin_cos three times, and glibc's versions were a fifth and a twelfth of its time.
 //!
-//! Derived from FreeBSD/fdlibm s_atan.c: "Copyright (C) 1993 by Sun Microsystems, Inc. All
+//! Derived from FreeBSD/fdlibm s_atan.c, k_sin.c and k_cos.c: "Copyright (C) 1993 by Sun Microsystems, Inc. All
 //! rights reserved. Developed at SunPro, a Sun Microsystems, Inc. business. Permission to use,
 //! copy, modify, and distribute this software is freely granted, provided that this notice is
 //! preserved."
@@ -83,12 +84,86 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     r.copysign(y)
 }
 
+// fdlibm k_sin.c / k_cos.c (FreeBSD revision) minimax coefficients, bit patterns in the test.
+const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+/// (sin x, cos x): fdlibm's kernels (no range reduction, < 1 ulp) for |x| <= pi/4, where the
+/// tilts live (tilt_max < pi/4 by default); libm's `sin_cos` elsewhere. Deterministic either way.
+/// The step evaluates the three tilts' sin/cos once per step, and libm's was 8 % of it.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !(x.abs() <= std::f64::consts::FRAC_PI_4) {
+        return x.sin_cos();
+    }
+    let z = x * x;
+    let w = z * z;
+    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let s = x + z * x * (S1 + z * r);
+    let rc = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    let hz = 0.5 * z;
+    let one_hz = 1.0 - hz;
+    let c = one_hz + (((1.0 - one_hz) - hz) + z * rc);
+    (s, c)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 4.0 * f64::EPSILON * b.abs().max(f64::MIN_POSITIVE)
+    }
+
+    #[test]
+    fn kernel_coefficients_are_fdlibm_bits() {
+        let want: [(f64, u64); 12] = [
+            (S1, 0xBFC5_5555_5555_5549),
+            (S2, 0x3F81_1111_1110_F8A6),
+            (S3, 0xBF2A_01A0_19C1_61D5),
+            (S4, 0x3EC7_1DE3_57B1_FE7D),
+            (S5, 0xBE5A_E5E6_8A2B_9CEB),
+            (S6, 0x3DE5_D93A_5ACF_D57C),
+            (C1, 0x3FA5_5555_5555_554C),
+            (C2, 0xBF56_C16C_16C1_5177),
+            (C3, 0x3EFA_01A0_19CB_1590),
+            (C4, 0xBE92_7E4F_809C_52AD),
+            (C5, 0x3E21_EE9E_BDB4_B1C4),
+            (C6, 0xBDA8_FAE9_BE88_38D4),
+        ];
+        for (i, (c, bits)) in want.iter().enumerate() {
+            assert_eq!(c.to_bits(), *bits, "coefficient {i}");
+        }
+    }
+
+    #[test]
+    fn sin_cos_matches_libm() {
+        let mut s: u64 = 777;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let pio4 = std::f64::consts::FRAC_PI_4;
+        let mut xs: Vec<f64> = (0..200_000).map(|_| (2.0 * next() - 1.0) * pio4).collect();
+        xs.extend([0.0, -0.0, 1e-300, -1e-12, pio4, -pio4, 0.6, -0.6, 0.0484, 2.0, -7.5, 1e6]);
+        for x in xs {
+            let (a, b) = sin_cos(x);
+            let (sa, cb) = x.sin_cos();
+            // 1 ulp of the result (sin x may be subnormal-small; compare to x's scale there).
+            assert!((a - sa).abs() <= f64::EPSILON * sa.abs().max(f64::MIN_POSITIVE), "sin({x}) {a} vs {sa}");
+            assert!((b - cb).abs() <= f64::EPSILON * cb.abs(), "cos({x}) {b} vs {cb}");
+        }
+        assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
     }
 
     #[test]

@@ -291,7 +291,12 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         // sin/cos of an unclamped atan2 are the ratios themselves.
         let w_raw = r.sqrt();
         clamped |= w != w_raw || al != al_raw;
-        let (s, c) = if al == al_raw && r > 0.0 { (a / r, b / r) } else { al.sin_cos() };
+        let (s, c) = if al == al_raw && r > 0.0 {
+            let ir = 1.0 / r;
+            (a * ir, b * ir)
+        } else {
+            al.sin_cos()
+        };
         big[i] = w * w * s;
         big[i + 3] = w * w * c;
     }

@@ -250,19 +250,20 @@ pub fn wrench_structured(g: &Geometry, o: &[f64; 6]) -> [f64; 6] {
 /// an explicit solution. Exact (no pivoting), about 30 flops, no stored inverse.
 #[inline(always)]
 pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
-    let ikt = 1.0 / g.k_t;
+    // Reciprocals come precomputed from Geometry (the allocation runs every step).
+    let ikt = g.inv_k_t;
     let r = g.k_d * ikt;
     let (fx, fy, fz) = (u[0] * ikt, u[1] * ikt, u[2] * ikt);
     let (tx, ty, tz) = ((u[3] - r * u[0]) * ikt, (u[4] - r * u[1]) * ikt, (u[5] - r * u[2]) * ikt);
     // S: s3/2 (S2 - S1) = fx, (S1 + S2)/2 - S3 = fy, l0 (S1 + S2 + S3) = tz.
-    let a = fx / g.s3_2;
-    let d = tz / g.l0;
+    let a = fx * g.inv_s3_2;
+    let d = tz * g.inv_l0;
     let p = (2.0 / 3.0) * (fy + d);
     let s3 = d - p;
     // C: l1 (C2 - C1) = tx, l2 (C1 + C2) - l0 C3 = ty, -(C1 + C2 + C3) = fz.
-    let e = tx / g.l1;
+    let e = tx * g.inv_l1;
     let h = -fz;
-    let q = (2.0 / 3.0) * (ty / g.l0 + h);
+    let q = (2.0 / 3.0) * (ty * g.inv_l0 + h);
     let c3 = h - q;
     [0.5 * (p - a), 0.5 * (p + a), s3, 0.5 * (q - e), 0.5 * (q + e), c3]
 }
@@ -276,12 +277,28 @@ pub struct Geometry {
     l1: f64,
     l2: f64,
     s3_2: f64,
+    inv_k_t: f64,
+    inv_l0: f64,
+    inv_l1: f64,
+    inv_s3_2: f64,
 }
 
 impl Geometry {
     pub fn new(k_t: f64, k_d: f64, l0: f64) -> Geometry {
         let s3_2 = 3f64.sqrt() / 2.0;
-        Geometry { k_t, k_d, l0, l1: s3_2 * l0, l2: 0.5 * l0, s3_2 }
+        let l1 = s3_2 * l0;
+        Geometry {
+            k_t,
+            k_d,
+            l0,
+            l1,
+            l2: 0.5 * l0,
+            s3_2,
+            inv_k_t: 1.0 / k_t,
+            inv_l0: 1.0 / l0,
+            inv_l1: 1.0 / l1,
+            inv_s3_2: 1.0 / s3_2,
+        }
     }
 }
 
@@ -297,7 +314,8 @@ pub struct TiltTrig {
 
 impl TiltTrig {
     pub fn new(alpha: &Vec3) -> TiltTrig {
-        TiltTrig { alpha0: *alpha, sc0: [alpha[0].sin_cos(), alpha[1].sin_cos(), alpha[2].sin_cos()] }
+        let sc = |a: f64| fmath::sin_cos(a);
+        TiltTrig { alpha0: *alpha, sc0: [sc(alpha[0]), sc(alpha[1]), sc(alpha[2])] }
     }
 
     #[inline(always)]
@@ -310,8 +328,11 @@ impl TiltTrig {
             }
             if d.abs() < 0.02 {
                 let d2 = d * d;
-                let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-                let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+                // Multiplications by the reciprocal factorial ratios, not divisions (three stages
+                // x three tilts x six divisions were a tenth of the step); these terms are below
+                // 1e-4 of the result, so the reciprocal's rounding is far below its last bit.
+                let sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))));
+                let cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
                 let (s0, c0) = self.sc0[i];
                 out[i] = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
             } else {

@@ -26,10 +26,13 @@ impl Setpoint {
     }
 
     pub fn is_finite(&self) -> bool {
-        [self.p_n, self.v_ff_n, self.a_ff_n, self.euler, self.euler_rate_ff, self.euler_acc_ff]
-            .iter()
-            .flatten()
-            .all(|x| x.is_finite())
+        // Branch-free (checked every step): x * 0 is 0 for finite x and NaN for inf/NaN, so
+        // the sum is NaN exactly when some field is not finite.
+        let mut acc = 0.0;
+        for a in [self.p_n, self.v_ff_n, self.a_ff_n, self.euler, self.euler_rate_ff, self.euler_acc_ff] {
+            acc += a[0] * 0.0 + a[1] * 0.0 + a[2] * 0.0;
+        }
+        acc == 0.0
     }
 }
 
@@ -153,12 +156,13 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
     // at theta = +-90 deg; c_theta is floored there so a tumbling vehicle gets huge but finite
     // commands (which saturate) instead of NaN.
     let ct_g = ct.max(1e-6);
-    let tt = st / ct_g;
+    let ict = 1.0 / ct_g; // one division for both uses
+    let tt = st * ict;
     let w = x.w_b;
     let eta_d = [
         w[0] + sf * tt * w[1] + cf * tt * w[2],
         cf * w[1] - sf * w[2],
-        (sf * w[1] + cf * w[2]) / ct_g,
+        (sf * w[1] + cf * w[2]) * ict,
     ];
     let mut eta_dd = [0.0; 3];
     for i in 0..3 {
