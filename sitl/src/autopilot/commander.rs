@@ -132,6 +132,9 @@ pub struct Commander {
     events: Vec<Event>,
     target: Target,
     last_t: f64,
+    /// When the offboard-loss failsafe started holding (cleared by any other mode change):
+    /// COM_OBL_LAND_T counts from here.
+    failsafe_hold_since: Option<f64>,
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
@@ -192,6 +195,7 @@ impl Commander {
             events: Vec::new(),
             target: hold,
             last_t: 0.0,
+            failsafe_hold_since: None,
         }
     }
 
@@ -376,6 +380,9 @@ impl Commander {
         if mode != FlightMode::AutoTakeoff {
             self.climb = None;
         }
+        // Any mode change (a command, or the failsafe itself, which sets it again) ends the
+        // failsafe hold timer.
+        self.failsafe_hold_since = None;
         if self.mode != mode {
             self.mode = mode;
             self.say(Severity::Info, format!("Mode: {}", mode.name()));
@@ -571,6 +578,25 @@ impl Commander {
         } else {
             self.enter(now, mode, nav, cfg);
         }
+        if matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter) {
+            self.failsafe_hold_since = Some(now);
+        }
+    }
+
+    /// COM_OBL_LAND_T: a failsafe hold that nobody ended (no new OFFBOARD, no mode command)
+    /// turns into AUTO.LAND after that many seconds, so a vehicle whose offboard computer died
+    /// does not hover until the battery is empty.
+    fn failsafe_land_timeout(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
+        let Some(t0) = self.failsafe_hold_since else { return };
+        if cfg.obl_land_t <= 0.0 || now - t0 < cfg.obl_land_t {
+            return;
+        }
+        if self.armed && !self.landed {
+            self.say(Severity::Critical, format!("Failsafe: offboard still lost after {:.1} s, landing (COM_OBL_LAND_T)", now - t0));
+            self.enter(now, FlightMode::AutoLand, nav, cfg);
+        } else {
+            self.failsafe_hold_since = None;
+        }
     }
 
     /// One physics tick: failsafe, takeoff/landing progress, landing detection, and the setpoint.
@@ -581,6 +607,7 @@ impl Commander {
         if self.mode == FlightMode::Offboard && !self.offboard_signal(now, cfg) {
             self.offboard_failsafe(now, nav, cfg);
         }
+        self.failsafe_land_timeout(now, nav, cfg);
         let target = match self.mode {
             FlightMode::Posctl | FlightMode::AutoLoiter => self.hold,
             FlightMode::AutoTakeoff => self.takeoff_target(now, nav, cfg),

@@ -35,6 +35,9 @@ pub struct ApConfig {
     pub gf_max_hor: f64,
     /// GF_MAX_VER_DIST (m above home); 0 disables.
     pub gf_max_ver: f64,
+    /// COM_OBL_LAND_T (s, sim time): after the offboard-loss failsafe has held position this
+    /// long without a new mode command, land (AUTO.LAND); 0 = hold forever (PX4's behaviour).
+    pub obl_land_t: f64,
 }
 
 impl Default for ApConfig {
@@ -52,6 +55,7 @@ impl Default for ApConfig {
             rtl_return_alt: 30.0,
             gf_max_hor: 500.0,
             gf_max_ver: 120.0,
+            obl_land_t: 0.0,
         }
     }
 }
@@ -300,6 +304,8 @@ fn all_defs() -> Vec<ParamDef> {
             c.wind.seed = v as u64
         }),
     ]);
+    // Appended last so the indices of every earlier parameter stay what clients cached.
+    d.push(real!("COM_OBL_LAND_T", 0.0, 3600.0, Autopilot, |c| c.ap.obl_land_t));
     d
 }
 
