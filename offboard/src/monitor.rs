@@ -162,11 +162,9 @@ impl VehicleRow {
                 self.armed = hb.armed;
             }
             TelemetryMsg::ExtendedSysState { landed_state } => self.landed = landed_state,
-            TelemetryMsg::LocalPosition(lp) => {
-                if lp.p_n.iter().all(|v| v.is_finite()) {
-                    self.p_n = Some(lp.p_n);
-                    self.v_n = lp.v_n;
-                }
+            TelemetryMsg::LocalPosition(lp) if lp.p_n.iter().all(|v| v.is_finite()) => {
+                self.p_n = Some(lp.p_n);
+                self.v_n = lp.v_n;
             }
             TelemetryMsg::Attitude(a) => self.euler = Some(a.euler),
             TelemetryMsg::ActuatorOutputs(a) => self.actuators = Some(a),
@@ -473,16 +471,16 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
 
 /// The whole table as text, one line per vehicle in `order`, then the fleet line.
 pub fn render_plain(model: &MonitorModel, order: &[usize], now_s: f64, out: &mut String) {
-    for (c, h) in COLUMNS.iter().enumerate() {
-        let _ = write!(out, "{:<w$} ", h, w = WIDTHS[c]);
+    for (h, &w) in COLUMNS.iter().zip(WIDTHS.iter()) {
+        let _ = write!(out, "{h:<w$} ");
     }
     out.push_str("LAST TEXT\n");
     let mut buf = String::new();
     for &i in order {
         let Some(r) = model.rows.get(i) else { continue };
-        for c in 0..COLUMNS.len() {
+        for (c, &w) in WIDTHS.iter().enumerate() {
             cell(r, c, now_s, &mut buf);
-            let _ = write!(out, "{:<w$} ", buf, w = WIDTHS[c]);
+            let _ = write!(out, "{buf:<w$} ");
         }
         if let Some(t) = r.last_text() {
             out.push_str(&t.text);
