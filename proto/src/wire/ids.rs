@@ -64,7 +64,7 @@ pub fn message_name(id: u32) -> Option<&'static str> {
 }
 
 /// CRC_EXTRA of a known message, `None` for an unknown id.
-pub(crate) fn crc_extra(id: u32) -> Option<u8> {
+pub fn crc_extra(id: u32) -> Option<u8> {
     let extra = mavlink::dialects::common::MavMessage::extra_crc(id);
     // The generated table answers 0 for unknown ids, and one real message has extra 0: only then
     // pay for the full lookup.

@@ -207,6 +207,15 @@ pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
 /// [`CliError`] naming the file, the parameter and the reason.
 pub fn load_params_file(path: &std::path::Path, config: Config) -> Result<Config, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    parse_params(&text, path, config)
+}
+
+/// [`load_params_file`] on text already read (`path` only names it in errors; fuzzed in
+/// fuzz/bodies/params.rs).
+///
+/// # Errors
+/// [`CliError`] naming the file, the parameter and the reason.
+pub fn parse_params(text: &str, path: &std::path::Path, config: Config) -> Result<Config, CliError> {
     let table: toml::Table = text.parse().map_err(|e| err(format!("{}: {e}", path.display())))?;
     let mut params = ParamTable::new(config);
     for (name, value) in &table {
