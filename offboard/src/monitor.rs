@@ -843,6 +843,42 @@ mod tests {
     }
 
     #[test]
+    fn five_hundred_vehicles_with_wrapped_sysids_stay_apart() {
+        let mut m = MonitorModel::new();
+        // sitl --instances 500: vehicle i sends from 18570+i with sysid i % 254 + 1.
+        for round in 0..3u8 {
+            for i in 0..500u16 {
+                let (p, s) = (addr(18570 + i), (i % 254) as u8 + 1);
+                m.on_message(p, &hdr(s, round), Some(hb(FlightMode::Posctl, i % 2 == 0, 12)), 0.0);
+                m.on_message(p, &hdr(s, round), Some(pos([f64::from(i), 0.0, 0.0])), 0.0);
+            }
+        }
+        assert_eq!(m.len(), 500);
+        for i in [0u16, 253, 254, 499] {
+            let r = m.get(&VehicleKey { peer: addr(18570 + i), sysid: (i % 254) as u8 + 1 }).unwrap();
+            assert_eq!(r.p_n, Some([f64::from(i), 0.0, 0.0]));
+        }
+        assert_eq!(m.summary(0.0).armed, 250);
+        let mut order = Vec::new();
+        m.sorted(SortColumn::Sysid, &mut order);
+        // Sysid 1 comes from vehicles 0 and 254, ordered by port.
+        assert_eq!(order[..2], [0, 254]);
+        let mut out = String::new();
+        render_plain(&m, &order, 0.0, &mut out);
+        assert_eq!(out.lines().count(), 502);
+    }
+
+    #[test]
+    fn vehicle_table_is_bounded() {
+        let mut m = MonitorModel::new();
+        for i in 0..(MAX_VEHICLES + 10) {
+            let p = SocketAddr::from(([127, 0, (i >> 16) as u8, (i >> 8) as u8], (i & 0xFF) as u16 + 1));
+            m.on_message(p, &hdr(1, 0), Some(hb(FlightMode::Posctl, false, 12)), 0.0);
+        }
+        assert_eq!((m.len(), m.overflow), (MAX_VEHICLES, 10));
+    }
+
+    #[test]
     fn setpoint_error_is_the_distance_to_the_echoed_target() {
         let mut m = MonitorModel::new();
         let p = addr(18570);
