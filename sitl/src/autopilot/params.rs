@@ -38,6 +38,18 @@ pub struct ApConfig {
     /// COM_OBL_LAND_T (s, sim time): after the offboard-loss failsafe has held position this
     /// long without a new mode command, land (AUTO.LAND); 0 = hold forever (PX4's behaviour).
     pub obl_land_t: f64,
+    /// SIM_* link faults injected by the runtime (runtime::faults; `sitl --api-loss` etc.).
+    pub link_faults: LinkFaultParams,
+}
+
+/// Injected link faults, index 0 the API link, 1 the GCS link, both directions: loss (%),
+/// latency and jitter (ms), and the seed of their random streams.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LinkFaultParams {
+    pub loss_pct: [f64; 2],
+    pub latency_ms: [f64; 2],
+    pub jitter_ms: [f64; 2],
+    pub seed: u64,
 }
 
 impl Default for ApConfig {
@@ -56,6 +68,7 @@ impl Default for ApConfig {
             gf_max_hor: 500.0,
             gf_max_ver: 120.0,
             obl_land_t: 0.0,
+            link_faults: LinkFaultParams::default(),
         }
     }
 }
@@ -306,6 +319,18 @@ fn all_defs() -> Vec<ParamDef> {
     ]);
     // Appended last so the indices of every earlier parameter stay what clients cached.
     d.push(real!("COM_OBL_LAND_T", 0.0, 3600.0, Autopilot, |c| c.ap.obl_land_t));
+    // Link faults (simulation only, appended): take effect at the next datagram.
+    d.extend([
+        real!("SIM_API_LOSS", 0.0, 100.0, Autopilot, |c| c.ap.link_faults.loss_pct[0]),
+        real!("SIM_API_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.latency_ms[0]),
+        real!("SIM_API_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.jitter_ms[0]),
+        real!("SIM_GCS_LOSS", 0.0, 100.0, Autopilot, |c| c.ap.link_faults.loss_pct[1]),
+        real!("SIM_GCS_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.latency_ms[1]),
+        real!("SIM_GCS_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.jitter_ms[1]),
+        int("SIM_LINK_SEED", 0.0, f64::from(i32::MAX), false, ParamGroup::Autopilot, |c| c.ap.link_faults.seed as f64, |c, v| {
+            c.ap.link_faults.seed = v as u64
+        }),
+    ]);
     d
 }
 

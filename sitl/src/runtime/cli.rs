@@ -94,6 +94,28 @@ pub struct RunArgs {
     /// --signing-accept-unsigned. Refusals are counted per reason and reported by STATUSTEXT.
     #[arg(long = "require-signing", requires = "signing_key")]
     pub require_signing: bool,
+    /// Injected faults on the API link, both directions: datagram loss in percent (0..100).
+    /// Same as PARAM SIM_API_LOSS (settable at run time); deterministic from --fault-seed.
+    #[arg(long = "api-loss")]
+    pub api_loss: Option<f64>,
+    /// Injected latency on the API link, ms, both directions (SIM_API_LAT_MS).
+    #[arg(long = "api-latency")]
+    pub api_latency: Option<f64>,
+    /// Injected jitter on the API link, ms: delay uniform in latency +- jitter (SIM_API_JIT_MS).
+    #[arg(long = "api-jitter")]
+    pub api_jitter: Option<f64>,
+    /// Injected loss on the GCS link, percent (SIM_GCS_LOSS).
+    #[arg(long = "gcs-loss")]
+    pub gcs_loss: Option<f64>,
+    /// Injected latency on the GCS link, ms (SIM_GCS_LAT_MS).
+    #[arg(long = "gcs-latency")]
+    pub gcs_latency: Option<f64>,
+    /// Injected jitter on the GCS link, ms (SIM_GCS_JIT_MS).
+    #[arg(long = "gcs-jitter")]
+    pub gcs_jitter: Option<f64>,
+    /// Seed of the injected-fault random streams (SIM_LINK_SEED); vehicle i uses seed + i.
+    #[arg(long = "fault-seed")]
+    pub fault_seed: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -270,6 +292,7 @@ impl RunArgs {
         if let Some(p) = &self.params {
             config = load_params_file(p, config)?;
         }
+        config = self.apply_fault_flags(config)?;
         let signing = match &self.signing_key {
             Some(p) => Some((
                 proto::SigningKey::from_file(p).map_err(|e| err(format!("--signing-key: {e}")))?,
@@ -293,6 +316,28 @@ impl RunArgs {
             home: [h[0], h[1], h[2]],
             threads: self.threads,
         })
+    }
+}
+
+impl RunArgs {
+    /// The link-fault flags written into their SIM_* params (range-checked like a PARAM_SET).
+    fn apply_fault_flags(&self, config: Config) -> Result<Config, CliError> {
+        let flags = [
+            ("api-loss", "SIM_API_LOSS", self.api_loss),
+            ("api-latency", "SIM_API_LAT_MS", self.api_latency),
+            ("api-jitter", "SIM_API_JIT_MS", self.api_jitter),
+            ("gcs-loss", "SIM_GCS_LOSS", self.gcs_loss),
+            ("gcs-latency", "SIM_GCS_LAT_MS", self.gcs_latency),
+            ("gcs-jitter", "SIM_GCS_JIT_MS", self.gcs_jitter),
+            ("fault-seed", "SIM_LINK_SEED", self.fault_seed.map(f64::from)),
+        ];
+        let mut params = ParamTable::new(config);
+        for (flag, name, value) in flags {
+            let Some(v) = value else { continue };
+            let i = params.index_of(name).ok_or_else(|| err(format!("--{flag}: no parameter {name}")))?;
+            params.set_f64(i, v).map_err(|e| err(format!("--{flag} {v}: {e}")))?;
+        }
+        Ok(params.config().clone())
     }
 }
 

@@ -54,6 +54,8 @@ pub struct Link {
     pub parser: proto::wire::FrameParser,
     pub send_errors: u64,
     pub datagrams_sent: u64,
+    /// Injected loss/latency/jitter (runtime::faults), both directions; `None` = a clean link.
+    pub faults: Option<super::faults::LinkFaults>,
 }
 
 impl Link {
@@ -69,6 +71,7 @@ impl Link {
             parser: proto::wire::FrameParser::new(),
             send_errors: 0,
             datagrams_sent: 0,
+            faults: None,
         })
     }
 
@@ -120,10 +123,22 @@ impl Link {
 
     /// Sends the pending datagram to the default remote and every live peer.
     pub fn flush(&mut self, now: Instant) {
+        self.send_delayed(now);
         if self.out.is_empty() {
             return;
         }
         self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
+        if let Some(f) = self.faults.as_mut() {
+            // Each destination gets its own drop/delay draw; send_delayed sends what is due.
+            f.outbound.push(now, self.default_remote, &self.out);
+            for (peer, _) in &self.peers {
+                f.outbound.push(now, *peer, &self.out);
+            }
+            self.send_delayed(now);
+            self.datagrams_sent += 1;
+            self.out.clear();
+            return;
+        }
         if self.sock.send_to(&self.out, self.default_remote).is_err() {
             // Nobody listening yet (or a full buffer): telemetry is best effort.
             self.send_errors += 1;
@@ -135,6 +150,18 @@ impl Link {
         }
         self.datagrams_sent += 1;
         self.out.clear();
+    }
+}
+
+impl Link {
+    /// Sends the outbound datagrams whose injected delay has passed.
+    fn send_delayed(&mut self, now: Instant) {
+        let Some(f) = self.faults.as_mut() else { return };
+        while let Some((to, d)) = f.outbound.pop_due(now) {
+            if self.sock.send_to(&d, to).is_err() {
+                self.send_errors += 1;
+            }
+        }
     }
 }
 

@@ -7,6 +7,7 @@
 //! each tick with non-blocking `send_to`. No per-vehicle timers.
 
 pub mod cli;
+pub mod faults;
 pub mod link;
 pub mod vehicle;
 
@@ -122,6 +123,8 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         };
         let mut config = cfg.config.clone();
         config.ap.sys_id = sysid;
+        // Each vehicle its own fault streams (SIM_LINK_SEED reads seed + i).
+        config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
         let slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
         slots.push(slot);
@@ -221,6 +224,9 @@ fn step_loop(
             if let Some(s) = slots.get_mut(d.slot) {
                 s.on_datagram(d.link, d.from, &d.data, t, now);
             }
+        }
+        for s in &mut slots {
+            s.deliver_delayed(t, now);
         }
         let target = speedup * now.duration_since(start).as_secs_f64();
         let behind = ((target - t) / dt).floor();
@@ -437,6 +443,13 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             signing_key: None,
             signing_accept_unsigned: false,
             require_signing: false,
+            api_loss: None,
+            api_latency: None,
+            api_jitter: None,
+            gcs_loss: None,
+            gcs_latency: None,
+            gcs_jitter: None,
+            fault_seed: None,
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;

@@ -99,7 +99,7 @@ impl Slot {
         let (lat, lon) = geodetic(origin, spawn);
         let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
         let ap = Autopilot::new(config, home, &nav, 2, 0.0);
-        Ok(Slot {
+        let mut slot = Slot {
             index,
             sysid,
             vehicle,
@@ -114,7 +114,9 @@ impl Slot {
             malformed_report_t: 0.0,
             signing_reported: 0,
             unix_start_us,
-        })
+        };
+        slot.apply_link_faults();
+        Ok(slot)
     }
 
     fn unix_us(&self, t: f64) -> u64 {
@@ -132,8 +134,44 @@ impl Slot {
         }
     }
 
-    /// Handles one datagram received on `link` at sim time `t`.
+    /// Handles one datagram received on `link` at sim time `t` (after the link's injected
+    /// faults, if any: then it may be dropped, or handled later by [`Slot::deliver_delayed`]).
     pub fn on_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
+        if let Some(f) = self.links[link].faults.as_mut() {
+            f.inbound.push(now, from, data);
+            self.deliver_delayed(t, now);
+            return;
+        }
+        self.handle_datagram(link, from, data, t, now);
+    }
+
+    /// Handles the inbound datagrams whose injected delay has passed (call every iteration).
+    pub fn deliver_delayed(&mut self, t: f64, now: Instant) {
+        for link in 0..self.links.len() {
+            while let Some((from, d)) = self.links[link].faults.as_mut().and_then(|f| f.inbound.pop_due(now)) {
+                self.handle_datagram(link, from, &d, t, now);
+            }
+        }
+    }
+
+    /// Injected link faults from the SIM_* params (at start and after every PARAM_SET).
+    fn apply_link_faults(&mut self) {
+        let lf = self.ap.config().ap.link_faults;
+        for (i, l) in self.links.iter_mut().enumerate() {
+            let spec = super::faults::FaultSpec {
+                loss_pct: lf.loss_pct[i],
+                latency_ms: lf.latency_ms[i],
+                jitter_ms: lf.jitter_ms[i],
+            };
+            match l.faults.as_mut() {
+                Some(f) => f.set_spec(spec),
+                None if !spec.is_clean() => l.faults = Some(super::faults::LinkFaults::new(spec, lf.seed, i)),
+                None => {}
+            }
+        }
+    }
+
+    fn handle_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
         self.links[link].heard(from, now);
         let mut frames = std::mem::take(&mut self.frames);
         frames.clear();
@@ -226,6 +264,7 @@ impl Slot {
                 let (index, change) = self.ap.param_set(&name, value);
                 if let Some(c) = change {
                     self.apply(c.group);
+                    self.apply_link_faults();
                 }
                 if let Some(i) = index {
                     // A change is announced on every link (devguide: PARAM_VALUE on any change).
