@@ -10,6 +10,13 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
 
+# offboard links the system OpenBLAS (with LAPACK) for Clarabel's SDP cones (NI-constrained
+# identification); install Debian's libopenblas-dev once if it is missing (needs root or sudo).
+if ! ldconfig -p | grep -q libopenblas; then
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
+  $SUDO apt-get update && $SUDO apt-get install -y libopenblas-dev
+fi
+
 # One profile for everything: the cross-process tests fly real-time vehicles, so they want
 # optimised binaries, and building a second profile would double the build on 2 cores.
 cargo build --release --workspace --bins

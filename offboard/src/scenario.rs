@@ -162,6 +162,10 @@ struct RawPlant {
 struct RawModelFile {
     #[serde(default)]
     description: Option<String>,
+    /// What `offboard identify` records beside the channels (state space, NI certificate,
+    /// fit %, settings); not part of the plant, so not validated here.
+    #[serde(default)]
+    identification: Option<toml::Table>,
     x: RawTf,
     y: RawTf,
     z: RawTf,
@@ -771,7 +775,7 @@ impl Validator<'_> {
         let src = std::fs::read_to_string(&path)
             .map_err(|e| self.invalid("plant.model", format!("{m:?}"), format!("cannot read {}: {e}", path.display())))?;
         let raw: RawModelFile = toml::from_str(&src).map_err(|e| toml_error(&src, &path, &e))?;
-        let _ = raw.description;
+        let _ = (raw.description, raw.identification);
         let inner = Validator { file: &path };
         let chans = [&raw.x, &raw.y, &raw.z, &raw.roll, &raw.pitch, &raw.yaw];
         let mut out = Vec::with_capacity(CHANNELS);

@@ -44,10 +44,10 @@ fn missing_file_exits_2() {
 
 #[test]
 fn placeholders_do_not_pretend() {
-    // `identify` is still a placeholder (update this when it lands; `monitor` has).
-    let out = offboard().arg("identify").output().unwrap();
+    // `identify` has landed: without a `sitl` executable it exits 2 and says what to do.
+    let out = offboard().args(["identify", "--sitl", "/nonexistent/sitl"]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("not implemented yet"));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cargo build --release -p sitl"));
     // A SITL scenario without a `sitl` executable: exit 2 and say what to do.
     let out = offboard()
         .arg("run")

@@ -52,15 +52,9 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
-    /// NI-constrained identification of a live vehicle (not implemented yet).
-    Identify {
-        #[arg(long)]
-        connect: Option<String>,
-        #[arg(long)]
-        spawn: bool,
-        #[arg(long)]
-        out: Option<PathBuf>,
-    },
+    /// NI-constrained identification of a live vehicle: square waves per channel around hover,
+    /// MOESP + NI-lemma fit; writes the model file (--out) and a report (--report).
+    Identify(offboard::ident::experiment::IdentifyArgs),
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(offboard::monitor::MonitorOptions),
@@ -88,14 +82,9 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
     match cli.command {
         Command::Run { scenario, out, speedup, connect, sitl } => cmd_run(scenario, out, speedup, connect, sitl),
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
-        Command::Identify { .. } => not_implemented("identify"),
+        Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
     }
-}
-
-fn not_implemented(what: &str) -> anyhow::Result<ExitCode> {
-    eprintln!("offboard {what}: not implemented yet");
-    Ok(ExitCode::from(2))
 }
 
 /// Load a scenario or report why not (exit code 2).

@@ -38,8 +38,9 @@ pub fn excitation(t: f64, periods: &[f64], amplitude: f64) -> f64 {
     amplitude * periods.iter().map(|&p| square(t, p)).sum::<f64>() / periods.len() as f64
 }
 
-/// The per-channel schedule: estimation (two cycles of the longest period), then validation
-/// (two cycles of `validation_period`), offsets from hover as a function of time since start.
+/// The per-channel schedule: estimation (two cycles of the longest period, levels −A, 0, +A),
+/// then validation (two cycles of `validation_period`, levels ±A/2), offsets from hover as a
+/// function of time since start. Every switch is a step of A.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
     pub periods: Vec<f64>,
@@ -68,7 +69,10 @@ impl Schedule {
         } else if tau < self.estimation_s {
             excitation(tau, &self.periods, self.amplitude)
         } else if tau < self.estimation_s + self.validation_s {
-            excitation(tau - self.estimation_s, &[self.validation_period], self.amplitude)
+            // ±A/2: every switch is a step of A, as in the estimation data. The SMC loop is only
+            // linear for small steps (its boundary layer saturates and rate-limits large ones),
+            // so validating with steps twice as large would test a different operating regime.
+            excitation(tau - self.estimation_s, &[self.validation_period], self.amplitude / 2.0)
         } else {
             0.0
         }
@@ -143,6 +147,75 @@ impl Default for IdentifyOptions {
             speedup: 5.0,
             hover_z: -3.0,
         }
+    }
+}
+
+/// `offboard identify` flags (clap), turned into [`IdentifyOptions`] by [`run_identify`].
+#[derive(Debug, Clone, clap::Args)]
+pub struct IdentifyArgs {
+    /// Identify a vehicle already running: its API link (e.g. udpin:0.0.0.0:14540).
+    #[arg(long, conflicts_with = "spawn")]
+    pub connect: Option<String>,
+    /// Start one `sitl` vehicle on free ports (the default without --connect).
+    #[arg(long)]
+    pub spawn: bool,
+    /// Path of the `sitl` executable [default: beside this executable].
+    #[arg(long)]
+    pub sitl: Option<PathBuf>,
+    /// Channels to excite, one at a time.
+    #[arg(long, default_value = "x,y,z,roll,pitch,yaw")]
+    pub channels: String,
+    /// Square-wave amplitude around hover: one value, one per channel, or six (m for x, y, z;
+    /// rad for roll, pitch, yaw).
+    #[arg(long, default_value = "0.5,0.5,0.5,0.1,0.1,0.1")]
+    pub amplitude: String,
+    /// Estimation square-wave periods, s (their mean is applied; two cycles of the longest).
+    #[arg(long, default_value = "4,13")]
+    pub periods: String,
+    /// Validation square-wave period, s (not one of --periods; two cycles).
+    #[arg(long, default_value_t = 7.0)]
+    pub validation_period: f64,
+    /// Sample time of the recorded data, s (vehicle time).
+    #[arg(long, default_value_t = 0.02)]
+    pub ts: f64,
+    /// Model order per channel.
+    #[arg(long, default_value_t = 2)]
+    pub order: usize,
+    /// Model file (TOML; loadable as a scenario's plant.model).
+    #[arg(long, default_value = "identified-model.toml")]
+    pub out: PathBuf,
+    /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
+    #[arg(long, default_value = "runs/identify")]
+    pub report: PathBuf,
+    /// Simulation speed-up of the spawned sitl (with --connect: the vehicle's own speed-up).
+    #[arg(long, default_value_t = 5.0)]
+    pub speedup: f64,
+    /// Hover altitude as NED z, m (negative is up).
+    #[arg(long, default_value_t = -3.0, allow_hyphen_values = true)]
+    pub hover_z: f64,
+}
+
+impl IdentifyArgs {
+    /// The options these flags give.
+    ///
+    /// # Errors
+    /// A message naming the malformed flag.
+    pub fn options(&self) -> Result<IdentifyOptions, String> {
+        Ok(IdentifyOptions {
+            connect: self.connect.clone(),
+            spawn: self.connect.is_none(),
+            sitl: self.sitl.clone(),
+            channels: self.channels.split(',').map(|c| c.trim().to_string()).filter(|c| !c.is_empty()).collect(),
+            amplitude: parse_list(&self.amplitude, "amplitude")?,
+            periods: parse_list(&self.periods, "periods")?,
+            validation_period: self.validation_period,
+            ts: self.ts,
+            order: self.order,
+            out: self.out.clone(),
+            report: self.report.clone(),
+            speedup: self.speedup,
+            hover_z: self.hover_z,
+        })
     }
 }
 
@@ -222,12 +295,12 @@ fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlChild, u16)> {
     Ok((guard, api))
 }
 
-/// Sim time (s) of the latest LOCAL_POSITION_NED, extrapolated by the wall time since it
-/// arrived × the speed-up.
-fn sim_now(fleet: &Fleet, speedup: f64) -> (f64, u32) {
+/// Sim time (s) of the latest LOCAL_POSITION_NED. Not extrapolated by wall time × speed-up:
+/// a vehicle that cannot keep its nominal speed-up (a debug build) would then be commanded early;
+/// this way a switch lags its grid instant by at most one telemetry period (10 ms at 100 Hz).
+fn sim_now(fleet: &Fleet, _speedup: f64) -> (f64, u32) {
     let v = fleet.view(0);
-    let since = v.last_rx.map_or(0.0, |t| (fleet.now_s() - t).max(0.0));
-    (f64::from(v.time_boot_ms) / 1000.0 + since * speedup, v.time_boot_ms)
+    (f64::from(v.time_boot_ms) / 1000.0, v.time_boot_ms)
 }
 
 /// Wait (polling) until `sim` seconds of vehicle time have passed, streaming `hold`.
@@ -243,14 +316,62 @@ fn wait_sim(fleet: &Fleet, sim: f64, speedup: f64) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Excite `channel` by `schedule` around `hover` and record it (one vehicle, index 0).
+/// ZYX Euler angles (roll, pitch, yaw) of a body→NED quaternion (w, x, y, z).
+fn euler_of(q: [f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [roll, pitch, yaw]
+}
+
+/// The setpoint of `channel` the vehicle reports as active (POSITION_TARGET_LOCAL_NED /
+/// ATTITUDE_TARGET echo), if it reported one.
+fn echoed_setpoint(v: &crate::fleet::VehicleView, channel: usize) -> Option<f64> {
+    match channel {
+        0..=2 => v.position_target.and_then(|p| p.position).map(|p| p[channel]),
+        _ => v.attitude_target.and_then(|a| a.q).map(|q| euler_of(q)[channel - 3]),
+    }
+}
+
+/// Wrap an angle difference into (−π, π].
+fn wrap(d: f64) -> f64 {
+    (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI
+}
+
+/// The largest gap between consecutive recorded vehicle times inside [t0, t1].
+fn largest_gap(times: &[f64], t0: f64, t1: f64) -> f64 {
+    times.windows(2).filter(|w| w[1] >= t0 && w[0] <= t1).map(|w| w[1] - w[0]).fold(0.0, f64::max)
+}
+
+/// [`record_channel_once`], repeated once if the recording has a telemetry gap longer than
+/// 0.25 s of vehicle time: on a loaded host at a high speed-up our process can stall for tens of
+/// wall ms, i.e. hundreds of ms of vehicle time, and the interpolated output would be poor.
+/// Shorter gaps are harmless: the output is smooth and the input is the vehicle's echo.
 fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Schedule, ts: f64, speedup: f64) -> anyhow::Result<ChannelRecord> {
+    let mut last = None;
+    for attempt in 0..2 {
+        let (rec, gap) = record_channel_once(fleet, channel, hover, schedule, ts, speedup)?;
+        if gap <= 0.25f64.max(4.0 * ts) {
+            return Ok(rec);
+        }
+        eprintln!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
+        wait_sim(fleet, 3.0, speedup)?;
+        last = Some(rec);
+    }
+    last.ok_or_else(|| anyhow!("no recording"))
+}
+
+/// Excite `channel` by `schedule` around `hover` and record it (one vehicle, index 0). The
+/// input recorded is the vehicle's echo of its active setpoint, so a late setpoint (host
+/// jitter) is recorded when it took effect. Returns the record and its largest telemetry gap.
+fn record_channel_once(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Schedule, ts: f64, speedup: f64) -> anyhow::Result<(ChannelRecord, f64)> {
     let (t0, _) = sim_now(fleet, speedup);
     // Start on a sample boundary of the vehicle clock a little ahead, so switching instants fall on
     // grid points (exact ZOH, NI_THEORY §2.2 step 1).
     let t0 = (t0 / ts).ceil() * ts + 10.0 * ts;
     let t_end = t0 + schedule.total_s() + 0.5;
-    let (mut times, mut vals) = (Vec::new(), Vec::new());
+    let (mut times, mut vals, mut inputs) = (Vec::new(), Vec::new(), Vec::new());
     let mut last_tbm = u32::MAX;
     let mut last_sent = f64::NAN;
     let deadline = Instant::now() + Duration::from_secs_f64((t_end - t0) / speedup + 20.0);
@@ -261,14 +382,11 @@ fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Sch
         }
         if v.time_boot_ms != last_tbm {
             last_tbm = v.time_boot_ms;
-            let mut pose = v.pose();
-            if channel == 5 {
-                // Unwrap yaw around the hover heading.
-                let d = pose[5] - hover[5];
-                pose[5] = hover[5] + (d + std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
-            }
+            let pose = v.pose();
+            let rel = |x: f64| if channel == 5 { wrap(x - hover[5]) } else { x - hover[channel] };
             times.push(f64::from(v.time_boot_ms) / 1000.0);
-            vals.push(pose[channel] - hover[channel]);
+            vals.push(rel(pose[channel]));
+            inputs.push(echoed_setpoint(&v, channel).map(rel));
         }
         let (now, _) = sim_now(fleet, speedup);
         let off = schedule.offset(now - t0);
@@ -291,13 +409,25 @@ fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Sch
     let n_val = (schedule.validation_s / ts).round() as usize;
     let y = resample(&times, &vals, t0, ts, n_est + n_val)
         .ok_or_else(|| anyhow!("telemetry of the {} experiment does not cover its time span", CHANNEL_NAMES[channel]))?;
-    let u: Vec<f64> = (0..n_est + n_val).map(|k| schedule.offset(k as f64 * ts)).collect();
+    // u_k: the echoed setpoint at the first telemetry sample at or after kTs (the value held
+    // over [kTs, (k+1)Ts)); the commanded schedule where the vehicle sent no echo.
+    let mut u = Vec::with_capacity(n_est + n_val);
+    let mut j = 0;
+    for k in 0..n_est + n_val {
+        let tk = t0 + k as f64 * ts;
+        while j + 1 < times.len() && times[j] < tk - 1e-9 {
+            j += 1;
+        }
+        u.push(inputs.get(j).copied().flatten().unwrap_or_else(|| schedule.offset(k as f64 * ts)));
+    }
+    let gap = largest_gap(&times, t0, t0 + schedule.total_s());
     let col = |v: &[f64]| DMatrix::from_column_slice(v.len(), 1, v);
-    Ok(ChannelRecord {
+    let rec = ChannelRecord {
         channel,
         estimation: Data { u: col(&u[..n_est]), y: col(&y[..n_est]) },
         validation: Data { u: col(&u[n_est..]), y: col(&y[n_est..]) },
-    })
+    };
+    Ok((rec, gap))
 }
 
 fn fleet_err(e: FleetError) -> anyhow::Error {
@@ -313,7 +443,15 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
         // 100 Hz position and attitude (sim time) so the Ts grid interpolates between fresh samples.
         let _ = fleet.set_message_rate(0, 32, 100.0).await;
         let _ = fleet.set_message_rate(0, 30, 100.0).await;
+        // The active-setpoint echoes (POSITION_TARGET_LOCAL_NED 85, ATTITUDE_TARGET 83): the input.
+        let _ = fleet.set_message_rate(0, 85, 100.0).await;
+        let _ = fleet.set_message_rate(0, 83, 100.0).await;
         fleet.set_param(0, "MIS_TAKEOFF_ALT", ParamValue::Real32(2.5)).await?;
+        if opts.connect.is_none() {
+            // Our own vehicle: tolerate host stalls of a few wall ms at a high speed-up (the
+            // offboard-loss failsafe would end the experiment); a --connect vehicle keeps its own.
+            fleet.set_param(0, "COM_OF_LOSS_T", ParamValue::Real32(3.0)).await?;
+        }
         fleet.arm(0, true).await?;
         fleet.takeoff(0, None).await?;
         fleet.wait_for(0, "take-off (AUTO.LOITER)", wall(60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
@@ -447,24 +585,41 @@ pub fn write_outputs(fits: &[ChannelFit], records: &[ChannelRecord], info: &Expe
     Ok(table)
 }
 
+/// A failure before the flight (no `sitl`, ports, a bad endpoint): exit code 2, as bad input.
+#[derive(Debug)]
+pub struct SetupFailure(pub String);
+
+impl std::fmt::Display for SetupFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SetupFailure {}
+
 /// Fly, identify, write. The library side of `offboard identify`.
 ///
 /// # Errors
 /// Setup failures (no sitl, ports), flight failures, identification failures.
 pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
-    let channels = validate(opts).map_err(|e| anyhow!(e))?;
+    let setup = |e: anyhow::Error| anyhow::Error::new(SetupFailure(format!("{e:#}")));
+    let channels = validate(opts).map_err(|e| setup(anyhow!(e)))?;
     let (_child, config) = match &opts.connect {
         Some(addr) => {
-            let endpoint = Endpoint::from_str(addr).map_err(|e| anyhow!("--connect: {e}"))?;
+            let endpoint = Endpoint::from_str(addr).map_err(|e| setup(anyhow!("--connect: {e}")))?;
             (None, FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint, sysid: None }]))
         }
         None => {
-            let (child, api) = spawn_sitl(&find_sitl(opts.sitl.as_deref())?, opts.speedup)?;
+            let (child, api) = spawn_sitl(&find_sitl(opts.sitl.as_deref()).map_err(setup)?, opts.speedup).map_err(setup)?;
             (Some(child), FleetConfig::local(1, api))
         }
     };
+    // The setpoint stream must beat COM_OF_LOSS_T (1 s of *vehicle* time): at a speed-up K that is
+    // 1/K s of wall time, so resend at 20·K Hz (PX4 wants >= 2 Hz of vehicle time).
+    let mut config = config;
+    config.stream_rate_hz = (20.0 * opts.speedup).clamp(20.0, 500.0);
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().context("tokio runtime")?;
-    let fleet = rt.block_on(Fleet::connect(config)).map_err(fleet_err)?;
+    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| setup(fleet_err(e)))?;
     let started = Instant::now();
     let (records, hover) = fly(&fleet, &rt, opts, &channels)?;
     eprintln!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
@@ -489,12 +644,23 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     Ok(IdentifyOutcome { fits, model_file: opts.out.clone(), report_dir: opts.report.clone() })
 }
 
-/// `offboard identify`: exit 0 when every channel is stable, NI and SNI; 1 when one is not; 2
-/// for bad input or a setup failure.
+/// `offboard identify`: exit 0 when every channel is stable, NI and SNI; 1 when one is not or
+/// the flight failed; 2 for bad input or a setup failure (e.g. no `sitl` executable).
 ///
 /// # Errors
 /// Only failures after the flight started (writing outputs); everything else maps to an exit code.
-pub fn run_identify(opts: IdentifyOptions) -> anyhow::Result<ExitCode> {
+pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
+    let opts = match args.options() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("offboard identify: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    if !(opts.hover_z.is_finite() && opts.hover_z < -0.5) {
+        eprintln!("offboard identify: --hover-z {}: must be below -0.5 m (NED z is negative up)", opts.hover_z);
+        return Ok(ExitCode::from(2));
+    }
     if let Err(e) = validate(&opts) {
         eprintln!("offboard identify: {e}");
         return Ok(ExitCode::from(2));
@@ -503,7 +669,8 @@ pub fn run_identify(opts: IdentifyOptions) -> anyhow::Result<ExitCode> {
         Ok(o) => o,
         Err(e) => {
             eprintln!("offboard identify: {e:#}");
-            return Ok(ExitCode::from(1));
+            let code = if e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
+            return Ok(ExitCode::from(code));
         }
     };
     print!("{}", report::properties_table(&outcome.fits));
