@@ -174,16 +174,20 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
     let unconstrained_tf = ss_to_tf(&unconstrained_ss)?;
     let mut closed_form = None;
     let mut sdp_vs_closed_form = None;
-    let (fit, y_cert, cert_residual) = match opts.method {
-        BMethod::Unconstrained => (unc.clone(), None, None),
-        BMethod::Sdp => {
+    // The closed form needs n = 2 and a Hurwitz A; otherwise (or if it fails) the SDP decides.
+    let cf_first = match opts.method {
+        BMethod::Auto if n == 2 => ni_fit::fit_ni_closed_form(a, ad, c, est, ts, opts.offset).ok(),
+        _ => None,
+    };
+    let (fit, y_cert, cert_residual) = match (opts.method, cf_first) {
+        (BMethod::Unconstrained, _) => (unc.clone(), None, None),
+        (BMethod::Sdp, _) => {
             let f = ni_fit::fit_ni_sdp(a, c, &reg, 1)?;
             let y = f.y_cert.clone();
             let r = y.as_ref().map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
             (f, y, r)
         }
-        BMethod::Auto if n == 2 => {
-            let cf = ni_fit::fit_ni_closed_form(a, ad, c, est, ts, opts.offset)?;
+        (BMethod::Auto, Some(cf)) => {
             closed_form = Some((cf.b1, cf.b0, cf.face));
             if let Ok(sdp) = ni_fit::fit_ni_sdp(a, c, &reg, 1) {
                 let t1 = ss_to_tf(&StateSpace::new(a.clone(), cf.fit.b.clone(), c.clone(), zero_d.clone())?)?;
@@ -197,7 +201,7 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
             };
             (cf.fit, y, r)
         }
-        BMethod::Auto => {
+        (BMethod::Auto, None) => {
             let f = ni_fit::fit_ni_sdp(a, c, &reg, 1)?;
             let y = f.y_cert.clone();
             let r = y.as_ref().map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
@@ -210,13 +214,13 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
         Some((b1, b0, _)) => TransferFunction::new(vec![b1, b0], vec![1.0, -a.trace(), a.determinant()])?,
         None => clean_tf(&ss_to_tf(&ss)?)?,
     };
-    let yhat = predict(&ss, ad, est, ts, opts.offset, Some(&fit.rest))?;
+    let yhat = predict(&ss, ad, est, opts.offset, Some(&fit.rest))?;
     let y: Vec<f64> = est.y.column(0).iter().copied().collect();
     let fit_estimation = fit_percent(&y, &yhat);
     let fit_validation = match val {
         Some(v) => {
             let yv: Vec<f64> = v.y.column(0).iter().copied().collect();
-            Some(fit_percent(&yv, &predict(&ss, ad, v, ts, opts.offset, None)?))
+            Some(fit_percent(&yv, &predict(&ss, ad, v, opts.offset, None)?))
         }
         None => None,
     };
@@ -241,9 +245,8 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
 /// Model output on `data`: the forced response of the ZOH-sampled model plus x0 (and offset),
 /// either given (`rest`) or re-estimated by least squares on this data (validation: the
 /// initial condition is not part of the model).
-fn predict(ss: &StateSpace, ad: &DMatrix<f64>, data: &Data, ts: f64, offset: bool, rest: Option<&DVector<f64>>) -> Result<Vec<f64>, IdentError> {
+fn predict(ss: &StateSpace, ad: &DMatrix<f64>, data: &Data, offset: bool, rest: Option<&DVector<f64>>) -> Result<Vec<f64>, IdentError> {
     let reg = ni_fit::regressors(&ss.a, ad, &ss.c, data, offset)?;
-    let _ = ts;
     let forced = &reg.phi_b * DVector::from_column_slice(ss.b.as_slice());
     let rest = match rest {
         Some(r) => r.clone(),
@@ -262,7 +265,7 @@ impl ChannelFit {
     pub fn predict(&self, data: &Data, estimation: bool) -> Result<Vec<f64>, IdentError> {
         let ad = self.ss.discretize_zoh(self.ts)?.ad;
         let offset = self.rest.len() > self.ss.n_states();
-        predict(&self.ss, &ad, data, self.ts, offset, if estimation { Some(&self.rest) } else { None })
+        predict(&self.ss, &ad, data, offset, if estimation { Some(&self.rest) } else { None })
     }
 
     /// Poles of the model.
