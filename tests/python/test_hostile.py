@@ -135,11 +135,19 @@ def test_hostile_flood_while_flying(sitl_factory):
                 worst = max(worst, err(v))
     flood_s = time.monotonic() - t0
     sock.close()
-    print(f"hostile flood: {N} datagrams in {flood_s:.1f} s wall, worst position error {worst * 100:.1f} cm")
+    print(f"hostile flood: {N} datagrams in {flood_s:.1f} s wall, worst position error {worst * 1000:.2f} mm")
     assert flood_s < 60
     assert s.proc.poll() is None, "sitl died"
 
-    ack = v.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=2.0, tries=4)
+    # Our own ACK: the flood's REQUEST_MESSAGE commands get DENIED ACKs addressed to sysid 66,
+    # which every peer of the link sees too.
+    ack = None
+    for _ in range(4):
+        v.m.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+        ack = v.wait("COMMAND_ACK", timeout=0.5, cond=lambda a: a.command == mavlink.MAV_CMD_REQUEST_MESSAGE
+                     and a.target_system == 245)
+        if ack is not None:
+            break
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
     t1 = v.sim_s
     assert v.pump_until(lambda v: v.sim_s > t1 + 1.0, timeout=10, every=stream)

@@ -198,3 +198,20 @@ def test_require_signing_end_to_end(sitl_factory, tmp_path):
     assert blob, "tlog written"
     for k in (KEY2, WRONG):
         assert k not in blob and k.hex().encode() not in blob
+
+
+def test_unsigned_link_for_mavsdk(sitl_factory, tmp_path):
+    """--signing-unsigned-link api: an unsigned client (as MAVSDK) is served on the API link while
+    the GCS link still refuses unsigned commands."""
+    keyfile = tmp_path / "key.hex"
+    keyfile.write_text(KEY2.hex())
+    s = sitl_factory(instances=1, extra=["--signing-key", str(keyfile), "--signing-unsigned-link", "api"])
+    api = Vehicle(s.api_remote)
+    ack = api.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148, timeout=3.0, tries=3)
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    gcs = _hostile_client(s.gcs_bind, 251)
+    for _ in range(3):
+        gcs.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, 148, 0, 0, 0, 0, 0, 0)
+    assert _no_ack(gcs, seconds=1.5)
+    api.close()
+    gcs.close()

@@ -94,6 +94,10 @@ pub struct RunArgs {
     /// --signing-accept-unsigned. Refusals are counted per reason and reported by STATUSTEXT.
     #[arg(long = "require-signing", requires = "signing_key")]
     pub require_signing: bool,
+    /// With --signing-key: accept unsigned input on this one link only (`api` or `gcs`), e.g.
+    /// the API link of a MAVSDK script (MAVSDK cannot sign) while the GCS link stays strict.
+    #[arg(long = "signing-unsigned-link", value_parser = ["api", "gcs"], requires = "signing_key")]
+    pub signing_unsigned_link: Option<String>,
     /// Injected faults on the API link, both directions: datagram loss in percent (0..100).
     /// Same as PARAM SIM_API_LOSS (settable at run time); deterministic from --fault-seed.
     #[arg(long = "api-loss")]
@@ -165,6 +169,8 @@ pub struct FleetConfig {
     pub threads: usize,
     /// Signing key and whether unsigned input is still accepted.
     pub signing: Option<(proto::SigningKey, bool)>,
+    /// Link index (0 API, 1 GCS) that accepts unsigned input although signing is required.
+    pub signing_unsigned_link: Option<usize>,
 }
 
 /// A bad command-line value or params file: the message names the flag/file, the field and why.
@@ -302,6 +308,7 @@ impl RunArgs {
         };
         Ok(FleetConfig {
             signing,
+            signing_unsigned_link: self.signing_unsigned_link.as_deref().map(|l| usize::from(l == "gcs")),
             instances: self.instances,
             speedup: self.speedup,
             dt: 1.0 / self.rate_hz,

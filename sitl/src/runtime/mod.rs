@@ -111,7 +111,8 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         ];
         if let Some((key, accept_unsigned)) = &cfg.signing {
             for (id, l) in links.iter_mut().enumerate() {
-                l.enable_signing(key.clone(), id as u8, *accept_unsigned, unix_start_us);
+                let unsigned_ok = *accept_unsigned || cfg.signing_unsigned_link == Some(id);
+                l.enable_signing(key.clone(), id as u8, unsigned_ok, unix_start_us);
             }
         }
         let tlog = match &cfg.tlog_dir {
@@ -443,6 +444,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             signing_key: None,
             signing_accept_unsigned: false,
             require_signing: false,
+            signing_unsigned_link: None,
             api_loss: None,
             api_latency: None,
             api_jitter: None,
