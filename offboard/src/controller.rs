@@ -12,6 +12,7 @@ use crate::graph::Graph;
 use crate::linear::Channels;
 use crate::lti::{LtiError, SisoDiscrete, SisoState, SISO_MAX_ORDER};
 use crate::runner::CHANNELS;
+use std::sync::Arc;
 
 /// How the continuous channels n1..n6 become discrete ones at the control rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -31,8 +32,9 @@ pub struct AgentController {
     index: usize,
     neighbours: Vec<(usize, f64)>,
     pin: f64,
-    /// The discretised n1..n6 (shared coefficients, copied per agent: they are small arrays).
-    channels: [SisoDiscrete; CHANNELS],
+    /// The discretised n1..n6, shared by every agent of a fleet: a copy per agent (4 KB) made a
+    /// 10,000-agent cycle stream 40 MB from memory (cost per agent x12 from 100 to 10,000).
+    channels: Arc<[SisoDiscrete; CHANNELS]>,
     /// This agent's filter memory.
     state: [SisoState; CHANNELS],
 }
@@ -117,12 +119,13 @@ impl FormationController {
         }
         let template: [SisoDiscrete; CHANNELS] =
             template.try_into().map_err(|_| LtiError::Dimension("six controller channels".into()))?;
+        let template = Arc::new(template);
         let agents = (0..graph.len())
             .map(|i| AgentController {
                 index: i,
                 neighbours: graph.neighbours(i).to_vec(),
                 pin: graph.pinning()[i],
-                channels: template,
+                channels: Arc::clone(&template),
                 state: [[0.0; SISO_MAX_ORDER]; CHANNELS],
             })
             .collect();
@@ -143,6 +146,38 @@ impl FormationController {
 
     pub fn reset(&mut self) {
         self.agents.iter_mut().for_each(AgentController::reset);
+    }
+
+    /// Agent `lost` leaves the network: every neighbour forgets the edge to it (so (19) runs on
+    /// the graph that is left), its own controller is no longer stepped by
+    /// [`FormationController::step_active`]. Filter states of the others are kept: the loop
+    /// continues from where it is. Out-of-range indices are ignored.
+    pub fn remove_agent(&mut self, lost: usize) {
+        for a in &mut self.agents {
+            a.neighbours.retain(|&(j, _)| j != lost);
+        }
+        if let Some(a) = self.agents.get_mut(lost) {
+            a.neighbours.clear();
+            a.pin = 0.0;
+        }
+    }
+
+    /// [`FormationController::step`] for the agents with `active[i]` only; the others keep
+    /// their filter states and their last u_i (a stale or lost vehicle's setpoint is frozen).
+    pub fn step_active(
+        &mut self,
+        y: &[[f64; CHANNELS]],
+        h: &[[f64; CHANNELS]],
+        r: &[f64; CHANNELS],
+        active: &[bool],
+        u: &mut [[f64; CHANNELS]],
+    ) {
+        let (beta, ff) = (self.beta, self.feedforward);
+        for ((agent, ui), &on) in self.agents.iter_mut().zip(u.iter_mut()).zip(active) {
+            if on {
+                agent.step(beta, ff, y, h, r, ui);
+            }
+        }
     }
 
     /// One tick for the whole fleet: outputs y (all agents, as each agent's neighbours report

@@ -212,6 +212,50 @@ impl Graph {
         (0..self.n).filter(|&i| !seen[i]).collect()
     }
 
+    /// Property 1 on the graph induced by the agents with `alive[i]` (what is left after some
+    /// vehicles were lost): the alive agents (0-based, ascending) with no path through alive
+    /// agents to an alive agent of positive pinning gain. Empty means K restricted to the alive
+    /// agents is still > 0, by the same component argument as [`Graph::unreachable`].
+    /// Agents beyond `alive.len()` count as lost.
+    pub fn unreachable_among(&self, alive: &[bool]) -> Vec<usize> {
+        let is_alive = |i: usize| alive.get(i).copied().unwrap_or(false);
+        let mut seen = vec![false; self.n];
+        let mut stack: Vec<usize> = (0..self.n).filter(|&i| is_alive(i) && self.pinning[i] > 0.0).collect();
+        for &i in &stack {
+            seen[i] = true;
+        }
+        while let Some(i) = stack.pop() {
+            for &(j, _) in &self.neighbours[i] {
+                if is_alive(j) && !seen[j] {
+                    seen[j] = true;
+                    stack.push(j);
+                }
+            }
+        }
+        (0..self.n).filter(|&i| is_alive(i) && !seen[i]).collect()
+    }
+
+    /// Eigenvalues (ascending) of K = L + P_G of the graph induced by the alive agents.
+    pub fn k_eigenvalues_among(&self, alive: &[bool]) -> Vec<f64> {
+        let idx: Vec<usize> = (0..self.n).filter(|&i| alive.get(i).copied().unwrap_or(false)).collect();
+        if idx.is_empty() {
+            return Vec::new();
+        }
+        let mut k = DMatrix::<f64>::zeros(idx.len(), idx.len());
+        for (a, &i) in idx.iter().enumerate() {
+            k[(a, a)] += self.pinning[i];
+            for &(j, w) in &self.neighbours[i] {
+                if let Some(b) = idx.iter().position(|&x| x == j) {
+                    k[(a, a)] += w;
+                    k[(a, b)] -= w;
+                }
+            }
+        }
+        let mut ev: Vec<f64> = SymmetricEigen::new(k).eigenvalues.iter().copied().collect();
+        ev.sort_by(f64::total_cmp);
+        ev
+    }
+
     /// The weighted Laplacian L (degree minus adjacency).
     pub fn laplacian(&self) -> DMatrix<f64> {
         let mut l = DMatrix::zeros(self.n, self.n);
@@ -282,6 +326,25 @@ mod tests {
         let err = Graph::new(6, edges, leader_on_first(6)).unwrap_err();
         assert_eq!(err, GraphError::Unreachable { agents: vec![3, 4, 5] });
         assert!(err.to_string().contains("agent(s) 4, 5, 6"));
+    }
+
+    #[test]
+    fn losing_agents_rechecks_property1_on_the_rest() {
+        // Path 1-2-3-4, leader -> 1. Losing 4 keeps 1-2-3 connected to the leader; losing 2
+        // cuts 3 and 4 off; losing 1 (the only pinned agent) cuts everyone off.
+        let g = Graph::new(4, Topology::Path.edges(4, 1.0), leader_on_first(4)).unwrap();
+        assert!(g.unreachable_among(&[true, true, true, false]).is_empty());
+        assert_eq!(g.unreachable_among(&[true, false, true, true]), vec![2, 3]);
+        assert_eq!(g.unreachable_among(&[false, true, true, true]), vec![1, 2, 3]);
+        assert_eq!(g.unreachable_among(&[true; 4]), g.unreachable());
+        // K of path 1-2-3 pinned at 1: the closed form 2 - 2 cos((2k - 1) pi / 7), k = 1..3.
+        let ev = g.k_eigenvalues_among(&[true, true, true, false]);
+        for (k, e) in ev.iter().enumerate() {
+            let want = 2.0 - 2.0 * ((2.0 * (k as f64 + 1.0) - 1.0) * std::f64::consts::PI / 7.0).cos();
+            assert!((e - want).abs() < 1e-12, "{ev:?}");
+        }
+        // Broken graph: a zero eigenvalue (the cut-off component 3-4 has no pinning).
+        assert!(g.k_eigenvalues_among(&[true, false, true, true])[0].abs() < 1e-12);
     }
 
     #[test]

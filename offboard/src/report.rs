@@ -44,6 +44,31 @@ pub struct PhaseSummary {
     /// (NI_THEORY §4): E_ss = (I + beta Sigma_c(0) Sigma(0) K)^-1 (1 r + h) per channel
     /// (without feed-forward). None for a moving reference or without a plant model.
     pub steady_state_error_m: Option<f64>,
+    /// The phase ended before a resumed run's start time: not flown, not checked.
+    pub skipped: bool,
+}
+
+/// An agent the run lost (summary.json `lost_agents[]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LostAgentSummary {
+    /// 1-based (= sysid).
+    pub agent: usize,
+    /// Last heard from, scenario s.
+    pub t_lost_s: f64,
+    /// Dropped from the graph, scenario s.
+    pub t_dropped_s: f64,
+    pub reason: String,
+}
+
+/// One entry of summary.json `graph_events[]`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GraphEventSummary {
+    pub t_s: f64,
+    /// stale, recovered, dropped, property1_holds, graph_broken.
+    pub kind: String,
+    /// 1-based agents concerned.
+    pub agents: Vec<usize>,
+    pub detail: String,
 }
 
 /// What `summary.json` holds (DESIGN.md §5).
@@ -66,6 +91,13 @@ pub struct Summary {
     pub telemetry_received: u64,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
+    /// Scenario time the run started at (> 0 for a resumed run).
+    pub start_s: f64,
+    /// Every phase was flown to duration_s (false: the results gathered until the failure).
+    pub completed: bool,
+    pub failure: Option<String>,
+    pub lost_agents: Vec<LostAgentSummary>,
+    pub graph_events: Vec<GraphEventSummary>,
     pub checks_passed: bool,
     pub check_failures: Vec<String>,
 }
@@ -77,6 +109,11 @@ fn pos_err(a: &[f64; CHANNELS], b: &[f64; CHANNELS]) -> f64 {
 /// Position error |p_i - (r + h_i)| of every agent at a sample.
 pub fn errors_at(scn: &Scenario, s: &Sample) -> Vec<f64> {
     (0..s.y.len()).map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i))).collect()
+}
+
+/// The same for the agents still in the formation at that sample (lost agents excluded).
+fn alive_errors_at(scn: &Scenario, s: &Sample) -> Vec<f64> {
+    (0..s.y.len()).filter(|&i| s.alive.get(i).copied().unwrap_or(true)).map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i))).collect()
 }
 
 /// Steady-state error vectors e_i = r + h_i - y_i of every agent for a phase held forever, in
@@ -134,7 +171,13 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
     let mut by_channel = [Some(0.0f64); 3];
     for (c, slot) in by_channel.iter_mut().enumerate() {
         let series: Vec<Vec<(f64, f64)>> = (0..n)
-            .map(|i| samples.iter().map(|s| (s.t, Trace::target(scn, s, i)[c] - s.y[i][c])).collect())
+            .map(|i| {
+                samples
+                    .iter()
+                    .filter(|s| s.alive.get(i).copied().unwrap_or(true))
+                    .map(|s| (s.t, Trace::target(scn, s, i)[c] - s.y[i][c]))
+                    .collect()
+            })
             .collect();
         // One band per channel for the whole fleet: 2 % of the largest initial error of that
         // channel (an agent whose own target barely moves still has to follow its neighbours).
@@ -155,11 +198,11 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
     let window: Vec<f64> = samples
         .iter()
         .filter(|s| s.t >= p.end_s - 1.0 - 1e-9)
-        .flat_map(|s| errors_at(scn, s))
+        .flat_map(|s| alive_errors_at(scn, s))
         .collect();
     let rms = if window.is_empty() { f64::NAN } else { (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt() };
     let max = window.iter().copied().fold(0.0, f64::max);
-    let end = samples.last().map(|s| errors_at(scn, s).into_iter().fold(0.0, f64::max)).unwrap_or(f64::NAN);
+    let end = samples.last().map(|s| alive_errors_at(scn, s).into_iter().fold(0.0, f64::max)).unwrap_or(f64::NAN);
     let ess = steady_state_errors(scn, k).map(|e| {
         e.iter().map(|ei| (ei[0] * ei[0] + ei[1] * ei[1] + ei[2] * ei[2]).sqrt()).fold(0.0, f64::max)
     });
@@ -173,6 +216,7 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
         final_max_error_m: max,
         end_error_max_m: end,
         steady_state_error_m: ess,
+        skipped: p.end_s <= trace.start_s + 1e-9,
     }
 }
 
@@ -180,8 +224,9 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
 pub fn min_separation(trace: &Trace) -> f64 {
     let mut best = f64::INFINITY;
     for s in &trace.samples {
-        for i in 0..s.y.len() {
-            for j in i + 1..s.y.len() {
+        let alive = |i: usize| s.alive.get(i).copied().unwrap_or(true);
+        for i in (0..s.y.len()).filter(|&i| alive(i)) {
+            for j in (i + 1..s.y.len()).filter(|&j| alive(j)) {
                 best = best.min(pos_err(&s.y[i], &s.y[j]));
             }
         }
@@ -195,7 +240,19 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
     let phases: Vec<PhaseSummary> = (0..scn.phases.len()).map(|k| phase_summary(scn, trace, k)).collect();
     let min_sep = min_separation(trace);
     let mut failures = Vec::new();
-    for p in &phases {
+    if let Some(f) = &trace.failure {
+        failures.push(format!("run failed: {f}"));
+    }
+    if !trace.completed {
+        failures.push(format!("not completed: stopped at t = {:.2} s of {} s", trace.start_s + trace.sim_time_s, scn.duration_s));
+    }
+    for l in &trace.lost {
+        failures.push(format!("agent {} lost at t = {:.2} s (dropped at {:.2} s): {}", l.agent + 1, l.t_lost_s, l.t_dropped_s, l.reason));
+    }
+    for e in trace.events.iter().filter(|e| e.kind == crate::runner::EventKind::GraphBroken) {
+        failures.push(format!("graph broken at t = {:.2} s: {}", e.t_s, e.detail));
+    }
+    for p in phases.iter().filter(|p| !p.skipped) {
         if p.settling_time_s.is_none() {
             failures.push(format!("{}: not settled within 2 % by {} s", p.name, p.end_s));
         }
@@ -233,6 +290,24 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         telemetry_received: trace.telemetry_received,
         sim_time_s: trace.sim_time_s,
         wall_time_s,
+        start_s: trace.start_s,
+        completed: trace.completed,
+        failure: trace.failure.clone(),
+        lost_agents: trace
+            .lost
+            .iter()
+            .map(|l| LostAgentSummary { agent: l.agent + 1, t_lost_s: l.t_lost_s, t_dropped_s: l.t_dropped_s, reason: l.reason.clone() })
+            .collect(),
+        graph_events: trace
+            .events
+            .iter()
+            .map(|e| GraphEventSummary {
+                t_s: e.t_s,
+                kind: e.kind.name().to_string(),
+                agents: e.agents.iter().map(|a| a + 1).collect(),
+                detail: e.detail.clone(),
+            })
+            .collect(),
         checks_passed: failures.is_empty(),
         check_failures: failures,
     }
@@ -261,6 +336,10 @@ pub fn render_summary(s: &Summary) -> String {
         "phase", "start_s", "end_s", "settle_s", "settle x/y/z s", "rms_err_m", "max_err_m", "end_err_m", "e_ss_m"
     );
     for p in &s.phases {
+        if p.skipped {
+            let _ = writeln!(out, "{:<10} {:>7.2} {:>7.2}   (before the resume time: not flown)", p.name, p.start_s, p.end_s);
+            continue;
+        }
         let c = &p.settling_by_channel_s;
         let _ = writeln!(
             out,
@@ -281,6 +360,12 @@ pub fn render_summary(s: &Summary) -> String {
         "min separation {:.3} m  setpoints sent {}  telemetry received {}  sim {:.1} s  wall {:.2} s",
         s.min_separation_m, s.setpoints_sent, s.telemetry_received, s.sim_time_s, s.wall_time_s
     );
+    for l in &s.lost_agents {
+        let _ = writeln!(out, "LOST agent {} at t = {:.2} s (dropped at {:.2} s): {}", l.agent, l.t_lost_s, l.t_dropped_s, l.reason);
+    }
+    for e in &s.graph_events {
+        let _ = writeln!(out, "graph event t = {:.2} s {} {:?}: {}", e.t_s, e.kind, e.agents, e.detail);
+    }
     if s.checks_passed {
         let _ = writeln!(out, "checks: passed");
     } else {
@@ -292,13 +377,13 @@ pub fn render_summary(s: &Summary) -> String {
 }
 
 /// Write `telemetry.csv`: t, agent (1-based), x..psi, x_d..psi_d, error, then phase and the
-/// target x_t, y_t, z_t (NED m, rad).
+/// target x_t, y_t, z_t (NED m, rad), and alive (0 once the agent was lost).
 ///
 /// # Errors
 /// I/O errors.
 pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t")?;
+    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive")?;
     for s in &trace.samples {
         let errs = errors_at(scn, s);
         for (i, err) in errs.iter().enumerate() {
@@ -307,7 +392,8 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
             for v in s.y[i].iter().chain(&s.u[i]) {
                 write!(w, ",{v:.9e}")?;
             }
-            writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+            let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
+            writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
         }
     }
     w.flush()

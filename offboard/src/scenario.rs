@@ -83,6 +83,19 @@ struct RawScenario {
     phases: Vec<RawPhase>,
     #[serde(default)]
     checks: Option<RawChecks>,
+    #[serde(default)]
+    faults: Option<RawFaults>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFaults {
+    #[serde(default)]
+    stale_after_s: Option<f64>,
+    #[serde(default)]
+    drop_after_s: Option<f64>,
+    #[serde(default)]
+    offboard_loss_land_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -184,6 +197,8 @@ struct RawSitl {
     #[serde(default)]
     bind_base_port: Option<u16>,
     #[serde(default)]
+    gcs_bind_base_port: Option<u16>,
+    #[serde(default)]
     takeoff_alt_m: Option<f64>,
     #[serde(default)]
     wind_ned_mps: Option<Vec<f64>>,
@@ -248,6 +263,8 @@ pub struct SitlSpec {
     pub api_base_port: u16,
     /// Vehicle i binds bind_base_port + i (PX4: 14580).
     pub bind_base_port: u16,
+    /// Vehicle i binds its GCS link on gcs_bind_base_port + i (PX4: 18570).
+    pub gcs_bind_base_port: u16,
     /// Take-off altitude above home, m (positive up; NED z = -takeoff_alt_m).
     pub takeoff_alt_m: f64,
     /// Steady wind, NED, m/s.
@@ -322,6 +339,26 @@ pub struct Checks {
     pub settling_floor_m: f64,
 }
 
+/// What the runner does when a vehicle stops answering (SITL), and what the vehicles do when
+/// the runner stops (their offboard-loss failsafe). Times in scenario (simulation) seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Faults {
+    /// Telemetry older than this: the agent is stale. Its setpoint is frozen and its
+    /// neighbours use its last known output.
+    pub stale_after_s: f64,
+    /// Telemetry older than this: the agent is lost and dropped from the graph; Property 1 is
+    /// re-checked on the agents left (> stale_after_s).
+    pub drop_after_s: f64,
+    /// COM_OBL_LAND_T given to every vehicle: after the runner went silent the vehicles hold
+    /// position this long, then land. None leaves the vehicle's own value (default 0: hold).
+    pub offboard_loss_land_s: Option<f64>,
+}
+
+/// Default for [`Faults::stale_after_s`], s.
+pub const DEFAULT_STALE_AFTER_S: f64 = 0.5;
+/// Default for [`Faults::drop_after_s`], s.
+pub const DEFAULT_DROP_AFTER_S: f64 = 3.0;
+
 /// Default for [`Checks::settling_floor_m`], m.
 pub const DEFAULT_SETTLING_FLOOR_M: f64 = 0.01;
 
@@ -350,6 +387,7 @@ pub struct Scenario {
     pub discrete_controller: FormationController,
     pub phases: Vec<Phase>,
     pub checks: Checks,
+    pub faults: Faults,
 }
 
 impl Scenario {
@@ -517,6 +555,7 @@ impl Validator<'_> {
         let controller = self.controller(&raw.controller)?;
         let phases = self.phases(&raw.phases, n, duration_s)?;
         let checks = self.checks(raw.checks.as_ref())?;
+        let faults = self.faults(raw.faults.as_ref())?;
         let dt = 1.0 / controller.rate_hz;
         let discrete_controller = FormationController::new(
             &graph,
@@ -544,7 +583,32 @@ impl Validator<'_> {
             discrete_controller,
             phases,
             checks,
+            faults,
         })
+    }
+
+    fn faults(&self, f: Option<&RawFaults>) -> Result<Faults, ScenarioError> {
+        let stale_after_s = match f.and_then(|f| f.stale_after_s) {
+            Some(v) => self.positive("faults.stale_after_s", v)?,
+            None => DEFAULT_STALE_AFTER_S,
+        };
+        let drop_after_s = match f.and_then(|f| f.drop_after_s) {
+            Some(v) => self.positive("faults.drop_after_s", v)?,
+            None => DEFAULT_DROP_AFTER_S.max(stale_after_s * 2.0),
+        };
+        if drop_after_s <= stale_after_s {
+            return Err(self.invalid(
+                "faults.drop_after_s",
+                drop_after_s.to_string(),
+                format!("must be longer than faults.stale_after_s ({stale_after_s} s)"),
+            ));
+        }
+        let offboard_loss_land_s = match f.and_then(|f| f.offboard_loss_land_s) {
+            Some(v) if v.is_finite() && (0.0..=3600.0).contains(&v) => Some(v),
+            Some(v) => return Err(self.invalid("faults.offboard_loss_land_s", v.to_string(), "must be in [0, 3600] s (0 = hold forever)")),
+            None => None,
+        };
+        Ok(Faults { stale_after_s, drop_after_s, offboard_loss_land_s })
     }
 
     fn checks(&self, c: Option<&RawChecks>) -> Result<Checks, ScenarioError> {
@@ -786,7 +850,14 @@ impl Validator<'_> {
     }
 
     fn sitl(&self, s: Option<&RawSitl>) -> Result<SitlSpec, ScenarioError> {
-        let default = RawSitl { binary: None, api_base_port: None, bind_base_port: None, takeoff_alt_m: None, wind_ned_mps: None };
+        let default = RawSitl {
+            binary: None,
+            api_base_port: None,
+            bind_base_port: None,
+            gcs_bind_base_port: None,
+            takeoff_alt_m: None,
+            wind_ned_mps: None,
+        };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
             Some(h) => self.positive("plant.sitl.takeoff_alt_m", h)?,
@@ -806,6 +877,7 @@ impl Validator<'_> {
             binary: s.binary.as_ref().map(PathBuf::from),
             api_base_port: s.api_base_port.unwrap_or(14540),
             bind_base_port: s.bind_base_port.unwrap_or(14580),
+            gcs_bind_base_port: s.gcs_bind_base_port.unwrap_or(18570),
             takeoff_alt_m,
             wind_ned_mps: wind,
         })

@@ -15,7 +15,9 @@ fn free_base(n: u16) -> (u16, u16) {
         let api = start.wrapping_add(k * 20) % 20000 + 30000;
         let bind = api + 10;
         let ok = (0..n).all(|i| {
-            UdpSocket::bind(("127.0.0.1", api + i)).is_ok() && UdpSocket::bind(("127.0.0.1", bind + i)).is_ok()
+            UdpSocket::bind(("127.0.0.1", api + i)).is_ok()
+                && UdpSocket::bind(("127.0.0.1", bind + i)).is_ok()
+                && UdpSocket::bind(("127.0.0.1", bind + 5 + i)).is_ok()
         });
         if ok {
             return (api, bind);
@@ -33,6 +35,8 @@ fn two_vehicles_fly_a_formation_and_land() {
         return;
     }
     let (api, bind) = free_base(2);
+    // Not the default 18570: tests run in parallel with other SITL tests.
+    let gcs_bind = bind + 5;
     let dir = std::env::temp_dir().join(format!("offboard-sitl-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scn = format!(
@@ -51,6 +55,7 @@ kind = "sitl"
 [plant.sitl]
 api_base_port = {api}
 bind_base_port = {bind}
+gcs_bind_base_port = {gcs_bind}
 takeoff_alt_m = 2.0
 [controller]
 beta = 1.0

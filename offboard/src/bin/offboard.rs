@@ -40,6 +40,15 @@ enum Command {
         /// Path of the `sitl` executable [default: beside this executable].
         #[arg(long)]
         sitl: Option<PathBuf>,
+        /// Continue an interrupted run: from the scenario time in DIR/resume.json (written by
+        /// the interrupted run), or from 0 if there is none. Vehicles found armed in the air
+        /// (holding in their offboard-loss failsafe) are taken back into OFFBOARD where they
+        /// are, without a new take-off (that happens with or without this flag).
+        #[arg(long)]
+        resume: bool,
+        /// Continue from this scenario time (s) instead (implies --resume).
+        #[arg(long, value_name = "SECONDS")]
+        resume_at: Option<f64>,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -80,7 +89,9 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl } => cmd_run(scenario, out, speedup, connect, sitl),
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at } => {
+            cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at)
+        }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
@@ -111,6 +122,8 @@ fn cmd_run(
     speedup: Option<f64>,
     connect: Vec<String>,
     sitl: Option<PathBuf>,
+    resume: bool,
+    resume_at: Option<f64>,
 ) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
@@ -123,8 +136,8 @@ fn cmd_run(
         }
         scn.speedup = k;
     }
-    if (!connect.is_empty() || sitl.is_some()) && scn.plant.kind_name() != "sitl" {
-        eprintln!("offboard: --connect / --sitl apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
+    if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
+        eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
     }
     let beta_star = analysis_input(&scn).and_then(|input| match analysis::analyze(&input) {
@@ -147,7 +160,14 @@ fn cmd_run(
     };
     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let opts = SitlOptions { binary: sitl, connect, tlog_dir: Some(dir.clone()) };
+    let opts = SitlOptions {
+        binary: sitl,
+        connect,
+        tlog_dir: Some(dir.clone()),
+        checkpoint: Some(dir.join("resume.json")),
+        resume: resume || resume_at.is_some(),
+        resume_at,
+    };
     let started = Instant::now();
     let mut progress = |t: f64, total: f64| {
         if let Some(b) = &bar {

@@ -5,7 +5,10 @@
 //! Time is simulation time passed in; nothing here reads a clock. The SITL fleet (sockets,
 //! child process, wall clock) lives in the runtime module [`sitl`].
 
+pub mod faults;
 pub mod sitl;
+
+pub use faults::{AgentHealth, EventKind, GraphEvent, LostAgent, Supervisor};
 
 use crate::linear::{Exogenous, ExactNetwork, LinearPlant};
 use crate::scenario::{PlantKind, Scenario, Simulation};
@@ -49,6 +52,13 @@ pub trait Plant {
     /// # Errors
     /// [`PlantError`] when a vehicle is lost.
     fn apply(&mut self, t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError>;
+    /// Link health of agent i as of the last [`Plant::observe`] (a simulated plant: fresh).
+    fn health(&self, _i: usize) -> AgentHealth {
+        AgentHealth::FRESH
+    }
+    /// Agent i was dropped from the formation: stop sending it setpoints (its own failsafe
+    /// takes over).
+    fn release(&mut self, _i: usize) {}
 }
 
 /// Why a run could not be carried out (as opposed to a run that failed its checks).
@@ -90,6 +100,8 @@ pub struct Sample {
     pub phase: usize,
     pub y: Vec<[f64; CHANNELS]>,
     pub u: Vec<[f64; CHANNELS]>,
+    /// Agents still in the formation (false after an agent was lost); reports skip the others.
+    pub alive: Vec<bool>,
 }
 
 /// The logged run.
@@ -101,6 +113,32 @@ pub struct Trace {
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
     pub sim_time_s: f64,
+    /// Scenario time the run started at (0, or the --resume time).
+    pub start_s: f64,
+    /// Every tick up to duration_s was flown.
+    pub completed: bool,
+    /// Why the run stopped early or failed after the phases (landing), if it did.
+    pub failure: Option<String>,
+    pub lost: Vec<LostAgent>,
+    pub events: Vec<GraphEvent>,
+}
+
+impl Trace {
+    /// A trace of a complete run without faults.
+    pub fn new(method: &'static str, samples: Vec<Sample>, setpoints_sent: u64, telemetry_received: u64, sim_time_s: f64) -> Trace {
+        Trace {
+            method,
+            samples,
+            setpoints_sent,
+            telemetry_received,
+            sim_time_s,
+            start_s: 0.0,
+            completed: true,
+            failure: None,
+            lost: Vec::new(),
+            events: Vec::new(),
+        }
+    }
 }
 
 impl Trace {
@@ -129,54 +167,92 @@ pub fn run(scn: &Scenario, opts: &sitl::SitlOptions, progress: &mut dyn FnMut(f6
         (PlantKind::Linear { simulation: Simulation::Sampled }, Some(m)) => {
             let mut plant = LinearPlant::new(m, &scn.spawn, 1.0 / scn.controller.rate_hz)
                 .map_err(|e| RunError::Model(e.to_string()))?;
-            run_with_plant(scn, &mut plant, "sampled", progress)
+            Ok(run_with_plant(scn, &mut plant, "sampled", 0.0, progress))
         }
         (PlantKind::Linear { .. }, None) => Err(RunError::Model("linear plant without channels".into())),
         (PlantKind::Sitl(spec), _) => sitl::run_sitl(scn, spec, opts, progress),
     }
 }
 
-/// The control loop against any plant: observe, (19) for every agent, apply, at rate_hz.
+/// The control loop against any plant: observe, fault supervision ([`Supervisor`]), (19) for
+/// every active agent (or the hold setpoints once the graph broke), apply, at rate_hz, from
+/// scenario time `t0_s` (0, or where a resumed run continues) to duration_s.
 /// Logs every round(rate_hz / log_hz)-th tick.
 ///
-/// # Errors
-/// [`RunError::Plant`] from the plant.
+/// A plant error (e.g. the fleet link died) ends the loop early: the trace gathered so far is
+/// returned with `completed = false` and the error in `failure`.
 pub fn run_with_plant(
     scn: &Scenario,
     plant: &mut dyn Plant,
     method: &'static str,
+    t0_s: f64,
     progress: &mut dyn FnMut(f64, f64),
-) -> Result<Trace, RunError> {
+) -> Trace {
     let n = scn.agents();
     let rate = scn.controller.rate_hz;
     let ticks = (scn.duration_s * rate).round() as u64;
+    let k0 = ((t0_s * rate - 1e-9).ceil().max(0.0) as u64).min(ticks);
     let every = ((rate / scn.log_hz).round() as u64).max(1);
     let mut ctrl = scn.discrete_controller.clone();
     ctrl.reset();
+    let mut sup = Supervisor::new(n, &scn.faults);
     let mut y = vec![[0.0; CHANNELS]; n];
     let mut u = vec![[0.0; CHANNELS]; n];
-    let mut samples = Vec::with_capacity((ticks / every + 2) as usize);
+    let mut health = vec![AgentHealth::FRESH; n];
+    let mut samples = Vec::with_capacity(((ticks - k0) / every + 2) as usize);
     let (mut sent, mut received) = (0u64, 0u64);
-    for k in 0..=ticks {
+    let mut failure = None;
+    let mut last_t = t0_s;
+    for k in k0..=ticks {
         let t = k as f64 / rate;
-        plant.observe(t, &mut y)?;
+        if let Err(e) = plant.observe(t, &mut y) {
+            failure = Some(e.to_string());
+            break;
+        }
         received += n as u64;
+        for (i, h) in health.iter_mut().enumerate() {
+            *h = plant.health(i);
+        }
+        for d in sup.update(t, &mut y, &health, &scn.graph) {
+            ctrl.remove_agent(d);
+            plant.release(d);
+        }
         // A tick belongs to the phase that has started (tolerance for t = k / rate rounding).
         let phase = scn.phase_at(t + 1e-9 / rate);
         let p = &scn.phases[phase];
-        let r = p.reference_at(t);
-        ctrl.step(&y, &p.offsets, &r, &mut u);
-        plant.apply(t, &u)?;
-        sent += n as u64;
-        if k % every == 0 || k == ticks {
-            samples.push(Sample { t, phase, y: y.clone(), u: u.clone() });
+        match sup.hold() {
+            Some(hold) => u.copy_from_slice(hold),
+            None => {
+                let r = p.reference_at(t);
+                ctrl.step_active(&y, &p.offsets, &r, &sup.active(), &mut u);
+            }
         }
-        if k % (every * 50) == 0 {
+        if let Err(e) = plant.apply(t, &u) {
+            failure = Some(e.to_string());
+            break;
+        }
+        sent += n as u64;
+        last_t = t;
+        if (k - k0) % every == 0 || k == ticks {
+            samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec() });
+        }
+        if (k - k0) % (every * 50) == 0 {
             progress(t, scn.duration_s);
         }
     }
-    progress(scn.duration_s, scn.duration_s);
-    Ok(Trace { method, samples, setpoints_sent: sent, telemetry_received: received, sim_time_s: scn.duration_s })
+    progress(last_t, scn.duration_s);
+    Trace {
+        method,
+        samples,
+        setpoints_sent: sent,
+        telemetry_received: received,
+        sim_time_s: last_t - t0_s,
+        start_s: t0_s,
+        completed: failure.is_none(),
+        failure,
+        lost: sup.lost().to_vec(),
+        events: sup.events().to_vec(),
+    }
 }
 
 /// The continuous closed loop propagated exactly by the matrix exponential, logged at log_hz.
@@ -198,12 +274,12 @@ fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace
         let steps = (span / dt).floor() as u64;
         let mut t = p.start_s;
         net.outputs(&mut y, &mut u);
-        samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone() });
+        samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
         for s in 1..=steps {
             net.advance(dt);
             t = p.start_s + s as f64 * dt;
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone() });
+            samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
             if s % 50 == 0 {
                 progress(t, scn.duration_s);
             }
@@ -212,9 +288,9 @@ fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace
         if rest > 1e-9 * dt {
             net.advance(rest);
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t: p.end_s, phase: k, y: y.clone(), u: u.clone() });
+            samples.push(Sample { t: p.end_s, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
         }
     }
     progress(scn.duration_s, scn.duration_s);
-    Ok(Trace { method: "exact", samples, setpoints_sent: 0, telemetry_received: 0, sim_time_s: scn.duration_s })
+    Ok(Trace::new("exact", samples, 0, 0, scn.duration_s))
 }

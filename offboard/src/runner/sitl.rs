@@ -1,11 +1,21 @@
 //! The runtime side of `plant = "sitl"`: start the `sitl` fleet (or connect to running
 //! vehicles), arm, take off, enter OFFBOARD, fly every phase with the discrete controller
 //! through the [`Plant`] seam, land and disarm. Sockets and the wall clock live here only.
+//!
+//! Faults: a vehicle that stops answering or leaves OFFBOARD is handled by the pure
+//! [`super::Supervisor`] (stale, then dropped, Property 1 re-checked); this module reports the
+//! link age per vehicle, stops streaming to dropped vehicles, and lands whoever is left.
+//!
+//! Resume: vehicles found armed and in the air (in the POSCTL / AUTO.LOITER hold of their
+//! offboard-loss failsafe, or still in OFFBOARD) are not armed or taken off again: they get a
+//! hold setpoint at their current position, then DO_SET_MODE OFFBOARD, and the scenario goes on
+//! from `--resume-at S`, or with `--resume` from the scenario time of the last checkpoint the
+//! interrupted run wrote (`resume.json` in its output directory, every 0.25 s wall), or from 0.
 
-use super::{run_with_plant, Plant, PlantError, RunError, Trace, CHANNELS};
+use super::{run_with_plant, AgentHealth, Plant, PlantError, RunError, Trace, CHANNELS};
 use crate::fleet::{Endpoint, Fleet, FleetConfig, VehicleEndpoint};
 use crate::scenario::{Scenario, SitlSpec};
-use proto::{FlightMode, ParamValue, PositionTarget};
+use proto::{FlightMode, LandedState, ParamValue, PositionTarget};
 use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -22,10 +32,58 @@ pub struct SitlOptions {
     pub connect: Vec<String>,
     /// Where the per-vehicle `.tlog` files go.
     pub tlog_dir: Option<PathBuf>,
+    /// Where the scenario-time checkpoint (`resume.json`) is written during the flight.
+    pub checkpoint: Option<PathBuf>,
+    /// `--resume`: continue from the time in `checkpoint` (if it exists).
+    pub resume: bool,
+    /// `--resume-at S`: continue from scenario time S (overrides the checkpoint).
+    pub resume_at: Option<f64>,
 }
 
-/// A vehicle silent for this long (wall time) is lost.
-const LINK_TIMEOUT: Duration = Duration::from_secs(3);
+/// Staleness and drop bounds are scenario seconds, but never shorter than these wall times,
+/// so a host hiccup at a high speed-up does not drop a healthy vehicle.
+const MIN_STALE_WALL_S: f64 = 0.3;
+const MIN_DROP_WALL_S: f64 = 1.0;
+/// Checkpoint period, wall time.
+const CHECKPOINT_EVERY: Duration = Duration::from_millis(250);
+
+/// The scenario time a resumed run starts at (see the module docs).
+///
+/// # Errors
+/// [`RunError::Setup`] for a bad time or an unreadable checkpoint.
+pub fn resume_time(scn: &Scenario, opts: &SitlOptions) -> Result<f64, RunError> {
+    let t = match (opts.resume_at, opts.resume, &opts.checkpoint) {
+        (Some(t), _, _) => t,
+        (None, true, Some(path)) => match std::fs::read_to_string(path) {
+            Ok(text) => {
+                let v: serde_json::Value = serde_json::from_str(&text)
+                    .map_err(|e| RunError::Setup(format!("--resume: {}: {e}", path.display())))?;
+                v.get("t_s").and_then(serde_json::Value::as_f64).ok_or_else(|| {
+                    RunError::Setup(format!("--resume: {}: no number `t_s`", path.display()))
+                })?
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0.0,
+            Err(e) => return Err(RunError::Setup(format!("--resume: {}: {e}", path.display()))),
+        },
+        _ => 0.0,
+    };
+    if !(t.is_finite() && t >= 0.0 && t < scn.duration_s) {
+        return Err(RunError::Setup(format!(
+            "resume time {t} s is outside the scenario [0, {} s) (nothing left to fly)",
+            scn.duration_s
+        )));
+    }
+    Ok(t)
+}
+
+fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
+    // Write then rename, so a kill in the middle never leaves half a file.
+    let tmp = path.with_extension("json.tmp");
+    let text = serde_json::json!({ "scenario": scenario, "t_s": t_s, "completed": completed }).to_string();
+    if std::fs::write(&tmp, text + "\n").is_ok() {
+        let _ = std::fs::rename(&tmp, path);
+    }
+}
 
 /// The `sitl` child process; killed (by its handle) and reaped when dropped.
 struct SitlProcess {
@@ -74,6 +132,8 @@ fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProc
         .arg(format!("127.0.0.1:{}", spec.api_base_port))
         .arg("--bind-base")
         .arg(spec.bind_base_port.to_string())
+        .arg("--gcs-bind-base")
+        .arg(spec.gcs_bind_base_port.to_string())
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -102,12 +162,18 @@ fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProc
 }
 
 /// The fleet as a [`Plant`]: observe waits for the wall-clock instant of sim time t (at the
-/// scenario's speed-up) and returns the latest LOCAL_POSITION_NED / ATTITUDE of every vehicle;
-/// apply streams the setpoints (resent in the background so OFFBOARD never starves).
+/// scenario's speed-up) and returns the latest LOCAL_POSITION_NED / ATTITUDE of every vehicle
+/// with its link age; apply streams the setpoints (resent in the background so OFFBOARD never
+/// starves) to every vehicle not released.
 struct FleetPlant<'a> {
     fleet: &'a Fleet,
     start: Instant,
+    t0: f64,
     speedup: f64,
+    health: Vec<AgentHealth>,
+    released: Vec<bool>,
+    checkpoint: Option<(PathBuf, String)>,
+    last_checkpoint: Option<Instant>,
 }
 
 impl Plant for FleetPlant<'_> {
@@ -116,7 +182,7 @@ impl Plant for FleetPlant<'_> {
     }
 
     fn observe(&mut self, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
-        let due = self.start + Duration::from_secs_f64((t / self.speedup).max(0.0));
+        let due = self.start + Duration::from_secs_f64(((t - self.t0) / self.speedup).max(0.0));
         let now = Instant::now();
         if due > now {
             std::thread::sleep(due - now);
@@ -124,29 +190,54 @@ impl Plant for FleetPlant<'_> {
         let now_s = self.fleet.now_s();
         for (i, out) in y.iter_mut().enumerate() {
             let v = self.fleet.view(i);
-            let silent = v.last_rx.map_or(f64::INFINITY, |t| now_s - t);
-            if silent > LINK_TIMEOUT.as_secs_f64() {
-                return Err(PlantError::Lost { agent: i, reason: format!("no telemetry for {silent:.1} s") });
-            }
-            if v.mode != Some(FlightMode::Offboard) || !v.armed {
-                return Err(PlantError::Lost {
-                    agent: i,
-                    reason: format!("left OFFBOARD (mode {:?}, armed {})", v.mode.map(|m| m.name()), v.armed),
-                });
-            }
+            let age_s = v.last_rx.map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
+            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
+                None
+            } else {
+                Some(format!("left OFFBOARD (mode {}, {})", v.mode.map_or("unknown", |m| m.name()), if v.armed { "armed" } else { "disarmed" }))
+            };
+            self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
+        }
+        if let Some((path, name)) = &self.checkpoint {
+            if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
+                write_checkpoint(path, name, t, false);
+                self.last_checkpoint = Some(Instant::now());
+            }
         }
         Ok(())
     }
 
     fn apply(&mut self, _t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError> {
         for (i, ui) in u.iter().enumerate() {
+            if self.released[i] {
+                continue;
+            }
             self.fleet
                 .stream_pose(i, Some(*ui))
                 .map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
         }
         Ok(())
     }
+
+    fn health(&self, i: usize) -> AgentHealth {
+        self.health.get(i).cloned().unwrap_or(AgentHealth::FRESH)
+    }
+
+    fn release(&mut self, i: usize) {
+        if let Some(r) = self.released.get_mut(i) {
+            *r = true;
+            let _ = self.fleet.stream_pose(i, None);
+            tracing::warn!(agent = i + 1, "agent dropped from the formation; no more setpoints");
+        }
+    }
+}
+
+/// Armed, in the air, and in a mode a resumed run can take over from.
+fn airborne(v: &crate::fleet::VehicleView) -> bool {
+    v.armed
+        && v.landed_state == LandedState::InAir
+        && matches!(v.mode, Some(FlightMode::Posctl | FlightMode::AutoLoiter | FlightMode::Offboard))
 }
 
 fn fleet_err(e: impl std::fmt::Display) -> RunError {
@@ -165,6 +256,12 @@ pub fn run_sitl(
     progress: &mut dyn FnMut(f64, f64),
 ) -> Result<Trace, RunError> {
     let n = scn.agents();
+    let t0 = resume_time(scn, opts)?;
+    // Fault bounds in scenario seconds, floored in wall time (see MIN_*_WALL_S).
+    let mut scn_f = scn.clone();
+    scn_f.faults.stale_after_s = scn.faults.stale_after_s.max(MIN_STALE_WALL_S * scn.speedup);
+    scn_f.faults.drop_after_s = scn.faults.drop_after_s.max(MIN_DROP_WALL_S * scn.speedup).max(scn_f.faults.stale_after_s * 1.5);
+    let scn = &scn_f;
     let vehicles = if opts.connect.is_empty() {
         None
     } else {
@@ -197,18 +294,35 @@ pub fn run_sitl(
     let wall = |sim_s: f64| Duration::from_secs_f64(sim_s / scn.speedup + 5.0);
     rt.block_on(fleet.wait_connected(Duration::from_secs(30))).map_err(|e| RunError::Setup(e.to_string()))?;
 
+    // Resume needs the landed state (EXTENDED_SYS_STATE); a vehicle that does not say counts
+    // as on the ground and takes off as usual.
+    for i in 0..n {
+        let _ = rt.block_on(fleet.wait_for(i, "EXTENDED_SYS_STATE", Duration::from_secs(3), |v| v.landed_state != LandedState::Undefined));
+    }
+    let flying: Vec<bool> = (0..n).map(|i| airborne(&fleet.view(i))).collect();
+    if flying.iter().any(|&f| f) {
+        let names: Vec<String> = (0..n).filter(|&i| flying[i]).map(|i| (i + 1).to_string()).collect();
+        eprintln!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", names.join(", "));
+    }
+    if t0 > 0.0 {
+        eprintln!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
+    }
+
     rt.block_on(async {
         for i in 0..n {
             fleet.set_param(i, "MIS_TAKEOFF_ALT", ParamValue::Real32(spec.takeoff_alt_m as f32)).await?;
             for (k, name) in ["WIND_N", "WIND_E", "WIND_D"].iter().enumerate() {
                 fleet.set_param(i, name, ParamValue::Real32(spec.wind_ned_mps[k] as f32)).await?;
             }
+            if let Some(t) = scn.faults.offboard_loss_land_s {
+                fleet.set_param(i, "COM_OBL_LAND_T", ParamValue::Real32(t as f32)).await?;
+            }
         }
-        for i in 0..n {
+        for i in (0..n).filter(|&i| !flying[i]) {
             fleet.arm(i, true).await?;
             fleet.takeoff(i, None).await?;
         }
-        for i in 0..n {
+        for i in (0..n).filter(|&i| !flying[i]) {
             fleet.wait_for(i, "take-off (AUTO.LOITER)", wall(60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
         }
         // Hold where each vehicle is, stream it, then switch every vehicle to OFFBOARD.
@@ -223,26 +337,59 @@ pub fn run_sitl(
     })
     .map_err(fleet_err)?;
 
-    let flown = {
-        let mut plant = FleetPlant { fleet: &fleet, start: Instant::now(), speedup: scn.speedup };
-        run_with_plant(scn, &mut plant, "sitl", progress)
+    let mut trace = {
+        let checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
+        let mut plant = FleetPlant {
+            fleet: &fleet,
+            start: Instant::now(),
+            t0,
+            speedup: scn.speedup,
+            health: vec![AgentHealth::FRESH; n],
+            released: vec![false; n],
+            checkpoint,
+            last_checkpoint: None,
+        };
+        run_with_plant(scn, &mut plant, "sitl", t0, progress)
     };
+    if let Some(path) = &opts.checkpoint {
+        let t_end = trace.samples.last().map_or(t0, |s| s.t);
+        write_checkpoint(path, &scn.name, t_end, trace.completed);
+    }
+    for e in &trace.events {
+        let who: Vec<String> = e.agents.iter().map(|a| (a + 1).to_string()).collect();
+        eprintln!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
+    }
 
     // Land whatever happened in flight, then disarm (AUTO.LAND disarms on the ground; make sure).
+    // The vehicles still in the formation must land; a lost one is asked too (it may still
+    // answer, e.g. after leaving OFFBOARD), but its silence is not a second failure.
+    let lost: Vec<usize> = trace.lost.iter().map(|l| l.agent).collect();
     let landed = rt.block_on(async {
         for i in 0..n {
             fleet.stream_pose(i, None)?;
+        }
+        for i in (0..n).filter(|i| !lost.contains(i)) {
             fleet.land(i).await?;
         }
-        for i in 0..n {
+        for &i in &lost {
+            if fleet.now_s() - fleet.view(i).last_rx.unwrap_or(f64::NEG_INFINITY) < 1.0 {
+                let _ = fleet.land(i).await;
+            }
+        }
+        for i in (0..n).filter(|i| !lost.contains(i)) {
             fleet.wait_for(i, "landing and disarm", wall(60.0), |v| !v.armed).await?;
         }
         Ok::<(), crate::fleet::FleetError>(())
     });
     let views = fleet.views();
     fleet.flush_tlogs();
-    let mut trace = flown?;
-    landed.map_err(fleet_err)?;
+    if let Err(e) = landed {
+        let msg = format!("landing: {e}");
+        trace.failure = Some(match trace.failure.take() {
+            Some(f) => format!("{f}; {msg}"),
+            None => msg,
+        });
+    }
     trace.setpoints_sent = views.iter().map(|v| v.tx_count).sum();
     trace.telemetry_received = views.iter().map(|v| v.rx_count).sum();
     Ok(trace)
