@@ -135,3 +135,20 @@ fn wrong_type_is_reported_at_its_field() {
     let (e, msg) = err(&src);
     assert_eq!(e.field(), "agents.count", "{msg}");
 }
+
+#[test]
+fn faults_bounds_are_checked_and_named() {
+    // At the boundary: drop_after_s equal to stale_after_s is refused, just above is fine.
+    let (e, msg) = err(&format!("{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.0\n"));
+    assert_eq!(e.field(), "faults.drop_after_s", "{msg}");
+    assert!(msg.contains("longer than faults.stale_after_s"), "{msg}");
+    let ok = parse(&format!("{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.001\n"), Path::new(FILE)).unwrap();
+    assert_eq!((ok.faults.stale_after_s, ok.faults.drop_after_s, ok.faults.offboard_loss_land_s), (1.0, 1.001, None));
+    let (e, _) = err(&format!("{PAPER}\n[faults]\noffboard_loss_land_s = -1.0\n"));
+    assert_eq!(e.field(), "faults.offboard_loss_land_s");
+    let (e, _) = err(&format!("{PAPER}\n[faults]\nstale_after = 1.0\n"));
+    assert_eq!(e.field(), "faults.stale_after");
+    // Defaults.
+    let d = parse(PAPER, Path::new(FILE)).unwrap();
+    assert_eq!((d.faults.stale_after_s, d.faults.drop_after_s), (0.5, 3.0));
+}
