@@ -233,10 +233,10 @@ pub fn run_with_plant(
         }
         sent += n as u64;
         last_t = t;
-        if (k - k0) % every == 0 || k == ticks {
+        if (k - k0).is_multiple_of(every) || k == ticks {
             samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec() });
         }
-        if (k - k0) % (every * 50) == 0 {
+        if (k - k0).is_multiple_of(every * 50) {
             progress(t, scn.duration_s);
         }
     }
