@@ -148,6 +148,38 @@ impl FormationController {
         self.agents.iter_mut().for_each(AgentController::reset);
     }
 
+    /// Agent `lost` leaves the network: every neighbour forgets the edge to it (so (19) runs on
+    /// the graph that is left), its own controller is no longer stepped by
+    /// [`FormationController::step_active`]. Filter states of the others are kept: the loop
+    /// continues from where it is. Out-of-range indices are ignored.
+    pub fn remove_agent(&mut self, lost: usize) {
+        for a in &mut self.agents {
+            a.neighbours.retain(|&(j, _)| j != lost);
+        }
+        if let Some(a) = self.agents.get_mut(lost) {
+            a.neighbours.clear();
+            a.pin = 0.0;
+        }
+    }
+
+    /// [`FormationController::step`] for the agents with `active[i]` only; the others keep
+    /// their filter states and their last u_i (a stale or lost vehicle's setpoint is frozen).
+    pub fn step_active(
+        &mut self,
+        y: &[[f64; CHANNELS]],
+        h: &[[f64; CHANNELS]],
+        r: &[f64; CHANNELS],
+        active: &[bool],
+        u: &mut [[f64; CHANNELS]],
+    ) {
+        let (beta, ff) = (self.beta, self.feedforward);
+        for ((agent, ui), &on) in self.agents.iter_mut().zip(u.iter_mut()).zip(active) {
+            if on {
+                agent.step(beta, ff, y, h, r, ui);
+            }
+        }
+    }
+
     /// One tick for the whole fleet: outputs y (all agents, as each agent's neighbours report
     /// them), offsets h, reference r -> setpoints u. O(agents + edges), no allocation.
     pub fn step(
