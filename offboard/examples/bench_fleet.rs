@@ -1,0 +1,367 @@
+//! Benchmark: the largest fleet that `sitl` + `offboard` fly in formation at real time over UDP
+//! on loopback. For each N: start one `sitl --instances N`, connect with [`Fleet`] (one socket
+//! per vehicle at API_BASE+i, vehicles keyed by link, so sysids may repeat past 254), trim the
+//! API link to HEARTBEAT + LOCAL_POSITION_NED 50 Hz + ATTITUDE 50 Hz and silence the GCS link,
+//! take every vehicle into OFFBOARD and armed, then fly the corrected law (19) (channels, beta
+//! and feed-forward of `scenarios/paper-case-study.toml`; ring graph, agent 0 pinned, the
+//! reference moving on a 1 m circle) at 50 Hz for `--seconds`. Reports the sim speed-up (from
+//! LOCAL_POSITION_NED time_boot_ms against the wall clock, slowest vehicle), the largest
+//! telemetry gap of any vehicle (wall time between two LOCAL_POSITION_NED, sampled at every
+//! datagram), and the setpoint latency of a few probe vehicles (below).
+//!
+//! Held = speed-up >= 0.99 and no gap > 100 ms.
+//!
+//! Latency (setpoint leaving offboard -> vehicle applying it): the probes echo
+//! POSITION_TARGET_LOCAL_NED at 1 kHz (every physics step). Each probe setpoint carries a unique
+//! x_d (rounded to 1 mm, plus a 50 µm dither cycling over 16 values); the time from
+//! `send_to` to the first echo carrying that exact f32 is reported. The vehicle applies a
+//! setpoint at the first physics step after it arrives and sends the echo at the end of that
+//! same step (1 kHz echo = every step), so this is an upper bound on send -> applied: it also
+//! contains the echo's way back over loopback (tens of µs) and the offboard wake-up.
+//!
+//! `cargo build --release -p sitl -p offboard --example bench_fleet &&
+//!  target/release/examples/bench_fleet --vehicles 100,250,500,750,1000 --seconds 60`
+
+use anyhow::Context as _;
+use offboard::controller::FormationController;
+use offboard::fleet::{Fleet, FleetConfig};
+use offboard::graph::{Edge, Graph};
+use offboard::runner::CHANNELS;
+use proto::{Encoder, FlightMode, Outbound, Target};
+use std::io::{BufRead as _, BufReader};
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+const SET_MESSAGE_INTERVAL: u16 = 511;
+/// Streams of DESIGN §2 that the bench turns off (ids), beside the three it keeps.
+const OFF_STREAMS: [u32; 12] = [1, 245, 31, 33, 24, 74, 242, 147, 375, 36, 85, 83];
+const PROBES: usize = 8;
+const DITHER_M: f64 = 5e-5;
+
+struct Args {
+    vehicles: Vec<usize>,
+    seconds: f64,
+    sitl: PathBuf,
+    port_base: u16,
+    threads: usize,
+}
+
+fn parse_args() -> anyhow::Result<Args> {
+    let exe = std::env::current_exe()?;
+    // target/release/examples/bench_fleet -> target/release/sitl
+    let default_sitl = exe.parent().and_then(Path::parent).map(|d| d.join("sitl")).unwrap_or_else(|| PathBuf::from("sitl"));
+    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0 };
+    let mut it = std::env::args().skip(1);
+    while let Some(k) = it.next() {
+        let mut v = || it.next().with_context(|| format!("{k} needs a value"));
+        match k.as_str() {
+            "--vehicles" => a.vehicles = v()?.split(',').map(|s| s.trim().parse()).collect::<Result<_, _>>()?,
+            "--seconds" => a.seconds = v()?.parse()?,
+            "--sitl" => a.sitl = PathBuf::from(v()?),
+            "--port-base" => a.port_base = v()?.parse()?,
+            "--threads" => a.threads = v()?.parse()?,
+            "-h" | "--help" => {
+                println!("bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0]");
+                std::process::exit(0);
+            }
+            _ => anyhow::bail!("unknown argument {k}"),
+        }
+    }
+    Ok(a)
+}
+
+/// Per-vehicle measurements, fed by the receive side through `Fleet::wait_for` wake-ups.
+#[derive(Debug, Clone, Copy, Default)]
+struct Track {
+    /// (wall s, time_boot_ms) of the first and last LOCAL_POSITION_NED in the window.
+    first: Option<(f64, u32)>,
+    last: Option<(f64, u32)>,
+    max_gap_s: f64,
+}
+
+fn median_p99(v: &mut [f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    v.sort_by(f64::total_cmp);
+    (v[v.len() / 2], v[((v.len() as f64 * 0.99) as usize).min(v.len() - 1)])
+}
+
+struct SitlChild(Child);
+
+impl Drop for SitlChild {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: u16) -> anyhow::Result<SitlChild> {
+    let mut child = Command::new(&a.sitl)
+        .args(["--instances", &n.to_string(), "--api-base", &format!("127.0.0.1:{api}")])
+        .args(["--bind-base", &bind.to_string(), "--gcs-bind-base", &gcs_bind.to_string()])
+        .args(["--gcs", &format!("127.0.0.1:{gcs_sink}"), "--threads", &a.threads.to_string()])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .with_context(|| format!("starting {} (build it: cargo build --release -p sitl)", a.sitl.display()))?;
+    let out = child.stdout.take().context("sitl stdout")?;
+    let child = SitlChild(child);
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(out).lines().map_while(Result::ok) {
+            if line.starts_with("READY") && tx.send(()).is_err() {
+                break;
+            }
+        }
+    });
+    let deadline = Instant::now() + Duration::from_secs(60);
+    for k in 0..n {
+        let left = deadline.saturating_duration_since(Instant::now());
+        rx.recv_timeout(left).map_err(|_| anyhow::anyhow!("sitl printed {k} of {n} READY lines within 60 s"))?;
+    }
+    Ok(child)
+}
+
+struct Outcome {
+    speedup_min: f64,
+    speedup_median: f64,
+    max_gap_ms: f64,
+    worst_vehicle: usize,
+    lat: (f64, f64, usize),
+    rx_per_s: f64,
+}
+
+fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyhow::Result<Outcome> {
+    let (api, bind, gcs_bind, gcs_sink) = (base, base + n as u16, base + 2 * n as u16, base + 3 * n as u16);
+    let _sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
+    let _sink = UdpSocket::bind(("127.0.0.1", gcs_sink))?; // the GCS link's default remote
+    let fleet = Arc::new(rt.block_on(Fleet::connect(FleetConfig::local(n, api)))?);
+    rt.block_on(fleet.wait_connected(Duration::from_secs(60)))?;
+
+    // Silence the GCS link (idempotent commands, sent three times; acks are not needed).
+    let gcs_cmd = UdpSocket::bind("127.0.0.1:0")?;
+    let mut enc = Encoder::new(250, 191);
+    let mut buf = Vec::new();
+    for _ in 0..3 {
+        for i in 0..n {
+            for id in OFF_STREAMS.iter().chain(&[0, 30, 32]) {
+                buf.clear();
+                let target = Target { system: ((i % 254) + 1) as u8, component: 1 };
+                let params = [*id as f32, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+                enc.encode(&Outbound::CommandLong { target, command: SET_MESSAGE_INTERVAL, confirmation: 0, params }, &mut buf);
+                let _ = gcs_cmd.send_to(&buf, ("127.0.0.1", gcs_bind + i as u16));
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+
+    // Formation: the spawn grid (3 m, rows of ceil(sqrt N)) at 2.5 m height; ring graph.
+    let views = fleet.views();
+    let h: Vec<[f64; CHANNELS]> = views.iter().map(|v| [v.p_n[0], v.p_n[1], -2.5, 0.0, 0.0, 0.0]).collect();
+    let scn = offboard::scenario::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper-case-study.toml")))
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let edges: Vec<Edge> = if n >= 3 {
+        (0..n).map(|k| Edge { i: k, j: (k + 1) % n, w: 1.0 }).collect()
+    } else {
+        (1..n).map(|k| Edge { i: k - 1, j: k, w: 1.0 }).collect()
+    };
+    let mut pin = vec![0.0; n];
+    pin[0] = 1.0;
+    let graph = Graph::new(n, edges, pin)?;
+    let dt = 0.02;
+    let c = &scn.controller;
+    let mut ctrl = FormationController::new(&graph, &c.channels, c.beta, c.feedforward, dt, c.discretisation)?;
+
+    // API link streams, OFFBOARD, arm: every vehicle at once (tasks), resent by the fleet.
+    for (i, hi) in h.iter().enumerate() {
+        fleet.stream_pose(i, Some(*hi))?;
+    }
+    let set: Vec<_> = (0..n)
+        .map(|i| {
+            let f = fleet.clone();
+            rt.spawn(async move {
+                for id in OFF_STREAMS {
+                    let hz = if i < PROBES && id == 85 { 1000.0 } else { 0.0 };
+                    f.set_message_rate(i, id, hz).await?;
+                }
+                f.set_message_rate(i, 32, 50.0).await?;
+                f.set_message_rate(i, 30, 50.0).await?;
+                f.set_mode(i, FlightMode::Offboard).await?;
+                f.arm(i, true).await
+            })
+        })
+        .collect();
+    for (i, t) in set.into_iter().enumerate() {
+        rt.block_on(t)?.with_context(|| format!("vehicle {i}: OFFBOARD / arm"))?;
+    }
+    for i in 0..n {
+        fleet.stream_pose(i, None)?;
+    }
+
+    // Per-vehicle trackers, woken at every datagram the fleet receives for that vehicle.
+    let wall0 = Instant::now();
+    let window = Arc::new(Mutex::new(false));
+    let tracks: Arc<Vec<Mutex<Track>>> = Arc::new((0..n).map(|_| Mutex::new(Track::default())).collect());
+    let trackers: Vec<_> = (0..n)
+        .map(|i| {
+            let (f, tr, win) = (fleet.clone(), tracks.clone(), window.clone());
+            rt.spawn(async move {
+                let mut last_boot = 0u32;
+                loop {
+                    let r = f
+                        .wait_for(i, "telemetry", Duration::from_secs(3600), |v| v.position_valid && v.time_boot_ms != last_boot)
+                        .await;
+                    let Ok(v) = r else { break };
+                    last_boot = v.time_boot_ms;
+                    if !*win.lock().unwrap_or_else(|e| e.into_inner()) {
+                        continue;
+                    }
+                    let now = wall0.elapsed().as_secs_f64();
+                    let mut t = tr[i].lock().unwrap_or_else(|e| e.into_inner());
+                    if let Some((w, _)) = t.last {
+                        t.max_gap_s = t.max_gap_s.max(now - w);
+                    }
+                    t.first.get_or_insert((now, v.time_boot_ms));
+                    t.last = Some((now, v.time_boot_ms));
+                }
+            })
+        })
+        .collect();
+
+    // Latency probes: the first echo carrying the marker.
+    let lat: Arc<Mutex<Vec<f64>>> = Arc::new(Mutex::new(Vec::new()));
+
+    // The 50 Hz control loop on this thread.
+    let settle_s = 5.0;
+    let mut y = vec![[0.0; CHANNELS]; n];
+    let mut u = vec![[0.0; CHANNELS]; n];
+    let mut tick = Instant::now();
+    let mut k: u64 = 0;
+    let t_end = settle_s + a.seconds;
+    let mut window_wall0 = None;
+    loop {
+        let t = wall0.elapsed().as_secs_f64();
+        if t >= t_end {
+            break;
+        }
+        if t >= settle_s && window_wall0.is_none() {
+            *window.lock().unwrap_or_else(|e| e.into_inner()) = true;
+            window_wall0 = Some(t);
+        }
+        for (i, yi) in y.iter_mut().enumerate() {
+            *yi = fleet.view(i).pose();
+        }
+        let w = std::f64::consts::TAU / 30.0;
+        let r = [(w * t).cos() - 1.0, (w * t).sin(), 0.0, 0.0, 0.0, 0.0];
+        ctrl.step(&y, &h, &r, &mut u);
+        for (i, ui) in u.iter_mut().enumerate() {
+            if i < PROBES {
+                // Unique marker over 16 ticks (320 ms, beyond the 200 ms wait): x_d rounded to
+                // 1 mm plus (k mod 16) x 50 µm, compared as the f32 on the wire.
+                ui[0] = (ui[0] * 1e3).round() * 1e-3 + (k % 16) as f64 * DITHER_M;
+                let marker = ui[0] as f32;
+                let sent = Instant::now();
+                let _ = fleet.send_pose_setpoint(i, *ui);
+                let (f, l) = (fleet.clone(), lat.clone());
+                rt.spawn(async move {
+                    let echo = |v: &offboard::fleet::VehicleView| {
+                        v.position_target.and_then(|p| p.position).is_some_and(|p| p[0] as f32 == marker)
+                    };
+                    if f.wait_for(i, "echo", Duration::from_millis(200), echo).await.is_ok() {
+                        let ms = sent.elapsed().as_secs_f64() * 1e3;
+                        l.lock().unwrap_or_else(|e| e.into_inner()).push(ms);
+                    }
+                });
+            } else {
+                let _ = fleet.send_pose_setpoint(i, *ui);
+            }
+        }
+        k += 1;
+        tick += Duration::from_secs_f64(dt);
+        let now = Instant::now();
+        if tick > now {
+            std::thread::sleep(tick - now);
+        } else if now - tick > Duration::from_millis(100) {
+            tick = now; // fell far behind: do not burst
+        }
+    }
+    *window.lock().unwrap_or_else(|e| e.into_inner()) = false;
+    for t in trackers {
+        t.abort();
+    }
+    let rx_total: u64 = fleet.views().iter().map(|v| v.rx_count).sum();
+    let elapsed = wall0.elapsed().as_secs_f64();
+    let mut speedups = Vec::with_capacity(n);
+    let (mut max_gap, mut worst) = (0.0f64, 0usize);
+    for (i, t) in tracks.iter().enumerate() {
+        let t = *t.lock().unwrap_or_else(|e| e.into_inner());
+        let s = match (t.first, t.last) {
+            (Some((w0, b0)), Some((w1, b1))) if w1 > w0 => f64::from(b1.wrapping_sub(b0)) * 1e-3 / (w1 - w0),
+            _ => 0.0,
+        };
+        speedups.push(s);
+        // A vehicle silent since its last datagram counts its silence too.
+        let tail = t.last.map_or(a.seconds, |(w, _)| (settle_s + a.seconds) - w);
+        let g = t.max_gap_s.max(tail);
+        if g > max_gap {
+            max_gap = g;
+            worst = i;
+        }
+    }
+    let speedup_min = speedups.iter().copied().fold(f64::INFINITY, f64::min);
+    let (speedup_median, _) = median_p99(&mut speedups);
+    let mut l = lat.lock().unwrap_or_else(|e| e.into_inner()).clone();
+    let count = l.len();
+    let (m, p) = median_p99(&mut l);
+    // Land nobody: killing sitl ends the run (this is a benchmark, not a flight).
+    drop(fleet);
+    Ok(Outcome {
+        speedup_min,
+        speedup_median,
+        max_gap_ms: max_gap * 1e3,
+        worst_vehicle: worst,
+        lat: (m, p, count),
+        rx_per_s: rx_total as f64 / elapsed,
+    })
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = parse_args()?;
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
+    println!(
+        "{:>8} {:>8} {:>11} {:>14} {:>11} {:>13} {:>14} {:>11} {:>8} {:>5}",
+        "vehicles", "window_s", "speedup_min", "speedup_median", "max_gap_ms", "worst_vehicle", "latency_med_ms", "latency_p99", "samples", "held"
+    );
+    let mut best = 0;
+    let mut base = a.port_base;
+    for &n in &a.vehicles {
+        if usize::from(base) + 4 * n + 1 > 65535 {
+            anyhow::bail!("--port-base too high for {n} vehicles");
+        }
+        let o = run_size(&a, &rt, n, base)?;
+        base += 4 * n as u16 + 1;
+        let held = o.speedup_min >= 0.99 && o.max_gap_ms <= 100.0;
+        if held {
+            best = n;
+        }
+        println!(
+            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s)",
+            a.seconds,
+            o.speedup_min,
+            o.speedup_median,
+            o.max_gap_ms,
+            o.worst_vehicle,
+            o.lat.0,
+            o.lat.1,
+            o.lat.2,
+            if held { "yes" } else { "no" },
+            o.rx_per_s
+        );
+    }
+    println!("largest fleet held at real time (speed-up >= 0.99, no gap > 100 ms): {best}");
+    Ok(())
+}
