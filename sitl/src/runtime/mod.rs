@@ -384,16 +384,22 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    println!("vehicles  steps  repeats  steps_per_s_median  ns_per_step_median");
+    // The cpu columns count only the thread's on-CPU time (Linux schedstat): on a shared machine
+    // they are the per-core figure, the wall-clock ones include time spent descheduled.
+    println!("vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
     for n in counts {
         let r = crate::core::bench::run(n, b.steps.max(1), b.repeats.max(1));
+        // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
+        let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
         println!(
-            "{:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}",
+            "{:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
             r.vehicles,
             r.steps,
             b.repeats.max(1),
             r.steps_per_s_median,
-            r.ns_per_step_median
+            r.ns_per_step_median,
+            cpu.map_or("n/a".into(), |c| format!("{c:.1}")),
+            cpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
         );
     }
     Ok(ExitCode::SUCCESS)
