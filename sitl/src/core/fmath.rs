@@ -103,7 +103,8 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 /// The step evaluates the three tilts' sin/cos once per step, and libm's was 8 % of it.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() <= std::f64::consts::FRAC_PI_4) {
+    // NaN and infinities go to libm too (the comparison is false for NaN).
+    if x.is_nan() || x.abs() > std::f64::consts::FRAC_PI_4 {
         return x.sin_cos();
     }
     let z = x * x;
