@@ -9,6 +9,7 @@ if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -r tests/requirements-nodeps.txt
 
 # offboard links the system OpenBLAS (with LAPACK) for Clarabel's SDP cones (NI-constrained
 # identification); install Debian's libopenblas-dev once if it is missing (needs root or sudo).
