@@ -175,7 +175,9 @@ pub fn vehicle_input(r: &mut Rng, enc: &mut Encoder) -> Vec<u8> {
 }
 
 /// A text mutation of `base` (TOML): flipped bytes, deleted or duplicated lines, odd numbers.
-pub fn mutate_text(r: &mut Rng, base: &str) -> Vec<u8> {
+/// `big` allows huge integers (2^20, 2^32 - 1); off for scenarios, where an agent count of 2^20
+/// is a (bounded-by-nothing) eigenvalue problem rather than a parser test.
+pub fn mutate_text(r: &mut Rng, base: &str, big: bool) -> Vec<u8> {
     const ODD: [&str; 10] = ["nan", "inf", "-inf", "1e308", "-1e308", "0", "-0.0", "1e-320", "\"x\"", "[]"];
     let mut lines: Vec<String> = base.lines().map(str::to_string).collect();
     for _ in 0..1 + r.below(4) {
@@ -209,7 +211,7 @@ pub fn mutate_text(r: &mut Rng, base: &str) -> Vec<u8> {
                 let l = &lines[i];
                 if let Some(p) = l.find(|c: char| c.is_ascii_digit()) {
                     let end = l[p..].find(|c: char| !c.is_ascii_digit() && c != '.').map_or(l.len(), |e| p + e);
-                    let n = [0u64, 1, 2, 1000, 1 << 20, u32::MAX as u64][r.below(6)];
+                    let n = if big { [0u64, 1, 2, 1000, 1 << 20, u32::MAX as u64][r.below(6)] } else { [0u64, 1, 2, 3, 7, 12][r.below(6)] };
                     lines[i] = format!("{}{}{}", &l[..p], n, &l[end..]);
                 }
             }

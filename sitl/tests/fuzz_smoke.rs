@@ -49,7 +49,7 @@ fn params_body_over_generated_corpus() {
     assert!(sitl::runtime::cli::parse_params(&base, std::path::Path::new("d.toml"), Config::default()).is_ok());
     let mut r = gen::Rng::new(13);
     for i in 0..20_000 {
-        let d = gen::mutate_text(&mut r, &base);
+        let d = gen::mutate_text(&mut r, &base, true);
         seed("params", i, &d);
         params::run(&d);
     }
