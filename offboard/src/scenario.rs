@@ -202,6 +202,14 @@ struct RawSitl {
     takeoff_alt_m: Option<f64>,
     #[serde(default)]
     wind_ned_mps: Option<Vec<f64>>,
+    #[serde(default)]
+    link_loss_pct: Option<f64>,
+    #[serde(default)]
+    link_latency_ms: Option<f64>,
+    #[serde(default)]
+    link_jitter_ms: Option<f64>,
+    #[serde(default)]
+    link_fault_seed: Option<u32>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -269,6 +277,15 @@ pub struct SitlSpec {
     pub takeoff_alt_m: f64,
     /// Steady wind, NED, m/s.
     pub wind_ned_mps: [f64; 3],
+    /// Injected datagram loss on every link (API and GCS, both directions), percent 0..100;
+    /// passed to `sitl` as --api-loss / --gcs-loss.
+    pub link_loss_pct: f64,
+    /// Injected one-way latency on every link, ms (--api-latency / --gcs-latency).
+    pub link_latency_ms: f64,
+    /// Injected jitter on every link, ms: delay uniform in latency +- jitter (--*-jitter).
+    pub link_jitter_ms: f64,
+    /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
+    pub link_fault_seed: Option<u32>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -511,6 +528,15 @@ impl Validator<'_> {
             Ok(v)
         } else {
             Err(self.invalid(field, v.to_string(), "must be a finite number > 0"))
+        }
+    }
+
+    /// An optional finite value >= 0 (absent: 0).
+    fn non_negative_opt(&self, field: &str, v: Option<f64>) -> Result<f64, ScenarioError> {
+        match v {
+            Some(x) if !(x.is_finite() && x >= 0.0) => Err(self.invalid(field, x.to_string(), "must be a finite number >= 0")),
+            Some(x) => Ok(x),
+            None => Ok(0.0),
         }
     }
 
@@ -857,6 +883,10 @@ impl Validator<'_> {
             gcs_bind_base_port: None,
             takeoff_alt_m: None,
             wind_ned_mps: None,
+            link_loss_pct: None,
+            link_latency_ms: None,
+            link_jitter_ms: None,
+            link_fault_seed: None,
         };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
@@ -873,6 +903,15 @@ impl Validator<'_> {
             }
             None => [0.0; 3],
         };
+        let link_loss_pct = match s.link_loss_pct {
+            Some(p) if !(p.is_finite() && (0.0..=100.0).contains(&p)) => {
+                return Err(self.invalid("plant.sitl.link_loss_pct", p.to_string(), "must be a percentage in 0..100"));
+            }
+            Some(p) => p,
+            None => 0.0,
+        };
+        let link_latency_ms = self.non_negative_opt("plant.sitl.link_latency_ms", s.link_latency_ms)?;
+        let link_jitter_ms = self.non_negative_opt("plant.sitl.link_jitter_ms", s.link_jitter_ms)?;
         Ok(SitlSpec {
             binary: s.binary.as_ref().map(PathBuf::from),
             api_base_port: s.api_base_port.unwrap_or(14540),
@@ -880,6 +919,10 @@ impl Validator<'_> {
             gcs_bind_base_port: s.gcs_bind_base_port.unwrap_or(18570),
             takeoff_alt_m,
             wind_ned_mps: wind,
+            link_loss_pct,
+            link_latency_ms,
+            link_jitter_ms,
+            link_fault_seed: s.link_fault_seed,
         })
     }
 

@@ -49,6 +49,15 @@ enum Command {
         /// Continue from this scenario time (s) instead (implies --resume).
         #[arg(long, value_name = "SECONDS")]
         resume_at: Option<f64>,
+        /// Injected packet loss on every sitl link, percent (overrides plant.sitl.link_loss_pct).
+        #[arg(long, value_name = "PCT")]
+        link_loss: Option<f64>,
+        /// Injected latency on every sitl link, ms (overrides plant.sitl.link_latency_ms).
+        #[arg(long, value_name = "MS")]
+        link_latency: Option<f64>,
+        /// Injected jitter on every sitl link, ms (overrides plant.sitl.link_jitter_ms).
+        #[arg(long, value_name = "MS")]
+        link_jitter: Option<f64>,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -89,8 +98,8 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at } => {
-            cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at)
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter } => {
+            cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter])
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
@@ -124,6 +133,7 @@ fn cmd_run(
     sitl: Option<PathBuf>,
     resume: bool,
     resume_at: Option<f64>,
+    link: [Option<f64>; 3],
 ) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
@@ -135,6 +145,9 @@ fn cmd_run(
             return Ok(ExitCode::from(2));
         }
         scn.speedup = k;
+    }
+    if let Some(code) = link_overrides(&mut scn, link) {
+        return Ok(code);
     }
     if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
@@ -201,6 +214,35 @@ fn cmd_run(
     print!("{}", report::render_summary(&summary));
     println!("results in {}", dir.display());
     Ok(if summary.checks_passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// --link-loss / --link-latency / --link-jitter into the scenario's plant.sitl (exit 2 if out of
+/// range or the plant is not sitl).
+fn link_overrides(scn: &mut Scenario, [loss, latency, jitter]: [Option<f64>; 3]) -> Option<ExitCode> {
+    if loss.is_none() && latency.is_none() && jitter.is_none() {
+        return None;
+    }
+    let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
+        eprintln!("offboard: --link-loss / --link-latency / --link-jitter apply to plant.kind = \"sitl\"");
+        return Some(ExitCode::from(2));
+    };
+    if let Some(p) = loss {
+        if !(p.is_finite() && (0.0..=100.0).contains(&p)) {
+            eprintln!("offboard: --link-loss {p}: must be a percentage in 0..100");
+            return Some(ExitCode::from(2));
+        }
+        spec.link_loss_pct = p;
+    }
+    for (flag, v, dst) in [("--link-latency", latency, &mut spec.link_latency_ms), ("--link-jitter", jitter, &mut spec.link_jitter_ms)] {
+        if let Some(ms) = v {
+            if !(ms.is_finite() && ms >= 0.0) {
+                eprintln!("offboard: {flag} {ms}: must be a finite number >= 0");
+                return Some(ExitCode::from(2));
+            }
+            *dst = ms;
+        }
+    }
+    None
 }
 
 fn cmd_analyze(path: PathBuf, json: bool, out: Option<PathBuf>) -> anyhow::Result<ExitCode> {

@@ -117,6 +117,27 @@ fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf, RunError>
     }
 }
 
+/// `sitl` flags for the scenario's injected link faults: the same loss, latency and jitter on
+/// the API and GCS links; none when the links are clean, so sitl keeps its defaults.
+fn link_fault_args(spec: &SitlSpec) -> Vec<String> {
+    let mut a = Vec::new();
+    if spec.link_loss_pct > 0.0 || spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0 {
+        for link in ["api", "gcs"] {
+            a.push(format!("--{link}-loss"));
+            a.push(spec.link_loss_pct.to_string());
+            a.push(format!("--{link}-latency"));
+            a.push(spec.link_latency_ms.to_string());
+            a.push(format!("--{link}-jitter"));
+            a.push(spec.link_jitter_ms.to_string());
+        }
+    }
+    if let Some(seed) = spec.link_fault_seed {
+        a.push("--fault-seed".into());
+        a.push(seed.to_string());
+    }
+    a
+}
+
 /// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up, and wait for
 /// its N READY lines.
 fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProcess, RunError> {
@@ -134,6 +155,7 @@ fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProc
         .arg(spec.bind_base_port.to_string())
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
+        .args(link_fault_args(spec))
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -331,7 +353,18 @@ pub fn run_sitl(
             let hold = [v.p_n[0], v.p_n[1], v.p_n[2], 0.0, 0.0, v.euler[2]];
             fleet.stream_pose(i, Some(hold))?;
             let sp = PositionTarget { position: Some([hold[0], hold[1], hold[2]]), yaw: Some(hold[5]), ..PositionTarget::default() };
-            fleet.enter_offboard(i, &sp).await?;
+            // On a lossy link the setpoint sent before DO_SET_MODE may be lost, and the vehicle
+            // then refuses OFFBOARD as temporarily rejected: retry while the stream catches up.
+            let mut tries = 0;
+            loop {
+                match fleet.enter_offboard(i, &sp).await {
+                    Err(crate::fleet::FleetError::CommandRejected { result: 1, .. }) if tries < 20 => {
+                        tries += 1;
+                        tokio::time::sleep(Duration::from_millis(100)).await;
+                    }
+                    r => break r?,
+                }
+            }
         }
         Ok::<(), crate::fleet::FleetError>(())
     })
