@@ -125,6 +125,8 @@ fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     ))
 }
 
+// One parameter per `offboard run` flag group; a struct would only rename them.
+#[allow(clippy::too_many_arguments)]
 fn cmd_run(
     path: PathBuf,
     out: Option<PathBuf>,
