@@ -18,16 +18,9 @@ pub struct NavInput {
     pub on_ground: bool,
 }
 
-/// The active x_d..psi_d with feed-forward terms, as the core's `Setpoint` wants them.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Target {
-    pub p_n: [f64; 3],
-    pub v_ff_n: [f64; 3],
-    pub a_ff_n: [f64; 3],
-    pub euler: [f64; 3],
-    pub euler_rate_ff: [f64; 3],
-    pub euler_acc_ff: [f64; 3],
-}
+/// The active x_d..psi_d with feed-forward terms: exactly what the inner loop tracks, so the
+/// commander hands the core's own `Setpoint` over without a conversion.
+pub type Target = crate::core::Setpoint;
 
 /// Home: the NED origin of the local frame is where the vehicle's `home.p_n` is.
 #[derive(Debug, Clone, Copy, PartialEq)]

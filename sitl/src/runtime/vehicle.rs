@@ -4,9 +4,9 @@
 
 use super::link::{Link, Tlog};
 use crate::autopilot::{
-    Autopilot, Config, Event, Home, NavInput, OneShot, ParamGroup, SetpointReject, Stream, Target,
+    Autopilot, Config, Event, Home, NavInput, OneShot, ParamGroup, SetpointReject, Stream,
 };
-use crate::core::{Setpoint, Vehicle};
+use crate::core::Vehicle;
 use proto::types::{
     sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
     GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus, SystemStatus,
@@ -54,17 +54,6 @@ pub struct Slot {
 fn nav_of(v: &Vehicle) -> NavInput {
     let s = v.state();
     NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
-}
-
-fn setpoint_of(t: &Target) -> Setpoint {
-    Setpoint {
-        p_n: t.p_n,
-        v_ff_n: t.v_ff_n,
-        a_ff_n: t.a_ff_n,
-        euler: t.euler,
-        euler_rate_ff: t.euler_rate_ff,
-        euler_acc_ff: t.euler_acc_ff,
-    }
 }
 
 fn ms(t: f64) -> u32 {
@@ -348,7 +337,7 @@ impl Slot {
         let nav = nav_of(&self.vehicle);
         let target = self.ap.update(t, &nav);
         self.sync_armed();
-        self.vehicle.step(dt, &setpoint_of(&target));
+        self.vehicle.step(dt, &target);
         let t1 = t + dt;
         let current = if self.vehicle.armed() { 10.0 } else { 0.3 };
         self.consumed_mah += current * dt / 3.6;
