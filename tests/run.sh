@@ -11,11 +11,15 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -r tests/requirements-nodeps.txt
 
-# offboard links the system OpenBLAS (with LAPACK) for Clarabel's SDP cones (NI-constrained
-# identification); install Debian's libopenblas-dev once if it is missing (needs root or sudo).
-if ! ldconfig -p | grep -q libopenblas; then
+# System packages the build and the tests need, installed once if missing (needs root or sudo):
+# Debian's libopenblas-dev (offboard links the system OpenBLAS, with LAPACK, for Clarabel's SDP
+# cones in the NI-constrained identification) and tmux (test_monitor.py drives the terminal UI).
+missing=()
+ldconfig -p | grep libopenblas >/dev/null || missing+=(libopenblas-dev)
+command -v tmux >/dev/null || missing+=(tmux)
+if [ ${#missing[@]} -gt 0 ]; then
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  $SUDO apt-get update && $SUDO apt-get install -y libopenblas-dev
+  $SUDO apt-get update && $SUDO apt-get install -y "${missing[@]}"
 fi
 
 # One profile for everything: the cross-process tests fly real-time vehicles, so they want
