@@ -3,42 +3,18 @@
 //! and reports the formation reached (exit 0) with one tlog per vehicle.
 //!
 //! Needs the `sitl` executable beside `offboard` (built by `cargo test --workspace` or
-//! `cargo build -p sitl`); without it the test says so and does nothing.
+//! `cargo build -p sitl`); without it the test says so and skips, and fails when env CI is set.
 
-use std::net::UdpSocket;
-use std::path::PathBuf;
+mod runner_common;
+use runner_common::*;
 use std::process::Command;
-
-fn free_base(n: u16) -> (u16, u16) {
-    let start = 30000 + (std::process::id() % 500) as u16 * 20;
-    for k in 0..200u16 {
-        let api = start.wrapping_add(k * 20) % 20000 + 30000;
-        let bind = api + 10;
-        let ok = (0..n).all(|i| {
-            UdpSocket::bind(("127.0.0.1", api + i)).is_ok()
-                && UdpSocket::bind(("127.0.0.1", bind + i)).is_ok()
-                && UdpSocket::bind(("127.0.0.1", bind + 5 + i)).is_ok()
-        });
-        if ok {
-            return (api, bind);
-        }
-    }
-    panic!("no free UDP ports");
-}
 
 #[test]
 fn two_vehicles_fly_a_formation_and_land() {
-    let offboard = PathBuf::from(env!("CARGO_BIN_EXE_offboard"));
-    let sitl = offboard.with_file_name(format!("sitl{}", std::env::consts::EXE_SUFFIX));
-    if !sitl.is_file() {
-        eprintln!("skipped: {} not built (cargo build -p sitl)", sitl.display());
-        return;
-    }
-    let (api, bind) = free_base(2);
-    // Not the default 18570: tests run in parallel with other SITL tests.
-    let gcs_bind = bind + 5;
-    let dir = std::env::temp_dir().join(format!("offboard-sitl-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let Some(sitl) = sitl() else { return };
+    // Not the default 18570 for the GCS link: tests run in parallel with other SITL tests.
+    let [api, bind, gcs_bind, _] = free_ports(2);
+    let dir = temp_dir("sitl-flight");
     let scn = format!(
         r#"
 name = "two-sitl"
@@ -57,30 +33,7 @@ api_base_port = {api}
 bind_base_port = {bind}
 gcs_bind_base_port = {gcs_bind}
 takeoff_alt_m = 2.0
-[controller]
-beta = 1.0
-rate_hz = 50.0
-feedforward = true
-[controller.x]
-gain = 2.0
-poles = [-2.0]
-[controller.y]
-gain = 2.0
-zeros = [-1.0]
-poles = [-4.0]
-[controller.z]
-gain = 2.0
-zeros = [-1.0]
-poles = [-4.0]
-[controller.roll]
-gain = 5.0
-poles = [-5.0, -10.0]
-[controller.pitch]
-gain = 5.0
-poles = [-5.0, -10.0]
-[controller.yaw]
-gain = 5.0
-poles = [-5.0, -10.0]
+{CONTROLLER}
 [[phases]]
 start_s = 0.0
 reference = [2.0, 1.5, -3.0, 0.0, 0.0, 0.0]
@@ -92,7 +45,7 @@ min_separation_m = 1.0
     );
     let f = dir.join("two-sitl.toml");
     std::fs::write(&f, scn).unwrap();
-    let out = Command::new(&offboard)
+    let out = Command::new(offboard())
         .arg("run")
         .arg(&f)
         .arg("--out")
