@@ -1,10 +1,11 @@
 //! The flight-mode state machine: arming and pre-arm checks, PX4 modes, offboard rules
 //! (MAVLINK_CLIENTS.md §3), takeoff/land/hold setpoint generation, landing detection with
-//! COM_DISARM_LAND auto-disarm, the offboard-loss failsafe (COM_OBL_RC_ACT) and the geofence.
+//! COM_DISARM_LAND auto-disarm, the failsafes (offboard loss COM_OBL_RC_ACT, GCS data-link loss
+//! COM_DL_LOSS_T / NAV_DLL_ACT / COM_DLL_EXCEPT, geofence breach GF_ACTION) and the geofence.
 //!
 //! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
 
-use super::params::ApConfig;
+use super::params::{dll_act, dll_except, gf_act, ApConfig};
 pub use proto::types::{LandedState, Severity};
 use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget};
 
@@ -100,6 +101,43 @@ const TAKEOFF_DONE_SPEED: f64 = 0.2;
 const LAND_BELOW_GROUND_M: f64 = 0.3;
 /// PX4's force codes for COMPONENT_ARM_DISARM p2.
 pub const FORCE_MAGIC: [f64; 2] = [21196.0, 2989.0];
+/// HEARTBEAT.type of a ground control station (MAV_TYPE_GCS): the only sender that counts for
+/// the data-link detector (an offboard computer's MAV_TYPE_ONBOARD_CONTROLLER does not).
+pub const MAV_TYPE_GCS: u8 = 6;
+/// A geofence hold point lies this far inside the fence (m), so tracking error at the hold does
+/// not breach again; on a fence smaller than twice this, half the fence instead.
+pub const GF_HOLD_INSIDE_M: f64 = 0.5;
+
+/// What raised a failsafe: its STATUSTEXT, and whether COM_OBL_LAND_T applies to its hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum FailsafeCause {
+    OffboardLost,
+    GcsLost,
+    Geofence,
+}
+
+impl FailsafeCause {
+    fn text(self) -> &'static str {
+        match self {
+            FailsafeCause::OffboardLost => "offboard lost",
+            FailsafeCause::GcsLost => "GCS connection lost",
+            FailsafeCause::Geofence => "geofence breached",
+        }
+    }
+}
+
+/// What a failsafe does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum FailsafeAction {
+    /// POSCTL at the current position.
+    PositionHold,
+    /// AUTO.LOITER at the current position.
+    Hold,
+    /// AUTO.LOITER at the given point (the geofence hold).
+    HoldAt([f64; 3]),
+    /// AUTO.LAND where the vehicle is.
+    Land,
+}
 
 /// The commander: mode, arming, and the setpoint it feeds the inner loop.
 #[derive(Debug, Clone)]
@@ -128,6 +166,19 @@ pub struct Commander {
     /// When the offboard-loss failsafe started holding (cleared by any other mode change):
     /// COM_OBL_LAND_T counts from here.
     failsafe_hold_since: Option<f64>,
+    /// Sim time of the last GCS HEARTBEAT; None until one is heard (the detector is off until then).
+    gcs_last_hb: Option<f64>,
+    /// The data link counts as lost (silence > COM_DL_LOSS_T after a GCS was heard).
+    gcs_lost: bool,
+    /// NAV_DLL_ACT was applied (or had nothing to do) for the current loss.
+    dll_handled: bool,
+    /// The COM_DLL_EXCEPT exemption was announced for the current loss.
+    dll_except_reported: bool,
+    /// The vehicle's own position is outside the fence and GF_ACTION has acted on it; cleared
+    /// when it is back inside.
+    gf_breached: bool,
+    /// An OFFBOARD target held at the fence was announced (cleared when the target is inside).
+    gf_target_reported: bool,
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
@@ -189,6 +240,12 @@ impl Commander {
             target: hold,
             last_t: 0.0,
             failsafe_hold_since: None,
+            gcs_last_hb: None,
+            gcs_lost: false,
+            dll_handled: true,
+            dll_except_reported: false,
+            gf_breached: false,
+            gf_target_reported: false,
         }
     }
 
@@ -211,6 +268,21 @@ impl Commander {
 
     pub fn landed(&self) -> bool {
         self.landed
+    }
+
+    /// A GCS was heard and then silent for more than COM_DL_LOSS_T (until it is heard again).
+    pub fn data_link_lost(&self) -> bool {
+        self.gcs_lost
+    }
+
+    /// Sim time of the last GCS HEARTBEAT (None: no GCS heard yet, loss detection off).
+    pub fn gcs_last_heartbeat(&self) -> Option<f64> {
+        self.gcs_last_hb
+    }
+
+    /// The vehicle is outside the geofence and GF_ACTION acted (until it is back inside).
+    pub fn geofence_breached(&self) -> bool {
+        self.gf_breached
     }
 
     /// Setpoints rejected so far (non-finite, empty, outside the geofence).
@@ -271,6 +343,142 @@ impl Commander {
         let de = p[1] - self.home.p_n[1];
         let up = self.home.p_n[2] - p[2];
         (cfg.gf_max_hor <= 0.0 || dn.hypot(de) <= cfg.gf_max_hor) && (cfg.gf_max_ver <= 0.0 || up <= cfg.gf_max_ver)
+    }
+
+    /// `p` limited to the fence shrunk by the hold margin (radius R', height H' below): the
+    /// fence is a cylinder over home, a product of a disk and an interval, so the nearest point
+    /// of it is the per-part projection; a point already inside R', H' is returned unchanged.
+    fn clamp_inside(&self, p: [f64; 3], cfg: &ApConfig) -> [f64; 3] {
+        let inner = |max: f64| (max - GF_HOLD_INSIDE_M).max(0.5 * max);
+        let mut q = p;
+        if cfg.gf_max_hor > 0.0 {
+            let (dn, de) = (p[0] - self.home.p_n[0], p[1] - self.home.p_n[1]);
+            let r = dn.hypot(de);
+            let r_in = inner(cfg.gf_max_hor);
+            if r > r_in {
+                q[0] = self.home.p_n[0] + dn * r_in / r;
+                q[1] = self.home.p_n[1] + de * r_in / r;
+            }
+        }
+        if cfg.gf_max_ver > 0.0 {
+            let h_in = inner(cfg.gf_max_ver);
+            if self.home.p_n[2] - p[2] > h_in {
+                q[2] = self.home.p_n[2] - h_in;
+            }
+        }
+        q
+    }
+
+    /// GF_ACTION: the vehicle's own position outside GF_MAX_HOR_DIST / GF_MAX_VER_DIST (pushed
+    /// by wind, or the fence shrunk by PARAM_SET) while armed in the air. Acts once per breach;
+    /// a landing (AUTO.LAND) is not interrupted.
+    fn check_geofence(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
+        if self.in_geofence(nav.p_n, cfg) {
+            if self.gf_breached {
+                self.gf_breached = false;
+                self.say(Severity::Info, "Geofence: back inside");
+            }
+            return;
+        }
+        if self.gf_breached || cfg.gf_action == gf_act::NONE || !self.armed || self.landed {
+            return;
+        }
+        if self.mode == FlightMode::AutoLand {
+            return;
+        }
+        self.gf_breached = true;
+        let dn = nav.p_n[0] - self.home.p_n[0];
+        let de = nav.p_n[1] - self.home.p_n[1];
+        let up = self.home.p_n[2] - nav.p_n[2];
+        self.say(
+            Severity::Critical,
+            format!(
+                "Geofence breached: {:.1} m from home (GF_MAX_HOR_DIST {:.1}), {:.1} m up (GF_MAX_VER_DIST {:.1})",
+                dn.hypot(de),
+                cfg.gf_max_hor,
+                up,
+                cfg.gf_max_ver
+            ),
+        );
+        match cfg.gf_action {
+            gf_act::HOLD => {
+                let at = self.clamp_inside(nav.p_n, cfg);
+                self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::HoldAt(at), "hold at the fence");
+            }
+            gf_act::RETURN => self.failsafe(
+                now,
+                nav,
+                cfg,
+                FailsafeCause::Geofence,
+                FailsafeAction::Land,
+                "land (GF_ACTION 3: no Return mode)",
+            ),
+            gf_act::LAND => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Land, "land"),
+            // WARNING: the text above is the whole action.
+            _ => {}
+        }
+    }
+
+    /// HEARTBEAT received on `link`. Only a ground station's (MAV_TYPE_GCS) feeds the data-link
+    /// detector: the first one switches it on, one after a loss is announced as the regain.
+    pub fn on_heartbeat(&mut self, now: f64, link: usize, mav_type: u8) {
+        if mav_type != MAV_TYPE_GCS {
+            return;
+        }
+        if self.gcs_last_hb.is_none() {
+            self.say(Severity::Info, format!("Data link: GCS heard on link {link}, loss detection on (COM_DL_LOSS_T)"));
+        }
+        self.gcs_last_hb = Some(self.gcs_last_hb.map_or(now, |t| t.max(now)));
+        if self.gcs_lost {
+            self.gcs_lost = false;
+            self.dll_handled = true;
+            self.say(Severity::Info, "Data link regained");
+        }
+    }
+
+    /// COM_DL_LOSS_T / NAV_DLL_ACT / COM_DLL_EXCEPT, evaluated every tick while the link is
+    /// lost (as PX4's failsafe state machine): the action is taken once, when the vehicle is
+    /// armed in the air, not landing and not in an excepted mode; a later mode command is the
+    /// operator's decision and stands.
+    fn check_data_link(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
+        let Some(last) = self.gcs_last_hb else { return };
+        if !self.gcs_lost && now - last > cfg.dl_loss_t {
+            self.gcs_lost = true;
+            self.dll_handled = cfg.nav_dll_act == dll_act::NONE;
+            self.dll_except_reported = false;
+            self.say(
+                Severity::Critical,
+                format!("Connection to ground station lost ({:.1} s without GCS heartbeat, COM_DL_LOSS_T)", now - last),
+            );
+        }
+        if !self.gcs_lost || self.dll_handled {
+            return;
+        }
+        if !self.armed || self.landed || self.mode == FlightMode::AutoLand {
+            return;
+        }
+        let excepted = match self.mode {
+            FlightMode::Offboard => cfg.dll_except & dll_except::OFFBOARD != 0,
+            FlightMode::AutoLoiter | FlightMode::AutoTakeoff => cfg.dll_except & dll_except::AUTO_MODES != 0,
+            _ => false,
+        };
+        if excepted {
+            if !self.dll_except_reported {
+                self.dll_except_reported = true;
+                let text = format!("Data link lost: no action in {} (COM_DLL_EXCEPT)", self.mode.name());
+                self.say(Severity::Warning, text);
+            }
+            return;
+        }
+        self.dll_handled = true;
+        let (action, what) = match cfg.nav_dll_act {
+            dll_act::HOLD => (FailsafeAction::Hold, "hold"),
+            dll_act::RETURN => (FailsafeAction::Land, "land (NAV_DLL_ACT 2: no Return mode)"),
+            dll_act::LAND => (FailsafeAction::Land, "land"),
+            // NONE is handled above; the others are refused by the parameter table.
+            _ => return,
+        };
+        self.failsafe(now, nav, cfg, FailsafeCause::GcsLost, action, what);
     }
 
     /// SET_POSITION_TARGET_LOCAL_NED (already translated; frame checked by the receiver).
@@ -447,6 +655,10 @@ impl Commander {
                 Some("PreArm: not in an armable mode (LAND)".to_string())
             } else if self.mode == FlightMode::Offboard && !self.offboard_signal(now, cfg) {
                 Some("PreArm: no offboard setpoint stream".to_string())
+            } else if self.gcs_lost && cfg.nav_dll_act != dll_act::NONE {
+                // As PX4: with a data-link-loss action configured, no take-off without the GCS
+                // that was connected (a vehicle that never heard a GCS arms as before).
+                Some("PreArm: no connection to the ground control station (NAV_DLL_ACT)".to_string())
             } else {
                 None
             };
@@ -560,18 +772,36 @@ impl Commander {
     }
 
     fn offboard_failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
-        let (mode, what) = match cfg.obl_rc_act {
-            4 | 3 | 6 | 7 => (FlightMode::AutoLand, "land"),
-            5 => (FlightMode::AutoLoiter, "hold"),
-            _ => (FlightMode::Posctl, "position hold"),
+        let (action, what) = match cfg.obl_rc_act {
+            4 | 3 | 6 | 7 => (FailsafeAction::Land, "land"),
+            5 => (FailsafeAction::Hold, "hold"),
+            _ => (FailsafeAction::PositionHold, "position hold"),
         };
-        self.say(Severity::Critical, format!("Failsafe: offboard lost, activating {what}"));
-        if mode == FlightMode::AutoLand && !self.armed {
-            self.enter(now, FlightMode::Posctl, nav, cfg);
-        } else {
+        self.failsafe(now, nav, cfg, FailsafeCause::OffboardLost, action, what);
+    }
+
+    /// Every failsafe goes through here: announce, switch mode (a landing when disarmed becomes
+    /// a position hold), and start COM_OBL_LAND_T for an offboard-loss hold. A hold action on a
+    /// vehicle that is already holding (POSCTL or Hold) keeps its mode and timers and only moves
+    /// the hold point when one is given, so a second failsafe does not undo the first one's
+    /// landing timer. Home, parameters, arming and the setpoint history are untouched.
+    fn failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig, cause: FailsafeCause, action: FailsafeAction, what: &str) {
+        self.say(Severity::Critical, format!("Failsafe: {}, activating {what}", cause.text()));
+        let holding = matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter);
+        let mode = match action {
+            FailsafeAction::PositionHold => FlightMode::Posctl,
+            FailsafeAction::Hold | FailsafeAction::HoldAt(_) => FlightMode::AutoLoiter,
+            FailsafeAction::Land if !self.armed => FlightMode::Posctl,
+            FailsafeAction::Land => FlightMode::AutoLand,
+        };
+        let hold_kind = matches!(mode, FlightMode::Posctl | FlightMode::AutoLoiter);
+        if !(hold_kind && holding) {
             self.enter(now, mode, nav, cfg);
         }
-        if matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter) {
+        if let FailsafeAction::HoldAt(p) = action {
+            self.hold = hold_at(p, nav.euler[2]);
+        }
+        if cause == FailsafeCause::OffboardLost && matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter) {
             self.failsafe_hold_since = Some(now);
         }
     }
@@ -600,6 +830,8 @@ impl Commander {
         if self.mode == FlightMode::Offboard && !self.offboard_signal(now, cfg) {
             self.offboard_failsafe(now, nav, cfg);
         }
+        self.check_data_link(now, nav, cfg);
+        self.check_geofence(now, nav, cfg);
         self.failsafe_land_timeout(now, nav, cfg);
         let target = match self.mode {
             FlightMode::Posctl | FlightMode::AutoLoiter => self.hold,
@@ -665,6 +897,13 @@ impl Commander {
                     for (p, vi) in self.of_p.iter_mut().zip(v) {
                         *p += vi * dt;
                     }
+                    // A velocity stream stops at the fence (less the hold margin) instead of
+                    // flying the vehicle out of it; the feed-forward would push on outwards.
+                    let limited = self.clamp_inside(self.of_p, cfg);
+                    if limited != self.of_p {
+                        self.of_p = limited;
+                        t.v_ff_n = [0.0; 3];
+                    }
                     t.p_n = self.of_p;
                 }
             }
@@ -677,6 +916,20 @@ impl Commander {
                     yaw_rate = r;
                 }
             }
+        }
+        if !self.in_geofence(t.p_n, cfg) {
+            // A target the fence no longer contains (GF_MAX_* shrunk under a held setpoint):
+            // fly to the fence, not out of it. New setpoints outside are rejected on arrival.
+            t.p_n = self.clamp_inside(t.p_n, cfg);
+            t.v_ff_n = [0.0; 3];
+            t.a_ff_n = [0.0; 3];
+            self.of_p = t.p_n;
+            if !self.gf_target_reported {
+                self.gf_target_reported = true;
+                self.say(Severity::Warning, "Geofence: offboard target outside the fence, held at the fence");
+            }
+        } else {
+            self.gf_target_reported = false;
         }
         t.euler = [0.0, 0.0, self.of_yaw];
         t.euler_rate_ff = [0.0, 0.0, yaw_rate];

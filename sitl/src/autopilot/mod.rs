@@ -22,7 +22,10 @@ pub mod commander;
 pub mod params;
 pub mod telemetry;
 
-pub use commander::{euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target};
+pub use commander::{
+    euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
+    MAV_TYPE_GCS,
+};
 pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
@@ -199,12 +202,23 @@ impl Autopilot {
     /// change, if any, that the runtime must apply to the vehicle.
     pub fn param_set(&mut self, name: &str, value: ParamValue) -> (Option<usize>, Option<ParamChange>) {
         match self.params.set(name, value) {
-            Ok(change) => (Some(change.index), Some(change)),
+            Ok(change) => {
+                if let Some(text) = self.params.config().ap.action_note(name) {
+                    self.extra_events.push(Event::StatusText { severity: Severity::Notice, text });
+                }
+                (Some(change.index), Some(change))
+            }
             Err(e) => {
                 self.extra_events.push(Event::StatusText { severity: Severity::Warning, text: format!("Param set refused: {e}") });
                 (self.params.index_of(name), None)
             }
         }
+    }
+
+    /// HEARTBEAT from a peer on `link` (`mav_type` = its HEARTBEAT.type): GCS heartbeats
+    /// (MAV_TYPE_GCS) drive the COM_DL_LOSS_T / NAV_DLL_ACT data-link-loss failsafe.
+    pub fn on_heartbeat(&mut self, now: f64, link: usize, mav_type: u8) {
+        self.commander.on_heartbeat(now, link, mav_type);
     }
 
     /// One physics tick of the autopilot: yields the inner loop's setpoint.

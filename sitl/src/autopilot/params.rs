@@ -40,6 +40,90 @@ pub struct ApConfig {
     pub obl_land_t: f64,
     /// SIM_* link faults injected by the runtime (runtime::faults; `sitl --api-loss` etc.).
     pub link_faults: LinkFaultParams,
+    /// COM_DL_LOSS_T (s, sim time): GCS silence (no HEARTBEAT of MAV_TYPE_GCS on any link, after
+    /// one was heard) before the data link counts as lost. PX4: INT32, 10, 5..300; 1 s allowed here
+    /// so sped-up simulations can test it quickly.
+    pub dl_loss_t: f64,
+    /// NAV_DLL_ACT: data-link-loss action, PX4 values: 0 none (PX4 default), 1 hold, 2 return (no
+    /// Return mode here: lands, and says so), 3 land. 5 terminate and 6 lockdown are refused
+    /// (this vehicle has no flight termination).
+    pub nav_dll_act: i32,
+    /// COM_DLL_EXCEPT bitmask (PX4): modes in which data-link loss triggers no action. Bit 1 auto
+    /// modes (Hold, Takeoff, Land), bit 2 Offboard; bits 0 (Mission), 3 (External), 4 (Altitude
+    /// cruise) are accepted and have no mode to apply to here.
+    pub dll_except: i32,
+    /// GF_ACTION: geofence breach action by the vehicle's own position, PX4 values: 0 none,
+    /// 1 warning, 2 hold at the fence (PX4 default), 3 return (lands here, and says so), 5 land.
+    /// 4 terminate is refused.
+    pub gf_action: i32,
+}
+
+/// NAV_DLL_ACT values (PX4 commander_params).
+pub mod dll_act {
+    pub const NONE: i32 = 0;
+    pub const HOLD: i32 = 1;
+    pub const RETURN: i32 = 2;
+    pub const LAND: i32 = 3;
+    pub const TERMINATE: i32 = 5;
+    pub const LOCKDOWN: i32 = 6;
+}
+
+/// GF_ACTION values (PX4 geofence params).
+pub mod gf_act {
+    pub const NONE: i32 = 0;
+    pub const WARNING: i32 = 1;
+    pub const HOLD: i32 = 2;
+    pub const RETURN: i32 = 3;
+    pub const TERMINATE: i32 = 4;
+    pub const LAND: i32 = 5;
+}
+
+/// COM_DLL_EXCEPT bits (PX4).
+pub mod dll_except {
+    pub const MISSION: i32 = 1;
+    pub const AUTO_MODES: i32 = 2;
+    pub const OFFBOARD: i32 = 4;
+}
+
+impl ApConfig {
+    /// Refuses the failsafe actions this vehicle cannot perform (PARAM_SET and params files get
+    /// the reason; the old value stays). Mapped values are accepted: see [`ApConfig::action_note`].
+    ///
+    /// # Errors
+    /// Why the value is not supported.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.nav_dll_act {
+            dll_act::NONE | dll_act::HOLD | dll_act::RETURN | dll_act::LAND => {}
+            dll_act::TERMINATE | dll_act::LOCKDOWN => {
+                return Err(format!(
+                    "{} ({}) not supported: no flight termination on this vehicle; use 1 (hold) or 3 (land)",
+                    self.nav_dll_act,
+                    if self.nav_dll_act == dll_act::TERMINATE { "terminate" } else { "lockdown" }
+                ))
+            }
+            v => return Err(format!("{v} is not a PX4 NAV_DLL_ACT value (0 none, 1 hold, 2 return, 3 land)")),
+        }
+        match self.gf_action {
+            gf_act::TERMINATE => {
+                Err("4 (terminate) not supported: no flight termination on this vehicle; use 2 (hold) or 5 (land)".to_string())
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// The STATUSTEXT for an accepted value that this vehicle maps onto another action
+    /// (Return -> Land: there is no Return mode), so the mapping is never silent.
+    pub fn action_note(&self, name: &str) -> Option<String> {
+        match name {
+            "NAV_DLL_ACT" if self.nav_dll_act == dll_act::RETURN => {
+                Some("NAV_DLL_ACT 2 (return): no Return mode here, data-link loss will land".to_string())
+            }
+            "GF_ACTION" if self.gf_action == gf_act::RETURN => {
+                Some("GF_ACTION 3 (return): no Return mode here, a geofence breach will land".to_string())
+            }
+            _ => None,
+        }
+    }
 }
 
 /// Injected link faults, index 0 the API link, 1 the GCS link, both directions: loss (%),
@@ -69,6 +153,10 @@ impl Default for ApConfig {
             gf_max_ver: 120.0,
             obl_land_t: 0.0,
             link_faults: LinkFaultParams::default(),
+            dl_loss_t: 10.0,
+            nav_dll_act: dll_act::NONE,
+            dll_except: 0,
+            gf_action: gf_act::HOLD,
         }
     }
 }
@@ -331,6 +419,19 @@ fn all_defs() -> Vec<ParamDef> {
             c.ap.link_faults.seed = v as u64
         }),
     ]);
+    // GCS data-link loss and the geofence action (PX4 names, types and defaults; appended).
+    d.extend([
+        int("COM_DL_LOSS_T", 1.0, 300.0, false, ParamGroup::Autopilot, |c| c.ap.dl_loss_t, |c, v| c.ap.dl_loss_t = v),
+        int("NAV_DLL_ACT", 0.0, 6.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.nav_dll_act), |c, v| {
+            c.ap.nav_dll_act = v as i32
+        }),
+        int("COM_DLL_EXCEPT", 0.0, 31.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.dll_except), |c, v| {
+            c.ap.dll_except = v as i32
+        }),
+        int("GF_ACTION", 0.0, 5.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.gf_action), |c, v| {
+            c.ap.gf_action = v as i32
+        }),
+    ]);
     d
 }
 
@@ -438,6 +539,7 @@ impl ParamTable {
         }
         c.gains.validate().map_err(|e| e.to_string())?;
         c.wind.validate().map_err(|e| e.to_string())?;
+        c.ap.validate()?;
         Ok(())
     }
 }

@@ -282,11 +282,12 @@ impl Slot {
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
                 }
             }
+            // A GCS heartbeat on any link feeds the data-link-loss detector (COM_DL_LOSS_T).
+            Inbound::Heartbeat { mav_type, .. } => self.ap.on_heartbeat(t, link, mav_type),
             // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
             // --signing-key (a key sent over UDP would travel in clear text; §8.1 wants a secure
             // link, and the tlog never records it).
-            Inbound::Heartbeat { .. }
-            | Inbound::MissionAck { .. }
+            Inbound::MissionAck { .. }
             | Inbound::SetupSigning { .. }
             | Inbound::Other(_) => {}
         }
