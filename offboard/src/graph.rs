@@ -139,6 +139,9 @@ impl Graph {
             }
         }
         let mut neighbours = vec![Vec::new(); n];
+        // First edge index of each unordered pair: duplicate detection in O(E) instead of
+        // scanning all earlier edges (quadratic: 157 ms at 12,500 edges).
+        let mut seen: std::collections::HashMap<(usize, usize), usize> = std::collections::HashMap::with_capacity(edges.len());
         for (k, e) in edges.iter().enumerate() {
             for agent in [e.i, e.j] {
                 if agent >= n {
@@ -151,12 +154,10 @@ impl Graph {
             if !(e.w.is_finite() && e.w > 0.0) {
                 return Err(GraphError::BadWeight { edge: k, weight: e.w });
             }
-            if let Some(first) = edges[..k]
-                .iter()
-                .position(|f| (f.i == e.i && f.j == e.j) || (f.i == e.j && f.j == e.i))
-            {
+            if let Some(&first) = seen.get(&(e.i.min(e.j), e.i.max(e.j))) {
                 return Err(GraphError::DuplicateEdge { edge: k, first });
             }
+            seen.insert((e.i.min(e.j), e.i.max(e.j)), k);
             neighbours[e.i].push((e.j, e.w));
             neighbours[e.j].push((e.i, e.w));
         }
@@ -305,6 +306,17 @@ mod tests {
         for (a, b) in ev.iter().zip(want) {
             assert!((a - b).abs() < 1e-3, "{ev:?}");
         }
+    }
+
+    #[test]
+    fn duplicate_edges_name_both_indices_in_either_orientation() {
+        let e = |i, j| Edge { i, j, w: 1.0 };
+        let err = Graph::new(3, vec![e(0, 1), e(1, 2), e(2, 1)], leader_on_first(3)).unwrap_err();
+        assert_eq!(err, GraphError::DuplicateEdge { edge: 2, first: 1 });
+        let err = Graph::new(3, vec![e(1, 0), e(1, 2), e(0, 1)], leader_on_first(3)).unwrap_err();
+        assert_eq!(err, GraphError::DuplicateEdge { edge: 2, first: 0 });
+        // Same endpoints, different pairs: fine.
+        assert!(Graph::new(3, vec![e(0, 1), e(0, 2), e(1, 2)], leader_on_first(3)).is_ok());
     }
 
     #[test]

@@ -362,16 +362,18 @@ pub fn winding_phase(
 
 /// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.
 pub fn winding_grid(loops: &[TransferFunction], opts: &WindingOptions) -> Vec<f64> {
-    let mut lo = f64::INFINITY;
-    let mut hi: f64 = 0.0;
-    for l in loops {
-        for z in l.poles().iter().chain(l.zeros().iter()) {
-            let m = z.norm();
-            if m > 0.0 {
-                lo = lo.min(m);
-                hi = hi.max(m);
-            }
-        }
+    let mags = loops.iter().flat_map(|l| l.poles().into_iter().chain(l.zeros())).map(|z| z.norm());
+    grid_over_band(mags, opts)
+}
+
+/// 0, a log grid over [min, max] of the nonzero magnitudes (1 rad/s if none) widened by
+/// `opts.decades_below/above` at `opts.points_per_decade`, then ∞. Shared by the diagonal and
+/// the full-matrix winding counts so both see the same frequencies for the same band.
+fn grid_over_band(mags: impl Iterator<Item = f64>, opts: &WindingOptions) -> Vec<f64> {
+    let (mut lo, mut hi) = (f64::INFINITY, 0.0f64);
+    for m in mags.filter(|&m| m > 0.0) {
+        lo = lo.min(m);
+        hi = hi.max(m);
     }
     if !lo.is_finite() {
         lo = 1.0;
@@ -427,18 +429,7 @@ pub fn winding_diagonal(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, o
 pub fn winding_matrix(m: &StateSpace, k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
     let poles = m.poles();
     let p_open = k_eigs.len() * poles.iter().filter(|p| p.re > 0.0).count();
-    let mut lo = poles.iter().map(|p| p.norm()).filter(|&x| x > 0.0).fold(f64::INFINITY, f64::min);
-    let mut hi = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
-    if !lo.is_finite() {
-        lo = 1.0;
-        hi = 1.0;
-    }
-    let lo = lo * 10f64.powf(-opts.decades_below);
-    let hi = hi * 10f64.powf(opts.decades_above);
-    let n = (((hi / lo).log10() * opts.points_per_decade as f64).ceil() as usize).max(4);
-    let mut grid = vec![0.0];
-    grid.extend(logspace(lo, hi, n));
-    grid.push(f64::INFINITY);
+    let grid = grid_over_band(poles.iter().map(|p| p.norm()), opts);
     let p = m.n_outputs();
     let mut f = |w: f64| {
         let mw = if w.is_infinite() { m.d.map(|x| Complex::new(x, 0.0)) } else { m.freq_response(w) };
