@@ -85,6 +85,29 @@ struct RawScenario {
     checks: Option<RawChecks>,
     #[serde(default)]
     faults: Option<RawFaults>,
+    #[serde(default)]
+    deployment: Option<RawDeployment>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDeployment {
+    #[serde(default)]
+    listen_base_port: Option<u16>,
+    #[serde(default)]
+    agents: Option<Vec<RawAgentDeployment>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAgentDeployment {
+    agent: i64,
+    #[serde(default)]
+    vehicle: Option<String>,
+    #[serde(default)]
+    listen: Option<String>,
+    #[serde(default)]
+    forward: Option<Vec<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -405,6 +428,57 @@ pub struct Scenario {
     pub phases: Vec<Phase>,
     pub checks: Checks,
     pub faults: Faults,
+    /// Where each agent's process finds its vehicle and its neighbours in a per-agent
+    /// deployment (`offboard run --agent k`); defaults for one machine.
+    pub deployment: Deployment,
+}
+
+/// Default first port agents listen on for their neighbours' telemetry (agent k: base + k - 1).
+pub const DEFAULT_LISTEN_BASE_PORT: u16 = 15540;
+
+/// The per-agent deployment (`[deployment]`): one entry per agent, defaults filled in.
+/// Endpoints are kept as validated text (`udpin:HOST:PORT`, `udpout:HOST:PORT`, `HOST:PORT`) and
+/// resolved by the runner, so loading a scenario never does a name lookup.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Deployment {
+    pub agents: Vec<AgentDeployment>,
+}
+
+/// How agent i's process is wired.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentDeployment {
+    /// Its own vehicle's API link; None: as the central runner (`udpin:127.0.0.1:` api_base_port + i).
+    pub vehicle: Option<String>,
+    /// Where its neighbours' telemetry arrives: `udpin:` (forwarded to it) or `udpout:` (a
+    /// router it subscribes to with a heartbeat).
+    pub listen: String,
+    /// `HOST:PORT` addresses its own vehicle's raw datagrams are forwarded to (default: the
+    /// `udpin` listen address of each neighbour, wildcard hosts read as 127.0.0.1).
+    pub forward: Vec<String>,
+}
+
+/// Syntax of an endpoint string without resolving it: (listen, host, port). `udpin:`, `udp://`
+/// or no prefix listen; `udpout:` sends. An empty host (`udp://:14540`) is every interface.
+fn endpoint_syntax(s: &str) -> Result<(bool, &str, u16), &'static str> {
+    let (listen, rest) = if let Some(r) = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")) {
+        (false, r)
+    } else if let Some(r) = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udpin:")).or_else(|| s.strip_prefix("udp://")) {
+        (true, r)
+    } else {
+        (true, s)
+    };
+    let (host, port) = rest.rsplit_once(':').ok_or("not HOST:PORT")?;
+    let port: u16 = port.parse().map_err(|_| "the port is not a number in 1..65535")?;
+    if port == 0 {
+        return Err("the port is not a number in 1..65535");
+    }
+    if host.is_empty() && !listen {
+        return Err("udpout needs a host");
+    }
+    if host.contains(|c: char| c.is_whitespace() || c == '/' || c == ':') {
+        return Err("not a host name or IPv4 address");
+    }
+    Ok((listen, host, port))
 }
 
 impl Scenario {
@@ -582,6 +656,7 @@ impl Validator<'_> {
         let phases = self.phases(&raw.phases, n, duration_s)?;
         let checks = self.checks(raw.checks.as_ref())?;
         let faults = self.faults(raw.faults.as_ref())?;
+        let deployment = self.deployment(raw.deployment.as_ref(), &graph)?;
         let dt = 1.0 / controller.rate_hz;
         let discrete_controller = FormationController::new(
             &graph,
@@ -610,7 +685,88 @@ impl Validator<'_> {
             phases,
             checks,
             faults,
+            deployment,
         })
+    }
+
+    /// `[deployment]`: per-agent overrides on top of the one-machine defaults (agent k listens
+    /// on udpin:127.0.0.1:(listen_base_port + k - 1) and forwards to its neighbours' listen
+    /// addresses).
+    fn deployment(&self, d: Option<&RawDeployment>, graph: &Graph) -> Result<Deployment, ScenarioError> {
+        let n = graph.len();
+        let base = d.and_then(|d| d.listen_base_port).unwrap_or(DEFAULT_LISTEN_BASE_PORT);
+        if usize::from(base) + n > usize::from(u16::MAX) + 1 || base == 0 {
+            return Err(self.invalid("deployment.listen_base_port", base.to_string(), format!("leaves no room for {n} consecutive ports")));
+        }
+        let mut vehicle: Vec<Option<String>> = vec![None; n];
+        let mut listen: Vec<String> = (0..n).map(|i| format!("udpin:127.0.0.1:{}", usize::from(base) + i)).collect();
+        let mut forward: Vec<Option<Vec<String>>> = vec![None; n];
+        let mut seen = vec![false; n];
+        for (k, a) in d.and_then(|d| d.agents.as_ref()).map_or(&[][..], |v| &v[..]).iter().enumerate() {
+            let f = |s: &str| format!("deployment.agents[{k}].{s}");
+            let i = match usize::try_from(a.agent) {
+                Ok(i) if (1..=n).contains(&i) => i - 1,
+                _ => return Err(self.invalid(f("agent"), a.agent.to_string(), format!("must be an agent number in 1..={n}"))),
+            };
+            if std::mem::replace(&mut seen[i], true) {
+                return Err(self.invalid(f("agent"), a.agent.to_string(), "this agent already has a [[deployment.agents]] entry"));
+            }
+            if let Some(v) = &a.vehicle {
+                endpoint_syntax(v).map_err(|r| self.invalid(f("vehicle"), format!("{v:?}"), r))?;
+                vehicle[i] = Some(v.clone());
+            }
+            if let Some(l) = &a.listen {
+                endpoint_syntax(l).map_err(|r| self.invalid(f("listen"), format!("{l:?}"), r))?;
+                listen[i] = l.clone();
+            }
+            if let Some(fw) = &a.forward {
+                for (m, addr) in fw.iter().enumerate() {
+                    let field = format!("deployment.agents[{k}].forward[{m}]");
+                    match endpoint_syntax(addr) {
+                        Ok((_, h, _)) if h.is_empty() || h == "0.0.0.0" => {
+                            return Err(self.invalid(field, format!("{addr:?}"), "a forward address needs a host to send to"))
+                        }
+                        Ok((true, _, _)) if addr.starts_with("udpin") || addr.starts_with("udp://") => {
+                            return Err(self.invalid(field, format!("{addr:?}"), "forward addresses are sent to: write udpout:HOST:PORT or HOST:PORT"))
+                        }
+                        Ok(_) => {}
+                        Err(r) => return Err(self.invalid(field, format!("{addr:?}"), r)),
+                    }
+                }
+                forward[i] = Some(fw.clone());
+            }
+        }
+        // Two agents cannot listen on one local address.
+        for i in 0..n {
+            for j in 0..i {
+                let (a, b) = (endpoint_syntax(&listen[i]), endpoint_syntax(&listen[j]));
+                if let (Ok((true, ha, pa)), Ok((true, hb, pb))) = (a, b) {
+                    if ha == hb && pa == pb {
+                        return Err(self.invalid(
+                            "deployment.agents.listen",
+                            format!("{:?}", listen[i]),
+                            format!("agents {} and {} would listen on the same address", j + 1, i + 1),
+                        ));
+                    }
+                }
+            }
+        }
+        let agents = (0..n)
+            .map(|i| {
+                let forward = forward[i].clone().unwrap_or_else(|| {
+                    graph
+                        .neighbours(i)
+                        .iter()
+                        .filter_map(|&(j, _)| match endpoint_syntax(&listen[j]) {
+                            Ok((true, h, p)) => Some(format!("{}:{p}", if h.is_empty() || h == "0.0.0.0" { "127.0.0.1" } else { h })),
+                            _ => None,
+                        })
+                        .collect()
+                });
+                AgentDeployment { vehicle: vehicle[i].clone(), listen: listen[i].clone(), forward }
+            })
+            .collect();
+        Ok(Deployment { agents })
     }
 
     fn faults(&self, f: Option<&RawFaults>) -> Result<Faults, ScenarioError> {

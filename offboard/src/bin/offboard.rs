@@ -58,6 +58,17 @@ enum Command {
         /// Injected jitter on every sitl link, ms (overrides plant.sitl.link_jitter_ms).
         #[arg(long, value_name = "MS")]
         link_jitter: Option<f64>,
+        /// Per-agent deployment: fly only agent K (1..=N, sysid K) with its own share of (19),
+        /// reading its neighbours' telemetry from `deployment.agents.listen` (one process per
+        /// agent; start `sitl` yourself). --connect then gives this agent's vehicle link only.
+        /// Writes summary.json into --out [default: runs/<scenario>/agent-<K>/].
+        #[arg(long, value_name = "K", allow_negative_numbers = true)]
+        agent: Option<i64>,
+        /// With --agent: the common epoch of scenario time 0, UNIX seconds (the same for every
+        /// agent; clocks synchronised, e.g. NTP). Without it each agent starts once its vehicle
+        /// and all its neighbours are seen armed in OFFBOARD.
+        #[arg(long, value_name = "UNIX_SECONDS", requires = "agent")]
+        start_at: Option<f64>,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -98,8 +109,17 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter } => {
-            cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter])
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at } => {
+            match agent {
+                Some(k) => {
+                    if resume || resume_at.is_some() || sitl.is_some() || link_loss.is_some() || link_latency.is_some() || link_jitter.is_some() {
+                        eprintln!("offboard: --agent does not take --resume / --resume-at / --sitl / --link-*: start sitl yourself (see scripts/agents-local.sh)");
+                        return Ok(ExitCode::from(2));
+                    }
+                    cmd_run_agent(scenario, out, speedup, connect, k, start_at)
+                }
+                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter]),
+            }
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
@@ -216,6 +236,81 @@ fn cmd_run(
     print!("{}", report::render_summary(&summary));
     println!("results in {}", dir.display());
     Ok(if summary.checks_passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `offboard run SCENARIO --agent K`: one agent of a per-agent deployment.
+fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, connect: Vec<String>, k: i64, start_at: Option<f64>) -> anyhow::Result<ExitCode> {
+    let mut scn = match load(&path) {
+        Ok(s) => s,
+        Err(code) => return Ok(code),
+    };
+    let agent = match runner::agent::agent_index(&scn, k) {
+        Ok(i) => i,
+        Err(msg) => {
+            eprintln!("offboard: {msg}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    if scn.plant.kind_name() != "sitl" {
+        eprintln!("offboard: --agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"", path.display());
+        return Ok(ExitCode::from(2));
+    }
+    if let Some(k) = speedup {
+        if !(k.is_finite() && k > 0.0) {
+            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
+            return Ok(ExitCode::from(2));
+        }
+        scn.speedup = k;
+    }
+    if connect.len() > 1 {
+        eprintln!("offboard: --agent {k} --connect: one endpoint (this agent's vehicle), got {}", connect.len());
+        return Ok(ExitCode::from(2));
+    }
+    if let Some(t) = start_at {
+        if !(t.is_finite() && t > 0.0) {
+            eprintln!("offboard: --start-at {t}: must be UNIX seconds (e.g. $(($(date +%s) + 20)))");
+            return Ok(ExitCode::from(2));
+        }
+    }
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name).join(format!("agent-{}", agent + 1)));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let opts = runner::agent::AgentOptions { agent, connect: connect.into_iter().next(), start_at_unix_s: start_at, tlog_dir: Some(dir.clone()) };
+    let started = Instant::now();
+    let run = match runner::agent::run_agent(&scn, &opts, &mut |_, _| {}) {
+        Ok(r) => r,
+        Err(e @ RunError::Setup(_)) => {
+            eprintln!("offboard: {e}");
+            return Ok(ExitCode::from(2));
+        }
+        Err(e) => {
+            eprintln!("offboard: agent {}: run failed: {e}", agent + 1);
+            return Ok(ExitCode::from(1));
+        }
+    };
+    let (summary, ok) = runner::agent::agent_summary(&scn, &run, started.elapsed().as_secs_f64());
+    runner::agent::write_agent_outputs(&scn, &run, &summary, &dir).with_context(|| format!("writing results into {}", dir.display()))?;
+    println!("agent {} of {} ({}):", agent + 1, scn.agents(), scn.name);
+    for p in summary["phases"].as_array().into_iter().flatten() {
+        println!(
+            "  {:<12} final rms {:>10.3e} m  max {:>10.3e} m",
+            p["name"].as_str().unwrap_or(""),
+            p["final_rms_error_m"].as_f64().unwrap_or(f64::NAN),
+            p["final_max_error_m"].as_f64().unwrap_or(f64::NAN)
+        );
+    }
+    let heard: Vec<String> = run.neighbours.iter().map(|nb| format!("{}{}", nb.agent + 1, if nb.heard { "" } else { " (never heard)" })).collect();
+    println!(
+        "  neighbours {} | setpoints sent {} | telemetry received {} | datagrams forwarded {}",
+        heard.join(", "),
+        run.setpoints_sent,
+        run.telemetry_received,
+        run.datagrams_forwarded
+    );
+    for f in summary["check_failures"].as_array().into_iter().flatten() {
+        println!("  check failed: {}", f.as_str().unwrap_or(""));
+    }
+    println!("results in {}", dir.display());
+    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
 }
 
 /// --link-loss / --link-latency / --link-jitter into the scenario's plant.sitl (exit 2 if out of

@@ -5,6 +5,7 @@
 //! Time is simulation time passed in; nothing here reads a clock. The SITL fleet (sockets,
 //! child process, wall clock) lives in the runtime module [`sitl`].
 
+pub mod agent;
 pub mod faults;
 pub mod sitl;
 
@@ -188,7 +189,23 @@ pub fn run_with_plant(
     t0_s: f64,
     progress: &mut dyn FnMut(f64, f64),
 ) -> Trace {
+    run_with_plant_for(scn, plant, method, t0_s, None, progress)
+}
+
+/// [`run_with_plant`], optionally for one agent only (`only = Some(i)`, the per-agent
+/// deployment): the same loop, supervisor and (19), but only agent i's controller is stepped
+/// and its setpoint counted; the plant fills in y_j for i's neighbours (the other outputs are
+/// never read by agent i's (19)) and sends only u_i.
+pub fn run_with_plant_for(
+    scn: &Scenario,
+    plant: &mut dyn Plant,
+    method: &'static str,
+    t0_s: f64,
+    only: Option<usize>,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Trace {
     let n = scn.agents();
+    let stepped = if only.is_some() { 1 } else { n as u64 };
     let rate = scn.controller.rate_hz;
     let ticks = (scn.duration_s * rate).round() as u64;
     let k0 = ((t0_s * rate - 1e-9).ceil().max(0.0) as u64).min(ticks);
@@ -224,14 +241,18 @@ pub fn run_with_plant(
             Some(hold) => u.copy_from_slice(hold),
             None => {
                 let r = p.reference_at(t);
-                ctrl.step_active(&y, &p.offsets, &r, &sup.active(), &mut u);
+                let mut active = sup.active();
+                if let Some(me) = only {
+                    active.iter_mut().enumerate().for_each(|(i, a)| *a &= i == me);
+                }
+                ctrl.step_active(&y, &p.offsets, &r, &active, &mut u);
             }
         }
         if let Err(e) = plant.apply(t, &u) {
             failure = Some(e.to_string());
             break;
         }
-        sent += n as u64;
+        sent += stepped;
         last_t = t;
         if (k - k0).is_multiple_of(every) || k == ticks {
             samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec() });

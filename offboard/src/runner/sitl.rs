@@ -13,7 +13,7 @@
 //! interrupted run wrote (`resume.json` in its output directory, every 0.25 s wall), or from 0.
 
 use super::{run_with_plant, AgentHealth, Plant, PlantError, RunError, Trace, CHANNELS};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, VehicleEndpoint};
+use crate::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{Scenario, SitlSpec};
 use proto::{FlightMode, LandedState, ParamValue, PositionTarget};
 use std::io::{BufRead as _, BufReader};
@@ -183,24 +183,58 @@ fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProc
     Ok(proc)
 }
 
+/// Where the plant reads agent k's outputs y_k from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Source {
+    /// Vehicle `index` of the fleet link: flown (setpoints streamed) and observed.
+    Fleet(usize),
+    /// A neighbour heard on the monitor socket with this sysid: observed only (per-agent
+    /// deployment; its own agent process flies it).
+    Neighbour(u8),
+    /// Not read by this process's (19) (per-agent deployment: not a neighbour); always fresh.
+    Unread,
+}
+
 /// The fleet as a [`Plant`]: observe waits for the wall-clock instant of sim time t (at the
 /// scenario's speed-up) and returns the latest LOCAL_POSITION_NED / ATTITUDE of every vehicle
 /// with its link age; apply streams the setpoints (resent in the background so OFFBOARD never
-/// starves) to every vehicle not released.
-struct FleetPlant<'a> {
-    fleet: &'a Fleet,
-    start: Instant,
-    t0: f64,
-    speedup: f64,
-    health: Vec<AgentHealth>,
-    released: Vec<bool>,
-    checkpoint: Option<(PathBuf, String)>,
-    last_checkpoint: Option<Instant>,
+/// starves) to every fleet vehicle not released. The central runner has every agent on the
+/// fleet; an agent process has itself on the fleet and its neighbours on a [`Monitor`].
+pub(super) struct FleetPlant<'a> {
+    pub fleet: &'a Fleet,
+    pub monitor: Option<&'a Monitor>,
+    pub sources: Vec<Source>,
+    /// Wall instant of scenario time `t0` (a common epoch for agent processes).
+    pub start: Instant,
+    pub t0: f64,
+    pub speedup: f64,
+    pub health: Vec<AgentHealth>,
+    pub released: Vec<bool>,
+    pub checkpoint: Option<(PathBuf, String)>,
+    pub last_checkpoint: Option<Instant>,
+}
+
+impl FleetPlant<'_> {
+    pub(super) fn new<'a>(fleet: &'a Fleet, monitor: Option<&'a Monitor>, sources: Vec<Source>, start: Instant, t0: f64, speedup: f64) -> FleetPlant<'a> {
+        let n = sources.len();
+        FleetPlant {
+            fleet,
+            monitor,
+            sources,
+            start,
+            t0,
+            speedup,
+            health: vec![AgentHealth::FRESH; n],
+            released: vec![false; n],
+            checkpoint: None,
+            last_checkpoint: None,
+        }
+    }
 }
 
 impl Plant for FleetPlant<'_> {
     fn agents(&self) -> usize {
-        self.fleet.len()
+        self.sources.len()
     }
 
     fn observe(&mut self, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
@@ -210,8 +244,23 @@ impl Plant for FleetPlant<'_> {
             std::thread::sleep(due - now);
         }
         let now_s = self.fleet.now_s();
+        let heard = self.monitor.map(|m| (m.now_s(), m.views()));
         for (i, out) in y.iter_mut().enumerate() {
-            let v = self.fleet.view(i);
+            let (v, now_s) = match self.sources[i] {
+                Source::Fleet(k) => (self.fleet.try_view(k), now_s),
+                Source::Neighbour(sysid) => match &heard {
+                    Some((t, views)) => (views.iter().find(|v| v.sysid == sysid).cloned(), *t),
+                    None => (None, 0.0),
+                },
+                Source::Unread => {
+                    self.health[i] = AgentHealth::FRESH;
+                    continue;
+                }
+            };
+            let Some(v) = v else {
+                self.health[i] = AgentHealth { age_s: f64::INFINITY, failure: None };
+                continue;
+            };
             let age_s = v.last_rx.map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
             let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
                 None
@@ -232,12 +281,9 @@ impl Plant for FleetPlant<'_> {
 
     fn apply(&mut self, _t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError> {
         for (i, ui) in u.iter().enumerate() {
-            if self.released[i] {
-                continue;
+            if let (Source::Fleet(k), false) = (self.sources[i], self.released[i]) {
+                self.fleet.stream_pose(k, Some(*ui)).map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
             }
-            self.fleet
-                .stream_pose(i, Some(*ui))
-                .map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
         }
         Ok(())
     }
@@ -249,8 +295,13 @@ impl Plant for FleetPlant<'_> {
     fn release(&mut self, i: usize) {
         if let Some(r) = self.released.get_mut(i) {
             *r = true;
-            let _ = self.fleet.stream_pose(i, None);
-            tracing::warn!(agent = i + 1, "agent dropped from the formation; no more setpoints");
+            match self.sources[i] {
+                Source::Fleet(k) => {
+                    let _ = self.fleet.stream_pose(k, None);
+                    tracing::warn!(agent = i + 1, "agent dropped from the formation; no more setpoints");
+                }
+                _ => tracing::warn!(agent = i + 1, "neighbour dropped from this agent's view of the formation"),
+            }
         }
     }
 }
@@ -266,56 +317,39 @@ fn fleet_err(e: impl std::fmt::Display) -> RunError {
     RunError::Fleet(e.to_string())
 }
 
-/// Fly the scenario on SITL vehicles.
-///
-/// # Errors
-/// [`RunError::Setup`] when the fleet cannot be started or reached, [`RunError::Fleet`] /
-/// [`RunError::Plant`] when a vehicle fails during the flight.
-pub fn run_sitl(
-    scn: &Scenario,
-    spec: &SitlSpec,
-    opts: &SitlOptions,
-    progress: &mut dyn FnMut(f64, f64),
-) -> Result<Trace, RunError> {
-    let n = scn.agents();
-    let t0 = resume_time(scn, opts)?;
-    // Fault bounds in scenario seconds, floored in wall time (see MIN_*_WALL_S).
-    let mut scn_f = scn.clone();
-    scn_f.faults.stale_after_s = scn.faults.stale_after_s.max(MIN_STALE_WALL_S * scn.speedup);
-    scn_f.faults.drop_after_s = scn.faults.drop_after_s.max(MIN_DROP_WALL_S * scn.speedup).max(scn_f.faults.stale_after_s * 1.5);
-    let scn = &scn_f;
-    let vehicles = if opts.connect.is_empty() {
-        None
-    } else {
-        if opts.connect.len() != n {
-            return Err(RunError::Setup(format!("--connect gives {} endpoints for {n} agents", opts.connect.len())));
-        }
-        let mut v = Vec::with_capacity(n);
-        for (i, s) in opts.connect.iter().enumerate() {
-            let endpoint = Endpoint::from_str(s).map_err(|e| RunError::Setup(format!("--connect #{}: {e}", i + 1)))?;
-            v.push(VehicleEndpoint { endpoint, sysid: None });
-        }
-        Some(v)
-    };
-    let _sitl = match vehicles {
-        Some(_) => None,
-        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec)?),
-    };
-    let rt = tokio::runtime::Builder::new_multi_thread()
+/// The scenario with its fault bounds floored in wall time (see MIN_*_WALL_S).
+pub(super) fn with_wall_floors(scn: &Scenario) -> Scenario {
+    let mut f = scn.clone();
+    f.faults.stale_after_s = scn.faults.stale_after_s.max(MIN_STALE_WALL_S * scn.speedup);
+    f.faults.drop_after_s = scn.faults.drop_after_s.max(MIN_DROP_WALL_S * scn.speedup).max(f.faults.stale_after_s * 1.5);
+    f
+}
+
+/// The tokio runtime the fleet link runs on.
+pub(super) fn runtime() -> Result<tokio::runtime::Runtime, RunError> {
+    tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
         .build()
-        .map_err(|e| RunError::Setup(format!("tokio runtime: {e}")))?;
-    let mut config = match vehicles {
-        Some(v) => FleetConfig::with_vehicles(v),
-        None => FleetConfig::local(n, spec.api_base_port),
-    };
-    config.tlog_dir = opts.tlog_dir.clone();
-    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
-    // Sim-time waits become wall-time waits divided by the speed-up (plus slack).
-    let wall = |sim_s: f64| Duration::from_secs_f64(sim_s / scn.speedup + 5.0);
-    rt.block_on(fleet.wait_connected(Duration::from_secs(30))).map_err(|e| RunError::Setup(e.to_string()))?;
+        .map_err(|e| RunError::Setup(format!("tokio runtime: {e}")))
+}
 
+/// Sim-time waits become wall-time waits divided by the speed-up (plus slack).
+fn wall(scn: &Scenario, sim_s: f64) -> Duration {
+    Duration::from_secs_f64(sim_s / scn.speedup + 5.0)
+}
+
+/// Bring every vehicle of `fleet` into OFFBOARD, holding where it is: wait for heartbeats and
+/// positions, set the scenario's parameters, arm and take off (vehicles already armed in the
+/// air are taken over where they are), stream a hold setpoint, DO_SET_MODE OFFBOARD. `names[k]`
+/// is the agent number fleet vehicle k flies (for messages). Returns which vehicles were
+/// already flying. The central runner and each agent process use this one path.
+///
+/// # Errors
+/// [`RunError::Setup`] when the vehicles are not heard, [`RunError::Fleet`] when one refuses.
+pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, spec: &SitlSpec, names: &[usize]) -> Result<Vec<bool>, RunError> {
+    let n = fleet.len();
+    rt.block_on(fleet.wait_connected(Duration::from_secs(30))).map_err(|e| RunError::Setup(e.to_string()))?;
     // Resume needs the landed state (EXTENDED_SYS_STATE); a vehicle that does not say counts
     // as on the ground and takes off as usual.
     for i in 0..n {
@@ -323,13 +357,9 @@ pub fn run_sitl(
     }
     let flying: Vec<bool> = (0..n).map(|i| airborne(&fleet.view(i))).collect();
     if flying.iter().any(|&f| f) {
-        let names: Vec<String> = (0..n).filter(|&i| flying[i]).map(|i| (i + 1).to_string()).collect();
-        eprintln!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", names.join(", "));
+        let who: Vec<String> = (0..n).filter(|&i| flying[i]).map(|i| names.get(i).map_or(i + 1, |a| a + 1).to_string()).collect();
+        eprintln!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", who.join(", "));
     }
-    if t0 > 0.0 {
-        eprintln!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
-    }
-
     rt.block_on(async {
         for i in 0..n {
             fleet.set_param(i, "MIS_TAKEOFF_ALT", ParamValue::Real32(spec.takeoff_alt_m as f32)).await?;
@@ -345,7 +375,7 @@ pub fn run_sitl(
             fleet.takeoff(i, None).await?;
         }
         for i in (0..n).filter(|&i| !flying[i]) {
-            fleet.wait_for(i, "take-off (AUTO.LOITER)", wall(60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
+            fleet.wait_for(i, "take-off (AUTO.LOITER)", wall(scn, 60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
         }
         // Hold where each vehicle is, stream it, then switch every vehicle to OFFBOARD.
         for i in 0..n {
@@ -369,51 +399,99 @@ pub fn run_sitl(
         Ok::<(), crate::fleet::FleetError>(())
     })
     .map_err(fleet_err)?;
+    Ok(flying)
+}
 
-    let mut trace = {
-        let checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
-        let mut plant = FleetPlant {
-            fleet: &fleet,
-            start: Instant::now(),
-            t0,
-            speedup: scn.speedup,
-            health: vec![AgentHealth::FRESH; n],
-            released: vec![false; n],
-            checkpoint,
-            last_checkpoint: None,
-        };
-        run_with_plant(scn, &mut plant, "sitl", t0, progress)
-    };
-    if let Some(path) = &opts.checkpoint {
-        let t_end = trace.samples.last().map_or(t0, |s| s.t);
-        write_checkpoint(path, &scn.name, t_end, trace.completed);
-    }
-    for e in &trace.events {
-        let who: Vec<String> = e.agents.iter().map(|a| (a + 1).to_string()).collect();
-        eprintln!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
-    }
-
-    // Land whatever happened in flight, then disarm (AUTO.LAND disarms on the ground; make sure).
-    // The vehicles still in the formation must land; a lost one is asked too (it may still
-    // answer, e.g. after leaving OFFBOARD), but its silence is not a second failure.
-    let lost: Vec<usize> = trace.lost.iter().map(|l| l.agent).collect();
-    let landed = rt.block_on(async {
+/// Land whatever happened in flight, then wait for the disarm (AUTO.LAND disarms on the
+/// ground). The vehicles still in the formation must land; a `lost` one (fleet indices) is
+/// asked too (it may still answer, e.g. after leaving OFFBOARD), but its silence is not a
+/// second failure.
+pub(super) fn land(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, lost: &[usize]) -> Result<(), crate::fleet::FleetError> {
+    let n = fleet.len();
+    rt.block_on(async {
         for i in 0..n {
             fleet.stream_pose(i, None)?;
         }
         for i in (0..n).filter(|i| !lost.contains(i)) {
             fleet.land(i).await?;
         }
-        for &i in &lost {
+        for &i in lost {
             if fleet.now_s() - fleet.view(i).last_rx.unwrap_or(f64::NEG_INFINITY) < 1.0 {
                 let _ = fleet.land(i).await;
             }
         }
         for i in (0..n).filter(|i| !lost.contains(i)) {
-            fleet.wait_for(i, "landing and disarm", wall(60.0), |v| !v.armed).await?;
+            fleet.wait_for(i, "landing and disarm", wall(scn, 60.0), |v| !v.armed).await?;
         }
         Ok::<(), crate::fleet::FleetError>(())
-    });
+    })
+}
+
+/// Print the graph events of a run.
+pub(super) fn print_events(trace: &Trace) {
+    for e in &trace.events {
+        let who: Vec<String> = e.agents.iter().map(|a| (a + 1).to_string()).collect();
+        eprintln!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
+    }
+}
+
+/// Fly the scenario on SITL vehicles.
+///
+/// # Errors
+/// [`RunError::Setup`] when the fleet cannot be started or reached, [`RunError::Fleet`] /
+/// [`RunError::Plant`] when a vehicle fails during the flight.
+pub fn run_sitl(
+    scn: &Scenario,
+    spec: &SitlSpec,
+    opts: &SitlOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<Trace, RunError> {
+    let n = scn.agents();
+    let t0 = resume_time(scn, opts)?;
+    let scn = &with_wall_floors(scn);
+    let vehicles = if opts.connect.is_empty() {
+        None
+    } else {
+        if opts.connect.len() != n {
+            return Err(RunError::Setup(format!("--connect gives {} endpoints for {n} agents", opts.connect.len())));
+        }
+        let mut v = Vec::with_capacity(n);
+        for (i, s) in opts.connect.iter().enumerate() {
+            let endpoint = Endpoint::from_str(s).map_err(|e| RunError::Setup(format!("--connect #{}: {e}", i + 1)))?;
+            v.push(VehicleEndpoint { endpoint, sysid: None });
+        }
+        Some(v)
+    };
+    let _sitl = match vehicles {
+        Some(_) => None,
+        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec)?),
+    };
+    let rt = runtime()?;
+    let mut config = match vehicles {
+        Some(v) => FleetConfig::with_vehicles(v),
+        None => FleetConfig::local(n, spec.api_base_port),
+    };
+    config.tlog_dir = opts.tlog_dir.clone();
+    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
+    let names: Vec<usize> = (0..n).collect();
+    prepare(&rt, &fleet, scn, spec, &names)?;
+    if t0 > 0.0 {
+        eprintln!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
+    }
+
+    let mut trace = {
+        let mut plant = FleetPlant::new(&fleet, None, (0..n).map(Source::Fleet).collect(), Instant::now(), t0, scn.speedup);
+        plant.checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
+        run_with_plant(scn, &mut plant, "sitl", t0, progress)
+    };
+    if let Some(path) = &opts.checkpoint {
+        let t_end = trace.samples.last().map_or(t0, |s| s.t);
+        write_checkpoint(path, &scn.name, t_end, trace.completed);
+    }
+    print_events(&trace);
+
+    let lost: Vec<usize> = trace.lost.iter().map(|l| l.agent).collect();
+    let landed = land(&rt, &fleet, scn, &lost);
     let views = fleet.views();
     fleet.flush_tlogs();
     if let Err(e) = landed {

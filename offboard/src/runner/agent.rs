@@ -1,0 +1,488 @@
+//! Per-agent deployment (`offboard run SCENARIO --agent k`): one process per agent, flying only
+//! its own vehicle with its own share of (19), reading only its neighbours' telemetry over
+//! MAVLink, so a fleet can be spread over machines and MAVLink routers.
+//!
+//! Wiring of agent i (scenario `[deployment]`, defaults for one machine):
+//! - its vehicle's API link (`vehicle`, default `udpin:127.0.0.1:` api_base_port + i, as the
+//!   central runner) ends in a small built-in router ([`Relay`]): every datagram from the vehicle
+//!   goes, unmodified (sysid, sequence numbers and signatures kept: what mavlink-router does on a
+//!   companion computer), to this process's fleet link and to each `forward` address (default:
+//!   the neighbours' `listen` addresses); what the fleet link sends goes back to the vehicle;
+//! - its neighbours' telemetry arrives on `listen` (default `udpin:127.0.0.1:` 15540 + i), one
+//!   socket for all of them, told apart by sysid (neighbour j is sysid j + 1). A `udpout:`
+//!   listen address subscribes to a router instead (a 1 Hz heartbeat makes it send).
+//!
+//! The vehicle is armed, taken off, put in OFFBOARD and landed by the central runner's own code
+//! ([`super::sitl::prepare`], [`super::sitl::land`]); the control loop is the central one,
+//! [`super::run_with_plant_for`] with `only = Some(i)`: the same supervisor and the same (19)
+//! ([`crate::controller::AgentController::step`]) stepped for agent i alone.
+//!
+//! Time: every agent runs the scenario's phase schedule from one common epoch, `--start-at
+//! UNIX_SECONDS` (the same for all; clocks synchronised, e.g. NTP, across machines), or without
+//! it from the moment its own vehicle and all its neighbours are seen armed in OFFBOARD (agents
+//! then start within about a heartbeat period of each other). An agent ready only after the
+//! epoch joins late, at the scenario time the others have reached.
+//!
+//! Faults: a neighbour whose telemetry stops is stale, then dropped, exactly as in the central
+//! runner ([`super::Supervisor`]), but in this agent's view only: Property 1 is re-checked on
+//! the graph without the agents *this* process dropped (it cannot see the others); if it fails,
+//! this vehicle holds where it is until the end. Other agents decide for themselves.
+
+use super::sitl::{land, prepare, print_events, runtime, with_wall_floors, FleetPlant, Source};
+use super::{run_with_plant_for, RunError, Trace, CHANNELS};
+use crate::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
+use crate::scenario::{PlantKind, Scenario};
+use std::net::{SocketAddr, ToSocketAddrs as _};
+use std::path::{Path, PathBuf};
+use std::str::FromStr as _;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use tokio::net::UdpSocket;
+use tokio::task::JoinHandle;
+
+/// How long an agent waits for its own vehicle and its neighbours to be in OFFBOARD (wall).
+const READY_TIMEOUT: Duration = Duration::from_secs(90);
+
+/// What the command line gives an agent process.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AgentOptions {
+    /// 0-based agent index (the command line's `--agent k` is 1-based).
+    pub agent: usize,
+    /// `--connect ADDR`: this agent's vehicle link (overrides `deployment.agents.vehicle`).
+    pub connect: Option<String>,
+    /// `--start-at UNIX_SECONDS`: the common epoch of scenario time 0.
+    pub start_at_unix_s: Option<f64>,
+    /// Where the vehicle's `.tlog` goes.
+    pub tlog_dir: Option<PathBuf>,
+}
+
+/// The 0-based index of command-line agent `k` (1-based), or why not.
+///
+/// # Errors
+/// A message naming the flag, the value and the valid range.
+pub fn agent_index(scn: &Scenario, k: i64) -> Result<usize, String> {
+    let n = scn.agents();
+    match usize::try_from(k) {
+        Ok(k) if (1..=n).contains(&k) => Ok(k - 1),
+        _ => Err(format!("--agent {k}: {} has agents 1..={n} (agent k is sysid k)", scn.file.display())),
+    }
+}
+
+/// What one neighbour looked like from this agent.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NeighbourReport {
+    /// 0-based.
+    pub agent: usize,
+    pub sysid: u8,
+    pub heard: bool,
+    pub telemetry_received: u64,
+}
+
+/// Result of one agent process's flight.
+#[derive(Debug, Clone)]
+pub struct AgentRun {
+    /// 0-based.
+    pub agent: usize,
+    pub trace: Trace,
+    pub neighbours: Vec<NeighbourReport>,
+    /// Setpoint and command frames sent to its own vehicle.
+    pub setpoints_sent: u64,
+    /// Messages received from its own vehicle.
+    pub telemetry_received: u64,
+    /// Datagrams of its own vehicle forwarded (to all forward addresses together).
+    pub datagrams_forwarded: u64,
+    pub vehicle: String,
+    pub listen: String,
+    pub forward: Vec<String>,
+    /// The epoch of scenario time 0 (UNIX seconds) and how late this agent joined (scenario s).
+    pub start_epoch_unix_s: f64,
+    pub joined_at_s: f64,
+}
+
+fn unix_now() -> f64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+}
+
+fn sysid(i: usize) -> u8 {
+    ((i % 254) + 1) as u8
+}
+
+/// `udpout:HOST:PORT` or `HOST:PORT` to a socket address (IPv4 first).
+fn resolve_forward(s: &str) -> Result<SocketAddr, String> {
+    let rest = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")).unwrap_or(s);
+    let addrs: Vec<SocketAddr> = rest.to_socket_addrs().map_err(|e| format!("{s:?}: {e}"))?.collect();
+    addrs.iter().find(|a| a.is_ipv4()).or(addrs.first()).copied().ok_or_else(|| format!("{s:?}: no address"))
+}
+
+/// The built-in router between the vehicle and this process (see the module docs).
+struct Relay {
+    /// Where the fleet link sends (it is a `udpout` to here).
+    inner: SocketAddr,
+    forwarded: Arc<AtomicU64>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl Drop for Relay {
+    fn drop(&mut self) {
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl Relay {
+    async fn start(vehicle: Endpoint, forward: Vec<SocketAddr>) -> std::io::Result<Relay> {
+        let (bind, peer0) = match vehicle {
+            Endpoint::Listen(a) => (a, None),
+            Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
+        };
+        let outer = Arc::new(UdpSocket::bind(bind).await?);
+        let inner = Arc::new(UdpSocket::bind(SocketAddr::from(([127, 0, 0, 1], 0))).await?);
+        // Forwarded datagrams leave from their own socket, so whatever the receivers send back
+        // (a monitor's heartbeat) is never taken for the vehicle.
+        let fwd = Arc::new(UdpSocket::bind(SocketAddr::from(([0, 0, 0, 0], 0))).await?);
+        let vehicle_peer = Arc::new(Mutex::new(peer0));
+        let fleet_peer: Arc<Mutex<Option<SocketAddr>>> = Arc::default();
+        let forwarded = Arc::new(AtomicU64::new(0));
+        let inner_addr = inner.local_addr()?;
+        let up = {
+            let (outer, inner, fwd, vp, fp, count) = (outer.clone(), inner.clone(), fwd.clone(), vehicle_peer.clone(), fleet_peer.clone(), forwarded.clone());
+            tokio::spawn(async move {
+                let mut buf = vec![0u8; 65536];
+                loop {
+                    let (n, from) = match outer.recv_from(&mut buf).await {
+                        Ok(r) => r,
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                        Err(e) => {
+                            tracing::warn!("relay: vehicle socket: {e}");
+                            break;
+                        }
+                    };
+                    *lock(&vp) = Some(from);
+                    let to_fleet = *lock(&fp);
+                    if let Some(p) = to_fleet {
+                        let _ = inner.send_to(&buf[..n], p).await;
+                    }
+                    for a in &forward {
+                        if fwd.send_to(&buf[..n], a).await.is_ok() {
+                            count.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                }
+            })
+        };
+        let down = {
+            let (outer, inner, vp, fp) = (outer.clone(), inner.clone(), vehicle_peer.clone(), fleet_peer.clone());
+            tokio::spawn(async move {
+                let mut buf = vec![0u8; 65536];
+                loop {
+                    let (n, from) = match inner.recv_from(&mut buf).await {
+                        Ok(r) => r,
+                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                        Err(_) => break,
+                    };
+                    *lock(&fp) = Some(from);
+                    let to_vehicle = *lock(&vp);
+                    if let Some(p) = to_vehicle {
+                        let _ = outer.send_to(&buf[..n], p).await;
+                    }
+                }
+            })
+        };
+        let drain = tokio::spawn(async move {
+            let mut buf = vec![0u8; 2048];
+            loop {
+                if let Err(e) = fwd.recv_from(&mut buf).await {
+                    if e.kind() != std::io::ErrorKind::ConnectionRefused {
+                        break;
+                    }
+                }
+            }
+        });
+        Ok(Relay { inner: inner_addr, forwarded, tasks: vec![up, down, drain] })
+    }
+}
+
+/// Fly agent `opts.agent` of a SITL scenario (see the module docs).
+///
+/// # Errors
+/// [`RunError::Setup`] for a bad address, a port in use, vehicles not heard or an epoch long
+/// past; [`RunError::Fleet`] when the vehicle refuses a command.
+pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f64, f64)) -> Result<AgentRun, RunError> {
+    let PlantKind::Sitl(spec) = &scn.plant.kind else {
+        return Err(RunError::Setup(format!("--agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"", scn.file.display())));
+    };
+    let n = scn.agents();
+    let i = opts.agent;
+    let dep = scn.deployment.agents.get(i).ok_or_else(|| RunError::Setup(format!("--agent {}: the scenario has {n} agents", i + 1)))?;
+    let scn = &with_wall_floors(scn);
+    let vehicle = opts
+        .connect
+        .clone()
+        .or_else(|| dep.vehicle.clone())
+        .unwrap_or_else(|| format!("udpin:127.0.0.1:{}", usize::from(spec.api_base_port) + i));
+    let vehicle_ep = Endpoint::from_str(&vehicle).map_err(|e| RunError::Setup(format!("agent {} vehicle link: {e}", i + 1)))?;
+    let listen_ep = Endpoint::from_str(&dep.listen)
+        .map_err(|e| RunError::Setup(format!("deployment.agents (agent {}).listen: {e}", i + 1)))?;
+    let forward: Vec<SocketAddr> = dep
+        .forward
+        .iter()
+        .map(|s| resolve_forward(s))
+        .collect::<Result<_, _>>()
+        .map_err(|e| RunError::Setup(format!("deployment.agents (agent {}).forward: {e}", i + 1)))?;
+    let neighbours: Vec<usize> = scn.graph.neighbours(i).iter().map(|&(j, _)| j).collect();
+
+    let rt = runtime()?;
+    let relay = rt
+        .block_on(Relay::start(vehicle_ep, forward))
+        .map_err(|e| RunError::Setup(format!("agent {} vehicle link {vehicle}: {e}", i + 1)))?;
+    let mut config = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Connect(relay.inner), sysid: Some(sysid(i)) }]);
+    config.tlog_dir = opts.tlog_dir.clone();
+    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
+    let monitor = rt
+        .block_on(Monitor::bind(listen_ep))
+        .map_err(|e| RunError::Setup(format!("agent {} listen {}: {e}", i + 1, dep.listen)))?;
+
+    prepare(&rt, &fleet, scn, spec, &[i])?;
+    // Wait until every neighbour is seen armed in OFFBOARD (their agents are doing the same).
+    let ready = |m: &Monitor| {
+        let views = m.views();
+        neighbours.iter().all(|&j| views.iter().any(|v| v.sysid == sysid(j) && v.armed && v.mode == Some(proto::FlightMode::Offboard)))
+    };
+    let waited = Instant::now();
+    while !ready(&monitor) {
+        if waited.elapsed() > READY_TIMEOUT {
+            eprintln!(
+                "offboard: agent {}: not every neighbour was seen in OFFBOARD within {} s on {}; starting anyway (the silent ones will be dropped)",
+                i + 1,
+                READY_TIMEOUT.as_secs(),
+                dep.listen
+            );
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The common epoch: scenario time 0 at start_at (wall), or now.
+    let now_unix = unix_now();
+    let epoch = opts.start_at_unix_s.unwrap_or(now_unix);
+    let rate = scn.controller.rate_hz;
+    let (start, t0) = if epoch >= now_unix {
+        (Instant::now() + Duration::from_secs_f64(epoch - now_unix), 0.0)
+    } else {
+        let late = (now_unix - epoch) * scn.speedup;
+        let t0 = (late * rate).ceil() / rate;
+        if t0 >= scn.duration_s {
+            return Err(RunError::Setup(format!(
+                "agent {}: --start-at {epoch} was {:.1} s ago: the scenario ({} s at speed-up {}) is already over",
+                i + 1,
+                now_unix - epoch,
+                scn.duration_s,
+                scn.speedup
+            )));
+        }
+        eprintln!("offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s", i + 1, now_unix - epoch);
+        (Instant::now(), t0)
+    };
+    let sources: Vec<Source> = (0..n)
+        .map(|k| if k == i { Source::Fleet(0) } else if neighbours.contains(&k) { Source::Neighbour(sysid(k)) } else { Source::Unread })
+        .collect();
+    let mut trace = {
+        let mut plant = FleetPlant::new(&fleet, Some(&monitor), sources, start, t0, scn.speedup);
+        run_with_plant_for(scn, &mut plant, "sitl-agent", t0, Some(i), progress)
+    };
+    print_events(&trace);
+    let lost_self: Vec<usize> = if trace.lost.iter().any(|l| l.agent == i) { vec![0] } else { vec![] };
+    if let Err(e) = land(&rt, &fleet, scn, &lost_self) {
+        let msg = format!("landing: {e}");
+        trace.failure = Some(match trace.failure.take() {
+            Some(f) => format!("{f}; {msg}"),
+            None => msg,
+        });
+    }
+    let own = fleet.view(0);
+    let heard = monitor.views();
+    fleet.flush_tlogs();
+    let neighbours = neighbours
+        .iter()
+        .map(|&j| {
+            let v = heard.iter().find(|v| v.sysid == sysid(j));
+            NeighbourReport { agent: j, sysid: sysid(j), heard: v.is_some(), telemetry_received: v.map_or(0, |v| v.rx_count) }
+        })
+        .collect();
+    trace.setpoints_sent = own.tx_count;
+    trace.telemetry_received = own.rx_count;
+    let datagrams_forwarded = relay.forwarded.load(Ordering::Relaxed);
+    drop(fleet);
+    drop(relay);
+    // The fleet link names its one vehicle's log vehicle-1.tlog: give it the agent's number.
+    if let (Some(dir), true) = (&opts.tlog_dir, i > 0) {
+        let _ = std::fs::rename(dir.join("vehicle-1.tlog"), dir.join(format!("vehicle-{}.tlog", i + 1)));
+    }
+    Ok(AgentRun {
+        agent: i,
+        setpoints_sent: own.tx_count,
+        telemetry_received: own.rx_count,
+        trace,
+        neighbours,
+        datagrams_forwarded,
+        vehicle,
+        listen: dep.listen.clone(),
+        forward: dep.forward.clone(),
+        start_epoch_unix_s: epoch,
+        joined_at_s: t0,
+    })
+}
+
+/// Final position error of one agent in one phase: |p_i - (r + h_i)| over the last second of
+/// the phase (RMS and max, as the central summary's fleet-wide figures) and at its last sample.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentPhaseError {
+    pub name: String,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub final_rms_error_m: f64,
+    pub final_max_error_m: f64,
+    pub end_error_m: f64,
+    /// The phase ended before this agent joined.
+    pub skipped: bool,
+}
+
+/// [`AgentPhaseError`] of agent `i` for every phase of `trace` (pure). A phase without samples
+/// (or where agent i was already dropped) has NaN errors.
+pub fn agent_phase_errors(scn: &Scenario, trace: &Trace, i: usize) -> Vec<AgentPhaseError> {
+    scn.phases
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let errs: Vec<(f64, f64)> = trace
+                .samples
+                .iter()
+                .filter(|s| s.phase == k && s.alive.get(i).copied().unwrap_or(true))
+                .map(|s| {
+                    let d = Trace::target(scn, s, i);
+                    let e = (0..3).map(|c| (s.y[i][c] - d[c]).powi(2)).sum::<f64>().sqrt();
+                    (s.t, e)
+                })
+                .collect();
+            let window: Vec<f64> = errs.iter().filter(|(t, _)| *t >= p.end_s - 1.0 - 1e-9).map(|e| e.1).collect();
+            let (rms, max) = if window.is_empty() {
+                (f64::NAN, f64::NAN)
+            } else {
+                ((window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt(), window.iter().copied().fold(0.0, f64::max))
+            };
+            AgentPhaseError {
+                name: p.name.clone(),
+                start_s: p.start_s,
+                end_s: p.end_s,
+                final_rms_error_m: rms,
+                final_max_error_m: max,
+                end_error_m: errs.last().map_or(f64::NAN, |e| e.1),
+                skipped: p.end_s <= trace.start_s + 1e-9,
+            }
+        })
+        .collect()
+}
+
+/// JSON number or null (NaN / infinite).
+fn num(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        serde_json::json!(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// The agent's `summary.json` and whether its checks passed: the run completed, nobody was lost
+/// in its view, and each phase it flew ended within `checks.final_max_error_m`.
+pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> (serde_json::Value, bool) {
+    let i = run.agent;
+    let phases = agent_phase_errors(scn, &run.trace, i);
+    let mut failures: Vec<String> = Vec::new();
+    if let Some(f) = &run.trace.failure {
+        failures.push(f.clone());
+    }
+    for l in &run.trace.lost {
+        failures.push(format!("agent {} lost: {}", l.agent + 1, l.reason));
+    }
+    for p in phases.iter().filter(|p| !p.skipped) {
+        if !(p.final_max_error_m <= scn.checks.final_max_error_m) {
+            failures.push(format!("{}: final max error {:.4} m > checks.final_max_error_m = {} m", p.name, p.final_max_error_m, scn.checks.final_max_error_m));
+        }
+    }
+    let json = serde_json::json!({
+        "scenario": scn.name,
+        "plant": "sitl",
+        "deployment": "per-agent",
+        "agent": i + 1,
+        "sysid": sysid(i),
+        "agents": scn.agents(),
+        "beta": scn.controller.beta,
+        "vehicle": run.vehicle,
+        "listen": run.listen,
+        "forward": run.forward,
+        "start_epoch_unix_s": run.start_epoch_unix_s,
+        "joined_at_s": run.joined_at_s,
+        "phases": phases.iter().map(|p| serde_json::json!({
+            "name": p.name,
+            "start_s": p.start_s,
+            "end_s": p.end_s,
+            "final_rms_error_m": num(p.final_rms_error_m),
+            "final_max_error_m": num(p.final_max_error_m),
+            "end_error_m": num(p.end_error_m),
+            "skipped": p.skipped,
+        })).collect::<Vec<_>>(),
+        "neighbours": run.neighbours.iter().map(|nb| serde_json::json!({
+            "agent": nb.agent + 1,
+            "sysid": nb.sysid,
+            "heard": nb.heard,
+            "telemetry_received": nb.telemetry_received,
+        })).collect::<Vec<_>>(),
+        "setpoints_sent": run.setpoints_sent,
+        "telemetry_received": run.telemetry_received,
+        "datagrams_forwarded": run.datagrams_forwarded,
+        "completed": run.trace.completed,
+        "failure": run.trace.failure,
+        "lost_agents": run.trace.lost.iter().map(|l| serde_json::json!({
+            "agent": l.agent + 1, "t_lost_s": l.t_lost_s, "t_dropped_s": l.t_dropped_s, "reason": l.reason,
+        })).collect::<Vec<_>>(),
+        "graph_events": run.trace.events.iter().map(|e| serde_json::json!({
+            "t_s": e.t_s, "kind": e.kind.name(), "agents": e.agents.iter().map(|a| a + 1).collect::<Vec<_>>(), "detail": e.detail,
+        })).collect::<Vec<_>>(),
+        "sim_time_s": run.trace.sim_time_s,
+        "wall_time_s": wall_time_s,
+        "checks_passed": failures.is_empty(),
+        "check_failures": failures,
+    });
+    let ok = json["checks_passed"] == serde_json::Value::Bool(true);
+    (json, ok)
+}
+
+/// Write `summary.json` and `telemetry.csv` (this agent's rows only, the central runner's
+/// columns) into `dir`.
+///
+/// # Errors
+/// I/O errors.
+pub fn write_agent_outputs(scn: &Scenario, run: &AgentRun, summary: &serde_json::Value, dir: &Path) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
+    std::fs::write(dir.join("summary.json"), text + "\n")?;
+    let i = run.agent;
+    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
+    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive")?;
+    for s in &run.trace.samples {
+        let d = Trace::target(scn, s, i);
+        let err = (0..3).map(|c| (s.y[i][c] - d[c]).powi(2)).sum::<f64>().sqrt();
+        write!(w, "{:.6},{}", s.t, i + 1)?;
+        for v in s.y[i].iter().chain(&s.u[i]).take(2 * CHANNELS) {
+            write!(w, ",{v:.9e}")?;
+        }
+        let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
+        writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, d[0], d[1], d[2])?;
+    }
+    w.flush()
+}
