@@ -1,0 +1,202 @@
+//! Geofence breach by the vehicle's own position (PX4 GF_ACTION, fence = cylinder over home of
+//! radius GF_MAX_HOR_DIST and height GF_MAX_VER_DIST): the fence shrunk under a flying vehicle,
+//! or the vehicle pushed out, gives a STATUSTEXT and Hold at the point of the fence nearest the
+//! vehicle, GF_HOLD_INSIDE_M inside (closed form: the per-part projection onto the cylinder);
+//! setpoints outside stay rejected, velocity streams stop at the fence, leaving the hold takes a
+//! mode command. Sim time, perfect-tracker vehicle.
+
+mod autopilot_common;
+use autopilot_common::*;
+use proto::types::{Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};
+use sitl::autopilot::{Config, SetpointReject, GF_HOLD_INSIDE_M};
+
+const SP: [f64; 3] = [8.0, 6.0, -3.0]; // 10 m from home, 3 m up
+
+fn hor(p: [f64; 3]) -> f64 {
+    p[0].hypot(p[1])
+}
+
+fn set(h: &mut Harness, name: &str, v: ParamValue) -> bool {
+    let (_, ch) = h.ap.param_set(name, v);
+    for e in h.ap.take_events() {
+        let sitl::autopilot::Event::StatusText { text, .. } = e;
+        h.events.push(text);
+    }
+    ch.is_some()
+}
+
+/// Airborne in OFFBOARD at SP, the stream alive.
+fn offboard_at_sp(config: Config) -> Harness {
+    let mut h = Harness::new(config);
+    assert_eq!(h.cmd(arm()), CommandResult::Accepted);
+    h.cmd(Command::Takeoff { alt_amsl_m: None });
+    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    assert!(h.position_sp(SP, 0.3));
+    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    stream(&mut h, 2.0, SP);
+    assert!((hor(h.nav.p_n) - 10.0).abs() < 1e-9);
+    h
+}
+
+/// `seconds` of flight with the setpoint `p` sent every 50 ms; returns how many were accepted.
+fn stream(h: &mut Harness, seconds: f64, p: [f64; 3]) -> usize {
+    let mut ok = 0;
+    for k in 0..(seconds / DT).round() as usize {
+        if k % 50 == 0 && h.position_sp(p, 0.3) {
+            ok += 1;
+        }
+        h.step();
+    }
+    ok
+}
+
+#[test]
+fn shrunk_fence_holds_at_the_nearest_fence_point() {
+    let mut h = offboard_at_sp(Config::default());
+    assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
+    h.step();
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    assert!(h.events.iter().any(|e| e.starts_with("Geofence breached: 10.0 m from home")), "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "Failsafe: geofence breached, activating hold at the fence"));
+    // The offboard computer keeps streaming the old (now outside) setpoint: rejected, the hold stays.
+    let accepted = stream(&mut h, 5.0, SP);
+    assert_eq!(accepted, 0);
+    let p = h.nav.p_n;
+    // Closed form: same bearing from home, radius 6 - 0.5, same altitude.
+    let r_in = 6.0 - GF_HOLD_INSIDE_M;
+    let expect = [8.0 * r_in / 10.0, 6.0 * r_in / 10.0, -3.0];
+    assert!((0..3).all(|k| (p[k] - expect[k]).abs() < 1e-9), "{p:?} vs {expect:?}");
+    assert!(hor(p) <= 6.0 && 6.0 - hor(p) <= 0.6);
+    assert!(h.events.iter().any(|e| e == "Geofence: back inside"));
+    assert!(!h.ap.commander().geofence_breached());
+    assert!(h.ap.commander().armed());
+}
+
+#[test]
+fn lowered_ceiling_holds_under_it() {
+    let mut h = offboard_at_sp(Config::default());
+    assert!(set(&mut h, "GF_MAX_VER_DIST", ParamValue::Real32(2.0)));
+    h.run(3.0);
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    let p = h.nav.p_n;
+    assert!((p[0] - 8.0).abs() < 1e-9 && (p[1] - 6.0).abs() < 1e-9, "{p:?}");
+    assert!((-p[2] - (2.0 - GF_HOLD_INSIDE_M)).abs() < 1e-9, "{p:?}");
+}
+
+#[test]
+fn pushed_out_while_holding_moves_the_hold_to_the_fence() {
+    let mut c = Config::default();
+    c.ap.gf_max_hor = 6.0;
+    let mut h = Harness::new(c);
+    h.cmd(arm());
+    h.cmd(Command::Takeoff { alt_amsl_m: None });
+    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    h.run(1.0);
+    // A gust carries the vehicle 7 m east (outside) within one step.
+    h.nav.p_n = [0.0, 7.0, h.nav.p_n[2]];
+    h.step();
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    h.run(1.0);
+    let p = h.nav.p_n;
+    assert!(p[0].abs() < 1e-9 && (p[1] - (6.0 - GF_HOLD_INSIDE_M)).abs() < 1e-9, "{p:?}");
+    assert_eq!(h.events.iter().filter(|e| e.starts_with("Geofence breached")).count(), 1);
+}
+
+#[test]
+fn leaving_the_hold_takes_a_mode_command_and_outside_setpoints_stay_rejected() {
+    let mut h = offboard_at_sp(Config::default());
+    assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
+    // Fresh setpoints inside keep arriving but the vehicle holds until told otherwise.
+    stream(&mut h, 10.0, [3.0, 0.0, -3.0]);
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    stream(&mut h, 1.0, [3.0, 0.0, -3.0]);
+    assert!((h.nav.p_n[0] - 3.0).abs() < 1e-9);
+    // Outside: rejected (counted), the vehicle stays at the last valid one.
+    let before = h.ap.commander().rejected_setpoints();
+    let sp = PositionTarget { position: Some([6.5, 0.0, -3.0]), yaw: Some(0.0), ..PositionTarget::default() };
+    let nav = h.nav;
+    assert_eq!(h.ap.on_position_target(h.t, SetpointFrame::LocalNed, &sp, &nav), Err(SetpointReject::Geofence));
+    assert_eq!(h.ap.commander().rejected_setpoints(), before + 1);
+    h.run(0.5);
+    assert!((h.nav.p_n[0] - 3.0).abs() < 1e-9);
+    assert_eq!(h.ap.commander().mode(), FlightMode::Offboard);
+}
+
+#[test]
+fn a_velocity_stream_stops_at_the_fence() {
+    let mut c = Config::default();
+    c.ap.gf_max_hor = 6.0;
+    let mut h = Harness::new(c);
+    h.cmd(arm());
+    h.cmd(Command::Takeoff { alt_amsl_m: None });
+    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    let vel = PositionTarget { velocity: Some([2.0, 0.0, 0.0]), ..PositionTarget::default() };
+    let nav = h.nav;
+    assert!(h.ap.on_position_target(h.t, SetpointFrame::LocalNed, &vel, &nav).is_ok());
+    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    let mut r_max: f64 = 0.0;
+    for k in 0..10_000 {
+        if k % 50 == 0 {
+            let nav = h.nav;
+            assert!(h.ap.on_position_target(h.t, SetpointFrame::LocalNed, &vel, &nav).is_ok());
+        }
+        h.step();
+        r_max = r_max.max(hor(h.nav.p_n));
+    }
+    // 20 m of commanded travel; it stops GF_HOLD_INSIDE_M inside and never breaches.
+    assert!((r_max - (6.0 - GF_HOLD_INSIDE_M)).abs() < 1e-9, "{r_max}");
+    assert_eq!(h.ap.commander().mode(), FlightMode::Offboard);
+    assert!(!h.events.iter().any(|e| e.starts_with("Geofence breached")));
+}
+
+#[test]
+fn warning_only_and_none_keep_the_mode() {
+    for (action, texts) in [(1, 1), (0, 0)] {
+        let mut h = offboard_at_sp(Config::default());
+        assert!(set(&mut h, "GF_ACTION", ParamValue::Int32(action)));
+        assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(9.0)));
+        // The held setpoint (now outside) is pulled to the fence, and the vehicle with it. (The
+        // stream's repeats of it are rejected, so after COM_OF_LOSS_T offboard loss would act.)
+        stream(&mut h, 0.5, SP);
+        assert!(h.events.iter().any(|e| e == "Geofence: offboard target outside the fence, held at the fence"));
+        assert_eq!(h.ap.commander().mode(), FlightMode::Offboard, "GF_ACTION {action}");
+        assert_eq!(h.events.iter().filter(|e| e.starts_with("Geofence breached")).count(), texts, "{:?}", h.events);
+        assert!(hor(h.nav.p_n) <= 9.0);
+    }
+}
+
+#[test]
+fn land_and_mapped_return_land_there() {
+    for action in [5, 3] {
+        let mut h = offboard_at_sp(Config::default());
+        assert!(set(&mut h, "GF_ACTION", ParamValue::Int32(action)));
+        if action == 3 {
+            assert!(h.events.iter().any(|e| e.starts_with("GF_ACTION 3") && e.contains("land")), "{:?}", h.events);
+        }
+        assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
+        h.step();
+        assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand, "GF_ACTION {action}");
+        assert!(h.run_until(30.0, |h| !h.ap.commander().armed()));
+    }
+}
+
+#[test]
+fn terminate_is_refused() {
+    let mut h = Harness::new(Config::default());
+    assert!(!set(&mut h, "GF_ACTION", ParamValue::Int32(4)));
+    assert_eq!(h.ap.params().value("GF_ACTION"), Some(2.0));
+    assert!(h.events.iter().any(|e| e.starts_with("Param set refused: GF_ACTION") && e.contains("terminate")));
+}
+
+#[test]
+fn on_the_ground_outside_nothing_happens() {
+    // Disarmed (and landed) vehicles are not failsafed: the fence acts in flight only.
+    let mut c = Config::default();
+    c.ap.gf_max_hor = 1.0;
+    let mut h = Harness::new(c);
+    h.nav.p_n = [3.0, 0.0, 0.0];
+    h.run(1.0);
+    assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
+    assert!(!h.events.iter().any(|e| e.starts_with("Geofence")));
+}
