@@ -66,10 +66,20 @@ pub fn transpose(a: &Mat3) -> Mat3 {
 /// Wraps an angle into (-pi, pi].
 #[inline]
 pub fn wrap_pi(a: f64) -> f64 {
-    use std::f64::consts::{PI, TAU};
+    use std::f64::consts::PI;
     if a > -PI && a <= PI {
         return a;
     }
+    wrap_pi_far(a)
+}
+
+/// The out-of-range case of [`wrap_pi`], kept out of line: LLVM treats the `frem` behind
+/// `rem_euclid` as side-effect free and hoisted the fmod call out of the test, so every SMC
+/// step paid for it even with the yaw error in range.
+#[cold]
+#[inline(never)]
+fn wrap_pi_far(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
     let r = (a + PI).rem_euclid(TAU) - PI;
     if r <= -PI {
         r + TAU
