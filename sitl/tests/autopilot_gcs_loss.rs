@@ -73,7 +73,9 @@ fn hold_exactly_after_com_dl_loss_t() {
     assert!(h.ap.commander().data_link_lost());
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
     assert!(h.events.iter().any(|e| e.starts_with("Connection to ground station lost")), "{:?}", h.events);
-    assert!(h.events.iter().any(|e| e == "Failsafe: GCS connection lost, activating hold"), "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "Failsafe: GCS lost, activating hold"), "{:?}", h.events);
+    // Each fits one STATUSTEXT frame (50 chars): pymavlink scripts do not reassemble chunks.
+    assert!(h.events.iter().all(|e| e.len() <= 50), "{:?}", h.events);
     // Nothing else lost: home, params, armed, in the air, holding where it was.
     assert_eq!(*h.ap.commander().home(), home);
     let params_after: Vec<_> = (0..h.ap.params().len()).map(|i| h.ap.params().get(i)).collect();
@@ -92,17 +94,17 @@ fn land_action_lands_and_disarms() {
     let (mut h, t_last) = offboard_with_gcs(Config::default(), 3);
     fly_until(&mut h, t_last + 5.0 + DT, true, None);
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand);
-    assert!(h.events.iter().any(|e| e == "Failsafe: GCS connection lost, activating land"));
+    assert!(h.events.iter().any(|e| e == "Failsafe: GCS lost, activating land"));
     assert!(h.run_until(30.0, |h| !h.ap.commander().armed()));
 }
 
 #[test]
 fn return_is_mapped_to_land_and_said_so() {
     let (mut h, t_last) = offboard_with_gcs(Config::default(), 2);
-    assert!(h.events.iter().any(|e| e.contains("NAV_DLL_ACT 2") && e.contains("land")), "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "NAV_DLL_ACT 2: no Return mode, will land"), "{:?}", h.events);
     fly_until(&mut h, t_last + 5.0 + DT, true, None);
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand);
-    assert!(h.events.iter().any(|e| e.contains("GCS connection lost") && e.contains("no Return mode")));
+    assert!(h.events.iter().any(|e| e == "Failsafe: GCS lost, activating land (no Return)"));
 }
 
 #[test]
@@ -205,7 +207,7 @@ fn offboard_exception_then_the_action_once_out_of_offboard() {
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand, "{:?}", h.events);
     let fs: Vec<_> = h.events.iter().filter(|e| e.starts_with("Failsafe")).collect();
     assert_eq!(fs.len(), 2, "{fs:?}");
-    assert!(fs[0].contains("offboard lost") && fs[1].contains("GCS connection lost"));
+    assert!(fs[0].contains("offboard lost") && fs[1].contains("GCS lost"));
 }
 
 #[test]
@@ -217,7 +219,7 @@ fn arming_refused_while_the_gcs_is_lost() {
     h.run(2.5);
     assert!(h.ap.commander().data_link_lost());
     assert_eq!(h.cmd(arm()), CommandResult::TemporarilyRejected);
-    assert!(h.events.iter().any(|e| e.contains("PreArm: no connection to the ground control station")));
+    assert!(h.events.iter().any(|e| e.contains("PreArm: no connection to the GCS")));
     h.ap.on_heartbeat(h.t, 1, MAV_TYPE_GCS);
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
 }

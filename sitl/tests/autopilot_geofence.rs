@@ -56,8 +56,8 @@ fn shrunk_fence_holds_at_the_nearest_fence_point() {
     assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
     h.step();
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
-    assert!(h.events.iter().any(|e| e.starts_with("Geofence breached: 10.0 m from home")), "{:?}", h.events);
-    assert!(h.events.iter().any(|e| e == "Failsafe: geofence breached, activating hold at the fence"));
+    assert!(h.events.iter().any(|e| e == "Geofence breached: 10.0 m from home, max 6.0"), "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "Failsafe: geofence, activating hold at fence"));
     // The offboard computer keeps streaming the old (now outside) setpoint: rejected, the hold stays.
     let accepted = stream(&mut h, 5.0, SP);
     assert_eq!(accepted, 0);
@@ -68,6 +68,7 @@ fn shrunk_fence_holds_at_the_nearest_fence_point() {
     assert!((0..3).all(|k| (p[k] - expect[k]).abs() < 1e-9), "{p:?} vs {expect:?}");
     assert!(hor(p) <= 6.0 && 6.0 - hor(p) <= 0.6);
     assert!(h.events.iter().any(|e| e == "Geofence: back inside"));
+    assert!(h.events.iter().all(|e| e.len() <= 50), "one STATUSTEXT frame each: {:?}", h.events);
     assert!(!h.ap.commander().geofence_breached());
     assert!(h.ap.commander().armed());
 }
@@ -159,7 +160,7 @@ fn warning_only_and_none_keep_the_mode() {
         // The held setpoint (now outside) is pulled to the fence, and the vehicle with it. (The
         // stream's repeats of it are rejected, so after COM_OF_LOSS_T offboard loss would act.)
         stream(&mut h, 0.5, SP);
-        assert!(h.events.iter().any(|e| e == "Geofence: offboard target outside the fence, held at the fence"));
+        assert!(h.events.iter().any(|e| e == "Geofence: offboard target held at the fence"));
         assert_eq!(h.ap.commander().mode(), FlightMode::Offboard, "GF_ACTION {action}");
         assert_eq!(h.events.iter().filter(|e| e.starts_with("Geofence breached")).count(), texts, "{:?}", h.events);
         assert!(hor(h.nav.p_n) <= 9.0);

@@ -120,8 +120,8 @@ impl FailsafeCause {
     fn text(self) -> &'static str {
         match self {
             FailsafeCause::OffboardLost => "offboard lost",
-            FailsafeCause::GcsLost => "GCS connection lost",
-            FailsafeCause::Geofence => "geofence breached",
+            FailsafeCause::GcsLost => "GCS lost",
+            FailsafeCause::Geofence => "geofence",
         }
     }
 }
@@ -333,7 +333,8 @@ impl Commander {
         if !self.reject_reported {
             self.reject_reported = true;
             let n = self.rejected_setpoints;
-            self.say(Severity::Warning, format!("Offboard: setpoint rejected ({why}), {n} so far"));
+            // Short enough for one STATUSTEXT frame (50 chars): pymavlink does not reassemble.
+            self.say(Severity::Warning, format!("Setpoint rejected ({why}), {n} so far"));
         }
         Err(why)
     }
@@ -387,23 +388,19 @@ impl Commander {
             return;
         }
         self.gf_breached = true;
-        let dn = nav.p_n[0] - self.home.p_n[0];
-        let de = nav.p_n[1] - self.home.p_n[1];
+        let r = (nav.p_n[0] - self.home.p_n[0]).hypot(nav.p_n[1] - self.home.p_n[1]);
         let up = self.home.p_n[2] - nav.p_n[2];
-        self.say(
-            Severity::Critical,
-            format!(
-                "Geofence breached: {:.1} m from home (GF_MAX_HOR_DIST {:.1}), {:.1} m up (GF_MAX_VER_DIST {:.1})",
-                dn.hypot(de),
-                cfg.gf_max_hor,
-                up,
-                cfg.gf_max_ver
-            ),
-        );
+        // One STATUSTEXT frame (50 chars), so pymavlink scripts see it whole.
+        let text = if cfg.gf_max_hor > 0.0 && r > cfg.gf_max_hor {
+            format!("Geofence breached: {r:.1} m from home, max {:.1}", cfg.gf_max_hor)
+        } else {
+            format!("Geofence breached: {up:.1} m up, max {:.1}", cfg.gf_max_ver)
+        };
+        self.say(Severity::Critical, text);
         match cfg.gf_action {
             gf_act::HOLD => {
                 let at = self.clamp_inside(nav.p_n, cfg);
-                self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::HoldAt(at), "hold at the fence");
+                self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::HoldAt(at), "hold at fence");
             }
             gf_act::RETURN => self.failsafe(
                 now,
@@ -411,7 +408,7 @@ impl Commander {
                 cfg,
                 FailsafeCause::Geofence,
                 FailsafeAction::Land,
-                "land (GF_ACTION 3: no Return mode)",
+                "land (no Return)",
             ),
             gf_act::LAND => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Land, "land"),
             // WARNING: the text above is the whole action.
@@ -426,7 +423,7 @@ impl Commander {
             return;
         }
         if self.gcs_last_hb.is_none() {
-            self.say(Severity::Info, format!("Data link: GCS heard on link {link}, loss detection on (COM_DL_LOSS_T)"));
+            self.say(Severity::Info, format!("GCS heard (link {link}): data link loss check on"));
         }
         self.gcs_last_hb = Some(self.gcs_last_hb.map_or(now, |t| t.max(now)));
         if self.gcs_lost {
@@ -446,10 +443,8 @@ impl Commander {
             self.gcs_lost = true;
             self.dll_handled = cfg.nav_dll_act == dll_act::NONE;
             self.dll_except_reported = false;
-            self.say(
-                Severity::Critical,
-                format!("Connection to ground station lost ({:.1} s without GCS heartbeat, COM_DL_LOSS_T)", now - last),
-            );
+            // PX4's text, with the silence measured.
+            self.say(Severity::Critical, format!("Connection to ground station lost ({:.1} s)", now - last));
         }
         if !self.gcs_lost || self.dll_handled {
             return;
@@ -465,7 +460,7 @@ impl Commander {
         if excepted {
             if !self.dll_except_reported {
                 self.dll_except_reported = true;
-                let text = format!("Data link lost: no action in {} (COM_DLL_EXCEPT)", self.mode.name());
+                let text = format!("DL loss ignored in {} (COM_DLL_EXCEPT)", self.mode.name());
                 self.say(Severity::Warning, text);
             }
             return;
@@ -473,7 +468,7 @@ impl Commander {
         self.dll_handled = true;
         let (action, what) = match cfg.nav_dll_act {
             dll_act::HOLD => (FailsafeAction::Hold, "hold"),
-            dll_act::RETURN => (FailsafeAction::Land, "land (NAV_DLL_ACT 2: no Return mode)"),
+            dll_act::RETURN => (FailsafeAction::Land, "land (no Return)"),
             dll_act::LAND => (FailsafeAction::Land, "land"),
             // NONE is handled above; the others are refused by the parameter table.
             _ => return,
@@ -658,7 +653,7 @@ impl Commander {
             } else if self.gcs_lost && cfg.nav_dll_act != dll_act::NONE {
                 // As PX4: with a data-link-loss action configured, no take-off without the GCS
                 // that was connected (a vehicle that never heard a GCS arms as before).
-                Some("PreArm: no connection to the ground control station (NAV_DLL_ACT)".to_string())
+                Some("PreArm: no connection to the GCS (NAV_DLL_ACT)".to_string())
             } else {
                 None
             };
@@ -926,7 +921,7 @@ impl Commander {
             self.of_p = t.p_n;
             if !self.gf_target_reported {
                 self.gf_target_reported = true;
-                self.say(Severity::Warning, "Geofence: offboard target outside the fence, held at the fence");
+                self.say(Severity::Warning, "Geofence: offboard target held at the fence");
             }
         } else {
             self.gf_target_reported = false;

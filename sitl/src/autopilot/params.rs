@@ -95,17 +95,14 @@ impl ApConfig {
         match self.nav_dll_act {
             dll_act::NONE | dll_act::HOLD | dll_act::RETURN | dll_act::LAND => {}
             dll_act::TERMINATE | dll_act::LOCKDOWN => {
-                return Err(format!(
-                    "{} ({}) not supported: no flight termination on this vehicle; use 1 (hold) or 3 (land)",
-                    self.nav_dll_act,
-                    if self.nav_dll_act == dll_act::TERMINATE { "terminate" } else { "lockdown" }
-                ))
+                let what = if self.nav_dll_act == dll_act::TERMINATE { "terminate" } else { "lockdown" };
+                return Err(format!("{} ({what}) not supported, use 1 hold or 3 land", self.nav_dll_act));
             }
-            v => return Err(format!("{v} is not a PX4 NAV_DLL_ACT value (0 none, 1 hold, 2 return, 3 land)")),
+            v => return Err(format!("{v} not a PX4 value (0 none, 1 hold, 2 return, 3 land)")),
         }
         match self.gf_action {
             gf_act::TERMINATE => {
-                Err("4 (terminate) not supported: no flight termination on this vehicle; use 2 (hold) or 5 (land)".to_string())
+                Err("4 (terminate) not supported, use 2 hold or 5 land".to_string())
             }
             _ => Ok(()),
         }
@@ -116,10 +113,10 @@ impl ApConfig {
     pub fn action_note(&self, name: &str) -> Option<String> {
         match name {
             "NAV_DLL_ACT" if self.nav_dll_act == dll_act::RETURN => {
-                Some("NAV_DLL_ACT 2 (return): no Return mode here, data-link loss will land".to_string())
+                Some("NAV_DLL_ACT 2: no Return mode, will land".to_string())
             }
             "GF_ACTION" if self.gf_action == gf_act::RETURN => {
-                Some("GF_ACTION 3 (return): no Return mode here, a geofence breach will land".to_string())
+                Some("GF_ACTION 3: no Return mode, will land".to_string())
             }
             _ => None,
         }
