@@ -338,13 +338,14 @@ impl TiltTrig {
             }
             if d.abs() < 0.02 {
                 let d2 = d * d;
-                // Multiplications by the reciprocal factorial ratios, not divisions (three stages
-                // x three tilts x six divisions were a tenth of the step); these terms are below
-                // 1e-4 of the result, so the reciprocal's rounding is far below its last bit.
-                let sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))));
-                let cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
+                // Horner in d^2 with the reciprocal factorials (no divisions: three stages x three
+                // tilts x six divisions were a tenth of the step); the terms past the first are
+                // below 1e-4 of the result, so the reciprocals' rounding is far below its last bit.
+                // cos d - 1 is kept apart and added last, which loses nothing to the 1.
+                let sd = d + d * d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)));
+                let cm = d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
                 let (s0, c0) = self.sc0[i];
-                out[i] = (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+                out[i] = (s0 + (s0 * cm + c0 * sd), c0 + (c0 * cm - s0 * sd));
             } else {
                 out[i] = alpha[i].sin_cos();
             }
@@ -366,9 +367,26 @@ pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
 /// q' = q (x) (0, w)/2, and the actuator states ([`super::actuators`]).
 #[inline(always)]
 pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, trig: &TiltTrig) -> PlantState {
-    let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, &trig.at(&x.alpha)));
-    let r = rotation_be_quat(&x.q_nb);
-    let f_n = mat_vec(&r, [u[0], u[1], u[2]]);
+    derivative_sc(x, k, cmd, ext, &trig.at(&x.alpha))
+}
+
+/// R_b^e(q) v without forming the matrix: v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z).
+/// Equal to `mat_vec(&rotation_be_quat(q), v)` in exact arithmetic for any q, unit or not
+/// (the RK4 stages' quaternions are not exactly unit): 30 flops instead of 45.
+#[inline(always)]
+pub fn rotate_be_quat(q: &Quat, v: Vec3) -> Vec3 {
+    let u = [q[1], q[2], q[3]];
+    let c = cross(u, v);
+    let t = [c[0] + c[0], c[1] + c[1], c[2] + c[2]];
+    let ut = cross(u, t);
+    [v[0] + q[0] * t[0] + ut[0], v[1] + q[0] * t[1] + ut[1], v[2] + q[0] * t[2] + ut[2]]
+}
+
+/// [`derivative`] with the tilts' (sin, cos) given.
+#[inline(always)]
+fn derivative_sc(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, sc: &[(f64, f64); 3]) -> PlantState {
+    let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, sc));
+    let f_n = rotate_be_quat(&x.q_nb, [u[0], u[1], u[2]]);
     let a_n = [
         (f_n[0] + ext.base_n[0] - ext.drag * x.v_n[0]) * k.inv_mass,
         (f_n[1] + ext.base_n[1] - ext.drag * x.v_n[1]) * k.inv_mass,
@@ -413,34 +431,38 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 
 /// One classical RK4 step of length `dt`. `ext` gives the external force at t, t+dt/2, t+dt.
 /// The quaternion is renormalised afterwards (keeps R orthonormal, deterministic).
+///
+/// x + dt/6 (k1 + 2 (k2 + k3) + k4), with k1 + 2 (k2 + k3) formed as soon as k3 exists so that
+/// fewer stage derivatives are live at once (fewer register spills; same expression, same bits).
 #[inline]
 pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
     let h2 = 0.5 * dt;
     let trig = TiltTrig::new(&x.alpha);
-    let k1 = derivative(x, k, cmd, &ext[0], &trig);
+    // Stage 1 is at the step's own tilts: their sin/cos are exactly trig's.
+    let k1 = derivative_sc(x, k, cmd, &ext[0], &trig.sc0);
     let k2 = derivative(&axpy(x, &k1, h2), k, cmd, &ext[1], &trig);
     let k3 = derivative(&axpy(x, &k2, h2), k, cmd, &ext[1], &trig);
+    let a = |a: f64, b: f64, c: f64| a + 2.0 * (b + c);
+    let a3 = |x: Vec3, y: Vec3, z: Vec3| [a(x[0], y[0], z[0]), a(x[1], y[1], z[1]), a(x[2], y[2], z[2])];
+    let acc = PlantState {
+        p_n: a3(k1.p_n, k2.p_n, k3.p_n),
+        v_n: a3(k1.v_n, k2.v_n, k3.v_n),
+        q_nb: std::array::from_fn(|i| a(k1.q_nb[i], k2.q_nb[i], k3.q_nb[i])),
+        w_b: a3(k1.w_b, k2.w_b, k3.w_b),
+        omega: a3(k1.omega, k2.omega, k3.omega),
+        alpha: a3(k1.alpha, k2.alpha, k3.alpha),
+    };
     let k4 = derivative(&axpy(x, &k3, dt), k, cmd, &ext[2], &trig);
     let s = dt / 6.0;
-    let comb = |a: f64, b: f64, c: f64, d: f64| s * (a + 2.0 * (b + c) + d);
-    let c3 = |x0: Vec3, a: Vec3, b: Vec3, c: Vec3, d: Vec3| {
-        [
-            x0[0] + comb(a[0], b[0], c[0], d[0]),
-            x0[1] + comb(a[1], b[1], c[1], d[1]),
-            x0[2] + comb(a[2], b[2], c[2], d[2]),
-        ]
-    };
-    let mut q = [0.0; 4];
-    for (i, qi) in q.iter_mut().enumerate() {
-        *qi = x.q_nb[i] + comb(k1.q_nb[i], k2.q_nb[i], k3.q_nb[i], k4.q_nb[i]);
-    }
+    let c3 = |x0: Vec3, a: Vec3, d: Vec3| [x0[0] + s * (a[0] + d[0]), x0[1] + s * (a[1] + d[1]), x0[2] + s * (a[2] + d[2])];
+    let q: Quat = std::array::from_fn(|i| x.q_nb[i] + s * (acc.q_nb[i] + k4.q_nb[i]));
     PlantState {
-        p_n: c3(x.p_n, k1.p_n, k2.p_n, k3.p_n, k4.p_n),
-        v_n: c3(x.v_n, k1.v_n, k2.v_n, k3.v_n, k4.v_n),
+        p_n: c3(x.p_n, acc.p_n, k4.p_n),
+        v_n: c3(x.v_n, acc.v_n, k4.v_n),
         q_nb: quat_normalize(q),
-        w_b: c3(x.w_b, k1.w_b, k2.w_b, k3.w_b, k4.w_b),
-        omega: c3(x.omega, k1.omega, k2.omega, k3.omega, k4.omega),
-        alpha: c3(x.alpha, k1.alpha, k2.alpha, k3.alpha, k4.alpha),
+        w_b: c3(x.w_b, acc.w_b, k4.w_b),
+        omega: c3(x.omega, acc.omega, k4.omega),
+        alpha: c3(x.alpha, acc.alpha, k4.alpha),
     }
 }
 
@@ -461,6 +483,22 @@ mod tests {
         let back = euler_from_quat(&quat_from_euler(eta));
         for i in 0..3 {
             assert!((back[i] - eta[i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn quaternion_rotation_is_the_matrix_product() {
+        // Unit and non-unit quaternions (RK4 stages are off the unit sphere by O(dt^2)).
+        for (q, v) in [
+            ([0.9, 0.1, -0.3, 0.2], [1.5, -2.0, -14.2]),
+            ([1.0 + 3e-7, -2e-4, 5e-3, 0.05], [0.02, 0.3, -14.0]),
+            (quat_from_euler([0.3, -0.2, 0.7]), [-1.0, 4.0, 2.5]),
+        ] {
+            let a = rotate_be_quat(&q, v);
+            let b = mat_vec(&rotation_be_quat(&q), v);
+            for i in 0..3 {
+                assert!((a[i] - b[i]).abs() < 1e-14 * (1.0 + b[i].abs()), "{q:?}: {a:?} vs {b:?}");
+            }
         }
     }
 
