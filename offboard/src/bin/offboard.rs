@@ -69,6 +69,14 @@ enum Command {
         /// and all its neighbours are seen armed in OFFBOARD.
         #[arg(long, value_name = "UNIX_SECONDS", requires = "agent")]
         start_at: Option<f64>,
+        /// One-machine launcher of the per-agent deployment: start the `sitl` fleet and one
+        /// `offboard run SCENARIO --agent K --start-at T` process per agent (T = now +
+        /// --start-delay), results in --out/agent-K/ and logs in --out/agent-K.log.
+        #[arg(long, conflicts_with_all = ["agent", "connect", "resume", "resume_at"])]
+        agents_local: bool,
+        /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
+        #[arg(long, value_name = "SECONDS", requires = "agents_local")]
+        start_delay: Option<f64>,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -109,7 +117,10 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at } => {
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
+            if agents_local {
+                return cmd_agents_local(scenario, out, speedup, sitl, start_delay.unwrap_or(8.0));
+            }
             match agent {
                 Some(k) => {
                     if resume || resume_at.is_some() || sitl.is_some() || link_loss.is_some() || link_latency.is_some() || link_jitter.is_some() {
@@ -236,6 +247,42 @@ fn cmd_run(
     print!("{}", report::render_summary(&summary));
     println!("results in {}", dir.display());
     Ok(if summary.checks_passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
+fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, delay: f64) -> anyhow::Result<ExitCode> {
+    let mut scn = match load(&path) {
+        Ok(s) => s,
+        Err(code) => return Ok(code),
+    };
+    if let Some(k) = speedup {
+        if !(k.is_finite() && k > 0.0) {
+            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
+            return Ok(ExitCode::from(2));
+        }
+        scn.speedup = k;
+    }
+    if !(delay.is_finite() && delay >= 0.0) {
+        eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
+        return Ok(ExitCode::from(2));
+    }
+    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
+    std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let opts = SitlOptions { binary: sitl, ..SitlOptions::default() };
+    let agents = match runner::agent::launch_local(&scn, &path, &opts, &dir, delay) {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("offboard: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
+    let mut worst = 0;
+    for a in &agents {
+        let code = a.exit_code.unwrap_or(1);
+        worst = worst.max(code);
+        println!("agent {}: exit {code}, results in {}, log {}", a.agent + 1, a.out_dir.display(), a.log.display());
+    }
+    Ok(ExitCode::from(u8::try_from(worst).unwrap_or(1)))
 }
 
 /// `offboard run SCENARIO --agent K`: one agent of a per-agent deployment.

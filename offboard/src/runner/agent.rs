@@ -272,6 +272,9 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let epoch = opts.start_at_unix_s.unwrap_or(now_unix);
     let rate = scn.controller.rate_hz;
     let (start, t0) = if epoch >= now_unix {
+        if opts.start_at_unix_s.is_some() {
+            eprintln!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
+        }
         (Instant::now() + Duration::from_secs_f64(epoch - now_unix), 0.0)
     } else {
         let late = (now_unix - epoch) * scn.speedup;
@@ -485,4 +488,56 @@ pub fn write_agent_outputs(scn: &Scenario, run: &AgentRun, summary: &serde_json:
         writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, d[0], d[1], d[2])?;
     }
     w.flush()
+}
+
+/// One agent child of [`launch_local`]: its exit code (None: killed by a signal) and where its
+/// results and log are.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalAgent {
+    pub agent: usize,
+    pub exit_code: Option<i32>,
+    pub out_dir: PathBuf,
+    pub log: PathBuf,
+}
+
+/// The one-machine launcher (`offboard run SCENARIO --agents-local`): start the scenario's
+/// `sitl` fleet as the central runner does, then one `offboard run SCENARIO --agent k
+/// --start-at T` child per agent (this executable), T = now + `start_delay_s`, each writing
+/// into `out/agent-k/` and its log into `out/agent-k.log`; wait for all of them.
+///
+/// # Errors
+/// [`RunError::Setup`] when `sitl` or a child cannot be started.
+pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::SitlOptions, out: &Path, start_delay_s: f64) -> Result<Vec<LocalAgent>, RunError> {
+    let PlantKind::Sitl(spec) = &scn.plant.kind else {
+        return Err(RunError::Setup(format!("--agents-local: {} has a linear plant", scn.file.display())));
+    };
+    let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec)?;
+    let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
+    let start_at = unix_now() + start_delay_s;
+    let mut children = Vec::new();
+    for i in 0..scn.agents() {
+        let dir = out.join(format!("agent-{}", i + 1));
+        let log = out.join(format!("agent-{}.log", i + 1));
+        std::fs::create_dir_all(&dir).map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
+        let file = std::fs::File::create(&log).map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
+        let err = file.try_clone().map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
+        let child = std::process::Command::new(&exe)
+            .arg("run")
+            .arg(scenario_path)
+            .args(["--agent", &(i + 1).to_string(), "--start-at", &format!("{start_at:.3}"), "--speedup", &scn.speedup.to_string()])
+            .arg("--out")
+            .arg(&dir)
+            .stdin(std::process::Stdio::null())
+            .stdout(file)
+            .stderr(err)
+            .spawn()
+            .map_err(|e| RunError::Setup(format!("cannot start agent {}: {e}", i + 1)))?;
+        children.push((i, child, dir, log));
+    }
+    let mut done = Vec::new();
+    for (agent, mut child, out_dir, log) in children {
+        let exit_code = child.wait().ok().and_then(|s| s.code());
+        done.push(LocalAgent { agent, exit_code, out_dir, log });
+    }
+    Ok(done)
 }

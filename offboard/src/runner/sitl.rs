@@ -86,7 +86,7 @@ fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
 }
 
 /// The `sitl` child process; killed (by its handle) and reaped when dropped.
-struct SitlProcess {
+pub(super) struct SitlProcess {
     child: Child,
 }
 
@@ -98,7 +98,7 @@ impl Drop for SitlProcess {
 }
 
 /// Find the `sitl` executable: explicit path, scenario path, or beside `offboard`.
-fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf, RunError> {
+pub(super) fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf, RunError> {
     let candidate = match (&opts.binary, &spec.binary) {
         (Some(p), _) | (None, Some(p)) => p.clone(),
         (None, None) => {
@@ -140,7 +140,7 @@ fn link_fault_args(spec: &SitlSpec) -> Vec<String> {
 
 /// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up, and wait for
 /// its N READY lines.
-fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProcess, RunError> {
+pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProcess, RunError> {
     let spawn: Vec<String> = scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect();
     let mut child = Command::new(binary)
         .arg("--instances")
