@@ -201,3 +201,69 @@ fn on_the_ground_outside_nothing_happens() {
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
     assert!(!h.events.iter().any(|e| e.starts_with("Geofence")));
 }
+
+#[test]
+fn steady_wind_pushes_the_real_vehicle_out_and_the_hold_brings_it_back() {
+    use sitl::autopilot::{Autopilot, Event, NavInput};
+    use sitl::core::{Vehicle, Wind};
+    // Full dynamics (RK4, SMC, actuators) hovering 2 cm inside a 6 m fence; a steady 6 m/s wind
+    // with drag 0.5 N s/m gives the SMC's boundary-layer offset e = phi a / (k lambda),
+    // a = c |w| / m (core_wind.rs), about 6 cm downwind: out of the fence.
+    let mut c = Config::default();
+    c.ap.gf_max_hor = 6.0;
+    let mut v = Vehicle::new_hovering(c.vehicle.clone(), c.gains.clone(), [5.98, 0.0, -3.0], 0.0).unwrap();
+    v.set_armed(true);
+    let nav_of = |v: &Vehicle| {
+        let s = v.state();
+        NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
+    };
+    let mut ap = Autopilot::new(c.clone(), home(), &nav_of(&v), 2, 0.0);
+    let mut t = 0.0;
+    let nav = nav_of(&v);
+    let r = ap.handle_command(t, 0, &Command::ArmDisarm { arm: true, force: true }, &nav);
+    assert_eq!(r.result, CommandResult::Accepted);
+    let mut texts = Vec::new();
+    let run = |ap: &mut Autopilot, v: &mut Vehicle, t: &mut f64, seconds: f64, texts: &mut Vec<String>| {
+        for _ in 0..(seconds / DT).round() as usize {
+            let target = ap.update(*t, &nav_of(v));
+            v.step(DT, &target);
+            *t += DT;
+            texts.extend(ap.take_events().into_iter().map(|e| {
+                let Event::StatusText { text, .. } = e;
+                text
+            }));
+        }
+    };
+    run(&mut ap, &mut v, &mut t, 1.0, &mut texts);
+    assert_eq!(ap.commander().mode(), FlightMode::Posctl);
+    let (w, drag) = (6.0, 0.5);
+    v.set_wind(Wind { mean_n: [w, 0.0, 0.0], drag_coeff: drag, ..Wind::default() });
+    run(&mut ap, &mut v, &mut t, 20.0, &mut texts);
+    assert!(texts.iter().any(|e| e.starts_with("Geofence breached")), "{texts:?}");
+    assert!(texts.iter().any(|e| e == "Geofence: back inside"), "{texts:?}");
+    assert_eq!(ap.commander().mode(), FlightMode::AutoLoiter);
+    let g = &c.gains;
+    let e = g.phi[0] * (drag * w / c.vehicle.mass) / (g.k[0] * g.lambda[0]);
+    let p = v.state().p_n;
+    let want = 6.0 - GF_HOLD_INSIDE_M + e;
+    println!("wind offset e = {e:.4} m; holding at x = {:.4} m (closed form {want:.4}), fence 6 m", p[0]);
+    assert!((p[0] - want).abs() < 2e-3, "x = {} vs {want}", p[0]);
+    assert!(hor(p) <= 6.0 && 6.0 - hor(p) <= 0.6);
+}
+
+#[test]
+fn a_fence_hold_during_the_offboard_loss_hold_keeps_its_landing_timer() {
+    let mut h = offboard_at_sp(Config::default());
+    assert!(set(&mut h, "COM_OBL_LAND_T", ParamValue::Real32(4.0)));
+    // The offboard computer dies: position hold (POSCTL), COM_OBL_LAND_T starts.
+    assert!(h.run_until(3.0, |h| h.ap.commander().mode() == FlightMode::Posctl));
+    let t0 = h.t;
+    h.run(1.0);
+    assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
+    h.step();
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
+    assert!(h.run_until(10.0, |h| h.ap.commander().mode() == FlightMode::AutoLand));
+    let waited = h.t - t0;
+    assert!((4.0..4.0 + 3.0 * DT + 1e-9).contains(&waited), "landed {waited} s after the offboard loss");
+    assert!(hor(h.nav.p_n) <= 6.0);
+}

@@ -776,22 +776,27 @@ impl Commander {
     }
 
     /// Every failsafe goes through here: announce, switch mode (a landing when disarmed becomes
-    /// a position hold), and start COM_OBL_LAND_T for an offboard-loss hold. A hold action on a
-    /// vehicle that is already holding (POSCTL or Hold) keeps its mode and timers and only moves
-    /// the hold point when one is given, so a second failsafe does not undo the first one's
-    /// landing timer. Home, parameters, arming and the setpoint history are untouched.
+    /// a position hold), and start COM_OBL_LAND_T for an offboard-loss hold. A hold replacing a
+    /// hold (POSCTL or Hold) keeps the COM_OBL_LAND_T timer running, and a hold in the mode
+    /// already active keeps the hold point unless one is given, so a second failsafe does not
+    /// undo the first one's landing timer. Home, parameters, arming and the setpoint history are
+    /// untouched.
     fn failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig, cause: FailsafeCause, action: FailsafeAction, what: &str) {
         self.say(Severity::Critical, format!("Failsafe: {}, activating {what}", cause.text()));
-        let holding = matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter);
+        let is_hold = |m: FlightMode| matches!(m, FlightMode::Posctl | FlightMode::AutoLoiter);
         let mode = match action {
             FailsafeAction::PositionHold => FlightMode::Posctl,
             FailsafeAction::Hold | FailsafeAction::HoldAt(_) => FlightMode::AutoLoiter,
             FailsafeAction::Land if !self.armed => FlightMode::Posctl,
             FailsafeAction::Land => FlightMode::AutoLand,
         };
-        let hold_kind = matches!(mode, FlightMode::Posctl | FlightMode::AutoLoiter);
-        if !(hold_kind && holding) {
+        if !(is_hold(mode) && mode == self.mode) {
+            let timer = self.failsafe_hold_since;
+            let was_hold = is_hold(self.mode);
             self.enter(now, mode, nav, cfg);
+            if was_hold && is_hold(mode) {
+                self.failsafe_hold_since = timer;
+            }
         }
         if let FailsafeAction::HoldAt(p) = action {
             self.hold = hold_at(p, nav.euler[2]);
