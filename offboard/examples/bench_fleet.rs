@@ -126,7 +126,23 @@ fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: 
     Ok(child)
 }
 
+/// On-CPU seconds (user + system) of a process so far, from /proc/<pid>/stat (Linux; 0 elsewhere).
+fn cpu_s(pid: &str) -> f64 {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return 0.0 };
+    // Fields after the ")" closing the command name: state is field 3, utime 14, stime 15.
+    let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else { return 0.0 };
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // USER_HZ is 100 on every Linux configuration that matters here.
+    (tick(11) + tick(12)) / 100.0
+}
+
 struct Outcome {
+    /// Fraction of one core used over the window by sitl and by this (offboard) process.
+    cpu_sitl: f64,
+    cpu_offboard: f64,
+    /// Datagrams per second the offboard side received over the window.
+    rx_datagrams_per_s: f64,
     speedup_min: f64,
     speedup_median: f64,
     max_gap_ms: f64,
@@ -137,7 +153,8 @@ struct Outcome {
 
 fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyhow::Result<Outcome> {
     let (api, bind, gcs_bind, gcs_sink) = (base, base + n as u16, base + 2 * n as u16, base + 3 * n as u16);
-    let _sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
+    let sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
+    let sitl_pid = sitl.0.id().to_string();
     let _sink = UdpSocket::bind(("127.0.0.1", gcs_sink))?; // the GCS link's default remote
     let fleet = Arc::new(rt.block_on(Fleet::connect(FleetConfig::local(n, api)))?);
     rt.block_on(fleet.wait_connected(Duration::from_secs(60)))?;
@@ -202,35 +219,14 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         fleet.stream_pose(i, None)?;
     }
 
-    // Per-vehicle trackers, woken at every datagram the fleet receives for that vehicle.
+    // Per-vehicle telemetry tracking, sampled by the control loop below from the views it reads
+    // anyway (no task per vehicle, no extra clone): each view carries the arrival time of its
+    // latest LOCAL_POSITION_NED, so a gap is the difference of two arrival times seen in
+    // consecutive samples. When two positions arrive within one 20 ms sample, the gap before
+    // the first is counted up to the second: an upper bound by at most that spacing.
     let wall0 = Instant::now();
-    let window = Arc::new(Mutex::new(false));
-    let tracks: Arc<Vec<Mutex<Track>>> = Arc::new((0..n).map(|_| Mutex::new(Track::default())).collect());
-    let trackers: Vec<_> = (0..n)
-        .map(|i| {
-            let (f, tr, win) = (fleet.clone(), tracks.clone(), window.clone());
-            rt.spawn(async move {
-                let mut last_boot = 0u32;
-                loop {
-                    let r = f
-                        .wait_for(i, "telemetry", Duration::from_secs(3600), |v| v.position_valid && v.time_boot_ms != last_boot)
-                        .await;
-                    let Ok(v) = r else { break };
-                    last_boot = v.time_boot_ms;
-                    if !*win.lock().unwrap_or_else(|e| e.into_inner()) {
-                        continue;
-                    }
-                    let now = wall0.elapsed().as_secs_f64();
-                    let mut t = tr[i].lock().unwrap_or_else(|e| e.into_inner());
-                    if let Some((w, _)) = t.last {
-                        t.max_gap_s = t.max_gap_s.max(now - w);
-                    }
-                    t.first.get_or_insert((now, v.time_boot_ms));
-                    t.last = Some((now, v.time_boot_ms));
-                }
-            })
-        })
-        .collect();
+    let fleet_t0 = fleet.now_s();
+    let mut tracks = vec![Track::default(); n];
 
     // Latency probes: the first echo carrying the marker.
     let lat: Arc<Mutex<Vec<f64>>> = Arc::new(Mutex::new(Vec::new()));
@@ -242,18 +238,36 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     let mut tick = Instant::now();
     let mut k: u64 = 0;
     let t_end = settle_s + a.seconds;
-    let mut window_wall0 = None;
+    let mut window_wall0: Option<f64> = None;
+    let rx_datagrams = |f: &Fleet| -> u64 { f.views().iter().map(|v| v.rx_stats.datagrams).sum() };
+    let mut cpu0 = (0.0, 0.0, 0u64);
     loop {
         let t = wall0.elapsed().as_secs_f64();
         if t >= t_end {
             break;
         }
         if t >= settle_s && window_wall0.is_none() {
-            *window.lock().unwrap_or_else(|e| e.into_inner()) = true;
             window_wall0 = Some(t);
+            cpu0 = (cpu_s(&sitl_pid), cpu_s("self"), rx_datagrams(&fleet));
         }
-        for (i, yi) in y.iter_mut().enumerate() {
-            *yi = fleet.view(i).pose();
+        let in_window = window_wall0.is_some();
+        for (i, (yi, tr)) in y.iter_mut().zip(&mut tracks).enumerate() {
+            let v = fleet.view(i);
+            *yi = v.pose();
+            // Arrival times on the bench's clock (the fleet's clock started fleet_t0 earlier).
+            if let (true, Some(rx)) = (in_window, v.position_rx.map(|r| r - fleet_t0)) {
+                if tr.last.is_none_or(|(w, _)| rx > w) {
+                    if let Some((w, _)) = tr.last {
+                        tr.max_gap_s = tr.max_gap_s.max(rx - w);
+                    }
+                    if tr.first.is_none() && rx >= window_wall0.unwrap_or(0.0) {
+                        tr.first = Some((rx, v.time_boot_ms));
+                    }
+                    if tr.first.is_some() {
+                        tr.last = Some((rx, v.time_boot_ms));
+                    }
+                }
+            }
         }
         let w = std::f64::consts::TAU / 30.0;
         let r = [(w * t).cos() - 1.0, (w * t).sin(), 0.0, 0.0, 0.0, 0.0];
@@ -289,16 +303,15 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
             tick = now; // fell far behind: do not burst
         }
     }
-    *window.lock().unwrap_or_else(|e| e.into_inner()) = false;
-    for t in trackers {
-        t.abort();
-    }
+    let win_s = wall0.elapsed().as_secs_f64() - window_wall0.unwrap_or(0.0);
+    let cpu_sitl = (cpu_s(&sitl_pid) - cpu0.0) / win_s;
+    let cpu_offboard = (cpu_s("self") - cpu0.1) / win_s;
+    let rx_datagrams_per_s = (rx_datagrams(&fleet) - cpu0.2) as f64 / win_s;
     let rx_total: u64 = fleet.views().iter().map(|v| v.rx_count).sum();
     let elapsed = wall0.elapsed().as_secs_f64();
     let mut speedups = Vec::with_capacity(n);
     let (mut max_gap, mut worst) = (0.0f64, 0usize);
     for (i, t) in tracks.iter().enumerate() {
-        let t = *t.lock().unwrap_or_else(|e| e.into_inner());
         let s = match (t.first, t.last) {
             (Some((w0, b0)), Some((w1, b1))) if w1 > w0 => f64::from(b1.wrapping_sub(b0)) * 1e-3 / (w1 - w0),
             _ => 0.0,
@@ -319,7 +332,11 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     let (m, p) = median_p99(&mut l);
     // Land nobody: killing sitl ends the run (this is a benchmark, not a flight).
     drop(fleet);
+    drop(sitl);
     Ok(Outcome {
+        cpu_sitl,
+        cpu_offboard,
+        rx_datagrams_per_s,
         speedup_min,
         speedup_median,
         max_gap_ms: max_gap * 1e3,
@@ -349,7 +366,7 @@ fn main() -> anyhow::Result<()> {
             best = n;
         }
         println!(
-            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s)",
+            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores)",
             a.seconds,
             o.speedup_min,
             o.speedup_median,
@@ -359,7 +376,10 @@ fn main() -> anyhow::Result<()> {
             o.lat.1,
             o.lat.2,
             if held { "yes" } else { "no" },
-            o.rx_per_s
+            o.rx_per_s,
+            o.rx_datagrams_per_s,
+            o.cpu_sitl,
+            o.cpu_offboard
         );
     }
     println!("largest fleet held at real time (speed-up >= 0.99, no gap > 100 ms): {best}");

@@ -209,6 +209,8 @@ pub struct VehicleView {
     pub position_target: Option<PositionTarget>,
     pub attitude_target: Option<AttitudeTarget>,
     pub last_rx: Option<f64>,
+    /// Arrival time of the latest LOCAL_POSITION_NED (telemetry-gap measurements).
+    pub position_rx: Option<f64>,
     pub last_heartbeat: Option<f64>,
     pub rx_count: u64,
     /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
@@ -246,6 +248,7 @@ impl VehicleView {
             position_target: None,
             attitude_target: None,
             last_rx: None,
+            position_rx: None,
             last_heartbeat: None,
             rx_count: 0,
             statustext: Vec::new(),
@@ -394,6 +397,7 @@ impl RxState {
                 v.v_n = p.v_n;
                 v.time_boot_ms = p.time_boot_ms;
                 v.position_valid = true;
+                v.position_rx = Some(now_s);
             }
             TelemetryMsg::Attitude(a) => {
                 v.euler = a.euler;
@@ -455,13 +459,24 @@ impl Slot {
     }
 
     fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
+        self.send_frames(std::slice::from_ref(msg))
+    }
+
+    /// Encodes `msgs` back to back into ONE datagram (one `send_to` per destination). Every
+    /// MAVLink receiver we talk to parses a datagram as a byte stream: PX4's mavlink_receiver
+    /// (`mavlink_parse_char` over every byte read), ArduPilot, pymavlink, MAVSDK and our sitl
+    /// (`parse_datagram`); PX4's own sender flushes one message per datagram, which halves
+    /// nothing for us (a loopback datagram costs the sender ~3 µs of kernel time).
+    fn send_frames(&self, msgs: &[Outbound]) -> Result<(), FleetError> {
         let mut tx = lock(&self.tx);
         let TxState { encoder, buf } = &mut *tx;
         buf.clear();
         if encoder.signer().is_some() {
             encoder.set_time_unix_usec(unix_usec());
         }
-        encoder.encode(msg, buf);
+        for msg in msgs {
+            encoder.encode(msg, buf);
+        }
         if self.link.send_to_all(buf) == 0 {
             return Err(FleetError::NotConnected { vehicle: self.index });
         }
@@ -469,16 +484,19 @@ impl Slot {
             let _ = lock(t).write_frames(unix_usec(), buf);
         }
         drop(tx);
-        lock(&self.rx).view.tx_count += 1;
+        lock(&self.rx).view.tx_count += msgs.len() as u64;
         Ok(())
     }
 
+    /// The two setpoints of DESIGN §2 in one datagram ([`Slot::send_frames`]).
     fn send_pose(&self, u: [f64; 6], time_boot_ms: u32) -> Result<(), FleetError> {
         let target = self.target();
         let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
-        self.send(&Outbound::SetPositionTargetLocalNed { time_boot_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos })?;
         let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
-        self.send(&Outbound::SetAttitudeTarget { time_boot_ms, target, setpoint: att })
+        self.send_frames(&[
+            Outbound::SetPositionTargetLocalNed { time_boot_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos },
+            Outbound::SetAttitudeTarget { time_boot_ms, target, setpoint: att },
+        ])
     }
 
     fn target(&self) -> Target {
@@ -486,11 +504,40 @@ impl Slot {
     }
 }
 
-async fn rx_task(slot: Arc<Slot>, start: Instant, verifier: Option<Verifier>) {
-    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+impl Slot {
+    /// One received datagram: parse (and verify), log, fold into the view, wake the waiters.
+    fn ingest(&self, parser: &mut FrameParser, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
+        frames.clear();
+        if parser.verifier().is_some() {
+            parser.set_time_unix_usec(unix_usec());
+        }
+        parser.parse(data, frames);
+        let now_s = start.elapsed().as_secs_f64();
+        if let Some(t) = &self.tlog {
+            let mut t = lock(t);
+            let usec = unix_usec();
+            for f in frames.iter() {
+                let _ = t.write(usec, f.raw());
+            }
+        }
+        for f in frames.iter() {
+            self.handle(f, now_s);
+        }
+        lock(&self.rx).view.rx_stats = parser.stats;
+        self.updates.send_modify(|c| *c += 1);
+    }
+}
+
+fn new_parser(config: &FleetConfig) -> FrameParser {
     let mut parser = FrameParser::new();
-    let signing = verifier.is_some();
-    parser.set_verifier(verifier);
+    parser.set_verifier(config.signing.as_ref().map(|sg| Verifier::new(sg.key.clone(), sg.accept_unsigned)));
+    parser
+}
+
+/// Per-vehicle receive task (tokio; the fallback where there is no [`proto::link::PollSet`]).
+#[cfg_attr(target_os = "linux", allow(dead_code))]
+async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
+    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
     loop {
         let n = match slot.link.recv(&mut buf).await {
@@ -502,27 +549,111 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, verifier: Option<Verifier>) {
                 break;
             }
         };
-        frames.clear();
-        if signing {
-            parser.set_time_unix_usec(unix_usec());
-        }
-        parser.parse(&buf[..n], &mut frames);
-        let now_s = start.elapsed().as_secs_f64();
-        if let Some(t) = &slot.tlog {
-            let mut t = lock(t);
-            let usec = unix_usec();
-            for f in &frames {
-                let _ = t.write(usec, f.raw());
-            }
-        }
-        for f in &frames {
-            slot.handle(f, now_s);
-        }
-        lock(&slot.rx).view.rx_stats = parser.stats;
-        slot.updates.send_modify(|c| *c += 1);
+        slot.ingest(&mut parser, &buf[..n], start, &mut frames);
     }
     // Dropping the watch sender's last update wakes waiters with an error.
     slot.updates.send_modify(|c| *c += 1);
+}
+
+/// Pause of the receive thread after each batch: datagrams that arrive meanwhile wait in their
+/// sockets (waking nobody) and are read by the next `epoll_wait` together, so the whole fleet
+/// costs at most ~1,000 wake-ups per second instead of one per datagram (50,000/s at 1,000
+/// vehicles). It adds at most this much to the telemetry latency.
+#[cfg(target_os = "linux")]
+const RX_BATCH: Duration = Duration::from_millis(1);
+/// Datagrams read from one socket per readiness report (the level-triggered poll reports the
+/// socket again if more are queued).
+#[cfg(target_os = "linux")]
+const RX_PER_READY: usize = 16;
+
+/// The receive thread of the whole fleet (Linux): every vehicle socket in one epoll set.
+#[cfg(target_os = "linux")]
+struct RxThread {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    /// Sending anything here ends the thread's current wait at once (shutdown).
+    wake: std::net::UdpSocket,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+#[cfg(target_os = "linux")]
+impl RxThread {
+    const WAKE_TOKEN: u64 = u64::MAX;
+
+    fn start(slots: &[Arc<Slot>], start: Instant, parsers: Vec<FrameParser>) -> std::io::Result<RxThread> {
+        let mut poll = proto::link::PollSet::new()?;
+        for (i, s) in slots.iter().enumerate() {
+            poll.add(s.link.raw_fd(), i as u64)?;
+        }
+        let wake_rx = std::net::UdpSocket::bind(("127.0.0.1", 0))?;
+        wake_rx.set_nonblocking(true)?;
+        let wake = std::net::UdpSocket::bind(("127.0.0.1", 0))?;
+        wake.connect(wake_rx.local_addr()?)?;
+        {
+            use std::os::fd::AsRawFd;
+            poll.add(wake_rx.as_raw_fd(), RxThread::WAKE_TOKEN)?;
+        }
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (slots, stop2) = (slots.to_vec(), stop.clone());
+        let handle = std::thread::Builder::new()
+            .name("fleet-rx".into())
+            .spawn(move || rx_loop(&slots, start, parsers, poll, &wake_rx, &stop2))?;
+        Ok(RxThread { stop, wake, handle: Some(handle) })
+    }
+}
+
+#[cfg(target_os = "linux")]
+impl Drop for RxThread {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = self.wake.send(&[0]);
+        if let Some(h) = self.handle.take() {
+            // Joined so the sockets are closed when the fleet is gone (a new fleet may rebind
+            // the same ports at once).
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(target_os = "linux")]
+fn rx_loop(
+    slots: &[Arc<Slot>],
+    start: Instant,
+    mut parsers: Vec<FrameParser>,
+    mut poll: proto::link::PollSet,
+    wake: &std::net::UdpSocket,
+    stop: &std::sync::atomic::AtomicBool,
+) {
+    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+    let mut frames = Vec::new();
+    let mut ready = Vec::new();
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        ready.clear();
+        if let Err(e) = poll.wait(&mut ready, 1000) {
+            tracing::warn!("fleet receive poll failed: {e}");
+            break;
+        }
+        for &token in &ready {
+            if token == RxThread::WAKE_TOKEN {
+                let _ = wake.recv(&mut buf);
+                continue;
+            }
+            let (Some(slot), Some(parser)) = (slots.get(token as usize), parsers.get_mut(token as usize)) else { continue };
+            for _ in 0..RX_PER_READY {
+                match slot.link.try_recv(&mut buf) {
+                    Ok(Some((n, _))) => slot.ingest(parser, &buf[..n], start, &mut frames),
+                    Ok(None) => break,
+                    // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
+                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                    Err(e) => {
+                        tracing::warn!(vehicle = slot.index + 1, "receive failed: {e}");
+                        let _ = poll.remove(slot.link.raw_fd());
+                        break;
+                    }
+                }
+            }
+        }
+        std::thread::sleep(RX_BATCH);
+    }
 }
 
 async fn heartbeat_task(slots: Vec<Arc<Slot>>, kind: ControllerKind, period: Duration) {
@@ -559,6 +690,9 @@ pub struct Fleet {
     start: Instant,
     config: FleetConfig,
     tasks: Vec<JoinHandle<()>>,
+    /// The receive thread (Linux; elsewhere one receive task per vehicle is in `tasks`).
+    #[cfg(target_os = "linux")]
+    _rx: RxThread,
 }
 
 impl fmt::Debug for Fleet {
@@ -623,12 +757,26 @@ impl Fleet {
                 stream: Mutex::new(None),
             }));
         }
-        let verifier = |sg: &FleetSigning| Verifier::new(sg.key.clone(), sg.accept_unsigned);
+        let parsers: Vec<FrameParser> = slots.iter().map(|_| new_parser(&config)).collect();
+        #[cfg(target_os = "linux")]
+        let (mut tasks, rx) = {
+            let rx = RxThread::start(&slots, start, parsers)
+                .map_err(|source| FleetError::Bind { vehicle: 0, addr: SocketAddr::from(([127, 0, 0, 1], 0)), source })?;
+            (Vec::new(), rx)
+        };
+        #[cfg(not(target_os = "linux"))]
         let mut tasks: Vec<JoinHandle<()>> =
-            slots.iter().map(|s| tokio::spawn(rx_task(s.clone(), start, config.signing.as_ref().map(verifier)))).collect();
+            slots.iter().zip(parsers).map(|(s, p)| tokio::spawn(rx_task(s.clone(), start, p))).collect();
         tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
         tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
-        Ok(Fleet { slots, start, config, tasks })
+        Ok(Fleet {
+            slots,
+            start,
+            config,
+            tasks,
+            #[cfg(target_os = "linux")]
+            _rx: rx,
+        })
     }
 
     pub fn len(&self) -> usize {

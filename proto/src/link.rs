@@ -1,13 +1,18 @@
-//! UDP link (tokio): one socket that receives from anyone and sends to its default remote and to
+//! UDP link: one socket that receives from anyone and sends to its default remote and to
 //! every peer heard from in the last 5 s (DESIGN §2 "answers every peer"; rust-mavlink's `udpin`
-//! answers only the last one, MAVLINK_CLIENTS §8.2).
+//! answers only the last one, MAVLINK_CLIENTS §8.2). Received either with tokio ([`UdpLink::recv`])
+//! or, for many links at once, by a thread polling a [`PollSet`] (Linux epoll) and reading each
+//! ready link with [`UdpLink::try_recv`]: one wake-up per batch instead of one task per datagram.
 
 use std::io;
 use std::net::SocketAddr;
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use tokio::net::UdpSocket;
+
+#[cfg(target_os = "linux")]
+pub use poll::PollSet;
 
 /// How long a peer keeps receiving the stream after its last datagram.
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
@@ -19,10 +24,13 @@ const MAX_PEERS: usize = 64;
 /// A UDP MAVLink link.
 #[derive(Debug)]
 pub struct UdpLink {
-    socket: UdpSocket,
-    /// Same socket, used for sends: a plain non-blocking syscall, so a send right after bind is
-    /// not dropped (tokio's `try_send_to` reports WouldBlock until the reactor has seen the
-    /// socket writable once).
+    /// The same socket registered with tokio, made on the first async use only: a socket in a
+    /// tokio reactor's epoll set wakes the reactor at every datagram even when nobody awaits it,
+    /// which a [`PollSet`] reader must not pay for.
+    socket: OnceLock<UdpSocket>,
+    /// The socket, used for sends and non-blocking receives: a plain syscall, so a send right
+    /// after bind is not dropped (tokio's `try_send_to` reports WouldBlock until the reactor has
+    /// seen the socket writable once).
     tx: std::net::UdpSocket,
     default_remote: Option<SocketAddr>,
     peers: Mutex<Vec<(SocketAddr, Instant)>>,
@@ -37,16 +45,14 @@ impl UdpLink {
         UdpLink::bind_std(bind, default_remote)
     }
 
-    /// Bind synchronously (must run inside a tokio runtime).
+    /// Bind synchronously (the async calls need a tokio runtime; the others do not).
     ///
     /// # Errors
     /// The bind error.
     pub fn bind_std(bind: SocketAddr, default_remote: Option<SocketAddr>) -> io::Result<UdpLink> {
-        let std_socket = std::net::UdpSocket::bind(bind)?;
-        std_socket.set_nonblocking(true)?;
-        let tx = std_socket.try_clone()?;
-        let socket = UdpSocket::from_std(std_socket)?;
-        Ok(UdpLink { socket, tx, default_remote, peers: Mutex::new(Vec::new()) })
+        let tx = std::net::UdpSocket::bind(bind)?;
+        tx.set_nonblocking(true)?;
+        Ok(UdpLink { socket: OnceLock::new(), tx, default_remote, peers: Mutex::new(Vec::new()) })
     }
 
     /// The bound address (useful after binding port 0).
@@ -54,7 +60,25 @@ impl UdpLink {
     /// # Errors
     /// The socket error.
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
-        self.socket.local_addr()
+        self.tx.local_addr()
+    }
+
+    /// The tokio registration of the socket (made once; must run inside a tokio runtime).
+    fn tokio_socket(&self) -> io::Result<&UdpSocket> {
+        if let Some(s) = self.socket.get() {
+            return Ok(s);
+        }
+        let s = UdpSocket::from_std(self.tx.try_clone()?)?;
+        // A concurrent first use may have won; its registration is the one kept.
+        let _ = self.socket.set(s);
+        self.socket.get().ok_or_else(|| io::Error::other("tokio socket registration lost"))
+    }
+
+    /// The socket's file descriptor, for a [`PollSet`].
+    #[cfg(unix)]
+    pub fn raw_fd(&self) -> std::os::fd::RawFd {
+        use std::os::fd::AsRawFd;
+        self.tx.as_raw_fd()
     }
 
     pub fn default_remote(&self) -> Option<SocketAddr> {
@@ -67,7 +91,7 @@ impl UdpLink {
     /// The socket error (on Linux an ICMP "port unreachable" of an earlier send can show up here
     /// as `ConnectionRefused`; callers should log and continue).
     pub async fn recv(&self, buf: &mut [u8]) -> io::Result<(usize, SocketAddr)> {
-        let (n, from) = self.socket.recv_from(buf).await?;
+        let (n, from) = self.tokio_socket()?.recv_from(buf).await?;
         self.note_peer(from, Instant::now());
         Ok((n, from))
     }
@@ -77,7 +101,7 @@ impl UdpLink {
     /// # Errors
     /// The socket error other than `WouldBlock`.
     pub fn try_recv(&self, buf: &mut [u8]) -> io::Result<Option<(usize, SocketAddr)>> {
-        match self.socket.try_recv_from(buf) {
+        match self.tx.recv_from(buf) {
             Ok((n, from)) => {
                 self.note_peer(from, Instant::now());
                 Ok(Some((n, from)))
@@ -144,8 +168,88 @@ impl UdpLink {
         n
     }
 
-    /// The underlying socket (e.g. for `readable().await`).
-    pub fn socket(&self) -> &UdpSocket {
-        &self.socket
+    /// The underlying socket registered with tokio (e.g. for `readable().await`).
+    ///
+    /// # Errors
+    /// Registration with the runtime failed (e.g. called outside a tokio runtime).
+    pub fn socket(&self) -> io::Result<&UdpSocket> {
+        self.tokio_socket()
+    }
+}
+
+/// Readiness of many sockets at once (Linux epoll, level-triggered), for threads that serve
+/// hundreds of links: one `epoll_wait` reports every link with a datagram waiting, so a reader
+/// that polls, drains and then sleeps ~1 ms pays one wake-up per batch, and a datagram that
+/// arrives while it sleeps wakes nobody (no waiter on the socket: the sender's kernel path skips
+/// the wake-up too).
+#[cfg(target_os = "linux")]
+mod poll {
+    use std::io;
+    use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
+
+    #[derive(Debug)]
+    pub struct PollSet {
+        fd: OwnedFd,
+        events: Vec<libc::epoll_event>,
+    }
+
+    impl PollSet {
+        /// # Errors
+        /// `epoll_create1` failed (out of file descriptors).
+        pub fn new() -> io::Result<PollSet> {
+            // SAFETY: plain syscall; the returned descriptor is owned from here on.
+            let fd = unsafe { libc::epoll_create1(libc::EPOLL_CLOEXEC) };
+            if fd < 0 {
+                return Err(io::Error::last_os_error());
+            }
+            // SAFETY: fd is a fresh descriptor nobody else owns.
+            let fd = unsafe { OwnedFd::from_raw_fd(fd) };
+            Ok(PollSet { fd, events: vec![libc::epoll_event { events: 0, u64: 0 }; 256] })
+        }
+
+        /// Watch `fd` for input; [`PollSet::wait`] reports it as `token`.
+        ///
+        /// # Errors
+        /// `epoll_ctl` failed (e.g. a closed descriptor).
+        pub fn add(&mut self, fd: RawFd, token: u64) -> io::Result<()> {
+            let mut ev = libc::epoll_event { events: libc::EPOLLIN as u32, u64: token };
+            // SAFETY: ev is a valid epoll_event for the duration of the call.
+            let r = unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_ADD, fd, &mut ev) };
+            if r < 0 {
+                return Err(io::Error::last_os_error());
+            }
+            Ok(())
+        }
+
+        /// Stop watching `fd`.
+        ///
+        /// # Errors
+        /// `epoll_ctl` failed (e.g. `fd` was not added).
+        pub fn remove(&mut self, fd: RawFd) -> io::Result<()> {
+            let mut ev = libc::epoll_event { events: 0, u64: 0 };
+            // SAFETY: as in add (the event is ignored for DEL on current kernels).
+            let r = unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_DEL, fd, &mut ev) };
+            if r < 0 {
+                return Err(io::Error::last_os_error());
+            }
+            Ok(())
+        }
+
+        /// Waits up to `timeout_ms` (0: just look, -1: forever) and appends the tokens of the
+        /// ready sockets to `ready` (at most 256 per call; the rest are reported next call).
+        ///
+        /// # Errors
+        /// `epoll_wait` failed other than by a signal (EINTR returns no tokens).
+        pub fn wait(&mut self, ready: &mut Vec<u64>, timeout_ms: i32) -> io::Result<()> {
+            let cap = self.events.len() as i32;
+            // SAFETY: events has room for cap entries and lives across the call.
+            let n = unsafe { libc::epoll_wait(self.fd.as_raw_fd(), self.events.as_mut_ptr(), cap, timeout_ms) };
+            if n < 0 {
+                let e = io::Error::last_os_error();
+                return if e.kind() == io::ErrorKind::Interrupted { Ok(()) } else { Err(e) };
+            }
+            ready.extend(self.events[..n as usize].iter().map(|e| e.u64));
+            Ok(())
+        }
     }
 }

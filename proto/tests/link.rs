@@ -67,7 +67,7 @@ async fn try_recv_polls() {
     assert_eq!(link.send_to_all(b"nobody"), 0);
     let s = UdpSocket::bind(any()).unwrap();
     s.send_to(b"poll", link.local_addr().unwrap()).unwrap();
-    tokio::time::timeout(Duration::from_secs(5), link.socket().readable()).await.unwrap().unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.socket().unwrap().readable()).await.unwrap().unwrap();
     let got = link.try_recv(&mut buf).unwrap().expect("readable");
     assert_eq!(&buf[..got.0], b"poll");
 }

@@ -11,6 +11,13 @@ use std::time::{Duration, Instant};
 pub const MAX_DATAGRAM: usize = 1400;
 /// A peer gets the link's stream while it was heard within this window (DESIGN.md §2).
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
+/// Stream frames wait at most this long (wall) for the link's next frames before they are sent,
+/// so streams of the same rate whose phases differ by less (e.g. LOCAL_POSITION_NED and ATTITUDE
+/// enabled by two SET_MESSAGE_INTERVAL a round trip apart) share one datagram instead of two. A
+/// loopback datagram costs its sender and receiver several µs of kernel time each, more than
+/// everything else a vehicle does per message, so this halves the cost of a 1,000-vehicle
+/// fleet's telemetry. Replies (COMMAND_ACK, PARAM_VALUE, STATUSTEXT, ...) are never held.
+pub const STREAM_COALESCE: Duration = Duration::from_millis(10);
 
 /// A vehicle's `.tlog` ([`proto::TlogWriter`]: one record per frame, signatures stripped,
 /// SETUP_SIGNING never written), counting write errors instead of stopping the flight.
@@ -49,6 +56,9 @@ pub struct Link {
     pub default_remote: SocketAddr,
     peers: Vec<(SocketAddr, Instant)>,
     out: Vec<u8>,
+    /// When the oldest frame in `out` was queued, and whether `out` holds a reply (not held).
+    pending_since: Option<Instant>,
+    urgent: bool,
     pub encoder: Encoder,
     /// Receiver: framing, per-sender sequence gaps (drop_rate_comm), optional signing policy.
     pub parser: proto::wire::FrameParser,
@@ -67,6 +77,8 @@ impl Link {
             default_remote,
             peers: Vec::new(),
             out: Vec::with_capacity(2 * MAX_DATAGRAM),
+            pending_since: None,
+            urgent: false,
             encoder: Encoder::new(sysid, proto::wire::AUTOPILOT_COMPID),
             parser: proto::wire::FrameParser::new(),
             send_errors: 0,
@@ -92,6 +104,25 @@ impl Link {
         }
     }
 
+    /// Non-blocking receive of one datagram; `Ok(None)` when none is waiting.
+    ///
+    /// # Errors
+    /// The socket error (e.g. ECONNREFUSED after an earlier send to a closed port).
+    pub fn try_recv(&self, buf: &mut [u8]) -> std::io::Result<Option<(usize, SocketAddr)>> {
+        match self.sock.recv_from(buf) {
+            Ok(r) => Ok(Some(r)),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
+            Err(e) => Err(e),
+        }
+    }
+
+    /// The socket's descriptor, for a [`proto::link::PollSet`].
+    #[cfg(unix)]
+    pub fn raw_fd(&self) -> std::os::fd::RawFd {
+        use std::os::fd::AsRawFd;
+        self.sock.as_raw_fd()
+    }
+
     /// Records that `from` sent us something (it joins the destinations for 5 s).
     pub fn heard(&mut self, from: SocketAddr, now: Instant) {
         if from == self.default_remote {
@@ -103,8 +134,19 @@ impl Link {
         }
     }
 
-    /// Encodes `msg` into the pending datagram (and the tlog), sending first if it would overflow.
+    /// Encodes reply `msg` into the pending datagram (and the tlog), sending first if it would
+    /// overflow; the next [`Link::flush`] sends it.
     pub fn push(&mut self, msg: &Outbound, tlog: Option<&mut Tlog>, unix_us: u64, now: Instant) {
+        self.push_stream(msg, tlog, unix_us, now);
+        self.urgent = true;
+    }
+
+    /// As [`Link::push`] for a periodic stream frame: [`Link::flush`] may hold it for up to
+    /// [`STREAM_COALESCE`] so that the link's next frames share its datagram.
+    pub fn push_stream(&mut self, msg: &Outbound, tlog: Option<&mut Tlog>, unix_us: u64, now: Instant) {
+        if self.out.is_empty() {
+            self.pending_since = Some(now);
+        }
         let start = self.out.len();
         self.encoder.encode(msg, &mut self.out);
         if let Some(t) = tlog {
@@ -113,17 +155,31 @@ impl Link {
         if self.out.len() > MAX_DATAGRAM {
             // Send what was there before this frame, keep the frame for the next datagram.
             let tail = self.out.split_off(start);
-            self.flush(now);
+            self.flush_now(now);
             self.out = tail;
+            self.pending_since = Some(now);
             if self.out.len() > MAX_DATAGRAM {
-                self.flush(now);
+                self.flush_now(now);
             }
         }
     }
 
-    /// Sends the pending datagram to the default remote and every live peer.
+    /// Sends the pending datagram unless it holds only stream frames younger than
+    /// [`STREAM_COALESCE`] (call at the end of every stepping iteration).
     pub fn flush(&mut self, now: Instant) {
+        let hold = !self.urgent && self.pending_since.is_some_and(|t| now.duration_since(t) < STREAM_COALESCE);
+        if hold {
+            self.send_delayed(now);
+            return;
+        }
+        self.flush_now(now);
+    }
+
+    /// Sends the pending datagram to the default remote and every live peer.
+    pub fn flush_now(&mut self, now: Instant) {
         self.send_delayed(now);
+        self.urgent = false;
+        self.pending_since = None;
         if self.out.is_empty() {
             return;
         }

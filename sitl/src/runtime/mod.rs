@@ -1,10 +1,16 @@
 //! The runtime of the `sitl` binary: sockets, clocks, speed-up, many vehicles per process.
 //!
-//! Shape (for 500+ vehicles on 2 cores): a small tokio reactor only *receives* (one task per
-//! socket, woken by epoll, forwarding datagrams into a channel per stepping thread); a few
-//! stepping threads each own a batch of vehicles and advance them all per physics tick, sim time
-//! = K x wall time, draining their channel between ticks and sending the coalesced telemetry of
-//! each tick with non-blocking `send_to`. No per-vehicle timers.
+//! Shape (for 1,000+ vehicles on 2 cores): a few stepping threads each own a batch of vehicles
+//! and advance them all per physics tick, sim time = K x wall time. Between ticks each thread
+//! reads the datagrams waiting on its own vehicles' sockets (Linux: one non-blocking
+//! `epoll_wait` over all of them, then one `recv_from` per ready socket, into a reused buffer;
+//! elsewhere a small tokio reactor receives and forwards through a channel) and sends the
+//! coalesced telemetry of each vehicle with non-blocking `send_to` ([`link::Link::flush`]). No
+//! per-vehicle timers, no receive thread, no allocation per datagram. Nobody sleeps on the
+//! sockets, so a datagram arriving between two ticks wakes no thread (its sender's kernel path
+//! is cheaper too). A thread that falls behind steps more per iteration and so coalesces more
+//! telemetry per datagram (fewer, fuller datagrams at the same message rates) and prints a
+//! "behind real time" line every 10 s.
 
 pub mod cli;
 pub mod faults;
@@ -138,6 +144,7 @@ fn unix_now_us() -> u64 {
 }
 
 /// Spawns one receive task per socket on the current tokio runtime.
+#[cfg(not(target_os = "linux"))]
 fn spawn_receivers(
     rx: Vec<[UdpSocket; 2]>,
     senders: &[mpsc::Sender<Datagram>],
@@ -170,6 +177,55 @@ fn spawn_receivers(
     Ok(tasks)
 }
 
+/// Where a stepping thread finds its inbound datagrams.
+enum Inbox {
+    /// Forwarded by receive tasks (platforms without [`proto::link::PollSet`]).
+    #[cfg_attr(target_os = "linux", allow(dead_code))]
+    Channel(mpsc::Receiver<Datagram>),
+    /// Read by the thread itself from its vehicles' sockets; token = slot << 1 | link.
+    #[cfg(target_os = "linux")]
+    Poll { poll: proto::link::PollSet, ready: Vec<u64>, buf: Vec<u8> },
+}
+
+/// Datagrams read from one socket per readiness report (the level-triggered poll reports the
+/// socket again at the next iteration if more are queued).
+#[cfg(target_os = "linux")]
+const RX_PER_READY: usize = 16;
+
+impl Inbox {
+    /// Hands every waiting datagram to its vehicle.
+    fn drain(&mut self, slots: &mut [Slot], t: f64, now: Instant) {
+        match self {
+            Inbox::Channel(rx) => {
+                while let Ok(d) = rx.try_recv() {
+                    if let Some(s) = slots.get_mut(d.slot) {
+                        s.on_datagram(d.link, d.from, &d.data, t, now);
+                    }
+                }
+            }
+            #[cfg(target_os = "linux")]
+            Inbox::Poll { poll, ready, buf } => {
+                ready.clear();
+                if poll.wait(ready, 0).is_err() {
+                    return;
+                }
+                for &token in ready.iter() {
+                    let (si, link) = ((token >> 1) as usize, (token & 1) as usize);
+                    let Some(s) = slots.get_mut(si) else { continue };
+                    for _ in 0..RX_PER_READY {
+                        match s.links[link].try_recv(buf) {
+                            Ok(Some((n, from))) => s.on_datagram(link, from, &buf[..n], t, now),
+                            // Nothing more, or a reported error such as ECONNREFUSED from an
+                            // earlier send (reading it clears it): keep listening.
+                            Ok(None) | Err(_) => break,
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// A running fleet: stepping threads and the receive tasks feeding them.
 struct Running {
     threads: Vec<std::thread::JoinHandle<Vec<Slot>>>,
@@ -191,7 +247,7 @@ impl Running {
 /// The stepping loop of one thread: sim time follows K x wall time from `start`.
 fn step_loop(
     mut slots: Vec<Slot>,
-    inbox: mpsc::Receiver<Datagram>,
+    mut inbox: Inbox,
     dt: f64,
     speedup: f64,
     start: Instant,
@@ -221,11 +277,7 @@ fn step_loop(
                 t / wall.max(1e-9)
             );
         }
-        while let Ok(d) = inbox.try_recv() {
-            if let Some(s) = slots.get_mut(d.slot) {
-                s.on_datagram(d.link, d.from, &d.data, t, now);
-            }
-        }
+        inbox.drain(&mut slots, t, now);
         for s in &mut slots {
             s.deliver_delayed(t, now);
         }
@@ -254,7 +306,7 @@ fn step_loop(
         progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
     }
     for s in &mut slots {
-        s.flush(Instant::now());
+        s.flush_now(Instant::now());
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
@@ -272,14 +324,33 @@ fn start_threads(
 ) -> anyhow::Result<Running> {
     let threads = progress.len();
     let per_thread = slots.len().div_ceil(threads);
-    let mut senders = Vec::new();
     let mut inboxes = Vec::new();
-    for _ in 0..threads {
-        let (tx, rx) = mpsc::channel();
-        senders.push(tx);
-        inboxes.push(rx);
-    }
-    let receivers = spawn_receivers(rx, &senders, per_thread)?;
+    #[cfg(target_os = "linux")]
+    let receivers = {
+        drop(rx); // each thread reads its vehicles' own sockets
+        for ti in 0..threads {
+            // Same split as the threads below (a thread may get no vehicle).
+            let chunk = &slots[(ti * per_thread).min(slots.len())..((ti + 1) * per_thread).min(slots.len())];
+            let mut poll = proto::link::PollSet::new().context("epoll_create1")?;
+            for (si, s) in chunk.iter().enumerate() {
+                for (li, l) in s.links.iter().enumerate() {
+                    poll.add(l.raw_fd(), ((si as u64) << 1) | li as u64).context("epoll_ctl")?;
+                }
+            }
+            inboxes.push(Inbox::Poll { poll, ready: Vec::new(), buf: vec![0u8; 65536] });
+        }
+        Vec::new()
+    };
+    #[cfg(not(target_os = "linux"))]
+    let receivers = {
+        let mut senders = Vec::new();
+        for _ in 0..threads {
+            let (tx, rx) = mpsc::channel();
+            senders.push(tx);
+            inboxes.push(Inbox::Channel(rx));
+        }
+        spawn_receivers(rx, &senders, per_thread)?
+    };
     let start = Instant::now();
     let mut handles = Vec::new();
     let mut slots = slots;

@@ -117,6 +117,13 @@ impl Slot {
         self.links[link].push(msg, self.tlog.as_mut(), u, now);
     }
 
+    /// A periodic stream frame: the link may hold it briefly to share a datagram
+    /// ([`super::link::STREAM_COALESCE`]).
+    fn send_stream(&mut self, link: usize, msg: &Outbound, t: f64, now: Instant) {
+        let u = self.unix_us(t);
+        self.links[link].push_stream(msg, self.tlog.as_mut(), u, now);
+    }
+
     fn send_all(&mut self, msg: &Outbound, t: f64, now: Instant) {
         for l in 0..self.links.len() {
             self.send(l, msg, t, now);
@@ -351,7 +358,7 @@ impl Slot {
             }
             for s in &due {
                 let msg = self.build(*s, t1);
-                self.send(link, &msg, t1, now);
+                self.send_stream(link, &msg, t1, now);
             }
             self.due = due;
         }
@@ -554,10 +561,18 @@ impl Slot {
         }
     }
 
-    /// Sends pending datagrams of both links.
+    /// Sends pending datagrams of both links (stream frames may be held briefly, see
+    /// [`super::link::Link::flush`]).
     pub fn flush(&mut self, now: Instant) {
         for l in &mut self.links {
             l.flush(now);
+        }
+    }
+
+    /// Sends everything pending now (at shutdown).
+    pub fn flush_now(&mut self, now: Instant) {
+        for l in &mut self.links {
+            l.flush_now(now);
         }
     }
 }
