@@ -81,3 +81,42 @@ async fn first_send_right_after_bind_is_not_dropped() {
     assert_eq!(link.send_to_all(b"first"), 1);
     assert_eq!(recv(&remote), b"first");
 }
+
+#[cfg(target_os = "linux")]
+#[test]
+fn poll_set_reports_exactly_the_ready_links() {
+    use proto::link::PollSet;
+    let rt = tokio::runtime::Builder::new_current_thread().build().unwrap();
+    let _g = rt.enter();
+    let links: Vec<UdpLink> = (0..3).map(|_| UdpLink::bind_std(any(), None).unwrap()).collect();
+    let mut poll = PollSet::new().unwrap();
+    for (i, l) in links.iter().enumerate() {
+        poll.add(l.raw_fd(), 10 + i as u64).unwrap();
+    }
+    let mut ready = Vec::new();
+    poll.wait(&mut ready, 0).unwrap();
+    assert!(ready.is_empty(), "{ready:?}");
+    let s = UdpSocket::bind(any()).unwrap();
+    s.send_to(b"a", links[2].local_addr().unwrap()).unwrap();
+    s.send_to(b"b", links[2].local_addr().unwrap()).unwrap();
+    poll.wait(&mut ready, 5000).unwrap();
+    assert_eq!(ready, vec![12]);
+    // Level-triggered: still ready while a datagram is queued, quiet once both are read.
+    let mut buf = [0u8; 8];
+    assert_eq!(links[2].try_recv(&mut buf).unwrap().map(|r| r.0), Some(1));
+    ready.clear();
+    poll.wait(&mut ready, 0).unwrap();
+    assert_eq!(ready, vec![12]);
+    assert_eq!(links[2].try_recv(&mut buf).unwrap().map(|r| r.0), Some(1));
+    assert!(links[2].try_recv(&mut buf).unwrap().is_none());
+    ready.clear();
+    poll.wait(&mut ready, 0).unwrap();
+    assert!(ready.is_empty(), "{ready:?}");
+    // The sender became a peer of the link it wrote to (try_recv notes peers as recv does).
+    assert_eq!(links[2].peers(), vec![s.local_addr().unwrap()]);
+    poll.remove(links[2].raw_fd()).unwrap();
+    s.send_to(b"c", links[2].local_addr().unwrap()).unwrap();
+    std::thread::sleep(Duration::from_millis(20));
+    poll.wait(&mut ready, 0).unwrap();
+    assert!(ready.is_empty(), "{ready:?}");
+}

@@ -254,4 +254,42 @@ mod tests {
         assert_eq!(seen, 200);
         assert_eq!(stats.bad_crc + stats.truncated + stats.garbage_bytes, 0);
     }
+
+    #[test]
+    fn stream_frames_wait_for_company_replies_do_not() {
+        let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        rx.set_nonblocking(true).unwrap();
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut link = Link::new(tx, rx.local_addr().unwrap(), 7).unwrap();
+        let hb = Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Offboard,
+            armed: true,
+            system_status: SystemStatus::Active,
+        });
+        let t0 = Instant::now();
+        let datagrams = |rx: &UdpSocket| -> Vec<usize> {
+            std::thread::sleep(Duration::from_millis(30));
+            let (mut v, mut buf) = (Vec::new(), [0u8; 2048]);
+            while let Ok((n, _)) = rx.recv_from(&mut buf) {
+                v.push(n);
+            }
+            v
+        };
+        // Two stream frames 3 ms apart, flushed after each: held, then sent together.
+        link.push_stream(&hb, None, 0, t0);
+        link.flush(t0);
+        link.push_stream(&hb, None, 0, t0 + Duration::from_millis(3));
+        link.flush(t0 + Duration::from_millis(3));
+        assert!(datagrams(&rx).is_empty());
+        link.flush(t0 + STREAM_COALESCE);
+        let one = datagrams(&rx);
+        assert_eq!(one.len(), 1);
+        assert_eq!(one[0] % 2, 0, "two frames of equal length");
+        // A reply goes out at the next flush, taking the held stream frame with it.
+        let t1 = t0 + Duration::from_secs(1);
+        link.push_stream(&hb, None, 0, t1);
+        link.push(&hb, None, 0, t1);
+        link.flush(t1);
+        assert_eq!(datagrams(&rx), vec![one[0]]);
+    }
 }
