@@ -5,6 +5,7 @@
 // Per-rotor index loops over parallel arrays.
 #![allow(clippy::needless_range_loop)]
 
+use super::fmath::clamp;
 use super::model::Vec3;
 use super::params::VehicleParams;
 
@@ -45,7 +46,7 @@ impl ActuatorDynamics {
         for i in 0..3 {
             dom[i] = (cmd.omega[i] - omega[i]) * self.inv_motor_tau;
             if self.inv_servo_tau > 0.0 {
-                dal[i] = ((cmd.alpha[i] - alpha[i]) * self.inv_servo_tau).clamp(-self.tilt_rate_max, self.tilt_rate_max);
+                dal[i] = clamp((cmd.alpha[i] - alpha[i]) * self.inv_servo_tau, -self.tilt_rate_max, self.tilt_rate_max);
             }
         }
         (dom, dal)
@@ -61,7 +62,7 @@ impl ActuatorDynamics {
         if self.inv_servo_tau == 0.0 {
             let max = self.tilt_rate_max * dt;
             for i in 0..3 {
-                alpha[i] += (cmd.alpha[i] - alpha[i]).clamp(-max, max);
+                alpha[i] += clamp(cmd.alpha[i] - alpha[i], -max, max);
             }
         }
     }

@@ -121,6 +121,19 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     ((o[0] + o[1] * r) + o[2]).copysign(y)
 }
 
+/// `x.clamp(lo, hi)` without its `lo <= hi` assertion (a compare and a panic branch at each
+/// of the step's two dozen clamps): the same comparisons in the same order, so the same result
+/// for every x, NaN included (returned as is). Callers guarantee lo <= hi (validated limits).
+#[inline(always)]
+pub fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
+    let x = if x < lo { lo } else { x };
+    if x > hi {
+        hi
+    } else {
+        x
+    }
+}
+
 // fdlibm k_sin.c / k_cos.c (FreeBSD revision) minimax coefficients, bit patterns in the test.
 const S1: f64 = -1.666_666_666_666_663_243_48e-01;
 const S2: f64 = 8.333_333_333_322_489_461_24e-03;

@@ -234,11 +234,24 @@ fn feasible(mx: &Mixer, o: &[f64; 6]) -> bool {
 /// force survive; the result is clamped to the limits in any case and `saturated` names the
 /// actuators whose unscaled demand was out of range. Non-finite input gives zero commands.
 pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
-    let mut out = Allocation { u_demanded: *u, achieved_fraction: 1.0, ..Allocation::default() };
+    let mut out = Allocation::default();
+    allocate_into(mx, u, &mut out);
+    out
+}
+
+/// [`allocate`] writing into `out` (every field), so the vehicle's step fills its own
+/// allocation in place instead of copying a 160-byte result.
+#[inline]
+pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
+    out.u_demanded = *u;
+    out.achieved_fraction = 1.0;
     if !u.iter().all(|x| x.is_finite()) {
         out.achieved_fraction = 0.0;
         out.saturated = [true; 6];
-        return out;
+        out.omega_cmd = [0.0; 3];
+        out.alpha_cmd = [0.0; 3];
+        out.u_achieved = [0.0; 6];
+        return;
     }
     let full = mx.omega_of(u);
     let omega_min2 = mx.omega_min * mx.omega_min;
@@ -280,7 +293,7 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
         let r = (a * a + b * b).sqrt();
         let al_raw = fmath::atan2(a, b);
         let (w, al) = if b > 0.0 {
-            (r.sqrt().clamp(mx.omega_min, mx.omega_max), al_raw.clamp(-mx.tilt_max, mx.tilt_max))
+            (fmath::clamp(r.sqrt(), mx.omega_min, mx.omega_max), fmath::clamp(al_raw, -mx.tilt_max, mx.tilt_max))
         } else {
             // Downward thrust (b <= 0) is beyond any tilt within +-pi/2: the closest the rotor
             // gets is no thrust. Clamping atan2 instead would spin it up and lift.
@@ -302,7 +315,6 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
     }
     // Nothing clamped and nothing scaled: M Omega(cmd) = M M^-1 U = U up to rounding.
     out.u_achieved = if clamped || out.achieved_fraction < 1.0 { mx.wrench_of(&big) } else { *u };
-    out
 }
 
 #[cfg(test)]

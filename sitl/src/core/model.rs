@@ -135,7 +135,7 @@ pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
     // fmath::atan2 instead of libm: deterministic and ~3x cheaper; asin(s) = atan2(s, sqrt(1-s^2)).
     let phi = fmath::atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
-    let st = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0);
+    let st = fmath::clamp(2.0 * (w * y - z * x), -1.0, 1.0);
     let theta = fmath::atan2(st, ((1.0 - st) * (1.0 + st)).sqrt());
     let psi = fmath::atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
     [phi, theta, psi]

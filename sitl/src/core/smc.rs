@@ -60,7 +60,7 @@ pub type EulerTrig = [(f64, f64); 3];
 /// -s_theta, c_theta = sqrt(1 - s_theta^2) >= 0, the rest are ratios of entries of (1).
 /// Falls back to libm within 1e-6 of gimbal lock.
 pub fn euler_trig_from_rotation(r_be: &[[f64; 3]; 3], euler: &Vec3) -> EulerTrig {
-    let st = (-r_be[2][0]).clamp(-1.0, 1.0);
+    let st = super::fmath::clamp(-r_be[2][0], -1.0, 1.0);
     let ct = (1.0 - st * st).sqrt();
     if ct < 1e-6 {
         return [euler[0].sin_cos(), euler[1].sin_cos(), euler[2].sin_cos()];
@@ -111,6 +111,7 @@ pub fn control(model: &SmcModel, g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> S
 }
 
 /// [`control`] with the Euler sines/cosines supplied (the vehicle gets them from its quaternion).
+#[inline(always)]
 pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &EulerTrig, sp: &Setpoint) -> SmcOutput {
     let [(sf, cf), (st, ct), (sp_, cp)] = *trig;
     let r_eb = rotation_eb_sc(sf, cf, st, ct, sp_, cp); // (1), corrected (2,2)

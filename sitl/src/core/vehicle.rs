@@ -471,7 +471,10 @@ impl Vehicle {
 
     fn step_once(&mut self, dt: f64, sp: &Setpoint) {
         if sp.is_finite() {
-            self.last_sp = *sp;
+            // Field by field: a whole-struct copy became a memcpy call (144 bytes) every step.
+            let l = &mut self.last_sp;
+            (l.p_n, l.v_ff_n, l.a_ff_n) = (sp.p_n, sp.v_ff_n, sp.a_ff_n);
+            (l.euler, l.euler_rate_ff, l.euler_acc_ff) = (sp.euler, sp.euler_rate_ff, sp.euler_acc_ff);
         } else {
             self.rejected_setpoints += 1;
         }
@@ -489,7 +492,7 @@ impl Vehicle {
             };
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
-            self.alloc = self.mixer.allocate(&out.u);
+            super::mixer::allocate_into(&self.mixer, &out.u, &mut self.alloc);
             ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
         } else {
             self.literal_fallback = false;
