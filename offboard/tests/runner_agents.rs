@@ -11,6 +11,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
+/// The flying tests of this file take turns: together they are 2 sitl fleets and 9 agent
+/// processes on a 2-core host, enough to starve a vehicle's setpoint stream past its
+/// offboard-loss timeout (the failure they would then show is real, but not what they test).
+static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn case_study() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-case-study.toml")
 }
@@ -91,6 +96,7 @@ fn largest_gap(a: &Path, b: &Path, k: usize, log_hz: f64) -> (f64, f64) {
 #[test]
 fn six_agent_processes_fly_the_case_study_like_the_central_runner() {
     let Some(sitl) = sitl() else { return };
+    let _turn = FLIGHTS.lock().unwrap_or_else(|e| e.into_inner());
     let dir = temp_dir("agents");
     // 7 free ports per block: the fourth block holds the GCS port and the six listen ports.
     let ports = free_ports(7);
@@ -220,5 +226,62 @@ fn a_deployment_field_error_names_file_field_and_value() {
     // An unknown field is caught by the first stage, with its dotted path.
     let e = offboard::scenario::parse(&format!("{base}\n[deployment]\nlisten_port = 1\n"), Path::new("x.toml")).unwrap_err();
     assert_eq!(e.field(), "deployment.listen_port", "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An agent process dies mid-flight (killed): its vehicle's telemetry is no longer forwarded,
+/// so its neighbour sees it stale, then drops it from its own view of the graph, re-checks
+/// Property 1 there (path 1-2-3 without 3 still reaches the pinned agent 1) and flies on; the
+/// agent that never saw it is not affected.
+#[test]
+fn a_dead_agent_process_is_dropped_by_its_neighbour_only() {
+    let Some(sitl) = sitl() else { return };
+    let _turn = FLIGHTS.lock().unwrap_or_else(|e| e.into_inner());
+    let dir = temp_dir("agents-dead");
+    let ports = free_ports(4);
+    let text = format!(
+        "name = \"agents-dead\"\nduration_s = 14.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 3\n\
+         spawn = [[1.0, 0.0, 0.0], [-1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]]\n[graph]\nkind = \"path\"\npinning = [1.0, 0.0, 0.0]\n\
+         [plant]\nkind = \"sitl\"\n[plant.sitl]\napi_base_port = {}\nbind_base_port = {}\ngcs_bind_base_port = {}\ntakeoff_alt_m = 2.0\n\
+         [deployment]\nlisten_base_port = {}\n{CONTROLLER}\n[[phases]]\nstart_s = 0.0\nreference = [1.0, 1.0, -2.5, 0.0, 0.0, 0.0]\n\
+         offsets = [[1.5, 0.0, 0.0], [-0.75, 1.3, 0.0], [-0.75, -1.3, 0.0]]\n[checks]\nfinal_max_error_m = 0.1\n",
+        ports[0],
+        ports[1],
+        ports[2],
+        ports[3] + 1
+    );
+    let scn = dir.join("dead.toml");
+    std::fs::write(&scn, text).unwrap();
+    let _fleet = start_sitl(&sitl, 3, 2.0, "1,0,0;-1,2,0;-1,-2,0", ports, ports[3]);
+    let start_at = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() + 8.0;
+    let mut agents: Vec<(PathBuf, Proc)> = (1..=3)
+        .map(|k| {
+            let out = dir.join(format!("agent-{k}"));
+            let p = start_offboard(&scn, &out, &["--agent".into(), k.to_string(), "--start-at".into(), format!("{start_at:.3}")]);
+            (out, p)
+        })
+        .collect();
+    // Kill agent 3 two seconds (wall) into the flight: scenario t = 4 s.
+    wait_until("the flight to be 2 s old", Duration::from_secs(30), || {
+        SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() > start_at + 2.0
+    });
+    let _ = agents[2].1 .0.kill();
+    let codes: Vec<Option<i32>> = agents.iter_mut().take(2).map(|(_, p)| wait_exit(p, Duration::from_secs(90)).code()).collect();
+    let (s1, s2) = (summary(&agents[0].0), summary(&agents[1].0));
+    assert_eq!(codes[0], Some(0), "{}", logs(&agents[0].0));
+    assert!(s1["lost_agents"].as_array().unwrap().is_empty(), "{s1}");
+    // Agent 2: lost its neighbour 3 (exit 1: a run that lost an agent failed its checks), kept
+    // flying with agent 1 and ended in formation.
+    assert_eq!(codes[1], Some(1), "{}", logs(&agents[1].0));
+    assert_eq!(s2["completed"], true, "{s2}");
+    let lost = s2["lost_agents"].as_array().unwrap();
+    assert_eq!(lost.len(), 1, "{s2}");
+    assert_eq!(lost[0]["agent"], 3);
+    let t_lost = lost[0]["t_lost_s"].as_f64().unwrap();
+    assert!((3.0..6.0).contains(&t_lost), "last heard at t = {t_lost} s, killed at about 4 s: {s2}");
+    let kinds: Vec<&str> = s2["graph_events"].as_array().unwrap().iter().map(|e| e["kind"].as_str().unwrap()).collect();
+    assert_eq!(kinds, ["stale", "dropped", "property1_holds"], "{s2}");
+    let max = s2["phases"][0]["final_max_error_m"].as_f64().unwrap();
+    assert!(max < 0.1, "{s2}");
     let _ = std::fs::remove_dir_all(&dir);
 }
