@@ -271,6 +271,9 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let now_unix = unix_now();
     let epoch = opts.start_at_unix_s.unwrap_or(now_unix);
     let rate = scn.controller.rate_hz;
+    if epoch - now_unix > 86_400.0 {
+        return Err(RunError::Setup(format!("agent {}: --start-at {epoch} is more than a day ahead (UNIX seconds, e.g. $(($(date +%s) + 20)))", i + 1)));
+    }
     let (start, t0) = if epoch >= now_unix {
         if opts.start_at_unix_s.is_some() {
             eprintln!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
@@ -413,7 +416,8 @@ pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> (serde
         failures.push(format!("agent {} lost: {}", l.agent + 1, l.reason));
     }
     for p in phases.iter().filter(|p| !p.skipped) {
-        if !(p.final_max_error_m <= scn.checks.final_max_error_m) {
+        // NaN (no samples: the agent was dropped before the phase ended) fails too.
+        if p.final_max_error_m.is_nan() || p.final_max_error_m > scn.checks.final_max_error_m {
             failures.push(format!("{}: final max error {:.4} m > checks.final_max_error_m = {} m", p.name, p.final_max_error_m, scn.checks.final_max_error_m));
         }
     }
