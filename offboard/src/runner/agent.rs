@@ -220,6 +220,12 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let n = scn.agents();
     let i = opts.agent;
     let dep = scn.deployment.agents.get(i).ok_or_else(|| RunError::Setup(format!("--agent {}: the scenario has {n} agents", i + 1)))?;
+    // Checked before anything flies (the wait would also overflow the clock).
+    if let Some(t) = opts.start_at_unix_s {
+        if !(t - unix_now()).is_finite() || t - unix_now() > 86_400.0 {
+            return Err(RunError::Setup(format!("agent {}: --start-at {t} is more than a day ahead (UNIX seconds, e.g. $(($(date +%s) + 20)))", i + 1)));
+        }
+    }
     let scn = &with_wall_floors(scn);
     let vehicle = opts
         .connect
@@ -271,9 +277,6 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let now_unix = unix_now();
     let epoch = opts.start_at_unix_s.unwrap_or(now_unix);
     let rate = scn.controller.rate_hz;
-    if epoch - now_unix > 86_400.0 {
-        return Err(RunError::Setup(format!("agent {}: --start-at {epoch} is more than a day ahead (UNIX seconds, e.g. $(($(date +%s) + 20)))", i + 1)));
-    }
     let (start, t0) = if epoch >= now_unix {
         if opts.start_at_unix_s.is_some() {
             eprintln!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
