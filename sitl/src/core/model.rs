@@ -434,7 +434,9 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 ///
 /// x + dt/6 (k1 + 2 (k2 + k3) + k4), with k1 + 2 (k2 + k3) formed as soon as k3 exists so that
 /// fewer stage derivatives are live at once (fewer register spills; same expression, same bits).
-#[inline]
+/// Not inlined into the vehicle step: on its own it gets all sixteen SSE registers, and the
+/// step's instruction count drops by 3 % (callgrind: 3578 -> 3471 per step).
+#[inline(never)]
 pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
     let h2 = 0.5 * dt;
     let trig = TiltTrig::new(&x.alpha);
