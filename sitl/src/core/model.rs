@@ -330,28 +330,33 @@ impl TiltTrig {
 
     #[inline(always)]
     fn at(&self, alpha: &Vec3) -> [(f64, f64); 3] {
-        let mut out = self.sc0;
-        for i in 0..3 {
-            let d = alpha[i] - self.alpha0[i];
-            if d == 0.0 {
-                continue;
-            }
-            if d.abs() < 0.02 {
-                let d2 = d * d;
-                // Horner in d^2 with the reciprocal factorials (no divisions: three stages x three
-                // tilts x six divisions were a tenth of the step); the terms past the first are
-                // below 1e-4 of the result, so the reciprocals' rounding is far below its last bit.
-                // cos d - 1 is kept apart and added last, which loses nothing to the 1.
-                let sd = d + d * d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)));
-                let cm = d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
-                let (s0, c0) = self.sc0[i];
-                out[i] = (s0 + (s0 * cm + c0 * sd), c0 + (c0 * cm - s0 * sd));
-            } else {
-                out[i] = alpha[i].sin_cos();
-            }
+        let d: Vec3 = std::array::from_fn(|i| alpha[i] - self.alpha0[i]);
+        // One test for the three tilts, then straight-line series (d = 0 gives sc0 exactly).
+        if !(d[0].abs() < 0.02 && d[1].abs() < 0.02 && d[2].abs() < 0.02) {
+            return self.at_far(alpha, &d);
         }
-        out
+        std::array::from_fn(|i| shifted_sin_cos(self.sc0[i], d[i]))
     }
+
+    /// Some increment is 0.02 rad or more (steps much longer than 1 ms): libm for those.
+    #[cold]
+    #[inline(never)]
+    fn at_far(&self, alpha: &Vec3, d: &Vec3) -> [(f64, f64); 3] {
+        std::array::from_fn(|i| if d[i].abs() < 0.02 { shifted_sin_cos(self.sc0[i], d[i]) } else { alpha[i].sin_cos() })
+    }
+}
+
+/// (sin, cos)(a + d) from (sin a, cos a) and |d| < 0.02 by the angle-addition formula.
+#[inline(always)]
+fn shifted_sin_cos((s0, c0): (f64, f64), d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    // Horner in d^2 with the reciprocal factorials (no divisions: three stages x three tilts x
+    // six divisions were a tenth of the step); the terms past the first are below 1e-4 of the
+    // result, so the reciprocals' rounding is far below its last bit. cos d - 1 is kept apart
+    // and added last, which loses nothing to the 1.
+    let sd = d + d * d2 * (-1.0 / 6.0 + d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0)));
+    let cm = d2 * (-0.5 + d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)));
+    (s0 + (s0 * cm + c0 * sd), c0 + (c0 * cm - s0 * sd))
 }
 
 #[inline(always)]
