@@ -280,6 +280,11 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
     for a in &agents {
         let code = a.exit_code.unwrap_or(1);
         worst = worst.max(code);
+        // Each agent's own summary lines (its stdout), then where everything is.
+        let log = std::fs::read_to_string(&a.log).unwrap_or_default();
+        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:")) {
+            println!("{line}");
+        }
         println!("agent {}: exit {code}, results in {}, log {}", a.agent + 1, a.out_dir.display(), a.log.display());
     }
     Ok(ExitCode::from(u8::try_from(worst).unwrap_or(1)))
