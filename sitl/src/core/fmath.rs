@@ -70,55 +70,56 @@ const PI_HI: f64 = std::f64::consts::PI;
 const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
 const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
 const PIO2_LO: f64 = 6.123_233_995_736_766_035_9e-17;
-/// 2^-1020: below it, [`atan2`] leaves the arguments to libm.
+/// 2^-1020 and 2^1020: outside, [`atan2`] leaves the arguments to libm.
 const TINY: f64 = 8.900_295_434_028_806e-308;
+const HUGE: f64 = 1.123_558_209_288_947_4e307;
 
 /// atan2(y, x) with the same quadrant and signed-zero conventions as `f64::atan2`; zeros,
-/// infinities, NaN and magnitudes near f64::MAX are delegated to it. Within 1 ulp of libm's
+/// infinities, NaN and magnitudes beyond 2^+-1020 are delegated to it. Within 1 ulp of libm's
 /// (tested over millions of points, `tests/core_fmath.rs`).
 ///
-/// Branch-free octant reduction with a single division (the step calls this six times, in the
-/// allocation and the published Euler angles; glibc's was a fifth of the step, the earlier
-/// branchy version here an eighth). With n = min(|x|, |y|) and d = max(|x|, |y|), atan(n/d) in
-/// [0, pi/4] is fdlibm's reduction of atan(n/d) written without the quotient: atan(t) with
-/// t = n/d below 7/16, atan(1/2) + atan(t) with t = (2n - d)/(2d + n) below 11/16, pi/4 + atan(t)
-/// with t = (n - d)/(n + d) above (2n - d and n - d are exact there, Sterbenz), each with the
-/// same |t| < 0.4375 kernel; then pi/2 -+ . for |y| > |x| and pi - . for x < 0. The choices are
-/// selects, not branches.
+/// With n = min(|x|, |y|) and d = max(|x|, |y|), atan(n/d) in [0, pi/4] is fdlibm's reduction
+/// of atan(n/d) written without forming the quotient first: atan(t) with t = n/d up to 7/16,
+/// atan(1/2) + atan(t) with t = (2n - d)/(2d + n) up to 11/16, pi/4 + atan(t) with
+/// t = (n - d)/(n + d) above (2n - d and n - d are exact there, Sterbenz), each with the same
+/// |t| < 0.4375 kernel and one division; then pi/2 -+ . for |y| > |x| and pi - . for x < 0.
+///
+/// Branches, not selects: the step calls this six times on its critical path (published Euler
+/// angles -> SMC -> allocation -> RK4), where predicted branches cost nothing while a
+/// branch-free version (table lookups, blends) made the 1-vehicle step 30 % slower.
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
-    // Per range of n/d: t = (a n - b d) / (c d + e n) and the offset atan(hi + lo). The 0, 1
-    // and 2 factors are exact, so each t is the expression in the doc comment to the bit;
-    // indexed loads instead of selects, which SSE2 can only build from three logic ops.
-    const RANGE: [[f64; 6]; 3] = [
-        [1.0, 0.0, 1.0, 0.0, 0.0, 0.0],
-        [2.0, 1.0, 2.0, 1.0, ATANHI[0], ATANLO[0]],
-        [1.0, 1.0, 1.0, 1.0, ATANHI[1], ATANLO[1]],
-    ];
-    // Per octant (|y| > |x|, x < 0): result (hi + sign r) + lo.
-    const OCTANT: [[f64; 3]; 4] =
-        [[0.0, 1.0, 0.0], [PI_HI, -1.0, PI_LO], [PIO2_HI, -1.0, PIO2_LO], [PIO2_HI, 1.0, PIO2_LO]];
     let (ax, ay) = (x.abs(), y.abs());
     let swap = ay > ax;
     let (n, d) = if swap { (ax, ay) } else { (ay, ax) };
-    let k = &RANGE[(n > 0.4375 * d) as usize + (n > 0.6875 * d) as usize];
-    let den = k[2] * d + k[3] * n;
-    // Both zero, near-subnormal (where 0.4375 d loses bits and the range test could pick t
-    // outside the kernel's domain), infinite, NaN or overflowed: libm (cold, predictable).
-    if !(d >= TINY && den < f64::INFINITY) {
+    // Both zero, tiny (where 0.4375 d loses bits), huge (2d + n must not overflow), infinite
+    // or NaN: libm.
+    if !(d >= TINY && d < HUGE) {
         return y.atan2(x);
     }
-    let t = (k[0] * n - k[1] * d) / den;
+    let (t, hi, lo) = if n <= 0.4375 * d {
+        (n / d, 0.0, 0.0)
+    } else if n <= 0.6875 * d {
+        ((2.0 * n - d) / (2.0 * d + n), ATANHI[0], ATANLO[0])
+    } else {
+        ((n - d) / (n + d), ATANHI[1], ATANLO[1])
+    };
     let z = t * t;
     let w = z * z;
     let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
     let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
     // fdlibm's hi - ((t (s1 + s2) - lo) - t); with hi = lo = 0 it is exactly t - t (s1 + s2).
-    let r = k[4] - ((t * (s1 + s2) - k[5]) - t);
-    // Octant: r, pi - r (x < 0), pi/2 - r (|y| > |x|), pi/2 + r (both), each as (hi +- r) + lo
-    // in one rounding chain; the first is r itself, exactly.
-    let o = &OCTANT[2 * swap as usize + x.is_sign_negative() as usize];
-    ((o[0] + o[1] * r) + o[2]).copysign(y)
+    let r = hi - ((t * (s1 + s2) - lo) - t);
+    let r = if swap {
+        // pi/2 - r, or pi/2 + r = pi - (pi/2 - r) when also x < 0.
+        let r = if x.is_sign_negative() { r } else { -r };
+        (PIO2_HI + r) + PIO2_LO
+    } else if x.is_sign_negative() {
+        (PI_HI - r) + PI_LO
+    } else {
+        r
+    };
+    r.copysign(y)
 }
 
 /// `x.clamp(lo, hi)` without its `lo <= hi` assertion (a compare and a panic branch at each
