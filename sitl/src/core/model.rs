@@ -375,23 +375,14 @@ pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtF
     derivative_sc(x, k, cmd, ext, &trig.at(&x.alpha))
 }
 
-/// R_b^e(q) v without forming the matrix: v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z).
-/// Equal to `mat_vec(&rotation_be_quat(q), v)` in exact arithmetic for any q, unit or not
-/// (the RK4 stages' quaternions are not exactly unit): 30 flops instead of 45.
-#[inline(always)]
-pub fn rotate_be_quat(q: &Quat, v: Vec3) -> Vec3 {
-    let u = [q[1], q[2], q[3]];
-    let c = cross(u, v);
-    let t = [c[0] + c[0], c[1] + c[1], c[2] + c[2]];
-    let ut = cross(u, t);
-    [v[0] + q[0] * t[0] + ut[0], v[1] + q[0] * t[1] + ut[1], v[2] + q[0] * t[2] + ut[2]]
-}
-
 /// [`derivative`] with the tilts' (sin, cos) given.
 #[inline(always)]
 fn derivative_sc(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, sc: &[(f64, f64); 3]) -> PlantState {
     let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, sc));
-    let f_n = rotate_be_quat(&x.q_nb, [u[0], u[1], u[2]]);
+    // R_b^e from q is independent of the wrench, so it is computed off the critical path and
+    // R F costs three latencies; the rotation as q (x) F (x) q* has fewer flops but chains two
+    // cross products after F and was slower.
+    let f_n = mat_vec(&rotation_be_quat(&x.q_nb), [u[0], u[1], u[2]]);
     let a_n = [
         (f_n[0] + ext.base_n[0] - ext.drag * x.v_n[0]) * k.inv_mass,
         (f_n[1] + ext.base_n[1] - ext.drag * x.v_n[1]) * k.inv_mass,
@@ -439,8 +430,8 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 ///
 /// x + dt/6 (k1 + 2 (k2 + k3) + k4), with k1 + 2 (k2 + k3) formed as soon as k3 exists so that
 /// fewer stage derivatives are live at once (fewer register spills; same expression, same bits).
-/// Not inlined into the vehicle step: on its own it gets all sixteen SSE registers, and the
-/// step's instruction count drops by 3 % (callgrind: 3578 -> 3471 per step).
+/// Not inlined into the vehicle step: on its own it gets all sixteen SSE registers (fewer
+/// spills; timing the two against each other was within noise, the smaller step is kept).
 #[inline(never)]
 pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
     let h2 = 0.5 * dt;
@@ -490,22 +481,6 @@ mod tests {
         let back = euler_from_quat(&quat_from_euler(eta));
         for i in 0..3 {
             assert!((back[i] - eta[i]).abs() < 1e-14);
-        }
-    }
-
-    #[test]
-    fn quaternion_rotation_is_the_matrix_product() {
-        // Unit and non-unit quaternions (RK4 stages are off the unit sphere by O(dt^2)).
-        for (q, v) in [
-            ([0.9, 0.1, -0.3, 0.2], [1.5, -2.0, -14.2]),
-            ([1.0 + 3e-7, -2e-4, 5e-3, 0.05], [0.02, 0.3, -14.0]),
-            (quat_from_euler([0.3, -0.2, 0.7]), [-1.0, 4.0, 2.5]),
-        ] {
-            let a = rotate_be_quat(&q, v);
-            let b = mat_vec(&rotation_be_quat(&q), v);
-            for i in 0..3 {
-                assert!((a[i] - b[i]).abs() < 1e-14 * (1.0 + b[i].abs()), "{q:?}: {a:?} vs {b:?}");
-            }
         }
     }
 
