@@ -93,8 +93,8 @@ pub fn atan2(y: f64, x: f64) -> f64 {
     let swap = ay > ax;
     let (n, d) = if swap { (ax, ay) } else { (ay, ax) };
     // Both zero, tiny (where 0.4375 d loses bits), huge (2d + n must not overflow), infinite
-    // or NaN: libm.
-    if !(d >= TINY && d < HUGE) {
+    // or NaN (not contained): libm.
+    if !(TINY..HUGE).contains(&d) {
         return y.atan2(x);
     }
     let (t, hi, lo) = if n <= 0.4375 * d {
