@@ -285,3 +285,74 @@ fn a_dead_agent_process_is_dropped_by_its_neighbour_only() {
     assert!(max < 0.1, "{s2}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Records what the control loop saw and sent at every tick, around another plant.
+struct Recorder<'a> {
+    inner: &'a mut dyn offboard::runner::Plant,
+    y: Vec<Vec<[f64; 6]>>,
+    u: Vec<Vec<[f64; 6]>>,
+}
+
+impl offboard::runner::Plant for Recorder<'_> {
+    fn agents(&self) -> usize {
+        self.inner.agents()
+    }
+    fn observe(&mut self, t: f64, y: &mut [[f64; 6]]) -> Result<(), offboard::runner::PlantError> {
+        self.inner.observe(t, y)?;
+        self.y.push(y.to_vec());
+        Ok(())
+    }
+    fn apply(&mut self, t: f64, u: &[[f64; 6]]) -> Result<(), offboard::runner::PlantError> {
+        self.u.push(u.to_vec());
+        self.inner.apply(t, u)
+    }
+}
+
+/// Plays recorded outputs back tick by tick; keeps what it is sent.
+struct Replay<'a> {
+    y: &'a [Vec<[f64; 6]>],
+    tick: usize,
+    u: Vec<Vec<[f64; 6]>>,
+}
+
+impl offboard::runner::Plant for Replay<'_> {
+    fn agents(&self) -> usize {
+        self.y[0].len()
+    }
+    fn observe(&mut self, _t: f64, y: &mut [[f64; 6]]) -> Result<(), offboard::runner::PlantError> {
+        y.copy_from_slice(&self.y[self.tick]);
+        self.tick += 1;
+        Ok(())
+    }
+    fn apply(&mut self, _t: f64, u: &[[f64; 6]]) -> Result<(), offboard::runner::PlantError> {
+        self.u.push(u.to_vec());
+        Ok(())
+    }
+}
+
+/// The per-agent path cannot diverge from the central one: fed the outputs the central loop
+/// saw (a weighted 8-agent graph with two pinned agents, Tustin at 500 Hz, linear plant), each
+/// agent's own loop (`only = Some(i)`) sends bit for bit the central u_i at every tick.
+#[test]
+fn each_agents_own_loop_sends_the_central_setpoints_bit_for_bit() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/weighted-heterogeneous.toml");
+    let scn = offboard::scenario::load(&path).unwrap();
+    let model = scn.plant.model.as_ref().unwrap();
+    let mut plant = offboard::linear::LinearPlant::new(model, &scn.spawn, 1.0 / scn.controller.rate_hz).unwrap();
+    let mut rec = Recorder { inner: &mut plant, y: Vec::new(), u: Vec::new() };
+    let central = offboard::runner::run_with_plant(&scn, &mut rec, "sampled", 0.0, &mut |_, _| {});
+    assert!(central.completed);
+    let (ys, us) = (rec.y, rec.u);
+    assert!(ys.len() > 1000 && ys.len() == us.len());
+    let moved = us.last().unwrap().iter().zip(&us[0]).any(|(a, b)| a != b);
+    assert!(moved, "the setpoints must change during the run for this test to mean anything");
+    for i in 0..scn.agents() {
+        let mut replay = Replay { y: &ys, tick: 0, u: Vec::new() };
+        let own = offboard::runner::run_with_plant_for(&scn, &mut replay, "sampled", 0.0, Some(i), &mut |_, _| {});
+        assert!(own.completed);
+        assert_eq!(own.setpoints_sent, us.len() as u64, "one setpoint per tick for agent {}", i + 1);
+        for (k, (a, c)) in replay.u.iter().zip(&us).enumerate() {
+            assert_eq!(a[i], c[i], "agent {} tick {k}", i + 1);
+        }
+    }
+}
