@@ -99,13 +99,18 @@ impl Drop for SitlChild {
     }
 }
 
+/// sitl's stderr of the size-n run (its "behind real time" lines say when it degraded).
+fn sitl_log(n: usize) -> PathBuf {
+    std::env::temp_dir().join(format!("bench_fleet_sitl_{n}.log"))
+}
+
 fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: u16) -> anyhow::Result<SitlChild> {
     let mut child = Command::new(&a.sitl)
         .args(["--instances", &n.to_string(), "--api-base", &format!("127.0.0.1:{api}")])
         .args(["--bind-base", &bind.to_string(), "--gcs-bind-base", &gcs_bind.to_string()])
         .args(["--gcs", &format!("127.0.0.1:{gcs_sink}"), "--threads", &a.threads.to_string()])
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(std::fs::File::create(sitl_log(n))?)
         .spawn()
         .with_context(|| format!("starting {} (build it: cargo build --release -p sitl)", a.sitl.display()))?;
     let out = child.stdout.take().context("sitl stdout")?;
@@ -207,6 +212,17 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
                 }
                 f.set_message_rate(i, 32, 50.0).await?;
                 f.set_message_rate(i, 30, 50.0).await?;
+                // Again, both in one datagram: the vehicle sets both intervals in the same step,
+                // so the two streams share phase and one datagram per 20 ms (the acked pair
+                // above came a round trip apart). Acks of this pair are not awaited.
+                let target = f.target(i)?;
+                let interval = |id: u32| Outbound::CommandLong {
+                    target,
+                    command: SET_MESSAGE_INTERVAL,
+                    confirmation: 0,
+                    params: [id as f32, 20_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                };
+                f.send_batch(i, &[interval(32), interval(30)])?;
                 f.set_mode(i, FlightMode::Offboard).await?;
                 f.arm(i, true).await
             })
@@ -362,11 +378,12 @@ fn main() -> anyhow::Result<()> {
         let o = run_size(&a, &rt, n, base)?;
         base += 4 * n as u16 + 1;
         let held = o.speedup_min >= 0.99 && o.max_gap_ms <= 100.0;
+        let lag_lines = std::fs::read_to_string(sitl_log(n)).map_or(0, |l| l.lines().filter(|l| l.contains("behind real time")).count());
         if held {
             best = n;
         }
         println!(
-            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores)",
+            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores; sitl lag lines {})",
             a.seconds,
             o.speedup_min,
             o.speedup_median,
@@ -379,7 +396,8 @@ fn main() -> anyhow::Result<()> {
             o.rx_per_s,
             o.rx_datagrams_per_s,
             o.cpu_sitl,
-            o.cpu_offboard
+            o.cpu_offboard,
+            lag_lines
         );
     }
     println!("largest fleet held at real time (speed-up >= 0.99, no gap > 100 ms): {best}");

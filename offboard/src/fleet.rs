@@ -561,10 +561,12 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
 /// vehicles). It adds at most this much to the telemetry latency.
 #[cfg(target_os = "linux")]
 const RX_BATCH: Duration = Duration::from_millis(1);
-/// Datagrams read from one socket per readiness report (the level-triggered poll reports the
-/// socket again if more are queued).
+/// Most datagrams read from one socket per readiness report (until WouldBlock; the
+/// level-triggered poll reports the socket again if more are queued). Draining costs one
+/// empty `recv_from` per ready socket, but reading one datagram per report would let a burst
+/// or a flood overrun the socket buffer and drop the datagrams that matter.
 #[cfg(target_os = "linux")]
-const RX_PER_READY: usize = 16;
+const RX_PER_READY: usize = 256;
 
 /// The receive thread of the whole fleet (Linux): every vehicle socket in one epoll set.
 #[cfg(target_os = "linux")]
@@ -861,6 +863,24 @@ impl Fleet {
     /// [`FleetError::NotConnected`] before a Listen endpoint heard its vehicle.
     pub fn send(&self, i: usize, msg: &Outbound) -> Result<(), FleetError> {
         self.slot(i)?.send(msg)
+    }
+
+    /// Send several messages to vehicle i in one datagram (receivers parse every frame of a
+    /// datagram). E.g. two SET_MESSAGE_INTERVAL that must take effect in the same vehicle step,
+    /// so their streams share phase (and datagrams).
+    ///
+    /// # Errors
+    /// As [`Fleet::send`].
+    pub fn send_batch(&self, i: usize, msgs: &[Outbound]) -> Result<(), FleetError> {
+        self.slot(i)?.send_frames(msgs)
+    }
+
+    /// The target (sysid, component 1) of vehicle i's messages: its configured or adopted sysid.
+    ///
+    /// # Errors
+    /// [`FleetError::NoSuchVehicle`].
+    pub fn target(&self, i: usize) -> Result<Target, FleetError> {
+        Ok(self.slot(i)?.target())
     }
 
     fn time_boot_ms(&self) -> u32 {

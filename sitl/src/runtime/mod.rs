@@ -187,10 +187,13 @@ enum Inbox {
     Poll { poll: proto::link::PollSet, ready: Vec<u64>, buf: Vec<u8> },
 }
 
-/// Datagrams read from one socket per readiness report (the level-triggered poll reports the
-/// socket again at the next iteration if more are queued).
+/// Most datagrams read from one socket per readiness report (until WouldBlock; the
+/// level-triggered poll reports the socket again at the next iteration if more are queued).
+/// Draining costs one empty `recv_from` per ready socket, but reading fewer would let a flood
+/// (tests/python/test_hostile.py: ~40,000 datagrams/s at one vehicle) overrun the socket
+/// buffer and drop the setpoints among it.
 #[cfg(target_os = "linux")]
-const RX_PER_READY: usize = 16;
+const RX_PER_READY: usize = 256;
 
 impl Inbox {
     /// Hands every waiting datagram to its vehicle.
