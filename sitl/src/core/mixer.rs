@@ -139,6 +139,13 @@ impl Allocation {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Mixer {
     geometry: Geometry,
+    lim: Limits,
+}
+
+/// The actuator limits of the allocation. A vehicle keeps these beside its plant constants,
+/// whose geometry is the same, rather than a whole [`Mixer`] (80 bytes less per vehicle step).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Limits {
     omega_min: f64,
     omega_max: f64,
     /// omega_max^4: the bound on hypot(Omega_i, Omega_{i+3}) = omega_i^2, squared.
@@ -155,12 +162,18 @@ impl Mixer {
         }
         Some(Mixer {
             geometry: Geometry::new(p.k_t, p.k_d, p.l0),
-            omega_min: p.omega_min,
-            omega_max: p.omega_max,
-            omega_max4: p.omega_max.powi(4),
-            tilt_max: p.tilt_max,
-            tan_tilt_max: p.tilt_max.tan(),
+            lim: Limits {
+                omega_min: p.omega_min,
+                omega_max: p.omega_max,
+                omega_max4: p.omega_max.powi(4),
+                tilt_max: p.tilt_max,
+                tan_tilt_max: p.tilt_max.tan(),
+            },
         })
+    }
+
+    pub(crate) fn limits(&self) -> Limits {
+        self.lim
     }
 
     /// See [`allocate`].
@@ -192,7 +205,7 @@ impl Mixer {
 /// Largest s in [0, 1] keeping Omega0 + s dOmega within the tilt cone and the speed ball,
 /// given that s = 0 is feasible. Tilt: |Omega_i| <= tan(tilt_max) Omega_{i+3} (linear in s);
 /// speed: |(Omega_i, Omega_{i+3})|^2 <= omega_max^4 (quadratic in s). Exact, no iteration.
-fn max_feasible_scale(mx: &Mixer, o0: &[f64; 6], d: &[f64; 6]) -> f64 {
+fn max_feasible_scale(mx: &Limits, o0: &[f64; 6], d: &[f64; 6]) -> f64 {
     let mut s_max: f64 = 1.0;
     let t = mx.tan_tilt_max;
     for i in 0..3 {
@@ -219,7 +232,7 @@ fn max_feasible_scale(mx: &Mixer, o0: &[f64; 6], d: &[f64; 6]) -> f64 {
     s_max
 }
 
-fn feasible(mx: &Mixer, o: &[f64; 6]) -> bool {
+fn feasible(mx: &Limits, o: &[f64; 6]) -> bool {
     (0..3).all(|i| {
         let (a, b) = (o[i], o[i + 3]);
         a.abs() <= mx.tan_tilt_max * b && a * a + b * b <= mx.omega_max4
@@ -243,6 +256,12 @@ pub fn allocate(mx: &Mixer, u: &[f64; 6]) -> Allocation {
 /// allocation in place instead of copying a 160-byte result.
 #[inline]
 pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
+    allocate_parts(&mx.geometry, &mx.lim, u, out);
+}
+
+/// [`allocate_into`] from the geometry and the limits separately (the vehicle's step).
+#[inline]
+pub(crate) fn allocate_parts(g: &Geometry, mx: &Limits, u: &[f64; 6], out: &mut Allocation) {
     out.u_demanded = *u;
     out.achieved_fraction = 1.0;
     if !u.iter().all(|x| x.is_finite()) {
@@ -253,7 +272,7 @@ pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
         out.u_achieved = [0.0; 6];
         return;
     }
-    let full = mx.omega_of(u);
+    let full = omega_from_wrench(g, u);
     let omega_min2 = mx.omega_min * mx.omega_min;
     for i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
@@ -266,7 +285,7 @@ pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
     if out.saturated.iter().any(|&s| s) && !feasible(mx, &full) {
         // Omega is linear in U: Omega(s) = Omega(U with f_x, f_y scaled by s).
         let u0 = [0.0, 0.0, u[2], u[3], u[4], u[5]];
-        let o0 = mx.omega_of(&u0);
+        let o0 = omega_from_wrench(g, &u0);
         if feasible(mx, &o0) {
             let d: [f64; 6] = std::array::from_fn(|i| full[i] - o0[i]);
             let s = max_feasible_scale(mx, &o0, &d);
@@ -274,7 +293,7 @@ pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
             omega_vec = std::array::from_fn(|i| o0[i] + s * d[i]);
         } else {
             // Torques and f_z alone are out of range: keep f_z (with f_x = f_y = 0), scale torques.
-            let o00 = mx.omega_of(&[0.0, 0.0, u[2], 0.0, 0.0, 0.0]);
+            let o00 = omega_from_wrench(g, &[0.0, 0.0, u[2], 0.0, 0.0, 0.0]);
             out.achieved_fraction = 0.0;
             if feasible(mx, &o00) {
                 let d: [f64; 6] = std::array::from_fn(|i| o0[i] - o00[i]);
@@ -314,7 +333,7 @@ pub fn allocate_into(mx: &Mixer, u: &[f64; 6], out: &mut Allocation) {
         big[i + 3] = w * w * c;
     }
     // Nothing clamped and nothing scaled: M Omega(cmd) = M M^-1 U = U up to rounding.
-    out.u_achieved = if clamped || out.achieved_fraction < 1.0 { mx.wrench_of(&big) } else { *u };
+    out.u_achieved = if clamped || out.achieved_fraction < 1.0 { wrench_structured(g, &big) } else { *u };
 }
 
 #[cfg(test)]

@@ -249,7 +249,7 @@ fn omega_vec(omega: &Vec3, sc: &[(f64, f64); 3]) -> [f64; 6] {
 pub fn wrench_structured(g: &Geometry, o: &[f64; 6]) -> [f64; 6] {
     let (kt, kd) = (g.k_t, g.k_d);
     // Psi_t Omega and Psi_d Omega of (3).
-    let pt = [g.s3_2 * (o[1] - o[0]), 0.5 * (o[0] + o[1]) - o[2], -(o[3] + o[4] + o[5])];
+    let pt = [S3_2 * (o[1] - o[0]), 0.5 * (o[0] + o[1]) - o[2], -(o[3] + o[4] + o[5])];
     let pd = [g.l1 * (o[4] - o[3]), g.l2 * (o[3] + o[4]) - g.l0 * o[5], g.l0 * (o[0] + o[1] + o[2])];
     [kt * pt[0], kt * pt[1], kt * pt[2], kt * pd[0] + kd * pt[0], kt * pd[1] + kd * pt[1], kt * pd[2] + kd * pt[2]]
 }
@@ -266,7 +266,7 @@ pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
     let (fx, fy, fz) = (u[0] * ikt, u[1] * ikt, u[2] * ikt);
     let (tx, ty, tz) = ((u[3] - r * u[0]) * ikt, (u[4] - r * u[1]) * ikt, (u[5] - r * u[2]) * ikt);
     // S: s3/2 (S2 - S1) = fx, (S1 + S2)/2 - S3 = fy, l0 (S1 + S2 + S3) = tz.
-    let a = fx * g.inv_s3_2;
+    let a = fx * INV_S3_2;
     let d = tz * g.inv_l0;
     let p = (2.0 / 3.0) * (fy + d);
     let s3 = d - p;
@@ -278,6 +278,11 @@ pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
     [0.5 * (p - a), 0.5 * (p + a), s3, 0.5 * (q - e), 0.5 * (q + e), c3]
 }
 
+/// sqrt(3)/2 (the rotors' arm direction cosines; the value of `3f64.sqrt() / 2.0`) and its
+/// reciprocal, as constants rather than per-vehicle fields.
+const S3_2: f64 = 0.866_025_403_784_438_6;
+const INV_S3_2: f64 = 1.0 / S3_2;
+
 /// Rotor geometry and coefficients for [`wrench_structured`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
@@ -286,29 +291,15 @@ pub struct Geometry {
     pub l0: f64,
     l1: f64,
     l2: f64,
-    s3_2: f64,
     inv_k_t: f64,
     inv_l0: f64,
     inv_l1: f64,
-    inv_s3_2: f64,
 }
 
 impl Geometry {
     pub fn new(k_t: f64, k_d: f64, l0: f64) -> Geometry {
-        let s3_2 = 3f64.sqrt() / 2.0;
-        let l1 = s3_2 * l0;
-        Geometry {
-            k_t,
-            k_d,
-            l0,
-            l1,
-            l2: 0.5 * l0,
-            s3_2,
-            inv_k_t: 1.0 / k_t,
-            inv_l0: 1.0 / l0,
-            inv_l1: 1.0 / l1,
-            inv_s3_2: 1.0 / s3_2,
-        }
+        let l1 = S3_2 * l0;
+        Geometry { k_t, k_d, l0, l1, l2: 0.5 * l0, inv_k_t: 1.0 / k_t, inv_l0: 1.0 / l0, inv_l1: 1.0 / l1 }
     }
 }
 
@@ -496,6 +487,12 @@ mod tests {
                 assert!((got[i].0 - s).abs() < 4e-16 && (got[i].1 - c).abs() < 4e-16, "d {d}: {:?} vs {s} {c}", got[i]);
             }
         }
+    }
+
+    #[test]
+    fn s3_2_constants_are_the_computed_values() {
+        assert_eq!(S3_2.to_bits(), (3f64.sqrt() / 2.0).to_bits());
+        assert_eq!(INV_S3_2.to_bits(), (1.0 / (3f64.sqrt() / 2.0)).to_bits());
     }
 
     #[test]

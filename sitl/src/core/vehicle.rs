@@ -4,7 +4,7 @@
 // Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
 #![allow(clippy::needless_range_loop)]
 
-use super::mixer::{Allocation, Mixer};
+use super::mixer::{allocate_parts, Allocation, Limits, Mixer};
 use super::model::{
     self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
 };
@@ -111,7 +111,8 @@ pub struct Vehicle {
     last_sp: Setpoint,
     gains: SmcGains,
     plant: PlantConsts,
-    mixer: Mixer,
+    /// The mixer's limits; its geometry is `plant.geometry` (same parameters).
+    limits: Limits,
     smc_model: SmcModel,
     ground_z: f64,
     rejected_setpoints: u64,
@@ -184,7 +185,7 @@ impl Vehicle {
             }),
             wind_active: false,
             gains,
-            mixer,
+            limits: mixer.limits(),
             smc_model,
             plant,
             armed: false,
@@ -212,7 +213,8 @@ impl Vehicle {
         let mut v = Vehicle::new(params, gains, p_n, yaw)?;
         v.armed = true;
         let g = v.smc_model.mass * v.cold.params.gravity;
-        let a = v.mixer.allocate(&[0.0, 0.0, -g, 0.0, 0.0, 0.0]);
+        let mut a = Allocation::default();
+        allocate_parts(&v.plant.geometry, &v.limits, &[0.0, 0.0, -g, 0.0, 0.0, 0.0], &mut a);
         let mut x = v.plant_state();
         x.omega = a.omega_cmd;
         x.alpha = a.alpha_cmd;
@@ -308,7 +310,7 @@ impl Vehicle {
         let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
         self.plant = PlantConsts::new(&p, self.cold.mass_scale, self.cold.inertia_scale);
         self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
-        self.mixer = mixer;
+        self.limits = mixer.limits();
         self.ground_contact = p.ground_contact;
         self.cold.params = p;
         Ok(())
@@ -472,6 +474,8 @@ impl Vehicle {
     fn step_once(&mut self, dt: f64, sp: &Setpoint) {
         if sp.is_finite() {
             // Field by field: a whole-struct copy became a memcpy call (144 bytes) every step.
+            // (Comparing first and storing only changes dirtied fewer cache lines but timed
+            // slower at 1 vehicle and no faster at 10,000.)
             let l = &mut self.last_sp;
             (l.p_n, l.v_ff_n, l.a_ff_n) = (sp.p_n, sp.v_ff_n, sp.a_ff_n);
             (l.euler, l.euler_rate_ff, l.euler_acc_ff) = (sp.euler, sp.euler_rate_ff, sp.euler_acc_ff);
@@ -492,7 +496,7 @@ impl Vehicle {
             };
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
-            super::mixer::allocate_into(&self.mixer, &out.u, &mut self.alloc);
+            allocate_parts(&self.plant.geometry, &self.limits, &out.u, &mut self.alloc);
             ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
         } else {
             self.literal_fallback = false;
