@@ -130,7 +130,9 @@ pub fn quat_from_euler(eta: Vec3) -> Quat {
     ]
 }
 
-/// ZYX Euler angles [phi, theta, psi] of q_nb.
+/// ZYX Euler angles [phi, theta, psi] of q_nb. Inlined into the step's publish (it ends every
+/// step; as a call returning through memory it timed up to 15 % slower in `bench_core`).
+#[inline]
 pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
     // fmath::atan2 instead of libm: deterministic and ~3x cheaper; asin(s) = atan2(s, sqrt(1-s^2)).
