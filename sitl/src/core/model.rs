@@ -130,8 +130,10 @@ pub fn quat_from_euler(eta: Vec3) -> Quat {
     ]
 }
 
-/// ZYX Euler angles [phi, theta, psi] of q_nb. Inlined into the step's publish (it ends every
-/// step; as a call returning through memory it timed up to 15 % slower in `bench_core`).
+/// ZYX Euler angles [phi, theta, psi] of q_nb.
+// The hint does not make LLVM inline it into the step (it is still a call); adding it moved
+// the code and `bench_core` timed ~15 % faster at 10,000 vehicles (sitl bench unchanged), a
+// code-layout effect, not a saving (see BENCHMARKS.md caveats).
 #[inline]
 pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
