@@ -7,7 +7,7 @@
 
 use super::params::{dll_act, dll_except, gf_act, ApConfig};
 pub use proto::types::{LandedState, Severity};
-use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget};
+use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget, SystemStatus};
 
 /// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -179,6 +179,10 @@ pub struct Commander {
     gf_breached: bool,
     /// An OFFBOARD target held at the fence was announced (cleared when the target is inside).
     gf_target_reported: bool,
+    /// The failsafe whose action the vehicle is flying (set by [`Commander::failsafe`] and by
+    /// COM_OBL_LAND_T's landing; cleared by any other mode change and by disarming): HEARTBEAT
+    /// says MAV_STATE_CRITICAL while it is set and the vehicle is armed.
+    failsafe_cause: Option<FailsafeCause>,
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
@@ -246,6 +250,7 @@ impl Commander {
             dll_except_reported: false,
             gf_breached: false,
             gf_target_reported: false,
+            failsafe_cause: None,
         }
     }
 
@@ -283,6 +288,25 @@ impl Commander {
     /// The vehicle is outside the geofence and GF_ACTION acted (until it is back inside).
     pub fn geofence_breached(&self) -> bool {
         self.gf_breached
+    }
+
+    /// Armed and flying a failsafe's action (offboard loss, GCS data-link loss, geofence
+    /// breach), until a mode command or the disarm ends it. A loss that triggers no action
+    /// (NAV_DLL_ACT 0, a COM_DLL_EXCEPT mode, GF_ACTION 0/1) is not a failsafe.
+    pub fn failsafe_active(&self) -> bool {
+        self.armed && self.failsafe_cause.is_some()
+    }
+
+    /// HEARTBEAT.system_status as PX4's HEARTBEAT stream sets it: STANDBY disarmed, ACTIVE armed,
+    /// CRITICAL armed while a failsafe is active ([`Commander::failsafe_active`]).
+    pub fn system_status(&self) -> SystemStatus {
+        if !self.armed {
+            SystemStatus::Standby
+        } else if self.failsafe_active() {
+            SystemStatus::Critical
+        } else {
+            SystemStatus::Active
+        }
     }
 
     /// Setpoints rejected so far (non-finite, empty, outside the geofence).
@@ -577,8 +601,9 @@ impl Commander {
             self.climb = None;
         }
         // Any mode change (a command, or the failsafe itself, which sets it again) ends the
-        // failsafe hold timer.
+        // failsafe hold timer and the failsafe state.
         self.failsafe_hold_since = None;
+        self.failsafe_cause = None;
         if self.mode != mode {
             self.mode = mode;
             self.say(Severity::Info, format!("Mode: {}", mode.name()));
@@ -681,6 +706,7 @@ impl Commander {
 
     fn disarm(&mut self, why: &str) {
         self.armed = false;
+        self.failsafe_cause = None;
         self.taken_off_since_arming = false;
         self.landed_since = None;
         self.say(Severity::Info, why.to_string());
@@ -804,6 +830,11 @@ impl Commander {
         if cause == FailsafeCause::OffboardLost && matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter) {
             self.failsafe_hold_since = Some(now);
         }
+        // Disarmed (OFFBOARD entered on the ground), the action is only a mode change: no failsafe
+        // state for a later arming to inherit.
+        if self.armed {
+            self.failsafe_cause = Some(cause);
+        }
     }
 
     /// COM_OBL_LAND_T: a failsafe hold that nobody ended (no new OFFBOARD, no mode command)
@@ -817,6 +848,7 @@ impl Commander {
         if self.armed && !self.landed {
             self.say(Severity::Critical, format!("Failsafe: offboard still lost after {:.1} s, landing (COM_OBL_LAND_T)", now - t0));
             self.enter(now, FlightMode::AutoLand, nav, cfg);
+            self.failsafe_cause = Some(FailsafeCause::OffboardLost);
         } else {
             self.failsafe_hold_since = None;
         }
