@@ -3,10 +3,12 @@
 - GCS data-link loss: a ground station (HEARTBEAT type GCS on the GCS link) goes silent while an
   offboard script keeps flying the vehicle (and sends its own ONBOARD_CONTROLLER heartbeats, which
   must not count); after COM_DL_LOSS_T the vehicle switches to Hold (NAV_DLL_ACT 1), says so by
-  STATUSTEXT, reports it in HEARTBEAT custom_mode, announces the regain, and goes back to
+  STATUSTEXT, reports it in HEARTBEAT custom_mode and system_status (MAV_STATE_CRITICAL while the
+  failsafe holds, as PX4; ACTIVE before and after), announces the regain, and goes back to
   OFFBOARD on a mode command. The events are in the tlog as well.
 - Geofence: GF_MAX_HOR_DIST shrunk under a flying vehicle: STATUSTEXT, Hold at the fence (inside
-  it, within 0.6 m of it after settling); the old, now outside, setpoint is not flown back to.
+  it, within 0.6 m of it after settling), system_status CRITICAL until the operator's OFFBOARD;
+  the old, now outside, setpoint is not flown back to.
 """
 import math
 import struct
@@ -73,6 +75,11 @@ def custom_mode(v):
     return hb.custom_mode if hb is not None else None
 
 
+def system_status(v):
+    hb = v.heartbeat()
+    return hb.system_status if hb is not None else None
+
+
 def fly_offboard(v, script, target, timeout=40.0):
     """Arm, take off, stream `target`, switch to OFFBOARD, wait until within 0.2 m of it."""
     ack = v.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -110,6 +117,7 @@ def test_gcs_heartbeat_loss_holds_then_regain(sitl_factory, tmp_path):
     script = Script(v, gcs=g)
     fly_offboard(v, script, (2.0, 1.0, -3.0, 0.0))
     assert any("GCS heard" in t for t in v.statustexts), v.statustexts
+    assert system_status(v) == mavlink.MAV_STATE_ACTIVE
 
     # The ground station goes silent; the offboard script (and its heartbeats) carry on.
     script.gcs_alive = False
@@ -120,6 +128,8 @@ def test_gcs_heartbeat_loss_holds_then_regain(sitl_factory, tmp_path):
     print(f"GCS silent for {waited:.2f} s (sim) before the switch; COM_DL_LOSS_T = 3")
     assert 2.95 <= waited <= 3.5, waited
     assert custom_mode(v) == HOLD and v.armed()
+    # The heartbeat that first says Hold also says CRITICAL (both come from one commander state).
+    assert system_status(v) == mavlink.MAV_STATE_CRITICAL, system_status(v)
     assert v.pump_until(lambda v: any(t == "Failsafe: GCS lost, activating hold" for t in v.statustexts),
                         timeout=3, every=script), v.statustexts
     assert any(t.startswith("Connection to ground station lost") for t in v.statustexts)
@@ -140,9 +150,11 @@ def test_gcs_heartbeat_loss_holds_then_regain(sitl_factory, tmp_path):
     t0 = v.sim_s
     assert v.pump_until(lambda v: v.sim_s > t0 + 1.5, timeout=10, every=script)
     assert custom_mode(v) == HOLD
+    assert system_status(v) == mavlink.MAV_STATE_CRITICAL, "the failsafe's hold lasts until a mode command"
     ack = v.set_mode_px4(6)
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
     assert v.pump_until(lambda v: custom_mode(v) == OFFBOARD, timeout=5, every=script)
+    assert system_status(v) == mavlink.MAV_STATE_ACTIVE, system_status(v)
     v.close()
     g.close()
     assert s.interrupt() == 0
@@ -181,6 +193,7 @@ def test_geofence_shrunk_holds_at_the_fence(sitl_factory):
     assert v.pump_until(settled, timeout=30, every=script), (v.pos(), r(v))
     print(f"geofence hold: {r(v):.3f} m from home (fence 4.0 m), position {v.pos()}")
     assert custom_mode(v) == HOLD and v.armed()
+    assert system_status(v) == mavlink.MAV_STATE_CRITICAL, system_status(v)
     assert any(t == "Geofence: back inside" for t in v.statustexts), v.statustexts
     assert abs(v.pos()[1]) < 0.2 and abs(v.pos()[2] + 3.0) < 0.2  # same bearing and altitude
     # Leaving the hold is a mode command, with a target inside the fence.
@@ -190,4 +203,5 @@ def test_geofence_shrunk_holds_at_the_fence(sitl_factory):
     ack = v.set_mode_px4(6)
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
     assert v.pump_until(lambda v: custom_mode(v) == OFFBOARD and abs(v.pos()[0] - 2.0) < 0.2, timeout=20, every=script)
+    assert system_status(v) == mavlink.MAV_STATE_ACTIVE, system_status(v)
     v.close()

@@ -9,7 +9,7 @@ use crate::autopilot::{
 use crate::core::Vehicle;
 use proto::types::{
     sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus, SystemStatus,
+    GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
     Target as MavTarget, VehicleHeartbeat, VfrHud,
 };
 use proto::wire::{translate, Frame, Inbound, Outbound, Rejected};
@@ -395,7 +395,8 @@ impl Slot {
     }
 
     /// Signing refusals per reason (both links), by STATUSTEXT when they grew: the only place
-    /// they are visible to a client (SYS_STATUS errors_comm counts malformed input only).
+    /// their reasons are visible to a client (SYS_STATUS errors_comm counts them in its total,
+    /// with malformed input: [`proto::wire::RxStats::errors_comm`]).
     fn report_signing(&mut self, t: f64, now: Instant) {
         let (a, b) = (self.links[0].parser.stats, self.links[1].parser.stats);
         let total = a.rejected_signing + b.rejected_signing;
@@ -423,7 +424,8 @@ impl Slot {
             Stream::Heartbeat => Outbound::Heartbeat(VehicleHeartbeat {
                 mode: c.mode(),
                 armed: c.armed(),
-                system_status: if c.armed() { SystemStatus::Active } else { SystemStatus::Standby },
+                // STANDBY / ACTIVE, CRITICAL while a failsafe acts (as PX4).
+                system_status: c.system_status(),
             }),
             Stream::SysStatus => {
                 let (errors_comm, drop_rate_comm) = self.rx_total();
