@@ -1,5 +1,6 @@
 //! Per-reason signing counters: an unsigned command, a frame signed with a foreign key and a
-//! replayed signed frame each land in their own RxStats counter (and in `rejected_signing`).
+//! replayed signed frame each land in their own RxStats counter (and in `rejected_signing`),
+//! and SYS_STATUS errors_comm counts them with the malformed frames.
 
 use proto::*;
 
@@ -44,4 +45,11 @@ fn each_refusal_has_its_counter() {
     assert_eq!((s.rejected_unsigned, s.rejected_bad_signature, s.rejected_replay), (1, 1, 2));
     assert_eq!(s.rejected_signing, 4);
     assert_eq!(s.frames_ok, 1);
+    assert_eq!(s.errors_comm(), 4);
+    // A frame with a broken CRC adds one more (the frame is whole, so it is not garbage).
+    let mut broken = good.clone();
+    broken[10] ^= 0xff;
+    p.parse(&broken, &mut out);
+    assert_eq!(p.stats.bad_crc, 1);
+    assert_eq!(p.stats.errors_comm(), 5);
 }

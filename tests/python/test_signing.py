@@ -109,6 +109,8 @@ def test_require_signing_end_to_end(sitl_factory, tmp_path):
     v.m.setup_signing(KEY2, sign_outgoing=True)
     cruise0 = _param_value(v, PARAM)
     assert cruise0 is not None and abs(cruise0 - 7.5) > 0.1
+    st = v.wait("SYS_STATUS", timeout=5)
+    assert st is not None and st.errors_comm == 0, st
 
     # 1. Unsigned HEARTBEAT and RADIO_STATUS pass; everything else unsigned is refused.
     bad = _hostile_client(s.gcs_bind, 251)
@@ -159,6 +161,10 @@ def test_require_signing_end_to_end(sitl_factory, tmp_path):
     want = (6, 6, len(captured))
     assert v.pump_until(lambda v: _sign_counts(v) == want, timeout=15), (_sign_counts(v), want)
     print(f"signing rejections (unsigned, badsig, replay): {_sign_counts(v)}")
+    # SYS_STATUS errors_comm counts the same refusals (no malformed input was sent): exactly.
+    st = v.wait("SYS_STATUS", cond=lambda m: m.errors_comm >= sum(want), timeout=5)
+    assert st is not None and st.errors_comm == sum(want), (st, want)
+    print(f"SYS_STATUS errors_comm = {st.errors_comm}")
 
     # 5. SETUP_SIGNING (even signed, with a new key) changes nothing: the old key still works.
     v.m.mav.setup_signing_send(1, 1, list(WRONG), 0)

@@ -241,9 +241,12 @@ impl RxStats {
         }
     }
 
-    /// All receive errors, for SYS_STATUS.errors_comm (saturating).
+    /// All receive errors, for SYS_STATUS.errors_comm (saturating): malformed frames (CRC,
+    /// truncated, unknown id, incompat flags, unusable payload) and signing refusals (unsigned,
+    /// bad signature, replay). Garbage bytes between frames, frames for another target and
+    /// rejected values are not communication errors.
     pub fn errors_comm(&self) -> u16 {
-        let e = self.bad_crc + self.truncated + self.unknown_msg + self.bad_flags + self.bad_payload;
+        let e = self.bad_crc + self.truncated + self.unknown_msg + self.bad_flags + self.bad_payload + self.rejected_signing;
         e.min(u64::from(u16::MAX)) as u16
     }
 }
