@@ -174,6 +174,18 @@ fn a_bad_agent_index_exits_2_naming_the_range() {
 }
 
 #[test]
+fn agents_local_checks_its_link_faults_before_starting_anything() {
+    // --link-* go to the sitl fleet --agents-local starts: an impossible one is bad input (exit
+    // 2) before any process is started; they were once ignored without a word.
+    let scn = case_study();
+    for (flag, v) in [("--link-loss", "200"), ("--link-jitter", "inf"), ("--speedup", "0")] {
+        let (code, err) = run_offboard(&["run", scn.to_str().unwrap(), "--agents-local", flag, v]);
+        assert_eq!(code, Some(2), "{flag} {v}: {err}");
+        assert!(err.contains(&format!("{flag} {v}")), "{err}");
+    }
+}
+
+#[test]
 fn deployment_defaults_wire_each_agent_to_its_neighbours() {
     let s = offboard::scenario::load(&case_study()).unwrap();
     let d = &s.deployment.agents;

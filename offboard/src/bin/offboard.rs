@@ -71,7 +71,8 @@ enum Command {
         start_at: Option<f64>,
         /// One-machine launcher of the per-agent deployment: start the `sitl` fleet and one
         /// `offboard run SCENARIO --agent K --start-at T` process per agent (T = now +
-        /// --start-delay), results in --out/agent-K/ and logs in --out/agent-K.log.
+        /// --start-delay), results in --out/agent-K/ and logs in --out/agent-K.log. --link-* apply
+        /// to the sitl fleet it starts.
         #[arg(long, conflicts_with_all = ["agent", "connect", "resume", "resume_at"])]
         agents_local: bool,
         /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
@@ -119,12 +120,12 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
     match cli.command {
         Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
             if agents_local {
-                return cmd_agents_local(scenario, out, speedup, sitl, start_delay.unwrap_or(8.0));
+                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0));
             }
             match agent {
                 Some(k) => {
                     if resume || resume_at.is_some() || sitl.is_some() || link_loss.is_some() || link_latency.is_some() || link_jitter.is_some() {
-                        eprintln!("offboard: --agent does not take --resume / --resume-at / --sitl / --link-*: start sitl yourself (see scripts/agents-local.sh)");
+                        eprintln!("offboard: --agent does not take --resume / --resume-at / --sitl / --link-*: start sitl yourself, or use --agents-local");
                         return Ok(ExitCode::from(2));
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
@@ -172,12 +173,8 @@ fn cmd_run(
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
-    if let Some(k) = speedup {
-        if !(k.is_finite() && k > 0.0) {
-            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
-            return Ok(ExitCode::from(2));
-        }
-        scn.speedup = k;
+    if let Some(code) = speedup_override(&mut scn, speedup) {
+        return Ok(code);
     }
     if let Some(code) = link_overrides(&mut scn, link) {
         return Ok(code);
@@ -250,17 +247,17 @@ fn cmd_run(
 }
 
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
-fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, delay: f64) -> anyhow::Result<ExitCode> {
+/// The --link-* faults go to the sitl fleet it starts (the agents take none).
+fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
-    if let Some(k) = speedup {
-        if !(k.is_finite() && k > 0.0) {
-            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
-            return Ok(ExitCode::from(2));
-        }
-        scn.speedup = k;
+    if let Some(code) = speedup_override(&mut scn, speedup) {
+        return Ok(code);
+    }
+    if let Some(code) = link_overrides(&mut scn, link) {
+        return Ok(code);
     }
     if !(delay.is_finite() && delay >= 0.0) {
         eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
@@ -307,12 +304,8 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
         eprintln!("offboard: --agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"", path.display());
         return Ok(ExitCode::from(2));
     }
-    if let Some(k) = speedup {
-        if !(k.is_finite() && k > 0.0) {
-            eprintln!("offboard: --speedup {k}: must be a finite number > 0");
-            return Ok(ExitCode::from(2));
-        }
-        scn.speedup = k;
+    if let Some(code) = speedup_override(&mut scn, speedup) {
+        return Ok(code);
     }
     if connect.len() > 1 {
         eprintln!("offboard: --agent {k} --connect: one endpoint (this agent's vehicle), got {}", connect.len());
@@ -363,6 +356,17 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
     }
     println!("results in {}", dir.display());
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+/// --speedup into the scenario (exit 2 unless finite and > 0).
+fn speedup_override(scn: &mut Scenario, speedup: Option<f64>) -> Option<ExitCode> {
+    let k = speedup?;
+    if !(k.is_finite() && k > 0.0) {
+        eprintln!("offboard: --speedup {k}: must be a finite number > 0");
+        return Some(ExitCode::from(2));
+    }
+    scn.speedup = k;
+    None
 }
 
 /// --link-loss / --link-latency / --link-jitter into the scenario's plant.sitl (exit 2 if out of
