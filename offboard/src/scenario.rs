@@ -736,18 +736,17 @@ impl Validator<'_> {
                 forward[i] = Some(fw.clone());
             }
         }
-        // Two agents cannot listen on one local address.
-        for i in 0..n {
-            for j in 0..i {
-                let (a, b) = (endpoint_syntax(&listen[i]), endpoint_syntax(&listen[j]));
-                if let (Ok((true, ha, pa)), Ok((true, hb, pb))) = (a, b) {
-                    if ha == hb && pa == pb {
-                        return Err(self.invalid(
-                            "deployment.agents.listen",
-                            format!("{:?}", listen[i]),
-                            format!("agents {} and {} would listen on the same address", j + 1, i + 1),
-                        ));
-                    }
+        // Two agents cannot listen on one local address (one map pass: a scenario may have
+        // thousands of agents, and every load checks this).
+        let mut bound: std::collections::HashMap<(&str, u16), usize> = std::collections::HashMap::with_capacity(n);
+        for (i, l) in listen.iter().enumerate() {
+            if let Ok((true, h, p)) = endpoint_syntax(l) {
+                if let Some(j) = bound.insert((h, p), i) {
+                    return Err(self.invalid(
+                        "deployment.agents.listen",
+                        format!("{l:?}"),
+                        format!("agents {} and {} would listen on the same address", j + 1, i + 1),
+                    ));
                 }
             }
         }
