@@ -286,12 +286,16 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
         let late = (now_unix - epoch) * scn.speedup;
         let t0 = (late * rate).ceil() / rate;
         if t0 >= scn.duration_s {
+            // The vehicle is already armed in OFFBOARD (prepare): bring it down before refusing.
+            let landed = land(&rt, &fleet, scn, &[]);
+            fleet.flush_tlogs();
             return Err(RunError::Setup(format!(
-                "agent {}: --start-at {epoch} was {:.1} s ago: the scenario ({} s at speed-up {}) is already over",
+                "agent {}: --start-at {epoch} was {:.1} s ago: the scenario ({} s at speed-up {}) is already over{}",
                 i + 1,
                 now_unix - epoch,
                 scn.duration_s,
-                scn.speedup
+                scn.speedup,
+                landed.err().map_or(String::new(), |e| format!(" (landing: {e})"))
             )));
         }
         eprintln!("offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s", i + 1, now_unix - epoch);
@@ -521,7 +525,7 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
     let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec)?;
     let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
     let start_at = unix_now() + start_delay_s;
-    let mut children = Vec::new();
+    let mut children: Vec<(usize, std::process::Child, PathBuf, PathBuf)> = Vec::new();
     for i in 0..scn.agents() {
         let dir = out.join(format!("agent-{}", i + 1));
         let log = out.join(format!("agent-{}.log", i + 1));
@@ -537,8 +541,18 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
             .stdin(std::process::Stdio::null())
             .stdout(file)
             .stderr(err)
-            .spawn()
-            .map_err(|e| RunError::Setup(format!("cannot start agent {}: {e}", i + 1)))?;
+            .spawn();
+        let child = match child {
+            Ok(c) => c,
+            Err(e) => {
+                // Not one agent without the others: stop those already started.
+                for (_, c, _, _) in &mut children {
+                    let _ = c.kill();
+                    let _ = c.wait();
+                }
+                return Err(RunError::Setup(format!("cannot start agent {}: {e}", i + 1)));
+            }
+        };
         children.push((i, child, dir, log));
     }
     let mut done = Vec::new();
