@@ -1,6 +1,7 @@
 //! The core's libm-free atan2 against `f64::atan2` (glibc, correctly rounded in practice): an
 //! ulp bound over millions of points in every octant and at every magnitude, the octant and
-//! reduction boundaries, signed zeros, infinities and NaN.
+//! reduction boundaries, signed zeros, infinities and NaN; and `fmath::clamp` bit for bit equal
+//! to `f64::clamp` wherever the latter does not panic.
 
 use sitl::core::fmath::atan2;
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
@@ -115,4 +116,19 @@ fn signed_zeros_infinities_nan_match_libm() {
     assert_eq!(atan2(-0.0, 0.0).to_bits(), (-0.0f64).to_bits());
     assert_eq!(atan2(0.0, -0.0), PI);
     assert_eq!(atan2(-0.0, -0.0), -PI);
+}
+
+#[test]
+fn clamp_is_f64_clamp_bit_for_bit() {
+    use sitl::core::fmath::clamp;
+    let xs = [
+        f64::NAN, -f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 2.0, -2.0,
+        f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 5e-324, f64::MAX, f64::MIN, 1.0 + f64::EPSILON, -1.0 - f64::EPSILON,
+    ];
+    let bounds = [(-1.0, 1.0), (0.0, 0.0), (-0.0, 0.0), (0.0, 1.0), (-1.0, -0.0), (0.5, 0.5), (f64::NEG_INFINITY, f64::INFINITY)];
+    for &(lo, hi) in &bounds {
+        for &x in &xs {
+            assert_eq!(clamp(x, lo, hi).to_bits(), x.clamp(lo, hi).to_bits(), "clamp({x:e}, {lo:e}, {hi:e})");
+        }
+    }
 }

@@ -1,6 +1,7 @@
 //! Deterministic, libm-free atan/atan2 (fdlibm's s_atan.c kernel, < 1 ulp for atan) and
 //! sin/cos on [-pi/4, pi/4] (fdlibm's k_sin.c/k_cos.c kernels): the step calls atan2 six times
-//! and sin_cos three times, and glibc's versions were a fifth and a twelfth of its time.
+//! and sin_cos three times, and glibc's versions were a fifth and a twelfth of its time. Also
+//! [`clamp`]: `f64::clamp` without its `lo <= hi` assertion, for the step's hot paths.
 //!
 //! Derived from FreeBSD/fdlibm s_atan.c, k_sin.c and k_cos.c: "Copyright (C) 1993 by Sun Microsystems, Inc. All
 //! rights reserved. Developed at SunPro, a Sun Microsystems, Inc. business. Permission to use,

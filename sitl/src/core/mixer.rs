@@ -143,7 +143,7 @@ pub struct Mixer {
 }
 
 /// The actuator limits of the allocation. A vehicle keeps these beside its plant constants,
-/// whose geometry is the same, rather than a whole [`Mixer`] (80 bytes less per vehicle step).
+/// whose geometry is the same, rather than a whole [`Mixer`] (80 bytes less per vehicle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Limits {
     omega_min: f64,

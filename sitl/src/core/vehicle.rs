@@ -475,10 +475,12 @@ impl Vehicle {
         if sp.is_finite() {
             // Field by field: a whole-struct copy became a memcpy call (144 bytes) every step.
             // (Comparing first and storing only changes dirtied fewer cache lines but timed
-            // slower at 1 vehicle and no faster at 10,000.)
+            // slower at 1 vehicle and no faster at 10,000.) The pattern names every field, so a
+            // field added to Setpoint fails to compile here instead of never being copied.
+            let Setpoint { p_n, v_ff_n, a_ff_n, euler, euler_rate_ff, euler_acc_ff } = sp;
             let l = &mut self.last_sp;
-            (l.p_n, l.v_ff_n, l.a_ff_n) = (sp.p_n, sp.v_ff_n, sp.a_ff_n);
-            (l.euler, l.euler_rate_ff, l.euler_acc_ff) = (sp.euler, sp.euler_rate_ff, sp.euler_acc_ff);
+            (l.p_n, l.v_ff_n, l.a_ff_n) = (*p_n, *v_ff_n, *a_ff_n);
+            (l.euler, l.euler_rate_ff, l.euler_acc_ff) = (*euler, *euler_rate_ff, *euler_acc_ff);
         } else {
             self.rejected_setpoints += 1;
         }
