@@ -47,13 +47,17 @@ struct Args {
     sitl: PathBuf,
     port_base: u16,
     threads: usize,
+    /// Seconds of flight before the measurement window (takeoff, formation forming).
+    settle_s: f64,
+    /// Print every control cycle in which over 10 % of the vehicles had no position for 100 ms.
+    stale_log: bool,
 }
 
 fn parse_args() -> anyhow::Result<Args> {
     let exe = std::env::current_exe()?;
     // target/release/examples/bench_fleet -> target/release/sitl
     let default_sitl = exe.parent().and_then(Path::parent).map(|d| d.join("sitl")).unwrap_or_else(|| PathBuf::from("sitl"));
-    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0 };
+    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0, settle_s: 5.0, stale_log: false };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().with_context(|| format!("{k} needs a value"));
@@ -63,8 +67,12 @@ fn parse_args() -> anyhow::Result<Args> {
             "--sitl" => a.sitl = PathBuf::from(v()?),
             "--port-base" => a.port_base = v()?.parse()?,
             "--threads" => a.threads = v()?.parse()?,
+            "--settle" => a.settle_s = v()?.parse()?,
+            "--stale-log" => a.stale_log = true,
             "-h" | "--help" => {
-                println!("bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0]");
+                println!(
+                    "bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0] [--settle 5] [--stale-log]"
+                );
                 std::process::exit(0);
             }
             _ => anyhow::bail!("unknown argument {k}"),
@@ -80,6 +88,8 @@ struct Track {
     first: Option<(f64, u32)>,
     last: Option<(f64, u32)>,
     max_gap_s: f64,
+    /// Window time (s) at which the largest gap was first seen (within a 20 ms loop period).
+    max_gap_at: f64,
 }
 
 fn median_p99(v: &mut [f64]) -> (f64, f64) {
@@ -235,11 +245,11 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         fleet.stream_pose(i, None)?;
     }
 
-    // Per-vehicle telemetry tracking, sampled by the control loop below from the views it reads
-    // anyway (no task per vehicle, no extra clone): each view carries the arrival time of its
-    // latest LOCAL_POSITION_NED, so a gap is the difference of two arrival times seen in
-    // consecutive samples. When two positions arrive within one 20 ms sample, the gap before
-    // the first is counted up to the second: an upper bound by at most that spacing.
+    // Per-vehicle telemetry tracking from the views the control loop reads anyway (no task per
+    // vehicle, no extra clone). Gaps: the fleet's receive side keeps each vehicle's longest
+    // interval between two LOCAL_POSITION_NED arrivals (`position_gap_max_s`, reset at the
+    // window start). Speed-up: (arrival time, time_boot_ms) of the first and last position the
+    // loop saw in the window.
     let wall0 = Instant::now();
     let fleet_t0 = fleet.now_s();
     let mut tracks = vec![Track::default(); n];
@@ -248,7 +258,7 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     let lat: Arc<Mutex<Vec<f64>>> = Arc::new(Mutex::new(Vec::new()));
 
     // The 50 Hz control loop on this thread.
-    let settle_s = 5.0;
+    let settle_s = a.settle_s;
     let mut y = vec![[0.0; CHANNELS]; n];
     let mut u = vec![[0.0; CHANNELS]; n];
     let mut tick = Instant::now();
@@ -264,18 +274,26 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         }
         if t >= settle_s && window_wall0.is_none() {
             window_wall0 = Some(t);
+            fleet.reset_position_gaps();
             cpu0 = (cpu_s(&sitl_pid), cpu_s("self"), rx_datagrams(&fleet));
         }
         let in_window = window_wall0.is_some();
+        let mut stale = 0usize;
+        let mut stale_half = [0usize; 2];
         for (i, (yi, tr)) in y.iter_mut().zip(&mut tracks).enumerate() {
             let v = fleet.view(i);
             *yi = v.pose();
             // Arrival times on the bench's clock (the fleet's clock started fleet_t0 earlier).
+            if v.position_rx.is_some_and(|r| t - (r - fleet_t0) > 0.1) {
+                stale += 1;
+                stale_half[usize::from(2 * i >= n)] += 1;
+            }
             if let (true, Some(rx)) = (in_window, v.position_rx.map(|r| r - fleet_t0)) {
+                if v.position_gap_max_s > tr.max_gap_s {
+                    tr.max_gap_s = v.position_gap_max_s;
+                    tr.max_gap_at = rx - window_wall0.unwrap_or(0.0);
+                }
                 if tr.last.is_none_or(|(w, _)| rx > w) {
-                    if let Some((w, _)) = tr.last {
-                        tr.max_gap_s = tr.max_gap_s.max(rx - w);
-                    }
                     if tr.first.is_none() && rx >= window_wall0.unwrap_or(0.0) {
                         tr.first = Some((rx, v.time_boot_ms));
                     }
@@ -287,6 +305,9 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         }
         let w = std::f64::consts::TAU / 30.0;
         let r = [(w * t).cos() - 1.0, (w * t).sin(), 0.0, 0.0, 0.0, 0.0];
+        if a.stale_log && stale > n / 10 {
+            eprintln!("  t={t:.2} s: {stale} vehicles without a position for 100 ms (first/second half {stale_half:?})");
+        }
         ctrl.step(&y, &h, &r, &mut u);
         for (i, ui) in u.iter_mut().enumerate() {
             if i < PROBES {
@@ -341,6 +362,14 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
             worst = i;
         }
     }
+    // How widespread the gaps are: one stalled process shows in every vehicle at once.
+    let mut gaps: Vec<f64> = tracks.iter().map(|t| t.max_gap_s * 1e3).collect();
+    let over = gaps.iter().filter(|g| **g > 100.0).count();
+    let (gap_med, gap_p99) = median_p99(&mut gaps);
+    // When the largest gaps ended (window s): all at once = one stall of a whole process.
+    let mut at: Vec<f64> = tracks.iter().filter(|t| t.max_gap_s > 0.1).map(|t| t.max_gap_at).collect();
+    let (at_med, _) = median_p99(&mut at);
+    let at_span = at.last().copied().unwrap_or(f64::NAN) - at.first().copied().unwrap_or(f64::NAN);
     let speedup_min = speedups.iter().copied().fold(f64::INFINITY, f64::min);
     let (speedup_median, _) = median_p99(&mut speedups);
     let mut l = lat.lock().unwrap_or_else(|e| e.into_inner()).clone();
@@ -349,6 +378,7 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     // Land nobody: killing sitl ends the run (this is a benchmark, not a flight).
     drop(fleet);
     drop(sitl);
+    eprintln!("  {n} vehicles: per-vehicle max gap median {gap_med:.1} ms, p99 {gap_p99:.1} ms, {over} vehicles with a gap > 100 ms (ending at window s {at_med:.2}, spread {at_span:.2} s)");
     Ok(Outcome {
         cpu_sitl,
         cpu_offboard,

@@ -211,6 +211,9 @@ pub struct VehicleView {
     pub last_rx: Option<f64>,
     /// Arrival time of the latest LOCAL_POSITION_NED (telemetry-gap measurements).
     pub position_rx: Option<f64>,
+    /// Longest wall time (s) between two LOCAL_POSITION_NED arrivals since connect or the last
+    /// [`Fleet::reset_position_gaps`] (stamped when the receive side read them).
+    pub position_gap_max_s: f64,
     pub last_heartbeat: Option<f64>,
     pub rx_count: u64,
     /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
@@ -249,6 +252,7 @@ impl VehicleView {
             attitude_target: None,
             last_rx: None,
             position_rx: None,
+            position_gap_max_s: 0.0,
             last_heartbeat: None,
             rx_count: 0,
             statustext: Vec::new(),
@@ -397,6 +401,9 @@ impl RxState {
                 v.v_n = p.v_n;
                 v.time_boot_ms = p.time_boot_ms;
                 v.position_valid = true;
+                if let Some(prev) = v.position_rx {
+                    v.position_gap_max_s = v.position_gap_max_s.max(now_s - prev);
+                }
                 v.position_rx = Some(now_s);
             }
             TelemetryMsg::Attitude(a) => {
@@ -630,9 +637,20 @@ fn rx_loop(
     let mut ready = Vec::new();
     while !stop.load(std::sync::atomic::Ordering::Relaxed) {
         ready.clear();
-        if let Err(e) = poll.wait(&mut ready, 1000) {
-            tracing::warn!("fleet receive poll failed: {e}");
-            break;
+        match poll.wait(&mut ready, 1000) {
+            // A full batch means more sockets are ready: collect them too (bounded).
+            Ok(proto::link::PollSet::BATCH) => {
+                for _ in 0..16 {
+                    if !matches!(poll.wait(&mut ready, 0), Ok(proto::link::PollSet::BATCH)) {
+                        break;
+                    }
+                }
+            }
+            Ok(_) => {}
+            Err(e) => {
+                tracing::warn!("fleet receive poll failed: {e}");
+                break;
+            }
         }
         for &token in &ready {
             if token == RxThread::WAKE_TOKEN {
@@ -863,6 +881,20 @@ impl Fleet {
     /// [`FleetError::NotConnected`] before a Listen endpoint heard its vehicle.
     pub fn send(&self, i: usize, msg: &Outbound) -> Result<(), FleetError> {
         self.slot(i)?.send(msg)
+    }
+
+    /// Restart every vehicle's [`VehicleView::position_gap_max_s`] from now (e.g. at the start
+    /// of a measurement window).
+    pub fn reset_position_gaps(&self) {
+        let now_s = self.now_s();
+        for s in &self.slots {
+            let v = &mut lock(&s.rx).view;
+            v.position_gap_max_s = 0.0;
+            // The first arrival after the reset counts from the reset.
+            if v.position_rx.is_some() {
+                v.position_rx = Some(now_s);
+            }
+        }
     }
 
     /// Send several messages to vehicle i in one datagram (receivers parse every frame of a
@@ -1175,7 +1207,7 @@ impl Monitor {
                         let known = vs.contains_key(&h.sysid);
                         // A vehicle appears with its first autopilot heartbeat.
                         let is_autopilot = matches!(&msg, TelemetryMsg::Heartbeat(hb) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
-                        if !known && !(is_autopilot && vs.len() < MONITOR_MAX) {
+                        if !known && (!is_autopilot || vs.len() >= MONITOR_MAX) {
                             continue;
                         }
                         let index = vs.len();

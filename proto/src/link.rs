@@ -194,6 +194,9 @@ mod poll {
     }
 
     impl PollSet {
+        /// Most sockets one [`PollSet::wait`] reports.
+        pub const BATCH: usize = 1024;
+
         /// # Errors
         /// `epoll_create1` failed (out of file descriptors).
         pub fn new() -> io::Result<PollSet> {
@@ -204,7 +207,7 @@ mod poll {
             }
             // SAFETY: fd is a fresh descriptor nobody else owns.
             let fd = unsafe { OwnedFd::from_raw_fd(fd) };
-            Ok(PollSet { fd, events: vec![libc::epoll_event { events: 0, u64: 0 }; 256] })
+            Ok(PollSet { fd, events: vec![libc::epoll_event { events: 0, u64: 0 }; PollSet::BATCH] })
         }
 
         /// Watch `fd` for input; [`PollSet::wait`] reports it as `token`.
@@ -236,20 +239,21 @@ mod poll {
         }
 
         /// Waits up to `timeout_ms` (0: just look, -1: forever) and appends the tokens of the
-        /// ready sockets to `ready` (at most 256 per call; the rest are reported next call).
+        /// ready sockets to `ready`; returns how many (at most [`PollSet::BATCH`]: when it
+        /// returns that many, call again for the rest).
         ///
         /// # Errors
         /// `epoll_wait` failed other than by a signal (EINTR returns no tokens).
-        pub fn wait(&mut self, ready: &mut Vec<u64>, timeout_ms: i32) -> io::Result<()> {
+        pub fn wait(&mut self, ready: &mut Vec<u64>, timeout_ms: i32) -> io::Result<usize> {
             let cap = self.events.len() as i32;
             // SAFETY: events has room for cap entries and lives across the call.
             let n = unsafe { libc::epoll_wait(self.fd.as_raw_fd(), self.events.as_mut_ptr(), cap, timeout_ms) };
             if n < 0 {
                 let e = io::Error::last_os_error();
-                return if e.kind() == io::ErrorKind::Interrupted { Ok(()) } else { Err(e) };
+                return if e.kind() == io::ErrorKind::Interrupted { Ok(0) } else { Err(e) };
             }
             ready.extend(self.events[..n as usize].iter().map(|e| e.u64));
-            Ok(())
+            Ok(n as usize)
         }
     }
 }

@@ -41,6 +41,8 @@ struct Datagram {
 /// Most physics steps one vehicle advances per loop iteration (keeps inbound handling, and so
 /// COMMAND_ACK, within a few ms of wall time even at high speed-up).
 const MAX_STEPS_PER_ITER: usize = 64;
+/// An iteration of a stepping thread longer than this (wall) is reported on stderr.
+const STALL_REPORT: Duration = Duration::from_millis(80);
 /// Minimum wall time between two "behind real time" warnings on stderr.
 const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 
@@ -209,8 +211,12 @@ impl Inbox {
             #[cfg(target_os = "linux")]
             Inbox::Poll { poll, ready, buf } => {
                 ready.clear();
-                if poll.wait(ready, 0).is_err() {
-                    return;
+                // A full batch means more sockets are ready: look again (bounded).
+                for _ in 0..16 {
+                    match poll.wait(ready, 0) {
+                        Ok(n) if n == proto::link::PollSet::BATCH => {}
+                        _ => break,
+                    }
                 }
                 for &token in ready.iter() {
                     let (si, link) = ((token >> 1) as usize, (token & 1) as usize);
@@ -260,6 +266,10 @@ fn step_loop(
     let mut t = 0.0f64;
     let mut k: u64 = 0;
     let mut last_lag_report = start;
+    // Wall time between two iterations: a long one means this thread was not running (the
+    // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
+    let mut prev_iter = start;
+    let mut last_stall_report: Option<Instant> = None;
     let signing = slots.iter().any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
@@ -268,6 +278,16 @@ fn step_loop(
             for s in &mut slots {
                 s.set_wall_clock(unix);
             }
+        }
+        let iter_gap = now.duration_since(prev_iter);
+        prev_iter = now;
+        if iter_gap > STALL_REPORT && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1)) {
+            last_stall_report = Some(now);
+            eprintln!(
+                "sitl: {} vehicles: one stepping iteration took {:.0} ms wall at sim {t:.2} s (telemetry of these vehicles paused)",
+                slots.len(),
+                iter_gap.as_secs_f64() * 1e3
+            );
         }
         let lag = speedup * now.duration_since(start).as_secs_f64() - t;
         if lag > 0.5 * speedup.max(1.0) && now.duration_since(last_lag_report) > LAG_REPORT_EVERY {
@@ -479,6 +499,24 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Indices of the bench-fleet sinks to read now.
+#[cfg(target_os = "linux")]
+fn sink_ready(poll: &mut proto::link::PollSet, _n: usize) -> Vec<usize> {
+    let mut ready = Vec::new();
+    for _ in 0..16 {
+        match poll.wait(&mut ready, 5) {
+            Ok(k) if k == proto::link::PollSet::BATCH => {}
+            _ => break,
+        }
+    }
+    ready.into_iter().map(|t| t as usize).collect()
+}
+
+#[cfg(not(target_os = "linux"))]
+fn sink_ready(_poll: &mut (), n: usize) -> Vec<usize> {
+    (0..n).collect()
+}
+
 /// Fleet benchmark: for each N, run the fleet over loopback UDP with only LOCAL_POSITION_NED and
 /// ATTITUDE at 50 Hz on the API link (received and counted by a sink socket), and report the
 /// achieved speed-up; the answer is the largest N with speed-up >= 0.99.
@@ -550,6 +588,17 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         let threads = auto_threads(b.threads, n);
         let stop = Arc::new(AtomicBool::new(false));
         let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
+        #[cfg(target_os = "linux")]
+        let mut sink_poll = {
+            use std::os::fd::AsRawFd;
+            let mut p = proto::link::PollSet::new().context("epoll_create1")?;
+            for (i, s) in sinks.iter().enumerate() {
+                p.add(s.as_raw_fd(), i as u64).context("epoll_ctl")?;
+            }
+            p
+        };
+        #[cfg(not(target_os = "linux"))]
+        let mut sink_poll = ();
         let running = start_threads(slots, rx, &cfg, &stop, &progress)?;
         let wall0 = Instant::now();
         let mut received = 0u64;
@@ -583,8 +632,13 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 pending = Some((target, now));
                 next_cmd = now + Duration::from_millis(250);
             }
+            // Only the sinks with a datagram waiting (Linux: one epoll_wait, then a 1 ms pause
+            // so they batch up; elsewhere every sink is tried), so the reader's own cost does
+            // not grow with N and steal the stepping threads' cores.
             let mut any = false;
-            for (i, s) in sinks.iter().enumerate() {
+            let ready: Vec<usize> = sink_ready(&mut sink_poll, sinks.len());
+            for i in ready {
+                let s = &sinks[i];
                 while let Ok((len, _)) = s.recv_from(&mut buf) {
                     frames.clear();
                     proto::wire::parse_datagram(&buf[..len], &mut frames, &mut stats);
@@ -598,7 +652,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                     any = true;
                 }
             }
-            if !any {
+            if !any || cfg!(target_os = "linux") {
                 std::thread::sleep(Duration::from_millis(1));
             }
         }
