@@ -6,8 +6,9 @@
 //! and feed-forward of `scenarios/paper-case-study.toml`; ring graph, agent 0 pinned, the
 //! reference moving on a 1 m circle) at 50 Hz for `--seconds`. Reports the sim speed-up (from
 //! LOCAL_POSITION_NED time_boot_ms against the wall clock, slowest vehicle), the largest
-//! telemetry gap of any vehicle (wall time between two LOCAL_POSITION_NED, sampled at every
-//! datagram), and the setpoint latency of a few probe vehicles (below).
+//! telemetry gap of any vehicle (wall time between two LOCAL_POSITION_NED arrivals, stamped by
+//! the fleet's receive thread: `VehicleView::position_gap_max_s`), the setpoint latency of a few
+//! probe vehicles (below), and the CPU (cores) each process used over the window.
 //!
 //! Held = speed-up >= 0.99 and no gap > 100 ms.
 //!
@@ -17,10 +18,12 @@
 //! `send_to` to the first echo carrying that exact f32 is reported. The vehicle applies a
 //! setpoint at the first physics step after it arrives and sends the echo at the end of that
 //! same step (1 kHz echo = every step), so this is an upper bound on send -> applied: it also
-//! contains the echo's way back over loopback (tens of µs) and the offboard wake-up.
+//! contains the echo's way back over loopback (tens of µs) and the offboard wake-up (the
+//! receive thread polls every 1 ms).
 //!
-//! `cargo build --release -p sitl -p offboard --example bench_fleet &&
-//!  target/release/examples/bench_fleet --vehicles 100,250,500,750,1000 --seconds 60`
+//! `cargo build --release -p sitl -p offboard --bin sitl --example bench_fleet &&
+//!  target/release/examples/bench_fleet --vehicles 1000,1250,1500,2000 --seconds 60`
+//! (`--example` alone does not rebuild target/release/sitl, which this runs.)
 
 use anyhow::Context as _;
 use offboard::controller::FormationController;
