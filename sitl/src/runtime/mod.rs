@@ -315,13 +315,20 @@ fn step_loop(
             std::thread::sleep(Duration::from_secs_f64(wait.clamp(50e-6, 2e-3)));
             continue;
         }
+        // Steps spanning the coalescing window already put all the frames they will share a
+        // datagram with together: holding them one more iteration would only add latency.
+        let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= link::STREAM_COALESCE;
         for s in &mut slots {
             for j in 0..n {
                 // Sim time from the step count, so it does not drift with float sums.
                 let tj = (k + j as u64) as f64 * dt;
                 s.step(tj, dt, now);
             }
-            s.flush(now);
+            if spans_window {
+                s.flush_now(now);
+            } else {
+                s.flush(now);
+            }
         }
         k += n as u64;
         t = k as f64 * dt;
