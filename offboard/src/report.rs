@@ -51,7 +51,7 @@ pub struct PhaseSummary {
 /// An agent the run lost (summary.json `lost_agents[]`).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct LostAgentSummary {
-    /// 1-based (= sysid).
+    /// 1-based scenario index (equal to the sysid only up to 254: sitl gives vehicle i sysid (i mod 254) + 1).
     pub agent: usize,
     /// Last heard from, scenario s.
     pub t_lost_s: f64,

@@ -77,6 +77,12 @@ pub struct RunArgs {
     /// Stepping threads (0 = automatic: one per 128 vehicles, at most the number of cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Telemetry coalescing window (ms, wall): a periodic stream frame may wait this long for
+    /// the link's next frames so they share one UDP datagram (replies are never held). Default:
+    /// 10 with 100 or more instances (halves the datagrams of large fleets), 0 below (no added
+    /// latency). 0 disables.
+    #[arg(long = "coalesce-ms")]
+    pub coalesce_ms: Option<f64>,
     /// Address the sockets bind to.
     #[arg(long = "bind-host", default_value = "127.0.0.1")]
     pub bind_host: String,
@@ -167,6 +173,8 @@ pub struct FleetConfig {
     pub gcs_bind_base: u16,
     pub home: [f64; 3],
     pub threads: usize,
+    /// Telemetry coalescing window of every link (see `--coalesce-ms`).
+    pub coalesce: std::time::Duration,
     /// Signing key and whether unsigned input is still accepted.
     pub signing: Option<(proto::SigningKey, bool)>,
     /// Link index (0 API, 1 GCS) that accepts unsigned input although signing is required.
@@ -322,11 +330,25 @@ impl RunArgs {
             gcs_bind_base: self.gcs_bind_base,
             home: [h[0], h[1], h[2]],
             threads: self.threads,
+            coalesce: self.coalesce()?,
         })
     }
 }
 
 impl RunArgs {
+    /// `--coalesce-ms`, or its default for `--instances` (see the flag's help).
+    fn coalesce(&self) -> Result<std::time::Duration, CliError> {
+        let ms = match self.coalesce_ms {
+            Some(ms) if !(ms.is_finite() && (0.0..=1000.0).contains(&ms)) => {
+                return Err(CliError(format!("--coalesce-ms: {ms} is not a number of milliseconds in 0..=1000")));
+            }
+            Some(ms) => ms,
+            None if self.instances >= super::link::COALESCE_FROM_VEHICLES => super::link::STREAM_COALESCE.as_secs_f64() * 1e3,
+            None => 0.0,
+        };
+        Ok(std::time::Duration::from_secs_f64(ms * 1e-3))
+    }
+
     /// The link-fault flags written into their SIM_* params (range-checked like a PARAM_SET).
     fn apply_fault_flags(&self, config: Config) -> Result<Config, CliError> {
         let flags = [
@@ -381,6 +403,25 @@ mod tests {
         assert!(parse_spawn("1,2", 1).is_err());
         assert!(parse_spawn("0,0,0.1", 1).unwrap_err().0.contains("below the ground"));
         assert!(parse_spawn("0,0,nan", 1).is_err());
+    }
+
+    #[test]
+    fn coalescing_window_default_follows_the_fleet_size_and_the_flag_is_checked() {
+        use clap::Parser;
+        let window = |argv: &[&str]| {
+            let cli = Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
+            cli.run.coalesce()
+        };
+        let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+        // Boundary: 99 instances send at once, 100 coalesce 10 ms.
+        assert_eq!(ms(window(&["--instances", "99"]).unwrap()), 0.0);
+        assert_eq!(ms(window(&["--instances", "100"]).unwrap()), 10.0);
+        assert_eq!(ms(window(&["--instances", "1", "--coalesce-ms", "4"]).unwrap()), 4.0);
+        assert_eq!(ms(window(&["--instances", "500", "--coalesce-ms", "0"]).unwrap()), 0.0);
+        for bad in ["-1", "NaN", "inf", "1000.5"] {
+            let e = window(&[&format!("--coalesce-ms={bad}")]).unwrap_err();
+            assert!(e.0.contains("--coalesce-ms"), "{e}");
+        }
     }
 
     #[test]

@@ -19,6 +19,10 @@ pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 /// fleet's telemetry. Replies (COMMAND_ACK, PARAM_VALUE, STATUSTEXT, ...) are never held.
 pub const STREAM_COALESCE: Duration = Duration::from_millis(10);
 
+/// Fleets of at least this many vehicles coalesce by default ([`STREAM_COALESCE`]); smaller ones
+/// send each stepping iteration's frames at its end (no added telemetry latency).
+pub const COALESCE_FROM_VEHICLES: usize = 100;
+
 /// A vehicle's `.tlog` ([`proto::TlogWriter`]: one record per frame, signatures stripped,
 /// SETUP_SIGNING never written), counting write errors instead of stopping the flight.
 #[derive(Debug)]
@@ -58,6 +62,8 @@ pub struct Link {
     out: Vec<u8>,
     /// When the oldest frame in `out` was queued, and whether `out` holds a reply (not held).
     pending_since: Option<Instant>,
+    /// How long a stream frame may wait for the link's next frames (0 = never held).
+    coalesce: Duration,
     urgent: bool,
     pub encoder: Encoder,
     /// Receiver: framing, per-sender sequence gaps (drop_rate_comm), optional signing policy.
@@ -78,6 +84,7 @@ impl Link {
             peers: Vec::new(),
             out: Vec::with_capacity(2 * MAX_DATAGRAM),
             pending_since: None,
+            coalesce: STREAM_COALESCE,
             urgent: false,
             encoder: Encoder::new(sysid, proto::wire::AUTOPILOT_COMPID),
             parser: proto::wire::FrameParser::new(),
@@ -123,6 +130,11 @@ impl Link {
         self.sock.as_raw_fd()
     }
 
+    /// Sets the coalescing window (see [`Link::push_stream`]); `Duration::ZERO` disables holding.
+    pub fn set_coalesce(&mut self, window: Duration) {
+        self.coalesce = window;
+    }
+
     /// Records that `from` sent us something (it joins the destinations for 5 s).
     pub fn heard(&mut self, from: SocketAddr, now: Instant) {
         if from == self.default_remote {
@@ -142,7 +154,7 @@ impl Link {
     }
 
     /// As [`Link::push`] for a periodic stream frame: [`Link::flush`] may hold it for up to
-    /// [`STREAM_COALESCE`] so that the link's next frames share its datagram.
+    /// the link's coalescing window ([`STREAM_COALESCE`] unless set) so that the link's next frames share its datagram.
     pub fn push_stream(&mut self, msg: &Outbound, tlog: Option<&mut Tlog>, unix_us: u64, now: Instant) {
         if self.out.is_empty() {
             self.pending_since = Some(now);
@@ -164,10 +176,10 @@ impl Link {
         }
     }
 
-    /// Sends the pending datagram unless it holds only stream frames younger than
-    /// [`STREAM_COALESCE`] (call at the end of every stepping iteration).
+    /// Sends the pending datagram unless it holds only stream frames younger than the
+    /// coalescing window (call at the end of every stepping iteration).
     pub fn flush(&mut self, now: Instant) {
-        let hold = !self.urgent && self.pending_since.is_some_and(|t| now.duration_since(t) < STREAM_COALESCE);
+        let hold = !self.urgent && self.pending_since.is_some_and(|t| now.duration_since(t) < self.coalesce);
         if hold {
             self.send_delayed(now);
             return;

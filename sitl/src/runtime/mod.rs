@@ -117,6 +117,9 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
             Link::new(api, with_port(cfg.api_base, i), sysid)?,
             Link::new(gcs, cfg.gcs, sysid)?,
         ];
+        for l in &mut links {
+            l.set_coalesce(cfg.coalesce);
+        }
         if let Some((key, accept_unsigned)) = &cfg.signing {
             for (id, l) in links.iter_mut().enumerate() {
                 let unsigned_ok = *accept_unsigned || cfg.signing_unsigned_link == Some(id);
@@ -253,12 +256,15 @@ impl Running {
     }
 }
 
-/// The stepping loop of one thread: sim time follows K x wall time from `start`.
+/// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
+/// the links' telemetry coalescing window (an iteration spanning it flushes at once).
+#[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
 fn step_loop(
     mut slots: Vec<Slot>,
     mut inbox: Inbox,
     dt: f64,
     speedup: f64,
+    coalesce: Duration,
     start: Instant,
     stop: Arc<AtomicBool>,
     progress: Arc<Progress>,
@@ -317,7 +323,7 @@ fn step_loop(
         }
         // Steps spanning the coalescing window already put all the frames they will share a
         // datagram with together: holding them one more iteration would only add latency.
-        let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= link::STREAM_COALESCE;
+        let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= coalesce;
         for s in &mut slots {
             for j in 0..n {
                 // Sim time from the step count, so it does not drift with float sums.
@@ -388,11 +394,11 @@ fn start_threads(
         let rest = slots.split_off(per_thread.min(slots.len()));
         let mine = std::mem::replace(&mut slots, rest);
         let (stop, prog) = (stop.clone(), progress[ti].clone());
-        let (dt, k) = (cfg.dt, cfg.speedup);
+        let (dt, k, coalesce) = (cfg.dt, cfg.speedup, cfg.coalesce);
         handles.push(
             std::thread::Builder::new()
                 .name(format!("step-{ti}"))
-                .spawn(move || step_loop(mine, inbox, dt, k, start, stop, prog))?,
+                .spawn(move || step_loop(mine, inbox, dt, k, coalesce, start, stop, prog))?,
         );
     }
     Ok(Running { threads: handles, receivers })
@@ -565,6 +571,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             gcs_bind_base: gcs_bind,
             home: "47.397742,8.545594,488.0".into(),
             threads: b.threads,
+            coalesce_ms: None,
             bind_host: "127.0.0.1".into(),
             signing_key: None,
             signing_accept_unsigned: false,
