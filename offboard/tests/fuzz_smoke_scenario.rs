@@ -4,8 +4,7 @@
 //! Set TILTSWARM_FUZZ_CORPUS=DIR to also write the first 300 as a seed corpus.
 
 #[path = "../../fuzz/bodies/gen.rs"]
-#[allow(dead_code)]
-mod gen;
+mod gen; // gen.rs allows its own dead code (each user takes a part)
 #[path = "../../fuzz/bodies/scenario.rs"]
 mod scenario;
 
