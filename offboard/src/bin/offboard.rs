@@ -147,6 +147,16 @@ fn load(path: &std::path::Path) -> Result<Scenario, ExitCode> {
     })
 }
 
+/// [`load`], then `--speedup` and `--link-*` written into it (the `offboard run` flags that
+/// override scenario fields); any refusal is exit code 2.
+fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Option<f64>; 3]) -> Result<Scenario, ExitCode> {
+    let mut scn = load(path)?;
+    if let Some(code) = speedup_override(&mut scn, speedup).or_else(|| link_overrides(&mut scn, link)) {
+        return Err(code);
+    }
+    Ok(scn)
+}
+
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     let model = scn.plant.model.as_ref()?;
     Some(AnalysisInput::new(
@@ -169,16 +179,10 @@ fn cmd_run(
     resume_at: Option<f64>,
     link: [Option<f64>; 3],
 ) -> anyhow::Result<ExitCode> {
-    let mut scn = match load(&path) {
+    let scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
-    if let Some(code) = speedup_override(&mut scn, speedup) {
-        return Ok(code);
-    }
-    if let Some(code) = link_overrides(&mut scn, link) {
-        return Ok(code);
-    }
     if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
@@ -249,16 +253,10 @@ fn cmd_run(
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
 /// The --link-* faults go to the sitl fleet it starts (the agents take none).
 fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64) -> anyhow::Result<ExitCode> {
-    let mut scn = match load(&path) {
+    let scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
-    if let Some(code) = speedup_override(&mut scn, speedup) {
-        return Ok(code);
-    }
-    if let Some(code) = link_overrides(&mut scn, link) {
-        return Ok(code);
-    }
     if !(delay.is_finite() && delay >= 0.0) {
         eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
         return Ok(ExitCode::from(2));
