@@ -6,9 +6,11 @@ Each test gets its own port block; every wait is a loop with a timeout (no fixed
 import os
 import queue
 import random
+import shutil
 import signal
 import socket
 import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -28,6 +30,17 @@ def sitl_binary():
         if p.is_file() and os.access(p, os.X_OK):
             return p
     pytest.fail(f"sitl binary not found in {', '.join(map(str, dirs))}: run `cargo build --release` first")
+
+
+def mavproxy_cmd():
+    """The command that starts MAVProxy from this venv (or PATH); skips the test without it."""
+    p = Path(sys.executable).parent / "mavproxy.py"
+    if p.exists():
+        return [sys.executable, str(p)]
+    w = shutil.which("mavproxy.py")
+    if w:
+        return [w]
+    pytest.skip("MAVProxy is not installed (pip install -r tests/requirements.txt)")
 
 
 def _ports_free(base, count):

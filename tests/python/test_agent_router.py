@@ -5,15 +5,13 @@ its stream out to agent 2 and to agents 1 and 3's `listen` sockets, agent 2 conf
 with a common `--start-at`. Vehicle 2's telemetry can reach agents 1 and 3 only through
 MAVProxy, so their hearing agent 2 (and the formation converging) is what is checked."""
 import json
-import shutil
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from conftest import free_port_block, sitl_binary
+from conftest import free_port_block, mavproxy_cmd, sitl_binary
 
 SPEEDUP = 2.0
 SPAWN = "1,0,0;-1,2,0;-1,-2,0"
@@ -46,16 +44,6 @@ poles = [-5.0, -10.0]
 gain = 5.0
 poles = [-5.0, -10.0]
 """
-
-
-def mavproxy_cmd():
-    p = Path(sys.executable).parent / "mavproxy.py"
-    if p.exists():
-        return [sys.executable, str(p)]
-    w = shutil.which("mavproxy.py")
-    if w:
-        return [w]
-    pytest.skip("MAVProxy is not installed (pip install -r tests/requirements.txt)")
 
 
 def offboard_binary():

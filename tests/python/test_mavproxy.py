@@ -5,26 +5,15 @@ the GCS port, downloads the parameters, arms, and switches to OFFBOARD with
 script streams position setpoints on the API port, as PX4 requires."""
 import queue
 import re
-import shutil
 import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from conftest import mavproxy_cmd
 from helpers import Vehicle
-
-
-def mavproxy_cmd():
-    p = Path(sys.executable).parent / "mavproxy.py"
-    if p.exists():
-        return [sys.executable, str(p)]
-    w = shutil.which("mavproxy.py")
-    if w:
-        return [w]
-    pytest.skip("MAVProxy is not installed (pip install -r tests/requirements.txt)")
 
 
 class Proc:
