@@ -38,6 +38,17 @@ fn offboard_at_sp(config: Config) -> Harness {
     h
 }
 
+/// Armed, taken off and holding (AUTO.LOITER) over home with a `gf_max_hor` m fence.
+fn hovering_after_takeoff(gf_max_hor: f64) -> Harness {
+    let mut c = Config::default();
+    c.ap.gf_max_hor = gf_max_hor;
+    let mut h = Harness::new(c);
+    h.cmd(arm());
+    h.cmd(Command::Takeoff { alt_amsl_m: None });
+    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    h
+}
+
 /// `seconds` of flight with the setpoint `p` sent every 50 ms; returns how many were accepted.
 fn stream(h: &mut Harness, seconds: f64, p: [f64; 3]) -> usize {
     let mut ok = 0;
@@ -86,12 +97,7 @@ fn lowered_ceiling_holds_under_it() {
 
 #[test]
 fn pushed_out_while_holding_moves_the_hold_to_the_fence() {
-    let mut c = Config::default();
-    c.ap.gf_max_hor = 6.0;
-    let mut h = Harness::new(c);
-    h.cmd(arm());
-    h.cmd(Command::Takeoff { alt_amsl_m: None });
-    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    let mut h = hovering_after_takeoff(6.0);
     h.run(1.0);
     // A gust carries the vehicle 7 m east (outside) within one step.
     h.nav.p_n = [0.0, 7.0, h.nav.p_n[2]];
@@ -126,12 +132,7 @@ fn leaving_the_hold_takes_a_mode_command_and_outside_setpoints_stay_rejected() {
 
 #[test]
 fn a_velocity_stream_stops_at_the_fence() {
-    let mut c = Config::default();
-    c.ap.gf_max_hor = 6.0;
-    let mut h = Harness::new(c);
-    h.cmd(arm());
-    h.cmd(Command::Takeoff { alt_amsl_m: None });
-    assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
+    let mut h = hovering_after_takeoff(6.0);
     let vel = PositionTarget { velocity: Some([2.0, 0.0, 0.0]), ..PositionTarget::default() };
     let nav = h.nav;
     assert!(h.ap.on_position_target(h.t, SetpointFrame::LocalNed, &vel, &nav).is_ok());

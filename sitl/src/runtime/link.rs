@@ -238,17 +238,18 @@ mod tests {
     use super::*;
     use proto::types::{FlightMode, SystemStatus, VehicleHeartbeat};
 
+    /// A stream frame for the tests (any periodic message would do).
+    fn heartbeat() -> Outbound {
+        Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Offboard, armed: true, system_status: SystemStatus::Active })
+    }
+
     #[test]
     fn coalesces_into_bounded_datagrams_and_loses_no_frame() {
         let rx = UdpSocket::bind("127.0.0.1:0").unwrap();
         rx.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
         let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
         let mut link = Link::new(tx, rx.local_addr().unwrap(), 7).unwrap();
-        let hb = Outbound::Heartbeat(VehicleHeartbeat {
-            mode: FlightMode::Offboard,
-            armed: true,
-            system_status: SystemStatus::Active,
-        });
+        let hb = heartbeat();
         let now = Instant::now();
         for _ in 0..200 {
             link.push(&hb, None, 0, now);
@@ -273,11 +274,7 @@ mod tests {
         rx.set_nonblocking(true).unwrap();
         let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
         let mut link = Link::new(tx, rx.local_addr().unwrap(), 7).unwrap();
-        let hb = Outbound::Heartbeat(VehicleHeartbeat {
-            mode: FlightMode::Offboard,
-            armed: true,
-            system_status: SystemStatus::Active,
-        });
+        let hb = heartbeat();
         let t0 = Instant::now();
         let datagrams = |rx: &UdpSocket| -> Vec<usize> {
             std::thread::sleep(Duration::from_millis(30));
