@@ -123,6 +123,14 @@ fn signature_of(key: &SigningKey, frame: &[u8]) -> [u8; 6] {
     out
 }
 
+/// `a == b` in time independent of where they differ: a comparison that stops at the first
+/// differing byte tells a forger with a stopwatch how many leading signature bytes are right.
+/// `black_box` keeps the optimiser from turning the fold back into an early exit.
+pub fn ct_eq(a: &[u8; 6], b: &[u8; 6]) -> bool {
+    let diff = a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y));
+    std::hint::black_box(diff) == 0
+}
+
 /// Signs outgoing frames: link id, and a timestamp strictly increasing per frame.
 #[derive(Debug, Clone)]
 pub struct Signer {
@@ -193,7 +201,7 @@ impl Verifier {
         }
         let raw = frame.raw();
         let expect = signature_of(&self.key, raw);
-        if expect != sig.signature {
+        if !ct_eq(&expect, &sig.signature) {
             return Err(Rejected::BadSignature);
         }
         self.streams.insert(key, sig.timestamp);
@@ -214,4 +222,22 @@ pub fn sign_frame(unsigned: &[u8], signer: &mut Signer, now_unix_usec: u64, out:
     let crc = crc16(&out[start + 1..n - 2], ids::crc_extra(msg_id).unwrap_or(0));
     out[n - 2..].copy_from_slice(&crc.to_le_bytes());
     signer.append_signature(out, start, now_unix_usec);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ct_eq;
+
+    #[test]
+    fn ct_eq_finds_a_difference_in_every_byte_and_bit() {
+        let a = [0x5a, 0x00, 0xff, 0x13, 0x80, 0x01];
+        assert!(ct_eq(&a, &a));
+        for i in 0..6 {
+            for bit in 0..8 {
+                let mut b = a;
+                b[i] ^= 1 << bit;
+                assert!(!ct_eq(&a, &b), "byte {i} bit {bit}");
+            }
+        }
+    }
 }

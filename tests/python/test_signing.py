@@ -58,10 +58,10 @@ def _param_value(v, name, timeout=3.0):
 def _hostile_client(port, sysid, key=None):
     """A client that is not the good one, on its own socket talking to the vehicle's bound port
     `port`: unsigned (key None) or signing with a foreign key. Its first frame is an unsigned
-    HEARTBEAT (allowed), which makes the vehicle stream to it too."""
+    HEARTBEAT (allowed as input), which earns it no telemetry on a signing link (test_peers.py)."""
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid, source_component=190)
     m.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-    assert m.recv_match(type="HEARTBEAT", blocking=True, timeout=10) is not None
+    assert m.recv_match(type="HEARTBEAT", blocking=True, timeout=1) is None
     if key is not None:
         m.setup_signing(key, sign_outgoing=True)
     return m

@@ -1,5 +1,5 @@
-//! One MAVLink UDP link of one vehicle: a bound socket, its default remote, the peers heard in
-//! the last 5 s, a per-link encoder (own sequence numbers), and a send buffer that coalesces the
+//! One MAVLink UDP link of one vehicle: a bound socket, its default remote, the peers that sent
+//! a valid frame in the last 5 s (at most [`MAX_PEERS`]), a per-link encoder (own sequence numbers), and a send buffer that coalesces the
 //! frames of one stepping iteration into datagrams of at most [`MAX_DATAGRAM`] bytes (MAVSDK reads
 //! 2 KiB per datagram; pymavlink and QGC parse several frames per datagram).
 
@@ -11,6 +11,12 @@ use std::time::{Duration, Instant};
 pub const MAX_DATAGRAM: usize = 1400;
 /// A peer gets the link's stream while it was heard within this window (DESIGN.md §2).
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
+/// Most peers a link streams to besides its default remote. PX4 serves one partner per link; a
+/// bench user here may have QGC, MAVProxy, a pymavlink script, MAVSDK and `offboard monitor` on
+/// one link at once, so eight leave room for that while bounding what one vehicle sends to
+/// addresses it did not choose to nine times its own stream (the least recently heard peer is
+/// evicted first; the default remote is not a peer and is never evicted).
+pub const MAX_PEERS: usize = 8;
 /// Stream frames wait at most this long (wall) for the link's next frames before they are sent,
 /// so streams of the same rate whose phases differ by less (e.g. LOCAL_POSITION_NED and ATTITUDE
 /// enabled by two SET_MESSAGE_INTERVAL a round trip apart) share one datagram instead of two. A
@@ -59,6 +65,9 @@ pub struct Link {
     pub bind: SocketAddr,
     pub default_remote: SocketAddr,
     peers: Vec<(SocketAddr, Instant)>,
+    /// Peers admitted (a new address that sent a valid frame) and evicted to keep [`MAX_PEERS`].
+    pub peers_admitted: u64,
+    pub peers_evicted: u64,
     out: Vec<u8>,
     /// When the oldest frame in `out` was queued, and whether `out` holds a reply (not held).
     pending_since: Option<Instant>,
@@ -82,6 +91,8 @@ impl Link {
             bind,
             default_remote,
             peers: Vec::new(),
+            peers_admitted: 0,
+            peers_evicted: 0,
             out: Vec::with_capacity(2 * MAX_DATAGRAM),
             pending_since: None,
             coalesce: STREAM_COALESCE,
@@ -135,15 +146,39 @@ impl Link {
         self.coalesce = window;
     }
 
-    /// Records that `from` sent us something (it joins the destinations for 5 s).
+    /// Records that `from` sent a valid frame (CRC passed, and its signature where the link
+    /// requires one: the caller decides, see [`Link::admits`]): it joins the destinations for
+    /// [`PEER_TIMEOUT`]. A full table evicts its least recently heard peer.
     pub fn heard(&mut self, from: SocketAddr, now: Instant) {
         if from == self.default_remote {
             return;
         }
-        match self.peers.iter_mut().find(|(a, _)| *a == from) {
-            Some(p) => p.1 = now,
-            None => self.peers.push((from, now)),
+        if let Some(p) = self.peers.iter_mut().find(|(a, _)| *a == from) {
+            p.1 = now;
+            return;
         }
+        self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
+        if self.peers.len() >= MAX_PEERS {
+            if let Some(oldest) = self.peers.iter().enumerate().min_by_key(|(_, (_, t))| *t).map(|(i, _)| i) {
+                self.peers.swap_remove(oldest);
+                self.peers_evicted += 1;
+            }
+        }
+        self.peers.push((from, now));
+        self.peers_admitted += 1;
+    }
+
+    /// Whether `frame` (already through the parser: CRC and signing policy passed) earns its
+    /// sender the stream. On a link that requires signing, only a signed frame does: the
+    /// unsigned HEARTBEAT that PX4's allow-list lets through proves nothing about the sender.
+    pub fn admits(&self, frame: &proto::wire::Frame) -> bool {
+        let signing_required = self.parser.verifier().is_some_and(|v| !v.accept_unsigned);
+        !signing_required || frame.header.signed()
+    }
+
+    /// Live peers (not counting the default remote).
+    pub fn peer_count(&self, now: Instant) -> usize {
+        self.peers.iter().filter(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT).count()
     }
 
     /// Encodes reply `msg` into the pending datagram (and the tlog), sending first if it would
@@ -300,5 +335,37 @@ mod tests {
         link.push(&hb, None, 0, t1);
         link.flush(t1);
         assert_eq!(datagrams(&rx), vec![one[0]]);
+    }
+
+    #[test]
+    fn peer_table_is_bounded_evicts_least_recently_heard_and_never_the_default_remote() {
+        let tx = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let remote: SocketAddr = "127.0.0.1:9".parse().unwrap();
+        let mut link = Link::new(tx, remote, 7).unwrap();
+        let t0 = Instant::now();
+        let addr = |i: u16| -> SocketAddr { SocketAddr::from(([127, 0, 0, 1], 40_000 + i)) };
+        // Peer 0 is heard again after peers 1..MAX_PEERS joined: it is the most recent, so the
+        // next newcomer evicts peer 1, not peer 0.
+        for i in 0..MAX_PEERS as u16 {
+            link.heard(addr(i), t0 + Duration::from_millis(u64::from(i)));
+        }
+        link.heard(addr(0), t0 + Duration::from_millis(100));
+        link.heard(remote, t0 + Duration::from_millis(101));
+        assert_eq!((link.peer_count(t0), link.peers_evicted), (MAX_PEERS, 0));
+        link.heard(addr(500), t0 + Duration::from_millis(102));
+        assert_eq!(link.peers_evicted, 1);
+        assert!(link.peers.iter().any(|(a, _)| *a == addr(0)));
+        assert!(!link.peers.iter().any(|(a, _)| *a == addr(1)));
+        // A flood of new addresses: the table stays at the bound, the default remote is not in it.
+        for i in 1000..1300 {
+            link.heard(addr(i), t0 + Duration::from_secs(1));
+        }
+        assert_eq!(link.peer_count(t0 + Duration::from_secs(1)), MAX_PEERS);
+        assert!(!link.peers.iter().any(|(a, _)| *a == remote));
+        assert_eq!(link.peers_admitted, MAX_PEERS as u64 + 1 + 300);
+        // Expired peers make room without counting as evictions.
+        let evicted = link.peers_evicted;
+        link.heard(addr(2000), t0 + Duration::from_secs(1) + PEER_TIMEOUT + Duration::from_millis(1));
+        assert_eq!((link.peers.len(), link.peers_evicted), (1, evicted));
     }
 }

@@ -47,6 +47,8 @@ pub struct Slot {
     malformed_report_t: f64,
     /// Signing refusals already announced by STATUSTEXT (both links).
     signing_reported: u64,
+    /// Peer evictions already announced by STATUSTEXT (both links).
+    evictions_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
 }
@@ -102,6 +104,7 @@ impl Slot {
             malformed_reported: 0,
             malformed_report_t: 0.0,
             signing_reported: 0,
+            evictions_reported: 0,
             unix_start_us,
         };
         slot.apply_link_faults();
@@ -168,10 +171,15 @@ impl Slot {
     }
 
     fn handle_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
-        self.links[link].heard(from, now);
         let mut frames = std::mem::take(&mut self.frames);
         frames.clear();
         self.links[link].parser.parse(data, &mut frames);
+        // Only a valid frame earns the stream (DESIGN §2): garbage, bad CRCs and refused
+        // signatures are answered with nothing, so the vehicle cannot be aimed at a spoofed
+        // source. Admitted before the frames are handled so that a new peer sees its own ACK.
+        if frames.iter().any(|f| self.links[link].admits(f)) {
+            self.links[link].heard(from, now);
+        }
         for f in &frames {
             // Logged without signatures and never a SETUP_SIGNING key (the writer sees to both).
             if let Some(tl) = self.tlog.as_mut() {
@@ -392,6 +400,26 @@ impl Slot {
             self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Notice, text }, t, now);
         }
         self.report_signing(t, now);
+        self.report_peers(t, now);
+    }
+
+    /// Peer-table evictions (both links) by STATUSTEXT when they grew: a link that keeps
+    /// evicting is being flooded with new source addresses (or has more clients than
+    /// [`super::link::MAX_PEERS`]).
+    fn report_peers(&mut self, t: f64, now: Instant) {
+        let evicted = self.links[0].peers_evicted + self.links[1].peers_evicted;
+        if evicted > self.evictions_reported {
+            self.evictions_reported = evicted;
+            let text = format!(
+                "Peers: admitted {} evicted {} live {}/{} max {}",
+                self.links[0].peers_admitted + self.links[1].peers_admitted,
+                evicted,
+                self.links[0].peer_count(now),
+                self.links[1].peer_count(now),
+                super::link::MAX_PEERS
+            );
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
+        }
     }
 
     /// Signing refusals per reason (both links), by STATUSTEXT when they grew: the only place
