@@ -14,6 +14,23 @@ use crate::lti::{LtiError, SisoDiscrete, SisoState, SISO_MAX_ORDER};
 use crate::runner::CHANNELS;
 use std::sync::Arc;
 
+/// The yaw channel's index in y, h, r and u.
+pub const YAW: usize = 5;
+
+/// `a` wrapped to (-pi, pi]; values already there are returned unchanged, NaN stays NaN.
+pub fn wrap_pi(a: f64) -> f64 {
+    use std::f64::consts::{PI, TAU};
+    if a > -PI && a <= PI {
+        return a;
+    }
+    let w = (a + PI).rem_euclid(TAU) - PI;
+    if w <= -PI {
+        PI
+    } else {
+        w
+    }
+}
+
 /// How the continuous channels n1..n6 become discrete ones at the control rate.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Discretisation {
@@ -57,10 +74,21 @@ impl AgentController {
     /// The bracket of (19) for this agent and channel c:
     /// sum_j w_ij ((y_j - h_j) - (y_i - h_i)) + w_0i (r + h_i - y_i).
     /// Reads only this agent's and its neighbours' outputs.
+    ///
+    /// On the yaw channel every difference is wrapped to (-pi, pi] ([`wrap_pi`]): a vehicle
+    /// reports yaw in (-pi, pi], so a reference or a neighbour just past +pi would otherwise
+    /// differ from it by almost 2 pi and kick the loop by a full turn. Differences already in
+    /// range are unchanged (bit for bit), so the linear analysis is unaffected.
     pub fn error(&self, c: usize, y: &[[f64; CHANNELS]], h: &[[f64; CHANNELS]], r: &[f64; CHANNELS]) -> f64 {
         let i = self.index;
         let own = y[i][c] - h[i][c];
         let mut e = 0.0;
+        if c == YAW {
+            for &(j, w) in &self.neighbours {
+                e += w * wrap_pi((y[j][c] - h[j][c]) - own);
+            }
+            return e + self.pin * wrap_pi(r[c] + h[i][c] - y[i][c]);
+        }
         for &(j, w) in &self.neighbours {
             e += w * ((y[j][c] - h[j][c]) - own);
         }
@@ -192,6 +220,29 @@ impl FormationController {
         let (beta, ff) = (self.beta, self.feedforward);
         for (agent, ui) in self.agents.iter_mut().zip(u.iter_mut()) {
             agent.step(beta, ff, y, h, r, ui);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::wrap_pi;
+    use std::f64::consts::PI;
+
+    #[test]
+    fn wrap_pi_range_and_boundaries() {
+        assert_eq!(wrap_pi(PI), PI);
+        assert_eq!(wrap_pi(-PI), PI);
+        assert_eq!(wrap_pi(0.3), 0.3);
+        assert_eq!(wrap_pi(-0.0).to_bits(), (-0.0f64).to_bits());
+        assert!((wrap_pi(PI + 0.1) - (-PI + 0.1)).abs() < 1e-12);
+        assert!((wrap_pi(-PI - 0.1) - (PI - 0.1)).abs() < 1e-12);
+        assert!((wrap_pi(7.0 * PI + 0.25) - (-PI + 0.25)).abs() < 1e-9);
+        assert!((wrap_pi(2.0 * PI)).abs() < 1e-12);
+        assert!(wrap_pi(f64::NAN).is_nan());
+        for k in -100..=100 {
+            let w = wrap_pi(f64::from(k) * 0.37);
+            assert!(w > -PI && w <= PI, "{k}: {w}");
         }
     }
 }

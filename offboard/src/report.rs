@@ -156,12 +156,24 @@ pub fn steady_state_errors(scn: &Scenario, phase: usize) -> Option<Vec<[f64; CHA
 
 /// Time (s after the phase start) after which |e| stays within `band`; None if the last
 /// sample is still outside.
+/// A NaN error counts as outside (it compares false with everything, so `e.abs() > band`
+/// would call it settled).
 fn settling(samples: &[(f64, f64)], start: f64, band: f64) -> Option<f64> {
-    match samples.iter().rposition(|&(_, e)| e.abs() > band) {
+    match samples.iter().rposition(|&(_, e)| !(e.abs() <= band)) {
         None => Some(0.0),
         Some(k) if k + 1 == samples.len() => None,
         Some(k) => Some(samples[k + 1].0 - start),
     }
+}
+
+/// The largest error, NaN when there is none (an empty window: every agent lost, or no sample
+/// in the last second) or when any is NaN: `fold(0.0, f64::max)` would report 0 for the first
+/// and skip NaNs, so a check on it could not fail. summary.json writes NaN as `null`.
+fn max_or_nan(errors: &[f64]) -> f64 {
+    if errors.is_empty() || errors.iter().any(|e| e.is_nan()) {
+        return f64::NAN;
+    }
+    errors.iter().copied().fold(f64::NEG_INFINITY, f64::max)
 }
 
 fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
@@ -181,8 +193,17 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
             .collect();
         // One band per channel for the whole fleet: 2 % of the largest initial error of that
         // channel (an agent whose own target barely moves still has to follow its neighbours).
+        if series.iter().all(Vec::is_empty) {
+            // No agent of the formation left in this phase: nothing settled.
+            *slot = None;
+            continue;
+        }
         let e0 = series.iter().filter_map(|v| v.first()).map(|p| p.1.abs()).fold(0.0, f64::max);
         let band = (SETTLING_BAND * e0).max(scn.checks.settling_floor_m);
+        if e0.is_nan() {
+            *slot = None;
+            continue;
+        }
         if band <= 0.0 {
             continue; // no floor and this channel does not move in this phase
         }
@@ -201,8 +222,8 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
         .flat_map(|s| alive_errors_at(scn, s))
         .collect();
     let rms = if window.is_empty() { f64::NAN } else { (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt() };
-    let max = window.iter().copied().fold(0.0, f64::max);
-    let end = samples.last().map(|s| alive_errors_at(scn, s).into_iter().fold(0.0, f64::max)).unwrap_or(f64::NAN);
+    let max = max_or_nan(&window);
+    let end = samples.last().map_or(f64::NAN, |s| max_or_nan(&alive_errors_at(scn, s)));
     let ess = steady_state_errors(scn, k).map(|e| {
         e.iter().map(|ei| (ei[0] * ei[0] + ei[1] * ei[1] + ei[2] * ei[2]).sqrt()).fold(0.0, f64::max)
     });
@@ -256,8 +277,13 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         if p.settling_time_s.is_none() {
             failures.push(format!("{}: not settled within 2 % by {} s", p.name, p.end_s));
         }
-        // NaN (no sample in the last second) fails too.
-        if p.final_max_error_m.is_nan() || p.final_max_error_m > scn.checks.final_max_error_m {
+        // NaN (no agent left, no sample in the last second, or a NaN error) fails too.
+        if p.final_max_error_m.is_nan() {
+            failures.push(format!(
+                "{}: no final error (no agent in the formation, or a non-finite error, in the phase's last second)",
+                p.name
+            ));
+        } else if p.final_max_error_m > scn.checks.final_max_error_m {
             failures.push(format!(
                 "{}: final max error {:.3e} m exceeds checks.final_max_error_m = {} m",
                 p.name, p.final_max_error_m, scn.checks.final_max_error_m
