@@ -41,6 +41,7 @@ use proto::{
     SetpointFrame, Signer, SigningKey, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter,
     UdpLink, Verifier,
 };
+use crate::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
@@ -141,6 +142,9 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
     /// MAVLink 2 signing for every vehicle link (sign outgoing, verify incoming).
     pub signing: Option<FleetSigning>,
+    /// Limits of the telemetry plausibility filter ([`crate::plausibility`]); set
+    /// `max_speed_mps` to [`crate::plausibility::DEFAULT_MAX_SPEED_MPS`] times the speed-up.
+    pub plausibility: Plausibility,
 }
 
 /// Signing settings of the fleet's links.
@@ -176,6 +180,7 @@ impl FleetConfig {
             stream_rate_hz: 20.0,
             tlog_dir: None,
             signing: None,
+            plausibility: Plausibility::default(),
         }
     }
 }
@@ -219,6 +224,10 @@ pub struct VehicleView {
     /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
     pub statustext: Vec<StatusText>,
     pub rx_stats: RxStats,
+    /// Telemetry frames from this vehicle's sysid dropped before they reached this view
+    /// (non-finite, beyond the fence, impossible jumps; [`crate::plausibility`]). Unsigned
+    /// frames on a signing link are in `rx_stats.rejected_signing`.
+    pub telemetry_drops: TelemetryDrops,
     /// Setpoint and command frames sent.
     pub tx_count: u64,
 }
@@ -257,6 +266,7 @@ impl VehicleView {
             rx_count: 0,
             statustext: Vec::new(),
             rx_stats: RxStats::default(),
+            telemetry_drops: TelemetryDrops::default(),
             tx_count: 0,
         }
     }
@@ -324,6 +334,8 @@ struct RxState {
     acks: VecDeque<(u64, CommandAck)>,
     params: VecDeque<(u64, String, ParamValue)>,
     texts: StatusTextAssembler,
+    limits: Plausibility,
+    plausibility: PlausibilityState,
 }
 
 struct TxState {
@@ -375,11 +387,19 @@ impl RxState {
             acks: VecDeque::new(),
             params: VecDeque::new(),
             texts: StatusTextAssembler::new(),
+            limits: Plausibility::default(),
+            plausibility: PlausibilityState::default(),
         }
     }
 
-    /// Fold one telemetry message from this vehicle into the view.
+    /// Fold one telemetry message from this vehicle into the view, unless the plausibility
+    /// filter drops it first (then nothing of the view changes but the drop counters).
     fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) {
+        if self.plausibility.check(&self.limits, &msg, now_s).is_err() {
+            self.view.telemetry_drops = self.plausibility.drops;
+            return;
+        }
+        self.view.telemetry_drops = self.plausibility.drops;
         let st = self;
         st.serial += 1;
         let serial = st.serial;
@@ -761,7 +781,7 @@ impl Fleet {
                 index,
                 link,
                 expected_sysid: v.sysid,
-                rx: Mutex::new(RxState::new(index, v.sysid)),
+                rx: Mutex::new(RxState { limits: config.plausibility, ..RxState::new(index, v.sysid) }),
                 tx: Mutex::new(TxState {
                     encoder: {
                         let mut e = Encoder::new(config.own_sysid, config.own_compid);

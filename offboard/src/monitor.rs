@@ -22,6 +22,7 @@ use proto::{
 };
 
 use crate::fleet::Endpoint;
+use crate::plausibility::{Plausibility, PlausibilityState};
 
 /// A vehicle is told apart by the address its datagrams come from and its sysid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -68,6 +69,9 @@ pub struct VehicleRow {
     pub rate_hz: f64,
     pub loss: f64,
     pub texts: VecDeque<StatusText>,
+    /// Telemetry dropped by the plausibility filter before it reached this row
+    /// ([`crate::plausibility`]: NaN/inf, beyond the fence, impossible jumps).
+    pub plausibility: PlausibilityState,
     last_seq: Option<u8>,
     win_start_s: f64,
     win_rx: u64,
@@ -97,6 +101,7 @@ impl VehicleRow {
             rate_hz: 0.0,
             loss: 0.0,
             texts: VecDeque::new(),
+            plausibility: PlausibilityState::default(),
             last_seq: None,
             win_start_s: now_s,
             win_rx: 0,
@@ -257,6 +262,8 @@ pub struct FleetSummary {
     pub mean_err: Option<f64>,
     pub max_err: Option<f64>,
     pub rate_hz: f64,
+    /// Telemetry frames dropped as implausible, all vehicles.
+    pub dropped: u64,
 }
 
 /// Every vehicle heard, in order of first appearance. Pure: the caller passes frames and time.
@@ -326,7 +333,9 @@ impl MonitorModel {
         row.last_rx_s = now_s;
         row.count_seq(header.seq);
         if let Some(m) = msg {
-            row.apply(m);
+            if row.plausibility.check(&Plausibility::default(), &m, now_s).is_ok() {
+                row.apply(m);
+            }
         }
         row.tick(now_s);
     }
@@ -347,6 +356,7 @@ impl MonitorModel {
             mean_err: None,
             max_err: None,
             rate_hz: 0.0,
+            dropped: 0,
         };
         let (mut sum, mut n, mut max) = (0.0, 0usize, f64::NEG_INFINITY);
         for r in &self.rows {
@@ -355,6 +365,7 @@ impl MonitorModel {
             let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(5);
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
+            s.dropped += r.plausibility.drops.total();
             if let Some(e) = r.setpoint_error() {
                 sum += e;
                 n += 1;
@@ -465,6 +476,9 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
             let _ = write!(out, ", setpoint error mean {mean:.2} m max {max:.2} m");
         }
         _ => out.push_str(", setpoint error -"),
+    }
+    if s.dropped > 0 {
+        let _ = write!(out, ", {} implausible telemetry frames dropped", s.dropped);
     }
     let _ = write!(out, ", {:.0} msg/s (formation error: not published by the runner; ERR is |p - echoed setpoint|)", s.rate_hz);
 }

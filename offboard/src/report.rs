@@ -89,6 +89,11 @@ pub struct Summary {
     pub min_separation_m: f64,
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
+    /// Telemetry frames dropped before they reached any state (implausible or refused by
+    /// signing; `crate::plausibility`), in total, per reason and per agent (scenario order).
+    pub telemetry_dropped: u64,
+    pub telemetry_dropped_by_reason: crate::plausibility::TelemetryDrops,
+    pub telemetry_dropped_by_agent: Vec<u64>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
     /// Scenario time the run started at (> 0 for a resumed run).
@@ -314,6 +319,12 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         min_separation_m: min_sep,
         setpoints_sent: trace.setpoints_sent,
         telemetry_received: trace.telemetry_received,
+        telemetry_dropped: trace.telemetry_drops.iter().map(crate::plausibility::TelemetryDrops::total).sum(),
+        telemetry_dropped_by_reason: trace.telemetry_drops.iter().fold(Default::default(), |mut a, d| {
+            a.add(d);
+            a
+        }),
+        telemetry_dropped_by_agent: trace.telemetry_drops.iter().map(crate::plausibility::TelemetryDrops::total).collect(),
         sim_time_s: trace.sim_time_s,
         wall_time_s,
         start_s: trace.start_s,
@@ -386,6 +397,14 @@ pub fn render_summary(s: &Summary) -> String {
         "min separation {:.3} m  setpoints sent {}  telemetry received {}  sim {:.1} s  wall {:.2} s",
         s.min_separation_m, s.setpoints_sent, s.telemetry_received, s.sim_time_s, s.wall_time_s
     );
+    if s.telemetry_dropped > 0 {
+        let r = &s.telemetry_dropped_by_reason;
+        let _ = writeln!(
+            out,
+            "telemetry dropped {} (non-finite {}, beyond fence {}, jumps {}, signing {})",
+            s.telemetry_dropped, r.non_finite, r.beyond_fence, r.jump, r.signing
+        );
+    }
     for l in &s.lost_agents {
         let _ = writeln!(out, "LOST agent {} at t = {:.2} s (dropped at {:.2} s): {}", l.agent, l.t_lost_s, l.t_dropped_s, l.reason);
     }

@@ -113,6 +113,10 @@ pub struct Trace {
     pub samples: Vec<Sample>,
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
+    /// Telemetry dropped before it reached the fleet's state, per agent (scenario index):
+    /// implausible frames ([`crate::plausibility`]) and signing refusals. Empty for a
+    /// simulated plant.
+    pub telemetry_drops: Vec<crate::plausibility::TelemetryDrops>,
     pub sim_time_s: f64,
     /// Scenario time the run started at (0, or the --resume time).
     pub start_s: f64,
@@ -132,6 +136,7 @@ impl Trace {
             samples,
             setpoints_sent,
             telemetry_received,
+            telemetry_drops: Vec::new(),
             sim_time_s,
             start_s: 0.0,
             completed: true,
@@ -267,6 +272,7 @@ pub fn run_with_plant_for(
         samples,
         setpoints_sent: sent,
         telemetry_received: received,
+        telemetry_drops: Vec::new(),
         sim_time_s: last_t - t0_s,
         start_s: t0_s,
         completed: failure.is_none(),

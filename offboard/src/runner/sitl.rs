@@ -472,6 +472,8 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    // A position may move this fast per wall second (the plausibility filter's jump limit).
+    config.plausibility.max_speed_mps = crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup;
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
     let names: Vec<usize> = (0..n).collect();
     prepare(&rt, &fleet, scn, spec, &names)?;
@@ -503,5 +505,12 @@ pub fn run_sitl(
     }
     trace.setpoints_sent = views.iter().map(|v| v.tx_count).sum();
     trace.telemetry_received = views.iter().map(|v| v.rx_count).sum();
+    trace.telemetry_drops = views.iter().map(telemetry_drops).collect();
     Ok(trace)
+}
+
+/// What the fleet dropped of one vehicle's telemetry: the plausibility filter's counts and the
+/// signing refusals of its link.
+pub(crate) fn telemetry_drops(v: &crate::fleet::VehicleView) -> crate::plausibility::TelemetryDrops {
+    crate::plausibility::TelemetryDrops { signing: v.rx_stats.rejected_signing, ..v.telemetry_drops }
 }
