@@ -9,7 +9,7 @@
 use crate::controller::{Discretisation, FormationController};
 use crate::graph::{Edge, Graph, GraphError, Topology};
 use crate::linear::{from_zpk, is_strictly_proper, Channels};
-use crate::lti::TransferFunction;
+use crate::lti::{TransferFunction, SISO_MAX_ORDER};
 use crate::runner::CHANNELS;
 use nalgebra::DMatrix;
 use serde::Deserialize;
@@ -587,6 +587,43 @@ fn show(v: &[f64]) -> String {
     format!("{v:?}")
 }
 
+/// Bounds on the numbers of a scenario (docs/hardening.md has the table): each keeps the run's
+/// memory and time sane, so a number outside is an error naming the field, never a panic
+/// (`Vec::with_capacity` of 1e18 samples) or a run that cannot end.
+pub mod bounds {
+    /// One day of scenario time.
+    pub const MAX_DURATION_S: f64 = 86_400.0;
+    /// Control and logging rates (Hz).
+    pub const MIN_RATE_HZ: f64 = 0.01;
+    pub const MAX_RATE_HZ: f64 = 10_000.0;
+    /// Logged values: duration_s x log_hz x agents (one sample of one agent is ~100 bytes, so
+    /// this caps the trace at about 1 GB).
+    pub const MAX_AGENT_SAMPLES: f64 = 1e7;
+    pub const MAX_AGENTS: usize = 1000;
+    pub const MAX_PHASES: usize = 1000;
+    pub const MAX_SPEEDUP: f64 = 1000.0;
+    /// Positions, offsets and references on x, y, z (m). At 1e5 m an f32 LOCAL_POSITION_NED
+    /// still resolves 8 mm; the offboard telemetry filter's fence is the same.
+    pub const MAX_POSITION_M: f64 = 1e5;
+    /// Angles of references and offsets (rad; a yaw reference may be several turns).
+    pub const MAX_ANGLE_RAD: f64 = 100.0;
+    /// Reference velocities: m/s on x, y, z, rad/s on the angles.
+    pub const MAX_SPEED_MPS: f64 = 1e3;
+    pub const MAX_RATE_RADPS: f64 = 100.0;
+    /// Graph weights, pinning gains and beta.
+    pub const MAX_GAIN: f64 = 1e6;
+    /// Transfer-function coefficients and gains (the paper's controllers reach 8e7), and the
+    /// magnitude of a zero or pole (rad/s).
+    pub const MAX_COEFFICIENT: f64 = 1e15;
+    pub const MAX_ROOT_RADPS: f64 = 1e6;
+    /// Time constants of the fault supervisor and checks (s), link faults (ms), wind (m/s),
+    /// take-off height (m), error limits (m).
+    pub const MAX_FAULT_S: f64 = 3600.0;
+    pub const MAX_LINK_MS: f64 = 60_000.0;
+    pub const MAX_WIND_MPS: f64 = 100.0;
+    pub const MAX_TAKEOFF_M: f64 = 1000.0;
+}
+
 impl Validator<'_> {
     fn invalid(&self, field: impl Into<String>, value: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
         ScenarioError::Invalid {
@@ -603,6 +640,38 @@ impl Validator<'_> {
         } else {
             Err(self.invalid(field, v.to_string(), "must be a finite number > 0"))
         }
+    }
+
+    /// A finite value in `[lo, hi]` (a negative zero is only accepted where 0 is).
+    fn within(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v >= lo && v <= hi && !(v == 0.0 && lo == 0.0 && v.is_sign_negative()) {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, v.to_string(), format!("must be a finite number in [{lo}, {hi}]{unit}")))
+        }
+    }
+
+    /// A finite value in `(0, hi]`.
+    fn positive_max(&self, field: &str, v: f64, hi: f64, unit: &str) -> Result<f64, ScenarioError> {
+        if v.is_finite() && v > 0.0 && v <= hi {
+            Ok(v)
+        } else {
+            Err(self.invalid(field, v.to_string(), format!("must be a finite number in (0, {hi}]{unit}")))
+        }
+    }
+
+    /// Every entry finite and within +-`max` (entry k of `field` named in the error).
+    fn bounded_vec(&self, field: &str, v: &[f64], max: impl Fn(usize) -> f64, unit: &str) -> Result<(), ScenarioError> {
+        self.finite_vec(field, v)?;
+        match v.iter().enumerate().position(|(k, c)| c.abs() > max(k)) {
+            Some(k) => Err(self.invalid(format!("{field}[{k}]"), v[k].to_string(), format!("must be within +-{}{unit}", max(k)))),
+            None => Ok(()),
+        }
+    }
+
+    /// A 6-channel value: x, y, z within +-`lin`, the angles within +-`ang`.
+    fn bounded6(&self, field: &str, v: &[f64], lin: f64, ang: f64) -> Result<(), ScenarioError> {
+        self.bounded_vec(field, v, |k| if k < 3 { lin } else { ang }, " (m or m/s on x, y, z; rad or rad/s on the angles)")
     }
 
     /// An optional finite value >= 0 (absent: 0).
@@ -639,17 +708,28 @@ impl Validator<'_> {
         if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
             return Err(self.invalid("name", format!("{:?}", raw.name), "must be non-empty and contain no path separator"));
         }
-        let duration_s = self.positive("duration_s", raw.duration_s)?;
+        let duration_s = self.positive_max("duration_s", raw.duration_s, bounds::MAX_DURATION_S, " s")?;
         let speedup = match raw.speedup {
-            Some(s) => self.positive("speedup", s)?,
+            Some(s) => self.positive_max("speedup", s, bounds::MAX_SPEEDUP, "")?,
             None => 1.0,
         };
         let log_hz = match raw.log_hz {
-            Some(h) => self.positive("log_hz", h)?,
+            Some(h) => self.within("log_hz", h, bounds::MIN_RATE_HZ, bounds::MAX_RATE_HZ, " Hz")?,
             None => 100.0,
         };
         let spawn = self.agents(&raw.agents)?;
         let n = spawn.len();
+        let logged = duration_s * log_hz * n as f64;
+        if logged > bounds::MAX_AGENT_SAMPLES {
+            return Err(self.invalid(
+                "log_hz",
+                log_hz.to_string(),
+                format!(
+                    "duration_s x log_hz x agents = {logged:.3e} logged values, more than {:.0e}: lower log_hz or duration_s",
+                    bounds::MAX_AGENT_SAMPLES
+                ),
+            ));
+        }
         let graph = self.graph(&raw.graph, n)?;
         let plant = self.plant(&raw.plant)?;
         let controller = self.controller(&raw.controller)?;
@@ -770,11 +850,11 @@ impl Validator<'_> {
 
     fn faults(&self, f: Option<&RawFaults>) -> Result<Faults, ScenarioError> {
         let stale_after_s = match f.and_then(|f| f.stale_after_s) {
-            Some(v) => self.positive("faults.stale_after_s", v)?,
+            Some(v) => self.positive_max("faults.stale_after_s", v, bounds::MAX_FAULT_S, " s")?,
             None => DEFAULT_STALE_AFTER_S,
         };
         let drop_after_s = match f.and_then(|f| f.drop_after_s) {
-            Some(v) => self.positive("faults.drop_after_s", v)?,
+            Some(v) => self.positive_max("faults.drop_after_s", v, bounds::MAX_FAULT_S, " s")?,
             None => DEFAULT_DROP_AFTER_S.max(stale_after_s * 2.0),
         };
         if drop_after_s <= stale_after_s {
@@ -794,17 +874,15 @@ impl Validator<'_> {
 
     fn checks(&self, c: Option<&RawChecks>) -> Result<Checks, ScenarioError> {
         let final_max_error_m = match c.and_then(|c| c.final_max_error_m) {
-            Some(v) => self.positive("checks.final_max_error_m", v)?,
+            Some(v) => self.positive_max("checks.final_max_error_m", v, bounds::MAX_POSITION_M, " m")?,
             None => DEFAULT_FINAL_MAX_ERROR_M,
         };
         let min_separation_m = match c.and_then(|c| c.min_separation_m) {
-            Some(v) if v.is_finite() && v >= 0.0 => Some(v),
-            Some(v) => return Err(self.invalid("checks.min_separation_m", v.to_string(), "must be finite and >= 0")),
+            Some(v) => Some(self.within("checks.min_separation_m", v, 0.0, bounds::MAX_POSITION_M, " m")?),
             None => None,
         };
         let settling_floor_m = match c.and_then(|c| c.settling_floor_m) {
-            Some(v) if v.is_finite() && v >= 0.0 => v,
-            Some(v) => return Err(self.invalid("checks.settling_floor_m", v.to_string(), "must be finite and >= 0")),
+            Some(v) => self.within("checks.settling_floor_m", v, 0.0, bounds::MAX_POSITION_M, " m")?,
             None => DEFAULT_SETTLING_FLOOR_M,
         };
         Ok(Checks { final_max_error_m, min_separation_m, settling_floor_m })
@@ -814,8 +892,8 @@ impl Validator<'_> {
         if a.count == 0 {
             return Err(self.invalid("agents.count", "0", "need at least one agent"));
         }
-        if a.count > 1000 {
-            return Err(self.invalid("agents.count", a.count.to_string(), "at most 1000 agents"));
+        if a.count > bounds::MAX_AGENTS {
+            return Err(self.invalid("agents.count", a.count.to_string(), format!("at most {} agents", bounds::MAX_AGENTS)));
         }
         match (&a.spawn, a.spacing_m) {
             (Some(_), Some(_)) => Err(self.invalid("agents.spacing_m", "given with agents.spawn", "give spawn points or a spacing, not both")),
@@ -830,7 +908,7 @@ impl Validator<'_> {
                 let mut out = Vec::with_capacity(list.len());
                 for (k, p) in list.iter().enumerate() {
                     let field = format!("agents.spawn[{k}]");
-                    self.finite_vec(&field, p)?;
+                    self.bounded_vec(&field, p, |_| bounds::MAX_POSITION_M, " m")?;
                     if p.len() != 3 {
                         return Err(self.invalid(field, show(p), format!("needs 3 entries [x, y, z] (NED m), got {}", p.len())));
                     }
@@ -841,9 +919,8 @@ impl Validator<'_> {
             (None, spacing) => {
                 // A row along east at the origin height; all at the origin when spacing is 0.
                 let s = spacing.unwrap_or(0.0);
-                if !(s.is_finite() && s >= 0.0) {
-                    return Err(self.invalid("agents.spacing_m", s.to_string(), "must be finite and >= 0"));
-                }
+                let row = bounds::MAX_POSITION_M / (a.count.max(2) - 1) as f64;
+                self.within("agents.spacing_m", s, 0.0, row, &format!(" m (the row of {} agents within +-{} m)", a.count, bounds::MAX_POSITION_M))?;
                 Ok((0..a.count).map(|i| [0.0, s * i as f64, 0.0]).collect())
             }
         }
@@ -865,10 +942,7 @@ impl Validator<'_> {
                         return Err(self.invalid("graph.kind", format!("{other:?}"), "expected one of \"path\", \"ring\", \"star\", \"complete\""))
                     }
                 };
-                let w = g.weight.unwrap_or(1.0);
-                if !(w.is_finite() && w > 0.0) {
-                    return Err(self.invalid("graph.weight", w.to_string(), "must be finite and > 0"));
-                }
+                let w = self.positive_max("graph.weight", g.weight.unwrap_or(1.0), bounds::MAX_GAIN, "")?;
                 topo.edges(n, w)
             }
             (None, Some(list)) => {
@@ -888,11 +962,17 @@ impl Validator<'_> {
                             Err(self.invalid(field.clone(), show(e), format!("agent {v} is not one of 1..={n}")))
                         }
                     };
+                    if e[2].is_finite() && e[2] > bounds::MAX_GAIN {
+                        return Err(self.invalid(field.clone(), show(e), format!("weight {} above {}", e[2], bounds::MAX_GAIN)));
+                    }
                     out.push(Edge { i: agent(e[0])?, j: agent(e[1])?, w: e[2] });
                 }
                 out
             }
         };
+        if let Some(k) = g.pinning.iter().position(|p| p.is_finite() && *p > bounds::MAX_GAIN) {
+            return Err(self.invalid(format!("graph.pinning[{k}]"), g.pinning[k].to_string(), format!("above {}", bounds::MAX_GAIN)));
+        }
         Graph::new(n, edges, g.pinning.clone()).map_err(|err| {
             let field = match &err {
                 GraphError::PinningLength { .. } | GraphError::BadPinning { .. } | GraphError::Unreachable { .. } => {
@@ -923,6 +1003,23 @@ impl Validator<'_> {
     }
 
     fn tf(&self, field: &str, t: &RawTf) -> Result<TransferFunction, ScenarioError> {
+        for (name, v, max) in [
+            ("num", &t.num, bounds::MAX_COEFFICIENT),
+            ("den", &t.den, bounds::MAX_COEFFICIENT),
+            ("zeros", &t.zeros, bounds::MAX_ROOT_RADPS),
+            ("poles", &t.poles, bounds::MAX_ROOT_RADPS),
+        ] {
+            if let Some(v) = v {
+                if v.len() > SISO_MAX_ORDER + 1 {
+                    return Err(self.invalid(format!("{field}.{name}"), format!("{} entries", v.len()), format!("at most {} (order {SISO_MAX_ORDER})", SISO_MAX_ORDER + 1)));
+                }
+                self.bounded_vec(&format!("{field}.{name}"), v, |_| max, "")?;
+            }
+        }
+        if let Some(g) = t.gain {
+            self.bounded_vec(&format!("{field}.gain"), &[g], |_| bounds::MAX_COEFFICIENT, "")
+                .map_err(|_| self.invalid(format!("{field}.gain"), g.to_string(), format!("must be finite and within +-{}", bounds::MAX_COEFFICIENT)))?;
+        }
         let result = match (&t.num, &t.den, t.gain, &t.zeros, &t.poles) {
             (Some(num), Some(den), None, None, None) => TransferFunction::new(num.clone(), den.clone()),
             (None, None, Some(gain), zeros, poles) => {
@@ -1045,12 +1142,12 @@ impl Validator<'_> {
         };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
-            Some(h) => self.positive("plant.sitl.takeoff_alt_m", h)?,
+            Some(h) => self.positive_max("plant.sitl.takeoff_alt_m", h, bounds::MAX_TAKEOFF_M, " m")?,
             None => 2.5,
         };
         let wind = match &s.wind_ned_mps {
             Some(w) => {
-                self.finite_vec("plant.sitl.wind_ned_mps", w)?;
+                self.bounded_vec("plant.sitl.wind_ned_mps", w, |_| bounds::MAX_WIND_MPS, " m/s")?;
                 if w.len() != 3 {
                     return Err(self.invalid("plant.sitl.wind_ned_mps", show(w), "needs 3 entries [north, east, down] m/s"));
                 }
@@ -1067,6 +1164,8 @@ impl Validator<'_> {
         };
         let link_latency_ms = self.non_negative_opt("plant.sitl.link_latency_ms", s.link_latency_ms)?;
         let link_jitter_ms = self.non_negative_opt("plant.sitl.link_jitter_ms", s.link_jitter_ms)?;
+        self.within("plant.sitl.link_latency_ms", link_latency_ms, 0.0, bounds::MAX_LINK_MS, " ms")?;
+        self.within("plant.sitl.link_jitter_ms", link_jitter_ms, 0.0, bounds::MAX_LINK_MS, " ms")?;
         Ok(SitlSpec {
             binary: s.binary.as_ref().map(PathBuf::from),
             api_base_port: s.api_base_port.unwrap_or(14540),
@@ -1082,8 +1181,8 @@ impl Validator<'_> {
     }
 
     fn controller(&self, c: &RawController) -> Result<ControllerSpec, ScenarioError> {
-        let beta = self.positive("controller.beta", c.beta)?;
-        let rate_hz = self.positive("controller.rate_hz", c.rate_hz)?;
+        let beta = self.positive_max("controller.beta", c.beta, bounds::MAX_GAIN, "")?;
+        let rate_hz = self.within("controller.rate_hz", c.rate_hz, bounds::MIN_RATE_HZ, bounds::MAX_RATE_HZ, " Hz")?;
         let discretisation = match c.discretisation.as_deref().unwrap_or("zoh") {
             "zoh" => {
                 if let Some(p) = c.prewarp_hz {
@@ -1182,6 +1281,9 @@ impl Validator<'_> {
         if raw.is_empty() {
             return Err(self.invalid("phases", "[]", "need at least one phase"));
         }
+        if raw.len() > bounds::MAX_PHASES {
+            return Err(self.invalid("phases", format!("{} phases", raw.len()), format!("at most {}", bounds::MAX_PHASES)));
+        }
         let mut out: Vec<Phase> = Vec::with_capacity(raw.len());
         for (k, p) in raw.iter().enumerate() {
             let f = |s: &str| format!("phases[{k}].{s}");
@@ -1200,11 +1302,16 @@ impl Validator<'_> {
                 return Err(self.invalid(f("start_s"), p.start_s.to_string(), format!("must be before duration_s ({duration_s} s)")));
             }
             let reference = self.vec6(&f("reference"), &p.reference)?;
+            self.bounded6(&f("reference"), &reference, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD)?;
             let velocity = match &p.velocity {
                 Some(v) => self.vec6(&f("velocity"), v)?,
                 None => [0.0; CHANNELS],
             };
+            self.bounded6(&f("velocity"), &velocity, bounds::MAX_SPEED_MPS, bounds::MAX_RATE_RADPS)?;
             let offsets = self.offsets(&f("offsets"), &p.offsets, n)?;
+            for (i, h) in offsets.iter().enumerate() {
+                self.bounded6(&format!("{}[{i}]", f("offsets")), h, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD)?;
+            }
             out.push(Phase {
                 name: p.name.clone().unwrap_or_else(|| format!("phase {}", k + 1)),
                 start_s: p.start_s,
@@ -1216,6 +1323,17 @@ impl Validator<'_> {
         }
         for k in 1..out.len() {
             out[k - 1].end_s = out[k].start_s;
+        }
+        // A moving reference must stay within the bounds up to its phase's end.
+        for (k, p) in out.iter().enumerate() {
+            let end = p.reference_at(p.end_s);
+            self.bounded6(&format!("phases[{k}].velocity"), &end, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD).map_err(|_| {
+                self.invalid(
+                    format!("phases[{k}].velocity"),
+                    show(&p.velocity),
+                    format!("the reference reaches {} at the phase end ({} s), beyond +-{} m / +-{} rad", show(&end), p.end_s, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD),
+                )
+            })?;
         }
         Ok(out)
     }

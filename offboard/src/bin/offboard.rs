@@ -257,8 +257,8 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
-    if !(delay.is_finite() && delay >= 0.0) {
-        eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
+    if !(delay.is_finite() && (0.0..=scenario::bounds::MAX_FAULT_S).contains(&delay)) {
+        eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds in [0, {}]", scenario::bounds::MAX_FAULT_S);
         return Ok(ExitCode::from(2));
     }
     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
@@ -359,8 +359,8 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
 /// --speedup into the scenario (exit 2 unless finite and > 0).
 fn speedup_override(scn: &mut Scenario, speedup: Option<f64>) -> Option<ExitCode> {
     let k = speedup?;
-    if !(k.is_finite() && k > 0.0) {
-        eprintln!("offboard: --speedup {k}: must be a finite number > 0");
+    if !(k.is_finite() && k > 0.0 && k <= scenario::bounds::MAX_SPEEDUP) {
+        eprintln!("offboard: --speedup {k}: must be a finite number in (0, {}]", scenario::bounds::MAX_SPEEDUP);
         return Some(ExitCode::from(2));
     }
     scn.speedup = k;
@@ -386,8 +386,8 @@ fn link_overrides(scn: &mut Scenario, [loss, latency, jitter]: [Option<f64>; 3])
     }
     for (flag, v, dst) in [("--link-latency", latency, &mut spec.link_latency_ms), ("--link-jitter", jitter, &mut spec.link_jitter_ms)] {
         if let Some(ms) = v {
-            if !(ms.is_finite() && ms >= 0.0) {
-                eprintln!("offboard: {flag} {ms}: must be a finite number >= 0");
+            if !(ms.is_finite() && ms >= 0.0 && ms <= scenario::bounds::MAX_LINK_MS) {
+                eprintln!("offboard: {flag} {ms}: must be a finite number of ms in [0, {}]", scenario::bounds::MAX_LINK_MS);
                 return Some(ExitCode::from(2));
             }
             *dst = ms;

@@ -63,10 +63,31 @@ pub struct AgentOptions {
 /// A message naming the flag, the value and the valid range.
 pub fn agent_index(scn: &Scenario, k: i64) -> Result<usize, String> {
     let n = scn.agents();
+    per_agent_fits(scn)?;
     match usize::try_from(k) {
         Ok(k) if (1..=n).contains(&k) => Ok(k - 1),
         _ => Err(format!("--agent {k}: {} has agents 1..={n} (agent k is sysid k)", scn.file.display())),
     }
+}
+
+/// Most agents the per-agent deployment can tell apart: neighbours share one socket and are
+/// known by sysid (agent k is sysid k), and sysids 1..=254 do not repeat only up to here.
+pub const MAX_PER_AGENT: usize = 254;
+
+/// Refuses a scenario whose agents' sysids would repeat ([`MAX_PER_AGENT`]).
+///
+/// # Errors
+/// A message naming the scenario, its agent count and what to do instead.
+pub fn per_agent_fits(scn: &Scenario) -> Result<(), String> {
+    let n = scn.agents();
+    if n > MAX_PER_AGENT {
+        return Err(format!(
+            "{} has {n} agents: the per-agent deployment tells neighbours apart by sysid (agent k is sysid k), \
+             which repeats past {MAX_PER_AGENT}; fly it with the central runner (offboard run without --agent / --agents-local)",
+            scn.file.display()
+        ));
+    }
+    Ok(())
 }
 
 /// What one neighbour looked like from this agent.
@@ -217,6 +238,7 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let PlantKind::Sitl(spec) = &scn.plant.kind else {
         return Err(RunError::Setup(format!("--agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"", scn.file.display())));
     };
+    per_agent_fits(scn).map_err(|e| RunError::Setup(format!("--agent: {e}")))?;
     let n = scn.agents();
     let i = opts.agent;
     let dep = scn.deployment.agents.get(i).ok_or_else(|| RunError::Setup(format!("--agent {}: the scenario has {n} agents", i + 1)))?;
@@ -522,6 +544,7 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
     let PlantKind::Sitl(spec) = &scn.plant.kind else {
         return Err(RunError::Setup(format!("--agents-local: {} has a linear plant", scn.file.display())));
     };
+    per_agent_fits(scn).map_err(|e| RunError::Setup(format!("--agents-local: {e}")))?;
     let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec)?;
     let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
     let start_at = unix_now() + start_delay_s;
