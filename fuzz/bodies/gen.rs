@@ -178,7 +178,10 @@ pub fn vehicle_input(r: &mut Rng, enc: &mut Encoder) -> Vec<u8> {
 /// `big` allows huge integers (2^20, 2^32 - 1); off for scenarios, where an agent count of 2^20
 /// is a (bounded-by-nothing) eigenvalue problem rather than a parser test.
 pub fn mutate_text(r: &mut Rng, base: &str, big: bool) -> Vec<u8> {
-    const ODD: [&str; 10] = ["nan", "inf", "-inf", "1e308", "-1e308", "0", "-0.0", "1e-320", "\"x\"", "[]"];
+    const ODD: [&str; 17] = [
+        "nan", "inf", "-inf", "1e308", "-1e308", "0", "-0.0", "1e-320", "\"x\"", "[]", "1e18", "1e9", "1e12", "1e-300",
+        "1e30", "\"NaN\"", "18446744073709551615",
+    ];
     let mut lines: Vec<String> = base.lines().map(str::to_string).collect();
     for _ in 0..1 + r.below(4) {
         if lines.is_empty() {

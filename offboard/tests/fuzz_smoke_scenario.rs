@@ -1,6 +1,7 @@
 //! CI smoke for the `scenario` fuzz target (no nightly): the body of
-//! fuzz/fuzz_targets/scenario.rs over deterministic mutations of every file in scenarios/ (small numbers only: the loader
-//! has no bound on the agent count, see fuzz/README in the reliability notes).
+//! fuzz/fuzz_targets/scenario.rs over deterministic mutations of every file in scenarios/,
+//! numbers included (1e18, 1e-300, u32::MAX agents, ...: every number has a bound, and the
+//! body prepares `offboard run` for each scenario that loads).
 //! Set TILTSWARM_FUZZ_CORPUS=DIR to also write the first 300 as a seed corpus.
 
 #[path = "../../fuzz/bodies/gen.rs"]
@@ -25,7 +26,7 @@ fn scenario_body_over_generated_corpus() {
     let corpus = std::env::var_os("TILTSWARM_FUZZ_CORPUS").map(std::path::PathBuf::from);
     let mut r = gen::Rng::new(17);
     for i in 0..N {
-        let d = gen::mutate_text(&mut r, &bases[i % bases.len()], false);
+        let d = gen::mutate_text(&mut r, &bases[i % bases.len()], i % 2 == 1);
         if let (Some(c), true) = (&corpus, i < 300) {
             std::fs::create_dir_all(c).unwrap();
             std::fs::write(c.join(format!("gen-{i:05}")), &d).unwrap();

@@ -160,6 +160,29 @@ impl Trace {
     }
 }
 
+/// The control loop's schedule, fixed before it runs: ticks k0..=ticks at rate_hz, every
+/// `every`-th logged, `samples` reserved. The scenario's bounds (`scenario::bounds`) keep these
+/// finite and `samples` within memory; the fuzz target `scenario` computes it for every
+/// scenario that loads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunPlan {
+    pub ticks: u64,
+    pub k0: u64,
+    pub every: u64,
+    pub samples: usize,
+}
+
+/// [`RunPlan`] of `scn` from scenario time `t0_s`.
+pub fn plan(scn: &Scenario, t0_s: f64) -> RunPlan {
+    let rate = scn.controller.rate_hz;
+    let ticks = (scn.duration_s * rate).round() as u64;
+    let k0 = ((t0_s * rate - 1e-9).ceil().max(0.0) as u64).min(ticks);
+    let every = ((rate / scn.log_hz).round() as u64).max(1);
+    // Reserved, not a limit: a bound keeps a hostile number from reserving terabytes.
+    let samples = usize::try_from((ticks - k0) / every + 2).unwrap_or(usize::MAX).min(1 << 24);
+    RunPlan { ticks, k0, every, samples }
+}
+
 /// Run a scenario with its own plant (`opts` only matter for `plant = "sitl"`).
 /// `progress(t, duration)` is called now and then.
 ///
@@ -212,16 +235,14 @@ pub fn run_with_plant_for(
     let n = scn.agents();
     let stepped = if only.is_some() { 1 } else { n as u64 };
     let rate = scn.controller.rate_hz;
-    let ticks = (scn.duration_s * rate).round() as u64;
-    let k0 = ((t0_s * rate - 1e-9).ceil().max(0.0) as u64).min(ticks);
-    let every = ((rate / scn.log_hz).round() as u64).max(1);
+    let RunPlan { ticks, k0, every, samples: capacity } = plan(scn, t0_s);
     let mut ctrl = scn.discrete_controller.clone();
     ctrl.reset();
     let mut sup = Supervisor::new(n, &scn.faults);
     let mut y = vec![[0.0; CHANNELS]; n];
     let mut u = vec![[0.0; CHANNELS]; n];
     let mut health = vec![AgentHealth::FRESH; n];
-    let mut samples = Vec::with_capacity(((ticks - k0) / every + 2) as usize);
+    let mut samples = Vec::with_capacity(capacity);
     let (mut sent, mut received) = (0u64, 0u64);
     let mut failure = None;
     let mut last_t = t0_s;
