@@ -8,6 +8,17 @@ use std::path::PathBuf;
 /// Default geodetic origin of the local NED frame (PX4 SITL's Zurich default).
 pub const DEFAULT_HOME: [f64; 3] = [47.397742, 8.545594, 488.0];
 
+/// Spawn coordinates and home altitude (m) are within this: offboard's scenario bound and
+/// telemetry fence are the same (an f32 LOCAL_POSITION_NED resolves 8 mm there).
+pub const MAX_POSITION_M: f64 = 1e5;
+/// Vehicles per benchmark size (each is a few hundred bytes of state; more is a typo).
+pub const MAX_BENCH_VEHICLES: usize = 1_000_000;
+/// Steps per vehicle per repeat, and repeats, of `sitl bench`.
+pub const MAX_BENCH_STEPS: usize = 10_000_000;
+pub const MAX_BENCH_REPEATS: usize = 1000;
+/// Wall seconds per size of `sitl bench-fleet`.
+pub const MAX_BENCH_SECONDS: f64 = 3600.0;
+
 #[derive(Debug, Parser)]
 #[command(
     name = "sitl",
@@ -157,6 +168,31 @@ pub struct BenchFleetArgs {
     pub port_base: u16,
 }
 
+impl BenchArgs {
+    /// # Errors
+    /// [`CliError`] naming the flag whose value is out of bounds.
+    pub fn validate(&self) -> Result<Vec<usize>, CliError> {
+        if !(1..=MAX_BENCH_STEPS).contains(&self.steps) {
+            return Err(err(format!("--steps {}: must be in 1..={MAX_BENCH_STEPS}", self.steps)));
+        }
+        if !(1..=MAX_BENCH_REPEATS).contains(&self.repeats) {
+            return Err(err(format!("--repeats {}: must be in 1..={MAX_BENCH_REPEATS}", self.repeats)));
+        }
+        parse_counts("vehicles", &self.vehicles)
+    }
+}
+
+impl BenchFleetArgs {
+    /// # Errors
+    /// [`CliError`] naming the flag whose value is out of bounds.
+    pub fn validate(&self) -> Result<Vec<usize>, CliError> {
+        if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_BENCH_SECONDS) {
+            return Err(err(format!("--seconds {}: must be in (0, {MAX_BENCH_SECONDS}]", self.seconds)));
+        }
+        parse_counts("vehicles", &self.vehicles)
+    }
+}
+
 /// Validated settings of a fleet run.
 #[derive(Debug, Clone)]
 pub struct FleetConfig {
@@ -234,6 +270,9 @@ pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
     if let Some(p) = pts.iter().find(|p| p[2] > 0.0) {
         return Err(err(format!("--spawn: point {p:?} is below the ground (NED z > 0)")));
     }
+    if let Some(p) = pts.iter().find(|p| p.iter().any(|c| c.abs() > MAX_POSITION_M)) {
+        return Err(err(format!("--spawn: point {p:?} is farther than {MAX_POSITION_M} m from the origin on an axis")));
+    }
     Ok(pts)
 }
 
@@ -301,6 +340,9 @@ impl RunArgs {
         let h = floats("home", &self.home, 3)?;
         if h[0].abs() > 90.0 || h[1].abs() > 180.0 {
             return Err(err(format!("--home {}: latitude/longitude out of range", self.home)));
+        }
+        if h[2].abs() > MAX_POSITION_M {
+            return Err(err(format!("--home {}: altitude beyond +-{MAX_POSITION_M} m", self.home)));
         }
         let mut config = Config::default();
         if let Some(p) = &self.params {
@@ -380,6 +422,9 @@ pub fn parse_counts(flag: &str, s: &str) -> Result<Vec<usize>, CliError> {
     if v.is_empty() || v.contains(&0) {
         return Err(err(format!("--{flag} {s}: expected positive integers")));
     }
+    if let Some(n) = v.iter().find(|&&n| n > MAX_BENCH_VEHICLES) {
+        return Err(err(format!("--{flag} {n}: at most {MAX_BENCH_VEHICLES}")));
+    }
     Ok(v)
 }
 
@@ -429,5 +474,51 @@ mod tests {
         assert_eq!(parse_counts("vehicles", "1, 1000").unwrap(), vec![1, 1000]);
         assert!(parse_counts("vehicles", "0").is_err());
         assert!(parse_counts("vehicles", "x").is_err());
+        assert!(parse_counts("vehicles", &MAX_BENCH_VEHICLES.to_string()).is_ok());
+        assert!(parse_counts("vehicles", &(MAX_BENCH_VEHICLES + 1).to_string()).unwrap_err().0.contains("--vehicles"));
+    }
+
+    #[test]
+    fn every_numeric_flag_is_bounded() {
+        use clap::Parser;
+        let run = |argv: &[&str]| {
+            let cli = Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
+            cli.run.validate().map(|_| ())
+        };
+        for (argv, flag) in [
+            (&["--speedup", "1e12"][..], "--speedup"),
+            (&["--speedup=-0.0"][..], "--speedup"),
+            (&["--speedup", "NaN"][..], "--speedup"),
+            (&["--rate-hz", "1e12"][..], "--rate-hz"),
+            (&["--rate-hz", "1e-300"][..], "--rate-hz"),
+            (&["--instances", "1000000000"][..], "--bind-base"),
+            (&["--spawn", "1e30,0,0"][..], "--spawn"),
+            (&["--spawn", "nan,0,0"][..], "--spawn"),
+            (&["--home", "47,8,1e18"][..], "--home"),
+            (&["--coalesce-ms", "1e18"][..], "--coalesce-ms"),
+            (&["--api-latency", "1e18"][..], "--api-latency"),
+            (&["--api-loss", "NaN"][..], "--api-loss"),
+        ] {
+            let e = run(argv).expect_err(&format!("{argv:?} accepted"));
+            assert!(e.0.contains(flag), "{argv:?}: {e}");
+        }
+        assert!(run(&["--spawn", "1e5,0,0"]).is_ok());
+        let bench = |argv: &[&str]| match Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap().command {
+            Some(Cmd::Bench(b)) => b.validate().map(|_| ()),
+            Some(Cmd::BenchFleet(b)) => b.validate().map(|_| ()),
+            None => unreachable!(),
+        };
+        for (argv, flag) in [
+            (&["bench", "--steps", "1000000000000"][..], "--steps"),
+            (&["bench", "--repeats", "0"][..], "--repeats"),
+            (&["bench", "--vehicles", "1000000000"][..], "--vehicles"),
+            (&["bench-fleet", "--seconds", "NaN"][..], "--seconds"),
+            (&["bench-fleet", "--seconds", "1e18"][..], "--seconds"),
+            (&["bench-fleet", "--seconds=-0.0"][..], "--seconds"),
+        ] {
+            let e = bench(argv).expect_err(&format!("{argv:?} accepted"));
+            assert!(e.0.contains(flag), "{argv:?}: {e}");
+        }
+        assert!(bench(&["bench", "--steps", "10", "--repeats", "1", "--vehicles", "1"]).is_ok());
     }
 }

@@ -484,7 +484,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
 }
 
 fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
-    let counts = match cli::parse_counts("vehicles", &b.vehicles) {
+    let counts = match b.validate() {
         Ok(c) => c,
         Err(e) => {
             eprintln!("sitl bench: {e}");
@@ -534,7 +534,7 @@ fn sink_ready(_poll: &mut (), n: usize) -> Vec<usize> {
 /// ATTITUDE at 50 Hz on the API link (received and counted by a sink socket), and report the
 /// achieved speed-up; the answer is the largest N with speed-up >= 0.99.
 fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
-    let counts = match cli::parse_counts("vehicles", &b.vehicles) {
+    let counts = match b.validate() {
         Ok(c) => c,
         Err(e) => {
             eprintln!("sitl bench-fleet: {e}");
