@@ -152,7 +152,9 @@ pub struct FleetConfig {
 pub struct FleetSigning {
     pub key: SigningKey,
     pub link_id: u8,
-    /// Accept unsigned telemetry too (HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE and COLLISION always are).
+    /// Accept unsigned telemetry too. Without it every unsigned frame is dropped and counted in
+    /// `rx_stats.rejected_unsigned`, HEARTBEAT included (PX4's unsigned allow-list protects a
+    /// vehicle's input; a spoofed unsigned HEARTBEAT here would fake the vehicle's mode).
     pub accept_unsigned: bool,
 }
 
@@ -539,6 +541,17 @@ impl Slot {
             parser.set_time_unix_usec(unix_usec());
         }
         parser.parse(data, frames);
+        // A link that requires signing takes no unsigned telemetry at all: PX4's allow-list
+        // (HEARTBEAT, RADIO_STATUS, ...) is for a vehicle's input; here a spoofed unsigned
+        // HEARTBEAT would set the vehicle's mode in the view and make the supervisor drop it.
+        if parser.verifier().is_some_and(|v| !v.accept_unsigned) {
+            let before = frames.len();
+            frames.retain(|f| f.header.signed());
+            for _ in frames.len()..before {
+                parser.stats.count_signing(&proto::Rejected::Unsigned);
+                parser.stats.frames_ok = parser.stats.frames_ok.saturating_sub(1);
+            }
+        }
         let now_s = start.elapsed().as_secs_f64();
         if let Some(t) = &self.tlog {
             let mut t = lock(t);

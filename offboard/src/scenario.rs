@@ -233,6 +233,8 @@ struct RawSitl {
     link_jitter_ms: Option<f64>,
     #[serde(default)]
     link_fault_seed: Option<u32>,
+    #[serde(default)]
+    signing_key: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -309,6 +311,11 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// MAVLink 2 signing key file (32 raw bytes or 64 hex characters; relative paths from the
+    /// scenario's directory) and the key read from it at load. When set, the runner starts
+    /// `sitl --signing-key FILE --require-signing`, signs its own frames and drops every
+    /// unsigned or badly signed frame it receives (counted; docs/hardening.md).
+    pub signing_key: Option<(PathBuf, proto::SigningKey)>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1139,8 +1146,21 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            signing_key: None,
         };
         let s = s.unwrap_or(&default);
+        let signing_key = match &s.signing_key {
+            Some(k) => {
+                let path = match self.file.parent() {
+                    Some(dir) if Path::new(k).is_relative() => dir.join(k),
+                    _ => PathBuf::from(k),
+                };
+                let key = proto::SigningKey::from_file(&path)
+                    .map_err(|e| self.invalid("plant.sitl.signing_key", format!("{k:?}"), e.to_string()))?;
+                Some((path, key))
+            }
+            None => None,
+        };
         let takeoff_alt_m = match s.takeoff_alt_m {
             Some(h) => self.positive_max("plant.sitl.takeoff_alt_m", h, bounds::MAX_TAKEOFF_M, " m")?,
             None => 2.5,
@@ -1177,6 +1197,7 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            signing_key,
         })
     }
 

@@ -1,7 +1,8 @@
 //! With `FleetConfig::signing` the fleet signs what it sends and drops unsigned or wrongly signed
-//! telemetry (only an *unsigned* HEARTBEAT & co. pass, as PX4 does): a vehicle with the same key
-//! flies commands; a vehicle signing with another key is refused frame by frame (no position, no
-//! ACK) and refuses our commands in turn.
+//! telemetry (unsigned HEARTBEATs too: a rogue's would fake the vehicle's mode): a vehicle with
+//! the same key flies commands; a vehicle signing with another key is refused frame by frame (no
+//! position, no ACK) and refuses our commands in turn; a rogue spoofing the vehicle's sysid with
+//! unsigned, plausible telemetry changes nothing in the view.
 
 mod fleet_mock;
 
@@ -46,4 +47,31 @@ async fn other_key_is_refused_both_ways() {
     assert!(!v.position_valid && !v.connected);
     assert!(matches!(tokio::time::timeout(T, fleet.arm(0, true)).await.unwrap(), Err(FleetError::NoAck { .. })));
     assert!(mock.state.lock().unwrap().rejected_signing >= 3);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn unsigned_spoofed_telemetry_is_dropped_heartbeat_included() {
+    use proto::types::{LocalPosition, SystemStatus, VehicleHeartbeat};
+    use proto::{Encoder, Outbound};
+    let fleet = fleet().await;
+    let at = fleet.local_addr(0).unwrap();
+    let mock = spawn(4, at, MockState { mode: Some(FlightMode::Posctl), p_n: [1.0, 2.0, -3.0], signing_key: Some(KEY), ..Default::default() }).await;
+    fleet.wait_for(0, "a signed position", T, |v| v.position_valid && v.connected).await.unwrap();
+    // The rogue: sysid 4, compid 1, plausible values, unsigned; HEARTBEAT says Hold.
+    let rogue = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let mut enc = Encoder::new(4, 1);
+    for k in 0..200u32 {
+        let mut out = Vec::new();
+        enc.encode(&Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::AutoLoiter, armed: true, system_status: SystemStatus::Active }), &mut out);
+        enc.encode(&Outbound::LocalPositionNed(LocalPosition { time_boot_ms: k, p_n: [1.5, 2.0, -3.0], v_n: [0.0; 3] }), &mut out);
+        rogue.send_to(&out, at).unwrap();
+        tokio::time::sleep(Duration::from_millis(2)).await;
+        let v = fleet.view(0);
+        assert_eq!(v.mode, Some(FlightMode::Posctl), "a spoofed HEARTBEAT changed the mode");
+        assert!(!v.armed);
+        assert_eq!(v.p_n, [1.0, 2.0, -3.0], "a spoofed position reached the view");
+    }
+    let v = fleet.wait_for(0, "the rogue's frames counted", T, |v| v.rx_stats.rejected_unsigned >= 400).await.unwrap();
+    assert_eq!(v.rx_stats.rejected_unsigned, 400);
+    drop(mock);
 }

@@ -156,6 +156,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec))
+        .args(signing_args(spec))
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -472,6 +473,7 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    config.signing = spec.signing_key.as_ref().map(|(_, key)| crate::fleet::FleetSigning { key: key.clone(), link_id: 0, accept_unsigned: false });
     // A position may move this fast per wall second (the plausibility filter's jump limit).
     config.plausibility.max_speed_mps = crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup;
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
@@ -513,4 +515,12 @@ pub fn run_sitl(
 /// signing refusals of its link.
 pub(crate) fn telemetry_drops(v: &crate::fleet::VehicleView) -> crate::plausibility::TelemetryDrops {
     crate::plausibility::TelemetryDrops { signing: v.rx_stats.rejected_signing, ..v.telemetry_drops }
+}
+
+/// `sitl` flags of the scenario's signing key: sign everything, refuse unsigned input.
+fn signing_args(spec: &SitlSpec) -> Vec<std::ffi::OsString> {
+    match &spec.signing_key {
+        Some((path, _)) => vec!["--signing-key".into(), path.clone().into_os_string(), "--require-signing".into()],
+        None => Vec::new(),
+    }
 }
