@@ -396,10 +396,10 @@ impl RxState {
 
     /// Fold one telemetry message from this vehicle into the view, unless the plausibility
     /// filter drops it first (then nothing of the view changes but the drop counters).
-    fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) {
+    fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) -> bool {
         if self.plausibility.check(&self.limits, &msg, now_s).is_err() {
             self.view.telemetry_drops = self.plausibility.drops;
-            return;
+            return false;
         }
         self.view.telemetry_drops = self.plausibility.drops;
         let st = self;
@@ -464,16 +464,18 @@ impl RxState {
             }
             _ => {}
         }
+        true
     }
 }
 
 impl Slot {
-    fn handle(&self, frame: &Frame, now_s: f64) {
+    /// Folds `frame` into the view; true if it got there (it is this vehicle's and plausible).
+    fn handle(&self, frame: &Frame, now_s: f64) -> bool {
         let h = frame.header;
         if h.compid != 1 {
-            return;
+            return false;
         }
-        let Some(msg) = proto::translate_telemetry(frame) else { return };
+        let Some(msg) = proto::translate_telemetry(frame) else { return false };
         let mut st = lock(&self.rx);
         if let TelemetryMsg::Heartbeat(hb) = &msg {
             // Adopt the first autopilot's sysid when none was configured.
@@ -482,9 +484,9 @@ impl Slot {
             }
         }
         if st.view.sysid == 0 || h.sysid != st.view.sysid {
-            return;
+            return false;
         }
-        st.apply(&h, msg, now_s);
+        st.apply(&h, msg, now_s)
     }
 
     fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
@@ -535,7 +537,7 @@ impl Slot {
 
 impl Slot {
     /// One received datagram: parse (and verify), log, fold into the view, wake the waiters.
-    fn ingest(&self, parser: &mut FrameParser, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
+    fn ingest(&self, parser: &mut FrameParser, from: SocketAddr, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
         frames.clear();
         if parser.verifier().is_some() {
             parser.set_time_unix_usec(unix_usec());
@@ -560,8 +562,15 @@ impl Slot {
                 let _ = t.write(usec, f.raw());
             }
         }
+        // The sender gets our setpoints only once a frame of it reached the view (CRC and
+        // signature passed, this vehicle's autopilot, plausible): a garbage or NaN datagram
+        // from a spoofed source must not turn the setpoint stream towards that source.
+        let mut accepted = false;
         for f in frames.iter() {
-            self.handle(f, now_s);
+            accepted |= self.handle(f, now_s);
+        }
+        if accepted {
+            self.link.admit(from);
         }
         lock(&self.rx).view.rx_stats = parser.stats;
         self.updates.send_modify(|c| *c += 1);
@@ -580,8 +589,8 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
     loop {
-        let n = match slot.link.recv(&mut buf).await {
-            Ok((n, _)) => n,
+        let (n, from) = match slot.link.recv(&mut buf).await {
+            Ok(r) => r,
             // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
             Err(e) => {
@@ -589,7 +598,7 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
                 break;
             }
         };
-        slot.ingest(&mut parser, &buf[..n], start, &mut frames);
+        slot.ingest(&mut parser, from, &buf[..n], start, &mut frames);
     }
     // Dropping the watch sender's last update wakes waiters with an error.
     slot.updates.send_modify(|c| *c += 1);
@@ -693,7 +702,7 @@ fn rx_loop(
             let (Some(slot), Some(parser)) = (slots.get(token as usize), parsers.get_mut(token as usize)) else { continue };
             for _ in 0..RX_PER_READY {
                 match slot.link.try_recv(&mut buf) {
-                    Ok(Some((n, _))) => slot.ingest(parser, &buf[..n], start, &mut frames),
+                    Ok(Some((n, from))) => slot.ingest(parser, from, &buf[..n], start, &mut frames),
                     Ok(None) => break,
                     // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
                     Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
@@ -781,7 +790,8 @@ impl Fleet {
                 Endpoint::Listen(a) => (a, None),
                 Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
             };
-            let link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            let mut link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            link.set_admit_on_recv(false);
             let tlog = match &config.tlog_dir {
                 Some(dir) => {
                     let path = dir.join(format!("vehicle-{}.tlog", index + 1));
@@ -1244,7 +1254,7 @@ impl Monitor {
                             continue;
                         }
                         let index = vs.len();
-                        vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
+                        let _ = vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
                     }
                     drop(vs);
                     *lock(&stats) = parser.stats;

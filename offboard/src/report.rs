@@ -164,7 +164,7 @@ pub fn steady_state_errors(scn: &Scenario, phase: usize) -> Option<Vec<[f64; CHA
 /// A NaN error counts as outside (it compares false with everything, so `e.abs() > band`
 /// would call it settled).
 fn settling(samples: &[(f64, f64)], start: f64, band: f64) -> Option<f64> {
-    match samples.iter().rposition(|&(_, e)| !(e.abs() <= band)) {
+    match samples.iter().rposition(|&(_, e)| !matches!(e.abs().partial_cmp(&band), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal))) {
         None => Some(0.0),
         Some(k) if k + 1 == samples.len() => None,
         Some(k) => Some(samples[k + 1].0 - start),

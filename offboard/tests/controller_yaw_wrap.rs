@@ -96,10 +96,10 @@ fn yaw_targets_across_pi_converge_without_a_full_turn() {
     // Converged to the closed-form steady state (zero with feed-forward and a unit-DC plant).
     let ess = report::steady_state_errors(&scn, 0).unwrap();
     let end = wrapped.samples.last().unwrap();
-    for i in 0..3 {
+    for (i, ess_i) in ess.iter().enumerate() {
         let target = Trace::target(&scn, end, i)[5];
         let e = wrap(target - end.y[i][5]);
-        assert!(ess[i][5].abs() < 1e-9, "{:?}", ess[i]);
-        assert!((e - ess[i][5]).abs() < 1e-3, "agent {}: yaw error {e} rad at the end", i + 1);
+        assert!(ess_i[5].abs() < 1e-9, "{ess_i:?}");
+        assert!((e - ess_i[5]).abs() < 1e-3, "agent {}: yaw error {e} rad at the end", i + 1);
     }
 }

@@ -1,7 +1,7 @@
 //! With `FleetConfig::signing` the fleet signs what it sends and drops unsigned or wrongly signed
 //! telemetry (unsigned HEARTBEATs too: a rogue's would fake the vehicle's mode): a vehicle with
 //! the same key flies commands; a vehicle signing with another key is refused frame by frame (no
-//! position, no ACK) and refuses our commands in turn; a rogue spoofing the vehicle's sysid with
+//! position, no ACK) and, never having sent a valid frame, gets nothing from us; a rogue spoofing the vehicle's sysid with
 //! unsigned, plausible telemetry changes nothing in the view.
 
 mod fleet_mock;
@@ -45,8 +45,10 @@ async fn other_key_is_refused_both_ways() {
     // Its frames are signed, so the unsigned allow-list does not apply: all are refused.
     let v = fleet.wait_for(0, "rejections", T, |v| v.rx_stats.rejected_signing > 20).await.unwrap();
     assert!(!v.position_valid && !v.connected);
+    // Nothing it sent was valid, so it is not a destination: our commands do not even reach it.
     assert!(matches!(tokio::time::timeout(T, fleet.arm(0, true)).await.unwrap(), Err(FleetError::NoAck { .. })));
-    assert!(mock.state.lock().unwrap().rejected_signing >= 3);
+    let s = mock.state.lock().unwrap();
+    assert!(s.commands.is_empty() && s.rejected_signing == 0 && s.signed_rx == 0, "{:?}", s.commands);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

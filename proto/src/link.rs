@@ -18,8 +18,9 @@ pub use poll::PollSet;
 pub const PEER_TIMEOUT: Duration = Duration::from_secs(5);
 /// Largest datagram we read (a few frames; MAVLink frames are at most 280 bytes).
 pub const MAX_DATAGRAM: usize = 65_507;
-/// Bound on remembered peers, so a flood of spoofed sources cannot grow memory.
-const MAX_PEERS: usize = 64;
+/// Bound on remembered peers, so a flood of spoofed sources cannot grow memory; a full table
+/// evicts its least recently heard peer (the default remote is not in it).
+pub const MAX_PEERS: usize = 64;
 
 /// A UDP MAVLink link.
 #[derive(Debug)]
@@ -34,6 +35,9 @@ pub struct UdpLink {
     tx: std::net::UdpSocket,
     default_remote: Option<SocketAddr>,
     peers: Mutex<Vec<(SocketAddr, Instant)>>,
+    /// Every sender becomes a peer on receive (the default); off, only [`UdpLink::admit`] makes
+    /// one, after the caller validated what it sent.
+    admit_on_recv: bool,
 }
 
 impl UdpLink {
@@ -52,7 +56,7 @@ impl UdpLink {
     pub fn bind_std(bind: SocketAddr, default_remote: Option<SocketAddr>) -> io::Result<UdpLink> {
         let tx = std::net::UdpSocket::bind(bind)?;
         tx.set_nonblocking(true)?;
-        Ok(UdpLink { socket: OnceLock::new(), tx, default_remote, peers: Mutex::new(Vec::new()) })
+        Ok(UdpLink { socket: OnceLock::new(), tx, default_remote, peers: Mutex::new(Vec::new()), admit_on_recv: true })
     }
 
     /// The bound address (useful after binding port 0).
@@ -85,6 +89,19 @@ impl UdpLink {
         self.default_remote
     }
 
+    /// Whether receiving from an address makes it a peer. Turn it off and call
+    /// [`UdpLink::admit`] for a sender whose frame passed your checks (CRC, signature, the
+    /// expected system): otherwise one garbage datagram from a spoofed source earns that
+    /// source everything [`UdpLink::send_to_all`] sends.
+    pub fn set_admit_on_recv(&mut self, on: bool) {
+        self.admit_on_recv = on;
+    }
+
+    /// `from` becomes (or stays) a peer for [`PEER_TIMEOUT`].
+    pub fn admit(&self, from: SocketAddr) {
+        self.note_peer(from, Instant::now());
+    }
+
     /// Receive one datagram into `buf`; the sender becomes (or stays) a peer.
     ///
     /// # Errors
@@ -92,7 +109,9 @@ impl UdpLink {
     /// as `ConnectionRefused`; callers should log and continue).
     pub async fn recv(&self, buf: &mut [u8]) -> io::Result<(usize, SocketAddr)> {
         let (n, from) = self.tokio_socket()?.recv_from(buf).await?;
-        self.note_peer(from, Instant::now());
+        if self.admit_on_recv {
+            self.note_peer(from, Instant::now());
+        }
         Ok((n, from))
     }
 
@@ -103,7 +122,9 @@ impl UdpLink {
     pub fn try_recv(&self, buf: &mut [u8]) -> io::Result<Option<(usize, SocketAddr)>> {
         match self.tx.recv_from(buf) {
             Ok((n, from)) => {
-                self.note_peer(from, Instant::now());
+                if self.admit_on_recv {
+                    self.note_peer(from, Instant::now());
+                }
                 Ok(Some((n, from)))
             }
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
@@ -118,9 +139,12 @@ impl UdpLink {
             return;
         }
         peers.retain(|p| now.duration_since(p.1) < PEER_TIMEOUT);
-        if peers.len() < MAX_PEERS {
-            peers.push((from, now));
+        if peers.len() >= MAX_PEERS {
+            if let Some(oldest) = peers.iter().enumerate().min_by_key(|(_, p)| p.1).map(|(i, _)| i) {
+                peers.swap_remove(oldest);
+            }
         }
+        peers.push((from, now));
     }
 
     /// Peers heard from in the last [`PEER_TIMEOUT`].

@@ -386,7 +386,7 @@ fn link_overrides(scn: &mut Scenario, [loss, latency, jitter]: [Option<f64>; 3])
     }
     for (flag, v, dst) in [("--link-latency", latency, &mut spec.link_latency_ms), ("--link-jitter", jitter, &mut spec.link_jitter_ms)] {
         if let Some(ms) = v {
-            if !(ms.is_finite() && ms >= 0.0 && ms <= scenario::bounds::MAX_LINK_MS) {
+            if !(ms.is_finite() && (0.0..=scenario::bounds::MAX_LINK_MS).contains(&ms)) {
                 eprintln!("offboard: {flag} {ms}: must be a finite number of ms in [0, {}]", scenario::bounds::MAX_LINK_MS);
                 return Some(ExitCode::from(2));
             }
