@@ -1,6 +1,7 @@
 //! Each agent's controller uses only its own and its neighbours' outputs, and its bracket is the
 //! corrected (19) (erratum NI_THEORY §5.5): sum_j w_ij((y_j - h_j) - (y_i - h_i))
-//! + w_0i (r + h_i - y_i) = -(K (y - h))_i + w_0i r, i.e. negative feedback with K = L + P_G.
+//! + w_0i (r + h_i - y_i) = -(K (y - h))_i + w_0i r, i.e. negative feedback with K = L + P_G
+//! (on the yaw channel each difference wrapped to (-pi, pi] first).
 
 use offboard::scenario::parse;
 use std::path::Path;
@@ -33,11 +34,21 @@ fn bracket_equals_minus_k_times_y_minus_h_plus_pinned_reference() {
     let pin = scn.graph.pinning();
     for agent in scn.discrete_controller.agents() {
         let i = agent.index();
-        for c in 0..6 {
+        for c in 0..5 {
             let want: f64 = -(0..n).map(|j| k[(i, j)] * (y[j][c] - h[j][c])).sum::<f64>() + pin[i] * r[c];
             let got = agent.error(c, &y, &h, &r);
             assert!((got - want).abs() < 1e-12, "agent {} ch {c}: {got} vs {want}", i + 1);
         }
+        // Yaw: the same sum with every difference wrapped to (-pi, pi] (w_ij = -K_ij, j != i).
+        let wrap = |a: f64| {
+            let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            if w <= -std::f64::consts::PI { std::f64::consts::PI } else { w }
+        };
+        let own = y[i][5] - h[i][5];
+        let want: f64 = (0..n).filter(|&j| j != i).map(|j| -k[(i, j)] * wrap((y[j][5] - h[j][5]) - own)).sum::<f64>()
+            + pin[i] * wrap(r[5] + h[i][5] - y[i][5]);
+        let got = agent.error(5, &y, &h, &r);
+        assert!((got - want).abs() < 1e-12, "agent {} yaw: {got} vs {want}", i + 1);
     }
 }
 

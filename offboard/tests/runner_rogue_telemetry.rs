@@ -17,6 +17,10 @@ use std::time::{Duration, Instant};
 
 const AGENTS: usize = 6;
 
+/// The two flights of this file take turns (6 + 2 vehicles and two offboard processes at once
+/// could starve a setpoint stream on a 2-core host: a real failure, but not the one tested).
+static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The case study with its sitl ports moved to `ports` and its model named by absolute path.
 fn case_study_on(ports: [u16; 4]) -> String {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
@@ -53,6 +57,7 @@ fn rogue_datagrams(encoders: &mut [Encoder], k: u32) -> Vec<Vec<u8>> {
 #[test]
 fn case_study_flies_through_nan_inf_and_huge_telemetry_spoofing_every_sysid() {
     let Some(sitl) = sitl() else { return };
+    let _turn = FLIGHTS.lock().unwrap_or_else(|e| e.into_inner());
     let ports = free_ports(AGENTS as u16);
     let dir = temp_dir("rogue-telemetry");
     let scn = dir.join("case-study.toml");
@@ -112,6 +117,7 @@ fn case_study_flies_through_nan_inf_and_huge_telemetry_spoofing_every_sysid() {
 #[test]
 fn with_a_signing_key_plausible_unsigned_telemetry_is_dropped() {
     let Some(sitl) = sitl() else { return };
+    let _turn = FLIGHTS.lock().unwrap_or_else(|e| e.into_inner());
     let [api, bind, gcs_bind, _] = free_ports(2);
     let dir = temp_dir("rogue-signed");
     std::fs::write(dir.join("key.hex"), "9f3b7c21e4a05d88c6f1027b3e9a4d5c0b8e7f6a1d2c3b4a59687766554433a1\n").unwrap();
