@@ -482,6 +482,19 @@ fn endpoint_syntax(s: &str) -> Result<(bool, &str, u16), &'static str> {
 }
 
 impl Scenario {
+    /// What `offboard analyze` (and `tiltswarm.analyze`) analyses: the plant channel models,
+    /// the controller channels n1..n6, K = L + P_G and beta. None when the scenario gives no
+    /// plant model (a `sitl` plant without `plant.model`).
+    pub fn analysis_input(&self) -> Option<crate::analysis::AnalysisInput> {
+        let model = self.plant.model.as_ref()?;
+        Some(crate::analysis::AnalysisInput::new(
+            model.to_vec(),
+            self.controller.channels.to_vec(),
+            self.k_matrix.clone(),
+            self.controller.beta,
+        ))
+    }
+
     pub fn agents(&self) -> usize {
         self.spawn.len()
     }

@@ -158,13 +158,7 @@ fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Opti
 }
 
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
-    let model = scn.plant.model.as_ref()?;
-    Some(AnalysisInput::new(
-        model.to_vec(),
-        scn.controller.channels.to_vec(),
-        scn.k_matrix.clone(),
-        scn.controller.beta,
-    ))
+    scn.analysis_input()
 }
 
 // One parameter per `offboard run` flag group; a struct would only rename them.
