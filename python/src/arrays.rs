@@ -10,6 +10,14 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyByteArray, PyList, PyTuple};
 
+/// A shape as NumPy prints it: (3, 6), (6,).
+fn shape_str(shape: &[usize]) -> String {
+    match shape {
+        [n] => format!("({n},)"),
+        _ => format!("({})", shape.iter().map(|d| d.to_string()).collect::<Vec<_>>().join(", ")),
+    }
+}
+
 fn type_name(obj: &Bound<'_, PyAny>) -> String {
     obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
 }
@@ -43,7 +51,7 @@ pub fn matrix(py: Python<'_>, name: &str, obj: &Bound<'_, PyAny>, rows: usize, c
     let shape = buf.shape().to_vec();
     let want = || cols.iter().map(|c| format!("({rows}, {c})")).collect::<Vec<_>>().join(" or ");
     if shape.len() != 2 || shape[0] != rows || !cols.contains(&shape[1]) {
-        return Err(PyValueError::new_err(format!("{name}: expected shape {}, got {shape:?}", want())));
+        return Err(PyValueError::new_err(format!("{name}: expected shape {}, got {}", want(), shape_str(&shape))));
     }
     let v = buf.to_vec(py)?;
     let c = shape[1];
@@ -62,7 +70,7 @@ pub fn vector(py: Python<'_>, name: &str, obj: &Bound<'_, PyAny>, len: Option<us
     let shape = buf.shape().to_vec();
     if shape.len() != 1 || len.is_some_and(|n| shape[0] != n) {
         let want = len.map_or("(N,)".to_string(), |n| format!("({n},)"));
-        return Err(PyValueError::new_err(format!("{name}: expected shape {want}, got {shape:?}")));
+        return Err(PyValueError::new_err(format!("{name}: expected shape {want}, got {}", shape_str(&shape))));
     }
     let v = buf.to_vec(py)?;
     if let Some(k) = v.iter().position(|x| !x.is_finite()) {
