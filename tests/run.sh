@@ -26,10 +26,13 @@ fi
 # optimised binaries, and building a second profile would double the build on 2 cores.
 cargo build --release --workspace --bins
 cargo test --release --workspace
+# The Python package (python/, docs/python.md), built into target/ beside the workspace so only
+# PyO3 and the binding compile here; its tests (python/tests) run with the pytest suite.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check ./python
 
 export TILTSWARM_BIN_DIR="$PWD/target/release"
 set +e
-.venv/bin/python -m pytest tests/python -q -p no:cacheprovider "$@"
+.venv/bin/python -m pytest tests/python python/tests -q -p no:cacheprovider "$@"
 rc=$?
 set -e
 # pytest exits 5 when it collected nothing; that is a failure of this command, not a pass.

@@ -7,6 +7,7 @@ import subprocess
 import pytest
 
 import tiltswarm
+from tiltswarm_testbins import offboard_bin, repo  # noqa: F401 (fixtures)
 
 
 def cli_analyze(offboard_bin, path, tmp_path):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import tiltswarm
+from tiltswarm_testbins import core_trajectory_bin  # noqa: F401 (fixtures)
 
 PARAMS = "VEH_MASS = 1.6\nSMC_LAW = 0\nWIND_N = 1.0\nWIND_DRAG = 0.1\nWIND_GUST = 0.5\nWIND_SEED = 7\n"
 N, SEED, SEGMENTS, STEPS, DT = 5, 3, 20, 500, 1e-3  # 20 x 0.5 s = 10 s

@@ -1,7 +1,9 @@
-"""Fixtures of the tiltswarm Python package tests: the repository root and the Rust binaries
-(offboard, the core_trajectory example) from $TILTSWARM_BIN_DIR (default target/release), which
-the agreement tests compare the package against. A missing binary fails the test with what to
-build; it never skips (a skipped agreement test would prove nothing)."""
+"""Fixtures of the tiltswarm Python package tests, imported by the test modules (not a
+conftest.py: tests/python's conftest is imported by name, `from conftest import ...`, and a second
+one in the same pytest run would shadow it): the repository root and the Rust binaries (offboard,
+the core_trajectory example) from $TILTSWARM_BIN_DIR (default target/release), which the agreement
+tests compare the package against. A missing binary fails the test with what to build; it never
+skips (a skipped agreement test would prove nothing)."""
 import os
 from pathlib import Path
 
