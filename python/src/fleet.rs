@@ -12,15 +12,31 @@ use std::path::PathBuf;
 /// Columns of `Fleet.state` (NED position and velocity, ZYX Euler angles, FRD body rates,
 /// motor speeds, tilt angles).
 pub const STATE_COLUMNS: [&str; 18] = [
-    "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r", "omega1", "omega2", "omega3",
-    "alpha1", "alpha2", "alpha3",
+    "x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r", "omega1", "omega2",
+    "omega3", "alpha1", "alpha2", "alpha3",
 ];
 
 /// Columns of a full setpoint row; a (N, 6) setpoint array gives the first block and the
 /// feed-forward blocks are zero.
 pub const SETPOINT_COLUMNS: [&str; 18] = [
-    "x_d", "y_d", "z_d", "roll_d", "pitch_d", "yaw_d", "vx_ff", "vy_ff", "vz_ff", "ax_ff", "ay_ff", "az_ff",
-    "roll_rate_ff", "pitch_rate_ff", "yaw_rate_ff", "roll_acc_ff", "pitch_acc_ff", "yaw_acc_ff",
+    "x_d",
+    "y_d",
+    "z_d",
+    "roll_d",
+    "pitch_d",
+    "yaw_d",
+    "vx_ff",
+    "vy_ff",
+    "vz_ff",
+    "ax_ff",
+    "ay_ff",
+    "az_ff",
+    "roll_rate_ff",
+    "pitch_rate_ff",
+    "yaw_rate_ff",
+    "roll_acc_ff",
+    "pitch_acc_ff",
+    "yaw_acc_ff",
 ];
 
 /// The sensor profiles the core offers to Python (DESIGN.md §5: `ideal` is truth, no noise).
@@ -53,34 +69,43 @@ fn param_value(name: &str, v: &Bound<'_, PyAny>) -> PyResult<f64> {
     }
     Err(PyTypeError::new_err(format!(
         "params[{name:?}]: expected a number, got {}",
-        v.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+        v.get_type()
+            .name()
+            .map(|n| n.to_string())
+            .unwrap_or_default()
     )))
 }
 
 /// `params=`: None (defaults), a dict {PARAM_NAME: value}, or the path of a TOML params file
 /// (`sitl --params FILE`, same parser and errors).
 fn config_from(params: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
-    let Some(p) = params else { return Ok(Config::default()) };
+    let Some(p) = params else {
+        return Ok(Config::default());
+    };
     if p.is_none() {
         return Ok(Config::default());
     }
     if let Ok(d) = p.cast::<PyDict>() {
         let mut table = ParamTable::new(Config::default());
         for (k, v) in d.iter() {
-            let name: String = k
-                .extract()
-                .map_err(|_| PyTypeError::new_err(format!("params: keys are parameter names (str), got {k}")))?;
+            let name: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!("params: keys are parameter names (str), got {k}"))
+            })?;
             let value = param_value(&name, &v)?;
             let index = table
                 .index_of(&name)
                 .ok_or_else(|| value_error(format!("params: {name}: unknown parameter (names as in `sitl --params` and the PARAM protocol; see tiltswarm.param_names())")))?;
-            table.set_f64(index, value).map_err(|e| value_error(format!("params: {e}")))?;
+            table
+                .set_f64(index, value)
+                .map_err(|e| value_error(format!("params: {e}")))?;
         }
         return Ok(table.config().clone());
     }
-    let path: PathBuf = p
-        .extract()
-        .map_err(|_| PyTypeError::new_err("params: expected None, a dict {NAME: value} or the path of a TOML params file"))?;
+    let path: PathBuf = p.extract().map_err(|_| {
+        PyTypeError::new_err(
+            "params: expected None, a dict {NAME: value} or the path of a TOML params file",
+        )
+    })?;
     sitl::runtime::cli::load_params_file(&path, Config::default()).map_err(|e| value_error(e.0))
 }
 
@@ -88,13 +113,19 @@ fn check_profile(profile: &str) -> PyResult<()> {
     if PROFILES.contains(&profile) {
         Ok(())
     } else {
-        Err(value_error(format!("profile {profile:?}: unknown sensor profile; accepted: {}", PROFILES.join(", "))))
+        Err(value_error(format!(
+            "profile {profile:?}: unknown sensor profile; accepted: {}",
+            PROFILES.join(", ")
+        )))
     }
 }
 
 fn state_row(s: &VehicleState) -> [f64; 18] {
     let mut r = [0.0; 18];
-    for (k, block) in [s.p_n, s.v_n, s.euler, s.w_b, s.omega, s.alpha].iter().enumerate() {
+    for (k, block) in [s.p_n, s.v_n, s.euler, s.w_b, s.omega, s.alpha]
+        .iter()
+        .enumerate()
+    {
         r[3 * k..3 * k + 3].copy_from_slice(block);
     }
     r
@@ -103,9 +134,20 @@ fn state_row(s: &VehicleState) -> [f64; 18] {
 fn setpoint_row(r: &[f64]) -> Setpoint {
     let b = |k: usize| -> [f64; 3] { [r[3 * k], r[3 * k + 1], r[3 * k + 2]] };
     if r.len() == 6 {
-        Setpoint { p_n: b(0), euler: b(1), ..Setpoint::default() }
+        Setpoint {
+            p_n: b(0),
+            euler: b(1),
+            ..Setpoint::default()
+        }
     } else {
-        Setpoint { p_n: b(0), euler: b(1), v_ff_n: b(2), a_ff_n: b(3), euler_rate_ff: b(4), euler_acc_ff: b(5) }
+        Setpoint {
+            p_n: b(0),
+            euler: b(1),
+            v_ff_n: b(2),
+            a_ff_n: b(3),
+            euler_rate_ff: b(4),
+            euler_acc_ff: b(5),
+        }
     }
 }
 
@@ -138,7 +180,15 @@ pub struct Fleet {
 impl Fleet {
     fn grid(n: usize, z: f64) -> Vec<[f64; 3]> {
         let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
-        (0..n).map(|i| [(i / cols) as f64 * GRID_SPACING_M, (i % cols) as f64 * GRID_SPACING_M, z]).collect()
+        (0..n)
+            .map(|i| {
+                [
+                    (i / cols) as f64 * GRID_SPACING_M,
+                    (i % cols) as f64 * GRID_SPACING_M,
+                    z,
+                ]
+            })
+            .collect()
     }
 
     fn build(
@@ -151,7 +201,11 @@ impl Fleet {
         hovering: bool,
     ) -> PyResult<()> {
         let p: Vec<[f64; 3]> = match positions.filter(|a| !a.is_none()) {
-            Some(a) => matrix(py, "positions", a, n, &[3])?.1.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+            Some(a) => matrix(py, "positions", a, n, &[3])?
+                .1
+                .chunks(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
             None => Self::grid(n, if hovering { DEFAULT_HOVER_Z } else { 0.0 }),
         };
         let yaw = match yaw.filter(|a| !a.is_none()) {
@@ -164,14 +218,24 @@ impl Fleet {
         };
         let c = &self.config;
         let mut vehicles = Vec::with_capacity(n);
-        type Make = fn(sitl::core::VehicleParams, sitl::core::SmcGains, [f64; 3], f64) -> Result<Vehicle, sitl::core::ParamError>;
-        let make: Make = if hovering { Vehicle::new_hovering } else { Vehicle::new };
+        type Make = fn(
+            sitl::core::VehicleParams,
+            sitl::core::SmcGains,
+            [f64; 3],
+            f64,
+        ) -> Result<Vehicle, sitl::core::ParamError>;
+        let make: Make = if hovering {
+            Vehicle::new_hovering
+        } else {
+            Vehicle::new
+        };
         for i in 0..n {
             let mut v = make(c.vehicle.clone(), c.gains.clone(), p[i], yaw[i])
                 .map_err(|e| value_error(format!("vehicle {i}: {e}")))?;
             let mut wind = c.wind.clone();
             wind.seed = wind.seed.wrapping_add(self.seed).wrapping_add(i as u64);
-            v.try_set_wind(wind).map_err(|e| value_error(format!("vehicle {i}: wind: {e}")))?;
+            v.try_set_wind(wind)
+                .map_err(|e| value_error(format!("vehicle {i}: wind: {e}")))?;
             if let Some(s) = &states {
                 let r = &s[18 * i..18 * i + 18];
                 let b = |k: usize| -> [f64; 3] { [r[3 * k], r[3 * k + 1], r[3 * k + 2]] };
@@ -186,21 +250,33 @@ impl Fleet {
                     alpha: b(5),
                     on_ground: false,
                 };
-                v.set_state(&st).map_err(|e| value_error(format!("states[{i}]: {e}")))?;
+                v.set_state(&st)
+                    .map_err(|e| value_error(format!("states[{i}]: {e}")))?;
             }
             vehicles.push(v);
         }
-        self.setpoints = vehicles.iter().map(|v| Setpoint::hold(v.state().p_n, v.state().euler[2])).collect();
+        self.setpoints = vehicles
+            .iter()
+            .map(|v| Setpoint::hold(v.state().p_n, v.state().euler[2]))
+            .collect();
         self.vehicles = vehicles;
         Ok(())
     }
 
-    fn rows<'py, const C: usize>(&self, py: Python<'py>, f: impl Fn(&Vehicle) -> [f64; C]) -> PyResult<Bound<'py, PyAny>> {
+    fn rows<'py, const C: usize>(
+        &self,
+        py: Python<'py>,
+        f: impl Fn(&Vehicle) -> [f64; C],
+    ) -> PyResult<Bound<'py, PyAny>> {
         let rows: Vec<[f64; C]> = self.vehicles.iter().map(f).collect();
         rows_to_numpy(py, &rows)
     }
 
-    fn flags<'py>(&self, py: Python<'py>, f: impl Fn(&Vehicle) -> bool) -> PyResult<Bound<'py, PyAny>> {
+    fn flags<'py>(
+        &self,
+        py: Python<'py>,
+        f: impl Fn(&Vehicle) -> bool,
+    ) -> PyResult<Bound<'py, PyAny>> {
         let v: Vec<bool> = self.vehicles.iter().map(f).collect();
         bools_to_numpy(py, &v, &[v.len()])
     }
@@ -223,15 +299,25 @@ impl Fleet {
         hovering: bool,
     ) -> PyResult<Fleet> {
         if n < 1 {
-            return Err(value_error(format!("n = {n}: a fleet has at least one vehicle")));
+            return Err(value_error(format!(
+                "n = {n}: a fleet has at least one vehicle"
+            )));
         }
         check_profile(profile)?;
         // `sitl --rate-hz` accepts 50 .. 100000 Hz.
         if !(dt.is_finite() && (1e-5..=0.02).contains(&dt)) {
-            return Err(value_error(format!("dt = {dt}: the physics step must be in [1e-5, 0.02] s (50 .. 100000 Hz)")));
+            return Err(value_error(format!(
+                "dt = {dt}: the physics step must be in [1e-5, 0.02] s (50 .. 100000 Hz)"
+            )));
         }
         let config = config_from(params)?;
-        let mut f = Fleet { vehicles: Vec::new(), config, dt, seed, setpoints: Vec::new() };
+        let mut f = Fleet {
+            vehicles: Vec::new(),
+            config,
+            dt,
+            seed,
+            setpoints: Vec::new(),
+        };
         f.build(py, n as usize, positions, yaw, None, hovering)?;
         Ok(f)
     }
@@ -293,9 +379,15 @@ impl Fleet {
         let a: Vec<bool> = armed
             .call_method0("tolist")
             .and_then(|l| l.extract())
-            .map_err(|_| PyTypeError::new_err("set_armed: expected a bool or a bool array of shape (n,)"))?;
+            .map_err(|_| {
+                PyTypeError::new_err("set_armed: expected a bool or a bool array of shape (n,)")
+            })?;
         if a.len() != self.vehicles.len() {
-            return Err(value_error(format!("armed: expected shape ({},), got ({},)", self.vehicles.len(), a.len())));
+            return Err(value_error(format!(
+                "armed: expected shape ({},), got ({},)",
+                self.vehicles.len(),
+                a.len()
+            )));
         }
         for (v, b) in self.vehicles.iter_mut().zip(a) {
             v.set_armed(b);
@@ -347,7 +439,9 @@ impl Fleet {
     fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.rows(py, |v| {
             let s = v.state();
-            [s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2]]
+            [
+                s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2],
+            ]
         })
     }
 
@@ -369,7 +463,14 @@ impl Fleet {
     fn actuators<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
         self.rows(py, |v| {
             let a = v.allocation();
-            [a.omega_cmd[0], a.omega_cmd[1], a.omega_cmd[2], a.alpha_cmd[0], a.alpha_cmd[1], a.alpha_cmd[2]]
+            [
+                a.omega_cmd[0],
+                a.omega_cmd[1],
+                a.omega_cmd[2],
+                a.alpha_cmd[0],
+                a.alpha_cmd[1],
+                a.alpha_cmd[2],
+            ]
         })
     }
 
@@ -383,7 +484,11 @@ impl Fleet {
     /// (n, 6) bool: which actuator limit the last demand violated, [omega1..3, alpha1..3].
     #[getter]
     fn saturated<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let v: Vec<bool> = self.vehicles.iter().flat_map(|v| v.allocation().saturated).collect();
+        let v: Vec<bool> = self
+            .vehicles
+            .iter()
+            .flat_map(|v| v.allocation().saturated)
+            .collect();
         bools_to_numpy(py, &v, &[self.vehicles.len(), 6])
     }
 
@@ -429,12 +534,22 @@ impl Fleet {
     }
 
     fn __repr__(&self) -> String {
-        format!("Fleet(n={}, profile=\"ideal\", seed={}, dt={}, t={})", self.vehicles.len(), self.seed, self.dt, self.time())
+        format!(
+            "Fleet(n={}, profile=\"ideal\", seed={}, dt={}, t={})",
+            self.vehicles.len(),
+            self.seed,
+            self.dt,
+            self.time()
+        )
     }
 }
 
 /// The names `params=` accepts (those of `sitl --params` and the PARAM protocol), in table order.
 #[pyfunction]
 pub fn param_names() -> Vec<&'static str> {
-    ParamTable::new(Config::default()).defs().iter().map(|d| d.name).collect()
+    ParamTable::new(Config::default())
+        .defs()
+        .iter()
+        .map(|d| d.name)
+        .collect()
 }

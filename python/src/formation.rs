@@ -1,8 +1,8 @@
 //! `Formation`: the scenario's discretised distributed law (19) (`offboard::controller`) with its
 //! phases, stepped once per control period from the agents' outputs, as `offboard run` does.
 
-use crate::scenario::{load_any, Scenario};
 use crate::arrays::{matrix, rows_to_numpy};
+use crate::scenario::{load_any, Scenario};
 use offboard::controller::FormationController;
 use offboard::runner::CHANNELS;
 use offboard::scenario::Scenario as Inner;
@@ -51,7 +51,12 @@ impl Formation {
         let mut ctrl = scn.discrete_controller.clone();
         ctrl.reset();
         let n = scn.agents();
-        Ok(Formation { scn, ctrl, y: vec![[0.0; CHANNELS]; n], u: vec![[0.0; CHANNELS]; n] })
+        Ok(Formation {
+            scn,
+            ctrl,
+            y: vec![[0.0; CHANNELS]; n],
+            u: vec![[0.0; CHANNELS]; n],
+        })
     }
 
     /// Zero every controller state (the start of an episode).
@@ -61,7 +66,12 @@ impl Formation {
 
     /// step(outputs, t) -> (agents, 6) setpoints u_i of (19) at scenario time t.
     /// outputs: float64 (agents, 6) [x, y, z, roll, pitch, yaw]; non-finite values raise.
-    fn step<'py>(&mut self, py: Python<'py>, outputs: &Bound<'py, PyAny>, t: f64) -> PyResult<Bound<'py, PyAny>> {
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        outputs: &Bound<'py, PyAny>,
+        t: f64,
+    ) -> PyResult<Bound<'py, PyAny>> {
         Self::check_t(t)?;
         let n = self.y.len();
         let (_, flat) = matrix(py, "outputs", outputs, n, &[CHANNELS])?;
@@ -97,7 +107,11 @@ impl Formation {
         Self::check_t(t)?;
         let p = &self.scn.phases[self.phase(t)];
         let r = p.reference_at(t);
-        let d: Vec<[f64; CHANNELS]> = p.offsets.iter().map(|h| std::array::from_fn(|c| r[c] + h[c])).collect();
+        let d: Vec<[f64; CHANNELS]> = p
+            .offsets
+            .iter()
+            .map(|h| std::array::from_fn(|c| r[c] + h[c]))
+            .collect();
         rows_to_numpy(py, &d)
     }
 
@@ -120,6 +134,8 @@ impl Formation {
     /// The scenario this formation flies.
     #[getter]
     fn scenario(&self) -> Scenario {
-        Scenario { inner: Arc::clone(&self.scn) }
+        Scenario {
+            inner: Arc::clone(&self.scn),
+        }
     }
 }

@@ -1,8 +1,8 @@
 //! `Scenario` (offboard's two-stage loader, its errors raised as `ScenarioError`) and
 //! `analyze` (offboard's analysis, the object `offboard analyze --json` prints).
 
-use crate::ScenarioError;
 use crate::arrays::{rows_to_numpy, to_numpy};
+use crate::ScenarioError;
 use offboard::scenario::{self as scn, PlantKind, Scenario as Inner};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -10,15 +10,29 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// A built-in scenario: name, file text, and the model files it names (relative path, text).
+type Builtin = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static str)],
+);
+
 /// Scenarios compiled into the extension (so the environments have a default without the
-/// repository): the file text, and the model files it names relative to itself.
-const BUILTIN: [(&str, &str, &[(&str, &str)]); 2] = [
+/// repository).
+const BUILTIN: [Builtin; 2] = [
     (
         "paper-case-study",
         include_str!("../../scenarios/paper-case-study.toml"),
-        &[("models/sitl-identified.toml", include_str!("../../scenarios/models/sitl-identified.toml"))],
+        &[(
+            "models/sitl-identified.toml",
+            include_str!("../../scenarios/models/sitl-identified.toml"),
+        )],
     ),
-    ("paper-linear", include_str!("../../scenarios/paper-linear.toml"), &[]),
+    (
+        "paper-linear",
+        include_str!("../../scenarios/paper-linear.toml"),
+        &[],
+    ),
 ];
 
 /// The Python exception for a scenario error: message as the CLI prints it, plus attributes.
@@ -39,15 +53,37 @@ pub fn scenario_err(py: Python<'_>, e: &scn::ScenarioError) -> PyErr {
             set("line", none());
             set("column", none());
         }
-        scn::ScenarioError::Parse { file, line, column, field, reason } => {
+        scn::ScenarioError::Parse {
+            file,
+            line,
+            column,
+            field,
+            reason,
+        } => {
             set("file", s(&file.display().to_string()));
             set("field", s(field));
             set("value", none());
             set("reason", s(reason));
-            set("line", line.into_pyobject(py).map(|o| o.into_any().unbind()).unwrap_or_else(|_| none()));
-            set("column", column.into_pyobject(py).map(|o| o.into_any().unbind()).unwrap_or_else(|_| none()));
+            set(
+                "line",
+                line.into_pyobject(py)
+                    .map(|o| o.into_any().unbind())
+                    .unwrap_or_else(|_| none()),
+            );
+            set(
+                "column",
+                column
+                    .into_pyobject(py)
+                    .map(|o| o.into_any().unbind())
+                    .unwrap_or_else(|_| none()),
+            );
         }
-        scn::ScenarioError::Invalid { file, field, value, reason } => {
+        scn::ScenarioError::Invalid {
+            file,
+            field,
+            value,
+            reason,
+        } => {
             set("file", s(&file.display().to_string()));
             set("field", s(field));
             set("value", s(value));
@@ -66,7 +102,9 @@ fn to_toml(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
         return Ok(toml::Value::Boolean(v.extract()?));
     }
     if v.is_instance_of::<PyInt>() {
-        return Ok(toml::Value::Integer(v.extract().map_err(|_| PyValueError::new_err(format!("scenario dict: `{at}`: integer out of range")))?));
+        return Ok(toml::Value::Integer(v.extract().map_err(|_| {
+            PyValueError::new_err(format!("scenario dict: `{at}`: integer out of range"))
+        })?));
     }
     if v.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(v.extract()?));
@@ -77,8 +115,14 @@ fn to_toml(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
     if let Ok(d) = v.cast::<PyDict>() {
         let mut t = toml::Table::new();
         for (k, val) in d.iter() {
-            let key: String = k.extract().map_err(|_| PyTypeError::new_err(format!("scenario dict: `{at}`: keys must be str, got {k}")))?;
-            let path = if at.is_empty() { key.clone() } else { format!("{at}.{key}") };
+            let key: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!("scenario dict: `{at}`: keys must be str, got {k}"))
+            })?;
+            let path = if at.is_empty() {
+                key.clone()
+            } else {
+                format!("{at}.{key}")
+            };
             t.insert(key, to_toml(&val, &path)?);
         }
         return Ok(toml::Value::Table(t));
@@ -94,8 +138,14 @@ fn to_toml(v: &Bound<'_, PyAny>, at: &str) -> PyResult<toml::Value> {
     if v.hasattr("tolist")? {
         return to_toml(&v.call_method0("tolist")?, at);
     }
-    let ty = v.get_type().name().map(|n| n.to_string()).unwrap_or_default();
-    Err(PyTypeError::new_err(format!("scenario dict: `{at}`: a {ty} has no TOML form (use dict, list, str, int, float, bool)")))
+    let ty = v
+        .get_type()
+        .name()
+        .map(|n| n.to_string())
+        .unwrap_or_default();
+    Err(PyTypeError::new_err(format!(
+        "scenario dict: `{at}`: a {ty} has no TOML form (use dict, list, str, int, float, bool)"
+    )))
 }
 
 /// Load from a path (str / os.PathLike) or a dict laid out as the TOML file.
@@ -104,31 +154,43 @@ pub fn load_any(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<Inner> {
         return Ok((*s.borrow().inner).clone());
     }
     if source.is_instance_of::<PyDict>() {
-        let toml::Value::Table(t) = to_toml(source, "")? else { unreachable!("a dict converts to a table") };
-        let text = toml::to_string(&t).map_err(|e| PyValueError::new_err(format!("scenario dict: {e}")))?;
+        let toml::Value::Table(t) = to_toml(source, "")? else {
+            unreachable!("a dict converts to a table")
+        };
+        let text = toml::to_string(&t)
+            .map_err(|e| PyValueError::new_err(format!("scenario dict: {e}")))?;
         // Relative model paths in a dict resolve against the current directory.
         return scn::parse(&text, Path::new("<dict>")).map_err(|e| scenario_err(py, &e));
     }
-    let path: PathBuf = source
-        .extract()
-        .map_err(|_| PyTypeError::new_err("scenario: expected a path (str or os.PathLike), a dict or a tiltswarm.Scenario"))?;
+    let path: PathBuf = source.extract().map_err(|_| {
+        PyTypeError::new_err(
+            "scenario: expected a path (str or os.PathLike), a dict or a tiltswarm.Scenario",
+        )
+    })?;
     scn::load(&path).map_err(|e| scenario_err(py, &e))
 }
 
 fn builtin(py: Python<'_>, name: &str) -> PyResult<Inner> {
     let Some((_, text, models)) = BUILTIN.iter().find(|(n, _, _)| *n == name) else {
         let names: Vec<&str> = BUILTIN.iter().map(|b| b.0).collect();
-        return Err(PyValueError::new_err(format!("builtin scenario {name:?}: unknown; accepted: {}", names.join(", "))));
+        return Err(PyValueError::new_err(format!(
+            "builtin scenario {name:?}: unknown; accepted: {}",
+            names.join(", ")
+        )));
     };
     let file = PathBuf::from(format!("{name}.toml (built into tiltswarm)"));
     let mut text = text.to_string();
     if !models.is_empty() {
         // The model file goes inline as plant.x..yaw, so nothing is read from disk.
-        let mut t: toml::Table = text.parse().map_err(|e| PyValueError::new_err(format!("{}: {e}", file.display())))?;
+        let mut t: toml::Table = text
+            .parse()
+            .map_err(|e| PyValueError::new_err(format!("{}: {e}", file.display())))?;
         if let Some(toml::Value::Table(plant)) = t.get_mut("plant") {
             if let Some(toml::Value::String(m)) = plant.get("model").cloned() {
                 if let Some((_, mtext)) = models.iter().find(|(p, _)| *p == m) {
-                    let mt: toml::Table = mtext.parse().map_err(|e| PyValueError::new_err(format!("{m}: {e}")))?;
+                    let mt: toml::Table = mtext
+                        .parse()
+                        .map_err(|e| PyValueError::new_err(format!("{m}: {e}")))?;
                     plant.remove("model");
                     for ch in scn::CHANNEL_NAMES {
                         if let Some(toml::Value::Table(c)) = mt.get(ch) {
@@ -144,14 +206,17 @@ fn builtin(py: Python<'_>, name: &str) -> PyResult<Inner> {
                 }
             }
         }
-        text = toml::to_string(&t).map_err(|e| PyValueError::new_err(format!("{}: {e}", file.display())))?;
+        text = toml::to_string(&t)
+            .map_err(|e| PyValueError::new_err(format!("{}: {e}", file.display())))?;
     }
     scn::parse(&text, &file).map_err(|e| scenario_err(py, &e))
 }
 
 fn matrix<'py>(py: Python<'py>, m: &nalgebra::DMatrix<f64>) -> PyResult<Bound<'py, PyAny>> {
     let (r, c) = m.shape();
-    let flat: Vec<f64> = (0..r).flat_map(|i| (0..c).map(move |j| m[(i, j)])).collect();
+    let flat: Vec<f64> = (0..r)
+        .flat_map(|i| (0..c).map(move |j| m[(i, j)]))
+        .collect();
     to_numpy(py, &flat, &[r, c])
 }
 
@@ -168,8 +233,11 @@ fn analyze_inner<'py>(py: Python<'py>, s: &Inner) -> PyResult<Bound<'py, PyAny>>
     };
     let rep = py
         .detach(|| offboard::analysis::analyze(&input))
-        .map_err(|e| PyValueError::new_err(format!("{}: analysis failed: {e}", s.file.display())))?;
-    let text = serde_json::to_string(&rep).map_err(|e| PyValueError::new_err(format!("serialising the report: {e}")))?;
+        .map_err(|e| {
+            PyValueError::new_err(format!("{}: analysis failed: {e}", s.file.display()))
+        })?;
+    let text = serde_json::to_string(&rep)
+        .map_err(|e| PyValueError::new_err(format!("serialising the report: {e}")))?;
     json_loads(py, &text)
 }
 
@@ -200,7 +268,9 @@ pub struct Scenario {
 impl Scenario {
     #[new]
     fn new(py: Python<'_>, source: &Bound<'_, PyAny>) -> PyResult<Scenario> {
-        Ok(Scenario { inner: Arc::new(load_any(py, source)?) })
+        Ok(Scenario {
+            inner: Arc::new(load_any(py, source)?),
+        })
     }
 
     /// builtin(name): "paper-case-study" (six SITL tricopters, the default of the
@@ -208,7 +278,9 @@ impl Scenario {
     #[staticmethod]
     #[pyo3(name = "builtin")]
     fn builtin_py(py: Python<'_>, name: &str) -> PyResult<Scenario> {
-        Ok(Scenario { inner: Arc::new(builtin(py, name)?) })
+        Ok(Scenario {
+            inner: Arc::new(builtin(py, name)?),
+        })
     }
 
     /// Names of the built-in scenarios.
@@ -311,7 +383,9 @@ impl Scenario {
     /// neighbours[i] = [(j, w_ij), ...], 0-based.
     #[getter]
     fn neighbours(&self) -> Vec<Vec<(usize, f64)>> {
-        (0..self.inner.graph.len()).map(|i| self.inner.graph.neighbours(i).to_vec()).collect()
+        (0..self.inner.graph.len())
+            .map(|i| self.inner.graph.neighbours(i).to_vec())
+            .collect()
     }
     /// [{name, start_s, end_s, reference (6,), velocity (6,), offsets (agents, 6)}], NED, rad.
     #[getter]
@@ -341,6 +415,12 @@ impl Scenario {
     }
 
     fn __repr__(&self) -> String {
-        format!("Scenario({:?}, agents={}, plant={:?}, file={:?})", self.inner.name, self.inner.agents(), self.inner.plant.kind_name(), self.inner.file.display().to_string())
+        format!(
+            "Scenario({:?}, agents={}, plant={:?}, file={:?})",
+            self.inner.name,
+            self.inner.agents(),
+            self.inner.plant.kind_name(),
+            self.inner.file.display().to_string()
+        )
     }
 }
