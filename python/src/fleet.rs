@@ -174,6 +174,10 @@ pub struct Fleet {
     config: Config,
     dt: f64,
     seed: u64,
+    /// The constructor's `hovering` and the poses it was given: the defaults of `reset`.
+    hovering: bool,
+    spawn: Option<Vec<[f64; 3]>>,
+    yaw0: Option<Vec<f64>>,
     setpoints: Vec<Setpoint>,
 }
 
@@ -199,19 +203,29 @@ impl Fleet {
         yaw: Option<&Bound<'_, PyAny>>,
         states: Option<&Bound<'_, PyAny>>,
         hovering: bool,
-    ) -> PyResult<()> {
-        let p: Vec<[f64; 3]> = match positions.filter(|a| !a.is_none()) {
-            Some(a) => matrix(py, "positions", a, n, &[3])?
-                .1
-                .chunks(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect(),
-            None => Self::grid(n, if hovering { DEFAULT_HOVER_Z } else { 0.0 }),
+    ) -> PyResult<(Option<Vec<[f64; 3]>>, Option<Vec<f64>>)> {
+        let given_p: Option<Vec<[f64; 3]>> = match positions.filter(|a| !a.is_none()) {
+            Some(a) => Some(
+                matrix(py, "positions", a, n, &[3])?
+                    .1
+                    .chunks(3)
+                    .map(|c| [c[0], c[1], c[2]])
+                    .collect(),
+            ),
+            None => None,
         };
-        let yaw = match yaw.filter(|a| !a.is_none()) {
-            Some(a) => vector(py, "yaw", a, Some(n))?,
-            None => vec![0.0; n],
+        let given_yaw = match yaw.filter(|a| !a.is_none()) {
+            Some(a) => Some(vector(py, "yaw", a, Some(n))?),
+            None => None,
         };
+        let p = given_p
+            .clone()
+            .or_else(|| self.spawn.clone())
+            .unwrap_or_else(|| Self::grid(n, if hovering { DEFAULT_HOVER_Z } else { 0.0 }));
+        let yaw = given_yaw
+            .clone()
+            .or_else(|| self.yaw0.clone())
+            .unwrap_or_else(|| vec![0.0; n]);
         let states = match states.filter(|a| !a.is_none()) {
             Some(a) => Some(matrix(py, "states", a, n, &[18])?.1),
             None => None,
@@ -260,7 +274,7 @@ impl Fleet {
             .map(|v| Setpoint::hold(v.state().p_n, v.state().euler[2]))
             .collect();
         self.vehicles = vehicles;
-        Ok(())
+        Ok((given_p, given_yaw))
     }
 
     fn rows<'py, const C: usize>(
@@ -316,28 +330,36 @@ impl Fleet {
             config,
             dt,
             seed,
+            hovering,
+            spawn: None,
+            yaw0: None,
             setpoints: Vec::new(),
         };
-        f.build(py, n as usize, positions, yaw, None, hovering)?;
+        let (given_p, given_yaw) = f.build(py, n as usize, positions, yaw, None, hovering)?;
+        (f.spawn, f.yaw0) = (given_p, given_yaw);
         Ok(f)
     }
 
-    /// reset(positions=None, yaw=None, states=None, hovering=True)
+    /// reset(positions=None, yaw=None, states=None, hovering=None)
     ///
-    /// New vehicles with the fleet's parameters at time 0: poses as in the constructor; then,
+    /// New vehicles with the fleet's parameters at time 0, at `positions` / `yaw`, else at the
+    /// poses the constructor was given, else the default grid; then,
     /// if `states` (n, 18) is given (columns `Fleet.STATE_COLUMNS`), each vehicle's kinematic and
-    /// actuator state is overwritten with its row (attitude from the Euler angles).
-    #[pyo3(signature = (positions=None, yaw=None, states=None, hovering=true))]
+    /// actuator state is overwritten with its row (attitude from the Euler angles). `hovering`
+    /// None keeps the constructor's choice.
+    #[pyo3(signature = (positions=None, yaw=None, states=None, hovering=None))]
     fn reset(
         &mut self,
         py: Python<'_>,
         positions: Option<&Bound<'_, PyAny>>,
         yaw: Option<&Bound<'_, PyAny>>,
         states: Option<&Bound<'_, PyAny>>,
-        hovering: bool,
+        hovering: Option<bool>,
     ) -> PyResult<()> {
         let n = self.vehicles.len();
+        let hovering = hovering.unwrap_or(self.hovering);
         self.build(py, n, positions, yaw, states, hovering)
+            .map(|_| ())
     }
 
     /// step(setpoints, steps=1)

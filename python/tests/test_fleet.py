@@ -157,3 +157,39 @@ def test_bad_construction_raises(tmp_path):
     with pytest.raises(ValueError, match=r"at least one vehicle"):
         tiltswarm.Fleet(0)
     assert "VEH_MASS" in tiltswarm.param_names() and "SMC_X_K" in tiltswarm.param_names()
+
+
+def test_step_releases_the_gil():
+    """While one thread is inside Fleet.step, another runs Python: the count of main-thread
+    iterations seen during the step is large only if step released the GIL (with it held, the
+    main thread could not run at all until step returned)."""
+    import threading
+
+    fleet = tiltswarm.Fleet(1000)
+    sp = fleet.outputs
+    inside = threading.Event()
+
+    def work():
+        inside.set()
+        fleet.step(sp, steps=300)
+
+    t = threading.Thread(target=work)
+    seen = 0
+    t.start()
+    inside.wait()
+    while t.is_alive():
+        seen += 1
+    t.join()
+    assert seen > 1000, seen
+    assert fleet.time == pytest.approx(0.3)
+
+
+def test_reset_defaults_to_the_constructors_poses():
+    pos = np.array([[1.0, 2.0, -3.0], [4.0, 5.0, -6.0]])
+    f = tiltswarm.Fleet(2, positions=pos, yaw=np.array([0.5, -0.5]))
+    f.step(np.zeros((2, 6)) + [0, 0, -2, 0, 0, 0], steps=500)
+    f.reset()
+    assert np.array_equal(f.state[:, 0:3], pos) and np.allclose(f.state[:, 8], [0.5, -0.5]) and f.time == 0.0
+    g = tiltswarm.Fleet(2, hovering=False)
+    g.reset()
+    assert not g.armed.any()

@@ -117,7 +117,17 @@ class FormationEnv(ParallelEnv):
         self.start_positions = self.scenario.spawn.copy()
         self.start_positions[:, 2] = -alt
         self.max_cycles = int(round(self.scenario.duration_s / self.control_dt)) if max_cycles is None else int(max_cycles)
-        self.fleet = Fleet(n, params=params, dt=physics_dt, positions=self.start_positions)
+        # As `offboard run` does for a sitl plant: the scenario's steady wind into WIND_N/E/D
+        # (which act with the vehicle's WIND_DRAG); entries of `params` win.
+        fleet_params = {}
+        wind = self.scenario.wind_ned_mps
+        if wind is not None:
+            fleet_params.update({"WIND_N": wind[0], "WIND_E": wind[1], "WIND_D": wind[2]})
+        if params is not None:
+            if not isinstance(params, dict):
+                raise TypeError(f"params: expected None or a dict {{NAME: value}} (names of tiltswarm.param_names()), got {type(params).__name__}")
+            fleet_params.update(params)
+        self.fleet = Fleet(n, params=fleet_params, dt=physics_dt, positions=self.start_positions)
         p = self.fleet.params
         self._mg = p["VEH_MASS"] * p["VEH_GRAVITY"]
         self._hover_wrench = np.array([0.0, 0.0, -self._mg, 0.0, 0.0, 0.0])
