@@ -181,6 +181,9 @@ pub struct Fleet {
     setpoints: Vec<Setpoint>,
 }
 
+/// The positions and yaws a caller gave (None: defaulted).
+type GivenPoses = (Option<Vec<[f64; 3]>>, Option<Vec<f64>>);
+
 impl Fleet {
     fn grid(n: usize, z: f64) -> Vec<[f64; 3]> {
         let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
@@ -203,7 +206,7 @@ impl Fleet {
         yaw: Option<&Bound<'_, PyAny>>,
         states: Option<&Bound<'_, PyAny>>,
         hovering: bool,
-    ) -> PyResult<(Option<Vec<[f64; 3]>>, Option<Vec<f64>>)> {
+    ) -> PyResult<GivenPoses> {
         let given_p: Option<Vec<[f64; 3]>> = match positions.filter(|a| !a.is_none()) {
             Some(a) => Some(
                 matrix(py, "positions", a, n, &[3])?
