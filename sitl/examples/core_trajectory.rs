@@ -1,5 +1,5 @@
 //! Reference trajectories of the pure core for the Python binding's agreement test
-//! (python/tests/test_fleet.py): N hovering vehicles, a params file applied as `sitl --params`
+//! (python/tests/test_py_fleet.py): N hovering vehicles, a params file applied as `sitl --params`
 //! does, vehicle i's gust seed WIND_SEED + SEED + i, and a piecewise-constant 18-column setpoint
 //! schedule whose entries are dyadic rationals (so Python builds exactly the same floats).
 //!
@@ -17,7 +17,7 @@ fn spawn(i: usize) -> ([f64; 3], f64) {
     ([2.5 * f, -1.5 * f, -2.0 - 0.5 * f], 0.25 * f - 0.5)
 }
 
-/// The setpoint of vehicle i in segment s (python/tests/test_fleet.py builds the same).
+/// The setpoint of vehicle i in segment s (python/tests/test_py_fleet.py builds the same).
 fn setpoint(i: usize, s: usize) -> Setpoint {
     let (p0, _) = spawn(i);
     let m = |a: usize, k: usize| (a % k) as f64;
