@@ -116,3 +116,18 @@ def test_formation_env_bad_input():
     del acts["agent_3"]
     with pytest.raises(ValueError, match="no action for agent_3"):
         env.step(acts)
+
+
+def test_formation_law_bad_input_and_phases():
+    f = tiltswarm.Formation(tiltswarm.Scenario.builtin("paper-case-study"))
+    with pytest.raises(ValueError, match=r"outputs: expected shape \(6, 6\), got \(5, 6\)"):
+        f.step(np.zeros((5, 6)), 0.0)
+    with pytest.raises(ValueError, match=r"outputs\[2, 1\] = NaN"):
+        y = np.zeros((6, 6))
+        y[2, 1] = np.nan
+        f.step(y, 0.0)
+    with pytest.raises(ValueError, match="t = nan"):
+        f.step(np.zeros((6, 6)), float("nan"))
+    # Phases switch at start_s (20 s for the case study), targets = r + h_i.
+    assert (f.phase_at(19.98), f.phase_at(20.0)) == (0, 1)
+    assert np.array_equal(f.targets(20.0), np.asarray(f.reference(20.0)) + f.offsets(20.0))
