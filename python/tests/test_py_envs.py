@@ -126,7 +126,7 @@ def test_formation_law_bad_input_and_phases():
         y = np.zeros((6, 6))
         y[2, 1] = np.nan
         f.step(y, 0.0)
-    with pytest.raises(ValueError, match="t = nan"):
+    with pytest.raises(ValueError, match="t = NaN"):
         f.step(np.zeros((6, 6)), float("nan"))
     # Phases switch at start_s (20 s for the case study), targets = r + h_i.
     assert (f.phase_at(19.98), f.phase_at(20.0)) == (0, 1)
