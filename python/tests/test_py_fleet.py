@@ -160,27 +160,29 @@ def test_bad_construction_raises(tmp_path):
 
 
 def test_step_releases_the_gil():
-    """While one thread is inside Fleet.step, another runs Python: the count of main-thread
-    iterations seen during the step is large only if step released the GIL (with it held, the
-    main thread could not run at all until step returned)."""
+    """While one thread is inside Fleet.step, the main thread runs Python and finds the fleet
+    borrowed by that step (PyO3 refuses the access with RuntimeError). With the GIL held through
+    the step, the main thread could only run before or after it and would never see the borrow."""
     import threading
 
     fleet = tiltswarm.Fleet(1000)
     sp = fleet.outputs
-    inside = threading.Event()
+    done = threading.Event()
 
     def work():
-        inside.set()
         fleet.step(sp, steps=300)
+        done.set()
 
     t = threading.Thread(target=work)
-    seen = 0
     t.start()
-    inside.wait()
-    while t.is_alive():
-        seen += 1
+    borrowed = 0
+    while not done.is_set():
+        try:
+            fleet.time
+        except RuntimeError:
+            borrowed += 1
     t.join()
-    assert seen > 1000, seen
+    assert borrowed > 0
     assert fleet.time == pytest.approx(0.3)
 
 
