@@ -17,6 +17,10 @@ pub enum FlightMode {
     AutoLoiter,
     /// AUTO.LAND (main 4, sub 6).
     AutoLand,
+    /// AUTO.MISSION (main 4, sub 4): flies the uploaded mission.
+    AutoMission,
+    /// AUTO.RTL (main 4, sub 5), "Return": climb, fly home, land, disarm.
+    AutoRtl,
 }
 
 /// PX4 main modes (PX4_CUSTOM_MAIN_MODE).
@@ -42,12 +46,14 @@ pub mod px4_auto_sub {
 
 impl FlightMode {
     /// All modes, in a stable order.
-    pub const ALL: [FlightMode; 5] = [
+    pub const ALL: [FlightMode; 7] = [
         FlightMode::Posctl,
         FlightMode::Offboard,
         FlightMode::AutoTakeoff,
         FlightMode::AutoLoiter,
         FlightMode::AutoLand,
+        FlightMode::AutoMission,
+        FlightMode::AutoRtl,
     ];
 
     /// (main, sub) PX4 mode numbers.
@@ -58,6 +64,8 @@ impl FlightMode {
             FlightMode::AutoTakeoff => (px4_main::AUTO, px4_auto_sub::TAKEOFF),
             FlightMode::AutoLoiter => (px4_main::AUTO, px4_auto_sub::LOITER),
             FlightMode::AutoLand => (px4_main::AUTO, px4_auto_sub::LAND),
+            FlightMode::AutoMission => (px4_main::AUTO, px4_auto_sub::MISSION),
+            FlightMode::AutoRtl => (px4_main::AUTO, px4_auto_sub::RTL),
         }
     }
 
@@ -76,6 +84,8 @@ impl FlightMode {
             (px4_main::AUTO, px4_auto_sub::TAKEOFF) => Some(FlightMode::AutoTakeoff),
             (px4_main::AUTO, px4_auto_sub::LOITER) => Some(FlightMode::AutoLoiter),
             (px4_main::AUTO, px4_auto_sub::LAND) => Some(FlightMode::AutoLand),
+            (px4_main::AUTO, px4_auto_sub::MISSION) => Some(FlightMode::AutoMission),
+            (px4_main::AUTO, px4_auto_sub::RTL) => Some(FlightMode::AutoRtl),
             _ => None,
         }
     }
@@ -95,6 +105,8 @@ impl FlightMode {
             FlightMode::AutoTakeoff => "TAKEOFF",
             FlightMode::AutoLoiter => "LOITER",
             FlightMode::AutoLand => "LAND",
+            FlightMode::AutoMission => "MISSION",
+            FlightMode::AutoRtl => "RTL",
         }
     }
 }
@@ -137,6 +149,96 @@ pub enum CommandResult {
     InProgress = 5,
 }
 
+/// MAV_MISSION_TYPE values.
+pub mod mission_type {
+    pub const MISSION: u8 = 0;
+    pub const FENCE: u8 = 1;
+    pub const RALLY: u8 = 2;
+    /// Only in MISSION_CLEAR_ALL: every type.
+    pub const ALL: u8 = 255;
+}
+
+/// MAV_MISSION_RESULT values (MISSION_ACK.type).
+pub mod mission_result {
+    pub const ACCEPTED: u8 = 0;
+    pub const ERROR: u8 = 1;
+    pub const UNSUPPORTED_FRAME: u8 = 2;
+    pub const UNSUPPORTED: u8 = 3;
+    pub const NO_SPACE: u8 = 4;
+    pub const INVALID: u8 = 5;
+    pub const INVALID_PARAM1: u8 = 6;
+    pub const INVALID_PARAM4: u8 = 9;
+    pub const INVALID_PARAM5_X: u8 = 10;
+    pub const INVALID_PARAM6_Y: u8 = 11;
+    pub const INVALID_PARAM7: u8 = 12;
+    pub const INVALID_SEQUENCE: u8 = 13;
+    pub const DENIED: u8 = 14;
+    pub const OPERATION_CANCELLED: u8 = 15;
+}
+
+/// MAV_FRAME values a mission item may carry.
+pub mod mav_frame {
+    pub const GLOBAL: u8 = 0;
+    pub const LOCAL_NED: u8 = 1;
+    pub const MISSION: u8 = 2;
+    pub const GLOBAL_RELATIVE_ALT: u8 = 3;
+    pub const GLOBAL_INT: u8 = 5;
+    pub const GLOBAL_RELATIVE_ALT_INT: u8 = 6;
+
+    /// A global frame (x, y are latitude and longitude).
+    pub fn is_global(f: u8) -> bool {
+        matches!(f, GLOBAL | GLOBAL_RELATIVE_ALT | GLOBAL_INT | GLOBAL_RELATIVE_ALT_INT | 10 | 11)
+    }
+
+    /// A local frame (x, y in metres: LOCAL_NED, LOCAL_ENU 4, LOCAL_OFFSET_NED 7, ...).
+    pub fn is_local(f: u8) -> bool {
+        matches!(f, LOCAL_NED | 4 | 7 | 8 | 9 | 20 | 21)
+    }
+}
+
+/// One mission item (MISSION_ITEM_INT or the legacy MISSION_ITEM) with x and y in natural units
+/// whatever message carried it: degrees in a global frame, metres in a local frame, the raw
+/// param5/param6 otherwise. MISSION_ITEM_INT scales them (degE7, m x 1e4, unscaled) and the legacy
+/// message sends them as float; the conversion is exact both ways for the values each can carry.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MissionItem {
+    pub seq: u16,
+    pub frame: u8,
+    pub command: u16,
+    pub current: bool,
+    pub autocontinue: bool,
+    pub params: [f32; 4],
+    pub x: f64,
+    pub y: f64,
+    pub z: f32,
+    pub mission_type: u8,
+}
+
+impl MissionItem {
+    /// MISSION_ITEM_INT's x/y integer for a natural value in `frame`.
+    pub fn int_xy(frame: u8, v: f64) -> i32 {
+        let scaled = if mav_frame::is_global(frame) {
+            v * 1e7
+        } else if mav_frame::is_local(frame) {
+            v * 1e4
+        } else {
+            v
+        };
+        if scaled.is_nan() { 0 } else { scaled.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32 }
+    }
+
+    /// The natural value of MISSION_ITEM_INT's x/y integer in `frame`.
+    pub fn natural_xy(frame: u8, v: i32) -> f64 {
+        if mav_frame::is_global(frame) {
+            f64::from(v) / 1e7
+        } else if mav_frame::is_local(frame) {
+            f64::from(v) / 1e4
+        } else {
+            f64::from(v)
+        }
+    }
+}
+
 /// A COMMAND_LONG / COMMAND_INT translated into what it asks for. Unused params may arrive as NaN
 /// (MAVSDK) or 0 (pymavlink): the translation tolerates both.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -149,6 +251,12 @@ pub enum Command {
     Takeoff { alt_amsl_m: Option<f64> },
     /// MAV_CMD_NAV_LAND (21).
     Land,
+    /// MAV_CMD_NAV_RETURN_TO_LAUNCH (20): AUTO.RTL.
+    ReturnToLaunch,
+    /// MAV_CMD_MISSION_START (300): AUTO.MISSION from item `first` (p1; 0 = the current item).
+    MissionStart { first: u16 },
+    /// MAV_CMD_DO_SET_MISSION_CURRENT (224): p1 = the item to make current.
+    SetMissionCurrent { seq: u16 },
     /// MAV_CMD_SET_MESSAGE_INTERVAL (511): interval in microseconds, -1 disable, 0 default.
     SetMessageInterval { message_id: u32, interval_us: i64 },
     /// MAV_CMD_GET_MESSAGE_INTERVAL (510).

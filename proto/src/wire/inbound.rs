@@ -6,7 +6,7 @@ use super::frame::{Frame, Rd};
 use super::ids::{self, cmd};
 use crate::signing::SigningKey;
 use crate::types::{
-    AttitudeTarget, Command, CommandRequest, CommandResult, ParamValue, PositionTarget, SetpointFrame,
+    AttitudeTarget, Command, CommandRequest, CommandResult, MissionItem, ParamValue, PositionTarget, SetpointFrame,
     Source, SystemStatus,
 };
 
@@ -34,6 +34,14 @@ pub enum Inbound {
     MissionRequestList { source: Source, mission_type: u8 },
     MissionClearAll { source: Source, mission_type: u8 },
     MissionAck { source: Source, result: u8, mission_type: u8 },
+    /// MISSION_COUNT from the ground: the start of an upload of `count` items.
+    MissionCount { source: Source, count: u16, mission_type: u8 },
+    /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, x/y in natural units.
+    MissionItem { source: Source, item: MissionItem, int: bool },
+    /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST: a download asks for item `seq`.
+    MissionRequest { source: Source, seq: u16, mission_type: u8, int: bool },
+    /// MISSION_SET_CURRENT.
+    MissionSetCurrent { source: Source, seq: u16 },
     /// PING: a request when `target_system == 0` (answer with the same seq/time_usec addressed to
     /// the sender), else a reply to our own ping.
     Ping { source: Source, seq: u32, time_usec: u64, target_system: u8, target_component: u8 },
@@ -59,6 +67,10 @@ impl Inbound {
             | Inbound::MissionRequestList { source, .. }
             | Inbound::MissionClearAll { source, .. }
             | Inbound::MissionAck { source, .. }
+            | Inbound::MissionCount { source, .. }
+            | Inbound::MissionItem { source, .. }
+            | Inbound::MissionRequest { source, .. }
+            | Inbound::MissionSetCurrent { source, .. }
             | Inbound::Ping { source, .. }
             | Inbound::Timesync { source, .. }
             | Inbound::SetupSigning { source, .. } => *source,
@@ -227,6 +239,42 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             check_target(r.u8(0), r.u8(1), own_sysid)?;
             Ok(Inbound::MissionAck { source, result: r.u8(2), mission_type: r.u8(3) })
         }
+        ids::MISSION_COUNT => {
+            check_target(r.u8(2), r.u8(3), own_sysid)?;
+            Ok(Inbound::MissionCount { source, count: r.u16(0), mission_type: r.u8(4) })
+        }
+        ids::MISSION_ITEM | ids::MISSION_ITEM_INT => {
+            check_target(r.u8(32), r.u8(33), own_sysid)?;
+            let int = frame.msg_id() == ids::MISSION_ITEM_INT;
+            let fr = r.u8(34);
+            let (x, y) = if int {
+                (MissionItem::natural_xy(fr, r.i32(16)), MissionItem::natural_xy(fr, r.i32(20)))
+            } else {
+                (f64::from(r.f32(16)), f64::from(r.f32(20)))
+            };
+            let item = MissionItem {
+                seq: r.u16(28),
+                frame: fr,
+                command: r.u16(30),
+                current: r.u8(35) != 0,
+                autocontinue: r.u8(36) != 0,
+                params: [r.f32(0), r.f32(4), r.f32(8), r.f32(12)],
+                x,
+                y,
+                z: r.f32(24),
+                mission_type: r.u8(37),
+            };
+            Ok(Inbound::MissionItem { source, item, int })
+        }
+        ids::MISSION_REQUEST | ids::MISSION_REQUEST_INT => {
+            check_target(r.u8(2), r.u8(3), own_sysid)?;
+            let int = frame.msg_id() == ids::MISSION_REQUEST_INT;
+            Ok(Inbound::MissionRequest { source, seq: r.u16(0), mission_type: r.u8(4), int })
+        }
+        ids::MISSION_SET_CURRENT => {
+            check_target(r.u8(2), r.u8(3), own_sysid)?;
+            Ok(Inbound::MissionSetCurrent { source, seq: r.u16(0) })
+        }
         ids::PING => {
             let (ts, tc) = (r.u8(12), r.u8(13));
             if ts != 0 {
@@ -308,6 +356,15 @@ fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandReques
             Command::Takeoff { alt_amsl_m: if alt.is_nan() { None } else { Some(alt) } }
         }
         cmd::NAV_LAND => Command::Land,
+        cmd::NAV_RETURN_TO_LAUNCH => Command::ReturnToLaunch,
+        cmd::MISSION_START => {
+            let first = if is_unset(p[0]) { 0 } else { int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))? };
+            Command::MissionStart { first: first as u16 }
+        }
+        cmd::DO_SET_MISSION_CURRENT => {
+            let seq = if p[0].is_nan() { 0 } else { int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))? };
+            Command::SetMissionCurrent { seq: seq as u16 }
+        }
         cmd::SET_MESSAGE_INTERVAL => {
             let id = int_param(p[0], 0.0, 16_777_215.0).ok_or_else(|| bad("param1", p[0]))?;
             let iv = if p[1].is_nan() { 0 } else { int_param(p[1], -1.0, 1e12).ok_or_else(|| bad("param2", p[1]))? };

@@ -7,7 +7,7 @@ use super::inbound::{attitude_mask, position_mask};
 use crate::signing::Signer;
 use crate::types::{
     ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    CommandResult, ControllerKind, FlightMode, GlobalPosition, GpsRaw, HomePosition, LandedState, LocalPosition,
+    CommandResult, ControllerKind, FlightMode, GlobalPosition, GpsRaw, HomePosition, LandedState, LocalPosition, MissionItem,
     ParamValue, PositionTarget, SetpointFrame, Severity, SysStatus, Target, VehicleHeartbeat, VfrHud,
 };
 
@@ -50,6 +50,16 @@ pub enum Outbound {
     ParamValue { name: String, value: ParamValue, count: u16, index: u16 },
     MissionCount { count: u16, mission_type: u8, target: Target },
     MissionAck { result: u8, mission_type: u8, target: Target },
+    /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST, either direction.
+    MissionRequest { seq: u16, mission_type: u8, int: bool, target: Target },
+    /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, either direction; the frame is sent as
+    /// the item holds it.
+    MissionItem { item: MissionItem, int: bool, target: Target },
+    /// MISSION_CURRENT: `seq` the active item, `total` items, MISSION_STATE `state`.
+    MissionCurrent { seq: u16, total: u16, state: u8 },
+    MissionItemReached { seq: u16 },
+    /// MISSION_SET_CURRENT (ground side).
+    MissionSetCurrent { seq: u16, target: Target },
     Ping { time_usec: u64, seq: u32, target: Target },
     Timesync { tc1: i64, ts1: i64, target: Target },
     AutopilotVersion(AutopilotVersion),
@@ -94,6 +104,13 @@ impl Outbound {
             O::ParamValue { .. } => ids::PARAM_VALUE,
             O::MissionCount { .. } => ids::MISSION_COUNT,
             O::MissionAck { .. } => ids::MISSION_ACK,
+            O::MissionRequest { int: true, .. } => ids::MISSION_REQUEST_INT,
+            O::MissionRequest { int: false, .. } => ids::MISSION_REQUEST,
+            O::MissionItem { int: true, .. } => ids::MISSION_ITEM_INT,
+            O::MissionItem { int: false, .. } => ids::MISSION_ITEM,
+            O::MissionCurrent { .. } => ids::MISSION_CURRENT,
+            O::MissionItemReached { .. } => ids::MISSION_ITEM_REACHED,
+            O::MissionSetCurrent { .. } => ids::MISSION_SET_CURRENT,
             O::Ping { .. } => ids::PING,
             O::Timesync { .. } => ids::TIMESYNC,
             O::AutopilotVersion(_) => ids::AUTOPILOT_VERSION,
@@ -116,7 +133,12 @@ impl Outbound {
 /// SAFETY_ARMED when armed. Disarmed OFFBOARD = 29, armed = 157.
 pub fn px4_base_mode(mode: FlightMode, armed: bool) -> u8 {
     let flags = match mode {
-        FlightMode::Offboard | FlightMode::AutoTakeoff | FlightMode::AutoLoiter | FlightMode::AutoLand => 4 | 8 | 16,
+        FlightMode::Offboard
+        | FlightMode::AutoTakeoff
+        | FlightMode::AutoLoiter
+        | FlightMode::AutoLand
+        | FlightMode::AutoMission
+        | FlightMode::AutoRtl => 4 | 8 | 16,
         FlightMode::Posctl => 64 | 16 | 8,
     };
     1 | flags | if armed { 128 } else { 0 }
@@ -437,6 +459,44 @@ impl Encoder {
             O::MissionAck { result, mission_type, target } => {
                 w = Wr::new(4);
                 w.u8(0, target.system).u8(1, target.component).u8(2, *result).u8(3, *mission_type);
+            }
+            O::MissionRequest { seq, mission_type, target, .. } => {
+                w = Wr::new(5);
+                w.u16(0, *seq).u8(2, target.system).u8(3, target.component).u8(4, *mission_type);
+            }
+            O::MissionItem { item, int, target } => {
+                w = Wr::new(38);
+                for (k, p) in item.params.iter().enumerate() {
+                    w.f32(4 * k, *p);
+                }
+                if *int {
+                    w.i32(16, MissionItem::int_xy(item.frame, item.x)).i32(20, MissionItem::int_xy(item.frame, item.y));
+                } else {
+                    w.f32(16, item.x as f32).f32(20, item.y as f32);
+                }
+                w.f32(24, item.z)
+                    .u16(28, item.seq)
+                    .u16(30, item.command)
+                    .u8(32, target.system)
+                    .u8(33, target.component)
+                    .u8(34, item.frame)
+                    .u8(35, u8::from(item.current))
+                    .u8(36, u8::from(item.autocontinue))
+                    .u8(37, item.mission_type);
+            }
+            O::MissionCurrent { seq, total, state } => {
+                // seq, then the extensions in declaration order: total, mission_state, mission_mode
+                // (1 = in mission mode is not tracked: 0 unknown).
+                w = Wr::new(6);
+                w.u16(0, *seq).u16(2, *total).u8(4, *state);
+            }
+            O::MissionItemReached { seq } => {
+                w = Wr::new(2);
+                w.u16(0, *seq);
+            }
+            O::MissionSetCurrent { seq, target } => {
+                w = Wr::new(4);
+                w.u16(0, *seq).u8(2, target.system).u8(3, target.component);
             }
             O::Ping { time_usec, seq, target } => {
                 w = Wr::new(14);

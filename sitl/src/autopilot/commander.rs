@@ -5,9 +5,10 @@
 //!
 //! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
 
+use super::mission::{mission_state, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx};
 use super::params::{dll_act, dll_except, gf_act, ApConfig};
 pub use proto::types::{LandedState, Severity};
-use proto::types::{AttitudeTarget, CommandResult, FlightMode, PositionTarget, SystemStatus};
+use proto::types::{AttitudeTarget, CommandResult, FlightMode, MissionItem, PositionTarget, SystemStatus};
 
 /// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -137,6 +138,8 @@ enum FailsafeAction {
     HoldAt([f64; 3]),
     /// AUTO.LAND where the vehicle is.
     Land,
+    /// AUTO.RTL.
+    Return,
 }
 
 /// The commander: mode, arming, and the setpoint it feeds the inner loop.
@@ -183,6 +186,20 @@ pub struct Commander {
     /// COM_OBL_LAND_T's landing; cleared by any other mode change and by disarming): HEARTBEAT
     /// says MAV_STATE_CRITICAL while it is set and the vehicle is armed.
     failsafe_cause: Option<FailsafeCause>,
+    /// The stored mission (MISSION_TYPE_MISSION), as the mission protocol last completed it.
+    plan: Vec<MissionItem>,
+    /// The active mission item, kept across mode changes (PX4 resumes there).
+    mission_seq: u16,
+    /// The last item was done; entering AUTO.MISSION again starts from item 0.
+    mission_finished: bool,
+    /// AUTO.MISSION's progress (only while in that mode).
+    runner: Option<Runner>,
+    /// AUTO.RTL's progress (only while in that mode).
+    rtl: Option<Return>,
+    /// MISSION_ITEM_REACHED to send, in order.
+    reached: Vec<u16>,
+    /// MISSION_CURRENT changed since the last [`Commander::take_mission_current_changed`].
+    mission_current_changed: bool,
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
@@ -251,6 +268,93 @@ impl Commander {
             gf_breached: false,
             gf_target_reported: false,
             failsafe_cause: None,
+            plan: Vec::new(),
+            mission_seq: 0,
+            mission_finished: false,
+            runner: None,
+            rtl: None,
+            reached: Vec::new(),
+            mission_current_changed: false,
+        }
+    }
+
+    /// A new mission from the protocol (`current` = the item flagged current, if any). In
+    /// AUTO.MISSION the vehicle flies on with the new plan from that item (or item 0); an empty
+    /// plan there ends the mission in Hold.
+    pub fn set_plan(&mut self, now: f64, items: Vec<MissionItem>, current: Option<u16>, nav: &NavInput, cfg: &ApConfig) {
+        self.plan = items;
+        self.mission_seq = current.filter(|c| usize::from(*c) < self.plan.len()).unwrap_or(0);
+        self.mission_finished = false;
+        self.mission_current_changed = true;
+        if self.mode == FlightMode::AutoMission {
+            if self.plan.is_empty() {
+                self.say(Severity::Warning, "Mission cleared, holding");
+                self.enter(now, FlightMode::AutoLoiter, nav, cfg);
+            } else {
+                self.runner = Some(Runner::new(self.mission_seq, self.target.euler[2]));
+            }
+        }
+    }
+
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: false when `seq` is not in the mission.
+    pub fn set_mission_current(&mut self, seq: u16) -> bool {
+        if usize::from(seq) >= self.plan.len() {
+            self.say(Severity::Critical, "WPM: WP CURR CMD: Not in list");
+            return false;
+        }
+        self.mission_seq = seq;
+        self.mission_finished = false;
+        self.mission_current_changed = true;
+        if let Some(r) = self.runner.as_mut() {
+            r.set_current(seq);
+        }
+        true
+    }
+
+    /// The stored mission.
+    pub fn plan(&self) -> &[MissionItem] {
+        &self.plan
+    }
+
+    /// MISSION_CURRENT fields: (seq, total, MISSION_STATE).
+    pub fn mission_current(&self) -> (u16, u16, u8) {
+        let total = self.plan.len().min(usize::from(u16::MAX)) as u16;
+        let state = if self.plan.is_empty() {
+            mission_state::NO_MISSION
+        } else if self.mission_finished {
+            mission_state::COMPLETE
+        } else if self.mode == FlightMode::AutoMission && self.armed {
+            mission_state::ACTIVE
+        } else if self.mission_seq > 0 {
+            mission_state::PAUSED
+        } else {
+            mission_state::NOT_STARTED
+        };
+        (self.mission_seq, total, state)
+    }
+
+    /// Items reached since the last call (MISSION_ITEM_REACHED), in order.
+    pub fn take_reached(&mut self) -> Vec<u16> {
+        std::mem::take(&mut self.reached)
+    }
+
+    /// MISSION_CURRENT changed since the last call (send it at once, not only at its rate).
+    pub fn take_mission_current_changed(&mut self) -> bool {
+        std::mem::replace(&mut self.mission_current_changed, false)
+    }
+
+    /// The phase of the active Return (AUTO.RTL), if any.
+    pub fn return_phase(&self) -> Option<ReturnPhase> {
+        self.rtl.as_ref().map(Return::phase)
+    }
+
+    fn limits(&self, cfg: &ApConfig) -> FlightLimits {
+        FlightLimits {
+            cruise: cfg.xy_cruise.max(0.1),
+            v_up: cfg.takeoff_speed,
+            v_down: cfg.land_speed,
+            rtl_alt: cfg.rtl_return_alt,
+            land_floor: self.home.p_n[2].max(0.0) + LAND_BELOW_GROUND_M,
         }
     }
 
@@ -320,6 +424,8 @@ impl Commander {
             (true, _, _) => LandedState::OnGround,
             (false, FlightMode::AutoTakeoff, true) => LandedState::Takeoff,
             (false, FlightMode::AutoLand, true) => LandedState::Landing,
+            (false, FlightMode::AutoMission, true) if self.runner.as_ref().is_some_and(Runner::landing) => LandedState::Landing,
+            (false, FlightMode::AutoRtl, true) if self.return_phase() == Some(ReturnPhase::Descend) => LandedState::Landing,
             (false, _, _) => LandedState::InAir,
         }
     }
@@ -408,7 +514,7 @@ impl Commander {
         if self.gf_breached || cfg.gf_action == gf_act::NONE || !self.armed || self.landed {
             return;
         }
-        if self.mode == FlightMode::AutoLand {
+        if matches!(self.mode, FlightMode::AutoLand | FlightMode::AutoRtl) {
             return;
         }
         self.gf_breached = true;
@@ -426,14 +532,7 @@ impl Commander {
                 let at = self.clamp_inside(nav.p_n, cfg);
                 self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::HoldAt(at), "hold at fence");
             }
-            gf_act::RETURN => self.failsafe(
-                now,
-                nav,
-                cfg,
-                FailsafeCause::Geofence,
-                FailsafeAction::Land,
-                "land (no Return)",
-            ),
+            gf_act::RETURN => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Return, "return"),
             gf_act::LAND => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Land, "land"),
             // WARNING: the text above is the whole action.
             _ => {}
@@ -473,11 +572,12 @@ impl Commander {
         if !self.gcs_lost || self.dll_handled {
             return;
         }
-        if !self.armed || self.landed || self.mode == FlightMode::AutoLand {
+        if !self.armed || self.landed || matches!(self.mode, FlightMode::AutoLand | FlightMode::AutoRtl) {
             return;
         }
         let excepted = match self.mode {
             FlightMode::Offboard => cfg.dll_except & dll_except::OFFBOARD != 0,
+            FlightMode::AutoMission => cfg.dll_except & dll_except::MISSION != 0,
             FlightMode::AutoLoiter | FlightMode::AutoTakeoff => cfg.dll_except & dll_except::AUTO_MODES != 0,
             _ => false,
         };
@@ -492,7 +592,7 @@ impl Commander {
         self.dll_handled = true;
         let (action, what) = match cfg.nav_dll_act {
             dll_act::HOLD => (FailsafeAction::Hold, "hold"),
-            dll_act::RETURN => (FailsafeAction::Land, "land (no Return)"),
+            dll_act::RETURN => (FailsafeAction::Return, "return"),
             dll_act::LAND => (FailsafeAction::Land, "land"),
             // NONE is handled above; the others are refused by the parameter table.
             _ => return,
@@ -596,9 +696,29 @@ impl Commander {
                 self.land_xy_yaw = ([nav.p_n[0], nav.p_n[1]], nav.euler[2]);
                 self.land_z_sp = nav.p_n[2];
             }
+            FlightMode::AutoMission => {
+                if self.mission_finished {
+                    self.mission_seq = 0;
+                    self.mission_finished = false;
+                    self.mission_current_changed = true;
+                }
+                // Legs start from the setpoint being flown, so the switch does not jump.
+                self.target = if self.armed && !self.landed { self.target } else { hold_at(nav.p_n, nav.euler[2]) };
+                self.runner = Some(Runner::new(self.mission_seq, self.target.euler[2]));
+            }
+            FlightMode::AutoRtl => {
+                let lim = self.limits(cfg);
+                self.rtl = Some(Return::new(nav.p_n, nav.euler[2], self.home.p_n, &lim));
+            }
         }
         if mode != FlightMode::AutoTakeoff {
             self.climb = None;
+        }
+        if mode != FlightMode::AutoMission {
+            self.runner = None;
+        }
+        if mode != FlightMode::AutoRtl {
+            self.rtl = None;
         }
         // Any mode change (a command, or the failsafe itself, which sets it again) ends the
         // failsafe hold timer and the failsafe state.
@@ -627,6 +747,14 @@ impl Commander {
             FlightMode::AutoTakeoff => self.takeoff(now, None, nav, cfg),
             FlightMode::AutoLand if !self.armed => {
                 self.say(Severity::Warning, "Land denied: disarmed");
+                CommandResult::TemporarilyRejected
+            }
+            FlightMode::AutoRtl if !self.armed => {
+                self.say(Severity::Warning, "Return denied: disarmed");
+                CommandResult::TemporarilyRejected
+            }
+            FlightMode::AutoMission if self.plan.is_empty() => {
+                self.say(Severity::Critical, "Mission mode not available: no mission");
                 CommandResult::TemporarilyRejected
             }
             _ => {
@@ -658,9 +786,15 @@ impl Commander {
             self.disarm("Disarmed");
             return CommandResult::Accepted;
         }
-        if self.mode == FlightMode::AutoLand && self.landed {
-            // After an auto-disarm the vehicle sits in AUTO.LAND; arming again means "fly from
-            // here", so it re-arms in Hold (MAVSDK/QGC scripts arm again without a mode change).
+        let done_here = match self.mode {
+            FlightMode::AutoLand | FlightMode::AutoRtl => true,
+            FlightMode::AutoMission => self.mission_finished,
+            _ => false,
+        };
+        if done_here && self.landed {
+            // After an auto-disarm the vehicle sits in AUTO.LAND (or a finished Return or
+            // mission); arming again means "fly from here", so it re-arms in Hold (MAVSDK/QGC
+            // scripts arm again without a mode change; PX4 sets Hold before arming there).
             self.enter(now, FlightMode::AutoLoiter, nav, cfg);
         }
         if !force {
@@ -794,7 +928,8 @@ impl Commander {
 
     fn offboard_failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
         let (action, what) = match cfg.obl_rc_act {
-            4 | 3 | 6 | 7 => (FailsafeAction::Land, "land"),
+            3 => (FailsafeAction::Return, "return"),
+            4 | 6 | 7 => (FailsafeAction::Land, "land"),
             5 => (FailsafeAction::Hold, "hold"),
             _ => (FailsafeAction::PositionHold, "position hold"),
         };
@@ -813,8 +948,9 @@ impl Commander {
         let mode = match action {
             FailsafeAction::PositionHold => FlightMode::Posctl,
             FailsafeAction::Hold | FailsafeAction::HoldAt(_) => FlightMode::AutoLoiter,
-            FailsafeAction::Land if !self.armed => FlightMode::Posctl,
+            FailsafeAction::Land | FailsafeAction::Return if !self.armed => FlightMode::Posctl,
             FailsafeAction::Land => FlightMode::AutoLand,
+            FailsafeAction::Return => FlightMode::AutoRtl,
         };
         if !(is_hold(mode) && mode == self.mode) {
             let timer = self.failsafe_hold_since;
@@ -870,6 +1006,8 @@ impl Commander {
             FlightMode::AutoTakeoff => self.takeoff_target(now, nav, cfg),
             FlightMode::AutoLand => self.land_target(dt, cfg),
             FlightMode::Offboard => self.offboard_target(now, dt, cfg),
+            FlightMode::AutoMission => self.mission_target(now, dt, nav, cfg),
+            FlightMode::AutoRtl => self.rtl_target(dt, cfg),
         };
         self.target = target;
         target
@@ -905,6 +1043,72 @@ impl Commander {
             euler: [0.0, 0.0, c.yaw],
             ..Target::default()
         }
+    }
+
+    /// AUTO.MISSION: the runner's setpoint. Disarmed on the ground it waits where the vehicle
+    /// is and plans the active item afresh at arming; a landing item keeps running so that it
+    /// sees the disarm that completes it.
+    fn mission_target(&mut self, now: f64, dt: f64, nav: &NavInput, cfg: &ApConfig) -> Target {
+        let lim = self.limits(cfg);
+        let ctx = RunnerCtx {
+            now,
+            dt,
+            p_n: nav.p_n,
+            sp: self.target.p_n,
+            yaw: self.target.euler[2],
+            landed: self.landed,
+            armed: self.armed,
+            home_p: self.home.p_n,
+            home_lat: self.home.lat_deg,
+            home_lon: self.home.lon_deg,
+            home_alt: self.home.alt_amsl_m,
+            acc_rad: cfg.nav_acc_rad,
+        };
+        let Some(r) = self.runner.as_mut() else { return self.hold };
+        if !self.armed && !r.landing() {
+            if !r.finished() {
+                r.set_current(r.current);
+                r.take_current_changed();
+            }
+            return hold_at(nav.p_n, nav.euler[2]);
+        }
+        let out = r.step(&self.plan, &ctx, &lim);
+        let reached = r.take_reached();
+        let changed = r.take_current_changed();
+        let (seq, finished) = (r.current, r.finished());
+        for s in &reached {
+            let text = format!("Mission item {s} reached");
+            self.say(Severity::Info, text);
+        }
+        self.reached.extend(reached);
+        if changed || seq != self.mission_seq || finished != self.mission_finished {
+            self.mission_current_changed = true;
+        }
+        if finished && !self.mission_finished {
+            self.say(Severity::Info, "Mission finished");
+        }
+        self.mission_seq = seq;
+        self.mission_finished = finished;
+        Target { p_n: out.p_n, v_ff_n: out.v_ff_n, a_ff_n: out.a_ff_n, euler: [0.0, 0.0, out.yaw], ..Target::default() }
+    }
+
+    /// AUTO.RTL: climb, home, descend ([`Return`]).
+    fn rtl_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {
+        let lim = self.limits(cfg);
+        let descending = self.armed && !self.landed;
+        let Some(r) = self.rtl.as_mut() else { return self.hold };
+        let before = r.phase();
+        let out = r.step(dt, &lim, descending);
+        let after = r.phase();
+        if before != after {
+            let text = match after {
+                ReturnPhase::Home => "Return: flying home",
+                ReturnPhase::Descend => "Return: landing",
+                ReturnPhase::Climb => "Return: climbing",
+            };
+            self.say(Severity::Info, text);
+        }
+        Target { p_n: out.p_n, v_ff_n: out.v_ff_n, a_ff_n: out.a_ff_n, euler: [0.0, 0.0, out.yaw], ..Target::default() }
     }
 
     fn land_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {

@@ -19,6 +19,7 @@
 //! ```
 
 pub mod commander;
+pub mod mission;
 pub mod params;
 pub mod telemetry;
 
@@ -26,6 +27,7 @@ pub use commander::{
     euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
     MAV_TYPE_GCS,
 };
+pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
 pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
@@ -64,6 +66,7 @@ pub struct Autopilot {
     params: ParamTable,
     links: Vec<RateScheduler>,
     extra_events: Vec<Event>,
+    mission: MissionProtocol,
 }
 
 impl Autopilot {
@@ -74,7 +77,43 @@ impl Autopilot {
             params: ParamTable::new(config),
             links: (0..n_links).map(|_| RateScheduler::new(now)).collect(),
             extra_events: Vec::new(),
+            mission: MissionProtocol::default(),
         }
+    }
+
+    /// The mission microservice (feed it the mission messages, with wall-clock seconds).
+    pub fn mission_mut(&mut self) -> &mut MissionProtocol {
+        &mut self.mission
+    }
+
+    pub fn mission(&self) -> &MissionProtocol {
+        &self.mission
+    }
+
+    /// Hands completed uploads and clears to the commander (call after feeding the protocol).
+    pub fn apply_plan_changes(&mut self, now: f64, nav: &NavInput) {
+        let ap = self.params.config().ap.clone();
+        for c in self.mission.take_changes() {
+            if c.mission_type == proto::types::mission_type::MISSION {
+                let items = self.mission.store().mission.clone();
+                self.commander.set_plan(now, items, c.current, nav, &ap);
+            }
+        }
+    }
+
+    /// MISSION_SET_CURRENT.
+    pub fn set_mission_current(&mut self, seq: u16) -> bool {
+        self.commander.set_mission_current(seq)
+    }
+
+    /// MISSION_ITEM_REACHED to send since the last call.
+    pub fn take_reached(&mut self) -> Vec<u16> {
+        self.commander.take_reached()
+    }
+
+    /// MISSION_CURRENT changed since the last call.
+    pub fn take_mission_current_changed(&mut self) -> bool {
+        self.commander.take_mission_current_changed()
     }
 
     pub fn commander(&self) -> &Commander {
@@ -120,6 +159,18 @@ impl Autopilot {
             },
             Command::Takeoff { alt_amsl_m } => CommandReply::just(self.commander.takeoff(now, alt_amsl_m, nav, &ap)),
             Command::Land => CommandReply::just(self.commander.land(now, nav, &ap)),
+            Command::ReturnToLaunch => CommandReply::just(self.commander.set_mode(now, FlightMode::AutoRtl, nav, &ap)),
+            Command::MissionStart { first } => {
+                if first > 0 && !self.commander.set_mission_current(first) {
+                    return CommandReply::just(CommandResult::Denied);
+                }
+                CommandReply::just(self.commander.set_mode(now, FlightMode::AutoMission, nav, &ap))
+            }
+            Command::SetMissionCurrent { seq } => CommandReply::just(if self.commander.set_mission_current(seq) {
+                CommandResult::Accepted
+            } else {
+                CommandResult::Denied
+            }),
             Command::SetMessageInterval { message_id, interval_us } => match self.links.get_mut(link) {
                 Some(s) => match s.set_interval_us(now, message_id, interval_us) {
                     Ok(()) => CommandReply::just(CommandResult::Accepted),
@@ -202,12 +253,7 @@ impl Autopilot {
     /// change, if any, that the runtime must apply to the vehicle.
     pub fn param_set(&mut self, name: &str, value: ParamValue) -> (Option<usize>, Option<ParamChange>) {
         match self.params.set(name, value) {
-            Ok(change) => {
-                if let Some(text) = self.params.config().ap.action_note(name) {
-                    self.extra_events.push(Event::StatusText { severity: Severity::Notice, text });
-                }
-                (Some(change.index), Some(change))
-            }
+            Ok(change) => (Some(change.index), Some(change)),
             Err(e) => {
                 self.extra_events.push(Event::StatusText { severity: Severity::Warning, text: format!("Param set refused: {e}") });
                 (self.params.index_of(name), None)

@@ -17,7 +17,7 @@ pub struct ApConfig {
     pub rc_in_mode: i32,
     /// COM_OF_LOSS_T (s): offboard setpoint silence before the failsafe; also the freshness window.
     pub of_loss_t: f64,
-    /// COM_OBL_RC_ACT: offboard-loss action (0..2 position hold, 3/4/6/7 land, 5 loiter).
+    /// COM_OBL_RC_ACT: offboard-loss action (0..2 position hold, 3 Return, 4/6/7 land, 5 loiter).
     pub obl_rc_act: i32,
     /// COM_DISARM_LAND (s): auto-disarm delay after landing; <= 0 disables.
     pub disarm_land: f64,
@@ -27,10 +27,12 @@ pub struct ApConfig {
     pub takeoff_speed: f64,
     /// MPC_LAND_SPEED (m/s): descent speed of AUTO.LAND.
     pub land_speed: f64,
-    /// MPC_XY_CRUISE (m/s): exposed for MAVSDK; unused by this vehicle.
+    /// MPC_XY_CRUISE (m/s): speed of mission and Return legs (DO_CHANGE_SPEED overrides it).
     pub xy_cruise: f64,
-    /// RTL_RETURN_ALT (m): exposed for MAVSDK; unused (no RTL mode).
+    /// RTL_RETURN_ALT (m above home): Return climbs to it first (or stays higher).
     pub rtl_return_alt: f64,
+    /// NAV_ACC_RAD (m): acceptance radius of mission waypoints whose param2 is 0.
+    pub nav_acc_rad: f64,
     /// GF_MAX_HOR_DIST (m from home); 0 disables.
     pub gf_max_hor: f64,
     /// GF_MAX_VER_DIST (m above home); 0 disables.
@@ -44,8 +46,8 @@ pub struct ApConfig {
     /// one was heard) before the data link counts as lost. PX4: INT32, 10, 5..300; 1 s allowed here
     /// so sped-up simulations can test it quickly.
     pub dl_loss_t: f64,
-    /// NAV_DLL_ACT: data-link-loss action, PX4 values: 0 none (PX4 default), 1 hold, 2 return (no
-    /// Return mode here: lands, and says so), 3 land. 5 terminate and 6 lockdown are refused
+    /// NAV_DLL_ACT: data-link-loss action, PX4 values: 0 none (PX4 default), 1 hold, 2 Return,
+    /// 3 land. 5 terminate and 6 lockdown are refused
     /// (this vehicle has no flight termination).
     pub nav_dll_act: i32,
     /// COM_DLL_EXCEPT bitmask (PX4): modes in which data-link loss triggers no action. Bit 1 auto
@@ -53,7 +55,7 @@ pub struct ApConfig {
     /// cruise) are accepted and have no mode to apply to here.
     pub dll_except: i32,
     /// GF_ACTION: geofence breach action by the vehicle's own position, PX4 values: 0 none,
-    /// 1 warning, 2 hold at the fence (PX4 default), 3 return (lands here, and says so), 5 land.
+    /// 1 warning, 2 hold at the fence (PX4 default), 3 Return, 5 land.
     /// 4 terminate is refused.
     pub gf_action: i32,
 }
@@ -87,7 +89,7 @@ pub mod dll_except {
 
 impl ApConfig {
     /// Refuses the failsafe actions this vehicle cannot perform (PARAM_SET and params files get
-    /// the reason; the old value stays). Mapped values are accepted: see [`ApConfig::action_note`].
+    /// the reason; the old value stays).
     ///
     /// # Errors
     /// Why the value is not supported.
@@ -96,29 +98,15 @@ impl ApConfig {
             dll_act::NONE | dll_act::HOLD | dll_act::RETURN | dll_act::LAND => {}
             dll_act::TERMINATE | dll_act::LOCKDOWN => {
                 let what = if self.nav_dll_act == dll_act::TERMINATE { "terminate" } else { "lockdown" };
-                return Err(format!("{} ({what}) not supported, use 1 hold or 3 land", self.nav_dll_act));
+                return Err(format!("{} ({what}) not supported, use 1 hold, 2 return or 3 land", self.nav_dll_act));
             }
             v => return Err(format!("{v} not a PX4 value (0 none, 1 hold, 2 return, 3 land)")),
         }
         match self.gf_action {
             gf_act::TERMINATE => {
-                Err("4 (terminate) not supported, use 2 hold or 5 land".to_string())
+                Err("4 (terminate) not supported, use 2 hold, 3 return or 5 land".to_string())
             }
             _ => Ok(()),
-        }
-    }
-
-    /// The STATUSTEXT for an accepted value that this vehicle maps onto another action
-    /// (Return -> Land: there is no Return mode), so the mapping is never silent.
-    pub fn action_note(&self, name: &str) -> Option<String> {
-        match name {
-            "NAV_DLL_ACT" if self.nav_dll_act == dll_act::RETURN => {
-                Some("NAV_DLL_ACT 2: no Return mode, will land".to_string())
-            }
-            "GF_ACTION" if self.gf_action == gf_act::RETURN => {
-                Some("GF_ACTION 3: no Return mode, will land".to_string())
-            }
-            _ => None,
         }
     }
 }
@@ -146,6 +134,7 @@ impl Default for ApConfig {
             land_speed: 0.7,
             xy_cruise: 5.0,
             rtl_return_alt: 30.0,
+            nav_acc_rad: 2.0,
             gf_max_hor: 500.0,
             gf_max_ver: 120.0,
             obl_land_t: 0.0,
@@ -363,6 +352,7 @@ fn all_defs() -> Vec<ParamDef> {
         real!("MPC_LAND_SPEED", 0.1, 10.0, Autopilot, |c| c.ap.land_speed),
         real!("MPC_XY_CRUISE", 0.0, 50.0, Autopilot, |c| c.ap.xy_cruise),
         real!("RTL_RETURN_ALT", 0.0, 1000.0, Autopilot, |c| c.ap.rtl_return_alt),
+        real!("NAV_ACC_RAD", 0.05, 200.0, Autopilot, |c| c.ap.nav_acc_rad),
         real!("GF_MAX_HOR_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_hor),
         real!("GF_MAX_VER_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_ver),
         // Vehicle (paper Table I and actuator limits).

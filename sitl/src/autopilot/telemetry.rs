@@ -18,10 +18,11 @@ pub enum Stream {
     ServoOutputRaw,
     PositionTargetLocalNed,
     AttitudeTarget,
+    MissionCurrent,
 }
 
 impl Stream {
-    pub const ALL: [Stream; 15] = [
+    pub const ALL: [Stream; 16] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::ExtendedSysState,
@@ -37,6 +38,7 @@ impl Stream {
         Stream::ServoOutputRaw,
         Stream::PositionTargetLocalNed,
         Stream::AttitudeTarget,
+        Stream::MissionCurrent,
     ];
 
     /// MAVLink message id (common.xml).
@@ -57,6 +59,7 @@ impl Stream {
             Stream::ServoOutputRaw => 36,
             Stream::PositionTargetLocalNed => 85,
             Stream::AttitudeTarget => 83,
+            Stream::MissionCurrent => 42,
         }
     }
 
@@ -83,6 +86,7 @@ impl Stream {
             Stream::ServoOutputRaw => 10.0,
             Stream::PositionTargetLocalNed => 10.0,
             Stream::AttitudeTarget => 10.0,
+            Stream::MissionCurrent => 1.0,
         }
     }
 

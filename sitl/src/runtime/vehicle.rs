@@ -4,7 +4,7 @@
 
 use super::link::{Link, Tlog};
 use crate::autopilot::{
-    Autopilot, Config, Event, Home, NavInput, OneShot, ParamGroup, SetpointReject, Stream,
+    Autopilot, Config, Event, Home, MissionMsg, NavInput, OneShot, ParamGroup, SetpointReject, Stream,
 };
 use crate::core::Vehicle;
 use proto::types::{
@@ -49,6 +49,9 @@ pub struct Slot {
     signing_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
+    /// Origin of the mission protocol's clock: its retries and timeouts are the ground station's
+    /// wall-clock patience, whatever the speed-up.
+    mission_t0: Instant,
 }
 
 fn nav_of(v: &Vehicle) -> NavInput {
@@ -103,6 +106,7 @@ impl Slot {
             malformed_report_t: 0.0,
             signing_reported: 0,
             unix_start_us,
+            mission_t0: Instant::now(),
         };
         slot.apply_link_faults();
         Ok(slot)
@@ -269,12 +273,38 @@ impl Slot {
                 self.flush_events(t, now);
             }
             Inbound::MissionRequestList { source, mission_type } => {
-                let target = MavTarget { system: source.sysid, component: source.compid };
-                self.send(link, &Outbound::MissionCount { count: 0, mission_type, target }, t, now);
+                let w = self.mission_clock(now);
+                self.ap.mission_mut().on_request_list(w, link, source, mission_type);
+                self.flush_mission(t, now);
             }
             Inbound::MissionClearAll { source, mission_type } => {
-                let target = MavTarget { system: source.sysid, component: source.compid };
-                self.send(link, &Outbound::MissionAck { result: 0, mission_type, target }, t, now);
+                self.ap.mission_mut().on_clear_all(link, source, mission_type);
+                self.flush_mission(t, now);
+            }
+            Inbound::MissionAck { source, result, mission_type } => {
+                let w = self.mission_clock(now);
+                self.ap.mission_mut().on_ack(w, link, source, result, mission_type);
+                self.flush_mission(t, now);
+            }
+            Inbound::MissionCount { source, count, mission_type } => {
+                let w = self.mission_clock(now);
+                self.ap.mission_mut().on_count(w, link, source, count, mission_type);
+                self.flush_mission(t, now);
+            }
+            Inbound::MissionItem { source, item, int } => {
+                let w = self.mission_clock(now);
+                self.ap.mission_mut().on_item(w, link, source, &item, int);
+                self.flush_mission(t, now);
+            }
+            Inbound::MissionRequest { source, seq, mission_type, int } => {
+                let w = self.mission_clock(now);
+                self.ap.mission_mut().on_request(w, link, source, seq, mission_type, int);
+                self.flush_mission(t, now);
+            }
+            Inbound::MissionSetCurrent { seq, .. } => {
+                self.ap.set_mission_current(seq);
+                self.flush_mission(t, now);
+                self.flush_events(t, now);
             }
             Inbound::Ping { source, seq, time_usec, target_system, .. } => {
                 if target_system == 0 {
@@ -294,9 +324,37 @@ impl Slot {
             // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
             // --signing-key (a key sent over UDP would travel in clear text; §8.1 wants a secure
             // link, and the tlog never records it).
-            Inbound::MissionAck { .. }
-            | Inbound::SetupSigning { .. }
+            Inbound::SetupSigning { .. }
             | Inbound::Other(_) => {}
+        }
+    }
+
+    fn mission_clock(&self, now: Instant) -> f64 {
+        now.saturating_duration_since(self.mission_t0).as_secs_f64()
+    }
+
+    /// Sends what the mission protocol asked for (each reply on the link its partner used), hands
+    /// a completed upload to the commander, and announces mission progress on every link.
+    fn flush_mission(&mut self, t: f64, now: Instant) {
+        let nav = nav_of(&self.vehicle);
+        self.ap.apply_plan_changes(t, &nav);
+        for r in self.ap.mission_mut().take_replies() {
+            let target = MavTarget { system: r.to.sysid, component: r.to.compid };
+            let msg = match r.msg {
+                MissionMsg::Count { count, mission_type } => Outbound::MissionCount { count, mission_type, target },
+                MissionMsg::Request { seq, mission_type, int } => Outbound::MissionRequest { seq, mission_type, int, target },
+                MissionMsg::Item { item, int } => Outbound::MissionItem { item, int, target },
+                MissionMsg::Ack { result, mission_type } => Outbound::MissionAck { result, mission_type, target },
+                MissionMsg::Text(text) => Outbound::StatusText { severity: proto::types::Severity::Critical, text },
+            };
+            self.send(r.link, &msg, t, now);
+        }
+        for seq in self.ap.take_reached() {
+            self.send_all(&Outbound::MissionItemReached { seq }, t, now);
+        }
+        if self.ap.take_mission_current_changed() {
+            let msg = self.build(Stream::MissionCurrent, t);
+            self.send_all(&msg, t, now);
         }
     }
 
@@ -349,6 +407,9 @@ impl Slot {
         let t1 = t + dt;
         let current = if self.vehicle.armed() { 10.0 } else { 0.3 };
         self.consumed_mah += current * dt / 3.6;
+        let w = self.mission_clock(now);
+        self.ap.mission_mut().tick(w);
+        self.flush_mission(t1, now);
         self.flush_events(t1, now);
         for link in 0..self.links.len() {
             let mut due = std::mem::take(&mut self.due);
@@ -451,6 +512,10 @@ impl Slot {
                 Outbound::SysStatus(status)
             }
             Stream::ExtendedSysState => Outbound::ExtendedSysState { landed_state: c.landed_state() },
+            Stream::MissionCurrent => {
+                let (seq, total, state) = c.mission_current();
+                Outbound::MissionCurrent { seq, total, state }
+            }
             Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
             Stream::AttitudeQuaternion => Outbound::AttitudeQuaternion(AttitudeQuaternion {
                 time_boot_ms: ms(t),
