@@ -2,7 +2,7 @@
 //! only after a MAV_TYPE_GCS heartbeat was heard and then none for COM_DL_LOSS_T (checked one
 //! physics step before and after the bound); the action is a mode change like the offboard-loss
 //! failsafe; an offboard computer's own heartbeats never count; the regain is announced; values
-//! this vehicle cannot do are refused or mapped aloud. Sim time, perfect-tracker vehicle.
+//! this vehicle cannot do are refused. Sim time, perfect-tracker vehicle.
 
 mod autopilot_common;
 use autopilot_common::*;
@@ -99,12 +99,14 @@ fn land_action_lands_and_disarms() {
 }
 
 #[test]
-fn return_is_mapped_to_land_and_said_so() {
+fn return_action_returns_home_lands_and_disarms() {
     let (mut h, t_last) = offboard_with_gcs(Config::default(), 2);
-    assert!(h.events.iter().any(|e| e == "NAV_DLL_ACT 2: no Return mode, will land"), "{:?}", h.events);
     fly_until(&mut h, t_last + 5.0 + DT, true, None);
-    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand);
-    assert!(h.events.iter().any(|e| e == "Failsafe: GCS lost, activating land (no Return)"));
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoRtl);
+    assert!(h.events.iter().any(|e| e == "Failsafe: GCS lost, activating return"), "{:?}", h.events);
+    assert!(h.run_until(120.0, |h| !h.ap.commander().armed()));
+    let p = h.nav.p_n;
+    assert!(p[0].hypot(p[1]) < 1e-6, "landed at home: {p:?}");
 }
 
 #[test]
