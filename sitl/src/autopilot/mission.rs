@@ -131,13 +131,12 @@ impl Default for MissionProtocol {
     }
 }
 
-/// The frame as sent in the chosen message: the _INT global frames in MISSION_ITEM_INT and the
-/// float ones in MISSION_ITEM, as PX4 rewrites them on download.
+/// The frame as sent in the chosen message: as stored in MISSION_ITEM_INT (current MAVLink
+/// prefers the plain global frames there and deprecates the _INT ones, so both come back as
+/// uploaded), and the float frames in the legacy MISSION_ITEM, whose x/y are floats.
 fn frame_for(frame: u8, int: bool) -> u8 {
     use mav_frame as f;
     match (frame, int) {
-        (f::GLOBAL, true) => f::GLOBAL_INT,
-        (f::GLOBAL_RELATIVE_ALT, true) => f::GLOBAL_RELATIVE_ALT_INT,
         (f::GLOBAL_INT, false) => f::GLOBAL,
         (f::GLOBAL_RELATIVE_ALT_INT, false) => f::GLOBAL_RELATIVE_ALT,
         (other, _) => other,
@@ -1033,8 +1032,8 @@ mod tests {
         p.on_request(1.1, 0, GCS, 0, 0, true);
         let r = p.take_replies();
         let MissionMsg::Item { item, int: true } = r[0].msg else { panic!("{r:?}") };
-        // The _INT frame in MISSION_ITEM_INT, as PX4 rewrites it.
-        assert_eq!(item.frame, mav_frame::GLOBAL_RELATIVE_ALT_INT);
+        // MISSION_ITEM_INT carries the frame as uploaded.
+        assert_eq!(item.frame, mav_frame::GLOBAL_RELATIVE_ALT);
         assert_eq!(item.x, 47.1);
         // A repeated request (our item lost) is answered again; a jump aborts.
         p.on_request(1.2, 0, GCS, 0, 0, true);
@@ -1042,6 +1041,16 @@ mod tests {
         p.on_request(1.3, 0, GCS, 1, 0, false);
         let r = p.take_replies();
         assert!(matches!(r[0].msg, MissionMsg::Item { int: false, .. }));
+        let mut p2 = MissionProtocol::default();
+        let mut g = wp(0, 47.0);
+        g.frame = mav_frame::GLOBAL_RELATIVE_ALT_INT;
+        upload(&mut p2, &[g], 0.0);
+        p2.take_replies();
+        p2.on_request_list(0.0, 0, GCS, 0);
+        p2.on_request(0.0, 0, GCS, 0, 0, false);
+        let r = p2.take_replies();
+        // The legacy float message gets the float frame.
+        assert!(matches!(r[1].msg, MissionMsg::Item { item: MissionItem { frame: mav_frame::GLOBAL_RELATIVE_ALT, .. }, int: false }), "{r:?}");
         p.on_ack(1.4, 0, GCS, 0, 0);
         assert!(!p.busy());
         p.on_request_list(2.0, 0, GCS, 0);
