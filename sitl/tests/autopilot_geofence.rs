@@ -169,17 +169,23 @@ fn warning_only_and_none_keep_the_mode() {
 }
 
 #[test]
-fn land_and_mapped_return_land_there() {
+fn land_lands_there_and_return_returns_home() {
     for action in [5, 3] {
         let mut h = offboard_at_sp(Config::default());
         assert!(set(&mut h, "GF_ACTION", ParamValue::Int32(action)));
-        if action == 3 {
-            assert!(h.events.iter().any(|e| e.starts_with("GF_ACTION 3") && e.contains("land")), "{:?}", h.events);
-        }
         assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
         h.step();
-        assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand, "GF_ACTION {action}");
-        assert!(h.run_until(30.0, |h| !h.ap.commander().armed()));
+        let want = if action == 5 { FlightMode::AutoLand } else { FlightMode::AutoRtl };
+        assert_eq!(h.ap.commander().mode(), want, "GF_ACTION {action}");
+        let xy = [h.nav.p_n[0], h.nav.p_n[1]];
+        // Return: RTL_RETURN_ALT (30 m) up at 1.5 m/s, home, down at 0.7 m/s.
+        assert!(h.run_until(120.0, |h| !h.ap.commander().armed()));
+        if action == 5 {
+            assert!((h.nav.p_n[0] - xy[0]).hypot(h.nav.p_n[1] - xy[1]) < 1e-6, "landed where it was");
+        } else {
+            assert!(hor(h.nav.p_n) < 1e-6, "returned home: {:?}", h.nav.p_n);
+            assert!(h.events.iter().any(|e| e == "Failsafe: geofence, activating return"), "{:?}", h.events);
+        }
     }
 }
 

@@ -203,3 +203,14 @@ fn mission_flight_is_deterministic() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn return_altitude_stays_inside_the_vertical_fence() {
+    let mut h = hovering_at(10.0, 3.0);
+    set_real(&mut h, "GF_MAX_VER_DIST", 6.0);
+    set_real(&mut h, "RTL_RETURN_ALT", 30.0);
+    assert_eq!(h.cmd(Command::ReturnToLaunch), CommandResult::Accepted);
+    let (max_up, _) = fly_return(&mut h);
+    assert!((max_up - (6.0 - sitl::autopilot::GF_HOLD_INSIDE_M)).abs() < 1e-6, "{max_up}");
+    assert!(!h.ap.commander().armed());
+}

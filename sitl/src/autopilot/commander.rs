@@ -353,7 +353,12 @@ impl Commander {
             cruise: cfg.xy_cruise.max(0.1),
             v_up: cfg.takeoff_speed,
             v_down: cfg.land_speed,
-            rtl_alt: cfg.rtl_return_alt,
+            // A Return never climbs out of the fence (GF_MAX_VER_DIST less the hold margin).
+            rtl_alt: if cfg.gf_max_ver > 0.0 {
+                cfg.rtl_return_alt.min((cfg.gf_max_ver - GF_HOLD_INSIDE_M).max(0.5 * cfg.gf_max_ver))
+            } else {
+                cfg.rtl_return_alt
+            },
             land_floor: self.home.p_n[2].max(0.0) + LAND_BELOW_GROUND_M,
         }
     }
