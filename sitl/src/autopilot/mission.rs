@@ -243,6 +243,11 @@ impl MissionProtocol {
 
     /// MISSION_COUNT from the ground: start an upload (count 0 clears the plan).
     pub fn on_count(&mut self, now: f64, link: usize, from: Source, count: u16, ty: u8) {
+        if matches!(&self.transfer, Transfer::Sending(d) if d.next == d.count) {
+            // Every item of a download went out and only its MISSION_ACK is missing (some
+            // clients never send it): that download is over, as PX4 treats a new list request.
+            self.transfer = Transfer::Idle;
+        }
         match &mut self.transfer {
             Transfer::Idle => {}
             Transfer::Receiving(u) if u.partner == from && u.next == 0 => {
@@ -1082,6 +1087,26 @@ mod tests {
         upload(&mut p, &[wp(0, 1.0)], 0.0);
         p.on_count(0.0, 1, GCS, 0, 0);
         assert!(p.store().mission.is_empty());
+    }
+
+    #[test]
+    fn upload_after_a_download_whose_ack_was_lost() {
+        let mut p = MissionProtocol::default();
+        upload(&mut p, &[wp(0, 1.0)], 0.0);
+        p.on_request_list(0.0, 1, GCS, 0);
+        p.on_request(0.0, 1, GCS, 0, 0, true);
+        p.take_replies();
+        // No MISSION_ACK: a new upload still starts.
+        p.on_count(0.1, 1, GCS, 1, 0);
+        assert_eq!(requests(&mut p), vec![0]);
+        // While items are still to be sent, an upload is refused (busy), as PX4.
+        let mut q = MissionProtocol::default();
+        upload(&mut q, &[wp(0, 1.0), wp(1, 2.0)], 0.0);
+        q.on_request_list(0.0, 1, GCS, 0);
+        q.on_request(0.0, 1, GCS, 0, 0, true);
+        q.take_replies();
+        q.on_count(0.1, 1, GCS, 1, 0);
+        assert_eq!(acks(&mut q), vec![mission_result::ERROR]);
     }
 
     #[test]
