@@ -6,27 +6,91 @@
 
 mod autopilot_common;
 use autopilot_common::*;
-use proto::types::{mav_frame, Command, CommandResult, FlightMode, MissionItem, ParamValue, Source};
+use proto::types::{
+    mav_frame, Command, CommandResult, FlightMode, MissionItem, ParamValue, Source,
+};
 use proto::wire::ids::cmd;
 use sitl::autopilot::mission::ReturnPhase;
 use sitl::autopilot::Config;
 
-const GCS: Source = Source { sysid: 255, compid: 190 };
+const GCS: Source = Source {
+    sysid: 255,
+    compid: 190,
+};
 
 fn item(seq: u16, command: u16, frame: u8, p: [f32; 4], x: f64, y: f64, z: f32) -> MissionItem {
-    MissionItem { seq, frame, command, current: seq == 0, autocontinue: true, params: p, x, y, z, mission_type: 0 }
+    MissionItem {
+        seq,
+        frame,
+        command,
+        current: seq == 0,
+        autocontinue: true,
+        params: p,
+        x,
+        y,
+        z,
+        mission_type: 0,
+    }
 }
 
 /// Takeoff to 5 m, three local waypoints (the second held 2 s), speed change, Return.
 fn six_items() -> Vec<MissionItem> {
     let l = mav_frame::LOCAL_NED;
     vec![
-        item(0, cmd::NAV_TAKEOFF, mav_frame::GLOBAL_RELATIVE_ALT_INT, [0.0, 0.0, 0.0, f32::NAN], 0.0, 0.0, 5.0),
-        item(1, cmd::NAV_WAYPOINT, l, [0.0, 1.0, 0.0, f32::NAN], 10.0, 0.0, -5.0),
-        item(2, cmd::NAV_WAYPOINT, l, [2.0, 1.0, 0.0, 90.0], 10.0, 10.0, -6.0),
-        item(3, cmd::DO_CHANGE_SPEED, mav_frame::MISSION, [1.0, 3.0, -1.0, 0.0], 0.0, 0.0, 0.0),
-        item(4, cmd::NAV_WAYPOINT, l, [0.0, 0.5, 0.0, f32::NAN], 0.0, 10.0, -5.0),
-        item(5, cmd::NAV_RETURN_TO_LAUNCH, mav_frame::MISSION, [0.0; 4], 0.0, 0.0, 0.0),
+        item(
+            0,
+            cmd::NAV_TAKEOFF,
+            mav_frame::GLOBAL_RELATIVE_ALT_INT,
+            [0.0, 0.0, 0.0, f32::NAN],
+            0.0,
+            0.0,
+            5.0,
+        ),
+        item(
+            1,
+            cmd::NAV_WAYPOINT,
+            l,
+            [0.0, 1.0, 0.0, f32::NAN],
+            10.0,
+            0.0,
+            -5.0,
+        ),
+        item(
+            2,
+            cmd::NAV_WAYPOINT,
+            l,
+            [2.0, 1.0, 0.0, 90.0],
+            10.0,
+            10.0,
+            -6.0,
+        ),
+        item(
+            3,
+            cmd::DO_CHANGE_SPEED,
+            mav_frame::MISSION,
+            [1.0, 3.0, -1.0, 0.0],
+            0.0,
+            0.0,
+            0.0,
+        ),
+        item(
+            4,
+            cmd::NAV_WAYPOINT,
+            l,
+            [0.0, 0.5, 0.0, f32::NAN],
+            0.0,
+            10.0,
+            -5.0,
+        ),
+        item(
+            5,
+            cmd::NAV_RETURN_TO_LAUNCH,
+            mav_frame::MISSION,
+            [0.0; 4],
+            0.0,
+            0.0,
+            0.0,
+        ),
     ]
 }
 
@@ -56,7 +120,10 @@ fn six_item_mission_reached_in_order_within_radius_and_ends_disarmed_at_home() {
     upload(&mut h, &items);
     assert_eq!(h.ap.commander().plan().len(), 6);
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
-    assert_eq!(h.cmd(set_mode(FlightMode::AutoMission)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::AutoMission)),
+        CommandResult::Accepted
+    );
     let mut hold_start = None;
     for _ in 0..(200.0 / DT) as usize {
         h.step();
@@ -76,28 +143,45 @@ fn six_item_mission_reached_in_order_within_radius_and_ends_disarmed_at_home() {
     for (seq, _, p) in &reached {
         let it = items[usize::from(*seq)];
         if it.command == cmd::NAV_WAYPOINT {
-            let d = ((p[0] - it.x).powi(2) + (p[1] - it.y).powi(2) + (p[2] - f64::from(it.z)).powi(2)).sqrt();
-            assert!(d <= f64::from(it.params[1]), "item {seq} reached {d} m away");
+            let d =
+                ((p[0] - it.x).powi(2) + (p[1] - it.y).powi(2) + (p[2] - f64::from(it.z)).powi(2))
+                    .sqrt();
+            assert!(
+                d <= f64::from(it.params[1]),
+                "item {seq} reached {d} m away"
+            );
         }
     }
     // Item 2's hold: reached no earlier than 2 s after arriving there.
     let t2 = reached[2].1;
-    assert!(t2 - hold_start.unwrap() >= 2.0 - 1e-6, "hold {}", t2 - hold_start.unwrap());
+    assert!(
+        t2 - hold_start.unwrap() >= 2.0 - 1e-6,
+        "hold {}",
+        t2 - hold_start.unwrap()
+    );
     // Return climbed to RTL_RETURN_ALT (8 m) from the 5 m waypoint, landed at home, disarmed.
     assert!((max_up - 8.0).abs() < 1e-6, "{max_up}");
     assert!(h.nav.p_n[0].hypot(h.nav.p_n[1]) < 1e-6, "{:?}", h.nav.p_n);
     assert!(!h.ap.commander().armed());
-    assert_eq!(h.ap.commander().mission_current().2, sitl::autopilot::mission::mission_state::COMPLETE);
+    assert_eq!(
+        h.ap.commander().mission_current().2,
+        sitl::autopilot::mission::mission_state::COMPLETE
+    );
 }
 
 /// Hovering at (x, 0, -alt) in Hold.
 fn hovering_at(x: f64, alt: f64) -> Harness {
     let mut h = Harness::new(Config::default());
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
-    h.cmd(Command::Takeoff { alt_amsl_m: Some(488.0 + alt) });
+    h.cmd(Command::Takeoff {
+        alt_amsl_m: Some(488.0 + alt),
+    });
     assert!(h.run_until(30.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!(h.position_sp([x, 0.0, -alt], 0.0));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     for _ in 0..40 {
         assert!(h.position_sp([x, 0.0, -alt], 0.0));
         h.run(0.05);
@@ -133,10 +217,21 @@ fn return_climbs_to_rtl_return_alt_then_flies_home_lands_and_disarms() {
     assert_eq!(h.ap.commander().return_phase(), Some(ReturnPhase::Climb));
     let (max_up, up_at_leave) = fly_return(&mut h);
     assert!((max_up - 10.0).abs() < 1e-6, "{max_up}");
-    assert!((up_at_leave - 10.0).abs() < 1e-3, "left before the climb was done: {up_at_leave}");
-    assert!(h.nav.p_n[0].hypot(h.nav.p_n[1]) < 1e-6 && h.nav.p_n[2] == 0.0, "{:?}", h.nav.p_n);
+    assert!(
+        (up_at_leave - 10.0).abs() < 1e-3,
+        "left before the climb was done: {up_at_leave}"
+    );
+    assert!(
+        h.nav.p_n[0].hypot(h.nav.p_n[1]) < 1e-6 && h.nav.p_n[2] == 0.0,
+        "{:?}",
+        h.nav.p_n
+    );
     assert!(!h.ap.commander().armed());
-    assert!(h.events.iter().any(|e| e == "Return: landing"), "{:?}", h.events);
+    assert!(
+        h.events.iter().any(|e| e == "Return: landing"),
+        "{:?}",
+        h.events
+    );
 }
 
 #[test]
@@ -145,9 +240,15 @@ fn return_from_higher_stays_higher_and_do_set_mode_starts_it() {
     set_real(&mut h, "RTL_RETURN_ALT", 4.0);
     let (main, sub) = FlightMode::AutoRtl.px4_main_sub();
     assert_eq!((main, sub), (4, 5));
-    assert_eq!(h.cmd(Command::SetMode { main, sub }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::SetMode { main, sub }),
+        CommandResult::Accepted
+    );
     let (max_up, up_at_leave) = fly_return(&mut h);
-    assert!((max_up - 6.0).abs() < 1e-6 && (up_at_leave - 6.0).abs() < 1e-3, "{max_up} {up_at_leave}");
+    assert!(
+        (max_up - 6.0).abs() < 1e-6 && (up_at_leave - 6.0).abs() < 1e-3,
+        "{max_up} {up_at_leave}"
+    );
     assert!(!h.ap.commander().armed());
 }
 
@@ -160,25 +261,56 @@ fn com_obl_rc_act_3_returns() {
     h.cmd(Command::Takeoff { alt_amsl_m: None });
     assert!(h.run_until(30.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!(h.position_sp([5.0, 0.0, -3.0], 0.0));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     // No more setpoints: after COM_OF_LOSS_T the failsafe returns.
-    assert!(h.run_until(3.0, |h| h.ap.commander().mode() == FlightMode::AutoRtl), "{:?}", h.events);
-    assert!(h.events.iter().any(|e| e == "Failsafe: offboard lost, activating return"), "{:?}", h.events);
+    assert!(
+        h.run_until(3.0, |h| h.ap.commander().mode() == FlightMode::AutoRtl),
+        "{:?}",
+        h.events
+    );
+    assert!(
+        h.events
+            .iter()
+            .any(|e| e == "Failsafe: offboard lost, activating return"),
+        "{:?}",
+        h.events
+    );
     assert!(h.run_until(120.0, |h| !h.ap.commander().armed()));
 }
 
 #[test]
 fn mission_mode_needs_a_mission_and_return_needs_arming() {
     let mut h = Harness::new(Config::default());
-    assert_eq!(h.cmd(set_mode(FlightMode::AutoMission)), CommandResult::TemporarilyRejected);
-    assert_eq!(h.cmd(Command::ReturnToLaunch), CommandResult::TemporarilyRejected);
-    assert_eq!(h.cmd(Command::MissionStart { first: 0 }), CommandResult::TemporarilyRejected);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::AutoMission)),
+        CommandResult::TemporarilyRejected
+    );
+    assert_eq!(
+        h.cmd(Command::ReturnToLaunch),
+        CommandResult::TemporarilyRejected
+    );
+    assert_eq!(
+        h.cmd(Command::MissionStart { first: 0 }),
+        CommandResult::TemporarilyRejected
+    );
     upload(&mut h, &six_items());
-    assert_eq!(h.cmd(Command::SetMissionCurrent { seq: 6 }), CommandResult::Denied);
-    assert_eq!(h.cmd(Command::SetMissionCurrent { seq: 5 }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::SetMissionCurrent { seq: 6 }),
+        CommandResult::Denied
+    );
+    assert_eq!(
+        h.cmd(Command::SetMissionCurrent { seq: 5 }),
+        CommandResult::Accepted
+    );
     assert_eq!(h.ap.commander().mission_current().0, 5);
     // Mission mode may be entered disarmed (it starts at arming), as PX4.
-    assert_eq!(h.cmd(Command::MissionStart { first: 1 }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::MissionStart { first: 1 }),
+        CommandResult::Accepted
+    );
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoMission);
     assert_eq!(h.ap.commander().mission_current().0, 1);
     h.run(1.0);
@@ -211,6 +343,9 @@ fn return_altitude_stays_inside_the_vertical_fence() {
     set_real(&mut h, "RTL_RETURN_ALT", 30.0);
     assert_eq!(h.cmd(Command::ReturnToLaunch), CommandResult::Accepted);
     let (max_up, _) = fly_return(&mut h);
-    assert!((max_up - (6.0 - sitl::autopilot::GF_HOLD_INSIDE_M)).abs() < 1e-6, "{max_up}");
+    assert!(
+        (max_up - (6.0 - sitl::autopilot::GF_HOLD_INSIDE_M)).abs() < 1e-6,
+        "{max_up}"
+    );
     assert!(!h.ap.commander().armed());
 }

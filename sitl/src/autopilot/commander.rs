@@ -1060,7 +1060,6 @@ impl Commander {
             dt,
             p_n: nav.p_n,
             sp: self.target.p_n,
-            yaw: self.target.euler[2],
             landed: self.landed,
             armed: self.armed,
             home_p: self.home.p_n,
@@ -1071,10 +1070,7 @@ impl Commander {
         };
         let Some(r) = self.runner.as_mut() else { return self.hold };
         if !self.armed && !r.landing() {
-            if !r.finished() {
-                r.set_current(r.current);
-                r.take_current_changed();
-            }
+            r.restart();
             return hold_at(nav.p_n, nav.euler[2]);
         }
         let out = r.step(&self.plan, &ctx, &lim);

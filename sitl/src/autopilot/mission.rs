@@ -36,10 +36,23 @@ pub struct MissionReply {
 /// What to send (each maps to one MAVLink message; `int` picks the _INT variant).
 #[derive(Debug, Clone, PartialEq)]
 pub enum MissionMsg {
-    Count { count: u16, mission_type: u8 },
-    Request { seq: u16, mission_type: u8, int: bool },
-    Item { item: MissionItem, int: bool },
-    Ack { result: u8, mission_type: u8 },
+    Count {
+        count: u16,
+        mission_type: u8,
+    },
+    Request {
+        seq: u16,
+        mission_type: u8,
+        int: bool,
+    },
+    Item {
+        item: MissionItem,
+        int: bool,
+    },
+    Ack {
+        result: u8,
+        mission_type: u8,
+    },
     /// A STATUSTEXT (critical), as PX4's "WPM: ..." texts.
     Text(String),
 }
@@ -127,7 +140,14 @@ pub struct MissionProtocol {
 
 impl Default for MissionProtocol {
     fn default() -> Self {
-        MissionProtocol { store: MissionStore::default(), transfer: Transfer::Idle, int_mode: true, out: Vec::new(), changes: Vec::new(), last_upload: None }
+        MissionProtocol {
+            store: MissionStore::default(),
+            transfer: Transfer::Idle,
+            int_mode: true,
+            out: Vec::new(),
+            changes: Vec::new(),
+            last_upload: None,
+        }
     }
 }
 
@@ -145,7 +165,14 @@ fn frame_for(frame: u8, int: bool) -> u8 {
 
 /// True for the navigation commands that carry a position.
 fn is_positional(command: u16) -> bool {
-    matches!(command, cmd::NAV_WAYPOINT | cmd::NAV_LOITER_UNLIM | cmd::NAV_LOITER_TIME | cmd::NAV_LAND | cmd::NAV_TAKEOFF)
+    matches!(
+        command,
+        cmd::NAV_WAYPOINT
+            | cmd::NAV_LOITER_UNLIM
+            | cmd::NAV_LOITER_TIME
+            | cmd::NAV_LAND
+            | cmd::NAV_TAKEOFF
+    )
 }
 
 /// PX4's parse_mavlink_mission_item verdict for one item of plan type `ty`: `Ok` or the
@@ -199,12 +226,22 @@ pub fn validate_item(ty: u8, it: &MissionItem) -> Result<(), u8> {
         return Err(r::UNSUPPORTED_FRAME);
     }
     match it.command {
-        cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME if !(it.params[0].is_nan() || it.params[0] >= 0.0) => Err(r::INVALID_PARAM1),
-        cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION | cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION if !(it.params[0] >= 3.0) => {
+        cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME
+            if !(it.params[0].is_nan() || it.params[0] >= 0.0) =>
+        {
+            Err(r::INVALID_PARAM1)
+        }
+        cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION | cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+            if it.params[0].is_nan() || it.params[0] < 3.0 =>
+        {
             // PX4: "Fence: too few vertices", answered MAV_MISSION_ERROR.
             Err(r::ERROR)
         }
-        cmd::NAV_FENCE_CIRCLE_INCLUSION | cmd::NAV_FENCE_CIRCLE_EXCLUSION if !(it.params[0] > 0.0) => Err(r::INVALID_PARAM1),
+        cmd::NAV_FENCE_CIRCLE_INCLUSION | cmd::NAV_FENCE_CIRCLE_EXCLUSION
+            if it.params[0].is_nan() || it.params[0] <= 0.0 =>
+        {
+            Err(r::INVALID_PARAM1)
+        }
         _ => Ok(()),
     }
 }
@@ -234,7 +271,14 @@ impl MissionProtocol {
     }
 
     fn ack(&mut self, link: usize, to: Source, result: u8, mission_type: u8) {
-        self.send(link, to, MissionMsg::Ack { result, mission_type });
+        self.send(
+            link,
+            to,
+            MissionMsg::Ack {
+                result,
+                mission_type,
+            },
+        );
     }
 
     fn text(&mut self, link: usize, to: Source, text: &str) {
@@ -255,7 +299,15 @@ impl MissionProtocol {
                 u.last_recv = now;
                 u.last_sent = now;
                 let (seq, mission_type, int) = (0, u.mission_type, self.int_mode);
-                self.send(link, from, MissionMsg::Request { seq, mission_type, int });
+                self.send(
+                    link,
+                    from,
+                    MissionMsg::Request {
+                        seq,
+                        mission_type,
+                        int,
+                    },
+                );
                 return;
             }
             _ => {
@@ -288,14 +340,25 @@ impl MissionProtocol {
             last_recv: now,
         });
         let int = self.int_mode;
-        self.send(link, from, MissionMsg::Request { seq: 0, mission_type: ty, int });
+        self.send(
+            link,
+            from,
+            MissionMsg::Request {
+                seq: 0,
+                mission_type: ty,
+                int,
+            },
+        );
     }
 
     fn replace(&mut self, ty: u8, items: Vec<MissionItem>, current: Option<u16>) {
         if let Some(v) = self.store.get_mut(ty) {
             *v = items;
         }
-        self.changes.push(PlanChange { mission_type: ty, current });
+        self.changes.push(PlanChange {
+            mission_type: ty,
+            current,
+        });
     }
 
     /// MISSION_ITEM_INT (`int`) or MISSION_ITEM. Out-of-sequence items are ignored (the retry
@@ -345,7 +408,15 @@ impl MissionProtocol {
         } else {
             u.last_sent = now;
             let seq = u.next;
-            self.send(link, from, MissionMsg::Request { seq, mission_type: ty, int });
+            self.send(
+                link,
+                from,
+                MissionMsg::Request {
+                    seq,
+                    mission_type: ty,
+                    int,
+                },
+            );
         }
     }
 
@@ -359,7 +430,11 @@ impl MissionProtocol {
             }
         }
         if self.transfer != Transfer::Idle {
-            self.text(link, from, "Mission download request ignored, already active");
+            self.text(
+                link,
+                from,
+                "Mission download request ignored, already active",
+            );
             return;
         }
         let Some(count) = self.store.get(ty).map(|v| v.len() as u16) else {
@@ -367,9 +442,23 @@ impl MissionProtocol {
             return;
         };
         if count > 0 {
-            self.transfer = Transfer::Sending(Download { link, partner: from, mission_type: ty, count, next: 0, last_recv: now });
+            self.transfer = Transfer::Sending(Download {
+                link,
+                partner: from,
+                mission_type: ty,
+                count,
+                next: 0,
+                last_recv: now,
+            });
         }
-        self.send(link, from, MissionMsg::Count { count, mission_type: ty });
+        self.send(
+            link,
+            from,
+            MissionMsg::Count {
+                count,
+                mission_type: ty,
+            },
+        );
     }
 
     /// MISSION_REQUEST_INT (`int`) or MISSION_REQUEST during a download: the item, or (a request
@@ -392,7 +481,12 @@ impl MissionProtocol {
             self.text(link, from, "WPM: REJ. CMD: Req. WP was unexpected");
             return;
         }
-        let Some(mut item) = self.store.get(ty).and_then(|v| v.get(usize::from(seq))).copied() else {
+        let Some(mut item) = self
+            .store
+            .get(ty)
+            .and_then(|v| v.get(usize::from(seq)))
+            .copied()
+        else {
             self.transfer = Transfer::Idle;
             self.ack(link, from, mission_result::ERROR, ty);
             return;
@@ -406,14 +500,24 @@ impl MissionProtocol {
     /// between the _INT and legacy messages and CANCELLED abandons it (the old plan stays).
     pub fn on_ack(&mut self, now: f64, link: usize, from: Source, result: u8, ty: u8) {
         match &mut self.transfer {
-            Transfer::Sending(d) if d.partner == from && d.mission_type == ty => self.transfer = Transfer::Idle,
+            Transfer::Sending(d) if d.partner == from && d.mission_type == ty => {
+                self.transfer = Transfer::Idle
+            }
             Transfer::Receiving(u) if u.partner == from => {
                 u.last_recv = now;
                 if result == mission_result::UNSUPPORTED {
                     self.int_mode = !self.int_mode;
                     u.last_sent = now;
                     let (seq, mission_type, int) = (u.next, u.mission_type, self.int_mode);
-                    self.send(link, from, MissionMsg::Request { seq, mission_type, int });
+                    self.send(
+                        link,
+                        from,
+                        MissionMsg::Request {
+                            seq,
+                            mission_type,
+                            int,
+                        },
+                    );
                 } else if result == mission_result::OPERATION_CANCELLED {
                     self.transfer = Transfer::Idle;
                 }
@@ -429,7 +533,11 @@ impl MissionProtocol {
             return;
         }
         let types: &[u8] = match ty {
-            mission_type::ALL => &[mission_type::MISSION, mission_type::FENCE, mission_type::RALLY],
+            mission_type::ALL => &[
+                mission_type::MISSION,
+                mission_type::FENCE,
+                mission_type::RALLY,
+            ],
             mission_type::MISSION => &[mission_type::MISSION],
             mission_type::FENCE => &[mission_type::FENCE],
             mission_type::RALLY => &[mission_type::RALLY],
@@ -462,7 +570,15 @@ impl MissionProtocol {
             if now - u.last_sent > RETRY_S {
                 u.last_sent = now;
                 let (seq, mission_type, int) = (u.next, u.mission_type, self.int_mode);
-                self.send(link, partner, MissionMsg::Request { seq, mission_type, int });
+                self.send(
+                    link,
+                    partner,
+                    MissionMsg::Request {
+                        seq,
+                        mission_type,
+                        int,
+                    },
+                );
             }
         }
     }
@@ -487,16 +603,36 @@ pub struct Leg {
 impl Leg {
     /// A leg at up to `speed` (m/s), limited so the vertical part stays under `v_up` climbing
     /// and `v_down` descending.
-    pub fn new(from: [f64; 3], to: [f64; 3], speed: f64, v_up: f64, v_down: f64, accel: f64) -> Leg {
+    pub fn new(
+        from: [f64; 3],
+        to: [f64; 3],
+        speed: f64,
+        v_up: f64,
+        v_down: f64,
+        accel: f64,
+    ) -> Leg {
         let d = [to[0] - from[0], to[1] - from[1], to[2] - from[2]];
         let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        let dir = if len > 1e-9 { [d[0] / len, d[1] / len, d[2] / len] } else { [0.0; 3] };
+        let dir = if len > 1e-9 {
+            [d[0] / len, d[1] / len, d[2] / len]
+        } else {
+            [0.0; 3]
+        };
         let vz_max = if dir[2] < 0.0 { v_up } else { v_down };
         let mut speed = speed.max(0.1);
         if dir[2].abs() > 1e-9 {
             speed = speed.min(vz_max / dir[2].abs());
         }
-        Leg { from, to, len, dir, s: 0.0, v: 0.0, speed, accel: accel.max(0.1) }
+        Leg {
+            from,
+            to,
+            len,
+            dir,
+            s: 0.0,
+            v: 0.0,
+            speed,
+            accel: accel.max(0.1),
+        }
     }
 
     /// The setpoint reached the end of the leg.
@@ -508,7 +644,11 @@ impl Leg {
     pub fn step(&mut self, dt: f64) -> ([f64; 3], [f64; 3], [f64; 3]) {
         let left = (self.len - self.s).max(0.0);
         let v_goal = self.speed.min((2.0 * self.accel * left).sqrt());
-        let v_new = if v_goal > self.v { (self.v + self.accel * dt).min(v_goal) } else { v_goal };
+        let v_new = if v_goal > self.v {
+            (self.v + self.accel * dt).min(v_goal)
+        } else {
+            v_goal
+        };
         let a = if dt > 0.0 { (v_new - self.v) / dt } else { 0.0 };
         self.v = v_new;
         self.s = (self.s + self.v * dt).min(self.len);
@@ -541,7 +681,13 @@ pub const EARTH_RADIUS_M: f64 = 6_378_137.0;
 
 /// Where a positional item is in local NED, given home (NED position, lat, lon, AMSL altitude);
 /// components the item leaves open (lat/lon both 0, NaN altitude) are `None`.
-pub fn item_position(it: &MissionItem, home_p: [f64; 3], home_lat: f64, home_lon: f64, home_alt: f64) -> [Option<f64>; 3] {
+pub fn item_position(
+    it: &MissionItem,
+    home_p: [f64; 3],
+    home_lat: f64,
+    home_lon: f64,
+    home_alt: f64,
+) -> [Option<f64>; 3] {
     let z = f64::from(it.z);
     match it.frame {
         mav_frame::LOCAL_NED => [Some(it.x), Some(it.y), z.is_finite().then_some(z)],
@@ -550,10 +696,16 @@ pub fn item_position(it: &MissionItem, home_p: [f64; 3], home_lat: f64, home_lon
                 [None, None]
             } else {
                 let n = (it.x - home_lat).to_radians() * EARTH_RADIUS_M;
-                let e = (it.y - home_lon).to_radians() * EARTH_RADIUS_M * home_lat.to_radians().cos().max(1e-6);
+                let e = (it.y - home_lon).to_radians()
+                    * EARTH_RADIUS_M
+                    * home_lat.to_radians().cos().max(1e-6);
                 [Some(home_p[0] + n), Some(home_p[1] + e)]
             };
-            let up = if matches!(f, mav_frame::GLOBAL | mav_frame::GLOBAL_INT) { z - home_alt } else { z };
+            let up = if matches!(f, mav_frame::GLOBAL | mav_frame::GLOBAL_INT) {
+                z - home_alt
+            } else {
+                z
+            };
             [xy[0], xy[1], up.is_finite().then_some(home_p[2] - up)]
         }
         _ => [None, None, None],
@@ -605,7 +757,13 @@ impl Return {
         // "or stay higher": the return altitude is the higher of RTL_RETURN_ALT and now.
         let z_ret = from[2].min(home[2] - lim.rtl_alt);
         let top = [from[0], from[1], z_ret];
-        Return { phase: ReturnPhase::Climb, leg: Leg::new(from, top, lim.cruise, lim.v_up, lim.v_down, ACCEL), yaw, home, z_sp: z_ret }
+        Return {
+            phase: ReturnPhase::Climb,
+            leg: Leg::new(from, top, lim.cruise, lim.v_up, lim.v_down, ACCEL),
+            yaw,
+            home,
+            z_sp: z_ret,
+        }
     }
 
     pub fn phase(&self) -> ReturnPhase {
@@ -617,7 +775,7 @@ impl Return {
         self.leg.to[2]
     }
 
-    /// One tick; `armed_flying` false holds the descent where it is (landed or disarmed).
+    /// One tick; `descending` false (landed or disarmed) holds the descent where it is.
     pub fn step(&mut self, dt: f64, lim: &FlightLimits, descending: bool) -> RunnerOut {
         match self.phase {
             ReturnPhase::Climb | ReturnPhase::Home => {
@@ -625,14 +783,26 @@ impl Return {
                 if self.leg.done() {
                     if self.phase == ReturnPhase::Climb {
                         let z = self.leg.to[2];
-                        self.leg = Leg::new(p, [self.home[0], self.home[1], z], lim.cruise, lim.v_up, lim.v_down, ACCEL);
+                        self.leg = Leg::new(
+                            p,
+                            [self.home[0], self.home[1], z],
+                            lim.cruise,
+                            lim.v_up,
+                            lim.v_down,
+                            ACCEL,
+                        );
                         self.phase = ReturnPhase::Home;
                     } else {
                         self.phase = ReturnPhase::Descend;
                         self.z_sp = p[2];
                     }
                 }
-                RunnerOut { p_n: p, v_ff_n: v, a_ff_n: a, yaw: self.yaw }
+                RunnerOut {
+                    p_n: p,
+                    v_ff_n: v,
+                    a_ff_n: a,
+                    yaw: self.yaw,
+                }
             }
             ReturnPhase::Descend => {
                 let mut vz = 0.0;
@@ -640,7 +810,12 @@ impl Return {
                     self.z_sp = (self.z_sp + lim.v_down * dt).min(lim.land_floor);
                     vz = lim.v_down;
                 }
-                RunnerOut { p_n: [self.home[0], self.home[1], self.z_sp], v_ff_n: [0.0, 0.0, vz], a_ff_n: [0.0; 3], yaw: self.yaw }
+                RunnerOut {
+                    p_n: [self.home[0], self.home[1], self.z_sp],
+                    v_ff_n: [0.0, 0.0, vz],
+                    a_ff_n: [0.0; 3],
+                    yaw: self.yaw,
+                }
             }
         }
     }
@@ -665,12 +840,24 @@ pub struct Runner {
 enum Step {
     /// Not started on `current` yet (planned at the next tick from where the vehicle is).
     Start,
-    Fly { leg: Leg, goal: [f64; 3], yaw_goal: Option<f64> },
-    Hold { at: [f64; 3], since: Option<f64> },
-    Land { xy: [f64; 2], z_sp: f64 },
+    Fly {
+        leg: Leg,
+        goal: [f64; 3],
+        yaw_goal: Option<f64>,
+    },
+    Hold {
+        at: [f64; 3],
+        since: Option<f64>,
+    },
+    Land {
+        xy: [f64; 2],
+        z_sp: f64,
+    },
     Return(Return),
     /// The mission is over: hold here.
-    Done { at: [f64; 3] },
+    Done {
+        at: [f64; 3],
+    },
 }
 
 /// What the runner needs of the vehicle and home each tick.
@@ -681,7 +868,6 @@ pub struct RunnerCtx {
     pub p_n: [f64; 3],
     /// The previous setpoint (legs start there, so a new item does not jump).
     pub sp: [f64; 3],
-    pub yaw: f64,
     pub landed: bool,
     pub armed: bool,
     pub home_p: [f64; 3],
@@ -698,7 +884,15 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 impl Runner {
     pub fn new(current: u16, yaw: f64) -> Runner {
-        Runner { current, step: Step::Start, speed: None, yaw, finished: false, reached: Vec::new(), current_changed: true }
+        Runner {
+            current,
+            step: Step::Start,
+            speed: None,
+            yaw,
+            finished: false,
+            reached: Vec::new(),
+            current_changed: true,
+        }
     }
 
     pub fn finished(&self) -> bool {
@@ -713,6 +907,13 @@ impl Runner {
     /// The active item changed since the last call.
     pub fn take_current_changed(&mut self) -> bool {
         std::mem::replace(&mut self.current_changed, false)
+    }
+
+    /// Plans the active item afresh at the next tick (from wherever the vehicle is then).
+    pub fn restart(&mut self) {
+        if !self.finished {
+            self.step = Step::Start;
+        }
     }
 
     /// Jump to item `seq` (MISSION_SET_CURRENT): planned afresh from where the vehicle is.
@@ -746,86 +947,166 @@ impl Runner {
                     _ => c.sp,
                 };
                 self.step = Step::Done { at };
-                return RunnerOut { p_n: at, v_ff_n: [0.0; 3], a_ff_n: [0.0; 3], yaw: self.yaw };
+                return RunnerOut {
+                    p_n: at,
+                    v_ff_n: [0.0; 3],
+                    a_ff_n: [0.0; 3],
+                    yaw: self.yaw,
+                };
             }
             let it = items[usize::from(self.current)];
-            if self.step == Step::Start {
-                if !self.plan(&it, c, lim) {
-                    self.advance(items);
-                    continue;
-                }
+            if self.step == Step::Start && !self.plan(&it, c, lim) {
+                self.advance(items);
+                continue;
             }
             return self.fly(items, &it, c, lim);
         }
-        RunnerOut { p_n: c.sp, v_ff_n: [0.0; 3], a_ff_n: [0.0; 3], yaw: self.yaw }
+        RunnerOut {
+            p_n: c.sp,
+            v_ff_n: [0.0; 3],
+            a_ff_n: [0.0; 3],
+            yaw: self.yaw,
+        }
     }
 
     /// Sets up the active item; false for an item done at once (DO_CHANGE_SPEED).
     fn plan(&mut self, it: &MissionItem, c: &RunnerCtx, lim: &FlightLimits) -> bool {
         let cruise = self.speed.unwrap_or(lim.cruise);
         let pos = item_position(it, c.home_p, c.home_lat, c.home_lon, c.home_alt);
-        let yaw_goal = (it.params[3].is_finite() && is_positional(it.command) && it.command != cmd::NAV_LOITER_TIME)
+        let yaw_goal = (it.params[3].is_finite()
+            && is_positional(it.command)
+            && it.command != cmd::NAV_LOITER_TIME)
             .then(|| f64::from(it.params[3]).to_radians());
         let from = c.sp;
         let goal = |keep_z: bool| {
-            [pos[0].unwrap_or(from[0]), pos[1].unwrap_or(from[1]), if keep_z { from[2] } else { pos[2].unwrap_or(from[2]) }]
+            [
+                pos[0].unwrap_or(from[0]),
+                pos[1].unwrap_or(from[1]),
+                if keep_z {
+                    from[2]
+                } else {
+                    pos[2].unwrap_or(from[2])
+                },
+            ]
         };
         self.step = match it.command {
             cmd::DO_CHANGE_SPEED => {
                 // param2 speed (m/s); -1 (or any negative) back to the default.
                 let v = f64::from(it.params[1]);
-                self.speed = if v.is_finite() && v > 0.0 { Some(v) } else { None };
+                self.speed = if v.is_finite() && v > 0.0 {
+                    Some(v)
+                } else {
+                    None
+                };
                 return false;
             }
             cmd::NAV_TAKEOFF => {
                 // Straight up from here to the item's altitude (PX4 multicopter takeoff).
                 let to = [from[0], from[1], pos[2].unwrap_or(from[2])];
-                Step::Fly { leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL), goal: to, yaw_goal }
+                Step::Fly {
+                    leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL),
+                    goal: to,
+                    yaw_goal,
+                }
             }
             cmd::NAV_LAND => {
                 let to = goal(true);
                 if dist(to, from) < 1e-3 {
-                    Step::Land { xy: [to[0], to[1]], z_sp: from[2] }
+                    Step::Land {
+                        xy: [to[0], to[1]],
+                        z_sp: from[2],
+                    }
                 } else {
-                    Step::Fly { leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL), goal: to, yaw_goal }
+                    Step::Fly {
+                        leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL),
+                        goal: to,
+                        yaw_goal,
+                    }
                 }
             }
             cmd::NAV_RETURN_TO_LAUNCH => Step::Return(Return::new(from, self.yaw, c.home_p, lim)),
             _ => {
                 let to = goal(false);
-                Step::Fly { leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL), goal: to, yaw_goal }
+                Step::Fly {
+                    leg: Leg::new(from, to, cruise, lim.v_up, lim.v_down, ACCEL),
+                    goal: to,
+                    yaw_goal,
+                }
             }
         };
         true
     }
 
-    fn fly(&mut self, items: &[MissionItem], it: &MissionItem, c: &RunnerCtx, lim: &FlightLimits) -> RunnerOut {
-        let hold = |p: [f64; 3], yaw: f64| RunnerOut { p_n: p, v_ff_n: [0.0; 3], a_ff_n: [0.0; 3], yaw };
+    fn fly(
+        &mut self,
+        items: &[MissionItem],
+        it: &MissionItem,
+        c: &RunnerCtx,
+        lim: &FlightLimits,
+    ) -> RunnerOut {
+        let hold = |p: [f64; 3], yaw: f64| RunnerOut {
+            p_n: p,
+            v_ff_n: [0.0; 3],
+            a_ff_n: [0.0; 3],
+            yaw,
+        };
         match self.step.clone() {
-            Step::Fly { mut leg, goal, yaw_goal } => {
+            Step::Fly {
+                mut leg,
+                goal,
+                yaw_goal,
+            } => {
                 let (p, v, a) = leg.step(c.dt);
                 if let Some(y) = yaw_goal {
                     self.yaw = yaw_towards(self.yaw, y, YAW_RATE_MAX * c.dt);
                 }
-                let radius = if it.params[1].is_finite() && it.params[1] > 0.0 { f64::from(it.params[1]) } else { c.acc_rad };
-                let radius = if it.command == cmd::NAV_TAKEOFF { radius.min(0.5) } else { radius };
+                let radius = if it.params[1].is_finite() && it.params[1] > 0.0 {
+                    f64::from(it.params[1])
+                } else {
+                    c.acc_rad
+                };
+                let radius = if it.command == cmd::NAV_TAKEOFF {
+                    radius.min(0.5)
+                } else {
+                    radius
+                };
                 let arrived = leg.done() && dist(c.p_n, goal) <= radius;
-                self.step = Step::Fly { leg, goal, yaw_goal };
+                self.step = Step::Fly {
+                    leg,
+                    goal,
+                    yaw_goal,
+                };
                 if arrived {
                     match it.command {
-                        cmd::NAV_LAND => self.step = Step::Land { xy: [goal[0], goal[1]], z_sp: goal[2] },
+                        cmd::NAV_LAND => {
+                            self.step = Step::Land {
+                                xy: [goal[0], goal[1]],
+                                z_sp: goal[2],
+                            }
+                        }
                         cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME | cmd::NAV_LOITER_UNLIM => {
-                            self.step = Step::Hold { at: goal, since: None };
+                            self.step = Step::Hold {
+                                at: goal,
+                                since: None,
+                            };
                             return self.fly(items, it, c, lim);
                         }
                         _ => self.advance(items),
                     }
                 }
-                RunnerOut { p_n: p, v_ff_n: v, a_ff_n: a, yaw: self.yaw }
+                RunnerOut {
+                    p_n: p,
+                    v_ff_n: v,
+                    a_ff_n: a,
+                    yaw: self.yaw,
+                }
             }
             Step::Hold { at, since } => {
                 let t0 = since.unwrap_or(c.now);
-                self.step = Step::Hold { at, since: Some(t0) };
+                self.step = Step::Hold {
+                    at,
+                    since: Some(t0),
+                };
                 let wait = match it.command {
                     cmd::NAV_LOITER_UNLIM => f64::INFINITY,
                     _ if it.params[0].is_finite() => f64::from(it.params[0]).max(0.0),
@@ -846,7 +1127,12 @@ impl Runner {
                 if c.landed && !c.armed {
                     self.advance(items);
                 }
-                RunnerOut { p_n: [xy[0], xy[1], z_sp], v_ff_n: [0.0, 0.0, vz], a_ff_n: [0.0; 3], yaw: self.yaw }
+                RunnerOut {
+                    p_n: [xy[0], xy[1], z_sp],
+                    v_ff_n: [0.0, 0.0, vz],
+                    a_ff_n: [0.0; 3],
+                    yaw: self.yaw,
+                }
             }
             Step::Return(mut r) => {
                 let out = r.step(c.dt, lim, c.armed && !c.landed);
@@ -862,7 +1148,8 @@ impl Runner {
 
     /// The runner is landing (a NAV_LAND or a Return's descent): the landed state reads Landing.
     pub fn landing(&self) -> bool {
-        matches!(self.step, Step::Land { .. }) || matches!(self.step, Step::Return(r) if r.phase() == ReturnPhase::Descend)
+        matches!(self.step, Step::Land { .. })
+            || matches!(self.step, Step::Return(r) if r.phase() == ReturnPhase::Descend)
     }
 }
 
@@ -870,7 +1157,10 @@ impl Runner {
 mod tests {
     use super::*;
 
-    const GCS: Source = Source { sysid: 255, compid: 190 };
+    const GCS: Source = Source {
+        sysid: 255,
+        compid: 190,
+    };
 
     fn wp(seq: u16, n: f64) -> MissionItem {
         MissionItem {
@@ -922,10 +1212,22 @@ mod tests {
         p.on_item(0.2, 1, GCS, &wp(1, 2.0), true);
         p.on_item(0.3, 1, GCS, &wp(2, 3.0), true);
         let r = p.take_replies();
-        assert_eq!(r.last().unwrap().msg, MissionMsg::Ack { result: mission_result::ACCEPTED, mission_type: 0 });
+        assert_eq!(
+            r.last().unwrap().msg,
+            MissionMsg::Ack {
+                result: mission_result::ACCEPTED,
+                mission_type: 0
+            }
+        );
         assert_eq!(r.last().unwrap().link, 1);
         assert_eq!(p.store().mission.len(), 3);
-        assert_eq!(p.take_changes(), vec![PlanChange { mission_type: 0, current: None }]);
+        assert_eq!(
+            p.take_changes(),
+            vec![PlanChange {
+                mission_type: 0,
+                current: None
+            }]
+        );
         assert!(!p.busy());
     }
 
@@ -953,7 +1255,10 @@ mod tests {
         p.on_item(0.1, 1, GCS, &wp(0, 1.0), true);
         requests(&mut p);
         p.on_item(0.2, 1, GCS, &wp(2, 3.0), true);
-        assert!(p.take_replies().is_empty(), "PX4 answers nothing to an unexpected seq");
+        assert!(
+            p.take_replies().is_empty(),
+            "PX4 answers nothing to an unexpected seq"
+        );
         p.tick(0.2 + RETRY_S + 1e-3);
         assert_eq!(requests(&mut p), vec![1]);
         p.on_item(0.5, 1, GCS, &wp(1, 2.0), true);
@@ -973,7 +1278,10 @@ mod tests {
         assert!(p.busy());
         p.tick(1.1 + TIMEOUT_S + 1e-3);
         assert!(!p.busy());
-        assert!(p.take_replies().iter().any(|r| r.msg == MissionMsg::Text("Operation timeout".into())));
+        assert!(p
+            .take_replies()
+            .iter()
+            .any(|r| r.msg == MissionMsg::Text("Operation timeout".into())));
         assert_eq!(p.store().mission, old.to_vec());
     }
 
@@ -997,7 +1305,10 @@ mod tests {
         let mut it = wp(0, 1.0);
         assert_eq!(validate_item(0, &it), Ok(()));
         it.frame = 8; // BODY_NED
-        assert_eq!(validate_item(0, &it), Err(mission_result::UNSUPPORTED_FRAME));
+        assert_eq!(
+            validate_item(0, &it),
+            Err(mission_result::UNSUPPORTED_FRAME)
+        );
         it.frame = mav_frame::GLOBAL_RELATIVE_ALT_INT;
         it.x = 90.0;
         assert_eq!(validate_item(0, &it), Ok(()));
@@ -1012,11 +1323,24 @@ mod tests {
         it.z = 5.0;
         it.params[0] = -1.0;
         assert_eq!(validate_item(0, &it), Err(mission_result::INVALID_PARAM1));
-        let rtl = MissionItem { command: cmd::NAV_RETURN_TO_LAUNCH, frame: mav_frame::MISSION, ..MissionItem::default() };
+        let rtl = MissionItem {
+            command: cmd::NAV_RETURN_TO_LAUNCH,
+            frame: mav_frame::MISSION,
+            ..MissionItem::default()
+        };
         assert_eq!(validate_item(0, &rtl), Ok(()));
         // A waypoint in a fence plan, a fence vertex in a mission: unsupported there.
-        assert_eq!(validate_item(1, &wp(0, 1.0)), Err(mission_result::UNSUPPORTED));
-        let mut v = MissionItem { command: cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION, frame: 5, x: 47.0, y: 8.0, ..MissionItem::default() };
+        assert_eq!(
+            validate_item(1, &wp(0, 1.0)),
+            Err(mission_result::UNSUPPORTED)
+        );
+        let mut v = MissionItem {
+            command: cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            frame: 5,
+            x: 47.0,
+            y: 8.0,
+            ..MissionItem::default()
+        };
         assert_eq!(validate_item(0, &v), Err(mission_result::UNSUPPORTED));
         v.params[0] = 2.0;
         assert_eq!(validate_item(1, &v), Err(mission_result::ERROR));
@@ -1033,10 +1357,18 @@ mod tests {
         upload(&mut p, &items, 0.0);
         p.take_replies();
         p.on_request_list(1.0, 0, GCS, 0);
-        assert_eq!(p.take_replies()[0].msg, MissionMsg::Count { count: 2, mission_type: 0 });
+        assert_eq!(
+            p.take_replies()[0].msg,
+            MissionMsg::Count {
+                count: 2,
+                mission_type: 0
+            }
+        );
         p.on_request(1.1, 0, GCS, 0, 0, true);
         let r = p.take_replies();
-        let MissionMsg::Item { item, int: true } = r[0].msg else { panic!("{r:?}") };
+        let MissionMsg::Item { item, int: true } = r[0].msg else {
+            panic!("{r:?}")
+        };
         // MISSION_ITEM_INT carries the frame as uploaded.
         assert_eq!(item.frame, mav_frame::GLOBAL_RELATIVE_ALT);
         assert_eq!(item.x, 47.1);
@@ -1055,7 +1387,19 @@ mod tests {
         p2.on_request(0.0, 0, GCS, 0, 0, false);
         let r = p2.take_replies();
         // The legacy float message gets the float frame.
-        assert!(matches!(r[1].msg, MissionMsg::Item { item: MissionItem { frame: mav_frame::GLOBAL_RELATIVE_ALT, .. }, int: false }), "{r:?}");
+        assert!(
+            matches!(
+                r[1].msg,
+                MissionMsg::Item {
+                    item: MissionItem {
+                        frame: mav_frame::GLOBAL_RELATIVE_ALT,
+                        ..
+                    },
+                    int: false
+                }
+            ),
+            "{r:?}"
+        );
         p.on_ack(1.4, 0, GCS, 0, 0);
         assert!(!p.busy());
         p.on_request_list(2.0, 0, GCS, 0);
@@ -1070,12 +1414,26 @@ mod tests {
         let mut p = MissionProtocol::default();
         for ty in [0, 1, 2] {
             p.on_request_list(0.0, 1, GCS, ty);
-            assert_eq!(p.take_replies()[0].msg, MissionMsg::Count { count: 0, mission_type: ty });
+            assert_eq!(
+                p.take_replies()[0].msg,
+                MissionMsg::Count {
+                    count: 0,
+                    mission_type: ty
+                }
+            );
             assert!(!p.busy());
         }
         p.on_request_list(0.0, 1, GCS, 7);
         assert_eq!(acks(&mut p), vec![mission_result::INVALID]);
-        let rally = MissionItem { command: cmd::NAV_RALLY_POINT, frame: 6, x: 47.0, y: 8.0, z: 10.0, mission_type: 2, ..MissionItem::default() };
+        let rally = MissionItem {
+            command: cmd::NAV_RALLY_POINT,
+            frame: 6,
+            x: 47.0,
+            y: 8.0,
+            z: 10.0,
+            mission_type: 2,
+            ..MissionItem::default()
+        };
         p.on_count(0.0, 1, GCS, 1, 2);
         p.on_item(0.0, 1, GCS, &rally, true);
         assert_eq!(acks(&mut p), vec![mission_result::ACCEPTED]);
@@ -1115,7 +1473,14 @@ mod tests {
         p.on_count(0.0, 1, GCS, 1, 0);
         p.take_replies();
         p.on_ack(0.1, 1, GCS, mission_result::UNSUPPORTED, 0);
-        assert_eq!(p.take_replies()[0].msg, MissionMsg::Request { seq: 0, mission_type: 0, int: false });
+        assert_eq!(
+            p.take_replies()[0].msg,
+            MissionMsg::Request {
+                seq: 0,
+                mission_type: 0,
+                int: false
+            }
+        );
     }
 
     #[test]
@@ -1152,13 +1517,34 @@ mod tests {
 
     #[test]
     fn global_item_position_inverts_the_runtime_geodetic() {
-        let it = MissionItem { frame: mav_frame::GLOBAL_RELATIVE_ALT_INT, x: 47.0 + (20.0 / EARTH_RADIUS_M).to_degrees(), y: 8.0, z: 10.0, ..MissionItem::default() };
+        let it = MissionItem {
+            frame: mav_frame::GLOBAL_RELATIVE_ALT_INT,
+            x: 47.0 + (20.0 / EARTH_RADIUS_M).to_degrees(),
+            y: 8.0,
+            z: 10.0,
+            ..MissionItem::default()
+        };
         let p = item_position(&it, [0.0, 0.0, 0.0], 47.0, 8.0, 488.0);
-        assert!((p[0].unwrap() - 20.0).abs() < 1e-9 && p[1].unwrap().abs() < 1e-9 && p[2] == Some(-10.0));
-        let amsl = MissionItem { frame: mav_frame::GLOBAL, z: 498.0, ..it };
+        assert!(
+            (p[0].unwrap() - 20.0).abs() < 1e-9
+                && p[1].unwrap().abs() < 1e-9
+                && p[2] == Some(-10.0)
+        );
+        let amsl = MissionItem {
+            frame: mav_frame::GLOBAL,
+            z: 498.0,
+            ..it
+        };
         assert!((item_position(&amsl, [0.0; 3], 47.0, 8.0, 488.0)[2].unwrap() + 10.0).abs() < 1e-9);
         // lat = lon = 0: "here" (PX4 semantics for takeoff/land without coordinates).
-        let here = MissionItem { x: 0.0, y: 0.0, ..it };
-        assert_eq!(item_position(&here, [1.0, 2.0, 0.0], 47.0, 8.0, 488.0)[..2], [None, None]);
+        let here = MissionItem {
+            x: 0.0,
+            y: 0.0,
+            ..it
+        };
+        assert_eq!(
+            item_position(&here, [1.0, 2.0, 0.0], 47.0, 8.0, 488.0)[..2],
+            [None, None]
+        );
     }
 }

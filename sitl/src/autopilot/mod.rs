@@ -92,8 +92,12 @@ impl Autopilot {
 
     /// Hands completed uploads and clears to the commander (call after feeding the protocol).
     pub fn apply_plan_changes(&mut self, now: f64, nav: &NavInput) {
+        let changes = self.mission.take_changes();
+        if changes.is_empty() {
+            return;
+        }
         let ap = self.params.config().ap.clone();
-        for c in self.mission.take_changes() {
+        for c in changes {
             if c.mission_type == proto::types::mission_type::MISSION {
                 let items = self.mission.store().mission.clone();
                 self.commander.set_plan(now, items, c.current, nav, &ap);
