@@ -650,11 +650,15 @@ pub mod capability {
     pub const SET_ATTITUDE_TARGET: u64 = 64;
     pub const SET_POSITION_TARGET_LOCAL_NED: u64 = 128;
     pub const MAVLINK2: u64 = 8192;
+    pub const MISSION_FENCE: u64 = 16384;
+    pub const MISSION_RALLY: u64 = 32768;
 }
 
 impl AutopilotVersion {
     /// What this vehicle advertises: MAVLINK2 | MISSION_INT | COMMAND_INT | PARAM_ENCODE_BYTEWISE |
-    /// SET_ATTITUDE_TARGET | SET_POSITION_TARGET_LOCAL_NED, flight software "1.15.0 official".
+    /// SET_ATTITUDE_TARGET | SET_POSITION_TARGET_LOCAL_NED | MISSION_FENCE | MISSION_RALLY (the
+    /// geofence and rally plans are stored, so QGC transfers them too), flight software "1.15.0
+    /// official".
     pub fn tiltswarm(uid: u64) -> AutopilotVersion {
         AutopilotVersion {
             capabilities: capability::MAVLINK2
@@ -662,7 +666,9 @@ impl AutopilotVersion {
                 | capability::COMMAND_INT
                 | capability::PARAM_ENCODE_BYTEWISE
                 | capability::SET_ATTITUDE_TARGET
-                | capability::SET_POSITION_TARGET_LOCAL_NED,
+                | capability::SET_POSITION_TARGET_LOCAL_NED
+                | capability::MISSION_FENCE
+                | capability::MISSION_RALLY,
             flight_sw_version: (1 << 24) | (15 << 16) | 255,
             uid,
         }

@@ -189,7 +189,7 @@ fn protocol_replies() {
     assert_eq!((t.tc1, t.ts1), (5_000_000_000, -7));
 
     let M::AUTOPILOT_VERSION(v) = dec(&Outbound::AutopilotVersion(AutopilotVersion::tiltswarm(0xABCD))) else { panic!() };
-    assert_eq!(v.capabilities.bits(), 8192 | 4 | 8 | 16 | 64 | 128);
+    assert_eq!(v.capabilities.bits(), 8192 | 4 | 8 | 16 | 64 | 128 | 16384 | 32768);
     assert_eq!((v.uid, v.flight_sw_version), (0xABCD, 0x010F_00FF));
 
     let M::MESSAGE_INTERVAL(i) = dec(&Outbound::MessageInterval { message_id: 32, interval_us: 20000 }) else { panic!() };

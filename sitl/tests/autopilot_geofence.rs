@@ -274,3 +274,43 @@ fn a_fence_hold_during_the_offboard_loss_hold_keeps_its_landing_timer() {
     assert!((4.0..4.0 + 3.0 * DT + 1e-9).contains(&waited), "landed {waited} s after the offboard loss");
     assert!(hor(h.nav.p_n) <= 6.0);
 }
+
+#[test]
+fn uploaded_polygon_fence_is_enforced() {
+    use proto::types::{mav_frame, MissionItem, Source};
+    use proto::wire::ids::cmd;
+    let mut h = offboard_at_sp(Config::default());
+    let here = h.nav.p_n;
+    // A square inclusion polygon 4 m around home (SP lies outside it), uploaded as a fence plan.
+    let home = autopilot_common::home();
+    let deg_n = |m: f64| home.lat_deg + (m / 6_378_137.0f64).to_degrees();
+    let deg_e = |m: f64| home.lon_deg + (m / (6_378_137.0 * home.lat_deg.to_radians().cos())).to_degrees();
+    let corners = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)];
+    let gcs = Source { sysid: 255, compid: 190 };
+    let p = h.ap.mission_mut();
+    p.on_count(0.0, 1, gcs, 4, 1);
+    for (k, (n, e)) in corners.iter().enumerate() {
+        let it = MissionItem {
+            seq: k as u16,
+            frame: mav_frame::GLOBAL_INT,
+            command: cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            params: [4.0, 0.0, 0.0, 0.0],
+            x: deg_n(*n),
+            y: deg_e(*e),
+            mission_type: 1,
+            autocontinue: true,
+            ..MissionItem::default()
+        };
+        p.on_item(0.0, 1, gcs, &it, true);
+    }
+    assert_eq!(p.store().fence.len(), 4);
+    let (t, nav) = (h.t, h.nav);
+    h.ap.apply_plan_changes(t, &nav);
+    h.step();
+    assert!(hor(here) > 4.0 * 2f64.sqrt(), "SP is outside the square: {here:?}");
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter, "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "Geofence breached: outside the fence plan"), "{:?}", h.events);
+    // Setpoints outside the plan are refused, inside accepted.
+    assert!(!h.position_sp([5.0, 0.0, -3.0], 0.0));
+    assert!(h.position_sp([3.0, 0.0, -3.0], 0.0));
+}

@@ -5,7 +5,7 @@
 //!
 //! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
 
-use super::mission::{mission_state, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx};
+use super::mission::{inside_zones, mission_state, FenceZone, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx};
 use super::params::{dll_act, dll_except, gf_act, ApConfig};
 pub use proto::types::{LandedState, Severity};
 use proto::types::{AttitudeTarget, CommandResult, FlightMode, MissionItem, PositionTarget, SystemStatus};
@@ -200,6 +200,8 @@ pub struct Commander {
     reached: Vec<u16>,
     /// MISSION_CURRENT changed since the last [`Commander::take_mission_current_changed`].
     mission_current_changed: bool,
+    /// Polygons and circles of the uploaded geofence plan, on top of the GF_MAX_* cylinder.
+    fence_zones: Vec<FenceZone>,
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
@@ -275,7 +277,13 @@ impl Commander {
             rtl: None,
             reached: Vec::new(),
             mission_current_changed: false,
+            fence_zones: Vec::new(),
         }
+    }
+
+    /// The zones of a new geofence plan (checked with the GF_MAX_* cylinder from now on).
+    pub fn set_fence_zones(&mut self, zones: Vec<FenceZone>) {
+        self.fence_zones = zones;
     }
 
     /// A new mission from the protocol (`current` = the item flagged current, if any). In
@@ -478,7 +486,9 @@ impl Commander {
         let dn = p[0] - self.home.p_n[0];
         let de = p[1] - self.home.p_n[1];
         let up = self.home.p_n[2] - p[2];
-        (cfg.gf_max_hor <= 0.0 || dn.hypot(de) <= cfg.gf_max_hor) && (cfg.gf_max_ver <= 0.0 || up <= cfg.gf_max_ver)
+        (cfg.gf_max_hor <= 0.0 || dn.hypot(de) <= cfg.gf_max_hor)
+            && (cfg.gf_max_ver <= 0.0 || up <= cfg.gf_max_ver)
+            && inside_zones(&self.fence_zones, [p[0], p[1]])
     }
 
     /// `p` limited to the fence shrunk by the hold margin (radius R', height H' below): the
@@ -526,7 +536,11 @@ impl Commander {
         let r = (nav.p_n[0] - self.home.p_n[0]).hypot(nav.p_n[1] - self.home.p_n[1]);
         let up = self.home.p_n[2] - nav.p_n[2];
         // One STATUSTEXT frame (50 chars), so pymavlink scripts see it whole.
-        let text = if cfg.gf_max_hor > 0.0 && r > cfg.gf_max_hor {
+        let text = if !inside_zones(&self.fence_zones, [nav.p_n[0], nav.p_n[1]]) {
+            // The uploaded polygons/circles: the hold point below is where the vehicle is (the
+            // projection onto the cylinder does not apply to them).
+            "Geofence breached: outside the fence plan".to_string()
+        } else if cfg.gf_max_hor > 0.0 && r > cfg.gf_max_hor {
             format!("Geofence breached: {r:.1} m from home, max {:.1}", cfg.gf_max_hor)
         } else {
             format!("Geofence breached: {up:.1} m up, max {:.1}", cfg.gf_max_ver)

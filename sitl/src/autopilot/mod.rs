@@ -101,6 +101,10 @@ impl Autopilot {
             if c.mission_type == proto::types::mission_type::MISSION {
                 let items = self.mission.store().mission.clone();
                 self.commander.set_plan(now, items, c.current, nav, &ap);
+            } else if c.mission_type == proto::types::mission_type::FENCE {
+                let h = *self.commander.home();
+                let zones = mission::fence_zones(&self.mission.store().fence, h.p_n, h.lat_deg, h.lon_deg, h.alt_amsl_m);
+                self.commander.set_fence_zones(zones);
             }
         }
     }
