@@ -285,3 +285,72 @@ def test_protocol_edge_cases_as_px4(sitl_factory):
         assert v.bad == 0
     finally:
         v.close()
+
+
+def test_fence_and_rally_plans_are_stored_apart_and_the_fence_is_used(sitl_factory):
+    s = sitl_factory(instances=1)
+    v = Vehicle(s.gcs_port)
+    try:
+        home = home_of(v)
+
+        def up(items, ty):
+            for it in items:
+                it["mission_type"] = ty
+            v.m.mav.mission_count_send(v.sysid, 1, len(items), ty)
+            deadline = time.monotonic() + 5
+            while time.monotonic() < deadline:
+                m = v.recv(timeout=0.05)
+                if m is None or m.get_srcSystem() != v.sysid:
+                    continue
+                if m.get_type() == "MISSION_REQUEST_INT":
+                    assert m.mission_type == ty
+                    send_item(v, items[m.seq])
+                elif m.get_type() == "MISSION_ACK":
+                    return m
+            return None
+
+        def down(ty):
+            v.m.mav.mission_request_list_send(v.sysid, 1, ty)
+            c = v.wait("MISSION_COUNT", cond=lambda m: m.mission_type == ty, timeout=2)
+            assert c is not None
+            got = []
+            for seq in range(c.count):
+                v.m.mav.mission_request_int_send(v.sysid, 1, seq, ty)
+                m = v.wait("MISSION_ITEM_INT", cond=lambda m, q=seq: m.seq == q, timeout=2)
+                assert m is not None and m.mission_type == ty
+                got.append(m)
+            v.m.mav.mission_ack_send(v.sysid, 1, 0, ty)
+            return got
+
+        fence = []
+        for k, (n, e) in enumerate([(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)]):
+            lat, lon = latlon(home, n, e)
+            fence.append(item(k, mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mavlink.MAV_FRAME_GLOBAL_INT,
+                              p1=4, x=round(lat * 1e7), y=round(lon * 1e7)))
+        lat, lon = latlon(home, 2.0, 2.0)
+        rally = [item(0, mavlink.MAV_CMD_NAV_RALLY_POINT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                      x=round(lat * 1e7), y=round(lon * 1e7), z=10.0)]
+        mission = base_mission(home)
+        for items, ty in ((mission, 0), (fence, 1), (rally, 2)):
+            a = up(items, ty)
+            assert a is not None and a.type == mavlink.MAV_MISSION_ACCEPTED and a.mission_type == ty, (ty, a)
+        # A triangle needs 3 vertices: a polygon of 2 is refused (MAV_MISSION_ERROR, as PX4).
+        two = [dict(fence[0], param1=2), dict(fence[1], param1=2, seq=1)]
+        a = up(two, 1)
+        assert a is not None and a.type == mavlink.MAV_MISSION_ERROR, a
+        for items, ty in ((mission, 0), (fence, 1), (rally, 2)):
+            got = down(ty)
+            assert len(got) == len(items), (ty, got)
+            for x, y in zip(items, got):
+                same(x, y)
+        # The fence is in force: a position setpoint outside the square is rejected.
+        v.send_position(6.0, 0.0, -2.0, 0.0)
+        assert v.pump_until(lambda v: any(t.startswith("Setpoint rejected (outside geofence)") for t in v.statustexts),
+                            timeout=3), v.statustexts
+        # Clearing only the fence leaves the mission and the rally point.
+        v.m.mav.mission_clear_all_send(v.sysid, 1, 1)
+        a = v.wait("MISSION_ACK", timeout=2)
+        assert a is not None and a.type == mavlink.MAV_MISSION_ACCEPTED and a.mission_type == 1
+        assert (len(down(0)), len(down(1)), len(down(2))) == (3, 0, 1)
+    finally:
+        v.close()
