@@ -125,11 +125,13 @@ fn six_item_mission_reached_in_order_within_radius_and_ends_disarmed_at_home() {
         CommandResult::Accepted
     );
     let mut hold_start = None;
+    let mut yaws = Vec::new();
     for _ in 0..(200.0 / DT) as usize {
         h.step();
         max_up = max_up.max(-h.nav.p_n[2]);
         for s in h.ap.take_reached() {
             reached.push((s, h.t, h.nav.p_n));
+            yaws.push(h.nav.euler[2]);
         }
         if hold_start.is_none() && (h.nav.p_n[0] - 10.0).hypot(h.nav.p_n[1] - 10.0) < 1e-6 {
             hold_start = Some(h.t);
@@ -152,6 +154,10 @@ fn six_item_mission_reached_in_order_within_radius_and_ends_disarmed_at_home() {
             );
         }
     }
+    // Item 2's yaw (p4 = 90 deg), turned at up to 45 deg/s; NaN yaws keep the heading.
+    assert!((yaws[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{yaws:?}");
+    assert_eq!(yaws[1], 0.0);
+    assert!((yaws[4] - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{yaws:?}");
     // Item 2's hold: reached no earlier than 2 s after arriving there.
     let t2 = reached[2].1;
     assert!(
