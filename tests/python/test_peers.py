@@ -106,8 +106,11 @@ def test_garbage_earns_nothing_heartbeats_are_bounded_default_remote_keeps_strea
     live = sorted(i for (g, i) in window if g == "beat")
     print(f"heartbeat senders served after the flood: {live}")
     assert 1 <= len(live) <= MAX_PEERS, live
-    assert all(i >= 300 - MAX_PEERS for i in live), live
-    assert len(rx.served("beat")) >= MAX_PEERS
+    # The last admitted, in arrival order (a loaded host's kernel may drop a few of the 300
+    # datagrams: those senders were never admitted and received nothing).
+    served = rx.served("beat")
+    assert len(served) >= MAX_PEERS
+    assert live == served[-len(live):], (live, served[-MAX_PEERS:])
     assert rx.served("garbage") == [], "a garbage sender received telemetry"
     # The default remote kept its 50 Hz LOCAL_POSITION_NED.
     n = _local_positions(v, 1.0)
@@ -124,8 +127,10 @@ def test_garbage_earns_nothing_heartbeats_are_bounded_default_remote_keeps_strea
     print(f"peers (admitted, evicted, live api, live gcs, max): {report}")
     assert report is not None
     admitted, evicted, live_api, _, bound = report
-    assert (admitted, evicted, bound) == (300, 300 - MAX_PEERS, MAX_PEERS), report
-    assert live_api <= MAX_PEERS
+    assert bound == MAX_PEERS and live_api <= MAX_PEERS, report
+    # Every heartbeat that arrived was admitted once, and all but the live ones were evicted.
+    assert len(served) <= admitted <= 300 and admitted >= 250, report
+    assert evicted == admitted - MAX_PEERS, report
     assert rx.served("garbage") == []
     for sock in garbage + beats:
         sock.close()

@@ -153,16 +153,17 @@ impl Link {
         if from == self.default_remote {
             return;
         }
-        if let Some(p) = self.peers.iter_mut().find(|(a, _)| *a == from) {
-            p.1 = now;
+        // `peers` is kept in the order last heard (oldest first), so frames handled in one
+        // stepping iteration (one `now`) are still told apart by arrival.
+        if let Some(i) = self.peers.iter().position(|(a, _)| *a == from) {
+            self.peers.remove(i);
+            self.peers.push((from, now));
             return;
         }
         self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
         if self.peers.len() >= MAX_PEERS {
-            if let Some(oldest) = self.peers.iter().enumerate().min_by_key(|(_, (_, t))| *t).map(|(i, _)| i) {
-                self.peers.swap_remove(oldest);
-                self.peers_evicted += 1;
-            }
+            self.peers.remove(0);
+            self.peers_evicted += 1;
         }
         self.peers.push((from, now));
         self.peers_admitted += 1;
@@ -356,11 +357,15 @@ mod tests {
         assert_eq!(link.peers_evicted, 1);
         assert!(link.peers.iter().any(|(a, _)| *a == addr(0)));
         assert!(!link.peers.iter().any(|(a, _)| *a == addr(1)));
-        // A flood of new addresses: the table stays at the bound, the default remote is not in it.
+        // A flood of new addresses, all in one iteration (one `now`): the table stays at the
+        // bound, holds the last ones heard, and the default remote is not in it.
         for i in 1000..1300 {
             link.heard(addr(i), t0 + Duration::from_secs(1));
         }
         assert_eq!(link.peer_count(t0 + Duration::from_secs(1)), MAX_PEERS);
+        let mut last: Vec<SocketAddr> = link.peers.iter().map(|p| p.0).collect();
+        last.sort();
+        assert_eq!(last, (1300 - MAX_PEERS as u16..1300).map(addr).collect::<Vec<_>>());
         assert!(!link.peers.iter().any(|(a, _)| *a == remote));
         assert_eq!(link.peers_admitted, MAX_PEERS as u64 + 1 + 300);
         // Expired peers make room without counting as evictions.
