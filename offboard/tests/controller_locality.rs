@@ -1,7 +1,8 @@
 //! Each agent's controller uses only its own and its neighbours' outputs, and its bracket is the
 //! corrected (19) (erratum NI_THEORY §5.5): sum_j w_ij((y_j - h_j) - (y_i - h_i))
-//! + w_0i (r + h_i - y_i) = -(K (y - h))_i + w_0i r, i.e. negative feedback with K = L + P_G
-//! (on the yaw channel each difference wrapped to (-pi, pi] first).
+//! + w_0i (r + h_i - y_i) = -(K (y - h))_i + w_0i r, i.e. negative feedback with K = L + P_G.
+//!
+//! On the yaw channel each difference is wrapped to (-pi, pi] first.
 
 use offboard::scenario::parse;
 use std::path::Path;
