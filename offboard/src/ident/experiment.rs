@@ -493,14 +493,22 @@ pub fn parse_list(s: &str, what: &str) -> Result<Vec<f64>, String> {
 }
 
 fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
-    if !(opts.ts.is_finite() && opts.ts > 0.0 && opts.ts <= 0.2) {
-        return Err(format!("--ts {}: the sample time must be in (0, 0.2] seconds", opts.ts));
+    // Below the vehicle's 1 kHz physics a sample repeats the last; the recording is
+    // (experiment length / ts) samples long.
+    if !(opts.ts.is_finite() && (0.001..=0.2).contains(&opts.ts)) {
+        return Err(format!("--ts {}: the sample time must be in [0.001, 0.2] seconds", opts.ts));
     }
-    if !(opts.speedup.is_finite() && opts.speedup > 0.0) {
-        return Err(format!("--speedup {}: must be a finite number > 0", opts.speedup));
+    use crate::scenario::bounds;
+    if !(opts.speedup.is_finite() && opts.speedup > 0.0 && opts.speedup <= bounds::MAX_SPEEDUP) {
+        return Err(format!("--speedup {}: must be a finite number in (0, {}]", opts.speedup, bounds::MAX_SPEEDUP));
     }
-    if opts.periods.is_empty() || opts.periods.iter().any(|p| !(p.is_finite() && *p >= 4.0 * opts.ts)) {
-        return Err(format!("--periods {:?}: need periods of at least 4 Ts", opts.periods));
+    // An experiment is a few periods long: an hour-long period is already a day of flight.
+    let period_ok = |p: f64| p.is_finite() && p >= 4.0 * opts.ts && p <= bounds::MAX_FAULT_S;
+    if opts.periods.is_empty() || opts.periods.len() > 16 || opts.periods.iter().any(|&p| !period_ok(p)) {
+        return Err(format!("--periods {:?}: need 1 to 16 periods of at least 4 Ts and at most {} s", opts.periods, bounds::MAX_FAULT_S));
+    }
+    if !period_ok(opts.validation_period) {
+        return Err(format!("--validation-period {}: must be at least 4 Ts and at most {} s", opts.validation_period, bounds::MAX_FAULT_S));
     }
     if opts.periods.contains(&opts.validation_period) {
         return Err(format!("the validation period {} s must not be one of the estimation periods", opts.validation_period));
@@ -520,8 +528,8 @@ fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
             n if n == opts.channels.len() => opts.amplitude[k],
             n => return Err(format!("--amplitude: {n} values for {} channels (give 1, one per channel, or 6)", opts.channels.len())),
         };
-        if !(amp.is_finite() && amp > 0.0) || (ch >= 3 && amp > 0.5) {
-            return Err(format!("--amplitude {amp} for {name}: must be > 0 (and <= 0.5 rad for attitude)"));
+        if !(amp.is_finite() && amp > 0.0) || (ch >= 3 && amp > 0.5) || amp > 100.0 {
+            return Err(format!("--amplitude {amp} for {name}: must be > 0 and <= 100 m (<= 0.5 rad for attitude)"));
         }
         chans.push((ch, amp));
     }
@@ -657,8 +665,12 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    if !(opts.hover_z.is_finite() && opts.hover_z < -0.5) {
-        eprintln!("offboard identify: --hover-z {}: must be below -0.5 m (NED z is negative up)", opts.hover_z);
+    if !(opts.hover_z.is_finite() && opts.hover_z < -0.5 && opts.hover_z >= -crate::scenario::bounds::MAX_TAKEOFF_M) {
+        eprintln!(
+            "offboard identify: --hover-z {}: must be below -0.5 m and above -{} m (NED z is negative up)",
+            opts.hover_z,
+            crate::scenario::bounds::MAX_TAKEOFF_M
+        );
         return Ok(ExitCode::from(2));
     }
     if let Err(e) = validate(&opts) {
@@ -681,4 +693,29 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
         p.stable.verdict && p.ni.verdict && p.sni.verdict
     });
     Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{validate, IdentifyOptions};
+
+    #[test]
+    fn every_number_of_identify_is_bounded() {
+        assert!(validate(&IdentifyOptions::default()).is_ok());
+        let bad: [(&str, fn(&mut IdentifyOptions)); 7] = [
+            ("--speedup", |o| o.speedup = 1e12),
+            ("--speedup", |o| o.speedup = -0.0),
+            ("--periods", |o| o.periods = vec![4.0, 1e18]),
+            ("--periods", |o| o.periods = vec![f64::NAN]),
+            ("--validation-period", |o| o.validation_period = 1e18),
+            ("--ts", |o| o.ts = 1e-300),
+            ("--amplitude", |o| o.amplitude = vec![1e30]),
+        ];
+        for (flag, f) in bad {
+            let mut o = IdentifyOptions::default();
+            f(&mut o);
+            let e = validate(&o).expect_err(flag);
+            assert!(e.contains(flag), "{flag}: {e}");
+        }
+    }
 }
