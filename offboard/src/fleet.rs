@@ -141,6 +141,9 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
     /// MAVLink 2 signing for every vehicle link (sign outgoing, verify incoming).
     pub signing: Option<FleetSigning>,
+    /// Lockstep (docs/lockstep.md) with this clock period, ms: the fleet is the vehicles' clock
+    /// master ([`Fleet::lockstep_step`]); no background setpoint stream, waits advance sim time.
+    pub lockstep_period_ms: Option<u32>,
 }
 
 /// Signing settings of the fleet's links.
@@ -176,6 +179,7 @@ impl FleetConfig {
             stream_rate_hz: 20.0,
             tlog_dir: None,
             signing: None,
+            lockstep_period_ms: None,
         }
     }
 }
@@ -197,6 +201,8 @@ pub struct VehicleView {
     pub v_n: [f64; 3],
     pub position_valid: bool,
     pub time_boot_ms: u32,
+    /// Vehicle time of the latest ATTITUDE (lockstep: both stamps reach the granted instant).
+    pub attitude_time_boot_ms: u32,
     /// roll, pitch, yaw (rad) and body rates (rad/s) from ATTITUDE.
     pub euler: [f64; 3],
     pub w_b: [f64; 3],
@@ -241,6 +247,7 @@ impl VehicleView {
             v_n: [0.0; 3],
             position_valid: false,
             time_boot_ms: 0,
+            attitude_time_boot_ms: 0,
             euler: [0.0; 3],
             w_b: [0.0; 3],
             q_nb: None,
@@ -341,7 +348,31 @@ struct Slot {
     updates: watch::Sender<u64>,
     /// Pose setpoint re-sent by the stream task (None: not streaming).
     stream: Mutex<Option<[f64; 6]>>,
+    /// Lockstep: woken after every datagram, for [`Fleet::lockstep_step`].
+    arrivals: Option<Arc<Arrivals>>,
 }
+
+/// Datagram arrivals of the whole fleet (a counter and its condition variable): the lockstep
+/// step sleeps on it until every vehicle answered, without polling.
+#[derive(Debug, Default)]
+struct Arrivals {
+    count: Mutex<u64>,
+    cv: std::sync::Condvar,
+}
+
+/// The fleet's lockstep clock: the instant granted to (and answered by) every vehicle.
+#[derive(Debug)]
+struct LockstepClock {
+    period_ms: u32,
+    now_ms: Mutex<u32>,
+    arrivals: Arc<Arrivals>,
+}
+
+/// A vehicle that has not answered a lockstep grant gets it again after this (wall), in case a
+/// datagram was lost; it is idempotent (docs/lockstep.md).
+const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
+/// No answer to a grant for this long (wall): the vehicle is given up ([`FleetError::Timeout`]).
+const LOCKSTEP_GIVE_UP: Duration = Duration::from_secs(5);
 
 fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     // A panic while holding the lock cannot leave these plain-data states inconsistent.
@@ -407,6 +438,7 @@ impl RxState {
                 v.position_rx = Some(now_s);
             }
             TelemetryMsg::Attitude(a) => {
+                v.attitude_time_boot_ms = a.time_boot_ms;
                 v.euler = a.euler;
                 v.w_b = a.w_b;
             }
@@ -532,6 +564,10 @@ impl Slot {
         }
         lock(&self.rx).view.rx_stats = parser.stats;
         self.updates.send_modify(|c| *c += 1);
+        if let Some(a) = &self.arrivals {
+            *lock(&a.count) += 1;
+            a.cv.notify_all();
+        }
     }
 }
 
@@ -588,7 +624,7 @@ struct RxThread {
 impl RxThread {
     const WAKE_TOKEN: u64 = u64::MAX;
 
-    fn start(slots: &[Arc<Slot>], start: Instant, parsers: Vec<FrameParser>) -> std::io::Result<RxThread> {
+    fn start(slots: &[Arc<Slot>], start: Instant, parsers: Vec<FrameParser>, batch: Duration) -> std::io::Result<RxThread> {
         let mut poll = proto::link::PollSet::new()?;
         for (i, s) in slots.iter().enumerate() {
             poll.add(s.link.raw_fd(), i as u64)?;
@@ -605,7 +641,7 @@ impl RxThread {
         let (slots, stop2) = (slots.to_vec(), stop.clone());
         let handle = std::thread::Builder::new()
             .name("fleet-rx".into())
-            .spawn(move || rx_loop(&slots, start, parsers, poll, &wake_rx, &stop2))?;
+            .spawn(move || rx_loop(&slots, start, parsers, poll, &wake_rx, &stop2, batch))?;
         Ok(RxThread { stop, wake, handle: Some(handle) })
     }
 }
@@ -631,6 +667,7 @@ fn rx_loop(
     mut poll: proto::link::PollSet,
     wake: &std::net::UdpSocket,
     stop: &std::sync::atomic::AtomicBool,
+    batch: Duration,
 ) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
@@ -672,7 +709,10 @@ fn rx_loop(
                 }
             }
         }
-        std::thread::sleep(RX_BATCH);
+        // Lockstep (batch 0): every round trip waits for this thread, so no pause.
+        if !batch.is_zero() {
+            std::thread::sleep(batch);
+        }
     }
 }
 
@@ -713,6 +753,7 @@ pub struct Fleet {
     /// The receive thread (Linux; elsewhere one receive task per vehicle is in `tasks`).
     #[cfg(target_os = "linux")]
     _rx: RxThread,
+    lockstep: Option<LockstepClock>,
 }
 
 impl fmt::Debug for Fleet {
@@ -742,6 +783,11 @@ impl Fleet {
     /// [`FleetError::Bind`] (e.g. the port is taken) or [`FleetError::Tlog`].
     pub async fn connect(config: FleetConfig) -> Result<Fleet, FleetError> {
         let start = Instant::now();
+        let lockstep = config.lockstep_period_ms.map(|period_ms| LockstepClock {
+            period_ms: period_ms.max(1),
+            now_ms: Mutex::new(0),
+            arrivals: Arc::default(),
+        });
         let mut slots = Vec::with_capacity(config.vehicles.len());
         for (index, v) in config.vehicles.iter().enumerate() {
             let (bind, remote) = match v.endpoint {
@@ -775,12 +821,14 @@ impl Fleet {
                 tlog,
                 updates: watch::channel(0).0,
                 stream: Mutex::new(None),
+                arrivals: lockstep.as_ref().map(|l| l.arrivals.clone()),
             }));
         }
         let parsers: Vec<FrameParser> = slots.iter().map(|_| new_parser(&config)).collect();
         #[cfg(target_os = "linux")]
         let (mut tasks, rx) = {
-            let rx = RxThread::start(&slots, start, parsers)
+            let batch = if lockstep.is_some() { Duration::ZERO } else { RX_BATCH };
+            let rx = RxThread::start(&slots, start, parsers, batch)
                 .map_err(|source| FleetError::Bind { vehicle: 0, addr: SocketAddr::from(([127, 0, 0, 1], 0)), source })?;
             (Vec::new(), rx)
         };
@@ -788,7 +836,11 @@ impl Fleet {
         let mut tasks: Vec<JoinHandle<()>> =
             slots.iter().zip(parsers).map(|(s, p)| tokio::spawn(rx_task(s.clone(), start, p))).collect();
         tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
-        tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
+        // Lockstep: the streamed setpoint goes out with each clock grant instead (a resend at a
+        // wall instant would land at whatever sim instant the clock is held at).
+        if lockstep.is_none() {
+            tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
+        }
         Ok(Fleet {
             slots,
             start,
@@ -796,6 +848,7 @@ impl Fleet {
             tasks,
             #[cfg(target_os = "linux")]
             _rx: rx,
+            lockstep,
         })
     }
 
@@ -844,6 +897,9 @@ impl Fleet {
     /// # Errors
     /// [`FleetError::Timeout`] naming `what`, [`FleetError::NoSuchVehicle`].
     pub async fn wait_for(&self, i: usize, what: &str, timeout: Duration, pred: impl Fn(&VehicleView) -> bool) -> Result<VehicleView, FleetError> {
+        if self.lockstep.is_some() {
+            return self.lockstep_wait_for(i, what, timeout, pred).await;
+        }
         let slot = self.slot(i)?;
         let mut rx = slot.updates.subscribe();
         let deadline = tokio::time::Instant::now() + timeout;
@@ -860,6 +916,131 @@ impl Fleet {
                 Err(_) => return Err(FleetError::Timeout { vehicle: i, what: what.to_string() }),
             }
         }
+    }
+
+    /// [`Fleet::wait_for`] in lockstep: the clock is advanced one period at a time until `pred`
+    /// holds, so the instant it first holds (and what the caller does next) is the same in every
+    /// run. `timeout` counts sim time; before every vehicle was heard (nowhere to send the grant
+    /// yet) it counts wall time.
+    async fn lockstep_wait_for(&self, i: usize, what: &str, timeout: Duration, pred: impl Fn(&VehicleView) -> bool) -> Result<VehicleView, FleetError> {
+        let slot = self.slot(i)?;
+        let t0 = self.lockstep_now_ms();
+        let wall_deadline = Instant::now() + timeout;
+        loop {
+            {
+                let st = lock(&slot.rx);
+                if pred(&st.view) {
+                    return Ok(st.view.clone());
+                }
+            }
+            match self.lockstep_step() {
+                Ok(now) if u128::from(now.wrapping_sub(t0)) > timeout.as_millis() => {
+                    return Err(FleetError::Timeout { vehicle: i, what: what.to_string() });
+                }
+                Ok(_) => {}
+                Err(FleetError::NotConnected { vehicle }) => {
+                    if Instant::now() > wall_deadline {
+                        return Err(FleetError::Timeout { vehicle, what: format!("{what} (vehicle never heard)") });
+                    }
+                    tokio::time::sleep(Duration::from_millis(5)).await;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Lockstep: the instant (ms of vehicle time) every vehicle has reached and answered; 0
+    /// before the first step, and the wall time since connect without lockstep.
+    pub fn lockstep_now_ms(&self) -> u32 {
+        self.time_boot_ms()
+    }
+
+    /// Lockstep: the clock period (ms), None without lockstep.
+    pub fn lockstep_period_ms(&self) -> Option<u32> {
+        self.lockstep.as_ref().map(|l| l.period_ms)
+    }
+
+    /// One lockstep period (docs/lockstep.md): every vehicle gets, in one datagram, its streamed
+    /// pose setpoint stamped with the current instant T (if it is streaming one) and the clock
+    /// grant SYSTEM_TIME(T + period); then this waits (on datagram arrivals, no polling) until
+    /// each vehicle's LOCAL_POSITION_NED and ATTITUDE are stamped T + period or later, resending
+    /// to the silent ones every 100 ms wall. Returns the new instant. Without lockstep it does
+    /// nothing and returns [`Fleet::lockstep_now_ms`].
+    ///
+    /// # Errors
+    /// [`FleetError::NotConnected`] while a vehicle was never heard (the clock stays; those heard
+    /// may already have run the period, which a repeat grants again without effect),
+    /// [`FleetError::Timeout`] naming the first vehicle that did not answer within 5 s wall.
+    pub fn lockstep_step(&self) -> Result<u32, FleetError> {
+        let Some(clock) = &self.lockstep else { return Ok(self.time_boot_ms()) };
+        let now_ms = *lock(&clock.now_ms);
+        let t = now_ms.wrapping_add(clock.period_ms);
+        let grant = |s: &Slot| {
+            let mut msgs = Vec::with_capacity(3);
+            if let Some(u) = *lock(&s.stream) {
+                let target = s.target();
+                let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
+                let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
+                msgs.push(Outbound::SetPositionTargetLocalNed { time_boot_ms: now_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos });
+                msgs.push(Outbound::SetAttitudeTarget { time_boot_ms: now_ms, target, setpoint: att });
+            }
+            msgs.push(Outbound::SystemTime { time_unix_usec: 0, time_boot_ms: t });
+            s.send_frames(&msgs)
+        };
+        // Reached: both stamps at t or later (wrapping compare: the clock may pass 2^32 ms).
+        let reached = |s: &Slot| {
+            let v = &lock(&s.rx).view;
+            let at = |ms: u32| ms.wrapping_sub(t) < u32::MAX / 2;
+            (at(v.time_boot_ms) && at(v.attitude_time_boot_ms)).then(|| v.time_boot_ms.min(v.attitude_time_boot_ms))
+        };
+        let mut not_connected = None;
+        for s in &self.slots {
+            match grant(s) {
+                Ok(()) => {}
+                Err(FleetError::NotConnected { vehicle }) => not_connected = not_connected.or(Some(vehicle)),
+                Err(e) => return Err(e),
+            }
+        }
+        if let Some(vehicle) = not_connected {
+            return Err(FleetError::NotConnected { vehicle });
+        }
+        let started = Instant::now();
+        let mut resend = started + LOCKSTEP_RESEND;
+        let mut seen = *lock(&clock.arrivals.count);
+        let new_ms = loop {
+            let mut missing = None;
+            let mut reached_min = u32::MAX;
+            for s in &self.slots {
+                match reached(s) {
+                    Some(ms) => reached_min = reached_min.min(ms),
+                    None => {
+                        missing = Some(s);
+                        break;
+                    }
+                }
+            }
+            let Some(m) = missing else { break reached_min };
+            let now = Instant::now();
+            if now >= started + LOCKSTEP_GIVE_UP {
+                return Err(FleetError::Timeout { vehicle: m.index, what: format!("its answer to the lockstep clock grant t = {t} ms") });
+            }
+            if now >= resend {
+                for s in self.slots.iter().filter(|s| reached(s).is_none()) {
+                    let _ = grant(s);
+                }
+                resend = now + LOCKSTEP_RESEND;
+            }
+            let mut count = lock(&clock.arrivals.count);
+            if *count == seen {
+                count = clock.arrivals.cv.wait_timeout(count, resend.saturating_duration_since(now)).map_or_else(|e| e.into_inner().0, |r| r.0);
+            }
+            seen = *count;
+        };
+        // Vehicles already past t (a controller restarted against a running fleet) move the
+        // clock to the instant they all reached.
+        let new_ms = if new_ms.wrapping_sub(t) < u32::MAX / 2 { new_ms } else { t };
+        *lock(&clock.now_ms) = new_ms;
+        Ok(new_ms)
     }
 
     /// Wait until every vehicle has sent a heartbeat and a local position.
@@ -916,7 +1097,10 @@ impl Fleet {
     }
 
     fn time_boot_ms(&self) -> u32 {
-        (self.start.elapsed().as_millis() % u128::from(u32::MAX)) as u32
+        match &self.lockstep {
+            Some(l) => *lock(&l.now_ms),
+            None => (self.start.elapsed().as_millis() % u128::from(u32::MAX)) as u32,
+        }
     }
 
     /// Stream one SET_POSITION_TARGET_LOCAL_NED (LOCAL_NED).
@@ -955,6 +1139,9 @@ impl Fleet {
     pub fn stream_pose(&self, i: usize, u: Option<[f64; 6]>) -> Result<(), FleetError> {
         let s = self.slot(i)?;
         *lock(&s.stream) = u;
+        if self.lockstep.is_some() {
+            return Ok(()); // sent with the next clock grant
+        }
         if let Some(u) = u {
             match s.send_pose(u, self.time_boot_ms()) {
                 Ok(()) | Err(FleetError::NotConnected { .. }) => {}

@@ -73,6 +73,8 @@ struct RawScenario {
     seed: u64,
     #[serde(default)]
     speedup: Option<f64>,
+    #[serde(default)]
+    lockstep: bool,
     duration_s: f64,
     #[serde(default)]
     log_hz: Option<f64>,
@@ -413,6 +415,10 @@ pub struct Scenario {
     pub description: String,
     pub seed: u64,
     pub speedup: f64,
+    /// `lockstep = true` (or `offboard run --lockstep`): a SITL fleet's clock advances one
+    /// control period at a time, granted by the runner (docs/lockstep.md); `speedup` is then
+    /// unused. The linear plant is simulated as fast as the CPU allows either way.
+    pub lockstep: bool,
     pub duration_s: f64,
     pub log_hz: f64,
     /// Spawn points, NED, m.
@@ -431,6 +437,20 @@ pub struct Scenario {
     /// Where each agent's process finds its vehicle and its neighbours in a per-agent
     /// deployment (`offboard run --agent k`); defaults for one machine.
     pub deployment: Deployment,
+}
+
+/// The lockstep clock period for a control rate: 1000 / rate_hz ms, which must be a whole
+/// number (the grant travels in SYSTEM_TIME.time_boot_ms, in ms).
+///
+/// # Errors
+/// Why the rate does not fit (the caller names the field).
+pub fn lockstep_period_ms(rate_hz: f64) -> Result<u32, String> {
+    let p = 1000.0 / rate_hz;
+    if p.is_finite() && p >= 1.0 && (p - p.round()).abs() < 1e-9 && p <= 60_000.0 {
+        Ok(p.round() as u32)
+    } else {
+        Err(format!("lockstep needs a control period of a whole number of ms (1000 / rate_hz = {p}), e.g. 50 or 100 Hz"))
+    }
 }
 
 /// Default first port agents listen on for their neighbours' telemetry (agent k: base + k - 1).
@@ -667,12 +687,17 @@ impl Validator<'_> {
             controller.discretisation,
         )
         .map_err(|e| self.invalid("controller.rate_hz", controller.rate_hz.to_string(), e.to_string()))?;
+        if raw.lockstep {
+            lockstep_period_ms(controller.rate_hz)
+                .map_err(|why| self.invalid("controller.rate_hz", controller.rate_hz.to_string(), why))?;
+        }
         Ok(Scenario {
             file: self.file.to_path_buf(),
             name: raw.name,
             description: raw.description.unwrap_or_default(),
             seed: raw.seed,
             speedup,
+            lockstep: raw.lockstep,
             duration_s,
             log_hz,
             spawn,

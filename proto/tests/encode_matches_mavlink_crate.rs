@@ -188,6 +188,10 @@ fn protocol_replies() {
     let M::TIMESYNC(t) = dec(&Outbound::Timesync { tc1: 5_000_000_000, ts1: -7, target: Target::default() }) else { panic!() };
     assert_eq!((t.tc1, t.ts1), (5_000_000_000, -7));
 
+    // The lockstep clock grant (docs/lockstep.md).
+    let M::SYSTEM_TIME(st) = dec(&Outbound::SystemTime { time_unix_usec: 1_700_000_000_123_456, time_boot_ms: 4_000_000_020 }) else { panic!() };
+    assert_eq!((st.time_unix_usec, st.time_boot_ms), (1_700_000_000_123_456, 4_000_000_020));
+
     let M::AUTOPILOT_VERSION(v) = dec(&Outbound::AutopilotVersion(AutopilotVersion::tiltswarm(0xABCD))) else { panic!() };
     assert_eq!(v.capabilities.bits(), 8192 | 4 | 8 | 16 | 64 | 128);
     assert_eq!((v.uid, v.flight_sw_version), (0xABCD, 0x010F_00FF));

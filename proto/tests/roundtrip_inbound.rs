@@ -58,6 +58,10 @@ fn offboard_messages_round_trip() {
         Ok(Inbound::Ping { source: GCS, seq: 9, time_usec: 42, target_system: 0, target_component: 0 })
     );
     assert_eq!(tr(&Outbound::Timesync { tc1: 0, ts1: 123, target: Target::default() }), Ok(Inbound::Timesync { source: GCS, tc1: 0, ts1: 123 }));
+    assert_eq!(
+        tr(&Outbound::SystemTime { time_unix_usec: 0, time_boot_ms: 20 }),
+        Ok(Inbound::SystemTime { source: GCS, time_unix_usec: 0, time_boot_ms: 20 })
+    );
     let arm = Outbound::CommandLong { target: TO_US, command: 400, confirmation: 0, params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] };
     assert_eq!(
         tr(&arm),

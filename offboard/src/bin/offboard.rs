@@ -78,6 +78,12 @@ enum Command {
         /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
         #[arg(long, value_name = "SECONDS", requires = "agents_local")]
         start_delay: Option<f64>,
+        /// Lockstep (same as `lockstep = true` in the scenario; docs/lockstep.md): the SITL
+        /// fleet's clock advances one control period at a time, granted by this runner, so the
+        /// flight is bit-for-bit reproducible and runs as fast as the CPU allows (--speedup is
+        /// unused). Starts `sitl --lockstep`; with --connect the vehicles must run with it.
+        #[arg(long, conflicts_with_all = ["agent", "agents_local"])]
+        lockstep: bool,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -118,7 +124,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, lockstep } => {
             if agents_local {
                 return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0));
             }
@@ -130,7 +136,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
                 }
-                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter]),
+                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], lockstep),
             }
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
@@ -178,11 +184,19 @@ fn cmd_run(
     resume: bool,
     resume_at: Option<f64>,
     link: [Option<f64>; 3],
+    lockstep: bool,
 ) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if lockstep {
+        if let Err(why) = offboard::scenario::lockstep_period_ms(scn.controller.rate_hz) {
+            eprintln!("offboard: --lockstep: {}: controller.rate_hz = {}: {why}", path.display(), scn.controller.rate_hz);
+            return Ok(ExitCode::from(2));
+        }
+        scn.lockstep = true;
+    }
     if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
@@ -257,6 +271,9 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if scn.lockstep {
+        return Ok(refuse_lockstep_per_agent(&path));
+    }
     if !(delay.is_finite() && delay >= 0.0) {
         eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
         return Ok(ExitCode::from(2));
@@ -285,12 +302,21 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
     Ok(ExitCode::from(u8::try_from(worst).unwrap_or(1)))
 }
 
+/// Lockstep has one clock master for the fleet; agents in separate processes cannot share it.
+fn refuse_lockstep_per_agent(path: &std::path::Path) -> ExitCode {
+    eprintln!("offboard: {}: lockstep = true needs one clock master for the whole fleet; the per-agent deployment (--agent / --agents-local) runs on the wall clock: remove `lockstep` or run without --agent", path.display());
+    ExitCode::from(2)
+}
+
 /// `offboard run SCENARIO --agent K`: one agent of a per-agent deployment.
 fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, connect: Vec<String>, k: i64, start_at: Option<f64>) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if scn.lockstep {
+        return Ok(refuse_lockstep_per_agent(&path));
+    }
     let agent = match runner::agent::agent_index(&scn, k) {
         Ok(i) => i,
         Err(msg) => {

@@ -156,6 +156,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec))
+        .args(if scn.lockstep { &["--lockstep"][..] } else { &[] })
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -212,6 +213,9 @@ pub(super) struct FleetPlant<'a> {
     pub released: Vec<bool>,
     pub checkpoint: Option<(PathBuf, String)>,
     pub last_checkpoint: Option<Instant>,
+    /// Lockstep: the fleet instant (ms) of scenario time `t0`; observe(t) advances the fleet's
+    /// clock to it + (t - t0) instead of waiting for the wall clock.
+    pub lockstep_t0_ms: Option<u32>,
 }
 
 impl FleetPlant<'_> {
@@ -228,6 +232,7 @@ impl FleetPlant<'_> {
             released: vec![false; n],
             checkpoint: None,
             last_checkpoint: None,
+            lockstep_t0_ms: None,
         }
     }
 }
@@ -238,6 +243,9 @@ impl Plant for FleetPlant<'_> {
     }
 
     fn observe(&mut self, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
+        if let Some(t0_ms) = self.lockstep_t0_ms {
+            return self.observe_lockstep(t0_ms, t, y);
+        }
         let due = self.start + Duration::from_secs_f64(((t - self.t0) / self.speedup).max(0.0));
         let now = Instant::now();
         if due > now {
@@ -303,6 +311,56 @@ impl Plant for FleetPlant<'_> {
                 _ => tracing::warn!(agent = i + 1, "neighbour dropped from this agent's view of the formation"),
             }
         }
+    }
+}
+
+impl FleetPlant<'_> {
+    /// observe(t) in lockstep: step the fleet's clock to the instant of t (each step carries the
+    /// setpoints of the period it ends, sent by `apply`), then read the telemetry every vehicle
+    /// stamped with that instant. Link age is the stamp's age in sim time, so it is the same in
+    /// every run (0 while the vehicles answer).
+    fn observe_lockstep(&mut self, t0_ms: u32, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
+        let target = t0_ms.wrapping_add(((t - self.t0) * 1e3).round().max(0.0) as u32);
+        while target.wrapping_sub(self.fleet.lockstep_now_ms()) as i32 > 0 {
+            self.fleet.lockstep_step().map_err(|e| {
+                let agent = match e {
+                    crate::fleet::FleetError::Timeout { vehicle, .. } | crate::fleet::FleetError::NotConnected { vehicle } => self
+                        .sources
+                        .iter()
+                        .position(|s| *s == Source::Fleet(vehicle))
+                        .unwrap_or(vehicle),
+                    _ => 0,
+                };
+                PlantError::Lost { agent, reason: e.to_string() }
+            })?;
+        }
+        let now_ms = self.fleet.lockstep_now_ms();
+        for (i, out) in y.iter_mut().enumerate() {
+            let Source::Fleet(k) = self.sources[i] else {
+                self.health[i] = AgentHealth::FRESH;
+                continue;
+            };
+            let Some(v) = self.fleet.try_view(k) else {
+                self.health[i] = AgentHealth { age_s: f64::INFINITY, failure: None };
+                continue;
+            };
+            let stamp = v.time_boot_ms.min(v.attitude_time_boot_ms);
+            let age_s = f64::from(now_ms.wrapping_sub(stamp).min(u32::MAX / 2)) * 1e-3;
+            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
+                None
+            } else {
+                Some(format!("left OFFBOARD (mode {}, {})", v.mode.map_or("unknown", |m| m.name()), if v.armed { "armed" } else { "disarmed" }))
+            };
+            self.health[i] = AgentHealth { age_s, failure };
+            *out = v.pose();
+        }
+        if let Some((path, name)) = &self.checkpoint {
+            if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
+                write_checkpoint(path, name, t, false);
+                self.last_checkpoint = Some(Instant::now());
+            }
+        }
+        Ok(())
     }
 }
 
@@ -448,7 +506,17 @@ pub fn run_sitl(
 ) -> Result<Trace, RunError> {
     let n = scn.agents();
     let t0 = resume_time(scn, opts)?;
-    let scn = &with_wall_floors(scn);
+    let lockstep = if scn.lockstep {
+        Some(crate::scenario::lockstep_period_ms(scn.controller.rate_hz).map_err(|why| RunError::Setup(format!("--lockstep: controller.rate_hz = {}: {why}", scn.controller.rate_hz)))?)
+    } else {
+        None
+    };
+    let mut scn = with_wall_floors(scn);
+    if lockstep.is_some() {
+        // Waits count sim time in lockstep (Fleet::wait_for): the speed-up must not shorten them.
+        scn.speedup = 1.0;
+    }
+    let scn = &scn;
     let vehicles = if opts.connect.is_empty() {
         None
     } else {
@@ -472,6 +540,7 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    config.lockstep_period_ms = lockstep;
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
     let names: Vec<usize> = (0..n).collect();
     prepare(&rt, &fleet, scn, spec, &names)?;
@@ -482,6 +551,7 @@ pub fn run_sitl(
     let mut trace = {
         let mut plant = FleetPlant::new(&fleet, None, (0..n).map(Source::Fleet).collect(), Instant::now(), t0, scn.speedup);
         plant.checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
+        plant.lockstep_t0_ms = lockstep.map(|_| fleet.lockstep_now_ms());
         run_with_plant(scn, &mut plant, "sitl", t0, progress)
     };
     if let Some(path) = &opts.checkpoint {

@@ -4,6 +4,7 @@ use mavlink::Message;
 
 pub const HEARTBEAT: u32 = 0;
 pub const SYS_STATUS: u32 = 1;
+pub const SYSTEM_TIME: u32 = 2;
 pub const PING: u32 = 4;
 pub const SET_MODE: u32 = 11;
 pub const PARAM_REQUEST_READ: u32 = 20;

@@ -39,6 +39,9 @@ pub enum Inbound {
     Ping { source: Source, seq: u32, time_usec: u64, target_system: u8, target_component: u8 },
     /// TIMESYNC: a request when `tc1 == 0` (answer tc1 = our time ns, ts1 echoed).
     Timesync { source: Source, tc1: i64, ts1: i64 },
+    /// SYSTEM_TIME: the sender's clock. In lockstep (docs/lockstep.md) the clock master's
+    /// `time_boot_ms` on the API link is the grant to advance sim time to that instant.
+    SystemTime { source: Source, time_unix_usec: u64, time_boot_ms: u32 },
     /// SETUP_SIGNING addressed to us. Never log or forward it.
     SetupSigning { source: Source, key: SigningKey, initial_timestamp: u64 },
     /// A valid message we deliberately ignore (REQUEST_DATA_STREAM, RADIO_STATUS, ...).
@@ -61,6 +64,7 @@ impl Inbound {
             | Inbound::MissionAck { source, .. }
             | Inbound::Ping { source, .. }
             | Inbound::Timesync { source, .. }
+            | Inbound::SystemTime { source, .. }
             | Inbound::SetupSigning { source, .. } => *source,
             Inbound::Command(c) => c.source,
             Inbound::Other(_) => return None,
@@ -242,6 +246,7 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             }
             Ok(Inbound::Timesync { source, tc1: r.i64(0), ts1: r.i64(8) })
         }
+        ids::SYSTEM_TIME => Ok(Inbound::SystemTime { source, time_unix_usec: r.u64(0), time_boot_ms: r.u32(8) }),
         ids::SETUP_SIGNING => {
             // Only an explicit system address: a broadcast key change is refused.
             if r.u8(8) != own_sysid || !addressed_to(r.u8(8), r.u8(9), own_sysid) {

@@ -67,6 +67,8 @@ pub enum Outbound {
     ParamRequestRead { target: Target, name: Option<String>, index: i16 },
     ParamRequestList { target: Target },
     MissionRequestList { target: Target, mission_type: u8 },
+    /// SYSTEM_TIME of the sender; the lockstep clock grant (docs/lockstep.md).
+    SystemTime { time_unix_usec: u64, time_boot_ms: u32 },
 }
 
 impl Outbound {
@@ -107,6 +109,7 @@ impl Outbound {
             O::ParamRequestRead { .. } => ids::PARAM_REQUEST_READ,
             O::ParamRequestList { .. } => ids::PARAM_REQUEST_LIST,
             O::MissionRequestList { .. } => ids::MISSION_REQUEST_LIST,
+            O::SystemTime { .. } => ids::SYSTEM_TIME,
         }
     }
 }
@@ -441,6 +444,10 @@ impl Encoder {
             O::Ping { time_usec, seq, target } => {
                 w = Wr::new(14);
                 w.u64(0, *time_usec).u32(8, *seq).u8(12, target.system).u8(13, target.component);
+            }
+            O::SystemTime { time_unix_usec, time_boot_ms } => {
+                w = Wr::new(12);
+                w.u64(0, *time_unix_usec).u32(8, *time_boot_ms);
             }
             O::Timesync { tc1, ts1, target } => {
                 w = Wr::new(18);

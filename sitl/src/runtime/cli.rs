@@ -126,6 +126,14 @@ pub struct RunArgs {
     /// Seed of the injected-fault random streams (SIM_LINK_SEED); vehicle i uses seed + i.
     #[arg(long = "fault-seed")]
     pub fault_seed: Option<u32>,
+    /// Lockstep (docs/lockstep.md): sim time advances only to the instant the clock master (the
+    /// first sender of SYSTEM_TIME on the API link) grants with SYSTEM_TIME.time_boot_ms; each
+    /// grant is answered by LOCAL_POSITION_NED + ATTITUDE stamped with the instant reached.
+    /// Commands, parameters and GCS clients are served at once, never advancing the clock.
+    /// Without grants the fleet holds (HEARTBEAT at 1 Hz wall, a watchdog line after 2 s).
+    /// --speedup is ignored.
+    #[arg(long)]
+    pub lockstep: bool,
 }
 
 #[derive(Debug, Args)]
@@ -179,6 +187,8 @@ pub struct FleetConfig {
     pub signing: Option<(proto::SigningKey, bool)>,
     /// Link index (0 API, 1 GCS) that accepts unsigned input although signing is required.
     pub signing_unsigned_link: Option<usize>,
+    /// `--lockstep`: the clock follows the master's grants instead of the wall clock.
+    pub lockstep: bool,
 }
 
 /// A bad command-line value or params file: the message names the flag/file, the field and why.
@@ -331,6 +341,7 @@ impl RunArgs {
             home: [h[0], h[1], h[2]],
             threads: self.threads,
             coalesce: self.coalesce()?,
+            lockstep: self.lockstep,
         })
     }
 }

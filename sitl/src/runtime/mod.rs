@@ -15,6 +15,7 @@
 pub mod cli;
 pub mod faults;
 pub mod link;
+pub mod lockstep;
 pub mod vehicle;
 
 use anyhow::Context;
@@ -137,8 +138,11 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.sys_id = sysid;
         // Each vehicle its own fault streams (SIM_LINK_SEED reads seed + i).
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
-        let slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
+        let mut slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        if cfg.lockstep {
+            slot.grant = Some(lockstep::Grant::default());
+        }
         slots.push(slot);
     }
     Ok((slots, rx))
@@ -233,6 +237,21 @@ impl Inbox {
                         }
                     }
                 }
+            }
+        }
+    }
+}
+
+impl Inbox {
+    /// Waits at most `timeout` for a datagram on any of the thread's sockets (it is read by the
+    /// next [`Inbox::drain`]).
+    fn block(&mut self, timeout: Duration) {
+        match self {
+            // The channel has no peek: a short pause instead.
+            Inbox::Channel(_) => std::thread::sleep(timeout.min(Duration::from_micros(200))),
+            #[cfg(target_os = "linux")]
+            Inbox::Poll { poll, ready, .. } => {
+                let _ = poll.wait(ready, timeout.as_millis().clamp(1, 1000) as i32);
             }
         }
     }
@@ -350,6 +369,82 @@ fn step_loop(
     slots
 }
 
+/// The stepping loop of one thread in lockstep (docs/lockstep.md): sim time is `k * dt` and
+/// advances only to the smallest instant granted to this thread's vehicles; at that instant the
+/// vehicles with a grant pending answer it. Inbound datagrams (commands, parameters, GCS
+/// traffic) are handled between steps as in [`step_loop`], so they are served at once and the
+/// sim instant they act at is the one the clock is held at. Waiting blocks in `epoll_wait`, so
+/// a grant is acted on as soon as it arrives.
+fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<AtomicBool>, progress: Arc<Progress>) -> Vec<Slot> {
+    let mut k: u64 = 0;
+    let mut watchdog = lockstep::Watchdog::default();
+    let signing = slots.iter().any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let faults = slots.iter().any(|s| s.links.iter().any(|l| l.faults.is_some()));
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        if signing {
+            let unix = unix_now_us();
+            for s in &mut slots {
+                s.set_wall_clock(unix);
+            }
+        }
+        let t = k as f64 * dt;
+        inbox.drain(&mut slots, t, now);
+        for s in &mut slots {
+            s.deliver_delayed(t, now);
+        }
+        let target = slots.iter().map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt))).min().unwrap_or(0);
+        if target > k {
+            let n = (target - k).min(MAX_STEPS_PER_ITER as u64);
+            for s in &mut slots {
+                for j in 0..n {
+                    s.step((k + j) as f64 * dt, dt, now);
+                }
+                s.flush(now);
+            }
+            k += n;
+            progress.steps.fetch_add(n * slots.len() as u64, Ordering::Relaxed);
+            progress.sim_us.store(((k as f64 * dt) * 1e6) as u64, Ordering::Relaxed);
+            if k < target {
+                continue;
+            }
+        }
+        let t = k as f64 * dt;
+        for s in &mut slots {
+            if s.grant.as_ref().is_some_and(|g| g.reply_due && g.granted_steps(dt) <= k) {
+                s.lockstep_reply(t, lockstep::step_ms(k, dt), now);
+            }
+        }
+        let last_grant = slots.iter().filter_map(|s| s.grant.as_ref().and_then(|g| g.last_grant)).max();
+        let held = watchdog.poll(last_grant, now);
+        let text = held.message.map(|silent| {
+            eprintln!(
+                "sitl: lockstep: no clock grant from the controller for {:.1} s wall: {} vehicle(s) held at sim {t:.3} s (sim time does not run without it)",
+                silent.as_secs_f64(),
+                slots.len()
+            );
+            format!("Lockstep: no clock grant for {:.0} s, held at {t:.2} s", silent.as_secs_f64())
+        });
+        if held.heartbeat || text.is_some() {
+            for s in &mut slots {
+                s.lockstep_held(t, text.as_deref(), now);
+            }
+        }
+        for s in &mut slots {
+            s.flush_now(now);
+        }
+        // Delayed inbound frames (injected latency) are due at wall instants: look often.
+        inbox.block(if faults { Duration::from_millis(1) } else { Duration::from_millis(50) });
+    }
+    for s in &mut slots {
+        s.flush_now(Instant::now());
+        if let Some(tl) = s.tlog.as_mut() {
+            tl.flush();
+        }
+    }
+    slots
+}
+
 /// Starts the fleet's threads; returns their join handles.
 fn start_threads(
     slots: Vec<Slot>,
@@ -394,12 +489,14 @@ fn start_threads(
         let rest = slots.split_off(per_thread.min(slots.len()));
         let mine = std::mem::replace(&mut slots, rest);
         let (stop, prog) = (stop.clone(), progress[ti].clone());
-        let (dt, k, coalesce) = (cfg.dt, cfg.speedup, cfg.coalesce);
-        handles.push(
-            std::thread::Builder::new()
-                .name(format!("step-{ti}"))
-                .spawn(move || step_loop(mine, inbox, dt, k, coalesce, start, stop, prog))?,
-        );
+        let (dt, k, coalesce, lockstep) = (cfg.dt, cfg.speedup, cfg.coalesce, cfg.lockstep);
+        handles.push(std::thread::Builder::new().name(format!("step-{ti}")).spawn(move || {
+            if lockstep {
+                lockstep_loop(mine, inbox, dt, stop, prog)
+            } else {
+                step_loop(mine, inbox, dt, k, coalesce, start, stop, prog)
+            }
+        })?);
     }
     Ok(Running { threads: handles, receivers })
 }
@@ -464,10 +561,10 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
     eprintln!(
-        "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, speed-up {}{}",
+        "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
         1.0 / cfg.dt,
-        cfg.speedup,
+        if cfg.lockstep { "lockstep (clock granted by SYSTEM_TIME on the API link)".to_string() } else { format!("speed-up {}", cfg.speedup) },
         if cfg.signing.is_some() { ", MAVLink 2 signing on" } else { "" }
     );
     let stop = Arc::new(AtomicBool::new(false));
@@ -584,6 +681,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             gcs_latency: None,
             gcs_jitter: None,
             fault_seed: None,
+            lockstep: false,
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;

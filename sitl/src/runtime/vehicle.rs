@@ -49,6 +49,8 @@ pub struct Slot {
     signing_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
+    /// Lockstep clock grant (`--lockstep`; None: sim time follows the wall clock).
+    pub grant: Option<super::lockstep::Grant>,
 }
 
 fn nav_of(v: &Vehicle) -> NavInput {
@@ -103,6 +105,7 @@ impl Slot {
             malformed_report_t: 0.0,
             signing_reported: 0,
             unix_start_us,
+            grant: None,
         };
         slot.apply_link_faults();
         Ok(slot)
@@ -289,6 +292,11 @@ impl Slot {
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
                 }
             }
+            Inbound::SystemTime { source, time_boot_ms, .. } => {
+                if let Some(g) = self.grant.as_mut() {
+                    g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
+                }
+            }
             // A GCS heartbeat on any link feeds the data-link-loss detector (COM_DL_LOSS_T).
             Inbound::Heartbeat { mav_type, .. } => self.ap.on_heartbeat(t, link, mav_type),
             // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
@@ -363,6 +371,30 @@ impl Slot {
             self.due = due;
         }
         self.report_malformed(t1, now);
+    }
+
+    /// The answer to a lockstep grant, at physics step `k` (sim time `t`): LOCAL_POSITION_NED
+    /// then ATTITUDE on the API link, stamped `time_boot_ms` = the instant reached, after every
+    /// frame the steps produced (so a controller that has the answer has all of them).
+    pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
+        let st = self.vehicle.state();
+        let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
+        let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
+        self.send(LINK_API, &pos, t, now);
+        self.send(LINK_API, &att, t, now);
+        if let Some(g) = self.grant.as_mut() {
+            g.reply_due = false;
+        }
+    }
+
+    /// While the lockstep clock is held: a HEARTBEAT on every link (a listening controller
+    /// learns where the vehicle is, a GCS still sees it) and, if given, a STATUSTEXT warning.
+    pub fn lockstep_held(&mut self, t: f64, text: Option<&str>, now: Instant) {
+        let hb = self.build(Stream::Heartbeat, t);
+        self.send_all(&hb, t, now);
+        if let Some(text) = text {
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text: text.to_string() }, t, now);
+        }
     }
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
