@@ -1,0 +1,222 @@
+//! End to end over MAVLink: lockstep (docs/lockstep.md). Two `offboard run --lockstep` flights
+//! of the paper's case study (six real `sitl --lockstep` vehicles) write byte-identical
+//! telemetry.csv files and pass their checks, and so does a third with `offboard monitor`'s
+//! [`Monitor`] attached to every vehicle's GCS link (a non-master client that heart-beats and
+//! receives telemetry); killing `offboard` mid-flight stops the vehicles' clock (time_boot_ms
+//! answered to a GCS request no longer advances while the vehicles keep heart-beating) and
+//! sitl's watchdog says so on stderr.
+
+mod runner_common;
+use offboard::fleet::{Endpoint, Monitor};
+use proto::{Encoder, Outbound, Target, TelemetryMsg};
+use runner_common::*;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The repository's case study with its ports moved to `ports` and the model path made
+/// absolute (the copy lives in a temp dir).
+fn case_study(dir: &Path, ports: [u16; 4]) -> PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("scenarios/paper-case-study.toml")).unwrap();
+    let model = root.join("scenarios/models/sitl-identified.toml");
+    let mut out = String::new();
+    for line in text.lines() {
+        let l = if line.starts_with("model = ") {
+            format!("model = {:?}", model.display().to_string())
+        } else if line.starts_with("api_base_port") {
+            format!("api_base_port = {}", ports[0])
+        } else if line.starts_with("bind_base_port") {
+            format!("bind_base_port = {}\ngcs_bind_base_port = {}", ports[1], ports[2])
+        } else {
+            line.to_string()
+        };
+        out.push_str(&l);
+        out.push('\n');
+    }
+    let f = dir.join(format!("case-{}.toml", ports[0]));
+    std::fs::write(&f, out).unwrap();
+    f
+}
+
+fn spawn_arg(scenario: &Path) -> String {
+    let scn = offboard::scenario::load(scenario).unwrap();
+    scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect::<Vec<_>>().join(";")
+}
+
+/// `offboard run SCENARIO --lockstep --out OUT`, to completion; returns telemetry.csv.
+fn fly(scenario: &Path, out: &Path) -> Vec<u8> {
+    let mut p = Proc(
+        Command::new(offboard())
+            .arg("run")
+            .arg(scenario)
+            .arg("--lockstep")
+            .arg("--out")
+            .arg(out)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    let status = wait_exit(&mut p, Duration::from_secs(240));
+    assert!(status.success(), "lockstep case study failed its checks: {status:?}");
+    std::fs::read(out.join("telemetry.csv")).unwrap()
+}
+
+#[test]
+fn lockstep_case_study_is_bit_identical_with_and_without_a_monitor() {
+    let Some(_sitl) = sitl() else { return };
+    let dir = temp_dir("lockstep-det");
+    let a = fly(&case_study(&dir, free_ports(6)), &dir.join("a"));
+    let b = fly(&case_study(&dir, free_ports(6)), &dir.join("b"));
+    assert!(a.len() > 100_000, "telemetry.csv of {} bytes", a.len());
+    assert!(a == b, "two lockstep runs differ (telemetry.csv {} vs {} bytes)", a.len(), b.len());
+
+    // A monitor on every vehicle's GCS link: it heart-beats as a GCS and is streamed telemetry.
+    let ports = free_ports(6);
+    let scenario = case_study(&dir, ports);
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    let monitors: Vec<Monitor> = (0..6)
+        .map(|i| rt.block_on(Monitor::bind(Endpoint::Connect(SocketAddr::from(([127, 0, 0, 1], ports[2] + i))))).unwrap())
+        .collect();
+    let c = fly(&scenario, &dir.join("c"));
+    let heard = {
+        let _g = rt.enter();
+        monitors.iter().filter(|m| m.views().iter().any(|v| v.position_valid)).count()
+    };
+    assert_eq!(heard, 6, "every monitor saw its vehicle's position");
+    assert!(a == c, "the monitored lockstep run differs (telemetry.csv {} vs {} bytes)", a.len(), c.len());
+}
+
+/// A GCS-side probe: asks vehicle `addr` for LOCAL_POSITION_NED (REQUEST_MESSAGE) and returns
+/// its time_boot_ms; also counts the vehicle's HEARTBEATs it read.
+struct Probe {
+    sock: UdpSocket,
+    enc: Encoder,
+    heartbeats: usize,
+}
+
+impl Probe {
+    fn new() -> Probe {
+        let sock = UdpSocket::bind(("127.0.0.1", 0)).unwrap();
+        sock.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
+        Probe { sock, enc: Encoder::new(255, 190), heartbeats: 0 }
+    }
+
+    /// Reads for at most `wall`, until `stop` holds for a message.
+    fn read_until(&mut self, wall: Duration, mut stop: impl FnMut(&TelemetryMsg) -> bool) -> bool {
+        let t0 = Instant::now();
+        let mut buf = [0u8; 2048];
+        let mut frames = Vec::new();
+        let mut stats = proto::RxStats::default();
+        while t0.elapsed() < wall {
+            let Ok((n, _)) = self.sock.recv_from(&mut buf) else { continue };
+            frames.clear();
+            proto::parse_datagram(&buf[..n], &mut frames, &mut stats);
+            for f in &frames {
+                let Some(m) = proto::translate_telemetry(f) else { continue };
+                if matches!(m, TelemetryMsg::Heartbeat(_)) {
+                    self.heartbeats += 1;
+                }
+                if stop(&m) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn time_boot_ms(&mut self, addr: SocketAddr) -> u32 {
+        let mut out = Vec::new();
+        let req = Outbound::CommandLong {
+            target: Target { system: 1, component: 1 },
+            command: 512, // REQUEST_MESSAGE
+            confirmation: 0,
+            params: [32.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        self.enc.encode(&req, &mut out);
+        self.sock.send_to(&out, addr).unwrap();
+        let mut t = None;
+        let got = self.read_until(Duration::from_secs(3), |m| match m {
+            TelemetryMsg::LocalPosition(p) => {
+                t = Some(p.time_boot_ms);
+                true
+            }
+            _ => false,
+        });
+        assert!(got, "no LOCAL_POSITION_NED answer to REQUEST_MESSAGE");
+        t.unwrap()
+    }
+}
+
+#[test]
+fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
+    let Some(sitl) = sitl() else { return };
+    let dir = temp_dir("lockstep-kill");
+    let ports = free_ports(6);
+    let scenario = case_study(&dir, ports);
+    let mut child = Command::new(&sitl)
+        .args(["--instances", "6", "--lockstep", "--spawn", &spawn_arg(&scenario)])
+        .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
+        .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{}", ports[3])])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let _vehicles = Proc(child);
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    {
+        let lines = lines.clone();
+        std::thread::spawn(move || {
+            use std::io::BufRead as _;
+            for l in std::io::BufReader::new(stderr).lines() {
+                let Ok(l) = l else { break };
+                eprintln!("{l}");
+                lines.lock().unwrap().push(l);
+            }
+        });
+    }
+    let out = dir.join("run");
+    let connect: Vec<String> = (0..6).map(|i| format!("udpin:127.0.0.1:{}", ports[0] + i)).collect();
+    let mut controller = Proc(
+        Command::new(offboard())
+            .arg("run")
+            .arg(&scenario)
+            .arg("--lockstep")
+            .arg("--out")
+            .arg(&out)
+            .arg("--connect")
+            .args(&connect)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap(),
+    );
+    wait_until("the lockstep flight at scenario time 2 s", Duration::from_secs(120), || {
+        checkpoint_t(&out).is_some_and(|t| t >= 2.0)
+    });
+    controller.0.kill().unwrap();
+    let _ = controller.0.wait();
+    wait_until("sitl's lockstep watchdog line", Duration::from_secs(15), || {
+        lines.lock().unwrap().iter().any(|l| l.contains("lockstep: no clock grant from the controller"))
+    });
+    let vehicle = SocketAddr::from(([127, 0, 0, 1], ports[2]));
+    let mut probe = Probe::new();
+    let t1 = probe.time_boot_ms(vehicle);
+    // Wall time passes (the vehicle's held 1 Hz HEARTBEAT comes twice), sim time does not.
+    let mut beats = 0;
+    let alive = probe.read_until(Duration::from_secs(10), |m| {
+        beats += usize::from(matches!(m, TelemetryMsg::Heartbeat(_)));
+        beats >= 2
+    });
+    assert!(alive, "the held vehicle heart-beats ({beats} in 10 s)");
+    let t2 = probe.time_boot_ms(vehicle);
+    assert!(t1 > 2000, "the flight had run (time_boot_ms {t1})");
+    assert_eq!(t1, t2, "sim time ran without the controller");
+}
