@@ -566,6 +566,8 @@ impl Slot {
         self.updates.send_modify(|c| *c += 1);
         if let Some(a) = &self.arrivals {
             *lock(&a.count) += 1;
+            // The Linux receive thread wakes the lockstep step once per batch instead.
+            #[cfg(not(target_os = "linux"))]
             a.cv.notify_all();
         }
     }
@@ -708,6 +710,9 @@ fn rx_loop(
                     }
                 }
             }
+        }
+        if let Some(a) = slots.first().and_then(|s| s.arrivals.as_ref()) {
+            a.cv.notify_all();
         }
         // Lockstep (batch 0): every round trip waits for this thread, so no pause.
         if !batch.is_zero() {

@@ -130,7 +130,8 @@ pub struct RunArgs {
     /// first sender of SYSTEM_TIME on the API link) grants with SYSTEM_TIME.time_boot_ms; each
     /// grant is answered by LOCAL_POSITION_NED + ATTITUDE stamped with the instant reached.
     /// Commands, parameters and GCS clients are served at once, never advancing the clock.
-    /// Without grants the fleet holds (HEARTBEAT at 1 Hz wall, a watchdog line after 2 s).
+    /// Without grants the fleet holds (HEARTBEAT at 10 Hz wall until the first grant, then 1 Hz
+    /// while held; a watchdog line after 2 s without one).
     /// --speedup is ignored.
     #[arg(long)]
     pub lockstep: bool,

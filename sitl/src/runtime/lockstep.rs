@@ -13,6 +13,10 @@ pub const WATCHDOG: Duration = Duration::from_secs(2);
 /// While held, a HEARTBEAT goes out on every link this often (wall), so a controller that
 /// listens (PX4-style Listen endpoint) learns the vehicle's address, and a GCS still sees it.
 pub const HELD_HEARTBEAT: Duration = Duration::from_secs(1);
+/// Before any grant the HEARTBEAT is sent this often instead: a controller started with (or
+/// just after) the fleet binds its sockets after sitl's READY lines, missing the first one, and
+/// could otherwise wait a whole second to hear the vehicles.
+pub const FIRST_HEARTBEAT: Duration = Duration::from_millis(100);
 /// Minimum wall time between two watchdog messages.
 pub const WATCHDOG_REPEAT: Duration = Duration::from_secs(10);
 
@@ -81,7 +85,8 @@ impl Watchdog {
     pub fn poll(&mut self, last_grant: Option<Instant>, now: Instant) -> HeldActions {
         let silent = last_grant.map(|g| now.duration_since(g));
         let held = silent.is_none_or(|s| s >= HELD_HEARTBEAT);
-        let heartbeat = held && self.last_heartbeat.is_none_or(|h| now.duration_since(h) >= HELD_HEARTBEAT);
+        let every = if last_grant.is_some() { HELD_HEARTBEAT } else { FIRST_HEARTBEAT };
+        let heartbeat = held && self.last_heartbeat.is_none_or(|h| now.duration_since(h) >= every);
         if heartbeat {
             self.last_heartbeat = Some(now);
         }
@@ -135,12 +140,16 @@ mod tests {
     fn watchdog_heartbeats_while_held_and_speaks_after_a_master_fell_silent() {
         let t0 = Instant::now();
         let mut w = Watchdog::default();
-        // No master yet: heartbeat at once, no message.
+        // No master yet: heartbeat at once and every 100 ms, no message.
         assert_eq!(w.poll(None, t0), HeldActions { heartbeat: true, message: None });
-        assert_eq!(w.poll(None, t0 + Duration::from_millis(500)), HeldActions { heartbeat: false, message: None });
+        assert_eq!(w.poll(None, t0 + Duration::from_millis(50)), HeldActions { heartbeat: false, message: None });
+        assert_eq!(w.poll(None, t0 + FIRST_HEARTBEAT), HeldActions { heartbeat: true, message: None });
         // Grants flowing: nothing.
         let g = t0 + Duration::from_secs(3);
         assert_eq!(w.poll(Some(g), g + Duration::from_millis(10)), HeldActions { heartbeat: false, message: None });
+        // Held after a master: once a second only.
+        assert!(w.poll(Some(g), g + HELD_HEARTBEAT).heartbeat);
+        assert!(!w.poll(Some(g), g + HELD_HEARTBEAT + FIRST_HEARTBEAT).heartbeat);
         // Silent for 2 s: heartbeat and the message, then the message not again for 10 s.
         let a = w.poll(Some(g), g + WATCHDOG);
         assert!(a.heartbeat && a.message == Some(WATCHDOG));

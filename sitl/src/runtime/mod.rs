@@ -44,6 +44,8 @@ struct Datagram {
 const MAX_STEPS_PER_ITER: usize = 64;
 /// An iteration of a stepping thread longer than this (wall) is reported on stderr.
 const STALL_REPORT: Duration = Duration::from_millis(80);
+/// GCS-link coalescing window in lockstep (wall; see build_fleet).
+const LOCKSTEP_GCS_COALESCE: Duration = Duration::from_millis(20);
 /// Minimum wall time between two "behind real time" warnings on stderr.
 const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 
@@ -120,6 +122,11 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         ];
         for l in &mut links {
             l.set_coalesce(cfg.coalesce);
+        }
+        if cfg.lockstep {
+            // A lockstep period takes well under a ms of wall time: without a window the GCS
+            // link would send one datagram per period, as many as the API link's answers.
+            links[LINK_GCS].set_coalesce(cfg.coalesce.max(LOCKSTEP_GCS_COALESCE));
         }
         if let Some((key, accept_unsigned)) = &cfg.signing {
             for (id, l) in links.iter_mut().enumerate() {
@@ -431,7 +438,9 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
             }
         }
         for s in &mut slots {
-            s.flush_now(now);
+            // The answer goes out now; the GCS link's streams may share datagrams (its window).
+            s.links[LINK_API].flush_now(now);
+            s.links[LINK_GCS].flush(now);
         }
         // Delayed inbound frames (injected latency) are due at wall instants: look often.
         inbox.block(if faults { Duration::from_millis(1) } else { Duration::from_millis(50) });
