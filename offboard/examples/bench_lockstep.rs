@@ -79,6 +79,9 @@ fn main() -> anyhow::Result<()> {
     }
     let dir = std::env::temp_dir().join(format!("bench-lockstep-{}", std::process::id()));
     println!("scenario {} ({} agents, {} s), whole run: sitl start, take-off, phases, landing", scn.name, scn.agents(), scn.duration_s);
+    // The machine's load: on a shared machine the lockstep time is mostly scheduling delay.
+    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
+    println!("load average (1, 5, 15 min) {} on {} cores", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "), std::thread::available_parallelism().map_or(1, |c| c.get()));
     println!("mode                wall_s  checks  final_max_err_m per phase");
     let row = |mode: &str, o: &Outcome| {
         let errs: Vec<String> = o.max_err.iter().map(|e| format!("{e:.3e}")).collect();
