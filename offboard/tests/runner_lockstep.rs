@@ -1,10 +1,11 @@
 //! End to end over MAVLink: lockstep (docs/lockstep.md). Two `offboard run --lockstep` flights
 //! of the paper's case study (six real `sitl --lockstep` vehicles) write byte-identical
-//! telemetry.csv files and pass their checks, and so does a third with `offboard monitor`'s
-//! [`Monitor`] attached to every vehicle's GCS link (a non-master client that heart-beats and
-//! receives telemetry); killing `offboard` mid-flight stops the vehicles' clock (time_boot_ms
-//! answered to a GCS request no longer advances while the vehicles keep heart-beating) and
-//! sitl's watchdog says so on stderr.
+//! telemetry.csv files and pass their checks (one with offboard starting sitl itself, one
+//! against vehicles started here with `--connect`), and so does a third with `offboard
+//! monitor`'s [`Monitor`] on the vehicles' GCS links for the whole run (a non-master client
+//! that heart-beats and is streamed telemetry); killing `offboard` mid-flight stops the
+//! vehicles' clock (time_boot_ms answered to a GCS request no longer advances while the
+//! vehicles keep heart-beating, armed in OFFBOARD) and sitl's watchdog says so on stderr.
 
 mod runner_common;
 use offboard::fleet::{Endpoint, Monitor};
@@ -46,8 +47,43 @@ fn spawn_arg(scenario: &Path) -> String {
     scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect::<Vec<_>>().join(";")
 }
 
-/// `offboard run SCENARIO --lockstep --out OUT`, to completion; returns telemetry.csv.
-fn fly(scenario: &Path, out: &Path) -> Vec<u8> {
+/// `sitl --lockstep` with the scenario's six vehicles on `ports` (GCS link to ports[3]); its
+/// stderr lines are collected (and echoed).
+fn start_lockstep_sitl(sitl: &Path, scenario: &Path, ports: [u16; 4]) -> (Proc, Arc<Mutex<Vec<String>>>) {
+    let mut child = Command::new(sitl)
+        .args(["--instances", "6", "--lockstep", "--spawn", &spawn_arg(scenario)])
+        .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
+        .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{}", ports[3])])
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+    {
+        let lines = lines.clone();
+        std::thread::spawn(move || {
+            use std::io::BufRead as _;
+            for l in std::io::BufReader::new(stderr).lines() {
+                let Ok(l) = l else { break };
+                eprintln!("{l}");
+                lines.lock().unwrap().push(l);
+            }
+        });
+    }
+    (Proc(child), lines)
+}
+
+/// `--connect` arguments for the six vehicles of `ports` (PX4-style listening endpoints).
+fn connect_args(ports: [u16; 4]) -> Vec<String> {
+    let mut a = vec!["--connect".to_string()];
+    a.extend((0..6).map(|i| format!("udpin:127.0.0.1:{}", ports[0] + i)));
+    a
+}
+
+/// `offboard run SCENARIO --lockstep --out OUT [extra]`, to completion; returns telemetry.csv.
+fn fly(scenario: &Path, out: &Path, extra: &[String]) -> Vec<u8> {
     let mut p = Proc(
         Command::new(offboard())
             .arg("run")
@@ -55,6 +91,7 @@ fn fly(scenario: &Path, out: &Path) -> Vec<u8> {
             .arg("--lockstep")
             .arg("--out")
             .arg(out)
+            .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
@@ -68,26 +105,31 @@ fn fly(scenario: &Path, out: &Path) -> Vec<u8> {
 
 #[test]
 fn lockstep_case_study_is_bit_identical_with_and_without_a_monitor() {
-    let Some(_sitl) = sitl() else { return };
+    let Some(sitl) = sitl() else { return };
     let dir = temp_dir("lockstep-det");
-    let a = fly(&case_study(&dir, free_ports(6)), &dir.join("a"));
-    let b = fly(&case_study(&dir, free_ports(6)), &dir.join("b"));
+    // The user's command: offboard starts sitl --lockstep itself.
+    let a = fly(&case_study(&dir, free_ports(6)), &dir.join("a"), &[]);
     assert!(a.len() > 100_000, "telemetry.csv of {} bytes", a.len());
+    // Vehicles started here (GCS link to a port nobody listens on), flown with --connect.
+    let ports = free_ports(6);
+    let (_vehicles, _) = start_lockstep_sitl(&sitl, &case_study(&dir, ports), ports);
+    let b = fly(&case_study(&dir, ports), &dir.join("b"), &connect_args(ports));
     assert!(a == b, "two lockstep runs differ (telemetry.csv {} vs {} bytes)", a.len(), b.len());
 
-    // A monitor on every vehicle's GCS link: it heart-beats as a GCS and is streamed telemetry.
+    // The same with `offboard monitor`'s Monitor where the vehicles' GCS links send, from before
+    // the vehicles start: it hears all six from their first heartbeat and heart-beats back as
+    // a GCS (so each vehicle streams to it and runs its GCS-loss detector) the whole run.
     let ports = free_ports(6);
-    let scenario = case_study(&dir, ports);
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
-    let monitors: Vec<Monitor> = (0..6)
-        .map(|i| rt.block_on(Monitor::bind(Endpoint::Connect(SocketAddr::from(([127, 0, 0, 1], ports[2] + i))))).unwrap())
-        .collect();
-    let c = fly(&scenario, &dir.join("c"));
-    let heard = {
+    let monitor = rt.block_on(Monitor::bind(Endpoint::Listen(SocketAddr::from(([127, 0, 0, 1], ports[3]))))).unwrap();
+    let (_vehicles, _) = start_lockstep_sitl(&sitl, &case_study(&dir, ports), ports);
+    let c = fly(&case_study(&dir, ports), &dir.join("c"), &connect_args(ports));
+    let views = {
         let _g = rt.enter();
-        monitors.iter().filter(|m| m.views().iter().any(|v| v.position_valid)).count()
+        monitor.views()
     };
-    assert_eq!(heard, 6, "every monitor saw its vehicle's position");
+    assert_eq!(views.iter().filter(|v| v.position_valid).count(), 6, "the monitor saw every vehicle's position");
+    assert!(views.iter().all(|v| v.rx_count > 1000), "the monitor was streamed telemetry: {:?}", views.iter().map(|v| v.rx_count).collect::<Vec<_>>());
     assert!(a == c, "the monitored lockstep run differs (telemetry.csv {} vs {} bytes)", a.len(), c.len());
 }
 
@@ -157,32 +199,12 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
     let Some(sitl) = sitl() else { return };
     let dir = temp_dir("lockstep-kill");
     let ports = free_ports(6);
+    // A long second phase, so the kill certainly lands mid-flight however fast the machine.
     let scenario = case_study(&dir, ports);
-    let mut child = Command::new(&sitl)
-        .args(["--instances", "6", "--lockstep", "--spawn", &spawn_arg(&scenario)])
-        .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
-        .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{}", ports[3])])
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let _vehicles = Proc(child);
-    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
-    {
-        let lines = lines.clone();
-        std::thread::spawn(move || {
-            use std::io::BufRead as _;
-            for l in std::io::BufReader::new(stderr).lines() {
-                let Ok(l) = l else { break };
-                eprintln!("{l}");
-                lines.lock().unwrap().push(l);
-            }
-        });
-    }
+    let text = std::fs::read_to_string(&scenario).unwrap().replace("duration_s = 40.0", "duration_s = 400.0");
+    std::fs::write(&scenario, text).unwrap();
+    let (_vehicles, lines) = start_lockstep_sitl(&sitl, &scenario, ports);
     let out = dir.join("run");
-    let connect: Vec<String> = (0..6).map(|i| format!("udpin:127.0.0.1:{}", ports[0] + i)).collect();
     let mut controller = Proc(
         Command::new(offboard())
             .arg("run")
@@ -190,8 +212,7 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
             .arg("--lockstep")
             .arg("--out")
             .arg(&out)
-            .arg("--connect")
-            .args(&connect)
+            .args(connect_args(ports))
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(Stdio::inherit())
@@ -210,9 +231,13 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
     let mut probe = Probe::new();
     let t1 = probe.time_boot_ms(vehicle);
     // Wall time passes (the vehicle's held 1 Hz HEARTBEAT comes twice), sim time does not.
+    // ... and the held vehicle is still armed in OFFBOARD: no failsafe ran, its timer is frozen.
     let mut beats = 0;
     let alive = probe.read_until(Duration::from_secs(10), |m| {
-        beats += usize::from(matches!(m, TelemetryMsg::Heartbeat(_)));
+        if let TelemetryMsg::Heartbeat(hb) = m {
+            assert!(hb.armed && hb.mode == Some(proto::FlightMode::Offboard), "held vehicle left OFFBOARD: {hb:?}");
+            beats += 1;
+        }
         beats >= 2
     });
     assert!(alive, "the held vehicle heart-beats ({beats} in 10 s)");

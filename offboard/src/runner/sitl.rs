@@ -511,6 +511,10 @@ pub fn run_sitl(
     } else {
         None
     };
+    if lockstep.is_some() && (spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0) {
+        // docs/lockstep.md: the vehicle waits for its grant whatever the delay.
+        eprintln!("offboard: warning: link latency/jitter are wall-time delays: in lockstep they slow the run but do not change the flight");
+    }
     let mut scn = with_wall_floors(scn);
     if lockstep.is_some() {
         // Waits count sim time in lockstep (Fleet::wait_for): the speed-up must not shorten them.
