@@ -418,6 +418,7 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         }
         let t = k as f64 * dt;
         for s in &mut slots {
+            s.lockstep_idle(t, now);
             if s.grant.as_ref().is_some_and(|g| g.reply_due && g.granted_steps(dt) <= k) {
                 s.lockstep_reply(t, lockstep::step_ms(k, dt), now);
             }

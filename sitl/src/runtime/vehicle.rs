@@ -448,6 +448,15 @@ impl Slot {
         }
     }
 
+    /// Between lockstep periods (the clock held at `t`): the mission protocol's retries and
+    /// timeouts run on the wall clock (as [`Slot::step`] runs them), so an upload or download
+    /// by a ground station completes even while no grant comes.
+    pub fn lockstep_idle(&mut self, t: f64, now: Instant) {
+        let w = self.mission_clock(now);
+        self.ap.mission_mut().tick(w);
+        self.flush_mission(t, now);
+    }
+
     /// While the lockstep clock is held: a HEARTBEAT on every link (a listening controller
     /// learns where the vehicle is, a GCS still sees it) and, if given, a STATUSTEXT warning.
     pub fn lockstep_held(&mut self, t: f64, text: Option<&str>, now: Instant) {
