@@ -94,12 +94,13 @@ fn fly(scenario: &Path, out: &Path, extra: &[String]) -> Vec<u8> {
             .args(extra)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
+            .stderr(std::fs::File::create(out.with_extension("stderr")).unwrap())
             .spawn()
             .unwrap(),
     );
     let status = wait_exit(&mut p, Duration::from_secs(240));
-    assert!(status.success(), "lockstep case study failed its checks: {status:?}");
+    let log = std::fs::read_to_string(out.with_extension("stderr")).unwrap_or_default();
+    assert!(status.success(), "lockstep case study failed: {status:?}\n{log}");
     std::fs::read(out.join("telemetry.csv")).unwrap()
 }
 
