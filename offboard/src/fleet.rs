@@ -370,7 +370,7 @@ struct LockstepClock {
 
 /// A vehicle that has not answered a lockstep grant gets it again after this (wall), in case a
 /// datagram was lost; it is idempotent (docs/lockstep.md).
-const LOCKSTEP_RESEND: Duration = Duration::from_millis(100);
+const LOCKSTEP_RESEND: Duration = Duration::from_millis(30);
 /// No answer to a grant for this long (wall): the vehicle is given up ([`FleetError::Timeout`]).
 const LOCKSTEP_GIVE_UP: Duration = Duration::from_secs(5);
 
@@ -969,7 +969,7 @@ impl Fleet {
     /// pose setpoint stamped with the current instant T (if it is streaming one) and the clock
     /// grant SYSTEM_TIME(T + period); then this waits (on datagram arrivals, no polling) until
     /// each vehicle's LOCAL_POSITION_NED and ATTITUDE are stamped T + period or later, resending
-    /// to the silent ones every 100 ms wall. Returns the new instant. Without lockstep it does
+    /// to the silent ones every 30 ms wall. Returns the new instant. Without lockstep it does
     /// nothing and returns [`Fleet::lockstep_now_ms`].
     ///
     /// # Errors

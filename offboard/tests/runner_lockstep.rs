@@ -3,7 +3,7 @@
 //! telemetry.csv files and pass their checks (one with offboard starting sitl itself, one
 //! against vehicles started here with `--connect`), and so does a third with `offboard
 //! monitor`'s [`Monitor`] on the vehicles' GCS links for the whole run (a non-master client
-//! that heart-beats and is streamed telemetry); killing `offboard` mid-flight stops the
+//! that heart-beats and is streamed telemetry), and a fourth with 1 % injected loss; killing `offboard` mid-flight stops the
 //! vehicles' clock (time_boot_ms answered to a GCS request no longer advances while the
 //! vehicles keep heart-beating, armed in OFFBOARD) and sitl's watchdog says so on stderr.
 
@@ -132,6 +132,11 @@ fn lockstep_case_study_is_bit_identical_with_and_without_a_monitor() {
     assert_eq!(views.iter().filter(|v| v.position_valid).count(), 6, "the monitor saw every vehicle's position");
     assert!(views.iter().all(|v| v.rx_count > 1000), "the monitor was streamed telemetry: {:?}", views.iter().map(|v| v.rx_count).collect::<Vec<_>>());
     assert!(a == c, "the monitored lockstep run differs (telemetry.csv {} vs {} bytes)", a.len(), c.len());
+
+    // 1 % of the datagrams lost both ways on both links: grants and answers are resent, the
+    // answer carries everything the runner decides on, so the flight is the same.
+    let d = fly(&case_study(&dir, free_ports(6)), &dir.join("d"), &["--link-loss".to_string(), "1".to_string()]);
+    assert!(a == d, "the lockstep run with injected loss differs (telemetry.csv {} vs {} bytes)", a.len(), d.len());
 }
 
 /// A GCS-side probe: asks vehicle `addr` for LOCAL_POSITION_NED (REQUEST_MESSAGE) and returns

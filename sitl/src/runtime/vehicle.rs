@@ -434,15 +434,21 @@ impl Slot {
         self.report_malformed(t1, now);
     }
 
-    /// The answer to a lockstep grant, at physics step `k` (sim time `t`): LOCAL_POSITION_NED
-    /// then ATTITUDE on the API link, stamped `time_boot_ms` = the instant reached, after every
-    /// frame the steps produced (so a controller that has the answer has all of them).
+    /// The answer to a lockstep grant, at sim time `t`: after every frame the steps produced,
+    /// one datagram of its own on the API link with HEARTBEAT, EXTENDED_SYS_STATE, then
+    /// LOCAL_POSITION_NED and ATTITUDE stamped `time_boot_ms` = the instant reached. Whatever a
+    /// controller decides on (mode, armed, landed state, pose) is in it, so a lost stream frame
+    /// cannot delay what the controller sees: a resent grant brings the whole answer again.
     pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
+        self.links[LINK_API].flush_now(now);
         let st = self.vehicle.state();
+        let hb = self.build(Stream::Heartbeat, t);
+        let ess = self.build(Stream::ExtendedSysState, t);
         let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
         let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
-        self.send(LINK_API, &pos, t, now);
-        self.send(LINK_API, &att, t, now);
+        for m in [&hb, &ess, &pos, &att] {
+            self.send(LINK_API, m, t, now);
+        }
         if let Some(g) = self.grant.as_mut() {
             g.reply_due = false;
         }
