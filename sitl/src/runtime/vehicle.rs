@@ -51,6 +51,8 @@ pub struct Slot {
     evictions_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
+    /// Lockstep clock grant (`--lockstep`; None: sim time follows the wall clock).
+    pub grant: Option<super::lockstep::Grant>,
     /// Origin of the mission protocol's clock: its retries and timeouts are the ground station's
     /// wall-clock patience, whatever the speed-up.
     mission_t0: Instant,
@@ -109,6 +111,7 @@ impl Slot {
             signing_reported: 0,
             evictions_reported: 0,
             unix_start_us,
+            grant: None,
             mission_t0: Instant::now(),
         };
         slot.apply_link_faults();
@@ -327,6 +330,11 @@ impl Slot {
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
                 }
             }
+            Inbound::SystemTime { source, time_boot_ms, .. } => {
+                if let Some(g) = self.grant.as_mut() {
+                    g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
+                }
+            }
             // A GCS heartbeat on any link feeds the data-link-loss detector (COM_DL_LOSS_T).
             Inbound::Heartbeat { mav_type, .. } => self.ap.on_heartbeat(t, link, mav_type),
             // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
@@ -432,6 +440,45 @@ impl Slot {
             self.due = due;
         }
         self.report_malformed(t1, now);
+    }
+
+    /// The answer to a lockstep grant, at sim time `t`: after every frame the steps produced,
+    /// one datagram of its own on the API link with HEARTBEAT, EXTENDED_SYS_STATE, then
+    /// LOCAL_POSITION_NED and ATTITUDE stamped `time_boot_ms` = the instant reached. Whatever a
+    /// controller decides on (mode, armed, landed state, pose) is in it, so a lost stream frame
+    /// cannot delay what the controller sees: a resent grant brings the whole answer again.
+    pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
+        self.links[LINK_API].flush_now(now);
+        let st = self.vehicle.state();
+        let hb = self.build(Stream::Heartbeat, t);
+        let ess = self.build(Stream::ExtendedSysState, t);
+        let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
+        let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
+        for m in [&hb, &ess, &pos, &att] {
+            self.send(LINK_API, m, t, now);
+        }
+        if let Some(g) = self.grant.as_mut() {
+            g.reply_due = false;
+        }
+    }
+
+    /// Between lockstep periods (the clock held at `t`): the mission protocol's retries and
+    /// timeouts run on the wall clock (as [`Slot::step`] runs them), so an upload or download
+    /// by a ground station completes even while no grant comes.
+    pub fn lockstep_idle(&mut self, t: f64, now: Instant) {
+        let w = self.mission_clock(now);
+        self.ap.mission_mut().tick(w);
+        self.flush_mission(t, now);
+    }
+
+    /// While the lockstep clock is held: a HEARTBEAT on every link (a listening controller
+    /// learns where the vehicle is, a GCS still sees it) and, if given, a STATUSTEXT warning.
+    pub fn lockstep_held(&mut self, t: f64, text: Option<&str>, now: Instant) {
+        let hb = self.build(Stream::Heartbeat, t);
+        self.send_all(&hb, t, now);
+        if let Some(text) = text {
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text: text.to_string() }, t, now);
+        }
     }
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
