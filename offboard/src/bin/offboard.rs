@@ -96,6 +96,10 @@ enum Command {
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(offboard::monitor::MonitorOptions),
+    /// Fly the scenario over a parameter grid, classify every run per phase (converged / limit
+    /// cycle / diverged / aborted), bisect the beta boundary beside beta*; writes sweep.json,
+    /// sweep.csv, stability.svg and one run-NNNN/ folder per run (docs/sweep.md).
+    Sweep(offboard::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -136,6 +140,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
+        Command::Sweep(args) => offboard::sweep::run_sweep(args),
     }
 }
 
