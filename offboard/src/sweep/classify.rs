@@ -10,6 +10,7 @@
 //! first to the last sub-window is growing; a position oscillation that neither grows nor
 //! decays and stays above `amplitude_tol` is a limit cycle.
 
+use crate::runner::{LostAgent, Trace};
 use serde::{Deserialize, Serialize};
 
 /// Channels: x, y, z (m), roll, pitch, yaw (rad).
@@ -271,15 +272,17 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
 }
 
 /// Why a phase ending at `phase_end_s` was not flown through, from the run's outcome: the run
-/// stopped early (`stopped_at_s`, with `failure`), or an agent was lost before the phase end.
-pub fn abort_reason(phase_end_s: f64, stopped_at_s: Option<f64>, failure: Option<&str>, lost: &[(usize, f64)]) -> Option<String> {
-    if let Some(&(agent, t)) = lost.iter().filter(|l| l.1 < phase_end_s).min_by(|a, b| a.1.total_cmp(&b.1)) {
-        return Some(format!("agent {} lost at t = {t:.2} s", agent + 1));
+/// stopped early, or an agent was lost (silent, or out of OFFBOARD: its failsafe took over)
+/// before the phase end.
+pub fn abort_reason(trace: &Trace, phase_end_s: f64) -> Option<String> {
+    if let Some(l) = trace.lost.iter().filter(|l| l.t_lost_s < phase_end_s).min_by(|a, b| a.t_lost_s.total_cmp(&b.t_lost_s)) {
+        return Some(format!("agent {} lost at t = {:.2} s: {}", l.agent + 1, l.t_lost_s, l.reason));
     }
-    match stopped_at_s {
-        Some(t) if t < phase_end_s - 1e-9 => Some(format!("run stopped at t = {t:.2} s: {}", failure.unwrap_or("not completed"))),
-        _ => None,
+    let stopped = trace.start_s + trace.sim_time_s;
+    if !trace.completed && stopped < phase_end_s - 1e-9 {
+        return Some(format!("run stopped at t = {stopped:.2} s: {}", trace.failure.as_deref().unwrap_or("not completed")));
     }
+    None
 }
 
 #[cfg(test)]
@@ -389,14 +392,20 @@ mod tests {
 
     #[test]
     fn failsafe_and_lost_agents_abort_the_phases_they_reach() {
-        // A vehicle in its offboard-loss failsafe is lost at 12.5 s: phase 1 (ends 10 s) was
-        // flown, phase 2 (ends 20 s) aborted.
-        let lost = [(2usize, 12.5)];
-        assert_eq!(abort_reason(10.0, None, None, &lost), None);
-        let r = abort_reason(20.0, Some(20.0), None, &lost).unwrap();
-        assert!(r.contains("agent 3 lost at t = 12.50 s"), "{r}");
-        let r = abort_reason(20.0, Some(14.0), Some("fleet: vehicle 1 left OFFBOARD"), &[]).unwrap();
-        assert!(r.contains("stopped at t = 14.00 s") && r.contains("left OFFBOARD"), "{r}");
-        assert_eq!(abort_reason(20.0, Some(20.0), None, &[]), None);
+        // Vehicle 3 drops into its offboard-loss failsafe (Hold) at 12.5 s: the runner loses it.
+        // Phase 1 (ends 10 s) was flown; phase 2 (ends 20 s) is aborted.
+        let mut tr = Trace::new("sitl", Vec::new(), 0, 0, 20.0);
+        tr.lost.push(LostAgent { agent: 2, t_lost_s: 12.5, t_dropped_s: 15.5, reason: "left OFFBOARD (mode Hold, armed)".into() });
+        assert_eq!(abort_reason(&tr, 10.0), None);
+        let r = abort_reason(&tr, 20.0).unwrap();
+        assert!(r.contains("agent 3 lost at t = 12.50 s") && r.contains("Hold"), "{r}");
+        // A run that stopped at 14 s (the fleet link died).
+        let mut tr = Trace::new("sitl", Vec::new(), 0, 0, 14.0);
+        tr.completed = false;
+        tr.failure = Some("fleet: vehicle 1 silent".into());
+        assert_eq!(abort_reason(&tr, 10.0), None);
+        let r = abort_reason(&tr, 20.0).unwrap();
+        assert!(r.contains("stopped at t = 14.00 s") && r.contains("silent"), "{r}");
+        assert_eq!(abort_reason(&Trace::new("sitl", Vec::new(), 0, 0, 20.0), 20.0), None);
     }
 }

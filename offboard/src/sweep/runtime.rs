@@ -201,16 +201,10 @@ fn window(scn: &Scenario, trace: &Trace, phase: usize, t0: f64, t1: f64) -> (Vec
     (t, e)
 }
 
-fn aborted_by(trace: &Trace, end_s: f64) -> Option<String> {
-    let stopped = (!trace.completed).then_some(trace.start_s + trace.sim_time_s);
-    let lost: Vec<(usize, f64)> = trace.lost.iter().map(|l| (l.agent, l.t_lost_s)).collect();
-    classify::abort_reason(end_s, stopped, trace.failure.as_deref(), &lost)
-}
-
 /// Classify phase k: from the main run's second half of the phase, or a held run.
 fn classify_phase(ctx: &Ctx, job: &Job, port: Option<u16>, scn: &Scenario, trace: &Trace, k: usize) -> PhaseClass {
     let p = &scn.phases[k];
-    if let Some(why) = aborted_by(trace, p.end_s) {
+    if let Some(why) = classify::abort_reason(trace, p.end_s) {
         return PhaseClass::aborted(why);
     }
     let hold = ctx.settings.hold_s;
@@ -236,7 +230,7 @@ fn classify_phase(ctx: &Ctx, job: &Job, port: Option<u16>, scn: &Scenario, trace
         Ok(t) => t,
         Err(e) => return PhaseClass::aborted(format!("held run: {e}")),
     };
-    if let Some(why) = aborted_by(&tr, end) {
+    if let Some(why) = classify::abort_reason(&tr, end) {
         return PhaseClass::aborted(format!("held run: {why}"));
     }
     let (t, e) = window(&held, &tr, k, p.end_s + hold / 2.0, end);
