@@ -30,6 +30,9 @@ fn linear_boundary_matches_beta_star_within_one_percent() {
         let ratio = b["ratio"].as_f64().unwrap_or(f64::NAN);
         assert!((m / 30.43 - 1.0).abs() < 0.01, "{}: boundary {m}", b["phase"]);
         assert!((ratio - m / beta_star).abs() < 1e-12);
+        // The measured growth rates change sign closer still to beta*.
+        let z = b["growth_zero"].as_f64().unwrap();
+        assert!((z / beta_star - 1.0).abs() < 0.002, "{}: growth rate zero at {z}", b["phase"]);
         // The bracket is real: a converged run below it, a non-converged one above it.
         assert!(b["last_converged"].as_f64().unwrap() < m && m < b["first_non_converged"].as_f64().unwrap());
     }

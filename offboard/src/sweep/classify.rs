@@ -10,7 +10,7 @@
 //! first to the last sub-window is growing; a position oscillation that neither grows nor
 //! decays and stays above `amplitude_tol` is a limit cycle.
 
-use crate::runner::{LostAgent, Trace};
+use crate::runner::Trace;
 use serde::{Deserialize, Serialize};
 
 /// Channels: x, y, z (m), roll, pitch, yaw (rad).
@@ -288,6 +288,7 @@ pub fn abort_reason(trace: &Trace, phase_end_s: f64) -> Option<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::runner::LostAgent;
     use std::f64::consts::TAU;
 
     /// Two agents, the first with x error f(t), the second a tenth of it; others zero.

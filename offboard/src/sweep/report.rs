@@ -102,6 +102,17 @@ pub struct PhaseBoundary {
     pub beta_star: Option<f64>,
     /// boundary / beta*.
     pub ratio: Option<f64>,
+    /// Where the measured growth rate sigma changes sign along beta: linear interpolation
+    /// between the neighbouring runs with sigma < 0 and sigma > 0 (a sharper estimate than the
+    /// bracket when sigma is measured cleanly, as on a linear plant); None without such a pair.
+    pub growth_zero: Option<f64>,
+}
+
+/// Linear interpolation of the first sign change (- to +) of sigma(beta), from finite samples.
+pub fn growth_zero(samples: &[(f64, f64)]) -> Option<f64> {
+    let mut v: Vec<(f64, f64)> = samples.iter().copied().filter(|s| s.0.is_finite() && s.1.is_finite()).collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    v.windows(2).find(|w| w[0].1 < 0.0 && w[1].1 > 0.0).map(|w| w[0].0 + (w[1].0 - w[0].0) * (-w[0].1) / (w[1].1 - w[0].1))
 }
 
 /// `sweep.json`.
@@ -138,7 +149,16 @@ pub fn build(mut runs: Vec<RunRecord>, params: Vec<String>) -> SweepReport {
                     .collect();
                 let b = bisect::bracket(&results);
                 let boundary = b.boundary();
-                PhaseBoundary { phase: name.clone(), bracket: b, boundary, beta_star, ratio: boundary.zip(beta_star).map(|(m, s)| m / s) }
+                let sigma: Vec<(f64, f64)> =
+                    runs.iter().filter_map(|r| Some((r.param("beta")?, r.phases.get(k)?.class.growth_per_s))).collect();
+                PhaseBoundary {
+                    phase: name.clone(),
+                    bracket: b,
+                    boundary,
+                    beta_star,
+                    ratio: boundary.zip(beta_star).map(|(m, s)| m / s),
+                    growth_zero: growth_zero(&sigma),
+                }
             })
             .collect()
     } else {
@@ -233,13 +253,14 @@ pub fn render(r: &SweepReport) -> String {
     for b in &r.boundary {
         let _ = writeln!(
             out,
-            "{}: boundary beta = {} (last converged {}, first non-converged {}), beta* = {}, ratio {}",
+            "{}: boundary beta = {} (last converged {}, first non-converged {}), beta* = {}, ratio {}; growth rate crosses 0 at beta = {}",
             b.phase,
             opt(b.boundary, 4),
             opt(b.bracket.last_converged, 4),
             opt(b.bracket.first_non_converged, 4),
             opt(b.beta_star, 4),
-            opt(b.ratio, 4)
+            opt(b.ratio, 4),
+            opt(b.growth_zero, 4)
         );
     }
     out
@@ -362,4 +383,18 @@ pub fn write_all(r: &SweepReport, dir: &Path) -> std::io::Result<()> {
     std::fs::write(dir.join("sweep.csv"), csv(r))?;
     std::fs::write(dir.join("stability.svg"), stability_svg(r)?)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn growth_zero_interpolates_the_sign_change() {
+        // sigma = 2 (beta - 3): zero at 3 exactly.
+        let s: Vec<(f64, f64)> = [1.0, 2.5, 3.5, 5.0, f64::NAN].iter().map(|&b| (b, 2.0 * (b - 3.0))).collect();
+        assert!((growth_zero(&s).unwrap() - 3.0).abs() < 1e-12);
+        assert_eq!(growth_zero(&[(1.0, -1.0), (2.0, f64::NEG_INFINITY)]), None);
+        assert_eq!(growth_zero(&[(1.0, 1.0), (2.0, 2.0)]), None);
+    }
 }
