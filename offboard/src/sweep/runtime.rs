@@ -86,8 +86,9 @@ pub struct SweepArgs {
     /// linear plant, 0 for sitl: the second half of the phase as flown].
     #[arg(long)]
     pub hold_s: Option<f64>,
-    /// Attitude formation offsets added to every phase for the classification, rad, alternating
-    /// sign per agent [default: 0.1 for a linear plant, 0 for sitl].
+    /// Attitude formation offsets added to every phase of every run (so the classification sees
+    /// the attitude loops move), rad, alternating sign per agent [default: 0.1 for a linear
+    /// plant, 0 for sitl].
     #[arg(long)]
     pub probe_rad: Option<f64>,
     /// Relative amplitude change over the window that counts as growing / decaying.
