@@ -238,15 +238,16 @@ pub fn render(r: &SweepReport) -> String {
                 let _ = write!(out, "{:>10} ", run.param(name).map_or("-".into(), |v| format!("{v:.5}")));
             }
             let c = &p.class;
+            let e = |v: f64| if v.is_finite() { format!("{v:.3e}") } else { "-".into() };
             let _ = writeln!(
                 out,
-                " {:<12} {:<11} {:>10.3e} {:>11.3e} {:>9} {:>11.3e}",
+                " {:<12} {:<11} {:>10} {:>11} {:>9} {:>11}",
                 p.name,
                 c.class.name(),
-                p.final_rms_error_m,
-                c.amplitude_all,
+                e(p.final_rms_error_m),
+                e(c.amplitude_all),
                 opt(c.frequency_hz, 4),
-                c.growth_per_s
+                e(c.growth_per_s)
             );
         }
     }
@@ -359,13 +360,14 @@ pub fn stability_svg(r: &SweepReport) -> std::io::Result<String> {
             let name = r.runs.first().and_then(|x| x.phases.get(k)).map_or(String::new(), |p| p.name.clone());
             let bound = r.boundary.get(k).and_then(|b| b.boundary).map_or(String::new(), |b| format!(", boundary {b:.4}"));
             let hex = format!("#{:02x}{:02x}{:02x}", col.0, col.1, col.2);
-            texts.push_str(&svg_text(80, 60 + 16 * k as i32, 13, "start", &hex, &format!("{name}{bound}")));
+            texts.push_str(&svg_text(80, 86 + 16 * k as i32, 13, "start", &hex, &format!("{name}{bound}")));
         }
         root.present().map_err(plot_error)?;
     }
-    texts.push_str(&svg_text(W as i32 / 2, 28, 16, "middle", "black", &format!("{}: stability map over {xname} (solid: final RMS position error [m]; dashed: oscillation amplitude)", r.scenario)));
+    texts.push_str(&svg_text(W as i32 / 2, 28, 16, "middle", "black", &format!("{}: stability map over {xname}", r.scenario)));
     texts.push_str(&svg_text(W as i32 / 2, H as i32 - 18, 13, "middle", "black", &xname));
-    texts.push_str(&svg_text(W as i32 - 80, 60, 12, "end", "black", "filled: converged, hollow: limit cycle / diverged / aborted"));
+    texts.push_str(&svg_text(W as i32 - 75, 50, 12, "end", "black", "solid: final RMS position error [m]; dashed: oscillation amplitude [m or rad]"));
+    texts.push_str(&svg_text(W as i32 - 75, 64, 12, "end", "black", "filled: converged; hollow: limit cycle / diverged / aborted"));
     Ok(match svg.rfind("</svg>") {
         Some(k) => format!("{}{}{}", &svg[..k], texts, &svg[k..]),
         None => svg + &texts,
