@@ -80,6 +80,30 @@ fn emitted_commands_through_xargs_then_collect_match_the_built_in_runner() {
 }
 
 #[test]
+fn emitted_commands_cover_every_repeat_each_with_its_own_ports_and_folder() {
+    let out = tmp("emit");
+    let o = offboard()
+        .arg("sweep")
+        .arg(scenario())
+        .args(["--param", "beta=1,2", "--param", "gain=0.5:1.5:3", "--repeats", "2", "--port-base", "30000", "--emit-commands", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2 * 3 * 2, "{text}");
+    let arg_after = |l: &str, flag: &str| l.split_whitespace().skip_while(|w| *w != flag).nth(1).unwrap().to_string();
+    let mut ports: Vec<String> = lines.iter().map(|l| arg_after(l, "--port-base")).collect();
+    let mut dirs: Vec<String> = lines.iter().map(|l| arg_after(l, "--out")).collect();
+    ports.dedup();
+    dirs.dedup();
+    assert_eq!((ports.len(), dirs.len()), (12, 12));
+    assert_eq!(arg_after(lines[1], "--repeat"), "1");
+    assert!(lines[2].contains("--param beta=1.0 --param gain=1.0"), "{}", lines[2]);
+}
+
+#[test]
 fn bad_sweep_input_exits_2_naming_the_problem() {
     let out = tmp("bad");
     for (args, needle) in [
