@@ -18,7 +18,7 @@ use std::time::Instant;
 
 /// Default hold after each phase for a linear plant, s. The paper model's critical loop mode
 /// at beta* is slow (`offboard sweep scenarios/paper-linear.toml --bisect beta` prints its
-/// growth rates): its growth rate only leaves zero by about 1e-5 1/s per percent of beta, so
+/// growth rates): its growth rate only leaves zero by about 1.6e-5 1/s per percent of beta, so
 /// the sign can only be read off a long stretch of the held phase. The exact simulation makes
 /// that cheap.
 pub const LINEAR_HOLD_S: f64 = 20_000.0;
