@@ -1,7 +1,7 @@
-//! `offboard sweep --jobs 2` on SITL: two fleets fly at once, each on its own port block (the
-//! sweep writes the block into the run's [plant.sitl]), both runs complete and are classified,
-//! each with its own folder (summary, telemetry, plots, tlogs). Kept tiny: two vehicles, one
-//! 6 s phase.
+//! `offboard sweep --jobs 2 --lockstep` on SITL: two lockstep fleets fly at once, each on its own
+//! port block (the sweep writes the block into the run's [plant.sitl]), both runs complete and
+//! are classified, each with its own folder (summary, telemetry, plots, tlogs). Kept tiny: two
+//! vehicles, one 6 s phase.
 
 mod runner_common;
 use runner_common::*;
@@ -29,7 +29,7 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
     let o = Command::new(offboard())
         .arg("sweep")
         .arg(&f)
-        .args(["--param", "beta=0.8,1", "--jobs", "2", "--port-base", &ports[0].to_string(), "--sitl"])
+        .args(["--param", "beta=0.8,1", "--jobs", "2", "--lockstep", "--port-base", &ports[0].to_string(), "--sitl"])
         .arg(&sitl)
         .arg("--out")
         .arg(&out)
@@ -40,6 +40,7 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
     let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
+    assert_eq!(rep["settings"]["lockstep"], true);
     let mut blocks: Vec<u64> = runs.iter().map(|r| r["port_base"].as_u64().unwrap()).collect();
     blocks.sort_unstable();
     assert_eq!(blocks, vec![u64::from(ports[0]), u64::from(ports[0]) + 10], "{runs:?}");
