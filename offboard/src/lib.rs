@@ -14,3 +14,4 @@ pub mod plausibility;
 pub mod report;
 pub mod runner;
 pub mod scenario;
+pub mod sweep;
