@@ -6,6 +6,7 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
 //!
 //! ```
 //! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
@@ -29,10 +30,12 @@ pub mod link;
 pub mod signing;
 pub mod tlog;
 pub mod types;
+pub mod ulog;
 pub mod wire;
 
 pub use link::{UdpLink, PEER_TIMEOUT};
 pub use signing::{signing_timestamp, KeyError, Signer, SigningKey, Verifier};
 pub use tlog::TlogWriter;
 pub use types::*;
+pub use ulog::UlogEncoder;
 pub use wire::*;
