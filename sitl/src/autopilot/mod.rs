@@ -19,6 +19,7 @@
 //! ```
 
 pub mod commander;
+pub mod logger;
 pub mod params;
 pub mod telemetry;
 
@@ -26,6 +27,7 @@ pub use commander::{
     euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
     MAV_TYPE_GCS,
 };
+pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 

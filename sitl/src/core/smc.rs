@@ -104,6 +104,41 @@ fn reach(e: f64, ed: f64, ff_acc: f64, g: &SmcGains, i: usize) -> f64 {
     ff_acc - g.lambda[i] * ed - g.k[i] * sat(s, g.phi[i])
 }
 
+/// The six sliding surfaces of [`control`] at one state, for logging: axes x, y, z, roll,
+/// pitch, yaw; e = state - setpoint (yaw wrapped), e' = rate - feed-forward (Euler rates from
+/// body rates by (2)), s = e' + lambda e, and the reaching term sat(s/phi) the law applies.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Surfaces {
+    pub e: [f64; 6],
+    pub e_dot: [f64; 6],
+    pub s: [f64; 6],
+    pub sat: [f64; 6],
+}
+
+/// [`Surfaces`] of `x` against `sp`, with the same error definitions as [`control_with_trig`].
+pub fn sliding_surfaces(g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> Surfaces {
+    let (sf, cf) = x.euler[0].sin_cos();
+    let (st, ct) = x.euler[1].sin_cos();
+    let ict = 1.0 / ct.max(1e-6);
+    let w = x.w_b;
+    let eta_d = [w[0] + sf * st * ict * w[1] + cf * st * ict * w[2], cf * w[1] - sf * w[2], (sf * w[1] + cf * w[2]) * ict];
+    let mut out = Surfaces::default();
+    for i in 0..6 {
+        let (e, ed) = if i < 3 {
+            (x.p_n[i] - sp.p_n[i], x.v_n[i] - sp.v_ff_n[i])
+        } else {
+            let j = i - 3;
+            let e = if j == 2 { wrap_pi(x.euler[2] - sp.euler[2]) } else { x.euler[j] - sp.euler[j] };
+            (e, eta_d[j] - sp.euler_rate_ff[j])
+        };
+        out.e[i] = e;
+        out.e_dot[i] = ed;
+        out.s[i] = ed + g.lambda[i] * e;
+        out.sat[i] = sat(out.s[i], g.phi[i]);
+    }
+    out
+}
+
 /// One evaluation of the SMC. Pure function of its inputs.
 pub fn control(model: &SmcModel, g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> SmcOutput {
     let trig = [x.euler[0].sin_cos(), x.euler[1].sin_cos(), x.euler[2].sin_cos()];
@@ -243,6 +278,29 @@ mod tests {
             let want = reach(e, eta_dot[i] - sp.euler_rate_ff[i], sp.euler_acc_ff[i], &g, 3 + i);
             assert!((fd - want).abs() < 1e-6, "axis {i}: {fd} vs {want}");
         }
+    }
+
+    /// The logged surfaces are the ones the law acts on: at level attitude and zero yaw the
+    /// Rotated force is m (ff - lambda e' - k sat(s/phi)) per horizontal axis (R = I), so the
+    /// surface recovered from the force equals [`sliding_surfaces`]' s inside the boundary layer.
+    #[test]
+    fn surfaces_match_the_force_law() {
+        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
+        let g = SmcGains::default();
+        let x = SmcInput { p_n: [0.01, -0.02, -1.0], v_n: [0.005, 0.01, 0.0], euler: [0.0; 3], w_b: [0.0; 3] };
+        let sp = Setpoint { p_n: [0.0, 0.0, -1.0], ..Setpoint::default() };
+        let f = control(&model, &g, &x, &sp).u;
+        let srf = sliding_surfaces(&g, &x, &sp);
+        for i in 0..2 {
+            assert!(srf.s[i].abs() < g.phi[i], "axis {i} inside the layer");
+            let s_from_force = (-g.lambda[i] * srf.e_dot[i] - f[i] / model.mass) * g.phi[i] / g.k[i];
+            assert!((s_from_force - srf.s[i]).abs() < 1e-12, "axis {i}: {s_from_force} vs {}", srf.s[i]);
+            assert!((srf.sat[i] - srf.s[i] / g.phi[i]).abs() < 1e-15);
+        }
+        // Yaw error wraps: 179 deg against -179 deg is -2 deg, not 358.
+        let x2 = SmcInput { euler: [0.0, 0.0, 179f64.to_radians()], ..x };
+        let sp2 = Setpoint { euler: [0.0, 0.0, -179f64.to_radians()], ..sp };
+        assert!((sliding_surfaces(&g, &x2, &sp2).e[5] + 2f64.to_radians()).abs() < 1e-12);
     }
 
     /// The Literal law reproduces the target accelerations of (10)-(12) exactly (residual 0),

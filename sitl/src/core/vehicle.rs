@@ -249,6 +249,11 @@ impl Vehicle {
         &self.alloc
     }
 
+    /// The setpoint the SMC tracked at the last step (the last finite one it was given).
+    pub fn setpoint(&self) -> &Setpoint {
+        &self.last_sp
+    }
+
     pub fn params(&self) -> &VehicleParams {
         &self.cold.params
     }
