@@ -18,7 +18,7 @@ pub const DEFAULT_HOME: [f64; 3] = [47.397742, 8.545594, 488.0];
 and binds the GCS port GCS_BIND_BASE+i and sends to --gcs; each link also answers every peer heard \
 from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=.. gcs_bind=.. \
 gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
-(tlogs flushed)."
+(tlogs and ULogs flushed)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -59,6 +59,14 @@ pub struct RunArgs {
     /// received; timestamps are the start wall time + sim time).
     #[arg(long)]
     pub tlog: Option<PathBuf>,
+    /// Write one `vehicle-<i>.ulg` per vehicle into this directory: a PX4 ULog flight log
+    /// (PX4 topic names, parameters, STATUSTEXT events as logged strings; docs/ulog.md).
+    #[arg(long)]
+    pub ulog: Option<PathBuf>,
+    /// Sampling rate of the ULog's fast topics (position, attitude, setpoints, actuators,
+    /// tiltrotor_smc, tiltrotor_allocation), Hz of sim time; at most the physics rate.
+    #[arg(long = "ulog-rate-hz", default_value_t = 50.0)]
+    pub ulog_rate_hz: f64,
     /// Ground station address every vehicle's GCS link sends to.
     #[arg(long, default_value = "127.0.0.1:14550")]
     pub gcs: String,
@@ -166,6 +174,9 @@ pub struct FleetConfig {
     pub spawn: Vec<[f64; 3]>,
     pub config: Config,
     pub tlog_dir: Option<PathBuf>,
+    /// `--ulog`: where the `.ulg` files go, and the logger's sampling profile.
+    pub ulog_dir: Option<PathBuf>,
+    pub ulog_profile: crate::autopilot::LogProfile,
     pub gcs: SocketAddr,
     pub api_base: SocketAddr,
     pub bind_host: String,
@@ -323,6 +334,8 @@ impl RunArgs {
             spawn: parse_spawn(&self.spawn, self.instances)?,
             config,
             tlog_dir: self.tlog.clone(),
+            ulog_dir: self.ulog.clone(),
+            ulog_profile: self.ulog_profile()?,
             gcs,
             api_base,
             bind_host: self.bind_host.clone(),
@@ -336,6 +349,15 @@ impl RunArgs {
 }
 
 impl RunArgs {
+    /// `--ulog-rate-hz` into the logger's profile (the slow topics keep their rates).
+    fn ulog_profile(&self) -> Result<crate::autopilot::LogProfile, CliError> {
+        let hz = self.ulog_rate_hz;
+        if !(hz.is_finite() && hz > 0.0 && hz <= self.rate_hz) {
+            return Err(err(format!("--ulog-rate-hz {hz}: must be > 0 and at most --rate-hz ({})", self.rate_hz)));
+        }
+        Ok(crate::autopilot::LogProfile { fast_hz: hz, ..crate::autopilot::LogProfile::default() })
+    }
+
     /// `--coalesce-ms`, or its default for `--instances` (see the flag's help).
     fn coalesce(&self) -> Result<std::time::Duration, CliError> {
         let ms = match self.coalesce_ms {

@@ -15,6 +15,7 @@
 pub mod cli;
 pub mod faults;
 pub mod link;
+pub mod ulog;
 pub mod vehicle;
 
 use anyhow::Context;
@@ -106,6 +107,9 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
     if let Some(dir) = &cfg.tlog_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating tlog dir {}", dir.display()))?;
     }
+    if let Some(dir) = &cfg.ulog_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating ulog dir {}", dir.display()))?;
+    }
     let mut slots = Vec::with_capacity(cfg.instances);
     let mut rx = Vec::with_capacity(cfg.instances);
     for i in 0..cfg.instances {
@@ -139,6 +143,12 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
         let slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        let mut slot = slot;
+        if let Some(d) = &cfg.ulog_dir {
+            let p = d.join(format!("vehicle-{i}.ulg"));
+            let id = crate::autopilot::LogIdentity { sys_id: sysid, unix_start_us };
+            slot.ulog = Some(ulog::Ulog::create(&p, &id, slot.ap.params(), cfg.ulog_profile).with_context(|| format!("creating {}", p.display()))?);
+        }
         slots.push(slot);
     }
     Ok((slots, rx))
@@ -345,6 +355,9 @@ fn step_loop(
         s.flush_now(Instant::now());
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
+        }
+        if let Some(u) = s.ulog.as_mut() {
+            u.flush();
         }
     }
     slots
@@ -565,6 +578,8 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             spawn: "grid".into(),
             params: None,
             tlog: None,
+            ulog: None,
+            ulog_rate_hz: 50.0,
             gcs: format!("127.0.0.1:{gcs_sink}"),
             api_base: format!("127.0.0.1:{sink_base}"),
             bind_base,

@@ -38,6 +38,8 @@ pub struct Slot {
     pub ap: Autopilot,
     pub links: [Link; 2],
     pub tlog: Option<Tlog>,
+    /// The `.ulg` flight log (`--ulog`), sampled after every step.
+    pub ulog: Option<super::ulog::Ulog>,
     /// Geodetic origin of the shared NED frame (lat, lon, alt AMSL at z = 0).
     pub origin: [f64; 3],
     consumed_mah: f64,
@@ -95,6 +97,7 @@ impl Slot {
             ap,
             links,
             tlog,
+            ulog: None,
             origin,
             consumed_mah: 0.0,
             frames: Vec::new(),
@@ -125,6 +128,11 @@ impl Slot {
     }
 
     fn send_all(&mut self, msg: &Outbound, t: f64, now: Instant) {
+        // Every announcement (failsafes, mode changes, refusals, link reports) is also a
+        // logged string of the ULog, as PX4 logs its mavlink_log messages.
+        if let (Some(u), Outbound::StatusText { severity, text }) = (self.ulog.as_mut(), msg) {
+            u.logger.log_text(t, *severity as u8, text);
+        }
         for l in 0..self.links.len() {
             self.send(l, msg, t, now);
         }
@@ -261,6 +269,9 @@ impl Slot {
                 if let Some(c) = change {
                     self.apply(c.group);
                     self.apply_link_faults();
+                    if let (Some(u), Some((name, v))) = (self.ulog.as_mut(), self.ap.params().get(c.index)) {
+                        u.logger.param_changed(name, v);
+                    }
                 }
                 if let Some(i) = index {
                     // A change is announced on every link (devguide: PARAM_VALUE on any change).
@@ -363,6 +374,29 @@ impl Slot {
             self.due = due;
         }
         self.report_malformed(t1, now);
+        if self.ulog.is_some() {
+            self.log_step(t1);
+        }
+    }
+
+    /// Samples the ULog topics due at `t` (after the step that reached it).
+    fn log_step(&mut self, t: f64) {
+        let st = self.vehicle.state();
+        let (lat, lon) = geodetic(self.origin, st.p_n);
+        let x = crate::autopilot::LogInput {
+            t,
+            unix_us: self.unix_us(t),
+            global: [lat, lon, self.origin[2] - st.p_n[2]],
+            origin: self.origin,
+            battery_v: self.battery_v(),
+            battery_a: if self.ap.commander().armed() { 10.0 } else { 0.3 },
+            discharged_mah: self.consumed_mah,
+            battery_remaining: (1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH).clamp(0.0, 1.0),
+        };
+        if let Some(u) = self.ulog.as_mut() {
+            u.logger.log(&x, &self.vehicle, &self.ap);
+            u.poll();
+        }
     }
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).

@@ -1,0 +1,237 @@
+"""`sitl --ulog DIR`: the .ulg of a flight reads in pyulog like a PX4 log (info, parameters,
+PX4-named topics with their fields, failsafe events as logged strings, parameter changes), its
+vehicle_local_position is the tlog's LOCAL_POSITION_NED sample for sample, and pyulog's own
+command-line tools (ulog_info, ulog_params, ulog_messages) run on it."""
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from pymavlink import mavutil
+from pyulog import ULog
+
+from helpers import Vehicle, mavlink, takeoff
+
+# Topic -> fields a PX4 log user looks for (names as in PX4's msg/*.msg; arrays as pyulog flattens them).
+EXPECTED = {
+    "vehicle_local_position": ["timestamp", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az", "heading",
+                               "xy_valid", "z_valid", "ref_lat", "ref_lon", "ref_alt", "dist_bottom"],
+    "vehicle_attitude": ["timestamp", "q[0]", "q[1]", "q[2]", "q[3]"],
+    "vehicle_angular_velocity": ["timestamp", "xyz[0]", "xyz[2]"],
+    "vehicle_local_position_setpoint": ["timestamp", "x", "y", "z", "vx", "vy", "vz", "yaw", "yawspeed",
+                                        "acceleration[0]"],
+    "vehicle_attitude_setpoint": ["timestamp", "q_d[0]", "q_d[3]", "thrust_body[2]"],
+    "actuator_motors": ["timestamp", "control[0]", "control[2]", "control[11]", "reversible_flags"],
+    "actuator_servos": ["timestamp", "control[0]", "control[2]", "control[7]"],
+    "actuator_outputs": ["timestamp", "noutputs", "output[0]", "output[5]", "output[15]"],
+    "vehicle_status": ["timestamp", "arming_state", "nav_state", "failsafe", "system_id", "system_type",
+                       "gcs_connection_lost", "nav_state_timestamp"],
+    "vehicle_land_detected": ["timestamp", "landed", "ground_contact", "maybe_landed"],
+    "vehicle_gps_position": ["timestamp", "latitude_deg", "longitude_deg", "altitude_msl_m", "fix_type",
+                             "time_utc_usec", "vel_n_m_s", "eph"],
+    "vehicle_global_position": ["timestamp", "lat", "lon", "alt"],
+    "battery_status": ["timestamp", "voltage_v", "current_a", "discharged_mah", "remaining"],
+    "home_position": ["timestamp", "lat", "lon", "alt", "x", "y", "z"],
+    "tiltrotor_smc": ["timestamp"] + [f"{f}[{i}]" for f in ("e", "e_dot", "s", "sat") for i in range(6)]
+                     + ["literal_fallback"],
+    "tiltrotor_allocation": ["timestamp"] + [f"u_demanded[{i}]" for i in range(6)]
+                            + [f"u_achieved[{i}]" for i in range(6)]
+                            + [f"{f}[{i}]" for f in ("omega_cmd", "alpha_cmd", "omega", "alpha") for i in range(3)]
+                            + [f"saturated[{i}]" for i in range(6)] + ["achieved_fraction", "any_saturated"],
+}
+
+TARGET = (1.5, -1.0, -3.0, 0.3)  # x, y, z (NED), yaw
+
+
+def tlog_records(path):
+    """(Unix µs, message) per record: the 8-byte big-endian timestamp read exactly (not as a float)."""
+    data = Path(path).read_bytes()
+    mav = mavlink.MAVLink(None)
+    out = []
+    i = 0
+    while i + 8 < len(data):
+        (us,) = struct.unpack(">Q", data[i:i + 8])
+        i += 8
+        stx = data[i]
+        if stx == 0xFD:
+            n = 12 + data[i + 1] + (13 if data[i + 2] & 1 else 0)
+        elif stx == 0xFE:
+            n = 8 + data[i + 1]
+        else:
+            raise AssertionError(f"tlog record at {i} does not start a frame")
+        msgs = mav.parse_buffer(bytes(data[i:i + n])) or []
+        assert len(msgs) == 1, f"record at {i}: {msgs}"
+        out.append((us, msgs[0]))
+        i += n
+    assert i == len(data)
+    return out
+
+
+def fly(v, tmp_path):
+    """Takeoff, OFFBOARD to TARGET, a PARAM_SET, then silence: the offboard-loss failsafe."""
+    takeoff(v, timeout=40)
+    nxt = [0.0]
+
+    def stream(v):
+        if v.sim_s >= nxt[0]:
+            x, y, z, yaw = TARGET
+            v.send_position(x, y, z, yaw)
+            nxt[0] = v.sim_s + 0.05
+
+    assert v.pump_until(lambda v: nxt[0] > 0, timeout=5, every=stream)
+    ack = v.set_mode_px4(6)
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
+    t_off = v.sim_s
+    # 4 s of sim time in OFFBOARD (most of the way to the target).
+    assert v.pump_until(lambda v: v.mode() == "OFFBOARD" and v.sim_s > t_off + 4.0, timeout=40, every=stream)
+    v.m.mav.param_set_send(1, 1, b"MPC_TKO_SPEED", 1.25, mavlink.MAV_PARAM_TYPE_REAL32)
+    pv = v.wait("PARAM_VALUE", cond=lambda p: p.param_id == "MPC_TKO_SPEED", timeout=5)
+    assert pv is not None and abs(pv.param_value - 1.25) < 1e-6
+    # Silence: COM_OF_LOSS_T later the failsafe holds position (POSCTL) and says so.
+    assert v.pump_until(lambda v: v.mode() == "POSCTL", timeout=30)
+    assert v.pump_until(lambda v: any("Failsafe" in t for t in v.statustexts), timeout=5), v.statustexts
+    t_fs = v.sim_s
+    assert v.pump_until(lambda v: v.sim_s > t_fs + 0.5, timeout=10)
+
+
+def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
+    s = sitl_factory(instances=1, speedup=2.0, extra=["--ulog", str(tmp_path), "--tlog", str(tmp_path)])
+    v = Vehicle(s.api_remote)
+    fly(v, tmp_path)
+    texts = list(v.statustexts)
+    v.close()
+    assert s.interrupt() == 0
+    path = tmp_path / "vehicle-0.ulg"
+    log = ULog(str(path))
+
+    # Info as PX4 writes it (Flight Review shows these).
+    assert log.msg_info_dict["sys_name"] == "tiltswarm"
+    assert log.msg_info_dict["ver_hw"] == "TILTSWARM_SITL"
+    assert log.msg_info_dict["ver_sw"]
+    assert not log.dropouts
+
+    # Every topic, each with its fields, sampled through the flight.
+    topics = {d.name: d for d in log.data_list}
+    assert set(EXPECTED) <= set(topics), set(EXPECTED) - set(topics)
+    for name, fields in EXPECTED.items():
+        data = topics[name].data
+        missing = [f for f in fields if f not in data]
+        assert not missing, (name, missing)
+        assert len(data["timestamp"]) >= 5, name
+        assert np.all(np.diff(data["timestamp"].astype(np.int64)) > 0), name
+        assert list(topics[name].field_data)[0].field_name == "timestamp", name
+    duration_s = (log.last_timestamp - log.start_timestamp) / 1e6
+    lpos = topics["vehicle_local_position"].data
+    # 50 Hz of sim time (the default --ulog-rate-hz).
+    assert abs(len(lpos["x"]) - 50 * duration_s) <= 2, (len(lpos["x"]), duration_s)
+
+    # The flight as PX4 states: POSCTL (2), TAKEOFF (17), LOITER (4), OFFBOARD (14), back to POSCTL.
+    status = topics["vehicle_status"].data
+    nav = [int(n) for n in status["nav_state"]]
+    order = [n for k, n in enumerate(nav) if k == 0 or n != nav[k - 1]]
+    assert order == [2, 17, 4, 14, 2], order
+    assert 2 in status["arming_state"] and 1 in status["arming_state"]
+    assert status["failsafe"][-1] == 1 and status["system_id"][0] == 1 and status["system_type"][0] == 15
+
+    # The offboard target reached and echoed in the setpoint topic.
+    sp = topics["vehicle_local_position_setpoint"].data
+    off = [k for k, t in enumerate(sp["timestamp"]) if abs(sp["x"][k] - TARGET[0]) < 1e-6]
+    assert off, "no OFFBOARD setpoint logged"
+    assert abs(sp["y"][off[0]] - TARGET[1]) < 1e-6 and abs(sp["z"][off[0]] - TARGET[2]) < 1e-6
+    assert abs(lpos["x"][-1] - TARGET[0]) < 0.3 and abs(lpos["z"][-1] - TARGET[2]) < 0.3
+
+    # Tilt-rotor signals: the allocation commands the six actuators, hover needs tilt (tan alpha
+    # = k_d / (k_t l_0), DESIGN §3), the position surfaces are the law's s = e' + lambda e.
+    alloc = topics["tiltrotor_allocation"].data
+    assert np.max(alloc["omega_cmd[0]"]) > 500 and np.max(np.abs(alloc["alpha_cmd[0]"])) > 0.01
+    smc = topics["tiltrotor_smc"].data
+    for axis, name in ((0, "SMC_X_LAMBDA"), (2, "SMC_Z_LAMBDA"), (5, "SMC_YAW_LAMBDA")):
+        lam = np.float64(log.initial_parameters[name])
+        s_check = smc[f"e_dot[{axis}]"] + lam * smc[f"e[{axis}]"]
+        assert np.allclose(s_check, smc[f"s[{axis}]"], rtol=1e-5, atol=1e-5), name
+    # The climb and the OFFBOARD step left the z and x surfaces non-zero at some point.
+    assert np.max(np.abs(smc["s[2]"])) > 0.05 and np.max(np.abs(smc["s[0]"])) > 0.05
+
+    # Parameters: the whole table up front, the PARAM_SET as a change.
+    params = log.initial_parameters
+    assert len(params) > 30 and params["COM_OF_LOSS_T"] == 1.0 and params["MAV_SYS_ID"] == 1
+    changes = [(name, value) for _, name, value in log.changed_parameters]
+    assert ("MPC_TKO_SPEED", 1.25) in changes, changes
+
+    # STATUSTEXT events are logged strings, with their severity.
+    logged = [m.message for m in log.logged_messages]
+    failsafe = [t for t in texts if "Failsafe" in t]
+    assert failsafe and all(t in logged for t in failsafe), (failsafe, logged)
+    # ... each with its STATUSTEXT's severity (MAV_SEVERITY is the syslog scale ULog uses).
+    names = ["EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG"]
+    ulog_levels = {(m.message, m.log_level_str()) for m in log.logged_messages}
+    records = tlog_records(tmp_path / "vehicle-0.tlog")
+    sent = {(m.text, names[m.severity]) for _, m in records if m.get_type() == "STATUSTEXT" and m.get_srcSystem() == 1}
+    assert any("Failsafe" in t for t, _ in sent) and sent <= ulog_levels, (sent, ulog_levels)
+
+    # The tlog's LOCAL_POSITION_NED, sample for sample: vehicle_gps_position's time_utc_usec -
+    # timestamp is the tlog's clock offset (start wall time), so tlog record time - offset is the
+    # sim µs of each frame. Where both logs sampled the same physics step the f32 values are equal.
+    gps = topics["vehicle_gps_position"].data
+    offsets = set((gps["time_utc_usec"].astype(np.int64) - gps["timestamp"].astype(np.int64)).tolist())
+    assert len(offsets) == 1, offsets
+    offset = offsets.pop()
+    assert offset == log.msg_info_dict["start_time_utc_usec"]
+    ulog_at = {int(t): k for k, t in enumerate(lpos["timestamp"])}
+    tlog_lpn = [(us - offset, m) for us, m in records
+                if m.get_type() == "LOCAL_POSITION_NED" and m.get_srcSystem() == 1]
+    assert len(tlog_lpn) > 100
+    matched = 0
+    for sim_us, m in tlog_lpn:
+        k = ulog_at.get(sim_us)
+        if k is None:
+            continue
+        matched += 1
+        for f in ("x", "y", "z", "vx", "vy", "vz"):
+            a, b = np.float32(lpos[f][k]), np.float32(getattr(m, f))
+            assert abs(a - b) <= abs(np.spacing(b)), (sim_us, f, a, b)
+    # Both streams run at 50 Hz on the same due-time arithmetic: (nearly) every sample pairs up.
+    distinct = len({t for t, _ in tlog_lpn})
+    print(f"{duration_s:.2f} s logged: {matched} of {len(tlog_lpn)} tlog LOCAL_POSITION_NED frames "
+          f"({distinct} distinct sample times) paired with a vehicle_local_position sample, all equal")
+    assert matched >= 0.9 * len(tlog_lpn) and distinct > 0.9 * 50 * (duration_s - 1), (matched, distinct, duration_s)
+    # The flight covered metres, so equality is not a constant position compared with itself.
+    assert np.ptp(lpos["x"]) > 1.0 and np.ptp(lpos["z"]) > 2.0
+
+    # pyulog's command-line tools, as a user runs them.
+    bindir = Path(sys.executable).parent
+    info = subprocess.run([str(bindir / "ulog_info"), str(path)], capture_output=True, text=True, timeout=60)
+    assert info.returncode == 0, info.stderr
+    assert "sys_name: tiltswarm" in info.stdout and "vehicle_local_position" in info.stdout
+    prm = subprocess.run([str(bindir / "ulog_params"), str(path)], capture_output=True, text=True, timeout=60)
+    assert prm.returncode == 0, prm.stderr
+    assert any(line.startswith("COM_OF_LOSS_T,") for line in prm.stdout.splitlines()), prm.stdout[:500]
+    msgs = subprocess.run([str(bindir / "ulog_messages"), str(path)], capture_output=True, text=True, timeout=60)
+    assert msgs.returncode == 0, msgs.stderr
+    assert failsafe[0] in msgs.stdout
+
+
+def test_ulog_one_file_per_vehicle(sitl_factory, tmp_path):
+    """Three vehicles: three files, each its own sysid, all readable; a bad rate is exit 2."""
+    s = sitl_factory(instances=3, speedup=4.0, extra=["--ulog", str(tmp_path), "--ulog-rate-hz", "100"])
+    vs = [Vehicle(s.api_remote + i, sysid=i + 1) for i in range(3)]
+    # 2 s of sim time of every vehicle.
+    for v in vs:
+        assert v.pump_until(lambda v: v.sim_s > 2.0, timeout=20)
+        v.close()
+    assert s.interrupt() == 0
+    files = sorted(tmp_path.glob("*.ulg"))
+    assert [f.name for f in files] == ["vehicle-0.ulg", "vehicle-1.ulg", "vehicle-2.ulg"]
+    for i, f in enumerate(files):
+        log = ULog(str(f))
+        st = log.get_dataset("vehicle_status").data
+        assert set(st["system_id"].tolist()) == {i + 1}
+        assert log.initial_parameters["MAV_SYS_ID"] == i + 1
+        lpos = log.get_dataset("vehicle_local_position").data
+        dur = (log.last_timestamp - log.start_timestamp) / 1e6
+        assert abs(len(lpos["x"]) - 100 * dur) <= 2, (len(lpos["x"]), dur)
+    from conftest import sitl_binary
+    bad = subprocess.run([str(sitl_binary()), "--ulog", str(tmp_path), "--ulog-rate-hz", "5000"],
+                         capture_output=True, text=True, timeout=20)
+    assert bad.returncode == 2 and "--ulog-rate-hz" in bad.stderr, bad.stderr
