@@ -233,6 +233,8 @@ struct RawSitl {
     link_jitter_ms: Option<f64>,
     #[serde(default)]
     link_fault_seed: Option<u32>,
+    #[serde(default)]
+    ulog: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -309,6 +311,8 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// The fleet the runner starts writes one ULog per vehicle into the run folder (sitl --ulog).
+    pub ulog: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1042,6 +1046,7 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            ulog: None,
         };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
@@ -1078,6 +1083,7 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            ulog: s.ulog.unwrap_or(false),
         })
     }
 

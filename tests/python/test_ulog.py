@@ -235,3 +235,83 @@ def test_ulog_one_file_per_vehicle(sitl_factory, tmp_path):
     bad = subprocess.run([str(sitl_binary()), "--ulog", str(tmp_path), "--ulog-rate-hz", "5000"],
                          capture_output=True, text=True, timeout=20)
     assert bad.returncode == 2 and "--ulog-rate-hz" in bad.stderr, bad.stderr
+
+
+RUN_CONTROLLER = """
+[controller]
+beta = 1.0
+rate_hz = 50.0
+feedforward = true
+[controller.x]
+gain = 2.0
+poles = [-2.0]
+[controller.y]
+gain = 2.0
+poles = [-2.0]
+[controller.z]
+gain = 2.0
+poles = [-2.0]
+[controller.roll]
+gain = 5.0
+poles = [-5.0, -10.0]
+[controller.pitch]
+gain = 5.0
+poles = [-5.0, -10.0]
+[controller.yaw]
+gain = 5.0
+poles = [-5.0, -10.0]
+"""
+
+
+def test_offboard_run_asks_its_fleet_for_ulogs(tmp_path):
+    """`[plant.sitl] ulog = true`: the fleet `offboard run` starts writes one .ulg per vehicle into
+    the run folder beside the tlogs; each holds the whole flight (take-off, OFFBOARD, landing)."""
+    from conftest import free_port_block, sitl_binary
+    offboard = sitl_binary().with_name("offboard")
+    assert offboard.is_file(), f"{offboard} not found: cargo build --release -p offboard"
+    base = free_port_block(7)
+    scn = tmp_path / "ulog-run.toml"
+    scn.write_text(f"""name = "ulog-run"
+duration_s = 5.0
+speedup = 2.0
+log_hz = 20.0
+[agents]
+count = 2
+spawn = [[0.0, 0.0, 0.0], [0.0, 3.0, 0.0]]
+[graph]
+kind = "path"
+pinning = [1.0, 0.0]
+[plant]
+kind = "sitl"
+[plant.sitl]
+api_base_port = {base}
+bind_base_port = {base + 2}
+gcs_bind_base_port = {base + 4}
+takeoff_alt_m = 2.0
+ulog = true
+{RUN_CONTROLLER}
+[[phases]]
+start_s = 0.0
+reference = [0.5, 1.5, -2.5, 0.0, 0.0, 0.0]
+offsets = [[0.0, -1.5, 0.0], [0.0, 1.5, 0.0]]
+""")
+    out = tmp_path / "run"
+    r = subprocess.run([str(offboard), "run", str(scn), "--out", str(out)], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert sorted(p.name for p in out.glob("*.tlog")) == ["vehicle-1.tlog", "vehicle-2.tlog"]
+    assert sorted(p.name for p in out.glob("*.ulg")) == ["vehicle-0.ulg", "vehicle-1.ulg"]
+    for i, want_y in ((0, 0.0), (1, 3.0)):
+        log = ULog(str(out / f"vehicle-{i}.ulg"))
+        st = log.get_dataset("vehicle_status").data
+        nav = [int(n) for n in st["nav_state"]]
+        assert 17 in nav and 14 in nav, nav  # TAKEOFF, OFFBOARD
+        assert st["arming_state"][-1] == 1 and 2 in st["arming_state"], "landed and disarmed at the end"
+        assert set(st["system_id"].tolist()) == {i + 1}
+        sp = log.get_dataset("vehicle_local_position_setpoint").data
+        lpos = log.get_dataset("vehicle_local_position").data
+        # The formation target (reference + offset) was commanded and flown to.
+        assert np.any(np.abs(sp["y"] - want_y) < 0.3) and np.min(lpos["z"]) < -1.5
+    # --ulog on a linear plant is bad input.
+    bad = subprocess.run([str(offboard), "run", "scenarios/paper-linear.toml", "--ulog", "--out", str(tmp_path / "lin")],
+                         capture_output=True, text=True, timeout=60, cwd=Path(__file__).resolve().parents[2])
+    assert bad.returncode == 2 and "--ulog" in bad.stderr, bad.stderr

@@ -78,6 +78,11 @@ enum Command {
         /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
         #[arg(long, value_name = "SECONDS", requires = "agents_local")]
         start_delay: Option<f64>,
+        /// The sitl fleet this run starts writes one PX4 ULog per vehicle (vehicle-<i>.ulg, i
+        /// from 0) into the output directory, beside the tlogs (sets plant.sitl.ulog = true;
+        /// docs/ulog.md). Vehicles reached with --connect log only if their sitl has --ulog.
+        #[arg(long, conflicts_with_all = ["agent", "connect"])]
+        ulog: bool,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -118,9 +123,9 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, ulog } => {
             if agents_local {
-                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0));
+                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0), ulog);
             }
             match agent {
                 Some(k) => {
@@ -130,7 +135,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
                 }
-                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter]),
+                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], ulog),
             }
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
@@ -157,6 +162,19 @@ fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Opti
     Ok(scn)
 }
 
+/// `offboard run --ulog`: sets plant.sitl.ulog (exit 2 for a linear plant).
+fn ulog_override(scn: &mut Scenario, ulog: bool) -> Option<ExitCode> {
+    if !ulog {
+        return None;
+    }
+    let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
+        eprintln!("offboard: --ulog applies to plant.kind = \"sitl\"; {} has a linear plant", scn.file.display());
+        return Some(ExitCode::from(2));
+    };
+    spec.ulog = true;
+    None
+}
+
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     let model = scn.plant.model.as_ref()?;
     Some(AnalysisInput::new(
@@ -178,11 +196,15 @@ fn cmd_run(
     resume: bool,
     resume_at: Option<f64>,
     link: [Option<f64>; 3],
+    ulog: bool,
 ) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
     if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
@@ -252,11 +274,14 @@ fn cmd_run(
 
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
 /// The --link-* faults go to the sitl fleet it starts (the agents take none).
-fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64, ulog: bool) -> anyhow::Result<ExitCode> {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
     if !(delay.is_finite() && delay >= 0.0) {
         eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
         return Ok(ExitCode::from(2));

@@ -522,7 +522,7 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
     let PlantKind::Sitl(spec) = &scn.plant.kind else {
         return Err(RunError::Setup(format!("--agents-local: {} has a linear plant", scn.file.display())));
     };
-    let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec)?;
+    let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec, spec.ulog.then_some(out))?;
     let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
     let start_at = unix_now() + start_delay_s;
     let mut children: Vec<(usize, std::process::Child, PathBuf, PathBuf)> = Vec::new();

@@ -85,13 +85,32 @@ fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
     }
 }
 
-/// The `sitl` child process; killed (by its handle) and reaped when dropped.
+/// The `sitl` child process; stopped and reaped when dropped.
 pub(super) struct SitlProcess {
     child: Child,
 }
 
+/// How long a SIGTERMed sitl may take to flush its tlogs/ULogs and exit before it is killed.
+const SITL_EXIT_GRACE: Duration = Duration::from_secs(5);
+
 impl Drop for SitlProcess {
     fn drop(&mut self) {
+        // SIGTERM first: sitl's clean exit writes the end of its --tlog/--ulog files, which a
+        // kill would lose; SIGKILL only if it does not exit within the grace time.
+        #[cfg(unix)]
+        if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
+            // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
+            if unsafe { libc::kill(pid, libc::SIGTERM) } == 0 {
+                let deadline = Instant::now() + SITL_EXIT_GRACE;
+                while Instant::now() < deadline {
+                    match self.child.try_wait() {
+                        Ok(Some(_)) => return,
+                        Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+                        Err(_) => break,
+                    }
+                }
+            }
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
@@ -138,10 +157,14 @@ fn link_fault_args(spec: &SitlSpec) -> Vec<String> {
     a
 }
 
-/// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up, and wait for
-/// its N READY lines.
-pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProcess, RunError> {
+/// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up (and
+/// `--ulog ULOG_DIR` when given), and wait for its N READY lines.
+pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_dir: Option<&Path>) -> Result<SitlProcess, RunError> {
     let spawn: Vec<String> = scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect();
+    let ulog: Vec<&std::ffi::OsStr> = match ulog_dir {
+        Some(d) => vec!["--ulog".as_ref(), d.as_os_str()],
+        None => Vec::new(),
+    };
     let mut child = Command::new(binary)
         .arg("--instances")
         .arg(scn.agents().to_string())
@@ -156,6 +179,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec))
+        .args(ulog)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -462,9 +486,13 @@ pub fn run_sitl(
         }
         Some(v)
     };
+    if vehicles.is_some() && spec.ulog {
+        eprintln!("offboard: plant.sitl.ulog applies to the fleet the runner starts; with --connect, start sitl with --ulog DIR yourself");
+    }
     let _sitl = match vehicles {
         Some(_) => None,
-        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec)?),
+        // ULogs beside the tlogs, in the run folder.
+        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec, opts.tlog_dir.as_deref().filter(|_| spec.ulog))?),
     };
     let rt = runtime()?;
     let mut config = match vehicles {
