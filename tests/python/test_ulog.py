@@ -28,7 +28,7 @@ EXPECTED = {
     "vehicle_status": ["timestamp", "arming_state", "nav_state", "failsafe", "system_id", "system_type",
                        "gcs_connection_lost", "nav_state_timestamp"],
     "vehicle_land_detected": ["timestamp", "landed", "ground_contact", "maybe_landed"],
-    "vehicle_gps_position": ["timestamp", "latitude_deg", "longitude_deg", "altitude_msl_m", "fix_type",
+    "vehicle_gps_position": ["timestamp", "latitude_deg", "longitude_deg", "altitude_msl_m", "lat", "lon", "alt", "fix_type",
                              "time_utc_usec", "vel_n_m_s", "eph"],
     "vehicle_global_position": ["timestamp", "lat", "lon", "alt"],
     "battery_status": ["timestamp", "voltage_v", "current_a", "discharged_mah", "remaining"],
@@ -174,6 +174,11 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     # timestamp is the tlog's clock offset (start wall time), so tlog record time - offset is the
     # sim µs of each frame. Where both logs sampled the same physics step the f32 values are equal.
     gps = topics["vehicle_gps_position"].data
+    # The integer fields (PX4 < 1.14, Flight Review's map) are the same position.
+    assert np.allclose(gps["lat"] / 1e7, gps["latitude_deg"], atol=1e-7)
+    assert np.allclose(gps["alt"] / 1e3, gps["altitude_msl_m"], atol=1e-3)
+    # sitl's default home (--home 47.397742,8.545594,488.0) with the vehicle 2 m+ up at the end.
+    assert abs(gps["latitude_deg"][0] - 47.397742) < 1e-4 and gps["altitude_msl_m"][-1] > 490.0
     offsets = set((gps["time_utc_usec"].astype(np.int64) - gps["timestamp"].astype(np.int64)).tolist())
     assert len(offsets) == 1, offsets
     offset = offsets.pop()

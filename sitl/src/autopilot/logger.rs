@@ -98,12 +98,15 @@ pub const VEHICLE_LAND_DETECTED: Format = Format {
 };
 
 /// PX4 `SensorGps.msg` as logged under `vehicle_gps_position`; time_utc_usec is the wall clock of
-/// the sample (the start wall time + sim time, as the tlog's record timestamps).
+/// the sample (the start wall time + sim time, as the tlog's record timestamps). `lat`, `lon`
+/// (1e-7 deg) and `alt` (mm) are the same position in the integer fields of PX4 before 1.14,
+/// which Flight Review's map still reads when present.
 pub const VEHICLE_GPS_POSITION: Format = Format {
     name: "vehicle_gps_position",
     fields: &[
         TS, TS_SAMPLE, s(T::U64, "time_utc_usec"), s(T::F64, "latitude_deg"), s(T::F64, "longitude_deg"),
-        s(T::F64, "altitude_msl_m"), s(T::F64, "altitude_ellipsoid_m"), s(T::F32, "eph"), s(T::F32, "epv"),
+        s(T::F64, "altitude_msl_m"), s(T::F64, "altitude_ellipsoid_m"), s(T::I32, "lat"), s(T::I32, "lon"),
+        s(T::I32, "alt"), s(T::F32, "eph"), s(T::F32, "epv"),
         s(T::F32, "vel_m_s"), s(T::F32, "vel_n_m_s"), s(T::F32, "vel_e_m_s"), s(T::F32, "vel_d_m_s"),
         s(T::F32, "cog_rad"), s(T::U32, "device_id"), s(T::U8, "fix_type"), s(T::U8, "satellites_used"),
         s(T::Bool, "vel_ned_valid"),
@@ -504,6 +507,7 @@ impl FlightLogger {
         let cog = st.v_n[1].atan2(st.v_n[0]);
         // Same fix quality as GPS_RAW_INT: 3D fix, 12 satellites, eph 0.8 m, epv 1.2 m.
         self.rec.clear().u64(ts).u64(ts).u64(x.unix_us).f64(lat).f64(lon).f64(alt).f64(alt);
+        self.rec.i32((lat * 1e7).round() as i32).i32((lon * 1e7).round() as i32).i32((alt * 1e3).round() as i32);
         self.rec.f32(0.8).f32(1.2).f32(vel).f32s(&st.v_n).f32(cog).u32(0).u8(3).u8(12).bool(true);
         self.emit(GPS);
         self.rec.clear().u64(ts).u64(ts).f64(lat).f64(lon).f32(alt).f32(0.8).f32(1.2).bool(true).bool(true);
