@@ -358,6 +358,9 @@ fn step_loop(
         }
         if let Some(u) = s.ulog.as_mut() {
             u.flush();
+            if u.errors + u.logger.errors > 0 {
+                eprintln!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
+            }
         }
     }
     slots
