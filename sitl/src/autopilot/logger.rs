@@ -88,6 +88,7 @@ pub const VEHICLE_STATUS: Format = Format {
         s(T::U8, "arming_state"), s(T::U8, "nav_state"), s(T::U8, "nav_state_user_intention"),
         s(T::U8, "vehicle_type"), s(T::U8, "system_type"), s(T::U8, "system_id"), s(T::U8, "component_id"),
         s(T::Bool, "failsafe"), s(T::Bool, "gcs_connection_lost"), s(T::Bool, "pre_flight_checks_pass"),
+        s(T::Bool, "is_vtol"),
     ],
 };
 
@@ -432,7 +433,7 @@ impl FlightLogger {
         self.rec.u64(self.nav_state_since).u8(if armed { 2 } else { 1 }).u8(nav).u8(nav);
         // VEHICLE_TYPE_ROTARY_WING, MAV_TYPE_TRICOPTER, compid 1.
         self.rec.u8(1).u8(15).u8(cfg.ap.sys_id).u8(1);
-        self.rec.bool(failsafe).bool(c.data_link_lost()).bool(preflight);
+        self.rec.bool(failsafe).bool(c.data_link_lost()).bool(preflight).bool(false);
         self.emit(STATUS);
         // Land detector: landed implies ground contact; maybe_landed is the same debounced
         // verdict (this detector has one stage).

@@ -163,6 +163,10 @@ pub struct BenchFleetArgs {
     /// First port of the bench's sockets (vehicles bind PORT.., receivers PORT+2N..).
     #[arg(long = "port-base", default_value_t = 30000)]
     pub port_base: u16,
+    /// Every vehicle also writes its ULog into this directory (the logging's cost on the
+    /// largest fleet held; files of one size are overwritten by the next).
+    #[arg(long)]
+    pub ulog: Option<PathBuf>,
 }
 
 /// Validated settings of a fleet run.

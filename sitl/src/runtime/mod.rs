@@ -581,7 +581,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             spawn: "grid".into(),
             params: None,
             tlog: None,
-            ulog: None,
+            ulog: b.ulog.clone(),
             ulog_rate_hz: 50.0,
             gcs: format!("127.0.0.1:{gcs_sink}"),
             api_base: format!("127.0.0.1:{sink_base}"),
