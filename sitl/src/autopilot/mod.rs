@@ -5,6 +5,7 @@
 //! the vehicle state ([`NavInput`]), steps it with [`Autopilot::update`] (which yields the
 //! [`Target`] for the inner loop), and sends what it asks for (ACKs, [`OneShot`] replies,
 //! [`Event`]s as STATUSTEXT, streams from each link's [`RateScheduler`]).
+//! [`FlightLogger`] turns the same state into PX4-shaped ULog topics (`sitl --ulog`).
 //!
 //! ```
 //! use sitl::autopilot::{Autopilot, Config, Home, NavInput};

@@ -141,9 +141,8 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.sys_id = sysid;
         // Each vehicle its own fault streams (SIM_LINK_SEED reads seed + i).
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
-        let slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
+        let mut slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
-        let mut slot = slot;
         if let Some(d) = &cfg.ulog_dir {
             let p = d.join(format!("vehicle-{i}.ulg"));
             let id = crate::autopilot::LogIdentity { sys_id: sysid, unix_start_us };
