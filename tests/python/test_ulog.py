@@ -2,13 +2,13 @@
 PX4-named topics with their fields, failsafe events as logged strings, parameter changes), its
 vehicle_local_position is the tlog's LOCAL_POSITION_NED sample for sample, and pyulog's own
 command-line tools (ulog_info, ulog_params, ulog_messages) run on it."""
+import signal
 import struct
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
-from pymavlink import mavutil
 from pyulog import ULog
 
 from helpers import Vehicle, mavlink, takeoff
@@ -68,7 +68,7 @@ def tlog_records(path):
     return out
 
 
-def fly(v, tmp_path):
+def fly(v):
     """Takeoff, OFFBOARD to TARGET, a PARAM_SET, then silence: the offboard-loss failsafe."""
     takeoff(v, timeout=40)
     nxt = [0.0]
@@ -98,12 +98,15 @@ def fly(v, tmp_path):
 def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     s = sitl_factory(instances=1, speedup=2.0, extra=["--ulog", str(tmp_path), "--tlog", str(tmp_path)])
     v = Vehicle(s.api_remote)
-    fly(v, tmp_path)
+    fly(v)
     texts = list(v.statustexts)
+    last_seen_s = v.sim_s
     v.close()
     assert s.interrupt() == 0
     path = tmp_path / "vehicle-0.ulg"
     log = ULog(str(path))
+    # Flushed at exit: the log reaches at least the last telemetry the client saw.
+    assert log.last_timestamp / 1e6 >= last_seen_s - 0.05, (log.last_timestamp, last_seen_s)
 
     # Info as PX4 writes it (Flight Review shows these).
     assert log.msg_info_dict["sys_name"] == "tiltswarm"
@@ -218,14 +221,18 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
 
 
 def test_ulog_one_file_per_vehicle(sitl_factory, tmp_path):
-    """Three vehicles: three files, each its own sysid, all readable; a bad rate is exit 2."""
+    """Three vehicles: three files, each its own sysid, all readable, complete after SIGTERM;
+    a bad rate is exit 2."""
     s = sitl_factory(instances=3, speedup=4.0, extra=["--ulog", str(tmp_path), "--ulog-rate-hz", "100"])
     vs = [Vehicle(s.api_remote + i, sysid=i + 1) for i in range(3)]
     # 2 s of sim time of every vehicle.
     for v in vs:
         assert v.pump_until(lambda v: v.sim_s > 2.0, timeout=20)
+    seen = [v.sim_s for v in vs]
+    for v in vs:
         v.close()
-    assert s.interrupt() == 0
+    s.proc.send_signal(signal.SIGTERM)
+    assert s.proc.wait(timeout=20) == 0
     files = sorted(tmp_path.glob("*.ulg"))
     assert [f.name for f in files] == ["vehicle-0.ulg", "vehicle-1.ulg", "vehicle-2.ulg"]
     for i, f in enumerate(files):
@@ -233,6 +240,7 @@ def test_ulog_one_file_per_vehicle(sitl_factory, tmp_path):
         st = log.get_dataset("vehicle_status").data
         assert set(st["system_id"].tolist()) == {i + 1}
         assert log.initial_parameters["MAV_SYS_ID"] == i + 1
+        assert log.last_timestamp / 1e6 >= seen[i] - 0.05, (i, log.last_timestamp, seen[i])
         lpos = log.get_dataset("vehicle_local_position").data
         dur = (log.last_timestamp - log.start_timestamp) / 1e6
         assert abs(len(lpos["x"]) - 100 * dur) <= 2, (len(lpos["x"]), dur)
