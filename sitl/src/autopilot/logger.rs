@@ -407,12 +407,10 @@ impl FlightLogger {
         if self.last_status.is_some_and(|(_, n, _)| n != nav) {
             self.nav_state_since = ts;
         }
+        // The first call is always due (the schedule starts at t0), so last_status is set there.
         if self.slow.due(t) || changed {
             self.last_status = Some((armed, nav, failsafe));
             self.status(ts, x, armed, nav, failsafe, ap);
-        }
-        if self.last_status.is_none() {
-            self.last_status = Some((armed, nav, failsafe));
         }
         if self.fast.due(t) {
             self.fast_topics(ts, x, vehicle, ap);
