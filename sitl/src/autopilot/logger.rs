@@ -619,6 +619,50 @@ mod tests {
         assert!((f(40) - 0.0).abs() < 1e-3 && (f(48) + 2.0).abs() < 1e-3, "x {} z {}", f(40), f(48));
     }
 
+    /// vehicle_status is logged at the step an arming happens, not at the next 2 Hz sample.
+    #[test]
+    fn status_logged_on_change() {
+        let config = Config::default();
+        let mut v = Vehicle::new(config.vehicle.clone(), config.gains.clone(), [0.0; 3], 0.0).unwrap();
+        let home = Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.0, lon_deg: 8.0, alt_amsl_m: 488.0 };
+        let nav = NavInput { on_ground: true, ..NavInput::default() };
+        let mut ap = Autopilot::new(config, home, &nav, 2, 0.0);
+        let id = LogIdentity { sys_id: 1, unix_start_us: 0 };
+        let mut log = FlightLogger::new(&id, ap.params(), LogProfile::default(), 0.0).unwrap();
+        let x = |t: f64| LogInput {
+            t,
+            unix_us: us(t),
+            global: [47.0, 8.0, 488.0],
+            origin: [47.0, 8.0, 488.0],
+            battery_v: 16.8,
+            battery_a: 0.3,
+            discharged_mah: 0.0,
+            battery_remaining: 1.0,
+        };
+        let mut armed_at = None;
+        for k in 1..=700u64 {
+            let t = k as f64 * 1e-3;
+            let target = ap.update(t, &nav);
+            if k == 612 {
+                let r = ap.handle_command(t, 0, &proto::types::Command::ArmDisarm { arm: true, force: false }, &nav);
+                assert_eq!(r.result, proto::types::CommandResult::Accepted);
+                v.set_armed(true);
+                armed_at = Some(us(t));
+            }
+            v.step(1e-3, &target);
+            log.log(&x(t), &v, &ap);
+        }
+        let mut bytes = Vec::new();
+        log.encoder_mut().write_to(&mut bytes).unwrap();
+        let status: Vec<(u64, u8)> = messages(&bytes)
+            .into_iter()
+            .filter(|m| m.0 == b'D' && u16::from_le_bytes([m.1[0], m.1[1]]) == STATUS as u16)
+            .map(|m| (u64::from_le_bytes(m.1[2..10].try_into().unwrap()), m.1[2 + 32]))
+            .collect();
+        // Samples at 1 ms and 500 ms (2 Hz), disarmed; then the arming at 612 ms, armed.
+        assert_eq!(status, vec![(1000, 1), (500_000, 1), (armed_at.unwrap(), 2)]);
+    }
+
     #[test]
     fn nav_states_as_px4() {
         for (mode, want) in [
