@@ -221,6 +221,11 @@ impl Record {
         self
     }
 
+    pub fn i8(&mut self, v: i8) -> &mut Record {
+        self.bytes.push(v as u8);
+        self
+    }
+
     pub fn bool(&mut self, v: bool) -> &mut Record {
         self.bytes.push(u8::from(v));
         self

@@ -39,9 +39,15 @@ EXPECTED = {
                             + [f"u_achieved[{i}]" for i in range(6)]
                             + [f"{f}[{i}]" for f in ("omega_cmd", "alpha_cmd", "omega", "alpha") for i in range(3)]
                             + [f"saturated[{i}]" for i in range(6)] + ["achieved_fraction", "any_saturated"],
+    "control_allocator_status": ["timestamp", "unallocated_torque[0]", "unallocated_thrust[2]",
+                                 "actuator_saturation[0]", "actuator_saturation[15]", "torque_setpoint_achieved",
+                                 "thrust_setpoint_achieved"],
 }
 
 TARGET = (1.5, -1.0, -3.0, 0.3)  # x, y, z (NED), yaw
+# Tilt limit during the OFFBOARD move (rad): above the hover tilt (about 2.78 deg, DESIGN §3),
+# well below what a 1.5 m step asks for, so the allocation saturates the servos on the way.
+TILT_MAX = 0.1
 
 
 def tlog_records(path):
@@ -68,9 +74,17 @@ def tlog_records(path):
     return out
 
 
+def param_set(v, name, value):
+    v.m.mav.param_set_send(1, 1, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
+    pv = v.wait("PARAM_VALUE", cond=lambda p: p.param_id == name, timeout=5)
+    assert pv is not None and abs(pv.param_value - value) < 1e-6, pv
+
+
 def fly(v):
-    """Takeoff, OFFBOARD to TARGET, a PARAM_SET, then silence: the offboard-loss failsafe."""
+    """Takeoff, OFFBOARD to TARGET with the tilt servos limited to TILT_MAX (the move saturates
+    them), PARAM_SETs, then silence: the offboard-loss failsafe."""
     takeoff(v, timeout=40)
+    param_set(v, "ACT_TILT_MAX", TILT_MAX)
     nxt = [0.0]
 
     def stream(v):
@@ -85,9 +99,7 @@ def fly(v):
     t_off = v.sim_s
     # 4 s of sim time in OFFBOARD (most of the way to the target).
     assert v.pump_until(lambda v: v.mode() == "OFFBOARD" and v.sim_s > t_off + 4.0, timeout=40, every=stream)
-    v.m.mav.param_set_send(1, 1, b"MPC_TKO_SPEED", 1.25, mavlink.MAV_PARAM_TYPE_REAL32)
-    pv = v.wait("PARAM_VALUE", cond=lambda p: p.param_id == "MPC_TKO_SPEED", timeout=5)
-    assert pv is not None and abs(pv.param_value - 1.25) < 1e-6
+    param_set(v, "MPC_TKO_SPEED", 1.25)
     # Silence: COM_OF_LOSS_T later the failsafe holds position (POSCTL) and says so.
     assert v.pump_until(lambda v: v.mode() == "POSCTL", timeout=30)
     assert v.pump_until(lambda v: any("Failsafe" in t for t in v.statustexts), timeout=5), v.statustexts
@@ -105,6 +117,9 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     assert s.interrupt() == 0
     path = tmp_path / "vehicle-0.ulg"
     log = ULog(str(path))
+    def changes_at(name):
+        return min(t for t, n, _ in log.changed_parameters if n == name)
+
     # Flushed at exit: the log reaches at least the last telemetry the client saw.
     assert log.last_timestamp / 1e6 >= last_seen_s - 0.05, (log.last_timestamp, last_seen_s)
 
@@ -142,12 +157,36 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     off = [k for k, t in enumerate(sp["timestamp"]) if abs(sp["x"][k] - TARGET[0]) < 1e-6]
     assert off, "no OFFBOARD setpoint logged"
     assert abs(sp["y"][off[0]] - TARGET[1]) < 1e-6 and abs(sp["z"][off[0]] - TARGET[2]) < 1e-6
-    assert abs(lpos["x"][-1] - TARGET[0]) < 0.3 and abs(lpos["z"][-1] - TARGET[2]) < 0.3
+    assert abs(lpos["z"][-1] - TARGET[2]) < 0.3 and lpos["x"][-1] > 0.5 and lpos["y"][-1] < -0.3
 
     # Tilt-rotor signals: the allocation commands the six actuators, hover needs tilt (tan alpha
     # = k_d / (k_t l_0), DESIGN §3), the position surfaces are the law's s = e' + lambda e.
     alloc = topics["tiltrotor_allocation"].data
     assert np.max(alloc["omega_cmd[0]"]) > 500 and np.max(np.abs(alloc["alpha_cmd[0]"])) > 0.01
+    # control_allocator_status is the same allocation in PX4's shape: unallocated = demanded -
+    # achieved, a saturation code exactly where tiltrotor_allocation says saturated.
+    cas = topics["control_allocator_status"].data
+    assert np.array_equal(cas["timestamp"], alloc["timestamp"])
+    for k in range(3):
+        assert np.allclose(cas[f"unallocated_thrust[{k}]"], alloc[f"u_demanded[{k}]"] - alloc[f"u_achieved[{k}]"], atol=1e-3)
+        assert np.allclose(cas[f"unallocated_torque[{k}]"], alloc[f"u_demanded[{k + 3}]"] - alloc[f"u_achieved[{k + 3}]"], atol=1e-4)
+    n_sat = int(np.sum(alloc["any_saturated"]))
+    print(f"allocation samples with a saturated actuator: {n_sat} of {len(alloc['any_saturated'])}")
+    # The limited servos saturated during the move (their unscaled demand beyond TILT_MAX; the
+    # commands stay within it), and nothing saturated before the limit was set.
+    assert n_sat >= 5
+    for k in range(3):
+        sat = alloc[f"saturated[{k + 3}]"] != 0
+        after = alloc["timestamp"] >= changes_at("ACT_TILT_MAX")
+        assert np.all(np.abs(alloc[f"alpha_cmd[{k}]"][after]) <= TILT_MAX + 1e-6), k
+        print(f"servo {k + 1}: saturated in {int(np.sum(sat))} samples, |alpha_cmd| there "
+              f"{np.min(np.abs(alloc[f'alpha_cmd[{k}]'][sat])) if sat.any() else 0:.4f}..{np.max(np.abs(alloc[f'alpha_cmd[{k}]'][sat])) if sat.any() else 0:.4f} rad")
+    assert not np.any(alloc["any_saturated"][alloc["timestamp"] < changes_at("ACT_TILT_MAX")])
+    for k in range(16):
+        code = cas[f"actuator_saturation[{k}]"]
+        assert set(code.tolist()) <= {-2, 0, 2}
+        want = alloc[f"saturated[{k}]"] if k < 6 else np.zeros_like(code)
+        assert np.array_equal(code != 0, want != 0), k
     smc = topics["tiltrotor_smc"].data
     for axis, name in ((0, "SMC_X_LAMBDA"), (2, "SMC_Z_LAMBDA"), (5, "SMC_YAW_LAMBDA")):
         lam = np.float64(log.initial_parameters[name])
@@ -160,7 +199,7 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     params = log.initial_parameters
     assert len(params) > 30 and params["COM_OF_LOSS_T"] == 1.0 and params["MAV_SYS_ID"] == 1
     changes = [(name, value) for _, name, value in log.changed_parameters]
-    assert ("MPC_TKO_SPEED", 1.25) in changes, changes
+    assert ("MPC_TKO_SPEED", 1.25) in changes and ("ACT_TILT_MAX", np.float32(TILT_MAX)) in changes, changes
 
     # STATUSTEXT events are logged strings, with their severity.
     logged = [m.message for m in log.logged_messages]

@@ -166,8 +166,24 @@ pub const TILTROTOR_ALLOCATION: Format = Format {
     ],
 };
 
+/// PX4 `ControlAllocatorStatus.msg` from the allocation: unallocated = demanded - achieved, in
+/// N (thrust) and N m (torque), body FRD (PX4 normalises them; this vehicle's wrench is physical);
+/// actuator_saturation[0..3] motors, [3..6] tilt servos, non-zero where [`Allocation::saturated`]
+/// is (the unscaled demand violated a limit): 2 upper (motor at omega_max, tilt command > 0), -2
+/// lower. The kept command may lie inside the limit once the horizontal force was scaled.
+///
+/// [`Allocation::saturated`]: crate::core::Allocation::saturated
+pub const CONTROL_ALLOCATOR_STATUS: Format = Format {
+    name: "control_allocator_status",
+    fields: &[
+        TS, a(T::F32, 3, "unallocated_torque"), a(T::F32, 3, "unallocated_thrust"), a(T::I8, 16, "actuator_saturation"),
+        s(T::U16, "handled_motor_failure_mask"), s(T::U16, "motor_stop_mask"), s(T::Bool, "torque_setpoint_achieved"),
+        s(T::Bool, "thrust_setpoint_achieved"),
+    ],
+};
+
 /// Every topic, in subscription (msg_id) order.
-pub const TOPICS: [Format; 16] = [
+pub const TOPICS: [Format; 17] = [
     VEHICLE_LOCAL_POSITION,
     VEHICLE_ATTITUDE,
     VEHICLE_ANGULAR_VELOCITY,
@@ -184,6 +200,7 @@ pub const TOPICS: [Format; 16] = [
     HOME_POSITION,
     TILTROTOR_SMC,
     TILTROTOR_ALLOCATION,
+    CONTROL_ALLOCATOR_STATUS,
 ];
 
 /// Sampling rates (sim time), SDLOG-profile-like: the control topics fast, status slow.
@@ -273,6 +290,7 @@ const BATTERY: usize = 12;
 const HOME: usize = 13;
 const SMC: usize = 14;
 const ALLOC: usize = 15;
+const ALLOC_STATUS: usize = 16;
 
 /// PX4 nav_state of a PX4 (main, sub) mode (VehicleStatus NAVIGATION_STATE_*).
 pub fn nav_state(main: u8, sub: u8) -> u8 {
@@ -300,7 +318,7 @@ fn us(t: f64) -> u64 {
 #[derive(Debug, Clone)]
 pub struct FlightLogger {
     enc: UlogEncoder,
-    ids: [MsgId; 16],
+    ids: [MsgId; TOPICS.len()],
     fast: Every,
     gps: Every,
     slow: Every,
@@ -342,7 +360,7 @@ impl FlightLogger {
                 enc.param(name, value)?;
             }
         }
-        let mut ids = [MsgId(0); 16];
+        let mut ids = [MsgId(0); TOPICS.len()];
         for (k, f) in fids.into_iter().enumerate() {
             ids[k] = enc.subscribe(f, 0)?;
         }
@@ -497,6 +515,20 @@ impl FlightLogger {
         self.rec.clear().u64(ts).f32s(&al.u_demanded).f32s(&al.u_achieved).f32s(&al.omega_cmd).f32s(&al.alpha_cmd);
         self.rec.f32s(&st.omega).f32s(&st.alpha).f32(al.achieved_fraction).bools(&al.saturated).bool(al.any_saturated());
         self.emit(ALLOC);
+        let un: [f64; 6] = std::array::from_fn(|i| al.u_demanded[i] - al.u_achieved[i]);
+        // Achieved up to rounding of the closed-form M Omega (relative 1e-9).
+        let achieved = |r: std::ops::Range<usize>| r.into_iter().all(|i| un[i].abs() <= 1e-9 * (1.0 + al.u_demanded[i].abs()));
+        self.rec.clear().u64(ts).f32s(&un[3..]).f32s(&un[..3]);
+        for i in 0..16 {
+            let sat = match (i, al.saturated.get(i)) {
+                (0..3, Some(true)) => if al.omega_cmd[i] >= p.omega_max { 2 } else { -2 },
+                (3..6, Some(true)) => if al.alpha_cmd[i - 3] > 0.0 { 2 } else { -2 },
+                _ => 0,
+            };
+            self.rec.i8(sat);
+        }
+        self.rec.u16(0).u16(0).bool(achieved(3..6)).bool(achieved(0..3));
+        self.emit(ALLOC_STATUS);
     }
 
     fn gps_topics(&mut self, ts: u64, x: &LogInput, vehicle: &Vehicle) {
@@ -577,7 +609,7 @@ mod tests {
         let (log, bytes) = flight(0.999);
         assert_eq!(log.errors, 0);
         let msgs = messages(&bytes);
-        let mut per_id = [0usize; 16];
+        let mut per_id = [0usize; TOPICS.len()];
         for (ty, p) in &msgs {
             if *ty == b'D' {
                 let id = usize::from(u16::from_le_bytes([p[0], p[1]]));
@@ -587,7 +619,7 @@ mod tests {
         }
         // Fast topics due at 0, 20, .., 980 ms -> 50 samples; GPS 10; status 2 (no mode or
         // arming change).
-        for k in [LPOS, ATT, RATES, LPOS_SP, ATT_SP, MOTORS, SERVOS, OUTPUTS, SMC, ALLOC] {
+        for k in [LPOS, ATT, RATES, LPOS_SP, ATT_SP, MOTORS, SERVOS, OUTPUTS, SMC, ALLOC, ALLOC_STATUS] {
             assert_eq!(per_id[k], 50, "{}", TOPICS[k].name);
         }
         assert_eq!((per_id[GPS], per_id[GPOS]), (10, 10));
