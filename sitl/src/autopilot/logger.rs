@@ -703,12 +703,14 @@ mod tests {
             (proto::FlightMode::AutoTakeoff, 17),
             (proto::FlightMode::AutoLoiter, 4),
             (proto::FlightMode::AutoLand, 18),
+            (proto::FlightMode::AutoMission, 3),
+            (proto::FlightMode::AutoRtl, 5),
         ] {
             let (m, s) = mode.px4_main_sub();
             assert_eq!(nav_state(m, s), want, "{mode:?}");
         }
-        assert_eq!(nav_state(px4_main::AUTO, px4_auto_sub::MISSION), 3);
-        assert_eq!(nav_state(px4_main::AUTO, px4_auto_sub::RTL), 5);
+        assert_eq!(nav_state(px4_main::MANUAL, 0), 0);
+        assert_eq!(nav_state(px4_main::AUTO, px4_auto_sub::READY), 31);
         assert_eq!(release_word("0.1.0"), 0x0001_00FF);
     }
 }
