@@ -367,3 +367,43 @@ offsets = [[0.0, -1.5, 0.0], [0.0, 1.5, 0.0]]
     bad = subprocess.run([str(offboard), "run", "scenarios/paper-linear.toml", "--ulog", "--out", str(tmp_path / "lin")],
                          capture_output=True, text=True, timeout=60, cwd=Path(__file__).resolve().parents[2])
     assert bad.returncode == 2 and "--ulog" in bad.stderr, bad.stderr
+
+
+def test_ulog_mission_progress(sitl_factory, tmp_path):
+    """A 3-item mission (take-off, waypoint, land) flown in AUTO.MISSION: vehicle_status shows
+    nav_state 3, mission_result's seq_reached follows the MISSION_ITEM_REACHED the client saw
+    and the mission ends finished."""
+    from test_mission import home_of, item, latlon, upload
+    s = sitl_factory(instances=1, speedup=3.0, extra=["--ulog", str(tmp_path)])
+    v = Vehicle(s.gcs_port)
+    rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    lat, lon = latlon(home_of(v), 5.0, 0.0)
+    items = [
+        item(0, mavlink.MAV_CMD_NAV_TAKEOFF, rel, p4=float("nan"), z=3.0, current=1),
+        item(1, mavlink.MAV_CMD_NAV_WAYPOINT, rel, p2=0.5, p4=float("nan"), x=round(lat * 1e7), y=round(lon * 1e7), z=3.0),
+        item(2, mavlink.MAV_CMD_NAV_LAND, rel, p4=float("nan"), x=round(lat * 1e7), y=round(lon * 1e7)),
+    ]
+    ack = upload(v, items)
+    assert ack is not None and ack.type == mavlink.MAV_MISSION_ACCEPTED, ack
+    assert v.arm().result == mavlink.MAV_RESULT_ACCEPTED
+    assert v.set_mode_px4(4, 4).result == mavlink.MAV_RESULT_ACCEPTED
+    reached = []
+
+    def watch(v):
+        m = v.last.pop("MISSION_ITEM_REACHED", None)
+        if m is not None and (not reached or reached[-1] != m.seq):
+            reached.append(m.seq)
+
+    assert v.pump_until(lambda v: len(reached) == 3 and not v.armed(), timeout=40, every=watch), (reached, v.mode())
+    v.close()
+    assert s.interrupt() == 0
+    log = ULog(str(tmp_path / "vehicle-0.ulg"))
+    nav = log.get_dataset("vehicle_status").data["nav_state"].tolist()
+    assert 3 in nav, nav
+    mr = log.get_dataset("mission_result").data
+    seq = mr["seq_reached"].tolist()
+    changes = [x for k, x in enumerate(seq) if k == 0 or x != seq[k - 1]]
+    assert changes == [-1] + reached == [-1, 0, 1, 2], (changes, reached)
+    # No mission until the upload, then 3 items; valid and finished at the end.
+    assert mr["seq_total"][0] == 0 and mr["valid"][0] == 0 and mr["seq_total"][-1] == 3
+    assert mr["valid"][-1] == 1 and mr["finished"][-1] == 1

@@ -182,8 +182,18 @@ pub const CONTROL_ALLOCATOR_STATUS: Format = Format {
     ],
 };
 
+/// PX4 `MissionResult.msg`: the mission's progress (AUTO.MISSION), logged with the status topics
+/// and at once when an item is reached or the current item changes.
+pub const MISSION_RESULT: Format = Format {
+    name: "mission_result",
+    fields: &[
+        TS, s(T::I32, "seq_reached"), s(T::U16, "seq_current"), s(T::U16, "seq_total"), s(T::Bool, "valid"),
+        s(T::Bool, "finished"), s(T::Bool, "failure"),
+    ],
+};
+
 /// Every topic, in subscription (msg_id) order.
-pub const TOPICS: [Format; 17] = [
+pub const TOPICS: [Format; 18] = [
     VEHICLE_LOCAL_POSITION,
     VEHICLE_ATTITUDE,
     VEHICLE_ANGULAR_VELOCITY,
@@ -201,6 +211,7 @@ pub const TOPICS: [Format; 17] = [
     TILTROTOR_SMC,
     TILTROTOR_ALLOCATION,
     CONTROL_ALLOCATOR_STATUS,
+    MISSION_RESULT,
 ];
 
 /// Sampling rates (sim time), SDLOG-profile-like: the control topics fast, status slow.
@@ -291,6 +302,7 @@ const HOME: usize = 13;
 const SMC: usize = 14;
 const ALLOC: usize = 15;
 const ALLOC_STATUS: usize = 16;
+const MISSION: usize = 17;
 
 /// PX4 nav_state of a PX4 (main, sub) mode (VehicleStatus NAVIGATION_STATE_*).
 pub fn nav_state(main: u8, sub: u8) -> u8 {
@@ -329,6 +341,8 @@ pub struct FlightLogger {
     armed_since: Option<u64>,
     takeoff_at: Option<u64>,
     nav_state_since: u64,
+    /// Last MISSION_ITEM_REACHED seq (-1: none yet).
+    seq_reached: i32,
     /// Samples the encoder refused (a format/record mismatch: a bug, counted rather than fatal).
     pub errors: u64,
 }
@@ -376,6 +390,7 @@ impl FlightLogger {
             armed_since: None,
             takeoff_at: None,
             nav_state_since: us(t0),
+            seq_reached: -1,
             errors: 0,
         })
     }
@@ -395,6 +410,22 @@ impl FlightLogger {
         if self.enc.param(name, value).is_err() {
             self.errors += 1;
         }
+    }
+
+    /// Mission progress changed (an item reached: `reached`, or the current item): a
+    /// mission_result sample now.
+    pub fn mission_changed(&mut self, t: f64, reached: Option<u16>, ap: &Autopilot) {
+        if let Some(seq) = reached {
+            self.seq_reached = i32::from(seq);
+        }
+        self.mission(us(t), ap);
+    }
+
+    fn mission(&mut self, ts: u64, ap: &Autopilot) {
+        let (seq, total, state) = ap.commander().mission_current();
+        let finished = state == super::mission::mission_state::COMPLETE;
+        self.rec.clear().u64(ts).i32(self.seq_reached).u16(seq).u16(total).bool(total > 0).bool(finished).bool(false);
+        self.emit(MISSION);
     }
 
     fn emit(&mut self, topic: usize) {
@@ -463,6 +494,7 @@ impl FlightLogger {
         self.rec.clear().u64(ts).f64(h.lat_deg).f64(h.lon_deg).f32(h.alt_amsl_m);
         self.rec.f32s(&h.p_n).f32(h.yaw).bool(true).bool(true).bool(true);
         self.emit(HOME);
+        self.mission(ts, ap);
     }
 
     fn fast_topics(&mut self, ts: u64, x: &LogInput, vehicle: &Vehicle, ap: &Autopilot) {
@@ -623,7 +655,7 @@ mod tests {
             assert_eq!(per_id[k], 50, "{}", TOPICS[k].name);
         }
         assert_eq!((per_id[GPS], per_id[GPOS]), (10, 10));
-        for k in [STATUS, LAND, BATTERY, HOME] {
+        for k in [STATUS, LAND, BATTERY, HOME, MISSION] {
             assert_eq!(per_id[k], 2, "{}", TOPICS[k].name);
         }
         assert_eq!(msgs.iter().filter(|m| m.0 == b'S').count(), 1);

@@ -134,8 +134,14 @@ impl Slot {
     fn send_all(&mut self, msg: &Outbound, t: f64, now: Instant) {
         // Every announcement (failsafes, mode changes, refusals, link reports) is also a
         // logged string of the ULog, as PX4 logs its mavlink_log messages.
-        if let (Some(u), Outbound::StatusText { severity, text }) = (self.ulog.as_mut(), msg) {
-            u.logger.log_text(t, *severity as u8, text);
+        // Mission progress goes out the same way: mission_result is logged at once.
+        if let Some(u) = self.ulog.as_mut() {
+            match msg {
+                Outbound::StatusText { severity, text } => u.logger.log_text(t, *severity as u8, text),
+                Outbound::MissionItemReached { seq } => u.logger.mission_changed(t, Some(*seq), &self.ap),
+                Outbound::MissionCurrent { .. } => u.logger.mission_changed(t, None, &self.ap),
+                _ => {}
+            }
         }
         for l in 0..self.links.len() {
             self.send(l, msg, t, now);
