@@ -176,13 +176,7 @@ fn ulog_override(scn: &mut Scenario, ulog: bool) -> Option<ExitCode> {
 }
 
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
-    let model = scn.plant.model.as_ref()?;
-    Some(AnalysisInput::new(
-        model.to_vec(),
-        scn.controller.channels.to_vec(),
-        scn.k_matrix.clone(),
-        scn.controller.beta,
-    ))
+    scn.analysis_input()
 }
 
 // One parameter per `offboard run` flag group; a struct would only rename them.
