@@ -237,6 +237,7 @@ struct RawSitl {
     link_fault_seed: Option<u32>,
     #[serde(default)]
     signing_key: Option<String>,
+    ulog: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -318,6 +319,8 @@ pub struct SitlSpec {
     /// `sitl --signing-key FILE --require-signing`, signs its own frames and drops every
     /// unsigned or badly signed frame it receives (counted; docs/hardening.md).
     pub signing_key: Option<(PathBuf, proto::SigningKey)>,
+    /// The fleet the runner starts writes one ULog per vehicle into the run folder (sitl --ulog).
+    pub ulog: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1185,6 +1188,7 @@ impl Validator<'_> {
             link_jitter_ms: None,
             link_fault_seed: None,
             signing_key: None,
+            ulog: None,
         };
         let s = s.unwrap_or(&default);
         let signing_key = match &s.signing_key {
@@ -1236,6 +1240,7 @@ impl Validator<'_> {
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
             signing_key,
+            ulog: s.ulog.unwrap_or(false),
         })
     }
 
