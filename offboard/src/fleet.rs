@@ -420,7 +420,12 @@ impl RxState {
             TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
             TelemetryMsg::StatusText { text, id, chunk_seq } => {
                 if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
-                    tracing::info!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    // A vehicle's warnings are ours to show; its chatter (mode changes, INFO) is detail.
+                    if t.severity <= proto::Severity::Warning {
+                        tracing::warn!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    } else {
+                        tracing::debug!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    }
                     let texts = &mut st.view.statustext;
                     if texts.len() >= STATUSTEXT_KEEP {
                         texts.remove(0);

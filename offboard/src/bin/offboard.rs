@@ -190,7 +190,7 @@ fn cmd_run(
     let beta_star = analysis_input(&scn).and_then(|input| match analysis::analyze(&input) {
         Ok(r) => r.beta_star,
         Err(e) => {
-            eprintln!("offboard: warning: analysis failed, beta* unknown: {e}");
+            tracing::warn!("offboard: analysis failed, beta* unknown: {e}");
             None
         }
     });

@@ -355,7 +355,7 @@ fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Sch
         if gap <= 0.25f64.max(4.0 * ts) {
             return Ok(rec);
         }
-        eprintln!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
+        tracing::warn!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
         wait_sim(fleet, 3.0, speedup)?;
         last = Some(rec);
     }
@@ -468,7 +468,7 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
         let mut out = Vec::new();
         for &(ch, amp) in channels {
             let schedule = Schedule::new(&opts.periods, opts.validation_period, amp);
-            eprintln!("identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)", CHANNEL_NAMES[ch], amp, if ch < 3 { "m" } else { "rad" }, schedule.total_s());
+            tracing::info!("identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)", CHANNEL_NAMES[ch], amp, if ch < 3 { "m" } else { "rad" }, schedule.total_s());
             out.push(record_channel(fleet, ch, hover, &schedule, opts.ts, speedup)?);
             wait_sim(fleet, 3.0, speedup)?;
         }
@@ -622,7 +622,7 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| setup(fleet_err(e)))?;
     let started = Instant::now();
     let (records, hover) = fly(&fleet, &rt, opts, &channels)?;
-    eprintln!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
+    tracing::info!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
     drop(fleet);
     let fits = identify_records(&records, opts.ts, opts.order)?;
     let schedule = Schedule::new(&opts.periods, opts.validation_period, 1.0);

@@ -263,7 +263,7 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let waited = Instant::now();
     while !ready(&monitor) {
         if waited.elapsed() > READY_TIMEOUT {
-            eprintln!(
+            tracing::warn!(
                 "offboard: agent {}: not every neighbour was seen in OFFBOARD within {} s on {}; starting anyway (the silent ones will be dropped)",
                 i + 1,
                 READY_TIMEOUT.as_secs(),
@@ -279,7 +279,7 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let rate = scn.controller.rate_hz;
     let (start, t0) = if epoch >= now_unix {
         if opts.start_at_unix_s.is_some() {
-            eprintln!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
+            tracing::info!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
         }
         (Instant::now() + Duration::from_secs_f64(epoch - now_unix), 0.0)
     } else {
@@ -298,7 +298,7 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
                 landed.err().map_or(String::new(), |e| format!(" (landing: {e})"))
             )));
         }
-        eprintln!("offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s", i + 1, now_unix - epoch);
+        tracing::warn!("offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s", i + 1, now_unix - epoch);
         (Instant::now(), t0)
     };
     let sources: Vec<Source> = (0..n)

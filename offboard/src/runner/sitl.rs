@@ -358,7 +358,7 @@ pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenari
     let flying: Vec<bool> = (0..n).map(|i| airborne(&fleet.view(i))).collect();
     if flying.iter().any(|&f| f) {
         let who: Vec<String> = (0..n).filter(|&i| flying[i]).map(|i| names.get(i).map_or(i + 1, |a| a + 1).to_string()).collect();
-        eprintln!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", who.join(", "));
+        tracing::warn!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", who.join(", "));
     }
     rt.block_on(async {
         for i in 0..n {
@@ -431,7 +431,7 @@ pub(super) fn land(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, 
 pub(super) fn print_events(trace: &Trace) {
     for e in &trace.events {
         let who: Vec<String> = e.agents.iter().map(|a| (a + 1).to_string()).collect();
-        eprintln!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
+        tracing::warn!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
     }
 }
 
@@ -476,7 +476,7 @@ pub fn run_sitl(
     let names: Vec<usize> = (0..n).collect();
     prepare(&rt, &fleet, scn, spec, &names)?;
     if t0 > 0.0 {
-        eprintln!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
+        tracing::info!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
     }
 
     let mut trace = {

@@ -289,7 +289,7 @@ fn step_loop(
         prev_iter = now;
         if iter_gap > STALL_REPORT && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1)) {
             last_stall_report = Some(now);
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles: one stepping iteration took {:.0} ms wall at sim {t:.2} s (telemetry of these vehicles paused)",
                 slots.len(),
                 iter_gap.as_secs_f64() * 1e3
@@ -300,7 +300,7 @@ fn step_loop(
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
             last_lag_report = now;
             let wall = now.duration_since(start).as_secs_f64();
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles behind real time by {lag:.2} s sim (achieved speed-up {:.3} of {speedup})",
                 slots.len(),
                 t / wall.max(1e-9)
@@ -463,7 +463,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
-    eprintln!(
+    tracing::info!(
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, speed-up {}{}",
         slots.len(),
         1.0 / cfg.dt,
@@ -479,7 +479,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     running.join();
     let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
-    eprintln!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
+    tracing::info!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
     Ok(ExitCode::SUCCESS)
 }
 
