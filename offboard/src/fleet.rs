@@ -985,6 +985,11 @@ impl Fleet {
                 let _ = slot.send(m);
             }
             let msg = Outbound::CommandLong { target: slot.target(), command, confirmation: attempt.min(255) as u8, params };
+            if attempt == 0 {
+                tracing::debug!("offboard: vehicle {}: COMMAND_LONG {command}", i + 1);
+            } else {
+                tracing::debug!("offboard: vehicle {}: no COMMAND_ACK for {command} in {:?}, resending ({}/{})", i + 1, self.config.command_timeout, attempt + 1, self.config.command_tries);
+            }
             match slot.send(&msg) {
                 Ok(()) | Err(FleetError::NotConnected { .. }) => {}
                 Err(e) => return Err(e),
@@ -1001,9 +1006,15 @@ impl Fleet {
                 };
                 if let Some(a) = ack {
                     match CommandResult::from_u8(a.result) {
-                        Some(CommandResult::Accepted) => return Ok(a),
+                        Some(CommandResult::Accepted) => {
+                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} accepted", i + 1);
+                            return Ok(a);
+                        }
                         Some(CommandResult::InProgress) => deadline = tokio::time::Instant::now() + self.config.command_timeout,
-                        _ => return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result }),
+                        _ => {
+                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} result {}", i + 1, a.result);
+                            return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result });
+                        }
                     }
                 }
                 match tokio::time::timeout_at(deadline, rx.changed()).await {

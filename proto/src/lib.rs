@@ -6,6 +6,7 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //!
 //! ```
 //! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
@@ -26,6 +27,7 @@
 //! ```
 
 pub mod link;
+pub mod logging;
 pub mod signing;
 pub mod tlog;
 pub mod types;

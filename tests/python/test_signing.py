@@ -198,6 +198,8 @@ def test_require_signing_end_to_end(sitl_factory, tmp_path):
 
     # 7. The key never shows: not on stdout/stderr (RUST_LOG=debug), not in the tlog.
     out = "".join(s.stderr_lines) + "".join(list(s.lines.queue))
+    # Only meaningful if debug events are really emitted (each command handled is one).
+    assert any(" DEBUG " in line and "command 400" in line for line in s.stderr_lines), "".join(s.stderr_lines)[-2000:]
     for k in (KEY2, WRONG):
         assert k.hex() not in out.lower()
     blob = b"".join(p.read_bytes() for p in tlogs.iterdir())

@@ -17,6 +17,12 @@ use std::time::Instant;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// More log detail on stderr: -v debug, -vv trace (wins over RUST_LOG).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Only errors on stderr (wins over RUST_LOG and -v).
+    #[arg(short, long, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -117,6 +123,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             return Ok(ExitCode::from(code));
         }
     };
+    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
         Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
             if agents_local {
@@ -277,7 +284,7 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         worst = worst.max(code);
         // Each agent's own summary lines (its stdout), then where everything is.
         let log = std::fs::read_to_string(&a.log).unwrap_or_default();
-        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:")) {
+        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:") || l.contains(" WARN ") || l.contains(" ERROR ")) {
             println!("{line}");
         }
         println!("agent {}: exit {code}, results in {}, log {}", a.agent + 1, a.out_dir.display(), a.log.display());

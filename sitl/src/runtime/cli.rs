@@ -25,6 +25,12 @@ pub struct Cli {
     pub command: Option<Cmd>,
     #[command(flatten)]
     pub run: RunArgs,
+    /// More log detail on stderr: -v debug, -vv trace (wins over RUST_LOG).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Only errors on stderr (wins over RUST_LOG and -v).
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Subcommand)]

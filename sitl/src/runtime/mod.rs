@@ -67,6 +67,7 @@ pub fn run(args: Vec<std::ffi::OsString>) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
+    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
         Some(Cmd::Bench(b)) => bench(&b),
         Some(Cmd::BenchFleet(b)) => bench_fleet(&b),

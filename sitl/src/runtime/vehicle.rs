@@ -189,6 +189,9 @@ impl Slot {
     }
 
     fn on_rejected(&mut self, link: usize, r: &Rejected, t: f64, now: Instant) {
+        if !matches!(r, Rejected::NotForUs) {
+            tracing::debug!("sitl: vehicle {} link {link}: input refused at sim {t:.3} s: {r:?}", self.sysid);
+        }
         if let Some((to, command, result)) = r.command_ack() {
             let ack = Outbound::CommandAck { command, result, target_system: to.sysid, target_component: to.compid };
             self.send(link, &ack, t, now);
@@ -206,6 +209,14 @@ impl Slot {
         match msg {
             Inbound::Command(req) => {
                 let reply = self.ap.handle_command(t, link, &req.command, &nav);
+                tracing::debug!(
+                    "sitl: vehicle {} link {link}: command {} from {}/{} at sim {t:.3} s -> {:?}",
+                    self.sysid,
+                    req.command_id,
+                    req.source.sysid,
+                    req.source.compid,
+                    reply.result
+                );
                 let ack = Outbound::CommandAck {
                     command: req.command_id,
                     result: reply.result,
@@ -336,6 +347,7 @@ impl Slot {
     fn flush_events(&mut self, t: f64, now: Instant) {
         for e in self.ap.take_events() {
             let Event::StatusText { severity, text } = e;
+            tracing::debug!("sitl: vehicle {} at sim {t:.3} s: STATUSTEXT {severity:?} {text}", self.sysid);
             self.send_all(&Outbound::StatusText { severity, text }, t, now);
         }
     }
