@@ -6,7 +6,9 @@
 
 use nalgebra::{Complex, DMatrix};
 use offboard::analysis;
-use offboard::ident::{self, linalg::logm, ni_fit, BMethod, Data, Face, FitOptions};
+#[cfg(feature = "sdp")]
+use offboard::ident::ni_fit;
+use offboard::ident::{self, linalg::logm, BMethod, Data, Face, FitOptions};
 use offboard::lti::TransferFunction;
 
 /// xorshift64* + Box–Muller: a deterministic Gaussian stream.
@@ -115,13 +117,22 @@ fn delay_makes_unconstrained_fit_not_ni_and_constrained_fit_ni() {
     let l = -(&ni.ss.a * y + y * ni.ss.a.transpose());
     assert!(l.clone().symmetric_eigen().eigenvalues.min() > -1e-7 * l.norm(), "AY + YA' not <= 0");
     assert!(ni.cert_residual.unwrap() < 1e-5, "certificate residual {:?}", ni.cert_residual);
-    // Closed form and the SDP agree to 1e-6 (numerator coefficients, b0 ≈ 42).
-    let diff = ni.sdp_vs_closed_form.unwrap();
-    assert!(diff < 1e-6, "closed form vs SDP differ by {diff}");
-    let sdp = ident::identify_channel("x", &d, None, TS, &opts(BMethod::Sdp)).unwrap();
-    for (a, b) in ni.tf.num_padded().iter().zip(sdp.tf.num_padded()) {
-        assert!((a - b).abs() < 1e-6, "{} vs {}", ni.tf, sdp.tf);
-    }
+    // Closed form and the SDP agree to 1e-6 (numerator coefficients, b0 ≈ 42). Without the
+    // `sdp` feature there is no SDP to compare with, and asking for it says which feature.
+    let diff = if cfg!(feature = "sdp") {
+        let diff = ni.sdp_vs_closed_form.unwrap();
+        assert!(diff < 1e-6, "closed form vs SDP differ by {diff}");
+        let sdp = ident::identify_channel("x", &d, None, TS, &opts(BMethod::Sdp)).unwrap();
+        for (a, b) in ni.tf.num_padded().iter().zip(sdp.tf.num_padded()) {
+            assert!((a - b).abs() < 1e-6, "{} vs {}", ni.tf, sdp.tf);
+        }
+        diff
+    } else {
+        assert_eq!(ni.sdp_vs_closed_form, None);
+        let e = ident::identify_channel("x", &d, None, TS, &opts(BMethod::Sdp)).unwrap_err();
+        assert!(matches!(e, ident::IdentError::NeedsSdp(_)) && e.to_string().contains("--features offboard/sdp"), "{e}");
+        f64::NAN
+    };
     // The NI prior costs residual against the unconstrained fit (NI_THEORY: 0.0753 vs 0.0208).
     let plain = ident::identify_channel("x", &d, None, TS, &opts(BMethod::Unconstrained)).unwrap();
     assert!(ni.rms_residual > plain.rms_residual);
@@ -141,6 +152,7 @@ fn validation_on_an_unused_period_fits() {
     assert!(fit.fit_validation.unwrap() > 90.0, "validation fit {:?}", fit.fit_validation);
 }
 
+#[cfg(feature = "sdp")]
 #[test]
 fn general_sdp_handles_third_order() {
     // A third-order NI channel, 1/(s + 5) + the demo channel (a sum of NI systems is NI); the

@@ -6,7 +6,7 @@
 //! each channel and write the model file and the report.
 
 use super::report::{self, ExperimentInfo};
-use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions};
+use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
 use crate::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
 use crate::scenario::CHANNEL_NAMES;
 use anyhow::{anyhow, bail, Context as _};
@@ -665,11 +665,17 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
         eprintln!("offboard identify: {e}");
         return Ok(ExitCode::from(2));
     }
+    // Refused before flying: only the SISO second order has a solver-free NI fit (§2.4).
+    if opts.order != 2 && !cfg!(feature = "sdp") {
+        eprintln!("offboard identify: {}", IdentError::NeedsSdp(format!("--order {} (an NI-constrained fit of order other than 2)", opts.order)));
+        return Ok(ExitCode::from(2));
+    }
     let outcome = match identify(&opts) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("offboard identify: {e:#}");
-            let code = if e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
+            let needs_sdp = e.chain().any(|c| matches!(c.downcast_ref::<IdentError>(), Some(IdentError::NeedsSdp(_))));
+            let code = if needs_sdp || e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
             return Ok(ExitCode::from(code));
         }
     };

@@ -29,7 +29,12 @@ pub enum IdentError {
     Logm(String),
     /// The conic solver failed.
     Solver(String),
+    /// This needs the Clarabel SDP, which the build leaves out (cargo feature `sdp`): what asked.
+    NeedsSdp(String),
 }
+
+/// The command that builds the SDP backend in (named by every [`IdentError::NeedsSdp`]).
+pub const SDP_BUILD_COMMAND: &str = "cargo build --release --features offboard/sdp";
 
 impl fmt::Display for IdentError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -38,6 +43,10 @@ impl fmt::Display for IdentError {
             IdentError::Numerical(s) => write!(f, "identification numerics: {s}"),
             IdentError::Logm(s) => write!(f, "matrix logarithm of A_d: {s}"),
             IdentError::Solver(s) => write!(f, "NI-constrained fit: {s}"),
+            IdentError::NeedsSdp(s) => write!(
+                f,
+                "{s} needs the SDP solver, which this build leaves out (cargo feature `sdp`, needs libopenblas-dev): rebuild with `{SDP_BUILD_COMMAND}`"
+            ),
         }
     }
 }
@@ -189,13 +198,15 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
         }
         (BMethod::Auto, Some(cf)) => {
             closed_form = Some((cf.b1, cf.b0, cf.face));
+            // The cross-check needs the SDP; a build without it (feature `sdp`) skips it.
             if let Ok(sdp) = ni_fit::fit_ni_sdp(a, c, &reg, 1) {
                 let t1 = ss_to_tf(&StateSpace::new(a.clone(), cf.fit.b.clone(), c.clone(), zero_d.clone())?)?;
                 let t2 = ss_to_tf(&StateSpace::new(a.clone(), sdp.b.clone(), c.clone(), zero_d.clone())?)?;
                 let d = t1.num_padded().iter().zip(t2.num_padded()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
                 sdp_vs_closed_form = Some(d);
             }
-            let (y, r) = match ni_fit::certificate(a, &cf.fit.b, c) {
+            // Exact without a solver for n = 2; the SDP only if that finds none.
+            let (y, r) = match ni_fit::certificate_siso2(a, &cf.fit.b, c).ok_or(()).or_else(|()| ni_fit::certificate(a, &cf.fit.b, c)) {
                 Ok((y, r)) => (Some(y), Some(r)),
                 Err(_) => (None, None),
             };

@@ -2,11 +2,19 @@
 //! fixed, y is linear in B, x0 and an output offset; B = −A Y Cᵀ (NI lemma, §1.2) makes it
 //! linear in Y, and the constraints Y ⪰ εI, −(AY + YAᵀ) ⪰ 0 are two PSD cones. Solved by
 //! Clarabel (§2.3), and for SISO second order by the exact active-set cone LS of §2.4.
+//!
+//! The Clarabel parts need the `sdp` cargo feature (BLAS/LAPACK from the system OpenBLAS); the
+//! default build has the closed form and [`certificate_siso2`], which need no solver, and
+//! [`fit_ni_sdp`] / [`certificate`] return [`IdentError::NeedsSdp`].
 
-use super::linalg::{free_responses, lstsq, simulate, unit_columns};
+use super::linalg::{free_responses, lstsq, simulate};
+#[cfg(feature = "sdp")]
+use super::linalg::unit_columns;
 use super::IdentError;
 use crate::lti::StateSpace;
+#[cfg(feature = "sdp")]
 use clarabel::algebra::CscMatrix;
+#[cfg(feature = "sdp")]
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use nalgebra::{DMatrix, DVector};
 
@@ -14,6 +22,7 @@ use nalgebra::{DMatrix, DVector};
 // backend crate (blas-src/lapack-src are enabled empty): the symbols come from the system
 // OpenBLAS (Debian libopenblas-dev, which bundles LAPACK), linked here. A build-from-source
 // backend (openblas-src "static") would download OpenBLAS, which this project never does.
+#[cfg(feature = "sdp")]
 #[link(name = "openblas")]
 unsafe extern "C" {}
 
@@ -127,6 +136,7 @@ fn concat(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// Index pairs (i, j), i ≤ j, of the upper triangle in Clarabel's svec order (column-major).
+#[cfg(feature = "sdp")]
 fn triu_pairs(n: usize) -> Vec<(usize, usize)> {
     let mut v = Vec::with_capacity(n * (n + 1) / 2);
     for j in 0..n {
@@ -138,6 +148,7 @@ fn triu_pairs(n: usize) -> Vec<(usize, usize)> {
 }
 
 /// svec(S): upper triangle column-major, off-diagonal entries × √2 (PSDTriangleConeT).
+#[cfg(feature = "sdp")]
 fn svec(s: &DMatrix<f64>) -> Vec<f64> {
     triu_pairs(s.nrows())
         .iter()
@@ -146,6 +157,7 @@ fn svec(s: &DMatrix<f64>) -> Vec<f64> {
 }
 
 /// Basis E_k of symmetric matrices: e_i e_iᵀ on the diagonal, e_i e_jᵀ + e_j e_iᵀ off it.
+#[cfg(feature = "sdp")]
 fn basis(n: usize) -> Vec<DMatrix<f64>> {
     triu_pairs(n)
         .iter()
@@ -159,11 +171,13 @@ fn basis(n: usize) -> Vec<DMatrix<f64>> {
 }
 
 /// Y from its basis coordinates.
+#[cfg(feature = "sdp")]
 fn y_from(coords: &[f64], n: usize) -> DMatrix<f64> {
     basis(n).iter().zip(coords).fold(DMatrix::zeros(n, n), |acc, (e, &c)| acc + e * c)
 }
 
 /// CSC from a dense matrix (only entries with |v| > 0; `upper` keeps i ≤ j only, as P needs).
+#[cfg(feature = "sdp")]
 fn csc(m: &DMatrix<f64>, upper: bool) -> CscMatrix<f64> {
     let mut colptr = vec![0usize];
     let mut rowval = Vec::new();
@@ -186,6 +200,7 @@ fn csc(m: &DMatrix<f64>, upper: bool) -> CscMatrix<f64> {
 
 /// Settings for the conic solves: tight tolerances so the SDP and the closed form agree to
 /// ~1e-8 (NI_THEORY §2.4 reports identical results).
+#[cfg(feature = "sdp")]
 fn settings() -> DefaultSettings<f64> {
     DefaultSettings {
         verbose: false,
@@ -201,6 +216,7 @@ fn settings() -> DefaultSettings<f64> {
 /// min ½ wᵀ P w + qᵀw over w = [y-coordinates of Y (scaled); other variables (scaled)] with
 /// the two PSD cones of §2.3. `g_y`, `g_l` give svec(Y) and svec(AY + YAᵀ) in the Y
 /// coordinates. Returns the unscaled solution.
+#[cfg(feature = "sdp")]
 fn solve_cones(
     hess: &DMatrix<f64>,
     lin: &DVector<f64>,
@@ -268,6 +284,7 @@ fn project_certificate(a: &DMatrix<f64>, y: &DMatrix<f64>) -> DMatrix<f64> {
 
 /// Scale of Y for the floor ε: ‖B‖/(‖A‖‖C‖) from the unconstrained fit, so ε = 1e-9 of it is
 /// negligible in the fit but keeps Y ≻ 0 strictly.
+#[cfg(feature = "sdp")]
 fn y_scale(a: &DMatrix<f64>, c: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     let s = b.norm() / (a.norm() * c.norm()).max(1e-300);
     if s.is_finite() && s > 0.0 {
@@ -282,6 +299,7 @@ fn y_scale(a: &DMatrix<f64>, c: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
 ///
 /// # Errors
 /// [`IdentError::Solver`] when Clarabel fails, [`IdentError::Numerical`] otherwise.
+#[cfg(feature = "sdp")]
 pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize) -> Result<BFit, IdentError> {
     let n = a.nrows();
     let ny = n * (n + 1) / 2;
@@ -327,6 +345,7 @@ pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize
 ///
 /// # Errors
 /// [`IdentError::Solver`] when Clarabel fails.
+#[cfg(feature = "sdp")]
 pub fn certificate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), IdentError> {
     let n = a.nrows();
     let ny = n * (n + 1) / 2;
@@ -357,6 +376,79 @@ pub fn certificate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Resu
     let y = project_certificate(a, &y_from(theta.as_slice(), n));
     let resid = (b + a * &y * c.transpose()).norm() / b.norm().max(1e-300);
     Ok((y, resid))
+}
+
+/// [`fit_ni_sdp`] in a build without the `sdp` feature: the request names what needed it.
+///
+/// # Errors
+/// Always [`IdentError::NeedsSdp`].
+#[cfg(not(feature = "sdp"))]
+pub fn fit_ni_sdp(a: &DMatrix<f64>, _c: &DMatrix<f64>, _reg: &Regressors, m: usize) -> Result<BFit, IdentError> {
+    Err(IdentError::NeedsSdp(format!("the NI-constrained fit of a {}-state, {m}-input model", a.nrows())))
+}
+
+/// [`certificate`] in a build without the `sdp` feature.
+///
+/// # Errors
+/// Always [`IdentError::NeedsSdp`].
+#[cfg(not(feature = "sdp"))]
+pub fn certificate(a: &DMatrix<f64>, _b: &DMatrix<f64>, _c: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), IdentError> {
+    Err(IdentError::NeedsSdp(format!("the NI certificate of a {}-state model", a.nrows())))
+}
+
+/// NI certificate of a SISO second-order (A, B, C) without a conic solver: Y with B = −A Y Cᵀ
+/// (NI lemma, NI_THEORY §1.2), Y ≻ 0, AY + YAᵀ ⪯ 0, and the relative residual
+/// ‖B + A Y Cᵀ‖/‖B‖. `None` when none exists (not NI, A singular, C = 0, B = 0).
+///
+/// B = −A Y Cᵀ fixes Y Cᵀ = w := −A⁻¹B, two of Y's three entries: Y(t) = Y₀ + t c⊥c⊥ᵀ with
+/// Y₀ the symmetric solution of least norm and c⊥ ⟂ Cᵀ. λ_min(Y(t)) and λ_min(−(AY(t) + Y(t)Aᵀ))
+/// are concave in t (smallest eigenvalue of an affine symmetric matrix), so their minimum is
+/// maximised exactly by a ternary search; a non-negative maximum is the certificate.
+pub fn certificate_siso2(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<(DMatrix<f64>, f64)> {
+    if a.shape() != (2, 2) || b.shape() != (2, 1) || c.shape() != (1, 2) || b.norm() == 0.0 {
+        return None;
+    }
+    let w = a.clone().lu().solve(&(-b))?;
+    let cv = c.transpose();
+    let cc = cv.norm_squared();
+    if !(cc > 0.0 && w.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    let wc = w.dot(&cv);
+    let y0 = (&w * cv.transpose() + &cv * w.transpose()) / cc - &cv * cv.transpose() * (wc / (cc * cc));
+    let perp = DMatrix::from_column_slice(2, 1, &[-cv[1], cv[0]]) / cc.sqrt();
+    let nn = &perp * perp.transpose();
+    let a_norm = a.norm().max(1e-300);
+    // The two eigenvalue floors on one scale: ‖AY + YAᵀ‖ ≤ 2‖A‖‖Y‖.
+    let score = |t: f64| {
+        let y = &y0 + &nn * t;
+        let l = -(a * &y + &y * a.transpose());
+        let ly = y.symmetric_eigen().eigenvalues.min();
+        let ll = l.symmetric_eigen().eigenvalues.min() / (2.0 * a_norm);
+        ly.min(ll)
+    };
+    let scale = y0.norm().max(w.norm() / cc.sqrt());
+    let (mut lo, mut hi) = (-1e6 * scale, 1e6 * scale);
+    for _ in 0..300 {
+        let m1 = lo + (hi - lo) / 3.0;
+        let m2 = hi - (hi - lo) / 3.0;
+        if score(m1) < score(m2) {
+            lo = m1;
+        } else {
+            hi = m2;
+        }
+    }
+    let t = 0.5 * (lo + hi);
+    // On a face of the NI cone the feasible t is one point: accept round-off below zero there.
+    if !(score(t) >= -1e-9 * scale) {
+        return None;
+    }
+    let y = project_certificate(a, &(&y0 + &nn * t));
+    if !(y.clone().symmetric_eigen().eigenvalues.min() > 0.0) {
+        return None;
+    }
+    let resid = (b + a * &y * c.transpose()).norm() / b.norm();
+    Some((y, resid))
 }
 
 /// Which face of the NI cone the closed form ended on (NI_THEORY §2.4).
@@ -459,4 +551,45 @@ fn b_from_numerator(a: &DMatrix<f64>, c: &DMatrix<f64>, a1: f64, b1: f64, b0: f6
     o.lu()
         .solve(&DMatrix::from_column_slice(2, 1, &[b1, b0]))
         .ok_or_else(|| IdentError::Numerical("(A, C) is not observable".into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn companion(a1: f64, a0: f64) -> (DMatrix<f64>, DMatrix<f64>) {
+        (DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -a0, -a1]), DMatrix::from_row_slice(1, 2, &[1.0, 0.0]))
+    }
+
+    /// (b1 s + b0)/(s² + a1 s + a0) is NI iff b1 ≥ 0 and a1 b0 − a0 b1 ≥ 0 (NI_THEORY §2.4);
+    /// B of the companion form with C = [1 0] is [b1; b0 − a1 b1].
+    fn b_of(a1: f64, b1: f64, b0: f64) -> DMatrix<f64> {
+        DMatrix::from_column_slice(2, 1, &[b1, b0 - a1 * b1])
+    }
+
+    fn check(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) {
+        let (y, r) = certificate_siso2(a, b, c).expect("certificate");
+        assert!(r < 1e-6, "residual {r}");
+        assert!(y.clone().symmetric_eigen().eigenvalues.min() > 0.0, "Y not positive definite: {y}");
+        let l = -(a * &y + &y * a.transpose());
+        assert!(l.clone().symmetric_eigen().eigenvalues.min() > -1e-9 * l.norm(), "AY + YAᵀ not ⪯ 0: {l}");
+    }
+
+    #[test]
+    fn certificate_siso2_inside_on_the_faces_and_outside() {
+        let (a1, a0) = (3.0, 2.0);
+        let (a, c) = companion(a1, a0);
+        // Interior: b1 = 1, b0 = 2 (a1 b0 − a0 b1 = 4 > 0).
+        check(&a, &b_of(a1, 1.0, 2.0), &c);
+        // Face b1 = 0 (1/((s+1)(s+2)), the paper's form) and face a1 b0 = a0 b1.
+        check(&a, &b_of(a1, 0.0, 1.0), &c);
+        check(&a, &b_of(a1, 1.5, 1.0), &c);
+        // Just outside each face: no certificate.
+        assert!(certificate_siso2(&a, &b_of(a1, -1e-3, 1.0), &c).is_none());
+        assert!(certificate_siso2(&a, &b_of(a1, 1.5, 1.0 - 1e-3), &c).is_none());
+        // In another basis (A' = T A T⁻¹, B' = T B, C' = C T⁻¹) the same system still has one.
+        let t = DMatrix::from_row_slice(2, 2, &[2.0, 1.0, -0.5, 3.0]);
+        let ti = t.clone().try_inverse().unwrap();
+        check(&(&t * &a * &ti), &(&t * b_of(a1, 0.0, 1.0)), &(&c * &ti));
+    }
 }
