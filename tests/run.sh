@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The one test command (README "Tests"): builds everything, makes a local Python venv from
 # tests/requirements.txt, runs every Rust test and then the pytest suite against the real binaries.
+# Strict mode: no test may skip here; a missing tool or binary is a failure that names it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+export TILTSWARM_STRICT=1
 
 PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
@@ -12,8 +14,9 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -r tests/requirements-nodeps.txt
 
 # System packages the build and the tests need, installed once if missing (needs root or sudo):
-# Debian's libopenblas-dev (offboard links the system OpenBLAS, with LAPACK, for Clarabel's SDP
-# cones in the NI-constrained identification) and tmux (test_monitor.py drives the terminal UI).
+# Debian's libopenblas-dev (offboard's `sdp` feature links the system OpenBLAS, with LAPACK, for
+# Clarabel's SDP cones in the NI-constrained identification) and tmux (test_monitor.py drives the
+# terminal UI).
 missing=()
 ldconfig -p | grep libopenblas >/dev/null || missing+=(libopenblas-dev)
 command -v tmux >/dev/null || missing+=(tmux)
@@ -22,10 +25,17 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update && $SUDO apt-get install -y "${missing[@]}"
 fi
 
+# Every tool a test needs (MAVSDK, MAVProxy, mavlogdump, tmux), or stop here naming what is missing.
+bash tests/preflight.sh .venv/bin/python
+
 # One profile for everything: the cross-process tests fly real-time vehicles, so they want
 # optimised binaries, and building a second profile would double the build on 2 cores.
+# First the default build (no system library): its own refusal of SDP requests, and the
+# identification of a real vehicle without the SDP. Then the full feature set for everything.
 cargo build --release --workspace --bins
-cargo test --release --workspace
+cargo test --release -p offboard --test ident_default_build --test ident_sitl
+cargo build --release --workspace --bins --features offboard/sdp
+cargo test --release --workspace --features offboard/sdp
 
 export TILTSWARM_BIN_DIR="$PWD/target/release"
 set +e

@@ -6,7 +6,8 @@
 //!
 //! Needs the `sitl` executable (beside the test's `offboard`, i.e. target/debug, or in
 //! target/release; built by `cargo build -p sitl` or `cargo test --workspace`); without it the
-//! test says so and does nothing.
+//! test says so loudly and does nothing, and fails in strict mode (TILTSWARM_STRICT=1 or CI set,
+//! as tests/run.sh does).
 
 use offboard::analysis;
 use offboard::ident::experiment::{identify, IdentifyOptions};
@@ -23,7 +24,10 @@ fn find_sitl() -> Option<PathBuf> {
 #[test]
 fn sitl_vehicle_channels_are_stable_ni_sni_and_fit_validation() {
     let Some(sitl) = find_sitl() else {
-        eprintln!("skipped: no sitl executable beside {} or in target/release (cargo build -p sitl)", env!("CARGO_BIN_EXE_offboard"));
+        let on = |k: &str| std::env::var(k).is_ok_and(|v| !v.is_empty() && v != "0" && v != "false");
+        let msg = format!("no sitl executable beside {} or in target/release (cargo build --release -p sitl)", env!("CARGO_BIN_EXE_offboard"));
+        assert!(!(on("TILTSWARM_STRICT") || on("CI")), "{msg} (strict mode: TILTSWARM_STRICT or CI set)");
+        eprintln!("SKIPPED (not a pass): {msg}; TILTSWARM_STRICT=1 makes this a failure");
         return;
     };
     let dir = std::env::temp_dir().join(format!("offboard-ident-{}", std::process::id()));

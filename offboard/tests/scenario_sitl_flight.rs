@@ -3,7 +3,7 @@
 //! and reports the formation reached (exit 0) with one tlog per vehicle.
 //!
 //! Needs the `sitl` executable beside `offboard` (built by `cargo test --workspace` or
-//! `cargo build -p sitl`); without it the test says so and skips, and fails when env CI is set.
+//! `cargo build -p sitl`); without it the test says so and skips, and fails in strict mode (TILTSWARM_STRICT or CI set).
 
 mod runner_common;
 use runner_common::*;

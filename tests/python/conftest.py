@@ -32,6 +32,18 @@ def sitl_binary():
     pytest.fail(f"sitl binary not found in {', '.join(map(str, dirs))}: run `cargo build --release` first")
 
 
+def strict():
+    """Strict mode: tests/run.sh sets TILTSWARM_STRICT=1 (CI=true counts too)."""
+    return any(os.environ.get(k, "") not in ("", "0", "false") for k in ("TILTSWARM_STRICT", "CI"))
+
+
+def missing_tool(what):
+    """A tool the test needs is absent: a failure naming it in strict mode, else a loud skip."""
+    if strict():
+        pytest.fail(f"missing tool: {what} (strict mode: TILTSWARM_STRICT or CI set)", pytrace=False)
+    pytest.skip(f"SKIPPED (not a pass): {what}; TILTSWARM_STRICT=1 makes this a failure")
+
+
 def mavproxy_cmd():
     """The command that starts MAVProxy from this venv (or PATH); skips the test without it."""
     p = Path(sys.executable).parent / "mavproxy.py"
@@ -40,7 +52,7 @@ def mavproxy_cmd():
     w = shutil.which("mavproxy.py")
     if w:
         return [w]
-    pytest.skip("MAVProxy is not installed (pip install -r tests/requirements.txt)")
+    missing_tool("MAVProxy is not installed (pip install -r tests/requirements.txt)")
 
 
 def _ports_free(base, count):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import missing_tool
 from helpers import Vehicle
 
 HERE = Path(__file__).resolve().parent
@@ -19,7 +20,7 @@ def test_mavsdk_health_arm_takeoff_offboard_land(sitl_factory):
     try:
         import mavsdk  # noqa: F401  (loads the bundled native libcmavsdk)
     except Exception as e:  # ImportError, or OSError from the native library
-        pytest.skip(f"mavsdk (PyPI, native binding) cannot be imported here: {e!r}")
+        missing_tool(f"mavsdk (PyPI, native binding) cannot be imported here: {e!r}")
     s = sitl_factory(instances=1)
     out = subprocess.run([sys.executable, str(HERE / "clients" / "mavsdk_flight.py"), f"udpin://0.0.0.0:{s.api_remote}"],
                          capture_output=True, text=True, timeout=100)

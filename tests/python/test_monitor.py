@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, Sitl, sitl_binary
+from conftest import REPO, Sitl, missing_tool, sitl_binary
 from helpers import Vehicle, mavlink
 
 N = 6
@@ -128,7 +128,7 @@ def test_plain_once_with_nothing_heard_exits_1():
 def test_tui_in_tmux(fleet, tmp_path):
     tmux = shutil.which("tmux")
     if tmux is None:
-        pytest.skip("tmux is not installed (apt package tmux); the plain-mode test covers the table")
+        missing_tool("tmux is not installed (apt package tmux); the plain-mode test covers the table")
     s, vs = fleet
     sock = f"tsmon{os.getpid()}"
     cmd = f"{offboard_binary()} monitor --listen udpin:127.0.0.1:{s.gcs_port} --sort sysid"

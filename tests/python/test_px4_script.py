@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
+from conftest import missing_tool
 
 HERE = Path(__file__).resolve().parent
 
@@ -38,7 +38,7 @@ def test_mavlogdump_reads_our_tlog(sitl_factory, tmp_path):
     assert logs, list(tmp_path.iterdir())
     tool = Path(sys.executable).parent / "mavlogdump.py"
     if not tool.exists():
-        pytest.skip(f"mavlogdump.py not installed next to {sys.executable}")
+        missing_tool(f"mavlogdump.py not installed next to {sys.executable}")
     out = subprocess.run([sys.executable, str(tool), "--format", "json", "--types", "HEARTBEAT,LOCAL_POSITION_NED",
                           "--no-bad-data", str(logs[0])], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr

@@ -11,15 +11,22 @@ pub fn offboard() -> PathBuf {
     PathBuf::from(env!("CARGO_BIN_EXE_offboard"))
 }
 
-/// The `sitl` executable beside `offboard`. None (test skipped, with a message) when it is not
-/// built; a failure instead when env CI is set, so CI cannot pass without flying.
+/// Strict mode (tests/run.sh sets TILTSWARM_STRICT=1; CI=true counts too): a missing tool is a
+/// failure, never a skip.
+pub fn strict() -> bool {
+    let on = |k: &str| std::env::var(k).is_ok_and(|v| !v.is_empty() && v != "0" && v != "false");
+    on("TILTSWARM_STRICT") || on("CI")
+}
+
+/// The `sitl` executable beside `offboard`. None (test skipped, with a loud message) when it is
+/// not built; a failure instead in [`strict`] mode, so the test command cannot pass without flying.
 pub fn sitl() -> Option<PathBuf> {
     let p = offboard().with_file_name(format!("sitl{}", std::env::consts::EXE_SUFFIX));
     if p.is_file() {
         return Some(p);
     }
-    assert!(std::env::var_os("CI").is_none(), "{} not built and CI is set: build it (cargo build -p sitl)", p.display());
-    eprintln!("skipped: {} not built (cargo build -p sitl)", p.display());
+    assert!(!strict(), "{} not built (strict mode: TILTSWARM_STRICT or CI set): build it (cargo build --release -p sitl)", p.display());
+    eprintln!("SKIPPED (not a pass): {} not built (cargo build --release -p sitl); TILTSWARM_STRICT=1 makes this a failure", p.display());
     None
 }
 
