@@ -1,4 +1,4 @@
-"""Per-agent deployment through MAVProxy (README "Through mavlink-router or MAVProxy"), set up
+"""Per-agent deployment through MAVProxy (docs/deployment.md, "Through mavlink-router or MAVProxy"), set up
 the way a user would: one `sitl --instances 3` fleet, MAVProxy on vehicle 2's API link fanning
 its stream out to agent 2 and to agents 1 and 3's `listen` sockets, agent 2 configured with
 `vehicle` = MAVProxy's output and `forward = []`, and three `offboard run --agent K` processes
