@@ -440,11 +440,13 @@ pub fn certificate_siso2(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -
     }
     let t = 0.5 * (lo + hi);
     // On a face of the NI cone the feasible t is one point: accept round-off below zero there.
-    if !(score(t) >= -1e-9 * scale) {
+    let best = score(t);
+    if best.is_nan() || best < -1e-9 * scale {
         return None;
     }
     let y = project_certificate(a, &(&y0 + &nn * t));
-    if !(y.clone().symmetric_eigen().eigenvalues.min() > 0.0) {
+    let y_min = y.clone().symmetric_eigen().eigenvalues.min();
+    if y_min.is_nan() || y_min <= 0.0 {
         return None;
     }
     let resid = (b + a * &y * c.transpose()).norm() / b.norm();
