@@ -169,17 +169,23 @@ fn warning_only_and_none_keep_the_mode() {
 }
 
 #[test]
-fn land_and_mapped_return_land_there() {
+fn land_lands_there_and_return_returns_home() {
     for action in [5, 3] {
         let mut h = offboard_at_sp(Config::default());
         assert!(set(&mut h, "GF_ACTION", ParamValue::Int32(action)));
-        if action == 3 {
-            assert!(h.events.iter().any(|e| e.starts_with("GF_ACTION 3") && e.contains("land")), "{:?}", h.events);
-        }
         assert!(set(&mut h, "GF_MAX_HOR_DIST", ParamValue::Real32(6.0)));
         h.step();
-        assert_eq!(h.ap.commander().mode(), FlightMode::AutoLand, "GF_ACTION {action}");
-        assert!(h.run_until(30.0, |h| !h.ap.commander().armed()));
+        let want = if action == 5 { FlightMode::AutoLand } else { FlightMode::AutoRtl };
+        assert_eq!(h.ap.commander().mode(), want, "GF_ACTION {action}");
+        let xy = [h.nav.p_n[0], h.nav.p_n[1]];
+        // Return: RTL_RETURN_ALT (30 m) up at 1.5 m/s, home, down at 0.7 m/s.
+        assert!(h.run_until(120.0, |h| !h.ap.commander().armed()));
+        if action == 5 {
+            assert!((h.nav.p_n[0] - xy[0]).hypot(h.nav.p_n[1] - xy[1]) < 1e-6, "landed where it was");
+        } else {
+            assert!(hor(h.nav.p_n) < 1e-6, "returned home: {:?}", h.nav.p_n);
+            assert!(h.events.iter().any(|e| e == "Failsafe: geofence, activating return"), "{:?}", h.events);
+        }
     }
 }
 
@@ -267,4 +273,44 @@ fn a_fence_hold_during_the_offboard_loss_hold_keeps_its_landing_timer() {
     let waited = h.t - t0;
     assert!((4.0..4.0 + 3.0 * DT + 1e-9).contains(&waited), "landed {waited} s after the offboard loss");
     assert!(hor(h.nav.p_n) <= 6.0);
+}
+
+#[test]
+fn uploaded_polygon_fence_is_enforced() {
+    use proto::types::{mav_frame, MissionItem, Source};
+    use proto::wire::ids::cmd;
+    let mut h = offboard_at_sp(Config::default());
+    let here = h.nav.p_n;
+    // A square inclusion polygon 4 m around home (SP lies outside it), uploaded as a fence plan.
+    let home = autopilot_common::home();
+    let deg_n = |m: f64| home.lat_deg + (m / 6_378_137.0f64).to_degrees();
+    let deg_e = |m: f64| home.lon_deg + (m / (6_378_137.0 * home.lat_deg.to_radians().cos())).to_degrees();
+    let corners = [(-4.0, -4.0), (4.0, -4.0), (4.0, 4.0), (-4.0, 4.0)];
+    let gcs = Source { sysid: 255, compid: 190 };
+    let p = h.ap.mission_mut();
+    p.on_count(0.0, 1, gcs, 4, 1);
+    for (k, (n, e)) in corners.iter().enumerate() {
+        let it = MissionItem {
+            seq: k as u16,
+            frame: mav_frame::GLOBAL_INT,
+            command: cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            params: [4.0, 0.0, 0.0, 0.0],
+            x: deg_n(*n),
+            y: deg_e(*e),
+            mission_type: 1,
+            autocontinue: true,
+            ..MissionItem::default()
+        };
+        p.on_item(0.0, 1, gcs, &it, true);
+    }
+    assert_eq!(p.store().fence.len(), 4);
+    let (t, nav) = (h.t, h.nav);
+    h.ap.apply_plan_changes(t, &nav);
+    h.step();
+    assert!(hor(here) > 4.0 * 2f64.sqrt(), "SP is outside the square: {here:?}");
+    assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter, "{:?}", h.events);
+    assert!(h.events.iter().any(|e| e == "Geofence breached: outside the fence plan"), "{:?}", h.events);
+    // Setpoints outside the plan are refused, inside accepted.
+    assert!(!h.position_sp([5.0, 0.0, -3.0], 0.0));
+    assert!(h.position_sp([3.0, 0.0, -3.0], 0.0));
 }
