@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import missing_tool
 from helpers import Vehicle, mavlink
 
 HERE = Path(__file__).resolve().parent
@@ -18,7 +19,7 @@ def test_mavsdk_mission_upload_fly_progress_to_the_end(sitl_factory):
     try:
         import mavsdk  # noqa: F401  (loads the bundled native libcmavsdk)
     except Exception as e:  # ImportError, or OSError from the native library
-        pytest.skip(f"mavsdk (PyPI, native binding) cannot be imported here: {e!r}")
+        missing_tool(f"mavsdk (PyPI, native binding) cannot be imported here: {e!r}")
     s = sitl_factory(instances=1, speedup=2.0)
     v = Vehicle(s.gcs_port)
     try:
