@@ -36,10 +36,13 @@ cargo build --release --workspace --bins
 cargo test --release -p offboard --test ident_default_build --test ident_sitl
 cargo build --release --workspace --bins --features offboard/sdp
 cargo test --release --workspace --features offboard/sdp
+# The Python package (python/, docs/python.md), built into target/ beside the workspace so only
+# PyO3 and the binding compile here; its tests (python/tests) run with the pytest suite.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check ./python
 
 export TILTSWARM_BIN_DIR="$PWD/target/release"
 set +e
-.venv/bin/python -m pytest tests/python -q -p no:cacheprovider "$@"
+.venv/bin/python -m pytest tests/python python/tests -q -p no:cacheprovider "$@"
 rc=$?
 set -e
 # pytest exits 5 when it collected nothing; that is a failure of this command, not a pass.
