@@ -7,6 +7,7 @@
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
+//! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
 //!
 //! ```
 //! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
@@ -31,10 +32,12 @@ pub mod logging;
 pub mod signing;
 pub mod tlog;
 pub mod types;
+pub mod ulog;
 pub mod wire;
 
 pub use link::{UdpLink, PEER_TIMEOUT};
 pub use signing::{signing_timestamp, KeyError, Signer, SigningKey, Verifier};
 pub use tlog::TlogWriter;
 pub use types::*;
+pub use ulog::UlogEncoder;
 pub use wire::*;

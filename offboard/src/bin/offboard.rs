@@ -84,6 +84,11 @@ enum Command {
         /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
         #[arg(long, value_name = "SECONDS", requires = "agents_local")]
         start_delay: Option<f64>,
+        /// The sitl fleet this run starts writes one PX4 ULog per vehicle (vehicle-<i>.ulg, i
+        /// from 0) into the output directory, beside the tlogs (sets plant.sitl.ulog = true;
+        /// docs/ulog.md). Vehicles reached with --connect log only if their sitl has --ulog.
+        #[arg(long, conflicts_with_all = ["agent", "connect"])]
+        ulog: bool,
         /// Lockstep (same as `lockstep = true` in the scenario; docs/lockstep.md): the SITL
         /// fleet's clock advances one control period at a time, granted by this runner, so the
         /// flight is bit-for-bit reproducible and runs as fast as the CPU allows (--speedup is
@@ -108,6 +113,10 @@ enum Command {
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(offboard::monitor::MonitorOptions),
+    /// Fly the scenario over a parameter grid, classify every run per phase (converged / limit
+    /// cycle / diverged / aborted), bisect the beta boundary beside beta*; writes sweep.json,
+    /// sweep.csv, stability.svg and one run-NNNN/ folder per run (docs/sweep.md).
+    Sweep(offboard::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -131,9 +140,9 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
     };
     proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, lockstep } => {
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, ulog, lockstep } => {
             if agents_local {
-                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0));
+                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0), ulog);
             }
             match agent {
                 Some(k) => {
@@ -143,12 +152,13 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
                 }
-                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], lockstep),
+                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], ulog, lockstep),
             }
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
+        Command::Sweep(args) => offboard::sweep::run_sweep(args),
     }
 }
 
@@ -170,6 +180,19 @@ fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Opti
     Ok(scn)
 }
 
+/// `offboard run --ulog`: sets plant.sitl.ulog (exit 2 for a linear plant).
+fn ulog_override(scn: &mut Scenario, ulog: bool) -> Option<ExitCode> {
+    if !ulog {
+        return None;
+    }
+    let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
+        eprintln!("offboard: --ulog applies to plant.kind = \"sitl\"; {} has a linear plant", scn.file.display());
+        return Some(ExitCode::from(2));
+    };
+    spec.ulog = true;
+    None
+}
+
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     scn.analysis_input()
 }
@@ -185,12 +208,16 @@ fn cmd_run(
     resume: bool,
     resume_at: Option<f64>,
     link: [Option<f64>; 3],
+    ulog: bool,
     lockstep: bool,
 ) -> anyhow::Result<ExitCode> {
     let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
     if lockstep {
         if let Err(why) = offboard::scenario::lockstep_period_ms(scn.controller.rate_hz) {
             eprintln!("offboard: --lockstep: {}: controller.rate_hz = {}: {why}", path.display(), scn.controller.rate_hz);
@@ -267,11 +294,14 @@ fn cmd_run(
 
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
 /// The --link-* faults go to the sitl fleet it starts (the agents take none).
-fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64, ulog: bool) -> anyhow::Result<ExitCode> {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
     if scn.lockstep {
         return Ok(refuse_lockstep_per_agent(&path));
     }

@@ -16,6 +16,7 @@ pub mod cli;
 pub mod faults;
 pub mod link;
 pub mod lockstep;
+pub mod ulog;
 pub mod vehicle;
 
 use anyhow::Context;
@@ -110,6 +111,9 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
     if let Some(dir) = &cfg.tlog_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating tlog dir {}", dir.display()))?;
     }
+    if let Some(dir) = &cfg.ulog_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating ulog dir {}", dir.display()))?;
+    }
     let mut slots = Vec::with_capacity(cfg.instances);
     let mut rx = Vec::with_capacity(cfg.instances);
     for i in 0..cfg.instances {
@@ -148,6 +152,11 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
         let mut slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        if let Some(d) = &cfg.ulog_dir {
+            let p = d.join(format!("vehicle-{i}.ulg"));
+            let id = crate::autopilot::LogIdentity { sys_id: sysid, unix_start_us };
+            slot.ulog = Some(ulog::Ulog::create(&p, &id, slot.ap.params(), cfg.ulog_profile).with_context(|| format!("creating {}", p.display()))?);
+        }
         if cfg.lockstep {
             slot.grant = Some(lockstep::Grant::default());
         }
@@ -373,8 +382,19 @@ fn step_loop(
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
+        close_ulog(s);
     }
     slots
+}
+
+/// Flushes a vehicle's ULog at exit and says on stderr if it lost writes or samples.
+fn close_ulog(s: &mut Slot) {
+    if let Some(u) = s.ulog.as_mut() {
+        u.flush();
+        if u.errors + u.logger.errors > 0 {
+            tracing::warn!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
+        }
+    }
 }
 
 /// The stepping loop of one thread in lockstep (docs/lockstep.md): sim time is `k * dt` and
@@ -452,6 +472,7 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
+        close_ulog(s);
     }
     slots
 }
@@ -673,6 +694,8 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             spawn: "grid".into(),
             params: None,
             tlog: None,
+            ulog: b.ulog.clone(),
+            ulog_rate_hz: 50.0,
             gcs: format!("127.0.0.1:{gcs_sink}"),
             api_base: format!("127.0.0.1:{sink_base}"),
             bind_base,
