@@ -6,6 +6,7 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
 //!
 //! ```
@@ -27,6 +28,7 @@
 //! ```
 
 pub mod link;
+pub mod logging;
 pub mod signing;
 pub mod tlog;
 pub mod types;
