@@ -245,14 +245,18 @@ impl SortColumn {
     }
 }
 
+/// Index of the "other/unknown" mode count in [`FleetSummary::modes`]: sized from
+/// [`FlightMode::ALL`], so a mode added there cannot index past the array.
+pub const OTHER_MODE: usize = FlightMode::ALL.len();
+
 /// Fleet-wide figures for the summary line (no heap).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FleetSummary {
     pub vehicles: usize,
     pub stale: usize,
     pub armed: usize,
-    /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown".
-    pub modes: [usize; 6],
+    /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown" (index [`OTHER_MODE`]).
+    pub modes: [usize; OTHER_MODE + 1],
     /// Mean and max setpoint error (m) over the vehicles that echo a position target.
     pub mean_err: Option<f64>,
     pub max_err: Option<f64>,
@@ -343,7 +347,7 @@ impl MonitorModel {
             vehicles: self.rows.len(),
             stale: 0,
             armed: 0,
-            modes: [0; 6],
+            modes: [0; OTHER_MODE + 1],
             mean_err: None,
             max_err: None,
             rate_hz: 0.0,
@@ -352,7 +356,7 @@ impl MonitorModel {
         for r in &self.rows {
             s.stale += usize::from(r.stale(now_s));
             s.armed += usize::from(r.armed);
-            let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(5);
+            let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(OTHER_MODE);
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
             if let Some(e) = r.setpoint_error() {
@@ -457,8 +461,8 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
             let _ = write!(out, " {}={}", m.name(), s.modes[k]);
         }
     }
-    if s.modes[5] > 0 {
-        let _ = write!(out, " other={}", s.modes[5]);
+    if s.modes[OTHER_MODE] > 0 {
+        let _ = write!(out, " other={}", s.modes[OTHER_MODE]);
     }
     match (s.mean_err, s.max_err) {
         (Some(mean), Some(max)) => {
