@@ -32,8 +32,90 @@ enum Which {
     Pr,
 }
 
+/// How G(jω) is evaluated in the sweep: the full state space, or, when the transfer matrix is
+/// diagonal (every state reaches exactly one input/output pair, D diagonal), one SISO block per
+/// channel. For a diagonal G, j(G − G*) = diag(−2 Im g_k) and G + G* = diag(2 Re g_k), so λ_min
+/// is the smallest diagonal entry: no m×m Hermitian eigen-solver and no (Σ n_k)-state complex
+/// LU per frequency (a 6-channel network: six 1- or 2-state solves instead of one 12-state LU
+/// plus a 6×6 complex EVD).
+enum Evaluator<'a> {
+    Full(&'a StateSpace),
+    Diagonal(Vec<StateSpace>),
+}
+
+impl<'a> Evaluator<'a> {
+    fn new(sys: &'a StateSpace) -> Evaluator<'a> {
+        match diagonal_blocks(sys) {
+            Some(b) => Evaluator::Diagonal(b),
+            None => Evaluator::Full(sys),
+        }
+    }
+}
+
+/// The SISO blocks of a system whose transfer matrix is diagonal, or None. States are grouped
+/// by reachability through A from the inputs/outputs they couple to: channel k's block holds
+/// the states connected to B[:, k] or C[k, :]; a state connected to two channels, an off-diagonal
+/// D entry or a non-square system means "not diagonal". States coupled to no channel do not
+/// affect G(jω) and are left out.
+fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
+    let (n, m) = (sys.n_states(), sys.n_inputs());
+    if m != sys.n_outputs() || m < 2 {
+        return None;
+    }
+    if (0..m).any(|i| (0..m).any(|j| i != j && sys.d[(i, j)] != 0.0)) {
+        return None;
+    }
+    let mut owner: Vec<Option<usize>> = vec![None; n];
+    for k in 0..m {
+        let mut stack: Vec<usize> = (0..n).filter(|&s| sys.b[(s, k)] != 0.0 || sys.c[(k, s)] != 0.0).collect();
+        while let Some(s) = stack.pop() {
+            match owner[s] {
+                Some(o) if o == k => continue,
+                Some(_) => return None,
+                None => owner[s] = Some(k),
+            }
+            for t in 0..n {
+                if (sys.a[(s, t)] != 0.0 || sys.a[(t, s)] != 0.0) && owner[t] != Some(k) {
+                    stack.push(t);
+                }
+            }
+        }
+    }
+    (0..m)
+        .map(|k| {
+            let idx: Vec<usize> = (0..n).filter(|&s| owner[s] == Some(k)).collect();
+            let q = idx.len();
+            StateSpace::new(
+                DMatrix::from_fn(q, q, |i, j| sys.a[(idx[i], idx[j])]),
+                DMatrix::from_fn(q, 1, |i, _| sys.b[(idx[i], k)]),
+                DMatrix::from_fn(1, q, |_, j| sys.c[(k, idx[j])]),
+                DMatrix::from_element(1, 1, sys.d[(k, k)]),
+            )
+            .ok()
+        })
+        .collect()
+}
+
 /// (λ_min raw, λ_min / ‖G‖_F) of j(G − G*) or G + G* at ω.
-fn lambda_min(sys: &StateSpace, w: f64, which: Which) -> (f64, f64) {
+fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
+    let sys = match ev {
+        Evaluator::Full(sys) => sys,
+        Evaluator::Diagonal(blocks) => {
+            let mut lmin = f64::INFINITY;
+            let mut sq = 0.0;
+            for b in blocks {
+                let g = b.freq_response(w)[(0, 0)];
+                // The diagonal entry of j(G − G*) resp. G + G* for this channel.
+                let l = match which {
+                    Which::Ni => -2.0 * g.im,
+                    Which::Pr => 2.0 * g.re,
+                };
+                lmin = lmin.min(l);
+                sq += g.norm_sqr();
+            }
+            return (lmin, lmin / sq.sqrt().max(1e-300));
+        }
+    };
     let g = sys.freq_response(w);
     let gh = g.adjoint();
     let h: DMatrix<Complex<f64>> = match which {
@@ -66,11 +148,12 @@ struct SweepMin {
 
 fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
     let (lo, hi) = pole_band(sys, opts);
+    let ev = Evaluator::new(sys);
     let decades = (hi / lo).log10().max(1.0);
     let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(16);
     let (l0, l1) = (lo.ln(), hi.ln());
     let ws: Vec<f64> = (0..n).map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp()).collect();
-    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(sys, w, which)).collect();
+    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(&ev, w, which)).collect();
     let mut evaluations = n;
     let mut best = SweepMin { w: ws[0], raw: vals[0].0, rel: vals[0].1, evaluations: 0 };
     for (k, (&w, &(raw, rel))) in ws.iter().zip(vals.iter()).enumerate() {
@@ -84,8 +167,8 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
             let gr = 0.5 * (5f64.sqrt() - 1.0);
             let mut x1 = b - gr * (b - a);
             let mut x2 = a + gr * (b - a);
-            let mut f1 = lambda_min(sys, x1.exp(), which).1;
-            let mut f2 = lambda_min(sys, x2.exp(), which).1;
+            let mut f1 = lambda_min(&ev, x1.exp(), which).1;
+            let mut f2 = lambda_min(&ev, x2.exp(), which).1;
             evaluations += 2;
             for _ in 0..50 {
                 if f1 < f2 {
@@ -93,18 +176,18 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
                     x2 = x1;
                     f2 = f1;
                     x1 = b - gr * (b - a);
-                    f1 = lambda_min(sys, x1.exp(), which).1;
+                    f1 = lambda_min(&ev, x1.exp(), which).1;
                 } else {
                     a = x1;
                     x1 = x2;
                     f1 = f2;
                     x2 = a + gr * (b - a);
-                    f2 = lambda_min(sys, x2.exp(), which).1;
+                    f2 = lambda_min(&ev, x2.exp(), which).1;
                 }
                 evaluations += 1;
             }
             let wm = if f1 < f2 { x1.exp() } else { x2.exp() };
-            let (raw_m, rel_m) = lambda_min(sys, wm, which);
+            let (raw_m, rel_m) = lambda_min(&ev, wm, which);
             evaluations += 1;
             if rel_m < best.rel {
                 best = SweepMin { w: wm, raw: raw_m, rel: rel_m, evaluations: 0 };
@@ -161,7 +244,7 @@ pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiRepo
     let stable = sys.is_stable();
     let m = sweep_min(sys, Which::Pr, opts);
     // λ_min(G(0) + G(0)*) as well: the paper's strict passivity includes ω = 0.
-    let (raw0, rel0) = lambda_min(sys, 0.0, Which::Pr);
+    let (raw0, rel0) = lambda_min(&Evaluator::new(sys), 0.0, Which::Pr);
     let (w, raw, rel) = if rel0 < m.rel { (0.0, raw0, rel0) } else { (m.w, m.raw, m.rel) };
     let pr = square && stable && rel >= -opts.rel_tol;
     let sp = pr && rel > opts.rel_tol;

@@ -155,10 +155,11 @@ impl TransferFunction {
             return poly::polyval(&self.num, s) / poly::polyval(&self.den, s);
         }
         // N(s)/D(s) = s^(dn - dd) * Nr(1/s) / Dr(1/s) with Nr, Dr the reversed polynomials.
+        // Horner over the reversed coefficients in place: no allocation per evaluation (the
+        // frequency sweeps of the analysis call this tens of thousands of times).
         let inv = s.inv();
-        let nr: Vec<f64> = self.num.iter().rev().copied().collect();
-        let dr: Vec<f64> = self.den.iter().rev().copied().collect();
-        let ratio = poly::polyval(&nr, inv) / poly::polyval(&dr, inv);
+        let horner_rev = |p: &[f64]| p.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &c| acc * inv + c);
+        let ratio = horner_rev(&self.num) / horner_rev(&self.den);
         let excess = self.den.len() as i32 - self.num.len() as i32;
         ratio * inv.powi(excess)
     }
