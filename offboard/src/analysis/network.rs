@@ -109,28 +109,90 @@ pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
     }
 }
 
-/// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only).
+/// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only), on a
+/// 4000-point log grid.
+///
+/// The phase is first followed on every 16th grid point; the full grid is then evaluated only
+/// in the coarse intervals where an extremum can sit: next to the coarse minimum and maximum,
+/// and around every pole/zero magnitude (where a lightly damped pair can make a narrow phase
+/// bump between coarse points). If any coarse step turns by more than π/4 the coarse pass
+/// cannot be trusted to unwrap like the full grid and the whole grid is evaluated. The result
+/// is the full-grid extremum up to the rounding of the running phase sum.
 fn phase_range(l: &TransferFunction) -> (f64, f64) {
+    const N: usize = 4000;
+    const STRIDE: usize = 16;
     let (lo, hi) = super::siso::evidence_band(l);
     let (lo, hi) = (lo * 0.1, hi * 10.0);
-    let n = 4000;
-    let mut prev = l.freq_response(lo).arg();
-    let (mut mn, mut mx) = (prev, prev);
-    let mut acc = prev;
-    for k in 1..n {
-        let w = lo * (hi / lo).powf(k as f64 / (n - 1) as f64);
-        let a = l.freq_response(w).arg();
-        let mut d = a - prev;
+    let w_at = |k: usize| if k == 0 { lo } else { lo * (hi / lo).powf(k as f64 / (N - 1) as f64) };
+    let arg_at = |k: usize| l.freq_response(w_at(k)).arg();
+    let wrap_pi = |mut d: f64| {
         while d > std::f64::consts::PI {
             d -= 2.0 * std::f64::consts::PI;
         }
         while d < -std::f64::consts::PI {
             d += 2.0 * std::f64::consts::PI;
         }
-        acc += d;
-        prev = a;
-        mn = mn.min(acc);
-        mx = mx.max(acc);
+        d
+    };
+    // Full-grid pass over grid indices (from, to], starting from unwrapped phase `acc` whose
+    // principal value is `prev`; updates the extremes.
+    let fine = |from: usize, to: usize, mut prev: f64, mut acc: f64, mn: &mut f64, mx: &mut f64| {
+        for k in from + 1..=to {
+            let a = arg_at(k);
+            acc += wrap_pi(a - prev);
+            prev = a;
+            *mn = mn.min(acc);
+            *mx = mx.max(acc);
+        }
+    };
+    let first = arg_at(0);
+    let coarse_idx: Vec<usize> = (0..N).step_by(STRIDE).chain(((N - 1) % STRIDE != 0).then_some(N - 1)).collect();
+    let mut principal = Vec::with_capacity(coarse_idx.len());
+    let mut unwrapped = Vec::with_capacity(coarse_idx.len());
+    principal.push(first);
+    unwrapped.push(first);
+    let mut smooth = true;
+    for j in 1..coarse_idx.len() {
+        let a = arg_at(coarse_idx[j]);
+        let d = wrap_pi(a - principal[j - 1]);
+        smooth &= d.abs() <= std::f64::consts::FRAC_PI_4;
+        principal.push(a);
+        unwrapped.push(unwrapped[j - 1] + d);
+    }
+    let (mut mn, mut mx) = (first, first);
+    if !smooth {
+        fine(0, N - 1, first, first, &mut mn, &mut mx);
+        return (mn.to_degrees(), mx.to_degrees());
+    }
+    for &u in &unwrapped {
+        mn = mn.min(u);
+        mx = mx.max(u);
+    }
+    let nint = coarse_idx.len() - 1;
+    let mut refine = vec![false; nint];
+    let mark = |j: usize, refine: &mut Vec<bool>| {
+        for i in j.saturating_sub(1)..(j + 2).min(nint) {
+            refine[i] = true;
+        }
+    };
+    let jmin = unwrapped.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
+    let jmax = unwrapped.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
+    mark(jmin.min(nint - 1), &mut refine);
+    mark(jmax.min(nint - 1), &mut refine);
+    for z in l.poles().into_iter().chain(l.zeros()) {
+        let m = z.norm();
+        if m > 0.0 {
+            // Coarse interval holding ω = |z|.
+            let j = coarse_idx.partition_point(|&k| w_at(k) <= m);
+            if j >= 1 && j <= nint {
+                mark(j - 1, &mut refine);
+            }
+        }
+    }
+    for j in 0..nint {
+        if refine[j] {
+            fine(coarse_idx[j], coarse_idx[j + 1], principal[j], unwrapped[j], &mut mn, &mut mx);
+        }
     }
     (mn.to_degrees(), mx.to_degrees())
 }
@@ -330,32 +392,57 @@ pub fn winding_phase(
             *m = m.min(z.norm());
         }
     };
-    let mut fa = factors(grid[0]);
+    // Factor vectors live in an arena and the stack holds indices, so a bisection copies no
+    // vectors; the per-interval increments go into one reused buffer, and an interval that
+    // will be bisected stops computing increments at the first one over the limit (the same
+    // decision, since the limit test is on each increment alone).
+    let mut arena: Vec<Vec<Complex<f64>>> = Vec::new();
+    let mut incs: Vec<f64> = Vec::new();
+    let first = factors(grid[0]);
     evals += 1;
-    track(&fa, &mut min_abs);
+    track(&first, &mut min_abs);
+    arena.push(first);
+    let mut ia = 0usize;
+    let mut stack: Vec<(f64, f64, usize, usize, usize)> = Vec::new();
     for win in grid.windows(2) {
         let fb = factors(win[1]);
         evals += 1;
         track(&fb, &mut min_abs);
-        // Explicit stack of (a, b, f(a), f(b), depth).
-        let mut stack = vec![(win[0], win[1], fa.clone(), fb.clone(), 0usize)];
-        while let Some((a, b, va, vb, depth)) = stack.pop() {
-            let incs: Vec<f64> = va.iter().zip(vb.iter()).map(|(x, y)| wrap((y / x).arg())).collect();
-            let worst = incs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-            if worst > opts.max_phase_step && depth < opts.max_depth {
+        // Only the left end of the next window survives from this one.
+        let left = std::mem::take(&mut arena[ia]);
+        arena.clear();
+        arena.push(left);
+        arena.push(fb);
+        ia = 0;
+        let ib = 1;
+        stack.push((win[0], win[1], ia, ib, 0usize));
+        while let Some((a, b, xa, xb, depth)) = stack.pop() {
+            incs.clear();
+            let mut split = false;
+            for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
+                let d = wrap((y / x).arg());
+                if d.abs() > opts.max_phase_step && depth < opts.max_depth {
+                    split = true;
+                    break;
+                }
+                incs.push(d);
+            }
+            if split {
                 let m = midpoint(a, b);
                 let vm = factors(m);
                 evals += 1;
                 track(&vm, &mut min_abs);
-                // Push the right half first so the left half is summed first (order is
-                // irrelevant for the sum, but keeps the traversal monotone).
-                stack.push((m, b, vm.clone(), vb, depth + 1));
-                stack.push((a, m, va, vm, depth + 1));
+                arena.push(vm);
+                let xm = arena.len() - 1;
+                // Right half pushed first so the left half is summed first (the traversal
+                // stays monotone in ω).
+                stack.push((m, b, xm, xb, depth + 1));
+                stack.push((a, m, xa, xm, depth + 1));
             } else {
                 total += incs.iter().sum::<f64>();
             }
         }
-        fa = fb;
+        ia = ib;
     }
     (total, evals, min_abs)
 }

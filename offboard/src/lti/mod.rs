@@ -151,7 +151,9 @@ impl TransferFunction {
     /// G(s). For |s| > 1 the reversed polynomials are used (evaluation in 1/s), which keeps
     /// high frequencies free of overflow and cancellation.
     pub fn eval(&self, s: Complex<f64>) -> Complex<f64> {
-        if s.norm() <= 1.0 {
+        // |jω| = |ω| exactly (what hypot returns), without the hypot call on the sweeps' path.
+        let mag = if s.re == 0.0 { s.im.abs() } else { s.norm() };
+        if mag <= 1.0 {
             return poly::polyval(&self.num, s) / poly::polyval(&self.den, s);
         }
         // N(s)/D(s) = s^(dn - dd) * Nr(1/s) / Dr(1/s) with Nr, Dr the reversed polynomials.
