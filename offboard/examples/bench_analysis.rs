@@ -1,28 +1,120 @@
-//! Benchmark: full network analysis (6 agents, 6 channels, 10,000 frequencies: loci + winding +
-//! β*) by the Kronecker/diagonal fast path versus brute force (a full 36×36 complex
-//! eigendecomposition of β K ⊗ Σc Σ(jω) per frequency). Prints medians and their ratio.
+//! Benchmark of the network analysis (paper Sections IV–V, NI_THEORY §3).
 //!
-//! `cargo run --release -p offboard --example bench_analysis`
+//! 1. The full `analyze()` of the paper's network (6 agents on the path graph, 6 channels:
+//!    channel properties, MIMO sweeps, Hamiltonian test, loop margins and β*, three winding
+//!    counts, 2000-point loci) — median and minimum wall time — with the time of each stage.
+//! 2. `analyze()` for N agents on a path graph (leader pinned to agent 1), next to the
+//!    symmetric eigen-decomposition of K = L + P_G alone: by the Kronecker property only the
+//!    spectrum of K and the N·6 winding factors grow with N.
+//! 3. The Kronecker/diagonal fast path (10,000 frequencies) against brute force (a full 36×36
+//!    complex eigendecomposition of β K ⊗ Σc Σ(jω) per frequency), unless `--skip-brute`.
+//!
+//! `cargo run --release -p offboard --example bench_analysis -- [--agents 100,1000] [--skip-brute]`
+//!
+//! Wall times on a shared machine vary with its load: the minimum is the least disturbed run.
 
 use nalgebra::{Complex, DMatrix};
-use offboard::analysis::{network, paper};
+use offboard::analysis::{self as an, hamiltonian, mimo, network, paper};
+use offboard::lti::{StateSpace, TransferFunction};
 use std::hint::black_box;
 use std::time::Instant;
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// (median, minimum) seconds of `runs` calls.
+fn time<R>(runs: usize, mut f: impl FnMut() -> R) -> (f64, f64) {
+    let mut v: Vec<f64> = (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            black_box(f());
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
     v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+    (v[v.len() / 2], v[0])
+}
+
+fn path_k(n: usize) -> DMatrix<f64> {
+    let edges: Vec<(usize, usize)> = (1..n).map(|i| (i - 1, i)).collect();
+    let mut pin = vec![0.0; n];
+    pin[0] = 1.0;
+    paper::k_from_edges(n, &edges, &pin)
 }
 
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let skip_brute = args.iter().any(|a| a == "--skip-brute");
+    let agents: Vec<usize> = match args.iter().position(|a| a == "--agents") {
+        Some(i) => match args.get(i + 1).map(|s| s.split(',').map(|x| x.trim().parse::<usize>()).collect::<Result<Vec<_>, _>>()) {
+            Some(Ok(v)) if v.iter().all(|&n| n >= 1) => v,
+            _ => {
+                eprintln!("bench_analysis: --agents needs a comma-separated list of agent counts >= 1, e.g. 100,1000");
+                std::process::exit(2);
+            }
+        },
+        None => vec![100, 1000],
+    };
+
     let plant = paper::plant();
     let ctrl = paper::controller();
     let k = paper::path_k();
-    let names: Vec<String> = offboard::analysis::CHANNEL_NAMES.iter().map(|s| s.to_string()).collect();
-    let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
-    let omega = network::logspace(1e-6, 1e5, 10_000);
+    let names: Vec<String> = an::CHANNEL_NAMES.iter().map(|s| s.to_string()).collect();
+    let loops: Vec<TransferFunction> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
     let beta = 1.0;
 
+    // ---- 1. the paper's network, end to end and by stage ----
+    let input = an::AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), beta);
+    let report = an::analyze(&input).expect("analyze");
+    println!(
+        "paper network (6 agents, path graph, 6 channels): beta* = {:.4} (critical channel {}), Z(beta = 1) = {}",
+        report.beta_star.unwrap_or(f64::INFINITY),
+        report.critical_channel.as_deref().unwrap_or("-"),
+        report.winding.z_closed
+    );
+    let runs = 101;
+    let (med, min) = time(runs, || an::analyze(&input).expect("analyze"));
+    println!("analyze() end to end: median {:.3} ms, min {:.3} ms over {runs} runs", med * 1e3, min * 1e3);
+
+    let ks = network::k_spectrum(&k).expect("K");
+    let pss = StateSpace::block_diag(&plant.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).expect("ss");
+    let css = StateSpace::block_diag(&ctrl.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).expect("ss");
+    let so = mimo::SweepOptions::default();
+    let wo = network::WindingOptions::default();
+    let bs = report.beta_star.unwrap_or(1.0);
+    let grid = network::winding_grid(&loops, &wo);
+    let om = network::logspace(grid[1], grid[grid.len() - 2], input.omega.loci_points);
+    let stage_runs = 31;
+    let stages: Vec<(&str, (f64, f64))> = vec![
+        ("channel properties (12 SISO, exact)", time(stage_runs, || plant.iter().chain(&ctrl).map(an::properties).count())),
+        ("loop margins + phase ranges (6)", time(stage_runs, || names.iter().zip(&loops).map(|(n, l)| network::channel_margin(n, l)).count())),
+        ("MIMO sweeps (Σ NI/SNI, Σc PR)", time(stage_runs, || (mimo::sweep_ni(&pss, &so), mimo::sweep_passive(&css, &so)))),
+        ("Hamiltonian test of Σ", time(stage_runs, || hamiltonian::hamiltonian_ni(&pss, so.rel_tol).ok())),
+        (
+            "winding at beta, 0.99/1.01 beta*",
+            time(stage_runs, || {
+                [beta, 0.99 * bs, 1.01 * bs].map(|b| network::winding_diagonal(&loops, &ks.eigenvalues, b, &wo).evaluations)
+            }),
+        ),
+        ("loci (2000 frequencies)", time(stage_runs, || network::loci_diagonal(&names, &loops, &ks.eigenvalues, &om))),
+    ];
+    for (name, (m, n)) in &stages {
+        println!("  {name:<36} median {:8.1} us  min {:8.1} us", m * 1e6, n * 1e6);
+    }
+
+    // ---- 2. scaling with the number of agents ----
+    println!("agents  eig(K) median [ms]  analyze() median [ms]  min [ms]  analyze/eig  runs");
+    for &n in &agents {
+        let kn = path_k(n);
+        let r = if n <= 100 { 21 } else { 3 };
+        let (me, _) = time(r, || network::k_spectrum(&kn).expect("K"));
+        let inp = an::AnalysisInput::new(plant.clone(), ctrl.clone(), kn.clone(), beta);
+        let (ma, mi) = time(r, || an::analyze(&inp).expect("analyze"));
+        println!("{n:>6}  {:>18.3}  {:>21.3}  {:>8.3}  {:>11.2}  {r:>4}", me * 1e3, ma * 1e3, mi * 1e3, ma / me);
+    }
+
+    // ---- 3. fast path against brute force ----
+    if skip_brute {
+        return;
+    }
+    let omega = network::logspace(1e-6, 1e5, 10_000);
     // Fast path: one symmetric EVD of K, per-channel SISO evaluations, exact crossings,
     // adaptive winding.
     let fast = || {
@@ -50,8 +142,12 @@ fn main() {
             let det: Complex<f64> = ev.iter().fold(Complex::new(1.0, 0.0), |acc, z| acc * (z * beta + 1.0));
             let a = det.arg();
             let mut d = a - prev_arg;
-            while d > std::f64::consts::PI { d -= 2.0 * std::f64::consts::PI; }
-            while d < -std::f64::consts::PI { d += 2.0 * std::f64::consts::PI; }
+            while d > std::f64::consts::PI {
+                d -= 2.0 * std::f64::consts::PI;
+            }
+            while d < -std::f64::consts::PI {
+                d += 2.0 * std::f64::consts::PI;
+            }
             total += d;
             prev_arg = a;
             for (z, p) in ev.iter().zip(prev_eigs.iter()) {
@@ -63,7 +159,6 @@ fn main() {
         }
         (total, 1.0 / most_negative.abs())
     };
-
     let r = fast();
     let b = brute();
     match r.1 {
@@ -74,31 +169,9 @@ fn main() {
         "brute force: beta* ~ {:.4} (from sampled crossings, grid-limited), det(I + L) phase change {:.3} rad",
         b.1, b.0
     );
-
-    let mut tf = Vec::new();
-    for _ in 0..21 {
-        let t = Instant::now();
-        black_box(fast());
-        tf.push(t.elapsed().as_secs_f64());
-    }
-    let mut tb = Vec::new();
-    for _ in 0..5 {
-        let t = Instant::now();
-        black_box(brute());
-        tb.push(t.elapsed().as_secs_f64());
-    }
-    // The whole `analyze` (what `offboard analyze` runs): exact channel tests, MIMO sweep,
-    // Hamiltonian test, β*, three winding counts, 2000-point loci.
-    let input = offboard::analysis::AnalysisInput::new(plant.clone(), ctrl.clone(), k.clone(), beta);
-    let mut ta = Vec::new();
-    for _ in 0..11 {
-        let t = Instant::now();
-        black_box(offboard::analysis::analyze(&input).expect("analyze"));
-        ta.push(t.elapsed().as_secs_f64());
-    }
-    println!("analyze() end to end: median {:.3} ms over 11 runs", median(ta) * 1e3);
-    let (mf, mb) = (median(tf), median(tb));
-    println!("fast (Kronecker + exact crossings + adaptive winding): median {:.3} ms over 21 runs", mf * 1e3);
-    println!("brute force (36x36 complex EVD per frequency):         median {:.3} ms over 5 runs", mb * 1e3);
+    let (mf, _) = time(21, fast);
+    let (mb, _) = time(3, brute);
+    println!("fast (Kronecker + exact crossings + adaptive winding, 10,000 frequencies): median {:.3} ms over 21 runs", mf * 1e3);
+    println!("brute force (36x36 complex EVD per frequency):                           median {:.3} ms over 3 runs", mb * 1e3);
     println!("speed-up: {:.0}x", mb / mf);
 }

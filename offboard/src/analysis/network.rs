@@ -398,6 +398,15 @@ pub fn winding_phase(
     // decision, since the limit test is on each increment alone).
     let mut arena: Vec<Vec<Complex<f64>>> = Vec::new();
     let mut incs: Vec<f64> = Vec::new();
+    let mut ratios: Vec<Complex<f64>> = Vec::new();
+    // Below the depth limit every accepted increment is at most `max_phase_step` < π/2, so the
+    // limit test needs no atan2 (|arg z| ≤ θ ⇔ Re z > 0 and |Im z| ≤ tan θ · Re z) and up to
+    // `chunk` increments (chunk · θ < π) sum to the principal argument of the product of their
+    // ratios: one atan2 per chunk instead of one per factor.
+    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2).then(|| {
+        let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize).saturating_sub(1).clamp(1, 15);
+        (opts.max_phase_step.tan(), chunk)
+    });
     let first = factors(grid[0]);
     evals += 1;
     track(&first, &mut min_abs);
@@ -419,13 +428,34 @@ pub fn winding_phase(
         while let Some((a, b, xa, xb, depth)) = stack.pop() {
             incs.clear();
             let mut split = false;
-            for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
-                let d = wrap((y / x).arg());
-                if d.abs() > opts.max_phase_step && depth < opts.max_depth {
-                    split = true;
-                    break;
+            if depth < opts.max_depth && fast.is_some() {
+                let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
+                ratios.clear();
+                for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
+                    let z = y / x;
+                    let over = match over_step(z, tan_step) {
+                        Some(o) => o,
+                        None => wrap(z.arg()).abs() > opts.max_phase_step,
+                    };
+                    if over {
+                        split = true;
+                        break;
+                    }
+                    ratios.push(z);
                 }
-                incs.push(d);
+                if !split {
+                    total += chunked_arg_sum(&ratios, chunk);
+                    continue;
+                }
+            } else {
+                for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
+                    let d = wrap((y / x).arg());
+                    if d.abs() > opts.max_phase_step && depth < opts.max_depth {
+                        split = true;
+                        break;
+                    }
+                    incs.push(d);
+                }
             }
             if split {
                 let m = midpoint(a, b);
@@ -445,6 +475,45 @@ pub fn winding_phase(
         ia = ib;
     }
     (total, evals, min_abs)
+}
+
+/// Whether |arg z| exceeds θ (given tan θ, 0 < θ < π/2) without atan2; None within 1e-12
+/// (relative) of the limit, where the caller decides with atan2 so the bisection takes the same
+/// decisions as the atan2 test everywhere.
+fn over_step(z: Complex<f64>, tan_step: f64) -> Option<bool> {
+    if z.re > 0.0 {
+        let t = z.im.abs();
+        let lim = tan_step * z.re;
+        if t < lim * (1.0 - 1e-12) {
+            Some(false)
+        } else if t > lim * (1.0 + 1e-12) {
+            Some(true)
+        } else {
+            None
+        }
+    } else if z.re <= 0.0 && (z.re != 0.0 || z.im != 0.0) {
+        // |arg z| ≥ π/2 > θ.
+        Some(true)
+    } else {
+        None
+    }
+}
+
+/// Σ arg(z_f) for increments each in (−π/2, π/2): the principal argument of each chunk's
+/// product (exact while the chunk's total stays inside (−π, π)); a product that overflows,
+/// underflows or is not finite is summed factor by factor.
+fn chunked_arg_sum(ratios: &[Complex<f64>], chunk: usize) -> f64 {
+    let mut total = 0.0;
+    for c in ratios.chunks(chunk) {
+        let p = c.iter().fold(Complex::new(1.0, 0.0), |acc, z| acc * z);
+        let m = p.norm_sqr();
+        if m.is_finite() && m > 1e-280 && m < 1e280 {
+            total += p.arg();
+        } else {
+            total += c.iter().map(|z| z.arg()).sum::<f64>();
+        }
+    }
+    total
 }
 
 /// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.
