@@ -96,6 +96,56 @@ fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
         .collect()
 }
 
+/// g(jω) = c (jωI − a)⁻¹ b + d of a single-input single-output block. Blocks of up to four
+/// states are solved in place (Gaussian elimination with partial pivoting on a stack array, no
+/// allocation per frequency); larger ones go through [`StateSpace::freq_response`].
+fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
+    const MAXN: usize = 4;
+    let n = sys.n_states();
+    let d = sys.d[(0, 0)];
+    if n == 0 {
+        return Complex::new(d, 0.0);
+    }
+    if n > MAXN {
+        return sys.freq_response(w)[(0, 0)];
+    }
+    let zero = Complex::new(0.0, 0.0);
+    let mut m = [[zero; MAXN]; MAXN];
+    let mut x = [zero; MAXN];
+    for i in 0..n {
+        for j in 0..n {
+            m[i][j] = Complex::new(-sys.a[(i, j)], if i == j { w } else { 0.0 });
+        }
+        x[i] = Complex::new(sys.b[(i, 0)], 0.0);
+    }
+    for col in 0..n {
+        let p = (col..n).max_by(|&r, &q| m[r][col].norm_sqr().total_cmp(&m[q][col].norm_sqr())).unwrap_or(col);
+        if m[p][col] == zero {
+            // jω is an eigenvalue of a: the same NaN the full evaluation returns.
+            return Complex::new(f64::NAN, f64::NAN);
+        }
+        m.swap(col, p);
+        x.swap(col, p);
+        for r in col + 1..n {
+            let f = m[r][col] / m[col][col];
+            for j in col..n {
+                let v = m[col][j];
+                m[r][j] -= f * v;
+            }
+            let v = x[col];
+            x[r] -= f * v;
+        }
+    }
+    for i in (0..n).rev() {
+        let mut acc = x[i];
+        for j in i + 1..n {
+            acc -= m[i][j] * x[j];
+        }
+        x[i] = acc / m[i][i];
+    }
+    (0..n).fold(Complex::new(d, 0.0), |acc, j| acc + x[j] * sys.c[(0, j)])
+}
+
 /// (λ_min raw, λ_min / ‖G‖_F) of j(G − G*) or G + G* at ω.
 fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
     let sys = match ev {
@@ -104,7 +154,7 @@ fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
             let mut lmin = f64::INFINITY;
             let mut sq = 0.0;
             for b in blocks {
-                let g = b.freq_response(w)[(0, 0)];
+                let g = siso_block_response(b, w);
                 // The diagonal entry of j(G − G*) resp. G + G* for this channel.
                 let l = match which {
                     Which::Ni => -2.0 * g.im,
@@ -266,4 +316,77 @@ pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiRepo
         detail: detail.clone(),
     };
     (mk(Property::Passive, pr), mk(Property::StrictlyPassive, sp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::paper;
+
+    fn block_diag(tfs: &[crate::lti::TransferFunction]) -> StateSpace {
+        StateSpace::block_diag(&tfs.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).unwrap()
+    }
+
+    fn log_grid() -> Vec<f64> {
+        (0..121).map(|k| 10f64.powf(-6.0 + 0.1 * k as f64)).collect()
+    }
+
+    /// The per-channel evaluator gives the full evaluator's λ_min (a 6×6 Hermitian EVD of the
+    /// 12- or 9-state response) to rounding, for Σ and Σc, NI and PR, over 12 decades.
+    #[test]
+    fn diagonal_evaluator_matches_the_full_evd() {
+        for sys in [block_diag(&paper::plant()), block_diag(&paper::controller())] {
+            let blocks = diagonal_blocks(&sys).expect("block diagonal");
+            assert_eq!(blocks.len(), 6);
+            let (full, diag) = (Evaluator::Full(&sys), Evaluator::Diagonal(blocks));
+            for w in log_grid() {
+                for which in [Which::Ni, Which::Pr] {
+                    let (a, ar) = lambda_min(&full, w, which);
+                    let (b, br) = lambda_min(&diag, w, which);
+                    let scale = a.abs().max(1e-300);
+                    assert!((a - b).abs() <= 1e-9 * scale, "w = {w}: full {a:e}, diagonal {b:e}");
+                    assert!((ar - br).abs() <= 1e-9 * ar.abs().max(1e-300), "w = {w}: rel {ar:e} vs {br:e}");
+                }
+            }
+        }
+    }
+
+    /// The stack solver against the nalgebra LU path for 1..4-state blocks, including a
+    /// lightly damped 4th-order one, and the NaN at a pole on the axis.
+    #[test]
+    fn siso_block_response_matches_freq_response() {
+        let tfs = [
+            crate::lti::TransferFunction::new(vec![2.0], vec![1.0, 3.0]).unwrap(),
+            crate::lti::TransferFunction::new(vec![1.0, 0.5, 2.0], vec![1.0, 0.01, 4.0]).unwrap(),
+            crate::lti::TransferFunction::new(vec![3.0, 1.0], vec![1.0, 0.2, 1.0, 0.05, 0.3]).unwrap(),
+        ];
+        for g in &tfs {
+            let ss = g.to_state_space();
+            for w in log_grid() {
+                let a = ss.freq_response(w)[(0, 0)];
+                let b = siso_block_response(&ss, w);
+                assert!((a - b).norm() <= 1e-12 * a.norm().max(1e-300), "{g}: w = {w}: {a} vs {b}");
+            }
+        }
+        let osc = crate::lti::TransferFunction::new(vec![1.0], vec![1.0, 0.0, 4.0]).unwrap().to_state_space();
+        assert!(siso_block_response(&osc, 2.0).re.is_nan());
+    }
+
+    /// A coupled 2×2 system (one state feeding both outputs) is not split.
+    #[test]
+    fn coupled_system_is_not_diagonal() {
+        let a = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
+        let c = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.0, 1.0]);
+        let sys = StateSpace::new(a, b, c, DMatrix::zeros(2, 2)).unwrap();
+        assert!(diagonal_blocks(&sys).is_none());
+        let sys_d = StateSpace::new(
+            DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]),
+            DMatrix::identity(2, 2),
+            DMatrix::identity(2, 2),
+            DMatrix::from_row_slice(2, 2, &[0.0, 0.1, 0.0, 0.0]),
+        )
+        .unwrap();
+        assert!(diagonal_blocks(&sys_d).is_none());
+    }
 }

@@ -386,10 +386,15 @@ pub fn winding_phase(
 ) -> (f64, usize, f64) {
     let mut total = 0.0;
     let mut evals = 0;
-    let mut min_abs = f64::INFINITY;
-    let track = |v: &Vec<Complex<f64>>, m: &mut f64| {
+    // The smallest factor is tracked by |z|² (no hypot per factor and evaluation); its |z| is
+    // taken once at the end.
+    let mut min_abs = (f64::INFINITY, Complex::new(f64::INFINITY, 0.0));
+    let track = |v: &Vec<Complex<f64>>, m: &mut (f64, Complex<f64>)| {
         for z in v {
-            *m = m.min(z.norm());
+            let q = z.norm_sqr();
+            if q < m.0 {
+                *m = (q, *z);
+            }
         }
     };
     // Factor vectors live in an arena and the stack holds indices, so a bisection copies no
@@ -474,7 +479,7 @@ pub fn winding_phase(
         }
         ia = ib;
     }
-    (total, evals, min_abs)
+    (total, evals, if min_abs.0.is_finite() { min_abs.1.norm() } else { f64::INFINITY })
 }
 
 /// Whether |arg z| exceeds θ (given tan θ, 0 < θ < π/2) without atan2; None within 1e-12
