@@ -437,10 +437,12 @@ pub fn winding_phase(
                 let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
                 ratios.clear();
                 for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
-                    let z = y / x;
+                    // y·x̄ has the argument of y/x without a division; the 1e-12 band around
+                    // the limit is decided on y/x itself, as the atan2 test does.
+                    let z = y * x.conj();
                     let over = match over_step(z, tan_step) {
                         Some(o) => o,
-                        None => wrap(z.arg()).abs() > opts.max_phase_step,
+                        None => wrap((y / x).arg()).abs() > opts.max_phase_step,
                     };
                     if over {
                         split = true;
@@ -505,12 +507,25 @@ fn over_step(z: Complex<f64>, tan_step: f64) -> Option<bool> {
 }
 
 /// Σ arg(z_f) for increments each in (−π/2, π/2): the principal argument of each chunk's
-/// product (exact while the chunk's total stays inside (−π, π)); a product that overflows,
-/// underflows or is not finite is summed factor by factor.
+/// product (exact while the chunk's total stays inside (−π, π)). The running product is
+/// rescaled by powers of two (which leave its argument untouched) to stay in range; one that
+/// is still not finite or is zero is summed factor by factor.
 fn chunked_arg_sum(ratios: &[Complex<f64>], chunk: usize) -> f64 {
+    const BIG: f64 = 1.2676506002282294e30; // 2^100
+    const SMALL: f64 = 7.888609052210118e-31; // 2^-100
     let mut total = 0.0;
     for c in ratios.chunks(chunk) {
-        let p = c.iter().fold(Complex::new(1.0, 0.0), |acc, z| acc * z);
+        let p = c.iter().fold(Complex::new(1.0, 0.0), |acc, z| {
+            let q = acc * z;
+            let m = q.re.abs().max(q.im.abs());
+            if m > BIG {
+                q * SMALL
+            } else if m < SMALL && m > 0.0 {
+                q * BIG
+            } else {
+                q
+            }
+        });
         let m = p.norm_sqr();
         if m.is_finite() && m > 1e-280 && m < 1e280 {
             total += p.arg();
