@@ -153,7 +153,21 @@ impl TransferFunction {
     pub fn eval(&self, s: Complex<f64>) -> Complex<f64> {
         // |jω| = |ω| exactly (what hypot returns), without the hypot call on the sweeps' path.
         let mag = if s.re == 0.0 { s.im.abs() } else { s.norm() };
+        // Horner step acc·x + c for a purely imaginary x = jv: (−q v + c) + j p v, the same
+        // floating-point operations the general complex product performs once its zero terms
+        // (p·0, q·0) are dropped, so finite results are unchanged.
+        let imag_horner = |p: &[f64], v: f64, rev: bool| {
+            let step = |acc: Complex<f64>, c: f64| Complex::new(-(acc.im * v) + c, acc.re * v);
+            if rev {
+                p.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
+            } else {
+                p.iter().fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
+            }
+        };
         if mag <= 1.0 {
+            if s.re == 0.0 {
+                return imag_horner(&self.num, s.im, false) / imag_horner(&self.den, s.im, false);
+            }
             return poly::polyval(&self.num, s) / poly::polyval(&self.den, s);
         }
         // N(s)/D(s) = s^(dn - dd) * Nr(1/s) / Dr(1/s) with Nr, Dr the reversed polynomials.
@@ -161,7 +175,11 @@ impl TransferFunction {
         // frequency sweeps of the analysis call this tens of thousands of times).
         let inv = s.inv();
         let horner_rev = |p: &[f64]| p.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &c| acc * inv + c);
-        let ratio = horner_rev(&self.num) / horner_rev(&self.den);
+        let ratio = if inv.re == 0.0 {
+            imag_horner(&self.num, inv.im, true) / imag_horner(&self.den, inv.im, true)
+        } else {
+            horner_rev(&self.num) / horner_rev(&self.den)
+        };
         let excess = self.den.len() as i32 - self.num.len() as i32;
         ratio * inv.powi(excess)
     }
