@@ -6,7 +6,7 @@
 //! each channel and write the model file and the report.
 
 use super::report::{self, ExperimentInfo};
-use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions};
+use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
 use crate::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
 use crate::scenario::CHANNEL_NAMES;
 use anyhow::{anyhow, bail, Context as _};
@@ -355,7 +355,7 @@ fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Sch
         if gap <= 0.25f64.max(4.0 * ts) {
             return Ok(rec);
         }
-        eprintln!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
+        tracing::warn!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
         wait_sim(fleet, 3.0, speedup)?;
         last = Some(rec);
     }
@@ -468,7 +468,7 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
         let mut out = Vec::new();
         for &(ch, amp) in channels {
             let schedule = Schedule::new(&opts.periods, opts.validation_period, amp);
-            eprintln!("identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)", CHANNEL_NAMES[ch], amp, if ch < 3 { "m" } else { "rad" }, schedule.total_s());
+            tracing::info!("identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)", CHANNEL_NAMES[ch], amp, if ch < 3 { "m" } else { "rad" }, schedule.total_s());
             out.push(record_channel(fleet, ch, hover, &schedule, opts.ts, speedup)?);
             wait_sim(fleet, 3.0, speedup)?;
         }
@@ -622,7 +622,7 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| setup(fleet_err(e)))?;
     let started = Instant::now();
     let (records, hover) = fly(&fleet, &rt, opts, &channels)?;
-    eprintln!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
+    tracing::info!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
     drop(fleet);
     let fits = identify_records(&records, opts.ts, opts.order)?;
     let schedule = Schedule::new(&opts.periods, opts.validation_period, 1.0);
@@ -665,11 +665,17 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
         eprintln!("offboard identify: {e}");
         return Ok(ExitCode::from(2));
     }
+    // Refused before flying: only the SISO second order has a solver-free NI fit (§2.4).
+    if opts.order != 2 && !cfg!(feature = "sdp") {
+        eprintln!("offboard identify: {}", IdentError::NeedsSdp(format!("--order {} (an NI-constrained fit of order other than 2)", opts.order)));
+        return Ok(ExitCode::from(2));
+    }
     let outcome = match identify(&opts) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("offboard identify: {e:#}");
-            let code = if e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
+            let needs_sdp = e.chain().any(|c| matches!(c.downcast_ref::<IdentError>(), Some(IdentError::NeedsSdp(_))));
+            let code = if needs_sdp || e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
             return Ok(ExitCode::from(code));
         }
     };

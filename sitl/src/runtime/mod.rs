@@ -16,6 +16,7 @@ pub mod cli;
 pub mod faults;
 pub mod link;
 pub mod lockstep;
+pub mod ulog;
 pub mod vehicle;
 
 use anyhow::Context;
@@ -70,6 +71,7 @@ pub fn run(args: Vec<std::ffi::OsString>) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
+    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
         Some(Cmd::Bench(b)) => bench(&b),
         Some(Cmd::BenchFleet(b)) => bench_fleet(&b),
@@ -109,6 +111,9 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
     if let Some(dir) = &cfg.tlog_dir {
         std::fs::create_dir_all(dir).with_context(|| format!("creating tlog dir {}", dir.display()))?;
     }
+    if let Some(dir) = &cfg.ulog_dir {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating ulog dir {}", dir.display()))?;
+    }
     let mut slots = Vec::with_capacity(cfg.instances);
     let mut rx = Vec::with_capacity(cfg.instances);
     for i in 0..cfg.instances {
@@ -147,6 +152,11 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
         let mut slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
             .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        if let Some(d) = &cfg.ulog_dir {
+            let p = d.join(format!("vehicle-{i}.ulg"));
+            let id = crate::autopilot::LogIdentity { sys_id: sysid, unix_start_us };
+            slot.ulog = Some(ulog::Ulog::create(&p, &id, slot.ap.params(), cfg.ulog_profile).with_context(|| format!("creating {}", p.display()))?);
+        }
         if cfg.lockstep {
             slot.grant = Some(lockstep::Grant::default());
         }
@@ -315,7 +325,7 @@ fn step_loop(
         prev_iter = now;
         if iter_gap > STALL_REPORT && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1)) {
             last_stall_report = Some(now);
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles: one stepping iteration took {:.0} ms wall at sim {t:.2} s (telemetry of these vehicles paused)",
                 slots.len(),
                 iter_gap.as_secs_f64() * 1e3
@@ -326,7 +336,7 @@ fn step_loop(
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
             last_lag_report = now;
             let wall = now.duration_since(start).as_secs_f64();
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles behind real time by {lag:.2} s sim (achieved speed-up {:.3} of {speedup})",
                 slots.len(),
                 t / wall.max(1e-9)
@@ -372,8 +382,19 @@ fn step_loop(
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
+        close_ulog(s);
     }
     slots
+}
+
+/// Flushes a vehicle's ULog at exit and says on stderr if it lost writes or samples.
+fn close_ulog(s: &mut Slot) {
+    if let Some(u) = s.ulog.as_mut() {
+        u.flush();
+        if u.errors + u.logger.errors > 0 {
+            tracing::warn!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
+        }
+    }
 }
 
 /// The stepping loop of one thread in lockstep (docs/lockstep.md): sim time is `k * dt` and
@@ -426,7 +447,7 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         let last_grant = slots.iter().filter_map(|s| s.grant.as_ref().and_then(|g| g.last_grant)).max();
         let held = watchdog.poll(last_grant, now);
         let text = held.message.map(|silent| {
-            eprintln!(
+            tracing::warn!(
                 "sitl: lockstep: no clock grant from the controller for {:.1} s wall: {} vehicle(s) held at sim {t:.3} s (sim time does not run without it)",
                 silent.as_secs_f64(),
                 slots.len()
@@ -451,6 +472,7 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
+        close_ulog(s);
     }
     slots
 }
@@ -570,7 +592,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
-    eprintln!(
+    tracing::info!(
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
         1.0 / cfg.dt,
@@ -586,7 +608,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     running.join();
     let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
-    eprintln!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
+    tracing::info!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
     Ok(ExitCode::SUCCESS)
 }
 
@@ -672,6 +694,8 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             spawn: "grid".into(),
             params: None,
             tlog: None,
+            ulog: b.ulog.clone(),
+            ulog_rate_hz: 50.0,
             gcs: format!("127.0.0.1:{gcs_sink}"),
             api_base: format!("127.0.0.1:{sink_base}"),
             bind_base,
