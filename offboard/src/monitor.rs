@@ -250,8 +250,9 @@ impl SortColumn {
     }
 }
 
-/// Index of "other/unknown" in [`FleetSummary::modes`], after every [`FlightMode::ALL`].
-pub const MODE_OTHER: usize = FlightMode::ALL.len();
+/// Index of the "other/unknown" mode count in [`FleetSummary::modes`]: sized from
+/// [`FlightMode::ALL`], so a mode added there cannot index past the array.
+pub const OTHER_MODE: usize = FlightMode::ALL.len();
 
 /// Fleet-wide figures for the summary line (no heap).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -259,9 +260,8 @@ pub struct FleetSummary {
     pub vehicles: usize,
     pub stale: usize,
     pub armed: usize,
-    /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown" (index
-    /// [`MODE_OTHER`]).
-    pub modes: [usize; MODE_OTHER + 1],
+    /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown" (index [`OTHER_MODE`]).
+    pub modes: [usize; OTHER_MODE + 1],
     /// Mean and max setpoint error (m) over the vehicles that echo a position target.
     pub mean_err: Option<f64>,
     pub max_err: Option<f64>,
@@ -356,7 +356,7 @@ impl MonitorModel {
             vehicles: self.rows.len(),
             stale: 0,
             armed: 0,
-            modes: [0; MODE_OTHER + 1],
+            modes: [0; OTHER_MODE + 1],
             mean_err: None,
             max_err: None,
             rate_hz: 0.0,
@@ -366,7 +366,7 @@ impl MonitorModel {
         for r in &self.rows {
             s.stale += usize::from(r.stale(now_s));
             s.armed += usize::from(r.armed);
-            let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(MODE_OTHER);
+            let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(OTHER_MODE);
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
             s.dropped += r.plausibility.drops.total();
@@ -472,8 +472,8 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
             let _ = write!(out, " {}={}", m.name(), s.modes[k]);
         }
     }
-    if s.modes[MODE_OTHER] > 0 {
-        let _ = write!(out, " other={}", s.modes[MODE_OTHER]);
+    if s.modes[OTHER_MODE] > 0 {
+        let _ = write!(out, " other={}", s.modes[OTHER_MODE]);
     }
     match (s.mean_err, s.max_err) {
         (Some(mean), Some(max)) => {

@@ -32,8 +32,140 @@ enum Which {
     Pr,
 }
 
+/// How G(jω) is evaluated in the sweep: the full state space, or, when the transfer matrix is
+/// diagonal (every state reaches exactly one input/output pair, D diagonal), one SISO block per
+/// channel. For a diagonal G, j(G − G*) = diag(−2 Im g_k) and G + G* = diag(2 Re g_k), so λ_min
+/// is the smallest diagonal entry: no m×m Hermitian eigen-solver and no (Σ n_k)-state complex
+/// LU per frequency (a 6-channel network: six 1- or 2-state solves instead of one 12-state LU
+/// plus a 6×6 complex EVD).
+enum Evaluator<'a> {
+    Full(&'a StateSpace),
+    Diagonal(Vec<StateSpace>),
+}
+
+impl<'a> Evaluator<'a> {
+    fn new(sys: &'a StateSpace) -> Evaluator<'a> {
+        match diagonal_blocks(sys) {
+            Some(b) => Evaluator::Diagonal(b),
+            None => Evaluator::Full(sys),
+        }
+    }
+}
+
+/// The SISO blocks of a system whose transfer matrix is diagonal, or None. States are grouped
+/// by reachability through A from the inputs/outputs they couple to: channel k's block holds
+/// the states connected to B[:, k] or C[k, :]; a state connected to two channels, an off-diagonal
+/// D entry or a non-square system means "not diagonal". States coupled to no channel do not
+/// affect G(jω) and are left out.
+fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
+    let (n, m) = (sys.n_states(), sys.n_inputs());
+    if m != sys.n_outputs() || m < 2 {
+        return None;
+    }
+    if (0..m).any(|i| (0..m).any(|j| i != j && sys.d[(i, j)] != 0.0)) {
+        return None;
+    }
+    let mut owner: Vec<Option<usize>> = vec![None; n];
+    for k in 0..m {
+        let mut stack: Vec<usize> = (0..n).filter(|&s| sys.b[(s, k)] != 0.0 || sys.c[(k, s)] != 0.0).collect();
+        while let Some(s) = stack.pop() {
+            match owner[s] {
+                Some(o) if o == k => continue,
+                Some(_) => return None,
+                None => owner[s] = Some(k),
+            }
+            for t in 0..n {
+                if (sys.a[(s, t)] != 0.0 || sys.a[(t, s)] != 0.0) && owner[t] != Some(k) {
+                    stack.push(t);
+                }
+            }
+        }
+    }
+    (0..m)
+        .map(|k| {
+            let idx: Vec<usize> = (0..n).filter(|&s| owner[s] == Some(k)).collect();
+            let q = idx.len();
+            StateSpace::new(
+                DMatrix::from_fn(q, q, |i, j| sys.a[(idx[i], idx[j])]),
+                DMatrix::from_fn(q, 1, |i, _| sys.b[(idx[i], k)]),
+                DMatrix::from_fn(1, q, |_, j| sys.c[(k, idx[j])]),
+                DMatrix::from_element(1, 1, sys.d[(k, k)]),
+            )
+            .ok()
+        })
+        .collect()
+}
+
+/// g(jω) = c (jωI − a)⁻¹ b + d of a single-input single-output block. Blocks of up to four
+/// states are solved in place (Gaussian elimination with partial pivoting on a stack array, no
+/// allocation per frequency); larger ones go through [`StateSpace::freq_response`].
+fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
+    const MAXN: usize = 4;
+    let n = sys.n_states();
+    let d = sys.d[(0, 0)];
+    if n == 0 {
+        return Complex::new(d, 0.0);
+    }
+    if n > MAXN {
+        return sys.freq_response(w)[(0, 0)];
+    }
+    let zero = Complex::new(0.0, 0.0);
+    let mut m = [[zero; MAXN]; MAXN];
+    let mut x = [zero; MAXN];
+    for i in 0..n {
+        for j in 0..n {
+            m[i][j] = Complex::new(-sys.a[(i, j)], if i == j { w } else { 0.0 });
+        }
+        x[i] = Complex::new(sys.b[(i, 0)], 0.0);
+    }
+    for col in 0..n {
+        let p = (col..n).max_by(|&r, &q| m[r][col].norm_sqr().total_cmp(&m[q][col].norm_sqr())).unwrap_or(col);
+        if m[p][col] == zero {
+            // jω is an eigenvalue of a: the same NaN the full evaluation returns.
+            return Complex::new(f64::NAN, f64::NAN);
+        }
+        m.swap(col, p);
+        x.swap(col, p);
+        for r in col + 1..n {
+            let f = m[r][col] / m[col][col];
+            for j in col..n {
+                let v = m[col][j];
+                m[r][j] -= f * v;
+            }
+            let v = x[col];
+            x[r] -= f * v;
+        }
+    }
+    for i in (0..n).rev() {
+        let mut acc = x[i];
+        for j in i + 1..n {
+            acc -= m[i][j] * x[j];
+        }
+        x[i] = acc / m[i][i];
+    }
+    (0..n).fold(Complex::new(d, 0.0), |acc, j| acc + x[j] * sys.c[(0, j)])
+}
+
 /// (λ_min raw, λ_min / ‖G‖_F) of j(G − G*) or G + G* at ω.
-fn lambda_min(sys: &StateSpace, w: f64, which: Which) -> (f64, f64) {
+fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
+    let sys = match ev {
+        Evaluator::Full(sys) => sys,
+        Evaluator::Diagonal(blocks) => {
+            let mut lmin = f64::INFINITY;
+            let mut sq = 0.0;
+            for b in blocks {
+                let g = siso_block_response(b, w);
+                // The diagonal entry of j(G − G*) resp. G + G* for this channel.
+                let l = match which {
+                    Which::Ni => -2.0 * g.im,
+                    Which::Pr => 2.0 * g.re,
+                };
+                lmin = lmin.min(l);
+                sq += g.norm_sqr();
+            }
+            return (lmin, lmin / sq.sqrt().max(1e-300));
+        }
+    };
     let g = sys.freq_response(w);
     let gh = g.adjoint();
     let h: DMatrix<Complex<f64>> = match which {
@@ -66,11 +198,12 @@ struct SweepMin {
 
 fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
     let (lo, hi) = pole_band(sys, opts);
+    let ev = Evaluator::new(sys);
     let decades = (hi / lo).log10().max(1.0);
     let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(16);
     let (l0, l1) = (lo.ln(), hi.ln());
     let ws: Vec<f64> = (0..n).map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp()).collect();
-    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(sys, w, which)).collect();
+    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(&ev, w, which)).collect();
     let mut evaluations = n;
     let mut best = SweepMin { w: ws[0], raw: vals[0].0, rel: vals[0].1, evaluations: 0 };
     for (k, (&w, &(raw, rel))) in ws.iter().zip(vals.iter()).enumerate() {
@@ -84,8 +217,8 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
             let gr = 0.5 * (5f64.sqrt() - 1.0);
             let mut x1 = b - gr * (b - a);
             let mut x2 = a + gr * (b - a);
-            let mut f1 = lambda_min(sys, x1.exp(), which).1;
-            let mut f2 = lambda_min(sys, x2.exp(), which).1;
+            let mut f1 = lambda_min(&ev, x1.exp(), which).1;
+            let mut f2 = lambda_min(&ev, x2.exp(), which).1;
             evaluations += 2;
             for _ in 0..50 {
                 if f1 < f2 {
@@ -93,18 +226,18 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
                     x2 = x1;
                     f2 = f1;
                     x1 = b - gr * (b - a);
-                    f1 = lambda_min(sys, x1.exp(), which).1;
+                    f1 = lambda_min(&ev, x1.exp(), which).1;
                 } else {
                     a = x1;
                     x1 = x2;
                     f1 = f2;
                     x2 = a + gr * (b - a);
-                    f2 = lambda_min(sys, x2.exp(), which).1;
+                    f2 = lambda_min(&ev, x2.exp(), which).1;
                 }
                 evaluations += 1;
             }
             let wm = if f1 < f2 { x1.exp() } else { x2.exp() };
-            let (raw_m, rel_m) = lambda_min(sys, wm, which);
+            let (raw_m, rel_m) = lambda_min(&ev, wm, which);
             evaluations += 1;
             if rel_m < best.rel {
                 best = SweepMin { w: wm, raw: raw_m, rel: rel_m, evaluations: 0 };
@@ -161,7 +294,7 @@ pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiRepo
     let stable = sys.is_stable();
     let m = sweep_min(sys, Which::Pr, opts);
     // λ_min(G(0) + G(0)*) as well: the paper's strict passivity includes ω = 0.
-    let (raw0, rel0) = lambda_min(sys, 0.0, Which::Pr);
+    let (raw0, rel0) = lambda_min(&Evaluator::new(sys), 0.0, Which::Pr);
     let (w, raw, rel) = if rel0 < m.rel { (0.0, raw0, rel0) } else { (m.w, m.raw, m.rel) };
     let pr = square && stable && rel >= -opts.rel_tol;
     let sp = pr && rel > opts.rel_tol;
@@ -183,4 +316,77 @@ pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiRepo
         detail: detail.clone(),
     };
     (mk(Property::Passive, pr), mk(Property::StrictlyPassive, sp))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::paper;
+
+    fn block_diag(tfs: &[crate::lti::TransferFunction]) -> StateSpace {
+        StateSpace::block_diag(&tfs.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).unwrap()
+    }
+
+    fn log_grid() -> Vec<f64> {
+        (0..121).map(|k| 10f64.powf(-6.0 + 0.1 * k as f64)).collect()
+    }
+
+    /// The per-channel evaluator gives the full evaluator's λ_min (a 6×6 Hermitian EVD of the
+    /// 12- or 9-state response) to rounding, for Σ and Σc, NI and PR, over 12 decades.
+    #[test]
+    fn diagonal_evaluator_matches_the_full_evd() {
+        for sys in [block_diag(&paper::plant()), block_diag(&paper::controller())] {
+            let blocks = diagonal_blocks(&sys).expect("block diagonal");
+            assert_eq!(blocks.len(), 6);
+            let (full, diag) = (Evaluator::Full(&sys), Evaluator::Diagonal(blocks));
+            for w in log_grid() {
+                for which in [Which::Ni, Which::Pr] {
+                    let (a, ar) = lambda_min(&full, w, which);
+                    let (b, br) = lambda_min(&diag, w, which);
+                    let scale = a.abs().max(1e-300);
+                    assert!((a - b).abs() <= 1e-9 * scale, "w = {w}: full {a:e}, diagonal {b:e}");
+                    assert!((ar - br).abs() <= 1e-9 * ar.abs().max(1e-300), "w = {w}: rel {ar:e} vs {br:e}");
+                }
+            }
+        }
+    }
+
+    /// The stack solver against the nalgebra LU path for 1..4-state blocks, including a
+    /// lightly damped 4th-order one, and the NaN at a pole on the axis.
+    #[test]
+    fn siso_block_response_matches_freq_response() {
+        let tfs = [
+            crate::lti::TransferFunction::new(vec![2.0], vec![1.0, 3.0]).unwrap(),
+            crate::lti::TransferFunction::new(vec![1.0, 0.5, 2.0], vec![1.0, 0.01, 4.0]).unwrap(),
+            crate::lti::TransferFunction::new(vec![3.0, 1.0], vec![1.0, 0.2, 1.0, 0.05, 0.3]).unwrap(),
+        ];
+        for g in &tfs {
+            let ss = g.to_state_space();
+            for w in log_grid() {
+                let a = ss.freq_response(w)[(0, 0)];
+                let b = siso_block_response(&ss, w);
+                assert!((a - b).norm() <= 1e-12 * a.norm().max(1e-300), "{g}: w = {w}: {a} vs {b}");
+            }
+        }
+        let osc = crate::lti::TransferFunction::new(vec![1.0], vec![1.0, 0.0, 4.0]).unwrap().to_state_space();
+        assert!(siso_block_response(&osc, 2.0).re.is_nan());
+    }
+
+    /// A coupled 2×2 system (one state feeding both outputs) is not split.
+    #[test]
+    fn coupled_system_is_not_diagonal() {
+        let a = DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]);
+        let b = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]);
+        let c = DMatrix::from_row_slice(2, 2, &[1.0, 0.5, 0.0, 1.0]);
+        let sys = StateSpace::new(a, b, c, DMatrix::zeros(2, 2)).unwrap();
+        assert!(diagonal_blocks(&sys).is_none());
+        let sys_d = StateSpace::new(
+            DMatrix::from_row_slice(2, 2, &[-1.0, 0.0, 0.0, -2.0]),
+            DMatrix::identity(2, 2),
+            DMatrix::identity(2, 2),
+            DMatrix::from_row_slice(2, 2, &[0.0, 0.1, 0.0, 0.0]),
+        )
+        .unwrap();
+        assert!(diagonal_blocks(&sys_d).is_none());
+    }
 }
