@@ -665,6 +665,20 @@ pub mod bounds {
     pub const MAX_LINK_MS: f64 = 60_000.0;
     pub const MAX_WIND_MPS: f64 = 100.0;
     pub const MAX_TAKEOFF_M: f64 = 1000.0;
+    /// `offboard sweep`: values of one `--param` (a list or a range), runs of one sweep (grid
+    /// product x repeats; each is validated as a scenario before anything flies and gets a
+    /// run-NNNN folder), parallel jobs (each a fleet of sitl processes and threads), repeats.
+    pub const MAX_SWEEP_VALUES: usize = 10_000;
+    pub const MAX_SWEEP_RUNS: usize = 10_000;
+    pub const MAX_SWEEP_JOBS: usize = 64;
+    pub const MAX_SWEEP_REPEATS: usize = 1000;
+    /// `offboard sweep --bisect-tol`: below 1e-9 the bracket is a few ulps of beta wide and
+    /// the 40 bisection rounds end it anyway; above 1 the bracket is wider than its low end.
+    pub const MIN_SWEEP_TOL: f64 = 1e-9;
+    /// `--growth-tol`: a relative amplitude change (100 = a hundredfold).
+    pub const MAX_SWEEP_GROWTH_TOL: f64 = 100.0;
+    /// `--port-base`: no privileged ports (and never 0, which asks the OS for any port).
+    pub const MIN_SWEEP_PORT: u16 = 1024;
 }
 
 impl Validator<'_> {

@@ -2,6 +2,7 @@
 //! product of several, and how one grid point is written into the scenario's TOML table
 //! (so the ordinary two-stage validation of `scenario.rs` checks every variant).
 
+use crate::scenario::bounds;
 use std::fmt;
 
 /// A quantity a sweep can vary.
@@ -88,18 +89,18 @@ impl Param {
 
     fn check(self, v: f64) -> Result<(), String> {
         let ok = match self {
-            Param::Beta | Param::GainScale(_) => v.is_finite() && v > 0.0,
+            Param::Beta | Param::GainScale(_) => v.is_finite() && v > 0.0 && v <= bounds::MAX_GAIN,
             Param::LinkLoss => v.is_finite() && (0.0..=100.0).contains(&v),
-            Param::LinkLatency | Param::LinkJitter => v.is_finite() && v >= 0.0,
-            Param::Wind(_) => v.is_finite() && v.abs() <= 100.0,
+            Param::LinkLatency | Param::LinkJitter => v.is_finite() && (0.0..=bounds::MAX_LINK_MS).contains(&v),
+            Param::Wind(_) => v.is_finite() && v.abs() <= bounds::MAX_WIND_MPS,
         };
         if ok {
             Ok(())
         } else {
             let want = match self {
-                Param::Beta | Param::GainScale(_) => "a finite number > 0",
+                Param::Beta | Param::GainScale(_) => "a finite number > 0, at most 1000000",
                 Param::LinkLoss => "a percentage in 0..100",
-                Param::LinkLatency | Param::LinkJitter => "a finite number of ms >= 0",
+                Param::LinkLatency | Param::LinkJitter => "a finite number of ms >= 0, at most 60000",
                 Param::Wind(_) => "m/s in -100..100 (sitl's WIND_* range)",
             };
             Err(format!("--param {}: value {v}: must be {want}", self.name()))
@@ -139,8 +140,8 @@ pub fn parse_axis(arg: &str) -> Result<Axis, String> {
         };
         let (lo, hi) = (number(lo, arg)?, number(hi, arg)?);
         let n: usize = n.trim().parse().map_err(|_| format!("--param {arg}: N = {n:?} is not a whole number"))?;
-        if !(2..=10_000).contains(&n) {
-            return Err(format!("--param {arg}: N = {n}: a range needs 2..=10000 points"));
+        if !(2..=bounds::MAX_SWEEP_VALUES).contains(&n) {
+            return Err(format!("--param {arg}: N = {n}: a range needs 2..={} points", bounds::MAX_SWEEP_VALUES));
         }
         if !(lo.is_finite() && hi.is_finite() && hi > lo) {
             return Err(format!("--param {arg}: a range needs finite LO < HI"));
@@ -151,6 +152,9 @@ pub fn parse_axis(arg: &str) -> Result<Axis, String> {
     };
     if values.is_empty() {
         return Err(format!("--param {arg}: no values"));
+    }
+    if values.len() > bounds::MAX_SWEEP_VALUES {
+        return Err(format!("--param {name}: {} values: at most {} per --param", values.len(), bounds::MAX_SWEEP_VALUES));
     }
     for &v in &values {
         param.check(v)?;

@@ -9,7 +9,7 @@ use super::grid::{self, Axis, Param, Point};
 use super::report::{self, ParamValue, RunPhase, RunRecord, Settings};
 use crate::analysis::{self, AnalysisInput};
 use crate::runner::{self, sitl::SitlOptions, Trace, CHANNELS};
-use crate::scenario::{self, Scenario};
+use crate::scenario::{self, bounds, Scenario};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -398,26 +398,36 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         if axes.iter().any(|ax| ax.param != Param::Beta && ax.values.len() > 1) {
             return bad("--bisect beta: the other --param must have one value each");
         }
-        if !(a.bisect_tol.is_finite() && a.bisect_tol > 0.0) {
-            return bad(format!("--bisect-tol {}: must be a finite number > 0", a.bisect_tol));
+        if !(a.bisect_tol.is_finite() && (bounds::MIN_SWEEP_TOL..=1.0).contains(&a.bisect_tol)) {
+            return bad(format!("--bisect-tol {}: must be a finite number in [{}, 1]", a.bisect_tol, bounds::MIN_SWEEP_TOL));
         }
     }
-    if a.jobs == 0 || a.repeats == 0 {
-        return bad("--jobs and --repeats must be at least 1");
+    if !(1..=bounds::MAX_SWEEP_JOBS).contains(&a.jobs) {
+        return bad(format!("--jobs {}: must be in 1..={}", a.jobs, bounds::MAX_SWEEP_JOBS));
+    }
+    if !(1..=bounds::MAX_SWEEP_REPEATS).contains(&a.repeats) {
+        return bad(format!("--repeats {}: must be in 1..={}", a.repeats, bounds::MAX_SWEEP_REPEATS));
+    }
+    if a.index >= bounds::MAX_SWEEP_RUNS || a.repeat >= bounds::MAX_SWEEP_REPEATS {
+        return bad(format!("--index {} / --repeat {}: must be below {} / {}", a.index, a.repeat, bounds::MAX_SWEEP_RUNS, bounds::MAX_SWEEP_REPEATS));
+    }
+    if a.port_base < bounds::MIN_SWEEP_PORT {
+        return bad(format!("--port-base {}: must be in {}..=65535", a.port_base, bounds::MIN_SWEEP_PORT));
     }
     if let Some(k) = a.speedup {
-        if !(k.is_finite() && k > 0.0) {
-            return bad(format!("--speedup {k}: must be a finite number > 0"));
+        if !(k.is_finite() && k > 0.0 && k <= bounds::MAX_SPEEDUP) {
+            return bad(format!("--speedup {k}: must be a finite number in (0, {}]", bounds::MAX_SPEEDUP));
         }
     }
-    if !(a.growth_tol.is_finite() && a.growth_tol > 0.0) {
-        return bad(format!("--growth-tol {}: must be a finite number > 0", a.growth_tol));
+    if !(a.growth_tol.is_finite() && a.growth_tol > 0.0 && a.growth_tol <= bounds::MAX_SWEEP_GROWTH_TOL) {
+        return bad(format!("--growth-tol {}: must be a finite number in (0, {}]", a.growth_tol, bounds::MAX_SWEEP_GROWTH_TOL));
     }
     let is_sitl = scn.plant.kind_name() == "sitl";
     let hold_s = a.hold_s.unwrap_or(if is_sitl { 0.0 } else { LINEAR_HOLD_S });
     let probe_rad = a.probe_rad.unwrap_or(if is_sitl { 0.0 } else { LINEAR_PROBE_RAD });
-    if !(hold_s.is_finite() && hold_s >= 0.0) {
-        return bad(format!("--hold-s {hold_s}: must be a finite number of seconds >= 0"));
+    // The held run lasts the phase end plus hold_s: the scenario's duration bound applies.
+    if !(hold_s.is_finite() && (0.0..=bounds::MAX_DURATION_S).contains(&hold_s)) {
+        return bad(format!("--hold-s {hold_s}: must be a finite number of seconds in [0, {}]", bounds::MAX_DURATION_S));
     }
     if !(probe_rad.is_finite() && probe_rad.abs() <= 1.0) {
         return bad(format!("--probe-rad {probe_rad}: must be finite, at most 1 rad"));
@@ -436,6 +446,14 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
     }
     if axes.is_empty() {
         return bad("nothing to sweep: give --param NAME=VALUES or --bisect beta");
+    }
+    // Refused before the product is built: its size is the product of the list lengths.
+    // A bisection adds at most 40 rounds x phases x jobs points, each flown --repeats times.
+    let bisection = if a.bisect.is_some() { 40 * scn.phases.len() * a.jobs * a.repeats } else { 0 };
+    let runs = axes.iter().try_fold(a.repeats, |n, ax| n.checked_mul(ax.values.len())).and_then(|n| n.checked_add(bisection));
+    if runs.is_none_or(|n| n > bounds::MAX_SWEEP_RUNS) {
+        let sizes: Vec<String> = axes.iter().map(|ax| format!("{} {}", ax.values.len(), ax.param)).collect();
+        return bad(format!("--param grid {} x --repeats {}{}: more than {} runs", sizes.join(" x "), a.repeats, if bisection > 0 { format!(" + bisection up to {bisection}") } else { String::new() }, bounds::MAX_SWEEP_RUNS));
     }
     let points = match grid::product(&axes) {
         Ok(p) => p,
@@ -487,11 +505,13 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         let exe = std::env::current_exe().map_or_else(|_| "offboard".to_string(), |p| p.display().to_string());
         let out = absolute(&out);
         let scn_path = absolute(&path);
+        // Each command gets its own port block: the last one is checked before any line is
+        // printed, so a grid that does not fit prints nothing.
+        if let Err(e) = ctx.port_for(jobs.len().saturating_sub(1)) {
+            return bad(format!("{e} (lower --port-base or split the sweep)"));
+        }
         for job in &jobs {
-            let port = match ctx.port_for(job.index) {
-                Ok(p) => p,
-                Err(e) => return bad(format!("{e} (lower --port-base or split the sweep)")),
-            };
+            let port = ctx.port_for(job.index).unwrap_or(a.port_base);
             let mut cmd = vec![shell_quote(&exe), "sweep".into(), shell_quote(&scn_path.display().to_string())];
             for arg in grid::point_args(&job.point) {
                 cmd.push("--param".into());
