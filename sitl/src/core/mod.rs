@@ -36,16 +36,20 @@
 
 pub mod actuators;
 pub mod bench;
+pub mod estimator;
 pub mod fmath;
 pub mod mixer;
 pub mod model;
 pub mod params;
+pub mod sensors;
 pub mod smc;
 pub mod vehicle;
 
 pub use bench::BenchReport;
 pub use mixer::{allocate, effectiveness, Allocation, Mixer};
 pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind};
+pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
+pub use sensors::{PosSource, Profile, SensorParams, Sensors};
 pub use smc::Setpoint;
 pub use vehicle::{Vehicle, VehicleState};
 

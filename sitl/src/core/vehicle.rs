@@ -8,7 +8,9 @@ use super::mixer::{allocate_parts, Allocation, Limits, Mixer};
 use super::model::{
     self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
 };
+use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
+use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 
 /// Observable state after the last step (NED, body FRD, SI).
@@ -48,7 +50,7 @@ struct GustModel {
 }
 
 /// splitmix64: a tiny deterministic PRNG for the gust (no rand crate in a pure core).
-fn splitmix64(state: &mut u64) -> u64 {
+pub(crate) fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -56,12 +58,12 @@ fn splitmix64(state: &mut u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn unit_f64(state: &mut u64) -> f64 {
+pub(crate) fn unit_f64(state: &mut u64) -> f64 {
     (splitmix64(state) >> 11) as f64 / (1u64 << 53) as f64
 }
 
 /// Two independent standard normal samples (Box-Muller).
-fn gauss_pair(state: &mut u64) -> (f64, f64) {
+pub(crate) fn gauss_pair(state: &mut u64) -> (f64, f64) {
     let u1 = 1.0 - unit_f64(state); // (0, 1]
     let u2 = unit_f64(state);
     let r = (-2.0 * u1.ln()).sqrt();
@@ -120,6 +122,8 @@ pub struct Vehicle {
     ground_contact: bool,
     wind_active: bool,
     noise_active: bool,
+    /// Sensors + estimator in the loop (profile other than `ideal`).
+    onboard_active: bool,
     literal_fallback: bool,
     // Cold: configuration and optional models, boxed so the fleet's stride stays small.
     cold: Box<Cold>,
@@ -135,8 +139,20 @@ struct Cold {
     gust: GustModel,
     noise: SensorNoise,
     noise_rng: u64,
-    /// state + sensor noise, when noise is active.
+    /// state + sensor noise, when noise is active; the estimate with a sensor profile.
     measured: VehicleState,
+    /// The estimated attitude, with a sensor profile.
+    measured_q: model::Quat,
+    onboard: Option<Onboard>,
+}
+
+/// The simulated sensors and the estimator that flies on them.
+#[derive(Debug, Clone)]
+struct Onboard {
+    profile: Profile,
+    sensors: Sensors,
+    est: Estimator,
+    last: SensorFrame,
 }
 
 fn singular_m(p: &VehicleParams) -> ParamError {
@@ -182,6 +198,8 @@ impl Vehicle {
                 noise: SensorNoise::default(),
                 noise_rng: 0,
                 measured: VehicleState::default(),
+                measured_q: q_nb,
+                onboard: None,
             }),
             wind_active: false,
             gains,
@@ -197,6 +215,7 @@ impl Vehicle {
             literal_fallback: false,
             rejected_setpoints: 0,
             noise_active: false,
+            onboard_active: false,
             ground_contact,
         };
         v.state.on_ground = ground_contact && p0_n[2] >= v.ground_z;
@@ -285,11 +304,110 @@ impl Vehicle {
         &self.cold.noise
     }
 
+    /// Flies on simulated sensors and the onboard estimator with the profile's default figures
+    /// ([`SensorParams::for_profile`], [`EstimatorParams::matched`]) seeded by `seed`;
+    /// `Profile::Ideal` removes them (the SMC flies on the truth again).
+    ///
+    /// # Errors
+    /// As [`Vehicle::set_onboard`].
+    pub fn set_profile(&mut self, profile: Profile, seed: u64) -> Result<(), ParamError> {
+        if profile == Profile::Ideal {
+            self.cold.onboard = None;
+            self.onboard_active = false;
+            return Ok(());
+        }
+        let s = SensorParams { seed, ..SensorParams::for_profile(profile) };
+        let e = EstimatorParams::matched(&s, 0.01);
+        self.set_onboard(profile, s, e)
+    }
+
+    /// Sensors and estimator with explicit figures; both restart from the current truth.
+    ///
+    /// # Errors
+    /// Invalid sensor or estimator parameters; the previous setup stays.
+    pub fn set_onboard(&mut self, profile: Profile, s: SensorParams, e: EstimatorParams) -> Result<(), ParamError> {
+        let sensors = Sensors::new(s, self.state.t)?;
+        let est = Estimator::new(e, &self.nav_truth(), self.cold.params.gravity)?;
+        self.cold.onboard = Some(Onboard { profile, sensors, est, last: SensorFrame::default() });
+        self.onboard_active = true;
+        self.measure_estimate();
+        Ok(())
+    }
+
+    pub fn profile(&self) -> Profile {
+        self.cold.onboard.as_ref().map_or(Profile::Ideal, |o| o.profile)
+    }
+
+    pub fn estimator(&self) -> Option<&Estimator> {
+        self.cold.onboard.as_ref().map(|o| &o.est)
+    }
+
+    pub fn estimator_status(&self) -> Option<&EstimatorStatus> {
+        self.cold.onboard.as_ref().map(|o| o.est.status())
+    }
+
+    pub fn sensors(&self) -> Option<&Sensors> {
+        self.cold.onboard.as_ref().map(|o| &o.sensors)
+    }
+
+    /// What the sensors delivered during the last step (with a sensor profile).
+    pub fn last_sensor_frame(&self) -> Option<&SensorFrame> {
+        self.cold.onboard.as_ref().map(|o| &o.last)
+    }
+
+    /// The attitude the controller flies on: the estimate with a sensor profile, else the truth.
+    pub fn measured_quaternion(&self) -> [f64; 4] {
+        if self.onboard_active {
+            self.cold.measured_q
+        } else {
+            self.q_nb
+        }
+    }
+
+    fn nav_truth(&self) -> NavState {
+        let s = &self.state;
+        NavState { t: s.t, p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, gyro_bias: [0.0; 3], accel_bias: [0.0; 3] }
+    }
+
+    /// measured = the estimator's output (rates: gyro minus estimated bias); the actuator
+    /// states and contact flag stay the plant's (the autopilot knows its own outputs).
+    fn measure_estimate(&mut self) {
+        let Some(o) = self.cold.onboard.as_ref() else { return };
+        let n = o.est.output();
+        let mut m = self.state;
+        m.p_n = n.p_n;
+        m.v_n = n.v_n;
+        m.euler = euler_from_quat(&n.q_nb);
+        m.w_b = o.est.rate_b();
+        self.cold.measured_q = n.q_nb;
+        self.cold.measured = m;
+    }
+
+    /// Samples the sensors from the truth of the step just taken and runs the estimator.
+    fn sense_and_estimate(&mut self, dt: f64) {
+        let truth = {
+            let s = &self.state;
+            Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n: s.a_n, q_nb: self.q_nb, w_b: s.w_b }
+        };
+        let g = self.cold.params.gravity;
+        let Some(o) = self.cold.onboard.as_mut() else { return };
+        let f = o.sensors.sample(&truth, dt, g);
+        if let Some(m) = f.mag {
+            o.est.mag_sample(m);
+        }
+        if let Some(p) = f.pos {
+            o.est.pos_sample(p);
+        }
+        o.est.imu_sample(&f.imu);
+        o.last = f;
+        self.measure_estimate();
+    }
+
     /// [`Vehicle::state`] plus the sensor noise, drawn once per step; the next step's SMC
     /// works from it. Without noise it is the state itself. Telemetry can report it as the
     /// estimate.
     pub fn measured(&self) -> &VehicleState {
-        if self.noise_active {
+        if self.noise_active || self.onboard_active {
             &self.cold.measured
         } else {
             &self.state
@@ -387,6 +505,11 @@ impl Vehicle {
         self.publish(&x, s.t, [0.0; 3]);
         if self.noise_active {
             self.measure_noisy();
+        }
+        if let Some(o) = self.cold.onboard.as_ref() {
+            // A state reset is a new start for the estimator (same figures).
+            let (p, sp, ep) = (o.profile, o.sensors.params().clone(), o.est.params().clone());
+            self.set_onboard(p, sp, ep)?;
         }
         Ok(())
     }
@@ -486,7 +609,12 @@ impl Vehicle {
         }
         let t0 = self.state.t;
         let cmd = if self.armed {
-            let (input, trig) = if self.noise_active {
+            let (input, trig) = if self.onboard_active {
+                let m = &self.cold.measured;
+                let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
+                let r_be = model::rotation_be_quat(&self.cold.measured_q);
+                (input, smc::euler_trig_from_rotation(&r_be, &m.euler))
+            } else if self.noise_active {
                 let m = &self.cold.measured;
                 let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
                 (input, [m.euler[0].sin_cos(), m.euler[1].sin_cos(), m.euler[2].sin_cos()])
@@ -544,6 +672,9 @@ impl Vehicle {
         self.publish(&next, t0 + dt, if contact { [0.0; 3] } else { a_n });
         if self.noise_active {
             self.measure_noisy();
+        }
+        if self.onboard_active {
+            self.sense_and_estimate(dt);
         }
     }
 }

@@ -1,0 +1,402 @@
+//! Simulated onboard sensors of one vehicle: a 3-axis gyro and accelerometer at the physics
+//! rate (white noise, bias random walk, turn-on bias), a magnetometer, a barometer (noise and
+//! drift) and a position sensor that is either external vision / motion capture or GNSS
+//! (own rate, noise and latency). Pure and seeded: the same truth and seed give the same
+//! samples bit for bit.
+//!
+//! Noise model (IEEE Std 952 conventions): a white-noise density N (unit/sqrt(Hz)) sampled at
+//! dt gives a per-sample standard deviation N / sqrt(dt); a bias random walk of density B
+//! (unit/s/sqrt(Hz)) grows by B sqrt(T) over T seconds. Defaults and their sources are in
+//! docs/sensors.md.
+
+use super::model::{mat_t_vec, rotation_be_quat, Quat, Vec3};
+use super::params::ParamError;
+use super::vehicle::gauss_pair;
+use serde::Deserialize;
+use std::collections::VecDeque;
+
+/// What a vehicle senses and estimates (`sitl --profile`, scenario `[plant.sitl] profile`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Profile {
+    /// Truth, no noise, no estimator: the SMC flies on the plant state.
+    #[default]
+    Ideal,
+    /// Indoor motion capture: millimetre position at 50 Hz with 20 ms latency.
+    Vision,
+    /// Outdoor GNSS: metre-level position and 0.1 m/s velocity at 10 Hz with 150 ms latency.
+    Gnss,
+}
+
+impl Profile {
+    pub const NAMES: [&'static str; 3] = ["ideal", "vision", "gnss"];
+
+    pub fn parse(s: &str) -> Option<Profile> {
+        match s {
+            "ideal" => Some(Profile::Ideal),
+            "vision" => Some(Profile::Vision),
+            "gnss" => Some(Profile::Gnss),
+            _ => None,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Profile::Ideal => "ideal",
+            Profile::Vision => "vision",
+            Profile::Gnss => "gnss",
+        }
+    }
+}
+
+/// Which external position source the vehicle has (PX4: EKF2_EV_CTRL vs EKF2_GPS_CTRL).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PosSource {
+    #[default]
+    Vision,
+    Gnss,
+}
+
+/// Sensor figures, one set per vehicle. Densities per axis; see docs/sensors.md for the PX4
+/// parameter names (SIM_* / SENS_*) and the datasheet each default comes from.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorParams {
+    /// Gyro white-noise density (rad/s/sqrt(Hz)).
+    pub gyro_noise: f64,
+    /// Gyro bias random walk (rad/s^2/sqrt(Hz)).
+    pub gyro_bias_rw: f64,
+    /// Gyro turn-on bias, 1 sigma per axis (rad/s).
+    pub gyro_bias_on: f64,
+    /// Accelerometer white-noise density (m/s^2/sqrt(Hz)).
+    pub accel_noise: f64,
+    /// Accelerometer bias random walk (m/s^3/sqrt(Hz)).
+    pub accel_bias_rw: f64,
+    /// Accelerometer turn-on bias, 1 sigma per axis (m/s^2).
+    pub accel_bias_on: f64,
+    /// Earth field in NED (gauss); the local frame's north is magnetic north.
+    pub mag_field_n: Vec3,
+    /// Magnetometer noise, 1 sigma per axis per sample (gauss).
+    pub mag_noise: f64,
+    pub mag_rate_hz: f64,
+    /// Barometric altitude noise, 1 sigma per sample (m).
+    pub baro_noise: f64,
+    /// Barometric altitude drift, a random walk (m/sqrt(s)).
+    pub baro_drift: f64,
+    pub baro_rate_hz: f64,
+    pub pos_source: PosSource,
+    pub pos_rate_hz: f64,
+    /// Position noise, 1 sigma per sample: horizontal and vertical axes (m).
+    pub pos_noise_h: f64,
+    pub pos_noise_v: f64,
+    /// Velocity noise, 1 sigma per axis per sample (m/s); 0 = the source gives no velocity.
+    pub vel_noise: f64,
+    /// Time from the measurement to its arrival at the estimator (s).
+    pub pos_delay_s: f64,
+    pub seed: u64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        SensorParams::for_profile(Profile::Vision)
+    }
+}
+
+impl SensorParams {
+    /// The figures of a profile (`Ideal` gets the vision figures; it does not use them).
+    pub fn for_profile(p: Profile) -> SensorParams {
+        let vision = SensorParams {
+            // ICM-42688-P datasheet: gyro 0.0028 deg/s/sqrt(Hz), accel 70 ug/sqrt(Hz),
+            // zero-rate offset +-0.5 deg/s, zero-g offset +-20 mg (taken as about 2 sigma).
+            gyro_noise: 0.0028_f64.to_radians(),
+            gyro_bias_rw: 1.0e-4,
+            gyro_bias_on: 0.25_f64.to_radians(),
+            accel_noise: 70e-6 * 9.80665,
+            accel_bias_rw: 1.0e-3,
+            accel_bias_on: 0.05,
+            // About Zurich (WMM 2020): 0.216 G north, 0.423 G down.
+            mag_field_n: [0.216, 0.0, 0.423],
+            // LIS3MDL: 3.2 mgauss RMS (ultra-high-performance mode) at 100 Hz.
+            mag_noise: 0.0032,
+            mag_rate_hz: 100.0,
+            // BMP388: 0.03 m RMS at ultra-high resolution; drift as a slow random walk.
+            baro_noise: 0.03,
+            baro_drift: 0.005,
+            baro_rate_hz: 50.0,
+            pos_source: PosSource::Vision,
+            // Vicon / OptiTrack class: sub-millimetre jitter, streamed at 50 Hz through a
+            // companion computer with about 20 ms end-to-end latency.
+            pos_rate_hz: 50.0,
+            pos_noise_h: 0.001,
+            pos_noise_v: 0.001,
+            vel_noise: 0.0,
+            pos_delay_s: 0.020,
+            seed: 0,
+        };
+        match p {
+            Profile::Ideal | Profile::Vision => vision,
+            // u-blox M9N class (standalone): 10 Hz, CEP 1.5 m, velocity 0.05 m/s, about
+            // 150 ms from epoch to the estimator (PX4's EKF2_GPS_DELAY default is 110 ms).
+            Profile::Gnss => SensorParams {
+                pos_source: PosSource::Gnss,
+                pos_rate_hz: 10.0,
+                pos_noise_h: 0.5,
+                pos_noise_v: 1.0,
+                vel_noise: 0.1,
+                pos_delay_s: 0.150,
+                ..vision
+            },
+        }
+    }
+
+    /// # Errors
+    /// The first non-finite or negative figure, or a rate <= 0.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let nonneg = [
+            ("gyro_noise", self.gyro_noise),
+            ("gyro_bias_rw", self.gyro_bias_rw),
+            ("gyro_bias_on", self.gyro_bias_on),
+            ("accel_noise", self.accel_noise),
+            ("accel_bias_rw", self.accel_bias_rw),
+            ("accel_bias_on", self.accel_bias_on),
+            ("mag_noise", self.mag_noise),
+            ("baro_noise", self.baro_noise),
+            ("baro_drift", self.baro_drift),
+            ("pos_noise_h", self.pos_noise_h),
+            ("pos_noise_v", self.pos_noise_v),
+            ("vel_noise", self.vel_noise),
+            ("pos_delay_s", self.pos_delay_s),
+        ];
+        for (f, v) in nonneg {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ParamError { field: f, value: v, reason: "must be finite and >= 0" });
+            }
+        }
+        for (f, v) in [("mag_rate_hz", self.mag_rate_hz), ("baro_rate_hz", self.baro_rate_hz), ("pos_rate_hz", self.pos_rate_hz)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
+            }
+        }
+        for (f, v) in ["mag_field_n.x", "mag_field_n.y", "mag_field_n.z"].iter().zip(self.mag_field_n) {
+            if !v.is_finite() {
+                return Err(ParamError { field: f, value: v, reason: "must be finite" });
+            }
+        }
+        if self.pos_delay_s > MAX_POS_DELAY_S {
+            return Err(ParamError { field: "pos_delay_s", value: self.pos_delay_s, reason: "must be <= 0.5 s" });
+        }
+        Ok(())
+    }
+}
+
+/// Longest position latency the sensor and the estimator's buffers accept (s).
+pub const MAX_POS_DELAY_S: f64 = 0.5;
+
+/// The true kinematic state the sensors sample (from the plant, after a step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Truth {
+    pub t: f64,
+    pub p_n: Vec3,
+    pub v_n: Vec3,
+    /// Mean NED acceleration over the step that ended at `t`.
+    pub a_n: Vec3,
+    pub q_nb: Quat,
+    pub w_b: Vec3,
+}
+
+/// One IMU sample: the gyro and the specific force, body FRD, held over the step `dt`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImuSample {
+    pub t: f64,
+    pub dt: f64,
+    pub gyro: Vec3,
+    pub accel: Vec3,
+}
+
+/// A position (and optionally velocity) fix, NED.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PosSample {
+    /// When it was measured (the estimator sees only `t_arrive` and assumes its delay).
+    pub t_meas: f64,
+    pub t_arrive: f64,
+    pub p_n: Vec3,
+    pub v_n: Option<Vec3>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MagSample {
+    pub t: f64,
+    /// Body-frame field (gauss).
+    pub m_b: Vec3,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BaroSample {
+    pub t: f64,
+    /// Altitude above the start (m, up).
+    pub alt_m: f64,
+}
+
+/// What arrived at the estimator during one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorFrame {
+    pub imu: ImuSample,
+    pub mag: Option<MagSample>,
+    pub baro: Option<BaroSample>,
+    pub pos: Option<PosSample>,
+}
+
+/// Steps between bias random-walk updates: the walk is drawn with the variance of the whole
+/// interval (B^2 T), statistically the same walk at 10 ms resolution for a sixth of the cost.
+const BIAS_EVERY: u32 = 10;
+
+/// One vehicle's sensor suite and its random state.
+#[derive(Debug, Clone)]
+pub struct Sensors {
+    p: SensorParams,
+    rng: u64,
+    gyro_bias: Vec3,
+    accel_bias: Vec3,
+    baro_bias: f64,
+    bias_steps: u32,
+    bias_dt: f64,
+    t_next_mag: f64,
+    t_next_baro: f64,
+    t_next_pos: f64,
+    /// Measured fixes travelling to the estimator.
+    in_flight: VecDeque<PosSample>,
+    spare: Option<f64>,
+}
+
+impl Sensors {
+    /// A suite with turn-on biases drawn from `p.seed`; the first samples are due at `t0`.
+    ///
+    /// # Errors
+    /// Invalid parameters ([`SensorParams::validate`]).
+    pub fn new(p: SensorParams, t0: f64) -> Result<Sensors, ParamError> {
+        p.validate()?;
+        // Distinct streams for distinct seeds; splitmix64 decorrelates neighbouring seeds.
+        let rng = p.seed ^ 0x5EED_5E45_0000_0001;
+        let mut s = Sensors {
+            rng,
+            gyro_bias: [0.0; 3],
+            accel_bias: [0.0; 3],
+            baro_bias: 0.0,
+            bias_steps: 0,
+            bias_dt: 0.0,
+            t_next_mag: t0,
+            t_next_baro: t0,
+            t_next_pos: t0,
+            in_flight: VecDeque::with_capacity(64),
+            spare: None,
+            p,
+        };
+        for i in 0..3 {
+            s.gyro_bias[i] = s.p.gyro_bias_on * s.normal();
+            s.accel_bias[i] = s.p.accel_bias_on * s.normal();
+        }
+        Ok(s)
+    }
+
+    pub fn params(&self) -> &SensorParams {
+        &self.p
+    }
+
+    /// The current true biases (gyro, accel), for tests and reports.
+    pub fn biases(&self) -> (Vec3, Vec3) {
+        (self.gyro_bias, self.accel_bias)
+    }
+
+    pub fn baro_bias(&self) -> f64 {
+        self.baro_bias
+    }
+
+    #[inline]
+    fn normal(&mut self) -> f64 {
+        if let Some(z) = self.spare.take() {
+            return z;
+        }
+        let (a, b) = gauss_pair(&mut self.rng);
+        self.spare = Some(b);
+        a
+    }
+
+    fn normal3(&mut self, sigma: Vec3) -> Vec3 {
+        [sigma[0] * self.normal(), sigma[1] * self.normal(), sigma[2] * self.normal()]
+    }
+
+    /// Samples every sensor due in the step of length `dt` that ended at `x.t`.
+    pub fn sample(&mut self, x: &Truth, dt: f64, g: f64) -> SensorFrame {
+        let r_be = rotation_be_quat(&x.q_nb);
+        // Specific force f = R^T (a - g e3): what an accelerometer reads (-g up at rest).
+        let f_b = mat_t_vec(&r_be, [x.a_n[0], x.a_n[1], x.a_n[2] - g]);
+        let sg = self.p.gyro_noise / dt.sqrt();
+        let sa = self.p.accel_noise / dt.sqrt();
+        let ng = self.normal3([sg; 3]);
+        let na = self.normal3([sa; 3]);
+        let mut imu = ImuSample { t: x.t, dt, gyro: [0.0; 3], accel: [0.0; 3] };
+        for i in 0..3 {
+            imu.gyro[i] = x.w_b[i] + self.gyro_bias[i] + ng[i];
+            imu.accel[i] = f_b[i] + self.accel_bias[i] + na[i];
+        }
+        self.bias_steps += 1;
+        self.bias_dt += dt;
+        if self.bias_steps >= BIAS_EVERY {
+            let sq = self.bias_dt.sqrt();
+            let dg = self.normal3([self.p.gyro_bias_rw * sq; 3]);
+            let da = self.normal3([self.p.accel_bias_rw * sq; 3]);
+            for i in 0..3 {
+                self.gyro_bias[i] += dg[i];
+                self.accel_bias[i] += da[i];
+            }
+            self.baro_bias += self.p.baro_drift * sq * self.normal();
+            self.bias_steps = 0;
+            self.bias_dt = 0.0;
+        }
+        let mut frame = SensorFrame { imu, ..SensorFrame::default() };
+        if x.t >= self.t_next_mag {
+            self.t_next_mag = next_due(self.t_next_mag, 1.0 / self.p.mag_rate_hz, x.t);
+            let m = mat_t_vec(&r_be, self.p.mag_field_n);
+            let n = self.normal3([self.p.mag_noise; 3]);
+            frame.mag = Some(MagSample { t: x.t, m_b: [m[0] + n[0], m[1] + n[1], m[2] + n[2]] });
+        }
+        if x.t >= self.t_next_baro {
+            self.t_next_baro = next_due(self.t_next_baro, 1.0 / self.p.baro_rate_hz, x.t);
+            let alt_m = -x.p_n[2] + self.baro_bias + self.p.baro_noise * self.normal();
+            frame.baro = Some(BaroSample { t: x.t, alt_m });
+        }
+        if x.t >= self.t_next_pos {
+            self.t_next_pos = next_due(self.t_next_pos, 1.0 / self.p.pos_rate_hz, x.t);
+            let (h, v) = (self.p.pos_noise_h, self.p.pos_noise_v);
+            let n = self.normal3([h, h, v]);
+            let p_n = [x.p_n[0] + n[0], x.p_n[1] + n[1], x.p_n[2] + n[2]];
+            let v_n = if self.p.vel_noise > 0.0 {
+                let nv = self.normal3([self.p.vel_noise; 3]);
+                Some([x.v_n[0] + nv[0], x.v_n[1] + nv[1], x.v_n[2] + nv[2]])
+            } else {
+                None
+            };
+            // The bound keeps a hostile rate/delay pair from growing the queue without limit.
+            if self.in_flight.len() < 1024 {
+                self.in_flight.push_back(PosSample { t_meas: x.t, t_arrive: x.t + self.p.pos_delay_s, p_n, v_n });
+            }
+        }
+        // Arrival times are increasing, so only the front can be due; a half-step tolerance
+        // keeps a delay that is a whole number of steps from slipping one step on rounding.
+        if self.in_flight.front().is_some_and(|s| s.t_arrive <= x.t + 0.5 * dt) {
+            frame.pos = self.in_flight.pop_front();
+        }
+        frame
+    }
+}
+
+/// Next due time on a fixed grid; after a stall it restarts from now instead of bursting.
+fn next_due(due: f64, period: f64, now: f64) -> f64 {
+    let n = due + period;
+    if n <= now {
+        now + period
+    } else {
+        n
+    }
+}
