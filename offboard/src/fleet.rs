@@ -201,6 +201,8 @@ pub struct VehicleView {
     pub euler: [f64; 3],
     pub w_b: [f64; 3],
     pub q_nb: Option<[f64; 4]>,
+    /// The simulator's truth (HIL_STATE_QUATERNION), when the vehicle streams it.
+    pub truth: Option<proto::types::HilStateQuaternion>,
     pub actuators: Option<ActuatorOutputs>,
     pub global: Option<GlobalPosition>,
     pub home: Option<HomePosition>,
@@ -244,6 +246,7 @@ impl VehicleView {
             euler: [0.0; 3],
             w_b: [0.0; 3],
             q_nb: None,
+            truth: None,
             actuators: None,
             global: None,
             home: None,
@@ -264,6 +267,23 @@ impl VehicleView {
     /// The six outputs y_i = [x, y, z, roll, pitch, yaw] (NED m, rad) the controller uses.
     pub fn pose(&self) -> [f64; 6] {
         [self.p_n[0], self.p_n[1], self.p_n[2], self.euler[0], self.euler[1], self.euler[2]]
+    }
+
+    /// The true pose in the local NED frame, from HIL_STATE_QUATERNION placed by HOME_POSITION
+    /// (its lat/lon/alt and local x, y, z; flat earth over the fleet's extent). The wire
+    /// resolution is 1e-7 deg (about 1.1 cm north, 0.8 cm east at 47 deg) and 1 mm up.
+    pub fn truth_pose(&self) -> Option<[f64; 6]> {
+        const R: f64 = 6_378_137.0;
+        let (t, h) = (self.truth.as_ref()?, self.home.as_ref()?);
+        let north = (t.lat_deg - h.lat_deg).to_radians() * R;
+        let east = (t.lon_deg - h.lon_deg).to_radians() * R * h.lat_deg.to_radians().cos();
+        let down = -(t.alt_m - h.alt_m);
+        let q = t.q_nb;
+        let [w, x, y, z] = q;
+        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        Some([h.p_n[0] + north, h.p_n[1] + east, h.p_n[2] + down, roll, pitch, yaw])
     }
 }
 
@@ -411,6 +431,7 @@ impl RxState {
                 v.w_b = a.w_b;
             }
             TelemetryMsg::AttitudeQuaternion(q) => v.q_nb = Some(q.q_nb),
+            TelemetryMsg::HilStateQuaternion(h) => v.truth = Some(h),
             TelemetryMsg::ActuatorOutputs(a) => v.actuators = Some(a),
             TelemetryMsg::GlobalPosition(g) => v.global = Some(g),
             TelemetryMsg::HomePosition(hp) => v.home = Some(hp),

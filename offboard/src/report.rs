@@ -46,6 +46,12 @@ pub struct PhaseSummary {
     pub steady_state_error_m: Option<f64>,
     /// The phase ended before a resumed run's start time: not flown, not checked.
     pub skipped: bool,
+    /// The same two figures from the simulator's truth (vehicles flying on an estimate: the
+    /// figures above are then what the vehicles report); absent without a truth stream.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_rms_error_true_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_max_error_true_m: Option<f64>,
 }
 
 /// An agent the run lost (summary.json `lost_agents[]`).
@@ -217,6 +223,8 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
         end_error_max_m: end,
         steady_state_error_m: ess,
         skipped: p.end_s <= trace.start_s + 1e-9,
+        final_rms_error_true_m: None,
+        final_max_error_true_m: None,
     }
 }
 
@@ -237,7 +245,14 @@ pub fn min_separation(trace: &Trace) -> f64 {
 /// Every figure of the run, and the run's own checks: each phase settles, its final max error
 /// is within `checks.final_max_error_m`, and agents keep `checks.min_separation_m` apart.
 pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_time_s: f64) -> Summary {
-    let phases: Vec<PhaseSummary> = (0..scn.phases.len()).map(|k| phase_summary(scn, trace, k)).collect();
+    let mut phases: Vec<PhaseSummary> = (0..scn.phases.len()).map(|k| phase_summary(scn, trace, k)).collect();
+    if let Some(truth) = trace.with_truth() {
+        for (k, p) in phases.iter_mut().enumerate() {
+            let t = phase_summary(scn, &truth, k);
+            p.final_rms_error_true_m = Some(t.final_rms_error_m);
+            p.final_max_error_true_m = Some(t.final_max_error_m);
+        }
+    }
     let min_sep = min_separation(trace);
     let mut failures = Vec::new();
     if let Some(f) = &trace.failure {
@@ -354,6 +369,9 @@ pub fn render_summary(s: &Summary) -> String {
             p.end_error_max_m,
             p.steady_state_error_m.map_or("-".into(), |e| format!("{e:.3e}")),
         );
+        if let (Some(r), Some(m)) = (p.final_rms_error_true_m, p.final_max_error_true_m) {
+            let _ = writeln!(out, "{:<10} {:>50} {:>11.3e} {:>11.3e}   (truth: HIL_STATE_QUATERNION)", "", "true error", r, m);
+        }
     }
     let _ = writeln!(
         out,
@@ -383,7 +401,11 @@ pub fn render_summary(s: &Summary) -> String {
 /// I/O errors.
 pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive")?;
+    // With a truth stream, x..psi are the vehicles' estimates and *_true the simulator's truth
+    // (empty where a sample has none).
+    let has_truth = trace.samples.iter().any(|s| s.truth.is_some());
+    let extra = if has_truth { ",x_true,y_true,z_true,phi_true,theta_true,psi_true,error_true" } else { "" };
+    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive{extra}")?;
     for s in &trace.samples {
         let errs = errors_at(scn, s);
         for (i, err) in errs.iter().enumerate() {
@@ -393,7 +415,19 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
                 write!(w, ",{v:.9e}")?;
             }
             let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
-            writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+            write!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+            if has_truth {
+                match s.truth.as_ref().and_then(|t| t.get(i)) {
+                    Some(t) => {
+                        for v in t {
+                            write!(w, ",{v:.9e}")?;
+                        }
+                        write!(w, ",{:.9e}", pos_err(t, &tgt))?;
+                    }
+                    None => write!(w, ",,,,,,,")?,
+                }
+            }
+            writeln!(w)?;
         }
     }
     w.flush()
@@ -565,7 +599,18 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
                 .collect()
         })
         .collect();
-    let emax = series.iter().flatten().map(|p| p.1).fold(floor * 10.0, f64::max) * 2.0;
+    let true_series: Vec<Vec<(f64, f64)>> = match trace.with_truth() {
+        Some(tt) => (0..scn.agents())
+            .map(|i| tt.samples.iter().map(|s| (s.t, pos_err(&s.y[i], &Trace::target(scn, s, i)).max(floor))).collect())
+            .collect(),
+        None => Vec::new(),
+    };
+    let title = if true_series.is_empty() {
+        format!("{}: position error |p_i - (r + h_i)| [m]", scn.name)
+    } else {
+        format!("{}: position error, reported (thick) and true (thin) [m]", scn.name)
+    };
+    let emax = series.iter().chain(&true_series).flatten().map(|p| p.1).fold(floor * 10.0, f64::max) * 2.0;
     let t1 = scn.duration_s;
     let mut svg = String::new();
     let mut texts = String::new();
@@ -596,6 +641,10 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         chart
             .draw_series(LineSeries::new(vec![(0.0, floor), (t1, floor), (t1, emax), (0.0, emax), (0.0, floor)], BLACK.stroke_width(1)))
             .map_err(plot_error)?;
+        // With a truth stream: the true error of each agent, thin, under the reported one.
+        for (i, s) in true_series.into_iter().enumerate() {
+            chart.draw_series(LineSeries::new(s, agent_colour(i).mix(0.45).stroke_width(1))).map_err(plot_error)?;
+        }
         for (i, s) in series.into_iter().enumerate() {
             chart.draw_series(LineSeries::new(s, agent_colour(i).stroke_width(2))).map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(t1, emax));
@@ -611,7 +660,7 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         }
         root.present().map_err(plot_error)?;
     }
-    texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &format!("{}: position error |p_i - (r + h_i)| [m]", scn.name)));
+    texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &title));
     texts.push_str(&svg_text(W as i32 / 2, (H / 2 + 100) as i32 - 15, 13, "middle", "t [s]"));
     Ok(insert_texts(svg, &texts))
 }

@@ -233,6 +233,8 @@ struct RawSitl {
     link_jitter_ms: Option<f64>,
     #[serde(default)]
     link_fault_seed: Option<u32>,
+    #[serde(default)]
+    profile: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -309,6 +311,9 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// Sensor profile of every vehicle (`sitl --profile`): `ideal`, `vision` or `gnss`; `None`
+    /// is sitl's default (`ideal`).
+    pub profile: Option<String>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1042,8 +1047,14 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            profile: None,
         };
         let s = s.unwrap_or(&default);
+        if let Some(p) = &s.profile {
+            if !["ideal", "vision", "gnss"].contains(&p.as_str()) {
+                return Err(self.invalid("plant.sitl.profile", format!("{p:?}"), "must be \"ideal\", \"vision\" or \"gnss\""));
+            }
+        }
         let takeoff_alt_m = match s.takeoff_alt_m {
             Some(h) => self.positive("plant.sitl.takeoff_alt_m", h)?,
             None => 2.5,
@@ -1078,6 +1089,7 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            profile: s.profile.clone(),
         })
     }
 

@@ -423,6 +423,48 @@ pub struct AttitudeQuaternion {
     pub w_b: [f64; 3],
 }
 
+/// ESTIMATOR_STATUS (#230): innovation test ratios (> 1: the measurement was rejected), the
+/// estimate's 1-sigma accuracies and ESTIMATOR_STATUS_FLAGS.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimatorStatusMsg {
+    pub time_usec: u64,
+    pub flags: u16,
+    pub vel_ratio: f64,
+    pub pos_horiz_ratio: f64,
+    pub pos_vert_ratio: f64,
+    pub mag_ratio: f64,
+    pub hagl_ratio: f64,
+    pub tas_ratio: f64,
+    pub pos_horiz_accuracy: f64,
+    pub pos_vert_accuracy: f64,
+}
+
+/// ESTIMATOR_STATUS_FLAGS bits.
+pub mod estimator_flags {
+    pub const ATTITUDE: u16 = 1;
+    pub const VELOCITY_HORIZ: u16 = 2;
+    pub const VELOCITY_VERT: u16 = 4;
+    pub const POS_HORIZ_REL: u16 = 8;
+    pub const POS_HORIZ_ABS: u16 = 16;
+    pub const POS_VERT_ABS: u16 = 32;
+    pub const CONST_POS_MODE: u16 = 128;
+    pub const ACCEL_ERROR: u16 = 2048;
+}
+
+/// HIL_STATE_QUATERNION (#115) in SI units (wire: degE7, mm, cm/s, mG): the simulator's truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct HilStateQuaternion {
+    pub time_usec: u64,
+    pub q_nb: [f64; 4],
+    pub w_b: [f64; 3],
+    pub lat_deg: f64,
+    pub lon_deg: f64,
+    pub alt_m: f64,
+    pub v_n: [f64; 3],
+    /// Body-frame specific force (m/s^2).
+    pub acc_b: [f64; 3],
+}
+
 /// LOCAL_POSITION_NED.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LocalPosition {

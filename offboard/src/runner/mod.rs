@@ -60,6 +60,11 @@ pub trait Plant {
     /// Agent i was dropped from the formation: stop sending it setpoints (its own failsafe
     /// takes over).
     fn release(&mut self, _i: usize) {}
+    /// The true outputs of every agent as of the last [`Plant::observe`], when the plant knows
+    /// them apart from what it reports (a SITL fleet flying on its estimate); `None` otherwise.
+    fn truth(&self) -> Option<Vec<[f64; CHANNELS]>> {
+        None
+    }
 }
 
 /// Why a run could not be carried out (as opposed to a run that failed its checks).
@@ -103,6 +108,9 @@ pub struct Sample {
     pub u: Vec<[f64; CHANNELS]>,
     /// Agents still in the formation (false after an agent was lost); reports skip the others.
     pub alive: Vec<bool>,
+    /// The simulator's truth per agent (HIL_STATE_QUATERNION, when the vehicles fly on an
+    /// estimate); `y` is then what the vehicles report (their estimate).
+    pub truth: Option<Vec<[f64; CHANNELS]>>,
 }
 
 /// The logged run.
@@ -125,6 +133,20 @@ pub struct Trace {
 }
 
 impl Trace {
+    /// The same run seen through the truth: every sample that has one, with `y` = the truth.
+    /// `None` when no sample carries a truth (an ideal-profile or linear run).
+    pub fn with_truth(&self) -> Option<Trace> {
+        let samples: Vec<Sample> = self
+            .samples
+            .iter()
+            .filter_map(|s| s.truth.as_ref().map(|t| Sample { y: t.clone(), truth: None, ..s.clone() }))
+            .collect();
+        if samples.is_empty() {
+            return None;
+        }
+        Some(Trace { samples, ..self.clone() })
+    }
+
     /// A trace of a complete run without faults.
     pub fn new(method: &'static str, samples: Vec<Sample>, setpoints_sent: u64, telemetry_received: u64, sim_time_s: f64) -> Trace {
         Trace {
@@ -255,7 +277,7 @@ pub fn run_with_plant_for(
         sent += stepped;
         last_t = t;
         if (k - k0).is_multiple_of(every) || k == ticks {
-            samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec() });
+            samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec(), truth: plant.truth() });
         }
         if (k - k0).is_multiple_of(every * 50) {
             progress(t, scn.duration_s);
@@ -295,12 +317,12 @@ fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace
         let steps = (span / dt).floor() as u64;
         let mut t = p.start_s;
         net.outputs(&mut y, &mut u);
-        samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
+        samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
         for s in 1..=steps {
             net.advance(dt);
             t = p.start_s + s as f64 * dt;
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
+            samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
             if s % 50 == 0 {
                 progress(t, scn.duration_s);
             }
@@ -309,7 +331,7 @@ fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace
         if rest > 1e-9 * dt {
             net.advance(rest);
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t: p.end_s, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n] });
+            samples.push(Sample { t: p.end_s, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
         }
     }
     progress(scn.duration_s, scn.duration_s);

@@ -156,6 +156,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec))
+        .args(spec.profile.iter().flat_map(|p| ["--profile".to_string(), p.clone()]))
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -212,6 +213,8 @@ pub(super) struct FleetPlant<'a> {
     pub released: Vec<bool>,
     pub checkpoint: Option<(PathBuf, String)>,
     pub last_checkpoint: Option<Instant>,
+    /// True poses of the last observe (`None` per agent without HIL_STATE_QUATERNION).
+    pub truth: Vec<Option<[f64; CHANNELS]>>,
 }
 
 impl FleetPlant<'_> {
@@ -228,6 +231,7 @@ impl FleetPlant<'_> {
             released: vec![false; n],
             checkpoint: None,
             last_checkpoint: None,
+            truth: vec![None; n],
         }
     }
 }
@@ -269,6 +273,7 @@ impl Plant for FleetPlant<'_> {
             };
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
+            self.truth[i] = v.truth_pose();
         }
         if let Some((path, name)) = &self.checkpoint {
             if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
@@ -290,6 +295,11 @@ impl Plant for FleetPlant<'_> {
 
     fn health(&self, i: usize) -> AgentHealth {
         self.health.get(i).cloned().unwrap_or(AgentHealth::FRESH)
+    }
+
+    /// Every agent's truth, once every agent has one (else the estimate stands in for none).
+    fn truth(&self) -> Option<Vec<[f64; CHANNELS]>> {
+        self.truth.iter().copied().collect()
     }
 
     fn release(&mut self, i: usize) {
@@ -368,6 +378,11 @@ pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenari
             }
             if let Some(t) = scn.faults.offboard_loss_land_s {
                 fleet.set_param(i, "COM_OBL_LAND_T", ParamValue::Real32(t as f32)).await?;
+            }
+            // Vehicles flying on an estimate report it; the truth (HIL_STATE_QUATERNION, off by
+            // default) is streamed for the reports at the control rate.
+            if spec.profile.as_deref().is_some_and(|p| p != "ideal") {
+                fleet.set_message_rate(i, 115, scn.controller.rate_hz).await?;
             }
         }
         for i in (0..n).filter(|&i| !flying[i]) {

@@ -7,7 +7,7 @@ use super::inbound::{attitude_mask, position_mask};
 use crate::signing::Signer;
 use crate::types::{
     ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    CommandResult, ControllerKind, FlightMode, GlobalPosition, GpsRaw, HomePosition, LandedState, LocalPosition,
+    CommandResult, ControllerKind, EstimatorStatusMsg, FlightMode, HilStateQuaternion, GlobalPosition, GpsRaw, HomePosition, LandedState, LocalPosition,
     ParamValue, PositionTarget, SetpointFrame, Severity, SysStatus, Target, VehicleHeartbeat, VfrHud,
 };
 
@@ -54,6 +54,9 @@ pub enum Outbound {
     Timesync { tc1: i64, ts1: i64, target: Target },
     AutopilotVersion(AutopilotVersion),
     MessageInterval { message_id: u16, interval_us: i32 },
+    EstimatorStatus(EstimatorStatusMsg),
+    /// The simulator's truth (off by default on the vehicle).
+    HilStateQuaternion(HilStateQuaternion),
 
     /// HEARTBEAT of a GCS or onboard controller (autopilot INVALID, state ACTIVE).
     ControllerHeartbeat(ControllerKind),
@@ -98,6 +101,8 @@ impl Outbound {
             O::Timesync { .. } => ids::TIMESYNC,
             O::AutopilotVersion(_) => ids::AUTOPILOT_VERSION,
             O::MessageInterval { .. } => ids::MESSAGE_INTERVAL,
+            O::EstimatorStatus(_) => ids::ESTIMATOR_STATUS,
+            O::HilStateQuaternion(_) => ids::HIL_STATE_QUATERNION,
             O::SetPositionTargetLocalNed { .. } => ids::SET_POSITION_TARGET_LOCAL_NED,
             O::SetAttitudeTarget { .. } => ids::SET_ATTITUDE_TARGET,
             O::CommandLong { .. } => ids::COMMAND_LONG,
@@ -302,6 +307,40 @@ impl Encoder {
             O::ExtendedSysState { landed_state } => {
                 w = Wr::new(2);
                 w.u8(1, *landed_state as u8);
+            }
+            O::EstimatorStatus(e) => {
+                w = Wr::new(42);
+                w.u64(0, e.time_usec)
+                    .f32(8, f(e.vel_ratio))
+                    .f32(12, f(e.pos_horiz_ratio))
+                    .f32(16, f(e.pos_vert_ratio))
+                    .f32(20, f(e.mag_ratio))
+                    .f32(24, f(e.hagl_ratio))
+                    .f32(28, f(e.tas_ratio))
+                    .f32(32, f(e.pos_horiz_accuracy))
+                    .f32(36, f(e.pos_vert_accuracy))
+                    .u16(40, e.flags);
+            }
+            O::HilStateQuaternion(h) => {
+                w = Wr::new(64);
+                w.u64(0, h.time_usec);
+                for k in 0..4 {
+                    w.f32(8 + 4 * k, f(h.q_nb[k]));
+                }
+                for k in 0..3 {
+                    w.f32(24 + 4 * k, f(h.w_b[k]));
+                }
+                w.i32(36, (h.lat_deg * 1e7).round() as i32)
+                    .i32(40, (h.lon_deg * 1e7).round() as i32)
+                    .i32(44, (h.alt_m * 1e3).round() as i32);
+                let sat16 = |v: f64| v.round().clamp(-32768.0, 32767.0) as i16;
+                for k in 0..3 {
+                    w.i16(48 + 2 * k, sat16(h.v_n[k] * 100.0));
+                    // mG: 1 g = 9.80665 m/s^2.
+                    w.i16(58 + 2 * k, sat16(h.acc_b[k] / 9.80665 * 1000.0));
+                }
+                let speed = (h.v_n[0].hypot(h.v_n[1]) * 100.0).round().clamp(0.0, 65535.0) as u16;
+                w.u16(54, speed).u16(56, speed);
             }
             O::Attitude(a) => {
                 w = Wr::new(28);

@@ -6,7 +6,7 @@ use super::ids;
 use super::inbound::{attitude_fields, param_id, position_target};
 use crate::types::{
     ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    CommandAck, FlightMode, GlobalPosition, GpsRaw, HeartbeatInfo, HomePosition, LandedState, LocalPosition,
+    CommandAck, EstimatorStatusMsg, FlightMode, GlobalPosition, HilStateQuaternion, GpsRaw, HeartbeatInfo, HomePosition, LandedState, LocalPosition,
     ParamValue, PositionTarget, SetpointFrame, Severity, StatusText, SysStatus, SystemStatus, VfrHud,
 };
 
@@ -40,6 +40,8 @@ pub enum TelemetryMsg {
     Timesync { tc1: i64, ts1: i64 },
     AutopilotVersion(AutopilotVersion),
     MessageInterval { message_id: u16, interval_us: i32 },
+    EstimatorStatus(EstimatorStatusMsg),
+    HilStateQuaternion(HilStateQuaternion),
 }
 
 fn hb(r: &super::frame::Rd<'_>) -> HeartbeatInfo {
@@ -83,6 +85,28 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
                 battery_remaining_pct: r.i8(30),
             })
         }
+        ids::ESTIMATOR_STATUS => T::EstimatorStatus(EstimatorStatusMsg {
+            time_usec: r.u64(0),
+            vel_ratio: f64::from(r.f32(8)),
+            pos_horiz_ratio: f64::from(r.f32(12)),
+            pos_vert_ratio: f64::from(r.f32(16)),
+            mag_ratio: f64::from(r.f32(20)),
+            hagl_ratio: f64::from(r.f32(24)),
+            tas_ratio: f64::from(r.f32(28)),
+            pos_horiz_accuracy: f64::from(r.f32(32)),
+            pos_vert_accuracy: f64::from(r.f32(36)),
+            flags: r.u16(40),
+        }),
+        ids::HIL_STATE_QUATERNION => T::HilStateQuaternion(HilStateQuaternion {
+            time_usec: r.u64(0),
+            q_nb: [r.f32(8), r.f32(12), r.f32(16), r.f32(20)].map(f64::from),
+            w_b: f3(&r, 24),
+            lat_deg: f64::from(r.i32(36)) * 1e-7,
+            lon_deg: f64::from(r.i32(40)) * 1e-7,
+            alt_m: f64::from(r.i32(44)) * 1e-3,
+            v_n: [r.i16(48), r.i16(50), r.i16(52)].map(|v| f64::from(v) / 100.0),
+            acc_b: [r.i16(58), r.i16(60), r.i16(62)].map(|v| f64::from(v) * 9.80665e-3),
+        }),
         ids::EXTENDED_SYS_STATE => T::ExtendedSysState { landed_state: LandedState::from_u8(r.u8(1)) },
         ids::ATTITUDE => T::Attitude(AttitudeEuler { time_boot_ms: r.u32(0), euler: f3(&r, 4), w_b: f3(&r, 16) }),
         ids::ATTITUDE_QUATERNION => T::AttitudeQuaternion(AttitudeQuaternion {

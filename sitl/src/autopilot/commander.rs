@@ -114,6 +114,8 @@ enum FailsafeCause {
     OffboardLost,
     GcsLost,
     Geofence,
+    /// The estimator diverged or lost position aiding (EKF2_NOAID_TOUT).
+    Estimator,
 }
 
 impl FailsafeCause {
@@ -122,6 +124,7 @@ impl FailsafeCause {
             FailsafeCause::OffboardLost => "offboard lost",
             FailsafeCause::GcsLost => "GCS lost",
             FailsafeCause::Geofence => "geofence",
+            FailsafeCause::Estimator => "no valid local position",
         }
     }
 }
@@ -835,6 +838,16 @@ impl Commander {
         if self.armed {
             self.failsafe_cause = Some(cause);
         }
+    }
+
+    /// The estimator cannot give a position any more (diverged, or no position fused within
+    /// EKF2_NOAID_TOUT): as PX4 without a local position, land where the vehicle is, announced.
+    /// Only while armed and in the air; once per loss (the caller tracks the transition).
+    pub fn estimator_failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig, why: &str) {
+        if !self.armed || self.landed() {
+            return;
+        }
+        self.failsafe(now, nav, cfg, FailsafeCause::Estimator, FailsafeAction::Land, &format!("land ({why})"));
     }
 
     /// COM_OBL_LAND_T: a failsafe hold that nobody ended (no new OFFBOARD, no mode command)

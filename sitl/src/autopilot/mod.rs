@@ -26,7 +26,7 @@ pub use commander::{
     euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
     MAV_TYPE_GCS,
 };
-pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
+pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PosFigures, SensorConfig};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
 use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};
@@ -64,6 +64,8 @@ pub struct Autopilot {
     params: ParamTable,
     links: Vec<RateScheduler>,
     extra_events: Vec<Event>,
+    /// The estimator was reported failed and the failsafe raised (cleared when it recovers).
+    estimator_failed: bool,
 }
 
 impl Autopilot {
@@ -74,6 +76,7 @@ impl Autopilot {
             params: ParamTable::new(config),
             links: (0..n_links).map(|_| RateScheduler::new(now)).collect(),
             extra_events: Vec::new(),
+            estimator_failed: false,
         }
     }
 
@@ -225,6 +228,24 @@ impl Autopilot {
     pub fn update(&mut self, now: f64, nav: &NavInput) -> Target {
         let ap = &self.params.config().ap;
         self.commander.update(now, nav, ap)
+    }
+
+    /// The estimator's verdict after a step (`None`: fine). A failure raises the land failsafe
+    /// once; a recovery is announced and re-arms the check.
+    pub fn on_estimator(&mut self, now: f64, failure: Option<&str>, nav: &NavInput) {
+        match (failure, self.estimator_failed) {
+            (Some(why), false) => {
+                self.estimator_failed = true;
+                self.commander_say(Severity::Critical, format!("Estimator: {why}"));
+                let ap = self.params.config().ap.clone();
+                self.commander.estimator_failsafe(now, nav, &ap, why);
+            }
+            (None, true) => {
+                self.estimator_failed = false;
+                self.commander_say(Severity::Notice, "Estimator: position valid again".to_string());
+            }
+            _ => {}
+        }
     }
 
     /// STATUSTEXT events since the last call.

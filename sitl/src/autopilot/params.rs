@@ -4,7 +4,7 @@
 //! The table is static (same names, order and count for the life of the process), which is what
 //! the PARAM protocol needs (MAVLINK_CLIENTS.md §9.1: the set must not change after it was read).
 
-use crate::core::{SmcGains, SmcLaw, VehicleParams, Wind};
+use crate::core::{EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, VehicleParams, Wind};
 use proto::types::{ParamType, ParamValue};
 use std::fmt;
 
@@ -165,6 +165,119 @@ pub struct Config {
     pub gains: SmcGains,
     pub wind: Wind,
     pub ap: ApConfig,
+    pub sensors: SensorConfig,
+}
+
+/// Figures of one position source (SIM_EV_* or SIM_GPS_*).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PosFigures {
+    pub rate_hz: f64,
+    pub noise_h: f64,
+    pub noise_v: f64,
+    pub vel_noise: f64,
+    pub delay_s: f64,
+}
+
+impl PosFigures {
+    fn of(s: &SensorParams) -> PosFigures {
+        PosFigures { rate_hz: s.pos_rate_hz, noise_h: s.pos_noise_h, noise_v: s.pos_noise_v, vel_noise: s.vel_noise, delay_s: s.pos_delay_s }
+    }
+}
+
+/// What each vehicle senses and how its estimator is tuned (docs/sensors.md). The profile picks
+/// the position source; the IMU, magnetometer and barometer figures are shared.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorConfig {
+    /// SIM_SENS_PROF: 0 ideal (truth, no estimator), 1 vision, 2 gnss.
+    pub profile: Profile,
+    /// SIM_SENS_SEED: vehicle i draws its noise from seed + i.
+    pub seed: u64,
+    /// IMU, magnetometer and barometer figures (its position fields are unused).
+    pub base: SensorParams,
+    pub ev: PosFigures,
+    pub gps: PosFigures,
+    /// EKF2_PREDICT_US (s).
+    pub predict_s: f64,
+    /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter compensates.
+    pub ev_delay_s: f64,
+    pub gps_delay_s: f64,
+    /// EKF2_EVP_GATE, EKF2_GPS_P_GATE, EKF2_GPS_V_GATE, EKF2_MAG_GATE (sigma).
+    pub ev_gate: f64,
+    pub gps_p_gate: f64,
+    pub gps_v_gate: f64,
+    pub mag_gate: f64,
+    /// EKF2_NOAID_TOUT (s).
+    pub noaid_tout_s: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        let v = SensorParams::for_profile(Profile::Vision);
+        let g = SensorParams::for_profile(Profile::Gnss);
+        SensorConfig {
+            profile: Profile::Ideal,
+            seed: 0,
+            ev: PosFigures::of(&v),
+            gps: PosFigures::of(&g),
+            base: v,
+            predict_s: 0.01,
+            ev_delay_s: SensorParams::for_profile(Profile::Vision).pos_delay_s,
+            gps_delay_s: g.pos_delay_s,
+            ev_gate: 5.0,
+            gps_p_gate: 5.0,
+            gps_v_gate: 5.0,
+            mag_gate: 3.0,
+            noaid_tout_s: 5.0,
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Sensor figures and estimator tuning of vehicle `index`; `None` for the ideal profile.
+    /// The filter's noise figures are derived from the SIM_* ones (a matched filter); delays and
+    /// gates are the EKF2_* parameters.
+    pub fn for_vehicle(&self, index: usize) -> Option<(SensorParams, EstimatorParams)> {
+        let f = match self.profile {
+            Profile::Ideal => return None,
+            Profile::Vision => self.ev,
+            Profile::Gnss => self.gps,
+        };
+        let s = SensorParams {
+            pos_source: if self.profile == Profile::Gnss { crate::core::PosSource::Gnss } else { crate::core::PosSource::Vision },
+            pos_rate_hz: f.rate_hz,
+            pos_noise_h: f.noise_h,
+            pos_noise_v: f.noise_v,
+            vel_noise: f.vel_noise,
+            pos_delay_s: f.delay_s,
+            seed: self.seed.wrapping_add(index as u64),
+            ..self.base.clone()
+        };
+        let mut e = EstimatorParams::matched(&s, self.predict_s);
+        if self.profile == Profile::Gnss {
+            e.pos_delay_s = self.gps_delay_s;
+            e.pos_gate = self.gps_p_gate;
+        } else {
+            e.pos_delay_s = self.ev_delay_s;
+            e.pos_gate = self.ev_gate;
+        }
+        e.vel_gate = self.gps_v_gate;
+        e.mag_gate = self.mag_gate;
+        e.noaid_tout_s = self.noaid_tout_s;
+        Some((s, e))
+    }
+
+    /// # Errors
+    /// The sensor or estimator figures the core refuses, as text.
+    pub fn validate(&self) -> Result<(), String> {
+        for p in [Profile::Vision, Profile::Gnss] {
+            let c = SensorConfig { profile: p, ..self.clone() };
+            if let Some((s, e)) = c.for_vehicle(0) {
+                s.validate().map_err(|e| e.to_string())?;
+                e.validate().map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Which part of [`Config`] a parameter lives in: tells the runtime what to re-apply.
@@ -174,6 +287,8 @@ pub enum ParamGroup {
     Vehicle,
     Gains,
     Wind,
+    /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*): re-applied by restarting them.
+    Sensors,
 }
 
 /// One entry of the table.
@@ -429,7 +544,87 @@ fn all_defs() -> Vec<ParamDef> {
             c.ap.gf_action = v as i32
         }),
     ]);
+    d.extend(sensor_defs());
     d
+}
+
+/// Sensors and estimator (appended: earlier indices stay what clients cached). Ranges keep
+/// every figure physical; cross-field checks are [`SensorConfig::validate`]'s.
+fn sensor_defs() -> Vec<ParamDef> {
+    macro_rules! sens {
+        ($name:expr, $min:expr, $max:expr, |$c:ident| $field:expr) => {
+            ParamDef {
+                name: $name,
+                ty: ParamType::Real32,
+                min: $min,
+                max: $max,
+                read_only: false,
+                group: ParamGroup::Sensors,
+                get: |$c: &Config| $field,
+                set: |$c: &mut Config, v: f64| $field = v,
+            }
+        };
+    }
+    macro_rules! ms {
+        ($name:expr, $max:expr, |$c:ident| $field:expr) => {
+            ParamDef {
+                name: $name,
+                ty: ParamType::Real32,
+                min: 0.0,
+                max: $max,
+                read_only: false,
+                group: ParamGroup::Sensors,
+                get: |$c: &Config| $field * 1e3,
+                set: |$c: &mut Config, v: f64| $field = v * 1e-3,
+            }
+        };
+    }
+    let int = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty: ParamType::Int32,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Sensors,
+        get,
+        set,
+    };
+    vec![
+        int("SIM_SENS_PROF", 0.0, 2.0, |c| match c.sensors.profile {
+            Profile::Ideal => 0.0,
+            Profile::Vision => 1.0,
+            Profile::Gnss => 2.0,
+        }, |c, v| {
+            c.sensors.profile = [Profile::Ideal, Profile::Vision, Profile::Gnss][v as usize]
+        }),
+        int("SIM_SENS_SEED", 0.0, f64::from(i32::MAX), |c| c.sensors.seed as f64, |c, v| c.sensors.seed = v as u64),
+        sens!("SIM_GYRO_NOISE", 0.0, 1.0, |c| c.sensors.base.gyro_noise),
+        sens!("SIM_GYRO_RW", 0.0, 1.0, |c| c.sensors.base.gyro_bias_rw),
+        sens!("SIM_GYRO_BIAS", 0.0, 1.0, |c| c.sensors.base.gyro_bias_on),
+        sens!("SIM_ACC_NOISE", 0.0, 10.0, |c| c.sensors.base.accel_noise),
+        sens!("SIM_ACC_RW", 0.0, 10.0, |c| c.sensors.base.accel_bias_rw),
+        sens!("SIM_ACC_BIAS", 0.0, 10.0, |c| c.sensors.base.accel_bias_on),
+        sens!("SIM_MAG_NOISE", 0.0, 1.0, |c| c.sensors.base.mag_noise),
+        sens!("SIM_BARO_NOISE", 0.0, 100.0, |c| c.sensors.base.baro_noise),
+        sens!("SIM_BARO_DRIFT", 0.0, 10.0, |c| c.sensors.base.baro_drift),
+        sens!("SIM_EV_RATE", 1.0, 1000.0, |c| c.sensors.ev.rate_hz),
+        sens!("SIM_EV_NOISE", 0.0, 10.0, |c| c.sensors.ev.noise_h),
+        sens!("SIM_EV_NOISE_V", 0.0, 10.0, |c| c.sensors.ev.noise_v),
+        ms!("SIM_EV_DELAY", 500.0, |c| c.sensors.ev.delay_s),
+        sens!("SIM_GPS_RATE", 1.0, 1000.0, |c| c.sensors.gps.rate_hz),
+        sens!("SIM_GPS_NOISE_H", 0.0, 100.0, |c| c.sensors.gps.noise_h),
+        sens!("SIM_GPS_NOISE_V", 0.0, 100.0, |c| c.sensors.gps.noise_v),
+        sens!("SIM_GPS_VNOISE", 0.0, 10.0, |c| c.sensors.gps.vel_noise),
+        ms!("SIM_GPS_DELAY", 500.0, |c| c.sensors.gps.delay_s),
+        int("EKF2_PREDICT_US", 1000.0, 50_000.0, |c| (c.sensors.predict_s * 1e6).round(), |c, v| c.sensors.predict_s = v * 1e-6),
+        ms!("EKF2_EV_DELAY", 500.0, |c| c.sensors.ev_delay_s),
+        ms!("EKF2_GPS_DELAY", 500.0, |c| c.sensors.gps_delay_s),
+        sens!("EKF2_EVP_GATE", 1.0, 100.0, |c| c.sensors.ev_gate),
+        sens!("EKF2_GPS_P_GATE", 1.0, 100.0, |c| c.sensors.gps_p_gate),
+        sens!("EKF2_GPS_V_GATE", 1.0, 100.0, |c| c.sensors.gps_v_gate),
+        sens!("EKF2_MAG_GATE", 1.0, 100.0, |c| c.sensors.mag_gate),
+        int("EKF2_NOAID_TOUT", 500_000.0, 1e9, |c| (c.sensors.noaid_tout_s * 1e6).round(), |c, v| c.sensors.noaid_tout_s = v * 1e-6),
+    ]
 }
 
 /// The parameter table over a [`Config`]. Index order is the order of [`ParamTable::defs`].
@@ -537,6 +732,7 @@ impl ParamTable {
         c.gains.validate().map_err(|e| e.to_string())?;
         c.wind.validate().map_err(|e| e.to_string())?;
         c.ap.validate()?;
+        c.sensors.validate()?;
         Ok(())
     }
 }

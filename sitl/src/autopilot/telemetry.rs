@@ -18,10 +18,14 @@ pub enum Stream {
     ServoOutputRaw,
     PositionTargetLocalNed,
     AttitudeTarget,
+    /// Innovation test ratios and health of the onboard estimator.
+    EstimatorStatus,
+    /// The simulator's truth (off by default; enable with SET_MESSAGE_INTERVAL 115).
+    HilStateQuaternion,
 }
 
 impl Stream {
-    pub const ALL: [Stream; 15] = [
+    pub const ALL: [Stream; 17] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::ExtendedSysState,
@@ -37,6 +41,8 @@ impl Stream {
         Stream::ServoOutputRaw,
         Stream::PositionTargetLocalNed,
         Stream::AttitudeTarget,
+        Stream::EstimatorStatus,
+        Stream::HilStateQuaternion,
     ];
 
     /// MAVLink message id (common.xml).
@@ -57,6 +63,8 @@ impl Stream {
             Stream::ServoOutputRaw => 36,
             Stream::PositionTargetLocalNed => 85,
             Stream::AttitudeTarget => 83,
+            Stream::EstimatorStatus => 230,
+            Stream::HilStateQuaternion => 115,
         }
     }
 
@@ -65,7 +73,7 @@ impl Stream {
     }
 
     /// Default rate (Hz) on every link; PX4-like, with the 50 Hz position/attitude the swarm
-    /// controller needs.
+    /// controller needs. 0 = off until a SET_MESSAGE_INTERVAL asks for it.
     pub fn default_rate_hz(self) -> f64 {
         match self {
             Stream::Heartbeat => 1.0,
@@ -83,7 +91,15 @@ impl Stream {
             Stream::ServoOutputRaw => 10.0,
             Stream::PositionTargetLocalNed => 10.0,
             Stream::AttitudeTarget => 10.0,
+            Stream::EstimatorStatus => 1.0,
+            Stream::HilStateQuaternion => 0.0,
         }
+    }
+
+    /// The default interval (s), `None` for a stream off by default.
+    pub fn default_interval_s(self) -> Option<f64> {
+        let hz = self.default_rate_hz();
+        (hz > 0.0).then(|| 1.0 / hz)
     }
 
     fn index(self) -> usize {
@@ -129,8 +145,9 @@ impl RateScheduler {
     pub fn new(now: f64) -> Self {
         let mut s = RateScheduler { interval_s: [None; N], next_due: [now; N], next_any: now };
         for st in Stream::ALL {
-            s.interval_s[st.index()] = Some(1.0 / st.default_rate_hz());
+            s.interval_s[st.index()] = st.default_interval_s();
         }
+        s.recompute_next_any();
         s
     }
 
@@ -148,7 +165,7 @@ impl RateScheduler {
         let i = st.index();
         self.interval_s[i] = match interval_us {
             -1 => None,
-            0 => Some(1.0 / st.default_rate_hz()),
+            0 => st.default_interval_s(),
             us if us > 0 => Some(us as f64 * 1e-6),
             us => return Err(IntervalError::BadInterval(us)),
         };

@@ -1,6 +1,7 @@
 //! Single-thread throughput benchmark of the full vehicle step (SMC, allocation, actuators,
 //! RK4, ground contact) over a fleet stepped together. Not pure: it reads the clock.
 
+use super::sensors::Profile;
 use super::smc::Setpoint;
 use super::vehicle::Vehicle;
 use super::{SmcGains, VehicleParams, DEFAULT_DT};
@@ -42,6 +43,12 @@ fn median(v: &mut [f64]) -> f64 {
 /// chasing a setpoint 0.5 m away (so the SMC, allocation and actuators do real work). Fleet and
 /// setpoints are built before timing; the timed loop allocates nothing.
 pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
+    run_profile(vehicles, steps, repeats, Profile::Ideal)
+}
+
+/// [`run`] with every vehicle flying on the sensors and estimator of `profile` (vehicle i
+/// seeded with i), so the cost of the realism is the difference to `Profile::Ideal`.
+pub fn run_profile(vehicles: usize, steps: usize, repeats: usize, profile: Profile) -> BenchReport {
     let vehicles = vehicles.max(1);
     let steps = steps.max(1);
     let repeats = repeats.max(1);
@@ -52,8 +59,10 @@ pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
         let mut fleet: Vec<Vehicle> = (0..vehicles)
             .map(|i| {
                 let p = [2.0 * (i % 100) as f64, 2.0 * (i / 100) as f64, -2.0];
-                Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
-                    .expect("default parameters are valid")
+                let mut v = Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
+                    .expect("default parameters are valid");
+                v.set_profile(profile, i as u64).expect("profile defaults are valid");
+                v
             })
             .collect();
         let sps: Vec<Setpoint> = fleet

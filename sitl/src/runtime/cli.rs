@@ -126,6 +126,13 @@ pub struct RunArgs {
     /// Seed of the injected-fault random streams (SIM_LINK_SEED); vehicle i uses seed + i.
     #[arg(long = "fault-seed")]
     pub fault_seed: Option<u32>,
+    /// What every vehicle senses and flies on (PARAM SIM_SENS_PROF): `ideal` = the true state,
+    /// no noise (default); `vision` = IMU, magnetometer, barometer and motion-capture position
+    /// (50 Hz, 1 mm, 20 ms) fused by the onboard EKF; `gnss` = the same with GNSS (10 Hz, 0.5 m,
+    /// 150 ms). Telemetry then reports the estimate; the truth is HIL_STATE_QUATERNION (off by
+    /// default). Figures: docs/sensors.md.
+    #[arg(long, value_parser = ["ideal", "vision", "gnss"])]
+    pub profile: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -139,6 +146,10 @@ pub struct BenchArgs {
     /// Repeats (the median is reported).
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
+    /// Sensor profiles to time, comma separated (`ideal`, `vision`, `gnss`): the cost of the
+    /// sensors and the estimator per step.
+    #[arg(long, default_value = "ideal,vision")]
+    pub profile: String,
 }
 
 #[derive(Debug, Args)]
@@ -155,6 +166,9 @@ pub struct BenchFleetArgs {
     /// First port of the bench's sockets (vehicles bind PORT.., receivers PORT+2N..).
     #[arg(long = "port-base", default_value_t = 30000)]
     pub port_base: u16,
+    /// Sensor profile of every vehicle (`ideal`, `vision`, `gnss`).
+    #[arg(long, default_value = "ideal", value_parser = ["ideal", "vision", "gnss"])]
+    pub profile: String,
 }
 
 /// Validated settings of a fleet run.
@@ -307,6 +321,9 @@ impl RunArgs {
             config = load_params_file(p, config)?;
         }
         config = self.apply_fault_flags(config)?;
+        if let Some(p) = &self.profile {
+            config.sensors.profile = crate::core::Profile::parse(p).ok_or_else(|| err(format!("--profile {p}: expected ideal, vision or gnss")))?;
+        }
         let signing = match &self.signing_key {
             Some(p) => Some((
                 proto::SigningKey::from_file(p).map_err(|e| err(format!("--signing-key: {e}")))?,

@@ -493,13 +493,24 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
     };
     // The cpu columns count only the thread's on-CPU time (Linux schedstat): on a shared machine
     // they are the per-core figure, the wall-clock ones include time spent descheduled.
-    println!("vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
-    for n in counts {
-        let r = crate::core::bench::run(n, b.steps.max(1), b.repeats.max(1));
+    let mut profiles = Vec::new();
+    for p in b.profile.split(',') {
+        match crate::core::Profile::parse(p.trim()) {
+            Some(p) => profiles.push(p),
+            None => {
+                eprintln!("sitl bench: --profile {p}: expected ideal, vision or gnss");
+                return Ok(ExitCode::from(2));
+            }
+        }
+    }
+    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
+    for (profile, n) in profiles.iter().flat_map(|p| counts.iter().map(move |n| (*p, *n))) {
+        let r = crate::core::bench::run_profile(n, b.steps.max(1), b.repeats.max(1), profile);
         // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
         println!(
-            "{:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
+            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
+            profile.name(),
             r.vehicles,
             r.steps,
             b.repeats.max(1),
@@ -584,6 +595,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             gcs_latency: None,
             gcs_jitter: None,
             fault_seed: None,
+            profile: Some(b.profile.clone()),
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;

@@ -8,7 +8,8 @@ use crate::autopilot::{
 };
 use crate::core::Vehicle;
 use proto::types::{
-    sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    estimator_flags, sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    EstimatorStatusMsg, HilStateQuaternion,
     GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
     Target as MavTarget, VehicleHeartbeat, VfrHud,
 };
@@ -51,8 +52,9 @@ pub struct Slot {
     pub unix_start_us: u64,
 }
 
+/// What the autopilot navigates on: the estimate (the truth with the `ideal` profile).
 fn nav_of(v: &Vehicle) -> NavInput {
-    let s = v.state();
+    let s = v.measured();
     NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
 }
 
@@ -84,6 +86,7 @@ impl Slot {
         let vehicle = Vehicle::new(config.vehicle.clone(), config.gains.clone(), spawn, 0.0)?;
         let mut vehicle = vehicle;
         vehicle.set_wind(config.wind.clone());
+        apply_sensors(&mut vehicle, &config.sensors, index)?;
         let nav = nav_of(&vehicle);
         let (lat, lon) = geodetic(origin, spawn);
         let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
@@ -322,6 +325,9 @@ impl Slot {
                 let _ = self.vehicle.set_gains(c.gains);
             }
             ParamGroup::Wind => self.vehicle.set_wind(c.wind),
+            ParamGroup::Sensors => {
+                let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
+            }
             ParamGroup::Autopilot => {}
         }
     }
@@ -347,6 +353,17 @@ impl Slot {
         self.sync_armed();
         self.vehicle.step(dt, &target);
         let t1 = t + dt;
+        if let Some(st) = self.vehicle.estimator_status() {
+            let failure = if !st.healthy {
+                Some("estimate diverged")
+            } else if !st.pos_aided {
+                Some("position aiding lost")
+            } else {
+                None
+            };
+            let nav = nav_of(&self.vehicle);
+            self.ap.on_estimator(t1, failure, &nav);
+        }
         let current = if self.vehicle.armed() { 10.0 } else { 0.3 };
         self.consumed_mah += current * dt / 3.6;
         self.flush_events(t1, now);
@@ -412,9 +429,10 @@ impl Slot {
         }
     }
 
-    /// Builds telemetry message `s` at sim time `t`.
+    /// Builds telemetry message `s` at sim time `t`. Position, velocity and attitude are the
+    /// estimate (as PX4 reports EKF2's); HIL_STATE_QUATERNION is the truth.
     pub fn build(&self, s: Stream, t: f64) -> Outbound {
-        let st = self.vehicle.state();
+        let st = self.vehicle.measured();
         let c = self.ap.commander();
         let (lat, lon) = geodetic(self.origin, st.p_n);
         let alt = self.origin[2] - st.p_n[2];
@@ -454,7 +472,7 @@ impl Slot {
             Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
             Stream::AttitudeQuaternion => Outbound::AttitudeQuaternion(AttitudeQuaternion {
                 time_boot_ms: ms(t),
-                q_nb: self.vehicle.quaternion(),
+                q_nb: self.vehicle.measured_quaternion(),
                 w_b: st.w_b,
             }),
             Stream::LocalPositionNed => {
@@ -531,6 +549,25 @@ impl Slot {
                     },
                 }
             }
+            Stream::EstimatorStatus => Outbound::EstimatorStatus(self.estimator_status_msg(t)),
+            Stream::HilStateQuaternion => {
+                let tr = self.vehicle.state();
+                let (lat, lon) = geodetic(self.origin, tr.p_n);
+                let q = self.vehicle.quaternion();
+                let r = crate::core::model::rotation_be_quat(&q);
+                let g = self.ap.config().vehicle.gravity;
+                let acc_b = crate::core::model::mat_t_vec(&r, [tr.a_n[0], tr.a_n[1], tr.a_n[2] - g]);
+                Outbound::HilStateQuaternion(HilStateQuaternion {
+                    time_usec: us(t),
+                    q_nb: q,
+                    w_b: tr.w_b,
+                    lat_deg: lat,
+                    lon_deg: lon,
+                    alt_m: self.origin[2] - tr.p_n[2],
+                    v_n: tr.v_n,
+                    acc_b,
+                })
+            }
             Stream::AttitudeTarget => {
                 let tg = c.target();
                 let v = &self.ap.config().vehicle;
@@ -549,6 +586,32 @@ impl Slot {
                 }
             }
         }
+    }
+
+    /// ESTIMATOR_STATUS: the `ideal` profile reports a perfect estimate (every solution flag,
+    /// ratios 0, accuracy 0).
+    fn estimator_status_msg(&self, t: f64) -> EstimatorStatusMsg {
+        use estimator_flags as f;
+        let all = f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::POS_HORIZ_REL | f::POS_HORIZ_ABS | f::POS_VERT_ABS;
+        let mut m = EstimatorStatusMsg { time_usec: us(t), flags: all, ..EstimatorStatusMsg::default() };
+        if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
+            let (sp, _) = est.sigmas();
+            m.pos_horiz_ratio = st.pos_test_ratio;
+            m.pos_vert_ratio = st.pos_test_ratio;
+            m.vel_ratio = st.vel_test_ratio;
+            m.mag_ratio = st.mag_test_ratio;
+            m.pos_horiz_accuracy = sp[0].hypot(sp[1]);
+            m.pos_vert_accuracy = sp[2];
+            m.flags = if !st.healthy {
+                f::ACCEL_ERROR
+            } else if st.pos_aided {
+                all
+            } else {
+                // Dead reckoning: attitude and velocity only (PX4 sets CONST_POS_MODE then).
+                f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::CONST_POS_MODE
+            };
+        }
+        m
     }
 
     fn battery_v(&self) -> f64 {
@@ -591,6 +654,14 @@ fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
 }
 
 /// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
+/// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`).
+fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+    match c.for_vehicle(index) {
+        Some((s, e)) => v.set_onboard(c.profile, s, e),
+        None => v.set_profile(crate::core::Profile::Ideal, 0),
+    }
+}
+
 pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
     let lat0 = origin[0].to_radians();
     let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();
