@@ -183,10 +183,10 @@ fn delay_compensation_100_ms_latency_lag_under_10_ms() {
     let (lag, err) = circle_lag(0.1);
     let (naive, naive_err) = circle_lag(0.0);
     println!(
-        "100 ms position latency, 1 m/s circle: estimate lags truth by {:.1} ms (RMS error {:.4} m) with EKF2_EV_DELAY = 100 ms; {:.1} ms (RMS {:.4} m) with EKF2_EV_DELAY = 0",
+        "100 ms position latency, 1 m/s circle: estimate lags truth by {:.1} ms (RMS error {:.4} m) with EKF2_EV_DELAY = 100 ms; with EKF2_EV_DELAY = 0 the best alignment is {} (RMS {:.4} m: stale fixes fail the gate, the estimate dead-reckons and is reset)",
         lag * 1e3,
         err,
-        naive * 1e3,
+        if naive >= 0.3995 { ">= 400 ms (none in the search range)".to_string() } else { format!("{:.1} ms", naive * 1e3) },
         naive_err
     );
     assert!(lag.abs() < 0.010, "compensated lag {lag} s");

@@ -209,6 +209,10 @@ pub struct EstimatorStatus {
     pub mag_rejected: u64,
     /// A position was fused within EKF2_NOAID_TOUT.
     pub pos_aided: bool,
+    /// Position resets to the measurement after [`POS_RESET_TIMEOUT_S`] of rejections.
+    pub pos_resets: u64,
+    /// Start of the current run of rejected position fixes (NaN while they are accepted).
+    pub rejecting_since: f64,
     /// Every state and covariance entry finite, the covariance's diagonal positive and bounded.
     pub healthy: bool,
 }
@@ -285,6 +289,9 @@ pub struct Estimator {
     status: EstimatorStatus,
 }
 
+/// Position fixes rejected by the gate for this long reset the position to the fix (s).
+pub const POS_RESET_TIMEOUT_S: f64 = 1.0;
+
 /// Covariance entries beyond this are taken as divergence (m^2, (m/s)^2, rad^2 ...).
 const P_MAX: f64 = 1e6;
 
@@ -325,7 +332,13 @@ impl Estimator {
             obs: VecDeque::with_capacity(64),
             out: x,
             rate_b: [0.0; 3],
-            status: EstimatorStatus { last_pos_fused_t: f64::NAN, healthy: true, pos_aided: true, ..Default::default() },
+            status: EstimatorStatus {
+                last_pos_fused_t: f64::NAN,
+                rejecting_since: f64::NAN,
+                healthy: true,
+                pos_aided: true,
+                ..Default::default()
+            },
             cfg,
         })
     }
@@ -542,14 +555,28 @@ impl Estimator {
         let c = self.cfg.clone();
         let mut worst: f64 = 0.0;
         let mut any = false;
+        let mut all = true;
+        let mut innov = [0.0; 3];
         for i in 0..3 {
             let pred = self.x.p_n[i] + self.x.v_n[i] * tau;
+            innov[i] = m.p_n[i] - pred;
             let sig = if i == 2 { c.pos_noise_v } else { c.pos_noise_h };
             let (ratio, ok) = self.fuse_scalar(&[(IP + i, 1.0), (IV + i, tau)], m.p_n[i] - pred, sig * sig, c.pos_gate, &mut dx);
             worst = worst.max(ratio);
             any |= ok;
+            all &= ok;
         }
         self.status.pos_test_ratio = worst;
+        if all {
+            self.status.rejecting_since = f64::NAN;
+        } else if self.status.rejecting_since.is_nan() {
+            self.status.rejecting_since = t_meas;
+        } else if t_meas - self.status.rejecting_since >= POS_RESET_TIMEOUT_S {
+            // As EKF2 after a persistent innovation-gate failure: take the measurement, with
+            // its own uncertainty, and forget the position's correlations.
+            self.reset_position(m, &innov);
+            return;
+        }
         if let Some(v) = m.v_n {
             let mut wv: f64 = 0.0;
             for i in 0..3 {
@@ -597,6 +624,24 @@ impl Estimator {
             self.status.mag_rejected += 1;
         }
         self.inject(&dx);
+    }
+
+    fn reset_position(&mut self, m: &PosSample, innov: &[f64; 3]) {
+        let c = &self.cfg;
+        for i in 0..3 {
+            self.x.p_n[i] += innov[i];
+            if let Some(v) = m.v_n {
+                self.x.v_n[i] = v[i];
+            }
+            for j in 0..NX {
+                self.p[IP + i][j] = 0.0;
+                self.p[j][IP + i] = 0.0;
+            }
+            let s = if i == 2 { c.pos_noise_v } else { c.pos_noise_h };
+            self.p[IP + i][IP + i] = s * s;
+        }
+        self.status.pos_resets += 1;
+        self.status.rejecting_since = f64::NAN;
     }
 
     /// Adds the error estimate to the nominal state (and resets it to zero).

@@ -51,7 +51,7 @@ pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind}
 pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 pub use sensors::{PosSource, Profile, SensorParams, Sensors};
 pub use smc::Setpoint;
-pub use vehicle::{Vehicle, VehicleState};
+pub use vehicle::{ActuatorFaults, Vehicle, VehicleState};
 
 /// The default physics step (1 kHz).
 pub const DEFAULT_DT: f64 = 1e-3;

@@ -124,6 +124,8 @@ pub struct Vehicle {
     noise_active: bool,
     /// Sensors + estimator in the loop (profile other than `ideal`).
     onboard_active: bool,
+    /// Actuator faults injected ([`Vehicle::set_actuator_faults`]).
+    faults_active: bool,
     literal_fallback: bool,
     // Cold: configuration and optional models, boxed so the fleet's stride stays small.
     cold: Box<Cold>,
@@ -144,6 +146,34 @@ struct Cold {
     /// The estimated attitude, with a sensor profile.
     measured_q: model::Quat,
     onboard: Option<Onboard>,
+    faults: ActuatorFaults,
+}
+
+/// Injected actuator faults, in force from `from_t` (sim s) on. The autopilot is not told: the
+/// SMC meets them as a disturbance, as an undetected fault on a real vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorFaults {
+    /// Per-rotor effectiveness in (0, 1]: thrust and drag torque are eta k omega^2.
+    pub rotor_eff: [f64; 3],
+    /// A tilt servo stuck at this angle (rad), or free.
+    pub tilt_stuck: [Option<f64>; 3],
+    pub from_t: f64,
+    /// The autopilot learns the effectiveness this long after the fault (a failure detector's
+    /// latency) and the allocation then asks rotor i for Omega_i / eta_i (speed / sqrt(eta_i)),
+    /// which restores the wrench while within the speed limit. `None`: never told.
+    pub detected_after_s: Option<f64>,
+}
+
+impl Default for ActuatorFaults {
+    fn default() -> Self {
+        ActuatorFaults { rotor_eff: [1.0; 3], tilt_stuck: [None; 3], from_t: 0.0, detected_after_s: None }
+    }
+}
+
+impl ActuatorFaults {
+    fn is_active(&self) -> bool {
+        self.rotor_eff != [1.0; 3] || self.tilt_stuck.iter().any(Option::is_some)
+    }
 }
 
 /// The simulated sensors and the estimator that flies on them.
@@ -200,6 +230,7 @@ impl Vehicle {
                 measured: VehicleState::default(),
                 measured_q: q_nb,
                 onboard: None,
+                faults: ActuatorFaults::default(),
             }),
             wind_active: false,
             gains,
@@ -216,6 +247,7 @@ impl Vehicle {
             rejected_setpoints: 0,
             noise_active: false,
             onboard_active: false,
+            faults_active: false,
             ground_contact,
         };
         v.state.on_ground = ground_contact && p0_n[2] >= v.ground_z;
@@ -364,6 +396,39 @@ impl Vehicle {
         }
     }
 
+    /// Injects actuator faults (effectiveness loss, stuck tilt servos) from `f.from_t` on;
+    /// `ActuatorFaults::default()` clears them.
+    ///
+    /// # Errors
+    /// An effectiveness outside (0, 1] or a non-finite stuck angle; nothing changes.
+    pub fn set_actuator_faults(&mut self, f: ActuatorFaults) -> Result<(), ParamError> {
+        for e in f.rotor_eff {
+            if !(e.is_finite() && e > 0.0 && e <= 1.0) {
+                return Err(ParamError { field: "rotor_eff", value: e, reason: "must be in (0, 1]" });
+            }
+        }
+        for a in f.tilt_stuck.iter().flatten() {
+            if !(a.is_finite() && a.abs() <= self.cold.params.tilt_max) {
+                return Err(ParamError { field: "tilt_stuck", value: *a, reason: "must be finite and within the tilt limit" });
+            }
+        }
+        if !f.from_t.is_finite() {
+            return Err(ParamError { field: "from_t", value: f.from_t, reason: "must be finite" });
+        }
+        if let Some(d) = f.detected_after_s {
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(ParamError { field: "detected_after_s", value: d, reason: "must be finite and >= 0" });
+            }
+        }
+        self.cold.faults = f;
+        self.faults_active = f.is_active();
+        Ok(())
+    }
+
+    pub fn actuator_faults(&self) -> &ActuatorFaults {
+        &self.cold.faults
+    }
+
     fn nav_truth(&self) -> NavState {
         let s = &self.state;
         NavState { t: s.t, p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, gyro_bias: [0.0; 3], accel_bias: [0.0; 3] }
@@ -384,10 +449,10 @@ impl Vehicle {
     }
 
     /// Samples the sensors from the truth of the step just taken and runs the estimator.
-    fn sense_and_estimate(&mut self, dt: f64) {
+    fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
         let truth = {
             let s = &self.state;
-            Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n: s.a_n, q_nb: self.q_nb, w_b: s.w_b }
+            Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n, q_nb: self.q_nb, w_b: s.w_b }
         };
         let g = self.cold.params.gravity;
         let Some(o) = self.cold.onboard.as_mut() else { return };
@@ -627,6 +692,15 @@ impl Vehicle {
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
             allocate_parts(&self.plant.geometry, &self.limits, &out.u, &mut self.alloc);
+            if self.faults_active {
+                let f = &self.cold.faults;
+                if f.detected_after_s.is_some_and(|d| t0 >= f.from_t + d) {
+                    for i in 0..3 {
+                        let w = self.alloc.omega_cmd[i] / f.rotor_eff[i].sqrt();
+                        self.alloc.omega_cmd[i] = w.min(self.cold.params.omega_max);
+                    }
+                }
+            }
             ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
         } else {
             self.literal_fallback = false;
@@ -635,6 +709,25 @@ impl Vehicle {
         };
 
         let mut x = self.plant_state();
+        let mut cmd = cmd;
+        // A rotor at effectiveness eta gives eta k omega^2 of thrust and drag torque: exactly a
+        // rotor at sqrt(eta) omega. The motor lag is linear, so state and command are scaled
+        // into that equivalent rotor for the step and back after it.
+        let fault_scale = if self.faults_active && t0 >= self.cold.faults.from_t {
+            let f = self.cold.faults;
+            let s = f.rotor_eff.map(f64::sqrt);
+            for i in 0..3 {
+                x.omega[i] *= s[i];
+                cmd.omega[i] *= s[i];
+                if let Some(a) = f.tilt_stuck[i] {
+                    x.alpha[i] = a;
+                    cmd.alpha[i] = a;
+                }
+            }
+            Some((s, f.tilt_stuck))
+        } else {
+            None
+        };
         self.plant.actuators.apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
 
         let ext = if self.wind_active {
@@ -644,6 +737,14 @@ impl Vehicle {
         };
         let v_prev = x.v_n;
         let mut next = rk4_step(&x, &self.plant, &cmd, &ext, dt);
+        if let Some((s, stuck)) = fault_scale {
+            for i in 0..3 {
+                next.omega[i] /= s[i];
+                if let Some(a) = stuck[i] {
+                    next.alpha[i] = a;
+                }
+            }
+        }
 
         // Ground contact: a rigid, perfectly inelastic plane with sticking friction. Penetration
         // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
@@ -674,7 +775,9 @@ impl Vehicle {
             self.measure_noisy();
         }
         if self.onboard_active {
-            self.sense_and_estimate(dt);
+            // The accelerometer feels the touchdown: the velocity change over the step including
+            // the contact's (the published a_n is 0 at rest on the ground).
+            self.sense_and_estimate(dt, a_n);
         }
     }
 }
