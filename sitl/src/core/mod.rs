@@ -43,6 +43,7 @@ pub mod model;
 pub mod params;
 pub mod sensors;
 pub mod smc;
+pub mod turbulence;
 pub mod vehicle;
 
 pub use bench::BenchReport;
@@ -51,6 +52,7 @@ pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind}
 pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 pub use sensors::{PosSource, Profile, SensorParams, Sensors};
 pub use smc::Setpoint;
+pub use turbulence::{Dryden, Turbulence};
 pub use vehicle::{ActuatorFaults, Vehicle, VehicleState};
 
 /// The default physics step (1 kHz).

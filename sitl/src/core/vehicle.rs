@@ -11,6 +11,7 @@ use super::model::{
 use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
 use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
+use super::turbulence::{Dryden, Turbulence};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 
 /// Observable state after the last step (NED, body FRD, SI).
@@ -147,6 +148,7 @@ struct Cold {
     measured_q: model::Quat,
     onboard: Option<Onboard>,
     faults: ActuatorFaults,
+    turbulence: Option<Dryden>,
 }
 
 /// Injected actuator faults, in force from `from_t` (sim s) on. The autopilot is not told: the
@@ -231,6 +233,7 @@ impl Vehicle {
                 measured_q: q_nb,
                 onboard: None,
                 faults: ActuatorFaults::default(),
+                turbulence: None,
             }),
             wind_active: false,
             gains,
@@ -427,6 +430,32 @@ impl Vehicle {
 
     pub fn actuator_faults(&self) -> &ActuatorFaults {
         &self.cold.faults
+    }
+
+    /// Dryden turbulence on top of the wind from the next step on (W20 = 0 removes it). It acts
+    /// through the wind's drag coefficient (no force while that is 0).
+    ///
+    /// # Errors
+    /// As [`Turbulence::validate`]; the previous turbulence stays.
+    pub fn set_turbulence(&mut self, t: &Turbulence) -> Result<(), ParamError> {
+        let d = Dryden::new(t)?;
+        self.cold.turbulence = (t.w20 > 0.0).then_some(d);
+        Ok(())
+    }
+
+    pub fn turbulence(&self) -> Option<&Dryden> {
+        self.cold.turbulence.as_ref()
+    }
+
+    /// The plant's physical parameters differ from the nominal ones the SMC and the allocation
+    /// use (a heterogeneous fleet: mass, inertia, k_t, time constants drawn per vehicle).
+    ///
+    /// # Errors
+    /// Invalid parameters; nothing changes.
+    pub fn set_plant_params(&mut self, p: &VehicleParams) -> Result<(), ParamError> {
+        p.validate()?;
+        self.plant = PlantConsts::new(p, self.cold.mass_scale, self.cold.inertia_scale);
+        Ok(())
     }
 
     fn nav_truth(&self) -> NavState {
@@ -730,11 +759,24 @@ impl Vehicle {
         };
         self.plant.actuators.apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
 
-        let ext = if self.wind_active {
+        let mut ext = if self.wind_active {
             [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)]
         } else {
             [ExtForce::default(); 3]
         };
+        if self.wind_active {
+            if let Some(d) = self.cold.turbulence.as_mut() {
+                // One draw per step, held over the RK4 stages (the filters' bandwidth is far
+                // below 1 kHz).
+                let g = d.step(dt);
+                let c = self.cold.wind.drag_coeff;
+                for e in &mut ext {
+                    for i in 0..3 {
+                        e.base_n[i] += c * g[i];
+                    }
+                }
+            }
+        }
         let v_prev = x.v_n;
         let mut next = rk4_step(&x, &self.plant, &cmd, &ext, dt);
         if let Some((s, stuck)) = fault_scale {
