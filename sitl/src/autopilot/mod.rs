@@ -26,7 +26,7 @@ pub use commander::{
     euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
     MAV_TYPE_GCS,
 };
-pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PosFigures, SensorConfig};
+pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, FaultParams, PosFigures, SensorConfig};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
 use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};

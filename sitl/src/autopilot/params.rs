@@ -4,7 +4,7 @@
 //! The table is static (same names, order and count for the life of the process), which is what
 //! the PARAM protocol needs (MAVLINK_CLIENTS.md §9.1: the set must not change after it was read).
 
-use crate::core::{EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, VehicleParams, Wind};
+use crate::core::{ActuatorFaults, EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, Turbulence, VehicleParams, Wind};
 use proto::types::{ParamType, ParamValue};
 use std::fmt;
 
@@ -166,6 +166,40 @@ pub struct Config {
     pub wind: Wind,
     pub ap: ApConfig,
     pub sensors: SensorConfig,
+    /// WIND_TURB*: Dryden turbulence (acts through WIND_DRAG).
+    pub turbulence: Turbulence,
+    /// SIM_FAIL_* / SIM_MOTn_EFF / SIM_TILT_*: injected actuator faults.
+    pub faults: FaultParams,
+}
+
+/// Injected actuator faults as parameters (applied at SIM_FAIL_T sim seconds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultParams {
+    pub rotor_eff: [f64; 3],
+    /// 0 = none, 1..3 = the stuck tilt servo.
+    pub tilt_stuck: i32,
+    pub tilt_angle_rad: f64,
+    pub at_s: f64,
+    /// < 0: never reported to the allocation.
+    pub detect_s: f64,
+    /// SIM_POS_DROPOUT: the position source stops delivering (at once, not at SIM_FAIL_T).
+    pub pos_dropout: bool,
+}
+
+impl Default for FaultParams {
+    fn default() -> Self {
+        FaultParams { rotor_eff: [1.0; 3], tilt_stuck: 0, tilt_angle_rad: 0.0, at_s: 0.0, detect_s: -1.0, pos_dropout: false }
+    }
+}
+
+impl FaultParams {
+    pub fn to_faults(&self) -> ActuatorFaults {
+        let mut tilt_stuck = [None; 3];
+        if (1..=3).contains(&self.tilt_stuck) {
+            tilt_stuck[(self.tilt_stuck - 1) as usize] = Some(self.tilt_angle_rad);
+        }
+        ActuatorFaults { rotor_eff: self.rotor_eff, tilt_stuck, from_t: self.at_s, detected_after_s: (self.detect_s >= 0.0).then_some(self.detect_s) }
+    }
 }
 
 /// Figures of one position source (SIM_EV_* or SIM_GPS_*).
@@ -208,6 +242,9 @@ pub struct SensorConfig {
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s).
     pub noaid_tout_s: f64,
+    /// SIM_SPREAD: the plant's mass, inertia, k_t and time constants drawn per vehicle within
+    /// +- this fraction of nominal (uniform, seeded like the sensors); the SMC keeps nominal.
+    pub spread: f64,
 }
 
 impl Default for SensorConfig {
@@ -228,6 +265,7 @@ impl Default for SensorConfig {
             gps_v_gate: 5.0,
             mag_gate: 3.0,
             noaid_tout_s: 5.0,
+            spread: 0.0,
         }
     }
 }
@@ -287,8 +325,11 @@ pub enum ParamGroup {
     Vehicle,
     Gains,
     Wind,
-    /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*): re-applied by restarting them.
+    /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*, SIM_SPREAD): re-applied by
+    /// restarting them.
     Sensors,
+    /// Injected actuator faults (SIM_FAIL_*, SIM_MOTn_EFF, SIM_TILT_*).
+    Faults,
 }
 
 /// One entry of the table.
@@ -551,6 +592,7 @@ fn all_defs() -> Vec<ParamDef> {
 /// Sensors and estimator (appended: earlier indices stay what clients cached). Ranges keep
 /// every figure physical; cross-field checks are [`SensorConfig::validate`]'s.
 fn sensor_defs() -> Vec<ParamDef> {
+    let d: Vec<ParamDef>;
     macro_rules! sens {
         ($name:expr, $min:expr, $max:expr, |$c:ident| $field:expr) => {
             ParamDef {
@@ -589,7 +631,7 @@ fn sensor_defs() -> Vec<ParamDef> {
         get,
         set,
     };
-    vec![
+    d = vec![
         int("SIM_SENS_PROF", 0.0, 2.0, |c| match c.sensors.profile {
             Profile::Ideal => 0.0,
             Profile::Vision => 1.0,
@@ -624,7 +666,46 @@ fn sensor_defs() -> Vec<ParamDef> {
         sens!("EKF2_GPS_V_GATE", 1.0, 100.0, |c| c.sensors.gps_v_gate),
         sens!("EKF2_MAG_GATE", 1.0, 100.0, |c| c.sensors.mag_gate),
         int("EKF2_NOAID_TOUT", 500_000.0, 1e9, |c| (c.sensors.noaid_tout_s * 1e6).round(), |c, v| c.sensors.noaid_tout_s = v * 1e-6),
-    ]
+        sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
+    ];
+    let mut d = d;
+    let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty: ParamType::Real32,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Wind,
+        get,
+        set,
+    };
+    d.extend([
+        wind("WIND_TURB", 0.0, 50.0, |c| c.turbulence.w20, |c, v| c.turbulence.w20 = v),
+        wind("WIND_TURB_ALT", 0.1, 300.0, |c| c.turbulence.altitude_m, |c, v| c.turbulence.altitude_m = v),
+        wind("WIND_TURB_V", 0.1, 100.0, |c| c.turbulence.airspeed, |c, v| c.turbulence.airspeed = v),
+    ]);
+    let fault = |name, min, max, ty, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Faults,
+        get,
+        set,
+    };
+    let r = ParamType::Real32;
+    d.extend([
+        fault("SIM_MOT1_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[0], |c, v| c.faults.rotor_eff[0] = v),
+        fault("SIM_MOT2_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[1], |c, v| c.faults.rotor_eff[1] = v),
+        fault("SIM_MOT3_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[2], |c, v| c.faults.rotor_eff[2] = v),
+        fault("SIM_TILT_STUCK", 0.0, 3.0, ParamType::Int32, |c| f64::from(c.faults.tilt_stuck), |c, v| c.faults.tilt_stuck = v as i32),
+        fault("SIM_TILT_ANGLE", -89.0, 89.0, r, |c| c.faults.tilt_angle_rad.to_degrees(), |c, v| c.faults.tilt_angle_rad = v.to_radians()),
+        fault("SIM_FAIL_T", 0.0, 1e6, r, |c| c.faults.at_s, |c, v| c.faults.at_s = v),
+        fault("SIM_FAIL_DET_T", -1.0, 60.0, r, |c| c.faults.detect_s, |c, v| c.faults.detect_s = v),
+        fault("SIM_POS_DROPOUT", 0.0, 1.0, ParamType::Int32, |c| f64::from(u8::from(c.faults.pos_dropout)), |c, v| c.faults.pos_dropout = v != 0.0),
+    ]);
+    d
 }
 
 /// The parameter table over a [`Config`]. Index order is the order of [`ParamTable::defs`].
@@ -733,6 +814,7 @@ impl ParamTable {
         c.wind.validate().map_err(|e| e.to_string())?;
         c.ap.validate()?;
         c.sensors.validate()?;
+        c.turbulence.validate().map_err(|e| e.to_string())?;
         Ok(())
     }
 }

@@ -267,6 +267,8 @@ pub struct Sensors {
     /// Measured fixes travelling to the estimator.
     in_flight: VecDeque<PosSample>,
     spare: Option<f64>,
+    /// The position source delivers nothing (a motion-capture dropout, a GNSS outage).
+    pos_dropout: bool,
 }
 
 impl Sensors {
@@ -290,6 +292,7 @@ impl Sensors {
             t_next_pos: t0,
             in_flight: VecDeque::with_capacity(64),
             spare: None,
+            pos_dropout: false,
             p,
         };
         for i in 0..3 {
@@ -306,6 +309,15 @@ impl Sensors {
     /// The current true biases (gyro, accel), for tests and reports.
     pub fn biases(&self) -> (Vec3, Vec3) {
         (self.gyro_bias, self.accel_bias)
+    }
+
+    /// Starts or ends a position-source outage (fixes measured during it are never delivered).
+    pub fn set_pos_dropout(&mut self, on: bool) {
+        self.pos_dropout = on;
+    }
+
+    pub fn pos_dropout(&self) -> bool {
+        self.pos_dropout
     }
 
     pub fn baro_bias(&self) -> f64 {
@@ -378,7 +390,7 @@ impl Sensors {
                 None
             };
             // The bound keeps a hostile rate/delay pair from growing the queue without limit.
-            if self.in_flight.len() < 1024 {
+            if self.in_flight.len() < 1024 && !self.pos_dropout {
                 self.in_flight.push_back(PosSample { t_meas: x.t, t_arrive: x.t + self.p.pos_delay_s, p_n, v_n });
             }
         }

@@ -63,6 +63,11 @@ pub(crate) fn unit_f64(state: &mut u64) -> f64 {
     (splitmix64(state) >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// Uniform in [0, 1) from a splitmix64 state (for the runtime's per-vehicle draws).
+pub fn unit_f64_pub(state: &mut u64) -> f64 {
+    unit_f64(state)
+}
+
 /// Two independent standard normal samples (Box-Muller).
 pub(crate) fn gauss_pair(state: &mut u64) -> (f64, f64) {
     let u1 = 1.0 - unit_f64(state); // (0, 1]
@@ -383,6 +388,13 @@ impl Vehicle {
 
     pub fn sensors(&self) -> Option<&Sensors> {
         self.cold.onboard.as_ref().map(|o| &o.sensors)
+    }
+
+    /// A position-source outage from now on (`false` ends it); nothing without a sensor profile.
+    pub fn set_position_dropout(&mut self, on: bool) {
+        if let Some(o) = self.cold.onboard.as_mut() {
+            o.sensors.set_pos_dropout(on);
+        }
     }
 
     /// What the sensors delivered during the last step (with a sensor profile).

@@ -87,6 +87,8 @@ impl Slot {
         let mut vehicle = vehicle;
         vehicle.set_wind(config.wind.clone());
         apply_sensors(&mut vehicle, &config.sensors, index)?;
+        vehicle.set_turbulence(&turbulence_of(&config, index))?;
+        vehicle.set_actuator_faults(config.faults.to_faults())?;
         let nav = nav_of(&vehicle);
         let (lat, lon) = geodetic(origin, spawn);
         let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
@@ -324,9 +326,17 @@ impl Slot {
             ParamGroup::Gains => {
                 let _ = self.vehicle.set_gains(c.gains);
             }
-            ParamGroup::Wind => self.vehicle.set_wind(c.wind),
+            ParamGroup::Wind => {
+                self.vehicle.set_wind(c.wind.clone());
+                let _ = self.vehicle.set_turbulence(&turbulence_of(&c, self.index));
+            }
+            ParamGroup::Faults => {
+                let _ = self.vehicle.set_actuator_faults(c.faults.to_faults());
+                self.vehicle.set_position_dropout(c.faults.pos_dropout);
+            }
             ParamGroup::Sensors => {
                 let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
+                self.vehicle.set_position_dropout(c.faults.pos_dropout);
             }
             ParamGroup::Autopilot => {}
         }
@@ -654,12 +664,44 @@ fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
 }
 
 /// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
-/// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`).
+/// Turbulence of vehicle `index`: each vehicle its own realisation (WIND_SEED + i), the
+/// longitudinal axis along the mean wind.
+fn turbulence_of(c: &Config, index: usize) -> crate::core::Turbulence {
+    let w = c.wind.mean_n;
+    let heading = if w[0] == 0.0 && w[1] == 0.0 { 0.0 } else { w[1].atan2(w[0]) };
+    crate::core::Turbulence { seed: c.wind.seed.wrapping_add(index as u64), heading, ..c.turbulence.clone() }
+}
+
+/// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`), and the
+/// plant spread (SIM_SPREAD) drawn from the same seed.
 fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+    let nominal = v.params().clone();
+    v.set_plant_params(&spread_params(&nominal, c.spread, c.seed.wrapping_add(index as u64)))?;
     match c.for_vehicle(index) {
         Some((s, e)) => v.set_onboard(c.profile, s, e),
         None => v.set_profile(crate::core::Profile::Ideal, 0),
     }
+}
+
+/// `p` with mass, inertia, k_t and the two time constants scaled by 1 + spread u, u uniform in
+/// [-1, 1) from `seed` (spread 0: `p` itself).
+pub fn spread_params(p: &crate::core::VehicleParams, spread: f64, seed: u64) -> crate::core::VehicleParams {
+    if spread <= 0.0 {
+        return p.clone();
+    }
+    let mut st = seed ^ 0x5B2E_AD00_0000_0007;
+    let mut f = || 1.0 + spread * (2.0 * crate::core::vehicle::unit_f64_pub(&mut st) - 1.0);
+    let mut q = p.clone();
+    q.mass *= f();
+    // One factor for the inertia keeps the tensor physical (triangle inequality).
+    let fi = f();
+    q.ix *= fi;
+    q.iy *= fi;
+    q.iz *= fi;
+    q.k_t *= f();
+    q.motor_tau *= f();
+    q.servo_tau *= f();
+    q
 }
 
 pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {

@@ -1,0 +1,82 @@
+"""Sensor profiles seen as a pymavlink user sees them (issue 15): with `sitl --profile vision`
+the vehicle reports its EKF estimate (LOCAL_POSITION_NED, ATTITUDE), ESTIMATOR_STATUS carries
+the innovation test ratios, the truth is HIL_STATE_QUATERNION (off until requested), and a
+lost position source raises PX4's failsafe (announced, then AUTO.LAND)."""
+import math
+import struct
+import time
+
+from helpers import Vehicle, mavlink, takeoff
+
+R = 6378137.0
+
+
+def set_param(v, name, value, ptype=mavlink.MAV_PARAM_TYPE_REAL32, tries=20):
+    """PARAM_SET; INT32 values travel bytewise in the float field (PX4's encoding)."""
+    as_int = ptype == mavlink.MAV_PARAM_TYPE_INT32
+    wire = struct.unpack("<f", struct.pack("<i", int(value)))[0] if as_int else value
+    for _ in range(tries):
+        v.m.mav.param_set_send(v.sysid, 1, name.encode(), wire, ptype)
+        pv = v.wait("PARAM_VALUE", cond=lambda m: m.param_id == name, timeout=0.3)
+        if pv is None:
+            continue
+        got = struct.unpack("<i", struct.pack("<f", pv.param_value))[0] if as_int else pv.param_value
+        if abs(got - value) < 1e-3:
+            return True
+    return False
+
+
+def test_default_profile_is_ideal_and_truth_stream_is_off(sitl_factory):
+    s = sitl_factory(instances=1)
+    v = Vehicle(s.api_remote)
+    v.m.mav.param_request_read_send(1, 1, b"SIM_SENS_PROF", -1)
+    pv = v.wait("PARAM_VALUE", cond=lambda m: m.param_id == "SIM_SENS_PROF", timeout=5)
+    assert pv is not None and struct.unpack("<i", struct.pack("<f", pv.param_value))[0] == 0
+    es = v.wait("ESTIMATOR_STATUS", timeout=5)
+    assert es is not None and es.pos_horiz_ratio == 0 and es.flags & 1
+    assert v.wait("HIL_STATE_QUATERNION", timeout=2) is None
+
+
+def test_vision_reports_the_estimate_and_streams_the_truth_on_request(sitl_factory):
+    s = sitl_factory(instances=1, speedup=2.0, extra=["--profile", "vision"])
+    v = Vehicle(s.api_remote)
+    takeoff(v)
+    ack = v.set_interval(115, 50)
+    assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    home = v.wait("HOME_POSITION", timeout=10)
+    assert home is not None
+    diffs, ratios = [], []
+    deadline = time.monotonic() + 20
+    while len(diffs) < 100 and time.monotonic() < deadline:
+        m = v.recv(timeout=0.05)
+        if m is None or m.get_srcSystem() != 1:
+            continue
+        if m.get_type() == "HIL_STATE_QUATERNION" and "LOCAL_POSITION_NED" in v.last:
+            lp = v.last["LOCAL_POSITION_NED"]
+            north = math.radians(m.lat * 1e-7 - home.latitude * 1e-7) * R
+            down = -(m.alt - home.altitude) * 1e-3
+            diffs.append(math.hypot(lp.x - (home.x + north), lp.z - (home.z + down)))
+        if m.get_type() == "ESTIMATOR_STATUS":
+            ratios.append(m.pos_horiz_ratio)
+            assert m.flags & 0x3F == 0x3F, m.flags
+    assert len(diffs) == 100
+    # Estimate vs truth (the truth is quantised to 1e-7 deg, ~1.1 cm, on the wire; the two
+    # messages are up to 20 ms apart): not equal, and within a few centimetres.
+    print(f"|estimate - truth| over 100 samples: median {sorted(diffs)[50]:.4f} m, max {max(diffs):.4f} m; test ratios {ratios}")
+    assert max(diffs) < 0.05
+    assert ratios and all(0 <= r < 1 for r in ratios) and any(r > 0 for r in ratios)
+
+
+def test_lost_position_aiding_triggers_announced_land_failsafe(sitl_factory):
+    s = sitl_factory(instances=1, speedup=4.0, extra=["--profile", "vision"])
+    v = Vehicle(s.api_remote)
+    assert set_param(v, "EKF2_NOAID_TOUT", 1_000_000, mavlink.MAV_PARAM_TYPE_INT32)
+    takeoff(v)
+    assert set_param(v, "SIM_POS_DROPOUT", 1, mavlink.MAV_PARAM_TYPE_INT32)
+    assert v.pump_until(lambda v: v.mode() == "LAND", timeout=20), v.mode()
+    texts = " | ".join(v.statustexts)
+    print(texts)
+    assert "Estimator: position aiding lost" in texts
+    assert "Failsafe: no valid local position, activating land" in texts
+    es = v.wait("ESTIMATOR_STATUS", timeout=5)
+    assert es is not None and es.flags & 128  # CONST_POS_MODE: dead reckoning
