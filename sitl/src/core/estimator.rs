@@ -219,10 +219,15 @@ pub struct EstimatorStatus {
 
 /// Delta-angle rotation as a quaternion (exact for a constant rate over the interval).
 fn quat_exp(r: Vec3) -> Quat {
-    let a = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
-    if a < 1e-9 {
-        return [1.0, 0.5 * r[0], 0.5 * r[1], 0.5 * r[2]];
+    let a2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    if a2 < 1e-4 {
+        // |r| < 0.01 rad (every IMU step, most filter steps): Taylor series of cos(a/2) and
+        // sin(a/2)/a to a^4, truncation below 1e-16; no sqrt, no libm.
+        let c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0;
+        let k = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0;
+        return [c, k * r[0], k * r[1], k * r[2]];
     }
+    let a = a2.sqrt();
     let (s, c) = (0.5 * a).sin_cos();
     let k = s / a;
     [c, k * r[0], k * r[1], k * r[2]]
@@ -457,34 +462,54 @@ impl Estimator {
         let dv_n = mat_vec(&r, dvel);
         propagate(&mut self.x, d, self.gravity);
         // F = I + A dt (see the module doc); P <- F P F^T + Q, with F applied as row
-        // operations on its non-identity blocks (about 900 multiply-adds instead of 2 x 3375).
+        // operations on its non-identity blocks (about 900 multiply-adds instead of 2 x 3375),
+        // in place: each block's new value reads only blocks not yet overwritten (position
+        // from velocity, velocity from itself, attitude and accel bias, attitude from itself
+        // and gyro bias, in that order).
         let s = [[0.0, dv_n[2], -dv_n[1]], [-dv_n[2], 0.0, dv_n[0]], [dv_n[1], -dv_n[0], 0.0]]; // -[dv_n]x
         let rdt = r.map(|row| row.map(|e| -e * dt));
-        let apply = |m: &Cov| -> Cov {
-            let mut o = *m;
+        let p = &mut *self.p;
+        // F P: row operations.
+        for c in 0..NX {
             for i in 0..3 {
-                for c in 0..NX {
-                    o[IP + i][c] += dt * m[IV + i][c];
-                    let mut dv = 0.0;
-                    let mut dth = 0.0;
-                    for k in 0..3 {
-                        dv += s[i][k] * m[ITH + k][c] + rdt[i][k] * m[IBA + k][c];
-                        dth += rdt[i][k] * m[IBG + k][c];
-                    }
-                    o[IV + i][c] += dv;
-                    o[ITH + i][c] += dth;
-                }
+                p[IP + i][c] += dt * p[IV + i][c];
             }
-            o
-        };
-        let fp = apply(&self.p);
-        let mut fpt = [[0.0; NX]; NX];
-        for i in 0..NX {
-            for j in 0..NX {
-                fpt[i][j] = fp[j][i];
+            for i in 0..3 {
+                let mut dv = 0.0;
+                for k in 0..3 {
+                    dv += s[i][k] * p[ITH + k][c] + rdt[i][k] * p[IBA + k][c];
+                }
+                p[IV + i][c] += dv;
+            }
+            for i in 0..3 {
+                let mut dth = 0.0;
+                for k in 0..3 {
+                    dth += rdt[i][k] * p[IBG + k][c];
+                }
+                p[ITH + i][c] += dth;
             }
         }
-        let mut np = apply(&fpt);
+        // (F P) F^T: the same operations on the columns.
+        for row in p.iter_mut() {
+            for j in 0..3 {
+                row[IP + j] += dt * row[IV + j];
+            }
+            for j in 0..3 {
+                let mut dv = 0.0;
+                for k in 0..3 {
+                    dv += s[j][k] * row[ITH + k] + rdt[j][k] * row[IBA + k];
+                }
+                row[IV + j] += dv;
+            }
+            for j in 0..3 {
+                let mut dth = 0.0;
+                for k in 0..3 {
+                    dth += rdt[j][k] * row[IBG + k];
+                }
+                row[ITH + j] += dth;
+            }
+        }
+        let np = p;
         let c = &self.cfg;
         let qv = (c.acc_noise * dt).powi(2);
         let qth = (c.gyr_noise * dt).powi(2);
@@ -503,7 +528,6 @@ impl Estimator {
                 np[j][i] = a;
             }
         }
-        *self.p = np;
     }
 
     /// Fuses every queued observation measured up to the filter time + `slack`.

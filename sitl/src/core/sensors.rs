@@ -11,7 +11,7 @@
 
 use super::model::{mat_t_vec, rotation_be_quat, Quat, Vec3};
 use super::params::ParamError;
-use super::vehicle::gauss_pair;
+use super::vehicle::unit_f64_pub;
 use serde::Deserialize;
 use std::collections::VecDeque;
 
@@ -329,9 +329,18 @@ impl Sensors {
         if let Some(z) = self.spare.take() {
             return z;
         }
-        let (a, b) = gauss_pair(&mut self.rng);
-        self.spare = Some(b);
-        a
+        // Marsaglia's polar method: Box-Muller without the sin/cos (a pair per accepted point
+        // of the unit disc, 78.5 % of the draws).
+        loop {
+            let u = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
+            let v = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
+            let s = u * u + v * v;
+            if s > 0.0 && s < 1.0 {
+                let f = (-2.0 * s.ln() / s).sqrt();
+                self.spare = Some(v * f);
+                return u * f;
+            }
+        }
     }
 
     fn normal3(&mut self, sigma: Vec3) -> Vec3 {
