@@ -2,6 +2,9 @@
 //! Carlo over seeds, 95 % chi-square bounds), RMS errors printed for `vision` and `gnss`,
 //! delay compensation (100 ms position latency, estimate lag < 10 ms), determinism.
 
+// Index loops over 3x3 matrices and aligned series read like the formulas.
+#![allow(clippy::needless_range_loop)]
+
 mod core_common;
 use core_common::*;
 use sitl::core::estimator::attitude_error;
@@ -200,4 +203,21 @@ fn same_seed_same_estimate() {
     let bits = |r: &Run| r.pos_err.iter().chain(&r.att_err).map(|x| x.to_bits()).collect::<Vec<_>>();
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(bits(&a), bits(&fly_scripted(Profile::Gnss, 9, 3.0)));
+}
+
+#[test]
+fn a_non_finite_imu_sample_is_reported_as_divergence() {
+    use sitl::core::sensors::ImuSample;
+    use sitl::core::{Estimator, NavState};
+    let s = SensorParams::for_profile(Profile::Vision);
+    let truth = NavState { t: 0.0, p_n: HOVER, v_n: [0.0; 3], q_nb: [1.0, 0.0, 0.0, 0.0], gyro_bias: [0.0; 3], accel_bias: [0.0; 3] };
+    let mut e = Estimator::new(EstimatorParams::matched(&s, 0.01), &truth, 9.81).unwrap();
+    for k in 1..=50 {
+        e.imu_sample(&ImuSample { t: k as f64 * DT, dt: DT, gyro: [0.0; 3], accel: [0.0, 0.0, -9.81] });
+    }
+    assert!(e.status().healthy);
+    for k in 51..=70 {
+        e.imu_sample(&ImuSample { t: k as f64 * DT, dt: DT, gyro: [f64::NAN, 0.0, 0.0], accel: [0.0, 0.0, -9.81] });
+    }
+    assert!(!e.status().healthy);
 }

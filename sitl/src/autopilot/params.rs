@@ -592,7 +592,6 @@ fn all_defs() -> Vec<ParamDef> {
 /// Sensors and estimator (appended: earlier indices stay what clients cached). Ranges keep
 /// every figure physical; cross-field checks are [`SensorConfig::validate`]'s.
 fn sensor_defs() -> Vec<ParamDef> {
-    let d: Vec<ParamDef>;
     macro_rules! sens {
         ($name:expr, $min:expr, $max:expr, |$c:ident| $field:expr) => {
             ParamDef {
@@ -631,7 +630,7 @@ fn sensor_defs() -> Vec<ParamDef> {
         get,
         set,
     };
-    d = vec![
+    let mut d = vec![
         int("SIM_SENS_PROF", 0.0, 2.0, |c| match c.sensors.profile {
             Profile::Ideal => 0.0,
             Profile::Vision => 1.0,
@@ -668,7 +667,6 @@ fn sensor_defs() -> Vec<ParamDef> {
         int("EKF2_NOAID_TOUT", 500_000.0, 1e9, |c| (c.sensors.noaid_tout_s * 1e6).round(), |c, v| c.sensors.noaid_tout_s = v * 1e-6),
         sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
     ];
-    let mut d = d;
     let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
         name,
         ty: ParamType::Real32,

@@ -559,7 +559,8 @@ impl Estimator {
         }
         let s = h.iter().map(|&(j, hj)| hj * pht[j]).sum::<f64>() + r;
         let ratio = innov * innov / (gate * gate * s);
-        if !(ratio <= 1.0) {
+        // NaN (a diverged filter) fails the gate too.
+        if ratio.is_nan() || ratio > 1.0 {
             return (ratio, false);
         }
         let inv = 1.0 / s;
@@ -682,8 +683,8 @@ impl Estimator {
     }
 
     fn check_health(&mut self, now: f64) {
-        let x = &self.x;
-        let finite = x.p_n.iter().chain(&x.v_n).chain(&x.q_nb).chain(&x.gyro_bias).chain(&x.accel_bias).all(|v| v.is_finite());
+        let ok = |x: &NavState| x.p_n.iter().chain(&x.v_n).chain(&x.q_nb).chain(&x.gyro_bias).chain(&x.accel_bias).all(|v| v.is_finite());
+        let finite = ok(&self.x) && ok(&self.out);
         let cov_ok = (0..NX).all(|i| self.p[i][i].is_finite() && self.p[i][i] >= 0.0 && self.p[i][i] < P_MAX);
         self.status.healthy = finite && cov_ok;
         let last = self.status.last_pos_fused_t;

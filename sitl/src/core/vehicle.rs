@@ -480,6 +480,16 @@ impl Vehicle {
     fn measure_estimate(&mut self) {
         let Some(o) = self.cold.onboard.as_ref() else { return };
         let n = o.est.output();
+        let r = o.est.rate_b();
+        // A diverged (non-finite) estimate must not reach the SMC and the plant: the last
+        // finite one stays (the runtime raises the estimator failsafe from the status).
+        let mut acc = 0.0;
+        for v in n.p_n.iter().chain(&n.v_n).chain(&n.q_nb).chain(&r) {
+            acc += v * 0.0;
+        }
+        if acc != 0.0 {
+            return;
+        }
         let mut m = self.state;
         m.p_n = n.p_n;
         m.v_n = n.v_n;
