@@ -18,6 +18,7 @@ pub enum Stream {
     ServoOutputRaw,
     PositionTargetLocalNed,
     AttitudeTarget,
+    MissionCurrent,
     /// Innovation test ratios and health of the onboard estimator.
     EstimatorStatus,
     /// The simulator's truth (off by default; enable with SET_MESSAGE_INTERVAL 115).
@@ -25,7 +26,7 @@ pub enum Stream {
 }
 
 impl Stream {
-    pub const ALL: [Stream; 17] = [
+    pub const ALL: [Stream; 18] = [
         Stream::Heartbeat,
         Stream::SysStatus,
         Stream::ExtendedSysState,
@@ -41,6 +42,7 @@ impl Stream {
         Stream::ServoOutputRaw,
         Stream::PositionTargetLocalNed,
         Stream::AttitudeTarget,
+        Stream::MissionCurrent,
         Stream::EstimatorStatus,
         Stream::HilStateQuaternion,
     ];
@@ -63,6 +65,7 @@ impl Stream {
             Stream::ServoOutputRaw => 36,
             Stream::PositionTargetLocalNed => 85,
             Stream::AttitudeTarget => 83,
+            Stream::MissionCurrent => 42,
             Stream::EstimatorStatus => 230,
             Stream::HilStateQuaternion => 115,
         }
@@ -91,6 +94,7 @@ impl Stream {
             Stream::ServoOutputRaw => 10.0,
             Stream::PositionTargetLocalNed => 10.0,
             Stream::AttitudeTarget => 10.0,
+            Stream::MissionCurrent => 1.0,
             Stream::EstimatorStatus => 1.0,
             Stream::HilStateQuaternion => 0.0,
         }
