@@ -112,6 +112,13 @@ fn six_agent_processes_fly_the_case_study_like_the_central_runner() {
     let mut p = start_offboard(&scn, &central, &["--sitl".into(), sitl.display().to_string()]);
     assert_eq!(wait_exit(&mut p, Duration::from_secs(150)).code(), Some(0), "{}", logs(&central));
     let reference = final_errors(&central.join("telemetry.csv"), n, &ends);
+    // The case study flies the `vision` profile (docs/sensors.md): the true formation error
+    // (HIL_STATE_QUATERNION) per phase is within 5 cm RMS and 10 cm max.
+    for p in summary(&central)["phases"].as_array().unwrap() {
+        let (rms, max) = (p["final_rms_error_true_m"].as_f64().unwrap(), p["final_max_error_true_m"].as_f64().unwrap());
+        eprintln!("central {}: true final rms {rms:.3e} m, max {max:.3e} m", p["name"]);
+        assert!(rms < 0.05 && max < 0.1, "{p}");
+    }
 
     // One sitl fleet, six agent processes with a common epoch 8 s ahead.
     let spawn: Vec<String> = loaded.spawn.iter().map(|s| format!("{},{},{}", s[0], s[1], s[2])).collect();
