@@ -379,7 +379,11 @@ impl Slot {
         let c = self.ap.config().clone();
         match group {
             ParamGroup::Vehicle => {
-                let _ = self.vehicle.set_params(c.vehicle);
+                // The plant keeps its SIM_SPREAD draw around the new nominal parameters.
+                let plant = spread_params(&c.vehicle, c.sensors.spread, c.sensors.seed.wrapping_add(self.index as u64));
+                if self.vehicle.set_params(c.vehicle).is_ok() {
+                    let _ = self.vehicle.set_plant_params(&plant);
+                }
             }
             ParamGroup::Gains => {
                 let _ = self.vehicle.set_gains(c.gains);
