@@ -78,6 +78,17 @@ enum Command {
         /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
         #[arg(long, value_name = "SECONDS", requires = "agents_local")]
         start_delay: Option<f64>,
+        /// The sitl fleet this run starts writes one PX4 ULog per vehicle (vehicle-<i>.ulg, i
+        /// from 0) into the output directory, beside the tlogs (sets plant.sitl.ulog = true;
+        /// docs/ulog.md). Vehicles reached with --connect log only if their sitl has --ulog.
+        #[arg(long, conflicts_with_all = ["agent", "connect"])]
+        ulog: bool,
+        /// Lockstep (same as `lockstep = true` in the scenario; docs/lockstep.md): the SITL
+        /// fleet's clock advances one control period at a time, granted by this runner, so the
+        /// flight is bit-for-bit reproducible and runs as fast as the CPU allows (--speedup is
+        /// unused). Starts `sitl --lockstep`; with --connect the vehicles must run with it.
+        #[arg(long, conflicts_with_all = ["agent", "agents_local"])]
+        lockstep: bool,
     },
     /// Property table of plant and controller channels, graph check, eig(L + P_G), beta*, the
     /// verdict at the scenario's beta; writes loci.svg into --out.
@@ -96,6 +107,10 @@ enum Command {
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(offboard::monitor::MonitorOptions),
+    /// Fly the scenario over a parameter grid, classify every run per phase (converged / limit
+    /// cycle / diverged / aborted), bisect the beta boundary beside beta*; writes sweep.json,
+    /// sweep.csv, stability.svg and one run-NNNN/ folder per run (docs/sweep.md).
+    Sweep(offboard::sweep::SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -118,9 +133,9 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
         }
     };
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay } => {
+        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, ulog, lockstep } => {
             if agents_local {
-                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0));
+                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0), ulog);
             }
             match agent {
                 Some(k) => {
@@ -130,12 +145,13 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
                 }
-                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter]),
+                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], ulog, lockstep),
             }
         }
         Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
+        Command::Sweep(args) => offboard::sweep::run_sweep(args),
     }
 }
 
@@ -157,6 +173,19 @@ fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Opti
     Ok(scn)
 }
 
+/// `offboard run --ulog`: sets plant.sitl.ulog (exit 2 for a linear plant).
+fn ulog_override(scn: &mut Scenario, ulog: bool) -> Option<ExitCode> {
+    if !ulog {
+        return None;
+    }
+    let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
+        eprintln!("offboard: --ulog applies to plant.kind = \"sitl\"; {} has a linear plant", scn.file.display());
+        return Some(ExitCode::from(2));
+    };
+    spec.ulog = true;
+    None
+}
+
 fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     scn.analysis_input()
 }
@@ -172,11 +201,23 @@ fn cmd_run(
     resume: bool,
     resume_at: Option<f64>,
     link: [Option<f64>; 3],
+    ulog: bool,
+    lockstep: bool,
 ) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
+    if lockstep {
+        if let Err(why) = offboard::scenario::lockstep_period_ms(scn.controller.rate_hz) {
+            eprintln!("offboard: --lockstep: {}: controller.rate_hz = {}: {why}", path.display(), scn.controller.rate_hz);
+            return Ok(ExitCode::from(2));
+        }
+        scn.lockstep = true;
+    }
     if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
@@ -246,11 +287,17 @@ fn cmd_run(
 
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
 /// The --link-* faults go to the sitl fleet it starts (the agents take none).
-fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64) -> anyhow::Result<ExitCode> {
-    let scn = match load_with_overrides(&path, speedup, link) {
+fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64, ulog: bool) -> anyhow::Result<ExitCode> {
+    let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if let Some(code) = ulog_override(&mut scn, ulog) {
+        return Ok(code);
+    }
+    if scn.lockstep {
+        return Ok(refuse_lockstep_per_agent(&path));
+    }
     if !(delay.is_finite() && delay >= 0.0) {
         eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds >= 0");
         return Ok(ExitCode::from(2));
@@ -279,12 +326,21 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
     Ok(ExitCode::from(u8::try_from(worst).unwrap_or(1)))
 }
 
+/// Lockstep has one clock master for the fleet; agents in separate processes cannot share it.
+fn refuse_lockstep_per_agent(path: &std::path::Path) -> ExitCode {
+    eprintln!("offboard: {}: lockstep = true needs one clock master for the whole fleet; the per-agent deployment (--agent / --agents-local) runs on the wall clock: remove `lockstep` or run without --agent", path.display());
+    ExitCode::from(2)
+}
+
 /// `offboard run SCENARIO --agent K`: one agent of a per-agent deployment.
 fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, connect: Vec<String>, k: i64, start_at: Option<f64>) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
         Err(code) => return Ok(code),
     };
+    if scn.lockstep {
+        return Ok(refuse_lockstep_per_agent(&path));
+    }
     let agent = match runner::agent::agent_index(&scn, k) {
         Ok(i) => i,
         Err(msg) => {

@@ -85,13 +85,32 @@ fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
     }
 }
 
-/// The `sitl` child process; killed (by its handle) and reaped when dropped.
+/// The `sitl` child process; stopped and reaped when dropped.
 pub(super) struct SitlProcess {
     child: Child,
 }
 
+/// How long a SIGTERMed sitl may take to flush its tlogs/ULogs and exit before it is killed.
+const SITL_EXIT_GRACE: Duration = Duration::from_secs(5);
+
 impl Drop for SitlProcess {
     fn drop(&mut self) {
+        // SIGTERM first: sitl's clean exit writes the end of its --tlog/--ulog files, which a
+        // kill would lose; SIGKILL only if it does not exit within the grace time.
+        #[cfg(unix)]
+        if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
+            // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
+            if unsafe { libc::kill(pid, libc::SIGTERM) } == 0 {
+                let deadline = Instant::now() + SITL_EXIT_GRACE;
+                while Instant::now() < deadline {
+                    match self.child.try_wait() {
+                        Ok(Some(_)) => return,
+                        Ok(None) => std::thread::sleep(Duration::from_millis(10)),
+                        Err(_) => break,
+                    }
+                }
+            }
+        }
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
@@ -138,10 +157,14 @@ fn link_fault_args(spec: &SitlSpec) -> Vec<String> {
     a
 }
 
-/// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up, and wait for
-/// its N READY lines.
-pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Result<SitlProcess, RunError> {
+/// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up (and
+/// `--ulog ULOG_DIR` when given), and wait for its N READY lines.
+pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_dir: Option<&Path>) -> Result<SitlProcess, RunError> {
     let spawn: Vec<String> = scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect();
+    let ulog: Vec<&std::ffi::OsStr> = match ulog_dir {
+        Some(d) => vec!["--ulog".as_ref(), d.as_os_str()],
+        None => Vec::new(),
+    };
     let mut child = Command::new(binary)
         .arg("--instances")
         .arg(scn.agents().to_string())
@@ -157,6 +180,8 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec))
         .args(spec.profile.iter().flat_map(|p| ["--profile".to_string(), p.clone()]))
+        .args(ulog)
+        .args(if scn.lockstep { &["--lockstep"][..] } else { &[] })
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -215,6 +240,9 @@ pub(super) struct FleetPlant<'a> {
     pub last_checkpoint: Option<Instant>,
     /// True poses of the last observe (`None` per agent without HIL_STATE_QUATERNION).
     pub truth: Vec<Option<[f64; CHANNELS]>>,
+    /// Lockstep: the fleet instant (ms) of scenario time `t0`; observe(t) advances the fleet's
+    /// clock to it + (t - t0) instead of waiting for the wall clock.
+    pub lockstep_t0_ms: Option<u32>,
 }
 
 impl FleetPlant<'_> {
@@ -232,6 +260,7 @@ impl FleetPlant<'_> {
             checkpoint: None,
             last_checkpoint: None,
             truth: vec![None; n],
+            lockstep_t0_ms: None,
         }
     }
 }
@@ -242,6 +271,9 @@ impl Plant for FleetPlant<'_> {
     }
 
     fn observe(&mut self, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
+        if let Some(t0_ms) = self.lockstep_t0_ms {
+            return self.observe_lockstep(t0_ms, t, y);
+        }
         let due = self.start + Duration::from_secs_f64(((t - self.t0) / self.speedup).max(0.0));
         let now = Instant::now();
         if due > now {
@@ -313,6 +345,56 @@ impl Plant for FleetPlant<'_> {
                 _ => tracing::warn!(agent = i + 1, "neighbour dropped from this agent's view of the formation"),
             }
         }
+    }
+}
+
+impl FleetPlant<'_> {
+    /// observe(t) in lockstep: step the fleet's clock to the instant of t (each step carries the
+    /// setpoints of the period it ends, sent by `apply`), then read the telemetry every vehicle
+    /// stamped with that instant. Link age is the stamp's age in sim time, so it is the same in
+    /// every run (0 while the vehicles answer).
+    fn observe_lockstep(&mut self, t0_ms: u32, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
+        let target = t0_ms.wrapping_add(((t - self.t0) * 1e3).round().max(0.0) as u32);
+        while target.wrapping_sub(self.fleet.lockstep_now_ms()) as i32 > 0 {
+            self.fleet.lockstep_step().map_err(|e| {
+                let agent = match e {
+                    crate::fleet::FleetError::Timeout { vehicle, .. } | crate::fleet::FleetError::NotConnected { vehicle } => self
+                        .sources
+                        .iter()
+                        .position(|s| *s == Source::Fleet(vehicle))
+                        .unwrap_or(vehicle),
+                    _ => 0,
+                };
+                PlantError::Lost { agent, reason: e.to_string() }
+            })?;
+        }
+        let now_ms = self.fleet.lockstep_now_ms();
+        for (i, out) in y.iter_mut().enumerate() {
+            let Source::Fleet(k) = self.sources[i] else {
+                self.health[i] = AgentHealth::FRESH;
+                continue;
+            };
+            let Some(v) = self.fleet.try_view(k) else {
+                self.health[i] = AgentHealth { age_s: f64::INFINITY, failure: None };
+                continue;
+            };
+            let stamp = v.time_boot_ms.min(v.attitude_time_boot_ms);
+            let age_s = f64::from(now_ms.wrapping_sub(stamp).min(u32::MAX / 2)) * 1e-3;
+            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
+                None
+            } else {
+                Some(format!("left OFFBOARD (mode {}, {})", v.mode.map_or("unknown", |m| m.name()), if v.armed { "armed" } else { "disarmed" }))
+            };
+            self.health[i] = AgentHealth { age_s, failure };
+            *out = v.pose();
+        }
+        if let Some((path, name)) = &self.checkpoint {
+            if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
+                write_checkpoint(path, name, t, false);
+                self.last_checkpoint = Some(Instant::now());
+            }
+        }
+        Ok(())
     }
 }
 
@@ -463,7 +545,21 @@ pub fn run_sitl(
 ) -> Result<Trace, RunError> {
     let n = scn.agents();
     let t0 = resume_time(scn, opts)?;
-    let scn = &with_wall_floors(scn);
+    let lockstep = if scn.lockstep {
+        Some(crate::scenario::lockstep_period_ms(scn.controller.rate_hz).map_err(|why| RunError::Setup(format!("--lockstep: controller.rate_hz = {}: {why}", scn.controller.rate_hz)))?)
+    } else {
+        None
+    };
+    if lockstep.is_some() && (spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0) {
+        // docs/lockstep.md: the vehicle waits for its grant whatever the delay.
+        eprintln!("offboard: warning: link latency/jitter are wall-time delays: in lockstep they slow the run but do not change the flight");
+    }
+    let mut scn = with_wall_floors(scn);
+    if lockstep.is_some() {
+        // Waits count sim time in lockstep (Fleet::wait_for): the speed-up must not shorten them.
+        scn.speedup = 1.0;
+    }
+    let scn = &scn;
     let vehicles = if opts.connect.is_empty() {
         None
     } else {
@@ -477,9 +573,13 @@ pub fn run_sitl(
         }
         Some(v)
     };
+    if vehicles.is_some() && spec.ulog {
+        eprintln!("offboard: plant.sitl.ulog applies to the fleet the runner starts; with --connect, start sitl with --ulog DIR yourself");
+    }
     let _sitl = match vehicles {
         Some(_) => None,
-        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec)?),
+        // ULogs beside the tlogs, in the run folder.
+        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec, opts.tlog_dir.as_deref().filter(|_| spec.ulog))?),
     };
     let rt = runtime()?;
     let mut config = match vehicles {
@@ -487,6 +587,7 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    config.lockstep_period_ms = lockstep;
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
     let names: Vec<usize> = (0..n).collect();
     prepare(&rt, &fleet, scn, spec, &names)?;
@@ -497,6 +598,7 @@ pub fn run_sitl(
     let mut trace = {
         let mut plant = FleetPlant::new(&fleet, None, (0..n).map(Source::Fleet).collect(), Instant::now(), t0, scn.speedup);
         plant.checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
+        plant.lockstep_t0_ms = lockstep.map(|_| fleet.lockstep_now_ms());
         run_with_plant(scn, &mut plant, "sitl", t0, progress)
     };
     if let Some(path) = &opts.checkpoint {

@@ -18,7 +18,7 @@ pub const DEFAULT_HOME: [f64; 3] = [47.397742, 8.545594, 488.0];
 and binds the GCS port GCS_BIND_BASE+i and sends to --gcs; each link also answers every peer heard \
 from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=.. gcs_bind=.. \
 gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
-(tlogs flushed)."
+(tlogs and ULogs flushed)."
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -59,6 +59,14 @@ pub struct RunArgs {
     /// received; timestamps are the start wall time + sim time).
     #[arg(long)]
     pub tlog: Option<PathBuf>,
+    /// Write one `vehicle-<i>.ulg` per vehicle into this directory: a PX4 ULog flight log
+    /// (PX4 topic names, parameters, STATUSTEXT events as logged strings; docs/ulog.md).
+    #[arg(long)]
+    pub ulog: Option<PathBuf>,
+    /// Sampling rate of the ULog's fast topics (position, attitude, setpoints, actuators,
+    /// tiltrotor_smc, tiltrotor_allocation), Hz of sim time; at most the physics rate.
+    #[arg(long = "ulog-rate-hz", default_value_t = 50.0)]
+    pub ulog_rate_hz: f64,
     /// Ground station address every vehicle's GCS link sends to.
     #[arg(long, default_value = "127.0.0.1:14550")]
     pub gcs: String,
@@ -133,6 +141,15 @@ pub struct RunArgs {
     /// default). Figures: docs/sensors.md.
     #[arg(long, value_parser = ["ideal", "vision", "gnss"])]
     pub profile: Option<String>,
+    /// Lockstep (docs/lockstep.md): sim time advances only to the instant the clock master (the
+    /// first sender of SYSTEM_TIME on the API link) grants with SYSTEM_TIME.time_boot_ms; each
+    /// grant is answered by LOCAL_POSITION_NED + ATTITUDE stamped with the instant reached.
+    /// Commands, parameters and GCS clients are served at once, never advancing the clock.
+    /// Without grants the fleet holds (HEARTBEAT at 10 Hz wall until the first grant, then 1 Hz
+    /// while held; a watchdog line after 2 s without one).
+    /// --speedup is ignored.
+    #[arg(long)]
+    pub lockstep: bool,
 }
 
 #[derive(Debug, Args)]
@@ -169,6 +186,10 @@ pub struct BenchFleetArgs {
     /// Sensor profile of every vehicle (`ideal`, `vision`, `gnss`).
     #[arg(long, default_value = "ideal", value_parser = ["ideal", "vision", "gnss"])]
     pub profile: String,
+    /// Every vehicle also writes its ULog into this directory (the logging's cost on the
+    /// largest fleet held; files of one size are overwritten by the next).
+    #[arg(long)]
+    pub ulog: Option<PathBuf>,
 }
 
 /// Validated settings of a fleet run.
@@ -180,6 +201,9 @@ pub struct FleetConfig {
     pub spawn: Vec<[f64; 3]>,
     pub config: Config,
     pub tlog_dir: Option<PathBuf>,
+    /// `--ulog`: where the `.ulg` files go, and the logger's sampling profile.
+    pub ulog_dir: Option<PathBuf>,
+    pub ulog_profile: crate::autopilot::LogProfile,
     pub gcs: SocketAddr,
     pub api_base: SocketAddr,
     pub bind_host: String,
@@ -193,6 +217,8 @@ pub struct FleetConfig {
     pub signing: Option<(proto::SigningKey, bool)>,
     /// Link index (0 API, 1 GCS) that accepts unsigned input although signing is required.
     pub signing_unsigned_link: Option<usize>,
+    /// `--lockstep`: the clock follows the master's grants instead of the wall clock.
+    pub lockstep: bool,
 }
 
 /// A bad command-line value or params file: the message names the flag/file, the field and why.
@@ -340,6 +366,8 @@ impl RunArgs {
             spawn: parse_spawn(&self.spawn, self.instances)?,
             config,
             tlog_dir: self.tlog.clone(),
+            ulog_dir: self.ulog.clone(),
+            ulog_profile: self.ulog_profile()?,
             gcs,
             api_base,
             bind_host: self.bind_host.clone(),
@@ -348,11 +376,21 @@ impl RunArgs {
             home: [h[0], h[1], h[2]],
             threads: self.threads,
             coalesce: self.coalesce()?,
+            lockstep: self.lockstep,
         })
     }
 }
 
 impl RunArgs {
+    /// `--ulog-rate-hz` into the logger's profile (the slow topics keep their rates).
+    fn ulog_profile(&self) -> Result<crate::autopilot::LogProfile, CliError> {
+        let hz = self.ulog_rate_hz;
+        if !(hz.is_finite() && hz > 0.0 && hz <= self.rate_hz) {
+            return Err(err(format!("--ulog-rate-hz {hz}: must be > 0 and at most --rate-hz ({})", self.rate_hz)));
+        }
+        Ok(crate::autopilot::LogProfile { fast_hz: hz, ..crate::autopilot::LogProfile::default() })
+    }
+
     /// `--coalesce-ms`, or its default for `--instances` (see the flag's help).
     fn coalesce(&self) -> Result<std::time::Duration, CliError> {
         let ms = match self.coalesce_ms {

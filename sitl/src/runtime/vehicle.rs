@@ -39,6 +39,8 @@ pub struct Slot {
     pub ap: Autopilot,
     pub links: [Link; 2],
     pub tlog: Option<Tlog>,
+    /// The `.ulg` flight log (`--ulog`), sampled after every step.
+    pub ulog: Option<super::ulog::Ulog>,
     /// Geodetic origin of the shared NED frame (lat, lon, alt AMSL at z = 0).
     pub origin: [f64; 3],
     consumed_mah: f64,
@@ -50,6 +52,8 @@ pub struct Slot {
     signing_reported: u64,
     /// Wall clock of the process start in Unix µs (tlog timestamps = this + sim time).
     pub unix_start_us: u64,
+    /// Lockstep clock grant (`--lockstep`; None: sim time follows the wall clock).
+    pub grant: Option<super::lockstep::Grant>,
     /// Origin of the mission protocol's clock: its retries and timeouts are the ground station's
     /// wall-clock patience, whatever the speed-up.
     mission_t0: Instant,
@@ -103,6 +107,7 @@ impl Slot {
             ap,
             links,
             tlog,
+            ulog: None,
             origin,
             consumed_mah: 0.0,
             frames: Vec::new(),
@@ -111,6 +116,7 @@ impl Slot {
             malformed_report_t: 0.0,
             signing_reported: 0,
             unix_start_us,
+            grant: None,
             mission_t0: Instant::now(),
         };
         slot.apply_link_faults();
@@ -134,6 +140,17 @@ impl Slot {
     }
 
     fn send_all(&mut self, msg: &Outbound, t: f64, now: Instant) {
+        // Every announcement (failsafes, mode changes, refusals, link reports) is also a
+        // logged string of the ULog, as PX4 logs its mavlink_log messages.
+        // Mission progress goes out the same way: mission_result is logged at once.
+        if let Some(u) = self.ulog.as_mut() {
+            match msg {
+                Outbound::StatusText { severity, text } => u.logger.log_text(t, *severity as u8, text),
+                Outbound::MissionItemReached { seq } => u.logger.mission_changed(t, Some(*seq), &self.ap),
+                Outbound::MissionCurrent { .. } => u.logger.mission_changed(t, None, &self.ap),
+                _ => {}
+            }
+        }
         for l in 0..self.links.len() {
             self.send(l, msg, t, now);
         }
@@ -270,6 +287,9 @@ impl Slot {
                 if let Some(c) = change {
                     self.apply(c.group);
                     self.apply_link_faults();
+                    if let (Some(u), Some((name, v))) = (self.ulog.as_mut(), self.ap.params().get(c.index)) {
+                        u.logger.param_changed(name, v);
+                    }
                 }
                 if let Some(i) = index {
                     // A change is announced on every link (devguide: PARAM_VALUE on any change).
@@ -322,6 +342,11 @@ impl Slot {
                     let target = MavTarget { system: source.sysid, component: source.compid };
                     let tc1 = (t * 1e9) as i64;
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
+                }
+            }
+            Inbound::SystemTime { source, time_boot_ms, .. } => {
+                if let Some(g) = self.grant.as_mut() {
+                    g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
                 }
             }
             // A GCS heartbeat on any link feeds the data-link-loss detector (COM_DL_LOSS_T).
@@ -455,6 +480,68 @@ impl Slot {
             self.due = due;
         }
         self.report_malformed(t1, now);
+        if self.ulog.is_some() {
+            self.log_step(t1);
+        }
+    }
+
+    /// Samples the ULog topics due at `t` (after the step that reached it).
+    fn log_step(&mut self, t: f64) {
+        let st = self.vehicle.state();
+        let (lat, lon) = geodetic(self.origin, st.p_n);
+        let x = crate::autopilot::LogInput {
+            t,
+            unix_us: self.unix_us(t),
+            global: [lat, lon, self.origin[2] - st.p_n[2]],
+            origin: self.origin,
+            battery_v: self.battery_v(),
+            battery_a: if self.ap.commander().armed() { 10.0 } else { 0.3 },
+            discharged_mah: self.consumed_mah,
+            battery_remaining: (1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH).clamp(0.0, 1.0),
+        };
+        if let Some(u) = self.ulog.as_mut() {
+            u.logger.log(&x, &self.vehicle, &self.ap);
+            u.poll();
+        }
+    }
+
+    /// The answer to a lockstep grant, at sim time `t`: after every frame the steps produced,
+    /// one datagram of its own on the API link with HEARTBEAT, EXTENDED_SYS_STATE, then
+    /// LOCAL_POSITION_NED and ATTITUDE stamped `time_boot_ms` = the instant reached. Whatever a
+    /// controller decides on (mode, armed, landed state, pose) is in it, so a lost stream frame
+    /// cannot delay what the controller sees: a resent grant brings the whole answer again.
+    pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
+        self.links[LINK_API].flush_now(now);
+        let st = self.vehicle.state();
+        let hb = self.build(Stream::Heartbeat, t);
+        let ess = self.build(Stream::ExtendedSysState, t);
+        let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
+        let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
+        for m in [&hb, &ess, &pos, &att] {
+            self.send(LINK_API, m, t, now);
+        }
+        if let Some(g) = self.grant.as_mut() {
+            g.reply_due = false;
+        }
+    }
+
+    /// Between lockstep periods (the clock held at `t`): the mission protocol's retries and
+    /// timeouts run on the wall clock (as [`Slot::step`] runs them), so an upload or download
+    /// by a ground station completes even while no grant comes.
+    pub fn lockstep_idle(&mut self, t: f64, now: Instant) {
+        let w = self.mission_clock(now);
+        self.ap.mission_mut().tick(w);
+        self.flush_mission(t, now);
+    }
+
+    /// While the lockstep clock is held: a HEARTBEAT on every link (a listening controller
+    /// learns where the vehicle is, a GCS still sees it) and, if given, a STATUSTEXT warning.
+    pub fn lockstep_held(&mut self, t: f64, text: Option<&str>, now: Instant) {
+        let hb = self.build(Stream::Heartbeat, t);
+        self.send_all(&hb, t, now);
+        if let Some(text) = text {
+            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text: text.to_string() }, t, now);
+        }
     }
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
