@@ -512,7 +512,8 @@ impl Slot {
     /// cannot delay what the controller sees: a resent grant brings the whole answer again.
     pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
         self.links[LINK_API].flush_now(now);
-        let st = self.vehicle.state();
+        // The estimate, as the periodic LOCAL_POSITION_NED / ATTITUDE (the truth with `ideal`).
+        let st = self.vehicle.measured();
         let hb = self.build(Stream::Heartbeat, t);
         let ess = self.build(Stream::ExtendedSysState, t);
         let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
