@@ -42,6 +42,16 @@ fn case_study(dir: &Path, ports: [u16; 4]) -> PathBuf {
     f
 }
 
+/// `--profile P` when the scenario names a sensor profile (the runner passes it to the sitl it
+/// starts; vehicles started here must fly the same one).
+fn profile_args(scenario: &Path) -> Vec<String> {
+    let scn = offboard::scenario::load(scenario).unwrap();
+    match &scn.plant.kind {
+        offboard::scenario::PlantKind::Sitl(s) => s.profile.iter().flat_map(|p| ["--profile".to_string(), p.clone()]).collect(),
+        _ => Vec::new(),
+    }
+}
+
 fn spawn_arg(scenario: &Path) -> String {
     let scn = offboard::scenario::load(scenario).unwrap();
     scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect::<Vec<_>>().join(";")
@@ -52,6 +62,7 @@ fn spawn_arg(scenario: &Path) -> String {
 fn start_lockstep_sitl(sitl: &Path, scenario: &Path, ports: [u16; 4]) -> (Proc, Arc<Mutex<Vec<String>>>) {
     let mut child = Command::new(sitl)
         .args(["--instances", "6", "--lockstep", "--spawn", &spawn_arg(scenario)])
+        .args(profile_args(scenario))
         .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
         .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{}", ports[3])])
         .stdin(Stdio::null())

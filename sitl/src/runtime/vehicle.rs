@@ -518,8 +518,22 @@ impl Slot {
         let ess = self.build(Stream::ExtendedSysState, t);
         let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
         let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
-        for m in [&hb, &ess, &pos, &att] {
-            self.send(LINK_API, m, t, now);
+        // A client that asked for the truth (HIL_STATE_QUATERNION) gets it, and the home that
+        // places it, in the same answer: what it logs then does not depend on stream timing.
+        let truth = self.ap.scheduler_mut(LINK_API).is_some_and(|s| s.interval_us(115) > 0);
+        if truth {
+            let home = self.build(Stream::HomePosition, t);
+            let hil = self.build(Stream::HilStateQuaternion, t);
+            for m in [&hb, &ess, &home, &hil] {
+                self.send(LINK_API, m, t, now);
+            }
+            for m in [&pos, &att] {
+                self.send(LINK_API, m, t, now);
+            }
+        } else {
+            for m in [&hb, &ess, &pos, &att] {
+                self.send(LINK_API, m, t, now);
+            }
         }
         if let Some(g) = self.grant.as_mut() {
             g.reply_due = false;
