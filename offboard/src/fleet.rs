@@ -473,7 +473,12 @@ impl RxState {
             TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
             TelemetryMsg::StatusText { text, id, chunk_seq } => {
                 if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
-                    tracing::info!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    // A vehicle's warnings are ours to show; its chatter (mode changes, INFO) is detail.
+                    if t.severity <= proto::Severity::Warning {
+                        tracing::warn!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    } else {
+                        tracing::debug!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                    }
                     let texts = &mut st.view.statustext;
                     if texts.len() >= STATUSTEXT_KEEP {
                         texts.remove(0);
@@ -1193,6 +1198,11 @@ impl Fleet {
                 let _ = slot.send(m);
             }
             let msg = Outbound::CommandLong { target: slot.target(), command, confirmation: attempt.min(255) as u8, params };
+            if attempt == 0 {
+                tracing::debug!("offboard: vehicle {}: COMMAND_LONG {command}", i + 1);
+            } else {
+                tracing::debug!("offboard: vehicle {}: no COMMAND_ACK for {command} in {:?}, resending ({}/{})", i + 1, self.config.command_timeout, attempt + 1, self.config.command_tries);
+            }
             match slot.send(&msg) {
                 Ok(()) | Err(FleetError::NotConnected { .. }) => {}
                 Err(e) => return Err(e),
@@ -1209,9 +1219,15 @@ impl Fleet {
                 };
                 if let Some(a) = ack {
                     match CommandResult::from_u8(a.result) {
-                        Some(CommandResult::Accepted) => return Ok(a),
+                        Some(CommandResult::Accepted) => {
+                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} accepted", i + 1);
+                            return Ok(a);
+                        }
                         Some(CommandResult::InProgress) => deadline = tokio::time::Instant::now() + self.config.command_timeout,
-                        _ => return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result }),
+                        _ => {
+                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} result {}", i + 1, a.result);
+                            return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result });
+                        }
                     }
                 }
                 match tokio::time::timeout_at(deadline, rx.changed()).await {

@@ -109,28 +109,90 @@ pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
     }
 }
 
-/// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only).
+/// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only), on a
+/// 4000-point log grid.
+///
+/// The phase is first followed on every 16th grid point; the full grid is then evaluated only
+/// in the coarse intervals where an extremum can sit: next to the coarse minimum and maximum,
+/// and around every pole/zero magnitude (where a lightly damped pair can make a narrow phase
+/// bump between coarse points). If any coarse step turns by more than π/4 the coarse pass
+/// cannot be trusted to unwrap like the full grid and the whole grid is evaluated. The result
+/// is the full-grid extremum up to the rounding of the running phase sum.
 fn phase_range(l: &TransferFunction) -> (f64, f64) {
+    const N: usize = 4000;
+    const STRIDE: usize = 16;
     let (lo, hi) = super::siso::evidence_band(l);
     let (lo, hi) = (lo * 0.1, hi * 10.0);
-    let n = 4000;
-    let mut prev = l.freq_response(lo).arg();
-    let (mut mn, mut mx) = (prev, prev);
-    let mut acc = prev;
-    for k in 1..n {
-        let w = lo * (hi / lo).powf(k as f64 / (n - 1) as f64);
-        let a = l.freq_response(w).arg();
-        let mut d = a - prev;
+    let w_at = |k: usize| if k == 0 { lo } else { lo * (hi / lo).powf(k as f64 / (N - 1) as f64) };
+    let arg_at = |k: usize| l.freq_response(w_at(k)).arg();
+    let wrap_pi = |mut d: f64| {
         while d > std::f64::consts::PI {
             d -= 2.0 * std::f64::consts::PI;
         }
         while d < -std::f64::consts::PI {
             d += 2.0 * std::f64::consts::PI;
         }
-        acc += d;
-        prev = a;
-        mn = mn.min(acc);
-        mx = mx.max(acc);
+        d
+    };
+    // Full-grid pass over grid indices (from, to], starting from unwrapped phase `acc` whose
+    // principal value is `prev`; updates the extremes.
+    let fine = |from: usize, to: usize, mut prev: f64, mut acc: f64, mn: &mut f64, mx: &mut f64| {
+        for k in from + 1..=to {
+            let a = arg_at(k);
+            acc += wrap_pi(a - prev);
+            prev = a;
+            *mn = mn.min(acc);
+            *mx = mx.max(acc);
+        }
+    };
+    let first = arg_at(0);
+    let coarse_idx: Vec<usize> = (0..N).step_by(STRIDE).chain(((N - 1) % STRIDE != 0).then_some(N - 1)).collect();
+    let mut principal = Vec::with_capacity(coarse_idx.len());
+    let mut unwrapped = Vec::with_capacity(coarse_idx.len());
+    principal.push(first);
+    unwrapped.push(first);
+    let mut smooth = true;
+    for j in 1..coarse_idx.len() {
+        let a = arg_at(coarse_idx[j]);
+        let d = wrap_pi(a - principal[j - 1]);
+        smooth &= d.abs() <= std::f64::consts::FRAC_PI_4;
+        principal.push(a);
+        unwrapped.push(unwrapped[j - 1] + d);
+    }
+    let (mut mn, mut mx) = (first, first);
+    if !smooth {
+        fine(0, N - 1, first, first, &mut mn, &mut mx);
+        return (mn.to_degrees(), mx.to_degrees());
+    }
+    for &u in &unwrapped {
+        mn = mn.min(u);
+        mx = mx.max(u);
+    }
+    let nint = coarse_idx.len() - 1;
+    let mut refine = vec![false; nint];
+    let mark = |j: usize, refine: &mut Vec<bool>| {
+        for i in j.saturating_sub(1)..(j + 2).min(nint) {
+            refine[i] = true;
+        }
+    };
+    let jmin = unwrapped.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
+    let jmax = unwrapped.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
+    mark(jmin.min(nint - 1), &mut refine);
+    mark(jmax.min(nint - 1), &mut refine);
+    for z in l.poles().into_iter().chain(l.zeros()) {
+        let m = z.norm();
+        if m > 0.0 {
+            // Coarse interval holding ω = |z|.
+            let j = coarse_idx.partition_point(|&k| w_at(k) <= m);
+            if j >= 1 && j <= nint {
+                mark(j - 1, &mut refine);
+            }
+        }
+    }
+    for j in 0..nint {
+        if refine[j] {
+            fine(coarse_idx[j], coarse_idx[j + 1], principal[j], unwrapped[j], &mut mn, &mut mx);
+        }
     }
     (mn.to_degrees(), mx.to_degrees())
 }
@@ -324,40 +386,154 @@ pub fn winding_phase(
 ) -> (f64, usize, f64) {
     let mut total = 0.0;
     let mut evals = 0;
-    let mut min_abs = f64::INFINITY;
-    let track = |v: &Vec<Complex<f64>>, m: &mut f64| {
+    // The smallest factor is tracked by |z|² (no hypot per factor and evaluation); its |z| is
+    // taken once at the end.
+    let mut min_abs = (f64::INFINITY, Complex::new(f64::INFINITY, 0.0));
+    let track = |v: &Vec<Complex<f64>>, m: &mut (f64, Complex<f64>)| {
         for z in v {
-            *m = m.min(z.norm());
+            let q = z.norm_sqr();
+            if q < m.0 {
+                *m = (q, *z);
+            }
         }
     };
-    let mut fa = factors(grid[0]);
+    // Factor vectors live in an arena and the stack holds indices, so a bisection copies no
+    // vectors; the per-interval increments go into one reused buffer, and an interval that
+    // will be bisected stops computing increments at the first one over the limit (the same
+    // decision, since the limit test is on each increment alone).
+    let mut arena: Vec<Vec<Complex<f64>>> = Vec::new();
+    let mut incs: Vec<f64> = Vec::new();
+    let mut ratios: Vec<Complex<f64>> = Vec::new();
+    // Below the depth limit every accepted increment is at most `max_phase_step` < π/2, so the
+    // limit test needs no atan2 (|arg z| ≤ θ ⇔ Re z > 0 and |Im z| ≤ tan θ · Re z) and up to
+    // `chunk` increments (chunk · θ < π) sum to the principal argument of the product of their
+    // ratios: one atan2 per chunk instead of one per factor.
+    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2).then(|| {
+        let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize).saturating_sub(1).clamp(1, 15);
+        (opts.max_phase_step.tan(), chunk)
+    });
+    let first = factors(grid[0]);
     evals += 1;
-    track(&fa, &mut min_abs);
+    track(&first, &mut min_abs);
+    arena.push(first);
+    let mut ia = 0usize;
+    let mut stack: Vec<(f64, f64, usize, usize, usize)> = Vec::new();
     for win in grid.windows(2) {
         let fb = factors(win[1]);
         evals += 1;
         track(&fb, &mut min_abs);
-        // Explicit stack of (a, b, f(a), f(b), depth).
-        let mut stack = vec![(win[0], win[1], fa.clone(), fb.clone(), 0usize)];
-        while let Some((a, b, va, vb, depth)) = stack.pop() {
-            let incs: Vec<f64> = va.iter().zip(vb.iter()).map(|(x, y)| wrap((y / x).arg())).collect();
-            let worst = incs.iter().fold(0.0f64, |m, d| m.max(d.abs()));
-            if worst > opts.max_phase_step && depth < opts.max_depth {
+        // Only the left end of the next window survives from this one.
+        let left = std::mem::take(&mut arena[ia]);
+        arena.clear();
+        arena.push(left);
+        arena.push(fb);
+        ia = 0;
+        let ib = 1;
+        stack.push((win[0], win[1], ia, ib, 0usize));
+        while let Some((a, b, xa, xb, depth)) = stack.pop() {
+            incs.clear();
+            let mut split = false;
+            if depth < opts.max_depth && fast.is_some() {
+                let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
+                ratios.clear();
+                for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
+                    // y·x̄ has the argument of y/x without a division; the 1e-12 band around
+                    // the limit is decided on y/x itself, as the atan2 test does.
+                    let z = y * x.conj();
+                    let over = match over_step(z, tan_step) {
+                        Some(o) => o,
+                        None => wrap((y / x).arg()).abs() > opts.max_phase_step,
+                    };
+                    if over {
+                        split = true;
+                        break;
+                    }
+                    ratios.push(z);
+                }
+                if !split {
+                    total += chunked_arg_sum(&ratios, chunk);
+                    continue;
+                }
+            } else {
+                for (x, y) in arena[xa].iter().zip(arena[xb].iter()) {
+                    let d = wrap((y / x).arg());
+                    if d.abs() > opts.max_phase_step && depth < opts.max_depth {
+                        split = true;
+                        break;
+                    }
+                    incs.push(d);
+                }
+            }
+            if split {
                 let m = midpoint(a, b);
                 let vm = factors(m);
                 evals += 1;
                 track(&vm, &mut min_abs);
-                // Push the right half first so the left half is summed first (order is
-                // irrelevant for the sum, but keeps the traversal monotone).
-                stack.push((m, b, vm.clone(), vb, depth + 1));
-                stack.push((a, m, va, vm, depth + 1));
+                arena.push(vm);
+                let xm = arena.len() - 1;
+                // Right half pushed first so the left half is summed first (the traversal
+                // stays monotone in ω).
+                stack.push((m, b, xm, xb, depth + 1));
+                stack.push((a, m, xa, xm, depth + 1));
             } else {
                 total += incs.iter().sum::<f64>();
             }
         }
-        fa = fb;
+        ia = ib;
     }
-    (total, evals, min_abs)
+    (total, evals, if min_abs.0.is_finite() { min_abs.1.norm() } else { f64::INFINITY })
+}
+
+/// Whether |arg z| exceeds θ (given tan θ, 0 < θ < π/2) without atan2; None within 1e-12
+/// (relative) of the limit, where the caller decides with atan2 so the bisection takes the same
+/// decisions as the atan2 test everywhere.
+fn over_step(z: Complex<f64>, tan_step: f64) -> Option<bool> {
+    if z.re > 0.0 {
+        let t = z.im.abs();
+        let lim = tan_step * z.re;
+        if t < lim * (1.0 - 1e-12) {
+            Some(false)
+        } else if t > lim * (1.0 + 1e-12) {
+            Some(true)
+        } else {
+            None
+        }
+    } else if z.re <= 0.0 && (z.re != 0.0 || z.im != 0.0) {
+        // |arg z| ≥ π/2 > θ.
+        Some(true)
+    } else {
+        None
+    }
+}
+
+/// Σ arg(z_f) for increments each in (−π/2, π/2): the principal argument of each chunk's
+/// product (exact while the chunk's total stays inside (−π, π)). The running product is
+/// rescaled by powers of two (which leave its argument untouched) to stay in range; one that
+/// is still not finite or is zero is summed factor by factor.
+fn chunked_arg_sum(ratios: &[Complex<f64>], chunk: usize) -> f64 {
+    const BIG: f64 = 1.2676506002282294e30; // 2^100
+    const SMALL: f64 = 7.888609052210118e-31; // 2^-100
+    let mut total = 0.0;
+    for c in ratios.chunks(chunk) {
+        let p = c.iter().fold(Complex::new(1.0, 0.0), |acc, z| {
+            let q = acc * z;
+            let m = q.re.abs().max(q.im.abs());
+            if m > BIG {
+                q * SMALL
+            } else if m < SMALL && m > 0.0 {
+                q * BIG
+            } else {
+                q
+            }
+        });
+        let m = p.norm_sqr();
+        if m.is_finite() && m > 1e-280 && m < 1e280 {
+            total += p.arg();
+        } else {
+            total += c.iter().map(|z| z.arg()).sum::<f64>();
+        }
+    }
+    total
 }
 
 /// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.

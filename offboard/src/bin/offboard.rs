@@ -17,6 +17,12 @@ use std::time::Instant;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// More log detail on stderr: -v debug, -vv trace (wins over RUST_LOG).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    /// Only errors on stderr (wins over RUST_LOG and -v).
+    #[arg(short, long, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand, Debug)]
@@ -132,6 +138,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             return Ok(ExitCode::from(code));
         }
     };
+    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
         Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, ulog, lockstep } => {
             if agents_local {
@@ -225,7 +232,7 @@ fn cmd_run(
     let beta_star = analysis_input(&scn).and_then(|input| match analysis::analyze(&input) {
         Ok(r) => r.beta_star,
         Err(e) => {
-            eprintln!("offboard: warning: analysis failed, beta* unknown: {e}");
+            tracing::warn!("offboard: analysis failed, beta* unknown: {e}");
             None
         }
     });
@@ -318,7 +325,7 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         worst = worst.max(code);
         // Each agent's own summary lines (its stdout), then where everything is.
         let log = std::fs::read_to_string(&a.log).unwrap_or_default();
-        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:")) {
+        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:") || l.contains(" WARN ") || l.contains(" ERROR ")) {
             println!("{line}");
         }
         println!("agent {}: exit {code}, results in {}, log {}", a.agent + 1, a.out_dir.display(), a.log.display());

@@ -71,6 +71,7 @@ pub fn run(args: Vec<std::ffi::OsString>) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
+    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
     match cli.command {
         Some(Cmd::Bench(b)) => bench(&b),
         Some(Cmd::BenchFleet(b)) => bench_fleet(&b),
@@ -324,7 +325,7 @@ fn step_loop(
         prev_iter = now;
         if iter_gap > STALL_REPORT && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1)) {
             last_stall_report = Some(now);
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles: one stepping iteration took {:.0} ms wall at sim {t:.2} s (telemetry of these vehicles paused)",
                 slots.len(),
                 iter_gap.as_secs_f64() * 1e3
@@ -335,7 +336,7 @@ fn step_loop(
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
             last_lag_report = now;
             let wall = now.duration_since(start).as_secs_f64();
-            eprintln!(
+            tracing::warn!(
                 "sitl: {} vehicles behind real time by {lag:.2} s sim (achieved speed-up {:.3} of {speedup})",
                 slots.len(),
                 t / wall.max(1e-9)
@@ -391,7 +392,7 @@ fn close_ulog(s: &mut Slot) {
     if let Some(u) = s.ulog.as_mut() {
         u.flush();
         if u.errors + u.logger.errors > 0 {
-            eprintln!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
+            tracing::warn!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
         }
     }
 }
@@ -446,7 +447,7 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         let last_grant = slots.iter().filter_map(|s| s.grant.as_ref().and_then(|g| g.last_grant)).max();
         let held = watchdog.poll(last_grant, now);
         let text = held.message.map(|silent| {
-            eprintln!(
+            tracing::warn!(
                 "sitl: lockstep: no clock grant from the controller for {:.1} s wall: {} vehicle(s) held at sim {t:.3} s (sim time does not run without it)",
                 silent.as_secs_f64(),
                 slots.len()
@@ -591,7 +592,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
-    eprintln!(
+    tracing::info!(
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
         1.0 / cfg.dt,
@@ -607,7 +608,7 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     running.join();
     let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
-    eprintln!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
+    tracing::info!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
     Ok(ExitCode::SUCCESS)
 }
 
