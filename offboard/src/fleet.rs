@@ -41,6 +41,7 @@ use proto::{
     SetpointFrame, Signer, SigningKey, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter,
     UdpLink, Verifier,
 };
+use crate::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
@@ -141,6 +142,9 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
     /// MAVLink 2 signing for every vehicle link (sign outgoing, verify incoming).
     pub signing: Option<FleetSigning>,
+    /// Limits of the telemetry plausibility filter ([`crate::plausibility`]); set
+    /// `max_speed_mps` to [`crate::plausibility::DEFAULT_MAX_SPEED_MPS`] times the speed-up.
+    pub plausibility: Plausibility,
     /// Lockstep (docs/lockstep.md) with this clock period, ms: the fleet is the vehicles' clock
     /// master ([`Fleet::lockstep_step`]); no background setpoint stream, waits advance sim time.
     pub lockstep_period_ms: Option<u32>,
@@ -151,7 +155,9 @@ pub struct FleetConfig {
 pub struct FleetSigning {
     pub key: SigningKey,
     pub link_id: u8,
-    /// Accept unsigned telemetry too (HEARTBEAT, RADIO_STATUS, ADSB_VEHICLE and COLLISION always are).
+    /// Accept unsigned telemetry too. Without it every unsigned frame is dropped and counted in
+    /// `rx_stats.rejected_unsigned`, HEARTBEAT included (PX4's unsigned allow-list protects a
+    /// vehicle's input; a spoofed unsigned HEARTBEAT here would fake the vehicle's mode).
     pub accept_unsigned: bool,
 }
 
@@ -179,6 +185,7 @@ impl FleetConfig {
             stream_rate_hz: 20.0,
             tlog_dir: None,
             signing: None,
+            plausibility: Plausibility::default(),
             lockstep_period_ms: None,
         }
     }
@@ -227,6 +234,10 @@ pub struct VehicleView {
     /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
     pub statustext: Vec<StatusText>,
     pub rx_stats: RxStats,
+    /// Telemetry frames from this vehicle's sysid dropped before they reached this view
+    /// (non-finite, beyond the fence, impossible jumps; [`crate::plausibility`]). Unsigned
+    /// frames on a signing link are in `rx_stats.rejected_signing`.
+    pub telemetry_drops: TelemetryDrops,
     /// Setpoint and command frames sent.
     pub tx_count: u64,
 }
@@ -267,6 +278,7 @@ impl VehicleView {
             rx_count: 0,
             statustext: Vec::new(),
             rx_stats: RxStats::default(),
+            telemetry_drops: TelemetryDrops::default(),
             tx_count: 0,
         }
     }
@@ -351,6 +363,8 @@ struct RxState {
     acks: VecDeque<(u64, CommandAck)>,
     params: VecDeque<(u64, String, ParamValue)>,
     texts: StatusTextAssembler,
+    limits: Plausibility,
+    plausibility: PlausibilityState,
 }
 
 struct TxState {
@@ -426,11 +440,19 @@ impl RxState {
             acks: VecDeque::new(),
             params: VecDeque::new(),
             texts: StatusTextAssembler::new(),
+            limits: Plausibility::default(),
+            plausibility: PlausibilityState::default(),
         }
     }
 
-    /// Fold one telemetry message from this vehicle into the view.
-    fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) {
+    /// Fold one telemetry message from this vehicle into the view, unless the plausibility
+    /// filter drops it first (then nothing of the view changes but the drop counters).
+    fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) -> bool {
+        if self.plausibility.check(&self.limits, &msg, now_s).is_err() {
+            self.view.telemetry_drops = self.plausibility.drops;
+            return false;
+        }
+        self.view.telemetry_drops = self.plausibility.drops;
         let st = self;
         st.serial += 1;
         let serial = st.serial;
@@ -500,16 +522,18 @@ impl RxState {
             }
             _ => {}
         }
+        true
     }
 }
 
 impl Slot {
-    fn handle(&self, frame: &Frame, now_s: f64) {
+    /// Folds `frame` into the view; true if it got there (it is this vehicle's and plausible).
+    fn handle(&self, frame: &Frame, now_s: f64) -> bool {
         let h = frame.header;
         if h.compid != 1 {
-            return;
+            return false;
         }
-        let Some(msg) = proto::translate_telemetry(frame) else { return };
+        let Some(msg) = proto::translate_telemetry(frame) else { return false };
         let mut st = lock(&self.rx);
         if let TelemetryMsg::Heartbeat(hb) = &msg {
             // Adopt the first autopilot's sysid when none was configured.
@@ -518,9 +542,9 @@ impl Slot {
             }
         }
         if st.view.sysid == 0 || h.sysid != st.view.sysid {
-            return;
+            return false;
         }
-        st.apply(&h, msg, now_s);
+        st.apply(&h, msg, now_s)
     }
 
     fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
@@ -571,12 +595,23 @@ impl Slot {
 
 impl Slot {
     /// One received datagram: parse (and verify), log, fold into the view, wake the waiters.
-    fn ingest(&self, parser: &mut FrameParser, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
+    fn ingest(&self, parser: &mut FrameParser, from: SocketAddr, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
         frames.clear();
         if parser.verifier().is_some() {
             parser.set_time_unix_usec(unix_usec());
         }
         parser.parse(data, frames);
+        // A link that requires signing takes no unsigned telemetry at all: PX4's allow-list
+        // (HEARTBEAT, RADIO_STATUS, ...) is for a vehicle's input; here a spoofed unsigned
+        // HEARTBEAT would set the vehicle's mode in the view and make the supervisor drop it.
+        if parser.verifier().is_some_and(|v| !v.accept_unsigned) {
+            let before = frames.len();
+            frames.retain(|f| f.header.signed());
+            for _ in frames.len()..before {
+                parser.stats.count_signing(&proto::Rejected::Unsigned);
+                parser.stats.frames_ok = parser.stats.frames_ok.saturating_sub(1);
+            }
+        }
         let now_s = start.elapsed().as_secs_f64();
         if let Some(t) = &self.tlog {
             let mut t = lock(t);
@@ -585,8 +620,15 @@ impl Slot {
                 let _ = t.write(usec, f.raw());
             }
         }
+        // The sender gets our setpoints only once a frame of it reached the view (CRC and
+        // signature passed, this vehicle's autopilot, plausible): a garbage or NaN datagram
+        // from a spoofed source must not turn the setpoint stream towards that source.
+        let mut accepted = false;
         for f in frames.iter() {
-            self.handle(f, now_s);
+            accepted |= self.handle(f, now_s);
+        }
+        if accepted {
+            self.link.admit(from);
         }
         lock(&self.rx).view.rx_stats = parser.stats;
         self.updates.send_modify(|c| *c += 1);
@@ -611,8 +653,8 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
     loop {
-        let n = match slot.link.recv(&mut buf).await {
-            Ok((n, _)) => n,
+        let (n, from) = match slot.link.recv(&mut buf).await {
+            Ok(r) => r,
             // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
             Err(e) => {
@@ -620,7 +662,7 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
                 break;
             }
         };
-        slot.ingest(&mut parser, &buf[..n], start, &mut frames);
+        slot.ingest(&mut parser, from, &buf[..n], start, &mut frames);
     }
     // Dropping the watch sender's last update wakes waiters with an error.
     slot.updates.send_modify(|c| *c += 1);
@@ -725,7 +767,7 @@ fn rx_loop(
             let (Some(slot), Some(parser)) = (slots.get(token as usize), parsers.get_mut(token as usize)) else { continue };
             for _ in 0..RX_PER_READY {
                 match slot.link.try_recv(&mut buf) {
-                    Ok(Some((n, _))) => slot.ingest(parser, &buf[..n], start, &mut frames),
+                    Ok(Some((n, from))) => slot.ingest(parser, from, &buf[..n], start, &mut frames),
                     Ok(None) => break,
                     // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
                     Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
@@ -825,7 +867,8 @@ impl Fleet {
                 Endpoint::Listen(a) => (a, None),
                 Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
             };
-            let link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            let mut link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            link.set_admit_on_recv(false);
             let tlog = match &config.tlog_dir {
                 Some(dir) => {
                     let path = dir.join(format!("vehicle-{}.tlog", index + 1));
@@ -838,7 +881,7 @@ impl Fleet {
                 index,
                 link,
                 expected_sysid: v.sysid,
-                rx: Mutex::new(RxState::new(index, v.sysid)),
+                rx: Mutex::new(RxState { limits: config.plausibility, ..RxState::new(index, v.sysid) }),
                 tx: Mutex::new(TxState {
                     encoder: {
                         let mut e = Encoder::new(config.own_sysid, config.own_compid);
@@ -1440,7 +1483,7 @@ impl Monitor {
                             continue;
                         }
                         let index = vs.len();
-                        vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
+                        let _ = vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
                     }
                     drop(vs);
                     *lock(&stats) = parser.stats;
