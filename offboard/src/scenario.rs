@@ -236,6 +236,7 @@ struct RawSitl {
     #[serde(default)]
     link_fault_seed: Option<u32>,
     #[serde(default)]
+    profile: Option<String>,
     signing_key: Option<String>,
     ulog: Option<bool>,
 }
@@ -314,6 +315,9 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// Sensor profile of every vehicle (`sitl --profile`): `ideal`, `vision` or `gnss`; `None`
+    /// is sitl's default (`ideal`).
+    pub profile: Option<String>,
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex characters; relative paths from the
     /// scenario's directory) and the key read from it at load. When set, the runner starts
     /// `sitl --signing-key FILE --require-signing`, signs its own frames and drops every
@@ -1201,10 +1205,16 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            profile: None,
             signing_key: None,
             ulog: None,
         };
         let s = s.unwrap_or(&default);
+        if let Some(p) = &s.profile {
+            if !["ideal", "vision", "gnss"].contains(&p.as_str()) {
+                return Err(self.invalid("plant.sitl.profile", format!("{p:?}"), "must be \"ideal\", \"vision\" or \"gnss\""));
+            }
+        }
         let signing_key = match &s.signing_key {
             Some(k) => {
                 let path = match self.file.parent() {
@@ -1253,6 +1263,7 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            profile: s.profile.clone(),
             signing_key,
             ulog: s.ulog.unwrap_or(false),
         })

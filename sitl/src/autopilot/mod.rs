@@ -31,7 +31,7 @@ pub use commander::{
 };
 pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
-pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
+pub use params::{ApConfig, Config, FaultParams, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PosFigures, SensorConfig};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
 use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};
@@ -70,6 +70,8 @@ pub struct Autopilot {
     links: Vec<RateScheduler>,
     extra_events: Vec<Event>,
     mission: MissionProtocol,
+    /// The estimator was reported failed and the failsafe raised (cleared when it recovers).
+    estimator_failed: bool,
 }
 
 impl Autopilot {
@@ -81,6 +83,7 @@ impl Autopilot {
             links: (0..n_links).map(|_| RateScheduler::new(now)).collect(),
             extra_events: Vec::new(),
             mission: MissionProtocol::default(),
+            estimator_failed: false,
         }
     }
 
@@ -282,6 +285,24 @@ impl Autopilot {
     pub fn update(&mut self, now: f64, nav: &NavInput) -> Target {
         let ap = &self.params.config().ap;
         self.commander.update(now, nav, ap)
+    }
+
+    /// The estimator's verdict after a step (`None`: fine). A failure raises the land failsafe
+    /// once; a recovery is announced and re-arms the check.
+    pub fn on_estimator(&mut self, now: f64, failure: Option<&str>, nav: &NavInput) {
+        match (failure, self.estimator_failed) {
+            (Some(why), false) => {
+                self.estimator_failed = true;
+                self.commander_say(Severity::Critical, format!("Estimator: {why}"));
+                let ap = self.params.config().ap.clone();
+                self.commander.estimator_failsafe(now, nav, &ap, why);
+            }
+            (None, true) => {
+                self.estimator_failed = false;
+                self.commander_say(Severity::Notice, "Estimator: position valid again".to_string());
+            }
+            _ => {}
+        }
     }
 
     /// STATUSTEXT events since the last call.

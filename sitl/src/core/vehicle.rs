@@ -8,7 +8,10 @@ use super::mixer::{allocate_parts, Allocation, Limits, Mixer};
 use super::model::{
     self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
 };
+use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
+use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
+use super::turbulence::{Dryden, Turbulence};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 
 /// Observable state after the last step (NED, body FRD, SI).
@@ -48,7 +51,7 @@ struct GustModel {
 }
 
 /// splitmix64: a tiny deterministic PRNG for the gust (no rand crate in a pure core).
-fn splitmix64(state: &mut u64) -> u64 {
+pub(crate) fn splitmix64(state: &mut u64) -> u64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
     let mut z = *state;
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -56,12 +59,17 @@ fn splitmix64(state: &mut u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn unit_f64(state: &mut u64) -> f64 {
+pub(crate) fn unit_f64(state: &mut u64) -> f64 {
     (splitmix64(state) >> 11) as f64 / (1u64 << 53) as f64
 }
 
+/// Uniform in [0, 1) from a splitmix64 state (for the runtime's per-vehicle draws).
+pub fn unit_f64_pub(state: &mut u64) -> f64 {
+    unit_f64(state)
+}
+
 /// Two independent standard normal samples (Box-Muller).
-fn gauss_pair(state: &mut u64) -> (f64, f64) {
+pub(crate) fn gauss_pair(state: &mut u64) -> (f64, f64) {
     let u1 = 1.0 - unit_f64(state); // (0, 1]
     let u2 = unit_f64(state);
     let r = (-2.0 * u1.ln()).sqrt();
@@ -120,6 +128,10 @@ pub struct Vehicle {
     ground_contact: bool,
     wind_active: bool,
     noise_active: bool,
+    /// Sensors + estimator in the loop (profile other than `ideal`).
+    onboard_active: bool,
+    /// Actuator faults injected ([`Vehicle::set_actuator_faults`]).
+    faults_active: bool,
     literal_fallback: bool,
     // Cold: configuration and optional models, boxed so the fleet's stride stays small.
     cold: Box<Cold>,
@@ -135,8 +147,49 @@ struct Cold {
     gust: GustModel,
     noise: SensorNoise,
     noise_rng: u64,
-    /// state + sensor noise, when noise is active.
+    /// state + sensor noise, when noise is active; the estimate with a sensor profile.
     measured: VehicleState,
+    /// The estimated attitude, with a sensor profile.
+    measured_q: model::Quat,
+    onboard: Option<Onboard>,
+    faults: ActuatorFaults,
+    turbulence: Option<Dryden>,
+}
+
+/// Injected actuator faults, in force from `from_t` (sim s) on. The autopilot is not told: the
+/// SMC meets them as a disturbance, as an undetected fault on a real vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorFaults {
+    /// Per-rotor effectiveness in (0, 1]: thrust and drag torque are eta k omega^2.
+    pub rotor_eff: [f64; 3],
+    /// A tilt servo stuck at this angle (rad), or free.
+    pub tilt_stuck: [Option<f64>; 3],
+    pub from_t: f64,
+    /// The autopilot learns the effectiveness this long after the fault (a failure detector's
+    /// latency) and the allocation then asks rotor i for Omega_i / eta_i (speed / sqrt(eta_i)),
+    /// which restores the wrench while within the speed limit. `None`: never told.
+    pub detected_after_s: Option<f64>,
+}
+
+impl Default for ActuatorFaults {
+    fn default() -> Self {
+        ActuatorFaults { rotor_eff: [1.0; 3], tilt_stuck: [None; 3], from_t: 0.0, detected_after_s: None }
+    }
+}
+
+impl ActuatorFaults {
+    fn is_active(&self) -> bool {
+        self.rotor_eff != [1.0; 3] || self.tilt_stuck.iter().any(Option::is_some)
+    }
+}
+
+/// The simulated sensors and the estimator that flies on them.
+#[derive(Debug, Clone)]
+struct Onboard {
+    profile: Profile,
+    sensors: Sensors,
+    est: Estimator,
+    last: SensorFrame,
 }
 
 fn singular_m(p: &VehicleParams) -> ParamError {
@@ -182,6 +235,10 @@ impl Vehicle {
                 noise: SensorNoise::default(),
                 noise_rng: 0,
                 measured: VehicleState::default(),
+                measured_q: q_nb,
+                onboard: None,
+                faults: ActuatorFaults::default(),
+                turbulence: None,
             }),
             wind_active: false,
             gains,
@@ -197,6 +254,8 @@ impl Vehicle {
             literal_fallback: false,
             rejected_setpoints: 0,
             noise_active: false,
+            onboard_active: false,
+            faults_active: false,
             ground_contact,
         };
         v.state.on_ground = ground_contact && p0_n[2] >= v.ground_z;
@@ -290,11 +349,186 @@ impl Vehicle {
         &self.cold.noise
     }
 
+    /// Flies on simulated sensors and the onboard estimator with the profile's default figures
+    /// ([`SensorParams::for_profile`], [`EstimatorParams::matched`]) seeded by `seed`;
+    /// `Profile::Ideal` removes them (the SMC flies on the truth again).
+    ///
+    /// # Errors
+    /// As [`Vehicle::set_onboard`].
+    pub fn set_profile(&mut self, profile: Profile, seed: u64) -> Result<(), ParamError> {
+        if profile == Profile::Ideal {
+            self.cold.onboard = None;
+            self.onboard_active = false;
+            return Ok(());
+        }
+        let s = SensorParams { seed, ..SensorParams::for_profile(profile) };
+        let e = EstimatorParams::matched(&s, 0.01);
+        self.set_onboard(profile, s, e)
+    }
+
+    /// Sensors and estimator with explicit figures; both restart from the current truth.
+    ///
+    /// # Errors
+    /// Invalid sensor or estimator parameters; the previous setup stays.
+    pub fn set_onboard(&mut self, profile: Profile, s: SensorParams, e: EstimatorParams) -> Result<(), ParamError> {
+        let sensors = Sensors::new(s, self.state.t)?;
+        let est = Estimator::new(e, &self.nav_truth(), self.cold.params.gravity)?;
+        self.cold.onboard = Some(Onboard { profile, sensors, est, last: SensorFrame::default() });
+        self.onboard_active = true;
+        self.measure_estimate();
+        Ok(())
+    }
+
+    pub fn profile(&self) -> Profile {
+        self.cold.onboard.as_ref().map_or(Profile::Ideal, |o| o.profile)
+    }
+
+    pub fn estimator(&self) -> Option<&Estimator> {
+        self.cold.onboard.as_ref().map(|o| &o.est)
+    }
+
+    pub fn estimator_status(&self) -> Option<&EstimatorStatus> {
+        self.cold.onboard.as_ref().map(|o| o.est.status())
+    }
+
+    pub fn sensors(&self) -> Option<&Sensors> {
+        self.cold.onboard.as_ref().map(|o| &o.sensors)
+    }
+
+    /// A position-source outage from now on (`false` ends it); nothing without a sensor profile.
+    pub fn set_position_dropout(&mut self, on: bool) {
+        if let Some(o) = self.cold.onboard.as_mut() {
+            o.sensors.set_pos_dropout(on);
+        }
+    }
+
+    /// What the sensors delivered during the last step (with a sensor profile).
+    pub fn last_sensor_frame(&self) -> Option<&SensorFrame> {
+        self.cold.onboard.as_ref().map(|o| &o.last)
+    }
+
+    /// The attitude the controller flies on: the estimate with a sensor profile, else the truth.
+    pub fn measured_quaternion(&self) -> [f64; 4] {
+        if self.onboard_active {
+            self.cold.measured_q
+        } else {
+            self.q_nb
+        }
+    }
+
+    /// Injects actuator faults (effectiveness loss, stuck tilt servos) from `f.from_t` on;
+    /// `ActuatorFaults::default()` clears them.
+    ///
+    /// # Errors
+    /// An effectiveness outside (0, 1] or a non-finite stuck angle; nothing changes.
+    pub fn set_actuator_faults(&mut self, f: ActuatorFaults) -> Result<(), ParamError> {
+        for e in f.rotor_eff {
+            if !(e.is_finite() && e > 0.0 && e <= 1.0) {
+                return Err(ParamError { field: "rotor_eff", value: e, reason: "must be in (0, 1]" });
+            }
+        }
+        for a in f.tilt_stuck.iter().flatten() {
+            if !(a.is_finite() && a.abs() <= self.cold.params.tilt_max) {
+                return Err(ParamError { field: "tilt_stuck", value: *a, reason: "must be finite and within the tilt limit" });
+            }
+        }
+        if !f.from_t.is_finite() {
+            return Err(ParamError { field: "from_t", value: f.from_t, reason: "must be finite" });
+        }
+        if let Some(d) = f.detected_after_s {
+            if !(d.is_finite() && d >= 0.0) {
+                return Err(ParamError { field: "detected_after_s", value: d, reason: "must be finite and >= 0" });
+            }
+        }
+        self.cold.faults = f;
+        self.faults_active = f.is_active();
+        Ok(())
+    }
+
+    pub fn actuator_faults(&self) -> &ActuatorFaults {
+        &self.cold.faults
+    }
+
+    /// Dryden turbulence on top of the wind from the next step on (W20 = 0 removes it). It acts
+    /// through the wind's drag coefficient (no force while that is 0).
+    ///
+    /// # Errors
+    /// As [`Turbulence::validate`]; the previous turbulence stays.
+    pub fn set_turbulence(&mut self, t: &Turbulence) -> Result<(), ParamError> {
+        let d = Dryden::new(t)?;
+        self.cold.turbulence = (t.w20 > 0.0).then_some(d);
+        Ok(())
+    }
+
+    pub fn turbulence(&self) -> Option<&Dryden> {
+        self.cold.turbulence.as_ref()
+    }
+
+    /// The plant's physical parameters differ from the nominal ones the SMC and the allocation
+    /// use (a heterogeneous fleet: mass, inertia, k_t, time constants drawn per vehicle).
+    ///
+    /// # Errors
+    /// Invalid parameters; nothing changes.
+    pub fn set_plant_params(&mut self, p: &VehicleParams) -> Result<(), ParamError> {
+        p.validate()?;
+        self.plant = PlantConsts::new(p, self.cold.mass_scale, self.cold.inertia_scale);
+        Ok(())
+    }
+
+    fn nav_truth(&self) -> NavState {
+        let s = &self.state;
+        NavState { t: s.t, p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, gyro_bias: [0.0; 3], accel_bias: [0.0; 3] }
+    }
+
+    /// measured = the estimator's output (rates: gyro minus estimated bias); the actuator
+    /// states and contact flag stay the plant's (the autopilot knows its own outputs).
+    fn measure_estimate(&mut self) {
+        let Some(o) = self.cold.onboard.as_ref() else { return };
+        let n = o.est.output();
+        let r = o.est.rate_b();
+        // A diverged (non-finite) estimate must not reach the SMC and the plant: the last
+        // finite one stays (the runtime raises the estimator failsafe from the status).
+        let mut acc = 0.0;
+        for v in n.p_n.iter().chain(&n.v_n).chain(&n.q_nb).chain(&r) {
+            acc += v * 0.0;
+        }
+        if acc != 0.0 {
+            return;
+        }
+        let mut m = self.state;
+        m.p_n = n.p_n;
+        m.v_n = n.v_n;
+        m.euler = euler_from_quat(&n.q_nb);
+        m.w_b = o.est.rate_b();
+        self.cold.measured_q = n.q_nb;
+        self.cold.measured = m;
+    }
+
+    /// Samples the sensors from the truth of the step just taken and runs the estimator.
+    fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
+        let truth = {
+            let s = &self.state;
+            Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n, q_nb: self.q_nb, w_b: s.w_b }
+        };
+        let g = self.cold.params.gravity;
+        let Some(o) = self.cold.onboard.as_mut() else { return };
+        let f = o.sensors.sample(&truth, dt, g);
+        if let Some(m) = f.mag {
+            o.est.mag_sample(m);
+        }
+        if let Some(p) = f.pos {
+            o.est.pos_sample(p);
+        }
+        o.est.imu_sample(&f.imu);
+        o.last = f;
+        self.measure_estimate();
+    }
+
     /// [`Vehicle::state`] plus the sensor noise, drawn once per step; the next step's SMC
     /// works from it. Without noise it is the state itself. Telemetry can report it as the
     /// estimate.
     pub fn measured(&self) -> &VehicleState {
-        if self.noise_active {
+        if self.noise_active || self.onboard_active {
             &self.cold.measured
         } else {
             &self.state
@@ -392,6 +626,11 @@ impl Vehicle {
         self.publish(&x, s.t, [0.0; 3]);
         if self.noise_active {
             self.measure_noisy();
+        }
+        if let Some(o) = self.cold.onboard.as_ref() {
+            // A state reset is a new start for the estimator (same figures).
+            let (p, sp, ep) = (o.profile, o.sensors.params().clone(), o.est.params().clone());
+            self.set_onboard(p, sp, ep)?;
         }
         Ok(())
     }
@@ -491,7 +730,12 @@ impl Vehicle {
         }
         let t0 = self.state.t;
         let cmd = if self.armed {
-            let (input, trig) = if self.noise_active {
+            let (input, trig) = if self.onboard_active {
+                let m = &self.cold.measured;
+                let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
+                let r_be = model::rotation_be_quat(&self.cold.measured_q);
+                (input, smc::euler_trig_from_rotation(&r_be, &m.euler))
+            } else if self.noise_active {
                 let m = &self.cold.measured;
                 let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
                 (input, [m.euler[0].sin_cos(), m.euler[1].sin_cos(), m.euler[2].sin_cos()])
@@ -504,6 +748,15 @@ impl Vehicle {
             let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
             allocate_parts(&self.plant.geometry, &self.limits, &out.u, &mut self.alloc);
+            if self.faults_active {
+                let f = &self.cold.faults;
+                if f.detected_after_s.is_some_and(|d| t0 >= f.from_t + d) {
+                    for i in 0..3 {
+                        let w = self.alloc.omega_cmd[i] / f.rotor_eff[i].sqrt();
+                        self.alloc.omega_cmd[i] = w.min(self.cold.params.omega_max);
+                    }
+                }
+            }
             ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
         } else {
             self.literal_fallback = false;
@@ -512,15 +765,55 @@ impl Vehicle {
         };
 
         let mut x = self.plant_state();
+        let mut cmd = cmd;
+        // A rotor at effectiveness eta gives eta k omega^2 of thrust and drag torque: exactly a
+        // rotor at sqrt(eta) omega. The motor lag is linear, so state and command are scaled
+        // into that equivalent rotor for the step and back after it.
+        let fault_scale = if self.faults_active && t0 >= self.cold.faults.from_t {
+            let f = self.cold.faults;
+            let s = f.rotor_eff.map(f64::sqrt);
+            for i in 0..3 {
+                x.omega[i] *= s[i];
+                cmd.omega[i] *= s[i];
+                if let Some(a) = f.tilt_stuck[i] {
+                    x.alpha[i] = a;
+                    cmd.alpha[i] = a;
+                }
+            }
+            Some((s, f.tilt_stuck))
+        } else {
+            None
+        };
         self.plant.actuators.apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
 
-        let ext = if self.wind_active {
+        let mut ext = if self.wind_active {
             [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)]
         } else {
             [ExtForce::default(); 3]
         };
+        if self.wind_active {
+            if let Some(d) = self.cold.turbulence.as_mut() {
+                // One draw per step, held over the RK4 stages (the filters' bandwidth is far
+                // below 1 kHz).
+                let g = d.step(dt);
+                let c = self.cold.wind.drag_coeff;
+                for e in &mut ext {
+                    for i in 0..3 {
+                        e.base_n[i] += c * g[i];
+                    }
+                }
+            }
+        }
         let v_prev = x.v_n;
         let mut next = rk4_step(&x, &self.plant, &cmd, &ext, dt);
+        if let Some((s, stuck)) = fault_scale {
+            for i in 0..3 {
+                next.omega[i] /= s[i];
+                if let Some(a) = stuck[i] {
+                    next.alpha[i] = a;
+                }
+            }
+        }
 
         // Ground contact: a rigid, perfectly inelastic plane with sticking friction. Penetration
         // is removed, velocity and rates zeroed and the body levelled (keeping yaw), so a resting
@@ -549,6 +842,11 @@ impl Vehicle {
         self.publish(&next, t0 + dt, if contact { [0.0; 3] } else { a_n });
         if self.noise_active {
             self.measure_noisy();
+        }
+        if self.onboard_active {
+            // The accelerometer feels the touchdown: the velocity change over the step including
+            // the contact's (the published a_n is 0 at rest on the ground).
+            self.sense_and_estimate(dt, a_n);
         }
     }
 }

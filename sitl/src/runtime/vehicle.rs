@@ -8,7 +8,8 @@ use crate::autopilot::{
 };
 use crate::core::Vehicle;
 use proto::types::{
-    sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    estimator_flags, sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
+    EstimatorStatusMsg, HilStateQuaternion,
     GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
     Target as MavTarget, VehicleHeartbeat, VfrHud,
 };
@@ -60,8 +61,9 @@ pub struct Slot {
     mission_t0: Instant,
 }
 
+/// What the autopilot navigates on: the estimate (the truth with the `ideal` profile).
 fn nav_of(v: &Vehicle) -> NavInput {
-    let s = v.state();
+    let s = v.measured();
     NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
 }
 
@@ -93,6 +95,9 @@ impl Slot {
         let vehicle = Vehicle::new(config.vehicle.clone(), config.gains.clone(), spawn, 0.0)?;
         let mut vehicle = vehicle;
         vehicle.set_wind(config.wind.clone());
+        apply_sensors(&mut vehicle, &config.sensors, index)?;
+        vehicle.set_turbulence(&turbulence_of(&config, index))?;
+        vehicle.set_actuator_faults(config.faults.to_faults())?;
         let nav = nav_of(&vehicle);
         let (lat, lon) = geodetic(origin, spawn);
         let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
@@ -418,12 +423,27 @@ impl Slot {
         let c = self.ap.config().clone();
         match group {
             ParamGroup::Vehicle => {
-                let _ = self.vehicle.set_params(c.vehicle);
+                // The plant keeps its SIM_SPREAD draw around the new nominal parameters.
+                let plant = spread_params(&c.vehicle, c.sensors.spread, c.sensors.seed.wrapping_add(self.index as u64));
+                if self.vehicle.set_params(c.vehicle).is_ok() {
+                    let _ = self.vehicle.set_plant_params(&plant);
+                }
             }
             ParamGroup::Gains => {
                 let _ = self.vehicle.set_gains(c.gains);
             }
-            ParamGroup::Wind => self.vehicle.set_wind(c.wind),
+            ParamGroup::Wind => {
+                self.vehicle.set_wind(c.wind.clone());
+                let _ = self.vehicle.set_turbulence(&turbulence_of(&c, self.index));
+            }
+            ParamGroup::Faults => {
+                let _ = self.vehicle.set_actuator_faults(c.faults.to_faults());
+                self.vehicle.set_position_dropout(c.faults.pos_dropout);
+            }
+            ParamGroup::Sensors => {
+                let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
+                self.vehicle.set_position_dropout(c.faults.pos_dropout);
+            }
             ParamGroup::Autopilot => {}
         }
     }
@@ -450,6 +470,17 @@ impl Slot {
         self.sync_armed();
         self.vehicle.step(dt, &target);
         let t1 = t + dt;
+        if let Some(st) = self.vehicle.estimator_status() {
+            let failure = if !st.healthy {
+                Some("estimate diverged")
+            } else if !st.pos_aided {
+                Some("position aiding lost")
+            } else {
+                None
+            };
+            let nav = nav_of(&self.vehicle);
+            self.ap.on_estimator(t1, failure, &nav);
+        }
         let current = if self.vehicle.armed() { 10.0 } else { 0.3 };
         self.consumed_mah += current * dt / 3.6;
         let w = self.mission_clock(now);
@@ -501,13 +532,28 @@ impl Slot {
     /// cannot delay what the controller sees: a resent grant brings the whole answer again.
     pub fn lockstep_reply(&mut self, t: f64, time_boot_ms: u32, now: Instant) {
         self.links[LINK_API].flush_now(now);
-        let st = self.vehicle.state();
+        // The estimate, as the periodic LOCAL_POSITION_NED / ATTITUDE (the truth with `ideal`).
+        let st = self.vehicle.measured();
         let hb = self.build(Stream::Heartbeat, t);
         let ess = self.build(Stream::ExtendedSysState, t);
         let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
         let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
-        for m in [&hb, &ess, &pos, &att] {
-            self.send(LINK_API, m, t, now);
+        // A client that asked for the truth (HIL_STATE_QUATERNION) gets it, and the home that
+        // places it, in the same answer: what it logs then does not depend on stream timing.
+        let truth = self.ap.scheduler_mut(LINK_API).is_some_and(|s| s.interval_us(115) > 0);
+        if truth {
+            let home = self.build(Stream::HomePosition, t);
+            let hil = self.build(Stream::HilStateQuaternion, t);
+            for m in [&hb, &ess, &home, &hil] {
+                self.send(LINK_API, m, t, now);
+            }
+            for m in [&pos, &att] {
+                self.send(LINK_API, m, t, now);
+            }
+        } else {
+            for m in [&hb, &ess, &pos, &att] {
+                self.send(LINK_API, m, t, now);
+            }
         }
         if let Some(g) = self.grant.as_mut() {
             g.reply_due = false;
@@ -600,9 +646,10 @@ impl Slot {
         }
     }
 
-    /// Builds telemetry message `s` at sim time `t`.
+    /// Builds telemetry message `s` at sim time `t`. Position, velocity and attitude are the
+    /// estimate (as PX4 reports EKF2's); HIL_STATE_QUATERNION is the truth.
     pub fn build(&self, s: Stream, t: f64) -> Outbound {
-        let st = self.vehicle.state();
+        let st = self.vehicle.measured();
         let c = self.ap.commander();
         let (lat, lon) = geodetic(self.origin, st.p_n);
         let alt = self.origin[2] - st.p_n[2];
@@ -646,7 +693,7 @@ impl Slot {
             Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
             Stream::AttitudeQuaternion => Outbound::AttitudeQuaternion(AttitudeQuaternion {
                 time_boot_ms: ms(t),
-                q_nb: self.vehicle.quaternion(),
+                q_nb: self.vehicle.measured_quaternion(),
                 w_b: st.w_b,
             }),
             Stream::LocalPositionNed => {
@@ -723,6 +770,25 @@ impl Slot {
                     },
                 }
             }
+            Stream::EstimatorStatus => Outbound::EstimatorStatus(self.estimator_status_msg(t)),
+            Stream::HilStateQuaternion => {
+                let tr = self.vehicle.state();
+                let (lat, lon) = geodetic(self.origin, tr.p_n);
+                let q = self.vehicle.quaternion();
+                let r = crate::core::model::rotation_be_quat(&q);
+                let g = self.ap.config().vehicle.gravity;
+                let acc_b = crate::core::model::mat_t_vec(&r, [tr.a_n[0], tr.a_n[1], tr.a_n[2] - g]);
+                Outbound::HilStateQuaternion(HilStateQuaternion {
+                    time_usec: us(t),
+                    q_nb: q,
+                    w_b: tr.w_b,
+                    lat_deg: lat,
+                    lon_deg: lon,
+                    alt_m: self.origin[2] - tr.p_n[2],
+                    v_n: tr.v_n,
+                    acc_b,
+                })
+            }
             Stream::AttitudeTarget => {
                 let tg = c.target();
                 let v = &self.ap.config().vehicle;
@@ -741,6 +807,32 @@ impl Slot {
                 }
             }
         }
+    }
+
+    /// ESTIMATOR_STATUS: the `ideal` profile reports a perfect estimate (every solution flag,
+    /// ratios 0, accuracy 0).
+    fn estimator_status_msg(&self, t: f64) -> EstimatorStatusMsg {
+        use estimator_flags as f;
+        let all = f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::POS_HORIZ_REL | f::POS_HORIZ_ABS | f::POS_VERT_ABS;
+        let mut m = EstimatorStatusMsg { time_usec: us(t), flags: all, ..EstimatorStatusMsg::default() };
+        if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
+            let (sp, _) = est.sigmas();
+            m.pos_horiz_ratio = st.pos_test_ratio;
+            m.pos_vert_ratio = st.pos_test_ratio;
+            m.vel_ratio = st.vel_test_ratio;
+            m.mag_ratio = st.mag_test_ratio;
+            m.pos_horiz_accuracy = sp[0].hypot(sp[1]);
+            m.pos_vert_accuracy = sp[2];
+            m.flags = if !st.healthy {
+                f::ACCEL_ERROR
+            } else if st.pos_aided {
+                all
+            } else {
+                // Dead reckoning: attitude and velocity only (PX4 sets CONST_POS_MODE then).
+                f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::CONST_POS_MODE
+            };
+        }
+        m
     }
 
     fn battery_v(&self) -> f64 {
@@ -783,6 +875,46 @@ fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
 }
 
 /// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
+/// Turbulence of vehicle `index`: each vehicle its own realisation (WIND_SEED + i), the
+/// longitudinal axis along the mean wind.
+fn turbulence_of(c: &Config, index: usize) -> crate::core::Turbulence {
+    let w = c.wind.mean_n;
+    let heading = if w[0] == 0.0 && w[1] == 0.0 { 0.0 } else { w[1].atan2(w[0]) };
+    crate::core::Turbulence { seed: c.wind.seed.wrapping_add(index as u64), heading, ..c.turbulence.clone() }
+}
+
+/// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`), and the
+/// plant spread (SIM_SPREAD) drawn from the same seed.
+fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+    let nominal = v.params().clone();
+    v.set_plant_params(&spread_params(&nominal, c.spread, c.seed.wrapping_add(index as u64)))?;
+    match c.for_vehicle(index) {
+        Some((s, e)) => v.set_onboard(c.profile, s, e),
+        None => v.set_profile(crate::core::Profile::Ideal, 0),
+    }
+}
+
+/// `p` with mass, inertia, k_t and the two time constants scaled by 1 + spread u, u uniform in
+/// [-1, 1) from `seed` (spread 0: `p` itself).
+pub fn spread_params(p: &crate::core::VehicleParams, spread: f64, seed: u64) -> crate::core::VehicleParams {
+    if spread <= 0.0 {
+        return p.clone();
+    }
+    let mut st = seed ^ 0x5B2E_AD00_0000_0007;
+    let mut f = || 1.0 + spread * (2.0 * crate::core::vehicle::unit_f64_pub(&mut st) - 1.0);
+    let mut q = p.clone();
+    q.mass *= f();
+    // One factor for the inertia keeps the tensor physical (triangle inequality).
+    let fi = f();
+    q.ix *= fi;
+    q.iy *= fi;
+    q.iz *= fi;
+    q.k_t *= f();
+    q.motor_tau *= f();
+    q.servo_tau *= f();
+    q
+}
+
 pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
     let lat0 = origin[0].to_radians();
     let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();
