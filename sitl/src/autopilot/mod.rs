@@ -28,7 +28,7 @@ pub use commander::{
     MAV_TYPE_GCS,
 };
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
-pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable};
+pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PlantMismatch};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
 use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};

@@ -154,6 +154,34 @@ pub struct Config {
     pub gains: SmcGains,
     pub wind: Wind,
     pub ap: ApConfig,
+    /// SIM_MASS_SCALE / SIM_INERT_SCALE: the true plant's mismatch from the model the SMC uses.
+    pub plant: PlantMismatch,
+}
+
+/// The simulated plant's mass and inertia as multiples of VEH_MASS / VEH_I** while the SMC keeps
+/// the nominal values (robustness studies; the vehicle's model-based terms are then wrong by the
+/// scale, which is what a sweep over mass mismatch measures). 1.0 = the nominal plant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantMismatch {
+    pub mass_scale: f64,
+    pub inertia_scale: f64,
+}
+
+impl Default for PlantMismatch {
+    fn default() -> Self {
+        PlantMismatch { mass_scale: 1.0, inertia_scale: 1.0 }
+    }
+}
+
+impl Config {
+    /// Puts the plant mismatch of this configuration into `v` (vehicle creation and every
+    /// SIM_MASS_SCALE / SIM_INERT_SCALE set go through here).
+    ///
+    /// # Errors
+    /// A scale that is not finite and > 0 (the table's ranges already refuse one).
+    pub fn apply_plant(&self, v: &mut crate::core::Vehicle) -> Result<(), crate::core::ParamError> {
+        v.set_plant_mismatch(self.plant.mass_scale, self.plant.inertia_scale)
+    }
 }
 
 /// Which part of [`Config`] a parameter lives in: tells the runtime what to re-apply.
@@ -163,6 +191,8 @@ pub enum ParamGroup {
     Vehicle,
     Gains,
     Wind,
+    /// The true plant's mismatch ([`PlantMismatch`]).
+    Plant,
 }
 
 /// One entry of the table.
@@ -418,6 +448,12 @@ fn all_defs() -> Vec<ParamDef> {
         int("GF_ACTION", 0.0, 5.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.gf_action), |c, v| {
             c.ap.gf_action = v as i32
         }),
+    ]);
+    // Plant mismatch (simulation only, appended): the true plant's mass and inertia as multiples
+    // of the nominal ones the SMC uses (whether a heavy plant still hovers is up to ACT_OMEGA_MAX).
+    d.extend([
+        real!("SIM_MASS_SCALE", 0.1, 10.0, Plant, |c| c.plant.mass_scale),
+        real!("SIM_INERT_SCALE", 0.1, 10.0, Plant, |c| c.plant.inertia_scale),
     ]);
     d
 }

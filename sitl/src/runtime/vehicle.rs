@@ -89,6 +89,7 @@ impl Slot {
         let vehicle = Vehicle::new(config.vehicle.clone(), config.gains.clone(), spawn, 0.0)?;
         let mut vehicle = vehicle;
         vehicle.set_wind(config.wind.clone());
+        config.apply_plant(&mut vehicle)?;
         let nav = nav_of(&vehicle);
         let (lat, lon) = geodetic(origin, spawn);
         let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
@@ -388,6 +389,9 @@ impl Slot {
                 let _ = self.vehicle.set_gains(c.gains);
             }
             ParamGroup::Wind => self.vehicle.set_wind(c.wind),
+            ParamGroup::Plant => {
+                let _ = c.apply_plant(&mut self.vehicle);
+            }
             ParamGroup::Autopilot => {}
         }
     }
