@@ -235,6 +235,10 @@ struct RawSitl {
     link_jitter_ms: Option<f64>,
     #[serde(default)]
     link_fault_seed: Option<u32>,
+    #[serde(default)]
+    mass_scale: Option<f64>,
+    #[serde(default)]
+    inertia_scale: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -311,6 +315,11 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// The true plant's mass as a multiple of the model mass the vehicles' SMC uses (sitl's
+    /// SIM_MASS_SCALE, set on every vehicle before take-off); 1 = no mismatch.
+    pub mass_scale: f64,
+    /// The same for the inertia (SIM_INERT_SCALE).
+    pub inertia_scale: f64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1080,6 +1089,8 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            mass_scale: None,
+            inertia_scale: None,
         };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
@@ -1105,6 +1116,14 @@ impl Validator<'_> {
         };
         let link_latency_ms = self.non_negative_opt("plant.sitl.link_latency_ms", s.link_latency_ms)?;
         let link_jitter_ms = self.non_negative_opt("plant.sitl.link_jitter_ms", s.link_jitter_ms)?;
+        let scale = |field: &str, v: Option<f64>| match v {
+            // sitl's SIM_MASS_SCALE / SIM_INERT_SCALE range.
+            Some(x) if !(x.is_finite() && (0.1..=10.0).contains(&x)) => Err(self.invalid(field, x.to_string(), "must be a scale in 0.1..10 (sitl's SIM_*_SCALE range)")),
+            Some(x) => Ok(x),
+            None => Ok(1.0),
+        };
+        let mass_scale = scale("plant.sitl.mass_scale", s.mass_scale)?;
+        let inertia_scale = scale("plant.sitl.inertia_scale", s.inertia_scale)?;
         Ok(SitlSpec {
             binary: s.binary.as_ref().map(PathBuf::from),
             api_base_port: s.api_base_port.unwrap_or(14540),
@@ -1116,6 +1135,8 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            mass_scale,
+            inertia_scale,
         })
     }
 

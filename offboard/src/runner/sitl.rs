@@ -424,6 +424,12 @@ pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenari
             for (k, name) in ["WIND_N", "WIND_E", "WIND_D"].iter().enumerate() {
                 fleet.set_param(i, name, ParamValue::Real32(spec.wind_ned_mps[k] as f32)).await?;
             }
+            // Only when mismatched: a vehicle that is not tiltswarm's sitl (a PX4 the fleet
+            // connects to) has no such parameter and still flies the nominal scenario.
+            if spec.mass_scale != 1.0 || spec.inertia_scale != 1.0 {
+                fleet.set_param(i, "SIM_MASS_SCALE", ParamValue::Real32(spec.mass_scale as f32)).await?;
+                fleet.set_param(i, "SIM_INERT_SCALE", ParamValue::Real32(spec.inertia_scale as f32)).await?;
+            }
             if let Some(t) = scn.faults.offboard_loss_land_s {
                 fleet.set_param(i, "COM_OBL_LAND_T", ParamValue::Real32(t as f32)).await?;
             }

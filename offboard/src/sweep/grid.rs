@@ -19,6 +19,10 @@ pub enum Param {
     LinkJitter,
     /// Steady wind, NED axis 0..3, m/s (`plant.sitl.wind_ned_mps[axis]`).
     Wind(usize),
+    /// The true plant's mass over the SMC's model mass (`plant.sitl.mass_scale`, SIM_MASS_SCALE).
+    MassScale,
+    /// The same for the inertia (`plant.sitl.inertia_scale`, SIM_INERT_SCALE).
+    InertiaScale,
 }
 
 const CHANNELS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
@@ -38,11 +42,8 @@ impl Param {
             "wind" | "wind_n" => Param::Wind(0),
             "wind_e" => Param::Wind(1),
             "wind_d" => Param::Wind(2),
-            "mass" | "mass_scale" => {
-                return Err(format!(
-                    "--param {name}: mass mismatch is not available: sitl has no parameter or flag that sets the plant's mass apart from the SMC's model mass (VEH_MASS sets both)"
-                ))
-            }
+            "mass" | "mass_scale" => Param::MassScale,
+            "inertia" | "inertia_scale" => Param::InertiaScale,
             "profile" | "sensor" | "sensor_profile" => {
                 return Err(format!("--param {name}: sensor profiles do not exist in sitl yet (no --profile flag)"))
             }
@@ -50,7 +51,7 @@ impl Param {
                 Some(c) => Param::GainScale(Some(c)),
                 None => {
                     return Err(format!(
-                        "--param {other}: unknown parameter; use beta, gain, gain_x..gain_yaw, loss, latency, jitter, wind (= wind_n), wind_e, wind_d"
+                        "--param {other}: unknown parameter; use beta, gain, gain_x..gain_yaw, loss, latency, jitter, wind (= wind_n), wind_e, wind_d, mass, inertia"
                     ))
                 }
             },
@@ -68,13 +69,15 @@ impl Param {
             Param::LinkLatency => "latency".into(),
             Param::LinkJitter => "jitter".into(),
             Param::Wind(a) => ["wind_n", "wind_e", "wind_d"][a].into(),
+            Param::MassScale => "mass".into(),
+            Param::InertiaScale => "inertia".into(),
         }
     }
 
     /// Unit shown on axes.
     pub fn unit(self) -> &'static str {
         match self {
-            Param::Beta | Param::GainScale(_) => "",
+            Param::Beta | Param::GainScale(_) | Param::MassScale | Param::InertiaScale => "",
             Param::LinkLoss => "%",
             Param::LinkLatency | Param::LinkJitter => "ms",
             Param::Wind(_) => "m/s",
@@ -83,7 +86,7 @@ impl Param {
 
     /// Only meaningful for a SITL fleet.
     pub fn sitl_only(self) -> bool {
-        matches!(self, Param::LinkLoss | Param::LinkLatency | Param::LinkJitter | Param::Wind(_))
+        matches!(self, Param::LinkLoss | Param::LinkLatency | Param::LinkJitter | Param::Wind(_) | Param::MassScale | Param::InertiaScale)
     }
 
     fn check(self, v: f64) -> Result<(), String> {
@@ -92,6 +95,7 @@ impl Param {
             Param::LinkLoss => v.is_finite() && (0.0..=100.0).contains(&v),
             Param::LinkLatency | Param::LinkJitter => v.is_finite() && v >= 0.0,
             Param::Wind(_) => v.is_finite() && v.abs() <= 100.0,
+            Param::MassScale | Param::InertiaScale => v.is_finite() && (0.1..=10.0).contains(&v),
         };
         if ok {
             Ok(())
@@ -101,6 +105,7 @@ impl Param {
                 Param::LinkLoss => "a percentage in 0..100",
                 Param::LinkLatency | Param::LinkJitter => "a finite number of ms >= 0",
                 Param::Wind(_) => "m/s in -100..100 (sitl's WIND_* range)",
+                Param::MassScale | Param::InertiaScale => "a scale in 0.1..10 (sitl's SIM_*_SCALE range)",
             };
             Err(format!("--param {}: value {v}: must be {want}", self.name()))
         }
@@ -260,6 +265,11 @@ pub fn apply(t: &mut toml::Table, point: &[(Param, f64)]) -> Result<(), String> 
                 w[axis] = v;
                 sitl.insert("wind_ned_mps".into(), toml::Value::Array(w.iter().map(|&x| toml::Value::Float(x)).collect()));
             }
+            Param::MassScale | Param::InertiaScale => {
+                let key = if param == Param::MassScale { "mass_scale" } else { "inertia_scale" };
+                let plant = table(t, "plant", "plant")?;
+                table(plant, "sitl", "plant.sitl")?.insert(key.into(), toml::Value::Float(v));
+            }
         }
     }
     Ok(())
@@ -289,7 +299,8 @@ mod tests {
             ("beta=2:1:3", "LO < HI"),
             ("beta=1:2:1", "2..=10000"),
             ("loss=150", "percentage"),
-            ("mass=1.1", "mass mismatch is not available"),
+            ("mass=0.05", "0.1..10"),
+            ("inertia=inf", "0.1..10"),
             ("profile=1", "sensor profiles do not exist"),
             ("foo=1", "unknown parameter"),
         ] {
@@ -322,6 +333,30 @@ mod tests {
         assert_eq!(t["plant"]["sitl"]["wind_ned_mps"][2].as_float(), Some(-0.5));
         let mut lin: toml::Table = toml::from_str("[plant]\nkind = \"linear\"\n").unwrap();
         assert!(apply(&mut lin, &[(Param::LinkLatency, 5.0)]).unwrap_err().contains("plant.kind = \"sitl\""));
+        assert!(apply(&mut lin, &[(Param::MassScale, 1.2)]).unwrap_err().contains("plant.kind = \"sitl\""));
+    }
+
+    #[test]
+    fn mass_and_inertia_reach_the_validated_scenario() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-case-study.toml");
+        let base: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        let spec = |point: &[(Param, f64)]| {
+            let mut t = base.clone();
+            apply(&mut t, point).unwrap();
+            match crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap().plant.kind {
+                crate::scenario::PlantKind::Sitl(s) => (s.mass_scale, s.inertia_scale),
+                other => panic!("{other:?}"),
+            }
+        };
+        assert_eq!(spec(&[]), (1.0, 1.0));
+        for p in product(&[parse_axis("mass=1,1.2").unwrap(), parse_axis("inertia=0.5,2").unwrap()]).unwrap() {
+            assert_eq!(spec(&p), (p[0].1, p[1].1));
+        }
+        // A scale outside sitl's range written into the table by hand is named by the scenario check.
+        let mut t = base.clone();
+        apply(&mut t, &[(Param::MassScale, 20.0)]).unwrap();
+        let e = crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap_err().to_string();
+        assert!(e.contains("plant.sitl.mass_scale") && e.contains("20"), "{e}");
     }
 
     #[test]
