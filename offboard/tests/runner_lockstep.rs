@@ -251,3 +251,20 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
     assert!(t1 > 2000, "the flight had run (time_boot_ms {t1})");
     assert_eq!(t1, t2, "sim time ran without the controller");
 }
+
+/// Link latency and jitter in lockstep are sim time (runner::delay): two lockstep runs of the
+/// case study with 20 ms latency and 10 ms jitter on every link write byte-identical
+/// telemetry.csv files, and they differ from the run without (the delay changes the flight).
+#[test]
+fn lockstep_latency_and_jitter_are_sim_time_and_reproducible() {
+    let Some(_sitl) = sitl() else { return };
+    let dir = temp_dir("lockstep-latency");
+    let delay: Vec<String> = ["--link-latency", "20", "--link-jitter", "10"].iter().map(|s| s.to_string()).collect();
+    let a = fly(&case_study(&dir, free_ports(6)), &dir.join("a"), &delay);
+    let b = fly(&case_study(&dir, free_ports(6)), &dir.join("b"), &delay);
+    assert!(a.len() > 100_000, "telemetry.csv of {} bytes", a.len());
+    assert!(a == b, "two lockstep runs with the same latency differ (telemetry.csv {} vs {} bytes)", a.len(), b.len());
+    let clean = fly(&case_study(&dir, free_ports(6)), &dir.join("clean"), &[]);
+    assert!(a != clean, "latency did not change the lockstep flight");
+    let _ = std::fs::remove_dir_all(&dir);
+}

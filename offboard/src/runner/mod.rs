@@ -6,6 +6,7 @@
 //! child process, wall clock) lives in the runtime module [`sitl`].
 
 pub mod agent;
+pub mod delay;
 pub mod faults;
 pub mod sitl;
 

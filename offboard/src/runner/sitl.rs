@@ -118,17 +118,20 @@ pub(super) fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf
 }
 
 /// `sitl` flags for the scenario's injected link faults: the same loss, latency and jitter on
-/// the API and GCS links; none when the links are clean, so sitl keeps its defaults.
-fn link_fault_args(spec: &SitlSpec) -> Vec<String> {
+/// the API and GCS links; none when the links are clean, so sitl keeps its defaults. In lockstep
+/// latency and jitter stay out of sitl (they would only be wall time there): the runner delays
+/// the setpoints in sim time instead (runner::delay).
+fn link_fault_args(spec: &SitlSpec, lockstep: bool) -> Vec<String> {
     let mut a = Vec::new();
-    if spec.link_loss_pct > 0.0 || spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0 {
+    let (latency, jitter) = if lockstep { (0.0, 0.0) } else { (spec.link_latency_ms, spec.link_jitter_ms) };
+    if spec.link_loss_pct > 0.0 || latency > 0.0 || jitter > 0.0 {
         for link in ["api", "gcs"] {
             a.push(format!("--{link}-loss"));
             a.push(spec.link_loss_pct.to_string());
             a.push(format!("--{link}-latency"));
-            a.push(spec.link_latency_ms.to_string());
+            a.push(latency.to_string());
             a.push(format!("--{link}-jitter"));
-            a.push(spec.link_jitter_ms.to_string());
+            a.push(jitter.to_string());
         }
     }
     if let Some(seed) = spec.link_fault_seed {
@@ -155,7 +158,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec) -> Resu
         .arg(spec.bind_base_port.to_string())
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
-        .args(link_fault_args(spec))
+        .args(link_fault_args(spec, scn.lockstep))
         .args(if scn.lockstep { &["--lockstep"][..] } else { &[] })
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -216,6 +219,10 @@ pub(super) struct FleetPlant<'a> {
     /// Lockstep: the fleet instant (ms) of scenario time `t0`; observe(t) advances the fleet's
     /// clock to it + (t - t0) instead of waiting for the wall clock.
     pub lockstep_t0_ms: Option<u32>,
+    /// Lockstep with link latency/jitter: each agent's setpoints in flight (sim time, see
+    /// [`super::delay`]) and the control period, ms; empty otherwise.
+    pub delays: Vec<super::delay::SetpointDelay>,
+    pub delay_period_ms: f64,
 }
 
 impl FleetPlant<'_> {
@@ -233,6 +240,8 @@ impl FleetPlant<'_> {
             checkpoint: None,
             last_checkpoint: None,
             lockstep_t0_ms: None,
+            delays: Vec::new(),
+            delay_period_ms: 0.0,
         }
     }
 }
@@ -287,10 +296,18 @@ impl Plant for FleetPlant<'_> {
         Ok(())
     }
 
-    fn apply(&mut self, _t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError> {
+    fn apply(&mut self, t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError> {
+        // Scenario period index of t (the delay counts whole periods of sim time).
+        let period = if self.delays.is_empty() { 0 } else { (t * 1e3 / self.delay_period_ms).round().max(0.0) as u64 };
         for (i, ui) in u.iter().enumerate() {
             if let (Source::Fleet(k), false) = (self.sources[i], self.released[i]) {
-                self.fleet.stream_pose(k, Some(*ui)).map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
+                let due = match self.delays.get_mut(i) {
+                    Some(d) => d.push(period, *ui),
+                    None => Some(*ui),
+                };
+                if let Some(due) = due {
+                    self.fleet.stream_pose(k, Some(due)).map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
+                }
             }
         }
         Ok(())
@@ -301,6 +318,9 @@ impl Plant for FleetPlant<'_> {
     }
 
     fn release(&mut self, i: usize) {
+        if let Some(d) = self.delays.get_mut(i) {
+            d.clear();
+        }
         if let Some(r) = self.released.get_mut(i) {
             *r = true;
             match self.sources[i] {
@@ -517,10 +537,6 @@ pub fn run_sitl(
     } else {
         None
     };
-    if lockstep.is_some() && (spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0) {
-        // docs/lockstep.md: the vehicle waits for its grant whatever the delay.
-        eprintln!("offboard: warning: link latency/jitter are wall-time delays: in lockstep they slow the run but do not change the flight");
-    }
     let mut scn = with_wall_floors(scn);
     if lockstep.is_some() {
         // Waits count sim time in lockstep (Fleet::wait_for): the speed-up must not shorten them.
@@ -562,6 +578,13 @@ pub fn run_sitl(
         let mut plant = FleetPlant::new(&fleet, None, (0..n).map(Source::Fleet).collect(), Instant::now(), t0, scn.speedup);
         plant.checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
         plant.lockstep_t0_ms = lockstep.map(|_| fleet.lockstep_now_ms());
+        if let (Some(period_ms), true) = (lockstep, spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0) {
+            // Lockstep: latency and jitter are sim time, applied here (sitl got none, see
+            // link_fault_args); the seed is the scenario's link fault seed.
+            let seed = u64::from(spec.link_fault_seed.unwrap_or(0));
+            plant.delay_period_ms = f64::from(period_ms);
+            plant.delays = (0..n).map(|i| super::delay::SetpointDelay::new(spec.link_latency_ms, spec.link_jitter_ms, f64::from(period_ms), seed, i)).collect();
+        }
         run_with_plant(scn, &mut plant, "sitl", t0, progress)
     };
     if let Some(path) = &opts.checkpoint {
