@@ -107,7 +107,8 @@ fn emitted_commands_cover_every_repeat_each_with_its_own_ports_and_folder() {
 fn bad_sweep_input_exits_2_naming_the_problem() {
     let out = tmp("bad");
     for (args, needle) in [
-        (vec!["--param", "mass=1.1"], "mass mismatch is not available"),
+        (vec!["--param", "mass=1.1"], "plant.kind = \"sitl\""),
+        (vec!["--param", "mass=20"], "a scale in 0.1..10"),
         (vec!["--param", "profile=vision"], "sensor profiles do not exist"),
         (vec!["--param", "latency=5"], "plant.kind = \"sitl\""),
         (vec!["--param", "beta=1:2"], "LO:HI:N"),
