@@ -239,6 +239,7 @@ struct RawSitl {
     mass_scale: Option<f64>,
     #[serde(default)]
     inertia_scale: Option<f64>,
+    ulog: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -320,6 +321,8 @@ pub struct SitlSpec {
     pub mass_scale: f64,
     /// The same for the inertia (SIM_INERT_SCALE).
     pub inertia_scale: f64,
+    /// The fleet the runner starts writes one ULog per vehicle into the run folder (sitl --ulog).
+    pub ulog: bool,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -1091,6 +1094,7 @@ impl Validator<'_> {
             link_fault_seed: None,
             mass_scale: None,
             inertia_scale: None,
+            ulog: None,
         };
         let s = s.unwrap_or(&default);
         let takeoff_alt_m = match s.takeoff_alt_m {
@@ -1137,6 +1141,7 @@ impl Validator<'_> {
             link_fault_seed: s.link_fault_seed,
             mass_scale,
             inertia_scale,
+            ulog: s.ulog.unwrap_or(false),
         })
     }
 

@@ -5,6 +5,7 @@
 //! the vehicle state ([`NavInput`]), steps it with [`Autopilot::update`] (which yields the
 //! [`Target`] for the inner loop), and sends what it asks for (ACKs, [`OneShot`] replies,
 //! [`Event`]s as STATUSTEXT, streams from each link's [`RateScheduler`]).
+//! [`FlightLogger`] turns the same state into PX4-shaped ULog topics (`sitl --ulog`).
 //!
 //! ```
 //! use sitl::autopilot::{Autopilot, Config, Home, NavInput};
@@ -19,6 +20,7 @@
 //! ```
 
 pub mod commander;
+pub mod logger;
 pub mod mission;
 pub mod params;
 pub mod telemetry;
@@ -27,6 +29,7 @@ pub use commander::{
     euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
     MAV_TYPE_GCS,
 };
+pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
 pub use params::{ApConfig, Config, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PlantMismatch};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
