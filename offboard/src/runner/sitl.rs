@@ -182,6 +182,7 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_di
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec, scn.lockstep))
+        .args(signing_args(spec))
         .args(ulog)
         .args(if scn.lockstep { &["--lockstep"][..] } else { &[] })
         .stdin(Stdio::null())
@@ -594,6 +595,14 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    config.signing = spec.signing_key.as_ref().map(|(_, key)| crate::fleet::FleetSigning { key: key.clone(), link_id: 0, accept_unsigned: false });
+    // A position may move this fast per wall second (the plausibility filter's jump limit);
+    // in lockstep sim time runs as fast as the CPU allows, so there is no wall-time bound.
+    config.plausibility.max_speed_mps = if lockstep.is_some() {
+        f64::INFINITY
+    } else {
+        crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
+    };
     config.lockstep_period_ms = lockstep;
     let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
     let names: Vec<usize> = (0..n).collect();
@@ -634,5 +643,20 @@ pub fn run_sitl(
     }
     trace.setpoints_sent = views.iter().map(|v| v.tx_count).sum();
     trace.telemetry_received = views.iter().map(|v| v.rx_count).sum();
+    trace.telemetry_drops = views.iter().map(telemetry_drops).collect();
     Ok(trace)
+}
+
+/// What the fleet dropped of one vehicle's telemetry: the plausibility filter's counts and the
+/// signing refusals of its link.
+pub(crate) fn telemetry_drops(v: &crate::fleet::VehicleView) -> crate::plausibility::TelemetryDrops {
+    crate::plausibility::TelemetryDrops { signing: v.rx_stats.rejected_signing, ..v.telemetry_drops }
+}
+
+/// `sitl` flags of the scenario's signing key: sign everything, refuse unsigned input.
+fn signing_args(spec: &SitlSpec) -> Vec<std::ffi::OsString> {
+    match &spec.signing_key {
+        Some((path, _)) => vec!["--signing-key".into(), path.clone().into_os_string(), "--require-signing".into()],
+        None => Vec::new(),
+    }
 }
