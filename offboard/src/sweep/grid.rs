@@ -352,11 +352,15 @@ mod tests {
         for p in product(&[parse_axis("mass=1,1.2").unwrap(), parse_axis("inertia=0.5,2").unwrap()]).unwrap() {
             assert_eq!(spec(&p), (p[0].1, p[1].1));
         }
-        // A scale outside sitl's range written into the table by hand is named by the scenario check.
-        let mut t = base.clone();
-        apply(&mut t, &[(Param::MassScale, 20.0)]).unwrap();
-        let e = crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap_err().to_string();
-        assert!(e.contains("plant.sitl.mass_scale") && e.contains("20"), "{e}");
+        // sitl's range at its ends: inside is accepted, just outside (written into the table by
+        // hand, past the --param check) is named by the scenario check with its value.
+        assert_eq!(spec(&[(Param::MassScale, 0.1), (Param::InertiaScale, 10.0)]), (0.1, 10.0));
+        for (param, v, field) in [(Param::MassScale, 20.0, "plant.sitl.mass_scale"), (Param::MassScale, 0.0999, "plant.sitl.mass_scale"), (Param::InertiaScale, 10.001, "plant.sitl.inertia_scale")] {
+            let mut t = base.clone();
+            apply(&mut t, &[(param, v)]).unwrap();
+            let e = crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap_err().to_string();
+            assert!(e.contains(field) && e.contains(&v.to_string()), "{e}");
+        }
     }
 
     #[test]
