@@ -253,6 +253,8 @@ impl Fleet {
             wind.seed = wind.seed.wrapping_add(self.seed).wrapping_add(i as u64);
             v.try_set_wind(wind)
                 .map_err(|e| value_error(format!("vehicle {i}: wind: {e}")))?;
+            c.apply_plant(&mut v)
+                .map_err(|e| value_error(format!("vehicle {i}: plant mismatch: {e}")))?;
             if let Some(s) = &states {
                 let r = &s[18 * i..18 * i + 18];
                 let b = |k: usize| -> [f64; 3] { [r[3 * k], r[3 * k + 1], r[3 * k + 2]] };
