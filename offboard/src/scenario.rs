@@ -239,6 +239,7 @@ struct RawSitl {
     mass_scale: Option<f64>,
     #[serde(default)]
     inertia_scale: Option<f64>,
+    profile: Option<String>,
     signing_key: Option<String>,
     ulog: Option<bool>,
 }
@@ -322,6 +323,9 @@ pub struct SitlSpec {
     pub mass_scale: f64,
     /// The same for the inertia (SIM_INERT_SCALE).
     pub inertia_scale: f64,
+    /// Sensor profile of every vehicle (`sitl --profile`): `ideal`, `vision` or `gnss`; `None`
+    /// is sitl's default (`ideal`).
+    pub profile: Option<String>,
     /// MAVLink 2 signing key file (32 raw bytes or 64 hex characters; relative paths from the
     /// scenario's directory) and the key read from it at load. When set, the runner starts
     /// `sitl --signing-key FILE --require-signing`, signs its own frames and drops every
@@ -1211,10 +1215,16 @@ impl Validator<'_> {
             link_fault_seed: None,
             mass_scale: None,
             inertia_scale: None,
+            profile: None,
             signing_key: None,
             ulog: None,
         };
         let s = s.unwrap_or(&default);
+        if let Some(p) = &s.profile {
+            if !["ideal", "vision", "gnss"].contains(&p.as_str()) {
+                return Err(self.invalid("plant.sitl.profile", format!("{p:?}"), "must be \"ideal\", \"vision\" or \"gnss\""));
+            }
+        }
         let signing_key = match &s.signing_key {
             Some(k) => {
                 let path = match self.file.parent() {
@@ -1273,6 +1283,7 @@ impl Validator<'_> {
             link_fault_seed: s.link_fault_seed,
             mass_scale,
             inertia_scale,
+            profile: s.profile.clone(),
             signing_key,
             ulog: s.ulog.unwrap_or(false),
         })

@@ -4,7 +4,7 @@
 //! The table is static (same names, order and count for the life of the process), which is what
 //! the PARAM protocol needs (MAVLINK_CLIENTS.md §9.1: the set must not change after it was read).
 
-use crate::core::{SmcGains, SmcLaw, VehicleParams, Wind};
+use crate::core::{ActuatorFaults, EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, Turbulence, VehicleParams, Wind};
 use proto::types::{ParamType, ParamValue};
 use std::fmt;
 
@@ -154,13 +154,19 @@ pub struct Config {
     pub gains: SmcGains,
     pub wind: Wind,
     pub ap: ApConfig,
+    pub sensors: SensorConfig,
+    /// WIND_TURB*: Dryden turbulence (acts through WIND_DRAG).
+    pub turbulence: Turbulence,
+    /// SIM_FAIL_* / SIM_MOTn_EFF / SIM_TILT_*: injected actuator faults.
+    pub faults: FaultParams,
     /// SIM_MASS_SCALE / SIM_INERT_SCALE: the true plant's mismatch from the model the SMC uses.
     pub plant: PlantMismatch,
 }
 
 /// The simulated plant's mass and inertia as multiples of VEH_MASS / VEH_I** while the SMC keeps
 /// the nominal values (robustness studies; the vehicle's model-based terms are then wrong by the
-/// scale, which is what a sweep over mass mismatch measures). 1.0 = the nominal plant.
+/// scale, which is what a sweep over mass mismatch measures). 1.0 = the nominal plant. Composes
+/// with SIM_SPREAD's per-vehicle draw (both multiply the nominal figures).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantMismatch {
     pub mass_scale: f64,
@@ -175,12 +181,159 @@ impl Default for PlantMismatch {
 
 impl Config {
     /// Puts the plant mismatch of this configuration into `v` (vehicle creation and every
-    /// SIM_MASS_SCALE / SIM_INERT_SCALE set go through here).
+    /// SIM_MASS_SCALE / SIM_INERT_SCALE set go through here). It rebuilds the plant from the
+    /// nominal parameters: SIM_SPREAD's draw has to be applied after it.
     ///
     /// # Errors
     /// A scale that is not finite and > 0 (the table's ranges already refuse one).
     pub fn apply_plant(&self, v: &mut crate::core::Vehicle) -> Result<(), crate::core::ParamError> {
         v.set_plant_mismatch(self.plant.mass_scale, self.plant.inertia_scale)
+    }
+}
+
+/// Injected actuator faults as parameters (applied at SIM_FAIL_T sim seconds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultParams {
+    pub rotor_eff: [f64; 3],
+    /// 0 = none, 1..3 = the stuck tilt servo.
+    pub tilt_stuck: i32,
+    pub tilt_angle_rad: f64,
+    pub at_s: f64,
+    /// < 0: never reported to the allocation.
+    pub detect_s: f64,
+    /// SIM_POS_DROPOUT: the position source stops delivering (at once, not at SIM_FAIL_T).
+    pub pos_dropout: bool,
+}
+
+impl Default for FaultParams {
+    fn default() -> Self {
+        FaultParams { rotor_eff: [1.0; 3], tilt_stuck: 0, tilt_angle_rad: 0.0, at_s: 0.0, detect_s: -1.0, pos_dropout: false }
+    }
+}
+
+impl FaultParams {
+    pub fn to_faults(&self) -> ActuatorFaults {
+        let mut tilt_stuck = [None; 3];
+        if (1..=3).contains(&self.tilt_stuck) {
+            tilt_stuck[(self.tilt_stuck - 1) as usize] = Some(self.tilt_angle_rad);
+        }
+        ActuatorFaults { rotor_eff: self.rotor_eff, tilt_stuck, from_t: self.at_s, detected_after_s: (self.detect_s >= 0.0).then_some(self.detect_s) }
+    }
+}
+
+/// Figures of one position source (SIM_EV_* or SIM_GPS_*).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PosFigures {
+    pub rate_hz: f64,
+    pub noise_h: f64,
+    pub noise_v: f64,
+    pub vel_noise: f64,
+    pub delay_s: f64,
+}
+
+impl PosFigures {
+    fn of(s: &SensorParams) -> PosFigures {
+        PosFigures { rate_hz: s.pos_rate_hz, noise_h: s.pos_noise_h, noise_v: s.pos_noise_v, vel_noise: s.vel_noise, delay_s: s.pos_delay_s }
+    }
+}
+
+/// What each vehicle senses and how its estimator is tuned (docs/sensors.md). The profile picks
+/// the position source; the IMU, magnetometer and barometer figures are shared.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorConfig {
+    /// SIM_SENS_PROF: 0 ideal (truth, no estimator), 1 vision, 2 gnss.
+    pub profile: Profile,
+    /// SIM_SENS_SEED: vehicle i draws its noise from seed + i.
+    pub seed: u64,
+    /// IMU, magnetometer and barometer figures (its position fields are unused).
+    pub base: SensorParams,
+    pub ev: PosFigures,
+    pub gps: PosFigures,
+    /// EKF2_PREDICT_US (s).
+    pub predict_s: f64,
+    /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter compensates.
+    pub ev_delay_s: f64,
+    pub gps_delay_s: f64,
+    /// EKF2_EVP_GATE, EKF2_GPS_P_GATE, EKF2_GPS_V_GATE, EKF2_MAG_GATE (sigma).
+    pub ev_gate: f64,
+    pub gps_p_gate: f64,
+    pub gps_v_gate: f64,
+    pub mag_gate: f64,
+    /// EKF2_NOAID_TOUT (s).
+    pub noaid_tout_s: f64,
+    /// SIM_SPREAD: the plant's mass, inertia, k_t and time constants drawn per vehicle within
+    /// +- this fraction of nominal (uniform, seeded like the sensors); the SMC keeps nominal.
+    pub spread: f64,
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        let v = SensorParams::for_profile(Profile::Vision);
+        let g = SensorParams::for_profile(Profile::Gnss);
+        SensorConfig {
+            profile: Profile::Ideal,
+            seed: 0,
+            ev: PosFigures::of(&v),
+            gps: PosFigures::of(&g),
+            base: v,
+            predict_s: 0.01,
+            ev_delay_s: SensorParams::for_profile(Profile::Vision).pos_delay_s,
+            gps_delay_s: g.pos_delay_s,
+            ev_gate: 5.0,
+            gps_p_gate: 5.0,
+            gps_v_gate: 5.0,
+            mag_gate: 3.0,
+            noaid_tout_s: 5.0,
+            spread: 0.0,
+        }
+    }
+}
+
+impl SensorConfig {
+    /// Sensor figures and estimator tuning of vehicle `index`; `None` for the ideal profile.
+    /// The filter's noise figures are derived from the SIM_* ones (a matched filter); delays and
+    /// gates are the EKF2_* parameters.
+    pub fn for_vehicle(&self, index: usize) -> Option<(SensorParams, EstimatorParams)> {
+        let f = match self.profile {
+            Profile::Ideal => return None,
+            Profile::Vision => self.ev,
+            Profile::Gnss => self.gps,
+        };
+        let s = SensorParams {
+            pos_source: if self.profile == Profile::Gnss { crate::core::PosSource::Gnss } else { crate::core::PosSource::Vision },
+            pos_rate_hz: f.rate_hz,
+            pos_noise_h: f.noise_h,
+            pos_noise_v: f.noise_v,
+            vel_noise: f.vel_noise,
+            pos_delay_s: f.delay_s,
+            seed: self.seed.wrapping_add(index as u64),
+            ..self.base.clone()
+        };
+        let mut e = EstimatorParams::matched(&s, self.predict_s);
+        if self.profile == Profile::Gnss {
+            e.pos_delay_s = self.gps_delay_s;
+            e.pos_gate = self.gps_p_gate;
+        } else {
+            e.pos_delay_s = self.ev_delay_s;
+            e.pos_gate = self.ev_gate;
+        }
+        e.vel_gate = self.gps_v_gate;
+        e.mag_gate = self.mag_gate;
+        e.noaid_tout_s = self.noaid_tout_s;
+        Some((s, e))
+    }
+
+    /// # Errors
+    /// The sensor or estimator figures the core refuses, as text.
+    pub fn validate(&self) -> Result<(), String> {
+        for p in [Profile::Vision, Profile::Gnss] {
+            let c = SensorConfig { profile: p, ..self.clone() };
+            if let Some((s, e)) = c.for_vehicle(0) {
+                s.validate().map_err(|e| e.to_string())?;
+                e.validate().map_err(|e| e.to_string())?;
+            }
+        }
+        Ok(())
     }
 }
 
@@ -191,6 +344,11 @@ pub enum ParamGroup {
     Vehicle,
     Gains,
     Wind,
+    /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*, SIM_SPREAD): re-applied by
+    /// restarting them.
+    Sensors,
+    /// Injected actuator faults (SIM_FAIL_*, SIM_MOTn_EFF, SIM_TILT_*).
+    Faults,
     /// The true plant's mismatch ([`PlantMismatch`]).
     Plant,
 }
@@ -449,11 +607,129 @@ fn all_defs() -> Vec<ParamDef> {
             c.ap.gf_action = v as i32
         }),
     ]);
+    d.extend(sensor_defs());
     // Plant mismatch (simulation only, appended): the true plant's mass and inertia as multiples
     // of the nominal ones the SMC uses (whether a heavy plant still hovers is up to ACT_OMEGA_MAX).
     d.extend([
         real!("SIM_MASS_SCALE", 0.1, 10.0, Plant, |c| c.plant.mass_scale),
         real!("SIM_INERT_SCALE", 0.1, 10.0, Plant, |c| c.plant.inertia_scale),
+    ]);
+    d
+}
+
+/// Sensors and estimator (appended: earlier indices stay what clients cached). Ranges keep
+/// every figure physical; cross-field checks are [`SensorConfig::validate`]'s.
+fn sensor_defs() -> Vec<ParamDef> {
+    macro_rules! sens {
+        ($name:expr, $min:expr, $max:expr, |$c:ident| $field:expr) => {
+            ParamDef {
+                name: $name,
+                ty: ParamType::Real32,
+                min: $min,
+                max: $max,
+                read_only: false,
+                group: ParamGroup::Sensors,
+                get: |$c: &Config| $field,
+                set: |$c: &mut Config, v: f64| $field = v,
+            }
+        };
+    }
+    macro_rules! ms {
+        ($name:expr, $max:expr, |$c:ident| $field:expr) => {
+            ParamDef {
+                name: $name,
+                ty: ParamType::Real32,
+                min: 0.0,
+                max: $max,
+                read_only: false,
+                group: ParamGroup::Sensors,
+                get: |$c: &Config| $field * 1e3,
+                set: |$c: &mut Config, v: f64| $field = v * 1e-3,
+            }
+        };
+    }
+    let int = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty: ParamType::Int32,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Sensors,
+        get,
+        set,
+    };
+    let mut d = vec![
+        int("SIM_SENS_PROF", 0.0, 2.0, |c| match c.sensors.profile {
+            Profile::Ideal => 0.0,
+            Profile::Vision => 1.0,
+            Profile::Gnss => 2.0,
+        }, |c, v| {
+            c.sensors.profile = [Profile::Ideal, Profile::Vision, Profile::Gnss][v as usize]
+        }),
+        int("SIM_SENS_SEED", 0.0, f64::from(i32::MAX), |c| c.sensors.seed as f64, |c, v| c.sensors.seed = v as u64),
+        sens!("SIM_GYRO_NOISE", 0.0, 1.0, |c| c.sensors.base.gyro_noise),
+        sens!("SIM_GYRO_RW", 0.0, 1.0, |c| c.sensors.base.gyro_bias_rw),
+        sens!("SIM_GYRO_BIAS", 0.0, 1.0, |c| c.sensors.base.gyro_bias_on),
+        sens!("SIM_ACC_NOISE", 0.0, 10.0, |c| c.sensors.base.accel_noise),
+        sens!("SIM_ACC_RW", 0.0, 10.0, |c| c.sensors.base.accel_bias_rw),
+        sens!("SIM_ACC_BIAS", 0.0, 10.0, |c| c.sensors.base.accel_bias_on),
+        sens!("SIM_MAG_NOISE", 0.0, 1.0, |c| c.sensors.base.mag_noise),
+        sens!("SIM_BARO_NOISE", 0.0, 100.0, |c| c.sensors.base.baro_noise),
+        sens!("SIM_BARO_DRIFT", 0.0, 10.0, |c| c.sensors.base.baro_drift),
+        sens!("SIM_EV_RATE", 1.0, 1000.0, |c| c.sensors.ev.rate_hz),
+        sens!("SIM_EV_NOISE", 0.0, 10.0, |c| c.sensors.ev.noise_h),
+        sens!("SIM_EV_NOISE_V", 0.0, 10.0, |c| c.sensors.ev.noise_v),
+        ms!("SIM_EV_DELAY", 500.0, |c| c.sensors.ev.delay_s),
+        sens!("SIM_GPS_RATE", 1.0, 1000.0, |c| c.sensors.gps.rate_hz),
+        sens!("SIM_GPS_NOISE_H", 0.0, 100.0, |c| c.sensors.gps.noise_h),
+        sens!("SIM_GPS_NOISE_V", 0.0, 100.0, |c| c.sensors.gps.noise_v),
+        sens!("SIM_GPS_VNOISE", 0.0, 10.0, |c| c.sensors.gps.vel_noise),
+        ms!("SIM_GPS_DELAY", 500.0, |c| c.sensors.gps.delay_s),
+        int("EKF2_PREDICT_US", 1000.0, 50_000.0, |c| (c.sensors.predict_s * 1e6).round(), |c, v| c.sensors.predict_s = v * 1e-6),
+        ms!("EKF2_EV_DELAY", 500.0, |c| c.sensors.ev_delay_s),
+        ms!("EKF2_GPS_DELAY", 500.0, |c| c.sensors.gps_delay_s),
+        sens!("EKF2_EVP_GATE", 1.0, 100.0, |c| c.sensors.ev_gate),
+        sens!("EKF2_GPS_P_GATE", 1.0, 100.0, |c| c.sensors.gps_p_gate),
+        sens!("EKF2_GPS_V_GATE", 1.0, 100.0, |c| c.sensors.gps_v_gate),
+        sens!("EKF2_MAG_GATE", 1.0, 100.0, |c| c.sensors.mag_gate),
+        int("EKF2_NOAID_TOUT", 500_000.0, 1e9, |c| (c.sensors.noaid_tout_s * 1e6).round(), |c, v| c.sensors.noaid_tout_s = v * 1e-6),
+        sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
+    ];
+    let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty: ParamType::Real32,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Wind,
+        get,
+        set,
+    };
+    d.extend([
+        wind("WIND_TURB", 0.0, 50.0, |c| c.turbulence.w20, |c, v| c.turbulence.w20 = v),
+        wind("WIND_TURB_ALT", 0.1, 300.0, |c| c.turbulence.altitude_m, |c, v| c.turbulence.altitude_m = v),
+        wind("WIND_TURB_V", 0.1, 100.0, |c| c.turbulence.airspeed, |c, v| c.turbulence.airspeed = v),
+    ]);
+    let fault = |name, min, max, ty, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
+        name,
+        ty,
+        min,
+        max,
+        read_only: false,
+        group: ParamGroup::Faults,
+        get,
+        set,
+    };
+    let r = ParamType::Real32;
+    d.extend([
+        fault("SIM_MOT1_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[0], |c, v| c.faults.rotor_eff[0] = v),
+        fault("SIM_MOT2_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[1], |c, v| c.faults.rotor_eff[1] = v),
+        fault("SIM_MOT3_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[2], |c, v| c.faults.rotor_eff[2] = v),
+        fault("SIM_TILT_STUCK", 0.0, 3.0, ParamType::Int32, |c| f64::from(c.faults.tilt_stuck), |c, v| c.faults.tilt_stuck = v as i32),
+        fault("SIM_TILT_ANGLE", -89.0, 89.0, r, |c| c.faults.tilt_angle_rad.to_degrees(), |c, v| c.faults.tilt_angle_rad = v.to_radians()),
+        fault("SIM_FAIL_T", 0.0, 1e6, r, |c| c.faults.at_s, |c, v| c.faults.at_s = v),
+        fault("SIM_FAIL_DET_T", -1.0, 60.0, r, |c| c.faults.detect_s, |c, v| c.faults.detect_s = v),
+        fault("SIM_POS_DROPOUT", 0.0, 1.0, ParamType::Int32, |c| f64::from(u8::from(c.faults.pos_dropout)), |c, v| c.faults.pos_dropout = v != 0.0),
     ]);
     d
 }
@@ -563,6 +839,8 @@ impl ParamTable {
         c.gains.validate().map_err(|e| e.to_string())?;
         c.wind.validate().map_err(|e| e.to_string())?;
         c.ap.validate()?;
+        c.sensors.validate()?;
+        c.turbulence.validate().map_err(|e| e.to_string())?;
         Ok(())
     }
 }

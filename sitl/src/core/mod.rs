@@ -36,18 +36,24 @@
 
 pub mod actuators;
 pub mod bench;
+pub mod estimator;
 pub mod fmath;
 pub mod mixer;
 pub mod model;
 pub mod params;
+pub mod sensors;
 pub mod smc;
+pub mod turbulence;
 pub mod vehicle;
 
 pub use bench::BenchReport;
 pub use mixer::{allocate, effectiveness, Allocation, Mixer};
 pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind};
+pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
+pub use sensors::{PosSource, Profile, SensorParams, Sensors};
 pub use smc::Setpoint;
-pub use vehicle::{Vehicle, VehicleState};
+pub use turbulence::{Dryden, Turbulence};
+pub use vehicle::{ActuatorFaults, Vehicle, VehicleState};
 
 /// The default physics step (1 kHz).
 pub const DEFAULT_DT: f64 = 1e-3;
