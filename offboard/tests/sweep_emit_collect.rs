@@ -109,7 +109,8 @@ fn bad_sweep_input_exits_2_naming_the_problem() {
     for (args, needle) in [
         (vec!["--param", "mass=1.1"], "plant.kind = \"sitl\""),
         (vec!["--param", "mass=20"], "a scale in 0.1..10"),
-        (vec!["--param", "profile=vision"], "sensor profiles do not exist"),
+        (vec!["--param", "profile=vision"], "plant.kind = \"sitl\""),
+        (vec!["--param", "profile=fast"], "not a sensor profile"),
         (vec!["--param", "latency=5"], "plant.kind = \"sitl\""),
         (vec!["--param", "beta=1:2"], "LO:HI:N"),
         (vec!["--param", "beta=0,1"], "must be a finite number > 0"),

@@ -119,3 +119,47 @@ fn mass_mismatch_sweep_flies_a_heavier_plant_lower() {
     assert!(dz > 0.2 * sag && dz <= 1.05 * sag, "heavier plant {dz} m lower; SMC sag {sag} m");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `--param profile=ideal,vision` reaches the vehicles: both lockstep runs fly and are
+/// classified, run.json records the SIM_SENS_PROF code (0 ideal, 1 vision), and the vision
+/// fleet (noisy, delayed position fixes through the estimator) flies a different trajectory
+/// from the ideal one; each run folder's summary names the profile it flew.
+#[test]
+fn profile_sweep_flies_each_sensor_profile() {
+    let Some(sitl) = sitl() else { return };
+    let dir = temp_dir("sweep-profile");
+    let ports = free_ports(10);
+    let text = format!(
+        "name = \"sweep-profile\"\nduration_s = 6.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 2\nspawn = [[0.0, 1.5, 0.0], [0.0, -1.5, 0.0]]\n\
+         [graph]\nkind = \"path\"\npinning = [1.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\ntakeoff_alt_m = 2.0\n{CONTROLLER}\n\
+         [[phases]]\nname = \"hold\"\nstart_s = 0.0\nreference = [0.0, 0.0, -2.0, 0.0, 0.0, 0.0]\noffsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]\n"
+    );
+    let f = dir.join("profile.toml");
+    std::fs::write(&f, text).unwrap();
+    let out = dir.join("sweep");
+    let o = Command::new(offboard())
+        .arg("sweep")
+        .arg(&f)
+        .args(["--param", "profile=ideal,vision", "--jobs", "2", "--lockstep", "--port-base", &ports[0].to_string(), "--sitl"])
+        .arg(&sitl)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
+    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let runs = rep["runs"].as_array().unwrap();
+    assert_eq!(runs.len(), 2);
+    let mut telemetry = std::collections::BTreeMap::new();
+    for r in runs {
+        assert_eq!(r["error"], serde_json::Value::Null, "{r}");
+        assert_eq!(r["params"][0]["name"], "profile", "{r}");
+        assert_ne!(r["phases"][0]["class"].as_str().unwrap(), "aborted", "{r}");
+        let d = out.join(r["dir"].as_str().unwrap());
+        telemetry.insert(r["params"][0]["value"].as_f64().unwrap() as i64, std::fs::read(d.join("telemetry.csv")).unwrap());
+    }
+    assert_eq!(telemetry.keys().copied().collect::<Vec<_>>(), vec![0, 1]);
+    assert!(telemetry[&0] != telemetry[&1], "the vision fleet flew the ideal fleet's trajectory");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -24,7 +24,13 @@ pub enum Param {
     MassScale,
     /// The same for the inertia (`plant.sitl.inertia_scale`, SIM_INERT_SCALE).
     InertiaScale,
+    /// Sensor profile of every vehicle (`plant.sitl.profile`), by sitl's SIM_SENS_PROF code:
+    /// 0 ideal, 1 vision, 2 gnss (a sweep value is a number; the names are accepted).
+    Profile,
 }
+
+/// Sensor profile names by SIM_SENS_PROF code.
+pub const PROFILES: [&str; 3] = ["ideal", "vision", "gnss"];
 
 const CHANNELS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
 
@@ -45,14 +51,12 @@ impl Param {
             "wind_d" => Param::Wind(2),
             "mass" | "mass_scale" => Param::MassScale,
             "inertia" | "inertia_scale" => Param::InertiaScale,
-            "profile" | "sensor" | "sensor_profile" => {
-                return Err(format!("--param {name}: sensor profiles do not exist in sitl yet (no --profile flag)"))
-            }
+            "profile" | "sensor" | "sensor_profile" => Param::Profile,
             other => match other.strip_prefix("gain_").and_then(|c| CHANNELS.iter().position(|&n| n == c)) {
                 Some(c) => Param::GainScale(Some(c)),
                 None => {
                     return Err(format!(
-                        "--param {other}: unknown parameter; use beta, gain, gain_x..gain_yaw, loss, latency, jitter, wind (= wind_n), wind_e, wind_d, mass, inertia"
+                        "--param {other}: unknown parameter; use beta, gain, gain_x..gain_yaw, loss, latency, jitter, wind (= wind_n), wind_e, wind_d, mass, inertia, profile"
                     ))
                 }
             },
@@ -72,13 +76,14 @@ impl Param {
             Param::Wind(a) => ["wind_n", "wind_e", "wind_d"][a].into(),
             Param::MassScale => "mass".into(),
             Param::InertiaScale => "inertia".into(),
+            Param::Profile => "profile".into(),
         }
     }
 
     /// Unit shown on axes.
     pub fn unit(self) -> &'static str {
         match self {
-            Param::Beta | Param::GainScale(_) | Param::MassScale | Param::InertiaScale => "",
+            Param::Beta | Param::GainScale(_) | Param::MassScale | Param::InertiaScale | Param::Profile => "",
             Param::LinkLoss => "%",
             Param::LinkLatency | Param::LinkJitter => "ms",
             Param::Wind(_) => "m/s",
@@ -87,7 +92,7 @@ impl Param {
 
     /// Only meaningful for a SITL fleet.
     pub fn sitl_only(self) -> bool {
-        matches!(self, Param::LinkLoss | Param::LinkLatency | Param::LinkJitter | Param::Wind(_) | Param::MassScale | Param::InertiaScale)
+        matches!(self, Param::LinkLoss | Param::LinkLatency | Param::LinkJitter | Param::Wind(_) | Param::MassScale | Param::InertiaScale | Param::Profile)
     }
 
     fn check(self, v: f64) -> Result<(), String> {
@@ -97,6 +102,7 @@ impl Param {
             Param::LinkLatency | Param::LinkJitter => v.is_finite() && (0.0..=bounds::MAX_LINK_MS).contains(&v),
             Param::Wind(_) => v.is_finite() && v.abs() <= bounds::MAX_WIND_MPS,
             Param::MassScale | Param::InertiaScale => v.is_finite() && (0.1..=10.0).contains(&v),
+            Param::Profile => v.fract() == 0.0 && (0.0..PROFILES.len() as f64).contains(&v),
         };
         if ok {
             Ok(())
@@ -107,6 +113,7 @@ impl Param {
                 Param::LinkLatency | Param::LinkJitter => "a finite number of ms >= 0, at most 60000",
                 Param::Wind(_) => "m/s in -100..100 (sitl's WIND_* range)",
                 Param::MassScale | Param::InertiaScale => "a scale in 0.1..10 (sitl's SIM_*_SCALE range)",
+                Param::Profile => "a sensor profile: ideal, vision, gnss (or its SIM_SENS_PROF code 0, 1, 2)",
             };
             Err(format!("--param {}: value {v}: must be {want}", self.name()))
         }
@@ -153,7 +160,16 @@ pub fn parse_axis(arg: &str) -> Result<Axis, String> {
         }
         (0..n).map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64).collect()
     } else {
-        values.split(',').map(|s| number(s, arg)).collect::<Result<Vec<f64>, String>>()?
+        values
+            .split(',')
+            .map(|s| match PROFILES.iter().position(|p| *p == s.trim()) {
+                Some(code) if param == Param::Profile => Ok(code as f64),
+                _ if param == Param::Profile && s.trim().parse::<f64>().is_err() => {
+                    Err(format!("--param {arg}: {s:?} is not a sensor profile (ideal, vision, gnss)"))
+                }
+                _ => number(s, arg),
+            })
+            .collect::<Result<Vec<f64>, String>>()?
     };
     if values.is_empty() {
         return Err(format!("--param {arg}: no values"));
@@ -274,6 +290,11 @@ pub fn apply(t: &mut toml::Table, point: &[(Param, f64)]) -> Result<(), String> 
                 let plant = table(t, "plant", "plant")?;
                 table(plant, "sitl", "plant.sitl")?.insert(key.into(), toml::Value::Float(v));
             }
+            Param::Profile => {
+                let name = PROFILES.get(v as usize).ok_or_else(|| format!("--param profile: code {v} is not a sensor profile"))?;
+                let plant = table(t, "plant", "plant")?;
+                table(plant, "sitl", "plant.sitl")?.insert("profile".into(), toml::Value::String((*name).to_string()));
+            }
         }
     }
     Ok(())
@@ -305,7 +326,9 @@ mod tests {
             ("loss=150", "percentage"),
             ("mass=0.05", "0.1..10"),
             ("inertia=inf", "0.1..10"),
-            ("profile=1", "sensor profiles do not exist"),
+            ("profile=fast", "not a sensor profile"),
+            ("profile=1.5", "a sensor profile: ideal, vision, gnss"),
+            ("profile=3", "a sensor profile: ideal, vision, gnss"),
             ("foo=1", "unknown parameter"),
         ] {
             let e = parse_axis(arg).unwrap_err();
@@ -364,6 +387,25 @@ mod tests {
             apply(&mut t, &[(param, v)]).unwrap();
             let e = crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap_err().to_string();
             assert!(e.contains(field) && e.contains(&v.to_string()), "{e}");
+        }
+    }
+
+    #[test]
+    fn profile_names_reach_the_validated_scenario() {
+        let ax = parse_axis("profile=ideal,vision,2").unwrap();
+        assert_eq!((ax.param, ax.values.clone()), (Param::Profile, vec![0.0, 1.0, 2.0]));
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-case-study.toml");
+        let base: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        for (k, name) in PROFILES.iter().enumerate() {
+            let point = vec![(Param::Profile, k as f64)];
+            // What --emit-commands writes parses back to the same point.
+            assert_eq!(parse_axis(&point_args(&point)[0]).unwrap().values, vec![k as f64]);
+            let mut t = base.clone();
+            apply(&mut t, &point).unwrap();
+            match crate::scenario::parse(&toml::to_string(&t).unwrap(), &path).unwrap().plant.kind {
+                crate::scenario::PlantKind::Sitl(s) => assert_eq!(s.profile.as_deref(), Some(*name)),
+                other => panic!("{other:?}"),
+            }
         }
     }
 
