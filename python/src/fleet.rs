@@ -5,8 +5,9 @@ use crate::arrays::{bools_to_numpy, matrix, rows_to_numpy, vector};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
-use sitl::autopilot::{Config, ParamTable};
-use sitl::core::{Setpoint, Vehicle, VehicleState};
+use sitl::autopilot::{Config, ParamTable, SensorConfig};
+use sitl::core::{Profile, Setpoint, Vehicle, VehicleState};
+use sitl::runtime::vehicle::spread_params;
 use std::path::PathBuf;
 
 /// Columns of `Fleet.state` (NED position and velocity, ZYX Euler angles, FRD body rates,
@@ -39,8 +40,9 @@ pub const SETPOINT_COLUMNS: [&str; 18] = [
     "yaw_acc_ff",
 ];
 
-/// The sensor profiles the core offers to Python (DESIGN.md §5: `ideal` is truth, no noise).
-const PROFILES: [&str; 1] = ["ideal"];
+/// The sensor profiles of `sitl --profile` (docs/sensors.md): `ideal` is truth, no noise;
+/// `vision` and `gnss` fly on the EKF's estimate from simulated sensors.
+const PROFILES: [&str; 3] = ["ideal", "vision", "gnss"];
 
 /// Default hover height of a spawned fleet, NED z (m): 2 m above the ground plane.
 const DEFAULT_HOVER_Z: f64 = -2.0;
@@ -109,15 +111,33 @@ fn config_from(params: Option<&Bound<'_, PyAny>>) -> PyResult<Config> {
     sitl::runtime::cli::load_params_file(&path, Config::default()).map_err(|e| value_error(e.0))
 }
 
-fn check_profile(profile: &str) -> PyResult<()> {
-    if PROFILES.contains(&profile) {
-        Ok(())
-    } else {
-        Err(value_error(format!(
+fn parse_profile(profile: &str) -> PyResult<Profile> {
+    Profile::parse(profile).ok_or_else(|| {
+        value_error(format!(
             "profile {profile:?}: unknown sensor profile; accepted: {}",
             PROFILES.join(", ")
-        )))
+        ))
+    })
+}
+
+/// Sensors, estimator and plant spread of vehicle `i` as the sitl runtime applies them
+/// (`apply_sensors` in sitl/src/runtime/vehicle.rs): the sensor configuration's seed
+/// (SIM_SENS_SEED) plus the index, here plus the fleet's `seed` too, so that seed 0 gives the
+/// streams of `sitl` instance i.
+fn apply_sensors(v: &mut Vehicle, c: &SensorConfig, seed: u64, i: usize) -> PyResult<()> {
+    let c = SensorConfig {
+        seed: c.seed.wrapping_add(seed),
+        ..c.clone()
+    };
+    let nominal = v.params().clone();
+    let spread = spread_params(&nominal, c.spread, c.seed.wrapping_add(i as u64));
+    v.set_plant_params(&spread)
+        .map_err(|e| value_error(format!("vehicle {i}: SIM_SPREAD: {e}")))?;
+    match c.for_vehicle(i) {
+        Some((s, e)) => v.set_onboard(c.profile, s, e),
+        None => v.set_profile(Profile::Ideal, 0),
     }
+    .map_err(|e| value_error(format!("vehicle {i}: sensors: {e}")))
 }
 
 fn state_row(s: &VehicleState) -> [f64; 18] {
@@ -129,6 +149,10 @@ fn state_row(s: &VehicleState) -> [f64; 18] {
         r[3 * k..3 * k + 3].copy_from_slice(block);
     }
     r
+}
+
+fn output_row(s: &VehicleState) -> [f64; 6] {
+    [s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2]]
 }
 
 fn setpoint_row(r: &[f64]) -> Setpoint {
@@ -159,10 +183,13 @@ fn setpoint_row(r: &[f64]) -> Setpoint {
 ///   ranges and validation of `sitl --params` (see `tiltswarm.param_names()`). Autopilot
 ///   parameters (COM_*, MIS_*, MPC_*, GF_*, NAV_*, SIM_*) are validated and kept but have no
 ///   effect: the pure core has no autopilot.
-/// - profile: what the vehicle senses; only "ideal" (truth, no noise).
+/// - profile: what the SMC flies on, as `sitl --profile`: "ideal" (truth, no noise), "vision"
+///   or "gnss" (simulated sensors and the EKF; `Fleet.estimate`). None: the params'
+///   SIM_SENS_PROF (default ideal).
 /// - seed: base of the random streams; vehicle i's gust stream is WIND_SEED + seed + i (only
-///   used when WIND_GUST > 0 and WIND_DRAG > 0). With the ideal profile and no gust nothing is
-///   random and the fleet is bit-for-bit deterministic.
+///   used when WIND_GUST > 0 and WIND_DRAG > 0), its sensor noise and SIM_SPREAD draw
+///   SIM_SENS_SEED + seed + i (seed 0: those of `sitl` instance i). For a given seed the fleet
+///   is bit-for-bit deterministic; with the ideal profile and no gust nothing is random.
 /// - dt: physics step in s (1e-5 .. 0.02; `sitl --rate-hz` 50 .. 100000).
 /// - positions (n, 3) NED m, yaw (n,) rad: initial poses (default: a 3 m grid, rows of
 ///   ceil(sqrt(n)), at NED z = -2 when hovering, on the ground otherwise).
@@ -270,6 +297,8 @@ impl Fleet {
                 v.set_state(&st)
                     .map_err(|e| value_error(format!("states[{i}]: {e}")))?;
             }
+            // After the state: the estimator starts from the truth it is given.
+            apply_sensors(&mut v, &c.sensors, self.seed, i)?;
             vehicles.push(v);
         }
         self.setpoints = vehicles
@@ -302,13 +331,13 @@ impl Fleet {
 #[pymethods]
 impl Fleet {
     #[new]
-    #[pyo3(signature = (n, params=None, profile="ideal", seed=0, dt=sitl::core::DEFAULT_DT, positions=None, yaw=None, hovering=true))]
+    #[pyo3(signature = (n, params=None, profile=None, seed=0, dt=sitl::core::DEFAULT_DT, positions=None, yaw=None, hovering=true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
         n: i64,
         params: Option<&Bound<'_, PyAny>>,
-        profile: &str,
+        profile: Option<&str>,
         seed: u64,
         dt: f64,
         positions: Option<&Bound<'_, PyAny>>,
@@ -320,14 +349,18 @@ impl Fleet {
                 "n = {n}: a fleet has at least one vehicle"
             )));
         }
-        check_profile(profile)?;
+        let profile = profile.map(parse_profile).transpose()?;
         // `sitl --rate-hz` accepts 50 .. 100000 Hz.
         if !(dt.is_finite() && (1e-5..=0.02).contains(&dt)) {
             return Err(value_error(format!(
                 "dt = {dt}: the physics step must be in [1e-5, 0.02] s (50 .. 100000 Hz)"
             )));
         }
-        let config = config_from(params)?;
+        let mut config = config_from(params)?;
+        // As `sitl --profile` over the params file's SIM_SENS_PROF.
+        if let Some(p) = profile {
+            config.sensors.profile = p;
+        }
         let mut f = Fleet {
             vehicles: Vec::new(),
             config,
@@ -343,14 +376,16 @@ impl Fleet {
         Ok(f)
     }
 
-    /// reset(positions=None, yaw=None, states=None, hovering=None)
+    /// reset(positions=None, yaw=None, states=None, hovering=None, seed=None)
     ///
     /// New vehicles with the fleet's parameters at time 0, at `positions` / `yaw`, else at the
     /// poses the constructor was given, else the default grid; then,
     /// if `states` (n, 18) is given (columns `Fleet.STATE_COLUMNS`), each vehicle's kinematic and
     /// actuator state is overwritten with its row (attitude from the Euler angles). `hovering`
-    /// None keeps the constructor's choice.
-    #[pyo3(signature = (positions=None, yaw=None, states=None, hovering=None))]
+    /// None keeps the constructor's choice. `seed` replaces the fleet's seed (None keeps it: the
+    /// same sensor noise and gusts as the previous episode). The sensors and the estimator
+    /// restart from the new truth.
+    #[pyo3(signature = (positions=None, yaw=None, states=None, hovering=None, seed=None))]
     fn reset(
         &mut self,
         py: Python<'_>,
@@ -358,8 +393,12 @@ impl Fleet {
         yaw: Option<&Bound<'_, PyAny>>,
         states: Option<&Bound<'_, PyAny>>,
         hovering: Option<bool>,
+        seed: Option<u64>,
     ) -> PyResult<()> {
         let n = self.vehicles.len();
+        if let Some(s) = seed {
+            self.seed = s;
+        }
         let hovering = hovering.unwrap_or(self.hovering);
         self.build(py, n, positions, yaw, states, hovering)
             .map(|_| ())
@@ -443,7 +482,7 @@ impl Fleet {
 
     #[getter]
     fn profile(&self) -> &'static str {
-        PROFILES[0]
+        self.config.sensors.profile.name()
     }
 
     /// Simulation time (s) since the last reset.
@@ -459,15 +498,26 @@ impl Fleet {
         self.rows(py, |v| state_row(v.state()))
     }
 
-    /// (n, 6) float64 [x, y, z, roll, pitch, yaw]: the outputs y_i the formation law (19) uses.
+    /// (n, 18) float64, columns `Fleet.STATE_COLUMNS`: what the SMC flies on at the next step.
+    /// With "vision" / "gnss" the EKF's position, velocity and attitude and the gyro minus its
+    /// estimated bias; motor speeds and tilts are the plant's (the autopilot knows its outputs).
+    /// With "ideal" it equals `Fleet.state`. A copy.
+    #[getter]
+    fn estimate<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.rows(py, |v| state_row(v.measured()))
+    }
+
+    /// (n, 6) float64 [x, y, z, roll, pitch, yaw]: the true outputs y_i of the formation law (19).
     #[getter]
     fn outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        self.rows(py, |v| {
-            let s = v.state();
-            [
-                s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2],
-            ]
-        })
+        self.rows(py, |v| output_row(v.state()))
+    }
+
+    /// (n, 6) float64: `Fleet.outputs` from `Fleet.estimate`, what an agent knows of y_i and
+    /// sends its neighbours (equal to `outputs` with "ideal").
+    #[getter]
+    fn estimated_outputs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.rows(py, |v| output_row(v.measured()))
     }
 
     /// (n, 3) float64: NED acceleration over the last step (m/s^2).
@@ -560,8 +610,9 @@ impl Fleet {
 
     fn __repr__(&self) -> String {
         format!(
-            "Fleet(n={}, profile=\"ideal\", seed={}, dt={}, t={})",
+            "Fleet(n={}, profile=\"{}\", seed={}, dt={}, t={})",
             self.vehicles.len(),
+            self.profile(),
             self.seed,
             self.dt,
             self.time()

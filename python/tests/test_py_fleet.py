@@ -35,11 +35,13 @@ def setpoints(s):
     return np.array(rows)
 
 
-def test_fleet_is_bit_for_bit_the_rust_core_over_10_s(tmp_path, core_trajectory_bin):
+@pytest.mark.parametrize("profile", ["ideal", "vision", "gnss"])
+def test_fleet_is_bit_for_bit_the_rust_core_over_10_s(tmp_path, core_trajectory_bin, profile):
     params = tmp_path / "params.toml"
-    params.write_text(PARAMS)
+    # SIM_SPREAD: each vehicle's plant is drawn from its sensor seed too (as sitl does).
+    params.write_text(PARAMS + ("SIM_SPREAD = 0.05\nSIM_SENS_SEED = 21\n" if profile != "ideal" else ""))
     out = subprocess.run(
-        [str(core_trajectory_bin), str(params), str(N), str(SEED), str(SEGMENTS), str(STEPS), repr(DT)],
+        [str(core_trajectory_bin), "--profile", profile, str(params), str(N), str(SEED), str(SEGMENTS), str(STEPS), repr(DT)],
         capture_output=True, text=True, timeout=120, check=True,
     ).stdout
     ref = {}
@@ -50,9 +52,10 @@ def test_fleet_is_bit_for_bit_the_rust_core_over_10_s(tmp_path, core_trajectory_
 
     pos = np.array([spawn(i)[0] for i in range(N)])
     yaw = np.array([spawn(i)[1] for i in range(N)])
-    fleet = tiltswarm.Fleet(N, params=str(params), seed=SEED, dt=DT, positions=pos, yaw=yaw)
+    fleet = tiltswarm.Fleet(N, params=str(params), profile=profile, seed=SEED, dt=DT, positions=pos, yaw=yaw)
     assert fleet.params["VEH_MASS"] == pytest.approx(1.6)
-    moved = 0.0
+    assert fleet.profile == profile
+    moved, est_err = 0.0, 0.0
     for s in range(SEGMENTS):
         fleet.step(setpoints(s), steps=STEPS)
         state = fleet.state
@@ -63,8 +66,14 @@ def test_fleet_is_bit_for_bit_the_rust_core_over_10_s(tmp_path, core_trajectory_
             for c, name in enumerate(tiltswarm.Fleet.STATE_COLUMNS):
                 assert state[i, c] == row[c], f"segment {s} vehicle {i} {name}: {state[i, c]!r} != {row[c]!r}"
         moved = max(moved, float(np.max(np.abs(state[:, 0:3] - pos))))
+        est_err = max(est_err, float(np.max(np.abs(fleet.estimate[:, 0:3] - state[:, 0:3]))))
     # The comparison is not of vehicles at rest: they flew the schedule.
     assert moved > 0.4
+    # With sensors the SMC flew on an estimate that is not the truth (and is the truth with ideal).
+    if profile == "ideal":
+        assert est_err == 0.0
+    else:
+        assert 0.0 < est_err < 2.0
     assert fleet.time == pytest.approx(10.0)
 
 
@@ -150,8 +159,12 @@ def test_bad_construction_raises(tmp_path):
     bad.write_text("VEH_MASSS = 1.0\n")
     with pytest.raises(ValueError, match=r"bad.toml: VEH_MASSS: unknown parameter"):
         tiltswarm.Fleet(1, params=bad)
-    with pytest.raises(ValueError, match=r"profile 'gnss'|profile \"gnss\".*accepted: ideal"):
-        tiltswarm.Fleet(1, profile="gnss")
+    with pytest.raises(ValueError, match=r"profile \"lidar\": unknown sensor profile; accepted: ideal, vision, gnss"):
+        tiltswarm.Fleet(1, profile="lidar")
+    with pytest.raises(ValueError, match=r"profile \"\": unknown sensor profile"):
+        tiltswarm.Fleet(1, profile="")
+    with pytest.raises(TypeError):
+        tiltswarm.Fleet(1, profile=1)
     with pytest.raises(ValueError, match=r"dt = 0.5"):
         tiltswarm.Fleet(1, dt=0.5)
     with pytest.raises(ValueError, match=r"at least one vehicle"):
@@ -195,3 +208,34 @@ def test_reset_defaults_to_the_constructors_poses():
     g = tiltswarm.Fleet(2, hovering=False)
     g.reset()
     assert not g.armed.any()
+
+
+def test_profiles_estimate_shapes_seeds_and_the_params_profile():
+    sp = np.tile([0.0, 0.0, -2.0, 0.0, 0.0, 0.0], (3, 1))
+    a = tiltswarm.Fleet(3, profile="vision", seed=5)
+    b = tiltswarm.Fleet(3, profile="vision", seed=5)
+    a.step(sp, steps=400)
+    b.step(sp, steps=400)
+    assert a.estimate.shape == (3, 18) and a.estimated_outputs.shape == (3, 6)
+    assert np.array_equal(a.state, b.state) and np.array_equal(a.estimate, b.estimate)
+    assert not np.array_equal(a.estimate, a.state)
+    # Actuator columns of the estimate are the plant's own.
+    assert np.array_equal(a.estimate[:, 12:18], a.state[:, 12:18])
+    assert np.array_equal(a.estimated_outputs, a.estimate[:, [0, 1, 2, 6, 7, 8]])
+    # Each vehicle its own noise stream.
+    assert not np.array_equal(a.estimate[0, 0:3] - a.state[0, 0:3], a.estimate[1, 0:3] - a.state[1, 0:3])
+    # reset keeps the seed (the same episode again) unless given one.
+    a.reset()
+    a.step(sp, steps=400)
+    assert np.array_equal(a.estimate, b.estimate)
+    a.reset(seed=6)
+    a.step(sp, steps=400)
+    assert a.seed == 6 and not np.array_equal(a.estimate, b.estimate)
+    # profile=None takes SIM_SENS_PROF from the params, as sitl does without --profile.
+    assert tiltswarm.Fleet(1, params={"SIM_SENS_PROF": 2}).profile == "gnss"
+    assert tiltswarm.Fleet(1, params={"SIM_SENS_PROF": 2}, profile="ideal").profile == "ideal"
+    assert tiltswarm.Fleet(1).profile == "ideal"
+    i = tiltswarm.Fleet(2)
+    i.step(np.zeros((2, 6)) + [0, 0, -2, 0, 0, 0], steps=10)
+    assert np.array_equal(i.estimate, i.state)
+    assert tiltswarm.Fleet.PROFILES == ["ideal", "vision", "gnss"]

@@ -3,12 +3,14 @@
 //! does, vehicle i's gust seed WIND_SEED + SEED + i, and a piecewise-constant 18-column setpoint
 //! schedule whose entries are dyadic rationals (so Python builds exactly the same floats).
 //!
-//! `core_trajectory PARAMS_FILE N SEED SEGMENTS STEPS_PER_SEGMENT DT`
-//! prints, after every segment, one line per vehicle: `segment vehicle t x y z vx .. alpha3`
+//! `core_trajectory [--profile ideal|vision|gnss] PARAMS_FILE N SEED SEGMENTS STEPS_PER_SEGMENT DT`
+//! gives vehicle i the profile's sensors and EKF seeded SIM_SENS_SEED + SEED + i (with the
+//! plant spread SIM_SPREAD from the same seed), as `tiltswarm.Fleet(profile=..., seed=SEED)`
+//! and, for SEED 0, `sitl --profile` instance i; then it prints, after every segment, one line per vehicle: `segment vehicle t x y z vx .. alpha3`
 //! (the 18 columns of `tiltswarm.Fleet.STATE_COLUMNS`), each f64 in its shortest round-trip form.
 
-use sitl::autopilot::Config;
-use sitl::core::{Setpoint, Vehicle};
+use sitl::autopilot::{Config, SensorConfig};
+use sitl::core::{Profile, Setpoint, Vehicle};
 use std::process::ExitCode;
 
 /// Spawn pose of vehicle i: NED position (m) and yaw (rad).
@@ -31,10 +33,33 @@ fn setpoint(i: usize, s: usize) -> Setpoint {
     }
 }
 
+/// Sensors, estimator and plant spread of vehicle i, seeded as the sitl runtime's
+/// `apply_sensors` (sitl/src/runtime/vehicle.rs) with the sensor seed offset by `seed`.
+fn apply_sensors(v: &mut Vehicle, c: &SensorConfig, seed: u64, i: usize) -> Result<(), sitl::core::ParamError> {
+    let c = SensorConfig { seed: c.seed.wrapping_add(seed), ..c.clone() };
+    let nominal = v.params().clone();
+    v.set_plant_params(&sitl::runtime::vehicle::spread_params(&nominal, c.spread, c.seed.wrapping_add(i as u64)))?;
+    match c.for_vehicle(i) {
+        Some((s, e)) => v.set_onboard(c.profile, s, e),
+        None => v.set_profile(Profile::Ideal, 0),
+    }
+}
+
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().collect();
+    let mut args: Vec<String> = std::env::args().collect();
+    let mut profile = None;
+    if args.len() > 2 && args[1] == "--profile" {
+        match Profile::parse(&args[2]) {
+            Some(p) => profile = Some(p),
+            None => {
+                eprintln!("core_trajectory: --profile {}: expected ideal, vision or gnss", args[2]);
+                return ExitCode::from(2);
+            }
+        }
+        args.drain(1..3);
+    }
     if args.len() != 7 {
-        eprintln!("usage: core_trajectory PARAMS_FILE N SEED SEGMENTS STEPS_PER_SEGMENT DT");
+        eprintln!("usage: core_trajectory [--profile ideal|vision|gnss] PARAMS_FILE N SEED SEGMENTS STEPS_PER_SEGMENT DT");
         return ExitCode::from(2);
     }
     let num = |k: usize| args[k].parse::<usize>().map_err(|e| format!("argument {k} ({}): {e}", args[k]));
@@ -43,13 +68,16 @@ fn main() -> ExitCode {
         let dt = args[6].parse::<f64>().map_err(|e| format!("DT {}: {e}", args[6]))?;
         Ok((config, num(2)?, num(3)? as u64, num(4)?, num(5)?, dt))
     })();
-    let (config, n, seed, segments, steps, dt) = match parsed {
+    let (mut config, n, seed, segments, steps, dt) = match parsed {
         Ok(p) => p,
         Err(e) => {
             eprintln!("core_trajectory: {e}");
             return ExitCode::from(2);
         }
     };
+    if let Some(p) = profile {
+        config.sensors.profile = p;
+    }
     let mut fleet = Vec::with_capacity(n);
     for i in 0..n {
         let (p, yaw) = spawn(i);
@@ -63,6 +91,10 @@ fn main() -> ExitCode {
         let mut wind = config.wind.clone();
         wind.seed = wind.seed.wrapping_add(seed).wrapping_add(i as u64);
         v.set_wind(wind);
+        if let Err(e) = apply_sensors(&mut v, &config.sensors, seed, i) {
+            eprintln!("core_trajectory: vehicle {i}: sensors: {e}");
+            return ExitCode::from(2);
+        }
         fleet.push(v);
     }
     let mut out = String::new();
