@@ -131,3 +131,52 @@ def test_formation_law_bad_input_and_phases():
     # Phases switch at start_s (20 s for the case study), targets = r + h_i.
     assert (f.phase_at(19.98), f.phase_at(20.0)) == (0, 1)
     assert np.array_equal(f.targets(20.0), np.asarray(f.reference(20.0)) + f.offsets(20.0))
+
+
+def test_envs_with_sensor_profiles_pass_the_api_suites():
+    check_env(hover_v0.HoverEnv(profile="vision"), skip_render_check=True)
+    parallel_api_test(formation_v0.parallel_env(action_mode="residual", profile="vision"), num_cycles=100)
+    parallel_seed_test(lambda: formation_v0.parallel_env(action_mode="residual", profile="gnss"))
+    with pytest.raises(ValueError, match="accepted: ideal, vision, gnss"):
+        hover_v0.HoverEnv(profile="lidar")
+    with pytest.raises(ValueError, match="accepted: ideal, vision, gnss"):
+        formation_v0.parallel_env(profile="lidar")
+
+
+def test_formation_observations_are_the_estimates_and_rewards_the_truth():
+    env = formation_v0.parallel_env(action_mode="residual", profile="vision")
+    assert env.profile == "vision"
+    env.reset(seed=1)
+    for _ in range(25):
+        obs, rew, term, trunc, info = env.step(env.baseline_actions())
+    est, truth = env.fleet.estimate, env.fleet.state
+    assert not np.array_equal(est[:, 0:12], truth[:, 0:12])
+    h = env.formation.offsets(env.t)
+    y = env.fleet.estimated_outputs
+    o = obs["agent_2"]
+    assert np.array_equal(o[0:12], est[1, 0:12])
+    assert np.array_equal(o[25:31], y[0] - h[0]) and np.array_equal(o[32:38], y[2] - h[2])
+    targets = env.formation.targets(env.t)[:, 0:3]
+    assert info["agent_2"]["error_m"] == float(np.linalg.norm(truth[1, 0:3] - targets[1]))
+    # Another seed, other sensor noise from the same start draw's generator.
+    env.reset(seed=2)
+    for _ in range(25):
+        obs2, *_ = env.step(env.baseline_actions())
+    assert not np.array_equal(obs2["agent_2"], o)
+
+
+def test_the_19_baseline_flies_the_case_study_formation_on_vision():
+    """(19) on the EKF's estimates (vision profile) still meets the scenario's final-error check."""
+    env = formation_v0.parallel_env(action_mode="residual", profile="vision")
+    scn = env.scenario
+    env.reset(seed=0)
+    ends = {round(p["end_s"] / env.control_dt) - 1 for p in scn.phases}
+    worst, k = {}, 0
+    while env.agents:
+        obs, rew, term, trunc, info = env.step(env.baseline_actions())
+        k += 1
+        assert not any(term.values())
+        if k in ends:
+            worst[k] = max(i["error_m"] for i in info.values())
+    assert len(worst) == len(scn.phases)
+    assert max(worst.values()) < scn.final_max_error_m, worst

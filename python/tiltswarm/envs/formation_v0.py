@@ -11,11 +11,13 @@ degree) -- its own state and what (19) lets it use, nothing else:
 ====================  ====  ==========================================================
 block                 size  content
 ====================  ====  ==========================================================
-own state             12    p_n (3), v_n (3), roll/pitch/yaw (3), body rates p, q, r (3)
+own state             12    p_n (3), v_n (3), roll/pitch/yaw (3), body rates p, q, r (3),
+                            as the agent estimates them (``Fleet.estimate``)
 own offset h_i        6     the phase's formation offset of agent i
 pinned reference      6     w_0i * r(t) (zero for agents not pinned to the leader)
 pinning gain          1     w_0i
-neighbour slot k < D  7     (y_j - h_j) (6) and w_ij (1) of its k-th neighbour; zeros if none
+neighbour slot k < D  7     (y_j - h_j) (6) and w_ij (1) of its k-th neighbour, y_j as
+                            j estimates it (``Fleet.estimated_outputs``); zeros if none
 baseline (residual)   6     u_i of (19) at this tick (action_mode="residual" only)
 ====================  ====  ==========================================================
 
@@ -35,10 +37,16 @@ An episode follows the scenario's phases for max_cycles steps (default duration_
 then every agent is truncated). If any vehicle touches the ground, leaves the arena (50 m from
 its target) or goes non-finite, the formation has failed: every agent is terminated.
 
+Sensors: ``profile`` is the fleet's sensor profile (``Fleet(profile=...)``, as ``sitl --profile``):
+"ideal" (default; the estimate is the truth), "vision" or "gnss". Observations and the
+baseline (19) use the estimates (what an agent knows and sends); rewards, termination and the
+info's errors use the truth.
+
 Seeding: ``reset(seed=...)`` seeds the env's generator, which draws the initial positions
-(spawn points at take-off height plus U(-init_noise_m, init_noise_m) per axis); the spaces are
-seeded by the caller (``action_space(agent).seed(...)``), as PettingZoo specifies. The
-dynamics are deterministic.
+(spawn points at take-off height plus U(-init_noise_m, init_noise_m) per axis) and then the
+fleet's seed (an integer in [0, 2^32), ``Fleet.reset(seed=...)``: sensor noise and gusts); the
+spaces are seeded by the caller (``action_space(agent).seed(...)``), as PettingZoo specifies.
+Given the seed an episode is deterministic.
 """
 
 from __future__ import annotations
@@ -78,6 +86,7 @@ class FormationEnv(ParallelEnv):
         reward_weights: dict | None = None,
         residual_scale=None,
         render_mode=None,
+        profile: str = "ideal",
     ):
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r}: formation_v0 has no renderer; accepted: None")
@@ -127,7 +136,8 @@ class FormationEnv(ParallelEnv):
             if not isinstance(params, dict):
                 raise TypeError(f"params: expected None or a dict {{NAME: value}} (names of tiltswarm.param_names()), got {type(params).__name__}")
             fleet_params.update(params)
-        self.fleet = Fleet(n, params=fleet_params, dt=physics_dt, positions=self.start_positions)
+        self.fleet = Fleet(n, params=fleet_params, profile=profile, dt=physics_dt, positions=self.start_positions)
+        self.profile = self.fleet.profile
         p = self.fleet.params
         self._mg = p["VEH_MASS"] * p["VEH_GRAVITY"]
         self._hover_wrench = np.array([0.0, 0.0, -self._mg, 0.0, 0.0, 0.0])
@@ -154,8 +164,8 @@ class FormationEnv(ParallelEnv):
         return self._act_spaces[agent]
 
     def _observe(self):
-        state = self.fleet.state
-        y = self.fleet.outputs
+        state = self.fleet.estimate
+        y = self.fleet.estimated_outputs
         h = self.formation.offsets(self.t)
         r = np.asarray(self.formation.reference(self.t))
         obs = {}
@@ -186,12 +196,13 @@ class FormationEnv(ParallelEnv):
         if seed is not None:
             self._np_random, _ = seeding.np_random(seed)
         noise = self._np_random.uniform(-self.init_noise_m, self.init_noise_m, size=(self.n, 3))
-        self.fleet.reset(positions=self.start_positions + noise)
+        fleet_seed = int(self._np_random.integers(0, 2**32))
+        self.fleet.reset(positions=self.start_positions + noise, seed=fleet_seed)
         self.formation.reset()
         self.t = 0.0
         self.cycles = 0
         self.agents = self.possible_agents[:]
-        self._baseline = self.formation.step(self.fleet.outputs, self.t)
+        self._baseline = self.formation.step(self.fleet.estimated_outputs, self.t)
         obs = self._observe()
         infos = {a: {"t": self.t, "phase": self.formation.phase_at(self.t)} for a in self.agents}
         return obs, infos
@@ -227,7 +238,7 @@ class FormationEnv(ParallelEnv):
         failed = bool(np.any(self.fleet.on_ground) or np.any(~np.isfinite(p)) or np.any(err > ARENA_M))
         truncated = self.cycles >= self.max_cycles
         min_sep = float(np.min(dist)) if self.n > 1 else float("inf")
-        self._baseline = self.formation.step(self.fleet.outputs, self.t) if not failed else self._baseline
+        self._baseline = self.formation.step(self.fleet.estimated_outputs, self.t) if not failed else self._baseline
         obs = self._observe()
         phase = self.formation.phase_at(self.t)
         rewards = {a: float(reward[self._index[a]]) for a in self.agents}
