@@ -152,7 +152,9 @@ fn state_row(s: &VehicleState) -> [f64; 18] {
 }
 
 fn output_row(s: &VehicleState) -> [f64; 6] {
-    [s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2]]
+    [
+        s.p_n[0], s.p_n[1], s.p_n[2], s.euler[0], s.euler[1], s.euler[2],
+    ]
 }
 
 fn setpoint_row(r: &[f64]) -> Setpoint {
