@@ -7,7 +7,6 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 use sitl::autopilot::{Config, ParamTable, SensorConfig};
 use sitl::core::{Profile, Setpoint, Vehicle, VehicleState};
-use sitl::runtime::vehicle::spread_params;
 use std::path::PathBuf;
 
 /// Columns of `Fleet.state` (NED position and velocity, ZYX Euler angles, FRD body rates,
@@ -120,24 +119,16 @@ fn parse_profile(profile: &str) -> PyResult<Profile> {
     })
 }
 
-/// Sensors, estimator and plant spread of vehicle `i` as the sitl runtime applies them
-/// (`apply_sensors` in sitl/src/runtime/vehicle.rs): the sensor configuration's seed
-/// (SIM_SENS_SEED) plus the index, here plus the fleet's `seed` too, so that seed 0 gives the
-/// streams of `sitl` instance i.
+/// Sensors, estimator and plant spread of vehicle `i` by the sitl runtime's own
+/// `apply_sensors` (seeded SIM_SENS_SEED + i), the fleet's `seed` added to SIM_SENS_SEED, so
+/// that seed 0 gives the streams of `sitl` instance i.
 fn apply_sensors(v: &mut Vehicle, c: &SensorConfig, seed: u64, i: usize) -> PyResult<()> {
     let c = SensorConfig {
         seed: c.seed.wrapping_add(seed),
         ..c.clone()
     };
-    let nominal = v.params().clone();
-    let spread = spread_params(&nominal, c.spread, c.seed.wrapping_add(i as u64));
-    v.set_plant_params(&spread)
-        .map_err(|e| value_error(format!("vehicle {i}: SIM_SPREAD: {e}")))?;
-    match c.for_vehicle(i) {
-        Some((s, e)) => v.set_onboard(c.profile, s, e),
-        None => v.set_profile(Profile::Ideal, 0),
-    }
-    .map_err(|e| value_error(format!("vehicle {i}: sensors: {e}")))
+    sitl::runtime::vehicle::apply_sensors(v, &c, i)
+        .map_err(|e| value_error(format!("vehicle {i}: sensors: {e}")))
 }
 
 fn state_row(s: &VehicleState) -> [f64; 18] {

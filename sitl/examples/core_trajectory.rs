@@ -33,16 +33,11 @@ fn setpoint(i: usize, s: usize) -> Setpoint {
     }
 }
 
-/// Sensors, estimator and plant spread of vehicle i, seeded as the sitl runtime's
-/// `apply_sensors` (sitl/src/runtime/vehicle.rs) with the sensor seed offset by `seed`.
+/// Sensors, estimator and plant spread of vehicle i: the sitl runtime's own
+/// `apply_sensors`, with the sensor seed offset by `seed`.
 fn apply_sensors(v: &mut Vehicle, c: &SensorConfig, seed: u64, i: usize) -> Result<(), sitl::core::ParamError> {
     let c = SensorConfig { seed: c.seed.wrapping_add(seed), ..c.clone() };
-    let nominal = v.params().clone();
-    v.set_plant_params(&sitl::runtime::vehicle::spread_params(&nominal, c.spread, c.seed.wrapping_add(i as u64)))?;
-    match c.for_vehicle(i) {
-        Some((s, e)) => v.set_onboard(c.profile, s, e),
-        None => v.set_profile(Profile::Ideal, 0),
-    }
+    sitl::runtime::vehicle::apply_sensors(v, &c, i)
 }
 
 fn main() -> ExitCode {

@@ -884,8 +884,9 @@ fn turbulence_of(c: &Config, index: usize) -> crate::core::Turbulence {
 }
 
 /// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`), and the
-/// plant spread (SIM_SPREAD) drawn from the same seed.
-fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+/// plant spread (SIM_SPREAD) drawn from the same seed. Public so the pure-core users
+/// (python's Fleet, the core_trajectory example) seed vehicle `index` exactly as sitl does.
+pub fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
     let nominal = v.params().clone();
     v.set_plant_params(&spread_params(&nominal, c.spread, c.seed.wrapping_add(index as u64)))?;
     match c.for_vehicle(index) {
