@@ -31,7 +31,7 @@ pub use commander::{
 };
 pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
-pub use params::{ApConfig, Config, FaultParams, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PosFigures, SensorConfig};
+pub use params::{ApConfig, Config, FaultParams, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PlantMismatch, PosFigures, SensorConfig};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
 use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};

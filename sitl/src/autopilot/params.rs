@@ -159,6 +159,36 @@ pub struct Config {
     pub turbulence: Turbulence,
     /// SIM_FAIL_* / SIM_MOTn_EFF / SIM_TILT_*: injected actuator faults.
     pub faults: FaultParams,
+    /// SIM_MASS_SCALE / SIM_INERT_SCALE: the true plant's mismatch from the model the SMC uses.
+    pub plant: PlantMismatch,
+}
+
+/// The simulated plant's mass and inertia as multiples of VEH_MASS / VEH_I** while the SMC keeps
+/// the nominal values (robustness studies; the vehicle's model-based terms are then wrong by the
+/// scale, which is what a sweep over mass mismatch measures). 1.0 = the nominal plant. Composes
+/// with SIM_SPREAD's per-vehicle draw (both multiply the nominal figures).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantMismatch {
+    pub mass_scale: f64,
+    pub inertia_scale: f64,
+}
+
+impl Default for PlantMismatch {
+    fn default() -> Self {
+        PlantMismatch { mass_scale: 1.0, inertia_scale: 1.0 }
+    }
+}
+
+impl Config {
+    /// Puts the plant mismatch of this configuration into `v` (vehicle creation and every
+    /// SIM_MASS_SCALE / SIM_INERT_SCALE set go through here). It rebuilds the plant from the
+    /// nominal parameters: SIM_SPREAD's draw has to be applied after it.
+    ///
+    /// # Errors
+    /// A scale that is not finite and > 0 (the table's ranges already refuse one).
+    pub fn apply_plant(&self, v: &mut crate::core::Vehicle) -> Result<(), crate::core::ParamError> {
+        v.set_plant_mismatch(self.plant.mass_scale, self.plant.inertia_scale)
+    }
 }
 
 /// Injected actuator faults as parameters (applied at SIM_FAIL_T sim seconds).
@@ -319,6 +349,8 @@ pub enum ParamGroup {
     Sensors,
     /// Injected actuator faults (SIM_FAIL_*, SIM_MOTn_EFF, SIM_TILT_*).
     Faults,
+    /// The true plant's mismatch ([`PlantMismatch`]).
+    Plant,
 }
 
 /// One entry of the table.
@@ -576,6 +608,12 @@ fn all_defs() -> Vec<ParamDef> {
         }),
     ]);
     d.extend(sensor_defs());
+    // Plant mismatch (simulation only, appended): the true plant's mass and inertia as multiples
+    // of the nominal ones the SMC uses (whether a heavy plant still hovers is up to ACT_OMEGA_MAX).
+    d.extend([
+        real!("SIM_MASS_SCALE", 0.1, 10.0, Plant, |c| c.plant.mass_scale),
+        real!("SIM_INERT_SCALE", 0.1, 10.0, Plant, |c| c.plant.inertia_scale),
+    ]);
     d
 }
 

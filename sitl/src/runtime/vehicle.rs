@@ -95,6 +95,9 @@ impl Slot {
         let vehicle = Vehicle::new(config.vehicle.clone(), config.gains.clone(), spawn, 0.0)?;
         let mut vehicle = vehicle;
         vehicle.set_wind(config.wind.clone());
+        // Before the sensors: the mismatch rebuilds the plant from the nominal parameters and
+        // SIM_SPREAD's draw (set in apply_sensors) goes on top of it.
+        config.apply_plant(&mut vehicle)?;
         apply_sensors(&mut vehicle, &config.sensors, index)?;
         vehicle.set_turbulence(&turbulence_of(&config, index))?;
         vehicle.set_actuator_faults(config.faults.to_faults())?;
@@ -443,6 +446,14 @@ impl Slot {
             ParamGroup::Sensors => {
                 let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+            }
+            ParamGroup::Plant => {
+                // The mismatch rebuilds the plant from the nominal parameters; the SIM_SPREAD
+                // draw goes on top again.
+                let plant = spread_params(&c.vehicle, c.sensors.spread, c.sensors.seed.wrapping_add(self.index as u64));
+                if c.apply_plant(&mut self.vehicle).is_ok() {
+                    let _ = self.vehicle.set_plant_params(&plant);
+                }
             }
             ParamGroup::Autopilot => {}
         }
@@ -884,8 +895,9 @@ fn turbulence_of(c: &Config, index: usize) -> crate::core::Turbulence {
 }
 
 /// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`), and the
-/// plant spread (SIM_SPREAD) drawn from the same seed.
-fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+/// plant spread (SIM_SPREAD) drawn from the same seed. Public so the pure-core users
+/// (python's Fleet, the core_trajectory example) seed vehicle `index` exactly as sitl does.
+pub fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
     let nominal = v.params().clone();
     v.set_plant_params(&spread_params(&nominal, c.spread, c.seed.wrapping_add(index as u64)))?;
     match c.for_vehicle(index) {
