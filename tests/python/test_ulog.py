@@ -107,6 +107,29 @@ def fly(v):
     assert v.pump_until(lambda v: v.sim_s > t_fs + 0.5, timeout=10)
 
 
+def assert_lpos_is_tlogs(lpos, records, offset, duration_s):
+    """vehicle_local_position equals the tlog's LOCAL_POSITION_NED wherever both sampled the same
+    physics step (tlog record time - `offset` = the frame's sim µs), to the f32 bit."""
+    ulog_at = {int(t): k for k, t in enumerate(lpos["timestamp"])}
+    tlog_lpn = [(us - offset, m) for us, m in records
+                if m.get_type() == "LOCAL_POSITION_NED" and m.get_srcSystem() == 1]
+    assert len(tlog_lpn) > 100
+    matched = 0
+    for sim_us, m in tlog_lpn:
+        k = ulog_at.get(sim_us)
+        if k is None:
+            continue
+        matched += 1
+        for f in ("x", "y", "z", "vx", "vy", "vz"):
+            a, b = np.float32(lpos[f][k]), np.float32(getattr(m, f))
+            assert abs(a - b) <= abs(np.spacing(b)), (sim_us, f, a, b)
+    # Both streams run at 50 Hz on the same due-time arithmetic: (nearly) every sample pairs up.
+    distinct = len({t for t, _ in tlog_lpn})
+    print(f"{duration_s:.2f} s logged: {matched} of {len(tlog_lpn)} tlog LOCAL_POSITION_NED frames "
+          f"({distinct} distinct sample times) paired with a vehicle_local_position sample, all equal")
+    assert matched >= 0.9 * len(tlog_lpn) and distinct > 0.9 * 50 * (duration_s - 1), (matched, distinct, duration_s)
+
+
 def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     s = sitl_factory(instances=1, speedup=2.0, extra=["--ulog", str(tmp_path), "--tlog", str(tmp_path)])
     v = Vehicle(s.api_remote)
@@ -225,26 +248,17 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     assert len(offsets) == 1, offsets
     offset = offsets.pop()
     assert offset == log.msg_info_dict["start_time_utc_usec"]
-    ulog_at = {int(t): k for k, t in enumerate(lpos["timestamp"])}
-    tlog_lpn = [(us - offset, m) for us, m in records
-                if m.get_type() == "LOCAL_POSITION_NED" and m.get_srcSystem() == 1]
-    assert len(tlog_lpn) > 100
-    matched = 0
-    for sim_us, m in tlog_lpn:
-        k = ulog_at.get(sim_us)
-        if k is None:
-            continue
-        matched += 1
-        for f in ("x", "y", "z", "vx", "vy", "vz"):
-            a, b = np.float32(lpos[f][k]), np.float32(getattr(m, f))
-            assert abs(a - b) <= abs(np.spacing(b)), (sim_us, f, a, b)
-    # Both streams run at 50 Hz on the same due-time arithmetic: (nearly) every sample pairs up.
-    distinct = len({t for t, _ in tlog_lpn})
-    print(f"{duration_s:.2f} s logged: {matched} of {len(tlog_lpn)} tlog LOCAL_POSITION_NED frames "
-          f"({distinct} distinct sample times) paired with a vehicle_local_position sample, all equal")
-    assert matched >= 0.9 * len(tlog_lpn) and distinct > 0.9 * 50 * (duration_s - 1), (matched, distinct, duration_s)
+    assert_lpos_is_tlogs(lpos, records, offset, duration_s)
     # The flight covered metres, so equality is not a constant position compared with itself.
     assert np.ptp(lpos["x"]) > 1.0 and np.ptp(lpos["z"]) > 2.0
+    # The ideal profile reports the truth: the groundtruth topics repeat the reported ones, and
+    # there is no estimator to log.
+    gt = topics["vehicle_local_position_groundtruth"].data
+    for f in ("timestamp", "x", "y", "z", "vx", "vy", "vz"):
+        assert np.array_equal(gt[f], lpos[f]), f
+    att, att_gt = topics["vehicle_attitude"].data, topics["vehicle_attitude_groundtruth"].data
+    assert all(np.array_equal(att[f"q[{i}]"], att_gt[f"q[{i}]"]) for i in range(4))
+    assert "estimator_status" not in topics
 
     # pyulog's command-line tools, as a user runs them.
     bindir = Path(sys.executable).parent
@@ -257,6 +271,53 @@ def test_ulog_flight_reads_like_px4(sitl_factory, tmp_path):
     msgs = subprocess.run([str(bindir / "ulog_messages"), str(path)], capture_output=True, text=True, timeout=60)
     assert msgs.returncode == 0, msgs.stderr
     assert failsafe[0] in msgs.stdout
+
+
+def test_ulog_vision_logs_estimate_and_truth(sitl_factory, tmp_path):
+    """`--profile vision` (mocap + EKF): vehicle_local_position is the estimate telemetry reports
+    (the tlog's LOCAL_POSITION_NED sample for sample), the groundtruth topics are the plant,
+    off the estimate by the estimate error (non-zero, millimetres), and estimator_status is
+    logged with finite test ratios and the vision aiding flag."""
+    s = sitl_factory(instances=1, speedup=2.0,
+                     extra=["--profile", "vision", "--ulog", str(tmp_path), "--tlog", str(tmp_path)])
+    v = Vehicle(s.api_remote)
+    takeoff(v, timeout=40)
+    t_up = v.sim_s
+    assert v.pump_until(lambda v: v.sim_s > t_up + 2.0, timeout=20)
+    v.close()
+    assert s.interrupt() == 0
+    log = ULog(str(tmp_path / "vehicle-0.ulg"))
+    assert not log.dropouts
+    topics = {d.name: d.data for d in log.data_list}
+    lpos, gt = topics["vehicle_local_position"], topics["vehicle_local_position_groundtruth"]
+    att, att_gt = topics["vehicle_attitude"], topics["vehicle_attitude_groundtruth"]
+    assert np.array_equal(lpos["timestamp"], gt["timestamp"])
+    assert np.array_equal(att["timestamp"], att_gt["timestamp"])
+    for f in EXPECTED["vehicle_local_position"]:
+        assert f in gt, f
+    records = tlog_records(tmp_path / "vehicle-0.tlog")
+    offset = log.msg_info_dict["start_time_utc_usec"]
+    duration_s = (log.last_timestamp - log.start_timestamp) / 1e6
+    assert_lpos_is_tlogs(lpos, records, offset, duration_s)
+    # The estimate is not the truth (it would be with `ideal`), and it is close: mocap is mm-level.
+    err = np.sqrt(sum((lpos[f].astype(np.float64) - gt[f]) ** 2 for f in ("x", "y", "z")))
+    print(f"|estimate - truth| over {len(err)} samples: median {np.median(err) * 1e3:.2f} mm, "
+          f"max {np.max(err) * 1e3:.2f} mm")
+    assert np.median(err) > 1e-5 and np.max(err) < 0.02, (np.median(err), np.max(err))
+    assert np.ptp(gt["z"]) > 1.5, "the flight climbed"
+    q = np.stack([att[f"q[{i}]"] for i in range(4)])
+    q_gt = np.stack([att_gt[f"q[{i}]"] for i in range(4)])
+    assert np.any(np.abs(q - q_gt) > 0) and np.max(np.abs(q - q_gt)) < 0.05
+    est = topics["estimator_status"]
+    assert abs(len(est["timestamp"]) - len(lpos["timestamp"])) <= 1
+    for f in ("pos_test_ratio", "vel_test_ratio", "mag_test_ratio", "hgt_test_ratio",
+              "pos_horiz_accuracy", "pos_vert_accuracy"):
+        assert np.all(np.isfinite(est[f])), f
+    # Position fused (ratios non-zero, mostly inside the gate); healthy and vision-aided at the end.
+    assert np.max(est["pos_test_ratio"]) > 0 and np.median(est["pos_test_ratio"]) < 1.0
+    assert est["filter_fault_flags"][-1] == 0 and est["solution_status_flags"][-1] == 0b111111
+    assert int(est["control_mode_flags"][-1]) & (1 << 12) and est["timeout_flags"][-1] == 0
+    assert 0 < est["pos_horiz_accuracy"][-1] < 0.05
 
 
 def test_ulog_one_file_per_vehicle(sitl_factory, tmp_path):

@@ -3,6 +3,12 @@
 //! time and the vehicle's state in a [`LogInput`] and appends bytes to its encoder; the runtime
 //! owns the file.
 //!
+//! As PX4, the vehicle topics (vehicle_local_position, vehicle_attitude, vehicle_angular_velocity,
+//! vehicle_gps_position, vehicle_global_position) hold what the vehicle reports, the estimate
+//! ([`Vehicle::measured`], identical to the truth with the `ideal` profile), the same values
+//! telemetry sends; the plant's truth goes to PX4 SITL's `vehicle_local_position_groundtruth` and
+//! `vehicle_attitude_groundtruth`, and a profile with an estimator adds `estimator_status`.
+//!
 //! Topics are named and shaped like PX4's uORB messages (a subset of each message's fields, same
 //! names, types and units; timestamps are sim time in µs, the vehicle's boot clock), so Flight
 //! Review, PlotJuggler and scripts written for PX4 logs find them where they expect. Two topics
@@ -40,9 +46,37 @@ pub const VEHICLE_LOCAL_POSITION: Format = Format {
 };
 
 /// PX4 `VehicleAttitude.msg`: q is body FRD -> NED (w, x, y, z).
-pub const VEHICLE_ATTITUDE: Format = Format {
-    name: "vehicle_attitude",
-    fields: &[TS, TS_SAMPLE, a(T::F32, 4, "q"), a(T::F32, 4, "delta_q_reset"), s(T::U8, "quat_reset_counter")],
+pub const VEHICLE_ATTITUDE: Format = Format { name: "vehicle_attitude", fields: ATTITUDE_FIELDS };
+const ATTITUDE_FIELDS: &[Field] =
+    &[TS, TS_SAMPLE, a(T::F32, 4, "q"), a(T::F32, 4, "delta_q_reset"), s(T::U8, "quat_reset_counter")];
+
+/// PX4 SITL's truth of vehicle_local_position (same format): the plant state.
+pub const VEHICLE_LOCAL_POSITION_GROUNDTRUTH: Format =
+    Format { name: "vehicle_local_position_groundtruth", fields: VEHICLE_LOCAL_POSITION.fields };
+
+/// PX4 SITL's truth of vehicle_attitude (same format): the plant attitude.
+pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format { name: "vehicle_attitude_groundtruth", fields: ATTITUDE_FIELDS };
+
+/// PX4 `EstimatorStatus.msg` (the fields this estimator has), from [`Vehicle::estimator_status`];
+/// logged only with a profile that has an estimator. Test ratios are innovation^2 / (gate^2 *
+/// innovation variance), > 1 rejected; hgt_test_ratio is pos_test_ratio (position is fused as
+/// one 3-D measurement). solution_status_flags are the MAVLink ESTIMATOR_STATUS flags telemetry
+/// sends. control_mode_flags: bit 0 tilt aligned, 1 yaw aligned (both while healthy), 2 GPS
+/// (gnss profile) or 12 external-vision position (vision profile) while position-aided.
+/// innovation_check_flags: bit 2 (pos_ne) and 3 (pos_d) when the last position ratio was > 1.
+/// health_flags / timeout_flags: bit 0 vel, 1 pos, 2 hgt passing / timed out (not aided within
+/// EKF2_NOAID_TOUT). filter_fault_flags is non-zero (bit 0) when a state or covariance entry is
+/// not finite or the covariance left its bounds. reset_count_pos_ne counts position resets to
+/// the measurement (wrapping as PX4's u8).
+pub const ESTIMATOR_STATUS: Format = Format {
+    name: "estimator_status",
+    fields: &[
+        TS, TS_SAMPLE, s(T::U64, "control_mode_flags"), s(T::U32, "filter_fault_flags"),
+        s(T::F32, "pos_horiz_accuracy"), s(T::F32, "pos_vert_accuracy"), s(T::U16, "innovation_check_flags"),
+        s(T::F32, "mag_test_ratio"), s(T::F32, "vel_test_ratio"), s(T::F32, "pos_test_ratio"),
+        s(T::F32, "hgt_test_ratio"), s(T::U16, "solution_status_flags"), s(T::U8, "reset_count_pos_ne"),
+        s(T::U8, "health_flags"), s(T::U8, "timeout_flags"),
+    ],
 };
 
 /// PX4 `VehicleAngularVelocity.msg`: body rates, rad/s.
@@ -193,7 +227,7 @@ pub const MISSION_RESULT: Format = Format {
 };
 
 /// Every topic, in subscription (msg_id) order.
-pub const TOPICS: [Format; 18] = [
+pub const TOPICS: [Format; 21] = [
     VEHICLE_LOCAL_POSITION,
     VEHICLE_ATTITUDE,
     VEHICLE_ANGULAR_VELOCITY,
@@ -212,6 +246,9 @@ pub const TOPICS: [Format; 18] = [
     TILTROTOR_ALLOCATION,
     CONTROL_ALLOCATOR_STATUS,
     MISSION_RESULT,
+    VEHICLE_LOCAL_POSITION_GROUNDTRUTH,
+    VEHICLE_ATTITUDE_GROUNDTRUTH,
+    ESTIMATOR_STATUS,
 ];
 
 /// Sampling rates (sim time), SDLOG-profile-like: the control topics fast, status slow.
@@ -303,6 +340,9 @@ const SMC: usize = 14;
 const ALLOC: usize = 15;
 const ALLOC_STATUS: usize = 16;
 const MISSION: usize = 17;
+const LPOS_GT: usize = 18;
+const ATT_GT: usize = 19;
+const EST: usize = 20;
 
 /// PX4 nav_state of a PX4 (main, sub) mode (VehicleStatus NAVIGATION_STATE_*).
 pub fn nav_state(main: u8, sub: u8) -> u8 {
@@ -497,20 +537,33 @@ impl FlightLogger {
         self.mission(ts, ap);
     }
 
-    fn fast_topics(&mut self, ts: u64, x: &LogInput, vehicle: &Vehicle, ap: &Autopilot) {
-        let st = vehicle.state();
-        let p = vehicle.params();
+    /// One vehicle_local_position record of `st` (the estimate or the truth) into `self.rec`.
+    fn local_position(&mut self, ts: u64, x: &LogInput, st: &crate::core::VehicleState) {
         let r = &mut self.rec;
         r.clear().u64(ts).u64(ts).u64(0).f64(x.origin[0]).f64(x.origin[1]);
         r.f32s(&st.p_n).f32s(&st.v_n).f32(st.v_n[2]).f32s(&st.a_n).f32(st.euler[2]);
         r.f32(x.origin[2]).f32(-st.p_n[2]).f32(0.0).f32(0.0).f32(0.0).f32(0.0);
         r.bools(&[true, true, true, true, true, true, true, true]);
+    }
+
+    fn fast_topics(&mut self, ts: u64, x: &LogInput, vehicle: &Vehicle, ap: &Autopilot) {
+        let st = vehicle.state();
+        let m = vehicle.measured();
+        let p = vehicle.params();
+        // What telemetry reports (LOCAL_POSITION_NED, ATTITUDE, ATTITUDE_QUATERNION): the estimate.
+        self.local_position(ts, x, m);
         self.emit(LPOS);
-        let q = vehicle.quaternion();
+        let q = vehicle.measured_quaternion();
         self.rec.clear().u64(ts).u64(ts).f32s(&q).f32s(&[0.0; 4]).u8(0);
         self.emit(ATT);
-        self.rec.clear().u64(ts).u64(ts).f32s(&st.w_b);
+        self.rec.clear().u64(ts).u64(ts).f32s(&m.w_b);
         self.emit(RATES);
+        self.local_position(ts, x, st);
+        self.emit(LPOS_GT);
+        let q = vehicle.quaternion();
+        self.rec.clear().u64(ts).u64(ts).f32s(&q).f32s(&[0.0; 4]).u8(0);
+        self.emit(ATT_GT);
+        self.estimator(ts, vehicle);
         let tg = ap.commander().target();
         self.rec.clear().u64(ts).f32s(&tg.p_n).f32s(&tg.v_ff_n).f32s(&tg.a_ff_n).f32(tg.euler[2]).f32(tg.euler_rate_ff[2]);
         self.emit(LPOS_SP);
@@ -539,7 +592,6 @@ impl FlightLogger {
         }
         self.rec.clear().u64(ts).u32(6).f32s(&out);
         self.emit(OUTPUTS);
-        let m = vehicle.measured();
         let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
         let srf = sliding_surfaces(vehicle.gains(), &input, vehicle.setpoint());
         self.rec.clear().u64(ts).f32s(&srf.e).f32s(&srf.e_dot).f32s(&srf.s).f32s(&srf.sat).bool(vehicle.literal_fallback());
@@ -563,8 +615,46 @@ impl FlightLogger {
         self.emit(ALLOC_STATUS);
     }
 
+    /// estimator_status (see [`ESTIMATOR_STATUS`]); nothing without an estimator.
+    fn estimator(&mut self, ts: u64, vehicle: &Vehicle) {
+        use proto::types::estimator_flags as f;
+        let (Some(es), Some(est)) = (vehicle.estimator_status(), vehicle.estimator()) else {
+            return;
+        };
+        let (sp, _) = est.sigmas();
+        let all = f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::POS_HORIZ_REL | f::POS_HORIZ_ABS | f::POS_VERT_ABS;
+        // The same verdict as telemetry's ESTIMATOR_STATUS.
+        let solution = if !es.healthy {
+            f::ACCEL_ERROR
+        } else if es.pos_aided {
+            all
+        } else {
+            f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::CONST_POS_MODE
+        };
+        let mut mode: u64 = 0;
+        if es.healthy {
+            mode |= 0b11;
+        }
+        if es.pos_aided {
+            mode |= match vehicle.profile() {
+                crate::core::Profile::Gnss => 1 << 2,
+                _ => 1 << 12,
+            };
+        }
+        let innov: u16 = if es.pos_test_ratio > 1.0 { 0b1100 } else { 0 };
+        let pass = |r: f64| r <= 1.0;
+        let health = u8::from(pass(es.vel_test_ratio)) | u8::from(pass(es.pos_test_ratio)) << 1 | u8::from(pass(es.pos_test_ratio)) << 2;
+        let timeout: u8 = if es.pos_aided { 0 } else { 0b111 };
+        self.rec.clear().u64(ts).u64(ts).u64(mode).u32(u32::from(!es.healthy));
+        self.rec.f32(sp[0].hypot(sp[1])).f32(sp[2]).u16(innov);
+        self.rec.f32(es.mag_test_ratio).f32(es.vel_test_ratio).f32(es.pos_test_ratio).f32(es.pos_test_ratio);
+        self.rec.u16(solution).u8((es.pos_resets % 256) as u8).u8(health).u8(timeout);
+        self.emit(EST);
+    }
+
     fn gps_topics(&mut self, ts: u64, x: &LogInput, vehicle: &Vehicle) {
-        let st = vehicle.state();
+        // The estimate, as GPS_RAW_INT / GLOBAL_POSITION_INT report it.
+        let st = vehicle.measured();
         let [lat, lon, alt] = x.global;
         let vel = st.v_n[0].hypot(st.v_n[1]);
         let cog = st.v_n[1].atan2(st.v_n[0]);
@@ -592,8 +682,13 @@ mod tests {
     use crate::core::Setpoint;
 
     fn flight(seconds: f64) -> (FlightLogger, Vec<u8>) {
+        flight_with(seconds, crate::core::Profile::Ideal)
+    }
+
+    fn flight_with(seconds: f64, profile: crate::core::Profile) -> (FlightLogger, Vec<u8>) {
         let config = Config::default();
         let mut v = Vehicle::new_hovering(config.vehicle.clone(), config.gains.clone(), [0.0, 0.0, -2.0], 0.0).unwrap();
+        v.set_profile(profile, 7).unwrap();
         let home = Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.0, lon_deg: 8.0, alt_amsl_m: 488.0 };
         let s = v.state();
         let nav = NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: false };
@@ -658,6 +753,9 @@ mod tests {
         for k in [STATUS, LAND, BATTERY, HOME, MISSION] {
             assert_eq!(per_id[k], 2, "{}", TOPICS[k].name);
         }
+        assert_eq!((per_id[LPOS_GT], per_id[ATT_GT]), (50, 50));
+        // No estimator with the ideal profile.
+        assert_eq!(per_id[EST], 0);
         assert_eq!(msgs.iter().filter(|m| m.0 == b'S').count(), 1);
         // Every parameter of the table, before the first subscription.
         let first_a = msgs.iter().position(|m| m.0 == b'A').unwrap();
@@ -681,6 +779,65 @@ mod tests {
         assert_eq!(u64::from_le_bytes(p[2..10].try_into().unwrap()), 1000);
         assert_eq!(f64::from_le_bytes(p[26..34].try_into().unwrap()), 47.0);
         assert!((f(40) - 0.0).abs() < 1e-3 && (f(48) + 2.0).abs() < 1e-3, "x {} z {}", f(40), f(48));
+    }
+
+    /// Payloads (after the msg_id) of every sample of `topic`.
+    fn samples(b: &[u8], topic: usize) -> Vec<Vec<u8>> {
+        messages(b)
+            .into_iter()
+            .filter(|m| m.0 == b'D' && u16::from_le_bytes([m.1[0], m.1[1]]) == topic as u16)
+            .map(|m| m.1[2..].to_vec())
+            .collect()
+    }
+
+    fn f32_at(p: &[u8], off: usize) -> f32 {
+        f32::from_le_bytes(p[off..off + 4].try_into().unwrap())
+    }
+
+    /// With the ideal profile the estimate is the truth: the groundtruth topics repeat the
+    /// reported ones byte for byte.
+    #[test]
+    fn ideal_groundtruth_equals_reported() {
+        let (_, bytes) = flight(0.199);
+        assert_eq!(samples(&bytes, LPOS), samples(&bytes, LPOS_GT));
+        assert_eq!(samples(&bytes, ATT), samples(&bytes, ATT_GT));
+        assert_eq!(samples(&bytes, LPOS).len(), 10);
+    }
+
+    /// With the vision profile vehicle_local_position is the estimate: it differs from the
+    /// truth by the estimate error (non-zero, below a centimetre for millimetre mocap), and
+    /// estimator_status is logged at the fast rate with finite ratios.
+    #[test]
+    fn vision_logs_estimate_truth_and_estimator() {
+        let (log, bytes) = flight_with(0.999, crate::core::Profile::Vision);
+        assert_eq!(log.errors, 0);
+        let est = samples(&bytes, LPOS);
+        let gt = samples(&bytes, LPOS_GT);
+        assert_eq!((est.len(), gt.len()), (50, 50));
+        // x, y, z at offset 40 of the payload after the msg_id (timestamps 3 x 8, ref_lat/lon 2 x 8).
+        let mut max_err = 0.0f32;
+        for (e, g) in est.iter().zip(&gt) {
+            assert_eq!(e[..8], g[..8], "same timestamp");
+            for k in 0..3 {
+                max_err = max_err.max((f32_at(e, 40 + 4 * k) - f32_at(g, 40 + 4 * k)).abs());
+            }
+        }
+        assert!(max_err > 0.0 && max_err < 0.01, "estimate error {max_err} m");
+        assert_ne!(samples(&bytes, ATT), samples(&bytes, ATT_GT));
+        let st = samples(&bytes, EST);
+        assert_eq!(st.len(), 50);
+        assert_eq!(st[0].len(), ESTIMATOR_STATUS.size());
+        // timestamp, timestamp_sample, control_mode_flags (3 x 8), filter_fault_flags (4),
+        // pos_horiz/vert_accuracy (2 x 4), innovation_check_flags (2) -> mag_test_ratio at 38.
+        let last = st.last().unwrap();
+        for off in [28, 32, 38, 42, 46, 50] {
+            assert!(f32_at(last, off).is_finite(), "offset {off}");
+        }
+        assert!(f32_at(last, 28) > 0.0, "pos_horiz_accuracy is the filter's sigma");
+        // Healthy and aided by vision: tilt + yaw aligned, EV_POS; every solution flag.
+        assert_eq!(u64::from_le_bytes(last[16..24].try_into().unwrap()), 0b11 | 1 << 12);
+        assert_eq!(u32::from_le_bytes(last[24..28].try_into().unwrap()), 0);
+        assert_eq!(u16::from_le_bytes(last[54..56].try_into().unwrap()), 0b11_1111);
     }
 
     /// vehicle_status is logged at the step an arming happens, not at the next 2 Hz sample.

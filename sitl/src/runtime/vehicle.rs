@@ -507,7 +507,9 @@ impl Slot {
 
     /// Samples the ULog topics due at `t` (after the step that reached it).
     fn log_step(&mut self, t: f64) {
-        let st = self.vehicle.state();
+        // The reported (estimated) position, as GLOBAL_POSITION_INT: vehicle_gps_position and
+        // vehicle_global_position are the estimate's topics.
+        let st = self.vehicle.measured();
         let (lat, lon) = geodetic(self.origin, st.p_n);
         let x = crate::autopilot::LogInput {
             t,
