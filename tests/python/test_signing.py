@@ -49,10 +49,14 @@ PARAM = "MPC_XY_CRUISE"
 HOVER = (0.5, -0.5, -2.0, 0.3)
 
 
-def _param_value(v, name, timeout=3.0):
-    v.m.mav.param_request_read_send(v.sysid, 1, name.encode(), -1)
-    pv = v.wait("PARAM_VALUE", cond=lambda m: m.param_id == name, timeout=timeout)
-    return None if pv is None else pv.param_value
+def _param_value(v, name, timeout=3.0, tries=3):
+    # Resent like a ground station resends PARAM_REQUEST_READ: one lost reply is UDP, not a refusal.
+    for _ in range(tries):
+        v.m.mav.param_request_read_send(v.sysid, 1, name.encode(), -1)
+        pv = v.wait("PARAM_VALUE", cond=lambda m: m.param_id == name, timeout=timeout)
+        if pv is not None:
+            return pv.param_value
+    return None
 
 
 def _hostile_client(port, sysid, key=None):
