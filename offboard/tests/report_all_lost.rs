@@ -91,7 +91,7 @@ fn every_agent_lost_reports_null_errors_and_fails_for_that_reason() {
 fn a_nan_error_in_the_last_second_is_not_skipped() {
     let scn = scenario();
     let target = |t: f64, i: usize| -> [f64; CHANNELS] {
-        let probe = Sample { t, phase: scn.phase_at(t), y: vec![[0.0; CHANNELS]; 3], u: vec![[0.0; CHANNELS]; 3], alive: vec![true; 3] };
+        let probe = Sample { t, phase: scn.phase_at(t), y: vec![[0.0; CHANNELS]; 3], u: vec![[0.0; CHANNELS]; 3], alive: vec![true; 3], truth: None };
         Trace::target(&scn, &probe, i)
     };
     // Every agent exactly on target, except agent 2 whose x is NaN in one sample near the end.
@@ -102,7 +102,7 @@ fn a_nan_error_in_the_last_second_is_not_skipped() {
             if k == 395 {
                 y[1][0] = f64::NAN;
             }
-            Sample { t, phase: scn.phase_at(t + 1e-9), y, u: vec![[0.0; CHANNELS]; 3], alive: vec![true; 3] }
+            Sample { t, phase: scn.phase_at(t + 1e-9), y, u: vec![[0.0; CHANNELS]; 3], alive: vec![true; 3], truth: None }
         })
         .collect();
     let trace = Trace::new("sampled", samples, 0, 0, 4.0);
