@@ -54,13 +54,15 @@ struct Args {
     settle_s: f64,
     /// Print every control cycle in which over 10 % of the vehicles had no position for 100 ms.
     stale_log: bool,
+    /// `sitl --profile` of every vehicle (ideal, vision, gnss; sitl checks the name).
+    profile: String,
 }
 
 fn parse_args() -> anyhow::Result<Args> {
     let exe = std::env::current_exe()?;
     // target/release/examples/bench_fleet -> target/release/sitl
     let default_sitl = exe.parent().and_then(Path::parent).map(|d| d.join("sitl")).unwrap_or_else(|| PathBuf::from("sitl"));
-    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0, settle_s: 5.0, stale_log: false };
+    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0, settle_s: 5.0, stale_log: false, profile: "ideal".to_string() };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().with_context(|| format!("{k} needs a value"));
@@ -72,9 +74,10 @@ fn parse_args() -> anyhow::Result<Args> {
             "--threads" => a.threads = v()?.parse()?,
             "--settle" => a.settle_s = v()?.parse()?,
             "--stale-log" => a.stale_log = true,
+            "--profile" => a.profile = v()?,
             "-h" | "--help" => {
                 println!(
-                    "bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0] [--settle 5] [--stale-log]"
+                    "bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0] [--settle 5] [--stale-log] [--profile ideal|vision|gnss]"
                 );
                 std::process::exit(0);
             }
@@ -122,6 +125,7 @@ fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: 
         .args(["--instances", &n.to_string(), "--api-base", &format!("127.0.0.1:{api}")])
         .args(["--bind-base", &bind.to_string(), "--gcs-bind-base", &gcs_bind.to_string()])
         .args(["--gcs", &format!("127.0.0.1:{gcs_sink}"), "--threads", &a.threads.to_string()])
+        .args(["--profile", &a.profile])
         .stdout(Stdio::piped())
         .stderr(std::fs::File::create(sitl_log(n))?)
         .spawn()
