@@ -43,14 +43,28 @@ const CMDS: [u16; 12] = [400, 176, 22, 21, 511, 512, 520, 519, 410, 20, 300, 0];
 
 /// One valid frame a client could send to vehicle 1 (values random, some out of range).
 pub fn valid_frame(r: &mut Rng, enc: &mut Encoder, out: &mut Vec<u8>) {
-    let target = Target { system: [1, 0, 2][r.below(3)], component: [1, 0, 5][r.below(3)] };
+    let target = Target {
+        system: [1, 0, 2][r.below(3)],
+        component: [1, 0, 5][r.below(3)],
+    };
     let mut p = [0f32; 7];
     for x in &mut p {
         *x = r.f32();
     }
-    let opt3 = |r: &mut Rng| if r.below(3) == 0 { None } else { Some([r.f32() as f64, r.f32() as f64, r.f32() as f64]) };
+    let opt3 = |r: &mut Rng| {
+        if r.below(3) == 0 {
+            None
+        } else {
+            Some([r.f32() as f64, r.f32() as f64, r.f32() as f64])
+        }
+    };
     let msg = match r.below(10) {
-        0 => Outbound::CommandLong { target, command: CMDS[r.below(CMDS.len())], confirmation: r.byte(), params: p },
+        0 => Outbound::CommandLong {
+            target,
+            command: CMDS[r.below(CMDS.len())],
+            confirmation: r.byte(),
+            params: p,
+        },
         1 => Outbound::CommandLong {
             target,
             command: 400,
@@ -61,7 +75,15 @@ pub fn valid_frame(r: &mut Rng, enc: &mut Encoder, out: &mut Vec<u8>) {
             target,
             command: 176,
             confirmation: 0,
-            params: [1.0, r.below(8) as f32, r.below(8) as f32, 0.0, 0.0, 0.0, f32::NAN],
+            params: [
+                1.0,
+                r.below(8) as f32,
+                r.below(8) as f32,
+                0.0,
+                0.0,
+                0.0,
+                f32::NAN,
+            ],
         },
         3 => Outbound::CommandInt {
             target,
@@ -72,26 +94,53 @@ pub fn valid_frame(r: &mut Rng, enc: &mut Encoder, out: &mut Vec<u8>) {
             y: r.next() as i32,
             z: p[6],
         },
-        4 => Outbound::SetMode { target_system: target.system, custom_mode: (r.below(8) as u32) << 16 | (r.below(8) as u32) << 24 },
+        4 => Outbound::SetMode {
+            target_system: target.system,
+            custom_mode: (r.below(8) as u32) << 16 | (r.below(8) as u32) << 24,
+        },
         5 => Outbound::SetPositionTargetLocalNed {
             time_boot_ms: r.next() as u32,
             target,
-            frame: if r.below(4) == 0 { SetpointFrame::BodyNed } else { SetpointFrame::LocalNed },
+            frame: if r.below(4) == 0 {
+                SetpointFrame::BodyNed
+            } else {
+                SetpointFrame::LocalNed
+            },
             setpoint: PositionTarget {
                 position: opt3(r),
                 velocity: opt3(r),
                 acceleration: opt3(r),
-                yaw: if r.below(2) == 0 { None } else { Some(r.f32() as f64) },
+                yaw: if r.below(2) == 0 {
+                    None
+                } else {
+                    Some(r.f32() as f64)
+                },
                 yaw_rate: None,
             },
         },
         6 => Outbound::ParamSet {
             target,
-            name: ["MPC_XY_CRUISE", "VEH_MASS", "SMC_X_K", "COM_OF_LOSS_T", "WIND_GUST", "SMC_LAW", "NOPE"][r.below(7)]
-                .to_string(),
-            value: if r.below(2) == 0 { ParamValue::Real32(r.f32()) } else { ParamValue::Int32(r.next() as i32) },
+            name: [
+                "MPC_XY_CRUISE",
+                "VEH_MASS",
+                "SMC_X_K",
+                "COM_OF_LOSS_T",
+                "WIND_GUST",
+                "SMC_LAW",
+                "NOPE",
+            ][r.below(7)]
+            .to_string(),
+            value: if r.below(2) == 0 {
+                ParamValue::Real32(r.f32())
+            } else {
+                ParamValue::Int32(r.next() as i32)
+            },
         },
-        7 => Outbound::ParamRequestRead { target, name: Some("SMC_Z_K".into()), index: r.next() as i16 },
+        7 => Outbound::ParamRequestRead {
+            target,
+            name: Some("SMC_Z_K".into()),
+            index: r.next() as i16,
+        },
         8 => Outbound::ParamRequestList { target },
         _ => Outbound::ControllerHeartbeat(ControllerKind::Gcs),
     };
@@ -106,7 +155,11 @@ pub fn fix_crc(f: &mut [u8]) {
         return;
     }
     let plen = usize::from(f[1]).min(f.len() - hlen - 2);
-    let id = if v2 { u32::from_le_bytes([f[7], f[8], f[9], 0]) } else { u32::from(f[5]) };
+    let id = if v2 {
+        u32::from_le_bytes([f[7], f[8], f[9], 0])
+    } else {
+        u32::from(f[5])
+    };
     let crc = crc16(&f[1..hlen + plen], ids::crc_extra(id).unwrap_or(0));
     f[hlen + plen..hlen + plen + 2].copy_from_slice(&crc.to_le_bytes());
 }
@@ -179,8 +232,23 @@ pub fn vehicle_input(r: &mut Rng, enc: &mut Encoder) -> Vec<u8> {
 /// is a (bounded-by-nothing) eigenvalue problem rather than a parser test.
 pub fn mutate_text(r: &mut Rng, base: &str, big: bool) -> Vec<u8> {
     const ODD: [&str; 17] = [
-        "nan", "inf", "-inf", "1e308", "-1e308", "0", "-0.0", "1e-320", "\"x\"", "[]", "1e18", "1e9", "1e12", "1e-300",
-        "1e30", "\"NaN\"", "18446744073709551615",
+        "nan",
+        "inf",
+        "-inf",
+        "1e308",
+        "-1e308",
+        "0",
+        "-0.0",
+        "1e-320",
+        "\"x\"",
+        "[]",
+        "1e18",
+        "1e9",
+        "1e12",
+        "1e-300",
+        "1e30",
+        "\"NaN\"",
+        "18446744073709551615",
     ];
     let mut lines: Vec<String> = base.lines().map(str::to_string).collect();
     for _ in 0..1 + r.below(4) {
@@ -213,8 +281,14 @@ pub fn mutate_text(r: &mut Rng, base: &str, big: bool) -> Vec<u8> {
                 // Replace a number by a random one (sizes, counts, gains).
                 let l = &lines[i];
                 if let Some(p) = l.find(|c: char| c.is_ascii_digit()) {
-                    let end = l[p..].find(|c: char| !c.is_ascii_digit() && c != '.').map_or(l.len(), |e| p + e);
-                    let n = if big { [0u64, 1, 2, 1000, 1 << 20, u32::MAX as u64][r.below(6)] } else { [0u64, 1, 2, 3, 7, 12][r.below(6)] };
+                    let end = l[p..]
+                        .find(|c: char| !c.is_ascii_digit() && c != '.')
+                        .map_or(l.len(), |e| p + e);
+                    let n = if big {
+                        [0u64, 1, 2, 1000, 1 << 20, u32::MAX as u64][r.below(6)]
+                    } else {
+                        [0u64, 1, 2, 3, 7, 12][r.below(6)]
+                    };
                     lines[i] = format!("{}{}{}", &l[..p], n, &l[end..]);
                 }
             }

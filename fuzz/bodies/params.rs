@@ -5,8 +5,14 @@ use sitl::autopilot::{Config, ParamTable};
 use std::path::Path;
 
 pub fn run(data: &[u8]) {
-    let Ok(text) = std::str::from_utf8(data) else { return };
-    if let Ok(c) = sitl::runtime::cli::parse_params(text, Path::new("fuzz.toml"), Config::default()) {
-        assert!(ParamTable::validate_config(&c).is_ok(), "accepted params fail validation: {text}");
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    if let Ok(c) = sitl::runtime::cli::parse_params(text, Path::new("fuzz.toml"), Config::default())
+    {
+        assert!(
+            ParamTable::validate_config(&c).is_ok(),
+            "accepted params fail validation: {text}"
+        );
     }
 }

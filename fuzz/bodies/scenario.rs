@@ -12,7 +12,9 @@ use std::path::Path;
 const RUN_AGENTS: usize = 12;
 
 pub fn run(data: &[u8]) {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     let file = Path::new("/nonexistent-fuzz-dir/fuzz.toml");
     match offboard::scenario::parse(text, file) {
         Err(e) => {
@@ -28,14 +30,19 @@ fn prepare(scn: &offboard::scenario::Scenario) {
     assert!(p.k0 <= p.ticks && p.every >= 1, "{p:?}");
     assert!(p.samples <= 1 << 24, "{p:?}");
     let _ = runner::plan(scn, scn.duration_s * 0.5);
-    let Some(model) = scn.plant.model.as_ref() else { return };
+    let Some(model) = scn.plant.model.as_ref() else {
+        return;
+    };
     let _ = offboard::linear::LinearPlant::new(model, &scn.spawn, 1.0 / scn.controller.rate_hz);
     if scn.agents() > RUN_AGENTS || scn.plant.kind_name() != "linear" {
         return;
     }
     // The first two control ticks (and log samples) of the run, through the same code path.
     let mut short = scn.clone();
-    short.duration_s = scn.duration_s.min(2.0 / scn.controller.rate_hz).min(2.0 / scn.log_hz);
+    short.duration_s = scn
+        .duration_s
+        .min(2.0 / scn.controller.rate_hz)
+        .min(2.0 / scn.log_hz);
     short.phases.retain(|p| p.start_s < short.duration_s);
     for p in &mut short.phases {
         p.end_s = p.end_s.min(short.duration_s);

@@ -33,13 +33,23 @@ fn frame(msg: &proto::wire::Outbound) -> Vec<u8> {
 }
 
 pub fn run(data: &[u8]) {
-    let Some((&flags, mut rest)) = data.split_first() else { return };
+    let Some((&flags, mut rest)) = data.split_first() else {
+        return;
+    };
     let (a, b, to) = sockets();
     let links = [
         Link::new(a.try_clone().expect("clone"), *to, 1).expect("link"),
         Link::new(b.try_clone().expect("clone"), *to, 1).expect("link"),
     ];
-    let Ok(mut slot) = Slot::new(0, Config::default(), [0.0, 0.0, 0.0], [47.0, 8.0, 488.0], links, None, 0) else {
+    let Ok(mut slot) = Slot::new(
+        0,
+        Config::default(),
+        [0.0, 0.0, 0.0],
+        [47.0, 8.0, 488.0],
+        links,
+        None,
+        0,
+    ) else {
         return;
     };
     let from: SocketAddr = "127.0.0.1:9".parse().expect("addr");
@@ -49,16 +59,32 @@ pub fn run(data: &[u8]) {
     if flags & 1 == 1 {
         use proto::types::{PositionTarget, SetpointFrame, Target};
         use proto::wire::Outbound as O;
-        let target = Target { system: 1, component: 1 };
+        let target = Target {
+            system: 1,
+            component: 1,
+        };
         let sp = O::SetPositionTargetLocalNed {
             time_boot_ms: 0,
             target,
             frame: SetpointFrame::LocalNed,
-            setpoint: PositionTarget { position: Some([0.0, 0.0, -1.0]), yaw: Some(0.0), ..Default::default() },
+            setpoint: PositionTarget {
+                position: Some([0.0, 0.0, -1.0]),
+                yaw: Some(0.0),
+                ..Default::default()
+            },
         };
-        let arm = O::CommandLong { target, command: 400, confirmation: 0, params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0] };
-        let offboard =
-            O::CommandLong { target, command: 176, confirmation: 0, params: [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0] };
+        let arm = O::CommandLong {
+            target,
+            command: 400,
+            confirmation: 0,
+            params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        let offboard = O::CommandLong {
+            target,
+            command: 176,
+            confirmation: 0,
+            params: [1.0, 6.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        };
         for m in [&sp, &arm, &offboard] {
             slot.on_datagram(0, from, &frame(m), t, now);
         }
@@ -82,5 +108,13 @@ pub fn run(data: &[u8]) {
     slot.step(t, dt, now);
     slot.flush(now);
     let s = slot.vehicle.state();
-    assert!(s.p_n.iter().chain(&s.v_n).chain(&s.euler).chain(&s.w_b).all(|x| x.is_finite()), "state {s:?}");
+    assert!(
+        s.p_n
+            .iter()
+            .chain(&s.v_n)
+            .chain(&s.euler)
+            .chain(&s.w_b)
+            .all(|x| x.is_finite()),
+        "state {s:?}"
+    );
 }

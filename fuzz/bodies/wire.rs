@@ -32,5 +32,8 @@ pub fn run(data: &[u8]) {
     p.parse(data, &mut out);
     p.parse(data, &mut out);
     let s = p.stats;
-    assert_eq!(s.rejected_signing, s.rejected_unsigned + s.rejected_bad_signature + s.rejected_replay);
+    assert_eq!(
+        s.rejected_signing,
+        s.rejected_unsigned + s.rejected_bad_signature + s.rejected_replay
+    );
 }

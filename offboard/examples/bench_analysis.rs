@@ -43,7 +43,11 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let skip_brute = args.iter().any(|a| a == "--skip-brute");
     let agents: Vec<usize> = match args.iter().position(|a| a == "--agents") {
-        Some(i) => match args.get(i + 1).map(|s| s.split(',').map(|x| x.trim().parse::<usize>()).collect::<Result<Vec<_>, _>>()) {
+        Some(i) => match args.get(i + 1).map(|s| {
+            s.split(',')
+                .map(|x| x.trim().parse::<usize>())
+                .collect::<Result<Vec<_>, _>>()
+        }) {
             Some(Ok(v)) if v.iter().all(|&n| n >= 1) => v,
             _ => {
                 eprintln!("bench_analysis: --agents needs a comma-separated list of agent counts >= 1, e.g. 100,1000");
@@ -71,11 +75,17 @@ fn main() {
     );
     let runs = 101;
     let (med, min) = time(runs, || an::analyze(&input).expect("analyze"));
-    println!("analyze() end to end: median {:.3} ms, min {:.3} ms over {runs} runs", med * 1e3, min * 1e3);
+    println!(
+        "analyze() end to end: median {:.3} ms, min {:.3} ms over {runs} runs",
+        med * 1e3,
+        min * 1e3
+    );
 
     let ks = network::k_spectrum(&k).expect("K");
-    let pss = StateSpace::block_diag(&plant.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).expect("ss");
-    let css = StateSpace::block_diag(&ctrl.iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).expect("ss");
+    let pss = StateSpace::block_diag(&plant.iter().map(|g| g.to_state_space()).collect::<Vec<_>>())
+        .expect("ss");
+    let css = StateSpace::block_diag(&ctrl.iter().map(|g| g.to_state_space()).collect::<Vec<_>>())
+        .expect("ss");
     let so = mimo::SweepOptions::default();
     let wo = network::WindingOptions::default();
     let bs = report.beta_star.unwrap_or(1.0);
@@ -83,20 +93,54 @@ fn main() {
     let om = network::logspace(grid[1], grid[grid.len() - 2], input.omega.loci_points);
     let stage_runs = 31;
     let stages: Vec<(&str, (f64, f64))> = vec![
-        ("channel properties (12 SISO, exact)", time(stage_runs, || plant.iter().chain(&ctrl).map(an::properties).count())),
-        ("loop margins + phase ranges (6)", time(stage_runs, || names.iter().zip(&loops).map(|(n, l)| network::channel_margin(n, l)).count())),
-        ("MIMO sweeps (Σ NI/SNI, Σc PR)", time(stage_runs, || (mimo::sweep_ni(&pss, &so), mimo::sweep_passive(&css, &so)))),
-        ("Hamiltonian test of Σ", time(stage_runs, || hamiltonian::hamiltonian_ni(&pss, so.rel_tol).ok())),
+        (
+            "channel properties (12 SISO, exact)",
+            time(stage_runs, || {
+                plant.iter().chain(&ctrl).map(an::properties).count()
+            }),
+        ),
+        (
+            "loop margins + phase ranges (6)",
+            time(stage_runs, || {
+                names
+                    .iter()
+                    .zip(&loops)
+                    .map(|(n, l)| network::channel_margin(n, l))
+                    .count()
+            }),
+        ),
+        (
+            "MIMO sweeps (Σ NI/SNI, Σc PR)",
+            time(stage_runs, || {
+                (mimo::sweep_ni(&pss, &so), mimo::sweep_passive(&css, &so))
+            }),
+        ),
+        (
+            "Hamiltonian test of Σ",
+            time(stage_runs, || {
+                hamiltonian::hamiltonian_ni(&pss, so.rel_tol).ok()
+            }),
+        ),
         (
             "winding at beta, 0.99/1.01 beta*",
             time(stage_runs, || {
-                [beta, 0.99 * bs, 1.01 * bs].map(|b| network::winding_diagonal(&loops, &ks.eigenvalues, b, &wo).evaluations)
+                [beta, 0.99 * bs, 1.01 * bs]
+                    .map(|b| network::winding_diagonal(&loops, &ks.eigenvalues, b, &wo).evaluations)
             }),
         ),
-        ("loci (2000 frequencies)", time(stage_runs, || network::loci_diagonal(&names, &loops, &ks.eigenvalues, &om))),
+        (
+            "loci (2000 frequencies)",
+            time(stage_runs, || {
+                network::loci_diagonal(&names, &loops, &ks.eigenvalues, &om)
+            }),
+        ),
     ];
     for (name, (m, n)) in &stages {
-        println!("  {name:<36} median {:8.1} us  min {:8.1} us", m * 1e6, n * 1e6);
+        println!(
+            "  {name:<36} median {:8.1} us  min {:8.1} us",
+            m * 1e6,
+            n * 1e6
+        );
     }
 
     // ---- 2. scaling with the number of agents ----
@@ -107,7 +151,13 @@ fn main() {
         let (me, _) = time(r, || network::k_spectrum(&kn).expect("K"));
         let inp = an::AnalysisInput::new(plant.clone(), ctrl.clone(), kn.clone(), beta);
         let (ma, mi) = time(r, || an::analyze(&inp).expect("analyze"));
-        println!("{n:>6}  {:>18.3}  {:>21.3}  {:>8.3}  {:>11.2}  {r:>4}", me * 1e3, ma * 1e3, mi * 1e3, ma / me);
+        println!(
+            "{n:>6}  {:>18.3}  {:>21.3}  {:>8.3}  {:>11.2}  {r:>4}",
+            me * 1e3,
+            ma * 1e3,
+            mi * 1e3,
+            ma / me
+        );
     }
 
     // ---- 3. fast path against brute force ----
@@ -120,7 +170,11 @@ fn main() {
     let fast = || {
         let ks = network::k_spectrum(&k).expect("K");
         let loci = network::loci_diagonal(&names, &loops, &ks.eigenvalues, &omega);
-        let margins: Vec<_> = names.iter().zip(&loops).map(|(n, l)| network::channel_margin(n, l)).collect();
+        let margins: Vec<_> = names
+            .iter()
+            .zip(&loops)
+            .map(|(n, l)| network::channel_margin(n, l))
+            .collect();
         let bs = network::beta_star_diagonal(&margins, *ks.eigenvalues.last().unwrap());
         let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
         (loci.mu.len(), bs, w.z_closed)
@@ -135,11 +189,19 @@ fn main() {
         let mut prev_eigs: Vec<Complex<f64>> = Vec::new();
         let mut most_negative: f64 = 0.0;
         for &w in &omega {
-            let m = DMatrix::from_fn(6, 6, |i, j| if i == j { loops[i].freq_response(w) } else { Complex::new(0.0, 0.0) });
+            let m = DMatrix::from_fn(6, 6, |i, j| {
+                if i == j {
+                    loops[i].freq_response(w)
+                } else {
+                    Complex::new(0.0, 0.0)
+                }
+            });
             let big = kc.kronecker(&m);
             let mut ev = offboard::lti::eigenvalues_complex(&big).expect("eig");
             ev.sort_by(|a, b| a.re.total_cmp(&b.re));
-            let det: Complex<f64> = ev.iter().fold(Complex::new(1.0, 0.0), |acc, z| acc * (z * beta + 1.0));
+            let det: Complex<f64> = ev
+                .iter()
+                .fold(Complex::new(1.0, 0.0), |acc, z| acc * (z * beta + 1.0));
             let a = det.arg();
             let mut d = a - prev_arg;
             while d > std::f64::consts::PI {
@@ -162,7 +224,10 @@ fn main() {
     let r = fast();
     let b = brute();
     match r.1 {
-        Some((bs, k)) => println!("fast path: beta* = {bs:.4} (critical channel {}), Z(beta = 1) = {}", names[k], r.2),
+        Some((bs, k)) => println!(
+            "fast path: beta* = {bs:.4} (critical channel {}), Z(beta = 1) = {}",
+            names[k], r.2
+        ),
         None => println!("fast path: no finite beta*, Z(beta = 1) = {}", r.2),
     }
     println!(

@@ -28,12 +28,19 @@ fn splitmix64(s: &mut u64) -> u64 {
 
 /// Ring 0-1-...-(n-1)-0 plus n/4 distinct random chords (seeded): mean degree 2.5.
 fn sparse_edges(n: usize, seed: u64) -> Vec<Edge> {
-    let mut edges: Vec<Edge> = (0..n).map(|k| Edge { i: k, j: (k + 1) % n, w: 1.0 }).collect();
+    let mut edges: Vec<Edge> = (0..n)
+        .map(|k| Edge {
+            i: k,
+            j: (k + 1) % n,
+            w: 1.0,
+        })
+        .collect();
     if n < 3 {
         edges.truncate(n.saturating_sub(1));
         return edges;
     }
-    let mut seen: HashSet<(usize, usize)> = edges.iter().map(|e| (e.i.min(e.j), e.i.max(e.j))).collect();
+    let mut seen: HashSet<(usize, usize)> =
+        edges.iter().map(|e| (e.i.min(e.j), e.i.max(e.j))).collect();
     let mut s = seed;
     let mut chords = n / 4;
     let mut tries = 0;
@@ -43,7 +50,11 @@ fn sparse_edges(n: usize, seed: u64) -> Vec<Edge> {
         let b = (splitmix64(&mut s) % n as u64) as usize;
         let key = (a.min(b), a.max(b));
         if a != b && seen.insert(key) {
-            edges.push(Edge { i: key.0, j: key.1, w: 1.0 });
+            edges.push(Edge {
+                i: key.0,
+                j: key.1,
+                w: 1.0,
+            });
             chords -= 1;
         }
     }
@@ -57,7 +68,9 @@ fn median(v: &mut [f64]) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let quick = std::env::args().any(|a| a == "--quick");
-    let ctrl: Channels = paper::controller().try_into().map_err(|_| anyhow::anyhow!("six controller channels"))?;
+    let ctrl: Channels = paper::controller()
+        .try_into()
+        .map_err(|_| anyhow::anyhow!("six controller channels"))?;
     let dt = 1e-3;
     let sizes = [10usize, 100, 1_000, 10_000];
     // About the same number of agent-cycles per repeat for every size.
@@ -78,9 +91,12 @@ fn main() -> anyhow::Result<()> {
         let graph_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut fc = FormationController::new(&graph, &ctrl, 1.0, false, dt, Discretisation::Zoh)?;
         // Outputs near the formation, fixed over the run (the cost does not depend on values).
-        let y: Vec<[f64; CHANNELS]> =
-            (0..n).map(|i| std::array::from_fn(|c| 0.01 * ((i * 7 + c * 3) % 11) as f64)).collect();
-        let h: Vec<[f64; CHANNELS]> = (0..n).map(|i| std::array::from_fn(|c| if c < 2 { i as f64 } else { 0.0 })).collect();
+        let y: Vec<[f64; CHANNELS]> = (0..n)
+            .map(|i| std::array::from_fn(|c| 0.01 * ((i * 7 + c * 3) % 11) as f64))
+            .collect();
+        let h: Vec<[f64; CHANNELS]> = (0..n)
+            .map(|i| std::array::from_fn(|c| if c < 2 { i as f64 } else { 0.0 }))
+            .collect();
         let r = [1.0, 2.0, -2.0, 0.0, 0.0, 0.0];
         let mut u = vec![[0.0; CHANNELS]; n];
         let cycles = (agent_cycles / n).max(10);

@@ -61,13 +61,31 @@ struct Args {
 fn parse_args() -> anyhow::Result<Args> {
     let exe = std::env::current_exe()?;
     // target/release/examples/bench_fleet -> target/release/sitl
-    let default_sitl = exe.parent().and_then(Path::parent).map(|d| d.join("sitl")).unwrap_or_else(|| PathBuf::from("sitl"));
-    let mut a = Args { vehicles: vec![100, 250, 500, 750, 1000, 1250], seconds: 60.0, sitl: default_sitl, port_base: 20000, threads: 0, settle_s: 5.0, stale_log: false, profile: "ideal".to_string() };
+    let default_sitl = exe
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join("sitl"))
+        .unwrap_or_else(|| PathBuf::from("sitl"));
+    let mut a = Args {
+        vehicles: vec![100, 250, 500, 750, 1000, 1250],
+        seconds: 60.0,
+        sitl: default_sitl,
+        port_base: 20000,
+        threads: 0,
+        settle_s: 5.0,
+        stale_log: false,
+        profile: "ideal".to_string(),
+    };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().with_context(|| format!("{k} needs a value"));
         match k.as_str() {
-            "--vehicles" => a.vehicles = v()?.split(',').map(|s| s.trim().parse()).collect::<Result<_, _>>()?,
+            "--vehicles" => {
+                a.vehicles = v()?
+                    .split(',')
+                    .map(|s| s.trim().parse())
+                    .collect::<Result<_, _>>()?
+            }
             "--seconds" => a.seconds = v()?.parse()?,
             "--sitl" => a.sitl = PathBuf::from(v()?),
             "--port-base" => a.port_base = v()?.parse()?,
@@ -103,7 +121,10 @@ fn median_p99(v: &mut [f64]) -> (f64, f64) {
         return (f64::NAN, f64::NAN);
     }
     v.sort_by(f64::total_cmp);
-    (v[v.len() / 2], v[((v.len() as f64 * 0.99) as usize).min(v.len() - 1)])
+    (
+        v[v.len() / 2],
+        v[((v.len() as f64 * 0.99) as usize).min(v.len() - 1)],
+    )
 }
 
 struct SitlChild(Child);
@@ -120,16 +141,43 @@ fn sitl_log(n: usize) -> PathBuf {
     std::env::temp_dir().join(format!("bench_fleet_sitl_{n}.log"))
 }
 
-fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: u16) -> anyhow::Result<SitlChild> {
+fn start_sitl(
+    a: &Args,
+    n: usize,
+    api: u16,
+    bind: u16,
+    gcs_bind: u16,
+    gcs_sink: u16,
+) -> anyhow::Result<SitlChild> {
     let mut child = Command::new(&a.sitl)
-        .args(["--instances", &n.to_string(), "--api-base", &format!("127.0.0.1:{api}")])
-        .args(["--bind-base", &bind.to_string(), "--gcs-bind-base", &gcs_bind.to_string()])
-        .args(["--gcs", &format!("127.0.0.1:{gcs_sink}"), "--threads", &a.threads.to_string()])
+        .args([
+            "--instances",
+            &n.to_string(),
+            "--api-base",
+            &format!("127.0.0.1:{api}"),
+        ])
+        .args([
+            "--bind-base",
+            &bind.to_string(),
+            "--gcs-bind-base",
+            &gcs_bind.to_string(),
+        ])
+        .args([
+            "--gcs",
+            &format!("127.0.0.1:{gcs_sink}"),
+            "--threads",
+            &a.threads.to_string(),
+        ])
         .args(["--profile", &a.profile])
         .stdout(Stdio::piped())
         .stderr(std::fs::File::create(sitl_log(n))?)
         .spawn()
-        .with_context(|| format!("starting {} (build it: cargo build --release -p sitl)", a.sitl.display()))?;
+        .with_context(|| {
+            format!(
+                "starting {} (build it: cargo build --release -p sitl)",
+                a.sitl.display()
+            )
+        })?;
     let out = child.stdout.take().context("sitl stdout")?;
     let child = SitlChild(child);
     let (tx, rx) = std::sync::mpsc::channel();
@@ -143,16 +191,21 @@ fn start_sitl(a: &Args, n: usize, api: u16, bind: u16, gcs_bind: u16, gcs_sink: 
     let deadline = Instant::now() + Duration::from_secs(60);
     for k in 0..n {
         let left = deadline.saturating_duration_since(Instant::now());
-        rx.recv_timeout(left).map_err(|_| anyhow::anyhow!("sitl printed {k} of {n} READY lines within 60 s"))?;
+        rx.recv_timeout(left)
+            .map_err(|_| anyhow::anyhow!("sitl printed {k} of {n} READY lines within 60 s"))?;
     }
     Ok(child)
 }
 
 /// On-CPU seconds (user + system) of a process so far, from /proc/<pid>/stat (Linux; 0 elsewhere).
 fn cpu_s(pid: &str) -> f64 {
-    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else { return 0.0 };
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/{pid}/stat")) else {
+        return 0.0;
+    };
     // Fields after the ")" closing the command name: state is field 3, utime 14, stime 15.
-    let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else { return 0.0 };
+    let Some(rest) = stat.rsplit_once(')').map(|r| r.1) else {
+        return 0.0;
+    };
     let f: Vec<&str> = rest.split_whitespace().collect();
     let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
     // USER_HZ is 100 on every Linux configuration that matters here.
@@ -173,8 +226,18 @@ struct Outcome {
     rx_per_s: f64,
 }
 
-fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyhow::Result<Outcome> {
-    let (api, bind, gcs_bind, gcs_sink) = (base, base + n as u16, base + 2 * n as u16, base + 3 * n as u16);
+fn run_size(
+    a: &Args,
+    rt: &tokio::runtime::Runtime,
+    n: usize,
+    base: u16,
+) -> anyhow::Result<Outcome> {
+    let (api, bind, gcs_bind, gcs_sink) = (
+        base,
+        base + n as u16,
+        base + 2 * n as u16,
+        base + 3 * n as u16,
+    );
     let sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
     let sitl_pid = sitl.0.id().to_string();
     let _sink = UdpSocket::bind(("127.0.0.1", gcs_sink))?; // the GCS link's default remote
@@ -189,9 +252,20 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         for i in 0..n {
             for id in OFF_STREAMS.iter().chain(&[0, 30, 32]) {
                 buf.clear();
-                let target = Target { system: ((i % 254) + 1) as u8, component: 1 };
+                let target = Target {
+                    system: ((i % 254) + 1) as u8,
+                    component: 1,
+                };
                 let params = [*id as f32, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
-                enc.encode(&Outbound::CommandLong { target, command: SET_MESSAGE_INTERVAL, confirmation: 0, params }, &mut buf);
+                enc.encode(
+                    &Outbound::CommandLong {
+                        target,
+                        command: SET_MESSAGE_INTERVAL,
+                        confirmation: 0,
+                        params,
+                    },
+                    &mut buf,
+                );
                 let _ = gcs_cmd.send_to(&buf, ("127.0.0.1", gcs_bind + i as u16));
             }
         }
@@ -200,20 +274,45 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
 
     // Formation: the spawn grid (3 m, rows of ceil(sqrt N)) at 2.5 m height; ring graph.
     let views = fleet.views();
-    let h: Vec<[f64; CHANNELS]> = views.iter().map(|v| [v.p_n[0], v.p_n[1], -2.5, 0.0, 0.0, 0.0]).collect();
-    let scn = offboard::scenario::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper-case-study.toml")))
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let h: Vec<[f64; CHANNELS]> = views
+        .iter()
+        .map(|v| [v.p_n[0], v.p_n[1], -2.5, 0.0, 0.0, 0.0])
+        .collect();
+    let scn = offboard::scenario::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/paper-case-study.toml"
+    )))
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
     let edges: Vec<Edge> = if n >= 3 {
-        (0..n).map(|k| Edge { i: k, j: (k + 1) % n, w: 1.0 }).collect()
+        (0..n)
+            .map(|k| Edge {
+                i: k,
+                j: (k + 1) % n,
+                w: 1.0,
+            })
+            .collect()
     } else {
-        (1..n).map(|k| Edge { i: k - 1, j: k, w: 1.0 }).collect()
+        (1..n)
+            .map(|k| Edge {
+                i: k - 1,
+                j: k,
+                w: 1.0,
+            })
+            .collect()
     };
     let mut pin = vec![0.0; n];
     pin[0] = 1.0;
     let graph = Graph::new(n, edges, pin)?;
     let dt = 0.02;
     let c = &scn.controller;
-    let mut ctrl = FormationController::new(&graph, &c.channels, c.beta, c.feedforward, dt, c.discretisation)?;
+    let mut ctrl = FormationController::new(
+        &graph,
+        &c.channels,
+        c.beta,
+        c.feedforward,
+        dt,
+        c.discretisation,
+    )?;
 
     // API link streams, OFFBOARD, arm: every vehicle at once (tasks), resent by the fleet.
     for (i, hi) in h.iter().enumerate() {
@@ -246,7 +345,8 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
         })
         .collect();
     for (i, t) in set.into_iter().enumerate() {
-        rt.block_on(t)?.with_context(|| format!("vehicle {i}: OFFBOARD / arm"))?;
+        rt.block_on(t)?
+            .with_context(|| format!("vehicle {i}: OFFBOARD / arm"))?;
     }
     for i in 0..n {
         fleet.stream_pose(i, None)?;
@@ -327,9 +427,14 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
                 let (f, l) = (fleet.clone(), lat.clone());
                 rt.spawn(async move {
                     let echo = |v: &offboard::fleet::VehicleView| {
-                        v.position_target.and_then(|p| p.position).is_some_and(|p| p[0] as f32 == marker)
+                        v.position_target
+                            .and_then(|p| p.position)
+                            .is_some_and(|p| p[0] as f32 == marker)
                     };
-                    if f.wait_for(i, "echo", Duration::from_millis(200), echo).await.is_ok() {
+                    if f.wait_for(i, "echo", Duration::from_millis(200), echo)
+                        .await
+                        .is_ok()
+                    {
                         let ms = sent.elapsed().as_secs_f64() * 1e3;
                         l.lock().unwrap_or_else(|e| e.into_inner()).push(ms);
                     }
@@ -357,12 +462,16 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     let (mut max_gap, mut worst) = (0.0f64, 0usize);
     for (i, t) in tracks.iter().enumerate() {
         let s = match (t.first, t.last) {
-            (Some((w0, b0)), Some((w1, b1))) if w1 > w0 => f64::from(b1.wrapping_sub(b0)) * 1e-3 / (w1 - w0),
+            (Some((w0, b0)), Some((w1, b1))) if w1 > w0 => {
+                f64::from(b1.wrapping_sub(b0)) * 1e-3 / (w1 - w0)
+            }
             _ => 0.0,
         };
         speedups.push(s);
         // A vehicle silent since its last datagram counts its silence too.
-        let tail = t.last.map_or(a.seconds, |(w, _)| (settle_s + a.seconds) - w);
+        let tail = t
+            .last
+            .map_or(a.seconds, |(w, _)| (settle_s + a.seconds) - w);
         let g = t.max_gap_s.max(tail);
         if g > max_gap {
             max_gap = g;
@@ -374,7 +483,11 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
     let over = gaps.iter().filter(|g| **g > 100.0).count();
     let (gap_med, gap_p99) = median_p99(&mut gaps);
     // When the largest gaps ended (window s): all at once = one stall of a whole process.
-    let mut at: Vec<f64> = tracks.iter().filter(|t| t.max_gap_s > 0.1).map(|t| t.max_gap_at).collect();
+    let mut at: Vec<f64> = tracks
+        .iter()
+        .filter(|t| t.max_gap_s > 0.1)
+        .map(|t| t.max_gap_at)
+        .collect();
     let (at_med, _) = median_p99(&mut at);
     let at_span = at.last().copied().unwrap_or(f64::NAN) - at.first().copied().unwrap_or(f64::NAN);
     let speedup_min = speedups.iter().copied().fold(f64::INFINITY, f64::min);
@@ -401,10 +514,22 @@ fn run_size(a: &Args, rt: &tokio::runtime::Runtime, n: usize, base: u16) -> anyh
 
 fn main() -> anyhow::Result<()> {
     let a = parse_args()?;
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()?;
     println!(
         "{:>8} {:>8} {:>11} {:>14} {:>11} {:>13} {:>14} {:>11} {:>8} {:>5}",
-        "vehicles", "window_s", "speedup_min", "speedup_median", "max_gap_ms", "worst_vehicle", "latency_med_ms", "latency_p99", "samples", "held"
+        "vehicles",
+        "window_s",
+        "speedup_min",
+        "speedup_median",
+        "max_gap_ms",
+        "worst_vehicle",
+        "latency_med_ms",
+        "latency_p99",
+        "samples",
+        "held"
     );
     let mut best = 0;
     let mut base = a.port_base;
@@ -415,7 +540,9 @@ fn main() -> anyhow::Result<()> {
         let o = run_size(&a, &rt, n, base)?;
         base += 4 * n as u16 + 1;
         let held = o.speedup_min >= 0.99 && o.max_gap_ms <= 100.0;
-        let lag_lines = std::fs::read_to_string(sitl_log(n)).map_or(0, |l| l.lines().filter(|l| l.contains("behind real time")).count());
+        let lag_lines = std::fs::read_to_string(sitl_log(n)).map_or(0, |l| {
+            l.lines().filter(|l| l.contains("behind real time")).count()
+        });
         if held {
             best = n;
         }

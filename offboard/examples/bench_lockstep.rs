@@ -24,10 +24,18 @@ struct Args {
 
 fn args() -> anyhow::Result<Args> {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let mut a = Args { speedups: vec![2.0, 16.0, 32.0], repeats: 5, port_base: 25000, scenario: root.join("scenarios/paper-case-study.toml") };
+    let mut a = Args {
+        speedups: vec![2.0, 16.0, 32.0],
+        repeats: 5,
+        port_base: 25000,
+        scenario: root.join("scenarios/paper-case-study.toml"),
+    };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
-        let mut val = || it.next().ok_or_else(|| anyhow::anyhow!("{flag} needs a value"));
+        let mut val = || {
+            it.next()
+                .ok_or_else(|| anyhow::anyhow!("{flag} needs a value"))
+        };
         match flag.as_str() {
             "--speedups" => a.speedups = val()?.split(',').filter(|s| !s.is_empty()).map(str::parse).collect::<Result<_, _>>()?,
             "--repeats" => a.repeats = val()?.parse()?,
@@ -48,7 +56,10 @@ struct Outcome {
 
 fn fly(scn: &offboard::scenario::Scenario, sitl: &Path, out: &Path) -> anyhow::Result<Outcome> {
     std::fs::create_dir_all(out)?;
-    let opts = SitlOptions { binary: Some(sitl.to_path_buf()), ..SitlOptions::default() };
+    let opts = SitlOptions {
+        binary: Some(sitl.to_path_buf()),
+        ..SitlOptions::default()
+    };
     let t0 = Instant::now();
     let trace = runner::run(scn, &opts, &mut |_, _| {}).map_err(|e| anyhow::anyhow!("{e}"))?;
     let wall_s = t0.elapsed().as_secs_f64();
@@ -67,8 +78,16 @@ fn fly(scn: &offboard::scenario::Scenario, sitl: &Path, out: &Path) -> anyhow::R
 
 fn main() -> anyhow::Result<()> {
     let a = args()?;
-    let sitl = std::env::current_exe()?.parent().and_then(Path::parent).map(|d| d.join("sitl")).filter(|p| p.is_file());
-    let Some(sitl) = sitl else { anyhow::bail!("sitl not found beside target/release/examples: cargo build --release -p sitl") };
+    let sitl = std::env::current_exe()?
+        .parent()
+        .and_then(Path::parent)
+        .map(|d| d.join("sitl"))
+        .filter(|p| p.is_file());
+    let Some(sitl) = sitl else {
+        anyhow::bail!(
+            "sitl not found beside target/release/examples: cargo build --release -p sitl"
+        )
+    };
     let mut scn = offboard::scenario::load(&a.scenario).map_err(|e| anyhow::anyhow!("{e}"))?;
     if let offboard::scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind {
         spec.api_base_port = a.port_base;
@@ -78,14 +97,31 @@ fn main() -> anyhow::Result<()> {
         anyhow::bail!("{}: not a sitl scenario", a.scenario.display());
     }
     let dir = std::env::temp_dir().join(format!("bench-lockstep-{}", std::process::id()));
-    println!("scenario {} ({} agents, {} s), whole run: sitl start, take-off, phases, landing", scn.name, scn.agents(), scn.duration_s);
+    println!(
+        "scenario {} ({} agents, {} s), whole run: sitl start, take-off, phases, landing",
+        scn.name,
+        scn.agents(),
+        scn.duration_s
+    );
     // The machine's load: on a shared machine the lockstep time is mostly scheduling delay.
     let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
-    println!("load average (1, 5, 15 min) {} on {} cores", load.split_whitespace().take(3).collect::<Vec<_>>().join(" "), std::thread::available_parallelism().map_or(1, |c| c.get()));
+    println!(
+        "load average (1, 5, 15 min) {} on {} cores",
+        load.split_whitespace()
+            .take(3)
+            .collect::<Vec<_>>()
+            .join(" "),
+        std::thread::available_parallelism().map_or(1, |c| c.get())
+    );
     println!("mode                wall_s  checks  final_max_err_m per phase");
     let row = |mode: &str, o: &Outcome| {
         let errs: Vec<String> = o.max_err.iter().map(|e| format!("{e:.3e}")).collect();
-        println!("{mode:<18}  {:>6.2}  {:<6}  {}", o.wall_s, if o.passed { "passed" } else { "FAILED" }, errs.join(" "));
+        println!(
+            "{mode:<18}  {:>6.2}  {:<6}  {}",
+            o.wall_s,
+            if o.passed { "passed" } else { "FAILED" },
+            errs.join(" ")
+        );
     };
     for &k in &a.speedups {
         let mut s = scn.clone();

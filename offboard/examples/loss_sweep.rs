@@ -16,7 +16,10 @@ const LATENCY_MS: f64 = 20.0;
 const JITTER_MS: f64 = 10.0;
 
 fn main() -> anyhow::Result<()> {
-    let path = std::env::args_os().nth(1).map_or_else(|| PathBuf::from("scenarios/paper-case-study.toml"), PathBuf::from);
+    let path = std::env::args_os().nth(1).map_or_else(
+        || PathBuf::from("scenarios/paper-case-study.toml"),
+        PathBuf::from,
+    );
     let base = scenario::load(&path).map_err(|e| anyhow::anyhow!("{e}"))?;
     // target/<profile>/examples/loss_sweep -> target/<profile>/sitl
     let exe = std::env::current_exe()?;
@@ -25,7 +28,11 @@ fn main() -> anyhow::Result<()> {
         .and_then(|d| d.parent())
         .map(|d| d.join(format!("sitl{}", std::env::consts::EXE_SUFFIX)))
         .ok_or_else(|| anyhow::anyhow!("no directory above {}", exe.display()))?;
-    anyhow::ensure!(sitl.is_file(), "{} not built: cargo build --release -p sitl", sitl.display());
+    anyhow::ensure!(
+        sitl.is_file(),
+        "{} not built: cargo build --release -p sitl",
+        sitl.display()
+    );
 
     let mut rows = Vec::new();
     for loss in LOSS_PCT {
@@ -38,31 +45,68 @@ fn main() -> anyhow::Result<()> {
         spec.link_jitter_ms = JITTER_MS;
         let dir = std::env::temp_dir().join(format!("loss-sweep-{}-{loss}", std::process::id()));
         std::fs::create_dir_all(&dir)?;
-        let opts = SitlOptions { binary: Some(sitl.clone()), tlog_dir: Some(dir.clone()), ..SitlOptions::default() };
+        let opts = SitlOptions {
+            binary: Some(sitl.clone()),
+            tlog_dir: Some(dir.clone()),
+            ..SitlOptions::default()
+        };
         eprintln!("loss {loss} %: flying {} ...", scn.name);
         let started = Instant::now();
         let row = match runner::run(&scn, &opts, &mut |_, _| {}) {
             Ok(trace) => {
                 let s = report::summarise(&scn, &trace, None, started.elapsed().as_secs_f64());
-                let phase = |k: usize| s.phases.get(k).map_or((f64::NAN, f64::NAN), |p| (p.final_rms_error_m, p.final_max_error_m));
+                let phase = |k: usize| {
+                    s.phases.get(k).map_or((f64::NAN, f64::NAN), |p| {
+                        (p.final_rms_error_m, p.final_max_error_m)
+                    })
+                };
                 let lost: Vec<String> = s.lost_agents.iter().map(|l| l.agent.to_string()).collect();
                 let code = if s.checks_passed { 0 } else { 1 };
-                (loss, phase(0), phase(1), if lost.is_empty() { "-".to_string() } else { lost.join(",") }, code, s.wall_time_s)
+                (
+                    loss,
+                    phase(0),
+                    phase(1),
+                    if lost.is_empty() {
+                        "-".to_string()
+                    } else {
+                        lost.join(",")
+                    },
+                    code,
+                    s.wall_time_s,
+                )
             }
             Err(e) => {
                 eprintln!("loss {loss} %: {e}");
-                let code = if matches!(e, RunError::Setup(_)) { 2 } else { 1 };
-                (loss, (f64::NAN, f64::NAN), (f64::NAN, f64::NAN), "?".to_string(), code, started.elapsed().as_secs_f64())
+                let code = if matches!(e, RunError::Setup(_)) {
+                    2
+                } else {
+                    1
+                };
+                (
+                    loss,
+                    (f64::NAN, f64::NAN),
+                    (f64::NAN, f64::NAN),
+                    "?".to_string(),
+                    code,
+                    started.elapsed().as_secs_f64(),
+                )
             }
         };
         let _ = std::fs::remove_dir_all(&dir);
         rows.push(row);
     }
 
-    println!("{} at {LATENCY_MS} +- {JITTER_MS} ms latency on every link ({})", base.name, path.display());
+    println!(
+        "{} at {LATENCY_MS} +- {JITTER_MS} ms latency on every link ({})",
+        base.name,
+        path.display()
+    );
     println!("loss %  p1 rms m   p1 max m   p2 rms m   p2 max m   lost  exit  wall s");
     for (loss, p1, p2, lost, code, wall) in rows {
-        println!("{loss:>6.0}  {:>8.4}  {:>9.4}  {:>9.4}  {:>9.4}  {lost:>4}  {code:>4}  {wall:>6.1}", p1.0, p1.1, p2.0, p2.1);
+        println!(
+            "{loss:>6.0}  {:>8.4}  {:>9.4}  {:>9.4}  {:>9.4}  {lost:>4}  {code:>4}  {wall:>6.1}",
+            p1.0, p1.1, p2.0, p2.1
+        );
     }
     Ok(())
 }

@@ -79,7 +79,13 @@ impl AgentController {
     /// reports yaw in (-pi, pi], so a reference or a neighbour just past +pi would otherwise
     /// differ from it by almost 2 pi and kick the loop by a full turn. Differences already in
     /// range are unchanged (bit for bit), so the linear analysis is unaffected.
-    pub fn error(&self, c: usize, y: &[[f64; CHANNELS]], h: &[[f64; CHANNELS]], r: &[f64; CHANNELS]) -> f64 {
+    pub fn error(
+        &self,
+        c: usize,
+        y: &[[f64; CHANNELS]],
+        h: &[[f64; CHANNELS]],
+        r: &[f64; CHANNELS],
+    ) -> f64 {
         let i = self.index;
         let own = y[i][c] - h[i][c];
         let mut e = 0.0;
@@ -142,11 +148,14 @@ impl FormationController {
         for g in channels {
             template.push(match method {
                 Discretisation::Zoh => g.discretize_zoh(dt)?,
-                Discretisation::Tustin { prewarp_rad_s } => g.discretize_tustin(dt, prewarp_rad_s)?,
+                Discretisation::Tustin { prewarp_rad_s } => {
+                    g.discretize_tustin(dt, prewarp_rad_s)?
+                }
             });
         }
-        let template: [SisoDiscrete; CHANNELS] =
-            template.try_into().map_err(|_| LtiError::Dimension("six controller channels".into()))?;
+        let template: [SisoDiscrete; CHANNELS] = template
+            .try_into()
+            .map_err(|_| LtiError::Dimension("six controller channels".into()))?;
         let template = Arc::new(template);
         let agents = (0..graph.len())
             .map(|i| AgentController {
@@ -157,7 +166,12 @@ impl FormationController {
                 state: [[0.0; SISO_MAX_ORDER]; CHANNELS],
             })
             .collect();
-        Ok(FormationController { beta, feedforward, dt, agents })
+        Ok(FormationController {
+            beta,
+            feedforward,
+            dt,
+            agents,
+        })
     }
 
     pub fn dt(&self) -> f64 {

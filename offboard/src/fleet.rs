@@ -35,13 +35,13 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use proto::{
-    ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
-    FrameParser, GlobalPosition, HomePosition, LandedState, Outbound, ParamValue, PositionTarget, RxStats,
-    SetpointFrame, Signer, SigningKey, StatusText, StatusTextAssembler, SystemStatus, TelemetryMsg, Target, TlogWriter,
-    UdpLink, Verifier,
-};
 use crate::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
+use proto::{
+    ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder,
+    FlightMode, Frame, FrameParser, GlobalPosition, HomePosition, LandedState, Outbound,
+    ParamValue, PositionTarget, RxStats, SetpointFrame, Signer, SigningKey, StatusText,
+    StatusTextAssembler, SystemStatus, Target, TelemetryMsg, TlogWriter, UdpLink, Verifier,
+};
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
@@ -89,11 +89,19 @@ impl FromStr for Endpoint {
     /// `udpin:0.0.0.0:14540`, `udpin://…`, `udp://:14540` (MAVSDK style, listen), `udpout:HOST:PORT`
     /// or a bare `HOST:PORT` (listen). An empty host means all interfaces for listening.
     fn from_str(s: &str) -> Result<Endpoint, EndpointError> {
-        let err = |reason| EndpointError { input: s.to_string(), reason };
-        let (listen, rest) = if let Some(r) = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")) {
+        let err = |reason| EndpointError {
+            input: s.to_string(),
+            reason,
+        };
+        let (listen, rest) = if let Some(r) = s
+            .strip_prefix("udpout://")
+            .or_else(|| s.strip_prefix("udpout:"))
+        {
             (false, r)
-        } else if let Some(r) =
-            s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udpin:")).or_else(|| s.strip_prefix("udp://"))
+        } else if let Some(r) = s
+            .strip_prefix("udpin://")
+            .or_else(|| s.strip_prefix("udpin:"))
+            .or_else(|| s.strip_prefix("udp://"))
         {
             (true, r)
         } else {
@@ -112,7 +120,11 @@ impl FromStr for Endpoint {
             .map_err(|_| err("not a HOST:PORT address"))?
             .find(|a| a.is_ipv4())
             .ok_or_else(|| err("no IPv4 address"))?;
-        Ok(if listen { Endpoint::Listen(addr) } else { Endpoint::Connect(addr) })
+        Ok(if listen {
+            Endpoint::Listen(addr)
+        } else {
+            Endpoint::Connect(addr)
+        })
     }
 }
 
@@ -166,7 +178,10 @@ impl FleetConfig {
     pub fn local(n: usize, api_base_port: u16) -> FleetConfig {
         let vehicles = (0..n)
             .map(|i| VehicleEndpoint {
-                endpoint: Endpoint::Listen(SocketAddr::from(([127, 0, 0, 1], api_base_port.saturating_add(i as u16)))),
+                endpoint: Endpoint::Listen(SocketAddr::from((
+                    [127, 0, 0, 1],
+                    api_base_port.saturating_add(i as u16),
+                ))),
                 sysid: Some(((i % 254) + 1) as u8),
             })
             .collect();
@@ -285,7 +300,14 @@ impl VehicleView {
 
     /// The six outputs y_i = [x, y, z, roll, pitch, yaw] (NED m, rad) the controller uses.
     pub fn pose(&self) -> [f64; 6] {
-        [self.p_n[0], self.p_n[1], self.p_n[2], self.euler[0], self.euler[1], self.euler[2]]
+        [
+            self.p_n[0],
+            self.p_n[1],
+            self.p_n[2],
+            self.euler[0],
+            self.euler[1],
+            self.euler[2],
+        ]
     }
 
     /// The true pose in the local NED frame, from HIL_STATE_QUATERNION placed by HOME_POSITION
@@ -302,46 +324,111 @@ impl VehicleView {
         let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
         let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
         let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-        Some([h.p_n[0] + north, h.p_n[1] + east, h.p_n[2] + down, roll, pitch, yaw])
+        Some([
+            h.p_n[0] + north,
+            h.p_n[1] + east,
+            h.p_n[2] + down,
+            roll,
+            pitch,
+            yaw,
+        ])
     }
 }
 
 /// Fleet failures. Each names the vehicle (0-based index; Display shows "vehicle i+1").
 #[derive(Debug)]
 pub enum FleetError {
-    Bind { vehicle: usize, addr: SocketAddr, source: std::io::Error },
-    Tlog { vehicle: usize, path: PathBuf, source: std::io::Error },
+    Bind {
+        vehicle: usize,
+        addr: SocketAddr,
+        source: std::io::Error,
+    },
+    Tlog {
+        vehicle: usize,
+        path: PathBuf,
+        source: std::io::Error,
+    },
     NoSuchVehicle(usize),
     /// Nothing heard from the vehicle yet, so there is nowhere to send (Listen endpoints).
-    NotConnected { vehicle: usize },
+    NotConnected {
+        vehicle: usize,
+    },
     /// The vehicle answered with a MAV_RESULT other than ACCEPTED.
-    CommandRejected { vehicle: usize, command: u16, result: u8 },
+    CommandRejected {
+        vehicle: usize,
+        command: u16,
+        result: u8,
+    },
     /// No COMMAND_ACK after every try.
-    NoAck { vehicle: usize, command: u16, tries: u32 },
+    NoAck {
+        vehicle: usize,
+        command: u16,
+        tries: u32,
+    },
     /// A wait ran out (what it waited for is named).
-    Timeout { vehicle: usize, what: String },
+    Timeout {
+        vehicle: usize,
+        what: String,
+    },
     /// The fleet's receive task ended (socket error).
-    Closed { vehicle: usize },
+    Closed {
+        vehicle: usize,
+    },
 }
 
 impl fmt::Display for FleetError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            FleetError::Bind { vehicle, addr, source } => write!(f, "vehicle {}: cannot bind {addr}: {source}", vehicle + 1),
-            FleetError::Tlog { vehicle, path, source } => write!(f, "vehicle {}: tlog {}: {source}", vehicle + 1, path.display()),
+            FleetError::Bind {
+                vehicle,
+                addr,
+                source,
+            } => write!(f, "vehicle {}: cannot bind {addr}: {source}", vehicle + 1),
+            FleetError::Tlog {
+                vehicle,
+                path,
+                source,
+            } => write!(
+                f,
+                "vehicle {}: tlog {}: {source}",
+                vehicle + 1,
+                path.display()
+            ),
             FleetError::NoSuchVehicle(i) => write!(f, "no vehicle {}", i + 1),
-            FleetError::NotConnected { vehicle } => write!(f, "vehicle {}: nothing heard yet, nowhere to send", vehicle + 1),
-            FleetError::CommandRejected { vehicle, command, result } => {
+            FleetError::NotConnected { vehicle } => write!(
+                f,
+                "vehicle {}: nothing heard yet, nowhere to send",
+                vehicle + 1
+            ),
+            FleetError::CommandRejected {
+                vehicle,
+                command,
+                result,
+            } => {
                 let name = match CommandResult::from_u8(*result) {
                     Some(r) => format!("{r:?}"),
                     None => format!("MAV_RESULT {result}"),
                 };
-                write!(f, "vehicle {}: command {command} refused: {name}", vehicle + 1)
+                write!(
+                    f,
+                    "vehicle {}: command {command} refused: {name}",
+                    vehicle + 1
+                )
             }
-            FleetError::NoAck { vehicle, command, tries } => {
-                write!(f, "vehicle {}: no COMMAND_ACK for command {command} after {tries} tries", vehicle + 1)
+            FleetError::NoAck {
+                vehicle,
+                command,
+                tries,
+            } => {
+                write!(
+                    f,
+                    "vehicle {}: no COMMAND_ACK for command {command} after {tries} tries",
+                    vehicle + 1
+                )
             }
-            FleetError::Timeout { vehicle, what } => write!(f, "vehicle {}: timed out waiting for {what}", vehicle + 1),
+            FleetError::Timeout { vehicle, what } => {
+                write!(f, "vehicle {}: timed out waiting for {what}", vehicle + 1)
+            }
             FleetError::Closed { vehicle } => write!(f, "vehicle {}: link closed", vehicle + 1),
         }
     }
@@ -414,7 +501,10 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
 }
 
 fn unix_usec() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_micros() as u64)
+        .unwrap_or(0)
 }
 
 /// ZYX Euler angles (roll, pitch, yaw) to the body->NED quaternion (w, x, y, z).
@@ -493,7 +583,11 @@ impl RxState {
             TelemetryMsg::BatteryStatus(b) => v.battery_remaining_pct = Some(b.remaining_pct),
             TelemetryMsg::PositionTarget { target, .. } => v.position_target = Some(target),
             TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
-            TelemetryMsg::StatusText { text, id, chunk_seq } => {
+            TelemetryMsg::StatusText {
+                text,
+                id,
+                chunk_seq,
+            } => {
                 if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
                     // A vehicle's warnings are ours to show; its chatter (mode changes, INFO) is detail.
                     if t.severity <= proto::Severity::Warning {
@@ -533,11 +627,16 @@ impl Slot {
         if h.compid != 1 {
             return false;
         }
-        let Some(msg) = proto::translate_telemetry(frame) else { return false };
+        let Some(msg) = proto::translate_telemetry(frame) else {
+            return false;
+        };
         let mut st = lock(&self.rx);
         if let TelemetryMsg::Heartbeat(hb) = &msg {
             // Adopt the first autopilot's sysid when none was configured.
-            if st.view.sysid == 0 && self.expected_sysid.is_none() && hb.autopilot != proto::MAV_AUTOPILOT_INVALID {
+            if st.view.sysid == 0
+                && self.expected_sysid.is_none()
+                && hb.autopilot != proto::MAV_AUTOPILOT_INVALID
+            {
                 st.view.sysid = h.sysid;
             }
         }
@@ -567,7 +666,9 @@ impl Slot {
             encoder.encode(msg, buf);
         }
         if self.link.send_to_all(buf) == 0 {
-            return Err(FleetError::NotConnected { vehicle: self.index });
+            return Err(FleetError::NotConnected {
+                vehicle: self.index,
+            });
         }
         if let Some(t) = &self.tlog {
             let _ = lock(t).write_frames(unix_usec(), buf);
@@ -580,22 +681,48 @@ impl Slot {
     /// The two setpoints of DESIGN §2 in one datagram ([`Slot::send_frames`]).
     fn send_pose(&self, u: [f64; 6], time_boot_ms: u32) -> Result<(), FleetError> {
         let target = self.target();
-        let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
-        let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
+        let pos = PositionTarget {
+            position: Some([u[0], u[1], u[2]]),
+            yaw: Some(u[5]),
+            ..PositionTarget::default()
+        };
+        let att = AttitudeTarget {
+            q: Some(quaternion_from_euler(u[3], u[4], u[5])),
+            ..AttitudeTarget::default()
+        };
         self.send_frames(&[
-            Outbound::SetPositionTargetLocalNed { time_boot_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos },
-            Outbound::SetAttitudeTarget { time_boot_ms, target, setpoint: att },
+            Outbound::SetPositionTargetLocalNed {
+                time_boot_ms,
+                target,
+                frame: SetpointFrame::LocalNed,
+                setpoint: pos,
+            },
+            Outbound::SetAttitudeTarget {
+                time_boot_ms,
+                target,
+                setpoint: att,
+            },
         ])
     }
 
     fn target(&self) -> Target {
-        Target { system: lock(&self.rx).view.sysid, component: 1 }
+        Target {
+            system: lock(&self.rx).view.sysid,
+            component: 1,
+        }
     }
 }
 
 impl Slot {
     /// One received datagram: parse (and verify), log, fold into the view, wake the waiters.
-    fn ingest(&self, parser: &mut FrameParser, from: SocketAddr, data: &[u8], start: Instant, frames: &mut Vec<Frame>) {
+    fn ingest(
+        &self,
+        parser: &mut FrameParser,
+        from: SocketAddr,
+        data: &[u8],
+        start: Instant,
+        frames: &mut Vec<Frame>,
+    ) {
         frames.clear();
         if parser.verifier().is_some() {
             parser.set_time_unix_usec(unix_usec());
@@ -643,7 +770,12 @@ impl Slot {
 
 fn new_parser(config: &FleetConfig) -> FrameParser {
     let mut parser = FrameParser::new();
-    parser.set_verifier(config.signing.as_ref().map(|sg| Verifier::new(sg.key.clone(), sg.accept_unsigned)));
+    parser.set_verifier(
+        config
+            .signing
+            .as_ref()
+            .map(|sg| Verifier::new(sg.key.clone(), sg.accept_unsigned)),
+    );
     parser
 }
 
@@ -694,7 +826,12 @@ struct RxThread {
 impl RxThread {
     const WAKE_TOKEN: u64 = u64::MAX;
 
-    fn start(slots: &[Arc<Slot>], start: Instant, parsers: Vec<FrameParser>, batch: Duration) -> std::io::Result<RxThread> {
+    fn start(
+        slots: &[Arc<Slot>],
+        start: Instant,
+        parsers: Vec<FrameParser>,
+        batch: Duration,
+    ) -> std::io::Result<RxThread> {
         let mut poll = proto::link::PollSet::new()?;
         for (i, s) in slots.iter().enumerate() {
             poll.add(s.link.raw_fd(), i as u64)?;
@@ -712,7 +849,11 @@ impl RxThread {
         let handle = std::thread::Builder::new()
             .name("fleet-rx".into())
             .spawn(move || rx_loop(&slots, start, parsers, poll, &wake_rx, &stop2, batch))?;
-        Ok(RxThread { stop, wake, handle: Some(handle) })
+        Ok(RxThread {
+            stop,
+            wake,
+            handle: Some(handle),
+        })
     }
 }
 
@@ -764,7 +905,11 @@ fn rx_loop(
                 let _ = wake.recv(&mut buf);
                 continue;
             }
-            let (Some(slot), Some(parser)) = (slots.get(token as usize), parsers.get_mut(token as usize)) else { continue };
+            let (Some(slot), Some(parser)) =
+                (slots.get(token as usize), parsers.get_mut(token as usize))
+            else {
+                continue;
+            };
             for _ in 0..RX_PER_READY {
                 match slot.link.try_recv(&mut buf) {
                     Ok(Some((n, from))) => slot.ingest(parser, from, &buf[..n], start, &mut frames),
@@ -831,7 +976,9 @@ pub struct Fleet {
 
 impl fmt::Debug for Fleet {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Fleet").field("vehicles", &self.slots.len()).finish()
+        f.debug_struct("Fleet")
+            .field("vehicles", &self.slots.len())
+            .finish()
     }
 }
 
@@ -867,12 +1014,23 @@ impl Fleet {
                 Endpoint::Listen(a) => (a, None),
                 Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
             };
-            let mut link = UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: index, addr: bind, source })?;
+            let mut link =
+                UdpLink::bind(bind, remote)
+                    .await
+                    .map_err(|source| FleetError::Bind {
+                        vehicle: index,
+                        addr: bind,
+                        source,
+                    })?;
             link.set_admit_on_recv(false);
             let tlog = match &config.tlog_dir {
                 Some(dir) => {
                     let path = dir.join(format!("vehicle-{}.tlog", index + 1));
-                    let w = TlogWriter::create(&path).map_err(|source| FleetError::Tlog { vehicle: index, path, source })?;
+                    let w = TlogWriter::create(&path).map_err(|source| FleetError::Tlog {
+                        vehicle: index,
+                        path,
+                        source,
+                    })?;
                     Some(Mutex::new(w))
                 }
                 None => None,
@@ -881,12 +1039,19 @@ impl Fleet {
                 index,
                 link,
                 expected_sysid: v.sysid,
-                rx: Mutex::new(RxState { limits: config.plausibility, ..RxState::new(index, v.sysid) }),
+                rx: Mutex::new(RxState {
+                    limits: config.plausibility,
+                    ..RxState::new(index, v.sysid)
+                }),
                 tx: Mutex::new(TxState {
                     encoder: {
                         let mut e = Encoder::new(config.own_sysid, config.own_compid);
                         if let Some(sg) = &config.signing {
-                            e.set_signer(Some(Signer::new(sg.key.clone(), sg.link_id, proto::signing_timestamp(unix_usec()))));
+                            e.set_signer(Some(Signer::new(
+                                sg.key.clone(),
+                                sg.link_id,
+                                proto::signing_timestamp(unix_usec()),
+                            )));
                         }
                         e
                     },
@@ -901,19 +1066,39 @@ impl Fleet {
         let parsers: Vec<FrameParser> = slots.iter().map(|_| new_parser(&config)).collect();
         #[cfg(target_os = "linux")]
         let (mut tasks, rx) = {
-            let batch = if lockstep.is_some() { Duration::ZERO } else { RX_BATCH };
-            let rx = RxThread::start(&slots, start, parsers, batch)
-                .map_err(|source| FleetError::Bind { vehicle: 0, addr: SocketAddr::from(([127, 0, 0, 1], 0)), source })?;
+            let batch = if lockstep.is_some() {
+                Duration::ZERO
+            } else {
+                RX_BATCH
+            };
+            let rx = RxThread::start(&slots, start, parsers, batch).map_err(|source| {
+                FleetError::Bind {
+                    vehicle: 0,
+                    addr: SocketAddr::from(([127, 0, 0, 1], 0)),
+                    source,
+                }
+            })?;
             (Vec::new(), rx)
         };
         #[cfg(not(target_os = "linux"))]
-        let mut tasks: Vec<JoinHandle<()>> =
-            slots.iter().zip(parsers).map(|(s, p)| tokio::spawn(rx_task(s.clone(), start, p))).collect();
-        tasks.push(tokio::spawn(heartbeat_task(slots.clone(), config.kind, config.heartbeat_period)));
+        let mut tasks: Vec<JoinHandle<()>> = slots
+            .iter()
+            .zip(parsers)
+            .map(|(s, p)| tokio::spawn(rx_task(s.clone(), start, p)))
+            .collect();
+        tasks.push(tokio::spawn(heartbeat_task(
+            slots.clone(),
+            config.kind,
+            config.heartbeat_period,
+        )));
         // Lockstep: the streamed setpoint goes out with each clock grant instead (a resend at a
         // wall instant would land at whatever sim instant the clock is held at).
         if lockstep.is_none() {
-            tasks.push(tokio::spawn(stream_task(slots.clone(), config.stream_rate_hz, start)));
+            tasks.push(tokio::spawn(stream_task(
+                slots.clone(),
+                config.stream_rate_hz,
+                start,
+            )));
         }
         Ok(Fleet {
             slots,
@@ -949,7 +1134,9 @@ impl Fleet {
     /// [`FleetError::NoSuchVehicle`].
     pub fn local_addr(&self, i: usize) -> Result<SocketAddr, FleetError> {
         let s = self.slot(i)?;
-        s.link.local_addr().map_err(|_| FleetError::Closed { vehicle: i })
+        s.link
+            .local_addr()
+            .map_err(|_| FleetError::Closed { vehicle: i })
     }
 
     /// Snapshot of vehicle i (panics on a bad index; see [`Fleet::try_view`]).
@@ -963,14 +1150,23 @@ impl Fleet {
     }
 
     pub fn views(&self) -> Vec<VehicleView> {
-        self.slots.iter().map(|s| lock(&s.rx).view.clone()).collect()
+        self.slots
+            .iter()
+            .map(|s| lock(&s.rx).view.clone())
+            .collect()
     }
 
     /// Wait until `pred` holds for vehicle i (checked at every received datagram).
     ///
     /// # Errors
     /// [`FleetError::Timeout`] naming `what`, [`FleetError::NoSuchVehicle`].
-    pub async fn wait_for(&self, i: usize, what: &str, timeout: Duration, pred: impl Fn(&VehicleView) -> bool) -> Result<VehicleView, FleetError> {
+    pub async fn wait_for(
+        &self,
+        i: usize,
+        what: &str,
+        timeout: Duration,
+        pred: impl Fn(&VehicleView) -> bool,
+    ) -> Result<VehicleView, FleetError> {
         if self.lockstep.is_some() {
             return self.lockstep_wait_for(i, what, timeout, pred).await;
         }
@@ -987,7 +1183,12 @@ impl Fleet {
             match tokio::time::timeout_at(deadline, rx.changed()).await {
                 Ok(Ok(())) => {}
                 Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
-                Err(_) => return Err(FleetError::Timeout { vehicle: i, what: what.to_string() }),
+                Err(_) => {
+                    return Err(FleetError::Timeout {
+                        vehicle: i,
+                        what: what.to_string(),
+                    })
+                }
             }
         }
     }
@@ -996,7 +1197,13 @@ impl Fleet {
     /// holds, so the instant it first holds (and what the caller does next) is the same in every
     /// run. `timeout` counts sim time; before every vehicle was heard (nowhere to send the grant
     /// yet) it counts wall time.
-    async fn lockstep_wait_for(&self, i: usize, what: &str, timeout: Duration, pred: impl Fn(&VehicleView) -> bool) -> Result<VehicleView, FleetError> {
+    async fn lockstep_wait_for(
+        &self,
+        i: usize,
+        what: &str,
+        timeout: Duration,
+        pred: impl Fn(&VehicleView) -> bool,
+    ) -> Result<VehicleView, FleetError> {
         let slot = self.slot(i)?;
         let t0 = self.lockstep_now_ms();
         let wall_deadline = Instant::now() + timeout;
@@ -1009,12 +1216,18 @@ impl Fleet {
             }
             match self.lockstep_step() {
                 Ok(now) if u128::from(now.wrapping_sub(t0)) > timeout.as_millis() => {
-                    return Err(FleetError::Timeout { vehicle: i, what: what.to_string() });
+                    return Err(FleetError::Timeout {
+                        vehicle: i,
+                        what: what.to_string(),
+                    });
                 }
                 Ok(_) => {}
                 Err(FleetError::NotConnected { vehicle }) => {
                     if Instant::now() > wall_deadline {
-                        return Err(FleetError::Timeout { vehicle, what: format!("{what} (vehicle never heard)") });
+                        return Err(FleetError::Timeout {
+                            vehicle,
+                            what: format!("{what} (vehicle never heard)"),
+                        });
                     }
                     tokio::time::sleep(Duration::from_millis(5)).await;
                 }
@@ -1046,32 +1259,56 @@ impl Fleet {
     /// may already have run the period, which a repeat grants again without effect),
     /// [`FleetError::Timeout`] naming the first vehicle that did not answer within 5 s wall.
     pub fn lockstep_step(&self) -> Result<u32, FleetError> {
-        let Some(clock) = &self.lockstep else { return Ok(self.time_boot_ms()) };
+        let Some(clock) = &self.lockstep else {
+            return Ok(self.time_boot_ms());
+        };
         let now_ms = *lock(&clock.now_ms);
         let t = now_ms.wrapping_add(clock.period_ms);
         let grant = |s: &Slot| {
             let mut msgs = Vec::with_capacity(3);
             if let Some(u) = *lock(&s.stream) {
                 let target = s.target();
-                let pos = PositionTarget { position: Some([u[0], u[1], u[2]]), yaw: Some(u[5]), ..PositionTarget::default() };
-                let att = AttitudeTarget { q: Some(quaternion_from_euler(u[3], u[4], u[5])), ..AttitudeTarget::default() };
-                msgs.push(Outbound::SetPositionTargetLocalNed { time_boot_ms: now_ms, target, frame: SetpointFrame::LocalNed, setpoint: pos });
-                msgs.push(Outbound::SetAttitudeTarget { time_boot_ms: now_ms, target, setpoint: att });
+                let pos = PositionTarget {
+                    position: Some([u[0], u[1], u[2]]),
+                    yaw: Some(u[5]),
+                    ..PositionTarget::default()
+                };
+                let att = AttitudeTarget {
+                    q: Some(quaternion_from_euler(u[3], u[4], u[5])),
+                    ..AttitudeTarget::default()
+                };
+                msgs.push(Outbound::SetPositionTargetLocalNed {
+                    time_boot_ms: now_ms,
+                    target,
+                    frame: SetpointFrame::LocalNed,
+                    setpoint: pos,
+                });
+                msgs.push(Outbound::SetAttitudeTarget {
+                    time_boot_ms: now_ms,
+                    target,
+                    setpoint: att,
+                });
             }
-            msgs.push(Outbound::SystemTime { time_unix_usec: 0, time_boot_ms: t });
+            msgs.push(Outbound::SystemTime {
+                time_unix_usec: 0,
+                time_boot_ms: t,
+            });
             s.send_frames(&msgs)
         };
         // Reached: both stamps at t or later (wrapping compare: the clock may pass 2^32 ms).
         let reached = |s: &Slot| {
             let v = &lock(&s.rx).view;
             let at = |ms: u32| ms.wrapping_sub(t) < u32::MAX / 2;
-            (at(v.time_boot_ms) && at(v.attitude_time_boot_ms)).then(|| v.time_boot_ms.min(v.attitude_time_boot_ms))
+            (at(v.time_boot_ms) && at(v.attitude_time_boot_ms))
+                .then(|| v.time_boot_ms.min(v.attitude_time_boot_ms))
         };
         let mut not_connected = None;
         for s in &self.slots {
             match grant(s) {
                 Ok(()) => {}
-                Err(FleetError::NotConnected { vehicle }) => not_connected = not_connected.or(Some(vehicle)),
+                Err(FleetError::NotConnected { vehicle }) => {
+                    not_connected = not_connected.or(Some(vehicle))
+                }
                 Err(e) => return Err(e),
             }
         }
@@ -1096,7 +1333,10 @@ impl Fleet {
             let Some(m) = missing else { break reached_min };
             let now = Instant::now();
             if now >= started + LOCKSTEP_GIVE_UP {
-                return Err(FleetError::Timeout { vehicle: m.index, what: format!("its answer to the lockstep clock grant t = {t} ms") });
+                return Err(FleetError::Timeout {
+                    vehicle: m.index,
+                    what: format!("its answer to the lockstep clock grant t = {t} ms"),
+                });
             }
             if now >= resend {
                 for s in self.slots.iter().filter(|s| reached(s).is_none()) {
@@ -1106,13 +1346,21 @@ impl Fleet {
             }
             let mut count = lock(&clock.arrivals.count);
             if *count == seen {
-                count = clock.arrivals.cv.wait_timeout(count, resend.saturating_duration_since(now)).map_or_else(|e| e.into_inner().0, |r| r.0);
+                count = clock
+                    .arrivals
+                    .cv
+                    .wait_timeout(count, resend.saturating_duration_since(now))
+                    .map_or_else(|e| e.into_inner().0, |r| r.0);
             }
             seen = *count;
         };
         // Vehicles already past t (a controller restarted against a running fleet) move the
         // clock to the instant they all reached.
-        let new_ms = if new_ms.wrapping_sub(t) < u32::MAX / 2 { new_ms } else { t };
+        let new_ms = if new_ms.wrapping_sub(t) < u32::MAX / 2 {
+            new_ms
+        } else {
+            t
+        };
         *lock(&clock.now_ms) = new_ms;
         Ok(new_ms)
     }
@@ -1125,7 +1373,10 @@ impl Fleet {
         let deadline = tokio::time::Instant::now() + timeout;
         for i in 0..self.len() {
             let left = deadline.saturating_duration_since(tokio::time::Instant::now());
-            self.wait_for(i, "heartbeat and local position", left, |v| v.connected && v.position_valid).await?;
+            self.wait_for(i, "heartbeat and local position", left, |v| {
+                v.connected && v.position_valid
+            })
+            .await?;
         }
         Ok(())
     }
@@ -1183,7 +1434,12 @@ impl Fleet {
     /// As [`Fleet::send`].
     pub fn send_position_target(&self, i: usize, sp: &PositionTarget) -> Result<(), FleetError> {
         let s = self.slot(i)?;
-        s.send(&Outbound::SetPositionTargetLocalNed { time_boot_ms: self.time_boot_ms(), target: s.target(), frame: SetpointFrame::LocalNed, setpoint: *sp })
+        s.send(&Outbound::SetPositionTargetLocalNed {
+            time_boot_ms: self.time_boot_ms(),
+            target: s.target(),
+            frame: SetpointFrame::LocalNed,
+            setpoint: *sp,
+        })
     }
 
     /// Stream one SET_ATTITUDE_TARGET.
@@ -1192,7 +1448,11 @@ impl Fleet {
     /// As [`Fleet::send`].
     pub fn send_attitude_target(&self, i: usize, sp: &AttitudeTarget) -> Result<(), FleetError> {
         let s = self.slot(i)?;
-        s.send(&Outbound::SetAttitudeTarget { time_boot_ms: self.time_boot_ms(), target: s.target(), setpoint: *sp })
+        s.send(&Outbound::SetAttitudeTarget {
+            time_boot_ms: self.time_boot_ms(),
+            target: s.target(),
+            setpoint: *sp,
+        })
     }
 
     /// The controller output u_i = [x_d, y_d, z_d, phi_d, theta_d, psi_d] (NED m, rad) as the two
@@ -1231,7 +1491,13 @@ impl Fleet {
     /// # Errors
     /// [`FleetError::CommandRejected`] for a final result other than ACCEPTED,
     /// [`FleetError::NoAck`] after `command_tries` sends.
-    pub async fn command_long_with(&self, i: usize, command: u16, params: [f32; 7], before_each: Option<&Outbound>) -> Result<CommandAck, FleetError> {
+    pub async fn command_long_with(
+        &self,
+        i: usize,
+        command: u16,
+        params: [f32; 7],
+        before_each: Option<&Outbound>,
+    ) -> Result<CommandAck, FleetError> {
         let slot = self.slot(i)?;
         let mut rx = slot.updates.subscribe();
         let start_serial = lock(&slot.rx).serial;
@@ -1240,11 +1506,22 @@ impl Fleet {
             if let Some(m) = before_each {
                 let _ = slot.send(m);
             }
-            let msg = Outbound::CommandLong { target: slot.target(), command, confirmation: attempt.min(255) as u8, params };
+            let msg = Outbound::CommandLong {
+                target: slot.target(),
+                command,
+                confirmation: attempt.min(255) as u8,
+                params,
+            };
             if attempt == 0 {
                 tracing::debug!("offboard: vehicle {}: COMMAND_LONG {command}", i + 1);
             } else {
-                tracing::debug!("offboard: vehicle {}: no COMMAND_ACK for {command} in {:?}, resending ({}/{})", i + 1, self.config.command_timeout, attempt + 1, self.config.command_tries);
+                tracing::debug!(
+                    "offboard: vehicle {}: no COMMAND_ACK for {command} in {:?}, resending ({}/{})",
+                    i + 1,
+                    self.config.command_timeout,
+                    attempt + 1,
+                    self.config.command_tries
+                );
             }
             match slot.send(&msg) {
                 Ok(()) | Err(FleetError::NotConnected { .. }) => {}
@@ -1257,19 +1534,36 @@ impl Fleet {
                     st.acks
                         .iter()
                         .rev()
-                        .find(|(s, a)| *s > start_serial && a.command == command && (a.target_system == own || a.target_system == 0))
+                        .find(|(s, a)| {
+                            *s > start_serial
+                                && a.command == command
+                                && (a.target_system == own || a.target_system == 0)
+                        })
                         .map(|(_, a)| *a)
                 };
                 if let Some(a) = ack {
                     match CommandResult::from_u8(a.result) {
                         Some(CommandResult::Accepted) => {
-                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} accepted", i + 1);
+                            tracing::debug!(
+                                "offboard: vehicle {}: COMMAND_ACK {command} accepted",
+                                i + 1
+                            );
                             return Ok(a);
                         }
-                        Some(CommandResult::InProgress) => deadline = tokio::time::Instant::now() + self.config.command_timeout,
+                        Some(CommandResult::InProgress) => {
+                            deadline = tokio::time::Instant::now() + self.config.command_timeout
+                        }
                         _ => {
-                            tracing::debug!("offboard: vehicle {}: COMMAND_ACK {command} result {}", i + 1, a.result);
-                            return Err(FleetError::CommandRejected { vehicle: i, command, result: a.result });
+                            tracing::debug!(
+                                "offboard: vehicle {}: COMMAND_ACK {command} result {}",
+                                i + 1,
+                                a.result
+                            );
+                            return Err(FleetError::CommandRejected {
+                                vehicle: i,
+                                command,
+                                result: a.result,
+                            });
                         }
                     }
                 }
@@ -1280,14 +1574,23 @@ impl Fleet {
                 }
             }
         }
-        Err(FleetError::NoAck { vehicle: i, command, tries: self.config.command_tries })
+        Err(FleetError::NoAck {
+            vehicle: i,
+            command,
+            tries: self.config.command_tries,
+        })
     }
 
     /// [`Fleet::command_long_with`] without a preceding message.
     ///
     /// # Errors
     /// As [`Fleet::command_long_with`].
-    pub async fn command_long(&self, i: usize, command: u16, params: [f32; 7]) -> Result<CommandAck, FleetError> {
+    pub async fn command_long(
+        &self,
+        i: usize,
+        command: u16,
+        params: [f32; 7],
+    ) -> Result<CommandAck, FleetError> {
         self.command_long_with(i, command, params, None).await
     }
 
@@ -1297,7 +1600,13 @@ impl Fleet {
     /// As [`Fleet::command_long`].
     pub async fn arm(&self, i: usize, arm: bool) -> Result<(), FleetError> {
         let p1 = if arm { 1.0 } else { 0.0 };
-        self.command_long(i, cmd::COMPONENT_ARM_DISARM, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await.map(|_| ())
+        self.command_long(
+            i,
+            cmd::COMPONENT_ARM_DISARM,
+            [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+        .map(|_| ())
     }
 
     /// Change mode (DO_SET_MODE, p2 main / p3 sub) and wait until the heartbeat shows it.
@@ -1308,12 +1617,25 @@ impl Fleet {
         self.set_mode_with(i, mode, None).await
     }
 
-    async fn set_mode_with(&self, i: usize, mode: FlightMode, before_each: Option<&Outbound>) -> Result<(), FleetError> {
+    async fn set_mode_with(
+        &self,
+        i: usize,
+        mode: FlightMode,
+        before_each: Option<&Outbound>,
+    ) -> Result<(), FleetError> {
         let (main, sub) = mode.px4_main_sub();
         let params = [1.0, f32::from(main), f32::from(sub), 0.0, 0.0, 0.0, 0.0];
-        self.command_long_with(i, cmd::DO_SET_MODE, params, before_each).await?;
+        self.command_long_with(i, cmd::DO_SET_MODE, params, before_each)
+            .await?;
         // Heartbeats come at 1 Hz: allow three of them.
-        self.wait_for(i, &format!("mode {}", mode.name()), Duration::from_secs(3), |v| v.mode == Some(mode)).await.map(|_| ())
+        self.wait_for(
+            i,
+            &format!("mode {}", mode.name()),
+            Duration::from_secs(3),
+            |v| v.mode == Some(mode),
+        )
+        .await
+        .map(|_| ())
     }
 
     /// Enter OFFBOARD: `setpoint` goes out right before each DO_SET_MODE so the vehicle has a
@@ -1321,9 +1643,18 @@ impl Fleet {
     ///
     /// # Errors
     /// As [`Fleet::set_mode`].
-    pub async fn enter_offboard(&self, i: usize, setpoint: &PositionTarget) -> Result<(), FleetError> {
+    pub async fn enter_offboard(
+        &self,
+        i: usize,
+        setpoint: &PositionTarget,
+    ) -> Result<(), FleetError> {
         let slot = self.slot(i)?;
-        let sp = Outbound::SetPositionTargetLocalNed { time_boot_ms: self.time_boot_ms(), target: slot.target(), frame: SetpointFrame::LocalNed, setpoint: *setpoint };
+        let sp = Outbound::SetPositionTargetLocalNed {
+            time_boot_ms: self.time_boot_ms(),
+            target: slot.target(),
+            frame: SetpointFrame::LocalNed,
+            setpoint: *setpoint,
+        };
         self.set_mode_with(i, FlightMode::Offboard, Some(&sp)).await
     }
 
@@ -1334,7 +1665,9 @@ impl Fleet {
     pub async fn takeoff(&self, i: usize, alt_amsl_m: Option<f64>) -> Result<(), FleetError> {
         let n = f32::NAN;
         let p7 = alt_amsl_m.map_or(n, |a| a as f32);
-        self.command_long(i, cmd::NAV_TAKEOFF, [0.0, 0.0, 0.0, n, n, n, p7]).await.map(|_| ())
+        self.command_long(i, cmd::NAV_TAKEOFF, [0.0, 0.0, 0.0, n, n, n, p7])
+            .await
+            .map(|_| ())
     }
 
     /// NAV_LAND.
@@ -1343,16 +1676,33 @@ impl Fleet {
     /// As [`Fleet::command_long`].
     pub async fn land(&self, i: usize) -> Result<(), FleetError> {
         let n = f32::NAN;
-        self.command_long(i, cmd::NAV_LAND, [0.0, 0.0, 0.0, n, n, n, n]).await.map(|_| ())
+        self.command_long(i, cmd::NAV_LAND, [0.0, 0.0, 0.0, n, n, n, n])
+            .await
+            .map(|_| ())
     }
 
     /// SET_MESSAGE_INTERVAL for one message id (`rate_hz <= 0` disables it).
     ///
     /// # Errors
     /// As [`Fleet::command_long`].
-    pub async fn set_message_rate(&self, i: usize, message_id: u32, rate_hz: f64) -> Result<(), FleetError> {
-        let us = if rate_hz > 0.0 { (1e6 / rate_hz).round() as f32 } else { -1.0 };
-        self.command_long(i, cmd::SET_MESSAGE_INTERVAL, [message_id as f32, us, 0.0, 0.0, 0.0, 0.0, 0.0]).await.map(|_| ())
+    pub async fn set_message_rate(
+        &self,
+        i: usize,
+        message_id: u32,
+        rate_hz: f64,
+    ) -> Result<(), FleetError> {
+        let us = if rate_hz > 0.0 {
+            (1e6 / rate_hz).round() as f32
+        } else {
+            -1.0
+        };
+        self.command_long(
+            i,
+            cmd::SET_MESSAGE_INTERVAL,
+            [message_id as f32, us, 0.0, 0.0, 0.0, 0.0, 0.0],
+        )
+        .await
+        .map(|_| ())
     }
 
     /// PARAM_SET resent until the PARAM_VALUE echo; returns the echoed (current) value, which
@@ -1360,9 +1710,18 @@ impl Fleet {
     ///
     /// # Errors
     /// [`FleetError::Timeout`] when no echo came after every try.
-    pub async fn set_param(&self, i: usize, name: &str, value: ParamValue) -> Result<ParamValue, FleetError> {
+    pub async fn set_param(
+        &self,
+        i: usize,
+        name: &str,
+        value: ParamValue,
+    ) -> Result<ParamValue, FleetError> {
         let slot = self.slot(i)?;
-        let msg = Outbound::ParamSet { target: slot.target(), name: name.to_string(), value };
+        let msg = Outbound::ParamSet {
+            target: slot.target(),
+            name: name.to_string(),
+            value,
+        };
         self.param_exchange(i, name, &msg).await
     }
 
@@ -1372,11 +1731,20 @@ impl Fleet {
     /// [`FleetError::Timeout`] when no PARAM_VALUE came after every try.
     pub async fn get_param(&self, i: usize, name: &str) -> Result<ParamValue, FleetError> {
         let slot = self.slot(i)?;
-        let msg = Outbound::ParamRequestRead { target: slot.target(), name: Some(name.to_string()), index: -1 };
+        let msg = Outbound::ParamRequestRead {
+            target: slot.target(),
+            name: Some(name.to_string()),
+            index: -1,
+        };
         self.param_exchange(i, name, &msg).await
     }
 
-    async fn param_exchange(&self, i: usize, name: &str, msg: &Outbound) -> Result<ParamValue, FleetError> {
+    async fn param_exchange(
+        &self,
+        i: usize,
+        name: &str,
+        msg: &Outbound,
+    ) -> Result<ParamValue, FleetError> {
         let slot = self.slot(i)?;
         let mut rx = slot.updates.subscribe();
         let start_serial = lock(&slot.rx).serial;
@@ -1387,7 +1755,12 @@ impl Fleet {
             }
             let deadline = tokio::time::Instant::now() + self.config.command_timeout;
             loop {
-                let found = lock(&slot.rx).params.iter().rev().find(|(s, n, _)| *s > start_serial && n == name).map(|p| p.2);
+                let found = lock(&slot.rx)
+                    .params
+                    .iter()
+                    .rev()
+                    .find(|(s, n, _)| *s > start_serial && n == name)
+                    .map(|p| p.2);
                 if let Some(v) = found {
                     return Ok(v);
                 }
@@ -1398,7 +1771,10 @@ impl Fleet {
                 }
             }
         }
-        Err(FleetError::Timeout { vehicle: i, what: format!("PARAM_VALUE {name}") })
+        Err(FleetError::Timeout {
+            vehicle: i,
+            what: format!("PARAM_VALUE {name}"),
+        })
     }
 
     /// Flush every vehicle's tlog.
@@ -1424,7 +1800,9 @@ pub struct Monitor {
 
 impl fmt::Debug for Monitor {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("Monitor").field("vehicles", &lock(&self.vehicles).len()).finish()
+        f.debug_struct("Monitor")
+            .field("vehicles", &lock(&self.vehicles).len())
+            .finish()
     }
 }
 
@@ -1450,7 +1828,16 @@ impl Monitor {
             Endpoint::Listen(a) => (a, None),
             Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
         };
-        let link = Arc::new(UdpLink::bind(bind, remote).await.map_err(|source| FleetError::Bind { vehicle: 0, addr: bind, source })?);
+        let link =
+            Arc::new(
+                UdpLink::bind(bind, remote)
+                    .await
+                    .map_err(|source| FleetError::Bind {
+                        vehicle: 0,
+                        addr: bind,
+                        source,
+                    })?,
+            );
         let vehicles: Arc<Mutex<std::collections::BTreeMap<u8, RxState>>> = Arc::default();
         let stats: Arc<Mutex<RxStats>> = Arc::default();
         let start = Instant::now();
@@ -1475,7 +1862,9 @@ impl Monitor {
                         if h.compid != 1 {
                             continue;
                         }
-                        let Some(msg) = proto::translate_telemetry(f) else { continue };
+                        let Some(msg) = proto::translate_telemetry(f) else {
+                            continue;
+                        };
                         let known = vs.contains_key(&h.sysid);
                         // A vehicle appears with its first autopilot heartbeat.
                         let is_autopilot = matches!(&msg, TelemetryMsg::Heartbeat(hb) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
@@ -1483,7 +1872,10 @@ impl Monitor {
                             continue;
                         }
                         let index = vs.len();
-                        let _ = vs.entry(h.sysid).or_insert_with(|| RxState::new(index, Some(h.sysid))).apply(&h, msg, now_s);
+                        let _ = vs
+                            .entry(h.sysid)
+                            .or_insert_with(|| RxState::new(index, Some(h.sysid)))
+                            .apply(&h, msg, now_s);
                     }
                     drop(vs);
                     *lock(&stats) = parser.stats;
@@ -1499,12 +1891,21 @@ impl Monitor {
                 loop {
                     tick.tick().await;
                     out.clear();
-                    enc.encode(&Outbound::ControllerHeartbeat(ControllerKind::Gcs), &mut out);
+                    enc.encode(
+                        &Outbound::ControllerHeartbeat(ControllerKind::Gcs),
+                        &mut out,
+                    );
                     link.send_to_all(&out);
                 }
             })
         };
-        Ok(Monitor { link, vehicles, stats, start, tasks: vec![rx, hb] })
+        Ok(Monitor {
+            link,
+            vehicles,
+            stats,
+            start,
+            tasks: vec![rx, hb],
+        })
     }
 
     /// Bound address.
@@ -1512,7 +1913,9 @@ impl Monitor {
     /// # Errors
     /// [`FleetError::Closed`] if the socket is gone.
     pub fn local_addr(&self) -> Result<SocketAddr, FleetError> {
-        self.link.local_addr().map_err(|_| FleetError::Closed { vehicle: 0 })
+        self.link
+            .local_addr()
+            .map_err(|_| FleetError::Closed { vehicle: 0 })
     }
 
     /// Seconds since [`Monitor::bind`] (the time base of the views).
@@ -1522,7 +1925,10 @@ impl Monitor {
 
     /// Every vehicle heard so far, by sysid.
     pub fn views(&self) -> Vec<VehicleView> {
-        lock(&self.vehicles).values().map(|s| s.view.clone()).collect()
+        lock(&self.vehicles)
+            .values()
+            .map(|s| s.view.clone())
+            .collect()
     }
 
     /// Receive counters of the socket (all vehicles together).

@@ -10,7 +10,11 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq)]
 pub enum GraphError {
     /// An edge names an agent index `>= n` (0-based).
-    AgentOutOfRange { edge: usize, agent: usize, agents: usize },
+    AgentOutOfRange {
+        edge: usize,
+        agent: usize,
+        agents: usize,
+    },
     /// An edge from an agent to itself (a Laplacian ignores it, so it is surely a typo).
     SelfLoop { edge: usize, agent: usize },
     /// A weight that is not finite and > 0.
@@ -131,7 +135,10 @@ impl Graph {
     /// unreachable from every pinned agent (Property 1).
     pub fn new(n: usize, edges: Vec<Edge>, pinning: Vec<f64>) -> Result<Graph, GraphError> {
         if pinning.len() != n {
-            return Err(GraphError::PinningLength { expected: n, got: pinning.len() });
+            return Err(GraphError::PinningLength {
+                expected: n,
+                got: pinning.len(),
+            });
         }
         for (agent, &weight) in pinning.iter().enumerate() {
             if !(weight.is_finite() && weight >= 0.0) {
@@ -141,18 +148,29 @@ impl Graph {
         let mut neighbours = vec![Vec::new(); n];
         // First edge index of each unordered pair: duplicate detection in O(E) instead of
         // scanning all earlier edges (quadratic: 157 ms at 12,500 edges).
-        let mut seen: std::collections::HashMap<(usize, usize), usize> = std::collections::HashMap::with_capacity(edges.len());
+        let mut seen: std::collections::HashMap<(usize, usize), usize> =
+            std::collections::HashMap::with_capacity(edges.len());
         for (k, e) in edges.iter().enumerate() {
             for agent in [e.i, e.j] {
                 if agent >= n {
-                    return Err(GraphError::AgentOutOfRange { edge: k, agent, agents: n });
+                    return Err(GraphError::AgentOutOfRange {
+                        edge: k,
+                        agent,
+                        agents: n,
+                    });
                 }
             }
             if e.i == e.j {
-                return Err(GraphError::SelfLoop { edge: k, agent: e.i });
+                return Err(GraphError::SelfLoop {
+                    edge: k,
+                    agent: e.i,
+                });
             }
             if !(e.w.is_finite() && e.w > 0.0) {
-                return Err(GraphError::BadWeight { edge: k, weight: e.w });
+                return Err(GraphError::BadWeight {
+                    edge: k,
+                    weight: e.w,
+                });
             }
             if let Some(&first) = seen.get(&(e.i.min(e.j), e.i.max(e.j))) {
                 return Err(GraphError::DuplicateEdge { edge: k, first });
@@ -161,10 +179,17 @@ impl Graph {
             neighbours[e.i].push((e.j, e.w));
             neighbours[e.j].push((e.i, e.w));
         }
-        let g = Graph { n, edges, pinning, neighbours };
+        let g = Graph {
+            n,
+            edges,
+            pinning,
+            neighbours,
+        };
         let unreachable = g.unreachable();
         if !unreachable.is_empty() {
-            return Err(GraphError::Unreachable { agents: unreachable });
+            return Err(GraphError::Unreachable {
+                agents: unreachable,
+            });
         }
         Ok(g)
     }
@@ -221,7 +246,9 @@ impl Graph {
     pub fn unreachable_among(&self, alive: &[bool]) -> Vec<usize> {
         let is_alive = |i: usize| alive.get(i).copied().unwrap_or(false);
         let mut seen = vec![false; self.n];
-        let mut stack: Vec<usize> = (0..self.n).filter(|&i| is_alive(i) && self.pinning[i] > 0.0).collect();
+        let mut stack: Vec<usize> = (0..self.n)
+            .filter(|&i| is_alive(i) && self.pinning[i] > 0.0)
+            .collect();
         for &i in &stack {
             seen[i] = true;
         }
@@ -238,7 +265,9 @@ impl Graph {
 
     /// Eigenvalues (ascending) of K = L + P_G of the graph induced by the alive agents.
     pub fn k_eigenvalues_among(&self, alive: &[bool]) -> Vec<f64> {
-        let idx: Vec<usize> = (0..self.n).filter(|&i| alive.get(i).copied().unwrap_or(false)).collect();
+        let idx: Vec<usize> = (0..self.n)
+            .filter(|&i| alive.get(i).copied().unwrap_or(false))
+            .collect();
         if idx.is_empty() {
             return Vec::new();
         }
@@ -281,7 +310,11 @@ impl Graph {
 
     /// Eigenvalues of K, ascending (K is symmetric, so they are real).
     pub fn k_eigenvalues(&self) -> Vec<f64> {
-        let mut ev: Vec<f64> = SymmetricEigen::new(self.k_matrix()).eigenvalues.iter().copied().collect();
+        let mut ev: Vec<f64> = SymmetricEigen::new(self.k_matrix())
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
         ev.sort_by(f64::total_cmp);
         ev
     }
@@ -336,7 +369,12 @@ mod tests {
             Edge { i: 3, j: 4, w: 1.0 },
         ];
         let err = Graph::new(6, edges, leader_on_first(6)).unwrap_err();
-        assert_eq!(err, GraphError::Unreachable { agents: vec![3, 4, 5] });
+        assert_eq!(
+            err,
+            GraphError::Unreachable {
+                agents: vec![3, 4, 5]
+            }
+        );
         assert!(err.to_string().contains("agent(s) 4, 5, 6"));
     }
 
@@ -347,12 +385,16 @@ mod tests {
         let g = Graph::new(4, Topology::Path.edges(4, 1.0), leader_on_first(4)).unwrap();
         assert!(g.unreachable_among(&[true, true, true, false]).is_empty());
         assert_eq!(g.unreachable_among(&[true, false, true, true]), vec![2, 3]);
-        assert_eq!(g.unreachable_among(&[false, true, true, true]), vec![1, 2, 3]);
+        assert_eq!(
+            g.unreachable_among(&[false, true, true, true]),
+            vec![1, 2, 3]
+        );
         assert_eq!(g.unreachable_among(&[true; 4]), g.unreachable());
         // K of path 1-2-3 pinned at 1: the closed form 2 - 2 cos((2k - 1) pi / 7), k = 1..3.
         let ev = g.k_eigenvalues_among(&[true, true, true, false]);
         for (k, e) in ev.iter().enumerate() {
-            let want = 2.0 - 2.0 * ((2.0 * (k as f64 + 1.0) - 1.0) * std::f64::consts::PI / 7.0).cos();
+            let want =
+                2.0 - 2.0 * ((2.0 * (k as f64 + 1.0) - 1.0) * std::f64::consts::PI / 7.0).cos();
             assert!((e - want).abs() < 1e-12, "{ev:?}");
         }
         // Broken graph: a zero eigenvalue (the cut-off component 3-4 has no pinning).

@@ -17,7 +17,11 @@ pub fn from_zpk(gain: f64, zeros: &[f64], poles: &[f64]) -> Result<TransferFunct
     if !gain.is_finite() || zeros.iter().chain(poles).any(|c| !c.is_finite()) {
         return Err(LtiError::NonFinite);
     }
-    let expand = |roots: &[f64]| roots.iter().fold(vec![1.0], |p, &r| poly::polymul(&p, &[1.0, -r]));
+    let expand = |roots: &[f64]| {
+        roots
+            .iter()
+            .fold(vec![1.0], |p, &r| poly::polymul(&p, &[1.0, -r]))
+    };
     let num: Vec<f64> = expand(zeros).iter().map(|c| c * gain).collect();
     TransferFunction::new(num, expand(poles))
 }
@@ -52,7 +56,7 @@ pub fn paper_plant() -> Channels {
         TransferFunction::new(n.to_vec(), d.to_vec()).expect("constant paper model is valid")
     };
     [
-        tf([0.237e-4, 0.352e-4], [1.0, 0.00630, 0.436e-4]),  // (13)
+        tf([0.237e-4, 0.352e-4], [1.0, 0.00630, 0.436e-4]), // (13)
         tf([0.266e-13, 0.271e-4], [1.0, 0.00663, 0.368e-4]), // (14)
         tf([0.877e-13, 0.238e-4], [1.0, 0.00637, 0.307e-4]), // (15)
         tf([0.611e-16, 0.483e-4], [1.0, 0.01231, 0.521e-4]), // (16)
@@ -109,8 +113,9 @@ impl LinearPlant {
         for g in model {
             chans.push(g.discretize_zoh(dt)?);
         }
-        let channels: [SisoDiscrete; CHANNELS] =
-            chans.try_into().map_err(|_| LtiError::Dimension("six plant channels".into()))?;
+        let channels: [SisoDiscrete; CHANNELS] = chans
+            .try_into()
+            .map_err(|_| LtiError::Dimension("six plant channels".into()))?;
         let mut x = Vec::with_capacity(spawn.len());
         let mut u = Vec::with_capacity(spawn.len());
         for p in spawn {
@@ -126,7 +131,13 @@ impl LinearPlant {
             x.push(xi);
             u.push(ui);
         }
-        Ok(LinearPlant { dt, steps: 0, channels, x, u })
+        Ok(LinearPlant {
+            dt,
+            steps: 0,
+            channels,
+            x,
+            u,
+        })
     }
 
     pub fn dt(&self) -> f64 {
@@ -225,14 +236,22 @@ impl ExactNetwork {
     ) -> Result<ExactNetwork, LtiError> {
         let n = graph.len();
         let ps: Vec<StateSpace> = plant.iter().map(TransferFunction::to_state_space).collect();
-        let cs: Vec<StateSpace> = controller.iter().map(TransferFunction::to_state_space).collect();
+        let cs: Vec<StateSpace> = controller
+            .iter()
+            .map(TransferFunction::to_state_space)
+            .collect();
         for (g, ss) in plant.iter().zip(&ps) {
             if ss.d[(0, 0)] != 0.0 {
-                return Err(LtiError::Improper { num_degree: g.num.len() - 1, den_degree: g.order() });
+                return Err(LtiError::Improper {
+                    num_degree: g.num.len() - 1,
+                    den_degree: g.order(),
+                });
             }
         }
         // State layout: agent-major, then channel, then [plant states, controller states].
-        let per_ch: Vec<usize> = (0..CHANNELS).map(|c| ps[c].n_states() + cs[c].n_states()).collect();
+        let per_ch: Vec<usize> = (0..CHANNELS)
+            .map(|c| ps[c].n_states() + cs[c].n_states())
+            .collect();
         let per_agent: usize = per_ch.iter().sum();
         let nx = n * per_agent;
         let (r0, v0, h0) = (nx, nx + CHANNELS, nx + 2 * CHANNELS);

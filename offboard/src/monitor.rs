@@ -17,8 +17,8 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use proto::{
-    ActuatorOutputs, ControllerKind, Encoder, FlightMode, Frame, FrameHeader, FrameParser, LandedState, Outbound,
-    StatusText, StatusTextAssembler, TelemetryMsg,
+    ActuatorOutputs, ControllerKind, Encoder, FlightMode, Frame, FrameHeader, FrameParser,
+    LandedState, Outbound, StatusText, StatusTextAssembler, TelemetryMsg,
 };
 
 use crate::fleet::Endpoint;
@@ -151,7 +151,11 @@ impl VehicleRow {
         if dt >= RATE_WINDOW_S {
             self.rate_hz = self.win_rx as f64 / dt;
             let seen = self.win_rx + self.win_lost;
-            self.loss = if seen == 0 { 0.0 } else { self.win_lost as f64 / seen as f64 };
+            self.loss = if seen == 0 {
+                0.0
+            } else {
+                self.win_lost as f64 / seen as f64
+            };
             self.win_start_s = now_s;
             self.win_rx = 0;
             self.win_lost = 0;
@@ -174,10 +178,21 @@ impl VehicleRow {
             TelemetryMsg::Attitude(a) => self.euler = Some(a.euler),
             TelemetryMsg::ActuatorOutputs(a) => self.actuators = Some(a),
             TelemetryMsg::PositionTarget { target, .. } => self.target_p_n = target.position,
-            TelemetryMsg::SysStatus(s) if s.battery_remaining_pct >= 0 => self.battery_pct = Some(s.battery_remaining_pct),
-            TelemetryMsg::BatteryStatus(b) if b.remaining_pct >= 0 => self.battery_pct = Some(b.remaining_pct),
-            TelemetryMsg::StatusText { text, id, chunk_seq } => {
-                if let Some(t) = self.assembler.push((self.key.sysid, 1), text, id, chunk_seq) {
+            TelemetryMsg::SysStatus(s) if s.battery_remaining_pct >= 0 => {
+                self.battery_pct = Some(s.battery_remaining_pct)
+            }
+            TelemetryMsg::BatteryStatus(b) if b.remaining_pct >= 0 => {
+                self.battery_pct = Some(b.remaining_pct)
+            }
+            TelemetryMsg::StatusText {
+                text,
+                id,
+                chunk_seq,
+            } => {
+                if let Some(t) = self
+                    .assembler
+                    .push((self.key.sysid, 1), text, id, chunk_seq)
+                {
                     if self.texts.len() >= TEXTS_KEEP {
                         self.texts.pop_front();
                     }
@@ -198,7 +213,9 @@ impl std::fmt::Display for ModeName {
         match self {
             ModeName(Some(m), _, _) => f.pad(m.name()),
             ModeName(None, _, false) => f.pad("-"),
-            ModeName(None, cm, true) => f.pad(&format!("M{}.{}", (cm >> 16) & 0xFF, (cm >> 24) & 0xFF)),
+            ModeName(None, cm, true) => {
+                f.pad(&format!("M{}.{}", (cm >> 16) & 0xFF, (cm >> 24) & 0xFF))
+            }
         }
     }
 }
@@ -314,13 +331,21 @@ impl MonitorModel {
 
     /// Feed one frame's header and its translation (`None` for a message not modelled; it
     /// still counts for rate and loss).
-    pub fn on_message(&mut self, peer: SocketAddr, header: &FrameHeader, msg: Option<TelemetryMsg>, now_s: f64) {
-        let key = VehicleKey { peer, sysid: header.sysid };
+    pub fn on_message(
+        &mut self,
+        peer: SocketAddr,
+        header: &FrameHeader,
+        msg: Option<TelemetryMsg>,
+        now_s: f64,
+    ) {
+        let key = VehicleKey {
+            peer,
+            sysid: header.sysid,
+        };
         let i = match self.index.get(&key) {
             Some(&i) => i,
             None => {
-                let vehicle_hb =
-                    matches!(&msg, Some(TelemetryMsg::Heartbeat(hb)) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
+                let vehicle_hb = matches!(&msg, Some(TelemetryMsg::Heartbeat(hb)) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
                 if !vehicle_hb {
                     return;
                 }
@@ -337,7 +362,11 @@ impl MonitorModel {
         row.last_rx_s = now_s;
         row.count_seq(header.seq);
         if let Some(m) = msg {
-            if row.plausibility.check(&Plausibility::default(), &m, now_s).is_ok() {
+            if row
+                .plausibility
+                .check(&Plausibility::default(), &m, now_s)
+                .is_ok()
+            {
                 row.apply(m);
             }
         }
@@ -366,7 +395,10 @@ impl MonitorModel {
         for r in &self.rows {
             s.stale += usize::from(r.stale(now_s));
             s.armed += usize::from(r.armed);
-            let m = r.mode.and_then(|m| FlightMode::ALL.iter().position(|&x| x == m)).unwrap_or(OTHER_MODE);
+            let m = r
+                .mode
+                .and_then(|m| FlightMode::ALL.iter().position(|&x| x == m))
+                .unwrap_or(OTHER_MODE);
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
             s.dropped += r.plausibility.drops.total();
@@ -412,8 +444,21 @@ impl MonitorModel {
 // Text rendering (shared by the plain mode and the TUI's cells).
 
 /// Column headers of the table (plain and TUI).
-pub const COLUMNS: [&str; 13] =
-    ["LINK", "SYS", "MODE", "ARM", "LAND", "X", "Y", "Z", "RPY deg", "MOTORS rad/s", "TILT deg", "ERR m", "RATE LOSS"];
+pub const COLUMNS: [&str; 13] = [
+    "LINK",
+    "SYS",
+    "MODE",
+    "ARM",
+    "LAND",
+    "X",
+    "Y",
+    "Z",
+    "RPY deg",
+    "MOTORS rad/s",
+    "TILT deg",
+    "ERR m",
+    "RATE LOSS",
+];
 
 fn landed_name(l: LandedState) -> &'static str {
     match l {
@@ -434,7 +479,15 @@ pub fn cell(row: &VehicleRow, c: usize, now_s: f64, out: &mut String) {
         1 => write!(out, "{}", row.key.sysid),
         2 => write!(out, "{}", row.mode_name()),
         3 => write!(out, "{}", if row.armed { "ARMED" } else { "disarm" }),
-        4 => write!(out, "{}", if row.stale(now_s) { "STALE" } else { landed_name(row.landed) }),
+        4 => write!(
+            out,
+            "{}",
+            if row.stale(now_s) {
+                "STALE"
+            } else {
+                landed_name(row.landed)
+            }
+        ),
         5..=7 => match row.p_n {
             Some(p) => write!(out, "{:.2}", p[c - 5]),
             None => write!(out, "-"),
@@ -448,7 +501,13 @@ pub fn cell(row: &VehicleRow, c: usize, now_s: f64, out: &mut String) {
             None => write!(out, "-"),
         },
         10 => match &row.actuators {
-            Some(a) => write!(out, "{:.1},{:.1},{:.1}", deg(a.alpha[0]), deg(a.alpha[1]), deg(a.alpha[2])),
+            Some(a) => write!(
+                out,
+                "{:.1},{:.1},{:.1}",
+                deg(a.alpha[0]),
+                deg(a.alpha[1]),
+                deg(a.alpha[2])
+            ),
             None => write!(out, "-"),
         },
         11 => match row.setpoint_error() {
@@ -466,7 +525,11 @@ const WIDTHS: [usize; 13] = [6, 4, 9, 7, 8, 8, 8, 8, 17, 14, 16, 7, 12];
 /// The fleet line: count, armed, modes, mean/max setpoint error; the runner publishes no
 /// formation error on the wire, so the line says the error shown is the setpoint error.
 pub fn fleet_line(s: &FleetSummary, out: &mut String) {
-    let _ = write!(out, "fleet: {} vehicles ({} stale), {} armed, modes:", s.vehicles, s.stale, s.armed);
+    let _ = write!(
+        out,
+        "fleet: {} vehicles ({} stale), {} armed, modes:",
+        s.vehicles, s.stale, s.armed
+    );
     for (k, m) in FlightMode::ALL.iter().enumerate() {
         if s.modes[k] > 0 {
             let _ = write!(out, " {}={}", m.name(), s.modes[k]);
@@ -538,7 +601,13 @@ fn lock(m: &Mutex<MonitorModel>) -> MutexGuard<'_, MonitorModel> {
 
 /// The receive thread: parse datagrams into the shared model; in udpout mode send a 1 Hz GCS
 /// heartbeat to the remote so the vehicle learns this peer.
-fn receive_loop(sock: UdpSocket, remote: Option<SocketAddr>, model: Arc<Mutex<MonitorModel>>, start: Instant, stop: Arc<AtomicBool>) {
+fn receive_loop(
+    sock: UdpSocket,
+    remote: Option<SocketAddr>,
+    model: Arc<Mutex<MonitorModel>>,
+    start: Instant,
+    stop: Arc<AtomicBool>,
+) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut parser = FrameParser::new();
     let mut frames = Vec::new();
@@ -556,7 +625,14 @@ fn receive_loop(sock: UdpSocket, remote: Option<SocketAddr>, model: Arc<Mutex<Mo
         }
         let (n, peer) = match sock.recv_from(&mut buf) {
             Ok(x) => x,
-            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => continue,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                continue
+            }
             // ICMP port-unreachable after a send in udpout mode: keep listening.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
             Err(_) => break,
@@ -600,7 +676,9 @@ pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
     let start = Instant::now();
     let rx = {
         let (model, stop) = (model.clone(), stop.clone());
-        std::thread::Builder::new().name("monitor-rx".into()).spawn(move || receive_loop(sock, remote, model, start, stop))?
+        std::thread::Builder::new()
+            .name("monitor-rx".into())
+            .spawn(move || receive_loop(sock, remote, model, start, stop))?
     };
     let result = if let Some(secs) = opts.once {
         std::thread::sleep(Duration::from_secs_f64(secs));
@@ -613,7 +691,10 @@ pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
         render_plain(&m, &order, now_s, &mut out);
         print!("{out}");
         if m.is_empty() {
-            eprintln!("offboard monitor: no vehicle heard on {} in {secs} s", opts.listen);
+            eprintln!(
+                "offboard monitor: no vehicle heard on {} in {secs} s",
+                opts.listen
+            );
             Ok(ExitCode::from(1))
         } else {
             Ok(ExitCode::SUCCESS)
@@ -633,7 +714,12 @@ pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
             }
             use std::io::Write as _;
             let mut so = std::io::stdout().lock();
-            if so.write_all(out.as_bytes()).and_then(|_| so.write_all(b"\n")).and_then(|_| so.flush()).is_err() {
+            if so
+                .write_all(out.as_bytes())
+                .and_then(|_| so.write_all(b"\n"))
+                .and_then(|_| so.flush())
+                .is_err()
+            {
                 break Ok(ExitCode::SUCCESS);
             }
         }
@@ -670,9 +756,21 @@ mod tui {
         cells: Vec<String>,
     }
 
-    pub(super) fn run(model: &Mutex<MonitorModel>, start: Instant, sort: SortColumn, listen: &str) -> anyhow::Result<()> {
+    pub(super) fn run(
+        model: &Mutex<MonitorModel>,
+        start: Instant,
+        sort: SortColumn,
+        listen: &str,
+    ) -> anyhow::Result<()> {
         let mut term = ratatui::try_init()?;
-        let mut ui = Ui { sort, order: Vec::new(), selected: None, focus: false, offset: 0, cells: vec![String::new(); COLUMNS.len()] };
+        let mut ui = Ui {
+            sort,
+            order: Vec::new(),
+            selected: None,
+            focus: false,
+            offset: 0,
+            cells: vec![String::new(); COLUMNS.len()],
+        };
         let res = (|| -> anyhow::Result<()> {
             loop {
                 let now_s = start.elapsed().as_secs_f64();
@@ -694,7 +792,9 @@ mod tui {
                         if k.kind != KeyEventKind::Press {
                             continue;
                         }
-                        let pos = ui.selected.and_then(|s| ui.order.iter().position(|&i| i == s));
+                        let pos = ui
+                            .selected
+                            .and_then(|s| ui.order.iter().position(|&i| i == s));
                         match k.code {
                             KeyCode::Char('q') => return Ok(()),
                             KeyCode::Char('s') => ui.sort = ui.sort.next(),
@@ -732,14 +832,26 @@ mod tui {
     }
 
     fn draw(f: &mut TuiFrame<'_>, m: &MonitorModel, ui: &mut Ui, now_s: f64, listen: &str) {
-        let [top, body, help] = Layout::vertical([Constraint::Length(2), Constraint::Min(3), Constraint::Length(1)]).areas(f.area());
+        let [top, body, help] = Layout::vertical([
+            Constraint::Length(2),
+            Constraint::Min(3),
+            Constraint::Length(1),
+        ])
+        .areas(f.area());
         let mut line = String::new();
         fleet_line(&m.summary(now_s), &mut line);
         if m.overflow > 0 {
-            let _ = write!(line, " [{} frames from vehicles beyond {MAX_VEHICLES} ignored]", m.overflow);
+            let _ = write!(
+                line,
+                " [{} frames from vehicles beyond {MAX_VEHICLES} ignored]",
+                m.overflow
+            );
         }
         let title = format!("tiltswarm monitor on {listen}  sort: {}", ui.sort.name());
-        f.render_widget(Paragraph::new(vec![Line::from(title), Line::from(line)]), top);
+        f.render_widget(
+            Paragraph::new(vec![Line::from(title), Line::from(line)]),
+            top,
+        );
         if ui.focus {
             if let Some(r) = ui.selected.and_then(|i| m.rows().get(i)) {
                 detail(f, body, r, now_s);
@@ -747,14 +859,24 @@ mod tui {
         } else {
             table(f, body, m, ui, now_s);
         }
-        let keys = if ui.focus { "Esc back  q quit" } else { "q quit  s sort  up/down select  PgUp/PgDn  Enter detail" };
-        f.render_widget(Paragraph::new(keys).style(Style::default().add_modifier(Modifier::DIM)), help);
+        let keys = if ui.focus {
+            "Esc back  q quit"
+        } else {
+            "q quit  s sort  up/down select  PgUp/PgDn  Enter detail"
+        };
+        f.render_widget(
+            Paragraph::new(keys).style(Style::default().add_modifier(Modifier::DIM)),
+            help,
+        );
     }
 
     fn table(f: &mut TuiFrame<'_>, area: Rect, m: &MonitorModel, ui: &mut Ui, now_s: f64) {
         // Rows that fit: area minus border (2) and header (1).
         let visible = usize::from(area.height).saturating_sub(3).max(1);
-        let pos = ui.selected.and_then(|s| ui.order.iter().position(|&i| i == s)).unwrap_or(0);
+        let pos = ui
+            .selected
+            .and_then(|s| ui.order.iter().position(|&i| i == s))
+            .unwrap_or(0);
         if pos < ui.offset {
             ui.offset = pos;
         } else if pos >= ui.offset + visible {
@@ -779,10 +901,22 @@ mod tui {
             };
             Row::new(cells).style(style)
         });
-        let widths = WIDTHS.iter().map(|&w| Constraint::Length(w as u16)).chain(std::iter::once(Constraint::Min(10)));
-        let header = Row::new(COLUMNS.iter().copied().chain(std::iter::once("LAST TEXT"))).style(Style::default().add_modifier(Modifier::BOLD));
-        let title = format!(" vehicles {}-{} of {} ", if end > 0 { ui.offset + 1 } else { 0 }, end, ui.order.len());
-        let t = Table::new(rows, widths).header(header).column_spacing(1).block(Block::default().borders(Borders::ALL).title(title));
+        let widths = WIDTHS
+            .iter()
+            .map(|&w| Constraint::Length(w as u16))
+            .chain(std::iter::once(Constraint::Min(10)));
+        let header = Row::new(COLUMNS.iter().copied().chain(std::iter::once("LAST TEXT")))
+            .style(Style::default().add_modifier(Modifier::BOLD));
+        let title = format!(
+            " vehicles {}-{} of {} ",
+            if end > 0 { ui.offset + 1 } else { 0 },
+            end,
+            ui.order.len()
+        );
+        let t = Table::new(rows, widths)
+            .header(header)
+            .column_spacing(1)
+            .block(Block::default().borders(Borders::ALL).title(title));
         f.render_widget(t, area);
     }
 
@@ -790,38 +924,107 @@ mod tui {
         let mut lines: Vec<Line> = Vec::new();
         let mut s = String::new();
         let push = |lines: &mut Vec<Line>, s: String| lines.push(Line::from(s));
-        push(&mut lines, format!("sysid {}  link {}  seen for {:.0} s, last frame {:.1} s ago", r.key.sysid, r.key.peer, now_s - r.first_seen_s, now_s - r.last_rx_s));
-        push(&mut lines, format!("mode {}  {}  landed {}  battery {}", r.mode_name(), if r.armed { "ARMED" } else { "disarmed" }, landed_name(r.landed), r.battery_pct.map_or("-".to_string(), |b| format!("{b}%"))));
+        push(
+            &mut lines,
+            format!(
+                "sysid {}  link {}  seen for {:.0} s, last frame {:.1} s ago",
+                r.key.sysid,
+                r.key.peer,
+                now_s - r.first_seen_s,
+                now_s - r.last_rx_s
+            ),
+        );
+        push(
+            &mut lines,
+            format!(
+                "mode {}  {}  landed {}  battery {}",
+                r.mode_name(),
+                if r.armed { "ARMED" } else { "disarmed" },
+                landed_name(r.landed),
+                r.battery_pct.map_or("-".to_string(), |b| format!("{b}%"))
+            ),
+        );
         if let Some(p) = r.p_n {
-            push(&mut lines, format!("position NED  x {:.3}  y {:.3}  z {:.3} m   velocity {:.2} {:.2} {:.2} m/s", p[0], p[1], p[2], r.v_n[0], r.v_n[1], r.v_n[2]));
+            push(
+                &mut lines,
+                format!(
+                    "position NED  x {:.3}  y {:.3}  z {:.3} m   velocity {:.2} {:.2} {:.2} m/s",
+                    p[0], p[1], p[2], r.v_n[0], r.v_n[1], r.v_n[2]
+                ),
+            );
         }
         if let Some(t) = r.target_p_n {
-            push(&mut lines, format!("setpoint NED  x {:.3}  y {:.3}  z {:.3} m   error {}", t[0], t[1], t[2], r.setpoint_error().map_or("-".to_string(), |e| format!("{e:.3} m"))));
+            push(
+                &mut lines,
+                format!(
+                    "setpoint NED  x {:.3}  y {:.3}  z {:.3} m   error {}",
+                    t[0],
+                    t[1],
+                    t[2],
+                    r.setpoint_error()
+                        .map_or("-".to_string(), |e| format!("{e:.3} m"))
+                ),
+            );
         }
         if let Some(e) = r.euler {
-            push(&mut lines, format!("attitude  roll {:.2}  pitch {:.2}  yaw {:.2} deg", e[0].to_degrees(), e[1].to_degrees(), e[2].to_degrees()));
+            push(
+                &mut lines,
+                format!(
+                    "attitude  roll {:.2}  pitch {:.2}  yaw {:.2} deg",
+                    e[0].to_degrees(),
+                    e[1].to_degrees(),
+                    e[2].to_degrees()
+                ),
+            );
         }
         if let Some(a) = &r.actuators {
-            push(&mut lines, format!("motors  {:.1} {:.1} {:.1} rad/s   tilts {:.2} {:.2} {:.2} deg", a.omega[0], a.omega[1], a.omega[2], a.alpha[0].to_degrees(), a.alpha[1].to_degrees(), a.alpha[2].to_degrees()));
+            push(
+                &mut lines,
+                format!(
+                    "motors  {:.1} {:.1} {:.1} rad/s   tilts {:.2} {:.2} {:.2} deg",
+                    a.omega[0],
+                    a.omega[1],
+                    a.omega[2],
+                    a.alpha[0].to_degrees(),
+                    a.alpha[1].to_degrees(),
+                    a.alpha[2].to_degrees()
+                ),
+            );
         }
         cell(r, 12, now_s, &mut s);
-        push(&mut lines, format!("link  {s}   frames {}  lost {}", r.rx_total, r.lost_total));
+        push(
+            &mut lines,
+            format!("link  {s}   frames {}  lost {}", r.rx_total, r.lost_total),
+        );
         push(&mut lines, "last STATUSTEXTs:".to_string());
         for t in &r.texts {
             push(&mut lines, format!("  [{:?}] {}", t.severity, t.text));
         }
         let title = format!(" vehicle {} ({}) ", r.key.sysid, r.key.peer);
-        f.render_widget(Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title)), area);
+        f.render_widget(
+            Paragraph::new(lines).block(Block::default().borders(Borders::ALL).title(title)),
+            area,
+        );
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::{HeartbeatInfo, LocalPosition, PositionTarget, Severity, SystemStatus, WireVersion};
+    use proto::{
+        HeartbeatInfo, LocalPosition, PositionTarget, Severity, SystemStatus, WireVersion,
+    };
 
     fn hdr(sysid: u8, seq: u8) -> FrameHeader {
-        FrameHeader { version: WireVersion::V2, seq, sysid, compid: 1, msg_id: 0, incompat_flags: 0, compat_flags: 0 }
+        FrameHeader {
+            version: WireVersion::V2,
+            seq,
+            sysid,
+            compid: 1,
+            msg_id: 0,
+            incompat_flags: 0,
+            compat_flags: 0,
+        }
     }
 
     fn hb(mode: FlightMode, armed: bool, autopilot: u8) -> TelemetryMsg {
@@ -837,7 +1040,11 @@ mod tests {
     }
 
     fn pos(p: [f64; 3]) -> TelemetryMsg {
-        TelemetryMsg::LocalPosition(LocalPosition { time_boot_ms: 0, p_n: p, v_n: [0.0; 3] })
+        TelemetryMsg::LocalPosition(LocalPosition {
+            time_boot_ms: 0,
+            p_n: p,
+            v_n: [0.0; 3],
+        })
     }
 
     fn addr(port: u16) -> SocketAddr {
@@ -847,15 +1054,40 @@ mod tests {
     #[test]
     fn same_sysid_on_two_links_are_two_vehicles_and_gcs_is_none() {
         let mut m = MonitorModel::new();
-        m.on_message(addr(18570), &hdr(1, 0), Some(hb(FlightMode::Posctl, false, 12)), 0.0);
+        m.on_message(
+            addr(18570),
+            &hdr(1, 0),
+            Some(hb(FlightMode::Posctl, false, 12)),
+            0.0,
+        );
         // Vehicle 255 of a large fleet wraps to sysid 1 again, from its own port.
-        m.on_message(addr(18824), &hdr(1, 0), Some(hb(FlightMode::Offboard, true, 12)), 0.0);
+        m.on_message(
+            addr(18824),
+            &hdr(1, 0),
+            Some(hb(FlightMode::Offboard, true, 12)),
+            0.0,
+        );
         // A GCS heartbeat (autopilot INVALID) is not a vehicle; telemetry before a heartbeat neither.
-        m.on_message(addr(40000), &hdr(255, 0), Some(hb(FlightMode::Posctl, false, proto::MAV_AUTOPILOT_INVALID)), 0.0);
+        m.on_message(
+            addr(40000),
+            &hdr(255, 0),
+            Some(hb(FlightMode::Posctl, false, proto::MAV_AUTOPILOT_INVALID)),
+            0.0,
+        );
         m.on_message(addr(40001), &hdr(7, 0), Some(pos([1.0, 2.0, 3.0])), 0.0);
         assert_eq!(m.len(), 2);
-        let a = m.get(&VehicleKey { peer: addr(18570), sysid: 1 }).unwrap();
-        let b = m.get(&VehicleKey { peer: addr(18824), sysid: 1 }).unwrap();
+        let a = m
+            .get(&VehicleKey {
+                peer: addr(18570),
+                sysid: 1,
+            })
+            .unwrap();
+        let b = m
+            .get(&VehicleKey {
+                peer: addr(18824),
+                sysid: 1,
+            })
+            .unwrap();
         assert_eq!((a.mode, a.armed), (Some(FlightMode::Posctl), false));
         assert_eq!((b.mode, b.armed), (Some(FlightMode::Offboard), true));
     }
@@ -867,13 +1099,23 @@ mod tests {
         for round in 0..3u8 {
             for i in 0..500u16 {
                 let (p, s) = (addr(18570 + i), (i % 254) as u8 + 1);
-                m.on_message(p, &hdr(s, round), Some(hb(FlightMode::Posctl, i % 2 == 0, 12)), 0.0);
+                m.on_message(
+                    p,
+                    &hdr(s, round),
+                    Some(hb(FlightMode::Posctl, i % 2 == 0, 12)),
+                    0.0,
+                );
                 m.on_message(p, &hdr(s, round), Some(pos([f64::from(i), 0.0, 0.0])), 0.0);
             }
         }
         assert_eq!(m.len(), 500);
         for i in [0u16, 253, 254, 499] {
-            let r = m.get(&VehicleKey { peer: addr(18570 + i), sysid: (i % 254) as u8 + 1 }).unwrap();
+            let r = m
+                .get(&VehicleKey {
+                    peer: addr(18570 + i),
+                    sysid: (i % 254) as u8 + 1,
+                })
+                .unwrap();
             assert_eq!(r.p_n, Some([f64::from(i), 0.0, 0.0]));
         }
         assert_eq!(m.summary(0.0).armed, 250);
@@ -890,7 +1132,10 @@ mod tests {
     fn vehicle_table_is_bounded() {
         let mut m = MonitorModel::new();
         for i in 0..(MAX_VEHICLES + 10) {
-            let p = SocketAddr::from(([127, 0, (i >> 16) as u8, (i >> 8) as u8], (i & 0xFF) as u16 + 1));
+            let p = SocketAddr::from((
+                [127, 0, (i >> 16) as u8, (i >> 8) as u8],
+                (i & 0xFF) as u16 + 1,
+            ));
             m.on_message(p, &hdr(1, 0), Some(hb(FlightMode::Posctl, false, 12)), 0.0);
         }
         assert_eq!((m.len(), m.overflow), (MAX_VEHICLES, 10));
@@ -902,13 +1147,40 @@ mod tests {
         let p = addr(18570);
         m.on_message(p, &hdr(1, 0), Some(hb(FlightMode::Offboard, true, 12)), 0.0);
         m.on_message(p, &hdr(1, 1), Some(pos([1.0, 2.0, -2.0])), 0.0);
-        let target = PositionTarget { position: Some([4.0, 6.0, -2.0]), ..PositionTarget::default() };
-        m.on_message(p, &hdr(1, 2), Some(TelemetryMsg::PositionTarget { time_boot_ms: 0, frame: proto::SetpointFrame::LocalNed, target }), 0.0);
+        let target = PositionTarget {
+            position: Some([4.0, 6.0, -2.0]),
+            ..PositionTarget::default()
+        };
+        m.on_message(
+            p,
+            &hdr(1, 2),
+            Some(TelemetryMsg::PositionTarget {
+                time_boot_ms: 0,
+                frame: proto::SetpointFrame::LocalNed,
+                target,
+            }),
+            0.0,
+        );
         let r = &m.rows()[0];
-        assert!((r.setpoint_error().unwrap() - 5.0).abs() < 1e-12, "3-4-5 triangle");
+        assert!(
+            (r.setpoint_error().unwrap() - 5.0).abs() < 1e-12,
+            "3-4-5 triangle"
+        );
         // A velocity-only target has no position: no error, not a stale one.
-        let vel = PositionTarget { velocity: Some([1.0, 0.0, 0.0]), ..PositionTarget::default() };
-        m.on_message(p, &hdr(1, 3), Some(TelemetryMsg::PositionTarget { time_boot_ms: 0, frame: proto::SetpointFrame::LocalNed, target: vel }), 0.0);
+        let vel = PositionTarget {
+            velocity: Some([1.0, 0.0, 0.0]),
+            ..PositionTarget::default()
+        };
+        m.on_message(
+            p,
+            &hdr(1, 3),
+            Some(TelemetryMsg::PositionTarget {
+                time_boot_ms: 0,
+                frame: proto::SetpointFrame::LocalNed,
+                target: vel,
+            }),
+            0.0,
+        );
         assert_eq!(m.rows()[0].setpoint_error(), None);
     }
 
@@ -916,9 +1188,17 @@ mod tests {
     fn rate_and_loss_from_sequence_gaps() {
         let mut m = MonitorModel::new();
         let p = addr(18570);
-        m.on_message(p, &hdr(1, 250), Some(hb(FlightMode::Posctl, false, 12)), 0.0);
+        m.on_message(
+            p,
+            &hdr(1, 250),
+            Some(hb(FlightMode::Posctl, false, 12)),
+            0.0,
+        );
         // 250 -> 251..=255, 0..=9 with 3, 4, 5 missing (wrap-around included): 12 received, 3 lost.
-        let mut seqs: Vec<u8> = (251..=255).chain(0..=9).filter(|s| !(3..=5).contains(s)).collect();
+        let mut seqs: Vec<u8> = (251..=255)
+            .chain(0..=9)
+            .filter(|s| !(3..=5).contains(s))
+            .collect();
         let n = seqs.len();
         for (k, s) in seqs.drain(..).enumerate() {
             m.on_message(p, &hdr(1, s), None, 0.9 * (k + 1) as f64 / n as f64);
@@ -940,22 +1220,53 @@ mod tests {
     #[test]
     fn summary_sort_and_plain_table() {
         let mut m = MonitorModel::new();
-        for (k, (mode, armed, z)) in
-            [(FlightMode::Posctl, false, 0.0), (FlightMode::Offboard, true, -3.0), (FlightMode::Offboard, true, -1.0)].into_iter().enumerate()
+        for (k, (mode, armed, z)) in [
+            (FlightMode::Posctl, false, 0.0),
+            (FlightMode::Offboard, true, -3.0),
+            (FlightMode::Offboard, true, -1.0),
+        ]
+        .into_iter()
+        .enumerate()
         {
             let p = addr(18570 + k as u16);
             let s = k as u8 + 1;
             m.on_message(p, &hdr(s, 0), Some(hb(mode, armed, 12)), 0.0);
             m.on_message(p, &hdr(s, 1), Some(pos([k as f64, 0.0, z])), 0.0);
-            let target = PositionTarget { position: Some([k as f64, 0.0, z - 1.0 - k as f64]), ..PositionTarget::default() };
-            m.on_message(p, &hdr(s, 2), Some(TelemetryMsg::PositionTarget { time_boot_ms: 0, frame: proto::SetpointFrame::LocalNed, target }), 0.0);
+            let target = PositionTarget {
+                position: Some([k as f64, 0.0, z - 1.0 - k as f64]),
+                ..PositionTarget::default()
+            };
+            m.on_message(
+                p,
+                &hdr(s, 2),
+                Some(TelemetryMsg::PositionTarget {
+                    time_boot_ms: 0,
+                    frame: proto::SetpointFrame::LocalNed,
+                    target,
+                }),
+                0.0,
+            );
         }
-        m.on_message(addr(18571), &hdr(2, 3), Some(TelemetryMsg::StatusText { text: StatusText { severity: Severity::Info, text: "hello".into() }, id: 0, chunk_seq: 0 }), 0.0);
+        m.on_message(
+            addr(18571),
+            &hdr(2, 3),
+            Some(TelemetryMsg::StatusText {
+                text: StatusText {
+                    severity: Severity::Info,
+                    text: "hello".into(),
+                },
+                id: 0,
+                chunk_seq: 0,
+            }),
+            0.0,
+        );
         let s = m.summary(0.5);
         assert_eq!((s.vehicles, s.armed, s.stale), (3, 2, 0));
         assert_eq!(s.modes[0], 1);
         assert_eq!(s.modes[1], 2);
-        assert!((s.mean_err.unwrap() - 2.0).abs() < 1e-12 && (s.max_err.unwrap() - 3.0).abs() < 1e-12);
+        assert!(
+            (s.mean_err.unwrap() - 2.0).abs() < 1e-12 && (s.max_err.unwrap() - 3.0).abs() < 1e-12
+        );
         let mut order = Vec::new();
         m.sorted(SortColumn::Alt, &mut order);
         assert_eq!(order, [1, 2, 0]);
@@ -968,8 +1279,16 @@ mod tests {
         assert_eq!(lines.len(), 5);
         assert!(lines[0].starts_with("LINK"));
         let f: Vec<&str> = lines[2].split_whitespace().collect();
-        assert_eq!(&f[..8], ["18571", "2", "OFFBOARD", "ARMED", "-", "1.00", "0.00", "-3.00"]);
+        assert_eq!(
+            &f[..8],
+            ["18571", "2", "OFFBOARD", "ARMED", "-", "1.00", "0.00", "-3.00"]
+        );
         assert!(lines[2].ends_with("hello"));
-        assert!(lines[4].starts_with("fleet: 3 vehicles (0 stale), 2 armed, modes: POSCTL=1 OFFBOARD=2"), "{}", lines[4]);
+        assert!(
+            lines[4]
+                .starts_with("fleet: 3 vehicles (0 stale), 2 armed, modes: POSCTL=1 OFFBOARD=2"),
+            "{}",
+            lines[4]
+        );
     }
 }

@@ -38,7 +38,10 @@ pub struct Plausibility {
 
 impl Default for Plausibility {
     fn default() -> Plausibility {
-        Plausibility { fence_m: DEFAULT_FENCE_M, max_speed_mps: DEFAULT_MAX_SPEED_MPS }
+        Plausibility {
+            fence_m: DEFAULT_FENCE_M,
+            max_speed_mps: DEFAULT_MAX_SPEED_MPS,
+        }
     }
 }
 
@@ -107,7 +110,12 @@ impl PlausibilityState {
     ///
     /// # Errors
     /// The reason the frame is not plausible.
-    pub fn check(&mut self, limits: &Plausibility, msg: &TelemetryMsg, now_s: f64) -> Result<(), Implausible> {
+    pub fn check(
+        &mut self,
+        limits: &Plausibility,
+        msg: &TelemetryMsg,
+        now_s: f64,
+    ) -> Result<(), Implausible> {
         let r = self.judge(limits, msg, now_s);
         if let Err(why) = r {
             self.drops.count(why);
@@ -115,7 +123,12 @@ impl PlausibilityState {
         r
     }
 
-    fn judge(&mut self, limits: &Plausibility, msg: &TelemetryMsg, now_s: f64) -> Result<(), Implausible> {
+    fn judge(
+        &mut self,
+        limits: &Plausibility,
+        msg: &TelemetryMsg,
+        now_s: f64,
+    ) -> Result<(), Implausible> {
         use TelemetryMsg as T;
         let rates_ok = |w: &[f64; 3]| w.iter().all(|w| w.abs() <= MAX_BODY_RATE);
         let (finite_ok, in_range) = match msg {
@@ -123,14 +136,23 @@ impl PlausibilityState {
             // Euler angles of a rotation are within pi.
             T::Attitude(a) => (
                 finite(&a.euler) && finite(&a.w_b),
-                a.euler.iter().all(|x| x.abs() <= std::f64::consts::PI + 1e-3) && rates_ok(&a.w_b),
+                a.euler
+                    .iter()
+                    .all(|x| x.abs() <= std::f64::consts::PI + 1e-3)
+                    && rates_ok(&a.w_b),
             ),
             T::AttitudeQuaternion(q) => {
                 let n = q.q_nb.iter().map(|x| x * x).sum::<f64>().sqrt();
-                (finite(&q.q_nb) && finite(&q.w_b), (n - 1.0).abs() <= 0.1 && rates_ok(&q.w_b))
+                (
+                    finite(&q.q_nb) && finite(&q.w_b),
+                    (n - 1.0).abs() <= 0.1 && rates_ok(&q.w_b),
+                )
             }
             T::HomePosition(h) => (
-                finite(&h.p_n) && h.lat_deg.is_finite() && h.lon_deg.is_finite() && h.alt_m.is_finite(),
+                finite(&h.p_n)
+                    && h.lat_deg.is_finite()
+                    && h.lon_deg.is_finite()
+                    && h.alt_m.is_finite(),
                 self.fence(limits, h.p_n).is_ok(),
             ),
             T::ActuatorOutputs(a) => (finite(&a.omega) && finite(&a.alpha), true),
@@ -143,7 +165,9 @@ impl PlausibilityState {
                 true,
             ),
             T::AttitudeTarget { target, .. } => (
-                opt_finite(target.q) && opt_finite(target.body_rates) && opt_finite(target.thrust.map(|t| [t])),
+                opt_finite(target.q)
+                    && opt_finite(target.body_rates)
+                    && opt_finite(target.thrust.map(|t| [t])),
                 true,
             ),
             _ => (true, true),
@@ -163,7 +187,13 @@ impl PlausibilityState {
         }
     }
 
-    fn position(&mut self, limits: &Plausibility, p: [f64; 3], v: [f64; 3], now_s: f64) -> Result<(), Implausible> {
+    fn position(
+        &mut self,
+        limits: &Plausibility,
+        p: [f64; 3],
+        v: [f64; 3],
+        now_s: f64,
+    ) -> Result<(), Implausible> {
         if !(finite(&p) && finite(&v)) {
             return Err(Implausible::NonFinite);
         }
@@ -194,7 +224,11 @@ mod tests {
     use proto::types::{AttitudeEuler, LocalPosition};
 
     fn pos(p: [f64; 3]) -> TelemetryMsg {
-        TelemetryMsg::LocalPosition(LocalPosition { time_boot_ms: 0, p_n: p, v_n: [0.0; 3] })
+        TelemetryMsg::LocalPosition(LocalPosition {
+            time_boot_ms: 0,
+            p_n: p,
+            v_n: [0.0; 3],
+        })
     }
 
     #[test]
@@ -202,18 +236,49 @@ mod tests {
         let l = Plausibility::default();
         let mut s = PlausibilityState::default();
         assert_eq!(s.check(&l, &pos([0.0, 0.0, -2.0]), 0.0), Ok(()));
-        assert_eq!(s.check(&l, &pos([f64::NAN, 0.0, -2.0]), 0.01), Err(Implausible::NonFinite));
-        assert_eq!(s.check(&l, &pos([0.0, f64::INFINITY, -2.0]), 0.01), Err(Implausible::NonFinite));
-        assert_eq!(s.check(&l, &pos([1e30, 0.0, -2.0]), 0.01), Err(Implausible::BeyondFence));
+        assert_eq!(
+            s.check(&l, &pos([f64::NAN, 0.0, -2.0]), 0.01),
+            Err(Implausible::NonFinite)
+        );
+        assert_eq!(
+            s.check(&l, &pos([0.0, f64::INFINITY, -2.0]), 0.01),
+            Err(Implausible::NonFinite)
+        );
+        assert_eq!(
+            s.check(&l, &pos([1e30, 0.0, -2.0]), 0.01),
+            Err(Implausible::BeyondFence)
+        );
         // The fence boundary: exactly at it passes the fence (then is a jump), just past it not.
-        assert_eq!(s.check(&l, &pos([DEFAULT_FENCE_M * (1.0 + 1e-12), 0.0, 0.0]), 0.01), Err(Implausible::BeyondFence));
-        assert_eq!(s.check(&l, &pos([DEFAULT_FENCE_M, 0.0, 0.0]), 0.01), Err(Implausible::Jump));
+        assert_eq!(
+            s.check(&l, &pos([DEFAULT_FENCE_M * (1.0 + 1e-12), 0.0, 0.0]), 0.01),
+            Err(Implausible::BeyondFence)
+        );
+        assert_eq!(
+            s.check(&l, &pos([DEFAULT_FENCE_M, 0.0, 0.0]), 0.01),
+            Err(Implausible::Jump)
+        );
         // 50 m/s for 0.1 s + 2 m margin = 7 m: 6.9 m passes, 7.1 m is a jump.
-        assert_eq!(s.check(&l, &pos([7.1, 0.0, -2.0]), 0.1), Err(Implausible::Jump));
+        assert_eq!(
+            s.check(&l, &pos([7.1, 0.0, -2.0]), 0.1),
+            Err(Implausible::Jump)
+        );
         assert_eq!(s.check(&l, &pos([6.9, 0.0, -2.0]), 0.1), Ok(()));
-        let att = TelemetryMsg::Attitude(AttitudeEuler { time_boot_ms: 0, euler: [0.0, f64::NAN, 0.0], w_b: [0.0; 3] });
+        let att = TelemetryMsg::Attitude(AttitudeEuler {
+            time_boot_ms: 0,
+            euler: [0.0, f64::NAN, 0.0],
+            w_b: [0.0; 3],
+        });
         assert_eq!(s.check(&l, &att, 0.2), Err(Implausible::NonFinite));
-        assert_eq!(s.drops, TelemetryDrops { non_finite: 3, beyond_fence: 2, jump: 2, signing: 0, resyncs: 0 });
+        assert_eq!(
+            s.drops,
+            TelemetryDrops {
+                non_finite: 3,
+                beyond_fence: 2,
+                jump: 2,
+                signing: 0,
+                resyncs: 0
+            }
+        );
     }
 
     #[test]
@@ -222,10 +287,16 @@ mod tests {
         let mut s = PlausibilityState::default();
         assert!(s.check(&l, &pos([0.0; 3]), 0.0).is_ok());
         for k in 1..50 {
-            assert_eq!(s.check(&l, &pos([500.0, 0.0, 0.0]), 0.001 + f64::from(k) * 0.02), Err(Implausible::Jump));
+            assert_eq!(
+                s.check(&l, &pos([500.0, 0.0, 0.0]), 0.001 + f64::from(k) * 0.02),
+                Err(Implausible::Jump)
+            );
         }
         // The first refusal was at 0.021 s: still refused just under a second later.
-        assert_eq!(s.check(&l, &pos([500.0, 0.0, 0.0]), 1.0), Err(Implausible::Jump));
+        assert_eq!(
+            s.check(&l, &pos([500.0, 0.0, 0.0]), 1.0),
+            Err(Implausible::Jump)
+        );
         assert!(s.check(&l, &pos([500.0, 0.0, 0.0]), 1.03).is_ok());
         assert_eq!((s.drops.jump, s.drops.resyncs), (50, 1));
         assert!(s.check(&l, &pos([500.1, 0.0, 0.0]), 1.05).is_ok());

@@ -119,12 +119,17 @@ fn pos_err(a: &[f64; CHANNELS], b: &[f64; CHANNELS]) -> f64 {
 
 /// Position error |p_i - (r + h_i)| of every agent at a sample.
 pub fn errors_at(scn: &Scenario, s: &Sample) -> Vec<f64> {
-    (0..s.y.len()).map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i))).collect()
+    (0..s.y.len())
+        .map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i)))
+        .collect()
 }
 
 /// The same for the agents still in the formation at that sample (lost agents excluded).
 fn alive_errors_at(scn: &Scenario, s: &Sample) -> Vec<f64> {
-    (0..s.y.len()).filter(|&i| s.alive.get(i).copied().unwrap_or(true)).map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i))).collect()
+    (0..s.y.len())
+        .filter(|&i| s.alive.get(i).copied().unwrap_or(true))
+        .map(|i| pos_err(&s.y[i], &Trace::target(scn, s, i)))
+        .collect()
 }
 
 /// Steady-state error vectors e_i = r + h_i - y_i of every agent for a phase held forever, in
@@ -170,7 +175,12 @@ pub fn steady_state_errors(scn: &Scenario, phase: usize) -> Option<Vec<[f64; CHA
 /// A NaN error counts as outside (it compares false with everything, so `e.abs() > band`
 /// would call it settled).
 fn settling(samples: &[(f64, f64)], start: f64, band: f64) -> Option<f64> {
-    match samples.iter().rposition(|&(_, e)| !matches!(e.abs().partial_cmp(&band), Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal))) {
+    match samples.iter().rposition(|&(_, e)| {
+        !matches!(
+            e.abs().partial_cmp(&band),
+            Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+        )
+    }) {
         None => Some(0.0),
         Some(k) if k + 1 == samples.len() => None,
         Some(k) => Some(samples[k + 1].0 - start),
@@ -209,7 +219,11 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
             *slot = None;
             continue;
         }
-        let e0 = series.iter().filter_map(|v| v.first()).map(|p| p.1.abs()).fold(0.0, f64::max);
+        let e0 = series
+            .iter()
+            .filter_map(|v| v.first())
+            .map(|p| p.1.abs())
+            .fold(0.0, f64::max);
         let band = (SETTLING_BAND * e0).max(scn.checks.settling_floor_m);
         if e0.is_nan() {
             *slot = None;
@@ -226,24 +240,38 @@ fn phase_summary(scn: &Scenario, trace: &Trace, k: usize) -> PhaseSummary {
             };
         }
     }
-    let settling_time_s = by_channel.iter().try_fold(0.0f64, |acc, t| t.map(|t| acc.max(t)));
+    let settling_time_s = by_channel
+        .iter()
+        .try_fold(0.0f64, |acc, t| t.map(|t| acc.max(t)));
     let window: Vec<f64> = samples
         .iter()
         .filter(|s| s.t >= p.end_s - 1.0 - 1e-9)
         .flat_map(|s| alive_errors_at(scn, s))
         .collect();
-    let rms = if window.is_empty() { f64::NAN } else { (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt() };
+    let rms = if window.is_empty() {
+        f64::NAN
+    } else {
+        (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt()
+    };
     let max = max_or_nan(&window);
-    let end = samples.last().map_or(f64::NAN, |s| max_or_nan(&alive_errors_at(scn, s)));
+    let end = samples
+        .last()
+        .map_or(f64::NAN, |s| max_or_nan(&alive_errors_at(scn, s)));
     let ess = steady_state_errors(scn, k).map(|e| {
-        e.iter().map(|ei| (ei[0] * ei[0] + ei[1] * ei[1] + ei[2] * ei[2]).sqrt()).fold(0.0, f64::max)
+        e.iter()
+            .map(|ei| (ei[0] * ei[0] + ei[1] * ei[1] + ei[2] * ei[2]).sqrt())
+            .fold(0.0, f64::max)
     });
     PhaseSummary {
         name: p.name.clone(),
         start_s: p.start_s,
         end_s: p.end_s,
         settling_time_s,
-        settling_by_channel_s: ChannelSettling { x: by_channel[0], y: by_channel[1], z: by_channel[2] },
+        settling_by_channel_s: ChannelSettling {
+            x: by_channel[0],
+            y: by_channel[1],
+            z: by_channel[2],
+        },
         final_rms_error_m: rms,
         final_max_error_m: max,
         end_error_max_m: end,
@@ -270,8 +298,15 @@ pub fn min_separation(trace: &Trace) -> f64 {
 
 /// Every figure of the run, and the run's own checks: each phase settles, its final max error
 /// is within `checks.final_max_error_m`, and agents keep `checks.min_separation_m` apart.
-pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_time_s: f64) -> Summary {
-    let mut phases: Vec<PhaseSummary> = (0..scn.phases.len()).map(|k| phase_summary(scn, trace, k)).collect();
+pub fn summarise(
+    scn: &Scenario,
+    trace: &Trace,
+    beta_star: Option<f64>,
+    wall_time_s: f64,
+) -> Summary {
+    let mut phases: Vec<PhaseSummary> = (0..scn.phases.len())
+        .map(|k| phase_summary(scn, trace, k))
+        .collect();
     if let Some(truth) = trace.with_truth() {
         for (k, p) in phases.iter_mut().enumerate() {
             let t = phase_summary(scn, &truth, k);
@@ -285,17 +320,34 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         failures.push(format!("run failed: {f}"));
     }
     if !trace.completed {
-        failures.push(format!("not completed: stopped at t = {:.2} s of {} s", trace.start_s + trace.sim_time_s, scn.duration_s));
+        failures.push(format!(
+            "not completed: stopped at t = {:.2} s of {} s",
+            trace.start_s + trace.sim_time_s,
+            scn.duration_s
+        ));
     }
     for l in &trace.lost {
-        failures.push(format!("agent {} lost at t = {:.2} s (dropped at {:.2} s): {}", l.agent + 1, l.t_lost_s, l.t_dropped_s, l.reason));
+        failures.push(format!(
+            "agent {} lost at t = {:.2} s (dropped at {:.2} s): {}",
+            l.agent + 1,
+            l.t_lost_s,
+            l.t_dropped_s,
+            l.reason
+        ));
     }
-    for e in trace.events.iter().filter(|e| e.kind == crate::runner::EventKind::GraphBroken) {
+    for e in trace
+        .events
+        .iter()
+        .filter(|e| e.kind == crate::runner::EventKind::GraphBroken)
+    {
         failures.push(format!("graph broken at t = {:.2} s: {}", e.t_s, e.detail));
     }
     for p in phases.iter().filter(|p| !p.skipped) {
         if p.settling_time_s.is_none() {
-            failures.push(format!("{}: not settled within 2 % by {} s", p.name, p.end_s));
+            failures.push(format!(
+                "{}: not settled within 2 % by {} s",
+                p.name, p.end_s
+            ));
         }
         // NaN (no agent left, no sample in the last second, or a NaN error) fails too.
         if p.final_max_error_m.is_nan() {
@@ -312,12 +364,18 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
     }
     if let Some(limit) = scn.checks.min_separation_m {
         if min_sep < limit {
-            failures.push(format!("min separation {min_sep:.3} m below checks.min_separation_m = {limit} m"));
+            failures.push(format!(
+                "min separation {min_sep:.3} m below checks.min_separation_m = {limit} m"
+            ));
         }
     }
     let simulation = match scn.plant.kind {
-        PlantKind::Linear { simulation: Simulation::Exact } => "exact",
-        PlantKind::Linear { simulation: Simulation::Sampled } => "sampled",
+        PlantKind::Linear {
+            simulation: Simulation::Exact,
+        } => "exact",
+        PlantKind::Linear {
+            simulation: Simulation::Sampled,
+        } => "sampled",
         PlantKind::Sitl(_) => "sitl",
     };
     Summary {
@@ -334,12 +392,23 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         min_separation_m: min_sep,
         setpoints_sent: trace.setpoints_sent,
         telemetry_received: trace.telemetry_received,
-        telemetry_dropped: trace.telemetry_drops.iter().map(crate::plausibility::TelemetryDrops::total).sum(),
-        telemetry_dropped_by_reason: trace.telemetry_drops.iter().fold(Default::default(), |mut a, d| {
-            a.add(d);
-            a
-        }),
-        telemetry_dropped_by_agent: trace.telemetry_drops.iter().map(crate::plausibility::TelemetryDrops::total).collect(),
+        telemetry_dropped: trace
+            .telemetry_drops
+            .iter()
+            .map(crate::plausibility::TelemetryDrops::total)
+            .sum(),
+        telemetry_dropped_by_reason: trace.telemetry_drops.iter().fold(
+            Default::default(),
+            |mut a, d| {
+                a.add(d);
+                a
+            },
+        ),
+        telemetry_dropped_by_agent: trace
+            .telemetry_drops
+            .iter()
+            .map(crate::plausibility::TelemetryDrops::total)
+            .collect(),
         sim_time_s: trace.sim_time_s,
         wall_time_s,
         start_s: trace.start_s,
@@ -348,7 +417,12 @@ pub fn summarise(scn: &Scenario, trace: &Trace, beta_star: Option<f64>, wall_tim
         lost_agents: trace
             .lost
             .iter()
-            .map(|l| LostAgentSummary { agent: l.agent + 1, t_lost_s: l.t_lost_s, t_dropped_s: l.t_dropped_s, reason: l.reason.clone() })
+            .map(|l| LostAgentSummary {
+                agent: l.agent + 1,
+                t_lost_s: l.t_lost_s,
+                t_dropped_s: l.t_dropped_s,
+                reason: l.reason.clone(),
+            })
             .collect(),
         graph_events: trace
             .events
@@ -385,11 +459,23 @@ pub fn render_summary(s: &Summary) -> String {
     let _ = writeln!(
         out,
         "{:<10} {:>7} {:>7} {:>9} {:>20} {:>11} {:>11} {:>11} {:>11}",
-        "phase", "start_s", "end_s", "settle_s", "settle x/y/z s", "rms_err_m", "max_err_m", "end_err_m", "e_ss_m"
+        "phase",
+        "start_s",
+        "end_s",
+        "settle_s",
+        "settle x/y/z s",
+        "rms_err_m",
+        "max_err_m",
+        "end_err_m",
+        "e_ss_m"
     );
     for p in &s.phases {
         if p.skipped {
-            let _ = writeln!(out, "{:<10} {:>7.2} {:>7.2}   (before the resume time: not flown)", p.name, p.start_s, p.end_s);
+            let _ = writeln!(
+                out,
+                "{:<10} {:>7.2} {:>7.2}   (before the resume time: not flown)",
+                p.name, p.start_s, p.end_s
+            );
             continue;
         }
         let c = &p.settling_by_channel_s;
@@ -404,10 +490,15 @@ pub fn render_summary(s: &Summary) -> String {
             p.final_rms_error_m,
             p.final_max_error_m,
             p.end_error_max_m,
-            p.steady_state_error_m.map_or("-".into(), |e| format!("{e:.3e}")),
+            p.steady_state_error_m
+                .map_or("-".into(), |e| format!("{e:.3e}")),
         );
         if let (Some(r), Some(m)) = (p.final_rms_error_true_m, p.final_max_error_true_m) {
-            let _ = writeln!(out, "{:<10} {:>50} {:>11.3e} {:>11.3e}   (truth: HIL_STATE_QUATERNION)", "", "true error", r, m);
+            let _ = writeln!(
+                out,
+                "{:<10} {:>50} {:>11.3e} {:>11.3e}   (truth: HIL_STATE_QUATERNION)",
+                "", "true error", r, m
+            );
         }
     }
     let _ = writeln!(
@@ -424,10 +515,18 @@ pub fn render_summary(s: &Summary) -> String {
         );
     }
     for l in &s.lost_agents {
-        let _ = writeln!(out, "LOST agent {} at t = {:.2} s (dropped at {:.2} s): {}", l.agent, l.t_lost_s, l.t_dropped_s, l.reason);
+        let _ = writeln!(
+            out,
+            "LOST agent {} at t = {:.2} s (dropped at {:.2} s): {}",
+            l.agent, l.t_lost_s, l.t_dropped_s, l.reason
+        );
     }
     for e in &s.graph_events {
-        let _ = writeln!(out, "graph event t = {:.2} s {} {:?}: {}", e.t_s, e.kind, e.agents, e.detail);
+        let _ = writeln!(
+            out,
+            "graph event t = {:.2} s {} {:?}: {}",
+            e.t_s, e.kind, e.agents, e.detail
+        );
     }
     if s.checks_passed {
         let _ = writeln!(out, "checks: passed");
@@ -449,7 +548,11 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
     // With a truth stream, x..psi are the vehicles' estimates and *_true the simulator's truth
     // (empty where a sample has none).
     let has_truth = trace.samples.iter().any(|s| s.truth.is_some());
-    let extra = if has_truth { ",x_true,y_true,z_true,phi_true,theta_true,psi_true,error_true" } else { "" };
+    let extra = if has_truth {
+        ",x_true,y_true,z_true,phi_true,theta_true,psi_true,error_true"
+    } else {
+        ""
+    };
     writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive{extra}")?;
     for s in &trace.samples {
         let errs = errors_at(scn, s);
@@ -460,7 +563,14 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
                 write!(w, ",{v:.9e}")?;
             }
             let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
-            write!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, tgt[0], tgt[1], tgt[2])?;
+            write!(
+                w,
+                ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}",
+                s.phase + 1,
+                tgt[0],
+                tgt[1],
+                tgt[2]
+            )?;
             if has_truth {
                 match s.truth.as_ref().and_then(|t| t.get(i)) {
                     Some(t) => {
@@ -501,7 +611,10 @@ fn agent_colour(i: usize) -> RGBColor {
 }
 
 fn svg_text(x: i32, y: i32, size: u32, anchor: &str, text: &str) -> String {
-    let esc = text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = text
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
     format!(
         "<text x=\"{x}\" y=\"{y}\" font-family=\"sans-serif\" font-size=\"{size}\" text-anchor=\"{anchor}\">{esc}</text>\n"
     )
@@ -518,7 +631,11 @@ fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let span = (hi - lo).abs().max(1e-12);
     let raw = span / n as f64;
     let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| span / s <= n as f64).unwrap_or(mag * 10.0);
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= n as f64)
+        .unwrap_or(mag * 10.0);
     let mut t = (lo / step).ceil() * step;
     let mut out = Vec::new();
     while t <= hi + 1e-9 * step {
@@ -536,7 +653,12 @@ fn plot_error(e: impl std::fmt::Display) -> std::io::Error {
 /// formation at the end of each phase. Axes as in the paper: x (north) right, y (east) up.
 pub fn trajectories_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
     let mut svg = String::new();
-    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
     let mut grow = |x: f64, y: f64| {
         xmin = xmin.min(x);
         xmax = xmax.max(x);
@@ -570,60 +692,118 @@ pub fn trajectories_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String
             .map_err(plot_error)?;
         let grey = RGBColor(200, 200, 200);
         for t in nice_ticks(x0, x1, 8) {
-            chart.draw_series(LineSeries::new(vec![(t, y0), (t, y1)], grey.stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(t, y0), (t, y1)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(t, y0));
             texts.push_str(&svg_text(px, py + 18, 12, "middle", &format!("{t}")));
         }
         for t in nice_ticks(y0, y1, 8) {
-            chart.draw_series(LineSeries::new(vec![(x0, t), (x1, t)], grey.stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(x0, t), (x1, t)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(x0, t));
             texts.push_str(&svg_text(px - 6, py + 4, 12, "end", &format!("{t}")));
         }
         chart
-            .draw_series(LineSeries::new(vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], BLACK.stroke_width(1)))
+            .draw_series(LineSeries::new(
+                vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)],
+                BLACK.stroke_width(1),
+            ))
             .map_err(plot_error)?;
         let n = scn.agents();
         for i in 0..n {
             let col = agent_colour(i);
             chart
-                .draw_series(LineSeries::new(trace.samples.iter().map(|s| (s.y[i][0], s.y[i][1])), col.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    trace.samples.iter().map(|s| (s.y[i][0], s.y[i][1])),
+                    col.stroke_width(2),
+                ))
                 .map_err(plot_error)?;
         }
         // End of each phase: formation polygon (agent order), agents (dots), targets (crosses),
         // reference (large circle).
         for k in 0..scn.phases.len() {
-            let Some(last) = trace.samples.iter().rfind(|s| s.phase == k) else { continue };
+            let Some(last) = trace.samples.iter().rfind(|s| s.phase == k) else {
+                continue;
+            };
             let mut poly: Vec<(f64, f64)> = last.y.iter().map(|y| (y[0], y[1])).collect();
             if let Some(&first) = poly.first() {
                 poly.push(first);
             }
-            chart.draw_series(LineSeries::new(poly, BLACK.mix(0.5).stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(poly, BLACK.mix(0.5).stroke_width(1)))
+                .map_err(plot_error)?;
             for i in 0..n {
                 let t = Trace::target(scn, last, i);
                 chart
-                    .draw_series(PointSeries::of_element(vec![(t[0], t[1])], 7, BLACK.stroke_width(2), &|c, s, st| {
-                        Cross::new(c, s, st)
-                    }))
+                    .draw_series(PointSeries::of_element(
+                        vec![(t[0], t[1])],
+                        7,
+                        BLACK.stroke_width(2),
+                        &|c, s, st| Cross::new(c, s, st),
+                    ))
                     .map_err(plot_error)?;
                 chart
-                    .draw_series(PointSeries::of_element(vec![(last.y[i][0], last.y[i][1])], 4, agent_colour(i).filled(), &|c, s, st| {
-                        Circle::new(c, s, st)
-                    }))
+                    .draw_series(PointSeries::of_element(
+                        vec![(last.y[i][0], last.y[i][1])],
+                        4,
+                        agent_colour(i).filled(),
+                        &|c, s, st| Circle::new(c, s, st),
+                    ))
                     .map_err(plot_error)?;
                 let (px, py) = chart.backend_coord(&(last.y[i][0], last.y[i][1]));
-                texts.push_str(&svg_text(px + 7, py - 7, 11, "start", &format!("{}", i + 1)));
+                texts.push_str(&svg_text(
+                    px + 7,
+                    py - 7,
+                    11,
+                    "start",
+                    &format!("{}", i + 1),
+                ));
             }
             let r = scn.phases[k].reference_at(last.t);
             chart
-                .draw_series(PointSeries::of_element(vec![(r[0], r[1])], 9, RED.stroke_width(2), &|c, s, st| Circle::new(c, s, st)))
+                .draw_series(PointSeries::of_element(
+                    vec![(r[0], r[1])],
+                    9,
+                    RED.stroke_width(2),
+                    &|c, s, st| Circle::new(c, s, st),
+                ))
                 .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(r[0], r[1]));
-            texts.push_str(&svg_text(px + 12, py + 16, 12, "start", &format!("r, {} (t = {:.1} s)", scn.phases[k].name, last.t)));
+            texts.push_str(&svg_text(
+                px + 12,
+                py + 16,
+                12,
+                "start",
+                &format!("r, {} (t = {:.1} s)", scn.phases[k].name, last.t),
+            ));
         }
         root.present().map_err(plot_error)?;
     }
-    texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &format!("{}: x-y paths, targets r + h_i (x), formation at each phase end", scn.name)));
-    texts.push_str(&svg_text(W as i32 / 2, H as i32 - 15, 13, "middle", "x (north) [m]"));
+    texts.push_str(&svg_text(
+        W as i32 / 2,
+        30,
+        16,
+        "middle",
+        &format!(
+            "{}: x-y paths, targets r + h_i (x), formation at each phase end",
+            scn.name
+        ),
+    ));
+    texts.push_str(&svg_text(
+        W as i32 / 2,
+        H as i32 - 15,
+        13,
+        "middle",
+        "x (north) [m]",
+    ));
     texts.push_str(&format!(
         "<text x=\"18\" y=\"{}\" font-family=\"sans-serif\" font-size=\"13\" text-anchor=\"middle\" transform=\"rotate(-90 18 {})\">y (east) [m]</text>\n",
         H / 2,
@@ -646,16 +826,30 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         .collect();
     let true_series: Vec<Vec<(f64, f64)>> = match trace.with_truth() {
         Some(tt) => (0..scn.agents())
-            .map(|i| tt.samples.iter().map(|s| (s.t, pos_err(&s.y[i], &Trace::target(scn, s, i)).max(floor))).collect())
+            .map(|i| {
+                tt.samples
+                    .iter()
+                    .map(|s| (s.t, pos_err(&s.y[i], &Trace::target(scn, s, i)).max(floor)))
+                    .collect()
+            })
             .collect(),
         None => Vec::new(),
     };
     let title = if true_series.is_empty() {
         format!("{}: position error |p_i - (r + h_i)| [m]", scn.name)
     } else {
-        format!("{}: position error, reported (thick) and true (thin) [m]", scn.name)
+        format!(
+            "{}: position error, reported (thick) and true (thin) [m]",
+            scn.name
+        )
     };
-    let emax = series.iter().chain(&true_series).flatten().map(|p| p.1).fold(floor * 10.0, f64::max) * 2.0;
+    let emax = series
+        .iter()
+        .chain(&true_series)
+        .flatten()
+        .map(|p| p.1)
+        .fold(floor * 10.0, f64::max)
+        * 2.0;
     let t1 = scn.duration_s;
     let mut svg = String::new();
     let mut texts = String::new();
@@ -669,9 +863,20 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         let grey = RGBColor(210, 210, 210);
         let mut decade = 10f64.powf(floor.log10().ceil());
         while decade <= emax {
-            chart.draw_series(LineSeries::new(vec![(0.0, decade), (t1, decade)], grey.stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(0.0, decade), (t1, decade)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(0.0, decade));
-            texts.push_str(&svg_text(px - 6, py + 4, 12, "end", &format!("1e{}", decade.log10().round())));
+            texts.push_str(&svg_text(
+                px - 6,
+                py + 4,
+                12,
+                "end",
+                &format!("1e{}", decade.log10().round()),
+            ));
             decade *= 10.0;
         }
         for t in nice_ticks(0.0, t1, 10) {
@@ -680,18 +885,37 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         }
         for p in &scn.phases[1..] {
             chart
-                .draw_series(LineSeries::new(vec![(p.start_s, floor), (p.start_s, emax)], BLACK.mix(0.4).stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    vec![(p.start_s, floor), (p.start_s, emax)],
+                    BLACK.mix(0.4).stroke_width(1),
+                ))
                 .map_err(plot_error)?;
         }
         chart
-            .draw_series(LineSeries::new(vec![(0.0, floor), (t1, floor), (t1, emax), (0.0, emax), (0.0, floor)], BLACK.stroke_width(1)))
+            .draw_series(LineSeries::new(
+                vec![
+                    (0.0, floor),
+                    (t1, floor),
+                    (t1, emax),
+                    (0.0, emax),
+                    (0.0, floor),
+                ],
+                BLACK.stroke_width(1),
+            ))
             .map_err(plot_error)?;
         // With a truth stream: the true error of each agent, thin, under the reported one.
         for (i, s) in true_series.into_iter().enumerate() {
-            chart.draw_series(LineSeries::new(s, agent_colour(i).mix(0.45).stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    s,
+                    agent_colour(i).mix(0.45).stroke_width(1),
+                ))
+                .map_err(plot_error)?;
         }
         for (i, s) in series.into_iter().enumerate() {
-            chart.draw_series(LineSeries::new(s, agent_colour(i).stroke_width(2))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(s, agent_colour(i).stroke_width(2)))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(t1, emax));
             texts.push_str(&format!(
                 "<text x=\"{}\" y=\"{}\" font-family=\"sans-serif\" font-size=\"12\" fill=\"#{:02x}{:02x}{:02x}\">agent {}</text>\n",
@@ -706,7 +930,13 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
         root.present().map_err(plot_error)?;
     }
     texts.push_str(&svg_text(W as i32 / 2, 30, 16, "middle", &title));
-    texts.push_str(&svg_text(W as i32 / 2, (H / 2 + 100) as i32 - 15, 13, "middle", "t [s]"));
+    texts.push_str(&svg_text(
+        W as i32 / 2,
+        (H / 2 + 100) as i32 - 15,
+        13,
+        "middle",
+        "t [s]",
+    ));
     Ok(insert_texts(svg, &texts))
 }
 
@@ -714,7 +944,12 @@ pub fn errors_svg(scn: &Scenario, trace: &Trace) -> std::io::Result<String> {
 ///
 /// # Errors
 /// I/O errors.
-pub fn write_all(scn: &Scenario, trace: &Trace, summary: &Summary, dir: &Path) -> std::io::Result<()> {
+pub fn write_all(
+    scn: &Scenario,
+    trace: &Trace,
+    summary: &Summary,
+    dir: &Path,
+) -> std::io::Result<()> {
     std::fs::create_dir_all(dir)?;
     write_summary_json(summary, &dir.join("summary.json"))?;
     write_telemetry_csv(scn, trace, &dir.join("telemetry.csv"))?;
@@ -729,13 +964,23 @@ mod tests {
 
     #[test]
     fn settling_finds_last_exit_from_band() {
-        let s = [(0.0, 1.0), (1.0, 0.5), (2.0, 0.01), (3.0, 0.03), (4.0, 0.01), (5.0, 0.0)];
+        let s = [
+            (0.0, 1.0),
+            (1.0, 0.5),
+            (2.0, 0.01),
+            (3.0, 0.03),
+            (4.0, 0.01),
+            (5.0, 0.0),
+        ];
         assert_eq!(settling(&s, 0.0, 0.02), Some(4.0));
         assert_eq!(settling(&s[..4], 0.0, 0.02), None);
     }
 
     #[test]
     fn ticks_are_round() {
-        assert_eq!(nice_ticks(0.0, 20.0, 10), vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0]);
+        assert_eq!(
+            nice_ticks(0.0, 20.0, 10),
+            vec![0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0, 20.0]
+        );
     }
 }

@@ -25,9 +25,20 @@ pub enum ScenarioError {
     /// The file could not be read.
     Io { file: PathBuf, reason: String },
     /// TOML syntax or a field of the wrong type / unknown name (stage 1).
-    Parse { file: PathBuf, line: usize, column: usize, field: String, reason: String },
+    Parse {
+        file: PathBuf,
+        line: usize,
+        column: usize,
+        field: String,
+        reason: String,
+    },
     /// A well-formed file with a value that does not make sense (stage 2).
-    Invalid { file: PathBuf, field: String, value: String, reason: String },
+    Invalid {
+        file: PathBuf,
+        field: String,
+        value: String,
+        reason: String,
+    },
 }
 
 impl ScenarioError {
@@ -43,15 +54,28 @@ impl ScenarioError {
 impl fmt::Display for ScenarioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ScenarioError::Io { file, reason } => write!(f, "{}: cannot read scenario: {reason}", file.display()),
-            ScenarioError::Parse { file, line, column, field, reason } => {
+            ScenarioError::Io { file, reason } => {
+                write!(f, "{}: cannot read scenario: {reason}", file.display())
+            }
+            ScenarioError::Parse {
+                file,
+                line,
+                column,
+                field,
+                reason,
+            } => {
                 write!(f, "{}:{line}:{column}: ", file.display())?;
                 if !field.is_empty() {
                     write!(f, "field `{field}`: ")?;
                 }
                 write!(f, "{reason}")
             }
-            ScenarioError::Invalid { file, field, value, reason } => {
+            ScenarioError::Invalid {
+                file,
+                field,
+                value,
+                reason,
+            } => {
                 write!(f, "{}: field `{field}` = {value}: {reason}", file.display())
             }
         }
@@ -502,15 +526,24 @@ pub struct AgentDeployment {
 /// Syntax of an endpoint string without resolving it: (listen, host, port). `udpin:`, `udp://`
 /// or no prefix listen; `udpout:` sends. An empty host (`udp://:14540`) is every interface.
 fn endpoint_syntax(s: &str) -> Result<(bool, &str, u16), &'static str> {
-    let (listen, rest) = if let Some(r) = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")) {
+    let (listen, rest) = if let Some(r) = s
+        .strip_prefix("udpout://")
+        .or_else(|| s.strip_prefix("udpout:"))
+    {
         (false, r)
-    } else if let Some(r) = s.strip_prefix("udpin://").or_else(|| s.strip_prefix("udpin:")).or_else(|| s.strip_prefix("udp://")) {
+    } else if let Some(r) = s
+        .strip_prefix("udpin://")
+        .or_else(|| s.strip_prefix("udpin:"))
+        .or_else(|| s.strip_prefix("udp://"))
+    {
         (true, r)
     } else {
         (true, s)
     };
     let (host, port) = rest.rsplit_once(':').ok_or("not HOST:PORT")?;
-    let port: u16 = port.parse().map_err(|_| "the port is not a number in 1..65535")?;
+    let port: u16 = port
+        .parse()
+        .map_err(|_| "the port is not a number in 1..65535")?;
     if port == 0 {
         return Err("the port is not a number in 1..65535");
     }
@@ -543,7 +576,10 @@ impl Scenario {
 
     /// Index of the phase active at t.
     pub fn phase_at(&self, t: f64) -> usize {
-        self.phases.iter().rposition(|p| p.start_s <= t).unwrap_or(0)
+        self.phases
+            .iter()
+            .rposition(|p| p.start_s <= t)
+            .unwrap_or(0)
     }
 }
 
@@ -552,8 +588,10 @@ impl Scenario {
 /// # Errors
 /// [`ScenarioError`] naming the file, the field and the value.
 pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-    let src = std::fs::read_to_string(path)
-        .map_err(|e| ScenarioError::Io { file: path.to_path_buf(), reason: e.to_string() })?;
+    let src = std::fs::read_to_string(path).map_err(|e| ScenarioError::Io {
+        file: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
     parse(&src, path)
 }
 
@@ -612,7 +650,10 @@ fn field_path_at(src: &str, offset: usize) -> String {
         } else if let Some(name) = t.strip_prefix('[').and_then(|r| r.split(']').next()) {
             let name = name.trim();
             // A sub-table of the latest array entry keeps its index: [phases.offsets].
-            header = match counts.iter().find(|(n, _)| name.starts_with(&format!("{n}."))) {
+            header = match counts
+                .iter()
+                .find(|(n, _)| name.starts_with(&format!("{n}.")))
+            {
                 Some((n, c)) => format!("{n}[{c}]{}", &name[n.len()..]),
                 None => name.to_string(),
             };
@@ -694,7 +735,12 @@ pub mod bounds {
 }
 
 impl Validator<'_> {
-    fn invalid(&self, field: impl Into<String>, value: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+    fn invalid(
+        &self,
+        field: impl Into<String>,
+        value: impl Into<String>,
+        reason: impl Into<String>,
+    ) -> ScenarioError {
         ScenarioError::Invalid {
             file: self.file.to_path_buf(),
             field: field.into(),
@@ -712,11 +758,22 @@ impl Validator<'_> {
     }
 
     /// A finite value in `[lo, hi]` (a negative zero is only accepted where 0 is).
-    fn within(&self, field: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ScenarioError> {
+    fn within(
+        &self,
+        field: &str,
+        v: f64,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64, ScenarioError> {
         if v.is_finite() && v >= lo && v <= hi && !(v == 0.0 && lo == 0.0 && v.is_sign_negative()) {
             Ok(v)
         } else {
-            Err(self.invalid(field, v.to_string(), format!("must be a finite number in [{lo}, {hi}]{unit}")))
+            Err(self.invalid(
+                field,
+                v.to_string(),
+                format!("must be a finite number in [{lo}, {hi}]{unit}"),
+            ))
         }
     }
 
@@ -725,28 +782,49 @@ impl Validator<'_> {
         if v.is_finite() && v > 0.0 && v <= hi {
             Ok(v)
         } else {
-            Err(self.invalid(field, v.to_string(), format!("must be a finite number in (0, {hi}]{unit}")))
+            Err(self.invalid(
+                field,
+                v.to_string(),
+                format!("must be a finite number in (0, {hi}]{unit}"),
+            ))
         }
     }
 
     /// Every entry finite and within +-`max` (entry k of `field` named in the error).
-    fn bounded_vec(&self, field: &str, v: &[f64], max: impl Fn(usize) -> f64, unit: &str) -> Result<(), ScenarioError> {
+    fn bounded_vec(
+        &self,
+        field: &str,
+        v: &[f64],
+        max: impl Fn(usize) -> f64,
+        unit: &str,
+    ) -> Result<(), ScenarioError> {
         self.finite_vec(field, v)?;
         match v.iter().enumerate().position(|(k, c)| c.abs() > max(k)) {
-            Some(k) => Err(self.invalid(format!("{field}[{k}]"), v[k].to_string(), format!("must be within +-{}{unit}", max(k)))),
+            Some(k) => Err(self.invalid(
+                format!("{field}[{k}]"),
+                v[k].to_string(),
+                format!("must be within +-{}{unit}", max(k)),
+            )),
             None => Ok(()),
         }
     }
 
     /// A 6-channel value: x, y, z within +-`lin`, the angles within +-`ang`.
     fn bounded6(&self, field: &str, v: &[f64], lin: f64, ang: f64) -> Result<(), ScenarioError> {
-        self.bounded_vec(field, v, |k| if k < 3 { lin } else { ang }, " (m or m/s on x, y, z; rad or rad/s on the angles)")
+        self.bounded_vec(
+            field,
+            v,
+            |k| if k < 3 { lin } else { ang },
+            " (m or m/s on x, y, z; rad or rad/s on the angles)",
+        )
     }
 
     /// An optional finite value >= 0 (absent: 0).
     fn non_negative_opt(&self, field: &str, v: Option<f64>) -> Result<f64, ScenarioError> {
         match v {
-            Some(x) if !(x.is_finite() && x >= 0.0) => Err(self.invalid(field, x.to_string(), "must be a finite number >= 0")),
+            Some(x) if !(x.is_finite() && x >= 0.0) => {
+                Err(self.invalid(field, x.to_string(), "must be a finite number >= 0"))
+            }
             Some(x) => Ok(x),
             None => Ok(0.0),
         }
@@ -754,7 +832,9 @@ impl Validator<'_> {
 
     fn finite_vec(&self, field: &str, v: &[f64]) -> Result<(), ScenarioError> {
         match v.iter().position(|c| !c.is_finite()) {
-            Some(k) => Err(self.invalid(format!("{field}[{k}]"), v[k].to_string(), "must be finite")),
+            Some(k) => {
+                Err(self.invalid(format!("{field}[{k}]"), v[k].to_string(), "must be finite"))
+            }
             None => Ok(()),
         }
     }
@@ -765,7 +845,10 @@ impl Validator<'_> {
             return Err(self.invalid(
                 field,
                 show(v),
-                format!("needs 6 entries [x, y, z, roll, pitch, yaw] (NED m, rad), got {}", v.len()),
+                format!(
+                    "needs 6 entries [x, y, z, roll, pitch, yaw] (NED m, rad), got {}",
+                    v.len()
+                ),
             ));
         }
         let mut a = [0.0; CHANNELS];
@@ -775,9 +858,14 @@ impl Validator<'_> {
 
     fn scenario(&self, raw: RawScenario) -> Result<Scenario, ScenarioError> {
         if raw.name.trim().is_empty() || raw.name.contains(['/', '\\']) {
-            return Err(self.invalid("name", format!("{:?}", raw.name), "must be non-empty and contain no path separator"));
+            return Err(self.invalid(
+                "name",
+                format!("{:?}", raw.name),
+                "must be non-empty and contain no path separator",
+            ));
         }
-        let duration_s = self.positive_max("duration_s", raw.duration_s, bounds::MAX_DURATION_S, " s")?;
+        let duration_s =
+            self.positive_max("duration_s", raw.duration_s, bounds::MAX_DURATION_S, " s")?;
         let speedup = match raw.speedup {
             Some(s) => self.positive_max("speedup", s, bounds::MAX_SPEEDUP, "")?,
             None => 1.0,
@@ -815,10 +903,17 @@ impl Validator<'_> {
             dt,
             controller.discretisation,
         )
-        .map_err(|e| self.invalid("controller.rate_hz", controller.rate_hz.to_string(), e.to_string()))?;
+        .map_err(|e| {
+            self.invalid(
+                "controller.rate_hz",
+                controller.rate_hz.to_string(),
+                e.to_string(),
+            )
+        })?;
         if raw.lockstep {
-            lockstep_period_ms(controller.rate_hz)
-                .map_err(|why| self.invalid("controller.rate_hz", controller.rate_hz.to_string(), why))?;
+            lockstep_period_ms(controller.rate_hz).map_err(|why| {
+                self.invalid("controller.rate_hz", controller.rate_hz.to_string(), why)
+            })?;
         }
         Ok(Scenario {
             file: self.file.to_path_buf(),
@@ -846,24 +941,51 @@ impl Validator<'_> {
     /// `[deployment]`: per-agent overrides on top of the one-machine defaults (agent k listens
     /// on udpin:127.0.0.1:(listen_base_port + k - 1) and forwards to its neighbours' listen
     /// addresses).
-    fn deployment(&self, d: Option<&RawDeployment>, graph: &Graph) -> Result<Deployment, ScenarioError> {
+    fn deployment(
+        &self,
+        d: Option<&RawDeployment>,
+        graph: &Graph,
+    ) -> Result<Deployment, ScenarioError> {
         let n = graph.len();
-        let base = d.and_then(|d| d.listen_base_port).unwrap_or(DEFAULT_LISTEN_BASE_PORT);
+        let base = d
+            .and_then(|d| d.listen_base_port)
+            .unwrap_or(DEFAULT_LISTEN_BASE_PORT);
         if usize::from(base) + n > usize::from(u16::MAX) + 1 || base == 0 {
-            return Err(self.invalid("deployment.listen_base_port", base.to_string(), format!("leaves no room for {n} consecutive ports")));
+            return Err(self.invalid(
+                "deployment.listen_base_port",
+                base.to_string(),
+                format!("leaves no room for {n} consecutive ports"),
+            ));
         }
         let mut vehicle: Vec<Option<String>> = vec![None; n];
-        let mut listen: Vec<String> = (0..n).map(|i| format!("udpin:127.0.0.1:{}", usize::from(base) + i)).collect();
+        let mut listen: Vec<String> = (0..n)
+            .map(|i| format!("udpin:127.0.0.1:{}", usize::from(base) + i))
+            .collect();
         let mut forward: Vec<Option<Vec<String>>> = vec![None; n];
         let mut seen = vec![false; n];
-        for (k, a) in d.and_then(|d| d.agents.as_ref()).map_or(&[][..], |v| &v[..]).iter().enumerate() {
+        for (k, a) in d
+            .and_then(|d| d.agents.as_ref())
+            .map_or(&[][..], |v| &v[..])
+            .iter()
+            .enumerate()
+        {
             let f = |s: &str| format!("deployment.agents[{k}].{s}");
             let i = match usize::try_from(a.agent) {
                 Ok(i) if (1..=n).contains(&i) => i - 1,
-                _ => return Err(self.invalid(f("agent"), a.agent.to_string(), format!("must be an agent number in 1..={n}"))),
+                _ => {
+                    return Err(self.invalid(
+                        f("agent"),
+                        a.agent.to_string(),
+                        format!("must be an agent number in 1..={n}"),
+                    ))
+                }
             };
             if std::mem::replace(&mut seen[i], true) {
-                return Err(self.invalid(f("agent"), a.agent.to_string(), "this agent already has a [[deployment.agents]] entry"));
+                return Err(self.invalid(
+                    f("agent"),
+                    a.agent.to_string(),
+                    "this agent already has a [[deployment.agents]] entry",
+                ));
             }
             if let Some(v) = &a.vehicle {
                 endpoint_syntax(v).map_err(|r| self.invalid(f("vehicle"), format!("{v:?}"), r))?;
@@ -892,14 +1014,19 @@ impl Validator<'_> {
         }
         // Two agents cannot listen on one local address (one map pass: a scenario may have
         // thousands of agents, and every load checks this).
-        let mut bound: std::collections::HashMap<(&str, u16), usize> = std::collections::HashMap::with_capacity(n);
+        let mut bound: std::collections::HashMap<(&str, u16), usize> =
+            std::collections::HashMap::with_capacity(n);
         for (i, l) in listen.iter().enumerate() {
             if let Ok((true, h, p)) = endpoint_syntax(l) {
                 if let Some(j) = bound.insert((h, p), i) {
                     return Err(self.invalid(
                         "deployment.agents.listen",
                         format!("{l:?}"),
-                        format!("agents {} and {} would listen on the same address", j + 1, i + 1),
+                        format!(
+                            "agents {} and {} would listen on the same address",
+                            j + 1,
+                            i + 1
+                        ),
                     ));
                 }
             }
@@ -911,12 +1038,23 @@ impl Validator<'_> {
                         .neighbours(i)
                         .iter()
                         .filter_map(|&(j, _)| match endpoint_syntax(&listen[j]) {
-                            Ok((true, h, p)) => Some(format!("{}:{p}", if h.is_empty() || h == "0.0.0.0" { "127.0.0.1" } else { h })),
+                            Ok((true, h, p)) => Some(format!(
+                                "{}:{p}",
+                                if h.is_empty() || h == "0.0.0.0" {
+                                    "127.0.0.1"
+                                } else {
+                                    h
+                                }
+                            )),
                             _ => None,
                         })
                         .collect()
                 });
-                AgentDeployment { vehicle: vehicle[i].clone(), listen: listen[i].clone(), forward }
+                AgentDeployment {
+                    vehicle: vehicle[i].clone(),
+                    listen: listen[i].clone(),
+                    forward,
+                }
             })
             .collect();
         Ok(Deployment { agents })
@@ -940,26 +1078,54 @@ impl Validator<'_> {
         }
         let offboard_loss_land_s = match f.and_then(|f| f.offboard_loss_land_s) {
             Some(v) if v.is_finite() && (0.0..=3600.0).contains(&v) => Some(v),
-            Some(v) => return Err(self.invalid("faults.offboard_loss_land_s", v.to_string(), "must be in [0, 3600] s (0 = hold forever)")),
+            Some(v) => {
+                return Err(self.invalid(
+                    "faults.offboard_loss_land_s",
+                    v.to_string(),
+                    "must be in [0, 3600] s (0 = hold forever)",
+                ))
+            }
             None => None,
         };
-        Ok(Faults { stale_after_s, drop_after_s, offboard_loss_land_s })
+        Ok(Faults {
+            stale_after_s,
+            drop_after_s,
+            offboard_loss_land_s,
+        })
     }
 
     fn checks(&self, c: Option<&RawChecks>) -> Result<Checks, ScenarioError> {
         let final_max_error_m = match c.and_then(|c| c.final_max_error_m) {
-            Some(v) => self.positive_max("checks.final_max_error_m", v, bounds::MAX_POSITION_M, " m")?,
+            Some(v) => {
+                self.positive_max("checks.final_max_error_m", v, bounds::MAX_POSITION_M, " m")?
+            }
             None => DEFAULT_FINAL_MAX_ERROR_M,
         };
         let min_separation_m = match c.and_then(|c| c.min_separation_m) {
-            Some(v) => Some(self.within("checks.min_separation_m", v, 0.0, bounds::MAX_POSITION_M, " m")?),
+            Some(v) => Some(self.within(
+                "checks.min_separation_m",
+                v,
+                0.0,
+                bounds::MAX_POSITION_M,
+                " m",
+            )?),
             None => None,
         };
         let settling_floor_m = match c.and_then(|c| c.settling_floor_m) {
-            Some(v) => self.within("checks.settling_floor_m", v, 0.0, bounds::MAX_POSITION_M, " m")?,
+            Some(v) => self.within(
+                "checks.settling_floor_m",
+                v,
+                0.0,
+                bounds::MAX_POSITION_M,
+                " m",
+            )?,
             None => DEFAULT_SETTLING_FLOOR_M,
         };
-        Ok(Checks { final_max_error_m, min_separation_m, settling_floor_m })
+        Ok(Checks {
+            final_max_error_m,
+            min_separation_m,
+            settling_floor_m,
+        })
     }
 
     fn agents(&self, a: &RawAgents) -> Result<Vec<[f64; 3]>, ScenarioError> {
@@ -967,16 +1133,27 @@ impl Validator<'_> {
             return Err(self.invalid("agents.count", "0", "need at least one agent"));
         }
         if a.count > bounds::MAX_AGENTS {
-            return Err(self.invalid("agents.count", a.count.to_string(), format!("at most {} agents", bounds::MAX_AGENTS)));
+            return Err(self.invalid(
+                "agents.count",
+                a.count.to_string(),
+                format!("at most {} agents", bounds::MAX_AGENTS),
+            ));
         }
         match (&a.spawn, a.spacing_m) {
-            (Some(_), Some(_)) => Err(self.invalid("agents.spacing_m", "given with agents.spawn", "give spawn points or a spacing, not both")),
+            (Some(_), Some(_)) => Err(self.invalid(
+                "agents.spacing_m",
+                "given with agents.spawn",
+                "give spawn points or a spacing, not both",
+            )),
             (Some(list), None) => {
                 if list.len() != a.count {
                     return Err(self.invalid(
                         "agents.spawn",
                         format!("{} points", list.len()),
-                        format!("needs one [x, y, z] point per agent (agents.count = {})", a.count),
+                        format!(
+                            "needs one [x, y, z] point per agent (agents.count = {})",
+                            a.count
+                        ),
                     ));
                 }
                 let mut out = Vec::with_capacity(list.len());
@@ -984,7 +1161,11 @@ impl Validator<'_> {
                     let field = format!("agents.spawn[{k}]");
                     self.bounded_vec(&field, p, |_| bounds::MAX_POSITION_M, " m")?;
                     if p.len() != 3 {
-                        return Err(self.invalid(field, show(p), format!("needs 3 entries [x, y, z] (NED m), got {}", p.len())));
+                        return Err(self.invalid(
+                            field,
+                            show(p),
+                            format!("needs 3 entries [x, y, z] (NED m), got {}", p.len()),
+                        ));
                     }
                     out.push([p[0], p[1], p[2]]);
                 }
@@ -994,7 +1175,17 @@ impl Validator<'_> {
                 // A row along east at the origin height; all at the origin when spacing is 0.
                 let s = spacing.unwrap_or(0.0);
                 let row = bounds::MAX_POSITION_M / (a.count.max(2) - 1) as f64;
-                self.within("agents.spacing_m", s, 0.0, row, &format!(" m (the row of {} agents within +-{} m)", a.count, bounds::MAX_POSITION_M))?;
+                self.within(
+                    "agents.spacing_m",
+                    s,
+                    0.0,
+                    row,
+                    &format!(
+                        " m (the row of {} agents within +-{} m)",
+                        a.count,
+                        bounds::MAX_POSITION_M
+                    ),
+                )?;
                 Ok((0..a.count).map(|i| [0.0, s * i as f64, 0.0]).collect())
             }
         }
@@ -1003,9 +1194,19 @@ impl Validator<'_> {
     fn graph(&self, g: &RawGraph, n: usize) -> Result<Graph, ScenarioError> {
         let edges = match (&g.kind, &g.edges) {
             (Some(_), Some(_)) => {
-                return Err(self.invalid("graph.edges", "given with graph.kind", "give `kind` or `edges`, not both"))
+                return Err(self.invalid(
+                    "graph.edges",
+                    "given with graph.kind",
+                    "give `kind` or `edges`, not both",
+                ))
             }
-            (None, None) => return Err(self.invalid("graph", "{}", "needs `kind` (path, ring, star, complete) or `edges`")),
+            (None, None) => {
+                return Err(self.invalid(
+                    "graph",
+                    "{}",
+                    "needs `kind` (path, ring, star, complete) or `edges`",
+                ))
+            }
             (Some(kind), None) => {
                 let topo = match kind.as_str() {
                     "path" => Topology::Path,
@@ -1013,60 +1214,99 @@ impl Validator<'_> {
                     "star" => Topology::Star,
                     "complete" => Topology::Complete,
                     other => {
-                        return Err(self.invalid("graph.kind", format!("{other:?}"), "expected one of \"path\", \"ring\", \"star\", \"complete\""))
+                        return Err(self.invalid(
+                            "graph.kind",
+                            format!("{other:?}"),
+                            "expected one of \"path\", \"ring\", \"star\", \"complete\"",
+                        ))
                     }
                 };
-                let w = self.positive_max("graph.weight", g.weight.unwrap_or(1.0), bounds::MAX_GAIN, "")?;
+                let w = self.positive_max(
+                    "graph.weight",
+                    g.weight.unwrap_or(1.0),
+                    bounds::MAX_GAIN,
+                    "",
+                )?;
                 topo.edges(n, w)
             }
             (None, Some(list)) => {
                 if g.weight.is_some() {
-                    return Err(self.invalid("graph.weight", "given with graph.edges", "weights go in each edge [i, j, w]"));
+                    return Err(self.invalid(
+                        "graph.weight",
+                        "given with graph.edges",
+                        "weights go in each edge [i, j, w]",
+                    ));
                 }
                 let mut out = Vec::with_capacity(list.len());
                 for (k, e) in list.iter().enumerate() {
                     let field = format!("graph.edges[{k}]");
                     if e.len() != 3 {
-                        return Err(self.invalid(field, show(e), "an edge is [i, j, w] (agents numbered from 1, weight > 0)"));
+                        return Err(self.invalid(
+                            field,
+                            show(e),
+                            "an edge is [i, j, w] (agents numbered from 1, weight > 0)",
+                        ));
                     }
                     let agent = |v: f64| -> Result<usize, ScenarioError> {
                         if v.fract() == 0.0 && v >= 1.0 && v <= n as f64 {
                             Ok(v as usize - 1)
                         } else {
-                            Err(self.invalid(field.clone(), show(e), format!("agent {v} is not one of 1..={n}")))
+                            Err(self.invalid(
+                                field.clone(),
+                                show(e),
+                                format!("agent {v} is not one of 1..={n}"),
+                            ))
                         }
                     };
                     if e[2].is_finite() && e[2] > bounds::MAX_GAIN {
-                        return Err(self.invalid(field.clone(), show(e), format!("weight {} above {}", e[2], bounds::MAX_GAIN)));
+                        return Err(self.invalid(
+                            field.clone(),
+                            show(e),
+                            format!("weight {} above {}", e[2], bounds::MAX_GAIN),
+                        ));
                     }
-                    out.push(Edge { i: agent(e[0])?, j: agent(e[1])?, w: e[2] });
+                    out.push(Edge {
+                        i: agent(e[0])?,
+                        j: agent(e[1])?,
+                        w: e[2],
+                    });
                 }
                 out
             }
         };
-        if let Some(k) = g.pinning.iter().position(|p| p.is_finite() && *p > bounds::MAX_GAIN) {
-            return Err(self.invalid(format!("graph.pinning[{k}]"), g.pinning[k].to_string(), format!("above {}", bounds::MAX_GAIN)));
+        if let Some(k) = g
+            .pinning
+            .iter()
+            .position(|p| p.is_finite() && *p > bounds::MAX_GAIN)
+        {
+            return Err(self.invalid(
+                format!("graph.pinning[{k}]"),
+                g.pinning[k].to_string(),
+                format!("above {}", bounds::MAX_GAIN),
+            ));
         }
         Graph::new(n, edges, g.pinning.clone()).map_err(|err| {
             let field = match &err {
-                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } | GraphError::Unreachable { .. } => {
-                    "graph.pinning".to_string()
-                }
+                GraphError::PinningLength { .. }
+                | GraphError::BadPinning { .. }
+                | GraphError::Unreachable { .. } => "graph.pinning".to_string(),
                 GraphError::AgentOutOfRange { edge, .. }
                 | GraphError::SelfLoop { edge, .. }
                 | GraphError::BadWeight { edge, .. }
                 | GraphError::DuplicateEdge { edge, .. } => format!("graph.edges[{edge}]"),
             };
             let value = match &err {
-                GraphError::PinningLength { .. } | GraphError::BadPinning { .. } | GraphError::Unreachable { .. } => {
-                    show(&g.pinning)
-                }
+                GraphError::PinningLength { .. }
+                | GraphError::BadPinning { .. }
+                | GraphError::Unreachable { .. } => show(&g.pinning),
                 _ => match &g.edges {
                     Some(list) => match &err {
                         GraphError::SelfLoop { edge, .. }
                         | GraphError::BadWeight { edge, .. }
                         | GraphError::DuplicateEdge { edge, .. }
-                        | GraphError::AgentOutOfRange { edge, .. } => list.get(*edge).map(|e| show(e)).unwrap_or_default(),
+                        | GraphError::AgentOutOfRange { edge, .. } => {
+                            list.get(*edge).map(|e| show(e)).unwrap_or_default()
+                        }
                         _ => String::new(),
                     },
                     None => format!("kind = {:?}", g.kind.clone().unwrap_or_default()),
@@ -1085,14 +1325,29 @@ impl Validator<'_> {
         ] {
             if let Some(v) = v {
                 if v.len() > SISO_MAX_ORDER + 1 {
-                    return Err(self.invalid(format!("{field}.{name}"), format!("{} entries", v.len()), format!("at most {} (order {SISO_MAX_ORDER})", SISO_MAX_ORDER + 1)));
+                    return Err(self.invalid(
+                        format!("{field}.{name}"),
+                        format!("{} entries", v.len()),
+                        format!("at most {} (order {SISO_MAX_ORDER})", SISO_MAX_ORDER + 1),
+                    ));
                 }
                 self.bounded_vec(&format!("{field}.{name}"), v, |_| max, "")?;
             }
         }
         if let Some(g) = t.gain {
-            self.bounded_vec(&format!("{field}.gain"), &[g], |_| bounds::MAX_COEFFICIENT, "")
-                .map_err(|_| self.invalid(format!("{field}.gain"), g.to_string(), format!("must be finite and within +-{}", bounds::MAX_COEFFICIENT)))?;
+            self.bounded_vec(
+                &format!("{field}.gain"),
+                &[g],
+                |_| bounds::MAX_COEFFICIENT,
+                "",
+            )
+            .map_err(|_| {
+                self.invalid(
+                    format!("{field}.gain"),
+                    g.to_string(),
+                    format!("must be finite and within +-{}", bounds::MAX_COEFFICIENT),
+                )
+            })?;
         }
         let result = match (&t.num, &t.den, t.gain, &t.zeros, &t.poles) {
             (Some(num), Some(den), None, None, None) => TransferFunction::new(num.clone(), den.clone()),
@@ -1121,7 +1376,11 @@ impl Validator<'_> {
         })
     }
 
-    fn channels(&self, prefix: &str, chans: [&Option<RawTf>; CHANNELS]) -> Result<Option<Channels>, ScenarioError> {
+    fn channels(
+        &self,
+        prefix: &str,
+        chans: [&Option<RawTf>; CHANNELS],
+    ) -> Result<Option<Channels>, ScenarioError> {
         let given = chans.iter().filter(|c| c.is_some()).count();
         if given == 0 {
             return Ok(None);
@@ -1131,17 +1390,30 @@ impl Validator<'_> {
             let field = format!("{prefix}.{}", CHANNEL_NAMES[c]);
             match raw {
                 Some(t) => out.push(self.tf(&field, t)?),
-                None => return Err(self.invalid(field, "missing", "all six channels x, y, z, roll, pitch, yaw are needed")),
+                None => {
+                    return Err(self.invalid(
+                        field,
+                        "missing",
+                        "all six channels x, y, z, roll, pitch, yaw are needed",
+                    ))
+                }
             }
         }
-        Ok(Some(out.try_into().map_err(|_| self.invalid(prefix, "", "six channels"))?))
+        Ok(Some(
+            out.try_into()
+                .map_err(|_| self.invalid(prefix, "", "six channels"))?,
+        ))
     }
 
     fn plant(&self, p: &RawPlant) -> Result<PlantSpec, ScenarioError> {
         let inline = self.channels("plant", [&p.x, &p.y, &p.z, &p.roll, &p.pitch, &p.yaw])?;
         let model = match (&p.model, inline) {
             (Some(_), Some(_)) => {
-                return Err(self.invalid("plant.model", "given with plant.x..yaw", "give a model file or inline channels, not both"))
+                return Err(self.invalid(
+                    "plant.model",
+                    "given with plant.x..yaw",
+                    "give a model file or inline channels, not both",
+                ))
             }
             (Some(m), None) => Some(self.model_file(m)?),
             (None, inline) => inline,
@@ -1163,22 +1435,42 @@ impl Validator<'_> {
                     return Err(self.invalid("plant.sitl", "{..}", "only for kind = \"sitl\""));
                 }
                 if model.is_none() {
-                    return Err(self.invalid("plant", "no channels", "a linear plant needs plant.x..yaw or plant.model"));
+                    return Err(self.invalid(
+                        "plant",
+                        "no channels",
+                        "a linear plant needs plant.x..yaw or plant.model",
+                    ));
                 }
                 let simulation = match p.simulation.as_deref().unwrap_or("exact") {
                     "exact" => Simulation::Exact,
                     "sampled" => Simulation::Sampled,
-                    other => return Err(self.invalid("plant.simulation", format!("{other:?}"), "expected \"exact\" or \"sampled\"")),
+                    other => {
+                        return Err(self.invalid(
+                            "plant.simulation",
+                            format!("{other:?}"),
+                            "expected \"exact\" or \"sampled\"",
+                        ))
+                    }
                 };
                 PlantKind::Linear { simulation }
             }
             "sitl" => {
                 if let Some(s) = &p.simulation {
-                    return Err(self.invalid("plant.simulation", format!("{s:?}"), "only for kind = \"linear\""));
+                    return Err(self.invalid(
+                        "plant.simulation",
+                        format!("{s:?}"),
+                        "only for kind = \"linear\"",
+                    ));
                 }
                 PlantKind::Sitl(self.sitl(p.sitl.as_ref())?)
             }
-            other => return Err(self.invalid("plant.kind", format!("{other:?}"), "expected \"linear\" or \"sitl\"")),
+            other => {
+                return Err(self.invalid(
+                    "plant.kind",
+                    format!("{other:?}"),
+                    "expected \"linear\" or \"sitl\"",
+                ))
+            }
         };
         Ok(PlantSpec { kind, model })
     }
@@ -1188,8 +1480,13 @@ impl Validator<'_> {
             Some(dir) if Path::new(m).is_relative() => dir.join(m),
             _ => PathBuf::from(m),
         };
-        let src = std::fs::read_to_string(&path)
-            .map_err(|e| self.invalid("plant.model", format!("{m:?}"), format!("cannot read {}: {e}", path.display())))?;
+        let src = std::fs::read_to_string(&path).map_err(|e| {
+            self.invalid(
+                "plant.model",
+                format!("{m:?}"),
+                format!("cannot read {}: {e}", path.display()),
+            )
+        })?;
         let raw: RawModelFile = toml::from_str(&src).map_err(|e| toml_error(&src, &path, &e))?;
         let _ = (raw.description, raw.identification);
         let inner = Validator { file: &path };
@@ -1198,7 +1495,8 @@ impl Validator<'_> {
         for (c, t) in chans.iter().enumerate() {
             out.push(inner.tf(CHANNEL_NAMES[c], t)?);
         }
-        out.try_into().map_err(|_| self.invalid("plant.model", format!("{m:?}"), "six channels"))
+        out.try_into()
+            .map_err(|_| self.invalid("plant.model", format!("{m:?}"), "six channels"))
     }
 
     fn sitl(&self, s: Option<&RawSitl>) -> Result<SitlSpec, ScenarioError> {
@@ -1222,7 +1520,11 @@ impl Validator<'_> {
         let s = s.unwrap_or(&default);
         if let Some(p) = &s.profile {
             if !["ideal", "vision", "gnss"].contains(&p.as_str()) {
-                return Err(self.invalid("plant.sitl.profile", format!("{p:?}"), "must be \"ideal\", \"vision\" or \"gnss\""));
+                return Err(self.invalid(
+                    "plant.sitl.profile",
+                    format!("{p:?}"),
+                    "must be \"ideal\", \"vision\" or \"gnss\"",
+                ));
             }
         }
         let signing_key = match &s.signing_key {
@@ -1231,21 +1533,33 @@ impl Validator<'_> {
                     Some(dir) if Path::new(k).is_relative() => dir.join(k),
                     _ => PathBuf::from(k),
                 };
-                let key = proto::SigningKey::from_file(&path)
-                    .map_err(|e| self.invalid("plant.sitl.signing_key", format!("{k:?}"), e.to_string()))?;
+                let key = proto::SigningKey::from_file(&path).map_err(|e| {
+                    self.invalid("plant.sitl.signing_key", format!("{k:?}"), e.to_string())
+                })?;
                 Some((path, key))
             }
             None => None,
         };
         let takeoff_alt_m = match s.takeoff_alt_m {
-            Some(h) => self.positive_max("plant.sitl.takeoff_alt_m", h, bounds::MAX_TAKEOFF_M, " m")?,
+            Some(h) => {
+                self.positive_max("plant.sitl.takeoff_alt_m", h, bounds::MAX_TAKEOFF_M, " m")?
+            }
             None => 2.5,
         };
         let wind = match &s.wind_ned_mps {
             Some(w) => {
-                self.bounded_vec("plant.sitl.wind_ned_mps", w, |_| bounds::MAX_WIND_MPS, " m/s")?;
+                self.bounded_vec(
+                    "plant.sitl.wind_ned_mps",
+                    w,
+                    |_| bounds::MAX_WIND_MPS,
+                    " m/s",
+                )?;
                 if w.len() != 3 {
-                    return Err(self.invalid("plant.sitl.wind_ned_mps", show(w), "needs 3 entries [north, east, down] m/s"));
+                    return Err(self.invalid(
+                        "plant.sitl.wind_ned_mps",
+                        show(w),
+                        "needs 3 entries [north, east, down] m/s",
+                    ));
                 }
                 [w[0], w[1], w[2]]
             }
@@ -1253,18 +1567,40 @@ impl Validator<'_> {
         };
         let link_loss_pct = match s.link_loss_pct {
             Some(p) if !(p.is_finite() && (0.0..=100.0).contains(&p)) => {
-                return Err(self.invalid("plant.sitl.link_loss_pct", p.to_string(), "must be a percentage in 0..100"));
+                return Err(self.invalid(
+                    "plant.sitl.link_loss_pct",
+                    p.to_string(),
+                    "must be a percentage in 0..100",
+                ));
             }
             Some(p) => p,
             None => 0.0,
         };
-        let link_latency_ms = self.non_negative_opt("plant.sitl.link_latency_ms", s.link_latency_ms)?;
-        let link_jitter_ms = self.non_negative_opt("plant.sitl.link_jitter_ms", s.link_jitter_ms)?;
-        self.within("plant.sitl.link_latency_ms", link_latency_ms, 0.0, bounds::MAX_LINK_MS, " ms")?;
-        self.within("plant.sitl.link_jitter_ms", link_jitter_ms, 0.0, bounds::MAX_LINK_MS, " ms")?;
+        let link_latency_ms =
+            self.non_negative_opt("plant.sitl.link_latency_ms", s.link_latency_ms)?;
+        let link_jitter_ms =
+            self.non_negative_opt("plant.sitl.link_jitter_ms", s.link_jitter_ms)?;
+        self.within(
+            "plant.sitl.link_latency_ms",
+            link_latency_ms,
+            0.0,
+            bounds::MAX_LINK_MS,
+            " ms",
+        )?;
+        self.within(
+            "plant.sitl.link_jitter_ms",
+            link_jitter_ms,
+            0.0,
+            bounds::MAX_LINK_MS,
+            " ms",
+        )?;
         let scale = |field: &str, v: Option<f64>| match v {
             // sitl's SIM_MASS_SCALE / SIM_INERT_SCALE range.
-            Some(x) if !(x.is_finite() && (0.1..=10.0).contains(&x)) => Err(self.invalid(field, x.to_string(), "must be a scale in 0.1..10 (sitl's SIM_*_SCALE range)")),
+            Some(x) if !(x.is_finite() && (0.1..=10.0).contains(&x)) => Err(self.invalid(
+                field,
+                x.to_string(),
+                "must be a scale in 0.1..10 (sitl's SIM_*_SCALE range)",
+            )),
             Some(x) => Ok(x),
             None => Ok(1.0),
         };
@@ -1291,11 +1627,21 @@ impl Validator<'_> {
 
     fn controller(&self, c: &RawController) -> Result<ControllerSpec, ScenarioError> {
         let beta = self.positive_max("controller.beta", c.beta, bounds::MAX_GAIN, "")?;
-        let rate_hz = self.within("controller.rate_hz", c.rate_hz, bounds::MIN_RATE_HZ, bounds::MAX_RATE_HZ, " Hz")?;
+        let rate_hz = self.within(
+            "controller.rate_hz",
+            c.rate_hz,
+            bounds::MIN_RATE_HZ,
+            bounds::MAX_RATE_HZ,
+            " Hz",
+        )?;
         let discretisation = match c.discretisation.as_deref().unwrap_or("zoh") {
             "zoh" => {
                 if let Some(p) = c.prewarp_hz {
-                    return Err(self.invalid("controller.prewarp_hz", p.to_string(), "only for discretisation = \"tustin\""));
+                    return Err(self.invalid(
+                        "controller.prewarp_hz",
+                        p.to_string(),
+                        "only for discretisation = \"tustin\"",
+                    ));
                 }
                 Discretisation::Zoh
             }
@@ -1304,7 +1650,11 @@ impl Validator<'_> {
                     Some(p) => {
                         let p = self.positive("controller.prewarp_hz", p)?;
                         if p >= rate_hz / 2.0 {
-                            return Err(self.invalid("controller.prewarp_hz", p.to_string(), format!("must be below the Nyquist frequency {} Hz", rate_hz / 2.0)));
+                            return Err(self.invalid(
+                                "controller.prewarp_hz",
+                                p.to_string(),
+                                format!("must be below the Nyquist frequency {} Hz", rate_hz / 2.0),
+                            ));
                         }
                         Some(2.0 * std::f64::consts::PI * p)
                     }
@@ -1312,15 +1662,38 @@ impl Validator<'_> {
                 };
                 Discretisation::Tustin { prewarp_rad_s }
             }
-            other => return Err(self.invalid("controller.discretisation", format!("{other:?}"), "expected \"zoh\" or \"tustin\"")),
+            other => {
+                return Err(self.invalid(
+                    "controller.discretisation",
+                    format!("{other:?}"),
+                    "expected \"zoh\" or \"tustin\"",
+                ))
+            }
         };
         let channels = self
             .channels("controller", [&c.x, &c.y, &c.z, &c.roll, &c.pitch, &c.yaw])?
-            .ok_or_else(|| self.invalid("controller", "no channels", "needs controller.x..yaw (alias n1..n6)"))?;
-        Ok(ControllerSpec { beta, rate_hz, feedforward: c.feedforward, discretisation, channels })
+            .ok_or_else(|| {
+                self.invalid(
+                    "controller",
+                    "no channels",
+                    "needs controller.x..yaw (alias n1..n6)",
+                )
+            })?;
+        Ok(ControllerSpec {
+            beta,
+            rate_hz,
+            feedforward: c.feedforward,
+            discretisation,
+            channels,
+        })
     }
 
-    fn offsets(&self, field: &str, v: &Option<toml::Value>, n: usize) -> Result<Vec<[f64; CHANNELS]>, ScenarioError> {
+    fn offsets(
+        &self,
+        field: &str,
+        v: &Option<toml::Value>,
+        n: usize,
+    ) -> Result<Vec<[f64; CHANNELS]>, ScenarioError> {
         let Some(v) = v else {
             return Ok(vec![[0.0; CHANNELS]; n]);
         };
@@ -1333,7 +1706,11 @@ impl Validator<'_> {
         };
         let list = |field: &str, x: &toml::Value| -> Result<Vec<f64>, ScenarioError> {
             match x {
-                toml::Value::Array(a) => a.iter().enumerate().map(|(k, e)| num(&format!("{field}[{k}]"), e)).collect(),
+                toml::Value::Array(a) => a
+                    .iter()
+                    .enumerate()
+                    .map(|(k, e)| num(&format!("{field}[{k}]"), e))
+                    .collect(),
                 other => Err(self.invalid(field, other.to_string(), "must be an array of numbers")),
             }
         };
@@ -1386,12 +1763,21 @@ impl Validator<'_> {
         }
     }
 
-    fn phases(&self, raw: &[RawPhase], n: usize, duration_s: f64) -> Result<Vec<Phase>, ScenarioError> {
+    fn phases(
+        &self,
+        raw: &[RawPhase],
+        n: usize,
+        duration_s: f64,
+    ) -> Result<Vec<Phase>, ScenarioError> {
         if raw.is_empty() {
             return Err(self.invalid("phases", "[]", "need at least one phase"));
         }
         if raw.len() > bounds::MAX_PHASES {
-            return Err(self.invalid("phases", format!("{} phases", raw.len()), format!("at most {}", bounds::MAX_PHASES)));
+            return Err(self.invalid(
+                "phases",
+                format!("{} phases", raw.len()),
+                format!("at most {}", bounds::MAX_PHASES),
+            ));
         }
         let mut out: Vec<Phase> = Vec::with_capacity(raw.len());
         for (k, p) in raw.iter().enumerate() {
@@ -1400,26 +1786,56 @@ impl Validator<'_> {
                 return Err(self.invalid(f("start_s"), p.start_s.to_string(), "must be finite"));
             }
             if k == 0 && p.start_s != 0.0 {
-                return Err(self.invalid(f("start_s"), p.start_s.to_string(), "the first phase starts at 0 s"));
+                return Err(self.invalid(
+                    f("start_s"),
+                    p.start_s.to_string(),
+                    "the first phase starts at 0 s",
+                ));
             }
             if let Some(prev) = out.last() {
                 if p.start_s <= prev.start_s {
-                    return Err(self.invalid(f("start_s"), p.start_s.to_string(), format!("must be after the previous phase's start ({} s)", prev.start_s)));
+                    return Err(self.invalid(
+                        f("start_s"),
+                        p.start_s.to_string(),
+                        format!(
+                            "must be after the previous phase's start ({} s)",
+                            prev.start_s
+                        ),
+                    ));
                 }
             }
             if p.start_s >= duration_s {
-                return Err(self.invalid(f("start_s"), p.start_s.to_string(), format!("must be before duration_s ({duration_s} s)")));
+                return Err(self.invalid(
+                    f("start_s"),
+                    p.start_s.to_string(),
+                    format!("must be before duration_s ({duration_s} s)"),
+                ));
             }
             let reference = self.vec6(&f("reference"), &p.reference)?;
-            self.bounded6(&f("reference"), &reference, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD)?;
+            self.bounded6(
+                &f("reference"),
+                &reference,
+                bounds::MAX_POSITION_M,
+                bounds::MAX_ANGLE_RAD,
+            )?;
             let velocity = match &p.velocity {
                 Some(v) => self.vec6(&f("velocity"), v)?,
                 None => [0.0; CHANNELS],
             };
-            self.bounded6(&f("velocity"), &velocity, bounds::MAX_SPEED_MPS, bounds::MAX_RATE_RADPS)?;
+            self.bounded6(
+                &f("velocity"),
+                &velocity,
+                bounds::MAX_SPEED_MPS,
+                bounds::MAX_RATE_RADPS,
+            )?;
             let offsets = self.offsets(&f("offsets"), &p.offsets, n)?;
             for (i, h) in offsets.iter().enumerate() {
-                self.bounded6(&format!("{}[{i}]", f("offsets")), h, bounds::MAX_POSITION_M, bounds::MAX_ANGLE_RAD)?;
+                self.bounded6(
+                    &format!("{}[{i}]", f("offsets")),
+                    h,
+                    bounds::MAX_POSITION_M,
+                    bounds::MAX_ANGLE_RAD,
+                )?;
             }
             out.push(Phase {
                 name: p.name.clone().unwrap_or_else(|| format!("phase {}", k + 1)),

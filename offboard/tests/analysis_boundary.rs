@@ -43,13 +43,20 @@ fn lightly_damped_mode_is_sni() {
 fn relative_degree_two_is_sni() {
     // 1/(s+1)², and (s+3)/((s+1)(s+2)(s+4)) whose phase tends to −π from above
     // (−π + 4/ω), checked independently on a fine grid: max Im G = −4e-12 < 0.
-    for g in [tf(&[1.0], &[1.0, 2.0, 1.0]), tf(&[1.0, 3.0], &[1.0, 7.0, 14.0, 8.0])] {
+    for g in [
+        tf(&[1.0], &[1.0, 2.0, 1.0]),
+        tf(&[1.0, 3.0], &[1.0, 7.0, 14.0, 8.0]),
+    ] {
         let p = analysis::properties(&g);
         assert!(p.ni.verdict && p.sni.verdict, "{g}: {}", p.sni.detail);
     }
     // Moving the zero to −8 (beyond the pole sum 1+2+4) gives phase −π + (7−8)/ω < −π at
     // high ω: not NI (fine grid: max Im G = +1.6e-4).
-    assert!(!analysis::properties(&tf(&[1.0, 8.0], &[1.0, 7.0, 14.0, 8.0])).ni.verdict);
+    assert!(
+        !analysis::properties(&tf(&[1.0, 8.0], &[1.0, 7.0, 14.0, 8.0]))
+            .ni
+            .verdict
+    );
     // Relative degree 3 with a lag chain: 1/(s+1)^3 is NOT NI (phase passes −π).
     let g3 = tf(&[1.0], &[1.0, 3.0, 3.0, 1.0]);
     let p = analysis::properties(&g3);
@@ -66,7 +73,10 @@ fn second_order_boundary_holds_at_x_fails_at_x_plus_eps() {
     // G = (b1 s + 1)/(s² + s + 1): NI ⇔ a1 b0 − a0 b1 = 1 − b1 ≥ 0, i.e. b1 ≤ 1.
     let at = |b1: f64| analysis::properties(&tf(&[b1, 1.0], &[1.0, 1.0, 1.0]));
     let p = at(1.0);
-    assert!(p.ni.verdict && p.sni.verdict, "b1 = 1: q(x) = x > 0 on (0, ∞)");
+    assert!(
+        p.ni.verdict && p.sni.verdict,
+        "b1 = 1: q(x) = x > 0 on (0, ∞)"
+    );
     for eps in [1e-6, 1e-9] {
         let p = at(1.0 + eps);
         assert!(!p.ni.verdict, "b1 = 1 + {eps}");
@@ -83,7 +93,10 @@ fn second_order_boundary_holds_at_x_fails_at_x_plus_eps() {
     assert!(pr(1.0).passive.verdict);
     assert!(!pr(1.0 + 1e-9).passive.verdict);
     assert!(pr(1e-9).strictly_passive.verdict);
-    assert!(pr(0.0).passive.verdict && !pr(0.0).strictly_passive.verdict, "Re G(0) = 0");
+    assert!(
+        pr(0.0).passive.verdict && !pr(0.0).strictly_passive.verdict,
+        "Re G(0) = 0"
+    );
     assert!(!pr(-1e-9).passive.verdict);
 }
 
@@ -93,7 +106,11 @@ fn ni_but_not_sni_when_im_part_touches_zero() {
     let p = analysis::properties(&tf(&[2.0], &[1.0]));
     assert!(p.ni.verdict && !p.sni.verdict);
     // (s + 1)/(s + 1)-type feedthrough plus lag: G = 1 + 1/(s+1) is SNI (Im < 0).
-    assert!(analysis::properties(&tf(&[1.0, 2.0], &[1.0, 1.0])).sni.verdict);
+    assert!(
+        analysis::properties(&tf(&[1.0, 2.0], &[1.0, 1.0]))
+            .sni
+            .verdict
+    );
 }
 
 #[test]
@@ -102,12 +119,28 @@ fn imaginary_axis_poles_follow_def_3() {
     let p = analysis::properties(&tf(&[1.0], &[1.0, 0.0]));
     assert!(p.ni.verdict && !p.sni.verdict && !p.stable.verdict);
     // 1/(s² + 1): residue of jG at j is 1/2 ≥ 0: NI.
-    assert!(analysis::properties(&tf(&[1.0], &[1.0, 0.0, 1.0])).ni.verdict);
+    assert!(
+        analysis::properties(&tf(&[1.0], &[1.0, 0.0, 1.0]))
+            .ni
+            .verdict
+    );
     // −1/(s² + 1): residue −1/2: not NI.
-    assert!(!analysis::properties(&tf(&[-1.0], &[1.0, 0.0, 1.0])).ni.verdict);
+    assert!(
+        !analysis::properties(&tf(&[-1.0], &[1.0, 0.0, 1.0]))
+            .ni
+            .verdict
+    );
     // 1/s²: double pole at 0 with lim s²G = 1 ≥ 0: NI; −1/s² is not.
-    assert!(analysis::properties(&tf(&[1.0], &[1.0, 0.0, 0.0])).ni.verdict);
-    assert!(!analysis::properties(&tf(&[-1.0], &[1.0, 0.0, 0.0])).ni.verdict);
+    assert!(
+        analysis::properties(&tf(&[1.0], &[1.0, 0.0, 0.0]))
+            .ni
+            .verdict
+    );
+    assert!(
+        !analysis::properties(&tf(&[-1.0], &[1.0, 0.0, 0.0]))
+            .ni
+            .verdict
+    );
     // Unstable pole: not NI.
     assert!(!analysis::properties(&tf(&[1.0], &[1.0, -1.0])).ni.verdict);
 }

@@ -13,18 +13,27 @@ fn tf(num: &[f64], den: &[f64]) -> TransferFunction {
 #[test]
 fn crossings_equal_exact_polynomial_roots() {
     let cases = [
-        tf(&[1.0, -1.0], &[1.0, 2.0, 1.0]),        // rel. degree 1, crossing at √3
-        tf(&[1.0], &[1.0, 3.0, 3.0, 1.0]),         // rel. degree 3, crossing at √3
-        tf(&[1.0, 8.0], &[1.0, 7.0, 14.0, 8.0]),   // rel. degree 2, not NI
-        tf(&[1.0], &[1.0, 0.01, 1.0]),             // SNI, lightly damped
-        tf(&[1.0, 3.0], &[1.0, 7.0, 14.0, 8.0]),   // rel. degree 2, SNI
+        tf(&[1.0, -1.0], &[1.0, 2.0, 1.0]), // rel. degree 1, crossing at √3
+        tf(&[1.0], &[1.0, 3.0, 3.0, 1.0]),  // rel. degree 3, crossing at √3
+        tf(&[1.0, 8.0], &[1.0, 7.0, 14.0, 8.0]), // rel. degree 2, not NI
+        tf(&[1.0], &[1.0, 0.01, 1.0]),      // SNI, lightly damped
+        tf(&[1.0, 3.0], &[1.0, 7.0, 14.0, 8.0]), // rel. degree 2, SNI
         tf(&[1.0], &[1.0, 1.0]),
     ];
     for g in &cases {
         let exact = analysis::properties(g);
-        let roots: Vec<f64> = siso::imag_poly(g).positive_roots().iter().map(|x| x.sqrt()).collect();
+        let roots: Vec<f64> = siso::imag_poly(g)
+            .positive_roots()
+            .iter()
+            .map(|x| x.sqrt())
+            .collect();
         let h = hamiltonian_ni(&g.to_state_space(), 1e-9).unwrap();
-        assert_eq!(h.crossings.len(), roots.len(), "{g}: {:?} vs {roots:?}", h.crossings);
+        assert_eq!(
+            h.crossings.len(),
+            roots.len(),
+            "{g}: {:?} vs {roots:?}",
+            h.crossings
+        );
         for (a, b) in h.crossings.iter().zip(&roots) {
             assert!((a - b).abs() < 1e-6 * b, "{g}: {a} vs {b}");
         }
@@ -40,9 +49,19 @@ fn crossings_equal_exact_polynomial_roots() {
 fn paper_plant_is_sni_by_hamiltonian() {
     for g in paper::plant() {
         let h = hamiltonian_ni(&g.to_state_space(), 1e-9).unwrap();
-        assert!(h.crossings.is_empty() && h.sni.verdict, "{g}: {}", h.sni.detail);
+        assert!(
+            h.crossings.is_empty() && h.sni.verdict,
+            "{g}: {}",
+            h.sni.detail
+        );
     }
-    let ss = StateSpace::block_diag(&paper::plant().iter().map(|g| g.to_state_space()).collect::<Vec<_>>()).unwrap();
+    let ss = StateSpace::block_diag(
+        &paper::plant()
+            .iter()
+            .map(|g| g.to_state_space())
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
     let h = hamiltonian_ni(&ss, 1e-9).unwrap();
     assert!(h.reciprocal, "CB is ~1e-13 for five channels");
     assert!(h.ni.verdict && h.sni.verdict, "{}", h.sni.detail);
@@ -57,7 +76,13 @@ fn coupled_mimo_agrees_with_sweep() {
     let a = DMatrix::from_row_slice(2, 2, &[-1.0, 2.0, -2.0, -1.0]);
     let y = DMatrix::from_row_slice(2, 2, &[1.0, 0.2, 0.2, 1.0]);
     let c = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.3, 1.0]);
-    let good = StateSpace::new(a.clone(), -(&a * &y * c.transpose()), c.clone(), DMatrix::zeros(2, 2)).unwrap();
+    let good = StateSpace::new(
+        a.clone(),
+        -(&a * &y * c.transpose()),
+        c.clone(),
+        DMatrix::zeros(2, 2),
+    )
+    .unwrap();
     let bad_b = -(&a * &y * c.transpose()) + DMatrix::from_row_slice(2, 2, &[0.0, 3.0, -3.0, 0.0]);
     let bad = StateSpace::new(a, bad_b, c, DMatrix::zeros(2, 2)).unwrap();
     for sys in [&good, &bad] {

@@ -13,19 +13,34 @@ fn input(k: DMatrix<f64>, beta: f64) -> AnalysisInput {
 fn typed_errors() {
     let mut i = input(paper::path_k(), 1.0);
     i.controller.pop();
-    assert!(matches!(analysis::analyze(&i), Err(AnalysisError::ChannelCount { .. })));
+    assert!(matches!(
+        analysis::analyze(&i),
+        Err(AnalysisError::ChannelCount { .. })
+    ));
 
     for b in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-        assert!(matches!(analysis::analyze(&input(paper::path_k(), b)), Err(AnalysisError::BadBeta(_))));
+        assert!(matches!(
+            analysis::analyze(&input(paper::path_k(), b)),
+            Err(AnalysisError::BadBeta(_))
+        ));
     }
 
     let mut k = paper::path_k();
     k[(0, 1)] += 0.5;
-    assert!(matches!(analysis::analyze(&input(k, 1.0)), Err(AnalysisError::KMatrix(_))));
-    assert!(matches!(analysis::analyze(&input(DMatrix::zeros(2, 3), 1.0)), Err(AnalysisError::KMatrix(_))));
+    assert!(matches!(
+        analysis::analyze(&input(k, 1.0)),
+        Err(AnalysisError::KMatrix(_))
+    ));
+    assert!(matches!(
+        analysis::analyze(&input(DMatrix::zeros(2, 3), 1.0)),
+        Err(AnalysisError::KMatrix(_))
+    ));
     let mut k = paper::path_k();
     k[(2, 2)] = f64::NAN;
-    assert!(matches!(analysis::analyze(&input(k, 1.0)), Err(AnalysisError::KMatrix(_))));
+    assert!(matches!(
+        analysis::analyze(&input(k, 1.0)),
+        Err(AnalysisError::KMatrix(_))
+    ));
 
     let mut i = input(paper::path_k(), 1.0);
     i.controller[0] = TransferFunction::new(vec![1.0], vec![1.0, 0.0]).unwrap(); // integrator
@@ -48,7 +63,10 @@ fn property1_violation_is_reported() {
 #[test]
 fn hand_built_degenerate_tf_does_not_panic() {
     // Public fields allow an unvalidated value; the toolkit must not panic on it.
-    let g = TransferFunction { num: vec![], den: vec![1.0, 1.0] };
+    let g = TransferFunction {
+        num: vec![],
+        den: vec![1.0, 1.0],
+    };
     let _ = g.to_state_space();
     let _ = g.high_frequency_gain();
     let _ = analysis::properties(&g);

@@ -34,16 +34,33 @@ fn match_sets(a: &[Complex<f64>], b: &[Complex<f64>]) -> (f64, f64) {
 
 #[test]
 fn kronecker_equals_brute_force_diagonal_loops() {
-    let loops: Vec<_> = paper::plant().iter().zip(paper::controller().iter()).map(|(g, n)| n.series(g)).collect();
-    for (name, k) in [("path", paper::path_k()), ("ring", paper::ring_k()), ("star", paper::star_k())] {
+    let loops: Vec<_> = paper::plant()
+        .iter()
+        .zip(paper::controller().iter())
+        .map(|(g, n)| n.series(g))
+        .collect();
+    for (name, k) in [
+        ("path", paper::path_k()),
+        ("ring", paper::ring_k()),
+        ("star", paper::star_k()),
+    ] {
         let ks = network::k_spectrum(&k).unwrap();
         for &w in &[1e-4, 3e-3, 0.01, 0.1175, 0.25, 1.0, 17.0, 300.0] {
-            let m = DMatrix::from_fn(6, 6, |i, j| if i == j { loops[i].freq_response(w) } else { Complex::new(0.0, 0.0) });
+            let m = DMatrix::from_fn(6, 6, |i, j| {
+                if i == j {
+                    loops[i].freq_response(w)
+                } else {
+                    Complex::new(0.0, 0.0)
+                }
+            });
             let fast = network::kron_eigenvalues(&ks.eigenvalues, &m, 1.3).unwrap();
             let brute = network::brute_force_eigenvalues(&k, &m, 1.3).unwrap();
             let rho = brute.iter().map(|z| z.norm()).fold(0.0, f64::max);
             let (err, rel) = match_sets(&fast, &brute);
-            println!("{name} ω={w}: max abs err / ρ = {:.1e}, max elementwise rel err = {rel:.1e}", err / rho);
+            println!(
+                "{name} ω={w}: max abs err / ρ = {:.1e}, max elementwise rel err = {rel:.1e}",
+                err / rho
+            );
             assert!(err <= 1e-9 * rho, "{name} ω={w}: err {err:e}, ρ {rho:e}");
         }
     }

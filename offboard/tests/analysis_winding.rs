@@ -6,8 +6,16 @@ use offboard::analysis::{network, paper};
 use offboard::lti::{eigenvalues_real, TransferFunction};
 
 /// β* from the exact per-channel crossings (what `analyze` reports, without its sweeps).
-fn beta_star(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &nalgebra::DMatrix<f64>) -> f64 {
-    let margins: Vec<_> = plant.iter().zip(ctrl).map(|(g, n)| network::channel_margin("", &n.series(g))).collect();
+fn beta_star(
+    plant: &[TransferFunction],
+    ctrl: &[TransferFunction],
+    k: &nalgebra::DMatrix<f64>,
+) -> f64 {
+    let margins: Vec<_> = plant
+        .iter()
+        .zip(ctrl)
+        .map(|(g, n)| network::channel_margin("", &n.series(g)))
+        .collect();
     let lmax = *network::k_spectrum(k).unwrap().eigenvalues.last().unwrap();
     network::beta_star_diagonal(&margins, lmax).unwrap().0
 }
@@ -17,29 +25,48 @@ fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
     let plant = paper::plant();
     let ctrl = paper::controller();
     let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
-    for (name, k) in [("path", paper::path_k()), ("ring", paper::ring_k()), ("star", paper::star_k())] {
+    for (name, k) in [
+        ("path", paper::path_k()),
+        ("ring", paper::ring_k()),
+        ("star", paper::star_k()),
+    ] {
         let bs = beta_star(&plant, &ctrl, &k);
         let ks = network::k_spectrum(&k).unwrap();
         for (factor, stable) in [(0.99, true), (1.01, false), (0.5, true)] {
             let beta = factor * bs;
             let cl = network::closed_loop_check(&plant, &ctrl, &k, beta).unwrap();
             let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
-            println!("{name} β = {factor}·β*: max Re λ per channel {:?}, Z = {}", cl.max_real_per_channel, w.z_closed);
+            println!(
+                "{name} β = {factor}·β*: max Re λ per channel {:?}, Z = {}",
+                cl.max_real_per_channel, w.z_closed
+            );
             assert_eq!(cl.stable, stable, "{name} state space at {factor} β*");
             assert_eq!(w.stable, stable, "{name} winding at {factor} β*");
-            assert!(w.non_integer < 1e-6, "winding not integral: {}", w.non_integer);
+            assert!(
+                w.non_integer < 1e-6,
+                "winding not integral: {}",
+                w.non_integer
+            );
             // Z equals the number of RHP closed-loop eigenvalues, channel by channel summed.
             assert_eq!(w.z_closed, cl.rhp_count as i64, "{name} at {factor} β*");
             if !stable {
                 // Only yaw goes unstable just past β*.
-                let worst = cl.max_real_per_channel.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+                let worst = cl
+                    .max_real_per_channel
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .unwrap()
+                    .0;
                 assert_eq!(worst, 5);
             }
         }
         // Far past β*: more locus pairs cross (path, ring), still counted right.
         let beta = 3.0 * bs;
         let w = network::winding_diagonal(&loops, &ks.eigenvalues, beta, &Default::default());
-        let z = network::closed_loop_check(&plant, &ctrl, &k, beta).unwrap().rhp_count as i64;
+        let z = network::closed_loop_check(&plant, &ctrl, &k, beta)
+            .unwrap()
+            .rhp_count as i64;
         assert!(z >= 2);
         assert_eq!(w.z_closed, z, "{name} at 3 β*");
     }
@@ -48,10 +75,17 @@ fn winding_matches_closed_loop_eigenvalues_around_beta_star() {
 #[test]
 fn winding_matrix_path_agrees_with_diagonal_path() {
     // The generic det(I + β λ_i M(jω)) path on the block-diagonal loop realisation.
-    let loops: Vec<_> = paper::plant().iter().zip(paper::controller().iter()).map(|(g, n)| n.series(g)).collect();
+    let loops: Vec<_> = paper::plant()
+        .iter()
+        .zip(paper::controller().iter())
+        .map(|(g, n)| n.series(g))
+        .collect();
     // Attitude channels only (their crossings set β*); x, y, z are covered by the test above.
     let att: Vec<_> = loops[3..].to_vec();
-    let ss = offboard::lti::StateSpace::block_diag(&att.iter().map(|l| l.to_state_space()).collect::<Vec<_>>()).unwrap();
+    let ss = offboard::lti::StateSpace::block_diag(
+        &att.iter().map(|l| l.to_state_space()).collect::<Vec<_>>(),
+    )
+    .unwrap();
     let ks = network::k_spectrum(&paper::path_k()).unwrap();
     for beta in [1.0, 29.0, 32.0, 200.0] {
         let a = network::winding_diagonal(&att, &ks.eigenvalues, beta, &Default::default());
@@ -60,7 +94,9 @@ fn winding_matrix_path_agrees_with_diagonal_path() {
     }
     // Multivariable gain margin of the 3×3 loop equals the smallest SISO margin (yaw, 114.76).
     let omega = network::logspace(1e-3, 10.0, 4000);
-    let (kappa, w) = network::multivariable_gain_margin(&ss, &omega).unwrap().unwrap();
+    let (kappa, w) = network::multivariable_gain_margin(&ss, &omega)
+        .unwrap()
+        .unwrap();
     let gm = network::channel_margin("yaw", &att[2]).gain_margin.unwrap();
     assert!((kappa - gm).abs() < 1e-6 * gm, "κ* {kappa} vs {gm}");
     assert!((w - 0.1175).abs() < 1e-3);
@@ -76,7 +112,11 @@ fn full_network_state_space_flips_at_beta_star() {
     let max_re = |beta: f64| {
         let a = network::network_closed_loop(&plant, &ctrl, &k, beta).unwrap();
         assert_eq!(a.nrows(), 6 * (3 * 3 + 3 * 4));
-        eigenvalues_real(&a).unwrap().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+        eigenvalues_real(&a)
+            .unwrap()
+            .iter()
+            .map(|z| z.re)
+            .fold(f64::NEG_INFINITY, f64::max)
     };
     let below = max_re(0.99 * bs);
     let above = max_re(1.01 * bs);

@@ -13,9 +13,21 @@ const PAPER: &str = include_str!("../../scenarios/paper-linear.toml");
 fn max_real_part(src: &str, beta: f64) -> f64 {
     let scn = parse(src, Path::new("paper.toml")).unwrap();
     let model = scn.plant.model.clone().unwrap();
-    let net = ExactNetwork::new(&scn.graph, &model, &scn.controller.channels, beta, false, &scn.spawn).unwrap();
+    let net = ExactNetwork::new(
+        &scn.graph,
+        &model,
+        &scn.controller.channels,
+        beta,
+        false,
+        &scn.spawn,
+    )
+    .unwrap();
     let a = net.closed_loop_matrix();
-    eigenvalues_real(&a).unwrap().iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max)
+    eigenvalues_real(&a)
+        .unwrap()
+        .iter()
+        .map(|l| l.re)
+        .fold(f64::NEG_INFINITY, f64::max)
 }
 
 #[test]

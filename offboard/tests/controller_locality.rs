@@ -19,7 +19,9 @@ fn weighted() -> offboard::scenario::Scenario {
 
 /// Deterministic "random" numbers (no RNG dependency).
 fn lcg(seed: &mut u64) -> f64 {
-    *seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    *seed = seed
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
     ((*seed >> 11) as f64 / (1u64 << 53) as f64) * 10.0 - 5.0
 }
 
@@ -28,28 +30,49 @@ fn bracket_equals_minus_k_times_y_minus_h_plus_pinned_reference() {
     let scn = weighted();
     let mut seed = 7;
     let n = scn.agents();
-    let y: Vec<[f64; 6]> = (0..n).map(|_| std::array::from_fn(|_| lcg(&mut seed))).collect();
-    let h: Vec<[f64; 6]> = (0..n).map(|_| std::array::from_fn(|_| lcg(&mut seed))).collect();
+    let y: Vec<[f64; 6]> = (0..n)
+        .map(|_| std::array::from_fn(|_| lcg(&mut seed)))
+        .collect();
+    let h: Vec<[f64; 6]> = (0..n)
+        .map(|_| std::array::from_fn(|_| lcg(&mut seed)))
+        .collect();
     let r: [f64; 6] = std::array::from_fn(|_| lcg(&mut seed));
     let k = &scn.k_matrix;
     let pin = scn.graph.pinning();
     for agent in scn.discrete_controller.agents() {
         let i = agent.index();
         for c in 0..5 {
-            let want: f64 = -(0..n).map(|j| k[(i, j)] * (y[j][c] - h[j][c])).sum::<f64>() + pin[i] * r[c];
+            let want: f64 =
+                -(0..n).map(|j| k[(i, j)] * (y[j][c] - h[j][c])).sum::<f64>() + pin[i] * r[c];
             let got = agent.error(c, &y, &h, &r);
-            assert!((got - want).abs() < 1e-12, "agent {} ch {c}: {got} vs {want}", i + 1);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "agent {} ch {c}: {got} vs {want}",
+                i + 1
+            );
         }
         // Yaw: the same sum with every difference wrapped to (-pi, pi] (w_ij = -K_ij, j != i).
         let wrap = |a: f64| {
-            let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-            if w <= -std::f64::consts::PI { std::f64::consts::PI } else { w }
+            let w =
+                (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            if w <= -std::f64::consts::PI {
+                std::f64::consts::PI
+            } else {
+                w
+            }
         };
         let own = y[i][5] - h[i][5];
-        let want: f64 = (0..n).filter(|&j| j != i).map(|j| -k[(i, j)] * wrap((y[j][5] - h[j][5]) - own)).sum::<f64>()
+        let want: f64 = (0..n)
+            .filter(|&j| j != i)
+            .map(|j| -k[(i, j)] * wrap((y[j][5] - h[j][5]) - own))
+            .sum::<f64>()
             + pin[i] * wrap(r[5] + h[i][5] - y[i][5]);
         let got = agent.error(5, &y, &h, &r);
-        assert!((got - want).abs() < 1e-12, "agent {} yaw: {got} vs {want}", i + 1);
+        assert!(
+            (got - want).abs() < 1e-12,
+            "agent {} yaw: {got} vs {want}",
+            i + 1
+        );
     }
 }
 
@@ -72,7 +95,13 @@ fn a_non_neighbour_output_does_not_change_the_setpoint() {
             ctrl_b.step(&y2, &h, &r, &mut ub);
             let changed = ua[i] != ub[i];
             let expected = i == j || neighbours.contains(&j);
-            assert_eq!(changed, expected, "agent {} reacting to agent {}", i + 1, j + 1);
+            assert_eq!(
+                changed,
+                expected,
+                "agent {} reacting to agent {}",
+                i + 1,
+                j + 1
+            );
         }
     }
 }
@@ -95,5 +124,9 @@ fn pinned_agent_alone_is_negative_feedback() {
     for _ in 0..3 {
         ctrl.step(&y, &h, &[1.0, 1.0, 1.0, 0.0, 0.0, 0.0], &mut u);
     }
-    assert!(u[0][0] > 0.0 && u[0][1] > 0.0 && u[0][2] > 0.0, "{:?}", u[0]);
+    assert!(
+        u[0][0] > 0.0 && u[0][1] > 0.0 && u[0][2] > 0.0,
+        "{:?}",
+        u[0]
+    );
 }

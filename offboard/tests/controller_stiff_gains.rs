@@ -18,7 +18,10 @@ fn zoh_step_response_of_n1_is_the_closed_form() {
         let t = k as f64 * dt;
         let y = d.step(&mut x, 1.0);
         let want = 1e7 / 15.0 * (1.0 - (-15.0 * t).exp());
-        assert!((y - want).abs() <= 1e-9 * 1e7 / 15.0, "t = {t}: {y} vs {want}");
+        assert!(
+            (y - want).abs() <= 1e-9 * 1e7 / 15.0,
+            "t = {t}: {y} vs {want}"
+        );
     }
 }
 
@@ -26,8 +29,21 @@ fn zoh_step_response_of_n1_is_the_closed_form() {
 fn dc_gains_survive_discretisation() {
     let scn = parse(PAPER, Path::new("paper.toml")).unwrap();
     for rate in [1000.0, 50.0] {
-        for method in [Discretisation::Zoh, Discretisation::Tustin { prewarp_rad_s: None }] {
-            let ctrl = FormationController::new(&scn.graph, &scn.controller.channels, 1.0, false, 1.0 / rate, method).unwrap();
+        for method in [
+            Discretisation::Zoh,
+            Discretisation::Tustin {
+                prewarp_rad_s: None,
+            },
+        ] {
+            let ctrl = FormationController::new(
+                &scn.graph,
+                &scn.controller.channels,
+                1.0,
+                false,
+                1.0 / rate,
+                method,
+            )
+            .unwrap();
             // Agent 1 alone has w_01 = 1: hold e = 1 on every channel (y = 0, h = 0, r = 1 for the
             // pinned agent, all its neighbours at 0 too) and wait for the DC value.
             let mut c = ctrl.clone();
@@ -41,7 +57,11 @@ fn dc_gains_survive_discretisation() {
             for (ch, g) in scn.controller.channels.iter().enumerate() {
                 let want = g.dc_gain();
                 assert!(u[0][ch].is_finite());
-                assert!((u[0][ch] / want - 1.0).abs() < 1e-9, "{method:?} {rate} Hz ch {ch}: {} vs {want}", u[0][ch]);
+                assert!(
+                    (u[0][ch] / want - 1.0).abs() < 1e-9,
+                    "{method:?} {rate} Hz ch {ch}: {} vs {want}",
+                    u[0][ch]
+                );
                 // Unpinned agents see e = 0 here.
                 assert_eq!(u[1][ch], 0.0);
             }

@@ -29,14 +29,23 @@ fn scenario() -> offboard::scenario::Scenario {
         .replace("simulation = \"exact\"", "simulation = \"sampled\"")
         .replace("duration_s = 20.0", "duration_s = 6.0")
         .replace("feedforward = false", "feedforward = true")
-        .replace("num = [0.142e-13, 0.149e-3]\nden = [1.0, 0.00319, 0.133e-3]", "num = [4.0]\nden = [1.0, 4.0]");
+        .replace(
+            "num = [0.142e-13, 0.149e-3]\nden = [1.0, 0.00319, 0.133e-3]",
+            "num = [4.0]\nden = [1.0, 4.0]",
+        );
     let yaw_ctrl = src.find("[controller.yaw]").unwrap();
     let after = src[yaw_ctrl..].find("[[phases]]").unwrap() + yaw_ctrl;
-    src.replace_range(yaw_ctrl..after, "[controller.yaw]\ngain = 40.0\npoles = [-20.0]\n\n");
+    src.replace_range(
+        yaw_ctrl..after,
+        "[controller.yaw]\ngain = 40.0\npoles = [-20.0]\n\n",
+    );
     assert!(src.contains("num = [4.0]"), "yaw plant not replaced");
     let start = src.find("[agents]").unwrap();
     let end = src[start..].find("[plant]").unwrap() + start;
-    src.replace_range(start..end, "[agents]\ncount = 3\n[graph]\nkind = \"path\"\npinning = [1.0, 0.0, 0.0]\n\n");
+    src.replace_range(
+        start..end,
+        "[agents]\ncount = 3\n[graph]\nkind = \"path\"\npinning = [1.0, 0.0, 0.0]\n\n",
+    );
     let cut = src.find("[[phases]]").unwrap();
     src.truncate(cut);
     src.push_str(
@@ -89,10 +98,15 @@ fn yaw_targets_across_pi_converge_without_a_full_turn() {
     let mut worst = 0.0f64;
     for (a, b) in plain.samples.iter().zip(&wrapped.samples) {
         for i in 0..3 {
-            worst = worst.max(wrap(a.y[i][5] - b.y[i][5]).abs()).max(wrap(a.u[i][5] - b.u[i][5]).abs());
+            worst = worst
+                .max(wrap(a.y[i][5] - b.y[i][5]).abs())
+                .max(wrap(a.u[i][5] - b.u[i][5]).abs());
         }
     }
-    assert!(worst < 1e-9, "wrapped-yaw run departs from the unwrapped one by {worst} rad");
+    assert!(
+        worst < 1e-9,
+        "wrapped-yaw run departs from the unwrapped one by {worst} rad"
+    );
     // Converged to the closed-form steady state (zero with feed-forward and a unit-DC plant).
     let ess = report::steady_state_errors(&scn, 0).unwrap();
     let end = wrapped.samples.last().unwrap();
@@ -100,6 +114,10 @@ fn yaw_targets_across_pi_converge_without_a_full_turn() {
         let target = Trace::target(&scn, end, i)[5];
         let e = wrap(target - end.y[i][5]);
         assert!(ess_i[5].abs() < 1e-9, "{ess_i:?}");
-        assert!((e - ess_i[5]).abs() < 1e-3, "agent {}: yaw error {e} rad at the end", i + 1);
+        assert!(
+            (e - ess_i[5]).abs() < 1e-3,
+            "agent {}: yaw error {e} rad at the end",
+            i + 1
+        );
     }
 }

@@ -8,7 +8,9 @@ mod fleet_mock;
 use std::time::Duration;
 
 use fleet_mock::{spawn, MockState};
-use offboard::fleet::{quaternion_from_euler, Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
+use offboard::fleet::{
+    quaternion_from_euler, Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint,
+};
 use proto::FlightMode;
 
 const T: Duration = Duration::from_secs(10);
@@ -35,8 +37,19 @@ async fn pose_setpoints_arrive() {
     let fleet_probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
     let fleet_port_guess = fleet_probe.local_addr().unwrap();
     drop(fleet_probe);
-    let mock = spawn(5, fleet_port_guess, MockState { mode: Some(FlightMode::Posctl), ..Default::default() }).await;
-    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Connect(mock.addr), sysid: Some(5) }]);
+    let mock = spawn(
+        5,
+        fleet_port_guess,
+        MockState {
+            mode: Some(FlightMode::Posctl),
+            ..Default::default()
+        },
+    )
+    .await;
+    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint {
+        endpoint: Endpoint::Connect(mock.addr),
+        sysid: Some(5),
+    }]);
     cfg.tlog_dir = Some(dir.clone());
     let fleet = Fleet::connect(cfg).await.unwrap();
 
@@ -66,25 +79,51 @@ async fn pose_setpoints_arrive() {
     let tlog = std::fs::read(dir.join("vehicle-1.tlog")).unwrap();
     let _ = std::fs::remove_dir_all(&dir);
     // First record: 8-byte timestamp then a MAVLink 2 frame (our heartbeat or setpoint).
-    assert!(tlog.len() > 20 && tlog[8] == 0xFD, "{:?}", &tlog[..tlog.len().min(24)]);
+    assert!(
+        tlog.len() > 20 && tlog[8] == 0xFD,
+        "{:?}",
+        &tlog[..tlog.len().min(24)]
+    );
 }
 
 #[tokio::test]
 async fn listen_endpoint_cannot_send_before_hearing() {
-    let cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Listen("127.0.0.1:0".parse().unwrap()), sysid: Some(1) }]);
+    let cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint {
+        endpoint: Endpoint::Listen("127.0.0.1:0".parse().unwrap()),
+        sysid: Some(1),
+    }]);
     let fleet = Fleet::connect(cfg).await.unwrap();
-    assert!(matches!(fleet.send_pose_setpoint(0, [0.0; 6]), Err(FleetError::NotConnected { vehicle: 0 })));
-    assert!(matches!(fleet.send_pose_setpoint(3, [0.0; 6]), Err(FleetError::NoSuchVehicle(3))));
+    assert!(matches!(
+        fleet.send_pose_setpoint(0, [0.0; 6]),
+        Err(FleetError::NotConnected { vehicle: 0 })
+    ));
+    assert!(matches!(
+        fleet.send_pose_setpoint(3, [0.0; 6]),
+        Err(FleetError::NoSuchVehicle(3))
+    ));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stream_pose_keeps_sending_until_stopped() {
-    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Listen("127.0.0.1:0".parse().unwrap()), sysid: Some(2) }]);
+    let mut cfg = FleetConfig::with_vehicles(vec![VehicleEndpoint {
+        endpoint: Endpoint::Listen("127.0.0.1:0".parse().unwrap()),
+        sysid: Some(2),
+    }]);
     cfg.stream_rate_hz = 50.0;
     let fleet = Fleet::connect(cfg).await.unwrap();
-    let mock = spawn(2, fleet.local_addr(0).unwrap(), MockState { mode: Some(FlightMode::Posctl), ..Default::default() }).await;
+    let mock = spawn(
+        2,
+        fleet.local_addr(0).unwrap(),
+        MockState {
+            mode: Some(FlightMode::Posctl),
+            ..Default::default()
+        },
+    )
+    .await;
     fleet.wait_connected(T).await.unwrap();
-    fleet.stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0])).unwrap();
+    fleet
+        .stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0]))
+        .unwrap();
     // Many setpoints arrive with no further call from us.
     tokio::time::timeout(T, async {
         while mock.state.lock().unwrap().position_targets.len() < 10 {
@@ -93,7 +132,13 @@ async fn stream_pose_keeps_sending_until_stopped() {
     })
     .await
     .unwrap();
-    assert!(mock.state.lock().unwrap().position_targets.iter().all(|p| p.position == Some([0.0, 0.0, -1.5])));
+    assert!(mock
+        .state
+        .lock()
+        .unwrap()
+        .position_targets
+        .iter()
+        .all(|p| p.position == Some([0.0, 0.0, -1.5])));
     fleet.stream_pose(0, None).unwrap();
     // After stopping, at most one setpoint already in flight arrives over ten stream periods
     // (an absence can only be observed over some time; the bound is generous, not a timing test).

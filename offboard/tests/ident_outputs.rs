@@ -15,7 +15,9 @@ fn schedule_levels_and_steps() {
     let s = Schedule::new(&[4.0, 13.0], 7.0, 0.5);
     assert_eq!((s.estimation_s, s.validation_s), (26.0, 14.0));
     let ts = 0.02;
-    let u: Vec<f64> = (0..((s.total_s() / ts).round() as usize)).map(|k| s.offset(k as f64 * ts)).collect();
+    let u: Vec<f64> = (0..((s.total_s() / ts).round() as usize))
+        .map(|k| s.offset(k as f64 * ts))
+        .collect();
     let mut levels: Vec<f64> = u.iter().map(|v| (v * 1e9).round() / 1e9).collect();
     levels.sort_by(f64::total_cmp);
     levels.dedup();
@@ -28,7 +30,10 @@ fn schedule_levels_and_steps() {
         if k + 1 == n_est {
             assert!((d - 0.25).abs() < 1e-12, "hand-over step {d}");
         } else {
-            assert!(d == 0.0 || (d - 0.5).abs() < 1e-12, "step {d} at sample {k}");
+            assert!(
+                d == 0.0 || (d - 0.5).abs() < 1e-12,
+                "step {d} at sample {k}"
+            );
         }
     }
     assert_eq!(excitation(1.0, &[4.0], 2.0), 2.0);
@@ -39,20 +44,30 @@ fn schedule_levels_and_steps() {
 
 #[test]
 fn resample_is_exact_on_linear_data_and_refuses_gaps_at_the_ends() {
-    let t: Vec<f64> = (0..50).map(|k| 0.013 * k as f64 + 0.001 * (k % 3) as f64).collect();
+    let t: Vec<f64> = (0..50)
+        .map(|k| 0.013 * k as f64 + 0.001 * (k % 3) as f64)
+        .collect();
     let v: Vec<f64> = t.iter().map(|x| 3.0 * x - 1.0).collect();
     let r = resample(&t, &v, 0.01, 0.02, 30).unwrap();
     for (k, y) in r.iter().enumerate() {
         assert!((y - (3.0 * (0.01 + 0.02 * k as f64) - 1.0)).abs() < 1e-12);
     }
-    assert!(resample(&t, &v, -0.01, 0.02, 10).is_none(), "before the first sample");
-    assert!(resample(&t, &v, 0.01, 0.02, 100).is_none(), "past the last sample");
+    assert!(
+        resample(&t, &v, -0.01, 0.02, 10).is_none(),
+        "before the first sample"
+    );
+    assert!(
+        resample(&t, &v, 0.01, 0.02, 100).is_none(),
+        "past the last sample"
+    );
 }
 
 fn synthetic(g: &TransferFunction, periods: &[f64], secs: f64, ts: f64) -> Data {
     let d = g.to_state_space().discretize_zoh(ts).unwrap();
     let n = (secs / ts).round() as usize;
-    let u: Vec<f64> = (0..n).map(|k| excitation(k as f64 * ts, periods, 0.5)).collect();
+    let u: Vec<f64> = (0..n)
+        .map(|k| excitation(k as f64 * ts, periods, 0.5))
+        .collect();
     let mut x = nalgebra::DVector::zeros(d.ad.nrows());
     let y: Vec<f64> = u
         .iter()
@@ -62,7 +77,10 @@ fn synthetic(g: &TransferFunction, periods: &[f64], secs: f64, ts: f64) -> Data 
             yk
         })
         .collect();
-    Data { u: DMatrix::from_column_slice(n, 1, &u), y: DMatrix::from_column_slice(n, 1, &y) }
+    Data {
+        u: DMatrix::from_column_slice(n, 1, &u),
+        y: DMatrix::from_column_slice(n, 1, &y),
+    }
 }
 
 #[test]
@@ -81,7 +99,12 @@ fn model_file_loads_as_plant_model() {
         })
         .collect();
     for f in &fits {
-        assert!(f.fit_validation.unwrap() > 99.0, "{}: noise-free fit {:?}", f.name, f.fit_validation);
+        assert!(
+            f.fit_validation.unwrap() > 99.0,
+            "{}: noise-free fit {:?}",
+            f.name,
+            f.fit_validation
+        );
     }
     let info = ExperimentInfo {
         source: "synthetic".into(),
@@ -98,7 +121,11 @@ fn model_file_loads_as_plant_model() {
     let dir = std::env::temp_dir().join(format!("offboard-ident-out-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("model.toml"), &text).unwrap();
-    let scn_text = report::scenario_for("model.toml", include_str!("../../scenarios/paper-linear.toml")).unwrap();
+    let scn_text = report::scenario_for(
+        "model.toml",
+        include_str!("../../scenarios/paper-linear.toml"),
+    )
+    .unwrap();
     let scn_path = dir.join("scn.toml");
     std::fs::write(&scn_path, &scn_text).unwrap();
     let scn = offboard::scenario::load(&scn_path).unwrap();

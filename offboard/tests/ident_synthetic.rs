@@ -34,7 +34,9 @@ fn truth() -> TransferFunction {
 
 /// Estimation input: the mean of square waves of 4 s and 13 s (levels −1, 0, 1), 60 s.
 fn input(periods: &[f64], secs: f64) -> Vec<f64> {
-    (0..(secs / TS).round() as usize).map(|k| ident::experiment::excitation(k as f64 * TS, periods, 1.0)).collect()
+    (0..(secs / TS).round() as usize)
+        .map(|k| ident::experiment::excitation(k as f64 * TS, periods, 1.0))
+        .collect()
 }
 
 /// ZOH simulation of the true channel, delayed by `delay` samples, plus noise.
@@ -48,19 +50,29 @@ fn data(u: &[f64], delay: usize, seed: u64) -> Data {
         let uk = if k >= delay { u[k - delay] } else { 0.0 };
         x = &d.ad * &x + &d.bd * uk;
     }
-    Data { u: DMatrix::from_column_slice(u.len(), 1, u), y: DMatrix::from_column_slice(y.len(), 1, &y) }
+    Data {
+        u: DMatrix::from_column_slice(u.len(), 1, u),
+        y: DMatrix::from_column_slice(y.len(), 1, &y),
+    }
 }
 
 fn assert_poles_close(p: &[Complex<f64>]) {
     let t = truth().poles();
     for z in &t {
-        let best = p.iter().map(|q| (q - z).norm() / z.norm()).fold(f64::INFINITY, f64::min);
+        let best = p
+            .iter()
+            .map(|q| (q - z).norm() / z.norm())
+            .fold(f64::INFINITY, f64::min);
         assert!(best < 0.05, "pole {z} not recovered within 5 %: {p:?}");
     }
 }
 
 fn opts(method: BMethod) -> FitOptions {
-    FitOptions { method, offset: false, ..FitOptions::default() }
+    FitOptions {
+        method,
+        offset: false,
+        ..FitOptions::default()
+    }
 }
 
 #[test]
@@ -88,7 +100,11 @@ fn no_delay_constraint_inactive_poles_recovered_ni() {
     let b1_unc = fit.unconstrained_tf.num_padded()[1];
     assert!(b1_unc.abs() < 0.1, "unconstrained b1 = {b1_unc}");
     let p = analysis::properties(&fit.tf);
-    assert!(p.stable.verdict && p.ni.verdict && p.sni.verdict, "{}", fit.tf);
+    assert!(
+        p.stable.verdict && p.ni.verdict && p.sni.verdict,
+        "{}",
+        fit.tf
+    );
     let b0 = fit.tf.num_padded()[2];
     assert!((b0 - fit.unconstrained_tf.num_padded()[2]).abs() < 0.02 * b0);
     assert!(fit.fit_estimation > 90.0, "fit {}", fit.fit_estimation);
@@ -106,17 +122,31 @@ fn delay_makes_unconstrained_fit_not_ni_and_constrained_fit_ni() {
     let unc = &ni.unconstrained_tf;
     let b1_unc = unc.num_padded()[1];
     assert!(b1_unc < 0.0, "unconstrained b1 = {b1_unc}");
-    assert!(!analysis::properties(unc).ni.verdict, "{unc} should not be NI");
+    assert!(
+        !analysis::properties(unc).ni.verdict,
+        "{unc} should not be NI"
+    );
     // Constrained: NI and SNI, on the face b1 = 0, with a valid certificate.
     let (b1, b0, face) = ni.closed_form.unwrap();
     assert_eq!(face, Face::B1Zero, "b1 = {b1}, b0 = {b0}");
     let p = analysis::properties(&ni.tf);
-    assert!(p.stable.verdict && p.ni.verdict && p.sni.verdict, "{}", ni.tf);
+    assert!(
+        p.stable.verdict && p.ni.verdict && p.sni.verdict,
+        "{}",
+        ni.tf
+    );
     let y = ni.y_cert.as_ref().unwrap();
     assert!(y.clone().symmetric_eigen().eigenvalues.min() > 0.0);
     let l = -(&ni.ss.a * y + y * ni.ss.a.transpose());
-    assert!(l.clone().symmetric_eigen().eigenvalues.min() > -1e-7 * l.norm(), "AY + YA' not <= 0");
-    assert!(ni.cert_residual.unwrap() < 1e-5, "certificate residual {:?}", ni.cert_residual);
+    assert!(
+        l.clone().symmetric_eigen().eigenvalues.min() > -1e-7 * l.norm(),
+        "AY + YA' not <= 0"
+    );
+    assert!(
+        ni.cert_residual.unwrap() < 1e-5,
+        "certificate residual {:?}",
+        ni.cert_residual
+    );
     // Closed form and the SDP agree to 1e-6 (numerator coefficients, b0 ≈ 42). Without the
     // `sdp` feature there is no SDP to compare with, and asking for it says which feature.
     let diff = if cfg!(feature = "sdp") {
@@ -130,7 +160,11 @@ fn delay_makes_unconstrained_fit_not_ni_and_constrained_fit_ni() {
     } else {
         assert_eq!(ni.sdp_vs_closed_form, None);
         let e = ident::identify_channel("x", &d, None, TS, &opts(BMethod::Sdp)).unwrap_err();
-        assert!(matches!(e, ident::IdentError::NeedsSdp(_)) && e.to_string().contains("--features offboard/sdp"), "{e}");
+        assert!(
+            matches!(e, ident::IdentError::NeedsSdp(_))
+                && e.to_string().contains("--features offboard/sdp"),
+            "{e}"
+        );
         f64::NAN
     };
     // The NI prior costs residual against the unconstrained fit (NI_THEORY: 0.0753 vs 0.0208).
@@ -148,8 +182,19 @@ fn delay_makes_unconstrained_fit_not_ni_and_constrained_fit_ni() {
 fn validation_on_an_unused_period_fits() {
     let u = input(&[4.0, 13.0], 60.0);
     let v = input(&[7.0], 21.0);
-    let fit = ident::identify_channel("x", &data(&u, 0, 3), Some(&data(&v, 0, 5)), TS, &opts(BMethod::Auto)).unwrap();
-    assert!(fit.fit_validation.unwrap() > 90.0, "validation fit {:?}", fit.fit_validation);
+    let fit = ident::identify_channel(
+        "x",
+        &data(&u, 0, 3),
+        Some(&data(&v, 0, 5)),
+        TS,
+        &opts(BMethod::Auto),
+    )
+    .unwrap();
+    assert!(
+        fit.fit_validation.unwrap() > 90.0,
+        "validation fit {:?}",
+        fit.fit_validation
+    );
 }
 
 #[cfg(feature = "sdp")]
@@ -157,7 +202,8 @@ fn validation_on_an_unused_period_fits() {
 fn general_sdp_handles_third_order() {
     // A third-order NI channel, 1/(s + 5) + the demo channel (a sum of NI systems is NI); the
     // SDP path must return an NI model with a certificate.
-    let g = TransferFunction::new(vec![1.0, 49.896, 261.36], vec![1.0, 11.336, 75.24, 217.8]).unwrap();
+    let g =
+        TransferFunction::new(vec![1.0, 49.896, 261.36], vec![1.0, 11.336, 75.24, 217.8]).unwrap();
     let dsys = g.to_state_space().discretize_zoh(TS).unwrap();
     let u = input(&[4.0, 13.0], 60.0);
     let mut x = nalgebra::DVector::zeros(3);
@@ -170,12 +216,34 @@ fn general_sdp_handles_third_order() {
             yk
         })
         .collect();
-    let d = Data { u: DMatrix::from_column_slice(u.len(), 1, &u), y: DMatrix::from_column_slice(y.len(), 1, &y) };
-    let fit = ident::identify_channel("x", &d, None, TS, &FitOptions { order: 3, offset: false, ..FitOptions::default() }).unwrap();
+    let d = Data {
+        u: DMatrix::from_column_slice(u.len(), 1, &u),
+        y: DMatrix::from_column_slice(y.len(), 1, &y),
+    };
+    let fit = ident::identify_channel(
+        "x",
+        &d,
+        None,
+        TS,
+        &FitOptions {
+            order: 3,
+            offset: false,
+            ..FitOptions::default()
+        },
+    )
+    .unwrap();
     let y = fit.y_cert.clone().unwrap();
     let l = -(&fit.ss.a * &y + &y * fit.ss.a.transpose());
     let pr = analysis::properties(&fit.tf);
-    assert!(pr.ni.verdict, "{} {:?} eigY {} eigL {} poles {:?}", fit.tf, pr.ni, y.clone().symmetric_eigen().eigenvalues, l.symmetric_eigen().eigenvalues, fit.poles());
+    assert!(
+        pr.ni.verdict,
+        "{} {:?} eigY {} eigL {} poles {:?}",
+        fit.tf,
+        pr.ni,
+        y.clone().symmetric_eigen().eigenvalues,
+        l.symmetric_eigen().eigenvalues,
+        fit.poles()
+    );
     assert!(fit.fit_estimation > 95.0, "fit {}", fit.fit_estimation);
     // And ni_fit's certificate for the true channel exists (it is NI).
     let ss = g.to_state_space();

@@ -14,7 +14,10 @@ fn paper() -> offboard::scenario::Scenario {
 
 fn close(got: Option<f64>, want: f64, tol: f64, what: &str) {
     let g = got.unwrap_or_else(|| panic!("{what}: not settled"));
-    assert!((g - want).abs() <= tol, "{what}: {g} s, NI_THEORY §6 says {want} s");
+    assert!(
+        (g - want).abs() <= tol,
+        "{what}: {g} s, NI_THEORY §6 says {want} s"
+    );
 }
 
 #[test]

@@ -35,12 +35,20 @@ fn e_ss(scn: &Scenario, k: usize, c: usize) -> DVector<f64> {
 #[test]
 fn x_channel_closed_form_matches_ni_theory_numbers() {
     // NI_THEORY §4: r = 4, h = 0 on the path graph: y_ss = 3.99996 ... 3.99984.
-    let src = PAPER.replace("radius = [2.0, 1.3333333333333333, 2.0, 1.0, 2.0, 1.3333333333333333]", "radius = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]");
+    let src = PAPER.replace(
+        "radius = [2.0, 1.3333333333333333, 2.0, 1.0, 2.0, 1.3333333333333333]",
+        "radius = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+    );
     let scn = parse(&src, Path::new("zero-offsets.toml")).unwrap();
     let e = e_ss(&scn, 0, 0);
     let y: Vec<f64> = e.iter().map(|e| 4.0 - e).collect();
-    let (lo, hi) = y.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-    assert!((hi - 3.99996).abs() < 5e-6 && (lo - 3.99984).abs() < 5e-6, "y_ss = {y:?}");
+    let (lo, hi) = y
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    assert!(
+        (hi - 3.99996).abs() < 5e-6 && (lo - 3.99984).abs() < 5e-6,
+        "y_ss = {y:?}"
+    );
 }
 
 #[test]
@@ -57,8 +65,13 @@ fn simulation_converges_to_the_closed_form() {
                 let p = &scn.phases[k];
                 let got = p.reference[c] + p.offsets[i][c] - last.y[i][c];
                 assert!(want[i].abs() > 1e-6, "E_ss is non-zero: {}", want[i]);
-                assert!((got - want[i]).abs() < 1e-3 * want[i].abs() + 1e-7,
-                    "phase {} agent {} ch {c}: simulated {got:e}, closed form {:e}", k + 1, i + 1, want[i]);
+                assert!(
+                    (got - want[i]).abs() < 1e-3 * want[i].abs() + 1e-7,
+                    "phase {} agent {} ch {c}: simulated {got:e}, closed form {:e}",
+                    k + 1,
+                    i + 1,
+                    want[i]
+                );
                 assert!((lib[i][c] - want[i]).abs() < 1e-12 + 1e-9 * want[i].abs());
             }
         }

@@ -20,7 +20,12 @@ fn scenario(ports: [u16; 4]) -> String {
 }
 
 /// `offboard [flags] run` with RUST_LOG=debug; returns (exit code, stdout, stderr).
-fn run(flags: &[&str], sitl: &std::path::Path, dir: &std::path::Path, tag: &str) -> (Option<i32>, String, String) {
+fn run(
+    flags: &[&str],
+    sitl: &std::path::Path,
+    dir: &std::path::Path,
+    tag: &str,
+) -> (Option<i32>, String, String) {
     let scn = dir.join(format!("{tag}.toml"));
     std::fs::write(&scn, scenario(free_ports(1))).unwrap();
     let child = Command::new(offboard())
@@ -48,8 +53,16 @@ fn run(flags: &[&str], sitl: &std::path::Path, dir: &std::path::Path, tag: &str)
             s
         })
     };
-    let out = take(p.0.stdout.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
-    let err = take(p.0.stderr.take().map(|r| Box::new(r) as Box<dyn std::io::Read + Send>));
+    let out = take(
+        p.0.stdout
+            .take()
+            .map(|r| Box::new(r) as Box<dyn std::io::Read + Send>),
+    );
+    let err = take(
+        p.0.stderr
+            .take()
+            .map(|r| Box::new(r) as Box<dyn std::io::Read + Send>),
+    );
     let status = wait_exit(&mut p, Duration::from_secs(90));
     (status.code(), out.join().unwrap(), err.join().unwrap())
 }
@@ -62,12 +75,29 @@ fn rust_log_debug_prints_debug_events_and_quiet_prints_nothing() {
     let (code, out, err) = run(&[], &sitl, &dir, "debug");
     assert_eq!(code, Some(0), "stdout:\n{out}\nstderr:\n{err}");
     let debug: Vec<&str> = err.lines().filter(|l| l.contains(" DEBUG ")).collect();
-    assert!(debug.iter().any(|l| l.contains("offboard: vehicle 1: COMMAND_LONG")), "no offboard debug event:\n{err}");
-    assert!(debug.iter().any(|l| l.contains("sitl: vehicle 1 link 0: command")), "no sitl debug event:\n{err}");
-    assert!(err.lines().any(|l| l.contains(" INFO ") && l.contains("sitl: 1 vehicle(s)")), "no info line:\n{err}");
+    assert!(
+        debug
+            .iter()
+            .any(|l| l.contains("offboard: vehicle 1: COMMAND_LONG")),
+        "no offboard debug event:\n{err}"
+    );
+    assert!(
+        debug
+            .iter()
+            .any(|l| l.contains("sitl: vehicle 1 link 0: command")),
+        "no sitl debug event:\n{err}"
+    );
+    assert!(
+        err.lines()
+            .any(|l| l.contains(" INFO ") && l.contains("sitl: 1 vehicle(s)")),
+        "no info line:\n{err}"
+    );
 
     let (code, out, err) = run(&["-q"], &sitl, &dir, "quiet");
     assert_eq!(code, Some(0), "stdout:\n{out}\nstderr:\n{err}");
     assert!(err.is_empty(), "-q left this on stderr:\n{err}");
-    assert!(out.contains("results in"), "the result table is not silenced:\n{out}");
+    assert!(
+        out.contains("results in"),
+        "the result table is not silenced:\n{out}"
+    );
 }

@@ -14,7 +14,9 @@ fn rel(a: f64, b: f64) -> f64 {
 }
 
 fn logspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    (0..n).map(|k| 10f64.powf(lo + (hi - lo) * k as f64 / (n - 1) as f64)).collect()
+    (0..n)
+        .map(|k| 10f64.powf(lo + (hi - lo) * k as f64 / (n - 1) as f64))
+        .collect()
 }
 
 /// Paper plant (13)-(18), as printed (seconds).
@@ -54,7 +56,10 @@ fn zoh_first_order_matches_closed_form() {
             let z = Complex::from_polar(1.0, th);
             let want = Complex::new(1.0 - (-dt).exp(), 0.0) / (z - (-dt).exp());
             let got = d.eval_z(z)[(0, 0)];
-            assert!((got - want).norm() <= 1e-13 * want.norm(), "dt={dt} th={th}");
+            assert!(
+                (got - want).norm() <= 1e-13 * want.norm(),
+                "dt={dt} th={th}"
+            );
         }
         // Step invariance: y[k] = 1 - e^{-k dt}.
         let mut x = DVector::zeros(1);
@@ -101,7 +106,10 @@ fn stiff_paper_gains_at_1khz_step_responses() {
     for k in 0..3000 {
         let y = n1.step(&mut x, 1.0);
         let want = 1e7 / 15.0 * (1.0 - (-15.0 * k as f64 * dt).exp());
-        assert!((y - want).abs() <= 1e-10 * 1e7 / 15.0, "k={k} y={y} want={want}");
+        assert!(
+            (y - want).abs() <= 1e-10 * 1e7 / 15.0,
+            "k={k} y={y} want={want}"
+        );
     }
     // n2 = 8e7(s+2)/(s+100): y(t) = 8e7 (0.02 + 0.98 e^{-100 t}); n3 with 80.
     for rho in [100.0, 80.0] {
@@ -116,7 +124,9 @@ fn stiff_paper_gains_at_1khz_step_responses() {
         }
     }
     // Tustin keeps the DC gain exactly as well.
-    let t1 = tf(&[1e7], &[1.0, 15.0]).discretize_tustin(dt, None).unwrap();
+    let t1 = tf(&[1e7], &[1.0, 15.0])
+        .discretize_tustin(dt, None)
+        .unwrap();
     assert!(rel(t1.dc_gain().unwrap(), 1e7 / 15.0) < 1e-12);
     // Plant channels with 1e-5 .. 1e-16 coefficients: DC gains b0/a0 survive.
     for g in paper_plant() {
@@ -139,7 +149,8 @@ fn second_order_zoh_matches_modal_step_response() {
         let t = k as f64 * dt;
         let mut want = Complex::new(g.dc_gain(), 0.0);
         for &p in &poles {
-            let r = offboard::lti::poly::polyval(&g.num, p) / offboard::lti::poly::polyval(&dden, p);
+            let r =
+                offboard::lti::poly::polyval(&g.num, p) / offboard::lti::poly::polyval(&dden, p);
             want += r * (p * t).exp() / p;
         }
         assert!((y - want.re).abs() < 1e-11, "k={k} y={y} want={}", want.re);
@@ -161,7 +172,10 @@ fn tf_to_ss_round_trip_many_frequencies() {
         for w in logspace(-6.0, 6.0, 241) {
             let a = g.freq_response(w);
             let b = ss.freq_response(w)[(0, 0)];
-            assert!((a - b).norm() <= 1e-9 * a.norm(), "{g} at w={w}: tf {a} ss {b}");
+            assert!(
+                (a - b).norm() <= 1e-9 * a.norm(),
+                "{g} at w={w}: tf {a} ss {b}"
+            );
         }
         // Poles agree.
         let mut p1: Vec<_> = g.poles();
@@ -170,7 +184,10 @@ fn tf_to_ss_round_trip_many_frequencies() {
         p1.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
         p2.sort_by(|a, b| key(a).partial_cmp(&key(b)).unwrap());
         for (a, b) in p1.iter().zip(p2.iter()) {
-            assert!((a - b).norm() <= 1e-8 * a.norm().max(1e-12), "{g}: {a} vs {b}");
+            assert!(
+                (a - b).norm() <= 1e-8 * a.norm().max(1e-12),
+                "{g}: {a} vs {b}"
+            );
         }
         assert_eq!(g.is_stable(), ss.is_stable());
     }

@@ -22,9 +22,13 @@ fn case_study() -> PathBuf {
 
 /// The case study's text, its model file named by absolute path (so a copy loads anywhere).
 fn case_study_text() -> String {
-    let models = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/models/sitl-identified.toml");
+    let models =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/models/sitl-identified.toml");
     let text = std::fs::read_to_string(case_study()).unwrap();
-    let out = text.replace("model = \"models/sitl-identified.toml\"", &format!("model = {:?}", models.display().to_string()));
+    let out = text.replace(
+        "model = \"models/sitl-identified.toml\"",
+        &format!("model = {:?}", models.display().to_string()),
+    );
     assert_ne!(out, text, "the case study's plant.model line moved");
     out
 }
@@ -33,10 +37,25 @@ fn case_study_text() -> String {
 fn case_study_on(ports: [u16; 4]) -> String {
     let text = case_study_text();
     let text = text
-        .replace("api_base_port = 14540", &format!("api_base_port = {}", ports[0]))
-        .replace("bind_base_port = 14580", &format!("bind_base_port = {}\ngcs_bind_base_port = {}", ports[1], ports[2]));
-    assert!(text.contains(&format!("api_base_port = {}", ports[0])) && text.contains(&format!("bind_base_port = {}", ports[1])));
-    format!("{text}\n[deployment]\nlisten_base_port = {}\n", ports[3] + 1)
+        .replace(
+            "api_base_port = 14540",
+            &format!("api_base_port = {}", ports[0]),
+        )
+        .replace(
+            "bind_base_port = 14580",
+            &format!(
+                "bind_base_port = {}\ngcs_bind_base_port = {}",
+                ports[1], ports[2]
+            ),
+        );
+    assert!(
+        text.contains(&format!("api_base_port = {}", ports[0]))
+            && text.contains(&format!("bind_base_port = {}", ports[1]))
+    );
+    format!(
+        "{text}\n[deployment]\nlisten_base_port = {}\n",
+        ports[3] + 1
+    )
 }
 
 /// Per agent and phase: (RMS, max) of |p_i - (r + h_i)| over the last second of the phase,
@@ -60,7 +79,10 @@ fn final_errors(csv: &Path, agents: usize, phase_ends: &[f64]) -> Vec<Vec<(f64, 
             per.iter()
                 .map(|w: &Vec<f64>| match w.len() {
                     0 => (f64::NAN, f64::NAN), // an agent (or phase) this file has no rows for
-                    len => ((w.iter().map(|e| e * e).sum::<f64>() / len as f64).sqrt(), w.iter().copied().fold(0.0, f64::max)),
+                    len => (
+                        (w.iter().map(|e| e * e).sum::<f64>() / len as f64).sqrt(),
+                        w.iter().copied().fold(0.0, f64::max),
+                    ),
                 })
                 .collect()
         })
@@ -75,7 +97,11 @@ fn largest_gap(a: &Path, b: &Path, k: usize, log_hz: f64) -> (f64, f64) {
             .unwrap()
             .lines()
             .skip(1)
-            .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap()).collect::<Vec<f64>>())
+            .map(|l| {
+                l.split(',')
+                    .map(|x| x.parse::<f64>().unwrap())
+                    .collect::<Vec<f64>>()
+            })
             .filter(|f| f[1] as usize == k)
             .map(|f| ((f[0] * log_hz).round() as i64, [f[2], f[3], f[4]]))
             .collect()
@@ -109,65 +135,134 @@ fn six_agent_processes_fly_the_case_study_like_the_central_runner() {
 
     // The central runner (it starts its own sitl, on the same ports, and stops it).
     let central = dir.join("central");
-    let mut p = start_offboard(&scn, &central, &["--sitl".into(), sitl.display().to_string()]);
-    assert_eq!(wait_exit(&mut p, Duration::from_secs(150)).code(), Some(0), "{}", logs(&central));
+    let mut p = start_offboard(
+        &scn,
+        &central,
+        &["--sitl".into(), sitl.display().to_string()],
+    );
+    assert_eq!(
+        wait_exit(&mut p, Duration::from_secs(150)).code(),
+        Some(0),
+        "{}",
+        logs(&central)
+    );
     let reference = final_errors(&central.join("telemetry.csv"), n, &ends);
     // The case study flies the `vision` profile (docs/sensors.md): the true formation error
     // (HIL_STATE_QUATERNION) per phase is within 5 cm RMS and 10 cm max.
     for p in summary(&central)["phases"].as_array().unwrap() {
-        let (rms, max) = (p["final_rms_error_true_m"].as_f64().unwrap(), p["final_max_error_true_m"].as_f64().unwrap());
-        eprintln!("central {}: true final rms {rms:.3e} m, max {max:.3e} m", p["name"]);
+        let (rms, max) = (
+            p["final_rms_error_true_m"].as_f64().unwrap(),
+            p["final_max_error_true_m"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "central {}: true final rms {rms:.3e} m, max {max:.3e} m",
+            p["name"]
+        );
         assert!(rms < 0.05 && max < 0.1, "{p}");
     }
 
     // One sitl fleet, six agent processes with a common epoch 8 s ahead.
-    let spawn: Vec<String> = loaded.spawn.iter().map(|s| format!("{},{},{}", s[0], s[1], s[2])).collect();
+    let spawn: Vec<String> = loaded
+        .spawn
+        .iter()
+        .map(|s| format!("{},{},{}", s[0], s[1], s[2]))
+        .collect();
     let _fleet = start_sitl(&sitl, n, loaded.speedup, &spawn.join(";"), ports, ports[3]);
-    let start_at = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() + 8.0;
+    let start_at = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+        + 8.0;
     let mut agents: Vec<(PathBuf, Proc)> = (1..=n)
         .map(|k| {
             let out = dir.join(format!("agent-{k}"));
-            let extra = ["--agent".to_string(), k.to_string(), "--start-at".into(), format!("{start_at:.3}")];
+            let extra = [
+                "--agent".to_string(),
+                k.to_string(),
+                "--start-at".into(),
+                format!("{start_at:.3}"),
+            ];
             let p = start_offboard(&scn, &out, &extra);
             (out, p)
         })
         .collect();
     for (out, p) in &mut agents {
-        assert_eq!(wait_exit(p, Duration::from_secs(150)).code(), Some(0), "{}", logs(out));
+        assert_eq!(
+            wait_exit(p, Duration::from_secs(150)).code(),
+            Some(0),
+            "{}",
+            logs(out)
+        );
     }
     for (k, (out, _)) in agents.iter().enumerate() {
         let s = summary(out);
         assert_eq!(s["agent"], k + 1);
         assert_eq!(s["completed"], true, "{s}");
-        assert_eq!(s["joined_at_s"], 0.0, "agent {} was late for the common start: {s}", k + 1);
+        assert_eq!(
+            s["joined_at_s"],
+            0.0,
+            "agent {} was late for the common start: {s}",
+            k + 1
+        );
         assert!(s["lost_agents"].as_array().unwrap().is_empty(), "{s}");
-        assert!(s["setpoints_sent"].as_u64().unwrap() > 0 && s["telemetry_received"].as_u64().unwrap() > 0, "{s}");
+        assert!(
+            s["setpoints_sent"].as_u64().unwrap() > 0
+                && s["telemetry_received"].as_u64().unwrap() > 0,
+            "{s}"
+        );
         // Path graph: end agents have one neighbour, the others two; each was heard.
         let nbs = s["neighbours"].as_array().unwrap();
         assert_eq!(nbs.len(), if k == 0 || k == n - 1 { 1 } else { 2 }, "{s}");
         for nb in nbs {
-            assert!(nb["heard"] == true && nb["telemetry_received"].as_u64().unwrap() > 100, "{s}");
+            assert!(
+                nb["heard"] == true && nb["telemetry_received"].as_u64().unwrap() > 100,
+                "{s}"
+            );
         }
         let own = final_errors(&out.join("telemetry.csv"), n, &ends);
         // Not asserted (it depends on scheduling): how far apart the two flights ever were.
-        let (gap, at) = largest_gap(&out.join("telemetry.csv"), &central.join("telemetry.csv"), k + 1, loaded.log_hz);
+        let (gap, at) = largest_gap(
+            &out.join("telemetry.csv"),
+            &central.join("telemetry.csv"),
+            k + 1,
+            loaded.log_hz,
+        );
         eprintln!("agent {}: largest distance to its central-runner trajectory {gap:.4} m (t = {at:.2} s)", k + 1);
         for (ph, p) in s["phases"].as_array().unwrap().iter().enumerate() {
-            let (rms, max) = (p["final_rms_error_m"].as_f64().unwrap(), p["final_max_error_m"].as_f64().unwrap());
+            let (rms, max) = (
+                p["final_rms_error_m"].as_f64().unwrap(),
+                p["final_max_error_m"].as_f64().unwrap(),
+            );
             let (c_rms, c_max) = reference[k][ph];
-            assert!(c_rms.is_finite() && own[k][ph].0.is_finite(), "no samples in phase {}'s last second", ph + 1);
+            assert!(
+                c_rms.is_finite() && own[k][ph].0.is_finite(),
+                "no samples in phase {}'s last second",
+                ph + 1
+            );
             eprintln!("agent {} phase {}: final rms {rms:.3e} m / max {max:.3e} m; central {c_rms:.3e} / {c_max:.3e} m", k + 1, ph + 1);
             // The summary says what its own telemetry says, and matches the central flight.
             assert!((own[k][ph].0 - rms).abs() < 1e-9 && (own[k][ph].1 - max).abs() < 1e-9);
-            assert!((rms - c_rms).abs() < 0.02 && (max - c_max).abs() < 0.02, "agent {} phase {}", k + 1, ph + 1);
+            assert!(
+                (rms - c_rms).abs() < 0.02 && (max - c_max).abs() < 0.02,
+                "agent {} phase {}",
+                k + 1,
+                ph + 1
+            );
         }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn run_offboard(args: &[&str]) -> (Option<i32>, String) {
-    let out = Command::new(offboard()).args(args).stdin(Stdio::null()).output().expect("run offboard");
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = Command::new(offboard())
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("run offboard");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 #[test]
@@ -176,7 +271,10 @@ fn a_bad_agent_index_exits_2_naming_the_range() {
     for k in ["0", "7", "-1"] {
         let (code, err) = run_offboard(&["run", scn.to_str().unwrap(), "--agent", k]);
         assert_eq!(code, Some(2), "--agent {k}: {err}");
-        assert!(err.contains(&format!("--agent {k}")) && err.contains("agents 1..=6"), "{err}");
+        assert!(
+            err.contains(&format!("--agent {k}")) && err.contains("agents 1..=6"),
+            "{err}"
+        );
     }
 }
 
@@ -185,7 +283,11 @@ fn agents_local_checks_its_link_faults_before_starting_anything() {
     // --link-* go to the sitl fleet --agents-local starts: an impossible one is bad input (exit
     // 2) before any process is started; they were once ignored without a word.
     let scn = case_study();
-    for (flag, v) in [("--link-loss", "200"), ("--link-jitter", "inf"), ("--speedup", "0")] {
+    for (flag, v) in [
+        ("--link-loss", "200"),
+        ("--link-jitter", "inf"),
+        ("--speedup", "0"),
+    ] {
         let (code, err) = run_offboard(&["run", scn.to_str().unwrap(), "--agents-local", flag, v]);
         assert_eq!(code, Some(2), "{flag} {v}: {err}");
         assert!(err.contains(&format!("{flag} {v}")), "{err}");
@@ -200,7 +302,10 @@ fn deployment_defaults_wire_each_agent_to_its_neighbours() {
     assert_eq!(d[1].listen, "udpin:127.0.0.1:15541");
     assert_eq!(d[1].vehicle, None);
     // Path 1-2-3-4-5-6: agent 2 forwards its vehicle to agents 1 and 3, agent 6 to agent 5.
-    assert_eq!(d[1].forward, vec!["127.0.0.1:15540".to_string(), "127.0.0.1:15542".to_string()]);
+    assert_eq!(
+        d[1].forward,
+        vec!["127.0.0.1:15540".to_string(), "127.0.0.1:15542".to_string()]
+    );
     assert_eq!(d[5].forward, vec!["127.0.0.1:15544".to_string()]);
 
     // Overrides: a router in front of agent 3 (nothing forwarded to it by default), agent 2
@@ -216,7 +321,13 @@ fn deployment_defaults_wire_each_agent_to_its_neighbours() {
     assert_eq!(d[1].forward, vec!["127.0.0.1:16000".to_string()]);
     assert_eq!(d[3].forward, vec!["127.0.0.1:16004".to_string()]);
     assert_eq!(d[1].vehicle.as_deref(), Some("udpin:0.0.0.0:14541"));
-    assert_eq!(d[5].forward, vec!["udpout:10.0.0.5:16004".to_string(), "10.0.0.6:9".to_string()]);
+    assert_eq!(
+        d[5].forward,
+        vec![
+            "udpout:10.0.0.5:16004".to_string(),
+            "10.0.0.6:9".to_string()
+        ]
+    );
 }
 
 #[test]
@@ -240,10 +351,17 @@ fn a_deployment_field_error_names_file_field_and_value() {
         std::fs::write(&f, &text).unwrap();
         let (code, err) = run_offboard(&["run", f.to_str().unwrap(), "--agent", "1"]);
         assert_eq!(code, Some(2), "{err}");
-        assert!(err.contains(&format!("field `{field}`")) && err.contains(&f.display().to_string()), "{err}");
+        assert!(
+            err.contains(&format!("field `{field}`")) && err.contains(&f.display().to_string()),
+            "{err}"
+        );
     }
     // An unknown field is caught by the first stage, with its dotted path.
-    let e = offboard::scenario::parse(&format!("{base}\n[deployment]\nlisten_port = 1\n"), Path::new("x.toml")).unwrap_err();
+    let e = offboard::scenario::parse(
+        &format!("{base}\n[deployment]\nlisten_port = 1\n"),
+        Path::new("x.toml"),
+    )
+    .unwrap_err();
     assert_eq!(e.field(), "deployment.listen_port", "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -272,20 +390,41 @@ fn a_dead_agent_process_is_dropped_by_its_neighbour_only() {
     let scn = dir.join("dead.toml");
     std::fs::write(&scn, text).unwrap();
     let _fleet = start_sitl(&sitl, 3, 2.0, "1,0,0;-1,2,0;-1,-2,0", ports, ports[3]);
-    let start_at = SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() + 8.0;
+    let start_at = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .unwrap()
+        .as_secs_f64()
+        + 8.0;
     let mut agents: Vec<(PathBuf, Proc)> = (1..=3)
         .map(|k| {
             let out = dir.join(format!("agent-{k}"));
-            let p = start_offboard(&scn, &out, &["--agent".into(), k.to_string(), "--start-at".into(), format!("{start_at:.3}")]);
+            let p = start_offboard(
+                &scn,
+                &out,
+                &[
+                    "--agent".into(),
+                    k.to_string(),
+                    "--start-at".into(),
+                    format!("{start_at:.3}"),
+                ],
+            );
             (out, p)
         })
         .collect();
     // Kill agent 3 two seconds (wall) into the flight: scenario t = 4 s.
     wait_until("the flight to be 2 s old", Duration::from_secs(30), || {
-        SystemTime::now().duration_since(UNIX_EPOCH).unwrap().as_secs_f64() > start_at + 2.0
+        SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .unwrap()
+            .as_secs_f64()
+            > start_at + 2.0
     });
     let _ = agents[2].1 .0.kill();
-    let codes: Vec<Option<i32>> = agents.iter_mut().take(2).map(|(_, p)| wait_exit(p, Duration::from_secs(90)).code()).collect();
+    let codes: Vec<Option<i32>> = agents
+        .iter_mut()
+        .take(2)
+        .map(|(_, p)| wait_exit(p, Duration::from_secs(90)).code())
+        .collect();
     let (s1, s2) = (summary(&agents[0].0), summary(&agents[1].0));
     assert_eq!(codes[0], Some(0), "{}", logs(&agents[0].0));
     assert!(s1["lost_agents"].as_array().unwrap().is_empty(), "{s1}");
@@ -297,8 +436,16 @@ fn a_dead_agent_process_is_dropped_by_its_neighbour_only() {
     assert_eq!(lost.len(), 1, "{s2}");
     assert_eq!(lost[0]["agent"], 3);
     let t_lost = lost[0]["t_lost_s"].as_f64().unwrap();
-    assert!((3.0..6.0).contains(&t_lost), "last heard at t = {t_lost} s, killed at about 4 s: {s2}");
-    let kinds: Vec<&str> = s2["graph_events"].as_array().unwrap().iter().map(|e| e["kind"].as_str().unwrap()).collect();
+    assert!(
+        (3.0..6.0).contains(&t_lost),
+        "last heard at t = {t_lost} s, killed at about 4 s: {s2}"
+    );
+    let kinds: Vec<&str> = s2["graph_events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["kind"].as_str().unwrap())
+        .collect();
     assert_eq!(kinds, ["stale", "dropped", "property1_holds"], "{s2}");
     let max = s2["phases"][0]["final_max_error_m"].as_f64().unwrap();
     assert!(max < 0.1, "{s2}");
@@ -354,22 +501,48 @@ impl offboard::runner::Plant for Replay<'_> {
 /// agent's own loop (`only = Some(i)`) sends bit for bit the central u_i at every tick.
 #[test]
 fn each_agents_own_loop_sends_the_central_setpoints_bit_for_bit() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/weighted-heterogeneous.toml");
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/weighted-heterogeneous.toml");
     let scn = offboard::scenario::load(&path).unwrap();
     let model = scn.plant.model.as_ref().unwrap();
-    let mut plant = offboard::linear::LinearPlant::new(model, &scn.spawn, 1.0 / scn.controller.rate_hz).unwrap();
-    let mut rec = Recorder { inner: &mut plant, y: Vec::new(), u: Vec::new() };
+    let mut plant =
+        offboard::linear::LinearPlant::new(model, &scn.spawn, 1.0 / scn.controller.rate_hz)
+            .unwrap();
+    let mut rec = Recorder {
+        inner: &mut plant,
+        y: Vec::new(),
+        u: Vec::new(),
+    };
     let central = offboard::runner::run_with_plant(&scn, &mut rec, "sampled", 0.0, &mut |_, _| {});
     assert!(central.completed);
     let (ys, us) = (rec.y, rec.u);
     assert!(ys.len() > 1000 && ys.len() == us.len());
     let moved = us.last().unwrap().iter().zip(&us[0]).any(|(a, b)| a != b);
-    assert!(moved, "the setpoints must change during the run for this test to mean anything");
+    assert!(
+        moved,
+        "the setpoints must change during the run for this test to mean anything"
+    );
     for i in 0..scn.agents() {
-        let mut replay = Replay { y: &ys, tick: 0, u: Vec::new() };
-        let own = offboard::runner::run_with_plant_for(&scn, &mut replay, "sampled", 0.0, Some(i), &mut |_, _| {});
+        let mut replay = Replay {
+            y: &ys,
+            tick: 0,
+            u: Vec::new(),
+        };
+        let own = offboard::runner::run_with_plant_for(
+            &scn,
+            &mut replay,
+            "sampled",
+            0.0,
+            Some(i),
+            &mut |_, _| {},
+        );
         assert!(own.completed);
-        assert_eq!(own.setpoints_sent, us.len() as u64, "one setpoint per tick for agent {}", i + 1);
+        assert_eq!(
+            own.setpoints_sent,
+            us.len() as u64,
+            "one setpoint per tick for agent {}",
+            i + 1
+        );
         for (k, (a, c)) in replay.u.iter().zip(&us).enumerate() {
             assert_eq!(a[i], c[i], "agent {} tick {k}", i + 1);
         }

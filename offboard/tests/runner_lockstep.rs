@@ -30,7 +30,10 @@ fn case_study(dir: &Path, ports: [u16; 4]) -> PathBuf {
         } else if line.starts_with("api_base_port") {
             format!("api_base_port = {}", ports[0])
         } else if line.starts_with("bind_base_port") {
-            format!("bind_base_port = {}\ngcs_bind_base_port = {}", ports[1], ports[2])
+            format!(
+                "bind_base_port = {}\ngcs_bind_base_port = {}",
+                ports[1], ports[2]
+            )
         } else {
             line.to_string()
         };
@@ -47,24 +50,52 @@ fn case_study(dir: &Path, ports: [u16; 4]) -> PathBuf {
 fn profile_args(scenario: &Path) -> Vec<String> {
     let scn = offboard::scenario::load(scenario).unwrap();
     match &scn.plant.kind {
-        offboard::scenario::PlantKind::Sitl(s) => s.profile.iter().flat_map(|p| ["--profile".to_string(), p.clone()]).collect(),
+        offboard::scenario::PlantKind::Sitl(s) => s
+            .profile
+            .iter()
+            .flat_map(|p| ["--profile".to_string(), p.clone()])
+            .collect(),
         _ => Vec::new(),
     }
 }
 
 fn spawn_arg(scenario: &Path) -> String {
     let scn = offboard::scenario::load(scenario).unwrap();
-    scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect::<Vec<_>>().join(";")
+    scn.spawn
+        .iter()
+        .map(|p| format!("{},{},{}", p[0], p[1], p[2]))
+        .collect::<Vec<_>>()
+        .join(";")
 }
 
 /// `sitl --lockstep` with the scenario's six vehicles on `ports` (GCS link to ports[3]); its
 /// stderr lines are collected (and echoed).
-fn start_lockstep_sitl(sitl: &Path, scenario: &Path, ports: [u16; 4]) -> (Proc, Arc<Mutex<Vec<String>>>) {
+fn start_lockstep_sitl(
+    sitl: &Path,
+    scenario: &Path,
+    ports: [u16; 4],
+) -> (Proc, Arc<Mutex<Vec<String>>>) {
     let mut child = Command::new(sitl)
-        .args(["--instances", "6", "--lockstep", "--spawn", &spawn_arg(scenario)])
+        .args([
+            "--instances",
+            "6",
+            "--lockstep",
+            "--spawn",
+            &spawn_arg(scenario),
+        ])
         .args(profile_args(scenario))
-        .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
-        .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{}", ports[3])])
+        .args([
+            "--api-base",
+            &format!("127.0.0.1:{}", ports[0]),
+            "--bind-base",
+            &ports[1].to_string(),
+        ])
+        .args([
+            "--gcs-bind-base",
+            &ports[2].to_string(),
+            "--gcs",
+            &format!("127.0.0.1:{}", ports[3]),
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -111,7 +142,10 @@ fn fly(scenario: &Path, out: &Path, extra: &[String]) -> Vec<u8> {
     );
     let status = wait_exit(&mut p, Duration::from_secs(240));
     let log = std::fs::read_to_string(out.with_extension("stderr")).unwrap_or_default();
-    assert!(status.success(), "lockstep case study failed: {status:?}\n{log}");
+    assert!(
+        status.success(),
+        "lockstep case study failed: {status:?}\n{log}"
+    );
     std::fs::read(out.join("telemetry.csv")).unwrap()
 }
 
@@ -125,29 +159,73 @@ fn lockstep_case_study_is_bit_identical_with_and_without_a_monitor() {
     // Vehicles started here (GCS link to a port nobody listens on), flown with --connect.
     let ports = free_ports(6);
     let (_vehicles, _) = start_lockstep_sitl(&sitl, &case_study(&dir, ports), ports);
-    let b = fly(&case_study(&dir, ports), &dir.join("b"), &connect_args(ports));
-    assert!(a == b, "two lockstep runs differ (telemetry.csv {} vs {} bytes)", a.len(), b.len());
+    let b = fly(
+        &case_study(&dir, ports),
+        &dir.join("b"),
+        &connect_args(ports),
+    );
+    assert!(
+        a == b,
+        "two lockstep runs differ (telemetry.csv {} vs {} bytes)",
+        a.len(),
+        b.len()
+    );
 
     // The same with `offboard monitor`'s Monitor where the vehicles' GCS links send, from before
     // the vehicles start: it hears all six from their first heartbeat and heart-beats back as
     // a GCS (so each vehicle streams to it and runs its GCS-loss detector) the whole run.
     let ports = free_ports(6);
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
-    let monitor = rt.block_on(Monitor::bind(Endpoint::Listen(SocketAddr::from(([127, 0, 0, 1], ports[3]))))).unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let monitor = rt
+        .block_on(Monitor::bind(Endpoint::Listen(SocketAddr::from((
+            [127, 0, 0, 1],
+            ports[3],
+        )))))
+        .unwrap();
     let (_vehicles, _) = start_lockstep_sitl(&sitl, &case_study(&dir, ports), ports);
-    let c = fly(&case_study(&dir, ports), &dir.join("c"), &connect_args(ports));
+    let c = fly(
+        &case_study(&dir, ports),
+        &dir.join("c"),
+        &connect_args(ports),
+    );
     let views = {
         let _g = rt.enter();
         monitor.views()
     };
-    assert_eq!(views.iter().filter(|v| v.position_valid).count(), 6, "the monitor saw every vehicle's position");
-    assert!(views.iter().all(|v| v.rx_count > 1000), "the monitor was streamed telemetry: {:?}", views.iter().map(|v| v.rx_count).collect::<Vec<_>>());
-    assert!(a == c, "the monitored lockstep run differs (telemetry.csv {} vs {} bytes)", a.len(), c.len());
+    assert_eq!(
+        views.iter().filter(|v| v.position_valid).count(),
+        6,
+        "the monitor saw every vehicle's position"
+    );
+    assert!(
+        views.iter().all(|v| v.rx_count > 1000),
+        "the monitor was streamed telemetry: {:?}",
+        views.iter().map(|v| v.rx_count).collect::<Vec<_>>()
+    );
+    assert!(
+        a == c,
+        "the monitored lockstep run differs (telemetry.csv {} vs {} bytes)",
+        a.len(),
+        c.len()
+    );
 
     // 1 % of the datagrams lost both ways on both links: grants and answers are resent, the
     // answer carries everything the runner decides on, so the flight is the same.
-    let d = fly(&case_study(&dir, free_ports(6)), &dir.join("d"), &["--link-loss".to_string(), "1".to_string()]);
-    assert!(a == d, "the lockstep run with injected loss differs (telemetry.csv {} vs {} bytes)", a.len(), d.len());
+    let d = fly(
+        &case_study(&dir, free_ports(6)),
+        &dir.join("d"),
+        &["--link-loss".to_string(), "1".to_string()],
+    );
+    assert!(
+        a == d,
+        "the lockstep run with injected loss differs (telemetry.csv {} vs {} bytes)",
+        a.len(),
+        d.len()
+    );
 }
 
 /// A GCS-side probe: asks vehicle `addr` for LOCAL_POSITION_NED (REQUEST_MESSAGE) and returns
@@ -161,8 +239,13 @@ struct Probe {
 impl Probe {
     fn new() -> Probe {
         let sock = UdpSocket::bind(("127.0.0.1", 0)).unwrap();
-        sock.set_read_timeout(Some(Duration::from_millis(100))).unwrap();
-        Probe { sock, enc: Encoder::new(255, 190), heartbeats: 0 }
+        sock.set_read_timeout(Some(Duration::from_millis(100)))
+            .unwrap();
+        Probe {
+            sock,
+            enc: Encoder::new(255, 190),
+            heartbeats: 0,
+        }
     }
 
     /// Reads for at most `wall`, until `stop` holds for a message.
@@ -172,11 +255,15 @@ impl Probe {
         let mut frames = Vec::new();
         let mut stats = proto::RxStats::default();
         while t0.elapsed() < wall {
-            let Ok((n, _)) = self.sock.recv_from(&mut buf) else { continue };
+            let Ok((n, _)) = self.sock.recv_from(&mut buf) else {
+                continue;
+            };
             frames.clear();
             proto::parse_datagram(&buf[..n], &mut frames, &mut stats);
             for f in &frames {
-                let Some(m) = proto::translate_telemetry(f) else { continue };
+                let Some(m) = proto::translate_telemetry(f) else {
+                    continue;
+                };
                 if matches!(m, TelemetryMsg::Heartbeat(_)) {
                     self.heartbeats += 1;
                 }
@@ -191,7 +278,10 @@ impl Probe {
     fn time_boot_ms(&mut self, addr: SocketAddr) -> u32 {
         let mut out = Vec::new();
         let req = Outbound::CommandLong {
-            target: Target { system: 1, component: 1 },
+            target: Target {
+                system: 1,
+                component: 1,
+            },
             command: 512, // REQUEST_MESSAGE
             confirmation: 0,
             params: [32.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -218,7 +308,9 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
     let ports = free_ports(6);
     // A long second phase, so the kill certainly lands mid-flight however fast the machine.
     let scenario = case_study(&dir, ports);
-    let text = std::fs::read_to_string(&scenario).unwrap().replace("duration_s = 40.0", "duration_s = 400.0");
+    let text = std::fs::read_to_string(&scenario)
+        .unwrap()
+        .replace("duration_s = 40.0", "duration_s = 400.0");
     std::fs::write(&scenario, text).unwrap();
     let (_vehicles, lines) = start_lockstep_sitl(&sitl, &scenario, ports);
     let out = dir.join("run");
@@ -236,14 +328,24 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
             .spawn()
             .unwrap(),
     );
-    wait_until("the lockstep flight at scenario time 2 s", Duration::from_secs(120), || {
-        checkpoint_t(&out).is_some_and(|t| t >= 2.0)
-    });
+    wait_until(
+        "the lockstep flight at scenario time 2 s",
+        Duration::from_secs(120),
+        || checkpoint_t(&out).is_some_and(|t| t >= 2.0),
+    );
     controller.0.kill().unwrap();
     let _ = controller.0.wait();
-    wait_until("sitl's lockstep watchdog line", Duration::from_secs(15), || {
-        lines.lock().unwrap().iter().any(|l| l.contains("lockstep: no clock grant from the controller"))
-    });
+    wait_until(
+        "sitl's lockstep watchdog line",
+        Duration::from_secs(15),
+        || {
+            lines
+                .lock()
+                .unwrap()
+                .iter()
+                .any(|l| l.contains("lockstep: no clock grant from the controller"))
+        },
+    );
     let vehicle = SocketAddr::from(([127, 0, 0, 1], ports[2]));
     let mut probe = Probe::new();
     let t1 = probe.time_boot_ms(vehicle);
@@ -252,7 +354,10 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
     let mut beats = 0;
     let alive = probe.read_until(Duration::from_secs(10), |m| {
         if let TelemetryMsg::Heartbeat(hb) = m {
-            assert!(hb.armed && hb.mode == Some(proto::FlightMode::Offboard), "held vehicle left OFFBOARD: {hb:?}");
+            assert!(
+                hb.armed && hb.mode == Some(proto::FlightMode::Offboard),
+                "held vehicle left OFFBOARD: {hb:?}"
+            );
             beats += 1;
         }
         beats >= 2
@@ -270,11 +375,19 @@ fn killing_offboard_stops_the_lockstep_clock_and_the_watchdog_says_so() {
 fn lockstep_latency_and_jitter_are_sim_time_and_reproducible() {
     let Some(_sitl) = sitl() else { return };
     let dir = temp_dir("lockstep-latency");
-    let delay: Vec<String> = ["--link-latency", "20", "--link-jitter", "10"].iter().map(|s| s.to_string()).collect();
+    let delay: Vec<String> = ["--link-latency", "20", "--link-jitter", "10"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     let a = fly(&case_study(&dir, free_ports(6)), &dir.join("a"), &delay);
     let b = fly(&case_study(&dir, free_ports(6)), &dir.join("b"), &delay);
     assert!(a.len() > 100_000, "telemetry.csv of {} bytes", a.len());
-    assert!(a == b, "two lockstep runs with the same latency differ (telemetry.csv {} vs {} bytes)", a.len(), b.len());
+    assert!(
+        a == b,
+        "two lockstep runs with the same latency differ (telemetry.csv {} vs {} bytes)",
+        a.len(),
+        b.len()
+    );
     let clean = fly(&case_study(&dir, free_ports(6)), &dir.join("clean"), &[]);
     assert!(a != clean, "latency did not change the lockstep flight");
     let _ = std::fs::remove_dir_all(&dir);

@@ -28,7 +28,10 @@ fn twenty_percent_loss_and_latency_still_reach_each_formation() {
     let Some(sitl) = sitl() else { return };
     let dir = temp_dir("lossy");
     let ports = free_ports(3);
-    let text = scenario(ports, "link_loss_pct = 20.0\nlink_latency_ms = 20.0\nlink_jitter_ms = 10.0\nlink_fault_seed = 7");
+    let text = scenario(
+        ports,
+        "link_loss_pct = 20.0\nlink_latency_ms = 20.0\nlink_jitter_ms = 10.0\nlink_fault_seed = 7",
+    );
     let f = dir.join("lossy.toml");
     std::fs::write(&f, text).unwrap();
     let out = dir.join("lossy");
@@ -41,7 +44,10 @@ fn twenty_percent_loss_and_latency_still_reach_each_formation() {
     assert_eq!(s["completed"], true, "{s}");
     assert_eq!(s["lost_agents"].as_array().unwrap().len(), 0, "{s}");
     for ph in s["phases"].as_array().unwrap() {
-        let (rms, max) = (ph["final_rms_error_m"].as_f64().unwrap(), ph["final_max_error_m"].as_f64().unwrap());
+        let (rms, max) = (
+            ph["final_rms_error_m"].as_f64().unwrap(),
+            ph["final_max_error_m"].as_f64().unwrap(),
+        );
         eprintln!("lossy {}: final rms {rms:.4} m, max {max:.4} m", ph["name"]);
         assert!(rms < 0.15, "{ph}");
     }
@@ -52,11 +58,24 @@ fn twenty_percent_loss_and_latency_still_reach_each_formation() {
 fn link_loss_out_of_range_is_refused_with_its_field() {
     let dir = temp_dir("lossy-bad");
     let f = dir.join("bad.toml");
-    std::fs::write(&f, scenario([30000, 30010, 30020, 30030], "link_loss_pct = 120.0")).unwrap();
-    let out = std::process::Command::new(offboard()).arg("run").arg(&f).arg("--out").arg(dir.join("o")).output().unwrap();
+    std::fs::write(
+        &f,
+        scenario([30000, 30010, 30020, 30030], "link_loss_pct = 120.0"),
+    )
+    .unwrap();
+    let out = std::process::Command::new(offboard())
+        .arg("run")
+        .arg(&f)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("plant.sitl.link_loss_pct") && err.contains("120"), "{err}");
+    assert!(
+        err.contains("plant.sitl.link_loss_pct") && err.contains("120"),
+        "{err}"
+    );
     // A valid file, a bad override: refused before any vehicle starts.
     std::fs::write(&f, scenario([30000, 30010, 30020, 30030], "")).unwrap();
     let out = std::process::Command::new(offboard())
@@ -67,7 +86,12 @@ fn link_loss_out_of_range_is_refused_with_its_field() {
         .arg(dir.join("o"))
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("--link-loss 150"));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -17,7 +17,14 @@ fn killing_one_vehicle_mid_flight_the_others_finish_and_exit_is_1() {
     let mut procs = Vec::new();
     for s in spawn {
         let p = free_ports(1);
-        procs.push(Some(start_sitl(&sitl, 1, speedup, &format!("{},{},0", s[0], s[1]), p, p[3])));
+        procs.push(Some(start_sitl(
+            &sitl,
+            1,
+            speedup,
+            &format!("{},{},0", s[0], s[1]),
+            p,
+            p[3],
+        )));
         ports.push(p);
     }
     let text = format!(
@@ -35,12 +42,18 @@ fn killing_one_vehicle_mid_flight_the_others_finish_and_exit_is_1() {
     args.extend(ports.iter().map(|p| format!("udpin:127.0.0.1:{}", p[0])));
     let mut off = start_offboard(&f, &out, &args);
     // Kill vehicle 3 four scenario seconds into the formation (the runner's checkpoint).
-    wait_until("t = 4 s of the flight", Duration::from_secs(60), || checkpoint_t(&out).is_some_and(|t| t >= 4.0));
+    wait_until("t = 4 s of the flight", Duration::from_secs(60), || {
+        checkpoint_t(&out).is_some_and(|t| t >= 4.0)
+    });
     let killed_at = checkpoint_t(&out).unwrap();
     let t_kill = Instant::now();
     drop(procs[2].take());
     let status = wait_exit(&mut off, Duration::from_secs(60));
-    eprintln!("offboard exited {:?} {:.1} s after the kill", status.code(), t_kill.elapsed().as_secs_f64());
+    eprintln!(
+        "offboard exited {:?} {:.1} s after the kill",
+        status.code(),
+        t_kill.elapsed().as_secs_f64()
+    );
     assert_eq!(status.code(), Some(1), "{}", logs(&out));
     let s = summary(&out);
     assert_eq!(s["completed"], true, "{s}");
@@ -51,10 +64,23 @@ fn killing_one_vehicle_mid_flight_the_others_finish_and_exit_is_1() {
     let t_drop = lost[0]["t_dropped_s"].as_f64().unwrap();
     eprintln!("agent 3 killed near t = {killed_at:.2} s; lost at {t_lost:.2} s, dropped at {t_drop:.2} s: {}", lost[0]["reason"]);
     // Killed a little after the checkpoint we read (it is written every 0.25 s wall).
-    assert!(t_lost >= killed_at - 0.2 && t_lost <= killed_at + 1.5, "{s}");
+    assert!(
+        t_lost >= killed_at - 0.2 && t_lost <= killed_at + 1.5,
+        "{s}"
+    );
     assert!(t_drop - t_lost >= 2.0 - 0.1 && t_drop - t_lost < 3.5, "{s}");
-    let kinds: Vec<&str> = s["graph_events"].as_array().unwrap().iter().filter_map(|e| e["kind"].as_str()).collect();
-    assert!(kinds.contains(&"stale") && kinds.contains(&"dropped") && kinds.contains(&"property1_holds"), "{kinds:?}");
+    let kinds: Vec<&str> = s["graph_events"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| e["kind"].as_str())
+        .collect();
+    assert!(
+        kinds.contains(&"stale")
+            && kinds.contains(&"dropped")
+            && kinds.contains(&"property1_holds"),
+        "{kinds:?}"
+    );
     // The two left finish the formation (agent 3 is not counted after its loss).
     let p = &s["phases"][0];
     assert!(p["final_max_error_m"].as_f64().unwrap() < 0.10, "{p}");

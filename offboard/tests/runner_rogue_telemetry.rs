@@ -6,9 +6,9 @@
 //! counts the dropped frames per agent and reason.
 
 mod runner_common;
-use runner_common::*;
 use proto::types::{AttitudeEuler, LocalPosition};
 use proto::{Encoder, Outbound};
+use runner_common::*;
 use std::net::UdpSocket;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,10 +27,25 @@ fn case_study_on(ports: [u16; 4]) -> String {
     let text = std::fs::read_to_string(dir.join("paper-case-study.toml")).unwrap();
     let models = dir.join("models/sitl-identified.toml");
     let out = text
-        .replace("model = \"models/sitl-identified.toml\"", &format!("model = {:?}", models.display().to_string()))
-        .replace("api_base_port = 14540", &format!("api_base_port = {}", ports[0]))
-        .replace("bind_base_port = 14580", &format!("bind_base_port = {}\ngcs_bind_base_port = {}", ports[1], ports[2]));
-    assert!(out.contains(&format!("api_base_port = {}", ports[0])) && out.contains("models/sitl-identified.toml\""));
+        .replace(
+            "model = \"models/sitl-identified.toml\"",
+            &format!("model = {:?}", models.display().to_string()),
+        )
+        .replace(
+            "api_base_port = 14540",
+            &format!("api_base_port = {}", ports[0]),
+        )
+        .replace(
+            "bind_base_port = 14580",
+            &format!(
+                "bind_base_port = {}\ngcs_bind_base_port = {}",
+                ports[1], ports[2]
+            ),
+        );
+    assert!(
+        out.contains(&format!("api_base_port = {}", ports[0]))
+            && out.contains("models/sitl-identified.toml\"")
+    );
     out
 }
 
@@ -44,9 +59,17 @@ fn rogue_datagrams(encoders: &mut [Encoder], k: u32) -> Vec<Vec<u8>> {
             for (j, &b) in bad.iter().enumerate() {
                 let mut p = [1.0, 2.0, -2.5];
                 p[j % 3] = b;
-                let lp = LocalPosition { time_boot_ms: k * 10, p_n: p, v_n: [0.0, b, 0.0] };
+                let lp = LocalPosition {
+                    time_boot_ms: k * 10,
+                    p_n: p,
+                    v_n: [0.0, b, 0.0],
+                };
                 e.encode(&Outbound::LocalPositionNed(lp), &mut out);
-                let att = AttitudeEuler { time_boot_ms: k * 10, euler: [b, 0.0, b], w_b: [0.0, 0.0, b] };
+                let att = AttitudeEuler {
+                    time_boot_ms: k * 10,
+                    euler: [b, 0.0, b],
+                    w_b: [0.0, 0.0, b],
+                };
                 e.encode(&Outbound::Attitude(att), &mut out);
             }
             out
@@ -66,15 +89,18 @@ fn case_study_flies_through_nan_inf_and_huge_telemetry_spoofing_every_sysid() {
     let mut off = start_offboard(&scn, &out, &["--sitl".into(), sitl.display().to_string()]);
 
     // Offboard's API ports are taken once its fleet is up: the rogue starts then.
-    wait_until("offboard's API ports bound", Duration::from_secs(30), || {
-        (0..AGENTS as u16).all(|i| UdpSocket::bind(("127.0.0.1", ports[0] + i)).is_err())
-    });
+    wait_until(
+        "offboard's API ports bound",
+        Duration::from_secs(30),
+        || (0..AGENTS as u16).all(|i| UdpSocket::bind(("127.0.0.1", ports[0] + i)).is_err()),
+    );
     let stop = Arc::new(AtomicBool::new(false));
     let rogue = {
         let stop = stop.clone();
         std::thread::spawn(move || {
             let sock = UdpSocket::bind("127.0.0.1:0").unwrap();
-            let mut encoders: Vec<Encoder> = (0..AGENTS).map(|i| Encoder::new(i as u8 + 1, 1)).collect();
+            let mut encoders: Vec<Encoder> =
+                (0..AGENTS).map(|i| Encoder::new(i as u8 + 1, 1)).collect();
             let (t0, mut k, mut sent) = (Instant::now(), 0u32, 0u64);
             while !stop.load(Ordering::Relaxed) {
                 for (i, d) in rogue_datagrams(&mut encoders, k).iter().enumerate() {
@@ -91,7 +117,10 @@ fn case_study_flies_through_nan_inf_and_huge_telemetry_spoofing_every_sysid() {
     stop.store(true, Ordering::Relaxed);
     let (sent, rogue_for) = rogue.join().unwrap();
     eprintln!("rogue: {sent} frames over {:.1} s", rogue_for.as_secs_f64());
-    assert!(rogue_for >= Duration::from_secs(10), "the rogue ran {rogue_for:?} only");
+    assert!(
+        rogue_for >= Duration::from_secs(10),
+        "the rogue ran {rogue_for:?} only"
+    );
     assert_eq!(status.code(), Some(0), "{}", logs(&out));
     let s = summary(&out);
     assert_eq!(s["checks_passed"], true, "{s}");
@@ -100,14 +129,28 @@ fn case_study_flies_through_nan_inf_and_huge_telemetry_spoofing_every_sysid() {
         let e = p["final_max_error_m"].as_f64().unwrap();
         assert!(e <= 0.1, "{}: {e}", p["name"]);
     }
-    let by_agent: Vec<u64> = s["telemetry_dropped_by_agent"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
-    eprintln!("telemetry dropped per agent: {by_agent:?}, by reason {}", s["telemetry_dropped_by_reason"]);
+    let by_agent: Vec<u64> = s["telemetry_dropped_by_agent"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    eprintln!(
+        "telemetry dropped per agent: {by_agent:?}, by reason {}",
+        s["telemetry_dropped_by_reason"]
+    );
     assert_eq!(by_agent.len(), AGENTS);
     // Each agent got 10 rogue frames per 10 ms for the whole run: thousands each.
     assert!(by_agent.iter().all(|&n| n > 1000), "{by_agent:?}");
     let r = &s["telemetry_dropped_by_reason"];
-    assert!(r["non_finite"].as_u64().unwrap() > 0 && r["beyond_fence"].as_u64().unwrap() > 0, "{r}");
-    assert_eq!(s["telemetry_dropped"].as_u64().unwrap(), by_agent.iter().sum::<u64>());
+    assert!(
+        r["non_finite"].as_u64().unwrap() > 0 && r["beyond_fence"].as_u64().unwrap() > 0,
+        "{r}"
+    );
+    assert_eq!(
+        s["telemetry_dropped"].as_u64().unwrap(),
+        by_agent.iter().sum::<u64>()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -120,7 +163,11 @@ fn with_a_signing_key_plausible_unsigned_telemetry_is_dropped() {
     let _turn = FLIGHTS.lock().unwrap_or_else(|e| e.into_inner());
     let [api, bind, gcs_bind, _] = free_ports(2);
     let dir = temp_dir("rogue-signed");
-    std::fs::write(dir.join("key.hex"), "9f3b7c21e4a05d88c6f1027b3e9a4d5c0b8e7f6a1d2c3b4a59687766554433a1\n").unwrap();
+    std::fs::write(
+        dir.join("key.hex"),
+        "9f3b7c21e4a05d88c6f1027b3e9a4d5c0b8e7f6a1d2c3b4a59687766554433a1\n",
+    )
+    .unwrap();
     let scn = format!(
         r#"
 name = "two-signed"
@@ -154,9 +201,11 @@ min_separation_m = 1.0
     std::fs::write(&f, scn).unwrap();
     let out = dir.join("out");
     let mut off = start_offboard(&f, &out, &["--sitl".into(), sitl.display().to_string()]);
-    wait_until("offboard's API ports bound", Duration::from_secs(30), || {
-        (0..2u16).all(|i| UdpSocket::bind(("127.0.0.1", api + i)).is_err())
-    });
+    wait_until(
+        "offboard's API ports bound",
+        Duration::from_secs(30),
+        || (0..2u16).all(|i| UdpSocket::bind(("127.0.0.1", api + i)).is_err()),
+    );
     let stop = Arc::new(AtomicBool::new(false));
     let rogue = {
         let stop = stop.clone();
@@ -167,7 +216,11 @@ min_separation_m = 1.0
             while !stop.load(Ordering::Relaxed) {
                 for (i, e) in enc.iter_mut().enumerate() {
                     let mut d = Vec::new();
-                    let lp = LocalPosition { time_boot_ms: k * 10, p_n: [2.5, 1.5 * (2.0 * i as f64 - 1.0), -3.0], v_n: [0.0; 3] };
+                    let lp = LocalPosition {
+                        time_boot_ms: k * 10,
+                        p_n: [2.5, 1.5 * (2.0 * i as f64 - 1.0), -3.0],
+                        v_n: [0.0; 3],
+                    };
                     e.encode(&Outbound::LocalPositionNed(lp), &mut d);
                     let _ = sock.send_to(&d, ("127.0.0.1", api + i as u16));
                 }
@@ -180,12 +233,20 @@ min_separation_m = 1.0
     let status = wait_exit(&mut off, Duration::from_secs(180));
     stop.store(true, Ordering::Relaxed);
     let rogue_for = rogue.join().unwrap();
-    assert!(rogue_for >= Duration::from_secs(10), "the rogue ran {rogue_for:?} only");
+    assert!(
+        rogue_for >= Duration::from_secs(10),
+        "the rogue ran {rogue_for:?} only"
+    );
     assert_eq!(status.code(), Some(0), "{}", logs(&out));
     let s = summary(&out);
     assert_eq!(s["checks_passed"], true, "{s}");
-    let signing = s["telemetry_dropped_by_reason"]["signing"].as_u64().unwrap();
-    eprintln!("unsigned frames dropped: {signing} over {:.1} s", rogue_for.as_secs_f64());
+    let signing = s["telemetry_dropped_by_reason"]["signing"]
+        .as_u64()
+        .unwrap();
+    eprintln!(
+        "unsigned frames dropped: {signing} over {:.1} s",
+        rogue_for.as_secs_f64()
+    );
     assert!(signing > 1000, "{s}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -13,7 +13,15 @@ use std::time::Duration;
 /// (vehicle loop and 50 Hz control loop still at the requested real-time factor).
 const MAX_SPEEDUP: f64 = 8.0;
 
-fn scenario(name: &str, n: usize, ports: [u16; 4], spawn: &str, speedup: f64, duration: f64, phases: &str) -> String {
+fn scenario(
+    name: &str,
+    n: usize,
+    ports: [u16; 4],
+    spawn: &str,
+    speedup: f64,
+    duration: f64,
+    phases: &str,
+) -> String {
     let pin: Vec<&str> = (0..n).map(|i| if i == 0 { "1.0" } else { "0.0" }).collect();
     format!(
         "name = \"{name}\"\nduration_s = {duration}\nspeedup = {speedup}\nlog_hz = 50.0\n[agents]\ncount = {n}\nspawn = {spawn}\n\
@@ -53,13 +61,27 @@ start_s = 8.0
 reference = [2.0, 0.0, -3.0, 0.0, 0.0, 0.0]
 offsets = [[2.0, 0.0, 0.0], [-1.0, 1.73, 0.0], [-1.0, -1.73, 0.0]]
 "#;
-    let text = scenario("triangle", 3, ports, "[[1.0, 0.0, 0.0], [-1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]]", 2.0, 18.0, phases);
+    let text = scenario(
+        "triangle",
+        3,
+        ports,
+        "[[1.0, 0.0, 0.0], [-1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]]",
+        2.0,
+        18.0,
+        phases,
+    );
     let s = fly(&dir, "triangle", &text, &sitl);
     assert_eq!(s["completed"], true);
     assert_eq!(s["lost_agents"].as_array().unwrap().len(), 0);
     for p in s["phases"].as_array().unwrap() {
-        let (rms, max) = (p["final_rms_error_m"].as_f64().unwrap(), p["final_max_error_m"].as_f64().unwrap());
-        eprintln!("triangle {}: final rms {rms:.4} m, max {max:.4} m, settling {:?} s", p["name"], p["settling_time_s"]);
+        let (rms, max) = (
+            p["final_rms_error_m"].as_f64().unwrap(),
+            p["final_max_error_m"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "triangle {}: final rms {rms:.4} m, max {max:.4} m, settling {:?} s",
+            p["name"], p["settling_time_s"]
+        );
         assert!(rms < 0.05 && max < 0.10, "{p}");
     }
     assert!(s["min_separation_m"].as_f64().unwrap() > 0.8, "{s}");
@@ -79,11 +101,25 @@ offsets = [[0.0, -1.0, 0.0], [0.0, 1.0, 0.0]]
     let mut finals = Vec::new();
     for (tag, k) in [("k1", 1.0), ("kmax", MAX_SPEEDUP)] {
         let ports = free_ports(2);
-        let text = scenario(tag, 2, ports, "[[0.0, -1.5, 0.0], [0.0, 1.5, 0.0]]", k, 10.0, phases);
+        let text = scenario(
+            tag,
+            2,
+            ports,
+            "[[0.0, -1.5, 0.0], [0.0, 1.5, 0.0]]",
+            k,
+            10.0,
+            phases,
+        );
         let s = fly(&dir, tag, &text, &sitl);
         let p = &s["phases"][0];
-        let (rms, max) = (p["final_rms_error_m"].as_f64().unwrap(), p["final_max_error_m"].as_f64().unwrap());
-        eprintln!("speed-up {k}: final rms {rms:.5} m, max {max:.5} m, wall {:.2} s", s["wall_time_s"].as_f64().unwrap());
+        let (rms, max) = (
+            p["final_rms_error_m"].as_f64().unwrap(),
+            p["final_max_error_m"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "speed-up {k}: final rms {rms:.5} m, max {max:.5} m, wall {:.2} s",
+            s["wall_time_s"].as_f64().unwrap()
+        );
         finals.push((rms, max));
     }
     assert!((finals[0].0 - finals[1].0).abs() < 0.01, "{finals:?}");

@@ -26,7 +26,12 @@ fn all_shipped_scenarios_validate() {
 fn paper_linear_derived_values() {
     let s = load(&dir().join("paper-linear.toml")).unwrap();
     assert_eq!(s.agents(), 6);
-    assert_eq!(s.plant.kind, PlantKind::Linear { simulation: Simulation::Exact });
+    assert_eq!(
+        s.plant.kind,
+        PlantKind::Linear {
+            simulation: Simulation::Exact
+        }
+    );
     let ev = s.graph.k_eigenvalues();
     for (a, b) in ev.iter().zip([0.058, 0.503, 1.291, 2.241, 3.136, 3.771]) {
         assert!((a - b).abs() < 1e-3, "{ev:?}");
@@ -40,7 +45,10 @@ fn paper_linear_derived_values() {
     assert_eq!(c[5].den, vec![1.0, 35.0, 150.0]);
     // Sigma_c(0) = diag(6.67e5, 1.6e6, 2e6, 0.267, 1.2, 0.8) (NI_THEORY §6).
     let dc: Vec<f64> = c.iter().map(|g| g.dc_gain()).collect();
-    for (a, b) in dc.iter().zip([1e7 / 15.0, 1.6e6, 2e6, 120.0 / 450.0, 1.2, 0.8]) {
+    for (a, b) in dc
+        .iter()
+        .zip([1e7 / 15.0, 1.6e6, 2e6, 120.0 / 450.0, 1.2, 0.8])
+    {
         assert!((a / b - 1.0).abs() < 1e-12, "{dc:?}");
     }
     // Phase 2, agent 3: radius delta/2 = 1 at angle 7 pi / 6; z offset 0; paper z = 3.2 up.
@@ -48,5 +56,8 @@ fn paper_linear_derived_values() {
     let a = 7.0 * std::f64::consts::PI / 6.0;
     assert!((h[0] - a.cos()).abs() < 1e-12 && (h[1] - a.sin()).abs() < 1e-12 && h[2] == 0.0);
     assert_eq!(s.phases[1].reference, [-1.0, 5.0, -3.2, 0.0, 0.0, 0.0]);
-    assert_eq!((s.phases[0].end_s, s.phases[1].start_s, s.phases[1].end_s), (10.0, 10.0, 20.0));
+    assert_eq!(
+        (s.phases[0].end_s, s.phases[1].start_s, s.phases[1].end_s),
+        (10.0, 10.0, 20.0)
+    );
 }

@@ -12,8 +12,17 @@ fn dir() -> PathBuf {
 
 fn report(name: &str) -> analysis::AnalysisReport {
     let s = load(&dir().join(name)).unwrap_or_else(|e| panic!("{e}"));
-    let model = s.plant.model.as_ref().unwrap_or_else(|| panic!("{name}: no analysis model"));
-    let input = AnalysisInput::new(model.to_vec(), s.controller.channels.to_vec(), s.k_matrix.clone(), s.controller.beta);
+    let model = s
+        .plant
+        .model
+        .as_ref()
+        .unwrap_or_else(|| panic!("{name}: no analysis model"));
+    let input = AnalysisInput::new(
+        model.to_vec(),
+        s.controller.channels.to_vec(),
+        s.k_matrix.clone(),
+        s.controller.beta,
+    );
     analysis::analyze(&input).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
@@ -36,7 +45,9 @@ fn every_shipped_scenario_analyses_stable_at_its_beta() {
 
 #[test]
 fn case_study_beta_star_comes_from_the_identified_model() {
-    let beta_star = report("paper-case-study.toml").beta_star.expect("finite beta*");
+    let beta_star = report("paper-case-study.toml")
+        .beta_star
+        .expect("finite beta*");
     // The identified x channel (second order, poles about -2.8 and -4.3) crosses the negative
     // real axis; the first-order guess lambda/(s + lambda) never would, so this value is the
     // identified model's (scenario file comment: 2.39).

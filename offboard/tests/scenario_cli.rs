@@ -28,16 +28,31 @@ fn bad_scenario_exits_2_naming_file_field_value() {
         .replace("beta = 1.0", "beta = -3.0");
     let f = d.join("bad.toml");
     std::fs::write(&f, src).unwrap();
-    let out = offboard().arg("run").arg(&f).arg("--out").arg(d.join("o")).output().unwrap();
+    let out = offboard()
+        .arg("run")
+        .arg(&f)
+        .arg("--out")
+        .arg(d.join("o"))
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("bad.toml") && err.contains("controller.beta") && err.contains("-3"), "{err}");
-    assert!(!err.contains("panicked") && !err.contains("backtrace"), "{err}");
+    assert!(
+        err.contains("bad.toml") && err.contains("controller.beta") && err.contains("-3"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace"),
+        "{err}"
+    );
 }
 
 #[test]
 fn missing_file_exits_2() {
-    let out = offboard().args(["analyze", "/nonexistent/x.toml"]).output().unwrap();
+    let out = offboard()
+        .args(["analyze", "/nonexistent/x.toml"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/x.toml"));
 }
@@ -45,7 +60,10 @@ fn missing_file_exits_2() {
 #[test]
 fn placeholders_do_not_pretend() {
     // `identify` has landed: without a `sitl` executable it exits 2 and says what to do.
-    let out = offboard().args(["identify", "--sitl", "/nonexistent/sitl"]).output().unwrap();
+    let out = offboard()
+        .args(["identify", "--sitl", "/nonexistent/sitl"])
+        .output()
+        .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cargo build --release -p sitl"));
     // A SITL scenario without a `sitl` executable: exit 2 and say what to do.
@@ -60,7 +78,10 @@ fn placeholders_do_not_pretend() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("/nonexistent/sitl") && err.contains("cargo build --release -p sitl"), "{err}");
+    assert!(
+        err.contains("/nonexistent/sitl") && err.contains("cargo build --release -p sitl"),
+        "{err}"
+    );
 }
 
 #[test]
@@ -73,18 +94,48 @@ fn linear_run_writes_its_outputs() {
         .arg(&d)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(0), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(table.contains("checks: passed"), "{table}");
-    for f in ["summary.json", "telemetry.csv", "trajectories.svg", "errors.svg"] {
+    for f in [
+        "summary.json",
+        "telemetry.csv",
+        "trajectories.svg",
+        "errors.svg",
+    ] {
         assert!(d.join(f).is_file(), "{f} missing");
     }
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
-    for key in ["scenario", "plant", "agents", "beta", "beta_star", "phases", "min_separation_m", "setpoints_sent", "telemetry_received", "sim_time_s", "wall_time_s"] {
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "scenario",
+        "plant",
+        "agents",
+        "beta",
+        "beta_star",
+        "phases",
+        "min_separation_m",
+        "setpoints_sent",
+        "telemetry_received",
+        "sim_time_s",
+        "wall_time_s",
+    ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
     let p = &summary["phases"][0];
-    for key in ["start_s", "end_s", "settling_time_s", "final_rms_error_m", "final_max_error_m", "steady_state_error_m"] {
+    for key in [
+        "start_s",
+        "end_s",
+        "settling_time_s",
+        "final_rms_error_m",
+        "final_max_error_m",
+        "steady_state_error_m",
+    ] {
         assert!(p.get(key).is_some(), "phase lacks {key}");
     }
     let csv = std::fs::read_to_string(d.join("telemetry.csv")).unwrap();

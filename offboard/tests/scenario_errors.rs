@@ -77,12 +77,18 @@ fn wrong_polar_offset_length_is_located() {
     );
     let (e, msg) = err(&src);
     assert_eq!(e.field(), "phases[1].offsets.radius", "{msg}");
-    assert!(msg.contains("needs one entry per agent (6), got 5"), "{msg}");
+    assert!(
+        msg.contains("needs one entry per agent (6), got 5"),
+        "{msg}"
+    );
 }
 
 #[test]
 fn wrong_pinning_length() {
-    let src = PAPER.replace("pinning = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]", "pinning = [1.0, 0.0]");
+    let src = PAPER.replace(
+        "pinning = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]",
+        "pinning = [1.0, 0.0]",
+    );
     let (e, msg) = err(&src);
     assert_eq!(e.field(), "graph.pinning", "{msg}");
     assert!(msg.contains("[1.0, 0.0]"), "{msg}");
@@ -90,7 +96,10 @@ fn wrong_pinning_length() {
 
 #[test]
 fn edge_to_a_missing_agent() {
-    let src = PAPER.replace("kind = \"path\"\nweight = 1.0\n", "edges = [[1, 2, 1.0], [2, 7, 1.0]]\n");
+    let src = PAPER.replace(
+        "kind = \"path\"\nweight = 1.0\n",
+        "edges = [[1, 2, 1.0], [2, 7, 1.0]]\n",
+    );
     let (e, msg) = err(&src);
     assert_eq!(e.field(), "graph.edges[1]", "{msg}");
     assert!(msg.contains("agent 7"), "{msg}");
@@ -100,14 +109,20 @@ fn edge_to_a_missing_agent() {
 fn bad_enum_values_list_the_choices() {
     let (e, msg) = err(&PAPER.replace("kind = \"path\"", "kind = \"tree\""));
     assert_eq!(e.field(), "graph.kind", "{msg}");
-    assert!(msg.contains("\"tree\"") && msg.contains("\"ring\""), "{msg}");
+    assert!(
+        msg.contains("\"tree\"") && msg.contains("\"ring\""),
+        "{msg}"
+    );
     let (e, msg) = err(&PAPER.replace("discretisation = \"zoh\"", "discretisation = \"euler\""));
     assert_eq!(e.field(), "controller.discretisation", "{msg}");
 }
 
 #[test]
 fn improper_controller_channel() {
-    let src = PAPER.replace("gain = 1e7\npoles = [-15.0]", "gain = 1e7\nzeros = [-1.0, -2.0]\npoles = [-15.0]");
+    let src = PAPER.replace(
+        "gain = 1e7\npoles = [-15.0]",
+        "gain = 1e7\nzeros = [-1.0, -2.0]\npoles = [-15.0]",
+    );
     let (e, msg) = err(&src);
     assert_eq!(e.field(), "controller.x", "{msg}");
     assert!(msg.contains("improper"), "{msg}");
@@ -139,11 +154,24 @@ fn wrong_type_is_reported_at_its_field() {
 #[test]
 fn faults_bounds_are_checked_and_named() {
     // At the boundary: drop_after_s equal to stale_after_s is refused, just above is fine.
-    let (e, msg) = err(&format!("{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.0\n"));
+    let (e, msg) = err(&format!(
+        "{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.0\n"
+    ));
     assert_eq!(e.field(), "faults.drop_after_s", "{msg}");
     assert!(msg.contains("longer than faults.stale_after_s"), "{msg}");
-    let ok = parse(&format!("{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.001\n"), Path::new(FILE)).unwrap();
-    assert_eq!((ok.faults.stale_after_s, ok.faults.drop_after_s, ok.faults.offboard_loss_land_s), (1.0, 1.001, None));
+    let ok = parse(
+        &format!("{PAPER}\n[faults]\nstale_after_s = 1.0\ndrop_after_s = 1.001\n"),
+        Path::new(FILE),
+    )
+    .unwrap();
+    assert_eq!(
+        (
+            ok.faults.stale_after_s,
+            ok.faults.drop_after_s,
+            ok.faults.offboard_loss_land_s
+        ),
+        (1.0, 1.001, None)
+    );
     let (e, _) = err(&format!("{PAPER}\n[faults]\noffboard_loss_land_s = -1.0\n"));
     assert_eq!(e.field(), "faults.offboard_loss_land_s");
     let (e, _) = err(&format!("{PAPER}\n[faults]\nstale_after = 1.0\n"));

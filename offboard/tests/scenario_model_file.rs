@@ -18,7 +18,11 @@ fn split(d: &std::path::Path, model_extra: &str) -> PathBuf {
     let a = PAPER.find("[plant.x]").unwrap();
     let b = PAPER.find("[controller]").unwrap();
     let model = PAPER[a..b].replace("[plant.", "[").to_string() + model_extra;
-    std::fs::write(d.join("model.toml"), format!("description = \"paper (13)-(18)\"\n{model}")).unwrap();
+    std::fs::write(
+        d.join("model.toml"),
+        format!("description = \"paper (13)-(18)\"\n{model}"),
+    )
+    .unwrap();
     let scn = format!("{}model = \"model.toml\"\n\n{}", &PAPER[..a], &PAPER[b..]);
     let f = d.join("scn.toml");
     std::fs::write(&f, scn).unwrap();
@@ -37,7 +41,9 @@ fn model_file_equals_inline_channels() {
 #[test]
 fn model_file_errors_name_the_model_file() {
     let d = dir("bad");
-    let e = load(&split(&d, "fit_percent = 97.0\n")).unwrap_err().to_string();
+    let e = load(&split(&d, "fit_percent = 97.0\n"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("model.toml") && e.contains("fit_percent"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -54,16 +54,30 @@ min_separation_m = 1.0
         .arg(&sitl)
         .output()
         .unwrap();
-    let (so, se) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let (so, se) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
     assert_eq!(out.status.code(), Some(0), "stdout:\n{so}\nstderr:\n{se}");
     assert!(so.contains("checks: passed"), "{so}");
-    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap()).unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/summary.json")).unwrap())
+            .unwrap();
     assert_eq!(s["plant"], "sitl");
     assert!(s["setpoints_sent"].as_u64().unwrap() > 400, "{s}");
     assert!(s["telemetry_received"].as_u64().unwrap() > 400, "{s}");
-    assert!(s["phases"][0]["final_max_error_m"].as_f64().unwrap() < 0.2, "{s}");
+    assert!(
+        s["phases"][0]["final_max_error_m"].as_f64().unwrap() < 0.2,
+        "{s}"
+    );
     for k in 1..=2 {
-        assert!(dir.join(format!("out/vehicle-{k}.tlog")).metadata().unwrap().len() > 1000);
+        assert!(
+            dir.join(format!("out/vehicle-{k}.tlog"))
+                .metadata()
+                .unwrap()
+                .len()
+                > 1000
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -29,32 +29,60 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
     let o = Command::new(offboard())
         .arg("sweep")
         .arg(&f)
-        .args(["--param", "beta=0.8,1", "--jobs", "2", "--lockstep", "--port-base", &ports[0].to_string(), "--sitl"])
+        .args([
+            "--param",
+            "beta=0.8,1",
+            "--jobs",
+            "2",
+            "--lockstep",
+            "--port-base",
+            &ports[0].to_string(),
+            "--sitl",
+        ])
         .arg(&sitl)
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
-    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     assert_eq!(rep["settings"]["lockstep"], true);
-    let mut blocks: Vec<u64> = runs.iter().map(|r| r["port_base"].as_u64().unwrap()).collect();
+    let mut blocks: Vec<u64> = runs
+        .iter()
+        .map(|r| r["port_base"].as_u64().unwrap())
+        .collect();
     blocks.sort_unstable();
-    assert_eq!(blocks, vec![u64::from(ports[0]), u64::from(ports[0]) + 10], "{runs:?}");
+    assert_eq!(
+        blocks,
+        vec![u64::from(ports[0]), u64::from(ports[0]) + 10],
+        "{runs:?}"
+    );
     for r in runs {
         assert_eq!(r["error"], serde_json::Value::Null, "{r}");
         let class = r["phases"][0]["class"].as_str().unwrap();
         // One 6 s phase from the ground: the run is classified from its own trajectories, not aborted.
         assert_ne!(class, "aborted", "{r}");
         let d = out.join(r["dir"].as_str().unwrap());
-        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap())
+                .unwrap();
         assert_eq!(s["completed"], true, "{s}");
         assert_eq!(s["plant"], "sitl");
         assert!(d.join("telemetry.csv").is_file() && d.join("errors.svg").is_file());
-        let tlogs = std::fs::read_dir(&d).unwrap().filter_map(Result::ok).filter(|e| e.path().extension().is_some_and(|x| x == "tlog")).count();
+        let tlogs = std::fs::read_dir(&d)
+            .unwrap()
+            .filter_map(Result::ok)
+            .filter(|e| e.path().extension().is_some_and(|x| x == "tlog"))
+            .count();
         assert_eq!(tlogs, 2, "one tlog per vehicle in {}", d.display());
     }
     let _ = std::fs::remove_dir_all(&dir);
@@ -67,7 +95,14 @@ fn final_z(dir: &std::path::Path) -> (f64, f64) {
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
     let (t, a, z, zt) = (col("t"), col("agent"), col("z"), col("z_t"));
-    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|c| c.parse::<f64>().unwrap_or(f64::NAN)).collect()).filter(|r: &Vec<f64>| r[a] == 1.0).collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|c| c.parse::<f64>().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .filter(|r: &Vec<f64>| r[a] == 1.0)
+        .collect();
     let end = rows.last().unwrap()[t];
     let last: Vec<&Vec<f64>> = rows.iter().filter(|r| r[t] >= end - 1.0).collect();
     let mean = |k: usize| last.iter().map(|r| r[k]).sum::<f64>() / last.len() as f64;
@@ -93,15 +128,30 @@ fn mass_mismatch_sweep_flies_a_heavier_plant_lower() {
     let o = Command::new(offboard())
         .arg("sweep")
         .arg(&f)
-        .args(["--param", "mass=1,1.2", "--jobs", "2", "--lockstep", "--port-base", &ports[0].to_string(), "--sitl"])
+        .args([
+            "--param",
+            "mass=1,1.2",
+            "--jobs",
+            "2",
+            "--lockstep",
+            "--port-base",
+            &ports[0].to_string(),
+            "--sitl",
+        ])
         .arg(&sitl)
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
-    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     let mut z = std::collections::BTreeMap::new();
@@ -109,14 +159,23 @@ fn mass_mismatch_sweep_flies_a_heavier_plant_lower() {
         assert_eq!(r["error"], serde_json::Value::Null, "{r}");
         assert_eq!(r["params"][0]["name"], "mass", "{r}");
         let (zm, zt) = final_z(&out.join(r["dir"].as_str().unwrap()));
-        z.insert((r["params"][0]["value"].as_f64().unwrap() * 10.0).round() as i64, (zm, zt));
+        z.insert(
+            (r["params"][0]["value"].as_f64().unwrap() * 10.0).round() as i64,
+            (zm, zt),
+        );
     }
     let ((z1, t1), (z12, t12)) = (z[&10], z[&12]);
-    assert!((t1 - t12).abs() < 1e-9, "same target in both runs: {t1} vs {t12}");
+    assert!(
+        (t1 - t12).abs() < 1e-9,
+        "same target in both runs: {t1} vs {t12}"
+    );
     let sag = 0.2 * 0.2 * 9.81 / (3.0 * 2.2);
     let dz = z12 - z1;
     println!("final z: mass 1.0 {z1:.4} m, mass 1.2 {z12:.4} m (target {t1:.4}); difference {dz:.4} m, SMC sag bound {sag:.4} m");
-    assert!(dz > 0.2 * sag && dz <= 1.05 * sag, "heavier plant {dz} m lower; SMC sag {sag} m");
+    assert!(
+        dz > 0.2 * sag && dz <= 1.05 * sag,
+        "heavier plant {dz} m lower; SMC sag {sag} m"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -140,15 +199,30 @@ fn profile_sweep_flies_each_sensor_profile() {
     let o = Command::new(offboard())
         .arg("sweep")
         .arg(&f)
-        .args(["--param", "profile=ideal,vision", "--jobs", "2", "--lockstep", "--port-base", &ports[0].to_string(), "--sitl"])
+        .args([
+            "--param",
+            "profile=ideal,vision",
+            "--jobs",
+            "2",
+            "--lockstep",
+            "--port-base",
+            &ports[0].to_string(),
+            "--sitl",
+        ])
         .arg(&sitl)
         .arg("--out")
         .arg(&out)
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(o.status.code(), Some(0), "{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
-    let rep: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let rep: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     let mut telemetry = std::collections::BTreeMap::new();
@@ -157,9 +231,15 @@ fn profile_sweep_flies_each_sensor_profile() {
         assert_eq!(r["params"][0]["name"], "profile", "{r}");
         assert_ne!(r["phases"][0]["class"].as_str().unwrap(), "aborted", "{r}");
         let d = out.join(r["dir"].as_str().unwrap());
-        telemetry.insert(r["params"][0]["value"].as_f64().unwrap() as i64, std::fs::read(d.join("telemetry.csv")).unwrap());
+        telemetry.insert(
+            r["params"][0]["value"].as_f64().unwrap() as i64,
+            std::fs::read(d.join("telemetry.csv")).unwrap(),
+        );
     }
     assert_eq!(telemetry.keys().copied().collect::<Vec<_>>(), vec![0, 1]);
-    assert!(telemetry[&0] != telemetry[&1], "the vision fleet flew the ideal fleet's trajectory");
+    assert!(
+        telemetry[&0] != telemetry[&1],
+        "the vision fleet flew the ideal fleet's trajectory"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,15 +7,38 @@ use proto::*;
 
 fn main() {
     let msgs = [
-        Outbound::LocalPositionNed(LocalPosition { time_boot_ms: 1, p_n: [1.0, 2.0, -3.0], v_n: [0.1, 0.2, 0.3] }),
-        Outbound::Attitude(AttitudeEuler { time_boot_ms: 1, euler: [0.01, 0.02, 0.3], w_b: [0.0; 3] }),
-        Outbound::AttitudeQuaternion(AttitudeQuaternion { time_boot_ms: 1, q_nb: [1.0, 0.0, 0.0, 0.0], w_b: [0.0; 3] }),
-        Outbound::ActuatorOutputStatus(ActuatorOutputs { time_usec: 1, omega: [662.0; 3], alpha: [0.0485; 3] }),
+        Outbound::LocalPositionNed(LocalPosition {
+            time_boot_ms: 1,
+            p_n: [1.0, 2.0, -3.0],
+            v_n: [0.1, 0.2, 0.3],
+        }),
+        Outbound::Attitude(AttitudeEuler {
+            time_boot_ms: 1,
+            euler: [0.01, 0.02, 0.3],
+            w_b: [0.0; 3],
+        }),
+        Outbound::AttitudeQuaternion(AttitudeQuaternion {
+            time_boot_ms: 1,
+            q_nb: [1.0, 0.0, 0.0, 0.0],
+            w_b: [0.0; 3],
+        }),
+        Outbound::ActuatorOutputStatus(ActuatorOutputs {
+            time_usec: 1,
+            omega: [662.0; 3],
+            alpha: [0.0485; 3],
+        }),
         Outbound::SetPositionTargetLocalNed {
             time_boot_ms: 1,
-            target: Target { system: 1, component: 1 },
+            target: Target {
+                system: 1,
+                component: 1,
+            },
             frame: SetpointFrame::LocalNed,
-            setpoint: PositionTarget { position: Some([1.0, 2.0, -2.0]), yaw: Some(0.0), ..Default::default() },
+            setpoint: PositionTarget {
+                position: Some([1.0, 2.0, -2.0]),
+                yaw: Some(0.0),
+                ..Default::default()
+            },
         },
     ];
     let n = 200_000;
@@ -63,6 +86,12 @@ fn main() {
     }
     enc_rates.sort_by(f64::total_cmp);
     dec_rates.sort_by(f64::total_cmp);
-    println!("encode:            {:>12.0} frames/s (median of 5, {n} frames each)", enc_rates[2]);
-    println!("parse + translate: {:>12.0} frames/s (median of 5, datagrams of 8 frames)", dec_rates[2]);
+    println!(
+        "encode:            {:>12.0} frames/s (median of 5, {n} frames each)",
+        enc_rates[2]
+    );
+    println!(
+        "parse + translate: {:>12.0} frames/s (median of 5, datagrams of 8 frames)",
+        dec_rates[2]
+    );
 }

@@ -56,7 +56,13 @@ impl UdpLink {
     pub fn bind_std(bind: SocketAddr, default_remote: Option<SocketAddr>) -> io::Result<UdpLink> {
         let tx = std::net::UdpSocket::bind(bind)?;
         tx.set_nonblocking(true)?;
-        Ok(UdpLink { socket: OnceLock::new(), tx, default_remote, peers: Mutex::new(Vec::new()), admit_on_recv: true })
+        Ok(UdpLink {
+            socket: OnceLock::new(),
+            tx,
+            default_remote,
+            peers: Mutex::new(Vec::new()),
+            admit_on_recv: true,
+        })
     }
 
     /// The bound address (useful after binding port 0).
@@ -75,7 +81,9 @@ impl UdpLink {
         let s = UdpSocket::from_std(self.tx.try_clone()?)?;
         // A concurrent first use may have won; its registration is the one kept.
         let _ = self.socket.set(s);
-        self.socket.get().ok_or_else(|| io::Error::other("tokio socket registration lost"))
+        self.socket
+            .get()
+            .ok_or_else(|| io::Error::other("tokio socket registration lost"))
     }
 
     /// The socket's file descriptor, for a [`PollSet`].
@@ -133,14 +141,21 @@ impl UdpLink {
     }
 
     fn note_peer(&self, from: SocketAddr, now: Instant) {
-        let Ok(mut peers) = self.peers.lock() else { return };
+        let Ok(mut peers) = self.peers.lock() else {
+            return;
+        };
         if let Some(p) = peers.iter_mut().find(|p| p.0 == from) {
             p.1 = now;
             return;
         }
         peers.retain(|p| now.duration_since(p.1) < PEER_TIMEOUT);
         if peers.len() >= MAX_PEERS {
-            if let Some(oldest) = peers.iter().enumerate().min_by_key(|(_, p)| p.1).map(|(i, _)| i) {
+            if let Some(oldest) = peers
+                .iter()
+                .enumerate()
+                .min_by_key(|(_, p)| p.1)
+                .map(|(i, _)| i)
+            {
                 peers.swap_remove(oldest);
             }
         }
@@ -151,7 +166,11 @@ impl UdpLink {
     pub fn peers(&self) -> Vec<SocketAddr> {
         let now = Instant::now();
         match self.peers.lock() {
-            Ok(p) => p.iter().filter(|p| now.duration_since(p.1) < PEER_TIMEOUT).map(|p| p.0).collect(),
+            Ok(p) => p
+                .iter()
+                .filter(|p| now.duration_since(p.1) < PEER_TIMEOUT)
+                .map(|p| p.0)
+                .collect(),
             Err(_) => Vec::new(),
         }
     }
@@ -231,7 +250,10 @@ mod poll {
             }
             // SAFETY: fd is a fresh descriptor nobody else owns.
             let fd = unsafe { OwnedFd::from_raw_fd(fd) };
-            Ok(PollSet { fd, events: vec![libc::epoll_event { events: 0, u64: 0 }; PollSet::BATCH] })
+            Ok(PollSet {
+                fd,
+                events: vec![libc::epoll_event { events: 0, u64: 0 }; PollSet::BATCH],
+            })
         }
 
         /// Watch `fd` for input; [`PollSet::wait`] reports it as `token`.
@@ -239,9 +261,13 @@ mod poll {
         /// # Errors
         /// `epoll_ctl` failed (e.g. a closed descriptor).
         pub fn add(&mut self, fd: RawFd, token: u64) -> io::Result<()> {
-            let mut ev = libc::epoll_event { events: libc::EPOLLIN as u32, u64: token };
+            let mut ev = libc::epoll_event {
+                events: libc::EPOLLIN as u32,
+                u64: token,
+            };
             // SAFETY: ev is a valid epoll_event for the duration of the call.
-            let r = unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_ADD, fd, &mut ev) };
+            let r =
+                unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_ADD, fd, &mut ev) };
             if r < 0 {
                 return Err(io::Error::last_os_error());
             }
@@ -255,7 +281,8 @@ mod poll {
         pub fn remove(&mut self, fd: RawFd) -> io::Result<()> {
             let mut ev = libc::epoll_event { events: 0, u64: 0 };
             // SAFETY: as in add (the event is ignored for DEL on current kernels).
-            let r = unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_DEL, fd, &mut ev) };
+            let r =
+                unsafe { libc::epoll_ctl(self.fd.as_raw_fd(), libc::EPOLL_CTL_DEL, fd, &mut ev) };
             if r < 0 {
                 return Err(io::Error::last_os_error());
             }
@@ -271,10 +298,21 @@ mod poll {
         pub fn wait(&mut self, ready: &mut Vec<u64>, timeout_ms: i32) -> io::Result<usize> {
             let cap = self.events.len() as i32;
             // SAFETY: events has room for cap entries and lives across the call.
-            let n = unsafe { libc::epoll_wait(self.fd.as_raw_fd(), self.events.as_mut_ptr(), cap, timeout_ms) };
+            let n = unsafe {
+                libc::epoll_wait(
+                    self.fd.as_raw_fd(),
+                    self.events.as_mut_ptr(),
+                    cap,
+                    timeout_ms,
+                )
+            };
             if n < 0 {
                 let e = io::Error::last_os_error();
-                return if e.kind() == io::ErrorKind::Interrupted { Ok(0) } else { Err(e) };
+                return if e.kind() == io::ErrorKind::Interrupted {
+                    Ok(0)
+                } else {
+                    Err(e)
+                };
             }
             ready.extend(self.events[..n as usize].iter().map(|e| e.u64));
             Ok(n as usize)

@@ -47,7 +47,12 @@ pub fn init(v: Verbosity) {
     };
     let ansi = std::io::stderr().is_terminal() && std::env::var_os("NO_COLOR").is_none();
     // No target: every message already starts with the command's name ("sitl:", "offboard:").
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(ansi).with_target(false).try_init();
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .with_target(false)
+        .try_init();
 }
 
 #[cfg(test)]
@@ -57,8 +62,29 @@ mod tests {
     #[test]
     fn flags_map_to_levels_and_quiet_wins() {
         assert_eq!(Verbosity::default().directive(), None);
-        assert_eq!(Verbosity { verbose: 1, quiet: false }.directive(), Some("debug"));
-        assert_eq!(Verbosity { verbose: 3, quiet: false }.directive(), Some("trace"));
-        assert_eq!(Verbosity { verbose: 2, quiet: true }.directive(), Some("error"));
+        assert_eq!(
+            Verbosity {
+                verbose: 1,
+                quiet: false
+            }
+            .directive(),
+            Some("debug")
+        );
+        assert_eq!(
+            Verbosity {
+                verbose: 3,
+                quiet: false
+            }
+            .directive(),
+            Some("trace")
+        );
+        assert_eq!(
+            Verbosity {
+                verbose: 2,
+                quiet: true
+            }
+            .directive(),
+            Some("error")
+        );
     }
 }

@@ -29,7 +29,10 @@ impl std::fmt::Debug for SigningKey {
 /// Why a key could not be loaded.
 #[derive(Debug)]
 pub enum KeyError {
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// Neither 32 raw bytes nor 64 hex characters (length after trimming whitespace).
     BadLength { path: PathBuf, len: usize },
     /// 64 characters, but not all hex digits.
@@ -45,7 +48,11 @@ impl std::fmt::Display for KeyError {
                 "signing key {}: {len} bytes; expected 32 raw bytes or 64 hex characters",
                 path.display()
             ),
-            KeyError::BadHex { path } => write!(f, "signing key {}: 64 characters but not all hex digits", path.display()),
+            KeyError::BadHex { path } => write!(
+                f,
+                "signing key {}: 64 characters but not all hex digits",
+                path.display()
+            ),
         }
     }
 }
@@ -87,14 +94,21 @@ impl SigningKey {
         }
         let t = bytes.trim_ascii();
         if t.len() != 64 {
-            return Err(KeyError::BadLength { path: path.to_path_buf(), len: t.len() });
+            return Err(KeyError::BadLength {
+                path: path.to_path_buf(),
+                len: t.len(),
+            });
         }
         let mut k = [0u8; 32];
         for (i, pair) in t.chunks(2).enumerate() {
             let hex = |c: u8| (c as char).to_digit(16);
             match (hex(pair[0]), hex(pair[1])) {
                 (Some(h), Some(l)) => k[i] = (h * 16 + l) as u8,
-                _ => return Err(KeyError::BadHex { path: path.to_path_buf() }),
+                _ => {
+                    return Err(KeyError::BadHex {
+                        path: path.to_path_buf(),
+                    })
+                }
             }
         }
         Ok(SigningKey(k))
@@ -105,7 +119,10 @@ impl SigningKey {
     /// # Errors
     /// [`KeyError`] naming the file.
     pub fn from_file(path: &Path) -> Result<SigningKey, KeyError> {
-        let bytes = std::fs::read(path).map_err(|source| KeyError::Io { path: path.to_path_buf(), source })?;
+        let bytes = std::fs::read(path).map_err(|source| KeyError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         SigningKey::parse(&bytes, path)
     }
 }
@@ -142,7 +159,11 @@ pub struct Signer {
 impl Signer {
     /// `initial_timestamp` (signing units) lets a restart continue above a persisted value.
     pub fn new(key: SigningKey, link_id: u8, initial_timestamp: u64) -> Signer {
-        Signer { key, link_id, last_timestamp: initial_timestamp }
+        Signer {
+            key,
+            link_id,
+            last_timestamp: initial_timestamp,
+        }
     }
 
     /// Last timestamp used (persist it to survive restarts).
@@ -174,11 +195,20 @@ pub struct Verifier {
 }
 
 /// Messages accepted unsigned even when signing is enforced (PX4's list, MAVLINK_CLIENTS §8.4).
-pub const UNSIGNED_ALLOWED: [u32; 4] = [ids::HEARTBEAT, ids::RADIO_STATUS, ids::ADSB_VEHICLE, ids::COLLISION];
+pub const UNSIGNED_ALLOWED: [u32; 4] = [
+    ids::HEARTBEAT,
+    ids::RADIO_STATUS,
+    ids::ADSB_VEHICLE,
+    ids::COLLISION,
+];
 
 impl Verifier {
     pub fn new(key: SigningKey, accept_unsigned: bool) -> Verifier {
-        Verifier { key, accept_unsigned, streams: HashMap::new() }
+        Verifier {
+            key,
+            accept_unsigned,
+            streams: HashMap::new(),
+        }
     }
 
     /// Check one frame at wall time `now_unix_usec`; a valid signature advances its stream.
@@ -196,7 +226,9 @@ impl Verifier {
         let key = (sig.link_id, frame.header.sysid, frame.header.compid);
         match self.streams.get(&key) {
             Some(&last) if sig.timestamp <= last => return Err(Rejected::Replay),
-            None if sig.timestamp + 6_000_000 < signing_timestamp(now_unix_usec) => return Err(Rejected::Replay),
+            None if sig.timestamp + 6_000_000 < signing_timestamp(now_unix_usec) => {
+                return Err(Rejected::Replay)
+            }
             _ => {}
         }
         let raw = frame.raw();

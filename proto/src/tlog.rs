@@ -23,7 +23,11 @@ impl TlogWriter {
     /// # Errors
     /// The I/O error of creating the file.
     pub fn create(path: &Path) -> io::Result<TlogWriter> {
-        Ok(TlogWriter { out: BufWriter::with_capacity(64 * 1024, File::create(path)?), scratch: Vec::with_capacity(300), records: 0 })
+        Ok(TlogWriter {
+            out: BufWriter::with_capacity(64 * 1024, File::create(path)?),
+            scratch: Vec::with_capacity(300),
+            records: 0,
+        })
     }
 
     /// Append one record. `raw_packet` must be exactly one MAVLink frame (e.g. [`crate::Frame::raw`]
@@ -93,5 +97,7 @@ fn frame_len(b: &[u8]) -> Option<usize> {
 }
 
 fn is_setup_signing(b: &[u8]) -> bool {
-    b.len() >= 10 && b[0] == STX_V2 && u32::from_le_bytes([b[7], b[8], b[9], 0]) == ids::SETUP_SIGNING
+    b.len() >= 10
+        && b[0] == STX_V2
+        && u32::from_le_bytes([b[7], b[8], b[9], 0]) == ids::SETUP_SIGNING
 }

@@ -187,7 +187,10 @@ pub mod mav_frame {
 
     /// A global frame (x, y are latitude and longitude).
     pub fn is_global(f: u8) -> bool {
-        matches!(f, GLOBAL | GLOBAL_RELATIVE_ALT | GLOBAL_INT | GLOBAL_RELATIVE_ALT_INT | 10 | 11)
+        matches!(
+            f,
+            GLOBAL | GLOBAL_RELATIVE_ALT | GLOBAL_INT | GLOBAL_RELATIVE_ALT_INT | 10 | 11
+        )
     }
 
     /// A local frame (x, y in metres: LOCAL_NED, LOCAL_ENU 4, LOCAL_OFFSET_NED 7, ...).
@@ -224,7 +227,13 @@ impl MissionItem {
         } else {
             v
         };
-        if scaled.is_nan() { 0 } else { scaled.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32 }
+        if scaled.is_nan() {
+            0
+        } else {
+            scaled
+                .round()
+                .clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+        }
     }
 
     /// The natural value of MISSION_ITEM_INT's x/y integer in `frame`.

@@ -90,11 +90,19 @@ pub struct Field {
 
 impl Field {
     pub const fn scalar(ty: FieldType, name: &'static str) -> Field {
-        Field { ty, array: None, name }
+        Field {
+            ty,
+            array: None,
+            name,
+        }
     }
 
     pub const fn array(ty: FieldType, n: usize, name: &'static str) -> Field {
-        Field { ty, array: Some(n), name }
+        Field {
+            ty,
+            array: Some(n),
+            name,
+        }
     }
 
     pub fn size(&self) -> usize {
@@ -161,7 +169,11 @@ pub enum UlogError {
     /// A msg_id or format id this encoder never issued.
     Unknown(u16),
     /// A data payload whose length is not its format's size.
-    SizeMismatch { topic: &'static str, expected: usize, got: usize },
+    SizeMismatch {
+        topic: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// A message longer than [`MAX_PAYLOAD`].
     TooLong { what: &'static str, len: usize },
     /// More than 65535 subscriptions.
@@ -172,14 +184,28 @@ impl fmt::Display for UlogError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             UlogError::BadName(n) => write!(f, "ulog: name {n:?} is not [A-Za-z0-9_]+"),
-            UlogError::NoTimestamp(t) => write!(f, "ulog: format {t}: first field must be uint64_t timestamp"),
+            UlogError::NoTimestamp(t) => write!(
+                f,
+                "ulog: format {t}: first field must be uint64_t timestamp"
+            ),
             UlogError::DuplicateFormat(t) => write!(f, "ulog: format {t} defined twice"),
-            UlogError::DefinitionAfterData(t) => write!(f, "ulog: format {t} defined after the data section began"),
-            UlogError::Unknown(id) => write!(f, "ulog: unknown id {id}"),
-            UlogError::SizeMismatch { topic, expected, got } => {
-                write!(f, "ulog: {topic}: payload of {got} bytes, format says {expected}")
+            UlogError::DefinitionAfterData(t) => {
+                write!(f, "ulog: format {t} defined after the data section began")
             }
-            UlogError::TooLong { what, len } => write!(f, "ulog: {what} of {len} bytes exceeds {MAX_PAYLOAD}"),
+            UlogError::Unknown(id) => write!(f, "ulog: unknown id {id}"),
+            UlogError::SizeMismatch {
+                topic,
+                expected,
+                got,
+            } => {
+                write!(
+                    f,
+                    "ulog: {topic}: payload of {got} bytes, format says {expected}"
+                )
+            }
+            UlogError::TooLong { what, len } => {
+                write!(f, "ulog: {what} of {len} bytes exceeds {MAX_PAYLOAD}")
+            }
             UlogError::TooManySubscriptions => write!(f, "ulog: more than 65535 subscriptions"),
         }
     }
@@ -203,7 +229,9 @@ pub struct Record {
 
 impl Record {
     pub fn new() -> Record {
-        Record { bytes: Vec::with_capacity(128) }
+        Record {
+            bytes: Vec::with_capacity(128),
+        }
     }
 
     /// Empties the record, keeping its allocation.
@@ -293,7 +321,12 @@ pub struct UlogEncoder {
 impl UlogEncoder {
     /// A new log whose header timestamp is `start_us` (µs; PX4 writes its boot clock here).
     pub fn new(start_us: u64) -> UlogEncoder {
-        let mut e = UlogEncoder { buf: Vec::with_capacity(64 * 1024), formats: Vec::new(), subscriptions: Vec::new(), data_started: false };
+        let mut e = UlogEncoder {
+            buf: Vec::with_capacity(64 * 1024),
+            formats: Vec::new(),
+            subscriptions: Vec::new(),
+            data_started: false,
+        };
         e.buf.extend_from_slice(&MAGIC);
         e.buf.push(VERSION);
         e.buf.extend_from_slice(&start_us.to_le_bytes());
@@ -305,7 +338,8 @@ impl UlogEncoder {
 
     fn message(&mut self, ty: u8, payload: &[u8]) {
         debug_assert!(payload.len() <= MAX_PAYLOAD);
-        self.buf.extend_from_slice(&(payload.len() as u16).to_le_bytes());
+        self.buf
+            .extend_from_slice(&(payload.len() as u16).to_le_bytes());
         self.buf.push(ty);
         self.buf.extend_from_slice(payload);
     }
@@ -324,7 +358,11 @@ impl UlogEncoder {
             check_name(fl.name)?;
         }
         match f.fields.first() {
-            Some(Field { ty: FieldType::U64, array: None, name: "timestamp" }) => {}
+            Some(Field {
+                ty: FieldType::U64,
+                array: None,
+                name: "timestamp",
+            }) => {}
             _ => return Err(UlogError::NoTimestamp(f.name)),
         }
         if self.formats.iter().any(|g| g.name == f.name) {
@@ -332,7 +370,10 @@ impl UlogEncoder {
         }
         let text = f.text();
         if text.len() > MAX_PAYLOAD {
-            return Err(UlogError::TooLong { what: "format", len: text.len() });
+            return Err(UlogError::TooLong {
+                what: "format",
+                len: text.len(),
+            });
         }
         self.message(msg_type::FORMAT, text.as_bytes());
         self.formats.push(*f);
@@ -368,7 +409,13 @@ impl UlogEncoder {
         self.key_value(msg_type::INFO, "info", &key, &value)
     }
 
-    fn key_value(&mut self, ty: u8, what: &'static str, key: &str, value: &[u8]) -> Result<(), UlogError> {
+    fn key_value(
+        &mut self,
+        ty: u8,
+        what: &'static str,
+        key: &str,
+        value: &[u8],
+    ) -> Result<(), UlogError> {
         let len = 1 + key.len() + value.len();
         if key.len() > usize::from(u8::MAX) || len > MAX_PAYLOAD {
             return Err(UlogError::TooLong { what, len });
@@ -404,7 +451,8 @@ impl UlogEncoder {
         let Some(fmt) = self.formats.get(f.0) else {
             return Err(UlogError::Unknown(f.0.min(usize::from(u16::MAX)) as u16));
         };
-        let id = u16::try_from(self.subscriptions.len()).map_err(|_| UlogError::TooManySubscriptions)?;
+        let id =
+            u16::try_from(self.subscriptions.len()).map_err(|_| UlogError::TooManySubscriptions)?;
         let name = fmt.name;
         let mut p = Vec::with_capacity(3 + name.len());
         p.push(multi_id);
@@ -421,9 +469,17 @@ impl UlogEncoder {
     /// # Errors
     /// [`UlogError::Unknown`], [`UlogError::SizeMismatch`].
     pub fn data(&mut self, id: MsgId, payload: &[u8]) -> Result<(), UlogError> {
-        let fmt = self.subscriptions.get(usize::from(id.0)).map(|&i| self.formats[i]).ok_or(UlogError::Unknown(id.0))?;
+        let fmt = self
+            .subscriptions
+            .get(usize::from(id.0))
+            .map(|&i| self.formats[i])
+            .ok_or(UlogError::Unknown(id.0))?;
         if payload.len() != fmt.size() {
-            return Err(UlogError::SizeMismatch { topic: fmt.name, expected: fmt.size(), got: payload.len() });
+            return Err(UlogError::SizeMismatch {
+                topic: fmt.name,
+                expected: fmt.size(),
+                got: payload.len(),
+            });
         }
         let len = 2 + payload.len();
         if len > MAX_PAYLOAD {
@@ -460,7 +516,9 @@ impl UlogEncoder {
 
     /// The format of a subscription.
     pub fn format_of(&self, id: MsgId) -> Option<&Format> {
-        self.subscriptions.get(usize::from(id.0)).map(|&i| &self.formats[i])
+        self.subscriptions
+            .get(usize::from(id.0))
+            .map(|&i| &self.formats[i])
     }
 
     /// Bytes encoded and not yet taken.
@@ -531,7 +589,8 @@ mod tests {
     fn info_and_param_keys() {
         let mut e = UlogEncoder::new(0);
         e.info("sys_name", InfoValue::Str("tiltswarm")).unwrap();
-        e.info("ver_sw_release", InfoValue::U32(0x0001_00FF)).unwrap();
+        e.info("ver_sw_release", InfoValue::U32(0x0001_00FF))
+            .unwrap();
         e.param("MC_K", ParamValue::Real32(1.5)).unwrap();
         e.param("MAV_SYS_ID", ParamValue::Int32(-3)).unwrap();
         let m = messages(&e.pending()[16..]);
@@ -580,23 +639,45 @@ mod tests {
         let mut out = Vec::new();
         e.write_to(&mut out).unwrap();
         assert!(e.pending().is_empty());
-        assert_eq!(out.len(), 16 + 43 + (3 + POS.text().len()) + 9 + (3 + 2 + 17) + (3 + 9 + 23) + 11);
+        assert_eq!(
+            out.len(),
+            16 + 43 + (3 + POS.text().len()) + 9 + (3 + 2 + 17) + (3 + 9 + 23) + 11
+        );
     }
 
     #[test]
     fn refusals() {
         let mut e = UlogEncoder::new(0);
-        const NO_TS: Format = Format { name: "x", fields: &[Field::scalar(FieldType::F32, "timestamp")] };
+        const NO_TS: Format = Format {
+            name: "x",
+            fields: &[Field::scalar(FieldType::F32, "timestamp")],
+        };
         assert_eq!(e.define(&NO_TS), Err(UlogError::NoTimestamp("x")));
-        const BAD: Format = Format { name: "a b", fields: &[Field::scalar(FieldType::U64, "timestamp")] };
+        const BAD: Format = Format {
+            name: "a b",
+            fields: &[Field::scalar(FieldType::U64, "timestamp")],
+        };
         assert_eq!(e.define(&BAD), Err(UlogError::BadName("a b".into())));
-        assert_eq!(e.info("with space", InfoValue::U32(1)), Err(UlogError::BadName("with space".into())));
+        assert_eq!(
+            e.info("with space", InfoValue::U32(1)),
+            Err(UlogError::BadName("with space".into()))
+        );
         let f = e.define(&POS).unwrap();
         assert_eq!(e.define(&POS), Err(UlogError::DuplicateFormat("pos")));
         let id = e.subscribe(f, 0).unwrap();
-        assert_eq!(e.data(id, &[0u8; 16]), Err(UlogError::SizeMismatch { topic: "pos", expected: 17, got: 16 }));
+        assert_eq!(
+            e.data(id, &[0u8; 16]),
+            Err(UlogError::SizeMismatch {
+                topic: "pos",
+                expected: 17,
+                got: 16
+            })
+        );
         assert_eq!(e.data(MsgId(5), &[0u8; 17]), Err(UlogError::Unknown(5)));
-        const LATE: Format = Format { name: "late", fields: &[Field::scalar(FieldType::U64, "timestamp")] };
+        const LATE: Format = Format {
+            name: "late",
+            fields: &[Field::scalar(FieldType::U64, "timestamp")],
+        };
         assert_eq!(e.define(&LATE), Err(UlogError::DefinitionAfterData("late")));
         // Refused calls wrote nothing: the buffer still walks cleanly and ends with the 'A'.
         assert_eq!(messages(&e.pending()[16..]).last().map(|m| m.0), Some(b'A'));

@@ -28,13 +28,25 @@ fn estimator_status_fields() {
         pos_horiz_accuracy: 0.001,
         pos_vert_accuracy: 0.002,
     };
-    let M::ESTIMATOR_STATUS(d) = dec(&Outbound::EstimatorStatus(e)) else { panic!() };
+    let M::ESTIMATOR_STATUS(d) = dec(&Outbound::EstimatorStatus(e)) else {
+        panic!()
+    };
     assert_eq!(d.time_usec, 123_456_789);
-    assert_eq!((d.vel_ratio, d.pos_horiz_ratio, d.pos_vert_ratio, d.mag_ratio), (0.25, 0.5, 0.75, 0.125));
+    assert_eq!(
+        (
+            d.vel_ratio,
+            d.pos_horiz_ratio,
+            d.pos_vert_ratio,
+            d.mag_ratio
+        ),
+        (0.25, 0.5, 0.75, 0.125)
+    );
     assert_eq!((d.pos_horiz_accuracy, d.pos_vert_accuracy), (0.001, 0.002));
     assert_eq!(d.flags.bits(), 1 | 8);
     let f = one(&encode(7, 1, &Outbound::EstimatorStatus(e)));
-    let Some(TelemetryMsg::EstimatorStatus(back)) = translate_telemetry(&f) else { panic!() };
+    let Some(TelemetryMsg::EstimatorStatus(back)) = translate_telemetry(&f) else {
+        panic!()
+    };
     assert_eq!(back.flags, e.flags);
     assert_eq!(back.pos_vert_ratio, 0.75);
 }
@@ -51,14 +63,18 @@ fn hil_state_quaternion_fields() {
         v_n: [1.23, -0.5, 0.07],
         acc_b: [0.0, 0.0, -9.80665],
     };
-    let M::HIL_STATE_QUATERNION(d) = dec(&Outbound::HilStateQuaternion(h)) else { panic!() };
+    let M::HIL_STATE_QUATERNION(d) = dec(&Outbound::HilStateQuaternion(h)) else {
+        panic!()
+    };
     assert_eq!(d.attitude_quaternion, [0.5, 0.5, -0.5, 0.5]);
     assert_eq!((d.rollspeed, d.pitchspeed, d.yawspeed), (0.125, -0.25, 1.0));
     assert_eq!((d.lat, d.lon, d.alt), (473_977_421, 85_455_944, 490_123));
     assert_eq!((d.vx, d.vy, d.vz), (123, -50, 7));
     assert_eq!((d.xacc, d.yacc, d.zacc), (0, 0, -1000));
     assert_eq!(d.true_airspeed, 133);
-    let Some(TelemetryMsg::HilStateQuaternion(back)) = translate_telemetry(&one(&encode(7, 1, &Outbound::HilStateQuaternion(h)))) else {
+    let Some(TelemetryMsg::HilStateQuaternion(back)) =
+        translate_telemetry(&one(&encode(7, 1, &Outbound::HilStateQuaternion(h))))
+    else {
         panic!()
     };
     assert!((back.lat_deg - h.lat_deg).abs() < 1e-7 && (back.alt_m - h.alt_m).abs() < 1e-3);

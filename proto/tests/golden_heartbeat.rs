@@ -4,7 +4,9 @@
 
 mod common;
 
-use mavlink::dialects::common::{MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA};
+use mavlink::dialects::common::{
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, HEARTBEAT_DATA,
+};
 use proto::{FlightMode, Outbound, SystemStatus, VehicleHeartbeat};
 
 #[test]
@@ -15,13 +17,22 @@ fn crc_check_value() {
     for &b in b"123456789" {
         crc ^= u16::from(b);
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0x8408 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0x8408
+            } else {
+                crc >> 1
+            };
         }
     }
     assert_eq!(crc, 0x6F91);
-    let data: Vec<u8> = (0u32..300).map(|i| (i.wrapping_mul(2654435761) >> 13) as u8).collect();
+    let data: Vec<u8> = (0u32..300)
+        .map(|i| (i.wrapping_mul(2654435761) >> 13) as u8)
+        .collect();
     for n in [0, 1, 9, 100, 300] {
-        assert_eq!(proto::crc16(&data[..n], 77), common::crc_bitwise(&data[..n], 77));
+        assert_eq!(
+            proto::crc16(&data[..n], 77),
+            common::crc_bitwise(&data[..n], 77)
+        );
     }
 }
 
@@ -32,11 +43,22 @@ fn heartbeat_armed_offboard_golden_bytes() {
     // Burn 6 sequence numbers so seq is non-trivial.
     for _ in 0..6 {
         out.clear();
-        enc.encode(&Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Posctl, armed: false, system_status: SystemStatus::Standby }), &mut out);
+        enc.encode(
+            &Outbound::Heartbeat(VehicleHeartbeat {
+                mode: FlightMode::Posctl,
+                armed: false,
+                system_status: SystemStatus::Standby,
+            }),
+            &mut out,
+        );
     }
     out.clear();
     enc.encode(
-        &Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Offboard, armed: true, system_status: SystemStatus::Active }),
+        &Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Offboard,
+            armed: true,
+            system_status: SystemStatus::Active,
+        }),
         &mut out,
     );
 

@@ -21,19 +21,27 @@ fn recv(s: &UdpSocket) -> Vec<u8> {
 #[tokio::test]
 async fn send_to_all_reaches_default_remote_and_peers() {
     let remote = UdpSocket::bind(any()).unwrap();
-    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap()))
+        .await
+        .unwrap();
     let addr = link.local_addr().unwrap();
     let a = UdpSocket::bind(any()).unwrap();
     let b = UdpSocket::bind(any()).unwrap();
     let mut buf = [0u8; 64];
     for (s, msg) in [(&a, b"from a"), (&b, b"from b")] {
         s.send_to(msg, addr).unwrap();
-        let (n, from) = tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+        let (n, from) = tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf))
+            .await
+            .unwrap()
+            .unwrap();
         assert_eq!((&buf[..n], from), (&msg[..], s.local_addr().unwrap()));
     }
     // A peer heard twice is still one peer.
     a.send_to(b"again", addr).unwrap();
-    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf))
+        .await
+        .unwrap()
+        .unwrap();
     let mut peers = link.peers();
     peers.sort();
     let mut expect = vec![a.local_addr().unwrap(), b.local_addr().unwrap()];
@@ -51,10 +59,15 @@ async fn send_to_all_reaches_default_remote_and_peers() {
 #[tokio::test]
 async fn default_remote_that_is_also_a_peer_gets_one_copy() {
     let remote = UdpSocket::bind(any()).unwrap();
-    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap()))
+        .await
+        .unwrap();
     remote.send_to(b"hi", link.local_addr().unwrap()).unwrap();
     let mut buf = [0u8; 16];
-    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf)).await.unwrap().unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.recv(&mut buf))
+        .await
+        .unwrap()
+        .unwrap();
     assert_eq!(link.send_to_all(b"x"), 1);
     assert_eq!(recv(&remote), b"x");
 }
@@ -67,7 +80,10 @@ async fn try_recv_polls() {
     assert_eq!(link.send_to_all(b"nobody"), 0);
     let s = UdpSocket::bind(any()).unwrap();
     s.send_to(b"poll", link.local_addr().unwrap()).unwrap();
-    tokio::time::timeout(Duration::from_secs(5), link.socket().unwrap().readable()).await.unwrap().unwrap();
+    tokio::time::timeout(Duration::from_secs(5), link.socket().unwrap().readable())
+        .await
+        .unwrap()
+        .unwrap();
     let got = link.try_recv(&mut buf).unwrap().expect("readable");
     assert_eq!(&buf[..got.0], b"poll");
 }
@@ -77,7 +93,9 @@ async fn first_send_right_after_bind_is_not_dropped() {
     // tokio's try_send_to answers WouldBlock until the reactor has polled the new socket; the
     // link must not lose a command sent at once.
     let remote = UdpSocket::bind(any()).unwrap();
-    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap())).await.unwrap();
+    let link = UdpLink::bind(any(), Some(remote.local_addr().unwrap()))
+        .await
+        .unwrap();
     assert_eq!(link.send_to_all(b"first"), 1);
     assert_eq!(recv(&remote), b"first");
 }
@@ -86,9 +104,13 @@ async fn first_send_right_after_bind_is_not_dropped() {
 #[test]
 fn poll_set_reports_exactly_the_ready_links() {
     use proto::link::PollSet;
-    let rt = tokio::runtime::Builder::new_current_thread().build().unwrap();
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .build()
+        .unwrap();
     let _g = rt.enter();
-    let links: Vec<UdpLink> = (0..3).map(|_| UdpLink::bind_std(any(), None).unwrap()).collect();
+    let links: Vec<UdpLink> = (0..3)
+        .map(|_| UdpLink::bind_std(any(), None).unwrap())
+        .collect();
     let mut poll = PollSet::new().unwrap();
     for (i, l) in links.iter().enumerate() {
         poll.add(l.raw_fd(), 10 + i as u64).unwrap();

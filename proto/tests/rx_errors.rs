@@ -7,21 +7,54 @@ use common::{encode, parse};
 use proto::*;
 
 fn hb() -> Vec<u8> {
-    encode(1, 1, &Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Posctl, armed: false, system_status: SystemStatus::Standby }))
+    encode(
+        1,
+        1,
+        &Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Posctl,
+            armed: false,
+            system_status: SystemStatus::Standby,
+        }),
+    )
 }
 
 fn lp() -> Vec<u8> {
-    encode(1, 1, &Outbound::LocalPositionNed(LocalPosition { time_boot_ms: 1, p_n: [1.0, 2.0, 3.0], v_n: [0.0; 3] }))
+    encode(
+        1,
+        1,
+        &Outbound::LocalPositionNed(LocalPosition {
+            time_boot_ms: 1,
+            p_n: [1.0, 2.0, 3.0],
+            v_n: [0.0; 3],
+        }),
+    )
 }
 
 #[test]
 fn several_frames_in_one_datagram() {
     let mut d = hb();
     d.extend(lp());
-    d.extend(common::mav_v1(9, 9, 0, &mavlink::dialects::common::MavMessage::HEARTBEAT(Default::default())));
+    d.extend(common::mav_v1(
+        9,
+        9,
+        0,
+        &mavlink::dialects::common::MavMessage::HEARTBEAT(Default::default()),
+    ));
     let (f, s) = parse(&d);
-    assert_eq!(f.iter().map(|f| f.msg_id()).collect::<Vec<_>>(), vec![0, 32, 0]);
-    assert_eq!((s.frames_ok, s.v1_frames, s.garbage_bytes, s.bad_crc, s.truncated), (3, 1, 0, 0, 0));
+    assert_eq!(
+        f.iter().map(|f| f.msg_id()).collect::<Vec<_>>(),
+        vec![0, 32, 0]
+    );
+    assert_eq!(
+        (
+            s.frames_ok,
+            s.v1_frames,
+            s.garbage_bytes,
+            s.bad_crc,
+            s.truncated
+        ),
+        (3, 1, 0, 0, 0)
+    );
 }
 
 #[test]
@@ -69,7 +102,9 @@ fn bad_crc_counted_then_resynchronised() {
 #[test]
 fn unknown_message_id_skipped_whole() {
     // A well-formed v2 frame with message id 0x00ABCD (not in common): skipped by its length.
-    let mut d = vec![0xFD, 3, 0, 0, 0, 1, 1, 0xCD, 0xAB, 0x00, 1, 2, 3, 0x12, 0x34];
+    let mut d = vec![
+        0xFD, 3, 0, 0, 0, 1, 1, 0xCD, 0xAB, 0x00, 1, 2, 3, 0x12, 0x34,
+    ];
     d.extend(hb());
     let (f, s) = parse(&d);
     assert_eq!(f.len(), 1);
@@ -95,14 +130,22 @@ fn sequence_gaps_counted() {
     let mut frames = Vec::new();
     for i in 0..20 {
         let mut out = Vec::new();
-        e.encode(&Outbound::ExtendedSysState { landed_state: LandedState::OnGround }, &mut out);
+        e.encode(
+            &Outbound::ExtendedSysState {
+                landed_state: LandedState::OnGround,
+            },
+            &mut out,
+        );
         if i % 5 != 4 {
             p.parse(&out, &mut frames);
         }
     }
     assert_eq!((p.stats.frames_ok, p.stats.seq_lost), (16, 3));
     // 3 lost of 19 spanned (the last loss is not visible yet): 3 / (16 + 3).
-    assert_eq!(p.stats.drop_rate_comm(), (3.0f64 / 19.0 * 10000.0).round() as u16);
+    assert_eq!(
+        p.stats.drop_rate_comm(),
+        (3.0f64 / 19.0 * 10000.0).round() as u16
+    );
 }
 
 #[test]
@@ -145,5 +188,13 @@ fn rejection_counters() {
     s.count_rejection(&Rejected::NonFinite { field: "x" });
     s.count_rejection(&Rejected::BadPayload("param_id"));
     s.count_rejection(&Rejected::Replay);
-    assert_eq!((s.wrong_target, s.rejected_values, s.bad_payload, s.rejected_signing), (1, 1, 1, 1));
+    assert_eq!(
+        (
+            s.wrong_target,
+            s.rejected_values,
+            s.bad_payload,
+            s.rejected_signing
+        ),
+        (1, 1, 1, 1)
+    );
 }

@@ -12,7 +12,8 @@ use mavlink::{MavHeader, MavlinkReader, MavlinkVersion, SigningConfig, SigningDa
 use proto::*;
 
 const KEY: [u8; 32] = [
-    1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32,
+    1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26,
+    27, 28, 29, 30, 31, 32,
 ];
 /// 2026-01-01 00:00 UTC in µs.
 const NOW: u64 = 1_767_225_600_000_000;
@@ -27,7 +28,11 @@ fn signed(msg: &Outbound, now: u64, signer: Signer) -> (Vec<u8>, Encoder) {
 }
 
 fn lp() -> Outbound {
-    Outbound::LocalPositionNed(LocalPosition { time_boot_ms: 1, p_n: [1.0, 2.0, 3.0], v_n: [0.0; 3] })
+    Outbound::LocalPositionNed(LocalPosition {
+        time_boot_ms: 1,
+        p_n: [1.0, 2.0, 3.0],
+        v_n: [0.0; 3],
+    })
 }
 
 #[test]
@@ -35,13 +40,32 @@ fn key_files() {
     let p = Path::new("key.bin");
     assert_eq!(SigningKey::parse(&KEY, p).unwrap().expose_secret(), &KEY);
     let hex: String = KEY.iter().map(|b| format!("{b:02x}")).collect();
-    assert_eq!(SigningKey::parse(hex.as_bytes(), p).unwrap().expose_secret(), &KEY);
-    assert_eq!(SigningKey::parse(format!("{}\n", hex.to_uppercase()).as_bytes(), p).unwrap().expose_secret(), &KEY);
-    assert!(matches!(SigningKey::parse(&KEY[..31], p), Err(KeyError::BadLength { len: 31, .. })));
-    assert!(matches!(SigningKey::parse(&[b'a'; 63], p), Err(KeyError::BadLength { .. })));
+    assert_eq!(
+        SigningKey::parse(hex.as_bytes(), p)
+            .unwrap()
+            .expose_secret(),
+        &KEY
+    );
+    assert_eq!(
+        SigningKey::parse(format!("{}\n", hex.to_uppercase()).as_bytes(), p)
+            .unwrap()
+            .expose_secret(),
+        &KEY
+    );
+    assert!(matches!(
+        SigningKey::parse(&KEY[..31], p),
+        Err(KeyError::BadLength { len: 31, .. })
+    ));
+    assert!(matches!(
+        SigningKey::parse(&[b'a'; 63], p),
+        Err(KeyError::BadLength { .. })
+    ));
     let mut bad = hex.into_bytes();
     bad[10] = b'g';
-    assert!(matches!(SigningKey::parse(&bad, p), Err(KeyError::BadHex { .. })));
+    assert!(matches!(
+        SigningKey::parse(&bad, p),
+        Err(KeyError::BadHex { .. })
+    ));
     let e = SigningKey::from_file(Path::new("/nonexistent/key")).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/key"));
     // The key never shows in Debug output.
@@ -52,26 +76,49 @@ fn key_files() {
 #[test]
 fn our_signature_verifies_in_the_mavlink_crate() {
     // The crate checks new streams against its own wall clock, so sign at the real time.
-    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as u64;
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_micros() as u64;
     let (bytes, _) = signed(&lp(), now, Signer::new(SigningKey::from_bytes(KEY), 7, 0));
     assert_eq!(bytes[2] & 1, 1);
     let sd = SigningData::from_config(SigningConfig::new(KEY, 0, false, false));
     let mut r = MavlinkReader::new(&bytes[..]);
-    let (h, m) = r.read_message_signed::<MavMessage>(MavlinkVersion::V2, Some(&sd)).expect("crate accepts our signature");
+    let (h, m) = r
+        .read_message_signed::<MavMessage>(MavlinkVersion::V2, Some(&sd))
+        .expect("crate accepts our signature");
     assert_eq!(h.system_id, 1);
     assert!(matches!(m, MavMessage::LOCAL_POSITION_NED(_)));
     // And rejects it with another key.
     let sd = SigningData::from_config(SigningConfig::new([9u8; 32], 0, false, false));
     let mut r = MavlinkReader::new(&bytes[..]);
-    assert!(r.read_message_signed::<MavMessage>(MavlinkVersion::V2, Some(&sd)).is_err());
+    assert!(r
+        .read_message_signed::<MavMessage>(MavlinkVersion::V2, Some(&sd))
+        .is_err());
 }
 
 #[test]
 fn crate_signature_verifies_here() {
     let sd = SigningData::from_config(SigningConfig::new(KEY, 3, true, false));
-    let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { target_system: 1, target_component: 1, param1: 1.0, command: mavlink::dialects::common::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, ..Default::default() });
+    let msg = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        target_system: 1,
+        target_component: 1,
+        param1: 1.0,
+        command: mavlink::dialects::common::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        ..Default::default()
+    });
     let mut bytes = Vec::new();
-    mavlink::write_v2_msg_signed(&mut bytes, MavHeader { system_id: 255, component_id: 190, sequence: 0 }, &msg, Some(&sd)).unwrap();
+    mavlink::write_v2_msg_signed(
+        &mut bytes,
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        },
+        &msg,
+        Some(&sd),
+    )
+    .unwrap();
     let (frames, _) = parse(&bytes);
     assert_eq!(frames.len(), 1);
     let sig = frames[0].signature().unwrap();
@@ -111,13 +158,19 @@ fn tamper_wrong_key_replay_stale() {
     t[body_end..body_end + 2].copy_from_slice(&crc.to_le_bytes());
     let (tf, s) = parse(&t);
     assert_eq!((tf.len(), s.bad_crc), (1, 0));
-    assert_eq!(Verifier::new(key.clone(), false).check(&tf[0], NOW), Err(Rejected::BadSignature));
+    assert_eq!(
+        Verifier::new(key.clone(), false).check(&tf[0], NOW),
+        Err(Rejected::BadSignature)
+    );
 
     // A new stream more than a minute behind our clock is refused; just inside is accepted.
     let old = NOW - 61_000_000;
     let (ob, _) = signed(&lp(), old, Signer::new(key.clone(), 5, 0));
     let (of, _) = parse(&ob);
-    assert_eq!(Verifier::new(key.clone(), false).check(&of[0], NOW), Err(Rejected::Replay));
+    assert_eq!(
+        Verifier::new(key.clone(), false).check(&of[0], NOW),
+        Err(Rejected::Replay)
+    );
     let (ib, _) = signed(&lp(), NOW - 59_000_000, Signer::new(key.clone(), 5, 0));
     let (inf, _) = parse(&ib);
     assert_eq!(Verifier::new(key, false).check(&inf[0], NOW), Ok(()));
@@ -148,7 +201,12 @@ fn unsigned_policy() {
     let mut out = Vec::new();
     let mut d = unsigned_lp.clone();
     d.extend(unsigned_hb);
-    d.extend(mav_v2(2, 1, 0, &MavMessage::COMMAND_LONG(Default::default())));
+    d.extend(mav_v2(
+        2,
+        1,
+        0,
+        &MavMessage::COMMAND_LONG(Default::default()),
+    ));
     p.parse(&d, &mut out);
     assert_eq!(out.len(), 1);
     assert_eq!((p.stats.frames_ok, p.stats.rejected_signing), (1, 2));

@@ -8,7 +8,10 @@ const NOW: u64 = 1_767_225_600_000_000;
 
 fn cmd() -> Outbound {
     Outbound::CommandLong {
-        target: Target { system: 1, component: 1 },
+        target: Target {
+            system: 1,
+            component: 1,
+        },
         command: 400,
         confirmation: 0,
         params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
@@ -42,7 +45,14 @@ fn each_refusal_has_its_counter() {
     // Only the first copy of the good frame passes; its two replays are refused.
     assert_eq!(out.len(), 1);
     let s = p.stats;
-    assert_eq!((s.rejected_unsigned, s.rejected_bad_signature, s.rejected_replay), (1, 1, 2));
+    assert_eq!(
+        (
+            s.rejected_unsigned,
+            s.rejected_bad_signature,
+            s.rejected_replay
+        ),
+        (1, 1, 2)
+    );
     assert_eq!(s.rejected_signing, 4);
     assert_eq!(s.frames_ok, 1);
     assert_eq!(s.errors_comm(), 4);

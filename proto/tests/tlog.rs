@@ -12,17 +12,38 @@ fn tmp(name: &str) -> std::path::PathBuf {
 #[test]
 fn records_and_signature_stripping() {
     let path = tmp("a.tlog");
-    let hb = common::encode(1, 1, &Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Offboard, armed: true, system_status: SystemStatus::Active }));
+    let hb = common::encode(
+        1,
+        1,
+        &Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Offboard,
+            armed: true,
+            system_status: SystemStatus::Active,
+        }),
+    );
     let mut enc = Encoder::new(1, 1);
     enc.set_signer(Some(Signer::new(SigningKey::from_bytes([3; 32]), 0, 0)));
     enc.set_time_unix_usec(1_767_225_600_000_000);
     let mut signed = Vec::new();
-    enc.encode(&Outbound::LocalPositionNed(LocalPosition { time_boot_ms: 9, p_n: [1.0, 2.0, 3.0], v_n: [0.0; 3] }), &mut signed);
+    enc.encode(
+        &Outbound::LocalPositionNed(LocalPosition {
+            time_boot_ms: 9,
+            p_n: [1.0, 2.0, 3.0],
+            v_n: [0.0; 3],
+        }),
+        &mut signed,
+    );
     let setup = common::mav_v2(
         255,
         190,
         0,
-        &mavlink::dialects::common::MavMessage::SETUP_SIGNING(mavlink::dialects::common::SETUP_SIGNING_DATA { secret_key: [7; 32], target_system: 1, ..Default::default() }),
+        &mavlink::dialects::common::MavMessage::SETUP_SIGNING(
+            mavlink::dialects::common::SETUP_SIGNING_DATA {
+                secret_key: [7; 32],
+                target_system: 1,
+                ..Default::default()
+            },
+        ),
     );
     {
         let mut w = TlogWriter::create(&path).unwrap();
@@ -47,14 +68,25 @@ fn records_and_signature_stripping() {
         recs.push((ts, data[i..i + len].to_vec()));
         i += len;
     }
-    assert_eq!(recs.iter().map(|r| r.0).collect::<Vec<_>>(), vec![1_000_000_000_000_001, 1_000_000_000_000_002, 1_000_000_000_000_004, 1_000_000_000_000_004]);
+    assert_eq!(
+        recs.iter().map(|r| r.0).collect::<Vec<_>>(),
+        vec![
+            1_000_000_000_000_001,
+            1_000_000_000_000_002,
+            1_000_000_000_000_004,
+            1_000_000_000_000_004
+        ]
+    );
     assert_eq!(recs[0].1, hb);
     // The signed frame is logged unsigned, 13 bytes shorter, and still CRC-valid for the crate.
     assert_eq!(recs[1].1.len(), signed.len() - 13);
     assert_eq!(recs[1].1[2] & 1, 0);
     let decoded = common::oracle(&recs[1].1);
     assert_eq!(decoded.len(), 1);
-    assert!(matches!(decoded[0].1, mavlink::dialects::common::MavMessage::LOCAL_POSITION_NED(_)));
+    assert!(matches!(
+        decoded[0].1,
+        mavlink::dialects::common::MavMessage::LOCAL_POSITION_NED(_)
+    ));
     assert_eq!(recs[3].1, recs[1].1);
     // No trace of the key anywhere in the file.
     assert!(!data.windows(32).any(|w| w == [7u8; 32]));

@@ -10,10 +10,19 @@ fn main() {
     // Keep every fleet at about the same total work (5e6 vehicle-steps) per repeat.
     let total: usize = if quick { 1_000_000 } else { 5_000_000 };
     let repeats = if quick { 3 } else { 5 };
-    println!("size_of::<Vehicle>() = {} bytes", std::mem::size_of::<sitl::core::Vehicle>());
+    println!(
+        "size_of::<Vehicle>() = {} bytes",
+        std::mem::size_of::<sitl::core::Vehicle>()
+    );
     println!(
         "{:>9} {:>8} {:>8} {:>16} {:>12} {:>16} {:>22}",
-        "vehicles", "steps", "repeats", "veh-steps/s", "ns/step", "cpu ns/step", "veh-steps/s (cpu)"
+        "vehicles",
+        "steps",
+        "repeats",
+        "veh-steps/s",
+        "ns/step",
+        "cpu ns/step",
+        "veh-steps/s (cpu)"
     );
     for vehicles in [1usize, 100, 10_000] {
         let steps = (total / vehicles).max(1);

@@ -24,8 +24,16 @@ fn setpoint(i: usize, s: usize) -> Setpoint {
     let (p0, _) = spawn(i);
     let m = |a: usize, k: usize| (a % k) as f64;
     Setpoint {
-        p_n: [p0[0] + 0.5 * m(s + i, 3) - 0.5, p0[1] + 0.25 * m(2 * s + i, 5) - 0.5, p0[2] - 0.125 * m(s, 4)],
-        euler: [0.0625 * m(s + i, 3) - 0.0625, 0.0625 * m(s + 2 * i, 3) - 0.0625, 0.25 * m(s + i, 7) - 0.75],
+        p_n: [
+            p0[0] + 0.5 * m(s + i, 3) - 0.5,
+            p0[1] + 0.25 * m(2 * s + i, 5) - 0.5,
+            p0[2] - 0.125 * m(s, 4),
+        ],
+        euler: [
+            0.0625 * m(s + i, 3) - 0.0625,
+            0.0625 * m(s + 2 * i, 3) - 0.0625,
+            0.25 * m(s + i, 7) - 0.75,
+        ],
         v_ff_n: [0.125 * m(s + i, 3) - 0.125, 0.0, 0.0625 * m(s, 2)],
         a_ff_n: [0.0, 0.0625 * m(s + i, 2), 0.0],
         euler_rate_ff: [0.0, 0.0, 0.03125 * m(s + i, 3) - 0.03125],
@@ -35,8 +43,16 @@ fn setpoint(i: usize, s: usize) -> Setpoint {
 
 /// Sensors, estimator and plant spread of vehicle i: the sitl runtime's own
 /// `apply_sensors`, with the sensor seed offset by `seed`.
-fn apply_sensors(v: &mut Vehicle, c: &SensorConfig, seed: u64, i: usize) -> Result<(), sitl::core::ParamError> {
-    let c = SensorConfig { seed: c.seed.wrapping_add(seed), ..c.clone() };
+fn apply_sensors(
+    v: &mut Vehicle,
+    c: &SensorConfig,
+    seed: u64,
+    i: usize,
+) -> Result<(), sitl::core::ParamError> {
+    let c = SensorConfig {
+        seed: c.seed.wrapping_add(seed),
+        ..c.clone()
+    };
     sitl::runtime::vehicle::apply_sensors(v, &c, i)
 }
 
@@ -47,7 +63,10 @@ fn main() -> ExitCode {
         match Profile::parse(&args[2]) {
             Some(p) => profile = Some(p),
             None => {
-                eprintln!("core_trajectory: --profile {}: expected ideal, vision or gnss", args[2]);
+                eprintln!(
+                    "core_trajectory: --profile {}: expected ideal, vision or gnss",
+                    args[2]
+                );
                 return ExitCode::from(2);
             }
         }
@@ -57,10 +76,18 @@ fn main() -> ExitCode {
         eprintln!("usage: core_trajectory [--profile ideal|vision|gnss] PARAMS_FILE N SEED SEGMENTS STEPS_PER_SEGMENT DT");
         return ExitCode::from(2);
     }
-    let num = |k: usize| args[k].parse::<usize>().map_err(|e| format!("argument {k} ({}): {e}", args[k]));
+    let num = |k: usize| {
+        args[k]
+            .parse::<usize>()
+            .map_err(|e| format!("argument {k} ({}): {e}", args[k]))
+    };
     let parsed = (|| -> Result<_, String> {
-        let config = sitl::runtime::cli::load_params_file(std::path::Path::new(&args[1]), Config::default()).map_err(|e| e.0)?;
-        let dt = args[6].parse::<f64>().map_err(|e| format!("DT {}: {e}", args[6]))?;
+        let config =
+            sitl::runtime::cli::load_params_file(std::path::Path::new(&args[1]), Config::default())
+                .map_err(|e| e.0)?;
+        let dt = args[6]
+            .parse::<f64>()
+            .map_err(|e| format!("DT {}: {e}", args[6]))?;
         Ok((config, num(2)?, num(3)? as u64, num(4)?, num(5)?, dt))
     })();
     let (mut config, n, seed, segments, steps, dt) = match parsed {
@@ -76,13 +103,14 @@ fn main() -> ExitCode {
     let mut fleet = Vec::with_capacity(n);
     for i in 0..n {
         let (p, yaw) = spawn(i);
-        let mut v = match Vehicle::new_hovering(config.vehicle.clone(), config.gains.clone(), p, yaw) {
-            Ok(v) => v,
-            Err(e) => {
-                eprintln!("core_trajectory: vehicle {i}: {e}");
-                return ExitCode::from(2);
-            }
-        };
+        let mut v =
+            match Vehicle::new_hovering(config.vehicle.clone(), config.gains.clone(), p, yaw) {
+                Ok(v) => v,
+                Err(e) => {
+                    eprintln!("core_trajectory: vehicle {i}: {e}");
+                    return ExitCode::from(2);
+                }
+            };
         let mut wind = config.wind.clone();
         wind.seed = wind.seed.wrapping_add(seed).wrapping_add(i as u64);
         v.set_wind(wind);
@@ -101,7 +129,10 @@ fn main() -> ExitCode {
             }
             let st = v.state();
             out.push_str(&format!("{s} {i} {:?}", st.t));
-            for x in [st.p_n, st.v_n, st.euler, st.w_b, st.omega, st.alpha].iter().flatten() {
+            for x in [st.p_n, st.v_n, st.euler, st.w_b, st.omega, st.alpha]
+                .iter()
+                .flatten()
+            {
                 out.push_str(&format!(" {x:?}"));
             }
             out.push('\n');

@@ -17,13 +17,21 @@ const WINDOW_S: f64 = 40.0;
 /// The gust case: 3 m/s amplitude (three seeded sinusoids, main period 4 s) on a 2 m/s mean,
 /// linear drag 0.3 N/(m/s) (the core_wind test's values).
 pub fn gust() -> Wind {
-    Wind { mean_n: [2.0, 0.0, 0.0], gust_amplitude: 3.0, gust_period_s: 4.0, drag_coeff: 0.3, seed: 5 }
+    Wind {
+        mean_n: [2.0, 0.0, 0.0],
+        gust_amplitude: 3.0,
+        gust_period_s: 4.0,
+        drag_coeff: 0.3,
+        seed: 5,
+    }
 }
 
 /// (max, rms) position error |p - p_d| in the window after SETTLE_S, in metres.
 pub fn hover_error(gains: &SmcGains, mass_scale: f64, wind: Option<Wind>) -> (f64, f64) {
-    let mut v = Vehicle::new_hovering(VehicleParams::default(), gains.clone(), HOVER, 0.0).expect("valid defaults");
-    v.set_plant_mismatch(mass_scale, mass_scale).expect("positive scale");
+    let mut v = Vehicle::new_hovering(VehicleParams::default(), gains.clone(), HOVER, 0.0)
+        .expect("valid defaults");
+    v.set_plant_mismatch(mass_scale, mass_scale)
+        .expect("positive scale");
     if let Some(w) = wind {
         v.set_wind(w);
     }
@@ -34,7 +42,9 @@ pub fn hover_error(gains: &SmcGains, mass_scale: f64, wind: Option<Wind>) -> (f6
         v.step(DT, &sp);
         if k as f64 * DT >= SETTLE_S {
             let p = v.state().p_n;
-            let e = ((p[0] - HOVER[0]).powi(2) + (p[1] - HOVER[1]).powi(2) + (p[2] - HOVER[2]).powi(2)).sqrt();
+            let e =
+                ((p[0] - HOVER[0]).powi(2) + (p[1] - HOVER[1]).powi(2) + (p[2] - HOVER[2]).powi(2))
+                    .sqrt();
             worst = worst.max(e);
             sq += e * e;
             n += 1;
@@ -47,7 +57,10 @@ fn main() {
     let g = SmcGains::default();
     let grav = VehicleParams::default().gravity;
     println!("hover at NED {HOVER:?}, error |p - p_d| over {WINDOW_S} s after {SETTLE_S} s (1 kHz RK4), default SmcGains");
-    println!("{:<30} {:>10} {:>10} {:>16}", "case", "max_err_m", "rms_err_m", "closed_form_m");
+    println!(
+        "{:<30} {:>10} {:>10} {:>16}",
+        "case", "max_err_m", "rms_err_m", "closed_form_m"
+    );
     let mut cases: Vec<(String, f64, Option<Wind>)> = vec![
         ("nominal".into(), 1.0, None),
         ("+30% mass/inertia".into(), 1.3, None),
@@ -55,7 +68,11 @@ fn main() {
         ("+30% mass + 3 m/s gust".into(), 1.3, Some(gust())),
     ];
     for scale in [1.1, 1.2, 1.25, 1.35] {
-        cases.push((format!("{:+.0}% mass/inertia", (scale - 1.0) * 100.0), scale, None));
+        cases.push((
+            format!("{:+.0}% mass/inertia", (scale - 1.0) * 100.0),
+            scale,
+            None,
+        ));
     }
     for (name, m, w) in cases {
         let windless = w.is_none();

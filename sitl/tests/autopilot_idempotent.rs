@@ -12,7 +12,12 @@ fn resent_arm_and_mode_change_nothing() {
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
     let events = h.events.len();
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
-    assert_eq!(h.events.len(), events, "second arm announced again: {:?}", h.events);
+    assert_eq!(
+        h.events.len(),
+        events,
+        "second arm announced again: {:?}",
+        h.events
+    );
     assert_eq!(h.cmd(set_mode(FlightMode::Posctl)), CommandResult::Accepted);
     assert_eq!(h.events.len(), events);
 }
@@ -24,13 +29,19 @@ fn resent_takeoff_does_not_restart_the_climb() {
     h.cmd(Command::Takeoff { alt_amsl_m: None });
     h.run(1.0);
     let z = h.ap.commander().target().p_n[2];
-    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: None }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::Takeoff { alt_amsl_m: None }),
+        CommandResult::Accepted
+    );
     h.step();
     let z2 = h.ap.commander().target().p_n[2];
     assert!(z2 <= z, "climb restarted: {z} -> {z2}");
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     // After completion a resent takeoff stays in LOITER.
-    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: None }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::Takeoff { alt_amsl_m: None }),
+        CommandResult::Accepted
+    );
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
 }
 

@@ -155,9 +155,15 @@ fn six_item_mission_reached_in_order_within_radius_and_ends_disarmed_at_home() {
         }
     }
     // Item 2's yaw (p4 = 90 deg), turned at up to 45 deg/s; NaN yaws keep the heading.
-    assert!((yaws[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{yaws:?}");
+    assert!(
+        (yaws[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+        "{yaws:?}"
+    );
     assert_eq!(yaws[1], 0.0);
-    assert!((yaws[4] - std::f64::consts::FRAC_PI_2).abs() < 1e-9, "{yaws:?}");
+    assert!(
+        (yaws[4] - std::f64::consts::FRAC_PI_2).abs() < 1e-9,
+        "{yaws:?}"
+    );
     // Item 2's hold: reached no earlier than 2 s after arriving there.
     let t2 = reached[2].1;
     assert!(

@@ -12,7 +12,10 @@ fn takeoff_hold_land_auto_disarm() {
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
     assert!(h.ap.commander().armed());
-    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: None }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::Takeoff { alt_amsl_m: None }),
+        CommandResult::Accepted
+    );
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoTakeoff);
     h.step();
     assert_eq!(h.ap.commander().landed_state(), LandedState::Takeoff);
@@ -29,7 +32,11 @@ fn takeoff_hold_land_auto_disarm() {
     assert!(h.ap.commander().armed());
     // Still armed just before COM_DISARM_LAND (2 s) ...
     h.run(2.0 - 0.01);
-    assert!(h.ap.commander().armed(), "disarmed early at {}", h.t - touchdown);
+    assert!(
+        h.ap.commander().armed(),
+        "disarmed early at {}",
+        h.t - touchdown
+    );
     // ... and disarmed just after.
     h.run(0.02);
     assert!(!h.ap.commander().armed());
@@ -38,7 +45,10 @@ fn takeoff_hold_land_auto_disarm() {
     // Arming again after the landing re-arms in Hold, ready for the next takeoff.
     assert_eq!(h.cmd(arm()), CommandResult::Accepted);
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
-    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: None }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::Takeoff { alt_amsl_m: None }),
+        CommandResult::Accepted
+    );
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!((h.nav.p_n[2] + 2.5).abs() < 0.1);
 }
@@ -47,7 +57,12 @@ fn takeoff_hold_land_auto_disarm() {
 fn finite_takeoff_altitude_is_amsl() {
     let mut h = Harness::new(Config::default());
     h.cmd(arm());
-    assert_eq!(h.cmd(Command::Takeoff { alt_amsl_m: Some(488.0 + 4.0) }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::Takeoff {
+            alt_amsl_m: Some(488.0 + 4.0)
+        }),
+        CommandResult::Accepted
+    );
     assert!(h.run_until(8.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!((h.nav.p_n[2] + 4.0).abs() < 0.1);
 }
@@ -68,17 +83,32 @@ fn prearm_refuses_land_mode_and_disarm_in_air_is_denied() {
     h.cmd(arm());
     h.cmd(Command::Takeoff { alt_amsl_m: None });
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
-    assert_eq!(h.cmd(Command::ArmDisarm { arm: false, force: false }), CommandResult::Denied);
+    assert_eq!(
+        h.cmd(Command::ArmDisarm {
+            arm: false,
+            force: false
+        }),
+        CommandResult::Denied
+    );
     assert!(h.ap.commander().armed());
     // Forced disarm works in the air (PX4 21196).
-    assert_eq!(h.cmd(Command::ArmDisarm { arm: false, force: true }), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(Command::ArmDisarm {
+            arm: false,
+            force: true
+        }),
+        CommandResult::Accepted
+    );
     assert!(!h.ap.commander().armed());
 }
 
 #[test]
 fn unsupported_mode_is_denied_and_mode_kept() {
     let mut h = Harness::new(Config::default());
-    assert_eq!(h.cmd(Command::SetMode { main: 1, sub: 0 }), CommandResult::Denied);
+    assert_eq!(
+        h.cmd(Command::SetMode { main: 1, sub: 0 }),
+        CommandResult::Denied
+    );
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
     assert_eq!(h.cmd(Command::Unsupported), CommandResult::Unsupported);
 }
@@ -87,6 +117,9 @@ fn unsupported_mode_is_denied_and_mode_kept() {
 fn land_when_disarmed_is_rejected() {
     let mut h = Harness::new(Config::default());
     assert_eq!(h.cmd(Command::Land), CommandResult::TemporarilyRejected);
-    assert_eq!(h.cmd(set_mode(FlightMode::AutoLand)), CommandResult::TemporarilyRejected);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::AutoLand)),
+        CommandResult::TemporarilyRejected
+    );
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
 }

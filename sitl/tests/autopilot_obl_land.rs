@@ -14,7 +14,10 @@ fn flying_offboard(config: Config) -> Harness {
     h.cmd(proto::types::Command::Takeoff { alt_amsl_m: None });
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!(h.position_sp([1.0, -2.0, -3.0], 0.5));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     h
 }
 
@@ -42,7 +45,10 @@ fn lands_after_com_obl_land_t() {
     let t0 = until_failsafe(&mut h);
     assert!(h.run_until(10.0, |h| h.ap.commander().mode() == FlightMode::AutoLand));
     let waited = h.t - t0;
-    assert!((4.0..4.0 + 3.0 * 1e-3 + 1e-9).contains(&waited), "landed after {waited} s");
+    assert!(
+        (4.0..4.0 + 3.0 * 1e-3 + 1e-9).contains(&waited),
+        "landed after {waited} s"
+    );
     assert!(h.events.iter().any(|e| e.contains("COM_OBL_LAND_T")));
     // ... and it really comes down and disarms (COM_DISARM_LAND).
     assert!(h.run_until(20.0, |h| !h.ap.commander().armed()));
@@ -55,7 +61,10 @@ fn offboard_again_within_the_time_cancels_the_landing() {
     until_failsafe(&mut h);
     h.run(3.0);
     assert!(h.position_sp([1.0, -2.0, -3.0], 0.5));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     for _ in 0..40 {
         h.run(0.1);
         assert!(h.position_sp([1.0, -2.0, -3.0], 0.5));
@@ -70,7 +79,10 @@ fn a_mode_command_during_the_hold_stops_the_timer() {
     until_failsafe(&mut h);
     h.run(1.0);
     // The operator takes over (Hold): their decision, no automatic landing any more.
-    assert_eq!(h.cmd(set_mode(FlightMode::AutoLoiter)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::AutoLoiter)),
+        CommandResult::Accepted
+    );
     h.run(5.0);
     assert_eq!(h.ap.commander().mode(), FlightMode::AutoLoiter);
 }

@@ -13,18 +13,27 @@ fn flying_offboard(config: Config) -> Harness {
     h.cmd(proto::types::Command::Takeoff { alt_amsl_m: None });
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!(h.position_sp([1.0, -2.0, -3.0], 0.5));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     h
 }
 
 #[test]
 fn offboard_needs_a_fresh_setpoint() {
     let mut h = Harness::new(Config::default());
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::TemporarilyRejected);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::TemporarilyRejected
+    );
     assert!(h.position_sp([0.0, 0.0, -1.0], 0.0));
     // Just inside COM_OF_LOSS_T (1.0 s) after the setpoint: accepted, and while disarmed.
     h.run(0.999);
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     assert!(!h.ap.commander().armed());
 }
 
@@ -33,7 +42,10 @@ fn offboard_refused_just_after_the_stream_went_stale() {
     let mut h = Harness::new(Config::default());
     assert!(h.position_sp([0.0, 0.0, -1.0], 0.0));
     h.run(1.002);
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::TemporarilyRejected);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::TemporarilyRejected
+    );
     assert!(h.events.iter().any(|e| e.contains("Offboard")));
 }
 
@@ -44,8 +56,16 @@ fn tracks_position_and_attitude_targets() {
     let (sr, cr) = (r / 2.0).sin_cos();
     let (sp, cp) = (p / 2.0).sin_cos();
     let (sy, cy) = (y / 2.0).sin_cos();
-    let q = [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy];
-    let att = AttitudeTarget { q: Some(q), ..AttitudeTarget::default() };
+    let q = [
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ];
+    let att = AttitudeTarget {
+        q: Some(q),
+        ..AttitudeTarget::default()
+    };
     assert!(h.ap.on_attitude_target(h.t, &att).is_ok());
     h.step();
     let tg = *h.ap.commander().target();
@@ -110,9 +130,15 @@ fn stale_position_target_is_not_flown_to() {
     let mut h = Harness::new(Config::default());
     assert!(h.position_sp([5.0, 5.0, -3.0], 0.0));
     h.run(2.0);
-    let att = AttitudeTarget { q: Some([1.0, 0.0, 0.0, 0.0]), ..AttitudeTarget::default() };
+    let att = AttitudeTarget {
+        q: Some([1.0, 0.0, 0.0, 0.0]),
+        ..AttitudeTarget::default()
+    };
     assert!(h.ap.on_attitude_target(h.t, &att).is_ok());
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     h.step();
     assert_eq!(h.ap.commander().target().p_n, [0.0, 0.0, 0.0]);
 }

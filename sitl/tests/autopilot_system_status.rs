@@ -17,7 +17,11 @@ fn status(h: &Harness) -> SystemStatus {
 
 fn set(h: &mut Harness, name: &str, v: ParamValue) {
     let (_, ch) = h.ap.param_set(name, v);
-    assert!(ch.is_some(), "{name} = {v:?} refused: {:?}", h.ap.take_events());
+    assert!(
+        ch.is_some(),
+        "{name} = {v:?} refused: {:?}",
+        h.ap.take_events()
+    );
 }
 
 /// `seconds` of flight, the setpoint SP sent every 50 ms (when `stream`) and a GCS heartbeat
@@ -43,7 +47,10 @@ fn offboard(config: Config) -> Harness {
     h.cmd(Command::Takeoff { alt_amsl_m: None });
     assert!(h.run_until(5.0, |h| h.ap.commander().mode() == FlightMode::AutoLoiter));
     assert!(h.position_sp(SP, 0.0));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     fly(&mut h, 2.0, true, false);
     assert_eq!(status(&h), SystemStatus::Active);
     h
@@ -57,14 +64,22 @@ fn offboard_loss_is_critical_until_the_operator_takes_over() {
     assert_eq!(h.ap.commander().mode(), FlightMode::Offboard);
     assert_eq!(status(&h), SystemStatus::Active);
     fly(&mut h, 0.2, false, false);
-    assert_eq!(h.ap.commander().mode(), FlightMode::Posctl, "{:?}", h.events);
+    assert_eq!(
+        h.ap.commander().mode(),
+        FlightMode::Posctl,
+        "{:?}",
+        h.events
+    );
     assert_eq!(status(&h), SystemStatus::Critical);
     // It stays critical while holding: the failsafe is still what flies the vehicle.
     fly(&mut h, 5.0, false, false);
     assert_eq!(status(&h), SystemStatus::Critical);
     // The operator's OFFBOARD (fresh stream) ends it.
     assert!(h.position_sp(SP, 0.0));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     assert_eq!(status(&h), SystemStatus::Active);
 }
 
@@ -89,7 +104,10 @@ fn a_failsafe_while_disarmed_leaves_nothing_for_the_arming() {
     // mode change only, and arming afterwards is ACTIVE.
     let mut h = Harness::new(Config::default());
     assert!(h.position_sp([0.0, 0.0, 0.0], 0.0));
-    assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+    assert_eq!(
+        h.cmd(set_mode(FlightMode::Offboard)),
+        CommandResult::Accepted
+    );
     h.run(1.5);
     assert_eq!(h.ap.commander().mode(), FlightMode::Posctl);
     assert_eq!(status(&h), SystemStatus::Standby);
@@ -117,7 +135,10 @@ fn gcs_loss_is_critical_only_with_an_action() {
         fly(&mut h, 1.0, true, true);
         assert!(!h.ap.commander().data_link_lost());
         assert_eq!(status(&h), want, "NAV_DLL_ACT {act}, regained");
-        assert_eq!(h.cmd(set_mode(FlightMode::Offboard)), CommandResult::Accepted);
+        assert_eq!(
+            h.cmd(set_mode(FlightMode::Offboard)),
+            CommandResult::Accepted
+        );
         assert_eq!(status(&h), SystemStatus::Active);
     }
 }

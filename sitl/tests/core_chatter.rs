@@ -27,8 +27,14 @@ fn command_jitter(gains: SmcGains) -> f64 {
 #[test]
 fn no_chattering_with_boundary_layer() {
     let smooth = command_jitter(SmcGains::default());
-    assert!(smooth < 0.01, "default gains: motor command jumps {smooth} rad/s per step");
+    assert!(
+        smooth < 0.01,
+        "default gains: motor command jumps {smooth} rad/s per step"
+    );
     // phi = 0 is the literal sgn law: it must chatter (proves the check can fail).
-    let sgn = command_jitter(SmcGains { phi: [0.0; 6], ..SmcGains::default() });
+    let sgn = command_jitter(SmcGains {
+        phi: [0.0; 6],
+        ..SmcGains::default()
+    });
     assert!(sgn > 1.0, "sgn law jitter only {sgn}");
 }

@@ -40,7 +40,9 @@ fn inv3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 
 fn quad(m: &[[f64; 3]; 3], e: [f64; 3]) -> f64 {
     let mi = inv3(m);
-    (0..3).map(|i| (0..3).map(|j| e[i] * mi[i][j] * e[j]).sum::<f64>()).sum()
+    (0..3)
+        .map(|i| (0..3).map(|j| e[i] * mi[i][j] * e[j]).sum::<f64>())
+        .sum()
 }
 
 /// Chi-square quantile by Wilson-Hilferty (within 0.1 % of the tables at these dof:
@@ -64,16 +66,22 @@ fn fly_scripted(profile: Profile, seed: u64, seconds: f64) -> Run {
     let n = (seconds / DT).round() as usize;
     let mut truth = Vec::with_capacity(n + 1);
     truth.push((v.state().p_n, v.quaternion()));
-    let mut run = Run { nees: Vec::new(), pos_err: Vec::with_capacity(n), att_err: Vec::with_capacity(n) };
+    let mut run = Run {
+        nees: Vec::new(),
+        pos_err: Vec::with_capacity(n),
+        att_err: Vec::with_capacity(n),
+    };
     for k in 1..=n {
         let t = k as f64 * DT;
         v.step(DT, &script(t));
         truth.push((v.state().p_n, v.quaternion()));
         let m = v.measured();
         let e: Vec<f64> = (0..3).map(|i| m.p_n[i] - v.state().p_n[i]).collect();
-        run.pos_err.push(e.iter().map(|x| x * x).sum::<f64>().sqrt());
+        run.pos_err
+            .push(e.iter().map(|x| x * x).sum::<f64>().sqrt());
         let th = attitude_error(&v.quaternion(), &v.measured_quaternion());
-        run.att_err.push(th.iter().map(|x| x * x).sum::<f64>().sqrt());
+        run.att_err
+            .push(th.iter().map(|x| x * x).sum::<f64>().sqrt());
         if k % 500 == 0 && t >= 1.0 {
             let est = v.estimator().unwrap();
             let d = est.delayed();
@@ -91,10 +99,15 @@ fn fly_scripted(profile: Profile, seed: u64, seconds: f64) -> Run {
 #[test]
 fn nees_of_position_and_attitude_within_95_percent_bounds() {
     const M: usize = 20;
-    let runs: Vec<Run> = (0..M as u64).map(|s| fly_scripted(Profile::Vision, 500 + s, 20.0)).collect();
+    let runs: Vec<Run> = (0..M as u64)
+        .map(|s| fly_scripted(Profile::Vision, 500 + s, 20.0))
+        .collect();
     let k = runs[0].nees.len();
     let dof = 3.0 * M as f64;
-    let (lo, hi) = (chi2_quantile(dof, -1.959_964) / M as f64, chi2_quantile(dof, 1.959_964) / M as f64);
+    let (lo, hi) = (
+        chi2_quantile(dof, -1.959_964) / M as f64,
+        chi2_quantile(dof, 1.959_964) / M as f64,
+    );
     let (mut inside_p, mut inside_a) = (0, 0);
     let (mut mean_p, mut mean_a) = (0.0, 0.0);
     for j in 0..k {
@@ -109,8 +122,14 @@ fn nees_of_position_and_attitude_within_95_percent_bounds() {
     println!("position: mean ANEES {mean_p:.3}, {inside_p}/{k} check times inside");
     println!("attitude: mean ANEES {mean_a:.3}, {inside_a}/{k} check times inside");
     // 95 % bounds: about 1 check time in 20 falls outside for a consistent filter.
-    assert!(inside_p as f64 >= 0.85 * k as f64, "position NEES inside at {inside_p}/{k}");
-    assert!(inside_a as f64 >= 0.85 * k as f64, "attitude NEES inside at {inside_a}/{k}");
+    assert!(
+        inside_p as f64 >= 0.85 * k as f64,
+        "position NEES inside at {inside_p}/{k}"
+    );
+    assert!(
+        inside_a as f64 >= 0.85 * k as f64,
+        "attitude NEES inside at {inside_a}/{k}"
+    );
     assert!((lo..=hi).contains(&mean_p) && (lo..=hi).contains(&mean_a));
 }
 
@@ -120,7 +139,9 @@ fn rms(v: &[f64]) -> f64 {
 
 #[test]
 fn rms_estimation_error_vision_and_gnss() {
-    for (profile, pos_bound, att_bound) in [(Profile::Vision, 0.005, 0.01), (Profile::Gnss, 1.0, 0.02)] {
+    for (profile, pos_bound, att_bound) in
+        [(Profile::Vision, 0.005, 0.01), (Profile::Gnss, 1.0, 0.02)]
+    {
         let r = fly_scripted(profile, 3, 20.0);
         let (pe, ae) = (rms(&r.pos_err[1000..]), rms(&r.att_err[1000..]));
         let pmax = r.pos_err[1000..].iter().cloned().fold(0.0, f64::max);
@@ -131,7 +152,11 @@ fn rms_estimation_error_vision_and_gnss() {
             pmax,
             ae
         );
-        assert!(pe.is_finite() && pe < pos_bound && ae < att_bound, "{}: {pe} m, {ae} rad", profile.name());
+        assert!(
+            pe.is_finite() && pe < pos_bound && ae < att_bound,
+            "{}: {pe} m, {ae} rad",
+            profile.name()
+        );
     }
 }
 
@@ -143,7 +168,9 @@ fn best_lag(est: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
         let mut s = 0.0;
         for k in 500..est.len() - 60 {
             let kt = (k as i64 - lag) as usize;
-            s += (0..3).map(|i| (est[k][i] - truth[kt][i]).powi(2)).sum::<f64>();
+            s += (0..3)
+                .map(|i| (est[k][i] - truth[kt][i]).powi(2))
+                .sum::<f64>();
         }
         if s < best.0 {
             best = (s, lag);
@@ -155,8 +182,15 @@ fn best_lag(est: &[[f64; 3]], truth: &[[f64; 3]]) -> f64 {
 /// (lag of the estimate, RMS of estimate - truth) on the circle.
 fn circle_lag(assumed_delay: f64) -> (f64, f64) {
     let mut v: Vehicle = hovering(SmcGains::default());
-    let s = SensorParams { pos_delay_s: 0.1, seed: 21, ..SensorParams::for_profile(Profile::Vision) };
-    let e = EstimatorParams { pos_delay_s: assumed_delay, ..EstimatorParams::matched(&s, 0.01) };
+    let s = SensorParams {
+        pos_delay_s: 0.1,
+        seed: 21,
+        ..SensorParams::for_profile(Profile::Vision)
+    };
+    let e = EstimatorParams {
+        pos_delay_s: assumed_delay,
+        ..EstimatorParams::matched(&s, 0.01)
+    };
     v.set_onboard(Profile::Vision, s, e).unwrap();
     // A 1 m radius circle at 1 rad/s: 1 m/s, so 10 ms of lag is 1 cm.
     let (mut est, mut truth) = (Vec::new(), Vec::new());
@@ -193,14 +227,23 @@ fn delay_compensation_100_ms_latency_lag_under_10_ms() {
         naive_err
     );
     assert!(lag.abs() < 0.010, "compensated lag {lag} s");
-    assert!(naive > 0.05 && naive_err > 10.0 * err, "uncompensated: lag {naive} s, RMS {naive_err} m");
+    assert!(
+        naive > 0.05 && naive_err > 10.0 * err,
+        "uncompensated: lag {naive} s, RMS {naive_err} m"
+    );
 }
 
 #[test]
 fn same_seed_same_estimate() {
     let a = fly_scripted(Profile::Gnss, 8, 3.0);
     let b = fly_scripted(Profile::Gnss, 8, 3.0);
-    let bits = |r: &Run| r.pos_err.iter().chain(&r.att_err).map(|x| x.to_bits()).collect::<Vec<_>>();
+    let bits = |r: &Run| {
+        r.pos_err
+            .iter()
+            .chain(&r.att_err)
+            .map(|x| x.to_bits())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(bits(&a), bits(&b));
     assert_ne!(bits(&a), bits(&fly_scripted(Profile::Gnss, 9, 3.0)));
 }
@@ -210,14 +253,31 @@ fn a_non_finite_imu_sample_is_reported_as_divergence() {
     use sitl::core::sensors::ImuSample;
     use sitl::core::{Estimator, NavState};
     let s = SensorParams::for_profile(Profile::Vision);
-    let truth = NavState { t: 0.0, p_n: HOVER, v_n: [0.0; 3], q_nb: [1.0, 0.0, 0.0, 0.0], gyro_bias: [0.0; 3], accel_bias: [0.0; 3] };
+    let truth = NavState {
+        t: 0.0,
+        p_n: HOVER,
+        v_n: [0.0; 3],
+        q_nb: [1.0, 0.0, 0.0, 0.0],
+        gyro_bias: [0.0; 3],
+        accel_bias: [0.0; 3],
+    };
     let mut e = Estimator::new(EstimatorParams::matched(&s, 0.01), &truth, 9.81).unwrap();
     for k in 1..=50 {
-        e.imu_sample(&ImuSample { t: k as f64 * DT, dt: DT, gyro: [0.0; 3], accel: [0.0, 0.0, -9.81] });
+        e.imu_sample(&ImuSample {
+            t: k as f64 * DT,
+            dt: DT,
+            gyro: [0.0; 3],
+            accel: [0.0, 0.0, -9.81],
+        });
     }
     assert!(e.status().healthy);
     for k in 51..=70 {
-        e.imu_sample(&ImuSample { t: k as f64 * DT, dt: DT, gyro: [f64::NAN, 0.0, 0.0], accel: [0.0, 0.0, -9.81] });
+        e.imu_sample(&ImuSample {
+            t: k as f64 * DT,
+            dt: DT,
+            gyro: [f64::NAN, 0.0, 0.0],
+            accel: [0.0, 0.0, -9.81],
+        });
     }
     assert!(!e.status().healthy);
 }

@@ -8,14 +8,21 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
 
 /// Distance in units in the last place between two finite doubles of the same sign.
 fn ulps(a: f64, b: f64) -> u64 {
-    assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "sign: {a} vs {b}");
+    assert_eq!(
+        a.is_sign_negative(),
+        b.is_sign_negative(),
+        "sign: {a} vs {b}"
+    );
     a.to_bits().abs_diff(b.to_bits())
 }
 
 struct Lcg(u64);
 impl Lcg {
     fn unit(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         (self.0 >> 11) as f64 / (1u64 << 53) as f64
     }
 }
@@ -29,7 +36,10 @@ fn check(y: f64, x: f64, worst: &mut (u64, f64, f64)) {
     if u > worst.0 {
         *worst = (u, y, x);
     }
-    assert!(u <= MAX_ULPS, "atan2({y:e}, {x:e}) = {a:e}, libm {b:e}: {u} ulp");
+    assert!(
+        u <= MAX_ULPS,
+        "atan2({y:e}, {x:e}) = {a:e}, libm {b:e}: {u} ulp"
+    );
 }
 
 #[test]
@@ -54,7 +64,11 @@ fn ulp_bound_over_all_octants_and_scales() {
     for _ in 0..1_000_000 {
         let b = 1e5 + 4e5 * g.unit();
         check((2.0 * g.unit() - 1.0) * 0.7 * b, b, &mut worst);
-        check((2.0 * g.unit() - 1.0) * 1e-3, 1.0 - 1e-6 * g.unit(), &mut worst);
+        check(
+            (2.0 * g.unit() - 1.0) * 1e-3,
+            1.0 - 1e-6 * g.unit(),
+            &mut worst,
+        );
     }
     println!("max {} ulp at atan2({:e}, {:e})", worst.0, worst.1, worst.2);
 }
@@ -99,12 +113,32 @@ fn reduction_and_octant_boundaries() {
 #[test]
 fn signed_zeros_infinities_nan_match_libm() {
     let inf = f64::INFINITY;
-    let vals = [0.0, -0.0, 1.0, -1.0, 5e-324, -5e-324, 1e308, -1.7e308, f64::MAX, -f64::MAX, inf, -inf];
+    let vals = [
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        5e-324,
+        -5e-324,
+        1e308,
+        -1.7e308,
+        f64::MAX,
+        -f64::MAX,
+        inf,
+        -inf,
+    ];
     for &y in &vals {
         for &x in &vals {
             let (a, b) = (atan2(y, x), y.atan2(x));
-            assert_eq!(a.is_sign_negative(), b.is_sign_negative(), "sign of atan2({y:e}, {x:e}): {a} vs {b}");
-            assert!(ulps(a, b) <= MAX_ULPS, "atan2({y:e}, {x:e}) = {a:e}, libm {b:e}");
+            assert_eq!(
+                a.is_sign_negative(),
+                b.is_sign_negative(),
+                "sign of atan2({y:e}, {x:e}): {a} vs {b}"
+            );
+            assert!(
+                ulps(a, b) <= MAX_ULPS,
+                "atan2({y:e}, {x:e}) = {a:e}, libm {b:e}"
+            );
         }
         assert!(atan2(y, f64::NAN).is_nan() && atan2(f64::NAN, y).is_nan());
     }
@@ -122,13 +156,42 @@ fn signed_zeros_infinities_nan_match_libm() {
 fn clamp_is_f64_clamp_bit_for_bit() {
     use sitl::core::fmath::clamp;
     let xs = [
-        f64::NAN, -f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1.0, -1.0, 0.5, -0.5, 2.0, -2.0,
-        f64::MIN_POSITIVE, -f64::MIN_POSITIVE, 5e-324, f64::MAX, f64::MIN, 1.0 + f64::EPSILON, -1.0 - f64::EPSILON,
+        f64::NAN,
+        -f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        0.0,
+        -0.0,
+        1.0,
+        -1.0,
+        0.5,
+        -0.5,
+        2.0,
+        -2.0,
+        f64::MIN_POSITIVE,
+        -f64::MIN_POSITIVE,
+        5e-324,
+        f64::MAX,
+        f64::MIN,
+        1.0 + f64::EPSILON,
+        -1.0 - f64::EPSILON,
     ];
-    let bounds = [(-1.0, 1.0), (0.0, 0.0), (-0.0, 0.0), (0.0, 1.0), (-1.0, -0.0), (0.5, 0.5), (f64::NEG_INFINITY, f64::INFINITY)];
+    let bounds = [
+        (-1.0, 1.0),
+        (0.0, 0.0),
+        (-0.0, 0.0),
+        (0.0, 1.0),
+        (-1.0, -0.0),
+        (0.5, 0.5),
+        (f64::NEG_INFINITY, f64::INFINITY),
+    ];
     for &(lo, hi) in &bounds {
         for &x in &xs {
-            assert_eq!(clamp(x, lo, hi).to_bits(), x.clamp(lo, hi).to_bits(), "clamp({x:e}, {lo:e}, {hi:e})");
+            assert_eq!(
+                clamp(x, lo, hi).to_bits(),
+                x.clamp(lo, hi).to_bits(),
+                "clamp({x:e}, {lo:e}, {hi:e})"
+            );
         }
     }
 }

@@ -6,7 +6,10 @@ use core_common::DT;
 use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams};
 
 fn floating() -> Vehicle {
-    let p = VehicleParams { ground_contact: false, ..VehicleParams::default() };
+    let p = VehicleParams {
+        ground_contact: false,
+        ..VehicleParams::default()
+    };
     Vehicle::new(p, SmcGains::default(), [0.0, 0.0, -100.0], 0.3).unwrap()
 }
 
@@ -18,7 +21,11 @@ fn falls_at_g() {
         v.step(DT, &sp);
         let t = k as f64 * DT;
         let s = v.state();
-        assert!((s.p_n[2] - (-100.0 + 0.5 * 9.81 * t * t)).abs() < 1e-9, "t {t}: z {}", s.p_n[2]);
+        assert!(
+            (s.p_n[2] - (-100.0 + 0.5 * 9.81 * t * t)).abs() < 1e-9,
+            "t {t}: z {}",
+            s.p_n[2]
+        );
         assert!((s.v_n[2] - 9.81 * t).abs() < 1e-9);
         assert!((s.a_n[2] - 9.81).abs() < 1e-6);
         assert_eq!(s.omega, [0.0; 3]);

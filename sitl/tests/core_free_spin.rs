@@ -7,7 +7,10 @@ use sitl::core::model::{mat_vec, rotation_be_quat};
 use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams, VehicleState};
 
 fn floating() -> Vehicle {
-    let p = VehicleParams { ground_contact: false, ..VehicleParams::default() };
+    let p = VehicleParams {
+        ground_contact: false,
+        ..VehicleParams::default()
+    };
     Vehicle::new(p, SmcGains::default(), [0.0, 0.0, -100.0], 0.3).unwrap()
 }
 
@@ -16,7 +19,12 @@ fn torque_free_spin_keeps_angular_momentum() {
     let p = VehicleParams::default();
     let mut v = floating();
     // Tumbling about all three axes (about 2.6 rad/s), motors off.
-    let s0 = VehicleState { p_n: [0.0, 0.0, -100.0], euler: [0.2, -0.4, 1.0], w_b: [1.5, -1.2, 1.8], ..VehicleState::default() };
+    let s0 = VehicleState {
+        p_n: [0.0, 0.0, -100.0],
+        euler: [0.2, -0.4, 1.0],
+        w_b: [1.5, -1.2, 1.8],
+        ..VehicleState::default()
+    };
     v.set_state(&s0).unwrap();
     let inertia = [p.ix, p.iy, p.iz];
     let momentum = |v: &Vehicle| {

@@ -8,7 +8,13 @@ use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams, VehicleState};
 
 #[test]
 fn disarmed_rests_on_ground() {
-    let mut v = Vehicle::new(VehicleParams::default(), SmcGains::default(), [1.0, 2.0, 0.0], 0.5).unwrap();
+    let mut v = Vehicle::new(
+        VehicleParams::default(),
+        SmcGains::default(),
+        [1.0, 2.0, 0.0],
+        0.5,
+    )
+    .unwrap();
     assert!(v.state().on_ground);
     let sp = Setpoint::hold([1.0, 2.0, -3.0], 0.5); // ignored while disarmed
     for _ in 0..5000 {
@@ -24,7 +30,13 @@ fn disarmed_rests_on_ground() {
 
 #[test]
 fn drop_lands_without_bounce() {
-    let mut v = Vehicle::new(VehicleParams::default(), SmcGains::default(), [0.0, 0.0, -1.0], 0.0).unwrap();
+    let mut v = Vehicle::new(
+        VehicleParams::default(),
+        SmcGains::default(),
+        [0.0, 0.0, -1.0],
+        0.0,
+    )
+    .unwrap();
     let sp = Setpoint::default();
     let mut landed_at = None;
     for k in 0..3000 {
@@ -35,12 +47,19 @@ fn drop_lands_without_bounce() {
             landed_at = Some(k);
         }
         if landed_at.is_some() {
-            assert!(s.on_ground && s.p_n[2] == 0.0, "bounced at step {k}: {:?}", s.p_n);
+            assert!(
+                s.on_ground && s.p_n[2] == 0.0,
+                "bounced at step {k}: {:?}",
+                s.p_n
+            );
         }
     }
     // Free fall from 1 m takes sqrt(2/g) = 0.4515 s.
     let k = landed_at.expect("never landed");
-    assert!((k as f64 * DT - (2.0f64 / 9.81).sqrt()).abs() < 2e-3, "landed after {k} steps");
+    assert!(
+        (k as f64 * DT - (2.0f64 / 9.81).sqrt()).abs() < 2e-3,
+        "landed after {k} steps"
+    );
 }
 
 #[test]
@@ -63,7 +82,11 @@ fn takeoff_and_land() {
         v.step(DT, &down);
     }
     let s: VehicleState = *v.state();
-    assert!(s.on_ground && s.omega.iter().all(|w| *w < 1.0), "motors still at {:?}", s.omega);
+    assert!(
+        s.on_ground && s.omega.iter().all(|w| *w < 1.0),
+        "motors still at {:?}",
+        s.omega
+    );
 }
 
 #[test]
@@ -73,7 +96,11 @@ fn armed_at_ground_level_does_not_flicker() {
     let sp = Setpoint::hold([0.0; 3], 0.0); // hover trim exactly at z = 0
     for k in 0..5000 {
         v.step(DT, &sp);
-        assert!(v.state().on_ground, "reported airborne at step {k}: z = {}", v.state().p_n[2]);
+        assert!(
+            v.state().on_ground,
+            "reported airborne at step {k}: z = {}",
+            v.state().p_n[2]
+        );
         assert!(v.state().p_n[2].abs() < 1e-6);
     }
 }

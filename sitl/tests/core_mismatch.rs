@@ -16,7 +16,10 @@ fn heavier_plant_sags_by_closed_form() {
     // SMC force m (a_des - g) on a 1.2 m plant: a = (a_des - g)/1.2 + g = 0 => a_des = -0.2 g
     // = -k sat(s/phi), inside the layer => s = phi 0.2 g / k, e = s / lambda.
     let d = 0.2 * v.params().gravity;
-    assert!(d < g.k[2], "disturbance must be inside the reaching authority");
+    assert!(
+        d < g.k[2],
+        "disturbance must be inside the reaching authority"
+    );
     let want = g.phi[2] * d / (g.k[2] * g.lambda[2]);
     let got = last.p_n[2] - HOVER[2];
     assert!((got - want).abs() < 1e-4, "sag {got} vs {want}");
@@ -31,5 +34,8 @@ fn heavier_plant_sags_by_closed_form() {
     let t: Vec<f64> = traj.iter().map(|s| s.t - start).collect();
     let x: Vec<f64> = traj.iter().map(|s| s.p_n[0]).collect();
     let m = step_metrics(&t, &x, HOVER[0], HOVER[0] + 1.0);
-    assert!(m.overshoot < 0.10 && m.settling_s < 3.5 && m.final_error < 1e-3, "{m:?}");
+    assert!(
+        m.overshoot < 0.10 && m.settling_s < 3.5 && m.final_error < 1e-3,
+        "{m:?}"
+    );
 }

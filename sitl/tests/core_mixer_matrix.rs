@@ -8,16 +8,28 @@ use sitl::core::{Mixer, VehicleParams};
 
 fn psi_t() -> [[f64; 6]; 3] {
     let s = 3f64.sqrt() / 2.0;
-    [[-s, s, 0.0, 0.0, 0.0, 0.0], [0.5, 0.5, -1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, -1.0, -1.0, -1.0]]
+    [
+        [-s, s, 0.0, 0.0, 0.0, 0.0],
+        [0.5, 0.5, -1.0, 0.0, 0.0, 0.0],
+        [0.0, 0.0, 0.0, -1.0, -1.0, -1.0],
+    ]
 }
 
 fn psi_d(l0: f64) -> [[f64; 6]; 3] {
     let (l1, l2) = (3f64.sqrt() / 2.0 * l0, 0.5 * l0);
-    [[0.0, 0.0, 0.0, -l1, l1, 0.0], [0.0, 0.0, 0.0, l2, l2, -l0], [l0, l0, l0, 0.0, 0.0, 0.0]]
+    [
+        [0.0, 0.0, 0.0, -l1, l1, 0.0],
+        [0.0, 0.0, 0.0, l2, l2, -l0],
+        [l0, l0, l0, 0.0, 0.0, 0.0],
+    ]
 }
 
-const CASES: [(f64, f64, f64); 4] =
-    [(0.1081e-4, 0.1729e-6, 0.330), (2.0e-5, 0.0, 0.25), (1.0e-5, 5.0e-6, 0.5), (3.0e-6, 1.0e-7, 1.2)];
+const CASES: [(f64, f64, f64); 4] = [
+    (0.1081e-4, 0.1729e-6, 0.330),
+    (2.0e-5, 0.0, 0.25),
+    (1.0e-5, 5.0e-6, 0.5),
+    (3.0e-6, 1.0e-7, 1.2),
+];
 
 #[test]
 fn m_is_psi_blocks() {
@@ -26,9 +38,15 @@ fn m_is_psi_blocks() {
         let (pt, pd) = (psi_t(), psi_d(l0));
         for j in 0..6 {
             for i in 0..3 {
-                assert!((m[i][j] - kt * pt[i][j]).abs() <= 1e-15 * kt, "F row {i} col {j}");
+                assert!(
+                    (m[i][j] - kt * pt[i][j]).abs() <= 1e-15 * kt,
+                    "F row {i} col {j}"
+                );
                 let want = kt * pd[i][j] + kd * pt[i][j];
-                assert!((m[i + 3][j] - want).abs() <= 1e-15 * kt * l0.max(1.0), "T row {i} col {j}");
+                assert!(
+                    (m[i + 3][j] - want).abs() <= 1e-15 * kt * l0.max(1.0),
+                    "T row {i} col {j}"
+                );
             }
         }
     }
@@ -40,7 +58,11 @@ fn m_is_psi_blocks() {
 fn m_matches_rotor_geometry() {
     let (kt, kd, l0) = CASES[0];
     let s3 = 3f64.sqrt();
-    let r = [[l0 / 2.0, s3 * l0 / 2.0, 0.0], [l0 / 2.0, -s3 * l0 / 2.0, 0.0], [-l0, 0.0, 0.0]];
+    let r = [
+        [l0 / 2.0, s3 * l0 / 2.0, 0.0],
+        [l0 / 2.0, -s3 * l0 / 2.0, 0.0],
+        [-l0, 0.0, 0.0],
+    ];
     let m = effectiveness(kt, kd, l0);
     for j in 0..6 {
         let i = j % 3;
@@ -60,7 +82,12 @@ fn m_matches_rotor_geometry() {
         ];
         let col = [f[0], f[1], f[2], tau[0], tau[1], tau[2]];
         for k in 0..6 {
-            assert!((m[k][j] - col[k]).abs() < 1e-18, "row {k} col {j}: {} vs {}", m[k][j], col[k]);
+            assert!(
+                (m[k][j] - col[k]).abs() < 1e-18,
+                "row {k} col {j}: {} vs {}",
+                m[k][j],
+                col[k]
+            );
         }
         // The tilt direction is perpendicular to the arm (rotor tilts about its arm).
         if j < 3 {
@@ -74,7 +101,10 @@ fn det_closed_form() {
     for (kt, kd, l0) in CASES {
         let d = det6(&effectiveness(kt, kd, l0));
         let want = 27.0 * kt.powi(6) * l0.powi(3) / 4.0;
-        assert!(((d - want) / want).abs() < 1e-9, "det {d} vs {want} (k_d = {kd})");
+        assert!(
+            ((d - want) / want).abs() < 1e-9,
+            "det {d} vs {want} (k_d = {kd})"
+        );
     }
     // Table I: det M = 3.87e-31 (NI_THEORY §5.4).
     let d = det6(&effectiveness(CASES[0].0, CASES[0].1, CASES[0].2));
@@ -90,7 +120,11 @@ fn inverse_is_inverse() {
             for i in 0..6 {
                 for j in 0..6 {
                     let want = if i == j { 1.0 } else { 0.0 };
-                    assert!((prod[i][j] - want).abs() < 1e-12, "({i},{j}) = {}", prod[i][j]);
+                    assert!(
+                        (prod[i][j] - want).abs() < 1e-12,
+                        "({i},{j}) = {}",
+                        prod[i][j]
+                    );
                 }
             }
         }
@@ -102,10 +136,19 @@ fn inverse_is_inverse() {
 #[test]
 fn closed_form_inverse_matches_elimination() {
     for (kt, kd, l0) in CASES {
-        let p = VehicleParams { k_t: kt, k_d: kd, l0, ..VehicleParams::default() };
+        let p = VehicleParams {
+            k_t: kt,
+            k_d: kd,
+            l0,
+            ..VehicleParams::default()
+        };
         let mx = Mixer::new(&p).unwrap();
         let mi = invert6(&effectiveness(kt, kd, l0)).unwrap();
-        for u in [[0.0, 0.0, -14.2, 0.0, 0.0, 0.0], [3.0, -2.0, -20.0, 0.4, -0.3, 0.2], [-1.0, 5.0, 4.0, -0.1, 0.0, 1.0]] {
+        for u in [
+            [0.0, 0.0, -14.2, 0.0, 0.0, 0.0],
+            [3.0, -2.0, -20.0, 0.4, -0.3, 0.2],
+            [-1.0, 5.0, 4.0, -0.1, 0.0, 1.0],
+        ] {
             let a = mx.omega_of(&u);
             let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
             for i in 0..6 {

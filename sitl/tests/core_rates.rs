@@ -11,7 +11,9 @@ fn steps_at_50_hz_and_4_khz() {
     for hz in [50.0, 4000.0] {
         let dt = 1.0 / hz;
         for axis in [0usize, 3] {
-            let mut v = Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), HOVER, 0.0).unwrap();
+            let mut v =
+                Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), HOVER, 0.0)
+                    .unwrap();
             let mut sp = Setpoint::hold(HOVER, 0.0);
             let (y0, y1) = if axis == 0 {
                 sp.p_n[0] += 1.0;
@@ -28,14 +30,19 @@ fn steps_at_50_hz_and_4_khz() {
                 y.push(if axis == 0 { s.p_n[0] } else { s.euler[0] });
             }
             let m = step_metrics(&t, &y, y0, y1);
-            assert!(m.overshoot < 0.10 && m.settling_s < 3.0 && m.final_error < 1e-3, "{hz} Hz axis {axis}: {m:?}");
+            assert!(
+                m.overshoot < 0.10 && m.settling_s < 3.0 && m.final_error < 1e-3,
+                "{hz} Hz axis {axis}: {m:?}"
+            );
         }
     }
 }
 
 #[test]
 fn long_step_is_split() {
-    let mk = || Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), HOVER, 0.0).unwrap();
+    let mk = || {
+        Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), HOVER, 0.0).unwrap()
+    };
     let sp = Setpoint::hold([HOVER[0] + 1.0, HOVER[1], HOVER[2]], 0.0);
     let (mut a, mut b) = (mk(), mk());
     for _ in 0..30 {

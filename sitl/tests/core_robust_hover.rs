@@ -10,7 +10,13 @@ use sitl::core::{Setpoint, SmcGains, Wind};
 
 /// 3 m/s gust amplitude on a 2 m/s mean, drag 0.3 N/(m/s) (as core_wind).
 fn gust() -> Wind {
-    Wind { mean_n: [2.0, 0.0, 0.0], gust_amplitude: 3.0, gust_period_s: 4.0, drag_coeff: 0.3, seed: 5 }
+    Wind {
+        mean_n: [2.0, 0.0, 0.0],
+        gust_amplitude: 3.0,
+        gust_period_s: 4.0,
+        drag_coeff: 0.3,
+        seed: 5,
+    }
 }
 
 /// Largest |p - p_d| between 5 s and 25 s of hover.
@@ -23,7 +29,12 @@ fn worst_error(mass_scale: f64, wind: Option<Wind>) -> f64 {
     let traj = fly(&mut v, &Setpoint::hold(HOVER, 0.0), 25.0);
     traj[5000..]
         .iter()
-        .map(|s| ((s.p_n[0] - HOVER[0]).powi(2) + (s.p_n[1] - HOVER[1]).powi(2) + (s.p_n[2] - HOVER[2]).powi(2)).sqrt())
+        .map(|s| {
+            ((s.p_n[0] - HOVER[0]).powi(2)
+                + (s.p_n[1] - HOVER[1]).powi(2)
+                + (s.p_n[2] - HOVER[2]).powi(2))
+            .sqrt()
+        })
         .fold(0.0, f64::max)
 }
 
@@ -36,7 +47,10 @@ fn heavier_plant_in_gusts_hovers_within_20_cm() {
     assert!(d < g.k[2]);
     let want = g.phi[2] * d / (g.k[2] * g.lambda[2]);
     let mass_only = worst_error(1.3, None);
-    assert!((mass_only - want).abs() < 1e-3, "sag {mass_only} vs closed form {want}");
+    assert!(
+        (mass_only - want).abs() < 1e-3,
+        "sag {mass_only} vs closed form {want}"
+    );
     let gust_only = worst_error(1.0, Some(gust()));
     assert!(gust_only > 1e-3 && gust_only < 0.05, "gust {gust_only}");
     let both = worst_error(1.3, Some(gust()));

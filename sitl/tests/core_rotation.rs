@@ -5,11 +5,13 @@
 mod core_common;
 use core_common::Rng;
 use sitl::core::model::{
-    euler_from_quat, euler_rate_matrix, mat_mul, mat_vec, quat_from_euler, rotation_be_quat, rotation_eb, transpose,
+    euler_from_quat, euler_rate_matrix, mat_mul, mat_vec, quat_from_euler, rotation_be_quat,
+    rotation_eb, transpose,
 };
 
 fn det3(m: &[[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
@@ -17,7 +19,11 @@ fn det3(m: &[[f64; 3]; 3]) -> f64 {
 fn rotation_is_orthonormal() {
     let mut rng = Rng(42);
     for _ in 0..1000 {
-        let eta = [rng.uniform(-3.1, 3.1), rng.uniform(-1.5, 1.5), rng.uniform(-3.1, 3.1)];
+        let eta = [
+            rng.uniform(-3.1, 3.1),
+            rng.uniform(-1.5, 1.5),
+            rng.uniform(-3.1, 3.1),
+        ];
         let r = rotation_eb(eta);
         let rrt = mat_mul(&r, &transpose(&r));
         for i in 0..3 {
@@ -71,8 +77,16 @@ fn euler_rates_match_finite_difference() {
     let mut rng = Rng(7);
     let h = 1e-6;
     for _ in 0..500 {
-        let eta = [rng.uniform(-1.0, 1.0), rng.uniform(-1.2, 1.2), rng.uniform(-3.0, 3.0)];
-        let w = [rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0), rng.uniform(-2.0, 2.0)];
+        let eta = [
+            rng.uniform(-1.0, 1.0),
+            rng.uniform(-1.2, 1.2),
+            rng.uniform(-3.0, 3.0),
+        ];
+        let w = [
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-2.0, 2.0),
+            rng.uniform(-2.0, 2.0),
+        ];
         let q = quat_from_euler(eta);
         let turn = |sign: f64| {
             let n = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
@@ -101,7 +115,10 @@ fn euler_rates_match_finite_difference() {
             .collect();
         let g = mat_vec(&euler_rate_matrix(eta), w);
         for i in 0..3 {
-            assert!((fd[i] - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()), "{eta:?} {w:?}: {fd:?} vs {g:?}");
+            assert!(
+                (fd[i] - g[i]).abs() < 1e-6 * (1.0 + g[i].abs()),
+                "{eta:?} {w:?}: {fd:?} vs {g:?}"
+            );
         }
     }
 }

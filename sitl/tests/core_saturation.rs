@@ -23,7 +23,11 @@ fn lateral_20_mps2_saturates_and_stays_upright() {
             assert!(a.saturated[4] && !a.saturated[5], "{:?}", a.saturated);
             // Attitude first: the torques demanded are delivered.
             for k in 3..6 {
-                assert!((a.u_achieved[k] - a.u_demanded[k]).abs() < 1e-6 * (1.0 + a.u_demanded[k].abs()), "{a:?}");
+                assert!(
+                    (a.u_achieved[k] - a.u_demanded[k]).abs()
+                        < 1e-6 * (1.0 + a.u_demanded[k].abs()),
+                    "{a:?}"
+                );
             }
             assert!(a.achieved_fraction < 1.0 && a.achieved_fraction > 0.0);
             assert!(a.u_achieved[0].abs() < a.u_demanded[0].abs());
@@ -34,8 +38,16 @@ fn lateral_20_mps2_saturates_and_stays_upright() {
         }
         min_fraction = min_fraction.min(a.achieved_fraction);
         let s = v.state();
-        assert!(s.euler[0].abs() < 0.02 && s.euler[1].abs() < 0.02, "tipped: {:?}", s.euler);
-        assert!((s.p_n[2] - HOVER[2]).abs() < 0.05, "lost altitude: {}", s.p_n[2]);
+        assert!(
+            s.euler[0].abs() < 0.02 && s.euler[1].abs() < 0.02,
+            "tipped: {:?}",
+            s.euler
+        );
+        assert!(
+            (s.p_n[2] - HOVER[2]).abs() < 0.05,
+            "lost altitude: {}",
+            s.p_n[2]
+        );
     }
     assert!(saw_saturation);
     assert!(min_fraction < 0.5, "{min_fraction}");
@@ -61,5 +73,7 @@ fn downward_demand_beyond_g_idles_rotors() {
     let traj = fly(&mut v, &Setpoint::hold(HOVER, 0.0), 8.0);
     let last = traj.last().unwrap();
     assert!((last.p_n[2] - HOVER[2]).abs() < 1e-3, "{last:?}");
-    assert!(traj.iter().all(|s| s.euler[0].abs() < 0.01 && s.euler[1].abs() < 0.01));
+    assert!(traj
+        .iter()
+        .all(|s| s.euler[0].abs() < 0.01 && s.euler[1].abs() < 0.01));
 }

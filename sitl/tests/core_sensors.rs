@@ -24,7 +24,17 @@ fn hover_truth() -> Vec<(Truth, [f64; 3])> {
     for _ in 0..60_000 {
         v.step(DT, &sp);
         let s = v.state();
-        out.push((Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n: s.a_n, q_nb: v.quaternion(), w_b: s.w_b }, s.euler));
+        out.push((
+            Truth {
+                t: s.t,
+                p_n: s.p_n,
+                v_n: s.v_n,
+                a_n: s.a_n,
+                q_nb: v.quaternion(),
+                w_b: s.w_b,
+            },
+            s.euler,
+        ));
     }
     out
 }
@@ -32,7 +42,11 @@ fn hover_truth() -> Vec<(Truth, [f64; 3])> {
 /// The sensor stream of one suite over the trace.
 fn stream(p: &SensorParams, trace: &[(Truth, [f64; 3])], steps: usize) -> Vec<SensorFrame> {
     let mut s = Sensors::new(p.clone(), 0.0).unwrap();
-    trace.iter().take(steps).map(|(x, _)| s.sample(x, DT, G)).collect()
+    trace
+        .iter()
+        .take(steps)
+        .map(|(x, _)| s.sample(x, DT, G))
+        .collect()
 }
 
 /// IMU errors (measured - truth) per step: [gyro xyz, accel xyz].
@@ -62,13 +76,19 @@ fn white_density(e: &[f64], dt: f64) -> f64 {
 
 /// Sum of squared block-mean differences and their count, for blocks of `n` samples.
 fn block_diffs(e: &[f64], n: usize) -> (f64, usize) {
-    let means: Vec<f64> = e.chunks_exact(n).map(|c| c.iter().sum::<f64>() / n as f64).collect();
+    let means: Vec<f64> = e
+        .chunks_exact(n)
+        .map(|c| c.iter().sum::<f64>() / n as f64)
+        .collect();
     let d: Vec<f64> = means.windows(2).map(|w| w[1] - w[0]).collect();
     (d.iter().map(|x| x * x).sum(), d.len())
 }
 
 fn within(name: &str, got: f64, want: f64, tol: f64) {
-    println!("{name}: measured {got:.4e}, parameter {want:.4e} ({:+.1} %)", 100.0 * (got / want - 1.0));
+    println!(
+        "{name}: measured {got:.4e}, parameter {want:.4e} ({:+.1} %)",
+        100.0 * (got / want - 1.0)
+    );
     assert!((got / want - 1.0).abs() < tol, "{name}: {got} vs {want}");
 }
 
@@ -77,7 +97,14 @@ fn imu_noise_density_and_bias_random_walk_match_the_parameters() {
     let trace = hover_truth();
     let base = SensorParams::for_profile(Profile::Vision);
     // White-noise density from one suite's 60 s.
-    let f = stream(&SensorParams { seed: 1, ..base.clone() }, &trace, trace.len());
+    let f = stream(
+        &SensorParams {
+            seed: 1,
+            ..base.clone()
+        },
+        &trace,
+        trace.len(),
+    );
     let e = imu_errors(&f, &trace);
     let col = |k: usize| e.iter().map(|r| r[k]).collect::<Vec<f64>>();
     let mut ng = 0.0;
@@ -86,15 +113,32 @@ fn imu_noise_density_and_bias_random_walk_match_the_parameters() {
         ng += white_density(&col(i), DT) / 3.0;
         na += white_density(&col(3 + i), DT) / 3.0;
     }
-    within("gyro noise density (rad/s/sqrt(Hz))", ng, base.gyro_noise, 0.10);
-    within("accel noise density (m/s^2/sqrt(Hz))", na, base.accel_noise, 0.10);
+    within(
+        "gyro noise density (rad/s/sqrt(Hz))",
+        ng,
+        base.gyro_noise,
+        0.10,
+    );
+    within(
+        "accel noise density (m/s^2/sqrt(Hz))",
+        na,
+        base.accel_noise,
+        0.10,
+    );
 
     // Bias random walk: 40 suites over the same 60 s, blocks of 5 s.
     let tau = 5.0;
     let n = (tau / DT) as usize;
     let (mut sg, mut sa, mut cnt) = (0.0, 0.0, 0usize);
     for seed in 100..140 {
-        let f = stream(&SensorParams { seed, ..base.clone() }, &trace, trace.len());
+        let f = stream(
+            &SensorParams {
+                seed,
+                ..base.clone()
+            },
+            &trace,
+            trace.len(),
+        );
         let e = imu_errors(&f, &trace);
         for i in 0..3 {
             let (s, c) = block_diffs(&e.iter().map(|r| r[i]).collect::<Vec<_>>(), n);
@@ -105,8 +149,18 @@ fn imu_noise_density_and_bias_random_walk_match_the_parameters() {
         }
     }
     let rw = |ms: f64, nd: f64| ((ms - 2.0 * nd * nd / tau) * 3.0 / (2.0 * tau)).sqrt();
-    within("gyro bias random walk (rad/s^2/sqrt(Hz))", rw(sg / cnt as f64, ng), base.gyro_bias_rw, 0.10);
-    within("accel bias random walk (m/s^3/sqrt(Hz))", rw(sa / cnt as f64, na), base.accel_bias_rw, 0.10);
+    within(
+        "gyro bias random walk (rad/s^2/sqrt(Hz))",
+        rw(sg / cnt as f64, ng),
+        base.gyro_bias_rw,
+        0.10,
+    );
+    within(
+        "accel bias random walk (m/s^3/sqrt(Hz))",
+        rw(sa / cnt as f64, na),
+        base.accel_bias_rw,
+        0.10,
+    );
 }
 
 #[test]
@@ -117,7 +171,14 @@ fn turn_on_bias_spread_matches_the_parameters() {
     // of it, the walk is 1e-5 rad/s): 300 suites x 3 axes.
     let (mut sg, mut sa, mut k) = (0.0, 0.0, 0.0);
     for seed in 1000..1300 {
-        let f = stream(&SensorParams { seed, ..base.clone() }, &trace, 100);
+        let f = stream(
+            &SensorParams {
+                seed,
+                ..base.clone()
+            },
+            &trace,
+            100,
+        );
         let e = imu_errors(&f, &trace);
         for i in 0..3 {
             let mg = e.iter().map(|r| r[i]).sum::<f64>() / 100.0;
@@ -127,21 +188,38 @@ fn turn_on_bias_spread_matches_the_parameters() {
             k += 1.0;
         }
     }
-    within("gyro turn-on bias (rad/s)", (sg / k).sqrt(), base.gyro_bias_on, 0.10);
-    within("accel turn-on bias (m/s^2)", (sa / k).sqrt(), base.accel_bias_on, 0.10);
+    within(
+        "gyro turn-on bias (rad/s)",
+        (sg / k).sqrt(),
+        base.gyro_bias_on,
+        0.10,
+    );
+    within(
+        "accel turn-on bias (m/s^2)",
+        (sa / k).sqrt(),
+        base.accel_bias_on,
+        0.10,
+    );
 }
 
 /// Position fixes: rate, latency (arrival - measurement, and the step they arrive at), noise
 /// against the truth at the measurement time; GNSS velocity noise too.
 fn check_position(profile: Profile) {
     let trace = hover_truth();
-    let p = SensorParams { seed: 5, ..SensorParams::for_profile(profile) };
+    let p = SensorParams {
+        seed: 5,
+        ..SensorParams::for_profile(profile)
+    };
     let f = stream(&p, &trace, trace.len());
     let (mut sh, mut sv, mut svel, mut n) = (0.0, 0.0, 0.0, 0usize);
     for (k, fr) in f.iter().enumerate() {
         let Some(s) = fr.pos else { continue };
         let lat = trace[k].0.t - s.t_meas;
-        assert!((lat - p.pos_delay_s).abs() < 0.6 * DT, "latency {lat} vs {}", p.pos_delay_s);
+        assert!(
+            (lat - p.pos_delay_s).abs() < 0.6 * DT,
+            "latency {lat} vs {}",
+            p.pos_delay_s
+        );
         let km = ((s.t_meas / DT).round() as usize).checked_sub(1).unwrap();
         let x = &trace[km].0;
         assert!((x.t - s.t_meas).abs() < 1e-9);
@@ -154,12 +232,30 @@ fn check_position(profile: Profile) {
     }
     let name = profile.name();
     let expect = ((60.0 - p.pos_delay_s) * p.pos_rate_hz).floor() as usize;
-    println!("{name}: {n} fixes in 60 s (rate {} Hz, delay {} s)", p.pos_rate_hz, p.pos_delay_s);
+    println!(
+        "{name}: {n} fixes in 60 s (rate {} Hz, delay {} s)",
+        p.pos_rate_hz, p.pos_delay_s
+    );
     assert!(n.abs_diff(expect) <= 1, "{n} fixes, expected {expect}");
-    within(&format!("{name} horizontal position noise (m)"), (sh / (2 * n) as f64).sqrt(), p.pos_noise_h, 0.10);
-    within(&format!("{name} vertical position noise (m)"), (sv / n as f64).sqrt(), p.pos_noise_v, 0.10);
+    within(
+        &format!("{name} horizontal position noise (m)"),
+        (sh / (2 * n) as f64).sqrt(),
+        p.pos_noise_h,
+        0.10,
+    );
+    within(
+        &format!("{name} vertical position noise (m)"),
+        (sv / n as f64).sqrt(),
+        p.pos_noise_v,
+        0.10,
+    );
     if p.vel_noise > 0.0 {
-        within(&format!("{name} velocity noise (m/s)"), (svel / (3 * n) as f64).sqrt(), p.vel_noise, 0.10);
+        within(
+            &format!("{name} velocity noise (m/s)"),
+            (svel / (3 * n) as f64).sqrt(),
+            p.vel_noise,
+            0.10,
+        );
     }
 }
 
@@ -176,7 +272,10 @@ fn gnss_position_rate_latency_and_noise() {
 #[test]
 fn magnetometer_and_barometer_noise_and_drift() {
     let trace = hover_truth();
-    let p = SensorParams { seed: 9, ..SensorParams::for_profile(Profile::Vision) };
+    let p = SensorParams {
+        seed: 9,
+        ..SensorParams::for_profile(Profile::Vision)
+    };
     let f = stream(&p, &trace, trace.len());
     let (mut sm, mut nm) = (0.0, 0usize);
     for (fr, (_, eta)) in f.iter().zip(&trace) {
@@ -187,10 +286,18 @@ fn magnetometer_and_barometer_noise_and_drift() {
         }
     }
     assert!((nm / 3).abs_diff(6000) <= 1, "{} mag samples", nm / 3);
-    within("mag noise (gauss)", (sm / nm as f64).sqrt(), p.mag_noise, 0.10);
+    within(
+        "mag noise (gauss)",
+        (sm / nm as f64).sqrt(),
+        p.mag_noise,
+        0.10,
+    );
     // Baro: noise from first differences, drift from 5 s block means, 40 suites.
     let baro_err = |f: &[SensorFrame]| -> Vec<f64> {
-        f.iter().zip(&trace).filter_map(|(fr, (x, _))| fr.baro.map(|b| b.alt_m + x.p_n[2])).collect()
+        f.iter()
+            .zip(&trace)
+            .filter_map(|(fr, (x, _))| fr.baro.map(|b| b.alt_m + x.p_n[2]))
+            .collect()
     };
     let e = baro_err(&f);
     assert!(e.len().abs_diff(3000) <= 1, "{} baro samples", e.len());
@@ -217,11 +324,42 @@ fn same_seed_same_samples_and_bad_figures_are_refused() {
     let a = stream(&p, &trace, 5000);
     let b = stream(&p, &trace, 5000);
     assert_eq!(a, b);
-    assert_ne!(a, stream(&SensorParams { seed: 1, ..p.clone() }, &trace, 5000));
-    let e = Sensors::new(SensorParams { gyro_noise: f64::NAN, ..p.clone() }, 0.0).unwrap_err();
+    assert_ne!(
+        a,
+        stream(
+            &SensorParams {
+                seed: 1,
+                ..p.clone()
+            },
+            &trace,
+            5000
+        )
+    );
+    let e = Sensors::new(
+        SensorParams {
+            gyro_noise: f64::NAN,
+            ..p.clone()
+        },
+        0.0,
+    )
+    .unwrap_err();
     assert_eq!(e.field, "gyro_noise");
-    let e = Sensors::new(SensorParams { pos_rate_hz: 0.0, ..p.clone() }, 0.0).unwrap_err();
+    let e = Sensors::new(
+        SensorParams {
+            pos_rate_hz: 0.0,
+            ..p.clone()
+        },
+        0.0,
+    )
+    .unwrap_err();
     assert_eq!(e.field, "pos_rate_hz");
-    let e = Sensors::new(SensorParams { pos_delay_s: 2.0, ..p }, 0.0).unwrap_err();
+    let e = Sensors::new(
+        SensorParams {
+            pos_delay_s: 2.0,
+            ..p
+        },
+        0.0,
+    )
+    .unwrap_err();
     assert_eq!(e.field, "pos_delay_s");
 }

@@ -14,7 +14,13 @@ use sitl::core::turbulence::W20_MODERATE;
 use sitl::core::{Dryden, Setpoint, SmcGains, Turbulence, Wind};
 
 fn moderate(seed: u64) -> Turbulence {
-    Turbulence { w20: W20_MODERATE, altitude_m: 5.0, airspeed: 5.0, heading: 0.0, seed }
+    Turbulence {
+        w20: W20_MODERATE,
+        altitude_m: 5.0,
+        airspeed: 5.0,
+        heading: 0.0,
+        seed,
+    }
 }
 
 #[test]
@@ -23,7 +29,9 @@ fn dryden_intensities_and_time_constants() {
     let ([su, sw], [lu, lw]) = t.intensities();
     // MIL-F-8785C at h = 16.4 ft, W20 = 30 kt: sigma_w = 1.54 m/s, sigma_u = 3.0 m/s,
     // L_w = 5 m, L_u = 36.6 m (hand-computed from the formulas in the module doc).
-    println!("moderate at 5 m: sigma_u {su:.3} m/s, sigma_w {sw:.3} m/s, L_u {lu:.2} m, L_w {lw:.2} m");
+    println!(
+        "moderate at 5 m: sigma_u {su:.3} m/s, sigma_w {sw:.3} m/s, L_u {lu:.2} m, L_w {lw:.2} m"
+    );
     assert!((sw - 1.543).abs() < 0.01 && (su - 2.997).abs() < 0.02);
     assert!((lw - 5.0).abs() < 1e-9 && (lu - 36.6).abs() < 0.2);
     let mut d = Dryden::new(&t).unwrap();
@@ -46,12 +54,23 @@ fn dryden_intensities_and_time_constants() {
     }
     for i in 0..3 {
         let std = (s2[i] / n as f64).sqrt();
-        println!("component {i}: std {std:.3} m/s vs sigma {:.3} ({:+.1} %)", sigma[i], 100.0 * (std / sigma[i] - 1.0));
-        assert!((std / sigma[i] - 1.0).abs() < 0.10, "component {i}: {std} vs {}", sigma[i]);
+        println!(
+            "component {i}: std {std:.3} m/s vs sigma {:.3} ({:+.1} %)",
+            sigma[i],
+            100.0 * (std / sigma[i] - 1.0)
+        );
+        assert!(
+            (std / sigma[i] - 1.0).abs() < 0.10,
+            "component {i}: {std} vs {}",
+            sigma[i]
+        );
     }
     // First order: autocorrelation at lag tau is 1/e.
     let rho = lagged / (n - lag) as f64 / (s2[0] / n as f64);
-    println!("longitudinal autocorrelation at tau_u = {:.2} s: {rho:.3} (1/e = 0.368)", tau[0]);
+    println!(
+        "longitudinal autocorrelation at tau_u = {:.2} s: {rho:.3} (1/e = 0.368)",
+        tau[0]
+    );
     assert!((rho - (-1f64).exp()).abs() < 0.06, "{rho}");
 }
 
@@ -60,7 +79,10 @@ fn hover_under_moderate_turbulence_within_the_smc_bound() {
     let c = 0.5; // N per m/s of air speed: about 0.35 m^2 of frontal area at C_d ~1
     let t = moderate(17);
     let mut v = hovering(SmcGains::default());
-    v.set_wind(Wind { drag_coeff: c, ..Wind::default() });
+    v.set_wind(Wind {
+        drag_coeff: c,
+        ..Wind::default()
+    });
     v.set_turbulence(&t).unwrap();
     // The same filter, same seed, stepped alongside: the gust the vehicle meets.
     let mut twin = Dryden::new(&t).unwrap();
@@ -90,7 +112,10 @@ fn hover_under_moderate_turbulence_within_the_smc_bound() {
         let bound = rms_d / (g.lambda[i] * g.k[i] / g.phi[i]);
         println!("axis {i}: RMS error {rms_e:.4} m, gust acceleration RMS {rms_d:.3} m/s^2, bound {bound:.4} m");
         assert!(rms_e <= bound, "axis {i}: {rms_e} > {bound}");
-        assert!(rms_e > 0.05 * bound, "axis {i}: the turbulence did not reach the vehicle");
+        assert!(
+            rms_e > 0.05 * bound,
+            "axis {i}: the turbulence did not reach the vehicle"
+        );
     }
     println!("max |error| over 115 s: {worst:.4} m");
 }

@@ -46,7 +46,12 @@ fn params_body_over_generated_corpus() {
         }
     }
     // The unmutated defaults are accepted (so mutations start from a valid file).
-    assert!(sitl::runtime::cli::parse_params(&base, std::path::Path::new("d.toml"), Config::default()).is_ok());
+    assert!(sitl::runtime::cli::parse_params(
+        &base,
+        std::path::Path::new("d.toml"),
+        Config::default()
+    )
+    .is_ok());
     let mut r = gen::Rng::new(13);
     for i in 0..20_000 {
         let d = gen::mutate_text(&mut r, &base, true);

@@ -29,7 +29,11 @@ pub struct HamiltonianResult {
 }
 
 fn min_abs_sym_eig(m: &DMatrix<f64>) -> f64 {
-    SymmetricEigen::new((m + m.transpose()) * 0.5).eigenvalues.iter().map(|x| x.abs()).fold(f64::INFINITY, f64::min)
+    SymmetricEigen::new((m + m.transpose()) * 0.5)
+        .eigenvalues
+        .iter()
+        .map(|x| x.abs())
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// R = CB + BᵀCᵀ if it is nonsingular relative to ‖C‖‖B‖ (1e-8), else None. R > 0 is what
@@ -43,15 +47,26 @@ fn usable_r(b: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 }
 
 /// Imaginary-axis eigenvalue frequencies ω0 > 0 of the Hamiltonian of (A, B, C).
-fn hamiltonian_crossings(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, r: &DMatrix<f64>) -> Result<Vec<f64>, AnalysisError> {
+fn hamiltonian_crossings(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<Vec<f64>, AnalysisError> {
     let n = a.nrows();
-    let ri = r.clone().try_inverse().ok_or(AnalysisError::NotApplicable("R singular"))?;
+    let ri = r
+        .clone()
+        .try_inverse()
+        .ok_or(AnalysisError::NotApplicable("R singular"))?;
     let cf = c * a;
     let mut h = DMatrix::<f64>::zeros(2 * n, 2 * n);
     h.view_mut((0, 0), (n, n)).copy_from(&(a - b * &ri * &cf));
-    h.view_mut((0, n), (n, n)).copy_from(&(-(b * &ri * b.transpose())));
-    h.view_mut((n, 0), (n, n)).copy_from(&(cf.transpose() * &ri * &cf));
-    h.view_mut((n, n), (n, n)).copy_from(&(-a.transpose() + cf.transpose() * &ri * b.transpose()));
+    h.view_mut((0, n), (n, n))
+        .copy_from(&(-(b * &ri * b.transpose())));
+    h.view_mut((n, 0), (n, n))
+        .copy_from(&(cf.transpose() * &ri * &cf));
+    h.view_mut((n, n), (n, n))
+        .copy_from(&(-a.transpose() + cf.transpose() * &ri * b.transpose()));
     let ev = eigenvalues_real(&h)?;
     let hn = h.norm();
     let mut w: Vec<f64> = ev
@@ -69,8 +84,17 @@ fn ni_eig(sys: &StateSpace, w: f64) -> (f64, f64) {
     let g = sys.freq_response(w);
     let h = (&g - g.adjoint()) * Complex::new(0.0, 1.0);
     let h = (&h + h.adjoint()) * Complex::new(0.5, 0.0);
-    let l = SymmetricEigen::new(h).eigenvalues.iter().copied().fold(f64::INFINITY, f64::min);
-    let s = g.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt().max(1e-300);
+    let l = SymmetricEigen::new(h)
+        .eigenvalues
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let s = g
+        .iter()
+        .map(|z| z.norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-300);
     (l, l / s)
 }
 
@@ -89,10 +113,19 @@ pub fn hamiltonian_ni(sys: &StateSpace, rel_tol: f64) -> Result<HamiltonianResul
     let (crossings, reciprocal) = match usable_r(&sys.b, &sys.c) {
         Some(r) => (hamiltonian_crossings(&sys.a, &sys.b, &sys.c, &r)?, false),
         None => {
-            let ai = sys.a.clone().try_inverse().ok_or(AnalysisError::NotApplicable("A singular"))?;
+            let ai = sys
+                .a
+                .clone()
+                .try_inverse()
+                .ok_or(AnalysisError::NotApplicable("A singular"))?;
             let (ar, br, cr) = (ai.clone(), &ai * &sys.b, &sys.c * &ai);
-            let r = usable_r(&br, &cr).ok_or(AnalysisError::NotApplicable("CB + BᵀCᵀ singular for G and for −G(1/s)"))?;
-            let mut w: Vec<f64> = hamiltonian_crossings(&ar, &br, &cr, &r)?.into_iter().map(|v| 1.0 / v).collect();
+            let r = usable_r(&br, &cr).ok_or(AnalysisError::NotApplicable(
+                "CB + BᵀCᵀ singular for G and for −G(1/s)",
+            ))?;
+            let mut w: Vec<f64> = hamiltonian_crossings(&ar, &br, &cr, &r)?
+                .into_iter()
+                .map(|v| 1.0 / v)
+                .collect();
             w.sort_by(|x, y| x.total_cmp(y));
             (w, true)
         }
@@ -100,8 +133,17 @@ pub fn hamiltonian_ni(sys: &StateSpace, rel_tol: f64) -> Result<HamiltonianResul
     // One sign test per interval between crossings (and beyond the ends).
     let mut tests = Vec::new();
     if crossings.is_empty() {
-        let mags: Vec<f64> = sys.poles().iter().map(|p| p.norm()).filter(|&m| m > 0.0).collect();
-        let gm = if mags.is_empty() { 1.0 } else { (mags.iter().map(|m| m.ln()).sum::<f64>() / mags.len() as f64).exp() };
+        let mags: Vec<f64> = sys
+            .poles()
+            .iter()
+            .map(|p| p.norm())
+            .filter(|&m| m > 0.0)
+            .collect();
+        let gm = if mags.is_empty() {
+            1.0
+        } else {
+            (mags.iter().map(|m| m.ln()).sum::<f64>() / mags.len() as f64).exp()
+        };
         tests.push(gm);
     } else {
         tests.push(crossings[0] / 2.0);
@@ -110,11 +152,18 @@ pub fn hamiltonian_ni(sys: &StateSpace, rel_tol: f64) -> Result<HamiltonianResul
         }
         tests.push(crossings[crossings.len() - 1] * 2.0);
     }
-    let vals: Vec<(f64, f64, f64)> = tests.iter().map(|&w| {
-        let (l, r) = ni_eig(sys, w);
-        (w, l, r)
-    }).collect();
-    let worst = vals.iter().copied().min_by(|x, y| x.2.total_cmp(&y.2)).unwrap_or((0.0, 0.0, 0.0));
+    let vals: Vec<(f64, f64, f64)> = tests
+        .iter()
+        .map(|&w| {
+            let (l, r) = ni_eig(sys, w);
+            (w, l, r)
+        })
+        .collect();
+    let worst = vals
+        .iter()
+        .copied()
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+        .unwrap_or((0.0, 0.0, 0.0));
     let ni = vals.iter().all(|v| v.2 >= -rel_tol);
     let sni = ni && crossings.is_empty() && vals.iter().all(|v| v.2 > rel_tol);
     let detail = format!(

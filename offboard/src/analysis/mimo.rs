@@ -22,7 +22,12 @@ pub struct SweepOptions {
 
 impl Default for SweepOptions {
     fn default() -> Self {
-        SweepOptions { points_per_decade: 40, decades_below: 3.0, decades_above: 3.0, rel_tol: 1e-9 }
+        SweepOptions {
+            points_per_decade: 40,
+            decades_below: 3.0,
+            decades_above: 3.0,
+            rel_tol: 1e-9,
+        }
     }
 }
 
@@ -67,7 +72,9 @@ fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
     }
     let mut owner: Vec<Option<usize>> = vec![None; n];
     for k in 0..m {
-        let mut stack: Vec<usize> = (0..n).filter(|&s| sys.b[(s, k)] != 0.0 || sys.c[(k, s)] != 0.0).collect();
+        let mut stack: Vec<usize> = (0..n)
+            .filter(|&s| sys.b[(s, k)] != 0.0 || sys.c[(k, s)] != 0.0)
+            .collect();
         while let Some(s) = stack.pop() {
             match owner[s] {
                 Some(o) if o == k => continue,
@@ -119,7 +126,9 @@ fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
         x[i] = Complex::new(sys.b[(i, 0)], 0.0);
     }
     for col in 0..n {
-        let p = (col..n).max_by(|&r, &q| m[r][col].norm_sqr().total_cmp(&m[q][col].norm_sqr())).unwrap_or(col);
+        let p = (col..n)
+            .max_by(|&r, &q| m[r][col].norm_sqr().total_cmp(&m[q][col].norm_sqr()))
+            .unwrap_or(col);
         if m[p][col] == zero {
             // jω is an eigenvalue of a: the same NaN the full evaluation returns.
             return Complex::new(f64::NAN, f64::NAN);
@@ -176,17 +185,34 @@ fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
     let h = (&h + h.adjoint()) * Complex::new(0.5, 0.0);
     let ev = SymmetricEigen::new(h).eigenvalues;
     let lmin = ev.iter().copied().fold(f64::INFINITY, f64::min);
-    let scale = g.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt().max(1e-300);
+    let scale = g
+        .iter()
+        .map(|z| z.norm_sqr())
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-300);
     (lmin, lmin / scale)
 }
 
 /// Frequency band from the poles of A.
 pub fn pole_band(sys: &StateSpace, opts: &SweepOptions) -> (f64, f64) {
-    let mags: Vec<f64> = sys.poles().iter().map(|p| p.norm()).filter(|&m| m > 0.0).collect();
+    let mags: Vec<f64> = sys
+        .poles()
+        .iter()
+        .map(|p| p.norm())
+        .filter(|&m| m > 0.0)
+        .collect();
     let lo = mags.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = mags.iter().copied().fold(0.0, f64::max);
-    let (lo, hi) = if lo.is_finite() && hi > 0.0 { (lo, hi) } else { (1.0, 1.0) };
-    (lo * 10f64.powf(-opts.decades_below), hi * 10f64.powf(opts.decades_above))
+    let (lo, hi) = if lo.is_finite() && hi > 0.0 {
+        (lo, hi)
+    } else {
+        (1.0, 1.0)
+    };
+    (
+        lo * 10f64.powf(-opts.decades_below),
+        hi * 10f64.powf(opts.decades_above),
+    )
 }
 
 struct SweepMin {
@@ -202,13 +228,25 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
     let decades = (hi / lo).log10().max(1.0);
     let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(16);
     let (l0, l1) = (lo.ln(), hi.ln());
-    let ws: Vec<f64> = (0..n).map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp()).collect();
+    let ws: Vec<f64> = (0..n)
+        .map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp())
+        .collect();
     let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(&ev, w, which)).collect();
     let mut evaluations = n;
-    let mut best = SweepMin { w: ws[0], raw: vals[0].0, rel: vals[0].1, evaluations: 0 };
+    let mut best = SweepMin {
+        w: ws[0],
+        raw: vals[0].0,
+        rel: vals[0].1,
+        evaluations: 0,
+    };
     for (k, (&w, &(raw, rel))) in ws.iter().zip(vals.iter()).enumerate() {
         if rel < best.rel {
-            best = SweepMin { w, raw, rel, evaluations: 0 };
+            best = SweepMin {
+                w,
+                raw,
+                rel,
+                evaluations: 0,
+            };
         }
         // Refine every interior local minimum of the relative measure.
         let interior = k > 0 && k + 1 < n;
@@ -240,7 +278,12 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
             let (raw_m, rel_m) = lambda_min(&ev, wm, which);
             evaluations += 1;
             if rel_m < best.rel {
-                best = SweepMin { w: wm, raw: raw_m, rel: rel_m, evaluations: 0 };
+                best = SweepMin {
+                    w: wm,
+                    raw: raw_m,
+                    rel: rel_m,
+                    evaluations: 0,
+                };
             }
         }
     }
@@ -269,7 +312,11 @@ pub fn sweep_ni(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
     }
     let detail = format!(
         "{}min λ(j(G−G*))/‖G‖ = {:.3e} at ω = {:.4e} ({} evaluations, rel tol {:.0e})",
-        if why.is_empty() { String::new() } else { why.join("; ") + "; " },
+        if why.is_empty() {
+            String::new()
+        } else {
+            why.join("; ") + "; "
+        },
         m.rel,
         m.w,
         m.evaluations,
@@ -285,7 +332,10 @@ pub fn sweep_ni(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
         closed_form: None,
         detail: detail.clone(),
     };
-    (mk(Property::NegativeImaginary, ni), mk(Property::StrictlyNegativeImaginary, sni))
+    (
+        mk(Property::NegativeImaginary, ni),
+        mk(Property::StrictlyNegativeImaginary, sni),
+    )
 }
 
 /// Passive (G + G* ≥ 0) and strictly passive (> 0 on the band) by the sweep.
@@ -295,7 +345,11 @@ pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiRepo
     let m = sweep_min(sys, Which::Pr, opts);
     // λ_min(G(0) + G(0)*) as well: the paper's strict passivity includes ω = 0.
     let (raw0, rel0) = lambda_min(&Evaluator::new(sys), 0.0, Which::Pr);
-    let (w, raw, rel) = if rel0 < m.rel { (0.0, raw0, rel0) } else { (m.w, m.raw, m.rel) };
+    let (w, raw, rel) = if rel0 < m.rel {
+        (0.0, raw0, rel0)
+    } else {
+        (m.w, m.raw, m.rel)
+    };
     let pr = square && stable && rel >= -opts.rel_tol;
     let sp = pr && rel > opts.rel_tol;
     let detail = format!(
@@ -328,14 +382,19 @@ mod tests {
     }
 
     fn log_grid() -> Vec<f64> {
-        (0..121).map(|k| 10f64.powf(-6.0 + 0.1 * k as f64)).collect()
+        (0..121)
+            .map(|k| 10f64.powf(-6.0 + 0.1 * k as f64))
+            .collect()
     }
 
     /// The per-channel evaluator gives the full evaluator's λ_min (a 6×6 Hermitian EVD of the
     /// 12- or 9-state response) to rounding, for Σ and Σc, NI and PR, over 12 decades.
     #[test]
     fn diagonal_evaluator_matches_the_full_evd() {
-        for sys in [block_diag(&paper::plant()), block_diag(&paper::controller())] {
+        for sys in [
+            block_diag(&paper::plant()),
+            block_diag(&paper::controller()),
+        ] {
             let blocks = diagonal_blocks(&sys).expect("block diagonal");
             assert_eq!(blocks.len(), 6);
             let (full, diag) = (Evaluator::Full(&sys), Evaluator::Diagonal(blocks));
@@ -344,8 +403,14 @@ mod tests {
                     let (a, ar) = lambda_min(&full, w, which);
                     let (b, br) = lambda_min(&diag, w, which);
                     let scale = a.abs().max(1e-300);
-                    assert!((a - b).abs() <= 1e-9 * scale, "w = {w}: full {a:e}, diagonal {b:e}");
-                    assert!((ar - br).abs() <= 1e-9 * ar.abs().max(1e-300), "w = {w}: rel {ar:e} vs {br:e}");
+                    assert!(
+                        (a - b).abs() <= 1e-9 * scale,
+                        "w = {w}: full {a:e}, diagonal {b:e}"
+                    );
+                    assert!(
+                        (ar - br).abs() <= 1e-9 * ar.abs().max(1e-300),
+                        "w = {w}: rel {ar:e} vs {br:e}"
+                    );
                 }
             }
         }
@@ -358,17 +423,23 @@ mod tests {
         let tfs = [
             crate::lti::TransferFunction::new(vec![2.0], vec![1.0, 3.0]).unwrap(),
             crate::lti::TransferFunction::new(vec![1.0, 0.5, 2.0], vec![1.0, 0.01, 4.0]).unwrap(),
-            crate::lti::TransferFunction::new(vec![3.0, 1.0], vec![1.0, 0.2, 1.0, 0.05, 0.3]).unwrap(),
+            crate::lti::TransferFunction::new(vec![3.0, 1.0], vec![1.0, 0.2, 1.0, 0.05, 0.3])
+                .unwrap(),
         ];
         for g in &tfs {
             let ss = g.to_state_space();
             for w in log_grid() {
                 let a = ss.freq_response(w)[(0, 0)];
                 let b = siso_block_response(&ss, w);
-                assert!((a - b).norm() <= 1e-12 * a.norm().max(1e-300), "{g}: w = {w}: {a} vs {b}");
+                assert!(
+                    (a - b).norm() <= 1e-12 * a.norm().max(1e-300),
+                    "{g}: w = {w}: {a} vs {b}"
+                );
             }
         }
-        let osc = crate::lti::TransferFunction::new(vec![1.0], vec![1.0, 0.0, 4.0]).unwrap().to_state_space();
+        let osc = crate::lti::TransferFunction::new(vec![1.0], vec![1.0, 0.0, 4.0])
+            .unwrap()
+            .to_state_space();
         assert!(siso_block_response(&osc, 2.0).re.is_nan());
     }
 

@@ -33,7 +33,11 @@ pub const CHANNEL_NAMES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
 #[derive(Debug, Clone, PartialEq)]
 pub enum AnalysisError {
     /// Plant and controller channel counts differ, or no channels.
-    ChannelCount { plant: usize, controller: usize, names: usize },
+    ChannelCount {
+        plant: usize,
+        controller: usize,
+        names: usize,
+    },
     /// K = L + P_G is not a usable matrix.
     KMatrix(String),
     /// β not finite and > 0.
@@ -136,7 +140,13 @@ pub struct PropertySet {
 pub fn properties(g: &TransferFunction) -> PropertySet {
     let (ni, sni) = check_ni(g);
     let (passive, strictly_passive) = check_passive(g);
-    PropertySet { stable: check_stable(g), ni, sni, passive, strictly_passive }
+    PropertySet {
+        stable: check_stable(g),
+        ni,
+        sni,
+        passive,
+        strictly_passive,
+    }
 }
 
 /// NI (Def. 3) of a SISO channel by the exact polynomial test (python-control style name).
@@ -160,12 +170,22 @@ pub fn is_strictly_passive(g: &TransferFunction) -> NiReport {
 }
 
 /// Characteristic loci of β K ⊗ diag(L_k) (alias of [`loci_diagonal`]).
-pub fn characteristic_loci(names: &[String], loops: &[TransferFunction], k_eigs: &[f64], omega: &[f64]) -> Loci {
+pub fn characteristic_loci(
+    names: &[String],
+    loops: &[TransferFunction],
+    k_eigs: &[f64],
+    omega: &[f64],
+) -> Loci {
     loci_diagonal(names, loops, k_eigs, omega)
 }
 
 /// Encirclement count of det(I + β K ⊗ diag(L_k)) (alias of [`winding_diagonal`]).
-pub fn encirclements(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+pub fn encirclements(
+    loops: &[TransferFunction],
+    k_eigs: &[f64],
+    beta: f64,
+    opts: &WindingOptions,
+) -> WindingReport {
     winding_diagonal(loops, k_eigs, beta, opts)
 }
 
@@ -180,7 +200,11 @@ pub struct OmegaOptions {
 
 impl Default for OmegaOptions {
     fn default() -> Self {
-        OmegaOptions { loci_points: 2000, sweep: SweepOptions::default(), winding: WindingOptions::default() }
+        OmegaOptions {
+            loci_points: 2000,
+            sweep: SweepOptions::default(),
+            winding: WindingOptions::default(),
+        }
     }
 }
 
@@ -199,11 +223,29 @@ pub struct AnalysisInput {
 impl AnalysisInput {
     /// Input with the paper's channel names (x, y, z, roll, pitch, yaw for six channels;
     /// ch1.. otherwise) and default grids.
-    pub fn new(plant: Vec<TransferFunction>, controller: Vec<TransferFunction>, k_matrix: DMatrix<f64>, beta: f64) -> Self {
+    pub fn new(
+        plant: Vec<TransferFunction>,
+        controller: Vec<TransferFunction>,
+        k_matrix: DMatrix<f64>,
+        beta: f64,
+    ) -> Self {
         let names = (0..plant.len())
-            .map(|i| if plant.len() == 6 { CHANNEL_NAMES[i].to_string() } else { format!("ch{}", i + 1) })
+            .map(|i| {
+                if plant.len() == 6 {
+                    CHANNEL_NAMES[i].to_string()
+                } else {
+                    format!("ch{}", i + 1)
+                }
+            })
             .collect();
-        AnalysisInput { names, plant, controller, k_matrix, beta, omega: OmegaOptions::default() }
+        AnalysisInput {
+            names,
+            plant,
+            controller,
+            k_matrix,
+            beta,
+            omega: OmegaOptions::default(),
+        }
     }
 }
 
@@ -266,18 +308,29 @@ pub struct AnalysisReport {
 pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
     let nch = input.plant.len();
     if nch == 0 || input.controller.len() != nch || input.names.len() != nch {
-        return Err(AnalysisError::ChannelCount { plant: nch, controller: input.controller.len(), names: input.names.len() });
+        return Err(AnalysisError::ChannelCount {
+            plant: nch,
+            controller: input.controller.len(),
+            names: input.names.len(),
+        });
     }
     if !(input.beta.is_finite() && input.beta > 0.0) {
         return Err(AnalysisError::BadBeta(input.beta));
     }
     let ks = k_spectrum(&input.k_matrix)?;
     let lambda_max = *ks.eigenvalues.last().unwrap_or(&0.0);
-    let loops: Vec<TransferFunction> = input.plant.iter().zip(&input.controller).map(|(g, n)| n.series(g)).collect();
+    let loops: Vec<TransferFunction> = input
+        .plant
+        .iter()
+        .zip(&input.controller)
+        .map(|(g, n)| n.series(g))
+        .collect();
 
     for (name, l) in input.names.iter().zip(&loops) {
         if !siso::classify_poles(l).axis.is_empty() {
-            return Err(AnalysisError::ImaginaryAxisPole { channel: name.clone() });
+            return Err(AnalysisError::ImaginaryAxisPole {
+                channel: name.clone(),
+            });
         }
     }
 
@@ -296,8 +349,20 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         });
     }
 
-    let plant_ss = StateSpace::block_diag(&input.plant.iter().map(|g| g.to_state_space()).collect::<Vec<_>>())?;
-    let ctrl_ss = StateSpace::block_diag(&input.controller.iter().map(|g| g.to_state_space()).collect::<Vec<_>>())?;
+    let plant_ss = StateSpace::block_diag(
+        &input
+            .plant
+            .iter()
+            .map(|g| g.to_state_space())
+            .collect::<Vec<_>>(),
+    )?;
+    let ctrl_ss = StateSpace::block_diag(
+        &input
+            .controller
+            .iter()
+            .map(|g| g.to_state_space())
+            .collect::<Vec<_>>(),
+    )?;
     let (pm_ni, pm_sni) = sweep_ni(&plant_ss, &input.omega.sweep);
     let (cm_pr, _) = sweep_passive(&ctrl_ss, &input.omega.sweep);
     let plant_ni = channels.iter().all(|c| c.plant.ni.verdict);
@@ -312,13 +377,23 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         plant_mimo_ni: pm_ni,
         plant_mimo_sni: pm_sni,
         controller_mimo_passive: cm_pr,
-        plant_hamiltonian_sni: hamiltonian::hamiltonian_ni(&plant_ss, input.omega.sweep.rel_tol).ok().map(|h| h.sni),
+        plant_hamiltonian_sni: hamiltonian::hamiltonian_ni(&plant_ss, input.omega.sweep.rel_tol)
+            .ok()
+            .map(|h| h.sni),
     };
 
     let margins: Vec<ChannelMargin> = channels.iter().map(|c| c.margin.clone()).collect();
-    let bs = if ks.property1 { beta_star_diagonal(&margins, lambda_max) } else { None };
+    let bs = if ks.property1 {
+        beta_star_diagonal(&margins, lambda_max)
+    } else {
+        None
+    };
     let (beta_star, critical_channel, critical_omega) = match bs {
-        Some((b, i)) => (Some(b), Some(input.names[i].clone()), margins[i].critical.map(|c| c.omega)),
+        Some((b, i)) => (
+            Some(b),
+            Some(input.names[i].clone()),
+            margins[i].critical.map(|c| c.omega),
+        ),
         None => (None, None, None),
     };
     let wopt = &input.omega.winding;
@@ -374,17 +449,37 @@ pub fn render_table(r: &AnalysisReport) -> String {
         s.push_str(&t);
         s.push('\n');
     };
-    line(&mut s, "Channel properties (exact polynomial test). Evidence for NI: ω where -sin(arg G) is".into());
-    line(&mut s, "smallest (or, if NI fails, where j(G-G*) is most negative) and λ_min/|G| there.".into());
+    line(
+        &mut s,
+        "Channel properties (exact polynomial test). Evidence for NI: ω where -sin(arg G) is"
+            .into(),
+    );
+    line(
+        &mut s,
+        "smallest (or, if NI fails, where j(G-G*) is most negative) and λ_min/|G| there.".into(),
+    );
     line(
         &mut s,
         format!(
             "{:<6} {:<10} {:>6} {:>4} {:>4} {:>4} {:>4}  {:>11} {:>11} {:>10}  {}",
-            "chan", "part", "stable", "NI", "SNI", "PR", "SP", "DC gain", "NI worst ω", "λ_min/|G|", "2nd-order form (NI,SNI)"
+            "chan",
+            "part",
+            "stable",
+            "NI",
+            "SNI",
+            "PR",
+            "SP",
+            "DC gain",
+            "NI worst ω",
+            "λ_min/|G|",
+            "2nd-order form (NI,SNI)"
         ),
     );
     for c in &r.channels {
-        for (part, p, dc) in [("plant", &c.plant, c.plant_dc), ("controller", &c.controller, c.controller_dc)] {
+        for (part, p, dc) in [
+            ("plant", &c.plant, c.plant_dc),
+            ("controller", &c.controller, c.controller_dc),
+        ] {
             line(
                 &mut s,
                 format!(
@@ -408,8 +503,17 @@ pub fn render_table(r: &AnalysisReport) -> String {
         }
     }
     line(&mut s, String::new());
-    line(&mut s, "Loops L_k = Σc_k Σ_k: negative-real-axis crossings (exact)".into());
-    line(&mut s, format!("{:<6} {:>12} {:>16} {:>14} {:>12} {:>22}", "chan", "L(0)", "phase [deg]", "ω_cross", "Re L", "gain margin"));
+    line(
+        &mut s,
+        "Loops L_k = Σc_k Σ_k: negative-real-axis crossings (exact)".into(),
+    );
+    line(
+        &mut s,
+        format!(
+            "{:<6} {:>12} {:>16} {:>14} {:>12} {:>22}",
+            "chan", "L(0)", "phase [deg]", "ω_cross", "Re L", "gain margin"
+        ),
+    );
     for c in &r.channels {
         let m = &c.margin;
         line(
@@ -420,7 +524,8 @@ pub fn render_table(r: &AnalysisReport) -> String {
                 m.loop_dc,
                 m.phase_min_deg,
                 m.phase_max_deg,
-                m.critical.map_or("none".into(), |c| format!("{:.4}", c.omega)),
+                m.critical
+                    .map_or("none".into(), |c| format!("{:.4}", c.omega)),
                 m.critical.map_or("-".into(), |c| format!("{:.4e}", c.re)),
                 fmt_opt(m.gain_margin, 2)
             ),
@@ -428,10 +533,34 @@ pub fn render_table(r: &AnalysisReport) -> String {
     }
     line(&mut s, String::new());
     let n = &r.network;
-    line(&mut s, format!("eig(L + P_G):      {}", n.k_eigenvalues.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(", ")));
+    line(
+        &mut s,
+        format!(
+            "eig(L + P_G):      {}",
+            n.k_eigenvalues
+                .iter()
+                .map(|x| format!("{x:.4}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    );
     line(&mut s, format!("Property 1 (L+P>0): {}", yn(n.property1)));
-    line(&mut s, format!("Σ(0) > 0: {}   Σc(0) > 0: {}", yn(n.plant_dc_positive), yn(n.controller_dc_positive)));
-    line(&mut s, format!("K ⊗ Σ NI: {}   SNI: {}   (inherited, NI_THEORY §1.3.5)", yn(n.k_kron_plant_ni), yn(n.k_kron_plant_sni)));
+    line(
+        &mut s,
+        format!(
+            "Σ(0) > 0: {}   Σc(0) > 0: {}",
+            yn(n.plant_dc_positive),
+            yn(n.controller_dc_positive)
+        ),
+    );
+    line(
+        &mut s,
+        format!(
+            "K ⊗ Σ NI: {}   SNI: {}   (inherited, NI_THEORY §1.3.5)",
+            yn(n.k_kron_plant_ni),
+            yn(n.k_kron_plant_sni)
+        ),
+    );
     line(
         &mut s,
         format!(
@@ -444,7 +573,10 @@ pub fn render_table(r: &AnalysisReport) -> String {
         ),
     );
     if let Some(h) = &n.plant_hamiltonian_sni {
-        line(&mut s, format!("Hamiltonian test Σ: SNI {}  ({})", yn(h.verdict), h.detail));
+        line(
+            &mut s,
+            format!("Hamiltonian test Σ: SNI {}  ({})", yn(h.verdict), h.detail),
+        );
     }
     line(&mut s, String::new());
     line(
@@ -465,12 +597,22 @@ pub fn render_table(r: &AnalysisReport) -> String {
             w.n_ccw,
             w.p_open,
             w.z_closed,
-            if r.stable_at_beta { "STABLE" } else { "UNSTABLE" },
+            if r.stable_at_beta {
+                "STABLE"
+            } else {
+                "UNSTABLE"
+            },
             w.evaluations
         ),
     );
     if let (Some(b), Some(a)) = (&r.winding_below_beta_star, &r.winding_above_beta_star) {
-        line(&mut s, format!("check: Z(0.99 beta*) = {}, Z(1.01 beta*) = {}", b.z_closed, a.z_closed));
+        line(
+            &mut s,
+            format!(
+                "check: Z(0.99 beta*) = {}, Z(1.01 beta*) = {}",
+                b.z_closed, a.z_closed
+            ),
+        );
     }
     s
 }

@@ -22,20 +22,33 @@ pub struct KSpectrum {
 /// eig(K) of a symmetric K (checked: ‖K − Kᵀ‖ ≤ 1e-12‖K‖).
 pub fn k_spectrum(k: &DMatrix<f64>) -> Result<KSpectrum, AnalysisError> {
     if k.nrows() != k.ncols() || k.nrows() == 0 {
-        return Err(AnalysisError::KMatrix(format!("K is {}x{}, must be square and non-empty", k.nrows(), k.ncols())));
+        return Err(AnalysisError::KMatrix(format!(
+            "K is {}x{}, must be square and non-empty",
+            k.nrows(),
+            k.ncols()
+        )));
     }
     if !k.iter().all(|x| x.is_finite()) {
         return Err(AnalysisError::KMatrix("K has a non-finite entry".into()));
     }
     let asym = (k - k.transpose()).abs().max();
     if asym > 1e-12 * k.abs().max().max(1.0) {
-        return Err(AnalysisError::KMatrix(format!("K is not symmetric (max |K - Kᵀ| = {asym:.3e})")));
+        return Err(AnalysisError::KMatrix(format!(
+            "K is not symmetric (max |K - Kᵀ| = {asym:.3e})"
+        )));
     }
-    let mut ev: Vec<f64> = SymmetricEigen::new(k.clone()).eigenvalues.iter().copied().collect();
+    let mut ev: Vec<f64> = SymmetricEigen::new(k.clone())
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
     ev.sort_by(|a, b| a.total_cmp(b));
     let scale = ev.iter().map(|x| x.abs()).fold(0.0, f64::max);
     let property1 = ev[0] > 1e-12 * scale;
-    Ok(KSpectrum { eigenvalues: ev, property1 })
+    Ok(KSpectrum {
+        eigenvalues: ev,
+        property1,
+    })
 }
 
 /// L(jω) for finite ω, the feedthrough for ω = ∞.
@@ -69,7 +82,10 @@ pub fn real_axis_crossings(l: &TransferFunction) -> Vec<Crossing> {
         .into_iter()
         .map(|x| {
             let w = x.sqrt();
-            Crossing { omega: w, re: l.freq_response(w).re }
+            Crossing {
+                omega: w,
+                re: l.freq_response(w).re,
+            }
         })
         .collect();
     out.sort_by(|a, b| a.omega.total_cmp(&b.omega));
@@ -95,7 +111,10 @@ pub struct ChannelMargin {
 
 /// Gain margin of one loop from its exact crossings.
 pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
-    let neg: Vec<Crossing> = real_axis_crossings(l).into_iter().filter(|c| c.re < 0.0).collect();
+    let neg: Vec<Crossing> = real_axis_crossings(l)
+        .into_iter()
+        .filter(|c| c.re < 0.0)
+        .collect();
     let critical = neg.iter().copied().min_by(|a, b| a.re.total_cmp(&b.re));
     let (pmin, pmax) = phase_range(l);
     ChannelMargin {
@@ -123,7 +142,13 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
     const STRIDE: usize = 16;
     let (lo, hi) = super::siso::evidence_band(l);
     let (lo, hi) = (lo * 0.1, hi * 10.0);
-    let w_at = |k: usize| if k == 0 { lo } else { lo * (hi / lo).powf(k as f64 / (N - 1) as f64) };
+    let w_at = |k: usize| {
+        if k == 0 {
+            lo
+        } else {
+            lo * (hi / lo).powf(k as f64 / (N - 1) as f64)
+        }
+    };
     let arg_at = |k: usize| l.freq_response(w_at(k)).arg();
     let wrap_pi = |mut d: f64| {
         while d > std::f64::consts::PI {
@@ -146,7 +171,10 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
         }
     };
     let first = arg_at(0);
-    let coarse_idx: Vec<usize> = (0..N).step_by(STRIDE).chain(((N - 1) % STRIDE != 0).then_some(N - 1)).collect();
+    let coarse_idx: Vec<usize> = (0..N)
+        .step_by(STRIDE)
+        .chain(((N - 1) % STRIDE != 0).then_some(N - 1))
+        .collect();
     let mut principal = Vec::with_capacity(coarse_idx.len());
     let mut unwrapped = Vec::with_capacity(coarse_idx.len());
     principal.push(first);
@@ -175,8 +203,16 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
             refine[i] = true;
         }
     };
-    let jmin = unwrapped.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
-    let jmax = unwrapped.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |x| x.0);
+    let jmin = unwrapped
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |x| x.0);
+    let jmax = unwrapped
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |x| x.0);
     mark(jmin.min(nint - 1), &mut refine);
     mark(jmax.min(nint - 1), &mut refine);
     for z in l.poles().into_iter().chain(l.zeros()) {
@@ -191,7 +227,14 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
     }
     for j in 0..nint {
         if refine[j] {
-            fine(coarse_idx[j], coarse_idx[j + 1], principal[j], unwrapped[j], &mut mn, &mut mx);
+            fine(
+                coarse_idx[j],
+                coarse_idx[j + 1],
+                principal[j],
+                unwrapped[j],
+                &mut mn,
+                &mut mx,
+            );
         }
     }
     (mn.to_degrees(), mx.to_degrees())
@@ -233,13 +276,28 @@ impl Loci {
 /// Log-spaced frequencies.
 pub fn logspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
-    (0..n).map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64)).collect()
+    (0..n)
+        .map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64))
+        .collect()
 }
 
 /// Loci of diagonal loops L_k = n_k g_k: μ_k(jω) = L_k(jω) (no eigen-solver needed).
-pub fn loci_diagonal(names: &[String], loops: &[TransferFunction], k_eigs: &[f64], omega: &[f64]) -> Loci {
-    let mu = loops.iter().map(|l| omega.iter().map(|&w| l.freq_response(w)).collect()).collect();
-    Loci { omega: omega.to_vec(), k_eigenvalues: k_eigs.to_vec(), names: names.to_vec(), mu }
+pub fn loci_diagonal(
+    names: &[String],
+    loops: &[TransferFunction],
+    k_eigs: &[f64],
+    omega: &[f64],
+) -> Loci {
+    let mu = loops
+        .iter()
+        .map(|l| omega.iter().map(|&w| l.freq_response(w)).collect())
+        .collect();
+    Loci {
+        omega: omega.to_vec(),
+        k_eigenvalues: k_eigs.to_vec(),
+        names: names.to_vec(),
+        mu,
+    }
 }
 
 /// Loci of a full square loop M(jω) (StateSpace): m×m eigenvalues per frequency, tracked by
@@ -282,7 +340,11 @@ pub fn loci_matrix(m: &StateSpace, k_eigs: &[f64], omega: &[f64]) -> Result<Loci
 }
 
 /// Kronecker eigenvalues of β K ⊗ M for a given M: {β λ_i μ_j} (λ_i from one symmetric EVD).
-pub fn kron_eigenvalues(k_eigs: &[f64], m: &DMatrix<Complex<f64>>, beta: f64) -> Result<Vec<Complex<f64>>, AnalysisError> {
+pub fn kron_eigenvalues(
+    k_eigs: &[f64],
+    m: &DMatrix<Complex<f64>>,
+    beta: f64,
+) -> Result<Vec<Complex<f64>>, AnalysisError> {
     let mu = if is_diagonal(m) {
         (0..m.nrows()).map(|i| m[(i, i)]).collect()
     } else {
@@ -302,7 +364,11 @@ fn is_diagonal(m: &DMatrix<Complex<f64>>) -> bool {
 }
 
 /// Brute force: eigenvalues of the full (Nm)×(Nm) complex matrix β K ⊗ M.
-pub fn brute_force_eigenvalues(k: &DMatrix<f64>, m: &DMatrix<Complex<f64>>, beta: f64) -> Result<Vec<Complex<f64>>, AnalysisError> {
+pub fn brute_force_eigenvalues(
+    k: &DMatrix<f64>,
+    m: &DMatrix<Complex<f64>>,
+    beta: f64,
+) -> Result<Vec<Complex<f64>>, AnalysisError> {
     let kc = k.map(|x| Complex::new(beta * x, 0.0));
     eigenvalues_complex(&kc.kronecker(m)).map_err(AnalysisError::Lti)
 }
@@ -408,10 +474,13 @@ pub fn winding_phase(
     // limit test needs no atan2 (|arg z| ≤ θ ⇔ Re z > 0 and |Im z| ≤ tan θ · Re z) and up to
     // `chunk` increments (chunk · θ < π) sum to the principal argument of the product of their
     // ratios: one atan2 per chunk instead of one per factor.
-    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2).then(|| {
-        let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize).saturating_sub(1).clamp(1, 15);
-        (opts.max_phase_step.tan(), chunk)
-    });
+    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2)
+        .then(|| {
+            let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize)
+                .saturating_sub(1)
+                .clamp(1, 15);
+            (opts.max_phase_step.tan(), chunk)
+        });
     let first = factors(grid[0]);
     evals += 1;
     track(&first, &mut min_abs);
@@ -481,7 +550,15 @@ pub fn winding_phase(
         }
         ia = ib;
     }
-    (total, evals, if min_abs.0.is_finite() { min_abs.1.norm() } else { f64::INFINITY })
+    (
+        total,
+        evals,
+        if min_abs.0.is_finite() {
+            min_abs.1.norm()
+        } else {
+            f64::INFINITY
+        },
+    )
 }
 
 /// Whether |arg z| exceeds θ (given tan θ, 0 < θ < π/2) without atan2; None within 1e-12
@@ -538,7 +615,10 @@ fn chunked_arg_sum(ratios: &[Complex<f64>], chunk: usize) -> f64 {
 
 /// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.
 pub fn winding_grid(loops: &[TransferFunction], opts: &WindingOptions) -> Vec<f64> {
-    let mags = loops.iter().flat_map(|l| l.poles().into_iter().chain(l.zeros())).map(|z| z.norm());
+    let mags = loops
+        .iter()
+        .flat_map(|l| l.poles().into_iter().chain(l.zeros()))
+        .map(|z| z.norm());
     grid_over_band(mags, opts)
 }
 
@@ -584,9 +664,18 @@ fn finish(beta: f64, delta_half: f64, p_open: usize, evals: usize, min_abs: f64)
 
 /// Count the RHP poles of the network loop with diagonal channels L_k = n_k g_k:
 /// det(I + β K ⊗ diag L) = Π_i Π_k (1 + β λ_i L_k(jω)).
-pub fn winding_diagonal(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+pub fn winding_diagonal(
+    loops: &[TransferFunction],
+    k_eigs: &[f64],
+    beta: f64,
+    opts: &WindingOptions,
+) -> WindingReport {
     let grid = winding_grid(loops, opts);
-    let p_open: usize = k_eigs.len() * loops.iter().map(|l| l.poles().iter().filter(|p| p.re > 0.0).count()).sum::<usize>();
+    let p_open: usize = k_eigs.len()
+        * loops
+            .iter()
+            .map(|l| l.poles().iter().filter(|p| p.re > 0.0).count())
+            .sum::<usize>();
     let mut f = |w: f64| {
         let lk: Vec<Complex<f64>> = loops.iter().map(|l| tf_at(l, w)).collect();
         let mut v = Vec::with_capacity(lk.len() * k_eigs.len());
@@ -602,13 +691,22 @@ pub fn winding_diagonal(loops: &[TransferFunction], k_eigs: &[f64], beta: f64, o
 }
 
 /// The same count for a full square loop M(jω) (StateSpace): factors det(I + β λ_i M(jω)).
-pub fn winding_matrix(m: &StateSpace, k_eigs: &[f64], beta: f64, opts: &WindingOptions) -> WindingReport {
+pub fn winding_matrix(
+    m: &StateSpace,
+    k_eigs: &[f64],
+    beta: f64,
+    opts: &WindingOptions,
+) -> WindingReport {
     let poles = m.poles();
     let p_open = k_eigs.len() * poles.iter().filter(|p| p.re > 0.0).count();
     let grid = grid_over_band(poles.iter().map(|p| p.norm()), opts);
     let p = m.n_outputs();
     let mut f = |w: f64| {
-        let mw = if w.is_infinite() { m.d.map(|x| Complex::new(x, 0.0)) } else { m.freq_response(w) };
+        let mw = if w.is_infinite() {
+            m.d.map(|x| Complex::new(x, 0.0))
+        } else {
+            m.freq_response(w)
+        };
         k_eigs
             .iter()
             .map(|&lam| {
@@ -632,7 +730,10 @@ pub fn winding_matrix(m: &StateSpace, k_eigs: &[f64], beta: f64, opts: &WindingO
 /// eigenvalue of κ M(jω) equals −1, i.e. 1/max|x| over negative-real-axis eigenvalue crossings
 /// x. Crossings are located as sign changes of Im μ_j along tracked loci and refined by
 /// bisection on ω. Returns (κ*, ω at the crossing) or None if no eigenvalue crosses.
-pub fn multivariable_gain_margin(m: &StateSpace, omega: &[f64]) -> Result<Option<(f64, f64)>, AnalysisError> {
+pub fn multivariable_gain_margin(
+    m: &StateSpace,
+    omega: &[f64],
+) -> Result<Option<(f64, f64)>, AnalysisError> {
     let loci = loci_matrix(m, &[1.0], omega)?;
     let mut best: Option<(f64, f64)> = None; // (|x|, ω)
     let consider = |x: Complex<f64>, w: f64, best: &mut Option<(f64, f64)>| {
@@ -652,9 +753,14 @@ pub fn multivariable_gain_margin(m: &StateSpace, omega: &[f64]) -> Result<Option
                 let (mut zl, mut zr) = (a, b);
                 for _ in 0..80 {
                     let wm = (wl * wr).sqrt();
-                    let ev = eigenvalues_complex(&m.freq_response(wm)).map_err(AnalysisError::Lti)?;
+                    let ev =
+                        eigenvalues_complex(&m.freq_response(wm)).map_err(AnalysisError::Lti)?;
                     let guess = (zl + zr) * 0.5;
-                    let zm = ev.iter().copied().min_by(|p, q| (p - guess).norm().total_cmp(&(q - guess).norm())).unwrap_or(guess);
+                    let zm = ev
+                        .iter()
+                        .copied()
+                        .min_by(|p, q| (p - guess).norm().total_cmp(&(q - guess).norm()))
+                        .unwrap_or(guess);
                     if zm.im.signum() == zl.im.signum() {
                         wl = wm;
                         zl = zm;
@@ -681,7 +787,12 @@ pub fn multivariable_gain_margin(m: &StateSpace, omega: &[f64]) -> Result<Option
 /// Closed-loop A of one channel of the network: N plants g in negative feedback with β K ⊗ n
 /// (corrected (19), erratum (NI_THEORY §5.5): u = −β (K ⊗ Σc) y for zero reference).
 /// States: [N plant realisations; N controller realisations].
-pub fn channel_closed_loop(plant: &TransferFunction, ctrl: &TransferFunction, k: &DMatrix<f64>, beta: f64) -> Result<DMatrix<f64>, AnalysisError> {
+pub fn channel_closed_loop(
+    plant: &TransferFunction,
+    ctrl: &TransferFunction,
+    k: &DMatrix<f64>,
+    beta: f64,
+) -> Result<DMatrix<f64>, AnalysisError> {
     let n = k.nrows();
     let p = plant.to_state_space();
     let c = ctrl.to_state_space();
@@ -690,7 +801,9 @@ pub fn channel_closed_loop(plant: &TransferFunction, ctrl: &TransferFunction, k:
     let dp = p.d[(0, 0)];
     let dc = c.d[(0, 0)];
     // u = W [β (I⊗c_c) x_c − β d_c K (I⊗c_p) x_p],  W = (I + β d_c d_p K)^-1.
-    let w = (&eye + k * (beta * dc * dp)).try_inverse().ok_or(AnalysisError::IllPosed)?;
+    let w = (&eye + k * (beta * dc * dp))
+        .try_inverse()
+        .ok_or(AnalysisError::IllPosed)?;
     let icp = eye.kronecker(&p.c); // N × N np
     let icc = eye.kronecker(&c.c); // N × N nc
     let u_p = &w * (k * &icp) * (-beta * dc);
@@ -706,18 +819,30 @@ pub fn channel_closed_loop(plant: &TransferFunction, ctrl: &TransferFunction, k:
     let mut a = DMatrix::<f64>::zeros(dim, dim);
     let (sp, sc) = (n * np, n * nc);
     // ẋ_p = (I⊗a_p) x_p + (I⊗b_p) u
-    a.view_mut((0, 0), (sp, sp)).copy_from(&(&iap + &ibp * &u_p));
+    a.view_mut((0, 0), (sp, sp))
+        .copy_from(&(&iap + &ibp * &u_p));
     a.view_mut((0, sp), (sp, sc)).copy_from(&(&ibp * &u_c));
     // ẋ_c = (I⊗a_c) x_c − (I⊗b_c) K y
-    a.view_mut((sp, 0), (sc, sp)).copy_from(&(-(&ibc * k * &y_p)));
-    a.view_mut((sp, sp), (sc, sc)).copy_from(&(&iac - &ibc * k * &y_c));
+    a.view_mut((sp, 0), (sc, sp))
+        .copy_from(&(-(&ibc * k * &y_p)));
+    a.view_mut((sp, sp), (sc, sc))
+        .copy_from(&(&iac - &ibc * k * &y_c));
     Ok(a)
 }
 
 /// Closed-loop A of the whole network: the six (or m) channel loops decouple, so it is the
 /// block diagonal of [`channel_closed_loop`] (N(n_p + n_c) states per channel).
-pub fn network_closed_loop(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &DMatrix<f64>, beta: f64) -> Result<DMatrix<f64>, AnalysisError> {
-    let blocks: Vec<DMatrix<f64>> = plant.iter().zip(ctrl).map(|(g, n)| channel_closed_loop(g, n, k, beta)).collect::<Result<_, _>>()?;
+pub fn network_closed_loop(
+    plant: &[TransferFunction],
+    ctrl: &[TransferFunction],
+    k: &DMatrix<f64>,
+    beta: f64,
+) -> Result<DMatrix<f64>, AnalysisError> {
+    let blocks: Vec<DMatrix<f64>> = plant
+        .iter()
+        .zip(ctrl)
+        .map(|(g, n)| channel_closed_loop(g, n, k, beta))
+        .collect::<Result<_, _>>()?;
     let dim: usize = blocks.iter().map(|b| b.nrows()).sum();
     let mut a = DMatrix::zeros(dim, dim);
     let mut o = 0;
@@ -739,7 +864,12 @@ pub struct ClosedLoopCheck {
 }
 
 /// Max real part of the closed-loop eigenvalues of each channel at β.
-pub fn closed_loop_check(plant: &[TransferFunction], ctrl: &[TransferFunction], k: &DMatrix<f64>, beta: f64) -> Result<ClosedLoopCheck, AnalysisError> {
+pub fn closed_loop_check(
+    plant: &[TransferFunction],
+    ctrl: &[TransferFunction],
+    k: &DMatrix<f64>,
+    beta: f64,
+) -> Result<ClosedLoopCheck, AnalysisError> {
     let mut mx = Vec::with_capacity(plant.len());
     let mut rhp = 0;
     for (g, n) in plant.iter().zip(ctrl.iter()) {
@@ -749,5 +879,10 @@ pub fn closed_loop_check(plant: &[TransferFunction], ctrl: &[TransferFunction], 
         rhp += ev.iter().filter(|z| z.re > 0.0).count();
     }
     let stable = mx.iter().all(|&x| x < 0.0);
-    Ok(ClosedLoopCheck { beta, max_real_per_channel: mx, rhp_count: rhp, stable })
+    Ok(ClosedLoopCheck {
+        beta,
+        max_real_per_channel: mx,
+        rhp_count: rhp,
+        stable,
+    })
 }

@@ -60,17 +60,29 @@ fn leader_on_first(n: usize) -> Vec<f64> {
 
 /// Path 1-2-3-4-5-6, leader pinned to agent 1 with weight 1.
 pub fn path_k() -> DMatrix<f64> {
-    k_from_edges(6, &[(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)], &leader_on_first(6))
+    k_from_edges(
+        6,
+        &[(0, 1), (1, 2), (2, 3), (3, 4), (4, 5)],
+        &leader_on_first(6),
+    )
 }
 
 /// Ring 1-2-3-4-5-6-1, leader pinned to agent 1.
 pub fn ring_k() -> DMatrix<f64> {
-    k_from_edges(6, &[(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0)], &leader_on_first(6))
+    k_from_edges(
+        6,
+        &[(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (5, 0)],
+        &leader_on_first(6),
+    )
 }
 
 /// Star with hub agent 1 (pinned).
 pub fn star_k() -> DMatrix<f64> {
-    k_from_edges(6, &[(0, 1), (0, 2), (0, 3), (0, 4), (0, 5)], &leader_on_first(6))
+    k_from_edges(
+        6,
+        &[(0, 1), (0, 2), (0, 3), (0, 4), (0, 5)],
+        &leader_on_first(6),
+    )
 }
 
 /// Complete graph, leader pinned to agent 1.

@@ -24,11 +24,18 @@ impl XPoly {
     }
     /// Sign as x -> 0+ (lowest non-zero coefficient).
     fn sign_at_zero(&self) -> f64 {
-        self.c.iter().find(|&&v| v != 0.0).map_or(0.0, |v| v.signum())
+        self.c
+            .iter()
+            .find(|&&v| v != 0.0)
+            .map_or(0.0, |v| v.signum())
     }
     /// Sign as x -> ∞ (highest non-zero coefficient).
     fn sign_at_inf(&self) -> f64 {
-        self.c.iter().rev().find(|&&v| v != 0.0).map_or(0.0, |v| v.signum())
+        self.c
+            .iter()
+            .rev()
+            .find(|&&v| v != 0.0)
+            .map_or(0.0, |v| v.signum())
     }
     /// Distinct positive real roots, ascending.
     pub fn positive_roots(&self) -> Vec<f64> {
@@ -111,7 +118,11 @@ pub struct SignPattern {
 impl SignPattern {
     pub fn of(q: &XPoly) -> SignPattern {
         if q.is_zero() {
-            return SignPattern { roots: vec![], interval_signs: vec![0.0], identically_zero: true };
+            return SignPattern {
+                roots: vec![],
+                interval_signs: vec![0.0],
+                identically_zero: true,
+            };
         }
         let roots = q.positive_roots();
         let k = roots.len();
@@ -126,13 +137,19 @@ impl SignPattern {
             };
             signs.push(s);
         }
-        SignPattern { roots, interval_signs: signs, identically_zero: false }
+        SignPattern {
+            roots,
+            interval_signs: signs,
+            identically_zero: false,
+        }
     }
     pub fn nonnegative(&self) -> bool {
         self.interval_signs.iter().all(|&s| s >= 0.0)
     }
     pub fn positive(&self) -> bool {
-        !self.identically_zero && self.roots.is_empty() && self.interval_signs.iter().all(|&s| s > 0.0)
+        !self.identically_zero
+            && self.roots.is_empty()
+            && self.interval_signs.iter().all(|&s| s > 0.0)
     }
     /// A point (x = ω²) inside the first interval with a negative sign.
     pub fn negative_point(&self) -> Option<f64> {
@@ -161,7 +178,11 @@ pub struct PoleClass {
 
 pub fn classify_poles(g: &TransferFunction) -> PoleClass {
     let poles = g.poles();
-    let scale = poles.iter().map(|p| p.norm()).fold(0.0, f64::max).max(1e-300);
+    let scale = poles
+        .iter()
+        .map(|p| p.norm())
+        .fold(0.0, f64::max)
+        .max(1e-300);
     let mut pc = PoleClass::default();
     for p in poles {
         if p.re.abs() <= 1e-10 * scale.max(p.norm()) {
@@ -177,7 +198,13 @@ pub fn classify_poles(g: &TransferFunction) -> PoleClass {
 
 /// Band used for evidence (never for verdicts): 1e-3·ω_min(poles, zeros) .. 1e3·ω_max.
 pub fn evidence_band(g: &TransferFunction) -> (f64, f64) {
-    let mags: Vec<f64> = g.poles().iter().chain(g.zeros().iter()).map(|z| z.norm()).filter(|&m| m > 0.0).collect();
+    let mags: Vec<f64> = g
+        .poles()
+        .iter()
+        .chain(g.zeros().iter())
+        .map(|z| z.norm())
+        .filter(|&m| m > 0.0)
+        .collect();
     let lo = mags.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = mags.iter().copied().fold(0.0, f64::max);
     if lo.is_finite() && hi > 0.0 {
@@ -221,7 +248,11 @@ pub fn minimise_log(f: &dyn Fn(f64) -> f64, lo: f64, hi: f64, n: usize) -> (f64,
             f2 = f(x2.exp());
         }
     }
-    let (w, v) = if f1 < f2 { (x1.exp(), f1) } else { (x2.exp(), f2) };
+    let (w, v) = if f1 < f2 {
+        (x1.exp(), f1)
+    } else {
+        (x2.exp(), f2)
+    };
     if v < best.1 {
         (w, v)
     } else {
@@ -252,7 +283,10 @@ fn fmt_roots(r: &[f64]) -> String {
     if r.is_empty() {
         "none".into()
     } else {
-        r.iter().map(|x| format!("{:.6e}", x.sqrt())).collect::<Vec<_>>().join(", ")
+        r.iter()
+            .map(|x| format!("{:.6e}", x.sqrt()))
+            .collect::<Vec<_>>()
+            .join(", ")
     }
 }
 
@@ -278,9 +312,21 @@ fn evidence(
         Some(x) => {
             // Search the failing interval only.
             let k = pat.roots.len();
-            let i = pat.interval_signs.iter().position(|&s| s < 0.0).unwrap_or(0);
-            let a = if i == 0 { lo.min(x.sqrt() / 10.0) } else { pat.roots[i - 1].sqrt() };
-            let b = if i == k { hi.max(x.sqrt() * 10.0) } else { pat.roots[i].sqrt() };
+            let i = pat
+                .interval_signs
+                .iter()
+                .position(|&s| s < 0.0)
+                .unwrap_or(0);
+            let a = if i == 0 {
+                lo.min(x.sqrt() / 10.0)
+            } else {
+                pat.roots[i - 1].sqrt()
+            };
+            let b = if i == k {
+                hi.max(x.sqrt() * 10.0)
+            } else {
+                pat.roots[i].sqrt()
+            };
             (a, b)
         }
         None => (lo, hi),
@@ -302,8 +348,15 @@ pub fn check_stable(g: &TransferFunction) -> NiReport {
     NiReport {
         property: Property::Stable,
         verdict: ok,
-        worst_omega: poles.iter().max_by(|a, b| a.re.total_cmp(&b.re)).map_or(0.0, |p| p.im.abs()),
-        min_eig: if poles.is_empty() { f64::NEG_INFINITY } else { -worst },
+        worst_omega: poles
+            .iter()
+            .max_by(|a, b| a.re.total_cmp(&b.re))
+            .map_or(0.0, |p| p.im.abs()),
+        min_eig: if poles.is_empty() {
+            f64::NEG_INFINITY
+        } else {
+            -worst
+        },
         min_rel: f64::NAN,
         method: Method::Poles,
         closed_form: None,
@@ -324,7 +377,10 @@ pub fn check_ni(g: &TransferFunction) -> (NiReport, NiReport) {
     let mut why = Vec::new();
     let mut ni = pat.nonnegative();
     if !ni {
-        why.push(format!("Im G(jω) > 0 on an interval (q(ω²) < 0); q roots at ω = {}", fmt_roots(&pat.roots)));
+        why.push(format!(
+            "Im G(jω) > 0 on an interval (q(ω²) < 0); q roots at ω = {}",
+            fmt_roots(&pat.roots)
+        ));
     }
     if pc.rhp > 0 {
         ni = false;
@@ -337,7 +393,10 @@ pub fn check_ni(g: &TransferFunction) -> (NiReport, NiReport) {
     let mut axis_ok = true;
     let mut counted: Vec<(Complex<f64>, usize)> = Vec::new();
     for p in &pc.axis {
-        if let Some(e) = counted.iter_mut().find(|(z, _)| (z - p).norm() <= 1e-8 * p.norm().max(1e-8)) {
+        if let Some(e) = counted
+            .iter_mut()
+            .find(|(z, _)| (z - p).norm() <= 1e-8 * p.norm().max(1e-8))
+        {
             e.1 += 1;
         } else {
             counted.push((*p, 1));
@@ -393,14 +452,22 @@ pub fn check_ni(g: &TransferFunction) -> (NiReport, NiReport) {
         method: Method::ExactPolynomial,
         closed_form: cf,
         detail: if why.is_empty() {
-            format!("q(ω²) has no positive root; sign {:+}", pat.interval_signs[0])
+            format!(
+                "q(ω²) has no positive root; sign {:+}",
+                pat.interval_signs[0]
+            )
         } else {
             why.join("; ")
         },
     };
     (
         mk(Property::NegativeImaginary, ni, &why, cf.map(|c| c.0)),
-        mk(Property::StrictlyNegativeImaginary, sni, &why_sni, cf.map(|c| c.1)),
+        mk(
+            Property::StrictlyNegativeImaginary,
+            sni,
+            &why_sni,
+            cf.map(|c| c.1),
+        ),
     )
 }
 
@@ -416,7 +483,10 @@ pub fn check_passive(g: &TransferFunction) -> (NiReport, NiReport) {
         why.push("not in RH∞".to_string());
     }
     if !pat.nonnegative() {
-        why.push(format!("Re G(jω) < 0 on an interval; roots at ω = {}", fmt_roots(&pat.roots)));
+        why.push(format!(
+            "Re G(jω) < 0 on an interval; roots at ω = {}",
+            fmt_roots(&pat.roots)
+        ));
     }
     let pr = stable && pat.nonnegative();
     let r0 = r.c[0];
@@ -440,7 +510,14 @@ pub fn check_passive(g: &TransferFunction) -> (NiReport, NiReport) {
         min_rel: rel,
         method: Method::ExactPolynomial,
         closed_form: None,
-        detail: if why.is_empty() { "r(ω²) has no positive root".into() } else { why.join("; ") },
+        detail: if why.is_empty() {
+            "r(ω²) has no positive root".into()
+        } else {
+            why.join("; ")
+        },
     };
-    (mk(Property::Passive, pr, &why), mk(Property::StrictlyPassive, sp, &why_sp))
+    (
+        mk(Property::Passive, pr, &why),
+        mk(Property::StrictlyPassive, sp, &why_sp),
+    )
 }

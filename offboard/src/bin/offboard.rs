@@ -13,7 +13,11 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser, Debug)]
-#[command(name = "offboard", version, about = "tiltswarm swarm controller: run scenarios, analyse NI loops")]
+#[command(
+    name = "offboard",
+    version,
+    about = "tiltswarm swarm controller: run scenarios, analyse NI loops"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -138,24 +142,73 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             return Ok(ExitCode::from(code));
         }
     };
-    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
+    proto::logging::init(proto::logging::Verbosity {
+        verbose: cli.verbose,
+        quiet: cli.quiet,
+    });
     match cli.command {
-        Command::Run { scenario, out, speedup, connect, sitl, resume, resume_at, link_loss, link_latency, link_jitter, agent, start_at, agents_local, start_delay, ulog, lockstep } => {
+        Command::Run {
+            scenario,
+            out,
+            speedup,
+            connect,
+            sitl,
+            resume,
+            resume_at,
+            link_loss,
+            link_latency,
+            link_jitter,
+            agent,
+            start_at,
+            agents_local,
+            start_delay,
+            ulog,
+            lockstep,
+        } => {
             if agents_local {
-                return cmd_agents_local(scenario, out, speedup, sitl, [link_loss, link_latency, link_jitter], start_delay.unwrap_or(8.0), ulog);
+                return cmd_agents_local(
+                    scenario,
+                    out,
+                    speedup,
+                    sitl,
+                    [link_loss, link_latency, link_jitter],
+                    start_delay.unwrap_or(8.0),
+                    ulog,
+                );
             }
             match agent {
                 Some(k) => {
-                    if resume || resume_at.is_some() || sitl.is_some() || link_loss.is_some() || link_latency.is_some() || link_jitter.is_some() {
+                    if resume
+                        || resume_at.is_some()
+                        || sitl.is_some()
+                        || link_loss.is_some()
+                        || link_latency.is_some()
+                        || link_jitter.is_some()
+                    {
                         eprintln!("offboard: --agent does not take --resume / --resume-at / --sitl / --link-*: start sitl yourself, or use --agents-local");
                         return Ok(ExitCode::from(2));
                     }
                     cmd_run_agent(scenario, out, speedup, connect, k, start_at)
                 }
-                None => cmd_run(scenario, out, speedup, connect, sitl, resume, resume_at, [link_loss, link_latency, link_jitter], ulog, lockstep),
+                None => cmd_run(
+                    scenario,
+                    out,
+                    speedup,
+                    connect,
+                    sitl,
+                    resume,
+                    resume_at,
+                    [link_loss, link_latency, link_jitter],
+                    ulog,
+                    lockstep,
+                ),
             }
         }
-        Command::Analyze { scenario, json, out } => cmd_analyze(scenario, json, out),
+        Command::Analyze {
+            scenario,
+            json,
+            out,
+        } => cmd_analyze(scenario, json, out),
         Command::Identify(args) => offboard::ident::experiment::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
         Command::Sweep(args) => offboard::sweep::run_sweep(args),
@@ -172,9 +225,15 @@ fn load(path: &std::path::Path) -> Result<Scenario, ExitCode> {
 
 /// [`load`], then `--speedup` and `--link-*` written into it (the `offboard run` flags that
 /// override scenario fields); any refusal is exit code 2.
-fn load_with_overrides(path: &std::path::Path, speedup: Option<f64>, link: [Option<f64>; 3]) -> Result<Scenario, ExitCode> {
+fn load_with_overrides(
+    path: &std::path::Path,
+    speedup: Option<f64>,
+    link: [Option<f64>; 3],
+) -> Result<Scenario, ExitCode> {
     let mut scn = load(path)?;
-    if let Some(code) = speedup_override(&mut scn, speedup).or_else(|| link_overrides(&mut scn, link)) {
+    if let Some(code) =
+        speedup_override(&mut scn, speedup).or_else(|| link_overrides(&mut scn, link))
+    {
         return Err(code);
     }
     Ok(scn)
@@ -186,7 +245,10 @@ fn ulog_override(scn: &mut Scenario, ulog: bool) -> Option<ExitCode> {
         return None;
     }
     let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
-        eprintln!("offboard: --ulog applies to plant.kind = \"sitl\"; {} has a linear plant", scn.file.display());
+        eprintln!(
+            "offboard: --ulog applies to plant.kind = \"sitl\"; {} has a linear plant",
+            scn.file.display()
+        );
         return Some(ExitCode::from(2));
     };
     spec.ulog = true;
@@ -220,12 +282,18 @@ fn cmd_run(
     }
     if lockstep {
         if let Err(why) = offboard::scenario::lockstep_period_ms(scn.controller.rate_hz) {
-            eprintln!("offboard: --lockstep: {}: controller.rate_hz = {}: {why}", path.display(), scn.controller.rate_hz);
+            eprintln!(
+                "offboard: --lockstep: {}: controller.rate_hz = {}: {why}",
+                path.display(),
+                scn.controller.rate_hz
+            );
             return Ok(ExitCode::from(2));
         }
         scn.lockstep = true;
     }
-    if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some()) && scn.plant.kind_name() != "sitl" {
+    if (!connect.is_empty() || sitl.is_some() || resume || resume_at.is_some())
+        && scn.plant.kind_name() != "sitl"
+    {
         eprintln!("offboard: --connect / --sitl / --resume apply to plant.kind = \"sitl\"; {} has a linear plant", path.display());
         return Ok(ExitCode::from(2));
     }
@@ -286,15 +354,28 @@ fn cmd_run(
     }
     let wall = started.elapsed().as_secs_f64();
     let summary = report::summarise(&scn, &trace, beta_star, wall);
-    report::write_all(&scn, &trace, &summary, &dir).with_context(|| format!("writing results into {}", dir.display()))?;
+    report::write_all(&scn, &trace, &summary, &dir)
+        .with_context(|| format!("writing results into {}", dir.display()))?;
     print!("{}", report::render_summary(&summary));
     println!("results in {}", dir.display());
-    Ok(if summary.checks_passed { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if summary.checks_passed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 /// `offboard run SCENARIO --agents-local`: sitl plus one agent process per agent.
 /// The --link-* faults go to the sitl fleet it starts (the agents take none).
-fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, sitl: Option<PathBuf>, link: [Option<f64>; 3], delay: f64, ulog: bool) -> anyhow::Result<ExitCode> {
+fn cmd_agents_local(
+    path: PathBuf,
+    out: Option<PathBuf>,
+    speedup: Option<f64>,
+    sitl: Option<PathBuf>,
+    link: [Option<f64>; 3],
+    delay: f64,
+    ulog: bool,
+) -> anyhow::Result<ExitCode> {
     let mut scn = match load_with_overrides(&path, speedup, link) {
         Ok(s) => s,
         Err(code) => return Ok(code),
@@ -306,12 +387,18 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         return Ok(refuse_lockstep_per_agent(&path));
     }
     if !(delay.is_finite() && (0.0..=scenario::bounds::MAX_FAULT_S).contains(&delay)) {
-        eprintln!("offboard: --start-delay {delay}: must be a finite number of seconds in [0, {}]", scenario::bounds::MAX_FAULT_S);
+        eprintln!(
+            "offboard: --start-delay {delay}: must be a finite number of seconds in [0, {}]",
+            scenario::bounds::MAX_FAULT_S
+        );
         return Ok(ExitCode::from(2));
     }
     let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name));
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let opts = SitlOptions { binary: sitl, ..SitlOptions::default() };
+    let opts = SitlOptions {
+        binary: sitl,
+        ..SitlOptions::default()
+    };
     let agents = match runner::agent::launch_local(&scn, &path, &opts, &dir, delay) {
         Ok(a) => a,
         Err(e) => {
@@ -325,10 +412,20 @@ fn cmd_agents_local(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, s
         worst = worst.max(code);
         // Each agent's own summary lines (its stdout), then where everything is.
         let log = std::fs::read_to_string(&a.log).unwrap_or_default();
-        for line in log.lines().filter(|l| l.starts_with("  ") || l.starts_with("offboard:") || l.contains(" WARN ") || l.contains(" ERROR ")) {
+        for line in log.lines().filter(|l| {
+            l.starts_with("  ")
+                || l.starts_with("offboard:")
+                || l.contains(" WARN ")
+                || l.contains(" ERROR ")
+        }) {
             println!("{line}");
         }
-        println!("agent {}: exit {code}, results in {}, log {}", a.agent + 1, a.out_dir.display(), a.log.display());
+        println!(
+            "agent {}: exit {code}, results in {}, log {}",
+            a.agent + 1,
+            a.out_dir.display(),
+            a.log.display()
+        );
     }
     Ok(ExitCode::from(u8::try_from(worst).unwrap_or(1)))
 }
@@ -340,7 +437,14 @@ fn refuse_lockstep_per_agent(path: &std::path::Path) -> ExitCode {
 }
 
 /// `offboard run SCENARIO --agent K`: one agent of a per-agent deployment.
-fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, connect: Vec<String>, k: i64, start_at: Option<f64>) -> anyhow::Result<ExitCode> {
+fn cmd_run_agent(
+    path: PathBuf,
+    out: Option<PathBuf>,
+    speedup: Option<f64>,
+    connect: Vec<String>,
+    k: i64,
+    start_at: Option<f64>,
+) -> anyhow::Result<ExitCode> {
     let mut scn = match load(&path) {
         Ok(s) => s,
         Err(code) => return Ok(code),
@@ -363,18 +467,32 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
         return Ok(code);
     }
     if connect.len() > 1 {
-        eprintln!("offboard: --agent {k} --connect: one endpoint (this agent's vehicle), got {}", connect.len());
+        eprintln!(
+            "offboard: --agent {k} --connect: one endpoint (this agent's vehicle), got {}",
+            connect.len()
+        );
         return Ok(ExitCode::from(2));
     }
     if let Some(t) = start_at {
         if !(t.is_finite() && t > 0.0) {
-            eprintln!("offboard: --start-at {t}: must be UNIX seconds (e.g. $(($(date +%s) + 20)))");
+            eprintln!(
+                "offboard: --start-at {t}: must be UNIX seconds (e.g. $(($(date +%s) + 20)))"
+            );
             return Ok(ExitCode::from(2));
         }
     }
-    let dir = out.unwrap_or_else(|| PathBuf::from("runs").join(&scn.name).join(format!("agent-{}", agent + 1)));
+    let dir = out.unwrap_or_else(|| {
+        PathBuf::from("runs")
+            .join(&scn.name)
+            .join(format!("agent-{}", agent + 1))
+    });
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let opts = runner::agent::AgentOptions { agent, connect: connect.into_iter().next(), start_at_unix_s: start_at, tlog_dir: Some(dir.clone()) };
+    let opts = runner::agent::AgentOptions {
+        agent,
+        connect: connect.into_iter().next(),
+        start_at_unix_s: start_at,
+        tlog_dir: Some(dir.clone()),
+    };
     let started = Instant::now();
     let run = match runner::agent::run_agent(&scn, &opts, &mut |_, _| {}) {
         Ok(r) => r,
@@ -388,7 +506,8 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
         }
     };
     let (summary, ok) = runner::agent::agent_summary(&scn, &run, started.elapsed().as_secs_f64());
-    runner::agent::write_agent_outputs(&scn, &run, &summary, &dir).with_context(|| format!("writing results into {}", dir.display()))?;
+    runner::agent::write_agent_outputs(&scn, &run, &summary, &dir)
+        .with_context(|| format!("writing results into {}", dir.display()))?;
     println!("agent {} of {} ({}):", agent + 1, scn.agents(), scn.name);
     for p in summary["phases"].as_array().into_iter().flatten() {
         println!(
@@ -398,7 +517,17 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
             p["final_max_error_m"].as_f64().unwrap_or(f64::NAN)
         );
     }
-    let heard: Vec<String> = run.neighbours.iter().map(|nb| format!("{}{}", nb.agent + 1, if nb.heard { "" } else { " (never heard)" })).collect();
+    let heard: Vec<String> = run
+        .neighbours
+        .iter()
+        .map(|nb| {
+            format!(
+                "{}{}",
+                nb.agent + 1,
+                if nb.heard { "" } else { " (never heard)" }
+            )
+        })
+        .collect();
     println!(
         "  neighbours {} | setpoints sent {} | telemetry received {} | datagrams forwarded {}",
         heard.join(", "),
@@ -410,14 +539,21 @@ fn cmd_run_agent(path: PathBuf, out: Option<PathBuf>, speedup: Option<f64>, conn
         println!("  check failed: {}", f.as_str().unwrap_or(""));
     }
     println!("results in {}", dir.display());
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 /// --speedup into the scenario (exit 2 unless finite and > 0).
 fn speedup_override(scn: &mut Scenario, speedup: Option<f64>) -> Option<ExitCode> {
     let k = speedup?;
     if !(k.is_finite() && k > 0.0 && k <= scenario::bounds::MAX_SPEEDUP) {
-        eprintln!("offboard: --speedup {k}: must be a finite number in (0, {}]", scenario::bounds::MAX_SPEEDUP);
+        eprintln!(
+            "offboard: --speedup {k}: must be a finite number in (0, {}]",
+            scenario::bounds::MAX_SPEEDUP
+        );
         return Some(ExitCode::from(2));
     }
     scn.speedup = k;
@@ -426,12 +562,17 @@ fn speedup_override(scn: &mut Scenario, speedup: Option<f64>) -> Option<ExitCode
 
 /// --link-loss / --link-latency / --link-jitter into the scenario's plant.sitl (exit 2 if out of
 /// range or the plant is not sitl).
-fn link_overrides(scn: &mut Scenario, [loss, latency, jitter]: [Option<f64>; 3]) -> Option<ExitCode> {
+fn link_overrides(
+    scn: &mut Scenario,
+    [loss, latency, jitter]: [Option<f64>; 3],
+) -> Option<ExitCode> {
     if loss.is_none() && latency.is_none() && jitter.is_none() {
         return None;
     }
     let scenario::PlantKind::Sitl(spec) = &mut scn.plant.kind else {
-        eprintln!("offboard: --link-loss / --link-latency / --link-jitter apply to plant.kind = \"sitl\"");
+        eprintln!(
+            "offboard: --link-loss / --link-latency / --link-jitter apply to plant.kind = \"sitl\""
+        );
         return Some(ExitCode::from(2));
     };
     if let Some(p) = loss {
@@ -441,10 +582,16 @@ fn link_overrides(scn: &mut Scenario, [loss, latency, jitter]: [Option<f64>; 3])
         }
         spec.link_loss_pct = p;
     }
-    for (flag, v, dst) in [("--link-latency", latency, &mut spec.link_latency_ms), ("--link-jitter", jitter, &mut spec.link_jitter_ms)] {
+    for (flag, v, dst) in [
+        ("--link-latency", latency, &mut spec.link_latency_ms),
+        ("--link-jitter", jitter, &mut spec.link_jitter_ms),
+    ] {
         if let Some(ms) = v {
             if !(ms.is_finite() && (0.0..=scenario::bounds::MAX_LINK_MS).contains(&ms)) {
-                eprintln!("offboard: {flag} {ms}: must be a finite number of ms in [0, {}]", scenario::bounds::MAX_LINK_MS);
+                eprintln!(
+                    "offboard: {flag} {ms}: must be a finite number of ms in [0, {}]",
+                    scenario::bounds::MAX_LINK_MS
+                );
                 return Some(ExitCode::from(2));
             }
             *dst = ms;
@@ -480,9 +627,18 @@ fn cmd_analyze(path: PathBuf, json: bool, out: Option<PathBuf>) -> anyhow::Resul
     if json {
         println!("{}", serde_json::to_string_pretty(&rep)?);
     } else {
-        println!("scenario {} ({}), {} agents", scn.name, path.display(), scn.agents());
+        println!(
+            "scenario {} ({}), {} agents",
+            scn.name,
+            path.display(),
+            scn.agents()
+        );
         print!("{}", analysis::render_table(&rep));
         println!("loci: {}", loci.display());
     }
-    Ok(if rep.stable_at_beta { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if rep.stable_at_beta {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }

@@ -72,7 +72,11 @@ impl Schedule {
             // ±A/2: every switch is a step of A, as in the estimation data. The SMC loop is only
             // linear for small steps (its boundary layer saturates and rate-limits large ones),
             // so validating with steps twice as large would test a different operating regime.
-            excitation(tau - self.estimation_s, &[self.validation_period], self.amplitude / 2.0)
+            excitation(
+                tau - self.estimation_s,
+                &[self.validation_period],
+                self.amplitude / 2.0,
+            )
         } else {
             0.0
         }
@@ -100,7 +104,11 @@ pub fn resample(t: &[f64], v: &[f64], t0: f64, ts: f64, n: usize) -> Option<Vec<
             j += 1;
         }
         let (ta, tb) = (t[j], t[j + 1]);
-        let w = if tb > ta { ((tk - ta) / (tb - ta)).clamp(0.0, 1.0) } else { 0.0 };
+        let w = if tb > ta {
+            ((tk - ta) / (tb - ta)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         out.push(v[j] + w * (v[j + 1] - v[j]));
     }
     Some(out)
@@ -205,7 +213,12 @@ impl IdentifyArgs {
             connect: self.connect.clone(),
             spawn: self.connect.is_none(),
             sitl: self.sitl.clone(),
-            channels: self.channels.split(',').map(|c| c.trim().to_string()).filter(|c| !c.is_empty()).collect(),
+            channels: self
+                .channels
+                .split(',')
+                .map(|c| c.trim().to_string())
+                .filter(|c| !c.is_empty())
+                .collect(),
             amplitude: parse_list(&self.amplitude, "amplitude")?,
             periods: parse_list(&self.periods, "periods")?,
             validation_period: self.validation_period,
@@ -270,17 +283,35 @@ fn find_sitl(explicit: Option<&Path>) -> anyhow::Result<PathBuf> {
 
 /// Start one vehicle on free ports; returns the child and the API port offboard listens on.
 fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlChild, u16)> {
-    let (api, bind, gcs, gcs_bind) = (free_udp_port()?, free_udp_port()?, free_udp_port()?, free_udp_port()?);
+    let (api, bind, gcs, gcs_bind) = (
+        free_udp_port()?,
+        free_udp_port()?,
+        free_udp_port()?,
+        free_udp_port()?,
+    );
     let mut child = Command::new(binary)
         .args(["--instances", "1", "--speedup", &speedup.to_string()])
-        .args(["--api-base", &format!("127.0.0.1:{api}"), "--bind-base", &bind.to_string()])
-        .args(["--gcs", &format!("127.0.0.1:{gcs}"), "--gcs-bind-base", &gcs_bind.to_string()])
+        .args([
+            "--api-base",
+            &format!("127.0.0.1:{api}"),
+            "--bind-base",
+            &bind.to_string(),
+        ])
+        .args([
+            "--gcs",
+            &format!("127.0.0.1:{gcs}"),
+            "--gcs-bind-base",
+            &gcs_bind.to_string(),
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
         .with_context(|| format!("starting {}", binary.display()))?;
-    let stdout = child.stdout.take().ok_or_else(|| anyhow!("sitl: no stdout"))?;
+    let stdout = child
+        .stdout
+        .take()
+        .ok_or_else(|| anyhow!("sitl: no stdout"))?;
     let guard = SitlChild(child);
     let (tx, rx) = mpsc::channel();
     std::thread::spawn(move || {
@@ -291,7 +322,8 @@ fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlChild, u16)> {
             }
         }
     });
-    rx.recv_timeout(Duration::from_secs(20)).map_err(|_| anyhow!("sitl printed no READY line within 20 s"))?;
+    rx.recv_timeout(Duration::from_secs(20))
+        .map_err(|_| anyhow!("sitl printed no READY line within 20 s"))?;
     Ok((guard, api))
 }
 
@@ -329,8 +361,14 @@ fn euler_of(q: [f64; 4]) -> [f64; 3] {
 /// ATTITUDE_TARGET echo), if it reported one.
 fn echoed_setpoint(v: &crate::fleet::VehicleView, channel: usize) -> Option<f64> {
     match channel {
-        0..=2 => v.position_target.and_then(|p| p.position).map(|p| p[channel]),
-        _ => v.attitude_target.and_then(|a| a.q).map(|q| euler_of(q)[channel - 3]),
+        0..=2 => v
+            .position_target
+            .and_then(|p| p.position)
+            .map(|p| p[channel]),
+        _ => v
+            .attitude_target
+            .and_then(|a| a.q)
+            .map(|q| euler_of(q)[channel - 3]),
     }
 }
 
@@ -341,21 +379,37 @@ fn wrap(d: f64) -> f64 {
 
 /// The largest gap between consecutive recorded vehicle times inside [t0, t1].
 fn largest_gap(times: &[f64], t0: f64, t1: f64) -> f64 {
-    times.windows(2).filter(|w| w[1] >= t0 && w[0] <= t1).map(|w| w[1] - w[0]).fold(0.0, f64::max)
+    times
+        .windows(2)
+        .filter(|w| w[1] >= t0 && w[0] <= t1)
+        .map(|w| w[1] - w[0])
+        .fold(0.0, f64::max)
 }
 
 /// [`record_channel_once`], repeated once if the recording has a telemetry gap longer than
 /// 0.25 s of vehicle time: on a loaded host at a high speed-up our process can stall for tens of
 /// wall ms, i.e. hundreds of ms of vehicle time, and the interpolated output would be poor.
 /// Shorter gaps are harmless: the output is smooth and the input is the vehicle's echo.
-fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Schedule, ts: f64, speedup: f64) -> anyhow::Result<ChannelRecord> {
+fn record_channel(
+    fleet: &Fleet,
+    channel: usize,
+    hover: [f64; 6],
+    schedule: &Schedule,
+    ts: f64,
+    speedup: f64,
+) -> anyhow::Result<ChannelRecord> {
     let mut last = None;
     for attempt in 0..2 {
         let (rec, gap) = record_channel_once(fleet, channel, hover, schedule, ts, speedup)?;
         if gap <= 0.25f64.max(4.0 * ts) {
             return Ok(rec);
         }
-        tracing::warn!("identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating", CHANNEL_NAMES[channel], gap * 1e3, attempt + 1);
+        tracing::warn!(
+            "identify: {} recording had a {:.0} ms telemetry gap (attempt {}), repeating",
+            CHANNEL_NAMES[channel],
+            gap * 1e3,
+            attempt + 1
+        );
         wait_sim(fleet, 3.0, speedup)?;
         last = Some(rec);
     }
@@ -365,7 +419,14 @@ fn record_channel(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Sch
 /// Excite `channel` by `schedule` around `hover` and record it (one vehicle, index 0). The
 /// input recorded is the vehicle's echo of its active setpoint, so a late setpoint (host
 /// jitter) is recorded when it took effect. Returns the record and its largest telemetry gap.
-fn record_channel_once(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule: &Schedule, ts: f64, speedup: f64) -> anyhow::Result<(ChannelRecord, f64)> {
+fn record_channel_once(
+    fleet: &Fleet,
+    channel: usize,
+    hover: [f64; 6],
+    schedule: &Schedule,
+    ts: f64,
+    speedup: f64,
+) -> anyhow::Result<(ChannelRecord, f64)> {
     let (t0, _) = sim_now(fleet, speedup);
     // Start on a sample boundary of the vehicle clock a little ahead, so switching instants fall on
     // grid points (exact ZOH, NI_THEORY §2.2 step 1).
@@ -378,12 +439,23 @@ fn record_channel_once(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule:
     loop {
         let v = fleet.view(0);
         if v.mode != Some(FlightMode::Offboard) || !v.armed {
-            bail!("vehicle left OFFBOARD during the {} experiment (mode {:?}, armed {})", CHANNEL_NAMES[channel], v.mode.map(|m| m.name()), v.armed);
+            bail!(
+                "vehicle left OFFBOARD during the {} experiment (mode {:?}, armed {})",
+                CHANNEL_NAMES[channel],
+                v.mode.map(|m| m.name()),
+                v.armed
+            );
         }
         if v.time_boot_ms != last_tbm {
             last_tbm = v.time_boot_ms;
             let pose = v.pose();
-            let rel = |x: f64| if channel == 5 { wrap(x - hover[5]) } else { x - hover[channel] };
+            let rel = |x: f64| {
+                if channel == 5 {
+                    wrap(x - hover[5])
+                } else {
+                    x - hover[channel]
+                }
+            };
             times.push(f64::from(v.time_boot_ms) / 1000.0);
             vals.push(rel(pose[channel]));
             inputs.push(echoed_setpoint(&v, channel).map(rel));
@@ -400,15 +472,24 @@ fn record_channel_once(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule:
             break;
         }
         if Instant::now() > deadline {
-            bail!("telemetry stopped during the {} experiment", CHANNEL_NAMES[channel]);
+            bail!(
+                "telemetry stopped during the {} experiment",
+                CHANNEL_NAMES[channel]
+            );
         }
         std::thread::sleep(Duration::from_micros(500));
     }
-    fleet.stream_pose(0, Some(hover)).map_err(|e| anyhow!("{e}"))?;
+    fleet
+        .stream_pose(0, Some(hover))
+        .map_err(|e| anyhow!("{e}"))?;
     let n_est = (schedule.estimation_s / ts).round() as usize;
     let n_val = (schedule.validation_s / ts).round() as usize;
-    let y = resample(&times, &vals, t0, ts, n_est + n_val)
-        .ok_or_else(|| anyhow!("telemetry of the {} experiment does not cover its time span", CHANNEL_NAMES[channel]))?;
+    let y = resample(&times, &vals, t0, ts, n_est + n_val).ok_or_else(|| {
+        anyhow!(
+            "telemetry of the {} experiment does not cover its time span",
+            CHANNEL_NAMES[channel]
+        )
+    })?;
     // u_k: the echoed setpoint at the first telemetry sample at or after kTs (the value held
     // over [kTs, (k+1)Ts)); the commanded schedule where the vehicle sent no echo.
     let mut u = Vec::with_capacity(n_est + n_val);
@@ -418,14 +499,26 @@ fn record_channel_once(fleet: &Fleet, channel: usize, hover: [f64; 6], schedule:
         while j + 1 < times.len() && times[j] < tk - 1e-9 {
             j += 1;
         }
-        u.push(inputs.get(j).copied().flatten().unwrap_or_else(|| schedule.offset(k as f64 * ts)));
+        u.push(
+            inputs
+                .get(j)
+                .copied()
+                .flatten()
+                .unwrap_or_else(|| schedule.offset(k as f64 * ts)),
+        );
     }
     let gap = largest_gap(&times, t0, t0 + schedule.total_s());
     let col = |v: &[f64]| DMatrix::from_column_slice(v.len(), 1, v);
     let rec = ChannelRecord {
         channel,
-        estimation: Data { u: col(&u[..n_est]), y: col(&y[..n_est]) },
-        validation: Data { u: col(&u[n_est..]), y: col(&y[n_est..]) },
+        estimation: Data {
+            u: col(&u[..n_est]),
+            y: col(&y[..n_est]),
+        },
+        validation: Data {
+            u: col(&u[n_est..]),
+            y: col(&y[n_est..]),
+        },
     };
     Ok((rec, gap))
 }
@@ -435,7 +528,12 @@ fn fleet_err(e: FleetError) -> anyhow::Error {
 }
 
 /// Fly the experiment on vehicle 0 of `fleet`: take off, OFFBOARD hover, each channel, land.
-fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, channels: &[(usize, f64)]) -> anyhow::Result<(Vec<ChannelRecord>, [f64; 6])> {
+fn fly(
+    fleet: &Fleet,
+    rt: &tokio::runtime::Runtime,
+    opts: &IdentifyOptions,
+    channels: &[(usize, f64)],
+) -> anyhow::Result<(Vec<ChannelRecord>, [f64; 6])> {
     let speedup = opts.speedup;
     let wall = |sim_s: f64| Duration::from_secs_f64(sim_s / speedup + 5.0);
     rt.block_on(async {
@@ -446,30 +544,51 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
         // The active-setpoint echoes (POSITION_TARGET_LOCAL_NED 85, ATTITUDE_TARGET 83): the input.
         let _ = fleet.set_message_rate(0, 85, 100.0).await;
         let _ = fleet.set_message_rate(0, 83, 100.0).await;
-        fleet.set_param(0, "MIS_TAKEOFF_ALT", ParamValue::Real32(2.5)).await?;
+        fleet
+            .set_param(0, "MIS_TAKEOFF_ALT", ParamValue::Real32(2.5))
+            .await?;
         if opts.connect.is_none() {
             // Our own vehicle: tolerate host stalls of a few wall ms at a high speed-up (the
             // offboard-loss failsafe would end the experiment); a --connect vehicle keeps its own.
-            fleet.set_param(0, "COM_OF_LOSS_T", ParamValue::Real32(3.0)).await?;
+            fleet
+                .set_param(0, "COM_OF_LOSS_T", ParamValue::Real32(3.0))
+                .await?;
         }
         fleet.arm(0, true).await?;
         fleet.takeoff(0, None).await?;
-        fleet.wait_for(0, "take-off (AUTO.LOITER)", wall(60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
+        fleet
+            .wait_for(0, "take-off (AUTO.LOITER)", wall(60.0), |v| {
+                v.mode == Some(FlightMode::AutoLoiter)
+            })
+            .await?;
         Ok::<(), FleetError>(())
     })
     .map_err(fleet_err)?;
     let v = fleet.view(0);
     let hover = [v.p_n[0], v.p_n[1], opts.hover_z, 0.0, 0.0, v.euler[2]];
     fleet.stream_pose(0, Some(hover)).map_err(fleet_err)?;
-    let sp = PositionTarget { position: Some([hover[0], hover[1], hover[2]]), yaw: Some(hover[5]), ..PositionTarget::default() };
-    rt.block_on(fleet.enter_offboard(0, &sp)).map_err(fleet_err)?;
+    let sp = PositionTarget {
+        position: Some([hover[0], hover[1], hover[2]]),
+        yaw: Some(hover[5]),
+        ..PositionTarget::default()
+    };
+    rt.block_on(fleet.enter_offboard(0, &sp))
+        .map_err(fleet_err)?;
     let flown = (|| {
         wait_sim(fleet, 4.0, speedup)?;
         let mut out = Vec::new();
         for &(ch, amp) in channels {
             let schedule = Schedule::new(&opts.periods, opts.validation_period, amp);
-            tracing::info!("identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)", CHANNEL_NAMES[ch], amp, if ch < 3 { "m" } else { "rad" }, schedule.total_s());
-            out.push(record_channel(fleet, ch, hover, &schedule, opts.ts, speedup)?);
+            tracing::info!(
+                "identify: exciting {} ({} {} around hover, {:.0} s of vehicle time)",
+                CHANNEL_NAMES[ch],
+                amp,
+                if ch < 3 { "m" } else { "rad" },
+                schedule.total_s()
+            );
+            out.push(record_channel(
+                fleet, ch, hover, &schedule, opts.ts, speedup,
+            )?);
             wait_sim(fleet, 3.0, speedup)?;
         }
         Ok::<_, anyhow::Error>(out)
@@ -477,7 +596,9 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
     let landed = rt.block_on(async {
         fleet.stream_pose(0, None)?;
         fleet.land(0).await?;
-        fleet.wait_for(0, "landing and disarm", wall(60.0), |v| !v.armed).await?;
+        fleet
+            .wait_for(0, "landing and disarm", wall(60.0), |v| !v.armed)
+            .await?;
         Ok::<(), FleetError>(())
     });
     let records = flown?;
@@ -488,7 +609,11 @@ fn fly(fleet: &Fleet, rt: &tokio::runtime::Runtime, opts: &IdentifyOptions, chan
 /// Parse a comma list of numbers.
 pub fn parse_list(s: &str, what: &str) -> Result<Vec<f64>, String> {
     s.split(',')
-        .map(|t| t.trim().parse::<f64>().map_err(|_| format!("--{what} {s:?}: {t:?} is not a number")))
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("--{what} {s:?}: {t:?} is not a number"))
+        })
         .collect()
 }
 
@@ -496,22 +621,43 @@ fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
     // Below the vehicle's 1 kHz physics a sample repeats the last; the recording is
     // (experiment length / ts) samples long.
     if !(opts.ts.is_finite() && (0.001..=0.2).contains(&opts.ts)) {
-        return Err(format!("--ts {}: the sample time must be in [0.001, 0.2] seconds", opts.ts));
+        return Err(format!(
+            "--ts {}: the sample time must be in [0.001, 0.2] seconds",
+            opts.ts
+        ));
     }
     use crate::scenario::bounds;
     if !(opts.speedup.is_finite() && opts.speedup > 0.0 && opts.speedup <= bounds::MAX_SPEEDUP) {
-        return Err(format!("--speedup {}: must be a finite number in (0, {}]", opts.speedup, bounds::MAX_SPEEDUP));
+        return Err(format!(
+            "--speedup {}: must be a finite number in (0, {}]",
+            opts.speedup,
+            bounds::MAX_SPEEDUP
+        ));
     }
     // An experiment is a few periods long: an hour-long period is already a day of flight.
     let period_ok = |p: f64| p.is_finite() && p >= 4.0 * opts.ts && p <= bounds::MAX_FAULT_S;
-    if opts.periods.is_empty() || opts.periods.len() > 16 || opts.periods.iter().any(|&p| !period_ok(p)) {
-        return Err(format!("--periods {:?}: need 1 to 16 periods of at least 4 Ts and at most {} s", opts.periods, bounds::MAX_FAULT_S));
+    if opts.periods.is_empty()
+        || opts.periods.len() > 16
+        || opts.periods.iter().any(|&p| !period_ok(p))
+    {
+        return Err(format!(
+            "--periods {:?}: need 1 to 16 periods of at least 4 Ts and at most {} s",
+            opts.periods,
+            bounds::MAX_FAULT_S
+        ));
     }
     if !period_ok(opts.validation_period) {
-        return Err(format!("--validation-period {}: must be at least 4 Ts and at most {} s", opts.validation_period, bounds::MAX_FAULT_S));
+        return Err(format!(
+            "--validation-period {}: must be at least 4 Ts and at most {} s",
+            opts.validation_period,
+            bounds::MAX_FAULT_S
+        ));
     }
     if opts.periods.contains(&opts.validation_period) {
-        return Err(format!("the validation period {} s must not be one of the estimation periods", opts.validation_period));
+        return Err(format!(
+            "the validation period {} s must not be one of the estimation periods",
+            opts.validation_period
+        ));
     }
     if !(1..=6).contains(&opts.order) {
         return Err(format!("--order {}: must be in 1..=6", opts.order));
@@ -521,15 +667,24 @@ fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
         let ch = CHANNEL_NAMES
             .iter()
             .position(|c| c == name)
-            .ok_or_else(|| format!("--channels: unknown channel {name:?} (expected x, y, z, roll, pitch, yaw)"))?;
+            .ok_or_else(|| {
+                format!("--channels: unknown channel {name:?} (expected x, y, z, roll, pitch, yaw)")
+            })?;
         let amp = match opts.amplitude.len() {
             1 => opts.amplitude[0],
             6 => opts.amplitude[ch],
             n if n == opts.channels.len() => opts.amplitude[k],
-            n => return Err(format!("--amplitude: {n} values for {} channels (give 1, one per channel, or 6)", opts.channels.len())),
+            n => {
+                return Err(format!(
+                    "--amplitude: {n} values for {} channels (give 1, one per channel, or 6)",
+                    opts.channels.len()
+                ))
+            }
         };
         if !(amp.is_finite() && amp > 0.0) || (ch >= 3 && amp > 0.5) || amp > 100.0 {
-            return Err(format!("--amplitude {amp} for {name}: must be > 0 and <= 100 m (<= 0.5 rad for attitude)"));
+            return Err(format!(
+                "--amplitude {amp} for {name}: must be > 0 and <= 100 m (<= 0.5 rad for attitude)"
+            ));
         }
         chans.push((ch, amp));
     }
@@ -543,13 +698,27 @@ fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
 ///
 /// # Errors
 /// The first channel whose identification fails, named.
-pub fn identify_records(records: &[ChannelRecord], ts: f64, order: usize) -> anyhow::Result<Vec<ChannelFit>> {
-    let fo = FitOptions { order, method: BMethod::Auto, ..FitOptions::default() };
+pub fn identify_records(
+    records: &[ChannelRecord],
+    ts: f64,
+    order: usize,
+) -> anyhow::Result<Vec<ChannelFit>> {
+    let fo = FitOptions {
+        order,
+        method: BMethod::Auto,
+        ..FitOptions::default()
+    };
     records
         .iter()
         .map(|r| {
-            identify_channel(CHANNEL_NAMES[r.channel], &r.estimation, Some(&r.validation), ts, &fo)
-                .with_context(|| format!("identifying channel {}", CHANNEL_NAMES[r.channel]))
+            identify_channel(
+                CHANNEL_NAMES[r.channel],
+                &r.estimation,
+                Some(&r.validation),
+                ts,
+                &fo,
+            )
+            .with_context(|| format!("identifying channel {}", CHANNEL_NAMES[r.channel]))
         })
         .collect()
 }
@@ -558,11 +727,22 @@ pub fn identify_records(records: &[ChannelRecord], ts: f64, order: usize) -> any
 ///
 /// # Errors
 /// I/O failures, named by path.
-pub fn write_outputs(fits: &[ChannelFit], records: &[ChannelRecord], info: &ExperimentInfo, order: usize, out: &Path, dir: &Path) -> anyhow::Result<String> {
-    let fo = FitOptions { order, ..FitOptions::default() };
+pub fn write_outputs(
+    fits: &[ChannelFit],
+    records: &[ChannelRecord],
+    info: &ExperimentInfo,
+    order: usize,
+    out: &Path,
+    dir: &Path,
+) -> anyhow::Result<String> {
+    let fo = FitOptions {
+        order,
+        ..FitOptions::default()
+    };
     let text = report::model_file(fits, info, &fo).context("serialising the model file")?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
     }
     std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -573,21 +753,39 @@ pub fn write_outputs(fits: &[ChannelFit], records: &[ChannelRecord], info: &Expe
         let p = dir.join(format!("fit_{}.svg", f.name));
         std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
         let mut csv = String::from("t_s,u,y,y_model,segment\n");
-        for (seg, d, yh) in [("estimation", &r.estimation, &est_hat), ("validation", &r.validation, &val_hat)] {
-            let off = if seg == "estimation" { 0 } else { r.estimation.u.nrows() };
+        for (seg, d, yh) in [
+            ("estimation", &r.estimation, &est_hat),
+            ("validation", &r.validation, &val_hat),
+        ] {
+            let off = if seg == "estimation" {
+                0
+            } else {
+                r.estimation.u.nrows()
+            };
             for k in 0..d.u.nrows() {
-                csv.push_str(&format!("{:.4},{},{},{},{seg}\n", (off + k) as f64 * f.ts, d.u[(k, 0)], d.y[(k, 0)], yh.get(k).copied().unwrap_or(f64::NAN)));
+                csv.push_str(&format!(
+                    "{:.4},{},{},{},{seg}\n",
+                    (off + k) as f64 * f.ts,
+                    d.u[(k, 0)],
+                    d.y[(k, 0)],
+                    yh.get(k).copied().unwrap_or(f64::NAN)
+                ));
             }
         }
         let p = dir.join(format!("data_{}.csv", f.name));
         std::fs::write(&p, csv).with_context(|| format!("writing {}", p.display()))?;
     }
     let table = report::properties_table(fits);
-    std::fs::write(dir.join("properties.txt"), &table).with_context(|| format!("writing {}", dir.join("properties.txt").display()))?;
+    std::fs::write(dir.join("properties.txt"), &table)
+        .with_context(|| format!("writing {}", dir.join("properties.txt").display()))?;
     if fits.len() == 6 {
         let abs = std::fs::canonicalize(out).unwrap_or_else(|_| out.to_path_buf());
-        if let Some(scn) = report::scenario_for(&abs.to_string_lossy(), include_str!("../../../scenarios/paper-linear.toml")) {
-            std::fs::write(dir.join("scenario.toml"), scn).with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
+        if let Some(scn) = report::scenario_for(
+            &abs.to_string_lossy(),
+            include_str!("../../../scenarios/paper-linear.toml"),
+        ) {
+            std::fs::write(dir.join("scenario.toml"), scn)
+                .with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
         }
     }
     Ok(table)
@@ -614,11 +812,22 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     let channels = validate(opts).map_err(|e| setup(anyhow!(e)))?;
     let (_child, config) = match &opts.connect {
         Some(addr) => {
-            let endpoint = Endpoint::from_str(addr).map_err(|e| setup(anyhow!("--connect: {e}")))?;
-            (None, FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint, sysid: None }]))
+            let endpoint =
+                Endpoint::from_str(addr).map_err(|e| setup(anyhow!("--connect: {e}")))?;
+            (
+                None,
+                FleetConfig::with_vehicles(vec![VehicleEndpoint {
+                    endpoint,
+                    sysid: None,
+                }]),
+            )
         }
         None => {
-            let (child, api) = spawn_sitl(&find_sitl(opts.sitl.as_deref()).map_err(setup)?, opts.speedup).map_err(setup)?;
+            let (child, api) = spawn_sitl(
+                &find_sitl(opts.sitl.as_deref()).map_err(setup)?,
+                opts.speedup,
+            )
+            .map_err(setup)?;
             (Some(child), FleetConfig::local(1, api))
         }
     };
@@ -626,11 +835,20 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     // 1/K s of wall time, so resend at 20·K Hz (PX4 wants >= 2 Hz of vehicle time).
     let mut config = config;
     config.stream_rate_hz = (20.0 * opts.speedup).clamp(20.0, 500.0);
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().context("tokio runtime")?;
-    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| setup(fleet_err(e)))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .context("tokio runtime")?;
+    let fleet = rt
+        .block_on(Fleet::connect(config))
+        .map_err(|e| setup(fleet_err(e)))?;
     let started = Instant::now();
     let (records, hover) = fly(&fleet, &rt, opts, &channels)?;
-    tracing::info!("identify: flight done in {:.1} s wall", started.elapsed().as_secs_f64());
+    tracing::info!(
+        "identify: flight done in {:.1} s wall",
+        started.elapsed().as_secs_f64()
+    );
     drop(fleet);
     let fits = identify_records(&records, opts.ts, opts.order)?;
     let schedule = Schedule::new(&opts.periods, opts.validation_period, 1.0);
@@ -642,14 +860,21 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
         ts_s: opts.ts,
         periods_s: opts.periods.clone(),
         validation_period_s: opts.validation_period,
-        amplitudes: channels.iter().map(|&(c, a)| (CHANNEL_NAMES[c].to_string(), a)).collect::<BTreeMap<_, _>>(),
+        amplitudes: channels
+            .iter()
+            .map(|&(c, a)| (CHANNEL_NAMES[c].to_string(), a))
+            .collect::<BTreeMap<_, _>>(),
         hover_ned_m: [hover[0], hover[1], hover[2]],
         speedup: opts.speedup,
         estimation_s: schedule.estimation_s,
         validation_s: schedule.validation_s,
     };
     write_outputs(&fits, &records, &info, opts.order, &opts.out, &opts.report)?;
-    Ok(IdentifyOutcome { fits, model_file: opts.out.clone(), report_dir: opts.report.clone() })
+    Ok(IdentifyOutcome {
+        fits,
+        model_file: opts.out.clone(),
+        report_dir: opts.report.clone(),
+    })
 }
 
 /// `offboard identify`: exit 0 when every channel is stable, NI and SNI; 1 when one is not or
@@ -665,7 +890,10 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    if !(opts.hover_z.is_finite() && opts.hover_z < -0.5 && opts.hover_z >= -crate::scenario::bounds::MAX_TAKEOFF_M) {
+    if !(opts.hover_z.is_finite()
+        && opts.hover_z < -0.5
+        && opts.hover_z >= -crate::scenario::bounds::MAX_TAKEOFF_M)
+    {
         eprintln!(
             "offboard identify: --hover-z {}: must be below -0.5 m and above -{} m (NED z is negative up)",
             opts.hover_z,
@@ -679,15 +907,30 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
     }
     // Refused before flying: only the SISO second order has a solver-free NI fit (§2.4).
     if opts.order != 2 && !cfg!(feature = "sdp") {
-        eprintln!("offboard identify: {}", IdentError::NeedsSdp(format!("--order {} (an NI-constrained fit of order other than 2)", opts.order)));
+        eprintln!(
+            "offboard identify: {}",
+            IdentError::NeedsSdp(format!(
+                "--order {} (an NI-constrained fit of order other than 2)",
+                opts.order
+            ))
+        );
         return Ok(ExitCode::from(2));
     }
     let outcome = match identify(&opts) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("offboard identify: {e:#}");
-            let needs_sdp = e.chain().any(|c| matches!(c.downcast_ref::<IdentError>(), Some(IdentError::NeedsSdp(_))));
-            let code = if needs_sdp || e.downcast_ref::<SetupFailure>().is_some() { 2 } else { 1 };
+            let needs_sdp = e.chain().any(|c| {
+                matches!(
+                    c.downcast_ref::<IdentError>(),
+                    Some(IdentError::NeedsSdp(_))
+                )
+            });
+            let code = if needs_sdp || e.downcast_ref::<SetupFailure>().is_some() {
+                2
+            } else {
+                1
+            };
             return Ok(ExitCode::from(code));
         }
     };
@@ -698,7 +941,11 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
         let p = f.properties();
         p.stable.verdict && p.ni.verdict && p.sni.verdict
     });
-    Ok(if ok { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if ok {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 #[cfg(test)]

@@ -22,7 +22,9 @@ pub fn logm(m: &DMatrix<f64>) -> Result<DMatrix<f64>, IdentError> {
     let mut k = 0u32;
     while (&x - &id).abs().column_sum().max() >= 0.25 {
         if k > 60 {
-            return Err(IdentError::Logm("square roots do not approach I (eigenvalue on the negative real axis?)".into()));
+            return Err(IdentError::Logm(
+                "square roots do not approach I (eigenvalue on the negative real axis?)".into(),
+            ));
         }
         x = sqrtm_db(&x)?;
         k += 1;
@@ -50,8 +52,14 @@ fn sqrtm_db(a: &DMatrix<f64>) -> Result<DMatrix<f64>, IdentError> {
     let mut y = a.clone();
     let mut z = DMatrix::<f64>::identity(n, n);
     for _ in 0..100 {
-        let yi = y.clone().try_inverse().ok_or_else(|| IdentError::Logm("singular matrix in a square root".into()))?;
-        let zi = z.clone().try_inverse().ok_or_else(|| IdentError::Logm("singular matrix in a square root".into()))?;
+        let yi = y
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| IdentError::Logm("singular matrix in a square root".into()))?;
+        let zi = z
+            .clone()
+            .try_inverse()
+            .ok_or_else(|| IdentError::Logm("singular matrix in a square root".into()))?;
         let y1 = (&y + &zi) * 0.5;
         let z1 = (&z + &yi) * 0.5;
         let delta = (&y1 - &y).abs().column_sum().max();
@@ -62,7 +70,9 @@ fn sqrtm_db(a: &DMatrix<f64>) -> Result<DMatrix<f64>, IdentError> {
             return Ok(y);
         }
     }
-    Err(IdentError::Logm("square-root iteration did not converge".into()))
+    Err(IdentError::Logm(
+        "square-root iteration did not converge".into(),
+    ))
 }
 
 /// Least squares min ‖Φ θ − y‖ by SVD (rank tolerance relative to σ_max), with columns
@@ -87,7 +97,9 @@ pub fn unit_columns(phi: &DMatrix<f64>) -> Result<(DMatrix<f64>, DVector<f64>), 
     for j in 0..phi.ncols() {
         let nrm = phi.column(j).norm();
         if !(nrm.is_finite() && nrm > 0.0) {
-            return Err(IdentError::Numerical(format!("regressor {j} is identically zero or not finite (no excitation?)")));
+            return Err(IdentError::Numerical(format!(
+                "regressor {j} is identically zero or not finite (no excitation?)"
+            )));
         }
         scale[j] = 1.0 / nrm;
         scaled.column_mut(j).scale_mut(1.0 / nrm);
@@ -96,7 +108,12 @@ pub fn unit_columns(phi: &DMatrix<f64>) -> Result<(DMatrix<f64>, DVector<f64>), 
 }
 
 /// Response y_k = C x_k of x_{k+1} = A_d x_k + b u_k from x_0 = 0 (sample-major, p outputs).
-pub fn simulate(ad: &DMatrix<f64>, b: &DVector<f64>, c: &DMatrix<f64>, u: &[f64]) -> Vec<DVector<f64>> {
+pub fn simulate(
+    ad: &DMatrix<f64>,
+    b: &DVector<f64>,
+    c: &DMatrix<f64>,
+    u: &[f64],
+) -> Vec<DVector<f64>> {
     let mut x = DVector::zeros(ad.nrows());
     let mut out = Vec::with_capacity(u.len());
     for &uk in u {

@@ -85,7 +85,12 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions { order: 2, block_rows: 20, offset: true, method: BMethod::Auto }
+        FitOptions {
+            order: 2,
+            block_rows: 20,
+            offset: true,
+            method: BMethod::Auto,
+        }
     }
 }
 
@@ -122,8 +127,17 @@ pub fn fit_percent(y: &[f64], yhat: &[f64]) -> f64 {
         return f64::NAN;
     }
     let mean = y[..n].iter().sum::<f64>() / n as f64;
-    let num: f64 = y[..n].iter().zip(yhat).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
-    let den: f64 = y[..n].iter().map(|a| (a - mean).powi(2)).sum::<f64>().sqrt();
+    let num: f64 = y[..n]
+        .iter()
+        .zip(yhat)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let den: f64 = y[..n]
+        .iter()
+        .map(|a| (a - mean).powi(2))
+        .sum::<f64>()
+        .sqrt();
     100.0 * (1.0 - num / den.max(1e-300))
 }
 
@@ -160,7 +174,11 @@ pub fn ss_to_tf(ss: &StateSpace) -> Result<TransferFunction, IdentError> {
 /// where the fit put an exact 0 (an active b1 ≥ 0); set those below 1e-12 of the largest to 0.
 fn clean_tf(tf: &TransferFunction) -> Result<TransferFunction, IdentError> {
     let big = tf.num.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let num = tf.num.iter().map(|&v| if v.abs() < 1e-12 * big { 0.0 } else { v }).collect();
+    let num = tf
+        .num
+        .iter()
+        .map(|&v| if v.abs() < 1e-12 * big { 0.0 } else { v })
+        .collect();
     Ok(TransferFunction::new(num, tf.den.clone())?)
 }
 
@@ -169,9 +187,17 @@ fn clean_tf(tf: &TransferFunction) -> Result<TransferFunction, IdentError> {
 ///
 /// # Errors
 /// [`IdentError`] from MOESP, the logarithm or the B step.
-pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opts: &FitOptions) -> Result<ChannelFit, IdentError> {
+pub fn identify_channel(
+    name: &str,
+    est: &Data,
+    val: Option<&Data>,
+    ts: f64,
+    opts: &FitOptions,
+) -> Result<ChannelFit, IdentError> {
     if est.u.ncols() != 1 || est.y.ncols() != 1 {
-        return Err(IdentError::Data("one input and one output per channel".into()));
+        return Err(IdentError::Data(
+            "one input and one output per channel".into(),
+        ));
     }
     let mo = moesp::moesp(&est.u, &est.y, opts.order, opts.block_rows, ts)?;
     let (a, ad, c) = (&mo.a, &mo.ad, &mo.c);
@@ -193,20 +219,40 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
         (BMethod::Sdp, _) => {
             let f = ni_fit::fit_ni_sdp(a, c, &reg, 1)?;
             let y = f.y_cert.clone();
-            let r = y.as_ref().map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
+            let r = y
+                .as_ref()
+                .map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
             (f, y, r)
         }
         (BMethod::Auto, Some(cf)) => {
             closed_form = Some((cf.b1, cf.b0, cf.face));
             // The cross-check needs the SDP; a build without it (feature `sdp`) skips it.
             if let Ok(sdp) = ni_fit::fit_ni_sdp(a, c, &reg, 1) {
-                let t1 = ss_to_tf(&StateSpace::new(a.clone(), cf.fit.b.clone(), c.clone(), zero_d.clone())?)?;
-                let t2 = ss_to_tf(&StateSpace::new(a.clone(), sdp.b.clone(), c.clone(), zero_d.clone())?)?;
-                let d = t1.num_padded().iter().zip(t2.num_padded()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+                let t1 = ss_to_tf(&StateSpace::new(
+                    a.clone(),
+                    cf.fit.b.clone(),
+                    c.clone(),
+                    zero_d.clone(),
+                )?)?;
+                let t2 = ss_to_tf(&StateSpace::new(
+                    a.clone(),
+                    sdp.b.clone(),
+                    c.clone(),
+                    zero_d.clone(),
+                )?)?;
+                let d = t1
+                    .num_padded()
+                    .iter()
+                    .zip(t2.num_padded())
+                    .map(|(x, y)| (x - y).abs())
+                    .fold(0.0, f64::max);
                 sdp_vs_closed_form = Some(d);
             }
             // Exact without a solver for n = 2; the SDP only if that finds none.
-            let (y, r) = match ni_fit::certificate_siso2(a, &cf.fit.b, c).ok_or(()).or_else(|()| ni_fit::certificate(a, &cf.fit.b, c)) {
+            let (y, r) = match ni_fit::certificate_siso2(a, &cf.fit.b, c)
+                .ok_or(())
+                .or_else(|()| ni_fit::certificate(a, &cf.fit.b, c))
+            {
                 Ok((y, r)) => (Some(y), Some(r)),
                 Err(_) => (None, None),
             };
@@ -215,14 +261,18 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
         (BMethod::Auto, None) => {
             let f = ni_fit::fit_ni_sdp(a, c, &reg, 1)?;
             let y = f.y_cert.clone();
-            let r = y.as_ref().map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
+            let r = y
+                .as_ref()
+                .map(|y| (&f.b + a * y * c.transpose()).norm() / f.b.norm().max(1e-300));
             (f, y, r)
         }
     };
     let ss = StateSpace::new(a.clone(), fit.b.clone(), c.clone(), zero_d)?;
     let tf = match closed_form {
         // The closed form knows its numerator exactly (b1 = 0 on its face, not −4e-16).
-        Some((b1, b0, _)) => TransferFunction::new(vec![b1, b0], vec![1.0, -a.trace(), a.determinant()])?,
+        Some((b1, b0, _)) => {
+            TransferFunction::new(vec![b1, b0], vec![1.0, -a.trace(), a.determinant()])?
+        }
         None => clean_tf(&ss_to_tf(&ss)?)?,
     };
     let yhat = predict(&ss, ad, est, opts.offset, Some(&fit.rest))?;
@@ -256,7 +306,13 @@ pub fn identify_channel(name: &str, est: &Data, val: Option<&Data>, ts: f64, opt
 /// Model output on `data`: the forced response of the ZOH-sampled model plus x0 (and offset),
 /// either given (`rest`) or re-estimated by least squares on this data (validation: the
 /// initial condition is not part of the model).
-fn predict(ss: &StateSpace, ad: &DMatrix<f64>, data: &Data, offset: bool, rest: Option<&DVector<f64>>) -> Result<Vec<f64>, IdentError> {
+fn predict(
+    ss: &StateSpace,
+    ad: &DMatrix<f64>,
+    data: &Data,
+    offset: bool,
+    rest: Option<&DVector<f64>>,
+) -> Result<Vec<f64>, IdentError> {
     let reg = ni_fit::regressors(&ss.a, ad, &ss.c, data, offset)?;
     let forced = &reg.phi_b * DVector::from_column_slice(ss.b.as_slice());
     let rest = match rest {
@@ -276,7 +332,13 @@ impl ChannelFit {
     pub fn predict(&self, data: &Data, estimation: bool) -> Result<Vec<f64>, IdentError> {
         let ad = self.ss.discretize_zoh(self.ts)?.ad;
         let offset = self.rest.len() > self.ss.n_states();
-        predict(&self.ss, &ad, data, offset, if estimation { Some(&self.rest) } else { None })
+        predict(
+            &self.ss,
+            &ad,
+            data,
+            offset,
+            if estimation { Some(&self.rest) } else { None },
+        )
     }
 
     /// Poles of the model.

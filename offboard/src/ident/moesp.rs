@@ -27,20 +27,36 @@ pub struct MoespResult {
 /// # Errors
 /// [`IdentError::Data`] for too little data or a bad order, [`IdentError::Numerical`] /
 /// [`IdentError::Logm`] for failed factorisations.
-pub fn moesp(u: &DMatrix<f64>, y: &DMatrix<f64>, order: usize, rows: usize, ts: f64) -> Result<MoespResult, IdentError> {
+pub fn moesp(
+    u: &DMatrix<f64>,
+    y: &DMatrix<f64>,
+    order: usize,
+    rows: usize,
+    ts: f64,
+) -> Result<MoespResult, IdentError> {
     let (big_n, m) = (u.nrows(), u.ncols());
     let p = y.ncols();
     if y.nrows() != big_n {
-        return Err(IdentError::Data(format!("u has {big_n} samples, y has {}", y.nrows())));
+        return Err(IdentError::Data(format!(
+            "u has {big_n} samples, y has {}",
+            y.nrows()
+        )));
     }
     if !(ts.is_finite() && ts > 0.0) {
-        return Err(IdentError::Data(format!("sample time {ts} s must be finite and > 0")));
+        return Err(IdentError::Data(format!(
+            "sample time {ts} s must be finite and > 0"
+        )));
     }
     if order == 0 || order >= rows * p {
-        return Err(IdentError::Data(format!("order {order} must be in 1..{} (block rows × outputs)", rows * p)));
+        return Err(IdentError::Data(format!(
+            "order {order} must be in 1..{} (block rows × outputs)",
+            rows * p
+        )));
     }
     if big_n < 2 * rows * (m + p) + rows {
-        return Err(IdentError::Data(format!("{big_n} samples are too few for {rows} block rows")));
+        return Err(IdentError::Data(format!(
+            "{big_n} samples are too few for {rows} block rows"
+        )));
     }
     if !u.iter().chain(y.iter()).all(|v| v.is_finite()) {
         return Err(IdentError::Data("non-finite sample".into()));
@@ -61,15 +77,21 @@ pub fn moesp(u: &DMatrix<f64>, y: &DMatrix<f64>, order: usize, rows: usize, ts: 
     }
     let r = ht.qr().r(); // hr × hr upper triangular; L = Rᵀ
     let l = r.transpose();
-    let l22 = l.view((rows * m, rows * m), (rows * p, rows * p)).into_owned();
+    let l22 = l
+        .view((rows * m, rows * m), (rows * p, rows * p))
+        .into_owned();
     let svd = l22.svd(true, false);
-    let uu = svd.u.ok_or_else(|| IdentError::Numerical("SVD of L22 gave no U".into()))?;
+    let uu = svd
+        .u
+        .ok_or_else(|| IdentError::Numerical("SVD of L22 gave no U".into()))?;
     // nalgebra does not sort singular values: order them descending.
     let mut idx: Vec<usize> = (0..svd.singular_values.len()).collect();
     idx.sort_by(|&a, &b| svd.singular_values[b].total_cmp(&svd.singular_values[a]));
     let sv: Vec<f64> = idx.iter().map(|&k| svd.singular_values[k]).collect();
     if sv.len() < order || sv[order - 1] <= 0.0 {
-        return Err(IdentError::Numerical("L22 has rank below the model order (no excitation?)".into()));
+        return Err(IdentError::Numerical(
+            "L22 has rank below the model order (no excitation?)".into(),
+        ));
     }
     let mut gamma = DMatrix::<f64>::zeros(rows * p, order);
     for (col, &k) in idx.iter().take(order).enumerate() {
@@ -86,5 +108,10 @@ pub fn moesp(u: &DMatrix<f64>, y: &DMatrix<f64>, order: usize, rows: usize, ts: 
         .solve(&down, 1e-12 * sv[0].max(1e-300))
         .map_err(|e| IdentError::Numerical(format!("Γ_up pseudo-inverse: {e}")))?;
     let a = logm(&ad)? / ts;
-    Ok(MoespResult { ad, a, c, singular_values: sv })
+    Ok(MoespResult {
+        ad,
+        a,
+        c,
+        singular_values: sv,
+    })
 }

@@ -7,9 +7,9 @@
 //! default build has the closed form and [`certificate_siso2`], which need no solver, and
 //! [`fit_ni_sdp`] / [`certificate`] return [`IdentError::NeedsSdp`].
 
-use super::linalg::{free_responses, lstsq, simulate};
 #[cfg(feature = "sdp")]
 use super::linalg::unit_columns;
+use super::linalg::{free_responses, lstsq, simulate};
 use super::IdentError;
 use crate::lti::StateSpace;
 #[cfg(feature = "sdp")]
@@ -48,15 +48,19 @@ pub struct Regressors {
 ///
 /// # Errors
 /// [`IdentError::Numerical`] when A is singular.
-pub fn regressors(a: &DMatrix<f64>, ad: &DMatrix<f64>, c: &DMatrix<f64>, data: &Data, offset: bool) -> Result<Regressors, IdentError> {
+pub fn regressors(
+    a: &DMatrix<f64>,
+    ad: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    data: &Data,
+    offset: bool,
+) -> Result<Regressors, IdentError> {
     let n = a.nrows();
     let (big_n, m, p) = (data.u.nrows(), data.u.ncols(), c.nrows());
     let id = DMatrix::<f64>::identity(n, n);
-    let gint = a
-        .clone()
-        .lu()
-        .solve(&(ad - &id))
-        .ok_or_else(|| IdentError::Numerical("A is singular (a pole at s = 0): Γ_int undefined".into()))?;
+    let gint = a.clone().lu().solve(&(ad - &id)).ok_or_else(|| {
+        IdentError::Numerical("A is singular (a pole at s = 0): Γ_int undefined".into())
+    })?;
     let mut phi_b = DMatrix::zeros(big_n * p, n * m);
     for l in 0..m {
         let ul: Vec<f64> = data.u.column(l).iter().copied().collect();
@@ -125,13 +129,19 @@ pub fn fit_unconstrained(reg: &Regressors, n: usize, m: usize) -> Result<BFit, I
     let b = DMatrix::from_column_slice(n, m, &theta.as_slice()[..nb]);
     let rest = DVector::from_column_slice(&theta.as_slice()[nb..]);
     let res = &phi * &theta - &reg.y;
-    Ok(BFit { b, rest, y_cert: None, rms_residual: rms(&res) })
+    Ok(BFit {
+        b,
+        rest,
+        y_cert: None,
+        rms_residual: rms(&res),
+    })
 }
 
 fn concat(a: &DMatrix<f64>, b: &DMatrix<f64>) -> DMatrix<f64> {
     let mut out = DMatrix::zeros(a.nrows(), a.ncols() + b.ncols());
     out.view_mut((0, 0), (a.nrows(), a.ncols())).copy_from(a);
-    out.view_mut((0, a.ncols()), (b.nrows(), b.ncols())).copy_from(b);
+    out.view_mut((0, a.ncols()), (b.nrows(), b.ncols()))
+        .copy_from(b);
     out
 }
 
@@ -152,7 +162,13 @@ fn triu_pairs(n: usize) -> Vec<(usize, usize)> {
 fn svec(s: &DMatrix<f64>) -> Vec<f64> {
     triu_pairs(s.nrows())
         .iter()
-        .map(|&(i, j)| if i == j { s[(i, j)] } else { s[(i, j)] * std::f64::consts::SQRT_2 })
+        .map(|&(i, j)| {
+            if i == j {
+                s[(i, j)]
+            } else {
+                s[(i, j)] * std::f64::consts::SQRT_2
+            }
+        })
         .collect()
 }
 
@@ -173,7 +189,10 @@ fn basis(n: usize) -> Vec<DMatrix<f64>> {
 /// Y from its basis coordinates.
 #[cfg(feature = "sdp")]
 fn y_from(coords: &[f64], n: usize) -> DMatrix<f64> {
-    basis(n).iter().zip(coords).fold(DMatrix::zeros(n, n), |acc, (e, &c)| acc + e * c)
+    basis(n)
+        .iter()
+        .zip(coords)
+        .fold(DMatrix::zeros(n, n), |acc, (e, &c)| acc + e * c)
 }
 
 /// CSC from a dense matrix (only entries with |v| > 0; `upper` keeps i ≤ j only, as P needs).
@@ -229,7 +248,7 @@ fn solve_cones(
     let nv = hess.ncols();
     let ny = n * (n + 1) / 2;
     let nt = ny; // rows of each svec
-    // Variables are w with θ = D w; the cone rows act on θ's Y part: scale their columns.
+                 // Variables are w with θ = D w; the cone rows act on θ's Y part: scale their columns.
     let mut ac = DMatrix::zeros(2 * nt, nv);
     for k in 0..ny {
         for r in 0..nt {
@@ -238,12 +257,18 @@ fn solve_cones(
         }
     }
     let mut b = vec![0.0; 2 * nt];
-    for (r, v) in svec(&(DMatrix::<f64>::identity(n, n) * eps)).iter().enumerate() {
+    for (r, v) in svec(&(DMatrix::<f64>::identity(n, n) * eps))
+        .iter()
+        .enumerate()
+    {
         b[r] = -v;
     }
     let p = csc(hess, true);
     let a = csc(&ac, false);
-    let cones = [SupportedConeT::PSDTriangleConeT(n), SupportedConeT::PSDTriangleConeT(n)];
+    let cones = [
+        SupportedConeT::PSDTriangleConeT(n),
+        SupportedConeT::PSDTriangleConeT(n),
+    ];
     let mut solver = DefaultSolver::new(&p, lin.as_slice(), &a, &b, &cones, settings())
         .map_err(|e| IdentError::Solver(format!("Clarabel setup: {e:?}")))?;
     solver.solve();
@@ -251,7 +276,15 @@ fn solve_cones(
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
         s => return Err(IdentError::Solver(format!("Clarabel: {s:?}"))),
     }
-    Ok(DVector::from_iterator(nv, solver.solution.x.iter().zip(scale.iter()).map(|(w, d)| w * d)))
+    Ok(DVector::from_iterator(
+        nv,
+        solver
+            .solution
+            .x
+            .iter()
+            .zip(scale.iter())
+            .map(|(w, d)| w * d),
+    ))
 }
 
 /// Make a solver's Y an exact certificate: clamp the (tolerance-sized) negative eigenvalues of
@@ -264,7 +297,9 @@ fn project_certificate(a: &DMatrix<f64>, y: &DMatrix<f64>) -> DMatrix<f64> {
     let l = -(a * y + y * a.transpose());
     let l = (&l + l.transpose()) * 0.5;
     let eig = l.symmetric_eigen();
-    let lp = &eig.eigenvectors * DMatrix::from_diagonal(&eig.eigenvalues.map(|v| v.max(0.0))) * eig.eigenvectors.transpose();
+    let lp = &eig.eigenvectors
+        * DMatrix::from_diagonal(&eig.eigenvalues.map(|v| v.max(0.0)))
+        * eig.eigenvectors.transpose();
     let id = DMatrix::<f64>::identity(n, n);
     let k = id.kronecker(a) + a.kronecker(&id);
     let rhs = DVector::from_column_slice((-lp).as_slice());
@@ -272,7 +307,9 @@ fn project_certificate(a: &DMatrix<f64>, y: &DMatrix<f64>) -> DMatrix<f64> {
         Some(v) => {
             let yp = DMatrix::from_column_slice(n, n, v.as_slice());
             let yp = (&yp + yp.transpose()) * 0.5;
-            if yp.iter().all(|x| x.is_finite()) && yp.clone().symmetric_eigen().eigenvalues.min() > 0.0 {
+            if yp.iter().all(|x| x.is_finite())
+                && yp.clone().symmetric_eigen().eigenvalues.min() > 0.0
+            {
                 yp
             } else {
                 y.clone()
@@ -300,7 +337,12 @@ fn y_scale(a: &DMatrix<f64>, c: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
 /// # Errors
 /// [`IdentError::Solver`] when Clarabel fails, [`IdentError::Numerical`] otherwise.
 #[cfg(feature = "sdp")]
-pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize) -> Result<BFit, IdentError> {
+pub fn fit_ni_sdp(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    reg: &Regressors,
+    m: usize,
+) -> Result<BFit, IdentError> {
     let n = a.nrows();
     let ny = n * (n + 1) / 2;
     let es = basis(n);
@@ -311,7 +353,10 @@ pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize
     for (k, e) in es.iter().enumerate() {
         let bk = -(a * e * c.transpose());
         if bk.ncols() != m {
-            return Err(IdentError::Data(format!("B = −A Y Cᵀ has {} columns but the data has {m} inputs (NI needs a square system)", bk.ncols())));
+            return Err(IdentError::Data(format!(
+                "B = −A Y Cᵀ has {} columns but the data has {m} inputs (NI needs a square system)",
+                bk.ncols()
+            )));
         }
         for (r, v) in bk.iter().enumerate() {
             mb[(r, k)] = *v;
@@ -337,7 +382,12 @@ pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize
     let b = -(a * &y_cert * c.transpose());
     let rest = DVector::from_column_slice(&theta.as_slice()[ny..]);
     let res = &phi * &theta - &reg.y;
-    Ok(BFit { b, rest, y_cert: Some(y_cert), rms_residual: rms(&res) })
+    Ok(BFit {
+        b,
+        rest,
+        y_cert: Some(y_cert),
+        rms_residual: rms(&res),
+    })
 }
 
 /// NI certificate for a given B: min ‖A Y Cᵀ + B‖² s.t. Y ⪰ εI, −(AY + YAᵀ) ⪰ 0. Returns Y and
@@ -346,7 +396,11 @@ pub fn fit_ni_sdp(a: &DMatrix<f64>, c: &DMatrix<f64>, reg: &Regressors, m: usize
 /// # Errors
 /// [`IdentError::Solver`] when Clarabel fails.
 #[cfg(feature = "sdp")]
-pub fn certificate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), IdentError> {
+pub fn certificate(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, f64), IdentError> {
     let n = a.nrows();
     let ny = n * (n + 1) / 2;
     let es = basis(n);
@@ -368,7 +422,8 @@ pub fn certificate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Resu
         }
     }
     let target = DVector::from_iterator(nb, b.iter().map(|v| -v));
-    let (scaled, scale) = unit_columns(&mb).unwrap_or_else(|_| (mb.clone(), DVector::from_element(ny, 1.0)));
+    let (scaled, scale) =
+        unit_columns(&mb).unwrap_or_else(|_| (mb.clone(), DVector::from_element(ny, 1.0)));
     let hess = scaled.transpose() * &scaled * 2.0;
     let lin = -(scaled.transpose() * &target) * 2.0;
     let eps = 1e-9 * y_scale(a, c, b);
@@ -383,8 +438,16 @@ pub fn certificate(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Resu
 /// # Errors
 /// Always [`IdentError::NeedsSdp`].
 #[cfg(not(feature = "sdp"))]
-pub fn fit_ni_sdp(a: &DMatrix<f64>, _c: &DMatrix<f64>, _reg: &Regressors, m: usize) -> Result<BFit, IdentError> {
-    Err(IdentError::NeedsSdp(format!("the NI-constrained fit of a {}-state, {m}-input model", a.nrows())))
+pub fn fit_ni_sdp(
+    a: &DMatrix<f64>,
+    _c: &DMatrix<f64>,
+    _reg: &Regressors,
+    m: usize,
+) -> Result<BFit, IdentError> {
+    Err(IdentError::NeedsSdp(format!(
+        "the NI-constrained fit of a {}-state, {m}-input model",
+        a.nrows()
+    )))
 }
 
 /// [`certificate`] in a build without the `sdp` feature.
@@ -392,8 +455,15 @@ pub fn fit_ni_sdp(a: &DMatrix<f64>, _c: &DMatrix<f64>, _reg: &Regressors, m: usi
 /// # Errors
 /// Always [`IdentError::NeedsSdp`].
 #[cfg(not(feature = "sdp"))]
-pub fn certificate(a: &DMatrix<f64>, _b: &DMatrix<f64>, _c: &DMatrix<f64>) -> Result<(DMatrix<f64>, f64), IdentError> {
-    Err(IdentError::NeedsSdp(format!("the NI certificate of a {}-state model", a.nrows())))
+pub fn certificate(
+    a: &DMatrix<f64>,
+    _b: &DMatrix<f64>,
+    _c: &DMatrix<f64>,
+) -> Result<(DMatrix<f64>, f64), IdentError> {
+    Err(IdentError::NeedsSdp(format!(
+        "the NI certificate of a {}-state model",
+        a.nrows()
+    )))
 }
 
 /// NI certificate of a SISO second-order (A, B, C) without a conic solver: Y with B = −A Y Cᵀ
@@ -404,7 +474,11 @@ pub fn certificate(a: &DMatrix<f64>, _b: &DMatrix<f64>, _c: &DMatrix<f64>) -> Re
 /// Y₀ the symmetric solution of least norm and c⊥ ⟂ Cᵀ. λ_min(Y(t)) and λ_min(−(AY(t) + Y(t)Aᵀ))
 /// are concave in t (smallest eigenvalue of an affine symmetric matrix), so their minimum is
 /// maximised exactly by a ternary search; a non-negative maximum is the certificate.
-pub fn certificate_siso2(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -> Option<(DMatrix<f64>, f64)> {
+pub fn certificate_siso2(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+) -> Option<(DMatrix<f64>, f64)> {
     if a.shape() != (2, 2) || b.shape() != (2, 1) || c.shape() != (1, 2) || b.norm() == 0.0 {
         return None;
     }
@@ -415,7 +489,8 @@ pub fn certificate_siso2(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) -
         return None;
     }
     let wc = w.dot(&cv);
-    let y0 = (&w * cv.transpose() + &cv * w.transpose()) / cc - &cv * cv.transpose() * (wc / (cc * cc));
+    let y0 =
+        (&w * cv.transpose() + &cv * w.transpose()) / cc - &cv * cv.transpose() * (wc / (cc * cc));
     let perp = DMatrix::from_column_slice(2, 1, &[-cv[1], cv[0]]) / cc.sqrt();
     let nn = &perp * perp.transpose();
     let a_norm = a.norm().max(1e-300);
@@ -486,21 +561,39 @@ pub struct ClosedForm {
 /// # Errors
 /// [`IdentError::Data`] unless n = 2 and SISO; [`IdentError::Numerical`] for an unobservable
 /// (A, C) or a non-stable denominator (a0, a1 ≤ 0).
-pub fn fit_ni_closed_form(a: &DMatrix<f64>, ad: &DMatrix<f64>, c: &DMatrix<f64>, data: &Data, ts: f64, offset: bool) -> Result<ClosedForm, IdentError> {
+pub fn fit_ni_closed_form(
+    a: &DMatrix<f64>,
+    ad: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    data: &Data,
+    ts: f64,
+    offset: bool,
+) -> Result<ClosedForm, IdentError> {
     if a.nrows() != 2 || c.nrows() != 1 || data.u.ncols() != 1 {
-        return Err(IdentError::Data("the closed form is for SISO second-order models".into()));
+        return Err(IdentError::Data(
+            "the closed form is for SISO second-order models".into(),
+        ));
     }
     let a1 = -(a[(0, 0)] + a[(1, 1)]);
     let a0 = a.determinant();
     if !(a1 > 0.0 && a0 > 0.0) {
-        return Err(IdentError::Numerical(format!("denominator s² + {a1} s + {a0} is not stable")));
+        return Err(IdentError::Numerical(format!(
+            "denominator s² + {a1} s + {a0} is not stable"
+        )));
     }
     // Controllable canonical form of 1/den (C0) and s/den (C1).
     let ac = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -a0, -a1]);
     let bc = DMatrix::from_column_slice(2, 1, &[0.0, 1.0]);
-    let sys = StateSpace::new(ac, bc, DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]), DMatrix::zeros(2, 1))
+    let sys = StateSpace::new(
+        ac,
+        bc,
+        DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 1.0]),
+        DMatrix::zeros(2, 1),
+    )
+    .map_err(|e| IdentError::Numerical(e.to_string()))?;
+    let d = sys
+        .discretize_zoh(ts)
         .map_err(|e| IdentError::Numerical(e.to_string()))?;
-    let d = sys.discretize_zoh(ts).map_err(|e| IdentError::Numerical(e.to_string()))?;
     let u: Vec<f64> = data.u.column(0).iter().copied().collect();
     let resp = simulate(&d.ad, &d.bd.column(0).into_owned(), &d.c, &u);
     let big_n = u.len();
@@ -515,10 +608,15 @@ pub fn fit_ni_closed_form(a: &DMatrix<f64>, ad: &DMatrix<f64>, c: &DMatrix<f64>,
         for (j, col) in cols.iter().enumerate() {
             phi.set_column(j, col);
         }
-        phi.view_mut((0, cols.len()), (big_n, rest.ncols())).copy_from(rest);
+        phi.view_mut((0, cols.len()), (big_n, rest.ncols()))
+            .copy_from(rest);
         let th = lstsq(&phi, y)?;
         let res = &phi * &th - y;
-        Ok((th.as_slice()[..cols.len()].to_vec(), DVector::from_column_slice(&th.as_slice()[cols.len()..]), rms(&res)))
+        Ok((
+            th.as_slice()[..cols.len()].to_vec(),
+            DVector::from_column_slice(&th.as_slice()[cols.len()..]),
+            rms(&res),
+        ))
     };
     let tol = 1e-12;
     let feasible = |b1: f64, b0: f64| {
@@ -541,13 +639,31 @@ pub fn fit_ni_closed_form(a: &DMatrix<f64>, ad: &DMatrix<f64>, c: &DMatrix<f64>,
     consider(ratio * th[0], th[0], Face::Ratio, re, r);
     let (_, re, r) = solve(&[])?;
     consider(0.0, 0.0, Face::Origin, re, r);
-    let (b1, b0, face, rest, r) = best.ok_or_else(|| IdentError::Numerical("no feasible candidate (cannot happen: the origin is)".into()))?;
+    let (b1, b0, face, rest, r) = best.ok_or_else(|| {
+        IdentError::Numerical("no feasible candidate (cannot happen: the origin is)".into())
+    })?;
     let b = b_from_numerator(a, c, a1, b1, b0)?;
-    Ok(ClosedForm { b1, b0, face, fit: BFit { b, rest, y_cert: None, rms_residual: r } })
+    Ok(ClosedForm {
+        b1,
+        b0,
+        face,
+        fit: BFit {
+            b,
+            rest,
+            y_cert: None,
+            rms_residual: r,
+        },
+    })
 }
 
 /// B with C(sI − A)⁻¹B = (b1 s + b0)/(s² + a1 s + a0): solve [C; CA + a1 C] B = [b1; b0].
-fn b_from_numerator(a: &DMatrix<f64>, c: &DMatrix<f64>, a1: f64, b1: f64, b0: f64) -> Result<DMatrix<f64>, IdentError> {
+fn b_from_numerator(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    a1: f64,
+    b1: f64,
+    b0: f64,
+) -> Result<DMatrix<f64>, IdentError> {
     let ca = c * a + c * a1;
     let o = DMatrix::from_row_slice(2, 2, &[c[(0, 0)], c[(0, 1)], ca[(0, 0)], ca[(0, 1)]]);
     o.lu()
@@ -560,7 +676,10 @@ mod tests {
     use super::*;
 
     fn companion(a1: f64, a0: f64) -> (DMatrix<f64>, DMatrix<f64>) {
-        (DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -a0, -a1]), DMatrix::from_row_slice(1, 2, &[1.0, 0.0]))
+        (
+            DMatrix::from_row_slice(2, 2, &[0.0, 1.0, -a0, -a1]),
+            DMatrix::from_row_slice(1, 2, &[1.0, 0.0]),
+        )
     }
 
     /// (b1 s + b0)/(s² + a1 s + a0) is NI iff b1 ≥ 0 and a1 b0 − a0 b1 ≥ 0 (NI_THEORY §2.4);
@@ -572,9 +691,15 @@ mod tests {
     fn check(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>) {
         let (y, r) = certificate_siso2(a, b, c).expect("certificate");
         assert!(r < 1e-6, "residual {r}");
-        assert!(y.clone().symmetric_eigen().eigenvalues.min() > 0.0, "Y not positive definite: {y}");
+        assert!(
+            y.clone().symmetric_eigen().eigenvalues.min() > 0.0,
+            "Y not positive definite: {y}"
+        );
         let l = -(a * &y + &y * a.transpose());
-        assert!(l.clone().symmetric_eigen().eigenvalues.min() > -1e-9 * l.norm(), "AY + YAᵀ not ⪯ 0: {l}");
+        assert!(
+            l.clone().symmetric_eigen().eigenvalues.min() > -1e-9 * l.norm(),
+            "AY + YAᵀ not ⪯ 0: {l}"
+        );
     }
 
     #[test]

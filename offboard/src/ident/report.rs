@@ -71,7 +71,9 @@ struct IdentOut {
 }
 
 fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
-    (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
 }
 
 /// The model file text (TOML). `fits` must hold the six channels in order x..yaw for a
@@ -79,11 +81,21 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
 ///
 /// # Errors
 /// A TOML serialisation failure (non-finite numbers are written as nan/inf, which TOML allows).
-pub fn model_file(fits: &[ChannelFit], info: &ExperimentInfo, opts: &FitOptions) -> Result<String, toml::ser::Error> {
+pub fn model_file(
+    fits: &[ChannelFit],
+    info: &ExperimentInfo,
+    opts: &FitOptions,
+) -> Result<String, toml::ser::Error> {
     let mut tfs = BTreeMap::new();
     let mut channels = BTreeMap::new();
     for f in fits {
-        tfs.insert(f.name.clone(), TfOut { num: f.tf.num.clone(), den: f.tf.den.clone() });
+        tfs.insert(
+            f.name.clone(),
+            TfOut {
+                num: f.tf.num.clone(),
+                den: f.tf.den.clone(),
+            },
+        );
         let p = f.properties();
         let poles = f.poles();
         channels.insert(
@@ -113,15 +125,35 @@ pub fn model_file(fits: &[ChannelFit], info: &ExperimentInfo, opts: &FitOptions)
     }
     // Channel tables are written in x..yaw order by hand (a map would sort them).
     let mut out = String::new();
-    let _ = writeln!(out, "# tiltswarm identified plant model (offboard identify). NED, SI units, time in SECONDS.");
-    let _ = writeln!(out, "# [x]..[yaw]: x_d -> x, ..., psi_d -> psi transfer functions (highest power first),");
+    let _ = writeln!(
+        out,
+        "# tiltswarm identified plant model (offboard identify). NED, SI units, time in SECONDS."
+    );
+    let _ = writeln!(
+        out,
+        "# [x]..[yaw]: x_d -> x, ..., psi_d -> psi transfer functions (highest power first),"
+    );
     let _ = writeln!(out, "# usable as a scenario's plant.model; [identification]: state space, NI certificate, fit %.");
-    let _ = writeln!(out, "description = {}", toml::Value::String(format!("identified from {} (Ts = {} s)", info.source, info.ts_s)));
+    let _ = writeln!(
+        out,
+        "description = {}",
+        toml::Value::String(format!(
+            "identified from {} (Ts = {} s)",
+            info.source, info.ts_s
+        ))
+    );
     for f in fits {
-        let t = tfs.remove(&f.name).unwrap_or(TfOut { num: vec![], den: vec![] });
+        let t = tfs.remove(&f.name).unwrap_or(TfOut {
+            num: vec![],
+            den: vec![],
+        });
         let _ = writeln!(out, "\n[{}]\n{}", f.name, toml::to_string(&t)?.trim_end());
     }
-    let ident = IdentOut { experiment: info.clone(), options: *opts, channels };
+    let ident = IdentOut {
+        experiment: info.clone(),
+        options: *opts,
+        channels,
+    };
     let mut wrapper = BTreeMap::new();
     wrapper.insert("identification", ident);
     let _ = write!(out, "\n{}", toml::to_string(&wrapper)?);
@@ -135,40 +167,85 @@ pub fn scenario_for(model_path: &str, paper_scenario: &str) -> Option<String> {
     let a = paper_scenario.find("[plant.x]")?;
     let b = paper_scenario.find("[controller]")?;
     let head = paper_scenario[..a].replace("name = \"paper-linear\"", "name = \"identified\"");
-    Some(format!("{head}model = {}\n\n{}", toml::Value::String(model_path.to_string()), &paper_scenario[b..]))
+    Some(format!(
+        "{head}model = {}\n\n{}",
+        toml::Value::String(model_path.to_string()),
+        &paper_scenario[b..]
+    ))
 }
 
 /// Hand-written SVG (no fonts needed) of the measured output (black), the model (red) and the
 /// input (grey) of one channel over time; estimation and validation side by side.
-pub fn fit_svg(fit: &ChannelFit, est: &Data, est_hat: &[f64], val: Option<(&Data, &[f64])>) -> String {
+pub fn fit_svg(
+    fit: &ChannelFit,
+    est: &Data,
+    est_hat: &[f64],
+    val: Option<(&Data, &[f64])>,
+) -> String {
     let (w, h) = (900.0, 300.0);
     let mut s = String::new();
-    let _ = writeln!(s, r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"##);
+    let _ = writeln!(
+        s,
+        r##"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}">"##
+    );
     let _ = writeln!(s, r##"<rect width="{w}" height="{h}" fill="white"/>"##);
-    let panels: Vec<(&Data, &[f64], &str, Option<f64>)> = std::iter::once((est, est_hat, "estimation", Some(fit.fit_estimation)))
-        .chain(val.map(|(d, y)| (d, y, "validation", fit.fit_validation)))
-        .collect();
+    let panels: Vec<(&Data, &[f64], &str, Option<f64>)> =
+        std::iter::once((est, est_hat, "estimation", Some(fit.fit_estimation)))
+            .chain(val.map(|(d, y)| (d, y, "validation", fit.fit_validation)))
+            .collect();
     let pw = w / panels.len() as f64;
     for (k, (d, yhat, label, pct)) in panels.iter().enumerate() {
         let x0 = k as f64 * pw + 40.0;
         let (pw_in, top, ph) = (pw - 60.0, 30.0, h - 60.0);
         let y: Vec<f64> = d.y.column(0).iter().copied().collect();
         let u: Vec<f64> = d.u.column(0).iter().copied().collect();
-        let all = y.iter().chain(yhat.iter()).chain(u.iter()).copied().filter(|v| v.is_finite());
-        let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-        let (lo, hi) = if hi > lo { (lo, hi) } else { (lo - 1.0, lo + 1.0) };
+        let all = y
+            .iter()
+            .chain(yhat.iter())
+            .chain(u.iter())
+            .copied()
+            .filter(|v| v.is_finite());
+        let (lo, hi) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+        let (lo, hi) = if hi > lo {
+            (lo, hi)
+        } else {
+            (lo - 1.0, lo + 1.0)
+        };
         let n = y.len().max(2) as f64;
         let path = |v: &[f64]| -> String {
             v.iter()
                 .enumerate()
-                .map(|(i, &val)| format!("{:.1},{:.1}", x0 + pw_in * i as f64 / (n - 1.0), top + ph * (hi - val) / (hi - lo)))
+                .map(|(i, &val)| {
+                    format!(
+                        "{:.1},{:.1}",
+                        x0 + pw_in * i as f64 / (n - 1.0),
+                        top + ph * (hi - val) / (hi - lo)
+                    )
+                })
                 .collect::<Vec<_>>()
                 .join(" ")
         };
-        let _ = writeln!(s, r##"<rect x="{x0}" y="{top}" width="{pw_in}" height="{ph}" fill="none" stroke="#888"/>"##);
-        let _ = writeln!(s, r##"<polyline fill="none" stroke="#bbb" stroke-width="1" points="{}"/>"##, path(&u));
-        let _ = writeln!(s, r##"<polyline fill="none" stroke="black" stroke-width="1" points="{}"/>"##, path(&y));
-        let _ = writeln!(s, r##"<polyline fill="none" stroke="red" stroke-width="1" points="{}"/>"##, path(yhat));
+        let _ = writeln!(
+            s,
+            r##"<rect x="{x0}" y="{top}" width="{pw_in}" height="{ph}" fill="none" stroke="#888"/>"##
+        );
+        let _ = writeln!(
+            s,
+            r##"<polyline fill="none" stroke="#bbb" stroke-width="1" points="{}"/>"##,
+            path(&u)
+        );
+        let _ = writeln!(
+            s,
+            r##"<polyline fill="none" stroke="black" stroke-width="1" points="{}"/>"##,
+            path(&y)
+        );
+        let _ = writeln!(
+            s,
+            r##"<polyline fill="none" stroke="red" stroke-width="1" points="{}"/>"##,
+            path(yhat)
+        );
         let pct = pct.map_or(String::new(), |p| format!(", fit {p:.1} %"));
         let _ = writeln!(
             s,
@@ -192,15 +269,27 @@ pub fn properties_table(fits: &[ChannelFit]) -> String {
     for f in fits {
         let p = f.properties();
         let poles = f.poles();
-        let pole = poles.first().map_or("-".to_string(), |z| format!("{:.3} ± {:.3}j", z.re, z.im.abs()));
-        let pole = if poles.len() == 2 && poles[0].im == 0.0 { format!("{:.3}, {:.3}", poles[0].re, poles[1].re) } else { pole };
-        let b1u = f.unconstrained_tf.num_padded().get(1).copied().unwrap_or(f64::NAN);
+        let pole = poles.first().map_or("-".to_string(), |z| {
+            format!("{:.3} ± {:.3}j", z.re, z.im.abs())
+        });
+        let pole = if poles.len() == 2 && poles[0].im == 0.0 {
+            format!("{:.3}, {:.3}", poles[0].re, poles[1].re)
+        } else {
+            pole
+        };
+        let b1u = f
+            .unconstrained_tf
+            .num_padded()
+            .get(1)
+            .copied()
+            .unwrap_or(f64::NAN);
         let _ = writeln!(
             s,
             "{:<6} {:>9.2} {:>9} {:>24} {:>7} {:>5} {:>5} {:>8} {:>8.4}  {}",
             f.name,
             f.fit_estimation,
-            f.fit_validation.map_or("-".to_string(), |v| format!("{v:.2}")),
+            f.fit_validation
+                .map_or("-".to_string(), |v| format!("{v:.2}")),
             pole,
             p.stable.verdict,
             p.ni.verdict,

@@ -22,7 +22,10 @@ pub enum LtiError {
     /// The denominator is identically zero.
     ZeroDenominator,
     /// deg num > deg den.
-    Improper { num_degree: usize, den_degree: usize },
+    Improper {
+        num_degree: usize,
+        den_degree: usize,
+    },
     /// Matrix shapes do not fit together.
     Dimension(String),
     /// Sample time not finite and positive.
@@ -110,7 +113,10 @@ impl TransferFunction {
         let num = poly::strip_leading_zeros(&num);
         let (nd, dd) = (num.len() - 1, den.len() - 1);
         if num[0] != 0.0 && nd > dd {
-            return Err(LtiError::Improper { num_degree: nd, den_degree: dd });
+            return Err(LtiError::Improper {
+                num_degree: nd,
+                den_degree: dd,
+            });
         }
         let lead = den[0];
         let num: Vec<f64> = num.iter().map(|x| x / lead).collect();
@@ -159,9 +165,12 @@ impl TransferFunction {
         let imag_horner = |p: &[f64], v: f64, rev: bool| {
             let step = |acc: Complex<f64>, c: f64| Complex::new(-(acc.im * v) + c, acc.re * v);
             if rev {
-                p.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
+                p.iter()
+                    .rev()
+                    .fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
             } else {
-                p.iter().fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
+                p.iter()
+                    .fold(Complex::new(0.0, 0.0), |acc, &c| step(acc, c))
             }
         };
         if mag <= 1.0 {
@@ -174,7 +183,11 @@ impl TransferFunction {
         // Horner over the reversed coefficients in place: no allocation per evaluation (the
         // frequency sweeps of the analysis call this tens of thousands of times).
         let inv = s.inv();
-        let horner_rev = |p: &[f64]| p.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &c| acc * inv + c);
+        let horner_rev = |p: &[f64]| {
+            p.iter()
+                .rev()
+                .fold(Complex::new(0.0, 0.0), |acc, &c| acc * inv + c)
+        };
         let ratio = if inv.re == 0.0 {
             imag_horner(&self.num, inv.im, true) / imag_horner(&self.den, inv.im, true)
         } else {
@@ -230,7 +243,10 @@ impl TransferFunction {
 
     /// k * G.
     pub fn scale(&self, k: f64) -> TransferFunction {
-        TransferFunction { num: self.num.iter().map(|x| x * k).collect(), den: self.den.clone() }
+        TransferFunction {
+            num: self.num.iter().map(|x| x * k).collect(),
+            den: self.den.clone(),
+        }
     }
 
     /// Balanced controllable-canonical realisation: companion A, then one exact power-of-two
@@ -334,13 +350,23 @@ impl StateSpace {
     ) -> Result<Self, LtiError> {
         let n = a.nrows();
         if a.ncols() != n {
-            return Err(LtiError::Dimension(format!("A is {}x{}", a.nrows(), a.ncols())));
+            return Err(LtiError::Dimension(format!(
+                "A is {}x{}",
+                a.nrows(),
+                a.ncols()
+            )));
         }
         if b.nrows() != n {
-            return Err(LtiError::Dimension(format!("B has {} rows, A has {n}", b.nrows())));
+            return Err(LtiError::Dimension(format!(
+                "B has {} rows, A has {n}",
+                b.nrows()
+            )));
         }
         if c.ncols() != n {
-            return Err(LtiError::Dimension(format!("C has {} columns, A has {n}", c.ncols())));
+            return Err(LtiError::Dimension(format!(
+                "C has {} columns, A has {n}",
+                c.ncols()
+            )));
         }
         if d.nrows() != c.nrows() || d.ncols() != b.ncols() {
             return Err(LtiError::Dimension(format!(
@@ -461,17 +487,28 @@ impl StateSpace {
         let a_norm = (self.a.abs() * dt).column_sum().max().max(1e-300);
         let b_norm = (self.b.abs() * dt).column_sum().max();
         let target = a_norm.max(1.0);
-        let scale = if b_norm > 0.0 { 2f64.powi((b_norm / target).log2().round() as i32) } else { 1.0 };
+        let scale = if b_norm > 0.0 {
+            2f64.powi((b_norm / target).log2().round() as i32)
+        } else {
+            1.0
+        };
         let mut mtx = DMatrix::<f64>::zeros(n + m, n + m);
         mtx.view_mut((0, 0), (n, n)).copy_from(&(&self.a * dt));
-        mtx.view_mut((0, n), (n, m)).copy_from(&(&self.b * (dt / scale)));
+        mtx.view_mut((0, n), (n, m))
+            .copy_from(&(&self.b * (dt / scale)));
         let e = mtx.exp();
         let ad = e.view((0, 0), (n, n)).into_owned();
         let bd = e.view((0, n), (n, m)).into_owned() * scale;
         if !ad.iter().chain(bd.iter()).all(|x| x.is_finite()) {
             return Err(LtiError::NonFinite);
         }
-        Ok(DiscreteStateSpace { ad, bd, c: self.c.clone(), d: self.d.clone(), dt })
+        Ok(DiscreteStateSpace {
+            ad,
+            bd,
+            c: self.c.clone(),
+            d: self.d.clone(),
+            dt,
+        })
     }
 
     /// Bilinear (Tustin) discretisation s = (2/h)(z-1)/(z+1), with h = dt, or with pre-warping
@@ -508,12 +545,26 @@ impl StateSpace {
         let eye = DMatrix::<f64>::identity(n, n);
         let ima = &eye - &self.a * (h / 2.0);
         let lu = ima.clone().lu();
-        let ad = lu.solve(&(&eye + &self.a * (h / 2.0))).ok_or(LtiError::Singular("Tustin"))?;
-        let bd = lu.solve(&(&self.b * h)).ok_or(LtiError::Singular("Tustin"))?;
-        let cd_t = ima.transpose().lu().solve(&self.c.transpose()).ok_or(LtiError::Singular("Tustin"))?;
+        let ad = lu
+            .solve(&(&eye + &self.a * (h / 2.0)))
+            .ok_or(LtiError::Singular("Tustin"))?;
+        let bd = lu
+            .solve(&(&self.b * h))
+            .ok_or(LtiError::Singular("Tustin"))?;
+        let cd_t = ima
+            .transpose()
+            .lu()
+            .solve(&self.c.transpose())
+            .ok_or(LtiError::Singular("Tustin"))?;
         let cd = cd_t.transpose();
         let dd = &self.d + (&self.c * &bd) * 0.5;
-        Ok(DiscreteStateSpace { ad, bd, c: cd, d: dd, dt })
+        Ok(DiscreteStateSpace {
+            ad,
+            bd,
+            c: cd,
+            d: dd,
+            dt,
+        })
     }
 }
 
@@ -547,7 +598,8 @@ pub fn eigenvalues_real(a: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, LtiError>
                 seed ^= seed << 17;
                 (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
             });
-            let h = DMatrix::<f64>::identity(n, n) - (&v * v.transpose()) * (2.0 / v.norm_squared());
+            let h =
+                DMatrix::<f64>::identity(n, n) - (&v * v.transpose()) * (2.0 / v.norm_squared());
             q = h * q;
         }
         let rotated = &q * &m * q.transpose();
@@ -630,7 +682,12 @@ impl DiscreteStateSpace {
 
     /// H(z) = C (zI - Ad)^-1 Bd + D.
     pub fn eval_z(&self, z: Complex<f64>) -> DMatrix<Complex<f64>> {
-        let ss = StateSpace { a: self.ad.clone(), b: self.bd.clone(), c: self.c.clone(), d: self.d.clone() };
+        let ss = StateSpace {
+            a: self.ad.clone(),
+            b: self.bd.clone(),
+            c: self.c.clone(),
+            d: self.d.clone(),
+        };
         ss.eval(z)
     }
 
@@ -669,10 +726,16 @@ impl SisoDiscrete {
     pub fn from_discrete(sys: &DiscreteStateSpace) -> Result<Self, LtiError> {
         let (p, m, n) = (sys.c.nrows(), sys.bd.ncols(), sys.ad.nrows());
         if p != 1 || m != 1 {
-            return Err(LtiError::NotSiso { inputs: m, outputs: p });
+            return Err(LtiError::NotSiso {
+                inputs: m,
+                outputs: p,
+            });
         }
         if n > SISO_MAX_ORDER {
-            return Err(LtiError::OrderTooLarge { order: n, max: SISO_MAX_ORDER });
+            return Err(LtiError::OrderTooLarge {
+                order: n,
+                max: SISO_MAX_ORDER,
+            });
         }
         let mut out = SisoDiscrete {
             n,
@@ -701,7 +764,10 @@ impl SisoDiscrete {
         for i in 0..n {
             y += self.c[i] * x[i];
             let row = &self.ad[i][..n];
-            xn[i] = row.iter().zip(&x[..n]).fold(self.bd[i] * u, |acc, (a, xj)| acc + a * xj);
+            xn[i] = row
+                .iter()
+                .zip(&x[..n])
+                .fold(self.bd[i] * u, |acc, (a, xj)| acc + a * xj);
         }
         *x = xn;
         y
@@ -721,7 +787,10 @@ impl SisoDiscrete {
         }
         let ima = DMatrix::from_fn(n, n, |i, j| if i == j { 1.0 } else { 0.0 } - self.ad[i][j]);
         let rhs = DVector::from_fn(n, |i, _| self.bd[i] * u);
-        let sol = ima.lu().solve(&rhs).ok_or(LtiError::Singular("steady state"))?;
+        let sol = ima
+            .lu()
+            .solve(&rhs)
+            .ok_or(LtiError::Singular("steady state"))?;
         x[..n].copy_from_slice(sol.as_slice());
         Ok(x)
     }
@@ -746,9 +815,18 @@ mod tests {
             TransferFunction::new(vec![1.0, 0.0, 0.0], vec![1.0, 1.0]),
             Err(LtiError::Improper { .. })
         ));
-        assert_eq!(TransferFunction::new(vec![1.0], vec![0.0, 0.0]), Err(LtiError::ZeroDenominator));
-        assert_eq!(TransferFunction::new(vec![f64::NAN], vec![1.0]), Err(LtiError::NonFinite));
-        assert_eq!(TransferFunction::new(vec![], vec![1.0]), Err(LtiError::EmptyPolynomial));
+        assert_eq!(
+            TransferFunction::new(vec![1.0], vec![0.0, 0.0]),
+            Err(LtiError::ZeroDenominator)
+        );
+        assert_eq!(
+            TransferFunction::new(vec![f64::NAN], vec![1.0]),
+            Err(LtiError::NonFinite)
+        );
+        assert_eq!(
+            TransferFunction::new(vec![], vec![1.0]),
+            Err(LtiError::EmptyPolynomial)
+        );
     }
 
     #[test]

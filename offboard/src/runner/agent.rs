@@ -66,7 +66,10 @@ pub fn agent_index(scn: &Scenario, k: i64) -> Result<usize, String> {
     per_agent_fits(scn)?;
     match usize::try_from(k) {
         Ok(k) if (1..=n).contains(&k) => Ok(k - 1),
-        _ => Err(format!("--agent {k}: {} has agents 1..={n} (agent k is sysid k)", scn.file.display())),
+        _ => Err(format!(
+            "--agent {k}: {} has agents 1..={n} (agent k is sysid k)",
+            scn.file.display()
+        )),
     }
 }
 
@@ -122,7 +125,9 @@ pub struct AgentRun {
 }
 
 fn unix_now() -> f64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 fn sysid(i: usize) -> u8 {
@@ -131,9 +136,20 @@ fn sysid(i: usize) -> u8 {
 
 /// `udpout:HOST:PORT` or `HOST:PORT` to a socket address (IPv4 first).
 fn resolve_forward(s: &str) -> Result<SocketAddr, String> {
-    let rest = s.strip_prefix("udpout://").or_else(|| s.strip_prefix("udpout:")).unwrap_or(s);
-    let addrs: Vec<SocketAddr> = rest.to_socket_addrs().map_err(|e| format!("{s:?}: {e}"))?.collect();
-    addrs.iter().find(|a| a.is_ipv4()).or(addrs.first()).copied().ok_or_else(|| format!("{s:?}: no address"))
+    let rest = s
+        .strip_prefix("udpout://")
+        .or_else(|| s.strip_prefix("udpout:"))
+        .unwrap_or(s);
+    let addrs: Vec<SocketAddr> = rest
+        .to_socket_addrs()
+        .map_err(|e| format!("{s:?}: {e}"))?
+        .collect();
+    addrs
+        .iter()
+        .find(|a| a.is_ipv4())
+        .or(addrs.first())
+        .copied()
+        .ok_or_else(|| format!("{s:?}: no address"))
 }
 
 /// The built-in router between the vehicle and this process (see the module docs).
@@ -172,7 +188,14 @@ impl Relay {
         let forwarded = Arc::new(AtomicU64::new(0));
         let inner_addr = inner.local_addr()?;
         let up = {
-            let (outer, inner, fwd, vp, fp, count) = (outer.clone(), inner.clone(), fwd.clone(), vehicle_peer.clone(), fleet_peer.clone(), forwarded.clone());
+            let (outer, inner, fwd, vp, fp, count) = (
+                outer.clone(),
+                inner.clone(),
+                fwd.clone(),
+                vehicle_peer.clone(),
+                fleet_peer.clone(),
+                forwarded.clone(),
+            );
             tokio::spawn(async move {
                 let mut buf = vec![0u8; 65536];
                 loop {
@@ -198,7 +221,12 @@ impl Relay {
             })
         };
         let down = {
-            let (outer, inner, vp, fp) = (outer.clone(), inner.clone(), vehicle_peer.clone(), fleet_peer.clone());
+            let (outer, inner, vp, fp) = (
+                outer.clone(),
+                inner.clone(),
+                vehicle_peer.clone(),
+                fleet_peer.clone(),
+            );
             tokio::spawn(async move {
                 let mut buf = vec![0u8; 65536];
                 loop {
@@ -225,7 +253,11 @@ impl Relay {
                 }
             }
         });
-        Ok(Relay { inner: inner_addr, forwarded, tasks: vec![up, down, drain] })
+        Ok(Relay {
+            inner: inner_addr,
+            forwarded,
+            tasks: vec![up, down, drain],
+        })
     }
 }
 
@@ -234,14 +266,23 @@ impl Relay {
 /// # Errors
 /// [`RunError::Setup`] for a bad address, a port in use, vehicles not heard or an epoch long
 /// past; [`RunError::Fleet`] when the vehicle refuses a command.
-pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f64, f64)) -> Result<AgentRun, RunError> {
+pub fn run_agent(
+    scn: &Scenario,
+    opts: &AgentOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<AgentRun, RunError> {
     let PlantKind::Sitl(spec) = &scn.plant.kind else {
-        return Err(RunError::Setup(format!("--agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"", scn.file.display())));
+        return Err(RunError::Setup(format!(
+            "--agent: {} has a linear plant; per-agent deployment flies plant.kind = \"sitl\"",
+            scn.file.display()
+        )));
     };
     per_agent_fits(scn).map_err(|e| RunError::Setup(format!("--agent: {e}")))?;
     let n = scn.agents();
     let i = opts.agent;
-    let dep = scn.deployment.agents.get(i).ok_or_else(|| RunError::Setup(format!("--agent {}: the scenario has {n} agents", i + 1)))?;
+    let dep = scn.deployment.agents.get(i).ok_or_else(|| {
+        RunError::Setup(format!("--agent {}: the scenario has {n} agents", i + 1))
+    })?;
     // Checked before anything flies (the wait would also overflow the clock).
     if let Some(t) = opts.start_at_unix_s {
         if !(t - unix_now()).is_finite() || t - unix_now() > 86_400.0 {
@@ -254,7 +295,8 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
         .clone()
         .or_else(|| dep.vehicle.clone())
         .unwrap_or_else(|| format!("udpin:127.0.0.1:{}", usize::from(spec.api_base_port) + i));
-    let vehicle_ep = Endpoint::from_str(&vehicle).map_err(|e| RunError::Setup(format!("agent {} vehicle link: {e}", i + 1)))?;
+    let vehicle_ep = Endpoint::from_str(&vehicle)
+        .map_err(|e| RunError::Setup(format!("agent {} vehicle link: {e}", i + 1)))?;
     let listen_ep = Endpoint::from_str(&dep.listen)
         .map_err(|e| RunError::Setup(format!("deployment.agents (agent {}).listen: {e}", i + 1)))?;
     let forward: Vec<SocketAddr> = dep
@@ -262,16 +304,23 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
         .iter()
         .map(|s| resolve_forward(s))
         .collect::<Result<_, _>>()
-        .map_err(|e| RunError::Setup(format!("deployment.agents (agent {}).forward: {e}", i + 1)))?;
+        .map_err(|e| {
+            RunError::Setup(format!("deployment.agents (agent {}).forward: {e}", i + 1))
+        })?;
     let neighbours: Vec<usize> = scn.graph.neighbours(i).iter().map(|&(j, _)| j).collect();
 
     let rt = runtime()?;
     let relay = rt
         .block_on(Relay::start(vehicle_ep, forward))
         .map_err(|e| RunError::Setup(format!("agent {} vehicle link {vehicle}: {e}", i + 1)))?;
-    let mut config = FleetConfig::with_vehicles(vec![VehicleEndpoint { endpoint: Endpoint::Connect(relay.inner), sysid: Some(sysid(i)) }]);
+    let mut config = FleetConfig::with_vehicles(vec![VehicleEndpoint {
+        endpoint: Endpoint::Connect(relay.inner),
+        sysid: Some(sysid(i)),
+    }]);
     config.tlog_dir = opts.tlog_dir.clone();
-    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
+    let fleet = rt
+        .block_on(Fleet::connect(config))
+        .map_err(|e| RunError::Setup(e.to_string()))?;
     let monitor = rt
         .block_on(Monitor::bind(listen_ep))
         .map_err(|e| RunError::Setup(format!("agent {} listen {}: {e}", i + 1, dep.listen)))?;
@@ -280,7 +329,11 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     // Wait until every neighbour is seen armed in OFFBOARD (their agents are doing the same).
     let ready = |m: &Monitor| {
         let views = m.views();
-        neighbours.iter().all(|&j| views.iter().any(|v| v.sysid == sysid(j) && v.armed && v.mode == Some(proto::FlightMode::Offboard)))
+        neighbours.iter().all(|&j| {
+            views.iter().any(|v| {
+                v.sysid == sysid(j) && v.armed && v.mode == Some(proto::FlightMode::Offboard)
+            })
+        })
     };
     let waited = Instant::now();
     while !ready(&monitor) {
@@ -301,9 +354,16 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     let rate = scn.controller.rate_hz;
     let (start, t0) = if epoch >= now_unix {
         if opts.start_at_unix_s.is_some() {
-            tracing::info!("offboard: agent {}: ready, {:.2} s before the common start", i + 1, epoch - now_unix);
+            tracing::info!(
+                "offboard: agent {}: ready, {:.2} s before the common start",
+                i + 1,
+                epoch - now_unix
+            );
         }
-        (Instant::now() + Duration::from_secs_f64(epoch - now_unix), 0.0)
+        (
+            Instant::now() + Duration::from_secs_f64(epoch - now_unix),
+            0.0,
+        )
     } else {
         let late = (now_unix - epoch) * scn.speedup;
         let t0 = (late * rate).ceil() / rate;
@@ -320,18 +380,34 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
                 landed.err().map_or(String::new(), |e| format!(" (landing: {e})"))
             )));
         }
-        tracing::warn!("offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s", i + 1, now_unix - epoch);
+        tracing::warn!(
+            "offboard: agent {}: ready {:.2} s after the common start: joining at t = {t0:.2} s",
+            i + 1,
+            now_unix - epoch
+        );
         (Instant::now(), t0)
     };
     let sources: Vec<Source> = (0..n)
-        .map(|k| if k == i { Source::Fleet(0) } else if neighbours.contains(&k) { Source::Neighbour(sysid(k)) } else { Source::Unread })
+        .map(|k| {
+            if k == i {
+                Source::Fleet(0)
+            } else if neighbours.contains(&k) {
+                Source::Neighbour(sysid(k))
+            } else {
+                Source::Unread
+            }
+        })
         .collect();
     let mut trace = {
         let mut plant = FleetPlant::new(&fleet, Some(&monitor), sources, start, t0, scn.speedup);
         run_with_plant_for(scn, &mut plant, "sitl-agent", t0, Some(i), progress)
     };
     print_events(&trace);
-    let lost_self: Vec<usize> = if trace.lost.iter().any(|l| l.agent == i) { vec![0] } else { vec![] };
+    let lost_self: Vec<usize> = if trace.lost.iter().any(|l| l.agent == i) {
+        vec![0]
+    } else {
+        vec![]
+    };
     if let Err(e) = land(&rt, &fleet, scn, &lost_self) {
         let msg = format!("landing: {e}");
         trace.failure = Some(match trace.failure.take() {
@@ -346,7 +422,12 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
         .iter()
         .map(|&j| {
             let v = heard.iter().find(|v| v.sysid == sysid(j));
-            NeighbourReport { agent: j, sysid: sysid(j), heard: v.is_some(), telemetry_received: v.map_or(0, |v| v.rx_count) }
+            NeighbourReport {
+                agent: j,
+                sysid: sysid(j),
+                heard: v.is_some(),
+                telemetry_received: v.map_or(0, |v| v.rx_count),
+            }
         })
         .collect();
     trace.setpoints_sent = own.tx_count;
@@ -356,7 +437,10 @@ pub fn run_agent(scn: &Scenario, opts: &AgentOptions, progress: &mut dyn FnMut(f
     drop(relay);
     // The fleet link names its one vehicle's log vehicle-1.tlog: give it the agent's number.
     if let (Some(dir), true) = (&opts.tlog_dir, i > 0) {
-        let _ = std::fs::rename(dir.join("vehicle-1.tlog"), dir.join(format!("vehicle-{}.tlog", i + 1)));
+        let _ = std::fs::rename(
+            dir.join("vehicle-1.tlog"),
+            dir.join(format!("vehicle-{}.tlog", i + 1)),
+        );
     }
     Ok(AgentRun {
         agent: i,
@@ -400,15 +484,25 @@ pub fn agent_phase_errors(scn: &Scenario, trace: &Trace, i: usize) -> Vec<AgentP
                 .filter(|s| s.phase == k && s.alive.get(i).copied().unwrap_or(true))
                 .map(|s| {
                     let d = Trace::target(scn, s, i);
-                    let e = (0..3).map(|c| (s.y[i][c] - d[c]).powi(2)).sum::<f64>().sqrt();
+                    let e = (0..3)
+                        .map(|c| (s.y[i][c] - d[c]).powi(2))
+                        .sum::<f64>()
+                        .sqrt();
                     (s.t, e)
                 })
                 .collect();
-            let window: Vec<f64> = errs.iter().filter(|(t, _)| *t >= p.end_s - 1.0 - 1e-9).map(|e| e.1).collect();
+            let window: Vec<f64> = errs
+                .iter()
+                .filter(|(t, _)| *t >= p.end_s - 1.0 - 1e-9)
+                .map(|e| e.1)
+                .collect();
             let (rms, max) = if window.is_empty() {
                 (f64::NAN, f64::NAN)
             } else {
-                ((window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt(), window.iter().copied().fold(0.0, f64::max))
+                (
+                    (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt(),
+                    window.iter().copied().fold(0.0, f64::max),
+                )
             };
             AgentPhaseError {
                 name: p.name.clone(),
@@ -434,7 +528,11 @@ fn num(x: f64) -> serde_json::Value {
 
 /// The agent's `summary.json` and whether its checks passed: the run completed, nobody was lost
 /// in its view, and each phase it flew ended within `checks.final_max_error_m`.
-pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> (serde_json::Value, bool) {
+pub fn agent_summary(
+    scn: &Scenario,
+    run: &AgentRun,
+    wall_time_s: f64,
+) -> (serde_json::Value, bool) {
     let i = run.agent;
     let phases = agent_phase_errors(scn, &run.trace, i);
     let mut failures: Vec<String> = Vec::new();
@@ -447,7 +545,10 @@ pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> (serde
     for p in phases.iter().filter(|p| !p.skipped) {
         // NaN (no samples: the agent was dropped before the phase ended) fails too.
         if p.final_max_error_m.is_nan() || p.final_max_error_m > scn.checks.final_max_error_m {
-            failures.push(format!("{}: final max error {:.4} m > checks.final_max_error_m = {} m", p.name, p.final_max_error_m, scn.checks.final_max_error_m));
+            failures.push(format!(
+                "{}: final max error {:.4} m > checks.final_max_error_m = {} m",
+                p.name, p.final_max_error_m, scn.checks.final_max_error_m
+            ));
         }
     }
     let json = serde_json::json!({
@@ -503,22 +604,40 @@ pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> (serde
 ///
 /// # Errors
 /// I/O errors.
-pub fn write_agent_outputs(scn: &Scenario, run: &AgentRun, summary: &serde_json::Value, dir: &Path) -> std::io::Result<()> {
+pub fn write_agent_outputs(
+    scn: &Scenario,
+    run: &AgentRun,
+    summary: &serde_json::Value,
+    dir: &Path,
+) -> std::io::Result<()> {
     use std::io::Write as _;
     let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
     std::fs::write(dir.join("summary.json"), text + "\n")?;
     let i = run.agent;
     let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
-    writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive")?;
+    writeln!(
+        w,
+        "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive"
+    )?;
     for s in &run.trace.samples {
         let d = Trace::target(scn, s, i);
-        let err = (0..3).map(|c| (s.y[i][c] - d[c]).powi(2)).sum::<f64>().sqrt();
+        let err = (0..3)
+            .map(|c| (s.y[i][c] - d[c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         write!(w, "{:.6},{}", s.t, i + 1)?;
         for v in s.y[i].iter().chain(&s.u[i]).take(2 * CHANNELS) {
             write!(w, ",{v:.9e}")?;
         }
         let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
-        writeln!(w, ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}", s.phase + 1, d[0], d[1], d[2])?;
+        writeln!(
+            w,
+            ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}",
+            s.phase + 1,
+            d[0],
+            d[1],
+            d[2]
+        )?;
     }
     w.flush()
 }
@@ -540,25 +659,51 @@ pub struct LocalAgent {
 ///
 /// # Errors
 /// [`RunError::Setup`] when `sitl` or a child cannot be started.
-pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::SitlOptions, out: &Path, start_delay_s: f64) -> Result<Vec<LocalAgent>, RunError> {
+pub fn launch_local(
+    scn: &Scenario,
+    scenario_path: &Path,
+    sitl: &super::sitl::SitlOptions,
+    out: &Path,
+    start_delay_s: f64,
+) -> Result<Vec<LocalAgent>, RunError> {
     let PlantKind::Sitl(spec) = &scn.plant.kind else {
-        return Err(RunError::Setup(format!("--agents-local: {} has a linear plant", scn.file.display())));
+        return Err(RunError::Setup(format!(
+            "--agents-local: {} has a linear plant",
+            scn.file.display()
+        )));
     };
     per_agent_fits(scn).map_err(|e| RunError::Setup(format!("--agents-local: {e}")))?;
-    let _sitl = super::sitl::start_sitl(&super::sitl::find_binary(sitl, spec)?, scn, spec, spec.ulog.then_some(out))?;
-    let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
+    let _sitl = super::sitl::start_sitl(
+        &super::sitl::find_binary(sitl, spec)?,
+        scn,
+        spec,
+        spec.ulog.then_some(out),
+    )?;
+    let exe = std::env::current_exe()
+        .map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
     let start_at = unix_now() + start_delay_s;
     let mut children: Vec<(usize, std::process::Child, PathBuf, PathBuf)> = Vec::new();
     for i in 0..scn.agents() {
         let dir = out.join(format!("agent-{}", i + 1));
         let log = out.join(format!("agent-{}.log", i + 1));
-        std::fs::create_dir_all(&dir).map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
-        let file = std::fs::File::create(&log).map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
-        let err = file.try_clone().map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", dir.display())))?;
+        let file = std::fs::File::create(&log)
+            .map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
+        let err = file
+            .try_clone()
+            .map_err(|e| RunError::Setup(format!("{}: {e}", log.display())))?;
         let child = std::process::Command::new(&exe)
             .arg("run")
             .arg(scenario_path)
-            .args(["--agent", &(i + 1).to_string(), "--start-at", &format!("{start_at:.3}"), "--speedup", &scn.speedup.to_string()])
+            .args([
+                "--agent",
+                &(i + 1).to_string(),
+                "--start-at",
+                &format!("{start_at:.3}"),
+                "--speedup",
+                &scn.speedup.to_string(),
+            ])
             .arg("--out")
             .arg(&dir)
             .stdin(std::process::Stdio::null())
@@ -573,7 +718,10 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
                     let _ = c.kill();
                     let _ = c.wait();
                 }
-                return Err(RunError::Setup(format!("cannot start agent {}: {e}", i + 1)));
+                return Err(RunError::Setup(format!(
+                    "cannot start agent {}: {e}",
+                    i + 1
+                )));
             }
         };
         children.push((i, child, dir, log));
@@ -581,7 +729,12 @@ pub fn launch_local(scn: &Scenario, scenario_path: &Path, sitl: &super::sitl::Si
     let mut done = Vec::new();
     for (agent, mut child, out_dir, log) in children {
         let exit_code = child.wait().ok().and_then(|s| s.code());
-        done.push(LocalAgent { agent, exit_code, out_dir, log });
+        done.push(LocalAgent {
+            agent,
+            exit_code,
+            out_dir,
+            log,
+        });
     }
     Ok(done)
 }

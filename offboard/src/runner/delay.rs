@@ -41,11 +41,23 @@ fn splitmix64(state: &mut u64) -> u64 {
 impl SetpointDelay {
     /// `latency_ms`, `jitter_ms` one-way per leg (the scenario's `plant.sitl.link_*_ms`),
     /// `period_ms` the control period; `seed` and `agent` pick the draw stream.
-    pub fn new(latency_ms: f64, jitter_ms: f64, period_ms: f64, seed: u64, agent: usize) -> SetpointDelay {
+    pub fn new(
+        latency_ms: f64,
+        jitter_ms: f64,
+        period_ms: f64,
+        seed: u64,
+        agent: usize,
+    ) -> SetpointDelay {
         let mut rng = seed ^ (agent as u64).wrapping_mul(0xD1B5_4A32_D192_ED03);
         // Decorrelate nearby seeds before the first draw.
         splitmix64(&mut rng);
-        SetpointDelay { latency_ms: latency_ms.max(0.0), jitter_ms: jitter_ms.max(0.0), period_ms, rng, in_flight: VecDeque::new() }
+        SetpointDelay {
+            latency_ms: latency_ms.max(0.0),
+            jitter_ms: jitter_ms.max(0.0),
+            period_ms,
+            rng,
+            in_flight: VecDeque::new(),
+        }
     }
 
     /// Whether this link delays anything.
@@ -113,7 +125,13 @@ mod tests {
     #[test]
     fn constant_latency_shifts_by_the_round_trip_in_whole_periods() {
         // 25 ms each way at a 20 ms period: 50 ms = 2.5 periods, rounds to 3 (half away from 0).
-        for (lat, period, shift) in [(25.0, 20.0, 3u64), (20.0, 20.0, 2), (4.0, 20.0, 0), (6.0, 20.0, 1), (100.0, 10.0, 20)] {
+        for (lat, period, shift) in [
+            (25.0, 20.0, 3u64),
+            (20.0, 20.0, 2),
+            (4.0, 20.0, 0),
+            (6.0, 20.0, 1),
+            (100.0, 10.0, 20),
+        ] {
             let mut d = SetpointDelay::new(lat, 0.0, period, 7, 1);
             for k in 0..100u64 {
                 let got = d.push(k, sp(k));
@@ -150,6 +168,9 @@ mod tests {
             ages.push(age);
         }
         let mean = ages.iter().sum::<u64>() as f64 / ages.len() as f64;
-        assert!(ages.iter().any(|&a| a <= 4) && ages.iter().any(|&a| a >= 8), "jitter spreads the delay: mean {mean}");
+        assert!(
+            ages.iter().any(|&a| a <= 4) && ages.iter().any(|&a| a >= 8),
+            "jitter spreads the delay: mean {mean}"
+        );
     }
 }

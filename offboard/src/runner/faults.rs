@@ -28,7 +28,10 @@ pub struct AgentHealth {
 
 impl AgentHealth {
     /// A simulated agent: always fresh.
-    pub const FRESH: AgentHealth = AgentHealth { age_s: 0.0, failure: None };
+    pub const FRESH: AgentHealth = AgentHealth {
+        age_s: 0.0,
+        failure: None,
+    };
 }
 
 /// An agent the run lost.
@@ -90,7 +93,11 @@ pub struct Supervisor {
 }
 
 fn names(agents: &[usize]) -> String {
-    agents.iter().map(|a| (a + 1).to_string()).collect::<Vec<_>>().join(", ")
+    agents
+        .iter()
+        .map(|a| (a + 1).to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 impl Supervisor {
@@ -114,7 +121,11 @@ impl Supervisor {
 
     /// Agents whose controller is stepped this tick: alive and fresh.
     pub fn active(&self) -> Vec<bool> {
-        self.alive.iter().zip(&self.stale).map(|(&a, &s)| a && !s).collect()
+        self.alive
+            .iter()
+            .zip(&self.stale)
+            .map(|(&a, &s)| a && !s)
+            .collect()
     }
 
     /// Hold setpoints of every agent once the graph broke.
@@ -134,7 +145,13 @@ impl Supervisor {
     /// Replaces the outputs of stale agents in `y` by their last known ones (what their
     /// neighbours use), and returns the agents dropped at this tick (the caller removes them
     /// from the controller and stops streaming to them).
-    pub fn update(&mut self, t: f64, y: &mut [[f64; CHANNELS]], health: &[AgentHealth], graph: &Graph) -> Vec<usize> {
+    pub fn update(
+        &mut self,
+        t: f64,
+        y: &mut [[f64; CHANNELS]],
+        health: &[AgentHealth],
+        graph: &Graph,
+    ) -> Vec<usize> {
         let mut dropped = Vec::new();
         for (i, h) in health.iter().enumerate().take(self.alive.len()) {
             if !self.alive[i] {
@@ -143,7 +160,10 @@ impl Supervisor {
             let reason = match (&h.failure, h.age_s > self.drop_after_s) {
                 (Some(f), _) => Some(f.clone()),
                 (None, true) => Some(if h.age_s.is_finite() {
-                    format!("no telemetry for {:.1} s (faults.drop_after_s = {} s)", h.age_s, self.drop_after_s)
+                    format!(
+                        "no telemetry for {:.1} s (faults.drop_after_s = {} s)",
+                        h.age_s, self.drop_after_s
+                    )
                 } else {
                     "never heard".to_string()
                 }),
@@ -152,8 +172,18 @@ impl Supervisor {
             if let Some(reason) = reason {
                 self.alive[i] = false;
                 let t_lost_s = if h.age_s.is_finite() { t - h.age_s } else { t };
-                self.events.push(GraphEvent { t_s: t, kind: EventKind::Dropped, agents: vec![i], detail: reason.clone() });
-                self.lost.push(LostAgent { agent: i, t_lost_s, t_dropped_s: t, reason });
+                self.events.push(GraphEvent {
+                    t_s: t,
+                    kind: EventKind::Dropped,
+                    agents: vec![i],
+                    detail: reason.clone(),
+                });
+                self.lost.push(LostAgent {
+                    agent: i,
+                    t_lost_s,
+                    t_dropped_s: t,
+                    reason,
+                });
                 dropped.push(i);
             } else if h.age_s > self.stale_after_s {
                 if !self.stale[i] {
@@ -162,14 +192,22 @@ impl Supervisor {
                         t_s: t,
                         kind: EventKind::Stale,
                         agents: vec![i],
-                        detail: format!("no telemetry for {:.2} s: neighbours use its last known output", h.age_s),
+                        detail: format!(
+                            "no telemetry for {:.2} s: neighbours use its last known output",
+                            h.age_s
+                        ),
                     });
                 }
                 y[i] = self.last_y[i];
             } else {
                 if self.stale[i] {
                     self.stale[i] = false;
-                    self.events.push(GraphEvent { t_s: t, kind: EventKind::Recovered, agents: vec![i], detail: "telemetry again".into() });
+                    self.events.push(GraphEvent {
+                        t_s: t,
+                        kind: EventKind::Recovered,
+                        agents: vec![i],
+                        detail: "telemetry again".into(),
+                    });
                 }
                 self.last_y[i] = y[i];
             }
@@ -178,7 +216,12 @@ impl Supervisor {
             let cut = graph.unreachable_among(&self.alive);
             let left: Vec<usize> = (0..self.alive.len()).filter(|&i| self.alive[i]).collect();
             if left.is_empty() {
-                self.events.push(GraphEvent { t_s: t, kind: EventKind::GraphBroken, agents: vec![], detail: "no agent left".into() });
+                self.events.push(GraphEvent {
+                    t_s: t,
+                    kind: EventKind::GraphBroken,
+                    agents: vec![],
+                    detail: "no agent left".into(),
+                });
                 self.hold = Some(y.to_vec());
             } else if cut.is_empty() {
                 let ev = graph.k_eigenvalues_among(&self.alive);
@@ -202,7 +245,11 @@ impl Supervisor {
                         names(&cut)
                     ),
                 });
-                self.hold = Some(y.iter().map(|p| [p[0], p[1], p[2], 0.0, 0.0, p[5]]).collect());
+                self.hold = Some(
+                    y.iter()
+                        .map(|p| [p[0], p[1], p[2], 0.0, 0.0, p[5]])
+                        .collect(),
+                );
             }
         }
         dropped
@@ -215,11 +262,18 @@ mod tests {
     use crate::graph::Topology;
 
     fn faults() -> Faults {
-        Faults { stale_after_s: 0.5, drop_after_s: 3.0, offboard_loss_land_s: None }
+        Faults {
+            stale_after_s: 0.5,
+            drop_after_s: 3.0,
+            offboard_loss_land_s: None,
+        }
     }
 
     fn silent(age_s: f64) -> AgentHealth {
-        AgentHealth { age_s, failure: None }
+        AgentHealth {
+            age_s,
+            failure: None,
+        }
     }
 
     #[test]
@@ -231,11 +285,25 @@ mod tests {
         assert!(s.update(0.0, &mut y, &fresh, &g).is_empty());
         let mut y2 = vec![[1.0; CHANNELS], [9.0; CHANNELS], [3.0; CHANNELS]];
         // Just past the stale bound: agent 2's old output stands in for the new one.
-        assert!(s.update(1.0, &mut y2, &[AgentHealth::FRESH, silent(0.51), AgentHealth::FRESH], &g).is_empty());
+        assert!(s
+            .update(
+                1.0,
+                &mut y2,
+                &[AgentHealth::FRESH, silent(0.51), AgentHealth::FRESH],
+                &g
+            )
+            .is_empty());
         assert_eq!(y2[1], [2.0; CHANNELS]);
         assert_eq!(s.active(), vec![true, false, true]);
         // Exactly at the drop bound it is still only stale; fresh again: recovered.
-        assert!(s.update(3.5, &mut y2, &[AgentHealth::FRESH, silent(3.0), AgentHealth::FRESH], &g).is_empty());
+        assert!(s
+            .update(
+                3.5,
+                &mut y2,
+                &[AgentHealth::FRESH, silent(3.0), AgentHealth::FRESH],
+                &g
+            )
+            .is_empty());
         let mut y3 = vec![[1.0; CHANNELS], [9.0; CHANNELS], [3.0; CHANNELS]];
         assert!(s.update(3.6, &mut y3, &fresh, &g).is_empty());
         assert_eq!(y3[1], [9.0; CHANNELS]);
@@ -255,13 +323,26 @@ mod tests {
         assert!(s.hold().is_none());
         assert_eq!(s.lost()[0].agent, 2);
         assert!((s.lost()[0].t_lost_s - 6.99).abs() < 1e-9);
-        assert_eq!(s.events().last().map(|e| e.kind), Some(EventKind::Property1Holds));
+        assert_eq!(
+            s.events().last().map(|e| e.kind),
+            Some(EventKind::Property1Holds)
+        );
 
         let mut s = Supervisor::new(3, &faults());
-        let h = [AgentHealth::FRESH, AgentHealth { age_s: 0.0, failure: Some("left OFFBOARD".into()) }, AgentHealth::FRESH];
+        let h = [
+            AgentHealth::FRESH,
+            AgentHealth {
+                age_s: 0.0,
+                failure: Some("left OFFBOARD".into()),
+            },
+            AgentHealth::FRESH,
+        ];
         assert_eq!(s.update(5.0, &mut y, &h, &g), vec![1]);
         let last = s.events().last().unwrap();
-        assert_eq!((last.kind, last.agents.clone()), (EventKind::GraphBroken, vec![2]));
+        assert_eq!(
+            (last.kind, last.agents.clone()),
+            (EventKind::GraphBroken, vec![2])
+        );
         // Hold where each vehicle is, level, at its yaw.
         let hold = s.hold().unwrap();
         assert_eq!(hold[2], [2.0, 2.0, 2.0, 0.0, 0.0, 2.0]);

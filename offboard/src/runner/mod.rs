@@ -12,7 +12,7 @@ pub mod sitl;
 
 pub use faults::{AgentHealth, EventKind, GraphEvent, LostAgent, Supervisor};
 
-use crate::linear::{Exogenous, ExactNetwork, LinearPlant};
+use crate::linear::{ExactNetwork, Exogenous, LinearPlant};
 use crate::scenario::{PlantKind, Scenario, Simulation};
 use std::fmt;
 
@@ -144,16 +144,31 @@ impl Trace {
         let samples: Vec<Sample> = self
             .samples
             .iter()
-            .filter_map(|s| s.truth.as_ref().map(|t| Sample { y: t.clone(), truth: None, ..s.clone() }))
+            .filter_map(|s| {
+                s.truth.as_ref().map(|t| Sample {
+                    y: t.clone(),
+                    truth: None,
+                    ..s.clone()
+                })
+            })
             .collect();
         if samples.is_empty() {
             return None;
         }
-        Some(Trace { samples, ..self.clone() })
+        Some(Trace {
+            samples,
+            ..self.clone()
+        })
     }
 
     /// A trace of a complete run without faults.
-    pub fn new(method: &'static str, samples: Vec<Sample>, setpoints_sent: u64, telemetry_received: u64, sim_time_s: f64) -> Trace {
+    pub fn new(
+        method: &'static str,
+        samples: Vec<Sample>,
+        setpoints_sent: u64,
+        telemetry_received: u64,
+        sim_time_s: f64,
+    ) -> Trace {
         Trace {
             method,
             samples,
@@ -202,8 +217,15 @@ pub fn plan(scn: &Scenario, t0_s: f64) -> RunPlan {
     let k0 = ((t0_s * rate - 1e-9).ceil().max(0.0) as u64).min(ticks);
     let every = ((rate / scn.log_hz).round() as u64).max(1);
     // Reserved, not a limit: a bound keeps a hostile number from reserving terabytes.
-    let samples = usize::try_from((ticks - k0) / every + 2).unwrap_or(usize::MAX).min(1 << 24);
-    RunPlan { ticks, k0, every, samples }
+    let samples = usize::try_from((ticks - k0) / every + 2)
+        .unwrap_or(usize::MAX)
+        .min(1 << 24);
+    RunPlan {
+        ticks,
+        k0,
+        every,
+        samples,
+    }
 }
 
 /// Run a scenario with its own plant (`opts` only matter for `plant = "sitl"`).
@@ -212,16 +234,32 @@ pub fn plan(scn: &Scenario, t0_s: f64) -> RunPlan {
 /// # Errors
 /// [`RunError::Model`] / [`RunError::Plant`] for the linear plant; for SITL also
 /// [`RunError::Setup`] and [`RunError::Fleet`].
-pub fn run(scn: &Scenario, opts: &sitl::SitlOptions, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
+pub fn run(
+    scn: &Scenario,
+    opts: &sitl::SitlOptions,
+    progress: &mut dyn FnMut(f64, f64),
+) -> Result<Trace, RunError> {
     let model = scn.plant.model.as_ref();
     match (&scn.plant.kind, model) {
-        (PlantKind::Linear { simulation: Simulation::Exact }, Some(_)) => run_exact(scn, progress),
-        (PlantKind::Linear { simulation: Simulation::Sampled }, Some(m)) => {
+        (
+            PlantKind::Linear {
+                simulation: Simulation::Exact,
+            },
+            Some(_),
+        ) => run_exact(scn, progress),
+        (
+            PlantKind::Linear {
+                simulation: Simulation::Sampled,
+            },
+            Some(m),
+        ) => {
             let mut plant = LinearPlant::new(m, &scn.spawn, 1.0 / scn.controller.rate_hz)
                 .map_err(|e| RunError::Model(e.to_string()))?;
             Ok(run_with_plant(scn, &mut plant, "sampled", 0.0, progress))
         }
-        (PlantKind::Linear { .. }, None) => Err(RunError::Model("linear plant without channels".into())),
+        (PlantKind::Linear { .. }, None) => {
+            Err(RunError::Model("linear plant without channels".into()))
+        }
         (PlantKind::Sitl(spec), _) => sitl::run_sitl(scn, spec, opts, progress),
     }
 }
@@ -258,7 +296,12 @@ pub fn run_with_plant_for(
     let n = scn.agents();
     let stepped = if only.is_some() { 1 } else { n as u64 };
     let rate = scn.controller.rate_hz;
-    let RunPlan { ticks, k0, every, samples: capacity } = plan(scn, t0_s);
+    let RunPlan {
+        ticks,
+        k0,
+        every,
+        samples: capacity,
+    } = plan(scn, t0_s);
     let mut ctrl = scn.discrete_controller.clone();
     ctrl.reset();
     let mut sup = Supervisor::new(n, &scn.faults);
@@ -292,7 +335,10 @@ pub fn run_with_plant_for(
                 let r = p.reference_at(t);
                 let mut active = sup.active();
                 if let Some(me) = only {
-                    active.iter_mut().enumerate().for_each(|(i, a)| *a &= i == me);
+                    active
+                        .iter_mut()
+                        .enumerate()
+                        .for_each(|(i, a)| *a &= i == me);
                 }
                 ctrl.step_active(&y, &p.offsets, &r, &active, &mut u);
             }
@@ -304,7 +350,14 @@ pub fn run_with_plant_for(
         sent += stepped;
         last_t = t;
         if (k - k0).is_multiple_of(every) || k == ticks {
-            samples.push(Sample { t, phase, y: y.clone(), u: u.clone(), alive: sup.alive().to_vec(), truth: plant.truth() });
+            samples.push(Sample {
+                t,
+                phase,
+                y: y.clone(),
+                u: u.clone(),
+                alive: sup.alive().to_vec(),
+                truth: plant.truth(),
+            });
         }
         if (k - k0).is_multiple_of(every * 50) {
             progress(t, scn.duration_s);
@@ -330,27 +383,56 @@ pub fn run_with_plant_for(
 /// Each phase is logged from its start to its end inclusive, so the end-of-phase state appears
 /// under the old phase and the start of the next under the new one (same t).
 fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
-    let model = scn.plant.model.as_ref().ok_or_else(|| RunError::Model("no plant model".into()))?;
+    let model = scn
+        .plant
+        .model
+        .as_ref()
+        .ok_or_else(|| RunError::Model("no plant model".into()))?;
     let c = &scn.controller;
-    let mut net = ExactNetwork::new(&scn.graph, model, &c.channels, c.beta, c.feedforward, &scn.spawn)
-        .map_err(|e| RunError::Model(e.to_string()))?;
+    let mut net = ExactNetwork::new(
+        &scn.graph,
+        model,
+        &c.channels,
+        c.beta,
+        c.feedforward,
+        &scn.spawn,
+    )
+    .map_err(|e| RunError::Model(e.to_string()))?;
     let n = scn.agents();
     let dt = 1.0 / scn.log_hz;
     let mut y = vec![[0.0; CHANNELS]; n];
     let mut u = vec![[0.0; CHANNELS]; n];
     let mut samples = Vec::new();
     for (k, p) in scn.phases.iter().enumerate() {
-        net.set_exogenous(&Exogenous { r: p.reference, v: p.velocity, h: p.offsets.clone() });
+        net.set_exogenous(&Exogenous {
+            r: p.reference,
+            v: p.velocity,
+            h: p.offsets.clone(),
+        });
         let span = p.end_s - p.start_s;
         let steps = (span / dt).floor() as u64;
         let mut t = p.start_s;
         net.outputs(&mut y, &mut u);
-        samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
+        samples.push(Sample {
+            t,
+            phase: k,
+            y: y.clone(),
+            u: u.clone(),
+            alive: vec![true; n],
+            truth: None,
+        });
         for s in 1..=steps {
             net.advance(dt);
             t = p.start_s + s as f64 * dt;
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
+            samples.push(Sample {
+                t,
+                phase: k,
+                y: y.clone(),
+                u: u.clone(),
+                alive: vec![true; n],
+                truth: None,
+            });
             if s % 50 == 0 {
                 progress(t, scn.duration_s);
             }
@@ -359,7 +441,14 @@ fn run_exact(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace
         if rest > 1e-9 * dt {
             net.advance(rest);
             net.outputs(&mut y, &mut u);
-            samples.push(Sample { t: p.end_s, phase: k, y: y.clone(), u: u.clone(), alive: vec![true; n], truth: None });
+            samples.push(Sample {
+                t: p.end_s,
+                phase: k,
+                y: y.clone(),
+                u: u.clone(),
+                alive: vec![true; n],
+                truth: None,
+            });
         }
     }
     progress(scn.duration_s, scn.duration_s);

@@ -58,12 +58,19 @@ pub fn resume_time(scn: &Scenario, opts: &SitlOptions) -> Result<f64, RunError> 
             Ok(text) => {
                 let v: serde_json::Value = serde_json::from_str(&text)
                     .map_err(|e| RunError::Setup(format!("--resume: {}: {e}", path.display())))?;
-                v.get("t_s").and_then(serde_json::Value::as_f64).ok_or_else(|| {
-                    RunError::Setup(format!("--resume: {}: no number `t_s`", path.display()))
-                })?
+                v.get("t_s")
+                    .and_then(serde_json::Value::as_f64)
+                    .ok_or_else(|| {
+                        RunError::Setup(format!("--resume: {}: no number `t_s`", path.display()))
+                    })?
             }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => 0.0,
-            Err(e) => return Err(RunError::Setup(format!("--resume: {}: {e}", path.display()))),
+            Err(e) => {
+                return Err(RunError::Setup(format!(
+                    "--resume: {}: {e}",
+                    path.display()
+                )))
+            }
         },
         _ => 0.0,
     };
@@ -79,7 +86,8 @@ pub fn resume_time(scn: &Scenario, opts: &SitlOptions) -> Result<f64, RunError> 
 fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
     // Write then rename, so a kill in the middle never leaves half a file.
     let tmp = path.with_extension("json.tmp");
-    let text = serde_json::json!({ "scenario": scenario, "t_s": t_s, "completed": completed }).to_string();
+    let text =
+        serde_json::json!({ "scenario": scenario, "t_s": t_s, "completed": completed }).to_string();
     if std::fs::write(&tmp, text + "\n").is_ok() {
         let _ = std::fs::rename(&tmp, path);
     }
@@ -121,7 +129,8 @@ pub(super) fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf
     let candidate = match (&opts.binary, &spec.binary) {
         (Some(p), _) | (None, Some(p)) => p.clone(),
         (None, None) => {
-            let exe = std::env::current_exe().map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
+            let exe = std::env::current_exe()
+                .map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
             exe.with_file_name(format!("sitl{}", std::env::consts::EXE_SUFFIX))
         }
     };
@@ -142,7 +151,11 @@ pub(super) fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf
 /// the setpoints in sim time instead (runner::delay).
 fn link_fault_args(spec: &SitlSpec, lockstep: bool) -> Vec<String> {
     let mut a = Vec::new();
-    let (latency, jitter) = if lockstep { (0.0, 0.0) } else { (spec.link_latency_ms, spec.link_jitter_ms) };
+    let (latency, jitter) = if lockstep {
+        (0.0, 0.0)
+    } else {
+        (spec.link_latency_ms, spec.link_jitter_ms)
+    };
     if spec.link_loss_pct > 0.0 || latency > 0.0 || jitter > 0.0 {
         for link in ["api", "gcs"] {
             a.push(format!("--{link}-loss"));
@@ -162,8 +175,17 @@ fn link_fault_args(spec: &SitlSpec, lockstep: bool) -> Vec<String> {
 
 /// Start `sitl --instances N` with the scenario's spawn points, ports and speed-up (and
 /// `--ulog ULOG_DIR` when given), and wait for its N READY lines.
-pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_dir: Option<&Path>) -> Result<SitlProcess, RunError> {
-    let spawn: Vec<String> = scn.spawn.iter().map(|p| format!("{},{},{}", p[0], p[1], p[2])).collect();
+pub(super) fn start_sitl(
+    binary: &Path,
+    scn: &Scenario,
+    spec: &SitlSpec,
+    ulog_dir: Option<&Path>,
+) -> Result<SitlProcess, RunError> {
+    let spawn: Vec<String> = scn
+        .spawn
+        .iter()
+        .map(|p| format!("{},{},{}", p[0], p[1], p[2]))
+        .collect();
     let ulog: Vec<&std::ffi::OsStr> = match ulog_dir {
         Some(d) => vec!["--ulog".as_ref(), d.as_os_str()],
         None => Vec::new(),
@@ -182,16 +204,27 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_di
         .arg("--gcs-bind-base")
         .arg(spec.gcs_bind_base_port.to_string())
         .args(link_fault_args(spec, scn.lockstep))
-        .args(spec.profile.iter().flat_map(|p| ["--profile".to_string(), p.clone()]))
+        .args(
+            spec.profile
+                .iter()
+                .flat_map(|p| ["--profile".to_string(), p.clone()]),
+        )
         .args(signing_args(spec))
         .args(ulog)
-        .args(if scn.lockstep { &["--lockstep"][..] } else { &[] })
+        .args(if scn.lockstep {
+            &["--lockstep"][..]
+        } else {
+            &[]
+        })
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
         .spawn()
         .map_err(|e| RunError::Setup(format!("cannot start {}: {e}", binary.display())))?;
-    let stdout = child.stdout.take().ok_or_else(|| RunError::Setup("sitl: no stdout".into()))?;
+    let stdout = child
+        .stdout
+        .take()
+        .ok_or_else(|| RunError::Setup("sitl: no stdout".into()))?;
     let proc = SitlProcess { child };
     // Count READY lines on a reader thread so the wait has a timeout.
     let (tx, rx) = mpsc::channel();
@@ -207,7 +240,10 @@ pub(super) fn start_sitl(binary: &Path, scn: &Scenario, spec: &SitlSpec, ulog_di
     for k in 0..scn.agents() {
         let left = deadline.saturating_duration_since(Instant::now());
         rx.recv_timeout(left).map_err(|_| {
-            RunError::Setup(format!("sitl printed {k} of {} READY lines within 20 s (ports in use?)", scn.agents()))
+            RunError::Setup(format!(
+                "sitl printed {k} of {} READY lines within 20 s (ports in use?)",
+                scn.agents()
+            ))
         })?;
     }
     Ok(proc)
@@ -254,7 +290,14 @@ pub(super) struct FleetPlant<'a> {
 }
 
 impl FleetPlant<'_> {
-    pub(super) fn new<'a>(fleet: &'a Fleet, monitor: Option<&'a Monitor>, sources: Vec<Source>, start: Instant, t0: f64, speedup: f64) -> FleetPlant<'a> {
+    pub(super) fn new<'a>(
+        fleet: &'a Fleet,
+        monitor: Option<&'a Monitor>,
+        sources: Vec<Source>,
+        start: Instant,
+        t0: f64,
+        speedup: f64,
+    ) -> FleetPlant<'a> {
         let n = sources.len();
         FleetPlant {
             fleet,
@@ -304,21 +347,33 @@ impl Plant for FleetPlant<'_> {
                 }
             };
             let Some(v) = v else {
-                self.health[i] = AgentHealth { age_s: f64::INFINITY, failure: None };
+                self.health[i] = AgentHealth {
+                    age_s: f64::INFINITY,
+                    failure: None,
+                };
                 continue;
             };
-            let age_s = v.last_rx.map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
+            let age_s = v
+                .last_rx
+                .map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
             let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
                 None
             } else {
-                Some(format!("left OFFBOARD (mode {}, {})", v.mode.map_or("unknown", |m| m.name()), if v.armed { "armed" } else { "disarmed" }))
+                Some(format!(
+                    "left OFFBOARD (mode {}, {})",
+                    v.mode.map_or("unknown", |m| m.name()),
+                    if v.armed { "armed" } else { "disarmed" }
+                ))
             };
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
             self.truth[i] = v.truth_pose();
         }
         if let Some((path, name)) = &self.checkpoint {
-            if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
+            if self
+                .last_checkpoint
+                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
+            {
                 write_checkpoint(path, name, t, false);
                 self.last_checkpoint = Some(Instant::now());
             }
@@ -328,7 +383,11 @@ impl Plant for FleetPlant<'_> {
 
     fn apply(&mut self, t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError> {
         // Scenario period index of t (the delay counts whole periods of sim time).
-        let period = if self.delays.is_empty() { 0 } else { (t * 1e3 / self.delay_period_ms).round().max(0.0) as u64 };
+        let period = if self.delays.is_empty() {
+            0
+        } else {
+            (t * 1e3 / self.delay_period_ms).round().max(0.0) as u64
+        };
         for (i, ui) in u.iter().enumerate() {
             if let (Source::Fleet(k), false) = (self.sources[i], self.released[i]) {
                 let due = match self.delays.get_mut(i) {
@@ -336,7 +395,12 @@ impl Plant for FleetPlant<'_> {
                     None => Some(*ui),
                 };
                 if let Some(due) = due {
-                    self.fleet.stream_pose(k, Some(due)).map_err(|e| PlantError::Lost { agent: i, reason: e.to_string() })?;
+                    self.fleet
+                        .stream_pose(k, Some(due))
+                        .map_err(|e| PlantError::Lost {
+                            agent: i,
+                            reason: e.to_string(),
+                        })?;
                 }
             }
         }
@@ -361,9 +425,15 @@ impl Plant for FleetPlant<'_> {
             match self.sources[i] {
                 Source::Fleet(k) => {
                     let _ = self.fleet.stream_pose(k, None);
-                    tracing::warn!(agent = i + 1, "agent dropped from the formation; no more setpoints");
+                    tracing::warn!(
+                        agent = i + 1,
+                        "agent dropped from the formation; no more setpoints"
+                    );
                 }
-                _ => tracing::warn!(agent = i + 1, "neighbour dropped from this agent's view of the formation"),
+                _ => tracing::warn!(
+                    agent = i + 1,
+                    "neighbour dropped from this agent's view of the formation"
+                ),
             }
         }
     }
@@ -374,19 +444,28 @@ impl FleetPlant<'_> {
     /// setpoints of the period it ends, sent by `apply`), then read the telemetry every vehicle
     /// stamped with that instant. Link age is the stamp's age in sim time, so it is the same in
     /// every run (0 while the vehicles answer).
-    fn observe_lockstep(&mut self, t0_ms: u32, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError> {
+    fn observe_lockstep(
+        &mut self,
+        t0_ms: u32,
+        t: f64,
+        y: &mut [[f64; CHANNELS]],
+    ) -> Result<(), PlantError> {
         let target = t0_ms.wrapping_add(((t - self.t0) * 1e3).round().max(0.0) as u32);
         while target.wrapping_sub(self.fleet.lockstep_now_ms()) as i32 > 0 {
             self.fleet.lockstep_step().map_err(|e| {
                 let agent = match e {
-                    crate::fleet::FleetError::Timeout { vehicle, .. } | crate::fleet::FleetError::NotConnected { vehicle } => self
+                    crate::fleet::FleetError::Timeout { vehicle, .. }
+                    | crate::fleet::FleetError::NotConnected { vehicle } => self
                         .sources
                         .iter()
                         .position(|s| *s == Source::Fleet(vehicle))
                         .unwrap_or(vehicle),
                     _ => 0,
                 };
-                PlantError::Lost { agent, reason: e.to_string() }
+                PlantError::Lost {
+                    agent,
+                    reason: e.to_string(),
+                }
             })?;
         }
         let now_ms = self.fleet.lockstep_now_ms();
@@ -396,7 +475,10 @@ impl FleetPlant<'_> {
                 continue;
             };
             let Some(v) = self.fleet.try_view(k) else {
-                self.health[i] = AgentHealth { age_s: f64::INFINITY, failure: None };
+                self.health[i] = AgentHealth {
+                    age_s: f64::INFINITY,
+                    failure: None,
+                };
                 continue;
             };
             let stamp = v.time_boot_ms.min(v.attitude_time_boot_ms);
@@ -404,13 +486,20 @@ impl FleetPlant<'_> {
             let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
                 None
             } else {
-                Some(format!("left OFFBOARD (mode {}, {})", v.mode.map_or("unknown", |m| m.name()), if v.armed { "armed" } else { "disarmed" }))
+                Some(format!(
+                    "left OFFBOARD (mode {}, {})",
+                    v.mode.map_or("unknown", |m| m.name()),
+                    if v.armed { "armed" } else { "disarmed" }
+                ))
             };
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
         }
         if let Some((path, name)) = &self.checkpoint {
-            if self.last_checkpoint.is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY) {
+            if self
+                .last_checkpoint
+                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
+            {
                 write_checkpoint(path, name, t, false);
                 self.last_checkpoint = Some(Instant::now());
             }
@@ -423,7 +512,10 @@ impl FleetPlant<'_> {
 fn airborne(v: &crate::fleet::VehicleView) -> bool {
     v.armed
         && v.landed_state == LandedState::InAir
-        && matches!(v.mode, Some(FlightMode::Posctl | FlightMode::AutoLoiter | FlightMode::Offboard))
+        && matches!(
+            v.mode,
+            Some(FlightMode::Posctl | FlightMode::AutoLoiter | FlightMode::Offboard)
+        )
 }
 
 fn fleet_err(e: impl std::fmt::Display) -> RunError {
@@ -434,7 +526,11 @@ fn fleet_err(e: impl std::fmt::Display) -> RunError {
 pub(super) fn with_wall_floors(scn: &Scenario) -> Scenario {
     let mut f = scn.clone();
     f.faults.stale_after_s = scn.faults.stale_after_s.max(MIN_STALE_WALL_S * scn.speedup);
-    f.faults.drop_after_s = scn.faults.drop_after_s.max(MIN_DROP_WALL_S * scn.speedup).max(f.faults.stale_after_s * 1.5);
+    f.faults.drop_after_s = scn
+        .faults
+        .drop_after_s
+        .max(MIN_DROP_WALL_S * scn.speedup)
+        .max(f.faults.stale_after_s * 1.5);
     f
 }
 
@@ -460,38 +556,76 @@ fn wall(scn: &Scenario, sim_s: f64) -> Duration {
 ///
 /// # Errors
 /// [`RunError::Setup`] when the vehicles are not heard, [`RunError::Fleet`] when one refuses.
-pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, spec: &SitlSpec, names: &[usize]) -> Result<Vec<bool>, RunError> {
+pub(super) fn prepare(
+    rt: &tokio::runtime::Runtime,
+    fleet: &Fleet,
+    scn: &Scenario,
+    spec: &SitlSpec,
+    names: &[usize],
+) -> Result<Vec<bool>, RunError> {
     let n = fleet.len();
-    rt.block_on(fleet.wait_connected(Duration::from_secs(30))).map_err(|e| RunError::Setup(e.to_string()))?;
+    rt.block_on(fleet.wait_connected(Duration::from_secs(30)))
+        .map_err(|e| RunError::Setup(e.to_string()))?;
     // Resume needs the landed state (EXTENDED_SYS_STATE); a vehicle that does not say counts
     // as on the ground and takes off as usual.
     for i in 0..n {
-        let _ = rt.block_on(fleet.wait_for(i, "EXTENDED_SYS_STATE", Duration::from_secs(3), |v| v.landed_state != LandedState::Undefined));
+        let _ = rt.block_on(
+            fleet.wait_for(i, "EXTENDED_SYS_STATE", Duration::from_secs(3), |v| {
+                v.landed_state != LandedState::Undefined
+            }),
+        );
     }
     let flying: Vec<bool> = (0..n).map(|i| airborne(&fleet.view(i))).collect();
     if flying.iter().any(|&f| f) {
-        let who: Vec<String> = (0..n).filter(|&i| flying[i]).map(|i| names.get(i).map_or(i + 1, |a| a + 1).to_string()).collect();
+        let who: Vec<String> = (0..n)
+            .filter(|&i| flying[i])
+            .map(|i| names.get(i).map_or(i + 1, |a| a + 1).to_string())
+            .collect();
         tracing::warn!("offboard: vehicle(s) {} already armed in the air: taking them over where they are (no take-off)", who.join(", "));
     }
     rt.block_on(async {
         for i in 0..n {
-            fleet.set_param(i, "MIS_TAKEOFF_ALT", ParamValue::Real32(spec.takeoff_alt_m as f32)).await?;
+            fleet
+                .set_param(
+                    i,
+                    "MIS_TAKEOFF_ALT",
+                    ParamValue::Real32(spec.takeoff_alt_m as f32),
+                )
+                .await?;
             for (k, name) in ["WIND_N", "WIND_E", "WIND_D"].iter().enumerate() {
-                fleet.set_param(i, name, ParamValue::Real32(spec.wind_ned_mps[k] as f32)).await?;
+                fleet
+                    .set_param(i, name, ParamValue::Real32(spec.wind_ned_mps[k] as f32))
+                    .await?;
             }
             // Only when mismatched: a vehicle that is not tiltswarm's sitl (a PX4 the fleet
             // connects to) has no such parameter and still flies the nominal scenario.
             if spec.mass_scale != 1.0 || spec.inertia_scale != 1.0 {
-                fleet.set_param(i, "SIM_MASS_SCALE", ParamValue::Real32(spec.mass_scale as f32)).await?;
-                fleet.set_param(i, "SIM_INERT_SCALE", ParamValue::Real32(spec.inertia_scale as f32)).await?;
+                fleet
+                    .set_param(
+                        i,
+                        "SIM_MASS_SCALE",
+                        ParamValue::Real32(spec.mass_scale as f32),
+                    )
+                    .await?;
+                fleet
+                    .set_param(
+                        i,
+                        "SIM_INERT_SCALE",
+                        ParamValue::Real32(spec.inertia_scale as f32),
+                    )
+                    .await?;
             }
             if let Some(t) = scn.faults.offboard_loss_land_s {
-                fleet.set_param(i, "COM_OBL_LAND_T", ParamValue::Real32(t as f32)).await?;
+                fleet
+                    .set_param(i, "COM_OBL_LAND_T", ParamValue::Real32(t as f32))
+                    .await?;
             }
             // Vehicles flying on an estimate report it; the truth (HIL_STATE_QUATERNION, off by
             // default) is streamed for the reports at the control rate.
             if spec.profile.as_deref().is_some_and(|p| p != "ideal") {
-                fleet.set_message_rate(i, 115, scn.controller.rate_hz).await?;
+                fleet
+                    .set_message_rate(i, 115, scn.controller.rate_hz)
+                    .await?;
             }
         }
         for i in (0..n).filter(|&i| !flying[i]) {
@@ -499,20 +633,30 @@ pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenari
             fleet.takeoff(i, None).await?;
         }
         for i in (0..n).filter(|&i| !flying[i]) {
-            fleet.wait_for(i, "take-off (AUTO.LOITER)", wall(scn, 60.0), |v| v.mode == Some(FlightMode::AutoLoiter)).await?;
+            fleet
+                .wait_for(i, "take-off (AUTO.LOITER)", wall(scn, 60.0), |v| {
+                    v.mode == Some(FlightMode::AutoLoiter)
+                })
+                .await?;
         }
         // Hold where each vehicle is, stream it, then switch every vehicle to OFFBOARD.
         for i in 0..n {
             let v = fleet.view(i);
             let hold = [v.p_n[0], v.p_n[1], v.p_n[2], 0.0, 0.0, v.euler[2]];
             fleet.stream_pose(i, Some(hold))?;
-            let sp = PositionTarget { position: Some([hold[0], hold[1], hold[2]]), yaw: Some(hold[5]), ..PositionTarget::default() };
+            let sp = PositionTarget {
+                position: Some([hold[0], hold[1], hold[2]]),
+                yaw: Some(hold[5]),
+                ..PositionTarget::default()
+            };
             // On a lossy link the setpoint sent before DO_SET_MODE may be lost, and the vehicle
             // then refuses OFFBOARD as temporarily rejected: retry while the stream catches up.
             let mut tries = 0;
             loop {
                 match fleet.enter_offboard(i, &sp).await {
-                    Err(crate::fleet::FleetError::CommandRejected { result: 1, .. }) if tries < 20 => {
+                    Err(crate::fleet::FleetError::CommandRejected { result: 1, .. })
+                        if tries < 20 =>
+                    {
                         tries += 1;
                         tokio::time::sleep(Duration::from_millis(100)).await;
                     }
@@ -530,7 +674,12 @@ pub(super) fn prepare(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenari
 /// ground). The vehicles still in the formation must land; a `lost` one (fleet indices) is
 /// asked too (it may still answer, e.g. after leaving OFFBOARD), but its silence is not a
 /// second failure.
-pub(super) fn land(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, lost: &[usize]) -> Result<(), crate::fleet::FleetError> {
+pub(super) fn land(
+    rt: &tokio::runtime::Runtime,
+    fleet: &Fleet,
+    scn: &Scenario,
+    lost: &[usize],
+) -> Result<(), crate::fleet::FleetError> {
     let n = fleet.len();
     rt.block_on(async {
         for i in 0..n {
@@ -545,7 +694,9 @@ pub(super) fn land(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, 
             }
         }
         for i in (0..n).filter(|i| !lost.contains(i)) {
-            fleet.wait_for(i, "landing and disarm", wall(scn, 60.0), |v| !v.armed).await?;
+            fleet
+                .wait_for(i, "landing and disarm", wall(scn, 60.0), |v| !v.armed)
+                .await?;
         }
         Ok::<(), crate::fleet::FleetError>(())
     })
@@ -555,7 +706,13 @@ pub(super) fn land(rt: &tokio::runtime::Runtime, fleet: &Fleet, scn: &Scenario, 
 pub(super) fn print_events(trace: &Trace) {
     for e in &trace.events {
         let who: Vec<String> = e.agents.iter().map(|a| (a + 1).to_string()).collect();
-        tracing::warn!("offboard: t = {:.2} s: {} [{}]: {}", e.t_s, e.kind.name(), who.join(", "), e.detail);
+        tracing::warn!(
+            "offboard: t = {:.2} s: {} [{}]: {}",
+            e.t_s,
+            e.kind.name(),
+            who.join(", "),
+            e.detail
+        );
     }
 }
 
@@ -573,7 +730,14 @@ pub fn run_sitl(
     let n = scn.agents();
     let t0 = resume_time(scn, opts)?;
     let lockstep = if scn.lockstep {
-        Some(crate::scenario::lockstep_period_ms(scn.controller.rate_hz).map_err(|why| RunError::Setup(format!("--lockstep: controller.rate_hz = {}: {why}", scn.controller.rate_hz)))?)
+        Some(
+            crate::scenario::lockstep_period_ms(scn.controller.rate_hz).map_err(|why| {
+                RunError::Setup(format!(
+                    "--lockstep: controller.rate_hz = {}: {why}",
+                    scn.controller.rate_hz
+                ))
+            })?,
+        )
     } else {
         None
     };
@@ -587,12 +751,19 @@ pub fn run_sitl(
         None
     } else {
         if opts.connect.len() != n {
-            return Err(RunError::Setup(format!("--connect gives {} endpoints for {n} agents", opts.connect.len())));
+            return Err(RunError::Setup(format!(
+                "--connect gives {} endpoints for {n} agents",
+                opts.connect.len()
+            )));
         }
         let mut v = Vec::with_capacity(n);
         for (i, s) in opts.connect.iter().enumerate() {
-            let endpoint = Endpoint::from_str(s).map_err(|e| RunError::Setup(format!("--connect #{}: {e}", i + 1)))?;
-            v.push(VehicleEndpoint { endpoint, sysid: None });
+            let endpoint = Endpoint::from_str(s)
+                .map_err(|e| RunError::Setup(format!("--connect #{}: {e}", i + 1)))?;
+            v.push(VehicleEndpoint {
+                endpoint,
+                sysid: None,
+            });
         }
         Some(v)
     };
@@ -602,7 +773,12 @@ pub fn run_sitl(
     let _sitl = match vehicles {
         Some(_) => None,
         // ULogs beside the tlogs, in the run folder.
-        None => Some(start_sitl(&find_binary(opts, spec)?, scn, spec, opts.tlog_dir.as_deref().filter(|_| spec.ulog))?),
+        None => Some(start_sitl(
+            &find_binary(opts, spec)?,
+            scn,
+            spec,
+            opts.tlog_dir.as_deref().filter(|_| spec.ulog),
+        )?),
     };
     let rt = runtime()?;
     let mut config = match vehicles {
@@ -610,7 +786,14 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
-    config.signing = spec.signing_key.as_ref().map(|(_, key)| crate::fleet::FleetSigning { key: key.clone(), link_id: 0, accept_unsigned: false });
+    config.signing = spec
+        .signing_key
+        .as_ref()
+        .map(|(_, key)| crate::fleet::FleetSigning {
+            key: key.clone(),
+            link_id: 0,
+            accept_unsigned: false,
+        });
     // A position may move this fast per wall second (the plausibility filter's jump limit);
     // in lockstep sim time runs as fast as the CPU allows, so there is no wall-time bound.
     config.plausibility.max_speed_mps = if lockstep.is_some() {
@@ -619,23 +802,49 @@ pub fn run_sitl(
         crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
     };
     config.lockstep_period_ms = lockstep;
-    let fleet = rt.block_on(Fleet::connect(config)).map_err(|e| RunError::Setup(e.to_string()))?;
+    let fleet = rt
+        .block_on(Fleet::connect(config))
+        .map_err(|e| RunError::Setup(e.to_string()))?;
     let names: Vec<usize> = (0..n).collect();
     prepare(&rt, &fleet, scn, spec, &names)?;
     if t0 > 0.0 {
-        tracing::info!("offboard: resuming {} at t = {t0:.2} s (phase {})", scn.name, scn.phase_at(t0) + 1);
+        tracing::info!(
+            "offboard: resuming {} at t = {t0:.2} s (phase {})",
+            scn.name,
+            scn.phase_at(t0) + 1
+        );
     }
 
     let mut trace = {
-        let mut plant = FleetPlant::new(&fleet, None, (0..n).map(Source::Fleet).collect(), Instant::now(), t0, scn.speedup);
+        let mut plant = FleetPlant::new(
+            &fleet,
+            None,
+            (0..n).map(Source::Fleet).collect(),
+            Instant::now(),
+            t0,
+            scn.speedup,
+        );
         plant.checkpoint = opts.checkpoint.clone().map(|p| (p, scn.name.clone()));
         plant.lockstep_t0_ms = lockstep.map(|_| fleet.lockstep_now_ms());
-        if let (Some(period_ms), true) = (lockstep, spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0) {
+        if let (Some(period_ms), true) = (
+            lockstep,
+            spec.link_latency_ms > 0.0 || spec.link_jitter_ms > 0.0,
+        ) {
             // Lockstep: latency and jitter are sim time, applied here (sitl got none, see
             // link_fault_args); the seed is the scenario's link fault seed.
             let seed = u64::from(spec.link_fault_seed.unwrap_or(0));
             plant.delay_period_ms = f64::from(period_ms);
-            plant.delays = (0..n).map(|i| super::delay::SetpointDelay::new(spec.link_latency_ms, spec.link_jitter_ms, f64::from(period_ms), seed, i)).collect();
+            plant.delays = (0..n)
+                .map(|i| {
+                    super::delay::SetpointDelay::new(
+                        spec.link_latency_ms,
+                        spec.link_jitter_ms,
+                        f64::from(period_ms),
+                        seed,
+                        i,
+                    )
+                })
+                .collect();
         }
         run_with_plant(scn, &mut plant, "sitl", t0, progress)
     };
@@ -664,14 +873,23 @@ pub fn run_sitl(
 
 /// What the fleet dropped of one vehicle's telemetry: the plausibility filter's counts and the
 /// signing refusals of its link.
-pub(crate) fn telemetry_drops(v: &crate::fleet::VehicleView) -> crate::plausibility::TelemetryDrops {
-    crate::plausibility::TelemetryDrops { signing: v.rx_stats.rejected_signing, ..v.telemetry_drops }
+pub(crate) fn telemetry_drops(
+    v: &crate::fleet::VehicleView,
+) -> crate::plausibility::TelemetryDrops {
+    crate::plausibility::TelemetryDrops {
+        signing: v.rx_stats.rejected_signing,
+        ..v.telemetry_drops
+    }
 }
 
 /// `sitl` flags of the scenario's signing key: sign everything, refuse unsigned input.
 fn signing_args(spec: &SitlSpec) -> Vec<std::ffi::OsString> {
     match &spec.signing_key {
-        Some((path, _)) => vec!["--signing-key".into(), path.clone().into_os_string(), "--require-signing".into()],
+        Some((path, _)) => vec![
+            "--signing-key".into(),
+            path.clone().into_os_string(),
+            "--require-signing".into(),
+        ],
         None => Vec::new(),
     }
 }

@@ -58,7 +58,13 @@ pub struct ClassifyOptions {
 impl ClassifyOptions {
     /// Defaults for a scenario whose check is `final_max_error_m`.
     pub fn for_tolerance(final_max_error_m: f64) -> ClassifyOptions {
-        ClassifyOptions { amplitude_tol: final_max_error_m, growth_tol: 0.02, floor: 1e-3 * final_max_error_m, bound_m: 1e3, subwindows: 4 }
+        ClassifyOptions {
+            amplitude_tol: final_max_error_m,
+            growth_tol: 0.02,
+            floor: 1e-3 * final_max_error_m,
+            bound_m: 1e3,
+            subwindows: 4,
+        }
     }
 }
 
@@ -133,7 +139,11 @@ fn slope(x: &[f64], y: &[f64]) -> f64 {
 
 /// Midline crossings of one series over the sample range: frequency in Hz.
 fn frequency(t: &[f64], x: &[f64]) -> Option<f64> {
-    let (lo, hi) = x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let (lo, hi) = x
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     let mid = (lo + hi) / 2.0;
     let mut crossings = Vec::new();
     for k in 1..x.len() {
@@ -154,7 +164,10 @@ fn frequency(t: &[f64], x: &[f64]) -> Option<f64> {
 /// Classify a phase from the samples of its window: `t[k]` and, per sample, every agent's error
 /// vector `e[k][i]` (r + h_i - y_i; lost agents already left out by the caller).
 pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseClass {
-    let window_s = [t.first().copied().unwrap_or(f64::NAN), t.last().copied().unwrap_or(f64::NAN)];
+    let window_s = [
+        t.first().copied().unwrap_or(f64::NAN),
+        t.last().copied().unwrap_or(f64::NAN),
+    ];
     let mut out = PhaseClass {
         class: Class::Converged,
         reason: String::new(),
@@ -171,15 +184,25 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
         return PhaseClass::aborted(format!("too few samples in the window ({})", t.len()));
     }
     let agents = e[0].len();
-    if let Some(k) = e.iter().position(|s| s.iter().flatten().any(|v| !v.is_finite())) {
+    if let Some(k) = e
+        .iter()
+        .position(|s| s.iter().flatten().any(|v| !v.is_finite()))
+    {
         out.class = Class::Diverged;
         out.reason = format!("non-finite error at t = {:.3} s", t[k]);
         return out;
     }
-    let worst_pos = e.iter().flatten().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max);
+    let worst_pos = e
+        .iter()
+        .flatten()
+        .map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt())
+        .fold(0.0, f64::max);
     if worst_pos > o.bound_m {
         out.class = Class::Diverged;
-        out.reason = format!("position error {worst_pos:.3e} m beyond the bound {} m", o.bound_m);
+        out.reason = format!(
+            "position error {worst_pos:.3e} m beyond the bound {} m",
+            o.bound_m
+        );
         out.amplitude_m = worst_pos;
         return out;
     }
@@ -206,10 +229,18 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
     let mut last_agent = [0usize; CH];
     for c in 0..CH {
         let amps: Vec<f64> = (0..m)
-            .map(|w| (0..agents).map(|i| (hi[i][w][c] - lo[i][w][c]).max(0.0) / 2.0).fold(0.0, f64::max))
+            .map(|w| {
+                (0..agents)
+                    .map(|i| (hi[i][w][c] - lo[i][w][c]).max(0.0) / 2.0)
+                    .fold(0.0, f64::max)
+            })
             .collect();
         last_amp[c] = amps[m - 1];
-        last_agent[c] = (0..agents).max_by(|&a, &b| (hi[a][m - 1][c] - lo[a][m - 1][c]).total_cmp(&(hi[b][m - 1][c] - lo[b][m - 1][c]))).unwrap_or(0);
+        last_agent[c] = (0..agents)
+            .max_by(|&a, &b| {
+                (hi[a][m - 1][c] - lo[a][m - 1][c]).total_cmp(&(hi[b][m - 1][c] - lo[b][m - 1][c]))
+            })
+            .unwrap_or(0);
         if amps[m - 1] < o.floor {
             continue;
         }
@@ -225,8 +256,12 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
             out.growth_channel = NAMES[c].to_string();
         }
     }
-    let pos_c = (0..3).max_by(|&a, &b| last_amp[a].total_cmp(&last_amp[b])).unwrap_or(0);
-    let all_c = (0..CH).max_by(|&a, &b| last_amp[a].total_cmp(&last_amp[b])).unwrap_or(0);
+    let pos_c = (0..3)
+        .max_by(|&a, &b| last_amp[a].total_cmp(&last_amp[b]))
+        .unwrap_or(0);
+    let all_c = (0..CH)
+        .max_by(|&a, &b| last_amp[a].total_cmp(&last_amp[b]))
+        .unwrap_or(0);
     out.amplitude_m = last_amp[pos_c];
     out.amplitude_all = last_amp[all_c];
     out.amplitude_channel = NAMES[all_c].to_string();
@@ -238,7 +273,9 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
         let xx: Vec<f64> = ks.iter().map(|&k| e[k][i][c]).collect();
         frequency(&tt, &xx)
     };
-    let growing = (0..CH).filter(|&c| rel[c] > o.growth_tol).max_by(|&a, &b| rel[a].total_cmp(&rel[b]));
+    let growing = (0..CH)
+        .filter(|&c| rel[c] > o.growth_tol)
+        .max_by(|&a, &b| rel[a].total_cmp(&rel[b]));
     if let Some(c) = growing {
         out.class = Class::Diverged;
         out.frequency_hz = series(c);
@@ -252,12 +289,20 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
         return out;
     }
     if out.amplitude_m <= o.amplitude_tol {
-        out.reason = format!("position oscillation {:.3e} m within {} m, nothing growing", out.amplitude_m, o.amplitude_tol);
+        out.reason = format!(
+            "position oscillation {:.3e} m within {} m, nothing growing",
+            out.amplitude_m, o.amplitude_tol
+        );
         return out;
     }
     out.frequency_hz = series(pos_c);
     if rel[pos_c] < -o.growth_tol {
-        out.reason = format!("{} still decaying ({:+.1} % over the window), {:.3e} m", NAMES[pos_c], 100.0 * rel[pos_c], out.amplitude_m);
+        out.reason = format!(
+            "{} still decaying ({:+.1} % over the window), {:.3e} m",
+            NAMES[pos_c],
+            100.0 * rel[pos_c],
+            out.amplitude_m
+        );
         return out;
     }
     out.class = Class::LimitCycle;
@@ -266,7 +311,8 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
         NAMES[pos_c],
         out.amplitude_m,
         100.0 * rel[pos_c],
-        out.frequency_hz.map_or(String::new(), |f| format!(" at {f:.3} Hz"))
+        out.frequency_hz
+            .map_or(String::new(), |f| format!(" at {f:.3} Hz"))
     );
     out
 }
@@ -275,12 +321,25 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
 /// stopped early, or an agent was lost (silent, or out of OFFBOARD: its failsafe took over)
 /// before the phase end.
 pub fn abort_reason(trace: &Trace, phase_end_s: f64) -> Option<String> {
-    if let Some(l) = trace.lost.iter().filter(|l| l.t_lost_s < phase_end_s).min_by(|a, b| a.t_lost_s.total_cmp(&b.t_lost_s)) {
-        return Some(format!("agent {} lost at t = {:.2} s: {}", l.agent + 1, l.t_lost_s, l.reason));
+    if let Some(l) = trace
+        .lost
+        .iter()
+        .filter(|l| l.t_lost_s < phase_end_s)
+        .min_by(|a, b| a.t_lost_s.total_cmp(&b.t_lost_s))
+    {
+        return Some(format!(
+            "agent {} lost at t = {:.2} s: {}",
+            l.agent + 1,
+            l.t_lost_s,
+            l.reason
+        ));
     }
     let stopped = trace.start_s + trace.sim_time_s;
     if !trace.completed && stopped < phase_end_s - 1e-9 {
-        return Some(format!("run stopped at t = {stopped:.2} s: {}", trace.failure.as_deref().unwrap_or("not completed")));
+        return Some(format!(
+            "run stopped at t = {stopped:.2} s: {}",
+            trace.failure.as_deref().unwrap_or("not completed")
+        ));
     }
     None
 }
@@ -298,7 +357,10 @@ mod tests {
             .iter()
             .map(|&t| {
                 let v = f(t);
-                vec![[v, 0.0, 0.0, 0.0, 0.0, 0.0], [0.1 * v, 0.0, 0.0, 0.0, 0.0, 0.0]]
+                vec![
+                    [v, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    [0.1 * v, 0.0, 0.0, 0.0, 0.0, 0.0],
+                ]
             })
             .collect();
         (t, e)
@@ -368,7 +430,10 @@ mod tests {
     fn growth_below_the_tolerance_boundary() {
         // sigma * span just inside and outside ln(1.02): span = 7.5 s here.
         let span = 7.5;
-        for (sigma, want) in [(0.98 * 1.02f64.ln() / span, Class::Converged), (1.02 * 1.02f64.ln() / span, Class::Diverged)] {
+        for (sigma, want) in [
+            (0.98 * 1.02f64.ln() / span, Class::Converged),
+            (1.02 * 1.02f64.ln() / span, Class::Diverged),
+        ] {
             let (t, e) = signal(|t| 0.01 * (sigma * t).exp() * (TAU * 2.0 * t).sin());
             assert_eq!(classify(&t, &e, &opts()).class, want, "sigma {sigma}");
         }
@@ -380,7 +445,9 @@ mod tests {
         e[500][1][2] = f64::NAN;
         assert_eq!(classify(&t, &e, &opts()).class, Class::Diverged);
         let (t, e) = signal(|t| 5e3 * t.sin());
-        assert!(classify(&t, &e, &opts()).reason.contains("beyond the bound"));
+        assert!(classify(&t, &e, &opts())
+            .reason
+            .contains("beyond the bound"));
     }
 
     #[test]
@@ -396,17 +463,31 @@ mod tests {
         // Vehicle 3 drops into its offboard-loss failsafe (Hold) at 12.5 s: the runner loses it.
         // Phase 1 (ends 10 s) was flown; phase 2 (ends 20 s) is aborted.
         let mut tr = Trace::new("sitl", Vec::new(), 0, 0, 20.0);
-        tr.lost.push(LostAgent { agent: 2, t_lost_s: 12.5, t_dropped_s: 15.5, reason: "left OFFBOARD (mode Hold, armed)".into() });
+        tr.lost.push(LostAgent {
+            agent: 2,
+            t_lost_s: 12.5,
+            t_dropped_s: 15.5,
+            reason: "left OFFBOARD (mode Hold, armed)".into(),
+        });
         assert_eq!(abort_reason(&tr, 10.0), None);
         let r = abort_reason(&tr, 20.0).unwrap();
-        assert!(r.contains("agent 3 lost at t = 12.50 s") && r.contains("Hold"), "{r}");
+        assert!(
+            r.contains("agent 3 lost at t = 12.50 s") && r.contains("Hold"),
+            "{r}"
+        );
         // A run that stopped at 14 s (the fleet link died).
         let mut tr = Trace::new("sitl", Vec::new(), 0, 0, 14.0);
         tr.completed = false;
         tr.failure = Some("fleet: vehicle 1 silent".into());
         assert_eq!(abort_reason(&tr, 10.0), None);
         let r = abort_reason(&tr, 20.0).unwrap();
-        assert!(r.contains("stopped at t = 14.00 s") && r.contains("silent"), "{r}");
-        assert_eq!(abort_reason(&Trace::new("sitl", Vec::new(), 0, 0, 20.0), 20.0), None);
+        assert!(
+            r.contains("stopped at t = 14.00 s") && r.contains("silent"),
+            "{r}"
+        );
+        assert_eq!(
+            abort_reason(&Trace::new("sitl", Vec::new(), 0, 0, 20.0), 20.0),
+            None
+        );
     }
 }

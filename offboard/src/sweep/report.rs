@@ -110,9 +110,15 @@ pub struct PhaseBoundary {
 
 /// Linear interpolation of the first sign change (- to +) of sigma(beta), from finite samples.
 pub fn growth_zero(samples: &[(f64, f64)]) -> Option<f64> {
-    let mut v: Vec<(f64, f64)> = samples.iter().copied().filter(|s| s.0.is_finite() && s.1.is_finite()).collect();
+    let mut v: Vec<(f64, f64)> = samples
+        .iter()
+        .copied()
+        .filter(|s| s.0.is_finite() && s.1.is_finite())
+        .collect();
     v.sort_by(|a, b| a.0.total_cmp(&b.0));
-    v.windows(2).find(|w| w[0].1 < 0.0 && w[1].1 > 0.0).map(|w| w[0].0 + (w[1].0 - w[0].0) * (-w[0].1) / (w[1].1 - w[0].1))
+    v.windows(2)
+        .find(|w| w[0].1 < 0.0 && w[1].1 > 0.0)
+        .map(|w| w[0].0 + (w[1].0 - w[0].0) * (-w[0].1) / (w[1].1 - w[0].1))
 }
 
 /// `sweep.json`.
@@ -136,8 +142,11 @@ pub fn build(mut runs: Vec<RunRecord>, params: Vec<String>) -> SweepReport {
     runs.sort_by_key(|r| r.index);
     let first = runs.first();
     let beta_star = first.and_then(|r| r.beta_star);
-    let only_beta = params.iter().all(|p| p == "beta") && runs.iter().all(|r| r.param("beta").is_some());
-    let phase_names: Vec<String> = first.map(|r| r.phases.iter().map(|p| p.name.clone()).collect()).unwrap_or_default();
+    let only_beta =
+        params.iter().all(|p| p == "beta") && runs.iter().all(|r| r.param("beta").is_some());
+    let phase_names: Vec<String> = first
+        .map(|r| r.phases.iter().map(|p| p.name.clone()).collect())
+        .unwrap_or_default();
     let boundary = if only_beta && !runs.is_empty() {
         phase_names
             .iter()
@@ -145,12 +154,19 @@ pub fn build(mut runs: Vec<RunRecord>, params: Vec<String>) -> SweepReport {
             .map(|(k, name)| {
                 let results: Vec<(f64, Class)> = runs
                     .iter()
-                    .filter_map(|r| Some((r.param("beta")?, r.phases.get(k).map_or(Class::Aborted, |p| p.class.class))))
+                    .filter_map(|r| {
+                        Some((
+                            r.param("beta")?,
+                            r.phases.get(k).map_or(Class::Aborted, |p| p.class.class),
+                        ))
+                    })
                     .collect();
                 let b = bisect::bracket(&results);
                 let boundary = b.boundary();
-                let sigma: Vec<(f64, f64)> =
-                    runs.iter().filter_map(|r| Some((r.param("beta")?, r.phases.get(k)?.class.growth_per_s))).collect();
+                let sigma: Vec<(f64, f64)> = runs
+                    .iter()
+                    .filter_map(|r| Some((r.param("beta")?, r.phases.get(k)?.class.growth_per_s)))
+                    .collect();
                 PhaseBoundary {
                     phase: name.clone(),
                     bracket: b,
@@ -170,7 +186,13 @@ pub fn build(mut runs: Vec<RunRecord>, params: Vec<String>) -> SweepReport {
         plant: first.map(|r| r.plant.clone()).unwrap_or_default(),
         params,
         beta_star,
-        settings: first.map(|r| r.settings.clone()).unwrap_or(Settings { hold_s: 0.0, probe_rad: 0.0, growth_tol: 0.0, amplitude_tol_m: 0.0, lockstep: false }),
+        settings: first.map(|r| r.settings.clone()).unwrap_or(Settings {
+            hold_s: 0.0,
+            probe_rad: 0.0,
+            growth_tol: 0.0,
+            amplitude_tol_m: 0.0,
+            lockstep: false,
+        }),
         runs,
         boundary,
     }
@@ -193,9 +215,20 @@ pub fn csv(r: &SweepReport) -> String {
     out.push_str(",phase,class,final_rms_error_m,final_max_error_m,amplitude_m,amplitude_all,amplitude_channel,frequency_hz,growth_per_s,growth_channel,reason\n");
     for run in &r.runs {
         for p in &run.phases {
-            let _ = write!(out, "{},{},{},{}", run.index, run.dir, u8::from(run.bisection), run.repeat);
+            let _ = write!(
+                out,
+                "{},{},{},{}",
+                run.index,
+                run.dir,
+                u8::from(run.bisection),
+                run.repeat
+            );
             for name in &r.params {
-                let _ = write!(out, ",{}", run.param(name).map_or(String::new(), |v| format!("{v}")));
+                let _ = write!(
+                    out,
+                    ",{}",
+                    run.param(name).map_or(String::new(), |v| format!("{v}"))
+                );
             }
             let c = &p.class;
             let _ = writeln!(
@@ -225,20 +258,41 @@ fn opt(v: Option<f64>, prec: usize) -> String {
 /// The table printed at the end of a sweep.
 pub fn render(r: &SweepReport) -> String {
     let mut out = String::new();
-    let _ = writeln!(out, "sweep {} ({}, plant {}): {} runs, beta* {}", r.scenario, r.file, r.plant, r.runs.len(), opt(r.beta_star, 4));
+    let _ = writeln!(
+        out,
+        "sweep {} ({}, plant {}): {} runs, beta* {}",
+        r.scenario,
+        r.file,
+        r.plant,
+        r.runs.len(),
+        opt(r.beta_star, 4)
+    );
     let _ = write!(out, "{:>4} ", "run");
     for p in &r.params {
         let _ = write!(out, "{p:>10} ");
     }
-    let _ = writeln!(out, " phase        class        rms_err_m   amplitude   freq_Hz  growth_1/s");
+    let _ = writeln!(
+        out,
+        " phase        class        rms_err_m   amplitude   freq_Hz  growth_1/s"
+    );
     for run in &r.runs {
         for p in &run.phases {
             let _ = write!(out, "{:>4} ", run.index);
             for name in &r.params {
-                let _ = write!(out, "{:>10} ", run.param(name).map_or("-".into(), |v| format!("{v:.5}")));
+                let _ = write!(
+                    out,
+                    "{:>10} ",
+                    run.param(name).map_or("-".into(), |v| format!("{v:.5}"))
+                );
             }
             let c = &p.class;
-            let e = |v: f64| if v.is_finite() { format!("{v:.3e}") } else { "-".into() };
+            let e = |v: f64| {
+                if v.is_finite() {
+                    format!("{v:.3e}")
+                } else {
+                    "-".into()
+                }
+            };
             let _ = writeln!(
                 out,
                 " {:<12} {:<11} {:>10} {:>11} {:>9} {:>11}",
@@ -268,7 +322,10 @@ pub fn render(r: &SweepReport) -> String {
 }
 
 fn svg_text(x: i32, y: i32, size: u32, anchor: &str, colour: &str, text: &str) -> String {
-    let esc = text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = text
+        .replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;");
     format!("<text x=\"{x}\" y=\"{y}\" font-family=\"sans-serif\" font-size=\"{size}\" fill=\"{colour}\" text-anchor=\"{anchor}\">{esc}</text>\n")
 }
 
@@ -287,7 +344,12 @@ fn colour(k: usize) -> RGBColor {
 pub fn stability_svg(r: &SweepReport) -> std::io::Result<String> {
     const W: u32 = 900;
     const H: u32 = 560;
-    let Some(xname) = r.params.first().cloned().or_else(|| r.runs.first().and_then(|x| x.params.first()).map(|p| p.name.clone())) else {
+    let Some(xname) = r.params.first().cloned().or_else(|| {
+        r.runs
+            .first()
+            .and_then(|x| x.params.first())
+            .map(|p| p.name.clone())
+    }) else {
         return Err(std::io::Error::other("no parameter to plot"));
     };
     let nphase = r.runs.first().map_or(0, |x| x.phases.len());
@@ -296,16 +358,30 @@ pub fn stability_svg(r: &SweepReport) -> std::io::Result<String> {
     for run in &r.runs {
         let Some(x) = run.param(&xname) else { continue };
         for (k, p) in run.phases.iter().enumerate().take(nphase) {
-            let y1 = if p.final_rms_error_m.is_finite() { p.final_rms_error_m.max(floor) } else { f64::NAN };
-            let y2 = if p.class.amplitude_all.is_finite() { p.class.amplitude_all.max(floor) } else { f64::NAN };
+            let y1 = if p.final_rms_error_m.is_finite() {
+                p.final_rms_error_m.max(floor)
+            } else {
+                f64::NAN
+            };
+            let y2 = if p.class.amplitude_all.is_finite() {
+                p.class.amplitude_all.max(floor)
+            } else {
+                f64::NAN
+            };
             pts[k].push((x, y1, y2, p.class.class == Class::Converged));
         }
     }
     for v in &mut pts {
         v.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    let xs = pts.iter().flatten().map(|p| p.0).chain(r.beta_star.filter(|_| xname == "beta"));
-    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let xs = pts
+        .iter()
+        .flatten()
+        .map(|p| p.0)
+        .chain(r.beta_star.filter(|_| xname == "beta"));
+    let (mut x0, mut x1) = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+        (a.min(x), b.max(x))
+    });
     if !(x0.is_finite() && x1 > x0) {
         (x0, x1) = (x0 - 1.0, x0 + 1.0);
         if !x0.is_finite() {
@@ -314,60 +390,176 @@ pub fn stability_svg(r: &SweepReport) -> std::io::Result<String> {
     }
     let pad = (x1 - x0) * 0.05;
     let (x0, x1) = (x0 - pad, x1 + pad);
-    let ys = pts.iter().flatten().flat_map(|p| [p.1, p.2]).filter(|y| y.is_finite());
-    let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| (a.min(y), b.max(y)));
+    let ys = pts
+        .iter()
+        .flatten()
+        .flat_map(|p| [p.1, p.2])
+        .filter(|y| y.is_finite());
+    let (mut y0, mut y1) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+        (a.min(y), b.max(y))
+    });
     if !(y0.is_finite() && y1 > y0) {
         (y0, y1) = (1e-6, 1.0);
     }
-    let (y0, y1) = (10f64.powf(y0.log10().floor()), 10f64.powf(y1.log10().ceil()).max(y0 * 10.0));
+    let (y0, y1) = (
+        10f64.powf(y0.log10().floor()),
+        10f64.powf(y1.log10().ceil()).max(y0 * 10.0),
+    );
     let mut svg = String::new();
     let mut texts = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (W, H)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_error)?;
-        let mut chart = ChartBuilder::on(&root).margin(70).build_cartesian_2d(x0..x1, (y0..y1).log_scale()).map_err(plot_error)?;
+        let mut chart = ChartBuilder::on(&root)
+            .margin(70)
+            .build_cartesian_2d(x0..x1, (y0..y1).log_scale())
+            .map_err(plot_error)?;
         let grey = RGBColor(215, 215, 215);
         let mut d = y0;
         while d <= y1 * 1.0001 {
-            chart.draw_series(LineSeries::new(vec![(x0, d), (x1, d)], grey.stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(x0, d), (x1, d)],
+                    grey.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(x0, d));
-            texts.push_str(&svg_text(px - 6, py + 4, 12, "end", "black", &format!("1e{}", d.log10().round())));
+            texts.push_str(&svg_text(
+                px - 6,
+                py + 4,
+                12,
+                "end",
+                "black",
+                &format!("1e{}", d.log10().round()),
+            ));
             d *= 10.0;
         }
         let step = (x1 - x0) / 8.0;
         for k in 0..=8 {
             let x = x0 + step * k as f64;
             let (px, py) = chart.backend_coord(&(x, y0));
-            texts.push_str(&svg_text(px, py + 18, 12, "middle", "black", &format!("{x:.3}")));
+            texts.push_str(&svg_text(
+                px,
+                py + 18,
+                12,
+                "middle",
+                "black",
+                &format!("{x:.3}"),
+            ));
         }
-        chart.draw_series(LineSeries::new(vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)], BLACK.stroke_width(1))).map_err(plot_error)?;
+        chart
+            .draw_series(LineSeries::new(
+                vec![(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)],
+                BLACK.stroke_width(1),
+            ))
+            .map_err(plot_error)?;
         if let Some(bs) = r.beta_star.filter(|_| xname == "beta") {
-            chart.draw_series(LineSeries::new(vec![(bs, y0), (bs, y1)], BLACK.stroke_width(2))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(bs, y0), (bs, y1)],
+                    BLACK.stroke_width(2),
+                ))
+                .map_err(plot_error)?;
             let (px, py) = chart.backend_coord(&(bs, y1));
-            texts.push_str(&svg_text(px + 4, py + 14, 13, "start", "black", &format!("beta* = {bs:.4}")));
+            texts.push_str(&svg_text(
+                px + 4,
+                py + 14,
+                13,
+                "start",
+                "black",
+                &format!("beta* = {bs:.4}"),
+            ));
         }
         for (k, v) in pts.iter().enumerate() {
             let col = colour(k);
-            chart.draw_series(LineSeries::new(v.iter().filter(|p| p.1.is_finite()).map(|p| (p.0, p.1)), col.stroke_width(2))).map_err(plot_error)?;
-            chart.draw_series(DashedLineSeries::new(v.iter().filter(|p| p.2.is_finite()).map(|p| (p.0, p.2)), 6, 4, col.stroke_width(1))).map_err(plot_error)?;
+            chart
+                .draw_series(LineSeries::new(
+                    v.iter().filter(|p| p.1.is_finite()).map(|p| (p.0, p.1)),
+                    col.stroke_width(2),
+                ))
+                .map_err(plot_error)?;
+            chart
+                .draw_series(DashedLineSeries::new(
+                    v.iter().filter(|p| p.2.is_finite()).map(|p| (p.0, p.2)),
+                    6,
+                    4,
+                    col.stroke_width(1),
+                ))
+                .map_err(plot_error)?;
             for p in v.iter().filter(|p| p.1.is_finite()) {
-                let style = if p.3 { col.filled() } else { col.stroke_width(2) };
-                chart.draw_series(std::iter::once(Circle::new((p.0, p.1), 4, style))).map_err(plot_error)?;
+                let style = if p.3 {
+                    col.filled()
+                } else {
+                    col.stroke_width(2)
+                };
+                chart
+                    .draw_series(std::iter::once(Circle::new((p.0, p.1), 4, style)))
+                    .map_err(plot_error)?;
             }
             if let Some(b) = r.boundary.get(k).and_then(|b| b.boundary) {
-                chart.draw_series(DashedLineSeries::new(vec![(b, y0), (b, y1)], 3, 3, col.stroke_width(2))).map_err(plot_error)?;
+                chart
+                    .draw_series(DashedLineSeries::new(
+                        vec![(b, y0), (b, y1)],
+                        3,
+                        3,
+                        col.stroke_width(2),
+                    ))
+                    .map_err(plot_error)?;
             }
-            let name = r.runs.first().and_then(|x| x.phases.get(k)).map_or(String::new(), |p| p.name.clone());
-            let bound = r.boundary.get(k).and_then(|b| b.boundary).map_or(String::new(), |b| format!(", boundary {b:.4}"));
+            let name = r
+                .runs
+                .first()
+                .and_then(|x| x.phases.get(k))
+                .map_or(String::new(), |p| p.name.clone());
+            let bound = r
+                .boundary
+                .get(k)
+                .and_then(|b| b.boundary)
+                .map_or(String::new(), |b| format!(", boundary {b:.4}"));
             let hex = format!("#{:02x}{:02x}{:02x}", col.0, col.1, col.2);
-            texts.push_str(&svg_text(80, 86 + 16 * k as i32, 13, "start", &hex, &format!("{name}{bound}")));
+            texts.push_str(&svg_text(
+                80,
+                86 + 16 * k as i32,
+                13,
+                "start",
+                &hex,
+                &format!("{name}{bound}"),
+            ));
         }
         root.present().map_err(plot_error)?;
     }
-    texts.push_str(&svg_text(W as i32 / 2, 28, 16, "middle", "black", &format!("{}: stability map over {xname}", r.scenario)));
-    texts.push_str(&svg_text(W as i32 / 2, H as i32 - 18, 13, "middle", "black", &xname));
-    texts.push_str(&svg_text(W as i32 - 75, 50, 12, "end", "black", "solid: final RMS position error [m]; dashed: oscillation amplitude [m or rad]"));
-    texts.push_str(&svg_text(W as i32 - 75, 64, 12, "end", "black", "filled: converged; hollow: limit cycle / diverged / aborted"));
+    texts.push_str(&svg_text(
+        W as i32 / 2,
+        28,
+        16,
+        "middle",
+        "black",
+        &format!("{}: stability map over {xname}", r.scenario),
+    ));
+    texts.push_str(&svg_text(
+        W as i32 / 2,
+        H as i32 - 18,
+        13,
+        "middle",
+        "black",
+        &xname,
+    ));
+    texts.push_str(&svg_text(
+        W as i32 - 75,
+        50,
+        12,
+        "end",
+        "black",
+        "solid: final RMS position error [m]; dashed: oscillation amplitude [m or rad]",
+    ));
+    texts.push_str(&svg_text(
+        W as i32 - 75,
+        64,
+        12,
+        "end",
+        "black",
+        "filled: converged; hollow: limit cycle / diverged / aborted",
+    ));
     Ok(match svg.rfind("</svg>") {
         Some(k) => format!("{}{}{}", &svg[..k], texts, &svg[k..]),
         None => svg + &texts,
@@ -394,7 +586,10 @@ mod tests {
     #[test]
     fn growth_zero_interpolates_the_sign_change() {
         // sigma = 2 (beta - 3): zero at 3 exactly.
-        let s: Vec<(f64, f64)> = [1.0, 2.5, 3.5, 5.0, f64::NAN].iter().map(|&b| (b, 2.0 * (b - 3.0))).collect();
+        let s: Vec<(f64, f64)> = [1.0, 2.5, 3.5, 5.0, f64::NAN]
+            .iter()
+            .map(|&b| (b, 2.0 * (b - 3.0)))
+            .collect();
         assert!((growth_zero(&s).unwrap() - 3.0).abs() < 1e-12);
         assert_eq!(growth_zero(&[(1.0, -1.0), (2.0, f64::NEG_INFINITY)]), None);
         assert_eq!(growth_zero(&[(1.0, 1.0), (2.0, 2.0)]), None);

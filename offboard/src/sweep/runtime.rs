@@ -134,14 +134,23 @@ impl Ctx {
     fn port_for(&self, slot: usize) -> Result<u16, String> {
         let p = u64::from(self.port_base) + slot as u64 * u64::from(self.block());
         if p + u64::from(self.block()) > 65_535 {
-            return Err(format!("--port-base {}: run slot {slot} would need ports above 65535", self.port_base));
+            return Err(format!(
+                "--port-base {}: run slot {slot} would need ports above 65535",
+                self.port_base
+            ));
         }
         Ok(p as u16)
     }
 
     /// The run's scenario: the point written into the file's TOML, lockstep, repeat seed and
     /// port block, then validated; the probe added to the phases.
-    fn scenario(&self, point: &[(Param, f64)], repeat: usize, port: Option<u16>, edit: impl FnOnce(&mut toml::Table)) -> Result<Scenario, String> {
+    fn scenario(
+        &self,
+        point: &[(Param, f64)],
+        repeat: usize,
+        port: Option<u16>,
+        edit: impl FnOnce(&mut toml::Table),
+    ) -> Result<Scenario, String> {
         let mut t = self.base.clone();
         grid::apply(&mut t, point)?;
         if self.settings.lockstep {
@@ -153,10 +162,24 @@ impl Ctx {
         }
         if let (true, Some(p)) = (self.is_sitl, port) {
             let n = self.agents as i64;
-            if let Some(s) = t.get_mut("plant").and_then(|p| p.as_table_mut()).map(|p| p.entry("sitl").or_insert_with(|| toml::Value::Table(toml::Table::new()))).and_then(|s| s.as_table_mut()) {
+            if let Some(s) = t
+                .get_mut("plant")
+                .and_then(|p| p.as_table_mut())
+                .map(|p| {
+                    p.entry("sitl")
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                })
+                .and_then(|s| s.as_table_mut())
+            {
                 s.insert("api_base_port".into(), toml::Value::Integer(i64::from(p)));
-                s.insert("bind_base_port".into(), toml::Value::Integer(i64::from(p) + n));
-                s.insert("gcs_bind_base_port".into(), toml::Value::Integer(i64::from(p) + 2 * n));
+                s.insert(
+                    "bind_base_port".into(),
+                    toml::Value::Integer(i64::from(p) + n),
+                );
+                s.insert(
+                    "gcs_bind_base_port".into(),
+                    toml::Value::Integer(i64::from(p) + 2 * n),
+                );
             }
         }
         edit(&mut t);
@@ -181,14 +204,28 @@ impl Ctx {
 }
 
 fn sitl_opts(ctx: &Ctx, dir: Option<&Path>) -> SitlOptions {
-    SitlOptions { binary: ctx.sitl.clone(), tlog_dir: dir.map(Path::to_path_buf), ..SitlOptions::default() }
+    SitlOptions {
+        binary: ctx.sitl.clone(),
+        tlog_dir: dir.map(Path::to_path_buf),
+        ..SitlOptions::default()
+    }
 }
 
 /// Errors e = r + h_i - y_i of the alive agents at the samples of `phase` within [t0, t1].
-fn window(scn: &Scenario, trace: &Trace, phase: usize, t0: f64, t1: f64) -> (Vec<f64>, Vec<Vec<[f64; CHANNELS]>>) {
+fn window(
+    scn: &Scenario,
+    trace: &Trace,
+    phase: usize,
+    t0: f64,
+    t1: f64,
+) -> (Vec<f64>, Vec<Vec<[f64; CHANNELS]>>) {
     let mut t = Vec::new();
     let mut e = Vec::new();
-    for s in trace.samples.iter().filter(|s| s.phase == phase && s.t >= t0 - 1e-9 && s.t <= t1 + 1e-9) {
+    for s in trace
+        .samples
+        .iter()
+        .filter(|s| s.phase == phase && s.t >= t0 - 1e-9 && s.t <= t1 + 1e-9)
+    {
         let errs: Vec<[f64; CHANNELS]> = (0..s.y.len())
             .filter(|&i| s.alive.get(i).copied().unwrap_or(true))
             .map(|i| {
@@ -203,14 +240,27 @@ fn window(scn: &Scenario, trace: &Trace, phase: usize, t0: f64, t1: f64) -> (Vec
 }
 
 /// Classify phase k: from the main run's second half of the phase, or a held run.
-fn classify_phase(ctx: &Ctx, job: &Job, port: Option<u16>, scn: &Scenario, trace: &Trace, k: usize) -> PhaseClass {
+fn classify_phase(
+    ctx: &Ctx,
+    job: &Job,
+    port: Option<u16>,
+    scn: &Scenario,
+    trace: &Trace,
+    k: usize,
+) -> PhaseClass {
     let p = &scn.phases[k];
     if let Some(why) = classify::abort_reason(trace, p.end_s) {
         return PhaseClass::aborted(why);
     }
     let hold = ctx.settings.hold_s;
     if hold <= 0.0 {
-        let (t, e) = window(scn, trace, k, p.start_s + (p.end_s - p.start_s) / 2.0, p.end_s);
+        let (t, e) = window(
+            scn,
+            trace,
+            k,
+            p.start_s + (p.end_s - p.start_s) / 2.0,
+            p.end_s,
+        );
         return classify::classify(&t, &e, &ctx.classify);
     }
     // The scenario up to phase k, phase k held for `hold` s, logged coarsely enough to fit.
@@ -241,16 +291,30 @@ fn classify_phase(ctx: &Ctx, job: &Job, port: Option<u16>, scn: &Scenario, trace
 /// Fly one job into `dir` and write its run.json.
 fn run_job(ctx: &Ctx, job: &Job, port: Option<u16>, dir: &Path) -> RunRecord {
     let started = Instant::now();
-    let name = dir.file_name().map_or_else(|| dir.display().to_string(), |n| n.to_string_lossy().into_owned());
+    let name = dir.file_name().map_or_else(
+        || dir.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    );
     let mut rec = RunRecord {
         index: job.index,
         dir: name,
         bisection: job.bisection,
         repeat: job.repeat,
-        params: job.point.iter().map(|(p, v)| ParamValue { name: p.name(), value: *v }).collect(),
+        params: job
+            .point
+            .iter()
+            .map(|(p, v)| ParamValue {
+                name: p.name(),
+                value: *v,
+            })
+            .collect(),
         scenario: String::new(),
         file: ctx.path.display().to_string(),
-        plant: if ctx.is_sitl { "sitl".into() } else { "linear".into() },
+        plant: if ctx.is_sitl {
+            "sitl".into()
+        } else {
+            "linear".into()
+        },
         beta_star: ctx.beta_star,
         phases: Vec::new(),
         checks_passed: false,
@@ -272,11 +336,16 @@ fn run_job(ctx: &Ctx, job: &Job, port: Option<u16>, dir: &Path) -> RunRecord {
         Ok(t) => t,
         Err(e) => {
             rec.error = Some(e.to_string());
-            rec.phases = scn.phases.iter().map(|p| aborted_phase(&p.name, &e.to_string())).collect();
+            rec.phases = scn
+                .phases
+                .iter()
+                .map(|p| aborted_phase(&p.name, &e.to_string()))
+                .collect();
             return finish(rec, dir, started);
         }
     };
-    let summary = crate::report::summarise(&scn, &trace, ctx.beta_star, started.elapsed().as_secs_f64());
+    let summary =
+        crate::report::summarise(&scn, &trace, ctx.beta_star, started.elapsed().as_secs_f64());
     if let Err(e) = crate::report::write_all(&scn, &trace, &summary, dir) {
         rec.error = Some(format!("writing {}: {e}", dir.display()));
     }
@@ -293,7 +362,12 @@ fn run_job(ctx: &Ctx, job: &Job, port: Option<u16>, dir: &Path) -> RunRecord {
 }
 
 fn aborted_phase(name: &str, why: &str) -> RunPhase {
-    RunPhase { name: name.to_string(), class: PhaseClass::aborted(why), final_rms_error_m: f64::NAN, final_max_error_m: f64::NAN }
+    RunPhase {
+        name: name.to_string(),
+        class: PhaseClass::aborted(why),
+        final_rms_error_m: f64::NAN,
+        final_max_error_m: f64::NAN,
+    }
 }
 
 fn finish(mut rec: RunRecord, dir: &Path, started: Instant) -> RunRecord {
@@ -309,9 +383,25 @@ fn run_dir(out: &Path, index: usize) -> PathBuf {
 }
 
 fn describe(rec: &RunRecord) -> String {
-    let params: Vec<String> = rec.params.iter().map(|p| format!("{}={}", p.name, p.value)).collect();
-    let phases: Vec<String> = rec.phases.iter().map(|p| format!("{} {}", p.name, p.class.class.name())).collect();
-    format!("{} [{}]: {}{}", rec.dir, params.join(" "), phases.join(", "), rec.error.as_ref().map_or(String::new(), |e| format!(" (error: {e})")))
+    let params: Vec<String> = rec
+        .params
+        .iter()
+        .map(|p| format!("{}={}", p.name, p.value))
+        .collect();
+    let phases: Vec<String> = rec
+        .phases
+        .iter()
+        .map(|p| format!("{} {}", p.name, p.class.class.name()))
+        .collect();
+    format!(
+        "{} [{}]: {}{}",
+        rec.dir,
+        params.join(" "),
+        phases.join(", "),
+        rec.error
+            .as_ref()
+            .map_or(String::new(), |e| format!(" (error: {e})"))
+    )
 }
 
 /// Run the jobs on `workers` threads; worker w flies on port block w.
@@ -328,11 +418,15 @@ fn run_all(ctx: &Ctx, jobs: &[Job], workers: usize, out: &Path) -> Vec<RunRecord
                 let port = ctx.port_for(w).ok();
                 let rec = run_job(ctx, job, port, &run_dir(out, job.index));
                 println!("{}", describe(&rec));
-                done.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(rec);
+                done.lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner)
+                    .push(rec);
             });
         }
     });
-    let mut v = done.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let mut v = done
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     v.sort_by_key(|r| r.index);
     v
 }
@@ -340,7 +434,9 @@ fn run_all(ctx: &Ctx, jobs: &[Job], workers: usize, out: &Path) -> Vec<RunRecord
 /// The parameters whose value differs between runs, in the first run's order (all of them for a
 /// single run). The built-in runner and `--collect` both use it.
 fn varying(runs: &[RunRecord]) -> Vec<String> {
-    let Some(first) = runs.first() else { return Vec::new() };
+    let Some(first) = runs.first() else {
+        return Vec::new();
+    };
     first
         .params
         .iter()
@@ -350,7 +446,10 @@ fn varying(runs: &[RunRecord]) -> Vec<String> {
 }
 
 fn shell_quote(s: &str) -> String {
-    if !s.is_empty() && s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c)) {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c))
+    {
         s.to_string()
     } else {
         format!("'{}'", s.replace('\'', "'\\''"))
@@ -374,7 +473,9 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
     if let Some(dir) = &a.collect {
         return collect(dir, a.out.as_deref());
     }
-    let Some(path) = a.scenario.clone() else { return bad("a scenario file is needed (or --collect DIR)") };
+    let Some(path) = a.scenario.clone() else {
+        return bad("a scenario file is needed (or --collect DIR)");
+    };
     let scn = match scenario::load(&path) {
         Ok(s) => s,
         Err(e) => return bad(format!("bad scenario: {e}")),
@@ -395,65 +496,147 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         if b != "beta" {
             return bad(format!("--bisect {b}: only beta can be bisected"));
         }
-        if axes.iter().any(|ax| ax.param != Param::Beta && ax.values.len() > 1) {
+        if axes
+            .iter()
+            .any(|ax| ax.param != Param::Beta && ax.values.len() > 1)
+        {
             return bad("--bisect beta: the other --param must have one value each");
         }
         if !(a.bisect_tol.is_finite() && (bounds::MIN_SWEEP_TOL..=1.0).contains(&a.bisect_tol)) {
-            return bad(format!("--bisect-tol {}: must be a finite number in [{}, 1]", a.bisect_tol, bounds::MIN_SWEEP_TOL));
+            return bad(format!(
+                "--bisect-tol {}: must be a finite number in [{}, 1]",
+                a.bisect_tol,
+                bounds::MIN_SWEEP_TOL
+            ));
         }
     }
     if !(1..=bounds::MAX_SWEEP_JOBS).contains(&a.jobs) {
-        return bad(format!("--jobs {}: must be in 1..={}", a.jobs, bounds::MAX_SWEEP_JOBS));
+        return bad(format!(
+            "--jobs {}: must be in 1..={}",
+            a.jobs,
+            bounds::MAX_SWEEP_JOBS
+        ));
     }
     if !(1..=bounds::MAX_SWEEP_REPEATS).contains(&a.repeats) {
-        return bad(format!("--repeats {}: must be in 1..={}", a.repeats, bounds::MAX_SWEEP_REPEATS));
+        return bad(format!(
+            "--repeats {}: must be in 1..={}",
+            a.repeats,
+            bounds::MAX_SWEEP_REPEATS
+        ));
     }
     if a.index >= bounds::MAX_SWEEP_RUNS || a.repeat >= bounds::MAX_SWEEP_REPEATS {
-        return bad(format!("--index {} / --repeat {}: must be below {} / {}", a.index, a.repeat, bounds::MAX_SWEEP_RUNS, bounds::MAX_SWEEP_REPEATS));
+        return bad(format!(
+            "--index {} / --repeat {}: must be below {} / {}",
+            a.index,
+            a.repeat,
+            bounds::MAX_SWEEP_RUNS,
+            bounds::MAX_SWEEP_REPEATS
+        ));
     }
     if a.port_base < bounds::MIN_SWEEP_PORT {
-        return bad(format!("--port-base {}: must be in {}..=65535", a.port_base, bounds::MIN_SWEEP_PORT));
+        return bad(format!(
+            "--port-base {}: must be in {}..=65535",
+            a.port_base,
+            bounds::MIN_SWEEP_PORT
+        ));
     }
     if let Some(k) = a.speedup {
         if !(k.is_finite() && k > 0.0 && k <= bounds::MAX_SPEEDUP) {
-            return bad(format!("--speedup {k}: must be a finite number in (0, {}]", bounds::MAX_SPEEDUP));
+            return bad(format!(
+                "--speedup {k}: must be a finite number in (0, {}]",
+                bounds::MAX_SPEEDUP
+            ));
         }
     }
-    if !(a.growth_tol.is_finite() && a.growth_tol > 0.0 && a.growth_tol <= bounds::MAX_SWEEP_GROWTH_TOL) {
-        return bad(format!("--growth-tol {}: must be a finite number in (0, {}]", a.growth_tol, bounds::MAX_SWEEP_GROWTH_TOL));
+    if !(a.growth_tol.is_finite()
+        && a.growth_tol > 0.0
+        && a.growth_tol <= bounds::MAX_SWEEP_GROWTH_TOL)
+    {
+        return bad(format!(
+            "--growth-tol {}: must be a finite number in (0, {}]",
+            a.growth_tol,
+            bounds::MAX_SWEEP_GROWTH_TOL
+        ));
     }
     let is_sitl = scn.plant.kind_name() == "sitl";
-    let hold_s = a.hold_s.unwrap_or(if is_sitl { 0.0 } else { LINEAR_HOLD_S });
-    let probe_rad = a.probe_rad.unwrap_or(if is_sitl { 0.0 } else { LINEAR_PROBE_RAD });
+    let hold_s = a
+        .hold_s
+        .unwrap_or(if is_sitl { 0.0 } else { LINEAR_HOLD_S });
+    let probe_rad = a
+        .probe_rad
+        .unwrap_or(if is_sitl { 0.0 } else { LINEAR_PROBE_RAD });
     // The held run lasts the phase end plus hold_s: the scenario's duration bound applies.
     if !(hold_s.is_finite() && (0.0..=bounds::MAX_DURATION_S).contains(&hold_s)) {
-        return bad(format!("--hold-s {hold_s}: must be a finite number of seconds in [0, {}]", bounds::MAX_DURATION_S));
+        return bad(format!(
+            "--hold-s {hold_s}: must be a finite number of seconds in [0, {}]",
+            bounds::MAX_DURATION_S
+        ));
     }
     if !(probe_rad.is_finite() && probe_rad.abs() <= 1.0) {
-        return bad(format!("--probe-rad {probe_rad}: must be finite, at most 1 rad"));
+        return bad(format!(
+            "--probe-rad {probe_rad}: must be finite, at most 1 rad"
+        ));
     }
     let analysis = scn.plant.model.as_ref().and_then(|m| {
-        analysis::analyze(&AnalysisInput::new(m.to_vec(), scn.controller.channels.to_vec(), scn.k_matrix.clone(), scn.controller.beta)).ok()
+        analysis::analyze(&AnalysisInput::new(
+            m.to_vec(),
+            scn.controller.channels.to_vec(),
+            scn.k_matrix.clone(),
+            scn.controller.beta,
+        ))
+        .ok()
     });
     let beta_star = analysis.as_ref().and_then(|r| r.beta_star);
     // Start grid of a bisection without --param beta.
     if a.bisect.is_some() && !axes.iter().any(|ax| ax.param == Param::Beta) {
         let values = match beta_star {
-            Some(bs) => [0.25, 0.5, 0.75, 0.9, 1.1, 1.5].iter().map(|f| f * bs).collect(),
-            None => [0.25, 0.5, 1.0, 2.0, 4.0, 8.0].iter().map(|f| f * scn.controller.beta).collect(),
+            Some(bs) => [0.25, 0.5, 0.75, 0.9, 1.1, 1.5]
+                .iter()
+                .map(|f| f * bs)
+                .collect(),
+            None => [0.25, 0.5, 1.0, 2.0, 4.0, 8.0]
+                .iter()
+                .map(|f| f * scn.controller.beta)
+                .collect(),
         };
-        axes.insert(0, Axis { param: Param::Beta, values });
+        axes.insert(
+            0,
+            Axis {
+                param: Param::Beta,
+                values,
+            },
+        );
     }
     if axes.is_empty() {
         return bad("nothing to sweep: give --param NAME=VALUES or --bisect beta");
     }
     // Refused before the product is built: its size is the product of the list lengths.
     // A bisection adds at most 40 rounds x phases x jobs points, each flown --repeats times.
-    let bisection = if a.bisect.is_some() { 40 * scn.phases.len() * a.jobs * a.repeats } else { 0 };
-    let runs = axes.iter().try_fold(a.repeats, |n, ax| n.checked_mul(ax.values.len())).and_then(|n| n.checked_add(bisection));
+    let bisection = if a.bisect.is_some() {
+        40 * scn.phases.len() * a.jobs * a.repeats
+    } else {
+        0
+    };
+    let runs = axes
+        .iter()
+        .try_fold(a.repeats, |n, ax| n.checked_mul(ax.values.len()))
+        .and_then(|n| n.checked_add(bisection));
     if runs.is_none_or(|n| n > bounds::MAX_SWEEP_RUNS) {
-        let sizes: Vec<String> = axes.iter().map(|ax| format!("{} {}", ax.values.len(), ax.param)).collect();
-        return bad(format!("--param grid {} x --repeats {}{}: more than {} runs", sizes.join(" x "), a.repeats, if bisection > 0 { format!(" + bisection up to {bisection}") } else { String::new() }, bounds::MAX_SWEEP_RUNS));
+        let sizes: Vec<String> = axes
+            .iter()
+            .map(|ax| format!("{} {}", ax.values.len(), ax.param))
+            .collect();
+        return bad(format!(
+            "--param grid {} x --repeats {}{}: more than {} runs",
+            sizes.join(" x "),
+            a.repeats,
+            if bisection > 0 {
+                format!(" + bisection up to {bisection}")
+            } else {
+                String::new()
+            },
+            bounds::MAX_SWEEP_RUNS
+        ));
     }
     let points = match grid::product(&axes) {
         Ok(p) => p,
@@ -464,8 +647,17 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         base,
         agents: scn.agents(),
         is_sitl,
-        settings: Settings { hold_s, probe_rad, growth_tol: a.growth_tol, amplitude_tol_m: scn.checks.final_max_error_m, lockstep: a.lockstep },
-        classify: ClassifyOptions { growth_tol: a.growth_tol, ..ClassifyOptions::for_tolerance(scn.checks.final_max_error_m) },
+        settings: Settings {
+            hold_s,
+            probe_rad,
+            growth_tol: a.growth_tol,
+            amplitude_tol_m: scn.checks.final_max_error_m,
+            lockstep: a.lockstep,
+        },
+        classify: ClassifyOptions {
+            growth_tol: a.growth_tol,
+            ..ClassifyOptions::for_tolerance(scn.checks.final_max_error_m)
+        },
         beta_star,
         sitl: a.sitl.clone(),
         speedup: a.speedup,
@@ -483,15 +675,27 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
     let mut jobs: Vec<Job> = Vec::new();
     for p in &points {
         for r in 0..a.repeats {
-            jobs.push(Job { index: jobs.len(), repeat: r, bisection: false, point: p.clone() });
+            jobs.push(Job {
+                index: jobs.len(),
+                repeat: r,
+                bisection: false,
+                point: p.clone(),
+            });
         }
     }
     if a.run_one {
         if jobs.len() != 1 {
-            return bad(format!("--run-one flies one point; the --param grid has {} runs", jobs.len()));
+            return bad(format!(
+                "--run-one flies one point; the --param grid has {} runs",
+                jobs.len()
+            ));
         }
         let out = a.out.clone().unwrap_or_default();
-        let job = Job { index: a.index, repeat: a.repeat, ..jobs.remove(0) };
+        let job = Job {
+            index: a.index,
+            repeat: a.repeat,
+            ..jobs.remove(0)
+        };
         if a.repeat > 0 && a.repeats > 1 {
             return bad("--run-one takes --repeat K, not --repeats");
         }
@@ -500,9 +704,13 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         println!("{}", describe(&rec));
         return Ok(ExitCode::SUCCESS);
     }
-    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", scn.name)));
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-sweep", scn.name)));
     if a.emit_commands {
-        let exe = std::env::current_exe().map_or_else(|_| "offboard".to_string(), |p| p.display().to_string());
+        let exe = std::env::current_exe()
+            .map_or_else(|_| "offboard".to_string(), |p| p.display().to_string());
         let out = absolute(&out);
         let scn_path = absolute(&path);
         // Each command gets its own port block: the last one is checked before any line is
@@ -512,20 +720,43 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         }
         for job in &jobs {
             let port = ctx.port_for(job.index).unwrap_or(a.port_base);
-            let mut cmd = vec![shell_quote(&exe), "sweep".into(), shell_quote(&scn_path.display().to_string())];
+            let mut cmd = vec![
+                shell_quote(&exe),
+                "sweep".into(),
+                shell_quote(&scn_path.display().to_string()),
+            ];
             for arg in grid::point_args(&job.point) {
                 cmd.push("--param".into());
                 cmd.push(shell_quote(&arg));
             }
-            cmd.extend(["--run-one".into(), "--index".into(), job.index.to_string(), "--repeat".into(), job.repeat.to_string()]);
-            cmd.extend(["--out".into(), shell_quote(&run_dir(&out, job.index).display().to_string())]);
+            cmd.extend([
+                "--run-one".into(),
+                "--index".into(),
+                job.index.to_string(),
+                "--repeat".into(),
+                job.repeat.to_string(),
+            ]);
+            cmd.extend([
+                "--out".into(),
+                shell_quote(&run_dir(&out, job.index).display().to_string()),
+            ]);
             cmd.extend(["--port-base".into(), port.to_string()]);
-            cmd.extend(["--hold-s".into(), format!("{hold_s:?}"), "--probe-rad".into(), format!("{probe_rad:?}"), "--growth-tol".into(), format!("{:?}", a.growth_tol)]);
+            cmd.extend([
+                "--hold-s".into(),
+                format!("{hold_s:?}"),
+                "--probe-rad".into(),
+                format!("{probe_rad:?}"),
+                "--growth-tol".into(),
+                format!("{:?}", a.growth_tol),
+            ]);
             if a.lockstep {
                 cmd.push("--lockstep".into());
             }
             if let Some(s) = &a.sitl {
-                cmd.extend(["--sitl".into(), shell_quote(&absolute(s).display().to_string())]);
+                cmd.extend([
+                    "--sitl".into(),
+                    shell_quote(&absolute(s).display().to_string()),
+                ]);
             }
             if let Some(k) = a.speedup {
                 cmd.extend(["--speedup".into(), format!("{k:?}")]);
@@ -537,13 +768,26 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&out)?;
     let mut runs = run_all(&ctx, &jobs, a.jobs, &out);
     if a.bisect.is_some() {
-        let others: Vec<(Param, f64)> = points[0].iter().copied().filter(|(p, _)| *p != Param::Beta).collect();
+        let others: Vec<(Param, f64)> = points[0]
+            .iter()
+            .copied()
+            .filter(|(p, _)| *p != Param::Beta)
+            .collect();
         let nphase = scn.phases.len();
         for _round in 0..40 {
             let mut want: Vec<f64> = Vec::new();
             for k in 0..nphase {
-                let results: Vec<(f64, classify::Class)> =
-                    runs.iter().filter_map(|r| Some((r.param("beta")?, r.phases.get(k).map_or(classify::Class::Aborted, |p| p.class.class)))).collect();
+                let results: Vec<(f64, classify::Class)> = runs
+                    .iter()
+                    .filter_map(|r| {
+                        Some((
+                            r.param("beta")?,
+                            r.phases
+                                .get(k)
+                                .map_or(classify::Class::Aborted, |p| p.class.class),
+                        ))
+                    })
+                    .collect();
                 let b = bisect::bracket(&results);
                 if b.relative_width() > a.bisect_tol {
                     want.extend(bisect::interior(&b, a.jobs.max(1)));
@@ -559,7 +803,12 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
                 let mut point = vec![(Param::Beta, v)];
                 point.extend(others.iter().copied());
                 for r in 0..a.repeats {
-                    more.push(Job { index: runs.len() + more.len(), repeat: r, bisection: true, point: point.clone() });
+                    more.push(Job {
+                        index: runs.len() + more.len(),
+                        repeat: r,
+                        bisection: true,
+                        point: point.clone(),
+                    });
                 }
             }
             runs.extend(run_all(&ctx, &more, a.jobs, &out));
@@ -569,7 +818,10 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
     let rep = report::build(runs, params);
     report::write_all(&rep, &out)?;
     print!("{}", report::render(&rep));
-    println!("sweep results in {} (sweep.json, sweep.csv, stability.svg, run-NNNN/)", out.display());
+    println!(
+        "sweep results in {} (sweep.json, sweep.csv, stability.svg, run-NNNN/)",
+        out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -580,7 +832,11 @@ fn collect(dir: &Path, out: Option<&Path>) -> anyhow::Result<ExitCode> {
         Err(e) => return bad(format!("--collect {}: {e}", dir.display())),
     };
     let mut runs = Vec::new();
-    let mut names: Vec<PathBuf> = entries.filter_map(Result::ok).map(|e| e.path()).filter(|p| p.join("run.json").is_file()).collect();
+    let mut names: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.join("run.json").is_file())
+        .collect();
     names.sort();
     for p in names {
         let f = p.join("run.json");
@@ -591,13 +847,19 @@ fn collect(dir: &Path, out: Option<&Path>) -> anyhow::Result<ExitCode> {
         }
     }
     if runs.is_empty() {
-        return bad(format!("--collect {}: no run-*/run.json inside", dir.display()));
+        return bad(format!(
+            "--collect {}: no run-*/run.json inside",
+            dir.display()
+        ));
     }
     let params = varying(&runs);
     let rep = report::build(runs, params);
     let out = out.unwrap_or(dir);
     report::write_all(&rep, out)?;
     print!("{}", report::render(&rep));
-    println!("sweep results in {} (sweep.json, sweep.csv, stability.svg)", out.display());
+    println!(
+        "sweep results in {} (sweep.json, sweep.csv, stability.svg)",
+        out.display()
+    );
     Ok(ExitCode::SUCCESS)
 }

@@ -60,7 +60,12 @@ pub async fn spawn(sysid: u8, fleet_addr: SocketAddr, init: MockState) -> Mock {
         if let Some(k) = key {
             enc.set_signer(Some(Signer::new(SigningKey::from_bytes(k), 0, 0)));
         }
-        let now_us = || std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as u64;
+        let now_us = || {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap()
+                .as_micros() as u64
+        };
         let mut tick = tokio::time::interval(Duration::from_millis(20));
         let mut buf = vec![0u8; 2048];
         let mut t_ms = 0u32;
@@ -117,7 +122,11 @@ pub async fn spawn(sysid: u8, fleet_addr: SocketAddr, init: MockState) -> Mock {
 fn handle(st: &Arc<Mutex<MockState>>, enc: &mut Encoder, f: &Frame, sysid: u8, out: &mut Vec<u8>) {
     let mut s = st.lock().unwrap();
     match translate(f, sysid) {
-        Ok(Inbound::Heartbeat { source, mav_type, .. }) => s.peer_heartbeats.push((source.sysid, source.compid, mav_type)),
+        Ok(Inbound::Heartbeat {
+            source, mav_type, ..
+        }) => s
+            .peer_heartbeats
+            .push((source.sysid, source.compid, mav_type)),
         Ok(Inbound::PositionTarget { target, .. }) => {
             s.position_targets.push(target);
             s.last_setpoint = Some(Instant::now());
@@ -140,7 +149,10 @@ fn handle(st: &Arc<Mutex<MockState>>, enc: &mut Encoder, f: &Frame, sysid: u8, o
                     CommandResult::Accepted
                 }
                 (None, Command::SetMode { main, sub }) => match FlightMode::from_px4(main, sub) {
-                    Some(FlightMode::Offboard) if s.last_setpoint.is_none_or(|t| t.elapsed() > Duration::from_secs(1)) => {
+                    Some(FlightMode::Offboard)
+                        if s.last_setpoint
+                            .is_none_or(|t| t.elapsed() > Duration::from_secs(1)) =>
+                    {
                         CommandResult::TemporarilyRejected
                     }
                     Some(m) => {
@@ -174,11 +186,29 @@ fn handle(st: &Arc<Mutex<MockState>>, enc: &mut Encoder, f: &Frame, sysid: u8, o
                 (Some(k), false) => s.params[k].1,
                 (None, _) => return,
             };
-            enc.encode(&Outbound::ParamValue { name, value: v, count: 1, index: 0 }, out);
+            enc.encode(
+                &Outbound::ParamValue {
+                    name,
+                    value: v,
+                    count: 1,
+                    index: 0,
+                },
+                out,
+            );
         }
-        Ok(Inbound::ParamRequestRead { name: Some(name), .. }) => {
+        Ok(Inbound::ParamRequestRead {
+            name: Some(name), ..
+        }) => {
             if let Some(p) = s.params.iter().find(|p| p.0 == name) {
-                enc.encode(&Outbound::ParamValue { name: p.0.clone(), value: p.1, count: 1, index: 0 }, out);
+                enc.encode(
+                    &Outbound::ParamValue {
+                        name: p.0.clone(),
+                        value: p.1,
+                        count: 1,
+                        index: 0,
+                    },
+                    out,
+                );
             }
         }
         _ => {}
@@ -186,5 +216,10 @@ fn handle(st: &Arc<Mutex<MockState>>, enc: &mut Encoder, f: &Frame, sysid: u8, o
 }
 
 fn ack(c: CommandRequest, result: CommandResult) -> Outbound {
-    Outbound::CommandAck { command: c.command_id, result, target_system: c.source.sysid, target_component: c.source.compid }
+    Outbound::CommandAck {
+        command: c.command_id,
+        result,
+        target_system: c.source.sysid,
+        target_component: c.source.compid,
+    }
 }

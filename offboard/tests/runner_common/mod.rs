@@ -36,11 +36,15 @@ pub fn free_ports(n: u16) -> [u16; 4] {
     // never pick the same still-unbound block.
     static CALLS: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(0);
     let call = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let seed = (std::process::id() as u16).wrapping_mul(7919).wrapping_add(call.wrapping_mul(211));
+    let seed = (std::process::id() as u16)
+        .wrapping_mul(7919)
+        .wrapping_add(call.wrapping_mul(211));
     for k in 0..400u16 {
         let base = 20000 + (seed.wrapping_add(k.wrapping_mul(97)) % 900) * 40;
         let blocks = [base, base + 10, base + 20, base + 30];
-        let ok = blocks.iter().all(|&b| (0..n.max(1)).all(|i| UdpSocket::bind(("127.0.0.1", b + i)).is_ok()));
+        let ok = blocks
+            .iter()
+            .all(|&b| (0..n.max(1)).all(|i| UdpSocket::bind(("127.0.0.1", b + i)).is_ok()));
         if ok {
             return blocks;
         }
@@ -66,11 +70,35 @@ impl Drop for Proc {
 }
 
 /// `sitl` with `instances` vehicles; waits for its READY lines (20 s at most).
-pub fn start_sitl(bin: &Path, instances: usize, speedup: f64, spawn: &str, ports: [u16; 4], gcs: u16) -> Proc {
+pub fn start_sitl(
+    bin: &Path,
+    instances: usize,
+    speedup: f64,
+    spawn: &str,
+    ports: [u16; 4],
+    gcs: u16,
+) -> Proc {
     let mut child = Command::new(bin)
-        .args(["--instances", &instances.to_string(), "--speedup", &speedup.to_string(), "--spawn", spawn])
-        .args(["--api-base", &format!("127.0.0.1:{}", ports[0]), "--bind-base", &ports[1].to_string()])
-        .args(["--gcs-bind-base", &ports[2].to_string(), "--gcs", &format!("127.0.0.1:{gcs}")])
+        .args([
+            "--instances",
+            &instances.to_string(),
+            "--speedup",
+            &speedup.to_string(),
+            "--spawn",
+            spawn,
+        ])
+        .args([
+            "--api-base",
+            &format!("127.0.0.1:{}", ports[0]),
+            "--bind-base",
+            &ports[1].to_string(),
+        ])
+        .args([
+            "--gcs-bind-base",
+            &ports[2].to_string(),
+            "--gcs",
+            &format!("127.0.0.1:{gcs}"),
+        ])
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())
@@ -89,7 +117,8 @@ pub fn start_sitl(bin: &Path, instances: usize, speedup: f64, spawn: &str, ports
     });
     let p = Proc(child);
     for _ in 0..instances {
-        rx.recv_timeout(Duration::from_secs(20)).expect("sitl READY within 20 s");
+        rx.recv_timeout(Duration::from_secs(20))
+            .expect("sitl READY within 20 s");
     }
     p
 }
@@ -98,7 +127,10 @@ pub fn start_sitl(bin: &Path, instances: usize, speedup: f64, spawn: &str, ports
 pub fn wait_until(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
     let t0 = Instant::now();
     while !cond() {
-        assert!(t0.elapsed() < timeout, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            t0.elapsed() < timeout,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -161,7 +193,13 @@ poles = [-5.0, -10.0]
 
 /// `offboard run` with extra args, stdout/stderr captured to files in `dir`.
 pub fn start_offboard(scn: &Path, out: &Path, extra: &[String]) -> Proc {
-    let log = |n: &str| std::fs::File::create(out.with_file_name(format!("{}.{n}", out.file_name().unwrap().to_string_lossy()))).unwrap();
+    let log = |n: &str| {
+        std::fs::File::create(out.with_file_name(format!(
+            "{}.{n}",
+            out.file_name().unwrap().to_string_lossy()
+        )))
+        .unwrap()
+    };
     let child = Command::new(offboard())
         .arg("run")
         .arg(scn)
@@ -177,6 +215,12 @@ pub fn start_offboard(scn: &Path, out: &Path, extra: &[String]) -> Proc {
 }
 
 pub fn logs(out: &Path) -> String {
-    let read = |n: &str| std::fs::read_to_string(out.with_file_name(format!("{}.{n}", out.file_name().unwrap().to_string_lossy()))).unwrap_or_default();
+    let read = |n: &str| {
+        std::fs::read_to_string(out.with_file_name(format!(
+            "{}.{n}",
+            out.file_name().unwrap().to_string_lossy()
+        )))
+        .unwrap_or_default()
+    };
     format!("stdout:\n{}\nstderr:\n{}", read("stdout"), read("stderr"))
 }

@@ -54,7 +54,10 @@ impl FrameHeader {
 
     /// Sender (sysid, compid).
     pub fn source(&self) -> Source {
-        Source { sysid: self.sysid, compid: self.compid }
+        Source {
+            sysid: self.sysid,
+            compid: self.compid,
+        }
     }
 }
 
@@ -119,7 +122,11 @@ impl Frame {
         ts[..6].copy_from_slice(&s[1..7]);
         let mut signature = [0u8; 6];
         signature.copy_from_slice(&s[7..13]);
-        Some(SignatureBlock { link_id: s[0], timestamp: u64::from_le_bytes(ts), signature })
+        Some(SignatureBlock {
+            link_id: s[0],
+            timestamp: u64::from_le_bytes(ts),
+            signature,
+        })
     }
 
     /// Append the frame without its signature (for logs): see [`strip_signature`].
@@ -148,7 +155,10 @@ impl Frame {
 /// Copy `raw` (one frame) to `out` without its signature. MAVLink 2 covers the incompat flags
 /// with the CRC, so clearing the flag means recomputing it; v1 and unsigned frames are copied.
 pub fn strip_signature(raw: &[u8], out: &mut Vec<u8>) {
-    if raw.len() < V2_HEADER_LEN + 2 + SIGNATURE_LEN || raw[0] != STX_V2 || raw[2] & IFLAG_SIGNED == 0 {
+    if raw.len() < V2_HEADER_LEN + 2 + SIGNATURE_LEN
+        || raw[0] != STX_V2
+        || raw[2] & IFLAG_SIGNED == 0
+    {
         out.extend_from_slice(raw);
         return;
     }
@@ -213,9 +223,7 @@ impl RxStats {
             | R::UnsupportedFrame(_)
             | R::OutOfRange { .. }
             | R::Unsupported(_)
-            | R::BadCommand { .. } => {
-                self.rejected_values += 1
-            }
+            | R::BadCommand { .. } => self.rejected_values += 1,
         }
     }
 
@@ -237,7 +245,9 @@ impl RxStats {
         if total == 0 {
             0
         } else {
-            ((self.seq_lost as f64 / total as f64) * 10000.0).round().min(10000.0) as u16
+            ((self.seq_lost as f64 / total as f64) * 10000.0)
+                .round()
+                .min(10000.0) as u16
         }
     }
 
@@ -246,7 +256,12 @@ impl RxStats {
     /// bad signature, replay). Garbage bytes between frames, frames for another target and
     /// rejected values are not communication errors.
     pub fn errors_comm(&self) -> u16 {
-        let e = self.bad_crc + self.truncated + self.unknown_msg + self.bad_flags + self.bad_payload + self.rejected_signing;
+        let e = self.bad_crc
+            + self.truncated
+            + self.unknown_msg
+            + self.bad_flags
+            + self.bad_payload
+            + self.rejected_signing;
         e.min(u64::from(u16::MAX)) as u16
     }
 }
@@ -265,7 +280,12 @@ pub fn parse_datagram(buf: &[u8], out: &mut Vec<Frame>, stats: &mut RxStats) {
             continue;
         }
         match parse_one(&buf[i..]) {
-            One::Frame { header, hlen, plen, flen } => {
+            One::Frame {
+                header,
+                hlen,
+                plen,
+                flen,
+            } => {
                 stats.frames_ok += 1;
                 if header.version == WireVersion::V1 {
                     stats.v1_frames += 1;
@@ -275,7 +295,13 @@ pub fn parse_datagram(buf: &[u8], out: &mut Vec<Frame>, stats: &mut RxStats) {
                 }
                 let mut raw = [0u8; MAX_FRAME_LEN];
                 raw[..flen].copy_from_slice(&buf[i..i + flen]);
-                out.push(Frame { header, raw, raw_len: flen as u16, payload_off: hlen as u8, payload_len: plen as u8 });
+                out.push(Frame {
+                    header,
+                    raw,
+                    raw_len: flen as u16,
+                    payload_off: hlen as u8,
+                    payload_len: plen as u8,
+                });
                 i += flen;
             }
             One::Truncated => {
@@ -301,7 +327,12 @@ pub fn parse_datagram(buf: &[u8], out: &mut Vec<Frame>, stats: &mut RxStats) {
 
 /// Outcome of looking at one start byte; a good frame is copied straight into the caller's Vec.
 enum One {
-    Frame { header: FrameHeader, hlen: usize, plen: usize, flen: usize },
+    Frame {
+        header: FrameHeader,
+        hlen: usize,
+        plen: usize,
+        flen: usize,
+    },
     Truncated,
     Unknown(usize),
     BadFlags(usize),
@@ -316,11 +347,22 @@ fn parse_one(b: &[u8]) -> One {
     }
     let plen = usize::from(b[1]);
     let (incompat, compat, seq, sysid, compid, msg_id) = if v2 {
-        (b[2], b[3], b[4], b[5], b[6], u32::from_le_bytes([b[7], b[8], b[9], 0]))
+        (
+            b[2],
+            b[3],
+            b[4],
+            b[5],
+            b[6],
+            u32::from_le_bytes([b[7], b[8], b[9], 0]),
+        )
     } else {
         (0, 0, b[2], b[3], b[4], u32::from(b[5]))
     };
-    let sig = if incompat & IFLAG_SIGNED != 0 { SIGNATURE_LEN } else { 0 };
+    let sig = if incompat & IFLAG_SIGNED != 0 {
+        SIGNATURE_LEN
+    } else {
+        0
+    };
     let flen = hlen + plen + 2 + sig;
     if b.len() < flen {
         return One::Truncated;
@@ -344,7 +386,12 @@ fn parse_one(b: &[u8]) -> One {
         incompat_flags: incompat,
         compat_flags: compat,
     };
-    One::Frame { header, hlen, plen, flen }
+    One::Frame {
+        header,
+        hlen,
+        plen,
+        flen,
+    }
 }
 
 /// Stateful receiver for one link: [`parse_datagram`] plus per-sender sequence-gap counting and,
@@ -430,14 +477,24 @@ pub fn crc16(data: &[u8], extra: u8) -> u16 {
 
 /// Append one MAVLink 2 frame (unsigned, incompat 0) to `out`; returns the frame's start index.
 /// `payload` is truncated of trailing zeros (keeping the first byte) as MAVLink 2 requires.
-pub(crate) fn write_v2(out: &mut Vec<u8>, seq: u8, sysid: u8, compid: u8, msg_id: u32, payload: &[u8], incompat: u8) -> usize {
+pub(crate) fn write_v2(
+    out: &mut Vec<u8>,
+    seq: u8,
+    sysid: u8,
+    compid: u8,
+    msg_id: u32,
+    payload: &[u8],
+    incompat: u8,
+) -> usize {
     let mut len = payload.len().min(255);
     while len > 1 && payload[len - 1] == 0 {
         len -= 1;
     }
     let start = out.len();
     let id = msg_id.to_le_bytes();
-    out.extend_from_slice(&[STX_V2, len as u8, incompat, 0, seq, sysid, compid, id[0], id[1], id[2]]);
+    out.extend_from_slice(&[
+        STX_V2, len as u8, incompat, 0, seq, sysid, compid, id[0], id[1], id[2],
+    ]);
     out.extend_from_slice(&payload[..len]);
     let extra = ids::crc_extra(msg_id).unwrap_or(0);
     let crc = crc16(&out[start + 1..], extra);
@@ -499,7 +556,10 @@ pub(crate) struct Wr {
 
 impl Wr {
     pub fn new(len: usize) -> Wr {
-        Wr { buf: [0u8; 255], len: len.min(255) }
+        Wr {
+            buf: [0u8; 255],
+            len: len.min(255),
+        }
     }
     pub fn put(&mut self, off: usize, bytes: &[u8]) -> &mut Self {
         let end = (off + bytes.len()).min(255);

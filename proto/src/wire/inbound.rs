@@ -6,8 +6,8 @@ use super::frame::{Frame, Rd};
 use super::ids::{self, cmd};
 use crate::signing::SigningKey;
 use crate::types::{
-    AttitudeTarget, Command, CommandRequest, CommandResult, MissionItem, ParamValue, PositionTarget, SetpointFrame,
-    Source, SystemStatus,
+    AttitudeTarget, Command, CommandRequest, CommandResult, MissionItem, ParamValue,
+    PositionTarget, SetpointFrame, Source, SystemStatus,
 };
 
 /// Component id of the vehicle's autopilot (MAV_COMP_ID_AUTOPILOT1).
@@ -17,41 +17,113 @@ pub const AUTOPILOT_COMPID: u8 = 1;
 #[derive(Debug, Clone, PartialEq)]
 pub enum Inbound {
     /// A HEARTBEAT from anyone (GCS, offboard controller, another vehicle).
-    Heartbeat { source: Source, mav_type: u8, autopilot: u8, custom_mode: u32, base_mode: u8, system_status: SystemStatus },
+    Heartbeat {
+        source: Source,
+        mav_type: u8,
+        autopilot: u8,
+        custom_mode: u32,
+        base_mode: u8,
+        system_status: SystemStatus,
+    },
     /// COMMAND_LONG or COMMAND_INT addressed to us: answer with one COMMAND_ACK.
     Command(CommandRequest),
     /// SET_MODE (#11): the full 32-bit custom_mode (QGC's PX4 path; no ACK expected).
-    SetMode { source: Source, custom_mode: u32, base_mode: u8 },
+    SetMode {
+        source: Source,
+        custom_mode: u32,
+        base_mode: u8,
+    },
     /// SET_POSITION_TARGET_LOCAL_NED. With `frame == BodyNed` position is `None` and velocity /
     /// acceleration are body-yaw-frame values the vehicle must rotate into NED.
-    PositionTarget { source: Source, frame: SetpointFrame, target: PositionTarget },
+    PositionTarget {
+        source: Source,
+        frame: SetpointFrame,
+        target: PositionTarget,
+    },
     /// SET_ATTITUDE_TARGET (q normalised).
-    AttitudeTarget { source: Source, target: AttitudeTarget },
-    ParamRequestList { source: Source },
+    AttitudeTarget {
+        source: Source,
+        target: AttitudeTarget,
+    },
+    ParamRequestList {
+        source: Source,
+    },
     /// PARAM_REQUEST_READ: by name when `index == -1`, else by index (`name` as sent, if any).
-    ParamRequestRead { source: Source, name: Option<String>, index: i16 },
-    ParamSet { source: Source, name: String, value: ParamValue },
-    MissionRequestList { source: Source, mission_type: u8 },
-    MissionClearAll { source: Source, mission_type: u8 },
-    MissionAck { source: Source, result: u8, mission_type: u8 },
+    ParamRequestRead {
+        source: Source,
+        name: Option<String>,
+        index: i16,
+    },
+    ParamSet {
+        source: Source,
+        name: String,
+        value: ParamValue,
+    },
+    MissionRequestList {
+        source: Source,
+        mission_type: u8,
+    },
+    MissionClearAll {
+        source: Source,
+        mission_type: u8,
+    },
+    MissionAck {
+        source: Source,
+        result: u8,
+        mission_type: u8,
+    },
     /// MISSION_COUNT from the ground: the start of an upload of `count` items.
-    MissionCount { source: Source, count: u16, mission_type: u8 },
+    MissionCount {
+        source: Source,
+        count: u16,
+        mission_type: u8,
+    },
     /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, x/y in natural units.
-    MissionItem { source: Source, item: MissionItem, int: bool },
+    MissionItem {
+        source: Source,
+        item: MissionItem,
+        int: bool,
+    },
     /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST: a download asks for item `seq`.
-    MissionRequest { source: Source, seq: u16, mission_type: u8, int: bool },
+    MissionRequest {
+        source: Source,
+        seq: u16,
+        mission_type: u8,
+        int: bool,
+    },
     /// MISSION_SET_CURRENT.
-    MissionSetCurrent { source: Source, seq: u16 },
+    MissionSetCurrent {
+        source: Source,
+        seq: u16,
+    },
     /// PING: a request when `target_system == 0` (answer with the same seq/time_usec addressed to
     /// the sender), else a reply to our own ping.
-    Ping { source: Source, seq: u32, time_usec: u64, target_system: u8, target_component: u8 },
+    Ping {
+        source: Source,
+        seq: u32,
+        time_usec: u64,
+        target_system: u8,
+        target_component: u8,
+    },
     /// TIMESYNC: a request when `tc1 == 0` (answer tc1 = our time ns, ts1 echoed).
-    Timesync { source: Source, tc1: i64, ts1: i64 },
+    Timesync {
+        source: Source,
+        tc1: i64,
+        ts1: i64,
+    },
     /// SYSTEM_TIME: the sender's clock. In lockstep (docs/lockstep.md) the clock master's
     /// `time_boot_ms` on the API link is the grant to advance sim time to that instant.
-    SystemTime { source: Source, time_unix_usec: u64, time_boot_ms: u32 },
+    SystemTime {
+        source: Source,
+        time_unix_usec: u64,
+        time_boot_ms: u32,
+    },
     /// SETUP_SIGNING addressed to us. Never log or forward it.
-    SetupSigning { source: Source, key: SigningKey, initial_timestamp: u64 },
+    SetupSigning {
+        source: Source,
+        key: SigningKey,
+        initial_timestamp: u64,
+    },
     /// A valid message we deliberately ignore (REQUEST_DATA_STREAM, RADIO_STATUS, ...).
     Other(u32),
 }
@@ -100,7 +172,12 @@ pub enum Rejected {
     /// position mask).
     Unsupported(&'static str),
     /// A COMMAND_LONG/INT with invalid parameters: still answer it, with [`Rejected::command_ack`].
-    BadCommand { source: Source, command_id: u16, field: &'static str, value: f64 },
+    BadCommand {
+        source: Source,
+        command_id: u16,
+        field: &'static str,
+        value: f64,
+    },
     /// Malformed content (e.g. a param id that is not ASCII, an unknown param type).
     BadPayload(&'static str),
     /// Unsigned frame on a link that requires signing.
@@ -115,7 +192,9 @@ impl Rejected {
     /// For a rejected command, the COMMAND_ACK it still deserves: (to, command, DENIED).
     pub fn command_ack(&self) -> Option<(Source, u16, CommandResult)> {
         match self {
-            Rejected::BadCommand { source, command_id, .. } => Some((*source, *command_id, CommandResult::Denied)),
+            Rejected::BadCommand {
+                source, command_id, ..
+            } => Some((*source, *command_id, CommandResult::Denied)),
             _ => None,
         }
     }
@@ -126,10 +205,18 @@ impl std::fmt::Display for Rejected {
         match self {
             Rejected::NotForUs => write!(f, "addressed to another system/component"),
             Rejected::NonFinite { field } => write!(f, "non-finite value in used field {field}"),
-            Rejected::UnsupportedFrame(fr) => write!(f, "coordinate frame {fr} unsupported (use 1 LOCAL_NED or 8 BODY_NED)"),
+            Rejected::UnsupportedFrame(fr) => write!(
+                f,
+                "coordinate frame {fr} unsupported (use 1 LOCAL_NED or 8 BODY_NED)"
+            ),
             Rejected::OutOfRange { field, value } => write!(f, "{field} = {value} out of range"),
             Rejected::Unsupported(what) => write!(f, "unsupported: {what}"),
-            Rejected::BadCommand { command_id, field, value, .. } => {
+            Rejected::BadCommand {
+                command_id,
+                field,
+                value,
+                ..
+            } => {
                 write!(f, "command {command_id}: invalid {field} = {value}")
             }
             Rejected::BadPayload(what) => write!(f, "malformed payload: {what}"),
@@ -175,7 +262,16 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
         }),
         ids::COMMAND_LONG => {
             check_target(r.u8(30), r.u8(31), own_sysid)?;
-            let p = [r.f32(0), r.f32(4), r.f32(8), r.f32(12), r.f32(16), r.f32(20), r.f32(24)].map(f64::from);
+            let p = [
+                r.f32(0),
+                r.f32(4),
+                r.f32(8),
+                r.f32(12),
+                r.f32(16),
+                r.f32(20),
+                r.f32(24),
+            ]
+            .map(f64::from);
             command(source, r.u16(28), p).map(Inbound::Command)
         }
         ids::COMMAND_INT => {
@@ -197,16 +293,27 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             if ts != own_sysid && ts != 0 {
                 return Err(Rejected::NotForUs);
             }
-            Ok(Inbound::SetMode { source, custom_mode: r.u32(0), base_mode: r.u8(5) })
+            Ok(Inbound::SetMode {
+                source,
+                custom_mode: r.u32(0),
+                base_mode: r.u8(5),
+            })
         }
         ids::SET_POSITION_TARGET_LOCAL_NED => {
             check_target(r.u8(50), r.u8(51), own_sysid)?;
             let (frame, target) = position_target(&r, 52)?;
-            Ok(Inbound::PositionTarget { source, frame, target })
+            Ok(Inbound::PositionTarget {
+                source,
+                frame,
+                target,
+            })
         }
         ids::SET_ATTITUDE_TARGET => {
             check_target(r.u8(36), r.u8(37), own_sysid)?;
-            Ok(Inbound::AttitudeTarget { source, target: attitude_target(&r)? })
+            Ok(Inbound::AttitudeTarget {
+                source,
+                target: attitude_target(&r)?,
+            })
         }
         ids::PARAM_REQUEST_LIST => {
             check_target(r.u8(0), r.u8(1), own_sysid)?;
@@ -220,7 +327,11 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             if index == -1 && name.is_none() {
                 return Err(Rejected::BadPayload("param_id empty with param_index -1"));
             }
-            Ok(Inbound::ParamRequestRead { source, name, index })
+            Ok(Inbound::ParamRequestRead {
+                source,
+                name,
+                index,
+            })
         }
         ids::PARAM_SET => {
             check_target(r.u8(4), r.u8(5), own_sysid)?;
@@ -228,31 +339,53 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             if name.is_empty() {
                 return Err(Rejected::BadPayload("param_id empty"));
             }
-            let value = param_value_any(r.f32(0), r.u8(22)).ok_or(Rejected::BadPayload("param_type"))?;
-            Ok(Inbound::ParamSet { source, name, value })
+            let value =
+                param_value_any(r.f32(0), r.u8(22)).ok_or(Rejected::BadPayload("param_type"))?;
+            Ok(Inbound::ParamSet {
+                source,
+                name,
+                value,
+            })
         }
         ids::MISSION_REQUEST_LIST => {
             check_target(r.u8(0), r.u8(1), own_sysid)?;
-            Ok(Inbound::MissionRequestList { source, mission_type: r.u8(2) })
+            Ok(Inbound::MissionRequestList {
+                source,
+                mission_type: r.u8(2),
+            })
         }
         ids::MISSION_CLEAR_ALL => {
             check_target(r.u8(0), r.u8(1), own_sysid)?;
-            Ok(Inbound::MissionClearAll { source, mission_type: r.u8(2) })
+            Ok(Inbound::MissionClearAll {
+                source,
+                mission_type: r.u8(2),
+            })
         }
         ids::MISSION_ACK => {
             check_target(r.u8(0), r.u8(1), own_sysid)?;
-            Ok(Inbound::MissionAck { source, result: r.u8(2), mission_type: r.u8(3) })
+            Ok(Inbound::MissionAck {
+                source,
+                result: r.u8(2),
+                mission_type: r.u8(3),
+            })
         }
         ids::MISSION_COUNT => {
             check_target(r.u8(2), r.u8(3), own_sysid)?;
-            Ok(Inbound::MissionCount { source, count: r.u16(0), mission_type: r.u8(4) })
+            Ok(Inbound::MissionCount {
+                source,
+                count: r.u16(0),
+                mission_type: r.u8(4),
+            })
         }
         ids::MISSION_ITEM | ids::MISSION_ITEM_INT => {
             check_target(r.u8(32), r.u8(33), own_sysid)?;
             let int = frame.msg_id() == ids::MISSION_ITEM_INT;
             let fr = r.u8(34);
             let (x, y) = if int {
-                (MissionItem::natural_xy(fr, r.i32(16)), MissionItem::natural_xy(fr, r.i32(20)))
+                (
+                    MissionItem::natural_xy(fr, r.i32(16)),
+                    MissionItem::natural_xy(fr, r.i32(20)),
+                )
             } else {
                 (f64::from(r.f32(16)), f64::from(r.f32(20)))
             };
@@ -273,18 +406,32 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
         ids::MISSION_REQUEST | ids::MISSION_REQUEST_INT => {
             check_target(r.u8(2), r.u8(3), own_sysid)?;
             let int = frame.msg_id() == ids::MISSION_REQUEST_INT;
-            Ok(Inbound::MissionRequest { source, seq: r.u16(0), mission_type: r.u8(4), int })
+            Ok(Inbound::MissionRequest {
+                source,
+                seq: r.u16(0),
+                mission_type: r.u8(4),
+                int,
+            })
         }
         ids::MISSION_SET_CURRENT => {
             check_target(r.u8(2), r.u8(3), own_sysid)?;
-            Ok(Inbound::MissionSetCurrent { source, seq: r.u16(0) })
+            Ok(Inbound::MissionSetCurrent {
+                source,
+                seq: r.u16(0),
+            })
         }
         ids::PING => {
             let (ts, tc) = (r.u8(12), r.u8(13));
             if ts != 0 {
                 check_target(ts, tc, own_sysid)?;
             }
-            Ok(Inbound::Ping { source, time_usec: r.u64(0), seq: r.u32(8), target_system: ts, target_component: tc })
+            Ok(Inbound::Ping {
+                source,
+                time_usec: r.u64(0),
+                seq: r.u32(8),
+                target_system: ts,
+                target_component: tc,
+            })
         }
         ids::TIMESYNC => {
             // target fields are a v2 extension; 0 (or absent) is a broadcast.
@@ -292,15 +439,27 @@ pub fn translate(frame: &Frame, own_sysid: u8) -> Result<Inbound, Rejected> {
             if ts != 0 {
                 check_target(ts, tc, own_sysid)?;
             }
-            Ok(Inbound::Timesync { source, tc1: r.i64(0), ts1: r.i64(8) })
+            Ok(Inbound::Timesync {
+                source,
+                tc1: r.i64(0),
+                ts1: r.i64(8),
+            })
         }
-        ids::SYSTEM_TIME => Ok(Inbound::SystemTime { source, time_unix_usec: r.u64(0), time_boot_ms: r.u32(8) }),
+        ids::SYSTEM_TIME => Ok(Inbound::SystemTime {
+            source,
+            time_unix_usec: r.u64(0),
+            time_boot_ms: r.u32(8),
+        }),
         ids::SETUP_SIGNING => {
             // Only an explicit system address: a broadcast key change is refused.
             if r.u8(8) != own_sysid || !addressed_to(r.u8(8), r.u8(9), own_sysid) {
                 return Err(Rejected::NotForUs);
             }
-            Ok(Inbound::SetupSigning { source, initial_timestamp: r.u64(0), key: SigningKey::from_bytes(r.bytes::<32>(10)) })
+            Ok(Inbound::SetupSigning {
+                source,
+                initial_timestamp: r.u64(0),
+                key: SigningKey::from_bytes(r.bytes::<32>(10)),
+            })
         }
         other => Ok(Inbound::Other(other)),
     }
@@ -321,7 +480,12 @@ fn int_param(v: f64, lo: f64, hi: f64) -> Option<i64> {
 
 /// COMMAND_LONG/INT params to a [`Command`]. Unused params may be NaN (MAVSDK) or 0 (pymavlink).
 fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandRequest, Rejected> {
-    let bad = |field: &'static str, value: f64| Rejected::BadCommand { source, command_id, field, value };
+    let bad = |field: &'static str, value: f64| Rejected::BadCommand {
+        source,
+        command_id,
+        field,
+        value,
+    };
     let c = match command_id {
         cmd::COMPONENT_ARM_DISARM => {
             let arm = if p[0] == 1.0 {
@@ -345,12 +509,18 @@ fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandReques
                 } else {
                     int_param(p[2], 0.0, 255.0).ok_or_else(|| bad("param3", p[2]))?
                 };
-                Command::SetMode { main: v as u8, sub: sub as u8 }
+                Command::SetMode {
+                    main: v as u8,
+                    sub: sub as u8,
+                }
             } else {
                 // A packed 32-bit custom_mode in p2 (QGC's APM path, some tools); exact in f32
                 // because PX4 modes use only bits 16..31.
                 let cm = v as u32;
-                Command::SetMode { main: ((cm >> 16) & 0xFF) as u8, sub: ((cm >> 24) & 0xFF) as u8 }
+                Command::SetMode {
+                    main: ((cm >> 16) & 0xFF) as u8,
+                    sub: ((cm >> 24) & 0xFF) as u8,
+                }
             }
         }
         cmd::NAV_TAKEOFF => {
@@ -358,38 +528,75 @@ fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandReques
             if alt.is_infinite() {
                 return Err(bad("param7", alt));
             }
-            Command::Takeoff { alt_amsl_m: if alt.is_nan() { None } else { Some(alt) } }
+            Command::Takeoff {
+                alt_amsl_m: if alt.is_nan() { None } else { Some(alt) },
+            }
         }
         cmd::NAV_LAND => Command::Land,
         cmd::NAV_RETURN_TO_LAUNCH => Command::ReturnToLaunch,
         cmd::MISSION_START => {
-            let first = if is_unset(p[0]) { 0 } else { int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))? };
-            Command::MissionStart { first: first as u16 }
+            let first = if is_unset(p[0]) {
+                0
+            } else {
+                int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))?
+            };
+            Command::MissionStart {
+                first: first as u16,
+            }
         }
         cmd::DO_SET_MISSION_CURRENT => {
-            let seq = if p[0].is_nan() { 0 } else { int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))? };
+            let seq = if p[0].is_nan() {
+                0
+            } else {
+                int_param(p[0], 0.0, 65535.0).ok_or_else(|| bad("param1", p[0]))?
+            };
             Command::SetMissionCurrent { seq: seq as u16 }
         }
         cmd::SET_MESSAGE_INTERVAL => {
             let id = int_param(p[0], 0.0, 16_777_215.0).ok_or_else(|| bad("param1", p[0]))?;
-            let iv = if p[1].is_nan() { 0 } else { int_param(p[1], -1.0, 1e12).ok_or_else(|| bad("param2", p[1]))? };
-            Command::SetMessageInterval { message_id: id as u32, interval_us: iv }
+            let iv = if p[1].is_nan() {
+                0
+            } else {
+                int_param(p[1], -1.0, 1e12).ok_or_else(|| bad("param2", p[1]))?
+            };
+            Command::SetMessageInterval {
+                message_id: id as u32,
+                interval_us: iv,
+            }
         }
         cmd::GET_MESSAGE_INTERVAL => {
             let id = int_param(p[0], 0.0, 16_777_215.0).ok_or_else(|| bad("param1", p[0]))?;
-            Command::GetMessageInterval { message_id: id as u32 }
+            Command::GetMessageInterval {
+                message_id: id as u32,
+            }
         }
         cmd::REQUEST_MESSAGE => {
             let id = int_param(p[0], 0.0, 16_777_215.0).ok_or_else(|| bad("param1", p[0]))?;
-            Command::RequestMessage { message_id: id as u32, param2: if p[1].is_nan() { 0.0 } else { p[1] } }
+            Command::RequestMessage {
+                message_id: id as u32,
+                param2: if p[1].is_nan() { 0.0 } else { p[1] },
+            }
         }
         // Legacy requests mapped onto REQUEST_MESSAGE (MAVLINK_CLIENTS §9.2).
-        cmd::REQUEST_AUTOPILOT_CAPABILITIES => Command::RequestMessage { message_id: ids::AUTOPILOT_VERSION, param2: 0.0 },
-        cmd::GET_HOME_POSITION => Command::RequestMessage { message_id: ids::HOME_POSITION, param2: 0.0 },
-        cmd::REQUEST_PROTOCOL_VERSION => Command::RequestMessage { message_id: 300, param2: 0.0 },
+        cmd::REQUEST_AUTOPILOT_CAPABILITIES => Command::RequestMessage {
+            message_id: ids::AUTOPILOT_VERSION,
+            param2: 0.0,
+        },
+        cmd::GET_HOME_POSITION => Command::RequestMessage {
+            message_id: ids::HOME_POSITION,
+            param2: 0.0,
+        },
+        cmd::REQUEST_PROTOCOL_VERSION => Command::RequestMessage {
+            message_id: 300,
+            param2: 0.0,
+        },
         _ => Command::Unsupported,
     };
-    Ok(CommandRequest { source, command_id, command: c })
+    Ok(CommandRequest {
+        source,
+        command_id,
+        command: c,
+    })
 }
 
 /// POSITION_TARGET_TYPEMASK bits (set = ignore).
@@ -424,7 +631,13 @@ pub mod attitude_mask {
 
 /// A 3-vector group: `None` when all three ignore bits are set, the values when none is; a
 /// partial mask is not representable in [`PositionTarget`] and is refused.
-fn group3(mask: u16, bits: u16, v: [f32; 3], names: [&'static str; 3], what: &'static str) -> Result<Option<[f64; 3]>, Rejected> {
+fn group3(
+    mask: u16,
+    bits: u16,
+    v: [f32; 3],
+    names: [&'static str; 3],
+    what: &'static str,
+) -> Result<Option<[f64; 3]>, Rejected> {
     let ign = mask & bits;
     if ign == bits {
         return Ok(None);
@@ -451,7 +664,10 @@ fn scalar(mask: u16, bit: u16, v: f32, name: &'static str) -> Result<Option<f64>
 }
 
 /// Shared by SET_POSITION_TARGET_LOCAL_NED and POSITION_TARGET_LOCAL_NED (same first 50 bytes).
-pub(crate) fn position_target(r: &Rd<'_>, frame_off: usize) -> Result<(SetpointFrame, PositionTarget), Rejected> {
+pub(crate) fn position_target(
+    r: &Rd<'_>,
+    frame_off: usize,
+) -> Result<(SetpointFrame, PositionTarget), Rejected> {
     use position_mask as m;
     let mask = r.u16(48);
     let frame = match r.u8(frame_off) {
@@ -463,9 +679,27 @@ pub(crate) fn position_target(r: &Rd<'_>, frame_off: usize) -> Result<(SetpointF
     let vel = [r.f32(16), r.f32(20), r.f32(24)];
     let acc = [r.f32(28), r.f32(32), r.f32(36)];
     let mut t = PositionTarget {
-        position: group3(mask, m::POSITION, pos, ["x", "y", "z"], "partial position mask")?,
-        velocity: group3(mask, m::VELOCITY, vel, ["vx", "vy", "vz"], "partial velocity mask")?,
-        acceleration: group3(mask, m::ACCELERATION, acc, ["afx", "afy", "afz"], "partial acceleration mask")?,
+        position: group3(
+            mask,
+            m::POSITION,
+            pos,
+            ["x", "y", "z"],
+            "partial position mask",
+        )?,
+        velocity: group3(
+            mask,
+            m::VELOCITY,
+            vel,
+            ["vx", "vy", "vz"],
+            "partial velocity mask",
+        )?,
+        acceleration: group3(
+            mask,
+            m::ACCELERATION,
+            acc,
+            ["afx", "afy", "afz"],
+            "partial acceleration mask",
+        )?,
         yaw: scalar(mask, m::YAW, r.f32(40), "yaw")?,
         yaw_rate: scalar(mask, m::YAW_RATE, r.f32(44), "yaw_rate")?,
     };
@@ -483,21 +717,30 @@ pub(crate) fn position_target(r: &Rd<'_>, frame_off: usize) -> Result<(SetpointF
 }
 
 /// Shared by SET_ATTITUDE_TARGET (mask at 38, thrust_body at 39) and ATTITUDE_TARGET (mask at 36).
-pub(crate) fn attitude_fields(r: &Rd<'_>, mask: u8, thrust_body_off: Option<usize>) -> Result<AttitudeTarget, Rejected> {
+pub(crate) fn attitude_fields(
+    r: &Rd<'_>,
+    mask: u8,
+    thrust_body_off: Option<usize>,
+) -> Result<AttitudeTarget, Rejected> {
     use attitude_mask as m;
     let mut t = AttitudeTarget::default();
     if mask & m::ATTITUDE == 0 {
         let q = [r.f32(4), r.f32(8), r.f32(12), r.f32(16)];
         for (k, x) in q.iter().enumerate() {
             if !x.is_finite() {
-                return Err(Rejected::NonFinite { field: ["q[0]", "q[1]", "q[2]", "q[3]"][k] });
+                return Err(Rejected::NonFinite {
+                    field: ["q[0]", "q[1]", "q[2]", "q[3]"][k],
+                });
             }
         }
         let q = q.map(f64::from);
         let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
         // f32 senders are never exactly unit; anything far off is not a rotation.
         if (n - 1.0).abs() > 0.1 {
-            return Err(Rejected::OutOfRange { field: "q (norm)", value: n });
+            return Err(Rejected::OutOfRange {
+                field: "q (norm)",
+                value: n,
+            });
         }
         t.q = Some(q.map(|x| x / n));
     }
@@ -506,7 +749,9 @@ pub(crate) fn attitude_fields(r: &Rd<'_>, mask: u8, thrust_body_off: Option<usiz
         let w = [r.f32(20), r.f32(24), r.f32(28)];
         for (k, x) in w.iter().enumerate() {
             if !x.is_finite() {
-                return Err(Rejected::NonFinite { field: ["body_roll_rate", "body_pitch_rate", "body_yaw_rate"][k] });
+                return Err(Rejected::NonFinite {
+                    field: ["body_roll_rate", "body_pitch_rate", "body_yaw_rate"][k],
+                });
             }
         }
         t.body_rates = Some(w.map(f64::from));
@@ -518,10 +763,15 @@ pub(crate) fn attitude_fields(r: &Rd<'_>, mask: u8, thrust_body_off: Option<usiz
             let tb = [r.f32(off), r.f32(off + 4), r.f32(off + 8)];
             for (k, x) in tb.iter().enumerate() {
                 if !x.is_finite() {
-                    return Err(Rejected::NonFinite { field: ["thrust_body[0]", "thrust_body[1]", "thrust_body[2]"][k] });
+                    return Err(Rejected::NonFinite {
+                        field: ["thrust_body[0]", "thrust_body[1]", "thrust_body[2]"][k],
+                    });
                 }
                 if x.abs() > 1.0 {
-                    return Err(Rejected::OutOfRange { field: "thrust_body", value: f64::from(*x) });
+                    return Err(Rejected::OutOfRange {
+                        field: "thrust_body",
+                        value: f64::from(*x),
+                    });
                 }
             }
             t.thrust_body = Some(tb.map(f64::from));
@@ -532,7 +782,10 @@ pub(crate) fn attitude_fields(r: &Rd<'_>, mask: u8, thrust_body_off: Option<usiz
             return Err(Rejected::NonFinite { field: "thrust" });
         }
         if th.abs() > 1.0 {
-            return Err(Rejected::OutOfRange { field: "thrust", value: f64::from(th) });
+            return Err(Rejected::OutOfRange {
+                field: "thrust",
+                value: f64::from(th),
+            });
         }
         t.thrust = Some(f64::from(th));
     }

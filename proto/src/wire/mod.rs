@@ -9,10 +9,12 @@ pub mod outbound;
 pub mod telemetry;
 
 pub use frame::{
-    crc16, parse_datagram, strip_signature, Frame, FrameHeader, FrameParser, RxStats, SignatureBlock, WireVersion,
-    MAX_FRAME_LEN,
+    crc16, parse_datagram, strip_signature, Frame, FrameHeader, FrameParser, RxStats,
+    SignatureBlock, WireVersion, MAX_FRAME_LEN,
 };
 pub use ids::message_name;
 pub use inbound::{addressed_to, translate, Inbound, Rejected, AUTOPILOT_COMPID};
-pub use outbound::{px4_base_mode, Encoder, Outbound, MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_TYPE_TRICOPTER};
+pub use outbound::{
+    px4_base_mode, Encoder, Outbound, MAV_AUTOPILOT_INVALID, MAV_AUTOPILOT_PX4, MAV_TYPE_TRICOPTER,
+};
 pub use telemetry::{translate_telemetry, StatusTextAssembler, TelemetryMsg};

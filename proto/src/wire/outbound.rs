@@ -6,9 +6,10 @@ use super::ids;
 use super::inbound::{attitude_mask, position_mask};
 use crate::signing::Signer;
 use crate::types::{
-    ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    CommandResult, ControllerKind, EstimatorStatusMsg, FlightMode, GlobalPosition, GpsRaw, HilStateQuaternion, HomePosition, LandedState, LocalPosition, MissionItem,
-    ParamValue, PositionTarget, SetpointFrame, Severity, SysStatus, Target, VehicleHeartbeat, VfrHud,
+    ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion,
+    BatteryStatus, CommandResult, ControllerKind, EstimatorStatusMsg, FlightMode, GlobalPosition,
+    GpsRaw, HilStateQuaternion, HomePosition, LandedState, LocalPosition, MissionItem, ParamValue,
+    PositionTarget, SetpointFrame, Severity, SysStatus, Target, VehicleHeartbeat, VfrHud,
 };
 
 /// MAV_TYPE_TRICOPTER.
@@ -26,7 +27,9 @@ pub enum Outbound {
     /// Vehicle HEARTBEAT: type TRICOPTER, autopilot PX4, PX4 custom_mode and base_mode.
     Heartbeat(VehicleHeartbeat),
     SysStatus(SysStatus),
-    ExtendedSysState { landed_state: LandedState },
+    ExtendedSysState {
+        landed_state: LandedState,
+    },
     Attitude(AttitudeEuler),
     AttitudeQuaternion(AttitudeQuaternion),
     LocalPositionNed(LocalPosition),
@@ -38,50 +41,151 @@ pub enum Outbound {
     /// ACTUATOR_OUTPUT_STATUS: actuator[0..3] motor speeds rad/s, [3..6] tilts rad, active 6.
     ActuatorOutputStatus(ActuatorOutputs),
     /// SERVO_OUTPUT_RAW with PWM-like values (µs) the vehicle maps from its actuators.
-    ServoOutputRaw { time_usec: u32, pwm: [u16; 8] },
+    ServoOutputRaw {
+        time_usec: u32,
+        pwm: [u16; 8],
+    },
     /// POSITION_TARGET_LOCAL_NED echo of the active setpoint (type_mask from the `None`s).
-    PositionTargetLocalNed { time_boot_ms: u32, frame: SetpointFrame, target: PositionTarget },
+    PositionTargetLocalNed {
+        time_boot_ms: u32,
+        frame: SetpointFrame,
+        target: PositionTarget,
+    },
     /// ATTITUDE_TARGET echo. It has no thrust_body field: `thrust` carries the scalar, or with a
     /// 3D body thrust its upward component `-thrust_body[2]` (PX4 sends `thrust_body[0]`, issue 16465).
-    AttitudeTarget { time_boot_ms: u32, target: AttitudeTarget },
+    AttitudeTarget {
+        time_boot_ms: u32,
+        target: AttitudeTarget,
+    },
     /// STATUSTEXT; longer than 50 bytes is chunked (id, chunk_seq), non-ASCII replaced by '?'.
-    StatusText { severity: Severity, text: String },
-    CommandAck { command: u16, result: CommandResult, target_system: u8, target_component: u8 },
-    ParamValue { name: String, value: ParamValue, count: u16, index: u16 },
-    MissionCount { count: u16, mission_type: u8, target: Target },
-    MissionAck { result: u8, mission_type: u8, target: Target },
+    StatusText {
+        severity: Severity,
+        text: String,
+    },
+    CommandAck {
+        command: u16,
+        result: CommandResult,
+        target_system: u8,
+        target_component: u8,
+    },
+    ParamValue {
+        name: String,
+        value: ParamValue,
+        count: u16,
+        index: u16,
+    },
+    MissionCount {
+        count: u16,
+        mission_type: u8,
+        target: Target,
+    },
+    MissionAck {
+        result: u8,
+        mission_type: u8,
+        target: Target,
+    },
     /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST, either direction.
-    MissionRequest { seq: u16, mission_type: u8, int: bool, target: Target },
+    MissionRequest {
+        seq: u16,
+        mission_type: u8,
+        int: bool,
+        target: Target,
+    },
     /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, either direction; the frame is sent as
     /// the item holds it.
-    MissionItem { item: MissionItem, int: bool, target: Target },
+    MissionItem {
+        item: MissionItem,
+        int: bool,
+        target: Target,
+    },
     /// MISSION_CURRENT: `seq` the active item, `total` items, MISSION_STATE `state`.
-    MissionCurrent { seq: u16, total: u16, state: u8 },
-    MissionItemReached { seq: u16 },
+    MissionCurrent {
+        seq: u16,
+        total: u16,
+        state: u8,
+    },
+    MissionItemReached {
+        seq: u16,
+    },
     /// MISSION_SET_CURRENT (ground side).
-    MissionSetCurrent { seq: u16, target: Target },
-    Ping { time_usec: u64, seq: u32, target: Target },
-    Timesync { tc1: i64, ts1: i64, target: Target },
+    MissionSetCurrent {
+        seq: u16,
+        target: Target,
+    },
+    Ping {
+        time_usec: u64,
+        seq: u32,
+        target: Target,
+    },
+    Timesync {
+        tc1: i64,
+        ts1: i64,
+        target: Target,
+    },
     AutopilotVersion(AutopilotVersion),
-    MessageInterval { message_id: u16, interval_us: i32 },
+    MessageInterval {
+        message_id: u16,
+        interval_us: i32,
+    },
     EstimatorStatus(EstimatorStatusMsg),
     /// The simulator's truth (off by default on the vehicle).
     HilStateQuaternion(HilStateQuaternion),
 
     /// HEARTBEAT of a GCS or onboard controller (autopilot INVALID, state ACTIVE).
     ControllerHeartbeat(ControllerKind),
-    SetPositionTargetLocalNed { time_boot_ms: u32, target: Target, frame: SetpointFrame, setpoint: PositionTarget },
-    SetAttitudeTarget { time_boot_ms: u32, target: Target, setpoint: AttitudeTarget },
-    CommandLong { target: Target, command: u16, confirmation: u8, params: [f32; 7] },
-    CommandInt { target: Target, command: u16, frame: u8, params: [f32; 4], x: i32, y: i32, z: f32 },
+    SetPositionTargetLocalNed {
+        time_boot_ms: u32,
+        target: Target,
+        frame: SetpointFrame,
+        setpoint: PositionTarget,
+    },
+    SetAttitudeTarget {
+        time_boot_ms: u32,
+        target: Target,
+        setpoint: AttitudeTarget,
+    },
+    CommandLong {
+        target: Target,
+        command: u16,
+        confirmation: u8,
+        params: [f32; 7],
+    },
+    CommandInt {
+        target: Target,
+        command: u16,
+        frame: u8,
+        params: [f32; 4],
+        x: i32,
+        y: i32,
+        z: f32,
+    },
     /// SET_MODE (#11) with base_mode = CUSTOM_MODE_ENABLED.
-    SetMode { target_system: u8, custom_mode: u32 },
-    ParamSet { target: Target, name: String, value: ParamValue },
-    ParamRequestRead { target: Target, name: Option<String>, index: i16 },
-    ParamRequestList { target: Target },
-    MissionRequestList { target: Target, mission_type: u8 },
+    SetMode {
+        target_system: u8,
+        custom_mode: u32,
+    },
+    ParamSet {
+        target: Target,
+        name: String,
+        value: ParamValue,
+    },
+    ParamRequestRead {
+        target: Target,
+        name: Option<String>,
+        index: i16,
+    },
+    ParamRequestList {
+        target: Target,
+    },
+    MissionRequestList {
+        target: Target,
+        mission_type: u8,
+    },
     /// SYSTEM_TIME of the sender; the lockstep clock grant (docs/lockstep.md).
-    SystemTime { time_unix_usec: u64, time_boot_ms: u32 },
+    SystemTime {
+        time_unix_usec: u64,
+        time_boot_ms: u32,
+    },
 }
 
 impl Outbound {
@@ -170,13 +274,25 @@ fn f(v: f64) -> f32 {
 
 /// Round and clamp into an integer type's range (NaN → 0).
 fn sat_i32(v: f64) -> i32 {
-    if v.is_nan() { 0 } else { v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32 }
+    if v.is_nan() {
+        0
+    } else {
+        v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+    }
 }
 fn sat_i16(v: f64) -> i16 {
-    if v.is_nan() { 0 } else { v.round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16 }
+    if v.is_nan() {
+        0
+    } else {
+        v.round().clamp(f64::from(i16::MIN), f64::from(i16::MAX)) as i16
+    }
 }
 fn sat_u16(v: f64) -> u16 {
-    if v.is_nan() { 0 } else { v.round().clamp(0.0, f64::from(u16::MAX)) as u16 }
+    if v.is_nan() {
+        0
+    } else {
+        v.round().clamp(0.0, f64::from(u16::MAX)) as u16
+    }
 }
 
 fn position_mask_of(t: &PositionTarget) -> u16 {
@@ -260,7 +376,14 @@ fn put_param_id(w: &mut Wr, off: usize, name: &str) {
 
 impl Encoder {
     pub fn new(sysid: u8, compid: u8) -> Encoder {
-        Encoder { sysid, compid, seq: 0, statustext_id: 0, signer: None, now_unix_usec: 0 }
+        Encoder {
+            sysid,
+            compid,
+            seq: 0,
+            statustext_id: 0,
+            signer: None,
+            now_unix_usec: 0,
+        }
     }
 
     /// Sign every outgoing frame with this signer (or stop signing with `None`).
@@ -284,8 +407,20 @@ impl Encoder {
 
     /// Append one frame from a raw payload (full length; trailing zeros are truncated here).
     pub fn encode_payload(&mut self, msg_id: u32, payload: &[u8], out: &mut Vec<u8>) {
-        let incompat = if self.signer.is_some() { IFLAG_SIGNED } else { 0 };
-        let start = write_v2(out, self.seq, self.sysid, self.compid, msg_id, payload, incompat);
+        let incompat = if self.signer.is_some() {
+            IFLAG_SIGNED
+        } else {
+            0
+        };
+        let start = write_v2(
+            out,
+            self.seq,
+            self.sysid,
+            self.compid,
+            msg_id,
+            payload,
+            incompat,
+        );
         self.seq = self.seq.wrapping_add(1);
         if let Some(s) = self.signer.as_mut() {
             s.append_signature(out, start, self.now_unix_usec);
@@ -317,8 +452,16 @@ impl Encoder {
             }
             O::SysStatus(s) => {
                 w = Wr::new(31);
-                let mv = if s.voltage_v.is_finite() { sat_u16(s.voltage_v * 1000.0) } else { u16::MAX };
-                let ca = if s.current_a.is_finite() { sat_i16(s.current_a * 100.0) } else { -1 };
+                let mv = if s.voltage_v.is_finite() {
+                    sat_u16(s.voltage_v * 1000.0)
+                } else {
+                    u16::MAX
+                };
+                let ca = if s.current_a.is_finite() {
+                    sat_i16(s.current_a * 100.0)
+                } else {
+                    -1
+                };
                 w.u32(0, s.sensors_present)
                     .u32(4, s.sensors_enabled)
                     .u32(8, s.sensors_health)
@@ -364,7 +507,9 @@ impl Encoder {
                     // mG: 1 g = 9.80665 m/s^2.
                     w.i16(58 + 2 * k, sat16(h.acc_b[k] / 9.80665 * 1000.0));
                 }
-                let speed = (h.v_n[0].hypot(h.v_n[1]) * 100.0).round().clamp(0.0, 65535.0) as u16;
+                let speed = (h.v_n[0].hypot(h.v_n[1]) * 100.0)
+                    .round()
+                    .clamp(0.0, 65535.0) as u16;
                 w.u16(54, speed).u16(56, speed);
             }
             O::Attitude(a) => {
@@ -441,22 +586,39 @@ impl Encoder {
             }
             O::BatteryStatus(b) => {
                 w = Wr::new(36);
-                let ca = if b.current_a.is_finite() { sat_i16(b.current_a * 100.0) } else { -1 };
-                let consumed = if b.consumed_mah.is_finite() { sat_i32(b.consumed_mah) } else { -1 };
+                let ca = if b.current_a.is_finite() {
+                    sat_i16(b.current_a * 100.0)
+                } else {
+                    -1
+                };
+                let consumed = if b.consumed_mah.is_finite() {
+                    sat_i32(b.consumed_mah)
+                } else {
+                    -1
+                };
                 w.i32(0, consumed).i32(4, -1).i16(8, i16::MAX);
                 // One pack: the total voltage in the first cell slot, the rest "unknown" (PX4 does the same).
-                let mv = if b.voltage_v.is_finite() { sat_u16(b.voltage_v * 1000.0).min(u16::MAX - 1) } else { u16::MAX };
+                let mv = if b.voltage_v.is_finite() {
+                    sat_u16(b.voltage_v * 1000.0).min(u16::MAX - 1)
+                } else {
+                    u16::MAX
+                };
                 w.u16(10, mv);
                 for k in 1..10 {
                     w.u16(10 + 2 * k, u16::MAX);
                 }
-                w.i16(30, ca).u8(32, 0).u8(33, 1).u8(34, 1).i8(35, b.remaining_pct);
+                w.i16(30, ca)
+                    .u8(32, 0)
+                    .u8(33, 1)
+                    .u8(34, 1)
+                    .i8(35, b.remaining_pct);
             }
             O::ActuatorOutputStatus(a) => {
                 w = Wr::new(140);
                 w.u64(0, a.time_usec).u32(8, 6);
                 for k in 0..3 {
-                    w.f32(12 + 4 * k, f(a.omega[k])).f32(24 + 4 * k, f(a.alpha[k]));
+                    w.f32(12 + 4 * k, f(a.omega[k]))
+                        .f32(24 + 4 * k, f(a.alpha[k]));
                 }
             }
             O::ServoOutputRaw { time_usec, pwm } => {
@@ -466,12 +628,19 @@ impl Encoder {
                     w.u16(4 + 2 * k, *v);
                 }
             }
-            O::PositionTargetLocalNed { time_boot_ms, frame, target } => {
+            O::PositionTargetLocalNed {
+                time_boot_ms,
+                frame,
+                target,
+            } => {
                 w = Wr::new(51);
                 put_position_target(&mut w, *time_boot_ms, target);
                 w.u8(50, frame.mav_frame());
             }
-            O::AttitudeTarget { time_boot_ms, target } => {
+            O::AttitudeTarget {
+                time_boot_ms,
+                target,
+            } => {
                 w = Wr::new(37);
                 let mut mask = put_attitude_target(&mut w, *time_boot_ms, target);
                 if let Some(tb) = target.thrust_body {
@@ -484,27 +653,62 @@ impl Encoder {
                 self.encode_statustext(*severity, text, out);
                 return;
             }
-            O::CommandAck { command, result, target_system, target_component } => {
+            O::CommandAck {
+                command,
+                result,
+                target_system,
+                target_component,
+            } => {
                 w = Wr::new(10);
-                w.u16(0, *command).u8(2, *result as u8).u8(8, *target_system).u8(9, *target_component);
+                w.u16(0, *command)
+                    .u8(2, *result as u8)
+                    .u8(8, *target_system)
+                    .u8(9, *target_component);
             }
-            O::ParamValue { name, value, count, index } => {
+            O::ParamValue {
+                name,
+                value,
+                count,
+                index,
+            } => {
                 w = Wr::new(25);
                 let (v, ty) = value.to_wire();
                 w.f32(0, v).u16(4, *count).u16(6, *index).u8(24, ty);
                 put_param_id(&mut w, 8, name);
             }
-            O::MissionCount { count, mission_type, target } => {
+            O::MissionCount {
+                count,
+                mission_type,
+                target,
+            } => {
                 w = Wr::new(5);
-                w.u16(0, *count).u8(2, target.system).u8(3, target.component).u8(4, *mission_type);
+                w.u16(0, *count)
+                    .u8(2, target.system)
+                    .u8(3, target.component)
+                    .u8(4, *mission_type);
             }
-            O::MissionAck { result, mission_type, target } => {
+            O::MissionAck {
+                result,
+                mission_type,
+                target,
+            } => {
                 w = Wr::new(4);
-                w.u8(0, target.system).u8(1, target.component).u8(2, *result).u8(3, *mission_type);
+                w.u8(0, target.system)
+                    .u8(1, target.component)
+                    .u8(2, *result)
+                    .u8(3, *mission_type);
             }
-            O::MissionRequest { seq, mission_type, target, .. } => {
+            O::MissionRequest {
+                seq,
+                mission_type,
+                target,
+                ..
+            } => {
                 w = Wr::new(5);
-                w.u16(0, *seq).u8(2, target.system).u8(3, target.component).u8(4, *mission_type);
+                w.u16(0, *seq)
+                    .u8(2, target.system)
+                    .u8(3, target.component)
+                    .u8(4, *mission_type);
             }
             O::MissionItem { item, int, target } => {
                 w = Wr::new(38);
@@ -512,7 +716,8 @@ impl Encoder {
                     w.f32(4 * k, *p);
                 }
                 if *int {
-                    w.i32(16, MissionItem::int_xy(item.frame, item.x)).i32(20, MissionItem::int_xy(item.frame, item.y));
+                    w.i32(16, MissionItem::int_xy(item.frame, item.x))
+                        .i32(20, MissionItem::int_xy(item.frame, item.y));
                 } else {
                     w.f32(16, item.x as f32).f32(20, item.y as f32);
                 }
@@ -540,49 +745,96 @@ impl Encoder {
                 w = Wr::new(4);
                 w.u16(0, *seq).u8(2, target.system).u8(3, target.component);
             }
-            O::Ping { time_usec, seq, target } => {
+            O::Ping {
+                time_usec,
+                seq,
+                target,
+            } => {
                 w = Wr::new(14);
-                w.u64(0, *time_usec).u32(8, *seq).u8(12, target.system).u8(13, target.component);
+                w.u64(0, *time_usec)
+                    .u32(8, *seq)
+                    .u8(12, target.system)
+                    .u8(13, target.component);
             }
-            O::SystemTime { time_unix_usec, time_boot_ms } => {
+            O::SystemTime {
+                time_unix_usec,
+                time_boot_ms,
+            } => {
                 w = Wr::new(12);
                 w.u64(0, *time_unix_usec).u32(8, *time_boot_ms);
             }
             O::Timesync { tc1, ts1, target } => {
                 w = Wr::new(18);
-                w.i64(0, *tc1).i64(8, *ts1).u8(16, target.system).u8(17, target.component);
+                w.i64(0, *tc1)
+                    .i64(8, *ts1)
+                    .u8(16, target.system)
+                    .u8(17, target.component);
             }
             O::AutopilotVersion(v) => {
                 w = Wr::new(60);
-                w.u64(0, v.capabilities).u64(8, v.uid).u32(16, v.flight_sw_version);
+                w.u64(0, v.capabilities)
+                    .u64(8, v.uid)
+                    .u32(16, v.flight_sw_version);
             }
-            O::MessageInterval { message_id, interval_us } => {
+            O::MessageInterval {
+                message_id,
+                interval_us,
+            } => {
                 w = Wr::new(6);
                 w.i32(0, *interval_us).u16(4, *message_id);
             }
-            O::SetPositionTargetLocalNed { time_boot_ms, target, frame, setpoint } => {
+            O::SetPositionTargetLocalNed {
+                time_boot_ms,
+                target,
+                frame,
+                setpoint,
+            } => {
                 w = Wr::new(53);
                 put_position_target(&mut w, *time_boot_ms, setpoint);
-                w.u8(50, target.system).u8(51, target.component).u8(52, frame.mav_frame());
+                w.u8(50, target.system)
+                    .u8(51, target.component)
+                    .u8(52, frame.mav_frame());
             }
-            O::SetAttitudeTarget { time_boot_ms, target, setpoint } => {
+            O::SetAttitudeTarget {
+                time_boot_ms,
+                target,
+                setpoint,
+            } => {
                 w = Wr::new(51);
                 let mask = put_attitude_target(&mut w, *time_boot_ms, setpoint);
-                w.u8(36, target.system).u8(37, target.component).u8(38, mask);
+                w.u8(36, target.system)
+                    .u8(37, target.component)
+                    .u8(38, mask);
                 if let Some(tb) = setpoint.thrust_body {
                     for (k, v) in tb.iter().enumerate() {
                         w.f32(39 + 4 * k, f(*v));
                     }
                 }
             }
-            O::CommandLong { target, command, confirmation, params } => {
+            O::CommandLong {
+                target,
+                command,
+                confirmation,
+                params,
+            } => {
                 w = Wr::new(33);
                 for (k, v) in params.iter().enumerate() {
                     w.f32(4 * k, *v);
                 }
-                w.u16(28, *command).u8(30, target.system).u8(31, target.component).u8(32, *confirmation);
+                w.u16(28, *command)
+                    .u8(30, target.system)
+                    .u8(31, target.component)
+                    .u8(32, *confirmation);
             }
-            O::CommandInt { target, command, frame, params, x, y, z } => {
+            O::CommandInt {
+                target,
+                command,
+                frame,
+                params,
+                x,
+                y,
+                z,
+            } => {
                 w = Wr::new(35);
                 for (k, v) in params.iter().enumerate() {
                     w.f32(4 * k, *v);
@@ -595,19 +847,35 @@ impl Encoder {
                     .u8(31, target.component)
                     .u8(32, *frame);
             }
-            O::SetMode { target_system, custom_mode } => {
+            O::SetMode {
+                target_system,
+                custom_mode,
+            } => {
                 w = Wr::new(6);
                 w.u32(0, *custom_mode).u8(4, *target_system).u8(5, 1);
             }
-            O::ParamSet { target, name, value } => {
+            O::ParamSet {
+                target,
+                name,
+                value,
+            } => {
                 w = Wr::new(23);
                 let (v, ty) = value.to_wire();
-                w.f32(0, v).u8(4, target.system).u8(5, target.component).u8(22, ty);
+                w.f32(0, v)
+                    .u8(4, target.system)
+                    .u8(5, target.component)
+                    .u8(22, ty);
                 put_param_id(&mut w, 6, name);
             }
-            O::ParamRequestRead { target, name, index } => {
+            O::ParamRequestRead {
+                target,
+                name,
+                index,
+            } => {
                 w = Wr::new(20);
-                w.i16(0, *index).u8(2, target.system).u8(3, target.component);
+                w.i16(0, *index)
+                    .u8(2, target.system)
+                    .u8(3, target.component);
                 if let Some(n) = name {
                     put_param_id(&mut w, 4, n);
                 }
@@ -616,16 +884,24 @@ impl Encoder {
                 w = Wr::new(2);
                 w.u8(0, target.system).u8(1, target.component);
             }
-            O::MissionRequestList { target, mission_type } => {
+            O::MissionRequestList {
+                target,
+                mission_type,
+            } => {
                 w = Wr::new(3);
-                w.u8(0, target.system).u8(1, target.component).u8(2, *mission_type);
+                w.u8(0, target.system)
+                    .u8(1, target.component)
+                    .u8(2, *mission_type);
             }
         }
         self.encode_payload(id, w.payload(), out);
     }
 
     fn encode_statustext(&mut self, severity: Severity, text: &str, out: &mut Vec<u8>) {
-        let bytes: Vec<u8> = text.chars().map(|c| if c.is_ascii() { c as u8 } else { b'?' }).collect();
+        let bytes: Vec<u8> = text
+            .chars()
+            .map(|c| if c.is_ascii() { c as u8 } else { b'?' })
+            .collect();
         if bytes.len() <= STATUSTEXT_LEN {
             let mut w = Wr::new(54);
             w.u8(0, severity as u8).put(1, &bytes);
@@ -642,7 +918,10 @@ impl Encoder {
         }
         for (k, c) in chunks.iter().enumerate().take(256) {
             let mut w = Wr::new(54);
-            w.u8(0, severity as u8).put(1, c).u16(51, id).u8(53, k as u8);
+            w.u8(0, severity as u8)
+                .put(1, c)
+                .u16(51, id)
+                .u8(53, k as u8);
             self.encode_payload(ids::STATUSTEXT, w.payload(), out);
         }
     }

@@ -5,9 +5,10 @@ use super::frame::Frame;
 use super::ids;
 use super::inbound::{attitude_fields, param_id, position_target};
 use crate::types::{
-    ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    CommandAck, EstimatorStatusMsg, FlightMode, GlobalPosition, HilStateQuaternion, GpsRaw, HeartbeatInfo, HomePosition, LandedState, LocalPosition,
-    ParamValue, PositionTarget, SetpointFrame, Severity, StatusText, SysStatus, SystemStatus, VfrHud,
+    ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion,
+    BatteryStatus, CommandAck, EstimatorStatusMsg, FlightMode, GlobalPosition, GpsRaw,
+    HeartbeatInfo, HilStateQuaternion, HomePosition, LandedState, LocalPosition, ParamValue,
+    PositionTarget, SetpointFrame, Severity, StatusText, SysStatus, SystemStatus, VfrHud,
 };
 
 /// A telemetry message as the offboard side (or a monitor) sees it.
@@ -15,7 +16,9 @@ use crate::types::{
 pub enum TelemetryMsg {
     Heartbeat(HeartbeatInfo),
     SysStatus(SysStatus),
-    ExtendedSysState { landed_state: LandedState },
+    ExtendedSysState {
+        landed_state: LandedState,
+    },
     Attitude(AttitudeEuler),
     AttitudeQuaternion(AttitudeQuaternion),
     LocalPosition(LocalPosition),
@@ -25,21 +28,57 @@ pub enum TelemetryMsg {
     HomePosition(HomePosition),
     BatteryStatus(BatteryStatus),
     ActuatorOutputs(ActuatorOutputs),
-    ServoOutputRaw { time_usec: u32, pwm: [u16; 8] },
+    ServoOutputRaw {
+        time_usec: u32,
+        pwm: [u16; 8],
+    },
     /// POSITION_TARGET_LOCAL_NED echo (`None` if its mask/frame is one we do not model).
-    PositionTarget { time_boot_ms: u32, frame: SetpointFrame, target: PositionTarget },
+    PositionTarget {
+        time_boot_ms: u32,
+        frame: SetpointFrame,
+        target: PositionTarget,
+    },
     /// ATTITUDE_TARGET echo (scalar thrust only: the message has no thrust_body).
-    AttitudeTarget { time_boot_ms: u32, target: AttitudeTarget },
+    AttitudeTarget {
+        time_boot_ms: u32,
+        target: AttitudeTarget,
+    },
     /// One STATUSTEXT frame; `id`/`chunk_seq` non-zero for a chunk of a longer text.
-    StatusText { text: StatusText, id: u16, chunk_seq: u8 },
+    StatusText {
+        text: StatusText,
+        id: u16,
+        chunk_seq: u8,
+    },
     CommandAck(CommandAck),
-    ParamValue { name: String, value: ParamValue, count: u16, index: u16 },
-    MissionCount { count: u16, mission_type: u8 },
-    MissionAck { result: u8, mission_type: u8 },
-    Ping { time_usec: u64, seq: u32, target_system: u8, target_component: u8 },
-    Timesync { tc1: i64, ts1: i64 },
+    ParamValue {
+        name: String,
+        value: ParamValue,
+        count: u16,
+        index: u16,
+    },
+    MissionCount {
+        count: u16,
+        mission_type: u8,
+    },
+    MissionAck {
+        result: u8,
+        mission_type: u8,
+    },
+    Ping {
+        time_usec: u64,
+        seq: u32,
+        target_system: u8,
+        target_component: u8,
+    },
+    Timesync {
+        tc1: i64,
+        ts1: i64,
+    },
     AutopilotVersion(AutopilotVersion),
-    MessageInterval { message_id: u16, interval_us: i32 },
+    MessageInterval {
+        message_id: u16,
+        interval_us: i32,
+    },
     EstimatorStatus(EstimatorStatusMsg),
     HilStateQuaternion(HilStateQuaternion),
 }
@@ -48,7 +87,11 @@ fn hb(r: &super::frame::Rd<'_>) -> HeartbeatInfo {
     let custom_mode = r.u32(0);
     let base_mode = r.u8(6);
     // Clients decode custom_mode only when base_mode bit 0 says it is valid (MAVSDK does).
-    let mode = if base_mode & 1 != 0 { FlightMode::from_custom_mode(custom_mode) } else { None };
+    let mode = if base_mode & 1 != 0 {
+        FlightMode::from_custom_mode(custom_mode)
+    } else {
+        None
+    };
     HeartbeatInfo {
         mode,
         armed: base_mode & 128 != 0,
@@ -78,8 +121,16 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
                 sensors_enabled: r.u32(4),
                 sensors_health: r.u32(8),
                 load_permille: r.u16(12),
-                voltage_v: if mv == u16::MAX { f64::NAN } else { f64::from(mv) / 1000.0 },
-                current_a: if ca == -1 { f64::NAN } else { f64::from(ca) / 100.0 },
+                voltage_v: if mv == u16::MAX {
+                    f64::NAN
+                } else {
+                    f64::from(mv) / 1000.0
+                },
+                current_a: if ca == -1 {
+                    f64::NAN
+                } else {
+                    f64::from(ca) / 100.0
+                },
                 drop_rate_comm: r.u16(18),
                 errors_comm: r.u16(20),
                 battery_remaining_pct: r.i8(30),
@@ -107,14 +158,24 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
             v_n: [r.i16(48), r.i16(50), r.i16(52)].map(|v| f64::from(v) / 100.0),
             acc_b: [r.i16(58), r.i16(60), r.i16(62)].map(|v| f64::from(v) * 9.80665e-3),
         }),
-        ids::EXTENDED_SYS_STATE => T::ExtendedSysState { landed_state: LandedState::from_u8(r.u8(1)) },
-        ids::ATTITUDE => T::Attitude(AttitudeEuler { time_boot_ms: r.u32(0), euler: f3(&r, 4), w_b: f3(&r, 16) }),
+        ids::EXTENDED_SYS_STATE => T::ExtendedSysState {
+            landed_state: LandedState::from_u8(r.u8(1)),
+        },
+        ids::ATTITUDE => T::Attitude(AttitudeEuler {
+            time_boot_ms: r.u32(0),
+            euler: f3(&r, 4),
+            w_b: f3(&r, 16),
+        }),
         ids::ATTITUDE_QUATERNION => T::AttitudeQuaternion(AttitudeQuaternion {
             time_boot_ms: r.u32(0),
             q_nb: [r.f32(4), r.f32(8), r.f32(12), r.f32(16)].map(f64::from),
             w_b: f3(&r, 20),
         }),
-        ids::LOCAL_POSITION_NED => T::LocalPosition(LocalPosition { time_boot_ms: r.u32(0), p_n: f3(&r, 4), v_n: f3(&r, 16) }),
+        ids::LOCAL_POSITION_NED => T::LocalPosition(LocalPosition {
+            time_boot_ms: r.u32(0),
+            p_n: f3(&r, 4),
+            v_n: f3(&r, 16),
+        }),
         ids::GLOBAL_POSITION_INT => {
             let hdg = r.u16(26);
             T::GlobalPosition(GlobalPosition {
@@ -124,7 +185,11 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
                 alt_m: f64::from(r.i32(12)) * 1e-3,
                 relative_alt_m: f64::from(r.i32(16)) * 1e-3,
                 v_n: [r.i16(20), r.i16(22), r.i16(24)].map(|v| f64::from(v) * 0.01),
-                heading_deg: if hdg == u16::MAX { None } else { Some(f64::from(hdg) * 0.01) },
+                heading_deg: if hdg == u16::MAX {
+                    None
+                } else {
+                    Some(f64::from(hdg) * 0.01)
+                },
             })
         }
         ids::GPS_RAW_INT => T::GpsRaw(GpsRaw {
@@ -158,30 +223,63 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
             let ca = r.i16(30);
             let consumed = r.i32(0);
             T::BatteryStatus(BatteryStatus {
-                voltage_v: if mv == u16::MAX { f64::NAN } else { f64::from(mv) / 1000.0 },
-                current_a: if ca == -1 { f64::NAN } else { f64::from(ca) / 100.0 },
-                consumed_mah: if consumed == -1 { f64::NAN } else { f64::from(consumed) },
+                voltage_v: if mv == u16::MAX {
+                    f64::NAN
+                } else {
+                    f64::from(mv) / 1000.0
+                },
+                current_a: if ca == -1 {
+                    f64::NAN
+                } else {
+                    f64::from(ca) / 100.0
+                },
+                consumed_mah: if consumed == -1 {
+                    f64::NAN
+                } else {
+                    f64::from(consumed)
+                },
                 remaining_pct: r.i8(35),
             })
         }
-        ids::ACTUATOR_OUTPUT_STATUS => T::ActuatorOutputs(ActuatorOutputs { time_usec: r.u64(0), omega: f3(&r, 12), alpha: f3(&r, 24) }),
+        ids::ACTUATOR_OUTPUT_STATUS => T::ActuatorOutputs(ActuatorOutputs {
+            time_usec: r.u64(0),
+            omega: f3(&r, 12),
+            alpha: f3(&r, 24),
+        }),
         ids::SERVO_OUTPUT_RAW => {
             let mut pwm = [0u16; 8];
             for (k, p) in pwm.iter_mut().enumerate() {
                 *p = r.u16(4 + 2 * k);
             }
-            T::ServoOutputRaw { time_usec: r.u32(0), pwm }
+            T::ServoOutputRaw {
+                time_usec: r.u32(0),
+                pwm,
+            }
         }
         ids::POSITION_TARGET_LOCAL_NED => {
             let (frame, target) = position_target(&r, 50).ok()?;
-            T::PositionTarget { time_boot_ms: r.u32(0), frame, target }
+            T::PositionTarget {
+                time_boot_ms: r.u32(0),
+                frame,
+                target,
+            }
         }
-        ids::ATTITUDE_TARGET => T::AttitudeTarget { time_boot_ms: r.u32(0), target: attitude_fields(&r, r.u8(36), None).ok()? },
+        ids::ATTITUDE_TARGET => T::AttitudeTarget {
+            time_boot_ms: r.u32(0),
+            target: attitude_fields(&r, r.u8(36), None).ok()?,
+        },
         ids::STATUSTEXT => {
             let raw = r.bytes::<50>(1);
             let n = raw.iter().position(|&c| c == 0).unwrap_or(50);
             let text = String::from_utf8_lossy(&raw[..n]).into_owned();
-            T::StatusText { text: StatusText { severity: Severity::from_u8(r.u8(0)), text }, id: r.u16(51), chunk_seq: r.u8(53) }
+            T::StatusText {
+                text: StatusText {
+                    severity: Severity::from_u8(r.u8(0)),
+                    text,
+                },
+                id: r.u16(51),
+                chunk_seq: r.u8(53),
+            }
         }
         ids::COMMAND_ACK => T::CommandAck(CommandAck {
             command: r.u16(0),
@@ -196,16 +294,33 @@ pub fn translate_telemetry(frame: &Frame) -> Option<TelemetryMsg> {
             count: r.u16(4),
             index: r.u16(6),
         },
-        ids::MISSION_COUNT => T::MissionCount { count: r.u16(0), mission_type: r.u8(4) },
-        ids::MISSION_ACK => T::MissionAck { result: r.u8(2), mission_type: r.u8(3) },
-        ids::PING => T::Ping { time_usec: r.u64(0), seq: r.u32(8), target_system: r.u8(12), target_component: r.u8(13) },
-        ids::TIMESYNC => T::Timesync { tc1: r.i64(0), ts1: r.i64(8) },
+        ids::MISSION_COUNT => T::MissionCount {
+            count: r.u16(0),
+            mission_type: r.u8(4),
+        },
+        ids::MISSION_ACK => T::MissionAck {
+            result: r.u8(2),
+            mission_type: r.u8(3),
+        },
+        ids::PING => T::Ping {
+            time_usec: r.u64(0),
+            seq: r.u32(8),
+            target_system: r.u8(12),
+            target_component: r.u8(13),
+        },
+        ids::TIMESYNC => T::Timesync {
+            tc1: r.i64(0),
+            ts1: r.i64(8),
+        },
         ids::AUTOPILOT_VERSION => T::AutopilotVersion(AutopilotVersion {
             capabilities: r.u64(0),
             uid: r.u64(8),
             flight_sw_version: r.u32(16),
         }),
-        ids::MESSAGE_INTERVAL => T::MessageInterval { interval_us: r.i32(0), message_id: r.u16(4) },
+        ids::MESSAGE_INTERVAL => T::MessageInterval {
+            interval_us: r.i32(0),
+            message_id: r.u16(4),
+        },
         _ => return None,
     })
 }
@@ -226,7 +341,13 @@ impl StatusTextAssembler {
     }
 
     /// Feed one STATUSTEXT frame's content from sender (sysid, compid); returns a complete text.
-    pub fn push(&mut self, sender: (u8, u8), text: StatusText, id: u16, chunk_seq: u8) -> Option<StatusText> {
+    pub fn push(
+        &mut self,
+        sender: (u8, u8),
+        text: StatusText,
+        id: u16,
+        chunk_seq: u8,
+    ) -> Option<StatusText> {
         if id == 0 {
             return Some(text);
         }

@@ -42,7 +42,11 @@ pub fn oracle(bytes: &[u8]) -> Vec<(MavHeader, MavMessage)> {
 /// Encode a mavlink-crate message as MAVLink 2.
 pub fn mav_v2(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
     let mut out = Vec::new();
-    let h = MavHeader { system_id: u32::from(sysid), component_id: compid, sequence: seq };
+    let h = MavHeader {
+        system_id: u32::from(sysid),
+        component_id: compid,
+        sequence: seq,
+    };
     mavlink::write_v2_msg(&mut out, h, msg).unwrap();
     out
 }
@@ -50,7 +54,11 @@ pub fn mav_v2(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
 /// Encode a mavlink-crate message as MAVLink 1.
 pub fn mav_v1(sysid: u8, compid: u8, seq: u8, msg: &MavMessage) -> Vec<u8> {
     let mut out = Vec::new();
-    let h = MavHeader { system_id: u32::from(sysid), component_id: compid, sequence: seq };
+    let h = MavHeader {
+        system_id: u32::from(sysid),
+        component_id: compid,
+        sequence: seq,
+    };
     mavlink::write_v1_msg(&mut out, h, msg).unwrap();
     out
 }
@@ -62,7 +70,11 @@ pub fn crc_bitwise(data: &[u8], extra: u8) -> u16 {
     for &b in data.iter().chain(std::iter::once(&extra)) {
         crc ^= u16::from(b);
         for _ in 0..8 {
-            crc = if crc & 1 != 0 { (crc >> 1) ^ 0x8408 } else { crc >> 1 };
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0x8408
+            } else {
+                crc >> 1
+            };
         }
     }
     crc

@@ -5,10 +5,14 @@
 //!
 //! Pure: every entry point takes `now` (sim time, s) and the vehicle's [`NavInput`].
 
-use super::mission::{inside_zones, mission_state, FenceZone, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx};
+use super::mission::{
+    inside_zones, mission_state, FenceZone, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx,
+};
 use super::params::{dll_act, dll_except, gf_act, ApConfig};
+use proto::types::{
+    AttitudeTarget, CommandResult, FlightMode, MissionItem, PositionTarget, SystemStatus,
+};
 pub use proto::types::{LandedState, Severity};
-use proto::types::{AttitudeTarget, CommandResult, FlightMode, MissionItem, PositionTarget, SystemStatus};
 
 /// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -208,7 +212,11 @@ pub struct Commander {
 }
 
 fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
-    Target { p_n, euler: [0.0, 0.0, yaw], ..Target::default() }
+    Target {
+        p_n,
+        euler: [0.0, 0.0, yaw],
+        ..Target::default()
+    }
 }
 
 fn finite(v: &[f64]) -> bool {
@@ -292,9 +300,18 @@ impl Commander {
     /// A new mission from the protocol (`current` = the item flagged current, if any). In
     /// AUTO.MISSION the vehicle flies on with the new plan from that item (or item 0); an empty
     /// plan there ends the mission in Hold.
-    pub fn set_plan(&mut self, now: f64, items: Vec<MissionItem>, current: Option<u16>, nav: &NavInput, cfg: &ApConfig) {
+    pub fn set_plan(
+        &mut self,
+        now: f64,
+        items: Vec<MissionItem>,
+        current: Option<u16>,
+        nav: &NavInput,
+        cfg: &ApConfig,
+    ) {
         self.plan = items;
-        self.mission_seq = current.filter(|c| usize::from(*c) < self.plan.len()).unwrap_or(0);
+        self.mission_seq = current
+            .filter(|c| usize::from(*c) < self.plan.len())
+            .unwrap_or(0);
         self.mission_finished = false;
         self.mission_current_changed = true;
         if self.mode == FlightMode::AutoMission {
@@ -366,7 +383,8 @@ impl Commander {
             v_down: cfg.land_speed,
             // A Return never climbs out of the fence (GF_MAX_VER_DIST less the hold margin).
             rtl_alt: if cfg.gf_max_ver > 0.0 {
-                cfg.rtl_return_alt.min((cfg.gf_max_ver - GF_HOLD_INSIDE_M).max(0.5 * cfg.gf_max_ver))
+                cfg.rtl_return_alt
+                    .min((cfg.gf_max_ver - GF_HOLD_INSIDE_M).max(0.5 * cfg.gf_max_ver))
             } else {
                 cfg.rtl_return_alt
             },
@@ -440,8 +458,16 @@ impl Commander {
             (true, _, _) => LandedState::OnGround,
             (false, FlightMode::AutoTakeoff, true) => LandedState::Takeoff,
             (false, FlightMode::AutoLand, true) => LandedState::Landing,
-            (false, FlightMode::AutoMission, true) if self.runner.as_ref().is_some_and(Runner::landing) => LandedState::Landing,
-            (false, FlightMode::AutoRtl, true) if self.return_phase() == Some(ReturnPhase::Descend) => LandedState::Landing,
+            (false, FlightMode::AutoMission, true)
+                if self.runner.as_ref().is_some_and(Runner::landing) =>
+            {
+                LandedState::Landing
+            }
+            (false, FlightMode::AutoRtl, true)
+                if self.return_phase() == Some(ReturnPhase::Descend) =>
+            {
+                LandedState::Landing
+            }
             (false, _, _) => LandedState::InAir,
         }
     }
@@ -452,7 +478,10 @@ impl Commander {
     }
 
     fn say(&mut self, severity: Severity, text: impl Into<String>) {
-        self.events.push(Event::StatusText { severity, text: text.into() });
+        self.events.push(Event::StatusText {
+            severity,
+            text: text.into(),
+        });
     }
 
     /// True when a valid setpoint (position or attitude) arrived within COM_OF_LOSS_T.
@@ -480,7 +509,10 @@ impl Commander {
             self.reject_reported = true;
             let n = self.rejected_setpoints;
             // Short enough for one STATUSTEXT frame (50 chars): pymavlink does not reassemble.
-            self.say(Severity::Warning, format!("Setpoint rejected ({why}), {n} so far"));
+            self.say(
+                Severity::Warning,
+                format!("Setpoint rejected ({why}), {n} so far"),
+            );
         }
         Err(why)
     }
@@ -544,7 +576,10 @@ impl Commander {
             // projection onto the cylinder does not apply to them).
             "Geofence breached: outside the fence plan".to_string()
         } else if cfg.gf_max_hor > 0.0 && r > cfg.gf_max_hor {
-            format!("Geofence breached: {r:.1} m from home, max {:.1}", cfg.gf_max_hor)
+            format!(
+                "Geofence breached: {r:.1} m from home, max {:.1}",
+                cfg.gf_max_hor
+            )
         } else {
             format!("Geofence breached: {up:.1} m up, max {:.1}", cfg.gf_max_ver)
         };
@@ -552,10 +587,31 @@ impl Commander {
         match cfg.gf_action {
             gf_act::HOLD => {
                 let at = self.clamp_inside(nav.p_n, cfg);
-                self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::HoldAt(at), "hold at fence");
+                self.failsafe(
+                    now,
+                    nav,
+                    cfg,
+                    FailsafeCause::Geofence,
+                    FailsafeAction::HoldAt(at),
+                    "hold at fence",
+                );
             }
-            gf_act::RETURN => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Return, "return"),
-            gf_act::LAND => self.failsafe(now, nav, cfg, FailsafeCause::Geofence, FailsafeAction::Land, "land"),
+            gf_act::RETURN => self.failsafe(
+                now,
+                nav,
+                cfg,
+                FailsafeCause::Geofence,
+                FailsafeAction::Return,
+                "return",
+            ),
+            gf_act::LAND => self.failsafe(
+                now,
+                nav,
+                cfg,
+                FailsafeCause::Geofence,
+                FailsafeAction::Land,
+                "land",
+            ),
             // WARNING: the text above is the whole action.
             _ => {}
         }
@@ -568,7 +624,10 @@ impl Commander {
             return;
         }
         if self.gcs_last_hb.is_none() {
-            self.say(Severity::Info, format!("GCS heard (link {link}): data link loss check on"));
+            self.say(
+                Severity::Info,
+                format!("GCS heard (link {link}): data link loss check on"),
+            );
         }
         self.gcs_last_hb = Some(self.gcs_last_hb.map_or(now, |t| t.max(now)));
         if self.gcs_lost {
@@ -589,18 +648,26 @@ impl Commander {
             self.dll_handled = cfg.nav_dll_act == dll_act::NONE;
             self.dll_except_reported = false;
             // PX4's text, with the silence measured.
-            self.say(Severity::Critical, format!("Connection to ground station lost ({:.1} s)", now - last));
+            self.say(
+                Severity::Critical,
+                format!("Connection to ground station lost ({:.1} s)", now - last),
+            );
         }
         if !self.gcs_lost || self.dll_handled {
             return;
         }
-        if !self.armed || self.landed || matches!(self.mode, FlightMode::AutoLand | FlightMode::AutoRtl) {
+        if !self.armed
+            || self.landed
+            || matches!(self.mode, FlightMode::AutoLand | FlightMode::AutoRtl)
+        {
             return;
         }
         let excepted = match self.mode {
             FlightMode::Offboard => cfg.dll_except & dll_except::OFFBOARD != 0,
             FlightMode::AutoMission => cfg.dll_except & dll_except::MISSION != 0,
-            FlightMode::AutoLoiter | FlightMode::AutoTakeoff => cfg.dll_except & dll_except::AUTO_MODES != 0,
+            FlightMode::AutoLoiter | FlightMode::AutoTakeoff => {
+                cfg.dll_except & dll_except::AUTO_MODES != 0
+            }
             _ => false,
         };
         if excepted {
@@ -626,7 +693,12 @@ impl Commander {
     ///
     /// # Errors
     /// [`SetpointReject`]: the setpoint is not applied and the last valid one stays.
-    pub fn on_position_target(&mut self, now: f64, sp: &PositionTarget, cfg: &ApConfig) -> Result<(), SetpointReject> {
+    pub fn on_position_target(
+        &mut self,
+        now: f64,
+        sp: &PositionTarget,
+        cfg: &ApConfig,
+    ) -> Result<(), SetpointReject> {
         let used_finite = sp.position.is_none_or(|v| finite(&v))
             && sp.velocity.is_none_or(|v| finite(&v))
             && sp.acceleration.is_none_or(|v| finite(&v))
@@ -635,7 +707,11 @@ impl Commander {
         if !used_finite {
             return self.reject(SetpointReject::NonFinite);
         }
-        if sp.position.is_none() && sp.velocity.is_none() && sp.acceleration.is_none() && sp.yaw.is_none() && sp.yaw_rate.is_none()
+        if sp.position.is_none()
+            && sp.velocity.is_none()
+            && sp.acceleration.is_none()
+            && sp.yaw.is_none()
+            && sp.yaw_rate.is_none()
         {
             return self.reject(SetpointReject::Empty);
         }
@@ -666,7 +742,11 @@ impl Commander {
     ///
     /// # Errors
     /// [`SetpointReject`]: not applied.
-    pub fn on_attitude_target(&mut self, now: f64, sp: &AttitudeTarget) -> Result<(), SetpointReject> {
+    pub fn on_attitude_target(
+        &mut self,
+        now: f64,
+        sp: &AttitudeTarget,
+    ) -> Result<(), SetpointReject> {
         if !sp.q.is_none_or(|q| finite(&q)) || !sp.body_rates.is_none_or(|r| finite(&r)) {
             return self.reject(SetpointReject::NonFinite);
         }
@@ -681,7 +761,11 @@ impl Commander {
             return self.reject(SetpointReject::Empty);
         }
         self.reject_reported = false;
-        self.att_sp = Some(AttSp { t: now, euler, rates_b: sp.body_rates });
+        self.att_sp = Some(AttSp {
+            t: now,
+            euler,
+            rates_b: sp.body_rates,
+        });
         Ok(())
     }
 
@@ -725,7 +809,11 @@ impl Commander {
                     self.mission_current_changed = true;
                 }
                 // Legs start from the setpoint being flown, so the switch does not jump.
-                self.target = if self.armed && !self.landed { self.target } else { hold_at(nav.p_n, nav.euler[2]) };
+                self.target = if self.armed && !self.landed {
+                    self.target
+                } else {
+                    hold_at(nav.p_n, nav.euler[2])
+                };
                 self.runner = Some(Runner::new(self.mission_seq, self.target.euler[2]));
             }
             FlightMode::AutoRtl => {
@@ -753,17 +841,32 @@ impl Commander {
     }
 
     fn plan_climb(&self, nav: &NavInput, z_target: f64) -> Climb {
-        Climb { xy: [nav.p_n[0], nav.p_n[1]], yaw: nav.euler[2], z0: nav.p_n[2], z_target, t0: None }
+        Climb {
+            xy: [nav.p_n[0], nav.p_n[1]],
+            yaw: nav.euler[2],
+            z0: nav.p_n[2],
+            z_target,
+            t0: None,
+        }
     }
 
     /// DO_SET_MODE / SET_MODE. Setting the current mode again is a no-op (idempotent resends).
-    pub fn set_mode(&mut self, now: f64, mode: FlightMode, nav: &NavInput, cfg: &ApConfig) -> CommandResult {
+    pub fn set_mode(
+        &mut self,
+        now: f64,
+        mode: FlightMode,
+        nav: &NavInput,
+        cfg: &ApConfig,
+    ) -> CommandResult {
         if mode == self.mode {
             return CommandResult::Accepted;
         }
         match mode {
             FlightMode::Offboard if !self.offboard_signal(now, cfg) => {
-                self.say(Severity::Critical, "Switching to Offboard is currently not available: no setpoint stream");
+                self.say(
+                    Severity::Critical,
+                    "Switching to Offboard is currently not available: no setpoint stream",
+                );
                 CommandResult::TemporarilyRejected
             }
             FlightMode::AutoTakeoff => self.takeoff(now, None, nav, cfg),
@@ -872,13 +975,22 @@ impl Commander {
     /// AMSL as in PX4. A requested altitude less than 0.1 m above home (e.g. the 0 that
     /// pymavlink sends in unused params) falls back to MIS_TAKEOFF_ALT, as PX4 clamps it.
     /// Resending the same takeoff does not restart the climb.
-    pub fn takeoff(&mut self, now: f64, alt_amsl_m: Option<f64>, nav: &NavInput, cfg: &ApConfig) -> CommandResult {
+    pub fn takeoff(
+        &mut self,
+        now: f64,
+        alt_amsl_m: Option<f64>,
+        nav: &NavInput,
+        cfg: &ApConfig,
+    ) -> CommandResult {
         let mut height = alt_amsl_m.map_or(cfg.takeoff_alt, |a| a - self.home.alt_amsl_m);
         if height < 0.1 {
             height = cfg.takeoff_alt;
         }
         if cfg.gf_max_ver > 0.0 && height > cfg.gf_max_ver {
-            self.say(Severity::Critical, "Takeoff denied: altitude outside geofence");
+            self.say(
+                Severity::Critical,
+                "Takeoff denied: altitude outside geofence",
+            );
             return CommandResult::Denied;
         }
         let z_target = self.home.p_n[2] - height;
@@ -891,7 +1003,9 @@ impl Commander {
                 return CommandResult::Accepted;
             }
         }
-        if self.mode == FlightMode::AutoLoiter && (self.hold.p_n[2] - z_target).abs() < TAKEOFF_DONE_M {
+        if self.mode == FlightMode::AutoLoiter
+            && (self.hold.p_n[2] - z_target).abs() < TAKEOFF_DONE_M
+        {
             // Already up there (a resent takeoff after completion).
             return CommandResult::Accepted;
         }
@@ -964,8 +1078,19 @@ impl Commander {
     /// already active keeps the hold point unless one is given, so a second failsafe does not
     /// undo the first one's landing timer. Home, parameters, arming and the setpoint history are
     /// untouched.
-    fn failsafe(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig, cause: FailsafeCause, action: FailsafeAction, what: &str) {
-        self.say(Severity::Critical, format!("Failsafe: {}, activating {what}", cause.text()));
+    fn failsafe(
+        &mut self,
+        now: f64,
+        nav: &NavInput,
+        cfg: &ApConfig,
+        cause: FailsafeCause,
+        action: FailsafeAction,
+        what: &str,
+    ) {
+        self.say(
+            Severity::Critical,
+            format!("Failsafe: {}, activating {what}", cause.text()),
+        );
         let is_hold = |m: FlightMode| matches!(m, FlightMode::Posctl | FlightMode::AutoLoiter);
         let mode = match action {
             FailsafeAction::PositionHold => FlightMode::Posctl,
@@ -985,7 +1110,9 @@ impl Commander {
         if let FailsafeAction::HoldAt(p) = action {
             self.hold = hold_at(p, nav.euler[2]);
         }
-        if cause == FailsafeCause::OffboardLost && matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter) {
+        if cause == FailsafeCause::OffboardLost
+            && matches!(self.mode, FlightMode::Posctl | FlightMode::AutoLoiter)
+        {
             self.failsafe_hold_since = Some(now);
         }
         // Disarmed (OFFBOARD entered on the ground), the action is only a mode change: no failsafe
@@ -1002,19 +1129,34 @@ impl Commander {
         if !self.armed || self.landed() {
             return;
         }
-        self.failsafe(now, nav, cfg, FailsafeCause::Estimator, FailsafeAction::Land, &format!("land ({why})"));
+        self.failsafe(
+            now,
+            nav,
+            cfg,
+            FailsafeCause::Estimator,
+            FailsafeAction::Land,
+            &format!("land ({why})"),
+        );
     }
 
     /// COM_OBL_LAND_T: a failsafe hold that nobody ended (no new OFFBOARD, no mode command)
     /// turns into AUTO.LAND after that many seconds, so a vehicle whose offboard computer died
     /// does not hover until the battery is empty.
     fn failsafe_land_timeout(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) {
-        let Some(t0) = self.failsafe_hold_since else { return };
+        let Some(t0) = self.failsafe_hold_since else {
+            return;
+        };
         if cfg.obl_land_t <= 0.0 || now - t0 < cfg.obl_land_t {
             return;
         }
         if self.armed && !self.landed {
-            self.say(Severity::Critical, format!("Failsafe: offboard still lost after {:.1} s, landing (COM_OBL_LAND_T)", now - t0));
+            self.say(
+                Severity::Critical,
+                format!(
+                    "Failsafe: offboard still lost after {:.1} s, landing (COM_OBL_LAND_T)",
+                    now - t0
+                ),
+            );
             self.enter(now, FlightMode::AutoLand, nav, cfg);
             self.failsafe_cause = Some(FailsafeCause::OffboardLost);
         } else {
@@ -1046,7 +1188,9 @@ impl Commander {
     }
 
     fn takeoff_target(&mut self, now: f64, nav: &NavInput, cfg: &ApConfig) -> Target {
-        let Some(c) = self.climb else { return self.hold };
+        let Some(c) = self.climb else {
+            return self.hold;
+        };
         let Some(t0) = c.t0.filter(|_| self.armed) else {
             return hold_at([c.xy[0], c.xy[1], c.z0], c.yaw);
         };
@@ -1059,13 +1203,23 @@ impl Commander {
         let w = std::f64::consts::PI / dur;
         let z = c.z0 + dz * 0.5 * (1.0 - (w * tau).cos());
         let vz = dz * 0.5 * w * (w * tau).sin();
-        let az = if tau < dur { dz * 0.5 * w * w * (w * tau).cos() } else { 0.0 };
-        if tau >= dur && (nav.p_n[2] - c.z_target).abs() < TAKEOFF_DONE_M && nav.v_n[2].abs() < TAKEOFF_DONE_SPEED {
+        let az = if tau < dur {
+            dz * 0.5 * w * w * (w * tau).cos()
+        } else {
+            0.0
+        };
+        if tau >= dur
+            && (nav.p_n[2] - c.z_target).abs() < TAKEOFF_DONE_M
+            && nav.v_n[2].abs() < TAKEOFF_DONE_SPEED
+        {
             self.hold = hold_at([c.xy[0], c.xy[1], c.z_target], c.yaw);
             self.say(Severity::Info, "Takeoff complete");
             self.climb = None;
             self.mode = FlightMode::AutoLoiter;
-            self.say(Severity::Info, format!("Mode: {}", FlightMode::AutoLoiter.name()));
+            self.say(
+                Severity::Info,
+                format!("Mode: {}", FlightMode::AutoLoiter.name()),
+            );
             return self.hold;
         }
         Target {
@@ -1095,7 +1249,9 @@ impl Commander {
             home_alt: self.home.alt_amsl_m,
             acc_rad: cfg.nav_acc_rad,
         };
-        let Some(r) = self.runner.as_mut() else { return self.hold };
+        let Some(r) = self.runner.as_mut() else {
+            return self.hold;
+        };
         if !self.armed && !r.landing() {
             r.restart();
             return hold_at(nav.p_n, nav.euler[2]);
@@ -1117,14 +1273,22 @@ impl Commander {
         }
         self.mission_seq = seq;
         self.mission_finished = finished;
-        Target { p_n: out.p_n, v_ff_n: out.v_ff_n, a_ff_n: out.a_ff_n, euler: [0.0, 0.0, out.yaw], ..Target::default() }
+        Target {
+            p_n: out.p_n,
+            v_ff_n: out.v_ff_n,
+            a_ff_n: out.a_ff_n,
+            euler: [0.0, 0.0, out.yaw],
+            ..Target::default()
+        }
     }
 
     /// AUTO.RTL: climb, home, descend ([`Return`]).
     fn rtl_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {
         let lim = self.limits(cfg);
         let descending = self.armed && !self.landed;
-        let Some(r) = self.rtl.as_mut() else { return self.hold };
+        let Some(r) = self.rtl.as_mut() else {
+            return self.hold;
+        };
         let before = r.phase();
         let out = r.step(dt, &lim, descending);
         let after = r.phase();
@@ -1136,7 +1300,13 @@ impl Commander {
             };
             self.say(Severity::Info, text);
         }
-        Target { p_n: out.p_n, v_ff_n: out.v_ff_n, a_ff_n: out.a_ff_n, euler: [0.0, 0.0, out.yaw], ..Target::default() }
+        Target {
+            p_n: out.p_n,
+            v_ff_n: out.v_ff_n,
+            a_ff_n: out.a_ff_n,
+            euler: [0.0, 0.0, out.yaw],
+            ..Target::default()
+        }
     }
 
     fn land_target(&mut self, dt: f64, cfg: &ApConfig) -> Target {
@@ -1147,11 +1317,19 @@ impl Commander {
             self.land_z_sp = (self.land_z_sp + cfg.land_speed * dt).min(floor);
             vz = cfg.land_speed;
         }
-        Target { p_n: [xy[0], xy[1], self.land_z_sp], v_ff_n: [0.0, 0.0, vz], euler: [0.0, 0.0, yaw], ..Target::default() }
+        Target {
+            p_n: [xy[0], xy[1], self.land_z_sp],
+            v_ff_n: [0.0, 0.0, vz],
+            euler: [0.0, 0.0, yaw],
+            ..Target::default()
+        }
     }
 
     fn offboard_target(&mut self, now: f64, dt: f64, cfg: &ApConfig) -> Target {
-        let mut t = Target { p_n: self.of_p, ..Target::default() };
+        let mut t = Target {
+            p_n: self.of_p,
+            ..Target::default()
+        };
         let mut yaw_rate = 0.0;
         // Feed-forward only from a fresh position target; a stale one just holds its position.
         if let Some(ps) = self.pos_sp.filter(|p| now - p.t <= cfg.of_loss_t) {
@@ -1190,7 +1368,10 @@ impl Commander {
             self.of_p = t.p_n;
             if !self.gf_target_reported {
                 self.gf_target_reported = true;
-                self.say(Severity::Warning, "Geofence: offboard target held at the fence");
+                self.say(
+                    Severity::Warning,
+                    "Geofence: offboard target held at the fence",
+                );
             }
         } else {
             self.gf_target_reported = false;

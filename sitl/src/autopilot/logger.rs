@@ -20,7 +20,9 @@ use super::{Autopilot, ParamTable};
 use crate::core::smc::{sliding_surfaces, SmcInput};
 use crate::core::Vehicle;
 use proto::types::{px4_auto_sub, px4_main, ParamValue};
-use proto::ulog::{Field, FieldType as T, Format, InfoValue, MsgId, Record, UlogEncoder, UlogError};
+use proto::ulog::{
+    Field, FieldType as T, Format, InfoValue, MsgId, Record, UlogEncoder, UlogError,
+};
 
 const fn s(ty: T, name: &'static str) -> Field {
     Field::scalar(ty, name)
@@ -35,27 +37,63 @@ const TS_SAMPLE: Field = s(T::U64, "timestamp_sample");
 pub const VEHICLE_LOCAL_POSITION: Format = Format {
     name: "vehicle_local_position",
     fields: &[
-        TS, TS_SAMPLE, s(T::U64, "ref_timestamp"), s(T::F64, "ref_lat"), s(T::F64, "ref_lon"),
-        s(T::F32, "x"), s(T::F32, "y"), s(T::F32, "z"), s(T::F32, "vx"), s(T::F32, "vy"), s(T::F32, "vz"),
-        s(T::F32, "z_deriv"), s(T::F32, "ax"), s(T::F32, "ay"), s(T::F32, "az"), s(T::F32, "heading"),
-        s(T::F32, "ref_alt"), s(T::F32, "dist_bottom"), s(T::F32, "eph"), s(T::F32, "epv"), s(T::F32, "evh"),
-        s(T::F32, "evv"), s(T::Bool, "xy_valid"), s(T::Bool, "z_valid"), s(T::Bool, "v_xy_valid"),
-        s(T::Bool, "v_z_valid"), s(T::Bool, "xy_global"), s(T::Bool, "z_global"), s(T::Bool, "dist_bottom_valid"),
+        TS,
+        TS_SAMPLE,
+        s(T::U64, "ref_timestamp"),
+        s(T::F64, "ref_lat"),
+        s(T::F64, "ref_lon"),
+        s(T::F32, "x"),
+        s(T::F32, "y"),
+        s(T::F32, "z"),
+        s(T::F32, "vx"),
+        s(T::F32, "vy"),
+        s(T::F32, "vz"),
+        s(T::F32, "z_deriv"),
+        s(T::F32, "ax"),
+        s(T::F32, "ay"),
+        s(T::F32, "az"),
+        s(T::F32, "heading"),
+        s(T::F32, "ref_alt"),
+        s(T::F32, "dist_bottom"),
+        s(T::F32, "eph"),
+        s(T::F32, "epv"),
+        s(T::F32, "evh"),
+        s(T::F32, "evv"),
+        s(T::Bool, "xy_valid"),
+        s(T::Bool, "z_valid"),
+        s(T::Bool, "v_xy_valid"),
+        s(T::Bool, "v_z_valid"),
+        s(T::Bool, "xy_global"),
+        s(T::Bool, "z_global"),
+        s(T::Bool, "dist_bottom_valid"),
         s(T::Bool, "heading_good_for_control"),
     ],
 };
 
 /// PX4 `VehicleAttitude.msg`: q is body FRD -> NED (w, x, y, z).
-pub const VEHICLE_ATTITUDE: Format = Format { name: "vehicle_attitude", fields: ATTITUDE_FIELDS };
-const ATTITUDE_FIELDS: &[Field] =
-    &[TS, TS_SAMPLE, a(T::F32, 4, "q"), a(T::F32, 4, "delta_q_reset"), s(T::U8, "quat_reset_counter")];
+pub const VEHICLE_ATTITUDE: Format = Format {
+    name: "vehicle_attitude",
+    fields: ATTITUDE_FIELDS,
+};
+const ATTITUDE_FIELDS: &[Field] = &[
+    TS,
+    TS_SAMPLE,
+    a(T::F32, 4, "q"),
+    a(T::F32, 4, "delta_q_reset"),
+    s(T::U8, "quat_reset_counter"),
+];
 
 /// PX4 SITL's truth of vehicle_local_position (same format): the plant state.
-pub const VEHICLE_LOCAL_POSITION_GROUNDTRUTH: Format =
-    Format { name: "vehicle_local_position_groundtruth", fields: VEHICLE_LOCAL_POSITION.fields };
+pub const VEHICLE_LOCAL_POSITION_GROUNDTRUTH: Format = Format {
+    name: "vehicle_local_position_groundtruth",
+    fields: VEHICLE_LOCAL_POSITION.fields,
+};
 
 /// PX4 SITL's truth of vehicle_attitude (same format): the plant attitude.
-pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format { name: "vehicle_attitude_groundtruth", fields: ATTITUDE_FIELDS };
+pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format {
+    name: "vehicle_attitude_groundtruth",
+    fields: ATTITUDE_FIELDS,
+};
 
 /// PX4 `EstimatorStatus.msg` (the fields this estimator has), from [`Vehicle::estimator_status`];
 /// logged only with a profile that has an estimator. Test ratios are innovation^2 / (gate^2 *
@@ -71,24 +109,44 @@ pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format { name: "vehicle_attitud
 pub const ESTIMATOR_STATUS: Format = Format {
     name: "estimator_status",
     fields: &[
-        TS, TS_SAMPLE, s(T::U64, "control_mode_flags"), s(T::U32, "filter_fault_flags"),
-        s(T::F32, "pos_horiz_accuracy"), s(T::F32, "pos_vert_accuracy"), s(T::U16, "innovation_check_flags"),
-        s(T::F32, "mag_test_ratio"), s(T::F32, "vel_test_ratio"), s(T::F32, "pos_test_ratio"),
-        s(T::F32, "hgt_test_ratio"), s(T::U16, "solution_status_flags"), s(T::U8, "reset_count_pos_ne"),
-        s(T::U8, "health_flags"), s(T::U8, "timeout_flags"),
+        TS,
+        TS_SAMPLE,
+        s(T::U64, "control_mode_flags"),
+        s(T::U32, "filter_fault_flags"),
+        s(T::F32, "pos_horiz_accuracy"),
+        s(T::F32, "pos_vert_accuracy"),
+        s(T::U16, "innovation_check_flags"),
+        s(T::F32, "mag_test_ratio"),
+        s(T::F32, "vel_test_ratio"),
+        s(T::F32, "pos_test_ratio"),
+        s(T::F32, "hgt_test_ratio"),
+        s(T::U16, "solution_status_flags"),
+        s(T::U8, "reset_count_pos_ne"),
+        s(T::U8, "health_flags"),
+        s(T::U8, "timeout_flags"),
     ],
 };
 
 /// PX4 `VehicleAngularVelocity.msg`: body rates, rad/s.
-pub const VEHICLE_ANGULAR_VELOCITY: Format =
-    Format { name: "vehicle_angular_velocity", fields: &[TS, TS_SAMPLE, a(T::F32, 3, "xyz")] };
+pub const VEHICLE_ANGULAR_VELOCITY: Format = Format {
+    name: "vehicle_angular_velocity",
+    fields: &[TS, TS_SAMPLE, a(T::F32, 3, "xyz")],
+};
 
 /// PX4 `VehicleLocalPositionSetpoint.msg`: the active x_d, y_d, z_d, psi_d with feed-forward.
 pub const VEHICLE_LOCAL_POSITION_SETPOINT: Format = Format {
     name: "vehicle_local_position_setpoint",
     fields: &[
-        TS, s(T::F32, "x"), s(T::F32, "y"), s(T::F32, "z"), s(T::F32, "vx"), s(T::F32, "vy"), s(T::F32, "vz"),
-        a(T::F32, 3, "acceleration"), s(T::F32, "yaw"), s(T::F32, "yawspeed"),
+        TS,
+        s(T::F32, "x"),
+        s(T::F32, "y"),
+        s(T::F32, "z"),
+        s(T::F32, "vx"),
+        s(T::F32, "vy"),
+        s(T::F32, "vz"),
+        a(T::F32, 3, "acceleration"),
+        s(T::F32, "yaw"),
+        s(T::F32, "yawspeed"),
     ],
 };
 
@@ -96,32 +154,56 @@ pub const VEHICLE_LOCAL_POSITION_SETPOINT: Format = Format {
 /// body force over the vehicle's total maximum thrust (3 k_t omega_max^2).
 pub const VEHICLE_ATTITUDE_SETPOINT: Format = Format {
     name: "vehicle_attitude_setpoint",
-    fields: &[TS, a(T::F32, 4, "q_d"), a(T::F32, 3, "thrust_body"), s(T::F32, "yaw_sp_move_rate")],
+    fields: &[
+        TS,
+        a(T::F32, 4, "q_d"),
+        a(T::F32, 3, "thrust_body"),
+        s(T::F32, "yaw_sp_move_rate"),
+    ],
 };
 
 /// PX4 `ActuatorMotors.msg`: control[0..3] = commanded omega / omega_max in [0, 1], NaN unused.
 pub const ACTUATOR_MOTORS: Format = Format {
     name: "actuator_motors",
-    fields: &[TS, TS_SAMPLE, a(T::F32, 12, "control"), s(T::U16, "reversible_flags")],
+    fields: &[
+        TS,
+        TS_SAMPLE,
+        a(T::F32, 12, "control"),
+        s(T::U16, "reversible_flags"),
+    ],
 };
 
 /// PX4 `ActuatorServos.msg`: control[0..3] = commanded tilt / tilt_max in [-1, 1], NaN unused.
-pub const ACTUATOR_SERVOS: Format =
-    Format { name: "actuator_servos", fields: &[TS, TS_SAMPLE, a(T::F32, 8, "control")] };
+pub const ACTUATOR_SERVOS: Format = Format {
+    name: "actuator_servos",
+    fields: &[TS, TS_SAMPLE, a(T::F32, 8, "control")],
+};
 
 /// PX4 `ActuatorOutputs.msg`: the PWM values SERVO_OUTPUT_RAW reports (motors 1000..2000 µs from
 /// the motor speeds, servos 1500 +- 500 µs from the tilt states), six outputs.
-pub const ACTUATOR_OUTPUTS: Format =
-    Format { name: "actuator_outputs", fields: &[TS, s(T::U32, "noutputs"), a(T::F32, 16, "output")] };
+pub const ACTUATOR_OUTPUTS: Format = Format {
+    name: "actuator_outputs",
+    fields: &[TS, s(T::U32, "noutputs"), a(T::F32, 16, "output")],
+};
 
 /// PX4 `VehicleStatus.msg` (arming, nav_state, failsafe, identity).
 pub const VEHICLE_STATUS: Format = Format {
     name: "vehicle_status",
     fields: &[
-        TS, s(T::U64, "armed_time"), s(T::U64, "takeoff_time"), s(T::U64, "nav_state_timestamp"),
-        s(T::U8, "arming_state"), s(T::U8, "nav_state"), s(T::U8, "nav_state_user_intention"),
-        s(T::U8, "vehicle_type"), s(T::U8, "system_type"), s(T::U8, "system_id"), s(T::U8, "component_id"),
-        s(T::Bool, "failsafe"), s(T::Bool, "gcs_connection_lost"), s(T::Bool, "pre_flight_checks_pass"),
+        TS,
+        s(T::U64, "armed_time"),
+        s(T::U64, "takeoff_time"),
+        s(T::U64, "nav_state_timestamp"),
+        s(T::U8, "arming_state"),
+        s(T::U8, "nav_state"),
+        s(T::U8, "nav_state_user_intention"),
+        s(T::U8, "vehicle_type"),
+        s(T::U8, "system_type"),
+        s(T::U8, "system_id"),
+        s(T::U8, "component_id"),
+        s(T::Bool, "failsafe"),
+        s(T::Bool, "gcs_connection_lost"),
+        s(T::Bool, "pre_flight_checks_pass"),
         s(T::Bool, "is_vtol"),
     ],
 };
@@ -129,7 +211,13 @@ pub const VEHICLE_STATUS: Format = Format {
 /// PX4 `VehicleLandDetected.msg`.
 pub const VEHICLE_LAND_DETECTED: Format = Format {
     name: "vehicle_land_detected",
-    fields: &[TS, s(T::Bool, "freefall"), s(T::Bool, "ground_contact"), s(T::Bool, "maybe_landed"), s(T::Bool, "landed")],
+    fields: &[
+        TS,
+        s(T::Bool, "freefall"),
+        s(T::Bool, "ground_contact"),
+        s(T::Bool, "maybe_landed"),
+        s(T::Bool, "landed"),
+    ],
 };
 
 /// PX4 `SensorGps.msg` as logged under `vehicle_gps_position`; time_utc_usec is the wall clock of
@@ -139,11 +227,26 @@ pub const VEHICLE_LAND_DETECTED: Format = Format {
 pub const VEHICLE_GPS_POSITION: Format = Format {
     name: "vehicle_gps_position",
     fields: &[
-        TS, TS_SAMPLE, s(T::U64, "time_utc_usec"), s(T::F64, "latitude_deg"), s(T::F64, "longitude_deg"),
-        s(T::F64, "altitude_msl_m"), s(T::F64, "altitude_ellipsoid_m"), s(T::I32, "lat"), s(T::I32, "lon"),
-        s(T::I32, "alt"), s(T::F32, "eph"), s(T::F32, "epv"),
-        s(T::F32, "vel_m_s"), s(T::F32, "vel_n_m_s"), s(T::F32, "vel_e_m_s"), s(T::F32, "vel_d_m_s"),
-        s(T::F32, "cog_rad"), s(T::U32, "device_id"), s(T::U8, "fix_type"), s(T::U8, "satellites_used"),
+        TS,
+        TS_SAMPLE,
+        s(T::U64, "time_utc_usec"),
+        s(T::F64, "latitude_deg"),
+        s(T::F64, "longitude_deg"),
+        s(T::F64, "altitude_msl_m"),
+        s(T::F64, "altitude_ellipsoid_m"),
+        s(T::I32, "lat"),
+        s(T::I32, "lon"),
+        s(T::I32, "alt"),
+        s(T::F32, "eph"),
+        s(T::F32, "epv"),
+        s(T::F32, "vel_m_s"),
+        s(T::F32, "vel_n_m_s"),
+        s(T::F32, "vel_e_m_s"),
+        s(T::F32, "vel_d_m_s"),
+        s(T::F32, "cog_rad"),
+        s(T::U32, "device_id"),
+        s(T::U8, "fix_type"),
+        s(T::U8, "satellites_used"),
         s(T::Bool, "vel_ned_valid"),
     ],
 };
@@ -152,8 +255,15 @@ pub const VEHICLE_GPS_POSITION: Format = Format {
 pub const VEHICLE_GLOBAL_POSITION: Format = Format {
     name: "vehicle_global_position",
     fields: &[
-        TS, TS_SAMPLE, s(T::F64, "lat"), s(T::F64, "lon"), s(T::F32, "alt"), s(T::F32, "eph"), s(T::F32, "epv"),
-        s(T::Bool, "lat_lon_valid"), s(T::Bool, "alt_valid"),
+        TS,
+        TS_SAMPLE,
+        s(T::F64, "lat"),
+        s(T::F64, "lon"),
+        s(T::F32, "alt"),
+        s(T::F32, "eph"),
+        s(T::F32, "epv"),
+        s(T::Bool, "lat_lon_valid"),
+        s(T::Bool, "alt_valid"),
     ],
 };
 
@@ -161,8 +271,13 @@ pub const VEHICLE_GLOBAL_POSITION: Format = Format {
 pub const BATTERY_STATUS: Format = Format {
     name: "battery_status",
     fields: &[
-        TS, s(T::F32, "voltage_v"), s(T::F32, "current_a"), s(T::F32, "discharged_mah"), s(T::F32, "remaining"),
-        s(T::Bool, "connected"), s(T::U8, "cell_count"),
+        TS,
+        s(T::F32, "voltage_v"),
+        s(T::F32, "current_a"),
+        s(T::F32, "discharged_mah"),
+        s(T::F32, "remaining"),
+        s(T::Bool, "connected"),
+        s(T::U8, "cell_count"),
     ],
 };
 
@@ -170,8 +285,17 @@ pub const BATTERY_STATUS: Format = Format {
 pub const HOME_POSITION: Format = Format {
     name: "home_position",
     fields: &[
-        TS, s(T::F64, "lat"), s(T::F64, "lon"), s(T::F32, "alt"), s(T::F32, "x"), s(T::F32, "y"), s(T::F32, "z"),
-        s(T::F32, "yaw"), s(T::Bool, "valid_alt"), s(T::Bool, "valid_hpos"), s(T::Bool, "valid_lpos"),
+        TS,
+        s(T::F64, "lat"),
+        s(T::F64, "lon"),
+        s(T::F32, "alt"),
+        s(T::F32, "x"),
+        s(T::F32, "y"),
+        s(T::F32, "z"),
+        s(T::F32, "yaw"),
+        s(T::Bool, "valid_alt"),
+        s(T::Bool, "valid_hpos"),
+        s(T::Bool, "valid_lpos"),
     ],
 };
 
@@ -182,7 +306,11 @@ pub const HOME_POSITION: Format = Format {
 pub const TILTROTOR_SMC: Format = Format {
     name: "tiltrotor_smc",
     fields: &[
-        TS, a(T::F32, 6, "e"), a(T::F32, 6, "e_dot"), a(T::F32, 6, "s"), a(T::F32, 6, "sat"),
+        TS,
+        a(T::F32, 6, "e"),
+        a(T::F32, 6, "e_dot"),
+        a(T::F32, 6, "s"),
+        a(T::F32, 6, "sat"),
         s(T::Bool, "literal_fallback"),
     ],
 };
@@ -194,9 +322,16 @@ pub const TILTROTOR_SMC: Format = Format {
 pub const TILTROTOR_ALLOCATION: Format = Format {
     name: "tiltrotor_allocation",
     fields: &[
-        TS, a(T::F32, 6, "u_demanded"), a(T::F32, 6, "u_achieved"), a(T::F32, 3, "omega_cmd"),
-        a(T::F32, 3, "alpha_cmd"), a(T::F32, 3, "omega"), a(T::F32, 3, "alpha"), s(T::F32, "achieved_fraction"),
-        a(T::Bool, 6, "saturated"), s(T::Bool, "any_saturated"),
+        TS,
+        a(T::F32, 6, "u_demanded"),
+        a(T::F32, 6, "u_achieved"),
+        a(T::F32, 3, "omega_cmd"),
+        a(T::F32, 3, "alpha_cmd"),
+        a(T::F32, 3, "omega"),
+        a(T::F32, 3, "alpha"),
+        s(T::F32, "achieved_fraction"),
+        a(T::Bool, 6, "saturated"),
+        s(T::Bool, "any_saturated"),
     ],
 };
 
@@ -210,8 +345,13 @@ pub const TILTROTOR_ALLOCATION: Format = Format {
 pub const CONTROL_ALLOCATOR_STATUS: Format = Format {
     name: "control_allocator_status",
     fields: &[
-        TS, a(T::F32, 3, "unallocated_torque"), a(T::F32, 3, "unallocated_thrust"), a(T::I8, 16, "actuator_saturation"),
-        s(T::U16, "handled_motor_failure_mask"), s(T::U16, "motor_stop_mask"), s(T::Bool, "torque_setpoint_achieved"),
+        TS,
+        a(T::F32, 3, "unallocated_torque"),
+        a(T::F32, 3, "unallocated_thrust"),
+        a(T::I8, 16, "actuator_saturation"),
+        s(T::U16, "handled_motor_failure_mask"),
+        s(T::U16, "motor_stop_mask"),
+        s(T::Bool, "torque_setpoint_achieved"),
         s(T::Bool, "thrust_setpoint_achieved"),
     ],
 };
@@ -221,8 +361,13 @@ pub const CONTROL_ALLOCATOR_STATUS: Format = Format {
 pub const MISSION_RESULT: Format = Format {
     name: "mission_result",
     fields: &[
-        TS, s(T::I32, "seq_reached"), s(T::U16, "seq_current"), s(T::U16, "seq_total"), s(T::Bool, "valid"),
-        s(T::Bool, "finished"), s(T::Bool, "failure"),
+        TS,
+        s(T::I32, "seq_reached"),
+        s(T::U16, "seq_current"),
+        s(T::U16, "seq_total"),
+        s(T::Bool, "valid"),
+        s(T::Bool, "finished"),
+        s(T::Bool, "failure"),
     ],
 };
 
@@ -266,7 +411,11 @@ pub struct LogProfile {
 
 impl Default for LogProfile {
     fn default() -> Self {
-        LogProfile { fast_hz: 50.0, gps_hz: 10.0, status_hz: 2.0 }
+        LogProfile {
+            fast_hz: 50.0,
+            gps_hz: 10.0,
+            status_hz: 2.0,
+        }
     }
 }
 
@@ -280,7 +429,10 @@ struct Every {
 
 impl Every {
     fn new(hz: f64, start: f64) -> Every {
-        Every { interval: 1.0 / hz, next: start }
+        Every {
+            interval: 1.0 / hz,
+            next: start,
+        }
     }
 
     fn due(&mut self, t: f64) -> bool {
@@ -393,7 +545,12 @@ impl FlightLogger {
     ///
     /// # Errors
     /// An encoder refusal (only for a malformed topic table or parameter name).
-    pub fn new(id: &LogIdentity, params: &ParamTable, profile: LogProfile, t0: f64) -> Result<FlightLogger, UlogError> {
+    pub fn new(
+        id: &LogIdentity,
+        params: &ParamTable,
+        profile: LogProfile,
+        t0: f64,
+    ) -> Result<FlightLogger, UlogError> {
         let mut enc = UlogEncoder::new(us(t0));
         let mut fids = Vec::with_capacity(TOPICS.len());
         for f in &TOPICS {
@@ -406,7 +563,10 @@ impl FlightLogger {
         enc.info("ver_sw_release", InfoValue::U32(release_word(version)))?;
         enc.info("sys_os_name", InfoValue::Str(std::env::consts::OS))?;
         enc.info("sys_toolchain", InfoValue::Str("rustc"))?;
-        enc.info("sys_uuid", InfoValue::Str(&format!("tiltswarm-sysid-{}", id.sys_id)))?;
+        enc.info(
+            "sys_uuid",
+            InfoValue::Str(&format!("tiltswarm-sysid-{}", id.sys_id)),
+        )?;
         enc.info("time_ref_utc", InfoValue::I32(0))?;
         enc.info("start_time_utc_usec", InfoValue::U64(id.unix_start_us))?;
         for i in 0..params.len() {
@@ -464,7 +624,15 @@ impl FlightLogger {
     fn mission(&mut self, ts: u64, ap: &Autopilot) {
         let (seq, total, state) = ap.commander().mission_current();
         let finished = state == super::mission::mission_state::COMPLETE;
-        self.rec.clear().u64(ts).i32(self.seq_reached).u16(seq).u16(total).bool(total > 0).bool(finished).bool(false);
+        self.rec
+            .clear()
+            .u64(ts)
+            .i32(self.seq_reached)
+            .u16(seq)
+            .u16(total)
+            .bool(total > 0)
+            .bool(finished)
+            .bool(false);
         self.emit(MISSION);
     }
 
@@ -492,7 +660,9 @@ impl FlightLogger {
         if armed && !c.landed() && self.takeoff_at.is_none() {
             self.takeoff_at = Some(ts);
         }
-        let changed = self.last_status.is_some_and(|(a, n, f)| (a, n, f) != (armed, nav, failsafe));
+        let changed = self
+            .last_status
+            .is_some_and(|(a, n, f)| (a, n, f) != (armed, nav, failsafe));
         if self.last_status.is_some_and(|(_, n, _)| n != nav) {
             self.nav_state_since = ts;
         }
@@ -512,27 +682,69 @@ impl FlightLogger {
         }
     }
 
-    fn status(&mut self, ts: u64, x: &LogInput, armed: bool, nav: u8, failsafe: bool, ap: &Autopilot) {
+    fn status(
+        &mut self,
+        ts: u64,
+        x: &LogInput,
+        armed: bool,
+        nav: u8,
+        failsafe: bool,
+        ap: &Autopilot,
+    ) {
         let c = ap.commander();
         let cfg = ap.config();
         let preflight = ParamTable::validate_config(cfg).is_ok() && cfg.vehicle.can_hover();
-        self.rec.clear().u64(ts).u64(self.armed_since.unwrap_or(0)).u64(self.takeoff_at.unwrap_or(0));
-        self.rec.u64(self.nav_state_since).u8(if armed { 2 } else { 1 }).u8(nav).u8(nav);
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(self.armed_since.unwrap_or(0))
+            .u64(self.takeoff_at.unwrap_or(0));
+        self.rec
+            .u64(self.nav_state_since)
+            .u8(if armed { 2 } else { 1 })
+            .u8(nav)
+            .u8(nav);
         // VEHICLE_TYPE_ROTARY_WING, MAV_TYPE_TRICOPTER, compid 1.
         self.rec.u8(1).u8(15).u8(cfg.ap.sys_id).u8(1);
-        self.rec.bool(failsafe).bool(c.data_link_lost()).bool(preflight).bool(false);
+        self.rec
+            .bool(failsafe)
+            .bool(c.data_link_lost())
+            .bool(preflight)
+            .bool(false);
         self.emit(STATUS);
         // Land detector: landed implies ground contact; maybe_landed is the same debounced
         // verdict (this detector has one stage).
         let landed = c.landed();
-        self.rec.clear().u64(ts).bool(false).bool(landed).bool(landed).bool(landed);
+        self.rec
+            .clear()
+            .u64(ts)
+            .bool(false)
+            .bool(landed)
+            .bool(landed)
+            .bool(landed);
         self.emit(LAND);
-        self.rec.clear().u64(ts).f32(x.battery_v).f32(x.battery_a).f32(x.discharged_mah).f32(x.battery_remaining);
+        self.rec
+            .clear()
+            .u64(ts)
+            .f32(x.battery_v)
+            .f32(x.battery_a)
+            .f32(x.discharged_mah)
+            .f32(x.battery_remaining);
         self.rec.bool(true).u8(4);
         self.emit(BATTERY);
         let h = c.home();
-        self.rec.clear().u64(ts).f64(h.lat_deg).f64(h.lon_deg).f32(h.alt_amsl_m);
-        self.rec.f32s(&h.p_n).f32(h.yaw).bool(true).bool(true).bool(true);
+        self.rec
+            .clear()
+            .u64(ts)
+            .f64(h.lat_deg)
+            .f64(h.lon_deg)
+            .f32(h.alt_amsl_m);
+        self.rec
+            .f32s(&h.p_n)
+            .f32(h.yaw)
+            .bool(true)
+            .bool(true)
+            .bool(true);
         self.emit(HOME);
         self.mission(ts, ap);
     }
@@ -540,9 +752,23 @@ impl FlightLogger {
     /// One vehicle_local_position record of `st` (the estimate or the truth) into `self.rec`.
     fn local_position(&mut self, ts: u64, x: &LogInput, st: &crate::core::VehicleState) {
         let r = &mut self.rec;
-        r.clear().u64(ts).u64(ts).u64(0).f64(x.origin[0]).f64(x.origin[1]);
-        r.f32s(&st.p_n).f32s(&st.v_n).f32(st.v_n[2]).f32s(&st.a_n).f32(st.euler[2]);
-        r.f32(x.origin[2]).f32(-st.p_n[2]).f32(0.0).f32(0.0).f32(0.0).f32(0.0);
+        r.clear()
+            .u64(ts)
+            .u64(ts)
+            .u64(0)
+            .f64(x.origin[0])
+            .f64(x.origin[1]);
+        r.f32s(&st.p_n)
+            .f32s(&st.v_n)
+            .f32(st.v_n[2])
+            .f32s(&st.a_n)
+            .f32(st.euler[2]);
+        r.f32(x.origin[2])
+            .f32(-st.p_n[2])
+            .f32(0.0)
+            .f32(0.0)
+            .f32(0.0)
+            .f32(0.0);
         r.bools(&[true, true, true, true, true, true, true, true]);
     }
 
@@ -554,23 +780,46 @@ impl FlightLogger {
         self.local_position(ts, x, m);
         self.emit(LPOS);
         let q = vehicle.measured_quaternion();
-        self.rec.clear().u64(ts).u64(ts).f32s(&q).f32s(&[0.0; 4]).u8(0);
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(ts)
+            .f32s(&q)
+            .f32s(&[0.0; 4])
+            .u8(0);
         self.emit(ATT);
         self.rec.clear().u64(ts).u64(ts).f32s(&m.w_b);
         self.emit(RATES);
         self.local_position(ts, x, st);
         self.emit(LPOS_GT);
         let q = vehicle.quaternion();
-        self.rec.clear().u64(ts).u64(ts).f32s(&q).f32s(&[0.0; 4]).u8(0);
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(ts)
+            .f32s(&q)
+            .f32s(&[0.0; 4])
+            .u8(0);
         self.emit(ATT_GT);
         self.estimator(ts, vehicle);
         let tg = ap.commander().target();
-        self.rec.clear().u64(ts).f32s(&tg.p_n).f32s(&tg.v_ff_n).f32s(&tg.a_ff_n).f32(tg.euler[2]).f32(tg.euler_rate_ff[2]);
+        self.rec
+            .clear()
+            .u64(ts)
+            .f32s(&tg.p_n)
+            .f32s(&tg.v_ff_n)
+            .f32s(&tg.a_ff_n)
+            .f32(tg.euler[2])
+            .f32(tg.euler_rate_ff[2]);
         self.emit(LPOS_SP);
         let al = vehicle.allocation();
         let t_max = (3.0 * p.k_t * p.omega_max * p.omega_max).max(1e-9);
         let q_d = crate::core::model::quat_from_euler(tg.euler);
-        self.rec.clear().u64(ts).f32s(&q_d).f32s(&[al.u_demanded[0] / t_max, al.u_demanded[1] / t_max, al.u_demanded[2] / t_max]);
+        self.rec.clear().u64(ts).f32s(&q_d).f32s(&[
+            al.u_demanded[0] / t_max,
+            al.u_demanded[1] / t_max,
+            al.u_demanded[2] / t_max,
+        ]);
         self.rec.f32(tg.euler_rate_ff[2]);
         self.emit(ATT_SP);
         let wmax = p.omega_max.max(1.0);
@@ -587,31 +836,77 @@ impl FlightLogger {
         self.emit(SERVOS);
         let mut out = [0.0; 16];
         for i in 0..3 {
-            out[i] = (1000.0 + st.omega[i] / wmax * 1000.0).clamp(1000.0, 2000.0).trunc();
-            out[i + 3] = (1500.0 + st.alpha[i] / tmax * 500.0).clamp(1000.0, 2000.0).trunc();
+            out[i] = (1000.0 + st.omega[i] / wmax * 1000.0)
+                .clamp(1000.0, 2000.0)
+                .trunc();
+            out[i + 3] = (1500.0 + st.alpha[i] / tmax * 500.0)
+                .clamp(1000.0, 2000.0)
+                .trunc();
         }
         self.rec.clear().u64(ts).u32(6).f32s(&out);
         self.emit(OUTPUTS);
-        let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
+        let input = SmcInput {
+            p_n: m.p_n,
+            v_n: m.v_n,
+            euler: m.euler,
+            w_b: m.w_b,
+        };
         let srf = sliding_surfaces(vehicle.gains(), &input, vehicle.setpoint());
-        self.rec.clear().u64(ts).f32s(&srf.e).f32s(&srf.e_dot).f32s(&srf.s).f32s(&srf.sat).bool(vehicle.literal_fallback());
+        self.rec
+            .clear()
+            .u64(ts)
+            .f32s(&srf.e)
+            .f32s(&srf.e_dot)
+            .f32s(&srf.s)
+            .f32s(&srf.sat)
+            .bool(vehicle.literal_fallback());
         self.emit(SMC);
-        self.rec.clear().u64(ts).f32s(&al.u_demanded).f32s(&al.u_achieved).f32s(&al.omega_cmd).f32s(&al.alpha_cmd);
-        self.rec.f32s(&st.omega).f32s(&st.alpha).f32(al.achieved_fraction).bools(&al.saturated).bool(al.any_saturated());
+        self.rec
+            .clear()
+            .u64(ts)
+            .f32s(&al.u_demanded)
+            .f32s(&al.u_achieved)
+            .f32s(&al.omega_cmd)
+            .f32s(&al.alpha_cmd);
+        self.rec
+            .f32s(&st.omega)
+            .f32s(&st.alpha)
+            .f32(al.achieved_fraction)
+            .bools(&al.saturated)
+            .bool(al.any_saturated());
         self.emit(ALLOC);
         let un: [f64; 6] = std::array::from_fn(|i| al.u_demanded[i] - al.u_achieved[i]);
         // Achieved up to rounding of the closed-form M Omega (relative 1e-9).
-        let achieved = |r: std::ops::Range<usize>| r.into_iter().all(|i| un[i].abs() <= 1e-9 * (1.0 + al.u_demanded[i].abs()));
+        let achieved = |r: std::ops::Range<usize>| {
+            r.into_iter()
+                .all(|i| un[i].abs() <= 1e-9 * (1.0 + al.u_demanded[i].abs()))
+        };
         self.rec.clear().u64(ts).f32s(&un[3..]).f32s(&un[..3]);
         for i in 0..16 {
             let sat = match (i, al.saturated.get(i)) {
-                (0..3, Some(true)) => if al.omega_cmd[i] >= p.omega_max { 2 } else { -2 },
-                (3..6, Some(true)) => if al.alpha_cmd[i - 3] > 0.0 { 2 } else { -2 },
+                (0..3, Some(true)) => {
+                    if al.omega_cmd[i] >= p.omega_max {
+                        2
+                    } else {
+                        -2
+                    }
+                }
+                (3..6, Some(true)) => {
+                    if al.alpha_cmd[i - 3] > 0.0 {
+                        2
+                    } else {
+                        -2
+                    }
+                }
                 _ => 0,
             };
             self.rec.i8(sat);
         }
-        self.rec.u16(0).u16(0).bool(achieved(3..6)).bool(achieved(0..3));
+        self.rec
+            .u16(0)
+            .u16(0)
+            .bool(achieved(3..6))
+            .bool(achieved(0..3));
         self.emit(ALLOC_STATUS);
     }
 
@@ -622,7 +917,12 @@ impl FlightLogger {
             return;
         };
         let (sp, _) = est.sigmas();
-        let all = f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::POS_HORIZ_REL | f::POS_HORIZ_ABS | f::POS_VERT_ABS;
+        let all = f::ATTITUDE
+            | f::VELOCITY_HORIZ
+            | f::VELOCITY_VERT
+            | f::POS_HORIZ_REL
+            | f::POS_HORIZ_ABS
+            | f::POS_VERT_ABS;
         // The same verdict as telemetry's ESTIMATOR_STATUS.
         let solution = if !es.healthy {
             f::ACCEL_ERROR
@@ -643,12 +943,27 @@ impl FlightLogger {
         }
         let innov: u16 = if es.pos_test_ratio > 1.0 { 0b1100 } else { 0 };
         let pass = |r: f64| r <= 1.0;
-        let health = u8::from(pass(es.vel_test_ratio)) | u8::from(pass(es.pos_test_ratio)) << 1 | u8::from(pass(es.pos_test_ratio)) << 2;
+        let health = u8::from(pass(es.vel_test_ratio))
+            | u8::from(pass(es.pos_test_ratio)) << 1
+            | u8::from(pass(es.pos_test_ratio)) << 2;
         let timeout: u8 = if es.pos_aided { 0 } else { 0b111 };
-        self.rec.clear().u64(ts).u64(ts).u64(mode).u32(u32::from(!es.healthy));
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(ts)
+            .u64(mode)
+            .u32(u32::from(!es.healthy));
         self.rec.f32(sp[0].hypot(sp[1])).f32(sp[2]).u16(innov);
-        self.rec.f32(es.mag_test_ratio).f32(es.vel_test_ratio).f32(es.pos_test_ratio).f32(es.pos_test_ratio);
-        self.rec.u16(solution).u8((es.pos_resets % 256) as u8).u8(health).u8(timeout);
+        self.rec
+            .f32(es.mag_test_ratio)
+            .f32(es.vel_test_ratio)
+            .f32(es.pos_test_ratio)
+            .f32(es.pos_test_ratio);
+        self.rec
+            .u16(solution)
+            .u8((es.pos_resets % 256) as u8)
+            .u8(health)
+            .u8(timeout);
         self.emit(EST);
     }
 
@@ -659,19 +974,55 @@ impl FlightLogger {
         let vel = st.v_n[0].hypot(st.v_n[1]);
         let cog = st.v_n[1].atan2(st.v_n[0]);
         // Same fix quality as GPS_RAW_INT: 3D fix, 12 satellites, eph 0.8 m, epv 1.2 m.
-        self.rec.clear().u64(ts).u64(ts).u64(x.unix_us).f64(lat).f64(lon).f64(alt).f64(alt);
-        self.rec.i32((lat * 1e7).round() as i32).i32((lon * 1e7).round() as i32).i32((alt * 1e3).round() as i32);
-        self.rec.f32(0.8).f32(1.2).f32(vel).f32s(&st.v_n).f32(cog).u32(0).u8(3).u8(12).bool(true);
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(ts)
+            .u64(x.unix_us)
+            .f64(lat)
+            .f64(lon)
+            .f64(alt)
+            .f64(alt);
+        self.rec
+            .i32((lat * 1e7).round() as i32)
+            .i32((lon * 1e7).round() as i32)
+            .i32((alt * 1e3).round() as i32);
+        self.rec
+            .f32(0.8)
+            .f32(1.2)
+            .f32(vel)
+            .f32s(&st.v_n)
+            .f32(cog)
+            .u32(0)
+            .u8(3)
+            .u8(12)
+            .bool(true);
         self.emit(GPS);
-        self.rec.clear().u64(ts).u64(ts).f64(lat).f64(lon).f32(alt).f32(0.8).f32(1.2).bool(true).bool(true);
+        self.rec
+            .clear()
+            .u64(ts)
+            .u64(ts)
+            .f64(lat)
+            .f64(lon)
+            .f32(alt)
+            .f32(0.8)
+            .f32(1.2)
+            .bool(true)
+            .bool(true);
         self.emit(GPOS);
     }
 }
 
 /// PX4's ver_sw_release word: 0xMMmmpp00 | type, type 0xFF for a release.
 fn release_word(version: &str) -> u32 {
-    let mut it = version.split('.').map(|p| p.parse::<u32>().unwrap_or(0).min(255));
-    let (ma, mi, pa) = (it.next().unwrap_or(0), it.next().unwrap_or(0), it.next().unwrap_or(0));
+    let mut it = version
+        .split('.')
+        .map(|p| p.parse::<u32>().unwrap_or(0).min(255));
+    let (ma, mi, pa) = (
+        it.next().unwrap_or(0),
+        it.next().unwrap_or(0),
+        it.next().unwrap_or(0),
+    );
     (ma << 24) | (mi << 16) | (pa << 8) | 0xFF
 }
 
@@ -687,13 +1038,33 @@ mod tests {
 
     fn flight_with(seconds: f64, profile: crate::core::Profile) -> (FlightLogger, Vec<u8>) {
         let config = Config::default();
-        let mut v = Vehicle::new_hovering(config.vehicle.clone(), config.gains.clone(), [0.0, 0.0, -2.0], 0.0).unwrap();
+        let mut v = Vehicle::new_hovering(
+            config.vehicle.clone(),
+            config.gains.clone(),
+            [0.0, 0.0, -2.0],
+            0.0,
+        )
+        .unwrap();
         v.set_profile(profile, 7).unwrap();
-        let home = Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.0, lon_deg: 8.0, alt_amsl_m: 488.0 };
+        let home = Home {
+            p_n: [0.0; 3],
+            yaw: 0.0,
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_amsl_m: 488.0,
+        };
         let s = v.state();
-        let nav = NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: false };
+        let nav = NavInput {
+            p_n: s.p_n,
+            v_n: s.v_n,
+            euler: s.euler,
+            on_ground: false,
+        };
         let ap = Autopilot::new(config, home, &nav, 2, 0.0);
-        let id = LogIdentity { sys_id: 3, unix_start_us: 1_700_000_000_000_000 };
+        let id = LogIdentity {
+            sys_id: 3,
+            unix_start_us: 1_700_000_000_000_000,
+        };
         let mut log = FlightLogger::new(&id, ap.params(), LogProfile::default(), 0.0).unwrap();
         let sp = Setpoint::hold([0.5, 0.0, -2.0], 0.0);
         let dt = 1e-3;
@@ -746,7 +1117,19 @@ mod tests {
         }
         // Fast topics due at 0, 20, .., 980 ms -> 50 samples; GPS 10; status 2 (no mode or
         // arming change).
-        for k in [LPOS, ATT, RATES, LPOS_SP, ATT_SP, MOTORS, SERVOS, OUTPUTS, SMC, ALLOC, ALLOC_STATUS] {
+        for k in [
+            LPOS,
+            ATT,
+            RATES,
+            LPOS_SP,
+            ATT_SP,
+            MOTORS,
+            SERVOS,
+            OUTPUTS,
+            SMC,
+            ALLOC,
+            ALLOC_STATUS,
+        ] {
             assert_eq!(per_id[k], 50, "{}", TOPICS[k].name);
         }
         assert_eq!((per_id[GPS], per_id[GPOS]), (10, 10));
@@ -761,7 +1144,9 @@ mod tests {
         let first_a = msgs.iter().position(|m| m.0 == b'A').unwrap();
         let params = msgs[..first_a].iter().filter(|m| m.0 == b'P').count();
         assert_eq!(params, ParamTable::new(Config::default()).len());
-        assert!(msgs[..first_a].iter().any(|m| m.0 == b'I' && m.1[1..].starts_with(b"char[9] sys_name")));
+        assert!(msgs[..first_a]
+            .iter()
+            .any(|m| m.0 == b'I' && m.1[1..].starts_with(b"char[9] sys_name")));
     }
 
     #[test]
@@ -773,12 +1158,21 @@ mod tests {
     fn local_position_fields_are_the_state_as_f32() {
         let (_, bytes) = flight(0.02);
         let msgs = messages(&bytes);
-        let p = msgs.iter().find(|m| m.0 == b'D' && u16::from_le_bytes([m.1[0], m.1[1]]) == LPOS as u16).unwrap().1;
+        let p = msgs
+            .iter()
+            .find(|m| m.0 == b'D' && u16::from_le_bytes([m.1[0], m.1[1]]) == LPOS as u16)
+            .unwrap()
+            .1;
         let f = |off: usize| f32::from_le_bytes(p[2 + off..2 + off + 4].try_into().unwrap());
         // timestamp, timestamp_sample, ref_timestamp (3 x 8) + ref_lat, ref_lon (2 x 8) = 40.
         assert_eq!(u64::from_le_bytes(p[2..10].try_into().unwrap()), 1000);
         assert_eq!(f64::from_le_bytes(p[26..34].try_into().unwrap()), 47.0);
-        assert!((f(40) - 0.0).abs() < 1e-3 && (f(48) + 2.0).abs() < 1e-3, "x {} z {}", f(40), f(48));
+        assert!(
+            (f(40) - 0.0).abs() < 1e-3 && (f(48) + 2.0).abs() < 1e-3,
+            "x {} z {}",
+            f(40),
+            f(48)
+        );
     }
 
     /// Payloads (after the msg_id) of every sample of `topic`.
@@ -822,7 +1216,10 @@ mod tests {
                 max_err = max_err.max((f32_at(e, 40 + 4 * k) - f32_at(g, 40 + 4 * k)).abs());
             }
         }
-        assert!(max_err > 0.0 && max_err < 0.01, "estimate error {max_err} m");
+        assert!(
+            max_err > 0.0 && max_err < 0.01,
+            "estimate error {max_err} m"
+        );
         assert_ne!(samples(&bytes, ATT), samples(&bytes, ATT_GT));
         let st = samples(&bytes, EST);
         assert_eq!(st.len(), 50);
@@ -833,22 +1230,44 @@ mod tests {
         for off in [28, 32, 38, 42, 46, 50] {
             assert!(f32_at(last, off).is_finite(), "offset {off}");
         }
-        assert!(f32_at(last, 28) > 0.0, "pos_horiz_accuracy is the filter's sigma");
+        assert!(
+            f32_at(last, 28) > 0.0,
+            "pos_horiz_accuracy is the filter's sigma"
+        );
         // Healthy and aided by vision: tilt + yaw aligned, EV_POS; every solution flag.
-        assert_eq!(u64::from_le_bytes(last[16..24].try_into().unwrap()), 0b11 | 1 << 12);
+        assert_eq!(
+            u64::from_le_bytes(last[16..24].try_into().unwrap()),
+            0b11 | 1 << 12
+        );
         assert_eq!(u32::from_le_bytes(last[24..28].try_into().unwrap()), 0);
-        assert_eq!(u16::from_le_bytes(last[54..56].try_into().unwrap()), 0b11_1111);
+        assert_eq!(
+            u16::from_le_bytes(last[54..56].try_into().unwrap()),
+            0b11_1111
+        );
     }
 
     /// vehicle_status is logged at the step an arming happens, not at the next 2 Hz sample.
     #[test]
     fn status_logged_on_change() {
         let config = Config::default();
-        let mut v = Vehicle::new(config.vehicle.clone(), config.gains.clone(), [0.0; 3], 0.0).unwrap();
-        let home = Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.0, lon_deg: 8.0, alt_amsl_m: 488.0 };
-        let nav = NavInput { on_ground: true, ..NavInput::default() };
+        let mut v =
+            Vehicle::new(config.vehicle.clone(), config.gains.clone(), [0.0; 3], 0.0).unwrap();
+        let home = Home {
+            p_n: [0.0; 3],
+            yaw: 0.0,
+            lat_deg: 47.0,
+            lon_deg: 8.0,
+            alt_amsl_m: 488.0,
+        };
+        let nav = NavInput {
+            on_ground: true,
+            ..NavInput::default()
+        };
         let mut ap = Autopilot::new(config, home, &nav, 2, 0.0);
-        let id = LogIdentity { sys_id: 1, unix_start_us: 0 };
+        let id = LogIdentity {
+            sys_id: 1,
+            unix_start_us: 0,
+        };
         let mut log = FlightLogger::new(&id, ap.params(), LogProfile::default(), 0.0).unwrap();
         let x = |t: f64| LogInput {
             t,
@@ -865,7 +1284,15 @@ mod tests {
             let t = k as f64 * 1e-3;
             let target = ap.update(t, &nav);
             if k == 612 {
-                let r = ap.handle_command(t, 0, &proto::types::Command::ArmDisarm { arm: true, force: false }, &nav);
+                let r = ap.handle_command(
+                    t,
+                    0,
+                    &proto::types::Command::ArmDisarm {
+                        arm: true,
+                        force: false,
+                    },
+                    &nav,
+                );
                 assert_eq!(r.result, proto::types::CommandResult::Accepted);
                 v.set_armed(true);
                 armed_at = Some(us(t));
@@ -878,10 +1305,18 @@ mod tests {
         let status: Vec<(u64, u8)> = messages(&bytes)
             .into_iter()
             .filter(|m| m.0 == b'D' && u16::from_le_bytes([m.1[0], m.1[1]]) == STATUS as u16)
-            .map(|m| (u64::from_le_bytes(m.1[2..10].try_into().unwrap()), m.1[2 + 32]))
+            .map(|m| {
+                (
+                    u64::from_le_bytes(m.1[2..10].try_into().unwrap()),
+                    m.1[2 + 32],
+                )
+            })
             .collect();
         // Samples at 1 ms and 500 ms (2 Hz), disarmed; then the arming at 612 ms, armed.
-        assert_eq!(status, vec![(1000, 1), (500_000, 1), (armed_at.unwrap(), 2)]);
+        assert_eq!(
+            status,
+            vec![(1000, 1), (500_000, 1), (armed_at.unwrap(), 2)]
+        );
     }
 
     #[test]

@@ -715,14 +715,27 @@ pub fn item_position(
 /// One zone of an uploaded geofence plan, in local NED (north, east), metres.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FenceZone {
-    Polygon { inclusion: bool, vertices: Vec<[f64; 2]> },
-    Circle { inclusion: bool, center: [f64; 2], radius: f64 },
+    Polygon {
+        inclusion: bool,
+        vertices: Vec<[f64; 2]>,
+    },
+    Circle {
+        inclusion: bool,
+        center: [f64; 2],
+        radius: f64,
+    },
 }
 
 /// The zones of a fence plan (PX4's grouping: a polygon is `param1` consecutive vertex items of
 /// the same kind; a circle is one item with its radius in `param1`). Return points and items that
 /// do not form a whole polygon are skipped.
-pub fn fence_zones(items: &[MissionItem], home_p: [f64; 3], home_lat: f64, home_lon: f64, home_alt: f64) -> Vec<FenceZone> {
+pub fn fence_zones(
+    items: &[MissionItem],
+    home_p: [f64; 3],
+    home_lat: f64,
+    home_lon: f64,
+    home_alt: f64,
+) -> Vec<FenceZone> {
     let ne = |it: &MissionItem| {
         let p = item_position(it, home_p, home_lat, home_lon, home_alt);
         [p[0].unwrap_or(home_p[0]), p[1].unwrap_or(home_p[1])]
@@ -734,17 +747,26 @@ pub fn fence_zones(items: &[MissionItem], home_p: [f64; 3], home_lat: f64, home_
         match it.command {
             cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION | cmd::NAV_FENCE_POLYGON_VERTEX_EXCLUSION => {
                 let n = it.params[0].max(0.0) as usize;
-                let group = items.get(k..k + n).filter(|g| n >= 3 && g.iter().all(|v| v.command == it.command));
+                let group = items
+                    .get(k..k + n)
+                    .filter(|g| n >= 3 && g.iter().all(|v| v.command == it.command));
                 if let Some(g) = group {
                     let inclusion = it.command == cmd::NAV_FENCE_POLYGON_VERTEX_INCLUSION;
-                    zones.push(FenceZone::Polygon { inclusion, vertices: g.iter().map(ne).collect() });
+                    zones.push(FenceZone::Polygon {
+                        inclusion,
+                        vertices: g.iter().map(ne).collect(),
+                    });
                     k += n;
                     continue;
                 }
             }
             cmd::NAV_FENCE_CIRCLE_INCLUSION | cmd::NAV_FENCE_CIRCLE_EXCLUSION => {
                 let inclusion = it.command == cmd::NAV_FENCE_CIRCLE_INCLUSION;
-                zones.push(FenceZone::Circle { inclusion, center: ne(it), radius: f64::from(it.params[0]) });
+                zones.push(FenceZone::Circle {
+                    inclusion,
+                    center: ne(it),
+                    radius: f64::from(it.params[0]),
+                });
             }
             _ => {}
         }
@@ -775,9 +797,22 @@ pub fn in_polygon(vertices: &[[f64; 2]], p: [f64; 2]) -> bool {
 pub fn inside_zones(zones: &[FenceZone], p: [f64; 2]) -> bool {
     let inside = |z: &FenceZone| match z {
         FenceZone::Polygon { vertices, .. } => in_polygon(vertices, p),
-        FenceZone::Circle { center, radius, .. } => (p[0] - center[0]).hypot(p[1] - center[1]) <= *radius,
+        FenceZone::Circle { center, radius, .. } => {
+            (p[0] - center[0]).hypot(p[1] - center[1]) <= *radius
+        }
     };
-    let inclusion = |z: &FenceZone| matches!(z, FenceZone::Polygon { inclusion: true, .. } | FenceZone::Circle { inclusion: true, .. });
+    let inclusion = |z: &FenceZone| {
+        matches!(
+            z,
+            FenceZone::Polygon {
+                inclusion: true,
+                ..
+            } | FenceZone::Circle {
+                inclusion: true,
+                ..
+            }
+        )
+    };
     let mut any_inclusion = false;
     let mut in_inclusion = false;
     for z in zones {
@@ -1590,13 +1625,35 @@ mod tests {
     #[test]
     fn polygon_and_circle_zones() {
         // A concave "U": the notch (x in 1..2, y in 1..3) is outside.
-        let u = [[0.0, 0.0], [3.0, 0.0], [3.0, 3.0], [2.0, 3.0], [2.0, 1.0], [1.0, 1.0], [1.0, 3.0], [0.0, 3.0]];
-        assert!(in_polygon(&u, [0.5, 2.0]) && in_polygon(&u, [2.5, 2.0]) && in_polygon(&u, [1.5, 0.5]));
-        assert!(!in_polygon(&u, [1.5, 2.0]) && !in_polygon(&u, [-0.1, 1.0]) && !in_polygon(&u, [1.5, 3.1]));
+        let u = [
+            [0.0, 0.0],
+            [3.0, 0.0],
+            [3.0, 3.0],
+            [2.0, 3.0],
+            [2.0, 1.0],
+            [1.0, 1.0],
+            [1.0, 3.0],
+            [0.0, 3.0],
+        ];
+        assert!(
+            in_polygon(&u, [0.5, 2.0]) && in_polygon(&u, [2.5, 2.0]) && in_polygon(&u, [1.5, 0.5])
+        );
+        assert!(
+            !in_polygon(&u, [1.5, 2.0])
+                && !in_polygon(&u, [-0.1, 1.0])
+                && !in_polygon(&u, [1.5, 3.1])
+        );
         // Just inside and just outside an edge (x = 3).
         assert!(in_polygon(&u, [3.0 - 1e-9, 0.5]) && !in_polygon(&u, [3.0 + 1e-9, 0.5]));
-        let square = FenceZone::Polygon { inclusion: true, vertices: vec![[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]] };
-        let hole = FenceZone::Circle { inclusion: false, center: [5.0, 0.0], radius: 2.0 };
+        let square = FenceZone::Polygon {
+            inclusion: true,
+            vertices: vec![[-10.0, -10.0], [10.0, -10.0], [10.0, 10.0], [-10.0, 10.0]],
+        };
+        let hole = FenceZone::Circle {
+            inclusion: false,
+            center: [5.0, 0.0],
+            radius: 2.0,
+        };
         let zones = [square, hole];
         assert!(inside_zones(&zones, [0.0, 0.0]));
         assert!(!inside_zones(&zones, [5.0, 1.99]) && inside_zones(&zones, [5.0, 2.01]));
@@ -1616,13 +1673,35 @@ mod tests {
             ..MissionItem::default()
         };
         let d = (10.0 / EARTH_RADIUS_M).to_degrees();
-        let mut items = vec![v(47.0 - d, 8.0 - d), v(47.0 + d, 8.0 - d), v(47.0 + d, 8.0 + d), v(47.0 - d, 8.0 + d)];
-        items.push(MissionItem { command: cmd::NAV_FENCE_CIRCLE_EXCLUSION, frame: 5, params: [1.0, 0.0, 0.0, 0.0], x: 47.0, y: 8.0, ..items[0] });
+        let mut items = vec![
+            v(47.0 - d, 8.0 - d),
+            v(47.0 + d, 8.0 - d),
+            v(47.0 + d, 8.0 + d),
+            v(47.0 - d, 8.0 + d),
+        ];
+        items.push(MissionItem {
+            command: cmd::NAV_FENCE_CIRCLE_EXCLUSION,
+            frame: 5,
+            params: [1.0, 0.0, 0.0, 0.0],
+            x: 47.0,
+            y: 8.0,
+            ..items[0]
+        });
         let z = fence_zones(&items, [0.0; 3], 47.0, 8.0, 488.0);
         assert_eq!(z.len(), 2);
-        let FenceZone::Polygon { inclusion: true, vertices } = &z[0] else { panic!("{z:?}") };
+        let FenceZone::Polygon {
+            inclusion: true,
+            vertices,
+        } = &z[0]
+        else {
+            panic!("{z:?}")
+        };
         assert!((vertices[2][0] - 10.0).abs() < 1e-9 && (vertices[0][0] + 10.0).abs() < 1e-9);
-        assert!(!inside_zones(&z, [0.0, 0.0]) && inside_zones(&z, [5.0, 5.0]) && !inside_zones(&z, [10.5, 0.0]));
+        assert!(
+            !inside_zones(&z, [0.0, 0.0])
+                && inside_zones(&z, [5.0, 5.0])
+                && !inside_zones(&z, [10.5, 0.0])
+        );
     }
 
     #[test]

@@ -26,15 +26,20 @@ pub mod params;
 pub mod telemetry;
 
 pub use commander::{
-    euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target, GF_HOLD_INSIDE_M,
-    MAV_TYPE_GCS,
+    euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity,
+    Target, GF_HOLD_INSIDE_M, MAV_TYPE_GCS,
 };
 pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};
-pub use params::{ApConfig, Config, FaultParams, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable, PlantMismatch, PosFigures, SensorConfig};
+pub use params::{
+    ApConfig, Config, FaultParams, ParamChange, ParamDef, ParamGroup, ParamSetError, ParamTable,
+    PlantMismatch, PosFigures, SensorConfig,
+};
 pub use telemetry::{IntervalError, RateScheduler, Stream};
 
-use proto::types::{AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame};
+use proto::types::{
+    AttitudeTarget, Command, CommandResult, FlightMode, ParamValue, PositionTarget, SetpointFrame,
+};
 
 /// AUTOPILOT_VERSION message id (REQUEST_MESSAGE / REQUEST_AUTOPILOT_CAPABILITIES).
 pub const MSG_AUTOPILOT_VERSION: u32 = 148;
@@ -109,7 +114,13 @@ impl Autopilot {
                 self.commander.set_plan(now, items, c.current, nav, &ap);
             } else if c.mission_type == proto::types::mission_type::FENCE {
                 let h = *self.commander.home();
-                let zones = mission::fence_zones(&self.mission.store().fence, h.p_n, h.lat_deg, h.lon_deg, h.alt_amsl_m);
+                let zones = mission::fence_zones(
+                    &self.mission.store().fence,
+                    h.p_n,
+                    h.lat_deg,
+                    h.lon_deg,
+                    h.alt_amsl_m,
+                );
                 self.commander.set_fence_zones(zones);
             }
         }
@@ -150,14 +161,22 @@ impl Autopilot {
     fn vehicle_check(&self) -> Result<(), String> {
         ParamTable::validate_config(self.params.config()).map_err(|e| format!("PreArm: {e}"))?;
         if !self.params.config().vehicle.can_hover() {
-            return Err("PreArm: motors cannot lift the vehicle (ACT_OMEGA_MAX too low)".to_string());
+            return Err(
+                "PreArm: motors cannot lift the vehicle (ACT_OMEGA_MAX too low)".to_string(),
+            );
         }
         Ok(())
     }
 
     /// Handles one COMMAND_LONG/INT received on `link`. Every call yields exactly one result
     /// (one COMMAND_ACK); handlers are idempotent, so a resent command changes nothing more.
-    pub fn handle_command(&mut self, now: f64, link: usize, cmd: &Command, nav: &NavInput) -> CommandReply {
+    pub fn handle_command(
+        &mut self,
+        now: f64,
+        link: usize,
+        cmd: &Command,
+        nav: &NavInput,
+    ) -> CommandReply {
         let ap = self.params.config().ap.clone();
         match *cmd {
             Command::ArmDisarm { arm, force } => {
@@ -167,25 +186,40 @@ impl Autopilot {
             Command::SetMode { main, sub } => match FlightMode::from_px4(main, sub) {
                 Some(mode) => CommandReply::just(self.commander.set_mode(now, mode, nav, &ap)),
                 None => {
-                    self.commander_say(Severity::Warning, format!("Mode {main}.{sub} not supported"));
+                    self.commander_say(
+                        Severity::Warning,
+                        format!("Mode {main}.{sub} not supported"),
+                    );
                     CommandReply::just(CommandResult::Denied)
                 }
             },
-            Command::Takeoff { alt_amsl_m } => CommandReply::just(self.commander.takeoff(now, alt_amsl_m, nav, &ap)),
+            Command::Takeoff { alt_amsl_m } => {
+                CommandReply::just(self.commander.takeoff(now, alt_amsl_m, nav, &ap))
+            }
             Command::Land => CommandReply::just(self.commander.land(now, nav, &ap)),
-            Command::ReturnToLaunch => CommandReply::just(self.commander.set_mode(now, FlightMode::AutoRtl, nav, &ap)),
+            Command::ReturnToLaunch => {
+                CommandReply::just(self.commander.set_mode(now, FlightMode::AutoRtl, nav, &ap))
+            }
             Command::MissionStart { first } => {
                 if first > 0 && !self.commander.set_mission_current(first) {
                     return CommandReply::just(CommandResult::Denied);
                 }
-                CommandReply::just(self.commander.set_mode(now, FlightMode::AutoMission, nav, &ap))
+                CommandReply::just(
+                    self.commander
+                        .set_mode(now, FlightMode::AutoMission, nav, &ap),
+                )
             }
-            Command::SetMissionCurrent { seq } => CommandReply::just(if self.commander.set_mission_current(seq) {
-                CommandResult::Accepted
-            } else {
-                CommandResult::Denied
-            }),
-            Command::SetMessageInterval { message_id, interval_us } => match self.links.get_mut(link) {
+            Command::SetMissionCurrent { seq } => {
+                CommandReply::just(if self.commander.set_mission_current(seq) {
+                    CommandResult::Accepted
+                } else {
+                    CommandResult::Denied
+                })
+            }
+            Command::SetMessageInterval {
+                message_id,
+                interval_us,
+            } => match self.links.get_mut(link) {
                 Some(s) => match s.set_interval_us(now, message_id, interval_us) {
                     Ok(()) => CommandReply::just(CommandResult::Accepted),
                     Err(_) => CommandReply::just(CommandResult::Denied),
@@ -193,8 +227,17 @@ impl Autopilot {
                 None => CommandReply::just(CommandResult::Failed),
             },
             Command::GetMessageInterval { message_id } => {
-                let interval_us = self.links.get(link).map_or(0, |s| s.interval_us(message_id));
-                CommandReply { result: CommandResult::Accepted, then: Some(OneShot::MessageInterval { message_id, interval_us }) }
+                let interval_us = self
+                    .links
+                    .get(link)
+                    .map_or(0, |s| s.interval_us(message_id));
+                CommandReply {
+                    result: CommandResult::Accepted,
+                    then: Some(OneShot::MessageInterval {
+                        message_id,
+                        interval_us,
+                    }),
+                }
             }
             Command::RequestMessage { message_id, .. } => {
                 let then = if message_id == MSG_AUTOPILOT_VERSION {
@@ -203,7 +246,10 @@ impl Autopilot {
                     Stream::from_message_id(message_id).map(OneShot::Stream)
                 };
                 match then {
-                    Some(t) => CommandReply { result: CommandResult::Accepted, then: Some(t) },
+                    Some(t) => CommandReply {
+                        result: CommandResult::Accepted,
+                        then: Some(t),
+                    },
                     None => CommandReply::just(CommandResult::Denied),
                 }
             }
@@ -216,7 +262,12 @@ impl Autopilot {
     }
 
     /// SET_MODE (#11): the full PX4 custom_mode, no ACK (QGC's PX4 path).
-    pub fn set_mode_message(&mut self, now: f64, custom_mode: u32, nav: &NavInput) -> CommandResult {
+    pub fn set_mode_message(
+        &mut self,
+        now: f64,
+        custom_mode: u32,
+        nav: &NavInput,
+    ) -> CommandResult {
         let ap = self.params.config().ap.clone();
         match FlightMode::from_custom_mode(custom_mode) {
             Some(mode) => self.commander.set_mode(now, mode, nav, &ap),
@@ -258,18 +309,29 @@ impl Autopilot {
     ///
     /// # Errors
     /// [`SetpointReject`] when not applied.
-    pub fn on_attitude_target(&mut self, now: f64, sp: &AttitudeTarget) -> Result<(), SetpointReject> {
+    pub fn on_attitude_target(
+        &mut self,
+        now: f64,
+        sp: &AttitudeTarget,
+    ) -> Result<(), SetpointReject> {
         self.commander.on_attitude_target(now, sp)
     }
 
     /// PARAM_SET. Returns the index to echo in PARAM_VALUE (the new value on success, the old
     /// one on a refused write; `None` for an unknown name, which gets only a STATUSTEXT) and the
     /// change, if any, that the runtime must apply to the vehicle.
-    pub fn param_set(&mut self, name: &str, value: ParamValue) -> (Option<usize>, Option<ParamChange>) {
+    pub fn param_set(
+        &mut self,
+        name: &str,
+        value: ParamValue,
+    ) -> (Option<usize>, Option<ParamChange>) {
         match self.params.set(name, value) {
             Ok(change) => (Some(change.index), Some(change)),
             Err(e) => {
-                self.extra_events.push(Event::StatusText { severity: Severity::Warning, text: format!("Param set refused: {e}") });
+                self.extra_events.push(Event::StatusText {
+                    severity: Severity::Warning,
+                    text: format!("Param set refused: {e}"),
+                });
                 (self.params.index_of(name), None)
             }
         }
@@ -299,7 +361,10 @@ impl Autopilot {
             }
             (None, true) => {
                 self.estimator_failed = false;
-                self.commander_say(Severity::Notice, "Estimator: position valid again".to_string());
+                self.commander_say(
+                    Severity::Notice,
+                    "Estimator: position valid again".to_string(),
+                );
             }
             _ => {}
         }

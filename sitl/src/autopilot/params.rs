@@ -4,7 +4,10 @@
 //! The table is static (same names, order and count for the life of the process), which is what
 //! the PARAM protocol needs (MAVLINK_CLIENTS.md §9.1: the set must not change after it was read).
 
-use crate::core::{ActuatorFaults, EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, Turbulence, VehicleParams, Wind};
+use crate::core::{
+    ActuatorFaults, EstimatorParams, Profile, SensorParams, SmcGains, SmcLaw, Turbulence,
+    VehicleParams, Wind,
+};
 use proto::types::{ParamType, ParamValue};
 use std::fmt;
 
@@ -97,10 +100,21 @@ impl ApConfig {
         match self.nav_dll_act {
             dll_act::NONE | dll_act::HOLD | dll_act::RETURN | dll_act::LAND => {}
             dll_act::TERMINATE | dll_act::LOCKDOWN => {
-                let what = if self.nav_dll_act == dll_act::TERMINATE { "terminate" } else { "lockdown" };
-                return Err(format!("{} ({what}) not supported, use 1 hold, 2 return or 3 land", self.nav_dll_act));
+                let what = if self.nav_dll_act == dll_act::TERMINATE {
+                    "terminate"
+                } else {
+                    "lockdown"
+                };
+                return Err(format!(
+                    "{} ({what}) not supported, use 1 hold, 2 return or 3 land",
+                    self.nav_dll_act
+                ));
             }
-            v => return Err(format!("{v} not a PX4 value (0 none, 1 hold, 2 return, 3 land)")),
+            v => {
+                return Err(format!(
+                    "{v} not a PX4 value (0 none, 1 hold, 2 return, 3 land)"
+                ))
+            }
         }
         match self.gf_action {
             gf_act::TERMINATE => {
@@ -175,7 +189,10 @@ pub struct PlantMismatch {
 
 impl Default for PlantMismatch {
     fn default() -> Self {
-        PlantMismatch { mass_scale: 1.0, inertia_scale: 1.0 }
+        PlantMismatch {
+            mass_scale: 1.0,
+            inertia_scale: 1.0,
+        }
     }
 }
 
@@ -207,7 +224,14 @@ pub struct FaultParams {
 
 impl Default for FaultParams {
     fn default() -> Self {
-        FaultParams { rotor_eff: [1.0; 3], tilt_stuck: 0, tilt_angle_rad: 0.0, at_s: 0.0, detect_s: -1.0, pos_dropout: false }
+        FaultParams {
+            rotor_eff: [1.0; 3],
+            tilt_stuck: 0,
+            tilt_angle_rad: 0.0,
+            at_s: 0.0,
+            detect_s: -1.0,
+            pos_dropout: false,
+        }
     }
 }
 
@@ -217,7 +241,12 @@ impl FaultParams {
         if (1..=3).contains(&self.tilt_stuck) {
             tilt_stuck[(self.tilt_stuck - 1) as usize] = Some(self.tilt_angle_rad);
         }
-        ActuatorFaults { rotor_eff: self.rotor_eff, tilt_stuck, from_t: self.at_s, detected_after_s: (self.detect_s >= 0.0).then_some(self.detect_s) }
+        ActuatorFaults {
+            rotor_eff: self.rotor_eff,
+            tilt_stuck,
+            from_t: self.at_s,
+            detected_after_s: (self.detect_s >= 0.0).then_some(self.detect_s),
+        }
     }
 }
 
@@ -233,7 +262,13 @@ pub struct PosFigures {
 
 impl PosFigures {
     fn of(s: &SensorParams) -> PosFigures {
-        PosFigures { rate_hz: s.pos_rate_hz, noise_h: s.pos_noise_h, noise_v: s.pos_noise_v, vel_noise: s.vel_noise, delay_s: s.pos_delay_s }
+        PosFigures {
+            rate_hz: s.pos_rate_hz,
+            noise_h: s.pos_noise_h,
+            noise_v: s.pos_noise_v,
+            vel_noise: s.vel_noise,
+            delay_s: s.pos_delay_s,
+        }
     }
 }
 
@@ -300,7 +335,11 @@ impl SensorConfig {
             Profile::Gnss => self.gps,
         };
         let s = SensorParams {
-            pos_source: if self.profile == Profile::Gnss { crate::core::PosSource::Gnss } else { crate::core::PosSource::Vision },
+            pos_source: if self.profile == Profile::Gnss {
+                crate::core::PosSource::Gnss
+            } else {
+                crate::core::PosSource::Vision
+            },
             pos_rate_hz: f.rate_hz,
             pos_noise_h: f.noise_h,
             pos_noise_v: f.noise_v,
@@ -327,7 +366,10 @@ impl SensorConfig {
     /// The sensor or estimator figures the core refuses, as text.
     pub fn validate(&self) -> Result<(), String> {
         for p in [Profile::Vision, Profile::Gnss] {
-            let c = SensorConfig { profile: p, ..self.clone() };
+            let c = SensorConfig {
+                profile: p,
+                ..self.clone()
+            };
             if let Some((s, e)) = c.for_vehicle(0) {
                 s.validate().map_err(|e| e.to_string())?;
                 e.validate().map_err(|e| e.to_string())?;
@@ -370,7 +412,10 @@ pub struct ParamDef {
 
 impl fmt::Debug for ParamDef {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.debug_struct("ParamDef").field("name", &self.name).field("ty", &self.ty).finish()
+        f.debug_struct("ParamDef")
+            .field("name", &self.name)
+            .field("ty", &self.ty)
+            .finish()
     }
 }
 
@@ -378,12 +423,27 @@ impl fmt::Debug for ParamDef {
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamSetError {
     UnknownName(String),
-    NotFinite { name: &'static str },
-    OutOfRange { name: &'static str, value: f64, min: f64, max: f64 },
-    NotInteger { name: &'static str, value: f64 },
-    ReadOnly { name: &'static str },
+    NotFinite {
+        name: &'static str,
+    },
+    OutOfRange {
+        name: &'static str,
+        value: f64,
+        min: f64,
+        max: f64,
+    },
+    NotInteger {
+        name: &'static str,
+        value: f64,
+    },
+    ReadOnly {
+        name: &'static str,
+    },
     /// The value is in range but the resulting configuration is not valid (e.g. omega_max <= omega_min).
-    Invalid { name: &'static str, reason: String },
+    Invalid {
+        name: &'static str,
+        reason: String,
+    },
 }
 
 impl fmt::Display for ParamSetError {
@@ -391,10 +451,17 @@ impl fmt::Display for ParamSetError {
         match self {
             ParamSetError::UnknownName(n) => write!(f, "unknown parameter {n}"),
             ParamSetError::NotFinite { name } => write!(f, "{name}: value not finite"),
-            ParamSetError::OutOfRange { name, value, min, max } => {
+            ParamSetError::OutOfRange {
+                name,
+                value,
+                min,
+                max,
+            } => {
                 write!(f, "{name}: {value} outside [{min}, {max}]")
             }
-            ParamSetError::NotInteger { name, value } => write!(f, "{name}: {value} is not an integer"),
+            ParamSetError::NotInteger { name, value } => {
+                write!(f, "{name}: {value} is not an integer")
+            }
             ParamSetError::ReadOnly { name } => write!(f, "{name} is read-only"),
             ParamSetError::Invalid { name, reason } => write!(f, "{name}: {reason}"),
         }
@@ -485,11 +552,30 @@ fn gain_defs() -> Vec<ParamDef> {
         |c, v| c.gains.phi[4] = v,
         |c, v| c.gains.phi[5] = v,
     ];
-    const LAM_NAMES: [&str; 6] =
-        ["SMC_X_LAMBDA", "SMC_Y_LAMBDA", "SMC_Z_LAMBDA", "SMC_ROLL_LAMBDA", "SMC_PITCH_LAMBDA", "SMC_YAW_LAMBDA"];
-    const K_NAMES: [&str; 6] = ["SMC_X_K", "SMC_Y_K", "SMC_Z_K", "SMC_ROLL_K", "SMC_PITCH_K", "SMC_YAW_K"];
-    const PHI_NAMES: [&str; 6] =
-        ["SMC_X_PHI", "SMC_Y_PHI", "SMC_Z_PHI", "SMC_ROLL_PHI", "SMC_PITCH_PHI", "SMC_YAW_PHI"];
+    const LAM_NAMES: [&str; 6] = [
+        "SMC_X_LAMBDA",
+        "SMC_Y_LAMBDA",
+        "SMC_Z_LAMBDA",
+        "SMC_ROLL_LAMBDA",
+        "SMC_PITCH_LAMBDA",
+        "SMC_YAW_LAMBDA",
+    ];
+    const K_NAMES: [&str; 6] = [
+        "SMC_X_K",
+        "SMC_Y_K",
+        "SMC_Z_K",
+        "SMC_ROLL_K",
+        "SMC_PITCH_K",
+        "SMC_YAW_K",
+    ];
+    const PHI_NAMES: [&str; 6] = [
+        "SMC_X_PHI",
+        "SMC_Y_PHI",
+        "SMC_Z_PHI",
+        "SMC_ROLL_PHI",
+        "SMC_PITCH_PHI",
+        "SMC_YAW_PHI",
+    ];
     debug_assert_eq!(AXES.len(), 6);
     let mut defs = Vec::with_capacity(18);
     for i in 0..6 {
@@ -522,24 +608,66 @@ fn all_defs() -> Vec<ParamDef> {
         set,
     };
     let mut d = vec![
-        int("MAV_SYS_ID", 1.0, 255.0, true, ParamGroup::Autopilot, |c| f64::from(c.ap.sys_id), |c, v| {
-            c.ap.sys_id = v as u8
-        }),
-        int("MAV_TYPE", 15.0, 15.0, true, ParamGroup::Autopilot, |_| f64::from(MAV_TYPE_TRICOPTER), |_, _| {}),
-        int("SYS_AUTOSTART", 0.0, 1e6, true, ParamGroup::Autopilot, |_| f64::from(SYS_AUTOSTART), |_, _| {}),
-        int("COM_RC_IN_MODE", 0.0, 4.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.rc_in_mode), |c, v| {
-            c.ap.rc_in_mode = v as i32
-        }),
+        int(
+            "MAV_SYS_ID",
+            1.0,
+            255.0,
+            true,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.sys_id),
+            |c, v| c.ap.sys_id = v as u8,
+        ),
+        int(
+            "MAV_TYPE",
+            15.0,
+            15.0,
+            true,
+            ParamGroup::Autopilot,
+            |_| f64::from(MAV_TYPE_TRICOPTER),
+            |_, _| {},
+        ),
+        int(
+            "SYS_AUTOSTART",
+            0.0,
+            1e6,
+            true,
+            ParamGroup::Autopilot,
+            |_| f64::from(SYS_AUTOSTART),
+            |_, _| {},
+        ),
+        int(
+            "COM_RC_IN_MODE",
+            0.0,
+            4.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.rc_in_mode),
+            |c, v| c.ap.rc_in_mode = v as i32,
+        ),
         real!("COM_OF_LOSS_T", 0.05, 60.0, Autopilot, |c| c.ap.of_loss_t),
-        int("COM_OBL_RC_ACT", 0.0, 7.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.obl_rc_act), |c, v| {
-            c.ap.obl_rc_act = v as i32
-        }),
-        real!("COM_DISARM_LAND", -1.0, 20.0, Autopilot, |c| c.ap.disarm_land),
-        real!("MIS_TAKEOFF_ALT", 0.2, 1000.0, Autopilot, |c| c.ap.takeoff_alt),
-        real!("MPC_TKO_SPEED", 0.1, 10.0, Autopilot, |c| c.ap.takeoff_speed),
+        int(
+            "COM_OBL_RC_ACT",
+            0.0,
+            7.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.obl_rc_act),
+            |c, v| c.ap.obl_rc_act = v as i32,
+        ),
+        real!("COM_DISARM_LAND", -1.0, 20.0, Autopilot, |c| c
+            .ap
+            .disarm_land),
+        real!("MIS_TAKEOFF_ALT", 0.2, 1000.0, Autopilot, |c| c
+            .ap
+            .takeoff_alt),
+        real!("MPC_TKO_SPEED", 0.1, 10.0, Autopilot, |c| c
+            .ap
+            .takeoff_speed),
         real!("MPC_LAND_SPEED", 0.1, 10.0, Autopilot, |c| c.ap.land_speed),
         real!("MPC_XY_CRUISE", 0.0, 50.0, Autopilot, |c| c.ap.xy_cruise),
-        real!("RTL_RETURN_ALT", 0.0, 1000.0, Autopilot, |c| c.ap.rtl_return_alt),
+        real!("RTL_RETURN_ALT", 0.0, 1000.0, Autopilot, |c| c
+            .ap
+            .rtl_return_alt),
         real!("NAV_ACC_RAD", 0.05, 200.0, Autopilot, |c| c.ap.nav_acc_rad),
         real!("GF_MAX_HOR_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_hor),
         real!("GF_MAX_VER_DIST", 0.0, 1e6, Autopilot, |c| c.ap.gf_max_ver),
@@ -552,23 +680,43 @@ fn all_defs() -> Vec<ParamDef> {
         real!("VEH_IYY", 1e-6, 1e3, Vehicle, |c| c.vehicle.iy),
         real!("VEH_IZZ", 1e-6, 1e3, Vehicle, |c| c.vehicle.iz),
         real!("VEH_GRAVITY", 0.0, 100.0, Vehicle, |c| c.vehicle.gravity),
-        int("VEH_GND_CONTACT", 0.0, 1.0, false, ParamGroup::Vehicle, |c| f64::from(u8::from(c.vehicle.ground_contact)), |c, v| {
-            c.vehicle.ground_contact = v != 0.0
-        }),
+        int(
+            "VEH_GND_CONTACT",
+            0.0,
+            1.0,
+            false,
+            ParamGroup::Vehicle,
+            |c| f64::from(u8::from(c.vehicle.ground_contact)),
+            |c, v| c.vehicle.ground_contact = v != 0.0,
+        ),
         real!("ACT_OMEGA_MIN", 0.0, 1e5, Vehicle, |c| c.vehicle.omega_min),
         real!("ACT_OMEGA_MAX", 1.0, 1e5, Vehicle, |c| c.vehicle.omega_max),
         real!("ACT_MOTOR_TAU", 0.0, 10.0, Vehicle, |c| c.vehicle.motor_tau),
         real!("ACT_TILT_MAX", 1e-3, 1.57, Vehicle, |c| c.vehicle.tilt_max),
-        real!("ACT_TILT_RATE", 1e-3, 1e3, Vehicle, |c| c.vehicle.tilt_rate_max),
+        real!("ACT_TILT_RATE", 1e-3, 1e3, Vehicle, |c| c
+            .vehicle
+            .tilt_rate_max),
         real!("ACT_SERVO_TAU", 0.0, 10.0, Vehicle, |c| c.vehicle.servo_tau),
     ];
     d.extend(gain_defs());
-    d.push(int("SMC_LAW", 0.0, 1.0, false, ParamGroup::Gains, |c| match c.gains.law {
-        SmcLaw::Literal => 0.0,
-        SmcLaw::Rotated => 1.0,
-    }, |c, v| {
-        c.gains.law = if v == 0.0 { SmcLaw::Literal } else { SmcLaw::Rotated }
-    }));
+    d.push(int(
+        "SMC_LAW",
+        0.0,
+        1.0,
+        false,
+        ParamGroup::Gains,
+        |c| match c.gains.law {
+            SmcLaw::Literal => 0.0,
+            SmcLaw::Rotated => 1.0,
+        },
+        |c, v| {
+            c.gains.law = if v == 0.0 {
+                SmcLaw::Literal
+            } else {
+                SmcLaw::Rotated
+            }
+        },
+    ));
     d.extend([
         real!("WIND_N", -100.0, 100.0, Wind, |c| c.wind.mean_n[0]),
         real!("WIND_E", -100.0, 100.0, Wind, |c| c.wind.mean_n[1]),
@@ -576,43 +724,103 @@ fn all_defs() -> Vec<ParamDef> {
         real!("WIND_GUST", 0.0, 100.0, Wind, |c| c.wind.gust_amplitude),
         real!("WIND_GUST_T", 1e-2, 1e4, Wind, |c| c.wind.gust_period_s),
         real!("WIND_DRAG", 0.0, 100.0, Wind, |c| c.wind.drag_coeff),
-        int("WIND_SEED", 0.0, f64::from(i32::MAX), false, ParamGroup::Wind, |c| c.wind.seed as f64, |c, v| {
-            c.wind.seed = v as u64
-        }),
+        int(
+            "WIND_SEED",
+            0.0,
+            f64::from(i32::MAX),
+            false,
+            ParamGroup::Wind,
+            |c| c.wind.seed as f64,
+            |c, v| c.wind.seed = v as u64,
+        ),
     ]);
     // Appended last so the indices of every earlier parameter stay what clients cached.
-    d.push(real!("COM_OBL_LAND_T", 0.0, 3600.0, Autopilot, |c| c.ap.obl_land_t));
+    d.push(real!("COM_OBL_LAND_T", 0.0, 3600.0, Autopilot, |c| c
+        .ap
+        .obl_land_t));
     // Link faults (simulation only, appended): take effect at the next datagram.
     d.extend([
-        real!("SIM_API_LOSS", 0.0, 100.0, Autopilot, |c| c.ap.link_faults.loss_pct[0]),
-        real!("SIM_API_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.latency_ms[0]),
-        real!("SIM_API_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.jitter_ms[0]),
-        real!("SIM_GCS_LOSS", 0.0, 100.0, Autopilot, |c| c.ap.link_faults.loss_pct[1]),
-        real!("SIM_GCS_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.latency_ms[1]),
-        real!("SIM_GCS_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c.ap.link_faults.jitter_ms[1]),
-        int("SIM_LINK_SEED", 0.0, f64::from(i32::MAX), false, ParamGroup::Autopilot, |c| c.ap.link_faults.seed as f64, |c, v| {
-            c.ap.link_faults.seed = v as u64
-        }),
+        real!("SIM_API_LOSS", 0.0, 100.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .loss_pct[0]),
+        real!("SIM_API_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .latency_ms[0]),
+        real!("SIM_API_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .jitter_ms[0]),
+        real!("SIM_GCS_LOSS", 0.0, 100.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .loss_pct[1]),
+        real!("SIM_GCS_LAT_MS", 0.0, 10_000.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .latency_ms[1]),
+        real!("SIM_GCS_JIT_MS", 0.0, 10_000.0, Autopilot, |c| c
+            .ap
+            .link_faults
+            .jitter_ms[1]),
+        int(
+            "SIM_LINK_SEED",
+            0.0,
+            f64::from(i32::MAX),
+            false,
+            ParamGroup::Autopilot,
+            |c| c.ap.link_faults.seed as f64,
+            |c, v| c.ap.link_faults.seed = v as u64,
+        ),
     ]);
     // GCS data-link loss and the geofence action (PX4 names, types and defaults; appended).
     d.extend([
-        int("COM_DL_LOSS_T", 1.0, 300.0, false, ParamGroup::Autopilot, |c| c.ap.dl_loss_t, |c, v| c.ap.dl_loss_t = v),
-        int("NAV_DLL_ACT", 0.0, 6.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.nav_dll_act), |c, v| {
-            c.ap.nav_dll_act = v as i32
-        }),
-        int("COM_DLL_EXCEPT", 0.0, 31.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.dll_except), |c, v| {
-            c.ap.dll_except = v as i32
-        }),
-        int("GF_ACTION", 0.0, 5.0, false, ParamGroup::Autopilot, |c| f64::from(c.ap.gf_action), |c, v| {
-            c.ap.gf_action = v as i32
-        }),
+        int(
+            "COM_DL_LOSS_T",
+            1.0,
+            300.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| c.ap.dl_loss_t,
+            |c, v| c.ap.dl_loss_t = v,
+        ),
+        int(
+            "NAV_DLL_ACT",
+            0.0,
+            6.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.nav_dll_act),
+            |c, v| c.ap.nav_dll_act = v as i32,
+        ),
+        int(
+            "COM_DLL_EXCEPT",
+            0.0,
+            31.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.dll_except),
+            |c, v| c.ap.dll_except = v as i32,
+        ),
+        int(
+            "GF_ACTION",
+            0.0,
+            5.0,
+            false,
+            ParamGroup::Autopilot,
+            |c| f64::from(c.ap.gf_action),
+            |c, v| c.ap.gf_action = v as i32,
+        ),
     ]);
     d.extend(sensor_defs());
     // Plant mismatch (simulation only, appended): the true plant's mass and inertia as multiples
     // of the nominal ones the SMC uses (whether a heavy plant still hovers is up to ACT_OMEGA_MAX).
     d.extend([
         real!("SIM_MASS_SCALE", 0.1, 10.0, Plant, |c| c.plant.mass_scale),
-        real!("SIM_INERT_SCALE", 0.1, 10.0, Plant, |c| c.plant.inertia_scale),
+        real!("SIM_INERT_SCALE", 0.1, 10.0, Plant, |c| c
+            .plant
+            .inertia_scale),
     ]);
     d
 }
@@ -659,14 +867,24 @@ fn sensor_defs() -> Vec<ParamDef> {
         set,
     };
     let mut d = vec![
-        int("SIM_SENS_PROF", 0.0, 2.0, |c| match c.sensors.profile {
-            Profile::Ideal => 0.0,
-            Profile::Vision => 1.0,
-            Profile::Gnss => 2.0,
-        }, |c, v| {
-            c.sensors.profile = [Profile::Ideal, Profile::Vision, Profile::Gnss][v as usize]
-        }),
-        int("SIM_SENS_SEED", 0.0, f64::from(i32::MAX), |c| c.sensors.seed as f64, |c, v| c.sensors.seed = v as u64),
+        int(
+            "SIM_SENS_PROF",
+            0.0,
+            2.0,
+            |c| match c.sensors.profile {
+                Profile::Ideal => 0.0,
+                Profile::Vision => 1.0,
+                Profile::Gnss => 2.0,
+            },
+            |c, v| c.sensors.profile = [Profile::Ideal, Profile::Vision, Profile::Gnss][v as usize],
+        ),
+        int(
+            "SIM_SENS_SEED",
+            0.0,
+            f64::from(i32::MAX),
+            |c| c.sensors.seed as f64,
+            |c, v| c.sensors.seed = v as u64,
+        ),
         sens!("SIM_GYRO_NOISE", 0.0, 1.0, |c| c.sensors.base.gyro_noise),
         sens!("SIM_GYRO_RW", 0.0, 1.0, |c| c.sensors.base.gyro_bias_rw),
         sens!("SIM_GYRO_BIAS", 0.0, 1.0, |c| c.sensors.base.gyro_bias_on),
@@ -685,14 +903,26 @@ fn sensor_defs() -> Vec<ParamDef> {
         sens!("SIM_GPS_NOISE_V", 0.0, 100.0, |c| c.sensors.gps.noise_v),
         sens!("SIM_GPS_VNOISE", 0.0, 10.0, |c| c.sensors.gps.vel_noise),
         ms!("SIM_GPS_DELAY", 500.0, |c| c.sensors.gps.delay_s),
-        int("EKF2_PREDICT_US", 1000.0, 50_000.0, |c| (c.sensors.predict_s * 1e6).round(), |c, v| c.sensors.predict_s = v * 1e-6),
+        int(
+            "EKF2_PREDICT_US",
+            1000.0,
+            50_000.0,
+            |c| (c.sensors.predict_s * 1e6).round(),
+            |c, v| c.sensors.predict_s = v * 1e-6,
+        ),
         ms!("EKF2_EV_DELAY", 500.0, |c| c.sensors.ev_delay_s),
         ms!("EKF2_GPS_DELAY", 500.0, |c| c.sensors.gps_delay_s),
         sens!("EKF2_EVP_GATE", 1.0, 100.0, |c| c.sensors.ev_gate),
         sens!("EKF2_GPS_P_GATE", 1.0, 100.0, |c| c.sensors.gps_p_gate),
         sens!("EKF2_GPS_V_GATE", 1.0, 100.0, |c| c.sensors.gps_v_gate),
         sens!("EKF2_MAG_GATE", 1.0, 100.0, |c| c.sensors.mag_gate),
-        int("EKF2_NOAID_TOUT", 500_000.0, 1e9, |c| (c.sensors.noaid_tout_s * 1e6).round(), |c, v| c.sensors.noaid_tout_s = v * 1e-6),
+        int(
+            "EKF2_NOAID_TOUT",
+            500_000.0,
+            1e9,
+            |c| (c.sensors.noaid_tout_s * 1e6).round(),
+            |c, v| c.sensors.noaid_tout_s = v * 1e-6,
+        ),
         sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
     ];
     let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
@@ -706,9 +936,27 @@ fn sensor_defs() -> Vec<ParamDef> {
         set,
     };
     d.extend([
-        wind("WIND_TURB", 0.0, 50.0, |c| c.turbulence.w20, |c, v| c.turbulence.w20 = v),
-        wind("WIND_TURB_ALT", 0.1, 300.0, |c| c.turbulence.altitude_m, |c, v| c.turbulence.altitude_m = v),
-        wind("WIND_TURB_V", 0.1, 100.0, |c| c.turbulence.airspeed, |c, v| c.turbulence.airspeed = v),
+        wind(
+            "WIND_TURB",
+            0.0,
+            50.0,
+            |c| c.turbulence.w20,
+            |c, v| c.turbulence.w20 = v,
+        ),
+        wind(
+            "WIND_TURB_ALT",
+            0.1,
+            300.0,
+            |c| c.turbulence.altitude_m,
+            |c, v| c.turbulence.altitude_m = v,
+        ),
+        wind(
+            "WIND_TURB_V",
+            0.1,
+            100.0,
+            |c| c.turbulence.airspeed,
+            |c, v| c.turbulence.airspeed = v,
+        ),
     ]);
     let fault = |name, min, max, ty, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
         name,
@@ -722,14 +970,70 @@ fn sensor_defs() -> Vec<ParamDef> {
     };
     let r = ParamType::Real32;
     d.extend([
-        fault("SIM_MOT1_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[0], |c, v| c.faults.rotor_eff[0] = v),
-        fault("SIM_MOT2_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[1], |c, v| c.faults.rotor_eff[1] = v),
-        fault("SIM_MOT3_EFF", 0.05, 1.0, r, |c| c.faults.rotor_eff[2], |c, v| c.faults.rotor_eff[2] = v),
-        fault("SIM_TILT_STUCK", 0.0, 3.0, ParamType::Int32, |c| f64::from(c.faults.tilt_stuck), |c, v| c.faults.tilt_stuck = v as i32),
-        fault("SIM_TILT_ANGLE", -89.0, 89.0, r, |c| c.faults.tilt_angle_rad.to_degrees(), |c, v| c.faults.tilt_angle_rad = v.to_radians()),
-        fault("SIM_FAIL_T", 0.0, 1e6, r, |c| c.faults.at_s, |c, v| c.faults.at_s = v),
-        fault("SIM_FAIL_DET_T", -1.0, 60.0, r, |c| c.faults.detect_s, |c, v| c.faults.detect_s = v),
-        fault("SIM_POS_DROPOUT", 0.0, 1.0, ParamType::Int32, |c| f64::from(u8::from(c.faults.pos_dropout)), |c, v| c.faults.pos_dropout = v != 0.0),
+        fault(
+            "SIM_MOT1_EFF",
+            0.05,
+            1.0,
+            r,
+            |c| c.faults.rotor_eff[0],
+            |c, v| c.faults.rotor_eff[0] = v,
+        ),
+        fault(
+            "SIM_MOT2_EFF",
+            0.05,
+            1.0,
+            r,
+            |c| c.faults.rotor_eff[1],
+            |c, v| c.faults.rotor_eff[1] = v,
+        ),
+        fault(
+            "SIM_MOT3_EFF",
+            0.05,
+            1.0,
+            r,
+            |c| c.faults.rotor_eff[2],
+            |c, v| c.faults.rotor_eff[2] = v,
+        ),
+        fault(
+            "SIM_TILT_STUCK",
+            0.0,
+            3.0,
+            ParamType::Int32,
+            |c| f64::from(c.faults.tilt_stuck),
+            |c, v| c.faults.tilt_stuck = v as i32,
+        ),
+        fault(
+            "SIM_TILT_ANGLE",
+            -89.0,
+            89.0,
+            r,
+            |c| c.faults.tilt_angle_rad.to_degrees(),
+            |c, v| c.faults.tilt_angle_rad = v.to_radians(),
+        ),
+        fault(
+            "SIM_FAIL_T",
+            0.0,
+            1e6,
+            r,
+            |c| c.faults.at_s,
+            |c, v| c.faults.at_s = v,
+        ),
+        fault(
+            "SIM_FAIL_DET_T",
+            -1.0,
+            60.0,
+            r,
+            |c| c.faults.detect_s,
+            |c, v| c.faults.detect_s = v,
+        ),
+        fault(
+            "SIM_POS_DROPOUT",
+            0.0,
+            1.0,
+            ParamType::Int32,
+            |c| f64::from(u8::from(c.faults.pos_dropout)),
+            |c, v| c.faults.pos_dropout = v != 0.0,
+        ),
     ]);
     d
 }
@@ -744,7 +1048,10 @@ pub struct ParamTable {
 impl ParamTable {
     /// A table over `config` (which should already be valid; see [`ParamTable::validate_config`]).
     pub fn new(config: Config) -> Self {
-        ParamTable { defs: all_defs(), config }
+        ParamTable {
+            defs: all_defs(),
+            config,
+        }
     }
 
     pub fn config(&self) -> &Config {
@@ -788,7 +1095,9 @@ impl ParamTable {
     /// # Errors
     /// [`ParamSetError`] saying why; the caller echoes the old value.
     pub fn set(&mut self, name: &str, value: ParamValue) -> Result<ParamChange, ParamSetError> {
-        let index = self.index_of(name).ok_or_else(|| ParamSetError::UnknownName(name.to_string()))?;
+        let index = self
+            .index_of(name)
+            .ok_or_else(|| ParamSetError::UnknownName(name.to_string()))?;
         let v = match value {
             ParamValue::Int32(i) => f64::from(i),
             ParamValue::Real32(f) => f64::from(f),
@@ -808,23 +1117,40 @@ impl ParamTable {
             return Err(ParamSetError::NotFinite { name: d.name });
         }
         if d.ty == ParamType::Int32 && v.fract() != 0.0 {
-            return Err(ParamSetError::NotInteger { name: d.name, value: v });
+            return Err(ParamSetError::NotInteger {
+                name: d.name,
+                value: v,
+            });
         }
         let old = (d.get)(&self.config);
         if d.read_only {
             if v == old {
-                return Ok(ParamChange { index, group: d.group });
+                return Ok(ParamChange {
+                    index,
+                    group: d.group,
+                });
             }
             return Err(ParamSetError::ReadOnly { name: d.name });
         }
         if v < d.min || v > d.max {
-            return Err(ParamSetError::OutOfRange { name: d.name, value: v, min: d.min, max: d.max });
+            return Err(ParamSetError::OutOfRange {
+                name: d.name,
+                value: v,
+                min: d.min,
+                max: d.max,
+            });
         }
         let mut candidate = self.config.clone();
         (d.set)(&mut candidate, v);
-        Self::validate_config(&candidate).map_err(|reason| ParamSetError::Invalid { name: d.name, reason })?;
+        Self::validate_config(&candidate).map_err(|reason| ParamSetError::Invalid {
+            name: d.name,
+            reason,
+        })?;
         self.config = candidate;
-        Ok(ParamChange { index, group: d.group })
+        Ok(ParamChange {
+            index,
+            group: d.group,
+        })
     }
 
     /// The cross-field checks of the core (e.g. omega_max > omega_min, inertia triangle).
@@ -863,7 +1189,10 @@ mod tests {
         let mut seen = std::collections::HashSet::new();
         for d in t.defs() {
             assert!(d.name.len() <= 16, "{}", d.name);
-            assert!(d.name.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'));
+            assert!(d
+                .name
+                .chars()
+                .all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'));
             assert!(seen.insert(d.name), "duplicate {}", d.name);
         }
     }
@@ -873,7 +1202,13 @@ mod tests {
         let t = ParamTable::new(Config::default());
         for d in t.defs() {
             let v = (d.get)(t.config());
-            assert!(v >= d.min && v <= d.max, "{} = {v} outside [{}, {}]", d.name, d.min, d.max);
+            assert!(
+                v >= d.min && v <= d.max,
+                "{} = {v} outside [{}, {}]",
+                d.name,
+                d.min,
+                d.max
+            );
         }
     }
 }

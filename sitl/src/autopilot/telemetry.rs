@@ -147,7 +147,11 @@ pub struct RateScheduler {
 impl RateScheduler {
     /// Default rates, every stream first due at `now`.
     pub fn new(now: f64) -> Self {
-        let mut s = RateScheduler { interval_s: [None; N], next_due: [now; N], next_any: now };
+        let mut s = RateScheduler {
+            interval_s: [None; N],
+            next_due: [now; N],
+            next_any: now,
+        };
         for st in Stream::ALL {
             s.interval_s[st.index()] = st.default_interval_s();
         }
@@ -157,15 +161,25 @@ impl RateScheduler {
 
     /// A scheduler with every stream disabled (used by benchmarks and by `--telemetry none`).
     pub fn silent(now: f64) -> Self {
-        RateScheduler { interval_s: [None; N], next_due: [now; N], next_any: f64::INFINITY }
+        RateScheduler {
+            interval_s: [None; N],
+            next_due: [now; N],
+            next_any: f64::INFINITY,
+        }
     }
 
     /// SET_MESSAGE_INTERVAL semantics: -1 disables, 0 restores the default, > 0 sets (µs).
     ///
     /// # Errors
     /// [`IntervalError`] for a message that is not a stream or an interval below -1.
-    pub fn set_interval_us(&mut self, now: f64, message_id: u32, interval_us: i64) -> Result<(), IntervalError> {
-        let st = Stream::from_message_id(message_id).ok_or(IntervalError::UnknownMessage(message_id))?;
+    pub fn set_interval_us(
+        &mut self,
+        now: f64,
+        message_id: u32,
+        interval_us: i64,
+    ) -> Result<(), IntervalError> {
+        let st =
+            Stream::from_message_id(message_id).ok_or(IntervalError::UnknownMessage(message_id))?;
         let i = st.index();
         self.interval_s[i] = match interval_us {
             -1 => None,
@@ -195,7 +209,9 @@ impl RateScheduler {
             return;
         }
         for (i, st) in Stream::ALL.iter().enumerate() {
-            let Some(dt) = self.interval_s[i] else { continue };
+            let Some(dt) = self.interval_s[i] else {
+                continue;
+            };
             if now >= self.next_due[i] {
                 out.push(*st);
                 self.next_due[i] += dt;
@@ -238,7 +254,13 @@ mod tests {
         assert_eq!(s.interval_us(0), -1);
         s.set_interval_us(0.0, 0, 0).unwrap();
         assert_eq!(s.interval_us(0), 1_000_000);
-        assert_eq!(s.set_interval_us(0.0, 9999, 1000), Err(IntervalError::UnknownMessage(9999)));
-        assert_eq!(s.set_interval_us(0.0, 32, -2), Err(IntervalError::BadInterval(-2)));
+        assert_eq!(
+            s.set_interval_us(0.0, 9999, 1000),
+            Err(IntervalError::UnknownMessage(9999))
+        );
+        assert_eq!(
+            s.set_interval_us(0.0, 32, -2),
+            Err(IntervalError::BadInterval(-2))
+        );
     }
 }

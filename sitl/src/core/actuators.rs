@@ -46,7 +46,11 @@ impl ActuatorDynamics {
         for i in 0..3 {
             dom[i] = (cmd.omega[i] - omega[i]) * self.inv_motor_tau;
             if self.inv_servo_tau > 0.0 {
-                dal[i] = clamp((cmd.alpha[i] - alpha[i]) * self.inv_servo_tau, -self.tilt_rate_max, self.tilt_rate_max);
+                dal[i] = clamp(
+                    (cmd.alpha[i] - alpha[i]) * self.inv_servo_tau,
+                    -self.tilt_rate_max,
+                    self.tilt_rate_max,
+                );
             }
         }
         (dom, dal)

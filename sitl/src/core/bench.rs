@@ -59,9 +59,11 @@ pub fn run_profile(vehicles: usize, steps: usize, repeats: usize, profile: Profi
         let mut fleet: Vec<Vehicle> = (0..vehicles)
             .map(|i| {
                 let p = [2.0 * (i % 100) as f64, 2.0 * (i / 100) as f64, -2.0];
-                let mut v = Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
-                    .expect("default parameters are valid");
-                v.set_profile(profile, i as u64).expect("profile defaults are valid");
+                let mut v =
+                    Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
+                        .expect("default parameters are valid");
+                v.set_profile(profile, i as u64)
+                    .expect("profile defaults are valid");
                 v
             })
             .collect();
@@ -89,6 +91,17 @@ pub fn run_profile(vehicles: usize, steps: usize, repeats: usize, profile: Profi
     std::hint::black_box(checksum);
     let mut s = samples.clone();
     let med = median(&mut s);
-    let cpu_ns_per_step_median = if cpu_samples.len() == repeats { Some(median(&mut cpu_samples)) } else { None };
-    BenchReport { vehicles, steps, steps_per_s_median: med, ns_per_step_median: 1e9 / med, samples, cpu_ns_per_step_median }
+    let cpu_ns_per_step_median = if cpu_samples.len() == repeats {
+        Some(median(&mut cpu_samples))
+    } else {
+        None
+    };
+    BenchReport {
+        vehicles,
+        steps,
+        steps_per_s_median: med,
+        ns_per_step_median: 1e9 / med,
+        samples,
+        cpu_ns_per_step_median,
+    }
 }

@@ -144,14 +144,26 @@ impl EstimatorParams {
         ];
         for (f, v) in pos {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite and > 0",
+                });
             }
         }
         if !(self.pos_delay_s.is_finite() && (0.0..=MAX_POS_DELAY_S).contains(&self.pos_delay_s)) {
-            return Err(ParamError { field: "pos_delay_s", value: self.pos_delay_s, reason: "must be in [0, 0.5] s" });
+            return Err(ParamError {
+                field: "pos_delay_s",
+                value: self.pos_delay_s,
+                reason: "must be in [0, 0.5] s",
+            });
         }
         if self.predict_period_s > 0.05 {
-            return Err(ParamError { field: "predict_period_s", value: self.predict_period_s, reason: "must be <= 0.05 s" });
+            return Err(ParamError {
+                field: "predict_period_s",
+                value: self.predict_period_s,
+                reason: "must be <= 0.05 s",
+            });
         }
         Ok(())
     }
@@ -260,11 +272,23 @@ pub fn attitude_error(q_true: &Quat, q_est: &Quat) -> Vec3 {
 
 /// Strapdown propagation of a nominal state by one delta (trapezoidal position).
 fn propagate(x: &mut NavState, d: &Delta, g: f64) {
-    let dang = [d.dang[0] - x.gyro_bias[0] * d.dt, d.dang[1] - x.gyro_bias[1] * d.dt, d.dang[2] - x.gyro_bias[2] * d.dt];
-    let dvel = [d.dvel[0] - x.accel_bias[0] * d.dt, d.dvel[1] - x.accel_bias[1] * d.dt, d.dvel[2] - x.accel_bias[2] * d.dt];
+    let dang = [
+        d.dang[0] - x.gyro_bias[0] * d.dt,
+        d.dang[1] - x.gyro_bias[1] * d.dt,
+        d.dang[2] - x.gyro_bias[2] * d.dt,
+    ];
+    let dvel = [
+        d.dvel[0] - x.accel_bias[0] * d.dt,
+        d.dvel[1] - x.accel_bias[1] * d.dt,
+        d.dvel[2] - x.accel_bias[2] * d.dt,
+    ];
     // Rotation over the interval taken at its midpoint (first-order sculling).
     let c = cross(dang, dvel);
-    let dv_b = [dvel[0] + 0.5 * c[0], dvel[1] + 0.5 * c[1], dvel[2] + 0.5 * c[2]];
+    let dv_b = [
+        dvel[0] + 0.5 * c[0],
+        dvel[1] + 0.5 * c[1],
+        dvel[2] + 0.5 * c[2],
+    ];
     let dv_n = mat_vec(&rotation_be_quat(&x.q_nb), dv_b);
     let v0 = x.v_n;
     x.v_n = [v0[0] + dv_n[0], v0[1] + dv_n[1], v0[2] + dv_n[2] + g * d.dt];
@@ -306,7 +330,11 @@ impl Estimator {
     ///
     /// # Errors
     /// Invalid parameters ([`EstimatorParams::validate`]).
-    pub fn new(cfg: EstimatorParams, truth: &NavState, gravity: f64) -> Result<Estimator, ParamError> {
+    pub fn new(
+        cfg: EstimatorParams,
+        truth: &NavState,
+        gravity: f64,
+    ) -> Result<Estimator, ParamError> {
         cfg.validate()?;
         let mut rng = cfg.seed;
         let mut n = || gauss_pair(&mut rng).0;
@@ -333,7 +361,10 @@ impl Estimator {
             x,
             p,
             buf: VecDeque::with_capacity(cap),
-            acc: Delta { t_end: x.t, ..Delta::default() },
+            acc: Delta {
+                t_end: x.t,
+                ..Delta::default()
+            },
             obs: VecDeque::with_capacity(64),
             out: x,
             rate_b: [0.0; 3],
@@ -374,7 +405,10 @@ impl Estimator {
     /// 1-sigma of position (m) and attitude (rad) per axis at the delayed horizon.
     pub fn sigmas(&self) -> (Vec3, Vec3) {
         let s = |i: usize| self.p[i][i].max(0.0).sqrt();
-        ([s(IP), s(IP + 1), s(IP + 2)], [s(ITH), s(ITH + 1), s(ITH + 2)])
+        (
+            [s(IP), s(IP + 1), s(IP + 2)],
+            [s(ITH), s(ITH + 1), s(ITH + 2)],
+        )
     }
 
     /// Position and attitude covariance blocks (3x3 each) at the delayed horizon.
@@ -414,13 +448,21 @@ impl Estimator {
         }
         self.acc.dt += dt;
         self.acc.t_end = s.t;
-        let one = Delta { t_end: s.t, dt, dang, dvel };
+        let one = Delta {
+            t_end: s.t,
+            dt,
+            dang,
+            dvel,
+        };
         propagate(&mut self.out, &one, self.gravity);
         let bg = self.out.gyro_bias;
         self.rate_b = [s.gyro[0] - bg[0], s.gyro[1] - bg[1], s.gyro[2] - bg[2]];
         if self.acc.dt >= self.cfg.predict_period_s - 0.5 * dt {
             self.buf.push_back(self.acc);
-            self.acc = Delta { t_end: s.t, ..Delta::default() };
+            self.acc = Delta {
+                t_end: s.t,
+                ..Delta::default()
+            };
             self.cycle(s.t);
         }
     }
@@ -458,7 +500,11 @@ impl Estimator {
     fn predict(&mut self, d: &Delta) {
         let r = rotation_be_quat(&self.x.q_nb);
         let dt = d.dt;
-        let dvel = [d.dvel[0] - self.x.accel_bias[0] * dt, d.dvel[1] - self.x.accel_bias[1] * dt, d.dvel[2] - self.x.accel_bias[2] * dt];
+        let dvel = [
+            d.dvel[0] - self.x.accel_bias[0] * dt,
+            d.dvel[1] - self.x.accel_bias[1] * dt,
+            d.dvel[2] - self.x.accel_bias[2] * dt,
+        ];
         let dv_n = mat_vec(&r, dvel);
         propagate(&mut self.x, d, self.gravity);
         // F = I + A dt (see the module doc); P <- F P F^T + Q, with F applied as row
@@ -466,7 +512,11 @@ impl Estimator {
         // in place: each block's new value reads only blocks not yet overwritten (position
         // from velocity, velocity from itself, attitude and accel bias, attitude from itself
         // and gyro bias, in that order).
-        let s = [[0.0, dv_n[2], -dv_n[1]], [-dv_n[2], 0.0, dv_n[0]], [dv_n[1], -dv_n[0], 0.0]]; // -[dv_n]x
+        let s = [
+            [0.0, dv_n[2], -dv_n[1]],
+            [-dv_n[2], 0.0, dv_n[0]],
+            [dv_n[1], -dv_n[0], 0.0],
+        ]; // -[dv_n]x
         let rdt = r.map(|row| row.map(|e| -e * dt));
         let p = &mut *self.p;
         // F P: row operations.
@@ -551,7 +601,14 @@ impl Estimator {
 
     /// Scalar update with a sparse H row; `dx` is the error accumulated by earlier scalars of
     /// the same measurement. Returns the test ratio and whether it was fused.
-    fn fuse_scalar(&mut self, h: &[(usize, f64)], innov: f64, r: f64, gate: f64, dx: &mut [f64; NX]) -> (f64, bool) {
+    fn fuse_scalar(
+        &mut self,
+        h: &[(usize, f64)],
+        innov: f64,
+        r: f64,
+        gate: f64,
+        dx: &mut [f64; NX],
+    ) -> (f64, bool) {
         let innov = innov - h.iter().map(|&(j, hj)| hj * dx[j]).sum::<f64>();
         let mut pht = [0.0; NX];
         for i in 0..NX {
@@ -586,7 +643,13 @@ impl Estimator {
             let pred = self.x.p_n[i] + self.x.v_n[i] * tau;
             innov[i] = m.p_n[i] - pred;
             let sig = if i == 2 { c.pos_noise_v } else { c.pos_noise_h };
-            let (ratio, ok) = self.fuse_scalar(&[(IP + i, 1.0), (IV + i, tau)], m.p_n[i] - pred, sig * sig, c.pos_gate, &mut dx);
+            let (ratio, ok) = self.fuse_scalar(
+                &[(IP + i, 1.0), (IV + i, tau)],
+                m.p_n[i] - pred,
+                sig * sig,
+                c.pos_gate,
+                &mut dx,
+            );
             worst = worst.max(ratio);
             any |= ok;
             all &= ok;
@@ -605,7 +668,13 @@ impl Estimator {
         if let Some(v) = m.v_n {
             let mut wv: f64 = 0.0;
             for i in 0..3 {
-                let (ratio, _) = self.fuse_scalar(&[(IV + i, 1.0)], v[i] - self.x.v_n[i], c.vel_noise * c.vel_noise, c.vel_gate, &mut dx);
+                let (ratio, _) = self.fuse_scalar(
+                    &[(IV + i, 1.0)],
+                    v[i] - self.x.v_n[i],
+                    c.vel_noise * c.vel_noise,
+                    c.vel_gate,
+                    &mut dx,
+                );
                 wv = wv.max(ratio);
             }
             self.status.vel_test_ratio = wv;
@@ -624,7 +693,11 @@ impl Estimator {
         let r = rotation_be_quat(&self.x.q_nb);
         let mn = self.cfg.mag_field_n;
         let pred = mat_t_vec(&r, mn);
-        let mx = [[0.0, -mn[2], mn[1]], [mn[2], 0.0, -mn[0]], [-mn[1], mn[0], 0.0]];
+        let mx = [
+            [0.0, -mn[2], mn[1]],
+            [mn[2], 0.0, -mn[0]],
+            [-mn[1], mn[0], 0.0],
+        ];
         let mut hth = [[0.0; 3]; 3];
         for i in 0..3 {
             for j in 0..3 {
@@ -683,11 +756,24 @@ impl Estimator {
     }
 
     fn check_health(&mut self, now: f64) {
-        let ok = |x: &NavState| x.p_n.iter().chain(&x.v_n).chain(&x.q_nb).chain(&x.gyro_bias).chain(&x.accel_bias).all(|v| v.is_finite());
+        let ok = |x: &NavState| {
+            x.p_n
+                .iter()
+                .chain(&x.v_n)
+                .chain(&x.q_nb)
+                .chain(&x.gyro_bias)
+                .chain(&x.accel_bias)
+                .all(|v| v.is_finite())
+        };
         let finite = ok(&self.x) && ok(&self.out);
-        let cov_ok = (0..NX).all(|i| self.p[i][i].is_finite() && self.p[i][i] >= 0.0 && self.p[i][i] < P_MAX);
+        let cov_ok = (0..NX)
+            .all(|i| self.p[i][i].is_finite() && self.p[i][i] >= 0.0 && self.p[i][i] < P_MAX);
         self.status.healthy = finite && cov_ok;
         let last = self.status.last_pos_fused_t;
-        self.status.pos_aided = if last.is_nan() { now < self.cfg.noaid_tout_s } else { now - last < self.cfg.noaid_tout_s };
+        self.status.pos_aided = if last.is_nan() {
+            now < self.cfg.noaid_tout_s
+        } else {
+            now - last < self.cfg.noaid_tout_s
+        };
     }
 }

@@ -12,9 +12,18 @@
 // to the intended double (atanhi[1] and [3] are pi/4 and pi/2).
 #![allow(clippy::excessive_precision)]
 
-const ATANHI: [f64; 4] =
-    [4.636_476_090_008_060_935_15e-01, std::f64::consts::FRAC_PI_4, 9.827_937_232_473_290_540_82e-01, std::f64::consts::FRAC_PI_2];
-const ATANLO: [f64; 4] = [2.269_877_745_296_168_709_24e-17, 3.061_616_997_868_383_017_93e-17, 1.390_331_103_123_099_845_16e-17, 6.123_233_995_736_766_035_87e-17];
+const ATANHI: [f64; 4] = [
+    4.636_476_090_008_060_935_15e-01,
+    std::f64::consts::FRAC_PI_4,
+    9.827_937_232_473_290_540_82e-01,
+    std::f64::consts::FRAC_PI_2,
+];
+const ATANLO: [f64; 4] = [
+    2.269_877_745_296_168_709_24e-17,
+    3.061_616_997_868_383_017_93e-17,
+    1.390_331_103_123_099_845_16e-17,
+    6.123_233_995_736_766_035_87e-17,
+];
 const AT: [f64; 11] = [
     3.333_333_333_333_293_180_27e-01,
     -1.999_999_999_987_648_324_76e-01,
@@ -203,18 +212,28 @@ mod tests {
     fn sin_cos_matches_libm() {
         let mut s: u64 = 777;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let pio4 = std::f64::consts::FRAC_PI_4;
         let mut xs: Vec<f64> = (0..200_000).map(|_| (2.0 * next() - 1.0) * pio4).collect();
-        xs.extend([0.0, -0.0, 1e-300, -1e-12, pio4, -pio4, 0.6, -0.6, 0.0484, 2.0, -7.5, 1e6]);
+        xs.extend([
+            0.0, -0.0, 1e-300, -1e-12, pio4, -pio4, 0.6, -0.6, 0.0484, 2.0, -7.5, 1e6,
+        ]);
         for x in xs {
             let (a, b) = sin_cos(x);
             let (sa, cb) = x.sin_cos();
             // 1 ulp of the result (sin x may be subnormal-small; compare to x's scale there).
-            assert!((a - sa).abs() <= f64::EPSILON * sa.abs().max(f64::MIN_POSITIVE), "sin({x}) {a} vs {sa}");
-            assert!((b - cb).abs() <= f64::EPSILON * cb.abs(), "cos({x}) {b} vs {cb}");
+            assert!(
+                (a - sa).abs() <= f64::EPSILON * sa.abs().max(f64::MIN_POSITIVE),
+                "sin({x}) {a} vs {sa}"
+            );
+            assert!(
+                (b - cb).abs() <= f64::EPSILON * cb.abs(),
+                "cos({x}) {b} vs {cb}"
+            );
         }
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
     }
@@ -223,19 +242,39 @@ mod tests {
     fn atan2_matches_libm() {
         let mut s: u64 = 12345;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for _ in 0..200_000 {
             let e = (next() * 40.0 - 20.0).exp2();
             let y = (next() - 0.5) * e;
             let x = (next() - 0.5) * (next() * 40.0 - 20.0).exp2();
-            assert!(close(atan2(y, x), y.atan2(x)), "atan2({y}, {x}) = {} vs {}", atan2(y, x), y.atan2(x));
+            assert!(
+                close(atan2(y, x), y.atan2(x)),
+                "atan2({y}, {x}) = {} vs {}",
+                atan2(y, x),
+                y.atan2(x)
+            );
             assert!(close(atan(y), y.atan()), "atan({y})");
         }
-        for (y, x) in [(0.0, 1.0), (-0.0, 1.0), (0.0, -1.0), (-0.0, -1.0), (1.0, 0.0), (-1.0, 0.0), (1e300, 1e-300), (1.0, 1.0), (-1.0, -1.0)] {
+        for (y, x) in [
+            (0.0, 1.0),
+            (-0.0, 1.0),
+            (0.0, -1.0),
+            (-0.0, -1.0),
+            (1.0, 0.0),
+            (-1.0, 0.0),
+            (1e300, 1e-300),
+            (1.0, 1.0),
+            (-1.0, -1.0),
+        ] {
             let (a, b) = (atan2(y, x), f64::atan2(y, x));
-            assert!(close(a, b) && a.is_sign_negative() == b.is_sign_negative(), "({y}, {x}): {a} vs {b}");
+            assert!(
+                close(a, b) && a.is_sign_negative() == b.is_sign_negative(),
+                "({y}, {x}): {a} vs {b}"
+            );
         }
         assert!(atan2(f64::NAN, 1.0).is_nan());
         // Table I hover tilt.

@@ -75,7 +75,9 @@ pub fn det6(m: &Mat6) -> f64 {
     let mut a = *m;
     let mut det = 1.0;
     for col in 0..6 {
-        let piv = (col..6).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs())).unwrap_or(col);
+        let piv = (col..6)
+            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
+            .unwrap_or(col);
         if a[piv][col] == 0.0 {
             return 0.0;
         }
@@ -157,7 +159,12 @@ pub(crate) struct Limits {
 impl Mixer {
     /// None only if M is singular, which `VehicleParams::validate` rules out (Remark 1).
     pub fn new(p: &VehicleParams) -> Option<Mixer> {
-        if !(p.k_t.is_finite() && p.k_t > 0.0 && p.l0.is_finite() && p.l0 > 0.0 && p.k_d.is_finite()) {
+        if !(p.k_t.is_finite()
+            && p.k_t > 0.0
+            && p.l0.is_finite()
+            && p.l0 > 0.0
+            && p.k_d.is_finite())
+        {
             return None;
         }
         Some(Mixer {
@@ -277,7 +284,7 @@ pub(crate) fn allocate_parts(g: &Geometry, mx: &Limits, u: &[f64; 6], out: &mut 
     for i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
         let w2sq = a * a + b * b; // omega_i^4
-        // b < 0 asks the rotor to push downwards, which a propeller cannot do.
+                                  // b < 0 asks the rotor to push downwards, which a propeller cannot do.
         out.saturated[i] = w2sq > mx.omega_max4 || w2sq < omega_min2 * omega_min2 || b < 0.0;
         out.saturated[i + 3] = a.abs() > mx.tan_tilt_max * b;
     }
@@ -312,7 +319,10 @@ pub(crate) fn allocate_parts(g: &Geometry, mx: &Limits, u: &[f64; 6], out: &mut 
         let r = (a * a + b * b).sqrt();
         let al_raw = fmath::atan2(a, b);
         let (w, al) = if b > 0.0 {
-            (fmath::clamp(r.sqrt(), mx.omega_min, mx.omega_max), fmath::clamp(al_raw, -mx.tilt_max, mx.tilt_max))
+            (
+                fmath::clamp(r.sqrt(), mx.omega_min, mx.omega_max),
+                fmath::clamp(al_raw, -mx.tilt_max, mx.tilt_max),
+            )
         } else {
             // Downward thrust (b <= 0) is beyond any tilt within +-pi/2: the closest the rotor
             // gets is no thrust. Clamping atan2 instead would spin it up and lift.
@@ -333,7 +343,11 @@ pub(crate) fn allocate_parts(g: &Geometry, mx: &Limits, u: &[f64; 6], out: &mut 
         big[i + 3] = w * w * c;
     }
     // Nothing clamped and nothing scaled: M Omega(cmd) = M M^-1 U = U up to rounding.
-    out.u_achieved = if clamped || out.achieved_fraction < 1.0 { wrench_structured(g, &big) } else { *u };
+    out.u_achieved = if clamped || out.achieved_fraction < 1.0 {
+        wrench_structured(g, &big)
+    } else {
+        *u
+    };
 }
 
 #[cfg(test)]

@@ -31,7 +31,11 @@ pub fn dot(a: Vec3, b: Vec3) -> f64 {
 }
 #[inline(always)]
 pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 #[inline(always)]
 pub fn norm(a: Vec3) -> f64 {
@@ -60,7 +64,11 @@ pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
     r
 }
 pub fn transpose(a: &Mat3) -> Mat3 {
-    [[a[0][0], a[1][0], a[2][0]], [a[0][1], a[1][1], a[2][1]], [a[0][2], a[1][2], a[2][2]]]
+    [
+        [a[0][0], a[1][0], a[2][0]],
+        [a[0][1], a[1][1], a[2][1]],
+        [a[0][2], a[1][2], a[2][2]],
+    ]
 }
 
 /// Wraps an angle into (-pi, pi].
@@ -114,7 +122,11 @@ pub fn euler_rate_matrix(eta: Vec3) -> Mat3 {
     let (sf, cf) = eta[0].sin_cos();
     let (st, ct) = eta[1].sin_cos();
     let tt = st / ct;
-    [[1.0, sf * tt, cf * tt], [0.0, cf, -sf], [0.0, sf / ct, cf / ct]]
+    [
+        [1.0, sf * tt, cf * tt],
+        [0.0, cf, -sf],
+        [0.0, sf / ct, cf / ct],
+    ]
 }
 
 /// Quaternion q_nb from ZYX Euler angles.
@@ -196,7 +208,11 @@ impl PlantConsts {
     /// The plant as `p` with mass and inertia scaled (plant mismatch; 1.0 = nominal).
     pub fn new(p: &VehicleParams, mass_scale: f64, inertia_scale: f64) -> PlantConsts {
         let mass = p.mass * mass_scale;
-        let inertia = [p.ix * inertia_scale, p.iy * inertia_scale, p.iz * inertia_scale];
+        let inertia = [
+            p.ix * inertia_scale,
+            p.iy * inertia_scale,
+            p.iz * inertia_scale,
+        ];
         PlantConsts {
             geometry: Geometry::new(p.k_t, p.k_d, p.l0),
             mass,
@@ -253,9 +269,24 @@ fn omega_vec(omega: &Vec3, sc: &[(f64, f64); 3]) -> [f64; 6] {
 pub fn wrench_structured(g: &Geometry, o: &[f64; 6]) -> [f64; 6] {
     let (kt, kd) = (g.k_t, g.k_d);
     // Psi_t Omega and Psi_d Omega of (3).
-    let pt = [S3_2 * (o[1] - o[0]), 0.5 * (o[0] + o[1]) - o[2], -(o[3] + o[4] + o[5])];
-    let pd = [g.l1 * (o[4] - o[3]), g.l2 * (o[3] + o[4]) - g.l0 * o[5], g.l0 * (o[0] + o[1] + o[2])];
-    [kt * pt[0], kt * pt[1], kt * pt[2], kt * pd[0] + kd * pt[0], kt * pd[1] + kd * pt[1], kt * pd[2] + kd * pt[2]]
+    let pt = [
+        S3_2 * (o[1] - o[0]),
+        0.5 * (o[0] + o[1]) - o[2],
+        -(o[3] + o[4] + o[5]),
+    ];
+    let pd = [
+        g.l1 * (o[4] - o[3]),
+        g.l2 * (o[3] + o[4]) - g.l0 * o[5],
+        g.l0 * (o[0] + o[1] + o[2]),
+    ];
+    [
+        kt * pt[0],
+        kt * pt[1],
+        kt * pt[2],
+        kt * pd[0] + kd * pt[0],
+        kt * pd[1] + kd * pt[1],
+        kt * pd[2] + kd * pt[2],
+    ]
 }
 
 /// Omega = M^-1 U in closed form. With T' = T - (k_d/k_t) F the system splits into
@@ -268,7 +299,11 @@ pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
     let ikt = g.inv_k_t;
     let r = g.k_d * ikt;
     let (fx, fy, fz) = (u[0] * ikt, u[1] * ikt, u[2] * ikt);
-    let (tx, ty, tz) = ((u[3] - r * u[0]) * ikt, (u[4] - r * u[1]) * ikt, (u[5] - r * u[2]) * ikt);
+    let (tx, ty, tz) = (
+        (u[3] - r * u[0]) * ikt,
+        (u[4] - r * u[1]) * ikt,
+        (u[5] - r * u[2]) * ikt,
+    );
     // S: s3/2 (S2 - S1) = fx, (S1 + S2)/2 - S3 = fy, l0 (S1 + S2 + S3) = tz.
     let a = fx * INV_S3_2;
     let d = tz * g.inv_l0;
@@ -279,7 +314,14 @@ pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
     let h = -fz;
     let q = (2.0 / 3.0) * (ty * g.inv_l0 + h);
     let c3 = h - q;
-    [0.5 * (p - a), 0.5 * (p + a), s3, 0.5 * (q - e), 0.5 * (q + e), c3]
+    [
+        0.5 * (p - a),
+        0.5 * (p + a),
+        s3,
+        0.5 * (q - e),
+        0.5 * (q + e),
+        c3,
+    ]
 }
 
 /// sqrt(3)/2 (the rotors' arm direction cosines; the value of `3f64.sqrt() / 2.0`) and its
@@ -303,7 +345,16 @@ pub struct Geometry {
 impl Geometry {
     pub fn new(k_t: f64, k_d: f64, l0: f64) -> Geometry {
         let l1 = S3_2 * l0;
-        Geometry { k_t, k_d, l0, l1, l2: 0.5 * l0, inv_k_t: 1.0 / k_t, inv_l0: 1.0 / l0, inv_l1: 1.0 / l1 }
+        Geometry {
+            k_t,
+            k_d,
+            l0,
+            l1,
+            l2: 0.5 * l0,
+            inv_k_t: 1.0 / k_t,
+            inv_l0: 1.0 / l0,
+            inv_l1: 1.0 / l1,
+        }
     }
 }
 
@@ -320,7 +371,10 @@ pub struct TiltTrig {
 impl TiltTrig {
     pub fn new(alpha: &Vec3) -> TiltTrig {
         let sc = |a: f64| fmath::sin_cos(a);
-        TiltTrig { alpha0: *alpha, sc0: [sc(alpha[0]), sc(alpha[1]), sc(alpha[2])] }
+        TiltTrig {
+            alpha0: *alpha,
+            sc0: [sc(alpha[0]), sc(alpha[1]), sc(alpha[2])],
+        }
     }
 
     #[inline(always)]
@@ -337,7 +391,13 @@ impl TiltTrig {
     #[cold]
     #[inline(never)]
     fn at_far(&self, alpha: &Vec3, d: &Vec3) -> [(f64, f64); 3] {
-        std::array::from_fn(|i| if d[i].abs() < 0.02 { shifted_sin_cos(self.sc0[i], d[i]) } else { alpha[i].sin_cos() })
+        std::array::from_fn(|i| {
+            if d[i].abs() < 0.02 {
+                shifted_sin_cos(self.sc0[i], d[i])
+            } else {
+                alpha[i].sin_cos()
+            }
+        })
     }
 }
 
@@ -358,7 +418,12 @@ fn shifted_sin_cos((s0, c0): (f64, f64), d: f64) -> (f64, f64) {
 pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
     let mut r = [0.0; 6];
     for (ri, row) in r.iter_mut().zip(m.iter()) {
-        *ri = row[0] * v[0] + row[1] * v[1] + row[2] * v[2] + row[3] * v[3] + row[4] * v[4] + row[5] * v[5];
+        *ri = row[0] * v[0]
+            + row[1] * v[1]
+            + row[2] * v[2]
+            + row[3] * v[3]
+            + row[4] * v[4]
+            + row[5] * v[5];
     }
     r
 }
@@ -366,13 +431,25 @@ pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
 /// d/dt of the plant state: m xi'' = R_b^e F^b + m g e3 + f_ext (5, NED), I w' = T - w x I w,
 /// q' = q (x) (0, w)/2, and the actuator states ([`super::actuators`]).
 #[inline(always)]
-pub fn derivative(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, trig: &TiltTrig) -> PlantState {
+pub fn derivative(
+    x: &PlantState,
+    k: &PlantConsts,
+    cmd: &ActuatorCmd,
+    ext: &ExtForce,
+    trig: &TiltTrig,
+) -> PlantState {
     derivative_sc(x, k, cmd, ext, &trig.at(&x.alpha))
 }
 
 /// [`derivative`] with the tilts' (sin, cos) given.
 #[inline(always)]
-fn derivative_sc(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtForce, sc: &[(f64, f64); 3]) -> PlantState {
+fn derivative_sc(
+    x: &PlantState,
+    k: &PlantConsts,
+    cmd: &ActuatorCmd,
+    ext: &ExtForce,
+    sc: &[(f64, f64); 3],
+) -> PlantState {
     let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, sc));
     // R_b^e from q is independent of the wrench, so it is computed off the critical path and
     // R F costs three latencies; the rotation as q (x) F (x) q* has fewer flops but chains two
@@ -384,7 +461,11 @@ fn derivative_sc(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtFo
         (f_n[2] + ext.base_n[2] - ext.drag * x.v_n[2]) * k.inv_mass + k.gravity,
     ];
     let w = x.w_b;
-    let iw = [k.inertia[0] * w[0], k.inertia[1] * w[1], k.inertia[2] * w[2]];
+    let iw = [
+        k.inertia[0] * w[0],
+        k.inertia[1] * w[1],
+        k.inertia[2] * w[2],
+    ];
     let gyro = cross(w, iw);
     let dw = [
         (u[3] - gyro[0]) * k.inv_inertia[0],
@@ -399,7 +480,14 @@ fn derivative_sc(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &ExtFo
         0.5 * (qw * w[2] + qx * w[1] - qy * w[0]),
     ];
     let (dom, dal) = k.actuators.rates(&x.omega, &x.alpha, cmd);
-    PlantState { p_n: x.v_n, v_n: a_n, q_nb: dq, w_b: dw, omega: dom, alpha: dal }
+    PlantState {
+        p_n: x.v_n,
+        v_n: a_n,
+        q_nb: dq,
+        w_b: dw,
+        omega: dom,
+        alpha: dal,
+    }
 }
 
 #[inline(always)]
@@ -428,7 +516,13 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 /// Not inlined into the vehicle step: on its own it gets all sixteen SSE registers (fewer
 /// spills; timing the two against each other was within noise, the smaller step is kept).
 #[inline(never)]
-pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtForce; 3], dt: f64) -> PlantState {
+pub fn rk4_step(
+    x: &PlantState,
+    k: &PlantConsts,
+    cmd: &ActuatorCmd,
+    ext: &[ExtForce; 3],
+    dt: f64,
+) -> PlantState {
     let h2 = 0.5 * dt;
     let trig = TiltTrig::new(&x.alpha);
     // Stage 1 is at the step's own tilts: their sin/cos are exactly trig's.
@@ -436,7 +530,13 @@ pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtFo
     let k2 = derivative(&axpy(x, &k1, h2), k, cmd, &ext[1], &trig);
     let k3 = derivative(&axpy(x, &k2, h2), k, cmd, &ext[1], &trig);
     let a = |a: f64, b: f64, c: f64| a + 2.0 * (b + c);
-    let a3 = |x: Vec3, y: Vec3, z: Vec3| [a(x[0], y[0], z[0]), a(x[1], y[1], z[1]), a(x[2], y[2], z[2])];
+    let a3 = |x: Vec3, y: Vec3, z: Vec3| {
+        [
+            a(x[0], y[0], z[0]),
+            a(x[1], y[1], z[1]),
+            a(x[2], y[2], z[2]),
+        ]
+    };
     let acc = PlantState {
         p_n: a3(k1.p_n, k2.p_n, k3.p_n),
         v_n: a3(k1.v_n, k2.v_n, k3.v_n),
@@ -447,7 +547,13 @@ pub fn rk4_step(x: &PlantState, k: &PlantConsts, cmd: &ActuatorCmd, ext: &[ExtFo
     };
     let k4 = derivative(&axpy(x, &k3, dt), k, cmd, &ext[2], &trig);
     let s = dt / 6.0;
-    let c3 = |x0: Vec3, a: Vec3, d: Vec3| [x0[0] + s * (a[0] + d[0]), x0[1] + s * (a[1] + d[1]), x0[2] + s * (a[2] + d[2])];
+    let c3 = |x0: Vec3, a: Vec3, d: Vec3| {
+        [
+            x0[0] + s * (a[0] + d[0]),
+            x0[1] + s * (a[1] + d[1]),
+            x0[2] + s * (a[2] + d[2]),
+        ]
+    };
     let q: Quat = std::array::from_fn(|i| x.q_nb[i] + s * (acc.q_nb[i] + k4.q_nb[i]));
     PlantState {
         p_n: c3(x.p_n, acc.p_n, k4.p_n),
@@ -488,7 +594,11 @@ mod tests {
             let got = t.at(&a);
             for i in 0..3 {
                 let (s, c) = a[i].sin_cos();
-                assert!((got[i].0 - s).abs() < 4e-16 && (got[i].1 - c).abs() < 4e-16, "d {d}: {:?} vs {s} {c}", got[i]);
+                assert!(
+                    (got[i].0 - s).abs() < 4e-16 && (got[i].1 - c).abs() < 4e-16,
+                    "d {d}: {:?} vs {s} {c}",
+                    got[i]
+                );
             }
         }
     }
@@ -507,7 +617,12 @@ mod tests {
         let a = mat6_vec(&m, &o);
         let b = wrench_structured(&Geometry::new(kt, kd, l0), &o);
         for i in 0..6 {
-            assert!((a[i] - b[i]).abs() < 1e-12 * (1.0 + a[i].abs()), "{i}: {} vs {}", a[i], b[i]);
+            assert!(
+                (a[i] - b[i]).abs() < 1e-12 * (1.0 + a[i].abs()),
+                "{i}: {} vs {}",
+                a[i],
+                b[i]
+            );
         }
     }
 
@@ -518,7 +633,12 @@ mod tests {
         let o = omega_from_wrench(&g, &u);
         let back = wrench_structured(&g, &o);
         for i in 0..6 {
-            assert!((back[i] - u[i]).abs() < 1e-12, "{i}: {} vs {}", back[i], u[i]);
+            assert!(
+                (back[i] - u[i]).abs() < 1e-12,
+                "{i}: {} vs {}",
+                back[i],
+                u[i]
+            );
         }
     }
 

@@ -72,7 +72,11 @@ pub struct ParamError {
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "invalid parameter `{}` = {}: {}", self.field, self.value, self.reason)
+        write!(
+            f,
+            "invalid parameter `{}` = {}: {}",
+            self.field, self.value, self.reason
+        )
     }
 }
 
@@ -82,7 +86,11 @@ fn positive(field: &'static str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value > 0.0 {
         Ok(())
     } else {
-        Err(ParamError { field, value, reason: "must be finite and > 0" })
+        Err(ParamError {
+            field,
+            value,
+            reason: "must be finite and > 0",
+        })
     }
 }
 
@@ -90,7 +98,11 @@ fn non_negative(field: &'static str, value: f64) -> Result<(), ParamError> {
     if value.is_finite() && value >= 0.0 {
         Ok(())
     } else {
-        Err(ParamError { field, value, reason: "must be finite and >= 0" })
+        Err(ParamError {
+            field,
+            value,
+            reason: "must be finite and >= 0",
+        })
     }
 }
 
@@ -129,7 +141,11 @@ impl VehicleParams {
         non_negative("motor_tau", self.motor_tau)?;
         positive("tilt_max", self.tilt_max)?;
         if self.tilt_max >= std::f64::consts::FRAC_PI_2 {
-            return Err(ParamError { field: "tilt_max", value: self.tilt_max, reason: "must be < pi/2" });
+            return Err(ParamError {
+                field: "tilt_max",
+                value: self.tilt_max,
+                reason: "must be < pi/2",
+            });
         }
         positive("tilt_rate_max", self.tilt_rate_max)?;
         non_negative("servo_tau", self.servo_tau)?;
@@ -190,10 +206,23 @@ impl Default for SmcGains {
     }
 }
 
-const AXIS_LAMBDA: [&str; 6] =
-    ["lambda.x", "lambda.y", "lambda.z", "lambda.roll", "lambda.pitch", "lambda.yaw"];
+const AXIS_LAMBDA: [&str; 6] = [
+    "lambda.x",
+    "lambda.y",
+    "lambda.z",
+    "lambda.roll",
+    "lambda.pitch",
+    "lambda.yaw",
+];
 const AXIS_K: [&str; 6] = ["k.x", "k.y", "k.z", "k.roll", "k.pitch", "k.yaw"];
-const AXIS_PHI: [&str; 6] = ["phi.x", "phi.y", "phi.z", "phi.roll", "phi.pitch", "phi.yaw"];
+const AXIS_PHI: [&str; 6] = [
+    "phi.x",
+    "phi.y",
+    "phi.z",
+    "phi.roll",
+    "phi.pitch",
+    "phi.yaw",
+];
 
 impl SmcGains {
     /// lambda and k must be > 0 (Lyapunov decrease needs k > 0), phi >= 0, all finite.
@@ -231,7 +260,13 @@ pub struct Wind {
 
 impl Default for Wind {
     fn default() -> Self {
-        Wind { mean_n: [0.0; 3], gust_amplitude: 0.0, gust_period_s: 5.0, drag_coeff: 0.0, seed: 0 }
+        Wind {
+            mean_n: [0.0; 3],
+            gust_amplitude: 0.0,
+            gust_period_s: 5.0,
+            drag_coeff: 0.0,
+            seed: 0,
+        }
     }
 }
 
@@ -241,7 +276,11 @@ impl Wind {
     pub fn validate(&self) -> Result<(), ParamError> {
         for (f, v) in ["mean_n.x", "mean_n.y", "mean_n.z"].iter().zip(self.mean_n) {
             if !v.is_finite() {
-                return Err(ParamError { field: f, value: v, reason: "must be finite" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite",
+                });
             }
         }
         non_negative("gust_amplitude", self.gust_amplitude)?;
@@ -275,7 +314,10 @@ impl SensorNoise {
     }
 
     pub fn is_active(&self) -> bool {
-        self.pos_std_m > 0.0 || self.vel_std_mps > 0.0 || self.att_std_rad > 0.0 || self.rate_std_radps > 0.0
+        self.pos_std_m > 0.0
+            || self.vel_std_mps > 0.0
+            || self.att_std_rad > 0.0
+            || self.rate_std_radps > 0.0
     }
 }
 

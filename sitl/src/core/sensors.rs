@@ -170,21 +170,44 @@ impl SensorParams {
         ];
         for (f, v) in nonneg {
             if !(v.is_finite() && v >= 0.0) {
-                return Err(ParamError { field: f, value: v, reason: "must be finite and >= 0" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite and >= 0",
+                });
             }
         }
-        for (f, v) in [("mag_rate_hz", self.mag_rate_hz), ("baro_rate_hz", self.baro_rate_hz), ("pos_rate_hz", self.pos_rate_hz)] {
+        for (f, v) in [
+            ("mag_rate_hz", self.mag_rate_hz),
+            ("baro_rate_hz", self.baro_rate_hz),
+            ("pos_rate_hz", self.pos_rate_hz),
+        ] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite and > 0",
+                });
             }
         }
-        for (f, v) in ["mag_field_n.x", "mag_field_n.y", "mag_field_n.z"].iter().zip(self.mag_field_n) {
+        for (f, v) in ["mag_field_n.x", "mag_field_n.y", "mag_field_n.z"]
+            .iter()
+            .zip(self.mag_field_n)
+        {
             if !v.is_finite() {
-                return Err(ParamError { field: f, value: v, reason: "must be finite" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite",
+                });
             }
         }
         if self.pos_delay_s > MAX_POS_DELAY_S {
-            return Err(ParamError { field: "pos_delay_s", value: self.pos_delay_s, reason: "must be <= 0.5 s" });
+            return Err(ParamError {
+                field: "pos_delay_s",
+                value: self.pos_delay_s,
+                reason: "must be <= 0.5 s",
+            });
         }
         Ok(())
     }
@@ -344,7 +367,11 @@ impl Sensors {
     }
 
     fn normal3(&mut self, sigma: Vec3) -> Vec3 {
-        [sigma[0] * self.normal(), sigma[1] * self.normal(), sigma[2] * self.normal()]
+        [
+            sigma[0] * self.normal(),
+            sigma[1] * self.normal(),
+            sigma[2] * self.normal(),
+        ]
     }
 
     /// Samples every sensor due in the step of length `dt` that ended at `x.t`.
@@ -356,7 +383,12 @@ impl Sensors {
         let sa = self.p.accel_noise / dt.sqrt();
         let ng = self.normal3([sg; 3]);
         let na = self.normal3([sa; 3]);
-        let mut imu = ImuSample { t: x.t, dt, gyro: [0.0; 3], accel: [0.0; 3] };
+        let mut imu = ImuSample {
+            t: x.t,
+            dt,
+            gyro: [0.0; 3],
+            accel: [0.0; 3],
+        };
         for i in 0..3 {
             imu.gyro[i] = x.w_b[i] + self.gyro_bias[i] + ng[i];
             imu.accel[i] = f_b[i] + self.accel_bias[i] + na[i];
@@ -375,12 +407,18 @@ impl Sensors {
             self.bias_steps = 0;
             self.bias_dt = 0.0;
         }
-        let mut frame = SensorFrame { imu, ..SensorFrame::default() };
+        let mut frame = SensorFrame {
+            imu,
+            ..SensorFrame::default()
+        };
         if x.t >= self.t_next_mag {
             self.t_next_mag = next_due(self.t_next_mag, 1.0 / self.p.mag_rate_hz, x.t);
             let m = mat_t_vec(&r_be, self.p.mag_field_n);
             let n = self.normal3([self.p.mag_noise; 3]);
-            frame.mag = Some(MagSample { t: x.t, m_b: [m[0] + n[0], m[1] + n[1], m[2] + n[2]] });
+            frame.mag = Some(MagSample {
+                t: x.t,
+                m_b: [m[0] + n[0], m[1] + n[1], m[2] + n[2]],
+            });
         }
         if x.t >= self.t_next_baro {
             self.t_next_baro = next_due(self.t_next_baro, 1.0 / self.p.baro_rate_hz, x.t);
@@ -400,12 +438,21 @@ impl Sensors {
             };
             // The bound keeps a hostile rate/delay pair from growing the queue without limit.
             if self.in_flight.len() < 1024 && !self.pos_dropout {
-                self.in_flight.push_back(PosSample { t_meas: x.t, t_arrive: x.t + self.p.pos_delay_s, p_n, v_n });
+                self.in_flight.push_back(PosSample {
+                    t_meas: x.t,
+                    t_arrive: x.t + self.p.pos_delay_s,
+                    p_n,
+                    v_n,
+                });
             }
         }
         // Arrival times are increasing, so only the front can be due; a half-step tolerance
         // keeps a delay that is a whole number of steps from slipping one step on rounding.
-        if self.in_flight.front().is_some_and(|s| s.t_arrive <= x.t + 0.5 * dt) {
+        if self
+            .in_flight
+            .front()
+            .is_some_and(|s| s.t_arrive <= x.t + 0.5 * dt)
+        {
             frame.pos = self.in_flight.pop_front();
         }
         frame

@@ -22,14 +22,25 @@ pub struct Setpoint {
 impl Setpoint {
     /// Hold position `p_n` at yaw `yaw`, level.
     pub fn hold(p_n: [f64; 3], yaw: f64) -> Setpoint {
-        Setpoint { p_n, euler: [0.0, 0.0, yaw], ..Setpoint::default() }
+        Setpoint {
+            p_n,
+            euler: [0.0, 0.0, yaw],
+            ..Setpoint::default()
+        }
     }
 
     pub fn is_finite(&self) -> bool {
         // Branch-free (checked every step): x * 0 is 0 for finite x and NaN for inf/NaN, so
         // the sum is NaN exactly when some field is not finite.
         let mut acc = 0.0;
-        for a in [self.p_n, self.v_ff_n, self.a_ff_n, self.euler, self.euler_rate_ff, self.euler_acc_ff] {
+        for a in [
+            self.p_n,
+            self.v_ff_n,
+            self.a_ff_n,
+            self.euler,
+            self.euler_rate_ff,
+            self.euler_acc_ff,
+        ] {
             acc += a[0] * 0.0 + a[1] * 0.0 + a[2] * 0.0;
         }
         acc == 0.0
@@ -66,7 +77,11 @@ pub fn euler_trig_from_rotation(r_be: &[[f64; 3]; 3], euler: &Vec3) -> EulerTrig
         return [euler[0].sin_cos(), euler[1].sin_cos(), euler[2].sin_cos()];
     }
     let ic = 1.0 / ct;
-    [(r_be[2][1] * ic, r_be[2][2] * ic), (st, ct), (r_be[1][0] * ic, r_be[0][0] * ic)]
+    [
+        (r_be[2][1] * ic, r_be[2][2] * ic),
+        (st, ct),
+        (r_be[1][0] * ic, r_be[0][0] * ic),
+    ]
 }
 
 /// Below this |denominator| the Literal force laws are treated as singular (|c_theta c_psi| or
@@ -121,14 +136,22 @@ pub fn sliding_surfaces(g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> Surfaces {
     let (st, ct) = x.euler[1].sin_cos();
     let ict = 1.0 / ct.max(1e-6);
     let w = x.w_b;
-    let eta_d = [w[0] + sf * st * ict * w[1] + cf * st * ict * w[2], cf * w[1] - sf * w[2], (sf * w[1] + cf * w[2]) * ict];
+    let eta_d = [
+        w[0] + sf * st * ict * w[1] + cf * st * ict * w[2],
+        cf * w[1] - sf * w[2],
+        (sf * w[1] + cf * w[2]) * ict,
+    ];
     let mut out = Surfaces::default();
     for i in 0..6 {
         let (e, ed) = if i < 3 {
             (x.p_n[i] - sp.p_n[i], x.v_n[i] - sp.v_ff_n[i])
         } else {
             let j = i - 3;
-            let e = if j == 2 { wrap_pi(x.euler[2] - sp.euler[2]) } else { x.euler[j] - sp.euler[j] };
+            let e = if j == 2 {
+                wrap_pi(x.euler[2] - sp.euler[2])
+            } else {
+                x.euler[j] - sp.euler[j]
+            };
             (e, eta_d[j] - sp.euler_rate_ff[j])
         };
         out.e[i] = e;
@@ -141,13 +164,23 @@ pub fn sliding_surfaces(g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> Surfaces {
 
 /// One evaluation of the SMC. Pure function of its inputs.
 pub fn control(model: &SmcModel, g: &SmcGains, x: &SmcInput, sp: &Setpoint) -> SmcOutput {
-    let trig = [x.euler[0].sin_cos(), x.euler[1].sin_cos(), x.euler[2].sin_cos()];
+    let trig = [
+        x.euler[0].sin_cos(),
+        x.euler[1].sin_cos(),
+        x.euler[2].sin_cos(),
+    ];
     control_with_trig(model, g, x, &trig, sp)
 }
 
 /// [`control`] with the Euler sines/cosines supplied (the vehicle gets them from its quaternion).
 #[inline(always)]
-pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &EulerTrig, sp: &Setpoint) -> SmcOutput {
+pub fn control_with_trig(
+    model: &SmcModel,
+    g: &SmcGains,
+    x: &SmcInput,
+    trig: &EulerTrig,
+    sp: &Setpoint,
+) -> SmcOutput {
     let [(sf, cf), (st, ct), (sp_, cp)] = *trig;
     let r_eb = rotation_eb_sc(sf, cf, st, ct, sp_, cp); // (1), corrected (2,2)
 
@@ -161,7 +194,10 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
     let m = model.mass;
     let rotated_force = || {
         // m xi'' = R_b^e F^b + m g e3  =>  F^b = R_e^b m (xi''_des - g e3).
-        mat_vec(&r_eb, [m * acc[0], m * acc[1], m * (acc[2] - model.gravity)])
+        mat_vec(
+            &r_eb,
+            [m * acc[0], m * acc[1], m * (acc[2] - model.gravity)],
+        )
     };
     let mut out = SmcOutput::default();
     let f = match g.law {
@@ -202,7 +238,11 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
     ];
     let mut eta_dd = [0.0; 3];
     for i in 0..3 {
-        let e = if i == 2 { wrap_pi(x.euler[2] - sp.euler[2]) } else { x.euler[i] - sp.euler[i] };
+        let e = if i == 2 {
+            wrap_pi(x.euler[2] - sp.euler[2])
+        } else {
+            x.euler[i] - sp.euler[i]
+        };
         let ed = eta_d[i] - sp.euler_rate_ff[i];
         eta_dd[i] = reach(e, ed, sp.euler_acc_ff[i], g, 3 + i);
     }
@@ -226,7 +266,8 @@ pub fn control_with_trig(model: &SmcModel, g: &SmcGains, x: &SmcInput, trig: &Eu
                 eta_dd[0] - st * eta_dd[2] - ct * td * eta_d[2],
                 cf * eta_dd[1] + sf * ct * eta_dd[2] - sf * fd * eta_d[1]
                     + (cf * ct * fd - sf * st * td) * eta_d[2],
-                -sf * eta_dd[1] + cf * ct * eta_dd[2] - cf * fd * eta_d[1]
+                -sf * eta_dd[1] + cf * ct * eta_dd[2]
+                    - cf * fd * eta_d[1]
                     - (sf * ct * fd + cf * st * td) * eta_d[2],
             ];
             let iw = [ix * w[0], iy * w[1], iz * w[2]];
@@ -250,12 +291,26 @@ mod tests {
     /// exactly: eta'' = d/dt (Gamma(eta) w), by central difference, equals the reaching target.
     #[test]
     fn rotated_torque_realises_euler_acceleration() {
-        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
+        let model = SmcModel {
+            mass: 1.449,
+            inertia: [0.1037, 0.1031, 0.171],
+            gravity: 9.81,
+        };
         let g = SmcGains::default();
         let eta = [0.25, -0.35, 1.1];
         let w = [0.4, -0.7, 0.9];
-        let x = SmcInput { p_n: [0.0; 3], v_n: [0.0; 3], euler: eta, w_b: w };
-        let sp = Setpoint { euler: [0.1, 0.05, 0.8], euler_rate_ff: [0.2, -0.1, 0.3], euler_acc_ff: [0.5, 0.2, -0.4], ..Setpoint::default() };
+        let x = SmcInput {
+            p_n: [0.0; 3],
+            v_n: [0.0; 3],
+            euler: eta,
+            w_b: w,
+        };
+        let sp = Setpoint {
+            euler: [0.1, 0.05, 0.8],
+            euler_rate_ff: [0.2, -0.1, 0.3],
+            euler_acc_ff: [0.5, 0.2, -0.4],
+            ..Setpoint::default()
+        };
         let tau = &control(&model, &g, &x, &sp).u[3..];
         let [ix, iy, iz] = model.inertia;
         let iw = [ix * w[0], iy * w[1], iz * w[2]];
@@ -274,8 +329,18 @@ mod tests {
         let (p, m) = (at(1.0), at(-1.0));
         for i in 0..3 {
             let fd = (p[i] - m[i]) / (2.0 * h);
-            let e = if i == 2 { wrap_pi(eta[2] - sp.euler[2]) } else { eta[i] - sp.euler[i] };
-            let want = reach(e, eta_dot[i] - sp.euler_rate_ff[i], sp.euler_acc_ff[i], &g, 3 + i);
+            let e = if i == 2 {
+                wrap_pi(eta[2] - sp.euler[2])
+            } else {
+                eta[i] - sp.euler[i]
+            };
+            let want = reach(
+                e,
+                eta_dot[i] - sp.euler_rate_ff[i],
+                sp.euler_acc_ff[i],
+                &g,
+                3 + i,
+            );
             assert!((fd - want).abs() < 1e-6, "axis {i}: {fd} vs {want}");
         }
     }
@@ -285,21 +350,44 @@ mod tests {
     /// surface recovered from the force equals [`sliding_surfaces`]' s inside the boundary layer.
     #[test]
     fn surfaces_match_the_force_law() {
-        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
+        let model = SmcModel {
+            mass: 1.449,
+            inertia: [0.1037, 0.1031, 0.171],
+            gravity: 9.81,
+        };
         let g = SmcGains::default();
-        let x = SmcInput { p_n: [0.01, -0.02, -1.0], v_n: [0.005, 0.01, 0.0], euler: [0.0; 3], w_b: [0.0; 3] };
-        let sp = Setpoint { p_n: [0.0, 0.0, -1.0], ..Setpoint::default() };
+        let x = SmcInput {
+            p_n: [0.01, -0.02, -1.0],
+            v_n: [0.005, 0.01, 0.0],
+            euler: [0.0; 3],
+            w_b: [0.0; 3],
+        };
+        let sp = Setpoint {
+            p_n: [0.0, 0.0, -1.0],
+            ..Setpoint::default()
+        };
         let f = control(&model, &g, &x, &sp).u;
         let srf = sliding_surfaces(&g, &x, &sp);
         for i in 0..2 {
             assert!(srf.s[i].abs() < g.phi[i], "axis {i} inside the layer");
-            let s_from_force = (-g.lambda[i] * srf.e_dot[i] - f[i] / model.mass) * g.phi[i] / g.k[i];
-            assert!((s_from_force - srf.s[i]).abs() < 1e-12, "axis {i}: {s_from_force} vs {}", srf.s[i]);
+            let s_from_force =
+                (-g.lambda[i] * srf.e_dot[i] - f[i] / model.mass) * g.phi[i] / g.k[i];
+            assert!(
+                (s_from_force - srf.s[i]).abs() < 1e-12,
+                "axis {i}: {s_from_force} vs {}",
+                srf.s[i]
+            );
             assert!((srf.sat[i] - srf.s[i] / g.phi[i]).abs() < 1e-15);
         }
         // Yaw error wraps: 179 deg against -179 deg is -2 deg, not 358.
-        let x2 = SmcInput { euler: [0.0, 0.0, 179f64.to_radians()], ..x };
-        let sp2 = Setpoint { euler: [0.0, 0.0, -179f64.to_radians()], ..sp };
+        let x2 = SmcInput {
+            euler: [0.0, 0.0, 179f64.to_radians()],
+            ..x
+        };
+        let sp2 = Setpoint {
+            euler: [0.0, 0.0, -179f64.to_radians()],
+            ..sp
+        };
         assert!((sliding_surfaces(&g, &x2, &sp2).e[5] + 2f64.to_radians()).abs() < 1e-12);
     }
 
@@ -307,9 +395,21 @@ mod tests {
     /// which the printed f_x / f_y do not (NI_THEORY §5.2: -4.23 and 0.72 m/s^2).
     #[test]
     fn literal_force_matches_10_to_12() {
-        let model = SmcModel { mass: 1.449, inertia: [0.1037, 0.1031, 0.171], gravity: 9.81 };
-        let g = SmcGains { law: SmcLaw::Literal, ..SmcGains::default() };
-        let x = SmcInput { p_n: [0.3, -0.2, -1.0], v_n: [0.1, 0.2, -0.1], euler: [0.3, -0.2, 0.7], w_b: [0.0; 3] };
+        let model = SmcModel {
+            mass: 1.449,
+            inertia: [0.1037, 0.1031, 0.171],
+            gravity: 9.81,
+        };
+        let g = SmcGains {
+            law: SmcLaw::Literal,
+            ..SmcGains::default()
+        };
+        let x = SmcInput {
+            p_n: [0.3, -0.2, -1.0],
+            v_n: [0.1, 0.2, -0.1],
+            euler: [0.3, -0.2, 0.7],
+            w_b: [0.0; 3],
+        };
         let sp = Setpoint::default();
         let out = control(&model, &g, &x, &sp);
         assert!(!out.literal_fallback);

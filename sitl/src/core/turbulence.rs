@@ -34,7 +34,13 @@ pub struct Turbulence {
 
 impl Default for Turbulence {
     fn default() -> Self {
-        Turbulence { w20: 0.0, altitude_m: 5.0, airspeed: 5.0, heading: 0.0, seed: 0 }
+        Turbulence {
+            w20: 0.0,
+            altitude_m: 5.0,
+            airspeed: 5.0,
+            heading: 0.0,
+            seed: 0,
+        }
     }
 }
 
@@ -46,16 +52,32 @@ impl Turbulence {
     /// A negative or non-finite W20, an altitude outside (0, 300] m, an airspeed <= 0.
     pub fn validate(&self) -> Result<(), ParamError> {
         if !(self.w20.is_finite() && self.w20 >= 0.0) {
-            return Err(ParamError { field: "w20", value: self.w20, reason: "must be finite and >= 0" });
+            return Err(ParamError {
+                field: "w20",
+                value: self.w20,
+                reason: "must be finite and >= 0",
+            });
         }
         if !(self.altitude_m.is_finite() && self.altitude_m > 0.0 && self.altitude_m <= 300.0) {
-            return Err(ParamError { field: "altitude_m", value: self.altitude_m, reason: "must be in (0, 300] m (low-altitude model)" });
+            return Err(ParamError {
+                field: "altitude_m",
+                value: self.altitude_m,
+                reason: "must be in (0, 300] m (low-altitude model)",
+            });
         }
         if !(self.airspeed.is_finite() && self.airspeed > 0.0) {
-            return Err(ParamError { field: "airspeed", value: self.airspeed, reason: "must be finite and > 0" });
+            return Err(ParamError {
+                field: "airspeed",
+                value: self.airspeed,
+                reason: "must be finite and > 0",
+            });
         }
         if !self.heading.is_finite() {
-            return Err(ParamError { field: "heading", value: self.heading, reason: "must be finite" });
+            return Err(ParamError {
+                field: "heading",
+                value: self.heading,
+                reason: "must be finite",
+            });
         }
         Ok(())
     }

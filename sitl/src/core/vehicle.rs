@@ -4,15 +4,16 @@
 // Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
 #![allow(clippy::needless_range_loop)]
 
+use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::mixer::{allocate_parts, Allocation, Limits, Mixer};
 use super::model::{
-    self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts, PlantState, Vec3,
+    self, euler_from_quat, quat_from_euler, rk4_step, ActuatorCmd, ExtForce, PlantConsts,
+    PlantState, Vec3,
 };
-use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
 use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
-use super::turbulence::{Dryden, Turbulence};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
+use super::turbulence::{Dryden, Turbulence};
 
 /// Observable state after the last step (NED, body FRD, SI).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -80,8 +81,15 @@ pub(crate) fn gauss_pair(state: &mut u64) -> (f64, f64) {
 impl GustModel {
     fn new(w: &Wind) -> GustModel {
         let mut st = w.seed;
-        let mut g = GustModel { amp: w.gust_amplitude, ..GustModel::default() };
-        let periods = [w.gust_period_s, w.gust_period_s / 2.3, w.gust_period_s / 5.1];
+        let mut g = GustModel {
+            amp: w.gust_amplitude,
+            ..GustModel::default()
+        };
+        let periods = [
+            w.gust_period_s,
+            w.gust_period_s / 2.3,
+            w.gust_period_s / 5.1,
+        ];
         for i in 0..3 {
             // Mostly horizontal directions, some vertical content.
             let az = std::f64::consts::TAU * unit_f64(&mut st);
@@ -173,7 +181,12 @@ pub struct ActuatorFaults {
 
 impl Default for ActuatorFaults {
     fn default() -> Self {
-        ActuatorFaults { rotor_eff: [1.0; 3], tilt_stuck: [None; 3], from_t: 0.0, detected_after_s: None }
+        ActuatorFaults {
+            rotor_eff: [1.0; 3],
+            tilt_stuck: [None; 3],
+            from_t: 0.0,
+            detected_after_s: None,
+        }
     }
 }
 
@@ -193,7 +206,11 @@ struct Onboard {
 }
 
 fn singular_m(p: &VehicleParams) -> ParamError {
-    ParamError { field: "k_t", value: p.k_t, reason: "effectiveness matrix M is singular" }
+    ParamError {
+        field: "k_t",
+        value: p.k_t,
+        reason: "effectiveness matrix M is singular",
+    }
 }
 
 impl Vehicle {
@@ -202,17 +219,33 @@ impl Vehicle {
     ///
     /// # Errors
     /// Invalid parameters or gains, or a non-finite spawn pose.
-    pub fn new(params: VehicleParams, gains: SmcGains, p0_n: [f64; 3], yaw0: f64) -> Result<Vehicle, ParamError> {
+    pub fn new(
+        params: VehicleParams,
+        gains: SmcGains,
+        p0_n: [f64; 3],
+        yaw0: f64,
+    ) -> Result<Vehicle, ParamError> {
         params.validate()?;
         gains.validate()?;
-        for (f, v) in ["p0_n.x", "p0_n.y", "p0_n.z", "yaw0"].iter().zip([p0_n[0], p0_n[1], p0_n[2], yaw0]) {
+        for (f, v) in ["p0_n.x", "p0_n.y", "p0_n.z", "yaw0"]
+            .iter()
+            .zip([p0_n[0], p0_n[1], p0_n[2], yaw0])
+        {
             if !v.is_finite() {
-                return Err(ParamError { field: f, value: v, reason: "must be finite" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite",
+                });
             }
         }
         let mixer = Mixer::new(&params).ok_or_else(|| singular_m(&params))?;
         let plant = PlantConsts::new(&params, 1.0, 1.0);
-        let smc_model = SmcModel { mass: params.mass, inertia: [params.ix, params.iy, params.iz], gravity: params.gravity };
+        let smc_model = SmcModel {
+            mass: params.mass,
+            inertia: [params.ix, params.iy, params.iz],
+            gravity: params.gravity,
+        };
         let yaw0 = model::wrap_pi(yaw0);
         let x = PlantState {
             p_n: p0_n,
@@ -268,12 +301,22 @@ impl Vehicle {
     ///
     /// # Errors
     /// As [`Vehicle::new`].
-    pub fn new_hovering(params: VehicleParams, gains: SmcGains, p_n: [f64; 3], yaw: f64) -> Result<Vehicle, ParamError> {
+    pub fn new_hovering(
+        params: VehicleParams,
+        gains: SmcGains,
+        p_n: [f64; 3],
+        yaw: f64,
+    ) -> Result<Vehicle, ParamError> {
         let mut v = Vehicle::new(params, gains, p_n, yaw)?;
         v.armed = true;
         let g = v.smc_model.mass * v.cold.params.gravity;
         let mut a = Allocation::default();
-        allocate_parts(&v.plant.geometry, &v.limits, &[0.0, 0.0, -g, 0.0, 0.0, 0.0], &mut a);
+        allocate_parts(
+            &v.plant.geometry,
+            &v.limits,
+            &[0.0, 0.0, -g, 0.0, 0.0, 0.0],
+            &mut a,
+        );
         let mut x = v.plant_state();
         x.omega = a.omega_cmd;
         x.alpha = a.alpha_cmd;
@@ -361,7 +404,10 @@ impl Vehicle {
             self.onboard_active = false;
             return Ok(());
         }
-        let s = SensorParams { seed, ..SensorParams::for_profile(profile) };
+        let s = SensorParams {
+            seed,
+            ..SensorParams::for_profile(profile)
+        };
         let e = EstimatorParams::matched(&s, 0.01);
         self.set_onboard(profile, s, e)
     }
@@ -370,17 +416,30 @@ impl Vehicle {
     ///
     /// # Errors
     /// Invalid sensor or estimator parameters; the previous setup stays.
-    pub fn set_onboard(&mut self, profile: Profile, s: SensorParams, e: EstimatorParams) -> Result<(), ParamError> {
+    pub fn set_onboard(
+        &mut self,
+        profile: Profile,
+        s: SensorParams,
+        e: EstimatorParams,
+    ) -> Result<(), ParamError> {
         let sensors = Sensors::new(s, self.state.t)?;
         let est = Estimator::new(e, &self.nav_truth(), self.cold.params.gravity)?;
-        self.cold.onboard = Some(Onboard { profile, sensors, est, last: SensorFrame::default() });
+        self.cold.onboard = Some(Onboard {
+            profile,
+            sensors,
+            est,
+            last: SensorFrame::default(),
+        });
         self.onboard_active = true;
         self.measure_estimate();
         Ok(())
     }
 
     pub fn profile(&self) -> Profile {
-        self.cold.onboard.as_ref().map_or(Profile::Ideal, |o| o.profile)
+        self.cold
+            .onboard
+            .as_ref()
+            .map_or(Profile::Ideal, |o| o.profile)
     }
 
     pub fn estimator(&self) -> Option<&Estimator> {
@@ -424,20 +483,36 @@ impl Vehicle {
     pub fn set_actuator_faults(&mut self, f: ActuatorFaults) -> Result<(), ParamError> {
         for e in f.rotor_eff {
             if !(e.is_finite() && e > 0.0 && e <= 1.0) {
-                return Err(ParamError { field: "rotor_eff", value: e, reason: "must be in (0, 1]" });
+                return Err(ParamError {
+                    field: "rotor_eff",
+                    value: e,
+                    reason: "must be in (0, 1]",
+                });
             }
         }
         for a in f.tilt_stuck.iter().flatten() {
             if !(a.is_finite() && a.abs() <= self.cold.params.tilt_max) {
-                return Err(ParamError { field: "tilt_stuck", value: *a, reason: "must be finite and within the tilt limit" });
+                return Err(ParamError {
+                    field: "tilt_stuck",
+                    value: *a,
+                    reason: "must be finite and within the tilt limit",
+                });
             }
         }
         if !f.from_t.is_finite() {
-            return Err(ParamError { field: "from_t", value: f.from_t, reason: "must be finite" });
+            return Err(ParamError {
+                field: "from_t",
+                value: f.from_t,
+                reason: "must be finite",
+            });
         }
         if let Some(d) = f.detected_after_s {
             if !(d.is_finite() && d >= 0.0) {
-                return Err(ParamError { field: "detected_after_s", value: d, reason: "must be finite and >= 0" });
+                return Err(ParamError {
+                    field: "detected_after_s",
+                    value: d,
+                    reason: "must be finite and >= 0",
+                });
             }
         }
         self.cold.faults = f;
@@ -477,13 +552,22 @@ impl Vehicle {
 
     fn nav_truth(&self) -> NavState {
         let s = &self.state;
-        NavState { t: s.t, p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, gyro_bias: [0.0; 3], accel_bias: [0.0; 3] }
+        NavState {
+            t: s.t,
+            p_n: s.p_n,
+            v_n: s.v_n,
+            q_nb: self.q_nb,
+            gyro_bias: [0.0; 3],
+            accel_bias: [0.0; 3],
+        }
     }
 
     /// measured = the estimator's output (rates: gyro minus estimated bias); the actuator
     /// states and contact flag stay the plant's (the autopilot knows its own outputs).
     fn measure_estimate(&mut self) {
-        let Some(o) = self.cold.onboard.as_ref() else { return };
+        let Some(o) = self.cold.onboard.as_ref() else {
+            return;
+        };
         let n = o.est.output();
         let r = o.est.rate_b();
         // A diverged (non-finite) estimate must not reach the SMC and the plant: the last
@@ -508,10 +592,19 @@ impl Vehicle {
     fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
         let truth = {
             let s = &self.state;
-            Truth { t: s.t, p_n: s.p_n, v_n: s.v_n, a_n, q_nb: self.q_nb, w_b: s.w_b }
+            Truth {
+                t: s.t,
+                p_n: s.p_n,
+                v_n: s.v_n,
+                a_n,
+                q_nb: self.q_nb,
+                w_b: s.w_b,
+            }
         };
         let g = self.cold.params.gravity;
-        let Some(o) = self.cold.onboard.as_mut() else { return };
+        let Some(o) = self.cold.onboard.as_mut() else {
+            return;
+        };
         let f = o.sensors.sample(&truth, dt, g);
         if let Some(m) = f.mag {
             o.est.mag_sample(m);
@@ -548,7 +641,11 @@ impl Vehicle {
         p.validate()?;
         let mixer = Mixer::new(&p).ok_or_else(|| singular_m(&p))?;
         self.plant = PlantConsts::new(&p, self.cold.mass_scale, self.cold.inertia_scale);
-        self.smc_model = SmcModel { mass: p.mass, inertia: [p.ix, p.iy, p.iz], gravity: p.gravity };
+        self.smc_model = SmcModel {
+            mass: p.mass,
+            inertia: [p.ix, p.iy, p.iz],
+            gravity: p.gravity,
+        };
         self.limits = mixer.limits();
         self.ground_contact = p.ground_contact;
         self.cold.params = p;
@@ -586,10 +683,18 @@ impl Vehicle {
     ///
     /// # Errors
     /// A scale that is not finite and > 0.
-    pub fn set_plant_mismatch(&mut self, mass_scale: f64, inertia_scale: f64) -> Result<(), ParamError> {
+    pub fn set_plant_mismatch(
+        &mut self,
+        mass_scale: f64,
+        inertia_scale: f64,
+    ) -> Result<(), ParamError> {
         for (f, v) in [("mass_scale", mass_scale), ("inertia_scale", inertia_scale)] {
             if !(v.is_finite() && v > 0.0) {
-                return Err(ParamError { field: f, value: v, reason: "must be finite and > 0" });
+                return Err(ParamError {
+                    field: f,
+                    value: v,
+                    reason: "must be finite and > 0",
+                });
             }
         }
         self.cold.mass_scale = mass_scale;
@@ -604,15 +709,29 @@ impl Vehicle {
     /// # Errors
     /// The first non-finite field.
     pub fn set_state(&mut self, s: &VehicleState) -> Result<(), ParamError> {
-        let fields: [(&'static str, [f64; 3]); 6] =
-            [("p_n", s.p_n), ("v_n", s.v_n), ("euler", s.euler), ("w_b", s.w_b), ("omega", s.omega), ("alpha", s.alpha)];
+        let fields: [(&'static str, [f64; 3]); 6] = [
+            ("p_n", s.p_n),
+            ("v_n", s.v_n),
+            ("euler", s.euler),
+            ("w_b", s.w_b),
+            ("omega", s.omega),
+            ("alpha", s.alpha),
+        ];
         for (f, v) in fields {
             if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
-                return Err(ParamError { field: f, value: *bad, reason: "must be finite" });
+                return Err(ParamError {
+                    field: f,
+                    value: *bad,
+                    reason: "must be finite",
+                });
             }
         }
         if !s.t.is_finite() {
-            return Err(ParamError { field: "t", value: s.t, reason: "must be finite" });
+            return Err(ParamError {
+                field: "t",
+                value: s.t,
+                reason: "must be finite",
+            });
         }
         let x = PlantState {
             p_n: s.p_n,
@@ -629,7 +748,11 @@ impl Vehicle {
         }
         if let Some(o) = self.cold.onboard.as_ref() {
             // A state reset is a new start for the estimator (same figures).
-            let (p, sp, ep) = (o.profile, o.sensors.params().clone(), o.est.params().clone());
+            let (p, sp, ep) = (
+                o.profile,
+                o.sensors.params().clone(),
+                o.est.params().clone(),
+            );
             self.set_onboard(p, sp, ep)?;
         }
         Ok(())
@@ -644,7 +767,14 @@ impl Vehicle {
     #[inline(always)]
     fn plant_state(&self) -> PlantState {
         let s = &self.state;
-        PlantState { p_n: s.p_n, v_n: s.v_n, q_nb: self.q_nb, w_b: s.w_b, omega: s.omega, alpha: s.alpha }
+        PlantState {
+            p_n: s.p_n,
+            v_n: s.v_n,
+            q_nb: self.q_nb,
+            w_b: s.w_b,
+            omega: s.omega,
+            alpha: s.alpha,
+        }
     }
 
     fn publish(&mut self, x: &PlantState, t: f64, a_n: Vec3) {
@@ -691,7 +821,10 @@ impl Vehicle {
         }
         let c = self.cold.wind.drag_coeff;
         let w = model::add(self.cold.wind.mean_n, self.cold.gust.at(t));
-        ExtForce { base_n: model::scale(w, c), drag: c }
+        ExtForce {
+            base_n: model::scale(w, c),
+            drag: c,
+        }
     }
 
     /// One full step of length `dt` (s): SMC -> allocation -> actuators -> RK4 -> ground.
@@ -721,7 +854,14 @@ impl Vehicle {
             // (Comparing first and storing only changes dirtied fewer cache lines but timed
             // slower at 1 vehicle and no faster at 10,000.) The pattern names every field, so a
             // field added to Setpoint fails to compile here instead of never being copied.
-            let Setpoint { p_n, v_ff_n, a_ff_n, euler, euler_rate_ff, euler_acc_ff } = sp;
+            let Setpoint {
+                p_n,
+                v_ff_n,
+                a_ff_n,
+                euler,
+                euler_rate_ff,
+                euler_acc_ff,
+            } = sp;
             let l = &mut self.last_sp;
             (l.p_n, l.v_ff_n, l.a_ff_n) = (*p_n, *v_ff_n, *a_ff_n);
             (l.euler, l.euler_rate_ff, l.euler_acc_ff) = (*euler, *euler_rate_ff, *euler_acc_ff);
@@ -732,20 +872,46 @@ impl Vehicle {
         let cmd = if self.armed {
             let (input, trig) = if self.onboard_active {
                 let m = &self.cold.measured;
-                let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
+                let input = SmcInput {
+                    p_n: m.p_n,
+                    v_n: m.v_n,
+                    euler: m.euler,
+                    w_b: m.w_b,
+                };
                 let r_be = model::rotation_be_quat(&self.cold.measured_q);
                 (input, smc::euler_trig_from_rotation(&r_be, &m.euler))
             } else if self.noise_active {
                 let m = &self.cold.measured;
-                let input = SmcInput { p_n: m.p_n, v_n: m.v_n, euler: m.euler, w_b: m.w_b };
-                (input, [m.euler[0].sin_cos(), m.euler[1].sin_cos(), m.euler[2].sin_cos()])
+                let input = SmcInput {
+                    p_n: m.p_n,
+                    v_n: m.v_n,
+                    euler: m.euler,
+                    w_b: m.w_b,
+                };
+                (
+                    input,
+                    [
+                        m.euler[0].sin_cos(),
+                        m.euler[1].sin_cos(),
+                        m.euler[2].sin_cos(),
+                    ],
+                )
             } else {
                 let s = &self.state;
-                let input = SmcInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, w_b: s.w_b };
+                let input = SmcInput {
+                    p_n: s.p_n,
+                    v_n: s.v_n,
+                    euler: s.euler,
+                    w_b: s.w_b,
+                };
                 let r_be = model::rotation_be_quat(&self.q_nb);
-                (input, smc::euler_trig_from_rotation(&r_be, &self.state.euler))
+                (
+                    input,
+                    smc::euler_trig_from_rotation(&r_be, &self.state.euler),
+                )
             };
-            let out = smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
+            let out =
+                smc::control_with_trig(&self.smc_model, &self.gains, &input, &trig, &self.last_sp);
             self.literal_fallback = out.literal_fallback;
             allocate_parts(&self.plant.geometry, &self.limits, &out.u, &mut self.alloc);
             if self.faults_active {
@@ -757,10 +923,16 @@ impl Vehicle {
                     }
                 }
             }
-            ActuatorCmd { omega: self.alloc.omega_cmd, alpha: self.alloc.alpha_cmd }
+            ActuatorCmd {
+                omega: self.alloc.omega_cmd,
+                alpha: self.alloc.alpha_cmd,
+            }
         } else {
             self.literal_fallback = false;
-            self.alloc = Allocation { achieved_fraction: 1.0, ..Allocation::default() };
+            self.alloc = Allocation {
+                achieved_fraction: 1.0,
+                ..Allocation::default()
+            };
             ActuatorCmd::default()
         };
 
@@ -784,10 +956,16 @@ impl Vehicle {
         } else {
             None
         };
-        self.plant.actuators.apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
+        self.plant
+            .actuators
+            .apply_ideal(&mut x.omega, &mut x.alpha, &cmd, dt);
 
         let mut ext = if self.wind_active {
-            [self.ext_force(t0), self.ext_force(t0 + 0.5 * dt), self.ext_force(t0 + dt)]
+            [
+                self.ext_force(t0),
+                self.ext_force(t0 + 0.5 * dt),
+                self.ext_force(t0 + dt),
+            ]
         } else {
             [ExtForce::default(); 3]
         };

@@ -117,7 +117,11 @@ pub struct RunArgs {
     #[arg(long = "signing-key")]
     pub signing_key: Option<PathBuf>,
     /// With --signing-key: still accept unsigned input (sign outgoing only).
-    #[arg(long = "signing-accept-unsigned", requires = "signing_key", conflicts_with = "require_signing")]
+    #[arg(
+        long = "signing-accept-unsigned",
+        requires = "signing_key",
+        conflicts_with = "require_signing"
+    )]
     pub signing_accept_unsigned: bool,
     /// With --signing-key: refuse unsigned, badly signed and replayed input (HEARTBEAT,
     /// RADIO_STATUS, ADSB_VEHICLE, COLLISION excepted). This is already what --signing-key alone
@@ -214,10 +218,16 @@ impl BenchArgs {
     /// [`CliError`] naming the flag whose value is out of bounds.
     pub fn validate(&self) -> Result<Vec<usize>, CliError> {
         if !(1..=MAX_BENCH_STEPS).contains(&self.steps) {
-            return Err(err(format!("--steps {}: must be in 1..={MAX_BENCH_STEPS}", self.steps)));
+            return Err(err(format!(
+                "--steps {}: must be in 1..={MAX_BENCH_STEPS}",
+                self.steps
+            )));
         }
         if !(1..=MAX_BENCH_REPEATS).contains(&self.repeats) {
-            return Err(err(format!("--repeats {}: must be in 1..={MAX_BENCH_REPEATS}", self.repeats)));
+            return Err(err(format!(
+                "--repeats {}: must be in 1..={MAX_BENCH_REPEATS}",
+                self.repeats
+            )));
         }
         parse_counts("vehicles", &self.vehicles)
     }
@@ -228,7 +238,10 @@ impl BenchFleetArgs {
     /// [`CliError`] naming the flag whose value is out of bounds.
     pub fn validate(&self) -> Result<Vec<usize>, CliError> {
         if !(self.seconds.is_finite() && self.seconds > 0.0 && self.seconds <= MAX_BENCH_SECONDS) {
-            return Err(err(format!("--seconds {}: must be in (0, {MAX_BENCH_SECONDS}]", self.seconds)));
+            return Err(err(format!(
+                "--seconds {}: must be in (0, {MAX_BENCH_SECONDS}]",
+                self.seconds
+            )));
         }
         parse_counts("vehicles", &self.vehicles)
     }
@@ -290,7 +303,9 @@ fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {
     let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
     let v = v.map_err(|e| err(format!("--{flag} {s}: {e}")))?;
     if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(err(format!("--{flag} {s}: expected {n} finite comma-separated numbers")));
+        return Err(err(format!(
+            "--{flag} {s}: expected {n} finite comma-separated numbers"
+        )));
     }
     Ok(v)
 }
@@ -302,7 +317,9 @@ fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {
 pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
     if s.trim() == "grid" {
         let cols = (n as f64).sqrt().ceil().max(1.0) as usize;
-        return Ok((0..n).map(|i| [(i / cols) as f64 * 3.0, (i % cols) as f64 * 3.0, 0.0]).collect());
+        return Ok((0..n)
+            .map(|i| [(i / cols) as f64 * 3.0, (i % cols) as f64 * 3.0, 0.0])
+            .collect());
     }
     let pts: Result<Vec<[f64; 3]>, CliError> = s
         .split(';')
@@ -311,13 +328,23 @@ pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
         .collect();
     let pts = pts?;
     if pts.len() != n {
-        return Err(err(format!("--spawn: {} points given for --instances {n}", pts.len())));
+        return Err(err(format!(
+            "--spawn: {} points given for --instances {n}",
+            pts.len()
+        )));
     }
     if let Some(p) = pts.iter().find(|p| p[2] > 0.0) {
-        return Err(err(format!("--spawn: point {p:?} is below the ground (NED z > 0)")));
+        return Err(err(format!(
+            "--spawn: point {p:?} is below the ground (NED z > 0)"
+        )));
     }
-    if let Some(p) = pts.iter().find(|p| p.iter().any(|c| c.abs() > MAX_POSITION_M)) {
-        return Err(err(format!("--spawn: point {p:?} is farther than {MAX_POSITION_M} m from the origin on an axis")));
+    if let Some(p) = pts
+        .iter()
+        .find(|p| p.iter().any(|c| c.abs() > MAX_POSITION_M))
+    {
+        return Err(err(format!(
+            "--spawn: point {p:?} is farther than {MAX_POSITION_M} m from the origin on an axis"
+        )));
     }
     Ok(pts)
 }
@@ -327,7 +354,8 @@ pub fn parse_spawn(s: &str, n: usize) -> Result<Vec<[f64; 3]>, CliError> {
 /// # Errors
 /// [`CliError`] naming the file, the parameter and the reason.
 pub fn load_params_file(path: &std::path::Path, config: Config) -> Result<Config, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
+    let text =
+        std::fs::read_to_string(path).map_err(|e| err(format!("{}: {e}", path.display())))?;
     parse_params(&text, path, config)
 }
 
@@ -336,8 +364,14 @@ pub fn load_params_file(path: &std::path::Path, config: Config) -> Result<Config
 ///
 /// # Errors
 /// [`CliError`] naming the file, the parameter and the reason.
-pub fn parse_params(text: &str, path: &std::path::Path, config: Config) -> Result<Config, CliError> {
-    let table: toml::Table = text.parse().map_err(|e| err(format!("{}: {e}", path.display())))?;
+pub fn parse_params(
+    text: &str,
+    path: &std::path::Path,
+    config: Config,
+) -> Result<Config, CliError> {
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e| err(format!("{}: {e}", path.display())))?;
     let mut params = ParamTable::new(config);
     for (name, value) in &table {
         let v = match value {
@@ -345,13 +379,19 @@ pub fn parse_params(text: &str, path: &std::path::Path, config: Config) -> Resul
             toml::Value::Float(f) => *f,
             toml::Value::Boolean(b) => f64::from(u8::from(*b)),
             other => {
-                return Err(err(format!("{}: {name}: expected a number, found {}", path.display(), other.type_str())))
+                return Err(err(format!(
+                    "{}: {name}: expected a number, found {}",
+                    path.display(),
+                    other.type_str()
+                )))
             }
         };
         let index = params
             .index_of(name)
             .ok_or_else(|| err(format!("{}: {name}: unknown parameter", path.display())))?;
-        params.set_f64(index, v).map_err(|e| err(format!("{}: {e}", path.display())))?;
+        params
+            .set_f64(index, v)
+            .map_err(|e| err(format!("{}: {e}", path.display())))?;
     }
     Ok(params.config().clone())
 }
@@ -366,17 +406,28 @@ impl RunArgs {
             return Err(err("--instances must be >= 1"));
         }
         if !(self.speedup.is_finite() && self.speedup > 0.0 && self.speedup <= 1000.0) {
-            return Err(err(format!("--speedup {}: must be in (0, 1000]", self.speedup)));
+            return Err(err(format!(
+                "--speedup {}: must be in (0, 1000]",
+                self.speedup
+            )));
         }
         if !(self.rate_hz.is_finite() && (50.0..=100_000.0).contains(&self.rate_hz)) {
-            return Err(err(format!("--rate-hz {}: must be in [50, 100000]", self.rate_hz)));
+            return Err(err(format!(
+                "--rate-hz {}: must be in [50, 100000]",
+                self.rate_hz
+            )));
         }
         let last = |base: u16, flag: &str| {
             usize::from(base)
                 .checked_add(self.instances - 1)
                 .filter(|p| *p <= 65535)
                 .map(|_| ())
-                .ok_or_else(|| err(format!("--{flag} {base} + {} instances exceeds port 65535", self.instances)))
+                .ok_or_else(|| {
+                    err(format!(
+                        "--{flag} {base} + {} instances exceeds port 65535",
+                        self.instances
+                    ))
+                })
         };
         last(self.bind_base, "bind-base")?;
         last(self.gcs_bind_base, "gcs-bind-base")?;
@@ -385,10 +436,16 @@ impl RunArgs {
         let gcs = resolve("gcs", &self.gcs)?;
         let h = floats("home", &self.home, 3)?;
         if h[0].abs() > 90.0 || h[1].abs() > 180.0 {
-            return Err(err(format!("--home {}: latitude/longitude out of range", self.home)));
+            return Err(err(format!(
+                "--home {}: latitude/longitude out of range",
+                self.home
+            )));
         }
         if h[2].abs() > MAX_POSITION_M {
-            return Err(err(format!("--home {}: altitude beyond +-{MAX_POSITION_M} m", self.home)));
+            return Err(err(format!(
+                "--home {}: altitude beyond +-{MAX_POSITION_M} m",
+                self.home
+            )));
         }
         let mut config = Config::default();
         if let Some(p) = &self.params {
@@ -396,7 +453,8 @@ impl RunArgs {
         }
         config = self.apply_fault_flags(config)?;
         if let Some(p) = &self.profile {
-            config.sensors.profile = crate::core::Profile::parse(p).ok_or_else(|| err(format!("--profile {p}: expected ideal, vision or gnss")))?;
+            config.sensors.profile = crate::core::Profile::parse(p)
+                .ok_or_else(|| err(format!("--profile {p}: expected ideal, vision or gnss")))?;
         }
         let signing = match &self.signing_key {
             Some(p) => Some((
@@ -407,7 +465,10 @@ impl RunArgs {
         };
         Ok(FleetConfig {
             signing,
-            signing_unsigned_link: self.signing_unsigned_link.as_deref().map(|l| usize::from(l == "gcs")),
+            signing_unsigned_link: self
+                .signing_unsigned_link
+                .as_deref()
+                .map(|l| usize::from(l == "gcs")),
             instances: self.instances,
             speedup: self.speedup,
             dt: 1.0 / self.rate_hz,
@@ -434,19 +495,29 @@ impl RunArgs {
     fn ulog_profile(&self) -> Result<crate::autopilot::LogProfile, CliError> {
         let hz = self.ulog_rate_hz;
         if !(hz.is_finite() && hz > 0.0 && hz <= self.rate_hz) {
-            return Err(err(format!("--ulog-rate-hz {hz}: must be > 0 and at most --rate-hz ({})", self.rate_hz)));
+            return Err(err(format!(
+                "--ulog-rate-hz {hz}: must be > 0 and at most --rate-hz ({})",
+                self.rate_hz
+            )));
         }
-        Ok(crate::autopilot::LogProfile { fast_hz: hz, ..crate::autopilot::LogProfile::default() })
+        Ok(crate::autopilot::LogProfile {
+            fast_hz: hz,
+            ..crate::autopilot::LogProfile::default()
+        })
     }
 
     /// `--coalesce-ms`, or its default for `--instances` (see the flag's help).
     fn coalesce(&self) -> Result<std::time::Duration, CliError> {
         let ms = match self.coalesce_ms {
             Some(ms) if !(ms.is_finite() && (0.0..=1000.0).contains(&ms)) => {
-                return Err(CliError(format!("--coalesce-ms: {ms} is not a number of milliseconds in 0..=1000")));
+                return Err(CliError(format!(
+                    "--coalesce-ms: {ms} is not a number of milliseconds in 0..=1000"
+                )));
             }
             Some(ms) => ms,
-            None if self.instances >= super::link::COALESCE_FROM_VEHICLES => super::link::STREAM_COALESCE.as_secs_f64() * 1e3,
+            None if self.instances >= super::link::COALESCE_FROM_VEHICLES => {
+                super::link::STREAM_COALESCE.as_secs_f64() * 1e3
+            }
             None => 0.0,
         };
         Ok(std::time::Duration::from_secs_f64(ms * 1e-3))
@@ -461,13 +532,21 @@ impl RunArgs {
             ("gcs-loss", "SIM_GCS_LOSS", self.gcs_loss),
             ("gcs-latency", "SIM_GCS_LAT_MS", self.gcs_latency),
             ("gcs-jitter", "SIM_GCS_JIT_MS", self.gcs_jitter),
-            ("fault-seed", "SIM_LINK_SEED", self.fault_seed.map(f64::from)),
+            (
+                "fault-seed",
+                "SIM_LINK_SEED",
+                self.fault_seed.map(f64::from),
+            ),
         ];
         let mut params = ParamTable::new(config);
         for (flag, name, value) in flags {
             let Some(v) = value else { continue };
-            let i = params.index_of(name).ok_or_else(|| err(format!("--{flag}: no parameter {name}")))?;
-            params.set_f64(i, v).map_err(|e| err(format!("--{flag} {v}: {e}")))?;
+            let i = params
+                .index_of(name)
+                .ok_or_else(|| err(format!("--{flag}: no parameter {name}")))?;
+            params
+                .set_f64(i, v)
+                .map_err(|e| err(format!("--{flag} {v}: {e}")))?;
         }
         Ok(params.config().clone())
     }
@@ -504,10 +583,16 @@ mod tests {
 
     #[test]
     fn explicit_spawn_checked() {
-        assert_eq!(parse_spawn("1,2,0;3,4,-1", 2).unwrap(), vec![[1.0, 2.0, 0.0], [3.0, 4.0, -1.0]]);
+        assert_eq!(
+            parse_spawn("1,2,0;3,4,-1", 2).unwrap(),
+            vec![[1.0, 2.0, 0.0], [3.0, 4.0, -1.0]]
+        );
         assert!(parse_spawn("1,2,0", 2).is_err());
         assert!(parse_spawn("1,2", 1).is_err());
-        assert!(parse_spawn("0,0,0.1", 1).unwrap_err().0.contains("below the ground"));
+        assert!(parse_spawn("0,0,0.1", 1)
+            .unwrap_err()
+            .0
+            .contains("below the ground"));
         assert!(parse_spawn("0,0,nan", 1).is_err());
     }
 
@@ -515,15 +600,22 @@ mod tests {
     fn coalescing_window_default_follows_the_fleet_size_and_the_flag_is_checked() {
         use clap::Parser;
         let window = |argv: &[&str]| {
-            let cli = Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
+            let cli =
+                Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
             cli.run.coalesce()
         };
         let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
         // Boundary: 99 instances send at once, 100 coalesce 10 ms.
         assert_eq!(ms(window(&["--instances", "99"]).unwrap()), 0.0);
         assert_eq!(ms(window(&["--instances", "100"]).unwrap()), 10.0);
-        assert_eq!(ms(window(&["--instances", "1", "--coalesce-ms", "4"]).unwrap()), 4.0);
-        assert_eq!(ms(window(&["--instances", "500", "--coalesce-ms", "0"]).unwrap()), 0.0);
+        assert_eq!(
+            ms(window(&["--instances", "1", "--coalesce-ms", "4"]).unwrap()),
+            4.0
+        );
+        assert_eq!(
+            ms(window(&["--instances", "500", "--coalesce-ms", "0"]).unwrap()),
+            0.0
+        );
         for bad in ["-1", "NaN", "inf", "1000.5"] {
             let e = window(&[&format!("--coalesce-ms={bad}")]).unwrap_err();
             assert!(e.0.contains("--coalesce-ms"), "{e}");
@@ -536,14 +628,20 @@ mod tests {
         assert!(parse_counts("vehicles", "0").is_err());
         assert!(parse_counts("vehicles", "x").is_err());
         assert!(parse_counts("vehicles", &MAX_BENCH_VEHICLES.to_string()).is_ok());
-        assert!(parse_counts("vehicles", &(MAX_BENCH_VEHICLES + 1).to_string()).unwrap_err().0.contains("--vehicles"));
+        assert!(
+            parse_counts("vehicles", &(MAX_BENCH_VEHICLES + 1).to_string())
+                .unwrap_err()
+                .0
+                .contains("--vehicles")
+        );
     }
 
     #[test]
     fn every_numeric_flag_is_bounded() {
         use clap::Parser;
         let run = |argv: &[&str]| {
-            let cli = Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
+            let cli =
+                Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap();
             cli.run.validate().map(|_| ())
         };
         for (argv, flag) in [
@@ -564,7 +662,12 @@ mod tests {
             assert!(e.0.contains(flag), "{argv:?}: {e}");
         }
         assert!(run(&["--spawn", "1e5,0,0"]).is_ok());
-        let bench = |argv: &[&str]| match Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied())).unwrap().command {
+        let bench = |argv: &[&str]| match Cli::try_parse_from(
+            std::iter::once("sitl").chain(argv.iter().copied()),
+        )
+        .unwrap()
+        .command
+        {
             Some(Cmd::Bench(b)) => b.validate().map(|_| ()),
             Some(Cmd::BenchFleet(b)) => b.validate().map(|_| ()),
             None => unreachable!(),
@@ -580,6 +683,15 @@ mod tests {
             let e = bench(argv).expect_err(&format!("{argv:?} accepted"));
             assert!(e.0.contains(flag), "{argv:?}: {e}");
         }
-        assert!(bench(&["bench", "--steps", "10", "--repeats", "1", "--vehicles", "1"]).is_ok());
+        assert!(bench(&[
+            "bench",
+            "--steps",
+            "10",
+            "--repeats",
+            "1",
+            "--vehicles",
+            "1"
+        ])
+        .is_ok());
     }
 }

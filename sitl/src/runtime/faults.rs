@@ -49,11 +49,20 @@ impl FaultChannel {
     /// independent, reproducible decision sequences.
     pub fn new(spec: FaultSpec, seed: u64, stream: u64) -> FaultChannel {
         // splitmix64 of (seed, stream): distinct non-zero xorshift states.
-        let mut z = seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+        let mut z = seed
+            ^ stream
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                .wrapping_add(0x6A09_E667_F3BC_C909);
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^= z >> 31;
-        FaultChannel { spec, rng: z | 1, queue: Vec::new(), dropped: 0, passed: 0 }
+        FaultChannel {
+            spec,
+            rng: z | 1,
+            queue: Vec::new(),
+            dropped: 0,
+            passed: 0,
+        }
     }
 
     /// Uniform in [0, 1) (xorshift64*, 53 bits).
@@ -142,7 +151,10 @@ mod tests {
 
     #[test]
     fn loss_rate_matches_spec_within_binomial_bounds() {
-        let spec = FaultSpec { loss_pct: 20.0, ..Default::default() };
+        let spec = FaultSpec {
+            loss_pct: 20.0,
+            ..Default::default()
+        };
         let mut c = FaultChannel::new(spec, 42, 0);
         let n = 100_000;
         let lost = (0..n).filter(|_| c.decide().is_none()).count() as f64;
@@ -153,7 +165,11 @@ mod tests {
 
     #[test]
     fn same_seed_same_decisions_other_seed_other_decisions() {
-        let spec = FaultSpec { loss_pct: 50.0, latency_ms: 10.0, jitter_ms: 5.0 };
+        let spec = FaultSpec {
+            loss_pct: 50.0,
+            latency_ms: 10.0,
+            jitter_ms: 5.0,
+        };
         let run = |seed, stream| {
             let mut c = FaultChannel::new(spec, seed, stream);
             (0..64).map(|_| c.decide()).collect::<Vec<_>>()
@@ -165,21 +181,37 @@ mod tests {
 
     #[test]
     fn latency_and_jitter_bounds() {
-        let spec = FaultSpec { loss_pct: 0.0, latency_ms: 30.0, jitter_ms: 10.0 };
+        let spec = FaultSpec {
+            loss_pct: 0.0,
+            latency_ms: 30.0,
+            jitter_ms: 10.0,
+        };
         let mut c = FaultChannel::new(spec, 3, 0);
-        let d: Vec<f64> = (0..10_000).map(|_| c.decide().unwrap().as_secs_f64() * 1e3).collect();
+        let d: Vec<f64> = (0..10_000)
+            .map(|_| c.decide().unwrap().as_secs_f64() * 1e3)
+            .collect();
         assert!(d.iter().all(|x| (20.0 - 1e-9..=40.0 + 1e-9).contains(x)));
         let mean = d.iter().sum::<f64>() / d.len() as f64;
         // Uniform on [20, 40]: sigma of the mean = (20 / sqrt 12) / 100 = 0.058 ms.
         assert!((mean - 30.0).abs() < 0.3, "{mean}");
         // Jitter larger than the latency clamps at zero, never negative.
-        let mut z = FaultChannel::new(FaultSpec { jitter_ms: 5.0, ..Default::default() }, 3, 0);
+        let mut z = FaultChannel::new(
+            FaultSpec {
+                jitter_ms: 5.0,
+                ..Default::default()
+            },
+            3,
+            0,
+        );
         assert!((0..1000).all(|_| z.decide().is_some()));
     }
 
     #[test]
     fn queue_releases_in_time_order_and_only_when_due() {
-        let spec = FaultSpec { latency_ms: 10.0, ..Default::default() };
+        let spec = FaultSpec {
+            latency_ms: 10.0,
+            ..Default::default()
+        };
         let mut c = FaultChannel::new(spec, 0, 0);
         let t0 = Instant::now();
         c.push(t0, addr(), b"a");
@@ -197,7 +229,14 @@ mod tests {
         let t0 = Instant::now();
         c.push(t0, addr(), b"x");
         assert_eq!(c.pop_due(t0).unwrap().1, b"x");
-        let mut slow = FaultChannel::new(FaultSpec { latency_ms: 1e6, ..Default::default() }, 0, 0);
+        let mut slow = FaultChannel::new(
+            FaultSpec {
+                latency_ms: 1e6,
+                ..Default::default()
+            },
+            0,
+            0,
+        );
         for _ in 0..MAX_QUEUED + 10 {
             slow.push(t0, addr(), b"y");
         }

@@ -41,7 +41,10 @@ impl Tlog {
     /// # Errors
     /// The file cannot be created.
     pub fn create(path: &std::path::Path) -> std::io::Result<Tlog> {
-        Ok(Tlog { w: proto::TlogWriter::create(path)?, errors: 0 })
+        Ok(Tlog {
+            w: proto::TlogWriter::create(path)?,
+            errors: 0,
+        })
     }
 
     /// Writes each MAVLink frame in `bytes` as its own record.
@@ -107,10 +110,18 @@ impl Link {
 
     /// MAVLink 2 signing on this link: sign every outgoing frame with `link_id`, and verify
     /// incoming frames (unsigned ones accepted only with `accept_unsigned`, besides PX4's list).
-    pub fn enable_signing(&mut self, key: proto::SigningKey, link_id: u8, accept_unsigned: bool, unix_us: u64) {
+    pub fn enable_signing(
+        &mut self,
+        key: proto::SigningKey,
+        link_id: u8,
+        accept_unsigned: bool,
+        unix_us: u64,
+    ) {
         let ts = proto::signing_timestamp(unix_us);
-        self.encoder.set_signer(Some(proto::Signer::new(key.clone(), link_id, ts)));
-        self.parser.set_verifier(Some(proto::Verifier::new(key, accept_unsigned)));
+        self.encoder
+            .set_signer(Some(proto::Signer::new(key.clone(), link_id, ts)));
+        self.parser
+            .set_verifier(Some(proto::Verifier::new(key, accept_unsigned)));
         self.set_wall_clock(unix_us);
     }
 
@@ -160,7 +171,8 @@ impl Link {
             self.peers.push((from, now));
             return;
         }
-        self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
+        self.peers
+            .retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
         if self.peers.len() >= MAX_PEERS {
             self.peers.remove(0);
             self.peers_evicted += 1;
@@ -179,7 +191,10 @@ impl Link {
 
     /// Live peers (not counting the default remote).
     pub fn peer_count(&self, now: Instant) -> usize {
-        self.peers.iter().filter(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT).count()
+        self.peers
+            .iter()
+            .filter(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT)
+            .count()
     }
 
     /// Encodes reply `msg` into the pending datagram (and the tlog), sending first if it would
@@ -191,7 +206,13 @@ impl Link {
 
     /// As [`Link::push`] for a periodic stream frame: [`Link::flush`] may hold it for up to
     /// the link's coalescing window ([`STREAM_COALESCE`] unless set) so that the link's next frames share its datagram.
-    pub fn push_stream(&mut self, msg: &Outbound, tlog: Option<&mut Tlog>, unix_us: u64, now: Instant) {
+    pub fn push_stream(
+        &mut self,
+        msg: &Outbound,
+        tlog: Option<&mut Tlog>,
+        unix_us: u64,
+        now: Instant,
+    ) {
         if self.out.is_empty() {
             self.pending_since = Some(now);
         }
@@ -215,7 +236,10 @@ impl Link {
     /// Sends the pending datagram unless it holds only stream frames younger than the
     /// coalescing window (call at the end of every stepping iteration).
     pub fn flush(&mut self, now: Instant) {
-        let hold = !self.urgent && self.pending_since.is_some_and(|t| now.duration_since(t) < self.coalesce);
+        let hold = !self.urgent
+            && self
+                .pending_since
+                .is_some_and(|t| now.duration_since(t) < self.coalesce);
         if hold {
             self.send_delayed(now);
             return;
@@ -231,7 +255,8 @@ impl Link {
         if self.out.is_empty() {
             return;
         }
-        self.peers.retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
+        self.peers
+            .retain(|(_, t)| now.duration_since(*t) <= PEER_TIMEOUT);
         if let Some(f) = self.faults.as_mut() {
             // Each destination gets its own drop/delay draw; send_delayed sends what is due.
             f.outbound.push(now, self.default_remote, &self.out);
@@ -260,7 +285,9 @@ impl Link {
 impl Link {
     /// Sends the outbound datagrams whose injected delay has passed.
     fn send_delayed(&mut self, now: Instant) {
-        let Some(f) = self.faults.as_mut() else { return };
+        let Some(f) = self.faults.as_mut() else {
+            return;
+        };
         while let Some((to, d)) = f.outbound.pop_due(now) {
             if self.sock.send_to(&d, to).is_err() {
                 self.send_errors += 1;
@@ -276,7 +303,11 @@ mod tests {
 
     /// A stream frame for the tests (any periodic message would do).
     fn heartbeat() -> Outbound {
-        Outbound::Heartbeat(VehicleHeartbeat { mode: FlightMode::Offboard, armed: true, system_status: SystemStatus::Active })
+        Outbound::Heartbeat(VehicleHeartbeat {
+            mode: FlightMode::Offboard,
+            armed: true,
+            system_status: SystemStatus::Active,
+        })
     }
 
     #[test]
@@ -365,12 +396,20 @@ mod tests {
         assert_eq!(link.peer_count(t0 + Duration::from_secs(1)), MAX_PEERS);
         let mut last: Vec<SocketAddr> = link.peers.iter().map(|p| p.0).collect();
         last.sort();
-        assert_eq!(last, (1300 - MAX_PEERS as u16..1300).map(addr).collect::<Vec<_>>());
+        assert_eq!(
+            last,
+            (1300 - MAX_PEERS as u16..1300)
+                .map(addr)
+                .collect::<Vec<_>>()
+        );
         assert!(!link.peers.iter().any(|(a, _)| *a == remote));
         assert_eq!(link.peers_admitted, MAX_PEERS as u64 + 1 + 300);
         // Expired peers make room without counting as evictions.
         let evicted = link.peers_evicted;
-        link.heard(addr(2000), t0 + Duration::from_secs(1) + PEER_TIMEOUT + Duration::from_millis(1));
+        link.heard(
+            addr(2000),
+            t0 + Duration::from_secs(1) + PEER_TIMEOUT + Duration::from_millis(1),
+        );
         assert_eq!((link.peers.len(), link.peers_evicted), (1, evicted));
     }
 }

@@ -40,7 +40,13 @@ impl Grant {
     /// A SYSTEM_TIME from `source` on `link` at wall instant `now`. Only the master's, on the API
     /// link, moves the clock; a grant at or before the current one is answered again (the
     /// master resends a grant whose answer it lost). Returns whether it was accepted.
-    pub fn on_system_time(&mut self, link: usize, source: (u8, u8), time_boot_ms: u32, now: Instant) -> bool {
+    pub fn on_system_time(
+        &mut self,
+        link: usize,
+        source: (u8, u8),
+        time_boot_ms: u32,
+        now: Instant,
+    ) -> bool {
         if link != LINK_API || self.master.is_some_and(|m| m != source) {
             self.ignored += 1;
             return false;
@@ -85,14 +91,26 @@ impl Watchdog {
     pub fn poll(&mut self, last_grant: Option<Instant>, now: Instant) -> HeldActions {
         let silent = last_grant.map(|g| now.duration_since(g));
         let held = silent.is_none_or(|s| s >= HELD_HEARTBEAT);
-        let every = if last_grant.is_some() { HELD_HEARTBEAT } else { FIRST_HEARTBEAT };
-        let heartbeat = held && self.last_heartbeat.is_none_or(|h| now.duration_since(h) >= every);
+        let every = if last_grant.is_some() {
+            HELD_HEARTBEAT
+        } else {
+            FIRST_HEARTBEAT
+        };
+        let heartbeat = held
+            && self
+                .last_heartbeat
+                .is_none_or(|h| now.duration_since(h) >= every);
         if heartbeat {
             self.last_heartbeat = Some(now);
         }
         // Only once a master has driven the clock: before that the fleet simply waits for one.
         let message = match silent {
-            Some(s) if s >= WATCHDOG && self.last_message.is_none_or(|m| now.duration_since(m) >= WATCHDOG_REPEAT) => {
+            Some(s)
+                if s >= WATCHDOG
+                    && self
+                        .last_message
+                        .is_none_or(|m| now.duration_since(m) >= WATCHDOG_REPEAT) =>
+            {
                 self.last_message = Some(now);
                 Some(s)
             }
@@ -110,11 +128,20 @@ mod tests {
     fn only_the_first_master_on_the_api_link_moves_the_clock() {
         let now = Instant::now();
         let mut g = Grant::default();
-        assert!(!g.on_system_time(1, (255, 190), 100, now), "GCS link never grants");
+        assert!(
+            !g.on_system_time(1, (255, 190), 100, now),
+            "GCS link never grants"
+        );
         assert_eq!((g.master, g.granted_ms), (None, 0));
         assert!(g.on_system_time(LINK_API, (250, 191), 20, now));
-        assert!(!g.on_system_time(LINK_API, (255, 190), 1000, now), "a second sender is not master");
-        assert_eq!((g.master, g.granted_ms, g.ignored), (Some((250, 191)), 20, 2));
+        assert!(
+            !g.on_system_time(LINK_API, (255, 190), 1000, now),
+            "a second sender is not master"
+        );
+        assert_eq!(
+            (g.master, g.granted_ms, g.ignored),
+            (Some((250, 191)), 20, 2)
+        );
         // A resent (older) grant is answered again but does not move the clock back.
         g.reply_due = false;
         assert!(g.on_system_time(LINK_API, (250, 191), 0, now));
@@ -123,17 +150,37 @@ mod tests {
 
     #[test]
     fn steps_and_stamps_are_exact_on_the_ms_grid() {
-        let g = Grant { granted_ms: 29, ..Grant::default() };
+        let g = Grant {
+            granted_ms: 29,
+            ..Grant::default()
+        };
         // 29 * 0.001 * 1e3 = 28.999999999999996 in f64: the floor would be one step short.
         assert_eq!(g.granted_steps(1e-3), 29);
         assert_eq!(step_ms(29, 1e-3), 29);
         for ms in 0..5000u32 {
-            let g = Grant { granted_ms: u64::from(ms), ..Grant::default() };
+            let g = Grant {
+                granted_ms: u64::from(ms),
+                ..Grant::default()
+            };
             assert_eq!(step_ms(g.granted_steps(1e-3), 1e-3), ms);
         }
         // 400 Hz physics: a 20 ms grant is 8 steps, a 1 ms grant none.
-        assert_eq!(Grant { granted_ms: 20, ..Grant::default() }.granted_steps(2.5e-3), 8);
-        assert_eq!(Grant { granted_ms: 1, ..Grant::default() }.granted_steps(2.5e-3), 0);
+        assert_eq!(
+            Grant {
+                granted_ms: 20,
+                ..Grant::default()
+            }
+            .granted_steps(2.5e-3),
+            8
+        );
+        assert_eq!(
+            Grant {
+                granted_ms: 1,
+                ..Grant::default()
+            }
+            .granted_steps(2.5e-3),
+            0
+        );
     }
 
     #[test]
@@ -141,19 +188,53 @@ mod tests {
         let t0 = Instant::now();
         let mut w = Watchdog::default();
         // No master yet: heartbeat at once and every 100 ms, no message.
-        assert_eq!(w.poll(None, t0), HeldActions { heartbeat: true, message: None });
-        assert_eq!(w.poll(None, t0 + Duration::from_millis(50)), HeldActions { heartbeat: false, message: None });
-        assert_eq!(w.poll(None, t0 + FIRST_HEARTBEAT), HeldActions { heartbeat: true, message: None });
+        assert_eq!(
+            w.poll(None, t0),
+            HeldActions {
+                heartbeat: true,
+                message: None
+            }
+        );
+        assert_eq!(
+            w.poll(None, t0 + Duration::from_millis(50)),
+            HeldActions {
+                heartbeat: false,
+                message: None
+            }
+        );
+        assert_eq!(
+            w.poll(None, t0 + FIRST_HEARTBEAT),
+            HeldActions {
+                heartbeat: true,
+                message: None
+            }
+        );
         // Grants flowing: nothing.
         let g = t0 + Duration::from_secs(3);
-        assert_eq!(w.poll(Some(g), g + Duration::from_millis(10)), HeldActions { heartbeat: false, message: None });
+        assert_eq!(
+            w.poll(Some(g), g + Duration::from_millis(10)),
+            HeldActions {
+                heartbeat: false,
+                message: None
+            }
+        );
         // Held after a master: once a second only.
         assert!(w.poll(Some(g), g + HELD_HEARTBEAT).heartbeat);
-        assert!(!w.poll(Some(g), g + HELD_HEARTBEAT + FIRST_HEARTBEAT).heartbeat);
+        assert!(
+            !w.poll(Some(g), g + HELD_HEARTBEAT + FIRST_HEARTBEAT)
+                .heartbeat
+        );
         // Silent for 2 s: heartbeat and the message, then the message not again for 10 s.
         let a = w.poll(Some(g), g + WATCHDOG);
         assert!(a.heartbeat && a.message == Some(WATCHDOG));
-        assert_eq!(w.poll(Some(g), g + WATCHDOG + Duration::from_secs(1)).message, None);
-        assert!(w.poll(Some(g), g + WATCHDOG + WATCHDOG_REPEAT).message.is_some());
+        assert_eq!(
+            w.poll(Some(g), g + WATCHDOG + Duration::from_secs(1))
+                .message,
+            None
+        );
+        assert!(w
+            .poll(Some(g), g + WATCHDOG + WATCHDOG_REPEAT)
+            .message
+            .is_some());
     }
 }

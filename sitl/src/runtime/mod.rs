@@ -71,7 +71,10 @@ pub fn run(args: Vec<std::ffi::OsString>) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(code));
         }
     };
-    proto::logging::init(proto::logging::Verbosity { verbose: cli.verbose, quiet: cli.quiet });
+    proto::logging::init(proto::logging::Verbosity {
+        verbose: cli.verbose,
+        quiet: cli.quiet,
+    });
     match cli.command {
         Some(Cmd::Bench(b)) => bench(&b),
         Some(Cmd::BenchFleet(b)) => bench_fleet(&b),
@@ -102,17 +105,26 @@ fn with_port(a: SocketAddr, offset: usize) -> SocketAddr {
 
 fn auto_threads(requested: usize, n: usize) -> usize {
     let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
-    let t = if requested == 0 { n.div_ceil(128).min(cores) } else { requested };
+    let t = if requested == 0 {
+        n.div_ceil(128).min(cores)
+    } else {
+        requested
+    };
     t.clamp(1, n.max(1))
 }
 
 /// Binds every vehicle's sockets and builds its slot; returns the slots and the receive halves.
-fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slot>, Vec<[UdpSocket; 2]>)> {
+fn build_fleet(
+    cfg: &FleetConfig,
+    unix_start_us: u64,
+) -> anyhow::Result<(Vec<Slot>, Vec<[UdpSocket; 2]>)> {
     if let Some(dir) = &cfg.tlog_dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating tlog dir {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating tlog dir {}", dir.display()))?;
     }
     if let Some(dir) = &cfg.ulog_dir {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating ulog dir {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating ulog dir {}", dir.display()))?;
     }
     let mut slots = Vec::with_capacity(cfg.instances);
     let mut rx = Vec::with_capacity(cfg.instances);
@@ -150,12 +162,26 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
         config.ap.sys_id = sysid;
         // Each vehicle its own fault streams (SIM_LINK_SEED reads seed + i).
         config.ap.link_faults.seed = config.ap.link_faults.seed.wrapping_add(i as u64);
-        let mut slot = Slot::new(i, config, cfg.spawn[i], cfg.home, links, tlog, unix_start_us)
-            .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
+        let mut slot = Slot::new(
+            i,
+            config,
+            cfg.spawn[i],
+            cfg.home,
+            links,
+            tlog,
+            unix_start_us,
+        )
+        .map_err(|e| anyhow::anyhow!("vehicle {i}: {e}"))?;
         if let Some(d) = &cfg.ulog_dir {
             let p = d.join(format!("vehicle-{i}.ulg"));
-            let id = crate::autopilot::LogIdentity { sys_id: sysid, unix_start_us };
-            slot.ulog = Some(ulog::Ulog::create(&p, &id, slot.ap.params(), cfg.ulog_profile).with_context(|| format!("creating {}", p.display()))?);
+            let id = crate::autopilot::LogIdentity {
+                sys_id: sysid,
+                unix_start_us,
+            };
+            slot.ulog = Some(
+                ulog::Ulog::create(&p, &id, slot.ap.params(), cfg.ulog_profile)
+                    .with_context(|| format!("creating {}", p.display()))?,
+            );
         }
         if cfg.lockstep {
             slot.grant = Some(lockstep::Grant::default());
@@ -166,7 +192,9 @@ fn build_fleet(cfg: &FleetConfig, unix_start_us: u64) -> anyhow::Result<(Vec<Slo
 }
 
 fn unix_now_us() -> u64 {
-    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_micros() as u64)
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_micros() as u64)
 }
 
 /// Spawns one receive task per socket on the current tokio runtime.
@@ -188,7 +216,12 @@ fn spawn_receivers(
                 loop {
                     match sock.recv_from(&mut buf).await {
                         Ok((n, from)) => {
-                            let d = Datagram { slot: local, link, from, data: buf[..n].to_vec() };
+                            let d = Datagram {
+                                slot: local,
+                                link,
+                                from,
+                                data: buf[..n].to_vec(),
+                            };
                             if tx.send(d).is_err() {
                                 break;
                             }
@@ -210,7 +243,11 @@ enum Inbox {
     Channel(mpsc::Receiver<Datagram>),
     /// Read by the thread itself from its vehicles' sockets; token = slot << 1 | link.
     #[cfg(target_os = "linux")]
-    Poll { poll: proto::link::PollSet, ready: Vec<u64>, buf: Vec<u8> },
+    Poll {
+        poll: proto::link::PollSet,
+        ready: Vec<u64>,
+        buf: Vec<u8>,
+    },
 }
 
 /// Most datagrams read from one socket per readiness report (until WouldBlock; the
@@ -312,7 +349,9 @@ fn step_loop(
     // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
     let mut prev_iter = start;
     let mut last_stall_report: Option<Instant> = None;
-    let signing = slots.iter().any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let signing = slots
+        .iter()
+        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if signing {
@@ -323,7 +362,9 @@ fn step_loop(
         }
         let iter_gap = now.duration_since(prev_iter);
         prev_iter = now;
-        if iter_gap > STALL_REPORT && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1)) {
+        if iter_gap > STALL_REPORT
+            && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1))
+        {
             last_stall_report = Some(now);
             tracing::warn!(
                 "sitl: {} vehicles: one stepping iteration took {:.0} ms wall at sim {t:.2} s (telemetry of these vehicles paused)",
@@ -348,7 +389,11 @@ fn step_loop(
         }
         let target = speedup * now.duration_since(start).as_secs_f64();
         let behind = ((target - t) / dt).floor();
-        let n = if behind >= 1.0 { (behind as usize).min(MAX_STEPS_PER_ITER) } else { 0 };
+        let n = if behind >= 1.0 {
+            (behind as usize).min(MAX_STEPS_PER_ITER)
+        } else {
+            0
+        };
         if n == 0 {
             for s in &mut slots {
                 s.flush(now);
@@ -374,7 +419,9 @@ fn step_loop(
         }
         k += n as u64;
         t = k as f64 * dt;
-        progress.steps.fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
+        progress
+            .steps
+            .fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
         progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
     }
     for s in &mut slots {
@@ -392,7 +439,12 @@ fn close_ulog(s: &mut Slot) {
     if let Some(u) = s.ulog.as_mut() {
         u.flush();
         if u.errors + u.logger.errors > 0 {
-            tracing::warn!("sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused", s.index, u.errors, u.logger.errors);
+            tracing::warn!(
+                "sitl: vehicle {}: ULog incomplete: {} write errors, {} samples refused",
+                s.index,
+                u.errors,
+                u.logger.errors
+            );
         }
     }
 }
@@ -403,11 +455,21 @@ fn close_ulog(s: &mut Slot) {
 /// traffic) are handled between steps as in [`step_loop`], so they are served at once and the
 /// sim instant they act at is the one the clock is held at. Waiting blocks in `epoll_wait`, so
 /// a grant is acted on as soon as it arrives.
-fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<AtomicBool>, progress: Arc<Progress>) -> Vec<Slot> {
+fn lockstep_loop(
+    mut slots: Vec<Slot>,
+    mut inbox: Inbox,
+    dt: f64,
+    stop: Arc<AtomicBool>,
+    progress: Arc<Progress>,
+) -> Vec<Slot> {
     let mut k: u64 = 0;
     let mut watchdog = lockstep::Watchdog::default();
-    let signing = slots.iter().any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
-    let faults = slots.iter().any(|s| s.links.iter().any(|l| l.faults.is_some()));
+    let signing = slots
+        .iter()
+        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let faults = slots
+        .iter()
+        .any(|s| s.links.iter().any(|l| l.faults.is_some()));
     while !stop.load(Ordering::Relaxed) {
         let now = Instant::now();
         if signing {
@@ -421,7 +483,11 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         for s in &mut slots {
             s.deliver_delayed(t, now);
         }
-        let target = slots.iter().map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt))).min().unwrap_or(0);
+        let target = slots
+            .iter()
+            .map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt)))
+            .min()
+            .unwrap_or(0);
         if target > k {
             let n = (target - k).min(MAX_STEPS_PER_ITER as u64);
             for s in &mut slots {
@@ -431,8 +497,12 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
                 s.flush(now);
             }
             k += n;
-            progress.steps.fetch_add(n * slots.len() as u64, Ordering::Relaxed);
-            progress.sim_us.store(((k as f64 * dt) * 1e6) as u64, Ordering::Relaxed);
+            progress
+                .steps
+                .fetch_add(n * slots.len() as u64, Ordering::Relaxed);
+            progress
+                .sim_us
+                .store(((k as f64 * dt) * 1e6) as u64, Ordering::Relaxed);
             if k < target {
                 continue;
             }
@@ -440,11 +510,17 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
         let t = k as f64 * dt;
         for s in &mut slots {
             s.lockstep_idle(t, now);
-            if s.grant.as_ref().is_some_and(|g| g.reply_due && g.granted_steps(dt) <= k) {
+            if s.grant
+                .as_ref()
+                .is_some_and(|g| g.reply_due && g.granted_steps(dt) <= k)
+            {
                 s.lockstep_reply(t, lockstep::step_ms(k, dt), now);
             }
         }
-        let last_grant = slots.iter().filter_map(|s| s.grant.as_ref().and_then(|g| g.last_grant)).max();
+        let last_grant = slots
+            .iter()
+            .filter_map(|s| s.grant.as_ref().and_then(|g| g.last_grant))
+            .max();
         let held = watchdog.poll(last_grant, now);
         let text = held.message.map(|silent| {
             tracing::warn!(
@@ -465,7 +541,11 @@ fn lockstep_loop(mut slots: Vec<Slot>, mut inbox: Inbox, dt: f64, stop: Arc<Atom
             s.links[LINK_GCS].flush(now);
         }
         // Delayed inbound frames (injected latency) are due at wall instants: look often.
-        inbox.block(if faults { Duration::from_millis(1) } else { Duration::from_millis(50) });
+        inbox.block(if faults {
+            Duration::from_millis(1)
+        } else {
+            Duration::from_millis(50)
+        });
     }
     for s in &mut slots {
         s.flush_now(Instant::now());
@@ -493,14 +573,20 @@ fn start_threads(
         drop(rx); // each thread reads its vehicles' own sockets
         for ti in 0..threads {
             // Same split as the threads below (a thread may get no vehicle).
-            let chunk = &slots[(ti * per_thread).min(slots.len())..((ti + 1) * per_thread).min(slots.len())];
+            let chunk = &slots
+                [(ti * per_thread).min(slots.len())..((ti + 1) * per_thread).min(slots.len())];
             let mut poll = proto::link::PollSet::new().context("epoll_create1")?;
             for (si, s) in chunk.iter().enumerate() {
                 for (li, l) in s.links.iter().enumerate() {
-                    poll.add(l.raw_fd(), ((si as u64) << 1) | li as u64).context("epoll_ctl")?;
+                    poll.add(l.raw_fd(), ((si as u64) << 1) | li as u64)
+                        .context("epoll_ctl")?;
                 }
             }
-            inboxes.push(Inbox::Poll { poll, ready: Vec::new(), buf: vec![0u8; 65536] });
+            inboxes.push(Inbox::Poll {
+                poll,
+                ready: Vec::new(),
+                buf: vec![0u8; 65536],
+            });
         }
         Vec::new()
     };
@@ -522,15 +608,22 @@ fn start_threads(
         let mine = std::mem::replace(&mut slots, rest);
         let (stop, prog) = (stop.clone(), progress[ti].clone());
         let (dt, k, coalesce, lockstep) = (cfg.dt, cfg.speedup, cfg.coalesce, cfg.lockstep);
-        handles.push(std::thread::Builder::new().name(format!("step-{ti}")).spawn(move || {
-            if lockstep {
-                lockstep_loop(mine, inbox, dt, stop, prog)
-            } else {
-                step_loop(mine, inbox, dt, k, coalesce, start, stop, prog)
-            }
-        })?);
+        handles.push(
+            std::thread::Builder::new()
+                .name(format!("step-{ti}"))
+                .spawn(move || {
+                    if lockstep {
+                        lockstep_loop(mine, inbox, dt, stop, prog)
+                    } else {
+                        step_loop(mine, inbox, dt, k, coalesce, start, stop, prog)
+                    }
+                })?,
+        );
     }
-    Ok(Running { threads: handles, receivers })
+    Ok(Running {
+        threads: handles,
+        receivers,
+    })
 }
 
 /// SIGINT/SIGTERM, installed before the READY lines (so a signal right after READY is handled).
@@ -547,7 +640,10 @@ impl Signals {
         #[cfg(unix)]
         {
             use tokio::signal::unix::{signal, SignalKind};
-            Ok(Signals { int: signal(SignalKind::interrupt())?, term: signal(SignalKind::terminate())? })
+            Ok(Signals {
+                int: signal(SignalKind::interrupt())?,
+                term: signal(SignalKind::terminate())?,
+            })
         }
         #[cfg(not(unix))]
         {
@@ -572,7 +668,11 @@ impl Signals {
 
 fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     use std::io::Write;
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).thread_name("rx").enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("rx")
+        .enable_all()
+        .build()?;
     let _guard = rt.enter();
     let signals = Signals::install()?;
     let (slots, rx) = build_fleet(cfg, unix_now_us())?;
@@ -596,19 +696,37 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
         1.0 / cfg.dt,
-        if cfg.lockstep { "lockstep (clock granted by SYSTEM_TIME on the API link)".to_string() } else { format!("speed-up {}", cfg.speedup) },
-        if cfg.signing.is_some() { ", MAVLink 2 signing on" } else { "" }
+        if cfg.lockstep {
+            "lockstep (clock granted by SYSTEM_TIME on the API link)".to_string()
+        } else {
+            format!("speed-up {}", cfg.speedup)
+        },
+        if cfg.signing.is_some() {
+            ", MAVLink 2 signing on"
+        } else {
+            ""
+        }
     );
     let stop = Arc::new(AtomicBool::new(false));
-    let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
+    let progress: Vec<Arc<Progress>> = (0..threads)
+        .map(|_| Arc::new(Progress::default()))
+        .collect();
     let running = start_threads(slots, rx, cfg, &stop, &progress)?;
     let wall0 = Instant::now();
     rt.block_on(signals.wait());
     stop.store(true, Ordering::Relaxed);
     running.join();
-    let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
+    let sim = progress
+        .iter()
+        .map(|p| p.sim_us.load(Ordering::Relaxed))
+        .min()
+        .unwrap_or(0) as f64
+        * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
-    tracing::info!("sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})", sim / wall.max(1e-9));
+    tracing::info!(
+        "sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})",
+        sim / wall.max(1e-9)
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -633,7 +751,10 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
         }
     }
     println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
-    for (profile, n) in profiles.iter().flat_map(|p| counts.iter().map(move |n| (*p, *n))) {
+    for (profile, n) in profiles
+        .iter()
+        .flat_map(|p| counts.iter().map(move |n| (*p, *n)))
+    {
         let r = crate::core::bench::run_profile(n, b.steps.max(1), b.repeats.max(1), profile);
         // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
@@ -681,7 +802,11 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(1).thread_name("rx").enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("rx")
+        .enable_all()
+        .build()?;
     let _guard = rt.enter();
     println!("vehicles  threads  wall_s  sim_s  speed_up  api_msgs_per_s  ack_ms_median  ack_ms_max  acks_lost  held");
     let mut best = 0;
@@ -697,7 +822,9 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             eprintln!("sitl bench-fleet: --port-base too high for {n} vehicles");
             return Ok(ExitCode::from(2));
         }
-        let sinks: Vec<UdpSocket> = (0..n).map(|i| bind("127.0.0.1", (sink_base + i) as u16)).collect::<Result<_, _>>()?;
+        let sinks: Vec<UdpSocket> = (0..n)
+            .map(|i| bind("127.0.0.1", (sink_base + i) as u16))
+            .collect::<Result<_, _>>()?;
         let args = cli::RunArgs {
             instances: n,
             speedup: 1.0,
@@ -745,7 +872,9 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         }
         let threads = auto_threads(b.threads, n);
         let stop = Arc::new(AtomicBool::new(false));
-        let progress: Vec<Arc<Progress>> = (0..threads).map(|_| Arc::new(Progress::default())).collect();
+        let progress: Vec<Arc<Progress>> = (0..threads)
+            .map(|_| Arc::new(Progress::default()))
+            .collect();
         #[cfg(target_os = "linux")]
         let mut sink_poll = {
             use std::os::fd::AsRawFd;
@@ -779,14 +908,20 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 let mut out = Vec::new();
                 enc.encode(
                     &proto::wire::Outbound::CommandLong {
-                        target: proto::types::Target { system: ((target % 254) + 1) as u8, component: 1 },
+                        target: proto::types::Target {
+                            system: ((target % 254) + 1) as u8,
+                            component: 1,
+                        },
                         command: proto::wire::ids::cmd::GET_MESSAGE_INTERVAL,
                         confirmation: 0,
                         params: [32.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                     },
                     &mut out,
                 );
-                let _ = sinks[target].send_to(&out, ("127.0.0.1", (usize::from(bind_base) + target) as u16));
+                let _ = sinks[target].send_to(
+                    &out,
+                    ("127.0.0.1", (usize::from(bind_base) + target) as u16),
+                );
                 pending = Some((target, now));
                 next_cmd = now + Duration::from_millis(250);
             }
@@ -823,7 +958,12 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         let wall = wall0.elapsed().as_secs_f64();
         // Let the runtime drop the aborted receive tasks (and close their sockets).
         rt.block_on(tokio::time::sleep(Duration::from_millis(20)));
-        let sim = progress.iter().map(|p| p.sim_us.load(Ordering::Relaxed)).min().unwrap_or(0) as f64 * 1e-6;
+        let sim = progress
+            .iter()
+            .map(|p| p.sim_us.load(Ordering::Relaxed))
+            .min()
+            .unwrap_or(0) as f64
+            * 1e-6;
         let k = sim / wall;
         let held = k >= 0.99;
         if held {

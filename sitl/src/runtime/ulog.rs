@@ -21,10 +21,19 @@ impl Ulog {
     ///
     /// # Errors
     /// The file cannot be created, or the logger refused its own definitions.
-    pub fn create(path: &Path, id: &LogIdentity, params: &ParamTable, profile: LogProfile) -> anyhow::Result<Ulog> {
+    pub fn create(
+        path: &Path,
+        id: &LogIdentity,
+        params: &ParamTable,
+        profile: LogProfile,
+    ) -> anyhow::Result<Ulog> {
         let logger = FlightLogger::new(id, params, profile, 0.0)?;
         let out = BufWriter::with_capacity(64 * 1024, File::create(path)?);
-        let mut u = Ulog { logger, out, errors: 0 };
+        let mut u = Ulog {
+            logger,
+            out,
+            errors: 0,
+        };
         u.write_pending();
         Ok(u)
     }

@@ -4,13 +4,14 @@
 
 use super::link::{Link, Tlog};
 use crate::autopilot::{
-    Autopilot, Config, Event, Home, MissionMsg, NavInput, OneShot, ParamGroup, SetpointReject, Stream,
+    Autopilot, Config, Event, Home, MissionMsg, NavInput, OneShot, ParamGroup, SetpointReject,
+    Stream,
 };
 use crate::core::Vehicle;
 use proto::types::{
-    estimator_flags, sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion, AttitudeTarget, AutopilotVersion, BatteryStatus,
-    EstimatorStatusMsg, HilStateQuaternion,
-    GlobalPosition, GpsRaw, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
+    estimator_flags, sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion,
+    AttitudeTarget, AutopilotVersion, BatteryStatus, EstimatorStatusMsg, GlobalPosition, GpsRaw,
+    HilStateQuaternion, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
     Target as MavTarget, VehicleHeartbeat, VfrHud,
 };
 use proto::wire::{translate, Frame, Inbound, Outbound, Rejected};
@@ -64,7 +65,12 @@ pub struct Slot {
 /// What the autopilot navigates on: the estimate (the truth with the `ideal` profile).
 fn nav_of(v: &Vehicle) -> NavInput {
     let s = v.measured();
-    NavInput { p_n: s.p_n, v_n: s.v_n, euler: s.euler, on_ground: s.on_ground }
+    NavInput {
+        p_n: s.p_n,
+        v_n: s.v_n,
+        euler: s.euler,
+        on_ground: s.on_ground,
+    }
 }
 
 fn ms(t: f64) -> u32 {
@@ -77,7 +83,11 @@ fn us(t: f64) -> u64 {
 
 /// Sensor bits present/enabled/healthy in SYS_STATUS (MAVSDK health, QGC ready-to-fly).
 fn sensors() -> u32 {
-    sensor_bits::GYRO | sensor_bits::ACCEL | sensor_bits::MAG | sensor_bits::ABS_PRESSURE | sensor_bits::GPS
+    sensor_bits::GYRO
+        | sensor_bits::ACCEL
+        | sensor_bits::MAG
+        | sensor_bits::ABS_PRESSURE
+        | sensor_bits::GPS
 }
 
 impl Slot {
@@ -103,7 +113,13 @@ impl Slot {
         vehicle.set_actuator_faults(config.faults.to_faults())?;
         let nav = nav_of(&vehicle);
         let (lat, lon) = geodetic(origin, spawn);
-        let home = Home { p_n: spawn, yaw: 0.0, lat_deg: lat, lon_deg: lon, alt_amsl_m: origin[2] - spawn[2] };
+        let home = Home {
+            p_n: spawn,
+            yaw: 0.0,
+            lat_deg: lat,
+            lon_deg: lon,
+            alt_amsl_m: origin[2] - spawn[2],
+        };
         let ap = Autopilot::new(config, home, &nav, 2, 0.0);
         let mut slot = Slot {
             index,
@@ -151,8 +167,12 @@ impl Slot {
         // Mission progress goes out the same way: mission_result is logged at once.
         if let Some(u) = self.ulog.as_mut() {
             match msg {
-                Outbound::StatusText { severity, text } => u.logger.log_text(t, *severity as u8, text),
-                Outbound::MissionItemReached { seq } => u.logger.mission_changed(t, Some(*seq), &self.ap),
+                Outbound::StatusText { severity, text } => {
+                    u.logger.log_text(t, *severity as u8, text)
+                }
+                Outbound::MissionItemReached { seq } => {
+                    u.logger.mission_changed(t, Some(*seq), &self.ap)
+                }
                 Outbound::MissionCurrent { .. } => u.logger.mission_changed(t, None, &self.ap),
                 _ => {}
             }
@@ -164,7 +184,14 @@ impl Slot {
 
     /// Handles one datagram received on `link` at sim time `t` (after the link's injected
     /// faults, if any: then it may be dropped, or handled later by [`Slot::deliver_delayed`]).
-    pub fn on_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
+    pub fn on_datagram(
+        &mut self,
+        link: usize,
+        from: SocketAddr,
+        data: &[u8],
+        t: f64,
+        now: Instant,
+    ) {
         if let Some(f) = self.links[link].faults.as_mut() {
             f.inbound.push(now, from, data);
             self.deliver_delayed(t, now);
@@ -176,7 +203,11 @@ impl Slot {
     /// Handles the inbound datagrams whose injected delay has passed (call every iteration).
     pub fn deliver_delayed(&mut self, t: f64, now: Instant) {
         for link in 0..self.links.len() {
-            while let Some((from, d)) = self.links[link].faults.as_mut().and_then(|f| f.inbound.pop_due(now)) {
+            while let Some((from, d)) = self.links[link]
+                .faults
+                .as_mut()
+                .and_then(|f| f.inbound.pop_due(now))
+            {
                 self.handle_datagram(link, from, &d, t, now);
             }
         }
@@ -193,13 +224,22 @@ impl Slot {
             };
             match l.faults.as_mut() {
                 Some(f) => f.set_spec(spec),
-                None if !spec.is_clean() => l.faults = Some(super::faults::LinkFaults::new(spec, lf.seed, i)),
+                None if !spec.is_clean() => {
+                    l.faults = Some(super::faults::LinkFaults::new(spec, lf.seed, i))
+                }
                 None => {}
             }
         }
     }
 
-    fn handle_datagram(&mut self, link: usize, from: SocketAddr, data: &[u8], t: f64, now: Instant) {
+    fn handle_datagram(
+        &mut self,
+        link: usize,
+        from: SocketAddr,
+        data: &[u8],
+        t: f64,
+        now: Instant,
+    ) {
         let mut frames = std::mem::take(&mut self.frames);
         frames.clear();
         self.links[link].parser.parse(data, &mut frames);
@@ -227,16 +267,26 @@ impl Slot {
 
     fn on_rejected(&mut self, link: usize, r: &Rejected, t: f64, now: Instant) {
         if !matches!(r, Rejected::NotForUs) {
-            tracing::debug!("sitl: vehicle {} link {link}: input refused at sim {t:.3} s: {r:?}", self.sysid);
+            tracing::debug!(
+                "sitl: vehicle {} link {link}: input refused at sim {t:.3} s: {r:?}",
+                self.sysid
+            );
         }
         if let Some((to, command, result)) = r.command_ack() {
-            let ack = Outbound::CommandAck { command, result, target_system: to.sysid, target_component: to.compid };
+            let ack = Outbound::CommandAck {
+                command,
+                result,
+                target_system: to.sysid,
+                target_component: to.compid,
+            };
             self.send(link, &ack, t, now);
             return;
         }
         match r {
             Rejected::NonFinite { .. } => self.ap.note_rejected_setpoint(SetpointReject::NonFinite),
-            Rejected::OutOfRange { .. } => self.ap.note_rejected_setpoint(SetpointReject::OutOfRange),
+            Rejected::OutOfRange { .. } => {
+                self.ap.note_rejected_setpoint(SetpointReject::OutOfRange)
+            }
             _ => {}
         }
     }
@@ -264,12 +314,16 @@ impl Slot {
                 if let Some(one) = reply.then {
                     let msg = match one {
                         OneShot::Stream(s) => self.build(s, t),
-                        OneShot::AutopilotVersion => {
-                            Outbound::AutopilotVersion(AutopilotVersion::tiltswarm(0x7417_0000_0000_0000 | self.index as u64))
-                        }
-                        OneShot::MessageInterval { message_id, interval_us } => Outbound::MessageInterval {
+                        OneShot::AutopilotVersion => Outbound::AutopilotVersion(
+                            AutopilotVersion::tiltswarm(0x7417_0000_0000_0000 | self.index as u64),
+                        ),
+                        OneShot::MessageInterval {
+                            message_id,
+                            interval_us,
+                        } => Outbound::MessageInterval {
                             message_id: message_id.min(u32::from(u16::MAX)) as u16,
-                            interval_us: interval_us.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32,
+                            interval_us: interval_us.clamp(i64::from(i32::MIN), i64::from(i32::MAX))
+                                as i32,
                         },
                     };
                     self.send(link, &msg, t, now);
@@ -300,7 +354,15 @@ impl Slot {
                     Some(i) => self.send_param(Some(link), i, t, now),
                     None => {
                         let text = format!("Param not found: {}", name.as_deref().unwrap_or("?"));
-                        self.send(link, &Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
+                        self.send(
+                            link,
+                            &Outbound::StatusText {
+                                severity: proto::types::Severity::Warning,
+                                text,
+                            },
+                            t,
+                            now,
+                        );
                     }
                 }
             }
@@ -309,7 +371,9 @@ impl Slot {
                 if let Some(c) = change {
                     self.apply(c.group);
                     self.apply_link_faults();
-                    if let (Some(u), Some((name, v))) = (self.ulog.as_mut(), self.ap.params().get(c.index)) {
+                    if let (Some(u), Some((name, v))) =
+                        (self.ulog.as_mut(), self.ap.params().get(c.index))
+                    {
                         u.logger.param_changed(name, v);
                     }
                 }
@@ -319,23 +383,45 @@ impl Slot {
                 }
                 self.flush_events(t, now);
             }
-            Inbound::MissionRequestList { source, mission_type } => {
+            Inbound::MissionRequestList {
+                source,
+                mission_type,
+            } => {
                 let w = self.mission_clock(now);
-                self.ap.mission_mut().on_request_list(w, link, source, mission_type);
+                self.ap
+                    .mission_mut()
+                    .on_request_list(w, link, source, mission_type);
                 self.flush_mission(t, now);
             }
-            Inbound::MissionClearAll { source, mission_type } => {
-                self.ap.mission_mut().on_clear_all(link, source, mission_type);
+            Inbound::MissionClearAll {
+                source,
+                mission_type,
+            } => {
+                self.ap
+                    .mission_mut()
+                    .on_clear_all(link, source, mission_type);
                 self.flush_mission(t, now);
             }
-            Inbound::MissionAck { source, result, mission_type } => {
+            Inbound::MissionAck {
+                source,
+                result,
+                mission_type,
+            } => {
                 let w = self.mission_clock(now);
-                self.ap.mission_mut().on_ack(w, link, source, result, mission_type);
+                self.ap
+                    .mission_mut()
+                    .on_ack(w, link, source, result, mission_type);
                 self.flush_mission(t, now);
             }
-            Inbound::MissionCount { source, count, mission_type } => {
+            Inbound::MissionCount {
+                source,
+                count,
+                mission_type,
+            } => {
                 let w = self.mission_clock(now);
-                self.ap.mission_mut().on_count(w, link, source, count, mission_type);
+                self.ap
+                    .mission_mut()
+                    .on_count(w, link, source, count, mission_type);
                 self.flush_mission(t, now);
             }
             Inbound::MissionItem { source, item, int } => {
@@ -343,9 +429,16 @@ impl Slot {
                 self.ap.mission_mut().on_item(w, link, source, &item, int);
                 self.flush_mission(t, now);
             }
-            Inbound::MissionRequest { source, seq, mission_type, int } => {
+            Inbound::MissionRequest {
+                source,
+                seq,
+                mission_type,
+                int,
+            } => {
                 let w = self.mission_clock(now);
-                self.ap.mission_mut().on_request(w, link, source, seq, mission_type, int);
+                self.ap
+                    .mission_mut()
+                    .on_request(w, link, source, seq, mission_type, int);
                 self.flush_mission(t, now);
             }
             Inbound::MissionSetCurrent { seq, .. } => {
@@ -353,20 +446,45 @@ impl Slot {
                 self.flush_mission(t, now);
                 self.flush_events(t, now);
             }
-            Inbound::Ping { source, seq, time_usec, target_system, .. } => {
+            Inbound::Ping {
+                source,
+                seq,
+                time_usec,
+                target_system,
+                ..
+            } => {
                 if target_system == 0 {
-                    let target = MavTarget { system: source.sysid, component: source.compid };
-                    self.send(link, &Outbound::Ping { time_usec, seq, target }, t, now);
+                    let target = MavTarget {
+                        system: source.sysid,
+                        component: source.compid,
+                    };
+                    self.send(
+                        link,
+                        &Outbound::Ping {
+                            time_usec,
+                            seq,
+                            target,
+                        },
+                        t,
+                        now,
+                    );
                 }
             }
             Inbound::Timesync { source, tc1, ts1 } => {
                 if tc1 == 0 {
-                    let target = MavTarget { system: source.sysid, component: source.compid };
+                    let target = MavTarget {
+                        system: source.sysid,
+                        component: source.compid,
+                    };
                     let tc1 = (t * 1e9) as i64;
                     self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
                 }
             }
-            Inbound::SystemTime { source, time_boot_ms, .. } => {
+            Inbound::SystemTime {
+                source,
+                time_boot_ms,
+                ..
+            } => {
                 if let Some(g) = self.grant.as_mut() {
                     g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
                 }
@@ -376,8 +494,7 @@ impl Slot {
             // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
             // --signing-key (a key sent over UDP would travel in clear text; §8.1 wants a secure
             // link, and the tlog never records it).
-            Inbound::SetupSigning { .. }
-            | Inbound::Other(_) => {}
+            Inbound::SetupSigning { .. } | Inbound::Other(_) => {}
         }
     }
 
@@ -391,13 +508,42 @@ impl Slot {
         let nav = nav_of(&self.vehicle);
         self.ap.apply_plan_changes(t, &nav);
         for r in self.ap.mission_mut().take_replies() {
-            let target = MavTarget { system: r.to.sysid, component: r.to.compid };
+            let target = MavTarget {
+                system: r.to.sysid,
+                component: r.to.compid,
+            };
             let msg = match r.msg {
-                MissionMsg::Count { count, mission_type } => Outbound::MissionCount { count, mission_type, target },
-                MissionMsg::Request { seq, mission_type, int } => Outbound::MissionRequest { seq, mission_type, int, target },
+                MissionMsg::Count {
+                    count,
+                    mission_type,
+                } => Outbound::MissionCount {
+                    count,
+                    mission_type,
+                    target,
+                },
+                MissionMsg::Request {
+                    seq,
+                    mission_type,
+                    int,
+                } => Outbound::MissionRequest {
+                    seq,
+                    mission_type,
+                    int,
+                    target,
+                },
                 MissionMsg::Item { item, int } => Outbound::MissionItem { item, int, target },
-                MissionMsg::Ack { result, mission_type } => Outbound::MissionAck { result, mission_type, target },
-                MissionMsg::Text(text) => Outbound::StatusText { severity: proto::types::Severity::Critical, text },
+                MissionMsg::Ack {
+                    result,
+                    mission_type,
+                } => Outbound::MissionAck {
+                    result,
+                    mission_type,
+                    target,
+                },
+                MissionMsg::Text(text) => Outbound::StatusText {
+                    severity: proto::types::Severity::Critical,
+                    text,
+                },
             };
             self.send(r.link, &msg, t, now);
         }
@@ -413,7 +559,12 @@ impl Slot {
     fn send_param(&mut self, link: Option<usize>, index: usize, t: f64, now: Instant) {
         let count = self.ap.params().len() as u16;
         if let Some((name, value)) = self.ap.params().get(index) {
-            let msg = Outbound::ParamValue { name: name.to_string(), value, count, index: index as u16 };
+            let msg = Outbound::ParamValue {
+                name: name.to_string(),
+                value,
+                count,
+                index: index as u16,
+            };
             match link {
                 Some(l) => self.send(l, &msg, t, now),
                 None => self.send_all(&msg, t, now),
@@ -427,7 +578,11 @@ impl Slot {
         match group {
             ParamGroup::Vehicle => {
                 // The plant keeps its SIM_SPREAD draw around the new nominal parameters.
-                let plant = spread_params(&c.vehicle, c.sensors.spread, c.sensors.seed.wrapping_add(self.index as u64));
+                let plant = spread_params(
+                    &c.vehicle,
+                    c.sensors.spread,
+                    c.sensors.seed.wrapping_add(self.index as u64),
+                );
                 if self.vehicle.set_params(c.vehicle).is_ok() {
                     let _ = self.vehicle.set_plant_params(&plant);
                 }
@@ -450,7 +605,11 @@ impl Slot {
             ParamGroup::Plant => {
                 // The mismatch rebuilds the plant from the nominal parameters; the SIM_SPREAD
                 // draw goes on top again.
-                let plant = spread_params(&c.vehicle, c.sensors.spread, c.sensors.seed.wrapping_add(self.index as u64));
+                let plant = spread_params(
+                    &c.vehicle,
+                    c.sensors.spread,
+                    c.sensors.seed.wrapping_add(self.index as u64),
+                );
                 if c.apply_plant(&mut self.vehicle).is_ok() {
                     let _ = self.vehicle.set_plant_params(&plant);
                 }
@@ -469,7 +628,10 @@ impl Slot {
     fn flush_events(&mut self, t: f64, now: Instant) {
         for e in self.ap.take_events() {
             let Event::StatusText { severity, text } = e;
-            tracing::debug!("sitl: vehicle {} at sim {t:.3} s: STATUSTEXT {severity:?} {text}", self.sysid);
+            tracing::debug!(
+                "sitl: vehicle {} at sim {t:.3} s: STATUSTEXT {severity:?} {text}",
+                self.sysid
+            );
             self.send_all(&Outbound::StatusText { severity, text }, t, now);
         }
     }
@@ -528,7 +690,11 @@ impl Slot {
             global: [lat, lon, self.origin[2] - st.p_n[2]],
             origin: self.origin,
             battery_v: self.battery_v(),
-            battery_a: if self.ap.commander().armed() { 10.0 } else { 0.3 },
+            battery_a: if self.ap.commander().armed() {
+                10.0
+            } else {
+                0.3
+            },
             discharged_mah: self.consumed_mah,
             battery_remaining: (1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH).clamp(0.0, 1.0),
         };
@@ -549,11 +715,22 @@ impl Slot {
         let st = self.vehicle.measured();
         let hb = self.build(Stream::Heartbeat, t);
         let ess = self.build(Stream::ExtendedSysState, t);
-        let pos = Outbound::LocalPositionNed(LocalPosition { time_boot_ms, p_n: st.p_n, v_n: st.v_n });
-        let att = Outbound::Attitude(AttitudeEuler { time_boot_ms, euler: st.euler, w_b: st.w_b });
+        let pos = Outbound::LocalPositionNed(LocalPosition {
+            time_boot_ms,
+            p_n: st.p_n,
+            v_n: st.v_n,
+        });
+        let att = Outbound::Attitude(AttitudeEuler {
+            time_boot_ms,
+            euler: st.euler,
+            w_b: st.w_b,
+        });
         // A client that asked for the truth (HIL_STATE_QUATERNION) gets it, and the home that
         // places it, in the same answer: what it logs then does not depend on stream timing.
-        let truth = self.ap.scheduler_mut(LINK_API).is_some_and(|s| s.interval_us(115) > 0);
+        let truth = self
+            .ap
+            .scheduler_mut(LINK_API)
+            .is_some_and(|s| s.interval_us(115) > 0);
         if truth {
             let home = self.build(Stream::HomePosition, t);
             let hil = self.build(Stream::HilStateQuaternion, t);
@@ -588,14 +765,24 @@ impl Slot {
         let hb = self.build(Stream::Heartbeat, t);
         self.send_all(&hb, t, now);
         if let Some(text) = text {
-            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text: text.to_string() }, t, now);
+            self.send_all(
+                &Outbound::StatusText {
+                    severity: proto::types::Severity::Warning,
+                    text: text.to_string(),
+                },
+                t,
+                now,
+            );
         }
     }
 
     /// SYS_STATUS errors_comm (both links) and drop_rate_comm (worst link).
     fn rx_total(&self) -> (u16, u16) {
         let (a, b) = (&self.links[0].parser.stats, &self.links[1].parser.stats);
-        (a.errors_comm().saturating_add(b.errors_comm()), a.drop_rate_comm().max(b.drop_rate_comm()))
+        (
+            a.errors_comm().saturating_add(b.errors_comm()),
+            a.drop_rate_comm().max(b.drop_rate_comm()),
+        )
     }
 
     fn report_malformed(&mut self, t: f64, now: Instant) {
@@ -605,8 +792,18 @@ impl Slot {
         self.malformed_report_t = t;
         let a = self.links[0].parser.stats;
         let b = self.links[1].parser.stats;
-        let bad = a.bad_crc + a.truncated + a.unknown_msg + a.bad_flags + a.bad_payload + a.garbage_bytes
-            + b.bad_crc + b.truncated + b.unknown_msg + b.bad_flags + b.bad_payload + b.garbage_bytes;
+        let bad = a.bad_crc
+            + a.truncated
+            + a.unknown_msg
+            + a.bad_flags
+            + a.bad_payload
+            + a.garbage_bytes
+            + b.bad_crc
+            + b.truncated
+            + b.unknown_msg
+            + b.bad_flags
+            + b.bad_payload
+            + b.garbage_bytes;
         if bad > self.malformed_reported {
             self.malformed_reported = bad;
             let text = format!(
@@ -616,7 +813,14 @@ impl Slot {
                 a.unknown_msg + b.unknown_msg,
                 a.garbage_bytes + b.garbage_bytes
             );
-            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Notice, text }, t, now);
+            self.send_all(
+                &Outbound::StatusText {
+                    severity: proto::types::Severity::Notice,
+                    text,
+                },
+                t,
+                now,
+            );
         }
         self.report_signing(t, now);
         self.report_peers(t, now);
@@ -637,7 +841,14 @@ impl Slot {
                 self.links[1].peer_count(now),
                 super::link::MAX_PEERS
             );
-            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
+            self.send_all(
+                &Outbound::StatusText {
+                    severity: proto::types::Severity::Warning,
+                    text,
+                },
+                t,
+                now,
+            );
         }
     }
 
@@ -655,7 +866,14 @@ impl Slot {
                 a.rejected_bad_signature + b.rejected_bad_signature,
                 a.rejected_replay + b.rejected_replay
             );
-            self.send_all(&Outbound::StatusText { severity: proto::types::Severity::Warning, text }, t, now);
+            self.send_all(
+                &Outbound::StatusText {
+                    severity: proto::types::Severity::Warning,
+                    text,
+                },
+                t,
+                now,
+            );
         }
     }
 
@@ -677,7 +895,8 @@ impl Slot {
             }),
             Stream::SysStatus => {
                 let (errors_comm, drop_rate_comm) = self.rx_total();
-                let prearm = if crate::autopilot::ParamTable::validate_config(self.ap.config()).is_ok()
+                let prearm = if crate::autopilot::ParamTable::validate_config(self.ap.config())
+                    .is_ok()
                     && self.ap.config().vehicle.can_hover()
                 {
                     sensor_bits::PREARM_CHECK
@@ -698,20 +917,28 @@ impl Slot {
                 };
                 Outbound::SysStatus(status)
             }
-            Stream::ExtendedSysState => Outbound::ExtendedSysState { landed_state: c.landed_state() },
+            Stream::ExtendedSysState => Outbound::ExtendedSysState {
+                landed_state: c.landed_state(),
+            },
             Stream::MissionCurrent => {
                 let (seq, total, state) = c.mission_current();
                 Outbound::MissionCurrent { seq, total, state }
             }
-            Stream::Attitude => Outbound::Attitude(AttitudeEuler { time_boot_ms: ms(t), euler: st.euler, w_b: st.w_b }),
+            Stream::Attitude => Outbound::Attitude(AttitudeEuler {
+                time_boot_ms: ms(t),
+                euler: st.euler,
+                w_b: st.w_b,
+            }),
             Stream::AttitudeQuaternion => Outbound::AttitudeQuaternion(AttitudeQuaternion {
                 time_boot_ms: ms(t),
                 q_nb: self.vehicle.measured_quaternion(),
                 w_b: st.w_b,
             }),
-            Stream::LocalPositionNed => {
-                Outbound::LocalPositionNed(LocalPosition { time_boot_ms: ms(t), p_n: st.p_n, v_n: st.v_n })
-            }
+            Stream::LocalPositionNed => Outbound::LocalPositionNed(LocalPosition {
+                time_boot_ms: ms(t),
+                p_n: st.p_n,
+                v_n: st.v_n,
+            }),
             Stream::GlobalPositionInt => Outbound::GlobalPositionInt(GlobalPosition {
                 time_boot_ms: ms(t),
                 lat_deg: lat,
@@ -755,19 +982,27 @@ impl Slot {
                 voltage_v: self.battery_v(),
                 current_a: if c.armed() { 10.0 } else { 0.3 },
                 consumed_mah: self.consumed_mah,
-                remaining_pct: ((1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH) * 100.0).clamp(0.0, 100.0) as i8,
+                remaining_pct: ((1.0 - self.consumed_mah / BATTERY_CAPACITY_MAH) * 100.0)
+                    .clamp(0.0, 100.0) as i8,
             }),
-            Stream::ActuatorOutputStatus => {
-                Outbound::ActuatorOutputStatus(ActuatorOutputs { time_usec: us(t), omega: st.omega, alpha: st.alpha })
-            }
+            Stream::ActuatorOutputStatus => Outbound::ActuatorOutputStatus(ActuatorOutputs {
+                time_usec: us(t),
+                omega: st.omega,
+                alpha: st.alpha,
+            }),
             Stream::ServoOutputRaw => {
                 let v = &self.ap.config().vehicle;
                 let mut pwm = [0u16; 8];
                 for i in 0..3 {
-                    pwm[i] = (1000.0 + st.omega[i] / v.omega_max.max(1.0) * 1000.0).clamp(1000.0, 2000.0) as u16;
-                    pwm[i + 3] = (1500.0 + st.alpha[i] / v.tilt_max.max(1e-3) * 500.0).clamp(1000.0, 2000.0) as u16;
+                    pwm[i] = (1000.0 + st.omega[i] / v.omega_max.max(1.0) * 1000.0)
+                        .clamp(1000.0, 2000.0) as u16;
+                    pwm[i + 3] = (1500.0 + st.alpha[i] / v.tilt_max.max(1e-3) * 500.0)
+                        .clamp(1000.0, 2000.0) as u16;
                 }
-                Outbound::ServoOutputRaw { time_usec: us(t) as u32, pwm }
+                Outbound::ServoOutputRaw {
+                    time_usec: us(t) as u32,
+                    pwm,
+                }
             }
             Stream::PositionTargetLocalNed => {
                 let tg = c.target();
@@ -790,7 +1025,8 @@ impl Slot {
                 let q = self.vehicle.quaternion();
                 let r = crate::core::model::rotation_be_quat(&q);
                 let g = self.ap.config().vehicle.gravity;
-                let acc_b = crate::core::model::mat_t_vec(&r, [tr.a_n[0], tr.a_n[1], tr.a_n[2] - g]);
+                let acc_b =
+                    crate::core::model::mat_t_vec(&r, [tr.a_n[0], tr.a_n[1], tr.a_n[2] - g]);
                 Outbound::HilStateQuaternion(HilStateQuaternion {
                     time_usec: us(t),
                     q_nb: q,
@@ -826,8 +1062,17 @@ impl Slot {
     /// ratios 0, accuracy 0).
     fn estimator_status_msg(&self, t: f64) -> EstimatorStatusMsg {
         use estimator_flags as f;
-        let all = f::ATTITUDE | f::VELOCITY_HORIZ | f::VELOCITY_VERT | f::POS_HORIZ_REL | f::POS_HORIZ_ABS | f::POS_VERT_ABS;
-        let mut m = EstimatorStatusMsg { time_usec: us(t), flags: all, ..EstimatorStatusMsg::default() };
+        let all = f::ATTITUDE
+            | f::VELOCITY_HORIZ
+            | f::VELOCITY_VERT
+            | f::POS_HORIZ_REL
+            | f::POS_HORIZ_ABS
+            | f::POS_VERT_ABS;
+        let mut m = EstimatorStatusMsg {
+            time_usec: us(t),
+            flags: all,
+            ..EstimatorStatusMsg::default()
+        };
         if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
             let (sp, _) = est.sigmas();
             m.pos_horiz_ratio = st.pos_test_ratio;
@@ -892,16 +1137,32 @@ fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
 /// longitudinal axis along the mean wind.
 fn turbulence_of(c: &Config, index: usize) -> crate::core::Turbulence {
     let w = c.wind.mean_n;
-    let heading = if w[0] == 0.0 && w[1] == 0.0 { 0.0 } else { w[1].atan2(w[0]) };
-    crate::core::Turbulence { seed: c.wind.seed.wrapping_add(index as u64), heading, ..c.turbulence.clone() }
+    let heading = if w[0] == 0.0 && w[1] == 0.0 {
+        0.0
+    } else {
+        w[1].atan2(w[0])
+    };
+    crate::core::Turbulence {
+        seed: c.wind.seed.wrapping_add(index as u64),
+        heading,
+        ..c.turbulence.clone()
+    }
 }
 
 /// Sensors and estimator of vehicle `index` from the configuration (none for `ideal`), and the
 /// plant spread (SIM_SPREAD) drawn from the same seed. Public so the pure-core users
 /// (python's Fleet, the core_trajectory example) seed vehicle `index` exactly as sitl does.
-pub fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index: usize) -> Result<(), crate::core::ParamError> {
+pub fn apply_sensors(
+    v: &mut Vehicle,
+    c: &crate::autopilot::SensorConfig,
+    index: usize,
+) -> Result<(), crate::core::ParamError> {
     let nominal = v.params().clone();
-    v.set_plant_params(&spread_params(&nominal, c.spread, c.seed.wrapping_add(index as u64)))?;
+    v.set_plant_params(&spread_params(
+        &nominal,
+        c.spread,
+        c.seed.wrapping_add(index as u64),
+    ))?;
     match c.for_vehicle(index) {
         Some((s, e)) => v.set_onboard(c.profile, s, e),
         None => v.set_profile(crate::core::Profile::Ideal, 0),
@@ -910,7 +1171,11 @@ pub fn apply_sensors(v: &mut Vehicle, c: &crate::autopilot::SensorConfig, index:
 
 /// `p` with mass, inertia, k_t and the two time constants scaled by 1 + spread u, u uniform in
 /// [-1, 1) from `seed` (spread 0: `p` itself).
-pub fn spread_params(p: &crate::core::VehicleParams, spread: f64, seed: u64) -> crate::core::VehicleParams {
+pub fn spread_params(
+    p: &crate::core::VehicleParams,
+    spread: f64,
+    seed: u64,
+) -> crate::core::VehicleParams {
     if spread <= 0.0 {
         return p.clone();
     }

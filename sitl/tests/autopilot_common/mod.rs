@@ -15,13 +15,27 @@ pub struct Harness {
 }
 
 pub fn home() -> Home {
-    Home { p_n: [0.0; 3], yaw: 0.0, lat_deg: 47.397742, lon_deg: 8.545594, alt_amsl_m: 488.0 }
+    Home {
+        p_n: [0.0; 3],
+        yaw: 0.0,
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_amsl_m: 488.0,
+    }
 }
 
 impl Harness {
     pub fn new(config: Config) -> Harness {
-        let nav = NavInput { on_ground: true, ..NavInput::default() };
-        let mut h = Harness { ap: Autopilot::new(config, home(), &nav, 2, 0.0), nav, t: 0.0, events: Vec::new() };
+        let nav = NavInput {
+            on_ground: true,
+            ..NavInput::default()
+        };
+        let mut h = Harness {
+            ap: Autopilot::new(config, home(), &nav, 2, 0.0),
+            nav,
+            t: 0.0,
+            events: Vec::new(),
+        };
         // Let the landing detector see the vehicle resting on the ground.
         h.run(0.5);
         h
@@ -73,14 +87,23 @@ impl Harness {
     }
 
     pub fn position_sp(&mut self, p: [f64; 3], yaw: f64) -> bool {
-        let sp = PositionTarget { position: Some(p), yaw: Some(yaw), ..PositionTarget::default() };
+        let sp = PositionTarget {
+            position: Some(p),
+            yaw: Some(yaw),
+            ..PositionTarget::default()
+        };
         let nav = self.nav;
-        self.ap.on_position_target(self.t, SetpointFrame::LocalNed, &sp, &nav).is_ok()
+        self.ap
+            .on_position_target(self.t, SetpointFrame::LocalNed, &sp, &nav)
+            .is_ok()
     }
 }
 
 pub fn arm() -> Command {
-    Command::ArmDisarm { arm: true, force: false }
+    Command::ArmDisarm {
+        arm: true,
+        force: false,
+    }
 }
 
 pub fn set_mode(m: proto::types::FlightMode) -> Command {

@@ -61,5 +61,9 @@ pub fn step_metrics(t: &[f64], y: &[f64], y0: f64, y1: f64) -> StepMetrics {
         }
     }
     let final_error = (y.last().copied().unwrap_or(y0) - y1).abs() / span;
-    StepMetrics { overshoot, settling_s, final_error }
+    StepMetrics {
+        overshoot,
+        settling_s,
+        final_error,
+    }
 }
