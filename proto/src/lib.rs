@@ -8,6 +8,10 @@
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
+//! - [`endpoint`] (pure but for name resolution): the one [`Endpoint`] grammar
+//!   (`udpin:`/`udpout:`/`udp://`/`HOST:PORT`) and the sysid rule [`vehicle_sysid`].
+//! - [`attitude`] (pure): Euler <-> quaternion and the Euler-rate matrix Gamma of the paper's (2).
+//! - Typed outbound commands: [`Command`] encodes to COMMAND_LONG/INT ([`Outbound::command_long`]).
 //!
 //! ```
 //! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
@@ -27,6 +31,8 @@
 //! }
 //! ```
 
+pub mod attitude;
+pub mod endpoint;
 pub mod link;
 pub mod logging;
 pub mod signing;
@@ -35,6 +41,7 @@ pub mod types;
 pub mod ulog;
 pub mod wire;
 
+pub use endpoint::{vehicle_sysid, Endpoint, EndpointError, EndpointSyntax};
 pub use link::{UdpLink, PEER_TIMEOUT};
 pub use signing::{signing_timestamp, KeyError, Signer, SigningKey, Verifier};
 pub use tlog::TlogWriter;
