@@ -14,6 +14,7 @@
 
 /// Body->NED quaternion (w, x, y, z) of ZYX Euler angles [phi, theta, psi]: q = q_z(psi)
 /// q_y(theta) q_x(phi), the rotation R_b^e = (R_e^b)^T of (1).
+#[inline]
 pub fn quat_from_euler(euler: [f64; 3]) -> [f64; 4] {
     let (sf, cf) = (0.5 * euler[0]).sin_cos();
     let (st, ct) = (0.5 * euler[1]).sin_cos();
@@ -29,6 +30,7 @@ pub fn quat_from_euler(euler: [f64; 3]) -> [f64; 4] {
 /// ZYX Euler angles [phi, theta, psi] of a unit quaternion, taken as given (no normalisation;
 /// theta's sine is clamped to [-1, 1] so rounding at the poles cannot give NaN). phi and psi
 /// are in (-pi, pi], theta in [-pi/2, pi/2].
+#[inline]
 pub fn euler_from_unit_quat(q: [f64; 4]) -> [f64; 3] {
     let [w, x, y, z] = q;
     let phi = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
@@ -54,6 +56,7 @@ pub fn euler_from_quat(q: [f64; 4]) -> Option<[f64; 3]> {
 
 /// Gamma(eta) of (2): eta' = Gamma w_b (6). Singular at theta = +-pi/2 (entries grow as
 /// sec theta).
+#[inline]
 pub fn gamma(euler: [f64; 3]) -> [[f64; 3]; 3] {
     let (sf, cf) = euler[0].sin_cos();
     let (st, ct) = euler[1].sin_cos();
@@ -67,6 +70,7 @@ pub fn gamma(euler: [f64; 3]) -> [[f64; 3]; 3] {
 
 /// Gamma^-1(eta): w_b = Gamma^-1 eta'. Defined at every attitude (it loses rank at theta =
 /// +-pi/2, where yaw and roll rates act about one axis).
+#[inline]
 pub fn gamma_inv(euler: [f64; 3]) -> [[f64; 3]; 3] {
     let (sf, cf) = euler[0].sin_cos();
     let (st, ct) = euler[1].sin_cos();
@@ -75,6 +79,7 @@ pub fn gamma_inv(euler: [f64; 3]) -> [[f64; 3]; 3] {
 
 /// Euler-angle rates of body rates `w_b` (p, q, r) at attitude `euler`: Gamma w_b of (6), with
 /// cos theta floored at 1e-3 so a vehicle passing through the pole gets large, finite rates.
+#[inline]
 pub fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
     let (sf, cf) = euler[0].sin_cos();
     let ct = euler[1].cos().max(1e-3);
@@ -87,6 +92,7 @@ pub fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
 }
 
 /// Body rates (p, q, r) of Euler-angle rates `eta_dot` at attitude `euler`: Gamma^-1 eta'.
+#[inline]
 pub fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
     let (sf, cf) = euler[0].sin_cos();
     let (st, ct) = euler[1].sin_cos();

@@ -9,6 +9,7 @@ use super::mission::{
     inside_zones, mission_state, FenceZone, FlightLimits, Return, ReturnPhase, Runner, RunnerCtx,
 };
 use super::params::{dll_act, dll_except, gf_act, ApConfig};
+use proto::attitude::{euler_from_quat, euler_rates};
 use proto::types::{
     AttitudeTarget, CommandResult, FlightMode, MissionItem, PositionTarget, SystemStatus,
 };
@@ -221,31 +222,6 @@ fn hold_at(p_n: [f64; 3], yaw: f64) -> Target {
 
 fn finite(v: &[f64]) -> bool {
     v.iter().all(|x| x.is_finite())
-}
-
-/// ZYX Euler angles of a body->NED quaternion (w, x, y, z); `None` for a zero quaternion.
-pub fn euler_from_quat(q: [f64; 4]) -> Option<[f64; 3]> {
-    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
-    if n.is_nan() || n <= 1e-6 {
-        return None;
-    }
-    let [w, x, y, z] = [q[0] / n, q[1] / n, q[2] / n, q[3] / n];
-    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    Some([roll, pitch, yaw])
-}
-
-/// Body rates (p, q, r) to Euler-angle rates at attitude `euler`: the inverse of (2)'s W.
-pub fn euler_rates(euler: [f64; 3], w_b: [f64; 3]) -> [f64; 3] {
-    let (sf, cf) = euler[0].sin_cos();
-    let ct = euler[1].cos().max(1e-3);
-    let tt = euler[1].sin() / ct;
-    [
-        w_b[0] + sf * tt * w_b[1] + cf * tt * w_b[2],
-        cf * w_b[1] - sf * w_b[2],
-        (sf * w_b[1] + cf * w_b[2]) / ct,
-    ]
 }
 
 impl Commander {
@@ -1388,27 +1364,5 @@ impl Commander {
             }
         }
         t
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn quaternion_round_trip() {
-        let (r, p, y) = (0.1f64, -0.1f64, 0.5f64);
-        let (sr, cr) = (r / 2.0).sin_cos();
-        let (sp, cp) = (p / 2.0).sin_cos();
-        let (sy, cy) = (y / 2.0).sin_cos();
-        let q = [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ];
-        let e = euler_from_quat(q).unwrap();
-        assert!((e[0] - r).abs() < 1e-12 && (e[1] - p).abs() < 1e-12 && (e[2] - y).abs() < 1e-12);
-        assert_eq!(euler_from_quat([0.0; 4]), None);
     }
 }

@@ -26,8 +26,8 @@ pub mod params;
 pub mod telemetry;
 
 pub use commander::{
-    euler_from_quat, Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity,
-    Target, GF_HOLD_INSIDE_M, MAV_TYPE_GCS,
+    Commander, Event, Home, LandedState, NavInput, SetpointReject, Severity, Target,
+    GF_HOLD_INSIDE_M, MAV_TYPE_GCS,
 };
 pub use logger::{FlightLogger, LogIdentity, LogInput, LogProfile};
 pub use mission::{MissionMsg, MissionProtocol, MissionReply, MissionStore};

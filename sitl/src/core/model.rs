@@ -117,35 +117,15 @@ pub fn rotation_eb_sc(sf: f64, cf: f64, st: f64, ct: f64, sp: f64, cp: f64) -> M
     ]
 }
 
-/// Gamma of (2): eta' = Gamma(eta) w_b (6). Singular at theta = +-pi/2.
-pub fn euler_rate_matrix(eta: Vec3) -> Mat3 {
-    let (sf, cf) = eta[0].sin_cos();
-    let (st, ct) = eta[1].sin_cos();
-    let tt = st / ct;
-    [
-        [1.0, sf * tt, cf * tt],
-        [0.0, cf, -sf],
-        [0.0, sf / ct, cf / ct],
-    ]
-}
+/// Gamma of (2): eta' = Gamma(eta) w_b (6), and the quaternion q_nb of ZYX Euler angles: the
+/// workspace's one copy, in `proto::attitude` (the offboard side converts with it too).
+pub use proto::attitude::{gamma as euler_rate_matrix, quat_from_euler};
 
-/// Quaternion q_nb from ZYX Euler angles.
-pub fn quat_from_euler(eta: Vec3) -> Quat {
-    let (sf, cf) = (0.5 * eta[0]).sin_cos();
-    let (st, ct) = (0.5 * eta[1]).sin_cos();
-    let (sp, cp) = (0.5 * eta[2]).sin_cos();
-    [
-        cf * ct * cp + sf * st * sp,
-        sf * ct * cp - cf * st * sp,
-        cf * st * cp + sf * ct * sp,
-        cf * ct * sp - sf * st * cp,
-    ]
-}
-
-/// ZYX Euler angles [phi, theta, psi] of q_nb.
-// The hint does not make LLVM inline it into the step (it is still a call); adding it moved
-// the code and `bench_core` timed ~15 % faster at 10,000 vehicles (sitl bench unchanged), a
-// code-layout effect, not a saving (see BENCHMARKS.md caveats).
+/// ZYX Euler angles [phi, theta, psi] of q_nb, for the plant's own state (every step of every
+/// vehicle). It stays here rather than calling `proto::attitude::euler_from_unit_quat` on
+/// purpose: it uses `fmath::atan2`, a fixed polynomial that gives the same bits on every
+/// platform (the core's determinism) and costs a third of libm's; the wire side wants libm's
+/// last-bit accuracy instead. The two agree to 1e-13 rad (tested below).
 #[inline]
 pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
@@ -582,6 +562,26 @@ mod tests {
         let back = euler_from_quat(&quat_from_euler(eta));
         for i in 0..3 {
             assert!((back[i] - eta[i]).abs() < 1e-14);
+        }
+    }
+
+    #[test]
+    fn euler_from_quat_agrees_with_protos_libm_version() {
+        // A grid over the whole attitude space short of the poles.
+        for i in 0..40 {
+            for j in 0..40 {
+                let eta = [
+                    -3.1 + 0.155 * f64::from(i),
+                    -1.55 + 0.0775 * f64::from(j),
+                    3.0 - 0.15 * f64::from(i + j) / 2.0,
+                ];
+                let q = quat_from_euler(eta);
+                let a = euler_from_quat(&q);
+                let b = proto::attitude::euler_from_unit_quat(q);
+                for k in 0..3 {
+                    assert!((a[k] - b[k]).abs() < 1e-13, "{eta:?}: {a:?} vs {b:?}");
+                }
+            }
         }
     }
 

@@ -2,7 +2,7 @@
 
 use crate::autopilot::{Config, ParamTable};
 use clap::{Args, Parser, Subcommand};
-use std::net::{SocketAddr, ToSocketAddrs};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// Default geodetic origin of the local NED frame (PX4 SITL's Zurich default).
@@ -292,11 +292,10 @@ fn err(s: impl Into<String>) -> CliError {
     CliError(s.into())
 }
 
+/// A send-to address flag (`--gcs`, `--api-base`) in proto's endpoint grammar: `HOST:PORT` or
+/// `udpout:HOST:PORT`, resolved to its first IPv4 address.
 fn resolve(flag: &str, s: &str) -> Result<SocketAddr, CliError> {
-    s.to_socket_addrs()
-        .map_err(|e| err(format!("--{flag} {s}: {e}")))?
-        .next()
-        .ok_or_else(|| err(format!("--{flag} {s}: no address")))
+    proto::endpoint::parse_remote(s).map_err(|e| err(format!("--{flag} {s}: {}", e.reason)))
 }
 
 fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {

@@ -132,7 +132,7 @@ fn build_fleet(
         let api = bind(&cfg.bind_host, (usize::from(cfg.bind_base) + i) as u16)?;
         let gcs = bind(&cfg.bind_host, (usize::from(cfg.gcs_bind_base) + i) as u16)?;
         rx.push([api.try_clone()?, gcs.try_clone()?]);
-        let sysid = ((i % 254) + 1) as u8;
+        let sysid = proto::vehicle_sysid(i);
         let mut links = [
             Link::new(api, with_port(cfg.api_base, i), sysid)?,
             Link::new(gcs, cfg.gcs, sysid)?,
@@ -909,7 +909,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 enc.encode(
                     &proto::wire::Outbound::CommandLong {
                         target: proto::types::Target {
-                            system: ((target % 254) + 1) as u8,
+                            system: proto::vehicle_sysid(target),
                             component: 1,
                         },
                         command: proto::wire::ids::cmd::GET_MESSAGE_INTERVAL,

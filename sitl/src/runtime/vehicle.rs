@@ -1048,8 +1048,8 @@ impl Slot {
                 Outbound::AttitudeTarget {
                     time_boot_ms: ms(t),
                     target: AttitudeTarget {
-                        q: Some(crate::core::model::quat_from_euler(tg.euler)),
-                        body_rates: Some(body_rates(tg.euler, tg.euler_rate_ff)),
+                        q: Some(proto::attitude::quat_from_euler(tg.euler)),
+                        body_rates: Some(proto::attitude::body_rates(tg.euler, tg.euler_rate_ff)),
                         thrust: Some(thrust.clamp(0.0, 1.0)),
                         thrust_body: None,
                     },
@@ -1119,17 +1119,6 @@ impl Slot {
             l.flush_now(now);
         }
     }
-}
-
-/// Body rates (p, q, r) from Euler angles and their rates: w_b = W(phi, theta) eta' of (2).
-fn body_rates(euler: [f64; 3], eta_dot: [f64; 3]) -> [f64; 3] {
-    let (sf, cf) = euler[0].sin_cos();
-    let (st, ct) = euler[1].sin_cos();
-    [
-        eta_dot[0] - st * eta_dot[2],
-        cf * eta_dot[1] + sf * ct * eta_dot[2],
-        -sf * eta_dot[1] + cf * ct * eta_dot[2],
-    ]
 }
 
 /// Latitude/longitude (deg) of local NED point `p_n` given the frame origin (flat earth).
@@ -1204,16 +1193,6 @@ pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn body_rates_invert_euler_rates() {
-        let euler = [0.3, -0.2, 1.0];
-        let w = [0.1, -0.4, 0.25];
-        let back = body_rates(euler, crate::autopilot::commander::euler_rates(euler, w));
-        for (a, b) in back.iter().zip(w) {
-            assert!((a - b).abs() < 1e-12);
-        }
-    }
 
     #[test]
     fn geodetic_offsets() {
