@@ -19,6 +19,7 @@
 //! assert!(ap.commander().armed());
 //! ```
 
+pub mod bridge;
 pub mod commander;
 pub mod logger;
 pub mod mission;

@@ -3,16 +3,14 @@
 //! frames are translated and handed to the autopilot; telemetry is built from the state.
 
 use super::link::{Link, Tlog};
-use crate::autopilot::{
-    Autopilot, Config, Event, Home, MissionMsg, NavInput, OneShot, ParamGroup, SetpointReject,
-    Stream,
-};
+use crate::autopilot::bridge::{self, Action, InboundCtx};
+use crate::autopilot::{Autopilot, Config, Home, NavInput, ParamGroup, Stream};
 use crate::core::Vehicle;
 use proto::types::{
     estimator_flags, sensor_bits, ActuatorOutputs, AttitudeEuler, AttitudeQuaternion,
-    AttitudeTarget, AutopilotVersion, BatteryStatus, EstimatorStatusMsg, GlobalPosition, GpsRaw,
-    HilStateQuaternion, HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus,
-    Target as MavTarget, VehicleHeartbeat, VfrHud,
+    AttitudeTarget, BatteryStatus, EstimatorStatusMsg, GlobalPosition, GpsRaw, HilStateQuaternion,
+    HomePosition, LocalPosition, PositionTarget, SetpointFrame, SysStatus, VehicleHeartbeat,
+    VfrHud,
 };
 use proto::wire::{translate, Frame, Inbound, Outbound, Rejected};
 use std::net::SocketAddr;
@@ -46,6 +44,8 @@ pub struct Slot {
     pub origin: [f64; 3],
     consumed_mah: f64,
     frames: Vec<Frame>,
+    /// The bridge's actions for the message being handled (kept to reuse its allocation).
+    actions: Vec<Action>,
     due: Vec<Stream>,
     malformed_reported: u64,
     malformed_report_t: f64,
@@ -132,6 +132,7 @@ impl Slot {
             origin,
             consumed_mah: 0.0,
             frames: Vec::new(),
+            actions: Vec::new(),
             due: Vec::new(),
             malformed_reported: 0,
             malformed_report_t: 0.0,
@@ -272,103 +273,66 @@ impl Slot {
                 self.sysid
             );
         }
-        if let Some((to, command, result)) = r.command_ack() {
-            let ack = Outbound::CommandAck {
-                command,
-                result,
-                target_system: to.sysid,
-                target_component: to.compid,
-            };
-            self.send(link, &ack, t, now);
-            return;
-        }
-        match r {
-            Rejected::NonFinite { .. } => self.ap.note_rejected_setpoint(SetpointReject::NonFinite),
-            Rejected::OutOfRange { .. } => {
-                self.ap.note_rejected_setpoint(SetpointReject::OutOfRange)
-            }
-            _ => {}
-        }
+        let mut actions = std::mem::take(&mut self.actions);
+        bridge::on_rejected(&mut self.ap, link, r, &mut actions);
+        self.execute(actions, t, now);
     }
 
+    /// Hands one translated message to the autopilot's bridge, which decides; this only
+    /// carries out what it returns.
     fn on_inbound(&mut self, link: usize, msg: Inbound, t: f64, now: Instant) {
-        let nav = nav_of(&self.vehicle);
-        match msg {
-            Inbound::Command(req) => {
-                let reply = self.ap.handle_command(t, link, &req.command, &nav);
-                tracing::debug!(
-                    "sitl: vehicle {} link {link}: command {} from {}/{} at sim {t:.3} s -> {:?}",
-                    self.sysid,
-                    req.command_id,
-                    req.source.sysid,
-                    req.source.compid,
-                    reply.result
-                );
-                let ack = Outbound::CommandAck {
-                    command: req.command_id,
-                    result: reply.result,
-                    target_system: req.source.sysid,
-                    target_component: req.source.compid,
-                };
-                self.send(link, &ack, t, now);
-                if let Some(one) = reply.then {
-                    let msg = match one {
-                        OneShot::Stream(s) => self.build(s, t),
-                        OneShot::AutopilotVersion => Outbound::AutopilotVersion(
-                            AutopilotVersion::tiltswarm(0x7417_0000_0000_0000 | self.index as u64),
-                        ),
-                        OneShot::MessageInterval {
-                            message_id,
-                            interval_us,
-                        } => Outbound::MessageInterval {
-                            message_id: message_id.min(u32::from(u16::MAX)) as u16,
-                            interval_us: interval_us.clamp(i64::from(i32::MIN), i64::from(i32::MAX))
-                                as i32,
-                        },
-                    };
-                    self.send(link, &msg, t, now);
-                }
-                self.sync_armed();
-            }
-            Inbound::SetMode { custom_mode, .. } => {
-                self.ap.set_mode_message(t, custom_mode, &nav);
-            }
-            Inbound::PositionTarget { frame, target, .. } => {
-                let _ = self.ap.on_position_target(t, frame, &target, &nav);
-            }
-            Inbound::AttitudeTarget { target, .. } => {
-                let _ = self.ap.on_attitude_target(t, &target);
-            }
-            Inbound::ParamRequestList { .. } => {
-                for i in 0..self.ap.params().len() {
-                    self.send_param(Some(link), i, t, now);
-                }
-            }
-            Inbound::ParamRequestRead { name, index, .. } => {
-                let i = if index < 0 {
-                    name.as_deref().and_then(|n| self.ap.params().index_of(n))
-                } else {
-                    Some(index as usize).filter(|i| *i < self.ap.params().len())
-                };
-                match i {
-                    Some(i) => self.send_param(Some(link), i, t, now),
-                    None => {
-                        let text = format!("Param not found: {}", name.as_deref().unwrap_or("?"));
-                        self.send(
-                            link,
-                            &Outbound::StatusText {
-                                severity: proto::types::Severity::Warning,
-                                text,
-                            },
-                            t,
-                            now,
+        let ctx = InboundCtx {
+            link,
+            t,
+            mission_clock_s: self.mission_clock(now),
+            nav: nav_of(&self.vehicle),
+            vehicle_index: self.index,
+        };
+        let mut actions = std::mem::take(&mut self.actions);
+        bridge::on_inbound(&mut self.ap, msg, &ctx, &mut actions);
+        self.execute(actions, t, now);
+    }
+
+    /// Carries out the bridge's actions in order (moving bytes and applying parameter changes
+    /// to the plant), then keeps the emptied buffer for the next message.
+    fn execute(&mut self, mut actions: Vec<Action>, t: f64, now: Instant) {
+        for a in actions.drain(..) {
+            match a {
+                Action::Send { link, msg } => {
+                    if let Outbound::CommandAck {
+                        command,
+                        result,
+                        target_system,
+                        target_component,
+                    } = &msg
+                    {
+                        tracing::debug!(
+                            "sitl: vehicle {} link {link}: command {command} from \
+                             {target_system}/{target_component} at sim {t:.3} s -> {result:?}",
+                            self.sysid
                         );
                     }
+                    self.send(link, &msg, t, now)
                 }
-            }
-            Inbound::ParamSet { name, value, .. } => {
-                let (index, change) = self.ap.param_set(&name, value);
-                if let Some(c) = change {
+                Action::Announce(msg) => {
+                    if let Outbound::StatusText { severity, text } = &msg {
+                        tracing::debug!(
+                            "sitl: vehicle {} at sim {t:.3} s: STATUSTEXT {severity:?} {text}",
+                            self.sysid
+                        );
+                    }
+                    self.send_all(&msg, t, now)
+                }
+                Action::SendStream { link, stream } => {
+                    let msg = self.build(stream, t);
+                    self.send(link, &msg, t, now);
+                }
+                Action::AnnounceStream(stream) => {
+                    let msg = self.build(stream, t);
+                    self.send_all(&msg, t, now);
+                }
+                Action::SyncArmed => self.sync_armed(),
+                Action::ParamChanged(c) => {
                     self.apply(c.group);
                     self.apply_link_faults();
                     if let (Some(u), Some((name, v))) =
@@ -377,199 +341,31 @@ impl Slot {
                         u.logger.param_changed(name, v);
                     }
                 }
-                if let Some(i) = index {
-                    // A change is announced on every link (devguide: PARAM_VALUE on any change).
-                    self.send_param(None, i, t, now);
-                }
-                self.flush_events(t, now);
-            }
-            Inbound::MissionRequestList {
-                source,
-                mission_type,
-            } => {
-                let w = self.mission_clock(now);
-                self.ap
-                    .mission_mut()
-                    .on_request_list(w, link, source, mission_type);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionClearAll {
-                source,
-                mission_type,
-            } => {
-                self.ap
-                    .mission_mut()
-                    .on_clear_all(link, source, mission_type);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionAck {
-                source,
-                result,
-                mission_type,
-            } => {
-                let w = self.mission_clock(now);
-                self.ap
-                    .mission_mut()
-                    .on_ack(w, link, source, result, mission_type);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionCount {
-                source,
-                count,
-                mission_type,
-            } => {
-                let w = self.mission_clock(now);
-                self.ap
-                    .mission_mut()
-                    .on_count(w, link, source, count, mission_type);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionItem { source, item, int } => {
-                let w = self.mission_clock(now);
-                self.ap.mission_mut().on_item(w, link, source, &item, int);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionRequest {
-                source,
-                seq,
-                mission_type,
-                int,
-            } => {
-                let w = self.mission_clock(now);
-                self.ap
-                    .mission_mut()
-                    .on_request(w, link, source, seq, mission_type, int);
-                self.flush_mission(t, now);
-            }
-            Inbound::MissionSetCurrent { seq, .. } => {
-                self.ap.set_mission_current(seq);
-                self.flush_mission(t, now);
-                self.flush_events(t, now);
-            }
-            Inbound::Ping {
-                source,
-                seq,
-                time_usec,
-                target_system,
-                ..
-            } => {
-                if target_system == 0 {
-                    let target = MavTarget {
-                        system: source.sysid,
-                        component: source.compid,
-                    };
-                    self.send(
-                        link,
-                        &Outbound::Ping {
-                            time_usec,
-                            seq,
-                            target,
-                        },
-                        t,
-                        now,
-                    );
+                Action::SystemTime {
+                    link,
+                    source,
+                    time_boot_ms,
+                } => {
+                    if let Some(g) = self.grant.as_mut() {
+                        g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
+                    }
                 }
             }
-            Inbound::Timesync { source, tc1, ts1 } => {
-                if tc1 == 0 {
-                    let target = MavTarget {
-                        system: source.sysid,
-                        component: source.compid,
-                    };
-                    let tc1 = (t * 1e9) as i64;
-                    self.send(link, &Outbound::Timesync { tc1, ts1, target }, t, now);
-                }
-            }
-            Inbound::SystemTime {
-                source,
-                time_boot_ms,
-                ..
-            } => {
-                if let Some(g) = self.grant.as_mut() {
-                    g.on_system_time(link, (source.sysid, source.compid), time_boot_ms, now);
-                }
-            }
-            // A GCS heartbeat on any link feeds the data-link-loss detector (COM_DL_LOSS_T).
-            Inbound::Heartbeat { mav_type, .. } => self.ap.on_heartbeat(t, link, mav_type),
-            // SETUP_SIGNING is ignored on every link, signed or not: the key comes only from
-            // --signing-key (a key sent over UDP would travel in clear text; §8.1 wants a secure
-            // link, and the tlog never records it).
-            Inbound::SetupSigning { .. } | Inbound::Other(_) => {}
         }
+        self.actions = actions;
     }
 
     fn mission_clock(&self, now: Instant) -> f64 {
         now.saturating_duration_since(self.mission_t0).as_secs_f64()
     }
 
-    /// Sends what the mission protocol asked for (each reply on the link its partner used), hands
-    /// a completed upload to the commander, and announces mission progress on every link.
+    /// Sends what the mission protocol asked for and announces mission progress
+    /// ([`bridge::mission_actions`]).
     fn flush_mission(&mut self, t: f64, now: Instant) {
         let nav = nav_of(&self.vehicle);
-        self.ap.apply_plan_changes(t, &nav);
-        for r in self.ap.mission_mut().take_replies() {
-            let target = MavTarget {
-                system: r.to.sysid,
-                component: r.to.compid,
-            };
-            let msg = match r.msg {
-                MissionMsg::Count {
-                    count,
-                    mission_type,
-                } => Outbound::MissionCount {
-                    count,
-                    mission_type,
-                    target,
-                },
-                MissionMsg::Request {
-                    seq,
-                    mission_type,
-                    int,
-                } => Outbound::MissionRequest {
-                    seq,
-                    mission_type,
-                    int,
-                    target,
-                },
-                MissionMsg::Item { item, int } => Outbound::MissionItem { item, int, target },
-                MissionMsg::Ack {
-                    result,
-                    mission_type,
-                } => Outbound::MissionAck {
-                    result,
-                    mission_type,
-                    target,
-                },
-                MissionMsg::Text(text) => Outbound::StatusText {
-                    severity: proto::types::Severity::Critical,
-                    text,
-                },
-            };
-            self.send(r.link, &msg, t, now);
-        }
-        for seq in self.ap.take_reached() {
-            self.send_all(&Outbound::MissionItemReached { seq }, t, now);
-        }
-        if self.ap.take_mission_current_changed() {
-            let msg = self.build(Stream::MissionCurrent, t);
-            self.send_all(&msg, t, now);
-        }
-    }
-
-    fn send_param(&mut self, link: Option<usize>, index: usize, t: f64, now: Instant) {
-        let count = self.ap.params().len() as u16;
-        if let Some((name, value)) = self.ap.params().get(index) {
-            let msg = Outbound::ParamValue {
-                name: name.to_string(),
-                value,
-                count,
-                index: index as u16,
-            };
-            match link {
-                Some(l) => self.send(l, &msg, t, now),
-                None => self.send_all(&msg, t, now),
-            }
-        }
+        let mut actions = std::mem::take(&mut self.actions);
+        bridge::mission_actions(&mut self.ap, t, &nav, &mut actions);
+        self.execute(actions, t, now);
     }
 
     /// Re-applies the part of the configuration a PARAM_SET changed (takes effect next step).
@@ -626,14 +422,9 @@ impl Slot {
     }
 
     fn flush_events(&mut self, t: f64, now: Instant) {
-        for e in self.ap.take_events() {
-            let Event::StatusText { severity, text } = e;
-            tracing::debug!(
-                "sitl: vehicle {} at sim {t:.3} s: STATUSTEXT {severity:?} {text}",
-                self.sysid
-            );
-            self.send_all(&Outbound::StatusText { severity, text }, t, now);
-        }
+        let mut actions = std::mem::take(&mut self.actions);
+        bridge::event_actions(&mut self.ap, &mut actions);
+        self.execute(actions, t, now);
     }
 
     /// Advances the vehicle by one physics step from sim time `t` and emits what is due.
