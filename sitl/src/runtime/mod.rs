@@ -329,6 +329,42 @@ impl Running {
     }
 }
 
+/// Whether any link of these vehicles signs (then every iteration gives them the wall clock).
+fn any_signing(slots: &[Slot]) -> bool {
+    slots
+        .iter()
+        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()))
+}
+
+/// The opening of every iteration of both stepping loops: the wall clock for signing
+/// timestamps, then every datagram received and every delayed one now due, handled at sim time
+/// `t`. Returns the iteration's wall instant.
+fn begin_iteration(slots: &mut [Slot], inbox: &mut Inbox, signing: bool, t: f64) -> Instant {
+    let now = Instant::now();
+    if signing {
+        let unix = unix_now_us();
+        for s in slots.iter_mut() {
+            s.set_wall_clock(unix);
+        }
+    }
+    inbox.drain(slots, t, now);
+    for s in slots.iter_mut() {
+        s.deliver_delayed(t, now);
+    }
+    now
+}
+
+/// At a loop's exit: everything pending sent, tlogs and ULogs flushed.
+fn finish(slots: &mut [Slot]) {
+    for s in slots.iter_mut() {
+        s.flush_now(Instant::now());
+        if let Some(tl) = s.tlog.as_mut() {
+            tl.flush();
+        }
+        close_ulog(s);
+    }
+}
+
 /// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
 /// the links' telemetry coalescing window (an iteration spanning it flushes at once).
 #[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
@@ -349,17 +385,9 @@ fn step_loop(
     // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
     let mut prev_iter = start;
     let mut last_stall_report: Option<Instant> = None;
-    let signing = slots
-        .iter()
-        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let signing = any_signing(&slots);
     while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        if signing {
-            let unix = unix_now_us();
-            for s in &mut slots {
-                s.set_wall_clock(unix);
-            }
-        }
+        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
         let iter_gap = now.duration_since(prev_iter);
         prev_iter = now;
         if iter_gap > STALL_REPORT
@@ -382,10 +410,6 @@ fn step_loop(
                 slots.len(),
                 t / wall.max(1e-9)
             );
-        }
-        inbox.drain(&mut slots, t, now);
-        for s in &mut slots {
-            s.deliver_delayed(t, now);
         }
         let target = speedup * now.duration_since(start).as_secs_f64();
         let behind = ((target - t) / dt).floor();
@@ -424,13 +448,7 @@ fn step_loop(
             .fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
         progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
     }
-    for s in &mut slots {
-        s.flush_now(Instant::now());
-        if let Some(tl) = s.tlog.as_mut() {
-            tl.flush();
-        }
-        close_ulog(s);
-    }
+    finish(&mut slots);
     slots
 }
 
@@ -464,25 +482,13 @@ fn lockstep_loop(
 ) -> Vec<Slot> {
     let mut k: u64 = 0;
     let mut watchdog = lockstep::Watchdog::default();
-    let signing = slots
-        .iter()
-        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let signing = any_signing(&slots);
     let faults = slots
         .iter()
         .any(|s| s.links.iter().any(|l| l.faults.is_some()));
     while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        if signing {
-            let unix = unix_now_us();
-            for s in &mut slots {
-                s.set_wall_clock(unix);
-            }
-        }
         let t = k as f64 * dt;
-        inbox.drain(&mut slots, t, now);
-        for s in &mut slots {
-            s.deliver_delayed(t, now);
-        }
+        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
         let target = slots
             .iter()
             .map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt)))
@@ -547,13 +553,7 @@ fn lockstep_loop(
             Duration::from_millis(50)
         });
     }
-    for s in &mut slots {
-        s.flush_now(Instant::now());
-        if let Some(tl) = s.tlog.as_mut() {
-            tl.flush();
-        }
-        close_ulog(s);
-    }
+    finish(&mut slots);
     slots
 }
 
