@@ -572,6 +572,44 @@ mod tests {
     use super::*;
 
     #[test]
+    fn remote_address_flags_use_protos_endpoint_grammar() {
+        use clap::Parser;
+        let run = |argv: &[&str]| {
+            Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied()))
+                .unwrap()
+                .run
+                .validate()
+        };
+        let c = run(&[
+            "--gcs",
+            "udpout:127.0.0.1:14551",
+            "--api-base",
+            "localhost:15540",
+        ])
+        .unwrap();
+        assert_eq!(c.gcs, "127.0.0.1:14551".parse().unwrap());
+        assert_eq!(c.api_base, "127.0.0.1:15540".parse().unwrap());
+        for (argv, want) in [
+            (["--gcs", "127.0.0.1"], "--gcs 127.0.0.1: not HOST:PORT"),
+            (
+                ["--gcs", ":14550"],
+                "--gcs :14550: a remote address needs a host",
+            ),
+            (
+                ["--api-base", "udpin:0.0.0.0:14540"],
+                "--api-base udpin:0.0.0.0:14540: a remote address is sent to",
+            ),
+            (
+                ["--gcs", "127.0.0.1:70000"],
+                "--gcs 127.0.0.1:70000: the port is not a number in 1..65535",
+            ),
+        ] {
+            let e = run(&argv).unwrap_err().0;
+            assert!(e.starts_with(want), "{e}");
+        }
+    }
+
+    #[test]
     fn grid_spawn_rows_of_ceil_sqrt() {
         let p = parse_spawn("grid", 5).unwrap();
         assert_eq!(p.len(), 5);
