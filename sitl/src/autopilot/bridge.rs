@@ -46,12 +46,22 @@ pub struct InboundCtx {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     /// Send `msg` on `link`.
-    Send { link: usize, msg: Outbound },
+    Send {
+        /// The link index (0 API, 1 GCS).
+        link: usize,
+        /// The message.
+        msg: Outbound,
+    },
     /// Send `msg` on every link (an announcement: PARAM_VALUE of a change, STATUSTEXT, mission
     /// progress). The runtime also logs it in the ULog where PX4 does.
     Announce(Outbound),
     /// Build the telemetry frame of `stream` from the plant state and send it on `link`.
-    SendStream { link: usize, stream: Stream },
+    SendStream {
+        /// The link index.
+        link: usize,
+        /// The stream whose frame to build.
+        stream: Stream,
+    },
     /// Build the telemetry frame of `stream` and send it on every link.
     AnnounceStream(Stream),
     /// The commander's armed state may have changed: mirror it into the plant.
@@ -61,8 +71,11 @@ pub enum Action {
     /// SYSTEM_TIME from `source` on `link`: the lockstep master's clock (ignored without
     /// `--lockstep`).
     SystemTime {
+        /// The link it came on.
         link: usize,
+        /// Its sender.
         source: Source,
+        /// The sender's time since boot (ms): the granted sim time.
         time_boot_ms: u32,
     },
 }
