@@ -126,7 +126,7 @@ pub fn syntax(s: &str) -> Result<EndpointSyntax<'_>, &'static str> {
 /// ephemeral port nobody can address) is refused too.
 ///
 /// # Errors
-/// As [`syntax`], and [`BAD_PORT`]'s reason for port 0.
+/// As [`syntax`], and the port reason for port 0.
 pub fn check(s: &str) -> Result<EndpointSyntax<'_>, &'static str> {
     let e = syntax(s)?;
     if e.port == 0 {
