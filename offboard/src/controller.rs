@@ -11,7 +11,7 @@
 use crate::graph::Graph;
 use crate::linear::Channels;
 use crate::lti::{LtiError, SisoDiscrete, SisoState, SISO_MAX_ORDER};
-use crate::runner::CHANNELS;
+use crate::plant::CHANNELS;
 use std::sync::Arc;
 
 /// The yaw channel's index in y, h, r and u.

@@ -10,6 +10,7 @@ pub mod ident;
 pub mod linear;
 pub mod lti;
 pub mod monitor;
+pub mod plant;
 pub mod plausibility;
 pub mod report;
 pub mod runner;

@@ -5,7 +5,7 @@
 
 use crate::graph::Graph;
 use crate::lti::{poly, LtiError, SisoDiscrete, SisoState, StateSpace, TransferFunction};
-use crate::runner::{Plant, PlantError, CHANNELS};
+use crate::plant::{Plant, PlantError, CHANNELS};
 use nalgebra::{DMatrix, DVector};
 
 /// gain * prod(s - z) / prod(s - p) with real zeros and poles, expanded to coefficients

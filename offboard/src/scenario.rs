@@ -10,14 +10,13 @@ use crate::controller::{Discretisation, FormationController};
 use crate::graph::{Edge, Graph, GraphError, Topology};
 use crate::linear::{from_zpk, is_strictly_proper, Channels};
 use crate::lti::{TransferFunction, SISO_MAX_ORDER};
-use crate::runner::CHANNELS;
+use crate::plant::CHANNELS;
 use nalgebra::DMatrix;
 use serde::Deserialize;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-/// Channel names in file order: n1..n6 of the controller, (13)-(18) of the plant.
-pub const CHANNEL_NAMES: [&str; CHANNELS] = ["x", "y", "z", "roll", "pitch", "yaw"];
+pub use crate::plant::CHANNEL_NAMES;
 
 /// A scenario that cannot be used, with where and why.
 #[derive(Debug, Clone, PartialEq)]

@@ -26,8 +26,7 @@ pub use network::{
 };
 pub use siso::{check_ni, check_passive, check_stable};
 
-/// The paper's six channels.
-pub const CHANNEL_NAMES: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+pub use crate::plant::CHANNEL_NAMES;
 
 /// Errors of the analysis.
 #[derive(Debug, Clone, PartialEq)]

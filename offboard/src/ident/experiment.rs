@@ -8,7 +8,7 @@
 use super::report::{self, ExperimentInfo};
 use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
 use crate::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
-use crate::scenario::CHANNEL_NAMES;
+use crate::plant::CHANNEL_NAMES;
 use anyhow::{anyhow, bail, Context as _};
 use nalgebra::DMatrix;
 use proto::{FlightMode, ParamValue, PositionTarget};

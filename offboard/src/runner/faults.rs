@@ -17,22 +17,7 @@ use super::CHANNELS;
 use crate::graph::Graph;
 use crate::scenario::Faults;
 
-/// What the plant knows about one agent's link at the last observation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AgentHealth {
-    /// Scenario seconds since the last telemetry from this agent (infinite: never heard).
-    pub age_s: f64,
-    /// A reason the agent cannot be flown any more although it answers (left OFFBOARD, ...).
-    pub failure: Option<String>,
-}
-
-impl AgentHealth {
-    /// A simulated agent: always fresh.
-    pub const FRESH: AgentHealth = AgentHealth {
-        age_s: 0.0,
-        failure: None,
-    };
-}
+pub use crate::plant::AgentHealth;
 
 /// An agent the run lost.
 #[derive(Debug, Clone, PartialEq)]
