@@ -4,10 +4,10 @@
 //! `plant.model` with the same transfer functions, while the loader still rejects stray fields.
 
 use nalgebra::DMatrix;
-use offboard::ident::experiment::{excitation, resample, Schedule};
 use offboard::ident::report::{self, ExperimentInfo};
 use offboard::ident::{identify_channel, Data, FitOptions};
 use offboard::lti::TransferFunction;
+use offboard::runtime::identify::{excitation, resample, Schedule};
 use std::collections::BTreeMap;
 
 #[test]

@@ -10,7 +10,7 @@
 //! as tests/run.sh does).
 
 use offboard::analysis;
-use offboard::ident::experiment::{identify, IdentifyOptions};
+use offboard::runtime::identify::{identify, IdentifyOptions};
 use std::path::PathBuf;
 
 fn find_sitl() -> Option<PathBuf> {

@@ -35,7 +35,7 @@ fn truth() -> TransferFunction {
 /// Estimation input: the mean of square waves of 4 s and 13 s (levels −1, 0, 1), 60 s.
 fn input(periods: &[f64], secs: f64) -> Vec<f64> {
     (0..(secs / TS).round() as usize)
-        .map(|k| ident::experiment::excitation(k as f64 * TS, periods, 1.0))
+        .map(|k| offboard::runtime::identify::excitation(k as f64 * TS, periods, 1.0))
         .collect()
 }
 

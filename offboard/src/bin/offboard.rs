@@ -113,7 +113,7 @@ enum Command {
     },
     /// NI-constrained identification of a live vehicle: square waves per channel around hover,
     /// MOESP + NI-lemma fit; writes the model file (--out) and a report (--report).
-    Identify(offboard::ident::experiment::IdentifyArgs),
+    Identify(offboard::runtime::identify::IdentifyArgs),
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(offboard::monitor::MonitorOptions),
@@ -209,7 +209,7 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             json,
             out,
         } => cmd_analyze(scenario, json, out),
-        Command::Identify(args) => offboard::ident::experiment::run_identify(args),
+        Command::Identify(args) => offboard::runtime::identify::run_identify(args),
         Command::Monitor(opts) => offboard::monitor::run_monitor(opts),
         Command::Sweep(args) => offboard::sweep::run_sweep(args),
     }

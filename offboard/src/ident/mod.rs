@@ -3,9 +3,8 @@
 //! Y ≻ 0, AY + YAᵀ ⪯ 0 (Clarabel SDP; SISO second order also by the exact closed form), fit %
 //! on estimation and validation data, and the model file `offboard identify` writes.
 //!
-//! Pure: data in, models out. The flight that produces the data is in [`experiment`].
+//! Pure: data in, models out. The flight that produces the data is in [`crate::runtime::identify`].
 
-pub mod experiment;
 pub mod linalg;
 pub mod moesp;
 pub mod ni_fit;

@@ -21,8 +21,8 @@ use proto::{
     LandedState, Outbound, StatusText, StatusTextAssembler, TelemetryMsg,
 };
 
-use crate::fleet::Endpoint;
-use crate::plausibility::{Plausibility, PlausibilityState};
+use crate::runtime::fleet::Endpoint;
+use crate::telemetry::plausibility::{Plausibility, PlausibilityState};
 
 /// A vehicle is told apart by the address its datagrams come from and its sysid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -70,7 +70,7 @@ pub struct VehicleRow {
     pub loss: f64,
     pub texts: VecDeque<StatusText>,
     /// Telemetry dropped by the plausibility filter before it reached this row
-    /// ([`crate::plausibility`]: NaN/inf, beyond the fence, impossible jumps).
+    /// ([`crate::telemetry::plausibility`]: NaN/inf, beyond the fence, impossible jumps).
     pub plausibility: PlausibilityState,
     last_seq: Option<u8>,
     win_start_s: f64,

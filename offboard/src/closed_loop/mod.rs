@@ -1,14 +1,13 @@
-//! The scenario runner: the [`Plant`] seam (linear plant now, SITL fleet link later), the
-//! control loop that steps the discrete controller against a plant, and the exact
-//! continuous-time simulation of the linear network. Produces a [`Trace`] for the report.
+//! The closed loop: the control loop that steps the discrete controller against any
+//! [`Plant`] (observe, supervise, (19), apply), and the exact continuous-time simulation of the
+//! linear network. Produces a [`Trace`] for the report.
 //!
 //! Time is simulation time passed in; nothing here reads a clock. The SITL fleet (sockets,
-//! child process, wall clock) lives in the runtime module [`sitl`].
+//! child process, wall clock) lives in [`crate::runtime::sitl`]; docs/architecture.md shows
+//! the layers.
 
-pub mod agent;
 pub mod delay;
 pub mod faults;
-pub mod sitl;
 
 pub use crate::plant::{AgentHealth, Plant, PlantError, CHANNELS, CHANNEL_NAMES};
 pub use faults::{EventKind, GraphEvent, LostAgent, Supervisor};
@@ -72,9 +71,9 @@ pub struct Trace {
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
     /// Telemetry dropped before it reached the fleet's state, per agent (scenario index):
-    /// implausible frames ([`crate::plausibility`]) and signing refusals. Empty for a
+    /// implausible frames ([`crate::telemetry::plausibility`]) and signing refusals. Empty for a
     /// simulated plant.
-    pub telemetry_drops: Vec<crate::plausibility::TelemetryDrops>,
+    pub telemetry_drops: Vec<crate::telemetry::plausibility::TelemetryDrops>,
     pub sim_time_s: f64,
     /// Scenario time the run started at (0, or the --resume time).
     pub start_s: f64,
@@ -177,17 +176,13 @@ pub fn plan(scn: &Scenario, t0_s: f64) -> RunPlan {
     }
 }
 
-/// Run a scenario with its own plant (`opts` only matter for `plant = "sitl"`).
-/// `progress(t, duration)` is called now and then.
+/// Run a scenario on its linear plant (exact or sampled); a SITL scenario runs through
+/// [`crate::runtime::run`], which owns the sockets. `progress(t, duration)` is called now and
+/// then.
 ///
 /// # Errors
-/// [`RunError::Model`] / [`RunError::Plant`] for the linear plant; for SITL also
-/// [`RunError::Setup`] and [`RunError::Fleet`].
-pub fn run(
-    scn: &Scenario,
-    opts: &sitl::SitlOptions,
-    progress: &mut dyn FnMut(f64, f64),
-) -> Result<Trace, RunError> {
+/// [`RunError::Model`] / [`RunError::Plant`].
+pub fn run_linear(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
     let model = scn.plant.model.as_ref();
     match (&scn.plant.kind, model) {
         (
@@ -209,7 +204,9 @@ pub fn run(
         (PlantKind::Linear { .. }, None) => {
             Err(RunError::Model("linear plant without channels".into()))
         }
-        (PlantKind::Sitl(spec), _) => sitl::run_sitl(scn, spec, opts, progress),
+        (PlantKind::Sitl(_), _) => Err(RunError::Model(
+            "plant = \"sitl\" runs through crate::runtime::run".into(),
+        )),
     }
 }
 

@@ -16,7 +16,7 @@
 //! latest arrival period, ties to the later computed one. Jitter can therefore reorder
 //! setpoints, as on a real link. Until the first one arrives the vehicle keeps what it had.
 
-use super::CHANNELS;
+use crate::plant::CHANNELS;
 use std::collections::VecDeque;
 
 /// One agent's link: the setpoints in flight.

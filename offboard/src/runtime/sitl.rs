@@ -3,7 +3,7 @@
 //! through the [`Plant`] seam, land and disarm. Sockets and the wall clock live here only.
 //!
 //! Faults: a vehicle that stops answering or leaves OFFBOARD is handled by the pure
-//! [`super::Supervisor`] (stale, then dropped, Property 1 re-checked); this module reports the
+//! [`crate::closed_loop::Supervisor`] (stale, then dropped, Property 1 re-checked); this module reports the
 //! link age per vehicle, stops streaming to dropped vehicles, and lands whoever is left.
 //!
 //! Resume: vehicles found armed and in the air (in the POSCTL / AUTO.LOITER hold of their
@@ -12,8 +12,9 @@
 //! from `--resume-at S`, or with `--resume` from the scenario time of the last checkpoint the
 //! interrupted run wrote (`resume.json` in its output directory, every 0.25 s wall), or from 0.
 
-use super::{run_with_plant, AgentHealth, Plant, PlantError, RunError, Trace, CHANNELS};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
+use crate::closed_loop::{run_with_plant, RunError, Trace};
+use crate::plant::{AgentHealth, Plant, PlantError, CHANNELS};
+use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{Scenario, SitlSpec};
 use proto::{FlightMode, LandedState, ParamValue, PositionTarget};
 use std::io::{BufRead as _, BufReader};
@@ -284,8 +285,8 @@ pub(super) struct FleetPlant<'a> {
     /// clock to it + (t - t0) instead of waiting for the wall clock.
     pub lockstep_t0_ms: Option<u32>,
     /// Lockstep with link latency/jitter: each agent's setpoints in flight (sim time, see
-    /// [`super::delay`]) and the control period, ms; empty otherwise.
-    pub delays: Vec<super::delay::SetpointDelay>,
+    /// [`crate::closed_loop::delay`]) and the control period, ms; empty otherwise.
+    pub delays: Vec<crate::closed_loop::delay::SetpointDelay>,
     pub delay_period_ms: f64,
 }
 
@@ -454,8 +455,8 @@ impl FleetPlant<'_> {
         while target.wrapping_sub(self.fleet.lockstep_now_ms()) as i32 > 0 {
             self.fleet.lockstep_step().map_err(|e| {
                 let agent = match e {
-                    crate::fleet::FleetError::Timeout { vehicle, .. }
-                    | crate::fleet::FleetError::NotConnected { vehicle } => self
+                    crate::runtime::fleet::FleetError::Timeout { vehicle, .. }
+                    | crate::runtime::fleet::FleetError::NotConnected { vehicle } => self
                         .sources
                         .iter()
                         .position(|s| *s == Source::Fleet(vehicle))
@@ -509,7 +510,7 @@ impl FleetPlant<'_> {
 }
 
 /// Armed, in the air, and in a mode a resumed run can take over from.
-fn airborne(v: &crate::fleet::VehicleView) -> bool {
+fn airborne(v: &crate::runtime::fleet::VehicleView) -> bool {
     v.armed
         && v.landed_state == LandedState::InAir
         && matches!(
@@ -654,9 +655,9 @@ pub(super) fn prepare(
             let mut tries = 0;
             loop {
                 match fleet.enter_offboard(i, &sp).await {
-                    Err(crate::fleet::FleetError::CommandRejected { result: 1, .. })
-                        if tries < 20 =>
-                    {
+                    Err(crate::runtime::fleet::FleetError::CommandRejected {
+                        result: 1, ..
+                    }) if tries < 20 => {
                         tries += 1;
                         tokio::time::sleep(Duration::from_millis(100)).await;
                     }
@@ -664,7 +665,7 @@ pub(super) fn prepare(
                 }
             }
         }
-        Ok::<(), crate::fleet::FleetError>(())
+        Ok::<(), crate::runtime::fleet::FleetError>(())
     })
     .map_err(fleet_err)?;
     Ok(flying)
@@ -679,7 +680,7 @@ pub(super) fn land(
     fleet: &Fleet,
     scn: &Scenario,
     lost: &[usize],
-) -> Result<(), crate::fleet::FleetError> {
+) -> Result<(), crate::runtime::fleet::FleetError> {
     let n = fleet.len();
     rt.block_on(async {
         for i in 0..n {
@@ -698,7 +699,7 @@ pub(super) fn land(
                 .wait_for(i, "landing and disarm", wall(scn, 60.0), |v| !v.armed)
                 .await?;
         }
-        Ok::<(), crate::fleet::FleetError>(())
+        Ok::<(), crate::runtime::fleet::FleetError>(())
     })
 }
 
@@ -786,20 +787,20 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
-    config.signing = spec
-        .signing_key
-        .as_ref()
-        .map(|(_, key)| crate::fleet::FleetSigning {
-            key: key.clone(),
-            link_id: 0,
-            accept_unsigned: false,
-        });
+    config.signing =
+        spec.signing_key
+            .as_ref()
+            .map(|(_, key)| crate::runtime::fleet::FleetSigning {
+                key: key.clone(),
+                link_id: 0,
+                accept_unsigned: false,
+            });
     // A position may move this fast per wall second (the plausibility filter's jump limit);
     // in lockstep sim time runs as fast as the CPU allows, so there is no wall-time bound.
     config.plausibility.max_speed_mps = if lockstep.is_some() {
         f64::INFINITY
     } else {
-        crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
+        crate::telemetry::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
     };
     config.lockstep_period_ms = lockstep;
     let fleet = rt
@@ -836,7 +837,7 @@ pub fn run_sitl(
             plant.delay_period_ms = f64::from(period_ms);
             plant.delays = (0..n)
                 .map(|i| {
-                    super::delay::SetpointDelay::new(
+                    crate::closed_loop::delay::SetpointDelay::new(
                         spec.link_latency_ms,
                         spec.link_jitter_ms,
                         f64::from(period_ms),
@@ -874,9 +875,9 @@ pub fn run_sitl(
 /// What the fleet dropped of one vehicle's telemetry: the plausibility filter's counts and the
 /// signing refusals of its link.
 pub(crate) fn telemetry_drops(
-    v: &crate::fleet::VehicleView,
-) -> crate::plausibility::TelemetryDrops {
-    crate::plausibility::TelemetryDrops {
+    v: &crate::runtime::fleet::VehicleView,
+) -> crate::telemetry::plausibility::TelemetryDrops {
+    crate::telemetry::plausibility::TelemetryDrops {
         signing: v.rx_stats.rejected_signing,
         ..v.telemetry_drops
     }

@@ -14,8 +14,8 @@
 //!
 //! The vehicle is armed, taken off, put in OFFBOARD and landed by the central runner's own code
 //! ([`super::sitl::prepare`], [`super::sitl::land`]); the control loop is the central one,
-//! [`super::run_with_plant_for`] with `only = Some(i)`: the same supervisor and the same (19)
-//! ([`crate::controller::AgentController::step`]) stepped for agent i alone.
+//! [`crate::closed_loop::run_with_plant_for`] with `only = Some(i)`: the same supervisor and the same (19)
+//! ([`crate::control::controller::AgentController::step`]) stepped for agent i alone.
 //!
 //! Time: every agent runs the scenario's phase schedule from one common epoch, `--start-at
 //! UNIX_SECONDS` (the same for all; clocks synchronised, e.g. NTP, across machines), or without
@@ -24,13 +24,14 @@
 //! epoch joins late, at the scenario time the others have reached.
 //!
 //! Faults: a neighbour whose telemetry stops is stale, then dropped, exactly as in the central
-//! runner ([`super::Supervisor`]), but in this agent's view only: Property 1 is re-checked on
+//! runner ([`crate::closed_loop::Supervisor`]), but in this agent's view only: Property 1 is re-checked on
 //! the graph without the agents *this* process dropped (it cannot see the others); if it fails,
 //! this vehicle holds where it is until the end. Other agents decide for themselves.
 
 use super::sitl::{land, prepare, print_events, runtime, with_wall_floors, FleetPlant, Source};
-use super::{run_with_plant_for, RunError, Trace, CHANNELS};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
+use crate::closed_loop::{run_with_plant_for, RunError, Trace};
+use crate::plant::CHANNELS;
+use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{PlantKind, Scenario};
 use std::net::{SocketAddr, ToSocketAddrs as _};
 use std::path::{Path, PathBuf};

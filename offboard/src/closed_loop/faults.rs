@@ -13,8 +13,8 @@
 //!   remaining vehicle holds where it is (hold setpoint = current position, level, current yaw)
 //!   until the end of the run: flying a formation without the reference is not safe.
 
-use super::CHANNELS;
 use crate::graph::Graph;
+use crate::plant::CHANNELS;
 use crate::scenario::Faults;
 
 pub use crate::plant::AgentHealth;

@@ -35,7 +35,7 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use crate::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
+use crate::telemetry::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
 use proto::{
     ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder,
     FlightMode, Frame, FrameParser, GlobalPosition, HomePosition, LandedState, Outbound,
@@ -154,8 +154,8 @@ pub struct FleetConfig {
     pub tlog_dir: Option<PathBuf>,
     /// MAVLink 2 signing for every vehicle link (sign outgoing, verify incoming).
     pub signing: Option<FleetSigning>,
-    /// Limits of the telemetry plausibility filter ([`crate::plausibility`]); set
-    /// `max_speed_mps` to [`crate::plausibility::DEFAULT_MAX_SPEED_MPS`] times the speed-up.
+    /// Limits of the telemetry plausibility filter ([`crate::telemetry::plausibility`]); set
+    /// `max_speed_mps` to [`crate::telemetry::plausibility::DEFAULT_MAX_SPEED_MPS`] times the speed-up.
     pub plausibility: Plausibility,
     /// Lockstep (docs/lockstep.md) with this clock period, ms: the fleet is the vehicles' clock
     /// master ([`Fleet::lockstep_step`]); no background setpoint stream, waits advance sim time.
@@ -250,7 +250,7 @@ pub struct VehicleView {
     pub statustext: Vec<StatusText>,
     pub rx_stats: RxStats,
     /// Telemetry frames from this vehicle's sysid dropped before they reached this view
-    /// (non-finite, beyond the fence, impossible jumps; [`crate::plausibility`]). Unsigned
+    /// (non-finite, beyond the fence, impossible jumps; [`crate::telemetry::plausibility`]). Unsigned
     /// frames on a signing link are in `rx_stats.rejected_signing`.
     pub telemetry_drops: TelemetryDrops,
     /// Setpoint and command frames sent.

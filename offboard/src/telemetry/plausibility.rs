@@ -6,7 +6,7 @@
 //! sysid. A NaN folded into y_i makes every u_i NaN; the vehicles reject NaN setpoints, lose
 //! their offboard stream and fail safe, and the formation is dropped. So a frame is dropped,
 //! and counted per vehicle and reason, when it carries a non-finite value, a position beyond
-//! the fence, or a position jump faster than a vehicle can move. Signing ([`crate::fleet::
+//! the fence, or a position jump faster than a vehicle can move. Signing ([`crate::runtime::fleet::
 //! FleetSigning`]) is what keeps out plausible lies; this filter keeps out impossible ones.
 
 use proto::TelemetryMsg;

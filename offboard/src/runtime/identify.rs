@@ -5,10 +5,10 @@
 //! *sim* time (LOCAL_POSITION_NED time_boot_ms), then a validation square wave, land; identify
 //! each channel and write the model file and the report.
 
-use super::report::{self, ExperimentInfo};
-use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
+use crate::ident::report::{self, ExperimentInfo};
+use crate::ident::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
 use crate::plant::CHANNEL_NAMES;
+use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
 use anyhow::{anyhow, bail, Context as _};
 use nalgebra::DMatrix;
 use proto::{FlightMode, ParamValue, PositionTarget};
@@ -359,7 +359,7 @@ fn euler_of(q: [f64; 4]) -> [f64; 3] {
 
 /// The setpoint of `channel` the vehicle reports as active (POSITION_TARGET_LOCAL_NED /
 /// ATTITUDE_TARGET echo), if it reported one.
-fn echoed_setpoint(v: &crate::fleet::VehicleView, channel: usize) -> Option<f64> {
+fn echoed_setpoint(v: &crate::runtime::fleet::VehicleView, channel: usize) -> Option<f64> {
     match channel {
         0..=2 => v
             .position_target

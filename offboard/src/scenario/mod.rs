@@ -6,7 +6,7 @@
 //! s. Agents are numbered 1..=N in files (agent k is MAVLink sysid k); 0-based in code.
 //! `scenarios/README.md` documents every field.
 
-use crate::controller::{Discretisation, FormationController};
+use crate::control::controller::{Discretisation, FormationController};
 use crate::graph::{Edge, Graph, GraphError, Topology};
 use crate::linear::{from_zpk, is_strictly_proper, Channels};
 use crate::lti::{TransferFunction, SISO_MAX_ORDER};

@@ -4,7 +4,7 @@
 //!
 //! Computing ([`summarise`], [`steady_state_errors`]) is separate from writing and plotting.
 
-use crate::runner::{Sample, Trace, CHANNELS};
+use crate::closed_loop::{Sample, Trace, CHANNELS};
 use crate::scenario::{PlantKind, Scenario, Simulation};
 use nalgebra::{DMatrix, DVector};
 use plotters::prelude::*;
@@ -96,9 +96,9 @@ pub struct Summary {
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
     /// Telemetry frames dropped before they reached any state (implausible or refused by
-    /// signing; `crate::plausibility`), in total, per reason and per agent (scenario order).
+    /// signing; `crate::telemetry::plausibility`), in total, per reason and per agent (scenario order).
     pub telemetry_dropped: u64,
-    pub telemetry_dropped_by_reason: crate::plausibility::TelemetryDrops,
+    pub telemetry_dropped_by_reason: crate::telemetry::plausibility::TelemetryDrops,
     pub telemetry_dropped_by_agent: Vec<u64>,
     pub sim_time_s: f64,
     pub wall_time_s: f64,
@@ -338,7 +338,7 @@ pub fn summarise(
     for e in trace
         .events
         .iter()
-        .filter(|e| e.kind == crate::runner::EventKind::GraphBroken)
+        .filter(|e| e.kind == crate::closed_loop::EventKind::GraphBroken)
     {
         failures.push(format!("graph broken at t = {:.2} s: {}", e.t_s, e.detail));
     }
@@ -395,7 +395,7 @@ pub fn summarise(
         telemetry_dropped: trace
             .telemetry_drops
             .iter()
-            .map(crate::plausibility::TelemetryDrops::total)
+            .map(crate::telemetry::plausibility::TelemetryDrops::total)
             .sum(),
         telemetry_dropped_by_reason: trace.telemetry_drops.iter().fold(
             Default::default(),
@@ -407,7 +407,7 @@ pub fn summarise(
         telemetry_dropped_by_agent: trace
             .telemetry_drops
             .iter()
-            .map(crate::plausibility::TelemetryDrops::total)
+            .map(crate::telemetry::plausibility::TelemetryDrops::total)
             .collect(),
         sim_time_s: trace.sim_time_s,
         wall_time_s,
