@@ -7,7 +7,7 @@
 //! vehicles repeats sysids, and each vehicle has its own UDP source port, so the pair stays
 //! unique.
 
-use std::collections::{HashMap, VecDeque};
+use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::io::IsTerminal as _;
 use std::net::{SocketAddr, UdpSocket};
@@ -18,11 +18,12 @@ use std::time::{Duration, Instant};
 
 use proto::{
     ActuatorOutputs, ControllerKind, Encoder, FlightMode, Frame, FrameHeader, FrameParser,
-    LandedState, Outbound, StatusText, StatusTextAssembler, TelemetryMsg,
+    LandedState, Outbound, StatusText, TelemetryMsg,
 };
 
 use crate::runtime::fleet::Endpoint;
 use crate::telemetry::plausibility::{Plausibility, PlausibilityState};
+use crate::telemetry::{TelemetryFold, VehicleView};
 
 /// A vehicle is told apart by the address its datagrams come from and its sysid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -40,27 +41,17 @@ pub const MAX_VEHICLES: usize = 4096;
 /// Length of the window over which message rate and loss are computed.
 const RATE_WINDOW_S: f64 = 1.0;
 
-/// Latest known state of one vehicle, as the monitor shows it.
+/// Latest known state of one vehicle, as the monitor shows it: the same [`VehicleView`] and
+/// [`TelemetryFold`] the fleet link keeps, plus what only the monitor measures (link, rate and
+/// loss from sequence numbers).
 #[derive(Debug)]
 pub struct VehicleRow {
     pub key: VehicleKey,
     pub first_seen_s: f64,
+    /// Arrival of the latest autopilot frame of any kind (staleness).
     pub last_rx_s: f64,
-    pub heartbeat_seen: bool,
-    pub mode: Option<FlightMode>,
-    pub custom_mode: u32,
-    pub armed: bool,
-    pub landed: LandedState,
-    /// LOCAL_POSITION_NED (m, m/s), once one arrived.
-    pub p_n: Option<[f64; 3]>,
-    pub v_n: [f64; 3],
-    /// ATTITUDE roll, pitch, yaw (rad), once one arrived.
-    pub euler: Option<[f64; 3]>,
-    /// ACTUATOR_OUTPUT_STATUS: motor speeds (rad/s) and tilts (rad).
-    pub actuators: Option<ActuatorOutputs>,
-    /// The echoed POSITION_TARGET_LOCAL_NED position (NED m), if it carries one.
-    pub target_p_n: Option<[f64; 3]>,
-    pub battery_pct: Option<i8>,
+    /// The vehicle's state, folded by [`TelemetryFold::apply`].
+    pub view: VehicleView,
     /// Frames from the autopilot component, all time.
     pub rx_total: u64,
     /// Frames missing from sequence-number gaps, all time.
@@ -68,15 +59,11 @@ pub struct VehicleRow {
     /// Messages per second and loss fraction over the last complete window.
     pub rate_hz: f64,
     pub loss: f64,
-    pub texts: VecDeque<StatusText>,
-    /// Telemetry dropped by the plausibility filter before it reached this row
-    /// ([`crate::telemetry::plausibility`]: NaN/inf, beyond the fence, impossible jumps).
-    pub plausibility: PlausibilityState,
+    fold: TelemetryFold,
     last_seq: Option<u8>,
     win_start_s: f64,
     win_rx: u64,
     win_lost: u64,
-    assembler: StatusTextAssembler,
 }
 
 impl VehicleRow {
@@ -85,34 +72,88 @@ impl VehicleRow {
             key,
             first_seen_s: now_s,
             last_rx_s: now_s,
-            heartbeat_seen: false,
-            mode: None,
-            custom_mode: 0,
-            armed: false,
-            landed: LandedState::Undefined,
-            p_n: None,
-            v_n: [0.0; 3],
-            euler: None,
-            actuators: None,
-            target_p_n: None,
-            battery_pct: None,
+            view: VehicleView::new(0, Some(key.sysid)),
             rx_total: 0,
             lost_total: 0,
             rate_hz: 0.0,
             loss: 0.0,
-            texts: VecDeque::new(),
-            plausibility: PlausibilityState::default(),
+            fold: TelemetryFold::new(Plausibility::default(), TEXTS_KEEP),
             last_seq: None,
             win_start_s: now_s,
             win_rx: 0,
             win_lost: 0,
-            assembler: StatusTextAssembler::new(),
         }
+    }
+
+    /// An autopilot HEARTBEAT arrived.
+    pub fn heartbeat_seen(&self) -> bool {
+        self.view.connected
+    }
+
+    /// Flight mode of the last HEARTBEAT.
+    pub fn mode(&self) -> Option<FlightMode> {
+        self.view.mode
+    }
+
+    /// PX4 custom mode of the last HEARTBEAT.
+    pub fn custom_mode(&self) -> u32 {
+        self.view.custom_mode
+    }
+
+    /// Armed in the last HEARTBEAT.
+    pub fn armed(&self) -> bool {
+        self.view.armed
+    }
+
+    /// EXTENDED_SYS_STATE landed state.
+    pub fn landed(&self) -> LandedState {
+        self.view.landed_state
+    }
+
+    /// LOCAL_POSITION_NED position (m), once one arrived.
+    pub fn p_n(&self) -> Option<[f64; 3]> {
+        self.view.position_valid.then_some(self.view.p_n)
+    }
+
+    /// LOCAL_POSITION_NED velocity (m/s).
+    pub fn v_n(&self) -> [f64; 3] {
+        self.view.v_n
+    }
+
+    /// ATTITUDE roll, pitch, yaw (rad), once one arrived.
+    pub fn euler(&self) -> Option<[f64; 3]> {
+        self.view.attitude_valid.then_some(self.view.euler)
+    }
+
+    /// ACTUATOR_OUTPUT_STATUS: motor speeds (rad/s) and tilts (rad).
+    pub fn actuators(&self) -> Option<&ActuatorOutputs> {
+        self.view.actuators.as_ref()
+    }
+
+    /// The echoed POSITION_TARGET_LOCAL_NED position (NED m), if it carries one.
+    pub fn target_p_n(&self) -> Option<[f64; 3]> {
+        self.view.position_target.and_then(|t| t.position)
+    }
+
+    /// Battery remaining (%), once known.
+    pub fn battery_pct(&self) -> Option<i8> {
+        self.view.battery_remaining_pct
+    }
+
+    /// The newest STATUSTEXTs, oldest first (at most [`TEXTS_KEEP`]).
+    pub fn texts(&self) -> &[StatusText] {
+        &self.view.statustext
+    }
+
+    /// Telemetry dropped by the plausibility filter before it reached this row
+    /// ([`crate::telemetry::plausibility`]: NaN/inf, beyond the fence, impossible jumps).
+    pub fn plausibility(&self) -> &PlausibilityState {
+        self.fold.plausibility()
     }
 
     /// |p - p_target| (m): how far the vehicle is from the setpoint it echoes.
     pub fn setpoint_error(&self) -> Option<f64> {
-        let (p, t) = (self.p_n?, self.target_p_n?);
+        let (p, t) = (self.p_n()?, self.target_p_n()?);
         let e = ((p[0] - t[0]).powi(2) + (p[1] - t[1]).powi(2) + (p[2] - t[2]).powi(2)).sqrt();
         e.is_finite().then_some(e)
     }
@@ -122,12 +163,12 @@ impl VehicleRow {
     }
 
     pub fn last_text(&self) -> Option<&StatusText> {
-        self.texts.back()
+        self.view.statustext.last()
     }
 
     /// Mode name as pymavlink/PX4 print it; unknown modes as `M<main>.<sub>`.
     pub fn mode_name(&self) -> ModeName {
-        ModeName(self.mode, self.custom_mode, self.heartbeat_seen)
+        ModeName(self.view.mode, self.view.custom_mode, self.view.connected)
     }
 
     /// Count one frame's sequence number. A gap of up to 127 counts as lost frames; a larger
@@ -159,47 +200,6 @@ impl VehicleRow {
             self.win_start_s = now_s;
             self.win_rx = 0;
             self.win_lost = 0;
-        }
-    }
-
-    fn apply(&mut self, msg: TelemetryMsg) {
-        match msg {
-            TelemetryMsg::Heartbeat(hb) => {
-                self.heartbeat_seen = true;
-                self.mode = hb.mode;
-                self.custom_mode = hb.custom_mode;
-                self.armed = hb.armed;
-            }
-            TelemetryMsg::ExtendedSysState { landed_state } => self.landed = landed_state,
-            TelemetryMsg::LocalPosition(lp) if lp.p_n.iter().all(|v| v.is_finite()) => {
-                self.p_n = Some(lp.p_n);
-                self.v_n = lp.v_n;
-            }
-            TelemetryMsg::Attitude(a) => self.euler = Some(a.euler),
-            TelemetryMsg::ActuatorOutputs(a) => self.actuators = Some(a),
-            TelemetryMsg::PositionTarget { target, .. } => self.target_p_n = target.position,
-            TelemetryMsg::SysStatus(s) if s.battery_remaining_pct >= 0 => {
-                self.battery_pct = Some(s.battery_remaining_pct)
-            }
-            TelemetryMsg::BatteryStatus(b) if b.remaining_pct >= 0 => {
-                self.battery_pct = Some(b.remaining_pct)
-            }
-            TelemetryMsg::StatusText {
-                text,
-                id,
-                chunk_seq,
-            } => {
-                if let Some(t) = self
-                    .assembler
-                    .push((self.key.sysid, 1), text, id, chunk_seq)
-                {
-                    if self.texts.len() >= TEXTS_KEEP {
-                        self.texts.pop_front();
-                    }
-                    self.texts.push_back(t);
-                }
-            }
-            _ => {}
         }
     }
 }
@@ -362,13 +362,7 @@ impl MonitorModel {
         row.last_rx_s = now_s;
         row.count_seq(header.seq);
         if let Some(m) = msg {
-            if row
-                .plausibility
-                .check(&Plausibility::default(), &m, now_s)
-                .is_ok()
-            {
-                row.apply(m);
-            }
+            row.fold.apply(&mut row.view, header, m, now_s);
         }
         row.tick(now_s);
     }
@@ -394,14 +388,14 @@ impl MonitorModel {
         let (mut sum, mut n, mut max) = (0.0, 0usize, f64::NEG_INFINITY);
         for r in &self.rows {
             s.stale += usize::from(r.stale(now_s));
-            s.armed += usize::from(r.armed);
+            s.armed += usize::from(r.armed());
             let m = r
-                .mode
+                .mode()
                 .and_then(|m| FlightMode::ALL.iter().position(|&x| x == m))
                 .unwrap_or(OTHER_MODE);
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
-            s.dropped += r.plausibility.drops.total();
+            s.dropped += r.plausibility().drops.total();
             if let Some(e) = r.setpoint_error() {
                 sum += e;
                 n += 1;
@@ -423,7 +417,7 @@ impl MonitorModel {
         let rows = &self.rows;
         let key_f = |r: &VehicleRow| -> f64 {
             match col {
-                SortColumn::Alt => r.p_n.map_or(f64::NEG_INFINITY, |p| -p[2]),
+                SortColumn::Alt => r.p_n().map_or(f64::NEG_INFINITY, |p| -p[2]),
                 SortColumn::Err => r.setpoint_error().unwrap_or(f64::NEG_INFINITY),
                 SortColumn::Rate => r.rate_hz,
                 SortColumn::Loss => r.loss,
@@ -433,8 +427,8 @@ impl MonitorModel {
         match col {
             SortColumn::Seen => {}
             SortColumn::Sysid => out.sort_by_key(|&i| (rows[i].key.sysid, rows[i].key.peer)),
-            SortColumn::Mode => out.sort_by_key(|&i| (rows[i].custom_mode, rows[i].key.sysid)),
-            SortColumn::Armed => out.sort_by_key(|&i| (!rows[i].armed, rows[i].key.sysid)),
+            SortColumn::Mode => out.sort_by_key(|&i| (rows[i].custom_mode(), rows[i].key.sysid)),
+            SortColumn::Armed => out.sort_by_key(|&i| (!rows[i].armed(), rows[i].key.sysid)),
             _ => out.sort_by(|&a, &b| key_f(&rows[b]).total_cmp(&key_f(&rows[a])).then(a.cmp(&b))),
         }
     }
@@ -478,29 +472,29 @@ pub fn cell(row: &VehicleRow, c: usize, now_s: f64, out: &mut String) {
         0 => write!(out, "{}", row.key.peer.port()),
         1 => write!(out, "{}", row.key.sysid),
         2 => write!(out, "{}", row.mode_name()),
-        3 => write!(out, "{}", if row.armed { "ARMED" } else { "disarm" }),
+        3 => write!(out, "{}", if row.armed() { "ARMED" } else { "disarm" }),
         4 => write!(
             out,
             "{}",
             if row.stale(now_s) {
                 "STALE"
             } else {
-                landed_name(row.landed)
+                landed_name(row.landed())
             }
         ),
-        5..=7 => match row.p_n {
+        5..=7 => match row.p_n() {
             Some(p) => write!(out, "{:.2}", p[c - 5]),
             None => write!(out, "-"),
         },
-        8 => match row.euler {
+        8 => match row.euler() {
             Some(e) => write!(out, "{:.1},{:.1},{:.1}", deg(e[0]), deg(e[1]), deg(e[2])),
             None => write!(out, "-"),
         },
-        9 => match &row.actuators {
+        9 => match row.actuators() {
             Some(a) => write!(out, "{:.0},{:.0},{:.0}", a.omega[0], a.omega[1], a.omega[2]),
             None => write!(out, "-"),
         },
-        10 => match &row.actuators {
+        10 => match row.actuators() {
             Some(a) => write!(
                 out,
                 "{:.1},{:.1},{:.1}",
@@ -939,21 +933,26 @@ mod tui {
             format!(
                 "mode {}  {}  landed {}  battery {}",
                 r.mode_name(),
-                if r.armed { "ARMED" } else { "disarmed" },
-                landed_name(r.landed),
-                r.battery_pct.map_or("-".to_string(), |b| format!("{b}%"))
+                if r.armed() { "ARMED" } else { "disarmed" },
+                landed_name(r.landed()),
+                r.battery_pct().map_or("-".to_string(), |b| format!("{b}%"))
             ),
         );
-        if let Some(p) = r.p_n {
+        if let Some(p) = r.p_n() {
             push(
                 &mut lines,
                 format!(
                     "position NED  x {:.3}  y {:.3}  z {:.3} m   velocity {:.2} {:.2} {:.2} m/s",
-                    p[0], p[1], p[2], r.v_n[0], r.v_n[1], r.v_n[2]
+                    p[0],
+                    p[1],
+                    p[2],
+                    r.v_n()[0],
+                    r.v_n()[1],
+                    r.v_n()[2]
                 ),
             );
         }
-        if let Some(t) = r.target_p_n {
+        if let Some(t) = r.target_p_n() {
             push(
                 &mut lines,
                 format!(
@@ -966,7 +965,7 @@ mod tui {
                 ),
             );
         }
-        if let Some(e) = r.euler {
+        if let Some(e) = r.euler() {
             push(
                 &mut lines,
                 format!(
@@ -977,7 +976,7 @@ mod tui {
                 ),
             );
         }
-        if let Some(a) = &r.actuators {
+        if let Some(a) = r.actuators() {
             push(
                 &mut lines,
                 format!(
@@ -997,7 +996,7 @@ mod tui {
             format!("link  {s}   frames {}  lost {}", r.rx_total, r.lost_total),
         );
         push(&mut lines, "last STATUSTEXTs:".to_string());
-        for t in &r.texts {
+        for t in r.texts() {
             push(&mut lines, format!("  [{:?}] {}", t.severity, t.text));
         }
         let title = format!(" vehicle {} ({}) ", r.key.sysid, r.key.peer);
@@ -1088,8 +1087,8 @@ mod tests {
                 sysid: 1,
             })
             .unwrap();
-        assert_eq!((a.mode, a.armed), (Some(FlightMode::Posctl), false));
-        assert_eq!((b.mode, b.armed), (Some(FlightMode::Offboard), true));
+        assert_eq!((a.mode(), a.armed()), (Some(FlightMode::Posctl), false));
+        assert_eq!((b.mode(), b.armed()), (Some(FlightMode::Offboard), true));
     }
 
     #[test]
@@ -1116,7 +1115,7 @@ mod tests {
                     sysid: (i % 254) as u8 + 1,
                 })
                 .unwrap();
-            assert_eq!(r.p_n, Some([f64::from(i), 0.0, 0.0]));
+            assert_eq!(r.p_n(), Some([f64::from(i), 0.0, 0.0]));
         }
         assert_eq!(m.summary(0.0).armed, 250);
         let mut order = Vec::new();

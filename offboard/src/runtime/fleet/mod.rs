@@ -35,12 +35,12 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use crate::telemetry::plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
+use crate::telemetry::plausibility::Plausibility;
+use crate::telemetry::{Folded, TelemetryFold};
 use proto::{
-    ActuatorOutputs, AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder,
-    FlightMode, Frame, FrameParser, GlobalPosition, HomePosition, LandedState, Outbound,
-    ParamValue, PositionTarget, RxStats, SetpointFrame, Signer, SigningKey, StatusText,
-    StatusTextAssembler, SystemStatus, Target, TelemetryMsg, TlogWriter, UdpLink, Verifier,
+    AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
+    FrameParser, Outbound, ParamValue, PositionTarget, RxStats, SetpointFrame, Signer, SigningKey,
+    Target, TelemetryMsg, TlogWriter, UdpLink, Verifier,
 };
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
@@ -206,134 +206,7 @@ impl FleetConfig {
     }
 }
 
-/// Latest known state of one vehicle. Times are seconds since [`Fleet::connect`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct VehicleView {
-    pub index: usize,
-    /// 0 until known.
-    pub sysid: u8,
-    pub connected: bool,
-    pub mode: Option<FlightMode>,
-    pub custom_mode: u32,
-    pub armed: bool,
-    pub system_status: SystemStatus,
-    pub landed_state: LandedState,
-    /// From LOCAL_POSITION_NED (`position_valid` once one arrived); vehicle time in `time_boot_ms`.
-    pub p_n: [f64; 3],
-    pub v_n: [f64; 3],
-    pub position_valid: bool,
-    pub time_boot_ms: u32,
-    /// Vehicle time of the latest ATTITUDE (lockstep: both stamps reach the granted instant).
-    pub attitude_time_boot_ms: u32,
-    /// roll, pitch, yaw (rad) and body rates (rad/s) from ATTITUDE.
-    pub euler: [f64; 3],
-    pub w_b: [f64; 3],
-    pub q_nb: Option<[f64; 4]>,
-    /// The simulator's truth (HIL_STATE_QUATERNION), when the vehicle streams it.
-    pub truth: Option<proto::types::HilStateQuaternion>,
-    pub actuators: Option<ActuatorOutputs>,
-    pub global: Option<GlobalPosition>,
-    pub home: Option<HomePosition>,
-    pub battery_remaining_pct: Option<i8>,
-    /// The vehicle's echo of the setpoint it is tracking.
-    pub position_target: Option<PositionTarget>,
-    pub attitude_target: Option<AttitudeTarget>,
-    pub last_rx: Option<f64>,
-    /// Arrival time of the latest LOCAL_POSITION_NED (telemetry-gap measurements).
-    pub position_rx: Option<f64>,
-    /// Longest wall time (s) between two LOCAL_POSITION_NED arrivals since connect or the last
-    /// [`Fleet::reset_position_gaps`] (stamped when the receive side read them).
-    pub position_gap_max_s: f64,
-    pub last_heartbeat: Option<f64>,
-    pub rx_count: u64,
-    /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
-    pub statustext: Vec<StatusText>,
-    pub rx_stats: RxStats,
-    /// Telemetry frames from this vehicle's sysid dropped before they reached this view
-    /// (non-finite, beyond the fence, impossible jumps; [`crate::telemetry::plausibility`]). Unsigned
-    /// frames on a signing link are in `rx_stats.rejected_signing`.
-    pub telemetry_drops: TelemetryDrops,
-    /// Setpoint and command frames sent.
-    pub tx_count: u64,
-}
-
-/// STATUSTEXTs kept per vehicle.
-pub const STATUSTEXT_KEEP: usize = 32;
-
-impl VehicleView {
-    fn new(index: usize, sysid: Option<u8>) -> VehicleView {
-        VehicleView {
-            index,
-            sysid: sysid.unwrap_or(0),
-            connected: false,
-            mode: None,
-            custom_mode: 0,
-            armed: false,
-            system_status: SystemStatus::Uninit,
-            landed_state: LandedState::Undefined,
-            p_n: [0.0; 3],
-            v_n: [0.0; 3],
-            position_valid: false,
-            time_boot_ms: 0,
-            attitude_time_boot_ms: 0,
-            euler: [0.0; 3],
-            w_b: [0.0; 3],
-            q_nb: None,
-            truth: None,
-            actuators: None,
-            global: None,
-            home: None,
-            battery_remaining_pct: None,
-            position_target: None,
-            attitude_target: None,
-            last_rx: None,
-            position_rx: None,
-            position_gap_max_s: 0.0,
-            last_heartbeat: None,
-            rx_count: 0,
-            statustext: Vec::new(),
-            rx_stats: RxStats::default(),
-            telemetry_drops: TelemetryDrops::default(),
-            tx_count: 0,
-        }
-    }
-
-    /// The six outputs y_i = [x, y, z, roll, pitch, yaw] (NED m, rad) the controller uses.
-    pub fn pose(&self) -> [f64; 6] {
-        [
-            self.p_n[0],
-            self.p_n[1],
-            self.p_n[2],
-            self.euler[0],
-            self.euler[1],
-            self.euler[2],
-        ]
-    }
-
-    /// The true pose in the local NED frame, from HIL_STATE_QUATERNION placed by HOME_POSITION
-    /// (its lat/lon/alt and local x, y, z; flat earth over the fleet's extent). The wire
-    /// resolution is 1e-7 deg (about 1.1 cm north, 0.8 cm east at 47 deg) and 1 mm up.
-    pub fn truth_pose(&self) -> Option<[f64; 6]> {
-        const R: f64 = 6_378_137.0;
-        let (t, h) = (self.truth.as_ref()?, self.home.as_ref()?);
-        let north = (t.lat_deg - h.lat_deg).to_radians() * R;
-        let east = (t.lon_deg - h.lon_deg).to_radians() * R * h.lat_deg.to_radians().cos();
-        let down = -(t.alt_m - h.alt_m);
-        let q = t.q_nb;
-        let [w, x, y, z] = q;
-        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-        Some([
-            h.p_n[0] + north,
-            h.p_n[1] + east,
-            h.p_n[2] + down,
-            roll,
-            pitch,
-            yaw,
-        ])
-    }
-}
+pub use crate::telemetry::{VehicleView, STATUSTEXT_KEEP};
 
 /// Fleet failures. Each names the vehicle (0-based index; Display shows "vehicle i+1").
 #[derive(Debug)]
@@ -449,9 +322,7 @@ struct RxState {
     serial: u64,
     acks: VecDeque<(u64, CommandAck)>,
     params: VecDeque<(u64, String, ParamValue)>,
-    texts: StatusTextAssembler,
-    limits: Plausibility,
-    plausibility: PlausibilityState,
+    fold: TelemetryFold,
 }
 
 struct TxState {
@@ -529,86 +400,37 @@ impl RxState {
             serial: 0,
             acks: VecDeque::new(),
             params: VecDeque::new(),
-            texts: StatusTextAssembler::new(),
-            limits: Plausibility::default(),
-            plausibility: PlausibilityState::default(),
+            fold: TelemetryFold::new(Plausibility::default(), STATUSTEXT_KEEP),
         }
     }
 
-    /// Fold one telemetry message from this vehicle into the view, unless the plausibility
-    /// filter drops it first (then nothing of the view changes but the drop counters).
+    /// Fold one telemetry message from this vehicle into the view ([`TelemetryFold`], the fold
+    /// the monitor uses too), unless the plausibility filter drops it first (then nothing of
+    /// the view changes but the drop counters); ACKs and PARAM_VALUEs are kept for the link.
     fn apply(&mut self, h: &proto::FrameHeader, msg: TelemetryMsg, now_s: f64) -> bool {
-        if self.plausibility.check(&self.limits, &msg, now_s).is_err() {
-            self.view.telemetry_drops = self.plausibility.drops;
+        let st = self;
+        let folded = st.fold.apply(&mut st.view, h, msg, now_s);
+        if matches!(folded, Folded::Dropped) {
             return false;
         }
-        self.view.telemetry_drops = self.plausibility.drops;
-        let st = self;
         st.serial += 1;
         let serial = st.serial;
-        let v = &mut st.view;
-        v.last_rx = Some(now_s);
-        v.rx_count += 1;
-        match msg {
-            TelemetryMsg::Heartbeat(hb) => {
-                v.connected = true;
-                v.last_heartbeat = Some(now_s);
-                v.mode = hb.mode;
-                v.custom_mode = hb.custom_mode;
-                v.armed = hb.armed;
-                v.system_status = hb.system_status;
-            }
-            TelemetryMsg::ExtendedSysState { landed_state } => v.landed_state = landed_state,
-            TelemetryMsg::LocalPosition(p) => {
-                v.p_n = p.p_n;
-                v.v_n = p.v_n;
-                v.time_boot_ms = p.time_boot_ms;
-                v.position_valid = true;
-                if let Some(prev) = v.position_rx {
-                    v.position_gap_max_s = v.position_gap_max_s.max(now_s - prev);
-                }
-                v.position_rx = Some(now_s);
-            }
-            TelemetryMsg::Attitude(a) => {
-                v.attitude_time_boot_ms = a.time_boot_ms;
-                v.euler = a.euler;
-                v.w_b = a.w_b;
-            }
-            TelemetryMsg::AttitudeQuaternion(q) => v.q_nb = Some(q.q_nb),
-            TelemetryMsg::HilStateQuaternion(h) => v.truth = Some(h),
-            TelemetryMsg::ActuatorOutputs(a) => v.actuators = Some(a),
-            TelemetryMsg::GlobalPosition(g) => v.global = Some(g),
-            TelemetryMsg::HomePosition(hp) => v.home = Some(hp),
-            TelemetryMsg::SysStatus(s) => v.battery_remaining_pct = Some(s.battery_remaining_pct),
-            TelemetryMsg::BatteryStatus(b) => v.battery_remaining_pct = Some(b.remaining_pct),
-            TelemetryMsg::PositionTarget { target, .. } => v.position_target = Some(target),
-            TelemetryMsg::AttitudeTarget { target, .. } => v.attitude_target = Some(target),
-            TelemetryMsg::StatusText {
-                text,
-                id,
-                chunk_seq,
-            } => {
-                if let Some(t) = st.texts.push((h.sysid, h.compid), text, id, chunk_seq) {
-                    // A vehicle's warnings are ours to show; its chatter (mode changes, INFO) is detail.
-                    if t.severity <= proto::Severity::Warning {
-                        tracing::warn!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
-                    } else {
-                        tracing::debug!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
-                    }
-                    let texts = &mut st.view.statustext;
-                    if texts.len() >= STATUSTEXT_KEEP {
-                        texts.remove(0);
-                    }
-                    texts.push(t);
+        match folded {
+            Folded::Text(t) => {
+                // A vehicle's warnings are ours to show; its chatter (mode changes, INFO) is detail.
+                if t.severity <= proto::Severity::Warning {
+                    tracing::warn!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
+                } else {
+                    tracing::debug!(sysid = h.sysid, severity = ?t.severity, "{}", t.text);
                 }
             }
-            TelemetryMsg::CommandAck(a) => {
+            Folded::Other(TelemetryMsg::CommandAck(a)) => {
                 if st.acks.len() >= KEEP_ACKS {
                     st.acks.pop_front();
                 }
                 st.acks.push_back((serial, a));
             }
-            TelemetryMsg::ParamValue { name, value, .. } => {
+            Folded::Other(TelemetryMsg::ParamValue { name, value, .. }) => {
                 if st.params.len() >= KEEP_ACKS {
                     st.params.pop_front();
                 }
@@ -1040,7 +862,7 @@ impl Fleet {
                 link,
                 expected_sysid: v.sysid,
                 rx: Mutex::new(RxState {
-                    limits: config.plausibility,
+                    fold: TelemetryFold::new(config.plausibility, STATUSTEXT_KEEP),
                     ..RxState::new(index, v.sysid)
                 }),
                 tx: Mutex::new(TxState {
