@@ -357,28 +357,12 @@ impl Plant for FleetPlant<'_> {
             let age_s = v
                 .last_rx
                 .map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
-            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
-                None
-            } else {
-                Some(format!(
-                    "left OFFBOARD (mode {}, {})",
-                    v.mode.map_or("unknown", |m| m.name()),
-                    if v.armed { "armed" } else { "disarmed" }
-                ))
-            };
+            let failure = agent_failure(self.released[i], &v);
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
             self.truth[i] = v.truth_pose();
         }
-        if let Some((path, name)) = &self.checkpoint {
-            if self
-                .last_checkpoint
-                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
-            {
-                write_checkpoint(path, name, t, false);
-                self.last_checkpoint = Some(Instant::now());
-            }
-        }
+        self.checkpoint_due(t);
         Ok(())
     }
 
@@ -441,6 +425,20 @@ impl Plant for FleetPlant<'_> {
 }
 
 impl FleetPlant<'_> {
+    /// Write the resume checkpoint for scenario time `t` when one is due (every
+    /// [`CHECKPOINT_EVERY`] of wall time).
+    fn checkpoint_due(&mut self, t: f64) {
+        if let Some((path, name)) = &self.checkpoint {
+            if self
+                .last_checkpoint
+                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
+            {
+                write_checkpoint(path, name, t, false);
+                self.last_checkpoint = Some(Instant::now());
+            }
+        }
+    }
+
     /// observe(t) in lockstep: step the fleet's clock to the instant of t (each step carries the
     /// setpoints of the period it ends, sent by `apply`), then read the telemetry every vehicle
     /// stamped with that instant. Link age is the stamp's age in sim time, so it is the same in
@@ -484,28 +482,27 @@ impl FleetPlant<'_> {
             };
             let stamp = v.time_boot_ms.min(v.attitude_time_boot_ms);
             let age_s = f64::from(now_ms.wrapping_sub(stamp).min(u32::MAX / 2)) * 1e-3;
-            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
-                None
-            } else {
-                Some(format!(
-                    "left OFFBOARD (mode {}, {})",
-                    v.mode.map_or("unknown", |m| m.name()),
-                    if v.armed { "armed" } else { "disarmed" }
-                ))
-            };
+            let failure = agent_failure(self.released[i], &v);
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
         }
-        if let Some((path, name)) = &self.checkpoint {
-            if self
-                .last_checkpoint
-                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
-            {
-                write_checkpoint(path, name, t, false);
-                self.last_checkpoint = Some(Instant::now());
-            }
-        }
+        self.checkpoint_due(t);
         Ok(())
+    }
+}
+
+/// Why an agent can no longer be flown although it answers: it left OFFBOARD or disarmed. A
+/// `released` agent (dropped from the formation, its own failsafe in charge) has none. The same
+/// rule for the wall-clock and the lockstep observation.
+fn agent_failure(released: bool, v: &crate::runtime::fleet::VehicleView) -> Option<String> {
+    if released || v.mode == Some(FlightMode::Offboard) && v.armed {
+        None
+    } else {
+        Some(format!(
+            "left OFFBOARD (mode {}, {})",
+            v.mode.map_or("unknown", |m| m.name()),
+            if v.armed { "armed" } else { "disarmed" }
+        ))
     }
 }
 
