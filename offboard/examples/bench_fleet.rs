@@ -316,7 +316,7 @@ fn run_size(
 
     // API link streams, OFFBOARD, arm: every vehicle at once (tasks), resent by the fleet.
     for (i, hi) in h.iter().enumerate() {
-        fleet.stream_pose(i, Some(*hi))?;
+        fleet.stream_pose(i, Some((*hi).into()))?;
     }
     let set: Vec<_> = (0..n)
         .map(|i| {

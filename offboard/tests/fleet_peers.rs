@@ -66,7 +66,7 @@ async fn setpoints_reach_the_vehicle_and_no_rogue() {
     .await;
     fleet.wait_connected(T).await.unwrap();
     fleet
-        .stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0]))
+        .stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0].into()))
         .unwrap();
     let t0 = Instant::now();
     let mut got = 0usize;

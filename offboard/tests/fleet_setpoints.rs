@@ -122,7 +122,7 @@ async fn stream_pose_keeps_sending_until_stopped() {
     .await;
     fleet.wait_connected(T).await.unwrap();
     fleet
-        .stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0]))
+        .stream_pose(0, Some([0.0, 0.0, -1.5, 0.0, 0.0, 0.0].into()))
         .unwrap();
     // Many setpoints arrive with no further call from us.
     tokio::time::timeout(T, async {

@@ -465,7 +465,9 @@ fn record_channel_once(
         if off != last_sent {
             let mut sp = hover;
             sp[channel] += off;
-            fleet.stream_pose(0, Some(sp)).map_err(|e| anyhow!("{e}"))?;
+            fleet
+                .stream_pose(0, Some(sp.into()))
+                .map_err(|e| anyhow!("{e}"))?;
             last_sent = off;
         }
         if times.last().is_some_and(|&t| t > t_end) {
@@ -480,7 +482,7 @@ fn record_channel_once(
         std::thread::sleep(Duration::from_micros(500));
     }
     fleet
-        .stream_pose(0, Some(hover))
+        .stream_pose(0, Some(hover.into()))
         .map_err(|e| anyhow!("{e}"))?;
     let n_est = (schedule.estimation_s / ts).round() as usize;
     let n_val = (schedule.validation_s / ts).round() as usize;
@@ -566,7 +568,9 @@ fn fly(
     .map_err(fleet_err)?;
     let v = fleet.view(0);
     let hover = [v.p_n[0], v.p_n[1], opts.hover_z, 0.0, 0.0, v.euler[2]];
-    fleet.stream_pose(0, Some(hover)).map_err(fleet_err)?;
+    fleet
+        .stream_pose(0, Some(hover.into()))
+        .map_err(fleet_err)?;
     let sp = PositionTarget {
         position: Some([hover[0], hover[1], hover[2]]),
         yaw: Some(hover[5]),

@@ -381,7 +381,7 @@ impl Plant for FleetPlant<'_> {
                 };
                 if let Some(due) = due {
                     self.fleet
-                        .stream_pose(k, Some(due))
+                        .stream_pose(k, Some(due.into()))
                         .map_err(|e| PlantError::Lost {
                             agent: i,
                             reason: e.to_string(),
@@ -641,7 +641,7 @@ pub(super) fn prepare(
         for i in 0..n {
             let v = fleet.view(i);
             let hold = [v.p_n[0], v.p_n[1], v.p_n[2], 0.0, 0.0, v.euler[2]];
-            fleet.stream_pose(i, Some(hold))?;
+            fleet.stream_pose(i, Some(hold.into()))?;
             let sp = PositionTarget {
                 position: Some([hold[0], hold[1], hold[2]]),
                 yaw: Some(hold[5]),

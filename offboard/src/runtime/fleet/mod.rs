@@ -19,7 +19,7 @@
 //! fleet.wait_connected(std::time::Duration::from_secs(10)).await?;
 //! for i in 0..fleet.len() {
 //!     // Streamed in the background, so vehicle 0 keeps OFFBOARD while 1, 2 are set up.
-//!     fleet.stream_pose(i, Some([0.0, 0.0, -2.0, 0.0, 0.0, 0.0]))?;
+//!     fleet.stream_pose(i, Some([0.0, 0.0, -2.0, 0.0, 0.0, 0.0].into()))?;
 //!     fleet.set_mode(i, FlightMode::Offboard).await?;
 //!     fleet.arm(i, true).await?;
 //! }
@@ -35,6 +35,7 @@ use std::str::FromStr;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use crate::control::Setpoint;
 use crate::telemetry::plausibility::Plausibility;
 use crate::telemetry::{Folded, TelemetryFold};
 use proto::{
@@ -339,7 +340,7 @@ struct Slot {
     tlog: Option<Mutex<TlogWriter>>,
     updates: watch::Sender<u64>,
     /// Pose setpoint re-sent by the stream task (None: not streaming).
-    stream: Mutex<Option<[f64; 6]>>,
+    stream: Mutex<Option<Setpoint>>,
     /// Lockstep: woken after every datagram, for [`Fleet::lockstep_step`].
     arrivals: Option<Arc<Arrivals>>,
 }
@@ -388,6 +389,33 @@ pub fn quaternion_from_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
         sr * cp * cy - cr * sp * sy,
         cr * sp * cy + sr * cp * sy,
         cr * cp * sy - sr * sp * cy,
+    ]
+}
+
+/// A setpoint as the two frames of DESIGN §2: position + yaw, and the attitude quaternion (no
+/// thrust, no rates).
+fn pose_frames(sp: Setpoint, target: Target, time_boot_ms: u32) -> [Outbound; 2] {
+    let pos = PositionTarget {
+        position: Some(sp.pos),
+        yaw: Some(sp.att[2]),
+        ..PositionTarget::default()
+    };
+    let att = AttitudeTarget {
+        q: Some(quaternion_from_euler(sp.att[0], sp.att[1], sp.att[2])),
+        ..AttitudeTarget::default()
+    };
+    [
+        Outbound::SetPositionTargetLocalNed {
+            time_boot_ms,
+            target,
+            frame: SetpointFrame::LocalNed,
+            setpoint: pos,
+        },
+        Outbound::SetAttitudeTarget {
+            time_boot_ms,
+            target,
+            setpoint: att,
+        },
     ]
 }
 
@@ -501,30 +529,8 @@ impl Slot {
     }
 
     /// The two setpoints of DESIGN §2 in one datagram ([`Slot::send_frames`]).
-    fn send_pose(&self, u: [f64; 6], time_boot_ms: u32) -> Result<(), FleetError> {
-        let target = self.target();
-        let pos = PositionTarget {
-            position: Some([u[0], u[1], u[2]]),
-            yaw: Some(u[5]),
-            ..PositionTarget::default()
-        };
-        let att = AttitudeTarget {
-            q: Some(quaternion_from_euler(u[3], u[4], u[5])),
-            ..AttitudeTarget::default()
-        };
-        self.send_frames(&[
-            Outbound::SetPositionTargetLocalNed {
-                time_boot_ms,
-                target,
-                frame: SetpointFrame::LocalNed,
-                setpoint: pos,
-            },
-            Outbound::SetAttitudeTarget {
-                time_boot_ms,
-                target,
-                setpoint: att,
-            },
-        ])
+    fn send_pose(&self, sp: Setpoint, time_boot_ms: u32) -> Result<(), FleetError> {
+        self.send_frames(&pose_frames(sp, self.target(), time_boot_ms))
     }
 
     fn target(&self) -> Target {
@@ -1088,28 +1094,8 @@ impl Fleet {
         let t = now_ms.wrapping_add(clock.period_ms);
         let grant = |s: &Slot| {
             let mut msgs = Vec::with_capacity(3);
-            if let Some(u) = *lock(&s.stream) {
-                let target = s.target();
-                let pos = PositionTarget {
-                    position: Some([u[0], u[1], u[2]]),
-                    yaw: Some(u[5]),
-                    ..PositionTarget::default()
-                };
-                let att = AttitudeTarget {
-                    q: Some(quaternion_from_euler(u[3], u[4], u[5])),
-                    ..AttitudeTarget::default()
-                };
-                msgs.push(Outbound::SetPositionTargetLocalNed {
-                    time_boot_ms: now_ms,
-                    target,
-                    frame: SetpointFrame::LocalNed,
-                    setpoint: pos,
-                });
-                msgs.push(Outbound::SetAttitudeTarget {
-                    time_boot_ms: now_ms,
-                    target,
-                    setpoint: att,
-                });
+            if let Some(sp) = *lock(&s.stream) {
+                msgs.extend(pose_frames(sp, s.target(), now_ms));
             }
             msgs.push(Outbound::SystemTime {
                 time_unix_usec: 0,
@@ -1282,8 +1268,8 @@ impl Fleet {
     ///
     /// # Errors
     /// As [`Fleet::send`].
-    pub fn send_pose_setpoint(&self, i: usize, u: [f64; 6]) -> Result<(), FleetError> {
-        self.slot(i)?.send_pose(u, self.time_boot_ms())
+    pub fn send_pose_setpoint(&self, i: usize, u: impl Into<Setpoint>) -> Result<(), FleetError> {
+        self.slot(i)?.send_pose(u.into(), self.time_boot_ms())
     }
 
     /// Keep sending pose setpoint `u` (as [`Fleet::send_pose_setpoint`]) at `stream_rate_hz` in
@@ -1292,7 +1278,7 @@ impl Fleet {
     ///
     /// # Errors
     /// [`FleetError::NoSuchVehicle`].
-    pub fn stream_pose(&self, i: usize, u: Option<[f64; 6]>) -> Result<(), FleetError> {
+    pub fn stream_pose(&self, i: usize, u: Option<Setpoint>) -> Result<(), FleetError> {
         let s = self.slot(i)?;
         *lock(&s.stream) = u;
         if self.lockstep.is_some() {
