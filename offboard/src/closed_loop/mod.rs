@@ -205,7 +205,7 @@ pub fn run_linear(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<
             Err(RunError::Model("linear plant without channels".into()))
         }
         (PlantKind::Sitl(_), _) => Err(RunError::Model(
-            "plant = \"sitl\" runs through crate::runtime::run".into(),
+            "plant = \"sitl\" needs the runtime (offboard::runtime::run)".into(),
         )),
     }
 }
