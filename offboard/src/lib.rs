@@ -7,9 +7,11 @@
 //! [`control`] (law (19) -> a [`control::Setpoint`]) -> [`closed_loop`] (the loop over any
 //! plant), with the pure models beside them ([`scenario`], [`graph`], [`linear`], [`lti`],
 //! [`analysis`], [`ident`], [`report`], [`sweep`]'s grid and classification). Sockets, child
-//! processes and the wall clock live only in [`runtime`]; [`present`] is what a person reads.
+//! processes and the wall clock live only in [`runtime`]; [`present`] is what a person reads;
+//! [`app`] holds the commands the `offboard` bin runs.
 
 pub mod analysis;
+pub mod app;
 pub mod closed_loop;
 pub mod control;
 pub mod graph;
