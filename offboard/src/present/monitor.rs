@@ -221,7 +221,7 @@ impl std::fmt::Display for ModeName {
 }
 
 /// Table columns; `s` cycles through them as the sort key.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SortColumn {
     /// Order of first appearance.
     Seen,
@@ -569,22 +569,18 @@ pub fn render_plain(model: &MonitorModel, order: &[usize], now_s: f64, out: &mut
 // ---------------------------------------------------------------------------------------------
 // Runtime: socket thread, terminal loop.
 
-/// `offboard monitor` options.
-#[derive(Debug, Clone, clap::Args)]
+/// `offboard monitor` options (the bin's flags, typed).
+#[derive(Debug, Clone)]
 pub struct MonitorOptions {
-    /// Where to listen: udpin:HOST:PORT (bind and wait) or udpout:HOST:PORT (send a GCS heartbeat
-    /// there first, e.g. to one vehicle's GCS port 18570+i).
-    #[arg(long, default_value = "udpin:0.0.0.0:14550")]
+    /// Where to listen: udpin:HOST:PORT (bind and wait) or udpout:HOST:PORT (send a GCS
+    /// heartbeat there first).
     pub listen: String,
-    /// Print the table as plain text once after SECS seconds and exit (exit 1 if no vehicle was heard).
-    #[arg(long, value_name = "SECS")]
+    /// Print the table as plain text once after this many seconds and exit (exit 1 if no
+    /// vehicle was heard).
     pub once: Option<f64>,
-    /// Plain text instead of the terminal UI: print the table every second (the default when
-    /// stdout is not a terminal).
-    #[arg(long)]
+    /// Plain text instead of the terminal UI, every second.
     pub plain: bool,
-    /// Initial sort column (`s` cycles it in the UI).
-    #[arg(long, value_enum, default_value = "sysid")]
+    /// Initial sort column.
     pub sort: SortColumn,
 }
 
@@ -645,7 +641,7 @@ fn receive_loop(
 ///
 /// # Errors
 /// A malformed `--listen`, a socket that cannot be bound, or a terminal that cannot be set up.
-pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
+pub fn run_monitor(opts: MonitorOptions) -> std::io::Result<ExitCode> {
     let endpoint: Endpoint = match opts.listen.parse() {
         Ok(e) => e,
         Err(e) => {
@@ -663,7 +659,8 @@ pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
         Endpoint::Listen(a) => (a, None),
         Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
     };
-    let sock = UdpSocket::bind(bind).map_err(|e| anyhow::anyhow!("cannot bind {bind}: {e}"))?;
+    let sock = UdpSocket::bind(bind)
+        .map_err(|e| std::io::Error::new(e.kind(), format!("cannot bind {bind}: {e}")))?;
     sock.set_read_timeout(Some(Duration::from_millis(100)))?;
     let model = Arc::new(Mutex::new(MonitorModel::new()));
     let stop = Arc::new(AtomicBool::new(false));
@@ -755,7 +752,7 @@ mod tui {
         start: Instant,
         sort: SortColumn,
         listen: &str,
-    ) -> anyhow::Result<()> {
+    ) -> std::io::Result<()> {
         let mut term = ratatui::try_init()?;
         let mut ui = Ui {
             sort,
@@ -765,7 +762,7 @@ mod tui {
             offset: 0,
             cells: vec![String::new(); COLUMNS.len()],
         };
-        let res = (|| -> anyhow::Result<()> {
+        let res = (|| -> std::io::Result<()> {
             loop {
                 let now_s = start.elapsed().as_secs_f64();
                 {

@@ -1,0 +1,154 @@
+//! The clap flags of `offboard run` and `offboard monitor`, turned into the library's typed
+//! options.
+
+use offboard::monitor::{MonitorOptions, SortColumn};
+use std::path::PathBuf;
+
+/// `offboard run` flags (clap), turned into [`offboard::app::RunOptions`].
+#[derive(clap::Args, Debug)]
+pub struct RunArgs {
+    /// Scenario TOML file (see scenarios/README.md).
+    scenario: PathBuf,
+    /// Output directory [default: runs/<scenario name>/].
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Simulation speed-up for the SITL fleet (overrides the file's `speedup`; the linear
+    /// plant always runs as fast as it can).
+    #[arg(long)]
+    speedup: Option<f64>,
+    /// Connect to vehicles already running (e.g. udpin:0.0.0.0:14540), one per agent,
+    /// instead of starting `sitl`.
+    #[arg(long, num_args = 1..)]
+    connect: Vec<String>,
+    /// Path of the `sitl` executable [default: beside this executable].
+    #[arg(long)]
+    sitl: Option<PathBuf>,
+    /// Continue an interrupted run: from the scenario time in DIR/resume.json (written by
+    /// the interrupted run), or from 0 if there is none. Vehicles found armed in the air
+    /// (holding in their offboard-loss failsafe) are taken back into OFFBOARD where they
+    /// are, without a new take-off (that happens with or without this flag).
+    #[arg(long)]
+    resume: bool,
+    /// Continue from this scenario time (s) instead (implies --resume).
+    #[arg(long, value_name = "SECONDS")]
+    resume_at: Option<f64>,
+    /// Injected packet loss on every sitl link, percent (overrides plant.sitl.link_loss_pct).
+    #[arg(long, value_name = "PCT")]
+    link_loss: Option<f64>,
+    /// Injected latency on every sitl link, ms (overrides plant.sitl.link_latency_ms).
+    #[arg(long, value_name = "MS")]
+    link_latency: Option<f64>,
+    /// Injected jitter on every sitl link, ms (overrides plant.sitl.link_jitter_ms).
+    #[arg(long, value_name = "MS")]
+    link_jitter: Option<f64>,
+    /// Per-agent deployment: fly only agent K (1..=N, sysid K) with its own share of (19),
+    /// reading its neighbours' telemetry from `deployment.agents.listen` (one process per
+    /// agent; start `sitl` yourself). --connect then gives this agent's vehicle link only.
+    /// Writes summary.json into --out [default: runs/<scenario>/agent-<K>/].
+    #[arg(long, value_name = "K", allow_negative_numbers = true)]
+    agent: Option<i64>,
+    /// With --agent: the common epoch of scenario time 0, UNIX seconds (the same for every
+    /// agent; clocks synchronised, e.g. NTP). Without it each agent starts once its vehicle
+    /// and all its neighbours are seen armed in OFFBOARD.
+    #[arg(long, value_name = "UNIX_SECONDS", requires = "agent")]
+    start_at: Option<f64>,
+    /// One-machine launcher of the per-agent deployment: start the `sitl` fleet and one
+    /// `offboard run SCENARIO --agent K --start-at T` process per agent (T = now +
+    /// --start-delay), results in --out/agent-K/ and logs in --out/agent-K.log. --link-* apply
+    /// to the sitl fleet it starts.
+    #[arg(long, conflicts_with_all = ["agent", "connect", "resume", "resume_at"])]
+    agents_local: bool,
+    /// With --agents-local: seconds from launch to the common start [default: 8; take-off and OFFBOARD take about 3 s at speed-up 2].
+    #[arg(long, value_name = "SECONDS", requires = "agents_local")]
+    start_delay: Option<f64>,
+    /// The sitl fleet this run starts writes one PX4 ULog per vehicle (vehicle-<i>.ulg, i
+    /// from 0) into the output directory, beside the tlogs (sets plant.sitl.ulog = true;
+    /// docs/ulog.md). Vehicles reached with --connect log only if their sitl has --ulog.
+    #[arg(long, conflicts_with_all = ["agent", "connect"])]
+    ulog: bool,
+    /// Lockstep (same as `lockstep = true` in the scenario; docs/lockstep.md): the SITL
+    /// fleet's clock advances one control period at a time, granted by this runner, so the
+    /// flight is bit-for-bit reproducible and runs as fast as the CPU allows (--speedup is
+    /// unused). Starts `sitl --lockstep`; with --connect the vehicles must run with it.
+    #[arg(long, conflicts_with_all = ["agent", "agents_local"])]
+    lockstep: bool,
+}
+
+impl From<RunArgs> for offboard::app::RunOptions {
+    fn from(a: RunArgs) -> Self {
+        offboard::app::RunOptions {
+            scenario: a.scenario,
+            out: a.out,
+            speedup: a.speedup,
+            connect: a.connect,
+            sitl: a.sitl,
+            resume: a.resume,
+            resume_at: a.resume_at,
+            link_loss: a.link_loss,
+            link_latency: a.link_latency,
+            link_jitter: a.link_jitter,
+            agent: a.agent,
+            start_at: a.start_at,
+            agents_local: a.agents_local,
+            start_delay: a.start_delay,
+            ulog: a.ulog,
+            lockstep: a.lockstep,
+        }
+    }
+}
+
+/// `offboard monitor` flags (clap), turned into [`MonitorOptions`].
+#[derive(clap::Args, Debug)]
+pub struct MonitorArgs {
+    /// Where to listen: udpin:HOST:PORT (bind and wait) or udpout:HOST:PORT (send a GCS heartbeat
+    /// there first, e.g. to one vehicle's GCS port 18570+i).
+    #[arg(long, default_value = "udpin:0.0.0.0:14550")]
+    listen: String,
+    /// Print the table as plain text once after SECS seconds and exit (exit 1 if no vehicle was heard).
+    #[arg(long, value_name = "SECS")]
+    once: Option<f64>,
+    /// Plain text instead of the terminal UI: print the table every second (the default when
+    /// stdout is not a terminal).
+    #[arg(long)]
+    plain: bool,
+    /// Initial sort column (`s` cycles it in the UI).
+    #[arg(long, value_enum, default_value = "sysid")]
+    sort: Sort,
+}
+
+/// [`SortColumn`] as a flag value.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Sort {
+    /// Order of first appearance.
+    Seen,
+    Sysid,
+    Mode,
+    Armed,
+    /// Altitude (-z).
+    Alt,
+    /// Setpoint error.
+    Err,
+    Rate,
+    Loss,
+}
+
+impl From<MonitorArgs> for MonitorOptions {
+    fn from(a: MonitorArgs) -> Self {
+        let sort = match a.sort {
+            Sort::Seen => SortColumn::Seen,
+            Sort::Sysid => SortColumn::Sysid,
+            Sort::Mode => SortColumn::Mode,
+            Sort::Armed => SortColumn::Armed,
+            Sort::Alt => SortColumn::Alt,
+            Sort::Err => SortColumn::Err,
+            Sort::Rate => SortColumn::Rate,
+            Sort::Loss => SortColumn::Loss,
+        };
+        MonitorOptions {
+            listen: a.listen,
+            once: a.once,
+            plain: a.plain,
+            sort,
+        }
+    }
+}
