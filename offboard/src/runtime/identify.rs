@@ -5,10 +5,10 @@
 //! *sim* time (LOCAL_POSITION_NED time_boot_ms), then a validation square wave, land; identify
 //! each channel and write the model file and the report.
 
-use super::report::{self, ExperimentInfo};
-use super::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
-use crate::scenario::CHANNEL_NAMES;
+use crate::ident::report::{self, ExperimentInfo};
+use crate::ident::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
+use crate::plant::CHANNEL_NAMES;
+use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
 use anyhow::{anyhow, bail, Context as _};
 use nalgebra::DMatrix;
 use proto::{FlightMode, ParamValue, PositionTarget};
@@ -359,7 +359,7 @@ fn euler_of(q: [f64; 4]) -> [f64; 3] {
 
 /// The setpoint of `channel` the vehicle reports as active (POSITION_TARGET_LOCAL_NED /
 /// ATTITUDE_TARGET echo), if it reported one.
-fn echoed_setpoint(v: &crate::fleet::VehicleView, channel: usize) -> Option<f64> {
+fn echoed_setpoint(v: &crate::runtime::fleet::VehicleView, channel: usize) -> Option<f64> {
     match channel {
         0..=2 => v
             .position_target
@@ -465,7 +465,9 @@ fn record_channel_once(
         if off != last_sent {
             let mut sp = hover;
             sp[channel] += off;
-            fleet.stream_pose(0, Some(sp)).map_err(|e| anyhow!("{e}"))?;
+            fleet
+                .stream_pose(0, Some(sp.into()))
+                .map_err(|e| anyhow!("{e}"))?;
             last_sent = off;
         }
         if times.last().is_some_and(|&t| t > t_end) {
@@ -480,7 +482,7 @@ fn record_channel_once(
         std::thread::sleep(Duration::from_micros(500));
     }
     fleet
-        .stream_pose(0, Some(hover))
+        .stream_pose(0, Some(hover.into()))
         .map_err(|e| anyhow!("{e}"))?;
     let n_est = (schedule.estimation_s / ts).round() as usize;
     let n_val = (schedule.validation_s / ts).round() as usize;
@@ -566,7 +568,9 @@ fn fly(
     .map_err(fleet_err)?;
     let v = fleet.view(0);
     let hover = [v.p_n[0], v.p_n[1], opts.hover_z, 0.0, 0.0, v.euler[2]];
-    fleet.stream_pose(0, Some(hover)).map_err(fleet_err)?;
+    fleet
+        .stream_pose(0, Some(hover.into()))
+        .map_err(fleet_err)?;
     let sp = PositionTarget {
         position: Some([hover[0], hover[1], hover[2]]),
         yaw: Some(hover[5]),
