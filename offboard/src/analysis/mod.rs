@@ -138,10 +138,12 @@ pub struct PropertySet {
 
 /// All five properties of a SISO transfer function by the exact tests.
 pub fn properties(g: &TransferFunction) -> PropertySet {
-    let (ni, sni) = check_ni(g);
-    let (passive, strictly_passive) = check_passive(g);
+    // Poles and zeros once for the three tests (each needs them).
+    let pz = siso::PoleZero::of(g);
+    let (ni, sni) = siso::check_ni_of(g, &pz);
+    let (passive, strictly_passive) = siso::check_passive_of(g, &pz);
     PropertySet {
-        stable: check_stable(g),
+        stable: siso::check_stable_of(&pz.poles),
         ni,
         sni,
         passive,
