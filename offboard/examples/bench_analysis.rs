@@ -14,7 +14,7 @@
 //! Wall times on a shared machine vary with its load: the minimum is the least disturbed run.
 
 use nalgebra::{Complex, DMatrix};
-use offboard::analysis::{self as an, hamiltonian, mimo, network, paper};
+use offboard::analysis::{self as an, hamiltonian, mimo, network, paper, siso};
 use offboard::lti::{StateSpace, TransferFunction};
 use std::hint::black_box;
 use std::time::Instant;
@@ -81,6 +81,8 @@ fn main() {
         min * 1e3
     );
 
+    // Each stage as `analyze` runs it (shared poles/zeros computed inside the stage that
+    // first needs them).
     let ks = network::k_spectrum(&k).expect("K");
     let pss = StateSpace::block_diag(&plant.iter().map(|g| g.to_state_space()).collect::<Vec<_>>())
         .expect("ss");
@@ -89,7 +91,9 @@ fn main() {
     let so = mimo::SweepOptions::default();
     let wo = network::WindingOptions::default();
     let bs = report.beta_star.unwrap_or(1.0);
-    let grid = network::winding_grid(&loops, &wo);
+    let loop_pz: Vec<siso::PoleZero> = loops.iter().map(siso::PoleZero::of).collect();
+    let plant_poles = mimo::Poles::of(&pss);
+    let grid = network::winding_grid_of(&loop_pz, &wo);
     let om = network::logspace(grid[1], grid[grid.len() - 2], input.omega.loci_points);
     let stage_runs = 31;
     let stages: Vec<(&str, (f64, f64))> = vec![
@@ -100,32 +104,46 @@ fn main() {
             }),
         ),
         (
-            "loop margins + phase ranges (6)",
+            "K spectrum (symmetric EVD)",
+            time(stage_runs, || network::k_spectrum(&k).expect("K")),
+        ),
+        (
+            "loop poles/zeros + margins (6)",
             time(stage_runs, || {
                 names
                     .iter()
                     .zip(&loops)
-                    .map(|(n, l)| network::channel_margin(n, l))
+                    .map(|(n, l)| network::channel_margin_of(n, l, &siso::PoleZero::of(l)))
                     .count()
             }),
         ),
         (
             "MIMO sweeps (Σ NI/SNI, Σc PR)",
             time(stage_runs, || {
-                (mimo::sweep_ni(&pss, &so), mimo::sweep_passive(&css, &so))
+                let (pp, cp) = (mimo::Poles::of(&pss), mimo::Poles::of(&css));
+                (
+                    mimo::sweep_ni_of(&pss, &pp, &so),
+                    mimo::sweep_passive_of(&css, &cp, &so),
+                )
             }),
         ),
         (
             "Hamiltonian test of Σ",
             time(stage_runs, || {
-                hamiltonian::hamiltonian_ni(&pss, so.rel_tol).ok()
+                hamiltonian::hamiltonian_ni_of(&pss, &plant_poles, so.rel_tol).ok()
             }),
         ),
         (
             "winding at beta, 0.99/1.01 beta*",
             time(stage_runs, || {
-                [beta, 0.99 * bs, 1.01 * bs]
-                    .map(|b| network::winding_diagonal(&loops, &ks.eigenvalues, b, &wo).evaluations)
+                network::winding_diagonal_betas(
+                    &loops,
+                    &loop_pz,
+                    &ks.eigenvalues,
+                    &[beta, 0.99 * bs, 1.01 * bs],
+                    &wo,
+                )
+                .len()
             }),
         ),
         (

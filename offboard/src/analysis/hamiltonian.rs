@@ -13,6 +13,7 @@
 //! system G_r(s) = −G(1/s) = (A⁻¹, A⁻¹B, CA⁻¹, −G(0)), whose j(G_r − G_r*) at ν has the
 //! eigenvalues of j(G − G*) at 1/ν.
 
+use super::mimo::Poles;
 use super::{AnalysisError, Method, NiReport, Property};
 use crate::lti::{eigenvalues_real, StateSpace};
 use nalgebra::{Complex, DMatrix, SymmetricEigen};
@@ -67,7 +68,7 @@ fn hamiltonian_crossings(
         .copy_from(&(cf.transpose() * &ri * &cf));
     h.view_mut((n, n), (n, n))
         .copy_from(&(-a.transpose() + cf.transpose() * &ri * b.transpose()));
-    let ev = eigenvalues_real(&h)?;
+    let ev = eigenvalues_by_blocks(&h)?;
     let hn = h.norm();
     let mut w: Vec<f64> = ev
         .iter()
@@ -77,6 +78,55 @@ fn hamiltonian_crossings(
     w.sort_by(|x, y| x.total_cmp(y));
     w.dedup_by(|x, y| (*x - *y).abs() <= 1e-6 * y.abs());
     Ok(w)
+}
+
+/// Eigenvalues of a real square matrix that may be block diagonal up to a symmetric
+/// permutation (the Hamiltonian of a block-diagonal system is: each channel's states couple only
+/// to its own costates): the index sets connected through non-zero entries are found, and each
+/// diagonal block is solved on its own, which is the same spectrum for a fraction of the work
+/// (six 4×4 problems instead of one 24×24 for the paper's Σ). A matrix with one connected
+/// block goes to [`eigenvalues_real`] whole.
+pub fn eigenvalues_by_blocks(h: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, AnalysisError> {
+    let n = h.nrows();
+    // Union-find over the non-zero pattern of H + Hᵀ.
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for i in 0..n {
+        for j in 0..n {
+            if i != j && h[(i, j)] != 0.0 {
+                let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+        }
+    }
+    let roots: Vec<usize> = (0..n).map(|i| root(&mut parent, i)).collect();
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut group_of = vec![usize::MAX; n];
+    for i in 0..n {
+        let r = roots[i];
+        if group_of[r] == usize::MAX {
+            group_of[r] = groups.len();
+            groups.push(Vec::new());
+        }
+        groups[group_of[r]].push(i);
+    }
+    if groups.len() <= 1 {
+        return Ok(eigenvalues_real(h)?);
+    }
+    let mut out = Vec::with_capacity(n);
+    for g in &groups {
+        let sub = DMatrix::from_fn(g.len(), g.len(), |i, j| h[(g[i], g[j])]);
+        out.extend(eigenvalues_real(&sub)?);
+    }
+    Ok(out)
 }
 
 /// λ_min(j(G − G*)) and its ratio to ‖G‖_F at ω.
@@ -101,10 +151,19 @@ fn ni_eig(sys: &StateSpace, w: f64) -> (f64, f64) {
 /// The Hamiltonian NI / SNI test of a stable square system. Errors: not square, not stable,
 /// D ≠ Dᵀ, or neither R nor the reciprocal R positive definite ([`AnalysisError::NotApplicable`]).
 pub fn hamiltonian_ni(sys: &StateSpace, rel_tol: f64) -> Result<HamiltonianResult, AnalysisError> {
+    hamiltonian_ni_of(sys, &Poles::of(sys), rel_tol)
+}
+
+/// [`hamiltonian_ni`] with the poles of `sys` already computed.
+pub fn hamiltonian_ni_of(
+    sys: &StateSpace,
+    poles: &Poles,
+    rel_tol: f64,
+) -> Result<HamiltonianResult, AnalysisError> {
     if sys.n_inputs() != sys.n_outputs() {
         return Err(AnalysisError::NotApplicable("system not square"));
     }
-    if !sys.is_stable() {
+    if !poles.stable {
         return Err(AnalysisError::NotApplicable("system not stable"));
     }
     if (&sys.d - sys.d.transpose()).abs().max() > 1e-12 * sys.d.abs().max().max(1.0) {
@@ -133,8 +192,8 @@ pub fn hamiltonian_ni(sys: &StateSpace, rel_tol: f64) -> Result<HamiltonianResul
     // One sign test per interval between crossings (and beyond the ends).
     let mut tests = Vec::new();
     if crossings.is_empty() {
-        let mags: Vec<f64> = sys
-            .poles()
+        let mags: Vec<f64> = poles
+            .poles
             .iter()
             .map(|p| p.norm())
             .filter(|&m| m > 0.0)

@@ -45,14 +45,78 @@ enum Which {
 /// plus a 6×6 complex EVD).
 enum Evaluator<'a> {
     Full(&'a StateSpace),
-    Diagonal(Vec<StateSpace>),
+    Diagonal(Vec<Block>),
 }
 
 impl<'a> Evaluator<'a> {
     fn new(sys: &'a StateSpace) -> Evaluator<'a> {
         match diagonal_blocks(sys) {
-            Some(b) => Evaluator::Diagonal(b),
+            Some(b) => Evaluator::Diagonal(b.iter().map(Block::of).collect()),
             None => Evaluator::Full(sys),
+        }
+    }
+}
+
+/// Largest SISO block solved in place by [`siso_block_response`].
+const BLOCK_MAX: usize = 4;
+
+/// A SISO block of at most [`BLOCK_MAX`] states copied into fixed arrays, so the per-frequency
+/// solve reads no matrix through bounds-checked indexing; a larger block keeps its state space.
+#[derive(Debug, Clone)]
+struct Block {
+    n: usize,
+    big: Option<StateSpace>,
+    a: [[f64; BLOCK_MAX]; BLOCK_MAX],
+    b: [f64; BLOCK_MAX],
+    c: [f64; BLOCK_MAX],
+    d: f64,
+}
+
+impl Block {
+    fn of(sys: &StateSpace) -> Block {
+        let n = sys.n_states();
+        let mut blk = Block {
+            n,
+            big: (n > BLOCK_MAX).then(|| sys.clone()),
+            a: [[0.0; BLOCK_MAX]; BLOCK_MAX],
+            b: [0.0; BLOCK_MAX],
+            c: [0.0; BLOCK_MAX],
+            d: sys.d[(0, 0)],
+        };
+        for i in 0..n.min(BLOCK_MAX) {
+            for j in 0..n.min(BLOCK_MAX) {
+                blk.a[i][j] = sys.a[(i, j)];
+            }
+            blk.b[i] = sys.b[(i, 0)];
+            blk.c[i] = sys.c[(0, i)];
+        }
+        blk
+    }
+}
+
+/// Poles of a system and whether they are all in Re s < 0 ([`StateSpace::poles`] and
+/// [`StateSpace::is_stable`] from one eigenvalue computation), for callers that test the same
+/// system several times.
+#[derive(Debug, Clone)]
+pub struct Poles {
+    /// Eigenvalues of A (empty if the iteration failed).
+    pub poles: Vec<Complex<f64>>,
+    /// All eigenvalues of A in the open left half-plane (false if the iteration failed).
+    pub stable: bool,
+}
+
+impl Poles {
+    /// Eigenvalues of `sys.a`, once.
+    pub fn of(sys: &StateSpace) -> Poles {
+        match crate::lti::eigenvalues_real(&sys.a) {
+            Ok(p) => Poles {
+                stable: p.iter().all(|z| z.re < 0.0),
+                poles: p,
+            },
+            Err(_) => Poles {
+                poles: Vec::new(),
+                stable: false,
+            },
         }
     }
 }
@@ -103,30 +167,35 @@ fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
         .collect()
 }
 
-/// g(jω) = c (jωI − a)⁻¹ b + d of a single-input single-output block. Blocks of up to four
-/// states are solved in place (Gaussian elimination with partial pivoting on a stack array, no
-/// allocation per frequency); larger ones go through [`StateSpace::freq_response`].
-fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
-    const MAXN: usize = 4;
-    let n = sys.n_states();
-    let d = sys.d[(0, 0)];
-    if n == 0 {
-        return Complex::new(d, 0.0);
-    }
-    if n > MAXN {
+/// g(jω) = c (jωI − a)⁻¹ b + d of a single-input single-output block of up to
+/// [`BLOCK_MAX`] states: Gaussian elimination with partial pivoting on a stack array (no
+/// allocation per frequency), its size a constant so the loops unroll. Larger blocks go
+/// through [`StateSpace::freq_response`].
+fn siso_block_response(blk: &Block, w: f64) -> Complex<f64> {
+    if let Some(sys) = &blk.big {
         return sys.freq_response(w)[(0, 0)];
     }
-    let zero = Complex::new(0.0, 0.0);
-    let mut m = [[zero; MAXN]; MAXN];
-    let mut x = [zero; MAXN];
-    for i in 0..n {
-        for j in 0..n {
-            m[i][j] = Complex::new(-sys.a[(i, j)], if i == j { w } else { 0.0 });
-        }
-        x[i] = Complex::new(sys.b[(i, 0)], 0.0);
+    match blk.n {
+        0 => Complex::new(blk.d, 0.0),
+        1 => solve_block::<1>(blk, w),
+        2 => solve_block::<2>(blk, w),
+        3 => solve_block::<3>(blk, w),
+        _ => solve_block::<4>(blk, w),
     }
-    for col in 0..n {
-        let p = (col..n)
+}
+
+fn solve_block<const N: usize>(blk: &Block, w: f64) -> Complex<f64> {
+    let zero = Complex::new(0.0, 0.0);
+    let mut m = [[zero; N]; N];
+    let mut x = [zero; N];
+    for i in 0..N {
+        for j in 0..N {
+            m[i][j] = Complex::new(-blk.a[i][j], if i == j { w } else { 0.0 });
+        }
+        x[i] = Complex::new(blk.b[i], 0.0);
+    }
+    for col in 0..N {
+        let p = (col..N)
             .max_by(|&r, &q| m[r][col].norm_sqr().total_cmp(&m[q][col].norm_sqr()))
             .unwrap_or(col);
         if m[p][col] == zero {
@@ -135,9 +204,9 @@ fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
         }
         m.swap(col, p);
         x.swap(col, p);
-        for r in col + 1..n {
+        for r in col + 1..N {
             let f = m[r][col] / m[col][col];
-            for j in col..n {
+            for j in col..N {
                 let v = m[col][j];
                 m[r][j] -= f * v;
             }
@@ -145,14 +214,14 @@ fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
             x[r] -= f * v;
         }
     }
-    for i in (0..n).rev() {
+    for i in (0..N).rev() {
         let mut acc = x[i];
-        for j in i + 1..n {
+        for j in i + 1..N {
             acc -= m[i][j] * x[j];
         }
         x[i] = acc / m[i][i];
     }
-    (0..n).fold(Complex::new(d, 0.0), |acc, j| acc + x[j] * sys.c[(0, j)])
+    (0..N).fold(Complex::new(blk.d, 0.0), |acc, j| acc + x[j] * blk.c[j])
 }
 
 /// (λ_min raw, λ_min / ‖G‖_F) of j(G − G*) or G + G* at ω.
@@ -196,8 +265,12 @@ fn lambda_min(ev: &Evaluator, w: f64, which: Which) -> (f64, f64) {
 
 /// Frequency band from the poles of A.
 pub fn pole_band(sys: &StateSpace, opts: &SweepOptions) -> (f64, f64) {
-    let mags: Vec<f64> = sys
-        .poles()
+    pole_band_of(&sys.poles(), opts)
+}
+
+/// [`pole_band`] from poles already computed.
+pub fn pole_band_of(poles: &[Complex<f64>], opts: &SweepOptions) -> (f64, f64) {
+    let mags: Vec<f64> = poles
         .iter()
         .map(|p| p.norm())
         .filter(|&m| m > 0.0)
@@ -222,16 +295,15 @@ struct SweepMin {
     evaluations: usize,
 }
 
-fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
-    let (lo, hi) = pole_band(sys, opts);
-    let ev = Evaluator::new(sys);
+fn sweep_min(ev: &Evaluator, poles: &Poles, which: Which, opts: &SweepOptions) -> SweepMin {
+    let (lo, hi) = pole_band_of(&poles.poles, opts);
     let decades = (hi / lo).log10().max(1.0);
     let n = ((decades * opts.points_per_decade as f64).ceil() as usize).max(16);
     let (l0, l1) = (lo.ln(), hi.ln());
     let ws: Vec<f64> = (0..n)
         .map(|k| (l0 + (l1 - l0) * k as f64 / (n - 1) as f64).exp())
         .collect();
-    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(&ev, w, which)).collect();
+    let vals: Vec<(f64, f64)> = ws.iter().map(|&w| lambda_min(ev, w, which)).collect();
     let mut evaluations = n;
     let mut best = SweepMin {
         w: ws[0],
@@ -255,8 +327,8 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
             let gr = 0.5 * (5f64.sqrt() - 1.0);
             let mut x1 = b - gr * (b - a);
             let mut x2 = a + gr * (b - a);
-            let mut f1 = lambda_min(&ev, x1.exp(), which).1;
-            let mut f2 = lambda_min(&ev, x2.exp(), which).1;
+            let mut f1 = lambda_min(ev, x1.exp(), which).1;
+            let mut f2 = lambda_min(ev, x2.exp(), which).1;
             evaluations += 2;
             for _ in 0..50 {
                 if f1 < f2 {
@@ -264,18 +336,18 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
                     x2 = x1;
                     f2 = f1;
                     x1 = b - gr * (b - a);
-                    f1 = lambda_min(&ev, x1.exp(), which).1;
+                    f1 = lambda_min(ev, x1.exp(), which).1;
                 } else {
                     a = x1;
                     x1 = x2;
                     f1 = f2;
                     x2 = a + gr * (b - a);
-                    f2 = lambda_min(&ev, x2.exp(), which).1;
+                    f2 = lambda_min(ev, x2.exp(), which).1;
                 }
                 evaluations += 1;
             }
             let wm = if f1 < f2 { x1.exp() } else { x2.exp() };
-            let (raw_m, rel_m) = lambda_min(&ev, wm, which);
+            let (raw_m, rel_m) = lambda_min(ev, wm, which);
             evaluations += 1;
             if rel_m < best.rel {
                 best = SweepMin {
@@ -294,10 +366,15 @@ fn sweep_min(sys: &StateSpace, which: Which, opts: &SweepOptions) -> SweepMin {
 /// NI and SNI of a square MIMO system by the sweep. Requires a stable A (RH∞); for systems
 /// with imaginary-axis poles use the SISO test per channel.
 pub fn sweep_ni(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
+    sweep_ni_of(sys, &Poles::of(sys), opts)
+}
+
+/// [`sweep_ni`] with the poles of `sys` already computed.
+pub fn sweep_ni_of(sys: &StateSpace, poles: &Poles, opts: &SweepOptions) -> (NiReport, NiReport) {
     let square = sys.n_inputs() == sys.n_outputs();
-    let stable = sys.is_stable();
+    let stable = poles.stable;
     let dsym = (&sys.d - sys.d.transpose()).abs().max() <= 1e-12 * sys.d.abs().max().max(1.0);
-    let m = sweep_min(sys, Which::Ni, opts);
+    let m = sweep_min(&Evaluator::new(sys), poles, Which::Ni, opts);
     let ni = square && stable && dsym && m.rel >= -opts.rel_tol;
     let sni = ni && m.rel > opts.rel_tol;
     let mut why = Vec::new();
@@ -340,11 +417,21 @@ pub fn sweep_ni(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
 
 /// Passive (G + G* ≥ 0) and strictly passive (> 0 on the band) by the sweep.
 pub fn sweep_passive(sys: &StateSpace, opts: &SweepOptions) -> (NiReport, NiReport) {
+    sweep_passive_of(sys, &Poles::of(sys), opts)
+}
+
+/// [`sweep_passive`] with the poles of `sys` already computed.
+pub fn sweep_passive_of(
+    sys: &StateSpace,
+    poles: &Poles,
+    opts: &SweepOptions,
+) -> (NiReport, NiReport) {
     let square = sys.n_inputs() == sys.n_outputs();
-    let stable = sys.is_stable();
-    let m = sweep_min(sys, Which::Pr, opts);
+    let stable = poles.stable;
+    let ev = Evaluator::new(sys);
+    let m = sweep_min(&ev, poles, Which::Pr, opts);
     // λ_min(G(0) + G(0)*) as well: the paper's strict passivity includes ω = 0.
-    let (raw0, rel0) = lambda_min(&Evaluator::new(sys), 0.0, Which::Pr);
+    let (raw0, rel0) = lambda_min(&ev, 0.0, Which::Pr);
     let (w, raw, rel) = if rel0 < m.rel {
         (0.0, raw0, rel0)
     } else {
@@ -397,7 +484,10 @@ mod tests {
         ] {
             let blocks = diagonal_blocks(&sys).expect("block diagonal");
             assert_eq!(blocks.len(), 6);
-            let (full, diag) = (Evaluator::Full(&sys), Evaluator::Diagonal(blocks));
+            let (full, diag) = (
+                Evaluator::Full(&sys),
+                Evaluator::Diagonal(blocks.iter().map(Block::of).collect()),
+            );
             for w in log_grid() {
                 for which in [Which::Ni, Which::Pr] {
                     let (a, ar) = lambda_min(&full, w, which);
@@ -430,7 +520,7 @@ mod tests {
             let ss = g.to_state_space();
             for w in log_grid() {
                 let a = ss.freq_response(w)[(0, 0)];
-                let b = siso_block_response(&ss, w);
+                let b = siso_block_response(&Block::of(&ss), w);
                 assert!(
                     (a - b).norm() <= 1e-12 * a.norm().max(1e-300),
                     "{g}: w = {w}: {a} vs {b}"
@@ -440,7 +530,7 @@ mod tests {
         let osc = crate::lti::TransferFunction::new(vec![1.0], vec![1.0, 0.0, 4.0])
             .unwrap()
             .to_state_space();
-        assert!(siso_block_response(&osc, 2.0).re.is_nan());
+        assert!(siso_block_response(&Block::of(&osc), 2.0).re.is_nan());
     }
 
     /// A coupled 2×2 system (one state feeding both outputs) is not split.

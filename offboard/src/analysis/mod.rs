@@ -328,8 +328,11 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         .map(|(g, n)| n.series(g))
         .collect();
 
-    for (name, l) in input.names.iter().zip(&loops) {
-        if !siso::classify_poles(l).axis.is_empty() {
+    // Each loop's poles and zeros once, for the pole check, its margin, the winding grid and
+    // the open-loop RHP count.
+    let loop_pz: Vec<siso::PoleZero> = loops.iter().map(siso::PoleZero::of).collect();
+    for (name, pz) in input.names.iter().zip(&loop_pz) {
+        if !siso::classify_pole_list(&pz.poles).axis.is_empty() {
             return Err(AnalysisError::ImaginaryAxisPole {
                 channel: name.clone(),
             });
@@ -347,7 +350,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
             controller: properties(n),
             plant_dc: g.dc_gain(),
             controller_dc: n.dc_gain(),
-            margin: channel_margin(&input.names[k], l),
+            margin: network::channel_margin_of(&input.names[k], l, &loop_pz[k]),
         });
     }
 
@@ -365,8 +368,12 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
             .map(|g| g.to_state_space())
             .collect::<Vec<_>>(),
     )?;
-    let (pm_ni, pm_sni) = sweep_ni(&plant_ss, &input.omega.sweep);
-    let (cm_pr, _) = sweep_passive(&ctrl_ss, &input.omega.sweep);
+    // Eigenvalues of each A once for the sweeps' bands, their stability checks and the
+    // Hamiltonian test.
+    let plant_poles = mimo::Poles::of(&plant_ss);
+    let ctrl_poles = mimo::Poles::of(&ctrl_ss);
+    let (pm_ni, pm_sni) = mimo::sweep_ni_of(&plant_ss, &plant_poles, &input.omega.sweep);
+    let (cm_pr, _) = mimo::sweep_passive_of(&ctrl_ss, &ctrl_poles, &input.omega.sweep);
     let plant_ni = channels.iter().all(|c| c.plant.ni.verdict);
     let plant_sni = channels.iter().all(|c| c.plant.sni.verdict);
     let network = NetworkReport {
@@ -379,9 +386,13 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         plant_mimo_ni: pm_ni,
         plant_mimo_sni: pm_sni,
         controller_mimo_passive: cm_pr,
-        plant_hamiltonian_sni: hamiltonian::hamiltonian_ni(&plant_ss, input.omega.sweep.rel_tol)
-            .ok()
-            .map(|h| h.sni),
+        plant_hamiltonian_sni: hamiltonian::hamiltonian_ni_of(
+            &plant_ss,
+            &plant_poles,
+            input.omega.sweep.rel_tol,
+        )
+        .ok()
+        .map(|h| h.sni),
     };
 
     let margins: Vec<ChannelMargin> = channels.iter().map(|c| c.margin.clone()).collect();
@@ -399,17 +410,21 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         None => (None, None, None),
     };
     let wopt = &input.omega.winding;
-    let winding = winding_diagonal(&loops, &ks.eigenvalues, input.beta, wopt);
-    let (below, above) = match beta_star {
-        Some(b) => (
-            Some(winding_diagonal(&loops, &ks.eigenvalues, 0.99 * b, wopt)),
-            Some(winding_diagonal(&loops, &ks.eigenvalues, 1.01 * b, wopt)),
-        ),
-        None => (None, None),
+    // The three counts (β, 0.99 β*, 1.01 β*) in one traversal sharing the loop responses.
+    let betas: Vec<f64> = match beta_star {
+        Some(b) => vec![input.beta, 0.99 * b, 1.01 * b],
+        None => vec![input.beta],
     };
+    let mut counts =
+        network::winding_diagonal_betas(&loops, &loop_pz, &ks.eigenvalues, &betas, wopt)
+            .into_iter();
+    let winding = counts
+        .next()
+        .unwrap_or_else(|| unreachable!("one report per beta"));
+    let (below, above) = (counts.next(), counts.next());
 
     // Loci grid: the winding band, log-spaced.
-    let grid = network::winding_grid(&loops, wopt);
+    let grid = network::winding_grid_of(&loop_pz, wopt);
     let (lo, hi) = (grid[1], grid[grid.len() - 2]);
     let omega = network::logspace(lo, hi, input.omega.loci_points);
     let loci = loci_diagonal(&input.names, &loops, &ks.eigenvalues, &omega);

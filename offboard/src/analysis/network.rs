@@ -4,7 +4,7 @@
 //! β* from exact real-axis crossings (diagonal loops) or the multivariable gain margin (full
 //! matrices), and the closed-loop state space of the network for cross-checks.
 
-use super::siso::imag_poly;
+use super::siso::{imag_poly, PoleZero};
 use super::AnalysisError;
 use crate::lti::{eigenvalues_complex, eigenvalues_real, StateSpace, TransferFunction};
 use nalgebra::{Complex, DMatrix, SymmetricEigen};
@@ -111,12 +111,17 @@ pub struct ChannelMargin {
 
 /// Gain margin of one loop from its exact crossings.
 pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
+    channel_margin_of(name, l, &PoleZero::of(l))
+}
+
+/// [`channel_margin`] with the loop's poles and zeros already computed.
+pub fn channel_margin_of(name: &str, l: &TransferFunction, pz: &PoleZero) -> ChannelMargin {
     let neg: Vec<Crossing> = real_axis_crossings(l)
         .into_iter()
         .filter(|c| c.re < 0.0)
         .collect();
     let critical = neg.iter().copied().min_by(|a, b| a.re.total_cmp(&b.re));
-    let (pmin, pmax) = phase_range(l);
+    let (pmin, pmax) = phase_range(l, pz);
     ChannelMargin {
         channel: name.to_string(),
         loop_dc: l.dc_gain(),
@@ -137,10 +142,10 @@ pub fn channel_margin(name: &str, l: &TransferFunction) -> ChannelMargin {
 /// bump between coarse points). If any coarse step turns by more than π/4 the coarse pass
 /// cannot be trusted to unwrap like the full grid and the whole grid is evaluated. The result
 /// is the full-grid extremum up to the rounding of the running phase sum.
-fn phase_range(l: &TransferFunction) -> (f64, f64) {
+fn phase_range(l: &TransferFunction, pz: &PoleZero) -> (f64, f64) {
     const N: usize = 4000;
     const STRIDE: usize = 16;
-    let (lo, hi) = super::siso::evidence_band(l);
+    let (lo, hi) = super::siso::evidence_band_of(pz);
     let (lo, hi) = (lo * 0.1, hi * 10.0);
     let w_at = |k: usize| {
         if k == 0 {
@@ -215,7 +220,7 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
         .map_or(0, |x| x.0);
     mark(jmin.min(nint - 1), &mut refine);
     mark(jmax.min(nint - 1), &mut refine);
-    for z in l.poles().into_iter().chain(l.zeros()) {
+    for z in pz.poles.iter().chain(pz.zeros.iter()) {
         let m = z.norm();
         if m > 0.0 {
             // Coarse interval holding ω = |z|.
@@ -615,11 +620,18 @@ fn chunked_arg_sum(ratios: &[Complex<f64>], chunk: usize) -> f64 {
 
 /// Starting grid: 0, a log grid over the loops' pole/zero band widened by decades, ∞.
 pub fn winding_grid(loops: &[TransferFunction], opts: &WindingOptions) -> Vec<f64> {
-    let mags = loops
-        .iter()
-        .flat_map(|l| l.poles().into_iter().chain(l.zeros()))
-        .map(|z| z.norm());
-    grid_over_band(mags, opts)
+    let pz: Vec<PoleZero> = loops.iter().map(PoleZero::of).collect();
+    winding_grid_of(&pz, opts)
+}
+
+/// [`winding_grid`] from the loops' poles and zeros already computed.
+pub fn winding_grid_of(pz: &[PoleZero], opts: &WindingOptions) -> Vec<f64> {
+    grid_over_band(
+        pz.iter()
+            .flat_map(|p| p.poles.iter().chain(p.zeros.iter()))
+            .map(|z| z.norm()),
+        opts,
+    )
 }
 
 /// 0, a log grid over [min, max] of the nonzero magnitudes (1 rad/s if none) widened by
@@ -670,24 +682,174 @@ pub fn winding_diagonal(
     beta: f64,
     opts: &WindingOptions,
 ) -> WindingReport {
-    let grid = winding_grid(loops, opts);
+    let pz: Vec<PoleZero> = loops.iter().map(PoleZero::of).collect();
+    winding_diagonal_betas(loops, &pz, k_eigs, &[beta], opts)
+        .pop()
+        .unwrap_or_else(|| unreachable!("one report per beta"))
+}
+
+/// [`winding_diagonal`] at several gains in one traversal, with the loops' poles and zeros
+/// already computed: each report is the one `winding_diagonal` gives for its β alone.
+///
+/// The loop responses L_k(jω) do not depend on β (NI_THEORY §3: the factors are
+/// 1 + β λ_i L_k(jω)), so the bisection trees of all gains are walked together: an interval
+/// carries the set of gains that have not yet accepted it, each of those gains applies its own
+/// limit test to its own factors, the ones that accept add their increment, and the interval is
+/// bisected for the others only. Every gain therefore sees the same intervals, in the same
+/// order, as in its own run (increments summed in the same order, the same evaluation count and
+/// smallest factor), while L_k(jω) is evaluated once per frequency for all of them.
+pub fn winding_diagonal_betas(
+    loops: &[TransferFunction],
+    pz: &[PoleZero],
+    k_eigs: &[f64],
+    betas: &[f64],
+    opts: &WindingOptions,
+) -> Vec<WindingReport> {
+    let grid = winding_grid_of(pz, opts);
     let p_open: usize = k_eigs.len()
-        * loops
-            .iter()
-            .map(|l| l.poles().iter().filter(|p| p.re > 0.0).count())
+        * pz.iter()
+            .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
             .sum::<usize>();
-    let mut f = |w: f64| {
-        let lk: Vec<Complex<f64>> = loops.iter().map(|l| tf_at(l, w)).collect();
-        let mut v = Vec::with_capacity(lk.len() * k_eigs.len());
-        for &lam in k_eigs {
-            for &x in &lk {
-                v.push(Complex::new(1.0, 0.0) + x * (beta * lam));
+    let nb = betas.len();
+    assert!(nb <= 64, "at most 64 gains per traversal");
+    let nl = loops.len();
+    let nf = nl * k_eigs.len();
+    // Point storage: for each evaluated frequency, nb factor blocks of nf values (a block is
+    // filled only for the gains that needed the point).
+    let stride = nb * nf;
+    let mut pts: Vec<Complex<f64>> = Vec::new();
+    let mut lk: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); nl];
+    let mut evals = vec![0usize; nb];
+    let mut total = vec![0.0f64; nb];
+    let mut min_abs = vec![(f64::INFINITY, Complex::new(f64::INFINITY, 0.0)); nb];
+    // Evaluate the point ω into slot `slot` for the gains in `mask`.
+    let mut eval_point = |w: f64,
+                          slot: usize,
+                          mask: u64,
+                          pts: &mut Vec<Complex<f64>>,
+                          evals: &mut [usize],
+                          min_abs: &mut [(f64, Complex<f64>)]| {
+        if pts.len() < (slot + 1) * stride {
+            pts.resize((slot + 1) * stride, Complex::new(0.0, 0.0));
+        }
+        for (x, l) in lk.iter_mut().zip(loops) {
+            *x = tf_at(l, w);
+        }
+        for (bi, &beta) in betas.iter().enumerate() {
+            if mask & (1u64 << bi) == 0 {
+                continue;
+            }
+            evals[bi] += 1;
+            let out = &mut pts[slot * stride + bi * nf..slot * stride + (bi + 1) * nf];
+            let mut o = 0;
+            for &lam in k_eigs {
+                for &x in lk.iter() {
+                    out[o] = Complex::new(1.0, 0.0) + x * (beta * lam);
+                    o += 1;
+                }
+            }
+            // The smallest factor by |z|² (first strict minimum in evaluation order).
+            let m = &mut min_abs[bi];
+            for z in out.iter() {
+                let q = z.norm_sqr();
+                if q < m.0 {
+                    *m = (q, *z);
+                }
             }
         }
-        v
     };
-    let (d, evals, min_abs) = winding_phase(&mut f, &grid, opts);
-    finish(beta, d, p_open, evals, min_abs)
+    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2)
+        .then(|| {
+            let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize)
+                .saturating_sub(1)
+                .clamp(1, 15);
+            (opts.max_phase_step.tan(), chunk)
+        });
+    let all: u64 = if nb == 64 { u64::MAX } else { (1u64 << nb) - 1 };
+    let mut incs: Vec<f64> = Vec::new();
+    let mut ratios: Vec<Complex<f64>> = Vec::new();
+    // Slot 0 holds the left end of the current grid window, slot 1 its right end, the
+    // bisection points follow.
+    eval_point(grid[0], 0, all, &mut pts, &mut evals, &mut min_abs);
+    let mut stack: Vec<(f64, f64, usize, usize, usize, u64)> = Vec::new();
+    for win in grid.windows(2) {
+        eval_point(win[1], 1, all, &mut pts, &mut evals, &mut min_abs);
+        let mut next = 2usize;
+        stack.push((win[0], win[1], 0, 1, 0usize, all));
+        while let Some((a, b, xa, xb, depth, mask)) = stack.pop() {
+            let mut split_mask = 0u64;
+            for bi in 0..nb {
+                if mask & (1u64 << bi) == 0 {
+                    continue;
+                }
+                let fa = &pts[xa * stride + bi * nf..xa * stride + (bi + 1) * nf];
+                let fb = &pts[xb * stride + bi * nf..xb * stride + (bi + 1) * nf];
+                let mut split = false;
+                if depth < opts.max_depth && fast.is_some() {
+                    let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
+                    ratios.clear();
+                    for (x, y) in fa.iter().zip(fb.iter()) {
+                        // y·x̄ has the argument of y/x without a division; the 1e-12 band
+                        // around the limit is decided on y/x itself, as the atan2 test does.
+                        let z = y * x.conj();
+                        let over = match over_step(z, tan_step) {
+                            Some(o) => o,
+                            None => wrap((y / x).arg()).abs() > opts.max_phase_step,
+                        };
+                        if over {
+                            split = true;
+                            break;
+                        }
+                        ratios.push(z);
+                    }
+                    if !split {
+                        total[bi] += chunked_arg_sum(&ratios, chunk);
+                    }
+                } else {
+                    incs.clear();
+                    for (x, y) in fa.iter().zip(fb.iter()) {
+                        let d = wrap((y / x).arg());
+                        if d.abs() > opts.max_phase_step && depth < opts.max_depth {
+                            split = true;
+                            break;
+                        }
+                        incs.push(d);
+                    }
+                    if !split {
+                        total[bi] += incs.iter().sum::<f64>();
+                    }
+                }
+                if split {
+                    split_mask |= 1u64 << bi;
+                }
+            }
+            if split_mask != 0 {
+                let m = midpoint(a, b);
+                let xm = next;
+                next += 1;
+                eval_point(m, xm, split_mask, &mut pts, &mut evals, &mut min_abs);
+                // Right half pushed first so the left half is summed first (the traversal
+                // stays monotone in ω).
+                stack.push((m, b, xm, xb, depth + 1, split_mask));
+                stack.push((a, m, xa, xm, depth + 1, split_mask));
+            }
+        }
+        // The right end becomes the next window's left end.
+        let (left, right) = pts.split_at_mut(stride);
+        left.copy_from_slice(&right[..stride]);
+    }
+    betas
+        .iter()
+        .enumerate()
+        .map(|(bi, &beta)| {
+            let m = if min_abs[bi].0.is_finite() {
+                min_abs[bi].1.norm()
+            } else {
+                f64::INFINITY
+            };
+            finish(beta, total[bi], p_open, evals[bi], m)
+        })
+        .collect()
 }
 
 /// The same count for a full square loop M(jω) (StateSpace): factors det(I + β λ_i M(jω)).
