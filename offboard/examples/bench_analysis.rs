@@ -94,7 +94,6 @@ fn main() {
     let loop_pz: Vec<siso::PoleZero> = loops.iter().map(siso::PoleZero::of).collect();
     let plant_poles = mimo::Poles::of(&pss);
     let grid = network::winding_grid_of(&loop_pz, &wo);
-    let om = network::logspace(grid[1], grid[grid.len() - 2], input.omega.loci_points);
     let stage_runs = 31;
     let stages: Vec<(&str, (f64, f64))> = vec![
         (
@@ -149,6 +148,7 @@ fn main() {
         (
             "loci (2000 frequencies)",
             time(stage_runs, || {
+                let om = network::log_grid(grid[1], grid[grid.len() - 2], input.omega.loci_points);
                 network::loci_diagonal(&names, &loops, &ks.eigenvalues, &om)
             }),
         ),

@@ -426,7 +426,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
     // Loci grid: the winding band, log-spaced.
     let grid = network::winding_grid_of(&loop_pz, wopt);
     let (lo, hi) = (grid[1], grid[grid.len() - 2]);
-    let omega = network::logspace(lo, hi, input.omega.loci_points);
+    let omega = network::log_grid(lo, hi, input.omega.loci_points);
     let loci = loci_diagonal(&input.names, &loops, &ks.eigenvalues, &omega);
 
     Ok(AnalysisReport {

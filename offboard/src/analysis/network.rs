@@ -136,12 +136,13 @@ pub fn channel_margin_of(name: &str, l: &TransferFunction, pz: &PoleZero) -> Cha
 /// Unwrapped phase range of L(jω) over 1e-4·ω_min .. 1e4·ω_max (for the report only), on a
 /// 4000-point log grid.
 ///
-/// The phase is first followed on every 16th grid point; the full grid is then evaluated only
-/// in the coarse intervals where an extremum can sit: next to the coarse minimum and maximum,
-/// and around every pole/zero magnitude (where a lightly damped pair can make a narrow phase
-/// bump between coarse points). If any coarse step turns by more than π/4 the coarse pass
-/// cannot be trusted to unwrap like the full grid and the whole grid is evaluated. The result
-/// is the full-grid extremum up to the rounding of the running phase sum.
+/// The phase is first followed on every 16th grid point; a coarse step that turns by more
+/// than π/4 (where the coarse increment might not be the sum of the fine ones, e.g. across a
+/// lightly damped pair) is followed on the full grid instead. The full grid is then evaluated
+/// in the other coarse intervals where an extremum can sit: next to the coarse minimum and
+/// maximum, and around every pole/zero magnitude (where a lightly damped pair can make a
+/// narrow phase bump between coarse points). The result is the full-grid extremum up to the
+/// rounding of the running phase sum.
 fn phase_range(l: &TransferFunction, pz: &PoleZero) -> (f64, f64) {
     const N: usize = 4000;
     const STRIDE: usize = 16;
@@ -154,7 +155,13 @@ fn phase_range(l: &TransferFunction, pz: &PoleZero) -> (f64, f64) {
             lo * (hi / lo).powf(k as f64 / (N - 1) as f64)
         }
     };
-    let arg_at = |k: usize| l.freq_response(w_at(k)).arg();
+    // Arguments of L(jω) at grid indices (from, to], evaluated four frequencies at a time.
+    let args_after = |from: usize, to: usize| -> Vec<f64> {
+        let ws: Vec<f64> = (from + 1..=to).map(w_at).collect();
+        let mut v = Vec::with_capacity(ws.len());
+        l.freq_response_into(&ws, &mut v);
+        v.iter().map(|z| z.arg()).collect()
+    };
     let wrap_pi = |mut d: f64| {
         while d > std::f64::consts::PI {
             d -= 2.0 * std::f64::consts::PI;
@@ -167,41 +174,56 @@ fn phase_range(l: &TransferFunction, pz: &PoleZero) -> (f64, f64) {
     // Full-grid pass over grid indices (from, to], starting from unwrapped phase `acc` whose
     // principal value is `prev`; updates the extremes.
     let fine = |from: usize, to: usize, mut prev: f64, mut acc: f64, mn: &mut f64, mx: &mut f64| {
-        for k in from + 1..=to {
-            let a = arg_at(k);
+        for a in args_after(from, to) {
             acc += wrap_pi(a - prev);
             prev = a;
             *mn = mn.min(acc);
             *mx = mx.max(acc);
         }
     };
-    let first = arg_at(0);
     let coarse_idx: Vec<usize> = (0..N)
         .step_by(STRIDE)
         .chain(((N - 1) % STRIDE != 0).then_some(N - 1))
         .collect();
+    let coarse_args: Vec<f64> = {
+        let ws: Vec<f64> = coarse_idx.iter().map(|&k| w_at(k)).collect();
+        let mut v = Vec::with_capacity(ws.len());
+        l.freq_response_into(&ws, &mut v);
+        v.iter().map(|z| z.arg()).collect()
+    };
+    let first = coarse_args[0];
     let mut principal = Vec::with_capacity(coarse_idx.len());
     let mut unwrapped = Vec::with_capacity(coarse_idx.len());
     principal.push(first);
     unwrapped.push(first);
-    let mut smooth = true;
-    for j in 1..coarse_idx.len() {
-        let a = arg_at(coarse_idx[j]);
-        let d = wrap_pi(a - principal[j - 1]);
-        smooth &= d.abs() <= std::f64::consts::FRAC_PI_4;
-        principal.push(a);
-        unwrapped.push(unwrapped[j - 1] + d);
-    }
     let (mut mn, mut mx) = (first, first);
-    if !smooth {
-        fine(0, N - 1, first, first, &mut mn, &mut mx);
-        return (mn.to_degrees(), mx.to_degrees());
+    let nint = coarse_idx.len() - 1;
+    // Intervals already followed on the full grid (their fine extremes are in mn/mx).
+    let mut done = vec![false; nint];
+    for j in 1..coarse_idx.len() {
+        let a = coarse_args[j];
+        let d = wrap_pi(a - principal[j - 1]);
+        principal.push(a);
+        if d.abs() <= std::f64::consts::FRAC_PI_4 {
+            unwrapped.push(unwrapped[j - 1] + d);
+        } else {
+            // Follow this step on the full grid, as the full-grid pass would.
+            let (mut prev, mut acc) = (principal[j - 1], unwrapped[j - 1]);
+            let inner = args_after(coarse_idx[j - 1], coarse_idx[j] - 1);
+            for a in inner.into_iter().chain(std::iter::once(principal[j])) {
+                acc += wrap_pi(a - prev);
+                prev = a;
+                mn = mn.min(acc);
+                mx = mx.max(acc);
+            }
+            unwrapped.push(acc);
+            done[j - 1] = true;
+        }
     }
     for &u in &unwrapped {
         mn = mn.min(u);
         mx = mx.max(u);
     }
-    let nint = coarse_idx.len() - 1;
     let mut refine = vec![false; nint];
     let mark = |j: usize, refine: &mut Vec<bool>| {
         for i in j.saturating_sub(1)..(j + 2).min(nint) {
@@ -231,7 +253,7 @@ fn phase_range(l: &TransferFunction, pz: &PoleZero) -> (f64, f64) {
         }
     }
     for j in 0..nint {
-        if refine[j] {
+        if refine[j] && !done[j] {
             fine(
                 coarse_idx[j],
                 coarse_idx[j + 1],
@@ -278,6 +300,26 @@ impl Loci {
     }
 }
 
+/// Log-spaced frequencies by the exponential of a linear grid in ln ω: within a few ulps of
+/// [`logspace`] at a fraction of its cost (one `exp` instead of one `powf` per point), for the
+/// plotted loci.
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let n = n.max(2);
+    let (l0, l1) = (lo.ln(), hi.ln());
+    let step = (l1 - l0) / (n - 1) as f64;
+    (0..n)
+        .map(|k| {
+            if k == 0 {
+                lo
+            } else if k == n - 1 {
+                hi
+            } else {
+                (l0 + step * k as f64).exp()
+            }
+        })
+        .collect()
+}
+
 /// Log-spaced frequencies.
 pub fn logspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let n = n.max(2);
@@ -295,7 +337,11 @@ pub fn loci_diagonal(
 ) -> Loci {
     let mu = loops
         .iter()
-        .map(|l| omega.iter().map(|&w| l.freq_response(w)).collect())
+        .map(|l| {
+            let mut v = Vec::with_capacity(omega.len());
+            l.freq_response_into(omega, &mut v);
+            v
+        })
         .collect();
     Loci {
         omega: omega.to_vec(),
@@ -711,9 +757,17 @@ pub fn winding_diagonal_betas(
             .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
             .sum::<usize>();
     let nb = betas.len();
-    assert!(nb <= 64, "at most 64 gains per traversal");
     let nl = loops.len();
     let nf = nl * k_eigs.len();
+    // Sharing a frequency pays while a point's factors of all gains stay in cache; past that
+    // (1,000 agents: 3 × 6,000 factors per point) each gain walks its own tree, with the same
+    // reports.
+    if nb > 64 || (nb > 1 && nb * nf > 4096) {
+        return betas
+            .iter()
+            .flat_map(|&b| winding_diagonal_betas(loops, pz, k_eigs, &[b], opts))
+            .collect();
+    }
     // Point storage: for each evaluated frequency, nb factor blocks of nf values (a block is
     // filled only for the gains that needed the point).
     let stride = nb * nf;
@@ -768,6 +822,7 @@ pub fn winding_diagonal_betas(
     let all: u64 = if nb == 64 { u64::MAX } else { (1u64 << nb) - 1 };
     let mut incs: Vec<f64> = Vec::new();
     let mut ratios: Vec<Complex<f64>> = Vec::new();
+    let mut hint = vec![usize::MAX; nb];
     // Slot 0 holds the left end of the current grid window, slot 1 its right end, the
     // bisection points follow.
     eval_point(grid[0], 0, all, &mut pts, &mut evals, &mut min_abs);
@@ -787,20 +842,33 @@ pub fn winding_diagonal_betas(
                 let mut split = false;
                 if depth < opts.max_depth && fast.is_some() {
                     let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
-                    ratios.clear();
-                    for (x, y) in fa.iter().zip(fb.iter()) {
-                        // y·x̄ has the argument of y/x without a division; the 1e-12 band
-                        // around the limit is decided on y/x itself, as the atan2 test does.
+                    // y·x̄ has the argument of y/x without a division; the 1e-12 band
+                    // around the limit is decided on y/x itself, as the atan2 test does.
+                    let over_at = |f: usize| {
+                        let (x, y) = (fa[f], fb[f]);
                         let z = y * x.conj();
                         let over = match over_step(z, tan_step) {
                             Some(o) => o,
                             None => wrap((y / x).arg()).abs() > opts.max_phase_step,
                         };
-                        if over {
-                            split = true;
-                            break;
+                        (over, z)
+                    };
+                    // The interval is bisected iff some factor is over the limit, whatever the
+                    // order of the tests: the factor that failed last for this gain is tried
+                    // first (neighbouring intervals fail on the same factor), then all in order.
+                    if hint[bi] < nf && over_at(hint[bi]).0 {
+                        split = true;
+                    } else {
+                        ratios.clear();
+                        for f in 0..nf {
+                            let (over, z) = over_at(f);
+                            if over {
+                                split = true;
+                                hint[bi] = f;
+                                break;
+                            }
+                            ratios.push(z);
                         }
-                        ratios.push(z);
                     }
                     if !split {
                         total[bi] += chunked_arg_sum(&ratios, chunk);
@@ -1047,4 +1115,110 @@ pub fn closed_loop_check(
         rhp_count: rhp,
         stable,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::analysis::paper;
+
+    /// The general path: [`winding_phase`] over the factors 1 + β λ_i L_k(jω) of one gain.
+    fn winding_general(loops: &[TransferFunction], k_eigs: &[f64], beta: f64) -> WindingReport {
+        let opts = WindingOptions::default();
+        let grid = winding_grid(loops, &opts);
+        let p_open = k_eigs.len()
+            * loops
+                .iter()
+                .map(|l| l.poles().iter().filter(|p| p.re > 0.0).count())
+                .sum::<usize>();
+        let mut f = |w: f64| {
+            let lk: Vec<Complex<f64>> = loops.iter().map(|l| tf_at(l, w)).collect();
+            let mut v = Vec::new();
+            for &lam in k_eigs {
+                for &x in &lk {
+                    v.push(Complex::new(1.0, 0.0) + x * (beta * lam));
+                }
+            }
+            v
+        };
+        let (d, evals, min_abs) = winding_phase(&mut f, &grid, &opts);
+        finish(beta, d, p_open, evals, min_abs)
+    }
+
+    /// Walking several gains' bisection trees together gives each gain the report of the
+    /// general one-gain path: same phase change (same increments summed in the same order),
+    /// evaluation count, smallest factor and verdict, for the paper's loops on three graphs at
+    /// gains around β* (where the trees differ most) and far from it, and for an unstable loop.
+    #[test]
+    fn joint_winding_equals_the_general_path() {
+        let loops: Vec<TransferFunction> = paper::plant()
+            .iter()
+            .zip(paper::controller().iter())
+            .map(|(g, n)| n.series(g))
+            .collect();
+        let unstable = vec![
+            TransferFunction::new(vec![2.0], vec![1.0, -1.0, 3.0]).unwrap(),
+            TransferFunction::new(vec![1.0, 1.0], vec![1.0, 2.0, 0.5, 0.1]).unwrap(),
+        ];
+        for (ls, k) in [
+            (&loops, paper::path_k()),
+            (&loops, paper::ring_k()),
+            (&loops, paper::star_k()),
+            (&unstable, paper::path_k()),
+        ] {
+            let ev = k_spectrum(&k).unwrap().eigenvalues;
+            let pz: Vec<PoleZero> = ls.iter().map(PoleZero::of).collect();
+            let betas = [1.0, 0.99 * 30.43, 1.01 * 30.43, 3.0 * 26.8, 0.05, 500.0];
+            let joint = winding_diagonal_betas(ls, &pz, &ev, &betas, &WindingOptions::default());
+            for (r, &b) in joint.iter().zip(&betas) {
+                let g = winding_general(ls, &ev, b);
+                assert_eq!(r.delta_arg.to_bits(), g.delta_arg.to_bits(), "β = {b}");
+                assert_eq!(r.evaluations, g.evaluations, "β = {b}");
+                assert_eq!(
+                    r.min_factor_abs.to_bits(),
+                    g.min_factor_abs.to_bits(),
+                    "β = {b}"
+                );
+                assert_eq!(
+                    (r.n_ccw, r.z_closed, r.p_open),
+                    (g.n_ccw, g.z_closed, g.p_open)
+                );
+            }
+        }
+    }
+
+    /// The chunk products sum the same arguments as atan2 factor by factor, with factors of
+    /// any scale (1e-300 .. 1e300), and fall back for a zero one.
+    #[test]
+    fn chunked_arg_sum_matches_the_sum_of_arguments() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for n in [1usize, 2, 7, 15, 16, 31, 36, 100] {
+            let zs: Vec<Complex<f64>> = (0..n)
+                .map(|_| {
+                    let th = (next() - 0.5) * std::f64::consts::PI / 8.0;
+                    let r = 10f64.powf((next() - 0.5) * 600.0);
+                    Complex::from_polar(r, th)
+                })
+                .collect();
+            let want: f64 = zs.iter().map(|z| z.arg()).sum();
+            let got = chunked_arg_sum(&zs, 15);
+            assert!(
+                (got - want).abs() <= 1e-13 * (1.0 + want.abs()),
+                "{n}: {got} vs {want}"
+            );
+        }
+        let z = [
+            Complex::new(1.0, 0.1),
+            Complex::new(0.0, 0.0),
+            Complex::new(2.0, -0.1),
+        ];
+        let want: f64 = z.iter().map(|z| z.arg()).sum();
+        assert_eq!(chunked_arg_sum(&z, 15), want);
+    }
 }

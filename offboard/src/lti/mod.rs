@@ -202,6 +202,53 @@ impl TransferFunction {
         self.eval(c(0.0, w))
     }
 
+    /// G(jω) for every ω of `omega`, appended to `out`: the values [`Self::freq_response`]
+    /// returns, by the same floating-point operations, computed four frequencies at a time
+    /// where the four take the same branch of [`Self::eval`] (|ω| ≤ 1 or > 1), so their
+    /// independent Horner chains overlap in the pipeline instead of running one after the other.
+    pub fn freq_response_into(&self, omega: &[f64], out: &mut Vec<Complex<f64>>) {
+        out.reserve(omega.len());
+        // The Horner step of `eval` for a purely imaginary point jv, lane by lane.
+        fn horner4(p: &[f64], v: [f64; 4], rev: bool) -> [Complex<f64>; 4] {
+            let (mut re, mut im) = ([0.0f64; 4], [0.0f64; 4]);
+            let mut step = |c: f64| {
+                for l in 0..4 {
+                    let (r, i) = (re[l], im[l]);
+                    re[l] = -(i * v[l]) + c;
+                    im[l] = r * v[l];
+                }
+            };
+            if rev {
+                p.iter().rev().for_each(|&c| step(c));
+            } else {
+                p.iter().for_each(|&c| step(c));
+            }
+            [0, 1, 2, 3].map(|l| Complex::new(re[l], im[l]))
+        }
+        let excess = self.den.len() as i32 - self.num.len() as i32;
+        let mut chunks = omega.chunks_exact(4);
+        for w in &mut chunks {
+            let w = [w[0], w[1], w[2], w[3]];
+            let low = w.map(|x| x.abs() <= 1.0);
+            if low.iter().all(|&b| b) {
+                let (n, d) = (horner4(&self.num, w, false), horner4(&self.den, w, false));
+                out.extend((0..4).map(|l| n[l] / d[l]));
+            } else if low.iter().all(|&b| !b) {
+                let inv = w.map(|x| c(0.0, x).inv());
+                if inv.iter().all(|z| z.re == 0.0) {
+                    let v = inv.map(|z| z.im);
+                    let (n, d) = (horner4(&self.num, v, true), horner4(&self.den, v, true));
+                    out.extend((0..4).map(|l| (n[l] / d[l]) * inv[l].powi(excess)));
+                } else {
+                    out.extend(w.iter().map(|&x| self.freq_response(x)));
+                }
+            } else {
+                out.extend(w.iter().map(|&x| self.freq_response(x)));
+            }
+        }
+        out.extend(chunks.remainder().iter().map(|&x| self.freq_response(x)));
+    }
+
     /// G(0); ±infinity (or NaN for 0/0) if the origin is a pole.
     pub fn dc_gain(&self) -> f64 {
         let n0 = *self.num.last().unwrap_or(&0.0);
@@ -827,6 +874,47 @@ mod tests {
             TransferFunction::new(vec![], vec![1.0]),
             Err(LtiError::EmptyPolynomial)
         );
+    }
+
+    /// The four-lane evaluation is `freq_response` bit for bit, on grids crossing ω = 1, with
+    /// ω = 0, negative, huge and infinite frequencies and a remainder chunk.
+    #[test]
+    fn freq_response_into_is_freq_response() {
+        let tfs = [
+            TransferFunction::new(vec![1e7], vec![1.0, 15.0]).unwrap(),
+            TransferFunction::new(vec![0.266e-13, 0.271e-4], vec![1.0, 0.00663, 0.368e-4]).unwrap(),
+            TransferFunction::new(vec![3.0, 1.0], vec![1.0, 0.2, 1.0, 0.05, 0.3]).unwrap(),
+            TransferFunction::new(vec![2.0, 0.0, 1.0], vec![1.0, 3.0, 3.0]).unwrap(),
+            TransferFunction::gain(2.5).unwrap(),
+        ];
+        let mut omega: Vec<f64> = (0..203)
+            .map(|k| 10f64.powf(-6.0 + 0.06 * k as f64))
+            .collect();
+        omega.extend([
+            0.0,
+            -0.5,
+            -3.0,
+            1.0,
+            1e300,
+            f64::INFINITY,
+            0.999,
+            1.001,
+            7.0,
+        ]);
+        for g in &tfs {
+            let mut out = Vec::new();
+            g.freq_response_into(&omega, &mut out);
+            assert_eq!(out.len(), omega.len());
+            for (&w, z) in omega.iter().zip(&out) {
+                let want = g.freq_response(w);
+                let same =
+                    |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+                assert!(
+                    same(z.re, want.re) && same(z.im, want.im),
+                    "{g} at {w}: {z} vs {want}"
+                );
+            }
+        }
     }
 
     #[test]
