@@ -99,7 +99,11 @@ fn main() {
         (
             "channel properties (12 SISO, exact)",
             time(stage_runs, || {
-                plant.iter().chain(&ctrl).map(an::properties).count()
+                plant
+                    .iter()
+                    .chain(&ctrl)
+                    .map(an::properties)
+                    .collect::<Vec<_>>()
             }),
         ),
         (
@@ -113,7 +117,7 @@ fn main() {
                     .iter()
                     .zip(&loops)
                     .map(|(n, l)| network::channel_margin_of(n, l, &siso::PoleZero::of(l)))
-                    .count()
+                    .collect::<Vec<_>>()
             }),
         ),
         (

@@ -110,8 +110,7 @@ pub fn eigenvalues_by_blocks(h: &DMatrix<f64>) -> Result<Vec<Complex<f64>>, Anal
     let roots: Vec<usize> = (0..n).map(|i| root(&mut parent, i)).collect();
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut group_of = vec![usize::MAX; n];
-    for i in 0..n {
-        let r = roots[i];
+    for (i, &r) in roots.iter().enumerate() {
         if group_of[r] == usize::MAX {
             group_of[r] = groups.len();
             groups.push(Vec::new());

@@ -188,11 +188,11 @@ fn solve_block<const N: usize>(blk: &Block, w: f64) -> Complex<f64> {
     let zero = Complex::new(0.0, 0.0);
     let mut m = [[zero; N]; N];
     let mut x = [zero; N];
-    for i in 0..N {
-        for j in 0..N {
-            m[i][j] = Complex::new(-blk.a[i][j], if i == j { w } else { 0.0 });
+    for (i, (row, xi)) in m.iter_mut().zip(x.iter_mut()).enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = Complex::new(-blk.a[i][j], if i == j { w } else { 0.0 });
         }
-        x[i] = Complex::new(blk.b[i], 0.0);
+        *xi = Complex::new(blk.b[i], 0.0);
     }
     for col in 0..N {
         let p = (col..N)
@@ -204,14 +204,15 @@ fn solve_block<const N: usize>(blk: &Block, w: f64) -> Complex<f64> {
         }
         m.swap(col, p);
         x.swap(col, p);
-        for r in col + 1..N {
-            let f = m[r][col] / m[col][col];
-            for j in col..N {
-                let v = m[col][j];
-                m[r][j] -= f * v;
+        let (pivot_rows, rest) = m.split_at_mut(col + 1);
+        let prow = &pivot_rows[col];
+        for (r, row) in rest.iter_mut().enumerate() {
+            let f = row[col] / prow[col];
+            for (v, &pv) in row[col..].iter_mut().zip(&prow[col..]) {
+                *v -= f * pv;
             }
             let v = x[col];
-            x[r] -= f * v;
+            x[col + 1 + r] -= f * v;
         }
     }
     for i in (0..N).rev() {
