@@ -253,7 +253,7 @@ fn run_size(
             for id in OFF_STREAMS.iter().chain(&[0, 30, 32]) {
                 buf.clear();
                 let target = Target {
-                    system: ((i % 254) + 1) as u8,
+                    system: proto::vehicle_sysid(i),
                     component: 1,
                 };
                 let params = [*id as f32, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0];

@@ -655,10 +655,7 @@ pub fn run_monitor(opts: MonitorOptions) -> std::io::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     }
-    let (bind, remote) = match endpoint {
-        Endpoint::Listen(a) => (a, None),
-        Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
-    };
+    let (bind, remote) = (endpoint.bind_addr(), endpoint.remote());
     let sock = UdpSocket::bind(bind)
         .map_err(|e| std::io::Error::new(e.kind(), format!("cannot bind {bind}: {e}")))?;
     sock.set_read_timeout(Some(Duration::from_millis(100)))?;
@@ -1091,10 +1088,10 @@ mod tests {
     #[test]
     fn five_hundred_vehicles_with_wrapped_sysids_stay_apart() {
         let mut m = MonitorModel::new();
-        // sitl --instances 500: vehicle i sends from 18570+i with sysid i % 254 + 1.
+        // sitl --instances 500: vehicle i sends from 18570+i with sysid vehicle_sysid(i).
         for round in 0..3u8 {
             for i in 0..500u16 {
-                let (p, s) = (addr(18570 + i), (i % 254) as u8 + 1);
+                let (p, s) = (addr(18570 + i), proto::vehicle_sysid(usize::from(i)));
                 m.on_message(
                     p,
                     &hdr(s, round),
@@ -1109,7 +1106,7 @@ mod tests {
             let r = m
                 .get(&VehicleKey {
                     peer: addr(18570 + i),
-                    sysid: (i % 254) as u8 + 1,
+                    sysid: proto::vehicle_sysid(usize::from(i)),
                 })
                 .unwrap();
             assert_eq!(r.p_n(), Some([f64::from(i), 0.0, 0.0]));

@@ -33,7 +33,9 @@ use crate::closed_loop::{run_with_plant_for, RunError, Trace};
 use crate::plant::CHANNELS;
 use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{PlantKind, Scenario};
-use std::net::{SocketAddr, ToSocketAddrs as _};
+// Neighbour j is sysid j + 1 in the central runner's numbering, wrapping as sitl does.
+use proto::vehicle_sysid as sysid;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::str::FromStr as _;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -131,28 +133,6 @@ fn unix_now() -> f64 {
         .map_or(0.0, |d| d.as_secs_f64())
 }
 
-fn sysid(i: usize) -> u8 {
-    ((i % 254) + 1) as u8
-}
-
-/// `udpout:HOST:PORT` or `HOST:PORT` to a socket address (IPv4 first).
-fn resolve_forward(s: &str) -> Result<SocketAddr, String> {
-    let rest = s
-        .strip_prefix("udpout://")
-        .or_else(|| s.strip_prefix("udpout:"))
-        .unwrap_or(s);
-    let addrs: Vec<SocketAddr> = rest
-        .to_socket_addrs()
-        .map_err(|e| format!("{s:?}: {e}"))?
-        .collect();
-    addrs
-        .iter()
-        .find(|a| a.is_ipv4())
-        .or(addrs.first())
-        .copied()
-        .ok_or_else(|| format!("{s:?}: no address"))
-}
-
 /// The built-in router between the vehicle and this process (see the module docs).
 struct Relay {
     /// Where the fleet link sends (it is a `udpout` to here).
@@ -175,10 +155,7 @@ fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
 
 impl Relay {
     async fn start(vehicle: Endpoint, forward: Vec<SocketAddr>) -> std::io::Result<Relay> {
-        let (bind, peer0) = match vehicle {
-            Endpoint::Listen(a) => (a, None),
-            Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
-        };
+        let (bind, peer0) = (vehicle.bind_addr(), vehicle.remote());
         let outer = Arc::new(UdpSocket::bind(bind).await?);
         let inner = Arc::new(UdpSocket::bind(SocketAddr::from(([127, 0, 0, 1], 0))).await?);
         // Forwarded datagrams leave from their own socket, so whatever the receivers send back
@@ -303,7 +280,7 @@ pub fn run_agent(
     let forward: Vec<SocketAddr> = dep
         .forward
         .iter()
-        .map(|s| resolve_forward(s))
+        .map(|s| proto::endpoint::parse_remote(s))
         .collect::<Result<_, _>>()
         .map_err(|e| {
             RunError::Setup(format!("deployment.agents (agent {}).forward: {e}", i + 1))

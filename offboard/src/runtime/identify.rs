@@ -348,15 +348,6 @@ fn wait_sim(fleet: &Fleet, sim: f64, speedup: f64) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// ZYX Euler angles (roll, pitch, yaw) of a body→NED quaternion (w, x, y, z).
-fn euler_of(q: [f64; 4]) -> [f64; 3] {
-    let [w, x, y, z] = q;
-    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-    [roll, pitch, yaw]
-}
-
 /// The setpoint of `channel` the vehicle reports as active (POSITION_TARGET_LOCAL_NED /
 /// ATTITUDE_TARGET echo), if it reported one.
 fn echoed_setpoint(v: &crate::runtime::fleet::VehicleView, channel: usize) -> Option<f64> {
@@ -368,7 +359,7 @@ fn echoed_setpoint(v: &crate::runtime::fleet::VehicleView, channel: usize) -> Op
         _ => v
             .attitude_target
             .and_then(|a| a.q)
-            .map(|q| euler_of(q)[channel - 3]),
+            .map(|q| proto::attitude::euler_from_unit_quat(q)[channel - 3]),
     }
 }
 

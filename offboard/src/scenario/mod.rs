@@ -12,6 +12,7 @@ use crate::linear::{from_zpk, is_strictly_proper, Channels};
 use crate::lti::{TransferFunction, SISO_MAX_ORDER};
 use crate::plant::CHANNELS;
 use nalgebra::DMatrix;
+use proto::endpoint::{self, EndpointSyntax};
 use serde::Deserialize;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -522,39 +523,6 @@ pub struct AgentDeployment {
     pub forward: Vec<String>,
 }
 
-/// Syntax of an endpoint string without resolving it: (listen, host, port). `udpin:`, `udp://`
-/// or no prefix listen; `udpout:` sends. An empty host (`udp://:14540`) is every interface.
-fn endpoint_syntax(s: &str) -> Result<(bool, &str, u16), &'static str> {
-    let (listen, rest) = if let Some(r) = s
-        .strip_prefix("udpout://")
-        .or_else(|| s.strip_prefix("udpout:"))
-    {
-        (false, r)
-    } else if let Some(r) = s
-        .strip_prefix("udpin://")
-        .or_else(|| s.strip_prefix("udpin:"))
-        .or_else(|| s.strip_prefix("udp://"))
-    {
-        (true, r)
-    } else {
-        (true, s)
-    };
-    let (host, port) = rest.rsplit_once(':').ok_or("not HOST:PORT")?;
-    let port: u16 = port
-        .parse()
-        .map_err(|_| "the port is not a number in 1..65535")?;
-    if port == 0 {
-        return Err("the port is not a number in 1..65535");
-    }
-    if host.is_empty() && !listen {
-        return Err("udpout needs a host");
-    }
-    if host.contains(|c: char| c.is_whitespace() || c == '/' || c == ':') {
-        return Err("not a host name or IPv4 address");
-    }
-    Ok((listen, host, port))
-}
-
 impl Scenario {
     /// What `offboard analyze` (and `tiltswarm.analyze`) analyses: the plant channel models,
     /// the controller channels n1..n6, K = L + P_G and beta. None when the scenario gives no
@@ -987,23 +955,29 @@ impl Validator<'_> {
                 ));
             }
             if let Some(v) = &a.vehicle {
-                endpoint_syntax(v).map_err(|r| self.invalid(f("vehicle"), format!("{v:?}"), r))?;
+                endpoint::check(v).map_err(|r| self.invalid(f("vehicle"), format!("{v:?}"), r))?;
                 vehicle[i] = Some(v.clone());
             }
             if let Some(l) = &a.listen {
-                endpoint_syntax(l).map_err(|r| self.invalid(f("listen"), format!("{l:?}"), r))?;
+                endpoint::check(l).map_err(|r| self.invalid(f("listen"), format!("{l:?}"), r))?;
                 listen[i] = l.clone();
             }
             if let Some(fw) = &a.forward {
                 for (m, addr) in fw.iter().enumerate() {
                     let field = format!("deployment.agents[{k}].forward[{m}]");
-                    match endpoint_syntax(addr) {
-                        Ok((_, h, _)) if h.is_empty() || h == "0.0.0.0" => {
-                            return Err(self.invalid(field, format!("{addr:?}"), "a forward address needs a host to send to"))
+                    match endpoint::check(addr) {
+                        Ok(e) if e.host.is_empty() || e.host == "0.0.0.0" => {
+                            return Err(self.invalid(
+                                field,
+                                format!("{addr:?}"),
+                                "a forward address needs a host to send to",
+                            ))
                         }
-                        Ok((true, _, _)) if addr.starts_with("udpin") || addr.starts_with("udp://") => {
-                            return Err(self.invalid(field, format!("{addr:?}"), "forward addresses are sent to: write udpout:HOST:PORT or HOST:PORT"))
-                        }
+                        Ok(e) if e.listen && e.prefixed => return Err(self.invalid(
+                            field,
+                            format!("{addr:?}"),
+                            "forward addresses are sent to: write udpout:HOST:PORT or HOST:PORT",
+                        )),
                         Ok(_) => {}
                         Err(r) => return Err(self.invalid(field, format!("{addr:?}"), r)),
                     }
@@ -1016,8 +990,8 @@ impl Validator<'_> {
         let mut bound: std::collections::HashMap<(&str, u16), usize> =
             std::collections::HashMap::with_capacity(n);
         for (i, l) in listen.iter().enumerate() {
-            if let Ok((true, h, p)) = endpoint_syntax(l) {
-                if let Some(j) = bound.insert((h, p), i) {
+            if let Ok(e @ EndpointSyntax { listen: true, .. }) = endpoint::check(l) {
+                if let Some(j) = bound.insert((e.host, e.port), i) {
                     return Err(self.invalid(
                         "deployment.agents.listen",
                         format!("{l:?}"),
@@ -1036,13 +1010,18 @@ impl Validator<'_> {
                     graph
                         .neighbours(i)
                         .iter()
-                        .filter_map(|&(j, _)| match endpoint_syntax(&listen[j]) {
-                            Ok((true, h, p)) => Some(format!(
-                                "{}:{p}",
-                                if h.is_empty() || h == "0.0.0.0" {
+                        .filter_map(|&(j, _)| match endpoint::check(&listen[j]) {
+                            Ok(EndpointSyntax {
+                                listen: true,
+                                host,
+                                port,
+                                ..
+                            }) => Some(format!(
+                                "{}:{port}",
+                                if host.is_empty() || host == "0.0.0.0" {
                                     "127.0.0.1"
                                 } else {
-                                    h
+                                    host
                                 }
                             )),
                             _ => None,

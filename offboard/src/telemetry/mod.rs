@@ -133,11 +133,7 @@ impl VehicleView {
         let north = (t.lat_deg - h.lat_deg).to_radians() * R;
         let east = (t.lon_deg - h.lon_deg).to_radians() * R * h.lat_deg.to_radians().cos();
         let down = -(t.alt_m - h.alt_m);
-        let q = t.q_nb;
-        let [w, x, y, z] = q;
-        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        let [roll, pitch, yaw] = proto::attitude::euler_from_unit_quat(t.q_nb);
         Some([
             h.p_n[0] + north,
             h.p_n[1] + east,

@@ -29,9 +29,8 @@
 
 use std::collections::VecDeque;
 use std::fmt;
-use std::net::{SocketAddr, ToSocketAddrs};
+use std::net::SocketAddr;
 use std::path::PathBuf;
-use std::str::FromStr;
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -39,95 +38,15 @@ use crate::control::Setpoint;
 use crate::telemetry::plausibility::Plausibility;
 use crate::telemetry::{Folded, TelemetryFold};
 use proto::{
-    AttitudeTarget, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
+    AttitudeTarget, Command, CommandAck, CommandResult, ControllerKind, Encoder, FlightMode, Frame,
     FrameParser, Outbound, ParamValue, PositionTarget, RxStats, SetpointFrame, Signer, SigningKey,
     Target, TelemetryMsg, TlogWriter, UdpLink, Verifier,
 };
 use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
-/// MAV_CMD numbers the fleet sends.
-pub mod cmd {
-    pub const NAV_LAND: u16 = 21;
-    pub const NAV_TAKEOFF: u16 = 22;
-    pub const DO_SET_MODE: u16 = 176;
-    pub const COMPONENT_ARM_DISARM: u16 = 400;
-    pub const SET_MESSAGE_INTERVAL: u16 = 511;
-    pub const REQUEST_MESSAGE: u16 = 512;
-}
-
-/// How to reach one vehicle.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Endpoint {
-    /// Bind this address and answer whoever sends to it ("udpin"; PX4 SITL API link 14540+i).
-    Listen(SocketAddr),
-    /// Bind an ephemeral port and send to this vehicle address first ("udpout").
-    Connect(SocketAddr),
-}
-
-/// A malformed endpoint string.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct EndpointError {
-    pub input: String,
-    pub reason: &'static str,
-}
-
-impl fmt::Display for EndpointError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "endpoint {:?}: {} (expected udpin:HOST:PORT, udpout:HOST:PORT, udp://:PORT or HOST:PORT)",
-            self.input, self.reason
-        )
-    }
-}
-
-impl std::error::Error for EndpointError {}
-
-impl FromStr for Endpoint {
-    type Err = EndpointError;
-
-    /// `udpin:0.0.0.0:14540`, `udpin://…`, `udp://:14540` (MAVSDK style, listen), `udpout:HOST:PORT`
-    /// or a bare `HOST:PORT` (listen). An empty host means all interfaces for listening.
-    fn from_str(s: &str) -> Result<Endpoint, EndpointError> {
-        let err = |reason| EndpointError {
-            input: s.to_string(),
-            reason,
-        };
-        let (listen, rest) = if let Some(r) = s
-            .strip_prefix("udpout://")
-            .or_else(|| s.strip_prefix("udpout:"))
-        {
-            (false, r)
-        } else if let Some(r) = s
-            .strip_prefix("udpin://")
-            .or_else(|| s.strip_prefix("udpin:"))
-            .or_else(|| s.strip_prefix("udp://"))
-        {
-            (true, r)
-        } else {
-            (true, s)
-        };
-        let rest = if rest.starts_with(':') {
-            if !listen {
-                return Err(err("udpout needs a host"));
-            }
-            format!("0.0.0.0{rest}")
-        } else {
-            rest.to_string()
-        };
-        let addr = rest
-            .to_socket_addrs()
-            .map_err(|_| err("not a HOST:PORT address"))?
-            .find(|a| a.is_ipv4())
-            .ok_or_else(|| err("no IPv4 address"))?;
-        Ok(if listen {
-            Endpoint::Listen(addr)
-        } else {
-            Endpoint::Connect(addr)
-        })
-    }
-}
+/// How to reach one vehicle: proto's endpoint grammar (`udpin:`, `udpout:`, `udp://`, `HOST:PORT`).
+pub use proto::endpoint::{Endpoint, EndpointError};
 
 /// One vehicle of the fleet.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -183,7 +102,7 @@ impl FleetConfig {
                     [127, 0, 0, 1],
                     api_base_port.saturating_add(i as u16),
                 ))),
-                sysid: Some(((i % 254) + 1) as u8),
+                sysid: Some(proto::vehicle_sysid(i)),
             })
             .collect();
         FleetConfig::with_vehicles(vehicles)
@@ -381,15 +300,7 @@ fn unix_usec() -> u64 {
 
 /// ZYX Euler angles (roll, pitch, yaw) to the body->NED quaternion (w, x, y, z).
 pub fn quaternion_from_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
-    let (sr, cr) = (roll / 2.0).sin_cos();
-    let (sp, cp) = (pitch / 2.0).sin_cos();
-    let (sy, cy) = (yaw / 2.0).sin_cos();
-    [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
+    proto::attitude::quat_from_euler([roll, pitch, yaw])
 }
 
 /// A setpoint as the two frames of DESIGN §2: position + yaw, and the attitude quaternion (no
@@ -401,7 +312,7 @@ fn pose_frames(sp: Setpoint, target: Target, time_boot_ms: u32) -> [Outbound; 2]
         ..PositionTarget::default()
     };
     let att = AttitudeTarget {
-        q: Some(quaternion_from_euler(sp.att[0], sp.att[1], sp.att[2])),
+        q: Some(proto::attitude::quat_from_euler(sp.att)),
         ..AttitudeTarget::default()
     };
     [
@@ -838,10 +749,7 @@ impl Fleet {
         });
         let mut slots = Vec::with_capacity(config.vehicles.len());
         for (index, v) in config.vehicles.iter().enumerate() {
-            let (bind, remote) = match v.endpoint {
-                Endpoint::Listen(a) => (a, None),
-                Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
-            };
+            let (bind, remote) = (v.endpoint.bind_addr(), v.endpoint.remote());
             let mut link =
                 UdpLink::bind(bind, remote)
                     .await
@@ -1402,19 +1310,32 @@ impl Fleet {
         self.command_long_with(i, command, params, None).await
     }
 
+    /// [`Fleet::command_long_with`] of a typed command (proto encodes its MAV_CMD number and
+    /// params). [`Command::Unsupported`] names no command: it is not sent and reads as the
+    /// vehicle's MAV_RESULT_UNSUPPORTED for command 0.
+    async fn command(
+        &self,
+        i: usize,
+        command: &Command,
+        before_each: Option<&Outbound>,
+    ) -> Result<CommandAck, FleetError> {
+        let Some((id, params)) = command.params() else {
+            return Err(FleetError::CommandRejected {
+                vehicle: i,
+                command: 0,
+                result: CommandResult::Unsupported as u8,
+            });
+        };
+        self.command_long_with(i, id, params, before_each).await
+    }
+
     /// Arm or disarm (COMPONENT_ARM_DISARM, not forced).
     ///
     /// # Errors
     /// As [`Fleet::command_long`].
     pub async fn arm(&self, i: usize, arm: bool) -> Result<(), FleetError> {
-        let p1 = if arm { 1.0 } else { 0.0 };
-        self.command_long(
-            i,
-            cmd::COMPONENT_ARM_DISARM,
-            [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-        )
-        .await
-        .map(|_| ())
+        let c = Command::ArmDisarm { arm, force: false };
+        self.command(i, &c, None).await.map(|_| ())
     }
 
     /// Change mode (DO_SET_MODE, p2 main / p3 sub) and wait until the heartbeat shows it.
@@ -1431,9 +1352,7 @@ impl Fleet {
         mode: FlightMode,
         before_each: Option<&Outbound>,
     ) -> Result<(), FleetError> {
-        let (main, sub) = mode.px4_main_sub();
-        let params = [1.0, f32::from(main), f32::from(sub), 0.0, 0.0, 0.0, 0.0];
-        self.command_long_with(i, cmd::DO_SET_MODE, params, before_each)
+        self.command(i, &Command::set_mode(mode), before_each)
             .await?;
         // Heartbeats come at 1 Hz: allow three of them.
         self.wait_for(
@@ -1471,11 +1390,8 @@ impl Fleet {
     /// # Errors
     /// As [`Fleet::command_long`].
     pub async fn takeoff(&self, i: usize, alt_amsl_m: Option<f64>) -> Result<(), FleetError> {
-        let n = f32::NAN;
-        let p7 = alt_amsl_m.map_or(n, |a| a as f32);
-        self.command_long(i, cmd::NAV_TAKEOFF, [0.0, 0.0, 0.0, n, n, n, p7])
-            .await
-            .map(|_| ())
+        let c = Command::Takeoff { alt_amsl_m };
+        self.command(i, &c, None).await.map(|_| ())
     }
 
     /// NAV_LAND.
@@ -1483,10 +1399,7 @@ impl Fleet {
     /// # Errors
     /// As [`Fleet::command_long`].
     pub async fn land(&self, i: usize) -> Result<(), FleetError> {
-        let n = f32::NAN;
-        self.command_long(i, cmd::NAV_LAND, [0.0, 0.0, 0.0, n, n, n, n])
-            .await
-            .map(|_| ())
+        self.command(i, &Command::Land, None).await.map(|_| ())
     }
 
     /// SET_MESSAGE_INTERVAL for one message id (`rate_hz <= 0` disables it).
@@ -1499,18 +1412,8 @@ impl Fleet {
         message_id: u32,
         rate_hz: f64,
     ) -> Result<(), FleetError> {
-        let us = if rate_hz > 0.0 {
-            (1e6 / rate_hz).round() as f32
-        } else {
-            -1.0
-        };
-        self.command_long(
-            i,
-            cmd::SET_MESSAGE_INTERVAL,
-            [message_id as f32, us, 0.0, 0.0, 0.0, 0.0, 0.0],
-        )
-        .await
-        .map(|_| ())
+        let c = Command::message_rate(message_id, rate_hz);
+        self.command(i, &c, None).await.map(|_| ())
     }
 
     /// PARAM_SET resent until the PARAM_VALUE echo; returns the echoed (current) value, which
@@ -1632,10 +1535,7 @@ impl Monitor {
     /// # Errors
     /// [`FleetError::Bind`] (reported as vehicle 1).
     pub async fn bind(endpoint: Endpoint) -> Result<Monitor, FleetError> {
-        let (bind, remote) = match endpoint {
-            Endpoint::Listen(a) => (a, None),
-            Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
-        };
+        let (bind, remote) = (endpoint.bind_addr(), endpoint.remote());
         let link =
             Arc::new(
                 UdpLink::bind(bind, remote)
