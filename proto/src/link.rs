@@ -93,6 +93,7 @@ impl UdpLink {
         self.tx.as_raw_fd()
     }
 
+    /// The address telemetry also goes to besides the peers heard (`bind`'s `default_remote`).
     pub fn default_remote(&self) -> Option<SocketAddr> {
         self.default_remote
     }
@@ -226,10 +227,15 @@ impl UdpLink {
 /// arrives while it sleeps wakes nobody (no waiter on the socket: the sender's kernel path skips
 /// the wake-up too).
 #[cfg(target_os = "linux")]
+#[allow(
+    unsafe_code,
+    reason = "epoll(7) has no safe std API; each call is a libc FFI call"
+)]
 mod poll {
     use std::io;
     use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
 
+    /// An epoll(7) set of UDP sockets: one wait for many links.
     #[derive(Debug)]
     pub struct PollSet {
         fd: OwnedFd,

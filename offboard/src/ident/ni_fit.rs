@@ -24,6 +24,10 @@ use nalgebra::{DMatrix, DVector};
 // backend (openblas-src "static") would download OpenBLAS, which this project never does.
 #[cfg(feature = "sdp")]
 #[link(name = "openblas")]
+#[allow(
+    unsafe_code,
+    reason = "an empty extern block is the only way to name a link library"
+)]
 unsafe extern "C" {}
 
 /// Sampled data of one experiment: inputs u (N × m) and outputs y (N × p), u_k held over

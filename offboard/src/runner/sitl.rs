@@ -106,6 +106,10 @@ impl Drop for SitlProcess {
         // SIGTERM first: sitl's clean exit writes the end of its --tlog/--ulog files, which a
         // kill would lose; SIGKILL only if it does not exit within the grace time.
         #[cfg(unix)]
+        #[allow(
+            unsafe_code,
+            reason = "std has no way to send SIGTERM to a child; kill(2) via libc"
+        )]
         if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
             // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
             if unsafe { libc::kill(pid, libc::SIGTERM) } == 0 {
