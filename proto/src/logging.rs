@@ -7,7 +7,9 @@ use tracing_subscriber::EnvFilter;
 /// Verbosity flags as the binaries take them: `-v` (debug), `-vv` (trace), `-q` (errors only).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Verbosity {
+    /// Count of `-v` flags (1 debug, 2 or more trace).
     pub verbose: u8,
+    /// `-q`: errors only.
     pub quiet: bool,
 }
 

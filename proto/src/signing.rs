@@ -29,14 +29,25 @@ impl std::fmt::Debug for SigningKey {
 /// Why a key could not be loaded.
 #[derive(Debug)]
 pub enum KeyError {
+    /// The key file could not be read.
     Io {
+        /// The key file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
     /// Neither 32 raw bytes nor 64 hex characters (length after trimming whitespace).
-    BadLength { path: PathBuf, len: usize },
+    BadLength {
+        /// The key file.
+        path: PathBuf,
+        /// Its length in bytes after trimming.
+        len: usize,
+    },
     /// 64 characters, but not all hex digits.
-    BadHex { path: PathBuf },
+    BadHex {
+        /// The key file.
+        path: PathBuf,
+    },
 }
 
 impl std::fmt::Display for KeyError {
@@ -67,6 +78,7 @@ impl std::error::Error for KeyError {
 }
 
 impl SigningKey {
+    /// A key from its 32 raw bytes.
     pub fn from_bytes(key: [u8; 32]) -> SigningKey {
         SigningKey(key)
     }
@@ -152,6 +164,7 @@ pub fn ct_eq(a: &[u8; 6], b: &[u8; 6]) -> bool {
 #[derive(Debug, Clone)]
 pub struct Signer {
     key: SigningKey,
+    /// MAVLink 2 link id put into each signature block.
     pub link_id: u8,
     last_timestamp: u64,
 }
@@ -203,6 +216,7 @@ pub const UNSIGNED_ALLOWED: [u32; 4] = [
 ];
 
 impl Verifier {
+    /// Checks signatures with `key`; `accept_unsigned` lets unsigned frames through as well.
     pub fn new(key: SigningKey, accept_unsigned: bool) -> Verifier {
         Verifier {
             key,

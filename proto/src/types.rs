@@ -24,6 +24,10 @@ pub enum FlightMode {
 }
 
 /// PX4 main modes (PX4_CUSTOM_MAIN_MODE).
+#[allow(
+    missing_docs,
+    reason = "PX4_CUSTOM_MAIN_MODE entries under PX4's names"
+)]
 pub mod px4_main {
     pub const MANUAL: u8 = 1;
     pub const ALTCTL: u8 = 2;
@@ -35,6 +39,10 @@ pub mod px4_main {
 }
 
 /// PX4 AUTO sub modes (PX4_CUSTOM_SUB_MODE_AUTO).
+#[allow(
+    missing_docs,
+    reason = "PX4_CUSTOM_SUB_MODE_AUTO entries under PX4's names"
+)]
 pub mod px4_auto_sub {
     pub const READY: u8 = 1;
     pub const TAKEOFF: u8 = 2;
@@ -114,31 +122,42 @@ impl FlightMode {
 /// SET_POSITION_TARGET_LOCAL_NED translated: NED, metres, m/s, m/s^2, rad.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PositionTarget {
+    /// Position setpoint p_n (m, NED; ignored in the BODY_NED frame).
     pub position: Option<[f64; 3]>,
+    /// Velocity setpoint v_n (m/s, NED, or body-yaw frame in BODY_NED).
     pub velocity: Option<[f64; 3]>,
+    /// Acceleration feed-forward a_n (m/s^2, same frame as the velocity).
     pub acceleration: Option<[f64; 3]>,
+    /// Heading setpoint (rad, from north, clockwise).
     pub yaw: Option<f64>,
+    /// Heading rate setpoint (rad/s).
     pub yaw_rate: Option<f64>,
 }
 
 /// SET_ATTITUDE_TARGET translated. `q` is body->NED (w, x, y, z), as MAVLink sends it.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttitudeTarget {
+    /// Attitude setpoint q_nb (w, x, y, z), body->NED.
     pub q: Option<[f64; 4]>,
     /// Body rates roll, pitch, yaw (rad/s) used as feed-forward.
     pub body_rates: Option<[f64; 3]>,
+    /// Collective thrust, normalised 0..1 (MAVLink's `thrust`).
     pub thrust: Option<f64>,
+    /// Thrust vector in the body frame, normalised -1..1 per axis (MAVLink's `thrust_body`).
     pub thrust_body: Option<[f64; 3]>,
 }
 
 /// Who sent a message.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct Source {
+    /// MAVLink system id of the sender.
     pub sysid: u8,
+    /// MAVLink component id of the sender.
     pub compid: u8,
 }
 
 /// MAV_RESULT values used in COMMAND_ACK.
+#[allow(missing_docs, reason = "MAV_RESULT entries under MAVLink's names")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum CommandResult {
     Accepted = 0,
@@ -150,6 +169,10 @@ pub enum CommandResult {
 }
 
 /// MAV_MISSION_TYPE values.
+#[allow(
+    missing_docs,
+    reason = "MAV_MISSION_TYPE entries under MAVLink's names"
+)]
 pub mod mission_type {
     pub const MISSION: u8 = 0;
     pub const FENCE: u8 = 1;
@@ -159,6 +182,10 @@ pub mod mission_type {
 }
 
 /// MAV_MISSION_RESULT values (MISSION_ACK.type).
+#[allow(
+    missing_docs,
+    reason = "MAV_MISSION_RESULT entries under MAVLink's names"
+)]
 pub mod mission_result {
     pub const ACCEPTED: u8 = 0;
     pub const ERROR: u8 = 1;
@@ -177,6 +204,7 @@ pub mod mission_result {
 }
 
 /// MAV_FRAME values a mission item may carry.
+#[allow(missing_docs, reason = "MAV_FRAME entries under MAVLink's names")]
 pub mod mav_frame {
     pub const GLOBAL: u8 = 0;
     pub const LOCAL_NED: u8 = 1;
@@ -205,15 +233,25 @@ pub mod mav_frame {
 /// message sends them as float; the conversion is exact both ways for the values each can carry.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MissionItem {
+    /// Position of the item in its list (0-based).
     pub seq: u16,
+    /// MAV_FRAME of x, y, z (see [`mav_frame`]).
     pub frame: u8,
+    /// MAV_CMD of the item (e.g. NAV_WAYPOINT 16).
     pub command: u16,
+    /// The item is the current one (MISSION_ITEM_INT.current != 0).
     pub current: bool,
+    /// Go on to the next item when this one is done.
     pub autocontinue: bool,
+    /// param1..param4, meaning per command.
     pub params: [f32; 4],
+    /// param5: latitude (deg) in a global frame, north (m) in a local one, else raw.
     pub x: f64,
+    /// param6: longitude (deg) in a global frame, east (m) in a local one, else raw.
     pub y: f64,
+    /// param7: altitude (m, per frame) or the raw value.
     pub z: f32,
+    /// MAV_MISSION_TYPE of the list the item belongs to (see [`mission_type`]).
     pub mission_type: u8,
 }
 
@@ -253,25 +291,57 @@ impl MissionItem {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Command {
     /// MAV_CMD_COMPONENT_ARM_DISARM (400): p1 = 1 arm, 0 disarm; p2 = 21196 (or 2989) force.
-    ArmDisarm { arm: bool, force: bool },
+    ArmDisarm {
+        /// Arm (true) or disarm.
+        arm: bool,
+        /// Skip the pre-arm / in-air checks (p2's magic value).
+        force: bool,
+    },
     /// MAV_CMD_DO_SET_MODE (176): PX4 main/sub in p2/p3, or a packed 32-bit custom_mode in p2.
-    SetMode { main: u8, sub: u8 },
+    SetMode {
+        /// PX4 main mode (see [`px4_main`]).
+        main: u8,
+        /// PX4 sub mode (see [`px4_auto_sub`]; 0 outside AUTO).
+        sub: u8,
+    },
     /// MAV_CMD_NAV_TAKEOFF (22): p7 altitude AMSL, `None` when NaN (then MIS_TAKEOFF_ALT).
-    Takeoff { alt_amsl_m: Option<f64> },
+    Takeoff {
+        /// Target altitude AMSL (m); `None`: MIS_TAKEOFF_ALT above home.
+        alt_amsl_m: Option<f64>,
+    },
     /// MAV_CMD_NAV_LAND (21).
     Land,
     /// MAV_CMD_NAV_RETURN_TO_LAUNCH (20): AUTO.RTL.
     ReturnToLaunch,
     /// MAV_CMD_MISSION_START (300): AUTO.MISSION from item `first` (p1; 0 = the current item).
-    MissionStart { first: u16 },
+    MissionStart {
+        /// Index of the first item to fly (0: the current item).
+        first: u16,
+    },
     /// MAV_CMD_DO_SET_MISSION_CURRENT (224): p1 = the item to make current.
-    SetMissionCurrent { seq: u16 },
+    SetMissionCurrent {
+        /// Index of the item to make current.
+        seq: u16,
+    },
     /// MAV_CMD_SET_MESSAGE_INTERVAL (511): interval in microseconds, -1 disable, 0 default.
-    SetMessageInterval { message_id: u32, interval_us: i64 },
+    SetMessageInterval {
+        /// MAVLink message id whose stream is set.
+        message_id: u32,
+        /// Interval (us); -1 disables the stream, 0 restores its default rate.
+        interval_us: i64,
+    },
     /// MAV_CMD_GET_MESSAGE_INTERVAL (510).
-    GetMessageInterval { message_id: u32 },
+    GetMessageInterval {
+        /// MAVLink message id whose interval is asked for.
+        message_id: u32,
+    },
     /// MAV_CMD_REQUEST_MESSAGE (512), and the legacy 520 / 410 mapped onto it.
-    RequestMessage { message_id: u32, param2: f64 },
+    RequestMessage {
+        /// MAVLink message id to send once.
+        message_id: u32,
+        /// The request's param2, message-specific (NaN read as 0).
+        param2: f64,
+    },
     /// Anything else: answered MAV_RESULT_UNSUPPORTED.
     Unsupported,
 }
@@ -279,23 +349,29 @@ pub enum Command {
 /// A command as received, with the header needed for its ACK.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandRequest {
+    /// Who sent the command (the ACK goes back to it).
     pub source: Source,
     /// The MAV_CMD number, echoed in COMMAND_ACK.
     pub command_id: u16,
+    /// What the command asks for.
     pub command: Command,
 }
 
 /// MAV_PARAM_TYPE subset used (PX4 uses only these two).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamType {
+    /// MAV_PARAM_TYPE_INT32 (6), sent bytewise in the float field.
     Int32,
+    /// MAV_PARAM_TYPE_REAL32 (9).
     Real32,
 }
 
 /// A parameter value with its type; INT32 travels bytewise in the float field (PX4 convention).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ParamValue {
+    /// An INT32 parameter.
     Int32(i32),
+    /// A REAL32 parameter.
     Real32(f32),
 }
 
@@ -372,6 +448,10 @@ impl SetpointFrame {
 }
 
 /// MAV_LANDED_STATE.
+#[allow(
+    missing_docs,
+    reason = "MAV_LANDED_STATE entries under MAVLink's names"
+)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
 pub enum LandedState {
     #[default]
@@ -383,6 +463,7 @@ pub enum LandedState {
 }
 
 impl LandedState {
+    /// Decode a MAV_LANDED_STATE; unknown values are `Undefined`.
     pub fn from_u8(v: u8) -> LandedState {
         match v {
             1 => LandedState::OnGround,
@@ -395,6 +476,7 @@ impl LandedState {
 }
 
 /// MAV_STATE (HEARTBEAT.system_status).
+#[allow(missing_docs, reason = "MAV_STATE entries under MAVLink's names")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
 pub enum SystemStatus {
     #[default]
@@ -410,6 +492,7 @@ pub enum SystemStatus {
 }
 
 impl SystemStatus {
+    /// Decode a MAV_STATE; unknown values are `Uninit`.
     pub fn from_u8(v: u8) -> SystemStatus {
         match v {
             1 => SystemStatus::Boot,
@@ -426,6 +509,7 @@ impl SystemStatus {
 }
 
 /// MAV_SEVERITY for STATUSTEXT (syslog order: 0 most severe).
+#[allow(missing_docs, reason = "MAV_SEVERITY entries under MAVLink's names")]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Default, Hash)]
 pub enum Severity {
     Emergency = 0,
@@ -440,6 +524,7 @@ pub enum Severity {
 }
 
 impl Severity {
+    /// Decode a MAV_SEVERITY; values above 7 are `Debug`.
     pub fn from_u8(v: u8) -> Severity {
         match v {
             0 => Severity::Emergency,
@@ -455,6 +540,10 @@ impl Severity {
 }
 
 /// SYS_STATUS sensor bits (MAV_SYS_STATUS_SENSOR) the vehicle reports.
+#[allow(
+    missing_docs,
+    reason = "MAV_SYS_STATUS_SENSOR bits under MAVLink's names"
+)]
 pub mod sensor_bits {
     pub const GYRO: u32 = 0x01;
     pub const ACCEL: u32 = 0x02;
@@ -476,8 +565,11 @@ pub mod sensor_bits {
 /// Vehicle HEARTBEAT content. type TRICOPTER (15), autopilot PX4 (12) are fixed by the encoder.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct VehicleHeartbeat {
+    /// Flight mode, encoded into custom_mode.
     pub mode: FlightMode,
+    /// Armed (base_mode's SAFETY_ARMED bit).
     pub armed: bool,
+    /// MAV_STATE.
     pub system_status: SystemStatus,
 }
 
@@ -486,11 +578,17 @@ pub struct VehicleHeartbeat {
 pub struct HeartbeatInfo {
     /// PX4 mode, when base_mode bit 0 is set and the custom_mode is one we implement.
     pub mode: Option<FlightMode>,
+    /// base_mode's SAFETY_ARMED bit (128) is set.
     pub armed: bool,
+    /// Raw custom_mode (PX4: `sub << 24 | main << 16`).
     pub custom_mode: u32,
+    /// Raw MAV_MODE_FLAG bits.
     pub base_mode: u8,
+    /// MAV_STATE.
     pub system_status: SystemStatus,
+    /// MAV_TYPE of the sender (e.g. 6 GCS, 15 tricopter).
     pub mav_type: u8,
+    /// MAV_AUTOPILOT of the sender (12 PX4, 8 none).
     pub autopilot: u8,
 }
 
@@ -506,8 +604,11 @@ pub enum ControllerKind {
 /// SYS_STATUS. Bits are MAV_SYS_STATUS_SENSOR (see [`sensor_bits`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SysStatus {
+    /// Sensors present (see [`sensor_bits`]).
     pub sensors_present: u32,
+    /// Sensors enabled (see [`sensor_bits`]).
     pub sensors_enabled: u32,
+    /// Sensors healthy (see [`sensor_bits`]).
     pub sensors_health: u32,
     /// CPU load, 0..1000 (permille).
     pub load_permille: u16,
@@ -519,12 +620,14 @@ pub struct SysStatus {
     pub battery_remaining_pct: i8,
     /// Communication drop rate, 0..10000 (centi-percent).
     pub drop_rate_comm: u16,
+    /// Communication errors (dropped or corrupted packets) counted by the sender.
     pub errors_comm: u16,
 }
 
 /// ATTITUDE: Euler angles (rad) and body rates (rad/s).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttitudeEuler {
+    /// Time since boot (ms).
     pub time_boot_ms: u32,
     /// roll, pitch, yaw (rad).
     pub euler: [f64; 3],
@@ -535,8 +638,11 @@ pub struct AttitudeEuler {
 /// ATTITUDE_QUATERNION: q_nb (w, x, y, z) and body rates.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct AttitudeQuaternion {
+    /// Time since boot (ms).
     pub time_boot_ms: u32,
+    /// Attitude q_nb (w, x, y, z), body->NED.
     pub q_nb: [f64; 4],
+    /// Body rates p, q, r (rad/s).
     pub w_b: [f64; 3],
 }
 
@@ -544,19 +650,33 @@ pub struct AttitudeQuaternion {
 /// estimate's 1-sigma accuracies and ESTIMATOR_STATUS_FLAGS.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorStatusMsg {
+    /// Timestamp (us since boot).
     pub time_usec: u64,
+    /// ESTIMATOR_STATUS_FLAGS (see [`estimator_flags`]).
     pub flags: u16,
+    /// Velocity innovation test ratio.
     pub vel_ratio: f64,
+    /// Horizontal position innovation test ratio.
     pub pos_horiz_ratio: f64,
+    /// Vertical position innovation test ratio.
     pub pos_vert_ratio: f64,
+    /// Magnetometer innovation test ratio.
     pub mag_ratio: f64,
+    /// Height-above-ground innovation test ratio.
     pub hagl_ratio: f64,
+    /// True-airspeed innovation test ratio.
     pub tas_ratio: f64,
+    /// Horizontal position 1-sigma accuracy (m).
     pub pos_horiz_accuracy: f64,
+    /// Vertical position 1-sigma accuracy (m).
     pub pos_vert_accuracy: f64,
 }
 
 /// ESTIMATOR_STATUS_FLAGS bits.
+#[allow(
+    missing_docs,
+    reason = "ESTIMATOR_STATUS_FLAGS bits under MAVLink's names"
+)]
 pub mod estimator_flags {
     pub const ATTITUDE: u16 = 1;
     pub const VELOCITY_HORIZ: u16 = 2;
@@ -571,12 +691,19 @@ pub mod estimator_flags {
 /// HIL_STATE_QUATERNION (#115) in SI units (wire: degE7, mm, cm/s, mG): the simulator's truth.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HilStateQuaternion {
+    /// Timestamp (us since boot).
     pub time_usec: u64,
+    /// True attitude q_nb (w, x, y, z), body->NED.
     pub q_nb: [f64; 4],
+    /// True body rates p, q, r (rad/s).
     pub w_b: [f64; 3],
+    /// Latitude (deg).
     pub lat_deg: f64,
+    /// Longitude (deg).
     pub lon_deg: f64,
+    /// Altitude AMSL (m).
     pub alt_m: f64,
+    /// True velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
     /// Body-frame specific force (m/s^2).
     pub acc_b: [f64; 3],
@@ -585,21 +712,28 @@ pub struct HilStateQuaternion {
 /// LOCAL_POSITION_NED.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LocalPosition {
+    /// Time since boot (ms).
     pub time_boot_ms: u32,
+    /// Position p_n (m, NED, from the local origin).
     pub p_n: [f64; 3],
+    /// Velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
 }
 
 /// GLOBAL_POSITION_INT in SI units (wire: degE7, mm, cm/s, cdeg).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GlobalPosition {
+    /// Time since boot (ms).
     pub time_boot_ms: u32,
+    /// Latitude (deg).
     pub lat_deg: f64,
+    /// Longitude (deg).
     pub lon_deg: f64,
     /// Altitude AMSL, m.
     pub alt_m: f64,
     /// Altitude above home, m.
     pub relative_alt_m: f64,
+    /// Ground velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
     /// Heading 0..360 deg, `None` unknown.
     pub heading_deg: Option<f64>,
@@ -608,26 +742,34 @@ pub struct GlobalPosition {
 /// GPS_RAW_INT in SI units.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct GpsRaw {
+    /// Timestamp (us since boot).
     pub time_usec: u64,
     /// GPS_FIX_TYPE: 3 = 3D fix.
     pub fix_type: u8,
+    /// Latitude (deg).
     pub lat_deg: f64,
+    /// Longitude (deg).
     pub lon_deg: f64,
+    /// Altitude AMSL (m).
     pub alt_m: f64,
     /// HDOP, VDOP (wire: x100).
     pub eph: f64,
+    /// VDOP (wire: x100).
     pub epv: f64,
     /// Ground speed m/s.
     pub vel_ms: f64,
     /// Course over ground deg.
     pub cog_deg: f64,
+    /// Satellites visible.
     pub satellites_visible: u8,
 }
 
 /// VFR_HUD.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct VfrHud {
+    /// Airspeed (m/s).
     pub airspeed: f64,
+    /// Ground speed (m/s).
     pub groundspeed: f64,
     /// Altitude AMSL, m.
     pub alt_m: f64,
@@ -642,18 +784,26 @@ pub struct VfrHud {
 /// HOME_POSITION: geodetic origin and local position of home.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct HomePosition {
+    /// Latitude of home (deg).
     pub lat_deg: f64,
+    /// Longitude of home (deg).
     pub lon_deg: f64,
+    /// Altitude of home AMSL (m).
     pub alt_m: f64,
+    /// Home in the local frame, p_n (m, NED).
     pub p_n: [f64; 3],
 }
 
 /// BATTERY_STATUS (one cell group reported as the total voltage).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BatteryStatus {
+    /// Total voltage (V).
     pub voltage_v: f64,
+    /// Current drawn (A).
     pub current_a: f64,
+    /// Charge consumed (mAh).
     pub consumed_mah: f64,
+    /// Remaining charge 0..100 %, -1 unknown.
     pub remaining_pct: i8,
 }
 
@@ -661,39 +811,54 @@ pub struct BatteryStatus {
 /// ACTUATOR_OUTPUT_STATUS with actuator[0..3] = omega, actuator[3..6] = alpha, active = 6.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ActuatorOutputs {
+    /// Timestamp (us since boot).
     pub time_usec: u64,
+    /// Motor speeds omega_1..3 (rad/s).
     pub omega: [f64; 3],
+    /// Tilt angles alpha_1..3 (rad).
     pub alpha: [f64; 3],
 }
 
 /// STATUSTEXT (text up to 50 bytes per frame; longer texts are chunked on the wire).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StatusText {
+    /// MAV_SEVERITY of the message.
     pub severity: Severity,
+    /// The text (any length; chunked on the wire).
     pub text: String,
 }
 
 /// COMMAND_ACK as received.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct CommandAck {
+    /// MAV_CMD number being acknowledged.
     pub command: u16,
     /// Raw MAV_RESULT; [`CommandResult::from_u8`] decodes the common ones.
     pub result: u8,
+    /// Progress 0..100 % for IN_PROGRESS, else 0.
     pub progress: u8,
+    /// System the ACK is addressed to.
     pub target_system: u8,
+    /// Component the ACK is addressed to.
     pub target_component: u8,
 }
 
 /// AUTOPILOT_VERSION content.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct AutopilotVersion {
+    /// MAV_PROTOCOL_CAPABILITY bits (see [`capability`]).
     pub capabilities: u64,
     /// PX4 encoding: major << 24 | minor << 16 | patch << 8 | type (255 official).
     pub flight_sw_version: u32,
+    /// Unique hardware id of the vehicle.
     pub uid: u64,
 }
 
 /// MAV_PROTOCOL_CAPABILITY bits.
+#[allow(
+    missing_docs,
+    reason = "MAV_PROTOCOL_CAPABILITY bits under MAVLink's names"
+)]
 pub mod capability {
     pub const MISSION_INT: u64 = 4;
     pub const COMMAND_INT: u64 = 8;
@@ -729,6 +894,8 @@ impl AutopilotVersion {
 /// Who a message is addressed to (target_system, target_component); 0 means "all".
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Hash)]
 pub struct Target {
+    /// target_system (0: all).
     pub system: u8,
+    /// target_component (0: all).
     pub component: u8,
 }

@@ -23,6 +23,10 @@ pub const SYNC_MAGIC: [u8; 8] = [0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12]
 pub const MAX_PAYLOAD: usize = u16::MAX as usize;
 
 /// Message types (the byte after the size).
+#[allow(
+    missing_docs,
+    reason = "the ULog specification's message type letters under its names"
+)]
 pub mod msg_type {
     pub const FLAG_BITS: u8 = b'B';
     pub const FORMAT: u8 = b'F';
@@ -37,21 +41,34 @@ pub mod msg_type {
 /// A field's base type, named as in the format strings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FieldType {
+    /// `uint8_t`.
     U8,
+    /// `int8_t`.
     I8,
+    /// `uint16_t`.
     U16,
+    /// `int16_t`.
     I16,
+    /// `uint32_t`.
     U32,
+    /// `int32_t`.
     I32,
+    /// `uint64_t`.
     U64,
+    /// `int64_t`.
     I64,
+    /// `float`.
     F32,
+    /// `double`.
     F64,
+    /// `bool` (one byte).
     Bool,
+    /// `char` (one byte).
     Char,
 }
 
 impl FieldType {
+    /// The type's name in a format string (`"uint8_t"`, `"float"`, ...).
     pub fn name(self) -> &'static str {
         match self {
             FieldType::U8 => "uint8_t",
@@ -83,12 +100,16 @@ impl FieldType {
 /// One field of a format: a scalar (`array: None`) or a fixed-size array.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Field {
+    /// Base type.
     pub ty: FieldType,
+    /// Array length, `None` for a scalar.
     pub array: Option<usize>,
+    /// Field name (ASCII letters, digits, `_`).
     pub name: &'static str,
 }
 
 impl Field {
+    /// A scalar field.
     pub const fn scalar(ty: FieldType, name: &'static str) -> Field {
         Field {
             ty,
@@ -97,6 +118,7 @@ impl Field {
         }
     }
 
+    /// A fixed-size array field of `n` elements.
     pub const fn array(ty: FieldType, n: usize, name: &'static str) -> Field {
         Field {
             ty,
@@ -105,6 +127,7 @@ impl Field {
         }
     }
 
+    /// Size in bytes of the field in a data payload.
     pub fn size(&self) -> usize {
         self.ty.size() * self.array.unwrap_or(1)
     }
@@ -114,7 +137,9 @@ impl Field {
 /// format string is the layout, so a reader needs no alignment rule.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Format {
+    /// Topic name.
     pub name: &'static str,
+    /// Fields in payload order; the first must be `uint64_t timestamp`.
     pub fields: &'static [Field],
 }
 
@@ -148,9 +173,13 @@ pub struct MsgId(pub u16);
 /// The value of an info message (`I`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum InfoValue<'a> {
+    /// A `char[n]` value.
     Str(&'a str),
+    /// A `uint32_t` value.
     U32(u32),
+    /// An `int32_t` value.
     I32(i32),
+    /// A `uint64_t` value.
     U64(u64),
 }
 
@@ -170,12 +199,20 @@ pub enum UlogError {
     Unknown(u16),
     /// A data payload whose length is not its format's size.
     SizeMismatch {
+        /// Topic of the payload.
         topic: &'static str,
+        /// The format's size (bytes).
         expected: usize,
+        /// The payload's length (bytes).
         got: usize,
     },
     /// A message longer than [`MAX_PAYLOAD`].
-    TooLong { what: &'static str, len: usize },
+    TooLong {
+        /// What was too long (message kind or name).
+        what: &'static str,
+        /// Its length in bytes.
+        len: usize,
+    },
     /// More than 65535 subscriptions.
     TooManySubscriptions,
 }
@@ -228,6 +265,7 @@ pub struct Record {
 }
 
 impl Record {
+    /// An empty record.
     pub fn new() -> Record {
         Record {
             bytes: Vec::with_capacity(128),
@@ -240,40 +278,48 @@ impl Record {
         self
     }
 
+    /// The payload written so far.
     pub fn bytes(&self) -> &[u8] {
         &self.bytes
     }
 
+    /// Appends a `uint8_t` field.
     pub fn u8(&mut self, v: u8) -> &mut Record {
         self.bytes.push(v);
         self
     }
 
+    /// Appends an `int8_t` field.
     pub fn i8(&mut self, v: i8) -> &mut Record {
         self.bytes.push(v as u8);
         self
     }
 
+    /// Appends a `bool` field.
     pub fn bool(&mut self, v: bool) -> &mut Record {
         self.bytes.push(u8::from(v));
         self
     }
 
+    /// Appends a `uint16_t` field.
     pub fn u16(&mut self, v: u16) -> &mut Record {
         self.bytes.extend_from_slice(&v.to_le_bytes());
         self
     }
 
+    /// Appends a `uint32_t` field.
     pub fn u32(&mut self, v: u32) -> &mut Record {
         self.bytes.extend_from_slice(&v.to_le_bytes());
         self
     }
 
+    /// Appends an `int32_t` field.
     pub fn i32(&mut self, v: i32) -> &mut Record {
         self.bytes.extend_from_slice(&v.to_le_bytes());
         self
     }
 
+    /// Appends a `uint64_t` field.
     pub fn u64(&mut self, v: u64) -> &mut Record {
         self.bytes.extend_from_slice(&v.to_le_bytes());
         self
@@ -293,6 +339,7 @@ impl Record {
         self
     }
 
+    /// Appends a `double` field.
     pub fn f64(&mut self, v: f64) -> &mut Record {
         self.bytes.extend_from_slice(&v.to_le_bytes());
         self

@@ -28,17 +28,24 @@ const V2_HEADER_LEN: usize = 10;
 /// Protocol version of a received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum WireVersion {
+    /// MAVLink 1 (start byte 0xFE).
     V1,
+    /// MAVLink 2 (start byte 0xFD).
     V2,
 }
 
 /// Header fields of a received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct FrameHeader {
+    /// MAVLink 1 or 2.
     pub version: WireVersion,
+    /// Sender's packet sequence number.
     pub seq: u8,
+    /// Sender's system id.
     pub sysid: u8,
+    /// Sender's component id.
     pub compid: u8,
+    /// Message id.
     pub msg_id: u32,
     /// v2 incompat flags (0 for v1).
     pub incompat_flags: u8,
@@ -64,9 +71,11 @@ impl FrameHeader {
 /// The 13-byte MAVLink 2 signature block of a signed frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SignatureBlock {
+    /// Link id of the signer.
     pub link_id: u8,
     /// 48-bit timestamp, 10 µs units since 2015-01-01 00:00 UTC.
     pub timestamp: u64,
+    /// First 48 bits of the SHA-256 signature.
     pub signature: [u8; 6],
 }
 
@@ -74,6 +83,7 @@ pub struct SignatureBlock {
 /// for logging and signature checks; the payload is decoded by `translate*`.
 #[derive(Clone)]
 pub struct Frame {
+    /// The frame's header fields.
     pub header: FrameHeader,
     raw: [u8; MAX_FRAME_LEN],
     raw_len: u16,
@@ -103,6 +113,7 @@ impl Frame {
         &self.raw[o..o + usize::from(self.payload_len)]
     }
 
+    /// Message id (from the header).
     pub fn msg_id(&self) -> u32 {
         self.header.msg_id
     }
@@ -175,7 +186,9 @@ pub fn strip_signature(raw: &[u8], out: &mut Vec<u8>) {
 /// Receive counters. Every dropped byte or frame lands in exactly one counter; nothing panics.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct RxStats {
+    /// Datagrams received.
     pub datagrams: u64,
+    /// Bytes received.
     pub bytes: u64,
     /// Frames with a valid CRC of a known message, handed on.
     pub frames_ok: u64,
@@ -183,6 +196,7 @@ pub struct RxStats {
     pub v1_frames: u64,
     /// Of those, signed frames.
     pub signed_frames: u64,
+    /// Frames of a known message whose CRC did not match.
     pub bad_crc: u64,
     /// A start byte whose frame runs past the end of the datagram.
     pub truncated: u64,
@@ -398,6 +412,7 @@ fn parse_one(b: &[u8]) -> One {
 /// when configured, the signing policy. Time comes in through [`FrameParser::set_time_unix_usec`].
 #[derive(Debug, Default)]
 pub struct FrameParser {
+    /// What the parser received and dropped, by reason.
     pub stats: RxStats,
     last_seq: Vec<((u8, u8), u8)>,
     verifier: Option<Verifier>,
@@ -406,6 +421,7 @@ pub struct FrameParser {
 }
 
 impl FrameParser {
+    /// A parser with no signing policy.
     pub fn new() -> FrameParser {
         FrameParser::default()
     }
@@ -416,6 +432,7 @@ impl FrameParser {
         self.verifier = verifier;
     }
 
+    /// The signing policy, if any.
     pub fn verifier(&self) -> Option<&Verifier> {
         self.verifier.as_ref()
     }

@@ -1,4 +1,8 @@
 //! MAVLink message and command ids used by tiltswarm (common dialect numbers), and names.
+#![allow(
+    missing_docs,
+    reason = "each constant is the common dialect's message or MAV_CMD name; its doc is common.xml's"
+)]
 
 use mavlink::Message;
 

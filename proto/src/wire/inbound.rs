@@ -18,110 +18,169 @@ pub const AUTOPILOT_COMPID: u8 = 1;
 pub enum Inbound {
     /// A HEARTBEAT from anyone (GCS, offboard controller, another vehicle).
     Heartbeat {
+        /// Sender of the message.
         source: Source,
+        /// MAV_TYPE of the sender (6 GCS, 18 onboard controller, ...).
         mav_type: u8,
+        /// MAV_AUTOPILOT of the sender (8 INVALID for a ground station).
         autopilot: u8,
+        /// Autopilot-specific mode (PX4: `sub << 24 | main << 16`).
         custom_mode: u32,
+        /// MAV_MODE_FLAG bits.
         base_mode: u8,
+        /// MAV_STATE of the sender.
         system_status: SystemStatus,
     },
     /// COMMAND_LONG or COMMAND_INT addressed to us: answer with one COMMAND_ACK.
     Command(CommandRequest),
     /// SET_MODE (#11): the full 32-bit custom_mode (QGC's PX4 path; no ACK expected).
     SetMode {
+        /// Sender of the message.
         source: Source,
+        /// Autopilot-specific mode (PX4: `sub << 24 | main << 16`).
         custom_mode: u32,
+        /// MAV_MODE_FLAG bits.
         base_mode: u8,
     },
     /// SET_POSITION_TARGET_LOCAL_NED. With `frame == BodyNed` position is `None` and velocity /
     /// acceleration are body-yaw-frame values the vehicle must rotate into NED.
     PositionTarget {
+        /// Sender of the message.
         source: Source,
+        /// Frame of the setpoint (LOCAL_NED or BODY_NED).
         frame: SetpointFrame,
+        /// The used fields of the setpoint (type_mask bits clear).
         target: PositionTarget,
     },
     /// SET_ATTITUDE_TARGET (q normalised).
     AttitudeTarget {
+        /// Sender of the message.
         source: Source,
+        /// The used fields of the setpoint (type_mask bits clear).
         target: AttitudeTarget,
     },
+    /// PARAM_REQUEST_LIST: send every parameter.
     ParamRequestList {
+        /// Sender of the message.
         source: Source,
     },
     /// PARAM_REQUEST_READ: by name when `index == -1`, else by index (`name` as sent, if any).
     ParamRequestRead {
+        /// Sender of the message.
         source: Source,
+        /// param_id, `None` when empty.
         name: Option<String>,
+        /// param_index, -1 to read by name.
         index: i16,
     },
+    /// PARAM_SET: set one parameter by name (answered with PARAM_VALUE).
     ParamSet {
+        /// Sender of the message.
         source: Source,
+        /// param_id.
         name: String,
+        /// The new value with its MAV_PARAM_TYPE.
         value: ParamValue,
     },
+    /// MISSION_REQUEST_LIST: the start of a download of one plan.
     MissionRequestList {
+        /// Sender of the message.
         source: Source,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
+    /// MISSION_CLEAR_ALL: delete one plan (or all, mission type 255).
     MissionClearAll {
+        /// Sender of the message.
         source: Source,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
+    /// MISSION_ACK: the end of a transfer (the ground's result of our download).
     MissionAck {
+        /// Sender of the message.
         source: Source,
+        /// MAV_MISSION_RESULT (see [`crate::types::mission_result`]).
         result: u8,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
     /// MISSION_COUNT from the ground: the start of an upload of `count` items.
     MissionCount {
+        /// Sender of the message.
         source: Source,
+        /// Number of items to follow.
         count: u16,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
     /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, x/y in natural units.
     MissionItem {
+        /// Sender of the message.
         source: Source,
+        /// The item, x/y in natural units.
         item: MissionItem,
+        /// The _INT form of the message was used (answered in kind).
         int: bool,
     },
     /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST: a download asks for item `seq`.
     MissionRequest {
+        /// Sender of the message.
         source: Source,
+        /// Index of the item asked for.
         seq: u16,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
+        /// The _INT form of the message was used (answered in kind).
         int: bool,
     },
     /// MISSION_SET_CURRENT.
     MissionSetCurrent {
+        /// Sender of the message.
         source: Source,
+        /// Index of the item to make current.
         seq: u16,
     },
     /// PING: a request when `target_system == 0` (answer with the same seq/time_usec addressed to
     /// the sender), else a reply to our own ping.
     Ping {
+        /// Sender of the message.
         source: Source,
+        /// PING sequence number.
         seq: u32,
+        /// Sender's timestamp (us), echoed in the reply.
         time_usec: u64,
+        /// Addressed system (0: a request to all).
         target_system: u8,
+        /// Addressed component (0: all).
         target_component: u8,
     },
     /// TIMESYNC: a request when `tc1 == 0` (answer tc1 = our time ns, ts1 echoed).
     Timesync {
+        /// Sender of the message.
         source: Source,
+        /// Time sync timestamp 1 (ns): 0 in a request, the responder's time in a reply.
         tc1: i64,
+        /// Time sync timestamp 2 (ns): the requester's time, echoed.
         ts1: i64,
     },
     /// SYSTEM_TIME: the sender's clock. In lockstep (docs/lockstep.md) the clock master's
     /// `time_boot_ms` on the API link is the grant to advance sim time to that instant.
     SystemTime {
+        /// Sender of the message.
         source: Source,
+        /// Sender's UNIX time (us), 0 when unknown.
         time_unix_usec: u64,
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
     },
     /// SETUP_SIGNING addressed to us. Never log or forward it.
     SetupSigning {
+        /// Sender of the message.
         source: Source,
+        /// The 32-byte signing key.
         key: SigningKey,
+        /// Signing timestamp to start from (10 us units since 2015-01-01).
         initial_timestamp: u64,
     },
     /// A valid message we deliberately ignore (REQUEST_DATA_STREAM, RADIO_STATUS, ...).
@@ -163,19 +222,31 @@ pub enum Rejected {
     /// Addressed to another system or component.
     NotForUs,
     /// A field the sender marked as used is NaN or infinite: the whole setpoint is rejected.
-    NonFinite { field: &'static str },
+    NonFinite {
+        /// Name of the offending field.
+        field: &'static str,
+    },
     /// MAV_FRAME other than LOCAL_NED (1) or BODY_NED (8).
     UnsupportedFrame(u8),
     /// A value outside what the message allows.
-    OutOfRange { field: &'static str, value: f64 },
+    OutOfRange {
+        /// Name of the offending field.
+        field: &'static str,
+        /// The value sent.
+        value: f64,
+    },
     /// A valid message asking for something not implemented (e.g. force setpoints, a partial
     /// position mask).
     Unsupported(&'static str),
     /// A COMMAND_LONG/INT with invalid parameters: still answer it, with [`Rejected::command_ack`].
     BadCommand {
+        /// Sender of the message.
         source: Source,
+        /// MAV_CMD number, echoed in the ACK.
         command_id: u16,
+        /// Name of the offending parameter (e.g. "param2").
         field: &'static str,
+        /// The value sent.
         value: f64,
     },
     /// Malformed content (e.g. a param id that is not ASCII, an unknown param type).
@@ -600,6 +671,10 @@ fn command(source: Source, command_id: u16, p: [f64; 7]) -> Result<CommandReques
 }
 
 /// POSITION_TARGET_TYPEMASK bits (set = ignore).
+#[allow(
+    missing_docs,
+    reason = "POSITION_TARGET_TYPEMASK bits under MAVLink's names"
+)]
 pub mod position_mask {
     pub const X: u16 = 1;
     pub const Y: u16 = 2;
@@ -619,6 +694,10 @@ pub mod position_mask {
 }
 
 /// ATTITUDE_TARGET_TYPEMASK bits (set = ignore, except THRUST_BODY_SET).
+#[allow(
+    missing_docs,
+    reason = "ATTITUDE_TARGET_TYPEMASK bits under MAVLink's names"
+)]
 pub mod attitude_mask {
     pub const ROLL_RATE: u8 = 1;
     pub const PITCH_RATE: u8 = 2;

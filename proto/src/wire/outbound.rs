@@ -26,164 +26,268 @@ pub const STATUSTEXT_LEN: usize = 50;
 pub enum Outbound {
     /// Vehicle HEARTBEAT: type TRICOPTER, autopilot PX4, PX4 custom_mode and base_mode.
     Heartbeat(VehicleHeartbeat),
+    /// SYS_STATUS: sensors, load, battery, link errors.
     SysStatus(SysStatus),
+    /// EXTENDED_SYS_STATE: landed state (VTOL state undefined).
     ExtendedSysState {
+        /// MAV_LANDED_STATE.
         landed_state: LandedState,
     },
+    /// ATTITUDE: Euler angles and body rates.
     Attitude(AttitudeEuler),
+    /// ATTITUDE_QUATERNION: q_nb and body rates.
     AttitudeQuaternion(AttitudeQuaternion),
+    /// LOCAL_POSITION_NED: position and velocity in the local NED frame.
     LocalPositionNed(LocalPosition),
+    /// GLOBAL_POSITION_INT: geodetic position, altitudes, NED velocity, heading.
     GlobalPositionInt(GlobalPosition),
+    /// GPS_RAW_INT: the raw fix.
     GpsRawInt(GpsRaw),
+    /// VFR_HUD: speeds, altitude, climb, heading, throttle.
     VfrHud(VfrHud),
+    /// HOME_POSITION: geodetic and local home.
     HomePosition(HomePosition),
+    /// BATTERY_STATUS: voltage, current, charge used and left.
     BatteryStatus(BatteryStatus),
     /// ACTUATOR_OUTPUT_STATUS: actuator[0..3] motor speeds rad/s, [3..6] tilts rad, active 6.
     ActuatorOutputStatus(ActuatorOutputs),
     /// SERVO_OUTPUT_RAW with PWM-like values (µs) the vehicle maps from its actuators.
     ServoOutputRaw {
+        /// Timestamp (us since boot, wraps: the message's field is 32-bit).
         time_usec: u32,
+        /// servo1_raw..servo8_raw (us).
         pwm: [u16; 8],
     },
     /// POSITION_TARGET_LOCAL_NED echo of the active setpoint (type_mask from the `None`s).
     PositionTargetLocalNed {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// Frame of the setpoint (LOCAL_NED or BODY_NED).
         frame: SetpointFrame,
+        /// The active setpoint; its `None`s become type_mask ignore bits.
         target: PositionTarget,
     },
     /// ATTITUDE_TARGET echo. It has no thrust_body field: `thrust` carries the scalar, or with a
     /// 3D body thrust its upward component `-thrust_body[2]` (PX4 sends `thrust_body[0]`, issue 16465).
     AttitudeTarget {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// The active setpoint; its `None`s become type_mask ignore bits.
         target: AttitudeTarget,
     },
     /// STATUSTEXT; longer than 50 bytes is chunked (id, chunk_seq), non-ASCII replaced by '?'.
     StatusText {
+        /// MAV_SEVERITY.
         severity: Severity,
+        /// The text (chunked when longer than [`STATUSTEXT_LEN`]).
         text: String,
     },
+    /// COMMAND_ACK: the answer to one COMMAND_LONG / COMMAND_INT.
     CommandAck {
+        /// MAV_CMD number being acknowledged.
         command: u16,
+        /// MAV_RESULT.
         result: CommandResult,
+        /// Addressed system.
         target_system: u8,
+        /// Addressed component.
         target_component: u8,
     },
+    /// PARAM_VALUE: one parameter with its place in the set.
     ParamValue {
+        /// param_id (at most 16 bytes).
         name: String,
+        /// Value with its MAV_PARAM_TYPE.
         value: ParamValue,
+        /// Number of parameters in the set.
         count: u16,
+        /// Index of this parameter in the set.
         index: u16,
     },
+    /// MISSION_COUNT: the number of items of a plan, either direction.
     MissionCount {
+        /// Number of items.
         count: u16,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
+        /// Addressed system and component.
         target: Target,
     },
+    /// MISSION_ACK: the end of a transfer, either direction.
     MissionAck {
+        /// MAV_MISSION_RESULT (see [`crate::types::mission_result`]).
         result: u8,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
+        /// Addressed system and component.
         target: Target,
     },
     /// MISSION_REQUEST_INT (`int`) or the legacy MISSION_REQUEST, either direction.
     MissionRequest {
+        /// Index of the item asked for.
         seq: u16,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
+        /// Send the _INT form of the message.
         int: bool,
+        /// Addressed system and component.
         target: Target,
     },
     /// MISSION_ITEM_INT (`int`) or the legacy MISSION_ITEM, either direction; the frame is sent as
     /// the item holds it.
     MissionItem {
+        /// The item, x/y in natural units.
         item: MissionItem,
+        /// Send the _INT form of the message.
         int: bool,
+        /// Addressed system and component.
         target: Target,
     },
     /// MISSION_CURRENT: `seq` the active item, `total` items, MISSION_STATE `state`.
     MissionCurrent {
+        /// Index of the active item.
         seq: u16,
+        /// Number of items in the mission.
         total: u16,
+        /// MISSION_STATE.
         state: u8,
     },
+    /// MISSION_ITEM_REACHED: item `seq` was reached.
     MissionItemReached {
+        /// Index of the item reached.
         seq: u16,
     },
     /// MISSION_SET_CURRENT (ground side).
     MissionSetCurrent {
+        /// Index of the item to make current.
         seq: u16,
+        /// Addressed system and component.
         target: Target,
     },
+    /// PING: a request (target 0) or the reply to one (echoing seq and time_usec).
     Ping {
+        /// Timestamp (us), echoed by the reply.
         time_usec: u64,
+        /// PING sequence number.
         seq: u32,
+        /// Addressed system and component.
         target: Target,
     },
+    /// TIMESYNC: a request (tc1 = 0) or the reply to one.
     Timesync {
+        /// Time sync timestamp 1 (ns): 0 in a request, the responder's time in a reply.
         tc1: i64,
+        /// Time sync timestamp 2 (ns): the requester's time, echoed.
         ts1: i64,
+        /// Addressed system and component.
         target: Target,
     },
+    /// AUTOPILOT_VERSION: capabilities, flight software version, uid.
     AutopilotVersion(AutopilotVersion),
+    /// MESSAGE_INTERVAL: the answer to GET/SET_MESSAGE_INTERVAL.
     MessageInterval {
+        /// MAVLink message id of the stream.
         message_id: u16,
+        /// Interval (us); -1 disabled, 0 not available.
         interval_us: i32,
     },
+    /// ESTIMATOR_STATUS: innovation test ratios, accuracies and flags.
     EstimatorStatus(EstimatorStatusMsg),
     /// The simulator's truth (off by default on the vehicle).
     HilStateQuaternion(HilStateQuaternion),
 
     /// HEARTBEAT of a GCS or onboard controller (autopilot INVALID, state ACTIVE).
     ControllerHeartbeat(ControllerKind),
+    /// SET_POSITION_TARGET_LOCAL_NED: a position / velocity / acceleration setpoint.
     SetPositionTargetLocalNed {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// Addressed system and component.
         target: Target,
+        /// Frame of the setpoint (LOCAL_NED or BODY_NED).
         frame: SetpointFrame,
+        /// The setpoint; its `None`s become type_mask ignore bits.
         setpoint: PositionTarget,
     },
+    /// SET_ATTITUDE_TARGET: an attitude / rate / thrust setpoint.
     SetAttitudeTarget {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// Addressed system and component.
         target: Target,
+        /// The setpoint; its `None`s become type_mask ignore bits.
         setpoint: AttitudeTarget,
     },
+    /// COMMAND_LONG.
     CommandLong {
+        /// Addressed system and component.
         target: Target,
+        /// MAV_CMD number.
         command: u16,
+        /// 0 for the first transmission, incremented on each resend.
         confirmation: u8,
+        /// param1..param7.
         params: [f32; 7],
     },
+    /// COMMAND_INT (x/y as integers: degE7 in a global frame).
     CommandInt {
+        /// Addressed system and component.
         target: Target,
+        /// MAV_CMD number.
         command: u16,
+        /// MAV_FRAME of x, y, z.
         frame: u8,
+        /// param1..param4.
         params: [f32; 4],
+        /// param5 as an integer (degE7 in a global frame).
         x: i32,
+        /// param6 as an integer (degE7 in a global frame).
         y: i32,
+        /// param7 (altitude, m).
         z: f32,
     },
     /// SET_MODE (#11) with base_mode = CUSTOM_MODE_ENABLED.
     SetMode {
+        /// Addressed system.
         target_system: u8,
+        /// Autopilot-specific mode (PX4: `sub << 24 | main << 16`).
         custom_mode: u32,
     },
+    /// PARAM_SET: set one parameter by name.
     ParamSet {
+        /// Addressed system and component.
         target: Target,
+        /// param_id (at most 16 bytes).
         name: String,
+        /// The new value with its MAV_PARAM_TYPE.
         value: ParamValue,
     },
+    /// PARAM_REQUEST_READ: one parameter, by name or index.
     ParamRequestRead {
+        /// Addressed system and component.
         target: Target,
+        /// param_id, when reading by name.
         name: Option<String>,
+        /// param_index, -1 to read by name.
         index: i16,
     },
+    /// PARAM_REQUEST_LIST: every parameter.
     ParamRequestList {
+        /// Addressed system and component.
         target: Target,
     },
+    /// MISSION_REQUEST_LIST: start downloading one plan.
     MissionRequestList {
+        /// Addressed system and component.
         target: Target,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
     /// SYSTEM_TIME of the sender; the lockstep clock grant (docs/lockstep.md).
     SystemTime {
+        /// UNIX time (us), 0 when unknown.
         time_unix_usec: u64,
+        /// Time since boot (ms); the lockstep grant.
         time_boot_ms: u32,
     },
 }
@@ -260,7 +364,9 @@ pub fn px4_base_mode(mode: FlightMode, armed: bool) -> u8 {
 /// optional signing (time via [`Encoder::set_time_unix_usec`], so the encoder stays pure).
 #[derive(Debug)]
 pub struct Encoder {
+    /// System id every frame is sent from.
     pub sysid: u8,
+    /// Component id every frame is sent from.
     pub compid: u8,
     seq: u8,
     statustext_id: u16,
@@ -375,6 +481,7 @@ fn put_param_id(w: &mut Wr, off: usize, name: &str) {
 }
 
 impl Encoder {
+    /// An encoder for (sysid, compid), sequence from 0, unsigned.
     pub fn new(sysid: u8, compid: u8) -> Encoder {
         Encoder {
             sysid,
@@ -391,6 +498,7 @@ impl Encoder {
         self.signer = signer;
     }
 
+    /// The signer, when frames are signed.
     pub fn signer(&self) -> Option<&Signer> {
         self.signer.as_ref()
     }

@@ -14,72 +14,122 @@ use crate::types::{
 /// A telemetry message as the offboard side (or a monitor) sees it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum TelemetryMsg {
+    /// HEARTBEAT of any sender.
     Heartbeat(HeartbeatInfo),
+    /// SYS_STATUS: sensors, load, battery, link errors.
     SysStatus(SysStatus),
+    /// EXTENDED_SYS_STATE: landed state (VTOL state undefined).
     ExtendedSysState {
+        /// MAV_LANDED_STATE.
         landed_state: LandedState,
     },
+    /// ATTITUDE: Euler angles and body rates.
     Attitude(AttitudeEuler),
+    /// ATTITUDE_QUATERNION: q_nb and body rates.
     AttitudeQuaternion(AttitudeQuaternion),
+    /// LOCAL_POSITION_NED: position and velocity in the local NED frame.
     LocalPosition(LocalPosition),
+    /// GLOBAL_POSITION_INT: geodetic position, altitudes, NED velocity, heading.
     GlobalPosition(GlobalPosition),
+    /// GPS_RAW_INT: the raw fix.
     GpsRaw(GpsRaw),
+    /// VFR_HUD: speeds, altitude, climb, heading, throttle.
     VfrHud(VfrHud),
+    /// HOME_POSITION: geodetic and local home.
     HomePosition(HomePosition),
+    /// BATTERY_STATUS: voltage, current, charge used and left.
     BatteryStatus(BatteryStatus),
+    /// ACTUATOR_OUTPUT_STATUS: motor speeds and tilts.
     ActuatorOutputs(ActuatorOutputs),
+    /// SERVO_OUTPUT_RAW: PWM-like outputs.
     ServoOutputRaw {
+        /// Timestamp (us since boot, wraps: the message's field is 32-bit).
         time_usec: u32,
+        /// servo1_raw..servo8_raw (us).
         pwm: [u16; 8],
     },
     /// POSITION_TARGET_LOCAL_NED echo (`None` if its mask/frame is one we do not model).
     PositionTarget {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// Frame of the setpoint (LOCAL_NED or BODY_NED).
         frame: SetpointFrame,
+        /// The echoed setpoint (ignored fields `None`).
         target: PositionTarget,
     },
     /// ATTITUDE_TARGET echo (scalar thrust only: the message has no thrust_body).
     AttitudeTarget {
+        /// Sender's time since boot (ms).
         time_boot_ms: u32,
+        /// The echoed setpoint (ignored fields `None`).
         target: AttitudeTarget,
     },
     /// One STATUSTEXT frame; `id`/`chunk_seq` non-zero for a chunk of a longer text.
     StatusText {
+        /// Severity and text of this frame.
         text: StatusText,
+        /// Text id shared by the chunks of one text (0: not chunked).
         id: u16,
+        /// Index of this chunk within its text.
         chunk_seq: u8,
     },
+    /// COMMAND_ACK: the vehicle's answer to a command.
     CommandAck(CommandAck),
+    /// PARAM_VALUE: one parameter with its place in the set.
     ParamValue {
+        /// param_id (at most 16 bytes).
         name: String,
+        /// Value with its MAV_PARAM_TYPE.
         value: ParamValue,
+        /// Number of parameters in the set.
         count: u16,
+        /// Index of this parameter in the set.
         index: u16,
     },
+    /// MISSION_COUNT: the number of items of a plan being downloaded.
     MissionCount {
+        /// Number of items.
         count: u16,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
+    /// MISSION_ACK: the vehicle's end of an upload.
     MissionAck {
+        /// MAV_MISSION_RESULT (see [`crate::types::mission_result`]).
         result: u8,
+        /// MAV_MISSION_TYPE of the plan (see [`crate::types::mission_type`]).
         mission_type: u8,
     },
+    /// PING: a reply to our ping, or the vehicle's own request.
     Ping {
+        /// Timestamp (us), echoed by the reply.
         time_usec: u64,
+        /// PING sequence number.
         seq: u32,
+        /// Addressed system (0: a request).
         target_system: u8,
+        /// Addressed component.
         target_component: u8,
     },
+    /// TIMESYNC: a request (tc1 = 0) or the reply to ours.
     Timesync {
+        /// Time sync timestamp 1 (ns): 0 in a request, the responder's time in a reply.
         tc1: i64,
+        /// Time sync timestamp 2 (ns): the requester's time, echoed.
         ts1: i64,
     },
+    /// AUTOPILOT_VERSION: capabilities, flight software version, uid.
     AutopilotVersion(AutopilotVersion),
+    /// MESSAGE_INTERVAL: the answer to GET/SET_MESSAGE_INTERVAL.
     MessageInterval {
+        /// MAVLink message id of the stream.
         message_id: u16,
+        /// Interval (us); -1 disabled, 0 not available.
         interval_us: i32,
     },
+    /// ESTIMATOR_STATUS: innovation test ratios, accuracies and flags.
     EstimatorStatus(EstimatorStatusMsg),
+    /// HIL_STATE_QUATERNION: the simulator's truth.
     HilStateQuaternion(HilStateQuaternion),
 }
 
@@ -336,6 +386,7 @@ pub struct StatusTextAssembler {
 type Pending = ((u8, u8, u16), Severity, String, u8);
 
 impl StatusTextAssembler {
+    /// An assembler with no partial text.
     pub fn new() -> StatusTextAssembler {
         StatusTextAssembler::default()
     }
