@@ -13,6 +13,10 @@ fi
 .venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/requirements.txt
 .venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps -r tests/requirements-nodeps.txt
 
+# Formatting, clippy and rustdoc with warnings denied, before the long build and tests.
+export PYO3_PYTHON="$PWD/.venv/bin/python"
+bash tests/style.sh
+
 # System packages the build and the tests need, installed once if missing (needs root or sudo):
 # Debian's libopenblas-dev (offboard's `sdp` feature links the system OpenBLAS, with LAPACK, for
 # Clarabel's SDP cones in the NI-constrained identification) and tmux (test_monitor.py drives the
