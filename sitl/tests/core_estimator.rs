@@ -3,7 +3,10 @@
 //! delay compensation (100 ms position latency, estimate lag < 10 ms), determinism.
 
 // Index loops over 3x3 matrices and aligned series read like the formulas.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "axis and matrix indices read like the paper's equations"
+)]
 
 mod core_common;
 use core_common::*;

@@ -1,7 +1,10 @@
 //! M of (4) equals [k_t Psi_t; k_t Psi_d + k_d Psi_t], agrees with the rotor geometry of
 //! NI_THEORY §5.4, has det M = 27 k_t^6 l0^3 / 4 (independent of k_d), and M M^-1 = I; the
 //! allocation's closed-form M^-1 U equals elimination's.
-#![allow(clippy::needless_range_loop)] // matrix indices read like the math
+#![allow(
+    clippy::needless_range_loop,
+    reason = "matrix indices read like the math"
+)]
 
 use sitl::core::mixer::{det6, effectiveness, invert6, mat6_mul};
 use sitl::core::{Mixer, VehicleParams};

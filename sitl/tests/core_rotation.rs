@@ -1,6 +1,9 @@
 //! R_e^b(eta) of (1) with the corrected (2,2) entry is orthonormal with det +1 for random angles
 //! and equals (R_z R_y R_x)^T; Gamma of (2) matches a finite difference of the Euler angles.
-#![allow(clippy::needless_range_loop)] // matrix indices read like the math
+#![allow(
+    clippy::needless_range_loop,
+    reason = "matrix indices read like the math"
+)]
 
 mod core_common;
 use core_common::Rng;

@@ -1,7 +1,10 @@
 //! From hover, 1 m steps in x, y, z and 0.2 rad steps in roll, pitch, yaw settle within 2 % in
 //! < 3 s with < 10 % overshoot and no steady-state error; roll and pitch stay within 0.01 rad
 //! during the x step. Both SMC laws are checked.
-#![allow(clippy::needless_range_loop)] // matrix indices read like the math
+#![allow(
+    clippy::needless_range_loop,
+    reason = "matrix indices read like the math"
+)]
 
 mod core_common;
 use core_common::*;

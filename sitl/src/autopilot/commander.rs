@@ -17,10 +17,13 @@ pub use proto::types::{LandedState, Severity};
 /// What the autopilot knows about the vehicle (from the core's state): NED, SI, radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct NavInput {
+    /// Position p_n (m, NED).
     pub p_n: [f64; 3],
+    /// Velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
     /// Roll, pitch, yaw (ZYX Euler).
     pub euler: [f64; 3],
+    /// The vehicle rests on the ground plane.
     pub on_ground: bool,
 }
 
@@ -31,17 +34,28 @@ pub type Target = crate::core::Setpoint;
 /// Home: the NED origin of the local frame is where the vehicle's `home.p_n` is.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Home {
+    /// Home in the local frame, p_n (m, NED).
     pub p_n: [f64; 3],
+    /// Heading at home (rad).
     pub yaw: f64,
+    /// Latitude of home (deg).
     pub lat_deg: f64,
+    /// Longitude of home (deg).
     pub lon_deg: f64,
+    /// Altitude of home AMSL (m).
     pub alt_amsl_m: f64,
 }
 
 /// Something to announce on every link.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Event {
-    StatusText { severity: Severity, text: String },
+    /// A STATUSTEXT to send.
+    StatusText {
+        /// MAV_SEVERITY of the text.
+        severity: Severity,
+        /// The text.
+        text: String,
+    },
 }
 
 /// Why a setpoint was not applied.
@@ -392,14 +406,17 @@ impl Commander {
         }
     }
 
+    /// The flight mode.
     pub fn mode(&self) -> FlightMode {
         self.mode
     }
 
+    /// Armed.
     pub fn armed(&self) -> bool {
         self.armed
     }
 
+    /// Home.
     pub fn home(&self) -> &Home {
         &self.home
     }
@@ -409,6 +426,7 @@ impl Commander {
         &self.target
     }
 
+    /// The landed conditions hold (COM_DISARM_LAND logic).
     pub fn landed(&self) -> bool {
         self.landed
     }
@@ -452,6 +470,7 @@ impl Commander {
         self.rejected_setpoints
     }
 
+    /// MAV_LANDED_STATE for EXTENDED_SYS_STATE, from landed, mode and armed.
     pub fn landed_state(&self) -> LandedState {
         match (self.landed, self.mode, self.armed) {
             (true, FlightMode::AutoTakeoff, true) => LandedState::Takeoff,

@@ -450,6 +450,7 @@ impl Every {
 /// Identity written as ULog info messages.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogIdentity {
+    /// MAVLink system id of the vehicle.
     pub sys_id: u8,
     /// The wall clock of sim time 0 (Unix µs).
     pub unix_start_us: u64,
@@ -466,8 +467,11 @@ pub struct LogInput {
     pub global: [f64; 3],
     /// Geodetic origin of the local frame (lat, lon, alt AMSL at z = 0).
     pub origin: [f64; 3],
+    /// Battery voltage (V).
     pub battery_v: f64,
+    /// Battery current (A).
     pub battery_a: f64,
+    /// Charge used (mAh).
     pub discharged_mah: f64,
     /// Fraction 0..1.
     pub battery_remaining: f64,

@@ -17,6 +17,7 @@ pub const TIMEOUT_S: f64 = 5.0;
 pub const MAX_ITEMS: u16 = 1000;
 
 /// MISSION_STATE values (MISSION_CURRENT.mission_state).
+#[allow(missing_docs, reason = "MISSION_STATE entries under MAVLink's names")]
 pub mod mission_state {
     pub const NO_MISSION: u8 = 1;
     pub const NOT_STARTED: u8 = 2;
@@ -28,29 +29,45 @@ pub mod mission_state {
 /// A message the protocol asks the runtime to send, to `to` on `link`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissionReply {
+    /// Link index the reply goes out on (0 API, 1 GCS).
     pub link: usize,
+    /// The ground station it answers.
     pub to: Source,
+    /// The message.
     pub msg: MissionMsg,
 }
 
 /// What to send (each maps to one MAVLink message; `int` picks the _INT variant).
 #[derive(Debug, Clone, PartialEq)]
 pub enum MissionMsg {
+    /// MISSION_COUNT of a plan being downloaded.
     Count {
+        /// Number of items.
         count: u16,
+        /// MAV_MISSION_TYPE of the plan.
         mission_type: u8,
     },
+    /// MISSION_REQUEST(_INT) of the next item of an upload.
     Request {
+        /// Index of the item asked for.
         seq: u16,
+        /// MAV_MISSION_TYPE of the plan.
         mission_type: u8,
+        /// Ask with MISSION_REQUEST_INT (the upload used MISSION_ITEM_INT).
         int: bool,
     },
+    /// MISSION_ITEM(_INT) of a download.
     Item {
+        /// The item.
         item: MissionItem,
+        /// Send MISSION_ITEM_INT (the request was MISSION_REQUEST_INT).
         int: bool,
     },
+    /// MISSION_ACK ending an upload.
     Ack {
+        /// MAV_MISSION_RESULT.
         result: u8,
+        /// MAV_MISSION_TYPE of the plan.
         mission_type: u8,
     },
     /// A STATUSTEXT (critical), as PX4's "WPM: ..." texts.
@@ -60,12 +77,16 @@ pub enum MissionMsg {
 /// The three stored plans.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct MissionStore {
+    /// The mission (MAV_MISSION_TYPE_MISSION).
     pub mission: Vec<MissionItem>,
+    /// The geofence plan (MAV_MISSION_TYPE_FENCE).
     pub fence: Vec<MissionItem>,
+    /// The rally points (MAV_MISSION_TYPE_RALLY).
     pub rally: Vec<MissionItem>,
 }
 
 impl MissionStore {
+    /// The list of mission type `ty`, `None` for a type not stored.
     pub fn get(&self, ty: u8) -> Option<&Vec<MissionItem>> {
         match ty {
             mission_type::MISSION => Some(&self.mission),
@@ -119,6 +140,7 @@ enum Transfer {
 /// A finished upload or a clear: what changed, so the commander can act on a new mission.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct PlanChange {
+    /// MAV_MISSION_TYPE of the plan that changed.
     pub mission_type: u8,
     /// The item flagged `current` in the upload (mission type only).
     pub current: Option<u16>,
@@ -247,6 +269,7 @@ pub fn validate_item(ty: u8, it: &MissionItem) -> Result<(), u8> {
 }
 
 impl MissionProtocol {
+    /// The stored plans.
     pub fn store(&self) -> &MissionStore {
         &self.store
     }
@@ -590,7 +613,9 @@ impl MissionProtocol {
 /// feed-forward. Pure and deterministic for a given sequence of `dt`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Leg {
+    /// Start of the segment (m, NED).
     pub from: [f64; 3],
+    /// End of the segment (m, NED).
     pub to: [f64; 3],
     len: f64,
     dir: [f64; 3],
@@ -715,13 +740,20 @@ pub fn item_position(
 /// One zone of an uploaded geofence plan, in local NED (north, east), metres.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FenceZone {
+    /// A polygon given by its vertices.
     Polygon {
+        /// The vehicle must stay inside (true) or outside.
         inclusion: bool,
+        /// Vertices (north, east), in order.
         vertices: Vec<[f64; 2]>,
     },
+    /// A circle.
     Circle {
+        /// The vehicle must stay inside (true) or outside.
         inclusion: bool,
+        /// Centre (north, east).
         center: [f64; 2],
+        /// Radius (m).
         radius: f64,
     },
 }
@@ -829,9 +861,13 @@ pub fn inside_zones(zones: &[FenceZone], p: [f64; 2]) -> bool {
 /// What one tick of a [`Runner`] asks for.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunnerOut {
+    /// Position setpoint p_n (m, NED).
     pub p_n: [f64; 3],
+    /// Velocity feed-forward (m/s, NED).
     pub v_ff_n: [f64; 3],
+    /// Acceleration feed-forward (m/s^2, NED).
     pub a_ff_n: [f64; 3],
+    /// Heading setpoint (rad).
     pub yaw: f64,
 }
 
@@ -847,19 +883,27 @@ pub struct Return {
     z_sp: f64,
 }
 
+/// Where a [`Return`] is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ReturnPhase {
+    /// Climbing to the return altitude.
     Climb,
+    /// Flying home at the return altitude.
     Home,
+    /// Descending onto home.
     Descend,
 }
 
 /// Speeds and limits the flight pieces need (from the parameter table).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightLimits {
+    /// Horizontal cruise speed, MPC_XY_CRUISE (m/s).
     pub cruise: f64,
+    /// Climb speed (m/s).
     pub v_up: f64,
+    /// Descent speed (m/s).
     pub v_down: f64,
+    /// RTL_RETURN_ALT: return altitude above home (m).
     pub rtl_alt: f64,
     /// NED z the landing descent pushes towards (below the ground, so the vehicle settles).
     pub land_floor: f64,
@@ -880,6 +924,7 @@ impl Return {
         }
     }
 
+    /// The phase of the return.
     pub fn phase(&self) -> ReturnPhase {
         self.phase
     }
@@ -977,16 +1022,25 @@ enum Step {
 /// What the runner needs of the vehicle and home each tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RunnerCtx {
+    /// Sim time (s).
     pub now: f64,
+    /// Tick length (s).
     pub dt: f64,
+    /// Vehicle position p_n (m, NED).
     pub p_n: [f64; 3],
     /// The previous setpoint (legs start there, so a new item does not jump).
     pub sp: [f64; 3],
+    /// The landed conditions hold.
     pub landed: bool,
+    /// Armed.
     pub armed: bool,
+    /// Home in the local frame (m, NED).
     pub home_p: [f64; 3],
+    /// Latitude of home (deg).
     pub home_lat: f64,
+    /// Longitude of home (deg).
     pub home_lon: f64,
+    /// Altitude of home AMSL (m).
     pub home_alt: f64,
     /// NAV_ACC_RAD: acceptance radius for items whose param2 is 0 (m).
     pub acc_rad: f64,
@@ -997,6 +1051,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 }
 
 impl Runner {
+    /// A runner starting at item `current`, holding heading `yaw`.
     pub fn new(current: u16, yaw: f64) -> Runner {
         Runner {
             current,
@@ -1009,6 +1064,7 @@ impl Runner {
         }
     }
 
+    /// The last item is done.
     pub fn finished(&self) -> bool {
         self.finished
     }

@@ -49,15 +49,25 @@ pub const MSG_MESSAGE_INTERVAL: u32 = 244;
 /// A message to send once, on the link the request came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum OneShot {
+    /// One message of a stream (REQUEST_MESSAGE of a streamed id).
     Stream(Stream),
+    /// AUTOPILOT_VERSION.
     AutopilotVersion,
-    MessageInterval { message_id: u32, interval_us: i64 },
+    /// MESSAGE_INTERVAL answering GET/SET_MESSAGE_INTERVAL.
+    MessageInterval {
+        /// The stream's message id.
+        message_id: u32,
+        /// Its interval (us); -1 disabled.
+        interval_us: i64,
+    },
 }
 
 /// The answer to one command: the COMMAND_ACK result and what to send after it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommandReply {
+    /// MAV_RESULT of the COMMAND_ACK.
     pub result: CommandResult,
+    /// A message to send after the ACK, if any.
     pub then: Option<OneShot>,
 }
 
@@ -97,6 +107,7 @@ impl Autopilot {
         &mut self.mission
     }
 
+    /// The mission protocol and its stored plans.
     pub fn mission(&self) -> &MissionProtocol {
         &self.mission
     }
@@ -141,18 +152,22 @@ impl Autopilot {
         self.commander.take_mission_current_changed()
     }
 
+    /// The flight-mode state machine.
     pub fn commander(&self) -> &Commander {
         &self.commander
     }
 
+    /// The parameter table.
     pub fn params(&self) -> &ParamTable {
         &self.params
     }
 
+    /// The configuration the parameters hold.
     pub fn config(&self) -> &Config {
         self.params.config()
     }
 
+    /// The rate scheduler of link `link` (0 API, 1 GCS), if it exists.
     pub fn scheduler_mut(&mut self, link: usize) -> Option<&mut RateScheduler> {
         self.links.get_mut(link)
     }

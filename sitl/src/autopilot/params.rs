@@ -64,6 +64,7 @@ pub struct ApConfig {
 }
 
 /// NAV_DLL_ACT values (PX4 commander_params).
+#[allow(missing_docs, reason = "NAV_DLL_ACT values under PX4's names")]
 pub mod dll_act {
     pub const NONE: i32 = 0;
     pub const HOLD: i32 = 1;
@@ -74,6 +75,7 @@ pub mod dll_act {
 }
 
 /// GF_ACTION values (PX4 geofence params).
+#[allow(missing_docs, reason = "GF_ACTION values under PX4's names")]
 pub mod gf_act {
     pub const NONE: i32 = 0;
     pub const WARNING: i32 = 1;
@@ -84,6 +86,7 @@ pub mod gf_act {
 }
 
 /// COM_DLL_EXCEPT bits (PX4).
+#[allow(missing_docs, reason = "COM_DLL_EXCEPT bits under PX4's names")]
 pub mod dll_except {
     pub const MISSION: i32 = 1;
     pub const AUTO_MODES: i32 = 2;
@@ -129,9 +132,13 @@ impl ApConfig {
 /// latency and jitter (ms), and the seed of their random streams.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinkFaultParams {
+    /// SIM_API_LOSS / SIM_GCS_LOSS: datagram loss (%).
     pub loss_pct: [f64; 2],
+    /// SIM_API_LAT_MS / SIM_GCS_LAT_MS: added latency (ms).
     pub latency_ms: [f64; 2],
+    /// SIM_API_JIT_MS / SIM_GCS_JIT_MS: latency jitter (ms).
     pub jitter_ms: [f64; 2],
+    /// SIM_LINK_SEED: seed of the fault streams.
     pub seed: u64,
 }
 
@@ -164,10 +171,15 @@ impl Default for ApConfig {
 /// Everything the parameter table reads and writes.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Config {
+    /// VEH_*: the plant's nominal parameters.
     pub vehicle: VehicleParams,
+    /// SMC_*: the inner loop's gains.
     pub gains: SmcGains,
+    /// WIND_*: steady wind and gusts.
     pub wind: Wind,
+    /// The autopilot's own parameters (COM_*, MPC_*, NAV_*, GF_*, ...).
     pub ap: ApConfig,
+    /// SIM_SENS_*, SIM_EV_*, SIM_GPS_*, EKF2_*: sensors and estimator.
     pub sensors: SensorConfig,
     /// WIND_TURB*: Dryden turbulence (acts through WIND_DRAG).
     pub turbulence: Turbulence,
@@ -183,7 +195,9 @@ pub struct Config {
 /// with SIM_SPREAD's per-vehicle draw (both multiply the nominal figures).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantMismatch {
+    /// SIM_MASS_SCALE: true mass / nominal mass.
     pub mass_scale: f64,
+    /// SIM_INERT_SCALE: true inertia / nominal inertia.
     pub inertia_scale: f64,
 }
 
@@ -211,10 +225,13 @@ impl Config {
 /// Injected actuator faults as parameters (applied at SIM_FAIL_T sim seconds).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultParams {
+    /// SIM_MOTn_EFF: per-rotor effectiveness in (0, 1].
     pub rotor_eff: [f64; 3],
     /// 0 = none, 1..3 = the stuck tilt servo.
     pub tilt_stuck: i32,
+    /// SIM_TILT_ANGLE: angle the stuck servo holds (rad).
     pub tilt_angle_rad: f64,
+    /// SIM_FAIL_T: sim time the faults start (s).
     pub at_s: f64,
     /// < 0: never reported to the allocation.
     pub detect_s: f64,
@@ -236,6 +253,7 @@ impl Default for FaultParams {
 }
 
 impl FaultParams {
+    /// The core's [`ActuatorFaults`] of these parameters.
     pub fn to_faults(&self) -> ActuatorFaults {
         let mut tilt_stuck = [None; 3];
         if (1..=3).contains(&self.tilt_stuck) {
@@ -253,10 +271,15 @@ impl FaultParams {
 /// Figures of one position source (SIM_EV_* or SIM_GPS_*).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PosFigures {
+    /// Fix rate (Hz).
     pub rate_hz: f64,
+    /// Horizontal position noise, 1 sigma (m).
     pub noise_h: f64,
+    /// Vertical position noise, 1 sigma (m).
     pub noise_v: f64,
+    /// Velocity noise, 1 sigma per axis (m/s); 0: no velocity.
     pub vel_noise: f64,
+    /// Latency from measurement to arrival (s).
     pub delay_s: f64,
 }
 
@@ -282,17 +305,23 @@ pub struct SensorConfig {
     pub seed: u64,
     /// IMU, magnetometer and barometer figures (its position fields are unused).
     pub base: SensorParams,
+    /// SIM_EV_*: the vision source's figures.
     pub ev: PosFigures,
+    /// SIM_GPS_*: the GNSS source's figures.
     pub gps: PosFigures,
     /// EKF2_PREDICT_US (s).
     pub predict_s: f64,
     /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter compensates.
     pub ev_delay_s: f64,
+    /// EKF2_GPS_DELAY (s).
     pub gps_delay_s: f64,
     /// EKF2_EVP_GATE, EKF2_GPS_P_GATE, EKF2_GPS_V_GATE, EKF2_MAG_GATE (sigma).
     pub ev_gate: f64,
+    /// EKF2_GPS_P_GATE (sigma).
     pub gps_p_gate: f64,
+    /// EKF2_GPS_V_GATE (sigma).
     pub gps_v_gate: f64,
+    /// EKF2_MAG_GATE (sigma).
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s).
     pub noaid_tout_s: f64,
@@ -382,9 +411,13 @@ impl SensorConfig {
 /// Which part of [`Config`] a parameter lives in: tells the runtime what to re-apply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamGroup {
+    /// The autopilot's parameters ([`ApConfig`]).
     Autopilot,
+    /// The plant ([`VehicleParams`]).
     Vehicle,
+    /// The SMC gains.
     Gains,
+    /// The wind.
     Wind,
     /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*, SIM_SPREAD): re-applied by
     /// restarting them.
@@ -398,13 +431,17 @@ pub enum ParamGroup {
 /// One entry of the table.
 #[derive(Clone, Copy)]
 pub struct ParamDef {
+    /// Parameter name (at most 16 characters).
     pub name: &'static str,
+    /// MAV_PARAM_TYPE it travels as.
     pub ty: ParamType,
     /// Inclusive range; values outside are refused.
     pub min: f64,
+    /// Upper end of the range.
     pub max: f64,
     /// Read-only identity params (MAV_SYS_ID, MAV_TYPE, SYS_AUTOSTART): a set to another value is refused.
     pub read_only: bool,
+    /// What a set of it must re-apply.
     pub group: ParamGroup,
     get: fn(&Config) -> f64,
     set: fn(&mut Config, f64),
@@ -422,26 +459,41 @@ impl fmt::Debug for ParamDef {
 /// Why a PARAM_SET (or a params-file entry) was refused. The old value stays.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamSetError {
+    /// No parameter of that name.
     UnknownName(String),
+    /// NaN or infinite.
     NotFinite {
+        /// The parameter.
         name: &'static str,
     },
+    /// Outside the parameter's range.
     OutOfRange {
+        /// The parameter.
         name: &'static str,
+        /// The value sent.
         value: f64,
+        /// Lower end of the range.
         min: f64,
+        /// Upper end of the range.
         max: f64,
     },
+    /// A fractional value for an INT32 parameter.
     NotInteger {
+        /// The parameter.
         name: &'static str,
+        /// The value sent.
         value: f64,
     },
+    /// A read-only parameter set to another value.
     ReadOnly {
+        /// The parameter.
         name: &'static str,
     },
     /// The value is in range but the resulting configuration is not valid (e.g. omega_max <= omega_min).
     Invalid {
+        /// The parameter.
         name: &'static str,
+        /// Why the configuration is not valid.
         reason: String,
     },
 }
@@ -473,7 +525,9 @@ impl std::error::Error for ParamSetError {}
 /// A successful set: the index (for the PARAM_VALUE echo) and what must be re-applied.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamChange {
+    /// Index of the parameter (echoed in PARAM_VALUE).
     pub index: usize,
+    /// What must be re-applied.
     pub group: ParamGroup,
 }
 
@@ -1054,22 +1108,27 @@ impl ParamTable {
         }
     }
 
+    /// The configuration the table holds.
     pub fn config(&self) -> &Config {
         &self.config
     }
 
+    /// Every parameter's definition, in index order.
     pub fn defs(&self) -> &[ParamDef] {
         &self.defs
     }
 
+    /// Number of parameters.
     pub fn len(&self) -> usize {
         self.defs.len()
     }
 
+    /// The table has no parameters.
     pub fn is_empty(&self) -> bool {
         self.defs.is_empty()
     }
 
+    /// Index of parameter `name`.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.defs.iter().position(|d| d.name == name)
     }

@@ -1,6 +1,10 @@
 //! Telemetry streams and the per-link rate scheduler (SET_MESSAGE_INTERVAL), in sim time.
 
 /// A periodic telemetry message (DESIGN.md §2 "Telemetry").
+#[allow(
+    missing_docs,
+    reason = "each variant is the MAVLink message it streams, under its name"
+)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stream {
     Heartbeat,
@@ -26,6 +30,7 @@ pub enum Stream {
 }
 
 impl Stream {
+    /// Every stream, in the order the schedulers keep them.
     pub const ALL: [Stream; 18] = [
         Stream::Heartbeat,
         Stream::SysStatus,
@@ -71,6 +76,7 @@ impl Stream {
         }
     }
 
+    /// The stream of a MAVLink message id, `None` for one that is not streamed.
     pub fn from_message_id(id: u32) -> Option<Stream> {
         Stream::ALL.into_iter().find(|s| s.message_id() == id)
     }

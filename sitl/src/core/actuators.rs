@@ -2,8 +2,10 @@
 //! limit, driven by commands held over each step (the allocation has already applied the speed
 //! and tilt limits to them, so the states stay within the limits too).
 
-// Per-rotor index loops over parallel arrays.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "per-rotor index loops over parallel arrays"
+)]
 
 use super::fmath::clamp;
 use super::model::Vec3;
@@ -23,11 +25,14 @@ pub struct ActuatorCmd {
 pub struct ActuatorDynamics {
     /// 1/tau of motor and servo; 0 marks an ideal actuator (state set directly, no lag).
     pub inv_motor_tau: f64,
+    /// 1/tau of the tilt servos (1/s); 0: ideal.
     pub inv_servo_tau: f64,
+    /// Tilt rate limit (rad/s).
     pub tilt_rate_max: f64,
 }
 
 impl ActuatorDynamics {
+    /// The constants of `p`'s time constants and rate limit.
     pub fn new(p: &VehicleParams) -> ActuatorDynamics {
         let inv = |t: f64| if t > 0.0 { 1.0 / t } else { 0.0 };
         ActuatorDynamics {

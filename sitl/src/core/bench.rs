@@ -10,10 +10,15 @@ use std::time::Instant;
 /// Medians over `repeats`; `samples` are vehicle-steps per second (wall clock) of each repeat.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BenchReport {
+    /// Vehicles stepped together.
     pub vehicles: usize,
+    /// Steps per vehicle per repeat.
     pub steps: usize,
+    /// Median vehicle-steps per second (wall clock).
     pub steps_per_s_median: f64,
+    /// Median wall time per vehicle-step (ns).
     pub ns_per_step_median: f64,
+    /// Vehicle-steps per second of each repeat.
     pub samples: Vec<f64>,
     /// Median on-CPU time per vehicle-step (ns) from Linux's per-thread schedstat, which is not
     /// inflated when other processes share the core; None where unavailable.

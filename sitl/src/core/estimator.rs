@@ -20,8 +20,10 @@
 //! EKF2_ACC_NOISE) and bias process noises (EKF2_GYR_B_NOISE, EKF2_ACC_B_NOISE), so the delta
 //! variance per prediction is (sigma dt)^2 as in EKF2's covariance prediction.
 
-// Index loops over the 15-state covariance read like the equations.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over the 15-state covariance read like the equations"
+)]
 
 use super::model::{cross, mat_t_vec, mat_vec, rotation_be_quat, Mat3, Quat, Vec3};
 use super::params::ParamError;
@@ -55,15 +57,19 @@ pub struct EstimatorParams {
     pub acc_b_noise: f64,
     /// EKF2_GBIAS_INIT / EKF2_ABIAS_INIT: 1 sigma of the bias at start.
     pub gbias_init: f64,
+    /// EKF2_ABIAS_INIT (m/s^2).
     pub abias_init: f64,
     /// Initial 1 sigma of position (m), velocity (m/s) and tilt/heading (rad).
     pub pos_init: f64,
+    /// Initial 1 sigma of velocity (m/s).
     pub vel_init: f64,
+    /// Initial 1 sigma of tilt and heading (rad).
     pub att_init: f64,
     /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter assumes for position fixes.
     pub pos_delay_s: f64,
     /// EKF2_EVP_NOISE / EKF2_GPS_P_NOISE (m), horizontal and vertical.
     pub pos_noise_h: f64,
+    /// Vertical position noise (m).
     pub pos_noise_v: f64,
     /// EKF2_GPS_V_NOISE (m/s).
     pub vel_noise: f64,
@@ -72,12 +78,15 @@ pub struct EstimatorParams {
     /// Innovation gates in standard deviations: EKF2_EVP_GATE / EKF2_GPS_P_GATE, EKF2_GPS_V_GATE,
     /// EKF2_MAG_GATE.
     pub pos_gate: f64,
+    /// Velocity innovation gate (sigma).
     pub vel_gate: f64,
+    /// Magnetometer innovation gate (sigma).
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s): without a fused position for this long, position aiding is lost.
     pub noaid_tout_s: f64,
     /// Earth field the magnetometer model assumes (gauss, NED).
     pub mag_field_n: Vec3,
+    /// Seed of the filter's random initial errors.
     pub seed: u64,
 }
 
@@ -172,12 +181,17 @@ impl EstimatorParams {
 /// The navigation state (nominal, not the error).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NavState {
+    /// Time of the state (s).
     pub t: f64,
+    /// Position p_n (m, NED).
     pub p_n: Vec3,
+    /// Velocity v_n (m/s, NED).
     pub v_n: Vec3,
     /// Body -> NED.
     pub q_nb: Quat,
+    /// Estimated gyro bias (rad/s, body).
     pub gyro_bias: Vec3,
+    /// Estimated accelerometer bias (m/s^2, body).
     pub accel_bias: Vec3,
 }
 
@@ -210,14 +224,21 @@ impl Obs {
 /// (gate^2 * innovation variance), > 1 means the measurement was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorStatus {
+    /// Position innovation test ratio of the last fix.
     pub pos_test_ratio: f64,
+    /// Velocity innovation test ratio of the last fix.
     pub vel_test_ratio: f64,
+    /// Magnetometer innovation test ratio of the last sample.
     pub mag_test_ratio: f64,
     /// Time of the last fused position (s), NaN before the first.
     pub last_pos_fused_t: f64,
+    /// Position fixes fused.
     pub pos_fused: u64,
+    /// Position fixes rejected by the gate.
     pub pos_rejected: u64,
+    /// Magnetometer samples fused.
     pub mag_fused: u64,
+    /// Magnetometer samples rejected by the gate.
     pub mag_rejected: u64,
     /// A position was fused within EKF2_NOAID_TOUT.
     pub pos_aided: bool,
@@ -379,6 +400,7 @@ impl Estimator {
         })
     }
 
+    /// The filter's parameters.
     pub fn params(&self) -> &EstimatorParams {
         &self.cfg
     }
@@ -398,6 +420,7 @@ impl Estimator {
         &self.x
     }
 
+    /// Health and innovation test ratios.
     pub fn status(&self) -> &EstimatorStatus {
         &self.status
     }
@@ -424,12 +447,14 @@ impl Estimator {
         (a, b)
     }
 
+    /// Queues a magnetometer sample for fusion at its time.
     pub fn mag_sample(&mut self, m: MagSample) {
         if self.obs.len() < 256 {
             self.obs.push_back(Obs::Mag(m));
         }
     }
 
+    /// Queues a position fix for fusion at its arrival time minus the assumed delay.
     pub fn pos_sample(&mut self, p: PosSample) {
         if self.obs.len() < 256 {
             self.obs.push_back(Obs::Pos(p));

@@ -8,9 +8,12 @@
 //! copy, modify, and distribute this software is freely granted, provided that this notice is
 //! preserved."
 
-// fdlibm's decimal strings, kept verbatim so they can be compared with the source; each parses
-// to the intended double (atanhi[1] and [3] are pi/4 and pi/2).
-#![allow(clippy::excessive_precision)]
+// Each of fdlibm's decimal strings parses to the intended double (atanhi[1] and [3] are pi/4
+// and pi/2).
+#![allow(
+    clippy::excessive_precision,
+    reason = "fdlibm's decimal strings, kept verbatim so they can be compared with the source"
+)]
 
 const ATANHI: [f64; 4] = [
     4.636_476_090_008_060_935_15e-01,
@@ -96,7 +99,7 @@ const HUGE: f64 = 1.123_558_209_288_947_4e307;
 ///
 /// Branches, not selects: the step calls this six times on its critical path (published Euler
 /// angles -> SMC -> allocation -> RK4), where predicted branches cost nothing while a
-/// branch-free version (table lookups, blends) made the 1-vehicle step 30 % slower.
+/// branch-free form (table lookups, blends) computes every path.
 #[inline]
 pub fn atan2(y: f64, x: f64) -> f64 {
     let (ax, ay) = (x.abs(), y.abs());
@@ -161,7 +164,8 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
 /// (sin x, cos x): fdlibm's kernels (no range reduction, < 1 ulp) for |x| <= pi/4, where the
 /// tilts live (tilt_max < pi/4 by default); libm's `sin_cos` elsewhere. Deterministic either way.
-/// The step evaluates the three tilts' sin/cos once per step, and libm's was 8 % of it.
+/// The step evaluates the three tilts' sin/cos once per step, and libm's range reduction is
+/// wasted work there.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     // NaN and infinities go to libm too (the comparison is false for NaN).

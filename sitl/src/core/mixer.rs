@@ -1,8 +1,10 @@
 //! The effectiveness matrix M of (4), its inverse, and the saturating allocation
 //! U -> (omega_i, alpha_i) with a report of what was achieved and what saturated.
 
-// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts"
+)]
 
 use super::fmath;
 use super::model::{omega_from_wrench, wrench_structured, Geometry};
@@ -96,6 +98,7 @@ pub fn det6(m: &Mat6) -> f64 {
     det
 }
 
+/// 6x6 matrix product a b.
 pub fn mat6_mul(a: &Mat6, b: &Mat6) -> Mat6 {
     let mut r = [[0.0; 6]; 6];
     for i in 0..6 {
@@ -127,6 +130,7 @@ pub struct Allocation {
 }
 
 impl Allocation {
+    /// Some actuator was clamped.
     pub fn any_saturated(&self) -> bool {
         self.saturated.iter().any(|&s| s)
     }

@@ -13,22 +13,27 @@ pub type Mat3 = [[f64; 3]; 3];
 /// Unit quaternion `[w, x, y, z]` rotating body (FRD) vectors into NED: q_nb.
 pub type Quat = [f64; 4];
 
+/// a + b.
 #[inline(always)]
 pub fn add(a: Vec3, b: Vec3) -> Vec3 {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
+/// a - b.
 #[inline(always)]
 pub fn sub(a: Vec3, b: Vec3) -> Vec3 {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
+/// s a.
 #[inline(always)]
 pub fn scale(a: Vec3, s: f64) -> Vec3 {
     [a[0] * s, a[1] * s, a[2] * s]
 }
+/// a . b.
 #[inline(always)]
 pub fn dot(a: Vec3, b: Vec3) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
+/// a x b.
 #[inline(always)]
 pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
     [
@@ -37,10 +42,12 @@ pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
         a[0] * b[1] - a[1] * b[0],
     ]
 }
+/// Euclidean norm |a|.
 #[inline(always)]
 pub fn norm(a: Vec3) -> f64 {
     dot(a, a).sqrt()
 }
+/// m v.
 #[inline(always)]
 pub fn mat_vec(m: &Mat3, v: Vec3) -> Vec3 {
     [dot(m[0], v), dot(m[1], v), dot(m[2], v)]
@@ -54,6 +61,7 @@ pub fn mat_t_vec(m: &Mat3, v: Vec3) -> Vec3 {
         m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
     ]
 }
+/// Matrix product a b.
 pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
     let mut r = [[0.0; 3]; 3];
     for (i, row) in r.iter_mut().enumerate() {
@@ -63,6 +71,7 @@ pub fn mat_mul(a: &Mat3, b: &Mat3) -> Mat3 {
     }
     r
 }
+/// a^T.
 pub fn transpose(a: &Mat3) -> Mat3 {
     [
         [a[0][0], a[1][0], a[2][0]],
@@ -143,9 +152,8 @@ pub fn quat_from_euler(eta: Vec3) -> Quat {
 }
 
 /// ZYX Euler angles [phi, theta, psi] of q_nb.
-// The hint does not make LLVM inline it into the step (it is still a call); adding it moved
-// the code and `bench_core` timed ~15 % faster at 10,000 vehicles (sitl bench unchanged), a
-// code-layout effect, not a saving (see BENCHMARKS.md caveats).
+// LLVM does not take the hint (the step still calls it); it only changes the code layout, which
+// the benchmarks are sensitive to (BENCHMARKS.md caveats).
 #[inline]
 pub fn euler_from_quat(q: &Quat) -> Vec3 {
     let [w, x, y, z] = *q;
@@ -181,9 +189,13 @@ fn quat_normalize(q: Quat) -> Quat {
 /// The integrated plant state: rigid body plus the six actuator states.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
+    /// Position p_n (m, NED).
     pub p_n: Vec3,
+    /// Velocity v_n (m/s, NED).
     pub v_n: Vec3,
+    /// Attitude q_nb, body->NED.
     pub q_nb: Quat,
+    /// Body rates p, q, r (rad/s).
     pub w_b: Vec3,
     /// Motor speeds omega_i (rad/s).
     pub omega: Vec3,
@@ -196,11 +208,17 @@ pub struct PlantState {
 pub struct PlantConsts {
     /// Rotor geometry and coefficients: U = M Omega of (4).
     pub geometry: Geometry,
+    /// Mass (kg).
     pub mass: f64,
+    /// 1 / mass (1/kg).
     pub inv_mass: f64,
+    /// Principal moments of inertia (kg m^2).
     pub inertia: Vec3,
+    /// Their inverses (1/(kg m^2)).
     pub inv_inertia: Vec3,
+    /// Gravity (m/s^2, down).
     pub gravity: f64,
+    /// Lag and rate-limit constants of the actuators.
     pub actuators: ActuatorDynamics,
 }
 
@@ -332,8 +350,11 @@ const INV_S3_2: f64 = 1.0 / S3_2;
 /// Rotor geometry and coefficients for [`wrench_structured`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Geometry {
+    /// Thrust coefficient k_t (N s^2 / rad^2).
     pub k_t: f64,
+    /// Drag-torque coefficient k_d (N m s^2 / rad^2).
     pub k_d: f64,
+    /// Arm length l_0 (m).
     pub l0: f64,
     l1: f64,
     l2: f64,
@@ -343,6 +364,7 @@ pub struct Geometry {
 }
 
 impl Geometry {
+    /// The geometry of coefficients k_t, k_d and arm length l0 (derived lengths precomputed).
     pub fn new(k_t: f64, k_d: f64, l0: f64) -> Geometry {
         let l1 = S3_2 * l0;
         Geometry {
@@ -369,6 +391,7 @@ pub struct TiltTrig {
 }
 
 impl TiltTrig {
+    /// sin/cos of the tilts `alpha` at the start of a step.
     pub fn new(alpha: &Vec3) -> TiltTrig {
         let sc = |a: f64| fmath::sin_cos(a);
         TiltTrig {
@@ -414,6 +437,7 @@ fn shifted_sin_cos((s0, c0): (f64, f64), d: f64) -> (f64, f64) {
     (s0 + (s0 * cm + c0 * sd), c0 + (c0 * cm - s0 * sd))
 }
 
+/// 6x6 matrix times vector, m v.
 #[inline(always)]
 pub fn mat6_vec(m: &[[f64; 6]; 6], v: &[f64; 6]) -> [f64; 6] {
     let mut r = [0.0; 6];
@@ -453,7 +477,7 @@ fn derivative_sc(
     let u = wrench_structured(&k.geometry, &omega_vec(&x.omega, sc));
     // R_b^e from q is independent of the wrench, so it is computed off the critical path and
     // R F costs three latencies; the rotation as q (x) F (x) q* has fewer flops but chains two
-    // cross products after F and was slower.
+    // cross products after F, a longer dependency chain.
     let f_n = mat_vec(&rotation_be_quat(&x.q_nb), [u[0], u[1], u[2]]);
     let a_n = [
         (f_n[0] + ext.base_n[0] - ext.drag * x.v_n[0]) * k.inv_mass,
@@ -514,7 +538,7 @@ fn axpy(x: &PlantState, d: &PlantState, h: f64) -> PlantState {
 /// x + dt/6 (k1 + 2 (k2 + k3) + k4), with k1 + 2 (k2 + k3) formed as soon as k3 exists so that
 /// fewer stage derivatives are live at once (fewer register spills; same expression, same bits).
 /// Not inlined into the vehicle step: on its own it gets all sixteen SSE registers (fewer
-/// spills; timing the two against each other was within noise, the smaller step is kept).
+/// spills), and the step stays small.
 #[inline(never)]
 pub fn rk4_step(
     x: &PlantState,

@@ -20,10 +20,13 @@ pub struct VehicleParams {
     pub k_d: f64,
     /// Principal moments of inertia (kg m^2).
     pub ix: f64,
+    /// I_y (kg m^2).
     pub iy: f64,
+    /// I_z (kg m^2).
     pub iz: f64,
     /// Motor speed limits (rad/s); the allocation clamps the commanded speed to them.
     pub omega_min: f64,
+    /// Upper motor speed limit (rad/s).
     pub omega_max: f64,
     /// First-order motor time constant (s); 0 means an ideal motor.
     pub motor_tau: f64,
@@ -65,8 +68,11 @@ impl Default for VehicleParams {
 /// A parameter that failed validation: which field, its value, and why.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamError {
+    /// Name of the offending field.
     pub field: &'static str,
+    /// Its value.
     pub value: f64,
+    /// What the value violates.
     pub reason: &'static str,
 }
 
@@ -187,6 +193,7 @@ pub struct SmcGains {
     pub k: [f64; 6],
     /// Boundary-layer width phi (units of s); 0 gives the literal sgn law.
     pub phi: [f64; 6],
+    /// Which sliding-mode law (see [`SmcLaw`]).
     pub law: SmcLaw,
 }
 
@@ -255,6 +262,7 @@ pub struct Wind {
     pub gust_period_s: f64,
     /// Linear drag coefficient (N per m/s of relative air speed).
     pub drag_coeff: f64,
+    /// Seed of the gusts' random phases.
     pub seed: u64,
 }
 
@@ -295,10 +303,15 @@ impl Wind {
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct SensorNoise {
+    /// Position noise, 1 sigma per axis (m).
     pub pos_std_m: f64,
+    /// Velocity noise, 1 sigma per axis (m/s).
     pub vel_std_mps: f64,
+    /// Euler-angle noise, 1 sigma per axis (rad).
     pub att_std_rad: f64,
+    /// Body-rate noise, 1 sigma per axis (rad/s).
     pub rate_std_radps: f64,
+    /// Seed of the noise.
     pub seed: u64,
 }
 
@@ -313,6 +326,7 @@ impl SensorNoise {
         Ok(())
     }
 
+    /// Some standard deviation is non-zero.
     pub fn is_active(&self) -> bool {
         self.pos_std_m > 0.0
             || self.vel_std_mps > 0.0

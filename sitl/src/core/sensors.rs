@@ -29,8 +29,10 @@ pub enum Profile {
 }
 
 impl Profile {
+    /// The profile names, in code order (SIM_SENS_PROF 0..2).
     pub const NAMES: [&'static str; 3] = ["ideal", "vision", "gnss"];
 
+    /// The profile of a name (`"ideal"`, `"vision"`, `"gnss"`).
     pub fn parse(s: &str) -> Option<Profile> {
         match s {
             "ideal" => Some(Profile::Ideal),
@@ -40,6 +42,7 @@ impl Profile {
         }
     }
 
+    /// The profile's name.
     pub fn name(self) -> &'static str {
         match self {
             Profile::Ideal => "ideal",
@@ -53,8 +56,10 @@ impl Profile {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum PosSource {
+    /// External vision (PX4 EKF2_EV_CTRL).
     #[default]
     Vision,
+    /// GNSS (PX4 EKF2_GPS_CTRL).
     Gnss,
 }
 
@@ -79,21 +84,27 @@ pub struct SensorParams {
     pub mag_field_n: Vec3,
     /// Magnetometer noise, 1 sigma per axis per sample (gauss).
     pub mag_noise: f64,
+    /// Magnetometer sample rate (Hz).
     pub mag_rate_hz: f64,
     /// Barometric altitude noise, 1 sigma per sample (m).
     pub baro_noise: f64,
     /// Barometric altitude drift, a random walk (m/sqrt(s)).
     pub baro_drift: f64,
+    /// Barometer sample rate (Hz).
     pub baro_rate_hz: f64,
+    /// Which external position source the vehicle has.
     pub pos_source: PosSource,
+    /// Position fix rate (Hz).
     pub pos_rate_hz: f64,
     /// Position noise, 1 sigma per sample: horizontal and vertical axes (m).
     pub pos_noise_h: f64,
+    /// Vertical position noise, 1 sigma (m).
     pub pos_noise_v: f64,
     /// Velocity noise, 1 sigma per axis per sample (m/s); 0 = the source gives no velocity.
     pub vel_noise: f64,
     /// Time from the measurement to its arrival at the estimator (s).
     pub pos_delay_s: f64,
+    /// Seed of every sensor's noise.
     pub seed: u64,
 }
 
@@ -219,21 +230,30 @@ pub const MAX_POS_DELAY_S: f64 = 0.5;
 /// The true kinematic state the sensors sample (from the plant, after a step).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Truth {
+    /// Time (s).
     pub t: f64,
+    /// Position p_n (m, NED).
     pub p_n: Vec3,
+    /// Velocity v_n (m/s, NED).
     pub v_n: Vec3,
     /// Mean NED acceleration over the step that ended at `t`.
     pub a_n: Vec3,
+    /// Attitude q_nb, body->NED.
     pub q_nb: Quat,
+    /// Body rates (rad/s).
     pub w_b: Vec3,
 }
 
 /// One IMU sample: the gyro and the specific force, body FRD, held over the step `dt`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ImuSample {
+    /// Time of the sample (s).
     pub t: f64,
+    /// Interval the sample is held over (s).
     pub dt: f64,
+    /// Angular rate, body FRD (rad/s).
     pub gyro: Vec3,
+    /// Specific force, body FRD (m/s^2).
     pub accel: Vec3,
 }
 
@@ -242,20 +262,27 @@ pub struct ImuSample {
 pub struct PosSample {
     /// When it was measured (the estimator sees only `t_arrive` and assumes its delay).
     pub t_meas: f64,
+    /// When it reaches the estimator (s).
     pub t_arrive: f64,
+    /// Measured position p_n (m, NED).
     pub p_n: Vec3,
+    /// Measured velocity v_n (m/s, NED), if the source gives one.
     pub v_n: Option<Vec3>,
 }
 
+/// One magnetometer sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct MagSample {
+    /// Time of the sample (s).
     pub t: f64,
     /// Body-frame field (gauss).
     pub m_b: Vec3,
 }
 
+/// One barometer sample.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct BaroSample {
+    /// Time of the sample (s).
     pub t: f64,
     /// Altitude above the start (m, up).
     pub alt_m: f64,
@@ -264,9 +291,13 @@ pub struct BaroSample {
 /// What arrived at the estimator during one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorFrame {
+    /// The IMU sample of the step.
     pub imu: ImuSample,
+    /// A magnetometer sample, if one was due.
     pub mag: Option<MagSample>,
+    /// A barometer sample, if one was due.
     pub baro: Option<BaroSample>,
+    /// A position fix, if one arrived.
     pub pos: Option<PosSample>,
 }
 
@@ -325,6 +356,7 @@ impl Sensors {
         Ok(s)
     }
 
+    /// The sensor figures.
     pub fn params(&self) -> &SensorParams {
         &self.p
     }
@@ -339,10 +371,12 @@ impl Sensors {
         self.pos_dropout = on;
     }
 
+    /// A position-source outage is on.
     pub fn pos_dropout(&self) -> bool {
         self.pos_dropout
     }
 
+    /// The barometer's current drift (m).
     pub fn baro_bias(&self) -> f64 {
         self.baro_bias
     }

@@ -1,8 +1,10 @@
 //! The sliding-mode inner loop of Section III-C (corrected, NI_THEORY §5.2-5.3): position and
 //! attitude surfaces s = e' + lambda e with a boundary-layer reaching law, giving the body wrench U.
 
-// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts"
+)]
 
 use super::model::{mat_vec, rotation_eb_sc, wrap_pi, Vec3};
 use super::params::{SmcGains, SmcLaw};
@@ -10,12 +12,17 @@ use super::params::{SmcGains, SmcLaw};
 /// The reference x_d..psi_d with optional feed-forward, NED (z down), radians.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Setpoint {
+    /// Position p_n (m, NED).
     pub p_n: [f64; 3],
+    /// Velocity feed-forward (m/s, NED).
     pub v_ff_n: [f64; 3],
+    /// Acceleration feed-forward (m/s^2, NED).
     pub a_ff_n: [f64; 3],
     /// [roll, pitch, yaw] (rad).
     pub euler: [f64; 3],
+    /// Euler-angle rate feed-forward (rad/s).
     pub euler_rate_ff: [f64; 3],
+    /// Euler-angle acceleration feed-forward (rad/s^2).
     pub euler_acc_ff: [f64; 3],
 }
 
@@ -29,6 +36,7 @@ impl Setpoint {
         }
     }
 
+    /// Every field is finite (a non-finite setpoint is never tracked).
     pub fn is_finite(&self) -> bool {
         // Branch-free (checked every step): x * 0 is 0 for finite x and NaN for inf/NaN, so
         // the sum is NaN exactly when some field is not finite.
@@ -50,17 +58,24 @@ impl Setpoint {
 /// The nominal model the controller believes in (it may differ from the plant).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmcModel {
+    /// Mass the controller assumes (kg).
     pub mass: f64,
+    /// Principal moments of inertia it assumes (kg m^2).
     pub inertia: Vec3,
+    /// Gravity it assumes (m/s^2).
     pub gravity: f64,
 }
 
 /// Measured state the controller uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SmcInput {
+    /// Position p_n (m, NED).
     pub p_n: Vec3,
+    /// Velocity v_n (m/s, NED).
     pub v_n: Vec3,
+    /// [roll, pitch, yaw] ZYX (rad).
     pub euler: Vec3,
+    /// Body rates p, q, r (rad/s).
     pub w_b: Vec3,
 }
 
@@ -124,9 +139,13 @@ fn reach(e: f64, ed: f64, ff_acc: f64, g: &SmcGains, i: usize) -> f64 {
 /// body rates by (2)), s = e' + lambda e, and the reaching term sat(s/phi) the law applies.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Surfaces {
+    /// Tracking errors e per axis.
     pub e: [f64; 6],
+    /// Error rates e' per axis.
     pub e_dot: [f64; 6],
+    /// Sliding variables s = e' + lambda e.
     pub s: [f64; 6],
+    /// Reaching terms sat(s / phi), in -1..1.
     pub sat: [f64; 6],
 }
 

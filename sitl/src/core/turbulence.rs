@@ -29,6 +29,7 @@ pub struct Turbulence {
     pub airspeed: f64,
     /// Direction of the longitudinal component (rad from north).
     pub heading: f64,
+    /// Seed of the shaping filters' white noise.
     pub seed: u64,
 }
 

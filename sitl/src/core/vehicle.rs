@@ -1,8 +1,10 @@
 //! One simulated tricopter: SMC -> allocation -> actuator lag/limits -> RK4 of the 6-DOF body
 //! -> ground contact, stepped by the caller with its own dt (pure, deterministic).
 
-// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts"
+)]
 
 use super::estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
 use super::mixer::{allocate_parts, Allocation, Limits, Mixer};
@@ -20,12 +22,15 @@ use super::turbulence::{Dryden, Turbulence};
 pub struct VehicleState {
     /// Simulation time (s).
     pub t: f64,
+    /// Position p_n (m, NED).
     pub p_n: [f64; 3],
+    /// Velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
     /// NED acceleration over the last step, (v(t) - v(t - dt)) / dt (0 at rest on the ground).
     pub a_n: [f64; 3],
     /// [roll, pitch, yaw] ZYX (rad).
     pub euler: [f64; 3],
+    /// Body rates p, q, r (rad/s).
     pub w_b: [f64; 3],
     /// Motor speeds (rad/s).
     pub omega: [f64; 3],
@@ -172,6 +177,7 @@ pub struct ActuatorFaults {
     pub rotor_eff: [f64; 3],
     /// A tilt servo stuck at this angle (rad), or free.
     pub tilt_stuck: [Option<f64>; 3],
+    /// Sim time the faults start (s).
     pub from_t: f64,
     /// The autopilot learns the effectiveness this long after the fault (a failure detector's
     /// latency) and the allocation then asks rotor i for Omega_i / eta_i (speed / sqrt(eta_i)),
@@ -332,6 +338,7 @@ impl Vehicle {
         self.armed = armed;
     }
 
+    /// Armed (motors spinning).
     pub fn armed(&self) -> bool {
         self.armed
     }
@@ -343,10 +350,12 @@ impl Vehicle {
         }
     }
 
+    /// The true state after the last step (NED, body FRD, SI).
     pub fn state(&self) -> &VehicleState {
         &self.state
     }
 
+    /// The last allocation: commands, achieved wrench, saturation.
     pub fn allocation(&self) -> &Allocation {
         &self.alloc
     }
@@ -356,14 +365,17 @@ impl Vehicle {
         &self.last_sp
     }
 
+    /// The plant's parameters.
     pub fn params(&self) -> &VehicleParams {
         &self.cold.params
     }
 
+    /// The SMC gains.
     pub fn gains(&self) -> &SmcGains {
         &self.gains
     }
 
+    /// The wind.
     pub fn wind(&self) -> &Wind {
         &self.cold.wind
     }
@@ -388,6 +400,7 @@ impl Vehicle {
         Ok(())
     }
 
+    /// The measurement noise on the state the SMC sees.
     pub fn sensor_noise(&self) -> &SensorNoise {
         &self.cold.noise
     }
@@ -435,6 +448,7 @@ impl Vehicle {
         Ok(())
     }
 
+    /// The sensor profile (`Ideal` when there is no onboard estimation).
     pub fn profile(&self) -> Profile {
         self.cold
             .onboard
@@ -442,14 +456,17 @@ impl Vehicle {
             .map_or(Profile::Ideal, |o| o.profile)
     }
 
+    /// The onboard estimator, with a sensor profile.
     pub fn estimator(&self) -> Option<&Estimator> {
         self.cold.onboard.as_ref().map(|o| &o.est)
     }
 
+    /// The estimator's health and test ratios, with a sensor profile.
     pub fn estimator_status(&self) -> Option<&EstimatorStatus> {
         self.cold.onboard.as_ref().map(|o| o.est.status())
     }
 
+    /// The simulated sensors, with a sensor profile.
     pub fn sensors(&self) -> Option<&Sensors> {
         self.cold.onboard.as_ref().map(|o| &o.sensors)
     }
@@ -520,6 +537,7 @@ impl Vehicle {
         Ok(())
     }
 
+    /// The actuator faults in force.
     pub fn actuator_faults(&self) -> &ActuatorFaults {
         &self.cold.faults
     }
@@ -535,6 +553,7 @@ impl Vehicle {
         Ok(())
     }
 
+    /// The Dryden turbulence, when W20 > 0.
     pub fn turbulence(&self) -> Option<&Dryden> {
         self.cold.turbulence.as_ref()
     }
@@ -850,10 +869,9 @@ impl Vehicle {
 
     fn step_once(&mut self, dt: f64, sp: &Setpoint) {
         if sp.is_finite() {
-            // Field by field: a whole-struct copy became a memcpy call (144 bytes) every step.
-            // (Comparing first and storing only changes dirtied fewer cache lines but timed
-            // slower at 1 vehicle and no faster at 10,000.) The pattern names every field, so a
-            // field added to Setpoint fails to compile here instead of never being copied.
+            // Field by field: a whole-struct copy compiles to a memcpy call (144 bytes) every
+            // step. The pattern names every field, so a field added to Setpoint fails to
+            // compile here instead of never being copied.
             let Setpoint {
                 p_n,
                 v_ff_n,

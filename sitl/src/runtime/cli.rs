@@ -15,6 +15,7 @@ pub const MAX_POSITION_M: f64 = 1e5;
 pub const MAX_BENCH_VEHICLES: usize = 1_000_000;
 /// Steps per vehicle per repeat, and repeats, of `sitl bench`.
 pub const MAX_BENCH_STEPS: usize = 10_000_000;
+/// Repeats of `sitl bench` at most.
 pub const MAX_BENCH_REPEATS: usize = 1000;
 /// Wall seconds per size of `sitl bench-fleet`.
 pub const MAX_BENCH_SECONDS: f64 = 3600.0;
@@ -31,7 +32,7 @@ from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=
 gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
 (tlogs and ULogs flushed)."
 )]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
     pub command: Option<Cmd>,
     #[command(flatten)]
@@ -45,7 +46,7 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Cmd {
+pub(crate) enum Cmd {
     /// Physics benchmark: vehicle steps per second (no sockets), medians over repeats.
     Bench(BenchArgs),
     /// Fleet benchmark: the largest fleet held at real time over UDP (speed-up >= 0.99) with
@@ -54,7 +55,7 @@ pub enum Cmd {
 }
 
 #[derive(Debug, Args)]
-pub struct RunArgs {
+pub(crate) struct RunArgs {
     /// Number of vehicles in this process.
     #[arg(long, default_value_t = 1)]
     pub instances: usize,
@@ -174,7 +175,7 @@ pub struct RunArgs {
 }
 
 #[derive(Debug, Args)]
-pub struct BenchArgs {
+pub(crate) struct BenchArgs {
     /// Fleet sizes to time, comma separated.
     #[arg(long, default_value = "1,1000,10000")]
     pub vehicles: String,
@@ -191,7 +192,7 @@ pub struct BenchArgs {
 }
 
 #[derive(Debug, Args)]
-pub struct BenchFleetArgs {
+pub(crate) struct BenchFleetArgs {
     /// Fleet sizes to try, comma separated, ascending.
     #[arg(long, default_value = "100,250,500,750,1000,1250,1500")]
     pub vehicles: String,
@@ -250,21 +251,35 @@ impl BenchFleetArgs {
 /// Validated settings of a fleet run.
 #[derive(Debug, Clone)]
 pub struct FleetConfig {
+    /// Number of vehicles.
     pub instances: usize,
+    /// Sim seconds per wall second (`--speedup`).
     pub speedup: f64,
+    /// Physics step (s).
     pub dt: f64,
+    /// Start position of each vehicle (m, NED).
     pub spawn: Vec<[f64; 3]>,
+    /// Parameters every vehicle starts from.
     pub config: Config,
+    /// `--tlog`: where the `.tlog` files go.
     pub tlog_dir: Option<PathBuf>,
     /// `--ulog`: where the `.ulg` files go, and the logger's sampling profile.
     pub ulog_dir: Option<PathBuf>,
+    /// `--ulog-profile`: which topics the logger samples, how often.
     pub ulog_profile: crate::autopilot::LogProfile,
+    /// `--gcs`: where every GCS link sends.
     pub gcs: SocketAddr,
+    /// `--api-base`: vehicle i's API link sends to this port + i.
     pub api_base: SocketAddr,
+    /// Address the vehicles bind.
     pub bind_host: String,
+    /// Vehicle i binds its API link at this port + i.
     pub bind_base: u16,
+    /// Vehicle i binds its GCS link at this port + i.
     pub gcs_bind_base: u16,
+    /// Geodetic origin of the local frame: lat, lon (deg), alt AMSL (m).
     pub home: [f64; 3],
+    /// Stepping threads.
     pub threads: usize,
     /// Telemetry coalescing window of every link (see `--coalesce-ms`).
     pub coalesce: std::time::Duration,

@@ -34,6 +34,7 @@ pub const MAX_QUEUED: usize = 4096;
 /// datagrams.
 #[derive(Debug, Clone)]
 pub struct FaultChannel {
+    /// Loss, latency and jitter of this direction.
     pub spec: FaultSpec,
     rng: u64,
     /// (release time, destination or source, bytes), sorted by release time.

@@ -34,6 +34,7 @@ pub const COALESCE_FROM_VEHICLES: usize = 100;
 #[derive(Debug)]
 pub struct Tlog {
     w: proto::TlogWriter,
+    /// Write errors so far.
     pub errors: u64,
 }
 
@@ -54,6 +55,7 @@ impl Tlog {
         }
     }
 
+    /// Flushes the file (a failure is counted in `errors`).
     pub fn flush(&mut self) {
         if self.w.flush().is_err() {
             self.errors += 1;
@@ -65,11 +67,14 @@ impl Tlog {
 #[derive(Debug)]
 pub struct Link {
     sock: UdpSocket,
+    /// Local address of the socket.
     pub bind: SocketAddr,
+    /// Where the link's telemetry goes besides the peers heard.
     pub default_remote: SocketAddr,
     peers: Vec<(SocketAddr, Instant)>,
     /// Peers admitted (a new address that sent a valid frame) and evicted to keep [`MAX_PEERS`].
     pub peers_admitted: u64,
+    /// Peers evicted to keep [`MAX_PEERS`].
     pub peers_evicted: u64,
     out: Vec<u8>,
     /// When the oldest frame in `out` was queued, and whether `out` holds a reply (not held).
@@ -77,16 +82,20 @@ pub struct Link {
     /// How long a stream frame may wait for the link's next frames (0 = never held).
     coalesce: Duration,
     urgent: bool,
+    /// Sender: sysid/compid, sequence numbers, optional signing.
     pub encoder: Encoder,
     /// Receiver: framing, per-sender sequence gaps (drop_rate_comm), optional signing policy.
     pub parser: proto::wire::FrameParser,
+    /// `send_to` failures.
     pub send_errors: u64,
+    /// Datagrams sent.
     pub datagrams_sent: u64,
     /// Injected loss/latency/jitter (runtime::faults), both directions; `None` = a clean link.
     pub faults: Option<super::faults::LinkFaults>,
 }
 
 impl Link {
+    /// A link on the bound socket `sock` sending to `default_remote` as vehicle `sysid`.
     pub fn new(sock: UdpSocket, default_remote: SocketAddr, sysid: u8) -> std::io::Result<Link> {
         let bind = sock.local_addr()?;
         Ok(Link {

@@ -74,13 +74,16 @@ pub fn step_ms(k: u64, dt: f64) -> u32 {
 /// The held/watchdog state of one stepping thread.
 #[derive(Debug, Default)]
 pub struct Watchdog {
+    /// When the last held-state HEARTBEAT went out (wall).
     pub last_heartbeat: Option<Instant>,
+    /// When the last watchdog STATUSTEXT went out (wall).
     pub last_message: Option<Instant>,
 }
 
 /// What a stepping thread must do while no grant arrives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct HeldActions {
+    /// A HEARTBEAT is due (links stay alive while held).
     pub heartbeat: bool,
     /// Wall time since the last grant, when the watchdog message is due.
     pub message: Option<Duration>,

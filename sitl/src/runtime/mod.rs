@@ -55,6 +55,7 @@ const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 pub struct Progress {
     /// Slowest thread's sim time, µs.
     pub sim_us: AtomicU64,
+    /// Vehicle-steps taken by all threads.
     pub steps: AtomicU64,
 }
 
@@ -331,7 +332,10 @@ impl Running {
 
 /// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
 /// the links' telemetry coalescing window (an iteration spanning it flushes at once).
-#[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one thread's whole configuration, passed once at spawn"
+)]
 fn step_loop(
     mut slots: Vec<Slot>,
     mut inbox: Inbox,

@@ -9,10 +9,13 @@ use std::path::Path;
 /// Pending encoded bytes moved to the file's buffer once they reach this size.
 const CHUNK: usize = 16 * 1024;
 
+/// A vehicle's `.ulg` flight log, counting write errors instead of stopping the flight.
 #[derive(Debug)]
 pub struct Ulog {
+    /// The logger that samples the vehicle and autopilot.
     pub logger: FlightLogger,
     out: BufWriter<File>,
+    /// Write errors so far.
     pub errors: u64,
 }
 

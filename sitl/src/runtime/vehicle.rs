@@ -34,11 +34,17 @@ const MALFORMED_REPORT_S: f64 = 5.0;
 /// Everything of one vehicle the stepping loop owns.
 #[derive(Debug)]
 pub struct Slot {
+    /// Index of the vehicle in the fleet (0-based).
     pub index: usize,
+    /// MAVLink system id.
     pub sysid: u8,
+    /// The simulated vehicle (core).
     pub vehicle: Vehicle,
+    /// Its autopilot.
     pub ap: Autopilot,
+    /// The API link (0) and the GCS link (1).
     pub links: [Link; 2],
+    /// The `.tlog` of its frames (`--tlog`).
     pub tlog: Option<Tlog>,
     /// The `.ulg` flight log (`--ulog`), sampled after every step.
     pub ulog: Option<super::ulog::Ulog>,
@@ -91,7 +97,11 @@ fn sensors() -> u32 {
 }
 
 impl Slot {
-    #[allow(clippy::too_many_arguments)]
+    /// One vehicle: its core and autopilot from `config` at `spawn`, with its two links.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one vehicle's whole set-up, passed once at fleet start"
+    )]
     pub fn new(
         index: usize,
         config: Config,
@@ -1194,6 +1204,7 @@ pub fn spread_params(
     q
 }
 
+/// Latitude and longitude (deg) of local position `p_n` (m, NED) about geodetic `origin` (flat earth).
 pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
     let lat0 = origin[0].to_radians();
     let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();

@@ -1,6 +1,9 @@
 //! Shared harness for the autopilot tests: an autopilot over a kinematic "perfect tracker"
 //! vehicle (the state follows the target's position exactly; z = 0 is the ground).
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "helpers shared by several test files; each file uses a part of them"
+)]
 
 use proto::types::{Command, CommandResult, PositionTarget, SetpointFrame};
 use sitl::autopilot::{Autopilot, Config, Event, Home, NavInput};

@@ -1,5 +1,8 @@
 //! Shared helpers for the core_* integration tests: a tiny PRNG and step-response metrics.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "helpers shared by several test files; each file uses a part of them"
+)]
 
 use sitl::core::{Setpoint, SmcGains, Vehicle, VehicleParams, VehicleState};
 
