@@ -52,7 +52,10 @@ fn x_channel_closed_form_matches_ni_theory_numbers() {
 }
 
 #[test]
-#[allow(clippy::needless_range_loop)] // agent and channel indices mirror the formula
+#[allow(
+    clippy::needless_range_loop,
+    reason = "agent and channel indices mirror the formula"
+)]
 fn simulation_converges_to_the_closed_form() {
     let scn = long_paper();
     let trace = run(&scn, &Default::default(), &mut |_, _| {}).unwrap();

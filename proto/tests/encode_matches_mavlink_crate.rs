@@ -2,7 +2,10 @@
 //! codec generated from common.xml) accepts with a valid CRC and decodes to the fields we meant,
 //! in the units the spec gives. Extension fields the crate does not model are checked bytewise.
 
-#![allow(deprecated)]
+#![allow(
+    deprecated,
+    reason = "the mavlink crate marks MISSION_ITEM / MISSION_REQUEST deprecated; the vehicle still speaks them to legacy clients and these tests compare against them"
+)]
 
 mod common;
 

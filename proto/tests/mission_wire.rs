@@ -3,7 +3,10 @@
 //! global x/y, m x 1e4 for local, floats in the legacy MISSION_ITEM), and frames the crate writes
 //! (MAVLink 1 and 2, both item messages) translate into the same `MissionItem`.
 
-#![allow(deprecated)]
+#![allow(
+    deprecated,
+    reason = "the mavlink crate marks MISSION_ITEM / MISSION_REQUEST deprecated; the vehicle still speaks them to legacy clients and these tests compare against them"
+)]
 
 mod common;
 

@@ -2,7 +2,10 @@
 //! parse + `translate` (our own encoder), and frames written by the `mavlink` crate, MAVLink 1 and
 //! 2, translate the same way.
 
-#![allow(deprecated)]
+#![allow(
+    deprecated,
+    reason = "the mavlink crate marks MISSION_ITEM / MISSION_REQUEST deprecated; the vehicle still speaks them to legacy clients and these tests compare against them"
+)]
 
 mod common;
 

@@ -327,7 +327,10 @@ impl Fleet {
 impl Fleet {
     #[new]
     #[pyo3(signature = (n, params=None, profile=None, seed=0, dt=sitl::core::DEFAULT_DT, positions=None, yaw=None, hovering=true))]
-    #[allow(clippy::too_many_arguments)]
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "the Python constructor's keyword arguments"
+    )]
     fn new(
         py: Python<'_>,
         n: i64,
@@ -586,19 +589,28 @@ impl Fleet {
     }
 
     #[classattr]
-    #[allow(non_snake_case)]
+    #[allow(
+        non_snake_case,
+        reason = "a Python class constant, upper case by convention"
+    )]
     fn STATE_COLUMNS() -> Vec<&'static str> {
         STATE_COLUMNS.to_vec()
     }
 
     #[classattr]
-    #[allow(non_snake_case)]
+    #[allow(
+        non_snake_case,
+        reason = "a Python class constant, upper case by convention"
+    )]
     fn SETPOINT_COLUMNS() -> Vec<&'static str> {
         SETPOINT_COLUMNS.to_vec()
     }
 
     #[classattr]
-    #[allow(non_snake_case)]
+    #[allow(
+        non_snake_case,
+        reason = "a Python class constant, upper case by convention"
+    )]
     fn PROFILES() -> Vec<&'static str> {
         PROFILES.to_vec()
     }

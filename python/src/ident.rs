@@ -40,7 +40,10 @@ fn data(
 /// NI / SNI / passivity verdicts, as in `analyze`)}: what `offboard identify` writes per channel.
 #[pyfunction]
 #[pyo3(signature = (u, y, ts, u_val=None, y_val=None, order=2, name="x"))]
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the Python function's keyword arguments"
+)]
 pub fn identify_channel<'py>(
     py: Python<'py>,
     u: &Bound<'py, PyAny>,

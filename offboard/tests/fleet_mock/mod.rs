@@ -1,7 +1,10 @@
 //! A minimal fake vehicle for the fleet tests, built on `proto` only: streams HEARTBEAT,
 //! LOCAL_POSITION_NED, ATTITUDE, EXTENDED_SYS_STATE at 50 Hz, answers commands and params, and
 //! records what it received. Behaviour knobs let tests drop commands or refuse them.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "helpers shared by several test files; each file uses a part of them"
+)]
 
 use std::net::SocketAddr;
 use std::sync::{Arc, Mutex};

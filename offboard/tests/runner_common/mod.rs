@@ -1,6 +1,9 @@
 //! Shared helpers of the `runner_*` end-to-end tests: find the real `sitl` beside the test's
 //! `offboard`, pick free UDP ports, write scenarios, start processes, wait with timeouts.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "helpers shared by several test files; each file uses a part of them"
+)]
 
 use std::net::UdpSocket;
 use std::path::{Path, PathBuf};

@@ -1,6 +1,9 @@
 //! Helpers shared by the proto integration tests: parsing shortcuts and the `mavlink` crate as an
 //! independent oracle.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "helpers shared by several test files; each file uses a part of them"
+)]
 
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavHeader, MavlinkReader};
