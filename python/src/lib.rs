@@ -1,10 +1,10 @@
 //! `tiltswarm._core`: the Python extension over the existing crates, no second implementation.
 //!
-//! - [`fleet::Fleet`]: N vehicles of `sitl::core` stepped together with the GIL released;
+//! - `fleet::Fleet`: N vehicles of `sitl::core` stepped together with the GIL released;
 //!   parameters by their PARAM names, validated by `sitl`'s own parameter table.
-//! - [`scenario::Scenario`], `analyze`: `offboard::scenario` loading/validation and
+//! - `scenario::Scenario`, `analyze`: `offboard::scenario` loading/validation and
 //!   `offboard::analysis` (the `offboard analyze --json` object).
-//! - [`formation::Formation`]: `offboard::controller`'s distributed law (19) with the
+//! - `formation::Formation`: `offboard::controller`'s distributed law (19) with the
 //!   scenario's phases (reference r(t), offsets h_i), for the environments and baselines.
 //! - `identify_channel`: `offboard::ident`'s NI-constrained fit of one channel.
 //!

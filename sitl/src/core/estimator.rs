@@ -12,7 +12,7 @@
 //!   filter cycle it is rebuilt exactly by replaying the buffered deltas from the delayed state.
 //!
 //! Error state dx = [dp, dv, dtheta, dbg, dba] with the attitude error in the NED frame,
-//! R_true = (I + [dtheta]x) R_est. Continuous error dynamics (Sola, "Quaternion kinematics for
+//! R_true = (I + `[dtheta]x`) R_est. Continuous error dynamics (Sola, "Quaternion kinematics for
 //! the error-state Kalman filter", 2017, eq. 262 in global-error form):
 //!   dp' = dv,  dv' = -[R f]x dtheta - R dba - R n_a,  dtheta' = -R dbg - R n_g,
 //!   dbg' = n_wg,  dba' = n_wa.

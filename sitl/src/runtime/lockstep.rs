@@ -1,7 +1,7 @@
 //! Lockstep (`sitl --lockstep`, docs/lockstep.md): each vehicle's sim clock advances only to
 //! the instant its clock master granted with SYSTEM_TIME.time_boot_ms on the API link, and the
 //! vehicle answers every grant with LOCAL_POSITION_NED + ATTITUDE stamped with the instant
-//! reached. The stepping loop ([`super::step_loop`]) reads the grants; this file holds the
+//! reached. The stepping loop (`step_loop` in the runtime) reads the grants; this file holds the
 //! per-vehicle state and the rules (who is master, monotone grants) with no sockets or clocks:
 //! the wall instant of an arrival is passed in, for the watchdog only.
 
