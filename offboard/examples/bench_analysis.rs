@@ -96,7 +96,11 @@ fn main() {
         (
             "channel properties (12 SISO, exact)",
             time(stage_runs, || {
-                plant.iter().chain(&ctrl).map(an::properties).count()
+                plant
+                    .iter()
+                    .chain(&ctrl)
+                    .map(an::properties)
+                    .collect::<Vec<_>>()
             }),
         ),
         (
@@ -106,7 +110,7 @@ fn main() {
                     .iter()
                     .zip(&loops)
                     .map(|(n, l)| network::channel_margin(n, l))
-                    .count()
+                    .collect::<Vec<_>>()
             }),
         ),
         (

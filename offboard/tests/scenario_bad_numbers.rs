@@ -1,7 +1,7 @@
 //! Every number of a scenario has a bound (offboard::scenario::bounds, docs/hardening.md): a
 //! value outside it, a negative zero where zero is not allowed, NaN / inf (as TOML floats or as
 //! strings) make `offboard run` exit 2 with a message naming the file and the field, never a
-//! panic or a run that cannot end (`duration_s = 1e18` used to panic in Vec::with_capacity).
+//! panic or a run that cannot end (`duration_s = 1e18` would reach Vec::with_capacity unbounded).
 //! The bounds themselves are tested at the boundary through the library.
 
 use offboard::scenario::{bounds, parse};

@@ -426,7 +426,7 @@ impl Commander {
         &self.target
     }
 
-    /// The landed conditions hold (COM_DISARM_LAND logic).
+    /// The landing detector says landed (on the ground and still for the debounce time).
     pub fn landed(&self) -> bool {
         self.landed
     }
