@@ -263,9 +263,9 @@ pub struct FleetConfig {
     pub config: Config,
     /// `--tlog`: where the `.tlog` files go.
     pub tlog_dir: Option<PathBuf>,
-    /// `--ulog`: where the `.ulg` files go, and the logger's sampling profile.
+    /// `--ulog`: where the `.ulg` files go.
     pub ulog_dir: Option<PathBuf>,
-    /// `--ulog-profile`: which topics the logger samples, how often.
+    /// The logger's sampling profile (`--ulog-rate-hz`).
     pub ulog_profile: crate::autopilot::LogProfile,
     /// `--gcs`: where every GCS link sends.
     pub gcs: SocketAddr,
