@@ -171,7 +171,7 @@ impl Default for ApConfig {
 /// Everything the parameter table reads and writes.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Config {
-    /// VEH_*: the plant's nominal parameters.
+    /// VEH_* and ACT_*: the plant's nominal parameters.
     pub vehicle: VehicleParams,
     /// SMC_*: the inner loop's gains.
     pub gains: SmcGains,
