@@ -11,23 +11,54 @@ use std::fmt;
 pub enum GraphError {
     /// An edge names an agent index `>= n` (0-based).
     AgentOutOfRange {
+        /// Index of the offending edge.
         edge: usize,
+        /// The agent named.
         agent: usize,
+        /// Agents in the graph.
         agents: usize,
     },
     /// An edge from an agent to itself (a Laplacian ignores it, so it is surely a typo).
-    SelfLoop { edge: usize, agent: usize },
+    SelfLoop {
+        /// Index of the edge.
+        edge: usize,
+        /// The agent.
+        agent: usize,
+    },
     /// A weight that is not finite and > 0.
-    BadWeight { edge: usize, weight: f64 },
+    BadWeight {
+        /// Index of the edge.
+        edge: usize,
+        /// The weight.
+        weight: f64,
+    },
     /// The same unordered pair given twice.
-    DuplicateEdge { edge: usize, first: usize },
+    DuplicateEdge {
+        /// Index of the repeated edge.
+        edge: usize,
+        /// Index of its first occurrence.
+        first: usize,
+    },
     /// `pinning` does not have one entry per agent.
-    PinningLength { expected: usize, got: usize },
+    PinningLength {
+        /// Number of agents.
+        expected: usize,
+        /// Entries given.
+        got: usize,
+    },
     /// A pinning gain that is not finite and >= 0.
-    BadPinning { agent: usize, weight: f64 },
+    BadPinning {
+        /// The agent.
+        agent: usize,
+        /// Its pinning gain.
+        weight: f64,
+    },
     /// Property 1 fails: these agents (0-based) have no path to any pinned agent, so
     /// L + P_G is singular and they never learn the reference.
-    Unreachable { agents: Vec<usize> },
+    Unreachable {
+        /// The agents that never learn the reference.
+        agents: Vec<usize>,
+    },
 }
 
 impl fmt::Display for GraphError {
@@ -74,8 +105,11 @@ impl std::error::Error for GraphError {}
 /// One undirected weighted edge (0-based agents).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Edge {
+    /// One end.
     pub i: usize,
+    /// The other end.
     pub j: usize,
+    /// Weight a_ij > 0.
     pub w: f64,
 }
 
@@ -204,6 +238,7 @@ impl Graph {
         self.n == 0
     }
 
+    /// The edges, as given.
     pub fn edges(&self) -> &[Edge] {
         &self.edges
     }

@@ -32,7 +32,8 @@ pub use runtime::fleet;
 pub use telemetry::plausibility;
 
 /// The run API under the path the bin, the examples and the tests use: the closed loop
-/// ([`crate::closed_loop`]), [`run`] (any plant), and the SITL and per-agent runtimes.
+/// ([`crate::closed_loop`]), [`run`](crate::runtime::run) (any plant), and the SITL and
+/// per-agent runtimes.
 pub mod runner {
     pub use crate::closed_loop::*;
     pub use crate::runtime::{agent, run, sitl};

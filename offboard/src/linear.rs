@@ -140,6 +140,7 @@ impl LinearPlant {
         })
     }
 
+    /// Step (s).
     pub fn dt(&self) -> f64 {
         self.dt
     }
@@ -189,8 +190,11 @@ impl Plant for LinearPlant {
 /// formation offsets h_i, all in the scenario frame (NED, attitude in rad).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Exogenous {
+    /// Reference r per channel.
     pub r: [f64; CHANNELS],
+    /// Reference velocity per channel.
     pub v: [f64; CHANNELS],
+    /// Offsets h_i per agent and channel.
     pub h: Vec<[f64; CHANNELS]>,
 }
 
@@ -355,6 +359,7 @@ impl ExactNetwork {
         })
     }
 
+    /// Number of agents.
     pub fn agents(&self) -> usize {
         self.n_agents
     }

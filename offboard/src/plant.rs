@@ -15,7 +15,12 @@ pub enum PlantError {
     /// The plant was asked for an instant it cannot produce.
     Timing(String),
     /// A vehicle stopped answering (SITL).
-    Lost { agent: usize, reason: String },
+    Lost {
+        /// The agent.
+        agent: usize,
+        /// Why it was lost.
+        reason: String,
+    },
 }
 
 impl fmt::Display for PlantError {
@@ -32,6 +37,7 @@ impl std::error::Error for PlantError {}
 /// What the controller talks to: outputs y_i = [x, y, z, roll, pitch, yaw] of every agent,
 /// setpoints u_i = [x_d, y_d, z_d, phi_d, theta_d, psi_d] for every agent.
 pub trait Plant {
+    /// Number of agents.
     fn agents(&self) -> usize;
     /// Outputs of every agent at time t (s). A simulated plant advances to t holding the last
     /// setpoints; a real fleet returns the latest telemetry.

@@ -87,7 +87,7 @@ fn frames() -> Vec<(f64, TelemetryMsg)> {
     out.push((0.015, battery(87)));
     for k in 0..100u32 {
         let t = 0.02 * f64::from(k + 1);
-        let p = [0.1 * t, -0.2 * t, -1.0 * t];
+        let p = [0.1 * t, -0.2 * t, -t];
         out.push((t, pos(20 * k, p, [0.1, -0.2, -1.0])));
         out.push((t + 0.001, att(20 * k, [0.01 * t, -0.02 * t, 0.5 * t])));
         if k % 10 == 0 {
@@ -154,7 +154,7 @@ fn fleet_view_and_monitor_row_agree_field_by_field() {
         .expect("the monitor saw the vehicle");
 
     // The runner's view, as the controller reads it.
-    assert_eq!(view.pose()[..3], [2.0 * 0.1, 2.0 * -0.2, 2.0 * -1.0]);
+    assert_eq!(view.pose()[..3], [2.0 * 0.1, 2.0 * -0.2, -2.0]);
     assert_eq!(view.mode, Some(FlightMode::Offboard));
     assert_eq!(view.battery_remaining_pct, Some(64));
     assert_eq!(view.telemetry_drops.total(), 2);

@@ -20,7 +20,9 @@ use nalgebra::{Complex, DMatrix, SymmetricEigen};
 /// Crossing frequencies and the verdicts.
 #[derive(Debug, Clone)]
 pub struct HamiltonianResult {
+    /// NI verdict of the grid-free test.
     pub ni: NiReport,
+    /// SNI verdict of the grid-free test.
     pub sni: NiReport,
     /// Frequencies (rad/s, of G) where an eigenvalue of j(G − G*) crosses or touches 0.
     pub crossings: Vec<f64>,

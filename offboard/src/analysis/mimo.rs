@@ -13,8 +13,11 @@ use nalgebra::{Complex, DMatrix, SymmetricEigen};
 /// Sweep settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SweepOptions {
+    /// Grid density (log-spaced points per decade).
     pub points_per_decade: usize,
+    /// Decades below the smallest pole/zero magnitude where the grid starts.
     pub decades_below: f64,
+    /// Decades above the largest where it ends.
     pub decades_above: f64,
     /// Relative tolerance on λ_min / ‖G‖_F.
     pub rel_tol: f64,
@@ -62,6 +65,10 @@ impl<'a> Evaluator<'a> {
 /// the states connected to B[:, k] or C[k, :]; a state connected to two channels, an off-diagonal
 /// D entry or a non-square system means "not diagonal". States coupled to no channel do not
 /// affect G(jω) and are left out.
+#[allow(
+    clippy::needless_range_loop,
+    reason = "row and column indices of A read like the graph search over its sparsity"
+)]
 fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
     let (n, m) = (sys.n_states(), sys.n_inputs());
     if m != sys.n_outputs() || m < 2 {
@@ -106,6 +113,10 @@ fn diagonal_blocks(sys: &StateSpace) -> Option<Vec<StateSpace>> {
 /// g(jω) = c (jωI − a)⁻¹ b + d of a single-input single-output block. Blocks of up to four
 /// states are solved in place (Gaussian elimination with partial pivoting on a stack array, no
 /// allocation per frequency); larger ones go through [`StateSpace::freq_response`].
+#[allow(
+    clippy::needless_range_loop,
+    reason = "Gaussian elimination indexed as written on paper"
+)]
 fn siso_block_response(sys: &StateSpace, w: f64) -> Complex<f64> {
     const MAXN: usize = 4;
     let n = sys.n_states();

@@ -3,8 +3,9 @@
 //! §1, §3, §6). Pure computation; `render_table` and `plot` only format results.
 //!
 //! Methods: SISO channels by the exact polynomial test ([`siso`]), MIMO models by the Hermitian
-//! sweep ([`mimo`]) and the grid-free Hamiltonian test ([`hamiltonian`]). The NI-lemma LMI is not offered: Clarabel needs BLAS/LAPACK, which this
-//! build lacks, and the strict LMI is not an SNI test for relative-degree-2 channels (§1.2).
+//! sweep ([`mimo`]) and the grid-free Hamiltonian test ([`hamiltonian`]). The NI-lemma LMI is not
+//! offered here: the strict LMI is not an SNI test for relative-degree-2 channels (§1.2). (The
+//! Clarabel SDP, behind the `sdp` feature, serves the NI-constrained identification in `ident`.)
 
 pub mod hamiltonian;
 pub mod mimo;
@@ -33,8 +34,11 @@ pub use crate::plant::CHANNEL_NAMES;
 pub enum AnalysisError {
     /// Plant and controller channel counts differ, or no channels.
     ChannelCount {
+        /// Plant channels given.
         plant: usize,
+        /// Controller channels given.
         controller: usize,
+        /// Channel names given.
         names: usize,
     },
     /// K = L + P_G is not a usable matrix.
@@ -43,7 +47,10 @@ pub enum AnalysisError {
     BadBeta(f64),
     /// A loop has a pole on the imaginary axis: the Nyquist contour would need an
     /// indentation, which is not implemented.
-    ImaginaryAxisPole { channel: String },
+    ImaginaryAxisPole {
+        /// The channel with the pole.
+        channel: String,
+    },
     /// The closed loop has an algebraic loop with no solution (I + β d_c d_p K singular).
     IllPosed,
     /// A test's preconditions do not hold (e.g. the Hamiltonian test with singular R).
@@ -84,10 +91,15 @@ impl From<LtiError> for AnalysisError {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Property {
+    /// All poles in the open left half-plane.
     Stable,
+    /// Negative imaginary (NI_THEORY §1.1).
     NegativeImaginary,
+    /// Strictly negative imaginary (SNI).
     StrictlyNegativeImaginary,
+    /// Positive real (passive).
     Passive,
+    /// Strictly positive real (strictly passive).
     StrictlyPassive,
 }
 
@@ -110,7 +122,9 @@ pub enum Method {
 /// A property verdict with its evidence.
 #[derive(Debug, Clone, Serialize)]
 pub struct NiReport {
+    /// The property tested.
     pub property: Property,
+    /// Whether it holds.
     pub verdict: bool,
     /// Frequency (rad/s) of the worst point found (for a failure: inside the failing band).
     pub worst_omega: f64,
@@ -119,19 +133,26 @@ pub struct NiReport {
     pub min_eig: f64,
     /// `min_eig / ‖G(jω)‖` (scale-free; −2 sin(arg G) resp. 2 cos(arg G) for SISO).
     pub min_rel: f64,
+    /// How it was decided.
     pub method: Method,
     /// Second-order closed form cross-check (NI/SNI of 2nd-order channels), when applicable.
     pub closed_form: Option<bool>,
+    /// Why, in words (e.g. the failing band or pole).
     pub detail: String,
 }
 
 /// The five properties of one SISO channel.
 #[derive(Debug, Clone, Serialize)]
 pub struct PropertySet {
+    /// Stability.
     pub stable: NiReport,
+    /// Negative imaginary.
     pub ni: NiReport,
+    /// Strictly negative imaginary.
     pub sni: NiReport,
+    /// Passive (positive real).
     pub passive: NiReport,
+    /// Strictly passive.
     pub strictly_passive: NiReport,
 }
 
@@ -193,7 +214,9 @@ pub fn encirclements(
 pub struct OmegaOptions {
     /// Points of the loci (plot) grid.
     pub loci_points: usize,
+    /// Grid of the MIMO sweeps.
     pub sweep: SweepOptions,
+    /// Grid of the winding count.
     pub winding: WindingOptions,
 }
 
@@ -211,11 +234,17 @@ impl Default for OmegaOptions {
 /// the network gain β.
 #[derive(Debug, Clone)]
 pub struct AnalysisInput {
+    /// Channel names (x, y, z, roll, pitch, yaw).
     pub names: Vec<String>,
+    /// Σ_k per channel.
     pub plant: Vec<TransferFunction>,
+    /// Σc_k per channel.
     pub controller: Vec<TransferFunction>,
+    /// K = L + P_G (N x N).
     pub k_matrix: DMatrix<f64>,
+    /// Network gain β.
     pub beta: f64,
+    /// Frequency grids.
     pub omega: OmegaOptions,
 }
 
@@ -251,32 +280,44 @@ impl AnalysisInput {
 /// Per-channel results.
 #[derive(Debug, Clone, Serialize)]
 pub struct ChannelReport {
+    /// Channel name.
     pub name: String,
+    /// Σ_k as text.
     pub plant_tf: String,
+    /// Σc_k as text.
     pub controller_tf: String,
+    /// Σ_k's five properties.
     pub plant: PropertySet,
+    /// Σc_k's five properties.
     pub controller: PropertySet,
     /// Σ_k(0), Σc_k(0).
     pub plant_dc: f64,
+    /// Σc_k(0).
     pub controller_dc: f64,
+    /// Crossings, gain margin and phase range of the channel's loop Σc_k Σ_k.
     pub margin: ChannelMargin,
 }
 
 /// Network-level properties.
 #[derive(Debug, Clone, Serialize)]
 pub struct NetworkReport {
+    /// Eigenvalues of K = L + P_G, ascending.
     pub k_eigenvalues: Vec<f64>,
     /// Property 1: L + P_G > 0.
     pub property1: bool,
     /// Σ(0) > 0 and Σc(0) > 0 (diagonal: every channel DC gain > 0).
     pub plant_dc_positive: bool,
+    /// Σc(0) > 0.
     pub controller_dc_positive: bool,
     /// K ⊗ Σ is NI / SNI, inherited from Σ and K > 0 (NI_THEORY §1.3 item 5).
     pub k_kron_plant_ni: bool,
+    /// K ⊗ Σ is SNI.
     pub k_kron_plant_sni: bool,
     /// MIMO sweep of the 6×6 diagonal Σ and Σc, a cross-check of the SISO verdicts.
     pub plant_mimo_ni: NiReport,
+    /// MIMO sweep: Σ is SNI.
     pub plant_mimo_sni: NiReport,
+    /// MIMO sweep: Σc is strictly passive.
     pub controller_mimo_passive: NiReport,
     /// Grid-free Hamiltonian test of the 6×6 Σ (None when not applicable).
     pub plant_hamiltonian_sni: Option<NiReport>,
@@ -285,18 +326,25 @@ pub struct NetworkReport {
 /// Everything `offboard analyze` prints.
 #[derive(Debug, Clone, Serialize)]
 pub struct AnalysisReport {
+    /// Per-channel results.
     pub channels: Vec<ChannelReport>,
+    /// Network-level properties.
     pub network: NetworkReport,
     /// First destabilising gain; None = no finite gain margin.
     pub beta_star: Option<f64>,
+    /// Channel whose loop sets β*.
     pub critical_channel: Option<String>,
+    /// Frequency (rad/s) where it crosses at β*.
     pub critical_omega: Option<f64>,
+    /// The scenario's β.
     pub beta: f64,
     /// Winding-number count at the scenario's β.
     pub winding: WindingReport,
+    /// The winding count says the closed loop is stable at β.
     pub stable_at_beta: bool,
     /// Winding counts just inside and outside β* (0.99 β*, 1.01 β*).
     pub winding_below_beta_star: Option<WindingReport>,
+    /// Count at 1.01 β*.
     pub winding_above_beta_star: Option<WindingReport>,
     /// The loci for plotting (not serialised).
     #[serde(skip)]

@@ -67,7 +67,9 @@ pub fn tf_at(g: &TransferFunction, w: f64) -> Complex<f64> {
 /// A real-axis crossing of a SISO loop L(jω), ω > 0.
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct Crossing {
+    /// Frequency of the crossing (rad/s).
     pub omega: f64,
+    /// Re L(jω) there.
     pub re: f64,
 }
 
@@ -95,6 +97,7 @@ pub fn real_axis_crossings(l: &TransferFunction) -> Vec<Crossing> {
 /// Per-channel stability margin of a SISO loop.
 #[derive(Debug, Clone, Serialize)]
 pub struct ChannelMargin {
+    /// Channel name.
     pub channel: String,
     /// L(0).
     pub loop_dc: f64,
@@ -106,6 +109,7 @@ pub struct ChannelMargin {
     pub gain_margin: Option<f64>,
     /// Range of the unwrapped phase of L(jω) over the evidence band, degrees.
     pub phase_min_deg: f64,
+    /// Its upper end (deg).
     pub phase_max_deg: f64,
 }
 
@@ -173,7 +177,7 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
     let first = arg_at(0);
     let coarse_idx: Vec<usize> = (0..N)
         .step_by(STRIDE)
-        .chain(((N - 1) % STRIDE != 0).then_some(N - 1))
+        .chain((!(N - 1).is_multiple_of(STRIDE)).then_some(N - 1))
         .collect();
     let mut principal = Vec::with_capacity(coarse_idx.len());
     let mut unwrapped = Vec::with_capacity(coarse_idx.len());
@@ -199,8 +203,12 @@ fn phase_range(l: &TransferFunction) -> (f64, f64) {
     let nint = coarse_idx.len() - 1;
     let mut refine = vec![false; nint];
     let mark = |j: usize, refine: &mut Vec<bool>| {
-        for i in j.saturating_sub(1)..(j + 2).min(nint) {
-            refine[i] = true;
+        for r in refine
+            .iter_mut()
+            .take((j + 2).min(nint))
+            .skip(j.saturating_sub(1))
+        {
+            *r = true;
         }
     };
     let jmin = unwrapped
@@ -258,11 +266,13 @@ pub fn beta_star_diagonal(margins: &[ChannelMargin], lambda_max: f64) -> Option<
 /// μ_j(M(jω)) (tracked across frequency) and λ_i(K); multiply by β to plot.
 #[derive(Debug, Clone)]
 pub struct Loci {
+    /// Frequencies (rad/s).
     pub omega: Vec<f64>,
+    /// λ_i(K).
     pub k_eigenvalues: Vec<f64>,
     /// Names of the μ-curves (channels for diagonal loops).
     pub names: Vec<String>,
-    /// mu[j][k] = μ_j(M(jω_k)).
+    /// `mu[j][k]` = μ_j(M(jω_k)).
     pub mu: Vec<Vec<Complex<f64>>>,
 }
 
@@ -380,11 +390,15 @@ pub fn brute_force_eigenvalues(
 /// Settings for the winding-number count.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WindingOptions {
+    /// Initial grid density (points per decade).
     pub points_per_decade: usize,
+    /// Decades below the slowest pole/zero magnitude.
     pub decades_below: f64,
+    /// Decades above the fastest.
     pub decades_above: f64,
     /// Bisect an interval while some factor's phase increment exceeds this (π/16).
     pub max_phase_step: f64,
+    /// Deepest bisection of one grid interval.
     pub max_depth: usize,
 }
 
@@ -403,6 +417,7 @@ impl Default for WindingOptions {
 /// Result of the encirclement count.
 #[derive(Debug, Clone, Serialize)]
 pub struct WindingReport {
+    /// β of the count.
     pub beta: f64,
     /// Phase change of det(I + βL(jω)) over ω ∈ (−∞, ∞), radians (twice that over (0, ∞)).
     pub delta_arg: f64,
@@ -412,9 +427,11 @@ pub struct WindingReport {
     pub p_open: usize,
     /// Closed-loop RHP poles Z = P_open − N_ccw.
     pub z_closed: i64,
+    /// Z = 0: no closed-loop pole in the right half-plane.
     pub stable: bool,
     /// |Δarg/2π − N_ccw| (should be ~0).
     pub non_integer: f64,
+    /// Loop evaluations the count took.
     pub evaluations: usize,
     /// Smallest |factor| met (a factor near 0 means β sits on a locus).
     pub min_factor_abs: f64,
@@ -856,10 +873,13 @@ pub fn network_closed_loop(
 /// Closed-loop eigenvalue summary per channel: max Re λ.
 #[derive(Debug, Clone, Serialize)]
 pub struct ClosedLoopCheck {
+    /// β of the check.
     pub beta: f64,
+    /// max Re λ of the closed loop per channel.
     pub max_real_per_channel: Vec<f64>,
     /// Number of closed-loop eigenvalues with Re λ > 0, all channels (compare with Z).
     pub rhp_count: usize,
+    /// Every max Re λ < 0.
     pub stable: bool,
 }
 

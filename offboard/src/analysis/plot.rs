@@ -81,7 +81,10 @@ pub fn loci_svg(loci: &Loci, beta: f64) -> String {
 
 type Map<'a> = &'a dyn Fn(f64, f64) -> (f64, f64);
 
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one SVG panel's geometry, data and labels"
+)]
 fn panel(
     s: &mut String,
     x0: f64,

@@ -11,11 +11,12 @@ use nalgebra::Complex;
 /// coefficients that are zero up to rounding set to exactly zero.
 #[derive(Debug, Clone)]
 pub struct XPoly {
-    /// c[m] multiplies x^m.
+    /// `c[m]` multiplies x^m.
     pub c: Vec<f64>,
 }
 
 impl XPoly {
+    /// Value at x.
     pub fn eval(&self, x: f64) -> f64 {
         self.c.iter().rev().fold(0.0, |acc, &v| acc * x + v)
     }
@@ -109,13 +110,16 @@ pub fn real_poly(g: &TransferFunction) -> XPoly {
 /// Sign pattern of an x-polynomial on (0, ∞).
 #[derive(Debug, Clone)]
 pub struct SignPattern {
+    /// Roots on (0, ∞), in increasing order.
     pub roots: Vec<f64>,
     /// Sign on each open interval between consecutive roots (roots.len() + 1 entries).
     pub interval_signs: Vec<f64>,
+    /// The polynomial is 0.
     pub identically_zero: bool,
 }
 
 impl SignPattern {
+    /// The sign pattern of `q` on (0, ∞).
     pub fn of(q: &XPoly) -> SignPattern {
         if q.is_zero() {
             return SignPattern {
@@ -143,9 +147,11 @@ impl SignPattern {
             identically_zero: false,
         }
     }
+    /// q(x) >= 0 on (0, ∞).
     pub fn nonnegative(&self) -> bool {
         self.interval_signs.iter().all(|&s| s >= 0.0)
     }
+    /// q(x) > 0 on (0, ∞).
     pub fn positive(&self) -> bool {
         !self.identically_zero
             && self.roots.is_empty()
@@ -171,11 +177,13 @@ impl SignPattern {
 /// Pole classification for the NI definition.
 #[derive(Debug, Clone, Default)]
 pub struct PoleClass {
+    /// Poles in the open right half-plane.
     pub rhp: usize,
     /// Imaginary-axis poles with ω0 >= 0 (one entry per root, conjugates dropped).
     pub axis: Vec<Complex<f64>>,
 }
 
+/// Counts `g`'s right-half-plane poles and lists its imaginary-axis poles.
 pub fn classify_poles(g: &TransferFunction) -> PoleClass {
     let poles = g.poles();
     let scale = poles

@@ -17,7 +17,7 @@ use std::time::Instant;
 pub struct RunOptions {
     /// Scenario TOML file.
     pub scenario: PathBuf,
-    /// Output directory [default: runs/<scenario name>/].
+    /// Output directory (default: `runs/<scenario name>/`).
     pub out: Option<PathBuf>,
     /// Overrides the scenario's SITL speed-up.
     pub speedup: Option<f64>,
@@ -150,8 +150,10 @@ fn analysis_input(scn: &Scenario) -> Option<AnalysisInput> {
     scn.analysis_input()
 }
 
-// One parameter per `offboard run` flag group; a struct would only rename them.
-#[allow(clippy::too_many_arguments)]
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one parameter per `offboard run` flag group; a struct would only rename them"
+)]
 fn cmd_run(
     path: PathBuf,
     out: Option<PathBuf>,

@@ -28,14 +28,18 @@ pub struct LostAgent {
     pub t_lost_s: f64,
     /// When it was dropped from the graph (scenario s).
     pub t_dropped_s: f64,
+    /// Why it was lost.
     pub reason: String,
 }
 
 /// What happened to the graph.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum EventKind {
+    /// An agent's telemetry went stale: its neighbours hold it.
     Stale,
+    /// A stale agent is heard again.
     Recovered,
+    /// A stale agent is dropped from the graph.
     Dropped,
     /// Property 1 still holds on the agents left.
     Property1Holds,
@@ -44,6 +48,7 @@ pub enum EventKind {
 }
 
 impl EventKind {
+    /// Name in summary.json.
     pub fn name(self) -> &'static str {
         match self {
             EventKind::Stale => "stale",
@@ -55,12 +60,16 @@ impl EventKind {
     }
 }
 
+/// One change of the graph during a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GraphEvent {
+    /// When (s of scenario time).
     pub t_s: f64,
+    /// What happened.
     pub kind: EventKind,
     /// 0-based agents concerned (the stale/dropped one, or the ones cut off).
     pub agents: Vec<usize>,
+    /// Which agents, in words.
     pub detail: String,
 }
 
@@ -86,6 +95,7 @@ fn names(agents: &[usize]) -> String {
 }
 
 impl Supervisor {
+    /// A supervisor of `n` agents with the scenario's fault settings.
     pub fn new(n: usize, faults: &Faults) -> Supervisor {
         Supervisor {
             stale_after_s: faults.stale_after_s,
@@ -118,10 +128,12 @@ impl Supervisor {
         self.hold.as_deref()
     }
 
+    /// Agents lost so far.
     pub fn lost(&self) -> &[LostAgent] {
         &self.lost
     }
 
+    /// Graph events so far.
     pub fn events(&self) -> &[GraphEvent] {
         &self.events
     }

@@ -26,6 +26,7 @@ pub enum RunError {
     Setup(String),
     /// The fleet failed while flying (a vehicle refused a command, timed out, was lost).
     Fleet(String),
+    /// The plant failed.
     Plant(PlantError),
 }
 
@@ -51,9 +52,13 @@ impl From<PlantError> for RunError {
 /// One logged instant: outputs and setpoints of every agent, with the phase it belongs to.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
+    /// Scenario time (s).
     pub t: f64,
+    /// Index of the phase it belongs to.
     pub phase: usize,
+    /// Outputs y_i of every agent.
     pub y: Vec<[f64; CHANNELS]>,
+    /// Setpoints u_i of every agent.
     pub u: Vec<[f64; CHANNELS]>,
     /// Agents still in the formation (false after an agent was lost); reports skip the others.
     pub alive: Vec<bool>,
@@ -67,13 +72,17 @@ pub struct Sample {
 pub struct Trace {
     /// "exact" or "sampled" (linear) or "sitl".
     pub method: &'static str,
+    /// Logged samples.
     pub samples: Vec<Sample>,
+    /// Setpoint frames sent.
     pub setpoints_sent: u64,
+    /// Telemetry frames received.
     pub telemetry_received: u64,
     /// Telemetry dropped before it reached the fleet's state, per agent (scenario index):
     /// implausible frames ([`crate::telemetry::plausibility`]) and signing refusals. Empty for a
     /// simulated plant.
     pub telemetry_drops: Vec<crate::telemetry::plausibility::TelemetryDrops>,
+    /// Scenario time flown (s).
     pub sim_time_s: f64,
     /// Scenario time the run started at (0, or the --resume time).
     pub start_s: f64,
@@ -81,7 +90,9 @@ pub struct Trace {
     pub completed: bool,
     /// Why the run stopped early or failed after the phases (landing), if it did.
     pub failure: Option<String>,
+    /// Agents lost.
     pub lost: Vec<LostAgent>,
+    /// Graph events.
     pub events: Vec<GraphEvent>,
 }
 
@@ -152,9 +163,13 @@ impl Trace {
 /// scenario that loads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunPlan {
+    /// Last tick of the run.
     pub ticks: u64,
+    /// First tick (a joining agent starts later).
     pub k0: u64,
+    /// Every `every`-th tick is logged.
     pub every: u64,
+    /// Samples reserved.
     pub samples: usize,
 }
 

@@ -37,7 +37,10 @@ pub enum Discretisation {
     /// Exact for an error signal held between ticks (matrix exponential).
     Zoh,
     /// Bilinear, optionally pre-warped to match at this frequency (rad/s).
-    Tustin { prewarp_rad_s: Option<f64> },
+    Tustin {
+        /// Pre-warp frequency (rad/s); `None`: plain bilinear.
+        prewarp_rad_s: Option<f64>,
+    },
 }
 
 /// One vehicle's share of the protocol: its neighbours (index, w_ij), its pinning gain w_0i,
@@ -62,6 +65,7 @@ impl AgentController {
         self.index
     }
 
+    /// The agent's neighbours (index, edge weight a_ij).
     pub fn neighbours(&self) -> &[(usize, f64)] {
         &self.neighbours
     }
@@ -101,7 +105,7 @@ impl AgentController {
         e + self.pin * (r[c] + h[i][c] - y[i][c])
     }
 
-    /// One control tick: u_i = beta n_c[e] (+ r + h_i). O(degree), no allocation.
+    /// One control tick: u_i = beta `n_c[e]` (+ r + h_i). O(degree), no allocation.
     pub fn step(
         &mut self,
         beta: f64,
@@ -174,18 +178,22 @@ impl FormationController {
         })
     }
 
+    /// Control period (s).
     pub fn dt(&self) -> f64 {
         self.dt
     }
 
+    /// Network gain β.
     pub fn beta(&self) -> f64 {
         self.beta
     }
 
+    /// Per-agent controllers.
     pub fn agents(&self) -> &[AgentController] {
         &self.agents
     }
 
+    /// Zeroes every controller state.
     pub fn reset(&mut self) {
         self.agents.iter_mut().for_each(AgentController::reset);
     }

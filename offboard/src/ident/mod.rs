@@ -79,6 +79,7 @@ pub struct FitOptions {
     pub block_rows: usize,
     /// Fit a constant output offset (hover bias) alongside x0.
     pub offset: bool,
+    /// How B is fitted (closed form, SDP, or chosen automatically).
     pub method: BMethod,
 }
 
@@ -96,13 +97,17 @@ impl Default for FitOptions {
 /// One identified channel.
 #[derive(Debug, Clone)]
 pub struct ChannelFit {
+    /// Channel name.
     pub name: String,
+    /// Sample period of the data (s).
     pub ts: f64,
     /// Continuous-time model (A, B, C, D = 0).
     pub ss: StateSpace,
+    /// The model as a transfer function.
     pub tf: TransferFunction,
     /// NI certificate Y (B = −A Y Cᵀ) and its relative residual ‖B + AYCᵀ‖/‖B‖.
     pub y_cert: Option<DMatrix<f64>>,
+    /// Relative residual of the certificate.
     pub cert_residual: Option<f64>,
     /// The unconstrained least-squares model (what the data says without the NI prior).
     pub unconstrained_tf: TransferFunction,
@@ -112,8 +117,11 @@ pub struct ChannelFit {
     pub sdp_vs_closed_form: Option<f64>,
     /// Singular values of L22 (order evidence).
     pub singular_values: Vec<f64>,
+    /// Fit on the estimation data (%, 100 = exact).
     pub fit_estimation: f64,
+    /// Fit on the validation data (%), when there is validation data.
     pub fit_validation: Option<f64>,
+    /// rms of y - ŷ on the estimation data.
     pub rms_residual: f64,
     /// Estimated initial state and offset on the estimation data (for the plot).
     rest: DVector<f64>,

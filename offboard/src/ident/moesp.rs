@@ -10,9 +10,13 @@ use nalgebra::DMatrix;
 /// L22 (their drop after `order` is the evidence for the chosen order).
 #[derive(Debug, Clone)]
 pub struct MoespResult {
+    /// A_d, the sampled state matrix.
     pub ad: DMatrix<f64>,
+    /// A, the continuous state matrix (matrix logarithm of A_d over Ts).
     pub a: DMatrix<f64>,
+    /// C.
     pub c: DMatrix<f64>,
+    /// Singular values of L22, descending.
     pub singular_values: Vec<f64>,
 }
 

@@ -34,7 +34,9 @@ unsafe extern "C" {}
 /// [kTs, (k+1)Ts) (ZOH).
 #[derive(Debug, Clone)]
 pub struct Data {
+    /// Inputs u (N x m).
     pub u: DMatrix<f64>,
+    /// Outputs y (N x p).
     pub y: DMatrix<f64>,
 }
 
@@ -42,8 +44,11 @@ pub struct Data {
 /// columns), x0 (n) and a constant output offset (p, optional).
 #[derive(Debug, Clone)]
 pub struct Regressors {
+    /// Φ_B: the columns multiplying vec(B).
     pub phi_b: DMatrix<f64>,
+    /// The columns of x0 and the offset.
     pub phi_rest: DMatrix<f64>,
+    /// y stacked sample-major.
     pub y: DVector<f64>,
 }
 
@@ -105,6 +110,7 @@ pub fn regressors(
 /// A fitted B with its nuisance parameters and residual.
 #[derive(Debug, Clone)]
 pub struct BFit {
+    /// The fitted B (n x m).
     pub b: DMatrix<f64>,
     /// Initial state x0 and (if fitted) the output offset.
     pub rest: DVector<f64>,
@@ -550,9 +556,13 @@ pub enum Face {
 /// (b1 s + b0)/(s² + a1 s + a0), the face, and the corresponding B for the (A, C) basis.
 #[derive(Debug, Clone)]
 pub struct ClosedForm {
+    /// Numerator coefficient of s.
     pub b1: f64,
+    /// Numerator constant.
     pub b0: f64,
+    /// Which face of the NI cone the optimum lies on.
     pub face: Face,
+    /// The corresponding B and residual.
     pub fit: BFit,
 }
 

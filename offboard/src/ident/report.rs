@@ -17,14 +17,23 @@ use std::fmt::Write as _;
 /// Experiment settings recorded in the model file.
 #[derive(Debug, Clone, Serialize)]
 pub struct ExperimentInfo {
+    /// Which vehicle flew it ("vehicle at ADDR" or "a spawned sitl vehicle").
     pub source: String,
+    /// Sample period (s).
     pub ts_s: f64,
+    /// Square-wave periods of the estimation part (s).
     pub periods_s: Vec<f64>,
+    /// Square-wave period of the validation part (s).
     pub validation_period_s: f64,
+    /// Step amplitude per channel (m or rad).
     pub amplitudes: BTreeMap<String, f64>,
+    /// Hover point the offsets are about (m, NED).
     pub hover_ned_m: [f64; 3],
+    /// Speed-up of the vehicle's clock.
     pub speedup: f64,
+    /// Length of the estimation part (s).
     pub estimation_s: f64,
+    /// Length of the validation part (s).
     pub validation_s: f64,
 }
 

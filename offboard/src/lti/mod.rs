@@ -23,7 +23,9 @@ pub enum LtiError {
     ZeroDenominator,
     /// deg num > deg den.
     Improper {
+        /// Numerator degree.
         num_degree: usize,
+        /// Denominator degree.
         den_degree: usize,
     },
     /// Matrix shapes do not fit together.
@@ -33,9 +35,19 @@ pub enum LtiError {
     /// Pre-warp frequency not finite, positive and below the Nyquist frequency.
     InvalidPrewarp(f64),
     /// A system that must be single-input single-output is not.
-    NotSiso { inputs: usize, outputs: usize },
+    NotSiso {
+        /// Inputs of the system.
+        inputs: usize,
+        /// Outputs of the system.
+        outputs: usize,
+    },
     /// The fixed-size SISO stepper holds at most `max` states.
-    OrderTooLarge { order: usize, max: usize },
+    OrderTooLarge {
+        /// Order of the system.
+        order: usize,
+        /// Largest order supported.
+        max: usize,
+    },
     /// A linear solve met a singular matrix (e.g. a pole at z = 1 for a steady state).
     Singular(&'static str),
     /// An eigenvalue iteration did not converge.
@@ -334,9 +346,13 @@ impl fmt::Display for TransferFunction {
 /// Continuous-time state space ẋ = A x + B u, y = C x + D u.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateSpace {
+    /// A (n x n).
     pub a: DMatrix<f64>,
+    /// B (n x m).
     pub b: DMatrix<f64>,
+    /// C (p x n).
     pub c: DMatrix<f64>,
+    /// D (p x m).
     pub d: DMatrix<f64>,
 }
 
@@ -385,12 +401,15 @@ impl StateSpace {
         Ok(StateSpace { a, b, c, d })
     }
 
+    /// n, the number of states.
     pub fn n_states(&self) -> usize {
         self.a.nrows()
     }
+    /// m, the number of inputs.
     pub fn n_inputs(&self) -> usize {
         self.b.ncols()
     }
+    /// p, the number of outputs.
     pub fn n_outputs(&self) -> usize {
         self.c.nrows()
     }
@@ -646,13 +665,18 @@ pub fn frequency_response(sys: &StateSpace, omega: &[f64]) -> Vec<Vec<Vec<Comple
 // Discrete time
 // ------------------------------------------------------------------------------------------------
 
-/// Discrete-time state space x[k+1] = Ad x[k] + Bd u[k], y[k] = C x[k] + D u[k], period `dt` s.
+/// Discrete-time state space `x[k+1] = Ad x[k] + Bd u[k]`, `y[k] = C x[k] + D u[k]`, period `dt` s.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteStateSpace {
+    /// Ad (n x n).
     pub ad: DMatrix<f64>,
+    /// Bd (n x m).
     pub bd: DMatrix<f64>,
+    /// C (p x n).
     pub c: DMatrix<f64>,
+    /// D (p x m).
     pub d: DMatrix<f64>,
+    /// Sample period (s).
     pub dt: f64,
 }
 
@@ -711,10 +735,15 @@ pub const SISO_MAX_ORDER: usize = 8;
 pub struct SisoDiscrete {
     /// State dimension (≤ [`SISO_MAX_ORDER`]).
     pub n: usize,
+    /// Ad, upper-left order x order used.
     pub ad: [[f64; SISO_MAX_ORDER]; SISO_MAX_ORDER],
+    /// Bd, first `order` entries used.
     pub bd: [f64; SISO_MAX_ORDER],
+    /// C, first `order` entries used.
     pub c: [f64; SISO_MAX_ORDER],
+    /// D.
     pub d: f64,
+    /// Sample period (s).
     pub dt: f64,
 }
 

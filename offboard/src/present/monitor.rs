@@ -28,7 +28,9 @@ use crate::telemetry::{TelemetryFold, VehicleView};
 /// A vehicle is told apart by the address its datagrams come from and its sysid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct VehicleKey {
+    /// Address the datagrams come from.
     pub peer: SocketAddr,
+    /// MAVLink system id.
     pub sysid: u8,
 }
 
@@ -46,7 +48,9 @@ const RATE_WINDOW_S: f64 = 1.0;
 /// loss from sequence numbers).
 #[derive(Debug)]
 pub struct VehicleRow {
+    /// Which vehicle.
     pub key: VehicleKey,
+    /// When it was first heard (s since the monitor started).
     pub first_seen_s: f64,
     /// Arrival of the latest autopilot frame of any kind (staleness).
     pub last_rx_s: f64,
@@ -58,6 +62,7 @@ pub struct VehicleRow {
     pub lost_total: u64,
     /// Messages per second and loss fraction over the last complete window.
     pub rate_hz: f64,
+    /// Fraction of frames lost (sequence gaps) over the last rate window, 0..1.
     pub loss: f64,
     fold: TelemetryFold,
     last_seq: Option<u8>,
@@ -158,10 +163,12 @@ impl VehicleRow {
         e.is_finite().then_some(e)
     }
 
+    /// Nothing heard for longer than the stale limit at `now_s`.
     pub fn stale(&self, now_s: f64) -> bool {
         now_s - self.last_rx_s > STALE_S
     }
 
+    /// The latest STATUSTEXT.
     pub fn last_text(&self) -> Option<&StatusText> {
         self.view.statustext.last()
     }
@@ -225,18 +232,24 @@ impl std::fmt::Display for ModeName {
 pub enum SortColumn {
     /// Order of first appearance.
     Seen,
+    /// By sysid.
     Sysid,
+    /// By flight mode.
     Mode,
+    /// Armed first.
     Armed,
     /// Altitude (-z).
     Alt,
     /// Setpoint error.
     Err,
+    /// By frame rate.
     Rate,
+    /// By loss.
     Loss,
 }
 
 impl SortColumn {
+    /// Every column, in cycling order.
     pub const ALL: [SortColumn; 8] = [
         SortColumn::Seen,
         SortColumn::Sysid,
@@ -248,11 +261,13 @@ impl SortColumn {
         SortColumn::Loss,
     ];
 
+    /// The next column in the cycle.
     pub fn next(self) -> SortColumn {
         let i = SortColumn::ALL.iter().position(|&c| c == self).unwrap_or(0);
         SortColumn::ALL[(i + 1) % SortColumn::ALL.len()]
     }
 
+    /// Column header.
     pub fn name(self) -> &'static str {
         match self {
             SortColumn::Seen => "seen",
@@ -274,14 +289,19 @@ pub const OTHER_MODE: usize = FlightMode::ALL.len();
 /// Fleet-wide figures for the summary line (no heap).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FleetSummary {
+    /// Vehicles heard.
     pub vehicles: usize,
+    /// Of those, stale.
     pub stale: usize,
+    /// Of those, armed.
     pub armed: usize,
     /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown" (index [`OTHER_MODE`]).
     pub modes: [usize; OTHER_MODE + 1],
     /// Mean and max setpoint error (m) over the vehicles that echo a position target.
     pub mean_err: Option<f64>,
+    /// Largest setpoint error (m) over the vehicles that echo a position target.
     pub max_err: Option<f64>,
+    /// Frames per second, all vehicles.
     pub rate_hz: f64,
     /// Telemetry frames dropped as implausible, all vehicles.
     pub dropped: u64,
@@ -297,22 +317,27 @@ pub struct MonitorModel {
 }
 
 impl MonitorModel {
+    /// An empty model.
     pub fn new() -> MonitorModel {
         MonitorModel::default()
     }
 
+    /// One row per vehicle.
     pub fn rows(&self) -> &[VehicleRow] {
         &self.rows
     }
 
+    /// Number of vehicles.
     pub fn len(&self) -> usize {
         self.rows.len()
     }
 
+    /// No vehicle heard.
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
     }
 
+    /// The row of `key`.
     pub fn get(&self, key: &VehicleKey) -> Option<&VehicleRow> {
         self.index.get(key).map(|&i| &self.rows[i])
     }
@@ -374,6 +399,7 @@ impl MonitorModel {
         }
     }
 
+    /// The fleet-wide figures at `now_s`.
     pub fn summary(&self, now_s: f64) -> FleetSummary {
         let mut s = FleetSummary {
             vehicles: self.rows.len(),

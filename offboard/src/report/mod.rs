@@ -19,24 +19,32 @@ pub const SETTLING_BAND: f64 = 0.02;
 /// Per-channel settling times (s after the phase start), worst agent.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ChannelSettling {
+    /// x (None: did not settle).
     pub x: Option<f64>,
+    /// y (None: did not settle).
     pub y: Option<f64>,
+    /// z (None: did not settle).
     pub z: Option<f64>,
 }
 
 /// Figures of one phase.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PhaseSummary {
+    /// Phase name.
     pub name: String,
+    /// Start (s of scenario time).
     pub start_s: f64,
+    /// End (s).
     pub end_s: f64,
     /// Worst over agents and x, y, z of the time after which |target - y| stays within the band
     /// max(2 % of the channel's largest error over the fleet at the phase start,
     /// checks.settling_floor_m); None if some channel is still outside at the phase end.
     pub settling_time_s: Option<f64>,
+    /// Settling time per channel, worst agent.
     pub settling_by_channel_s: ChannelSettling,
     /// RMS and max over agents and samples of |p_i - (r + h_i)| in the last second of the phase.
     pub final_rms_error_m: f64,
+    /// Largest position error over the last second of the phase (m).
     pub final_max_error_m: f64,
     /// max_i |p_i - (r + h_i)| at the end of the phase (the paper's e(10-)).
     pub end_error_max_m: f64,
@@ -50,6 +58,7 @@ pub struct PhaseSummary {
     /// figures above are then what the vehicles report); absent without a truth stream.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_rms_error_true_m: Option<f64>,
+    /// The same from the simulator's truth, when the vehicles stream it (m).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub final_max_error_true_m: Option<f64>,
 }
@@ -63,53 +72,77 @@ pub struct LostAgentSummary {
     pub t_lost_s: f64,
     /// Dropped from the graph, scenario s.
     pub t_dropped_s: f64,
+    /// Why it was lost.
     pub reason: String,
 }
 
 /// One entry of summary.json `graph_events[]`.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GraphEventSummary {
+    /// When (s of scenario time).
     pub t_s: f64,
     /// stale, recovered, dropped, property1_holds, graph_broken.
     pub kind: String,
     /// 1-based agents concerned.
     pub agents: Vec<usize>,
+    /// What happened, in words.
     pub detail: String,
 }
 
 /// What `summary.json` holds (DESIGN.md §5).
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// Scenario name.
     pub scenario: String,
+    /// Scenario file.
     pub file: String,
+    /// Plant kind ("linear" or "sitl").
     pub plant: String,
+    /// How the plant was simulated: "exact" or "sampled" (linear), "sitl".
     pub simulation: String,
+    /// Number of agents.
     pub agents: usize,
+    /// The run's seed.
     pub seed: u64,
+    /// Network gain β.
     pub beta: f64,
     /// From `analysis::analyze` on the scenario's plant model; None without a model or without
     /// a finite gain margin.
     pub beta_star: Option<f64>,
+    /// Eigenvalues of K = L + P_G, ascending.
     pub k_eigenvalues: Vec<f64>,
+    /// Per-phase figures.
     pub phases: Vec<PhaseSummary>,
+    /// Smallest distance between two agents over the run (m).
     pub min_separation_m: f64,
+    /// Setpoint frames sent.
     pub setpoints_sent: u64,
+    /// Telemetry frames received.
     pub telemetry_received: u64,
     /// Telemetry frames dropped before they reached any state (implausible or refused by
     /// signing; `crate::telemetry::plausibility`), in total, per reason and per agent (scenario order).
     pub telemetry_dropped: u64,
+    /// Telemetry frames dropped as implausible, by reason.
     pub telemetry_dropped_by_reason: crate::telemetry::plausibility::TelemetryDrops,
+    /// Telemetry frames dropped as implausible, per agent.
     pub telemetry_dropped_by_agent: Vec<u64>,
+    /// Scenario time flown (s).
     pub sim_time_s: f64,
+    /// Wall time of the run (s).
     pub wall_time_s: f64,
     /// Scenario time the run started at (> 0 for a resumed run).
     pub start_s: f64,
     /// Every phase was flown to duration_s (false: the results gathered until the failure).
     pub completed: bool,
+    /// Why the run stopped early, if it did.
     pub failure: Option<String>,
+    /// Agents the run lost.
     pub lost_agents: Vec<LostAgentSummary>,
+    /// What happened to the graph.
     pub graph_events: Vec<GraphEventSummary>,
+    /// Every check of the scenario passed.
     pub checks_passed: bool,
+    /// The checks that failed, in words.
     pub check_failures: Vec<String>,
 }
 

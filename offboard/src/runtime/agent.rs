@@ -4,7 +4,7 @@
 //!
 //! Wiring of agent i (scenario `[deployment]`, defaults for one machine):
 //! - its vehicle's API link (`vehicle`, default `udpin:127.0.0.1:` api_base_port + i, as the
-//!   central runner) ends in a small built-in router ([`Relay`]): every datagram from the vehicle
+//!   central runner) ends in a small built-in router (`Relay`): every datagram from the vehicle
 //!   goes, unmodified (sysid, sequence numbers and signatures kept: what mavlink-router does on a
 //!   companion computer), to this process's fleet link and to each `forward` address (default:
 //!   the neighbours' `listen` addresses); what the fleet link sends goes back to the vehicle;
@@ -13,7 +13,7 @@
 //!   listen address subscribes to a router instead (a 1 Hz heartbeat makes it send).
 //!
 //! The vehicle is armed, taken off, put in OFFBOARD and landed by the central runner's own code
-//! ([`super::sitl::prepare`], [`super::sitl::land`]); the control loop is the central one,
+//! (`prepare` and `land` of the SITL runtime); the control loop is the central one,
 //! [`crate::closed_loop::run_with_plant_for`] with `only = Some(i)`: the same supervisor and the same (19)
 //! ([`crate::control::controller::AgentController::step`]) stepped for agent i alone.
 //!
@@ -99,8 +99,11 @@ pub fn per_agent_fits(scn: &Scenario) -> Result<(), String> {
 pub struct NeighbourReport {
     /// 0-based.
     pub agent: usize,
+    /// The neighbour's sysid.
     pub sysid: u8,
+    /// Its telemetry arrived.
     pub heard: bool,
+    /// Frames of it received.
     pub telemetry_received: u64,
 }
 
@@ -109,7 +112,9 @@ pub struct NeighbourReport {
 pub struct AgentRun {
     /// 0-based.
     pub agent: usize,
+    /// The agent's logged run.
     pub trace: Trace,
+    /// What each neighbour looked like.
     pub neighbours: Vec<NeighbourReport>,
     /// Setpoint and command frames sent to its own vehicle.
     pub setpoints_sent: u64,
@@ -117,11 +122,15 @@ pub struct AgentRun {
     pub telemetry_received: u64,
     /// Datagrams of its own vehicle forwarded (to all forward addresses together).
     pub datagrams_forwarded: u64,
+    /// Its vehicle's endpoint.
     pub vehicle: String,
+    /// Where it listened for neighbours.
     pub listen: String,
+    /// Where it forwarded its vehicle's telemetry.
     pub forward: Vec<String>,
     /// The epoch of scenario time 0 (UNIX seconds) and how late this agent joined (scenario s).
     pub start_epoch_unix_s: f64,
+    /// Scenario time it joined at (s).
     pub joined_at_s: f64,
 }
 
@@ -462,11 +471,17 @@ pub fn run_agent(
 /// the phase (RMS and max, as the central summary's fleet-wide figures) and at its last sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AgentPhaseError {
+    /// Phase name.
     pub name: String,
+    /// Start (s).
     pub start_s: f64,
+    /// End (s).
     pub end_s: f64,
+    /// RMS error over the last second (m).
     pub final_rms_error_m: f64,
+    /// Largest error over the last second (m).
     pub final_max_error_m: f64,
+    /// Error at the last sample (m).
     pub end_error_m: f64,
     /// The phase ended before this agent joined.
     pub skipped: bool,
@@ -647,9 +662,13 @@ pub fn write_agent_outputs(
 /// results and log are.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocalAgent {
+    /// Agent index (0-based).
     pub agent: usize,
+    /// Exit code, `None` when a signal ended it.
     pub exit_code: Option<i32>,
+    /// Its results folder.
     pub out_dir: PathBuf,
+    /// Its log file.
     pub log: PathBuf,
 }
 

@@ -43,14 +43,20 @@ pub fn excitation(t: f64, periods: &[f64], amplitude: f64) -> f64 {
 /// function of time since start. Every switch is a step of A.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
+    /// Square-wave periods of the estimation part (s).
     pub periods: Vec<f64>,
+    /// Square-wave period of the validation part (s).
     pub validation_period: f64,
+    /// Step amplitude A (m for x, y, z; rad for attitude).
     pub amplitude: f64,
+    /// Length of the estimation part (s).
     pub estimation_s: f64,
+    /// Length of the validation part (s).
     pub validation_s: f64,
 }
 
 impl Schedule {
+    /// The schedule of `periods`, `validation_period` and amplitude A.
     pub fn new(periods: &[f64], validation_period: f64, amplitude: f64) -> Schedule {
         let longest = periods.iter().copied().fold(0.0, f64::max);
         Schedule {
@@ -82,6 +88,7 @@ impl Schedule {
         }
     }
 
+    /// Length of the whole schedule (s).
     pub fn total_s(&self) -> f64 {
         self.estimation_s + self.validation_s
     }
@@ -127,12 +134,19 @@ pub struct IdentifyOptions {
     pub channels: Vec<String>,
     /// One amplitude for all or one per channel (m for x, y, z; rad for attitude).
     pub amplitude: Vec<f64>,
+    /// Square-wave periods of the estimation part (s).
     pub periods: Vec<f64>,
+    /// Square-wave period of the validation part (s).
     pub validation_period: f64,
+    /// Sample period of the recorded data (s).
     pub ts: f64,
+    /// Model order n per channel.
     pub order: usize,
+    /// Model file to write (TOML).
     pub out: PathBuf,
+    /// Folder of the report (plots, tables).
     pub report: PathBuf,
+    /// Speed-up of the spawned `sitl`.
     pub speedup: f64,
     /// Hover altitude (NED z, m, negative up).
     pub hover_z: f64,
@@ -193,6 +207,10 @@ pub struct IdentifyArgs {
     #[arg(long, default_value = "identified-model.toml")]
     pub out: PathBuf,
     /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
+    #[allow(
+        rustdoc::invalid_html_tags,
+        reason = "clap prints this doc as the flag's help: <ch> is a placeholder"
+    )]
     #[arg(long, default_value = "runs/identify")]
     pub report: PathBuf,
     /// Simulation speed-up of the spawned sitl (with --connect: the vehicle's own speed-up).
@@ -235,16 +253,22 @@ impl IdentifyArgs {
 /// What one identification run produced.
 #[derive(Debug, Clone)]
 pub struct IdentifyOutcome {
+    /// One fit per channel identified.
     pub fits: Vec<ChannelFit>,
+    /// The model file written.
     pub model_file: PathBuf,
+    /// The report folder written.
     pub report_dir: PathBuf,
 }
 
 /// Recorded data of one channel.
 #[derive(Debug, Clone)]
 pub struct ChannelRecord {
+    /// Channel index (0 x .. 5 yaw).
     pub channel: usize,
+    /// Data of the estimation part.
     pub estimation: Data,
+    /// Data of the validation part.
     pub validation: Data,
 }
 
@@ -959,7 +983,8 @@ mod tests {
     #[test]
     fn every_number_of_identify_is_bounded() {
         assert!(validate(&IdentifyOptions::default()).is_ok());
-        let bad: [(&str, fn(&mut IdentifyOptions)); 7] = [
+        type Mutate = fn(&mut IdentifyOptions);
+        let bad: [(&str, Mutate); 7] = [
             ("--speedup", |o| o.speedup = 1e12),
             ("--speedup", |o| o.speedup = -0.0),
             ("--periods", |o| o.periods = vec![4.0, 1e18]),

@@ -22,20 +22,34 @@ pub use crate::plant::CHANNEL_NAMES;
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
     /// The file could not be read.
-    Io { file: PathBuf, reason: String },
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error, in words.
+        reason: String,
+    },
     /// TOML syntax or a field of the wrong type / unknown name (stage 1).
     Parse {
+        /// The file.
         file: PathBuf,
+        /// Line of the error (1-based).
         line: usize,
+        /// Column (1-based).
         column: usize,
+        /// Dotted path of the field.
         field: String,
+        /// What is wrong.
         reason: String,
     },
     /// A well-formed file with a value that does not make sense (stage 2).
     Invalid {
+        /// The file.
         file: PathBuf,
+        /// Dotted path of the field.
         field: String,
+        /// The offending value, as text.
         value: String,
+        /// What is wrong.
         reason: String,
     },
 }
@@ -317,7 +331,7 @@ pub enum Simulation {
     Sampled,
 }
 
-/// SITL fleet settings (the runner for these comes with the fleet link).
+/// SITL fleet settings (`[plant]` with `kind = "sitl"`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SitlSpec {
     /// `sitl` executable; `None` means "beside the offboard executable".
@@ -358,14 +372,22 @@ pub struct SitlSpec {
     pub ulog: bool,
 }
 
+/// The plant a scenario flies.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlantKind {
-    Linear { simulation: Simulation },
+    /// The channels' linear model (`plant.model`).
+    Linear {
+        /// Exact or sampled simulation.
+        simulation: Simulation,
+    },
+    /// SITL vehicles over MAVLink.
     Sitl(SitlSpec),
 }
 
+/// The scenario's `[plant]`.
 #[derive(Debug, Clone)]
 pub struct PlantSpec {
+    /// Linear model or SITL vehicles.
     pub kind: PlantKind,
     /// Plant channel models: the simulated plant for `linear`, the nominal model used by the
     /// analysis for `sitl` (may be absent there).
@@ -373,6 +395,7 @@ pub struct PlantSpec {
 }
 
 impl PlantSpec {
+    /// "linear" or "sitl".
     pub fn kind_name(&self) -> &'static str {
         match self.kind {
             PlantKind::Linear { .. } => "linear",
@@ -381,11 +404,16 @@ impl PlantSpec {
     }
 }
 
+/// The scenario's `[controller]`.
 #[derive(Debug, Clone)]
 pub struct ControllerSpec {
+    /// Network gain β.
     pub beta: f64,
+    /// Control rate (Hz).
     pub rate_hz: f64,
+    /// Send the reference velocity as feed-forward.
     pub feedforward: bool,
+    /// How the channels are discretised at the control rate.
     pub discretisation: Discretisation,
     /// n1..n6 (x, y, z, roll, pitch, yaw).
     pub channels: Channels,
@@ -394,11 +422,17 @@ pub struct ControllerSpec {
 /// One phase: reference r(t) = reference + velocity (t - start_s), offsets h_i, all NED.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phase {
+    /// Phase name.
     pub name: String,
+    /// Start (s).
     pub start_s: f64,
+    /// End (s).
     pub end_s: f64,
+    /// r at the phase start.
     pub reference: [f64; CHANNELS],
+    /// Velocity of r.
     pub velocity: [f64; CHANNELS],
+    /// Offsets h_i per agent.
     pub offsets: Vec<[f64; CHANNELS]>,
 }
 
@@ -455,29 +489,43 @@ pub const DEFAULT_FINAL_MAX_ERROR_M: f64 = 0.25;
 /// A validated scenario with its derived values.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// The file it was loaded from.
     pub file: PathBuf,
+    /// Scenario name.
     pub name: String,
+    /// What it is for.
     pub description: String,
+    /// Seed of every random stream.
     pub seed: u64,
+    /// Sim seconds per wall second.
     pub speedup: f64,
     /// `lockstep = true` (or `offboard run --lockstep`): a SITL fleet's clock advances one
     /// control period at a time, granted by the runner (docs/lockstep.md); `speedup` is then
     /// unused. The linear plant is simulated as fast as the CPU allows either way.
     pub lockstep: bool,
+    /// Length of the run (s).
     pub duration_s: f64,
+    /// Logging rate (Hz).
     pub log_hz: f64,
     /// Spawn points, NED, m.
     pub spawn: Vec<[f64; 3]>,
+    /// The communication graph.
     pub graph: Graph,
+    /// Its Laplacian L.
     pub laplacian: DMatrix<f64>,
     /// K = L + P_G (Property 1: K > 0, checked).
     pub k_matrix: DMatrix<f64>,
+    /// The plant.
     pub plant: PlantSpec,
+    /// The controller.
     pub controller: ControllerSpec,
     /// The controller discretised at rate_hz, one agent controller per vehicle.
     pub discrete_controller: FormationController,
+    /// The phases, in time order.
     pub phases: Vec<Phase>,
+    /// What the run must achieve.
     pub checks: Checks,
+    /// Fault settings (stale limits, link faults).
     pub faults: Faults,
     /// Where each agent's process finds its vehicle and its neighbours in a per-agent
     /// deployment (`offboard run --agent k`); defaults for one machine.
@@ -506,6 +554,7 @@ pub const DEFAULT_LISTEN_BASE_PORT: u16 = 15540;
 /// resolved by the runner, so loading a scenario never does a name lookup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Deployment {
+    /// One entry per agent.
     pub agents: Vec<AgentDeployment>,
 }
 
@@ -569,6 +618,7 @@ impl Scenario {
         ))
     }
 
+    /// Number of agents.
     pub fn agents(&self) -> usize {
         self.spawn.len()
     }
@@ -690,12 +740,16 @@ pub mod bounds {
     pub const MAX_DURATION_S: f64 = 86_400.0;
     /// Control and logging rates (Hz).
     pub const MIN_RATE_HZ: f64 = 0.01;
+    /// Highest control and logging rate (Hz).
     pub const MAX_RATE_HZ: f64 = 10_000.0;
     /// Logged values: duration_s x log_hz x agents (one sample of one agent is ~100 bytes, so
     /// this caps the trace at about 1 GB).
     pub const MAX_AGENT_SAMPLES: f64 = 1e7;
+    /// Most agents.
     pub const MAX_AGENTS: usize = 1000;
+    /// Most phases.
     pub const MAX_PHASES: usize = 1000;
+    /// Highest speed-up.
     pub const MAX_SPEEDUP: f64 = 1000.0;
     /// Positions, offsets and references on x, y, z (m). At 1e5 m an f32 LOCAL_POSITION_NED
     /// still resolves 8 mm; the offboard telemetry filter's fence is the same.
@@ -704,25 +758,33 @@ pub mod bounds {
     pub const MAX_ANGLE_RAD: f64 = 100.0;
     /// Reference velocities: m/s on x, y, z, rad/s on the angles.
     pub const MAX_SPEED_MPS: f64 = 1e3;
+    /// Fastest reference angular velocity (rad/s).
     pub const MAX_RATE_RADPS: f64 = 100.0;
     /// Graph weights, pinning gains and beta.
     pub const MAX_GAIN: f64 = 1e6;
     /// Transfer-function coefficients and gains (the paper's controllers reach 8e7), and the
     /// magnitude of a zero or pole (rad/s).
     pub const MAX_COEFFICIENT: f64 = 1e15;
+    /// Largest zero or pole magnitude (rad/s).
     pub const MAX_ROOT_RADPS: f64 = 1e6;
     /// Time constants of the fault supervisor and checks (s), link faults (ms), wind (m/s),
     /// take-off height (m), error limits (m).
     pub const MAX_FAULT_S: f64 = 3600.0;
+    /// Largest link latency or jitter (ms).
     pub const MAX_LINK_MS: f64 = 60_000.0;
+    /// Strongest wind (m/s).
     pub const MAX_WIND_MPS: f64 = 100.0;
+    /// Highest take-off (m).
     pub const MAX_TAKEOFF_M: f64 = 1000.0;
     /// `offboard sweep`: values of one `--param` (a list or a range), runs of one sweep (grid
     /// product x repeats; each is validated as a scenario before anything flies and gets a
     /// run-NNNN folder), parallel jobs (each a fleet of sitl processes and threads), repeats.
     pub const MAX_SWEEP_VALUES: usize = 10_000;
+    /// Most runs of one sweep.
     pub const MAX_SWEEP_RUNS: usize = 10_000;
+    /// Most parallel sweep jobs.
     pub const MAX_SWEEP_JOBS: usize = 64;
+    /// Most repeats per grid point.
     pub const MAX_SWEEP_REPEATS: usize = 1000;
     /// `offboard sweep --bisect-tol`: below 1e-9 the bracket is a few ulps of beta wide and
     /// the 40 bisection rounds end it anyway; above 1 the bracket is wider than its low end.

@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// range converged, or nothing did).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Bracket {
+    /// Largest value that converged.
     pub last_converged: Option<f64>,
+    /// Smallest value above it that did not.
     pub first_non_converged: Option<f64>,
 }
 

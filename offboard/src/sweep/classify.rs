@@ -21,13 +21,18 @@ const NAMES: [&str; CH] = ["x", "y", "z", "roll", "pitch", "yaw"];
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Class {
+    /// The tracking errors settle (no growth, no oscillation above the tolerance).
     Converged,
+    /// A position oscillation that neither grows nor decays, above the tolerance.
     LimitCycle,
+    /// Growing, non-finite or beyond a bound.
     Diverged,
+    /// Failsafe, lost agents or a run error.
     Aborted,
 }
 
 impl Class {
+    /// Name in run.json.
     pub fn name(self) -> &'static str {
         match self {
             Class::Converged => "converged",
@@ -71,6 +76,7 @@ impl ClassifyOptions {
 /// The verdict on one phase, with the numbers it rests on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PhaseClass {
+    /// The verdict.
     pub class: Class,
     /// Why, in words.
     pub reason: String,
@@ -80,6 +86,7 @@ pub struct PhaseClass {
     /// The same over all six channels (m or rad), and the channel it is in.
     #[serde(with = "crate::sweep::report::nullable")]
     pub amplitude_all: f64,
+    /// Channel of the largest amplitude.
     pub amplitude_channel: String,
     /// Frequency of the oscillation in the reported channel (midline crossings in the second
     /// half of the window), Hz; None with fewer than two crossings.
@@ -88,6 +95,7 @@ pub struct PhaseClass {
     /// its channel.
     #[serde(with = "crate::sweep::report::nullable")]
     pub growth_per_s: f64,
+    /// Channel of the fastest growth.
     pub growth_channel: String,
     /// The analysis window, s.
     #[serde(with = "window")]

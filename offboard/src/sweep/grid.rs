@@ -153,7 +153,9 @@ impl fmt::Display for Param {
 /// One `--param` argument: a parameter and its values in the order given.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
+    /// The parameter.
     pub param: Param,
+    /// Its values, in the order given.
     pub values: Vec<f64>,
 }
 

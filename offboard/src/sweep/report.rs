@@ -36,27 +36,35 @@ pub struct Settings {
     pub hold_s: f64,
     /// Attitude formation offsets added to every phase (alternating sign per agent), rad.
     pub probe_rad: f64,
+    /// Growth tolerance of the classifier (`--growth-tol`).
     pub growth_tol: f64,
+    /// Amplitude below which a phase counts as converged (m).
     pub amplitude_tol_m: f64,
+    /// The runs flew in lockstep.
     pub lockstep: bool,
 }
 
 /// One parameter value of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ParamValue {
+    /// Parameter name (as `--param` takes it).
     pub name: String,
+    /// Its value.
     pub value: f64,
 }
 
 /// One phase of one run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunPhase {
+    /// Phase name.
     pub name: String,
+    /// Its classification.
     #[serde(flatten)]
     pub class: PhaseClass,
     /// From the run's summary.json (the phase as flown, last second), m.
     #[serde(with = "nullable")]
     pub final_rms_error_m: f64,
+    /// Largest position error over the last second of the phase (m).
     #[serde(with = "nullable")]
     pub final_max_error_m: f64,
 }
@@ -64,29 +72,40 @@ pub struct RunPhase {
 /// `run.json`: one run, its parameters and classification.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
+    /// Index of the run in the sweep.
     pub index: usize,
     /// Folder name inside the sweep folder (`run-0003`).
     pub dir: String,
     /// Added by `--bisect` (not a grid point).
     pub bisection: bool,
+    /// Which repeat of its grid point (0-based).
     pub repeat: usize,
+    /// Its parameter values.
     pub params: Vec<ParamValue>,
+    /// Scenario name.
     pub scenario: String,
+    /// Scenario file.
     pub file: String,
+    /// Plant kind.
     pub plant: String,
     /// beta* of the scenario's plant model as given (before the run's parameters).
     pub beta_star: Option<f64>,
+    /// Per-phase classification.
     pub phases: Vec<RunPhase>,
+    /// Every check of the scenario passed.
     pub checks_passed: bool,
     /// The run could not be carried out (classification: aborted).
     pub error: Option<String>,
     /// First port of the run's block (SITL), if any.
     pub port_base: Option<u16>,
+    /// Wall time of the run (s).
     pub wall_time_s: f64,
+    /// How it was classified.
     pub settings: Settings,
 }
 
 impl RunRecord {
+    /// The value of parameter `name`, if the run set it.
     pub fn param(&self, name: &str) -> Option<f64> {
         self.params.iter().find(|p| p.name == name).map(|p| p.value)
     }
@@ -95,10 +114,14 @@ impl RunRecord {
 /// The measured boundary of one phase next to the theory.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PhaseBoundary {
+    /// Phase name.
     pub phase: String,
+    /// Last converged and first non-converged value.
     #[serde(flatten)]
     pub bracket: Bracket,
+    /// The measured boundary (bracket midpoint), when both ends exist.
     pub boundary: Option<f64>,
+    /// β* of the analysis, for comparison.
     pub beta_star: Option<f64>,
     /// boundary / beta*.
     pub ratio: Option<f64>,
@@ -124,13 +147,19 @@ pub fn growth_zero(samples: &[(f64, f64)]) -> Option<f64> {
 /// `sweep.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepReport {
+    /// Scenario name.
     pub scenario: String,
+    /// Scenario file.
     pub file: String,
+    /// Plant kind.
     pub plant: String,
     /// Parameters that vary, in --param order.
     pub params: Vec<String>,
+    /// β* of the analysis.
     pub beta_star: Option<f64>,
+    /// How the runs were classified.
     pub settings: Settings,
+    /// Every run.
     pub runs: Vec<RunRecord>,
     /// Per phase along beta (present when beta is the only parameter that varies).
     pub boundary: Vec<PhaseBoundary>,

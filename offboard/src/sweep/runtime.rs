@@ -58,6 +58,10 @@ pub struct SweepArgs {
     /// Set the scenario's `lockstep = true` for every run.
     #[arg(long)]
     pub lockstep: bool,
+    #[allow(
+        rustdoc::invalid_html_tags,
+        reason = "clap prints this doc as the flag's help: <scenario> is a placeholder"
+    )]
     /// Output folder [default: runs/<scenario>-sweep/]; one run-NNNN/ subfolder per run. With
     /// --run-one: the run's own folder.
     #[arg(long)]

@@ -19,47 +19,69 @@ use plausibility::{Plausibility, PlausibilityState, TelemetryDrops};
 /// of the caller's clock (the fleet: since [`crate::runtime::fleet::Fleet::connect`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleView {
+    /// Index of the vehicle in the fleet (0-based).
     pub index: usize,
     /// 0 until known.
     pub sysid: u8,
+    /// Something was heard from it.
     pub connected: bool,
+    /// Flight mode from HEARTBEAT, when it is one PX4 mode we know.
     pub mode: Option<FlightMode>,
+    /// Raw HEARTBEAT custom_mode.
     pub custom_mode: u32,
+    /// Armed (HEARTBEAT base_mode).
     pub armed: bool,
+    /// MAV_STATE from HEARTBEAT.
     pub system_status: SystemStatus,
+    /// MAV_LANDED_STATE from EXTENDED_SYS_STATE.
     pub landed_state: LandedState,
     /// From LOCAL_POSITION_NED (`position_valid` once one arrived); vehicle time in `time_boot_ms`.
     pub p_n: [f64; 3],
+    /// Velocity v_n (m/s, NED).
     pub v_n: [f64; 3],
+    /// A LOCAL_POSITION_NED arrived.
     pub position_valid: bool,
+    /// Vehicle time of the latest LOCAL_POSITION_NED (ms).
     pub time_boot_ms: u32,
     /// Vehicle time of the latest ATTITUDE (lockstep: both stamps reach the granted instant).
     pub attitude_time_boot_ms: u32,
     /// roll, pitch, yaw (rad) and body rates (rad/s) from ATTITUDE (`attitude_valid` once one
     /// arrived).
     pub euler: [f64; 3],
+    /// Body rates (rad/s).
     pub w_b: [f64; 3],
+    /// An ATTITUDE arrived.
     pub attitude_valid: bool,
+    /// Attitude q_nb from ATTITUDE_QUATERNION.
     pub q_nb: Option<[f64; 4]>,
     /// The simulator's truth (HIL_STATE_QUATERNION), when the vehicle streams it.
     pub truth: Option<proto::types::HilStateQuaternion>,
+    /// Motor speeds and tilts (ACTUATOR_OUTPUT_STATUS).
     pub actuators: Option<ActuatorOutputs>,
+    /// GLOBAL_POSITION_INT.
     pub global: Option<GlobalPosition>,
+    /// HOME_POSITION.
     pub home: Option<HomePosition>,
+    /// Battery left (%) from SYS_STATUS.
     pub battery_remaining_pct: Option<i8>,
     /// The vehicle's echo of the setpoint it is tracking.
     pub position_target: Option<PositionTarget>,
+    /// The vehicle's echo of an attitude setpoint.
     pub attitude_target: Option<AttitudeTarget>,
+    /// Arrival time of the latest frame (s).
     pub last_rx: Option<f64>,
     /// Arrival time of the latest LOCAL_POSITION_NED (telemetry-gap measurements).
     pub position_rx: Option<f64>,
     /// Longest wall time (s) between two LOCAL_POSITION_NED arrivals since connect or the last
     /// [`crate::runtime::fleet::Fleet::reset_position_gaps`] (stamped when the receive side read them).
     pub position_gap_max_s: f64,
+    /// Arrival time of the latest HEARTBEAT (s).
     pub last_heartbeat: Option<f64>,
+    /// Frames received from it.
     pub rx_count: u64,
     /// Last complete STATUSTEXTs, oldest first (at most [`STATUSTEXT_KEEP`]).
     pub statustext: Vec<StatusText>,
+    /// Framing and signing counters of its link.
     pub rx_stats: RxStats,
     /// Telemetry frames from this vehicle's sysid dropped before they reached this view
     /// (non-finite, beyond the fence, impossible jumps; [`plausibility`]). Unsigned

@@ -30,6 +30,7 @@ pub const RESYNC_AFTER_S: f64 = 1.0;
 /// Limits of the filter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Plausibility {
+    /// Largest plausible |coordinate| of a position, per axis (m, NED).
     pub fence_m: f64,
     /// Fastest plausible speed per second of *arrival* time: [`DEFAULT_MAX_SPEED_MPS`] times
     /// the run's speed-up.
@@ -48,16 +49,22 @@ impl Default for Plausibility {
 /// Why a frame was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Implausible {
+    /// A NaN or infinite value.
     NonFinite,
+    /// A position beyond the fence.
     BeyondFence,
+    /// A jump faster than the vehicle can move.
     Jump,
 }
 
 /// Frames dropped per reason (one vehicle, or summed over a run).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct TelemetryDrops {
+    /// Frames with a non-finite value.
     pub non_finite: u64,
+    /// Positions beyond the fence.
     pub beyond_fence: u64,
+    /// Impossible jumps.
     pub jump: u64,
     /// Refused by the signing policy (unsigned, bad signature, replay) when the fleet signs:
     /// filled in from the parser's counters by whoever reports (the filter never sees them).
@@ -67,10 +74,12 @@ pub struct TelemetryDrops {
 }
 
 impl TelemetryDrops {
+    /// All drops.
     pub fn total(&self) -> u64 {
         self.non_finite + self.beyond_fence + self.jump + self.signing
     }
 
+    /// Counts one drop for `why`.
     pub fn count(&mut self, why: Implausible) {
         match why {
             Implausible::NonFinite => self.non_finite += 1,
@@ -79,6 +88,7 @@ impl TelemetryDrops {
         }
     }
 
+    /// Adds another set of counts.
     pub fn add(&mut self, o: &TelemetryDrops) {
         self.non_finite += o.non_finite;
         self.beyond_fence += o.beyond_fence;
@@ -94,6 +104,7 @@ pub struct PlausibilityState {
     last: Option<([f64; 3], f64)>,
     /// Arrival time of the first position refused as a jump since the last accepted one.
     jumping_since: Option<f64>,
+    /// Frames dropped so far.
     pub drops: TelemetryDrops,
 }
 

@@ -47,6 +47,7 @@ use tokio::sync::watch;
 use tokio::task::JoinHandle;
 
 /// MAV_CMD numbers the fleet sends.
+#[allow(missing_docs, reason = "MAV_CMD entries under MAVLink's names")]
 pub mod cmd {
     pub const NAV_LAND: u16 = 21;
     pub const NAV_TAKEOFF: u16 = 22;
@@ -68,7 +69,9 @@ pub enum Endpoint {
 /// A malformed endpoint string.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct EndpointError {
+    /// The string given.
     pub input: String,
+    /// What is wrong with it.
     pub reason: &'static str,
 }
 
@@ -132,6 +135,7 @@ impl FromStr for Endpoint {
 /// One vehicle of the fleet.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct VehicleEndpoint {
+    /// Where its link is.
     pub endpoint: Endpoint,
     /// Expected sysid; `None` adopts the first autopilot heartbeat heard.
     pub sysid: Option<u8>,
@@ -140,14 +144,19 @@ pub struct VehicleEndpoint {
 /// Fleet settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FleetConfig {
+    /// The vehicles, in order.
     pub vehicles: Vec<VehicleEndpoint>,
     /// Our identity: (sysid, compid) and MAV_TYPE (ONBOARD_CONTROLLER by default).
     pub own_sysid: u8,
+    /// Component id the fleet sends as.
     pub own_compid: u8,
+    /// What the fleet's HEARTBEAT says it is (GCS or onboard controller).
     pub kind: ControllerKind,
     /// Wait for a COMMAND_ACK this long before resending (MAVSDK: 0.5 s, 4 sends).
     pub command_timeout: Duration,
+    /// Sends of a command before it fails with no ACK.
     pub command_tries: u32,
+    /// Interval of the fleet's HEARTBEAT.
     pub heartbeat_period: Duration,
     /// Rate of the background pose-setpoint stream ([`Fleet::stream_pose`]); PX4 wants >= 2 Hz.
     pub stream_rate_hz: f64,
@@ -166,7 +175,9 @@ pub struct FleetConfig {
 /// Signing settings of the fleet's links.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct FleetSigning {
+    /// Signing key.
     pub key: SigningKey,
+    /// MAVLink 2 link id of the fleet's signatures.
     pub link_id: u8,
     /// Accept unsigned telemetry too. Without it every unsigned frame is dropped and counted in
     /// `rx_stats.rejected_unsigned`, HEARTBEAT included (PX4's unsigned allow-list protects a
@@ -189,6 +200,7 @@ impl FleetConfig {
         FleetConfig::with_vehicles(vehicles)
     }
 
+    /// Default settings for these vehicles.
     pub fn with_vehicles(vehicles: Vec<VehicleEndpoint>) -> FleetConfig {
         FleetConfig {
             vehicles,
@@ -212,40 +224,59 @@ pub use crate::telemetry::{VehicleView, STATUSTEXT_KEEP};
 /// Fleet failures. Each names the vehicle (0-based index; Display shows "vehicle i+1").
 #[derive(Debug)]
 pub enum FleetError {
+    /// A vehicle's socket could not be bound.
     Bind {
+        /// The vehicle.
         vehicle: usize,
+        /// The address.
         addr: SocketAddr,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A vehicle's tlog could not be created.
     Tlog {
+        /// The vehicle.
         vehicle: usize,
+        /// The tlog file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// No vehicle of that index.
     NoSuchVehicle(usize),
     /// Nothing heard from the vehicle yet, so there is nowhere to send (Listen endpoints).
     NotConnected {
+        /// The vehicle.
         vehicle: usize,
     },
     /// The vehicle answered with a MAV_RESULT other than ACCEPTED.
     CommandRejected {
+        /// The vehicle.
         vehicle: usize,
+        /// MAV_CMD number.
         command: u16,
+        /// MAV_RESULT it answered.
         result: u8,
     },
     /// No COMMAND_ACK after every try.
     NoAck {
+        /// The vehicle.
         vehicle: usize,
+        /// MAV_CMD number.
         command: u16,
+        /// Sends made.
         tries: u32,
     },
     /// A wait ran out (what it waited for is named).
     Timeout {
+        /// The vehicle.
         vehicle: usize,
+        /// What was waited for.
         what: String,
     },
     /// The fleet's receive task ended (socket error).
     Closed {
+        /// The vehicle.
         vehicle: usize,
     },
 }
@@ -939,10 +970,12 @@ impl Fleet {
         })
     }
 
+    /// Number of vehicles.
     pub fn len(&self) -> usize {
         self.slots.len()
     }
 
+    /// The fleet has no vehicles.
     pub fn is_empty(&self) -> bool {
         self.slots.is_empty()
     }
@@ -977,6 +1010,7 @@ impl Fleet {
         self.slots.get(i).map(|s| lock(&s.rx).view.clone())
     }
 
+    /// A snapshot of every vehicle's view.
     pub fn views(&self) -> Vec<VehicleView> {
         self.slots
             .iter()
