@@ -167,7 +167,29 @@ fn six_agent_processes_fly_the_case_study_like_the_central_runner() {
         .iter()
         .map(|s| format!("{},{},{}", s[0], s[1], s[2]))
         .collect();
-    let _fleet = start_sitl(&sitl, n, loaded.speedup, &spawn.join(";"), ports, ports[3]);
+    // The same sensor profile as the central runner's sitl (`[plant.sitl] profile`), so the
+    // agents fly what the central run flew (vision for the case study), not sitl's ideal.
+    let profile: Vec<String> = match &loaded.plant.kind {
+        offboard::scenario::PlantKind::Sitl(spec) => spec
+            .profile
+            .iter()
+            .flat_map(|p| ["--profile".to_string(), p.clone()])
+            .collect(),
+        offboard::scenario::PlantKind::Linear { .. } => Vec::new(),
+    };
+    assert!(
+        profile.len() == 2,
+        "the case study names its profile: {profile:?}"
+    );
+    let _fleet = start_sitl_with(
+        &sitl,
+        n,
+        loaded.speedup,
+        &spawn.join(";"),
+        ports,
+        ports[3],
+        &profile,
+    );
     let start_at = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .unwrap()

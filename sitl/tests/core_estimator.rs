@@ -55,6 +55,8 @@ fn chi2_quantile(k: f64, z: f64) -> f64 {
 struct Run {
     /// NEES of position and attitude at each check time (delayed horizon vs the truth then).
     nees: Vec<(f64, f64)>,
+    /// NEES of the horizontal position (2 dof) and of the height (1 dof) at the same times.
+    nees_hv: Vec<(f64, f64)>,
     /// Output-predictor errors at every step: position (m) and attitude (rad) norms.
     pos_err: Vec<f64>,
     att_err: Vec<f64>,
@@ -68,6 +70,7 @@ fn fly_scripted(profile: Profile, seed: u64, seconds: f64) -> Run {
     truth.push((v.state().p_n, v.quaternion()));
     let mut run = Run {
         nees: Vec::new(),
+        nees_hv: Vec::new(),
         pos_err: Vec::with_capacity(n),
         att_err: Vec::with_capacity(n),
     };
@@ -91,16 +94,22 @@ fn fly_scripted(profile: Profile, seed: u64, seconds: f64) -> Run {
             let ep = [tp[0] - d.p_n[0], tp[1] - d.p_n[1], tp[2] - d.p_n[2]];
             let ea = attitude_error(&tq, &d.q_nb);
             run.nees.push((quad(&pp, ep), quad(&pa, ea)));
+            let det = pp[0][0] * pp[1][1] - pp[0][1] * pp[1][0];
+            let h = (pp[1][1] * ep[0] * ep[0] - 2.0 * pp[0][1] * ep[0] * ep[1]
+                + pp[0][0] * ep[1] * ep[1])
+                / det;
+            run.nees_hv.push((h, ep[2] * ep[2] / pp[2][2]));
         }
     }
     run
 }
 
-#[test]
-fn nees_of_position_and_attitude_within_95_percent_bounds() {
+/// ANEES of position and attitude over `M` seeded runs of the scripted flight: (bounds, mean
+/// position, mean attitude, check times inside for each, check times).
+fn anees(profile: Profile) -> ((f64, f64), f64, f64, usize, usize, usize) {
     const M: usize = 20;
     let runs: Vec<Run> = (0..M as u64)
-        .map(|s| fly_scripted(Profile::Vision, 500 + s, 20.0))
+        .map(|s| fly_scripted(profile, 500 + s, 20.0))
         .collect();
     let k = runs[0].nees.len();
     let dof = 3.0 * M as f64;
@@ -118,9 +127,26 @@ fn nees_of_position_and_attitude_within_95_percent_bounds() {
         mean_p += ap / k as f64;
         mean_a += aa / k as f64;
     }
-    println!("ANEES bounds (95 %, {M} runs x 3 dof): [{lo:.3}, {hi:.3}]");
-    println!("position: mean ANEES {mean_p:.3}, {inside_p}/{k} check times inside");
-    println!("attitude: mean ANEES {mean_a:.3}, {inside_a}/{k} check times inside");
+    println!(
+        "{}: ANEES bounds (95 %, {M} runs x 3 dof): [{lo:.3}, {hi:.3}]",
+        profile.name()
+    );
+    println!(
+        "{}: position: mean ANEES {mean_p:.3}, {inside_p}/{k} check times inside",
+        profile.name()
+    );
+    println!(
+        "{}: attitude: mean ANEES {mean_a:.3}, {inside_a}/{k} check times inside",
+        profile.name()
+    );
+    ((lo, hi), mean_p, mean_a, inside_p, inside_a, k)
+}
+
+#[test]
+fn nees_of_position_and_attitude_within_95_percent_bounds() {
+    // Vision: the motion capture is the height reference, the baro fused with its offset
+    // estimated.
+    let ((lo, hi), mean_p, mean_a, inside_p, inside_a, k) = anees(Profile::Vision);
     // 95 % bounds: about 1 check time in 20 falls outside for a consistent filter.
     assert!(
         inside_p as f64 >= 0.85 * k as f64,
@@ -131,6 +157,45 @@ fn nees_of_position_and_attitude_within_95_percent_bounds() {
         "attitude NEES inside at {inside_a}/{k}"
     );
     assert!((lo..=hi).contains(&mean_p) && (lo..=hi).contains(&mean_a));
+}
+
+#[test]
+fn nees_with_the_baro_height_reference_gnss() {
+    // Attitude (3 dof) and horizontal position (2 dof) must be consistent. The height is
+    // reported: the filter takes the reference baro as unbiased white noise (as EKF2, which
+    // covers the drift with EKF2_BARO_NOISE = 3.5 m), so its drift (SIM_BARO_DRIFT, 2.2 cm
+    // after 20 s) makes the height overconfident (docs/sensors.md).
+    const M: usize = 20;
+    let runs: Vec<Run> = (0..M as u64)
+        .map(|s| fly_scripted(Profile::Gnss, 500 + s, 20.0))
+        .collect();
+    let k = runs[0].nees.len();
+    let bounds = |dof: f64| {
+        let d = dof * M as f64;
+        (
+            chi2_quantile(d, -1.959_964) / M as f64,
+            chi2_quantile(d, 1.959_964) / M as f64,
+        )
+    };
+    let (b2, b3, b1) = (bounds(2.0), bounds(3.0), bounds(1.0));
+    let mut inside = [0usize; 2];
+    let mut mean = [0.0; 3];
+    for j in 0..k {
+        let h = runs.iter().map(|r| r.nees_hv[j].0).sum::<f64>() / M as f64;
+        let v = runs.iter().map(|r| r.nees_hv[j].1).sum::<f64>() / M as f64;
+        let a = runs.iter().map(|r| r.nees[j].1).sum::<f64>() / M as f64;
+        inside[0] += usize::from((b2.0..=b2.1).contains(&h));
+        inside[1] += usize::from((b3.0..=b3.1).contains(&a));
+        mean[0] += h / k as f64;
+        mean[1] += a / k as f64;
+        mean[2] += v / k as f64;
+    }
+    println!(
+        "gnss, baro height reference: horizontal position mean ANEES {:.3} (bounds [{:.3}, {:.3}], {}/{k} inside), attitude {:.3} ([{:.3}, {:.3}], {}/{k}), height {:.3} (1 dof, bounds [{:.3}, {:.3}]: overconfident by the unmodelled baro drift)",
+        mean[0], b2.0, b2.1, inside[0], mean[1], b3.0, b3.1, inside[1], mean[2], b1.0, b1.1
+    );
+    assert!(inside[0] as f64 >= 0.85 * k as f64 && (b2.0..=b2.1).contains(&mean[0]));
+    assert!(inside[1] as f64 >= 0.85 * k as f64 && (b3.0..=b3.1).contains(&mean[1]));
 }
 
 fn rms(v: &[f64]) -> f64 {

@@ -78,6 +78,20 @@ pub fn start_sitl(
     ports: [u16; 4],
     gcs: u16,
 ) -> Proc {
+    start_sitl_with(bin, instances, speedup, spawn, ports, gcs, &[])
+}
+
+/// [`start_sitl`] with extra command-line arguments (e.g. `--profile vision`, so a fleet flies
+/// the profile the scenario names, as the runner's own `sitl` does).
+pub fn start_sitl_with(
+    bin: &Path,
+    instances: usize,
+    speedup: f64,
+    spawn: &str,
+    ports: [u16; 4],
+    gcs: u16,
+    extra: &[String],
+) -> Proc {
     let mut child = Command::new(bin)
         .args([
             "--instances",
@@ -99,6 +113,7 @@ pub fn start_sitl(
             "--gcs",
             &format!("127.0.0.1:{gcs}"),
         ])
+        .args(extra)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::inherit())

@@ -97,11 +97,12 @@ pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format {
 
 /// PX4 `EstimatorStatus.msg` (the fields this estimator has), from [`Vehicle::estimator_status`];
 /// logged only with a profile that has an estimator. Test ratios are innovation^2 / (gate^2 *
-/// innovation variance), > 1 rejected; hgt_test_ratio is pos_test_ratio (position is fused as
-/// one 3-D measurement). solution_status_flags are the MAVLink ESTIMATOR_STATUS flags telemetry
+/// innovation variance), > 1 rejected; pos_test_ratio is the position source's horizontal ratio,
+/// hgt_test_ratio the height sources' in use (baro and the position source's height). solution_status_flags are the MAVLink ESTIMATOR_STATUS flags telemetry
 /// sends. control_mode_flags: bit 0 tilt aligned, 1 yaw aligned (both while healthy), 2 GPS
 /// (gnss profile) or 12 external-vision position (vision profile) while position-aided.
-/// innovation_check_flags: bit 2 (pos_ne) and 3 (pos_d) when the last position ratio was > 1.
+/// innovation_check_flags: bit 2 (pos_ne) / 3 (pos_d) when the last horizontal / height ratio
+/// was > 1.
 /// health_flags / timeout_flags: bit 0 vel, 1 pos, 2 hgt passing / timed out (not aided within
 /// EKF2_NOAID_TOUT). filter_fault_flags is non-zero (bit 0) when a state or covariance entry is
 /// not finite or the covariance left its bounds. reset_count_pos_ne counts position resets to
@@ -941,11 +942,12 @@ impl FlightLogger {
                 _ => 1 << 12,
             };
         }
-        let innov: u16 = if es.pos_test_ratio > 1.0 { 0b1100 } else { 0 };
+        let innov: u16 =
+            u16::from(es.pos_h_test_ratio > 1.0) << 2 | u16::from(es.hgt_test_ratio > 1.0) << 3;
         let pass = |r: f64| r <= 1.0;
         let health = u8::from(pass(es.vel_test_ratio))
-            | u8::from(pass(es.pos_test_ratio)) << 1
-            | u8::from(pass(es.pos_test_ratio)) << 2;
+            | u8::from(pass(es.pos_h_test_ratio)) << 1
+            | u8::from(pass(es.hgt_test_ratio)) << 2;
         let timeout: u8 = if es.pos_aided { 0 } else { 0b111 };
         self.rec
             .clear()
@@ -957,8 +959,8 @@ impl FlightLogger {
         self.rec
             .f32(es.mag_test_ratio)
             .f32(es.vel_test_ratio)
-            .f32(es.pos_test_ratio)
-            .f32(es.pos_test_ratio);
+            .f32(es.pos_h_test_ratio)
+            .f32(es.hgt_test_ratio);
         self.rec
             .u16(solution)
             .u8((es.pos_resets % 256) as u8)

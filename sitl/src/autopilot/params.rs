@@ -299,6 +299,14 @@ pub struct SensorConfig {
     /// SIM_SPREAD: the plant's mass, inertia, k_t and time constants drawn per vehicle within
     /// +- this fraction of nominal (uniform, seeded like the sensors); the SMC keeps nominal.
     pub spread: f64,
+    /// EKF2_HGT_REF: 0 baro, 1 GNSS, 2 range, 3 vision; a source the profile lacks falls back
+    /// as EKF2 does (baro first; there is no range sensor).
+    pub hgt_ref: u8,
+    /// EKF2_BARO_CTRL: fuse the barometer.
+    pub baro_ctrl: bool,
+    /// EKF2_BARO_NOISE (m), EKF2_BARO_GATE (sigma).
+    pub baro_noise: f64,
+    pub baro_gate: f64,
 }
 
 impl Default for SensorConfig {
@@ -320,6 +328,11 @@ impl Default for SensorConfig {
             mag_gate: 3.0,
             noaid_tout_s: 5.0,
             spread: 0.0,
+            // Vision: the case study's indoor set-up; with gnss it falls back to the baro.
+            hgt_ref: 3,
+            baro_ctrl: true,
+            baro_noise: SensorParams::for_profile(Profile::Vision).baro_noise,
+            baro_gate: 5.0,
         }
     }
 }
@@ -359,6 +372,19 @@ impl SensorConfig {
         e.vel_gate = self.gps_v_gate;
         e.mag_gate = self.mag_gate;
         e.noaid_tout_s = self.noaid_tout_s;
+        let has_ref = match self.hgt_ref {
+            1 => self.profile == Profile::Gnss,
+            3 => self.profile == Profile::Vision,
+            _ => false,
+        };
+        e.hgt_ref = if has_ref {
+            crate::core::HgtRef::Pos
+        } else {
+            crate::core::HgtRef::Baro
+        };
+        e.baro_fusion = self.baro_ctrl;
+        e.baro_noise = self.baro_noise;
+        e.baro_gate = self.baro_gate;
         Some((s, e))
     }
 
@@ -924,6 +950,22 @@ fn sensor_defs() -> Vec<ParamDef> {
             |c, v| c.sensors.noaid_tout_s = v * 1e-6,
         ),
         sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
+        int(
+            "EKF2_HGT_REF",
+            0.0,
+            3.0,
+            |c| f64::from(c.sensors.hgt_ref),
+            |c, v| c.sensors.hgt_ref = v as u8,
+        ),
+        int(
+            "EKF2_BARO_CTRL",
+            0.0,
+            1.0,
+            |c| f64::from(u8::from(c.sensors.baro_ctrl)),
+            |c, v| c.sensors.baro_ctrl = v != 0.0,
+        ),
+        sens!("EKF2_BARO_NOISE", 0.001, 15.0, |c| c.sensors.baro_noise),
+        sens!("EKF2_BARO_GATE", 1.0, 100.0, |c| c.sensors.baro_gate),
     ];
     let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
         name,

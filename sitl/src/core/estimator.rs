@@ -19,13 +19,24 @@
 //! Noise figures are PX4's: a per-axis standard deviation at the prediction rate (EKF2_GYR_NOISE,
 //! EKF2_ACC_NOISE) and bias process noises (EKF2_GYR_B_NOISE, EKF2_ACC_B_NOISE), so the delta
 //! variance per prediction is (sigma dt)^2 as in EKF2's covariance prediction.
+//!
+//! Height, as EKF2's height control: the barometer and the position source's vertical axis are
+//! both fused as vertical position observations (h = p_z, EKF2_BARO_NOISE / EKF2_BARO_GATE for
+//! the baro). One of them is the height reference (EKF2_HGT_REF): it is fused as it is; every
+//! other height source carries an offset estimated by a scalar Kalman filter of its own
+//! ([`HgtBias`], EKF2's HeightBiasEstimator: a random walk of density EKF2's `baro_bias_nsd`),
+//! removed before its innovation is formed. A height source rejected by its gate for
+//! [`HGT_FUSION_TIMEOUT_S`] while another one still fuses is declared faulty and stopped; a
+//! faulty reference hands the reference to the next source (EKF2's fallback order).
 
 // Index loops over the 15-state covariance read like the equations.
 #![allow(clippy::needless_range_loop)]
 
 use super::model::{cross, mat_t_vec, mat_vec, rotation_be_quat, Mat3, Quat, Vec3};
 use super::params::ParamError;
-use super::sensors::{ImuSample, MagSample, PosSample, SensorParams, MAX_POS_DELAY_S};
+use super::sensors::{
+    BaroSample, ImuSample, MagSample, PosSample, PosSource, SensorParams, MAX_POS_DELAY_S,
+};
 use super::vehicle::gauss_pair;
 use serde::Deserialize;
 use std::collections::VecDeque;
@@ -38,6 +49,19 @@ const IV: usize = 3;
 const ITH: usize = 6;
 const IBG: usize = 9;
 const IBA: usize = 12;
+
+/// Which height source the filter takes as its reference (EKF2_HGT_REF, resolved against what
+/// the vehicle has: docs/sensors.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum HgtRef {
+    /// The barometer (EKF2_HGT_REF = 0): the position source's height gets an estimated offset.
+    Baro,
+    /// The position source's vertical axis (EKF2_HGT_REF = 1 GNSS, 3 vision): the barometer
+    /// gets an estimated offset.
+    #[default]
+    Pos,
+}
 
 /// Filter tuning, PX4 EKF2 names in docs/sensors.md.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -76,6 +100,17 @@ pub struct EstimatorParams {
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s): without a fused position for this long, position aiding is lost.
     pub noaid_tout_s: f64,
+    /// EKF2_HGT_REF, resolved: the height reference.
+    pub hgt_ref: HgtRef,
+    /// EKF2_BARO_CTRL: fuse the barometer.
+    pub baro_fusion: bool,
+    /// EKF2_BARO_NOISE (m): baro height noise, 1 sigma.
+    pub baro_noise: f64,
+    /// EKF2_BARO_GATE (sigma).
+    pub baro_gate: f64,
+    /// Offset random walk of a non-reference height source (m/sqrt(s)); EKF2's `baro_bias_nsd`
+    /// and `gps_hgt_bias_nsd` (constants there, 0.13).
+    pub hgt_bias_nsd: f64,
     /// Earth field the magnetometer model assumes (gauss, NED).
     pub mag_field_n: Vec3,
     pub seed: u64,
@@ -114,6 +149,18 @@ impl EstimatorParams {
             vel_gate: 5.0,
             mag_gate: 3.0,
             noaid_tout_s: 5.0,
+            // Outdoors the baro is the steadier height (cm noise, slow drift, against metres
+            // of GNSS height); indoors the motion capture's millimetres are.
+            hgt_ref: if s.pos_source == PosSource::Gnss {
+                HgtRef::Baro
+            } else {
+                HgtRef::Pos
+            },
+            baro_fusion: true,
+            baro_noise: s.baro_noise.max(1e-3),
+            baro_gate: 5.0,
+            // The only relative drift between the height sources is the baro's.
+            hgt_bias_nsd: s.baro_drift.max(1e-4),
             mag_field_n: s.mag_field_n,
             seed: s.seed ^ 0xE5_71AA_70E0,
         }
@@ -141,6 +188,9 @@ impl EstimatorParams {
             ("vel_gate", self.vel_gate),
             ("mag_gate", self.mag_gate),
             ("noaid_tout_s", self.noaid_tout_s),
+            ("baro_noise", self.baro_noise),
+            ("baro_gate", self.baro_gate),
+            ("hgt_bias_nsd", self.hgt_bias_nsd),
         ];
         for (f, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -194,6 +244,7 @@ struct Delta {
 enum Obs {
     Pos(PosSample),
     Mag(MagSample),
+    Baro(BaroSample),
 }
 
 impl Obs {
@@ -202,6 +253,8 @@ impl Obs {
             // The filter knows only the arrival time and its delay parameter.
             Obs::Pos(p) => p.t_arrive - delay,
             Obs::Mag(m) => m.t,
+            // EKF2_BARO_DELAY = 0: the baro is read when it is measured.
+            Obs::Baro(b) => b.t,
         }
     }
 }
@@ -210,7 +263,17 @@ impl Obs {
 /// (gate^2 * innovation variance), > 1 means the measurement was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimatorStatus {
+    /// Worst axis of the last position fix (x, y and, when it was fused, z).
     pub pos_test_ratio: f64,
+    /// Worst horizontal axis of the last position fix.
+    pub pos_h_test_ratio: f64,
+    /// Height: the larger of the last baro and the last position-z ratios among the height
+    /// sources in use (ESTIMATOR_STATUS pos_vert_ratio, estimator_status hgt_test_ratio).
+    pub hgt_test_ratio: f64,
+    /// Last baro ratio (0 before the first, or with EKF2_BARO_CTRL = 0).
+    pub baro_test_ratio: f64,
+    /// Last position-z ratio.
+    pub pos_v_test_ratio: f64,
     pub vel_test_ratio: f64,
     pub mag_test_ratio: f64,
     /// Time of the last fused position (s), NaN before the first.
@@ -219,6 +282,16 @@ pub struct EstimatorStatus {
     pub pos_rejected: u64,
     pub mag_fused: u64,
     pub mag_rejected: u64,
+    pub baro_fused: u64,
+    pub baro_rejected: u64,
+    /// The baro was rejected for [`HGT_FUSION_TIMEOUT_S`] while another height fused: stopped.
+    pub baro_faulty: bool,
+    /// The height reference in use (EKF2_HGT_REF, after any fallback).
+    pub hgt_ref: HgtRef,
+    /// Estimated offset of the baro (m, up: baro altitude = height + offset) and of the
+    /// position source's height (m, NED down); each 0 while that source is the reference.
+    pub baro_offset: f64,
+    pub pos_hgt_offset: f64,
     /// A position was fused within EKF2_NOAID_TOUT.
     pub pos_aided: bool,
     /// Position resets to the measurement after [`POS_RESET_TIMEOUT_S`] of rejections.
@@ -316,10 +389,67 @@ pub struct Estimator {
     /// Latest gyro minus the estimated bias (body rate for the controller).
     rate_b: Vec3,
     status: EstimatorStatus,
+    /// Offsets of the non-reference height sources.
+    baro_bias: HgtBias,
+    pos_hgt_bias: HgtBias,
+    /// Time of the last fused baro / position height, and the start of the baro's current
+    /// run of rejections (NaN while accepted).
+    baro_last_fused: f64,
+    pos_hgt_last_fused: f64,
+    baro_rejecting_since: f64,
 }
 
 /// Position fixes rejected by the gate for this long reset the position to the fix (s).
 pub const POS_RESET_TIMEOUT_S: f64 = 1.0;
+
+/// A height source rejected for this long is stopped, or resets the height when no other
+/// height source fuses (s): EKF2's hgt_fusion_timeout_max, 5 s.
+pub const HGT_FUSION_TIMEOUT_S: f64 = 5.0;
+
+/// Gate of the offset estimators (sigma).
+const HGT_BIAS_GATE: f64 = 3.0;
+
+/// The offset of a height source that is not the reference: a scalar Kalman filter with a
+/// random-walk state (EKF2's BiasEstimator). Its measurement is the source's height minus the
+/// filter's, its variance the source's plus the filter's height variance; the state variance is
+/// capped at the source's noise variance (EKF2: setMaxStateNoise).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HgtBias {
+    b: f64,
+    var: f64,
+    t: f64,
+    started: bool,
+}
+
+impl HgtBias {
+    const NONE: HgtBias = HgtBias {
+        b: 0.0,
+        var: 0.0,
+        t: 0.0,
+        started: false,
+    };
+
+    fn start(b: f64, var: f64, t: f64) -> HgtBias {
+        HgtBias {
+            b,
+            var,
+            t,
+            started: true,
+        }
+    }
+
+    fn update(&mut self, meas: f64, meas_var: f64, src_var: f64, nsd: f64, t: f64) {
+        self.var = (self.var + nsd * nsd * (t - self.t).max(0.0)).min(src_var.max(self.var));
+        self.t = t;
+        let s = self.var + meas_var;
+        let innov = meas - self.b;
+        if innov * innov <= HGT_BIAS_GATE * HGT_BIAS_GATE * s {
+            let k = self.var / s;
+            self.b += k * innov;
+            self.var -= k * self.var;
+        }
+    }
+}
 
 /// Covariance entries beyond this are taken as divergence (m^2, (m/s)^2, rad^2 ...).
 const P_MAX: f64 = 1e6;
@@ -373,8 +503,19 @@ impl Estimator {
                 rejecting_since: f64::NAN,
                 healthy: true,
                 pos_aided: true,
+                // A baro reference without baro fusion falls back to the position source.
+                hgt_ref: if cfg.baro_fusion {
+                    cfg.hgt_ref
+                } else {
+                    HgtRef::Pos
+                },
                 ..Default::default()
             },
+            baro_bias: HgtBias::NONE,
+            pos_hgt_bias: HgtBias::NONE,
+            baro_last_fused: f64::NAN,
+            pos_hgt_last_fused: f64::NAN,
+            baro_rejecting_since: f64::NAN,
             cfg,
         })
     }
@@ -433,6 +574,13 @@ impl Estimator {
     pub fn pos_sample(&mut self, p: PosSample) {
         if self.obs.len() < 256 {
             self.obs.push_back(Obs::Pos(p));
+        }
+    }
+
+    /// A barometer sample (ignored with EKF2_BARO_CTRL = 0).
+    pub fn baro_sample(&mut self, b: BaroSample) {
+        if self.cfg.baro_fusion && self.obs.len() < 256 {
+            self.obs.push_back(Obs::Baro(b));
         }
     }
 
@@ -592,6 +740,7 @@ impl Estimator {
                 match o {
                     Obs::Pos(p) => self.fuse_pos(&p, t),
                     Obs::Mag(m) => self.fuse_mag(&m),
+                    Obs::Baro(b) => self.fuse_baro(&b),
                 }
             } else {
                 k += 1;
@@ -634,27 +783,53 @@ impl Estimator {
     fn fuse_pos(&mut self, m: &PosSample, t_meas: f64) {
         let tau = t_meas - self.x.t;
         let mut dx = [0.0; NX];
-        let c = self.cfg.clone();
-        let mut worst: f64 = 0.0;
-        let mut any = false;
-        let mut all = true;
+        let (nh, nv, gate) = (
+            self.cfg.pos_noise_h,
+            self.cfg.pos_noise_v,
+            self.cfg.pos_gate,
+        );
+        let (vel_noise, vel_gate) = (self.cfg.vel_noise, self.cfg.vel_gate);
+        // The source's height less its estimated offset (0 while it has always been the
+        // reference); the offset is updated before the main filter, from the innovation it
+        // had (as EKF2's height bias estimators).
+        let rv = nv * nv;
+        let pred_z = self.x.p_n[2] + self.x.v_n[2] * tau;
+        let (z_off, z_off_var) = (self.pos_hgt_bias.b, self.pos_hgt_bias.var);
+        if self.status.hgt_ref != HgtRef::Pos {
+            let meas = m.p_n[2] - pred_z;
+            if self.pos_hgt_bias.started {
+                let pzz = self.p[IP + 2][IP + 2];
+                let nsd = self.cfg.hgt_bias_nsd;
+                self.pos_hgt_bias.update(meas, rv + pzz, rv, nsd, t_meas);
+            } else {
+                let pzz = self.p[IP + 2][IP + 2];
+                self.pos_hgt_bias = HgtBias::start(meas, rv + pzz, t_meas);
+            }
+        }
+        let meas = [m.p_n[0], m.p_n[1], m.p_n[2] - z_off];
+        let mut ratios = [0.0; 3];
+        let mut oks = [false; 3];
         let mut innov = [0.0; 3];
         for i in 0..3 {
             let pred = self.x.p_n[i] + self.x.v_n[i] * tau;
-            innov[i] = m.p_n[i] - pred;
-            let sig = if i == 2 { c.pos_noise_v } else { c.pos_noise_h };
-            let (ratio, ok) = self.fuse_scalar(
+            innov[i] = meas[i] - pred;
+            let var = if i == 2 { rv + z_off_var } else { nh * nh };
+            (ratios[i], oks[i]) = self.fuse_scalar(
                 &[(IP + i, 1.0), (IV + i, tau)],
-                m.p_n[i] - pred,
-                sig * sig,
-                c.pos_gate,
+                meas[i] - pred,
+                var,
+                gate,
                 &mut dx,
             );
-            worst = worst.max(ratio);
-            any |= ok;
-            all &= ok;
         }
-        self.status.pos_test_ratio = worst;
+        let (any, all) = (oks.iter().any(|&o| o), oks.iter().all(|&o| o));
+        self.status.pos_h_test_ratio = ratios[0].max(ratios[1]);
+        self.status.pos_v_test_ratio = ratios[2];
+        self.status.pos_test_ratio = ratios[0].max(ratios[1]).max(ratios[2]);
+        if oks[2] {
+            self.pos_hgt_last_fused = t_meas;
+        }
+        self.update_hgt_ratio();
         if all {
             self.status.rejecting_since = f64::NAN;
         } else if self.status.rejecting_since.is_nan() {
@@ -663,6 +838,7 @@ impl Estimator {
             // As EKF2 after a persistent innovation-gate failure: take the measurement, with
             // its own uncertainty, and forget the position's correlations.
             self.reset_position(m, &innov);
+            self.pos_hgt_last_fused = t_meas;
             return;
         }
         if let Some(v) = m.v_n {
@@ -671,8 +847,8 @@ impl Estimator {
                 let (ratio, _) = self.fuse_scalar(
                     &[(IV + i, 1.0)],
                     v[i] - self.x.v_n[i],
-                    c.vel_noise * c.vel_noise,
-                    c.vel_gate,
+                    vel_noise * vel_noise,
+                    vel_gate,
                     &mut dx,
                 );
                 wv = wv.max(ratio);
@@ -686,6 +862,91 @@ impl Estimator {
             self.status.pos_rejected += 1;
         }
         self.inject(&dx);
+    }
+
+    /// Barometer height, h = p_z, measurement -(alt - offset) (EKF2's baro height fusion).
+    fn fuse_baro(&mut self, b: &BaroSample) {
+        if self.status.baro_faulty {
+            return;
+        }
+        let r = self.cfg.baro_noise * self.cfg.baro_noise;
+        let (gate, nsd) = (self.cfg.baro_gate, self.cfg.hgt_bias_nsd);
+        let is_ref = self.status.hgt_ref == HgtRef::Baro;
+        let t = b.t;
+        // The offset's measurement: baro altitude minus the filter's altitude.
+        let meas = b.alt_m + self.x.p_n[2];
+        if !self.baro_bias.started {
+            if is_ref {
+                // EKF2 starting baro fusion as the reference: the height is reset to the baro
+                // (whose datum is then the local frame's); the other height sources' offsets
+                // restart against it.
+                self.reset_height(-b.alt_m, r);
+                self.baro_bias = HgtBias::start(0.0, 0.0, t);
+                self.pos_hgt_bias = HgtBias::NONE;
+            } else {
+                let pzz = self.p[IP + 2][IP + 2];
+                self.baro_bias = HgtBias::start(meas, r + pzz, t);
+            }
+            self.baro_last_fused = t;
+            self.status.baro_offset = self.baro_bias.b;
+            return;
+        }
+        let innov = -(b.alt_m - self.baro_bias.b) - self.x.p_n[2];
+        // The offset's uncertainty is part of the measurement's (EKF2 adds the bias variance).
+        let r_eff = r + self.baro_bias.var;
+        if !is_ref {
+            let pzz = self.p[IP + 2][IP + 2];
+            self.baro_bias.update(meas, r + pzz, r, nsd, t);
+            self.status.baro_offset = self.baro_bias.b;
+        }
+        let mut dx = [0.0; NX];
+        let (ratio, ok) = self.fuse_scalar(&[(IP + 2, 1.0)], innov, r_eff, gate, &mut dx);
+        self.status.baro_test_ratio = ratio;
+        if ok {
+            self.status.baro_fused += 1;
+            self.baro_last_fused = t;
+            self.baro_rejecting_since = f64::NAN;
+            self.inject(&dx);
+        } else {
+            self.status.baro_rejected += 1;
+            if self.baro_rejecting_since.is_nan() {
+                self.baro_rejecting_since = t;
+            } else if t - self.baro_rejecting_since >= HGT_FUSION_TIMEOUT_S {
+                let other = self.pos_hgt_last_fused;
+                if !other.is_nan() && t - other < HGT_FUSION_TIMEOUT_S {
+                    // EKF2: "stopping baro fusion, fusion failing" while another height works;
+                    // a faulty reference hands the reference over (the position height keeps
+                    // its current offset as its datum).
+                    self.status.baro_faulty = true;
+                    self.status.baro_test_ratio = 0.0;
+                    if is_ref {
+                        self.status.hgt_ref = HgtRef::Pos;
+                    }
+                } else {
+                    // No other height: dead-reckoned too long, reset to the baro (EKF2's
+                    // isHeightResetRequired).
+                    self.reset_height(-(b.alt_m - self.baro_bias.b), r);
+                    self.baro_rejecting_since = f64::NAN;
+                    self.baro_last_fused = t;
+                }
+            }
+        }
+        self.update_hgt_ratio();
+    }
+
+    fn update_hgt_ratio(&mut self) {
+        let st = &mut self.status;
+        st.hgt_test_ratio = st.pos_v_test_ratio.max(st.baro_test_ratio);
+    }
+
+    /// Height reset: the vertical position to `z` with variance `var`, its correlations gone.
+    fn reset_height(&mut self, z: f64, var: f64) {
+        self.x.p_n[2] = z;
+        for j in 0..NX {
+            self.p[IP + 2][j] = 0.0;
+            self.p[j][IP + 2] = 0.0;
+        }
+        self.p[IP + 2][IP + 2] = var;
     }
 
     fn fuse_mag(&mut self, m: &MagSample) {

@@ -47,10 +47,10 @@ pub mod turbulence;
 pub mod vehicle;
 
 pub use bench::BenchReport;
-pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, NavState};
+pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, HgtRef, NavState};
 pub use mixer::{allocate, effectiveness, Allocation, Mixer};
 pub use params::{ParamError, SensorNoise, SmcGains, SmcLaw, VehicleParams, Wind};
-pub use sensors::{PosSource, Profile, SensorParams, Sensors};
+pub use sensors::{BaroFault, PosSource, Profile, SensorParams, Sensors};
 pub use smc::Setpoint;
 pub use turbulence::{Dryden, Turbulence};
 pub use vehicle::{ActuatorFaults, Vehicle, VehicleState};

@@ -261,6 +261,17 @@ pub struct BaroSample {
     pub alt_m: f64,
 }
 
+/// An injected barometer fault (PX4 SITL's `failure baro stuck` / a static-pressure step).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum BaroFault {
+    #[default]
+    None,
+    /// Every sample repeats the last good one.
+    Stuck,
+    /// Every sample reads this much higher (m).
+    Offset(f64),
+}
+
 /// What arrived at the estimator during one step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorFrame {
@@ -292,6 +303,9 @@ pub struct Sensors {
     spare: Option<f64>,
     /// The position source delivers nothing (a motion-capture dropout, a GNSS outage).
     pos_dropout: bool,
+    baro_fault: BaroFault,
+    /// Last baro altitude delivered before a fault (what a stuck sensor repeats).
+    baro_last: f64,
 }
 
 impl Sensors {
@@ -316,6 +330,8 @@ impl Sensors {
             in_flight: VecDeque::with_capacity(64),
             spare: None,
             pos_dropout: false,
+            baro_fault: BaroFault::None,
+            baro_last: 0.0,
             p,
         };
         for i in 0..3 {
@@ -345,6 +361,15 @@ impl Sensors {
 
     pub fn baro_bias(&self) -> f64 {
         self.baro_bias
+    }
+
+    /// Injects (or, with [`BaroFault::None`], clears) a barometer fault from the next sample.
+    pub fn set_baro_fault(&mut self, f: BaroFault) {
+        self.baro_fault = f;
+    }
+
+    pub fn baro_fault(&self) -> BaroFault {
+        self.baro_fault
     }
 
     #[inline]
@@ -422,7 +447,16 @@ impl Sensors {
         }
         if x.t >= self.t_next_baro {
             self.t_next_baro = next_due(self.t_next_baro, 1.0 / self.p.baro_rate_hz, x.t);
-            let alt_m = -x.p_n[2] + self.baro_bias + self.p.baro_noise * self.normal();
+            // The noise is drawn whatever the fault, so a fault changes no other stream.
+            let good = -x.p_n[2] + self.baro_bias + self.p.baro_noise * self.normal();
+            let alt_m = match self.baro_fault {
+                BaroFault::None => {
+                    self.baro_last = good;
+                    good
+                }
+                BaroFault::Stuck => self.baro_last,
+                BaroFault::Offset(d) => good + d,
+            };
             frame.baro = Some(BaroSample { t: x.t, alt_m });
         }
         if x.t >= self.t_next_pos {

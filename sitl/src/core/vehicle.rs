@@ -11,7 +11,7 @@ use super::model::{
     PlantState, Vec3,
 };
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
-use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
+use super::sensors::{BaroFault, Profile, SensorFrame, SensorParams, Sensors, Truth};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 use super::turbulence::{Dryden, Turbulence};
 
@@ -461,6 +461,14 @@ impl Vehicle {
         }
     }
 
+    /// A barometer fault from now on ([`BaroFault::None`] ends it); nothing without a sensor
+    /// profile.
+    pub fn set_baro_fault(&mut self, f: BaroFault) {
+        if let Some(o) = self.cold.onboard.as_mut() {
+            o.sensors.set_baro_fault(f);
+        }
+    }
+
     /// What the sensors delivered during the last step (with a sensor profile).
     pub fn last_sensor_frame(&self) -> Option<&SensorFrame> {
         self.cold.onboard.as_ref().map(|o| &o.last)
@@ -608,6 +616,9 @@ impl Vehicle {
         let f = o.sensors.sample(&truth, dt, g);
         if let Some(m) = f.mag {
             o.est.mag_sample(m);
+        }
+        if let Some(b) = f.baro {
+            o.est.baro_sample(b);
         }
         if let Some(p) = f.pos {
             o.est.pos_sample(p);

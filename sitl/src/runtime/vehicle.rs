@@ -1075,8 +1075,10 @@ impl Slot {
         };
         if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
             let (sp, _) = est.sigmas();
-            m.pos_horiz_ratio = st.pos_test_ratio;
-            m.pos_vert_ratio = st.pos_test_ratio;
+            m.pos_horiz_ratio = st.pos_h_test_ratio;
+            // PX4 streams estimator_status.hgt_test_ratio here: the height sources in use
+            // (baro and the position source's height).
+            m.pos_vert_ratio = st.hgt_test_ratio;
             m.vel_ratio = st.vel_test_ratio;
             m.mag_ratio = st.mag_test_ratio;
             m.pos_horiz_accuracy = sp[0].hypot(sp[1]);
