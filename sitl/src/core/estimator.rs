@@ -687,8 +687,10 @@ impl Estimator {
                 p[ITH + i][c] += dth;
             }
         }
-        // (F P) F^T: the same operations on the columns.
-        for row in p.iter_mut() {
+        // (F P) F^T: the same operations on the columns. Only the columns of position,
+        // velocity and attitude change, so rows of the bias blocks are the transposes of the
+        // bias columns of the rows above (symmetry): copied below instead of computed.
+        for row in p[..IBG].iter_mut() {
             for j in 0..3 {
                 row[IP + j] += dt * row[IV + j];
             }
@@ -707,6 +709,11 @@ impl Estimator {
                 row[ITH + j] += dth;
             }
         }
+        for r in IBG..NX {
+            for c in 0..IBG {
+                p[r][c] = p[c][r];
+            }
+        }
         let np = p;
         let c = &self.cfg;
         let qv = (c.acc_noise * dt).powi(2);
@@ -719,7 +726,9 @@ impl Estimator {
             np[IBG + i][IBG + i] += qbg;
             np[IBA + i][IBA + i] += qba;
         }
-        for i in 0..NX {
+        // Only the position/velocity/attitude block can be asymmetric (by rounding); the bias
+        // blocks are symmetric by construction (copies, identity rows of F).
+        for i in 0..IBG {
             for j in 0..i {
                 let a = 0.5 * (np[i][j] + np[j][i]);
                 np[i][j] = a;
@@ -760,8 +769,8 @@ impl Estimator {
     ) -> (f64, bool) {
         let innov = innov - h.iter().map(|&(j, hj)| hj * dx[j]).sum::<f64>();
         let mut pht = [0.0; NX];
-        for i in 0..NX {
-            pht[i] = h.iter().map(|&(j, hj)| self.p[i][j] * hj).sum();
+        for (ph, row) in pht.iter_mut().zip(self.p.iter()) {
+            *ph = h.iter().map(|&(j, hj)| row[j] * hj).sum();
         }
         let s = h.iter().map(|&(j, hj)| hj * pht[j]).sum::<f64>() + r;
         let ratio = innov * innov / (gate * gate * s);
@@ -770,11 +779,12 @@ impl Estimator {
             return (ratio, false);
         }
         let inv = 1.0 / s;
-        for i in 0..NX {
-            let ki = pht[i] * inv;
-            dx[i] += ki * innov;
-            for j in 0..NX {
-                self.p[i][j] -= ki * pht[j];
+        // Iterators, not indices: no bounds checks, so the rank-1 update vectorises.
+        for ((row, &phti), dxi) in self.p.iter_mut().zip(&pht).zip(dx.iter_mut()) {
+            let ki = phti * inv;
+            *dxi += ki * innov;
+            for (e, &phtj) in row.iter_mut().zip(&pht) {
+                *e -= ki * phtj;
             }
         }
         (ratio, true)
