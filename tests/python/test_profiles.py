@@ -45,7 +45,7 @@ def test_vision_reports_the_estimate_and_streams_the_truth_on_request(sitl_facto
     assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
     home = v.wait("HOME_POSITION", timeout=10)
     assert home is not None
-    diffs, ratios = [], []
+    diffs, ratios, hgt_ratios = [], [], []
     deadline = time.monotonic() + 20
     while len(diffs) < 100 and time.monotonic() < deadline:
         m = v.recv(timeout=0.05)
@@ -58,6 +58,8 @@ def test_vision_reports_the_estimate_and_streams_the_truth_on_request(sitl_facto
             diffs.append(math.hypot(lp.x - (home.x + north), lp.z - (home.z + down)))
         if m.get_type() == "ESTIMATOR_STATUS":
             ratios.append(m.pos_horiz_ratio)
+            # Height: the motion capture's and the fused barometer's ratios (docs/sensors.md).
+            hgt_ratios.append(m.pos_vert_ratio)
             assert m.flags & 0x3F == 0x3F, m.flags
     assert len(diffs) == 100
     # Estimate vs truth (the truth is quantised to 1e-7 deg, ~1.1 cm, on the wire; the two
@@ -65,6 +67,7 @@ def test_vision_reports_the_estimate_and_streams_the_truth_on_request(sitl_facto
     print(f"|estimate - truth| over 100 samples: median {sorted(diffs)[50]:.4f} m, max {max(diffs):.4f} m; test ratios {ratios}")
     assert max(diffs) < 0.05
     assert ratios and all(0 <= r < 1 for r in ratios) and any(r > 0 for r in ratios)
+    assert all(0 <= r < 1 for r in hgt_ratios) and any(r > 0 for r in hgt_ratios), hgt_ratios
 
 
 def test_lost_position_aiding_triggers_announced_land_failsafe(sitl_factory):
