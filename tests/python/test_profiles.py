@@ -83,3 +83,34 @@ def test_lost_position_aiding_triggers_announced_land_failsafe(sitl_factory):
     assert "Failsafe: no valid local position, activating land" in texts
     es = v.wait("ESTIMATOR_STATUS", timeout=5)
     assert es is not None and es.flags & 128  # CONST_POS_MODE: dead reckoning
+
+
+def test_a_baro_jump_is_rejected_and_the_baro_stopped(sitl_factory):
+    """gnss: the baro is the height reference (EKF2_HGT_REF falls back to it); a 2 m baro jump
+    (SIM_BARO_FAULT = 2) fails its gate (ESTIMATOR_STATUS pos_vert_ratio > 1), the reported
+    height does not follow it, and after 5 s of rejections the baro is stopped (ratio back
+    inside the gate, the GNSS height the reference)."""
+    s = sitl_factory(instances=1, speedup=2.0, extra=["--profile", "gnss"])
+    v = Vehicle(s.api_remote)
+    takeoff(v)
+    es = v.wait("ESTIMATOR_STATUS", timeout=5)
+    assert es is not None and 0 < es.pos_vert_ratio < 1, es
+    z0 = v.wait("LOCAL_POSITION_NED", timeout=2).z
+    assert set_param(v, "SIM_BARO_JUMP", 2.0)
+    assert set_param(v, "SIM_BARO_FAULT", 2, mavlink.MAV_PARAM_TYPE_INT32)
+    ratios, zs = [], []
+    deadline = time.monotonic() + 12  # 24 s of sim time at speed-up 2
+    while time.monotonic() < deadline:
+        m = v.recv(timeout=0.05)
+        if m is None or m.get_srcSystem() != 1:
+            continue
+        if m.get_type() == "ESTIMATOR_STATUS":
+            ratios.append(m.pos_vert_ratio)
+        if m.get_type() == "LOCAL_POSITION_NED":
+            zs.append(m.z)
+    print(f"pos_vert_ratio after a 2 m baro jump: {[round(r, 2) for r in ratios]}; "
+          f"reported z {z0:.3f} -> min {min(zs):.3f} / max {max(zs):.3f} m")
+    assert any(r > 1 for r in ratios[:4]), ratios
+    assert all(r < 1 for r in ratios[-3:]), ratios
+    # The jump is 2 m up (z -2 m): the reported height stays within the GNSS-class wander.
+    assert max(abs(z - z0) for z in zs) < 0.5, (z0, min(zs), max(zs))

@@ -220,6 +220,10 @@ pub struct FaultParams {
     pub detect_s: f64,
     /// SIM_POS_DROPOUT: the position source stops delivering (at once, not at SIM_FAIL_T).
     pub pos_dropout: bool,
+    /// SIM_BARO_FAULT: 0 none, 1 stuck, 2 reads SIM_BARO_JUMP metres high (at once).
+    pub baro_fault: u8,
+    /// SIM_BARO_JUMP (m).
+    pub baro_jump_m: f64,
 }
 
 impl Default for FaultParams {
@@ -231,11 +235,22 @@ impl Default for FaultParams {
             at_s: 0.0,
             detect_s: -1.0,
             pos_dropout: false,
+            baro_fault: 0,
+            baro_jump_m: 0.0,
         }
     }
 }
 
 impl FaultParams {
+    /// The barometer fault SIM_BARO_FAULT / SIM_BARO_JUMP name.
+    pub fn baro(&self) -> crate::core::BaroFault {
+        match self.baro_fault {
+            1 => crate::core::BaroFault::Stuck,
+            2 => crate::core::BaroFault::Offset(self.baro_jump_m),
+            _ => crate::core::BaroFault::None,
+        }
+    }
+
     pub fn to_faults(&self) -> ActuatorFaults {
         let mut tilt_stuck = [None; 3];
         if (1..=3).contains(&self.tilt_stuck) {
@@ -304,8 +319,9 @@ pub struct SensorConfig {
     pub hgt_ref: u8,
     /// EKF2_BARO_CTRL: fuse the barometer.
     pub baro_ctrl: bool,
-    /// EKF2_BARO_NOISE (m), EKF2_BARO_GATE (sigma).
+    /// EKF2_BARO_NOISE (m).
     pub baro_noise: f64,
+    /// EKF2_BARO_GATE (sigma).
     pub baro_gate: f64,
 }
 
@@ -1075,6 +1091,22 @@ fn sensor_defs() -> Vec<ParamDef> {
             ParamType::Int32,
             |c| f64::from(u8::from(c.faults.pos_dropout)),
             |c, v| c.faults.pos_dropout = v != 0.0,
+        ),
+        fault(
+            "SIM_BARO_FAULT",
+            0.0,
+            2.0,
+            ParamType::Int32,
+            |c| f64::from(c.faults.baro_fault),
+            |c, v| c.faults.baro_fault = v as u8,
+        ),
+        fault(
+            "SIM_BARO_JUMP",
+            -1000.0,
+            1000.0,
+            r,
+            |c| c.faults.baro_jump_m,
+            |c, v| c.faults.baro_jump_m = v,
         ),
     ]);
     d

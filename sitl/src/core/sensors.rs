@@ -368,6 +368,7 @@ impl Sensors {
         self.baro_fault = f;
     }
 
+    /// The barometer fault in effect.
     pub fn baro_fault(&self) -> BaroFault {
         self.baro_fault
     }

@@ -597,10 +597,12 @@ impl Slot {
             ParamGroup::Faults => {
                 let _ = self.vehicle.set_actuator_faults(c.faults.to_faults());
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Sensors => {
                 let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Plant => {
                 // The mismatch rebuilds the plant from the nominal parameters; the SIM_SPREAD
