@@ -138,15 +138,19 @@ fn a_baro_drift_is_absorbed_by_its_offset_estimate() {
         "the offset estimate does not follow the drift"
     );
     assert!(rejected * 100 < fused, "{rejected} of {fused} rejected");
-    // GNSS height as the reference (EKF2_HGT_REF = 1): the baro (3 cm) outweighs the GNSS
-    // height (1 m at 10 Hz) about 5,000 to 1 in the filter, so the offset learns only as fast
-    // as the GNSS height averages down and the height follows the baro: printed, not asserted
-    // (docs/sensors.md; why gnss takes the baro as its reference).
+    // GNSS height as the reference (EKF2_HGT_REF = 1): the offset is measured at each 10 Hz fix
+    // against its 1 m height, so its steady 1-sigma is (nsd^2 0.1 s (1 m^2 + R))^(1/4) = 12.6 cm:
+    // bound 2 sigma for the offset and for the height (which the baro carries at that offset).
     let (off, drift, h, fused, rejected) = absorbed(Profile::Gnss, 7, 0.05);
     println!(
         "gnss with EKF2_HGT_REF = GNSS: baro drift RMS {drift:.3} m, offset estimate - truth RMS {off:.4} m, height error RMS {h:.4} m; baro fused {fused}, rejected {rejected}"
     );
-    assert!(off.is_finite() && h.is_finite());
+    let sigma = (0.05_f64.powi(2) * 0.1 * (1.0 + 0.03_f64.powi(2))).powf(0.25);
+    assert!(
+        off < 2.0 * sigma && h < 2.0 * sigma,
+        "{off} m, {h} m (sigma {sigma})"
+    );
+    assert!(rejected * 100 < fused, "{rejected} of {fused} rejected");
 }
 
 #[test]

@@ -397,6 +397,9 @@ pub struct Estimator {
     baro_last_fused: f64,
     pos_hgt_last_fused: f64,
     baro_rejecting_since: f64,
+    /// The last baro sample's altitude plus the filter's height then, and its time: paired with
+    /// the next reference fix to measure the baro's offset.
+    baro_resid: Option<(f64, f64)>,
 }
 
 /// Position fixes rejected by the gate for this long reset the position to the fix (s).
@@ -516,6 +519,7 @@ impl Estimator {
             baro_last_fused: f64::NAN,
             pos_hgt_last_fused: f64::NAN,
             baro_rejecting_since: f64::NAN,
+            baro_resid: None,
             cfg,
         })
     }
@@ -839,6 +843,20 @@ impl Estimator {
         if oks[2] {
             self.pos_hgt_last_fused = t_meas;
         }
+        // The reference's fix measures the baro's offset: the last baro altitude plus the
+        // filter's height then, plus the fix's height innovation now (the filter's motion in
+        // between cancels). Each baro sample is paired once; variance R_baro + R_fix.
+        if self.status.hgt_ref == HgtRef::Pos && !self.status.baro_faulty {
+            if let Some((resid, tb)) = self.baro_resid.take() {
+                if (t_meas - tb).abs() < 0.1 {
+                    let rb = self.cfg.baro_noise * self.cfg.baro_noise;
+                    let nsd = self.cfg.hgt_bias_nsd;
+                    let meas = resid + (m.p_n[2] - pred_z);
+                    self.baro_bias.update(meas, rb + rv, rb + rv, nsd, t_meas);
+                    self.status.baro_offset = self.baro_bias.b;
+                }
+            }
+        }
         self.update_hgt_ratio();
         if all {
             self.status.rejecting_since = f64::NAN;
@@ -880,7 +898,7 @@ impl Estimator {
             return;
         }
         let r = self.cfg.baro_noise * self.cfg.baro_noise;
-        let (gate, nsd) = (self.cfg.baro_gate, self.cfg.hgt_bias_nsd);
+        let gate = self.cfg.baro_gate;
         let is_ref = self.status.hgt_ref == HgtRef::Baro;
         let t = b.t;
         // The offset's measurement: baro altitude minus the filter's altitude.
@@ -905,9 +923,10 @@ impl Estimator {
         // The offset's uncertainty is part of the measurement's (EKF2 adds the bias variance).
         let r_eff = r + self.baro_bias.var;
         if !is_ref {
-            let pzz = self.p[IP + 2][IP + 2];
-            self.baro_bias.update(meas, r + pzz, r, nsd, t);
-            self.status.baro_offset = self.baro_bias.b;
+            // The offset is measured against the reference's next fix (fuse_pos), not against
+            // the filter's height: the baro itself dominates that height when it is the more
+            // precise source, and the offset would then learn only its own measurements.
+            self.baro_resid = Some((meas, t));
         }
         let mut dx = [0.0; NX];
         let (ratio, ok) = self.fuse_scalar(&[(IP + 2, 1.0)], innov, r_eff, gate, &mut dx);
