@@ -265,3 +265,33 @@ fn ekf2_hgt_ref_falls_back_as_ekf2() {
     hover_height(&mut v, 2.0, 0.0);
     assert_eq!(v.estimator_status().unwrap().baro_fused, 0);
 }
+
+/// Largest |height error| and |horizontal error| over a motion-capture dropout of `secs`.
+fn dropout(baro: bool, secs: f64) -> (f64, f64) {
+    let mut v = onboard(Profile::Vision, 13, |_, e| e.baro_fusion = baro);
+    hover_height(&mut v, 10.0, 10.0);
+    v.set_position_dropout(true);
+    let sp = Setpoint::hold(HOVER, 0.0);
+    let (mut ez, mut eh): (f64, f64) = (0.0, 0.0);
+    for _ in 0..(secs / DT) as usize {
+        v.step(DT, &sp);
+        let (m, s) = (v.measured().p_n, v.state().p_n);
+        ez = ez.max((m[2] - s[2]).abs());
+        eh = eh.max((m[0] - s[0]).hypot(m[1] - s[1]));
+    }
+    (ez, eh)
+}
+
+#[test]
+fn the_baro_holds_the_height_through_a_vision_dropout() {
+    // 4 s without fixes (under EKF2_NOAID_TOUT): the horizontal estimate dead-reckons on the
+    // IMU; the height keeps the baro, whose offset was learnt against the motion capture.
+    let (ez, eh) = dropout(true, 4.0);
+    let (ez0, eh0) = dropout(false, 4.0);
+    println!(
+        "vision dropout 4 s: height error max {ez:.4} m with the baro ({ez0:.4} m without), horizontal {eh:.4} m ({eh0:.4} m)"
+    );
+    // Bound: the baro's 3 cm noise averaged at 50 Hz by the filter plus the offset's 1.5 cm
+    // sigma (the drift over 4 s, 1 cm, is within it): 5 cm.
+    assert!(ez < 0.05 && ez < ez0, "{ez} m vs {ez0} m");
+}

@@ -289,7 +289,7 @@ pub struct EstimatorStatus {
     /// The height reference in use (EKF2_HGT_REF, after any fallback).
     pub hgt_ref: HgtRef,
     /// Estimated offset of the baro (m, up: baro altitude = height + offset) and of the
-    /// position source's height (m, NED down); each 0 while that source is the reference.
+    /// position source's height (m, NED down); 0, or frozen, while that source is the reference.
     pub baro_offset: f64,
     pub pos_hgt_offset: f64,
     /// A position was fused within EKF2_NOAID_TOUT.
@@ -413,9 +413,9 @@ pub const HGT_FUSION_TIMEOUT_S: f64 = 5.0;
 const HGT_BIAS_GATE: f64 = 3.0;
 
 /// The offset of a height source that is not the reference: a scalar Kalman filter with a
-/// random-walk state (EKF2's BiasEstimator). Its measurement is the source's height minus the
-/// filter's, its variance the source's plus the filter's height variance; the state variance is
-/// capped at the source's noise variance (EKF2: setMaxStateNoise).
+/// random-walk state (EKF2's BiasEstimator), measured against the filter's height (the position
+/// source's offset) or against the reference's fixes (the baro's, see `fuse_pos`); the state
+/// variance is capped at its measurement's (EKF2: setMaxStateNoise).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct HgtBias {
     b: f64,
@@ -819,6 +819,7 @@ impl Estimator {
                 let pzz = self.p[IP + 2][IP + 2];
                 self.pos_hgt_bias = HgtBias::start(meas, rv + pzz, t_meas);
             }
+            self.status.pos_hgt_offset = self.pos_hgt_bias.b;
         }
         let meas = [m.p_n[0], m.p_n[1], m.p_n[2] - z_off];
         let mut ratios = [0.0; 3];
@@ -911,6 +912,7 @@ impl Estimator {
                 self.reset_height(-b.alt_m, r);
                 self.baro_bias = HgtBias::start(0.0, 0.0, t);
                 self.pos_hgt_bias = HgtBias::NONE;
+                self.status.pos_hgt_offset = 0.0;
             } else {
                 let pzz = self.p[IP + 2][IP + 2];
                 self.baro_bias = HgtBias::start(meas, r + pzz, t);
