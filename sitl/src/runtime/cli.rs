@@ -2,7 +2,7 @@
 
 use crate::autopilot::{Config, ParamTable};
 use clap::{Args, Parser, Subcommand};
-use std::net::{SocketAddr, ToSocketAddrs};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// Default geodetic origin of the local NED frame (PX4 SITL's Zurich default).
@@ -292,11 +292,10 @@ fn err(s: impl Into<String>) -> CliError {
     CliError(s.into())
 }
 
+/// A send-to address flag (`--gcs`, `--api-base`) in proto's endpoint grammar: `HOST:PORT` or
+/// `udpout:HOST:PORT`, resolved to its first IPv4 address.
 fn resolve(flag: &str, s: &str) -> Result<SocketAddr, CliError> {
-    s.to_socket_addrs()
-        .map_err(|e| err(format!("--{flag} {s}: {e}")))?
-        .next()
-        .ok_or_else(|| err(format!("--{flag} {s}: no address")))
+    proto::endpoint::parse_remote(s).map_err(|e| err(format!("--{flag} {s}: {}", e.reason)))
 }
 
 fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {
@@ -571,6 +570,44 @@ pub fn parse_counts(flag: &str, s: &str) -> Result<Vec<usize>, CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn remote_address_flags_use_protos_endpoint_grammar() {
+        use clap::Parser;
+        let run = |argv: &[&str]| {
+            Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied()))
+                .unwrap()
+                .run
+                .validate()
+        };
+        let c = run(&[
+            "--gcs",
+            "udpout:127.0.0.1:14551",
+            "--api-base",
+            "localhost:15540",
+        ])
+        .unwrap();
+        assert_eq!(c.gcs, "127.0.0.1:14551".parse().unwrap());
+        assert_eq!(c.api_base, "127.0.0.1:15540".parse().unwrap());
+        for (argv, want) in [
+            (["--gcs", "127.0.0.1"], "--gcs 127.0.0.1: not HOST:PORT"),
+            (
+                ["--gcs", ":14550"],
+                "--gcs :14550: a remote address needs a host",
+            ),
+            (
+                ["--api-base", "udpin:0.0.0.0:14540"],
+                "--api-base udpin:0.0.0.0:14540: a remote address is sent to",
+            ),
+            (
+                ["--gcs", "127.0.0.1:70000"],
+                "--gcs 127.0.0.1:70000: the port is not a number in 1..65535",
+            ),
+        ] {
+            let e = run(&argv).unwrap_err().0;
+            assert!(e.starts_with(want), "{e}");
+        }
+    }
 
     #[test]
     fn grid_spawn_rows_of_ceil_sqrt() {
