@@ -98,8 +98,9 @@ pub const VEHICLE_ATTITUDE_GROUNDTRUTH: Format = Format {
 /// PX4 `EstimatorStatus.msg` (the fields this estimator has), from [`Vehicle::estimator_status`];
 /// logged only with a profile that has an estimator. Test ratios are innovation^2 / (gate^2 *
 /// innovation variance), > 1 rejected; pos_test_ratio is the position source's horizontal ratio,
-/// hgt_test_ratio the height sources' in use (baro and the position source's height). solution_status_flags are the MAVLink ESTIMATOR_STATUS flags telemetry
-/// sends. control_mode_flags: bit 0 tilt aligned, 1 yaw aligned (both while healthy), 2 GPS
+/// hgt_test_ratio the height sources' in use (baro and the position source's height).
+/// solution_status_flags are the MAVLink ESTIMATOR_STATUS flags telemetry sends.
+/// control_mode_flags: bit 0 tilt aligned, 1 yaw aligned (both while healthy), 2 GPS
 /// (gnss profile) or 12 external-vision position (vision profile) while position-aided.
 /// innovation_check_flags: bit 2 (pos_ne) / 3 (pos_d) when the last horizontal / height ratio
 /// was > 1.
