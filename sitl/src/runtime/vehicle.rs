@@ -393,10 +393,12 @@ impl Slot {
             ParamGroup::Faults => {
                 let _ = self.vehicle.set_actuator_faults(c.faults.to_faults());
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Sensors => {
                 let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Plant => {
                 // The mismatch rebuilds the plant from the nominal parameters; the SIM_SPREAD
@@ -866,8 +868,10 @@ impl Slot {
         };
         if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
             let (sp, _) = est.sigmas();
-            m.pos_horiz_ratio = st.pos_test_ratio;
-            m.pos_vert_ratio = st.pos_test_ratio;
+            m.pos_horiz_ratio = st.pos_h_test_ratio;
+            // PX4 streams estimator_status.hgt_test_ratio here: the height sources in use
+            // (baro and the position source's height).
+            m.pos_vert_ratio = st.hgt_test_ratio;
             m.vel_ratio = st.vel_test_ratio;
             m.mag_ratio = st.mag_test_ratio;
             m.pos_horiz_accuracy = sp[0].hypot(sp[1]);
