@@ -1,6 +1,9 @@
 //! Single-thread throughput benchmark of the full vehicle step (SMC, allocation, actuators,
-//! RK4, ground contact) over a fleet stepped together. Not pure: it reads the clock.
+//! RK4, ground contact) over a fleet stepped together, one vehicle at a time ([`run_profile`],
+//! the scalar [`Vehicle::step`]) or four at a time ([`run_profile_batch`], [`super::batch`]).
+//! Not pure: it reads the clock.
 
+use super::batch::{self, SimdPath};
 use super::sensors::Profile;
 use super::smc::Setpoint;
 use super::vehicle::Vehicle;
@@ -49,6 +52,28 @@ pub fn run(vehicles: usize, steps: usize, repeats: usize) -> BenchReport {
 /// [`run`] with every vehicle flying on the sensors and estimator of `profile` (vehicle i
 /// seeded with i), so the cost of the realism is the difference to `Profile::Ideal`.
 pub fn run_profile(vehicles: usize, steps: usize, repeats: usize, profile: Profile) -> BenchReport {
+    run_with(vehicles, steps, repeats, profile, None)
+}
+
+/// [`run_profile`] with the fleet stepped by a [`batch::Batch`] on `path` (same vehicles,
+/// same setpoints, same trajectories).
+pub fn run_profile_batch(
+    vehicles: usize,
+    steps: usize,
+    repeats: usize,
+    profile: Profile,
+    path: SimdPath,
+) -> BenchReport {
+    run_with(vehicles, steps, repeats, profile, Some(path))
+}
+
+fn run_with(
+    vehicles: usize,
+    steps: usize,
+    repeats: usize,
+    profile: Profile,
+    batch: Option<SimdPath>,
+) -> BenchReport {
     let vehicles = vehicles.max(1);
     let steps = steps.max(1);
     let repeats = repeats.max(1);
@@ -76,9 +101,16 @@ pub fn run_profile(vehicles: usize, steps: usize, repeats: usize, profile: Profi
             .collect();
         let cpu0 = thread_cpu_ns();
         let start = Instant::now();
-        for _ in 0..steps {
-            for (v, sp) in fleet.iter_mut().zip(sps.iter()) {
-                v.step(DEFAULT_DT, std::hint::black_box(sp));
+        if let Some(path) = batch {
+            let mut b = batch::Batch::with_path(path);
+            for _ in 0..steps {
+                b.step(&mut fleet, std::hint::black_box(&sps), DEFAULT_DT);
+            }
+        } else {
+            for _ in 0..steps {
+                for (v, sp) in fleet.iter_mut().zip(sps.iter()) {
+                    v.step(DEFAULT_DT, std::hint::black_box(sp));
+                }
             }
         }
         let el = start.elapsed().as_secs_f64();

@@ -12,19 +12,19 @@
 // to the intended double (atanhi[1] and [3] are pi/4 and pi/2).
 #![allow(clippy::excessive_precision)]
 
-const ATANHI: [f64; 4] = [
+pub(crate) const ATANHI: [f64; 4] = [
     4.636_476_090_008_060_935_15e-01,
     std::f64::consts::FRAC_PI_4,
     9.827_937_232_473_290_540_82e-01,
     std::f64::consts::FRAC_PI_2,
 ];
-const ATANLO: [f64; 4] = [
+pub(crate) const ATANLO: [f64; 4] = [
     2.269_877_745_296_168_709_24e-17,
     3.061_616_997_868_383_017_93e-17,
     1.390_331_103_123_099_845_16e-17,
     6.123_233_995_736_766_035_87e-17,
 ];
-const AT: [f64; 11] = [
+pub(crate) const AT: [f64; 11] = [
     3.333_333_333_333_293_180_27e-01,
     -1.999_999_999_987_648_324_76e-01,
     1.428_571_427_250_346_637_11e-01,
@@ -76,13 +76,13 @@ pub fn atan(x: f64) -> f64 {
     r.copysign(x)
 }
 
-const PI_HI: f64 = std::f64::consts::PI;
-const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
-const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
-const PIO2_LO: f64 = 6.123_233_995_736_766_035_9e-17;
+pub(crate) const PI_HI: f64 = std::f64::consts::PI;
+pub(crate) const PI_LO: f64 = 1.224_646_799_147_353_207_2e-16;
+pub(crate) const PIO2_HI: f64 = std::f64::consts::FRAC_PI_2;
+pub(crate) const PIO2_LO: f64 = 6.123_233_995_736_766_035_9e-17;
 /// 2^-1020 and 2^1020: outside, [`atan2`] leaves the arguments to libm.
-const TINY: f64 = 8.900_295_434_028_806e-308;
-const HUGE: f64 = 1.123_558_209_288_947_4e307;
+pub(crate) const TINY: f64 = 8.900_295_434_028_806e-308;
+pub(crate) const HUGE: f64 = 1.123_558_209_288_947_4e307;
 
 /// atan2(y, x) with the same quadrant and signed-zero conventions as `f64::atan2`; zeros,
 /// infinities, NaN and magnitudes beyond 2^+-1020 are delegated to it. Within 1 ulp of libm's
@@ -146,18 +146,18 @@ pub fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
 }
 
 // fdlibm k_sin.c / k_cos.c (FreeBSD revision) minimax coefficients, bit patterns in the test.
-const S1: f64 = -1.666_666_666_666_663_243_48e-01;
-const S2: f64 = 8.333_333_333_322_489_461_24e-03;
-const S3: f64 = -1.984_126_982_985_794_931_34e-04;
-const S4: f64 = 2.755_731_370_707_006_767_89e-06;
-const S5: f64 = -2.505_076_025_340_686_341_95e-08;
-const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-const C1: f64 = 4.166_666_666_666_660_190_37e-02;
-const C2: f64 = -1.388_888_888_887_410_957_49e-03;
-const C3: f64 = 2.480_158_728_947_672_941_78e-05;
-const C4: f64 = -2.755_731_435_139_066_330_35e-07;
-const C5: f64 = 2.087_572_321_298_174_827_90e-09;
-const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+pub(crate) const S1: f64 = -1.666_666_666_666_663_243_48e-01;
+pub(crate) const S2: f64 = 8.333_333_333_322_489_461_24e-03;
+pub(crate) const S3: f64 = -1.984_126_982_985_794_931_34e-04;
+pub(crate) const S4: f64 = 2.755_731_370_707_006_767_89e-06;
+pub(crate) const S5: f64 = -2.505_076_025_340_686_341_95e-08;
+pub(crate) const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+pub(crate) const C1: f64 = 4.166_666_666_666_660_190_37e-02;
+pub(crate) const C2: f64 = -1.388_888_888_887_410_957_49e-03;
+pub(crate) const C3: f64 = 2.480_158_728_947_672_941_78e-05;
+pub(crate) const C4: f64 = -2.755_731_435_139_066_330_35e-07;
+pub(crate) const C5: f64 = 2.087_572_321_298_174_827_90e-09;
+pub(crate) const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
 /// (sin x, cos x): fdlibm's kernels (no range reduction, < 1 ulp) for |x| <= pi/4, where the
 /// tilts live (tilt_max < pi/4 by default); libm's `sin_cos` elsewhere. Deterministic either way.

@@ -148,12 +148,12 @@ pub struct Mixer {
 /// whose geometry is the same, rather than a whole [`Mixer`] (80 bytes less per vehicle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Limits {
-    omega_min: f64,
-    omega_max: f64,
+    pub(crate) omega_min: f64,
+    pub(crate) omega_max: f64,
     /// omega_max^4: the bound on hypot(Omega_i, Omega_{i+3}) = omega_i^2, squared.
-    omega_max4: f64,
-    tilt_max: f64,
-    tan_tilt_max: f64,
+    pub(crate) omega_max4: f64,
+    pub(crate) tilt_max: f64,
+    pub(crate) tan_tilt_max: f64,
 }
 
 impl Mixer {

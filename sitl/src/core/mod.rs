@@ -35,6 +35,7 @@
 //! ```
 
 pub mod actuators;
+pub mod batch;
 pub mod bench;
 pub mod estimator;
 pub mod fmath;

@@ -326,8 +326,8 @@ pub fn omega_from_wrench(g: &Geometry, u: &[f64; 6]) -> [f64; 6] {
 
 /// sqrt(3)/2 (the rotors' arm direction cosines; the value of `3f64.sqrt() / 2.0`) and its
 /// reciprocal, as constants rather than per-vehicle fields.
-const S3_2: f64 = 0.866_025_403_784_438_6;
-const INV_S3_2: f64 = 1.0 / S3_2;
+pub(crate) const S3_2: f64 = 0.866_025_403_784_438_6;
+pub(crate) const INV_S3_2: f64 = 1.0 / S3_2;
 
 /// Rotor geometry and coefficients for [`wrench_structured`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -335,11 +335,11 @@ pub struct Geometry {
     pub k_t: f64,
     pub k_d: f64,
     pub l0: f64,
-    l1: f64,
-    l2: f64,
-    inv_k_t: f64,
-    inv_l0: f64,
-    inv_l1: f64,
+    pub(crate) l1: f64,
+    pub(crate) l2: f64,
+    pub(crate) inv_k_t: f64,
+    pub(crate) inv_l0: f64,
+    pub(crate) inv_l1: f64,
 }
 
 impl Geometry {
@@ -364,8 +364,8 @@ impl Geometry {
 /// of four libm calls per tilt per step. Larger increments use libm.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TiltTrig {
-    alpha0: Vec3,
-    sc0: [(f64, f64); 3],
+    pub(crate) alpha0: Vec3,
+    pub(crate) sc0: [(f64, f64); 3],
 }
 
 impl TiltTrig {

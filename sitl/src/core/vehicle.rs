@@ -42,9 +42,16 @@ pub const MAX_STEP_S: f64 = 0.02;
 /// reported `on_ground` (m).
 pub const GROUND_HYSTERESIS_M: f64 = 0.01;
 
+static NEXT_CFG_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
+/// A fresh [`Vehicle::cfg_id`].
+fn next_cfg_id() -> u64 {
+    NEXT_CFG_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Precomputed gust: three sinusoids with seeded directions and phases.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct GustModel {
+pub(crate) struct GustModel {
     dirs: [Vec3; 3],
     phase: [f64; 3],
     omega: [f64; 3],
@@ -120,48 +127,52 @@ impl GustModel {
 #[derive(Debug, Clone)]
 pub struct Vehicle {
     // Hot: the plant, the outputs, the controller inputs.
-    state: VehicleState,
+    pub(crate) state: VehicleState,
     /// Attitude truth (body -> NED); the rest of the plant state lives in `state`.
-    q_nb: model::Quat,
-    alloc: Allocation,
-    last_sp: Setpoint,
-    gains: SmcGains,
-    plant: PlantConsts,
+    pub(crate) q_nb: model::Quat,
+    pub(crate) alloc: Allocation,
+    pub(crate) last_sp: Setpoint,
+    pub(crate) gains: SmcGains,
+    pub(crate) plant: PlantConsts,
     /// The mixer's limits; its geometry is `plant.geometry` (same parameters).
-    limits: Limits,
-    smc_model: SmcModel,
-    ground_z: f64,
-    rejected_setpoints: u64,
-    armed: bool,
-    ground_contact: bool,
-    wind_active: bool,
-    noise_active: bool,
+    pub(crate) limits: Limits,
+    pub(crate) smc_model: SmcModel,
+    pub(crate) ground_z: f64,
+    pub(crate) rejected_setpoints: u64,
+    pub(crate) armed: bool,
+    pub(crate) ground_contact: bool,
+    pub(crate) wind_active: bool,
+    pub(crate) noise_active: bool,
     /// Sensors + estimator in the loop (profile other than `ideal`).
-    onboard_active: bool,
+    pub(crate) onboard_active: bool,
     /// Actuator faults injected ([`Vehicle::set_actuator_faults`]).
-    faults_active: bool,
-    literal_fallback: bool,
+    pub(crate) faults_active: bool,
+    pub(crate) literal_fallback: bool,
+    /// Changes whenever gains, nominal model, limits or plant constants change (unique across
+    /// vehicles; a clone shares it until either changes): the batch step keeps its lanes of the
+    /// configuration while the id stays.
+    pub(crate) cfg_id: u64,
     // Cold: configuration and optional models, boxed so the fleet's stride stays small.
-    cold: Box<Cold>,
+    pub(crate) cold: Box<Cold>,
 }
 
 /// Configuration and optional-model state the plain step does not touch.
 #[derive(Debug, Clone)]
-struct Cold {
-    params: VehicleParams,
-    mass_scale: f64,
-    inertia_scale: f64,
-    wind: Wind,
-    gust: GustModel,
-    noise: SensorNoise,
-    noise_rng: u64,
+pub(crate) struct Cold {
+    pub(crate) params: VehicleParams,
+    pub(crate) mass_scale: f64,
+    pub(crate) inertia_scale: f64,
+    pub(crate) wind: Wind,
+    pub(crate) gust: GustModel,
+    pub(crate) noise: SensorNoise,
+    pub(crate) noise_rng: u64,
     /// state + sensor noise, when noise is active; the estimate with a sensor profile.
-    measured: VehicleState,
+    pub(crate) measured: VehicleState,
     /// The estimated attitude, with a sensor profile.
-    measured_q: model::Quat,
-    onboard: Option<Onboard>,
-    faults: ActuatorFaults,
-    turbulence: Option<Dryden>,
+    pub(crate) measured_q: model::Quat,
+    pub(crate) onboard: Option<Onboard>,
+    pub(crate) faults: ActuatorFaults,
+    pub(crate) turbulence: Option<Dryden>,
 }
 
 /// Injected actuator faults, in force from `from_t` (sim s) on. The autopilot is not told: the
@@ -198,7 +209,7 @@ impl ActuatorFaults {
 
 /// The simulated sensors and the estimator that flies on them.
 #[derive(Debug, Clone)]
-struct Onboard {
+pub(crate) struct Onboard {
     profile: Profile,
     sensors: Sensors,
     est: Estimator,
@@ -285,6 +296,7 @@ impl Vehicle {
             alloc: Allocation::default(),
             last_sp: Setpoint::hold(p0_n, yaw0),
             literal_fallback: false,
+            cfg_id: next_cfg_id(),
             rejected_setpoints: 0,
             noise_active: false,
             onboard_active: false,
@@ -547,6 +559,7 @@ impl Vehicle {
     pub fn set_plant_params(&mut self, p: &VehicleParams) -> Result<(), ParamError> {
         p.validate()?;
         self.plant = PlantConsts::new(p, self.cold.mass_scale, self.cold.inertia_scale);
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -589,7 +602,7 @@ impl Vehicle {
     }
 
     /// Samples the sensors from the truth of the step just taken and runs the estimator.
-    fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
+    pub(crate) fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
         let truth = {
             let s = &self.state;
             Truth {
@@ -647,6 +660,7 @@ impl Vehicle {
             gravity: p.gravity,
         };
         self.limits = mixer.limits();
+        self.cfg_id = next_cfg_id();
         self.ground_contact = p.ground_contact;
         self.cold.params = p;
         Ok(())
@@ -657,6 +671,7 @@ impl Vehicle {
     pub fn set_gains(&mut self, g: SmcGains) -> Result<(), ParamError> {
         g.validate()?;
         self.gains = g;
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -700,6 +715,7 @@ impl Vehicle {
         self.cold.mass_scale = mass_scale;
         self.cold.inertia_scale = inertia_scale;
         self.plant = PlantConsts::new(&self.cold.params, mass_scale, inertia_scale);
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -794,7 +810,7 @@ impl Vehicle {
     }
 
     /// measured = state + N(0, std^2) per component (12 normals, 6 Box-Muller pairs).
-    fn measure_noisy(&mut self) {
+    pub(crate) fn measure_noisy(&mut self) {
         let mut m = self.state;
         let n = &self.cold.noise;
         let stds = [n.pos_std_m, n.vel_std_mps, n.att_std_rad, n.rate_std_radps];
@@ -815,7 +831,7 @@ impl Vehicle {
         self.cold.measured = m;
     }
 
-    fn ext_force(&self, t: f64) -> ExtForce {
+    pub(crate) fn ext_force(&self, t: f64) -> ExtForce {
         if !self.wind_active {
             return ExtForce::default();
         }

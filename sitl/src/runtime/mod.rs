@@ -750,24 +750,38 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
+    // Scalar (one vehicle at a time) and batch (four at a time, SIMD) columns side by side;
+    // the leading columns are the scalar step's.
+    let path = crate::core::batch::detected_path();
+    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s  batch_cpu_ns_per_step  batch_cpu_steps_per_s  batch_speedup  simd");
     for (profile, n) in profiles
         .iter()
         .flat_map(|p| counts.iter().map(move |n| (*p, *n)))
     {
-        let r = crate::core::bench::run_profile(n, b.steps.max(1), b.repeats.max(1), profile);
+        let (steps, repeats) = (b.steps.max(1), b.repeats.max(1));
+        let r = crate::core::bench::run_profile(n, steps, repeats, profile);
+        let rb = crate::core::bench::run_profile_batch(n, steps, repeats, profile, path);
         // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let bcpu = rb.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let speedup = match (cpu, bcpu) {
+            (Some(a), Some(b)) => format!("{:.2}", a / b),
+            _ => "n/a".into(),
+        };
         println!(
-            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
+            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}  {:>21}  {:>21}  {:>13}  {}",
             profile.name(),
             r.vehicles,
             r.steps,
-            b.repeats.max(1),
+            repeats,
             r.steps_per_s_median,
             r.ns_per_step_median,
             cpu.map_or("n/a".into(), |c| format!("{c:.1}")),
             cpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            bcpu.map_or("n/a".into(), |c| format!("{c:.1}")),
+            bcpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            speedup,
+            path.name(),
         );
     }
     Ok(ExitCode::SUCCESS)
