@@ -329,6 +329,43 @@ impl Running {
     }
 }
 
+/// Steps a thread's vehicles: each slot's autopilot gives its setpoint, the physics of all of
+/// them runs through the batch (`core::batch`, four vehicles at a time, the same result as
+/// `Vehicle::step`), then each slot's autopilot and links see the result.
+#[derive(Default)]
+struct Stepper {
+    batch: crate::core::batch::Batch,
+    targets: Vec<crate::core::Setpoint>,
+}
+
+impl Stepper {
+    fn step(&mut self, slots: &mut [Slot], t: f64, dt: f64, now: Instant) {
+        self.targets.clear();
+        for s in slots.iter_mut() {
+            self.targets.push(s.pre_step(t));
+        }
+        let mut vs = slots.chunks_exact_mut(4);
+        let mut sps = self.targets.chunks_exact(4);
+        for (ci, (c, sp)) in (&mut vs).zip(&mut sps).enumerate() {
+            let [a, b, c, d] = c else { unreachable!() };
+            let four = [
+                &mut a.vehicle,
+                &mut b.vehicle,
+                &mut c.vehicle,
+                &mut d.vehicle,
+            ];
+            self.batch
+                .step4(ci, four, [&sp[0], &sp[1], &sp[2], &sp[3]], dt);
+        }
+        for (s, sp) in vs.into_remainder().iter_mut().zip(sps.remainder()) {
+            s.vehicle.step(dt, sp);
+        }
+        for s in slots.iter_mut() {
+            s.post_step(t, dt, now);
+        }
+    }
+}
+
 /// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
 /// the links' telemetry coalescing window (an iteration spanning it flushes at once).
 #[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
@@ -349,6 +386,7 @@ fn step_loop(
     // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
     let mut prev_iter = start;
     let mut last_stall_report: Option<Instant> = None;
+    let mut stepper = Stepper::default();
     let signing = slots
         .iter()
         .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
@@ -405,12 +443,12 @@ fn step_loop(
         // Steps spanning the coalescing window already put all the frames they will share a
         // datagram with together: holding them one more iteration would only add latency.
         let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= coalesce;
+        for j in 0..n {
+            // Sim time from the step count, so it does not drift with float sums.
+            let tj = (k + j as u64) as f64 * dt;
+            stepper.step(&mut slots, tj, dt, now);
+        }
         for s in &mut slots {
-            for j in 0..n {
-                // Sim time from the step count, so it does not drift with float sums.
-                let tj = (k + j as u64) as f64 * dt;
-                s.step(tj, dt, now);
-            }
             if spans_window {
                 s.flush_now(now);
             } else {
@@ -464,6 +502,7 @@ fn lockstep_loop(
 ) -> Vec<Slot> {
     let mut k: u64 = 0;
     let mut watchdog = lockstep::Watchdog::default();
+    let mut stepper = Stepper::default();
     let signing = slots
         .iter()
         .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
@@ -490,10 +529,10 @@ fn lockstep_loop(
             .unwrap_or(0);
         if target > k {
             let n = (target - k).min(MAX_STEPS_PER_ITER as u64);
+            for j in 0..n {
+                stepper.step(&mut slots, (k + j) as f64 * dt, dt, now);
+            }
             for s in &mut slots {
-                for j in 0..n {
-                    s.step((k + j) as f64 * dt, dt, now);
-                }
                 s.flush(now);
             }
             k += n;

@@ -638,10 +638,23 @@ impl Slot {
 
     /// Advances the vehicle by one physics step from sim time `t` and emits what is due.
     pub fn step(&mut self, t: f64, dt: f64, now: Instant) {
+        let target = self.pre_step(t);
+        self.vehicle.step(dt, &target);
+        self.post_step(t, dt, now);
+    }
+
+    /// The autopilot's part before a physics step from `t`: the setpoint the vehicle flies.
+    /// [`Slot::step`] is `pre_step`, `vehicle.step`, `post_step`; the stepping threads step
+    /// their vehicles in between through the batch (`core::batch`, the same result).
+    pub fn pre_step(&mut self, t: f64) -> crate::core::Setpoint {
         let nav = nav_of(&self.vehicle);
         let target = self.ap.update(t, &nav);
         self.sync_armed();
-        self.vehicle.step(dt, &target);
+        target
+    }
+
+    /// The autopilot's and the links' part after the physics step from `t` to `t + dt`.
+    pub fn post_step(&mut self, t: f64, dt: f64, now: Instant) {
         let t1 = t + dt;
         if let Some(st) = self.vehicle.estimator_status() {
             let failure = if !st.healthy {

@@ -154,14 +154,13 @@ impl Batch {
         let mut vs = vehicles.chunks_exact_mut(4);
         let mut ss = setpoints.chunks_exact(4);
         for (ci, (v, s)) in (&mut vs).zip(&mut ss).enumerate() {
-            // The next chunk's vehicles are fetched while this one computes: at 10,000
-            // vehicles the fleet is far beyond L2, and the gather would wait on each line.
+            // The chunk after next is fetched while this one computes: at 10,000 vehicles the
+            // fleet is far beyond L2, and the gather would wait on each line.
             let ahead = 4 * (ci + 2);
             if ahead + 4 <= n {
-                prefetch(
-                    base.wrapping_add(ahead).cast(),
-                    4 * std::mem::size_of::<Vehicle>(),
-                );
+                for j in 0..4 {
+                    prefetch_hot(base.wrapping_add(ahead + j));
+                }
             }
             let [a, b, c, d] = v else { unreachable!() };
             self.step4(ci, [a, b, c, d], [&s[0], &s[1], &s[2], &s[3]], dt);
@@ -258,7 +257,8 @@ fn prefetch(p: *const i8, bytes: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        for off in (0..bytes).step_by(64) {
+        // Every line of [p, p + bytes), the last one included when p is not line-aligned.
+        for off in (0..bytes).step_by(64).chain([bytes.saturating_sub(1)]) {
             // SAFETY: a prefetch never faults and reads nothing into the program; the address
             // is inside the caller's slice.
             unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
@@ -266,6 +266,26 @@ fn prefetch(p: *const i8, bytes: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (p, bytes);
+}
+
+/// Prefetches the parts of a vehicle the batch step reads and writes every step (its state,
+/// attitude, allocation, setpoint and flags), not its configuration (the batch keeps lanes of
+/// it): at 10,000 vehicles the fleet streams from memory and every line counts.
+#[inline(always)]
+fn prefetch_hot(v: *const Vehicle) {
+    use std::mem::{offset_of, size_of};
+    let p = v.cast::<i8>();
+    for (off, len) in [
+        (offset_of!(Vehicle, state), size_of::<VehicleState>()),
+        (offset_of!(Vehicle, q_nb), 32),
+        (offset_of!(Vehicle, alloc), size_of::<Allocation>()),
+        (offset_of!(Vehicle, last_sp), size_of::<Setpoint>()),
+        (offset_of!(Vehicle, ground_z), 8),
+        (offset_of!(Vehicle, cfg_id), 8),
+        (offset_of!(Vehicle, armed), 1),
+    ] {
+        prefetch(p.wrapping_add(off), len);
+    }
 }
 
 #[inline(always)]
