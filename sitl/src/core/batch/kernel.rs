@@ -172,7 +172,8 @@ fn wrap_pi(a: L) -> L {
 /// Euler angles where the scalar uses them (gimbal lock, noisy measurements).
 #[inline(always)]
 fn euler_trig(c: &ChunkIn) -> [(L, L); 3] {
-    let q: [L; 4] = std::array::from_fn(|i| select(c.onboard, c.smc_q[i], c.x.q[i]));
+    let sq = |i: usize| select(c.onboard, c.smc_q[i], c.x.q[i]);
+    let q = [sq(0), sq(1), sq(2), sq(3)];
     let [w, x, y, z] = q;
     let (xx, yy) = (x * x, y * y);
     let (xy, xz, yz) = (x * y, x * z, y * z);
@@ -247,7 +248,8 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
     let ct_g = select(ct.ge(L::splat(1e-6)), ct, L::splat(1e-6));
     let ict = 1.0 / ct_g;
     let tt = st * ict;
-    let w: V3 = std::array::from_fn(|i| select(c.measured, c.smc_w[i], c.x.w[i]));
+    let sw = |i: usize| select(c.measured, c.smc_w[i], c.x.w[i]);
+    let w = [sw(0), sw(1), sw(2)];
     let eta_d = [
         w[0] + sf * tt * w[1] + cf * tt * w[2],
         cf * w[1] - sf * w[2],
@@ -402,9 +404,12 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
         big[i] = w * w * s;
         big[i + 3] = w * w * co;
     }
-    let ach = wrench_structured(p, &big);
-    for i in 0..6 {
-        out.u_achieved[i] = select(clamped, ach[i], u[i]);
+    out.u_achieved = *u;
+    if clamped.any() {
+        let ach = wrench_structured(p, &big);
+        for i in 0..6 {
+            out.u_achieved[i] = select(clamped, ach[i], u[i]);
+        }
     }
     if scalar.any() {
         scalar_allocations(p, u, scalar, out);
@@ -458,10 +463,18 @@ impl TiltTrigL {
 
     #[inline(always)]
     fn at(&self, alpha: &V3) -> [(L, L); 3] {
-        let d: V3 = std::array::from_fn(|i| alpha[i] - self.alpha0[i]);
+        let d = [
+            alpha[0] - self.alpha0[0],
+            alpha[1] - self.alpha0[1],
+            alpha[2] - self.alpha0[2],
+        ];
         let lim = L::splat(0.02);
         let near = [d[0].abs().lt(lim), d[1].abs().lt(lim), d[2].abs().lt(lim)];
-        let mut out: [(L, L); 3] = std::array::from_fn(|i| shifted_sin_cos(self.sc0[i], d[i]));
+        let mut out = [
+            shifted_sin_cos(self.sc0[0], d[0]),
+            shifted_sin_cos(self.sc0[1], d[1]),
+            shifted_sin_cos(self.sc0[2], d[2]),
+        ];
         let all = near[0].and(near[1]).and(near[2]);
         if all.not().any() {
             for i in 0..3 {
@@ -589,7 +602,12 @@ fn rk4(p: &ParamLanes, c: &ChunkIn, x: &PlantL, cmd: &(V3, V3), dt: f64) -> Plan
     let acc = PlantL {
         p: a3(k1.p, k2.p, k3.p),
         v: a3(k1.v, k2.v, k3.v),
-        q: std::array::from_fn(|i| a(k1.q[i], k2.q[i], k3.q[i])),
+        q: [
+            a(k1.q[0], k2.q[0], k3.q[0]),
+            a(k1.q[1], k2.q[1], k3.q[1]),
+            a(k1.q[2], k2.q[2], k3.q[2]),
+            a(k1.q[3], k2.q[3], k3.q[3]),
+        ],
         w: a3(k1.w, k2.w, k3.w),
         om: a3(k1.om, k2.om, k3.om),
         al: a3(k1.al, k2.al, k3.al),
@@ -604,7 +622,8 @@ fn rk4(p: &ParamLanes, c: &ChunkIn, x: &PlantL, cmd: &(V3, V3), dt: f64) -> Plan
             x0[2] + s * (a[2] + d[2]),
         ]
     };
-    let q: [L; 4] = std::array::from_fn(|i| x.q[i] + s * (acc.q[i] + k4.q[i]));
+    let qn = |i: usize| x.q[i] + s * (acc.q[i] + k4.q[i]);
+    let q = [qn(0), qn(1), qn(2), qn(3)];
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     let sc = select(n.gt(L::splat(0.0)), 1.0 / n, L::splat(1.0));
     PlantL {

@@ -19,6 +19,12 @@ pub struct M(pub [u64; 4]);
 
 const SIGN: u64 = 1 << 63;
 
+/// `[f(0), f(1), f(2), f(3)]`, spelled out (`std::array::from_fn` left a call in the kernel).
+#[inline(always)]
+fn four<T>(mut f: impl FnMut(usize) -> T) -> [T; 4] {
+    [f(0), f(1), f(2), f(3)]
+}
+
 #[inline(always)]
 fn mask(b: bool) -> u64 {
     (b as u64).wrapping_neg()
@@ -34,7 +40,7 @@ impl L {
     /// Lane i from `f(i)`.
     #[inline(always)]
     pub fn from_fn(f: impl FnMut(usize) -> f64) -> L {
-        L(std::array::from_fn(f))
+        L(four(f))
     }
 
     /// Correctly rounded square root per lane.
@@ -54,7 +60,7 @@ impl L {
     #[inline(always)]
     pub fn copysign(self, s: L) -> L {
         let (a, b) = (self.0, s.0);
-        L(std::array::from_fn(|i| {
+        L(four(|i| {
             f64::from_bits((a[i].to_bits() & !SIGN) | (b[i].to_bits() & SIGN))
         }))
     }
@@ -63,21 +69,19 @@ impl L {
     #[inline(always)]
     pub fn sign_negative(self) -> M {
         let a = self.0;
-        M(std::array::from_fn(|i| {
-            ((a[i].to_bits() as i64) >> 63) as u64
-        }))
+        M(four(|i| ((a[i].to_bits() as i64) >> 63) as u64))
     }
 
     #[inline(always)]
     fn bits_map(self, f: impl Fn(u64) -> u64) -> L {
         let a = self.0;
-        L(std::array::from_fn(|i| f64::from_bits(f(a[i].to_bits()))))
+        L(four(|i| f64::from_bits(f(a[i].to_bits()))))
     }
 
     #[inline(always)]
     fn cmp(self, o: L, f: impl Fn(f64, f64) -> bool) -> M {
         let (a, b) = (self.0, o.0);
-        M(std::array::from_fn(|i| mask(f(a[i], b[i]))))
+        M(four(|i| mask(f(a[i], b[i]))))
     }
 
     /// `self < o` per lane (false with NaN).
@@ -123,7 +127,7 @@ impl L {
 #[inline(always)]
 pub fn select(m: M, a: L, b: L) -> L {
     let (m, a, b) = (m.0, a.0, b.0);
-    L(std::array::from_fn(|i| {
+    L(four(|i| {
         f64::from_bits((m[i] & a[i].to_bits()) | (!m[i] & b[i].to_bits()))
     }))
 }
@@ -137,7 +141,7 @@ impl M {
     /// Lane i from `f(i)`.
     #[inline(always)]
     pub fn from_fn(mut f: impl FnMut(usize) -> bool) -> M {
-        M(std::array::from_fn(|i| mask(f(i))))
+        M(four(|i| mask(f(i))))
     }
     /// Lane i set.
     #[inline(always)]
@@ -152,17 +156,17 @@ impl M {
     /// Lane-wise and.
     #[inline(always)]
     pub fn and(self, o: M) -> M {
-        M(std::array::from_fn(|i| self.0[i] & o.0[i]))
+        M(four(|i| self.0[i] & o.0[i]))
     }
     /// Lane-wise or.
     #[inline(always)]
     pub fn or(self, o: M) -> M {
-        M(std::array::from_fn(|i| self.0[i] | o.0[i]))
+        M(four(|i| self.0[i] | o.0[i]))
     }
     /// Lane-wise not.
     #[inline(always)]
     pub fn not(self) -> M {
-        M(std::array::from_fn(|i| !self.0[i]))
+        M(four(|i| !self.0[i]))
     }
 }
 
