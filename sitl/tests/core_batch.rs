@@ -18,7 +18,7 @@ const STEPS: usize = 10_000;
 type Case = (&'static str, Vehicle, fn(usize, f64) -> Setpoint);
 
 fn hover_at(i: usize) -> [f64; 3] {
-    [3.0 * i as f64, -1.0 * i as f64, -2.0]
+    [3.0 * i as f64, -(i as f64), -2.0]
 }
 
 fn fleet() -> Vec<Case> {

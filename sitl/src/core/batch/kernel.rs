@@ -158,7 +158,7 @@ fn wrap_pi(a: L) -> L {
     use std::f64::consts::PI;
     let inside = a.gt(L::splat(-PI)).and(a.le(L::splat(PI)));
     let mut out = a;
-    if inside.not().any() {
+    if inside.invert().any() {
         for i in 0..4 {
             if !inside.test(i) {
                 out.0[i] = model::wrap_pi(a.0[i]);
@@ -235,7 +235,7 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
             .or(den_x.abs().lt(lim))
             .or(den_y.abs().lt(lim));
         fallback = p.literal.and(guard);
-        let use_lit = p.literal.and(guard.not());
+        let use_lit = p.literal.and(guard.invert());
         let f_z = m * (acc[2] - p.smc_gravity) / den_z;
         let f_x = -(-m * acc[0] + f_z * (cf * st * cp + sf * sp_)) / den_x;
         let f_y = -(-m * acc[1] + f_z * (cf * st * sp_ - sf * cp)) / den_y;
@@ -375,7 +375,9 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
             .and(a.abs().le(p.tan_tilt_max * b))
             .and((a * a + b * b).le(p.omega_max4));
     }
-    let scalar = c.armed.and(finite.not().or(any_sat.and(feasible.not())));
+    let scalar = c
+        .armed
+        .and(finite.invert().or(any_sat.and(feasible.invert())));
     let mut big = [L::default(); 6];
     let mut clamped = M::default();
     let mut libm = [M::default(); 3];
@@ -393,7 +395,7 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
         let ratio = al.eq(al_raw).and(r.gt(L::splat(0.0)));
         let ir = 1.0 / r;
         let (mut s, mut co) = (a * ir, b * ir);
-        libm[i] = ratio.not();
+        libm[i] = ratio.invert();
         if libm[i].any() {
             for l in 0..4 {
                 if libm[i].test(l) {
@@ -476,7 +478,7 @@ impl TiltTrigL {
             shifted_sin_cos(self.sc0[2], d[2]),
         ];
         let all = near[0].and(near[1]).and(near[2]);
-        if all.not().any() {
+        if all.invert().any() {
             for i in 0..3 {
                 for l in 0..4 {
                     if !all.test(l) && !near[i].test(l) {

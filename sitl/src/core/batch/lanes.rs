@@ -165,7 +165,7 @@ impl M {
     }
     /// Lane-wise not.
     #[inline(always)]
-    pub fn not(self) -> M {
+    pub fn invert(self) -> M {
         M(four(|i| !self.0[i]))
     }
 }

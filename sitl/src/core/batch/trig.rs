@@ -25,7 +25,7 @@ pub fn sin_cos(x: L) -> (L, L) {
     let mut c = one_hz + (((1.0 - one_hz) - hz) + z * rc);
     // NaN fails `<=`, so it goes to libm with the large arguments, as in the scalar.
     let inside = x.abs().le(L::splat(std::f64::consts::FRAC_PI_4));
-    if inside.not().any() {
+    if inside.invert().any() {
         libm_sin_cos(x, inside, &mut s, &mut c);
     }
     (s, c)
@@ -76,7 +76,7 @@ pub fn atan2(y: L, x: L) -> L {
     let plain = select(xneg, (PI_HI - r) + PI_LO, r);
     let mut out = select(swap, swapped, plain).copysign(y);
     let contained = d.ge(L::splat(TINY)).and(d.lt(L::splat(HUGE)));
-    if contained.not().any() {
+    if contained.invert().any() {
         libm_atan2(y, x, contained, &mut out);
     }
     out
@@ -109,11 +109,11 @@ mod tests {
             f64::INFINITY,
             f64::NAN,
             1e308,
-            0.7853981633974483,
+            std::f64::consts::FRAC_PI_4,
         ];
         for k in 0..200_000 {
             let pick = |u: &mut dyn FnMut() -> f64, k: usize| {
-                if k % 17 == 0 {
+                if k.is_multiple_of(17) {
                     special[(u() * special.len() as f64) as usize % special.len()]
                 } else {
                     (u() - 0.5) * 10f64.powf(8.0 * u() - 4.0)
