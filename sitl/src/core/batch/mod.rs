@@ -257,8 +257,7 @@ fn prefetch(p: *const i8, bytes: usize) {
     #[cfg(target_arch = "x86_64")]
     {
         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // Every line of [p, p + bytes), the last one included when p is not line-aligned.
-        for off in (0..bytes).step_by(64).chain([bytes.saturating_sub(1)]) {
+        for off in (0..bytes).step_by(64) {
             // SAFETY: a prefetch never faults and reads nothing into the program; the address
             // is inside the caller's slice.
             unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(off)) };
@@ -268,24 +267,23 @@ fn prefetch(p: *const i8, bytes: usize) {
     let _ = (p, bytes);
 }
 
-/// Prefetches the parts of a vehicle the batch step reads and writes every step (its state,
-/// attitude, allocation, setpoint and flags), not its configuration (the batch keeps lanes of
-/// it): at 10,000 vehicles the fleet streams from memory and every line counts.
+/// Prefetches one vehicle, a fixed number of lines (the loop unrolls into that many
+/// instructions; choosing only the lines of the per-step fields cost more in address
+/// arithmetic than it saved).
 #[inline(always)]
 fn prefetch_hot(v: *const Vehicle) {
-    use std::mem::{offset_of, size_of};
-    let p = v.cast::<i8>();
-    for (off, len) in [
-        (offset_of!(Vehicle, state), size_of::<VehicleState>()),
-        (offset_of!(Vehicle, q_nb), 32),
-        (offset_of!(Vehicle, alloc), size_of::<Allocation>()),
-        (offset_of!(Vehicle, last_sp), size_of::<Setpoint>()),
-        (offset_of!(Vehicle, ground_z), 8),
-        (offset_of!(Vehicle, cfg_id), 8),
-        (offset_of!(Vehicle, armed), 1),
-    ] {
-        prefetch(p.wrapping_add(off), len);
+    const LINES: usize = std::mem::size_of::<Vehicle>().div_ceil(64);
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let p = v.cast::<i8>();
+        for k in 0..LINES {
+            // SAFETY: a prefetch never faults and reads nothing into the program.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * k)) };
+        }
     }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
 }
 
 #[inline(always)]
