@@ -3,7 +3,7 @@
 //! through the [`Plant`] seam, land and disarm. Sockets and the wall clock live here only.
 //!
 //! Faults: a vehicle that stops answering or leaves OFFBOARD is handled by the pure
-//! [`super::Supervisor`] (stale, then dropped, Property 1 re-checked); this module reports the
+//! [`crate::closed_loop::Supervisor`] (stale, then dropped, Property 1 re-checked); this module reports the
 //! link age per vehicle, stops streaming to dropped vehicles, and lands whoever is left.
 //!
 //! Resume: vehicles found armed and in the air (in the POSCTL / AUTO.LOITER hold of their
@@ -12,8 +12,9 @@
 //! from `--resume-at S`, or with `--resume` from the scenario time of the last checkpoint the
 //! interrupted run wrote (`resume.json` in its output directory, every 0.25 s wall), or from 0.
 
-use super::{run_with_plant, AgentHealth, Plant, PlantError, RunError, Trace, CHANNELS};
-use crate::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
+use crate::closed_loop::{run_with_plant, RunError, Trace};
+use crate::plant::{AgentHealth, Plant, PlantError, CHANNELS};
+use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{Scenario, SitlSpec};
 use proto::{FlightMode, LandedState, ParamValue, PositionTarget};
 use std::io::{BufRead as _, BufReader};
@@ -284,8 +285,8 @@ pub(super) struct FleetPlant<'a> {
     /// clock to it + (t - t0) instead of waiting for the wall clock.
     pub lockstep_t0_ms: Option<u32>,
     /// Lockstep with link latency/jitter: each agent's setpoints in flight (sim time, see
-    /// [`super::delay`]) and the control period, ms; empty otherwise.
-    pub delays: Vec<super::delay::SetpointDelay>,
+    /// [`crate::closed_loop::delay`]) and the control period, ms; empty otherwise.
+    pub delays: Vec<crate::closed_loop::delay::SetpointDelay>,
     pub delay_period_ms: f64,
 }
 
@@ -356,28 +357,12 @@ impl Plant for FleetPlant<'_> {
             let age_s = v
                 .last_rx
                 .map_or(f64::INFINITY, |t| (now_s - t).max(0.0) * self.speedup);
-            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
-                None
-            } else {
-                Some(format!(
-                    "left OFFBOARD (mode {}, {})",
-                    v.mode.map_or("unknown", |m| m.name()),
-                    if v.armed { "armed" } else { "disarmed" }
-                ))
-            };
+            let failure = agent_failure(self.released[i], &v);
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
             self.truth[i] = v.truth_pose();
         }
-        if let Some((path, name)) = &self.checkpoint {
-            if self
-                .last_checkpoint
-                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
-            {
-                write_checkpoint(path, name, t, false);
-                self.last_checkpoint = Some(Instant::now());
-            }
-        }
+        self.checkpoint_due(t);
         Ok(())
     }
 
@@ -396,7 +381,7 @@ impl Plant for FleetPlant<'_> {
                 };
                 if let Some(due) = due {
                     self.fleet
-                        .stream_pose(k, Some(due))
+                        .stream_pose(k, Some(due.into()))
                         .map_err(|e| PlantError::Lost {
                             agent: i,
                             reason: e.to_string(),
@@ -440,6 +425,20 @@ impl Plant for FleetPlant<'_> {
 }
 
 impl FleetPlant<'_> {
+    /// Write the resume checkpoint for scenario time `t` when one is due (every
+    /// [`CHECKPOINT_EVERY`] of wall time).
+    fn checkpoint_due(&mut self, t: f64) {
+        if let Some((path, name)) = &self.checkpoint {
+            if self
+                .last_checkpoint
+                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
+            {
+                write_checkpoint(path, name, t, false);
+                self.last_checkpoint = Some(Instant::now());
+            }
+        }
+    }
+
     /// observe(t) in lockstep: step the fleet's clock to the instant of t (each step carries the
     /// setpoints of the period it ends, sent by `apply`), then read the telemetry every vehicle
     /// stamped with that instant. Link age is the stamp's age in sim time, so it is the same in
@@ -454,8 +453,8 @@ impl FleetPlant<'_> {
         while target.wrapping_sub(self.fleet.lockstep_now_ms()) as i32 > 0 {
             self.fleet.lockstep_step().map_err(|e| {
                 let agent = match e {
-                    crate::fleet::FleetError::Timeout { vehicle, .. }
-                    | crate::fleet::FleetError::NotConnected { vehicle } => self
+                    crate::runtime::fleet::FleetError::Timeout { vehicle, .. }
+                    | crate::runtime::fleet::FleetError::NotConnected { vehicle } => self
                         .sources
                         .iter()
                         .position(|s| *s == Source::Fleet(vehicle))
@@ -483,33 +482,32 @@ impl FleetPlant<'_> {
             };
             let stamp = v.time_boot_ms.min(v.attitude_time_boot_ms);
             let age_s = f64::from(now_ms.wrapping_sub(stamp).min(u32::MAX / 2)) * 1e-3;
-            let failure = if self.released[i] || v.mode == Some(FlightMode::Offboard) && v.armed {
-                None
-            } else {
-                Some(format!(
-                    "left OFFBOARD (mode {}, {})",
-                    v.mode.map_or("unknown", |m| m.name()),
-                    if v.armed { "armed" } else { "disarmed" }
-                ))
-            };
+            let failure = agent_failure(self.released[i], &v);
             self.health[i] = AgentHealth { age_s, failure };
             *out = v.pose();
         }
-        if let Some((path, name)) = &self.checkpoint {
-            if self
-                .last_checkpoint
-                .is_none_or(|c| c.elapsed() >= CHECKPOINT_EVERY)
-            {
-                write_checkpoint(path, name, t, false);
-                self.last_checkpoint = Some(Instant::now());
-            }
-        }
+        self.checkpoint_due(t);
         Ok(())
     }
 }
 
+/// Why an agent can no longer be flown although it answers: it left OFFBOARD or disarmed. A
+/// `released` agent (dropped from the formation, its own failsafe in charge) has none. The same
+/// rule for the wall-clock and the lockstep observation.
+fn agent_failure(released: bool, v: &crate::runtime::fleet::VehicleView) -> Option<String> {
+    if released || v.mode == Some(FlightMode::Offboard) && v.armed {
+        None
+    } else {
+        Some(format!(
+            "left OFFBOARD (mode {}, {})",
+            v.mode.map_or("unknown", |m| m.name()),
+            if v.armed { "armed" } else { "disarmed" }
+        ))
+    }
+}
+
 /// Armed, in the air, and in a mode a resumed run can take over from.
-fn airborne(v: &crate::fleet::VehicleView) -> bool {
+fn airborne(v: &crate::runtime::fleet::VehicleView) -> bool {
     v.armed
         && v.landed_state == LandedState::InAir
         && matches!(
@@ -643,7 +641,7 @@ pub(super) fn prepare(
         for i in 0..n {
             let v = fleet.view(i);
             let hold = [v.p_n[0], v.p_n[1], v.p_n[2], 0.0, 0.0, v.euler[2]];
-            fleet.stream_pose(i, Some(hold))?;
+            fleet.stream_pose(i, Some(hold.into()))?;
             let sp = PositionTarget {
                 position: Some([hold[0], hold[1], hold[2]]),
                 yaw: Some(hold[5]),
@@ -654,9 +652,9 @@ pub(super) fn prepare(
             let mut tries = 0;
             loop {
                 match fleet.enter_offboard(i, &sp).await {
-                    Err(crate::fleet::FleetError::CommandRejected { result: 1, .. })
-                        if tries < 20 =>
-                    {
+                    Err(crate::runtime::fleet::FleetError::CommandRejected {
+                        result: 1, ..
+                    }) if tries < 20 => {
                         tries += 1;
                         tokio::time::sleep(Duration::from_millis(100)).await;
                     }
@@ -664,7 +662,7 @@ pub(super) fn prepare(
                 }
             }
         }
-        Ok::<(), crate::fleet::FleetError>(())
+        Ok::<(), crate::runtime::fleet::FleetError>(())
     })
     .map_err(fleet_err)?;
     Ok(flying)
@@ -679,7 +677,7 @@ pub(super) fn land(
     fleet: &Fleet,
     scn: &Scenario,
     lost: &[usize],
-) -> Result<(), crate::fleet::FleetError> {
+) -> Result<(), crate::runtime::fleet::FleetError> {
     let n = fleet.len();
     rt.block_on(async {
         for i in 0..n {
@@ -698,7 +696,7 @@ pub(super) fn land(
                 .wait_for(i, "landing and disarm", wall(scn, 60.0), |v| !v.armed)
                 .await?;
         }
-        Ok::<(), crate::fleet::FleetError>(())
+        Ok::<(), crate::runtime::fleet::FleetError>(())
     })
 }
 
@@ -786,20 +784,20 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
-    config.signing = spec
-        .signing_key
-        .as_ref()
-        .map(|(_, key)| crate::fleet::FleetSigning {
-            key: key.clone(),
-            link_id: 0,
-            accept_unsigned: false,
-        });
+    config.signing =
+        spec.signing_key
+            .as_ref()
+            .map(|(_, key)| crate::runtime::fleet::FleetSigning {
+                key: key.clone(),
+                link_id: 0,
+                accept_unsigned: false,
+            });
     // A position may move this fast per wall second (the plausibility filter's jump limit);
     // in lockstep sim time runs as fast as the CPU allows, so there is no wall-time bound.
     config.plausibility.max_speed_mps = if lockstep.is_some() {
         f64::INFINITY
     } else {
-        crate::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
+        crate::telemetry::plausibility::DEFAULT_MAX_SPEED_MPS * scn.speedup
     };
     config.lockstep_period_ms = lockstep;
     let fleet = rt
@@ -836,7 +834,7 @@ pub fn run_sitl(
             plant.delay_period_ms = f64::from(period_ms);
             plant.delays = (0..n)
                 .map(|i| {
-                    super::delay::SetpointDelay::new(
+                    crate::closed_loop::delay::SetpointDelay::new(
                         spec.link_latency_ms,
                         spec.link_jitter_ms,
                         f64::from(period_ms),
@@ -874,9 +872,9 @@ pub fn run_sitl(
 /// What the fleet dropped of one vehicle's telemetry: the plausibility filter's counts and the
 /// signing refusals of its link.
 pub(crate) fn telemetry_drops(
-    v: &crate::fleet::VehicleView,
-) -> crate::plausibility::TelemetryDrops {
-    crate::plausibility::TelemetryDrops {
+    v: &crate::runtime::fleet::VehicleView,
+) -> crate::telemetry::plausibility::TelemetryDrops {
+    crate::telemetry::plausibility::TelemetryDrops {
         signing: v.rx_stats.rejected_signing,
         ..v.telemetry_drops
     }
