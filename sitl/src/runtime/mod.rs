@@ -329,6 +329,43 @@ impl Running {
     }
 }
 
+/// Steps a thread's vehicles: each slot's autopilot gives its setpoint, the physics of all of
+/// them runs through the batch (`core::batch`, four vehicles at a time, the same result as
+/// `Vehicle::step`), then each slot's autopilot and links see the result.
+#[derive(Default)]
+struct Stepper {
+    batch: crate::core::batch::Batch,
+    targets: Vec<crate::core::Setpoint>,
+}
+
+impl Stepper {
+    fn step(&mut self, slots: &mut [Slot], t: f64, dt: f64, now: Instant) {
+        self.targets.clear();
+        for s in slots.iter_mut() {
+            self.targets.push(s.pre_step(t));
+        }
+        let mut vs = slots.chunks_exact_mut(4);
+        let mut sps = self.targets.chunks_exact(4);
+        for (ci, (c, sp)) in (&mut vs).zip(&mut sps).enumerate() {
+            let [a, b, c, d] = c else { unreachable!() };
+            let four = [
+                &mut a.vehicle,
+                &mut b.vehicle,
+                &mut c.vehicle,
+                &mut d.vehicle,
+            ];
+            self.batch
+                .step4(ci, four, [&sp[0], &sp[1], &sp[2], &sp[3]], dt);
+        }
+        for (s, sp) in vs.into_remainder().iter_mut().zip(sps.remainder()) {
+            s.vehicle.step(dt, sp);
+        }
+        for s in slots.iter_mut() {
+            s.post_step(t, dt, now);
+        }
+    }
+}
+
 /// Whether any link of these vehicles signs (then every iteration gives them the wall clock).
 fn any_signing(slots: &[Slot]) -> bool {
     slots
@@ -385,6 +422,7 @@ fn step_loop(
     // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
     let mut prev_iter = start;
     let mut last_stall_report: Option<Instant> = None;
+    let mut stepper = Stepper::default();
     let signing = any_signing(&slots);
     while !stop.load(Ordering::Relaxed) {
         let now = begin_iteration(&mut slots, &mut inbox, signing, t);
@@ -429,12 +467,12 @@ fn step_loop(
         // Steps spanning the coalescing window already put all the frames they will share a
         // datagram with together: holding them one more iteration would only add latency.
         let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= coalesce;
+        for j in 0..n {
+            // Sim time from the step count, so it does not drift with float sums.
+            let tj = (k + j as u64) as f64 * dt;
+            stepper.step(&mut slots, tj, dt, now);
+        }
         for s in &mut slots {
-            for j in 0..n {
-                // Sim time from the step count, so it does not drift with float sums.
-                let tj = (k + j as u64) as f64 * dt;
-                s.step(tj, dt, now);
-            }
             if spans_window {
                 s.flush_now(now);
             } else {
@@ -482,6 +520,7 @@ fn lockstep_loop(
 ) -> Vec<Slot> {
     let mut k: u64 = 0;
     let mut watchdog = lockstep::Watchdog::default();
+    let mut stepper = Stepper::default();
     let signing = any_signing(&slots);
     let faults = slots
         .iter()
@@ -496,10 +535,10 @@ fn lockstep_loop(
             .unwrap_or(0);
         if target > k {
             let n = (target - k).min(MAX_STEPS_PER_ITER as u64);
+            for j in 0..n {
+                stepper.step(&mut slots, (k + j) as f64 * dt, dt, now);
+            }
             for s in &mut slots {
-                for j in 0..n {
-                    s.step((k + j) as f64 * dt, dt, now);
-                }
                 s.flush(now);
             }
             k += n;
@@ -750,24 +789,38 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
+    // Scalar (one vehicle at a time) and batch (four at a time, SIMD) columns side by side;
+    // the leading columns are the scalar step's.
+    let path = crate::core::batch::detected_path();
+    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s  batch_cpu_ns_per_step  batch_cpu_steps_per_s  batch_speedup  simd");
     for (profile, n) in profiles
         .iter()
         .flat_map(|p| counts.iter().map(move |n| (*p, *n)))
     {
-        let r = crate::core::bench::run_profile(n, b.steps.max(1), b.repeats.max(1), profile);
+        let (steps, repeats) = (b.steps.max(1), b.repeats.max(1));
+        let r = crate::core::bench::run_profile(n, steps, repeats, profile);
+        let rb = crate::core::bench::run_profile_batch(n, steps, repeats, profile, path);
         // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let bcpu = rb.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let speedup = match (cpu, bcpu) {
+            (Some(a), Some(b)) => format!("{:.2}", a / b),
+            _ => "n/a".into(),
+        };
         println!(
-            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
+            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}  {:>21}  {:>21}  {:>13}  {}",
             profile.name(),
             r.vehicles,
             r.steps,
-            b.repeats.max(1),
+            repeats,
             r.steps_per_s_median,
             r.ns_per_step_median,
             cpu.map_or("n/a".into(), |c| format!("{c:.1}")),
             cpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            bcpu.map_or("n/a".into(), |c| format!("{c:.1}")),
+            bcpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            speedup,
+            path.name(),
         );
     }
     Ok(ExitCode::SUCCESS)
