@@ -7,23 +7,29 @@ mod runner_common;
 use runner_common::*;
 use std::process::Command;
 
-#[test]
-fn two_sitl_fleets_in_parallel_on_separate_ports() {
-    let Some(sitl) = sitl() else { return };
-    let dir = temp_dir("sweep-sitl");
+/// Write a two-vehicle scenario `name` lasting `duration_s` (one phase holding a pair 2 m up),
+/// fly `offboard sweep --param PARAM --jobs 2 --lockstep` on it with free ports, require exit
+/// 0 and return the temp folder, the sweep folder, its sweep.json and the first port of the
+/// sweep. None without a sitl.
+fn fly_sweep(
+    name: &str,
+    duration_s: f64,
+    param: &str,
+) -> Option<(
+    std::path::PathBuf,
+    std::path::PathBuf,
+    serde_json::Value,
+    u16,
+)> {
+    let sitl = sitl()?;
+    let dir = temp_dir(name);
     let ports = free_ports(10);
-    let phases = r#"
-[[phases]]
-name = "pair"
-start_s = 0.0
-reference = [1.0, 0.0, -2.0, 0.0, 0.0, 0.0]
-offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
-"#;
     let text = format!(
-        "name = \"sweep-pair\"\nduration_s = 6.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 2\nspawn = [[0.0, 1.5, 0.0], [0.0, -1.5, 0.0]]\n\
-         [graph]\nkind = \"path\"\npinning = [1.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\ntakeoff_alt_m = 2.0\n{CONTROLLER}\n{phases}\n[checks]\nfinal_max_error_m = 0.1\n"
+        "name = \"{name}\"\nduration_s = {duration_s:?}\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 2\nspawn = [[0.0, 1.5, 0.0], [0.0, -1.5, 0.0]]\n\
+         [graph]\nkind = \"path\"\npinning = [1.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\ntakeoff_alt_m = 2.0\n{CONTROLLER}\n\
+         [[phases]]\nname = \"hold\"\nstart_s = 0.0\nreference = [0.0, 0.0, -2.0, 0.0, 0.0, 0.0]\noffsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]\n"
     );
-    let f = dir.join("pair.toml");
+    let f = dir.join(format!("{name}.toml"));
     std::fs::write(&f, text).unwrap();
     let out = dir.join("sweep");
     let o = Command::new(offboard())
@@ -31,7 +37,7 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
         .arg(&f)
         .args([
             "--param",
-            "beta=0.8,1",
+            param,
             "--jobs",
             "2",
             "--lockstep",
@@ -53,6 +59,14 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
     );
     let rep: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    Some((dir, out, rep, ports[0]))
+}
+
+#[test]
+fn two_sitl_fleets_in_parallel_on_separate_ports() {
+    let Some((dir, out, rep, port)) = fly_sweep("sweep-pair", 6.0, "beta=0.8,1") else {
+        return;
+    };
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     assert_eq!(rep["settings"]["lockstep"], true);
@@ -63,7 +77,7 @@ offsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]
     blocks.sort_unstable();
     assert_eq!(
         blocks,
-        vec![u64::from(ports[0]), u64::from(ports[0]) + 10],
+        vec![u64::from(port), u64::from(port) + 10],
         "{runs:?}"
     );
     for r in runs {
@@ -114,44 +128,9 @@ fn final_z(dir: &std::path::Path) -> (f64, f64) {
 /// phi (s - 1) g / (k lambda) (sitl's default gains; the formation controller only reduces it).
 #[test]
 fn mass_mismatch_sweep_flies_a_heavier_plant_lower() {
-    let Some(sitl) = sitl() else { return };
-    let dir = temp_dir("sweep-mass");
-    let ports = free_ports(10);
-    let text = format!(
-        "name = \"sweep-mass\"\nduration_s = 8.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 2\nspawn = [[0.0, 1.5, 0.0], [0.0, -1.5, 0.0]]\n\
-         [graph]\nkind = \"path\"\npinning = [1.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\ntakeoff_alt_m = 2.0\n{CONTROLLER}\n\
-         [[phases]]\nname = \"hold\"\nstart_s = 0.0\nreference = [0.0, 0.0, -2.0, 0.0, 0.0, 0.0]\noffsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]\n"
-    );
-    let f = dir.join("mass.toml");
-    std::fs::write(&f, text).unwrap();
-    let out = dir.join("sweep");
-    let o = Command::new(offboard())
-        .arg("sweep")
-        .arg(&f)
-        .args([
-            "--param",
-            "mass=1,1.2",
-            "--jobs",
-            "2",
-            "--lockstep",
-            "--port-base",
-            &ports[0].to_string(),
-            "--sitl",
-        ])
-        .arg(&sitl)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let rep: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let Some((dir, out, rep, _)) = fly_sweep("sweep-mass", 8.0, "mass=1,1.2") else {
+        return;
+    };
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     let mut z = std::collections::BTreeMap::new();
@@ -185,44 +164,9 @@ fn mass_mismatch_sweep_flies_a_heavier_plant_lower() {
 /// from the ideal one; each run folder's summary names the profile it flew.
 #[test]
 fn profile_sweep_flies_each_sensor_profile() {
-    let Some(sitl) = sitl() else { return };
-    let dir = temp_dir("sweep-profile");
-    let ports = free_ports(10);
-    let text = format!(
-        "name = \"sweep-profile\"\nduration_s = 6.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 2\nspawn = [[0.0, 1.5, 0.0], [0.0, -1.5, 0.0]]\n\
-         [graph]\nkind = \"path\"\npinning = [1.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\ntakeoff_alt_m = 2.0\n{CONTROLLER}\n\
-         [[phases]]\nname = \"hold\"\nstart_s = 0.0\nreference = [0.0, 0.0, -2.0, 0.0, 0.0, 0.0]\noffsets = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0]]\n"
-    );
-    let f = dir.join("profile.toml");
-    std::fs::write(&f, text).unwrap();
-    let out = dir.join("sweep");
-    let o = Command::new(offboard())
-        .arg("sweep")
-        .arg(&f)
-        .args([
-            "--param",
-            "profile=ideal,vision",
-            "--jobs",
-            "2",
-            "--lockstep",
-            "--port-base",
-            &ports[0].to_string(),
-            "--sitl",
-        ])
-        .arg(&sitl)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let rep: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("sweep.json")).unwrap()).unwrap();
+    let Some((dir, out, rep, _)) = fly_sweep("sweep-profile", 6.0, "profile=ideal,vision") else {
+        return;
+    };
     let runs = rep["runs"].as_array().unwrap();
     assert_eq!(runs.len(), 2);
     let mut telemetry = std::collections::BTreeMap::new();
