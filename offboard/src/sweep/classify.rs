@@ -96,8 +96,10 @@ pub struct PhaseClass {
     pub class: Class,
     /// Why, in words.
     pub reason: String,
-    /// Settled amplitude of the position error (second half of the window, sqrt(2) x its RMS
-    /// about the mean with the white noise's variance taken out), worst agent and axis, m.
+    /// Settled amplitude of the position error, worst agent and axis, m: sqrt(2) x its RMS
+    /// about the mean over the second half of the window with the white noise's variance
+    /// taken out, or the last sub-window's half peak-to-peak less `noise_k` x the noise when
+    /// that is larger.
     #[serde(with = "crate::sweep::report::nullable")]
     pub amplitude_m: f64,
     /// The same over all six channels (m or rad), and the channel it is in.
@@ -402,7 +404,8 @@ fn peak_trend(t: &[f64], x: &[f64], noise: f64, floor: f64, cv: f64) -> Option<T
 ///
 /// Per channel (x, y, z, roll, pitch, yaw) and agent: the white-noise sigma of the series
 /// (fourth differences); the envelope (half peak-to-peak) in each of `subwindows` sub-windows,
-/// worst agent; the settled amplitude over the second half, noise taken out. A channel is
+/// worst agent; the settled amplitude (RMS over the second half, or half peak-to-peak of the
+/// last sub-window, noise taken out of both). A channel is
 /// growing when its envelope ends above the noise floor max(floor, noise_k x noise), grows by
 /// more than `growth_tol` between the first and the last sub-window, and the trend is
 /// significant at `alpha`: the slope of ln(envelope) over the sub-windows, or of ln(peak) over
@@ -501,7 +504,12 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
             let n = noise_sigma(&x);
             noise = noise.max(n);
             let x2: Vec<f64> = second.iter().map(|&k| x[k]).collect();
-            let a = amplitude(&x2, n);
+            // The settled envelope: the oscillation's amplitude from its RMS (accurate under
+            // white noise), or the last sub-window's half peak-to-peak less the white noise's
+            // share of it when larger (a non-sinusoidal motion peaks above its RMS amplitude,
+            // and the tolerance is on the largest error).
+            let last = (hi[i][m - 1] - lo[i][m - 1]).max(0.0) / 2.0 - o.noise_k * n;
+            let a = amplitude(&x2, n).max(last);
             if a > settled || i == 0 {
                 (settled, agent) = (a, i);
             }
@@ -610,7 +618,21 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
         return out;
     }
     out.class = Class::LimitCycle;
-    if !consistent {
+    // The period: of the largest position channel, or of the largest other one above the
+    // threshold that has a consistent one (an irregular axis beside a periodic one).
+    let mut above: Vec<usize> = (0..3)
+        .filter(|&c| c != pos_c && ch[c].settled > o.amplitude_tol.max(o.noise_k * ch[c].noise))
+        .collect();
+    above.sort_by(|&a, &b| ch[b].settled.total_cmp(&ch[a].settled));
+    let periodic = if consistent {
+        Some((pos_c, f))
+    } else {
+        above.into_iter().find_map(|c| match freq(c) {
+            (f, true) => Some((c, f)),
+            _ => None,
+        })
+    };
+    let Some((pc, f)) = periodic else {
         // Clearly above the tolerance and the white noise, neither growing nor decaying, but
         // without a period: not settled, so not converged; no frequency to report.
         out.frequency_hz = None;
@@ -619,13 +641,18 @@ pub fn classify(t: &[f64], e: &[Vec<[f64; CH]>], o: &ClassifyOptions) -> PhaseCl
             NAMES[pos_c], out.amplitude_m
         );
         return out;
-    }
-    out.class = Class::LimitCycle;
+    };
+    out.frequency_hz = f;
+    let irregular = if pc == pos_c {
+        String::new()
+    } else {
+        format!(", {} {:.3e} m irregular", NAMES[pos_c], out.amplitude_m)
+    };
     out.reason = format!(
-        "sustained {} oscillation {:.3e} m ({:+.1} % over the window){}",
-        NAMES[pos_c],
-        out.amplitude_m,
-        100.0 * ch[pos_c].sub.map_or(0.0, |s| rel(s.slope)),
+        "sustained {} oscillation {:.3e} m ({:+.1} % over the window){}{irregular}",
+        NAMES[pc],
+        ch[pc].settled,
+        100.0 * ch[pc].sub.map_or(0.0, |s| rel(s.slope)),
         f.map_or(String::new(), |f| format!(" at {f:.3} Hz"))
     );
     out
@@ -985,5 +1012,40 @@ mod tests {
             serde_json::from_str::<PhaseClass>(&j).unwrap().class,
             Class::Aborted
         );
+    }
+
+    #[test]
+    fn irregular_motion_above_tolerance_is_not_converged_and_takes_a_periodic_axis_frequency() {
+        // y: coloured noise of 0.3 m RMS (AR(1), 0.2 s): far above the tolerance and the white
+        // noise, no period; x: a 0.25 m oscillation at 0.5 Hz, or nothing.
+        for with_x in [true, false] {
+            let (t, mut e) = signal(|t| {
+                if with_x {
+                    0.25 * (TAU * 0.5 * t).sin()
+                } else {
+                    0.0
+                }
+            });
+            let mut g = Gauss(77);
+            let a: f64 = (-0.01f64 / 0.2).exp();
+            let mut y = 0.0;
+            for s in &mut e {
+                y = a * y + 0.3 * (1.0 - a * a).sqrt() * g.next();
+                s[0][1] = y;
+            }
+            let c = classify(&t, &e, &opts());
+            assert_eq!(c.class, Class::LimitCycle, "{c:?}");
+            if with_x {
+                assert!((c.frequency_hz.unwrap() - 0.5).abs() < 0.05, "{c:?}");
+                assert!(c.reason.contains("sustained x oscillation"), "{c:?}");
+                assert!(
+                    c.reason.contains("y") && c.reason.contains("irregular"),
+                    "{c:?}"
+                );
+            } else {
+                assert_eq!(c.frequency_hz, None, "{c:?}");
+                assert!(c.reason.contains("irregular y motion"), "{c:?}");
+            }
+        }
     }
 }
