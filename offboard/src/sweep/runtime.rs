@@ -91,7 +91,8 @@ pub struct SweepArgs {
     /// plant, 0 for sitl].
     #[arg(long)]
     pub probe_rad: Option<f64>,
-    /// Relative amplitude change over the window that counts as growing / decaying.
+    /// Relative amplitude change over the window beyond which a statistically significant
+    /// trend counts as growing / decaying (the effect size; significance is tested as well).
     #[arg(long, default_value_t = 0.02)]
     pub growth_tol: f64,
     /// Path of the `sitl` executable [default: beside this executable].
