@@ -176,7 +176,7 @@ impl Trend {
         let (mx, my) = (x.iter().sum::<f64>() / nf, y.iter().sum::<f64>() / nf);
         let sxy: f64 = x.iter().zip(y).map(|(a, b)| (a - mx) * (b - my)).sum();
         let sxx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
-        if !(sxx > 0.0) || n < 3 {
+        if sxx.is_nan() || sxx <= 0.0 || n < 3 {
             return Trend {
                 slope: 0.0,
                 se: f64::INFINITY,
@@ -314,7 +314,7 @@ fn period(cr: &[(usize, f64)], cv: f64) -> (Option<f64>, bool) {
         return (None, false);
     }
     let span = cr[cr.len() - 1].1 - cr[0].1;
-    if !(span > 0.0) {
+    if span.is_nan() || span <= 0.0 {
         return (None, false);
     }
     let f = (cr.len() - 1) as f64 / (2.0 * span);
