@@ -29,7 +29,8 @@ const NAMES: [&str; CH] = ["x", "y", "z", "roll", "pitch", "yaw"];
 pub enum Class {
     /// Settled within the tolerance (or the noise), or still decaying, nothing growing.
     Converged,
-    /// A sustained oscillation above the tolerance and the noise, with a consistent period.
+    /// A sustained motion above the tolerance and the noise, neither growing nor decaying
+    /// (its frequency given when the period is consistent).
     LimitCycle,
     /// Growing, non-finite, or beyond the bound.
     Diverged,
