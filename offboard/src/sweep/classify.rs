@@ -1049,4 +1049,22 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn growth_must_be_significant_against_the_noise() {
+        // A 5 cm oscillation at 0.8 Hz whose envelope grows 5 % between the first and the
+        // last sub-window (beyond the 2 % effect size): growing without noise (an exact
+        // exponential, t = infinity), not growing under 5 mm of white noise, whose scatter of
+        // the half-cycle swings (about 0.1 in ln) leaves the slope within a standard error or
+        // so of 0.
+        let sigma = 1.05f64.ln() / 7.5;
+        let f = |t: f64| 0.05 * (sigma * (t - 10.0)).exp() * (TAU * 0.8 * t).sin();
+        let (t, e) = signal(f);
+        let c = classify(&t, &e, &opts());
+        assert_eq!(c.class, Class::Diverged, "{c:?}");
+        let (t, e) = noisy(f, (5e-3, 0.0), 11);
+        let c = classify(&t, &e, &opts());
+        assert_eq!(c.class, Class::Converged, "{c:?}");
+        assert!((c.amplitude_m - 0.05).abs() < 0.01, "{c:?}");
+    }
 }
