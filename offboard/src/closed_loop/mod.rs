@@ -1,72 +1,20 @@
-//! The scenario runner: the [`Plant`] seam (linear plant now, SITL fleet link later), the
-//! control loop that steps the discrete controller against a plant, and the exact
-//! continuous-time simulation of the linear network. Produces a [`Trace`] for the report.
+//! The closed loop: the control loop that steps the discrete controller against any
+//! [`Plant`] (observe, supervise, (19), apply), and the exact continuous-time simulation of the
+//! linear network. Produces a [`Trace`] for the report.
 //!
 //! Time is simulation time passed in; nothing here reads a clock. The SITL fleet (sockets,
-//! child process, wall clock) lives in the runtime module [`sitl`].
+//! child process, wall clock) lives in [`crate::runtime::sitl`]; docs/architecture.md shows
+//! the layers.
 
-pub mod agent;
 pub mod delay;
 pub mod faults;
-pub mod sitl;
 
-pub use faults::{AgentHealth, EventKind, GraphEvent, LostAgent, Supervisor};
+pub use crate::plant::{AgentHealth, Plant, PlantError, CHANNELS, CHANNEL_NAMES};
+pub use faults::{EventKind, GraphEvent, LostAgent, Supervisor};
 
 use crate::linear::{ExactNetwork, Exogenous, LinearPlant};
 use crate::scenario::{PlantKind, Scenario, Simulation};
 use std::fmt;
-
-/// Channels per agent: x, y, z (NED, m), roll, pitch, yaw (rad).
-pub const CHANNELS: usize = 6;
-
-/// A per-plant failure while running.
-#[derive(Debug, Clone, PartialEq)]
-pub enum PlantError {
-    /// The plant was asked for an instant it cannot produce.
-    Timing(String),
-    /// A vehicle stopped answering (SITL).
-    Lost { agent: usize, reason: String },
-}
-
-impl fmt::Display for PlantError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            PlantError::Timing(s) => write!(f, "plant timing: {s}"),
-            PlantError::Lost { agent, reason } => write!(f, "agent {} lost: {reason}", agent + 1),
-        }
-    }
-}
-
-impl std::error::Error for PlantError {}
-
-/// What the controller talks to: outputs y_i = [x, y, z, roll, pitch, yaw] of every agent,
-/// setpoints u_i = [x_d, y_d, z_d, phi_d, theta_d, psi_d] for every agent.
-pub trait Plant {
-    fn agents(&self) -> usize;
-    /// Outputs of every agent at time t (s). A simulated plant advances to t holding the last
-    /// setpoints; a real fleet returns the latest telemetry.
-    ///
-    /// # Errors
-    /// [`PlantError`] when t cannot be served or a vehicle is lost.
-    fn observe(&mut self, t: f64, y: &mut [[f64; CHANNELS]]) -> Result<(), PlantError>;
-    /// Send setpoints, held until the next call.
-    ///
-    /// # Errors
-    /// [`PlantError`] when a vehicle is lost.
-    fn apply(&mut self, t: f64, u: &[[f64; CHANNELS]]) -> Result<(), PlantError>;
-    /// Link health of agent i as of the last [`Plant::observe`] (a simulated plant: fresh).
-    fn health(&self, _i: usize) -> AgentHealth {
-        AgentHealth::FRESH
-    }
-    /// Agent i was dropped from the formation: stop sending it setpoints (its own failsafe
-    /// takes over).
-    fn release(&mut self, _i: usize) {}
-    /// The true outputs of every agent as of the last [`Plant::observe`], when the plant knows
-    /// them apart from what it reports (a SITL fleet flying on its estimate); `None` otherwise.
-    fn truth(&self) -> Option<Vec<[f64; CHANNELS]>> {
-        None
-    }
-}
 
 /// Why a run could not be carried out (as opposed to a run that failed its checks).
 #[derive(Debug, Clone, PartialEq)]
@@ -123,9 +71,9 @@ pub struct Trace {
     pub setpoints_sent: u64,
     pub telemetry_received: u64,
     /// Telemetry dropped before it reached the fleet's state, per agent (scenario index):
-    /// implausible frames ([`crate::plausibility`]) and signing refusals. Empty for a
+    /// implausible frames ([`crate::telemetry::plausibility`]) and signing refusals. Empty for a
     /// simulated plant.
-    pub telemetry_drops: Vec<crate::plausibility::TelemetryDrops>,
+    pub telemetry_drops: Vec<crate::telemetry::plausibility::TelemetryDrops>,
     pub sim_time_s: f64,
     /// Scenario time the run started at (0, or the --resume time).
     pub start_s: f64,
@@ -228,17 +176,13 @@ pub fn plan(scn: &Scenario, t0_s: f64) -> RunPlan {
     }
 }
 
-/// Run a scenario with its own plant (`opts` only matter for `plant = "sitl"`).
-/// `progress(t, duration)` is called now and then.
+/// Run a scenario on its linear plant (exact or sampled); a SITL scenario runs through
+/// [`crate::runtime::run`], which owns the sockets. `progress(t, duration)` is called now and
+/// then.
 ///
 /// # Errors
-/// [`RunError::Model`] / [`RunError::Plant`] for the linear plant; for SITL also
-/// [`RunError::Setup`] and [`RunError::Fleet`].
-pub fn run(
-    scn: &Scenario,
-    opts: &sitl::SitlOptions,
-    progress: &mut dyn FnMut(f64, f64),
-) -> Result<Trace, RunError> {
+/// [`RunError::Model`] / [`RunError::Plant`].
+pub fn run_linear(scn: &Scenario, progress: &mut dyn FnMut(f64, f64)) -> Result<Trace, RunError> {
     let model = scn.plant.model.as_ref();
     match (&scn.plant.kind, model) {
         (
@@ -260,7 +204,9 @@ pub fn run(
         (PlantKind::Linear { .. }, None) => {
             Err(RunError::Model("linear plant without channels".into()))
         }
-        (PlantKind::Sitl(spec), _) => sitl::run_sitl(scn, spec, opts, progress),
+        (PlantKind::Sitl(_), _) => Err(RunError::Model(
+            "plant = \"sitl\" needs the runtime (offboard::runtime::run)".into(),
+        )),
     }
 }
 
