@@ -6,6 +6,8 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`net`]: batched datagram I/O ([`net::RecvBatch`], [`net::send_batch`]: `recvmmsg` /
+//!   `sendmmsg` on Linux), socket buffer sizing and the kernel's drop count.
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
 //!
@@ -29,6 +31,7 @@
 
 pub mod link;
 pub mod logging;
+pub mod net;
 pub mod signing;
 pub mod tlog;
 pub mod types;

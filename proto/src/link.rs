@@ -140,6 +140,23 @@ impl UdpLink {
         }
     }
 
+    /// Non-blocking receive of the waiting datagrams into `batch` (one `recvmmsg` on Linux, up
+    /// to its capacity); every sender becomes (or stays) a peer as with [`UdpLink::try_recv`].
+    /// Returns how many were read, 0 when none was waiting.
+    ///
+    /// # Errors
+    /// As [`UdpLink::try_recv`].
+    pub fn try_recv_batch(&self, batch: &mut crate::net::RecvBatch) -> io::Result<usize> {
+        let n = batch.recv(&self.tx)?;
+        if self.admit_on_recv && n > 0 {
+            let now = Instant::now();
+            for (_, from) in batch.iter() {
+                self.note_peer(from, now);
+            }
+        }
+        Ok(n)
+    }
+
     fn note_peer(&self, from: SocketAddr, now: Instant) {
         let Ok(mut peers) = self.peers.lock() else {
             return;
@@ -195,19 +212,26 @@ impl UdpLink {
             return 0;
         }
         let now = Instant::now();
+        // Every destination in one sendmmsg (Linux); at most MAX_PEERS + 1 of them.
+        let mut to: [(&[u8], SocketAddr); MAX_PEERS + 1] =
+            [(&[], SocketAddr::from(([0, 0, 0, 0], 0))); MAX_PEERS + 1];
         let mut n = 0;
         if let Some(d) = self.default_remote {
-            let _ = self.send_to(d, bytes);
+            to[n] = (bytes, d);
             n += 1;
         }
         if let Ok(peers) = self.peers.lock() {
             for (addr, seen) in peers.iter() {
-                if Some(*addr) != self.default_remote && now.duration_since(*seen) < PEER_TIMEOUT {
-                    let _ = self.send_to(*addr, bytes);
+                if Some(*addr) != self.default_remote
+                    && now.duration_since(*seen) < PEER_TIMEOUT
+                    && n < to.len()
+                {
+                    to[n] = (bytes, *addr);
                     n += 1;
                 }
             }
         }
+        let _ = crate::net::send_batch(&self.tx, &to[..n]);
         n
     }
 
