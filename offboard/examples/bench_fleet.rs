@@ -540,14 +540,21 @@ fn main() -> anyhow::Result<()> {
         let o = run_size(&a, &rt, n, base)?;
         base += 4 * n as u16 + 1;
         let held = o.speedup_min >= 0.99 && o.max_gap_ms <= 100.0;
-        let lag_lines = std::fs::read_to_string(sitl_log(n)).map_or(0, |l| {
-            l.lines().filter(|l| l.contains("behind real time")).count()
-        });
+        let log = std::fs::read_to_string(sitl_log(n)).unwrap_or_default();
+        let lag_lines = log
+            .lines()
+            .filter(|l| l.contains("behind real time"))
+            .count();
+        // sitl's rate-limited (1/s) report of a stepping iteration that came > 80 ms late.
+        let stall_lines = log
+            .lines()
+            .filter(|l| l.contains("one stepping iteration took"))
+            .count();
         if held {
             best = n;
         }
         println!(
-            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores; sitl lag lines {})",
+            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores; sitl lag lines {}, stall lines {})",
             a.seconds,
             o.speedup_min,
             o.speedup_median,
@@ -561,7 +568,8 @@ fn main() -> anyhow::Result<()> {
             o.rx_datagrams_per_s,
             o.cpu_sitl,
             o.cpu_offboard,
-            lag_lines
+            lag_lines,
+            stall_lines
         );
     }
     println!("largest fleet held at real time (speed-up >= 0.99, no gap > 100 ms): {best}");

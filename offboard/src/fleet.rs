@@ -880,7 +880,8 @@ fn rx_loop(
     stop: &std::sync::atomic::AtomicBool,
     batch: Duration,
 ) {
-    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+    let mut buf = proto::net::RecvBatch::new(8, proto::link::MAX_DATAGRAM);
+    let mut wake_buf = [0u8; 16];
     let mut frames = Vec::new();
     let mut ready = Vec::new();
     while !stop.load(std::sync::atomic::Ordering::Relaxed) {
@@ -902,7 +903,7 @@ fn rx_loop(
         }
         for &token in &ready {
             if token == RxThread::WAKE_TOKEN {
-                let _ = wake.recv(&mut buf);
+                let _ = wake.recv(&mut wake_buf);
                 continue;
             }
             let (Some(slot), Some(parser)) =
@@ -910,12 +911,23 @@ fn rx_loop(
             else {
                 continue;
             };
-            for _ in 0..RX_PER_READY {
-                match slot.link.try_recv(&mut buf) {
-                    Ok(Some((n, from))) => slot.ingest(parser, from, &buf[..n], start, &mut frames),
-                    Ok(None) => break,
+            // One recvmmsg per batch: a socket holding one datagram costs one syscall, not a
+            // read plus an empty read.
+            let mut read = 0;
+            while read < RX_PER_READY {
+                match slot.link.try_recv_batch(&mut buf) {
+                    Ok(0) => break,
+                    Ok(k) => {
+                        read += k;
+                        for (d, from) in buf.iter() {
+                            slot.ingest(parser, from, d, start, &mut frames);
+                        }
+                        if k < buf.capacity() {
+                            break; // the socket is empty
+                        }
+                    }
                     // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
-                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => read += 1,
                     Err(e) => {
                         tracing::warn!(vehicle = slot.index + 1, "receive failed: {e}");
                         let _ = poll.remove(slot.link.raw_fd());

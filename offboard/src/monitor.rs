@@ -285,6 +285,9 @@ pub struct FleetSummary {
     pub rate_hz: f64,
     /// Telemetry frames dropped as implausible, all vehicles.
     pub dropped: u64,
+    /// Frames received and frames missing from sequence gaps, all vehicles, all time.
+    pub rx_total: u64,
+    pub lost_total: u64,
 }
 
 /// Every vehicle heard, in order of first appearance. Pure: the caller passes frames and time.
@@ -390,6 +393,8 @@ impl MonitorModel {
             max_err: None,
             rate_hz: 0.0,
             dropped: 0,
+            rx_total: 0,
+            lost_total: 0,
         };
         let (mut sum, mut n, mut max) = (0.0, 0usize, f64::NEG_INFINITY);
         for r in &self.rows {
@@ -402,6 +407,8 @@ impl MonitorModel {
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
             s.dropped += r.plausibility.drops.total();
+            s.rx_total += r.rx_total;
+            s.lost_total += r.lost_total;
             if let Some(e) = r.setpoint_error() {
                 sum += e;
                 n += 1;
@@ -547,6 +554,17 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
     if s.dropped > 0 {
         let _ = write!(out, ", {} implausible telemetry frames dropped", s.dropped);
     }
+    let seen = s.rx_total + s.lost_total;
+    let _ = write!(
+        out,
+        ", lost {} of {seen} frames ({:.2} %)",
+        s.lost_total,
+        if seen == 0 {
+            0.0
+        } else {
+            100.0 * s.lost_total as f64 / seen as f64
+        }
+    );
     let _ = write!(out, ", {:.0} msg/s (formation error: not published by the runner; ERR is |p - echoed setpoint|)", s.rate_hz);
 }
 
@@ -592,6 +610,11 @@ pub struct MonitorOptions {
     /// Initial sort column (`s` cycles it in the UI).
     #[arg(long, value_enum, default_value = "sysid")]
     pub sort: SortColumn,
+    /// Receive buffer to ask the kernel for, bytes (0: keep the system default). The whole
+    /// fleet's GCS telemetry arrives on this one socket; Linux caps the request at
+    /// net.core.rmem_max (docs/performance.md).
+    #[arg(long, value_name = "BYTES", default_value_t = MONITOR_RCVBUF)]
+    pub rcvbuf: usize,
 }
 
 fn lock(m: &Mutex<MonitorModel>) -> MutexGuard<'_, MonitorModel> {
@@ -608,7 +631,9 @@ fn receive_loop(
     start: Instant,
     stop: Arc<AtomicBool>,
 ) {
-    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+    // Many datagrams per wake-up and per model lock: one socket takes the whole fleet's GCS
+    // telemetry (~50,000 datagrams/s at 500 vehicles).
+    let mut batch = proto::net::RecvBatch::new(32, proto::link::MAX_DATAGRAM);
     let mut parser = FrameParser::new();
     let mut frames = Vec::new();
     let mut enc = Encoder::new(255, 190);
@@ -623,27 +648,46 @@ fn receive_loop(
                 next_hb += Duration::from_secs(1);
             }
         }
-        let (n, peer) = match sock.recv_from(&mut buf) {
-            Ok(x) => x,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                continue
-            }
+        match batch.recv_wait(&sock) {
+            Ok(0) => continue, // read timeout
+            Ok(_) => {}
             // ICMP port-unreachable after a send in udpout mode: keep listening.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
             Err(_) => break,
-        };
-        frames.clear();
-        parser.parse(&buf[..n], &mut frames);
+        }
         let now_s = start.elapsed().as_secs_f64();
         let mut m = lock(&model);
-        for f in &frames {
-            m.on_frame(peer, f, now_s);
+        for (d, peer) in batch.iter() {
+            frames.clear();
+            parser.parse(d, &mut frames);
+            for f in &frames {
+                m.on_frame(peer, f, now_s);
+            }
         }
+    }
+}
+
+/// Receive buffer the monitor asks for: the whole fleet's GCS telemetry arrives on one socket
+/// (~50,000 datagrams/s at 500 vehicles), and the default (212,992 bytes on Linux, ~200 such
+/// datagrams) overflows whenever the receive thread is off the CPU for ~4 ms.
+const MONITOR_RCVBUF: usize = 8 << 20;
+/// Below this granted size (getsockopt's figure) the monitor warns: ~3,000 datagrams, 60 ms of
+/// a 500-vehicle fleet's GCS telemetry.
+const MONITOR_RCVBUF_MIN: usize = 4 << 20;
+
+/// Asks for `bytes` of receive buffer and logs what the kernel granted (it caps the request at
+/// net.core.rmem_max; docs/performance.md says how to raise it).
+fn size_receive_buffer(sock: &UdpSocket, bytes: usize) {
+    match proto::net::set_buffer_sizes(sock, Some(bytes), None) {
+        // Linux reports twice the usable size it grants.
+        Ok(b) if b.recv > 0 && b.recv < MONITOR_RCVBUF_MIN.min(2 * bytes) => tracing::warn!(
+            "offboard monitor: receive buffer {} bytes (asked {bytes}; capped by net.core.rmem_max = {}): a large fleet may lose telemetry; see docs/performance.md",
+            b.recv,
+            std::fs::read_to_string("/proc/sys/net/core/rmem_max")
+                .map_or_else(|_| "?".to_string(), |s| s.trim().to_string())
+        ),
+        Ok(b) => tracing::info!("offboard monitor: receive buffer {} bytes", b.recv),
+        Err(e) => tracing::warn!("offboard monitor: cannot size the receive buffer: {e}"),
     }
 }
 
@@ -671,6 +715,9 @@ pub fn run_monitor(opts: MonitorOptions) -> anyhow::Result<ExitCode> {
     };
     let sock = UdpSocket::bind(bind).map_err(|e| anyhow::anyhow!("cannot bind {bind}: {e}"))?;
     sock.set_read_timeout(Some(Duration::from_millis(100)))?;
+    if opts.rcvbuf > 0 {
+        size_receive_buffer(&sock, opts.rcvbuf);
+    }
     let model = Arc::new(Mutex::new(MonitorModel::new()));
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();

@@ -145,6 +145,15 @@ impl Link {
         }
     }
 
+    /// Non-blocking receive of the waiting datagrams into `batch` (up to its capacity, one
+    /// `recvmmsg` on Linux); 0 when none is waiting.
+    ///
+    /// # Errors
+    /// As [`Link::try_recv`].
+    pub fn recv_batch(&self, batch: &mut proto::net::RecvBatch) -> std::io::Result<usize> {
+        batch.recv(&self.sock)
+    }
+
     /// The socket's descriptor, for a [`proto::link::PollSet`].
     #[cfg(unix)]
     pub fn raw_fd(&self) -> std::os::fd::RawFd {
@@ -268,14 +277,19 @@ impl Link {
             self.out.clear();
             return;
         }
-        if self.sock.send_to(&self.out, self.default_remote).is_err() {
-            // Nobody listening yet (or a full buffer): telemetry is best effort.
-            self.send_errors += 1;
-        }
-        for (peer, _) in &self.peers {
-            if self.sock.send_to(&self.out, peer).is_err() {
+        if self.peers.is_empty() {
+            if self.sock.send_to(&self.out, self.default_remote).is_err() {
+                // Nobody listening yet (or a full buffer): telemetry is best effort.
                 self.send_errors += 1;
             }
+        } else {
+            // The default remote and every peer in one sendmmsg (Linux).
+            let out = self.out.as_slice();
+            let mut to = Vec::with_capacity(1 + self.peers.len());
+            to.push((out, self.default_remote));
+            to.extend(self.peers.iter().map(|(p, _)| (out, *p)));
+            let sent = proto::net::send_batch(&self.sock, &to).unwrap_or(0);
+            self.send_errors += (to.len() - sent) as u64;
         }
         self.datagrams_sent += 1;
         self.out.clear();

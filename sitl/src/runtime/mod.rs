@@ -56,6 +56,12 @@ pub struct Progress {
     /// Slowest thread's sim time, µs.
     pub sim_us: AtomicU64,
     pub steps: AtomicU64,
+    /// Stepping iterations that came more than [`STALL_REPORT`] after the previous one (the
+    /// thread's vehicles sent nothing meanwhile), and the longest such gap, µs.
+    pub stalls: AtomicU64,
+    pub stall_max_us: AtomicU64,
+    /// Largest lag of sim time behind K x wall time seen at an iteration, µs of sim time.
+    pub lag_max_us: AtomicU64,
 }
 
 /// Entry point of the binary: parses `args` and runs the fleet or a subcommand.
@@ -246,7 +252,7 @@ enum Inbox {
     Poll {
         poll: proto::link::PollSet,
         ready: Vec<u64>,
-        buf: Vec<u8>,
+        buf: proto::net::RecvBatch,
     },
 }
 
@@ -257,6 +263,9 @@ enum Inbox {
 /// buffer and drop the setpoints among it.
 #[cfg(target_os = "linux")]
 const RX_PER_READY: usize = 256;
+/// Datagrams per `recvmmsg` (slots of 64 KB each: a whole datagram always fits).
+#[cfg(target_os = "linux")]
+const RX_BATCH: usize = 8;
 
 impl Inbox {
     /// Hands every waiting datagram to its vehicle.
@@ -282,12 +291,24 @@ impl Inbox {
                 for &token in ready.iter() {
                     let (si, link) = ((token >> 1) as usize, (token & 1) as usize);
                     let Some(s) = slots.get_mut(si) else { continue };
-                    for _ in 0..RX_PER_READY {
-                        match s.links[link].try_recv(buf) {
-                            Ok(Some((n, from))) => s.on_datagram(link, from, &buf[..n], t, now),
-                            // Nothing more, or a reported error such as ECONNREFUSED from an
-                            // earlier send (reading it clears it): keep listening.
-                            Ok(None) | Err(_) => break,
+                    // One recvmmsg per batch: a socket holding one datagram costs one syscall,
+                    // not a read plus an empty read.
+                    let mut read = 0;
+                    while read < RX_PER_READY {
+                        match s.links[link].recv_batch(buf) {
+                            Ok(0) => break,
+                            Ok(k) => {
+                                read += k;
+                                for (d, from) in buf.iter() {
+                                    s.on_datagram(link, from, d, t, now);
+                                }
+                                if k < buf.capacity() {
+                                    break; // the socket is empty
+                                }
+                            }
+                            // A reported error such as ECONNREFUSED from an earlier send
+                            // (reading it clears it): keep listening.
+                            Err(_) => break,
                         }
                     }
                 }
@@ -362,6 +383,12 @@ fn step_loop(
         }
         let iter_gap = now.duration_since(prev_iter);
         prev_iter = now;
+        if iter_gap > STALL_REPORT {
+            progress.stalls.fetch_add(1, Ordering::Relaxed);
+            progress
+                .stall_max_us
+                .fetch_max(iter_gap.as_micros() as u64, Ordering::Relaxed);
+        }
         if iter_gap > STALL_REPORT
             && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1))
         {
@@ -373,6 +400,9 @@ fn step_loop(
             );
         }
         let lag = speedup * now.duration_since(start).as_secs_f64() - t;
+        progress
+            .lag_max_us
+            .fetch_max((lag.max(0.0) * 1e6) as u64, Ordering::Relaxed);
         if lag > 0.5 * speedup.max(1.0) && now.duration_since(last_lag_report) > LAG_REPORT_EVERY {
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
             last_lag_report = now;
@@ -585,7 +615,7 @@ fn start_threads(
             inboxes.push(Inbox::Poll {
                 poll,
                 ready: Vec::new(),
-                buf: vec![0u8; 65536],
+                buf: proto::net::RecvBatch::new(RX_BATCH, 65536),
             });
         }
         Vec::new()
@@ -723,9 +753,23 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
         .unwrap_or(0) as f64
         * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
+    let stalls: u64 = progress
+        .iter()
+        .map(|p| p.stalls.load(Ordering::Relaxed))
+        .sum();
+    let max_of = |f: fn(&Progress) -> &AtomicU64| {
+        progress
+            .iter()
+            .map(|p| f(p).load(Ordering::Relaxed))
+            .max()
+            .unwrap_or(0) as f64
+            * 1e-3
+    };
+    let (stall_max_ms, lag_max_ms) = (max_of(|p| &p.stall_max_us), max_of(|p| &p.lag_max_us));
     tracing::info!(
-        "sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})",
-        sim / wall.max(1e-9)
+        "sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3}); stepping iterations over {} ms apart: {stalls} (longest {stall_max_ms:.0} ms), largest lag behind real time {lag_max_ms:.0} ms sim",
+        sim / wall.max(1e-9),
+        STALL_REPORT.as_millis()
     );
     Ok(ExitCode::SUCCESS)
 }
