@@ -64,11 +64,24 @@ impl RecvBatch {
     /// unreachable" of an earlier send; reading it clears it). An error after some datagrams
     /// returns those, and the error comes with the next call.
     pub fn recv(&mut self, sock: &UdpSocket) -> io::Result<usize> {
+        self.recv_up_to(sock, usize::MAX)
+    }
+
+    /// As [`RecvBatch::recv`], reading at most `max` datagrams (at least 1). `max = 1` costs one
+    /// receive and no look for a second: a socket known to hold one datagram (a 50 Hz link
+    /// polled every millisecond) is read for half the kernel work of a drain, which has to find
+    /// the socket empty (`recvmmsg` does that look inside the kernel, at the same cost as an
+    /// empty `recv_from`; `bench_udp` measures both).
+    ///
+    /// # Errors
+    /// As [`RecvBatch::recv`].
+    pub fn recv_up_to(&mut self, sock: &UdpSocket, max: usize) -> io::Result<usize> {
         self.n = 0;
+        let max = max.clamp(1, self.lens.len());
         #[cfg(target_os = "linux")]
-        let r = self.recv_linux(sock, libc::MSG_DONTWAIT);
+        let r = self.recv_linux(sock, libc::MSG_DONTWAIT, max);
         #[cfg(not(target_os = "linux"))]
-        let r = self.recv_portable(sock);
+        let r = self.recv_portable(sock, max);
         self.finish(r)
     }
 
@@ -81,7 +94,7 @@ impl RecvBatch {
     pub fn recv_wait(&mut self, sock: &UdpSocket) -> io::Result<usize> {
         self.n = 0;
         #[cfg(target_os = "linux")]
-        let r = self.recv_linux(sock, libc::MSG_WAITFORONE);
+        let r = self.recv_linux(sock, libc::MSG_WAITFORONE, self.lens.len());
         #[cfg(not(target_os = "linux"))]
         let r = {
             let slot = &mut self.data[..self.cap];
@@ -115,11 +128,16 @@ impl RecvBatch {
     }
 
     #[cfg(target_os = "linux")]
-    fn recv_linux(&mut self, sock: &UdpSocket, flags: libc::c_int) -> io::Result<usize> {
+    fn recv_linux(
+        &mut self,
+        sock: &UdpSocket,
+        flags: libc::c_int,
+        max: usize,
+    ) -> io::Result<usize> {
         use std::os::fd::AsRawFd;
         let n = self
             .sys
-            .recv(sock.as_raw_fd(), &mut self.data, self.cap, flags)?;
+            .recv(sock.as_raw_fd(), &mut self.data, self.cap, flags, max)?;
         for k in 0..n {
             let (len, trunc, addr) = self.sys.result(k);
             self.lens[k] = len.min(self.cap);
@@ -130,9 +148,9 @@ impl RecvBatch {
     }
 
     #[cfg(not(target_os = "linux"))]
-    fn recv_portable(&mut self, sock: &UdpSocket) -> io::Result<usize> {
+    fn recv_portable(&mut self, sock: &UdpSocket, max: usize) -> io::Result<usize> {
         let mut n = 0;
-        while n < self.lens.len() {
+        while n < max {
             let slot = &mut self.data[n * self.cap..(n + 1) * self.cap];
             match sock.recv_from(slot) {
                 Ok((len, from)) => {
@@ -405,8 +423,9 @@ mod sys {
             data: &mut [u8],
             cap: usize,
             flags: libc::c_int,
+            max: usize,
         ) -> io::Result<usize> {
-            let count = self.hdrs.len();
+            let count = self.hdrs.len().min(max);
             debug_assert!(data.len() >= count * cap);
             let base = data.as_mut_ptr();
             for k in 0..count {
@@ -665,6 +684,28 @@ mod tests {
         // Nothing waiting: 0, not an error (EAGAIN / WouldBlock).
         assert_eq!(b.recv(&rx).unwrap(), 0);
         assert!(b.is_empty());
+    }
+
+    #[test]
+    fn recv_up_to_reads_no_more_than_asked() {
+        let (tx, rx) = (bound(), bound());
+        let to = rx.local_addr().unwrap();
+        for i in 0..3u8 {
+            tx.send_to(&[i], to).unwrap();
+        }
+        std::thread::sleep(Duration::from_millis(20));
+        let mut b = RecvBatch::new(8, 64);
+        assert_eq!(b.recv_up_to(&rx, 1).unwrap(), 1);
+        assert_eq!(b.get(0).0, [0]);
+        assert_eq!(b.recv_up_to(&rx, 0).unwrap(), 1, "0 reads one, as 1");
+        assert_eq!(b.get(0).0, [1]);
+        assert_eq!(
+            b.recv_up_to(&rx, 100).unwrap(),
+            1,
+            "more than waiting: what is there"
+        );
+        assert_eq!(b.get(0).0, [2]);
+        assert_eq!(b.recv_up_to(&rx, 1).unwrap(), 0);
     }
 
     #[test]
