@@ -154,6 +154,14 @@ impl Link {
         batch.recv(&self.sock)
     }
 
+    /// The kernel buffer sizes of the socket (getsockopt's figures), for the start-up log.
+    ///
+    /// # Errors
+    /// getsockopt failed.
+    pub fn buffer_sizes(&self) -> std::io::Result<proto::net::BufferSizes> {
+        proto::net::set_buffer_sizes(&self.sock, None, None)
+    }
+
     /// The socket's descriptor, for a [`proto::link::PollSet`].
     #[cfg(unix)]
     pub fn raw_fd(&self) -> std::os::fd::RawFd {

@@ -722,6 +722,18 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
+    // Each vehicle socket keeps the system default buffers: it holds at most a few datagrams
+    // between two reads of its stepping thread (docs/performance.md, fleet I/O).
+    if let Some(b) = slots
+        .first()
+        .and_then(|s| s.links[LINK_API].buffer_sizes().ok())
+    {
+        tracing::debug!(
+            "sitl: socket buffers (getsockopt) receive {} send {} bytes",
+            b.recv,
+            b.send
+        );
+    }
     tracing::info!(
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
