@@ -339,8 +339,20 @@ fn run_size(
                     params: [id as f32, 20_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
                 };
                 f.send_batch(i, &[interval(32), interval(30)])?;
-                f.set_mode(i, FlightMode::Offboard).await?;
-                f.arm(i, true).await
+                // A loaded machine can stall sitl for seconds while thousands of vehicles
+                // answer at once: a timed-out mode change or arm is asked again (both are
+                // idempotent), up to 3 times.
+                let mut tries = 0;
+                loop {
+                    tries += 1;
+                    let r = match f.set_mode(i, FlightMode::Offboard).await {
+                        Ok(()) => f.arm(i, true).await,
+                        Err(e) => Err(e),
+                    };
+                    if r.is_ok() || tries >= 3 {
+                        break r;
+                    }
+                }
             })
         })
         .collect();
