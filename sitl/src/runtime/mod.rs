@@ -252,7 +252,7 @@ enum Inbox {
     Poll {
         poll: proto::link::PollSet,
         ready: Vec<u64>,
-        buf: proto::net::RecvBatch,
+        buf: Box<proto::net::RecvBatch>,
     },
 }
 
@@ -615,7 +615,7 @@ fn start_threads(
             inboxes.push(Inbox::Poll {
                 poll,
                 ready: Vec::new(),
-                buf: proto::net::RecvBatch::new(RX_BATCH, 65536),
+                buf: Box::new(proto::net::RecvBatch::new(RX_BATCH, 65536)),
             });
         }
         Vec::new()
