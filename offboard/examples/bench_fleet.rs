@@ -102,6 +102,12 @@ fn parse_args() -> anyhow::Result<Args> {
             _ => anyhow::bail!("unknown argument {k}"),
         }
     }
+    if a.port_base < 1024 {
+        anyhow::bail!(
+            "--port-base {}: below 1024 (privileged ports, and 0 would bind any port)",
+            a.port_base
+        );
+    }
     Ok(a)
 }
 

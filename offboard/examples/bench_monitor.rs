@@ -75,6 +75,9 @@ fn parse_args() -> anyhow::Result<Args> {
     if a.vehicles.contains(&0) || !(a.seconds.is_finite() && a.seconds >= 2.0) {
         anyhow::bail!("--vehicles must be >= 1 and --seconds >= 2");
     }
+    if a.port_base < 1024 {
+        anyhow::bail!("--port-base {}: below 1024", a.port_base);
+    }
     Ok(a)
 }
 
