@@ -602,8 +602,7 @@ pub struct MonitorOptions {
     pub sort: SortColumn,
     /// Receive buffer to ask the kernel for, bytes (0: keep the system default). The whole
     /// fleet's GCS telemetry arrives on this one socket; Linux caps the request at
-    /// net.core.rmem_max (docs/performance.md).
-    #[arg(long, value_name = "BYTES", default_value_t = MONITOR_RCVBUF)]
+    /// net.core.rmem_max (docs/performance.md). Default [`MONITOR_RCVBUF`].
     pub rcvbuf: usize,
 }
 
@@ -660,7 +659,7 @@ fn receive_loop(
 /// Receive buffer the monitor asks for: the whole fleet's GCS telemetry arrives on one socket
 /// (~50,000 datagrams/s at 500 vehicles), and the default (212,992 bytes on Linux, ~200 such
 /// datagrams) overflows whenever the receive thread is off the CPU for ~4 ms.
-const MONITOR_RCVBUF: usize = 8 << 20;
+pub const MONITOR_RCVBUF: usize = 8 << 20;
 /// Below this granted size (getsockopt's figure) the monitor warns: ~3,000 datagrams, 60 ms of
 /// a 500-vehicle fleet's GCS telemetry.
 const MONITOR_RCVBUF_MIN: usize = 4 << 20;

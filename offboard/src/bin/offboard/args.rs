@@ -1,7 +1,7 @@
 //! The clap flags of `offboard run` and `offboard monitor`, turned into the library's typed
 //! options.
 
-use offboard::monitor::{MonitorOptions, SortColumn};
+use offboard::monitor::{MonitorOptions, SortColumn, MONITOR_RCVBUF};
 use std::path::PathBuf;
 
 /// `offboard run` flags (clap), turned into [`offboard::app::RunOptions`].
@@ -114,6 +114,11 @@ pub struct MonitorArgs {
     /// Initial sort column (`s` cycles it in the UI).
     #[arg(long, value_enum, default_value = "sysid")]
     sort: Sort,
+    /// Receive buffer to ask the kernel for, bytes (0: keep the system default). The whole
+    /// fleet's GCS telemetry arrives on this one socket; Linux caps the request at
+    /// net.core.rmem_max (docs/performance.md).
+    #[arg(long, value_name = "BYTES", default_value_t = MONITOR_RCVBUF)]
+    rcvbuf: usize,
 }
 
 /// [`SortColumn`] as a flag value.
@@ -149,6 +154,7 @@ impl From<MonitorArgs> for MonitorOptions {
             once: a.once,
             plain: a.plain,
             sort,
+            rcvbuf: a.rcvbuf,
         }
     }
 }
