@@ -13,7 +13,7 @@ use super::model::{
     PlantState, Vec3,
 };
 use super::params::{ParamError, SensorNoise, SmcGains, VehicleParams, Wind};
-use super::sensors::{Profile, SensorFrame, SensorParams, Sensors, Truth};
+use super::sensors::{BaroFault, Profile, SensorFrame, SensorParams, Sensors, Truth};
 use super::smc::{self, Setpoint, SmcInput, SmcModel};
 use super::turbulence::{Dryden, Turbulence};
 
@@ -47,9 +47,16 @@ pub const MAX_STEP_S: f64 = 0.02;
 /// reported `on_ground` (m).
 pub const GROUND_HYSTERESIS_M: f64 = 0.01;
 
+static NEXT_CFG_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
+
+/// A fresh [`Vehicle::cfg_id`].
+fn next_cfg_id() -> u64 {
+    NEXT_CFG_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// Precomputed gust: three sinusoids with seeded directions and phases.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-struct GustModel {
+pub(crate) struct GustModel {
     dirs: [Vec3; 3],
     phase: [f64; 3],
     omega: [f64; 3],
@@ -125,48 +132,52 @@ impl GustModel {
 #[derive(Debug, Clone)]
 pub struct Vehicle {
     // Hot: the plant, the outputs, the controller inputs.
-    state: VehicleState,
+    pub(crate) state: VehicleState,
     /// Attitude truth (body -> NED); the rest of the plant state lives in `state`.
-    q_nb: model::Quat,
-    alloc: Allocation,
-    last_sp: Setpoint,
-    gains: SmcGains,
-    plant: PlantConsts,
+    pub(crate) q_nb: model::Quat,
+    pub(crate) alloc: Allocation,
+    pub(crate) last_sp: Setpoint,
+    pub(crate) gains: SmcGains,
+    pub(crate) plant: PlantConsts,
     /// The mixer's limits; its geometry is `plant.geometry` (same parameters).
-    limits: Limits,
-    smc_model: SmcModel,
-    ground_z: f64,
-    rejected_setpoints: u64,
-    armed: bool,
-    ground_contact: bool,
-    wind_active: bool,
-    noise_active: bool,
+    pub(crate) limits: Limits,
+    pub(crate) smc_model: SmcModel,
+    pub(crate) ground_z: f64,
+    pub(crate) rejected_setpoints: u64,
+    pub(crate) armed: bool,
+    pub(crate) ground_contact: bool,
+    pub(crate) wind_active: bool,
+    pub(crate) noise_active: bool,
     /// Sensors + estimator in the loop (profile other than `ideal`).
-    onboard_active: bool,
+    pub(crate) onboard_active: bool,
     /// Actuator faults injected ([`Vehicle::set_actuator_faults`]).
-    faults_active: bool,
-    literal_fallback: bool,
+    pub(crate) faults_active: bool,
+    pub(crate) literal_fallback: bool,
+    /// Changes whenever gains, nominal model, limits or plant constants change (unique across
+    /// vehicles; a clone shares it until either changes): the batch step keeps its lanes of the
+    /// configuration while the id stays.
+    pub(crate) cfg_id: u64,
     // Cold: configuration and optional models, boxed so the fleet's stride stays small.
-    cold: Box<Cold>,
+    pub(crate) cold: Box<Cold>,
 }
 
 /// Configuration and optional-model state the plain step does not touch.
 #[derive(Debug, Clone)]
-struct Cold {
-    params: VehicleParams,
-    mass_scale: f64,
-    inertia_scale: f64,
-    wind: Wind,
-    gust: GustModel,
-    noise: SensorNoise,
-    noise_rng: u64,
+pub(crate) struct Cold {
+    pub(crate) params: VehicleParams,
+    pub(crate) mass_scale: f64,
+    pub(crate) inertia_scale: f64,
+    pub(crate) wind: Wind,
+    pub(crate) gust: GustModel,
+    pub(crate) noise: SensorNoise,
+    pub(crate) noise_rng: u64,
     /// state + sensor noise, when noise is active; the estimate with a sensor profile.
-    measured: VehicleState,
+    pub(crate) measured: VehicleState,
     /// The estimated attitude, with a sensor profile.
-    measured_q: model::Quat,
-    onboard: Option<Onboard>,
-    faults: ActuatorFaults,
-    turbulence: Option<Dryden>,
+    pub(crate) measured_q: model::Quat,
+    pub(crate) onboard: Option<Onboard>,
+    pub(crate) faults: ActuatorFaults,
+    pub(crate) turbulence: Option<Dryden>,
 }
 
 /// Injected actuator faults, in force from `from_t` (sim s) on. The autopilot is not told: the
@@ -204,7 +215,7 @@ impl ActuatorFaults {
 
 /// The simulated sensors and the estimator that flies on them.
 #[derive(Debug, Clone)]
-struct Onboard {
+pub(crate) struct Onboard {
     profile: Profile,
     sensors: Sensors,
     est: Estimator,
@@ -291,6 +302,7 @@ impl Vehicle {
             alloc: Allocation::default(),
             last_sp: Setpoint::hold(p0_n, yaw0),
             literal_fallback: false,
+            cfg_id: next_cfg_id(),
             rejected_setpoints: 0,
             noise_active: false,
             onboard_active: false,
@@ -478,6 +490,14 @@ impl Vehicle {
         }
     }
 
+    /// A barometer fault from now on ([`BaroFault::None`] ends it); nothing without a sensor
+    /// profile.
+    pub fn set_baro_fault(&mut self, f: BaroFault) {
+        if let Some(o) = self.cold.onboard.as_mut() {
+            o.sensors.set_baro_fault(f);
+        }
+    }
+
     /// What the sensors delivered during the last step (with a sensor profile).
     pub fn last_sensor_frame(&self) -> Option<&SensorFrame> {
         self.cold.onboard.as_ref().map(|o| &o.last)
@@ -566,6 +586,7 @@ impl Vehicle {
     pub fn set_plant_params(&mut self, p: &VehicleParams) -> Result<(), ParamError> {
         p.validate()?;
         self.plant = PlantConsts::new(p, self.cold.mass_scale, self.cold.inertia_scale);
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -608,7 +629,7 @@ impl Vehicle {
     }
 
     /// Samples the sensors from the truth of the step just taken and runs the estimator.
-    fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
+    pub(crate) fn sense_and_estimate(&mut self, dt: f64, a_n: Vec3) {
         let truth = {
             let s = &self.state;
             Truth {
@@ -627,6 +648,9 @@ impl Vehicle {
         let f = o.sensors.sample(&truth, dt, g);
         if let Some(m) = f.mag {
             o.est.mag_sample(m);
+        }
+        if let Some(b) = f.baro {
+            o.est.baro_sample(b);
         }
         if let Some(p) = f.pos {
             o.est.pos_sample(p);
@@ -666,6 +690,7 @@ impl Vehicle {
             gravity: p.gravity,
         };
         self.limits = mixer.limits();
+        self.cfg_id = next_cfg_id();
         self.ground_contact = p.ground_contact;
         self.cold.params = p;
         Ok(())
@@ -676,6 +701,7 @@ impl Vehicle {
     pub fn set_gains(&mut self, g: SmcGains) -> Result<(), ParamError> {
         g.validate()?;
         self.gains = g;
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -719,6 +745,7 @@ impl Vehicle {
         self.cold.mass_scale = mass_scale;
         self.cold.inertia_scale = inertia_scale;
         self.plant = PlantConsts::new(&self.cold.params, mass_scale, inertia_scale);
+        self.cfg_id = next_cfg_id();
         Ok(())
     }
 
@@ -813,7 +840,7 @@ impl Vehicle {
     }
 
     /// measured = state + N(0, std^2) per component (12 normals, 6 Box-Muller pairs).
-    fn measure_noisy(&mut self) {
+    pub(crate) fn measure_noisy(&mut self) {
         let mut m = self.state;
         let n = &self.cold.noise;
         let stds = [n.pos_std_m, n.vel_std_mps, n.att_std_rad, n.rate_std_radps];
@@ -834,7 +861,7 @@ impl Vehicle {
         self.cold.measured = m;
     }
 
-    fn ext_force(&self, t: f64) -> ExtForce {
+    pub(crate) fn ext_force(&self, t: f64) -> ExtForce {
         if !self.wind_active {
             return ExtForce::default();
         }
