@@ -17,6 +17,10 @@ use proto::net::{send_batch, RecvBatch};
 use std::net::{SocketAddr, UdpSocket};
 
 /// This thread's on-CPU time, s (Linux; wall time elsewhere).
+#[allow(
+    unsafe_code,
+    reason = "clock_gettime(2) of the thread CPU clock has no std API"
+)]
 fn cpu_now() -> f64 {
     #[cfg(target_os = "linux")]
     {

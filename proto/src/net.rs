@@ -367,6 +367,10 @@ pub fn parse_proc_net_udp_drops(table: &str, port: u16) -> Option<u64> {
 }
 
 #[cfg(target_os = "linux")]
+#[allow(
+    unsafe_code,
+    reason = "recvmmsg(2) and sendmmsg(2) have no std API; libc FFI"
+)]
 mod sys {
     //! The libc calls (Linux).
     use std::io;

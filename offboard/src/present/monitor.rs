@@ -305,8 +305,9 @@ pub struct FleetSummary {
     pub rate_hz: f64,
     /// Telemetry frames dropped as implausible, all vehicles.
     pub dropped: u64,
-    /// Frames received and frames missing from sequence gaps, all vehicles, all time.
+    /// Frames received, all vehicles, all time.
     pub rx_total: u64,
+    /// Frames missing from sequence gaps, all vehicles, all time.
     pub lost_total: u64,
 }
 

@@ -268,6 +268,7 @@ impl FaultParams {
         }
     }
 
+    /// The core's [`ActuatorFaults`] of these parameters.
     pub fn to_faults(&self) -> ActuatorFaults {
         let mut tilt_stuck = [None; 3];
         if (1..=3).contains(&self.tilt_stuck) {

@@ -288,6 +288,7 @@ pub struct EstimatorStatus {
     pub baro_test_ratio: f64,
     /// Last position-z ratio.
     pub pos_v_test_ratio: f64,
+    /// Velocity innovation test ratio of the last fix.
     pub vel_test_ratio: f64,
     /// Magnetometer innovation test ratio of the last sample.
     pub mag_test_ratio: f64,
@@ -301,7 +302,9 @@ pub struct EstimatorStatus {
     pub mag_fused: u64,
     /// Magnetometer samples rejected by the gate.
     pub mag_rejected: u64,
+    /// Barometer samples fused.
     pub baro_fused: u64,
+    /// Barometer samples rejected by the gate.
     pub baro_rejected: u64,
     /// The baro was rejected for [`HGT_FUSION_TIMEOUT_S`] while another height fused: stopped.
     pub baro_faulty: bool,
@@ -310,6 +313,7 @@ pub struct EstimatorStatus {
     /// Estimated offset of the baro (m, up: baro altitude = height + offset) and of the
     /// position source's height (m, NED down); 0, or frozen, while that source is the reference.
     pub baro_offset: f64,
+    /// Estimated offset of the position source's height (m, NED down).
     pub pos_hgt_offset: f64,
     /// A position was fused within EKF2_NOAID_TOUT.
     pub pos_aided: bool,

@@ -291,6 +291,7 @@ pub struct BaroSample {
 /// An injected barometer fault (PX4 SITL's `failure baro stuck` / a static-pressure step).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum BaroFault {
+    /// No fault.
     #[default]
     None,
     /// Every sample repeats the last good one.

@@ -60,6 +60,7 @@ pub struct Progress {
     /// Stepping iterations that came more than [`STALL_REPORT`] after the previous one (the
     /// thread's vehicles sent nothing meanwhile), and the longest such gap, µs.
     pub stalls: AtomicU64,
+    /// The longest such gap (µs).
     pub stall_max_us: AtomicU64,
     /// Largest lag of sim time behind K x wall time seen at an iteration, µs of sim time.
     pub lag_max_us: AtomicU64,

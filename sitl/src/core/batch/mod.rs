@@ -34,8 +34,10 @@
 //! A batch whose length is not a multiple of four steps its last vehicles with the scalar
 //! [`Vehicle::step`] (the same result). Vehicles of one call share `dt`.
 
-// Index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts"
+)]
 
 mod kernel;
 pub mod lanes;
@@ -240,6 +242,10 @@ fn kernel_generic(p: &kernel::ParamLanes, c: &ChunkIn, out: &mut ChunkOut) {
     kernel::step(p, c, out)
 }
 
+#[allow(
+    unsafe_code,
+    reason = "calls the AVX2 kernel, a target_feature function"
+)]
 fn run_kernel(path: SimdPath, p: &kernel::ParamLanes, c: &ChunkIn, out: &mut ChunkOut) {
     #[cfg(target_arch = "x86_64")]
     if path == SimdPath::Avx2 {
@@ -253,6 +259,7 @@ fn run_kernel(path: SimdPath, p: &kernel::ParamLanes, c: &ChunkIn, out: &mut Chu
 
 /// Hints the cache to fetch `bytes` bytes from `p` on (no effect on results).
 #[inline(always)]
+#[allow(unsafe_code, reason = "_mm_prefetch is an unsafe intrinsic")]
 fn prefetch(p: *const i8, bytes: usize) {
     #[cfg(target_arch = "x86_64")]
     {
@@ -271,6 +278,7 @@ fn prefetch(p: *const i8, bytes: usize) {
 /// instructions; choosing only the lines of the per-step fields cost more in address
 /// arithmetic than it saved).
 #[inline(always)]
+#[allow(unsafe_code, reason = "_mm_prefetch is an unsafe intrinsic")]
 fn prefetch_hot(v: *const Vehicle) {
     const LINES: usize = std::mem::size_of::<Vehicle>().div_ceil(64);
     #[cfg(target_arch = "x86_64")]
