@@ -24,7 +24,7 @@
 //! both fused as vertical position observations (h = p_z, EKF2_BARO_NOISE / EKF2_BARO_GATE for
 //! the baro). One of them is the height reference (EKF2_HGT_REF): it is fused as it is; every
 //! other height source carries an offset estimated by a scalar Kalman filter of its own
-//! ([`HgtBias`], EKF2's HeightBiasEstimator: a random walk of density EKF2's `baro_bias_nsd`),
+//! (`HgtBias`, EKF2's HeightBiasEstimator: a random walk of density EKF2's `baro_bias_nsd`),
 //! removed before its innovation is formed. A height source rejected by its gate for
 //! [`HGT_FUSION_TIMEOUT_S`] while another one still fuses is declared faulty and stopped; a
 //! faulty reference hands the reference to the next source (EKF2's fallback order).

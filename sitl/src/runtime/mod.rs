@@ -57,7 +57,7 @@ pub struct Progress {
     pub sim_us: AtomicU64,
     /// Vehicle-steps taken by all threads.
     pub steps: AtomicU64,
-    /// Stepping iterations that came more than [`STALL_REPORT`] after the previous one (the
+    /// Stepping iterations that came more than `STALL_REPORT` after the previous one (the
     /// thread's vehicles sent nothing meanwhile), and the longest such gap, µs.
     pub stalls: AtomicU64,
     /// The longest such gap (µs).

@@ -6,8 +6,10 @@
 //! scalar code (allocation rescaling, contact levelling) run the scalar function for the lanes
 //! that take them.
 
-// Index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts"
+)]
 
 use super::lanes::{select, L, M, V3};
 use super::trig::{atan2, sin_cos};
