@@ -12,7 +12,7 @@
 //!   filter cycle it is rebuilt exactly by replaying the buffered deltas from the delayed state.
 //!
 //! Error state dx = [dp, dv, dtheta, dbg, dba] with the attitude error in the NED frame,
-//! R_true = (I + [dtheta]x) R_est. Continuous error dynamics (Sola, "Quaternion kinematics for
+//! R_true = (I + `[dtheta]x`) R_est. Continuous error dynamics (Sola, "Quaternion kinematics for
 //! the error-state Kalman filter", 2017, eq. 262 in global-error form):
 //!   dp' = dv,  dv' = -[R f]x dtheta - R dba - R n_a,  dtheta' = -R dbg - R n_g,
 //!   dbg' = n_wg,  dba' = n_wa.
@@ -24,13 +24,15 @@
 //! both fused as vertical position observations (h = p_z, EKF2_BARO_NOISE / EKF2_BARO_GATE for
 //! the baro). One of them is the height reference (EKF2_HGT_REF): it is fused as it is; every
 //! other height source carries an offset estimated by a scalar Kalman filter of its own
-//! ([`HgtBias`], EKF2's HeightBiasEstimator: a random walk of density EKF2's `baro_bias_nsd`),
+//! (`HgtBias`, EKF2's HeightBiasEstimator: a random walk of density EKF2's `baro_bias_nsd`),
 //! removed before its innovation is formed. A height source rejected by its gate for
 //! [`HGT_FUSION_TIMEOUT_S`] while another one still fuses is declared faulty and stopped; a
 //! faulty reference hands the reference to the next source (EKF2's fallback order).
 
-// Index loops over the 15-state covariance read like the equations.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over the 15-state covariance read like the equations"
+)]
 
 use super::model::{cross, mat_t_vec, mat_vec, rotation_be_quat, Mat3, Quat, Vec3};
 use super::params::ParamError;
@@ -79,15 +81,19 @@ pub struct EstimatorParams {
     pub acc_b_noise: f64,
     /// EKF2_GBIAS_INIT / EKF2_ABIAS_INIT: 1 sigma of the bias at start.
     pub gbias_init: f64,
+    /// EKF2_ABIAS_INIT (m/s^2).
     pub abias_init: f64,
     /// Initial 1 sigma of position (m), velocity (m/s) and tilt/heading (rad).
     pub pos_init: f64,
+    /// Initial 1 sigma of velocity (m/s).
     pub vel_init: f64,
+    /// Initial 1 sigma of tilt and heading (rad).
     pub att_init: f64,
     /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter assumes for position fixes.
     pub pos_delay_s: f64,
     /// EKF2_EVP_NOISE / EKF2_GPS_P_NOISE (m), horizontal and vertical.
     pub pos_noise_h: f64,
+    /// Vertical position noise (m).
     pub pos_noise_v: f64,
     /// EKF2_GPS_V_NOISE (m/s).
     pub vel_noise: f64,
@@ -96,7 +102,9 @@ pub struct EstimatorParams {
     /// Innovation gates in standard deviations: EKF2_EVP_GATE / EKF2_GPS_P_GATE, EKF2_GPS_V_GATE,
     /// EKF2_MAG_GATE.
     pub pos_gate: f64,
+    /// Velocity innovation gate (sigma).
     pub vel_gate: f64,
+    /// Magnetometer innovation gate (sigma).
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s): without a fused position for this long, position aiding is lost.
     pub noaid_tout_s: f64,
@@ -113,6 +121,7 @@ pub struct EstimatorParams {
     pub hgt_bias_nsd: f64,
     /// Earth field the magnetometer model assumes (gauss, NED).
     pub mag_field_n: Vec3,
+    /// Seed of the filter's random initial errors.
     pub seed: u64,
 }
 
@@ -222,12 +231,17 @@ impl EstimatorParams {
 /// The navigation state (nominal, not the error).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NavState {
+    /// Time of the state (s).
     pub t: f64,
+    /// Position p_n (m, NED).
     pub p_n: Vec3,
+    /// Velocity v_n (m/s, NED).
     pub v_n: Vec3,
     /// Body -> NED.
     pub q_nb: Quat,
+    /// Estimated gyro bias (rad/s, body).
     pub gyro_bias: Vec3,
+    /// Estimated accelerometer bias (m/s^2, body).
     pub accel_bias: Vec3,
 }
 
@@ -274,15 +288,23 @@ pub struct EstimatorStatus {
     pub baro_test_ratio: f64,
     /// Last position-z ratio.
     pub pos_v_test_ratio: f64,
+    /// Velocity innovation test ratio of the last fix.
     pub vel_test_ratio: f64,
+    /// Magnetometer innovation test ratio of the last sample.
     pub mag_test_ratio: f64,
     /// Time of the last fused position (s), NaN before the first.
     pub last_pos_fused_t: f64,
+    /// Position fixes fused.
     pub pos_fused: u64,
+    /// Position fixes rejected by the gate.
     pub pos_rejected: u64,
+    /// Magnetometer samples fused.
     pub mag_fused: u64,
+    /// Magnetometer samples rejected by the gate.
     pub mag_rejected: u64,
+    /// Barometer samples fused.
     pub baro_fused: u64,
+    /// Barometer samples rejected by the gate.
     pub baro_rejected: u64,
     /// The baro was rejected for [`HGT_FUSION_TIMEOUT_S`] while another height fused: stopped.
     pub baro_faulty: bool,
@@ -291,6 +313,7 @@ pub struct EstimatorStatus {
     /// Estimated offset of the baro (m, up: baro altitude = height + offset) and of the
     /// position source's height (m, NED down); 0, or frozen, while that source is the reference.
     pub baro_offset: f64,
+    /// Estimated offset of the position source's height (m, NED down).
     pub pos_hgt_offset: f64,
     /// A position was fused within EKF2_NOAID_TOUT.
     pub pos_aided: bool,
@@ -524,6 +547,7 @@ impl Estimator {
         })
     }
 
+    /// The filter's parameters.
     pub fn params(&self) -> &EstimatorParams {
         &self.cfg
     }
@@ -543,6 +567,7 @@ impl Estimator {
         &self.x
     }
 
+    /// Health and innovation test ratios.
     pub fn status(&self) -> &EstimatorStatus {
         &self.status
     }
@@ -569,12 +594,14 @@ impl Estimator {
         (a, b)
     }
 
+    /// Queues a magnetometer sample for fusion at its time.
     pub fn mag_sample(&mut self, m: MagSample) {
         if self.obs.len() < 256 {
             self.obs.push_back(Obs::Mag(m));
         }
     }
 
+    /// Queues a position fix for fusion at its arrival time minus the assumed delay.
     pub fn pos_sample(&mut self, p: PosSample) {
         if self.obs.len() < 256 {
             self.obs.push_back(Obs::Pos(p));

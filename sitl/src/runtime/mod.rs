@@ -55,10 +55,12 @@ const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 pub struct Progress {
     /// Slowest thread's sim time, µs.
     pub sim_us: AtomicU64,
+    /// Vehicle-steps taken by all threads.
     pub steps: AtomicU64,
-    /// Stepping iterations that came more than [`STALL_REPORT`] after the previous one (the
+    /// Stepping iterations that came more than `STALL_REPORT` after the previous one (the
     /// thread's vehicles sent nothing meanwhile), and the longest such gap, µs.
     pub stalls: AtomicU64,
+    /// The longest such gap (µs).
     pub stall_max_us: AtomicU64,
     /// Largest lag of sim time behind K x wall time seen at an iteration, µs of sim time.
     pub lag_max_us: AtomicU64,
@@ -425,7 +427,10 @@ fn finish(slots: &mut [Slot]) {
 
 /// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
 /// the links' telemetry coalescing window (an iteration spanning it flushes at once).
-#[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one thread's whole configuration, passed once at spawn"
+)]
 fn step_loop(
     mut slots: Vec<Slot>,
     mut inbox: Inbox,
