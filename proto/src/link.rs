@@ -93,6 +93,7 @@ impl UdpLink {
         self.tx.as_raw_fd()
     }
 
+    /// The address telemetry also goes to besides the peers heard (`bind`'s `default_remote`).
     pub fn default_remote(&self) -> Option<SocketAddr> {
         self.default_remote
     }
@@ -138,6 +139,23 @@ impl UdpLink {
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => Ok(None),
             Err(e) => Err(e),
         }
+    }
+
+    /// Non-blocking receive of the waiting datagrams into `batch` (one `recvmmsg` on Linux, up
+    /// to its capacity); every sender becomes (or stays) a peer as with [`UdpLink::try_recv`].
+    /// Returns how many were read, 0 when none was waiting.
+    ///
+    /// # Errors
+    /// As [`UdpLink::try_recv`].
+    pub fn try_recv_batch(&self, batch: &mut crate::net::RecvBatch) -> io::Result<usize> {
+        let n = batch.recv(&self.tx)?;
+        if self.admit_on_recv && n > 0 {
+            let now = Instant::now();
+            for (_, from) in batch.iter() {
+                self.note_peer(from, now);
+            }
+        }
+        Ok(n)
     }
 
     fn note_peer(&self, from: SocketAddr, now: Instant) {
@@ -195,19 +213,26 @@ impl UdpLink {
             return 0;
         }
         let now = Instant::now();
+        // Every destination in one sendmmsg (Linux); at most MAX_PEERS + 1 of them.
+        let mut to: [(&[u8], SocketAddr); MAX_PEERS + 1] =
+            [(&[], SocketAddr::from(([0, 0, 0, 0], 0))); MAX_PEERS + 1];
         let mut n = 0;
         if let Some(d) = self.default_remote {
-            let _ = self.send_to(d, bytes);
+            to[n] = (bytes, d);
             n += 1;
         }
         if let Ok(peers) = self.peers.lock() {
             for (addr, seen) in peers.iter() {
-                if Some(*addr) != self.default_remote && now.duration_since(*seen) < PEER_TIMEOUT {
-                    let _ = self.send_to(*addr, bytes);
+                if Some(*addr) != self.default_remote
+                    && now.duration_since(*seen) < PEER_TIMEOUT
+                    && n < to.len()
+                {
+                    to[n] = (bytes, *addr);
                     n += 1;
                 }
             }
         }
+        let _ = crate::net::send_batch(&self.tx, &to[..n]);
         n
     }
 
@@ -226,10 +251,15 @@ impl UdpLink {
 /// arrives while it sleeps wakes nobody (no waiter on the socket: the sender's kernel path skips
 /// the wake-up too).
 #[cfg(target_os = "linux")]
+#[allow(
+    unsafe_code,
+    reason = "epoll(7) has no safe std API; each call is a libc FFI call"
+)]
 mod poll {
     use std::io;
     use std::os::fd::{AsRawFd, FromRawFd, OwnedFd, RawFd};
 
+    /// An epoll(7) set of UDP sockets: one wait for many links.
     #[derive(Debug)]
     pub struct PollSet {
         fd: OwnedFd,

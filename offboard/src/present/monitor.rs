@@ -28,7 +28,9 @@ use crate::telemetry::{TelemetryFold, VehicleView};
 /// A vehicle is told apart by the address its datagrams come from and its sysid.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct VehicleKey {
+    /// Address the datagrams come from.
     pub peer: SocketAddr,
+    /// MAVLink system id.
     pub sysid: u8,
 }
 
@@ -46,7 +48,9 @@ const RATE_WINDOW_S: f64 = 1.0;
 /// loss from sequence numbers).
 #[derive(Debug)]
 pub struct VehicleRow {
+    /// Which vehicle.
     pub key: VehicleKey,
+    /// When it was first heard (s since the monitor started).
     pub first_seen_s: f64,
     /// Arrival of the latest autopilot frame of any kind (staleness).
     pub last_rx_s: f64,
@@ -58,6 +62,7 @@ pub struct VehicleRow {
     pub lost_total: u64,
     /// Messages per second and loss fraction over the last complete window.
     pub rate_hz: f64,
+    /// Fraction of frames lost (sequence gaps) over the last rate window, 0..1.
     pub loss: f64,
     fold: TelemetryFold,
     last_seq: Option<u8>,
@@ -158,10 +163,12 @@ impl VehicleRow {
         e.is_finite().then_some(e)
     }
 
+    /// Nothing heard for longer than the stale limit at `now_s`.
     pub fn stale(&self, now_s: f64) -> bool {
         now_s - self.last_rx_s > STALE_S
     }
 
+    /// The latest STATUSTEXT.
     pub fn last_text(&self) -> Option<&StatusText> {
         self.view.statustext.last()
     }
@@ -225,18 +232,24 @@ impl std::fmt::Display for ModeName {
 pub enum SortColumn {
     /// Order of first appearance.
     Seen,
+    /// By sysid.
     Sysid,
+    /// By flight mode.
     Mode,
+    /// Armed first.
     Armed,
     /// Altitude (-z).
     Alt,
     /// Setpoint error.
     Err,
+    /// By frame rate.
     Rate,
+    /// By loss.
     Loss,
 }
 
 impl SortColumn {
+    /// Every column, in cycling order.
     pub const ALL: [SortColumn; 8] = [
         SortColumn::Seen,
         SortColumn::Sysid,
@@ -248,11 +261,13 @@ impl SortColumn {
         SortColumn::Loss,
     ];
 
+    /// The next column in the cycle.
     pub fn next(self) -> SortColumn {
         let i = SortColumn::ALL.iter().position(|&c| c == self).unwrap_or(0);
         SortColumn::ALL[(i + 1) % SortColumn::ALL.len()]
     }
 
+    /// Column header.
     pub fn name(self) -> &'static str {
         match self {
             SortColumn::Seen => "seen",
@@ -274,17 +289,26 @@ pub const OTHER_MODE: usize = FlightMode::ALL.len();
 /// Fleet-wide figures for the summary line (no heap).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FleetSummary {
+    /// Vehicles heard.
     pub vehicles: usize,
+    /// Of those, stale.
     pub stale: usize,
+    /// Of those, armed.
     pub armed: usize,
     /// Vehicles per mode in [`FlightMode::ALL`] order, then "other/unknown" (index [`OTHER_MODE`]).
     pub modes: [usize; OTHER_MODE + 1],
     /// Mean and max setpoint error (m) over the vehicles that echo a position target.
     pub mean_err: Option<f64>,
+    /// Largest setpoint error (m) over the vehicles that echo a position target.
     pub max_err: Option<f64>,
+    /// Frames per second, all vehicles.
     pub rate_hz: f64,
     /// Telemetry frames dropped as implausible, all vehicles.
     pub dropped: u64,
+    /// Frames received, all vehicles, all time.
+    pub rx_total: u64,
+    /// Frames missing from sequence gaps, all vehicles, all time.
+    pub lost_total: u64,
 }
 
 /// Every vehicle heard, in order of first appearance. Pure: the caller passes frames and time.
@@ -297,22 +321,27 @@ pub struct MonitorModel {
 }
 
 impl MonitorModel {
+    /// An empty model.
     pub fn new() -> MonitorModel {
         MonitorModel::default()
     }
 
+    /// One row per vehicle.
     pub fn rows(&self) -> &[VehicleRow] {
         &self.rows
     }
 
+    /// Number of vehicles.
     pub fn len(&self) -> usize {
         self.rows.len()
     }
 
+    /// No vehicle heard.
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()
     }
 
+    /// The row of `key`.
     pub fn get(&self, key: &VehicleKey) -> Option<&VehicleRow> {
         self.index.get(key).map(|&i| &self.rows[i])
     }
@@ -374,6 +403,7 @@ impl MonitorModel {
         }
     }
 
+    /// The fleet-wide figures at `now_s`.
     pub fn summary(&self, now_s: f64) -> FleetSummary {
         let mut s = FleetSummary {
             vehicles: self.rows.len(),
@@ -384,6 +414,8 @@ impl MonitorModel {
             max_err: None,
             rate_hz: 0.0,
             dropped: 0,
+            rx_total: 0,
+            lost_total: 0,
         };
         let (mut sum, mut n, mut max) = (0.0, 0usize, f64::NEG_INFINITY);
         for r in &self.rows {
@@ -396,6 +428,8 @@ impl MonitorModel {
             s.modes[m] += 1;
             s.rate_hz += r.rate_hz;
             s.dropped += r.plausibility().drops.total();
+            s.rx_total += r.rx_total;
+            s.lost_total += r.lost_total;
             if let Some(e) = r.setpoint_error() {
                 sum += e;
                 n += 1;
@@ -541,6 +575,17 @@ pub fn fleet_line(s: &FleetSummary, out: &mut String) {
     if s.dropped > 0 {
         let _ = write!(out, ", {} implausible telemetry frames dropped", s.dropped);
     }
+    let seen = s.rx_total + s.lost_total;
+    let _ = write!(
+        out,
+        ", lost {} of {seen} frames ({:.2} %)",
+        s.lost_total,
+        if seen == 0 {
+            0.0
+        } else {
+            100.0 * s.lost_total as f64 / seen as f64
+        }
+    );
     let _ = write!(out, ", {:.0} msg/s (formation error: not published by the runner; ERR is |p - echoed setpoint|)", s.rate_hz);
 }
 
@@ -582,6 +627,10 @@ pub struct MonitorOptions {
     pub plain: bool,
     /// Initial sort column.
     pub sort: SortColumn,
+    /// Receive buffer to ask the kernel for, bytes (0: keep the system default). The whole
+    /// fleet's GCS telemetry arrives on this one socket; Linux caps the request at
+    /// net.core.rmem_max (docs/performance.md). Default [`MONITOR_RCVBUF`].
+    pub rcvbuf: usize,
 }
 
 fn lock(m: &Mutex<MonitorModel>) -> MutexGuard<'_, MonitorModel> {
@@ -598,7 +647,9 @@ fn receive_loop(
     start: Instant,
     stop: Arc<AtomicBool>,
 ) {
-    let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
+    // Many datagrams per wake-up and per model lock: one socket takes the whole fleet's GCS
+    // telemetry (~50,000 datagrams/s at 500 vehicles).
+    let mut batch = proto::net::RecvBatch::new(32, proto::link::MAX_DATAGRAM);
     let mut parser = FrameParser::new();
     let mut frames = Vec::new();
     let mut enc = Encoder::new(255, 190);
@@ -613,27 +664,46 @@ fn receive_loop(
                 next_hb += Duration::from_secs(1);
             }
         }
-        let (n, peer) = match sock.recv_from(&mut buf) {
-            Ok(x) => x,
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                continue
-            }
+        match batch.recv_wait(&sock) {
+            Ok(0) => continue, // read timeout
+            Ok(_) => {}
             // ICMP port-unreachable after a send in udpout mode: keep listening.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
             Err(_) => break,
-        };
-        frames.clear();
-        parser.parse(&buf[..n], &mut frames);
+        }
         let now_s = start.elapsed().as_secs_f64();
         let mut m = lock(&model);
-        for f in &frames {
-            m.on_frame(peer, f, now_s);
+        for (d, peer) in batch.iter() {
+            frames.clear();
+            parser.parse(d, &mut frames);
+            for f in &frames {
+                m.on_frame(peer, f, now_s);
+            }
         }
+    }
+}
+
+/// Receive buffer the monitor asks for: the whole fleet's GCS telemetry arrives on one socket
+/// (~50,000 datagrams/s at 500 vehicles), and the default (212,992 bytes on Linux, ~200 such
+/// datagrams) overflows whenever the receive thread is off the CPU for ~4 ms.
+pub const MONITOR_RCVBUF: usize = 8 << 20;
+/// Below this granted size (getsockopt's figure) the monitor warns: ~3,000 datagrams, 60 ms of
+/// a 500-vehicle fleet's GCS telemetry.
+const MONITOR_RCVBUF_MIN: usize = 4 << 20;
+
+/// Asks for `bytes` of receive buffer and logs what the kernel granted (it caps the request at
+/// net.core.rmem_max; docs/performance.md says how to raise it).
+fn size_receive_buffer(sock: &UdpSocket, bytes: usize) {
+    match proto::net::set_buffer_sizes(sock, Some(bytes), None) {
+        // Linux reports twice the usable size it grants.
+        Ok(b) if b.recv > 0 && b.recv < MONITOR_RCVBUF_MIN.min(2 * bytes) => tracing::warn!(
+            "offboard monitor: receive buffer {} bytes (asked {bytes}; capped by net.core.rmem_max = {}): a large fleet may lose telemetry; see docs/performance.md",
+            b.recv,
+            std::fs::read_to_string("/proc/sys/net/core/rmem_max")
+                .map_or_else(|_| "?".to_string(), |s| s.trim().to_string())
+        ),
+        Ok(b) => tracing::info!("offboard monitor: receive buffer {} bytes", b.recv),
+        Err(e) => tracing::warn!("offboard monitor: cannot size the receive buffer: {e}"),
     }
 }
 
@@ -659,6 +729,9 @@ pub fn run_monitor(opts: MonitorOptions) -> std::io::Result<ExitCode> {
     let sock = UdpSocket::bind(bind)
         .map_err(|e| std::io::Error::new(e.kind(), format!("cannot bind {bind}: {e}")))?;
     sock.set_read_timeout(Some(Duration::from_millis(100)))?;
+    if opts.rcvbuf > 0 {
+        size_receive_buffer(&sock, opts.rcvbuf);
+    }
     let model = Arc::new(Mutex::new(MonitorModel::new()));
     let stop = Arc::new(AtomicBool::new(false));
     let start = Instant::now();

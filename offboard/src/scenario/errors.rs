@@ -9,20 +9,34 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, PartialEq)]
 pub enum ScenarioError {
     /// The file could not be read.
-    Io { file: PathBuf, reason: String },
+    Io {
+        /// The file.
+        file: PathBuf,
+        /// The I/O error, in words.
+        reason: String,
+    },
     /// TOML syntax or a field of the wrong type / unknown name (stage 1).
     Parse {
+        /// The file.
         file: PathBuf,
+        /// Line of the error (1-based).
         line: usize,
+        /// Column (1-based).
         column: usize,
+        /// Dotted path of the field.
         field: String,
+        /// What is wrong.
         reason: String,
     },
     /// A well-formed file with a value that does not make sense (stage 2).
     Invalid {
+        /// The file.
         file: PathBuf,
+        /// Dotted path of the field.
         field: String,
+        /// The offending value, as text.
         value: String,
+        /// What is wrong.
         reason: String,
     },
 }

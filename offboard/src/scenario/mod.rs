@@ -36,7 +36,7 @@ pub enum Simulation {
     Sampled,
 }
 
-/// SITL fleet settings (the runner for these comes with the fleet link).
+/// SITL fleet settings (`[plant]` with `kind = "sitl"`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SitlSpec {
     /// `sitl` executable; `None` means "beside the offboard executable".
@@ -77,14 +77,22 @@ pub struct SitlSpec {
     pub ulog: bool,
 }
 
+/// The plant a scenario flies.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PlantKind {
-    Linear { simulation: Simulation },
+    /// The channels' linear model (`plant.model`).
+    Linear {
+        /// Exact or sampled simulation.
+        simulation: Simulation,
+    },
+    /// SITL vehicles over MAVLink.
     Sitl(SitlSpec),
 }
 
+/// The scenario's `[plant]`.
 #[derive(Debug, Clone)]
 pub struct PlantSpec {
+    /// Linear model or SITL vehicles.
     pub kind: PlantKind,
     /// Plant channel models: the simulated plant for `linear`, the nominal model used by the
     /// analysis for `sitl` (may be absent there).
@@ -92,6 +100,7 @@ pub struct PlantSpec {
 }
 
 impl PlantSpec {
+    /// "linear" or "sitl".
     pub fn kind_name(&self) -> &'static str {
         match self.kind {
             PlantKind::Linear { .. } => "linear",
@@ -100,11 +109,16 @@ impl PlantSpec {
     }
 }
 
+/// The scenario's `[controller]`.
 #[derive(Debug, Clone)]
 pub struct ControllerSpec {
+    /// Network gain β.
     pub beta: f64,
+    /// Control rate (Hz).
     pub rate_hz: f64,
+    /// Send the reference velocity as feed-forward.
     pub feedforward: bool,
+    /// How the channels are discretised at the control rate.
     pub discretisation: Discretisation,
     /// n1..n6 (x, y, z, roll, pitch, yaw).
     pub channels: Channels,
@@ -113,11 +127,17 @@ pub struct ControllerSpec {
 /// One phase: reference r(t) = reference + velocity (t - start_s), offsets h_i, all NED.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Phase {
+    /// Phase name.
     pub name: String,
+    /// Start (s).
     pub start_s: f64,
+    /// End (s).
     pub end_s: f64,
+    /// r at the phase start.
     pub reference: [f64; CHANNELS],
+    /// Velocity of r.
     pub velocity: [f64; CHANNELS],
+    /// Offsets h_i per agent.
     pub offsets: Vec<[f64; CHANNELS]>,
 }
 
@@ -174,29 +194,43 @@ pub const DEFAULT_FINAL_MAX_ERROR_M: f64 = 0.25;
 /// A validated scenario with its derived values.
 #[derive(Debug, Clone)]
 pub struct Scenario {
+    /// The file it was loaded from.
     pub file: PathBuf,
+    /// Scenario name.
     pub name: String,
+    /// What it is for.
     pub description: String,
+    /// Seed of every random stream.
     pub seed: u64,
+    /// Sim seconds per wall second.
     pub speedup: f64,
     /// `lockstep = true` (or `offboard run --lockstep`): a SITL fleet's clock advances one
     /// control period at a time, granted by the runner (docs/lockstep.md); `speedup` is then
     /// unused. The linear plant is simulated as fast as the CPU allows either way.
     pub lockstep: bool,
+    /// Length of the run (s).
     pub duration_s: f64,
+    /// Logging rate (Hz).
     pub log_hz: f64,
     /// Spawn points, NED, m.
     pub spawn: Vec<[f64; 3]>,
+    /// The communication graph.
     pub graph: Graph,
+    /// Its Laplacian L.
     pub laplacian: DMatrix<f64>,
     /// K = L + P_G (Property 1: K > 0, checked).
     pub k_matrix: DMatrix<f64>,
+    /// The plant.
     pub plant: PlantSpec,
+    /// The controller.
     pub controller: ControllerSpec,
     /// The controller discretised at rate_hz, one agent controller per vehicle.
     pub discrete_controller: FormationController,
+    /// The phases, in time order.
     pub phases: Vec<Phase>,
+    /// What the run must achieve.
     pub checks: Checks,
+    /// Fault settings (stale limits, link faults).
     pub faults: Faults,
     /// Where each agent's process finds its vehicle and its neighbours in a per-agent
     /// deployment (`offboard run --agent k`); defaults for one machine.
@@ -225,6 +259,7 @@ pub const DEFAULT_LISTEN_BASE_PORT: u16 = 15540;
 /// resolved by the runner, so loading a scenario never does a name lookup.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Deployment {
+    /// One entry per agent.
     pub agents: Vec<AgentDeployment>,
 }
 
@@ -255,6 +290,7 @@ impl Scenario {
         ))
     }
 
+    /// Number of agents.
     pub fn agents(&self) -> usize {
         self.spawn.len()
     }

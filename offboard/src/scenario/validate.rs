@@ -29,12 +29,16 @@ pub mod bounds {
     pub const MAX_DURATION_S: f64 = 86_400.0;
     /// Control and logging rates (Hz).
     pub const MIN_RATE_HZ: f64 = 0.01;
+    /// Highest control and logging rate (Hz).
     pub const MAX_RATE_HZ: f64 = 10_000.0;
     /// Logged values: duration_s x log_hz x agents (one sample of one agent is ~100 bytes, so
     /// this caps the trace at about 1 GB).
     pub const MAX_AGENT_SAMPLES: f64 = 1e7;
+    /// Most agents.
     pub const MAX_AGENTS: usize = 1000;
+    /// Most phases.
     pub const MAX_PHASES: usize = 1000;
+    /// Highest speed-up.
     pub const MAX_SPEEDUP: f64 = 1000.0;
     /// Positions, offsets and references on x, y, z (m). At 1e5 m an f32 LOCAL_POSITION_NED
     /// still resolves 8 mm; the offboard telemetry filter's fence is the same.
@@ -43,25 +47,33 @@ pub mod bounds {
     pub const MAX_ANGLE_RAD: f64 = 100.0;
     /// Reference velocities: m/s on x, y, z, rad/s on the angles.
     pub const MAX_SPEED_MPS: f64 = 1e3;
+    /// Fastest reference angular velocity (rad/s).
     pub const MAX_RATE_RADPS: f64 = 100.0;
     /// Graph weights, pinning gains and beta.
     pub const MAX_GAIN: f64 = 1e6;
     /// Transfer-function coefficients and gains (the paper's controllers reach 8e7), and the
     /// magnitude of a zero or pole (rad/s).
     pub const MAX_COEFFICIENT: f64 = 1e15;
+    /// Largest zero or pole magnitude (rad/s).
     pub const MAX_ROOT_RADPS: f64 = 1e6;
     /// Time constants of the fault supervisor and checks (s), link faults (ms), wind (m/s),
     /// take-off height (m), error limits (m).
     pub const MAX_FAULT_S: f64 = 3600.0;
+    /// Largest link latency or jitter (ms).
     pub const MAX_LINK_MS: f64 = 60_000.0;
+    /// Strongest wind (m/s).
     pub const MAX_WIND_MPS: f64 = 100.0;
+    /// Highest take-off (m).
     pub const MAX_TAKEOFF_M: f64 = 1000.0;
     /// `offboard sweep`: values of one `--param` (a list or a range), runs of one sweep (grid
     /// product x repeats; each is validated as a scenario before anything flies and gets a
     /// run-NNNN folder), parallel jobs (each a fleet of sitl processes and threads), repeats.
     pub const MAX_SWEEP_VALUES: usize = 10_000;
+    /// Most runs of one sweep.
     pub const MAX_SWEEP_RUNS: usize = 10_000;
+    /// Most parallel sweep jobs.
     pub const MAX_SWEEP_JOBS: usize = 64;
+    /// Most repeats per grid point.
     pub const MAX_SWEEP_REPEATS: usize = 1000;
     /// `offboard sweep --bisect-tol`: below 1e-9 the bracket is a few ulps of beta wide and
     /// the 40 bisection rounds end it anyway; above 1 the bracket is wider than its low end.

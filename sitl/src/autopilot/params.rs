@@ -64,6 +64,7 @@ pub struct ApConfig {
 }
 
 /// NAV_DLL_ACT values (PX4 commander_params).
+#[allow(missing_docs, reason = "NAV_DLL_ACT values under PX4's names")]
 pub mod dll_act {
     pub const NONE: i32 = 0;
     pub const HOLD: i32 = 1;
@@ -74,6 +75,7 @@ pub mod dll_act {
 }
 
 /// GF_ACTION values (PX4 geofence params).
+#[allow(missing_docs, reason = "GF_ACTION values under PX4's names")]
 pub mod gf_act {
     pub const NONE: i32 = 0;
     pub const WARNING: i32 = 1;
@@ -84,6 +86,7 @@ pub mod gf_act {
 }
 
 /// COM_DLL_EXCEPT bits (PX4).
+#[allow(missing_docs, reason = "COM_DLL_EXCEPT bits under PX4's names")]
 pub mod dll_except {
     pub const MISSION: i32 = 1;
     pub const AUTO_MODES: i32 = 2;
@@ -129,9 +132,13 @@ impl ApConfig {
 /// latency and jitter (ms), and the seed of their random streams.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LinkFaultParams {
+    /// SIM_API_LOSS / SIM_GCS_LOSS: datagram loss (%).
     pub loss_pct: [f64; 2],
+    /// SIM_API_LAT_MS / SIM_GCS_LAT_MS: added latency (ms).
     pub latency_ms: [f64; 2],
+    /// SIM_API_JIT_MS / SIM_GCS_JIT_MS: latency jitter (ms).
     pub jitter_ms: [f64; 2],
+    /// SIM_LINK_SEED: seed of the fault streams.
     pub seed: u64,
 }
 
@@ -164,10 +171,15 @@ impl Default for ApConfig {
 /// Everything the parameter table reads and writes.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Config {
+    /// VEH_* and ACT_*: the plant's nominal parameters.
     pub vehicle: VehicleParams,
+    /// SMC_*: the inner loop's gains.
     pub gains: SmcGains,
+    /// WIND_*: steady wind and gusts.
     pub wind: Wind,
+    /// The autopilot's own parameters (COM_*, MPC_*, NAV_*, GF_*, ...).
     pub ap: ApConfig,
+    /// SIM_SENS_*, SIM_EV_*, SIM_GPS_*, EKF2_*: sensors and estimator.
     pub sensors: SensorConfig,
     /// WIND_TURB*: Dryden turbulence (acts through WIND_DRAG).
     pub turbulence: Turbulence,
@@ -183,7 +195,9 @@ pub struct Config {
 /// with SIM_SPREAD's per-vehicle draw (both multiply the nominal figures).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantMismatch {
+    /// SIM_MASS_SCALE: true mass / nominal mass.
     pub mass_scale: f64,
+    /// SIM_INERT_SCALE: true inertia / nominal inertia.
     pub inertia_scale: f64,
 }
 
@@ -211,15 +225,22 @@ impl Config {
 /// Injected actuator faults as parameters (applied at SIM_FAIL_T sim seconds).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FaultParams {
+    /// SIM_MOTn_EFF: per-rotor effectiveness in (0, 1].
     pub rotor_eff: [f64; 3],
     /// 0 = none, 1..3 = the stuck tilt servo.
     pub tilt_stuck: i32,
+    /// SIM_TILT_ANGLE: angle the stuck servo holds (rad).
     pub tilt_angle_rad: f64,
+    /// SIM_FAIL_T: sim time the faults start (s).
     pub at_s: f64,
     /// < 0: never reported to the allocation.
     pub detect_s: f64,
     /// SIM_POS_DROPOUT: the position source stops delivering (at once, not at SIM_FAIL_T).
     pub pos_dropout: bool,
+    /// SIM_BARO_FAULT: 0 none, 1 stuck, 2 reads SIM_BARO_JUMP metres high (at once).
+    pub baro_fault: u8,
+    /// SIM_BARO_JUMP (m).
+    pub baro_jump_m: f64,
 }
 
 impl Default for FaultParams {
@@ -231,11 +252,23 @@ impl Default for FaultParams {
             at_s: 0.0,
             detect_s: -1.0,
             pos_dropout: false,
+            baro_fault: 0,
+            baro_jump_m: 0.0,
         }
     }
 }
 
 impl FaultParams {
+    /// The barometer fault SIM_BARO_FAULT / SIM_BARO_JUMP name.
+    pub fn baro(&self) -> crate::core::BaroFault {
+        match self.baro_fault {
+            1 => crate::core::BaroFault::Stuck,
+            2 => crate::core::BaroFault::Offset(self.baro_jump_m),
+            _ => crate::core::BaroFault::None,
+        }
+    }
+
+    /// The core's [`ActuatorFaults`] of these parameters.
     pub fn to_faults(&self) -> ActuatorFaults {
         let mut tilt_stuck = [None; 3];
         if (1..=3).contains(&self.tilt_stuck) {
@@ -253,10 +286,15 @@ impl FaultParams {
 /// Figures of one position source (SIM_EV_* or SIM_GPS_*).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PosFigures {
+    /// Fix rate (Hz).
     pub rate_hz: f64,
+    /// Horizontal position noise, 1 sigma (m).
     pub noise_h: f64,
+    /// Vertical position noise, 1 sigma (m).
     pub noise_v: f64,
+    /// Velocity noise, 1 sigma per axis (m/s); 0: no velocity.
     pub vel_noise: f64,
+    /// Latency from measurement to arrival (s).
     pub delay_s: f64,
 }
 
@@ -282,23 +320,38 @@ pub struct SensorConfig {
     pub seed: u64,
     /// IMU, magnetometer and barometer figures (its position fields are unused).
     pub base: SensorParams,
+    /// SIM_EV_*: the vision source's figures.
     pub ev: PosFigures,
+    /// SIM_GPS_*: the GNSS source's figures.
     pub gps: PosFigures,
     /// EKF2_PREDICT_US (s).
     pub predict_s: f64,
     /// EKF2_EV_DELAY / EKF2_GPS_DELAY (s): the latency the filter compensates.
     pub ev_delay_s: f64,
+    /// EKF2_GPS_DELAY (s).
     pub gps_delay_s: f64,
     /// EKF2_EVP_GATE, EKF2_GPS_P_GATE, EKF2_GPS_V_GATE, EKF2_MAG_GATE (sigma).
     pub ev_gate: f64,
+    /// EKF2_GPS_P_GATE (sigma).
     pub gps_p_gate: f64,
+    /// EKF2_GPS_V_GATE (sigma).
     pub gps_v_gate: f64,
+    /// EKF2_MAG_GATE (sigma).
     pub mag_gate: f64,
     /// EKF2_NOAID_TOUT (s).
     pub noaid_tout_s: f64,
     /// SIM_SPREAD: the plant's mass, inertia, k_t and time constants drawn per vehicle within
     /// +- this fraction of nominal (uniform, seeded like the sensors); the SMC keeps nominal.
     pub spread: f64,
+    /// EKF2_HGT_REF: 0 baro, 1 GNSS, 2 range, 3 vision; a source the profile lacks falls back
+    /// as EKF2 does (baro first; there is no range sensor).
+    pub hgt_ref: u8,
+    /// EKF2_BARO_CTRL: fuse the barometer.
+    pub baro_ctrl: bool,
+    /// EKF2_BARO_NOISE (m).
+    pub baro_noise: f64,
+    /// EKF2_BARO_GATE (sigma).
+    pub baro_gate: f64,
 }
 
 impl Default for SensorConfig {
@@ -320,6 +373,11 @@ impl Default for SensorConfig {
             mag_gate: 3.0,
             noaid_tout_s: 5.0,
             spread: 0.0,
+            // Vision: the case study's indoor set-up; with gnss it falls back to the baro.
+            hgt_ref: 3,
+            baro_ctrl: true,
+            baro_noise: SensorParams::for_profile(Profile::Vision).baro_noise,
+            baro_gate: 5.0,
         }
     }
 }
@@ -359,6 +417,19 @@ impl SensorConfig {
         e.vel_gate = self.gps_v_gate;
         e.mag_gate = self.mag_gate;
         e.noaid_tout_s = self.noaid_tout_s;
+        let has_ref = match self.hgt_ref {
+            1 => self.profile == Profile::Gnss,
+            3 => self.profile == Profile::Vision,
+            _ => false,
+        };
+        e.hgt_ref = if has_ref {
+            crate::core::HgtRef::Pos
+        } else {
+            crate::core::HgtRef::Baro
+        };
+        e.baro_fusion = self.baro_ctrl;
+        e.baro_noise = self.baro_noise;
+        e.baro_gate = self.baro_gate;
         Some((s, e))
     }
 
@@ -382,9 +453,13 @@ impl SensorConfig {
 /// Which part of [`Config`] a parameter lives in: tells the runtime what to re-apply.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamGroup {
+    /// The autopilot's parameters ([`ApConfig`]).
     Autopilot,
+    /// The plant ([`VehicleParams`]).
     Vehicle,
+    /// The SMC gains.
     Gains,
+    /// The wind.
     Wind,
     /// Sensors and estimator (SIM_SENS_*, SIM_GYRO_* ..., EKF2_*, SIM_SPREAD): re-applied by
     /// restarting them.
@@ -398,13 +473,17 @@ pub enum ParamGroup {
 /// One entry of the table.
 #[derive(Clone, Copy)]
 pub struct ParamDef {
+    /// Parameter name (at most 16 characters).
     pub name: &'static str,
+    /// MAV_PARAM_TYPE it travels as.
     pub ty: ParamType,
     /// Inclusive range; values outside are refused.
     pub min: f64,
+    /// Upper end of the range.
     pub max: f64,
     /// Read-only identity params (MAV_SYS_ID, MAV_TYPE, SYS_AUTOSTART): a set to another value is refused.
     pub read_only: bool,
+    /// What a set of it must re-apply.
     pub group: ParamGroup,
     get: fn(&Config) -> f64,
     set: fn(&mut Config, f64),
@@ -422,26 +501,41 @@ impl fmt::Debug for ParamDef {
 /// Why a PARAM_SET (or a params-file entry) was refused. The old value stays.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamSetError {
+    /// No parameter of that name.
     UnknownName(String),
+    /// NaN or infinite.
     NotFinite {
+        /// The parameter.
         name: &'static str,
     },
+    /// Outside the parameter's range.
     OutOfRange {
+        /// The parameter.
         name: &'static str,
+        /// The value sent.
         value: f64,
+        /// Lower end of the range.
         min: f64,
+        /// Upper end of the range.
         max: f64,
     },
+    /// A fractional value for an INT32 parameter.
     NotInteger {
+        /// The parameter.
         name: &'static str,
+        /// The value sent.
         value: f64,
     },
+    /// A read-only parameter set to another value.
     ReadOnly {
+        /// The parameter.
         name: &'static str,
     },
     /// The value is in range but the resulting configuration is not valid (e.g. omega_max <= omega_min).
     Invalid {
+        /// The parameter.
         name: &'static str,
+        /// Why the configuration is not valid.
         reason: String,
     },
 }
@@ -473,7 +567,9 @@ impl std::error::Error for ParamSetError {}
 /// A successful set: the index (for the PARAM_VALUE echo) and what must be re-applied.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamChange {
+    /// Index of the parameter (echoed in PARAM_VALUE).
     pub index: usize,
+    /// What must be re-applied.
     pub group: ParamGroup,
 }
 
@@ -924,6 +1020,22 @@ fn sensor_defs() -> Vec<ParamDef> {
             |c, v| c.sensors.noaid_tout_s = v * 1e-6,
         ),
         sens!("SIM_SPREAD", 0.0, 0.5, |c| c.sensors.spread),
+        int(
+            "EKF2_HGT_REF",
+            0.0,
+            3.0,
+            |c| f64::from(c.sensors.hgt_ref),
+            |c, v| c.sensors.hgt_ref = v as u8,
+        ),
+        int(
+            "EKF2_BARO_CTRL",
+            0.0,
+            1.0,
+            |c| f64::from(u8::from(c.sensors.baro_ctrl)),
+            |c, v| c.sensors.baro_ctrl = v != 0.0,
+        ),
+        sens!("EKF2_BARO_NOISE", 0.001, 15.0, |c| c.sensors.baro_noise),
+        sens!("EKF2_BARO_GATE", 1.0, 100.0, |c| c.sensors.baro_gate),
     ];
     let wind = |name, min, max, get: fn(&Config) -> f64, set: fn(&mut Config, f64)| ParamDef {
         name,
@@ -1034,6 +1146,22 @@ fn sensor_defs() -> Vec<ParamDef> {
             |c| f64::from(u8::from(c.faults.pos_dropout)),
             |c, v| c.faults.pos_dropout = v != 0.0,
         ),
+        fault(
+            "SIM_BARO_FAULT",
+            0.0,
+            2.0,
+            ParamType::Int32,
+            |c| f64::from(c.faults.baro_fault),
+            |c, v| c.faults.baro_fault = v as u8,
+        ),
+        fault(
+            "SIM_BARO_JUMP",
+            -1000.0,
+            1000.0,
+            r,
+            |c| c.faults.baro_jump_m,
+            |c, v| c.faults.baro_jump_m = v,
+        ),
     ]);
     d
 }
@@ -1054,22 +1182,27 @@ impl ParamTable {
         }
     }
 
+    /// The configuration the table holds.
     pub fn config(&self) -> &Config {
         &self.config
     }
 
+    /// Every parameter's definition, in index order.
     pub fn defs(&self) -> &[ParamDef] {
         &self.defs
     }
 
+    /// Number of parameters.
     pub fn len(&self) -> usize {
         self.defs.len()
     }
 
+    /// The table has no parameters.
     pub fn is_empty(&self) -> bool {
         self.defs.is_empty()
     }
 
+    /// Index of parameter `name`.
     pub fn index_of(&self, name: &str) -> Option<usize> {
         self.defs.iter().position(|d| d.name == name)
     }

@@ -1,8 +1,10 @@
 //! The effectiveness matrix M of (4), its inverse, and the saturating allocation
 //! U -> (omega_i, alpha_i) with a report of what was achieved and what saturated.
 
-// Index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts.
-#![allow(clippy::needless_range_loop)]
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor arrays read like the paper's subscripts"
+)]
 
 use super::fmath;
 use super::model::{omega_from_wrench, wrench_structured, Geometry};
@@ -96,6 +98,7 @@ pub fn det6(m: &Mat6) -> f64 {
     det
 }
 
+/// 6x6 matrix product a b.
 pub fn mat6_mul(a: &Mat6, b: &Mat6) -> Mat6 {
     let mut r = [[0.0; 6]; 6];
     for i in 0..6 {
@@ -127,6 +130,7 @@ pub struct Allocation {
 }
 
 impl Allocation {
+    /// Some actuator was clamped.
     pub fn any_saturated(&self) -> bool {
         self.saturated.iter().any(|&s| s)
     }
@@ -148,12 +152,12 @@ pub struct Mixer {
 /// whose geometry is the same, rather than a whole [`Mixer`] (80 bytes less per vehicle).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Limits {
-    omega_min: f64,
-    omega_max: f64,
+    pub(crate) omega_min: f64,
+    pub(crate) omega_max: f64,
     /// omega_max^4: the bound on hypot(Omega_i, Omega_{i+3}) = omega_i^2, squared.
-    omega_max4: f64,
-    tilt_max: f64,
-    tan_tilt_max: f64,
+    pub(crate) omega_max4: f64,
+    pub(crate) tilt_max: f64,
+    pub(crate) tan_tilt_max: f64,
 }
 
 impl Mixer {

@@ -1,7 +1,7 @@
 //! Lockstep (`sitl --lockstep`, docs/lockstep.md): each vehicle's sim clock advances only to
 //! the instant its clock master granted with SYSTEM_TIME.time_boot_ms on the API link, and the
 //! vehicle answers every grant with LOCAL_POSITION_NED + ATTITUDE stamped with the instant
-//! reached. The stepping loop ([`super::step_loop`]) reads the grants; this file holds the
+//! reached. The stepping loop (`step_loop` in the runtime) reads the grants; this file holds the
 //! per-vehicle state and the rules (who is master, monotone grants) with no sockets or clocks:
 //! the wall instant of an arrival is passed in, for the watchdog only.
 
@@ -74,13 +74,16 @@ pub fn step_ms(k: u64, dt: f64) -> u32 {
 /// The held/watchdog state of one stepping thread.
 #[derive(Debug, Default)]
 pub struct Watchdog {
+    /// When the last held-state HEARTBEAT went out (wall).
     pub last_heartbeat: Option<Instant>,
+    /// When the last watchdog STATUSTEXT went out (wall).
     pub last_message: Option<Instant>,
 }
 
 /// What a stepping thread must do while no grant arrives.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct HeldActions {
+    /// A HEARTBEAT is due (links stay alive while held).
     pub heartbeat: bool,
     /// Wall time since the last grant, when the watchdog message is due.
     pub message: Option<Duration>,

@@ -32,11 +32,17 @@ const MALFORMED_REPORT_S: f64 = 5.0;
 /// Everything of one vehicle the stepping loop owns.
 #[derive(Debug)]
 pub struct Slot {
+    /// Index of the vehicle in the fleet (0-based).
     pub index: usize,
+    /// MAVLink system id.
     pub sysid: u8,
+    /// The simulated vehicle (core).
     pub vehicle: Vehicle,
+    /// Its autopilot.
     pub ap: Autopilot,
+    /// The API link (0) and the GCS link (1).
     pub links: [Link; 2],
+    /// The `.tlog` of its frames (`--tlog`).
     pub tlog: Option<Tlog>,
     /// The `.ulg` flight log (`--ulog`), sampled after every step.
     pub ulog: Option<super::ulog::Ulog>,
@@ -91,7 +97,11 @@ fn sensors() -> u32 {
 }
 
 impl Slot {
-    #[allow(clippy::too_many_arguments)]
+    /// One vehicle: its core and autopilot from `config` at `spawn`, with its two links.
+    #[allow(
+        clippy::too_many_arguments,
+        reason = "one vehicle's whole set-up, passed once at fleet start"
+    )]
     pub fn new(
         index: usize,
         config: Config,
@@ -393,10 +403,12 @@ impl Slot {
             ParamGroup::Faults => {
                 let _ = self.vehicle.set_actuator_faults(c.faults.to_faults());
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Sensors => {
                 let _ = apply_sensors(&mut self.vehicle, &c.sensors, self.index);
                 self.vehicle.set_position_dropout(c.faults.pos_dropout);
+                self.vehicle.set_baro_fault(c.faults.baro());
             }
             ParamGroup::Plant => {
                 // The mismatch rebuilds the plant from the nominal parameters; the SIM_SPREAD
@@ -429,10 +441,23 @@ impl Slot {
 
     /// Advances the vehicle by one physics step from sim time `t` and emits what is due.
     pub fn step(&mut self, t: f64, dt: f64, now: Instant) {
+        let target = self.pre_step(t);
+        self.vehicle.step(dt, &target);
+        self.post_step(t, dt, now);
+    }
+
+    /// The autopilot's part before a physics step from `t`: the setpoint the vehicle flies.
+    /// [`Slot::step`] is `pre_step`, `vehicle.step`, `post_step`; the stepping threads step
+    /// their vehicles in between through the batch (`core::batch`, the same result).
+    pub fn pre_step(&mut self, t: f64) -> crate::core::Setpoint {
         let nav = nav_of(&self.vehicle);
         let target = self.ap.update(t, &nav);
         self.sync_armed();
-        self.vehicle.step(dt, &target);
+        target
+    }
+
+    /// The autopilot's and the links' part after the physics step from `t` to `t + dt`.
+    pub fn post_step(&mut self, t: f64, dt: f64, now: Instant) {
         let t1 = t + dt;
         if let Some(st) = self.vehicle.estimator_status() {
             let failure = if !st.healthy {
@@ -866,8 +891,10 @@ impl Slot {
         };
         if let (Some(st), Some(est)) = (self.vehicle.estimator_status(), self.vehicle.estimator()) {
             let (sp, _) = est.sigmas();
-            m.pos_horiz_ratio = st.pos_test_ratio;
-            m.pos_vert_ratio = st.pos_test_ratio;
+            m.pos_horiz_ratio = st.pos_h_test_ratio;
+            // PX4 streams estimator_status.hgt_test_ratio here: the height sources in use
+            // (baro and the position source's height).
+            m.pos_vert_ratio = st.hgt_test_ratio;
             m.vel_ratio = st.vel_test_ratio;
             m.mag_ratio = st.mag_test_ratio;
             m.pos_horiz_accuracy = sp[0].hypot(sp[1]);
@@ -974,6 +1001,7 @@ pub fn spread_params(
     q
 }
 
+/// Latitude and longitude (deg) of local position `p_n` (m, NED) about geodetic `origin` (flat earth).
 pub fn geodetic(origin: [f64; 3], p_n: [f64; 3]) -> (f64, f64) {
     let lat0 = origin[0].to_radians();
     let lat = origin[0] + (p_n[0] / EARTH_RADIUS_M).to_degrees();
