@@ -9,15 +9,14 @@ use crate::ident::report::{self, ExperimentInfo};
 use crate::ident::{identify_channel, BMethod, ChannelFit, Data, FitOptions, IdentError};
 use crate::plant::CHANNEL_NAMES;
 use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
+use crate::runtime::sitl_process::{find_sitl, SitlProcess};
 use anyhow::{anyhow, bail, Context as _};
 use nalgebra::DMatrix;
 use proto::{FlightMode, ParamValue, PositionTarget};
 use std::collections::BTreeMap;
-use std::io::{BufRead as _, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitCode, Stdio};
+use std::process::ExitCode;
 use std::str::FromStr as _;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// Square wave of period `period` s: +1 on the first half of each period, −1 on the second.
@@ -248,83 +247,34 @@ pub struct ChannelRecord {
     pub validation: Data,
 }
 
-/// The `sitl` child; killed (by its own handle) and reaped when dropped.
-struct SitlChild(Child);
-
-impl Drop for SitlChild {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 fn free_udp_port() -> anyhow::Result<u16> {
     let s = std::net::UdpSocket::bind("127.0.0.1:0").context("finding a free UDP port")?;
     Ok(s.local_addr()?.port())
 }
 
-fn find_sitl(explicit: Option<&Path>) -> anyhow::Result<PathBuf> {
-    let p = match explicit {
-        Some(p) => p.to_path_buf(),
-        None => std::env::current_exe()
-            .context("locating offboard")?
-            .with_file_name(format!("sitl{}", std::env::consts::EXE_SUFFIX)),
-    };
-    if p.is_file() {
-        Ok(p)
-    } else {
-        bail!(
-            "the `sitl` executable was not found at {}; build it with `cargo build --release -p sitl` \
-             (it lands beside offboard), pass --sitl PATH, or --connect to a running vehicle",
-            p.display()
-        )
-    }
-}
-
 /// Start one vehicle on free ports; returns the child and the API port offboard listens on.
-fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlChild, u16)> {
+fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlProcess, u16)> {
     let (api, bind, gcs, gcs_bind) = (
         free_udp_port()?,
         free_udp_port()?,
         free_udp_port()?,
         free_udp_port()?,
     );
-    let mut child = Command::new(binary)
-        .args(["--instances", "1", "--speedup", &speedup.to_string()])
-        .args([
-            "--api-base",
-            &format!("127.0.0.1:{api}"),
-            "--bind-base",
-            &bind.to_string(),
-        ])
-        .args([
-            "--gcs",
-            &format!("127.0.0.1:{gcs}"),
-            "--gcs-bind-base",
-            &gcs_bind.to_string(),
-        ])
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .with_context(|| format!("starting {}", binary.display()))?;
-    let stdout = child
-        .stdout
-        .take()
-        .ok_or_else(|| anyhow!("sitl: no stdout"))?;
-    let guard = SitlChild(child);
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines() {
-            let Ok(line) = line else { break };
-            if line.starts_with("READY") && tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    rx.recv_timeout(Duration::from_secs(20))
-        .map_err(|_| anyhow!("sitl printed no READY line within 20 s"))?;
-    Ok((guard, api))
+    let args = [
+        "--instances".to_string(),
+        "1".into(),
+        "--speedup".into(),
+        speedup.to_string(),
+        "--api-base".into(),
+        format!("127.0.0.1:{api}"),
+        "--bind-base".into(),
+        bind.to_string(),
+        "--gcs".into(),
+        format!("127.0.0.1:{gcs}"),
+        "--gcs-bind-base".into(),
+        gcs_bind.to_string(),
+    ];
+    Ok((SitlProcess::start(binary, args, 1)?, api))
 }
 
 /// Sim time (s) of the latest LOCAL_POSITION_NED. Not extrapolated by wall time × speed-up:
@@ -827,11 +777,8 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
             )
         }
         None => {
-            let (child, api) = spawn_sitl(
-                &find_sitl(opts.sitl.as_deref()).map_err(setup)?,
-                opts.speedup,
-            )
-            .map_err(setup)?;
+            let binary = find_sitl(opts.sitl.as_deref()).map_err(|e| setup(e.into()))?;
+            let (child, api) = spawn_sitl(&binary, opts.speedup).map_err(setup)?;
             (Some(child), FleetConfig::local(1, api))
         }
     };

@@ -1,6 +1,7 @@
 //! The runtime shell: everything that owns a socket, a child process, a thread or the wall
 //! clock. The MAVLink link to the vehicles ([`fleet`]), the `sitl` fleet run ([`sitl`]), the
-//! per-agent deployment ([`agent`]) and the identification flight ([`identify`]). The pure
+//! per-agent deployment ([`agent`]), the identification flight ([`identify`]) and the `sitl`
+//! child process the last three start ([`sitl_process`]). The pure
 //! layers it drives (telemetry fold, closed loop, controller, report) take time as a
 //! parameter. docs/architecture.md shows the layers and the data flow.
 
@@ -8,6 +9,7 @@ pub mod agent;
 pub mod fleet;
 pub mod identify;
 pub mod sitl;
+pub mod sitl_process;
 
 use crate::closed_loop::{run_linear, RunError, Trace};
 use crate::scenario::{PlantKind, Scenario};

@@ -15,13 +15,12 @@
 use crate::closed_loop::{run_with_plant, RunError, Trace};
 use crate::plant::{AgentHealth, Plant, PlantError, CHANNELS};
 use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
+use crate::runtime::sitl_process::{find_sitl, SitlProcess};
 use crate::scenario::{Scenario, SitlSpec};
 use proto::{FlightMode, LandedState, ParamValue, PositionTarget};
-use std::io::{BufRead as _, BufReader};
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
 use std::str::FromStr as _;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 /// What the command line adds to a SITL scenario.
@@ -94,56 +93,10 @@ fn write_checkpoint(path: &Path, scenario: &str, t_s: f64, completed: bool) {
     }
 }
 
-/// The `sitl` child process; stopped and reaped when dropped.
-pub(super) struct SitlProcess {
-    child: Child,
-}
-
-/// How long a SIGTERMed sitl may take to flush its tlogs/ULogs and exit before it is killed.
-const SITL_EXIT_GRACE: Duration = Duration::from_secs(5);
-
-impl Drop for SitlProcess {
-    fn drop(&mut self) {
-        // SIGTERM first: sitl's clean exit writes the end of its --tlog/--ulog files, which a
-        // kill would lose; SIGKILL only if it does not exit within the grace time.
-        #[cfg(unix)]
-        if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
-            // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
-            if unsafe { libc::kill(pid, libc::SIGTERM) } == 0 {
-                let deadline = Instant::now() + SITL_EXIT_GRACE;
-                while Instant::now() < deadline {
-                    match self.child.try_wait() {
-                        Ok(Some(_)) => return,
-                        Ok(None) => std::thread::sleep(Duration::from_millis(10)),
-                        Err(_) => break,
-                    }
-                }
-            }
-        }
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 /// Find the `sitl` executable: explicit path, scenario path, or beside `offboard`.
 pub(super) fn find_binary(opts: &SitlOptions, spec: &SitlSpec) -> Result<PathBuf, RunError> {
-    let candidate = match (&opts.binary, &spec.binary) {
-        (Some(p), _) | (None, Some(p)) => p.clone(),
-        (None, None) => {
-            let exe = std::env::current_exe()
-                .map_err(|e| RunError::Setup(format!("cannot locate offboard: {e}")))?;
-            exe.with_file_name(format!("sitl{}", std::env::consts::EXE_SUFFIX))
-        }
-    };
-    if candidate.is_file() {
-        Ok(candidate)
-    } else {
-        Err(RunError::Setup(format!(
-            "the `sitl` executable was not found at {}; build it with `cargo build --release -p sitl` \
-             (it lands beside offboard), pass --sitl PATH, or --connect to running vehicles",
-            candidate.display()
-        )))
-    }
+    find_sitl(opts.binary.as_deref().or(spec.binary.as_deref()))
+        .map_err(|e| RunError::Setup(e.to_string()))
 }
 
 /// `sitl` flags for the scenario's injected link faults: the same loss, latency and jitter on
@@ -187,67 +140,38 @@ pub(super) fn start_sitl(
         .iter()
         .map(|p| format!("{},{},{}", p[0], p[1], p[2]))
         .collect();
-    let ulog: Vec<&std::ffi::OsStr> = match ulog_dir {
-        Some(d) => vec!["--ulog".as_ref(), d.as_os_str()],
-        None => Vec::new(),
-    };
-    let mut child = Command::new(binary)
-        .arg("--instances")
-        .arg(scn.agents().to_string())
-        .arg("--speedup")
-        .arg(scn.speedup.to_string())
-        .arg("--spawn")
-        .arg(spawn.join(";"))
-        .arg("--api-base")
-        .arg(format!("127.0.0.1:{}", spec.api_base_port))
-        .arg("--bind-base")
-        .arg(spec.bind_base_port.to_string())
-        .arg("--gcs-bind-base")
-        .arg(spec.gcs_bind_base_port.to_string())
-        .args(link_fault_args(spec, scn.lockstep))
-        .args(
-            spec.profile
-                .iter()
-                .flat_map(|p| ["--profile".to_string(), p.clone()]),
-        )
-        .args(signing_args(spec))
-        .args(ulog)
-        .args(if scn.lockstep {
-            &["--lockstep"][..]
-        } else {
-            &[]
-        })
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .map_err(|e| RunError::Setup(format!("cannot start {}: {e}", binary.display())))?;
-    let stdout = child
-        .stdout
-        .take()
-        .ok_or_else(|| RunError::Setup("sitl: no stdout".into()))?;
-    let proc = SitlProcess { child };
-    // Count READY lines on a reader thread so the wait has a timeout.
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines() {
-            let Ok(line) = line else { break };
-            if line.starts_with("READY") && tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let deadline = Instant::now() + Duration::from_secs(20);
-    for k in 0..scn.agents() {
-        let left = deadline.saturating_duration_since(Instant::now());
-        rx.recv_timeout(left).map_err(|_| {
-            RunError::Setup(format!(
-                "sitl printed {k} of {} READY lines within 20 s (ports in use?)",
-                scn.agents()
-            ))
-        })?;
+    let mut args: Vec<OsString> = [
+        "--instances".into(),
+        scn.agents().to_string(),
+        "--speedup".into(),
+        scn.speedup.to_string(),
+        "--spawn".into(),
+        spawn.join(";"),
+        "--api-base".into(),
+        format!("127.0.0.1:{}", spec.api_base_port),
+        "--bind-base".into(),
+        spec.bind_base_port.to_string(),
+        "--gcs-bind-base".into(),
+        spec.gcs_bind_base_port.to_string(),
+    ]
+    .into_iter()
+    .chain(link_fault_args(spec, scn.lockstep))
+    .chain(
+        spec.profile
+            .iter()
+            .flat_map(|p| ["--profile".to_string(), p.clone()]),
+    )
+    .map(OsString::from)
+    .collect();
+    args.extend(signing_args(spec));
+    if let Some(d) = ulog_dir {
+        args.push("--ulog".into());
+        args.push(d.into());
     }
-    Ok(proc)
+    if scn.lockstep {
+        args.push("--lockstep".into());
+    }
+    SitlProcess::start(binary, args, scn.agents()).map_err(|e| RunError::Setup(e.to_string()))
 }
 
 /// Where the plant reads agent k's outputs y_k from.
