@@ -396,16 +396,15 @@ fn cmd_run_agent(
             return Ok(ExitCode::from(1));
         }
     };
-    let (summary, ok) = runner::agent::agent_summary(&scn, &run, started.elapsed().as_secs_f64());
+    let summary = runner::agent::agent_summary(&scn, &run, started.elapsed().as_secs_f64());
+    let ok = summary.checks_passed;
     runner::agent::write_agent_outputs(&scn, &run, &summary, &dir)
         .map_err(|e| context(e, format!("writing results into {}", dir.display())))?;
     println!("agent {} of {} ({}):", agent + 1, scn.agents(), scn.name);
-    for p in summary["phases"].as_array().into_iter().flatten() {
+    for p in &summary.phases {
         println!(
             "  {:<12} final rms {:>10.3e} m  max {:>10.3e} m",
-            p["name"].as_str().unwrap_or(""),
-            p["final_rms_error_m"].as_f64().unwrap_or(f64::NAN),
-            p["final_max_error_m"].as_f64().unwrap_or(f64::NAN)
+            p.name, p.final_rms_error_m, p.final_max_error_m
         );
     }
     let heard: Vec<String> = run
@@ -426,8 +425,8 @@ fn cmd_run_agent(
         run.telemetry_received,
         run.datagrams_forwarded
     );
-    for f in summary["check_failures"].as_array().into_iter().flatten() {
-        println!("  check failed: {}", f.as_str().unwrap_or(""));
+    for f in &summary.check_failures {
+        println!("  check failed: {f}");
     }
     println!("results in {}", dir.display());
     Ok(if ok {

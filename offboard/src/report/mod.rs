@@ -3,6 +3,10 @@
 //! the summary table printed at the end of `offboard run`.
 //!
 //! Computing ([`summarise`], [`steady_state_errors`]) is separate from writing and plotting.
+//! An agent process of the per-agent deployment writes the same kind of file, typed as
+//! [`agent::AgentSummary`].
+
+pub mod agent;
 
 use crate::closed_loop::{Sample, Trace, CHANNELS};
 use crate::scenario::{PlantKind, Scenario, Simulation};
@@ -296,6 +300,34 @@ pub fn min_separation(trace: &Trace) -> f64 {
     best
 }
 
+/// summary.json `lost_agents[]` of a trace (1-based agents).
+pub fn lost_agent_summaries(trace: &Trace) -> Vec<LostAgentSummary> {
+    trace
+        .lost
+        .iter()
+        .map(|l| LostAgentSummary {
+            agent: l.agent + 1,
+            t_lost_s: l.t_lost_s,
+            t_dropped_s: l.t_dropped_s,
+            reason: l.reason.clone(),
+        })
+        .collect()
+}
+
+/// summary.json `graph_events[]` of a trace (1-based agents).
+pub fn graph_event_summaries(trace: &Trace) -> Vec<GraphEventSummary> {
+    trace
+        .events
+        .iter()
+        .map(|e| GraphEventSummary {
+            t_s: e.t_s,
+            kind: e.kind.name().to_string(),
+            agents: e.agents.iter().map(|a| a + 1).collect(),
+            detail: e.detail.clone(),
+        })
+        .collect()
+}
+
 /// Every figure of the run, and the run's own checks: each phase settles, its final max error
 /// is within `checks.final_max_error_m`, and agents keep `checks.min_separation_m` apart.
 pub fn summarise(
@@ -414,26 +446,8 @@ pub fn summarise(
         start_s: trace.start_s,
         completed: trace.completed,
         failure: trace.failure.clone(),
-        lost_agents: trace
-            .lost
-            .iter()
-            .map(|l| LostAgentSummary {
-                agent: l.agent + 1,
-                t_lost_s: l.t_lost_s,
-                t_dropped_s: l.t_dropped_s,
-                reason: l.reason.clone(),
-            })
-            .collect(),
-        graph_events: trace
-            .events
-            .iter()
-            .map(|e| GraphEventSummary {
-                t_s: e.t_s,
-                kind: e.kind.name().to_string(),
-                agents: e.agents.iter().map(|a| a + 1).collect(),
-                detail: e.detail.clone(),
-            })
-            .collect(),
+        lost_agents: lost_agent_summaries(trace),
+        graph_events: graph_event_summaries(trace),
         checks_passed: failures.is_empty(),
         check_failures: failures,
     }
@@ -588,11 +602,12 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
     w.flush()
 }
 
-/// Write `summary.json`.
+/// Write `summary.json`: a [`Summary`] or an [`agent::AgentSummary`], pretty-printed, one
+/// trailing newline.
 ///
 /// # Errors
 /// I/O or serialisation errors.
-pub fn write_summary_json(s: &Summary, path: &Path) -> std::io::Result<()> {
+pub fn write_summary_json<S: Serialize>(s: &S, path: &Path) -> std::io::Result<()> {
     let text = serde_json::to_string_pretty(s).map_err(std::io::Error::other)?;
     std::fs::write(path, text + "\n")
 }

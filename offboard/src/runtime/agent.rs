@@ -31,6 +31,10 @@
 use super::sitl::{land, prepare, print_events, runtime, with_wall_floors, FleetPlant, Source};
 use crate::closed_loop::{run_with_plant_for, RunError, Trace};
 use crate::plant::CHANNELS;
+use crate::report::{
+    self,
+    agent::{agent_check_failures, agent_phase_summaries, AgentSummary, NeighbourSummary},
+};
 use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, Monitor, VehicleEndpoint};
 use crate::scenario::{PlantKind, Scenario};
 use std::net::{SocketAddr, ToSocketAddrs as _};
@@ -458,146 +462,49 @@ pub fn run_agent(
     })
 }
 
-/// Final position error of one agent in one phase: |p_i - (r + h_i)| over the last second of
-/// the phase (RMS and max, as the central summary's fleet-wide figures) and at its last sample.
-#[derive(Debug, Clone, PartialEq)]
-pub struct AgentPhaseError {
-    pub name: String,
-    pub start_s: f64,
-    pub end_s: f64,
-    pub final_rms_error_m: f64,
-    pub final_max_error_m: f64,
-    pub end_error_m: f64,
-    /// The phase ended before this agent joined.
-    pub skipped: bool,
-}
-
-/// [`AgentPhaseError`] of agent `i` for every phase of `trace` (pure). A phase without samples
-/// (or where agent i was already dropped) has NaN errors.
-pub fn agent_phase_errors(scn: &Scenario, trace: &Trace, i: usize) -> Vec<AgentPhaseError> {
-    scn.phases
-        .iter()
-        .enumerate()
-        .map(|(k, p)| {
-            let errs: Vec<(f64, f64)> = trace
-                .samples
-                .iter()
-                .filter(|s| s.phase == k && s.alive.get(i).copied().unwrap_or(true))
-                .map(|s| {
-                    let d = Trace::target(scn, s, i);
-                    let e = (0..3)
-                        .map(|c| (s.y[i][c] - d[c]).powi(2))
-                        .sum::<f64>()
-                        .sqrt();
-                    (s.t, e)
-                })
-                .collect();
-            let window: Vec<f64> = errs
-                .iter()
-                .filter(|(t, _)| *t >= p.end_s - 1.0 - 1e-9)
-                .map(|e| e.1)
-                .collect();
-            let (rms, max) = if window.is_empty() {
-                (f64::NAN, f64::NAN)
-            } else {
-                (
-                    (window.iter().map(|e| e * e).sum::<f64>() / window.len() as f64).sqrt(),
-                    window.iter().copied().fold(0.0, f64::max),
-                )
-            };
-            AgentPhaseError {
-                name: p.name.clone(),
-                start_s: p.start_s,
-                end_s: p.end_s,
-                final_rms_error_m: rms,
-                final_max_error_m: max,
-                end_error_m: errs.last().map_or(f64::NAN, |e| e.1),
-                skipped: p.end_s <= trace.start_s + 1e-9,
-            }
-        })
-        .collect()
-}
-
-/// JSON number or null (NaN / infinite).
-fn num(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        serde_json::json!(x)
-    } else {
-        serde_json::Value::Null
-    }
-}
-
-/// The agent's `summary.json` and whether its checks passed: the run completed, nobody was lost
-/// in its view, and each phase it flew ended within `checks.final_max_error_m`.
-pub fn agent_summary(
-    scn: &Scenario,
-    run: &AgentRun,
-    wall_time_s: f64,
-) -> (serde_json::Value, bool) {
+/// The agent's `summary.json` ([`AgentSummary`]): its errors per phase, its neighbours, its
+/// own checks ([`agent_check_failures`]: the run completed, nobody was lost in its view, and
+/// each phase it flew ended within `checks.final_max_error_m`).
+pub fn agent_summary(scn: &Scenario, run: &AgentRun, wall_time_s: f64) -> AgentSummary {
     let i = run.agent;
-    let phases = agent_phase_errors(scn, &run.trace, i);
-    let mut failures: Vec<String> = Vec::new();
-    if let Some(f) = &run.trace.failure {
-        failures.push(f.clone());
+    let phases = agent_phase_summaries(scn, &run.trace, i);
+    let failures = agent_check_failures(scn, &run.trace, &phases);
+    AgentSummary {
+        scenario: scn.name.clone(),
+        plant: "sitl",
+        deployment: "per-agent",
+        agent: i + 1,
+        sysid: sysid(i),
+        agents: scn.agents(),
+        beta: scn.controller.beta,
+        vehicle: run.vehicle.clone(),
+        listen: run.listen.clone(),
+        forward: run.forward.clone(),
+        start_epoch_unix_s: run.start_epoch_unix_s,
+        joined_at_s: run.joined_at_s,
+        phases,
+        neighbours: run
+            .neighbours
+            .iter()
+            .map(|nb| NeighbourSummary {
+                agent: nb.agent + 1,
+                sysid: nb.sysid,
+                heard: nb.heard,
+                telemetry_received: nb.telemetry_received,
+            })
+            .collect(),
+        setpoints_sent: run.setpoints_sent,
+        telemetry_received: run.telemetry_received,
+        datagrams_forwarded: run.datagrams_forwarded,
+        completed: run.trace.completed,
+        failure: run.trace.failure.clone(),
+        lost_agents: report::lost_agent_summaries(&run.trace),
+        graph_events: report::graph_event_summaries(&run.trace),
+        sim_time_s: run.trace.sim_time_s,
+        wall_time_s,
+        checks_passed: failures.is_empty(),
+        check_failures: failures,
     }
-    for l in &run.trace.lost {
-        failures.push(format!("agent {} lost: {}", l.agent + 1, l.reason));
-    }
-    for p in phases.iter().filter(|p| !p.skipped) {
-        // NaN (no samples: the agent was dropped before the phase ended) fails too.
-        if p.final_max_error_m.is_nan() || p.final_max_error_m > scn.checks.final_max_error_m {
-            failures.push(format!(
-                "{}: final max error {:.4} m > checks.final_max_error_m = {} m",
-                p.name, p.final_max_error_m, scn.checks.final_max_error_m
-            ));
-        }
-    }
-    let json = serde_json::json!({
-        "scenario": scn.name,
-        "plant": "sitl",
-        "deployment": "per-agent",
-        "agent": i + 1,
-        "sysid": sysid(i),
-        "agents": scn.agents(),
-        "beta": scn.controller.beta,
-        "vehicle": run.vehicle,
-        "listen": run.listen,
-        "forward": run.forward,
-        "start_epoch_unix_s": run.start_epoch_unix_s,
-        "joined_at_s": run.joined_at_s,
-        "phases": phases.iter().map(|p| serde_json::json!({
-            "name": p.name,
-            "start_s": p.start_s,
-            "end_s": p.end_s,
-            "final_rms_error_m": num(p.final_rms_error_m),
-            "final_max_error_m": num(p.final_max_error_m),
-            "end_error_m": num(p.end_error_m),
-            "skipped": p.skipped,
-        })).collect::<Vec<_>>(),
-        "neighbours": run.neighbours.iter().map(|nb| serde_json::json!({
-            "agent": nb.agent + 1,
-            "sysid": nb.sysid,
-            "heard": nb.heard,
-            "telemetry_received": nb.telemetry_received,
-        })).collect::<Vec<_>>(),
-        "setpoints_sent": run.setpoints_sent,
-        "telemetry_received": run.telemetry_received,
-        "datagrams_forwarded": run.datagrams_forwarded,
-        "completed": run.trace.completed,
-        "failure": run.trace.failure,
-        "lost_agents": run.trace.lost.iter().map(|l| serde_json::json!({
-            "agent": l.agent + 1, "t_lost_s": l.t_lost_s, "t_dropped_s": l.t_dropped_s, "reason": l.reason,
-        })).collect::<Vec<_>>(),
-        "graph_events": run.trace.events.iter().map(|e| serde_json::json!({
-            "t_s": e.t_s, "kind": e.kind.name(), "agents": e.agents.iter().map(|a| a + 1).collect::<Vec<_>>(), "detail": e.detail,
-        })).collect::<Vec<_>>(),
-        "sim_time_s": run.trace.sim_time_s,
-        "wall_time_s": wall_time_s,
-        "checks_passed": failures.is_empty(),
-        "check_failures": failures,
-    });
-    let ok = json["checks_passed"] == serde_json::Value::Bool(true);
-    (json, ok)
 }
 
 /// Write `summary.json` and `telemetry.csv` (this agent's rows only, the central runner's
@@ -608,12 +515,11 @@ pub fn agent_summary(
 pub fn write_agent_outputs(
     scn: &Scenario,
     run: &AgentRun,
-    summary: &serde_json::Value,
+    summary: &AgentSummary,
     dir: &Path,
 ) -> std::io::Result<()> {
     use std::io::Write as _;
-    let text = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join("summary.json"), text + "\n")?;
+    report::write_summary_json(summary, &dir.join("summary.json"))?;
     let i = run.agent;
     let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
     writeln!(
