@@ -6,7 +6,7 @@
 #[path = "offboard/args.rs"]
 mod args;
 
-use args::{MonitorArgs, RunArgs};
+use args::{IdentifyArgs, MonitorArgs, RunArgs};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -46,7 +46,7 @@ enum Command {
     },
     /// NI-constrained identification of a live vehicle: square waves per channel around hover,
     /// MOESP + NI-lemma fit; writes the model file (--out) and a report (--report).
-    Identify(offboard::runtime::identify::IdentifyArgs),
+    Identify(IdentifyArgs),
     /// Live terminal view of every vehicle seen (mode, armed, position, attitude, actuators,
     /// setpoint error, link rate/loss, last STATUSTEXT).
     Monitor(MonitorArgs),
@@ -86,7 +86,13 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             json,
             out,
         } => offboard::app::analyze(scenario, json, out)?,
-        Command::Identify(args) => offboard::runtime::identify::run_identify(args)?,
+        Command::Identify(args) => match args.options() {
+            Ok(opts) => offboard::runtime::identify::run_identify(&opts),
+            Err(e) => {
+                eprintln!("offboard identify: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Monitor(args) => offboard::monitor::run_monitor(args.into())?,
         Command::Sweep(args) => offboard::sweep::run_sweep(args)?,
     })

@@ -10,7 +10,6 @@ use crate::ident::{identify_channel, BMethod, ChannelFit, Data, FitOptions, Iden
 use crate::plant::CHANNEL_NAMES;
 use crate::runtime::fleet::{Endpoint, Fleet, FleetConfig, FleetError, VehicleEndpoint};
 use crate::runtime::sitl_process::{find_sitl, SitlProcess};
-use anyhow::{anyhow, bail, Context as _};
 use nalgebra::DMatrix;
 use proto::{FlightMode, ParamValue, PositionTarget};
 use std::collections::BTreeMap;
@@ -113,7 +112,8 @@ pub fn resample(t: &[f64], v: &[f64], t0: f64, ts: f64, n: usize) -> Option<Vec<
     Some(out)
 }
 
-/// Everything `offboard identify` takes from its command line.
+/// Everything `offboard identify` takes from its command line (the bin's clap flags fill it
+/// in; [`identify`] checks every field before flying).
 #[derive(Debug, Clone, PartialEq)]
 pub struct IdentifyOptions {
     /// Vehicle already running (its API link, e.g. udpin:0.0.0.0:14540).
@@ -157,80 +157,6 @@ impl Default for IdentifyOptions {
     }
 }
 
-/// `offboard identify` flags (clap), turned into [`IdentifyOptions`] by [`run_identify`].
-#[derive(Debug, Clone, clap::Args)]
-pub struct IdentifyArgs {
-    /// Identify a vehicle already running: its API link (e.g. udpin:0.0.0.0:14540).
-    #[arg(long, conflicts_with = "spawn")]
-    pub connect: Option<String>,
-    /// Start one `sitl` vehicle on free ports (the default without --connect).
-    #[arg(long)]
-    pub spawn: bool,
-    /// Path of the `sitl` executable [default: beside this executable].
-    #[arg(long)]
-    pub sitl: Option<PathBuf>,
-    /// Channels to excite, one at a time.
-    #[arg(long, default_value = "x,y,z,roll,pitch,yaw")]
-    pub channels: String,
-    /// Square-wave amplitude around hover: one value, one per channel, or six (m for x, y, z;
-    /// rad for roll, pitch, yaw).
-    #[arg(long, default_value = "0.5,0.5,0.5,0.1,0.1,0.1")]
-    pub amplitude: String,
-    /// Estimation square-wave periods, s (their mean is applied; two cycles of the longest).
-    #[arg(long, default_value = "4,13")]
-    pub periods: String,
-    /// Validation square-wave period, s (not one of --periods; two cycles).
-    #[arg(long, default_value_t = 7.0)]
-    pub validation_period: f64,
-    /// Sample time of the recorded data, s (vehicle time).
-    #[arg(long, default_value_t = 0.02)]
-    pub ts: f64,
-    /// Model order per channel.
-    #[arg(long, default_value_t = 2)]
-    pub order: usize,
-    /// Model file (TOML; loadable as a scenario's plant.model).
-    #[arg(long, default_value = "identified-model.toml")]
-    pub out: PathBuf,
-    /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
-    #[arg(long, default_value = "runs/identify")]
-    pub report: PathBuf,
-    /// Simulation speed-up of the spawned sitl (with --connect: the vehicle's own speed-up).
-    #[arg(long, default_value_t = 5.0)]
-    pub speedup: f64,
-    /// Hover altitude as NED z, m (negative is up).
-    #[arg(long, default_value_t = -3.0, allow_hyphen_values = true)]
-    pub hover_z: f64,
-}
-
-impl IdentifyArgs {
-    /// The options these flags give.
-    ///
-    /// # Errors
-    /// A message naming the malformed flag.
-    pub fn options(&self) -> Result<IdentifyOptions, String> {
-        Ok(IdentifyOptions {
-            connect: self.connect.clone(),
-            spawn: self.connect.is_none(),
-            sitl: self.sitl.clone(),
-            channels: self
-                .channels
-                .split(',')
-                .map(|c| c.trim().to_string())
-                .filter(|c| !c.is_empty())
-                .collect(),
-            amplitude: parse_list(&self.amplitude, "amplitude")?,
-            periods: parse_list(&self.periods, "periods")?,
-            validation_period: self.validation_period,
-            ts: self.ts,
-            order: self.order,
-            out: self.out.clone(),
-            report: self.report.clone(),
-            speedup: self.speedup,
-            hover_z: self.hover_z,
-        })
-    }
-}
-
 /// What one identification run produced.
 #[derive(Debug, Clone)]
 pub struct IdentifyOutcome {
@@ -247,13 +173,15 @@ pub struct ChannelRecord {
     pub validation: Data,
 }
 
-fn free_udp_port() -> anyhow::Result<u16> {
-    let s = std::net::UdpSocket::bind("127.0.0.1:0").context("finding a free UDP port")?;
-    Ok(s.local_addr()?.port())
+fn free_udp_port() -> Result<u16, IdentifyError> {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .and_then(|s| s.local_addr())
+        .map(|a| a.port())
+        .map_err(|e| IdentifyError::Setup(format!("finding a free UDP port: {e}")))
 }
 
 /// Start one vehicle on free ports; returns the child and the API port offboard listens on.
-fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlProcess, u16)> {
+fn spawn_sitl(binary: &Path, speedup: f64) -> Result<(SitlProcess, u16), IdentifyError> {
     let (api, bind, gcs, gcs_bind) = (
         free_udp_port()?,
         free_udp_port()?,
@@ -274,7 +202,9 @@ fn spawn_sitl(binary: &Path, speedup: f64) -> anyhow::Result<(SitlProcess, u16)>
         "--gcs-bind-base".into(),
         gcs_bind.to_string(),
     ];
-    Ok((SitlProcess::start(binary, args, 1)?, api))
+    let child =
+        SitlProcess::start(binary, args, 1).map_err(|e| IdentifyError::Setup(e.to_string()))?;
+    Ok((child, api))
 }
 
 /// Sim time (s) of the latest LOCAL_POSITION_NED. Not extrapolated by wall time × speed-up:
@@ -286,12 +216,12 @@ fn sim_now(fleet: &Fleet, _speedup: f64) -> (f64, u32) {
 }
 
 /// Wait (polling) until `sim` seconds of vehicle time have passed, streaming `hold`.
-fn wait_sim(fleet: &Fleet, sim: f64, speedup: f64) -> anyhow::Result<()> {
+fn wait_sim(fleet: &Fleet, sim: f64, speedup: f64) -> Result<(), IdentifyError> {
     let (t0, _) = sim_now(fleet, speedup);
     let deadline = Instant::now() + Duration::from_secs_f64(sim / speedup + 10.0);
     while sim_now(fleet, speedup).0 < t0 + sim {
         if Instant::now() > deadline {
-            bail!("vehicle time does not advance (telemetry lost?)");
+            return Err(flight("vehicle time does not advance (telemetry lost?)"));
         }
         std::thread::sleep(Duration::from_millis(2));
     }
@@ -347,7 +277,7 @@ fn record_channel(
     schedule: &Schedule,
     ts: f64,
     speedup: f64,
-) -> anyhow::Result<ChannelRecord> {
+) -> Result<ChannelRecord, IdentifyError> {
     let mut last = None;
     for attempt in 0..2 {
         let (rec, gap) = record_channel_once(fleet, channel, hover, schedule, ts, speedup)?;
@@ -363,7 +293,7 @@ fn record_channel(
         wait_sim(fleet, 3.0, speedup)?;
         last = Some(rec);
     }
-    last.ok_or_else(|| anyhow!("no recording"))
+    last.ok_or_else(|| flight("no recording"))
 }
 
 /// Excite `channel` by `schedule` around `hover` and record it (one vehicle, index 0). The
@@ -376,7 +306,7 @@ fn record_channel_once(
     schedule: &Schedule,
     ts: f64,
     speedup: f64,
-) -> anyhow::Result<(ChannelRecord, f64)> {
+) -> Result<(ChannelRecord, f64), IdentifyError> {
     let (t0, _) = sim_now(fleet, speedup);
     // Start on a sample boundary of the vehicle clock a little ahead, so switching instants fall on
     // grid points (exact ZOH, NI_THEORY §2.2 step 1).
@@ -389,12 +319,12 @@ fn record_channel_once(
     loop {
         let v = fleet.view(0);
         if v.mode != Some(FlightMode::Offboard) || !v.armed {
-            bail!(
+            return Err(flight(format!(
                 "vehicle left OFFBOARD during the {} experiment (mode {:?}, armed {})",
                 CHANNEL_NAMES[channel],
                 v.mode.map(|m| m.name()),
                 v.armed
-            );
+            )));
         }
         if v.time_boot_ms != last_tbm {
             last_tbm = v.time_boot_ms;
@@ -415,32 +345,30 @@ fn record_channel_once(
         if off != last_sent {
             let mut sp = hover;
             sp[channel] += off;
-            fleet
-                .stream_pose(0, Some(sp.into()))
-                .map_err(|e| anyhow!("{e}"))?;
+            fleet.stream_pose(0, Some(sp.into())).map_err(fleet_err)?;
             last_sent = off;
         }
         if times.last().is_some_and(|&t| t > t_end) {
             break;
         }
         if Instant::now() > deadline {
-            bail!(
+            return Err(flight(format!(
                 "telemetry stopped during the {} experiment",
                 CHANNEL_NAMES[channel]
-            );
+            )));
         }
         std::thread::sleep(Duration::from_micros(500));
     }
     fleet
         .stream_pose(0, Some(hover.into()))
-        .map_err(|e| anyhow!("{e}"))?;
+        .map_err(fleet_err)?;
     let n_est = (schedule.estimation_s / ts).round() as usize;
     let n_val = (schedule.validation_s / ts).round() as usize;
     let y = resample(&times, &vals, t0, ts, n_est + n_val).ok_or_else(|| {
-        anyhow!(
+        flight(format!(
             "telemetry of the {} experiment does not cover its time span",
             CHANNEL_NAMES[channel]
-        )
+        ))
     })?;
     // u_k: the echoed setpoint at the first telemetry sample at or after kTs (the value held
     // over [kTs, (k+1)Ts)); the commanded schedule where the vehicle sent no echo.
@@ -475,8 +403,12 @@ fn record_channel_once(
     Ok((rec, gap))
 }
 
-fn fleet_err(e: FleetError) -> anyhow::Error {
-    anyhow!("{e}")
+fn fleet_err(e: FleetError) -> IdentifyError {
+    IdentifyError::Flight(e.to_string())
+}
+
+fn flight(msg: impl Into<String>) -> IdentifyError {
+    IdentifyError::Flight(msg.into())
 }
 
 /// Fly the experiment on vehicle 0 of `fleet`: take off, OFFBOARD hover, each channel, land.
@@ -485,7 +417,7 @@ fn fly(
     rt: &tokio::runtime::Runtime,
     opts: &IdentifyOptions,
     channels: &[(usize, f64)],
-) -> anyhow::Result<(Vec<ChannelRecord>, [f64; 6])> {
+) -> Result<(Vec<ChannelRecord>, [f64; 6]), IdentifyError> {
     let speedup = opts.speedup;
     let wall = |sim_s: f64| Duration::from_secs_f64(sim_s / speedup + 5.0);
     rt.block_on(async {
@@ -545,7 +477,7 @@ fn fly(
             )?);
             wait_sim(fleet, 3.0, speedup)?;
         }
-        Ok::<_, anyhow::Error>(out)
+        Ok::<_, IdentifyError>(out)
     })();
     let landed = rt.block_on(async {
         fleet.stream_pose(0, None)?;
@@ -560,18 +492,20 @@ fn fly(
     Ok((records, hover))
 }
 
-/// Parse a comma list of numbers.
-pub fn parse_list(s: &str, what: &str) -> Result<Vec<f64>, String> {
-    s.split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f64>()
-                .map_err(|_| format!("--{what} {s:?}: {t:?} is not a number"))
-        })
-        .collect()
-}
-
+/// Every option checked (first the hover altitude, then the numbers, the channels, and last
+/// whether this build can fit the order); returns the channels to excite with their
+/// amplitudes. The message names the flag and its value.
 fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
+    if !(opts.hover_z.is_finite()
+        && opts.hover_z < -0.5
+        && opts.hover_z >= -crate::scenario::bounds::MAX_TAKEOFF_M)
+    {
+        return Err(format!(
+            "--hover-z {}: must be below -0.5 m and above -{} m (NED z is negative up)",
+            opts.hover_z,
+            crate::scenario::bounds::MAX_TAKEOFF_M
+        ));
+    }
     // Below the vehicle's 1 kHz physics a sample repeats the last; the recording is
     // (experiment length / ts) samples long.
     if !(opts.ts.is_finite() && (0.001..=0.2).contains(&opts.ts)) {
@@ -645,6 +579,14 @@ fn validate(opts: &IdentifyOptions) -> Result<Vec<(usize, f64)>, String> {
     if chans.is_empty() {
         return Err("--channels: no channel given".into());
     }
+    // Refused before flying: only the SISO second order has a solver-free NI fit (§2.4).
+    if opts.order != 2 && !cfg!(feature = "sdp") {
+        return Err(IdentError::NeedsSdp(format!(
+            "--order {} (an NI-constrained fit of order other than 2)",
+            opts.order
+        ))
+        .to_string());
+    }
     Ok(chans)
 }
 
@@ -656,7 +598,7 @@ pub fn identify_records(
     records: &[ChannelRecord],
     ts: f64,
     order: usize,
-) -> anyhow::Result<Vec<ChannelFit>> {
+) -> Result<Vec<ChannelFit>, IdentifyError> {
     let fo = FitOptions {
         order,
         method: BMethod::Auto,
@@ -672,7 +614,10 @@ pub fn identify_records(
                 ts,
                 &fo,
             )
-            .with_context(|| format!("identifying channel {}", CHANNEL_NAMES[r.channel]))
+            .map_err(|error| IdentifyError::Channel {
+                channel: CHANNEL_NAMES[r.channel],
+                error,
+            })
         })
         .collect()
 }
@@ -688,24 +633,23 @@ pub fn write_outputs(
     order: usize,
     out: &Path,
     dir: &Path,
-) -> anyhow::Result<String> {
+) -> Result<String, IdentifyError> {
     let fo = FitOptions {
         order,
         ..FitOptions::default()
     };
-    let text = report::model_file(fits, info, &fo).context("serialising the model file")?;
+    let text = report::model_file(fits, info, &fo).map_err(IdentifyError::ModelFile)?;
     if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("creating {}", parent.display()))?;
+        std::fs::create_dir_all(parent).map_err(|e| output("creating", parent, e))?;
     }
-    std::fs::write(out, text).with_context(|| format!("writing {}", out.display()))?;
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    std::fs::write(out, text).map_err(|e| output("writing", out, e))?;
+    std::fs::create_dir_all(dir).map_err(|e| output("creating", dir, e))?;
     for (f, r) in fits.iter().zip(records) {
         let est_hat = f.predict(&r.estimation, true).unwrap_or_default();
         let val_hat = f.predict(&r.validation, false).unwrap_or_default();
         let svg = report::fit_svg(f, &r.estimation, &est_hat, Some((&r.validation, &val_hat)));
         let p = dir.join(format!("fit_{}.svg", f.name));
-        std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(&p, svg).map_err(|e| output("writing", &p, e))?;
         let mut csv = String::from("t_s,u,y,y_model,segment\n");
         for (seg, d, yh) in [
             ("estimation", &r.estimation, &est_hat),
@@ -727,11 +671,11 @@ pub fn write_outputs(
             }
         }
         let p = dir.join(format!("data_{}.csv", f.name));
-        std::fs::write(&p, csv).with_context(|| format!("writing {}", p.display()))?;
+        std::fs::write(&p, csv).map_err(|e| output("writing", &p, e))?;
     }
     let table = report::properties_table(fits);
     std::fs::write(dir.join("properties.txt"), &table)
-        .with_context(|| format!("writing {}", dir.join("properties.txt").display()))?;
+        .map_err(|e| output("writing", &dir.join("properties.txt"), e))?;
     if fits.len() == 6 {
         let abs = std::fs::canonicalize(out).unwrap_or_else(|_| out.to_path_buf());
         if let Some(scn) = report::scenario_for(
@@ -739,35 +683,110 @@ pub fn write_outputs(
             include_str!("../../../scenarios/paper-linear.toml"),
         ) {
             std::fs::write(dir.join("scenario.toml"), scn)
-                .with_context(|| format!("writing {}", dir.join("scenario.toml").display()))?;
+                .map_err(|e| output("writing", &dir.join("scenario.toml"), e))?;
         }
     }
     Ok(table)
 }
 
-/// A failure before the flight (no `sitl`, ports, a bad endpoint): exit code 2, as bad input.
+/// Why `offboard identify` failed; [`IdentifyError::exit_code`] is the command's exit code.
 #[derive(Debug)]
-pub struct SetupFailure(pub String);
+pub enum IdentifyError {
+    /// A bad option, named with its value; nothing was started (exit 2).
+    Options(String),
+    /// Before the flight: the `sitl` child, a free port, the vehicle link (exit 2, as bad
+    /// input).
+    Setup(String),
+    /// The flight: a command refused, the vehicle left OFFBOARD, telemetry stopped (exit 1).
+    Flight(String),
+    /// Identifying a channel failed (exit 2 when the fit needs the SDP this build leaves out,
+    /// else 1).
+    Channel {
+        /// The channel's name (x, y, z, roll, pitch, yaw).
+        channel: &'static str,
+        /// What the identification said.
+        error: IdentError,
+    },
+    /// The model file could not be serialised (exit 1).
+    ModelFile(toml::ser::Error),
+    /// An output could not be written (exit 1).
+    Output {
+        /// "creating" (a directory) or "writing" (a file).
+        action: &'static str,
+        /// The path.
+        path: PathBuf,
+        /// What the OS said.
+        error: std::io::Error,
+    },
+    /// The async runtime of the MAVLink link could not be started (exit 1).
+    Runtime(std::io::Error),
+}
 
-impl std::fmt::Display for SetupFailure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
+impl IdentifyError {
+    /// The exit code of `offboard identify` for this failure: 2 for bad input and what this
+    /// build or host cannot do before flying, 1 otherwise.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            IdentifyError::Options(_) | IdentifyError::Setup(_) => 2,
+            IdentifyError::Channel {
+                error: IdentError::NeedsSdp(_),
+                ..
+            } => 2,
+            _ => 1,
+        }
     }
 }
 
-impl std::error::Error for SetupFailure {}
+impl std::fmt::Display for IdentifyError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            IdentifyError::Options(s) | IdentifyError::Setup(s) | IdentifyError::Flight(s) => {
+                f.write_str(s)
+            }
+            IdentifyError::Channel { channel, error } => {
+                write!(f, "identifying channel {channel}: {error}")
+            }
+            IdentifyError::ModelFile(e) => write!(f, "serialising the model file: {e}"),
+            IdentifyError::Output {
+                action,
+                path,
+                error,
+            } => write!(f, "{action} {}: {error}", path.display()),
+            IdentifyError::Runtime(e) => write!(f, "tokio runtime: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for IdentifyError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            IdentifyError::Channel { error, .. } => Some(error),
+            IdentifyError::ModelFile(e) => Some(e),
+            IdentifyError::Output { error, .. } | IdentifyError::Runtime(error) => Some(error),
+            _ => None,
+        }
+    }
+}
+
+fn output(action: &'static str, path: &Path, error: std::io::Error) -> IdentifyError {
+    IdentifyError::Output {
+        action,
+        path: path.to_path_buf(),
+        error,
+    }
+}
 
 /// Fly, identify, write. The library side of `offboard identify`.
 ///
 /// # Errors
-/// Setup failures (no sitl, ports), flight failures, identification failures.
-pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
-    let setup = |e: anyhow::Error| anyhow::Error::new(SetupFailure(format!("{e:#}")));
-    let channels = validate(opts).map_err(|e| setup(anyhow!(e)))?;
+/// Bad options, setup failures (no sitl, ports), flight failures, identification failures,
+/// output failures ([`IdentifyError`]).
+pub fn identify(opts: &IdentifyOptions) -> Result<IdentifyOutcome, IdentifyError> {
+    let channels = validate(opts).map_err(IdentifyError::Options)?;
     let (_child, config) = match &opts.connect {
         Some(addr) => {
-            let endpoint =
-                Endpoint::from_str(addr).map_err(|e| setup(anyhow!("--connect: {e}")))?;
+            let endpoint = Endpoint::from_str(addr)
+                .map_err(|e| IdentifyError::Setup(format!("--connect: {e}")))?;
             (
                 None,
                 FleetConfig::with_vehicles(vec![VehicleEndpoint {
@@ -777,8 +796,9 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
             )
         }
         None => {
-            let binary = find_sitl(opts.sitl.as_deref()).map_err(|e| setup(e.into()))?;
-            let (child, api) = spawn_sitl(&binary, opts.speedup).map_err(setup)?;
+            let binary =
+                find_sitl(opts.sitl.as_deref()).map_err(|e| IdentifyError::Setup(e.to_string()))?;
+            let (child, api) = spawn_sitl(&binary, opts.speedup)?;
             (Some(child), FleetConfig::local(1, api))
         }
     };
@@ -790,10 +810,10 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
         .worker_threads(2)
         .enable_all()
         .build()
-        .context("tokio runtime")?;
+        .map_err(IdentifyError::Runtime)?;
     let fleet = rt
         .block_on(Fleet::connect(config))
-        .map_err(|e| setup(fleet_err(e)))?;
+        .map_err(|e| IdentifyError::Setup(e.to_string()))?;
     let started = Instant::now();
     let (records, hover) = fly(&fleet, &rt, opts, &channels)?;
     tracing::info!(
@@ -828,61 +848,16 @@ pub fn identify(opts: &IdentifyOptions) -> anyhow::Result<IdentifyOutcome> {
     })
 }
 
-/// `offboard identify`: exit 0 when every channel is stable, NI and SNI; 1 when one is not or
-/// the flight failed; 2 for bad input or a setup failure (e.g. no `sitl` executable).
-///
-/// # Errors
-/// Only failures after the flight started (writing outputs); everything else maps to an exit code.
-pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
-    let opts = match args.options() {
+/// `offboard identify`: fly, identify and write ([`identify`]), then print the properties
+/// table and where the files are. Exit 0 when every channel is stable, NI and SNI; 1 when one
+/// is not or the flight failed; 2 for bad input or a setup failure (e.g. no `sitl` executable),
+/// with one line on stderr ([`IdentifyError::exit_code`]).
+pub fn run_identify(opts: &IdentifyOptions) -> ExitCode {
+    let outcome = match identify(opts) {
         Ok(o) => o,
         Err(e) => {
             eprintln!("offboard identify: {e}");
-            return Ok(ExitCode::from(2));
-        }
-    };
-    if !(opts.hover_z.is_finite()
-        && opts.hover_z < -0.5
-        && opts.hover_z >= -crate::scenario::bounds::MAX_TAKEOFF_M)
-    {
-        eprintln!(
-            "offboard identify: --hover-z {}: must be below -0.5 m and above -{} m (NED z is negative up)",
-            opts.hover_z,
-            crate::scenario::bounds::MAX_TAKEOFF_M
-        );
-        return Ok(ExitCode::from(2));
-    }
-    if let Err(e) = validate(&opts) {
-        eprintln!("offboard identify: {e}");
-        return Ok(ExitCode::from(2));
-    }
-    // Refused before flying: only the SISO second order has a solver-free NI fit (§2.4).
-    if opts.order != 2 && !cfg!(feature = "sdp") {
-        eprintln!(
-            "offboard identify: {}",
-            IdentError::NeedsSdp(format!(
-                "--order {} (an NI-constrained fit of order other than 2)",
-                opts.order
-            ))
-        );
-        return Ok(ExitCode::from(2));
-    }
-    let outcome = match identify(&opts) {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("offboard identify: {e:#}");
-            let needs_sdp = e.chain().any(|c| {
-                matches!(
-                    c.downcast_ref::<IdentError>(),
-                    Some(IdentError::NeedsSdp(_))
-                )
-            });
-            let code = if needs_sdp || e.downcast_ref::<SetupFailure>().is_some() {
-                2
-            } else {
-                1
-            };
-            return Ok(ExitCode::from(code));
+            return ExitCode::from(e.exit_code());
         }
     };
     print!("{}", report::properties_table(&outcome.fits));
@@ -892,11 +867,11 @@ pub fn run_identify(args: IdentifyArgs) -> anyhow::Result<ExitCode> {
         let p = f.properties();
         p.stable.verdict && p.ni.verdict && p.sni.verdict
     });
-    Ok(if ok {
+    if ok {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
-    })
+    }
 }
 
 #[cfg(test)]

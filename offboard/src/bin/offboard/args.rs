@@ -1,7 +1,8 @@
-//! The clap flags of `offboard run` and `offboard monitor`, turned into the library's typed
-//! options.
+//! The clap flags of `offboard run`, `offboard monitor` and `offboard identify`, turned into
+//! the library's typed options.
 
 use offboard::monitor::{MonitorOptions, SortColumn};
+use offboard::runtime::identify::IdentifyOptions;
 use std::path::PathBuf;
 
 /// `offboard run` flags (clap), turned into [`offboard::app::RunOptions`].
@@ -151,4 +152,90 @@ impl From<MonitorArgs> for MonitorOptions {
             sort,
         }
     }
+}
+
+/// `offboard identify` flags (clap), turned into [`IdentifyOptions`] by
+/// [`IdentifyArgs::options`].
+#[derive(Debug, Clone, clap::Args)]
+pub struct IdentifyArgs {
+    /// Identify a vehicle already running: its API link (e.g. udpin:0.0.0.0:14540).
+    #[arg(long, conflicts_with = "spawn")]
+    connect: Option<String>,
+    /// Start one `sitl` vehicle on free ports (the default without --connect).
+    #[arg(long)]
+    spawn: bool,
+    /// Path of the `sitl` executable [default: beside this executable].
+    #[arg(long)]
+    sitl: Option<PathBuf>,
+    /// Channels to excite, one at a time.
+    #[arg(long, default_value = "x,y,z,roll,pitch,yaw")]
+    channels: String,
+    /// Square-wave amplitude around hover: one value, one per channel, or six (m for x, y, z;
+    /// rad for roll, pitch, yaw).
+    #[arg(long, default_value = "0.5,0.5,0.5,0.1,0.1,0.1")]
+    amplitude: String,
+    /// Estimation square-wave periods, s (their mean is applied; two cycles of the longest).
+    #[arg(long, default_value = "4,13")]
+    periods: String,
+    /// Validation square-wave period, s (not one of --periods; two cycles).
+    #[arg(long, default_value_t = 7.0)]
+    validation_period: f64,
+    /// Sample time of the recorded data, s (vehicle time).
+    #[arg(long, default_value_t = 0.02)]
+    ts: f64,
+    /// Model order per channel.
+    #[arg(long, default_value_t = 2)]
+    order: usize,
+    /// Model file (TOML; loadable as a scenario's plant.model).
+    #[arg(long, default_value = "identified-model.toml")]
+    out: PathBuf,
+    /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
+    #[arg(long, default_value = "runs/identify")]
+    report: PathBuf,
+    /// Simulation speed-up of the spawned sitl (with --connect: the vehicle's own speed-up).
+    #[arg(long, default_value_t = 5.0)]
+    speedup: f64,
+    /// Hover altitude as NED z, m (negative is up).
+    #[arg(long, default_value_t = -3.0, allow_hyphen_values = true)]
+    hover_z: f64,
+}
+
+impl IdentifyArgs {
+    /// The options these flags give (the library checks their values before flying).
+    ///
+    /// # Errors
+    /// A message naming a comma list that is not all numbers.
+    pub fn options(&self) -> Result<IdentifyOptions, String> {
+        Ok(IdentifyOptions {
+            connect: self.connect.clone(),
+            spawn: self.connect.is_none(),
+            sitl: self.sitl.clone(),
+            channels: self
+                .channels
+                .split(',')
+                .map(|c| c.trim().to_string())
+                .filter(|c| !c.is_empty())
+                .collect(),
+            amplitude: parse_list(&self.amplitude, "amplitude")?,
+            periods: parse_list(&self.periods, "periods")?,
+            validation_period: self.validation_period,
+            ts: self.ts,
+            order: self.order,
+            out: self.out.clone(),
+            report: self.report.clone(),
+            speedup: self.speedup,
+            hover_z: self.hover_z,
+        })
+    }
+}
+
+/// A comma list of numbers; the message names the flag `--what`, the list and the bad item.
+fn parse_list(s: &str, what: &str) -> Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("--{what} {s:?}: {t:?} is not a number"))
+        })
+        .collect()
 }
