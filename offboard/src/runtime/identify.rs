@@ -41,14 +41,20 @@ pub fn excitation(t: f64, periods: &[f64], amplitude: f64) -> f64 {
 /// function of time since start. Every switch is a step of A.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
+    /// Estimation square-wave periods, s.
     pub periods: Vec<f64>,
+    /// Validation square-wave period, s.
     pub validation_period: f64,
+    /// Step size A (m for x, y, z; rad for attitude).
     pub amplitude: f64,
+    /// Length of the estimation part, s (two cycles of the longest period).
     pub estimation_s: f64,
+    /// Length of the validation part, s (two cycles of its period).
     pub validation_s: f64,
 }
 
 impl Schedule {
+    /// The schedule of these periods and this amplitude.
     pub fn new(periods: &[f64], validation_period: f64, amplitude: f64) -> Schedule {
         let longest = periods.iter().copied().fold(0.0, f64::max);
         Schedule {
@@ -80,6 +86,7 @@ impl Schedule {
         }
     }
 
+    /// Estimation and validation together, s.
     pub fn total_s(&self) -> f64 {
         self.estimation_s + self.validation_s
     }
@@ -126,12 +133,19 @@ pub struct IdentifyOptions {
     pub channels: Vec<String>,
     /// One amplitude for all or one per channel (m for x, y, z; rad for attitude).
     pub amplitude: Vec<f64>,
+    /// Estimation square-wave periods, s (their mean is applied; two cycles of the longest).
     pub periods: Vec<f64>,
+    /// Validation square-wave period, s (not one of `periods`; two cycles).
     pub validation_period: f64,
+    /// Sample time of the recorded data, s (vehicle time).
     pub ts: f64,
+    /// Model order per channel.
     pub order: usize,
+    /// Model file (TOML; loadable as a scenario's plant.model).
     pub out: PathBuf,
+    /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
     pub report: PathBuf,
+    /// Simulation speed-up of the spawned sitl (with `connect`: the vehicle's own speed-up).
     pub speedup: f64,
     /// Hover altitude (NED z, m, negative up).
     pub hover_z: f64,
@@ -160,16 +174,22 @@ impl Default for IdentifyOptions {
 /// What one identification run produced.
 #[derive(Debug, Clone)]
 pub struct IdentifyOutcome {
+    /// One fit per channel, in the order flown.
     pub fits: Vec<ChannelFit>,
+    /// The model file written.
     pub model_file: PathBuf,
+    /// The report directory written.
     pub report_dir: PathBuf,
 }
 
 /// Recorded data of one channel.
 #[derive(Debug, Clone)]
 pub struct ChannelRecord {
+    /// Channel index (0..6: x, y, z, roll, pitch, yaw).
     pub channel: usize,
+    /// The estimation part, offsets from hover on the Ts grid.
     pub estimation: Data,
+    /// The validation part, likewise.
     pub validation: Data,
 }
 
