@@ -6,8 +6,14 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`net`]: batched datagram I/O ([`net::RecvBatch`], [`net::send_batch`]: `recvmmsg` /
+//!   `sendmmsg` on Linux), socket buffer sizing and the kernel's drop count.
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
+//! - [`endpoint`] (pure but for name resolution): the one [`Endpoint`] grammar
+//!   (`udpin:`/`udpout:`/`udp://`/`HOST:PORT`) and the sysid rule [`vehicle_sysid`].
+//! - [`attitude`] (pure): Euler <-> quaternion and the Euler-rate matrix Gamma of the paper's (2).
+//! - Typed outbound commands: [`Command`] encodes to COMMAND_LONG/INT ([`Outbound::command_long`]).
 //!
 //! ```
 //! use proto::{Encoder, FrameParser, Outbound, VehicleHeartbeat, FlightMode, SystemStatus, translate, Inbound};
@@ -27,14 +33,18 @@
 //! }
 //! ```
 
+pub mod attitude;
+pub mod endpoint;
 pub mod link;
 pub mod logging;
+pub mod net;
 pub mod signing;
 pub mod tlog;
 pub mod types;
 pub mod ulog;
 pub mod wire;
 
+pub use endpoint::{vehicle_sysid, Endpoint, EndpointError, EndpointSyntax};
 pub use link::{UdpLink, PEER_TIMEOUT};
 pub use signing::{signing_timestamp, KeyError, Signer, SigningKey, Verifier};
 pub use tlog::TlogWriter;

@@ -143,7 +143,7 @@ pub struct IdentifyOptions {
     pub order: usize,
     /// Model file (TOML; loadable as a scenario's plant.model).
     pub out: PathBuf,
-    /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
+    /// Report directory (`fit_<ch>.svg`, `data_<ch>.csv`, `properties.txt`, `scenario.toml`).
     pub report: PathBuf,
     /// Simulation speed-up of the spawned sitl (with `connect`: the vehicle's own speed-up).
     pub speedup: f64,
@@ -901,7 +901,8 @@ mod tests {
     #[test]
     fn every_number_of_identify_is_bounded() {
         assert!(validate(&IdentifyOptions::default()).is_ok());
-        let bad: [(&str, fn(&mut IdentifyOptions)); 7] = [
+        type Mutate = fn(&mut IdentifyOptions);
+        let bad: [(&str, Mutate); 7] = [
             ("--speedup", |o| o.speedup = 1e12),
             ("--speedup", |o| o.speedup = -0.0),
             ("--periods", |o| o.periods = vec![4.0, 1e18]),

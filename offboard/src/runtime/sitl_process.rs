@@ -215,6 +215,10 @@ impl Drop for SitlProcess {
             return;
         }
         #[cfg(unix)]
+        #[allow(
+            unsafe_code,
+            reason = "std has no way to send SIGTERM to a child; kill(2) via libc"
+        )]
         if let Ok(pid) = libc::pid_t::try_from(self.child.id()) {
             // SAFETY: kill(2) on our own child's pid, which is not reaped yet (so not reused).
             if unsafe { libc::kill(pid, libc::SIGTERM) } == 0 {

@@ -58,6 +58,10 @@ pub struct SweepArgs {
     /// Set the scenario's `lockstep = true` for every run.
     #[arg(long)]
     pub lockstep: bool,
+    #[allow(
+        rustdoc::invalid_html_tags,
+        reason = "clap prints this doc as the flag's help: <scenario> is a placeholder"
+    )]
     /// Output folder [default: runs/<scenario>-sweep/]; one run-NNNN/ subfolder per run. With
     /// --run-one: the run's own folder.
     #[arg(long)]
@@ -91,7 +95,8 @@ pub struct SweepArgs {
     /// plant, 0 for sitl].
     #[arg(long)]
     pub probe_rad: Option<f64>,
-    /// Relative amplitude change over the window that counts as growing / decaying.
+    /// Relative amplitude change over the window beyond which a statistically significant
+    /// trend counts as growing / decaying (the effect size; significance is tested as well).
     #[arg(long, default_value_t = 0.02)]
     pub growth_tol: f64,
     /// Path of the `sitl` executable [default: beside this executable].

@@ -2,7 +2,7 @@
 
 use crate::autopilot::{Config, ParamTable};
 use clap::{Args, Parser, Subcommand};
-use std::net::{SocketAddr, ToSocketAddrs};
+use std::net::SocketAddr;
 use std::path::PathBuf;
 
 /// Default geodetic origin of the local NED frame (PX4 SITL's Zurich default).
@@ -15,6 +15,7 @@ pub const MAX_POSITION_M: f64 = 1e5;
 pub const MAX_BENCH_VEHICLES: usize = 1_000_000;
 /// Steps per vehicle per repeat, and repeats, of `sitl bench`.
 pub const MAX_BENCH_STEPS: usize = 10_000_000;
+/// Repeats of `sitl bench` at most.
 pub const MAX_BENCH_REPEATS: usize = 1000;
 /// Wall seconds per size of `sitl bench-fleet`.
 pub const MAX_BENCH_SECONDS: f64 = 3600.0;
@@ -31,7 +32,7 @@ from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=
 gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
 (tlogs and ULogs flushed)."
 )]
-pub struct Cli {
+pub(crate) struct Cli {
     #[command(subcommand)]
     pub command: Option<Cmd>,
     #[command(flatten)]
@@ -45,7 +46,7 @@ pub struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
-pub enum Cmd {
+pub(crate) enum Cmd {
     /// Physics benchmark: vehicle steps per second (no sockets), medians over repeats.
     Bench(BenchArgs),
     /// Fleet benchmark: the largest fleet held at real time over UDP (speed-up >= 0.99) with
@@ -54,7 +55,7 @@ pub enum Cmd {
 }
 
 #[derive(Debug, Args)]
-pub struct RunArgs {
+pub(crate) struct RunArgs {
     /// Number of vehicles in this process.
     #[arg(long, default_value_t = 1)]
     pub instances: usize,
@@ -174,7 +175,7 @@ pub struct RunArgs {
 }
 
 #[derive(Debug, Args)]
-pub struct BenchArgs {
+pub(crate) struct BenchArgs {
     /// Fleet sizes to time, comma separated.
     #[arg(long, default_value = "1,1000,10000")]
     pub vehicles: String,
@@ -191,7 +192,7 @@ pub struct BenchArgs {
 }
 
 #[derive(Debug, Args)]
-pub struct BenchFleetArgs {
+pub(crate) struct BenchFleetArgs {
     /// Fleet sizes to try, comma separated, ascending.
     #[arg(long, default_value = "100,250,500,750,1000,1250,1500")]
     pub vehicles: String,
@@ -250,21 +251,35 @@ impl BenchFleetArgs {
 /// Validated settings of a fleet run.
 #[derive(Debug, Clone)]
 pub struct FleetConfig {
+    /// Number of vehicles.
     pub instances: usize,
+    /// Sim seconds per wall second (`--speedup`).
     pub speedup: f64,
+    /// Physics step (s).
     pub dt: f64,
+    /// Start position of each vehicle (m, NED).
     pub spawn: Vec<[f64; 3]>,
+    /// Parameters every vehicle starts from.
     pub config: Config,
+    /// `--tlog`: where the `.tlog` files go.
     pub tlog_dir: Option<PathBuf>,
-    /// `--ulog`: where the `.ulg` files go, and the logger's sampling profile.
+    /// `--ulog`: where the `.ulg` files go.
     pub ulog_dir: Option<PathBuf>,
+    /// The logger's sampling profile (`--ulog-rate-hz`).
     pub ulog_profile: crate::autopilot::LogProfile,
+    /// `--gcs`: where every GCS link sends.
     pub gcs: SocketAddr,
+    /// `--api-base`: vehicle i's API link sends to this port + i.
     pub api_base: SocketAddr,
+    /// Address the vehicles bind.
     pub bind_host: String,
+    /// Vehicle i binds its API link at this port + i.
     pub bind_base: u16,
+    /// Vehicle i binds its GCS link at this port + i.
     pub gcs_bind_base: u16,
+    /// Geodetic origin of the local frame: lat, lon (deg), alt AMSL (m).
     pub home: [f64; 3],
+    /// Stepping threads.
     pub threads: usize,
     /// Telemetry coalescing window of every link (see `--coalesce-ms`).
     pub coalesce: std::time::Duration,
@@ -292,11 +307,10 @@ fn err(s: impl Into<String>) -> CliError {
     CliError(s.into())
 }
 
+/// A send-to address flag (`--gcs`, `--api-base`) in proto's endpoint grammar: `HOST:PORT` or
+/// `udpout:HOST:PORT`, resolved to its first IPv4 address.
 fn resolve(flag: &str, s: &str) -> Result<SocketAddr, CliError> {
-    s.to_socket_addrs()
-        .map_err(|e| err(format!("--{flag} {s}: {e}")))?
-        .next()
-        .ok_or_else(|| err(format!("--{flag} {s}: no address")))
+    proto::endpoint::parse_remote(s).map_err(|e| err(format!("--{flag} {s}: {}", e.reason)))
 }
 
 fn floats(flag: &str, s: &str, n: usize) -> Result<Vec<f64>, CliError> {
@@ -571,6 +585,44 @@ pub fn parse_counts(flag: &str, s: &str) -> Result<Vec<usize>, CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn remote_address_flags_use_protos_endpoint_grammar() {
+        use clap::Parser;
+        let run = |argv: &[&str]| {
+            Cli::try_parse_from(std::iter::once("sitl").chain(argv.iter().copied()))
+                .unwrap()
+                .run
+                .validate()
+        };
+        let c = run(&[
+            "--gcs",
+            "udpout:127.0.0.1:14551",
+            "--api-base",
+            "localhost:15540",
+        ])
+        .unwrap();
+        assert_eq!(c.gcs, "127.0.0.1:14551".parse().unwrap());
+        assert_eq!(c.api_base, "127.0.0.1:15540".parse().unwrap());
+        for (argv, want) in [
+            (["--gcs", "127.0.0.1"], "--gcs 127.0.0.1: not HOST:PORT"),
+            (
+                ["--gcs", ":14550"],
+                "--gcs :14550: a remote address needs a host",
+            ),
+            (
+                ["--api-base", "udpin:0.0.0.0:14540"],
+                "--api-base udpin:0.0.0.0:14540: a remote address is sent to",
+            ),
+            (
+                ["--gcs", "127.0.0.1:70000"],
+                "--gcs 127.0.0.1:70000: the port is not a number in 1..65535",
+            ),
+        ] {
+            let e = run(&argv).unwrap_err().0;
+            assert!(e.starts_with(want), "{e}");
+        }
+    }
 
     #[test]
     fn grid_spawn_rows_of_ceil_sqrt() {

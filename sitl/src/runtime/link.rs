@@ -34,6 +34,7 @@ pub const COALESCE_FROM_VEHICLES: usize = 100;
 #[derive(Debug)]
 pub struct Tlog {
     w: proto::TlogWriter,
+    /// Write errors so far.
     pub errors: u64,
 }
 
@@ -54,6 +55,7 @@ impl Tlog {
         }
     }
 
+    /// Flushes the file (a failure is counted in `errors`).
     pub fn flush(&mut self) {
         if self.w.flush().is_err() {
             self.errors += 1;
@@ -65,11 +67,14 @@ impl Tlog {
 #[derive(Debug)]
 pub struct Link {
     sock: UdpSocket,
+    /// Local address of the socket.
     pub bind: SocketAddr,
+    /// Where the link's telemetry goes besides the peers heard.
     pub default_remote: SocketAddr,
     peers: Vec<(SocketAddr, Instant)>,
     /// Peers admitted (a new address that sent a valid frame) and evicted to keep [`MAX_PEERS`].
     pub peers_admitted: u64,
+    /// Peers evicted to keep [`MAX_PEERS`].
     pub peers_evicted: u64,
     out: Vec<u8>,
     /// When the oldest frame in `out` was queued, and whether `out` holds a reply (not held).
@@ -77,16 +82,20 @@ pub struct Link {
     /// How long a stream frame may wait for the link's next frames (0 = never held).
     coalesce: Duration,
     urgent: bool,
+    /// Sender: sysid/compid, sequence numbers, optional signing.
     pub encoder: Encoder,
     /// Receiver: framing, per-sender sequence gaps (drop_rate_comm), optional signing policy.
     pub parser: proto::wire::FrameParser,
+    /// `send_to` failures.
     pub send_errors: u64,
+    /// Datagrams sent.
     pub datagrams_sent: u64,
     /// Injected loss/latency/jitter (runtime::faults), both directions; `None` = a clean link.
     pub faults: Option<super::faults::LinkFaults>,
 }
 
 impl Link {
+    /// A link on the bound socket `sock` sending to `default_remote` as vehicle `sysid`.
     pub fn new(sock: UdpSocket, default_remote: SocketAddr, sysid: u8) -> std::io::Result<Link> {
         let bind = sock.local_addr()?;
         Ok(Link {
@@ -143,6 +152,23 @@ impl Link {
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
             Err(e) => Err(e),
         }
+    }
+
+    /// Non-blocking receive of the waiting datagrams into `batch` (up to its capacity, one
+    /// `recvmmsg` on Linux); 0 when none is waiting.
+    ///
+    /// # Errors
+    /// As [`Link::try_recv`].
+    pub fn recv_batch(&self, batch: &mut proto::net::RecvBatch) -> std::io::Result<usize> {
+        batch.recv(&self.sock)
+    }
+
+    /// The kernel buffer sizes of the socket (getsockopt's figures), for the start-up log.
+    ///
+    /// # Errors
+    /// getsockopt failed.
+    pub fn buffer_sizes(&self) -> std::io::Result<proto::net::BufferSizes> {
+        proto::net::set_buffer_sizes(&self.sock, None, None)
     }
 
     /// The socket's descriptor, for a [`proto::link::PollSet`].
@@ -268,14 +294,19 @@ impl Link {
             self.out.clear();
             return;
         }
-        if self.sock.send_to(&self.out, self.default_remote).is_err() {
-            // Nobody listening yet (or a full buffer): telemetry is best effort.
-            self.send_errors += 1;
-        }
-        for (peer, _) in &self.peers {
-            if self.sock.send_to(&self.out, peer).is_err() {
+        if self.peers.is_empty() {
+            if self.sock.send_to(&self.out, self.default_remote).is_err() {
+                // Nobody listening yet (or a full buffer): telemetry is best effort.
                 self.send_errors += 1;
             }
+        } else {
+            // The default remote and every peer in one sendmmsg (Linux).
+            let out = self.out.as_slice();
+            let mut to = Vec::with_capacity(1 + self.peers.len());
+            to.push((out, self.default_remote));
+            to.extend(self.peers.iter().map(|(p, _)| (out, *p)));
+            let sent = proto::net::send_batch(&self.sock, &to).unwrap_or(0);
+            self.send_errors += (to.len() - sent) as u64;
         }
         self.datagrams_sent += 1;
         self.out.clear();

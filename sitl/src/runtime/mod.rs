@@ -55,7 +55,15 @@ const LAG_REPORT_EVERY: Duration = Duration::from_secs(10);
 pub struct Progress {
     /// Slowest thread's sim time, µs.
     pub sim_us: AtomicU64,
+    /// Vehicle-steps taken by all threads.
     pub steps: AtomicU64,
+    /// Stepping iterations that came more than `STALL_REPORT` after the previous one (the
+    /// thread's vehicles sent nothing meanwhile), and the longest such gap, µs.
+    pub stalls: AtomicU64,
+    /// The longest such gap (µs).
+    pub stall_max_us: AtomicU64,
+    /// Largest lag of sim time behind K x wall time seen at an iteration, µs of sim time.
+    pub lag_max_us: AtomicU64,
 }
 
 /// Entry point of the binary: parses `args` and runs the fleet or a subcommand.
@@ -132,7 +140,7 @@ fn build_fleet(
         let api = bind(&cfg.bind_host, (usize::from(cfg.bind_base) + i) as u16)?;
         let gcs = bind(&cfg.bind_host, (usize::from(cfg.gcs_bind_base) + i) as u16)?;
         rx.push([api.try_clone()?, gcs.try_clone()?]);
-        let sysid = ((i % 254) + 1) as u8;
+        let sysid = proto::vehicle_sysid(i);
         let mut links = [
             Link::new(api, with_port(cfg.api_base, i), sysid)?,
             Link::new(gcs, cfg.gcs, sysid)?,
@@ -246,7 +254,7 @@ enum Inbox {
     Poll {
         poll: proto::link::PollSet,
         ready: Vec<u64>,
-        buf: Vec<u8>,
+        buf: Box<proto::net::RecvBatch>,
     },
 }
 
@@ -257,6 +265,9 @@ enum Inbox {
 /// buffer and drop the setpoints among it.
 #[cfg(target_os = "linux")]
 const RX_PER_READY: usize = 256;
+/// Datagrams per `recvmmsg` (slots of 64 KB each: a whole datagram always fits).
+#[cfg(target_os = "linux")]
+const RX_BATCH: usize = 8;
 
 impl Inbox {
     /// Hands every waiting datagram to its vehicle.
@@ -282,12 +293,24 @@ impl Inbox {
                 for &token in ready.iter() {
                     let (si, link) = ((token >> 1) as usize, (token & 1) as usize);
                     let Some(s) = slots.get_mut(si) else { continue };
-                    for _ in 0..RX_PER_READY {
-                        match s.links[link].try_recv(buf) {
-                            Ok(Some((n, from))) => s.on_datagram(link, from, &buf[..n], t, now),
-                            // Nothing more, or a reported error such as ECONNREFUSED from an
-                            // earlier send (reading it clears it): keep listening.
-                            Ok(None) | Err(_) => break,
+                    // One recvmmsg per batch: a socket holding one datagram costs one syscall,
+                    // not a read plus an empty read.
+                    let mut read = 0;
+                    while read < RX_PER_READY {
+                        match s.links[link].recv_batch(buf) {
+                            Ok(0) => break,
+                            Ok(k) => {
+                                read += k;
+                                for (d, from) in buf.iter() {
+                                    s.on_datagram(link, from, d, t, now);
+                                }
+                                if k < buf.capacity() {
+                                    break; // the socket is empty
+                                }
+                            }
+                            // A reported error such as ECONNREFUSED from an earlier send
+                            // (reading it clears it): keep listening.
+                            Err(_) => break,
                         }
                     }
                 }
@@ -329,9 +352,85 @@ impl Running {
     }
 }
 
+/// Steps a thread's vehicles: each slot's autopilot gives its setpoint, the physics of all of
+/// them runs through the batch (`core::batch`, four vehicles at a time, the same result as
+/// `Vehicle::step`), then each slot's autopilot and links see the result.
+#[derive(Default)]
+struct Stepper {
+    batch: crate::core::batch::Batch,
+    targets: Vec<crate::core::Setpoint>,
+}
+
+impl Stepper {
+    fn step(&mut self, slots: &mut [Slot], t: f64, dt: f64, now: Instant) {
+        self.targets.clear();
+        for s in slots.iter_mut() {
+            self.targets.push(s.pre_step(t));
+        }
+        let mut vs = slots.chunks_exact_mut(4);
+        let mut sps = self.targets.chunks_exact(4);
+        for (ci, (c, sp)) in (&mut vs).zip(&mut sps).enumerate() {
+            let [a, b, c, d] = c else { unreachable!() };
+            let four = [
+                &mut a.vehicle,
+                &mut b.vehicle,
+                &mut c.vehicle,
+                &mut d.vehicle,
+            ];
+            self.batch
+                .step4(ci, four, [&sp[0], &sp[1], &sp[2], &sp[3]], dt);
+        }
+        for (s, sp) in vs.into_remainder().iter_mut().zip(sps.remainder()) {
+            s.vehicle.step(dt, sp);
+        }
+        for s in slots.iter_mut() {
+            s.post_step(t, dt, now);
+        }
+    }
+}
+
+/// Whether any link of these vehicles signs (then every iteration gives them the wall clock).
+fn any_signing(slots: &[Slot]) -> bool {
+    slots
+        .iter()
+        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()))
+}
+
+/// The opening of every iteration of both stepping loops: the wall clock for signing
+/// timestamps, then every datagram received and every delayed one now due, handled at sim time
+/// `t`. Returns the iteration's wall instant.
+fn begin_iteration(slots: &mut [Slot], inbox: &mut Inbox, signing: bool, t: f64) -> Instant {
+    let now = Instant::now();
+    if signing {
+        let unix = unix_now_us();
+        for s in slots.iter_mut() {
+            s.set_wall_clock(unix);
+        }
+    }
+    inbox.drain(slots, t, now);
+    for s in slots.iter_mut() {
+        s.deliver_delayed(t, now);
+    }
+    now
+}
+
+/// At a loop's exit: everything pending sent, tlogs and ULogs flushed.
+fn finish(slots: &mut [Slot]) {
+    for s in slots.iter_mut() {
+        s.flush_now(Instant::now());
+        if let Some(tl) = s.tlog.as_mut() {
+            tl.flush();
+        }
+        close_ulog(s);
+    }
+}
+
 /// The stepping loop of one thread: sim time follows K x wall time from `start`; `coalesce` is
 /// the links' telemetry coalescing window (an iteration spanning it flushes at once).
-#[allow(clippy::too_many_arguments)] // one thread's whole configuration, passed once at spawn
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one thread's whole configuration, passed once at spawn"
+)]
 fn step_loop(
     mut slots: Vec<Slot>,
     mut inbox: Inbox,
@@ -349,19 +448,18 @@ fn step_loop(
     // machine is overloaded) and every vehicle of it sent nothing meanwhile; said on stderr.
     let mut prev_iter = start;
     let mut last_stall_report: Option<Instant> = None;
-    let signing = slots
-        .iter()
-        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let mut stepper = Stepper::default();
+    let signing = any_signing(&slots);
     while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        if signing {
-            let unix = unix_now_us();
-            for s in &mut slots {
-                s.set_wall_clock(unix);
-            }
-        }
+        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
         let iter_gap = now.duration_since(prev_iter);
         prev_iter = now;
+        if iter_gap > STALL_REPORT {
+            progress.stalls.fetch_add(1, Ordering::Relaxed);
+            progress
+                .stall_max_us
+                .fetch_max(iter_gap.as_micros() as u64, Ordering::Relaxed);
+        }
         if iter_gap > STALL_REPORT
             && last_stall_report.is_none_or(|r| now.duration_since(r) > Duration::from_secs(1))
         {
@@ -373,6 +471,9 @@ fn step_loop(
             );
         }
         let lag = speedup * now.duration_since(start).as_secs_f64() - t;
+        progress
+            .lag_max_us
+            .fetch_max((lag.max(0.0) * 1e6) as u64, Ordering::Relaxed);
         if lag > 0.5 * speedup.max(1.0) && now.duration_since(last_lag_report) > LAG_REPORT_EVERY {
             // Too many vehicles (or too high a speed-up) for this machine: say so, keep going.
             last_lag_report = now;
@@ -382,10 +483,6 @@ fn step_loop(
                 slots.len(),
                 t / wall.max(1e-9)
             );
-        }
-        inbox.drain(&mut slots, t, now);
-        for s in &mut slots {
-            s.deliver_delayed(t, now);
         }
         let target = speedup * now.duration_since(start).as_secs_f64();
         let behind = ((target - t) / dt).floor();
@@ -405,12 +502,12 @@ fn step_loop(
         // Steps spanning the coalescing window already put all the frames they will share a
         // datagram with together: holding them one more iteration would only add latency.
         let spans_window = Duration::from_secs_f64(n as f64 * dt / speedup) >= coalesce;
+        for j in 0..n {
+            // Sim time from the step count, so it does not drift with float sums.
+            let tj = (k + j as u64) as f64 * dt;
+            stepper.step(&mut slots, tj, dt, now);
+        }
         for s in &mut slots {
-            for j in 0..n {
-                // Sim time from the step count, so it does not drift with float sums.
-                let tj = (k + j as u64) as f64 * dt;
-                s.step(tj, dt, now);
-            }
             if spans_window {
                 s.flush_now(now);
             } else {
@@ -424,13 +521,7 @@ fn step_loop(
             .fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
         progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
     }
-    for s in &mut slots {
-        s.flush_now(Instant::now());
-        if let Some(tl) = s.tlog.as_mut() {
-            tl.flush();
-        }
-        close_ulog(s);
-    }
+    finish(&mut slots);
     slots
 }
 
@@ -464,25 +555,14 @@ fn lockstep_loop(
 ) -> Vec<Slot> {
     let mut k: u64 = 0;
     let mut watchdog = lockstep::Watchdog::default();
-    let signing = slots
-        .iter()
-        .any(|s| s.links.iter().any(|l| l.encoder.signer().is_some()));
+    let mut stepper = Stepper::default();
+    let signing = any_signing(&slots);
     let faults = slots
         .iter()
         .any(|s| s.links.iter().any(|l| l.faults.is_some()));
     while !stop.load(Ordering::Relaxed) {
-        let now = Instant::now();
-        if signing {
-            let unix = unix_now_us();
-            for s in &mut slots {
-                s.set_wall_clock(unix);
-            }
-        }
         let t = k as f64 * dt;
-        inbox.drain(&mut slots, t, now);
-        for s in &mut slots {
-            s.deliver_delayed(t, now);
-        }
+        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
         let target = slots
             .iter()
             .map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt)))
@@ -490,10 +570,10 @@ fn lockstep_loop(
             .unwrap_or(0);
         if target > k {
             let n = (target - k).min(MAX_STEPS_PER_ITER as u64);
+            for j in 0..n {
+                stepper.step(&mut slots, (k + j) as f64 * dt, dt, now);
+            }
             for s in &mut slots {
-                for j in 0..n {
-                    s.step((k + j) as f64 * dt, dt, now);
-                }
                 s.flush(now);
             }
             k += n;
@@ -547,13 +627,7 @@ fn lockstep_loop(
             Duration::from_millis(50)
         });
     }
-    for s in &mut slots {
-        s.flush_now(Instant::now());
-        if let Some(tl) = s.tlog.as_mut() {
-            tl.flush();
-        }
-        close_ulog(s);
-    }
+    finish(&mut slots);
     slots
 }
 
@@ -585,7 +659,7 @@ fn start_threads(
             inboxes.push(Inbox::Poll {
                 poll,
                 ready: Vec::new(),
-                buf: vec![0u8; 65536],
+                buf: Box::new(proto::net::RecvBatch::new(RX_BATCH, 65536)),
             });
         }
         Vec::new()
@@ -692,6 +766,18 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     out.flush()?;
     drop(out);
     let threads = auto_threads(cfg.threads, slots.len());
+    // Each vehicle socket keeps the system default buffers: it holds at most a few datagrams
+    // between two reads of its stepping thread (docs/performance.md, fleet I/O).
+    if let Some(b) = slots
+        .first()
+        .and_then(|s| s.links[LINK_API].buffer_sizes().ok())
+    {
+        tracing::debug!(
+            "sitl: socket buffers (getsockopt) receive {} send {} bytes",
+            b.recv,
+            b.send
+        );
+    }
     tracing::info!(
         "sitl: {} vehicle(s), {threads} stepping thread(s), physics {:.0} Hz, {}{}",
         slots.len(),
@@ -723,9 +809,23 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
         .unwrap_or(0) as f64
         * 1e-6;
     let wall = wall0.elapsed().as_secs_f64();
+    let stalls: u64 = progress
+        .iter()
+        .map(|p| p.stalls.load(Ordering::Relaxed))
+        .sum();
+    let max_of = |f: fn(&Progress) -> &AtomicU64| {
+        progress
+            .iter()
+            .map(|p| f(p).load(Ordering::Relaxed))
+            .max()
+            .unwrap_or(0) as f64
+            * 1e-3
+    };
+    let (stall_max_ms, lag_max_ms) = (max_of(|p| &p.stall_max_us), max_of(|p| &p.lag_max_us));
     tracing::info!(
-        "sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3})",
-        sim / wall.max(1e-9)
+        "sitl: stopped after sim {sim:.2} s, wall {wall:.2} s (speed-up {:.3}); stepping iterations over {} ms apart: {stalls} (longest {stall_max_ms:.0} ms), largest lag behind real time {lag_max_ms:.0} ms sim",
+        sim / wall.max(1e-9),
+        STALL_REPORT.as_millis()
     );
     Ok(ExitCode::SUCCESS)
 }
@@ -750,24 +850,38 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s");
+    // Scalar (one vehicle at a time) and batch (four at a time, SIMD) columns side by side;
+    // the leading columns are the scalar step's.
+    let path = crate::core::batch::detected_path();
+    println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s  batch_cpu_ns_per_step  batch_cpu_steps_per_s  batch_speedup  simd");
     for (profile, n) in profiles
         .iter()
         .flat_map(|p| counts.iter().map(move |n| (*p, *n)))
     {
-        let r = crate::core::bench::run_profile(n, b.steps.max(1), b.repeats.max(1), profile);
+        let (steps, repeats) = (b.steps.max(1), b.repeats.max(1));
+        let r = crate::core::bench::run_profile(n, steps, repeats, profile);
+        let rb = crate::core::bench::run_profile_batch(n, steps, repeats, profile, path);
         // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let bcpu = rb.cpu_ns_per_step_median.filter(|c| *c > 0.0);
+        let speedup = match (cpu, bcpu) {
+            (Some(a), Some(b)) => format!("{:.2}", a / b),
+            _ => "n/a".into(),
+        };
         println!(
-            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}",
+            "{:>7}  {:>8}  {:>5}  {:>7}  {:>18.0}  {:>18.1}  {:>22}  {:>15}  {:>21}  {:>21}  {:>13}  {}",
             profile.name(),
             r.vehicles,
             r.steps,
-            b.repeats.max(1),
+            repeats,
             r.steps_per_s_median,
             r.ns_per_step_median,
             cpu.map_or("n/a".into(), |c| format!("{c:.1}")),
             cpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            bcpu.map_or("n/a".into(), |c| format!("{c:.1}")),
+            bcpu.map_or("n/a".into(), |c| format!("{:.0}", 1e9 / c)),
+            speedup,
+            path.name(),
         );
     }
     Ok(ExitCode::SUCCESS)
@@ -909,7 +1023,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 enc.encode(
                     &proto::wire::Outbound::CommandLong {
                         target: proto::types::Target {
-                            system: ((target % 254) + 1) as u8,
+                            system: proto::vehicle_sysid(target),
                             component: 1,
                         },
                         command: proto::wire::ids::cmd::GET_MESSAGE_INTERVAL,

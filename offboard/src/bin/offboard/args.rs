@@ -1,7 +1,7 @@
 //! The clap flags of `offboard run`, `offboard monitor` and `offboard identify`, turned into
 //! the library's typed options.
 
-use offboard::monitor::{MonitorOptions, SortColumn};
+use offboard::monitor::{MonitorOptions, SortColumn, MONITOR_RCVBUF};
 use offboard::runtime::identify::IdentifyOptions;
 use std::path::PathBuf;
 
@@ -115,6 +115,11 @@ pub struct MonitorArgs {
     /// Initial sort column (`s` cycles it in the UI).
     #[arg(long, value_enum, default_value = "sysid")]
     sort: Sort,
+    /// Receive buffer to ask the kernel for, bytes (0: keep the system default). The whole
+    /// fleet's GCS telemetry arrives on this one socket; Linux caps the request at
+    /// net.core.rmem_max (docs/performance.md).
+    #[arg(long, value_name = "BYTES", default_value_t = MONITOR_RCVBUF)]
+    rcvbuf: usize,
 }
 
 /// [`SortColumn`] as a flag value.
@@ -150,6 +155,7 @@ impl From<MonitorArgs> for MonitorOptions {
             once: a.once,
             plain: a.plain,
             sort,
+            rcvbuf: a.rcvbuf,
         }
     }
 }
@@ -190,6 +196,10 @@ pub struct IdentifyArgs {
     #[arg(long, default_value = "identified-model.toml")]
     out: PathBuf,
     /// Report directory (fit_<ch>.svg, data_<ch>.csv, properties.txt, scenario.toml).
+    #[allow(
+        rustdoc::invalid_html_tags,
+        reason = "clap prints this doc as the flag's help: <ch> is a placeholder"
+    )]
     #[arg(long, default_value = "runs/identify")]
     report: PathBuf,
     /// Simulation speed-up of the spawned sitl (with --connect: the vehicle's own speed-up).
