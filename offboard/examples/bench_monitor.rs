@@ -163,7 +163,7 @@ fn run(a: &Args, n: usize, rcvbuf: usize, base: u16) -> anyhow::Result<Outcome> 
                 enc.encode(
                     &Outbound::CommandLong {
                         target: Target {
-                            system: ((i % 254) + 1) as u8,
+                            system: proto::vehicle_sysid(i),
                             component: 1,
                         },
                         command: SET_MESSAGE_INTERVAL,
