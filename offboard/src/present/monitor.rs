@@ -1,7 +1,7 @@
 //! `offboard monitor`: a live view of every vehicle heard on one UDP socket (by default the GCS
 //! port 14550 every SITL vehicle sends to). [`MonitorModel`] is the pure part (frames in, rows
 //! out, time as a parameter); [`render_plain`] and the ratatui view only read it; [`run_monitor`]
-//! owns the socket, the clock and the terminal.
+//! runs the terminal over a [`Listener`] (runtime/listener.rs, the socket and its thread).
 //!
 //! Vehicles are keyed by (sender address, sysid), not by sysid alone: a fleet of more than 254
 //! vehicles repeats sysids, and each vehicle has its own UDP source port, so the pair stays
@@ -10,18 +10,17 @@
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::io::IsTerminal as _;
-use std::net::{SocketAddr, UdpSocket};
+use std::net::SocketAddr;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
 use proto::{
-    ActuatorOutputs, ControllerKind, Encoder, FlightMode, Frame, FrameHeader, FrameParser,
-    LandedState, Outbound, StatusText, TelemetryMsg,
+    ActuatorOutputs, FlightMode, Frame, FrameHeader, LandedState, StatusText, TelemetryMsg,
 };
 
 use crate::runtime::fleet::Endpoint;
+use crate::runtime::listener::{HeartbeatTo, Listener, ListenerConfig};
 use crate::telemetry::plausibility::{Plausibility, PlausibilityState};
 use crate::telemetry::{TelemetryFold, VehicleView};
 
@@ -585,7 +584,7 @@ pub fn render_plain(model: &MonitorModel, order: &[usize], now_s: f64, out: &mut
 }
 
 // ---------------------------------------------------------------------------------------------
-// Runtime: socket thread, terminal loop.
+// The terminal loop over the shared model ([`Listener`] receives into it).
 
 /// `offboard monitor` options (the bin's flags, typed).
 #[derive(Debug, Clone)]
@@ -611,74 +610,10 @@ fn lock(m: &Mutex<MonitorModel>) -> MutexGuard<'_, MonitorModel> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// The receive thread: parse datagrams into the shared model; in udpout mode send a 1 Hz GCS
-/// heartbeat to the remote so the vehicle learns this peer.
-fn receive_loop(
-    sock: UdpSocket,
-    remote: Option<SocketAddr>,
-    model: Arc<Mutex<MonitorModel>>,
-    start: Instant,
-    stop: Arc<AtomicBool>,
-) {
-    // Many datagrams per wake-up and per model lock: one socket takes the whole fleet's GCS
-    // telemetry (~50,000 datagrams/s at 500 vehicles).
-    let mut batch = proto::net::RecvBatch::new(32, proto::link::MAX_DATAGRAM);
-    let mut parser = FrameParser::new();
-    let mut frames = Vec::new();
-    let mut enc = Encoder::new(255, 190);
-    let mut hb = Vec::new();
-    let mut next_hb = Instant::now();
-    while !stop.load(Ordering::Relaxed) {
-        if let Some(r) = remote {
-            if Instant::now() >= next_hb {
-                hb.clear();
-                enc.encode(&Outbound::ControllerHeartbeat(ControllerKind::Gcs), &mut hb);
-                let _ = sock.send_to(&hb, r);
-                next_hb += Duration::from_secs(1);
-            }
-        }
-        match batch.recv_wait(&sock) {
-            Ok(0) => continue, // read timeout
-            Ok(_) => {}
-            // ICMP port-unreachable after a send in udpout mode: keep listening.
-            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
-            Err(_) => break,
-        }
-        let now_s = start.elapsed().as_secs_f64();
-        let mut m = lock(&model);
-        for (d, peer) in batch.iter() {
-            frames.clear();
-            parser.parse(d, &mut frames);
-            for f in &frames {
-                m.on_frame(peer, f, now_s);
-            }
-        }
-    }
-}
-
 /// Receive buffer the monitor asks for: the whole fleet's GCS telemetry arrives on one socket
 /// (~50,000 datagrams/s at 500 vehicles), and the default (212,992 bytes on Linux, ~200 such
 /// datagrams) overflows whenever the receive thread is off the CPU for ~4 ms.
 pub const MONITOR_RCVBUF: usize = 8 << 20;
-/// Below this granted size (getsockopt's figure) the monitor warns: ~3,000 datagrams, 60 ms of
-/// a 500-vehicle fleet's GCS telemetry.
-const MONITOR_RCVBUF_MIN: usize = 4 << 20;
-
-/// Asks for `bytes` of receive buffer and logs what the kernel granted (it caps the request at
-/// net.core.rmem_max; docs/performance.md says how to raise it).
-fn size_receive_buffer(sock: &UdpSocket, bytes: usize) {
-    match proto::net::set_buffer_sizes(sock, Some(bytes), None) {
-        // Linux reports twice the usable size it grants.
-        Ok(b) if b.recv > 0 && b.recv < MONITOR_RCVBUF_MIN.min(2 * bytes) => tracing::warn!(
-            "offboard monitor: receive buffer {} bytes (asked {bytes}; capped by net.core.rmem_max = {}): a large fleet may lose telemetry; see docs/performance.md",
-            b.recv,
-            std::fs::read_to_string("/proc/sys/net/core/rmem_max")
-                .map_or_else(|_| "?".to_string(), |s| s.trim().to_string())
-        ),
-        Ok(b) => tracing::info!("offboard monitor: receive buffer {} bytes", b.recv),
-        Err(e) => tracing::warn!("offboard monitor: cannot size the receive buffer: {e}"),
-    }
-}
 
 /// Run `offboard monitor` until `q` (TUI), after `--once` seconds, or until interrupted (plain).
 ///
@@ -698,25 +633,26 @@ pub fn run_monitor(opts: MonitorOptions) -> std::io::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     }
-    let (bind, remote) = match endpoint {
-        Endpoint::Listen(a) => (a, None),
-        Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
+    let endpoint = match endpoint {
+        Endpoint::Listen(a) => proto::Endpoint::Listen(a),
+        Endpoint::Connect(a) => proto::Endpoint::Connect(a),
     };
-    let sock = UdpSocket::bind(bind)
-        .map_err(|e| std::io::Error::new(e.kind(), format!("cannot bind {bind}: {e}")))?;
-    sock.set_read_timeout(Some(Duration::from_millis(100)))?;
-    if opts.rcvbuf > 0 {
-        size_receive_buffer(&sock, opts.rcvbuf);
-    }
     let model = Arc::new(Mutex::new(MonitorModel::new()));
-    let stop = Arc::new(AtomicBool::new(false));
-    let start = Instant::now();
-    let rx = {
-        let (model, stop) = (model.clone(), stop.clone());
-        std::thread::Builder::new()
-            .name("monitor-rx".into())
-            .spawn(move || receive_loop(sock, remote, model, start, stop))?
+    // udpin: the vehicles send here unasked, so nothing is sent; udpout: a 1 Hz GCS heartbeat
+    // to the remote so the vehicle learns this peer.
+    let config = ListenerConfig {
+        rcvbuf: (opts.rcvbuf > 0).then_some(opts.rcvbuf),
+        heartbeat: HeartbeatTo::RemoteOnly,
+        ..ListenerConfig::new(endpoint)
     };
+    let bind = endpoint.bind_addr();
+    let listener = Listener::start(
+        config,
+        model.clone(),
+        |m: &mut MonitorModel, peer, f, now_s| m.on_frame(peer, f, now_s),
+    )
+    .map_err(|e| std::io::Error::new(e.kind(), format!("cannot bind {bind}: {e}")))?;
+    let start = listener.started();
     let result = if let Some(secs) = opts.once {
         std::thread::sleep(Duration::from_secs_f64(secs));
         let now_s = start.elapsed().as_secs_f64();
@@ -763,8 +699,7 @@ pub fn run_monitor(opts: MonitorOptions) -> std::io::Result<ExitCode> {
     } else {
         tui::run(&model, start, opts.sort, &opts.listen).map(|_| ExitCode::SUCCESS)
     };
-    stop.store(true, Ordering::Relaxed);
-    let _ = rx.join();
+    drop(listener);
     result
 }
 

@@ -7,6 +7,7 @@
 pub mod agent;
 pub mod fleet;
 pub mod identify;
+pub mod listener;
 pub mod sitl;
 
 use crate::closed_loop::{run_linear, RunError, Trace};

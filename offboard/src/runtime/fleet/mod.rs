@@ -1608,14 +1608,14 @@ impl Fleet {
 }
 
 /// A passive view of every vehicle heard on one socket (e.g. the GCS port 14550 all vehicles
-/// send to, told apart by sysid): what `offboard monitor` shows. It sends a 1 Hz GCS heartbeat
-/// to the peers it heard and nothing else.
+/// send to, told apart by sysid), as [`VehicleView`]s: what the runner and the agents read the
+/// whole fleet through. `offboard monitor` is a different user of the same
+/// [`Listener`](crate::runtime::listener::Listener): its rows tell vehicles apart by sysid
+/// and sender address and feed the TUI. This one sends a 1 Hz GCS heartbeat to the peers it
+/// heard and nothing else.
 pub struct Monitor {
-    link: Arc<UdpLink>,
+    listener: crate::runtime::listener::Listener,
     vehicles: Arc<Mutex<std::collections::BTreeMap<u8, RxState>>>,
-    stats: Arc<Mutex<RxStats>>,
-    start: Instant,
-    tasks: Vec<JoinHandle<()>>,
 }
 
 impl fmt::Debug for Monitor {
@@ -1626,121 +1626,63 @@ impl fmt::Debug for Monitor {
     }
 }
 
-impl Drop for Monitor {
-    fn drop(&mut self) {
-        for t in &self.tasks {
-            t.abort();
-        }
-    }
-}
-
 /// Most vehicles a monitor tracks (one per sysid, 1..=255).
 const MONITOR_MAX: usize = 255;
 
 impl Monitor {
-    /// Listen on `endpoint` (usually `Endpoint::Listen(0.0.0.0:14550)`). Must run inside a tokio
-    /// runtime.
+    /// Listen on `endpoint` (usually `Endpoint::Listen(0.0.0.0:14550)`). The receive thread is
+    /// its own; async so callers in a tokio runtime keep their shape.
     ///
     /// # Errors
     /// [`FleetError::Bind`] (reported as vehicle 1).
     pub async fn bind(endpoint: Endpoint) -> Result<Monitor, FleetError> {
-        let (bind, remote) = match endpoint {
-            Endpoint::Listen(a) => (a, None),
-            Endpoint::Connect(a) => (SocketAddr::from(([0, 0, 0, 0], 0)), Some(a)),
+        use crate::runtime::listener::{HeartbeatTo, Listener, ListenerConfig};
+        let endpoint = match endpoint {
+            Endpoint::Listen(a) => proto::Endpoint::Listen(a),
+            Endpoint::Connect(a) => proto::Endpoint::Connect(a),
         };
-        let link =
-            Arc::new(
-                UdpLink::bind(bind, remote)
-                    .await
-                    .map_err(|source| FleetError::Bind {
-                        vehicle: 0,
-                        addr: bind,
-                        source,
-                    })?,
-            );
+        let mut config = ListenerConfig::new(endpoint);
+        config.heartbeat = HeartbeatTo::HeardPeers;
         let vehicles: Arc<Mutex<std::collections::BTreeMap<u8, RxState>>> = Arc::default();
-        let stats: Arc<Mutex<RxStats>> = Arc::default();
-        let start = Instant::now();
-        let rx = {
-            let (link, vehicles, stats) = (link.clone(), vehicles.clone(), stats.clone());
-            tokio::spawn(async move {
-                let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
-                let mut parser = FrameParser::new();
-                let mut frames = Vec::new();
-                loop {
-                    let n = match link.recv(&mut buf).await {
-                        Ok((n, _)) => n,
-                        Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
-                        Err(_) => break,
-                    };
-                    frames.clear();
-                    parser.parse(&buf[..n], &mut frames);
-                    let now_s = start.elapsed().as_secs_f64();
-                    let mut vs = lock(&vehicles);
-                    for f in &frames {
-                        let h = f.header;
-                        if h.compid != 1 {
-                            continue;
-                        }
-                        let Some(msg) = proto::translate_telemetry(f) else {
-                            continue;
-                        };
-                        let known = vs.contains_key(&h.sysid);
-                        // A vehicle appears with its first autopilot heartbeat.
-                        let is_autopilot = matches!(&msg, TelemetryMsg::Heartbeat(hb) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
-                        if !known && (!is_autopilot || vs.len() >= MONITOR_MAX) {
-                            continue;
-                        }
-                        let index = vs.len();
-                        let _ = vs
-                            .entry(h.sysid)
-                            .or_insert_with(|| RxState::new(index, Some(h.sysid)))
-                            .apply(&h, msg, now_s);
-                    }
-                    drop(vs);
-                    *lock(&stats) = parser.stats;
-                }
-            })
-        };
-        let hb = {
-            let link = link.clone();
-            tokio::spawn(async move {
-                let mut enc = Encoder::new(255, 190);
-                let mut tick = tokio::time::interval(Duration::from_secs(1));
-                let mut out = Vec::new();
-                loop {
-                    tick.tick().await;
-                    out.clear();
-                    enc.encode(
-                        &Outbound::ControllerHeartbeat(ControllerKind::Gcs),
-                        &mut out,
-                    );
-                    link.send_to_all(&out);
-                }
-            })
-        };
-        Ok(Monitor {
-            link,
-            vehicles,
-            stats,
-            start,
-            tasks: vec![rx, hb],
+        let listener = Listener::start(config, vehicles.clone(), |vs, _peer, f, now_s| {
+            let h = f.header;
+            if h.compid != 1 {
+                return;
+            }
+            let Some(msg) = proto::translate_telemetry(f) else {
+                return;
+            };
+            let known = vs.contains_key(&h.sysid);
+            // A vehicle appears with its first autopilot heartbeat.
+            let is_autopilot = matches!(&msg, TelemetryMsg::Heartbeat(hb) if hb.autopilot != proto::MAV_AUTOPILOT_INVALID);
+            if !known && (!is_autopilot || vs.len() >= MONITOR_MAX) {
+                return;
+            }
+            let index = vs.len();
+            let _ = vs
+                .entry(h.sysid)
+                .or_insert_with(|| RxState::new(index, Some(h.sysid)))
+                .apply(&h, msg, now_s);
         })
+        .map_err(|source| FleetError::Bind {
+            vehicle: 0,
+            addr: endpoint.bind_addr(),
+            source,
+        })?;
+        Ok(Monitor { listener, vehicles })
     }
 
     /// Bound address.
     ///
     /// # Errors
-    /// [`FleetError::Closed`] if the socket is gone.
+    /// None today (the address is read at bind); kept fallible for the API's callers.
     pub fn local_addr(&self) -> Result<SocketAddr, FleetError> {
-        self.link
-            .local_addr()
-            .map_err(|_| FleetError::Closed { vehicle: 0 })
+        Ok(self.listener.local_addr())
     }
 
     /// Seconds since [`Monitor::bind`] (the time base of the views).
     pub fn now_s(&self) -> f64 {
-        self.start.elapsed().as_secs_f64()
+        self.listener.now_s()
     }
 
     /// Every vehicle heard so far, by sysid.
@@ -1753,6 +1695,6 @@ impl Monitor {
 
     /// Receive counters of the socket (all vehicles together).
     pub fn rx_stats(&self) -> RxStats {
-        *lock(&self.stats)
+        self.listener.rx_stats()
     }
 }
