@@ -62,7 +62,8 @@ const WAIT: Duration = Duration::from_millis(100);
 /// datagrams, 60 ms of a 500-vehicle fleet's GCS telemetry.
 const RCVBUF_MIN: usize = 4 << 20;
 
-/// A running listener; dropping it stops the thread (within [`WAIT`]) and closes the socket.
+/// A running listener; dropping it stops the thread (within 100 ms, its receive timeout) and
+/// closes the socket.
 #[derive(Debug)]
 pub struct Listener {
     local: SocketAddr,
