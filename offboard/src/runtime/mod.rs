@@ -1,6 +1,7 @@
 //! The runtime shell: everything that owns a socket, a child process, a thread or the wall
 //! clock. The MAVLink link to the vehicles ([`fleet`]), the `sitl` fleet run ([`sitl`]), the
-//! per-agent deployment ([`agent`]) and the identification flight ([`identify`]). The pure
+//! per-agent deployment ([`agent`]), the identification flight ([`identify`]) and the one
+//! passive listener under `fleet::Monitor` and `offboard monitor` ([`listener`]). The pure
 //! layers it drives (telemetry fold, closed loop, controller, report) take time as a
 //! parameter. docs/architecture.md shows the layers and the data flow.
 
