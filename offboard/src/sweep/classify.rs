@@ -19,9 +19,8 @@ use serde::{Deserialize, Serialize};
 /// turning points of the EKF's noise show in the case study's vision runs.
 const PEAK_CV: f64 = 0.4;
 
-/// Channels: x, y, z (m), roll, pitch, yaw (rad).
-const CH: usize = 6;
-const NAMES: [&str; CH] = ["x", "y", "z", "roll", "pitch", "yaw"];
+// Channels: x, y, z (m), roll, pitch, yaw (rad).
+use crate::plant::{CHANNELS as CH, CHANNEL_NAMES as NAMES};
 
 /// The verdict.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

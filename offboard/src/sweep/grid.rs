@@ -32,7 +32,8 @@ pub enum Param {
 /// Sensor profile names by SIM_SENS_PROF code.
 pub const PROFILES: [&str; 3] = ["ideal", "vision", "gnss"];
 
-const CHANNELS: [&str; 6] = ["x", "y", "z", "roll", "pitch", "yaw"];
+// The gain_<channel> names are the plant's channel names.
+use crate::plant::CHANNEL_NAMES as CHANNELS;
 
 impl Param {
     /// Parse a parameter name; names that are known but not available say why.
