@@ -591,6 +591,30 @@ pub fn render_summary(s: &Summary) -> String {
 /// # Errors
 /// I/O errors.
 pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::io::Result<()> {
+    write_telemetry_rows(scn, trace, None, path)
+}
+
+/// Write `telemetry.csv` with the rows of one agent (0-based index) only, in the columns of
+/// [`write_telemetry_csv`] (a distributed agent's own results folder).
+///
+/// # Errors
+/// I/O errors.
+pub fn write_agent_telemetry_csv(
+    scn: &Scenario,
+    trace: &Trace,
+    agent: usize,
+    path: &Path,
+) -> std::io::Result<()> {
+    write_telemetry_rows(scn, trace, Some(agent), path)
+}
+
+/// The one telemetry.csv writer: every agent's rows, or only those of `only`.
+fn write_telemetry_rows(
+    scn: &Scenario,
+    trace: &Trace,
+    only: Option<usize>,
+    path: &Path,
+) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
     // With a truth stream, x..psi are the vehicles' estimates and *_true the simulator's truth
     // (empty where a sample has none).
@@ -602,9 +626,13 @@ pub fn write_telemetry_csv(scn: &Scenario, trace: &Trace, path: &Path) -> std::i
     };
     writeln!(w, "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive{extra}")?;
     for s in &trace.samples {
-        let errs = errors_at(scn, s);
-        for (i, err) in errs.iter().enumerate() {
+        let agents = match only {
+            Some(i) => i..(i + 1).min(s.y.len()),
+            None => 0..s.y.len(),
+        };
+        for i in agents {
             let tgt = Trace::target(scn, s, i);
+            let err = pos_err(&s.y[i], &tgt);
             write!(w, "{:.6},{}", s.t, i + 1)?;
             for v in s.y[i].iter().chain(&s.u[i]) {
                 write!(w, ",{v:.9e}")?;

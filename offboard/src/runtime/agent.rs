@@ -504,35 +504,8 @@ pub fn write_agent_outputs(
     summary: &AgentSummary,
     dir: &Path,
 ) -> std::io::Result<()> {
-    use std::io::Write as _;
     report::write_summary_json(summary, &dir.join("summary.json"))?;
-    let i = run.agent;
-    let mut w = std::io::BufWriter::new(std::fs::File::create(dir.join("telemetry.csv"))?);
-    writeln!(
-        w,
-        "t,agent,x,y,z,phi,theta,psi,x_d,y_d,z_d,phi_d,theta_d,psi_d,error,phase,x_t,y_t,z_t,alive"
-    )?;
-    for s in &run.trace.samples {
-        let d = Trace::target(scn, s, i);
-        let err = (0..3)
-            .map(|c| (s.y[i][c] - d[c]).powi(2))
-            .sum::<f64>()
-            .sqrt();
-        write!(w, "{:.6},{}", s.t, i + 1)?;
-        for v in s.y[i].iter().chain(&s.u[i]).take(2 * CHANNELS) {
-            write!(w, ",{v:.9e}")?;
-        }
-        let alive = u8::from(s.alive.get(i).copied().unwrap_or(true));
-        writeln!(
-            w,
-            ",{err:.9e},{},{:.6},{:.6},{:.6},{alive}",
-            s.phase + 1,
-            d[0],
-            d[1],
-            d[2]
-        )?;
-    }
-    w.flush()
+    report::write_agent_telemetry_csv(scn, &run.trace, run.agent, &dir.join("telemetry.csv"))
 }
 
 /// One agent child of [`launch_local`]: its exit code (None: killed by a signal) and where its
