@@ -6,7 +6,7 @@
 #[path = "offboard/args.rs"]
 mod args;
 
-use args::{IdentifyArgs, MonitorArgs, RunArgs};
+use args::{IdentifyArgs, MonitorArgs, RunArgs, SweepArgs};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -53,7 +53,7 @@ enum Command {
     /// Fly the scenario over a parameter grid, classify every run per phase (converged / limit
     /// cycle / diverged / aborted), bisect the beta boundary beside beta*; writes sweep.json,
     /// sweep.csv, stability.svg and one run-NNNN/ folder per run (docs/sweep.md).
-    Sweep(offboard::sweep::SweepArgs),
+    Sweep(SweepArgs),
 }
 
 fn main() -> ExitCode {
@@ -94,6 +94,13 @@ fn run(args: impl IntoIterator<Item = std::ffi::OsString>) -> anyhow::Result<Exi
             }
         },
         Command::Monitor(args) => offboard::monitor::run_monitor(args.into())?,
-        Command::Sweep(args) => offboard::sweep::run_sweep(args)?,
+        Command::Sweep(args) => match offboard::sweep::run_sweep(args.into()) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(offboard::sweep::SweepError::BadInput(m)) => {
+                eprintln!("offboard sweep: {m}");
+                ExitCode::from(2)
+            }
+            Err(e) => return Err(e.into()),
+        },
     })
 }

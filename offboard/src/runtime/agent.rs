@@ -30,7 +30,6 @@
 
 use super::sitl::{land, prepare, print_events, runtime, with_wall_floors, FleetPlant, Source};
 use crate::closed_loop::{run_with_plant_for, RunError, Trace};
-use crate::plant::CHANNELS;
 use crate::report::{
     self,
     agent::{agent_check_failures, agent_phase_summaries, AgentSummary, NeighbourSummary},

@@ -14,4 +14,6 @@ pub mod runtime;
 
 pub use classify::{classify, Class, ClassifyOptions, PhaseClass};
 pub use report::{RunRecord, SweepReport};
-pub use runtime::{run_sweep, SweepArgs};
+pub use runtime::{
+    run_sweep, SweepError, SweepOptions, DEFAULT_BISECT_TOL, DEFAULT_GROWTH_TOL, DEFAULT_PORT_BASE,
+};

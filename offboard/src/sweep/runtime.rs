@@ -11,7 +11,6 @@ use crate::analysis::{self, AnalysisInput};
 use crate::runner::{self, sitl::SitlOptions, Trace, CHANNELS};
 use crate::scenario::{self, bounds, Scenario};
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -29,82 +28,127 @@ pub const LINEAR_PROBE_RAD: f64 = 0.1;
 /// Samples per held run at most (the log rate of the held run is lowered to fit).
 const HOLD_SAMPLES: f64 = 20_000.0;
 
-/// `offboard sweep` arguments.
-#[derive(Debug, Clone, clap::Args)]
-pub struct SweepArgs {
+/// `offboard sweep` options (the binary's flags, `offboard sweep --help`, map onto these one to
+/// one; [`SweepOptions::default`] holds the flags' defaults).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepOptions {
     /// Scenario TOML file (not with --collect).
-    #[arg(required_unless_present = "collect")]
     pub scenario: Option<PathBuf>,
     /// NAME=VALUES: a list (beta=0.5,1,2) or a range LO:HI:N (beta=0.5:4:8, N points, both
     /// ends included). Several --param: the grid product. Names: beta, gain (all Sigma_c
     /// channels scaled), gain_x .. gain_yaw, loss (%), latency (ms), jitter (ms), wind (= wind_n),
     /// wind_e, wind_d (m/s); the last five for plant.kind = "sitl".
-    #[arg(long = "param", value_name = "NAME=VALUES")]
     pub params: Vec<String>,
     /// Bisect the stability boundary along this parameter (only beta), per phase, between the
     /// last converged and the first non-converged value. Without --param beta the start grid
     /// is beta* x 0.25, 0.5, 0.75, 0.9, 1.1, 1.5 (or the scenario's beta x 0.25 .. 8).
-    #[arg(long, value_name = "beta")]
     pub bisect: Option<String>,
     /// Bisection stops when (hi - lo) / lo is at most this.
-    #[arg(long, default_value_t = 0.002)]
     pub bisect_tol: f64,
     /// Runs in parallel (each SITL fleet on its own port block).
-    #[arg(long, default_value_t = 1)]
     pub jobs: usize,
     /// Each grid point flown R times.
-    #[arg(long, default_value_t = 1)]
     pub repeats: usize,
     /// Set the scenario's `lockstep = true` for every run.
-    #[arg(long)]
     pub lockstep: bool,
-    #[allow(
-        rustdoc::invalid_html_tags,
-        reason = "clap prints this doc as the flag's help: <scenario> is a placeholder"
-    )]
-    /// Output folder [default: runs/<scenario>-sweep/]; one run-NNNN/ subfolder per run. With
+    /// Output folder [default: `runs/<scenario>-sweep/`]; one run-NNNN/ subfolder per run. With
     /// --run-one: the run's own folder.
-    #[arg(long)]
     pub out: Option<PathBuf>,
     /// Print one self-contained command line per run (ports and folder included) instead of
     /// running; run them anywhere, then `offboard sweep --collect DIR`.
-    #[arg(long, conflicts_with_all = ["collect", "run_one"])]
     pub emit_commands: bool,
     /// Build sweep.json, sweep.csv and stability.svg from the run folders in DIR.
-    #[arg(long, value_name = "DIR", conflicts_with_all = ["run_one", "bisect"])]
     pub collect: Option<PathBuf>,
     /// Fly one grid point (every --param with one value) into --out (what --emit-commands prints).
-    #[arg(long, requires = "out")]
     pub run_one: bool,
     /// With --run-one: the run's number in the sweep.
-    #[arg(long, default_value_t = 0, requires = "run_one")]
     pub index: usize,
     /// With --run-one: the repeat number.
-    #[arg(long, default_value_t = 0, requires = "run_one")]
     pub repeat: usize,
     /// First UDP port of the SITL fleets: run slot k uses a block of 3 x agents ports from
     /// port_base + k x block (api, bind and gcs-bind bases).
-    #[arg(long, default_value_t = 20000)]
     pub port_base: u16,
     /// Hold each phase this long after its end for the classification, s [default: 20000 for a
     /// linear plant, 0 for sitl: the second half of the phase as flown].
-    #[arg(long)]
     pub hold_s: Option<f64>,
     /// Attitude formation offsets added to every phase of every run (so the classification sees
     /// the attitude loops move), rad, alternating sign per agent [default: 0.1 for a linear
     /// plant, 0 for sitl].
-    #[arg(long)]
     pub probe_rad: Option<f64>,
     /// Relative amplitude change over the window beyond which a statistically significant
     /// trend counts as growing / decaying (the effect size; significance is tested as well).
-    #[arg(long, default_value_t = 0.02)]
     pub growth_tol: f64,
     /// Path of the `sitl` executable [default: beside this executable].
-    #[arg(long)]
     pub sitl: Option<PathBuf>,
     /// Speed-up of every SITL run (overrides the file's `speedup`).
-    #[arg(long)]
     pub speedup: Option<f64>,
+}
+
+/// Default of [`SweepOptions::bisect_tol`].
+pub const DEFAULT_BISECT_TOL: f64 = 0.002;
+/// Default of [`SweepOptions::port_base`].
+pub const DEFAULT_PORT_BASE: u16 = 20000;
+/// Default of [`SweepOptions::growth_tol`].
+pub const DEFAULT_GROWTH_TOL: f64 = 0.02;
+
+impl Default for SweepOptions {
+    fn default() -> Self {
+        SweepOptions {
+            scenario: None,
+            params: Vec::new(),
+            bisect: None,
+            bisect_tol: DEFAULT_BISECT_TOL,
+            jobs: 1,
+            repeats: 1,
+            lockstep: false,
+            out: None,
+            emit_commands: false,
+            collect: None,
+            run_one: false,
+            index: 0,
+            repeat: 0,
+            port_base: DEFAULT_PORT_BASE,
+            hold_s: None,
+            probe_rad: None,
+            growth_tol: DEFAULT_GROWTH_TOL,
+            sitl: None,
+            speedup: None,
+        }
+    }
+}
+
+/// Why a sweep stopped.
+#[derive(Debug)]
+pub enum SweepError {
+    /// Bad input (flags, scenario, collected folders): the message names what and why; the
+    /// binary prints it and exits with 2.
+    BadInput(String),
+    /// Reading or writing the sweep's files failed.
+    Io(std::io::Error),
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepError::BadInput(m) => f.write_str(m),
+            SweepError::Io(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for SweepError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            SweepError::BadInput(_) => None,
+            SweepError::Io(e) => Some(e),
+        }
+    }
+}
+
+impl From<std::io::Error> for SweepError {
+    fn from(e: std::io::Error) -> Self {
+        SweepError::Io(e)
+    }
 }
 
 /// What every run of a sweep shares.
@@ -461,9 +505,8 @@ fn shell_quote(s: &str) -> String {
     }
 }
 
-fn bad(msg: impl std::fmt::Display) -> anyhow::Result<ExitCode> {
-    eprintln!("offboard sweep: {msg}");
-    Ok(ExitCode::from(2))
+fn bad(msg: impl std::fmt::Display) -> Result<(), SweepError> {
+    Err(SweepError::BadInput(msg.to_string()))
 }
 
 fn absolute(p: &Path) -> PathBuf {
@@ -473,8 +516,9 @@ fn absolute(p: &Path) -> PathBuf {
 /// `offboard sweep`.
 ///
 /// # Errors
-/// I/O errors writing the report (bad input is exit code 2 with a message).
-pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
+/// [`SweepError::BadInput`] for bad flags, scenarios or collected folders (nothing is flown);
+/// [`SweepError::Io`] when the report cannot be written.
+pub fn run_sweep(a: SweepOptions) -> Result<(), SweepError> {
     if let Some(dir) = &a.collect {
         return collect(dir, a.out.as_deref());
     }
@@ -707,7 +751,7 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         // Emitted commands pass their own block through --port-base.
         let rec = run_job(&ctx, &job, Some(a.port_base), &out);
         println!("{}", describe(&rec));
-        return Ok(ExitCode::SUCCESS);
+        return Ok(());
     }
     let out = a
         .out
@@ -768,7 +812,7 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
             }
             println!("{}", cmd.join(" "));
         }
-        return Ok(ExitCode::SUCCESS);
+        return Ok(());
     }
     std::fs::create_dir_all(&out)?;
     let mut runs = run_all(&ctx, &jobs, a.jobs, &out);
@@ -827,11 +871,11 @@ pub fn run_sweep(a: SweepArgs) -> anyhow::Result<ExitCode> {
         "sweep results in {} (sweep.json, sweep.csv, stability.svg, run-NNNN/)",
         out.display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// `--collect DIR`: the report from DIR/run-*/run.json.
-fn collect(dir: &Path, out: Option<&Path>) -> anyhow::Result<ExitCode> {
+fn collect(dir: &Path, out: Option<&Path>) -> Result<(), SweepError> {
     let entries = match std::fs::read_dir(dir) {
         Ok(e) => e,
         Err(e) => return bad(format!("--collect {}: {e}", dir.display())),
@@ -866,5 +910,5 @@ fn collect(dir: &Path, out: Option<&Path>) -> anyhow::Result<ExitCode> {
         "sweep results in {} (sweep.json, sweep.csv, stability.svg)",
         out.display()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }

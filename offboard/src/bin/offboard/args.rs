@@ -3,6 +3,7 @@
 
 use offboard::monitor::{MonitorOptions, SortColumn, MONITOR_RCVBUF};
 use offboard::runtime::identify::IdentifyOptions;
+use offboard::sweep::SweepOptions;
 use std::path::PathBuf;
 
 /// `offboard run` flags (clap), turned into [`offboard::app::RunOptions`].
@@ -248,4 +249,108 @@ fn parse_list(s: &str, what: &str) -> Result<Vec<f64>, String> {
                 .map_err(|_| format!("--{what} {s:?}: {t:?} is not a number"))
         })
         .collect()
+}
+
+/// `offboard sweep` arguments.
+#[derive(Debug, Clone, clap::Args)]
+pub struct SweepArgs {
+    /// Scenario TOML file (not with --collect).
+    #[arg(required_unless_present = "collect")]
+    pub scenario: Option<PathBuf>,
+    /// NAME=VALUES: a list (beta=0.5,1,2) or a range LO:HI:N (beta=0.5:4:8, N points, both
+    /// ends included). Several --param: the grid product. Names: beta, gain (all Sigma_c
+    /// channels scaled), gain_x .. gain_yaw, loss (%), latency (ms), jitter (ms), wind (= wind_n),
+    /// wind_e, wind_d (m/s); the last five for plant.kind = "sitl".
+    #[arg(long = "param", value_name = "NAME=VALUES")]
+    pub params: Vec<String>,
+    /// Bisect the stability boundary along this parameter (only beta), per phase, between the
+    /// last converged and the first non-converged value. Without --param beta the start grid
+    /// is beta* x 0.25, 0.5, 0.75, 0.9, 1.1, 1.5 (or the scenario's beta x 0.25 .. 8).
+    #[arg(long, value_name = "beta")]
+    pub bisect: Option<String>,
+    /// Bisection stops when (hi - lo) / lo is at most this.
+    #[arg(long, default_value_t = offboard::sweep::DEFAULT_BISECT_TOL)]
+    pub bisect_tol: f64,
+    /// Runs in parallel (each SITL fleet on its own port block).
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Each grid point flown R times.
+    #[arg(long, default_value_t = 1)]
+    pub repeats: usize,
+    /// Set the scenario's `lockstep = true` for every run.
+    #[arg(long)]
+    pub lockstep: bool,
+    #[allow(
+        rustdoc::invalid_html_tags,
+        reason = "clap prints this doc as the flag's help: <scenario> is a placeholder"
+    )]
+    /// Output folder [default: runs/<scenario>-sweep/]; one run-NNNN/ subfolder per run. With
+    /// --run-one: the run's own folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print one self-contained command line per run (ports and folder included) instead of
+    /// running; run them anywhere, then `offboard sweep --collect DIR`.
+    #[arg(long, conflicts_with_all = ["collect", "run_one"])]
+    pub emit_commands: bool,
+    /// Build sweep.json, sweep.csv and stability.svg from the run folders in DIR.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["run_one", "bisect"])]
+    pub collect: Option<PathBuf>,
+    /// Fly one grid point (every --param with one value) into --out (what --emit-commands prints).
+    #[arg(long, requires = "out")]
+    pub run_one: bool,
+    /// With --run-one: the run's number in the sweep.
+    #[arg(long, default_value_t = 0, requires = "run_one")]
+    pub index: usize,
+    /// With --run-one: the repeat number.
+    #[arg(long, default_value_t = 0, requires = "run_one")]
+    pub repeat: usize,
+    /// First UDP port of the SITL fleets: run slot k uses a block of 3 x agents ports from
+    /// port_base + k x block (api, bind and gcs-bind bases).
+    #[arg(long, default_value_t = offboard::sweep::DEFAULT_PORT_BASE)]
+    pub port_base: u16,
+    /// Hold each phase this long after its end for the classification, s [default: 20000 for a
+    /// linear plant, 0 for sitl: the second half of the phase as flown].
+    #[arg(long)]
+    pub hold_s: Option<f64>,
+    /// Attitude formation offsets added to every phase of every run (so the classification sees
+    /// the attitude loops move), rad, alternating sign per agent [default: 0.1 for a linear
+    /// plant, 0 for sitl].
+    #[arg(long)]
+    pub probe_rad: Option<f64>,
+    /// Relative amplitude change over the window beyond which a statistically significant
+    /// trend counts as growing / decaying (the effect size; significance is tested as well).
+    #[arg(long, default_value_t = offboard::sweep::DEFAULT_GROWTH_TOL)]
+    pub growth_tol: f64,
+    /// Path of the `sitl` executable [default: beside this executable].
+    #[arg(long)]
+    pub sitl: Option<PathBuf>,
+    /// Speed-up of every SITL run (overrides the file's `speedup`).
+    #[arg(long)]
+    pub speedup: Option<f64>,
+}
+
+impl From<SweepArgs> for SweepOptions {
+    fn from(a: SweepArgs) -> Self {
+        SweepOptions {
+            scenario: a.scenario,
+            params: a.params,
+            bisect: a.bisect,
+            bisect_tol: a.bisect_tol,
+            jobs: a.jobs,
+            repeats: a.repeats,
+            lockstep: a.lockstep,
+            out: a.out,
+            emit_commands: a.emit_commands,
+            collect: a.collect,
+            run_one: a.run_one,
+            index: a.index,
+            repeat: a.repeat,
+            port_base: a.port_base,
+            hold_s: a.hold_s,
+            probe_rad: a.probe_rad,
+            growth_tol: a.growth_tol,
+            sitl: a.sitl,
+            speedup: a.speedup,
+        }
+    }
 }
