@@ -17,41 +17,12 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn case_study() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-case-study.toml")
-}
-
-/// The case study's text, its model file named by absolute path (so a copy loads anywhere).
-fn case_study_text() -> String {
-    let models =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/models/sitl-identified.toml");
-    let text = std::fs::read_to_string(case_study()).unwrap();
-    let out = text.replace(
-        "model = \"models/sitl-identified.toml\"",
-        &format!("model = {:?}", models.display().to_string()),
-    );
-    assert_ne!(out, text, "the case study's plant.model line moved");
-    out
+    case_study_path()
 }
 
 /// The case study with its sitl ports and the agents' listen ports moved to `ports`.
-fn case_study_on(ports: [u16; 4]) -> String {
-    let text = case_study_text();
-    let text = text
-        .replace(
-            "api_base_port = 14540",
-            &format!("api_base_port = {}", ports[0]),
-        )
-        .replace(
-            "bind_base_port = 14580",
-            &format!(
-                "bind_base_port = {}\ngcs_bind_base_port = {}",
-                ports[1], ports[2]
-            ),
-        );
-    assert!(
-        text.contains(&format!("api_base_port = {}", ports[0]))
-            && text.contains(&format!("bind_base_port = {}", ports[1]))
-    );
+fn case_study_with_agents_on(ports: [u16; 4]) -> String {
+    let text = case_study_on(ports);
     format!(
         "{text}\n[deployment]\nlisten_base_port = {}\n",
         ports[3] + 1
@@ -127,7 +98,7 @@ fn six_agent_processes_fly_the_case_study_like_the_central_runner() {
     // 7 free ports per block: the fourth block holds the GCS port and the six listen ports.
     let ports = free_ports(7);
     let scn = dir.join("case-study.toml");
-    std::fs::write(&scn, case_study_on(ports)).unwrap();
+    std::fs::write(&scn, case_study_with_agents_on(ports)).unwrap();
     let loaded = offboard::scenario::load(&scn).unwrap();
     let n = loaded.agents();
     assert_eq!(n, 6);

@@ -8,7 +8,6 @@
 //! vehicles keep heart-beating, armed in OFFBOARD) and sitl's watchdog says so on stderr.
 
 mod runner_common;
-use offboard::fleet::{Endpoint, Monitor};
 use proto::{Encoder, Outbound, Target, TelemetryMsg};
 use runner_common::*;
 use std::net::{SocketAddr, UdpSocket};
@@ -175,17 +174,7 @@ fn lockstep_case_study_is_bit_identical_with_and_without_a_monitor() {
     // the vehicles start: it hears all six from their first heartbeat and heart-beats back as
     // a GCS (so each vehicle streams to it and runs its GCS-loss detector) the whole run.
     let ports = free_ports(6);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    let monitor = rt
-        .block_on(Monitor::bind(Endpoint::Listen(SocketAddr::from((
-            [127, 0, 0, 1],
-            ports[3],
-        )))))
-        .unwrap();
+    let (rt, monitor) = monitor_on(ports[3]);
     let (_vehicles, _) = start_lockstep_sitl(&sitl, &case_study(&dir, ports), ports);
     let c = fly(
         &case_study(&dir, ports),

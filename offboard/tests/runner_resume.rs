@@ -7,10 +7,9 @@
 //! link with `offboard::fleet::Monitor`.
 
 mod runner_common;
-use offboard::fleet::{Endpoint, Monitor, VehicleView};
+use offboard::fleet::{Monitor, VehicleView};
 use proto::FlightMode;
 use runner_common::*;
-use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 const SPEEDUP: f64 = 2.0;
@@ -52,17 +51,7 @@ fn killed_offboard_vehicles_hold_resume_continues_then_they_land() {
     let Some(sitl) = sitl() else { return };
     let dir = temp_dir("resume");
     let ports = free_ports(2);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    let monitor = rt
-        .block_on(Monitor::bind(Endpoint::Listen(SocketAddr::from((
-            [127, 0, 0, 1],
-            ports[3],
-        )))))
-        .unwrap();
+    let (rt, monitor) = monitor_on(ports[3]);
     let _vehicles = start_sitl(&sitl, 2, SPEEDUP, "0,-1.5,0;0,1.5,0", ports, ports[3]);
     wait_until(
         "both vehicles on the GCS link",

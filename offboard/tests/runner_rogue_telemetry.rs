@@ -10,7 +10,6 @@ use proto::types::{AttitudeEuler, LocalPosition};
 use proto::{Encoder, Outbound};
 use runner_common::*;
 use std::net::UdpSocket;
-use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -20,34 +19,6 @@ const AGENTS: usize = 6;
 /// The two flights of this file take turns (6 + 2 vehicles and two offboard processes at once
 /// could starve a setpoint stream on a 2-core host: a real failure, but not the one tested).
 static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
-/// The case study with its sitl ports moved to `ports` and its model named by absolute path.
-fn case_study_on(ports: [u16; 4]) -> String {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios");
-    let text = std::fs::read_to_string(dir.join("paper-case-study.toml")).unwrap();
-    let models = dir.join("models/sitl-identified.toml");
-    let out = text
-        .replace(
-            "model = \"models/sitl-identified.toml\"",
-            &format!("model = {:?}", models.display().to_string()),
-        )
-        .replace(
-            "api_base_port = 14540",
-            &format!("api_base_port = {}", ports[0]),
-        )
-        .replace(
-            "bind_base_port = 14580",
-            &format!(
-                "bind_base_port = {}\ngcs_bind_base_port = {}",
-                ports[1], ports[2]
-            ),
-        );
-    assert!(
-        out.contains(&format!("api_base_port = {}", ports[0]))
-            && out.contains("models/sitl-identified.toml\"")
-    );
-    out
-}
 
 /// One datagram per agent: position and attitude frames with NaN, inf and 1e30 (f32 holds it).
 fn rogue_datagrams(encoders: &mut [Encoder], k: u32) -> Vec<Vec<u8>> {

@@ -242,3 +242,60 @@ pub fn logs(out: &Path) -> String {
     };
     format!("stdout:\n{}\nstderr:\n{}", read("stdout"), read("stderr"))
 }
+
+/// The paper case study (scenarios/paper-case-study.toml).
+pub fn case_study_path() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/paper-case-study.toml")
+}
+
+/// The case study's text, its model file named by absolute path (so a copy loads anywhere).
+pub fn case_study_text() -> String {
+    let models =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/models/sitl-identified.toml");
+    let text = std::fs::read_to_string(case_study_path()).unwrap();
+    let out = text.replace(
+        "model = \"models/sitl-identified.toml\"",
+        &format!("model = {:?}", models.display().to_string()),
+    );
+    assert_ne!(out, text, "the case study's plant.model line moved");
+    out
+}
+
+/// The case study (as [`case_study_text`]) with its sitl ports moved to `ports` (api, bind,
+/// gcs-bind bases).
+pub fn case_study_on(ports: [u16; 4]) -> String {
+    let text = case_study_text()
+        .replace(
+            "api_base_port = 14540",
+            &format!("api_base_port = {}", ports[0]),
+        )
+        .replace(
+            "bind_base_port = 14580",
+            &format!(
+                "bind_base_port = {}\ngcs_bind_base_port = {}",
+                ports[1], ports[2]
+            ),
+        );
+    assert!(
+        text.contains(&format!("api_base_port = {}", ports[0]))
+            && text.contains(&format!("bind_base_port = {}", ports[1])),
+        "the case study's port lines moved"
+    );
+    text
+}
+
+/// A one-worker tokio runtime and an `offboard monitor` listener on 127.0.0.1:`port` in it
+/// (keep the runtime alive as long as the monitor).
+pub fn monitor_on(port: u16) -> (tokio::runtime::Runtime, offboard::fleet::Monitor) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let monitor = rt
+        .block_on(offboard::fleet::Monitor::bind(
+            offboard::fleet::Endpoint::Listen(std::net::SocketAddr::from(([127, 0, 0, 1], port))),
+        ))
+        .unwrap();
+    (rt, monitor)
+}
