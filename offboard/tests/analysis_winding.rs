@@ -125,3 +125,63 @@ fn full_network_state_space_flips_at_beta_star() {
     // NI_THEORY §6: +1.6e-5 in the ψ channel at 1.01 β*.
     assert!((above - 1.6e-5).abs() < 0.1e-5, "{above}");
 }
+
+#[test]
+fn exact_winding_agrees_with_the_dense_count_on_either_side_of_beta_star() {
+    // Holds at β*(1 − ε), fails at β*(1 + ε): the exact count (Routh arrays of the factors)
+    // against the sampled count on a four times denser grid with a four times finer phase step,
+    // for ε down to 1e-7 (the critical closed-loop pair is then ~1e-9 off the axis).
+    let plant = paper::plant();
+    let ctrl = paper::controller();
+    let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
+    let pz: Vec<_> = loops.iter().map(offboard::analysis::siso::PoleZero::of).collect();
+    let dense = network::WindingOptions {
+        points_per_decade: 40,
+        max_phase_step: std::f64::consts::PI / 64.0,
+        ..Default::default()
+    };
+    for (name, k) in [
+        ("path", paper::path_k()),
+        ("ring", paper::ring_k()),
+        ("star", paper::star_k()),
+    ] {
+        let bs = beta_star(&plant, &ctrl, &k);
+        let ev = network::k_spectrum(&k).unwrap().eigenvalues;
+        // The factors with the largest λ (one on path and ring, several on the star) cross.
+        let lmax = *ev.last().unwrap();
+        let crossing = 2 * ev
+            .iter()
+            .filter(|&&l| (l - lmax).abs() < 1e-9 * lmax)
+            .count() as i64;
+        for eps in [1e-2, 1e-4, 1e-7] {
+            let betas = [bs * (1.0 - eps), bs * (1.0 + eps)];
+            let exact = network::winding_diagonal_betas(
+                &loops,
+                &pz,
+                &ev,
+                &betas,
+                &Default::default(),
+            );
+            for (r, (&b, z)) in exact.iter().zip(betas.iter().zip([0, crossing])) {
+                let d = network::winding_sampled_diagonal(&loops, &pz, &ev, b, &dense);
+                println!(
+                    "{name} ε = {eps:e} β = {b}: exact Z = {} (smallest factor {:.2e}), dense Z = {} ({} evaluations, smallest factor {:.2e})",
+                    r.z_closed, r.min_factor_abs, d.z_closed, d.evaluations, d.min_factor_abs
+                );
+                assert!(r.exact, "{name} at {b}: Routh arrays undecided");
+                assert_eq!(r.z_closed, z, "{name} exact at {b}");
+                assert_eq!(d.z_closed, z, "{name} dense at {b}");
+                assert_eq!(r.stable, z == 0);
+                assert!(d.non_integer < 1e-6);
+            }
+        }
+        // At β* itself a closed-loop pair sits on the axis (within rounding): the Routh
+        // arrays do not decide it and the sampled count is used.
+        let at = network::winding_diagonal_betas(&loops, &pz, &ev, &[bs], &Default::default());
+        println!(
+            "{name} at β*: exact {}, smallest factor {:.2e}",
+            at[0].exact, at[0].min_factor_abs
+        );
+        assert!(!at[0].exact, "{name}: the Routh count decided a pole on the axis");
+    }
+}

@@ -457,7 +457,7 @@ pub fn analyze(input: &AnalysisInput) -> Result<AnalysisReport, AnalysisError> {
         None => (None, None, None),
     };
     let wopt = &input.omega.winding;
-    // The three counts (β, 0.99 β*, 1.01 β*) in one traversal sharing the loop responses.
+    // The three counts (β, 0.99 β*, 1.01 β*), each from the factors' Routh arrays.
     let betas: Vec<f64> = match beta_star {
         Some(b) => vec![input.beta, 0.99 * b, 1.01 * b],
         None => vec![input.beta],
@@ -656,7 +656,7 @@ pub fn render_table(r: &AnalysisReport) -> String {
     line(
         &mut s,
         format!(
-            "beta = {}: N_ccw = {}, P_open = {}, Z = {} -> {}   ({} evaluations)",
+            "beta = {}: N_ccw = {}, P_open = {}, Z = {} -> {}   ({})",
             r.beta,
             w.n_ccw,
             w.p_open,
@@ -666,7 +666,15 @@ pub fn render_table(r: &AnalysisReport) -> String {
             } else {
                 "UNSTABLE"
             },
-            w.evaluations
+            if w.exact {
+                format!(
+                    "Routh arrays of {} factors, smallest factor {:.3e}",
+                    r.network.k_eigenvalues.len() * r.channels.len(),
+                    w.min_factor_abs
+                )
+            } else {
+                format!("{} sampled evaluations", w.evaluations)
+            }
         ),
     );
     if let (Some(b), Some(a)) = (&r.winding_below_beta_star, &r.winding_above_beta_star) {

@@ -1,6 +1,7 @@
 //! Network analysis (NI_THEORY §1.3 item 5, §3): spectrum of K = L + P_G, Property 1,
 //! characteristic loci of β K ⊗ Σc Σ(jω) by the Kronecker property, the encirclement count by the
-//! winding number of det(I + β L(jω)) = Π_i det(I + β λ_i M(jω)) with adaptive bisection,
+//! winding number of det(I + β L(jω)) = Π_i det(I + β λ_i M(jω)) (exact by the argument
+//! principle on each diagonal factor's Routh array, sampled with adaptive bisection otherwise),
 //! β* from exact real-axis crossings (diagonal loops) or the multivariable gain margin (full
 //! matrices), and the closed-loop state space of the network for cross-checks.
 
@@ -482,10 +483,14 @@ pub struct WindingReport {
     pub stable: bool,
     /// |Δarg/2π − N_ccw| (should be ~0).
     pub non_integer: f64,
-    /// Loop evaluations the count took.
+    /// Loop evaluations the sampled count took (0 for the exact count).
     pub evaluations: usize,
-    /// Smallest |factor| met (a factor near 0 means β sits on a locus).
+    /// Smallest |factor| met (a factor near 0 means β sits on a locus): over the sampled
+    /// frequencies, or for the exact count over the real-axis points of the loci.
     pub min_factor_abs: f64,
+    /// The count came from the Routh arrays of the factors (argument principle, no sampling);
+    /// false: from the sampled phase.
+    pub exact: bool,
 }
 
 fn wrap(d: f64) -> f64 {
@@ -734,6 +739,7 @@ fn finish(beta: f64, delta_half: f64, p_open: usize, evals: usize, min_abs: f64)
         non_integer: (turns - n_ccw as f64).abs(),
         evaluations: evals,
         min_factor_abs: min_abs,
+        exact: false,
     }
 }
 
@@ -751,16 +757,24 @@ pub fn winding_diagonal(
         .unwrap_or_else(|| unreachable!("one report per beta"))
 }
 
-/// [`winding_diagonal`] at several gains in one traversal, with the loops' poles and zeros
-/// already computed: each report is the one `winding_diagonal` gives for its β alone.
+/// [`winding_diagonal`] at several gains, with the loops' poles and zeros already computed.
 ///
-/// The loop responses L_k(jω) do not depend on β (NI_THEORY §3: the factors are
-/// 1 + β λ_i L_k(jω)), so the bisection trees of all gains are walked together: an interval
-/// carries the set of gains that have not yet accepted it, each of those gains applies its own
-/// limit test to its own factors, the ones that accept add their increment, and the interval is
-/// bisected for the others only. Every gain therefore sees the same intervals, in the same
-/// order, as in its own run (increments summed in the same order, the same evaluation count and
-/// smallest factor), while L_k(jω) is evaluated once per frequency for all of them.
+/// Each factor 1 + β λ L_k(s) = c(s)/d_k(s) with c = d_k + β λ n_k (L_k = n_k/d_k,
+/// NI_THEORY §3) is a ratio of polynomials, so its phase change along the imaginary axis
+/// follows from the argument principle without sampling: for a real polynomial p of degree m
+/// with R roots in the open right half-plane and none on the axis, Δarg p(jω) over
+/// ω ∈ (−∞, ∞) is π (m − 2R). With deg c = deg d_k the factor turns by 2π (R_d − R_c), so
+/// N_ccw = Σ (R_d − R_c) and Z = P_open − N_ccw = Σ_{i,k} R_c. R_c is the number of sign
+/// changes in the first column of c's Routh array (the Cauchy index of its odd over its even
+/// part, i.e. the same winding computed by Sturm's sequence), decided only where each
+/// first-column entry's sign is beyond its rounding bound ([`routh_rhp`]). If a factor's
+/// array is not decided that way (a closed-loop root on or within rounding of the axis, a
+/// singular array, a degree drop), that gain is counted by the sampled phase instead
+/// ([`winding_sampled_diagonal`], `exact` false).
+///
+/// For the exact count `delta_arg` is 2π N_ccw, `evaluations` 0, and `min_factor_abs` the
+/// smallest |1 + β λ_i L_k(jω)| at the points where the loci meet the real axis (ω = 0, ∞ and
+/// each loop's real-axis crossings, where β sitting on a locus makes a factor 0).
 pub fn winding_diagonal_betas(
     loops: &[TransferFunction],
     pz: &[PoleZero],
@@ -768,173 +782,182 @@ pub fn winding_diagonal_betas(
     betas: &[f64],
     opts: &WindingOptions,
 ) -> Vec<WindingReport> {
-    let grid = winding_grid_of(pz, opts);
     let p_open: usize = k_eigs.len()
         * pz.iter()
             .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
             .sum::<usize>();
-    let nb = betas.len();
-    let nl = loops.len();
-    let nf = nl * k_eigs.len();
-    // Sharing a frequency pays while a point's factors of all gains stay in cache; past that
-    // (1,000 agents: 3 × 6,000 factors per point) each gain walks its own tree, with the same
-    // reports.
-    if nb > 64 || (nb > 1 && nb * nf > 4096) {
-        return betas
-            .iter()
-            .flat_map(|&b| winding_diagonal_betas(loops, pz, k_eigs, &[b], opts))
-            .collect();
+    // The values of each loop where its locus is real: L(0), L at each real-axis crossing,
+    // L(∞).
+    let real_points: Vec<Vec<f64>> = loops
+        .iter()
+        .map(|l| {
+            let mut v = vec![l.dc_gain()];
+            v.extend(real_axis_crossings(l).iter().map(|c| c.re));
+            v.push(l.high_frequency_gain());
+            v
+        })
+        .collect();
+    let nums: Vec<Vec<f64>> = loops.iter().map(|l| l.num_padded()).collect();
+    let mut c = Vec::new();
+    let mut e = Vec::new();
+    let mut scratch = RouthScratch::default();
+    betas
+        .iter()
+        .map(|&beta| {
+            let mut z = 0usize;
+            let mut decided = true;
+            let mut min_abs = f64::INFINITY;
+            'factors: for &lam in k_eigs {
+                let g = beta * lam;
+                for ((l, n), rp) in loops.iter().zip(&nums).zip(&real_points) {
+                    // c = d + g n and its rounding bound (g, g·n_i and the sum each rounded
+                    // once).
+                    c.clear();
+                    e.clear();
+                    for (&di, &ni) in l.den.iter().zip(n) {
+                        let gn = g * ni;
+                        c.push(di + gn);
+                        e.push(f64::EPSILON * (di.abs() + 3.0 * gn.abs()));
+                    }
+                    if !(l.den.len() == c.len() && c[0].abs() > ROUTH_SAFETY * e[0]) {
+                        decided = false;
+                        break 'factors;
+                    }
+                    match routh_rhp(&c, &e, &mut scratch) {
+                        Some(r) => z += r,
+                        None => {
+                            decided = false;
+                            break 'factors;
+                        }
+                    }
+                    for &x in rp {
+                        min_abs = min_abs.min((1.0 + g * x).abs());
+                    }
+                }
+            }
+            if !decided {
+                return winding_sampled_diagonal(loops, pz, k_eigs, beta, opts);
+            }
+            let n_ccw = p_open as i64 - z as i64;
+            let delta_half = std::f64::consts::PI * n_ccw as f64;
+            let mut r = finish(beta, delta_half, p_open, 0, min_abs);
+            r.exact = true;
+            r
+        })
+        .collect()
+}
+
+/// Safety factor on the first-order rounding bound of a Routh entry: its sign is used only
+/// when |entry| exceeds this many bounds.
+const ROUTH_SAFETY: f64 = 8.0;
+
+/// Reused rows of [`routh_rhp`].
+#[derive(Default)]
+struct RouthScratch {
+    rows: [Vec<f64>; 4],
+}
+
+/// Roots with Re > 0 of the real polynomial `c` (highest power first, `c[0]` ≠ 0) with absolute
+/// coefficient error bounds `e`: the sign changes of the first column of its Routh array. The
+/// variable is first scaled by a power of two near the geometric mean of the root magnitudes
+/// (exact in floating point; the root signs are unchanged) so the coefficients are balanced.
+/// Each entry carries a first-order bound on its rounding error propagated from `e`; None if
+/// some first-column entry is not larger than [`ROUTH_SAFETY`] times its bound (a root on or
+/// within rounding of the imaginary axis, or a singular array: the regular Routh rule does not
+/// apply, or its sign is not decided), or if c(0) = 0 (a root at 0).
+fn routh_rhp(c: &[f64], e: &[f64], s: &mut RouthScratch) -> Option<usize> {
+    let n = c.len() - 1;
+    if n == 0 {
+        return Some(0);
     }
-    // Point storage: for each evaluated frequency, nb factor blocks of nf values (a block is
-    // filled only for the gains that needed the point).
-    let stride = nb * nf;
-    let mut pts: Vec<Complex<f64>> = Vec::new();
-    let mut lk: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); nl];
-    let mut evals = vec![0usize; nb];
-    let mut total = vec![0.0f64; nb];
-    let mut min_abs = vec![(f64::INFINITY, Complex::new(f64::INFINITY, 0.0)); nb];
-    // Evaluate the point ω into slot `slot` for the gains in `mask`.
-    let mut eval_point = |w: f64,
-                          slot: usize,
-                          mask: u64,
-                          pts: &mut Vec<Complex<f64>>,
-                          evals: &mut [usize],
-                          min_abs: &mut [(f64, Complex<f64>)]| {
-        if pts.len() < (slot + 1) * stride {
-            pts.resize((slot + 1) * stride, Complex::new(0.0, 0.0));
+    if c[n] == 0.0 || !c.iter().all(|x| x.is_finite()) {
+        return None;
+    }
+    // σ = s / 2^k: coefficient i (of s^(n−i)) becomes c_i 2^(−k i) after dividing by 2^(kn).
+    let k = ((c[n] / c[0]).abs().log2() / n as f64).round() as i32;
+    let w = n / 2 + 1;
+    let [r0, r1, e0, e1] = &mut s.rows;
+    for v in [&mut *r0, &mut *r1, &mut *e0, &mut *e1] {
+        v.clear();
+        v.resize(w + 1, 0.0);
+    }
+    let mut scale = 1.0f64;
+    let step = 2f64.powi(-k);
+    for i in 0..=n {
+        let (r, er) = if i % 2 == 0 {
+            (&mut *r0, &mut *e0)
+        } else {
+            (&mut *r1, &mut *e1)
+        };
+        r[i / 2] = c[i] * scale;
+        er[i / 2] = e[i] * scale;
+        scale *= step;
+    }
+    if !r0.iter().chain(r1.iter()).all(|x| x.is_finite()) {
+        return None;
+    }
+    let decided = |x: f64, b: f64| x.abs() > ROUTH_SAFETY * b;
+    let u = f64::EPSILON;
+    let mut changes = 0usize;
+    let mut prev_pos = r0[0] > 0.0;
+    for _ in 0..n {
+        let p = r1[0];
+        if !decided(p, e1[0]) {
+            return None;
         }
+        if (p > 0.0) != prev_pos {
+            changes += 1;
+        }
+        prev_pos = p > 0.0;
+        // Next row: r0[j+1] − m r1[j+1], m = r0[0]/p, with the bound of each entry.
+        let m = r0[0] / p;
+        let em = (e0[0] + m.abs() * e1[0]) / p.abs() + u * m.abs();
+        for j in 0..w {
+            let (a, b) = (r0[j + 1], r1[j + 1]);
+            let mb = m * b;
+            let v = a - mb;
+            e0[j] = e0[j + 1] + m.abs() * e1[j + 1] + b.abs() * em + u * (a.abs() + 2.0 * mb.abs());
+            r0[j] = v;
+        }
+        r0[w] = 0.0;
+        e0[w] = 0.0;
+        std::mem::swap(r0, r1);
+        std::mem::swap(e0, e1);
+    }
+    Some(changes)
+}
+
+/// The sampled count of [`winding_diagonal`] for one gain: the phase change of
+/// Π_i Π_k (1 + β λ_i L_k(jω)) by [`winding_phase`] on [`winding_grid_of`]'s grid (each
+/// interval bisected while a factor turns by more than `opts.max_phase_step`). The reference
+/// for the exact count, and its fallback where the Routh arrays are not decided.
+pub fn winding_sampled_diagonal(
+    loops: &[TransferFunction],
+    pz: &[PoleZero],
+    k_eigs: &[f64],
+    beta: f64,
+    opts: &WindingOptions,
+) -> WindingReport {
+    let grid = winding_grid_of(pz, opts);
+    let p_open = k_eigs.len()
+        * pz.iter()
+            .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
+            .sum::<usize>();
+    let mut lk: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); loops.len()];
+    let mut f = |w: f64| {
         for (x, l) in lk.iter_mut().zip(loops) {
             *x = tf_at(l, w);
         }
-        for (bi, &beta) in betas.iter().enumerate() {
-            if mask & (1u64 << bi) == 0 {
-                continue;
-            }
-            evals[bi] += 1;
-            let out = &mut pts[slot * stride + bi * nf..slot * stride + (bi + 1) * nf];
-            let mut o = 0;
-            for &lam in k_eigs {
-                for &x in lk.iter() {
-                    out[o] = Complex::new(1.0, 0.0) + x * (beta * lam);
-                    o += 1;
-                }
-            }
-            // The smallest factor by |z|² (first strict minimum in evaluation order).
-            let m = &mut min_abs[bi];
-            for z in out.iter() {
-                let q = z.norm_sqr();
-                if q < m.0 {
-                    *m = (q, *z);
-                }
+        let mut v = Vec::with_capacity(k_eigs.len() * loops.len());
+        for &lam in k_eigs {
+            for &x in lk.iter() {
+                v.push(Complex::new(1.0, 0.0) + x * (beta * lam));
             }
         }
+        v
     };
-    let fast = (opts.max_phase_step > 0.0 && opts.max_phase_step < std::f64::consts::FRAC_PI_2)
-        .then(|| {
-            let chunk = ((std::f64::consts::PI / opts.max_phase_step).ceil() as usize)
-                .saturating_sub(1)
-                .clamp(1, 15);
-            (opts.max_phase_step.tan(), chunk)
-        });
-    let all: u64 = if nb == 64 { u64::MAX } else { (1u64 << nb) - 1 };
-    let mut incs: Vec<f64> = Vec::new();
-    let mut ratios: Vec<Complex<f64>> = Vec::new();
-    let mut hint = vec![usize::MAX; nb];
-    // Slot 0 holds the left end of the current grid window, slot 1 its right end, the
-    // bisection points follow.
-    eval_point(grid[0], 0, all, &mut pts, &mut evals, &mut min_abs);
-    let mut stack: Vec<(f64, f64, usize, usize, usize, u64)> = Vec::new();
-    for win in grid.windows(2) {
-        eval_point(win[1], 1, all, &mut pts, &mut evals, &mut min_abs);
-        let mut next = 2usize;
-        stack.push((win[0], win[1], 0, 1, 0usize, all));
-        while let Some((a, b, xa, xb, depth, mask)) = stack.pop() {
-            let mut split_mask = 0u64;
-            for bi in 0..nb {
-                if mask & (1u64 << bi) == 0 {
-                    continue;
-                }
-                let fa = &pts[xa * stride + bi * nf..xa * stride + (bi + 1) * nf];
-                let fb = &pts[xb * stride + bi * nf..xb * stride + (bi + 1) * nf];
-                let mut split = false;
-                if depth < opts.max_depth && fast.is_some() {
-                    let (tan_step, chunk) = fast.unwrap_or((0.0, 1));
-                    // y·x̄ has the argument of y/x without a division; the 1e-12 band
-                    // around the limit is decided on y/x itself, as the atan2 test does.
-                    let over_at = |f: usize| {
-                        let (x, y) = (fa[f], fb[f]);
-                        let z = y * x.conj();
-                        let over = match over_step(z, tan_step) {
-                            Some(o) => o,
-                            None => wrap((y / x).arg()).abs() > opts.max_phase_step,
-                        };
-                        (over, z)
-                    };
-                    // The interval is bisected iff some factor is over the limit, whatever the
-                    // order of the tests: the factor that failed last for this gain is tried
-                    // first (neighbouring intervals fail on the same factor), then all in order.
-                    if hint[bi] < nf && over_at(hint[bi]).0 {
-                        split = true;
-                    } else {
-                        ratios.clear();
-                        for f in 0..nf {
-                            let (over, z) = over_at(f);
-                            if over {
-                                split = true;
-                                hint[bi] = f;
-                                break;
-                            }
-                            ratios.push(z);
-                        }
-                    }
-                    if !split {
-                        total[bi] += chunked_arg_sum(&ratios, chunk);
-                    }
-                } else {
-                    incs.clear();
-                    for (x, y) in fa.iter().zip(fb.iter()) {
-                        let d = wrap((y / x).arg());
-                        if d.abs() > opts.max_phase_step && depth < opts.max_depth {
-                            split = true;
-                            break;
-                        }
-                        incs.push(d);
-                    }
-                    if !split {
-                        total[bi] += incs.iter().sum::<f64>();
-                    }
-                }
-                if split {
-                    split_mask |= 1u64 << bi;
-                }
-            }
-            if split_mask != 0 {
-                let m = midpoint(a, b);
-                let xm = next;
-                next += 1;
-                eval_point(m, xm, split_mask, &mut pts, &mut evals, &mut min_abs);
-                // Right half pushed first so the left half is summed first (the traversal
-                // stays monotone in ω).
-                stack.push((m, b, xm, xb, depth + 1, split_mask));
-                stack.push((a, m, xa, xm, depth + 1, split_mask));
-            }
-        }
-        // The right end becomes the next window's left end.
-        let (left, right) = pts.split_at_mut(stride);
-        left.copy_from_slice(&right[..stride]);
-    }
-    betas
-        .iter()
-        .enumerate()
-        .map(|(bi, &beta)| {
-            let m = if min_abs[bi].0.is_finite() {
-                min_abs[bi].1.norm()
-            } else {
-                f64::INFINITY
-            };
-            finish(beta, total[bi], p_open, evals[bi], m)
-        })
-        .collect()
+    let (d, evals, min_abs) = winding_phase(&mut f, &grid, opts);
+    finish(beta, d, p_open, evals, min_abs)
 }
 
 /// The same count for a full square loop M(jω) (StateSpace): factors det(I + β λ_i M(jω)).
@@ -1142,35 +1165,73 @@ mod tests {
     use super::*;
     use crate::analysis::paper;
 
-    /// The general path: [`winding_phase`] over the factors 1 + β λ_i L_k(jω) of one gain.
-    fn winding_general(loops: &[TransferFunction], k_eigs: &[f64], beta: f64) -> WindingReport {
-        let opts = WindingOptions::default();
-        let grid = winding_grid(loops, &opts);
-        let p_open = k_eigs.len()
-            * loops
-                .iter()
-                .map(|l| l.poles().iter().filter(|p| p.re > 0.0).count())
-                .sum::<usize>();
-        let mut f = |w: f64| {
-            let lk: Vec<Complex<f64>> = loops.iter().map(|l| tf_at(l, w)).collect();
-            let mut v = Vec::new();
-            for &lam in k_eigs {
-                for &x in &lk {
-                    v.push(Complex::new(1.0, 0.0) + x * (beta * lam));
-                }
-            }
-            v
-        };
-        let (d, evals, min_abs) = winding_phase(&mut f, &grid, &opts);
-        finish(beta, d, p_open, evals, min_abs)
+    fn xorshift(seed: &mut u64) -> f64 {
+        *seed ^= *seed << 13;
+        *seed ^= *seed >> 7;
+        *seed ^= *seed << 17;
+        (*seed >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    /// Walking several gains' bisection trees together gives each gain the report of the
-    /// general one-gain path: same phase change (same increments summed in the same order),
-    /// evaluation count, smallest factor and verdict, for the paper's loops on three graphs at
-    /// gains around β* (where the trees differ most) and far from it, and for an unstable loop.
+    /// Monic real polynomial (highest power first) with the given roots (conjugates paired).
+    fn poly_of_roots(roots: &[Complex<f64>]) -> Vec<f64> {
+        let mut p = vec![Complex::new(1.0, 0.0)];
+        for r in roots {
+            let mut q = vec![Complex::new(0.0, 0.0); p.len() + 1];
+            for (i, &c) in p.iter().enumerate() {
+                q[i] += c;
+                q[i + 1] -= c * r;
+            }
+            p = q;
+        }
+        p.iter().map(|c| c.re).collect()
+    }
+
+    /// The Routh count equals the number of right-half-plane roots of 2,000 random real
+    /// polynomials of degree 1–8 with roots 1e-3..1e3 in magnitude, at least 1e-3 of their
+    /// magnitude off the axis; a root on the axis gives no count.
     #[test]
-    fn joint_winding_equals_the_general_path() {
+    fn routh_count_is_the_number_of_rhp_roots() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut scratch = RouthScratch::default();
+        for _ in 0..2000 {
+            let mut roots = Vec::new();
+            let deg = 1 + (xorshift(&mut seed) * 8.0) as usize;
+            while roots.len() < deg {
+                let mag = 10f64.powf((xorshift(&mut seed) - 0.5) * 6.0);
+                let mut re = (xorshift(&mut seed) - 0.5) * 2.0;
+                if re.abs() < 1e-3 {
+                    re = 1e-3f64.copysign(re);
+                }
+                if roots.len() + 2 <= deg && xorshift(&mut seed) < 0.6 {
+                    let im = (1.0 - re * re).max(0.0).sqrt();
+                    roots.push(Complex::new(re * mag, im * mag));
+                    roots.push(Complex::new(re * mag, -im * mag));
+                } else {
+                    roots.push(Complex::new(re.signum() * mag, 0.0));
+                }
+            }
+            let c = poly_of_roots(&roots);
+            let e: Vec<f64> = c.iter().map(|x| f64::EPSILON * x.abs()).collect();
+            let want = roots.iter().filter(|r| r.re > 0.0).count();
+            assert_eq!(routh_rhp(&c, &e, &mut scratch), Some(want), "{roots:?}");
+        }
+        // s² + 1, s (s + 1), (s² + 1)(s + 2): roots on the axis, not decided.
+        for c in [
+            vec![1.0f64, 0.0, 1.0],
+            vec![1.0, 1.0, 0.0],
+            vec![1.0, 2.0, 1.0, 2.0],
+        ] {
+            let e: Vec<f64> = c.iter().map(|x| f64::EPSILON * x.abs()).collect();
+            assert_eq!(routh_rhp(&c, &e, &mut scratch), None, "{c:?}");
+        }
+    }
+
+    /// The exact count gives the sampled count's N, P and Z for the paper's loops on three
+    /// graphs at gains around β* and far from it, for unstable loops, and for 300 random loops
+    /// (stable and unstable, order 1–5) at gains 0.01..100; where the sampled count is itself
+    /// unsure (non-integer phase or a factor within 1e-6 of 0) the case is skipped.
+    #[test]
+    fn exact_winding_equals_the_sampled_count() {
         let loops: Vec<TransferFunction> = paper::plant()
             .iter()
             .zip(paper::controller().iter())
@@ -1180,31 +1241,61 @@ mod tests {
             TransferFunction::new(vec![2.0], vec![1.0, -1.0, 3.0]).unwrap(),
             TransferFunction::new(vec![1.0, 1.0], vec![1.0, 2.0, 0.5, 0.1]).unwrap(),
         ];
-        for (ls, k) in [
-            (&loops, paper::path_k()),
-            (&loops, paper::ring_k()),
-            (&loops, paper::star_k()),
-            (&unstable, paper::path_k()),
-        ] {
-            let ev = k_spectrum(&k).unwrap().eigenvalues;
+        let opts = WindingOptions::default();
+        let check = |ls: &[TransferFunction], ev: &[f64], betas: &[f64], must_be_exact: bool| {
             let pz: Vec<PoleZero> = ls.iter().map(PoleZero::of).collect();
-            let betas = [1.0, 0.99 * 30.43, 1.01 * 30.43, 3.0 * 26.8, 0.05, 500.0];
-            let joint = winding_diagonal_betas(ls, &pz, &ev, &betas, &WindingOptions::default());
-            for (r, &b) in joint.iter().zip(&betas) {
-                let g = winding_general(ls, &ev, b);
-                assert_eq!(r.delta_arg.to_bits(), g.delta_arg.to_bits(), "β = {b}");
-                assert_eq!(r.evaluations, g.evaluations, "β = {b}");
+            let exact = winding_diagonal_betas(ls, &pz, ev, betas, &opts);
+            let mut compared = 0;
+            for (r, &b) in exact.iter().zip(betas) {
+                let g = winding_sampled_diagonal(ls, &pz, ev, b, &opts);
+                if must_be_exact {
+                    assert!(r.exact, "β = {b}");
+                }
+                if g.non_integer > 1e-6 || g.min_factor_abs < 1e-6 {
+                    continue;
+                }
                 assert_eq!(
-                    r.min_factor_abs.to_bits(),
-                    g.min_factor_abs.to_bits(),
-                    "β = {b}"
+                    (r.n_ccw, r.z_closed, r.p_open, r.stable),
+                    (g.n_ccw, g.z_closed, g.p_open, g.stable),
+                    "β = {b}, {ls:?}"
                 );
-                assert_eq!(
-                    (r.n_ccw, r.z_closed, r.p_open),
-                    (g.n_ccw, g.z_closed, g.p_open)
-                );
+                compared += 1;
             }
+            compared
+        };
+        let betas = [1.0, 0.99 * 30.43, 1.01 * 30.43, 3.0 * 26.8, 0.05, 500.0];
+        for k in [paper::path_k(), paper::ring_k(), paper::star_k()] {
+            let ev = k_spectrum(&k).unwrap().eigenvalues;
+            assert_eq!(check(&loops, &ev, &betas, true), betas.len());
+            assert_eq!(check(&unstable, &ev, &betas, true), betas.len());
         }
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut compared = 0;
+        for _ in 0..300 {
+            let order = 1 + (xorshift(&mut seed) * 5.0) as usize;
+            let mut roots = Vec::new();
+            while roots.len() < order {
+                let mag = 10f64.powf((xorshift(&mut seed) - 0.5) * 4.0);
+                let re = -(xorshift(&mut seed) - 0.15);
+                if roots.len() + 2 <= order && xorshift(&mut seed) < 0.5 {
+                    let im = (1.0 - re * re).max(0.0).sqrt();
+                    roots.push(Complex::new(re * mag, im * mag));
+                    roots.push(Complex::new(re * mag, -im * mag));
+                } else {
+                    roots.push(Complex::new(re.signum() * mag, 0.0));
+                }
+            }
+            let den = poly_of_roots(&roots);
+            let num: Vec<f64> = (0..order)
+                .map(|_| (xorshift(&mut seed) - 0.3) * den[order])
+                .collect();
+            let l = TransferFunction::new(num, den).unwrap();
+            let gains: Vec<f64> = (0..4)
+                .map(|_| 10f64.powf((xorshift(&mut seed) - 0.5) * 4.0))
+                .collect();
+            compared += check(&[l], &[0.5, 2.0], &gains, false);
+        }
+        assert!(compared > 1000, "{compared} random cases compared");
     }
 
     /// The chunk products sum the same arguments as atan2 factor by factor, with factors of
