@@ -2,7 +2,7 @@
 //!
 //! 1. The full `analyze()` of the paper's network (6 agents on the path graph, 6 channels:
 //!    channel properties, MIMO sweeps, Hamiltonian test, loop margins and β*, three winding
-//!    counts, 2000-point loci) — median and minimum wall time — with the time of each stage.
+//!    counts by the factors' Routh arrays, 2000-point loci) — median and minimum wall time — with the time of each stage.
 //! 2. `analyze()` for N agents on a path graph (leader pinned to agent 1), next to the
 //!    symmetric eigen-decomposition of K = L + P_G alone: by the Kronecker property only the
 //!    spectrum of K and the N·6 winding factors grow with N.
@@ -137,7 +137,7 @@ fn main() {
             }),
         ),
         (
-            "winding at beta, 0.99/1.01 beta*",
+            "winding at beta, 0.99/1.01 beta* (Routh)",
             time(stage_runs, || {
                 network::winding_diagonal_betas(
                     &loops,
@@ -150,6 +150,18 @@ fn main() {
             }),
         ),
         (
+            "  the same by the sampled reference count",
+            time(stage_runs, || {
+                [beta, 0.99 * bs, 1.01 * bs]
+                    .iter()
+                    .map(|&b| {
+                        network::winding_sampled_diagonal(&loops, &loop_pz, &ks.eigenvalues, b, &wo)
+                            .z_closed
+                    })
+                    .sum::<i64>()
+            }),
+        ),
+        (
             "loci (2000 frequencies)",
             time(stage_runs, || {
                 let om = network::log_grid(grid[1], grid[grid.len() - 2], input.omega.loci_points);
@@ -159,26 +171,42 @@ fn main() {
     ];
     for (name, (m, n)) in &stages {
         println!(
-            "  {name:<36} median {:8.1} us  min {:8.1} us",
+            "  {name:<42} median {:8.1} us  min {:8.1} us",
             m * 1e6,
             n * 1e6
         );
     }
 
     // ---- 2. scaling with the number of agents ----
-    println!("agents  eig(K) median [ms]  analyze() median [ms]  min [ms]  analyze/eig  runs");
+    println!(
+        "agents  eig(K) median [ms]  analyze() median [ms]  min [ms]  analyze/eig  winding x3 [ms]  runs"
+    );
     for &n in &agents {
         let kn = path_k(n);
         let r = if n <= 100 { 21 } else { 3 };
         let (me, _) = time(r, || network::k_spectrum(&kn).expect("K"));
         let inp = an::AnalysisInput::new(plant.clone(), ctrl.clone(), kn.clone(), beta);
         let (ma, mi) = time(r, || an::analyze(&inp).expect("analyze"));
+        // The three winding counts of this network alone (β, 0.99 β*, 1.01 β*).
+        let kev = network::k_spectrum(&kn).expect("K").eigenvalues;
+        let bn = an::analyze(&inp).expect("analyze").beta_star.unwrap_or(1.0);
+        let (mw, _) = time(r, || {
+            network::winding_diagonal_betas(
+                &loops,
+                &loop_pz,
+                &kev,
+                &[beta, 0.99 * bn, 1.01 * bn],
+                &wo,
+            )
+            .len()
+        });
         println!(
-            "{n:>6}  {:>18.3}  {:>21.3}  {:>8.3}  {:>11.2}  {r:>4}",
+            "{n:>6}  {:>18.3}  {:>21.3}  {:>8.3}  {:>11.2}  {:>15.3}  {r:>4}",
             me * 1e3,
             ma * 1e3,
             mi * 1e3,
-            ma / me
+            ma / me,
+            mw * 1e3
         );
     }
 
@@ -188,7 +216,7 @@ fn main() {
     }
     let omega = network::logspace(1e-6, 1e5, 10_000);
     // Fast path: one symmetric EVD of K, per-channel SISO evaluations, exact crossings,
-    // adaptive winding.
+    // winding from the factors' Routh arrays.
     let fast = || {
         let ks = network::k_spectrum(&k).expect("K");
         let loci = network::loci_diagonal(&names, &loops, &ks.eigenvalues, &omega);
@@ -258,7 +286,7 @@ fn main() {
     );
     let (mf, _) = time(21, fast);
     let (mb, _) = time(3, brute);
-    println!("fast (Kronecker + exact crossings + adaptive winding, 10,000 frequencies): median {:.3} ms over 21 runs", mf * 1e3);
+    println!("fast (Kronecker + exact crossings + Routh winding, 10,000 frequencies):    median {:.3} ms over 21 runs", mf * 1e3);
     println!("brute force (36x36 complex EVD per frequency):                           median {:.3} ms over 3 runs", mb * 1e3);
     println!("speed-up: {:.0}x", mb / mf);
 }

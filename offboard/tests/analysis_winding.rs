@@ -134,7 +134,10 @@ fn exact_winding_agrees_with_the_dense_count_on_either_side_of_beta_star() {
     let plant = paper::plant();
     let ctrl = paper::controller();
     let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
-    let pz: Vec<_> = loops.iter().map(offboard::analysis::siso::PoleZero::of).collect();
+    let pz: Vec<_> = loops
+        .iter()
+        .map(offboard::analysis::siso::PoleZero::of)
+        .collect();
     let dense = network::WindingOptions {
         points_per_decade: 40,
         max_phase_step: std::f64::consts::PI / 64.0,
@@ -155,13 +158,8 @@ fn exact_winding_agrees_with_the_dense_count_on_either_side_of_beta_star() {
             .count() as i64;
         for eps in [1e-2, 1e-4, 1e-7] {
             let betas = [bs * (1.0 - eps), bs * (1.0 + eps)];
-            let exact = network::winding_diagonal_betas(
-                &loops,
-                &pz,
-                &ev,
-                &betas,
-                &Default::default(),
-            );
+            let exact =
+                network::winding_diagonal_betas(&loops, &pz, &ev, &betas, &Default::default());
             for (r, (&b, z)) in exact.iter().zip(betas.iter().zip([0, crossing])) {
                 let d = network::winding_sampled_diagonal(&loops, &pz, &ev, b, &dense);
                 println!(
@@ -182,6 +180,9 @@ fn exact_winding_agrees_with_the_dense_count_on_either_side_of_beta_star() {
             "{name} at β*: exact {}, smallest factor {:.2e}",
             at[0].exact, at[0].min_factor_abs
         );
-        assert!(!at[0].exact, "{name}: the Routh count decided a pole on the axis");
+        assert!(
+            !at[0].exact,
+            "{name}: the Routh count decided a pole on the axis"
+        );
     }
 }

@@ -486,7 +486,8 @@ pub struct WindingReport {
     /// Loop evaluations the sampled count took (0 for the exact count).
     pub evaluations: usize,
     /// Smallest |factor| met (a factor near 0 means β sits on a locus): over the sampled
-    /// frequencies, or for the exact count over the real-axis points of the loci.
+    /// frequencies, or for the exact count over the real-axis points of the loci
+    /// ([`winding_diagonal_betas`]).
     pub min_factor_abs: f64,
     /// The count came from the Routh arrays of the factors (argument principle, no sampling);
     /// false: from the sampled phase.
@@ -773,8 +774,11 @@ pub fn winding_diagonal(
 /// ([`winding_sampled_diagonal`], `exact` false).
 ///
 /// For the exact count `delta_arg` is 2π N_ccw, `evaluations` 0, and `min_factor_abs` the
-/// smallest |1 + β λ_i L_k(jω)| at the points where the loci meet the real axis (ω = 0, ∞ and
-/// each loop's real-axis crossings, where β sitting on a locus makes a factor 0).
+/// smallest |1 + β λ_i L_k(jω)| at the points where the loci are real (ω = 0, ∞ and each
+/// loop's real-axis crossings ω_c): |1 − β λ_i / g| for g = −1/L_k(jω_c), the relative
+/// distance of β λ_i to the nearest gain at which a locus passes through −1 (0.01 at
+/// 0.99 β* and 1.01 β*). It is not the minimum over all ω, which is smaller where a locus
+/// crosses the axis at an angle.
 pub fn winding_diagonal_betas(
     loops: &[TransferFunction],
     pz: &[PoleZero],
