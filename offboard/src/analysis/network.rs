@@ -767,10 +767,10 @@ pub fn winding_diagonal(
 /// ω ∈ (−∞, ∞) is π (m − 2R). With deg c = deg d_k the factor turns by 2π (R_d − R_c), so
 /// N_ccw = Σ (R_d − R_c) and Z = P_open − N_ccw = Σ_{i,k} R_c. R_c is the number of sign
 /// changes in the first column of c's Routh array (the Cauchy index of its odd over its even
-/// part, i.e. the same winding computed by Sturm's sequence), decided only where each
-/// first-column entry's sign is beyond its rounding bound ([`routh_rhp`]). If a factor's
-/// array is not decided that way (a closed-loop root on or within rounding of the axis, a
-/// singular array, a degree drop), that gain is counted by the sampled phase instead
+/// part, i.e. the same winding computed by Sturm's sequence), used only where each
+/// first-column entry exceeds 8 times its first-order rounding bound. If a factor's array is
+/// not decided that way (a closed-loop root on or within rounding of the axis, a singular
+/// array, a degree drop), that gain is counted by the sampled phase instead
 /// ([`winding_sampled_diagonal`], `exact` false).
 ///
 /// For the exact count `delta_arg` is 2π N_ccw, `evaluations` 0, and `min_factor_abs` the
