@@ -805,13 +805,20 @@ pub fn winding_diagonal_betas(
     let mut c = Vec::new();
     let mut e = Vec::new();
     let mut scratch = RouthScratch::default();
+    // R_d by the same rule must agree with the open-loop poles' count (P_open), else (a pole on
+    // or within rounding of the axis) every gain is counted by the sampled phase.
+    let open_decided = loops.iter().zip(pz).all(|(l, p)| {
+        let e: Vec<f64> = l.den.iter().map(|x| f64::EPSILON * x.abs()).collect();
+        routh_rhp(&l.den, &e, &mut scratch) == Some(p.poles.iter().filter(|p| p.re > 0.0).count())
+    });
     betas
         .iter()
         .map(|&beta| {
             let mut z = 0usize;
-            let mut decided = true;
+            let mut decided = open_decided;
             let mut min_abs = f64::INFINITY;
-            'factors: for &lam in k_eigs {
+            let lams = if open_decided { k_eigs } else { &[] };
+            'factors: for &lam in lams {
                 let g = beta * lam;
                 for ((l, n), rp) in loops.iter().zip(&nums).zip(&real_points) {
                     // c = d + g n and its rounding bound (g, g·n_i and the sum each rounded
@@ -1300,6 +1307,13 @@ mod tests {
             compared += check(&[l], &[0.5, 2.0], &gains, false);
         }
         assert!(compared > 1000, "{compared} random cases compared");
+        // Open-loop poles on the axis (an integrator, an undamped mode): not decided by the
+        // Routh rule, so the sampled count is used.
+        for den in [vec![1.0, 1.0, 0.0], vec![1.0, 1.0, 4.0, 4.0]] {
+            let l = vec![TransferFunction::new(vec![1.0], den).unwrap()];
+            let pz: Vec<PoleZero> = l.iter().map(PoleZero::of).collect();
+            assert!(!winding_diagonal_betas(&l, &pz, &[1.0], &[0.5], &opts)[0].exact);
+        }
     }
 
     /// The chunk products sum the same arguments as atan2 factor by factor, with factors of
