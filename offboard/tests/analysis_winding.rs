@@ -1,6 +1,8 @@
 //! The winding-number verdict agrees with the eigenvalues of the closed-loop network state
 //! space (N plants in negative feedback with β K ⊗ Σc, corrected (19)) at 0.99 β* (stable) and
-//! 1.01 β* (unstable), for path, ring and star; and Z equals the count of RHP eigenvalues.
+//! 1.01 β* (unstable), for path, ring and star; and Z equals the count of RHP eigenvalues. The
+//! exact count (the factors' Routh arrays) flips exactly at β*: Z = 0 at β*(1 − ε) and Z > 0 at
+//! β*(1 + ε) down to ε = 1e-7, as the sampled count on a denser grid says.
 
 use offboard::analysis::{network, paper};
 use offboard::lti::{eigenvalues_real, TransferFunction};
