@@ -830,7 +830,9 @@ pub fn winding_diagonal_betas(
                         c.push(di + gn);
                         e.push(f64::EPSILON * (di.abs() + 3.0 * gn.abs()));
                     }
-                    if !(l.den.len() == c.len() && c[0].abs() > ROUTH_SAFETY * e[0]) {
+                    // The numerator padded to the denominator's length (not improper, D not
+                    // empty), so c lines up with d coefficient by coefficient.
+                    if !(n.len() == l.den.len() && c[0].abs() > ROUTH_SAFETY * e[0]) {
                         decided = false;
                         break 'factors;
                     }
@@ -868,20 +870,24 @@ struct RouthScratch {
     rows: [Vec<f64>; 4],
 }
 
-/// Roots with Re > 0 of the real polynomial `c` (highest power first, `c[0]` ≠ 0) with absolute
+/// Roots with Re > 0 of the real polynomial `c` (highest power first) with absolute
 /// coefficient error bounds `e`: the sign changes of the first column of its Routh array. The
 /// variable is first scaled by a power of two near the geometric mean of the root magnitudes
 /// (exact in floating point; the root signs are unchanged) so the coefficients are balanced.
 /// Each entry carries a first-order bound on its rounding error propagated from `e`; None if
 /// some first-column entry is not larger than [`ROUTH_SAFETY`] times its bound (a root on or
 /// within rounding of the imaginary axis, or a singular array: the regular Routh rule does not
-/// apply, or its sign is not decided), or if c(0) = 0 (a root at 0).
+/// apply, or its sign is not decided), or if c(0) = 0 (a root at 0); None also for an empty
+/// `c`, a zero `c[0]` or a coefficient that is not finite.
 fn routh_rhp(c: &[f64], e: &[f64], s: &mut RouthScratch) -> Option<usize> {
+    if c.is_empty() || c[0] == 0.0 || !c.iter().all(|x| x.is_finite()) {
+        return None;
+    }
     let n = c.len() - 1;
     if n == 0 {
         return Some(0);
     }
-    if c[n] == 0.0 || !c.iter().all(|x| x.is_finite()) {
+    if c[n] == 0.0 {
         return None;
     }
     // σ = s / 2^k: coefficient i (of s^(n−i)) becomes c_i 2^(−k i) after dividing by 2^(kn).
@@ -1314,6 +1320,41 @@ mod tests {
             let pz: Vec<PoleZero> = l.iter().map(PoleZero::of).collect();
             assert!(!winding_diagonal_betas(&l, &pz, &[1.0], &[0.5], &opts)[0].exact);
         }
+    }
+
+    /// Hand-built loops the constructor would reject (the fields are public) are left to the
+    /// sampled count, not given a wrong exact count or a panic: an improper loop, whose
+    /// numerator does not line up with its denominator coefficient by coefficient, and empty or
+    /// zero denominators.
+    #[test]
+    fn hand_built_loops_are_not_counted_by_routh() {
+        let opts = WindingOptions::default();
+        // (s² − 3 s + 1)/(s + 2) at gain 1: 1 + L = (s² − 2 s + 3)/(s + 2), two RHP roots.
+        let improper = vec![TransferFunction {
+            num: vec![1.0, -3.0, 1.0],
+            den: vec![1.0, 2.0],
+        }];
+        let pz: Vec<PoleZero> = improper.iter().map(PoleZero::of).collect();
+        let r = &winding_diagonal_betas(&improper, &pz, &[1.0], &[1.0], &opts)[0];
+        let s = winding_sampled_diagonal(&improper, &pz, &[1.0], 1.0, &opts);
+        assert!(!r.exact);
+        assert_eq!((r.z_closed, s.z_closed), (2, 2));
+        for den in [vec![], vec![0.0]] {
+            let l = vec![TransferFunction {
+                num: vec![1.0],
+                den,
+            }];
+            let pz: Vec<PoleZero> = l.iter().map(PoleZero::of).collect();
+            assert!(
+                !winding_diagonal_betas(&l, &pz, &[1.0], &[1.0], &opts)[0].exact,
+                "{l:?}"
+            );
+        }
+        let mut scratch = RouthScratch::default();
+        assert_eq!(routh_rhp(&[], &[], &mut scratch), None);
+        assert_eq!(routh_rhp(&[0.0], &[0.0], &mut scratch), None);
+        assert_eq!(routh_rhp(&[0.0, 1.0, 1.0], &[0.0; 3], &mut scratch), None);
+        assert_eq!(routh_rhp(&[-2.0], &[0.0], &mut scratch), Some(0));
     }
 
     /// The chunk products sum the same arguments as atan2 factor by factor, with factors of
