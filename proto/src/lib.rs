@@ -6,6 +6,7 @@
 //!   ([`Encoder`], [`Outbound`]), offboard-side decoding ([`translate_telemetry`]).
 //! - [`signing`] (pure): keys, [`Signer`], [`Verifier`] with replay protection.
 //! - [`link`] (tokio): [`UdpLink`] answering every peer. [`tlog`]: [`TlogWriter`].
+//! - [`fleet_link`] (pure): the fleet link's envelope (many vehicles' frames per datagram).
 //! - [`net`]: batched datagram I/O ([`net::RecvBatch`], [`net::send_batch`]: `recvmmsg` /
 //!   `sendmmsg` on Linux), socket buffer sizing and the kernel's drop count.
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
@@ -35,6 +36,7 @@
 
 pub mod attitude;
 pub mod endpoint;
+pub mod fleet_link;
 pub mod link;
 pub mod logging;
 pub mod net;
