@@ -217,8 +217,7 @@ impl Packer {
                 max: self.max_payload(),
             });
         }
-        if self.buf.len() + RECORD_HEADER_LEN + payload.len() > self.max || self.count == u16::MAX
-        {
+        if self.buf.len() + RECORD_HEADER_LEN + payload.len() > self.max || self.count == u16::MAX {
             self.flush(send);
         }
         self.buf.extend_from_slice(&index.to_le_bytes());

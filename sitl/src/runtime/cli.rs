@@ -103,6 +103,24 @@ pub(crate) struct RunArgs {
     /// Stepping threads (0 = automatic: one per 128 vehicles, at most the number of cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Fleet link (docs/fleet-link.md): carry every vehicle's API link over ONE UDP socket bound
+    /// at HOST:PORT, many vehicles' frames per datagram (records keyed by the instance index
+    /// i, not the sysid). The per-vehicle API ports (--bind-base, --api-base) are then not
+    /// used; the GCS links are unchanged. Off by default (PX4's per-vehicle ports).
+    #[arg(long = "fleet-link", value_name = "HOST:PORT")]
+    pub fleet_link: Option<String>,
+    /// Fleet link: where its datagrams go (the offboard side's fleet socket); it also answers
+    /// every address that sent a vehicle a valid frame, as a per-vehicle link does.
+    #[arg(
+        long = "fleet-remote",
+        value_name = "HOST:PORT",
+        default_value = "127.0.0.1:14540"
+    )]
+    pub fleet_remote: String,
+    /// Fleet link: largest datagram (bytes). The default fits a 1,500-byte MTU unfragmented;
+    /// on loopback up to 65507 means fewer datagrams.
+    #[arg(long = "fleet-max-datagram", default_value_t = proto::fleet_link::DEFAULT_MAX_DATAGRAM)]
+    pub fleet_max_datagram: usize,
     /// Telemetry coalescing window (ms, wall): a periodic stream frame may wait this long for
     /// the link's next frames so they share one UDP datagram (replies are never held). Default:
     /// 10 with 100 or more instances (halves the datagrams of large fleets), 0 below (no added
@@ -289,6 +307,19 @@ pub struct FleetConfig {
     pub signing_unsigned_link: Option<usize>,
     /// `--lockstep`: the clock follows the master's grants instead of the wall clock.
     pub lockstep: bool,
+    /// `--fleet-link`: every API link over one shared socket (None: per-vehicle ports).
+    pub fleet_link: Option<FleetLinkConfig>,
+}
+
+/// The fleet link's settings (`--fleet-link`, `--fleet-remote`, `--fleet-max-datagram`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FleetLinkConfig {
+    /// Where the fleet socket binds.
+    pub bind: SocketAddr,
+    /// Where its datagrams go.
+    pub remote: SocketAddr,
+    /// Largest datagram, bytes.
+    pub max_datagram: usize,
 }
 
 /// A bad command-line value or params file: the message names the flag/file, the field and why.
@@ -500,11 +531,42 @@ impl RunArgs {
             threads: self.threads,
             coalesce: self.coalesce()?,
             lockstep: self.lockstep,
+            fleet_link: self.fleet_link()?,
         })
     }
 }
 
 impl RunArgs {
+    /// `--fleet-link`, `--fleet-remote`, `--fleet-max-datagram` (None without `--fleet-link`).
+    fn fleet_link(&self) -> Result<Option<FleetLinkConfig>, CliError> {
+        let Some(b) = &self.fleet_link else {
+            return Ok(None);
+        };
+        if self.lockstep {
+            return Err(err(
+                "--fleet-link: not available with --lockstep (the lockstep clock runs on per-vehicle API links)",
+            ));
+        }
+        let bind = resolve("fleet-link", b)?;
+        let remote = resolve("fleet-remote", &self.fleet_remote)?;
+        let n = self.fleet_max_datagram;
+        if !(proto::fleet_link::MIN_DATAGRAM..=proto::fleet_link::MAX_DATAGRAM_LIMIT).contains(&n) {
+            return Err(err(format!(
+                "--fleet-max-datagram {n}: must be in {}..={} bytes",
+                proto::fleet_link::MIN_DATAGRAM,
+                proto::fleet_link::MAX_DATAGRAM_LIMIT
+            )));
+        }
+        if self.instances > u32::MAX as usize {
+            return Err(err("--fleet-link: too many instances for a u32 index"));
+        }
+        Ok(Some(FleetLinkConfig {
+            bind,
+            remote,
+            max_datagram: n,
+        }))
+    }
+
     /// `--ulog-rate-hz` into the logger's profile (the slow topics keep their rates).
     fn ulog_profile(&self) -> Result<crate::autopilot::LogProfile, CliError> {
         let hz = self.ulog_rate_hz;

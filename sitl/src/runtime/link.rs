@@ -5,6 +5,7 @@
 
 use proto::wire::{Encoder, Outbound};
 use std::net::{SocketAddr, UdpSocket};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// Largest datagram sent (bytes).
@@ -63,10 +64,130 @@ impl Tlog {
     }
 }
 
+/// The sending half of a stepping thread's share of the fleet link (docs/fleet-link.md): the
+/// shared fleet socket and one [`proto::fleet_link::Packer`] per destination. Each vehicle's
+/// link appends what it would have sent as a datagram as one record; full datagrams leave at
+/// once, the rest at [`FleetTx::flush`] (the end of every stepping iteration).
+#[derive(Debug)]
+pub struct FleetTx {
+    sock: Arc<UdpSocket>,
+    max: usize,
+    packers: Vec<(SocketAddr, proto::fleet_link::Packer)>,
+    /// Fleet datagrams sent.
+    pub datagrams_sent: u64,
+    /// Fleet datagrams whose `send_to` failed.
+    pub send_errors: u64,
+}
+
+impl FleetTx {
+    /// Sends on `sock` in datagrams of at most `max` bytes.
+    ///
+    /// # Errors
+    /// `max` is outside the sizes [`proto::fleet_link::Packer::new`] accepts.
+    pub fn new(sock: Arc<UdpSocket>, max: usize) -> Result<FleetTx, proto::fleet_link::PackError> {
+        proto::fleet_link::Packer::new(max)?;
+        Ok(FleetTx {
+            sock,
+            max,
+            packers: Vec::new(),
+            datagrams_sent: 0,
+            send_errors: 0,
+        })
+    }
+
+    /// The longest record payload (what a vehicle's link may put in one record).
+    pub fn max_payload(&self) -> usize {
+        self.max - proto::fleet_link::HEADER_LEN - proto::fleet_link::RECORD_HEADER_LEN
+    }
+
+    /// Appends vehicle `index`'s `payload` for `to`, sending the datagram for `to` first if it
+    /// is full.
+    pub fn push(&mut self, to: SocketAddr, index: u32, payload: &[u8]) {
+        let k = match self.packers.iter().position(|(a, _)| *a == to) {
+            Some(k) => k,
+            None => {
+                let Ok(p) = proto::fleet_link::Packer::new(self.max) else {
+                    return; // the size was checked in FleetTx::new
+                };
+                self.packers.push((to, p));
+                self.packers.len() - 1
+            }
+        };
+        let (sock, sent, errors) = (&self.sock, &mut self.datagrams_sent, &mut self.send_errors);
+        let mut send = |d: &[u8]| {
+            *sent += 1;
+            if sock.send_to(d, to).is_err() {
+                *errors += 1;
+            }
+        };
+        if self.packers[k].1.push(index, payload, &mut send).is_err() {
+            // Longer than a record: the links cut their datagrams to max_payload, so only a
+            // single frame longer than that (none: MIN_DATAGRAM holds the largest) gets here.
+            *errors += 1;
+        }
+    }
+
+    /// Sends every partly filled datagram; forgets destinations that had nothing to send.
+    pub fn flush(&mut self) {
+        let (sock, sent, errors) = (&self.sock, &mut self.datagrams_sent, &mut self.send_errors);
+        self.packers.retain_mut(|(to, p)| {
+            if p.pending() == 0 {
+                return false;
+            }
+            p.flush(&mut |d: &[u8]| {
+                *sent += 1;
+                if sock.send_to(d, *to).is_err() {
+                    *errors += 1;
+                }
+            });
+            true
+        });
+    }
+}
+
+/// A vehicle's link on the fleet link: its instance index and its thread's [`FleetTx`].
+#[derive(Debug, Clone)]
+pub struct FleetPort {
+    /// The vehicle's instance index (the record key).
+    pub index: u32,
+    /// The stepping thread's sending half (locked only by that thread).
+    pub tx: Arc<Mutex<FleetTx>>,
+}
+
+/// How a link's datagrams travel.
+#[derive(Debug)]
+enum Transport {
+    /// Its own UDP socket (PX4's per-vehicle ports).
+    Socket(UdpSocket),
+    /// Records on the fleet link.
+    Fleet(FleetPort),
+}
+
+impl Transport {
+    /// Sends `data` to `to` (a fleet record is queued in its thread's [`FleetTx`]); false if
+    /// the send failed.
+    fn transmit(&self, data: &[u8], to: SocketAddr) -> bool {
+        match self {
+            Transport::Socket(s) => s.send_to(data, to).is_ok(),
+            Transport::Fleet(p) => {
+                lock(&p.tx).push(to, p.index, data);
+                true
+            }
+        }
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // Plain buffers and counters: a panic while holding the lock leaves nothing inconsistent.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 /// A vehicle's link.
 #[derive(Debug)]
 pub struct Link {
-    sock: UdpSocket,
+    sock: Transport,
+    /// Largest datagram (or fleet-link record payload) this link sends.
+    max_datagram: usize,
     /// Local address of the socket.
     pub bind: SocketAddr,
     /// Where the link's telemetry goes besides the peers heard.
@@ -98,8 +219,37 @@ impl Link {
     /// A link on the bound socket `sock` sending to `default_remote` as vehicle `sysid`.
     pub fn new(sock: UdpSocket, default_remote: SocketAddr, sysid: u8) -> std::io::Result<Link> {
         let bind = sock.local_addr()?;
-        Ok(Link {
+        Ok(Link::with_transport(
+            Transport::Socket(sock),
+            MAX_DATAGRAM,
+            bind,
+            default_remote,
+            sysid,
+        ))
+    }
+
+    /// A link carried by the fleet link as vehicle `port.index` (`bind` = the fleet socket's
+    /// address, for the READY line), sending to `default_remote` as vehicle `sysid`.
+    pub fn new_fleet(
+        port: FleetPort,
+        bind: SocketAddr,
+        default_remote: SocketAddr,
+        sysid: u8,
+    ) -> Link {
+        let max = lock(&port.tx).max_payload().min(MAX_DATAGRAM);
+        Link::with_transport(Transport::Fleet(port), max, bind, default_remote, sysid)
+    }
+
+    fn with_transport(
+        sock: Transport,
+        max_datagram: usize,
+        bind: SocketAddr,
+        default_remote: SocketAddr,
+        sysid: u8,
+    ) -> Link {
+        Link {
             sock,
+            max_datagram,
             bind,
             default_remote,
             peers: Vec::new(),
@@ -114,7 +264,12 @@ impl Link {
             send_errors: 0,
             datagrams_sent: 0,
             faults: None,
-        })
+        }
+    }
+
+    /// Whether this link travels on the fleet link.
+    pub fn is_fleet(&self) -> bool {
+        matches!(self.sock, Transport::Fleet(_))
     }
 
     /// MAVLink 2 signing on this link: sign every outgoing frame with `link_id`, and verify
@@ -147,7 +302,10 @@ impl Link {
     /// # Errors
     /// The socket error (e.g. ECONNREFUSED after an earlier send to a closed port).
     pub fn try_recv(&self, buf: &mut [u8]) -> std::io::Result<Option<(usize, SocketAddr)>> {
-        match self.sock.recv_from(buf) {
+        let Transport::Socket(sock) = &self.sock else {
+            return Ok(None);
+        };
+        match sock.recv_from(buf) {
             Ok(r) => Ok(Some(r)),
             Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => Ok(None),
             Err(e) => Err(e),
@@ -160,7 +318,10 @@ impl Link {
     /// # Errors
     /// As [`Link::try_recv`].
     pub fn recv_batch(&self, batch: &mut proto::net::RecvBatch) -> std::io::Result<usize> {
-        batch.recv(&self.sock)
+        match &self.sock {
+            Transport::Socket(s) => batch.recv(s),
+            Transport::Fleet(_) => Ok(0),
+        }
     }
 
     /// The kernel buffer sizes of the socket (getsockopt's figures), for the start-up log.
@@ -168,14 +329,21 @@ impl Link {
     /// # Errors
     /// getsockopt failed.
     pub fn buffer_sizes(&self) -> std::io::Result<proto::net::BufferSizes> {
-        proto::net::set_buffer_sizes(&self.sock, None, None)
+        match &self.sock {
+            Transport::Socket(s) => proto::net::set_buffer_sizes(s, None, None),
+            Transport::Fleet(p) => proto::net::set_buffer_sizes(&lock(&p.tx).sock, None, None),
+        }
     }
 
-    /// The socket's descriptor, for a [`proto::link::PollSet`].
+    /// The socket's descriptor, for a [`proto::link::PollSet`] (None on the fleet link: its
+    /// thread reads the fleet socket instead).
     #[cfg(unix)]
-    pub fn raw_fd(&self) -> std::os::fd::RawFd {
+    pub fn raw_fd(&self) -> Option<std::os::fd::RawFd> {
         use std::os::fd::AsRawFd;
-        self.sock.as_raw_fd()
+        match &self.sock {
+            Transport::Socket(s) => Some(s.as_raw_fd()),
+            Transport::Fleet(_) => None,
+        }
     }
 
     /// Sets the coalescing window (see [`Link::push_stream`]); `Duration::ZERO` disables holding.
@@ -247,13 +415,13 @@ impl Link {
         if let Some(t) = tlog {
             t.write_frames(unix_us, &self.out[start..]);
         }
-        if self.out.len() > MAX_DATAGRAM {
+        if self.out.len() > self.max_datagram {
             // Send what was there before this frame, keep the frame for the next datagram.
             let tail = self.out.split_off(start);
             self.flush_now(now);
             self.out = tail;
             self.pending_since = Some(now);
-            if self.out.len() > MAX_DATAGRAM {
+            if self.out.len() > self.max_datagram {
                 self.flush_now(now);
             }
         }
@@ -294,19 +462,30 @@ impl Link {
             self.out.clear();
             return;
         }
-        if self.peers.is_empty() {
-            if self.sock.send_to(&self.out, self.default_remote).is_err() {
-                // Nobody listening yet (or a full buffer): telemetry is best effort.
-                self.send_errors += 1;
+        match &self.sock {
+            Transport::Fleet(p) => {
+                // One record per destination, each in that destination's fleet datagram.
+                let mut tx = lock(&p.tx);
+                tx.push(self.default_remote, p.index, &self.out);
+                for (peer, _) in &self.peers {
+                    tx.push(*peer, p.index, &self.out);
+                }
             }
-        } else {
-            // The default remote and every peer in one sendmmsg (Linux).
-            let out = self.out.as_slice();
-            let mut to = Vec::with_capacity(1 + self.peers.len());
-            to.push((out, self.default_remote));
-            to.extend(self.peers.iter().map(|(p, _)| (out, *p)));
-            let sent = proto::net::send_batch(&self.sock, &to).unwrap_or(0);
-            self.send_errors += (to.len() - sent) as u64;
+            Transport::Socket(sock) if self.peers.is_empty() => {
+                if sock.send_to(&self.out, self.default_remote).is_err() {
+                    // Nobody listening yet (or a full buffer): telemetry is best effort.
+                    self.send_errors += 1;
+                }
+            }
+            Transport::Socket(sock) => {
+                // The default remote and every peer in one sendmmsg (Linux).
+                let out = self.out.as_slice();
+                let mut to = Vec::with_capacity(1 + self.peers.len());
+                to.push((out, self.default_remote));
+                to.extend(self.peers.iter().map(|(p, _)| (out, *p)));
+                let sent = proto::net::send_batch(sock, &to).unwrap_or(0);
+                self.send_errors += (to.len() - sent) as u64;
+            }
         }
         self.datagrams_sent += 1;
         self.out.clear();
@@ -320,7 +499,7 @@ impl Link {
             return;
         };
         while let Some((to, d)) = f.outbound.pop_due(now) {
-            if self.sock.send_to(&d, to).is_err() {
+            if !self.sock.transmit(&d, to) {
                 self.send_errors += 1;
             }
         }

@@ -121,11 +121,24 @@ fn auto_threads(requested: usize, n: usize) -> usize {
     t.clamp(1, n.max(1))
 }
 
-/// Binds every vehicle's sockets and builds its slot; returns the slots and the receive halves.
+/// The fleet link's socket and each stepping thread's sending half (docs/fleet-link.md).
+struct FleetShared {
+    sock: Arc<UdpSocket>,
+    txs: Vec<Arc<std::sync::Mutex<link::FleetTx>>>,
+    per_thread: usize,
+}
+
+/// Receive halves of the vehicles' own sockets (API, GCS; no API socket on the fleet link).
+type RxSockets = Vec<[Option<UdpSocket>; 2]>;
+
+/// Binds every vehicle's sockets (or the fleet link's one) and builds its slot; returns the
+/// slots, the receive halves and the fleet link. `threads`: how many stepping threads will share
+/// the vehicles (vehicle i goes to thread i / ceil(N / threads)).
 fn build_fleet(
     cfg: &FleetConfig,
     unix_start_us: u64,
-) -> anyhow::Result<(Vec<Slot>, Vec<[UdpSocket; 2]>)> {
+    threads: usize,
+) -> anyhow::Result<(Vec<Slot>, RxSockets, Option<FleetShared>)> {
     if let Some(dir) = &cfg.tlog_dir {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating tlog dir {}", dir.display()))?;
@@ -136,15 +149,52 @@ fn build_fleet(
     }
     let mut slots = Vec::with_capacity(cfg.instances);
     let mut rx = Vec::with_capacity(cfg.instances);
+    let fleet = match &cfg.fleet_link {
+        Some(fl) => {
+            let s = UdpSocket::bind(fl.bind)
+                .with_context(|| format!("binding the fleet link's UDP {}", fl.bind))?;
+            s.set_nonblocking(true)?;
+            // A whole fleet's setpoints arrive here between two reads of the stepping threads.
+            let _ = proto::net::set_buffer_sizes(&s, Some(4 << 20), Some(4 << 20));
+            let sock = Arc::new(s);
+            let txs = (0..threads)
+                .map(|_| {
+                    link::FleetTx::new(sock.clone(), fl.max_datagram)
+                        .map(|t| Arc::new(std::sync::Mutex::new(t)))
+                        .map_err(|e| anyhow::anyhow!("--fleet-max-datagram: {e}"))
+                })
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Some(FleetShared {
+                sock,
+                txs,
+                per_thread: cfg.instances.div_ceil(threads),
+            })
+        }
+        None => None,
+    };
     for i in 0..cfg.instances {
-        let api = bind(&cfg.bind_host, (usize::from(cfg.bind_base) + i) as u16)?;
         let gcs = bind(&cfg.bind_host, (usize::from(cfg.gcs_bind_base) + i) as u16)?;
-        rx.push([api.try_clone()?, gcs.try_clone()?]);
         let sysid = proto::vehicle_sysid(i);
-        let mut links = [
-            Link::new(api, with_port(cfg.api_base, i), sysid)?,
-            Link::new(gcs, cfg.gcs, sysid)?,
-        ];
+        let (api_link, api_rx) = match (&fleet, &cfg.fleet_link) {
+            (Some(f), Some(fl)) => {
+                let port = link::FleetPort {
+                    index: i as u32,
+                    tx: f.txs[i / f.per_thread].clone(),
+                };
+                let bind = f.sock.local_addr()?;
+                (Link::new_fleet(port, bind, fl.remote, sysid), None)
+            }
+            _ => {
+                let api = bind(&cfg.bind_host, (usize::from(cfg.bind_base) + i) as u16)?;
+                let api_rx = api.try_clone()?;
+                (
+                    Link::new(api, with_port(cfg.api_base, i), sysid)?,
+                    Some(api_rx),
+                )
+            }
+        };
+        rx.push([api_rx, Some(gcs.try_clone()?)]);
+        let mut links = [api_link, Link::new(gcs, cfg.gcs, sysid)?];
         for l in &mut links {
             l.set_coalesce(cfg.coalesce);
         }
@@ -196,7 +246,7 @@ fn build_fleet(
         }
         slots.push(slot);
     }
-    Ok((slots, rx))
+    Ok((slots, rx, fleet))
 }
 
 fn unix_now_us() -> u64 {
@@ -208,7 +258,7 @@ fn unix_now_us() -> u64 {
 /// Spawns one receive task per socket on the current tokio runtime.
 #[cfg(not(target_os = "linux"))]
 fn spawn_receivers(
-    rx: Vec<[UdpSocket; 2]>,
+    rx: RxSockets,
     senders: &[mpsc::Sender<Datagram>],
     per_thread: usize,
 ) -> anyhow::Result<Vec<tokio::task::JoinHandle<()>>> {
@@ -217,6 +267,7 @@ fn spawn_receivers(
         let thread = i / per_thread;
         let local = i % per_thread;
         for (link, s) in pair.into_iter().enumerate() {
+            let Some(s) = s else { continue };
             let sock = tokio::net::UdpSocket::from_std(s)?;
             let tx = senders[thread].clone();
             tasks.push(tokio::spawn(async move {
@@ -268,6 +319,8 @@ const RX_PER_READY: usize = 256;
 /// Datagrams per `recvmmsg` (slots of 64 KB each: a whole datagram always fits).
 #[cfg(target_os = "linux")]
 const RX_BATCH: usize = 8;
+/// Datagrams per `recvmmsg` on the fleet link's socket (where many wait at once).
+const RX_FLEET_BATCH: usize = 32;
 
 impl Inbox {
     /// Hands every waiting datagram to its vehicle.
@@ -331,6 +384,118 @@ impl Inbox {
                 let _ = poll.wait(ready, timeout.as_millis().clamp(1, 1000) as i32);
             }
         }
+    }
+}
+
+/// A fleet-link record handed to the stepping thread that owns its vehicle.
+#[derive(Debug)]
+struct Forwarded {
+    index: usize,
+    from: SocketAddr,
+    data: Vec<u8>,
+}
+
+/// What the stepping threads share of the fleet link's receive side: the counters and when
+/// their drops were last reported on stderr.
+#[derive(Debug, Default)]
+struct FleetRxShared {
+    stats: proto::fleet_link::EnvelopeStats,
+    reported_dropped: u64,
+    last_report: Option<Instant>,
+}
+
+/// Drops of the fleet link's envelope are said on stderr at most this often.
+const FLEET_DROP_REPORT_EVERY: Duration = Duration::from_secs(1);
+/// Most fleet datagrams one stepping thread reads per iteration.
+const FLEET_RX_PER_ITER: usize = 1024;
+
+/// A stepping thread's receive side of the fleet link: every thread reads the shared fleet
+/// socket (non-blocking, whoever comes first), hands its own vehicles' records to them and
+/// forwards the others' to their threads, then takes what the others forwarded to it.
+struct FleetRx {
+    sock: Arc<UdpSocket>,
+    batch: Box<proto::net::RecvBatch>,
+    /// This thread's number, vehicles per thread, vehicles in all.
+    me: usize,
+    per_thread: usize,
+    total: usize,
+    forward: Vec<mpsc::Sender<Forwarded>>,
+    inbox: mpsc::Receiver<Forwarded>,
+    tx: Arc<std::sync::Mutex<link::FleetTx>>,
+    shared: Arc<std::sync::Mutex<FleetRxShared>>,
+}
+
+fn lock<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    // Plain counters and buffers: a panic while holding the lock leaves nothing inconsistent.
+    m.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+impl FleetRx {
+    /// Reads the waiting fleet datagrams and hands each record to its vehicle, exactly as if it
+    /// had arrived on the vehicle's own API socket from the datagram's sender.
+    fn drain(&mut self, slots: &mut [Slot], t: f64, now: Instant) {
+        let mut stats = proto::fleet_link::EnvelopeStats::default();
+        let first = self.me * self.per_thread;
+        let (mut read, mut unknown) = (0, 0);
+        while read < FLEET_RX_PER_ITER {
+            let k = match self.batch.recv(&self.sock) {
+                Ok(0) => break,
+                Ok(k) => k,
+                // ECONNREFUSED from an earlier send (nobody at the remote yet): keep reading.
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(_) => break,
+            };
+            read += k;
+            for (d, from) in self.batch.iter() {
+                proto::fleet_link::parse(d, &mut stats, |index, payload| {
+                    let i = index as usize;
+                    if i >= self.total {
+                        unknown += 1;
+                        return;
+                    }
+                    let owner = i / self.per_thread;
+                    if owner == self.me {
+                        if let Some(s) = slots.get_mut(i - first) {
+                            s.on_datagram(LINK_API, from, payload, t, now);
+                        }
+                    } else if let Some(f) = self.forward.get(owner) {
+                        let _ = f.send(Forwarded {
+                            index: i,
+                            from,
+                            data: payload.to_vec(),
+                        });
+                    }
+                });
+            }
+            if k < self.batch.capacity() {
+                break;
+            }
+        }
+        stats.unknown_index += unknown;
+        while let Ok(f) = self.inbox.try_recv() {
+            if let Some(s) = slots.get_mut(f.index.wrapping_sub(first)) {
+                s.on_datagram(LINK_API, f.from, &f.data, t, now);
+            }
+        }
+        if stats != proto::fleet_link::EnvelopeStats::default() {
+            let mut sh = lock(&self.shared);
+            sh.stats.add(&stats);
+            let dropped = sh.stats.dropped();
+            if dropped > sh.reported_dropped
+                && sh
+                    .last_report
+                    .is_none_or(|r| now.duration_since(r) >= FLEET_DROP_REPORT_EVERY)
+            {
+                sh.reported_dropped = dropped;
+                sh.last_report = Some(now);
+                tracing::warn!("sitl: fleet link: malformed input dropped: {}", sh.stats);
+            }
+        }
+    }
+
+    /// Sends this thread's partly filled fleet datagrams (end of every iteration).
+    fn flush(&self) {
+        lock(&self.tx).flush();
     }
 }
 
@@ -399,7 +564,13 @@ fn any_signing(slots: &[Slot]) -> bool {
 /// The opening of every iteration of both stepping loops: the wall clock for signing
 /// timestamps, then every datagram received and every delayed one now due, handled at sim time
 /// `t`. Returns the iteration's wall instant.
-fn begin_iteration(slots: &mut [Slot], inbox: &mut Inbox, signing: bool, t: f64) -> Instant {
+fn begin_iteration(
+    slots: &mut [Slot],
+    inbox: &mut Inbox,
+    fleet: &mut Option<FleetRx>,
+    signing: bool,
+    t: f64,
+) -> Instant {
     let now = Instant::now();
     if signing {
         let unix = unix_now_us();
@@ -408,6 +579,9 @@ fn begin_iteration(slots: &mut [Slot], inbox: &mut Inbox, signing: bool, t: f64)
         }
     }
     inbox.drain(slots, t, now);
+    if let Some(f) = fleet.as_mut() {
+        f.drain(slots, t, now);
+    }
     for s in slots.iter_mut() {
         s.deliver_delayed(t, now);
     }
@@ -415,13 +589,16 @@ fn begin_iteration(slots: &mut [Slot], inbox: &mut Inbox, signing: bool, t: f64)
 }
 
 /// At a loop's exit: everything pending sent, tlogs and ULogs flushed.
-fn finish(slots: &mut [Slot]) {
+fn finish(slots: &mut [Slot], fleet: Option<&FleetRx>) {
     for s in slots.iter_mut() {
         s.flush_now(Instant::now());
         if let Some(tl) = s.tlog.as_mut() {
             tl.flush();
         }
         close_ulog(s);
+    }
+    if let Some(f) = fleet {
+        f.flush();
     }
 }
 
@@ -434,6 +611,7 @@ fn finish(slots: &mut [Slot]) {
 fn step_loop(
     mut slots: Vec<Slot>,
     mut inbox: Inbox,
+    mut fleet: Option<FleetRx>,
     dt: f64,
     speedup: f64,
     coalesce: Duration,
@@ -451,7 +629,7 @@ fn step_loop(
     let mut stepper = Stepper::default();
     let signing = any_signing(&slots);
     while !stop.load(Ordering::Relaxed) {
-        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
+        let now = begin_iteration(&mut slots, &mut inbox, &mut fleet, signing, t);
         let iter_gap = now.duration_since(prev_iter);
         prev_iter = now;
         if iter_gap > STALL_REPORT {
@@ -495,6 +673,9 @@ fn step_loop(
             for s in &mut slots {
                 s.flush(now);
             }
+            if let Some(f) = &fleet {
+                f.flush();
+            }
             let wait = ((t + dt) / speedup) - now.duration_since(start).as_secs_f64();
             std::thread::sleep(Duration::from_secs_f64(wait.clamp(50e-6, 2e-3)));
             continue;
@@ -514,6 +695,9 @@ fn step_loop(
                 s.flush(now);
             }
         }
+        if let Some(f) = &fleet {
+            f.flush();
+        }
         k += n as u64;
         t = k as f64 * dt;
         progress
@@ -521,7 +705,7 @@ fn step_loop(
             .fetch_add((n * slots.len()) as u64, Ordering::Relaxed);
         progress.sim_us.store((t * 1e6) as u64, Ordering::Relaxed);
     }
-    finish(&mut slots);
+    finish(&mut slots, fleet.as_ref());
     slots
 }
 
@@ -562,7 +746,7 @@ fn lockstep_loop(
         .any(|s| s.links.iter().any(|l| l.faults.is_some()));
     while !stop.load(Ordering::Relaxed) {
         let t = k as f64 * dt;
-        let now = begin_iteration(&mut slots, &mut inbox, signing, t);
+        let now = begin_iteration(&mut slots, &mut inbox, &mut None, signing, t);
         let target = slots
             .iter()
             .map(|s| s.grant.as_ref().map_or(0, |g| g.granted_steps(dt)))
@@ -627,20 +811,47 @@ fn lockstep_loop(
             Duration::from_millis(50)
         });
     }
-    finish(&mut slots);
+    finish(&mut slots, None);
     slots
 }
 
 /// Starts the fleet's threads; returns their join handles.
 fn start_threads(
     slots: Vec<Slot>,
-    rx: Vec<[UdpSocket; 2]>,
+    rx: RxSockets,
+    fleet: Option<(FleetShared, Arc<std::sync::Mutex<FleetRxShared>>)>,
     cfg: &FleetConfig,
     stop: &Arc<AtomicBool>,
     progress: &[Arc<Progress>],
 ) -> anyhow::Result<Running> {
     let threads = progress.len();
     let per_thread = slots.len().div_ceil(threads);
+    let total = slots.len();
+    // The fleet link's receive side of each thread (None without --fleet-link).
+    let mut fleet_rx: Vec<Option<FleetRx>> = match fleet {
+        Some((f, shared)) => {
+            let (senders, receivers): (Vec<_>, Vec<_>) =
+                (0..threads).map(|_| mpsc::channel()).unzip();
+            receivers
+                .into_iter()
+                .enumerate()
+                .map(|(me, inbox)| {
+                    Some(FleetRx {
+                        sock: f.sock.clone(),
+                        batch: Box::new(proto::net::RecvBatch::new(RX_FLEET_BATCH, 65536)),
+                        me,
+                        per_thread: f.per_thread,
+                        total,
+                        forward: senders.clone(),
+                        inbox,
+                        tx: f.txs[me].clone(),
+                        shared: shared.clone(),
+                    })
+                })
+                .collect()
+        }
+        None => (0..threads).map(|_| None).collect(),
+    };
     let mut inboxes = Vec::new();
     #[cfg(target_os = "linux")]
     let receivers = {
@@ -652,8 +863,10 @@ fn start_threads(
             let mut poll = proto::link::PollSet::new().context("epoll_create1")?;
             for (si, s) in chunk.iter().enumerate() {
                 for (li, l) in s.links.iter().enumerate() {
-                    poll.add(l.raw_fd(), ((si as u64) << 1) | li as u64)
-                        .context("epoll_ctl")?;
+                    if let Some(fd) = l.raw_fd() {
+                        poll.add(fd, ((si as u64) << 1) | li as u64)
+                            .context("epoll_ctl")?;
+                    }
                 }
             }
             inboxes.push(Inbox::Poll {
@@ -682,6 +895,7 @@ fn start_threads(
         let mine = std::mem::replace(&mut slots, rest);
         let (stop, prog) = (stop.clone(), progress[ti].clone());
         let (dt, k, coalesce, lockstep) = (cfg.dt, cfg.speedup, cfg.coalesce, cfg.lockstep);
+        let fleet = fleet_rx[ti].take();
         handles.push(
             std::thread::Builder::new()
                 .name(format!("step-{ti}"))
@@ -689,7 +903,7 @@ fn start_threads(
                     if lockstep {
                         lockstep_loop(mine, inbox, dt, stop, prog)
                     } else {
-                        step_loop(mine, inbox, dt, k, coalesce, start, stop, prog)
+                        step_loop(mine, inbox, fleet, dt, k, coalesce, start, stop, prog)
                     }
                 })?,
         );
@@ -749,23 +963,39 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
         .build()?;
     let _guard = rt.enter();
     let signals = Signals::install()?;
-    let (slots, rx) = build_fleet(cfg, unix_now_us())?;
+    let threads = auto_threads(cfg.threads, cfg.instances);
+    let (slots, rx, fleet) = build_fleet(cfg, unix_now_us(), threads)?;
     let mut out = std::io::stdout().lock();
     for s in &slots {
         writeln!(
             out,
-            "READY vehicle={} sysid={} api_bind={} api_remote={} gcs_bind={} gcs_remote={}",
+            "READY vehicle={} sysid={} api_bind={} api_remote={} gcs_bind={} gcs_remote={}{}",
             s.index,
             s.sysid,
             s.links[LINK_API].bind,
             s.links[LINK_API].default_remote,
             s.links[LINK_GCS].bind,
-            s.links[LINK_GCS].default_remote
+            s.links[LINK_GCS].default_remote,
+            if s.links[LINK_API].is_fleet() {
+                " api_link=fleet"
+            } else {
+                ""
+            }
         )?;
     }
     out.flush()?;
     drop(out);
-    let threads = auto_threads(cfg.threads, slots.len());
+    let fleet_shared = Arc::new(std::sync::Mutex::new(FleetRxShared::default()));
+    let fleet_txs: Vec<_> = fleet.as_ref().map(|f| f.txs.clone()).unwrap_or_default();
+    if let Some(fl) = &cfg.fleet_link {
+        tracing::info!(
+            "sitl: fleet link on {} -> {} (datagrams up to {} bytes), the API links of all {} vehicles",
+            fl.bind,
+            fl.remote,
+            fl.max_datagram,
+            slots.len()
+        );
+    }
     // Each vehicle socket keeps the system default buffers: it holds at most a few datagrams
     // between two reads of its stepping thread (docs/performance.md, fleet I/O).
     if let Some(b) = slots
@@ -797,7 +1027,14 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
     let progress: Vec<Arc<Progress>> = (0..threads)
         .map(|_| Arc::new(Progress::default()))
         .collect();
-    let running = start_threads(slots, rx, cfg, &stop, &progress)?;
+    let running = start_threads(
+        slots,
+        rx,
+        fleet.map(|f| (f, fleet_shared.clone())),
+        cfg,
+        &stop,
+        &progress,
+    )?;
     let wall0 = Instant::now();
     rt.block_on(signals.wait());
     stop.store(true, Ordering::Relaxed);
@@ -827,6 +1064,18 @@ fn run_fleet(cfg: &FleetConfig) -> anyhow::Result<ExitCode> {
         sim / wall.max(1e-9),
         STALL_REPORT.as_millis()
     );
+    if cfg.fleet_link.is_some() {
+        let (mut sent, mut errors) = (0, 0);
+        for t in &fleet_txs {
+            let t = lock(t);
+            sent += t.datagrams_sent;
+            errors += t.send_errors;
+        }
+        tracing::info!(
+            "sitl: fleet link: received {}; sent {sent} datagrams ({errors} send errors)",
+            lock(&fleet_shared).stats
+        );
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -969,9 +1218,13 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
             fault_seed: None,
             profile: Some(b.profile.clone()),
             lockstep: false,
+            fleet_link: None,
+            fleet_remote: "127.0.0.1:14540".into(),
+            fleet_max_datagram: proto::fleet_link::DEFAULT_MAX_DATAGRAM,
         };
         let cfg = args.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
-        let (mut slots, rx) = build_fleet(&cfg, unix_now_us())?;
+        let threads = auto_threads(b.threads, n);
+        let (mut slots, rx, _) = build_fleet(&cfg, unix_now_us(), threads)?;
         for s in &mut slots {
             // Only the two 50 Hz streams on the API link, nothing on the GCS link.
             for link in [LINK_API, LINK_GCS] {
@@ -984,7 +1237,6 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
                 }
             }
         }
-        let threads = auto_threads(b.threads, n);
         let stop = Arc::new(AtomicBool::new(false));
         let progress: Vec<Arc<Progress>> = (0..threads)
             .map(|_| Arc::new(Progress::default()))
@@ -1000,7 +1252,7 @@ fn bench_fleet(b: &cli::BenchFleetArgs) -> anyhow::Result<ExitCode> {
         };
         #[cfg(not(target_os = "linux"))]
         let mut sink_poll = ();
-        let running = start_threads(slots, rx, &cfg, &stop, &progress)?;
+        let running = start_threads(slots, rx, None, &cfg, &stop, &progress)?;
         let wall0 = Instant::now();
         let mut received = 0u64;
         let mut buf = vec![0u8; 65536];
