@@ -21,6 +21,11 @@
 //! contains the echo's way back over loopback (tens of µs) and the offboard wake-up (the
 //! receive thread polls every 1 ms).
 //!
+//! `--link fleet` runs the same flight over the fleet link (docs/fleet-link.md: `sitl
+//! --fleet-link`, every vehicle's API link as records on one socket pair, many vehicles per
+//! datagram; the GCS links stay per vehicle); `--link ports` (default) is PX4's one socket per
+//! vehicle. Datagrams/s are printed both ways (offboard rx and tx).
+//!
 //! `cargo build --release -p sitl -p offboard --bin sitl --example bench_fleet &&
 //!  target/release/examples/bench_fleet --vehicles 1000,1250,1500,2000 --seconds 60`
 //! (`--example` alone does not rebuild target/release/sitl, which this runs.)
@@ -56,6 +61,10 @@ struct Args {
     stale_log: bool,
     /// `sitl --profile` of every vehicle (ideal, vision, gnss; sitl checks the name).
     profile: String,
+    /// The API links over the fleet link (`--link fleet`) instead of one socket per vehicle.
+    fleet_link: bool,
+    /// `--fleet-max-datagram` of both sides (bytes).
+    fleet_max_datagram: usize,
 }
 
 fn parse_args() -> anyhow::Result<Args> {
@@ -75,6 +84,8 @@ fn parse_args() -> anyhow::Result<Args> {
         settle_s: 5.0,
         stale_log: false,
         profile: "ideal".to_string(),
+        fleet_link: false,
+        fleet_max_datagram: proto::fleet_link::DEFAULT_MAX_DATAGRAM,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -93,9 +104,17 @@ fn parse_args() -> anyhow::Result<Args> {
             "--settle" => a.settle_s = v()?.parse()?,
             "--stale-log" => a.stale_log = true,
             "--profile" => a.profile = v()?,
+            "--link" => {
+                a.fleet_link = match v()?.as_str() {
+                    "ports" => false,
+                    "fleet" => true,
+                    other => anyhow::bail!("--link {other}: expected ports or fleet"),
+                }
+            }
+            "--fleet-max-datagram" => a.fleet_max_datagram = v()?.parse()?,
             "-h" | "--help" => {
                 println!(
-                    "bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0] [--settle 5] [--stale-log] [--profile ideal|vision|gnss]"
+                    "bench_fleet [--vehicles 100,250,...] [--seconds 60] [--sitl PATH] [--port-base 20000] [--threads 0] [--settle 5] [--stale-log] [--profile ideal|vision|gnss] [--link ports|fleet] [--fleet-max-datagram 1400]"
                 );
                 std::process::exit(0);
             }
@@ -175,6 +194,18 @@ fn start_sitl(
             &a.threads.to_string(),
         ])
         .args(["--profile", &a.profile])
+        .args(if a.fleet_link {
+            vec![
+                "--fleet-link".to_string(),
+                format!("127.0.0.1:{bind}"),
+                "--fleet-remote".to_string(),
+                format!("127.0.0.1:{api}"),
+                "--fleet-max-datagram".to_string(),
+                a.fleet_max_datagram.to_string(),
+            ]
+        } else {
+            Vec::new()
+        })
         .stdout(Stdio::piped())
         .stderr(std::fs::File::create(sitl_log(n))?)
         .spawn()
@@ -224,6 +255,8 @@ struct Outcome {
     cpu_offboard: f64,
     /// Datagrams per second the offboard side received over the window.
     rx_datagrams_per_s: f64,
+    /// Datagrams per second the offboard side sent over the window.
+    tx_datagrams_per_s: f64,
     speedup_min: f64,
     speedup_median: f64,
     max_gap_ms: f64,
@@ -247,7 +280,17 @@ fn run_size(
     let sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
     let sitl_pid = sitl.0.id().to_string();
     let _sink = UdpSocket::bind(("127.0.0.1", gcs_sink))?; // the GCS link's default remote
-    let fleet = Arc::new(rt.block_on(Fleet::connect(FleetConfig::local(n, api)))?);
+    let config = if a.fleet_link {
+        let addr = |p: u16| std::net::SocketAddr::from(([127, 0, 0, 1], p));
+        let mut c = FleetConfig::fleet_link(n, addr(api), addr(bind));
+        if let Some(fl) = c.fleet_link.as_mut() {
+            fl.max_datagram = a.fleet_max_datagram;
+        }
+        c
+    } else {
+        FleetConfig::local(n, api)
+    };
+    let fleet = Arc::new(rt.block_on(Fleet::connect(config))?);
     rt.block_on(fleet.wait_connected(Duration::from_secs(60)))?;
 
     // Silence the GCS link (idempotent commands, sent three times; acks are not needed).
@@ -390,8 +433,19 @@ fn run_size(
     let mut k: u64 = 0;
     let t_end = settle_s + a.seconds;
     let mut window_wall0: Option<f64> = None;
-    let rx_datagrams = |f: &Fleet| -> u64 { f.views().iter().map(|v| v.rx_stats.datagrams).sum() };
-    let mut cpu0 = (0.0, 0.0, 0u64);
+    // Datagrams received and sent by offboard: on the fleet link its counters; on the ports,
+    // the per-vehicle parsers' datagram counts and one datagram per setpoint sent.
+    let mut setpoints_sent: u64 = 0;
+    let rx_datagrams = |f: &Fleet| -> u64 {
+        match f.fleet_link_stats() {
+            Some(s) => s.rx.datagrams,
+            None => f.views().iter().map(|v| v.rx_stats.datagrams).sum(),
+        }
+    };
+    let tx_datagrams = |f: &Fleet, setpoints: u64| -> u64 {
+        f.fleet_link_stats().map_or(setpoints, |s| s.datagrams_sent)
+    };
+    let mut cpu0 = (0.0, 0.0, 0u64, 0u64);
     loop {
         let t = wall0.elapsed().as_secs_f64();
         if t >= t_end {
@@ -400,7 +454,12 @@ fn run_size(
         if t >= settle_s && window_wall0.is_none() {
             window_wall0 = Some(t);
             fleet.reset_position_gaps();
-            cpu0 = (cpu_s(&sitl_pid), cpu_s("self"), rx_datagrams(&fleet));
+            cpu0 = (
+                cpu_s(&sitl_pid),
+                cpu_s("self"),
+                rx_datagrams(&fleet),
+                tx_datagrams(&fleet, setpoints_sent),
+            );
         }
         let in_window = window_wall0.is_some();
         let mut stale = 0usize;
@@ -461,6 +520,9 @@ fn run_size(
                 let _ = fleet.send_pose_setpoint(i, *ui);
             }
         }
+        // The tick's setpoints leave together (fleet link: packed into few datagrams).
+        fleet.flush();
+        setpoints_sent += n as u64;
         k += 1;
         tick += Duration::from_secs_f64(dt);
         let now = Instant::now();
@@ -474,6 +536,13 @@ fn run_size(
     let cpu_sitl = (cpu_s(&sitl_pid) - cpu0.0) / win_s;
     let cpu_offboard = (cpu_s("self") - cpu0.1) / win_s;
     let rx_datagrams_per_s = (rx_datagrams(&fleet) - cpu0.2) as f64 / win_s;
+    let tx_datagrams_per_s = (tx_datagrams(&fleet, setpoints_sent) - cpu0.3) as f64 / win_s;
+    if let Some(s) = fleet.fleet_link_stats() {
+        eprintln!(
+            "  {n} vehicles: fleet link (offboard side): received {}; sent {} datagrams, {} records, {} send errors",
+            s.rx, s.datagrams_sent, s.records_sent, s.send_errors
+        );
+    }
     let rx_total: u64 = fleet.views().iter().map(|v| v.rx_count).sum();
     let elapsed = wall0.elapsed().as_secs_f64();
     let mut speedups = Vec::with_capacity(n);
@@ -521,6 +590,7 @@ fn run_size(
         cpu_sitl,
         cpu_offboard,
         rx_datagrams_per_s,
+        tx_datagrams_per_s,
         speedup_min,
         speedup_median,
         max_gap_ms: max_gap * 1e3,
@@ -572,7 +642,7 @@ fn main() -> anyhow::Result<()> {
             best = n;
         }
         println!(
-            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores; sitl lag lines {}, stall lines {})",
+            "{n:>8} {:>8.0} {:>11.3} {:>14.3} {:>11.1} {:>13} {:>14.2} {:>11.2} {:>8} {:>5}   (rx {:.0} msg/s, {:.0} datagrams/s; tx {:.0} datagrams/s; cpu sitl {:.2} offboard {:.2} cores; sitl lag lines {}, stall lines {})",
             a.seconds,
             o.speedup_min,
             o.speedup_median,
@@ -584,6 +654,7 @@ fn main() -> anyhow::Result<()> {
             if held { "yes" } else { "no" },
             o.rx_per_s,
             o.rx_datagrams_per_s,
+            o.tx_datagrams_per_s,
             o.cpu_sitl,
             o.cpu_offboard,
             lag_lines,

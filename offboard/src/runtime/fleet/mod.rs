@@ -5,7 +5,11 @@
 //!
 //! Vehicle i of a PX4-style SITL fleet sends its API link to 127.0.0.1:14540+i ([`Endpoint::Listen`],
 //! "udpin"); the fleet answers whoever it heard from there. [`Endpoint::Connect`] ("udpout")
-//! sends first to a known vehicle address instead.
+//! sends first to a known vehicle address instead. With [`FleetConfig::fleet_link`] (opt-in,
+//! docs/fleet-link.md) every vehicle's link is instead a record stream on ONE socket shared with
+//! `sitl --fleet-link`: many vehicles' frames per datagram, demultiplexed by instance index; the
+//! rest of this API is the same. Setpoints then wait (at most ~1 ms, or until
+//! [`Fleet::flush`]) for the other vehicles' to share their datagrams; commands leave at once.
 //!
 //! Background tasks run on the tokio runtime that called [`Fleet::connect`]; with a
 //! multi-thread runtime the synchronous calls ([`Fleet::view`], [`Fleet::send_pose_setpoint`])
@@ -86,6 +90,37 @@ pub struct FleetConfig {
     /// Lockstep (docs/lockstep.md) with this clock period, ms: the fleet is the vehicles' clock
     /// master ([`Fleet::lockstep_step`]); no background setpoint stream, waits advance sim time.
     pub lockstep_period_ms: Option<u32>,
+    /// The fleet link (docs/fleet-link.md) instead of one socket per vehicle: the vehicles'
+    /// endpoints are then not used (not with lockstep).
+    pub fleet_link: Option<FleetLinkSpec>,
+}
+
+/// Where the fleet link is: vehicle k of [`FleetConfig::vehicles`] is `sitl`'s instance
+/// `first_index + k`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FleetLinkSpec {
+    /// Our fleet socket (`sitl --fleet-remote` points here).
+    pub bind: SocketAddr,
+    /// `sitl`'s fleet socket (`sitl --fleet-link`); replies go where each vehicle is heard from.
+    pub remote: SocketAddr,
+    /// Largest datagram we send (bytes; [`proto::fleet_link::DEFAULT_MAX_DATAGRAM`] fits a
+    /// 1,500-byte MTU).
+    pub max_datagram: usize,
+    /// Instance index of the first vehicle.
+    pub first_index: u32,
+}
+
+/// Counters of the fleet link's offboard side ([`Fleet::fleet_link_stats`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FleetLinkStats {
+    /// What the receive side read and dropped.
+    pub rx: proto::fleet_link::EnvelopeStats,
+    /// Datagrams sent.
+    pub datagrams_sent: u64,
+    /// Records sent.
+    pub records_sent: u64,
+    /// Sends that failed.
+    pub send_errors: u64,
 }
 
 /// Signing settings of the fleet's links.
@@ -131,6 +166,27 @@ impl FleetConfig {
             signing: None,
             plausibility: Plausibility::default(),
             lockstep_period_ms: None,
+            fleet_link: None,
+        }
+    }
+
+    /// `n` vehicles (instances 0..n, sysid i+1) over the fleet link: our socket `bind`, `sitl
+    /// --fleet-link` at `remote`.
+    pub fn fleet_link(n: usize, bind: SocketAddr, remote: SocketAddr) -> FleetConfig {
+        let vehicles = (0..n)
+            .map(|i| VehicleEndpoint {
+                endpoint: Endpoint::Connect(remote),
+                sysid: Some(proto::vehicle_sysid(i)),
+            })
+            .collect();
+        FleetConfig {
+            fleet_link: Some(FleetLinkSpec {
+                bind,
+                remote,
+                max_datagram: proto::fleet_link::DEFAULT_MAX_DATAGRAM,
+                first_index: 0,
+            }),
+            ..FleetConfig::with_vehicles(vehicles)
         }
     }
 }
@@ -276,11 +332,154 @@ struct RxState {
 struct TxState {
     encoder: Encoder,
     buf: Vec<u8>,
+    /// Where each frame in `buf` ends (the fleet link packs whole frames).
+    cuts: Vec<usize>,
+}
+
+/// The fleet link's offboard socket and its packers, shared by every vehicle (docs/fleet-link.md).
+struct FleetHub {
+    sock: std::net::UdpSocket,
+    max: usize,
+    packers: Mutex<Vec<(SocketAddr, proto::fleet_link::Packer)>>,
+    stats: Mutex<FleetLinkStats>,
+}
+
+impl FleetHub {
+    fn max_payload(&self) -> usize {
+        self.max - proto::fleet_link::HEADER_LEN - proto::fleet_link::RECORD_HEADER_LEN
+    }
+
+    /// Queues the record (`index`, `payload`) for `to`; a full datagram leaves at once.
+    fn push(&self, to: SocketAddr, index: u32, payload: &[u8]) {
+        let mut packers = lock(&self.packers);
+        let k = match packers.iter().position(|(a, _)| *a == to) {
+            Some(k) => k,
+            None => {
+                let Ok(p) = proto::fleet_link::Packer::new(self.max) else {
+                    return; // checked at connect
+                };
+                packers.push((to, p));
+                packers.len() - 1
+            }
+        };
+        let mut st = lock(&self.stats);
+        let sock = &self.sock;
+        let (mut sent, mut errors) = (0, 0);
+        if packers[k]
+            .1
+            .push(index, payload, &mut |d: &[u8]| {
+                sent += 1;
+                if sock.send_to(d, to).is_err() {
+                    errors += 1;
+                }
+            })
+            .is_err()
+        {
+            errors += 1;
+        } else {
+            st.records_sent += 1;
+        }
+        st.datagrams_sent += sent;
+        st.send_errors += errors;
+    }
+
+    /// Sends every partly filled datagram.
+    fn flush(&self) {
+        let mut packers = lock(&self.packers);
+        let sock = &self.sock;
+        let (mut sent, mut errors) = (0, 0);
+        packers.retain_mut(|(to, p)| {
+            if p.pending() == 0 {
+                return false;
+            }
+            p.flush(&mut |d: &[u8]| {
+                sent += 1;
+                if sock.send_to(d, *to).is_err() {
+                    errors += 1;
+                }
+            });
+            true
+        });
+        drop(packers);
+        let mut st = lock(&self.stats);
+        st.datagrams_sent += sent;
+        st.send_errors += errors;
+    }
+}
+
+/// A vehicle's way to and from its autopilot.
+enum SlotLink {
+    /// Its own socket (PX4's per-vehicle ports).
+    Own(UdpLink),
+    /// Records on the fleet link: the instance index, where `sitl`'s fleet socket is, and the
+    /// address this vehicle's valid frames last came from (replies go there).
+    Fleet {
+        hub: Arc<FleetHub>,
+        index: u32,
+        remote: SocketAddr,
+        heard: Mutex<Option<SocketAddr>>,
+    },
+}
+
+impl SlotLink {
+    /// Sends (or, on the fleet link, queues unless `urgent`) one datagram's worth of frames
+    /// `buf` whose frames end at `cuts`; the number of destinations (0: nowhere to send yet).
+    fn send(&self, buf: &[u8], cuts: &[usize], urgent: bool) -> usize {
+        match self {
+            SlotLink::Own(l) => l.send_to_all(buf),
+            SlotLink::Fleet {
+                hub,
+                index,
+                remote,
+                heard,
+            } => {
+                let to = lock(heard).unwrap_or(*remote);
+                // Whole frames per record, as many as fit.
+                let (max, mut from, mut last) = (hub.max_payload(), 0, 0);
+                for &c in cuts {
+                    if c - from > max && last > from {
+                        hub.push(to, *index, &buf[from..last]);
+                        from = last;
+                    }
+                    last = c;
+                }
+                if last > from {
+                    hub.push(to, *index, &buf[from..last]);
+                }
+                if urgent {
+                    hub.flush();
+                }
+                1
+            }
+        }
+    }
+
+    /// `from` sent a valid frame of this vehicle: it becomes a destination.
+    fn admit(&self, from: SocketAddr) {
+        match self {
+            SlotLink::Own(l) => l.admit(from),
+            SlotLink::Fleet { heard, .. } => *lock(heard) = Some(from),
+        }
+    }
+
+    fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        match self {
+            SlotLink::Own(l) => l.local_addr(),
+            SlotLink::Fleet { hub, .. } => hub.sock.local_addr(),
+        }
+    }
+
+    fn own(&self) -> Option<&UdpLink> {
+        match self {
+            SlotLink::Own(l) => Some(l),
+            SlotLink::Fleet { .. } => None,
+        }
+    }
 }
 
 struct Slot {
     index: usize,
-    link: UdpLink,
+    link: SlotLink,
     expected_sysid: Option<u8>,
     rx: Mutex<RxState>,
     tx: Mutex<TxState>,
@@ -436,7 +635,11 @@ impl Slot {
     }
 
     fn send(&self, msg: &Outbound) -> Result<(), FleetError> {
-        self.send_frames(std::slice::from_ref(msg))
+        self.send_frames_with(std::slice::from_ref(msg), true)
+    }
+
+    fn send_frames(&self, msgs: &[Outbound]) -> Result<(), FleetError> {
+        self.send_frames_with(msgs, true)
     }
 
     /// Encodes `msgs` back to back into ONE datagram (one `send_to` per destination). Every
@@ -444,17 +647,21 @@ impl Slot {
     /// (`mavlink_parse_char` over every byte read), ArduPilot, pymavlink, MAVSDK and our sitl
     /// (`parse_datagram`); PX4's own sender flushes one message per datagram, which halves
     /// nothing for us (a loopback datagram costs the sender ~3 µs of kernel time).
-    fn send_frames(&self, msgs: &[Outbound]) -> Result<(), FleetError> {
+    /// On the fleet link a non-`urgent` send is queued to share a datagram with the other
+    /// vehicles' (setpoints); urgent ones (commands, parameters) leave at once.
+    fn send_frames_with(&self, msgs: &[Outbound], urgent: bool) -> Result<(), FleetError> {
         let mut tx = lock(&self.tx);
-        let TxState { encoder, buf } = &mut *tx;
+        let TxState { encoder, buf, cuts } = &mut *tx;
         buf.clear();
+        cuts.clear();
         if encoder.signer().is_some() {
             encoder.set_time_unix_usec(unix_usec());
         }
         for msg in msgs {
             encoder.encode(msg, buf);
+            cuts.push(buf.len());
         }
-        if self.link.send_to_all(buf) == 0 {
+        if self.link.send(buf, cuts, urgent) == 0 {
             return Err(FleetError::NotConnected {
                 vehicle: self.index,
             });
@@ -467,9 +674,10 @@ impl Slot {
         Ok(())
     }
 
-    /// The two setpoints of DESIGN §2 in one datagram ([`Slot::send_frames`]).
+    /// The two setpoints of DESIGN §2 in one datagram ([`Slot::send_frames`]; on the fleet link
+    /// one record, queued).
     fn send_pose(&self, sp: Setpoint, time_boot_ms: u32) -> Result<(), FleetError> {
-        self.send_frames(&pose_frames(sp, self.target(), time_boot_ms))
+        self.send_frames_with(&pose_frames(sp, self.target(), time_boot_ms), false)
     }
 
     fn target(&self) -> Target {
@@ -535,6 +743,29 @@ impl Slot {
     }
 }
 
+/// Waits until `pick` finds what it looks for in vehicle `i`'s receive state (checked now and
+/// after every datagram of the vehicle), or `deadline` passes (`Ok(None)`): the one wait under
+/// [`Fleet::wait_for`], the COMMAND_ACK and the PARAM_VALUE waits.
+async fn wait_rx<T>(
+    slot: &Slot,
+    rx: &mut watch::Receiver<u64>,
+    i: usize,
+    deadline: tokio::time::Instant,
+    pick: impl Fn(&RxState) -> Option<T>,
+) -> Result<Option<T>, FleetError> {
+    loop {
+        let found = pick(&lock(&slot.rx));
+        if found.is_some() {
+            return Ok(found);
+        }
+        match tokio::time::timeout_at(deadline, rx.changed()).await {
+            Ok(Ok(())) => {}
+            Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
+            Err(_) => return Ok(None),
+        }
+    }
+}
+
 fn new_parser(config: &FleetConfig) -> FrameParser {
     let mut parser = FrameParser::new();
     parser.set_verifier(
@@ -552,7 +783,8 @@ async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
     loop {
-        let (n, from) = match slot.link.recv(&mut buf).await {
+        let Some(link) = slot.link.own() else { break };
+        let (n, from) = match link.recv(&mut buf).await {
             Ok(r) => r,
             // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
             Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
@@ -601,7 +833,9 @@ impl RxThread {
     ) -> std::io::Result<RxThread> {
         let mut poll = proto::link::PollSet::new()?;
         for (i, s) in slots.iter().enumerate() {
-            poll.add(s.link.raw_fd(), i as u64)?;
+            if let Some(l) = s.link.own() {
+                poll.add(l.raw_fd(), i as u64)?;
+            }
         }
         let wake_rx = std::net::UdpSocket::bind(("127.0.0.1", 0))?;
         wake_rx.set_nonblocking(true)?;
@@ -678,11 +912,14 @@ fn rx_loop(
             else {
                 continue;
             };
+            let Some(link) = slot.link.own() else {
+                continue;
+            };
             // One recvmmsg per batch: a socket holding one datagram costs one syscall, not a
             // read plus an empty read.
             let mut read = 0;
             while read < RX_PER_READY {
-                match slot.link.try_recv_batch(&mut buf) {
+                match link.try_recv_batch(&mut buf) {
                     Ok(0) => break,
                     Ok(k) => {
                         read += k;
@@ -697,7 +934,7 @@ fn rx_loop(
                     Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => read += 1,
                     Err(e) => {
                         tracing::warn!(vehicle = slot.index + 1, "receive failed: {e}");
-                        let _ = poll.remove(slot.link.raw_fd());
+                        let _ = poll.remove(link.raw_fd());
                         break;
                     }
                 }
@@ -713,19 +950,32 @@ fn rx_loop(
     }
 }
 
-async fn heartbeat_task(slots: Vec<Arc<Slot>>, kind: ControllerKind, period: Duration) {
+async fn heartbeat_task(
+    slots: Vec<Arc<Slot>>,
+    kind: ControllerKind,
+    period: Duration,
+    hub: Option<Arc<FleetHub>>,
+) {
     let mut tick = tokio::time::interval(period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tick.tick().await;
         for s in &slots {
             // Before a Listen endpoint has heard its vehicle there is nobody to tell.
-            let _ = s.send(&Outbound::ControllerHeartbeat(kind));
+            let _ = s.send_frames_with(&[Outbound::ControllerHeartbeat(kind)], false);
+        }
+        if let Some(h) = &hub {
+            h.flush();
         }
     }
 }
 
-async fn stream_task(slots: Vec<Arc<Slot>>, rate_hz: f64, start: Instant) {
+async fn stream_task(
+    slots: Vec<Arc<Slot>>,
+    rate_hz: f64,
+    start: Instant,
+    hub: Option<Arc<FleetHub>>,
+) {
     let period = Duration::from_secs_f64(1.0 / rate_hz.clamp(0.1, 1000.0));
     let mut tick = tokio::time::interval(period);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -738,6 +988,96 @@ async fn stream_task(slots: Vec<Arc<Slot>>, rate_hz: f64, start: Instant) {
                 let _ = s.send_pose(u, t_ms);
             }
         }
+        if let Some(h) = &hub {
+            h.flush();
+        }
+    }
+}
+
+/// Pause of the fleet link's receive thread between two reads of its socket (at most ~1,000
+/// wake-ups per second; setpoints queued meanwhile leave at the end of each round).
+const FLEET_RX_PAUSE: Duration = Duration::from_millis(1);
+/// Most fleet datagrams read per round.
+const FLEET_RX_PER_ROUND: usize = 4096;
+
+/// The fleet link's receive thread: reads the one fleet socket, hands each record to its
+/// vehicle (by instance index) as if it had arrived on that vehicle's own socket, and sends
+/// the setpoints queued since the last round.
+struct FleetRxThread {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl FleetRxThread {
+    fn start(
+        hub: Arc<FleetHub>,
+        slots: &[Arc<Slot>],
+        first_index: u32,
+        start: Instant,
+        mut parsers: Vec<FrameParser>,
+    ) -> std::io::Result<FleetRxThread> {
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (slots, stop2) = (slots.to_vec(), stop.clone());
+        let handle = std::thread::Builder::new()
+            .name("fleet-link-rx".into())
+            .spawn(move || {
+                let mut batch = proto::net::RecvBatch::new(32, 65536);
+                let mut frames = Vec::new();
+                while !stop2.load(std::sync::atomic::Ordering::Relaxed) {
+                    let mut stats = proto::fleet_link::EnvelopeStats::default();
+                    let (mut read, mut unknown) = (0, 0);
+                    while read < FLEET_RX_PER_ROUND {
+                        let k = match batch.recv(&hub.sock) {
+                            Ok(0) => break,
+                            Ok(k) => k,
+                            // ICMP "port unreachable" from an earlier send: not fatal.
+                            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {
+                                read += 1;
+                                continue;
+                            }
+                            Err(e) => {
+                                tracing::warn!("fleet link receive failed: {e}");
+                                break;
+                            }
+                        };
+                        read += k;
+                        for (d, from) in batch.iter() {
+                            proto::fleet_link::parse(d, &mut stats, |index, payload| {
+                                let k = index.wrapping_sub(first_index) as usize;
+                                match (slots.get(k), parsers.get_mut(k)) {
+                                    (Some(slot), Some(parser)) => {
+                                        slot.ingest(parser, from, payload, start, &mut frames)
+                                    }
+                                    _ => unknown += 1,
+                                }
+                            });
+                        }
+                        if k < batch.capacity() {
+                            break;
+                        }
+                    }
+                    stats.unknown_index += unknown;
+                    if stats != proto::fleet_link::EnvelopeStats::default() {
+                        lock(&hub.stats).rx.add(&stats);
+                    }
+                    hub.flush();
+                    std::thread::sleep(FLEET_RX_PAUSE);
+                }
+            })?;
+        Ok(FleetRxThread {
+            stop,
+            handle: Some(handle),
+        })
+    }
+}
+
+impl Drop for FleetRxThread {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            // Joined so the socket is closed when the fleet is gone.
+            let _ = h.join();
+        }
     }
 }
 
@@ -749,7 +1089,10 @@ pub struct Fleet {
     tasks: Vec<JoinHandle<()>>,
     /// The receive thread (Linux; elsewhere one receive task per vehicle is in `tasks`).
     #[cfg(target_os = "linux")]
-    _rx: RxThread,
+    _rx: Option<RxThread>,
+    /// The fleet link's socket and receive thread, when on.
+    hub: Option<Arc<FleetHub>>,
+    _fleet_rx: Option<FleetRxThread>,
     lockstep: Option<LockstepClock>,
 }
 
@@ -787,18 +1130,33 @@ impl Fleet {
             now_ms: Mutex::new(0),
             arrivals: Arc::default(),
         });
+        let hub = match &config.fleet_link {
+            Some(fl) => Some(Arc::new(Fleet::bind_hub(fl, lockstep.is_some())?)),
+            None => None,
+        };
         let mut slots = Vec::with_capacity(config.vehicles.len());
         for (index, v) in config.vehicles.iter().enumerate() {
-            let (bind, remote) = (v.endpoint.bind_addr(), v.endpoint.remote());
-            let mut link =
-                UdpLink::bind(bind, remote)
-                    .await
-                    .map_err(|source| FleetError::Bind {
-                        vehicle: index,
-                        addr: bind,
-                        source,
-                    })?;
-            link.set_admit_on_recv(false);
+            let link = match (&hub, &config.fleet_link) {
+                (Some(hub), Some(fl)) => SlotLink::Fleet {
+                    hub: hub.clone(),
+                    index: fl.first_index.wrapping_add(index as u32),
+                    remote: fl.remote,
+                    heard: Mutex::new(None),
+                },
+                _ => {
+                    let (bind, remote) = (v.endpoint.bind_addr(), v.endpoint.remote());
+                    let mut link =
+                        UdpLink::bind(bind, remote)
+                            .await
+                            .map_err(|source| FleetError::Bind {
+                                vehicle: index,
+                                addr: bind,
+                                source,
+                            })?;
+                    link.set_admit_on_recv(false);
+                    SlotLink::Own(link)
+                }
+            };
             let tlog = match &config.tlog_dir {
                 Some(dir) => {
                     let path = dir.join(format!("vehicle-{}.tlog", index + 1));
@@ -832,6 +1190,7 @@ impl Fleet {
                         e
                     },
                     buf: Vec::with_capacity(512),
+                    cuts: Vec::with_capacity(4),
                 }),
                 tlog,
                 updates: watch::channel(0).0,
@@ -840,8 +1199,22 @@ impl Fleet {
             }));
         }
         let parsers: Vec<FrameParser> = slots.iter().map(|_| new_parser(&config)).collect();
+        let (parsers, fleet_rx) = match (&hub, &config.fleet_link) {
+            (Some(h), Some(fl)) => {
+                let t = FleetRxThread::start(h.clone(), &slots, fl.first_index, start, parsers)
+                    .map_err(|source| FleetError::Bind {
+                        vehicle: 0,
+                        addr: fl.bind,
+                        source,
+                    })?;
+                (Vec::new(), Some(t))
+            }
+            _ => (parsers, None),
+        };
         #[cfg(target_os = "linux")]
-        let (mut tasks, rx) = {
+        let (mut tasks, rx) = if fleet_rx.is_some() {
+            (Vec::new(), None)
+        } else {
             let batch = if lockstep.is_some() {
                 Duration::ZERO
             } else {
@@ -854,11 +1227,12 @@ impl Fleet {
                     source,
                 }
             })?;
-            (Vec::new(), rx)
+            (Vec::new(), Some(rx))
         };
         #[cfg(not(target_os = "linux"))]
         let mut tasks: Vec<JoinHandle<()>> = slots
             .iter()
+            .filter(|s| s.link.own().is_some())
             .zip(parsers)
             .map(|(s, p)| tokio::spawn(rx_task(s.clone(), start, p)))
             .collect();
@@ -866,6 +1240,7 @@ impl Fleet {
             slots.clone(),
             config.kind,
             config.heartbeat_period,
+            hub.clone(),
         )));
         // Lockstep: the streamed setpoint goes out with each clock grant instead (a resend at a
         // wall instant would land at whatever sim instant the clock is held at).
@@ -874,6 +1249,7 @@ impl Fleet {
                 slots.clone(),
                 config.stream_rate_hz,
                 start,
+                hub.clone(),
             )));
         }
         Ok(Fleet {
@@ -883,8 +1259,54 @@ impl Fleet {
             tasks,
             #[cfg(target_os = "linux")]
             _rx: rx,
+            hub,
+            _fleet_rx: fleet_rx,
             lockstep,
         })
+    }
+
+    /// The fleet link's socket (checked settings: datagram size, no lockstep).
+    fn bind_hub(fl: &FleetLinkSpec, lockstep: bool) -> Result<FleetHub, FleetError> {
+        let invalid = |msg: String| FleetError::Bind {
+            vehicle: 0,
+            addr: fl.bind,
+            source: std::io::Error::new(std::io::ErrorKind::InvalidInput, msg),
+        };
+        if lockstep {
+            return Err(invalid(
+                "the fleet link does not run lockstep (use per-vehicle links)".into(),
+            ));
+        }
+        proto::fleet_link::Packer::new(fl.max_datagram).map_err(|e| invalid(e.to_string()))?;
+        let bind_err = |source| FleetError::Bind {
+            vehicle: 0,
+            addr: fl.bind,
+            source,
+        };
+        let sock = std::net::UdpSocket::bind(fl.bind).map_err(bind_err)?;
+        sock.set_nonblocking(true).map_err(bind_err)?;
+        // The whole fleet's telemetry arrives here between two rounds of the receive thread.
+        let _ = proto::net::set_buffer_sizes(&sock, Some(8 << 20), Some(4 << 20));
+        Ok(FleetHub {
+            sock,
+            max: fl.max_datagram,
+            packers: Mutex::new(Vec::new()),
+            stats: Mutex::new(FleetLinkStats::default()),
+        })
+    }
+
+    /// Sends the setpoints queued on the fleet link now (they would leave within ~1 ms
+    /// anyway); a control loop calls it after its tick's setpoints so they share datagrams and
+    /// leave together. Nothing to do on per-vehicle links.
+    pub fn flush(&self) {
+        if let Some(h) = &self.hub {
+            h.flush();
+        }
+    }
+
+    /// The fleet link's counters (None on per-vehicle links).
+    pub fn fleet_link_stats(&self) -> Option<FleetLinkStats> {
+        self.hub.as_ref().map(|h| *lock(&h.stats))
     }
 
     /// Number of vehicles.
@@ -952,24 +1374,13 @@ impl Fleet {
         let slot = self.slot(i)?;
         let mut rx = slot.updates.subscribe();
         let deadline = tokio::time::Instant::now() + timeout;
-        loop {
-            {
-                let st = lock(&slot.rx);
-                if pred(&st.view) {
-                    return Ok(st.view.clone());
-                }
-            }
-            match tokio::time::timeout_at(deadline, rx.changed()).await {
-                Ok(Ok(())) => {}
-                Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
-                Err(_) => {
-                    return Err(FleetError::Timeout {
-                        vehicle: i,
-                        what: what.to_string(),
-                    })
-                }
-            }
-        }
+        let pick = |st: &RxState| pred(&st.view).then(|| st.view.clone());
+        wait_rx(slot, &mut rx, i, deadline, pick)
+            .await?
+            .ok_or_else(|| FleetError::Timeout {
+                vehicle: i,
+                what: what.to_string(),
+            })
     }
 
     /// [`Fleet::wait_for`] in lockstep: the clock is advanced one period at a time until `pred`
@@ -1287,49 +1698,47 @@ impl Fleet {
                 Err(e) => return Err(e),
             }
             let mut deadline = tokio::time::Instant::now() + self.config.command_timeout;
+            // ACKs newer than the send (or than the last IN_PROGRESS one) for this command to us.
+            let mut after = start_serial;
             loop {
-                let ack = {
-                    let st = lock(&slot.rx);
+                let pick = |st: &RxState| {
                     st.acks
                         .iter()
                         .rev()
                         .find(|(s, a)| {
-                            *s > start_serial
+                            *s > after
                                 && a.command == command
                                 && (a.target_system == own || a.target_system == 0)
                         })
-                        .map(|(_, a)| *a)
+                        .copied()
                 };
-                if let Some(a) = ack {
-                    match CommandResult::from_u8(a.result) {
-                        Some(CommandResult::Accepted) => {
-                            tracing::debug!(
-                                "offboard: vehicle {}: COMMAND_ACK {command} accepted",
-                                i + 1
-                            );
-                            return Ok(a);
-                        }
-                        Some(CommandResult::InProgress) => {
-                            deadline = tokio::time::Instant::now() + self.config.command_timeout
-                        }
-                        _ => {
-                            tracing::debug!(
-                                "offboard: vehicle {}: COMMAND_ACK {command} result {}",
-                                i + 1,
-                                a.result
-                            );
-                            return Err(FleetError::CommandRejected {
-                                vehicle: i,
-                                command,
-                                result: a.result,
-                            });
-                        }
+                let Some((serial, a)) = wait_rx(slot, &mut rx, i, deadline, pick).await? else {
+                    break;
+                };
+                match CommandResult::from_u8(a.result) {
+                    Some(CommandResult::Accepted) => {
+                        tracing::debug!(
+                            "offboard: vehicle {}: COMMAND_ACK {command} accepted",
+                            i + 1
+                        );
+                        return Ok(a);
                     }
-                }
-                match tokio::time::timeout_at(deadline, rx.changed()).await {
-                    Ok(Ok(())) => {}
-                    Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
-                    Err(_) => break,
+                    Some(CommandResult::InProgress) => {
+                        after = serial;
+                        deadline = tokio::time::Instant::now() + self.config.command_timeout;
+                    }
+                    _ => {
+                        tracing::debug!(
+                            "offboard: vehicle {}: COMMAND_ACK {command} result {}",
+                            i + 1,
+                            a.result
+                        );
+                        return Err(FleetError::CommandRejected {
+                            vehicle: i,
+                            command,
+                            result: a.result,
+                        });
+                    }
                 }
             }
         }
@@ -1508,21 +1917,15 @@ impl Fleet {
                 Err(e) => return Err(e),
             }
             let deadline = tokio::time::Instant::now() + self.config.command_timeout;
-            loop {
-                let found = lock(&slot.rx)
-                    .params
+            let pick = |st: &RxState| {
+                st.params
                     .iter()
                     .rev()
                     .find(|(s, n, _)| *s > start_serial && n == name)
-                    .map(|p| p.2);
-                if let Some(v) = found {
-                    return Ok(v);
-                }
-                match tokio::time::timeout_at(deadline, rx.changed()).await {
-                    Ok(Ok(())) => {}
-                    Ok(Err(_)) => return Err(FleetError::Closed { vehicle: i }),
-                    Err(_) => break,
-                }
+                    .map(|p| p.2)
+            };
+            if let Some(v) = wait_rx(slot, &mut rx, i, deadline, pick).await? {
+                return Ok(v);
             }
         }
         Err(FleetError::Timeout {
