@@ -271,12 +271,18 @@ fn run_size(
     n: usize,
     base: u16,
 ) -> anyhow::Result<Outcome> {
-    let (api, bind, gcs_bind, gcs_sink) = (
-        base,
-        base + n as u16,
-        base + 2 * n as u16,
-        base + 3 * n as u16,
-    );
+    // Ports: four blocks of n (API remote, API bind, GCS bind, GCS sink); the fleet link needs
+    // one port each for the two fleet sockets and a block of n for the GCS binds.
+    let (api, bind, gcs_bind, gcs_sink) = if a.fleet_link {
+        (base, base + 1, base + 2, base + 2 + n as u16)
+    } else {
+        (
+            base,
+            base + n as u16,
+            base + 2 * n as u16,
+            base + 3 * n as u16,
+        )
+    };
     let sitl = start_sitl(a, n, api, bind, gcs_bind, gcs_sink)?;
     let sitl_pid = sitl.0.id().to_string();
     let _sink = UdpSocket::bind(("127.0.0.1", gcs_sink))?; // the GCS link's default remote
@@ -622,11 +628,12 @@ fn main() -> anyhow::Result<()> {
     let mut best = 0;
     let mut base = a.port_base;
     for &n in &a.vehicles {
-        if usize::from(base) + 4 * n + 1 > 65535 {
+        let span = if a.fleet_link { n + 3 } else { 4 * n } + 1;
+        if usize::from(base) + span > 65535 {
             anyhow::bail!("--port-base too high for {n} vehicles");
         }
         let o = run_size(&a, &rt, n, base)?;
-        base += 4 * n as u16 + 1;
+        base += span as u16;
         let held = o.speedup_min >= 0.99 && o.max_gap_ms <= 100.0;
         let log = std::fs::read_to_string(sitl_log(n)).unwrap_or_default();
         let lag_lines = log
