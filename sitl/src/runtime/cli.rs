@@ -29,8 +29,10 @@ pub const MAX_BENCH_SECONDS: f64 = 3600.0;
 (vehicle i: sysid i+1, compid 1). Vehicle i binds the API port BIND_BASE+i and sends to API_BASE+i, \
 and binds the GCS port GCS_BIND_BASE+i and sends to --gcs; each link also answers every peer heard \
 from in the last 5 s. One line `READY vehicle=i sysid=.. api_bind=.. api_remote=.. gcs_bind=.. \
-gcs_remote=..` is printed per vehicle once its sockets are bound. SIGINT/SIGTERM exit cleanly \
-(tlogs and ULogs flushed)."
+gcs_remote=..` is printed per vehicle once its sockets are bound. With --fleet-link (opt-in, \
+docs/fleet-link.md) every API link instead travels as records on one shared UDP socket, many \
+vehicles per datagram keyed by instance index (the READY lines then end in `api_link=fleet`); \
+the GCS links are unchanged. SIGINT/SIGTERM exit cleanly (tlogs and ULogs flushed)."
 )]
 pub(crate) struct Cli {
     #[command(subcommand)]

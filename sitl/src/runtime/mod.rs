@@ -11,6 +11,11 @@
 //! is cheaper too). A thread that falls behind steps more per iteration and so coalesces more
 //! telemetry per datagram (fewer, fuller datagrams at the same message rates) and prints a
 //! "behind real time" line every 10 s.
+//!
+//! With `--fleet-link` (docs/fleet-link.md) the API links have no sockets of their own: each
+//! link's datagram becomes a record in its thread's [`link::FleetTx`] (flushed at the end of
+//! every iteration), and every thread reads the one shared fleet socket (`FleetRx`),
+//! handing its vehicles' records to them and forwarding the others' to their threads.
 
 pub mod cli;
 pub mod faults;
