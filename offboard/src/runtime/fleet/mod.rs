@@ -782,8 +782,9 @@ fn new_parser(config: &FleetConfig) -> FrameParser {
 async fn rx_task(slot: Arc<Slot>, start: Instant, mut parser: FrameParser) {
     let mut buf = vec![0u8; proto::link::MAX_DATAGRAM];
     let mut frames = Vec::new();
+    // Started only for vehicles on their own socket.
+    let Some(link) = slot.link.own() else { return };
     loop {
-        let Some(link) = slot.link.own() else { break };
         let (n, from) = match link.recv(&mut buf).await {
             Ok(r) => r,
             // ICMP "port unreachable" from an earlier send shows up here on Linux: not fatal.
