@@ -305,3 +305,48 @@ fn hostile_envelopes_are_counted_and_dropped_and_the_fleet_keeps_flying() {
         "{err}"
     );
 }
+
+/// `[plant.sitl] link = "fleet"`: `offboard run` starts `sitl --fleet-link` itself and flies a
+/// three-vehicle triangle over it to formation (the same checks as runner_triangle.rs).
+#[test]
+fn offboard_run_flies_a_scenario_over_the_fleet_link() {
+    let Some(bin) = runner_common::sitl() else {
+        return;
+    };
+    let dir = runner_common::temp_dir("fleet-link-run");
+    let ports = runner_common::free_ports(3);
+    let text = format!(
+        "name = \"fleet-link\"\nduration_s = 10.0\nspeedup = 2.0\nlog_hz = 50.0\n[agents]\ncount = 3\n\
+         spawn = [[1.0, 0.0, 0.0], [-1.0, 2.0, 0.0], [-1.0, -2.0, 0.0]]\n\
+         [graph]\nkind = \"path\"\npinning = [1.0, 0.0, 0.0]\n[plant]\nkind = \"sitl\"\n[plant.sitl]\n\
+         link = \"fleet\"\napi_base_port = {}\nbind_base_port = {}\ngcs_bind_base_port = {}\ntakeoff_alt_m = 2.0\n{}\n\
+         [[phases]]\nname = \"triangle\"\nstart_s = 0.0\nreference = [1.0, 1.0, -2.5, 0.0, 0.0, 0.0]\n\
+         offsets = [[1.5, 0.0, 0.0], [-0.75, 1.3, 0.0], [-0.75, -1.3, 0.0]]\n\
+         [checks]\nfinal_max_error_m = 0.1\nmin_separation_m = 0.8\n",
+        ports[0],
+        ports[1],
+        ports[2],
+        runner_common::CONTROLLER
+    );
+    let f = dir.join("fleet-link.toml");
+    std::fs::write(&f, text).unwrap();
+    let out = dir.join("out");
+    let mut p =
+        runner_common::start_offboard(&f, &out, &["--sitl".into(), bin.display().to_string()]);
+    let status = runner_common::wait_exit(&mut p, Duration::from_secs(90));
+    assert_eq!(status.code(), Some(0), "{}", runner_common::logs(&out));
+    let s = runner_common::summary(&out);
+    assert_eq!(s["completed"], true);
+    assert_eq!(s["lost_agents"].as_array().unwrap().len(), 0);
+    for ph in s["phases"].as_array().unwrap() {
+        let (rms, max) = (
+            ph["final_rms_error_m"].as_f64().unwrap(),
+            ph["final_max_error_m"].as_f64().unwrap(),
+        );
+        assert!(
+            rms < 0.05 && max < 0.1,
+            "phase {}: rms {rms} max {max}",
+            ph["name"]
+        );
+    }
+}

@@ -180,3 +180,30 @@ fn faults_bounds_are_checked_and_named() {
     let d = parse(PAPER, Path::new(FILE)).unwrap();
     assert_eq!((d.faults.stale_after_s, d.faults.drop_after_s), (0.5, 3.0));
 }
+
+#[test]
+fn bad_sitl_link_names_the_field_the_value_and_the_choices() {
+    const CASE: &str = include_str!("../../scenarios/paper-case-study.toml");
+    // Beside the real file, so its relative model path resolves.
+    let file = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/my-broken.toml"
+    ));
+    let src = CASE.replace("[plant.sitl]\n", "[plant.sitl]\nlink = \"mux\"\n");
+    assert_ne!(src, CASE, "the case study has a [plant.sitl] table");
+    let e = parse(&src, file).expect_err("link = \"mux\" must be rejected");
+    let msg = e.to_string();
+    assert_eq!(e.field(), "plant.sitl.link", "{msg}");
+    assert!(msg.contains("my-broken.toml"), "{msg}");
+    assert!(
+        msg.contains("\"mux\"") && msg.contains("\"fleet\"") && msg.contains("\"ports\""),
+        "{msg}"
+    );
+    for ok in ["ports", "fleet"] {
+        let src = CASE.replace(
+            "[plant.sitl]\n",
+            &format!("[plant.sitl]\nlink = \"{ok}\"\n"),
+        );
+        parse(&src, file).unwrap_or_else(|e| panic!("link = {ok}: {e}"));
+    }
+}

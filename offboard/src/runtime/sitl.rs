@@ -171,6 +171,13 @@ pub(super) fn start_sitl(
     if scn.lockstep {
         args.push("--lockstep".into());
     }
+    if spec.fleet_link {
+        // The API links on one socket pair: sitl's at bind_base_port, ours at api_base_port.
+        args.push("--fleet-link".into());
+        args.push(format!("127.0.0.1:{}", spec.bind_base_port).into());
+        args.push("--fleet-remote".into());
+        args.push(format!("127.0.0.1:{}", spec.api_base_port).into());
+    }
     SitlProcess::start(binary, args, scn.agents()).map_err(|e| RunError::Setup(e.to_string()))
 }
 
@@ -689,6 +696,12 @@ pub fn run_sitl(
         }
         Some(v)
     };
+    if spec.fleet_link && (vehicles.is_some() || lockstep.is_some()) {
+        return Err(RunError::Setup(format!(
+            "plant.sitl.link = \"fleet\": not with {} (the fleet link is between the sitl the runner starts and the runner, without lockstep)",
+            if vehicles.is_some() { "--connect" } else { "--lockstep" }
+        )));
+    }
     if vehicles.is_some() && spec.ulog {
         tracing::warn!("offboard: plant.sitl.ulog applies to the fleet the runner starts; with --connect, start sitl with --ulog DIR yourself");
     }
@@ -703,8 +716,12 @@ pub fn run_sitl(
         )?),
     };
     let rt = runtime()?;
+    let addr = |p: u16| std::net::SocketAddr::from(([127, 0, 0, 1], p));
     let mut config = match vehicles {
         Some(v) => FleetConfig::with_vehicles(v),
+        None if spec.fleet_link => {
+            FleetConfig::fleet_link(n, addr(spec.api_base_port), addr(spec.bind_base_port))
+        }
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();

@@ -75,6 +75,10 @@ pub struct SitlSpec {
     pub signing_key: Option<(PathBuf, proto::SigningKey)>,
     /// The fleet the runner starts writes one ULog per vehicle into the run folder (sitl --ulog).
     pub ulog: bool,
+    /// `link = "fleet"`: the runner starts `sitl --fleet-link` and flies every vehicle's API
+    /// link over one socket pair (docs/fleet-link.md): sitl's fleet socket at
+    /// `bind_base_port`, ours at `api_base_port`. `"ports"` (default): one socket per vehicle.
+    pub fleet_link: bool,
 }
 
 /// The plant a scenario flies.

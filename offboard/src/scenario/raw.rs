@@ -183,6 +183,7 @@ pub(super) struct RawSitl {
     pub(super) profile: Option<String>,
     pub(super) signing_key: Option<String>,
     pub(super) ulog: Option<bool>,
+    pub(super) link: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -877,8 +877,19 @@ impl Validator<'_> {
             profile: None,
             signing_key: None,
             ulog: None,
+            link: None,
         };
         let s = s.unwrap_or(&default);
+        let fleet_link =
+            match s.link.as_deref() {
+                None | Some("ports") => false,
+                Some("fleet") => true,
+                Some(l) => return Err(self.invalid(
+                    "plant.sitl.link",
+                    format!("{l:?}"),
+                    "must be \"ports\" (one socket per vehicle) or \"fleet\" (docs/fleet-link.md)",
+                )),
+            };
         if let Some(p) = &s.profile {
             if !["ideal", "vision", "gnss"].contains(&p.as_str()) {
                 return Err(self.invalid(
@@ -983,6 +994,7 @@ impl Validator<'_> {
             profile: s.profile.clone(),
             signing_key,
             ulog: s.ulog.unwrap_or(false),
+            fleet_link,
         })
     }
 
