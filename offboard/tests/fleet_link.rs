@@ -43,6 +43,16 @@ impl Drop for Sitl {
 /// `sitl --instances n --fleet-link` with its GCS links at `base`..: returns the process and
 /// (sitl's fleet socket, ours). Waits for the n READY lines and checks they name the fleet link.
 fn start(bin: &std::path::Path, n: u16, base: u16) -> (Sitl, SocketAddr, SocketAddr) {
+    start_with(bin, n, base, &[])
+}
+
+/// [`start`] with more sitl flags.
+fn start_with(
+    bin: &std::path::Path,
+    n: u16,
+    base: u16,
+    extra: &[&str],
+) -> (Sitl, SocketAddr, SocketAddr) {
     let addr = |p: u16| SocketAddr::from(([127, 0, 0, 1], p));
     let (sitl_fl, ours, gcs) = (addr(base + n), addr(base + n + 1), addr(base + n + 2));
     let mut child = Command::new(bin)
@@ -51,6 +61,7 @@ fn start(bin: &std::path::Path, n: u16, base: u16) -> (Sitl, SocketAddr, SocketA
         .args(["--fleet-remote", &ours.to_string()])
         .args(["--gcs-bind-base", &base.to_string()])
         .args(["--gcs", &gcs.to_string()])
+        .args(extra)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -349,4 +360,91 @@ fn offboard_run_flies_a_scenario_over_the_fleet_link() {
             ph["name"]
         );
     }
+}
+
+/// Signed frames stay signed on the fleet link: with `sitl --require-signing` a signing Fleet
+/// arms a vehicle through the envelope (its frames verified per vehicle, as on its own port),
+/// while an unsigned arm command for another vehicle, in a well-formed envelope, is refused.
+#[test]
+fn signed_frames_stay_signed_and_unsigned_commands_are_refused_on_the_fleet_link() {
+    let Some(bin) = runner_common::sitl() else {
+        return;
+    };
+    let dir = runner_common::temp_dir("fleet-link-signing");
+    let key_file = dir.join("key.hex");
+    std::fs::write(&key_file, "5a".repeat(32)).unwrap();
+    const N: u16 = 3;
+    let base = free_block(N);
+    let key = key_file.display().to_string();
+    let (sitl, sitl_fl, ours) =
+        start_with(&bin, N, base, &["--signing-key", &key, "--require-signing"]);
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut cfg = FleetConfig::fleet_link(usize::from(N), ours, sitl_fl);
+    cfg.signing = Some(offboard::fleet::FleetSigning {
+        key: proto::SigningKey::from_bytes([0x5A; 32]),
+        link_id: 0,
+        accept_unsigned: false,
+    });
+    let fleet = rt.block_on(Fleet::connect(cfg)).unwrap();
+    rt.block_on(fleet.wait_connected(Duration::from_secs(20)))
+        .unwrap();
+    rt.block_on(fleet.arm(0, true)).unwrap();
+    // An unsigned COMMAND_LONG arm for vehicle 1, in a valid envelope, from a rogue.
+    let mut enc = proto::Encoder::new(250, 191);
+    let mut frame = Vec::new();
+    enc.encode(
+        &proto::Outbound::CommandLong {
+            target: fleet.target(1).unwrap(),
+            command: 400,
+            confirmation: 0,
+            params: [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        },
+        &mut frame,
+    );
+    let mut p = proto::fleet_link::Packer::new(1400).unwrap();
+    let mut d = Vec::new();
+    p.push(1, &frame, &mut |_: &[u8]| {}).unwrap();
+    p.flush(&mut |x: &[u8]| d = x.to_vec());
+    let rogue = UdpSocket::bind("127.0.0.1:0").unwrap();
+    for _ in 0..10 {
+        rogue.send_to(&d, sitl_fl).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // Armed state comes with the 1 Hz HEARTBEAT: wait for one sent after the rogue's commands.
+    let after = fleet.now_s();
+    let v0 = rt
+        .block_on(fleet.wait_for(0, "armed", Duration::from_secs(5), |v| v.armed))
+        .unwrap();
+    let v1 = rt
+        .block_on(fleet.wait_for(
+            1,
+            "a heartbeat after the rogue",
+            Duration::from_secs(5),
+            |v| v.last_heartbeat.is_some_and(|t| t > after + 0.1),
+        ))
+        .unwrap();
+    assert!(!v1.armed, "the unsigned arm was refused");
+    // Everything the fleet took from the vehicles was signed.
+    assert!(
+        v0.rx_stats.signed_frames > 0 && v0.rx_stats.rejected_signing == 0,
+        "{:?}",
+        v0.rx_stats
+    );
+    // The vehicle says what it refused (STATUSTEXT `Sign rej: unsigned N ...`).
+    let v1 = rt
+        .block_on(
+            fleet.wait_for(1, "signing refusal report", Duration::from_secs(5), |v| {
+                v.statustext
+                    .iter()
+                    .any(|t| t.text.starts_with("Sign rej: unsigned"))
+            }),
+        )
+        .unwrap();
+    assert!(!v1.armed);
+    drop(fleet);
+    drop(sitl);
 }
