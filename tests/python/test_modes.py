@@ -45,10 +45,23 @@ def test_bad_flags_exit_2(tmp_path):
         assert r.returncode == 2, (args, r)
         assert r.stderr.strip(), args
         assert "panicked" not in r.stderr
+    # The fleet link's flags: each bad value named (docs/fleet-link.md).
+    for args, flag in (
+        (["--fleet-link", "127.0.0.1:30990", "--lockstep"], "--fleet-link"),
+        (["--fleet-link", "127.0.0.1:30990", "--fleet-max-datagram", "100"], "--fleet-max-datagram"),
+        (["--fleet-link", "127.0.0.1:30990", "--fleet-max-datagram", "70000"], "--fleet-max-datagram"),
+        (["--fleet-link", "no port"], "--fleet-link"),
+        (["--fleet-link", "127.0.0.1:30990", "--fleet-remote", "x"], "--fleet-remote"),
+    ):
+        r = subprocess.run([str(sitl_binary()), *args], capture_output=True, text=True, timeout=20)
+        assert r.returncode == 2, (args, r)
+        assert flag in r.stderr, (args, r.stderr)
+        assert "panicked" not in r.stderr
     r = subprocess.run([str(sitl_binary()), "--help"], capture_output=True, text=True, timeout=20)
     assert r.returncode == 0
     for flag in ["--instances", "--speedup", "--rate-hz", "--spawn", "--params", "--tlog", "--gcs",
-                 "--api-base", "--bind-base", "--gcs-bind-base", "--home"]:
+                 "--api-base", "--bind-base", "--gcs-bind-base", "--home",
+                 "--fleet-link", "--fleet-remote", "--fleet-max-datagram"]:
         assert flag in r.stdout, flag
 
 
