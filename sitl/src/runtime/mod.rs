@@ -447,7 +447,10 @@ impl FleetRx {
                 Ok(0) => break,
                 Ok(k) => k,
                 // ECONNREFUSED from an earlier send (nobody at the remote yet): keep reading.
-                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {
+                    read += 1;
+                    continue;
+                }
                 Err(_) => break,
             };
             read += k;
