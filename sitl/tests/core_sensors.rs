@@ -285,7 +285,8 @@ fn magnetometer_and_barometer_noise_and_drift() {
             nm += 3;
         }
     }
-    assert!((nm / 3).abs_diff(6000) <= 1, "{} mag samples", nm / 3);
+    let want_n = (60.0 * p.mag_rate_hz).round() as usize;
+    assert!((nm / 3).abs_diff(want_n) <= 1, "{} mag samples", nm / 3);
     within(
         "mag noise (gauss)",
         (sm / nm as f64).sqrt(),

@@ -46,6 +46,7 @@ pub mod sensors;
 pub mod smc;
 pub mod turbulence;
 pub mod vehicle;
+mod ziggurat;
 
 pub use bench::BenchReport;
 pub use estimator::{Estimator, EstimatorParams, EstimatorStatus, HgtRef, NavState};

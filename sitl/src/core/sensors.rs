@@ -11,7 +11,7 @@
 
 use super::model::{mat_t_vec, rotation_be_quat, Quat, Vec3};
 use super::params::ParamError;
-use super::vehicle::unit_f64_pub;
+use super::ziggurat;
 use serde::Deserialize;
 use std::collections::VecDeque;
 
@@ -128,9 +128,11 @@ impl SensorParams {
             accel_bias_on: 0.05,
             // About Zurich (WMM 2020): 0.216 G north, 0.423 G down.
             mag_field_n: [0.216, 0.0, 0.423],
-            // LIS3MDL: 3.2 mgauss RMS (ultra-high-performance mode) at 100 Hz.
-            mag_noise: 0.0032,
-            mag_rate_hz: 100.0,
+            // LIS3MDL: 3.2 mgauss RMS (ultra-high-performance mode) at 100 Hz; PX4 publishes
+            // the average of the samples of each SENS_MAG_RATE interval (15 Hz default), so
+            // the estimator sees 15 Hz samples of 3.2 / sqrt(100 / 15) = 1.24 mgauss.
+            mag_noise: 0.0032 / (100.0_f64 / 15.0).sqrt(),
+            mag_rate_hz: 15.0,
             // BMP388: 0.03 m RMS at ultra-high resolution; drift as a slow random walk.
             baro_noise: 0.03,
             baro_drift: 0.005,
@@ -332,7 +334,6 @@ pub struct Sensors {
     t_next_pos: f64,
     /// Measured fixes travelling to the estimator.
     in_flight: VecDeque<PosSample>,
-    spare: Option<f64>,
     /// The position source delivers nothing (a motion-capture dropout, a GNSS outage).
     pos_dropout: bool,
     baro_fault: BaroFault,
@@ -360,7 +361,6 @@ impl Sensors {
             t_next_baro: t0,
             t_next_pos: t0,
             in_flight: VecDeque::with_capacity(64),
-            spare: None,
             pos_dropout: false,
             baro_fault: BaroFault::None,
             baro_last: 0.0,
@@ -408,25 +408,13 @@ impl Sensors {
         self.baro_fault
     }
 
-    #[inline]
+    #[inline(always)]
     fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        // Marsaglia's polar method: Box-Muller without the sin/cos (a pair per accepted point
-        // of the unit disc, 78.5 % of the draws).
-        loop {
-            let u = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
-            let v = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
-            let s = u * u + v * v;
-            if s > 0.0 && s < 1.0 {
-                let f = (-2.0 * s.ln() / s).sqrt();
-                self.spare = Some(v * f);
-                return u * f;
-            }
-        }
+        ziggurat::normal(&mut self.rng)
     }
 
+    // Inlined: a call per triple cost as much as the three draws.
+    #[inline(always)]
     fn normal3(&mut self, sigma: Vec3) -> Vec3 {
         [
             sigma[0] * self.normal(),
