@@ -698,24 +698,38 @@ impl Estimator {
         ]; // -[dv_n]x
         let rdt = r.map(|row| row.map(|e| -e * dt));
         let p = &mut *self.p;
-        // F P: row operations.
-        for c in 0..NX {
-            for i in 0..3 {
-                p[IP + i][c] += dt * p[IV + i][c];
+        // F P: row operations, whole rows at a time (the inner loops run along a row, so they
+        // vectorise; each element sees the same operations in the same order as column by
+        // column).
+        for i in 0..3 {
+            let v = p[IV + i];
+            for (e, &vc) in p[IP + i].iter_mut().zip(&v) {
+                *e += dt * vc;
             }
-            for i in 0..3 {
-                let mut dv = 0.0;
-                for k in 0..3 {
-                    dv += s[i][k] * p[ITH + k][c] + rdt[i][k] * p[IBA + k][c];
+        }
+        for i in 0..3 {
+            let mut dv = [0.0; NX];
+            for k in 0..3 {
+                let (a, b) = (s[i][k], rdt[i][k]);
+                let (th, ba) = (&p[ITH + k], &p[IBA + k]);
+                for c in 0..NX {
+                    dv[c] += a * th[c] + b * ba[c];
                 }
-                p[IV + i][c] += dv;
             }
-            for i in 0..3 {
-                let mut dth = 0.0;
-                for k in 0..3 {
-                    dth += rdt[i][k] * p[IBG + k][c];
+            for (e, d) in p[IV + i].iter_mut().zip(dv) {
+                *e += d;
+            }
+        }
+        for i in 0..3 {
+            let mut dth = [0.0; NX];
+            for k in 0..3 {
+                let b = rdt[i][k];
+                for (d, &bg) in dth.iter_mut().zip(&p[IBG + k]) {
+                    *d += b * bg;
                 }
-                p[ITH + i][c] += dth;
+            }
+            for (e, d) in p[ITH + i].iter_mut().zip(dth) {
+                *e += d;
             }
         }
         // (F P) F^T: the same operations on the columns. Only the columns of position,
