@@ -425,6 +425,14 @@ impl Sensors {
 
     /// Samples every sensor due in the step of length `dt` that ended at `x.t`.
     pub fn sample(&mut self, x: &Truth, dt: f64, g: f64) -> SensorFrame {
+        let mut f = SensorFrame::default();
+        self.sample_into(x, dt, g, &mut f);
+        f
+    }
+
+    /// [`Sensors::sample`] written into `frame` (every field overwritten): the vehicle keeps
+    /// its last frame in place instead of copying one out per step.
+    pub fn sample_into(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
         let r_be = rotation_be_quat(&x.q_nb);
         // Specific force f = R^T (a - g e3): what an accelerometer reads (-g up at rest).
         let f_b = mat_t_vec(&r_be, [x.a_n[0], x.a_n[1], x.a_n[2] - g]);
@@ -456,10 +464,10 @@ impl Sensors {
             self.bias_steps = 0;
             self.bias_dt = 0.0;
         }
-        let mut frame = SensorFrame {
-            imu,
-            ..SensorFrame::default()
-        };
+        frame.imu = imu;
+        frame.mag = None;
+        frame.baro = None;
+        frame.pos = None;
         if x.t >= self.t_next_mag {
             self.t_next_mag = next_due(self.t_next_mag, 1.0 / self.p.mag_rate_hz, x.t);
             let m = mat_t_vec(&r_be, self.p.mag_field_n);
@@ -513,7 +521,6 @@ impl Sensors {
         {
             frame.pos = self.in_flight.pop_front();
         }
-        frame
     }
 }
 

@@ -645,7 +645,8 @@ impl Vehicle {
         let Some(o) = self.cold.onboard.as_mut() else {
             return;
         };
-        let f = o.sensors.sample(&truth, dt, g);
+        o.sensors.sample_into(&truth, dt, g, &mut o.last);
+        let f = &o.last;
         if let Some(m) = f.mag {
             o.est.mag_sample(m);
         }
@@ -656,7 +657,6 @@ impl Vehicle {
             o.est.pos_sample(p);
         }
         o.est.imu_sample(&f.imu);
-        o.last = f;
         self.measure_estimate();
     }
 
