@@ -329,6 +329,9 @@ pub struct Sensors {
     baro_bias: f64,
     bias_steps: u32,
     bias_dt: f64,
+    /// The step the IMU sigmas below were computed for, and the gyro / accel sigmas.
+    sigma_dt: f64,
+    sigma_ga: (f64, f64),
     t_next_mag: f64,
     t_next_baro: f64,
     t_next_pos: f64,
@@ -357,6 +360,8 @@ impl Sensors {
             baro_bias: 0.0,
             bias_steps: 0,
             bias_dt: 0.0,
+            sigma_dt: f64::NAN,
+            sigma_ga: (0.0, 0.0),
             t_next_mag: t0,
             t_next_baro: t0,
             t_next_pos: t0,
@@ -436,8 +441,12 @@ impl Sensors {
         let r_be = rotation_be_quat(&x.q_nb);
         // Specific force f = R^T (a - g e3): what an accelerometer reads (-g up at rest).
         let f_b = mat_t_vec(&r_be, [x.a_n[0], x.a_n[1], x.a_n[2] - g]);
-        let sg = self.p.gyro_noise / dt.sqrt();
-        let sa = self.p.accel_noise / dt.sqrt();
+        // The per-sample sigmas change only with dt (two sqrt and two divisions saved a step).
+        if dt != self.sigma_dt {
+            self.sigma_dt = dt;
+            self.sigma_ga = (self.p.gyro_noise / dt.sqrt(), self.p.accel_noise / dt.sqrt());
+        }
+        let (sg, sa) = self.sigma_ga;
         let ng = self.normal3([sg; 3]);
         let na = self.normal3([sa; 3]);
         let mut imu = ImuSample {
