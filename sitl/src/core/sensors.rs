@@ -444,7 +444,10 @@ impl Sensors {
         // The per-sample sigmas change only with dt (two sqrt and two divisions saved a step).
         if dt != self.sigma_dt {
             self.sigma_dt = dt;
-            self.sigma_ga = (self.p.gyro_noise / dt.sqrt(), self.p.accel_noise / dt.sqrt());
+            self.sigma_ga = (
+                self.p.gyro_noise / dt.sqrt(),
+                self.p.accel_noise / dt.sqrt(),
+            );
         }
         let (sg, sa) = self.sigma_ga;
         let ng = self.normal3([sg; 3]);
