@@ -4,9 +4,9 @@
 //! and the uniform come from disjoint bits of one 64-bit draw, so they are independent.
 //!
 //! It is exact (the accept/reject steps sample the density itself, not an approximation), and
-//! about 99 % of the draws take the fast path: one splitmix64 draw, a multiply and a compare,
-//! no `ln`, no `sqrt`. The rest test a wedge against exp(-x^2/2) or, one draw in about 3,900,
-//! sample the tail beyond R with Marsaglia's exponential method (two `ln`).
+//! 98.5 % of the draws (the mean of X[i+1] / X[i]) take the fast path: one splitmix64 draw, a
+//! multiply and a compare, no `ln`, no `sqrt`. The rest test a wedge against exp(-x^2/2) or, one
+//! draw in about 3,900, sample the tail beyond R with Marsaglia's exponential method (two `ln`).
 //!
 //! The tables are constants, so the fast path depends on no libm at run time: the same seed
 //! gives the same draws on every machine wherever the fast path decides. They come from
