@@ -326,6 +326,7 @@ pub struct EstimatorStatus {
 }
 
 /// Delta-angle rotation as a quaternion (exact for a constant rate over the interval).
+#[inline(always)]
 fn quat_exp(r: Vec3) -> Quat {
     let a2 = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
     if a2 < 1e-4 {
@@ -342,6 +343,7 @@ fn quat_exp(r: Vec3) -> Quat {
 }
 
 /// Hamilton product a b.
+#[inline(always)]
 pub fn quat_mul(a: &Quat, b: &Quat) -> Quat {
     [
         a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3],
@@ -351,6 +353,7 @@ pub fn quat_mul(a: &Quat, b: &Quat) -> Quat {
     ]
 }
 
+#[inline(always)]
 fn quat_normalized(q: Quat) -> Quat {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     [q[0] / n, q[1] / n, q[2] / n, q[3] / n]
@@ -367,6 +370,7 @@ pub fn attitude_error(q_true: &Quat, q_est: &Quat) -> Vec3 {
 }
 
 /// Strapdown propagation of a nominal state by one delta (trapezoidal position).
+#[inline(always)]
 fn propagate(x: &mut NavState, d: &Delta, g: f64) {
     let dang = [
         d.dang[0] - x.gyro_bias[0] * d.dt,
@@ -617,7 +621,38 @@ impl Estimator {
 
     /// One IMU sample: output predictor step, and a filter cycle when a prediction interval
     /// is complete.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for it (4-wide vectors instead of SSE2's
+    /// 2): every operation is still a single IEEE one in the same order (Rust contracts
+    /// nothing into an FMA), so both give the same bits (`avx2_and_baseline_agree_bit_for_bit`).
     pub fn imu_sample(&mut self, s: &ImuSample) {
+        #[cfg(target_arch = "x86_64")]
+        if super::batch::detected_path() == super::batch::SimdPath::Avx2 {
+            self.imu_sample_avx2_entry(s);
+            return;
+        }
+        self.imu_sample_impl(s);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(
+        unsafe_code,
+        reason = "calls the AVX2 build of imu_sample, a target_feature function"
+    )]
+    fn imu_sample_avx2_entry(&mut self, s: &ImuSample) {
+        // SAFETY: called only when the runtime detection found AVX2 (and FMA) on this CPU
+        // (`batch::detected_path`), or by the test that checks it does.
+        unsafe { self.imu_sample_avx2(s) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn imu_sample_avx2(&mut self, s: &ImuSample) {
+        self.imu_sample_impl(s);
+    }
+
+    #[inline(always)]
+    fn imu_sample_impl(&mut self, s: &ImuSample) {
         let dt = s.dt;
         let dang = [s.gyro[0] * dt, s.gyro[1] * dt, s.gyro[2] * dt];
         let dvel = [s.accel[0] * dt, s.accel[1] * dt, s.accel[2] * dt];
@@ -648,6 +683,7 @@ impl Estimator {
 
     /// Advances the delayed horizon to now - delay, fusing what was measured on the way, then
     /// rebuilds the output from the new delayed state.
+    #[inline(always)]
     fn cycle(&mut self, now: f64) {
         let horizon = now - self.cfg.pos_delay_s;
         let mut changed = false;
@@ -676,6 +712,7 @@ impl Estimator {
         self.check_health(now);
     }
 
+    #[inline(always)]
     fn predict(&mut self, d: &Delta) {
         let r = rotation_be_quat(&self.x.q_nb);
         let dt = d.dt;
@@ -783,6 +820,7 @@ impl Estimator {
     }
 
     /// Fuses every queued observation measured up to the filter time + `slack`.
+    #[inline(always)]
     fn fuse_due(&mut self, slack: f64) {
         let delay = self.cfg.pos_delay_s;
         let mut k = 0;
@@ -804,6 +842,7 @@ impl Estimator {
 
     /// Scalar update with a sparse H row; `dx` is the error accumulated by earlier scalars of
     /// the same measurement. Returns the test ratio and whether it was fused.
+    #[inline(always)]
     fn fuse_scalar(
         &mut self,
         h: &[(usize, f64)],
@@ -835,6 +874,7 @@ impl Estimator {
         (ratio, true)
     }
 
+    #[inline(always)]
     fn fuse_pos(&mut self, m: &PosSample, t_meas: f64) {
         let tau = t_meas - self.x.t;
         let mut dx = [0.0; NX];
@@ -935,6 +975,7 @@ impl Estimator {
     }
 
     /// Barometer height, h = p_z, measurement -(alt - offset) (EKF2's baro height fusion).
+    #[inline(always)]
     fn fuse_baro(&mut self, b: &BaroSample) {
         if self.status.baro_faulty {
             return;
@@ -1021,6 +1062,7 @@ impl Estimator {
         self.p[IP + 2][IP + 2] = var;
     }
 
+    #[inline(always)]
     fn fuse_mag(&mut self, m: &MagSample) {
         // h = R^T m_n; with R = (I + [th]x) R_est, dh/dth = R_est^T [m_n]x.
         let r = rotation_be_quat(&self.x.q_nb);
@@ -1076,6 +1118,7 @@ impl Estimator {
     }
 
     /// Adds the error estimate to the nominal state (and resets it to zero).
+    #[inline(always)]
     fn inject(&mut self, dx: &[f64; NX]) {
         let x = &mut self.x;
         for i in 0..3 {
@@ -1088,6 +1131,7 @@ impl Estimator {
         x.q_nb = quat_normalized(quat_mul(&quat_exp(th), &x.q_nb));
     }
 
+    #[inline(always)]
     fn check_health(&mut self, now: f64) {
         let ok = |x: &NavState| {
             x.p_n
@@ -1108,5 +1152,69 @@ impl Estimator {
         } else {
             now - last < self.cfg.noaid_tout_s
         };
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::core::batch::{detected_path, SimdPath};
+    use crate::core::model::quat_from_euler;
+    use crate::core::sensors::{Profile, Sensors, Truth};
+
+    /// The AVX2 build of the filter step against the baseline build: every field (state,
+    /// covariance, buffers, status) equal at every step of a moving, turning flight.
+    #[test]
+    fn avx2_and_baseline_agree_bit_for_bit() {
+        if detected_path() != SimdPath::Avx2 {
+            println!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
+        let g = 9.80665;
+        let truth_at = |t: f64| Truth {
+            t,
+            p_n: [t.sin(), 0.5 * t, -2.0],
+            v_n: [t.cos(), 0.5, 0.0],
+            a_n: [-t.sin(), 0.0, 0.0],
+            q_nb: quat_from_euler([0.05, -0.02, 0.3 * t]),
+            w_b: [0.0, 0.0, 0.3],
+        };
+        for profile in [Profile::Vision, Profile::Gnss] {
+            let sp = SensorParams {
+                seed: 7,
+                ..SensorParams::for_profile(profile)
+            };
+            let mut sens = Sensors::new(sp.clone(), 0.0).unwrap();
+            let x0 = truth_at(0.0);
+            let nav = NavState {
+                t: 0.0,
+                p_n: x0.p_n,
+                v_n: x0.v_n,
+                q_nb: x0.q_nb,
+                gyro_bias: [0.0; 3],
+                accel_bias: [0.0; 3],
+            };
+            let mut a = Estimator::new(EstimatorParams::matched(&sp, 0.01), &nav, g).unwrap();
+            let mut b = a.clone();
+            for k in 1..=3000 {
+                let f = sens.sample(&truth_at(k as f64 * 1e-3), 1e-3, g);
+                for e in [&mut a, &mut b] {
+                    if let Some(m) = f.mag {
+                        e.mag_sample(m);
+                    }
+                    if let Some(x) = f.baro {
+                        e.baro_sample(x);
+                    }
+                    if let Some(p) = f.pos {
+                        e.pos_sample(p);
+                    }
+                }
+                a.imu_sample_impl(&f.imu);
+                b.imu_sample_avx2_entry(&f.imu);
+                // Debug prints each f64 as its shortest round-trip form: equal text, equal bits.
+                assert_eq!(format!("{a:?}"), format!("{b:?}"), "{profile:?}, step {k}");
+            }
+            assert!(a.status().pos_fused > 0 && a.status().mag_fused > 0);
+        }
     }
 }

@@ -437,7 +437,37 @@ impl Sensors {
 
     /// [`Sensors::sample`] written into `frame` (every field overwritten): the vehicle keeps
     /// its last frame in place instead of copying one out per step.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for it; it gives the same bits (see
+    /// [`super::Estimator::imu_sample`]).
     pub fn sample_into(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        #[cfg(target_arch = "x86_64")]
+        if super::batch::detected_path() == super::batch::SimdPath::Avx2 {
+            self.sample_into_avx2_entry(x, dt, g, frame);
+            return;
+        }
+        self.sample_into_impl(x, dt, g, frame);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(
+        unsafe_code,
+        reason = "calls the AVX2 build of sample_into, a target_feature function"
+    )]
+    fn sample_into_avx2_entry(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        // SAFETY: called only when the runtime detection found AVX2 (and FMA) on this CPU
+        // (`batch::detected_path`), or by the test that checks it does.
+        unsafe { self.sample_into_avx2(x, dt, g, frame) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn sample_into_avx2(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        self.sample_into_impl(x, dt, g, frame);
+    }
+
+    #[inline(always)]
+    fn sample_into_impl(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
         let r_be = rotation_be_quat(&x.q_nb);
         // Specific force f = R^T (a - g e3): what an accelerometer reads (-g up at rest).
         let f_b = mat_t_vec(&r_be, [x.a_n[0], x.a_n[1], x.a_n[2] - g]);
@@ -543,5 +573,43 @@ fn next_due(due: f64, period: f64, now: f64) -> f64 {
         now + period
     } else {
         n
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::core::batch::{detected_path, SimdPath};
+
+    /// The AVX2 build of the sampling against the baseline build, every frame and the final
+    /// random state equal.
+    #[test]
+    fn avx2_and_baseline_agree_bit_for_bit() {
+        if detected_path() != SimdPath::Avx2 {
+            println!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
+        let p = SensorParams {
+            seed: 3,
+            ..SensorParams::for_profile(Profile::Gnss)
+        };
+        let mut a = Sensors::new(p, 0.0).unwrap();
+        let mut b = a.clone();
+        let (mut fa, mut fb) = (SensorFrame::default(), SensorFrame::default());
+        for k in 1..=5000 {
+            let t = k as f64 * 1e-3;
+            let x = Truth {
+                t,
+                p_n: [t.sin(), 0.0, -2.0],
+                v_n: [t.cos(), 0.0, 0.0],
+                a_n: [-t.sin(), 0.0, 0.0],
+                q_nb: [0.999, 0.0, 0.0447, 0.0],
+                w_b: [0.0, 0.1, 0.0],
+            };
+            a.sample_into_impl(&x, 1e-3, 9.80665, &mut fa);
+            b.sample_into_avx2_entry(&x, 1e-3, 9.80665, &mut fb);
+            assert_eq!(format!("{fa:?}"), format!("{fb:?}"), "step {k}");
+        }
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
 }
