@@ -11,7 +11,7 @@
 
 use super::model::{mat_t_vec, rotation_be_quat, Quat, Vec3};
 use super::params::ParamError;
-use super::vehicle::unit_f64_pub;
+use super::ziggurat;
 use serde::Deserialize;
 use std::collections::VecDeque;
 
@@ -128,9 +128,11 @@ impl SensorParams {
             accel_bias_on: 0.05,
             // About Zurich (WMM 2020): 0.216 G north, 0.423 G down.
             mag_field_n: [0.216, 0.0, 0.423],
-            // LIS3MDL: 3.2 mgauss RMS (ultra-high-performance mode) at 100 Hz.
-            mag_noise: 0.0032,
-            mag_rate_hz: 100.0,
+            // LIS3MDL: 3.2 mgauss RMS (ultra-high-performance mode) at 100 Hz; PX4 publishes
+            // the average of the samples of each SENS_MAG_RATE interval (15 Hz default), so
+            // the estimator sees 15 Hz samples of 3.2 / sqrt(100 / 15) = 1.24 mgauss.
+            mag_noise: 0.0032 / (100.0_f64 / 15.0).sqrt(),
+            mag_rate_hz: 15.0,
             // BMP388: 0.03 m RMS at ultra-high resolution; drift as a slow random walk.
             baro_noise: 0.03,
             baro_drift: 0.005,
@@ -327,12 +329,14 @@ pub struct Sensors {
     baro_bias: f64,
     bias_steps: u32,
     bias_dt: f64,
+    /// The step the IMU sigmas below were computed for, and the gyro / accel sigmas.
+    sigma_dt: f64,
+    sigma_ga: (f64, f64),
     t_next_mag: f64,
     t_next_baro: f64,
     t_next_pos: f64,
     /// Measured fixes travelling to the estimator.
     in_flight: VecDeque<PosSample>,
-    spare: Option<f64>,
     /// The position source delivers nothing (a motion-capture dropout, a GNSS outage).
     pos_dropout: bool,
     baro_fault: BaroFault,
@@ -356,11 +360,12 @@ impl Sensors {
             baro_bias: 0.0,
             bias_steps: 0,
             bias_dt: 0.0,
+            sigma_dt: f64::NAN,
+            sigma_ga: (0.0, 0.0),
             t_next_mag: t0,
             t_next_baro: t0,
             t_next_pos: t0,
             in_flight: VecDeque::with_capacity(64),
-            spare: None,
             pos_dropout: false,
             baro_fault: BaroFault::None,
             baro_last: 0.0,
@@ -408,25 +413,13 @@ impl Sensors {
         self.baro_fault
     }
 
-    #[inline]
+    #[inline(always)]
     fn normal(&mut self) -> f64 {
-        if let Some(z) = self.spare.take() {
-            return z;
-        }
-        // Marsaglia's polar method: Box-Muller without the sin/cos (a pair per accepted point
-        // of the unit disc, 78.5 % of the draws).
-        loop {
-            let u = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
-            let v = 2.0 * unit_f64_pub(&mut self.rng) - 1.0;
-            let s = u * u + v * v;
-            if s > 0.0 && s < 1.0 {
-                let f = (-2.0 * s.ln() / s).sqrt();
-                self.spare = Some(v * f);
-                return u * f;
-            }
-        }
+        ziggurat::normal(&mut self.rng)
     }
 
+    // Inlined: a call per triple cost as much as the three draws.
+    #[inline(always)]
     fn normal3(&mut self, sigma: Vec3) -> Vec3 {
         [
             sigma[0] * self.normal(),
@@ -437,11 +430,56 @@ impl Sensors {
 
     /// Samples every sensor due in the step of length `dt` that ended at `x.t`.
     pub fn sample(&mut self, x: &Truth, dt: f64, g: f64) -> SensorFrame {
+        let mut f = SensorFrame::default();
+        self.sample_into(x, dt, g, &mut f);
+        f
+    }
+
+    /// [`Sensors::sample`] written into `frame` (every field overwritten): the vehicle keeps
+    /// its last frame in place instead of copying one out per step.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for it; it gives the same bits (see
+    /// [`super::Estimator::imu_sample`]).
+    pub fn sample_into(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        #[cfg(target_arch = "x86_64")]
+        if super::batch::detected_path() == super::batch::SimdPath::Avx2 {
+            self.sample_into_avx2_entry(x, dt, g, frame);
+            return;
+        }
+        self.sample_into_impl(x, dt, g, frame);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[allow(
+        unsafe_code,
+        reason = "calls the AVX2 build of sample_into, a target_feature function"
+    )]
+    fn sample_into_avx2_entry(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        // SAFETY: called only when the runtime detection found AVX2 (and FMA) on this CPU
+        // (`batch::detected_path`), or by the test that checks it does.
+        unsafe { self.sample_into_avx2(x, dt, g, frame) }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn sample_into_avx2(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
+        self.sample_into_impl(x, dt, g, frame);
+    }
+
+    #[inline(always)]
+    fn sample_into_impl(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
         let r_be = rotation_be_quat(&x.q_nb);
         // Specific force f = R^T (a - g e3): what an accelerometer reads (-g up at rest).
         let f_b = mat_t_vec(&r_be, [x.a_n[0], x.a_n[1], x.a_n[2] - g]);
-        let sg = self.p.gyro_noise / dt.sqrt();
-        let sa = self.p.accel_noise / dt.sqrt();
+        // The per-sample sigmas change only with dt (two sqrt and two divisions saved a step).
+        if dt != self.sigma_dt {
+            self.sigma_dt = dt;
+            self.sigma_ga = (
+                self.p.gyro_noise / dt.sqrt(),
+                self.p.accel_noise / dt.sqrt(),
+            );
+        }
+        let (sg, sa) = self.sigma_ga;
         let ng = self.normal3([sg; 3]);
         let na = self.normal3([sa; 3]);
         let mut imu = ImuSample {
@@ -468,10 +506,10 @@ impl Sensors {
             self.bias_steps = 0;
             self.bias_dt = 0.0;
         }
-        let mut frame = SensorFrame {
-            imu,
-            ..SensorFrame::default()
-        };
+        frame.imu = imu;
+        frame.mag = None;
+        frame.baro = None;
+        frame.pos = None;
         if x.t >= self.t_next_mag {
             self.t_next_mag = next_due(self.t_next_mag, 1.0 / self.p.mag_rate_hz, x.t);
             let m = mat_t_vec(&r_be, self.p.mag_field_n);
@@ -525,7 +563,6 @@ impl Sensors {
         {
             frame.pos = self.in_flight.pop_front();
         }
-        frame
     }
 }
 
@@ -536,5 +573,43 @@ fn next_due(due: f64, period: f64, now: f64) -> f64 {
         now + period
     } else {
         n
+    }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+    use crate::core::batch::{detected_path, SimdPath};
+
+    /// The AVX2 build of the sampling against the baseline build, every frame and the final
+    /// random state equal.
+    #[test]
+    fn avx2_and_baseline_agree_bit_for_bit() {
+        if detected_path() != SimdPath::Avx2 {
+            println!("no AVX2 on this CPU: nothing to compare");
+            return;
+        }
+        let p = SensorParams {
+            seed: 3,
+            ..SensorParams::for_profile(Profile::Gnss)
+        };
+        let mut a = Sensors::new(p, 0.0).unwrap();
+        let mut b = a.clone();
+        let (mut fa, mut fb) = (SensorFrame::default(), SensorFrame::default());
+        for k in 1..=5000 {
+            let t = k as f64 * 1e-3;
+            let x = Truth {
+                t,
+                p_n: [t.sin(), 0.0, -2.0],
+                v_n: [t.cos(), 0.0, 0.0],
+                a_n: [-t.sin(), 0.0, 0.0],
+                q_nb: [0.999, 0.0, 0.0447, 0.0],
+                w_b: [0.0, 0.1, 0.0],
+            };
+            a.sample_into_impl(&x, 1e-3, 9.80665, &mut fa);
+            b.sample_into_avx2_entry(&x, 1e-3, 9.80665, &mut fb);
+            assert_eq!(format!("{fa:?}"), format!("{fb:?}"), "step {k}");
+        }
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
     }
 }
