@@ -1,7 +1,7 @@
 //! The batched step (`sitl::core::batch`) against the scalar reference `Vehicle::step`: one
 //! batch of vehicles in different states and with different per-lane parameters flies 10 s
-//! (10,000 steps at 1 kHz) beside scalar copies of the same vehicles, on both kernel entries
-//! (AVX2 where the CPU has it, and the generic one). The contract is bit-identical results
+//! (10,000 steps at 1 kHz) beside scalar copies of the same vehicles, on every kernel entry the
+//! CPU has (AVX-512 at 8 lanes, AVX2 at 4, and the generic 4-lane one). The contract is bit-identical results
 //! (tolerance 0: the batch keeps the scalar's operation order, see the module doc), so every
 //! published field is compared by its bits at every step and the largest deviation printed.
 
@@ -265,9 +265,27 @@ fn run(path: SimdPath) {
     );
 }
 
+/// Runs the comparison on `path`, or says why not (a CPU without it).
+fn run_if_supported(path: SimdPath) {
+    if path.supported() {
+        run(path);
+    } else {
+        println!(
+            "core_batch: this CPU lacks {}; the detected path is {}",
+            path.name(),
+            detected_path().name()
+        );
+    }
+}
+
 #[test]
-fn batch_matches_scalar_bit_for_bit_on_the_detected_path() {
-    run(detected_path());
+fn batch_matches_scalar_bit_for_bit_on_the_avx512_path() {
+    run_if_supported(SimdPath::Avx512);
+}
+
+#[test]
+fn batch_matches_scalar_bit_for_bit_on_the_avx2_path() {
+    run_if_supported(SimdPath::Avx2);
 }
 
 #[test]
@@ -276,26 +294,70 @@ fn batch_matches_scalar_bit_for_bit_on_the_generic_path() {
 }
 
 #[test]
+fn every_path_the_cpu_has_is_a_batch_path() {
+    let all = SimdPath::all_supported();
+    assert_eq!(all[0], detected_path(), "the widest first");
+    assert!(all.contains(&SimdPath::Generic));
+    for p in all {
+        assert_eq!(Batch::with_path(p).path(), p);
+        assert_eq!(SimdPath::parse(p.name()), Some(p));
+    }
+}
+
+/// Fleets of every length up to three chunks of the widest path: the last, partial chunk
+/// fills its unused lanes with vehicles of its own, and the real ones still fly the scalar bits.
+#[test]
+fn partial_chunks_match_scalar_on_every_path() {
+    let p = VehicleParams::default();
+    for path in SimdPath::all_supported() {
+        for n in 1..=3 * path.lanes() + 1 {
+            let mk = |i: usize| {
+                Vehicle::new_hovering(p.clone(), SmcGains::default(), hover_at(i), 0.0).unwrap()
+            };
+            let mut a: Vec<Vehicle> = (0..n).map(mk).collect();
+            let mut b = a.clone();
+            let sps: Vec<Setpoint> = (0..n)
+                .map(|i| Setpoint::hold([hover_at(i)[0] + 1.0, 0.5, -3.0], 0.3))
+                .collect();
+            let mut batch = Batch::with_path(path);
+            for _ in 0..200 {
+                batch.step(&mut a, &sps, DT);
+                for (v, s) in b.iter_mut().zip(&sps) {
+                    v.step(DT, s);
+                }
+            }
+            for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+                assert_eq!(x.state(), y.state(), "{} n={n} vehicle {i}", path.name());
+                assert_eq!(x.quaternion(), y.quaternion());
+                assert_eq!(x.allocation(), y.allocation());
+            }
+        }
+    }
+}
+
+#[test]
 fn batch_splits_long_steps_and_ignores_bad_dt_as_the_scalar() {
     let p = VehicleParams::default();
     let mk =
         |i: usize| Vehicle::new_hovering(p.clone(), SmcGains::default(), hover_at(i), 0.0).unwrap();
-    let mut a: Vec<Vehicle> = (0..5).map(mk).collect();
-    let mut b = a.clone();
-    let sps: Vec<Setpoint> = (0..5)
+    let sps: Vec<Setpoint> = (0..9)
         .map(|i| Setpoint::hold([hover_at(i)[0] + 1.0, 0.0, -3.0], 0.3))
         .collect();
-    let mut batch = Batch::new();
-    for dt in [0.05, f64::NAN, -1.0, 0.0, 0.013, 0.02] {
-        for _ in 0..20 {
-            batch.step(&mut a, &sps, dt);
-            for (v, s) in b.iter_mut().zip(&sps) {
-                v.step(dt, s);
+    for path in SimdPath::all_supported() {
+        let mut a: Vec<Vehicle> = (0..9).map(mk).collect();
+        let mut b = a.clone();
+        let mut batch = Batch::with_path(path);
+        for dt in [0.05, f64::NAN, -1.0, 0.0, 0.013, 0.02] {
+            for _ in 0..20 {
+                batch.step(&mut a, &sps, dt);
+                for (v, s) in b.iter_mut().zip(&sps) {
+                    v.step(dt, s);
+                }
             }
         }
-    }
-    for (x, y) in a.iter().zip(&b) {
-        assert_eq!(x.state(), y.state());
-        assert_eq!(x.quaternion(), y.quaternion());
+        for (x, y) in a.iter().zip(&b) {
+            assert_eq!(x.state(), y.state());
+            assert_eq!(x.quaternion(), y.quaternion());
+        }
     }
 }

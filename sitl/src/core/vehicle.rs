@@ -894,7 +894,11 @@ impl Vehicle {
         }
     }
 
-    fn step_once(&mut self, dt: f64, sp: &Setpoint) {
+    /// The setpoint acceptance of a step (this one and the batch's): a finite setpoint becomes
+    /// the one flown, a non-finite one is counted in `rejected_setpoints` and the last one is
+    /// held.
+    #[inline(always)]
+    pub(crate) fn accept_setpoint(&mut self, sp: &Setpoint) {
         if sp.is_finite() {
             // Field by field: a whole-struct copy compiles to a memcpy call (144 bytes) every
             // step. The pattern names every field, so a field added to Setpoint fails to
@@ -913,6 +917,10 @@ impl Vehicle {
         } else {
             self.rejected_setpoints += 1;
         }
+    }
+
+    fn step_once(&mut self, dt: f64, sp: &Setpoint) {
+        self.accept_setpoint(sp);
         let t0 = self.state.t;
         let cmd = if self.armed {
             let (input, trig) = if self.onboard_active {

@@ -353,12 +353,23 @@ impl Running {
 }
 
 /// Steps a thread's vehicles: each slot's autopilot gives its setpoint, the physics of all of
-/// them runs through the batch (`core::batch`, four vehicles at a time, the same result as
-/// `Vehicle::step`), then each slot's autopilot and links see the result.
+/// them runs through the batch (`core::batch`, four or eight vehicles at a time, the same
+/// result as `Vehicle::step`), then each slot's autopilot and links see the result.
 #[derive(Default)]
 struct Stepper {
     batch: crate::core::batch::Batch,
     targets: Vec<crate::core::Setpoint>,
+}
+
+impl crate::core::batch::AsVehicle for Slot {
+    #[inline(always)]
+    fn vehicle(&self) -> &crate::core::Vehicle {
+        &self.vehicle
+    }
+    #[inline(always)]
+    fn vehicle_mut(&mut self) -> &mut crate::core::Vehicle {
+        &mut self.vehicle
+    }
 }
 
 impl Stepper {
@@ -367,22 +378,7 @@ impl Stepper {
         for s in slots.iter_mut() {
             self.targets.push(s.pre_step(t));
         }
-        let mut vs = slots.chunks_exact_mut(4);
-        let mut sps = self.targets.chunks_exact(4);
-        for (ci, (c, sp)) in (&mut vs).zip(&mut sps).enumerate() {
-            let [a, b, c, d] = c else { unreachable!() };
-            let four = [
-                &mut a.vehicle,
-                &mut b.vehicle,
-                &mut c.vehicle,
-                &mut d.vehicle,
-            ];
-            self.batch
-                .step4(ci, four, [&sp[0], &sp[1], &sp[2], &sp[3]], dt);
-        }
-        for (s, sp) in vs.into_remainder().iter_mut().zip(sps.remainder()) {
-            s.vehicle.step(dt, sp);
-        }
+        self.batch.step(slots, &self.targets, dt);
         for s in slots.iter_mut() {
             s.post_step(t, dt, now);
         }
@@ -852,7 +848,7 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
     }
     // Scalar (one vehicle at a time) and batch (four at a time, SIMD) columns side by side;
     // the leading columns are the scalar step's.
-    let path = crate::core::batch::detected_path();
+    let path = crate::core::batch::default_path();
     println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s  batch_cpu_ns_per_step  batch_cpu_steps_per_s  batch_speedup  simd");
     for (profile, n) in profiles
         .iter()

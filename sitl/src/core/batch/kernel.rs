@@ -1,5 +1,6 @@
 //! The lane kernel: SMC (Section III-C corrected) -> allocation (4) -> fault scaling ->
-//! actuator lags -> RK4 of (5) -> ground contact -> Euler angles, for four vehicles at once.
+//! actuator lags -> RK4 of (5) -> ground contact -> Euler angles, for a chunk of `W`
+//! vehicles at once (one per lane).
 //! Every expression is the scalar core's (`smc::control_with_trig`, `mixer::allocate_parts`,
 //! `model::rk4_step`, `Vehicle::step_once`) in the same operation order, with branches turned
 //! into masks and selects; the rare branches that call libm or need iteration-free but long
@@ -11,8 +12,9 @@
     reason = "index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts"
 )]
 
-use super::lanes::{select, L, M, V3};
+use super::lanes::{select, unroll, V3};
 use super::trig::{atan2, sin_cos};
+use super::{L, M, W};
 use crate::core::mixer::{allocate_parts, Allocation, Limits};
 use crate::core::model::{self, Geometry, INV_S3_2, S3_2};
 use crate::core::vehicle::GROUND_HYSTERESIS_M;
@@ -35,7 +37,7 @@ pub(crate) struct PlantL {
     pub al: V3,
 }
 
-/// The configuration of four vehicles (gains, nominal model, geometry, limits, plant
+/// The configuration of a chunk of vehicles (gains, nominal model, geometry, limits, plant
 /// constants): gathered once and kept while the vehicles' configuration id is unchanged.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct ParamLanes {
@@ -70,7 +72,7 @@ pub(crate) struct ParamLanes {
     pub tilt_rate_max: L,
 }
 
-/// The per-step inputs of four vehicles. Lanes a mask leaves unused may hold stale values.
+/// The per-step inputs of a chunk of vehicles. Lanes a mask leaves unused may hold stale values.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct ChunkIn {
     pub dt: f64,
@@ -161,7 +163,7 @@ fn wrap_pi(a: L) -> L {
     let inside = a.gt(L::splat(-PI)).and(a.le(L::splat(PI)));
     let mut out = a;
     if inside.invert().any() {
-        for i in 0..4 {
+        for i in 0..W {
             if !inside.test(i) {
                 out.0[i] = model::wrap_pi(a.0[i]);
             }
@@ -192,13 +194,13 @@ fn euler_trig(c: &ChunkIn) -> [(L, L); 3] {
     let mut out = [(r21 * ic, r22 * ic), (st, ct), (r10 * ic, r00 * ic)];
     let fb = ct.lt(L::splat(1e-6)).or(c.libm_trig);
     if fb.any() {
-        for i in 0..4 {
+        for i in 0..W {
             if fb.test(i) {
-                for a in 0..3 {
+                unroll!(a in 0..3 {
                     let (s, co) = c.smc_euler[a].0[i].sin_cos();
                     out[a].0 .0[i] = s;
                     out[a].1 .0[i] = co;
-                }
+                });
             }
         }
     }
@@ -216,11 +218,11 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
         [cf * st * cp + sf * sp_, cf * st * sp_ - sf * cp, cf * ct],
     ];
     let mut acc = [L::default(); 3];
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         let e = select(c.measured, c.smc_p[i], c.x.p[i]) - c.sp_p[i];
         let ed = select(c.measured, c.smc_v[i], c.x.v[i]) - c.sp_v[i];
         acc[i] = reach(p, e, ed, c.sp_a[i], i);
-    }
+    });
     let m = p.smc_mass;
     let fv = [m * acc[0], m * acc[1], m * (acc[2] - p.smc_gravity)];
     let rot = [dot(r_eb[0], fv), dot(r_eb[1], fv), dot(r_eb[2], fv)];
@@ -258,7 +260,7 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
         (sf * w[1] + cf * w[2]) * ict,
     ];
     let mut eta_dd = [L::default(); 3];
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         let e = if i == 2 {
             wrap_pi(c.smc_euler[2] - c.sp_eul[2])
         } else {
@@ -266,7 +268,7 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
         };
         let ed = eta_d[i] - c.sp_erate[i];
         eta_dd[i] = reach(p, e, ed, c.sp_eacc[i], 3 + i);
-    }
+    });
     let [ix, iy, iz] = p.smc_inertia;
     let (fd, td) = (eta_d[0], eta_d[1]);
     let wd = [
@@ -289,9 +291,9 @@ fn control(p: &ParamLanes, c: &ChunkIn) -> ([L; 6], M) {
             iy * eta_dd[1] - (iz - ix) * w[0] * w[2],
             iz * eta_dd[2] - (ix - iy) * w[0] * w[1],
         ];
-        for i in 0..3 {
+        unroll!(i in 0..3 {
             tau[i] = select(p.literal, lit[i], tau[i]);
-        }
+        });
     }
     ([f[0], f[1], f[2], tau[0], tau[1], tau[2]], fallback)
 }
@@ -360,11 +362,11 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
     let mut any_sat = M::default();
     let mut feasible = M::splat(true);
     let mut finite = M::splat(true);
-    for i in 0..6 {
+    unroll!(i in 0..6 {
         // x * 0 is 0 exactly for finite x (as Setpoint::is_finite).
         finite = finite.and((u[i] * 0.0).eq(L::splat(0.0)));
-    }
-    for i in 0..3 {
+    });
+    unroll!(i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
         let w2sq = a * a + b * b;
         out.saturated[i] = w2sq
@@ -376,14 +378,14 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
         feasible = feasible
             .and(a.abs().le(p.tan_tilt_max * b))
             .and((a * a + b * b).le(p.omega_max4));
-    }
+    });
     let scalar = c
         .armed
         .and(finite.invert().or(any_sat.and(feasible.invert())));
     let mut big = [L::default(); 6];
     let mut clamped = M::default();
     let mut libm = [M::default(); 3];
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         let (a, b) = (full[i], full[i + 3]);
         let r = (a * a + b * b).sqrt();
         let al_raw = atan2(a, b);
@@ -399,7 +401,7 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
         let (mut s, mut co) = (a * ir, b * ir);
         libm[i] = ratio.invert();
         if libm[i].any() {
-            for l in 0..4 {
+            for l in 0..W {
                 if libm[i].test(l) {
                     (s.0[l], co.0[l]) = al.0[l].sin_cos();
                 }
@@ -407,13 +409,13 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
         }
         big[i] = w * w * s;
         big[i + 3] = w * w * co;
-    }
+    });
     out.u_achieved = *u;
     if clamped.any() {
         let ach = wrench_structured(p, &big);
-        for i in 0..6 {
+        unroll!(i in 0..6 {
             out.u_achieved[i] = select(clamped, ach[i], u[i]);
-        }
+        });
     }
     if scalar.any() {
         scalar_allocations(p, u, scalar, out);
@@ -423,7 +425,7 @@ fn allocate(p: &ParamLanes, c: &ChunkIn, u: &[L; 6], out: &mut ChunkOut) {
 #[cold]
 #[inline(never)]
 fn scalar_allocations(p: &ParamLanes, u: &[L; 6], lanes: M, out: &mut ChunkOut) {
-    for l in 0..4 {
+    for l in 0..W {
         if !lanes.test(l) {
             continue;
         }
@@ -438,14 +440,14 @@ fn scalar_allocations(p: &ParamLanes, u: &[L; 6], lanes: M, out: &mut ChunkOut) 
         let ul: [f64; 6] = std::array::from_fn(|i| u[i].0[l]);
         let mut a = Allocation::default();
         allocate_parts(&g, &lim, &ul, &mut a);
-        for i in 0..3 {
+        unroll!(i in 0..3 {
             out.omega_cmd[i].0[l] = a.omega_cmd[i];
             out.alpha_cmd[i].0[l] = a.alpha_cmd[i];
-        }
-        for i in 0..6 {
+        });
+        unroll!(i in 0..6 {
             out.u_achieved[i].0[l] = a.u_achieved[i];
             out.saturated[i].0[l] = (a.saturated[i] as u64).wrapping_neg();
-        }
+        });
         out.achieved_fraction.0[l] = a.achieved_fraction;
     }
 }
@@ -481,13 +483,13 @@ impl TiltTrigL {
         ];
         let all = near[0].and(near[1]).and(near[2]);
         if all.invert().any() {
-            for i in 0..3 {
-                for l in 0..4 {
+            unroll!(i in 0..3 {
+                for l in 0..W {
                     if !all.test(l) && !near[i].test(l) {
                         (out[i].0 .0[l], out[i].1 .0[l]) = alpha[i].0[l].sin_cos();
                     }
                 }
-            }
+            });
         }
         out
     }
@@ -505,11 +507,11 @@ fn shifted_sin_cos((s0, c0): (L, L), d: L) -> (L, L) {
 #[inline(always)]
 fn derivative(p: &ParamLanes, x: &PlantL, cmd: &(V3, V3), ext: &ExtL, sc: &[(L, L); 3]) -> PlantL {
     let mut o = [L::default(); 6];
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         let w2 = x.om[i] * x.om[i];
         o[i] = w2 * sc[i].0;
         o[i + 3] = w2 * sc[i].1;
-    }
+    });
     let u = wrench_structured(p, &o);
     let [w, qx, qy, qz] = x.q;
     let (xx, yy, zz) = (qx * qx, qy * qy, qz * qz);
@@ -552,11 +554,11 @@ fn derivative(p: &ParamLanes, x: &PlantL, cmd: &(V3, V3), ext: &ExtL, sc: &[(L, 
     let mut dom = [L::default(); 3];
     let mut dal = [L::default(); 3];
     let servo = p.inv_servo_tau.gt(L::splat(0.0));
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         dom[i] = (cmd.0[i] - x.om[i]) * p.inv_motor_tau;
         let r = ((cmd.1[i] - x.al[i]) * p.inv_servo_tau).clamp(-p.tilt_rate_max, p.tilt_rate_max);
         dal[i] = select(servo, r, L::splat(0.0));
-    }
+    });
     PlantL {
         p: x.v,
         v: a_n,
@@ -651,7 +653,7 @@ pub(crate) fn euler_from_quat(q: &[L; 4]) -> V3 {
     [phi, theta, psi]
 }
 
-/// One step of four vehicles (the body of `Vehicle::step_once` after the setpoint bookkeeping
+/// One step of a chunk of vehicles (the body of `Vehicle::step_once` after the setpoint bookkeeping
 /// and before the sensors).
 #[inline(always)]
 pub(crate) fn step(p: &ParamLanes, c: &ChunkIn, out: &mut ChunkOut) {
@@ -662,47 +664,47 @@ pub(crate) fn step(p: &ParamLanes, c: &ChunkIn, out: &mut ChunkOut) {
         let (u, fallback) = control(p, c);
         out.literal_fallback = fallback.and(c.armed);
         allocate(p, c, &u, out);
-        for i in 0..3 {
+        unroll!(i in 0..3 {
             let w = out.omega_cmd[i] / c.rotor_eff[i].sqrt();
             let w = select(w.lt(c.omega_max_p), w, c.omega_max_p);
             out.omega_cmd[i] = select(c.detected, w, out.omega_cmd[i]);
             cmd.0[i] = select(c.armed, out.omega_cmd[i], zero);
             cmd.1[i] = select(c.armed, out.alpha_cmd[i], zero);
-        }
+        });
     }
     let mut x = c.x;
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         x.om[i] = select(c.fault_on, x.om[i] * c.fscale[i], x.om[i]);
         cmd.0[i] = select(c.fault_on, cmd.0[i] * c.fscale[i], cmd.0[i]);
         let st = c.stuck[i].and(c.fault_on);
         x.al[i] = select(st, c.stuck_a[i], x.al[i]);
         cmd.1[i] = select(st, c.stuck_a[i], cmd.1[i]);
-    }
+    });
     // Ideal actuators (`ActuatorDynamics::apply_ideal`).
     let dt = c.dt;
     let ideal_m = p.inv_motor_tau.eq(zero);
     let ideal_s = p.inv_servo_tau.eq(zero);
     let max = p.tilt_rate_max * dt;
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         x.om[i] = select(ideal_m, cmd.0[i], x.om[i]);
         let moved = x.al[i] + (cmd.1[i] - x.al[i]).clamp(-max, max);
         x.al[i] = select(ideal_s, moved, x.al[i]);
-    }
+    });
     let v_prev = x.v;
     let mut next = rk4(p, c, &x, &cmd, dt);
-    for i in 0..3 {
+    unroll!(i in 0..3 {
         next.om[i] = select(c.fault_on, next.om[i] / c.fscale[i], next.om[i]);
         next.al[i] = select(c.stuck[i].and(c.fault_on), c.stuck_a[i], next.al[i]);
-    }
+    });
     // Ground contact (see `Vehicle::step_once`): levelling keeps the yaw, scalar per lane.
     let contact = c.ground_contact.and(next.p[2].ge(c.ground_z));
     if contact.any() {
         next.p[2] = select(contact, c.ground_z, next.p[2]);
-        for i in 0..3 {
+        unroll!(i in 0..3 {
             next.v[i] = select(contact, zero, next.v[i]);
             next.w[i] = select(contact, zero, next.w[i]);
-        }
-        for l in 0..4 {
+        });
+        for l in 0..W {
             if contact.test(l) {
                 let q = [
                     next.q[0].0[l],

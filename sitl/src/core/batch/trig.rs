@@ -6,7 +6,8 @@
 //! same, one lane at a time, after the vector code: those arguments do not occur in flight.
 
 // fdlibm's constants are the scalar module's.
-use super::lanes::{select, L, M};
+use super::lanes::select;
+use super::{L, M, W};
 use crate::core::fmath::{
     AT, ATANHI, ATANLO, C1, C2, C3, C4, C5, C6, HUGE, PIO2_HI, PIO2_LO, PI_HI, PI_LO, S1, S2, S3,
     S4, S5, S6, TINY,
@@ -34,7 +35,7 @@ pub fn sin_cos(x: L) -> (L, L) {
 #[cold]
 #[inline(never)]
 fn libm_sin_cos(x: L, inside: M, s: &mut L, c: &mut L) {
-    for i in 0..4 {
+    for i in 0..W {
         if !inside.test(i) {
             (s.0[i], c.0[i]) = x.0[i].sin_cos();
         }
@@ -85,7 +86,7 @@ pub fn atan2(y: L, x: L) -> L {
 #[cold]
 #[inline(never)]
 fn libm_atan2(y: L, x: L, contained: M, out: &mut L) {
-    for i in 0..4 {
+    for i in 0..W {
         if !contained.test(i) {
             out.0[i] = y.0[i].atan2(x.0[i]);
         }
@@ -123,7 +124,7 @@ mod tests {
             let x = L::from_fn(|_| pick(&mut u, k + 1));
             let a = atan2(y, x);
             let (s, c) = sin_cos(x);
-            for i in 0..4 {
+            for i in 0..W {
                 assert_eq!(
                     a.0[i].to_bits(),
                     fmath::atan2(y.0[i], x.0[i]).to_bits(),

@@ -1,0 +1,349 @@
+//! The part of the batch that depends on the lane width `W`: a chunk of `W` vehicles
+//! gathered into lanes, the kernel run on them, the result written back into the vehicles
+//! (compiled once per width by `batch/mod.rs`).
+
+#![allow(
+    clippy::needless_range_loop,
+    reason = "index loops over parallel per-axis / per-rotor lane arrays read like the paper's subscripts"
+)]
+
+use super::kernel::{ChunkIn, ChunkOut, ParamLanes};
+use super::{L, M, W};
+use crate::core::batch::{lane_flags, prefetch, prefetch_hot, AsVehicle, LaneFlags};
+use crate::core::mixer::Allocation;
+use crate::core::params::SmcLaw;
+use crate::core::smc::Setpoint;
+use crate::core::vehicle::{Vehicle, VehicleState, MAX_STEP_S};
+use crate::core::{SmcGains, VehicleParams};
+
+/// A kernel entry (the kernel compiled for one instruction set).
+pub(crate) type Entry = fn(&ParamLanes, &ChunkIn, &mut ChunkOut);
+
+/// The batch at one width: the lanes of the vehicles' configuration for each chunk (kept while
+/// the vehicles' configuration is unchanged), the per-step buffers, and the vehicles that fill
+/// the unused lanes of a last, partial chunk.
+#[derive(Debug, Clone)]
+pub(crate) struct Chunker {
+    run: Entry,
+    params: Vec<(ParamLanes, [u64; W])>,
+    chunk: Box<ChunkIn>,
+    out: Box<ChunkOut>,
+    pad: Vec<Vehicle>,
+    pad_sp: Vec<Setpoint>,
+}
+
+impl Chunker {
+    /// Stepping through `run`.
+    pub(crate) fn new(run: Entry) -> Chunker {
+        Chunker {
+            run,
+            params: Vec::new(),
+            chunk: Box::default(),
+            out: Box::default(),
+            pad: Vec::new(),
+            pad_sp: Vec::new(),
+        }
+    }
+
+    /// Steps `items[i]`'s vehicle toward `setpoints[i]` by `dt`, `W` vehicles at a time; a last
+    /// chunk of fewer than `W` fills its other lanes with hovering vehicles of its own (never
+    /// seen outside).
+    pub(crate) fn step<T: AsVehicle>(&mut self, items: &mut [T], setpoints: &[Setpoint], dt: f64) {
+        assert_eq!(items.len(), setpoints.len(), "one setpoint per vehicle");
+        if !(dt.is_finite() && dt > 0.0) {
+            return;
+        }
+        let n = items.len();
+        let full = n / W;
+        if self.params.len() < n.div_ceil(W) {
+            self.params
+                .resize(n.div_ceil(W), (ParamLanes::default(), [0; W]));
+        }
+        for ci in 0..full {
+            // The chunk after next is fetched while this one computes: at 10,000 vehicles the
+            // fleet is far beyond L2, and the gather would wait on each line.
+            let ahead = W * (ci + 2);
+            if ahead + W <= n {
+                for j in 0..W {
+                    prefetch_hot(items[ahead + j].vehicle());
+                }
+            }
+            let c: &mut [T; W] = (&mut items[W * ci..W * ci + W])
+                .try_into()
+                .expect("a chunk is W long");
+            let vs = c.each_mut().map(|t| t.vehicle_mut());
+            let sp: &[Setpoint; W] = setpoints[W * ci..W * ci + W]
+                .try_into()
+                .expect("a chunk is W long");
+            self.step_chunk(ci, vs, sp.each_ref(), dt);
+        }
+        let rest = n - W * full;
+        if rest > 0 {
+            if self.pad.is_empty() {
+                let p = [0.0, 0.0, -2.0];
+                let v =
+                    Vehicle::new_hovering(VehicleParams::default(), SmcGains::default(), p, 0.0)
+                        .expect("default parameters are valid");
+                self.pad = vec![v; W - 1];
+                self.pad_sp = vec![Setpoint::hold(p, 0.0); W - 1];
+            }
+            // `step_chunk` borrows `self` whole: the pads are moved out while it runs.
+            let mut pad = std::mem::take(&mut self.pad);
+            let pad_sp = std::mem::take(&mut self.pad_sp);
+            {
+                let mut real = items[W * full..].iter_mut().map(|t| t.vehicle_mut());
+                let mut pads = pad.iter_mut();
+                let vs: [&mut Vehicle; W] = std::array::from_fn(|_| match real.next() {
+                    Some(v) => v,
+                    None => pads.next().expect("W - 1 pads"),
+                });
+                let sps: [&Setpoint; W] =
+                    std::array::from_fn(|l| match setpoints.get(W * full + l) {
+                        Some(s) => s,
+                        None => &pad_sp[l - rest],
+                    });
+                self.step_chunk(full, vs, sps, dt);
+            }
+            self.pad = pad;
+            self.pad_sp = pad_sp;
+        }
+    }
+
+    /// One chunk, split into steps of at most `MAX_STEP_S` as `Vehicle::step` splits.
+    fn step_chunk(
+        &mut self,
+        chunk: usize,
+        mut vs: [&mut Vehicle; W],
+        sps: [&Setpoint; W],
+        dt: f64,
+    ) {
+        if dt > MAX_STEP_S {
+            let n = (dt / MAX_STEP_S).ceil();
+            let h = dt / n;
+            for _ in 0..n as u64 {
+                self.step_once(chunk, &mut vs, &sps, h);
+            }
+        } else {
+            self.step_once(chunk, &mut vs, &sps, dt);
+        }
+    }
+
+    fn step_once(
+        &mut self,
+        chunk: usize,
+        vs: &mut [&mut Vehicle; W],
+        sps: &[&Setpoint; W],
+        dt: f64,
+    ) {
+        if let Some(next) = self.params.get(chunk + 2) {
+            prefetch(
+                (next as *const (ParamLanes, [u64; W])).cast(),
+                std::mem::size_of_val(next),
+            );
+        }
+        let (p, ids) = &mut self.params[chunk];
+        for l in 0..W {
+            if ids[l] != vs[l].cfg_id {
+                gather_params(p, l, vs[l]);
+                ids[l] = vs[l].cfg_id;
+            }
+        }
+        let c = &mut *self.chunk;
+        gather(c, vs, sps, dt);
+        c.any_armed = c.armed.any();
+        c.any_literal = p.literal.and(c.armed).any();
+        (self.run)(p, c, &mut self.out);
+        for l in 0..W {
+            scatter(&self.out, l, vs[l], dt);
+        }
+    }
+}
+
+#[inline(always)]
+fn set(m: &mut M, l: usize, b: bool) {
+    m.0[l] = (b as u64).wrapping_neg();
+}
+
+/// Lane `l` of the configuration from one vehicle.
+fn gather_params(p: &mut ParamLanes, l: usize, v: &Vehicle) {
+    let g = &v.gains;
+    for i in 0..6 {
+        p.lambda[i].0[l] = g.lambda[i];
+        p.k[i].0[l] = g.k[i];
+        p.phi[i].0[l] = g.phi[i];
+    }
+    set(&mut p.literal, l, g.law == SmcLaw::Literal);
+    let sm = &v.smc_model;
+    p.smc_mass.0[l] = sm.mass;
+    p.smc_gravity.0[l] = sm.gravity;
+    let k = &v.plant;
+    for i in 0..3 {
+        p.smc_inertia[i].0[l] = sm.inertia[i];
+        p.inertia[i].0[l] = k.inertia[i];
+        p.inv_inertia[i].0[l] = k.inv_inertia[i];
+    }
+    let ge = &k.geometry;
+    (p.kt.0[l], p.kd.0[l], p.l0.0[l]) = (ge.k_t, ge.k_d, ge.l0);
+    (p.l1.0[l], p.l2.0[l]) = (ge.l1, ge.l2);
+    (p.inv_kt.0[l], p.inv_l0.0[l], p.inv_l1.0[l]) = (ge.inv_k_t, ge.inv_l0, ge.inv_l1);
+    let lim = &v.limits;
+    (p.omega_min.0[l], p.omega_max.0[l], p.omega_max4.0[l]) =
+        (lim.omega_min, lim.omega_max, lim.omega_max4);
+    (p.tilt_max.0[l], p.tan_tilt_max.0[l]) = (lim.tilt_max, lim.tan_tilt_max);
+    p.inv_mass.0[l] = k.inv_mass;
+    p.gravity.0[l] = k.gravity;
+    let a = &k.actuators;
+    (
+        p.inv_motor_tau.0[l],
+        p.inv_servo_tau.0[l],
+        p.tilt_rate_max.0[l],
+    ) = (a.inv_motor_tau, a.inv_servo_tau, a.tilt_rate_max);
+}
+
+/// The per-step inputs of a chunk, written field by field as whole lanes (one 32-byte
+/// store each, which the kernel's loads forward from; four 8-byte stores per lane would not).
+#[inline(always)]
+fn gather(c: &mut ChunkIn, vs: &mut [&mut Vehicle; W], sps: &[&Setpoint; W], dt: f64) {
+    // Filled in place (`std::array::from_fn` built the array aside and copied it).
+    let mut fl = [LaneFlags::NEUTRAL; W];
+    for l in 0..W {
+        fl[l] = lane_flags(vs[l], sps[l], dt);
+    }
+    let v: [&Vehicle; W] = vs.each_ref().map(|v| &**v);
+    // One lane from an expression of each lane's vehicle / flags / controller input.
+    macro_rules! lf {
+        (|$x:ident| $e:expr) => {
+            L::from_fn(|l| {
+                let $x = v[l];
+                $e
+            })
+        };
+    }
+    macro_rules! ff {
+        (|$x:ident| $e:expr) => {
+            L::from_fn(|l| {
+                let $x = &fl[l];
+                $e
+            })
+        };
+    }
+    macro_rules! mf {
+        (|$x:ident| $e:expr) => {
+            M::from_fn(|l| {
+                let $x = &fl[l];
+                $e
+            })
+        };
+    }
+    c.dt = dt;
+    c.armed = mf!(|f| f.armed);
+    c.measured = mf!(|f| f.measured);
+    c.onboard = mf!(|f| f.onboard);
+    c.libm_trig = mf!(|f| f.libm_trig);
+    // The SMC's input: the truth (the kernel selects `x`), or the measurement or estimate
+    // written lane by lane where there is one. Branches, not selects of addresses: a vehicle
+    // without sensors must not touch its cold data.
+    for i in 0..3 {
+        c.smc_euler[i] = lf!(|v| v.state.euler[i]);
+    }
+    if fl.iter().any(|f| f.measured) {
+        for l in 0..W {
+            if !fl[l].measured {
+                continue;
+            }
+            let m = &v[l].cold.measured;
+            for i in 0..3 {
+                c.smc_p[i].0[l] = m.p_n[i];
+                c.smc_v[i].0[l] = m.v_n[i];
+                c.smc_w[i].0[l] = m.w_b[i];
+                c.smc_euler[i].0[l] = m.euler[i];
+            }
+            if fl[l].onboard {
+                for i in 0..4 {
+                    c.smc_q[i].0[l] = v[l].cold.measured_q[i];
+                }
+            }
+        }
+    }
+    for i in 0..3 {
+        c.sp_p[i] = lf!(|v| v.last_sp.p_n[i]);
+        c.sp_v[i] = lf!(|v| v.last_sp.v_ff_n[i]);
+        c.sp_a[i] = lf!(|v| v.last_sp.a_ff_n[i]);
+        c.sp_eul[i] = lf!(|v| v.last_sp.euler[i]);
+        c.sp_erate[i] = lf!(|v| v.last_sp.euler_rate_ff[i]);
+        c.sp_eacc[i] = lf!(|v| v.last_sp.euler_acc_ff[i]);
+    }
+    c.detected = mf!(|f| f.detected);
+    c.fault_on = mf!(|f| f.fault_on);
+    c.omega_max_p = ff!(|f| f.omega_max_p);
+    for i in 0..3 {
+        c.rotor_eff[i] = ff!(|f| f.rotor_eff[i]);
+        c.fscale[i] = ff!(|f| f.fscale[i]);
+        c.stuck[i] = mf!(|f| f.stuck[i].is_some());
+        c.stuck_a[i] = ff!(|f| f.stuck[i].unwrap_or(0.0));
+    }
+    for i in 0..3 {
+        c.x.p[i] = lf!(|v| v.state.p_n[i]);
+        c.x.v[i] = lf!(|v| v.state.v_n[i]);
+        c.x.w[i] = lf!(|v| v.state.w_b[i]);
+        c.x.om[i] = lf!(|v| v.state.omega[i]);
+        c.x.al[i] = lf!(|v| v.state.alpha[i]);
+    }
+    for i in 0..4 {
+        c.x.q[i] = lf!(|v| v.q_nb[i]);
+    }
+    for s in 0..3 {
+        for i in 0..3 {
+            c.ext[s].base[i] = ff!(|f| f.ext[s].base_n[i]);
+        }
+        c.ext[s].drag = ff!(|f| f.ext[s].drag);
+    }
+    c.ground_contact = M::from_fn(|l| v[l].ground_contact);
+    c.ground_z = lf!(|v| v.ground_z);
+    c.was_on_ground = M::from_fn(|l| v[l].state.on_ground);
+}
+
+/// Lane `l` of the result into its vehicle, then the per-vehicle noise draw and sensors.
+#[inline(always)]
+fn scatter(o: &ChunkOut, l: usize, v: &mut Vehicle, dt: f64) {
+    let g = |x: &[L; 3]| [x[0].0[l], x[1].0[l], x[2].0[l]];
+    if v.armed {
+        v.literal_fallback = o.literal_fallback.test(l);
+        let a = &mut v.alloc;
+        a.omega_cmd = g(&o.omega_cmd);
+        a.alpha_cmd = g(&o.alpha_cmd);
+        for i in 0..6 {
+            a.u_demanded[i] = o.u_demanded[i].0[l];
+            a.u_achieved[i] = o.u_achieved[i].0[l];
+            a.saturated[i] = o.saturated[i].test(l);
+        }
+        a.achieved_fraction = o.achieved_fraction.0[l];
+    } else {
+        v.literal_fallback = false;
+        v.alloc = Allocation {
+            achieved_fraction: 1.0,
+            ..Allocation::default()
+        };
+    }
+    let n = &o.next;
+    let contact = o.contact.test(l);
+    let a_n = g(&o.a_n);
+    v.q_nb = [n.q[0].0[l], n.q[1].0[l], n.q[2].0[l], n.q[3].0[l]];
+    v.state = VehicleState {
+        t: v.state.t + dt,
+        p_n: g(&n.p),
+        v_n: g(&n.v),
+        a_n: if contact { [0.0; 3] } else { a_n },
+        euler: g(&o.euler),
+        w_b: g(&n.w),
+        omega: g(&n.om),
+        alpha: g(&n.al),
+        on_ground: o.on_ground.test(l),
+    };
+    if v.noise_active {
+        v.measure_noisy();
+    }
+    if v.onboard_active {
+        v.sense_and_estimate(dt, a_n);
+    }
+}
