@@ -304,8 +304,9 @@ fn every_path_the_cpu_has_is_a_batch_path() {
     }
 }
 
-/// Fleets of every length up to three chunks of the widest path: the last, partial chunk
-/// fills its unused lanes with vehicles of its own, and the real ones still fly the scalar bits.
+/// Fleets of every length up to three chunks plus one, on every path: a last chunk of at least
+/// half the lanes fills the others with vehicles of its own, a smaller one is stepped by the
+/// scalar step, and either way every vehicle flies the scalar bits.
 #[test]
 fn partial_chunks_match_scalar_on_every_path() {
     let p = VehicleParams::default();

@@ -46,8 +46,8 @@ impl Chunker {
     }
 
     /// Steps `items[i]`'s vehicle toward `setpoints[i]` by `dt`, `W` vehicles at a time; a last
-    /// chunk of fewer than `W` fills its other lanes with hovering vehicles of its own (never
-    /// seen outside).
+    /// chunk of at least `W / 2` vehicles fills its other lanes with hovering vehicles of its
+    /// own (never seen outside), fewer are stepped by the scalar [`Vehicle::step`].
     pub(crate) fn step<T: AsVehicle>(&mut self, items: &mut [T], setpoints: &[Setpoint], dt: f64) {
         assert_eq!(items.len(), setpoints.len(), "one setpoint per vehicle");
         if !(dt.is_finite() && dt > 0.0) {
@@ -78,7 +78,12 @@ impl Chunker {
             self.step_chunk(ci, vs, sp.each_ref(), dt);
         }
         let rest = n - W * full;
-        if rest > 0 {
+        if rest > 0 && 2 * rest < W {
+            // A few vehicles: the scalar step is cheaper than a chunk of mostly pads.
+            for (t, sp) in items[W * full..].iter_mut().zip(&setpoints[W * full..]) {
+                t.vehicle_mut().step(dt, sp);
+            }
+        } else if rest > 0 {
             if self.pad.is_empty() {
                 let p = [0.0, 0.0, -2.0];
                 let v =

@@ -37,7 +37,9 @@
 //! dispatch that a few functions and a detection macro do here.)
 //!
 //! A batch whose length is not a multiple of `W` fills the unused lanes of its last chunk with
-//! hovering vehicles of its own, stepped and never seen. Vehicles of one call share `dt`.
+//! hovering vehicles of its own, stepped and never seen, when that chunk holds at least `W / 2`
+//! vehicles; a smaller tail is stepped by the scalar [`Vehicle::step`] (the same result).
+//! Vehicles of one call share `dt`.
 
 #![allow(
     clippy::needless_range_loop,

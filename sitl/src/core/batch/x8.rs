@@ -15,10 +15,26 @@ pub struct L(pub [f64; W]);
 pub struct M(pub [u64; W]);
 
 #[path = "chunk.rs"]
+#[allow(
+    clippy::duplicate_mod,
+    reason = "the width-generic source compiled a second time, at W = 8"
+)]
 pub(crate) mod chunk;
 #[path = "kernel.rs"]
+#[allow(
+    clippy::duplicate_mod,
+    reason = "the width-generic source compiled a second time, at W = 8"
+)]
 pub(crate) mod kernel;
 #[path = "lanes.rs"]
+#[allow(
+    clippy::duplicate_mod,
+    reason = "the width-generic source compiled a second time, at W = 8"
+)]
 pub mod lanes;
 #[path = "trig.rs"]
+#[allow(
+    clippy::duplicate_mod,
+    reason = "the width-generic source compiled a second time, at W = 8"
+)]
 pub mod trig;
