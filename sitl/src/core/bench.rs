@@ -1,6 +1,7 @@
 //! Single-thread throughput benchmark of the full vehicle step (SMC, allocation, actuators,
 //! RK4, ground contact) over a fleet stepped together, one vehicle at a time ([`run_profile`],
-//! the scalar [`Vehicle::step`]) or four at a time ([`run_profile_batch`], [`super::batch`]).
+//! the scalar [`Vehicle::step`]) or in chunks of four or eight ([`run_profile_batch`],
+//! [`super::batch`]).
 //! Not pure: it reads the clock.
 
 use super::batch::{self, SimdPath};

@@ -846,8 +846,8 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             }
         }
     }
-    // Scalar (one vehicle at a time) and batch (four at a time, SIMD) columns side by side;
-    // the leading columns are the scalar step's.
+    // Scalar (one vehicle at a time) and batch (four or eight at a time, SIMD) columns side by
+    // side; the leading columns are the scalar step's. TILTSWARM_SIMD chooses the batch's path.
     let path = crate::core::batch::default_path();
     println!("profile  vehicles  steps  repeats  steps_per_s_median  ns_per_step_median  cpu_ns_per_step_median  cpu_steps_per_s  batch_cpu_ns_per_step  batch_cpu_steps_per_s  batch_speedup  simd");
     for (profile, n) in profiles

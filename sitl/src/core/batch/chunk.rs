@@ -28,6 +28,8 @@ pub(crate) struct Chunker {
     params: Vec<(ParamLanes, [u64; W])>,
     chunk: Box<ChunkIn>,
     out: Box<ChunkOut>,
+    /// The per-vehicle flags of the chunk being stepped (kept here, filled field by field).
+    flags: [LaneFlags; W],
     pad: Vec<Vehicle>,
     pad_sp: Vec<Setpoint>,
 }
@@ -40,6 +42,7 @@ impl Chunker {
             params: Vec::new(),
             chunk: Box::default(),
             out: Box::default(),
+            flags: [LaneFlags::NEUTRAL; W],
             pad: Vec::new(),
             pad_sp: Vec::new(),
         }
@@ -154,7 +157,7 @@ impl Chunker {
             }
         }
         let c = &mut *self.chunk;
-        gather(c, vs, sps, dt);
+        gather(c, &mut self.flags, vs, sps, dt);
         c.any_armed = c.armed.any();
         c.any_literal = p.literal.and(c.armed).any();
         (self.run)(p, c, &mut self.out);
@@ -208,12 +211,17 @@ fn gather_params(p: &mut ParamLanes, l: usize, v: &Vehicle) {
 /// The per-step inputs of a chunk, written field by field as whole lanes (one 32-byte
 /// store each, which the kernel's loads forward from; four 8-byte stores per lane would not).
 #[inline(always)]
-fn gather(c: &mut ChunkIn, vs: &mut [&mut Vehicle; W], sps: &[&Setpoint; W], dt: f64) {
-    // Filled in place (`std::array::from_fn` built the array aside and copied it).
-    let mut fl = [LaneFlags::NEUTRAL; W];
+fn gather(
+    c: &mut ChunkIn,
+    fl: &mut [LaneFlags; W],
+    vs: &mut [&mut Vehicle; W],
+    sps: &[&Setpoint; W],
+    dt: f64,
+) {
     for l in 0..W {
-        fl[l] = lane_flags(vs[l], sps[l], dt);
+        lane_flags(&mut fl[l], vs[l], sps[l], dt);
     }
+    let fl = &*fl;
     let v: [&Vehicle; W] = vs.each_ref().map(|v| &**v);
     // One lane from an expression of each lane's vehicle / flags / controller input.
     macro_rules! lf {

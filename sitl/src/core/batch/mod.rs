@@ -367,7 +367,7 @@ pub(crate) fn prefetch_hot(v: *const Vehicle) {
 }
 
 /// What the per-vehicle bookkeeping decides for one lane before the transpose.
-#[derive(Clone, Copy)]
+#[derive(Debug, Clone, Copy)]
 pub(crate) struct LaneFlags {
     armed: bool,
     measured: bool,
@@ -406,22 +406,21 @@ impl LaneFlags {
 /// the setpoint acceptance (the scalar step's own, [`Vehicle::accept_setpoint`]), the controller's input source, faults in force, the wind and
 /// turbulence draws.
 #[inline(always)]
-pub(crate) fn lane_flags(v: &mut Vehicle, sp: &Setpoint, dt: f64) -> LaneFlags {
+pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: f64) {
     v.accept_setpoint(sp);
     let t0 = v.state.t;
-    let mut f = LaneFlags {
-        armed: v.armed,
-        measured: v.onboard_active || v.noise_active,
-        onboard: v.onboard_active,
-        libm_trig: !v.onboard_active && v.noise_active,
-        detected: false,
-        fault_on: false,
-        stuck: [None; 3],
-        rotor_eff: [1.0; 3],
-        fscale: [1.0; 3],
-        omega_max_p: 0.0,
-        ext: [ExtForce::default(); 3],
-    };
+    // Field by field into the caller's flags (a returned struct was copied by memcpy).
+    f.armed = v.armed;
+    f.measured = v.onboard_active || v.noise_active;
+    f.onboard = v.onboard_active;
+    f.libm_trig = !v.onboard_active && v.noise_active;
+    f.detected = false;
+    f.fault_on = false;
+    f.stuck = [None; 3];
+    f.rotor_eff = [1.0; 3];
+    f.fscale = [1.0; 3];
+    f.omega_max_p = 0.0;
+    f.ext = [ExtForce::default(); 3];
     // Faults (neutral values where none is in force: effectiveness 1, scale 1).
     if v.faults_active {
         let fl = &v.cold.faults;
@@ -452,7 +451,6 @@ pub(crate) fn lane_flags(v: &mut Vehicle, sp: &Setpoint, dt: f64) -> LaneFlags {
         }
         f.ext = ext;
     }
-    f
 }
 
 #[cfg(test)]
