@@ -29,7 +29,7 @@ pub(crate) struct Chunker {
     chunk: Box<ChunkIn>,
     out: Box<ChunkOut>,
     /// The per-vehicle flags of the chunk being stepped (kept here, filled field by field).
-    flags: [LaneFlags; W],
+    flags: Box<[LaneFlags; W]>,
     pad: Vec<Vehicle>,
     pad_sp: Vec<Setpoint>,
 }
@@ -42,7 +42,7 @@ impl Chunker {
             params: Vec::new(),
             chunk: Box::default(),
             out: Box::default(),
-            flags: [LaneFlags::NEUTRAL; W],
+            flags: Box::new([LaneFlags::NEUTRAL; W]),
             pad: Vec::new(),
             pad_sp: Vec::new(),
         }

@@ -143,22 +143,34 @@ pub const SIMD_ENV: &str = "TILTSWARM_SIMD";
 /// The path a [`Batch::new`] runs: the one `TILTSWARM_SIMD` names if the CPU has it, else
 /// [`detected_path`]. An unknown name or a path the CPU lacks is reported once on stderr.
 pub fn default_path() -> SimdPath {
-    let Ok(s) = std::env::var(SIMD_ENV) else {
-        return detected_path();
+    let var = std::env::var(SIMD_ENV).ok();
+    let (path, note) = choose_path(var.as_deref());
+    if let Some(note) = note {
+        static WARNED: std::sync::Once = std::sync::Once::new();
+        WARNED.call_once(|| eprintln!("{note}"));
+    }
+    path
+}
+
+/// The path for a `TILTSWARM_SIMD` value (`None`: unset), and a note when the value is not
+/// used (an unknown name, or a path the CPU lacks: then the detected path runs).
+pub fn choose_path(var: Option<&str>) -> (SimdPath, Option<String>) {
+    let Some(s) = var else {
+        return (detected_path(), None);
     };
     match SimdPath::parse(s.trim()) {
-        Some(p) if p.supported() => p,
+        Some(p) if p.supported() => (p, None),
         found => {
-            static WARNED: std::sync::Once = std::sync::Once::new();
-            WARNED.call_once(|| {
-                let why = if found.is_some() {
-                    "this CPU lacks it"
-                } else {
-                    "expected avx512, avx2 or generic"
-                };
-                eprintln!("{SIMD_ENV}={s}: {why}; running {}", detected_path().name());
-            });
-            detected_path()
+            let why = if found.is_some() {
+                "this CPU lacks it"
+            } else {
+                "expected avx512, avx2 or generic"
+            };
+            let d = detected_path();
+            (
+                d,
+                Some(format!("{SIMD_ENV}={s}: {why}; running {}", d.name())),
+            )
         }
     }
 }
@@ -457,6 +469,27 @@ pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: 
 mod tests {
     use super::*;
     use crate::core::{SmcGains, VehicleParams};
+
+    #[test]
+    fn simd_env_values() {
+        assert_eq!(choose_path(None), (detected_path(), None));
+        assert_eq!(choose_path(Some("generic")), (SimdPath::Generic, None));
+        assert_eq!(choose_path(Some(" avx2 ")).0, {
+            if SimdPath::Avx2.supported() {
+                SimdPath::Avx2
+            } else {
+                detected_path()
+            }
+        });
+        let (p, note) = choose_path(Some("sse9"));
+        assert_eq!(p, detected_path());
+        assert!(note.unwrap().contains("expected avx512, avx2 or generic"));
+        if !SimdPath::Avx512.supported() {
+            let (p, note) = choose_path(Some("avx512"));
+            assert_eq!(p, detected_path());
+            assert!(note.unwrap().contains("lacks"));
+        }
+    }
 
     #[test]
     fn hover_chunk_matches_scalar_bits() {
