@@ -51,7 +51,7 @@ pub struct SweepOptions {
     pub repeats: usize,
     /// Set the scenario's `lockstep = true` for every run.
     pub lockstep: bool,
-    /// Output folder [default: `runs/<scenario>-sweep/`]; one run-NNNN/ subfolder per run. With
+    /// Output folder (default: `runs/<scenario>-sweep/`); one run-NNNN/ subfolder per run. With
     /// --run-one: the run's own folder.
     pub out: Option<PathBuf>,
     /// Print one self-contained command line per run (ports and folder included) instead of
