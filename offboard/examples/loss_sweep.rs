@@ -14,6 +14,7 @@ use std::time::Instant;
 const LOSS_PCT: [f64; 4] = [0.0, 10.0, 20.0, 30.0];
 const LATENCY_MS: f64 = 20.0;
 const JITTER_MS: f64 = 10.0;
+const COMMAND_TRIES: u32 = 10;
 
 fn main() -> anyhow::Result<()> {
     let path = std::env::args_os().nth(1).map_or_else(
@@ -43,6 +44,10 @@ fn main() -> anyhow::Result<()> {
         spec.link_loss_pct = loss;
         spec.link_latency_ms = LATENCY_MS;
         spec.link_jitter_ms = JITTER_MS;
+        // The set-up's request/reply exchanges each succeed with (1 - p)^2 per try at loss p
+        // both ways: ten tries keep the 54 exchanges of six vehicles likely to succeed at 30 %
+        // (docs/reliability.md).
+        spec.command_tries = COMMAND_TRIES;
         let dir = std::env::temp_dir().join(format!("loss-sweep-{}-{loss}", std::process::id()));
         std::fs::create_dir_all(&dir)?;
         let opts = SitlOptions {
@@ -97,7 +102,7 @@ fn main() -> anyhow::Result<()> {
     }
 
     println!(
-        "{} at {LATENCY_MS} +- {JITTER_MS} ms latency on every link ({})",
+        "{} at {LATENCY_MS} +- {JITTER_MS} ms latency on every link, {COMMAND_TRIES} tries per set-up request ({})",
         base.name,
         path.display()
     );

@@ -207,3 +207,42 @@ fn bad_sitl_link_names_the_field_the_value_and_the_choices() {
         parse(&src, file).unwrap_or_else(|e| panic!("link = {ok}: {e}"));
     }
 }
+
+#[test]
+fn command_tries_holds_at_its_bounds_and_names_the_field_outside() {
+    const CASE: &str = include_str!("../../scenarios/paper-case-study.toml");
+    let file = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/my-broken.toml"
+    ));
+    let with = |k: &str| {
+        CASE.replace(
+            "[plant.sitl]\n",
+            &format!("[plant.sitl]\ncommand_tries = {k}\n"),
+        )
+    };
+    let default = parse(CASE, file).unwrap();
+    let offboard::scenario::PlantKind::Sitl(spec) = &default.plant.kind else {
+        panic!("the case study flies sitl")
+    };
+    assert_eq!(
+        spec.command_tries,
+        offboard::scenario::bounds::DEFAULT_COMMAND_TRIES
+    );
+    for ok in [1, offboard::scenario::bounds::MAX_COMMAND_TRIES] {
+        let scn = parse(&with(&ok.to_string()), file).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        let offboard::scenario::PlantKind::Sitl(spec) = &scn.plant.kind else {
+            panic!("sitl")
+        };
+        assert_eq!(spec.command_tries, ok);
+    }
+    for bad in [
+        "0",
+        &(offboard::scenario::bounds::MAX_COMMAND_TRIES + 1).to_string(),
+    ] {
+        let e = parse(&with(bad), file).expect_err(bad);
+        let msg = e.to_string();
+        assert_eq!(e.field(), "plant.sitl.command_tries", "{msg}");
+        assert!(msg.contains("my-broken.toml") && msg.contains(bad), "{msg}");
+    }
+}

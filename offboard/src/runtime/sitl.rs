@@ -725,6 +725,7 @@ pub fn run_sitl(
         None => FleetConfig::local(n, spec.api_base_port),
     };
     config.tlog_dir = opts.tlog_dir.clone();
+    config.command_tries = spec.command_tries;
     config.signing =
         spec.signing_key
             .as_ref()

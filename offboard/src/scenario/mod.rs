@@ -60,6 +60,10 @@ pub struct SitlSpec {
     pub link_jitter_ms: f64,
     /// Seed of the injected-fault streams (--fault-seed); `None` is sitl's default.
     pub link_fault_seed: Option<u32>,
+    /// How often each set-up request (COMMAND_LONG, PARAM_SET, SET_MESSAGE_INTERVAL) is sent
+    /// before the set-up gives up on a vehicle (`FleetConfig::command_tries`); default
+    /// [`bounds::DEFAULT_COMMAND_TRIES`], more for links with heavy loss.
+    pub command_tries: u32,
     /// The true plant's mass as a multiple of the model mass the vehicles' SMC uses (sitl's
     /// SIM_MASS_SCALE, set on every vehicle before take-off); 1 = no mismatch.
     pub mass_scale: f64,

@@ -177,6 +177,8 @@ pub(super) struct RawSitl {
     #[serde(default)]
     pub(super) link_fault_seed: Option<u32>,
     #[serde(default)]
+    pub(super) command_tries: Option<u32>,
+    #[serde(default)]
     pub(super) mass_scale: Option<f64>,
     #[serde(default)]
     pub(super) inertia_scale: Option<f64>,

@@ -61,6 +61,12 @@ pub mod bounds {
     pub const MAX_FAULT_S: f64 = 3600.0;
     /// Largest link latency or jitter (ms).
     pub const MAX_LINK_MS: f64 = 60_000.0;
+    /// Sends of one set-up request before the runner gives up on a vehicle (`plant.sitl.
+    /// command_tries`): the default, and the most a scenario may ask for (each try waits for its
+    /// reply up to the fleet's command timeout, so 20 tries bound a lost vehicle's set-up).
+    pub const DEFAULT_COMMAND_TRIES: u32 = 5;
+    /// Most `plant.sitl.command_tries`.
+    pub const MAX_COMMAND_TRIES: u32 = 20;
     /// Strongest wind (m/s).
     pub const MAX_WIND_MPS: f64 = 100.0;
     /// Highest take-off (m).
@@ -872,6 +878,7 @@ impl Validator<'_> {
             link_latency_ms: None,
             link_jitter_ms: None,
             link_fault_seed: None,
+            command_tries: None,
             mass_scale: None,
             inertia_scale: None,
             profile: None,
@@ -976,6 +983,17 @@ impl Validator<'_> {
             Some(x) => Ok(x),
             None => Ok(1.0),
         };
+        let command_tries = match s.command_tries {
+            Some(k) if !(1..=bounds::MAX_COMMAND_TRIES).contains(&k) => {
+                return Err(self.invalid(
+                    "plant.sitl.command_tries",
+                    k.to_string(),
+                    format!("must be in 1..={}", bounds::MAX_COMMAND_TRIES),
+                ));
+            }
+            Some(k) => k,
+            None => bounds::DEFAULT_COMMAND_TRIES,
+        };
         let mass_scale = scale("plant.sitl.mass_scale", s.mass_scale)?;
         let inertia_scale = scale("plant.sitl.inertia_scale", s.inertia_scale)?;
         Ok(SitlSpec {
@@ -989,6 +1007,7 @@ impl Validator<'_> {
             link_latency_ms,
             link_jitter_ms,
             link_fault_seed: s.link_fault_seed,
+            command_tries,
             mass_scale,
             inertia_scale,
             profile: s.profile.clone(),

@@ -159,7 +159,7 @@ impl FleetConfig {
             own_compid: 191,
             kind: ControllerKind::OnboardController,
             command_timeout: Duration::from_millis(500),
-            command_tries: 5,
+            command_tries: crate::scenario::bounds::DEFAULT_COMMAND_TRIES,
             heartbeat_period: Duration::from_secs(1),
             stream_rate_hz: 20.0,
             tlog_dir: None,
