@@ -627,7 +627,7 @@ impl Estimator {
     /// nothing into an FMA), so both give the same bits (`avx2_and_baseline_agree_bit_for_bit`).
     pub fn imu_sample(&mut self, s: &ImuSample) {
         #[cfg(target_arch = "x86_64")]
-        if super::batch::detected_path() == super::batch::SimdPath::Avx2 {
+        if super::batch::has_avx2() {
             self.imu_sample_avx2_entry(s);
             return;
         }
@@ -1158,7 +1158,7 @@ impl Estimator {
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
-    use crate::core::batch::{detected_path, SimdPath};
+    use crate::core::batch::has_avx2;
     use crate::core::model::quat_from_euler;
     use crate::core::sensors::{Profile, Sensors, Truth};
 
@@ -1166,7 +1166,7 @@ mod tests {
     /// covariance, buffers, status) equal at every step of a moving, turning flight.
     #[test]
     fn avx2_and_baseline_agree_bit_for_bit() {
-        if detected_path() != SimdPath::Avx2 {
+        if !has_avx2() {
             println!("no AVX2 on this CPU: nothing to compare");
             return;
         }

@@ -442,7 +442,7 @@ impl Sensors {
     /// [`super::Estimator::imu_sample`]).
     pub fn sample_into(&mut self, x: &Truth, dt: f64, g: f64, frame: &mut SensorFrame) {
         #[cfg(target_arch = "x86_64")]
-        if super::batch::detected_path() == super::batch::SimdPath::Avx2 {
+        if super::batch::has_avx2() {
             self.sample_into_avx2_entry(x, dt, g, frame);
             return;
         }
@@ -579,13 +579,13 @@ fn next_due(due: f64, period: f64, now: f64) -> f64 {
 #[cfg(all(test, target_arch = "x86_64"))]
 mod tests {
     use super::*;
-    use crate::core::batch::{detected_path, SimdPath};
+    use crate::core::batch::has_avx2;
 
     /// The AVX2 build of the sampling against the baseline build, every frame and the final
     /// random state equal.
     #[test]
     fn avx2_and_baseline_agree_bit_for_bit() {
-        if detected_path() != SimdPath::Avx2 {
+        if !has_avx2() {
             println!("no AVX2 on this CPU: nothing to compare");
             return;
         }

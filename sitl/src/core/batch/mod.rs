@@ -137,6 +137,12 @@ pub fn detected_path() -> SimdPath {
     }
 }
 
+/// Whether this CPU has AVX2 and FMA (every CPU the avx512 path runs on has them too): the
+/// scalar per-vehicle models (sensors, estimator) run an AVX2 build of themselves then.
+pub fn has_avx2() -> bool {
+    matches!(detected_path(), SimdPath::Avx512 | SimdPath::Avx2)
+}
+
 /// The environment variable that forces a path: `avx512`, `avx2` or `generic`.
 pub const SIMD_ENV: &str = "TILTSWARM_SIMD";
 
@@ -178,6 +184,7 @@ pub fn choose_path(var: Option<&str>) -> (SimdPath, Option<String>) {
 #[cfg(target_arch = "x86_64")]
 fn detect() -> SimdPath {
     if is_x86_feature_detected!("avx512f")
+        && is_x86_feature_detected!("avx2")
         && is_x86_feature_detected!("avx512dq")
         && is_x86_feature_detected!("avx512vl")
         && is_x86_feature_detected!("avx512bw")
@@ -469,6 +476,17 @@ pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: 
 mod tests {
     use super::*;
     use crate::core::{SmcGains, VehicleParams};
+
+    /// The sensors' and the estimator's AVX2 builds run on every CPU that has AVX2 and FMA,
+    /// the ones whose batch runs the avx512 path included.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn has_avx2_follows_the_cpu() {
+        assert_eq!(
+            has_avx2(),
+            is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+        );
+    }
 
     #[test]
     fn simd_env_values() {
