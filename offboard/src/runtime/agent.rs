@@ -47,6 +47,9 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use tokio::net::UdpSocket;
 use tokio::task::JoinHandle;
 
+/// How long (wall) past the common end an agent holds its vehicle before landing it: longer
+/// than a neighbour on a loaded host lags behind its own last tick.
+const END_GRACE: Duration = Duration::from_secs(1);
 /// How long an agent waits for its own vehicle and its neighbours to be in OFFBOARD (wall).
 const READY_TIMEOUT: Duration = Duration::from_secs(90);
 
@@ -398,6 +401,18 @@ pub fn run_agent(
     } else {
         vec![]
     };
+    // Every agent flies its last tick at the common end (scenario time duration_s, wall
+    // start + (duration_s - t0) / speed-up). Landing at once would let a neighbour still at its
+    // own last tick see this vehicle leave OFFBOARD and count it lost; the vehicle holds its
+    // last setpoint (the fleet's pose stream) for END_GRACE past the common end first.
+    if trace.completed {
+        let end = start
+            + Duration::from_secs_f64(((scn.duration_s - t0) / scn.speedup).max(0.0))
+            + END_GRACE;
+        if let Some(wait) = end.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+    }
     if let Err(e) = land(&rt, &fleet, scn, &lost_self) {
         let msg = format!("landing: {e}");
         trace.failure = Some(match trace.failure.take() {
