@@ -115,6 +115,19 @@ fn interrupt_and_read_stderr(mut s: Sitl) -> String {
     text
 }
 
+/// A two-worker runtime and a Fleet over `cfg`, every vehicle heard within `timeout` (keep the
+/// runtime as long as the fleet).
+fn connect(cfg: FleetConfig, timeout: Duration) -> (tokio::runtime::Runtime, Fleet) {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap();
+    let fleet = rt.block_on(Fleet::connect(cfg)).unwrap();
+    rt.block_on(fleet.wait_connected(timeout)).unwrap();
+    (rt, fleet)
+}
+
 fn near(v: &VehicleView, p: [f64; 3], tol: f64) -> bool {
     v.position_valid && (0..3).all(|k| (v.p_n[k] - p[k]).abs() < tol)
 }
@@ -127,21 +140,11 @@ fn fleet_link_flies_260_vehicles_and_keeps_repeated_sysids_apart() {
     const N: u16 = 260;
     let base = free_block(N);
     let (sitl, sitl_fl, ours) = start(&bin, N, base);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    let fleet = rt
-        .block_on(Fleet::connect(FleetConfig::fleet_link(
-            usize::from(N),
-            ours,
-            sitl_fl,
-        )))
-        .unwrap();
     // Every one of the 260 is heard through the one socket, under its own index.
-    rt.block_on(fleet.wait_connected(Duration::from_secs(30)))
-        .unwrap();
+    let (rt, fleet) = connect(
+        FleetConfig::fleet_link(usize::from(N), ours, sitl_fl),
+        Duration::from_secs(30),
+    );
     assert_eq!(fleet.view(0).sysid, fleet.view(254).sysid, "sysid repeats");
     assert_eq!(fleet.view(1).sysid, fleet.view(255).sysid);
     // Vehicles 0 and 254 (both sysid 1), 1 and 259: each to its own setpoint.
@@ -212,20 +215,10 @@ fn hostile_envelopes_are_counted_and_dropped_and_the_fleet_keeps_flying() {
     const N: u16 = 4;
     let base = free_block(N);
     let (sitl, sitl_fl, ours) = start(&bin, N, base);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
-    let fleet = rt
-        .block_on(Fleet::connect(FleetConfig::fleet_link(
-            usize::from(N),
-            ours,
-            sitl_fl,
-        )))
-        .unwrap();
-    rt.block_on(fleet.wait_connected(Duration::from_secs(20)))
-        .unwrap();
+    let (rt, fleet) = connect(
+        FleetConfig::fleet_link(usize::from(N), ours, sitl_fl),
+        Duration::from_secs(20),
+    );
     let p0 = fleet.view(0).p_n;
     let t = [p0[0] + 0.5, p0[1], -1.5];
     fleet
@@ -378,20 +371,13 @@ fn signed_frames_stay_signed_and_unsigned_commands_are_refused_on_the_fleet_link
     let key = key_file.display().to_string();
     let (sitl, sitl_fl, ours) =
         start_with(&bin, N, base, &["--signing-key", &key, "--require-signing"]);
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
     let mut cfg = FleetConfig::fleet_link(usize::from(N), ours, sitl_fl);
     cfg.signing = Some(offboard::fleet::FleetSigning {
         key: proto::SigningKey::from_bytes([0x5A; 32]),
         link_id: 0,
         accept_unsigned: false,
     });
-    let fleet = rt.block_on(Fleet::connect(cfg)).unwrap();
-    rt.block_on(fleet.wait_connected(Duration::from_secs(20)))
-        .unwrap();
+    let (rt, fleet) = connect(cfg, Duration::from_secs(20));
     rt.block_on(fleet.arm(0, true)).unwrap();
     // An unsigned COMMAND_LONG arm for vehicle 1, in a valid envelope, from a rogue.
     let mut enc = proto::Encoder::new(250, 191);
