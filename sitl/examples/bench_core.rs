@@ -1,7 +1,7 @@
 //! Prints single-thread vehicle-steps per second of the full core step for fleets of 1, 100
 //! and 10000 vehicles: `cargo run --release -p sitl --example bench_core [-- --quick]`.
 //! Wall-clock figures are medians over repeats; the cpu columns count only the time the thread
-//! was on a core (Linux schedstat), which is what matters on a shared machine.
+//! was on a core (Linux `CLOCK_THREAD_CPUTIME_ID`), which is what matters on a shared machine.
 
 use sitl::core::bench;
 

@@ -1091,7 +1091,7 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    // The cpu columns count only the thread's on-CPU time (Linux schedstat): on a shared machine
+    // The cpu columns count only the thread's on-CPU time (Linux CLOCK_THREAD_CPUTIME_ID): on a shared machine
     // they are the per-core figure, the wall-clock ones include time spent descheduled.
     let mut profiles = Vec::new();
     for p in b.profile.split(',') {
@@ -1114,7 +1114,7 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
         let (steps, repeats) = (b.steps.max(1), b.repeats.max(1));
         let r = crate::core::bench::run_profile(n, steps, repeats, profile);
         let rb = crate::core::bench::run_profile_batch(n, steps, repeats, profile, path);
-        // schedstat is updated at scheduling events: a run shorter than a tick reads 0.
+        // No figure where the clock is unavailable (None) or read nothing (0).
         let cpu = r.cpu_ns_per_step_median.filter(|c| *c > 0.0);
         let bcpu = rb.cpu_ns_per_step_median.filter(|c| *c > 0.0);
         let speedup = match (cpu, bcpu) {
