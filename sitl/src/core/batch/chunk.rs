@@ -9,15 +9,50 @@
 
 use super::kernel::{ChunkIn, ChunkOut, ParamLanes};
 use super::{L, M, W};
-use crate::core::batch::{lane_flags, prefetch, prefetch_hot, AsVehicle, LaneFlags};
+use crate::core::batch::{lane_flags, prefetch, prefetch_hot, AsVehicle, FaultWind, LaneFlags};
 use crate::core::mixer::Allocation;
 use crate::core::params::SmcLaw;
 use crate::core::smc::Setpoint;
-use crate::core::vehicle::{Vehicle, VehicleState, MAX_STEP_S};
+use crate::core::vehicle::{Vehicle, MAX_STEP_S};
 use crate::core::{SmcGains, VehicleParams};
 
-/// A kernel entry (the kernel compiled for one instruction set).
-pub(crate) type Entry = fn(&ParamLanes, &ChunkIn, &mut ChunkOut);
+/// What one step of one chunk works on: the configuration lanes, the batch's buffers and the
+/// chunk's vehicles and setpoints.
+pub(crate) struct Work<'a, 'v> {
+    pub(crate) p: &'a ParamLanes,
+    pub(crate) c: &'a mut ChunkIn,
+    pub(crate) fl: &'a mut [LaneFlags; W],
+    pub(crate) out: &'a mut ChunkOut,
+    pub(crate) vs: &'a mut [&'v mut Vehicle; W],
+    pub(crate) sps: &'a [&'a Setpoint; W],
+    pub(crate) dt: f64,
+}
+
+/// A chunk-step entry: [`body`] compiled for one instruction set.
+pub(crate) type Entry = fn(Work<'_, '_>);
+
+/// One step of one chunk: the vehicles gathered into lanes, the kernel, the result written back.
+/// Inlined into each entry, so the gather and write-back are compiled for the entry's
+/// instruction set too (at baseline SSE2 a lane of eight was assembled from 16-byte pieces).
+#[inline(always)]
+pub(crate) fn body(w: Work<'_, '_>) {
+    let Work {
+        p,
+        c,
+        fl,
+        out,
+        vs,
+        sps,
+        dt,
+    } = w;
+    gather(c, fl, vs, sps, dt);
+    c.any_armed = c.armed.any();
+    c.any_literal = p.literal.and(c.armed).any();
+    super::kernel::step(p, c, out);
+    for l in 0..W {
+        scatter(out, l, vs[l], dt);
+    }
+}
 
 /// The batch at one width: the lanes of the vehicles' configuration for each chunk (kept while
 /// the vehicles' configuration is unchanged), the per-step buffers, and the vehicles that fill
@@ -156,14 +191,15 @@ impl Chunker {
                 ids[l] = vs[l].cfg_id;
             }
         }
-        let c = &mut *self.chunk;
-        gather(c, &mut self.flags, vs, sps, dt);
-        c.any_armed = c.armed.any();
-        c.any_literal = p.literal.and(c.armed).any();
-        (self.run)(p, c, &mut self.out);
-        for l in 0..W {
-            scatter(&self.out, l, vs[l], dt);
-        }
+        (self.run)(Work {
+            p,
+            c: &mut self.chunk,
+            fl: &mut self.flags,
+            out: &mut self.out,
+            vs,
+            sps,
+            dt,
+        });
     }
 }
 
@@ -232,14 +268,6 @@ fn gather(
             })
         };
     }
-    macro_rules! ff {
-        (|$x:ident| $e:expr) => {
-            L::from_fn(|l| {
-                let $x = &fl[l];
-                $e
-            })
-        };
-    }
     macro_rules! mf {
         (|$x:ident| $e:expr) => {
             M::from_fn(|l| {
@@ -286,14 +314,46 @@ fn gather(
         c.sp_erate[i] = lf!(|v| v.last_sp.euler_rate_ff[i]);
         c.sp_eacc[i] = lf!(|v| v.last_sp.euler_acc_ff[i]);
     }
-    c.detected = mf!(|f| f.detected);
-    c.fault_on = mf!(|f| f.fault_on);
-    c.omega_max_p = ff!(|f| f.omega_max_p);
-    for i in 0..3 {
-        c.rotor_eff[i] = ff!(|f| f.rotor_eff[i]);
-        c.fscale[i] = ff!(|f| f.fscale[i]);
-        c.stuck[i] = mf!(|f| f.stuck[i].is_some());
-        c.stuck_a[i] = ff!(|f| f.stuck[i].unwrap_or(0.0));
+    if fl.iter().any(|f| f.special) {
+        // Faults or wind in the chunk: the other lanes take the neutral values.
+        let fw: [FaultWind; W] = std::array::from_fn(|l| {
+            if fl[l].special {
+                fl[l].fw
+            } else {
+                FaultWind::NEUTRAL
+            }
+        });
+        c.detected = M::from_fn(|l| fw[l].detected);
+        c.fault_on = M::from_fn(|l| fw[l].fault_on);
+        c.omega_max_p = L::from_fn(|l| fw[l].omega_max_p);
+        for i in 0..3 {
+            c.rotor_eff[i] = L::from_fn(|l| fw[l].rotor_eff[i]);
+            c.fscale[i] = L::from_fn(|l| fw[l].fscale[i]);
+            c.stuck[i] = M::from_fn(|l| fw[l].stuck[i].is_some());
+            c.stuck_a[i] = L::from_fn(|l| fw[l].stuck[i].unwrap_or(0.0));
+        }
+        for s in 0..3 {
+            for i in 0..3 {
+                c.ext[s].base[i] = L::from_fn(|l| fw[l].ext[s].base_n[i]);
+            }
+            c.ext[s].drag = L::from_fn(|l| fw[l].ext[s].drag);
+        }
+    } else {
+        // The common case: constants, no per-lane reads (`FaultWind::NEUTRAL` in lanes).
+        let (f, t) = (M::splat(false), L::splat(1.0));
+        c.detected = f;
+        c.fault_on = f;
+        c.omega_max_p = L::splat(0.0);
+        for i in 0..3 {
+            c.rotor_eff[i] = t;
+            c.fscale[i] = t;
+            c.stuck[i] = f;
+            c.stuck_a[i] = L::splat(0.0);
+        }
+        for e in &mut c.ext {
+            e.base = [L::splat(0.0); 3];
+            e.drag = L::splat(0.0);
+        }
     }
     for i in 0..3 {
         c.x.p[i] = lf!(|v| v.state.p_n[i]);
@@ -304,12 +364,6 @@ fn gather(
     }
     for i in 0..4 {
         c.x.q[i] = lf!(|v| v.q_nb[i]);
-    }
-    for s in 0..3 {
-        for i in 0..3 {
-            c.ext[s].base[i] = ff!(|f| f.ext[s].base_n[i]);
-        }
-        c.ext[s].drag = ff!(|f| f.ext[s].drag);
     }
     c.ground_contact = M::from_fn(|l| v[l].ground_contact);
     c.ground_z = lf!(|v| v.ground_z);
@@ -338,25 +392,30 @@ fn scatter(o: &ChunkOut, l: usize, v: &mut Vehicle, dt: f64) {
             ..Allocation::default()
         };
     }
+    // Field by field into the vehicle: a `VehicleState` built by value and copied in was
+    // assembled on the stack from 8-byte stores and read back with 16-byte loads, which the
+    // store buffer cannot forward (a stall per vehicle and step).
     let n = &o.next;
     let contact = o.contact.test(l);
-    let a_n = g(&o.a_n);
-    v.q_nb = [n.q[0].0[l], n.q[1].0[l], n.q[2].0[l], n.q[3].0[l]];
-    v.state = VehicleState {
-        t: v.state.t + dt,
-        p_n: g(&n.p),
-        v_n: g(&n.v),
-        a_n: if contact { [0.0; 3] } else { a_n },
-        euler: g(&o.euler),
-        w_b: g(&n.w),
-        omega: g(&n.om),
-        alpha: g(&n.al),
-        on_ground: o.on_ground.test(l),
-    };
+    for i in 0..4 {
+        v.q_nb[i] = n.q[i].0[l];
+    }
+    let s = &mut v.state;
+    s.t += dt;
+    for i in 0..3 {
+        s.p_n[i] = n.p[i].0[l];
+        s.v_n[i] = n.v[i].0[l];
+        s.a_n[i] = if contact { 0.0 } else { o.a_n[i].0[l] };
+        s.euler[i] = o.euler[i].0[l];
+        s.w_b[i] = n.w[i].0[l];
+        s.omega[i] = n.om[i].0[l];
+        s.alpha[i] = n.al[i].0[l];
+    }
+    s.on_ground = o.on_ground.test(l);
     if v.noise_active {
         v.measure_noisy();
     }
     if v.onboard_active {
-        v.sense_and_estimate(dt, a_n);
+        v.sense_and_estimate(dt, g(&o.a_n));
     }
 }

@@ -295,57 +295,41 @@ pub fn step_with(path: SimdPath, vehicles: &mut [Vehicle], setpoints: &[Setpoint
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,fma")]
-fn kernel8_avx512(
-    p: &x8::kernel::ParamLanes,
-    c: &x8::kernel::ChunkIn,
-    out: &mut x8::kernel::ChunkOut,
-) {
-    x8::kernel::step(p, c, out)
+fn chunk8_avx512(w: x8::chunk::Work<'_, '_>) {
+    x8::chunk::body(w)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn kernel4_avx2(
-    p: &x4::kernel::ParamLanes,
-    c: &x4::kernel::ChunkIn,
-    out: &mut x4::kernel::ChunkOut,
-) {
-    x4::kernel::step(p, c, out)
+fn chunk4_avx2(w: x4::chunk::Work<'_, '_>) {
+    x4::chunk::body(w)
 }
 
 #[inline(never)]
-fn run4_generic(
-    p: &x4::kernel::ParamLanes,
-    c: &x4::kernel::ChunkIn,
-    out: &mut x4::kernel::ChunkOut,
-) {
-    x4::kernel::step(p, c, out)
+fn run4_generic(w: x4::chunk::Work<'_, '_>) {
+    x4::chunk::body(w)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[allow(
     unsafe_code,
-    reason = "calls the AVX-512 kernel, a target_feature function"
+    reason = "calls the AVX-512 chunk step, a target_feature function"
 )]
-fn run8_avx512(
-    p: &x8::kernel::ParamLanes,
-    c: &x8::kernel::ChunkIn,
-    out: &mut x8::kernel::ChunkOut,
-) {
+fn run8_avx512(w: x8::chunk::Work<'_, '_>) {
     // SAFETY: `Batch::with_path` installs this entry only when the runtime detection found
     // AVX-512 F/DQ/VL/BW and FMA.
-    unsafe { kernel8_avx512(p, c, out) }
+    unsafe { chunk8_avx512(w) }
 }
 
 #[cfg(target_arch = "x86_64")]
 #[allow(
     unsafe_code,
-    reason = "calls the AVX2 kernel, a target_feature function"
+    reason = "calls the AVX2 chunk step, a target_feature function"
 )]
-fn run4_avx2(p: &x4::kernel::ParamLanes, c: &x4::kernel::ChunkIn, out: &mut x4::kernel::ChunkOut) {
+fn run4_avx2(w: x4::chunk::Work<'_, '_>) {
     // SAFETY: `Batch::with_path` installs this entry only when the runtime detection found
     // AVX2 and FMA.
-    unsafe { kernel4_avx2(p, c, out) }
+    unsafe { chunk4_avx2(w) }
 }
 
 /// Hints the cache to fetch `bytes` bytes from `p` on (no effect on results).
@@ -392,6 +376,15 @@ pub(crate) struct LaneFlags {
     measured: bool,
     onboard: bool,
     libm_trig: bool,
+    /// Faults or wind configured: `fw` holds this step's values. Otherwise `fw` is left as it
+    /// was (another vehicle's, or neutral) and the lane takes [`FaultWind::NEUTRAL`].
+    special: bool,
+    fw: FaultWind,
+}
+
+/// The faults in force and the wind of one lane for one step.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FaultWind {
     detected: bool,
     fault_on: bool,
     stuck: [Option<f64>; 3],
@@ -401,13 +394,9 @@ pub(crate) struct LaneFlags {
     ext: [ExtForce; 3],
 }
 
-impl LaneFlags {
-    /// No vehicle's flags: disarmed, no sensors, no fault, no wind.
-    pub(crate) const NEUTRAL: LaneFlags = LaneFlags {
-        armed: false,
-        measured: false,
-        onboard: false,
-        libm_trig: false,
+impl FaultWind {
+    /// No fault, no wind: effectiveness 1, scale 1, no external force.
+    pub(crate) const NEUTRAL: FaultWind = FaultWind {
         detected: false,
         fault_on: false,
         stuck: [None; 3],
@@ -421,9 +410,21 @@ impl LaneFlags {
     };
 }
 
+impl LaneFlags {
+    /// No vehicle's flags: disarmed, no sensors, no fault, no wind.
+    pub(crate) const NEUTRAL: LaneFlags = LaneFlags {
+        armed: false,
+        measured: false,
+        onboard: false,
+        libm_trig: false,
+        special: false,
+        fw: FaultWind::NEUTRAL,
+    };
+}
+
 /// The bookkeeping of `Vehicle::step_once` up to the SMC for one vehicle, in the same order:
-/// the setpoint acceptance (the scalar step's own, [`Vehicle::accept_setpoint`]), the controller's input source, faults in force, the wind and
-/// turbulence draws.
+/// the setpoint acceptance (the scalar step's own, [`Vehicle::accept_setpoint`]), the
+/// controller's input source, faults in force, the wind and turbulence draws.
 #[inline(always)]
 pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: f64) {
     v.accept_setpoint(sp);
@@ -433,23 +434,21 @@ pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: 
     f.measured = v.onboard_active || v.noise_active;
     f.onboard = v.onboard_active;
     f.libm_trig = !v.onboard_active && v.noise_active;
-    f.detected = false;
-    f.fault_on = false;
-    f.stuck = [None; 3];
-    f.rotor_eff = [1.0; 3];
-    f.fscale = [1.0; 3];
-    f.omega_max_p = 0.0;
-    f.ext = [ExtForce::default(); 3];
-    // Faults (neutral values where none is in force: effectiveness 1, scale 1).
+    f.special = v.faults_active || v.wind_active;
+    if !f.special {
+        return;
+    }
+    let fw = &mut f.fw;
+    *fw = FaultWind::NEUTRAL;
     if v.faults_active {
         let fl = &v.cold.faults;
-        f.omega_max_p = v.cold.params.omega_max;
-        f.rotor_eff = fl.rotor_eff;
-        f.detected = fl.detected_after_s.is_some_and(|d| t0 >= fl.from_t + d);
+        fw.omega_max_p = v.cold.params.omega_max;
+        fw.rotor_eff = fl.rotor_eff;
+        fw.detected = fl.detected_after_s.is_some_and(|d| t0 >= fl.from_t + d);
         if t0 >= fl.from_t {
-            f.fault_on = true;
-            f.fscale = fl.rotor_eff.map(f64::sqrt);
-            f.stuck = fl.tilt_stuck;
+            fw.fault_on = true;
+            fw.fscale = fl.rotor_eff.map(f64::sqrt);
+            fw.stuck = fl.tilt_stuck;
         }
     }
     if v.wind_active {
@@ -468,7 +467,7 @@ pub(crate) fn lane_flags(f: &mut LaneFlags, v: &mut Vehicle, sp: &Setpoint, dt: 
                 }
             }
         }
-        f.ext = ext;
+        fw.ext = ext;
     }
 }
 
