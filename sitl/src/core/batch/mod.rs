@@ -22,11 +22,12 @@
 //!
 //! SIMD: `std::arch` runtime detection, no dependency. The kernel is generic straight-line
 //! code over `[f64; W]` (`lanes.rs`, `trig.rs`, `kernel.rs`, `chunk.rs`), compiled twice: at
-//! `W = 4` ([`x4`]) and at `W = 8` ([`x8`], x86-64 only). Three entries run it:
-//! [`SimdPath::Avx512`], the 8-lane kernel with `#[target_feature(enable = "avx512f,avx512dq,
-//! avx512vl,avx512bw,fma")]` (one 512-bit instruction per lane operation); [`SimdPath::Avx2`],
-//! the 4-lane kernel with `avx2,fma` (256-bit); [`SimdPath::Generic`], the 4-lane kernel for the
-//! baseline target (SSE2 on x86-64, any CPU). [`detected_path`] picks the widest the CPU has;
+//! `W = 4` ([`x4`]) and at `W = 8` ([`x8`], x86-64 only). Three entries run one chunk step
+//! each (the gather, the kernel and the write-back inlined into the entry, so all three are
+//! compiled for its instruction set): [`SimdPath::Avx512`], 8 lanes with
+//! `#[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw,fma")]` (one 512-bit
+//! instruction per lane operation); [`SimdPath::Avx2`], 4 lanes with `avx2,fma` (256-bit);
+//! [`SimdPath::Generic`], 4 lanes for the baseline target (SSE2 on x86-64, any CPU). [`detected_path`] picks the widest the CPU has;
 //! `TILTSWARM_SIMD=avx512|avx2|generic` forces one ([`default_path`], a path the CPU lacks falls
 //! back to the detected one). Rust never contracts `a * b + c` into an FMA and every lane
 //! operation is a single IEEE operation (add, mul, div, sqrt, compare, bit select), so every
