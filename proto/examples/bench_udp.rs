@@ -17,28 +17,16 @@ use proto::net::{send_batch, RecvBatch};
 use std::net::{SocketAddr, UdpSocket};
 
 /// This thread's on-CPU time, s (Linux; wall time elsewhere).
-#[allow(
-    unsafe_code,
-    reason = "clock_gettime(2) of the thread CPU clock has no std API"
-)]
 fn cpu_now() -> f64 {
-    #[cfg(target_os = "linux")]
-    {
-        let mut ts = libc::timespec {
-            tv_sec: 0,
-            tv_nsec: 0,
-        };
-        // SAFETY: ts is a live timespec for the call.
-        unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-        ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        use std::sync::OnceLock;
-        static T0: OnceLock<std::time::Instant> = OnceLock::new();
-        T0.get_or_init(std::time::Instant::now)
-            .elapsed()
-            .as_secs_f64()
+    match proto::clock::thread_cpu_ns() {
+        Some(ns) => ns as f64 * 1e-9,
+        None => {
+            use std::sync::OnceLock;
+            static T0: OnceLock<std::time::Instant> = OnceLock::new();
+            T0.get_or_init(std::time::Instant::now)
+                .elapsed()
+                .as_secs_f64()
+        }
     }
 }
 

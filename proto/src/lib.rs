@@ -9,6 +9,7 @@
 //! - [`fleet_link`] (pure): the fleet link's envelope (many vehicles' frames per datagram).
 //! - [`net`]: batched datagram I/O ([`net::RecvBatch`], [`net::send_batch`]: `recvmmsg` /
 //!   `sendmmsg` on Linux), socket buffer sizing and the kernel's drop count.
+//! - [`clock`]: the calling thread's on-CPU time (the benchmarks' per-core figures).
 //! - [`logging`]: the `tracing` subscriber both binaries install (`-v`/`-q`, `RUST_LOG`).
 //! - [`ulog`] (pure): [`UlogEncoder`], PX4's ULog flight-log format.
 //! - [`endpoint`] (pure but for name resolution): the one [`Endpoint`] grammar
@@ -35,6 +36,7 @@
 //! ```
 
 pub mod attitude;
+pub mod clock;
 pub mod endpoint;
 pub mod fleet_link;
 pub mod link;

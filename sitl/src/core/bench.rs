@@ -9,6 +9,7 @@ use super::sensors::Profile;
 use super::smc::Setpoint;
 use super::vehicle::Vehicle;
 use super::{SmcGains, VehicleParams, DEFAULT_DT};
+use proto::clock::thread_cpu_ns;
 use std::time::Instant;
 
 /// Medians over `repeats`; `samples` are vehicle-steps per second (wall clock) of each repeat.
@@ -28,26 +29,6 @@ pub struct BenchReport {
     /// `CLOCK_THREAD_CPUTIME_ID`), which is not inflated when other processes share the core;
     /// None where unavailable.
     pub cpu_ns_per_step_median: Option<f64>,
-}
-
-/// On-CPU nanoseconds of the calling thread. `CLOCK_THREAD_CPUTIME_ID` brings the scheduler's
-/// count up to date when read; `/proc/thread-self/schedstat` of a running thread lags by up to
-/// a scheduler tick (4 ms), which at 0.6 s per repeat is a 0.7 % quantum.
-#[cfg(target_os = "linux")]
-#[allow(unsafe_code, reason = "clock_gettime is a libc call")]
-fn thread_cpu_ns() -> Option<u64> {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; the clock id is a constant Linux knows.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-    (rc == 0).then(|| ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64)
-}
-
-#[cfg(not(target_os = "linux"))]
-fn thread_cpu_ns() -> Option<u64> {
-    None
 }
 
 fn median(v: &mut [f64]) -> f64 {

@@ -1091,8 +1091,8 @@ fn bench(b: &cli::BenchArgs) -> anyhow::Result<ExitCode> {
             return Ok(ExitCode::from(2));
         }
     };
-    // The cpu columns count only the thread's on-CPU time (Linux CLOCK_THREAD_CPUTIME_ID): on a shared machine
-    // they are the per-core figure, the wall-clock ones include time spent descheduled.
+    // The cpu columns count only the thread's on-CPU time (`proto::clock`): on a shared
+    // machine they are the per-core figure, the wall-clock ones include time spent descheduled.
     let mut profiles = Vec::new();
     for p in b.profile.split(',') {
         match crate::core::Profile::parse(p.trim()) {
