@@ -33,7 +33,8 @@ pub(crate) type Entry = fn(Work<'_, '_>);
 
 /// One step of one chunk: the vehicles gathered into lanes, the kernel, the result written back.
 /// Inlined into each entry, so the gather and write-back are compiled for the entry's
-/// instruction set too (at baseline SSE2 a lane of eight was assembled from 16-byte pieces).
+/// instruction set too (built for baseline SSE2, they assemble a lane of eight from 16-byte
+/// pieces).
 #[inline(always)]
 pub(crate) fn body(w: Work<'_, '_>) {
     let Work {
@@ -244,8 +245,8 @@ fn gather_params(p: &mut ParamLanes, l: usize, v: &Vehicle) {
     ) = (a.inv_motor_tau, a.inv_servo_tau, a.tilt_rate_max);
 }
 
-/// The per-step inputs of a chunk, written field by field as whole lanes (one 32-byte
-/// store each, which the kernel's loads forward from; four 8-byte stores per lane would not).
+/// The per-step inputs of a chunk, written field by field as whole lanes (one 32- or 64-byte
+/// store each, which the kernel's loads forward from; 8-byte stores per lane would not).
 #[inline(always)]
 fn gather(
     c: &mut ChunkIn,
@@ -256,6 +257,14 @@ fn gather(
 ) {
     for l in 0..W {
         lane_flags(&mut fl[l], vs[l], sps[l], dt);
+    }
+    let special = fl.iter().any(|f| f.special);
+    if special {
+        // Faults or wind in the chunk: the other lanes take the neutral values (their `fw` is
+        // whatever an earlier vehicle left there).
+        for f in fl.iter_mut().filter(|f| !f.special) {
+            f.fw = FaultWind::NEUTRAL;
+        }
     }
     let fl = &*fl;
     let v: [&Vehicle; W] = vs.each_ref().map(|v| &**v);
@@ -314,15 +323,8 @@ fn gather(
         c.sp_erate[i] = lf!(|v| v.last_sp.euler_rate_ff[i]);
         c.sp_eacc[i] = lf!(|v| v.last_sp.euler_acc_ff[i]);
     }
-    if fl.iter().any(|f| f.special) {
-        // Faults or wind in the chunk: the other lanes take the neutral values.
-        let fw: [FaultWind; W] = std::array::from_fn(|l| {
-            if fl[l].special {
-                fl[l].fw
-            } else {
-                FaultWind::NEUTRAL
-            }
-        });
+    if special {
+        let fw: [&FaultWind; W] = std::array::from_fn(|l| &fl[l].fw);
         c.detected = M::from_fn(|l| fw[l].detected);
         c.fault_on = M::from_fn(|l| fw[l].fault_on);
         c.omega_max_p = L::from_fn(|l| fw[l].omega_max_p);
