@@ -311,6 +311,8 @@ pub fn run_agent(
         sysid: Some(sysid(i)),
     }]);
     config.tlog_dir = opts.tlog_dir.clone();
+    // The same set-up requests as the central runner's (`prepare`), so the same tries.
+    config.command_tries = spec.command_tries;
     let fleet = rt
         .block_on(Fleet::connect(config))
         .map_err(|e| RunError::Setup(e.to_string()))?;
