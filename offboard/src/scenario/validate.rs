@@ -62,10 +62,10 @@ pub mod bounds {
     /// Largest link latency or jitter (ms).
     pub const MAX_LINK_MS: f64 = 60_000.0;
     /// Sends of one set-up request before the runner gives up on a vehicle (`plant.sitl.
-    /// command_tries`): the default, and the most a scenario may ask for (each try waits for its
-    /// reply up to the fleet's command timeout, so 20 tries bound a lost vehicle's set-up).
+    /// command_tries`) when the scenario does not say.
     pub const DEFAULT_COMMAND_TRIES: u32 = 5;
-    /// Most `plant.sitl.command_tries`.
+    /// Most `plant.sitl.command_tries`: each try waits for its reply up to the fleet's command
+    /// timeout, so this bounds how long a lost vehicle holds up the set-up.
     pub const MAX_COMMAND_TRIES: u32 = 20;
     /// Strongest wind (m/s).
     pub const MAX_WIND_MPS: f64 = 100.0;
