@@ -16,10 +16,6 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 /// offboard-loss timeout (the failure they would then show is real, but not what they test).
 static FLIGHTS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-fn case_study() -> PathBuf {
-    case_study_path()
-}
-
 /// The case study with its sitl ports and the agents' listen ports moved to `ports`.
 fn case_study_with_agents_on(ports: [u16; 4]) -> String {
     let text = case_study_on(ports);
@@ -260,7 +256,7 @@ fn run_offboard(args: &[&str]) -> (Option<i32>, String) {
 
 #[test]
 fn a_bad_agent_index_exits_2_naming_the_range() {
-    let scn = case_study();
+    let scn = case_study_path();
     for k in ["0", "7", "-1"] {
         let (code, err) = run_offboard(&["run", scn.to_str().unwrap(), "--agent", k]);
         assert_eq!(code, Some(2), "--agent {k}: {err}");
@@ -275,7 +271,7 @@ fn a_bad_agent_index_exits_2_naming_the_range() {
 fn agents_local_checks_its_link_faults_before_starting_anything() {
     // --link-* go to the sitl fleet --agents-local starts: an impossible one is bad input (exit
     // 2) before any process is started; they were once ignored without a word.
-    let scn = case_study();
+    let scn = case_study_path();
     for (flag, v) in [
         ("--link-loss", "200"),
         ("--link-jitter", "inf"),
@@ -289,7 +285,7 @@ fn agents_local_checks_its_link_faults_before_starting_anything() {
 
 #[test]
 fn deployment_defaults_wire_each_agent_to_its_neighbours() {
-    let s = offboard::scenario::load(&case_study()).unwrap();
+    let s = offboard::scenario::load(&case_study_path()).unwrap();
     let d = &s.deployment.agents;
     assert_eq!(d.len(), 6);
     assert_eq!(d[1].listen, "udpin:127.0.0.1:15541");
@@ -303,11 +299,11 @@ fn deployment_defaults_wire_each_agent_to_its_neighbours() {
 
     // Overrides: a router in front of agent 3 (nothing forwarded to it by default), agent 2
     // listening on every interface (its neighbours forward to 127.0.0.1), an explicit forward.
-    let text = std::fs::read_to_string(case_study()).unwrap()
+    let text = std::fs::read_to_string(case_study_path()).unwrap()
         + "\n[deployment]\nlisten_base_port = 16000\n[[deployment.agents]]\nagent = 3\nlisten = \"udpout:router.example:5760\"\n\
            [[deployment.agents]]\nagent = 2\nlisten = \"udpin:0.0.0.0:17000\"\nvehicle = \"udpin:0.0.0.0:14541\"\n\
            [[deployment.agents]]\nagent = 6\nforward = [\"udpout:10.0.0.5:16004\", \"10.0.0.6:9\"]\n";
-    let s = offboard::scenario::parse(&text, &case_study()).unwrap();
+    let s = offboard::scenario::parse(&text, &case_study_path()).unwrap();
     let d = &s.deployment.agents;
     assert_eq!(d[0].listen, "udpin:127.0.0.1:16000");
     assert_eq!(d[0].forward, vec!["127.0.0.1:17000".to_string()]);

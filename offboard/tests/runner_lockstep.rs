@@ -17,30 +17,10 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// The repository's case study with its ports moved to `ports` and the model path made
-/// absolute (the copy lives in a temp dir).
+/// absolute ([`case_study_on`]), written into `dir`.
 fn case_study(dir: &Path, ports: [u16; 4]) -> PathBuf {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let text = std::fs::read_to_string(root.join("scenarios/paper-case-study.toml")).unwrap();
-    let model = root.join("scenarios/models/sitl-identified.toml");
-    let mut out = String::new();
-    for line in text.lines() {
-        let l = if line.starts_with("model = ") {
-            format!("model = {:?}", model.display().to_string())
-        } else if line.starts_with("api_base_port") {
-            format!("api_base_port = {}", ports[0])
-        } else if line.starts_with("bind_base_port") {
-            format!(
-                "bind_base_port = {}\ngcs_bind_base_port = {}",
-                ports[1], ports[2]
-            )
-        } else {
-            line.to_string()
-        };
-        out.push_str(&l);
-        out.push('\n');
-    }
     let f = dir.join(format!("case-{}.toml", ports[0]));
-    std::fs::write(&f, out).unwrap();
+    std::fs::write(&f, case_study_on(ports)).unwrap();
     f
 }
 
