@@ -786,10 +786,20 @@ pub fn winding_diagonal_betas(
     betas: &[f64],
     opts: &WindingOptions,
 ) -> Vec<WindingReport> {
-    let p_open: usize = k_eigs.len()
-        * pz.iter()
-            .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
-            .sum::<usize>();
+    let p_open = open_loop_rhp(pz, k_eigs);
+    let mut scratch = RouthScratch::default();
+    // R_d by the same rule must agree with the open-loop poles' count (P_open), else (a pole on
+    // or within rounding of the axis) every gain is counted by the sampled phase.
+    let open_decided = loops.iter().zip(pz).all(|(l, p)| {
+        let e: Vec<f64> = l.den.iter().map(|x| f64::EPSILON * x.abs()).collect();
+        routh_rhp(&l.den, &e, &mut scratch) == Some(rhp_count(&p.poles))
+    });
+    if !open_decided {
+        return betas
+            .iter()
+            .map(|&beta| winding_sampled_diagonal(loops, pz, k_eigs, beta, opts))
+            .collect();
+    }
     // The values of each loop where its locus is real: L(0), L at each real-axis crossing,
     // L(∞).
     let real_points: Vec<Vec<f64>> = loops
@@ -804,21 +814,13 @@ pub fn winding_diagonal_betas(
     let nums: Vec<Vec<f64>> = loops.iter().map(|l| l.num_padded()).collect();
     let mut c = Vec::new();
     let mut e = Vec::new();
-    let mut scratch = RouthScratch::default();
-    // R_d by the same rule must agree with the open-loop poles' count (P_open), else (a pole on
-    // or within rounding of the axis) every gain is counted by the sampled phase.
-    let open_decided = loops.iter().zip(pz).all(|(l, p)| {
-        let e: Vec<f64> = l.den.iter().map(|x| f64::EPSILON * x.abs()).collect();
-        routh_rhp(&l.den, &e, &mut scratch) == Some(p.poles.iter().filter(|p| p.re > 0.0).count())
-    });
     betas
         .iter()
         .map(|&beta| {
             let mut z = 0usize;
-            let mut decided = open_decided;
+            let mut decided = true;
             let mut min_abs = f64::INFINITY;
-            let lams = if open_decided { k_eigs } else { &[] };
-            'factors: for &lam in lams {
+            'factors: for &lam in k_eigs {
                 let g = beta * lam;
                 for ((l, n), rp) in loops.iter().zip(&nums).zip(&real_points) {
                     // c = d + g n and its rounding bound (g, g·n_i and the sum each rounded
@@ -858,6 +860,17 @@ pub fn winding_diagonal_betas(
             r
         })
         .collect()
+}
+
+/// Poles in the open right half-plane.
+fn rhp_count(poles: &[Complex<f64>]) -> usize {
+    poles.iter().filter(|p| p.re > 0.0).count()
+}
+
+/// P_open of the diagonal network: each of the `k_eigs.len()` factors carries every loop's
+/// right-half-plane poles.
+fn open_loop_rhp(pz: &[PoleZero], k_eigs: &[f64]) -> usize {
+    k_eigs.len() * pz.iter().map(|p| rhp_count(&p.poles)).sum::<usize>()
 }
 
 /// Safety factor on the first-order rounding bound of a Routh entry: its sign is used only
@@ -956,10 +969,7 @@ pub fn winding_sampled_diagonal(
     opts: &WindingOptions,
 ) -> WindingReport {
     let grid = winding_grid_of(pz, opts);
-    let p_open = k_eigs.len()
-        * pz.iter()
-            .map(|p| p.poles.iter().filter(|p| p.re > 0.0).count())
-            .sum::<usize>();
+    let p_open = open_loop_rhp(pz, k_eigs);
     let mut lk: Vec<Complex<f64>> = vec![Complex::new(0.0, 0.0); loops.len()];
     let mut f = |w: f64| {
         for (x, l) in lk.iter_mut().zip(loops) {
@@ -985,7 +995,7 @@ pub fn winding_matrix(
     opts: &WindingOptions,
 ) -> WindingReport {
     let poles = m.poles();
-    let p_open = k_eigs.len() * poles.iter().filter(|p| p.re > 0.0).count();
+    let p_open = k_eigs.len() * rhp_count(&poles);
     let grid = grid_over_band(poles.iter().map(|p| p.norm()), opts);
     let p = m.n_outputs();
     let mut f = |w: f64| {
