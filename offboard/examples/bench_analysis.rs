@@ -188,8 +188,8 @@ fn main() {
         let inp = an::AnalysisInput::new(plant.clone(), ctrl.clone(), kn.clone(), beta);
         let (ma, mi) = time(r, || an::analyze(&inp).expect("analyze"));
         // The three winding counts of this network alone (β, 0.99 β*, 1.01 β*).
-        let kev = network::k_spectrum(&kn).expect("K").eigenvalues;
-        let bn = an::analyze(&inp).expect("analyze").beta_star.unwrap_or(1.0);
+        let rep = an::analyze(&inp).expect("analyze");
+        let (kev, bn) = (rep.network.k_eigenvalues, rep.beta_star.unwrap_or(1.0));
         let (mw, _) = time(r, || {
             network::winding_diagonal_betas(
                 &loops,

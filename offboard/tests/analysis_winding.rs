@@ -132,7 +132,7 @@ fn full_network_state_space_flips_at_beta_star() {
 fn exact_winding_agrees_with_the_dense_count_on_either_side_of_beta_star() {
     // Holds at β*(1 − ε), fails at β*(1 + ε): the exact count (Routh arrays of the factors)
     // against the sampled count on a four times denser grid with a four times finer phase step,
-    // for ε down to 1e-7 (the critical closed-loop pair is then ~1e-9 off the axis).
+    // for ε down to 1e-7.
     let plant = paper::plant();
     let ctrl = paper::controller();
     let loops: Vec<_> = plant.iter().zip(&ctrl).map(|(g, n)| n.series(g)).collect();
