@@ -260,7 +260,8 @@ pub struct SweepArgs {
     /// NAME=VALUES: a list (beta=0.5,1,2) or a range LO:HI:N (beta=0.5:4:8, N points, both
     /// ends included). Several --param: the grid product. Names: beta, gain (all Sigma_c
     /// channels scaled), gain_x .. gain_yaw, loss (%), latency (ms), jitter (ms), wind (= wind_n),
-    /// wind_e, wind_d (m/s); the last five for plant.kind = "sitl".
+    /// wind_e, wind_d (m/s), mass and inertia (plant scale factors), profile (ideal, vision,
+    /// gnss); the ones after gain_yaw for plant.kind = "sitl".
     #[arg(long = "param", value_name = "NAME=VALUES")]
     pub params: Vec<String>,
     /// Bisect the stability boundary along this parameter (only beta), per phase, between the
